@@ -1,0 +1,164 @@
+"""Code generation: a :class:`~sqp_robust.model.HybridModel` → one plain NumPy module.
+
+For every mode and transition SymPy derives the value, the Jacobian and the second derivatives
+of each expression group in the stacked argument vector y = (x, u, p, t) (plus the contact
+forces λ for the constraints of a Lagrangian mode):
+
+====================  ==================================================================
+group                 expressions
+====================  ==================================================================
+``<mode>_f``          explicit dynamics f(x, u, p, t)
+``<mode>_M``          mass matrix M(q, p), row-major flattened (Lagrangian modes)
+``<mode>_Q``          generalised forces Q(q, q̇, u, p, t) (Lagrangian modes)
+``<mode>_J``          contact Jacobian J_c(q), row-major flattened (modes with contacts)
+``<mode>_Jdqd``       contact acceleration bias J̇_c(q, q̇) q̇ (modes with contacts)
+``<mode>_c``          the mode's constraint functions c(x, u, p, t[, λ])
+``<a>_to_<b>_guard``  the guard g(x, u, p, t) with u the input before the switch
+``<a>_to_<b>_reset``  the explicit reset map T(x, u, p, t)
+====================  ==================================================================
+
+Second derivatives are exact and symbolic, so second-order sensitivities (∂Π/∂z, needed for
+∂ρ/∂z) are exact too.  For Lagrangian modes the accelerations and contact forces are *not*
+solved symbolically (that would blow up); :mod:`sqp_robust.compiled` solves the contact KKT
+system numerically and differentiates it implicitly, twice, from these groups.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pprint
+from pathlib import Path
+
+import sympy as sp
+
+from sqp_robust.model import (ExplicitDynamics, HybridModel, LagrangianDynamics, PlasticImpact)
+
+from .printer import print_group
+
+GENERATED_PACKAGE = "sqp_robust.models.generated"
+
+
+def argument_symbols(model: HybridModel) -> list:
+    """y = (x, u, p, t): the argument vector of every generated function."""
+    return list(model.states) + list(model.inputs) + list(model.parameters) + [model.time]
+
+
+def metadata(model: HybridModel) -> dict:
+    """Plain-literal description of the model that the runtime needs (no SymPy at run time)."""
+    modes = []
+    for mode in model.modes:
+        dyn = mode.dynamics
+        entry = {"name": mode.name, "constraints": list(mode.constraint_names)}
+        if isinstance(dyn, LagrangianDynamics):
+            entry.update(kind="lagrangian", contacts=list(dyn.contacts),
+                         forces=[str(s) for s in model.mode_force_symbols(mode)])
+        else:
+            entry.update(kind="explicit", contacts=[], forces=[])
+        modes.append(entry)
+    transitions = []
+    for tr in model.transitions:
+        if isinstance(tr.reset, PlasticImpact):
+            kind = "plastic"
+        elif isinstance(tr.reset, str):
+            kind = "identity"
+        else:
+            kind = "explicit"
+        transitions.append({"source": tr.source, "target": tr.target, "reset": kind})
+    return {
+        "name": model.name,
+        "description": model.description,
+        "states": [str(s) for s in model.states],
+        "inputs": [str(s) for s in model.inputs],
+        "parameters": [str(s) for s in model.parameters],
+        "nominal_parameters": list(model.nominal_parameters),
+        "n_q": len(model.coordinates),
+        "contact_points": {name: len(pos) for name, pos in model.contact_points},
+        "modes": modes,
+        "transitions": transitions,
+    }
+
+
+def _mode_groups(model: HybridModel, mode) -> list[tuple[str, sp.Matrix, list, str]]:
+    y = argument_symbols(model)
+    dyn = mode.dynamics
+    groups = []
+    if isinstance(dyn, ExplicitDynamics):
+        groups.append((f"{mode.name}_f", sp.Matrix(dyn.rhs), y, f"dynamics f of mode {mode.name}"))
+    else:
+        q, qd = sp.Matrix(model.coordinates), sp.Matrix(model.velocities)
+        mass = sp.Matrix(dyn.mass_matrix)
+        groups.append((f"{mode.name}_M", mass.reshape(mass.shape[0] ** 2, 1), y,
+                       f"mass matrix of mode {mode.name} (row-major)"))
+        groups.append((f"{mode.name}_Q", sp.Matrix(dyn.forces), y,
+                       f"generalised forces of mode {mode.name}"))
+        if dyn.contacts:
+            pos = sp.Matrix.vstack(*[model.contact_point(c) for c in dyn.contacts])
+            jac = pos.jacobian(q)
+            bias = (jac * qd).jacobian(q) * qd
+            groups.append((f"{mode.name}_J", jac.reshape(jac.shape[0] * jac.shape[1], 1), y,
+                           f"contact Jacobian of mode {mode.name} (row-major)"))
+            groups.append((f"{mode.name}_Jdqd", bias, y,
+                           f"contact acceleration bias J̇q̇ of mode {mode.name}"))
+    c_args = y + list(model.mode_force_symbols(mode))
+    exprs = sp.Matrix([expr for _, expr in mode.constraints]) if mode.constraints \
+        else sp.zeros(0, 1)
+    groups.append((f"{mode.name}_c", exprs, c_args, f"constraints of mode {mode.name}"))
+    return groups
+
+
+def _transition_groups(model: HybridModel, tr) -> list[tuple[str, sp.Matrix, list, str]]:
+    y = argument_symbols(model)
+    stem = f"{tr.source}_to_{tr.target}"
+    groups = [(f"{stem}_guard", sp.Matrix([tr.guard]), y, f"guard of {tr.source}->{tr.target}")]
+    if not isinstance(tr.reset, (PlasticImpact, str)):
+        groups.append((f"{stem}_reset", sp.Matrix(tr.reset), y,
+                       f"reset map of {tr.source}->{tr.target}"))
+    return groups
+
+
+def generate_source(model: HybridModel) -> str:
+    """The full text of the generated module for ``model`` (deterministic)."""
+    groups = []
+    for mode in model.modes:
+        groups += _mode_groups(model, mode)
+    for tr in model.transitions:
+        groups += _transition_groups(model, tr)
+    header = (
+        f'"""Generated code for the hybrid model `{model.name}` — DO NOT EDIT BY HAND.\n\n'
+        f"Source: models/{model.name}.py (sqp_robust.models.{model.name}).\n"
+        f"Regenerate with: sqp-robust codegen {model.name}\n\n"
+        "Every function takes y = (x, u, p, t[, λ]) on the last axis, with any leading batch\n"
+        "axes, and returns the value, Jacobian (_jac) or second derivatives (_hess).\n"
+        '"""\n\n'
+        "import numpy\n\n"
+        f"ARGUMENTS = {[str(s) for s in argument_symbols(model)]!r}\n\n"
+        f"META = {pprint.pformat(metadata(model), width=96, sort_dicts=True)}\n"
+    )
+    body = "\n\n".join(print_group(name, exprs, args, what) for name, exprs, args, what in groups)
+    return header + "\n\n" + body
+
+
+def generated_path(name: str) -> Path:
+    package = importlib.import_module(GENERATED_PACKAGE)
+    return Path(package.__file__).parent / f"{name}.py"
+
+
+def build_model(name: str) -> HybridModel:
+    """Import ``sqp_robust.models.<name>`` and call its ``build_model()``."""
+    from sqp_robust.models import BUILTIN_MODELS, UnknownModelError
+
+    if name not in BUILTIN_MODELS:
+        raise UnknownModelError(name)
+    return importlib.import_module(f"sqp_robust.models.{name}").build_model()
+
+
+def regenerate(name: str, check: bool = False) -> bool:
+    """Write (or with ``check`` compare) the generated module; returns True if it is current."""
+    source = generate_source(build_model(name))
+    path = generated_path(name)
+    current = path.exists() and path.read_text() == source
+    if not check and not current:
+        from sqp_robust.io import write_text_atomic
+
+        write_text_atomic(path, source)
+    return current

@@ -1,0 +1,96 @@
+"""Print SymPy expression groups as batch-vectorised NumPy functions.
+
+Every printed function takes one array ``y`` whose last axis is the stacked argument vector
+(for a mode: x, u, p, t, and the contact forces λ where the mode has them) and any number of
+leading batch axes, and returns ``(..., n_out)``, ``(..., n_out, n_y)`` or
+``(..., n_out, n_y, n_y)``.  Common subexpressions are eliminated per function.  The output is
+deterministic: the same expressions always print to the same text.
+"""
+
+from __future__ import annotations
+
+import keyword
+
+import sympy as sp
+from sympy.printing.numpy import NumPyPrinter
+
+_RESERVED = {"y", "out", "numpy", "shape"}
+
+
+class _Printer(NumPyPrinter):
+    def _print_Float(self, expr):  # full precision, stable text
+        return repr(float(expr))
+
+
+def local_names(symbols) -> list[str]:
+    """Readable, collision-free Python names for the argument symbols."""
+    names, seen = [], set()
+    for i, s in enumerate(symbols):
+        name = str(s)
+        if (not name.isidentifier() or keyword.iskeyword(name) or name in _RESERVED
+                or name.startswith("_") or name in seen):
+            name = f"y{i}"
+        seen.add(name)
+        names.append(name)
+    return names
+
+
+def derivative_tensors(exprs: sp.Matrix, args: list) -> tuple[list, list, list]:
+    """Flat lists of (index, expr) for value, Jacobian and Hessian of a column of expressions."""
+    value = [((i,), e) for i, e in enumerate(exprs)]
+    jac, hess = [], []
+    for i, e in enumerate(exprs):
+        grads = [sp.diff(e, a) for a in args]
+        for j, dj in enumerate(grads):
+            if dj != 0:
+                jac.append(((i, j), dj))
+                for k in range(j, len(args)):
+                    dk = sp.diff(dj, args[k])
+                    if dk != 0:
+                        hess.append(((i, j, k), dk))
+    return value, jac, hess
+
+
+def print_function(name: str, doc: str, args: list, entries: list, shape: tuple) -> str:
+    """One NumPy function computing ``entries`` (index → expr) into an array of ``shape``.
+
+    For rank-3 entries (Hessians) only j ≤ k is given; the symmetric entry is filled too.
+    """
+    printer = _Printer({"fully_qualified_modules": True})
+    names = local_names(args)
+    mapping = {a: sp.Symbol(n) for a, n in zip(args, names)}
+    exprs = [sp.sympify(e).xreplace(mapping) for _, e in entries]
+    used = set().union(*(e.free_symbols for e in exprs)) if exprs else set()
+    temps, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_c"), order="canonical")
+    lines = [f"def {name}(y):", f'    """{doc}"""']
+    lines.append("    y = numpy.asarray(y, dtype=float)")
+    for i, n in enumerate(names):
+        if sp.Symbol(n) in used or any(sp.Symbol(n) in t.free_symbols for _, t in temps):
+            lines.append(f"    {n} = y[..., {i}]")
+    for sym, val in temps:
+        lines.append(f"    {sym} = {printer.doprint(val)}")
+    lines.append(f"    out = numpy.zeros(y.shape[:-1] + {tuple(shape)!r})")
+    for (index, _), expr in zip(entries, reduced):
+        text = printer.doprint(expr)
+        target = f"out[..., {', '.join(str(i) for i in index)}]"
+        if len(index) == 3 and index[1] != index[2]:
+            mirror = f"out[..., {index[0]}, {index[2]}, {index[1]}]"
+            lines.append(f"    {target} = {mirror} = {text}")
+        else:
+            lines.append(f"    {target} = {text}")
+    lines.append("    return out")
+    return "\n".join(lines) + "\n"
+
+
+def print_group(group: str, exprs: sp.Matrix, args: list, what: str) -> str:
+    """Value, Jacobian and Hessian functions ``group``, ``group_jac``, ``group_hess``."""
+    exprs = sp.Matrix(exprs)
+    n, m = exprs.shape[0], len(args)
+    value, jac, hess = derivative_tensors(exprs, args)
+    return "\n\n".join([
+        print_function(group, f"{what}: shape (..., {n}).", args, value, (n,)),
+        print_function(f"{group}_jac", f"Jacobian of {what} in the arguments: (..., {n}, {m}).",
+                       args, jac, (n, m)),
+        print_function(f"{group}_hess", f"Second derivatives of {what}: (..., {n}, {m}, {m}).",
+                       args, hess, (n, m, m)),
+    ])

@@ -1,0 +1,18 @@
+"""Built-in hybrid models.
+
+Each ``<name>.py`` here defines ``build_model() -> HybridModel`` in SymPy; its generated NumPy
+module lives in ``generated/<name>.py`` (``sqp-robust codegen <name>`` writes it).
+"""
+
+BUILTIN_MODELS = {
+    "bouncing_ball": "Ball under a constant force bouncing on an uncertain surface (paper §IV-A)",
+    "slip_hopper": "Vertical spring-loaded inverted pendulum hopper, flight→stance (paper §V-A)",
+}
+
+
+class UnknownModelError(KeyError):
+    """No built-in model of that name."""
+
+    def __str__(self) -> str:
+        name = self.args[0] if self.args else ""
+        return f"unknown model {name!r} (built-in models: {', '.join(sorted(BUILTIN_MODELS))})"

@@ -1,0 +1,1 @@
+"""Generated NumPy modules, one per model. Never edit by hand: `sqp-robust codegen` writes them."""

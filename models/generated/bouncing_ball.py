@@ -1,0 +1,206 @@
+"""Generated code for the hybrid model `bouncing_ball` — DO NOT EDIT BY HAND.
+
+Source: models/bouncing_ball.py (sqp_robust.models.bouncing_ball).
+Regenerate with: sqp-robust codegen bouncing_ball
+
+Every function takes y = (x, u, p, t[, λ]) on the last axis, with any leading batch
+axes, and returns the value, Jacobian (_jac) or second derivatives (_hess).
+"""
+
+import numpy
+
+ARGUMENTS = ['x', 'xdot', 'F', 'p1', 'p2', 'p3', 't']
+
+META = {'contact_points': {},
+ 'description': 'Ball under a constant force bouncing on an uncertain surface (paper §IV-A)',
+ 'inputs': ['F'],
+ 'modes': [{'constraints': ['height'],
+            'contacts': [],
+            'forces': [],
+            'kind': 'explicit',
+            'name': 'falling'},
+           {'constraints': ['height'],
+            'contacts': [],
+            'forces': [],
+            'kind': 'explicit',
+            'name': 'rising'}],
+ 'n_q': 0,
+ 'name': 'bouncing_ball',
+ 'nominal_parameters': [1.0, 1.0, 0.0],
+ 'parameters': ['p1', 'p2', 'p3'],
+ 'states': ['x', 'xdot'],
+ 'transitions': [{'reset': 'explicit', 'source': 'falling', 'target': 'rising'}]}
+
+
+def falling_f(y):
+    """dynamics f of mode falling: shape (..., 2)."""
+    y = numpy.asarray(y, dtype=float)
+    xdot = y[..., 1]
+    F = y[..., 2]
+    p1 = y[..., 3]
+    out = numpy.zeros(y.shape[:-1] + (2,))
+    out[..., 0] = xdot
+    out[..., 1] = -F*p1
+    return out
+
+
+def falling_f_jac(y):
+    """Jacobian of dynamics f of mode falling in the arguments: (..., 2, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    F = y[..., 2]
+    p1 = y[..., 3]
+    out = numpy.zeros(y.shape[:-1] + (2, 7))
+    out[..., 0, 1] = 1
+    out[..., 1, 2] = -p1
+    out[..., 1, 3] = -F
+    return out
+
+
+def falling_f_hess(y):
+    """Second derivatives of dynamics f of mode falling: (..., 2, 7, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (2, 7, 7))
+    out[..., 1, 2, 3] = out[..., 1, 3, 2] = -1
+    return out
+
+
+def falling_c(y):
+    """constraints of mode falling: shape (..., 1)."""
+    y = numpy.asarray(y, dtype=float)
+    x = y[..., 0]
+    p3 = y[..., 5]
+    out = numpy.zeros(y.shape[:-1] + (1,))
+    out[..., 0] = -p3 + x
+    return out
+
+
+def falling_c_jac(y):
+    """Jacobian of constraints of mode falling in the arguments: (..., 1, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (1, 7))
+    out[..., 0, 0] = 1
+    out[..., 0, 5] = -1
+    return out
+
+
+def falling_c_hess(y):
+    """Second derivatives of constraints of mode falling: (..., 1, 7, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (1, 7, 7))
+    return out
+
+
+def rising_f(y):
+    """dynamics f of mode rising: shape (..., 2)."""
+    y = numpy.asarray(y, dtype=float)
+    xdot = y[..., 1]
+    F = y[..., 2]
+    p1 = y[..., 3]
+    out = numpy.zeros(y.shape[:-1] + (2,))
+    out[..., 0] = xdot
+    out[..., 1] = -F*p1
+    return out
+
+
+def rising_f_jac(y):
+    """Jacobian of dynamics f of mode rising in the arguments: (..., 2, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    F = y[..., 2]
+    p1 = y[..., 3]
+    out = numpy.zeros(y.shape[:-1] + (2, 7))
+    out[..., 0, 1] = 1
+    out[..., 1, 2] = -p1
+    out[..., 1, 3] = -F
+    return out
+
+
+def rising_f_hess(y):
+    """Second derivatives of dynamics f of mode rising: (..., 2, 7, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (2, 7, 7))
+    out[..., 1, 2, 3] = out[..., 1, 3, 2] = -1
+    return out
+
+
+def rising_c(y):
+    """constraints of mode rising: shape (..., 1)."""
+    y = numpy.asarray(y, dtype=float)
+    x = y[..., 0]
+    p3 = y[..., 5]
+    out = numpy.zeros(y.shape[:-1] + (1,))
+    out[..., 0] = -p3 + x
+    return out
+
+
+def rising_c_jac(y):
+    """Jacobian of constraints of mode rising in the arguments: (..., 1, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (1, 7))
+    out[..., 0, 0] = 1
+    out[..., 0, 5] = -1
+    return out
+
+
+def rising_c_hess(y):
+    """Second derivatives of constraints of mode rising: (..., 1, 7, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (1, 7, 7))
+    return out
+
+
+def falling_to_rising_guard(y):
+    """guard of falling->rising: shape (..., 1)."""
+    y = numpy.asarray(y, dtype=float)
+    x = y[..., 0]
+    p3 = y[..., 5]
+    out = numpy.zeros(y.shape[:-1] + (1,))
+    out[..., 0] = -p3 + x
+    return out
+
+
+def falling_to_rising_guard_jac(y):
+    """Jacobian of guard of falling->rising in the arguments: (..., 1, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (1, 7))
+    out[..., 0, 0] = 1
+    out[..., 0, 5] = -1
+    return out
+
+
+def falling_to_rising_guard_hess(y):
+    """Second derivatives of guard of falling->rising: (..., 1, 7, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (1, 7, 7))
+    return out
+
+
+def falling_to_rising_reset(y):
+    """reset map of falling->rising: shape (..., 2)."""
+    y = numpy.asarray(y, dtype=float)
+    x = y[..., 0]
+    xdot = y[..., 1]
+    p2 = y[..., 4]
+    out = numpy.zeros(y.shape[:-1] + (2,))
+    out[..., 0] = x
+    out[..., 1] = -p2*xdot
+    return out
+
+
+def falling_to_rising_reset_jac(y):
+    """Jacobian of reset map of falling->rising in the arguments: (..., 2, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    xdot = y[..., 1]
+    p2 = y[..., 4]
+    out = numpy.zeros(y.shape[:-1] + (2, 7))
+    out[..., 0, 0] = 1
+    out[..., 1, 1] = -p2
+    out[..., 1, 4] = -xdot
+    return out
+
+
+def falling_to_rising_reset_hess(y):
+    """Second derivatives of reset map of falling->rising: (..., 2, 7, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (2, 7, 7))
+    out[..., 1, 1, 4] = out[..., 1, 4, 1] = -1
+    return out

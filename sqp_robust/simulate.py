@@ -1,0 +1,370 @@
+"""Planned simulation of a hybrid trajectory with its parametric sensitivity (paper eqs. 4, 12–15).
+
+Single shooting through a *planned* mode sequence: mode i has ``N_i`` intervals of length
+``dt_i`` with a piecewise-constant input per interval, each integrated by ``substeps`` RK4
+steps.  The switch out of mode i happens at the end of its last interval, where the reset map
+and the sensitivity reset of eq. 13 are applied.
+
+Alongside the state x we propagate
+
+* Θ = ∂x/∂θ, the sensitivity to θ = (p, and optionally x₀): Π = Θ[:, :n_p] (eq. 3), Ψ = the
+  initial-state block (Remark 2).  Running RK4 on the variational system gives *exactly* the
+  derivative of the discrete RK4 step map (discrete eq. 4: Π_{k+1} = F_x Π_k + F_p), because
+  explicit Runge–Kutta methods commute with differentiation;
+* the tangents ∂x/∂z and ∂Θ/∂z in the decision variables z = (inputs, per-mode δt) —
+  forward-mode, with the exact second derivatives of the generated code (second-order
+  sensitivities, used for ∂ρ/∂z).
+
+Everything is recorded at every RK4 sub-step point of every interval (both ends included),
+where the path constraints and their tubes are imposed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional, Sequence
+
+import numpy as np
+
+from sqp_robust.compiled import CompiledMode, CompiledModel, CompiledTransition
+
+RK4_NODES = (0.0, 0.5, 0.5, 1.0)
+RK4_WEIGHTS = (1.0, 2.0, 2.0, 1.0)
+
+
+class TransversalityError(ArithmeticError):
+    """g_t + g_x fᵃ ≈ 0 at a planned switch (eq. 10): the sensitivity reset (13) is undefined."""
+
+
+@dataclass(frozen=True)
+class PlanLayout:
+    """The structure of a plan and the layout of its decision vector z.
+
+    z = (u of mode 0 interval 0, …, u of the last mode's last interval, δt_0, …, δt_{M−1}).
+    """
+
+    modes: tuple[str, ...]
+    intervals: tuple[int, ...]
+    n_u: int
+    substeps: int = 4
+
+    @property
+    def n_modes(self) -> int:
+        return len(self.modes)
+
+    @property
+    def n_inputs(self) -> int:
+        return sum(self.intervals) * self.n_u
+
+    @property
+    def n_z(self) -> int:
+        return self.n_inputs + self.n_modes
+
+    def input_offset(self, mode: int) -> int:
+        return sum(self.intervals[:mode]) * self.n_u
+
+    def input_index(self, mode: int, interval: int) -> slice:
+        start = self.input_offset(mode) + interval * self.n_u
+        return slice(start, start + self.n_u)
+
+    def dt_index(self, mode: int) -> int:
+        return self.n_inputs + mode
+
+    def pack(self, inputs: Sequence[np.ndarray], dts: Sequence[float]) -> np.ndarray:
+        parts = [np.asarray(u, dtype=float).reshape(-1) for u in inputs]
+        return np.concatenate(parts + [np.asarray(dts, dtype=float)])
+
+    def unpack(self, z: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+        inputs = []
+        for i, n in enumerate(self.intervals):
+            start = self.input_offset(i)
+            inputs.append(z[start:start + n * self.n_u].reshape(n, self.n_u))
+        return inputs, z[self.n_inputs:].copy()
+
+    def switch_times(self, dts: np.ndarray, t0: float = 0.0) -> np.ndarray:
+        """Planned start time of every mode, plus the end of the horizon (length M + 1)."""
+        durations = np.asarray(self.intervals) * np.asarray(dts)
+        return t0 + np.concatenate([[0.0], np.cumsum(durations)])
+
+
+@dataclass(frozen=True)
+class SensitivitySpec:
+    """What Θ is a sensitivity to: Θ₀ (n_x × n_θ) and p-selector S (n_p × n_θ), ∂p/∂θ = S.
+
+    ``parameters(n_x, n_p)`` is Π alone; ``with_initial_state`` appends Ψ (Θ₀ = [0 | I]).
+    """
+
+    theta0: np.ndarray
+    p_select: np.ndarray
+
+    @staticmethod
+    def parameters(n_x: int, n_p: int) -> "SensitivitySpec":
+        return SensitivitySpec(np.zeros((n_x, n_p)), np.eye(n_p))
+
+    @staticmethod
+    def with_initial_state(n_x: int, n_p: int) -> "SensitivitySpec":
+        return SensitivitySpec(np.hstack([np.zeros((n_x, n_p)), np.eye(n_x)]),
+                               np.hstack([np.eye(n_p), np.zeros((n_p, n_x))]))
+
+    @property
+    def n_theta(self) -> int:
+        return self.theta0.shape[1]
+
+
+@dataclass
+class ModeTrajectory:
+    """Everything recorded in one mode; arrays over (interval k, sub-step point s = 0…S)."""
+
+    name: str
+    index: int
+    dt: float
+    t: np.ndarray                     # (N, S+1) absolute times of the sub-step points
+    x: np.ndarray                     # (N, S+1, n_x)
+    theta: Optional[np.ndarray]       # (N, S+1, n_x, n_θ)
+    x_z: Optional[np.ndarray]         # (N, S+1, n_x, n_z)
+    theta_z: Optional[np.ndarray]     # (N, S+1, n_x, n_θ, n_z)
+    t_z: np.ndarray                   # (N, S+1, n_z)
+    inputs: np.ndarray                # (N, n_u)
+
+    @property
+    def nodes(self) -> np.ndarray:
+        """x at the N + 1 nodes."""
+        return np.concatenate([self.x[:, 0], self.x[-1:, -1]], axis=0)
+
+    @property
+    def node_times(self) -> np.ndarray:
+        return np.concatenate([self.t[:, 0], self.t[-1:, -1]])
+
+
+@dataclass
+class SwitchRecord:
+    """One planned switch: the guard at the end of the source mode and the reset state."""
+
+    transition: CompiledTransition
+    guard: float
+    guard_z: Optional[np.ndarray]
+    x_minus: np.ndarray
+    x_plus: np.ndarray
+    theta_minus: Optional[np.ndarray]
+    theta_plus: Optional[np.ndarray]
+    saltation: Optional[np.ndarray]
+    dtau_dtheta: Optional[np.ndarray]   # eq. 15: Δτ = dtau_dtheta · Δθ
+
+
+@dataclass
+class PlannedTrajectory:
+    modes: list[ModeTrajectory]
+    switches: list[SwitchRecord]
+    p: np.ndarray
+    sensitivity: Optional[SensitivitySpec]
+    layout: PlanLayout
+    final_x: np.ndarray = field(default=None)
+    final_x_z: Optional[np.ndarray] = None
+    final_theta: Optional[np.ndarray] = None
+
+    def point_inputs(self, i: int) -> np.ndarray:
+        mode = self.modes[i]
+        return np.repeat(mode.inputs[:, None, :], mode.t.shape[1], axis=1)
+
+
+class _Tangent:
+    """Dense forward-mode tangent helpers for the decision vector z."""
+
+    def __init__(self, layout: PlanLayout):
+        self.layout = layout
+        self.n_z = layout.n_z
+
+    def input(self, mode: int, interval: int, n_u: int) -> np.ndarray:
+        uz = np.zeros((n_u, self.n_z))
+        sl = self.layout.input_index(mode, interval)
+        uz[np.arange(n_u), np.arange(sl.start, sl.stop)] = 1.0
+        return uz
+
+    def unit(self, index: int, scale: float = 1.0) -> np.ndarray:
+        e = np.zeros(self.n_z)
+        e[index] = scale
+        return e
+
+
+def _y_tangent(model: CompiledModel, x_z, u_z, t_z) -> np.ndarray:
+    n_z = x_z.shape[-1]
+    return np.concatenate([x_z, u_z, np.zeros((model.n_p, n_z)), t_z[None, :]], axis=0)
+
+
+def _stage(mode: CompiledMode, model: CompiledModel, X, P, X_z, P_z, u, u_z, p, t, t_z,
+           S: Optional[np.ndarray], order: int):
+    """One RK4 stage: k = f(X), L = f_x P + f_p S and their tangents in z."""
+    y = np.concatenate([X, u, p, [t]])
+    ev, _ = mode.dynamics(y, order)
+    k, L, k_z, L_z = ev.value, None, None, None
+    xs, ps = model.x_slice, model.p_slice
+    if P is not None:
+        L = ev.jac[:, xs] @ P + ev.jac[:, ps] @ S
+    if X_z is not None:
+        y_z = _y_tangent(model, X_z, u_z, t_z)
+        k_z = ev.jac @ y_z
+        if P is not None:
+            n_x, n_y = ev.hess.shape[:2]
+            A = (ev.hess.reshape(n_x * n_y, n_y) @ y_z).reshape(n_x, n_y, -1)
+            L_z = (np.einsum("iaz,ap->ipz", A[:, xs], P)
+                   + np.einsum("ia,apz->ipz", ev.jac[:, xs], P_z)
+                   + np.einsum("iaz,ap->ipz", A[:, ps], S))
+    return k, L, k_z, L_z
+
+
+def rk4_step(mode: CompiledMode, model: CompiledModel, x, P, x_z, P_z, u, u_z, p, t, t_z,
+             h: float, h_z, S=None):
+    """One RK4 step of length h from (x, Θ) with tangents; returns the new (x, Θ, x_z, Θ_z)."""
+    want_pi, want_tan = P is not None, x_z is not None
+    order = 2 if (want_pi and want_tan) else (1 if (want_pi or want_tan) else 0)
+    x_new, P_new = x.copy(), None if P is None else P.copy()
+    xz_new = None if x_z is None else x_z.copy()
+    Pz_new = None if P_z is None else P_z.copy()
+    X, Pst, X_z, P_zst = x, P, x_z, P_z
+    for s, (c, b) in enumerate(zip(RK4_NODES, RK4_WEIGHTS)):
+        if s > 0:
+            X = x + c * h * k
+            if want_pi:
+                Pst = P + c * h * L
+            if want_tan:
+                X_z = x_z + c * (h * k_z + np.multiply.outer(k, h_z))
+                if want_pi:
+                    P_zst = P_z + c * (h * L_z + np.multiply.outer(L, h_z))
+        ts = t + c * h
+        ts_z = None if t_z is None else t_z + c * h_z
+        k, L, k_z, L_z = _stage(mode, model, X, Pst, X_z, P_zst, u, u_z, p, ts, ts_z, S, order)
+        w = b / 6.0
+        x_new += w * h * k
+        if want_pi:
+            P_new += w * h * L
+        if want_tan:
+            xz_new += w * (h * k_z + np.multiply.outer(k, h_z))
+            if want_pi:
+                Pz_new += w * (h * L_z + np.multiply.outer(L, h_z))
+    return x_new, P_new, xz_new, Pz_new
+
+
+def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, u_plus, p, t,
+                      P, S, x_z=None, P_z=None, u_minus_z=None, u_plus_z=None, t_z=None):
+    """Apply the reset T and the hybrid sensitivity reset of eq. 13 at a planned switch.
+
+    Θ⁺ = (fᵖ − T_x fᵃ − T_t)(g_θ + g_x Θ⁻)/(g_t + g_x fᵃ) + T_x Θ⁻ + T_θ,
+    with g_θ = g_p S, T_θ = T_p S.  Returns (x⁺, Θ⁺, x⁺_z, Θ⁺_z, guard, guard_z, saltation,
+    ∂τ/∂θ of eq. 15).
+    """
+    want_pi, want_tan = P is not None, x_z is not None
+    order = 2 if (want_pi and want_tan) else (1 if (want_pi or want_tan) else 0)
+    xs, ps, ti = model.x_slice, model.p_slice, model.t_index
+    source, target = model.mode(tr.source), model.mode(tr.target)
+    y_minus = np.concatenate([x, u_minus, p, [t]])
+    g = tr.guard(y_minus, order)
+    T = tr.reset(y_minus, order)
+    x_plus = T.value
+    y_plus = np.concatenate([x_plus, u_plus, p, [t]])
+    guard_z = x_plus_z = P_plus = P_plus_z = salt = dtau = None
+    if want_tan:
+        y_minus_z = _y_tangent(model, x_z, u_minus_z, t_z)
+        guard_z = g.jac @ y_minus_z
+        x_plus_z = T.jac @ y_minus_z
+    if want_pi:
+        fa_ev, _ = source.dynamics(y_minus, order)
+        fp_ev, _ = target.dynamics(y_plus, 1 if want_tan else 0)
+        fa, fp = fa_ev.value, fp_ev.value
+        g_x, g_t, g_th = g.jac[xs], g.jac[ti], g.jac[ps] @ S
+        T_x, T_t, T_th = T.jac[:, xs], T.jac[:, ti], T.jac[:, ps] @ S
+        num = g_th + g_x @ P
+        den = g_t + g_x @ fa
+        if abs(den) < 1e-10 * (1.0 + np.abs(g.jac).max() * (1.0 + np.abs(fa).max())):
+            raise TransversalityError(
+                f"transversality fails at the switch {tr.source}->{tr.target} "
+                f"(t = {t:.6g}): g_t + g_x f = {den:.3g} (eq. 10)")
+        v = fp - T_x @ fa - T_t
+        P_plus = np.outer(v, num) / den + T_x @ P + T_th
+        salt = T_x + np.outer(v, g_x) / den
+        dtau = -num / den
+        if want_tan:
+            y_plus_z = _y_tangent(model, x_plus_z, u_plus_z, t_z)
+            G2 = g.hess @ y_minus_z                              # (n_y, n_z): d(g_y)/dz
+            T2 = (T.hess.reshape(-1, model.n_y) @ y_minus_z).reshape(model.n_x, model.n_y, -1)
+            fa_z = fa_ev.jac @ y_minus_z
+            fp_z = fp_ev.jac @ y_plus_z
+            num_z = (np.einsum("az,ap->pz", G2[xs], P) + np.einsum("a,apz->pz", g_x, P_z)
+                     + np.einsum("az,ap->pz", G2[ps], S))
+            den_z = G2[ti] + fa @ G2[xs] + g_x @ fa_z
+            v_z = fp_z - np.einsum("iaz,a->iz", T2[:, xs], fa) - T_x @ fa_z - T2[:, ti]
+            P_plus_z = (np.einsum("iz,p->ipz", v_z, num) / den
+                        + np.einsum("i,pz->ipz", v, num_z) / den
+                        - np.einsum("i,p,z->ipz", v, num, den_z) / den ** 2
+                        + np.einsum("iaz,ap->ipz", T2[:, xs], P)
+                        + np.einsum("ia,apz->ipz", T_x, P_z)
+                        + np.einsum("iaz,ap->ipz", T2[:, ps], S))
+    return x_plus, P_plus, x_plus_z, P_plus_z, float(g.value), guard_z, salt, dtau
+
+
+def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
+                  sensitivity: Optional[SensitivitySpec] = None, tangents: bool = False,
+                  t0: float = 0.0) -> PlannedTrajectory:
+    """Simulate the plan z = (inputs, δt) from x0 under parameters p.
+
+    With ``sensitivity`` the sensitivity Θ is propagated; with ``tangents`` the derivatives
+    of x (and Θ) in z are too.  Raises :class:`TransversalityError` when eq. 13 is undefined.
+    """
+    x0 = np.asarray(x0, dtype=float)
+    p = np.asarray(p, dtype=float)
+    z = np.asarray(z, dtype=float)
+    inputs, dts = layout.unpack(z)
+    n_x, n_z, S_steps = model.n_x, layout.n_z, layout.substeps
+    tan = _Tangent(layout)
+    S = None if sensitivity is None else sensitivity.p_select
+    x = x0.copy()
+    P = None if sensitivity is None else sensitivity.theta0.astype(float).copy()
+    x_z = np.zeros((n_x, n_z)) if tangents else None
+    P_z = np.zeros(P.shape + (n_z,)) if (tangents and P is not None) else None
+    t, t_z = t0, np.zeros(n_z)
+    modes, switches = [], []
+    for i, name in enumerate(layout.modes):
+        mode = model.mode(name)
+        N, dt = layout.intervals[i], float(dts[i])
+        h = dt / S_steps
+        h_z = tan.unit(layout.dt_index(i), 1.0 / S_steps)
+        rec_t = np.empty((N, S_steps + 1))
+        rec_tz = np.empty((N, S_steps + 1, n_z))
+        rec_x = np.empty((N, S_steps + 1, n_x))
+        rec_P = None if P is None else np.empty((N, S_steps + 1) + P.shape)
+        rec_xz = None if x_z is None else np.empty((N, S_steps + 1, n_x, n_z))
+        rec_Pz = None if P_z is None else np.empty((N, S_steps + 1) + P_z.shape)
+        for k in range(N):
+            u = inputs[i][k]
+            u_z = tan.input(i, k, model.n_u) if tangents else None
+            for s in range(S_steps + 1):
+                rec_t[k, s], rec_tz[k, s], rec_x[k, s] = t, t_z, x
+                if rec_P is not None:
+                    rec_P[k, s] = P
+                if rec_xz is not None:
+                    rec_xz[k, s] = x_z
+                if rec_Pz is not None:
+                    rec_Pz[k, s] = P_z
+                if s == S_steps:
+                    break
+                x, P, x_z, P_z = rk4_step(mode, model, x, P, x_z, P_z, u, u_z, p, t,
+                                          t_z if tangents else None, h, h_z, S)
+                t = t + h
+                t_z = t_z + h_z
+        modes.append(ModeTrajectory(name, i, dt, rec_t, rec_x, rec_P, rec_xz, rec_Pz, rec_tz,
+                                    inputs[i].copy()))
+        if i + 1 < layout.n_modes:
+            tr = model.transition(name, layout.modes[i + 1])
+            u_minus, u_plus = inputs[i][-1], inputs[i + 1][0]
+            uz_minus = tan.input(i, N - 1, model.n_u) if tangents else None
+            uz_plus = tan.input(i + 1, 0, model.n_u) if tangents else None
+            P_minus = None if P is None else P.copy()
+            x_minus = x.copy()
+            x, P, x_z_new, P_z_new, g, g_z, salt, dtau = sensitivity_reset(
+                model, tr, x, u_minus, u_plus, p, t, P, S, x_z, P_z, uz_minus, uz_plus, t_z)
+            if tangents:
+                x_z, P_z = x_z_new, P_z_new
+            switches.append(SwitchRecord(tr, g, g_z, x_minus, x.copy(), P_minus,
+                                         None if P is None else P.copy(), salt, dtau))
+    return PlannedTrajectory(modes, switches, p, sensitivity, layout, final_x=x.copy(),
+                             final_x_z=None if x_z is None else x_z.copy(),
+                             final_theta=None if P is None else P.copy())
