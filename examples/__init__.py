@@ -1,0 +1,1 @@
+"""Example problems (JSON, the built-in problems) and demo scripts."""
