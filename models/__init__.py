@@ -7,6 +7,8 @@ module lives in ``generated/<name>.py`` (``sqp-robust codegen <name>`` writes it
 BUILTIN_MODELS = {
     "bouncing_ball": "Ball under a constant force bouncing on an uncertain surface (paper §IV-A)",
     "slip_hopper": "Vertical spring-loaded inverted pendulum hopper, flight→stance (paper §V-A)",
+    "planar_quadruped": "Planar quadruped with parallel-elastic joints landing, "
+                        "flight→front→double stance (paper §V-B)",
 }
 
 

@@ -1,0 +1,1596 @@
+"""Generated code for the hybrid model `planar_quadruped` — DO NOT EDIT BY HAND.
+
+Source: models/planar_quadruped.py (sqp_robust.models.planar_quadruped).
+Regenerate with: sqp-robust codegen planar_quadruped
+
+Every function takes y = (x, u, p, t[, λ]) on the last axis, with any leading batch
+axes, and returns the value, Jacobian (_jac) or second derivatives (_hess).
+"""
+
+import numpy
+
+ARGUMENTS = ['x', 'z', 'theta', 'alpha_f', 'beta_f', 'alpha_r', 'beta_r', 'xdot', 'zdot', 'thetadot', 'alpha_fdot', 'beta_fdot', 'alpha_rdot', 'beta_rdot', 'tau_alpha_f', 'tau_beta_f', 'tau_alpha_r', 'tau_beta_r', 'm', 'I', 'k', 'b', 't']
+
+META = {'contact_points': {'front': 2, 'rear': 2},
+ 'description': 'Planar quadruped with parallel-elastic joints landing, flight→front→double '
+                'stance (paper §V-B)',
+ 'inputs': ['tau_alpha_f', 'tau_beta_f', 'tau_alpha_r', 'tau_beta_r'],
+ 'modes': [{'constraints': ['front_height', 'rear_height'],
+            'contacts': [],
+            'forces': [],
+            'kind': 'lagrangian',
+            'name': 'flight'},
+           {'constraints': ['front_Fz', 'front_slip_pos', 'front_slip_neg', 'rear_height'],
+            'contacts': ['front'],
+            'forces': ['front_Fx', 'front_Fz'],
+            'kind': 'lagrangian',
+            'name': 'front_stance'},
+           {'constraints': ['front_Fz',
+                            'front_slip_pos',
+                            'front_slip_neg',
+                            'rear_Fz',
+                            'rear_slip_pos',
+                            'rear_slip_neg'],
+            'contacts': ['front', 'rear'],
+            'forces': ['front_Fx', 'front_Fz', 'rear_Fx', 'rear_Fz'],
+            'kind': 'lagrangian',
+            'name': 'double_stance'}],
+ 'n_q': 7,
+ 'name': 'planar_quadruped',
+ 'nominal_parameters': [5.0, 0.1, 15.0, 0.2],
+ 'parameters': ['m', 'I', 'k', 'b'],
+ 'states': ['x',
+            'z',
+            'theta',
+            'alpha_f',
+            'beta_f',
+            'alpha_r',
+            'beta_r',
+            'xdot',
+            'zdot',
+            'thetadot',
+            'alpha_fdot',
+            'beta_fdot',
+            'alpha_rdot',
+            'beta_rdot'],
+ 'transitions': [{'reset': 'plastic', 'source': 'flight', 'target': 'front_stance'},
+                 {'reset': 'plastic', 'source': 'front_stance', 'target': 'double_stance'}]}
+
+
+def flight_M(y):
+    """mass matrix of mode flight (row-major): shape (..., 49)."""
+    y = numpy.asarray(y, dtype=float)
+    m = y[..., 18]
+    I = y[..., 19]
+    out = numpy.zeros(y.shape[:-1] + (49,))
+    out[..., 0] = m
+    out[..., 1] = 0
+    out[..., 2] = 0
+    out[..., 3] = 0
+    out[..., 4] = 0
+    out[..., 5] = 0
+    out[..., 6] = 0
+    out[..., 7] = 0
+    out[..., 8] = m
+    out[..., 9] = 0
+    out[..., 10] = 0
+    out[..., 11] = 0
+    out[..., 12] = 0
+    out[..., 13] = 0
+    out[..., 14] = 0
+    out[..., 15] = 0
+    out[..., 16] = I + 0.02
+    out[..., 17] = 0.005
+    out[..., 18] = 0.005
+    out[..., 19] = 0.005
+    out[..., 20] = 0.005
+    out[..., 21] = 0
+    out[..., 22] = 0
+    out[..., 23] = 0.005
+    out[..., 24] = 0.005
+    out[..., 25] = 0
+    out[..., 26] = 0
+    out[..., 27] = 0
+    out[..., 28] = 0
+    out[..., 29] = 0
+    out[..., 30] = 0.005
+    out[..., 31] = 0
+    out[..., 32] = 0.005
+    out[..., 33] = 0
+    out[..., 34] = 0
+    out[..., 35] = 0
+    out[..., 36] = 0
+    out[..., 37] = 0.005
+    out[..., 38] = 0
+    out[..., 39] = 0
+    out[..., 40] = 0.005
+    out[..., 41] = 0
+    out[..., 42] = 0
+    out[..., 43] = 0
+    out[..., 44] = 0.005
+    out[..., 45] = 0
+    out[..., 46] = 0
+    out[..., 47] = 0
+    out[..., 48] = 0.005
+    return out
+
+
+def flight_M_jac(y):
+    """Jacobian of mass matrix of mode flight (row-major) in the arguments: (..., 49, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (49, 23))
+    out[..., 0, 18] = 1
+    out[..., 8, 18] = 1
+    out[..., 16, 19] = 1
+    return out
+
+
+def flight_M_hess(y):
+    """Second derivatives of mass matrix of mode flight (row-major): (..., 49, 23, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (49, 23, 23))
+    return out
+
+
+def flight_Q(y):
+    """generalised forces of mode flight: shape (..., 7)."""
+    y = numpy.asarray(y, dtype=float)
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    alpha_fdot = y[..., 10]
+    beta_fdot = y[..., 11]
+    alpha_rdot = y[..., 12]
+    beta_rdot = y[..., 13]
+    tau_alpha_f = y[..., 14]
+    tau_beta_f = y[..., 15]
+    tau_alpha_r = y[..., 16]
+    tau_beta_r = y[..., 17]
+    m = y[..., 18]
+    k = y[..., 20]
+    b = y[..., 21]
+    out = numpy.zeros(y.shape[:-1] + (7,))
+    out[..., 0] = 0
+    out[..., 1] = -9.81*m
+    out[..., 2] = 0
+    out[..., 3] = -alpha_fdot*b - k*(alpha_f + 2.356194490192345) + tau_alpha_f
+    out[..., 4] = -b*beta_fdot - k*(beta_f + 0.7853981633974483) + tau_beta_f
+    out[..., 5] = -alpha_rdot*b - k*(alpha_r + 2.356194490192345) + tau_alpha_r
+    out[..., 6] = -b*beta_rdot - k*(beta_r + 0.7853981633974483) + tau_beta_r
+    return out
+
+
+def flight_Q_jac(y):
+    """Jacobian of generalised forces of mode flight in the arguments: (..., 7, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    alpha_fdot = y[..., 10]
+    beta_fdot = y[..., 11]
+    alpha_rdot = y[..., 12]
+    beta_rdot = y[..., 13]
+    k = y[..., 20]
+    b = y[..., 21]
+    _c0 = -k
+    _c1 = -b
+    out = numpy.zeros(y.shape[:-1] + (7, 23))
+    out[..., 1, 18] = -9.81
+    out[..., 3, 3] = _c0
+    out[..., 3, 10] = _c1
+    out[..., 3, 14] = 1
+    out[..., 3, 20] = -alpha_f - 2.356194490192345
+    out[..., 3, 21] = -alpha_fdot
+    out[..., 4, 4] = _c0
+    out[..., 4, 11] = _c1
+    out[..., 4, 15] = 1
+    out[..., 4, 20] = -beta_f - 0.7853981633974483
+    out[..., 4, 21] = -beta_fdot
+    out[..., 5, 5] = _c0
+    out[..., 5, 12] = _c1
+    out[..., 5, 16] = 1
+    out[..., 5, 20] = -alpha_r - 2.356194490192345
+    out[..., 5, 21] = -alpha_rdot
+    out[..., 6, 6] = _c0
+    out[..., 6, 13] = _c1
+    out[..., 6, 17] = 1
+    out[..., 6, 20] = -beta_r - 0.7853981633974483
+    out[..., 6, 21] = -beta_rdot
+    return out
+
+
+def flight_Q_hess(y):
+    """Second derivatives of generalised forces of mode flight: (..., 7, 23, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (7, 23, 23))
+    out[..., 3, 3, 20] = out[..., 3, 20, 3] = -1
+    out[..., 3, 10, 21] = out[..., 3, 21, 10] = -1
+    out[..., 4, 4, 20] = out[..., 4, 20, 4] = -1
+    out[..., 4, 11, 21] = out[..., 4, 21, 11] = -1
+    out[..., 5, 5, 20] = out[..., 5, 20, 5] = -1
+    out[..., 5, 12, 21] = out[..., 5, 21, 12] = -1
+    out[..., 6, 6, 20] = out[..., 6, 20, 6] = -1
+    out[..., 6, 13, 21] = out[..., 6, 21, 13] = -1
+    return out
+
+
+def flight_c(y):
+    """constraints of mode flight: shape (..., 2)."""
+    y = numpy.asarray(y, dtype=float)
+    z = y[..., 1]
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    _c0 = 0.2*numpy.sin(theta)
+    out = numpy.zeros(y.shape[:-1] + (2,))
+    out[..., 0] = _c0 + z + 0.15*numpy.sin(alpha_f + theta) + 0.15*numpy.sin(beta_f + theta)
+    out[..., 1] = -_c0 + z + 0.15*numpy.sin(alpha_r + theta) + 0.15*numpy.sin(beta_r + theta)
+    return out
+
+
+def flight_c_jac(y):
+    """Jacobian of constraints of mode flight in the arguments: (..., 2, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    _c0 = 0.2*numpy.cos(theta)
+    _c1 = 0.15*numpy.cos(alpha_f + theta)
+    _c2 = 0.15*numpy.cos(beta_f + theta)
+    _c3 = 0.15*numpy.cos(alpha_r + theta)
+    _c4 = 0.15*numpy.cos(beta_r + theta)
+    out = numpy.zeros(y.shape[:-1] + (2, 23))
+    out[..., 0, 1] = 1
+    out[..., 0, 2] = _c0 + _c1 + _c2
+    out[..., 0, 3] = _c1
+    out[..., 0, 4] = _c2
+    out[..., 1, 1] = 1
+    out[..., 1, 2] = -_c0 + _c3 + _c4
+    out[..., 1, 5] = _c3
+    out[..., 1, 6] = _c4
+    return out
+
+
+def flight_c_hess(y):
+    """Second derivatives of constraints of mode flight: (..., 2, 23, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    _c0 = 0.2*numpy.sin(theta)
+    _c1 = 0.15*numpy.sin(alpha_f + theta)
+    _c2 = 0.15*numpy.sin(beta_f + theta)
+    _c3 = -_c1
+    _c4 = -_c2
+    _c5 = 0.15*numpy.sin(alpha_r + theta)
+    _c6 = 0.15*numpy.sin(beta_r + theta)
+    _c7 = -_c5
+    _c8 = -_c6
+    out = numpy.zeros(y.shape[:-1] + (2, 23, 23))
+    out[..., 0, 2, 2] = -_c0 - _c1 - _c2
+    out[..., 0, 2, 3] = out[..., 0, 3, 2] = _c3
+    out[..., 0, 2, 4] = out[..., 0, 4, 2] = _c4
+    out[..., 0, 3, 3] = _c3
+    out[..., 0, 4, 4] = _c4
+    out[..., 1, 2, 2] = _c0 - _c5 - _c6
+    out[..., 1, 2, 5] = out[..., 1, 5, 2] = _c7
+    out[..., 1, 2, 6] = out[..., 1, 6, 2] = _c8
+    out[..., 1, 5, 5] = _c7
+    out[..., 1, 6, 6] = _c8
+    return out
+
+
+def front_stance_M(y):
+    """mass matrix of mode front_stance (row-major): shape (..., 49)."""
+    y = numpy.asarray(y, dtype=float)
+    m = y[..., 18]
+    I = y[..., 19]
+    out = numpy.zeros(y.shape[:-1] + (49,))
+    out[..., 0] = m
+    out[..., 1] = 0
+    out[..., 2] = 0
+    out[..., 3] = 0
+    out[..., 4] = 0
+    out[..., 5] = 0
+    out[..., 6] = 0
+    out[..., 7] = 0
+    out[..., 8] = m
+    out[..., 9] = 0
+    out[..., 10] = 0
+    out[..., 11] = 0
+    out[..., 12] = 0
+    out[..., 13] = 0
+    out[..., 14] = 0
+    out[..., 15] = 0
+    out[..., 16] = I + 0.02
+    out[..., 17] = 0.005
+    out[..., 18] = 0.005
+    out[..., 19] = 0.005
+    out[..., 20] = 0.005
+    out[..., 21] = 0
+    out[..., 22] = 0
+    out[..., 23] = 0.005
+    out[..., 24] = 0.005
+    out[..., 25] = 0
+    out[..., 26] = 0
+    out[..., 27] = 0
+    out[..., 28] = 0
+    out[..., 29] = 0
+    out[..., 30] = 0.005
+    out[..., 31] = 0
+    out[..., 32] = 0.005
+    out[..., 33] = 0
+    out[..., 34] = 0
+    out[..., 35] = 0
+    out[..., 36] = 0
+    out[..., 37] = 0.005
+    out[..., 38] = 0
+    out[..., 39] = 0
+    out[..., 40] = 0.005
+    out[..., 41] = 0
+    out[..., 42] = 0
+    out[..., 43] = 0
+    out[..., 44] = 0.005
+    out[..., 45] = 0
+    out[..., 46] = 0
+    out[..., 47] = 0
+    out[..., 48] = 0.005
+    return out
+
+
+def front_stance_M_jac(y):
+    """Jacobian of mass matrix of mode front_stance (row-major) in the arguments: (..., 49, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (49, 23))
+    out[..., 0, 18] = 1
+    out[..., 8, 18] = 1
+    out[..., 16, 19] = 1
+    return out
+
+
+def front_stance_M_hess(y):
+    """Second derivatives of mass matrix of mode front_stance (row-major): (..., 49, 23, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (49, 23, 23))
+    return out
+
+
+def front_stance_Q(y):
+    """generalised forces of mode front_stance: shape (..., 7)."""
+    y = numpy.asarray(y, dtype=float)
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    alpha_fdot = y[..., 10]
+    beta_fdot = y[..., 11]
+    alpha_rdot = y[..., 12]
+    beta_rdot = y[..., 13]
+    tau_alpha_f = y[..., 14]
+    tau_beta_f = y[..., 15]
+    tau_alpha_r = y[..., 16]
+    tau_beta_r = y[..., 17]
+    m = y[..., 18]
+    k = y[..., 20]
+    b = y[..., 21]
+    out = numpy.zeros(y.shape[:-1] + (7,))
+    out[..., 0] = 0
+    out[..., 1] = -9.81*m
+    out[..., 2] = 0
+    out[..., 3] = -alpha_fdot*b - k*(alpha_f + 2.356194490192345) + tau_alpha_f
+    out[..., 4] = -b*beta_fdot - k*(beta_f + 0.7853981633974483) + tau_beta_f
+    out[..., 5] = -alpha_rdot*b - k*(alpha_r + 2.356194490192345) + tau_alpha_r
+    out[..., 6] = -b*beta_rdot - k*(beta_r + 0.7853981633974483) + tau_beta_r
+    return out
+
+
+def front_stance_Q_jac(y):
+    """Jacobian of generalised forces of mode front_stance in the arguments: (..., 7, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    alpha_fdot = y[..., 10]
+    beta_fdot = y[..., 11]
+    alpha_rdot = y[..., 12]
+    beta_rdot = y[..., 13]
+    k = y[..., 20]
+    b = y[..., 21]
+    _c0 = -k
+    _c1 = -b
+    out = numpy.zeros(y.shape[:-1] + (7, 23))
+    out[..., 1, 18] = -9.81
+    out[..., 3, 3] = _c0
+    out[..., 3, 10] = _c1
+    out[..., 3, 14] = 1
+    out[..., 3, 20] = -alpha_f - 2.356194490192345
+    out[..., 3, 21] = -alpha_fdot
+    out[..., 4, 4] = _c0
+    out[..., 4, 11] = _c1
+    out[..., 4, 15] = 1
+    out[..., 4, 20] = -beta_f - 0.7853981633974483
+    out[..., 4, 21] = -beta_fdot
+    out[..., 5, 5] = _c0
+    out[..., 5, 12] = _c1
+    out[..., 5, 16] = 1
+    out[..., 5, 20] = -alpha_r - 2.356194490192345
+    out[..., 5, 21] = -alpha_rdot
+    out[..., 6, 6] = _c0
+    out[..., 6, 13] = _c1
+    out[..., 6, 17] = 1
+    out[..., 6, 20] = -beta_r - 0.7853981633974483
+    out[..., 6, 21] = -beta_rdot
+    return out
+
+
+def front_stance_Q_hess(y):
+    """Second derivatives of generalised forces of mode front_stance: (..., 7, 23, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (7, 23, 23))
+    out[..., 3, 3, 20] = out[..., 3, 20, 3] = -1
+    out[..., 3, 10, 21] = out[..., 3, 21, 10] = -1
+    out[..., 4, 4, 20] = out[..., 4, 20, 4] = -1
+    out[..., 4, 11, 21] = out[..., 4, 21, 11] = -1
+    out[..., 5, 5, 20] = out[..., 5, 20, 5] = -1
+    out[..., 5, 12, 21] = out[..., 5, 21, 12] = -1
+    out[..., 6, 6, 20] = out[..., 6, 20, 6] = -1
+    out[..., 6, 13, 21] = out[..., 6, 21, 13] = -1
+    return out
+
+
+def front_stance_J(y):
+    """contact Jacobian of mode front_stance (row-major): shape (..., 14)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    _c0 = alpha_f + theta
+    _c1 = 0.15*numpy.sin(_c0)
+    _c2 = beta_f + theta
+    _c3 = 0.15*numpy.sin(_c2)
+    _c4 = 0.15*numpy.cos(_c0)
+    _c5 = 0.15*numpy.cos(_c2)
+    out = numpy.zeros(y.shape[:-1] + (14,))
+    out[..., 0] = 1
+    out[..., 1] = 0
+    out[..., 2] = -_c1 - _c3 - 0.2*numpy.sin(theta)
+    out[..., 3] = -_c1
+    out[..., 4] = -_c3
+    out[..., 5] = 0
+    out[..., 6] = 0
+    out[..., 7] = 0
+    out[..., 8] = 1
+    out[..., 9] = _c4 + _c5 + 0.2*numpy.cos(theta)
+    out[..., 10] = _c4
+    out[..., 11] = _c5
+    out[..., 12] = 0
+    out[..., 13] = 0
+    return out
+
+
+def front_stance_J_jac(y):
+    """Jacobian of contact Jacobian of mode front_stance (row-major) in the arguments: (..., 14, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    _c0 = alpha_f + theta
+    _c1 = 0.15*numpy.cos(_c0)
+    _c2 = beta_f + theta
+    _c3 = 0.15*numpy.cos(_c2)
+    _c4 = -_c1
+    _c5 = -_c3
+    _c6 = 0.15*numpy.sin(_c0)
+    _c7 = 0.15*numpy.sin(_c2)
+    _c8 = -_c6
+    _c9 = -_c7
+    out = numpy.zeros(y.shape[:-1] + (14, 23))
+    out[..., 2, 2] = -_c1 - _c3 - 0.2*numpy.cos(theta)
+    out[..., 2, 3] = _c4
+    out[..., 2, 4] = _c5
+    out[..., 3, 2] = _c4
+    out[..., 3, 3] = _c4
+    out[..., 4, 2] = _c5
+    out[..., 4, 4] = _c5
+    out[..., 9, 2] = -_c6 - _c7 - 0.2*numpy.sin(theta)
+    out[..., 9, 3] = _c8
+    out[..., 9, 4] = _c9
+    out[..., 10, 2] = _c8
+    out[..., 10, 3] = _c8
+    out[..., 11, 2] = _c9
+    out[..., 11, 4] = _c9
+    return out
+
+
+def front_stance_J_hess(y):
+    """Second derivatives of contact Jacobian of mode front_stance (row-major): (..., 14, 23, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    _c0 = alpha_f + theta
+    _c1 = 0.15*numpy.sin(_c0)
+    _c2 = beta_f + theta
+    _c3 = 0.15*numpy.sin(_c2)
+    _c4 = 0.15*numpy.cos(_c0)
+    _c5 = 0.15*numpy.cos(_c2)
+    _c6 = -_c4
+    _c7 = -_c5
+    out = numpy.zeros(y.shape[:-1] + (14, 23, 23))
+    out[..., 2, 2, 2] = _c1 + _c3 + 0.2*numpy.sin(theta)
+    out[..., 2, 2, 3] = out[..., 2, 3, 2] = _c1
+    out[..., 2, 2, 4] = out[..., 2, 4, 2] = _c3
+    out[..., 2, 3, 3] = _c1
+    out[..., 2, 4, 4] = _c3
+    out[..., 3, 2, 2] = _c1
+    out[..., 3, 2, 3] = out[..., 3, 3, 2] = _c1
+    out[..., 3, 3, 3] = _c1
+    out[..., 4, 2, 2] = _c3
+    out[..., 4, 2, 4] = out[..., 4, 4, 2] = _c3
+    out[..., 4, 4, 4] = _c3
+    out[..., 9, 2, 2] = -_c4 - _c5 - 0.2*numpy.cos(theta)
+    out[..., 9, 2, 3] = out[..., 9, 3, 2] = _c6
+    out[..., 9, 2, 4] = out[..., 9, 4, 2] = _c7
+    out[..., 9, 3, 3] = _c6
+    out[..., 9, 4, 4] = _c7
+    out[..., 10, 2, 2] = _c6
+    out[..., 10, 2, 3] = out[..., 10, 3, 2] = _c6
+    out[..., 10, 3, 3] = _c6
+    out[..., 11, 2, 2] = _c7
+    out[..., 11, 2, 4] = out[..., 11, 4, 2] = _c7
+    out[..., 11, 4, 4] = _c7
+    return out
+
+
+def front_stance_Jdqd(y):
+    """contact acceleration bias J̇q̇ of mode front_stance: shape (..., 2)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    thetadot = y[..., 9]
+    alpha_fdot = y[..., 10]
+    beta_fdot = y[..., 11]
+    _c0 = alpha_f + theta
+    _c1 = 0.15*numpy.cos(_c0)
+    _c2 = _c1*alpha_fdot
+    _c3 = beta_f + theta
+    _c4 = 0.15*numpy.cos(_c3)
+    _c5 = _c4*beta_fdot
+    _c6 = 0.15*numpy.sin(_c0)
+    _c7 = _c6*alpha_fdot
+    _c8 = 0.15*numpy.sin(_c3)
+    _c9 = _c8*beta_fdot
+    out = numpy.zeros(y.shape[:-1] + (2,))
+    out[..., 0] = alpha_fdot*(-_c1*thetadot - _c2) + beta_fdot*(-_c4*thetadot - _c5) + thetadot*(-_c2 - _c5 + thetadot*(-_c1 - _c4 - 0.2*numpy.cos(theta)))
+    out[..., 1] = alpha_fdot*(-_c6*thetadot - _c7) + beta_fdot*(-_c8*thetadot - _c9) + thetadot*(-_c7 - _c9 + thetadot*(-_c6 - _c8 - 0.2*numpy.sin(theta)))
+    return out
+
+
+def front_stance_Jdqd_jac(y):
+    """Jacobian of contact acceleration bias J̇q̇ of mode front_stance in the arguments: (..., 2, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    thetadot = y[..., 9]
+    alpha_fdot = y[..., 10]
+    beta_fdot = y[..., 11]
+    _c0 = alpha_f + theta
+    _c1 = numpy.sin(_c0)
+    _c2 = 0.15*_c1
+    _c3 = _c2*alpha_fdot
+    _c4 = _c2*thetadot + _c3
+    _c5 = _c4*alpha_fdot
+    _c6 = beta_f + theta
+    _c7 = numpy.sin(_c6)
+    _c8 = 0.15*_c7
+    _c9 = _c8*beta_fdot
+    _c10 = _c8*thetadot + _c9
+    _c11 = _c10*beta_fdot
+    _c12 = _c2 + _c8 + 0.2*numpy.sin(theta)
+    _c13 = numpy.cos(_c0)
+    _c14 = 0.3*_c13
+    _c15 = _c14*alpha_fdot
+    _c16 = numpy.cos(_c6)
+    _c17 = 0.3*_c16
+    _c18 = _c17*beta_fdot
+    _c19 = 0.15*_c13
+    _c20 = 0.15*_c16
+    _c21 = -_c19 - _c20 - 0.2*numpy.cos(theta)
+    _c22 = _c19*alpha_fdot
+    _c23 = -_c19*thetadot - _c22
+    _c24 = _c23*alpha_fdot
+    _c25 = _c20*beta_fdot
+    _c26 = -_c20*thetadot - _c25
+    _c27 = _c26*beta_fdot
+    _c28 = 0.3*_c1
+    _c29 = _c28*alpha_fdot
+    _c30 = 0.3*_c7
+    _c31 = _c30*beta_fdot
+    out = numpy.zeros(y.shape[:-1] + (2, 23))
+    out[..., 0, 2] = _c11 + _c5 + thetadot*(_c12*thetadot + _c3 + _c9)
+    out[..., 0, 3] = _c4*thetadot + _c5
+    out[..., 0, 4] = _c10*thetadot + _c11
+    out[..., 0, 9] = -_c15 - _c18 + 2*_c21*thetadot
+    out[..., 0, 10] = -_c14*thetadot - _c15
+    out[..., 0, 11] = -_c17*thetadot - _c18
+    out[..., 1, 2] = _c24 + _c27 + thetadot*(_c21*thetadot - _c22 - _c25)
+    out[..., 1, 3] = _c23*thetadot + _c24
+    out[..., 1, 4] = _c26*thetadot + _c27
+    out[..., 1, 9] = -2*_c12*thetadot - _c29 - _c31
+    out[..., 1, 10] = -_c28*thetadot - _c29
+    out[..., 1, 11] = -_c30*thetadot - _c31
+    return out
+
+
+def front_stance_Jdqd_hess(y):
+    """Second derivatives of contact acceleration bias J̇q̇ of mode front_stance: (..., 2, 23, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    thetadot = y[..., 9]
+    alpha_fdot = y[..., 10]
+    beta_fdot = y[..., 11]
+    _c0 = alpha_f + theta
+    _c1 = numpy.cos(_c0)
+    _c2 = 0.15*_c1
+    _c3 = _c2*alpha_fdot
+    _c4 = _c2*thetadot + _c3
+    _c5 = _c4*alpha_fdot
+    _c6 = beta_f + theta
+    _c7 = numpy.cos(_c6)
+    _c8 = 0.15*_c7
+    _c9 = _c8*beta_fdot
+    _c10 = _c8*thetadot + _c9
+    _c11 = _c10*beta_fdot
+    _c12 = numpy.cos(theta)
+    _c13 = 0.2*_c12 + _c2 + _c8
+    _c14 = _c4*thetadot + _c5
+    _c15 = _c10*thetadot + _c11
+    _c16 = numpy.sin(_c0)
+    _c17 = 0.3*_c16
+    _c18 = _c17*alpha_fdot
+    _c19 = numpy.sin(_c6)
+    _c20 = 0.3*_c19
+    _c21 = _c20*beta_fdot
+    _c22 = numpy.sin(theta)
+    _c23 = 0.15*_c16
+    _c24 = 0.15*_c19
+    _c25 = thetadot*(0.2*_c22 + _c23 + _c24)
+    _c26 = _c17*thetadot + _c18
+    _c27 = _c20*thetadot + _c21
+    _c28 = 0.3*_c1
+    _c29 = 0.3*_c7
+    _c30 = -_c28
+    _c31 = -_c29
+    _c32 = _c23*alpha_fdot
+    _c33 = _c23*thetadot + _c32
+    _c34 = _c33*alpha_fdot
+    _c35 = _c24*beta_fdot
+    _c36 = _c24*thetadot + _c35
+    _c37 = _c36*beta_fdot
+    _c38 = _c33*thetadot + _c34
+    _c39 = _c36*thetadot + _c37
+    _c40 = _c28*alpha_fdot
+    _c41 = _c29*beta_fdot
+    _c42 = -_c28*thetadot - _c40
+    _c43 = -_c29*thetadot - _c41
+    _c44 = -_c17
+    _c45 = -_c20
+    out = numpy.zeros(y.shape[:-1] + (2, 23, 23))
+    out[..., 0, 2, 2] = _c11 + _c5 + thetadot*(_c13*thetadot + _c3 + _c9)
+    out[..., 0, 2, 3] = out[..., 0, 3, 2] = _c14
+    out[..., 0, 2, 4] = out[..., 0, 4, 2] = _c15
+    out[..., 0, 2, 9] = out[..., 0, 9, 2] = _c18 + _c21 + 2*_c25
+    out[..., 0, 2, 10] = out[..., 0, 10, 2] = _c26
+    out[..., 0, 2, 11] = out[..., 0, 11, 2] = _c27
+    out[..., 0, 3, 3] = _c14
+    out[..., 0, 3, 9] = out[..., 0, 9, 3] = _c26
+    out[..., 0, 3, 10] = out[..., 0, 10, 3] = _c26
+    out[..., 0, 4, 4] = _c15
+    out[..., 0, 4, 9] = out[..., 0, 9, 4] = _c27
+    out[..., 0, 4, 11] = out[..., 0, 11, 4] = _c27
+    out[..., 0, 9, 9] = -0.4*_c12 - _c28 - _c29
+    out[..., 0, 9, 10] = out[..., 0, 10, 9] = _c30
+    out[..., 0, 9, 11] = out[..., 0, 11, 9] = _c31
+    out[..., 0, 10, 10] = _c30
+    out[..., 0, 11, 11] = _c31
+    out[..., 1, 2, 2] = _c34 + _c37 + thetadot*(_c25 + _c32 + _c35)
+    out[..., 1, 2, 3] = out[..., 1, 3, 2] = _c38
+    out[..., 1, 2, 4] = out[..., 1, 4, 2] = _c39
+    out[..., 1, 2, 9] = out[..., 1, 9, 2] = -2*_c13*thetadot - _c40 - _c41
+    out[..., 1, 2, 10] = out[..., 1, 10, 2] = _c42
+    out[..., 1, 2, 11] = out[..., 1, 11, 2] = _c43
+    out[..., 1, 3, 3] = _c38
+    out[..., 1, 3, 9] = out[..., 1, 9, 3] = _c42
+    out[..., 1, 3, 10] = out[..., 1, 10, 3] = _c42
+    out[..., 1, 4, 4] = _c39
+    out[..., 1, 4, 9] = out[..., 1, 9, 4] = _c43
+    out[..., 1, 4, 11] = out[..., 1, 11, 4] = _c43
+    out[..., 1, 9, 9] = -_c17 - _c20 - 0.4*_c22
+    out[..., 1, 9, 10] = out[..., 1, 10, 9] = _c44
+    out[..., 1, 9, 11] = out[..., 1, 11, 9] = _c45
+    out[..., 1, 10, 10] = _c44
+    out[..., 1, 11, 11] = _c45
+    return out
+
+
+def front_stance_c(y):
+    """constraints of mode front_stance: shape (..., 4)."""
+    y = numpy.asarray(y, dtype=float)
+    z = y[..., 1]
+    theta = y[..., 2]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    front_Fx = y[..., 23]
+    front_Fz = y[..., 24]
+    out = numpy.zeros(y.shape[:-1] + (4,))
+    out[..., 0] = front_Fz
+    out[..., 1] = front_Fx + 0.5*front_Fz
+    out[..., 2] = -front_Fx + 0.5*front_Fz
+    out[..., 3] = z - 0.2*numpy.sin(theta) + 0.15*numpy.sin(alpha_r + theta) + 0.15*numpy.sin(beta_r + theta)
+    return out
+
+
+def front_stance_c_jac(y):
+    """Jacobian of constraints of mode front_stance in the arguments: (..., 4, 25)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    _c0 = 0.15*numpy.cos(alpha_r + theta)
+    _c1 = 0.15*numpy.cos(beta_r + theta)
+    out = numpy.zeros(y.shape[:-1] + (4, 25))
+    out[..., 0, 24] = 1
+    out[..., 1, 23] = 1
+    out[..., 1, 24] = 0.5
+    out[..., 2, 23] = -1
+    out[..., 2, 24] = 0.5
+    out[..., 3, 1] = 1
+    out[..., 3, 2] = _c0 + _c1 - 0.2*numpy.cos(theta)
+    out[..., 3, 5] = _c0
+    out[..., 3, 6] = _c1
+    return out
+
+
+def front_stance_c_hess(y):
+    """Second derivatives of constraints of mode front_stance: (..., 4, 25, 25)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    _c0 = 0.15*numpy.sin(alpha_r + theta)
+    _c1 = 0.15*numpy.sin(beta_r + theta)
+    _c2 = -_c0
+    _c3 = -_c1
+    out = numpy.zeros(y.shape[:-1] + (4, 25, 25))
+    out[..., 3, 2, 2] = -_c0 - _c1 + 0.2*numpy.sin(theta)
+    out[..., 3, 2, 5] = out[..., 3, 5, 2] = _c2
+    out[..., 3, 2, 6] = out[..., 3, 6, 2] = _c3
+    out[..., 3, 5, 5] = _c2
+    out[..., 3, 6, 6] = _c3
+    return out
+
+
+def double_stance_M(y):
+    """mass matrix of mode double_stance (row-major): shape (..., 49)."""
+    y = numpy.asarray(y, dtype=float)
+    m = y[..., 18]
+    I = y[..., 19]
+    out = numpy.zeros(y.shape[:-1] + (49,))
+    out[..., 0] = m
+    out[..., 1] = 0
+    out[..., 2] = 0
+    out[..., 3] = 0
+    out[..., 4] = 0
+    out[..., 5] = 0
+    out[..., 6] = 0
+    out[..., 7] = 0
+    out[..., 8] = m
+    out[..., 9] = 0
+    out[..., 10] = 0
+    out[..., 11] = 0
+    out[..., 12] = 0
+    out[..., 13] = 0
+    out[..., 14] = 0
+    out[..., 15] = 0
+    out[..., 16] = I + 0.02
+    out[..., 17] = 0.005
+    out[..., 18] = 0.005
+    out[..., 19] = 0.005
+    out[..., 20] = 0.005
+    out[..., 21] = 0
+    out[..., 22] = 0
+    out[..., 23] = 0.005
+    out[..., 24] = 0.005
+    out[..., 25] = 0
+    out[..., 26] = 0
+    out[..., 27] = 0
+    out[..., 28] = 0
+    out[..., 29] = 0
+    out[..., 30] = 0.005
+    out[..., 31] = 0
+    out[..., 32] = 0.005
+    out[..., 33] = 0
+    out[..., 34] = 0
+    out[..., 35] = 0
+    out[..., 36] = 0
+    out[..., 37] = 0.005
+    out[..., 38] = 0
+    out[..., 39] = 0
+    out[..., 40] = 0.005
+    out[..., 41] = 0
+    out[..., 42] = 0
+    out[..., 43] = 0
+    out[..., 44] = 0.005
+    out[..., 45] = 0
+    out[..., 46] = 0
+    out[..., 47] = 0
+    out[..., 48] = 0.005
+    return out
+
+
+def double_stance_M_jac(y):
+    """Jacobian of mass matrix of mode double_stance (row-major) in the arguments: (..., 49, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (49, 23))
+    out[..., 0, 18] = 1
+    out[..., 8, 18] = 1
+    out[..., 16, 19] = 1
+    return out
+
+
+def double_stance_M_hess(y):
+    """Second derivatives of mass matrix of mode double_stance (row-major): (..., 49, 23, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (49, 23, 23))
+    return out
+
+
+def double_stance_Q(y):
+    """generalised forces of mode double_stance: shape (..., 7)."""
+    y = numpy.asarray(y, dtype=float)
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    alpha_fdot = y[..., 10]
+    beta_fdot = y[..., 11]
+    alpha_rdot = y[..., 12]
+    beta_rdot = y[..., 13]
+    tau_alpha_f = y[..., 14]
+    tau_beta_f = y[..., 15]
+    tau_alpha_r = y[..., 16]
+    tau_beta_r = y[..., 17]
+    m = y[..., 18]
+    k = y[..., 20]
+    b = y[..., 21]
+    out = numpy.zeros(y.shape[:-1] + (7,))
+    out[..., 0] = 0
+    out[..., 1] = -9.81*m
+    out[..., 2] = 0
+    out[..., 3] = -alpha_fdot*b - k*(alpha_f + 2.356194490192345) + tau_alpha_f
+    out[..., 4] = -b*beta_fdot - k*(beta_f + 0.7853981633974483) + tau_beta_f
+    out[..., 5] = -alpha_rdot*b - k*(alpha_r + 2.356194490192345) + tau_alpha_r
+    out[..., 6] = -b*beta_rdot - k*(beta_r + 0.7853981633974483) + tau_beta_r
+    return out
+
+
+def double_stance_Q_jac(y):
+    """Jacobian of generalised forces of mode double_stance in the arguments: (..., 7, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    alpha_fdot = y[..., 10]
+    beta_fdot = y[..., 11]
+    alpha_rdot = y[..., 12]
+    beta_rdot = y[..., 13]
+    k = y[..., 20]
+    b = y[..., 21]
+    _c0 = -k
+    _c1 = -b
+    out = numpy.zeros(y.shape[:-1] + (7, 23))
+    out[..., 1, 18] = -9.81
+    out[..., 3, 3] = _c0
+    out[..., 3, 10] = _c1
+    out[..., 3, 14] = 1
+    out[..., 3, 20] = -alpha_f - 2.356194490192345
+    out[..., 3, 21] = -alpha_fdot
+    out[..., 4, 4] = _c0
+    out[..., 4, 11] = _c1
+    out[..., 4, 15] = 1
+    out[..., 4, 20] = -beta_f - 0.7853981633974483
+    out[..., 4, 21] = -beta_fdot
+    out[..., 5, 5] = _c0
+    out[..., 5, 12] = _c1
+    out[..., 5, 16] = 1
+    out[..., 5, 20] = -alpha_r - 2.356194490192345
+    out[..., 5, 21] = -alpha_rdot
+    out[..., 6, 6] = _c0
+    out[..., 6, 13] = _c1
+    out[..., 6, 17] = 1
+    out[..., 6, 20] = -beta_r - 0.7853981633974483
+    out[..., 6, 21] = -beta_rdot
+    return out
+
+
+def double_stance_Q_hess(y):
+    """Second derivatives of generalised forces of mode double_stance: (..., 7, 23, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (7, 23, 23))
+    out[..., 3, 3, 20] = out[..., 3, 20, 3] = -1
+    out[..., 3, 10, 21] = out[..., 3, 21, 10] = -1
+    out[..., 4, 4, 20] = out[..., 4, 20, 4] = -1
+    out[..., 4, 11, 21] = out[..., 4, 21, 11] = -1
+    out[..., 5, 5, 20] = out[..., 5, 20, 5] = -1
+    out[..., 5, 12, 21] = out[..., 5, 21, 12] = -1
+    out[..., 6, 6, 20] = out[..., 6, 20, 6] = -1
+    out[..., 6, 13, 21] = out[..., 6, 21, 13] = -1
+    return out
+
+
+def double_stance_J(y):
+    """contact Jacobian of mode double_stance (row-major): shape (..., 28)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    _c0 = 0.2*numpy.sin(theta)
+    _c1 = alpha_f + theta
+    _c2 = 0.15*numpy.sin(_c1)
+    _c3 = beta_f + theta
+    _c4 = 0.15*numpy.sin(_c3)
+    _c5 = 0.2*numpy.cos(theta)
+    _c6 = 0.15*numpy.cos(_c1)
+    _c7 = 0.15*numpy.cos(_c3)
+    _c8 = alpha_r + theta
+    _c9 = 0.15*numpy.sin(_c8)
+    _c10 = beta_r + theta
+    _c11 = 0.15*numpy.sin(_c10)
+    _c12 = 0.15*numpy.cos(_c8)
+    _c13 = 0.15*numpy.cos(_c10)
+    out = numpy.zeros(y.shape[:-1] + (28,))
+    out[..., 0] = 1
+    out[..., 1] = 0
+    out[..., 2] = -_c0 - _c2 - _c4
+    out[..., 3] = -_c2
+    out[..., 4] = -_c4
+    out[..., 5] = 0
+    out[..., 6] = 0
+    out[..., 7] = 0
+    out[..., 8] = 1
+    out[..., 9] = _c5 + _c6 + _c7
+    out[..., 10] = _c6
+    out[..., 11] = _c7
+    out[..., 12] = 0
+    out[..., 13] = 0
+    out[..., 14] = 1
+    out[..., 15] = 0
+    out[..., 16] = _c0 - _c11 - _c9
+    out[..., 17] = 0
+    out[..., 18] = 0
+    out[..., 19] = -_c9
+    out[..., 20] = -_c11
+    out[..., 21] = 0
+    out[..., 22] = 1
+    out[..., 23] = _c12 + _c13 - _c5
+    out[..., 24] = 0
+    out[..., 25] = 0
+    out[..., 26] = _c12
+    out[..., 27] = _c13
+    return out
+
+
+def double_stance_J_jac(y):
+    """Jacobian of contact Jacobian of mode double_stance (row-major) in the arguments: (..., 28, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    _c0 = 0.2*numpy.cos(theta)
+    _c1 = alpha_f + theta
+    _c2 = 0.15*numpy.cos(_c1)
+    _c3 = beta_f + theta
+    _c4 = 0.15*numpy.cos(_c3)
+    _c5 = -_c2
+    _c6 = -_c4
+    _c7 = 0.2*numpy.sin(theta)
+    _c8 = 0.15*numpy.sin(_c1)
+    _c9 = 0.15*numpy.sin(_c3)
+    _c10 = -_c8
+    _c11 = -_c9
+    _c12 = alpha_r + theta
+    _c13 = 0.15*numpy.cos(_c12)
+    _c14 = beta_r + theta
+    _c15 = 0.15*numpy.cos(_c14)
+    _c16 = -_c13
+    _c17 = -_c15
+    _c18 = 0.15*numpy.sin(_c12)
+    _c19 = 0.15*numpy.sin(_c14)
+    _c20 = -_c18
+    _c21 = -_c19
+    out = numpy.zeros(y.shape[:-1] + (28, 23))
+    out[..., 2, 2] = -_c0 - _c2 - _c4
+    out[..., 2, 3] = _c5
+    out[..., 2, 4] = _c6
+    out[..., 3, 2] = _c5
+    out[..., 3, 3] = _c5
+    out[..., 4, 2] = _c6
+    out[..., 4, 4] = _c6
+    out[..., 9, 2] = -_c7 - _c8 - _c9
+    out[..., 9, 3] = _c10
+    out[..., 9, 4] = _c11
+    out[..., 10, 2] = _c10
+    out[..., 10, 3] = _c10
+    out[..., 11, 2] = _c11
+    out[..., 11, 4] = _c11
+    out[..., 16, 2] = _c0 - _c13 - _c15
+    out[..., 16, 5] = _c16
+    out[..., 16, 6] = _c17
+    out[..., 19, 2] = _c16
+    out[..., 19, 5] = _c16
+    out[..., 20, 2] = _c17
+    out[..., 20, 6] = _c17
+    out[..., 23, 2] = -_c18 - _c19 + _c7
+    out[..., 23, 5] = _c20
+    out[..., 23, 6] = _c21
+    out[..., 26, 2] = _c20
+    out[..., 26, 5] = _c20
+    out[..., 27, 2] = _c21
+    out[..., 27, 6] = _c21
+    return out
+
+
+def double_stance_J_hess(y):
+    """Second derivatives of contact Jacobian of mode double_stance (row-major): (..., 28, 23, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    _c0 = 0.2*numpy.sin(theta)
+    _c1 = alpha_f + theta
+    _c2 = 0.15*numpy.sin(_c1)
+    _c3 = beta_f + theta
+    _c4 = 0.15*numpy.sin(_c3)
+    _c5 = 0.2*numpy.cos(theta)
+    _c6 = 0.15*numpy.cos(_c1)
+    _c7 = 0.15*numpy.cos(_c3)
+    _c8 = -_c6
+    _c9 = -_c7
+    _c10 = alpha_r + theta
+    _c11 = 0.15*numpy.sin(_c10)
+    _c12 = beta_r + theta
+    _c13 = 0.15*numpy.sin(_c12)
+    _c14 = 0.15*numpy.cos(_c10)
+    _c15 = 0.15*numpy.cos(_c12)
+    _c16 = -_c14
+    _c17 = -_c15
+    out = numpy.zeros(y.shape[:-1] + (28, 23, 23))
+    out[..., 2, 2, 2] = _c0 + _c2 + _c4
+    out[..., 2, 2, 3] = out[..., 2, 3, 2] = _c2
+    out[..., 2, 2, 4] = out[..., 2, 4, 2] = _c4
+    out[..., 2, 3, 3] = _c2
+    out[..., 2, 4, 4] = _c4
+    out[..., 3, 2, 2] = _c2
+    out[..., 3, 2, 3] = out[..., 3, 3, 2] = _c2
+    out[..., 3, 3, 3] = _c2
+    out[..., 4, 2, 2] = _c4
+    out[..., 4, 2, 4] = out[..., 4, 4, 2] = _c4
+    out[..., 4, 4, 4] = _c4
+    out[..., 9, 2, 2] = -_c5 - _c6 - _c7
+    out[..., 9, 2, 3] = out[..., 9, 3, 2] = _c8
+    out[..., 9, 2, 4] = out[..., 9, 4, 2] = _c9
+    out[..., 9, 3, 3] = _c8
+    out[..., 9, 4, 4] = _c9
+    out[..., 10, 2, 2] = _c8
+    out[..., 10, 2, 3] = out[..., 10, 3, 2] = _c8
+    out[..., 10, 3, 3] = _c8
+    out[..., 11, 2, 2] = _c9
+    out[..., 11, 2, 4] = out[..., 11, 4, 2] = _c9
+    out[..., 11, 4, 4] = _c9
+    out[..., 16, 2, 2] = -_c0 + _c11 + _c13
+    out[..., 16, 2, 5] = out[..., 16, 5, 2] = _c11
+    out[..., 16, 2, 6] = out[..., 16, 6, 2] = _c13
+    out[..., 16, 5, 5] = _c11
+    out[..., 16, 6, 6] = _c13
+    out[..., 19, 2, 2] = _c11
+    out[..., 19, 2, 5] = out[..., 19, 5, 2] = _c11
+    out[..., 19, 5, 5] = _c11
+    out[..., 20, 2, 2] = _c13
+    out[..., 20, 2, 6] = out[..., 20, 6, 2] = _c13
+    out[..., 20, 6, 6] = _c13
+    out[..., 23, 2, 2] = -_c14 - _c15 + _c5
+    out[..., 23, 2, 5] = out[..., 23, 5, 2] = _c16
+    out[..., 23, 2, 6] = out[..., 23, 6, 2] = _c17
+    out[..., 23, 5, 5] = _c16
+    out[..., 23, 6, 6] = _c17
+    out[..., 26, 2, 2] = _c16
+    out[..., 26, 2, 5] = out[..., 26, 5, 2] = _c16
+    out[..., 26, 5, 5] = _c16
+    out[..., 27, 2, 2] = _c17
+    out[..., 27, 2, 6] = out[..., 27, 6, 2] = _c17
+    out[..., 27, 6, 6] = _c17
+    return out
+
+
+def double_stance_Jdqd(y):
+    """contact acceleration bias J̇q̇ of mode double_stance: shape (..., 4)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    thetadot = y[..., 9]
+    alpha_fdot = y[..., 10]
+    beta_fdot = y[..., 11]
+    alpha_rdot = y[..., 12]
+    beta_rdot = y[..., 13]
+    _c0 = alpha_f + theta
+    _c1 = 0.15*numpy.cos(_c0)
+    _c2 = _c1*alpha_fdot
+    _c3 = beta_f + theta
+    _c4 = 0.15*numpy.cos(_c3)
+    _c5 = _c4*beta_fdot
+    _c6 = 0.2*numpy.cos(theta)
+    _c7 = 0.15*numpy.sin(_c0)
+    _c8 = _c7*alpha_fdot
+    _c9 = 0.15*numpy.sin(_c3)
+    _c10 = _c9*beta_fdot
+    _c11 = 0.2*numpy.sin(theta)
+    _c12 = alpha_r + theta
+    _c13 = 0.15*numpy.cos(_c12)
+    _c14 = _c13*alpha_rdot
+    _c15 = beta_r + theta
+    _c16 = 0.15*numpy.cos(_c15)
+    _c17 = _c16*beta_rdot
+    _c18 = 0.15*numpy.sin(_c12)
+    _c19 = _c18*alpha_rdot
+    _c20 = 0.15*numpy.sin(_c15)
+    _c21 = _c20*beta_rdot
+    out = numpy.zeros(y.shape[:-1] + (4,))
+    out[..., 0] = alpha_fdot*(-_c1*thetadot - _c2) + beta_fdot*(-_c4*thetadot - _c5) + thetadot*(-_c2 - _c5 + thetadot*(-_c1 - _c4 - _c6))
+    out[..., 1] = alpha_fdot*(-_c7*thetadot - _c8) + beta_fdot*(-_c10 - _c9*thetadot) + thetadot*(-_c10 - _c8 + thetadot*(-_c11 - _c7 - _c9))
+    out[..., 2] = alpha_rdot*(-_c13*thetadot - _c14) + beta_rdot*(-_c16*thetadot - _c17) + thetadot*(-_c14 - _c17 + thetadot*(-_c13 - _c16 + _c6))
+    out[..., 3] = alpha_rdot*(-_c18*thetadot - _c19) + beta_rdot*(-_c20*thetadot - _c21) + thetadot*(-_c19 - _c21 + thetadot*(_c11 - _c18 - _c20))
+    return out
+
+
+def double_stance_Jdqd_jac(y):
+    """Jacobian of contact acceleration bias J̇q̇ of mode double_stance in the arguments: (..., 4, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    thetadot = y[..., 9]
+    alpha_fdot = y[..., 10]
+    beta_fdot = y[..., 11]
+    alpha_rdot = y[..., 12]
+    beta_rdot = y[..., 13]
+    _c0 = alpha_f + theta
+    _c1 = numpy.sin(_c0)
+    _c2 = 0.15*_c1
+    _c3 = _c2*alpha_fdot
+    _c4 = _c2*thetadot + _c3
+    _c5 = _c4*alpha_fdot
+    _c6 = beta_f + theta
+    _c7 = numpy.sin(_c6)
+    _c8 = 0.15*_c7
+    _c9 = _c8*beta_fdot
+    _c10 = _c8*thetadot + _c9
+    _c11 = _c10*beta_fdot
+    _c12 = 0.2*numpy.sin(theta)
+    _c13 = _c12 + _c2 + _c8
+    _c14 = numpy.cos(_c0)
+    _c15 = 0.3*_c14
+    _c16 = _c15*alpha_fdot
+    _c17 = numpy.cos(_c6)
+    _c18 = 0.3*_c17
+    _c19 = _c18*beta_fdot
+    _c20 = 0.2*numpy.cos(theta)
+    _c21 = 0.15*_c14
+    _c22 = 0.15*_c17
+    _c23 = -_c20 - _c21 - _c22
+    _c24 = _c21*alpha_fdot
+    _c25 = -_c21*thetadot - _c24
+    _c26 = _c25*alpha_fdot
+    _c27 = _c22*beta_fdot
+    _c28 = -_c22*thetadot - _c27
+    _c29 = _c28*beta_fdot
+    _c30 = 0.3*_c1
+    _c31 = _c30*alpha_fdot
+    _c32 = 0.3*_c7
+    _c33 = _c32*beta_fdot
+    _c34 = alpha_r + theta
+    _c35 = numpy.sin(_c34)
+    _c36 = 0.15*_c35
+    _c37 = _c36*alpha_rdot
+    _c38 = _c36*thetadot + _c37
+    _c39 = _c38*alpha_rdot
+    _c40 = beta_r + theta
+    _c41 = numpy.sin(_c40)
+    _c42 = 0.15*_c41
+    _c43 = _c42*beta_rdot
+    _c44 = _c42*thetadot + _c43
+    _c45 = _c44*beta_rdot
+    _c46 = -_c12 + _c36 + _c42
+    _c47 = numpy.cos(_c34)
+    _c48 = 0.3*_c47
+    _c49 = _c48*alpha_rdot
+    _c50 = numpy.cos(_c40)
+    _c51 = 0.3*_c50
+    _c52 = _c51*beta_rdot
+    _c53 = 0.15*_c47
+    _c54 = 0.15*_c50
+    _c55 = _c20 - _c53 - _c54
+    _c56 = _c53*alpha_rdot
+    _c57 = -_c53*thetadot - _c56
+    _c58 = _c57*alpha_rdot
+    _c59 = _c54*beta_rdot
+    _c60 = -_c54*thetadot - _c59
+    _c61 = _c60*beta_rdot
+    _c62 = 0.3*_c35
+    _c63 = _c62*alpha_rdot
+    _c64 = 0.3*_c41
+    _c65 = _c64*beta_rdot
+    out = numpy.zeros(y.shape[:-1] + (4, 23))
+    out[..., 0, 2] = _c11 + _c5 + thetadot*(_c13*thetadot + _c3 + _c9)
+    out[..., 0, 3] = _c4*thetadot + _c5
+    out[..., 0, 4] = _c10*thetadot + _c11
+    out[..., 0, 9] = -_c16 - _c19 + 2*_c23*thetadot
+    out[..., 0, 10] = -_c15*thetadot - _c16
+    out[..., 0, 11] = -_c18*thetadot - _c19
+    out[..., 1, 2] = _c26 + _c29 + thetadot*(_c23*thetadot - _c24 - _c27)
+    out[..., 1, 3] = _c25*thetadot + _c26
+    out[..., 1, 4] = _c28*thetadot + _c29
+    out[..., 1, 9] = -2*_c13*thetadot - _c31 - _c33
+    out[..., 1, 10] = -_c30*thetadot - _c31
+    out[..., 1, 11] = -_c32*thetadot - _c33
+    out[..., 2, 2] = _c39 + _c45 + thetadot*(_c37 + _c43 + _c46*thetadot)
+    out[..., 2, 5] = _c38*thetadot + _c39
+    out[..., 2, 6] = _c44*thetadot + _c45
+    out[..., 2, 9] = -_c49 - _c52 + 2*_c55*thetadot
+    out[..., 2, 12] = -_c48*thetadot - _c49
+    out[..., 2, 13] = -_c51*thetadot - _c52
+    out[..., 3, 2] = _c58 + _c61 + thetadot*(_c55*thetadot - _c56 - _c59)
+    out[..., 3, 5] = _c57*thetadot + _c58
+    out[..., 3, 6] = _c60*thetadot + _c61
+    out[..., 3, 9] = -2*_c46*thetadot - _c63 - _c65
+    out[..., 3, 12] = -_c62*thetadot - _c63
+    out[..., 3, 13] = -_c64*thetadot - _c65
+    return out
+
+
+def double_stance_Jdqd_hess(y):
+    """Second derivatives of contact acceleration bias J̇q̇ of mode double_stance: (..., 4, 23, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    thetadot = y[..., 9]
+    alpha_fdot = y[..., 10]
+    beta_fdot = y[..., 11]
+    alpha_rdot = y[..., 12]
+    beta_rdot = y[..., 13]
+    _c0 = alpha_f + theta
+    _c1 = numpy.cos(_c0)
+    _c2 = 0.15*_c1
+    _c3 = _c2*alpha_fdot
+    _c4 = _c2*thetadot + _c3
+    _c5 = _c4*alpha_fdot
+    _c6 = beta_f + theta
+    _c7 = numpy.cos(_c6)
+    _c8 = 0.15*_c7
+    _c9 = _c8*beta_fdot
+    _c10 = _c8*thetadot + _c9
+    _c11 = _c10*beta_fdot
+    _c12 = numpy.cos(theta)
+    _c13 = 0.2*_c12
+    _c14 = _c13 + _c2 + _c8
+    _c15 = _c4*thetadot + _c5
+    _c16 = _c10*thetadot + _c11
+    _c17 = numpy.sin(_c0)
+    _c18 = 0.3*_c17
+    _c19 = _c18*alpha_fdot
+    _c20 = numpy.sin(_c6)
+    _c21 = 0.3*_c20
+    _c22 = _c21*beta_fdot
+    _c23 = numpy.sin(theta)
+    _c24 = 0.2*_c23
+    _c25 = 0.15*_c17
+    _c26 = 0.15*_c20
+    _c27 = thetadot*(_c24 + _c25 + _c26)
+    _c28 = _c18*thetadot + _c19
+    _c29 = _c21*thetadot + _c22
+    _c30 = 0.4*_c12
+    _c31 = 0.3*_c1
+    _c32 = 0.3*_c7
+    _c33 = -_c31
+    _c34 = -_c32
+    _c35 = _c25*alpha_fdot
+    _c36 = _c25*thetadot + _c35
+    _c37 = _c36*alpha_fdot
+    _c38 = _c26*beta_fdot
+    _c39 = _c26*thetadot + _c38
+    _c40 = _c39*beta_fdot
+    _c41 = _c36*thetadot + _c37
+    _c42 = _c39*thetadot + _c40
+    _c43 = _c31*alpha_fdot
+    _c44 = _c32*beta_fdot
+    _c45 = -_c31*thetadot - _c43
+    _c46 = -_c32*thetadot - _c44
+    _c47 = 0.4*_c23
+    _c48 = -_c18
+    _c49 = -_c21
+    _c50 = alpha_r + theta
+    _c51 = numpy.cos(_c50)
+    _c52 = 0.15*_c51
+    _c53 = _c52*alpha_rdot
+    _c54 = _c52*thetadot + _c53
+    _c55 = _c54*alpha_rdot
+    _c56 = beta_r + theta
+    _c57 = numpy.cos(_c56)
+    _c58 = 0.15*_c57
+    _c59 = _c58*beta_rdot
+    _c60 = _c58*thetadot + _c59
+    _c61 = _c60*beta_rdot
+    _c62 = -_c13 + _c52 + _c58
+    _c63 = _c54*thetadot + _c55
+    _c64 = _c60*thetadot + _c61
+    _c65 = numpy.sin(_c50)
+    _c66 = 0.3*_c65
+    _c67 = _c66*alpha_rdot
+    _c68 = numpy.sin(_c56)
+    _c69 = 0.3*_c68
+    _c70 = _c69*beta_rdot
+    _c71 = 0.15*_c65
+    _c72 = 0.15*_c68
+    _c73 = thetadot*(-_c24 + _c71 + _c72)
+    _c74 = _c66*thetadot + _c67
+    _c75 = _c69*thetadot + _c70
+    _c76 = 0.3*_c51
+    _c77 = 0.3*_c57
+    _c78 = -_c76
+    _c79 = -_c77
+    _c80 = _c71*alpha_rdot
+    _c81 = _c71*thetadot + _c80
+    _c82 = _c81*alpha_rdot
+    _c83 = _c72*beta_rdot
+    _c84 = _c72*thetadot + _c83
+    _c85 = _c84*beta_rdot
+    _c86 = _c81*thetadot + _c82
+    _c87 = _c84*thetadot + _c85
+    _c88 = _c76*alpha_rdot
+    _c89 = _c77*beta_rdot
+    _c90 = -_c76*thetadot - _c88
+    _c91 = -_c77*thetadot - _c89
+    _c92 = -_c66
+    _c93 = -_c69
+    out = numpy.zeros(y.shape[:-1] + (4, 23, 23))
+    out[..., 0, 2, 2] = _c11 + _c5 + thetadot*(_c14*thetadot + _c3 + _c9)
+    out[..., 0, 2, 3] = out[..., 0, 3, 2] = _c15
+    out[..., 0, 2, 4] = out[..., 0, 4, 2] = _c16
+    out[..., 0, 2, 9] = out[..., 0, 9, 2] = _c19 + _c22 + 2*_c27
+    out[..., 0, 2, 10] = out[..., 0, 10, 2] = _c28
+    out[..., 0, 2, 11] = out[..., 0, 11, 2] = _c29
+    out[..., 0, 3, 3] = _c15
+    out[..., 0, 3, 9] = out[..., 0, 9, 3] = _c28
+    out[..., 0, 3, 10] = out[..., 0, 10, 3] = _c28
+    out[..., 0, 4, 4] = _c16
+    out[..., 0, 4, 9] = out[..., 0, 9, 4] = _c29
+    out[..., 0, 4, 11] = out[..., 0, 11, 4] = _c29
+    out[..., 0, 9, 9] = -_c30 - _c31 - _c32
+    out[..., 0, 9, 10] = out[..., 0, 10, 9] = _c33
+    out[..., 0, 9, 11] = out[..., 0, 11, 9] = _c34
+    out[..., 0, 10, 10] = _c33
+    out[..., 0, 11, 11] = _c34
+    out[..., 1, 2, 2] = _c37 + _c40 + thetadot*(_c27 + _c35 + _c38)
+    out[..., 1, 2, 3] = out[..., 1, 3, 2] = _c41
+    out[..., 1, 2, 4] = out[..., 1, 4, 2] = _c42
+    out[..., 1, 2, 9] = out[..., 1, 9, 2] = -2*_c14*thetadot - _c43 - _c44
+    out[..., 1, 2, 10] = out[..., 1, 10, 2] = _c45
+    out[..., 1, 2, 11] = out[..., 1, 11, 2] = _c46
+    out[..., 1, 3, 3] = _c41
+    out[..., 1, 3, 9] = out[..., 1, 9, 3] = _c45
+    out[..., 1, 3, 10] = out[..., 1, 10, 3] = _c45
+    out[..., 1, 4, 4] = _c42
+    out[..., 1, 4, 9] = out[..., 1, 9, 4] = _c46
+    out[..., 1, 4, 11] = out[..., 1, 11, 4] = _c46
+    out[..., 1, 9, 9] = -_c18 - _c21 - _c47
+    out[..., 1, 9, 10] = out[..., 1, 10, 9] = _c48
+    out[..., 1, 9, 11] = out[..., 1, 11, 9] = _c49
+    out[..., 1, 10, 10] = _c48
+    out[..., 1, 11, 11] = _c49
+    out[..., 2, 2, 2] = _c55 + _c61 + thetadot*(_c53 + _c59 + _c62*thetadot)
+    out[..., 2, 2, 5] = out[..., 2, 5, 2] = _c63
+    out[..., 2, 2, 6] = out[..., 2, 6, 2] = _c64
+    out[..., 2, 2, 9] = out[..., 2, 9, 2] = _c67 + _c70 + 2*_c73
+    out[..., 2, 2, 12] = out[..., 2, 12, 2] = _c74
+    out[..., 2, 2, 13] = out[..., 2, 13, 2] = _c75
+    out[..., 2, 5, 5] = _c63
+    out[..., 2, 5, 9] = out[..., 2, 9, 5] = _c74
+    out[..., 2, 5, 12] = out[..., 2, 12, 5] = _c74
+    out[..., 2, 6, 6] = _c64
+    out[..., 2, 6, 9] = out[..., 2, 9, 6] = _c75
+    out[..., 2, 6, 13] = out[..., 2, 13, 6] = _c75
+    out[..., 2, 9, 9] = _c30 - _c76 - _c77
+    out[..., 2, 9, 12] = out[..., 2, 12, 9] = _c78
+    out[..., 2, 9, 13] = out[..., 2, 13, 9] = _c79
+    out[..., 2, 12, 12] = _c78
+    out[..., 2, 13, 13] = _c79
+    out[..., 3, 2, 2] = _c82 + _c85 + thetadot*(_c73 + _c80 + _c83)
+    out[..., 3, 2, 5] = out[..., 3, 5, 2] = _c86
+    out[..., 3, 2, 6] = out[..., 3, 6, 2] = _c87
+    out[..., 3, 2, 9] = out[..., 3, 9, 2] = -2*_c62*thetadot - _c88 - _c89
+    out[..., 3, 2, 12] = out[..., 3, 12, 2] = _c90
+    out[..., 3, 2, 13] = out[..., 3, 13, 2] = _c91
+    out[..., 3, 5, 5] = _c86
+    out[..., 3, 5, 9] = out[..., 3, 9, 5] = _c90
+    out[..., 3, 5, 12] = out[..., 3, 12, 5] = _c90
+    out[..., 3, 6, 6] = _c87
+    out[..., 3, 6, 9] = out[..., 3, 9, 6] = _c91
+    out[..., 3, 6, 13] = out[..., 3, 13, 6] = _c91
+    out[..., 3, 9, 9] = _c47 - _c66 - _c69
+    out[..., 3, 9, 12] = out[..., 3, 12, 9] = _c92
+    out[..., 3, 9, 13] = out[..., 3, 13, 9] = _c93
+    out[..., 3, 12, 12] = _c92
+    out[..., 3, 13, 13] = _c93
+    return out
+
+
+def double_stance_c(y):
+    """constraints of mode double_stance: shape (..., 6)."""
+    y = numpy.asarray(y, dtype=float)
+    front_Fx = y[..., 23]
+    front_Fz = y[..., 24]
+    rear_Fx = y[..., 25]
+    rear_Fz = y[..., 26]
+    out = numpy.zeros(y.shape[:-1] + (6,))
+    out[..., 0] = front_Fz
+    out[..., 1] = front_Fx + 0.5*front_Fz
+    out[..., 2] = -front_Fx + 0.5*front_Fz
+    out[..., 3] = rear_Fz
+    out[..., 4] = rear_Fx + 0.5*rear_Fz
+    out[..., 5] = -rear_Fx + 0.5*rear_Fz
+    return out
+
+
+def double_stance_c_jac(y):
+    """Jacobian of constraints of mode double_stance in the arguments: (..., 6, 27)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (6, 27))
+    out[..., 0, 24] = 1
+    out[..., 1, 23] = 1
+    out[..., 1, 24] = 0.5
+    out[..., 2, 23] = -1
+    out[..., 2, 24] = 0.5
+    out[..., 3, 26] = 1
+    out[..., 4, 25] = 1
+    out[..., 4, 26] = 0.5
+    out[..., 5, 25] = -1
+    out[..., 5, 26] = 0.5
+    return out
+
+
+def double_stance_c_hess(y):
+    """Second derivatives of constraints of mode double_stance: (..., 6, 27, 27)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (6, 27, 27))
+    return out
+
+
+def flight_to_front_stance_guard(y):
+    """guard of flight->front_stance: shape (..., 1)."""
+    y = numpy.asarray(y, dtype=float)
+    z = y[..., 1]
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    out = numpy.zeros(y.shape[:-1] + (1,))
+    out[..., 0] = z + 0.2*numpy.sin(theta) + 0.15*numpy.sin(alpha_f + theta) + 0.15*numpy.sin(beta_f + theta)
+    return out
+
+
+def flight_to_front_stance_guard_jac(y):
+    """Jacobian of guard of flight->front_stance in the arguments: (..., 1, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    _c0 = 0.15*numpy.cos(alpha_f + theta)
+    _c1 = 0.15*numpy.cos(beta_f + theta)
+    out = numpy.zeros(y.shape[:-1] + (1, 23))
+    out[..., 0, 1] = 1
+    out[..., 0, 2] = _c0 + _c1 + 0.2*numpy.cos(theta)
+    out[..., 0, 3] = _c0
+    out[..., 0, 4] = _c1
+    return out
+
+
+def flight_to_front_stance_guard_hess(y):
+    """Second derivatives of guard of flight->front_stance: (..., 1, 23, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    _c0 = 0.15*numpy.sin(alpha_f + theta)
+    _c1 = 0.15*numpy.sin(beta_f + theta)
+    _c2 = -_c0
+    _c3 = -_c1
+    out = numpy.zeros(y.shape[:-1] + (1, 23, 23))
+    out[..., 0, 2, 2] = -_c0 - _c1 - 0.2*numpy.sin(theta)
+    out[..., 0, 2, 3] = out[..., 0, 3, 2] = _c2
+    out[..., 0, 2, 4] = out[..., 0, 4, 2] = _c3
+    out[..., 0, 3, 3] = _c2
+    out[..., 0, 4, 4] = _c3
+    return out
+
+
+def front_stance_to_double_stance_guard(y):
+    """guard of front_stance->double_stance: shape (..., 1)."""
+    y = numpy.asarray(y, dtype=float)
+    z = y[..., 1]
+    theta = y[..., 2]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    out = numpy.zeros(y.shape[:-1] + (1,))
+    out[..., 0] = z - 0.2*numpy.sin(theta) + 0.15*numpy.sin(alpha_r + theta) + 0.15*numpy.sin(beta_r + theta)
+    return out
+
+
+def front_stance_to_double_stance_guard_jac(y):
+    """Jacobian of guard of front_stance->double_stance in the arguments: (..., 1, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    _c0 = 0.15*numpy.cos(alpha_r + theta)
+    _c1 = 0.15*numpy.cos(beta_r + theta)
+    out = numpy.zeros(y.shape[:-1] + (1, 23))
+    out[..., 0, 1] = 1
+    out[..., 0, 2] = _c0 + _c1 - 0.2*numpy.cos(theta)
+    out[..., 0, 5] = _c0
+    out[..., 0, 6] = _c1
+    return out
+
+
+def front_stance_to_double_stance_guard_hess(y):
+    """Second derivatives of guard of front_stance->double_stance: (..., 1, 23, 23)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    _c0 = 0.15*numpy.sin(alpha_r + theta)
+    _c1 = 0.15*numpy.sin(beta_r + theta)
+    _c2 = -_c0
+    _c3 = -_c1
+    out = numpy.zeros(y.shape[:-1] + (1, 23, 23))
+    out[..., 0, 2, 2] = -_c0 - _c1 + 0.2*numpy.sin(theta)
+    out[..., 0, 2, 5] = out[..., 0, 5, 2] = _c2
+    out[..., 0, 2, 6] = out[..., 0, 6, 2] = _c3
+    out[..., 0, 5, 5] = _c2
+    out[..., 0, 6, 6] = _c3
+    return out

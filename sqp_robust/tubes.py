@@ -1,0 +1,142 @@
+"""Sensitivity tubes around constraints (paper eqs. 6–7) and their derivatives.
+
+For a scalar constraint c(x, u, p, t) ≥ 0 the first-order deviation under Δp is Π_c Δp with
+Π_c = ∂c/∂x Π + ∂c/∂p (eq. 6).  Its worst case over the uncertainty set is the tube radius
+
+* ``ellipsoid`` — E = {Σ (Δp_i/Δp_max,i)² ≤ 1}:  ρ_c = ‖Π_c diag(Δp_max)‖₂  (eq. 7, W = diag(Δp_max²)),
+* ``box`` — |Δp_i| ≤ Δp_max,i:                  ρ_c = Σ_i |Π_c,i| Δp_max,i.
+
+The SQP linearises c − ρ_c, so ∂ρ_c/∂z is needed: (Π_c D)(∂Π_c/∂z D)ᵀ / ρ_c for the ellipsoid
+(D = diag(Δp_max)), Σ_i sign(Π_c,i) Δp_max,i ∂Π_c,i/∂z for the box.  ∂Π_c/∂z uses the
+second derivatives of c and the second-order sensitivities ∂Π/∂z of the simulation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from sqp_robust.compiled import CompiledModel
+from sqp_robust.simulate import ModeTrajectory, PlannedTrajectory, _Tangent
+
+
+def constraint_sensitivity(c_jac: np.ndarray, theta: np.ndarray, p_select: np.ndarray,
+                           model: CompiledModel) -> np.ndarray:
+    """Π_c = c_x Θ + c_p S (eq. 6) for a batch: c_jac (…, n_c, n_y), Θ (…, n_x, n_θ)."""
+    return (np.einsum("...ca,...ap->...cp", c_jac[..., model.x_slice], theta)
+            + c_jac[..., model.p_slice] @ p_select)
+
+
+def tube_radius(pi_c: np.ndarray, delta: np.ndarray, norm: str = "ellipsoid") -> np.ndarray:
+    """ρ_c (eq. 7) from Π_c (…, n_θ) and the half-widths Δθ_max (n_θ)."""
+    scaled = pi_c * delta
+    if norm == "ellipsoid":
+        return np.sqrt(np.sum(scaled ** 2, axis=-1))
+    if norm == "box":
+        return np.sum(np.abs(scaled), axis=-1)
+    raise ValueError(f"unknown tube norm {norm!r} (ellipsoid or box)")
+
+
+def tube_radius_jacobian(pi_c: np.ndarray, pi_c_z: np.ndarray, delta: np.ndarray,
+                         norm: str = "ellipsoid") -> np.ndarray:
+    """∂ρ_c/∂z from Π_c (…, n_θ) and ∂Π_c/∂z (…, n_θ, n_z).
+
+    Where ρ_c = 0 (e.g. at t = 0 with Π = 0) the radius is not differentiable; the zero
+    subgradient is returned there.
+    """
+    if norm == "ellipsoid":
+        rho = tube_radius(pi_c, delta, norm)
+        weight = pi_c * delta ** 2
+        safe = np.where(rho > 0, rho, 1.0)
+        return np.where((rho > 0)[..., None],
+                        np.einsum("...p,...pz->...z", weight, pi_c_z) / safe[..., None], 0.0)
+    if norm == "box":
+        return np.einsum("...p,...pz->...z", np.sign(pi_c) * delta, pi_c_z)
+    raise ValueError(f"unknown tube norm {norm!r} (ellipsoid or box)")
+
+
+@dataclass(frozen=True)
+class PathConstraint:
+    """One constraint of one planned mode, over all its sub-step points (interval-major).
+
+    ``value``, ``radius`` (n_pts,), and with derivatives ``value_z``, ``radius_z`` (n_pts, n_z).
+    """
+
+    mode: str
+    mode_index: int
+    name: str
+    t: np.ndarray
+    value: np.ndarray
+    radius: np.ndarray
+    value_z: Optional[np.ndarray] = None
+    radius_z: Optional[np.ndarray] = None
+
+
+def _point_y_and_tangent(model: CompiledModel, traj: PlannedTrajectory, mt: ModeTrajectory,
+                         want_z: bool):
+    """y at every sub-step point of a mode (n_pts, n_y) and its z-tangent (n_pts, n_y, n_z)."""
+    N, P = mt.t.shape
+    u = traj.point_inputs(mt.index).reshape(N * P, model.n_u)
+    x = mt.x.reshape(N * P, model.n_x)
+    y = model.stack(x, u, traj.p, mt.t.reshape(-1))
+    if not want_z:
+        return y, None
+    n_z = traj.layout.n_z
+    tan = _Tangent(traj.layout)
+    u_z = np.stack([tan.input(mt.index, k, model.n_u) for k in range(N)])      # (N, n_u, n_z)
+    u_z = np.repeat(u_z[:, None], P, axis=1).reshape(N * P, model.n_u, n_z)
+    y_z = np.concatenate([mt.x_z.reshape(N * P, model.n_x, n_z), u_z,
+                          np.zeros((N * P, model.n_p, n_z)),
+                          mt.t_z.reshape(N * P, 1, n_z)], axis=1)
+    return y, y_z
+
+
+def evaluate_path_constraints(model: CompiledModel, traj: PlannedTrajectory,
+                              selected: Sequence[tuple[str, str]], delta: np.ndarray,
+                              norm: str = "ellipsoid", derivatives: str = "none"
+                              ) -> list[PathConstraint]:
+    """Values, tube radii and (optionally) their z-derivatives of the selected constraints.
+
+    ``selected`` lists (mode, constraint name); ``derivatives`` is ``"none"``, ``"value"``
+    (∂c/∂z only, ρ frozen — the zero-order variant) or ``"full"`` (∂c/∂z and ∂ρ/∂z).
+    Radii need the trajectory's sensitivity Θ; without it they are zero.
+    """
+    out = []
+    S = None if traj.sensitivity is None else traj.sensitivity.p_select
+    for mt in traj.modes:
+        names = [c for m, c in selected if m == mt.name]
+        if not names:
+            continue
+        mode = model.mode(mt.name)
+        idx = [mode.constraint_names.index(c) for c in names]
+        want_z = derivatives != "none"
+        want_rho_z = derivatives == "full" and mt.theta is not None
+        order = 2 if want_rho_z else (1 if (want_z or mt.theta is not None) else 0)
+        y, y_z = _point_y_and_tangent(model, traj, mt, want_z)
+        ev = mode.constraints(y, order)
+        n_pts = y.shape[0]
+        value = ev.value[:, idx]
+        value_z = None if not want_z else np.einsum("nca,naz->ncz", ev.jac[:, idx], y_z)
+        radius = np.zeros_like(value)
+        radius_z = None if not want_z else np.zeros_like(value_z)
+        if mt.theta is not None:
+            theta = mt.theta.reshape((n_pts,) + mt.theta.shape[2:])
+            pi_c = constraint_sensitivity(ev.jac[:, idx], theta, S, model)
+            radius = tube_radius(pi_c, delta, norm)
+            if want_rho_z:
+                C2 = np.einsum("ncab,nbz->ncaz", ev.hess[:, idx], y_z)
+                theta_z = mt.theta_z.reshape((n_pts,) + mt.theta_z.shape[2:])
+                pi_c_z = (np.einsum("ncaz,nap->ncpz", C2[:, :, model.x_slice], theta)
+                          + np.einsum("nca,napz->ncpz", ev.jac[:, idx][:, :, model.x_slice],
+                                      theta_z)
+                          + np.einsum("ncaz,ap->ncpz", C2[:, :, model.p_slice], S))
+                radius_z = tube_radius_jacobian(pi_c, pi_c_z, delta, norm)
+        t = mt.t.reshape(-1)
+        for j, name in enumerate(names):
+            out.append(PathConstraint(
+                mt.name, mt.index, name, t, value[:, j], radius[:, j],
+                None if value_z is None else value_z[:, j],
+                None if radius_z is None else radius_z[:, j]))
+    return out
