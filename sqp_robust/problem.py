@@ -49,7 +49,8 @@ class SolverOptions:
     trust_region: float = 0.0          # > 0: box bound on the scaled step (0: none)
     line_search_steps: int = 20
     armijo: float = 1e-4
-    osqp_eps: float = 1e-7
+    osqp_eps: float = 1e-3            # ADMM tolerance before polishing (exact on success)
+    osqp_eps_fallback: float = 1e-5   # ADMM tolerance when polishing fails
     osqp_max_iter: int = 20000
     verbose: bool = False
 

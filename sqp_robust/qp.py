@@ -1,0 +1,186 @@
+"""The SQP subproblem: one elastic (Sℓ1) convex QP over the scaled step, set up once.
+
+    minimise    ½ dᵀ H d + gᵀ d + ν (Σ s_eq + Σ s_in)
+    subject to  −s_eq ≤ c_eq + A_eq d ≤ s_eq           (guards, linearised)
+                c_in + A_in d + s_in ≥ 0               (ρ-tightened path constraints)
+                lb ≤ d ≤ ub,  s ≥ 0
+
+The slacks make every linearisation feasible; when the linearisation is consistent and ν
+exceeds the multipliers they are zero and the step is that of the plain QP.  OSQP is set up
+once with the structural sparsity of the problem and then updated in place (same pattern,
+values only) and warm-started; any installed ``qpsolvers`` backend can be used instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+import scipy.sparse as sparse
+
+
+@dataclass(frozen=True)
+class QPSolution:
+    step: np.ndarray            # d
+    slack_eq: np.ndarray
+    slack_in: np.ndarray
+    dual_eq: np.ndarray         # multipliers of the linearised guards
+    dual_in: np.ndarray         # multipliers of the linearised path constraints (≥ 0)
+    status: str                 # "solved", "inaccurate", or the backend's failure status
+    iterations: int
+    time_s: float
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("solved", "inaccurate")
+
+
+class ElasticQP:
+    """Elastic QP with a fixed sparsity pattern.
+
+    ``eq_mask`` (n_eq, n) and ``in_mask`` (n_in, n) are the structural non-zeros of the
+    constraint Jacobians; values outside them must be zero.
+    """
+
+    def __init__(self, n: int, eq_mask: np.ndarray, in_mask: np.ndarray, solver: str = "osqp",
+                 eps: float = 1e-3, max_iter: int = 20000, eps_fallback: float = 1e-5):
+        self.n, self.n_eq, self.n_in = n, eq_mask.shape[0], in_mask.shape[0]
+        self.solver = solver
+        self.eps, self.max_iter, self.eps_fallback = eps, max_iter, eps_fallback
+        n_eq, n_in = self.n_eq, self.n_in
+        self.n_var = n + n_eq + n_in
+        # rows: [eq upper | eq lower | in | bounds on d | bounds on s]
+        eye_eq, eye_in = sparse.identity(n_eq, format="csr"), sparse.identity(n_in, format="csr")
+        pattern_eq = sparse.csr_matrix(eq_mask.astype(float))
+        pattern_in = sparse.csr_matrix(in_mask.astype(float))
+        blocks = [
+            [pattern_eq, -eye_eq, None],
+            [pattern_eq, eye_eq, None],
+            [pattern_in, None, eye_in],
+            [sparse.identity(n), None, None],
+            [None, sparse.identity(n_eq), None],
+            [None, None, sparse.identity(n_in)],
+        ]
+        self._A = sparse.bmat([[b if b is not None else None for b in row] for row in blocks],
+                              format="csc")
+        self._A.sort_indices()
+        # map each structural entry of the Jacobian blocks to its position in A.data
+        self._A_template = self._A.copy()
+        self._eq_rows, self._eq_cols = np.nonzero(eq_mask)
+        self._in_rows, self._in_cols = np.nonzero(in_mask)
+        self._slot_eq_hi = self._slots(self._eq_rows, self._eq_cols)
+        self._slot_eq_lo = self._slots(self._eq_rows + n_eq, self._eq_cols)
+        self._slot_in = self._slots(self._in_rows + 2 * n_eq, self._in_cols)
+        P = sparse.triu(sparse.bmat([[np.ones((n, n)), None], [None, sparse.csr_matrix(
+            (n_eq + n_in, n_eq + n_in))]]), format="csc")
+        P.sort_indices()
+        self._P = P
+        self._rows_P, self._cols_P = self._triu_indices(P)
+        self._osqp = None
+
+    def _slots(self, rows, cols) -> np.ndarray:
+        A = self._A
+        slots = np.empty(rows.size, dtype=int)
+        for i, (r, c) in enumerate(zip(rows, cols)):
+            start, stop = A.indptr[c], A.indptr[c + 1]
+            slots[i] = start + np.searchsorted(A.indices[start:stop], r)
+        return slots
+
+    @staticmethod
+    def _triu_indices(P):
+        cols = np.repeat(np.arange(P.shape[1]), np.diff(P.indptr))
+        return P.indices.copy(), cols
+
+    def _assemble(self, H, A_eq, A_in):
+        Ax = self._A_template.data.copy()
+        Ax[self._slot_eq_hi] = A_eq[self._eq_rows, self._eq_cols]
+        Ax[self._slot_eq_lo] = A_eq[self._eq_rows, self._eq_cols]
+        Ax[self._slot_in] = A_in[self._in_rows, self._in_cols]
+        Hfull = np.zeros((self.n_var, self.n_var))
+        Hfull[:self.n, :self.n] = H
+        Px = Hfull[self._rows_P, self._cols_P]
+        return Px, Ax
+
+    def solve(self, H: np.ndarray, g: np.ndarray, c_eq: np.ndarray, A_eq: np.ndarray,
+              c_in: np.ndarray, A_in: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+              penalty: float, warm: Optional[np.ndarray] = None) -> QPSolution:
+        n, n_eq, n_in = self.n, self.n_eq, self.n_in
+        q = np.concatenate([g, np.full(n_eq + n_in, penalty)])
+        inf = np.inf
+        lower = np.concatenate([np.full(n_eq, -inf), -c_eq, -c_in, lb, np.zeros(n_eq + n_in)])
+        upper = np.concatenate([-c_eq, np.full(n_eq, inf), np.full(n_in, inf), ub,
+                                np.full(n_eq + n_in, inf)])
+        Px, Ax = self._assemble(H, A_eq, A_in)
+        if self.solver == "osqp":
+            x, y, status, iters, time_s = self._solve_osqp(Px, q, Ax, lower, upper, warm)
+        else:
+            x, y, status, iters, time_s = self._solve_qpsolvers(Px, q, Ax, lower, upper)
+        if x is None:
+            zeros = np.zeros
+            return QPSolution(zeros(n), zeros(n_eq), zeros(n_in), zeros(n_eq), zeros(n_in),
+                              status, iters, time_s)
+        dual_eq = -(y[:n_eq] + y[n_eq:2 * n_eq])
+        dual_in = -y[2 * n_eq:2 * n_eq + n_in]
+        return QPSolution(x[:n], x[n:n + n_eq], x[n + n_eq:], dual_eq, dual_in, status, iters,
+                          time_s)
+
+    def _solve_osqp(self, Px, q, Ax, lower, upper, warm):
+        import osqp
+
+        if self._osqp is None:
+            P = self._P.copy()
+            P.data = Px
+            A = self._A_template.copy()
+            A.data = Ax
+            self._osqp = osqp.OSQP()
+            self._osqp.setup(P, q, A, lower, upper, verbose=False, eps_abs=self.eps,
+                             eps_rel=self.eps, max_iter=self.max_iter, polish=True,
+                             warm_starting=True, adaptive_rho=True, scaling=10)
+        else:
+            self._osqp.update(q=q, l=lower, u=upper, Px=Px, Ax=Ax)
+        if warm is not None:
+            self._osqp.warm_start(x=np.concatenate([warm, np.zeros(self.n_var - self.n)]))
+        # ADMM to a loose tolerance, then OSQP's polish (a KKT solve on the guessed active set)
+        # gives the exact solution in a fraction of the iterations; if polishing fails, the
+        # ADMM iterations go on to the tight tolerance
+        res = self._osqp.solve()
+        iters, run_time = res.info.iter, res.info.run_time
+        if res.info.status_polish != 1:
+            self._osqp.update_settings(eps_abs=self.eps_fallback, eps_rel=self.eps_fallback)
+            res = self._osqp.solve()
+            self._osqp.update_settings(eps_abs=self.eps, eps_rel=self.eps)
+            iters, run_time = iters + res.info.iter, run_time + res.info.run_time
+        status = res.info.status
+        # an ADMM iterate at the iteration limit is still a usable (inexact) step: the line
+        # search of the SQP decides whether it helps
+        mapped = {"solved": "solved", "solved inaccurate": "inaccurate",
+                  "maximum iterations reached": "inaccurate"}.get(status, status)
+        if res.x is None or not np.all(np.isfinite(res.x)) or mapped not in ("solved",
+                                                                              "inaccurate"):
+            return None, None, mapped, iters, run_time
+        return res.x, res.y, mapped, iters, run_time
+
+    def _solve_qpsolvers(self, Px, q, Ax, lower, upper):
+        import time
+
+        import qpsolvers
+
+        P = self._P.copy()
+        P.data = Px
+        P = (P + sparse.triu(P, k=1).T).tocsc()
+        A = self._A_template.copy()
+        A.data = Ax
+        finite_hi, finite_lo = np.isfinite(upper), np.isfinite(lower)
+        G = sparse.vstack([A[finite_hi], -A[finite_lo]]).tocsc()
+        h = np.concatenate([upper[finite_hi], -lower[finite_lo]])
+        start = time.perf_counter()
+        sol = qpsolvers.solve_problem(qpsolvers.Problem(P, q, G, h), solver=self.solver)
+        elapsed = time.perf_counter() - start
+        if not sol.found or sol.x is None:
+            return None, None, "failed", 0, elapsed
+        z = np.zeros(A.shape[0])
+        n_hi = int(finite_hi.sum())
+        z[finite_hi] += sol.z[:n_hi]
+        z[finite_lo] -= sol.z[n_hi:]
+        return sol.x, z, "solved", 0, elapsed

@@ -1,0 +1,375 @@
+"""Robust SQP over inputs and per-mode time steps (METHOD.md; paper eqs. 21–25).
+
+Decision variables z = (inputs of every interval, δt per mode).  States and sensitivities come
+from single-shooting simulation (:mod:`sqp_robust.simulate`).  Each iteration linearises
+
+* the cost (Gauss–Newton on the least-squares residuals, regularised → PSD Hessian),
+* the guard equalities g_m(x_{m,N}) = 0 of every planned switch,
+* the path constraints c − ρ_c ≥ 0 at every RK4 sub-step point (c ≥ 0 for ``nominal``), with
+  ∂ρ_c/∂z from second-order sensitivities (frozen within the QP for ``zero_order``),
+
+solves one elastic QP (:mod:`sqp_robust.qp`) and globalises with a backtracking line search on
+the ℓ1 merit function φ = J + ν (Σ|g| + Σ max(0, −(c − ρ))).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from sqp_robust.compiled import CompiledModel
+from sqp_robust.problem import Problem, SOLVE_MODES
+from sqp_robust.qp import ElasticQP
+from sqp_robust.simulate import (PlanLayout, PlannedTrajectory, SensitivitySpec,
+                                 TransversalityError, simulate_plan)
+from sqp_robust.tubes import PathConstraint, evaluate_path_constraints
+
+
+@dataclass(frozen=True)
+class Evaluated:
+    """The NLP functions at one z (and their Jacobians when linearised)."""
+
+    z: np.ndarray
+    traj: PlannedTrajectory
+    cost: float
+    residual: np.ndarray
+    guards: np.ndarray
+    path: list[PathConstraint]
+    tightened: np.ndarray              # c − ρ (robust) or c (nominal), all points stacked
+    residual_z: Optional[np.ndarray] = None
+    guards_z: Optional[np.ndarray] = None
+    tightened_z: Optional[np.ndarray] = None
+
+    def violation(self) -> float:
+        """ℓ1 constraint violation Σ|g| + Σ max(0, −(c − ρ))."""
+        return float(np.abs(self.guards).sum() + np.maximum(0.0, -self.tightened).sum())
+
+    def max_violation(self) -> float:
+        parts = [np.abs(self.guards), np.maximum(0.0, -self.tightened)]
+        return float(max((p.max() for p in parts if p.size), default=0.0))
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    """Outcome of :func:`solve`, in the spirit of ``scipy.optimize.OptimizeResult``."""
+
+    status: str                 # solved | max_iterations | infeasible | failed
+    message: str
+    problem: Problem
+    mode: str                   # nominal | robust | zero_order
+    z: np.ndarray
+    cost: float
+    iterations: int
+    solve_time_s: float
+    max_violation: float
+    trajectory: PlannedTrajectory
+    constraints: list[PathConstraint]
+    history: list[dict] = field(default_factory=list)
+
+    @property
+    def success(self) -> bool:
+        return self.status == "solved"
+
+    @property
+    def robust(self) -> bool:
+        return self.mode != "nominal"
+
+    def inputs_and_dts(self):
+        return layout_of(self.problem).unpack(self.z)
+
+    def to_json(self) -> dict:
+        """The result JSON of METHOD.md."""
+        problem = self.problem
+        inputs, dts = self.inputs_and_dts()
+        modes = []
+        for mt, u, dt in zip(self.trajectory.modes, inputs, dts):
+            entry = {"name": mt.name, "dt": float(dt), "t": mt.node_times.tolist(),
+                     "x": mt.nodes.tolist(), "u": u.tolist(),
+                     "t_points": mt.t.reshape(-1).tolist(),
+                     "x_points": mt.x.reshape(-1, mt.x.shape[-1]).tolist()}
+            if mt.theta is not None:
+                entry["Pi_points"] = mt.theta.reshape((-1,) + mt.theta.shape[2:]).tolist()
+            modes.append(entry)
+        constraints = [{"name": c.name, "mode": c.mode, "t": c.t.tolist(),
+                        "value": c.value.tolist(), "radius": c.radius.tolist(),
+                        "margin": (c.value - c.radius).tolist(),
+                        "robust": _spec(problem, c.mode, c.name).robust}
+                       for c in self.constraints]
+        return {
+            "status": self.status, "message": self.message, "problem": problem.name,
+            "model": problem.model, "robust": self.robust, "mode": self.mode,
+            "cost": self.cost, "iterations": self.iterations, "solve_time_s": self.solve_time_s,
+            "max_violation": self.max_violation,
+            "parameters": {"names": list(problem.compiled_model().parameter_names),
+                           "nominal": problem.p_nominal.tolist(),
+                           "delta_max": problem.delta_max.tolist()},
+            "tube": problem.tube, "substeps": problem.substeps, "x0": problem.x0.tolist(),
+            "modes": modes, "constraints": constraints,
+            "switch_times": layout_of(problem).switch_times(dts).tolist(),
+            "history": self.history,
+            "problem_definition": problem.to_json(),
+        }
+
+
+def _spec(problem: Problem, mode: str, name: str):
+    for c in problem.constraints:
+        if c.mode == mode and c.name == name:
+            return c
+    raise KeyError((mode, name))
+
+
+def layout_of(problem: Problem) -> PlanLayout:
+    model = problem.compiled_model()
+    return PlanLayout(problem.mode_names, tuple(m.intervals for m in problem.modes), model.n_u,
+                      problem.substeps)
+
+
+def initial_guess(problem: Problem) -> np.ndarray:
+    return layout_of(problem).pack([m.guess_u for m in problem.modes],
+                                   [m.guess_dt for m in problem.modes])
+
+
+def bounds(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+    layout = layout_of(problem)
+    lo = np.concatenate([np.tile(m.u_lower, m.intervals) for m in problem.modes]
+                        + [np.array([m.dt_bounds[0] for m in problem.modes])])
+    hi = np.concatenate([np.tile(m.u_upper, m.intervals) for m in problem.modes]
+                        + [np.array([m.dt_bounds[1] for m in problem.modes])])
+    assert lo.size == layout.n_z
+    return lo, hi
+
+
+def _structure(problem: Problem, layout: PlanLayout, selected) -> tuple[np.ndarray, np.ndarray]:
+    """Structural non-zeros of the guard and path-constraint Jacobians in z (causality)."""
+    n_z, S = layout.n_z, problem.substeps
+    eq = np.zeros((layout.n_modes - 1, n_z), dtype=bool)
+    for i in range(layout.n_modes - 1):
+        eq[i, :layout.input_offset(i + 1)] = True
+        eq[i, layout.n_inputs:layout.n_inputs + i + 1] = True
+    rows = []
+    for i, name in enumerate(layout.modes):
+        names = [c for m, c in selected if m == name]
+        for _ in names:
+            for k in range(layout.intervals[i]):
+                row = np.zeros(n_z, dtype=bool)
+                row[:layout.input_index(i, k).stop] = True
+                row[layout.n_inputs:layout.n_inputs + i + 1] = True
+                rows.extend([row] * (S + 1))
+    ineq = np.array(rows, dtype=bool).reshape(-1, n_z)
+    return eq, ineq
+
+
+class _Objective:
+    """Cost residuals r(z) with J = ‖r‖²: inputs √R u, terminal √Q (x_N − x_ref)."""
+
+    def __init__(self, problem: Problem, layout: PlanLayout):
+        self.sqrt_r = np.sqrt(np.concatenate([np.tile(m.input_weights, m.intervals)
+                                              for m in problem.modes]))
+        self.sqrt_q = np.sqrt(problem.terminal_weights)
+        self.target = problem.terminal_target
+        self.layout = layout
+
+    def residual(self, z, traj) -> np.ndarray:
+        return np.concatenate([self.sqrt_r * z[:self.layout.n_inputs],
+                               self.sqrt_q * (traj.final_x - self.target)])
+
+    def residual_z(self, traj) -> np.ndarray:
+        n_in, n_z = self.layout.n_inputs, self.layout.n_z
+        top = np.zeros((n_in, n_z))
+        top[np.arange(n_in), np.arange(n_in)] = self.sqrt_r
+        return np.vstack([top, self.sqrt_q[:, None] * traj.final_x_z])
+
+
+class _Evaluator:
+    """Simulate and evaluate the NLP functions of one problem in one solve mode."""
+
+    def __init__(self, problem: Problem, mode: str):
+        self.problem, self.mode = problem, mode
+        self.model: CompiledModel = problem.compiled_model()
+        self.layout = layout_of(problem)
+        self.objective = _Objective(problem, self.layout)
+        self.selected = [(c.mode, c.name) for c in problem.constraints]
+        self.robust_mask = None
+        self.spec = SensitivitySpec.parameters(self.model.n_x, self.model.n_p)
+
+    def __call__(self, z: np.ndarray, linearise: bool) -> Evaluated:
+        problem, mode = self.problem, self.mode
+        tangents = linearise
+        traj = simulate_plan(self.model, self.layout, problem.x0, problem.p_nominal, z,
+                             sensitivity=self.spec, tangents=tangents and mode == "robust")
+        if tangents and mode != "robust":
+            # ∂Θ/∂z is not needed: propagate x-tangents without second-order terms
+            traj_t = simulate_plan(self.model, self.layout, problem.x0, problem.p_nominal, z,
+                                   tangents=True)
+            for mt, mt_t in zip(traj.modes, traj_t.modes):
+                mt.x_z = mt_t.x_z
+            traj.final_x_z = traj_t.final_x_z
+            for sw, sw_t in zip(traj.switches, traj_t.switches):
+                sw.guard_z = sw_t.guard_z
+        derivs = "none" if not linearise else ("full" if mode == "robust" else "value")
+        path = evaluate_path_constraints(self.model, traj, self.selected, problem.delta_max,
+                                         problem.tube, derivs)
+        if self.robust_mask is None:
+            self.robust_mask = np.concatenate([
+                np.full(c.value.size, _spec(problem, c.mode, c.name).robust) for c in path]) \
+                if path else np.zeros(0, dtype=bool)
+        tight = mode != "nominal"
+        values = np.concatenate([c.value for c in path]) if path else np.zeros(0)
+        radii = np.concatenate([c.radius for c in path]) if path else np.zeros(0)
+        tightened = values - (radii * self.robust_mask if tight else 0.0)
+        residual = self.objective.residual(z, traj)
+        guards = np.array([sw.guard for sw in traj.switches])
+        ev = dict(z=z, traj=traj, cost=float(residual @ residual), residual=residual,
+                  guards=guards, path=path, tightened=tightened)
+        if linearise:
+            n_z = self.layout.n_z
+            value_z = np.vstack([c.value_z for c in path]) if path else np.zeros((0, n_z))
+            if mode == "robust":
+                radius_z = np.vstack([c.radius_z for c in path]) if path else value_z
+                tight_z = value_z - radius_z * self.robust_mask[:, None]
+            else:
+                tight_z = value_z
+            ev.update(residual_z=self.objective.residual_z(traj),
+                      guards_z=np.array([sw.guard_z for sw in traj.switches]).reshape(-1, n_z),
+                      tightened_z=tight_z)
+        return Evaluated(**ev)
+
+
+def _log(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = None,
+          verbose: Optional[bool] = None) -> SolveResult:
+    """Solve the planning problem; ``mode`` is ``nominal`` (c ≥ 0), ``robust`` (c ≥ ρ_c) or
+    ``zero_order`` (c ≥ ρ_c with ρ frozen in each QP).  Starts from the problem's initial
+    guess unless ``z0`` is given.  Never raises on numerical trouble: the status says.
+    """
+    if mode not in SOLVE_MODES:
+        raise ValueError(f"mode must be one of {', '.join(SOLVE_MODES)}, got {mode!r}")
+    opts = problem.solver
+    verbose = opts.verbose if verbose is None else verbose
+    start = time.perf_counter()
+    evaluate = _Evaluator(problem, mode)
+    layout = evaluate.layout
+    lb, ub = bounds(problem)
+    z = np.clip(initial_guess(problem) if z0 is None else np.asarray(z0, float), lb, ub)
+    scale = np.where(np.isfinite(ub - lb), ub - lb, np.maximum(1.0, np.abs(z)))
+    scale = np.where(scale > 0, scale, 1.0)
+    eq_mask, in_mask = _structure(problem, layout, evaluate.selected)
+    qp = ElasticQP(layout.n_z, eq_mask, in_mask, opts.qp_solver, opts.osqp_eps,
+                   opts.osqp_max_iter, opts.osqp_eps_fallback)
+    penalty = opts.penalty
+    history: list[dict] = []
+    status, message = "max_iterations", f"reached {opts.max_iterations} iterations"
+    iteration = 0
+    warm = None
+    try:
+        current = evaluate(z, linearise=True)
+    except (TransversalityError, FloatingPointError, np.linalg.LinAlgError) as exc:
+        current = None
+        status, message = "failed", f"initial guess: {exc}"
+    if verbose and current is not None:
+        _log(f"{'it':>3} {'cost':>12} {'viol':>10} {'step':>9} {'alpha':>7} {'merit':>12} "
+             f"{'penalty':>9} {'qp':>11} {'qp_ms':>7}")
+    # fixed scalings for the whole solve (keep the merit function consistent): the cost by
+    # its initial value, every constraint row by its initial Jacobian norm
+    if current is not None:
+        cost_scale = max(1.0, current.cost)
+        row_eq = 1.0 / np.maximum(1.0, np.abs(current.guards_z * scale).max(axis=1, initial=0))
+        row_in = 1.0 / np.maximum(1.0, np.abs(current.tightened_z * scale).max(axis=1, initial=0))
+    while current is not None and iteration < opts.max_iterations:
+        iteration += 1
+        Jr = current.residual_z * scale
+        H = 2.0 * Jr.T @ Jr / cost_scale
+        H += max(opts.regularization, 1e-6 * np.trace(H) / layout.n_z) * np.eye(layout.n_z)
+        g = 2.0 * Jr.T @ current.residual / cost_scale
+        A_eq = row_eq[:, None] * current.guards_z * scale
+        A_in = row_in[:, None] * current.tightened_z * scale
+        c_eq, c_in = row_eq * current.guards, row_in * current.tightened
+        viol0 = float(np.abs(c_eq).sum() + np.maximum(0.0, -c_in).sum())
+        lo, hi = (lb - z) / scale, (ub - z) / scale
+        if opts.trust_region > 0:
+            lo, hi = np.maximum(lo, -opts.trust_region), np.minimum(hi, opts.trust_region)
+        for _ in range(6):
+            sol = qp.solve(H, g, c_eq, A_eq, c_in, A_in, lo, hi, penalty, warm)
+            slack = float(sol.slack_eq.sum() + sol.slack_in.sum())
+            if not sol.ok or slack <= 1e-8 * (1 + viol0) or penalty >= 1e8:
+                break
+            penalty *= 10.0
+        if not sol.ok:
+            status, message = "failed", f"QP subproblem: {sol.status} (iteration {iteration})"
+            break
+        multipliers = np.concatenate([np.abs(sol.dual_eq), np.abs(sol.dual_in)])
+        if multipliers.size:
+            penalty = max(penalty, 1.5 * float(multipliers.max()))
+        d = sol.step
+        step = d * scale
+
+        def merit(ev):
+            viol = np.abs(row_eq * ev.guards).sum() + np.maximum(0.0, -row_in * ev.tightened).sum()
+            return ev.cost / cost_scale + penalty * float(viol)
+
+        merit0 = merit(current)
+        lin_viol = float(np.abs(c_eq + A_eq @ d).sum() + np.maximum(0.0, -(c_in + A_in @ d)).sum())
+        predicted = -(g @ d + 0.5 * d @ H @ d) + penalty * (viol0 - lin_viol)
+        alpha, accepted = 1.0, None
+        for _ in range(opts.line_search_steps):
+            try:
+                trial = evaluate(z + alpha * step, linearise=False)
+                value = merit(trial)
+                if np.isfinite(value) and value <= merit0 - opts.armijo * alpha * max(predicted,
+                                                                                      0.0):
+                    accepted = trial
+                    break
+            except (TransversalityError, FloatingPointError, np.linalg.LinAlgError):
+                pass
+            alpha *= 0.5
+        step_norm = float(np.abs(d).max()) if d.size else 0.0
+        entry = {"iteration": iteration, "cost": current.cost,
+                 "violation": current.max_violation(), "step": step_norm, "alpha": alpha,
+                 "merit": merit0, "penalty": penalty, "qp_status": sol.status,
+                 "qp_iterations": sol.iterations, "qp_time_s": sol.time_s}
+        history.append(entry)
+        if verbose:
+            _log(f"{iteration:3d} {current.cost:12.6g} {current.max_violation():10.3e} "
+                 f"{step_norm:9.2e} {alpha:7.4f} {merit0:12.6g} {penalty:9.3g} "
+                 f"{sol.status:>11} {1e3 * sol.time_s:7.2f}")
+        converged = (step_norm < opts.tolerance
+                     and current.max_violation() <= opts.constraint_tolerance)
+        if converged:
+            status, message = "solved", f"step {step_norm:.2e} and violation " \
+                                        f"{current.max_violation():.2e} below tolerance"
+            break
+        if accepted is None:
+            if current.max_violation() <= opts.constraint_tolerance and step_norm < 1e3 * opts.tolerance:
+                status, message = "solved", f"no further decrease at step {step_norm:.2e}"
+            elif slack > 1e-6 and penalty >= 1e8:
+                status, message = "infeasible", "the linearised constraints stay inconsistent " \
+                                                f"(slack {slack:.3g}) at iteration {iteration}"
+            else:
+                status, message = "failed", f"line search could not decrease the merit " \
+                                            f"function at iteration {iteration}"
+            break
+        z = accepted.z
+        warm = None
+        try:
+            current = evaluate(z, linearise=True)
+        except (TransversalityError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            status, message = "failed", f"iteration {iteration}: {exc}"
+            break
+    if current is None:
+        current = _Evaluator(problem, mode)(z, linearise=False) if status != "failed" else None
+    solve_time = time.perf_counter() - start
+    if current is None:
+        traj = simulate_plan(evaluate.model, layout, problem.x0, problem.p_nominal, z)
+        return SolveResult(status, message, problem, mode, z, float("nan"), iteration,
+                           solve_time, float("nan"), traj, [], history)
+    if status == "solved" and current.max_violation() > opts.constraint_tolerance:
+        status, message = "infeasible", f"constraint violation {current.max_violation():.3g}"
+    return SolveResult(status, message, problem, mode, z, current.cost, iteration, solve_time,
+                       current.max_violation(), current.traj, current.path, history)
