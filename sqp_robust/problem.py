@@ -51,7 +51,7 @@ class SolverOptions:
     armijo: float = 1e-4
     osqp_eps: float = 1e-3            # ADMM tolerance before polishing (exact on success)
     osqp_eps_fallback: float = 1e-5   # ADMM tolerance when polishing fails
-    osqp_max_iter: int = 20000
+    osqp_max_iter: int = 4000
     verbose: bool = False
 
 

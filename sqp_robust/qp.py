@@ -147,9 +147,11 @@ class ElasticQP:
         res = self._osqp.solve()
         iters, run_time = res.info.iter, res.info.run_time
         if res.info.status_polish != 1:
-            self._osqp.update_settings(eps_abs=self.eps_fallback, eps_rel=self.eps_fallback)
+            self._osqp.update_settings(eps_abs=self.eps_fallback, eps_rel=self.eps_fallback,
+                                       max_iter=self.max_iter)
             res = self._osqp.solve()
-            self._osqp.update_settings(eps_abs=self.eps, eps_rel=self.eps)
+            self._osqp.update_settings(eps_abs=self.eps, eps_rel=self.eps,
+                                       max_iter=self.max_iter)
             iters, run_time = iters + res.info.iter, run_time + res.info.run_time
         status = res.info.status
         # an ADMM iterate at the iteration limit is still a usable (inexact) step: the line

@@ -1,0 +1,7 @@
+"""``python -m sqp_robust`` — the same as the ``sqp-robust`` command."""
+
+import sys
+
+from sqp_robust.cli import main
+
+sys.exit(main())

@@ -1,0 +1,133 @@
+"""PNG figures with matplotlib: Fig. 2 (sensitivity predictions) and Figs. 3–5 (plans, tubes
+and Monte Carlo replays)."""
+
+from __future__ import annotations
+
+import io
+from collections import OrderedDict
+from typing import Sequence
+
+import numpy as np
+
+EXTENSION_WINDOW = 0.06   # s either side of a switch for the dashed extended branches
+PLAN_COLOURS = {"nominal": "#7b3294", "robust": "#2c7bb6", "zero_order": "#1a9641"}
+
+
+def _figure(rows: int, cols: int = 1, height: float = 2.4, width: float = 8.0):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(rows, cols, figsize=(width, height * rows), squeeze=False,
+                             sharex=True)
+    return fig, axes[:, 0]
+
+
+def _png(fig) -> bytes:
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def sensitivity_figure(data: dict) -> bytes:
+    """Fig. 2: nominal, perturbed truth, first-order (eq. 12) and extended (eq. 20)."""
+    n_state = len(data["states"])
+    fig, axes = _figure(n_state)
+    t = np.asarray(data["t"])
+    xn = np.asarray(data["x_nominal"])
+    for k, ax in enumerate(axes):
+        ax.plot(t, xn[:, k], color="k", lw=2, label="nominal")
+        for tau, ext in zip(data["switch_times"], data.get("extensions", [])):
+            for side in ("ante", "post"):       # the extended nominal branches near τ only
+                te, xe = np.asarray(ext[f"{side}_t"]), np.asarray(ext[f"{side}_x"])[:, k]
+                near = np.abs(te - tau) < EXTENSION_WINDOW
+                ax.plot(te[near], xe[near], color="0.6", ls="--", lw=1)
+        for i, pert in enumerate(data["perturbations"]):
+            lab = (lambda s: s if i == 0 else None)
+            ax.plot(t, np.asarray(pert["x_true"])[:, k], color="c", lw=2, label=lab("perturbed"))
+            ax.plot(t, np.asarray(pert["x_first_order"])[:, k], color="tab:orange", lw=1.3,
+                    label=lab("first order x_n + ΠΔp"))
+            ax.plot(t, np.asarray(pert["x_extended"])[:, k], color="tab:purple", lw=1.3, ls="-.",
+                    label=lab("extended (eq. 20)"))
+            for tau in pert["switch_times_predicted"]:
+                ax.axvline(tau, color="tab:purple", lw=0.6, ls=":")
+        for tau in data["switch_times"]:
+            ax.axvline(tau, color="k", lw=0.6, ls=":")
+        ax.set_ylabel(data["states"][k])
+    axes[0].legend(fontsize=8, loc="best")
+    axes[0].set_title(f"{data['model']}: hybrid parametric sensitivity")
+    axes[-1].set_xlabel("t [s]")
+    return _png(fig)
+
+
+def _constraint_panels(results: Sequence[dict]) -> "OrderedDict[str, list]":
+    panels: "OrderedDict[str, list]" = OrderedDict()
+    for res in results:
+        for c in res["constraints"]:
+            panels.setdefault(c["name"], [])
+    return panels
+
+
+def plan_figure(results: Sequence[dict], montecarlo: Sequence[dict] = ()) -> bytes:
+    """Figs. 3–5: inputs, constraint values with their tubes, and replayed trials (thin)."""
+    panels = _constraint_panels(results)
+    n_u = len(results[0]["modes"][0]["u"][0])
+    fig, axes = _figure(n_u + len(panels))
+    mc_by_plan = list(montecarlo) + [None] * (len(results) - len(montecarlo))
+    for res, mc in zip(results, mc_by_plan):
+        colour = PLAN_COLOURS.get(res.get("mode", "robust"), "k")
+        label = f"{res.get('mode')} (cost {res['cost']:.4g})"
+        for j in range(n_u):
+            ax = axes[j]
+            for m, mode in enumerate(res["modes"]):
+                t, u = np.asarray(mode["t"]), np.asarray(mode["u"])[:, j]
+                ax.step(t, np.append(u, u[-1]), where="post", color=colour,
+                        label=label if (m == 0 and j == 0) else None)
+            ax.set_ylabel(f"input {j}")
+        for ax, name in zip(axes[n_u:], panels):
+            for c in (c for c in res["constraints"] if c["name"] == name):
+                t, v, r = (np.asarray(c[k]) for k in ("t", "value", "radius"))
+                ax.plot(t, v, color=colour, lw=2)
+                ax.fill_between(t, v - r, v + r, color=colour, alpha=0.2, lw=0)
+            if mc is not None:
+                _draw_trials(ax, mc, name, colour)
+            ax.axhline(0.0, color="k", lw=0.6)
+            ax.set_ylabel(name)
+    for res in results:
+        for tau in res.get("switch_times", [])[1:-1]:
+            for ax in axes:
+                ax.axvline(tau, color="0.5", lw=0.5, ls=":")
+    title = results[0]["problem"]
+    if montecarlo:
+        title += "  —  " + ", ".join(f"{mc.get('failed')}/{mc.get('samples')} failed"
+                                     for mc in montecarlo)
+    axes[0].set_title(title)
+    axes[0].legend(fontsize=8, loc="best")
+    axes[-1].set_xlabel("t [s]")
+    return _png(fig)
+
+
+def _draw_trials(ax, mc: dict, name: str, colour: str) -> None:
+    modes = mc.get("trial_modes", [])
+    for trial in mc.get("trials", []):
+        for meta, rec in zip(modes, trial["modes"]):
+            if name not in rec["constraints"]:
+                continue
+            t = np.asarray(meta["t"])
+            v = np.asarray(rec["constraints"][name], dtype=float)
+            mask = np.asarray(rec["in_mode"], dtype=bool)
+            v = np.where(mask, v, np.nan)
+            ax.plot(t, v, color=colour, lw=0.3, alpha=0.5)
+
+
+def render(data: dict | Sequence[dict], montecarlo: Sequence[dict] = ()) -> bytes:
+    """The PNG for a sensitivity JSON, or for one or more solve results with their replays."""
+    if isinstance(data, dict) and data.get("kind") == "sensitivity":
+        return sensitivity_figure(data)
+    results = [data] if isinstance(data, dict) else list(data)
+    return plan_figure(results, montecarlo)

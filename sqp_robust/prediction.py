@@ -1,0 +1,108 @@
+"""First-order (eq. 12) and extended (eqs. 18–20) predictions of perturbed hybrid trajectories.
+
+The first-order prediction x̃(t) = x_n(t) + Π(t) Δp resets Π at the *nominal* switch time τ
+(Remark 1), so it is wrong between τ and the perturbed τ̄.  The extended prediction continues
+the ante-event trajectory past τ and the post-event trajectory back before τ (eqs. 18–19,
+each with its own sensitivity), and switches between the two branches at the predicted time
+τ + Δτ with Δτ from eq. 15 (eq. 20).  The truth comes from the event-driven replay
+(:func:`sqp_robust.montecarlo.replay`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sqp_robust.montecarlo import ReplayPlan, replay
+from sqp_robust.problem import Problem
+from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
+from sqp_robust.sqp import initial_guess, layout_of
+
+
+def _unique_points(a: np.ndarray) -> np.ndarray:
+    """(N, S+1, …) sub-step records → the N·S + 1 distinct points of the mode, in time order."""
+    return np.concatenate([a[:, :-1].reshape((-1,) + a.shape[2:]), a[-1:, -1]], axis=0)
+
+
+def _branch(model, mode: str, x, theta, u, p, dt: float, intervals: int, substeps: int,
+            t0: float):
+    """Simulate ``mode`` from (x, Θ) at t0 with constant input u for ``intervals`` steps of
+    ``dt`` (negative: backwards in time); returns the distinct points (x, Θ)."""
+    layout = PlanLayout((mode,), (intervals,), model.n_u, substeps)
+    z = layout.pack([np.tile(u, (intervals, 1))], [dt])
+    spec = SensitivitySpec(np.array(theta, dtype=float), np.eye(model.n_p))
+    mt = simulate_plan(model, layout, x, p, z, spec, t0=t0).modes[0]
+    return _unique_points(mt.x), _unique_points(mt.theta)
+
+
+def sensitivity_report(problem: Problem, perturbations) -> dict:
+    """Nominal trajectory with Π, first-order and extended predictions against the truth.
+
+    The plan is the problem's initial guess; its planned switches should sit on the guards
+    (their residuals are reported as ``guard_residuals``).
+    """
+    model = problem.compiled_model()
+    layout = layout_of(problem)
+    z = initial_guess(problem)
+    p_n = problem.p_nominal
+    traj = simulate_plan(model, layout, problem.x0, p_n, z,
+                         SensitivitySpec.parameters(model.n_x, model.n_p))
+    inputs, dts = layout.unpack(z)
+    S = layout.substeps
+    t = [_unique_points(mt.t) for mt in traj.modes]
+    x = [_unique_points(mt.x) for mt in traj.modes]
+    th = [_unique_points(mt.theta) for mt in traj.modes]
+    # extensions around every switch j (mode j → j+1): ante forward over mode j+1's points,
+    # post backward over mode j's points (eqs. 18–19)
+    ante, post = [], []
+    for j, sw in enumerate(traj.switches):
+        tau = t[j][-1]
+        ante.append(_branch(model, layout.modes[j], sw.x_minus, sw.theta_minus, inputs[j][-1], p_n,
+                            dts[j + 1], layout.intervals[j + 1], S, tau))
+        xb, thb = _branch(model, layout.modes[j + 1], sw.x_plus, sw.theta_plus, inputs[j + 1][0],
+                          p_n, -dts[j], layout.intervals[j], S, tau)
+        post.append((xb[::-1], thb[::-1]))
+    P = np.atleast_2d(np.asarray(perturbations, dtype=float)).reshape(-1, model.n_p)
+    truth = replay(model, ReplayPlan.from_decision(problem, layout, z), P) if len(P) else None
+    out = []
+    for b, p in enumerate(P):
+        dp = p - p_n
+        first = [xi + thi @ dp for xi, thi in zip(x, th)]
+        ext = [f.copy() for f in first]
+        for j, sw in enumerate(traj.switches):
+            tau_hat = t[j][-1] + float(sw.dtau_dtheta @ dp)
+            late = t[j] > tau_hat                       # mode j's points already past τ + Δτ
+            ext[j][late] = (post[j][0] + post[j][1] @ dp)[late]
+            early = t[j + 1] <= tau_hat                 # mode j+1's points still before it
+            ext[j + 1][early] = (ante[j][0] + ante[j][1] @ dp)[early]
+        true = [_unique_points(rec.x[b]) for rec in truth.modes]
+        err_first = np.concatenate([np.abs(f - tr) for f, tr in zip(first, true)])
+        err_ext = np.concatenate([np.abs(e - tr) for e, tr in zip(ext, true)])
+        out.append({
+            "p": p.tolist(),
+            "x_true": np.concatenate(true).tolist(),
+            "x_first_order": np.concatenate(first).tolist(),
+            "x_extended": np.concatenate(ext).tolist(),
+            "switch_times_true": truth.switch_times[b].tolist(),
+            "switch_times_predicted": [float(t[j][-1] + sw.dtau_dtheta @ dp)
+                                       for j, sw in enumerate(traj.switches)],
+            "max_error_first_order": float(err_first[:, 0].max()),
+            "max_error_extended": float(err_ext[:, 0].max()),
+            "max_error_first_order_per_state": err_first.max(axis=0).tolist(),
+            "max_error_extended_per_state": err_ext.max(axis=0).tolist(),
+        })
+    return {
+        "kind": "sensitivity",
+        "problem": problem.name, "model": model.name,
+        "states": list(model.state_names), "parameters": list(model.parameter_names),
+        "p_nominal": p_n.tolist(),
+        "t": np.concatenate(t).tolist(),
+        "mode": np.concatenate([np.full(len(ti), i) for i, ti in enumerate(t)]).tolist(),
+        "x_nominal": np.concatenate(x).tolist(),
+        "Pi": np.concatenate(th).tolist(),
+        "switch_times": [float(ti[-1]) for ti in t[:-1]],
+        "guard_residuals": [sw.guard for sw in traj.switches],
+        "extensions": [{"ante_t": t[j + 1].tolist(), "ante_x": ante[j][0].tolist(),
+                        "post_t": t[j].tolist(), "post_x": post[j][0].tolist()}
+                       for j in range(len(traj.switches))],
+        "perturbations": out,
+    }
