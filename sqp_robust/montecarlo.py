@@ -234,10 +234,11 @@ class _ModeOps:
 
 
 def _mode_ops(model: CompiledModel, plan: ReplayPlan) -> tuple[_ModeOps, ...]:
-    known = {name for name in plan.modes}
-    unknown = [f"{m}.{c}" for m, c, _ in plan.checks if m not in known]
+    unknown = [f"{m}.{c}" for m, c, _ in plan.checks
+               if m not in plan.modes or c not in model.mode(m).constraint_names]
     if unknown:
-        raise ValueError(f"checked constraints {', '.join(unknown)} are not in a planned mode")
+        raise ValueError(f"checked constraints {', '.join(unknown)} are not constraints of a "
+                         f"planned mode of model {model.name}")
     ops = []
     for i, name in enumerate(plan.modes):
         mode = model.mode(name)
@@ -254,7 +255,9 @@ def _bracket_root(phi: Callable, lo, hi, f_lo, f_hi, crossed: Callable, tol) -> 
 
     Invariant: ``crossed(f_hi)`` and not ``crossed(f_lo)``; ``phi(sel, theta)`` evaluates the
     event function of the brackets ``sel`` at ``theta``.  Iterates until hi − lo ≤ tol (per
-    bracket); a secant point outside the bracket is replaced by the midpoint.  Returns (lo, hi).
+    bracket).  Each secant point is kept at least tol/2 inside the bracket, so that once it
+    lands on the root the next one closes the bracket from the other side; a non-finite one
+    is replaced by the midpoint.  Returns (lo, hi).
     """
     lo, hi, f_lo, f_hi = (np.array(a, dtype=float) for a in (lo, hi, f_lo, f_hi))
     last = np.zeros(lo.shape, dtype=np.int8)          # +1: hi moved last, −1: lo moved last
@@ -265,8 +268,8 @@ def _bracket_root(phi: Callable, lo, hi, f_lo, f_hi, crossed: Callable, tol) -> 
         a = active
         width = hi[a] - lo[a]
         theta = lo[a] + width * f_lo[a] / (f_lo[a] - f_hi[a])
-        outside = ~((theta > lo[a]) & (theta < hi[a]))
-        theta[outside] = lo[a][outside] + 0.5 * width[outside]
+        theta = np.where(np.isfinite(theta), theta, lo[a] + 0.5 * width)
+        theta = np.clip(theta, lo[a] + 0.5 * tol[a], hi[a] - 0.5 * tol[a])
         f = phi(a, theta)
         c = crossed(f)
         up, down = a[c], a[~c]
@@ -307,7 +310,7 @@ class _ReplayState:
 
 
 def _switch(ops: Sequence[_ModeOps], st: _ReplayState, U, samples, i: int, x_minus, t):
-    """Apply the reset of the planned transition i → i+1 at time(s) t (eq. of the model)."""
+    """Switch ``samples`` from planned mode i to i+1 at time(s) t: x⁺ = T(x⁻, u⁻, p, t)."""
     if not samples.size:
         return
     st.x[samples] = ops[i].reset(x_minus, U[i], st.p[samples], t)

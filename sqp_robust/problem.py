@@ -177,14 +177,16 @@ def _integer(value: Any, where: str, minimum: int) -> int:
     return value
 
 
-def _vector(value: Any, where: str, length: int, names=None) -> np.ndarray:
+def _vector(value: Any, where: str, length: int, names=None, expected: str = "") -> np.ndarray:
+    """A list of ``length`` finite numbers; ``expected`` says who wants that length."""
     if isinstance(value, (int, float)) and not isinstance(value, bool) and length == 1:
         value = [value]
     if not isinstance(value, list):
         raise ProblemError(where, f"expected a list of {length} numbers, got {_kind(value)}")
     if len(value) != length:
         named = f" ({', '.join(names)})" if names else ""
-        raise ProblemError(where, f"has {len(value)} values; expected {length}{named}")
+        wanted = expected or f"expected {length}"
+        raise ProblemError(where, f"has {len(value)} values; {wanted}{named}")
     return np.array([_number(v, f"{where}[{i}]") for i, v in enumerate(value)])
 
 
@@ -285,13 +287,15 @@ def problem_from_dict(data: Any, source: str = "") -> Problem:
         if not any(t.source == a and t.target == b for t in model.transitions):
             raise ProblemError(f"modes[{i + 1}].name", f"model {model.name} has no transition "
                                                        f"{a} -> {b}")
-    x0 = _vector(data["x0"], "x0", model.n_x, model.state_names)
+    x0 = _vector(data["x0"], "x0", model.n_x, model.state_names,
+                 f"model {model.name} has {model.n_x} states")
     substeps = _integer(data.get("substeps", 4), "substeps", 1)
     params = data["parameters"]
     _check_keys(params, _PARAM_KEYS, "parameters", required=("delta_max",))
     p_nominal = _vector(params.get("nominal", model.nominal_parameters.tolist()),
                         "parameters.nominal", model.n_p, model.parameter_names)
-    delta = _vector(params["delta_max"], "parameters.delta_max", model.n_p, model.parameter_names)
+    delta = _vector(params["delta_max"], "parameters.delta_max", model.n_p, model.parameter_names,
+                    f"model {model.name} has {model.n_p} parameters")
     if np.any(delta < 0):
         i = int(np.nonzero(delta < 0)[0][0])
         raise ProblemError(f"parameters.delta_max[{i}]", f"must be non-negative, got {delta[i]}")

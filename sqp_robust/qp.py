@@ -135,7 +135,7 @@ class ElasticQP:
             A.data = Ax
             self._osqp = osqp.OSQP()
             self._osqp.setup(P, q, A, lower, upper, verbose=False, eps_abs=self.eps,
-                             eps_rel=self.eps, max_iter=self.max_iter, polish=True,
+                             eps_rel=self.eps, max_iter=self.max_iter, polishing=True,
                              warm_starting=True, adaptive_rho=True, scaling=10)
         else:
             self._osqp.update(q=q, l=lower, u=upper, Px=Px, Ax=Ax)
@@ -144,12 +144,12 @@ class ElasticQP:
         # ADMM to a loose tolerance, then OSQP's polish (a KKT solve on the guessed active set)
         # gives the exact solution in a fraction of the iterations; if polishing fails, the
         # ADMM iterations go on to the tight tolerance
-        res = self._osqp.solve()
+        res = self._osqp.solve(raise_error=False)
         iters, run_time = res.info.iter, res.info.run_time
         if res.info.status_polish != 1:
             self._osqp.update_settings(eps_abs=self.eps_fallback, eps_rel=self.eps_fallback,
                                        max_iter=self.max_iter)
-            res = self._osqp.solve()
+            res = self._osqp.solve(raise_error=False)
             self._osqp.update_settings(eps_abs=self.eps, eps_rel=self.eps,
                                        max_iter=self.max_iter)
             iters, run_time = iters + res.info.iter, run_time + res.info.run_time

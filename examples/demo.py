@@ -1,0 +1,51 @@
+"""`make demo`: the SLIP hopper of the paper's Table I, nominal vs robust, replayed 100 times.
+
+Writes out/slip_{nominal,robust}.json, the Monte Carlo reports, out/slip_table1.png (Figs. 3–4)
+and the bouncing-ball Fig. 2 (out/ball_fig2.png); prints a Table I-style comparison.
+"""
+
+from pathlib import Path
+
+import sqp_robust as sr
+from sqp_robust.io import dumps_json, write_bytes_atomic, write_text_atomic
+
+OUT = Path("out")
+
+
+def main() -> None:
+    OUT.mkdir(exist_ok=True)
+    problem = sr.load_problem("slip_hopper")
+    results, reports = [], []
+    for mode in ("nominal", "robust"):
+        result = sr.solve(problem, mode)
+        data = result.to_json()
+        report = sr.monte_carlo(problem, data, samples=100, sampling="ellipsoid", seed=0)
+        write_text_atomic(OUT / f"slip_{mode}.json", dumps_json(data))
+        write_text_atomic(OUT / f"slip_{mode}_mc.json", dumps_json(report))
+        results.append(result)
+        reports.append((data, report))
+    print("\nSLIP hopper, 100 ellipsoid samples (seed 0) — paper Table I: baseline 91, robust 12")
+    print(f"{'':24s}{'baseline':>12s}{'robust':>12s}")
+    labels = list(reports[0][1]["failures"])
+    for label in labels:
+        print(f"{label:24s}" + "".join(f"{rep['failures'].get(label, 0):12d}"
+                                        for _, rep in reports))
+    print(f"{'total':24s}" + "".join(f"{rep['failed']:12d}" for _, rep in reports))
+    print(f"{'cost':24s}" + "".join(f"{r.cost:12.4f}" for r in results))
+    print(f"{'status':24s}" + "".join(f"{r.status:>12s}" for r in results))
+    print(f"{'iterations':24s}" + "".join(f"{r.iterations:12d}" for r in results))
+    print(f"{'solve time [s]':24s}" + "".join(f"{r.solve_time_s:12.3f}" for r in results))
+    print(f"{'tube coverage':24s}" + "".join(f"{rep['coverage']:12.3f}" for _, rep in reports))
+    write_bytes_atomic(OUT / "slip_table1.png",
+                       sr.plotting.render([d for d, _ in reports], [m for _, m in reports]))
+    ball = sr.sensitivity_report(sr.load_problem("bouncing_ball"),
+                                 [[0.8, 0.95, -0.02], [1.2, 1.05, 0.02]])
+    write_bytes_atomic(OUT / "ball_fig2.png", sr.plotting.render(ball))
+    for pert in ball["perturbations"]:
+        print(f"ball p = {pert['p']}: max |error| first order {pert['max_error_first_order']:.4f},"
+              f" extended {pert['max_error_extended']:.4f}")
+    print(f"\nfigures: {OUT / 'slip_table1.png'}, {OUT / 'ball_fig2.png'}")
+
+
+if __name__ == "__main__":
+    main()

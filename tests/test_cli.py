@@ -1,0 +1,122 @@
+"""The command-line contract of METHOD.md: outputs, exit codes, and bad input."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+CLI = [sys.executable, "-m", "sqp_robust"]
+
+
+def run(*args, cwd=None):
+    return subprocess.run(CLI + list(args), capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_list_names_models_and_problems():
+    out = run("list")
+    assert out.returncode == 0
+    for name in ("bouncing_ball", "slip_hopper", "planar_quadruped"):
+        assert name in out.stdout
+
+
+def test_solve_writes_the_result_contract(tmp_path):
+    path = tmp_path / "r.json"
+    out = run("solve", "slip_hopper", "--mode", "nominal", "--out", str(path))
+    assert out.returncode == 0, out.stderr
+    data = json.loads(path.read_text())
+    for key in ("status", "problem", "robust", "cost", "iterations", "solve_time_s",
+                "parameters", "modes", "constraints"):
+        assert key in data
+    assert data["robust"] is False and data["status"] == "solved"
+    assert set(data["parameters"]) >= {"names", "nominal", "delta_max"}
+    for mode in data["modes"]:
+        assert len(mode["t"]) == len(mode["x"]) == len(mode["u"]) + 1
+    for c in data["constraints"]:
+        assert len(c["t"]) == len(c["value"]) == len(c["radius"]) == len(c["margin"]) == 15 * 5
+    mc_path = tmp_path / "mc.json"
+    mc = run("montecarlo", str(path), "--samples", "20", "--out", str(mc_path), "--quiet")
+    assert mc.returncode == 0, mc.stderr
+    report = json.loads(mc_path.read_text())
+    for key in ("samples", "sampling", "seed", "failures", "failed", "failure_rate",
+                "coverage", "time_s"):
+        assert key in report
+    png = tmp_path / "f.png"
+    assert run("plot", str(path), "--montecarlo", str(mc_path), "-o", str(png)).returncode == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_non_converged_solve_still_writes_its_result(tmp_path):
+    path = tmp_path / "r.json"
+    out = run("solve", "slip_hopper", "--max-iterations", "1", "--out", str(path))
+    assert out.returncode == 1
+    assert json.loads(path.read_text())["status"] == "max_iterations"
+
+
+def test_sensitivity_reports_the_fig2_comparison(tmp_path):
+    path = tmp_path / "s.json"
+    out = run("sensitivity", "bouncing_ball", "--perturb", "0.8,0.95,-0.02",
+              "--perturb", "1.2,1.05,0.02", "--out", str(path))
+    assert out.returncode == 0, out.stderr
+    data = json.loads(path.read_text())
+    assert {"t", "x_nominal", "Pi", "perturbations"} <= set(data)
+    for pert in data["perturbations"]:
+        assert {"p", "x_true", "x_first_order", "x_extended"} <= set(pert)
+        # the paper's Fig. 2 point: the extended prediction is far better near the impact
+        assert pert["max_error_extended"] <= pert["max_error_first_order"] / 5
+
+
+def _bad_problem(tmp_path, mutate):
+    from sqp_robust.problem import load_problem
+
+    data = load_problem("slip_hopper").to_json()
+    mutate(data)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(data))
+    return str(path)
+
+
+BAD_INPUTS = {
+    "missing file": (lambda tmp: ["solve", str(tmp / "nope.json")], "file not found"),
+    "invalid json": (lambda tmp: ["solve", _write(tmp, "{not json")], "not valid JSON"),
+    "unknown model": (lambda tmp: ["sensitivity", _bad_problem(
+        tmp, lambda d: d.update(model="hopper"))], "unknown model"),
+    "unknown problem": (lambda tmp: ["solve", "no_such_problem"], "no built-in problem"),
+    "perturbation length": (lambda tmp: ["sensitivity", "bouncing_ball", "--perturb", "1,1"],
+                            "expected 3"),
+    "non-finite perturbation": (lambda tmp: ["sensitivity", "bouncing_ball", "--perturb",
+                                             "1,nan,0"], "finite"),
+    "x0 length": (lambda tmp: ["solve", _bad_problem(tmp, lambda d: d.update(x0=[0.5, 0, 1]))],
+                  "x0: has 3 values; model slip_hopper has 2 states (z, zdot)"),
+    "unknown key": (lambda tmp: ["solve", _bad_problem(tmp, lambda d: d.update(substep=2))],
+                    "did you mean 'substeps'"),
+    "unknown constraint": (lambda tmp: ["solve", _bad_problem(
+        tmp, lambda d: d["constraints"][0].update(name="Fz"))], "did you mean 'F_z'"),
+    "negative N": (lambda tmp: ["solve", _bad_problem(
+        tmp, lambda d: d["modes"][0].update(intervals=-3))], "intervals: must be at least 1"),
+    "dt bounds reversed": (lambda tmp: ["solve", _bad_problem(
+        tmp, lambda d: d["modes"][1].update(dt_bounds=[0.05, 0.002]))], "exceeds upper bound"),
+    "negative delta": (lambda tmp: ["solve", _bad_problem(
+        tmp, lambda d: d["parameters"].update(delta_max=[-0.1, 10]))], "non-negative"),
+    "no transition": (lambda tmp: ["solve", _bad_problem(
+        tmp, lambda d: d["modes"].reverse())], "no transition stance -> flight"),
+}
+
+
+def _write(tmp, text):
+    path = tmp / "x.json"
+    path.write_text(text)
+    return str(path)
+
+
+@pytest.mark.parametrize("case", sorted(BAD_INPUTS))
+def test_bad_input_gives_one_clear_line_and_keeps_existing_output(tmp_path, case):
+    make_args, expected = BAD_INPUTS[case]
+    existing = tmp_path / "out.json"
+    existing.write_text("precious")
+    out = run(*make_args(tmp_path), "--out", str(existing))
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr
+    assert expected in lines[0], lines[0]
+    assert existing.read_text() == "precious"

@@ -1,0 +1,57 @@
+"""Generated code: derivatives against central finite differences, determinism, speed."""
+
+import importlib
+import time
+
+import numpy as np
+import pytest
+
+from sqp_robust.codegen import build_model, generate_source
+from sqp_robust.models import BUILTIN_MODELS
+
+EXPLICIT = ["bouncing_ball", "slip_hopper"]
+
+
+def _groups(module):
+    return sorted(name for name in dir(module)
+                  if callable(getattr(module, name)) and hasattr(module, name + "_jac")
+                  and hasattr(module, name + "_hess"))
+
+
+@pytest.mark.parametrize("name", sorted(BUILTIN_MODELS))
+def test_generated_jacobians_and_hessians_match_finite_differences(name):
+    module = importlib.import_module(f"sqp_robust.models.generated.{name}")
+    rng = np.random.default_rng(0)
+    n_args = len(module.ARGUMENTS)
+    # constraint groups of Lagrangian modes also take the contact forces λ
+    extra_arguments = {f"{m['name']}_c": len(m["forces"]) for m in module.META["modes"]}
+    for group in _groups(module):
+        f, jac, hess = (getattr(module, group + s) for s in ("", "_jac", "_hess"))
+        width = n_args + extra_arguments.get(group, 0)
+        y = rng.uniform(0.5, 1.5, size=(2, width))
+        h = 1e-6
+        J, H = jac(y), hess(y)
+        for k in range(y.shape[1]):
+            e = np.zeros(y.shape[1])
+            e[k] = h
+            np.testing.assert_allclose(J[..., k], (f(y + e) - f(y - e)) / (2 * h),
+                                       rtol=1e-6, atol=1e-6, err_msg=f"{group} d/dy{k}")
+            np.testing.assert_allclose(H[..., k], (jac(y + e) - jac(y - e)) / (2 * h),
+                                       rtol=1e-6, atol=1e-6, err_msg=f"{group}_hess d/dy{k}")
+
+
+@pytest.mark.parametrize("name", EXPLICIT)
+def test_generation_is_deterministic_and_fast(name):
+    start = time.perf_counter()
+    first = generate_source(build_model(name))
+    took = time.perf_counter() - start
+    assert generate_source(build_model(name)) == first
+    assert took < 5.0
+    assert "DO NOT EDIT BY HAND" in first and f"sqp-robust codegen {name}" in first
+
+
+def test_committed_code_is_current():
+    from sqp_robust.codegen import regenerate
+
+    for name in BUILTIN_MODELS:
+        assert regenerate(name, check=True), f"{name}: run `sqp-robust codegen {name}`"
