@@ -35,7 +35,8 @@ def main() -> None:
     print(f"{'status':24s}" + "".join(f"{r.status:>12s}" for r in results))
     print(f"{'iterations':24s}" + "".join(f"{r.iterations:12d}" for r in results))
     print(f"{'solve time [s]':24s}" + "".join(f"{r.solve_time_s:12.3f}" for r in results))
-    print(f"{'tube coverage':24s}" + "".join(f"{rep['coverage']:12.3f}" for _, rep in reports))
+    print(f"{'tube coverage':24s}" + "".join(f"{rep['coverage'] or float('nan'):12.3f}"
+                                            for _, rep in reports))
     write_bytes_atomic(OUT / "slip_table1.png",
                        sr.plotting.render([d for d, _ in reports], [m for _, m in reports]))
     ball = sr.sensitivity_report(sr.load_problem("bouncing_ball"),

@@ -149,9 +149,10 @@ def cmd_montecarlo(args) -> int:
                              seed=args.seed, progress=not args.quiet)
     except ValueError as exc:
         raise CLIError(str(exc)) from None
+    coverage = report["coverage"]
     print(f"{problem.name}: {report['failed']}/{report['samples']} failed "
-          f"({100 * report['failure_rate']:.1f} %), coverage {report['coverage']:.3f}",
-          file=sys.stderr)
+          f"({100 * report['failure_rate']:.1f} %), tube coverage "
+          f"{'n/a' if coverage is None else f'{coverage:.3f}'}", file=sys.stderr)
     _emit(report, args.out)
     return EXIT_OK
 
