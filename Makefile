@@ -26,8 +26,7 @@ repro: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
 
 bench: $(STAMP)
-	$(BIN)/python -m pip install --quiet -e '.[dev,bench]'
-	$(BIN)/python benchmarks/run.py
+	$(BIN)/python benchmarks/run.py --quadruped
 
 codegen: $(STAMP)
 	$(BIN)/sqp-robust codegen

@@ -1,0 +1,50 @@
+"""Benchmarks: solve times, iterations and Monte Carlo throughput (`make bench`).
+
+Prints a table; numbers are wall-clock on this machine (median of repeated runs).
+"""
+
+import statistics
+import sys
+import time
+
+import sqp_robust as sr
+
+
+def median_time(fn, repeats):
+    times, out = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), out
+
+
+def main(argv):
+    quadruped = "--quadruped" in argv
+    rows = []
+    problems = ["slip_hopper"] + (["planar_quadruped"] if quadruped else [])
+    for name in problems:
+        problem = sr.load_problem(name)
+        for mode in ("nominal", "robust", "zero_order"):
+            repeats = 5 if name == "slip_hopper" else 1
+            solves = [sr.solve(problem, mode) for _ in range(repeats)]
+            res = solves[-1]
+            solver_time = statistics.median(r.solve_time_s for r in solves)
+            qp_time = sum(h["qp_time_s"] for h in res.history)
+            rows.append((name, mode, res.status, res.iterations, res.cost, solver_time, qp_time))
+            data = res.to_json()
+            for samples in (100, 1000) if name == "slip_hopper" else (625,):
+                t_mc, mc = median_time(lambda: sr.monte_carlo(problem, data, samples=samples,
+                                                              seed=0, progress=False), 3)
+                print(f"montecarlo {name:16s} {mode:10s} {samples:5d} samples: "
+                      f"{mc['failed']:4d} failed, {t_mc:.3f} s "
+                      f"({samples / t_mc:,.0f} samples/s), replay {mc['time_s']:.3f} s")
+    print()
+    print(f"{'problem':16s} {'mode':10s} {'status':10s} {'iter':>5s} {'cost':>10s} "
+          f"{'solve [s]':>10s} {'QP [s]':>8s}")
+    for name, mode, status, it, cost, t, tq in rows:
+        print(f"{name:16s} {mode:10s} {status:10s} {it:5d} {cost:10.4f} {t:10.3f} {tq:8.3f}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
