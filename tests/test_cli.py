@@ -120,3 +120,14 @@ def test_bad_input_gives_one_clear_line_and_keeps_existing_output(tmp_path, case
     assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr
     assert expected in lines[0], lines[0]
     assert existing.read_text() == "precious"
+
+
+def test_infeasible_problem_reports_infeasible_and_writes_result(tmp_path):
+    def too_short_flight(d):
+        d["modes"][0]["dt_bounds"] = [0.002, 0.003]       # touchdown out of reach
+        d["modes"][0]["initial_guess"]["dt"] = 0.003
+
+    path = tmp_path / "r.json"
+    out = run("solve", _bad_problem(tmp_path, too_short_flight), "--out", str(path))
+    assert out.returncode == 1
+    assert json.loads(path.read_text())["status"] == "infeasible"

@@ -1,0 +1,38 @@
+"""Model definitions are validated on construction with errors that say what is wrong."""
+
+import pytest
+import sympy as sp
+
+from sqp_robust.model import (ExplicitDynamics, LagrangianDynamics, Mode, ModelError,
+                              Transition, make_model)
+
+x, v, u, p = sp.symbols("x v u p")
+
+
+def build(**changes):
+    spec = dict(states=[x, v], inputs=[u], parameters=[p], nominal_parameters=[1.0],
+                modes=[Mode("a", ExplicitDynamics(sp.Matrix([v, -p * u]))),
+                       Mode("b", ExplicitDynamics(sp.Matrix([v, -p])))],
+                transitions=[Transition("a", "b", guard=x, reset=sp.Matrix([x, -v]))])
+    spec.update(changes)
+    return make_model("toy", **spec)
+
+
+def test_a_valid_model_builds():
+    assert build().n_x == 2
+
+
+@pytest.mark.parametrize("changes, message", [
+    (dict(transitions=[Transition("a", "c", guard=x)]), "unknown mode 'c'"),
+    (dict(modes=[Mode("a", ExplicitDynamics(sp.Matrix([v])))]), "1 rows for 2 states"),
+    (dict(transitions=[Transition("a", "b", guard=x - sp.Symbol("q"))]),
+     "uses q, which is not a declared"),
+    (dict(transitions=[Transition("a", "b", guard=x, reset=sp.Matrix([x]))]),
+     "reset has 1 rows for 2 states"),
+    (dict(nominal_parameters=[1.0, 2.0]), "2 nominal parameter values for 1 parameters"),
+    (dict(modes=[Mode("a", LagrangianDynamics(sp.Matrix([[1]]), sp.Matrix([u])))]),
+     "Lagrangian dynamics need model coordinates"),
+])
+def test_inconsistent_models_are_rejected(changes, message):
+    with pytest.raises(ModelError, match=message):
+        build(**changes)
