@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -27,5 +28,17 @@ def write_text_atomic(path, text: str) -> None:
     write_bytes_atomic(path, text.encode("utf-8"))
 
 
+def _finite_or_null(obj):
+    """JSON has no NaN/Infinity: non-finite floats become null."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite_or_null(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_null(v) for v in obj]
+    return obj
+
+
 def dumps_json(obj) -> str:
-    return json.dumps(obj, indent=1, allow_nan=False) + "\n"
+    """Plain, strict JSON text (non-finite numbers as null)."""
+    return json.dumps(_finite_or_null(obj), indent=1, allow_nan=False) + "\n"
