@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo demo-quadruped test repro bench codegen check clean
+.PHONY: demo test repro bench codegen clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -15,18 +15,15 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/python examples/demo.py
 
-demo-quadruped: $(STAMP)
-	$(BIN)/python examples/demo_quadruped.py
-
 test: $(STAMP)
 	$(BIN)/sqp-robust codegen --check
 	$(BIN)/python -m pytest -q -m "not slow"
 
 repro: $(STAMP)
-	$(BIN)/python -m pytest -q -m slow
+	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/run.py --quadruped
+	$(BIN)/python benchmarks/run.py
 
 codegen: $(STAMP)
 	$(BIN)/sqp-robust codegen
