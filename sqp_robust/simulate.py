@@ -32,8 +32,16 @@ RK4_NODES = (0.0, 0.5, 0.5, 1.0)
 RK4_WEIGHTS = (1.0, 2.0, 2.0, 1.0)
 
 
-class TransversalityError(ArithmeticError):
+class SimulationError(ArithmeticError):
+    """The planned simulation failed numerically; the message names where."""
+
+
+class TransversalityError(SimulationError):
     """g_t + g_x fᵃ ≈ 0 at a planned switch (eq. 10): the sensitivity reset (13) is undefined."""
+
+
+class NonFiniteStateError(SimulationError):
+    """The state or its sensitivity became NaN/Inf (message: mode, interval, time)."""
 
 
 @dataclass(frozen=True)
@@ -350,6 +358,9 @@ def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
                                           t_z if tangents else None, h, h_z, S)
                 t = t + h
                 t_z = t_z + h_z
+            if not (np.all(np.isfinite(x)) and (P is None or np.all(np.isfinite(P)))):
+                raise NonFiniteStateError(f"non-finite state in mode {name}, interval {k} "
+                                          f"(t = {t:.6g})")
         modes.append(ModeTrajectory(name, i, dt, rec_t, rec_x, rec_P, rec_xz, rec_Pz, rec_tz,
                                     inputs[i].copy()))
         if i + 1 < layout.n_modes:

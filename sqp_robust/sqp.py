@@ -25,8 +25,11 @@ from sqp_robust.compiled import CompiledModel
 from sqp_robust.problem import Problem, SOLVE_MODES
 from sqp_robust.qp import ElasticQP
 from sqp_robust.simulate import (PlanLayout, PlannedTrajectory, SensitivitySpec,
-                                 TransversalityError, simulate_plan)
+                                 SimulationError, simulate_plan)
 from sqp_robust.tubes import PathConstraint, evaluate_path_constraints
+
+
+_NUMERICAL_FAILURES = (SimulationError, FloatingPointError, np.linalg.LinAlgError)
 
 
 @dataclass(frozen=True)
@@ -66,7 +69,7 @@ class SolveResult:
     iterations: int
     solve_time_s: float
     max_violation: float
-    trajectory: PlannedTrajectory
+    trajectory: Optional[PlannedTrajectory]    # None when the initial guess failed to simulate
     constraints: list[PathConstraint]
     history: list[dict] = field(default_factory=list)
 
@@ -86,13 +89,17 @@ class SolveResult:
         problem = self.problem
         inputs, dts = self.inputs_and_dts()
         modes = []
-        for mt, u, dt in zip(self.trajectory.modes, inputs, dts):
-            entry = {"name": mt.name, "dt": float(dt), "t": mt.node_times.tolist(),
-                     "x": mt.nodes.tolist(), "u": u.tolist(),
-                     "t_points": mt.t.reshape(-1).tolist(),
-                     "x_points": mt.x.reshape(-1, mt.x.shape[-1]).tolist()}
-            if mt.theta is not None:
-                entry["Pi_points"] = mt.theta.reshape((-1,) + mt.theta.shape[2:]).tolist()
+        starts = layout_of(problem).switch_times(dts)
+        for i, (u, dt) in enumerate(zip(inputs, dts)):
+            entry = {"name": problem.modes[i].name, "dt": float(dt), "u": u.tolist(),
+                     "t": (starts[i] + dt * np.arange(len(u) + 1)).tolist()}
+            if self.trajectory is not None:
+                mt = self.trajectory.modes[i]
+                entry.update(t=mt.node_times.tolist(), x=mt.nodes.tolist(),
+                             t_points=mt.t.reshape(-1).tolist(),
+                             x_points=mt.x.reshape(-1, mt.x.shape[-1]).tolist())
+                if mt.theta is not None:
+                    entry["Pi_points"] = mt.theta.reshape((-1,) + mt.theta.shape[2:]).tolist()
             modes.append(entry)
         constraints = [{"name": c.name, "mode": c.mode, "t": c.t.tolist(),
                         "value": c.value.tolist(), "radius": c.radius.tolist(),
@@ -197,6 +204,11 @@ class _Evaluator:
         self.spec = SensitivitySpec.parameters(self.model.n_x, self.model.n_p)
 
     def __call__(self, z: np.ndarray, linearise: bool) -> Evaluated:
+        # non-finite values are detected and reported by the simulation itself
+        with np.errstate(all="ignore"):
+            return self._evaluate(z, linearise)
+
+    def _evaluate(self, z: np.ndarray, linearise: bool) -> Evaluated:
         problem, mode = self.problem, self.mode
         tangents = linearise
         traj = simulate_plan(self.model, self.layout, problem.x0, problem.p_nominal, z,
@@ -270,7 +282,7 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
     warm = None
     try:
         current = evaluate(z, linearise=True)
-    except (TransversalityError, FloatingPointError, np.linalg.LinAlgError) as exc:
+    except _NUMERICAL_FAILURES as exc:
         current = None
         status, message = "failed", f"initial guess: {exc}"
     if verbose and current is not None:
@@ -326,7 +338,7 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
                                                                                       0.0):
                     accepted = trial
                     break
-            except (TransversalityError, FloatingPointError, np.linalg.LinAlgError):
+            except _NUMERICAL_FAILURES:
                 pass
             alpha *= 0.5
         step_norm = float(np.abs(d).max()) if d.size else 0.0
@@ -359,17 +371,15 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
         warm = None
         try:
             current = evaluate(z, linearise=True)
-        except (TransversalityError, FloatingPointError, np.linalg.LinAlgError) as exc:
+        except _NUMERICAL_FAILURES as exc:
             status, message = "failed", f"iteration {iteration}: {exc}"
             break
-    if current is None:
-        current = _Evaluator(problem, mode)(z, linearise=False) if status != "failed" else None
     solve_time = time.perf_counter() - start
-    if current is None:
-        traj = simulate_plan(evaluate.model, layout, problem.x0, problem.p_nominal, z)
+    if current is None:      # the initial guess itself could not be simulated
         return SolveResult(status, message, problem, mode, z, float("nan"), iteration,
-                           solve_time, float("nan"), traj, [], history)
+                           solve_time, float("nan"), None, [], history)
     if status == "solved" and current.max_violation() > opts.constraint_tolerance:
         status, message = "infeasible", f"constraint violation {current.max_violation():.3g}"
-    return SolveResult(status, message, problem, mode, z, current.cost, iteration, solve_time,
-                       current.max_violation(), current.traj, current.path, history)
+    # the last iterate that was evaluated successfully
+    return SolveResult(status, message, problem, mode, current.z, current.cost, iteration,
+                       solve_time, current.max_violation(), current.traj, current.path, history)
