@@ -1,14 +1,19 @@
 """Problem files: a plain-JSON description of one robust planning problem, validated.
 
-The format is documented in ``docs/problem-format.md``.  Loading never executes anything from
-the file: every value is checked for type, length, finiteness and range, and every error names
-the field (``ProblemError.field``) and says what was expected.
+The format is documented in ``docs/problem-format.md``; the checks in ``docs/hardening.md``.
+Loading never executes anything from the file: every value is checked for type, length,
+finiteness and range, and every error names the field (``ProblemError.field``) and says what
+was expected, in one line (``x0: has 3 values; model slip_hopper has 2 states (z, zdot)``).
+
+A problem normally names a built-in model.  A model of the user's own (a Python model file,
+:func:`sqp_robust.usermodel.load_model_file`) is passed as ``model=`` to :func:`load_problem`
+or :func:`problem_from_dict`; the Problem then carries it in ``model_override`` (not
+serialised: ``to_json`` still writes only the model's name).
 """
 
 from __future__ import annotations
 
 import difflib
-import json
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -17,15 +22,25 @@ from typing import Any, Optional
 import numpy as np
 
 from sqp_robust.compiled import CompiledModel, load_model
+from sqp_robust.io import MAX_PROBLEM_BYTES, JSONInputError, read_json
 from sqp_robust.models import UnknownModelError
+
 
 def _problem_dir() -> Path:
     """Built-in problems are the JSON files of ``examples/`` (installed as sqp_robust.examples)."""
     import sqp_robust.examples as examples
 
     return Path(examples.__file__).parent
+
+
 TUBE_NORMS = ("ellipsoid", "box")
 SOLVE_MODES = ("nominal", "robust", "zero_order")
+
+# sanity limits (docs/hardening.md): far above any real problem, low enough that a typo
+# (an extra digit) is an error rather than an hour of swapping
+MAX_INTERVALS = 100_000
+MAX_SUBSTEPS = 1_000
+MAX_PLAN_BYTES = 2 * 2 ** 30      # estimated memory of the second-order sensitivities ∂Θ/∂z
 
 
 class ProblemError(ValueError):
@@ -34,6 +49,7 @@ class ProblemError(ValueError):
     def __init__(self, field: str, message: str):
         super().__init__(f"{field}: {message}" if field else message)
         self.field = field
+        self.detail = message
 
 
 @dataclass(frozen=True)
@@ -53,6 +69,17 @@ class SolverOptions:
     osqp_eps_fallback: float = 1e-5   # ADMM tolerance when polishing fails
     osqp_max_iter: int = 4000
     verbose: bool = False
+
+
+# (lower bound, lower bound inclusive?, upper bound) of the numeric solver options
+_SOLVER_RANGES = {
+    "max_iterations": (1, True, None), "line_search_steps": (1, True, None),
+    "osqp_max_iter": (1, True, None),
+    "tolerance": (0.0, False, None), "constraint_tolerance": (0.0, False, None),
+    "regularization": (0.0, True, None), "penalty": (0.0, False, None),
+    "trust_region": (0.0, True, None), "armijo": (0.0, False, 1.0),
+    "osqp_eps": (0.0, False, None), "osqp_eps_fallback": (0.0, False, None),
+}
 
 
 @dataclass(frozen=True)
@@ -81,7 +108,12 @@ class ConstraintSpec:
 
 @dataclass(frozen=True)
 class Problem:
-    """A validated planning problem (see ``docs/problem-format.md``)."""
+    """A validated planning problem (see ``docs/problem-format.md``).
+
+    ``model_override`` is a compiled model of the user's own (``--model-file``); when set,
+    :meth:`compiled_model` returns it instead of the built-in model named ``model``.  It is
+    not serialised and not compared.
+    """
 
     name: str
     model: str
@@ -97,12 +129,15 @@ class Problem:
     missed_contact_failure: str = "missed_touchdown"
     solver: SolverOptions = field(default_factory=SolverOptions)
     description: str = ""
+    model_override: Optional[CompiledModel] = field(default=None, compare=False, repr=False)
 
     @property
     def mode_names(self) -> tuple[str, ...]:
         return tuple(m.name for m in self.modes)
 
     def compiled_model(self) -> CompiledModel:
+        if self.model_override is not None:
+            return self.model_override
         return load_model(self.model)
 
     def with_solver(self, **changes) -> "Problem":
@@ -142,102 +177,230 @@ _TERMINAL_KEYS = {"weights", "target"}
 _CONSTRAINT_KEYS = {"mode", "name", "robust", "failure"}
 
 
-def _check_keys(obj: dict, allowed: set, where: str, required=()) -> None:
+def _short(text: str, limit: int = 40) -> str:
+    return text if len(text) <= limit else text[:limit] + "…"
+
+
+def _key_path(where: str, key: str) -> str:
+    """``where.key`` (or ``where["odd key"]`` for keys that are not plain names)."""
+    if isinstance(key, str) and key.isidentifier():
+        return f"{where}.{key}" if where else key
+    return f"{where or 'problem'}[{_short(str(key))!r}]"
+
+
+def _number_text(value) -> str:
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "NaN"
+        if math.isinf(value):
+            return "Infinity" if value > 0 else "-Infinity"
+        return repr(value)
+    text = str(value)
+    return text if len(text) <= 20 else f"an integer of {len(text.lstrip('-'))} digits"
+
+
+def _kind(value: Any) -> str:
+    """What a JSON value is, for messages: ``a string ('abc')``, ``the number 1.5``, …"""
+    if isinstance(value, bool):
+        return f"a boolean ({'true' if value else 'false'})"
+    if value is None:
+        return "null"
+    if isinstance(value, (int, float)):
+        return f"the number {_number_text(value)}"
+    if isinstance(value, str):
+        return f"a string ({_short(value, 30)!r})"
+    if isinstance(value, dict):
+        return "an object"
+    if isinstance(value, list):
+        return f"a list of {len(value)} item{'s' if len(value) != 1 else ''}"
+    return type(value).__name__
+
+
+def _check_keys(obj: Any, allowed: set, where: str, required=()) -> None:
     if not isinstance(obj, dict):
         raise ProblemError(where or "problem", f"expected a JSON object, got {_kind(obj)}")
     for key in obj:
         if key not in allowed:
-            near = difflib.get_close_matches(key, sorted(allowed), n=1)
+            near = difflib.get_close_matches(str(key), sorted(allowed), n=1)
             hint = f" (did you mean {near[0]!r}?)" if near else \
                 f" (allowed: {', '.join(sorted(allowed))})"
-            raise ProblemError(f"{where}.{key}" if where else key, f"unknown key{hint}")
+            raise ProblemError(_key_path(where, key), f"unknown key{hint}")
     for key in required:
         if key not in obj:
-            raise ProblemError(f"{where}.{key}" if where else key, "is required")
-
-
-def _kind(value: Any) -> str:
-    return {dict: "an object", list: "a list", str: "a string", bool: "a boolean",
-            type(None): "null"}.get(type(value), type(value).__name__)
+            raise ProblemError(_key_path(where, key), "is required")
 
 
 def _number(value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ProblemError(where, f"expected a number, got {_kind(value)}")
-    if not math.isfinite(value):
-        raise ProblemError(where, f"must be finite, got {value}")
-    return float(value)
+    try:
+        number = float(value)
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number):
+        extra = " (NaN and Infinity are not JSON numbers)" if isinstance(value, float) and \
+            not math.isfinite(value) else ""
+        raise ProblemError(where, f"must be a finite number, got {_number_text(value)}{extra}")
+    return number
 
 
-def _integer(value: Any, where: str, minimum: int) -> int:
+def _integer(value: Any, where: str, minimum: int, maximum: Optional[int] = None) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise ProblemError(where, f"expected an integer, got {_kind(value)}")
+        hint = " (write it without a decimal point or exponent)" if \
+            isinstance(value, float) and math.isfinite(value) and value == int(value) else ""
+        raise ProblemError(where, f"expected an integer, got {_kind(value)}{hint}")
     if value < minimum:
-        raise ProblemError(where, f"must be at least {minimum}, got {value}")
+        raise ProblemError(where, f"must be at least {minimum}, got {_number_text(value)}")
+    if maximum is not None and value > maximum:
+        raise ProblemError(where, f"must be at most {maximum}, got {_number_text(value)}")
     return value
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
 
 
 def _vector(value: Any, where: str, length: int, names=None, expected: str = "") -> np.ndarray:
     """A list of ``length`` finite numbers; ``expected`` says who wants that length."""
+    named = f" ({', '.join(names)})" if names else ""
     if isinstance(value, (int, float)) and not isinstance(value, bool) and length == 1:
         value = [value]
     if not isinstance(value, list):
-        raise ProblemError(where, f"expected a list of {length} numbers, got {_kind(value)}")
+        raise ProblemError(where, f"expected a list of {_plural(length, 'number')}{named}, "
+                                  f"got {_kind(value)}")
     if len(value) != length:
-        named = f" ({', '.join(names)})" if names else ""
         wanted = expected or f"expected {length}"
-        raise ProblemError(where, f"has {len(value)} values; {wanted}{named}")
-    return np.array([_number(v, f"{where}[{i}]") for i, v in enumerate(value)])
+        raise ProblemError(where, f"has {_plural(len(value), 'value')}; {wanted}{named}")
+    return np.array([_number(v, f"{where}[{i}]") for i, v in enumerate(value)], dtype=float)
+
+
+def _bounds(value: Any, where: str, length: int, names, expected: str, sign: int) -> np.ndarray:
+    """Input bounds: absent, or a list whose entries are numbers or null (unbounded).
+
+    An unbounded entry is also accepted as the float −∞ (lower) / +∞ (upper): that is what
+    :meth:`Problem.to_json` holds, and JSON output writes it as null.
+    """
+    unbounded = sign * np.inf
+    if value is None:
+        return np.full(length, unbounded)
+    if not isinstance(value, list):
+        return _vector(value, where, length, names, expected)
+    free = [v is None or (isinstance(v, float) and v == unbounded) for v in value]
+    out = _vector([0.0 if f else v for f, v in zip(free, value)], where, length, names, expected)
+    out[np.array(free, dtype=bool)] = unbounded
+    return out
 
 
 def _string(value: Any, where: str) -> str:
     if not isinstance(value, str) or not value:
-        raise ProblemError(where, f"expected a non-empty string, got {_kind(value)}")
+        what = "an empty string" if value == "" else _kind(value)
+        raise ProblemError(where, f"expected a non-empty string, got {what}")
     return value
 
 
-def _parse_mode(entry: dict, i: int, model: CompiledModel) -> ModeSpec:
+def _list(value: Any, where: str, what: str) -> list:
+    if not isinstance(value, list):
+        raise ProblemError(where, f"expected a list of {what}, got {_kind(value)}")
+    return value
+
+
+def _suggest(name: str, known) -> str:
+    near = difflib.get_close_matches(name, list(known), n=1)
+    return f" (did you mean {near[0]!r}?)" if near else ""
+
+
+def available_qp_solvers() -> tuple[str, ...]:
+    """``osqp`` (built in) and every installed ``qpsolvers`` backend."""
+    try:
+        import qpsolvers
+        extra = tuple(s for s in qpsolvers.available_solvers if s != "osqp")
+    except Exception:  # noqa: BLE001 - qpsolvers missing or broken: only osqp
+        extra = ()
+    return ("osqp",) + extra
+
+
+def check_qp_solver(name: str, where: str = "solver.qp_solver") -> str:
+    if name == "osqp":
+        return name
+    available = available_qp_solvers()
+    if name not in available:
+        raise ProblemError(where, f"unknown or uninstalled QP solver {_short(name)!r}"
+                                  f"{_suggest(name, available)}; available: "
+                                  f"{', '.join(available)}")
+    return name
+
+
+def _model_counts(model: CompiledModel, kind: str) -> str:
+    n = {"state": model.n_x, "parameter": model.n_p, "input": model.n_u}[kind]
+    return f"model {model.name} has {_plural(n, kind)}"
+
+
+def _parse_mode(entry: Any, i: int, model: CompiledModel) -> ModeSpec:
     where = f"modes[{i}]"
     _check_keys(entry, _MODE_KEYS, where, required=("name", "intervals", "initial_guess"))
     name = _string(entry["name"], f"{where}.name")
     names = [m.name for m in model.modes]
     if name not in names:
-        raise ProblemError(f"{where}.name", f"unknown mode {name!r}; model {model.name} has "
+        raise ProblemError(f"{where}.name", f"unknown mode {_short(name)!r}"
+                                            f"{_suggest(name, names)}; model {model.name} has "
                                             f"modes {', '.join(names)}")
-    N = _integer(entry["intervals"], f"{where}.intervals", 1)
+    N = _integer(entry["intervals"], f"{where}.intervals", 1, MAX_INTERVALS)
     n_u, unames = model.n_u, model.input_names
-    bounds = _vector(entry.get("dt_bounds", [0.002, 0.05]), f"{where}.dt_bounds", 2)
+    inputs = _model_counts(model, "input")
+    bounds = _vector(entry.get("dt_bounds", [0.002, 0.05]), f"{where}.dt_bounds", 2,
+                     expected="expected 2 ([lower, upper] in seconds)")
     if bounds[0] <= 0:
         raise ProblemError(f"{where}.dt_bounds", f"lower bound must be positive, got {bounds[0]}")
     if bounds[0] > bounds[1]:
         raise ProblemError(f"{where}.dt_bounds", f"lower bound {bounds[0]} exceeds upper bound "
                                                  f"{bounds[1]}")
-    u_lo = _vector(entry["input_lower"], f"{where}.input_lower", n_u, unames) \
-        if "input_lower" in entry else np.full(n_u, -np.inf)
-    u_hi = _vector(entry.get("input_upper"), f"{where}.input_upper", n_u, unames) \
-        if "input_upper" in entry else np.full(n_u, np.inf)
+    u_lo = _bounds(entry.get("input_lower"), f"{where}.input_lower", n_u, unames, inputs, -1)
+    u_hi = _bounds(entry.get("input_upper"), f"{where}.input_upper", n_u, unames, inputs, +1)
     bad = np.nonzero(u_lo > u_hi)[0]
     if bad.size:
+        j = int(bad[0])
         raise ProblemError(f"{where}.input_lower", f"exceeds input_upper for input "
-                                                   f"{unames[bad[0]]}")
+                                                   f"{unames[j]} ({u_lo[j]} > {u_hi[j]})")
     weights = _vector(entry.get("input_weights", [0.0] * n_u), f"{where}.input_weights", n_u,
-                      unames)
+                      unames, inputs)
     if np.any(weights < 0):
-        raise ProblemError(f"{where}.input_weights", "must be non-negative")
+        j = int(np.nonzero(weights < 0)[0][0])
+        raise ProblemError(f"{where}.input_weights[{j}]", f"must be non-negative, got "
+                                                          f"{weights[j]}")
     guess = entry["initial_guess"]
-    _check_keys(guess, _GUESS_KEYS, f"{where}.initial_guess", required=("u", "dt"))
+    gwhere = f"{where}.initial_guess"
+    _check_keys(guess, _GUESS_KEYS, gwhere, required=("u", "dt"))
     gu = guess["u"]
-    if isinstance(gu, list) and gu and isinstance(gu[0], list):
+    if isinstance(gu, list) and gu and all(isinstance(row, list) for row in gu):
         if len(gu) != N:
-            raise ProblemError(f"{where}.initial_guess.u", f"has {len(gu)} rows; expected "
-                                                           f"{N} (one per interval)")
-        guess_u = np.array([_vector(row, f"{where}.initial_guess.u[{k}]", n_u, unames)
-                            for k, row in enumerate(gu)])
+            raise ProblemError(f"{gwhere}.u", f"has {_plural(len(gu), 'row')}; expected {N} "
+                                              f"(one per interval of mode {name})")
+        guess_u = np.array([_vector(row, f"{gwhere}.u[{k}]", n_u, unames, inputs)
+                            for k, row in enumerate(gu)]).reshape(N, n_u)
+    elif isinstance(gu, list) and any(isinstance(row, list) for row in gu):
+        k = next(k for k, row in enumerate(gu) if not isinstance(row, list))
+        raise ProblemError(f"{gwhere}.u[{k}]", f"expected a list of {_plural(n_u, 'number')} "
+                                               f"(one row per interval), got {_kind(gu[k])}")
     else:
-        guess_u = np.tile(_vector(gu, f"{where}.initial_guess.u", n_u, unames), (N, 1))
-    guess_dt = _number(guess["dt"], f"{where}.initial_guess.dt")
+        if isinstance(gu, list) and len(gu) != n_u:
+            raise ProblemError(f"{gwhere}.u", f"has {_plural(len(gu), 'value')}; expected one "
+                                              f"input vector of {n_u} ({', '.join(unames)}) or "
+                                              f"{N} rows of {n_u} (one per interval)")
+        guess_u = np.tile(_vector(gu, f"{gwhere}.u", n_u, unames, inputs), (N, 1))
+    low = np.nonzero(guess_u < u_lo)
+    high = np.nonzero(guess_u > u_hi)
+    for (rows, cols), side, bound in ((low, "below input_lower", u_lo),
+                                      (high, "above input_upper", u_hi)):
+        if rows.size:
+            k, j = int(rows[0]), int(cols[0])
+            raise ProblemError(f"{gwhere}.u", f"{guess_u[k, j]} for input {unames[j]} "
+                                              f"(interval {k}) is {side} {bound[j]}")
+    guess_dt = _number(guess["dt"], f"{gwhere}.dt")
     if guess_dt <= 0:
-        raise ProblemError(f"{where}.initial_guess.dt", f"must be positive, got {guess_dt}")
+        raise ProblemError(f"{gwhere}.dt", f"must be positive, got {guess_dt}")
+    if not bounds[0] <= guess_dt <= bounds[1]:
+        raise ProblemError(f"{gwhere}.dt", f"{guess_dt} is outside dt_bounds "
+                                           f"[{bounds[0]}, {bounds[1]}]")
     return ModeSpec(name, N, (float(bounds[0]), float(bounds[1])), u_lo, u_hi, weights,
                     guess_u, guess_dt)
 
@@ -249,83 +412,130 @@ def _parse_solver(obj: Any) -> SolverOptions:
     for key, val in obj.items():
         default = fields[key].default
         where = f"solver.{key}"
+        low, inclusive, high = _SOLVER_RANGES.get(key, (None, True, None))
         if isinstance(default, bool):
             if not isinstance(val, bool):
                 raise ProblemError(where, f"expected true or false, got {_kind(val)}")
             values[key] = val
         elif isinstance(default, int):
-            values[key] = _integer(val, where, 1)
+            values[key] = _integer(val, where, low)
         elif isinstance(default, float):
             number = _number(val, where)
-            if number < 0:
-                raise ProblemError(where, f"must be non-negative, got {number}")
+            if (number < low) if inclusive else (number <= low):
+                raise ProblemError(where, f"must be {'non-negative' if inclusive else 'positive'}"
+                                          f", got {number}")
+            if high is not None and number >= high:
+                raise ProblemError(where, f"must be below {high}, got {number}")
             values[key] = number
         else:
-            values[key] = _string(val, where)
+            values[key] = check_qp_solver(_string(val, where), where)
     return SolverOptions(**values)
 
 
-def problem_from_dict(data: Any, source: str = "") -> Problem:
-    """Validate a parsed problem file; raises :class:`ProblemError` naming the field."""
+def _resolve_model(name: str, model: Optional[CompiledModel], origin: str) -> CompiledModel:
+    if model is not None:
+        if name != model.name:
+            raise ProblemError("model", f"the problem is for model {_short(name)!r} but {origin} "
+                                        f"defines model {model.name!r}")
+        return model
+    try:
+        return load_model(name)
+    except UnknownModelError:
+        from sqp_robust.models import BUILTIN_MODELS
+
+        raise ProblemError("model", f"unknown model {_short(name)!r}"
+                                    f"{_suggest(name, BUILTIN_MODELS)}; built-in models: "
+                                    f"{', '.join(sorted(BUILTIN_MODELS))} (a model of your own "
+                                    "needs --model-file PATH)") from None
+
+
+def _check_plan_size(modes, substeps: int, model: CompiledModel) -> None:
+    """Refuse plans whose second-order sensitivities would not fit in memory."""
+    intervals = sum(m.intervals for m in modes)
+    points = intervals * (substeps + 1)
+    n_z = intervals * model.n_u + len(modes)
+    estimate = 8 * points * model.n_x * max(model.n_p, 1) * n_z
+    if estimate > MAX_PLAN_BYTES:
+        raise ProblemError("modes", f"the plan is too large: {intervals} intervals × "
+                                    f"{substeps} substeps need about {estimate / 2 ** 30:.0f} GiB "
+                                    f"for the second-order sensitivities (limit "
+                                    f"{MAX_PLAN_BYTES / 2 ** 30:.0f} GiB); use fewer intervals "
+                                    "or substeps")
+
+
+def problem_from_dict(data: Any, source: str = "", model: Optional[CompiledModel] = None,
+                      model_origin: str = "the given model") -> Problem:
+    """Validate a parsed problem file; raises :class:`ProblemError` naming the field.
+
+    ``model``: a compiled model of the user's own (its name must equal the file's ``model``);
+    the returned Problem carries it as ``model_override``.
+    """
     _check_keys(data, _TOP_KEYS, "", required=("model", "modes", "x0", "parameters",
                                                 "constraints"))
     model_name = _string(data["model"], "model")
-    try:
-        model = load_model(model_name)
-    except UnknownModelError as exc:
-        raise ProblemError("model", str(exc)) from None
+    compiled = _resolve_model(model_name, model, model_origin)
     name = _string(data.get("name", model_name), "name")
     description = data.get("description", "")
     if not isinstance(description, str):
         raise ProblemError("description", f"expected a string, got {_kind(description)}")
     modes_raw = data["modes"]
     if not isinstance(modes_raw, list) or not modes_raw:
-        raise ProblemError("modes", "expected a non-empty list of mode objects")
-    modes = tuple(_parse_mode(m, i, model) for i, m in enumerate(modes_raw))
+        got = "an empty list" if modes_raw == [] else _kind(modes_raw)
+        raise ProblemError("modes", f"expected a non-empty list of mode objects, got {got}")
+    modes = tuple(_parse_mode(m, i, compiled) for i, m in enumerate(modes_raw))
     for i in range(len(modes) - 1):
         a, b = modes[i].name, modes[i + 1].name
-        if not any(t.source == a and t.target == b for t in model.transitions):
-            raise ProblemError(f"modes[{i + 1}].name", f"model {model.name} has no transition "
-                                                       f"{a} -> {b}")
-    x0 = _vector(data["x0"], "x0", model.n_x, model.state_names,
-                 f"model {model.name} has {model.n_x} states")
-    substeps = _integer(data.get("substeps", 4), "substeps", 1)
+        if not any(t.source == a and t.target == b for t in compiled.transitions):
+            out = [f"{t.source} -> {t.target}" for t in compiled.transitions if t.source == a]
+            has = f"; from {a} it has {', '.join(out)}" if out else \
+                f"; mode {a} has no outgoing transition"
+            raise ProblemError(f"modes[{i + 1}].name", f"model {compiled.name} has no transition "
+                                                       f"{a} -> {b}{has}")
+    x0 = _vector(data["x0"], "x0", compiled.n_x, compiled.state_names,
+                 _model_counts(compiled, "state"))
+    substeps = _integer(data.get("substeps", 4), "substeps", 1, MAX_SUBSTEPS)
+    _check_plan_size(modes, substeps, compiled)
     params = data["parameters"]
     _check_keys(params, _PARAM_KEYS, "parameters", required=("delta_max",))
-    p_nominal = _vector(params.get("nominal", model.nominal_parameters.tolist()),
-                        "parameters.nominal", model.n_p, model.parameter_names)
-    delta = _vector(params["delta_max"], "parameters.delta_max", model.n_p, model.parameter_names,
-                    f"model {model.name} has {model.n_p} parameters")
+    p_counts = _model_counts(compiled, "parameter")
+    p_nominal = _vector(params.get("nominal", compiled.nominal_parameters.tolist()),
+                        "parameters.nominal", compiled.n_p, compiled.parameter_names, p_counts)
+    delta = _vector(params["delta_max"], "parameters.delta_max", compiled.n_p,
+                    compiled.parameter_names, p_counts)
     if np.any(delta < 0):
         i = int(np.nonzero(delta < 0)[0][0])
         raise ProblemError(f"parameters.delta_max[{i}]", f"must be non-negative, got {delta[i]}")
     terminal = data.get("terminal_cost", {})
     _check_keys(terminal, _TERMINAL_KEYS, "terminal_cost")
-    tw = _vector(terminal.get("weights", [0.0] * model.n_x), "terminal_cost.weights", model.n_x,
-                 model.state_names)
+    x_counts = _model_counts(compiled, "state")
+    tw = _vector(terminal.get("weights", [0.0] * compiled.n_x), "terminal_cost.weights",
+                 compiled.n_x, compiled.state_names, x_counts)
     if np.any(tw < 0):
-        raise ProblemError("terminal_cost.weights", "must be non-negative")
-    tt = _vector(terminal.get("target", [0.0] * model.n_x), "terminal_cost.target", model.n_x,
-                 model.state_names)
-    cons_raw = data["constraints"]
-    if not isinstance(cons_raw, list):
-        raise ProblemError("constraints", f"expected a list, got {_kind(cons_raw)}")
+        i = int(np.nonzero(tw < 0)[0][0])
+        raise ProblemError(f"terminal_cost.weights[{i}]", f"must be non-negative, got {tw[i]}")
+    tt = _vector(terminal.get("target", [0.0] * compiled.n_x), "terminal_cost.target",
+                 compiled.n_x, compiled.state_names, x_counts)
+    cons_raw = _list(data["constraints"], "constraints", "constraint objects")
     constraints, seen = [], set()
-    planned = set(m.name for m in modes)
+    planned = [m.name for m in modes]
+    model_modes = [m.name for m in compiled.modes]
     for j, c in enumerate(cons_raw):
         where = f"constraints[{j}]"
         _check_keys(c, _CONSTRAINT_KEYS, where, required=("mode", "name"))
         mode = _string(c["mode"], f"{where}.mode")
+        if mode not in model_modes:
+            raise ProblemError(f"{where}.mode", f"unknown mode {_short(mode)!r}"
+                                                f"{_suggest(mode, planned)}; the planned modes "
+                                                f"are {', '.join(dict.fromkeys(planned))}")
         if mode not in planned:
             raise ProblemError(f"{where}.mode", f"mode {mode!r} is not in the planned sequence "
-                                                f"({', '.join(m.name for m in modes)})")
+                                                f"({', '.join(planned)})")
         cname = _string(c["name"], f"{where}.name")
-        known = model.mode(mode).constraint_names
+        known = compiled.mode(mode).constraint_names
         if cname not in known:
-            near = difflib.get_close_matches(cname, known, n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else ""
-            raise ProblemError(f"{where}.name", f"mode {mode} of model {model.name} has no "
-                                                f"constraint {cname!r}{hint}; it has "
+            raise ProblemError(f"{where}.name", f"mode {mode} of model {compiled.name} has no "
+                                                f"constraint {_short(cname)!r}"
+                                                f"{_suggest(cname, known)}; it has "
                                                 f"{', '.join(known) or 'none'}")
         robust = c.get("robust", True)
         if not isinstance(robust, bool):
@@ -338,39 +548,45 @@ def problem_from_dict(data: Any, source: str = "") -> Problem:
         seen.add((mode, cname))
         constraints.append(ConstraintSpec(mode, cname, robust, failure))
     tube = data.get("tube", "ellipsoid")
-    if tube not in TUBE_NORMS:
-        raise ProblemError("tube", f"expected one of {', '.join(TUBE_NORMS)}, got {tube!r}")
+    if not isinstance(tube, str) or tube not in TUBE_NORMS:
+        shown = repr(_short(tube)) if isinstance(tube, str) else _kind(tube)
+        raise ProblemError("tube", f"expected one of {', '.join(map(repr, TUBE_NORMS))}, got "
+                                   f"{shown}")
     missed = _string(data.get("missed_contact_failure", "missed_touchdown"),
                      "missed_contact_failure")
     solver = _parse_solver(data.get("solver", {}))
     return Problem(name, model_name, modes, x0, p_nominal, delta, tw, tt, tuple(constraints),
-                   substeps, tube, missed, solver, description)
+                   substeps, tube, missed, solver, description, model_override=model)
 
 
 def builtin_problems() -> list[str]:
     return sorted(p.stem for p in _problem_dir().glob("*.json"))
 
 
-def load_problem(source) -> Problem:
-    """A problem from a JSON file path, or a built-in problem name (``sqp-robust list``)."""
+def load_problem(source, model: Optional[CompiledModel] = None,
+                 model_origin: str = "the given model") -> Problem:
+    """A problem from a JSON file path, or a built-in problem name (``sqp-robust list``).
+
+    ``model``: a compiled model of the user's own, used instead of a built-in one (see
+    :func:`problem_from_dict`).
+    """
     if isinstance(source, Problem):
+        if model is not None and source.model_override is not model:
+            _resolve_model(source.model, model, model_origin)
+            return replace(source, model_override=model)
         return source
     if isinstance(source, dict):
-        return problem_from_dict(source)
+        return problem_from_dict(source, model=model, model_origin=model_origin)
     text_source = str(source)
     path = Path(text_source)
     if not path.suffix and not path.exists():
         if text_source not in builtin_problems():
-            raise ProblemError("problem", f"no file {text_source!r} and no built-in problem of "
-                                          f"that name (built-in: {', '.join(builtin_problems())})")
+            raise ProblemError("problem", f"no file {_short(text_source, 80)!r} and no built-in "
+                                          f"problem of that name{_suggest(text_source, builtin_problems())}"
+                                          f" (built-in: {', '.join(builtin_problems())})")
         path = _problem_dir() / f"{text_source}.json"
-    if not path.is_file():
-        raise ProblemError("problem", f"file not found: {text_source}")
     try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ProblemError("problem", f"{text_source} is not valid JSON: {exc.msg} at line "
-                                      f"{exc.lineno} column {exc.colno}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ProblemError("problem", f"cannot read {text_source}: {exc}") from None
-    return problem_from_dict(data, str(path))
+        data = read_json(path if path.exists() else text_source, "problem", MAX_PROBLEM_BYTES)
+    except JSONInputError as exc:
+        raise ProblemError("problem", str(exc)) from None
+    return problem_from_dict(data, str(path), model=model, model_origin=model_origin)

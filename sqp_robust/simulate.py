@@ -132,7 +132,9 @@ class ModeTrajectory:
     x_z: Optional[np.ndarray]         # (N, S+1, n_x, n_z)
     theta_z: Optional[np.ndarray]     # (N, S+1, n_x, n_θ, n_z)
     t_z: np.ndarray                   # (N, S+1, n_z)
-    inputs: np.ndarray                # (N, n_u)
+    inputs: np.ndarray                # (N, n_u) feed-forward inputs
+    theta_u: Optional[np.ndarray] = None    # (N, S+1, n_u, n_θ) input sensitivity (feedback)
+    theta_u_z: Optional[np.ndarray] = None  # (N, S+1, n_u, n_θ, n_z)
 
     @property
     def nodes(self) -> np.ndarray:
@@ -200,14 +202,20 @@ def _y_tangent(model: CompiledModel, x_z, u_z, t_z) -> np.ndarray:
 
 
 def _stage(mode: CompiledMode, model: CompiledModel, X, P, X_z, P_z, u, u_z, p, t, t_z,
-           S: Optional[np.ndarray], order: int):
-    """One RK4 stage: k = f(X), L = f_x P + f_p S and their tangents in z."""
+           S: Optional[np.ndarray], order: int, Pu=None, Pu_z=None):
+    """One RK4 stage: k = f(X), L = f_x P + f_u Θ_u + f_p S and their tangents in z.
+
+    Θ_u = ∂u/∂θ is the sensitivity of the (held) input under feedback (eq. 4: f_u μ_x Π with
+    Θ_u = μ_x Θ at the sampling instant); None for open loop.
+    """
     y = np.concatenate([X, u, p, [t]])
     ev, _ = mode.dynamics(y, order)
     k, L, k_z, L_z = ev.value, None, None, None
-    xs, ps = model.x_slice, model.p_slice
+    xs, us, ps = model.x_slice, model.u_slice, model.p_slice
     if P is not None:
         L = ev.jac[:, xs] @ P + ev.jac[:, ps] @ S
+        if Pu is not None:
+            L = L + ev.jac[:, us] @ Pu
     if X_z is not None:
         y_z = _y_tangent(model, X_z, u_z, t_z)
         k_z = ev.jac @ y_z
@@ -217,12 +225,18 @@ def _stage(mode: CompiledMode, model: CompiledModel, X, P, X_z, P_z, u, u_z, p, 
             L_z = (np.einsum("iaz,ap->ipz", A[:, xs], P)
                    + np.einsum("ia,apz->ipz", ev.jac[:, xs], P_z)
                    + np.einsum("iaz,ap->ipz", A[:, ps], S))
+            if Pu is not None:
+                L_z = L_z + (np.einsum("iaz,ap->ipz", A[:, us], Pu)
+                             + np.einsum("ia,apz->ipz", ev.jac[:, us], Pu_z))
     return k, L, k_z, L_z
 
 
 def rk4_step(mode: CompiledMode, model: CompiledModel, x, P, x_z, P_z, u, u_z, p, t, t_z,
-             h: float, h_z, S=None):
-    """One RK4 step of length h from (x, Θ) with tangents; returns the new (x, Θ, x_z, Θ_z)."""
+             h: float, h_z, S=None, Pu=None, Pu_z=None):
+    """One RK4 step of length h from (x, Θ) with tangents; returns the new (x, Θ, x_z, Θ_z).
+
+    The input u (and its sensitivity Θ_u under feedback) is held over the step.
+    """
     want_pi, want_tan = P is not None, x_z is not None
     order = 2 if (want_pi and want_tan) else (1 if (want_pi or want_tan) else 0)
     x_new, P_new = x.copy(), None if P is None else P.copy()
@@ -240,7 +254,8 @@ def rk4_step(mode: CompiledMode, model: CompiledModel, x, P, x_z, P_z, u, u_z, p
                     P_zst = P_z + c * (h * L_z + np.multiply.outer(L, h_z))
         ts = t + c * h
         ts_z = None if t_z is None else t_z + c * h_z
-        k, L, k_z, L_z = _stage(mode, model, X, Pst, X_z, P_zst, u, u_z, p, ts, ts_z, S, order)
+        k, L, k_z, L_z = _stage(mode, model, X, Pst, X_z, P_zst, u, u_z, p, ts, ts_z, S, order,
+                                Pu, Pu_z)
         w = b / 6.0
         x_new += w * h * k
         if want_pi:
@@ -253,16 +268,19 @@ def rk4_step(mode: CompiledMode, model: CompiledModel, x, P, x_z, P_z, u, u_z, p
 
 
 def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, u_plus, p, t,
-                      P, S, x_z=None, P_z=None, u_minus_z=None, u_plus_z=None, t_z=None):
+                      P, S, x_z=None, P_z=None, u_minus_z=None, u_plus_z=None, t_z=None,
+                      Pu=None, Pu_z=None):
     """Apply the reset T and the hybrid sensitivity reset of eq. 13 at a planned switch.
 
-    Θ⁺ = (fᵖ − T_x fᵃ − T_t)(g_θ + g_x Θ⁻)/(g_t + g_x fᵃ) + T_x Θ⁻ + T_θ,
-    with g_θ = g_p S, T_θ = T_p S.  Returns (x⁺, Θ⁺, x⁺_z, Θ⁺_z, guard, guard_z, saltation,
-    ∂τ/∂θ of eq. 15).
+    Θ⁺ = (fᵖ − T_x fᵃ − T_t)(g_θ + g_x Θ⁻ + g_u Θ_u⁻)/(g_t + g_x fᵃ) + T_x Θ⁻ + T_u Θ_u⁻ + T_θ,
+    with g_θ = g_p S, T_θ = T_p S, and Θ_u⁻ the sensitivity of the input held before the
+    switch under feedback (zero open loop; the guard and reset may depend on the input, as the
+    SLIP's does).  Returns (x⁺, Θ⁺, x⁺_z, Θ⁺_z, guard, guard_z, saltation, ∂τ/∂θ of eq. 15);
+    the saltation matrix (Remark 2) is the one at fixed input.
     """
     want_pi, want_tan = P is not None, x_z is not None
     order = 2 if (want_pi and want_tan) else (1 if (want_pi or want_tan) else 0)
-    xs, ps, ti = model.x_slice, model.p_slice, model.t_index
+    xs, us, ps, ti = model.x_slice, model.u_slice, model.p_slice, model.t_index
     source, target = model.mode(tr.source), model.mode(tr.target)
     y_minus = np.concatenate([x, u_minus, p, [t]])
     g = tr.guard(y_minus, order)
@@ -281,6 +299,8 @@ def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, 
         g_x, g_t, g_th = g.jac[xs], g.jac[ti], g.jac[ps] @ S
         T_x, T_t, T_th = T.jac[:, xs], T.jac[:, ti], T.jac[:, ps] @ S
         num = g_th + g_x @ P
+        if Pu is not None:
+            num = num + g.jac[us] @ Pu
         den = g_t + g_x @ fa
         if abs(den) < 1e-10 * (1.0 + np.abs(g.jac).max() * (1.0 + np.abs(fa).max())):
             raise TransversalityError(
@@ -288,6 +308,8 @@ def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, 
                 f"(t = {t:.6g}): g_t + g_x f = {den:.3g} (eq. 10)")
         v = fp - T_x @ fa - T_t
         P_plus = np.outer(v, num) / den + T_x @ P + T_th
+        if Pu is not None:
+            P_plus = P_plus + T.jac[:, us] @ Pu
         salt = T_x + np.outer(v, g_x) / den
         dtau = -num / den
         if want_tan:
@@ -298,6 +320,9 @@ def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, 
             fp_z = fp_ev.jac @ y_plus_z
             num_z = (np.einsum("az,ap->pz", G2[xs], P) + np.einsum("a,apz->pz", g_x, P_z)
                      + np.einsum("az,ap->pz", G2[ps], S))
+            if Pu is not None:
+                num_z = num_z + (np.einsum("az,ap->pz", G2[us], Pu)
+                                 + np.einsum("a,apz->pz", g.jac[us], Pu_z))
             den_z = G2[ti] + fa @ G2[xs] + g_x @ fa_z
             v_z = fp_z - np.einsum("iaz,a->iz", T2[:, xs], fa) - T_x @ fa_z - T2[:, ti]
             P_plus_z = (np.einsum("iz,p->ipz", v_z, num) / den
@@ -306,16 +331,25 @@ def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, 
                         + np.einsum("iaz,ap->ipz", T2[:, xs], P)
                         + np.einsum("ia,apz->ipz", T_x, P_z)
                         + np.einsum("iaz,ap->ipz", T2[:, ps], S))
+            if Pu is not None:
+                P_plus_z = P_plus_z + (np.einsum("iaz,ap->ipz", T2[:, us], Pu)
+                                       + np.einsum("ia,apz->ipz", T.jac[:, us], Pu_z))
     return x_plus, P_plus, x_plus_z, P_plus_z, float(g.value), guard_z, salt, dtau
 
 
 def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
                   sensitivity: Optional[SensitivitySpec] = None, tangents: bool = False,
-                  t0: float = 0.0) -> PlannedTrajectory:
+                  t0: float = 0.0, gains: Optional[Sequence[np.ndarray]] = None
+                  ) -> PlannedTrajectory:
     """Simulate the plan z = (inputs, δt) from x0 under parameters p.
 
     With ``sensitivity`` the sensitivity Θ is propagated; with ``tangents`` the derivatives
-    of x (and Θ) in z are too.  Raises :class:`TransversalityError` when eq. 13 is undefined.
+    of x (and Θ) in z are too.  ``gains`` (one (N, S, n_u, n_x) array per mode) closes the loop
+    with the tracking law u = u_ff,k + K_{k,s}(x_ref − x) sampled at every RK4 sub-step point
+    and held over the sub-step: at nominal parameters x = x_ref, so the trajectory is the
+    open-loop one, but its sensitivity follows eq. 4 with μ_x = −K: Θ_u = −K Θ at each
+    sampling instant.  The gains are constants here (not differentiated in z).
+    Raises :class:`SimulationError` subclasses naming where the simulation broke down.
     """
     x0 = np.asarray(x0, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -328,6 +362,8 @@ def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
     P = None if sensitivity is None else sensitivity.theta0.astype(float).copy()
     x_z = np.zeros((n_x, n_z)) if tangents else None
     P_z = np.zeros(P.shape + (n_z,)) if (tangents and P is not None) else None
+    closed = gains is not None and P is not None
+    Pu = Pu_z = None
     t, t_z = t0, np.zeros(n_z)
     modes, switches = [], []
     for i, name in enumerate(layout.modes):
@@ -341,10 +377,17 @@ def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
         rec_P = None if P is None else np.empty((N, S_steps + 1) + P.shape)
         rec_xz = None if x_z is None else np.empty((N, S_steps + 1, n_x, n_z))
         rec_Pz = None if P_z is None else np.empty((N, S_steps + 1) + P_z.shape)
+        rec_Pu = None if not closed else np.empty((N, S_steps + 1, model.n_u, P.shape[1]))
+        rec_Puz = None if not (closed and tangents) else \
+            np.empty((N, S_steps + 1, model.n_u, P.shape[1], n_z))
         for k in range(N):
             u = inputs[i][k]
             u_z = tan.input(i, k, model.n_u) if tangents else None
             for s in range(S_steps + 1):
+                if closed and s < S_steps:          # sample the feedback law
+                    K = gains[i][k, s]
+                    Pu = -K @ P
+                    Pu_z = None if P_z is None else -np.einsum("ua,apz->upz", K, P_z)
                 rec_t[k, s], rec_tz[k, s], rec_x[k, s] = t, t_z, x
                 if rec_P is not None:
                     rec_P[k, s] = P
@@ -352,17 +395,21 @@ def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
                     rec_xz[k, s] = x_z
                 if rec_Pz is not None:
                     rec_Pz[k, s] = P_z
+                if rec_Pu is not None:              # the input held over the sub-step
+                    rec_Pu[k, s] = Pu
+                if rec_Puz is not None:
+                    rec_Puz[k, s] = Pu_z
                 if s == S_steps:
                     break
                 x, P, x_z, P_z = rk4_step(mode, model, x, P, x_z, P_z, u, u_z, p, t,
-                                          t_z if tangents else None, h, h_z, S)
+                                          t_z if tangents else None, h, h_z, S, Pu, Pu_z)
                 t = t + h
                 t_z = t_z + h_z
             if not (np.all(np.isfinite(x)) and (P is None or np.all(np.isfinite(P)))):
                 raise NonFiniteStateError(f"non-finite state in mode {name}, interval {k} "
                                           f"(t = {t:.6g})")
         modes.append(ModeTrajectory(name, i, dt, rec_t, rec_x, rec_P, rec_xz, rec_Pz, rec_tz,
-                                    inputs[i].copy()))
+                                    inputs[i].copy(), rec_Pu, rec_Puz))
         if i + 1 < layout.n_modes:
             tr = model.transition(name, layout.modes[i + 1])
             u_minus, u_plus = inputs[i][-1], inputs[i + 1][0]
@@ -371,7 +418,8 @@ def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
             P_minus = None if P is None else P.copy()
             x_minus = x.copy()
             x, P, x_z_new, P_z_new, g, g_z, salt, dtau = sensitivity_reset(
-                model, tr, x, u_minus, u_plus, p, t, P, S, x_z, P_z, uz_minus, uz_plus, t_z)
+                model, tr, x, u_minus, u_plus, p, t, P, S, x_z, P_z, uz_minus, uz_plus, t_z,
+                Pu, Pu_z)
             if tangents:
                 x_z, P_z = x_z_new, P_z_new
             switches.append(SwitchRecord(tr, g, g_z, x_minus, x.copy(), P_minus,

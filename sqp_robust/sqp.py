@@ -26,7 +26,9 @@ from sqp_robust.problem import Problem, SOLVE_MODES
 from sqp_robust.qp import ElasticQP
 from sqp_robust.simulate import (PlanLayout, PlannedTrajectory, SensitivitySpec,
                                  SimulationError, simulate_plan)
-from sqp_robust.tubes import PathConstraint, evaluate_path_constraints
+from sqp_robust.feedback import feedback_gains
+from sqp_robust.tubes import (PathConstraint, UncertaintySet, evaluate_input_tubes,
+                              evaluate_path_constraints)
 
 
 _NUMERICAL_FAILURES = (SimulationError, FloatingPointError, np.linalg.LinAlgError)
@@ -72,6 +74,7 @@ class SolveResult:
     trajectory: Optional[PlannedTrajectory]    # None when the initial guess failed to simulate
     constraints: list[PathConstraint]
     history: list[dict] = field(default_factory=list)
+    gains: Optional[list] = None    # feedback gains per mode (N, S, n_u, n_x), closed loop only
 
     @property
     def success(self) -> bool:
@@ -105,7 +108,10 @@ class SolveResult:
                         "value": c.value.tolist(), "radius": c.radius.tolist(),
                         "margin": (c.value - c.radius).tolist(),
                         "robust": _spec(problem, c.mode, c.name).robust}
-                       for c in self.constraints]
+                       for c in self.constraints if c.kind == "constraint"]
+        input_tubes = [{"name": c.name, "mode": c.mode, "t": c.t.tolist(),
+                        "value": c.value.tolist(), "radius": c.radius.tolist()}
+                       for c in self.constraints if c.kind == "input"]
         return {
             "status": self.status, "message": self.message, "problem": problem.name,
             "model": problem.model, "robust": self.robust, "mode": self.mode,
@@ -118,6 +124,10 @@ class SolveResult:
             "modes": modes, "constraints": constraints,
             "switch_times": layout_of(problem).switch_times(dts).tolist(),
             "history": self.history,
+            "input_tubes": input_tubes,
+            "feedback": None if self.gains is None else {
+                "law": "u = u_ff + K (x_ref - x), sampled at every RK4 sub-step point",
+                "gains": [K.tolist() for K in self.gains]},
             "problem_definition": problem.to_json(),
         }
 
@@ -150,24 +160,23 @@ def bounds(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def _structure(problem: Problem, layout: PlanLayout, selected) -> tuple[np.ndarray, np.ndarray]:
-    """Structural non-zeros of the guard and path-constraint Jacobians in z (causality)."""
-    n_z, S = layout.n_z, problem.substeps
-    eq = np.zeros((layout.n_modes - 1, n_z), dtype=bool)
-    for i in range(layout.n_modes - 1):
-        eq[i, :layout.input_offset(i + 1)] = True
-        eq[i, layout.n_inputs:layout.n_inputs + i + 1] = True
+def _causal_mask(layout: PlanLayout, blocks) -> np.ndarray:
+    """Structural non-zeros in z of constraint rows: a row at interval k of mode i depends on
+    the inputs up to interval k and on the time steps of modes 0…i (causality)."""
     rows = []
-    for i, name in enumerate(layout.modes):
-        names = [c for m, c in selected if m == name]
-        for _ in names:
-            for k in range(layout.intervals[i]):
-                row = np.zeros(n_z, dtype=bool)
-                row[:layout.input_index(i, k).stop] = True
-                row[layout.n_inputs:layout.n_inputs + i + 1] = True
-                rows.extend([row] * (S + 1))
-    ineq = np.array(rows, dtype=bool).reshape(-1, n_z)
-    return eq, ineq
+    for mode_index, intervals in blocks:
+        for k in intervals:
+            row = np.zeros(layout.n_z, dtype=bool)
+            row[:layout.input_index(mode_index, k).stop] = True
+            row[layout.n_inputs:layout.n_inputs + mode_index + 1] = True
+            rows.append(row)
+    return np.array(rows, dtype=bool).reshape(-1, layout.n_z)
+
+
+def _structure(layout: PlanLayout, blocks) -> tuple[np.ndarray, np.ndarray]:
+    """Masks of the guard equalities (one per switch) and of the inequality rows."""
+    guards = [(i, [layout.intervals[i] - 1]) for i in range(layout.n_modes - 1)]
+    return _causal_mask(layout, guards), _causal_mask(layout, blocks)
 
 
 class _Objective:
@@ -192,7 +201,12 @@ class _Objective:
 
 
 class _Evaluator:
-    """Simulate and evaluate the NLP functions of one problem in one solve mode."""
+    """Simulate and evaluate the NLP functions of one problem in one solve mode.
+
+    Inequality rows, in order: every path constraint at every sub-step point (c − ρ_c for a
+    robust constraint in a robust solve, c otherwise), then — under feedback, in robust solves
+    — the input tubes: (u − u_min) − ρ_u ≥ 0 and (u_max − u) − ρ_u ≥ 0 for finite bounds.
+    """
 
     def __init__(self, problem: Problem, mode: str):
         self.problem, self.mode = problem, mode
@@ -201,19 +215,32 @@ class _Evaluator:
         self.objective = _Objective(problem, self.layout)
         self.selected = [(c.mode, c.name) for c in problem.constraints]
         self.robust_mask = None
-        self.spec = SensitivitySpec.parameters(self.model.n_x, self.model.n_p)
+        self.blocks = None
+        self.spec, self.uncertainty = uncertainty_of(problem, self.model)
+        self.gains = None          # feedback gains in use (fixed within one SQP iteration)
 
     def __call__(self, z: np.ndarray, linearise: bool) -> Evaluated:
         # non-finite values are detected and reported by the simulation itself
         with np.errstate(all="ignore"):
             return self._evaluate(z, linearise)
 
+    def _update_gains(self, z: np.ndarray) -> None:
+        problem = self.problem
+        if problem.feedback is None:
+            return
+        if problem.feedback.kind == "lqr" or self.gains is None:
+            nominal = simulate_plan(self.model, self.layout, problem.x0, problem.p_nominal, z)
+            self.gains = feedback_gains(self.model, nominal, problem.feedback,
+                                        problem.terminal_weights)
+
     def _evaluate(self, z: np.ndarray, linearise: bool) -> Evaluated:
         problem, mode = self.problem, self.mode
-        tangents = linearise
+        if linearise or self.gains is None:
+            self._update_gains(z)
+        full = linearise and mode == "robust"
         traj = simulate_plan(self.model, self.layout, problem.x0, problem.p_nominal, z,
-                             sensitivity=self.spec, tangents=tangents and mode == "robust")
-        if tangents and mode != "robust":
+                             sensitivity=self.spec, tangents=full, gains=self.gains)
+        if linearise and not full:
             # ∂Θ/∂z is not needed: propagate x-tangents without second-order terms
             traj_t = simulate_plan(self.model, self.layout, problem.x0, problem.p_nominal, z,
                                    tangents=True)
@@ -222,33 +249,66 @@ class _Evaluator:
             traj.final_x_z = traj_t.final_x_z
             for sw, sw_t in zip(traj.switches, traj_t.switches):
                 sw.guard_z = sw_t.guard_z
-        derivs = "none" if not linearise else ("full" if mode == "robust" else "value")
-        path = evaluate_path_constraints(self.model, traj, self.selected, problem.delta_max,
-                                         problem.tube, derivs)
-        if self.robust_mask is None:
-            self.robust_mask = np.concatenate([
-                np.full(c.value.size, _spec(problem, c.mode, c.name).robust) for c in path]) \
-                if path else np.zeros(0, dtype=bool)
+        derivs = "none" if not linearise else ("full" if full else "value")
+        path = evaluate_path_constraints(self.model, traj, self.selected, self.uncertainty,
+                                         derivs)
         tight = mode != "nominal"
-        values = np.concatenate([c.value for c in path]) if path else np.zeros(0)
-        radii = np.concatenate([c.radius for c in path]) if path else np.zeros(0)
-        tightened = values - (radii * self.robust_mask if tight else 0.0)
+        inputs = evaluate_input_tubes(self.model, traj, self.uncertainty, derivs) \
+            if (tight and problem.input_tubes and self.gains is not None) else []
+        if self.robust_mask is None:
+            self._layout_rows(path, inputs)
+        rows = [c.value - (c.radius if tight and robust else 0.0)
+                for c, robust in zip(path, self.robust_mask)]
+        rows_z = None
+        if linearise:
+            rows_z = [c.value_z - (c.radius_z if full and robust else 0.0)
+                      for c, robust in zip(path, self.robust_mask)]
+        for c, (lo, hi) in zip(inputs, self._input_bounds(inputs)):
+            for sign, bound in ((1.0, lo), (-1.0, hi)):
+                if np.isfinite(bound):
+                    rows.append(sign * (c.value - bound) - c.radius)
+                    if linearise:
+                        rows_z.append(sign * c.value_z - c.radius_z)
+        n_z = self.layout.n_z
+        tightened = np.concatenate(rows) if rows else np.zeros(0)
         residual = self.objective.residual(z, traj)
         guards = np.array([sw.guard for sw in traj.switches])
         ev = dict(z=z, traj=traj, cost=float(residual @ residual), residual=residual,
-                  guards=guards, path=path, tightened=tightened)
+                  guards=guards, path=path + inputs, tightened=tightened)
         if linearise:
-            n_z = self.layout.n_z
-            value_z = np.vstack([c.value_z for c in path]) if path else np.zeros((0, n_z))
-            if mode == "robust":
-                radius_z = np.vstack([c.radius_z for c in path]) if path else value_z
-                tight_z = value_z - radius_z * self.robust_mask[:, None]
-            else:
-                tight_z = value_z
             ev.update(residual_z=self.objective.residual_z(traj),
                       guards_z=np.array([sw.guard_z for sw in traj.switches]).reshape(-1, n_z),
-                      tightened_z=tight_z)
+                      tightened_z=np.vstack(rows_z) if rows_z else np.zeros((0, n_z)))
         return Evaluated(**ev)
+
+    def _input_bounds(self, inputs):
+        by_mode = {m.name: m for m in self.problem.modes}
+        names = list(self.model.input_names)
+        return [(by_mode[c.mode].u_lower[names.index(c.name)],
+                 by_mode[c.mode].u_upper[names.index(c.name)]) for c in inputs]
+
+    def _layout_rows(self, path, inputs) -> None:
+        """Which path rows are robust, and the causal structure of every inequality row."""
+        S = self.problem.substeps
+        self.robust_mask = [_spec(self.problem, c.mode, c.name).robust for c in path]
+        blocks = [(c.mode_index, np.repeat(np.arange(c.value.size // (S + 1)), S + 1))
+                  for c in path]
+        for c, (lo, hi) in zip(inputs, self._input_bounds(inputs)):
+            per_point = (c.mode_index, np.repeat(np.arange(c.value.size // S), S))
+            blocks += [per_point] * int(np.isfinite(lo) + np.isfinite(hi))
+        self.blocks = blocks
+
+
+def uncertainty_of(problem: Problem, model: CompiledModel):
+    """The sensitivity directions θ and the uncertainty set: p alone, or p and x₀ as two
+    independent ellipsoids (boxes) whose radii add (Remark 2)."""
+    if problem.x0_delta is None:
+        return (SensitivitySpec.parameters(model.n_x, model.n_p),
+                UncertaintySet(problem.delta_max, problem.tube))
+    n_p = model.n_p
+    return (SensitivitySpec.with_initial_state(model.n_x, n_p),
+            UncertaintySet(np.concatenate([problem.delta_max, problem.x0_delta]), problem.tube,
+                           (slice(0, n_p), slice(n_p, n_p + model.n_x))))
 
 
 def _log(message: str) -> None:
@@ -272,9 +332,6 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
     z = np.clip(initial_guess(problem) if z0 is None else np.asarray(z0, float), lb, ub)
     scale = np.where(np.isfinite(ub - lb), ub - lb, np.maximum(1.0, np.abs(z)))
     scale = np.where(scale > 0, scale, 1.0)
-    eq_mask, in_mask = _structure(problem, layout, evaluate.selected)
-    qp = ElasticQP(layout.n_z, eq_mask, in_mask, opts.qp_solver, opts.osqp_eps,
-                   opts.osqp_max_iter, opts.osqp_eps_fallback)
     penalty = opts.penalty
     history: list[dict] = []
     status, message = "max_iterations", f"reached {opts.max_iterations} iterations"
@@ -291,6 +348,8 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
     # fixed scalings for the whole solve (keep the merit function consistent): the cost by
     # its initial value, every constraint row by its initial Jacobian norm
     if current is not None:
+        qp = ElasticQP(layout.n_z, *_structure(layout, evaluate.blocks), opts.qp_solver,
+                       opts.osqp_eps, opts.osqp_max_iter, opts.osqp_eps_fallback)
         cost_scale = max(1.0, current.cost)
         row_eq = 1.0 / np.maximum(1.0, np.abs(current.guards_z * scale).max(axis=1, initial=0))
         row_in = 1.0 / np.maximum(1.0, np.abs(current.tightened_z * scale).max(axis=1, initial=0))
@@ -382,4 +441,5 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
         status, message = "infeasible", f"constraint violation {current.max_violation():.3g}"
     # the last iterate that was evaluated successfully
     return SolveResult(status, message, problem, mode, current.z, current.cost, iteration,
-                       solve_time, current.max_violation(), current.traj, current.path, history)
+                       solve_time, current.max_violation(), current.traj, current.path, history,
+                       evaluate.gains)

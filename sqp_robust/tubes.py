@@ -23,10 +23,15 @@ from sqp_robust.simulate import ModeTrajectory, PlannedTrajectory, _Tangent
 
 
 def constraint_sensitivity(c_jac: np.ndarray, theta: np.ndarray, p_select: np.ndarray,
-                           model: CompiledModel) -> np.ndarray:
-    """Π_c = c_x Θ + c_p S (eq. 6) for a batch: c_jac (…, n_c, n_y), Θ (…, n_x, n_θ)."""
-    return (np.einsum("...ca,...ap->...cp", c_jac[..., model.x_slice], theta)
-            + c_jac[..., model.p_slice] @ p_select)
+                           model: CompiledModel, theta_u: Optional[np.ndarray] = None
+                           ) -> np.ndarray:
+    """Π_c = c_x Θ + c_u Θ_u + c_p S (eq. 6; Θ_u = ∂u/∂θ under feedback, else absent)
+    for a batch: c_jac (…, n_c, n_y), Θ (…, n_x, n_θ), Θ_u (…, n_u, n_θ)."""
+    out = (np.einsum("...ca,...ap->...cp", c_jac[..., model.x_slice], theta)
+           + c_jac[..., model.p_slice] @ p_select)
+    if theta_u is not None:
+        out = out + np.einsum("...ca,...ap->...cp", c_jac[..., model.u_slice], theta_u)
+    return out
 
 
 def tube_radius(pi_c: np.ndarray, delta: np.ndarray, norm: str = "ellipsoid") -> np.ndarray:
@@ -58,6 +63,30 @@ def tube_radius_jacobian(pi_c: np.ndarray, pi_c_z: np.ndarray, delta: np.ndarray
 
 
 @dataclass(frozen=True)
+class UncertaintySet:
+    """Δθ_max and the set's shape: θ = (p[, x₀]) split into independent groups.
+
+    Each group is an ellipsoid (or box) of its own, and the set is their product, so the
+    worst-case first-order deviation is the sum of the groups' radii (exact for the product
+    set): ρ_c = Σ_g ‖(Π_c D)_g‖₂.  One group is the paper's E_p.
+    """
+
+    delta: np.ndarray
+    norm: str = "ellipsoid"
+    groups: tuple[slice, ...] = ()
+
+    def _groups(self):
+        return self.groups or (slice(0, self.delta.size),)
+
+    def radius(self, pi_c: np.ndarray) -> np.ndarray:
+        return sum(tube_radius(pi_c[..., g], self.delta[g], self.norm) for g in self._groups())
+
+    def radius_jacobian(self, pi_c: np.ndarray, pi_c_z: np.ndarray) -> np.ndarray:
+        return sum(tube_radius_jacobian(pi_c[..., g], pi_c_z[..., g, :], self.delta[g],
+                                        self.norm) for g in self._groups())
+
+
+@dataclass(frozen=True)
 class PathConstraint:
     """One constraint of one planned mode, over all its sub-step points (interval-major).
 
@@ -72,6 +101,7 @@ class PathConstraint:
     radius: np.ndarray
     value_z: Optional[np.ndarray] = None
     radius_z: Optional[np.ndarray] = None
+    kind: str = "constraint"        # or "input": an input tube (name = the input's name)
 
 
 def _point_y_and_tangent(model: CompiledModel, traj: PlannedTrajectory, mt: ModeTrajectory,
@@ -93,18 +123,24 @@ def _point_y_and_tangent(model: CompiledModel, traj: PlannedTrajectory, mt: Mode
     return y, y_z
 
 
+def _points(a: Optional[np.ndarray]) -> Optional[np.ndarray]:
+    """(N, S+1, …) → (N·(S+1), …)."""
+    return None if a is None else a.reshape((-1,) + a.shape[2:])
+
+
 def evaluate_path_constraints(model: CompiledModel, traj: PlannedTrajectory,
-                              selected: Sequence[tuple[str, str]], delta: np.ndarray,
-                              norm: str = "ellipsoid", derivatives: str = "none"
-                              ) -> list[PathConstraint]:
+                              selected: Sequence[tuple[str, str]], uncertainty: UncertaintySet,
+                              derivatives: str = "none") -> list[PathConstraint]:
     """Values, tube radii and (optionally) their z-derivatives of the selected constraints.
 
     ``selected`` lists (mode, constraint name); ``derivatives`` is ``"none"``, ``"value"``
     (∂c/∂z only, ρ frozen — the zero-order variant) or ``"full"`` (∂c/∂z and ∂ρ/∂z).
-    Radii need the trajectory's sensitivity Θ; without it they are zero.
+    Radii need the trajectory's sensitivity Θ; without it they are zero.  Under feedback the
+    input's own sensitivity Θ_u enters Π_c through c_u (a contact force depends on the input).
     """
     out = []
     S = None if traj.sensitivity is None else traj.sensitivity.p_select
+    us = model.u_slice
     for mt in traj.modes:
         names = [c for m, c in selected if m == mt.name]
         if not names:
@@ -116,27 +152,64 @@ def evaluate_path_constraints(model: CompiledModel, traj: PlannedTrajectory,
         order = 2 if want_rho_z else (1 if (want_z or mt.theta is not None) else 0)
         y, y_z = _point_y_and_tangent(model, traj, mt, want_z)
         ev = mode.constraints(y, order)
-        n_pts = y.shape[0]
         value = ev.value[:, idx]
         value_z = None if not want_z else np.einsum("nca,naz->ncz", ev.jac[:, idx], y_z)
         radius = np.zeros_like(value)
         radius_z = None if not want_z else np.zeros_like(value_z)
         if mt.theta is not None:
-            theta = mt.theta.reshape((n_pts,) + mt.theta.shape[2:])
-            pi_c = constraint_sensitivity(ev.jac[:, idx], theta, S, model)
-            radius = tube_radius(pi_c, delta, norm)
+            theta, theta_u = _points(mt.theta), _points(mt.theta_u)
+            c_jac = ev.jac[:, idx]
+            pi_c = constraint_sensitivity(c_jac, theta, S, model, theta_u)
+            radius = uncertainty.radius(pi_c)
             if want_rho_z:
                 C2 = np.einsum("ncab,nbz->ncaz", ev.hess[:, idx], y_z)
-                theta_z = mt.theta_z.reshape((n_pts,) + mt.theta_z.shape[2:])
                 pi_c_z = (np.einsum("ncaz,nap->ncpz", C2[:, :, model.x_slice], theta)
-                          + np.einsum("nca,napz->ncpz", ev.jac[:, idx][:, :, model.x_slice],
-                                      theta_z)
+                          + np.einsum("nca,napz->ncpz", c_jac[:, :, model.x_slice],
+                                      _points(mt.theta_z))
                           + np.einsum("ncaz,ap->ncpz", C2[:, :, model.p_slice], S))
-                radius_z = tube_radius_jacobian(pi_c, pi_c_z, delta, norm)
+                if theta_u is not None:
+                    pi_c_z = pi_c_z + (np.einsum("ncaz,nap->ncpz", C2[:, :, us], theta_u)
+                                       + np.einsum("nca,napz->ncpz", c_jac[:, :, us],
+                                                   _points(mt.theta_u_z)))
+                radius_z = uncertainty.radius_jacobian(pi_c, pi_c_z)
         t = mt.t.reshape(-1)
         for j, name in enumerate(names):
             out.append(PathConstraint(
                 mt.name, mt.index, name, t, value[:, j], radius[:, j],
                 None if value_z is None else value_z[:, j],
                 None if radius_z is None else radius_z[:, j]))
+    return out
+
+
+def evaluate_input_tubes(model: CompiledModel, traj: PlannedTrajectory,
+                         uncertainty: UncertaintySet, derivatives: str = "none"
+                         ) -> list[PathConstraint]:
+    """Input tubes under feedback (paper ref. [17]): for every mode and input j, the
+    feed-forward input u_ff,j and the radius ρ_u,j = ‖Θ_u,j D‖ of the applied input
+    u = u_ff + K(x_ref − x) at every sampling instant (sub-step points s < S)."""
+    out = []
+    for mt in traj.modes:
+        if mt.theta_u is None:
+            continue
+        N, P1 = mt.t.shape
+        theta_u = mt.theta_u[:, :-1].reshape((-1,) + mt.theta_u.shape[2:])   # (n, n_u, n_θ)
+        radius = uncertainty.radius(theta_u)
+        radius_z = None
+        if derivatives == "full":
+            radius_z = uncertainty.radius_jacobian(
+                theta_u, mt.theta_u_z[:, :-1].reshape((-1,) + mt.theta_u_z.shape[2:]))
+        value = np.repeat(mt.inputs, P1 - 1, axis=0)
+        value_z = None
+        if derivatives != "none":
+            tan = _Tangent(traj.layout)
+            value_z = np.repeat(np.stack([tan.input(mt.index, k, model.n_u) for k in range(N)]),
+                                P1 - 1, axis=0)                              # (n, n_u, n_z)
+        t = mt.t[:, :-1].reshape(-1)
+        for j, name in enumerate(model.input_names):
+            out.append(PathConstraint(
+                mt.name, mt.index, name, t, value[:, j], radius[:, j],
+                None if value_z is None else value_z[:, j],
+                None if radius_z is None else (radius_z[:, j] if derivatives == "full"
+                                               else np.zeros_like(value_z[:, j])),
+                kind="input"))
     return out

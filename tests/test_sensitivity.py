@@ -5,7 +5,7 @@ import pytest
 
 from sqp_robust.compiled import load_model
 from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
-from sqp_robust.tubes import evaluate_path_constraints
+from sqp_robust.tubes import UncertaintySet, evaluate_path_constraints
 
 
 def _slip_plan(N=4, substeps=2):
@@ -83,11 +83,11 @@ def test_tube_radius_jacobian_matches_finite_differences(norm):
 
     def radii(zz):
         tr = simulate_plan(model, layout, x0, p, zz, sensitivity=spec)
-        cons = evaluate_path_constraints(model, tr, sel, delta, norm)
+        cons = evaluate_path_constraints(model, tr, sel, UncertaintySet(delta, norm))
         return np.concatenate([np.concatenate([c.value, c.radius]) for c in cons])
 
     traj = simulate_plan(model, layout, x0, p, z, sensitivity=spec, tangents=True)
-    cons = evaluate_path_constraints(model, traj, sel, delta, norm, derivatives="full")
+    cons = evaluate_path_constraints(model, traj, sel, UncertaintySet(delta, norm), "full")
     analytic = np.concatenate([np.concatenate([c.value_z, c.radius_z]) for c in cons])
     fd = _fd(radii, z, 1e-6)
     np.testing.assert_allclose(analytic, fd, rtol=1e-5, atol=1e-5)
