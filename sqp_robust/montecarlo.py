@@ -121,6 +121,8 @@ class ReplayPlan:
     t0: float = 0.0
     checks: tuple[tuple[str, str, str], ...] = ()
     missed_contact_failure: str = "missed_touchdown"
+    gains: Optional[tuple[np.ndarray, ...]] = None       # per mode (N, S, n_u, n_x)
+    reference: Optional[tuple[np.ndarray, ...]] = None   # per mode (N, S+1, n_x): planned x
 
     def __post_init__(self):
         inputs = tuple(np.atleast_2d(np.asarray(u, dtype=float)) for u in self.inputs)
@@ -143,6 +145,15 @@ class ReplayPlan:
                 raise ValueError(f"mode {name}: dt must be positive, got {dt}")
         if self.substeps < 1:
             raise ValueError(f"substeps must be at least 1, got {self.substeps}")
+        if (self.gains is None) != (self.reference is None):
+            raise ValueError("a closed-loop plan needs both gains and the reference trajectory")
+        if self.gains is not None:
+            setter(self, "gains", tuple(np.asarray(K, dtype=float) for K in self.gains))
+            setter(self, "reference", tuple(np.asarray(r, dtype=float) for r in self.reference))
+            for name, n, K, r in zip(self.modes, self.intervals, self.gains, self.reference):
+                if K.shape[:2] != (n, self.substeps) or r.shape[:2] != (n, self.substeps + 1):
+                    raise ValueError(f"mode {name}: gains {K.shape} / reference {r.shape} do "
+                                     f"not match {n} intervals of {self.substeps} sub-steps")
 
     @classmethod
     def from_result(cls, result: dict, problem: Problem) -> "ReplayPlan":
@@ -153,9 +164,16 @@ class ReplayPlan:
             raise ValueError(f"result modes {', '.join(names)} do not match problem "
                              f"{problem.name} ({', '.join(problem.mode_names)})")
         inputs = tuple(np.asarray(m["u"], dtype=float).reshape(len(m["u"]), -1) for m in modes)
+        gains = reference = None
+        feedback = result.get("feedback")
+        if feedback:
+            S = problem.substeps
+            gains = tuple(np.asarray(K, dtype=float) for K in feedback["gains"])
+            reference = tuple(np.asarray(m["x_points"], dtype=float).reshape(len(m["u"]), S + 1, -1)
+                              for m in modes)
         return cls(names, tuple(len(u) for u in inputs), tuple(float(m["dt"]) for m in modes),
                    inputs, problem.x0, problem.substeps, float(modes[0]["t"][0]),
-                   _problem_checks(problem), problem.missed_contact_failure)
+                   _problem_checks(problem), problem.missed_contact_failure, gains, reference)
 
     @classmethod
     def from_decision(cls, problem: Problem, layout: PlanLayout, z, t0: float = 0.0
@@ -188,6 +206,26 @@ class ReplayPlan:
         S = self.substeps
         offset = S * sum(self.intervals[:mode])
         return offset + S * np.arange(self.intervals[mode])[:, None] + np.arange(S + 1)
+
+    @property
+    def closed_loop(self) -> bool:
+        return self.gains is not None
+
+    def applied_inputs(self, i: int, t, x) -> np.ndarray:
+        """Input of planned mode i applied at time(s) t (n,) to states x (n, n_x).
+
+        Open loop: the feed-forward input of the interval holding t (clipped to the mode's
+        span).  Closed loop: u_ff + K_{k,s}(x_ref,{k,s} − x) with (k, s) the sub-step holding t.
+        """
+        t = np.broadcast_to(np.asarray(t, dtype=float), (len(x),))
+        T, S, N = self.mode_starts[i], self.substeps, self.intervals[i]
+        step = np.clip(np.floor((t - T) / (self.dts[i] / S) + 1e-9), 0, N * S - 1).astype(int)
+        k, sub = step // S, step % S
+        u = self.inputs[i][k]
+        if self.gains is not None:
+            u = u + np.einsum("nua,na->nu", self.gains[i][k, sub],
+                              self.reference[i][k, sub] - x)
+        return u
 
     def inputs_at(self, t: float) -> np.ndarray:
         """(M, n_u): the input each mode applies at time t (held before/after its interval)."""
@@ -294,6 +332,8 @@ class _ReplayState:
     failure: np.ndarray         # (B,) object: label or None
     failure_time: np.ndarray    # (B,)
     switch_times: np.ndarray    # (B, M − 1)
+    U: np.ndarray = None        # (M, B, n_u) input each planned mode applies to each sample
+    plan: "ReplayPlan" = None
 
     def fail(self, samples, labels, times) -> None:
         """Record a failure for those of ``samples`` that have not failed yet."""
@@ -309,23 +349,28 @@ class _ReplayState:
         return self.failure == None  # noqa: E711
 
 
-def _switch(ops: Sequence[_ModeOps], st: _ReplayState, U, samples, i: int, x_minus, t):
-    """Switch ``samples`` from planned mode i to i+1 at time(s) t: x⁺ = T(x⁻, u⁻, p, t)."""
+def _switch(ops: Sequence[_ModeOps], st: _ReplayState, samples, i: int, x_minus, t):
+    """Switch ``samples`` from planned mode i to i+1 at time(s) t: x⁺ = T(x⁻, u⁻, p, t).
+
+    Closed loop, the new mode's input is sampled at once from x⁺.
+    """
     if not samples.size:
         return
-    st.x[samples] = ops[i].reset(x_minus, U[i], st.p[samples], t)
+    st.x[samples] = ops[i].reset(x_minus, st.U[i, samples], st.p[samples], t)
     st.mode[samples] = i + 1
     st.switch_times[samples, i] = t
+    if st.plan.closed_loop:
+        st.U[i + 1, samples] = st.plan.applied_inputs(i + 1, t, st.x[samples])
 
 
-def _check_instant(ops, st: _ReplayState, U, idx, t) -> None:
+def _check_instant(ops, st: _ReplayState, idx, t) -> None:
     """Fail live samples whose current mode has a checked constraint < 0 at time t (n,)."""
     for i, op in enumerate(ops):
         pos = np.nonzero((st.mode[idx] == i) & st.alive[idx])[0]
         if not pos.size or not op.check_index.size:
             continue
         s = idx[pos]
-        bad = op.checks(st.x[s], U[i], st.p[s], t[pos]) < 0
+        bad = op.checks(st.x[s], st.U[i, s], st.p[s], t[pos]) < 0
         hit = np.nonzero(bad.any(axis=1))[0]
         st.fail(s[hit], op.check_labels[np.argmax(bad[hit], axis=1)], t[pos][hit])
 
@@ -344,13 +389,13 @@ def _check_segment(op: _ModeOps, st: _ReplayState, u, s, x0, t0, H, theta_end, x
     rows, cols = np.nonzero((c_end < 0) & live[:, None])
     if not rows.size:
         return
-    c_start = op.checks(x0[rows], u, st.p[s[rows]], t0[rows])[np.arange(rows.size), cols]
+    c_start = op.checks(x0[rows], u[rows], st.p[s[rows]], t0[rows])[np.arange(rows.size), cols]
 
     def phi(sel, theta):
         r = rows[sel]
         h = theta * H[r]
-        x = op.flow(x0[r], u, st.p[s[r]], t0[r], h)
-        return op.checks(x, u, st.p[s[r]], t0[r] + h)[np.arange(sel.size), cols[sel]]
+        x = op.flow(x0[r], u[r], st.p[s[r]], t0[r], h)
+        return op.checks(x, u[r], st.p[s[r]], t0[r] + h)[np.arange(sel.size), cols[sel]]
 
     _, hi = _bracket_root(phi, np.zeros(rows.size), theta_end[rows], c_start,
                           c_end[rows, cols], lambda f: f < 0, ROOT_TOLERANCE / H[rows])
@@ -361,7 +406,7 @@ def _check_segment(op: _ModeOps, st: _ReplayState, u, s, x0, t0, H, theta_end, x
     st.fail(s[hit], op.check_labels[first], times[hit, first])
 
 
-def _advance(ops, st: _ReplayState, U, idx, t0, H) -> None:
+def _advance(ops, st: _ReplayState, idx, t0, H) -> None:
     """Advance samples idx from times t0 (n,) by H (n,) in their actual modes.
 
     At t0: switch samples whose watched guard is already ≤ 0 (in sequence, so simultaneous
@@ -373,44 +418,44 @@ def _advance(ops, st: _ReplayState, U, idx, t0, H) -> None:
         pos = np.nonzero(st.mode[idx] == i)[0]
         if pos.size:
             s = idx[pos]
-            now = np.nonzero(op.guard(st.x[s], U[i], st.p[s], t0[pos]) <= 0)[0]
-            _switch(ops, st, U, s[now], i, st.x[s[now]], t0[pos][now])
-    _check_instant(ops, st, U, idx, t0)
+            now = np.nonzero(op.guard(st.x[s], st.U[i, s], st.p[s], t0[pos]) <= 0)[0]
+            _switch(ops, st, s[now], i, st.x[s[now]], t0[pos][now])
+    _check_instant(ops, st, idx, t0)
     rest = []
     groups = [(i, np.nonzero(st.mode[idx] == i)[0]) for i in range(len(ops))]
     for i, pos in groups:
         if not pos.size:
             continue
         op, s, ts, Hs = ops[i], idx[pos], t0[pos], H[pos]
-        x_start, p = st.x[s], st.p[s]
-        x_end = op.flow(x_start, U[i], p, ts, Hs)
+        x_start, p, u = st.x[s], st.p[s], st.U[i, s]
+        x_end = op.flow(x_start, u, p, ts, Hs)
         theta_end, x_check = np.ones(pos.size), x_end.copy()
         cross = np.zeros(0, dtype=int)
         if op.transition is not None:
-            g_end = op.guard(x_end, U[i], p, ts + Hs)
+            g_end = op.guard(x_end, u, p, ts + Hs)
             cross = np.nonzero(g_end <= 0)[0]
         if cross.size:
-            g_start = op.guard(x_start[cross], U[i], p[cross], ts[cross])
+            g_start = op.guard(x_start[cross], u[cross], p[cross], ts[cross])
 
             def phi(sel, theta):
                 r = cross[sel]
                 h = theta * Hs[r]
-                return op.guard(op.flow(x_start[r], U[i], p[r], ts[r], h), U[i], p[r], ts[r] + h)
+                return op.guard(op.flow(x_start[r], u[r], p[r], ts[r], h), u[r], p[r], ts[r] + h)
 
             lo, hi = _bracket_root(phi, np.zeros(cross.size), np.ones(cross.size), g_start,
                                    g_end[cross], lambda f: f <= 0, ROOT_TOLERANCE / Hs[cross])
             theta_end[cross] = lo
-            x_check[cross] = op.flow(x_start[cross], U[i], p[cross], ts[cross], lo * Hs[cross])
-        _check_segment(op, st, U[i], s, x_start, ts, Hs, theta_end, x_check)
+            x_check[cross] = op.flow(x_start[cross], u[cross], p[cross], ts[cross], lo * Hs[cross])
+        _check_segment(op, st, u, s, x_start, ts, Hs, theta_end, x_check)
         st.x[s] = x_end
         if cross.size:
             h_switch = hi * Hs[cross]
-            x_minus = op.flow(x_start[cross], U[i], p[cross], ts[cross], h_switch)
-            _switch(ops, st, U, s[cross], i, x_minus, ts[cross] + h_switch)
+            x_minus = op.flow(x_start[cross], u[cross], p[cross], ts[cross], h_switch)
+            _switch(ops, st, s[cross], i, x_minus, ts[cross] + h_switch)
             rest.append((s[cross], ts[cross] + h_switch, Hs[cross] - h_switch))
     if rest:
         samples, times, lengths = (np.concatenate(a) for a in zip(*rest))
-        _advance(ops, st, U, samples, times, lengths)
+        _advance(ops, st, samples, times, lengths)
 
 
 @dataclass(frozen=True, eq=False)
@@ -462,12 +507,14 @@ class Replay:
 
 
 def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = True,
-           progress: Optional[Callable[[float], None]] = None) -> Replay:
-    """Open-loop replay of ``plan`` under each parameter vector of ``p_samples`` (B, n_p).
+           progress: Optional[Callable[[float], None]] = None, x0_samples=None) -> Replay:
+    """Replay of ``plan`` under each parameter vector of ``p_samples`` (B, n_p).
 
     Follows PROBLEMS.md "Open-loop replay" and "Failure classification" (see the module
-    docstring), vectorised over the samples.  ``progress`` is called with the completed
-    fraction of the time steps.
+    docstring), vectorised over the samples.  A closed-loop plan applies its tracking law
+    u = u_ff + K (x_ref − x) at every step start (and right after a switch) to each sample.
+    ``x0_samples`` (B, n_x) perturbs the initial state too.  ``progress`` is called with the
+    completed fraction of the time steps.
     """
     P = np.atleast_2d(np.asarray(p_samples, dtype=float))
     if P.ndim != 2 or P.shape[1] != model.n_p:
@@ -479,9 +526,11 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
         raise ValueError(f"plan inputs must have {model.n_u} columns (model {model.name})")
     ops = _mode_ops(model, plan)
     B, M = len(P), plan.n_modes
-    st = _ReplayState(np.tile(plan.x0, (B, 1)), np.zeros(B, dtype=int), P,
+    X0 = np.tile(plan.x0, (B, 1)) if x0_samples is None else \
+        np.array(np.broadcast_to(np.asarray(x0_samples, dtype=float), (B, model.n_x)))
+    st = _ReplayState(X0, np.zeros(B, dtype=int), P,
                       np.full(B, None, dtype=object), np.full(B, np.nan),
-                      np.full((B, M - 1), np.nan))
+                      np.full((B, M - 1), np.nan), np.zeros((M, B, model.n_u)), plan)
     grid = plan.grid
     steps = len(grid) - 1
     hist_x = np.empty((steps + 1, B, model.n_x)) if record else None
@@ -491,8 +540,12 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
         if record:
             hist_x[0], hist_mode[0] = st.x, st.mode
         for j in range(steps):
-            U = plan.inputs_at(0.5 * (grid[j] + grid[j + 1]))
-            _advance(ops, st, U, everyone, np.full(B, grid[j]), np.full(B, grid[j + 1] - grid[j]))
+            if plan.closed_loop:
+                for i in range(M):
+                    st.U[i] = plan.applied_inputs(i, grid[j], st.x)
+            else:
+                st.U[:] = plan.inputs_at(0.5 * (grid[j] + grid[j + 1]))[:, None, :]
+            _advance(ops, st, everyone, np.full(B, grid[j]), np.full(B, grid[j + 1] - grid[j]))
             st.fail(np.nonzero(~np.isfinite(st.x).all(axis=1))[0], NUMERICAL_FAILURE, grid[j + 1])
             if record:
                 hist_x[j + 1], hist_mode[j + 1] = st.x, st.mode
@@ -508,8 +561,16 @@ def _record(op: _ModeOps, plan: ReplayPlan, i: int, grid, hist_x, hist_mode, P) 
     """States and checked constraints at planned mode i's sub-step points, for every sample."""
     index = plan.point_index(i)                                   # (N, S+1)
     x = np.moveaxis(hist_x[index], 2, 0)                          # (B, N, S+1, n_x)
-    u = np.broadcast_to(plan.inputs[i][:, None, :], index.shape + plan.inputs[i].shape[1:])
-    c = op.checks(x, u[None], P[:, None, None, :], grid[index][None])
+    u = np.broadcast_to(plan.inputs[i][:, None, :], index.shape + plan.inputs[i].shape[1:])[None]
+    if plan.closed_loop:
+        # the input held over sub-step s was sampled at point s; the interval's end point
+        # carries the input of its last sub-step (as in the plan's tubes)
+        held = np.minimum(np.arange(plan.substeps + 1), plan.substeps - 1)
+        x_held = x[:, :, held]
+        ref = plan.reference[i][:, held]
+        K = plan.gains[i][:, held]
+        u = u + np.einsum("kspa,bksa->bksp", K, ref[None] - x_held)
+    c = op.checks(x, u, P[:, None, None, :], grid[index][None])
     names = tuple(op.mode.constraint_names[k] for k in op.check_index)
     return ModeRecord(plan.modes[i], plan.dts[i], grid[index], x, names, c,
                       np.moveaxis(hist_mode[index], 2, 0) == i)

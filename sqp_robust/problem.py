@@ -107,6 +107,30 @@ class ConstraintSpec:
 
 
 @dataclass(frozen=True)
+class FeedbackSpec:
+    """A tracking law u = u_ff + K (x_ref − x) around the plan (paper eqs. 2, 4).
+
+    ``kind`` is ``"lqr"`` (time-varying LQR along the nominal trajectory, recomputed every SQP
+    iteration from ``state_weights`` and ``input_weights``) or ``"gain"`` (a constant K per
+    mode, ``gains``: mode → (n_u, n_x); modes not listed are open loop).
+    """
+
+    kind: str
+    state_weights: Optional[np.ndarray] = None
+    input_weights: Optional[np.ndarray] = None
+    gains: tuple[tuple[str, np.ndarray], ...] = ()
+
+    def gain_of(self, mode: str) -> Optional[np.ndarray]:
+        return dict(self.gains).get(mode)
+
+    def to_json(self) -> dict:
+        if self.kind == "lqr":
+            return {"type": "lqr", "state_weights": self.state_weights.tolist(),
+                    "input_weights": self.input_weights.tolist()}
+        return {"type": "gain", "gains": {m: K.tolist() for m, K in self.gains}}
+
+
+@dataclass(frozen=True)
 class Problem:
     """A validated planning problem (see ``docs/problem-format.md``).
 
@@ -130,6 +154,9 @@ class Problem:
     solver: SolverOptions = field(default_factory=SolverOptions)
     description: str = ""
     model_override: Optional[CompiledModel] = field(default=None, compare=False, repr=False)
+    feedback: Optional[FeedbackSpec] = None
+    x0_delta: Optional[np.ndarray] = None     # initial-state uncertainty half-widths (Remark 2)
+    input_tubes: bool = True                  # tighten input bounds by ρ_u under feedback
 
     @property
     def mode_names(self) -> tuple[str, ...]:
@@ -161,13 +188,18 @@ class Problem:
                              "failure": c.failure} for c in self.constraints],
             "missed_contact_failure": self.missed_contact_failure,
             "solver": {k: getattr(self.solver, k) for k in SolverOptions.__dataclass_fields__},
+            **({"feedback": self.feedback.to_json()} if self.feedback else {}),
+            **({"initial_state_uncertainty": {"delta_max": self.x0_delta.tolist()}}
+               if self.x0_delta is not None else {}),
+            "input_tubes": self.input_tubes,
         }
 
 
 # ---------------------------------------------------------------------------------------
 # validation helpers
 
-_TOP_KEYS = {"name", "model", "description", "modes", "x0", "substeps", "parameters",
+_TOP_KEYS = {"feedback", "initial_state_uncertainty", "input_tubes",
+             "name", "model", "description", "modes", "x0", "substeps", "parameters",
              "terminal_cost", "constraints", "tube", "solver", "missed_contact_failure"}
 _MODE_KEYS = {"name", "intervals", "dt_bounds", "input_lower", "input_upper", "input_weights",
               "initial_guess"}
@@ -555,8 +587,56 @@ def problem_from_dict(data: Any, source: str = "", model: Optional[CompiledModel
     missed = _string(data.get("missed_contact_failure", "missed_touchdown"),
                      "missed_contact_failure")
     solver = _parse_solver(data.get("solver", {}))
+    feedback = _parse_feedback(data["feedback"], model, modes) if "feedback" in data else None
+    x0_delta = None
+    if "initial_state_uncertainty" in data:
+        unc = data["initial_state_uncertainty"]
+        _check_keys(unc, {"delta_max"}, "initial_state_uncertainty", required=("delta_max",))
+        x0_delta = _vector(unc["delta_max"], "initial_state_uncertainty.delta_max", model.n_x,
+                           model.state_names, f"model {model.name} has {model.n_x} states")
+        if np.any(x0_delta < 0):
+            raise ProblemError("initial_state_uncertainty.delta_max", "must be non-negative")
+    input_tubes = data.get("input_tubes", True)
+    if not isinstance(input_tubes, bool):
+        raise ProblemError("input_tubes", f"expected true or false, got {_kind(input_tubes)}")
     return Problem(name, model_name, modes, x0, p_nominal, delta, tw, tt, tuple(constraints),
-                   substeps, tube, missed, solver, description, model_override=model)
+                   substeps, tube, missed, solver, description, model_override=model,
+                   feedback=feedback, x0_delta=x0_delta, input_tubes=input_tubes)
+
+
+def _parse_feedback(obj: Any, model: CompiledModel, modes) -> FeedbackSpec:
+    """The ``feedback`` object: {"type": "lqr", "state_weights", "input_weights"} or
+    {"type": "gain", "gains": {mode: n_u rows of n_x numbers}}."""
+    _check_keys(obj, {"type", "state_weights", "input_weights", "gains"}, "feedback",
+                required=("type",))
+    kind = obj["type"]
+    if kind == "lqr":
+        _check_keys(obj, {"type", "state_weights", "input_weights"}, "feedback",
+                    required=("state_weights", "input_weights"))
+        Q = _vector(obj["state_weights"], "feedback.state_weights", model.n_x, model.state_names)
+        R = _vector(obj["input_weights"], "feedback.input_weights", model.n_u, model.input_names)
+        if np.any(Q < 0) or np.any(R <= 0):
+            raise ProblemError("feedback", "state_weights must be ≥ 0 and input_weights > 0")
+        return FeedbackSpec("lqr", Q, R)
+    if kind == "gain":
+        _check_keys(obj, {"type", "gains"}, "feedback", required=("gains",))
+        gains = obj["gains"]
+        if not isinstance(gains, dict):
+            raise ProblemError("feedback.gains", "expected an object mode → gain matrix")
+        planned = {m.name for m in modes}
+        parsed = []
+        for mode, K in gains.items():
+            where = f"feedback.gains.{mode}"
+            if mode not in planned:
+                raise ProblemError(where, f"mode {mode!r} is not in the planned sequence")
+            if not isinstance(K, list) or len(K) != model.n_u:
+                raise ProblemError(where, f"expected {model.n_u} rows (one per input), each "
+                                          f"of {model.n_x} numbers")
+            parsed.append((mode, np.array([_vector(row, f"{where}[{j}]", model.n_x,
+                                                   model.state_names)
+                                           for j, row in enumerate(K)])))
+        return FeedbackSpec("gain", gains=tuple(parsed))
+    raise ProblemError("feedback.type", f"expected 'lqr' or 'gain', got {kind!r}")
 
 
 def builtin_problems() -> list[str]:
