@@ -89,7 +89,15 @@ def lqr_gains(model: CompiledModel, traj: PlannedTrajectory, spec: FeedbackSpec,
 
 def feedback_gains(model: CompiledModel, traj: PlannedTrajectory, spec: FeedbackSpec,
                    terminal_weights: np.ndarray) -> list[np.ndarray]:
-    """The gains of ``spec`` for the plan of ``traj`` (constant, or LQR along it)."""
-    if spec.kind == "lqr":
-        return lqr_gains(model, traj, spec, terminal_weights)
-    return constant_gains(model, traj.layout, spec)
+    """The gains of ``spec`` for the plan of ``traj`` (constant, or LQR along it).
+
+    The law is switched off for the first sub-step after every planned switch (a one-sub-step
+    contact-detection latency): sampled exactly at the event, the input would depend on which
+    side of the switch the perturbed state is, and the closed-loop trajectory would not be
+    differentiable in p there, so eq. 13 would not describe it.
+    """
+    gains = lqr_gains(model, traj, spec, terminal_weights) if spec.kind == "lqr" \
+        else constant_gains(model, traj.layout, spec)
+    for K in gains[1:]:
+        K[0, 0] = 0.0
+    return gains

@@ -215,16 +215,21 @@ class ReplayPlan:
         """Input of planned mode i applied at time(s) t (n,) to states x (n, n_x).
 
         Open loop: the feed-forward input of the interval holding t (clipped to the mode's
-        span).  Closed loop: u_ff + K_{k,s}(x_ref,{k,s} − x) with (k, s) the sub-step holding t.
+        span).  Closed loop: u_ff + K_{k,s}(x_ref,{k,s} − x) with (k, s) the sub-step holding
+        t; before the mode's planned start the first sub-step's law, past its planned end the
+        last one's gain with the planned end state as reference (so that at nominal
+        parameters the input is the plan's up to the switch).
         """
         t = np.broadcast_to(np.asarray(t, dtype=float), (len(x),))
         T, S, N = self.mode_starts[i], self.substeps, self.intervals[i]
-        step = np.clip(np.floor((t - T) / (self.dts[i] / S) + 1e-9), 0, N * S - 1).astype(int)
+        raw = np.floor((t - T) / (self.dts[i] / S) + 1e-9)
+        step = np.clip(raw, 0, N * S - 1).astype(int)
         k, sub = step // S, step % S
         u = self.inputs[i][k]
         if self.gains is not None:
+            ref_sub = np.where(raw >= N * S, S, sub)
             u = u + np.einsum("nua,na->nu", self.gains[i][k, sub],
-                              self.reference[i][k, sub] - x)
+                              self.reference[i][k, ref_sub] - x)
         return u
 
     def inputs_at(self, t: float) -> np.ndarray:
@@ -541,8 +546,12 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
             hist_x[0], hist_mode[0] = st.x, st.mode
         for j in range(steps):
             if plan.closed_loop:
+                # sample every mode's law on the grid; past a mode's planned end its last
+                # applied input is held (PROBLEMS.md "Open-loop replay", per sample)
+                ends = plan.mode_starts[1:]
                 for i in range(M):
-                    st.U[i] = plan.applied_inputs(i, grid[j], st.x)
+                    if i == M - 1 or grid[j] < ends[i] - 1e-12:
+                        st.U[i] = plan.applied_inputs(i, grid[j], st.x)
             else:
                 st.U[:] = plan.inputs_at(0.5 * (grid[j] + grid[j + 1]))[:, None, :]
             _advance(ops, st, everyone, np.full(B, grid[j]), np.full(B, grid[j + 1] - grid[j]))
