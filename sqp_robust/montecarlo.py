@@ -46,6 +46,7 @@ NUMERICAL_FAILURE = "numerical"
 ROOT_TOLERANCE = 1e-13      # s: bracket width at which an event time is accepted
 ROOT_ITERATIONS = 100
 TIE_TOLERANCE = 1e-10       # s: constraint crossings closer than this are one instant
+X0_SEED_OFFSET = 1_000_003  # seed of the initial-state draws = seed + this
 
 
 # ---------------------------------------------------------------------------------------
@@ -687,12 +688,19 @@ def monte_carlo(problem, result_json: dict, samples: int = 100, sampling: str = 
     model = problem.compiled_model()
     plan = ReplayPlan.from_result(result_json, problem)
     P = sample_parameters(problem.p_nominal, problem.delta_max, samples, sampling, seed)
+    X0 = None
+    if problem.x0_delta is not None:
+        # an independent draw from the initial-state set (its own stream, so that the
+        # parameter samples stay the same with and without x₀ uncertainty)
+        X0 = sample_parameters(problem.x0, problem.x0_delta, samples, sampling,
+                               None if seed is None else seed + X0_SEED_OFFSET)
     log = sys.stderr
     if progress:
         log.write(f"montecarlo: replaying {problem.name} with {samples} {sampling} samples "
                   f"(seed {seed}), {len(plan.grid) - 1} steps\n")
     start = time.perf_counter()
-    rep = replay(model, plan, P, record=True, progress=_ProgressBar(log) if progress else None)
+    rep = replay(model, plan, P, record=True, progress=_ProgressBar(log) if progress else None,
+                 x0_samples=X0)
     elapsed = time.perf_counter() - start
     failed = int(np.sum(rep.failed))
     if progress:
@@ -712,6 +720,7 @@ def monte_carlo(problem, result_json: dict, samples: int = 100, sampling: str = 
                          "constraints": list(rec.constraint_names)} for rec in rep.modes],
         "trials": [{
             "p": P[b].tolist(), "failure": rep.failure[b],
+            **({"x0": X0[b].tolist()} if X0 is not None else {}),
             "failure_time": _json_float(rep.failure_time[b]),
             "switch_times": [_json_float(v) for v in rep.switch_times[b]],
             "final_mode": plan.modes[int(rep.final_mode[b])],

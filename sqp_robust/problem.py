@@ -587,13 +587,15 @@ def problem_from_dict(data: Any, source: str = "", model: Optional[CompiledModel
     missed = _string(data.get("missed_contact_failure", "missed_touchdown"),
                      "missed_contact_failure")
     solver = _parse_solver(data.get("solver", {}))
-    feedback = _parse_feedback(data["feedback"], model, modes) if "feedback" in data else None
+    feedback = _parse_feedback(data["feedback"], compiled, modes) if "feedback" in data \
+        else None
     x0_delta = None
     if "initial_state_uncertainty" in data:
         unc = data["initial_state_uncertainty"]
         _check_keys(unc, {"delta_max"}, "initial_state_uncertainty", required=("delta_max",))
-        x0_delta = _vector(unc["delta_max"], "initial_state_uncertainty.delta_max", model.n_x,
-                           model.state_names, f"model {model.name} has {model.n_x} states")
+        x0_delta = _vector(unc["delta_max"], "initial_state_uncertainty.delta_max",
+                           compiled.n_x, compiled.state_names,
+                           f"model {compiled.name} has {compiled.n_x} states")
         if np.any(x0_delta < 0):
             raise ProblemError("initial_state_uncertainty.delta_max", "must be non-negative")
     input_tubes = data.get("input_tubes", True)
@@ -670,3 +672,84 @@ def load_problem(source, model: Optional[CompiledModel] = None,
     except JSONInputError as exc:
         raise ProblemError("problem", str(exc)) from None
     return problem_from_dict(data, str(path), model=model, model_origin=model_origin)
+
+
+# ---------------------------------------------------------------------------------------
+# result files (the input of `sqp-robust montecarlo`)
+
+def _finite_rows(value: Any, where: str, rows: int, cols: int, names, what: str) -> None:
+    value = _list(value, where, f"{rows} rows ({what})")
+    if len(value) != rows:
+        raise ProblemError(where, f"has {_plural(len(value), 'row')}; expected {rows} ({what})")
+    for k, row in enumerate(value):
+        _vector(row, f"{where}[{k}]", cols, names)
+
+
+def check_result(data: Any, problem: Problem) -> None:
+    """Check that a solve result's plan fits ``problem`` (its ``problem_definition``).
+
+    Raises :class:`ProblemError` with the field inside the result (``modes[1].u``, …).
+    Only what a Monte Carlo replay reads is checked: the modes' names, δt, start time and
+    inputs, the planned constraint values and radii, and feedback gains if present.
+    """
+    model = problem.compiled_model()
+    modes = _list(data.get("modes"), "modes", "mode objects")
+    if len(modes) != len(problem.modes):
+        raise ProblemError("modes", f"has {_plural(len(modes), 'entry')}; its problem_definition "
+                                    f"plans {len(problem.modes)} ({', '.join(problem.mode_names)})")
+    S = problem.substeps
+    for i, (entry, spec) in enumerate(zip(modes, problem.modes)):
+        where = f"modes[{i}]"
+        if not isinstance(entry, dict):
+            raise ProblemError(where, f"expected a JSON object, got {_kind(entry)}")
+        for key in ("name", "dt", "t", "u"):
+            if key not in entry:
+                raise ProblemError(f"{where}.{key}", "is required")
+        if entry["name"] != spec.name:
+            raise ProblemError(f"{where}.name", f"is {_kind(entry['name'])}; the "
+                                                f"problem_definition plans mode {spec.name!r} here")
+        dt = _number(entry["dt"], f"{where}.dt")
+        if dt <= 0:
+            raise ProblemError(f"{where}.dt", f"must be positive, got {dt}")
+        t = _list(entry["t"], f"{where}.t", "node times")
+        if not t:
+            raise ProblemError(f"{where}.t", "is empty; expected the node times of the mode")
+        _number(t[0], f"{where}.t[0]")
+        _finite_rows(entry["u"], f"{where}.u", spec.intervals, model.n_u, model.input_names,
+                     f"one input per interval of mode {spec.name}")
+    feedback = data.get("feedback")
+    if feedback is not None:
+        if not isinstance(feedback, dict) or not isinstance(feedback.get("gains"), list):
+            raise ProblemError("feedback", "expected an object with a list of gains per mode")
+        if len(feedback["gains"]) != len(modes):
+            raise ProblemError("feedback.gains", f"has {_plural(len(feedback['gains']), 'entry')}"
+                                                 f"; expected one per mode ({len(modes)})")
+        for i, (entry, spec) in enumerate(zip(modes, problem.modes)):
+            if "x_points" not in entry:
+                raise ProblemError(f"modes[{i}].x_points", "is required with feedback")
+            _finite_rows(entry["x_points"], f"modes[{i}].x_points", spec.intervals * (S + 1),
+                         model.n_x, model.state_names, "one state per sub-step point")
+            try:
+                np.asarray(feedback["gains"][i], dtype=float)
+            except (TypeError, ValueError):
+                raise ProblemError(f"feedback.gains[{i}]", "expected a nested list of numbers") \
+                    from None
+    constraints = _list(data.get("constraints", []), "constraints", "constraint objects")
+    points = {m.name: m.intervals * (S + 1) for m in problem.modes}
+    for j, c in enumerate(constraints):
+        where = f"constraints[{j}]"
+        if not isinstance(c, dict):
+            raise ProblemError(where, f"expected a JSON object, got {_kind(c)}")
+        mode = c.get("mode")
+        if mode not in points:
+            raise ProblemError(f"{where}.mode", f"is {_kind(mode)}; expected a planned mode "
+                                                f"({', '.join(problem.mode_names)})")
+        _string(c.get("name"), f"{where}.name")
+        for key in ("value", "radius"):
+            values = _list(c.get(key), f"{where}.{key}", "numbers")
+            if len(values) != points[mode]:
+                raise ProblemError(f"{where}.{key}", f"has {_plural(len(values), 'value')}; mode "
+                                                     f"{mode} has {points[mode]} sub-step points")
+            for k, v in enumerate(values):
+                if v is not None:        # null: a non-finite value, written as null
+                    _number(v, f"{where}.{key}[{k}]")

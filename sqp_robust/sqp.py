@@ -32,6 +32,7 @@ from sqp_robust.tubes import (PathConstraint, UncertaintySet, evaluate_input_tub
 
 
 _NUMERICAL_FAILURES = (SimulationError, FloatingPointError, np.linalg.LinAlgError)
+GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
 
 
 @dataclass(frozen=True)
@@ -218,6 +219,7 @@ class _Evaluator:
         self.blocks = None
         self.spec, self.uncertainty = uncertainty_of(problem, self.model)
         self.gains = None          # feedback gains in use (fixed within one SQP iteration)
+        self.freeze_gains = False  # set once the SQP has nearly converged
 
     def __call__(self, z: np.ndarray, linearise: bool) -> Evaluated:
         # non-finite values are detected and reported by the simulation itself
@@ -228,7 +230,7 @@ class _Evaluator:
         problem = self.problem
         if problem.feedback is None:
             return
-        if problem.feedback.kind == "lqr" or self.gains is None:
+        if self.gains is None or (problem.feedback.kind == "lqr" and not self.freeze_gains):
             nominal = simulate_plan(self.model, self.layout, problem.x0, problem.p_nominal, z)
             self.gains = feedback_gains(self.model, nominal, problem.feedback,
                                         problem.terminal_weights)
@@ -295,7 +297,7 @@ class _Evaluator:
                   for c in path]
         for c, (lo, hi) in zip(inputs, self._input_bounds(inputs)):
             per_point = (c.mode_index, np.repeat(np.arange(c.value.size // S), S))
-            blocks += [per_point] * int(np.isfinite(lo) + np.isfinite(hi))
+            blocks += [per_point] * (int(np.isfinite(lo)) + int(np.isfinite(hi)))
         self.blocks = blocks
 
 
@@ -388,8 +390,8 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
         merit0 = merit(current)
         lin_viol = float(np.abs(c_eq + A_eq @ d).sum() + np.maximum(0.0, -(c_in + A_in @ d)).sum())
         predicted = -(g @ d + 0.5 * d @ H @ d) + penalty * (viol0 - lin_viol)
-        alpha, accepted = 1.0, None
-        for _ in range(opts.line_search_steps):
+        alpha, accepted, corrected = 1.0, None, False
+        for attempt in range(opts.line_search_steps):
             try:
                 trial = evaluate(z + alpha * step, linearise=False)
                 value = merit(trial)
@@ -397,12 +399,25 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
                                                                                       0.0):
                     accepted = trial
                     break
+                if attempt == 0 and np.isfinite(value):
+                    # second-order correction (against the Maratos effect): re-centre the
+                    # linearised constraints on their values at the full step
+                    soc = qp.solve(H, g, row_eq * trial.guards - A_eq @ d, A_eq,
+                                   row_in * trial.tightened - A_in @ d, A_in, lo, hi, penalty)
+                    if soc.ok:
+                        trial = evaluate(z + soc.step * scale, linearise=False)
+                        value = merit(trial)
+                        if np.isfinite(value) and value <= merit0 - opts.armijo * max(
+                                predicted, 0.0):
+                            accepted, corrected = trial, True
+                            break
             except _NUMERICAL_FAILURES:
                 pass
             alpha *= 0.5
         step_norm = float(np.abs(d).max()) if d.size else 0.0
         entry = {"iteration": iteration, "cost": current.cost,
                  "violation": current.max_violation(), "step": step_norm, "alpha": alpha,
+                 "second_order_correction": corrected,
                  "merit": merit0, "penalty": penalty, "qp_status": sol.status,
                  "qp_iterations": sol.iterations, "qp_time_s": sol.time_s}
         history.append(entry)
@@ -410,6 +425,10 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
             _log(f"{iteration:3d} {current.cost:12.6g} {current.max_violation():10.3e} "
                  f"{step_norm:9.2e} {alpha:7.4f} {merit0:12.6g} {penalty:9.3g} "
                  f"{sol.status:>11} {1e3 * sol.time_s:7.2f}")
+        if step_norm < GAIN_FREEZE_STEP:
+            # LQR gains follow the iterate; near convergence they are frozen, so that the
+            # last iterations solve one fixed problem (the gains are not differentiated)
+            evaluate.freeze_gains = True
         converged = (step_norm < opts.tolerance
                      and current.max_violation() <= opts.constraint_tolerance)
         if converged:
