@@ -79,15 +79,23 @@ def plan_figure(results: Sequence[dict], montecarlo: Sequence[dict] = ()) -> byt
     n_u = len(results[0]["modes"][0]["u"][0])
     fig, axes = _figure(n_u + len(panels))
     mc_by_plan = list(montecarlo) + [None] * (len(results) - len(montecarlo))
-    for res, mc in zip(results, mc_by_plan):
-        colour = PLAN_COLOURS.get(res.get("mode", "robust"), "k")
-        label = f"{res.get('mode')} (cost {res['cost']:.4g})"
+    modes_seen = [res.get("mode") for res in results]
+    for index, (res, mc) in enumerate(zip(results, mc_by_plan)):
+        colour = PLAN_COLOURS.get(res.get("mode", "robust"), "k") \
+            if len(set(modes_seen)) == len(modes_seen) else f"C{index}"
+        loop = " closed loop" if res.get("feedback") else ""
+        label = f"{res['problem']} {res.get('mode')}{loop} (cost {res['cost']:.4g})"
         for j in range(n_u):
             ax = axes[j]
             for m, mode in enumerate(res["modes"]):
                 t, u = np.asarray(mode["t"]), np.asarray(mode["u"])[:, j]
                 ax.step(t, np.append(u, u[-1]), where="post", color=colour,
                         label=label if (m == 0 and j == 0) else None)
+            names = res.get("input_names", [])
+            for tube in res.get("input_tubes", []):    # the applied input's tube (feedback)
+                if j < len(names) and tube["name"] == names[j]:
+                    t, v, r = (np.asarray(tube[k]) for k in ("t", "value", "radius"))
+                    ax.fill_between(t, v - r, v + r, color=colour, alpha=0.2, lw=0, step="post")
             ax.set_ylabel(f"input {j}")
         for ax, name in zip(axes[n_u:], panels):
             for c in (c for c in res["constraints"] if c["name"] == name):

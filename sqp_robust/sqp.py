@@ -122,6 +122,8 @@ class SolveResult:
                            "nominal": problem.p_nominal.tolist(),
                            "delta_max": problem.delta_max.tolist()},
             "tube": problem.tube, "substeps": problem.substeps, "x0": problem.x0.tolist(),
+            "state_names": list(problem.compiled_model().state_names),
+            "input_names": list(problem.compiled_model().input_names),
             "modes": modes, "constraints": constraints,
             "switch_times": layout_of(problem).switch_times(dts).tolist(),
             "history": self.history,

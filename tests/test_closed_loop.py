@@ -108,3 +108,35 @@ def test_lqr_gains_stabilise_the_stance_deviation():
                            gains=gains)
     open_ = simulate_plan(model, layout, [0.5, 0.0], model.nominal_parameters, z, spec_p)
     assert np.abs(closed.final_theta[0]).max() < np.abs(open_.final_theta[0]).max()
+
+
+def test_closed_loop_robust_slip_is_cheaper_with_narrower_tubes_and_no_more_failures():
+    open_loop, closed_loop = sr.load_problem("slip_hopper"), sr.load_problem("slip_closed_loop")
+    results = {}
+    for name, problem in (("open", open_loop), ("closed", closed_loop)):
+        res = sr.solve(problem, "robust")
+        assert res.status == "solved", res.message
+        data = res.to_json()
+        for c in data["constraints"]:
+            assert min(c["margin"]) >= -1e-6, c["name"]
+        mc = sr.monte_carlo(problem, data, samples=1000, seed=0, progress=False)
+        radius = {c["name"]: np.mean(c["radius"]) for c in data["constraints"]}
+        results[name] = (res.cost, radius, mc["failed"], mc["coverage"])
+    (c_open, r_open, f_open, _), (c_closed, r_closed, f_closed, cov) = (results["open"],
+                                                                        results["closed"])
+    assert f_closed <= f_open
+    assert c_closed < c_open
+    assert r_closed["z"] < r_open["z"] and r_closed["F_z"] < r_open["F_z"]
+    assert cov > 0.95
+
+
+def test_replays_from_both_ellipsoids_stay_in_the_tubes_away_from_contact():
+    base = sr.load_problem("slip_closed_loop").to_json()
+    problem = sr.problem.problem_from_dict(
+        {**base, "initial_state_uncertainty": {"delta_max": [0.01, 0.1]}})
+    res = sr.solve(problem, "robust")
+    assert res.status == "solved", res.message
+    mc = sr.monte_carlo(problem, res.to_json(), samples=300, seed=0, progress=False)
+    assert mc["failed"] == 0
+    assert mc["coverage"] > 0.95
+    assert all("x0" in trial for trial in mc["trials"])
