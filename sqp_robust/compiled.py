@@ -61,20 +61,40 @@ def implicit_solve(K: Evaluation, r: Evaluation, order: int) -> Evaluation:
     """w = K⁻¹ r and its derivatives, with K (…, n, n[, n_y[, n_y]]) and r (…, n[, …]).
 
     K.jac is (…, n, n, n_y) and K.hess (…, n, n, n_y, n_y) here (matrix-valued functions).
+    K is inverted once per point and the three right-hand sides are applied by matmul (the
+    systems are small, n ≤ 16, so this is cheaper than three factorisations and einsum).
     """
-    w = np.linalg.solve(K.value, r.value[..., None])[..., 0]
+    K_inv = np.linalg.inv(K.value)
+    w = (K_inv @ r.value[..., None])[..., 0]
     if order == 0:
         return Evaluation(w)
-    Ky_w = np.einsum("...ija,...j->...ia", K.jac, w)
-    w_y = np.linalg.solve(K.value, r.jac - Ky_w)
+    K_ya = np.swapaxes(K.jac, -1, -2)                       # (…, n, n_y, n): [i, a, j]
+    Ky_w = (K_ya @ w[..., None, :, None])[..., 0]           # Σ_j K_ija w_j
+    w_y = K_inv @ (r.jac - Ky_w)
     if order == 1:
         return Evaluation(w, w_y)
     n, n_y = w_y.shape[-2:]
-    cross = np.einsum("...ija,...jb->...iab", K.jac, w_y)
-    rhs = (r.hess - np.einsum("...ijab,...j->...iab", K.hess, w)
-           - cross - np.swapaxes(cross, -1, -2))
-    w_yy = np.linalg.solve(K.value, rhs.reshape(rhs.shape[:-2] + (n_y * n_y,)))
+    cross = K_ya @ w_y[..., None, :, :]                     # Σ_j K_ija w_y,jb
+    K_hh = K.hess.reshape(K.hess.shape[:-2] + (n_y * n_y,))
+    Kyy_w = np.einsum("...ijc,...j->...ic", K_hh, w).reshape(r.hess.shape)
+    rhs = r.hess - Kyy_w - cross - np.swapaxes(cross, -1, -2)
+    w_yy = K_inv @ rhs.reshape(rhs.shape[:-2] + (n_y * n_y,))
     return Evaluation(w, w_y, w_yy.reshape(w_yy.shape[:-1] + (n_y, n_y)))
+
+
+def _kkt_apply(M_d: np.ndarray, J_d: Optional[np.ndarray], qdd: np.ndarray,
+               lam: Optional[np.ndarray]) -> np.ndarray:
+    """(∂K) w for K = [[M, −Jᵀ], [J, 0]], w = (q̈, λ), without forming ∂K.
+
+    ``M_d`` (…, n_q, n_q, d) and ``J_d`` (…, n_λ, n_q, d) are derivatives of M and J in d
+    directions (d = n_y for the Jacobian, n_y² for the flattened Hessian); the result is
+    (…, n_q + n_λ, d) = (M_d q̈ − J_dᵀ λ, J_d q̈).
+    """
+    top = np.einsum("...ija,...j->...ia", M_d, qdd)
+    if J_d is None:
+        return top
+    top = top - np.einsum("...jia,...j->...ia", J_d, lam)
+    return np.concatenate([top, np.einsum("...ija,...j->...ia", J_d, qdd)], axis=-2)
 
 
 def _reshape_matrix(ev: Evaluation, rows: int, cols: int) -> Evaluation:
@@ -161,14 +181,47 @@ class CompiledMode:
         return Evaluation(*parts)
 
     def _accelerations(self, y: np.ndarray, order: int) -> Evaluation:
-        """w = (q̈, λ) from the contact KKT system, with derivatives."""
-        K = self.kkt_matrix(y, order)
+        """w = (q̈, λ) from the contact KKT system, with derivatives.
+
+        Implicit differentiation as in :func:`implicit_solve`, but the derivative terms
+        (∂K) w and (∂K) w_y are applied block-wise from ∂M and ∂J (:func:`_kkt_apply`) instead
+        of assembling ∂K and ∂²K ((n, n, n_y, n_y) per point, the dominant cost otherwise).
+        """
+        n_q, n_y = self.model.n_q, y.shape[-1]
+        axis = y.ndim - 1
+        M = self.mass_matrix(y, order)
         r = self._Q(y, order)
+        J = None
         if self.contacts:
+            J = self.contact_jacobian(y, order)
             b = self._Jdqd(y, order)
-            r = Evaluation(*[None if a is None else np.concatenate([a, -c], axis=y.ndim - 1)
+            K_value = _kkt_block(M.value, J.value, axis)
+            r = Evaluation(*[None if a is None else np.concatenate([a, -c], axis=axis)
                              for a, c in zip((r.value, r.jac, r.hess), (b.value, b.jac, b.hess))])
-        return implicit_solve(K, r, order)
+        else:
+            K_value = M.value
+        K_inv = np.linalg.inv(K_value)
+        w = (K_inv @ r.value[..., None])[..., 0]
+        if order == 0:
+            return Evaluation(w)
+        qdd, lam = w[..., :n_q], w[..., n_q:]
+        w_y = K_inv @ (r.jac - _kkt_apply(M.jac, None if J is None else J.jac, qdd, lam))
+        if order == 1:
+            return Evaluation(w, w_y)
+
+        def flat(a):
+            return a.reshape(a.shape[:-2] + (n_y * n_y,))
+
+        Kyy_w = _kkt_apply(flat(M.hess), None if J is None else flat(J.hess), qdd, lam)
+        Kyy_w = Kyy_w.reshape(Kyy_w.shape[:-1] + (n_y, n_y))
+        qdd_y, lam_y = w_y[..., :n_q, :], w_y[..., n_q:, :]
+        cross = np.einsum("...ija,...jb->...iab", M.jac, qdd_y)      # (∂K) w_y, block-wise
+        if J is not None:
+            cross = np.concatenate([cross - np.einsum("...jia,...jb->...iab", J.jac, lam_y),
+                                    np.einsum("...ija,...jb->...iab", J.jac, qdd_y)], axis=-3)
+        rhs = r.hess - Kyy_w - cross - np.swapaxes(cross, -1, -2)
+        w_yy = K_inv @ rhs.reshape(rhs.shape[:-2] + (n_y * n_y,))
+        return Evaluation(w, w_y, w_yy.reshape(w_yy.shape[:-1] + (n_y, n_y)))
 
     # -- the interface the simulator uses -------------------------------------------------
     def dynamics(self, y: np.ndarray, order: int = 0) -> tuple[Evaluation, Optional[Evaluation]]:

@@ -80,12 +80,16 @@ class ElasticQP:
         self._osqp = None
 
     def _slots(self, rows, cols) -> np.ndarray:
+        """Position in A.data of each structural entry (rows[i], cols[i]), vectorised.
+
+        A is CSC with sorted indices, so the column-major keys col·n_rows + row of its stored
+        entries are sorted and one searchsorted finds them all.
+        """
         A = self._A
-        slots = np.empty(rows.size, dtype=int)
-        for i, (r, c) in enumerate(zip(rows, cols)):
-            start, stop = A.indptr[c], A.indptr[c + 1]
-            slots[i] = start + np.searchsorted(A.indices[start:stop], r)
-        return slots
+        n_rows = A.shape[0]
+        stored = (np.repeat(np.arange(A.shape[1], dtype=np.int64), np.diff(A.indptr)) * n_rows
+                  + A.indices)
+        return np.searchsorted(stored, np.asarray(cols, np.int64) * n_rows + rows)
 
     @staticmethod
     def _triu_indices(P):
@@ -176,8 +180,13 @@ class ElasticQP:
         finite_hi, finite_lo = np.isfinite(upper), np.isfinite(lower)
         G = sparse.vstack([A[finite_hi], -A[finite_lo]]).tocsc()
         h = np.concatenate([upper[finite_hi], -lower[finite_lo]])
+        if self.solver in qpsolvers.dense_solvers:
+            P, G = P.toarray(), G.toarray()
         start = time.perf_counter()
-        sol = qpsolvers.solve_problem(qpsolvers.Problem(P, q, G, h), solver=self.solver)
+        try:
+            sol = qpsolvers.solve_problem(qpsolvers.Problem(P, q, G, h), solver=self.solver)
+        except (qpsolvers.QPError, ValueError) as exc:     # e.g. a solver needing P ≻ 0
+            return None, None, f"{self.solver}: {exc}", 0, time.perf_counter() - start
         elapsed = time.perf_counter() - start
         if not sol.found or sol.x is None:
             return None, None, "failed", 0, elapsed

@@ -26,7 +26,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from sqp_robust.compiled import CompiledMode, CompiledModel, CompiledTransition
+from sqp_robust.compiled import CompiledMode, CompiledModel, CompiledTransition, Evaluation
 
 RK4_NODES = (0.0, 0.5, 0.5, 1.0)
 RK4_WEIGHTS = (1.0, 2.0, 2.0, 1.0)
@@ -202,14 +202,16 @@ def _y_tangent(model: CompiledModel, x_z, u_z, t_z) -> np.ndarray:
 
 
 def _stage(mode: CompiledMode, model: CompiledModel, X, P, X_z, P_z, u, u_z, p, t, t_z,
-           S: Optional[np.ndarray], order: int, Pu=None, Pu_z=None):
+           S: Optional[np.ndarray], order: int, Pu=None, Pu_z=None,
+           ev: Optional[Evaluation] = None):
     """One RK4 stage: k = f(X), L = f_x P + f_u Θ_u + f_p S and their tangents in z.
 
     Θ_u = ∂u/∂θ is the sensitivity of the (held) input under feedback (eq. 4: f_u μ_x Π with
-    Θ_u = μ_x Θ at the sampling instant); None for open loop.
+    Θ_u = μ_x Θ at the sampling instant); None for open loop.  ``ev`` is f with its
+    derivatives at this stage point when already evaluated (batched, :func:`_stage_evaluations`).
     """
-    y = np.concatenate([X, u, p, [t]])
-    ev, _ = mode.dynamics(y, order)
+    if ev is None:
+        ev, _ = mode.dynamics(np.concatenate([X, u, p, [t]]), order)
     k, L, k_z, L_z = ev.value, None, None, None
     xs, us, ps = model.x_slice, model.u_slice, model.p_slice
     if P is not None:
@@ -221,21 +223,26 @@ def _stage(mode: CompiledMode, model: CompiledModel, X, P, X_z, P_z, u, u_z, p, 
         k_z = ev.jac @ y_z
         if P is not None:
             n_x, n_y = ev.hess.shape[:2]
-            A = (ev.hess.reshape(n_x * n_y, n_y) @ y_z).reshape(n_x, n_y, -1)
-            L_z = (np.einsum("iaz,ap->ipz", A[:, xs], P)
-                   + np.einsum("ia,apz->ipz", ev.jac[:, xs], P_z)
-                   + np.einsum("iaz,ap->ipz", A[:, ps], S))
+            # A[i, z, a] = Σ_b f_iab y_z,bz;  L_z = A_x P + A_p S + f_x P_z
+            # (+ A_u Θ_u + f_u Θ_u,z), as batched matmuls
+            A = np.swapaxes((ev.hess.reshape(n_x * n_y, n_y) @ y_z).reshape(n_x, n_y, -1), 1, 2)
+            AP = A[:, :, xs] @ P + A[:, :, ps] @ S
             if Pu is not None:
-                L_z = L_z + (np.einsum("iaz,ap->ipz", A[:, us], Pu)
-                             + np.einsum("ia,apz->ipz", ev.jac[:, us], Pu_z))
+                AP = AP + A[:, :, us] @ Pu
+            L_z = np.swapaxes(AP, 1, 2) + (ev.jac[:, xs] @ P_z.reshape(P_z.shape[0], -1)
+                                           ).reshape(P_z.shape)
+            if Pu is not None:
+                L_z = L_z + (ev.jac[:, us] @ Pu_z.reshape(Pu_z.shape[0], -1)).reshape(P_z.shape)
     return k, L, k_z, L_z
 
 
 def rk4_step(mode: CompiledMode, model: CompiledModel, x, P, x_z, P_z, u, u_z, p, t, t_z,
-             h: float, h_z, S=None, Pu=None, Pu_z=None):
+             h: float, h_z, S=None, Pu=None, Pu_z=None,
+             stages: Optional[Sequence[Evaluation]] = None):
     """One RK4 step of length h from (x, Θ) with tangents; returns the new (x, Θ, x_z, Θ_z).
 
-    The input u (and its sensitivity Θ_u under feedback) is held over the step.
+    The input u (and its sensitivity Θ_u under feedback) is held over the step.  ``stages``:
+    the four stage evaluations of f when precomputed (:func:`_stage_evaluations`).
     """
     want_pi, want_tan = P is not None, x_z is not None
     order = 2 if (want_pi and want_tan) else (1 if (want_pi or want_tan) else 0)
@@ -255,7 +262,7 @@ def rk4_step(mode: CompiledMode, model: CompiledModel, x, P, x_z, P_z, u, u_z, p
         ts = t + c * h
         ts_z = None if t_z is None else t_z + c * h_z
         k, L, k_z, L_z = _stage(mode, model, X, Pst, X_z, P_zst, u, u_z, p, ts, ts_z, S, order,
-                                Pu, Pu_z)
+                                Pu, Pu_z, None if stages is None else stages[s])
         w = b / 6.0
         x_new += w * h * k
         if want_pi:
@@ -265,6 +272,44 @@ def rk4_step(mode: CompiledMode, model: CompiledModel, x, P, x_z, P_z, u, u_z, p
             if want_pi:
                 Pz_new += w * (h * L_z + np.multiply.outer(L, h_z))
     return x_new, P_new, xz_new, Pz_new
+
+
+def _stage_evaluations(mode: CompiledMode, model: CompiledModel, x, inputs, p, t, h: float,
+                       substeps: int, order: int):
+    """f and its derivatives at every RK4 stage point of one mode, in one batched call.
+
+    The stage points depend on the states alone (under feedback too: at nominal parameters
+    x = x_ref, so u = u_ff), so a first pass integrates x (order 0) and records them; the
+    generated code and the KKT solve are batch-vectorised, so evaluating the Jacobians and
+    Hessians at all N·substeps·4 points at once is far cheaper than point by point.  Returns
+    (k, s) → the four stage :class:`Evaluation` of sub-step s of interval k; the arithmetic is
+    that of :func:`rk4_step`, so the results are unchanged.
+    """
+    N = inputs.shape[0]
+    Y = np.empty((N, substeps, len(RK4_NODES), model.n_y))
+    for k in range(N):
+        u = inputs[k]
+        for s in range(substeps):
+            x_new = x.copy()
+            f = None
+            for j, (c, b) in enumerate(zip(RK4_NODES, RK4_WEIGHTS)):
+                Y[k, s, j] = np.concatenate([x if j == 0 else x + c * h * f, u, p, [t + c * h]])
+                f = mode.dynamics(Y[k, s, j], 0)[0].value
+                x_new += (b / 6.0) * h * f
+            x, t = x_new, t + h
+        if not np.all(np.isfinite(x)):
+            raise NonFiniteStateError(f"non-finite state in mode {mode.name}, interval {k} "
+                                      f"(t = {t:.6g})")
+    ev, _ = mode.dynamics(Y.reshape(-1, model.n_y), order)
+    shape = Y.shape[:3]
+    parts = [None if a is None else a.reshape(shape + a.shape[1:])
+             for a in (ev.value, ev.jac, ev.hess)]
+
+    def stages(k: int, s: int) -> list[Evaluation]:
+        return [Evaluation(*[None if a is None else a[k, s, j] for a in parts])
+                for j in range(len(RK4_NODES))]
+
+    return stages
 
 
 def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, u_plus, p, t,
@@ -380,6 +425,9 @@ def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
         rec_Pu = None if not closed else np.empty((N, S_steps + 1, model.n_u, P.shape[1]))
         rec_Puz = None if not (closed and tangents) else \
             np.empty((N, S_steps + 1, model.n_u, P.shape[1], n_z))
+        order = 2 if (P is not None and tangents) else (1 if (P is not None or tangents) else 0)
+        stages = None if order == 0 else _stage_evaluations(mode, model, x, inputs[i], p, t, h,
+                                                            S_steps, order)
         for k in range(N):
             u = inputs[i][k]
             u_z = tan.input(i, k, model.n_u) if tangents else None
@@ -402,7 +450,8 @@ def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
                 if s == S_steps:
                     break
                 x, P, x_z, P_z = rk4_step(mode, model, x, P, x_z, P_z, u, u_z, p, t,
-                                          t_z if tangents else None, h, h_z, S, Pu, Pu_z)
+                                          t_z if tangents else None, h, h_z, S, Pu, Pu_z,
+                                          None if stages is None else stages(k, s))
                 t = t + h
                 t_z = t_z + h_z
             if not (np.all(np.isfinite(x)) and (P is None or np.all(np.isfinite(P)))):
