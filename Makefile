@@ -14,6 +14,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/python examples/demo.py
+	$(BIN)/python examples/demo_quadruped.py
 
 test: $(STAMP)
 	$(BIN)/sqp-robust codegen --check

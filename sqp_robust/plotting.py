@@ -85,18 +85,18 @@ def plan_figure(results: Sequence[dict], montecarlo: Sequence[dict] = ()) -> byt
             if len(set(modes_seen)) == len(modes_seen) else f"C{index}"
         loop = " closed loop" if res.get("feedback") else ""
         label = f"{res['problem']} {res.get('mode')}{loop} (cost {res['cost']:.4g})"
+        names = res.get("input_names", [])
         for j in range(n_u):
             ax = axes[j]
             for m, mode in enumerate(res["modes"]):
                 t, u = np.asarray(mode["t"]), np.asarray(mode["u"])[:, j]
                 ax.step(t, np.append(u, u[-1]), where="post", color=colour,
                         label=label if (m == 0 and j == 0) else None)
-            names = res.get("input_names", [])
             for tube in res.get("input_tubes", []):    # the applied input's tube (feedback)
                 if j < len(names) and tube["name"] == names[j]:
                     t, v, r = (np.asarray(tube[k]) for k in ("t", "value", "radius"))
                     ax.fill_between(t, v - r, v + r, color=colour, alpha=0.2, lw=0, step="post")
-            ax.set_ylabel(f"input {j}")
+            ax.set_ylabel(names[j] if j < len(names) else f"input {j}")
         for ax, name in zip(axes[n_u:], panels):
             for c in (c for c in res["constraints"] if c["name"] == name):
                 t, v, r = (np.asarray(c[k]) for k in ("t", "value", "radius"))
@@ -131,6 +131,52 @@ def _draw_trials(ax, mc: dict, name: str, colour: str) -> None:
             mask = np.asarray(rec["in_mode"], dtype=bool)
             v = np.where(mask, v, np.nan)
             ax.plot(t, v, color=colour, lw=0.3, alpha=0.5)
+
+
+def _quadruped_points(q: np.ndarray) -> dict:
+    """Body ends, knees and feet of the planar quadruped (PROBLEMS.md §3 geometry)."""
+    from sqp_robust.models.planar_quadruped import BODY_LENGTH, SHANK_LENGTH, THIGH_LENGTH
+
+    x, z, th = q[0], q[1], q[2]
+    out = {}
+    for leg, sign, a, b in (("front", 1.0, q[3], q[4]), ("rear", -1.0, q[5], q[6])):
+        hip = np.array([x + sign * BODY_LENGTH / 2 * np.cos(th),
+                        z + sign * BODY_LENGTH / 2 * np.sin(th)])
+        knee = hip + THIGH_LENGTH * np.array([np.cos(th + a), np.sin(th + a)])
+        foot = knee + SHANK_LENGTH * np.array([np.cos(th + b), np.sin(th + b)])
+        out[leg] = (hip, knee, foot)
+    return out
+
+
+def quadruped_snapshots(results: Sequence[dict], frames: int = 8) -> bytes:
+    """A stick-figure strip of the planar quadruped's motion, one row per plan."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(results), 1, figsize=(10, 2.2 * len(results)), squeeze=False)
+    for ax, res in zip(axes[:, 0], results):
+        t = np.concatenate([m["t"] for m in res["modes"]])
+        x = np.concatenate([m["x"] for m in res["modes"]])
+        picks = np.unique(np.linspace(0, len(t) - 1, frames).round().astype(int))
+        for n, idx in enumerate(picks):
+            shift = 0.45 * n - x[idx][0]          # spread the frames along the strip
+            pts = _quadruped_points(x[idx][:7])
+            body = np.array([pts["rear"][0], pts["front"][0]])
+            ax.plot(body[:, 0] + shift, body[:, 1], color="k", lw=3)
+            for leg, colour in (("front", "tab:blue"), ("rear", "tab:red")):
+                chain = np.array(pts[leg])
+                ax.plot(chain[:, 0] + shift, chain[:, 1], color=colour, lw=1.5, marker="o",
+                        ms=2)
+            ax.text(0.45 * n, 0.32, f"{t[idx]:.3f} s", ha="center", fontsize=7)
+        ax.axhline(0.0, color="0.4", lw=1)
+        ax.set_aspect("equal")
+        ax.set_ylim(-0.03, 0.36)
+        ax.set_yticks([])
+        ax.set_xticks([])
+        ax.set_title(f"{res['problem']} {res.get('mode')}: cost {res['cost']:.4g}", fontsize=9)
+    return _png(fig)
 
 
 def render(data: dict | Sequence[dict], montecarlo: Sequence[dict] = ()) -> bytes:

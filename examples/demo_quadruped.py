@@ -1,0 +1,49 @@
+"""The planar quadruped landing of the paper's Table II: nominal vs robust, 625 replays.
+
+Part of `make demo`; writes out/quadruped_{nominal,robust}.json and _mc.json,
+out/quadruped_fig5.png (contact forces and friction margins with tubes and replays) and
+out/quadruped_snapshots.png (stick-figure strip).
+"""
+
+from pathlib import Path
+
+import sqp_robust as sr
+from sqp_robust.io import dumps_json, write_bytes_atomic, write_text_atomic
+
+OUT = Path("out")
+PAPER = {"front_liftoff": 181, "rear_liftoff": 6, "front_slip": 333, "rear_slip": 96}
+
+
+def main() -> None:
+    OUT.mkdir(exist_ok=True)
+    problem = sr.load_problem("planar_quadruped")
+    rows = []
+    for mode in ("nominal", "robust"):
+        result = sr.solve(problem, mode)
+        data = result.to_json()
+        report = sr.monte_carlo(problem, data, samples=625, sampling="ellipsoid", seed=0)
+        write_text_atomic(OUT / f"quadruped_{mode}.json", dumps_json(data))
+        write_text_atomic(OUT / f"quadruped_{mode}_mc.json", dumps_json(report))
+        rows.append((result, data, report))
+    print("\nPlanar quadruped, 625 ellipsoid samples (seed 0) — paper Table II: "
+          "baseline 616 (98.6 %), robust 12 (1.9 %)")
+    print(f"{'':24s}{'baseline':>12s}{'robust':>12s}{'paper base':>12s}")
+    for label in rows[0][2]["failures"]:
+        print(f"{label:24s}" + "".join(f"{r[2]['failures'].get(label, 0):12d}" for r in rows)
+              + f"{PAPER.get(label, 0):12d}")
+    print(f"{'total':24s}" + "".join(f"{r[2]['failed']:12d}" for r in rows) + f"{616:12d}")
+    print(f"{'cost':24s}" + "".join(f"{r[0].cost:12.4f}" for r in rows))
+    print(f"{'iterations':24s}" + "".join(f"{r[0].iterations:12d}" for r in rows))
+    print(f"{'solve time [s]':24s}" + "".join(f"{r[0].solve_time_s:12.2f}" for r in rows))
+    durations = [[m["dt"] * len(m["u"]) for m in r[1]["modes"]] for r in rows]
+    print(f"{'durations [s]':24s}" + "".join(f"{'/'.join(f'{d:.3f}' for d in ds):>24s}"
+                                             for ds in durations))
+    write_bytes_atomic(OUT / "quadruped_fig5.png",
+                       sr.plotting.render([r[1] for r in rows], [r[2] for r in rows]))
+    write_bytes_atomic(OUT / "quadruped_snapshots.png",
+                       sr.plotting.quadruped_snapshots([r[1] for r in rows]))
+    print(f"figures: {OUT / 'quadruped_fig5.png'}, {OUT / 'quadruped_snapshots.png'}")
+
+
+if __name__ == "__main__":
+    main()
