@@ -222,6 +222,7 @@ class _Evaluator:
         self.spec, self.uncertainty = uncertainty_of(problem, self.model)
         self.gains = None          # feedback gains in use (fixed within one SQP iteration)
         self.freeze_gains = False  # set once the SQP has nearly converged
+        self.frozen_radii = None   # zero_order: ρ of the last linearisation
 
     def __call__(self, z: np.ndarray, linearise: bool) -> Evaluated:
         # non-finite values are detected and reported by the simulation itself
@@ -261,8 +262,17 @@ class _Evaluator:
             if (tight and problem.input_tubes and self.gains is not None) else []
         if self.robust_mask is None:
             self._layout_rows(path, inputs)
-        rows = [c.value - (c.radius if tight and robust else 0.0)
-                for c, robust in zip(path, self.robust_mask)]
+        if mode == "zero_order":
+            # ρ frozen at the last linearisation point (acados' zoRO): the line search then
+            # measures the same problem the QP models, and the iteration converges to the
+            # zero-order fixed point; the result reports the true ρ at that point
+            if linearise:
+                self.frozen_radii = [c.radius for c in path]
+            path_radii = self.frozen_radii
+        else:
+            path_radii = [c.radius for c in path]
+        rows = [c.value - (radius if tight and robust else 0.0)
+                for c, radius, robust in zip(path, path_radii, self.robust_mask)]
         rows_z = None
         if linearise:
             rows_z = [c.value_z - (c.radius_z if full and robust else 0.0)
