@@ -150,13 +150,15 @@ class ElasticQP:
         # ADMM iterations go on to the tight tolerance
         res = self._osqp.solve(raise_error=False)
         iters, run_time = res.info.iter, res.info.run_time
-        if res.info.status_polish != 1:
-            self._osqp.update_settings(eps_abs=self.eps_fallback, eps_rel=self.eps_fallback,
-                                       max_iter=self.max_iter)
+        # tighten step by step (warm-started from the previous ADMM iterate) until polishing
+        # identifies the active set
+        for eps in (self.eps * 0.1, self.eps_fallback):
+            if res.info.status_polish == 1 or eps >= self.eps:
+                break
+            self._osqp.update_settings(eps_abs=eps, eps_rel=eps)
             res = self._osqp.solve(raise_error=False)
-            self._osqp.update_settings(eps_abs=self.eps, eps_rel=self.eps,
-                                       max_iter=self.max_iter)
             iters, run_time = iters + res.info.iter, run_time + res.info.run_time
+        self._osqp.update_settings(eps_abs=self.eps, eps_rel=self.eps)
         status = res.info.status
         # an ADMM iterate at the iteration limit is still a usable (inexact) step: the line
         # search of the SQP decides whether it helps
