@@ -1,55 +1,105 @@
 """Command-line interface: ``sqp-robust list | codegen | solve | montecarlo | sensitivity | plot``.
 
-Logs and progress go to stderr, JSON to stdout or ``--out`` (written atomically).  Bad input
-exits 2 with one line on stderr and no traceback (``--debug`` shows it); a solve that ends
-without converging still writes its result and exits 1.
+Logs and progress go to stderr, JSON to stdout or ``--out`` (written atomically: a temporary
+file beside it, renamed into place, so an existing file is replaced only by a complete one).
+Exit codes (docs/hardening.md):
+
+====  ==================================================================================
+0     success
+1     a solve that ended without converging (its result is still written, with its status)
+2     bad input: one line on stderr naming what is wrong, no traceback (``--debug`` shows it)
+3     internal error (a bug): one line on stderr; ``--debug`` shows the traceback
+130   interrupted (Ctrl-C): one line saying what was not written; existing outputs untouched
+143   terminated (SIGTERM): the same
+====  ==================================================================================
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
+import os
+import signal
 import sys
+import threading
+import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
-from sqp_robust.io import dumps_json, write_bytes_atomic, write_text_atomic
+from sqp_robust.io import (MAX_RESULT_BYTES, JSONInputError, dumps_json, read_json, size_text,
+                           write_bytes_atomic, write_text_atomic)
 
-EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_BROKEN_PIPE = 130, 143, 141
+
+# what each command writes (for the message when it is interrupted)
+_PRODUCT = {"solve": "the result", "montecarlo": "the Monte Carlo report",
+            "sensitivity": "the sensitivity report", "plot": "the figure",
+            "codegen": "the generated code"}
 
 
 class CLIError(Exception):
     """Bad input: printed as one line, exit 2."""
 
 
-def _emit(obj, out: str | None) -> None:
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C (exit 143)."""
+
+
+# ---------------------------------------------------------------------------------------
+# helpers
+
+def _one_line(text) -> str:
+    return " ".join(str(text).split("\n")).strip()
+
+
+def _emit(args, obj, out: str | None) -> None:
     text = dumps_json(obj)
     if out:
-        _check_writable(out)
-        write_text_atomic(out, text)
+        _check_out(out)
+        try:
+            write_text_atomic(out, text)
+        except OSError as exc:
+            raise CLIError(f"--out: cannot write {out}: {exc.strerror or exc}") from None
     else:
         sys.stdout.write(text)
+        sys.stdout.flush()
+    args.written = True
 
 
-def _check_writable(out: str) -> None:
-    parent = Path(out).resolve().parent
+def _check_out(out: str, option: str = "--out", inputs=()) -> None:
+    """The output path is writable (checked before any work) and is none of the inputs."""
+    if not out:
+        raise CLIError(f"{option}: empty file name")
+    path = Path(out)
+    if path.is_dir():
+        raise CLIError(f"{option}: {out} is a directory; give a file name")
+    parent = path.resolve().parent
+    if not parent.exists():
+        raise CLIError(f"{option}: directory {parent} does not exist")
     if not parent.is_dir():
-        raise CLIError(f"--out: directory {parent} does not exist")
+        raise CLIError(f"{option}: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise CLIError(f"{option}: directory {parent} is not writable")
+    for what, source in inputs:
+        try:
+            same = source and Path(source).exists() and path.exists() and \
+                os.path.samefile(source, path)
+        except OSError:
+            same = False
+        if same:
+            raise CLIError(f"{option}: {out} is also the input {what}; refusing to overwrite it "
+                           "(choose another output file)")
 
 
 def _read_json(path: str, what: str) -> dict:
-    p = Path(path)
-    if not p.is_file():
-        raise CLIError(f"{what}: file not found: {path}")
     try:
-        data = json.loads(p.read_text())
-    except json.JSONDecodeError as exc:
-        raise CLIError(f"{what}: {path} is not valid JSON: {exc.msg} at line {exc.lineno} "
-                       f"column {exc.colno}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CLIError(f"{what}: cannot read {path}: {exc}") from None
+        data = read_json(path, what, MAX_RESULT_BYTES)
+    except JSONInputError as exc:
+        raise CLIError(f"{what}: {exc}") from None
     if not isinstance(data, dict):
-        raise CLIError(f"{what}: {path} must hold a JSON object")
+        raise CLIError(f"{what}: {path} must hold a JSON object, not "
+                       f"{'a list' if isinstance(data, list) else type(data).__name__}")
     return data
 
 
@@ -66,6 +116,57 @@ def _parse_vector(text: str, n: int, what: str, names) -> list[float]:
     return values
 
 
+def _user_model(args):
+    """The compiled model of ``--model-file`` (None without it)."""
+    path = getattr(args, "model_file", None)
+    if not path:
+        return None, "the given model"
+    from sqp_robust.usermodel import load_model_file
+
+    return load_model_file(path), f"--model-file {path}"
+
+
+def _result_kind(data: dict) -> str:
+    if data.get("kind") == "sensitivity":
+        return "a sensitivity report"
+    if "failure_rate" in data and "samples" in data:
+        return "a Monte Carlo report"
+    if "x0" in data and "parameters" in data and "status" not in data:
+        return "a problem file"
+    return "not a solve result"
+
+
+def _problem_of_result(data: dict, path: str, model, origin: str):
+    """The validated problem of a solve result (its ``problem_definition``) and its plan."""
+    from sqp_robust.problem import ProblemError, check_result, problem_from_dict
+
+    if "problem_definition" not in data or "modes" not in data:
+        kind = _result_kind(data)
+        if kind != "not a solve result":
+            hint = "; solve it first (sqp-robust solve PROBLEM --out RESULT)" \
+                if kind == "a problem file" else ""
+            raise CLIError(f"RESULT: {path} is {kind}, not a result of `sqp-robust solve`{hint}")
+        raise CLIError(f"RESULT: {path} is not a result file of `sqp-robust solve` (no "
+                       "problem_definition)")
+    try:
+        problem = problem_from_dict(data["problem_definition"], model=model, model_origin=origin)
+    except ProblemError as exc:
+        field = "" if exc.field in ("", "problem") else f".{exc.field}"
+        raise CLIError(f"RESULT: {path}: problem_definition{field}: {exc.detail}") from None
+    try:
+        check_result(data, problem)
+    except ProblemError as exc:
+        raise CLIError(f"RESULT: {path}: {exc}") from None
+    return problem
+
+
+def _physical_memory() -> float:
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return math.inf
+
+
 # ---------------------------------------------------------------------------------------
 def cmd_list(args) -> int:
     from sqp_robust.models import BUILTIN_MODELS
@@ -78,9 +179,38 @@ def cmd_list(args) -> int:
     return EXIT_OK
 
 
+def _codegen_model_file(args) -> int:
+    from sqp_robust.usermodel import generated_source_of_file
+
+    if args.models:
+        raise CLIError("give MODEL names or --model-file, not both")
+    source_path = Path(args.model_file)
+    out = args.out or str(source_path.with_name(f"{source_path.stem}_generated.py"))
+    if not args.check:
+        _check_out(out, inputs=(("model file", args.model_file),))
+    model, source = generated_source_of_file(args.model_file)
+    current = Path(out).is_file() and Path(out).read_text(errors="replace") == source
+    if args.check:
+        print(f"{model.name}: {'current' if current else 'STALE'} ({out})", file=sys.stderr)
+        return EXIT_OK if current else EXIT_NOT_CONVERGED
+    if not current:
+        try:
+            write_text_atomic(out, source)
+        except OSError as exc:
+            raise CLIError(f"--out: cannot write {out}: {exc.strerror or exc}") from None
+    args.written = True
+    print(f"{model.name}: {'unchanged' if current else 'written'} {out}", file=sys.stderr)
+    return EXIT_OK
+
+
 def cmd_codegen(args) -> int:
     import time
 
+    if args.model_file:
+        return _codegen_model_file(args)
+    if args.out:
+        raise CLIError("--out is only for --model-file (built-in models are written to "
+                       "models/generated/)")
     from sqp_robust.codegen import regenerate
     from sqp_robust.models import BUILTIN_MODELS
 
@@ -88,11 +218,14 @@ def cmd_codegen(args) -> int:
     for name in names:
         if name not in BUILTIN_MODELS:
             raise CLIError(f"unknown model {name!r} (built-in models: "
-                           f"{', '.join(sorted(BUILTIN_MODELS))})")
+                           f"{', '.join(sorted(BUILTIN_MODELS))}; a model file of your own: "
+                           "--model-file PATH)")
     stale = []
+    args.pending = list(names)
     for name in names:
         start = time.perf_counter()
         current = regenerate(name, check=args.check)
+        args.pending.remove(name)
         took = time.perf_counter() - start
         if args.check:
             print(f"{name}: {'current' if current else 'STALE'}", file=sys.stderr)
@@ -109,66 +242,96 @@ def cmd_codegen(args) -> int:
 
 
 def cmd_solve(args) -> int:
-    from sqp_robust.problem import load_problem
+    from sqp_robust.problem import check_qp_solver, load_problem
     from sqp_robust.sqp import solve
 
+    if args.max_iterations is not None and args.max_iterations < 1:
+        raise CLIError(f"--max-iterations must be at least 1, got {args.max_iterations}")
     if args.out:
-        _check_writable(args.out)
-    problem = load_problem(args.problem)
+        _check_out(args.out, inputs=(("PROBLEM", args.problem),))
+    model, origin = _user_model(args)
+    problem = load_problem(args.problem, model=model, model_origin=origin)
     changes = {}
     if args.max_iterations is not None:
-        if args.max_iterations < 1:
-            raise CLIError("--max-iterations must be at least 1")
         changes["max_iterations"] = args.max_iterations
     if args.qp_solver:
-        changes["qp_solver"] = args.qp_solver
+        changes["qp_solver"] = check_qp_solver(args.qp_solver, "--qp-solver")
     if changes:
         problem = problem.with_solver(**changes)
     result = solve(problem, args.mode, verbose=args.verbose or None)
     print(f"{problem.name} [{args.mode}]: {result.status} — {result.message}; cost "
           f"{result.cost:.6g}, {result.iterations} iterations, {result.solve_time_s:.3f} s",
           file=sys.stderr)
-    _emit(result.to_json(), args.out)
+    data = result.to_json()
+    if model is not None:             # so that a replay can insist on the same model file
+        data["model_file"] = str(Path(args.model_file).resolve())
+        data["model_code_sha1"] = getattr(model.module, "SOURCE_SHA1", None)
+    _emit(args, data, args.out)
     return EXIT_OK if result.success else EXIT_NOT_CONVERGED
 
 
 def cmd_montecarlo(args) -> int:
     from sqp_robust.montecarlo import monte_carlo
-    from sqp_robust.problem import problem_from_dict
 
-    if args.out:
-        _check_writable(args.out)
     if args.samples < 1:
-        raise CLIError("--samples must be at least 1")
+        raise CLIError(f"--samples must be at least 1, got {args.samples}")
+    if args.seed < 0:
+        raise CLIError(f"--seed must be a non-negative integer, got {args.seed}")
+    if args.out:
+        _check_out(args.out, inputs=(("RESULT", args.result),))
     result = _read_json(args.result, "RESULT")
-    if "problem_definition" not in result or "modes" not in result:
-        raise CLIError("RESULT: not a result file of `sqp-robust solve` (no problem_definition)")
-    problem = problem_from_dict(result["problem_definition"])
+    model, origin = _user_model(args)
+    if model is None and result.get("model_file"):
+        raise CLIError(f"RESULT: {args.result} was solved with the model file "
+                       f"{result['model_file']}; pass --model-file PATH")
+    if model is not None and result.get("model_code_sha1") not in (
+            None, getattr(model.module, "SOURCE_SHA1", None)):
+        print(f"sqp-robust montecarlo: warning: model {model.name} of {args.model_file} differs "
+              "from the one the result was solved with (replaying the plan on it anyway)",
+              file=sys.stderr)
+    problem = _problem_of_result(result, args.result, model, origin)
+    compiled = problem.compiled_model()
+    steps = sum(m.intervals for m in problem.modes) * problem.substeps
+    checks = sum(1 for c in problem.constraints if c.failure)
+    estimate = 8.0 * args.samples * (steps + 1) * (2 * compiled.n_x + 2 + checks) * 1.5
+    memory = _physical_memory()
+    if estimate > 0.8 * memory:
+        raise CLIError(f"--samples {args.samples}: the replay would need about "
+                       f"{size_text(estimate)} of memory and this machine has "
+                       f"{size_text(memory)}; use fewer samples")
     try:
         report = monte_carlo(problem, result, samples=args.samples, sampling=args.sampling,
                              seed=args.seed, progress=not args.quiet)
-    except ValueError as exc:
-        raise CLIError(str(exc)) from None
+    except ValueError as exc:       # sampling (grid size), plan/problem mismatch
+        raise CLIError(_one_line(exc)) from None
     coverage = report["coverage"]
     print(f"{problem.name}: {report['failed']}/{report['samples']} failed "
           f"({100 * report['failure_rate']:.1f} %), tube coverage "
           f"{'n/a' if coverage is None else f'{coverage:.3f}'}", file=sys.stderr)
-    _emit(report, args.out)
+    _emit(args, report, args.out)
     return EXIT_OK
 
 
 def cmd_sensitivity(args) -> int:
+    import numpy as np
+
     from sqp_robust.prediction import sensitivity_report
     from sqp_robust.problem import load_problem
+    from sqp_robust.simulate import TransversalityError
 
     if args.out:
-        _check_writable(args.out)
-    problem = load_problem(args.problem)
-    model = problem.compiled_model()
-    perturbations = [_parse_vector(text, model.n_p, "--perturb", model.parameter_names)
+        _check_out(args.out, inputs=(("PROBLEM", args.problem),))
+    model, origin = _user_model(args)
+    problem = load_problem(args.problem, model=model, model_origin=origin)
+    compiled = problem.compiled_model()
+    perturbations = [_parse_vector(text, compiled.n_p, "--perturb", compiled.parameter_names)
                      for text in (args.perturb or [])]
-    report = sensitivity_report(problem, perturbations)
-    _emit(report, args.out)
+    try:
+        report = sensitivity_report(problem, perturbations)
+    except (TransversalityError, FloatingPointError, np.linalg.LinAlgError) as exc:
+        raise CLIError(f"numerical failure on the initial-guess plan of {problem.name}: "
+                       f"{_one_line(exc)}") from None
+    _emit(args, report, args.out)
     for pert in report["perturbations"]:
         print(f"p = {pert['p']}: max error first-order {pert['max_error_first_order']:.4g}, "
               f"extended {pert['max_error_extended']:.4g}", file=sys.stderr)
@@ -179,65 +342,115 @@ def cmd_plot(args) -> int:
     from sqp_robust import plotting
 
     if not args.output.lower().endswith(".png"):
-        raise CLIError("-o: the figure must be a .png file")
-    _check_writable(args.output)
+        raise CLIError(f"-o: the figure must be a .png file, got {args.output!r}")
+    _check_out(args.output, "-o", inputs=[("RESULT", r) for r in args.result]
+               + [("--montecarlo", m) for m in (args.montecarlo or [])])
     data = [_read_json(path, "RESULT") for path in args.result]
     for path, d in zip(args.result, data):
-        if d.get("kind") != "sensitivity" and "constraints" not in d:
-            raise CLIError(f"RESULT: {path} is neither a solve result nor a sensitivity report")
+        solve_result = "status" in d and isinstance(d.get("modes"), list) and \
+            isinstance(d.get("constraints"), list)
+        if d.get("kind") != "sensitivity" and not solve_result:
+            kind = _result_kind(d)
+            hint = "; solve it first (sqp-robust solve PROBLEM --out RESULT)" \
+                if kind == "a problem file" else ""
+            raise CLIError(f"RESULT: {path} is neither a solve result nor a sensitivity report"
+                           f" ({kind}){hint}")
     mc = [_read_json(path, "--montecarlo") for path in (args.montecarlo or [])]
-    png = plotting.render(data[0] if len(data) == 1 else data, mc)
-    write_bytes_atomic(args.output, png)
+    for path, d in zip(args.montecarlo or [], mc):
+        if "trials" not in d or "failure_rate" not in d:
+            raise CLIError(f"--montecarlo: {path} is not a Monte Carlo report of "
+                           "`sqp-robust montecarlo`")
+    if len(mc) > len(data):
+        raise CLIError(f"--montecarlo: {len(mc)} reports for {len(data)} RESULT files")
+    try:
+        png = plotting.render(data[0] if len(data) == 1 else data, mc)
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        if args.debug:
+            raise
+        raise CLIError(f"cannot plot {', '.join(args.result)}: a file is malformed "
+                       f"({type(exc).__name__}: {_one_line(exc)})") from None
+    try:
+        write_bytes_atomic(args.output, png)
+    except OSError as exc:
+        raise CLIError(f"-o: cannot write {args.output}: {exc.strerror or exc}") from None
+    args.written = True
     print(f"wrote {args.output}", file=sys.stderr)
     return EXIT_OK
 
 
 # ---------------------------------------------------------------------------------------
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block): ``sqp-robust solve: error: …``."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {_one_line(message)} "
+                                  f"(see {self.prog} --help)\n")
+
+
+def _add_model_file(p) -> None:
+    p.add_argument("--model-file", metavar="PATH",
+                   help="a Python file defining build_model() (or MODEL): a model of your own. "
+                        "It is executed; problem JSON never is")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="sqp-robust",
         description="Contact-robust trajectory optimisation of hybrid systems via parametric "
                     "sensitivity tubes.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    p = sub.add_parser("list", help="built-in models and problems")
+    def command(name, **kwargs):
+        p = sub.add_parser(name, **kwargs)
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show tracebacks")
+        return p
+
+    p = command("list", help="built-in models and problems")
     p.set_defaults(func=cmd_list)
 
-    p = sub.add_parser("codegen", help="regenerate model code from the SymPy definitions")
+    p = command("codegen", help="regenerate model code from the SymPy definitions")
     p.add_argument("models", nargs="*", metavar="MODEL")
     p.add_argument("--check", action="store_true",
                    help="exit 1 if the committed generated code is stale (writes nothing)")
+    _add_model_file(p)
+    p.add_argument("--out", metavar="FILE",
+                   help="with --model-file: where to write the generated module "
+                        "(default <stem>_generated.py beside the model file)")
     p.set_defaults(func=cmd_codegen)
 
-    p = sub.add_parser("solve", help="solve a planning problem (JSON path or built-in name)")
+    p = command("solve", help="solve a planning problem (JSON path or built-in name)")
     p.add_argument("problem", metavar="PROBLEM")
     p.add_argument("--mode", choices=["nominal", "robust", "zero_order"], default="robust")
     p.add_argument("--out", metavar="FILE")
     p.add_argument("--verbose", action="store_true", help="iteration log on stderr")
     p.add_argument("--max-iterations", type=int)
     p.add_argument("--qp-solver", help="osqp (default) or any installed qpsolvers backend")
+    _add_model_file(p)
     p.set_defaults(func=cmd_solve)
 
-    p = sub.add_parser("montecarlo", help="replay a solve result under perturbed parameters")
+    p = command("montecarlo", help="replay a solve result under perturbed parameters")
     p.add_argument("result", metavar="RESULT")
     p.add_argument("--samples", type=int, default=100)
     p.add_argument("--sampling", choices=["ellipsoid", "box", "grid"], default="ellipsoid")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", metavar="FILE")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_model_file(p)
     p.set_defaults(func=cmd_montecarlo)
 
-    p = sub.add_parser("sensitivity",
-                       help="nominal simulation with Π, first-order and extended predictions "
-                            "(eqs. 12, 20) against the perturbed truth")
+    p = command("sensitivity",
+                help="nominal simulation with Π, first-order and extended predictions "
+                     "(eqs. 12, 20) against the perturbed truth")
     p.add_argument("problem", metavar="PROBLEM")
     p.add_argument("--perturb", action="append", metavar="v1,v2,...",
                    help="perturbed parameter vector (repeatable)")
     p.add_argument("--out", metavar="FILE")
+    _add_model_file(p)
     p.set_defaults(func=cmd_sensitivity)
 
-    p = sub.add_parser("plot", help="plot results (solve or sensitivity JSON) to PNG")
+    p = command("plot", help="plot results (solve or sensitivity JSON) to PNG")
     p.add_argument("result", metavar="RESULT", nargs="+",
                    help="one sensitivity report, or one or more solve results to overlay")
     p.add_argument("--montecarlo", action="append", metavar="MC",
@@ -247,22 +460,97 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv=None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    from sqp_robust.models import UnknownModelError
-    from sqp_robust.problem import ProblemError
+def _not_written(args) -> str:
+    """What an interrupted command did not write (and that existing files are untouched)."""
+    if args.command == "codegen" and not getattr(args, "model_file", None):
+        pending = getattr(args, "pending", None)
+        if pending:
+            return f"not regenerated: {', '.join(pending)} (files already written are complete)"
+        return "no generated file was left half-written"
+    what = _PRODUCT.get(args.command, "the output")
+    out = getattr(args, "out", None) or getattr(args, "output", None)
+    if args.command == "codegen" and not out:
+        stem = Path(args.model_file)
+        out = str(stem.with_name(f"{stem.stem}_generated.py"))
+    if getattr(args, "written", False):
+        return f"{what} had already been written to {out or 'stdout'}"
+    if args.command == "list":
+        return "nothing to write"
+    if not out:
+        return f"{what} was not written (stdout)"
+    state = "the existing file is unchanged" if Path(out).exists() else "it was not created"
+    return f"{what} was not written to {out} ({state})"
+
+
+@contextmanager
+def _signals():
+    """SIGTERM behaves like Ctrl-C (main thread only); the previous handler is restored."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminate(signum, frame):
+        raise Terminated()
 
     try:
-        return args.func(args)
-    except (CLIError, ProblemError, UnknownModelError) as exc:
-        if args.debug:
-            raise
-        print(f"sqp-robust {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print(f"sqp-robust {args.command}: interrupted; no output was written", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        previous = signal.signal(signal.SIGTERM, terminate)
+    except (ValueError, OSError):
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:       # --help, or a one-line argument error (printed)
+        return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
+    from sqp_robust.io import JSONInputError as _JSONInputError
+    from sqp_robust.models import UnknownModelError
+    from sqp_robust.problem import ProblemError
+    from sqp_robust.usermodel import ModelFileError
+
+    bad_input = (CLIError, ProblemError, UnknownModelError, ModelFileError, _JSONInputError)
+    prefix = f"sqp-robust {args.command}"
+    with _signals(), warnings.catch_warnings():
+        if not args.debug:          # numerical trouble is reported by status, not warnings
+            warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            return args.func(args)
+        except bad_input as exc:
+            if args.debug:
+                raise
+            print(f"{prefix}: error: {_one_line(exc)}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except KeyboardInterrupt as exc:
+            if args.debug:
+                raise
+            how = "terminated" if isinstance(exc, Terminated) else "interrupted"
+            print(f"{prefix}: {how}; {_not_written(args)}", file=sys.stderr)
+            return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
+        except BrokenPipeError:
+            try:                    # stdout closed early (e.g. piped into head)
+                sys.stdout = open(os.devnull, "w")
+            except OSError:
+                pass
+            return EXIT_BROKEN_PIPE
+        except MemoryError:
+            if args.debug:
+                raise
+            print(f"{prefix}: error: out of memory; {_not_written(args)} (use fewer samples, "
+                  "intervals or substeps)", file=sys.stderr)
+            return EXIT_INTERNAL
+        except Exception as exc:  # noqa: BLE001 - a bug: one line, the traceback with --debug
+            if args.debug:
+                raise
+            print(f"{prefix}: internal error: {type(exc).__name__}: {_one_line(exc)}; "
+                  f"{_not_written(args)}; this is a bug, please report it (rerun with --debug "
+                  "for the traceback)", file=sys.stderr)
+            return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

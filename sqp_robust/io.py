@@ -85,11 +85,13 @@ def _no_duplicates(pairs):
     return out
 
 
-def _size(n: int) -> str:
-    for unit, scale in (("GiB", 2 ** 30), ("MiB", 2 ** 20), ("KiB", 2 ** 10)):
+def size_text(n: float) -> str:
+    """A byte count for messages: ``11.0 MiB``."""
+    for unit, scale in (("TiB", 2 ** 40), ("GiB", 2 ** 30), ("MiB", 2 ** 20),
+                        ("KiB", 2 ** 10)):
         if n >= scale:
             return f"{n / scale:.1f} {unit}"
-    return f"{n} bytes"
+    return f"{n:.0f} bytes"
 
 
 def parse_json_text(text: str, name: str) -> Any:
@@ -98,8 +100,8 @@ def parse_json_text(text: str, name: str) -> Any:
         return json.loads(text, object_pairs_hook=_no_duplicates)
     except json.JSONDecodeError as exc:
         hint = " (the file is empty)" if not text.strip() else ""
-        raise JSONInputError(f"{name} is not valid JSON: {exc.msg} at line {exc.lineno} "
-                             f"column {exc.colno}{hint}") from None
+        raise JSONInputError(f"{name} is not valid JSON: {exc.msg} (line {exc.lineno}, "
+                             f"column {exc.colno}){hint}") from None
     except _DuplicateKey as exc:
         key = str(exc.args[0])
         key = key if len(key) <= 40 else key[:40] + "…"
@@ -127,8 +129,8 @@ def read_json(path, what: str = "", max_bytes: int = MAX_PROBLEM_BYTES) -> Any:
     try:
         size = p.stat().st_size
         if size > max_bytes:
-            raise JSONInputError(f"{label} is {_size(size)}; {what or 'input'} files are limited "
-                                 f"to {_size(max_bytes)}")
+            raise JSONInputError(f"{label} is {size_text(size)}; {what or 'input'} files are "
+                                 f"limited to {size_text(max_bytes)}")
         raw = p.read_bytes()
     except OSError as exc:
         raise JSONInputError(f"cannot read {label}: {exc.strerror or exc}") from None

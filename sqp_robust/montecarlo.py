@@ -366,7 +366,18 @@ def _switch(ops: Sequence[_ModeOps], st: _ReplayState, samples, i: int, x_minus,
     st.mode[samples] = i + 1
     st.switch_times[samples, i] = t
     if st.plan.closed_loop:
-        st.U[i + 1, samples] = st.plan.applied_inputs(i + 1, t, st.x[samples])
+        # sample the law as the plan does: at the sub-step start t_s, with the state carried
+        # back to t_s along the new mode's field (a late switch gets the input eq. 13 assumes)
+        plan = st.plan
+        T, h = plan.mode_starts[i + 1], plan.dts[i + 1] / plan.substeps
+        t = np.broadcast_to(np.asarray(t, dtype=float), samples.shape)
+        last = T + h * (plan.intervals[i + 1] * plan.substeps - 1)
+        t_s = np.clip(T + h * np.floor((t - T) / h + 1e-9), T, last)
+        k = np.clip(((t_s - T) / plan.dts[i + 1] + 1e-9).astype(int), 0,
+                    plan.intervals[i + 1] - 1)
+        x = st.x[samples]
+        f = ops[i + 1]._field(x, plan.inputs[i + 1][k], st.p[samples], t)
+        st.U[i + 1, samples] = plan.applied_inputs(i + 1, t_s, x - f * (t - t_s)[:, None])
 
 
 def _check_instant(ops, st: _ReplayState, idx, t) -> None:

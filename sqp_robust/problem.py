@@ -253,9 +253,7 @@ def _check_keys(obj: Any, allowed: set, where: str, required=()) -> None:
         raise ProblemError(where or "problem", f"expected a JSON object, got {_kind(obj)}")
     for key in obj:
         if key not in allowed:
-            near = difflib.get_close_matches(str(key), sorted(allowed), n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else \
-                f" (allowed: {', '.join(sorted(allowed))})"
+            hint = _suggest(str(key), allowed) or f" (allowed: {', '.join(sorted(allowed))})"
             raise ProblemError(_key_path(where, key), f"unknown key{hint}")
     for key in required:
         if key not in obj:
@@ -337,7 +335,11 @@ def _list(value: Any, where: str, what: str) -> list:
 
 
 def _suggest(name: str, known) -> str:
-    near = difflib.get_close_matches(name, list(known), n=1)
+    """`` (did you mean 'x'?)``: a known name that extends ``name`` (``max_iter`` →
+    ``max_iterations``), else the closest by difflib, else nothing."""
+    known = sorted(str(k) for k in known)
+    longer = [k for k in known if len(name) >= 3 and k.startswith(name)]
+    near = sorted(longer, key=len)[:1] or difflib.get_close_matches(name, known, n=1)
     return f" (did you mean {near[0]!r}?)" if near else ""
 
 
@@ -663,9 +665,10 @@ def load_problem(source, model: Optional[CompiledModel] = None,
     path = Path(text_source)
     if not path.suffix and not path.exists():
         if text_source not in builtin_problems():
+            known = builtin_problems()
             raise ProblemError("problem", f"no file {_short(text_source, 80)!r} and no built-in "
-                                          f"problem of that name{_suggest(text_source, builtin_problems())}"
-                                          f" (built-in: {', '.join(builtin_problems())})")
+                                          f"problem of that name{_suggest(text_source, known)} "
+                                          f"(built-in: {', '.join(known)})")
         path = _problem_dir() / f"{text_source}.json"
     try:
         data = read_json(path if path.exists() else text_source, "problem", MAX_PROBLEM_BYTES)

@@ -116,6 +116,11 @@ class ElasticQP:
         upper = np.concatenate([-c_eq, np.full(n_eq, inf), np.full(n_in, inf), ub,
                                 np.full(n_eq + n_in, inf)])
         Px, Ax = self._assemble(H, A_eq, A_in)
+        if not (np.all(np.isfinite(Px)) and np.all(np.isfinite(q)) and np.all(np.isfinite(Ax))
+                and not np.any(np.isnan(lower)) and not np.any(np.isnan(upper))):
+            zeros = np.zeros          # overflowed linearisation: report, do not call OSQP
+            return QPSolution(zeros(n), zeros(n_eq), zeros(n_in), zeros(n_eq), zeros(n_in),
+                              "non_finite_data", 0, 0.0)
         if self.solver == "osqp":
             x, y, status, iters, time_s = self._solve_osqp(Px, q, Ax, lower, upper, warm)
         else:

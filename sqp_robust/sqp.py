@@ -344,7 +344,11 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
     layout = evaluate.layout
     lb, ub = bounds(problem)
     z = np.clip(initial_guess(problem) if z0 is None else np.asarray(z0, float), lb, ub)
-    scale = np.where(np.isfinite(ub - lb), ub - lb, np.maximum(1.0, np.abs(z)))
+    # an absent or absurdly wide bound (1e300 = a user's "unbounded") would overflow the
+    # scaled Hessian: scale such variables by their magnitude instead
+    width = ub - lb
+    wide = ~np.isfinite(width) | (width > 1e6 * np.maximum(1.0, np.abs(z)))
+    scale = np.where(wide, np.maximum(1.0, np.abs(z)), width)
     scale = np.where(scale > 0, scale, 1.0)
     penalty = opts.penalty
     history: list[dict] = []

@@ -1,0 +1,472 @@
+"""Property-based tests: random small hybrid systems, whole sensitivity chain against FD.
+
+Hypothesis draws a two-mode system a → b with 2 states (x, v), 1 input u and 2 parameters
+(p1, p2): random polynomial/trigonometric dynamics with bounded coefficients, a guard
+x − c·p2 − d + e·u crossed from above, a parameter-dependent reset and parameter-dependent
+constraints in both modes.  Each system goes the way a user's model goes: ``make_model`` →
+``codegen.generate_source`` → an in-memory module → ``CompiledModel``
+(:func:`sqp_robust.usermodel.compile_model`).  The planned duration of mode a is found by root
+finding the guard along the nominal planned simulation, so the planned switch sits on the
+guard.  Checked against central finite differences:
+
+1. the planned simulation's tangents ∂x/∂z, ∂Θ/∂z (second-order sensitivities, through the
+   eq. 13 reset) and the guard's ∂g/∂z, in the decision variables z = (inputs, δt);
+2. Θ (before and after the switch, eq. 13) and ∂τ/∂p (eq. 15) against the *event-driven*
+   replay (:func:`sqp_robust.montecarlo.replay`) perturbed in p, at fixed times away from the
+   switch;
+3. ∂c/∂z and ∂ρ/∂z of the tube-tightened path constraints (ellipsoid and box tubes).
+
+Bounded for ``make test``: 15 examples per property, no deadline, derandomised (the same
+examples every run) and no example database.  ``SQP_ROBUST_HYPOTHESIS=thorough`` runs 200
+random examples per property instead (``pytest tests/test_property.py``).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+from scipy.optimize import brentq
+
+from sqp_robust.model import ExplicitDynamics, Mode, Transition, constraints, make_model
+from sqp_robust.montecarlo import ReplayPlan, replay
+from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
+from sqp_robust.tubes import evaluate_path_constraints
+from sqp_robust.usermodel import compile_model
+
+try:                                    # the tube API takes an uncertainty set (newer core)
+    from sqp_robust.tubes import UncertaintySet, evaluate_input_tubes
+except ImportError:                     # pragma: no cover - older core: (delta, norm)
+    UncertaintySet = evaluate_input_tubes = None
+
+settings.register_profile("ci", max_examples=15, deadline=None, derandomize=True,
+                          database=None, print_blob=True,
+                          suppress_health_check=[HealthCheck.too_slow,
+                                                 HealthCheck.filter_too_much])
+settings.register_profile("thorough", max_examples=200, deadline=None, database=None,
+                          print_blob=True, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.filter_too_much])
+PROFILE = os.environ.get("SQP_ROBUST_HYPOTHESIS", "ci")
+
+X, V = sp.symbols("x v")
+U = sp.Symbol("u")
+P1, P2 = sp.symbols("p1 p2")
+T = sp.Symbol("t")
+
+# acceleration terms: each enters with a coefficient in [-0.5, 0.5]
+ACCEL_TERMS = (P1 * U, sp.sin(X), P2 * V, X ** 2, P1 * P2 * sp.cos(V), U * X, sp.sin(P2 * X),
+               P1 * V ** 2 / 4, sp.cos(X + P1) * U, X * V * P2, T * P1, sp.sin(3 * T) * U)
+# constraint terms: c = c0 + Σ coefficient · term
+CONSTRAINT_TERMS = (X, V, U, P1 * X, P2 * U, sp.sin(V) * P1, X ** 2 * P2, U * V, sp.cos(X) * P1,
+                    P1 * P2 * X * U, T * P2, U * T)
+
+
+@st.composite
+def systems(draw):
+    """A random two-mode system and its plan: a plain tuple (hashable, so models are cached)."""
+    coef = st.floats(-0.5, 0.5, allow_nan=False, allow_infinity=False)
+    small = st.floats(-0.2, 0.2, allow_nan=False, allow_infinity=False)
+
+    def terms(pool, low=1, high=3):
+        idx = draw(st.lists(st.integers(0, len(pool) - 1), min_size=low, max_size=high,
+                            unique=True))
+        return tuple((i, draw(coef)) for i in sorted(idx))
+
+    def constraint_set():
+        return tuple((draw(st.floats(-1, 1)), terms(CONSTRAINT_TERMS, 1, 3)) for _ in range(2))
+
+    spec = dict(
+        gravity=draw(st.floats(3.0, 6.0)),              # mode a falls: v̇ ≈ −gravity + …
+        accel_a=terms(ACCEL_TERMS), accel_b=terms(ACCEL_TERMS),
+        bias_b=draw(st.floats(-3.0, 3.0)),
+        drift=draw(small),                              # ẋ = v + drift·p1·sin(x)
+        guard=(draw(small), draw(small), draw(st.floats(-0.05, 0.05)), draw(small)),
+        reset=(draw(st.floats(0.5, 1.0)), draw(small), draw(small), draw(small), draw(small)),
+        initial_state=draw(st.booleans()),              # Θ = ∂x/∂(p, x₀), not ∂x/∂p
+        feedback=draw(st.one_of(st.none(), st.integers(0, 2 ** 16))),   # seed of random gains
+        cons_a=constraint_set(), cons_b=constraint_set(),
+        p=(draw(st.floats(0.8, 1.2)), draw(st.floats(0.8, 1.2))),
+        x0=(draw(st.floats(0.3, 0.8)), draw(st.floats(-1.5, -0.5))),
+        intervals=(draw(st.integers(2, 4)), draw(st.integers(2, 4))),
+        substeps=draw(st.integers(1, 3)),
+        dt_b=draw(st.floats(0.01, 0.04)),
+        u_a=tuple(draw(st.floats(-1, 1)) for _ in range(4)),
+        u_b=tuple(draw(st.floats(-1, 1)) for _ in range(4)),
+    )
+    return tuple(sorted(spec.items()))
+
+
+def _expr(bias, terms, pool):
+    return sp.Float(bias) + sum((sp.Float(c) * pool[i] for i, c in terms), sp.Integer(0))
+
+
+@functools.lru_cache(maxsize=64)
+def compiled(spec: tuple):
+    """make_model → generate_source → in-memory module → CompiledModel."""
+    s = dict(spec)
+    xdot = V + sp.Float(s["drift"]) * P1 * sp.sin(X)
+    fa = sp.Matrix([xdot, _expr(-s["gravity"], s["accel_a"], ACCEL_TERMS)])
+    fb = sp.Matrix([xdot, _expr(s["bias_b"], s["accel_b"], ACCEL_TERMS)])
+    c4, c5, c11, c12 = (sp.Float(c) for c in s["guard"])
+    guard = X - c4 * P2 - c5 + c11 * U + c12 * T
+    c6, c7, c9, c10, c13 = (sp.Float(c) for c in s["reset"])
+    reset = sp.Matrix([X, -P1 * c6 * V + c7 * X + c9 * sp.sin(P2 * V) + c10 * U + c13 * T * P2])
+    cons = {}
+    for mode in ("a", "b"):
+        cons[mode] = constraints(**{f"c{j}": _expr(b, t, CONSTRAINT_TERMS)
+                                    for j, (b, t) in enumerate(s[f"cons_{mode}"])})
+    model = make_model("random_system", states=[X, V], inputs=[U], parameters=[P1, P2],
+                       nominal_parameters=list(s["p"]),
+                       modes=[Mode("a", ExplicitDynamics(fa), cons["a"]),
+                              Mode("b", ExplicitDynamics(fb), cons["b"])],
+                       transitions=[Transition("a", "b", guard=guard, reset=reset)], time=T)
+    return compile_model(model)
+
+
+def _guard_at_end(model, spec, dt_a, p):
+    s = dict(spec)
+    N_a = s["intervals"][0]
+    layout = PlanLayout(("a",), (N_a,), 1, s["substeps"])
+    u_a = np.array(s["u_a"][:N_a]).reshape(N_a, 1)
+    traj = simulate_plan(model, layout, np.array(s["x0"]), p, layout.pack([u_a], [dt_a]))
+    y = model.stack(traj.final_x, u_a[-1], p, N_a * dt_a)
+    return float(model.transition("a", "b").guard(y).value)
+
+
+@functools.lru_cache(maxsize=64)
+def plan(spec: tuple):
+    """(model, layout, z, p): δt of mode a puts the planned switch on the guard at nominal p.
+
+    None when the guard is not crossed within 3 s (the example is then discarded).
+    """
+    s = dict(spec)
+    model = compiled(spec)
+    p = np.array(s["p"])
+    N_a, N_b = s["intervals"]
+    lo, g_lo = 1e-4, _guard_at_end(model, spec, 1e-4, p)
+    if not g_lo > 0:
+        return None
+    for hi in np.linspace(0.02, 3.0 / N_a, 60):
+        g_hi = _guard_at_end(model, spec, hi, p)
+        if not np.isfinite(g_hi):
+            return None
+        if g_hi < 0:
+            break
+        lo = hi
+    else:
+        return None
+    dt_a = brentq(lambda d: _guard_at_end(model, spec, d, p), lo, hi, xtol=1e-15, rtol=1e-15,
+                  maxiter=200)
+    layout = PlanLayout(("a", "b"), (N_a, N_b), 1, s["substeps"])
+    z = layout.pack([np.array(s["u_a"][:N_a]).reshape(N_a, 1),
+                     np.array(s["u_b"][:N_b]).reshape(N_b, 1)], [dt_a, s["dt_b"]])
+    return model, layout, z, p
+
+
+def _require(condition):
+    assert condition
+
+
+def usable_plan(spec, assume=assume):
+    """The plan, with a clearly transversal switch (|dg/dt| ≥ 0.3) and a finite trajectory.
+
+    ``assume``: hypothesis' (discard the example) inside properties, an assertion outside.
+    """
+    planned = plan(spec)
+    assume(planned is not None)
+    model, layout, z, p = planned
+    traj = simulate_plan(model, layout, np.array(dict(spec)["x0"]), p, z,
+                         sensitivity=SensitivitySpec.parameters(2, 2))
+    sw = traj.switches[0]
+    y = model.stack(sw.x_minus, layout.unpack(z)[0][0][-1], p, traj.modes[0].t[-1, -1])
+    g = model.transition("a", "b").guard(y, 1)
+    f = model.mode("a").dynamics(y)[0].value
+    rate = float(g.jac[:2] @ f + g.jac[model.t_index])
+    assume(abs(rate) >= 0.3)
+    assume(all(np.all(np.isfinite(m.x)) and np.abs(m.x).max() < 50 for m in traj.modes))
+    assume(np.abs(traj.final_theta).max() < 1e3)
+    return model, layout, z, p
+
+
+def gains_of(spec, layout):
+    """Random tracking gains K per sub-step (closed loop, u = u_ff + K(x_ref − x)), or None."""
+    seed = dict(spec)["feedback"]
+    if seed is None:
+        return None
+    rng = np.random.default_rng(seed)
+    return [rng.uniform(-2.0, 2.0, (N, layout.substeps, 1, 2)) for N in layout.intervals]
+
+
+def sensitivity_of(spec) -> SensitivitySpec:
+    return (SensitivitySpec.with_initial_state if dict(spec)["initial_state"]
+            else SensitivitySpec.parameters)(2, 2)
+
+
+def fd(fun, z, h):
+    cols = []
+    for i in range(z.size):
+        e = np.zeros_like(z)
+        e[i] = h * max(1.0, abs(z[i]))
+        cols.append((fun(z + e) - fun(z - e)) / (2 * e[i]))
+    return np.stack(cols, axis=-1)
+
+
+def close(analytic, numeric, rtol, atol, what):
+    """|a − n| ≤ rtol·|n| + atol·(1 + max|n|), with a message naming the worst entry."""
+    analytic, numeric = np.asarray(analytic), np.asarray(numeric)
+    scale = atol * (1.0 + np.abs(numeric).max(initial=0.0))
+    err = np.abs(analytic - numeric) - rtol * np.abs(numeric)
+    worst = np.unravel_index(np.argmax(err), err.shape) if err.size else ()
+    assert err.size == 0 or err.max() <= scale, (
+        f"{what}: worst entry {worst}: analytic {analytic[worst]:.10g} vs FD "
+        f"{numeric[worst]:.10g} (allowed {scale + rtol * abs(numeric[worst]):.3g})")
+
+
+def path_constraints(model, traj, selected, delta, norm, derivatives):
+    if UncertaintySet is not None:
+        return evaluate_path_constraints(model, traj, selected,
+                                         UncertaintySet(np.asarray(delta, float), norm),
+                                         derivatives=derivatives)
+    return evaluate_path_constraints(model, traj, selected, delta, norm,  # pragma: no cover
+                                     derivatives=derivatives)
+
+
+def near_kink(model, traj, selected, delta, norm, eps=1e-4):
+    """Per selected constraint: points where the tube radius is within ``eps`` of a kink
+    (there ρ's curvature ~ 1/ρ makes central differences inaccurate)."""
+    out = []
+    for mode_name, name in selected:
+        mt = next(m for m in traj.modes if m.name == mode_name)
+        mode = model.mode(mode_name)
+        j = mode.constraint_names.index(name)
+        N, P = mt.t.shape
+        y = model.stack(mt.x.reshape(N * P, 2), np.repeat(mt.inputs, P, axis=0), traj.p,
+                        mt.t.reshape(-1))
+        jac = mode.constraints(y, 1).jac[:, j]
+        pi_c = (np.einsum("na,nap->np", jac[:, model.x_slice],
+                          mt.theta.reshape(N * P, 2, -1))
+                + jac[:, model.p_slice] @ traj.sensitivity.p_select)
+        if mt.theta_u is not None:
+            pi_c = pi_c + np.einsum("na,nap->np", jac[:, model.u_slice],
+                                    mt.theta_u.reshape(N * P, 1, -1))
+        scaled = np.abs(pi_c * delta)
+        if norm == "box":
+            out.append(np.any((scaled > 0) & (scaled < eps), axis=1))
+        else:
+            rho = np.linalg.norm(scaled, axis=1)
+            out.append((rho > 0) & (rho < eps))
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# the properties
+
+@settings(settings.get_profile(PROFILE))
+@given(systems())
+def test_tangents_and_second_order_sensitivities_match_fd(spec):
+    """(1) ∂x/∂z, ∂Θ/∂z (incl. through eq. 13) and ∂g/∂z of the planned simulation."""
+    model, layout, z, p = usable_plan(spec)
+    x0 = np.array(dict(spec)["x0"])
+    sens = sensitivity_of(spec)
+    gains = gains_of(spec, layout)
+    traj = simulate_plan(model, layout, x0, p, z, sensitivity=sens, tangents=True, gains=gains)
+
+    def states(zz):
+        tr = simulate_plan(model, layout, x0, p, zz)
+        return np.concatenate([m.x.reshape(-1) for m in tr.modes] + [tr.final_x])
+
+    def thetas(zz):
+        tr = simulate_plan(model, layout, x0, p, zz, sensitivity=sens, gains=gains)
+        return np.concatenate([m.theta.reshape(-1) for m in tr.modes]
+                              + [m.theta_u.reshape(-1) for m in tr.modes if gains])
+
+    def guard(zz):
+        return np.array([simulate_plan(model, layout, x0, p, zz).switches[0].guard])
+
+    an_x = np.concatenate([m.x_z.reshape(-1, layout.n_z) for m in traj.modes]
+                          + [traj.final_x_z])
+    close(an_x, fd(states, z, 1e-6), 1e-6, 1e-7, "dx/dz")
+    an_th = np.concatenate([m.theta_z.reshape(-1, layout.n_z) for m in traj.modes]
+                           + [m.theta_u_z.reshape(-1, layout.n_z) for m in traj.modes if gains])
+    close(an_th, fd(thetas, z, 1e-6), 1e-5, 1e-6, "dTheta/dz")
+    close(traj.switches[0].guard_z, fd(guard, z, 1e-6)[0], 1e-6, 1e-7, "dg/dz")
+
+
+@settings(settings.get_profile(PROFILE))
+@given(systems())
+def test_theta_matches_fd_of_the_event_driven_replay(spec):
+    """(2) Θ before and after the switch (eq. 13) and ∂τ/∂p (eq. 15) against the replay."""
+    check_theta_against_replay(spec)
+
+
+# The closed-loop replay once sampled the new mode's law at the switch instant instead of the
+# sub-step start the plan assumes (fixed in montecarlo._switch; regressions at the end).
+CLOSED_LOOP_REPLAY_FIXED = True
+
+
+def check_theta_against_replay(spec, assume=assume, closed_loop_known_bad=None):
+    if closed_loop_known_bad is None:
+        closed_loop_known_bad = not CLOSED_LOOP_REPLAY_FIXED
+    if closed_loop_known_bad:
+        assume(dict(spec)["feedback"] is None)
+    model, layout, z, p = usable_plan(spec, assume)
+    s = dict(spec)
+    x0 = np.array(s["x0"])
+    sens = sensitivity_of(spec)
+    gains = gains_of(spec, layout)
+    traj = simulate_plan(model, layout, x0, p, z, sensitivity=sens, gains=gains)
+    inputs, dts = layout.unpack(z)
+    h = 1e-5
+    closed = {} if gains is None else dict(gains=tuple(gains),
+                                           reference=tuple(m.x for m in traj.modes))
+
+    def run(x_start, p_samples):
+        rplan = ReplayPlan(layout.modes, layout.intervals, tuple(dts), tuple(inputs), x_start,
+                           layout.substeps, **closed)
+        return replay(model, rplan, p_samples, record=True)
+
+    # θ = (p[, x₀]): p perturbed as samples of one replay, x₀ by one replay per sign
+    samples = np.array([p + sign * h * e for e in np.eye(2) for sign in (1.0, -1.0)])
+    reps = [run(x0, np.vstack([p, samples]))]
+    if sens.n_theta > 2:
+        reps += [run(x0 + sign * h * e, p[None]) for e in np.eye(2) for sign in (1.0, -1.0)]
+    rep = reps[0]
+    assert rep.failure[0] is None, rep.failure[0]
+    tau = layout.switch_times(dts)[1]
+    assert abs(rep.switch_times[0, 0] - tau) < 1e-9, (rep.switch_times[0, 0], tau)
+    for i, mt in enumerate(traj.modes):
+        recs = [r.modes[i] for r in reps]
+        x = np.concatenate([r.x for r in recs])            # (1 + 2 n_θ, N, S+1, 2)
+        in_mode = np.concatenate([r.in_mode for r in recs]).all(axis=0)
+        # fixed times away from the switch (the perturbed switches move it by ~h·∂τ/∂θ),
+        # where every replayed sample is in this mode
+        ok = (np.abs(recs[0].t - tau) > 1e-3) & in_mode
+        assert ok.any() or mt.name == "a"
+        numeric = np.stack([(x[1 + 2 * j] - x[2 + 2 * j]) / (2 * h)
+                            for j in range(sens.n_theta)], axis=-1)
+        np.testing.assert_allclose(x[0][ok], mt.x[ok], rtol=1e-9, atol=1e-9)
+        close(mt.theta[ok], numeric[ok], 1e-4, 1e-5, f"Theta in mode {mt.name}")
+    switch = np.concatenate([r.switch_times[:, 0] for r in reps])
+    dtau = (switch[1::2] - switch[2::2]) / (2 * h)
+    close(traj.switches[0].dtau_dtheta, dtau, 1e-4, 1e-6, "dtau/dtheta (eq. 15)")
+
+
+@pytest.mark.parametrize("norm", ["ellipsoid", "box"])
+@settings(settings.get_profile(PROFILE))
+@given(spec=systems())
+def test_tube_value_and_radius_jacobians_match_fd(norm, spec):
+    """(3) ∂c/∂z and ∂ρ/∂z of every constraint at every sub-step point of both modes."""
+    model, layout, z, p = usable_plan(spec)
+    x0 = np.array(dict(spec)["x0"])
+    sens = sensitivity_of(spec)
+    delta = np.array([0.1, 0.05, 0.02, 0.05])[:sens.n_theta]
+    selected = [(m, c) for m in ("a", "b") for c in model.mode(m).constraint_names]
+
+    gains = gains_of(spec, layout)
+
+    def values(zz):
+        tr = simulate_plan(model, layout, x0, p, zz, sensitivity=sens, gains=gains)
+        cons = path_constraints(model, tr, selected, delta, norm, "none")
+        return np.concatenate([np.concatenate([c.value, c.radius]) for c in cons])
+
+    traj = simulate_plan(model, layout, x0, p, z, sensitivity=sens, tangents=True, gains=gains)
+    cons = path_constraints(model, traj, selected, delta, norm, "full")
+    analytic = np.concatenate([np.concatenate([c.value_z, c.radius_z]) for c in cons])
+    numeric = fd(values, z, 1e-6)
+    # ρ is not differentiable where the tube vanishes (ellipsoid: Π_c D = 0; box: any
+    # Π_c,i = 0).  Exactly zero is fine (central differences are symmetric there); points
+    # close to such a kink are left out (found by this test: ρ ≈ 1e-20 right after a switch
+    # onto a guard x = 0 with c ∝ x, where the analytic one-sided slope is correct but the
+    # central difference sees |·|).
+    keep = np.concatenate([np.concatenate([np.ones(c.value.size, bool), ~near])
+                           for c, near in zip(cons, near_kink(model, traj, selected, delta,
+                                                                norm))])
+    analytic, numeric = analytic[keep], numeric[keep]
+    close(analytic, numeric, 1e-5, 1e-6, f"d(c, rho)/dz ({norm})")
+    if gains is None or evaluate_input_tubes is None:
+        return
+    # closed loop: the input tubes ρ_u = ‖Θ_u D‖ of the applied input u_ff + K(x_ref − x)
+    uncertainty = UncertaintySet(np.asarray(delta, float), norm)
+
+    def input_tubes(zz):
+        tr = simulate_plan(model, layout, x0, p, zz, sensitivity=sens, gains=gains)
+        return np.concatenate([c.radius for c in evaluate_input_tubes(model, tr, uncertainty)])
+
+    tubes = evaluate_input_tubes(model, traj, uncertainty, "full")
+    analytic = np.concatenate([c.radius_z for c in tubes])
+    numeric = fd(input_tubes, z, 1e-6)
+    scaled = np.concatenate([np.abs(mt.theta_u[:, :-1].reshape(-1, sens.n_theta)) * delta
+                             for mt in traj.modes])
+    near = np.any((scaled > 0) & (scaled < 1e-4), axis=1) if norm == "box" else \
+        (np.linalg.norm(scaled, axis=1) > 0) & (np.linalg.norm(scaled, axis=1) < 1e-4)
+    close(analytic[~near], numeric[~near], 1e-5, 1e-6, f"d(rho_u)/dz ({norm})")
+
+
+# ---------------------------------------------------------------------------------------
+# regressions: bugs these properties found
+
+# Found by test_theta_matches_fd_of_the_event_driven_replay (closed loop), shrunk: mode b's
+# dynamics depend on the input (v̇ = 0.5 p1 u), the guard on p2, gains K random (seed 0).
+CLOSED_LOOP_LATE_SWITCH = (
+    ("accel_a", ((0, 0.0),)), ("accel_b", ((0, 0.5), (1, 0.0), (2, 0.0))), ("bias_b", 0.0),
+    ("cons_a", ((0.0, ((0, 0.0),)), (0.0, ((0, 0.0),)))),
+    ("cons_b", ((0.0, ((0, 0.0),)), (0.0, ((0, 0.0),)))), ("drift", 0.0), ("dt_b", 0.03125),
+    ("feedback", 0), ("gravity", 3.0), ("guard", (0.125, 0.0, 0.0, 0.0)),
+    ("initial_state", False), ("intervals", (2, 2)), ("p", (1.0, 1.0)),
+    ("reset", (1.0, 0.0, 0.0, 0.0, 0.0)), ("substeps", 1), ("u_a", (0.0, 0.0, 0.0, 0.0)),
+    ("u_b", (0.0, 0.0, 0.0, 0.0)), ("x0", (0.5, -1.0)))
+
+# Regression (fixed): core: the closed-loop replay samples the new mode's tracking law at the
+# switch instant τ' with the reference of the sub-step start t_s (montecarlo._switch), while the
+# planned Θ (eq. 13 + Θ_u = −KΘ⁺) samples it at t_s; a sample switching late (τ' > t_s) gets an
+# input off by K f (τ' − t_s), first order in Δp, held for the sub-step
+
+
+def test_regression_closed_loop_theta_matches_replay_after_a_late_switch():
+    check_theta_against_replay(CLOSED_LOOP_LATE_SWITCH, assume=_require,
+                               closed_loop_known_bad=False)
+
+
+def _slip_closed_loop_error(closed: bool) -> float:
+    """max |Θ − FD(replay)| / max |FD| in stance for a SLIP plan touching down on the guard."""
+    from sqp_robust.compiled import load_model
+
+    model = load_model("slip_hopper")
+    p, x0, N, S = np.array([1.0, 100.0]), np.array([0.5, 0.0]), 15, 4
+    layout = PlanLayout(("flight", "stance"), (N, N), 1, S)
+
+    def plan_z(dt):
+        return layout.pack([np.full((N, 1), -5.0), np.full((N, 1), 10.0)], [dt, 0.04])
+
+    dt_f = brentq(lambda d: simulate_plan(model, layout, x0, p, plan_z(d)).switches[0].guard,
+                  0.005, 0.03, xtol=1e-16)
+    z = plan_z(dt_f)
+    inputs, dts = layout.unpack(z)
+    gains = [np.broadcast_to(np.array([[-80.0, -8.0]]), (N, S, 1, 2)).copy()
+             for _ in range(2)] if closed else None
+    traj = simulate_plan(model, layout, x0, p, z, SensitivitySpec.parameters(2, 2), gains=gains)
+    extra = {} if gains is None else dict(gains=tuple(gains),
+                                          reference=tuple(m.x for m in traj.modes))
+    rplan = ReplayPlan(layout.modes, layout.intervals, tuple(dts), tuple(inputs), x0, S,
+                       **extra)
+    h = np.array([1e-6, 1e-4])
+    samples = np.array([p + sign * h[j] * np.eye(2)[j] for j in range(2) for sign in (1, -1)])
+    stance = replay(model, rplan, samples).modes[1]
+    ok = (stance.t > N * dt_f + 0.05) & stance.in_mode.all(axis=0)
+    numeric = np.stack([(stance.x[2 * j] - stance.x[2 * j + 1]) / (2 * h[j]) for j in range(2)],
+                       axis=-1)
+    return float(np.abs(traj.modes[1].theta[ok] - numeric[ok]).max() / np.abs(numeric[ok]).max())
+
+
+def test_slip_open_loop_theta_matches_replay_to_integration_accuracy():
+    assert _slip_closed_loop_error(closed=False) < 1e-7
+
+
+def test_regression_slip_closed_loop_theta_matches_replay():
+    # measured: 3.2e-05 with the switch-instant sampling, 2.3e-09 with the proposed fix
+    assert _slip_closed_loop_error(closed=True) < 1e-7
