@@ -325,6 +325,33 @@ def uncertainty_of(problem: Problem, model: CompiledModel):
                            (slice(0, n_p), slice(n_p, n_p + model.n_x))))
 
 
+def _line_search(evaluate, z, step, merit, target, decrease, steps, soc_step, linearise_first):
+    """Backtracking on the ℓ1 merit function with one second-order correction.
+
+    Accepts z + α·step when merit ≤ merit₀ − η α·(predicted decrease) (``target`` is the
+    α = 1 threshold, ``decrease`` the predicted η-decrease).  Returns (accepted evaluation or
+    None, α, whether the correction was taken).
+    """
+    alpha = 1.0
+    for attempt in range(steps):
+        try:
+            trial = evaluate(z + alpha * step, linearise=attempt == 0 and linearise_first)
+            value = merit(trial)
+            if np.isfinite(value) and value <= target + (1.0 - alpha) * decrease:
+                return trial, alpha, False
+            if attempt == 0 and np.isfinite(value):
+                corrected = soc_step(trial)
+                if corrected is not None:
+                    trial = evaluate(z + corrected, linearise=False)
+                    value = merit(trial)
+                    if np.isfinite(value) and value <= target:
+                        return trial, alpha, True
+        except _NUMERICAL_FAILURES:
+            pass
+        alpha *= 0.5
+    return None, alpha, False
+
+
 def _log(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
@@ -406,31 +433,26 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
         merit0 = merit(current)
         lin_viol = float(np.abs(c_eq + A_eq @ d).sum() + np.maximum(0.0, -(c_in + A_in @ d)).sum())
         predicted = -(g @ d + 0.5 * d @ H @ d) + penalty * (viol0 - lin_viol)
-        alpha, accepted, corrected = 1.0, None, False
-        for attempt in range(opts.line_search_steps):
-            try:
-                trial = evaluate(z + alpha * step, linearise=False)
-                value = merit(trial)
-                if np.isfinite(value) and value <= merit0 - opts.armijo * alpha * max(predicted,
-                                                                                      0.0):
-                    accepted = trial
-                    break
-                if attempt == 0 and np.isfinite(value):
-                    # second-order correction (against the Maratos effect): re-centre the
-                    # linearised constraints on their values at the full step
-                    soc = qp.solve(H, g, row_eq * trial.guards - A_eq @ d, A_eq,
-                                   row_in * trial.tightened - A_in @ d, A_in, lo, hi, penalty)
-                    if soc.ok:
-                        trial = evaluate(z + soc.step * scale, linearise=False)
-                        value = merit(trial)
-                        if np.isfinite(value) and value <= merit0 - opts.armijo * max(
-                                predicted, 0.0):
-                            accepted, corrected = trial, True
-                            break
-            except _NUMERICAL_FAILURES:
-                pass
-            alpha *= 0.5
         step_norm = float(np.abs(d).max()) if d.size else 0.0
+        converged = (step_norm < opts.tolerance
+                     and current.max_violation() <= opts.constraint_tolerance)
+        alpha, accepted, corrected = 0.0, None, False
+        if not converged:
+            def soc_step(trial):
+                """Second-order correction (against the Maratos effect): the QP with the
+                linearised constraints re-centred on their values at the full step."""
+                sol_c = qp.solve(H, g, row_eq * trial.guards - A_eq @ d, A_eq,
+                                 row_in * trial.tightened - A_in @ d, A_in, lo, hi, penalty)
+                return sol_c.step * scale if sol_c.ok else None
+
+            # linearise the full step right away (it is usually accepted and then needs no
+            # second simulation) — not when that changes the problem (LQR gains, frozen ρ)
+            linearise_trial = mode != "zero_order" and not (
+                problem.feedback is not None and problem.feedback.kind == "lqr")
+            accepted, alpha, corrected = _line_search(
+                evaluate, z, step, merit, merit0 - opts.armijo * max(predicted, 0.0),
+                opts.armijo * max(predicted, 0.0), opts.line_search_steps, soc_step,
+                linearise_trial)
         entry = {"iteration": iteration, "cost": current.cost,
                  "violation": current.max_violation(), "step": step_norm, "alpha": alpha,
                  "second_order_correction": corrected,
@@ -445,8 +467,6 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
             # LQR gains follow the iterate; near convergence they are frozen, so that the
             # last iterations solve one fixed problem (the gains are not differentiated)
             evaluate.freeze_gains = True
-        converged = (step_norm < opts.tolerance
-                     and current.max_violation() <= opts.constraint_tolerance)
         if converged:
             status, message = "solved", f"step {step_norm:.2e} and violation " \
                                         f"{current.max_violation():.2e} below tolerance"
@@ -464,7 +484,8 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
         z = accepted.z
         warm = None
         try:
-            current = evaluate(z, linearise=True)
+            current = accepted if accepted.residual_z is not None else \
+                evaluate(z, linearise=True)
         except _NUMERICAL_FAILURES as exc:
             status, message = "failed", f"iteration {iteration}: {exc}"
             break
