@@ -24,7 +24,9 @@ repro: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/run.py
+	$(BIN)/python -m pip install --quiet -e '.[dev,bench]'
+	$(BIN)/python benchmarks/run.py --quadruped
+	$(BIN)/python benchmarks/compare_ipopt.py
 
 codegen: $(STAMP)
 	$(BIN)/sqp-robust codegen

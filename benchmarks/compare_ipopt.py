@@ -7,7 +7,7 @@ instead propagates Π by forward simulation and solves one small OSQP QP per ite
 script builds the paper's formulation from the project's own SymPy models, on exactly our
 discretisation, and runs both solvers side by side::
 
-    python benchmarks/compare_ipopt.py                  # both problems, writes out/compare_ipopt.json
+    python benchmarks/compare_ipopt.py            # both problems → out/compare_ipopt.json
     python benchmarks/compare_ipopt.py --problems slip_hopper --repeats 3
 
 It needs CasADi (``pip install -e '.[bench]'``, which ``make bench`` does); CasADi ships Ipopt
@@ -33,11 +33,20 @@ The Ipopt formulation (multiple shooting on our grid; see benchmarks/README.md)
 * Lagrangian modes: q̈ and λ from the contact KKT system M q̈ − J_cᵀλ = Q, J_c q̈ = −J̇_c q̇,
   solved symbolically in CasADi by the Schur complement (M⁻¹ by ``ca.solve``; the same
   solution as the KKT solve); the plastic impact likewise.  The constraints see λ(x, u, p).
+  J_c and J̇_c q̇ come from the contact point positions by CasADi AD.
+* p is the nominal parameter vector, a constant of the NLP: f, f_x Π + f_p (as n_p forward
+  directional derivatives) and c, c_x Π + c_p are derived in p symbolically, then evaluated at
+  p_n, which folds every parameter-only subexpression (M(p)⁻¹) into numbers.
 * Cost: Σ input_weights·u² + Σ terminal_weights·(x_end − target)², as ours.
 * Ipopt: exact Hessian of the Lagrangian by CasADi AD, MUMPS, tol = constr_viol_tol = 1e-6.
   Nominal: from the problem's initial guess (inputs, δt), with x and Π initialised by
   simulating that guess.  Robust: warm-started from the Ipopt baseline solution (primal and
-  multipliers, ``warm_start_init_point``).  Our SQP solves both from the initial guess.
+  multipliers, ``warm_start_init_point``); the other starts (baseline primal only, the
+  initial guess) are timed once too.  Our SQP solves both from the initial guess.
+* CasADi graph (``--structure``): ``nlp`` inlines everything into one SX graph (fastest to
+  evaluate; used for the SLIP); for the quadruped its symbolic exact Hessian does not fit in
+  22 GB, so there the NLP is MX calling small SX leaves (one RK4 stage of x and Π, one
+  constraint point), which CasADi differentiates (``leaf``).
 
 What is measured
 ----------------
@@ -84,6 +93,10 @@ from sqp_robust.simulate import SensitivitySpec, simulate_plan
 RHO_EPS = 1e-6
 DEFAULT_SAMPLES = {"slip_hopper": 100, "planar_quadruped": 625}
 DEFAULT_REPEATS = {"slip_hopper": 5, "planar_quadruped": 3}
+# "nlp" (one SX graph) is fastest but its symbolic exact Hessian needs > 22 GB for the
+# quadruped; "interval" was no faster than "leaf" there (2.1 vs 2.0 s per Hessian) and took
+# 70 s to set up
+DEFAULT_STRUCTURE = {"slip_hopper": "nlp", "planar_quadruped": "leaf"}
 IPOPT_OPTIONS = {
     "tol": 1e-6,                     # our SQP: step and violation ≤ 1e-6
     "constr_viol_tol": 1e-6,
@@ -238,12 +251,17 @@ class IpoptRun:
 class PaperNLP:
     """Direct multiple shooting with x and Π at every node (paper §V, footnote 2)."""
 
-    def __init__(self, problem: Problem, cmodel: CasadiModel, robust: bool, expand: bool = True):
+    STRUCTURES = ("nlp", "interval", "leaf")
+
+    def __init__(self, problem: Problem, cmodel: CasadiModel, robust: bool,
+                 structure: str = "nlp"):
+        if structure not in self.STRUCTURES:
+            raise ValueError(f"structure must be one of {self.STRUCTURES}, got {structure!r}")
         self.problem, self.cm, self.robust = problem, cmodel, robust
+        self.structure = structure
         n_x, n_u, n_p = cmodel.n_x, cmodel.n_u, cmodel.n_p
         S = problem.substeps
         D = ca.DM(problem.delta_max)
-        p = ca.DM(problem.p_nominal)
         start = time.perf_counter()
         w, lbw, ubw = [], [], []          # decision variables (blocks)
         g, lbg, ubg = [], [], []          # constraints
@@ -268,19 +286,17 @@ class PaperNLP:
         P_cur = ca.MX(n_x * n_p, 1)
         t_start = ca.MX(0.0)
         cost = 0.0
-        self.layout = [(m.name, m.intervals) for m in problem.modes]
-        dt_syms, u_syms, switches = [], [], []
+        u_syms, switches = [], []
         for i, spec in enumerate(problem.modes):
             name, N = spec.name, spec.intervals
             dt = var(f"dt{i}", 1, spec.dt_bounds[0], spec.dt_bounds[1])
             U = var(f"u{i}", n_u * N, np.tile(spec.u_lower, N), np.tile(spec.u_upper, N))
-            dt_syms.append(dt)
             u_syms.append(U)
             interval = self._interval_function(name, S, D, robust)
             for k in range(N):
                 u_k = U[k * n_u:(k + 1) * n_u]
                 cost = cost + ca.sum1(ca.DM(spec.input_weights) * u_k ** 2)
-                x_end, P_end, cons = interval(x_cur, P_cur, u_k, p, t_start + k * dt, dt)
+                x_end, P_end, cons = interval(x_cur, P_cur, u_k, t_start + k * dt, dt)
                 if cons.numel():
                     constrain(cons, 0.0, np.inf)
                 X = var(f"x{i}_{k + 1}", n_x, -np.inf, np.inf)
@@ -297,7 +313,7 @@ class PaperNLP:
                                  x_cur, P_cur, U[(N - 1) * n_u:], t_start, Xp, Pp, i))
                 x_cur, P_cur = Xp, Pp
         for switch, xm, Pm, u_minus, t_sw, Xp, Pp, i in switches:
-            gval, x_plus, P_plus = switch(xm, Pm, u_minus, u_syms[i + 1][:n_u], p, t_sw)
+            gval, x_plus, P_plus = switch(xm, Pm, u_minus, u_syms[i + 1][:n_u], t_sw)
             constrain(gval, 0.0, 0.0)
             constrain(x_plus - Xp, 0.0, 0.0)
             constrain(P_plus - Pp, 0.0, 0.0)
@@ -311,79 +327,80 @@ class PaperNLP:
         self.n_w, self.n_g = int(self.w.numel()), int(self.g.numel())
         nlp = {"x": self.w, "f": cost, "g": self.g}
         self.graph_time_s = time.perf_counter() - start
-        start = time.perf_counter()
-        opts = {"ipopt": dict(IPOPT_OPTIONS), "print_time": False, "expand": expand}
-        self.solver = ca.nlpsol("paper", "ipopt", nlp, opts)
-        warm = dict(IPOPT_OPTIONS)
-        warm.update(WARM_START_OPTIONS)
-        self.warm_solver = ca.nlpsol("paper_warm", "ipopt", nlp,
-                                     {"ipopt": warm, "print_time": False, "expand": expand})
-        self.setup_time_s = time.perf_counter() - start
+        self._nlp = nlp
+        self._solvers = {}
+        self.setup_time_s = {}
         self._violation = ca.Function("viol", [self.w], [self.g])
 
     # -- building blocks ---------------------------------------------------------------
-    def _interval_function(self, mode: str, S: int, D, robust: bool) -> "ca.Function":
-        """(x, vec Π, u, p, t₀, δt) → (x_end, vec Π_end, path constraints at the S+1 points)."""
+    def _leaf_functions(self, mode: str, D, robust: bool):
+        """SX leaf functions of one mode at p = p_n.
+
+        ``stage(x, vec Π, u, t) → (f, vec(f_x Π + f_p))``: one RK4 stage of the state and of
+        the variational system; ``point(x, vec Π, u, t) → c`` or ``c − ρ̃``: the selected path
+        constraints at one point.  f, f_x, f_p (and c, c_x, c_p) are derived symbolically in p
+        and then evaluated at the numeric p_n, which folds every parameter-only subexpression
+        (M(p)⁻¹ of the quadruped) into numbers.
+        """
         cm, problem = self.cm, self.problem
-        n_x, n_u, n_p = cm.n_x, cm.n_u, cm.n_p
-        x = ca.SX.sym("x", n_x)
+        n_x, n_p = cm.n_x, cm.n_p
+        x, u, p, t = cm.x, cm.u, cm.p, cm.t
+        p_n = ca.DM(problem.p_nominal)
         Pv = ca.SX.sym("P", n_x * n_p)
-        u = ca.SX.sym("u", n_u)
-        p = ca.SX.sym("p", n_p)
-        t0 = ca.SX.sym("t0")
-        dt = ca.SX.sym("dt")
-        h = dt / S
-        xs_, us_, ps_, ts_ = cm.x, cm.u, cm.p, cm.t
-        fexpr = cm.f[mode](xs_, us_, ps_, ts_)
-        fjac = ca.Function("fj", [xs_, us_, ps_, ts_],
-                           [fexpr, ca.jacobian(fexpr, xs_), ca.jacobian(fexpr, ps_)])
-        names = [c.name for c in problem.constraints if c.mode == mode]
-        rob = [c.robust for c in problem.constraints if c.mode == mode]
-        all_names = list(cm.model.mode(mode).constraint_names)
-        rows = [all_names.index(n) for n in names]
-        if rows:
-            cexpr = cm.c[mode](xs_, us_, ps_, ts_)[rows]
-            cjac = ca.Function("cj", [xs_, us_, ps_, ts_],
-                               [cexpr, ca.jacobian(cexpr, xs_), ca.jacobian(cexpr, ps_)])
         P = ca.reshape(Pv, n_x, n_p)
-        X, t = x, t0
-        cons = []
+        # f_x Π + f_p as n_p forward directional derivatives (cheaper than f_x, then a product)
+        seeds = ca.vertcat(P, ca.DM.eye(n_p))
+        f = cm.f[mode](x, u, p, t)
+        full = ca.Function("fj", [x, Pv, u, p, t], [f, ca.jtimes(f, ca.vertcat(x, p), seeds)])
+        k, L = full(x, Pv, u, p_n, t)
+        stage = ca.Function(f"stage_{mode}", [x, Pv, u, t], [k, ca.vec(L)])
+        names = [c.name for c in problem.constraints if c.mode == mode]
+        if not names:
+            return stage, None
+        rob = ca.DM([1.0 if c.robust else 0.0 for c in problem.constraints if c.mode == mode])
+        all_names = list(cm.model.mode(mode).constraint_names)
+        c = cm.c[mode](x, u, p, t)[[all_names.index(n) for n in names]]
+        full = ca.Function("cj", [x, Pv, u, p, t], [c, ca.jtimes(c, ca.vertcat(x, p), seeds)])
+        c, pc = full(x, Pv, u, p_n, t)                        # pc = Π_c = c_x Π + c_p (eq. 6)
+        if robust:
+            rho2 = ca.sum2((ca.mtimes(pc, ca.diag(D))) ** 2)
+            c = c - rob * (ca.sqrt(rho2 + RHO_EPS ** 2) - RHO_EPS)
+        return stage, ca.Function(f"point_{mode}", [x, Pv, u, t], [c])
 
-        def point(Xs, Ps, ts):
-            if not rows:
-                return
-            c, cx, cp = cjac(Xs, u, p, ts)
-            if robust:
-                pc = ca.mtimes(cx, Ps) + cp
-                rho2 = ca.sum2((pc @ ca.diag(D)) ** 2)
-                rho = ca.sqrt(rho2 + RHO_EPS ** 2) - RHO_EPS
-                mask = ca.DM([1.0 if r else 0.0 for r in rob])
-                cons.append(c - mask * rho)
-            else:
-                cons.append(c)
+    def _interval_function(self, mode: str, S: int, D, robust: bool) -> "ca.Function":
+        """(x, vec Π, u, t₀, δt) → (x_end, vec Π_end, path constraints at the S+1 points).
 
-        point(X, P, t)
+        ``S`` RK4 steps of the state and of the variational system Π̇ = f_x Π + f_p (exactly
+        the derivative of the RK4 step map, as in ``sqp_robust.simulate``).  Structure
+        ``nlp``: everything inlined into one SX NLP (fastest to evaluate; its symbolic exact
+        Hessian is only affordable for small models); ``interval``: one SX function per
+        interval, called from an MX NLP; ``leaf``: an MX function calling the SX leaves, so
+        that CasADi only ever differentiates the small leaves.
+        """
+        stage, point = self._leaf_functions(mode, D, robust)
+        n_x, n_u, n_p = self.cm.n_x, self.cm.n_u, self.cm.n_p
+        Sym = ca.MX if self.structure == "leaf" else ca.SX
+        x, Pv, u = Sym.sym("x", n_x), Sym.sym("P", n_x * n_p), Sym.sym("u", n_u)
+        t0, dt = Sym.sym("t0"), Sym.sym("dt")
+        h = dt / S
+        X, P, t = x, Pv, t0
+        cons = [] if point is None else [point(X, P, u, t)]
         for _ in range(S):
-            k1, fx, fp = fjac(X, u, p, t)
-            L1 = ca.mtimes(fx, P) + fp
-            k2, fx, fp = fjac(X + 0.5 * h * k1, u, p, t + 0.5 * h)
-            L2 = ca.mtimes(fx, P + 0.5 * h * L1) + fp
-            k3, fx, fp = fjac(X + 0.5 * h * k2, u, p, t + 0.5 * h)
-            L3 = ca.mtimes(fx, P + 0.5 * h * L2) + fp
-            k4, fx, fp = fjac(X + h * k3, u, p, t + h)
-            L4 = ca.mtimes(fx, P + h * L3) + fp
+            k1, L1 = stage(X, P, u, t)
+            k2, L2 = stage(X + 0.5 * h * k1, P + 0.5 * h * L1, u, t + 0.5 * h)
+            k3, L3 = stage(X + 0.5 * h * k2, P + 0.5 * h * L2, u, t + 0.5 * h)
+            k4, L4 = stage(X + h * k3, P + h * L3, u, t + h)
             X = X + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
             P = P + h / 6.0 * (L1 + 2 * L2 + 2 * L3 + L4)
             t = t + h
-            point(X, P, t)
-        # constraint-major order (as sqp_robust.tubes): rows × points
-        C = ca.horzcat(*cons).T if cons else ca.SX(0, 1)
-        C = ca.vec(C) if cons else C
-        return ca.Function(f"interval_{mode}", [x, Pv, u, p, t0, dt],
-                           [X, ca.vec(P), C]).expand()
+            if point is not None:
+                cons.append(point(X, P, u, t))
+        # constraint-major order, as sqp_robust.tubes: rows × points
+        C = ca.vec(ca.horzcat(*cons).T) if cons else Sym(0, 1)
+        return ca.Function(f"interval_{mode}", [x, Pv, u, t0, dt], [X, P, C])
 
     def _switch_function(self, source: str, target: str) -> "ca.Function":
-        """(x⁻, vec Π⁻, u⁻, u⁺, p, t) → (g, x⁺, vec Π⁺) with Π⁺ of eq. 13."""
+        """(x⁻, vec Π⁻, u⁻, u⁺, t) → (g, x⁺, vec Π⁺) with Π⁺ of eq. 13, at p = p_n."""
         cm = self.cm
         n_x, n_p = cm.n_x, cm.n_p
         x, u, p, t = cm.x, cm.u, cm.p, cm.t
@@ -400,8 +417,9 @@ class PaperNLP:
         den = g_t + ca.mtimes(g_x, fa)
         v = fp - ca.mtimes(T_x, fa) - T_t
         P_plus = ca.mtimes(v, num) / den + ca.mtimes(T_x, P) + T_p
-        return ca.Function(f"switch_{source}_{target}", [x, Pv, u, u_plus, p, t],
-                           [g, T, ca.vec(P_plus)]).expand()
+        full = ca.Function("sw", [x, Pv, u, u_plus, p, t], [g, T, ca.vec(P_plus)])
+        outs = full(x, Pv, u, u_plus, ca.DM(self.problem.p_nominal), t)
+        return ca.Function(f"switch_{source}_{target}", [x, Pv, u, u_plus, t], list(outs))
 
     # -- initial guess and solution ----------------------------------------------------
     def pack(self, z: np.ndarray) -> np.ndarray:
@@ -429,12 +447,27 @@ class PaperNLP:
         dts = [float(w[self.index[f"dt{i}"]][0]) for i in range(len(self.problem.modes))]
         return np.concatenate(parts + [np.array(dts)])
 
+    def solver(self, warm: bool):
+        """The Ipopt instance (created on first use; its set-up time is kept apart)."""
+        key = "warm" if warm else "cold"
+        if key not in self._solvers:
+            options = dict(IPOPT_OPTIONS)
+            if warm:
+                options.update(WARM_START_OPTIONS)
+            start = time.perf_counter()
+            self._solvers[key] = ca.nlpsol(f"paper_{key}", "ipopt", self._nlp,
+                                           {"ipopt": options, "print_time": False,
+                                            "expand": self.structure == "nlp"})
+            self.setup_time_s[key] = time.perf_counter() - start
+        return self._solvers[key]
+
     def solve(self, w0, lam_g0=None, lam_x0=None) -> IpoptRun:
+        """Ipopt from the primal point w0 (and, for a warm start, multipliers)."""
         args = dict(x0=w0, lbx=self.lbw, ubx=self.ubw, lbg=self.lbg, ubg=self.ubg)
-        solver = self.solver
-        if lam_g0 is not None:
+        warm = lam_g0 is not None
+        if warm:
             args.update(lam_g0=lam_g0, lam_x0=lam_x0)
-            solver = self.warm_solver
+        solver = self.solver(warm)
         start = time.perf_counter()
         sol = solver(**args)
         wall = time.perf_counter() - start
@@ -565,58 +598,67 @@ def _summary(times):
             "all_s": times}
 
 
-def run_problem(name: str, repeats: int, samples: int, seed: int, expand: bool) -> dict:
+def _ipopt_entry(run: IpoptRun) -> dict:
+    return {"status": run.status, "success": run.success, "iterations": run.iterations,
+            "wall_s": run.wall_s, "cost": run.cost, "max_violation": run.max_violation}
+
+
+def run_problem(name: str, repeats: int, samples: int, seed: int, structure: str,
+                variants: bool = True) -> dict:
     problem = load_problem(name)
     model = importlib.import_module(f"sqp_robust.models.{problem.model}").build_model()
-    _log(f"[{name}] building the CasADi model and the paper's NLPs")
+    _log(f"[{name}] building the CasADi model and the paper's NLPs (structure {structure})")
     t0 = time.perf_counter()
     cmodel = CasadiModel(model)
     model_time = time.perf_counter() - t0
-    nlps = {"nominal": PaperNLP(problem, cmodel, robust=False, expand=expand),
-            "robust": PaperNLP(problem, cmodel, robust=True, expand=expand)}
+    nlps = {"nominal": PaperNLP(problem, cmodel, robust=False, structure=structure),
+            "robust": PaperNLP(problem, cmodel, robust=True, structure=structure)}
     guess = sqp_mod.initial_guess(problem)
     w_guess = nlps["nominal"].pack(guess)
+    nlps["nominal"].solver(warm=False)          # set-up outside the timed solves
+    nlps["robust"].solver(warm=True)
     ours = {"nominal": [], "robust": []}
     ipopt = {"nominal": [], "robust": []}
     for rep in range(repeats):
+        tag = f"[{name}] rep {rep + 1}/{repeats}"
         r = sqp_mod.solve(problem, "nominal")
         ours["nominal"].append(r)
-        _log(f"[{name}] rep {rep + 1}/{repeats} ours nominal: {r.status}, {r.iterations} it, "
-             f"{r.solve_time_s:.3f} s, cost {r.cost:.5g}")
+        _log(f"{tag} ours nominal: {r.status}, {r.iterations} it, {r.solve_time_s:.3f} s, "
+             f"cost {r.cost:.6g}")
         base = nlps["nominal"].solve(w_guess)
         ipopt["nominal"].append(base)
-        _log(f"[{name}] rep {rep + 1}/{repeats} ipopt nominal: {base.status}, {base.iterations} "
-             f"it, {base.wall_s:.3f} s, cost {base.cost:.5g}")
+        _log(f"{tag} ipopt nominal: {base.status}, {base.iterations} it, {base.wall_s:.3f} s, "
+             f"cost {base.cost:.6g}")
         r = sqp_mod.solve(problem, "robust")
         ours["robust"].append(r)
-        _log(f"[{name}] rep {rep + 1}/{repeats} ours robust: {r.status}, {r.iterations} it, "
-             f"{r.solve_time_s:.3f} s, cost {r.cost:.5g}")
+        _log(f"{tag} ours robust: {r.status}, {r.iterations} it, {r.solve_time_s:.3f} s, "
+             f"cost {r.cost:.6g}")
         rob = nlps["robust"].solve(base.w, base.lam_g, base.lam_x)
         ipopt["robust"].append(rob)
-        _log(f"[{name}] rep {rep + 1}/{repeats} ipopt robust (warm from its baseline): "
-             f"{rob.status}, {rob.iterations} it, {rob.wall_s:.3f} s, cost {rob.cost:.5g}")
+        _log(f"{tag} ipopt robust (warm from its baseline): {rob.status}, {rob.iterations} "
+             f"it, {rob.wall_s:.3f} s, cost {rob.cost:.6g}")
     out = {"problem": name, "repeats": repeats, "samples": samples, "seed": seed,
-           "casadi_model_build_s": model_time, "plans": {}}
+           "ipopt_structure": structure, "casadi_model_build_s": model_time, "plans": {}}
     for mode in ("nominal", "robust"):
         nlp = nlps[mode]
         r_ours, r_ip = ours[mode][-1], ipopt[mode][-1]
         _log(f"[{name}] {mode}: Monte Carlo replays ({samples} ellipsoid samples, seed {seed})")
-        cost_c, viol_c, json_ours = common_evaluation(problem, mode, r_ours.z)
+        cost_c, viol_c, _ = common_evaluation(problem, mode, r_ours.z)
         mc_ours = mc_failures(problem, r_ours.to_json(), samples, seed)
         cost_ic, viol_ic, json_ip = common_evaluation(problem, mode, r_ip.z)
         mc_ip = mc_failures(problem, json_ip, samples, seed)
         t_ours = _summary([r.solve_time_s for r in ours[mode]])
         t_ip = _summary([r.wall_s for r in ipopt[mode]])
-        dts_ours = sqp_mod.layout_of(problem).unpack(r_ours.z)[1]
-        dts_ip = sqp_mod.layout_of(problem).unpack(r_ip.z)[1]
+        layout = sqp_mod.layout_of(problem)
         out["plans"][mode] = {
             "ours": {"status": r_ours.status, "iterations": r_ours.iterations,
                      "iterations_all": [r.iterations for r in ours[mode]],
                      "time": t_ours, "cost": r_ours.cost,
                      "max_violation": r_ours.max_violation,
                      "max_violation_common": viol_c, "cost_common": cost_c,
-                     "dt": dts_ours.tolist(), "montecarlo": mc_ours,
-                     "qp_time_s": sum(h["qp_time_s"] for h in r_ours.history),
+                     "dt": layout.unpack(r_ours.z)[1].tolist(), "montecarlo": mc_ours,
+                     "qp_time_s": sum(h.get("qp_time_s", 0.0) for h in r_ours.history),
+                     "start": "problem initial guess",
                      "decision_variables": int(r_ours.z.size)},
             "ipopt": {"status": r_ip.status, "success": r_ip.success,
                       "iterations": r_ip.iterations,
@@ -624,14 +666,38 @@ def run_problem(name: str, repeats: int, samples: int, seed: int, expand: bool) 
                       "time": t_ip, "ipopt_t_wall_total_s": [r.ipopt_wall_s for r in ipopt[mode]],
                       "cost": r_ip.cost, "max_violation": r_ip.max_violation,
                       "max_violation_common": viol_ic, "cost_common": cost_ic,
-                      "dt": dts_ip.tolist(), "montecarlo": mc_ip,
-                      "warm_start": "ipopt baseline (primal + multipliers)" if mode == "robust"
-                      else "problem initial guess (x, Π simulated)",
+                      "dt": layout.unpack(r_ip.z)[1].tolist(), "montecarlo": mc_ip,
+                      "start": "Ipopt baseline (primal + multipliers)" if mode == "robust"
+                      else "problem initial guess (x, Π simulated from it)",
                       "decision_variables": nlp.n_w, "constraints": nlp.n_g,
-                      "graph_build_s": nlp.graph_time_s, "setup_s": nlp.setup_time_s},
+                      "graph_build_s": nlp.graph_time_s, "setup_s": dict(nlp.setup_time_s)},
             "speedup_median": t_ip["median_s"] / t_ours["median_s"],
             "cost_rel_diff": (r_ip.cost - r_ours.cost) / abs(r_ours.cost),
+            "z_max_abs_diff": float(np.max(np.abs(r_ip.z - r_ours.z))),
         }
+    if variants:
+        # the other starts, once each: does the protocol favour one side?
+        _log(f"[{name}] robust start variants (once each)")
+        base = ipopt["nominal"][-1]
+        var = {}
+        run = nlps["robust"].solve(base.w)
+        var["ipopt_warm_primal_only"] = _ipopt_entry(run)
+        run = nlps["robust"].solve(w_guess)
+        var["ipopt_cold_initial_guess"] = _ipopt_entry(run)
+        r = sqp_mod.solve(problem, "robust", z0=ours["nominal"][-1].z)
+        var["ours_warm_from_baseline"] = {"status": r.status, "iterations": r.iterations,
+                                          "wall_s": r.solve_time_s, "cost": r.cost,
+                                          "max_violation": r.max_violation}
+        for key, entry in var.items():
+            _log(f"[{name}] robust {key}: {entry['status']}, {entry['iterations']} it, "
+                 f"{entry['wall_s']:.3f} s, cost {entry['cost']:.6g}")
+        plan = out["plans"]["robust"]
+        best_ip = min([plan["ipopt"]["time"]["median_s"]]
+                      + [v["wall_s"] for k, v in var.items() if k.startswith("ipopt")
+                         and v["success"]])
+        plan["variants"] = var
+        plan["speedup_vs_fastest_ipopt_start"] = best_ip / plan["ours"]["time"]["median_s"]
+        plan["ipopt"]["setup_s"] = dict(nlps["robust"].setup_time_s)
     _log(f"[{name}] profiling our SQP")
     out["profile"] = {mode: profile_ours(problem, mode) for mode in ("nominal", "robust")}
     return out
@@ -658,14 +724,56 @@ def markdown(report: dict) -> str:
                     f"{r['max_violation']:.1e} | {r['max_violation_common']:.1e} | "
                     f"{mc['failed']}/{mc['samples']} | {fails} |")
     lines += ["", "| problem | plan | Ipopt / ours (median time) | cost (Ipopt − ours) / ours | "
-              "NLP size Ipopt (vars × cons) | ours (vars) |", "|---|---|---:|---:|---|---:|"]
+              "max |Δz| (u, δt) | NLP size Ipopt (vars × cons) | ours (vars) |",
+              "|---|---|---:|---:|---:|---|---:|"]
     for prob in report["problems"]:
         for mode, plan in prob["plans"].items():
             ip = plan["ipopt"]
             lines.append(f"| {prob['problem']} | {mode} | {plan['speedup_median']:.1f}× | "
-                         f"{100 * plan['cost_rel_diff']:+.2f} % | {ip['decision_variables']} × "
-                         f"{ip['constraints']} | {plan['ours']['decision_variables']} |")
-    lines += ["", "Per-iteration profile of our SQP (ms per iteration; share of solve time):", "",
+                         f"{100 * plan['cost_rel_diff']:+.4f} % | {plan['z_max_abs_diff']:.2g} | "
+                         f"{ip['decision_variables']} × {ip['constraints']} | "
+                         f"{plan['ours']['decision_variables']} |")
+    rows = [(prob, prob["plans"]["robust"]) for prob in report["problems"]
+            if "variants" in prob["plans"]["robust"]]
+    if rows:
+        lines += ["", "Robust solve from other starts (once each):", "",
+                  "| problem | start | status | time [s] | iter | cost |",
+                  "|---|---|---|---:|---:|---:|"]
+        for prob, plan in rows:
+            entries = [("ours, problem initial guess (table above)", plan["ours"]["status"],
+                        plan["ours"]["time"]["median_s"], plan["ours"]["iterations"],
+                        plan["ours"]["cost"]),
+                       ("Ipopt, baseline primal + multipliers (table above)",
+                        plan["ipopt"]["status"], plan["ipopt"]["time"]["median_s"],
+                        plan["ipopt"]["iterations"], plan["ipopt"]["cost"])]
+            labels = {"ipopt_warm_primal_only": "Ipopt, baseline primal only",
+                      "ipopt_cold_initial_guess": "Ipopt, problem initial guess",
+                      "ours_warm_from_baseline": "ours, our baseline"}
+            for key, v in plan["variants"].items():
+                entries.append((labels.get(key, key), v["status"], v["wall_s"], v["iterations"],
+                                v["cost"]))
+            for label, status, t, it, cost in entries:
+                lines.append(f"| {prob['problem']} | {label} | {status} | {t:.3f} | {it} | "
+                             f"{cost:.4f} |")
+            lines.append(f"| {prob['problem']} | fastest Ipopt start / ours | | "
+                         f"{plan['speedup_vs_fastest_ipopt_start']:.1f}× | | |")
+    lines += ["", "Checks:", ""]
+    for prob in report["problems"]:
+        for mode, plan in prob["plans"].items():
+            a, b = plan["ours"]["montecarlo"], plan["ipopt"]["montecarlo"]
+            close = abs(plan["cost_rel_diff"]) <= 0.05
+            lines.append(f"- {prob['problem']} {mode}: cost within 5 %: "
+                         f"{'yes' if close else 'NO'} ({100 * plan['cost_rel_diff']:+.4f} %); "
+                         f"MC failures ours {a['failed']}/{a['samples']}, Ipopt "
+                         f"{b['failed']}/{b['samples']} on the same samples")
+        robust = prob["plans"]["robust"]
+        if prob["problem"] == "planar_quadruped":
+            ok = robust["speedup_median"] >= 10
+            lines.append(f"- planar_quadruped robust: ours ≥ 10× faster than Ipopt (median): "
+                         f"{'yes' if ok else 'NO'} ({robust['speedup_median']:.1f}×)")
+    lines += ["", "Per-iteration profile of our SQP (ms per iteration; share of solve time; one "
+              "extra solve per plan with the parts wrapped; OSQP includes its tolerance-ladder "
+              "re-solves and any second-order-correction QP):", "",
               "| problem | plan | iter | simulate x, Π, ∂/∂z | constraints + tubes | "
               "QP assembly | OSQP | line search | other | total [s] |",
               "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
@@ -676,12 +784,14 @@ def markdown(report: dict) -> str:
                                for k in keys)
             lines.append(f"| {prob['problem']} | {mode} | {pr['iterations']} | {cells} | "
                          f"{pr['solve_time_s']:.3f} |")
-    lines += ["", "Setup not in the times above (Ipopt: CasADi graph + nlpsol with expand):", ""]
+    lines += ["", "Not in the times above: building the CasADi graph and Ipopt's set-up "
+              "(nlpsol, derivative generation):", ""]
     for prob in report["problems"]:
         for mode, plan in prob["plans"].items():
             ip = plan["ipopt"]
-            lines.append(f"- {prob['problem']} {mode}: graph {ip['graph_build_s']:.2f} s, "
-                         f"nlpsol set-up {ip['setup_s']:.2f} s")
+            setup = ", ".join(f"{k} {v:.2f} s" for k, v in ip["setup_s"].items())
+            lines.append(f"- {prob['problem']} {mode} (structure {prob['ipopt_structure']}): "
+                         f"graph {ip['graph_build_s']:.2f} s, nlpsol set-up {setup}")
     return "\n".join(lines) + "\n"
 
 
@@ -693,8 +803,11 @@ def main(argv=None) -> int:
     parser.add_argument("--samples", type=int, default=None,
                         help="Monte Carlo samples (default: 100 SLIP, 625 quadruped)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--no-expand", action="store_true",
-                        help="keep the CasADi NLP as MX (default: expand to SX)")
+    parser.add_argument("--structure", choices=PaperNLP.STRUCTURES, default=None,
+                        help="CasADi graph of the Ipopt NLP (default: nlp for the SLIP, leaf "
+                             "for the quadruped, the fastest that fits in memory)")
+    parser.add_argument("--no-variants", action="store_true",
+                        help="skip the robust solves from other starts")
     parser.add_argument("--out", default="out/compare_ipopt.json")
     args = parser.parse_args(argv)
     if ca is None:
@@ -708,8 +821,9 @@ def main(argv=None) -> int:
     for name in args.problems:
         repeats = args.repeats or DEFAULT_REPEATS.get(name, 3)
         samples = args.samples or DEFAULT_SAMPLES.get(name, 100)
-        report["problems"].append(run_problem(name, repeats, samples, args.seed,
-                                              not args.no_expand))
+        structure = args.structure or DEFAULT_STRUCTURE.get(name, "leaf")
+        report["problems"].append(run_problem(name, repeats, samples, args.seed, structure,
+                                              not args.no_variants))
     text = markdown(report)
     print(text)
     report["markdown"] = text
