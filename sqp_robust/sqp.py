@@ -381,7 +381,6 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
     history: list[dict] = []
     status, message = "max_iterations", f"reached {opts.max_iterations} iterations"
     iteration = 0
-    warm = None
     try:
         current = evaluate(z, linearise=True)
     except _NUMERICAL_FAILURES as exc:
@@ -412,7 +411,7 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
         if opts.trust_region > 0:
             lo, hi = np.maximum(lo, -opts.trust_region), np.minimum(hi, opts.trust_region)
         for _ in range(6):
-            sol = qp.solve(H, g, c_eq, A_eq, c_in, A_in, lo, hi, penalty, warm)
+            sol = qp.solve(H, g, c_eq, A_eq, c_in, A_in, lo, hi, penalty)
             slack = float(sol.slack_eq.sum() + sol.slack_in.sum())
             if not sol.ok or slack <= 1e-8 * (1 + viol0) or penalty >= 1e8:
                 break
@@ -472,7 +471,8 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
                                         f"{current.max_violation():.2e} below tolerance"
             break
         if accepted is None:
-            if current.max_violation() <= opts.constraint_tolerance and step_norm < 1e3 * opts.tolerance:
+            stalled = step_norm < 1e3 * opts.tolerance
+            if current.max_violation() <= opts.constraint_tolerance and stalled:
                 status, message = "solved", f"no further decrease at step {step_norm:.2e}"
             elif slack > 1e-6 and penalty >= 1e8:
                 status, message = "infeasible", "the linearised constraints stay inconsistent " \
@@ -482,7 +482,6 @@ def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = Non
                                             f"function at iteration {iteration}"
             break
         z = accepted.z
-        warm = None
         try:
             current = accepted if accepted.residual_z is not None else \
                 evaluate(z, linearise=True)
