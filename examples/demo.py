@@ -12,18 +12,25 @@ from sqp_robust.io import dumps_json, write_bytes_atomic, write_text_atomic
 OUT = Path("out")
 
 
-def main() -> None:
+def solve_and_replay(problem, prefix: str, samples: int):
+    """Nominal and robust plans, each replayed on the same samples (ellipsoid, seed 0), with
+    out/<prefix>_<mode>.json and _mc.json written; returns [(result, data, report)]."""
     OUT.mkdir(exist_ok=True)
-    problem = sr.load_problem("slip_hopper")
-    results, reports = [], []
+    rows = []
     for mode in ("nominal", "robust"):
         result = sr.solve(problem, mode)
         data = result.to_json()
-        report = sr.monte_carlo(problem, data, samples=100, sampling="ellipsoid", seed=0)
-        write_text_atomic(OUT / f"slip_{mode}.json", dumps_json(data))
-        write_text_atomic(OUT / f"slip_{mode}_mc.json", dumps_json(report))
-        results.append(result)
-        reports.append((data, report))
+        report = sr.monte_carlo(problem, data, samples=samples, sampling="ellipsoid", seed=0)
+        write_text_atomic(OUT / f"{prefix}_{mode}.json", dumps_json(data))
+        write_text_atomic(OUT / f"{prefix}_{mode}_mc.json", dumps_json(report))
+        rows.append((result, data, report))
+    return rows
+
+
+def main() -> None:
+    rows = solve_and_replay(sr.load_problem("slip_hopper"), "slip", 100)
+    results = [r[0] for r in rows]
+    reports = [(r[1], r[2]) for r in rows]
     print("\nSLIP hopper, 100 ellipsoid samples (seed 0) — paper Table I: baseline 91, robust 12")
     print(f"{'':24s}{'baseline':>12s}{'robust':>12s}")
     labels = list(reports[0][1]["failures"])

@@ -5,26 +5,16 @@ out/quadruped_fig5.png (contact forces and friction margins with tubes and repla
 out/quadruped_snapshots.png (stick-figure strip).
 """
 
-from pathlib import Path
+from demo import OUT, solve_and_replay      # examples/ is the script's directory
 
 import sqp_robust as sr
-from sqp_robust.io import dumps_json, write_bytes_atomic, write_text_atomic
+from sqp_robust.io import write_bytes_atomic
 
-OUT = Path("out")
 PAPER = {"front_liftoff": 181, "rear_liftoff": 6, "front_slip": 333, "rear_slip": 96}
 
 
 def main() -> None:
-    OUT.mkdir(exist_ok=True)
-    problem = sr.load_problem("planar_quadruped")
-    rows = []
-    for mode in ("nominal", "robust"):
-        result = sr.solve(problem, mode)
-        data = result.to_json()
-        report = sr.monte_carlo(problem, data, samples=625, sampling="ellipsoid", seed=0)
-        write_text_atomic(OUT / f"quadruped_{mode}.json", dumps_json(data))
-        write_text_atomic(OUT / f"quadruped_{mode}_mc.json", dumps_json(report))
-        rows.append((result, data, report))
+    rows = solve_and_replay(sr.load_problem("planar_quadruped"), "quadruped", 625)
     print("\nPlanar quadruped, 625 ellipsoid samples (seed 0) — paper Table II: "
           "baseline 616 (98.6 %), robust 12 (1.9 %)")
     print(f"{'':24s}{'baseline':>12s}{'robust':>12s}{'paper base':>12s}")

@@ -177,7 +177,7 @@ class PlannedTrajectory:
         return np.repeat(mode.inputs[:, None, :], mode.t.shape[1], axis=1)
 
 
-class _Tangent:
+class DecisionTangents:
     """Dense forward-mode tangent helpers for the decision vector z."""
 
     def __init__(self, layout: PlanLayout):
@@ -401,7 +401,7 @@ def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
     z = np.asarray(z, dtype=float)
     inputs, dts = layout.unpack(z)
     n_x, n_z, S_steps = model.n_x, layout.n_z, layout.substeps
-    tan = _Tangent(layout)
+    tan = DecisionTangents(layout)
     S = None if sensitivity is None else sensitivity.p_select
     x = x0.copy()
     P = None if sensitivity is None else sensitivity.theta0.astype(float).copy()

@@ -19,7 +19,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from sqp_robust.compiled import CompiledModel
-from sqp_robust.simulate import ModeTrajectory, PlannedTrajectory, _Tangent
+from sqp_robust.simulate import ModeTrajectory, PlannedTrajectory, DecisionTangents
 
 
 def constraint_sensitivity(c_jac: np.ndarray, theta: np.ndarray, p_select: np.ndarray,
@@ -114,7 +114,7 @@ def _point_y_and_tangent(model: CompiledModel, traj: PlannedTrajectory, mt: Mode
     if not want_z:
         return y, None
     n_z = traj.layout.n_z
-    tan = _Tangent(traj.layout)
+    tan = DecisionTangents(traj.layout)
     u_z = np.stack([tan.input(mt.index, k, model.n_u) for k in range(N)])      # (N, n_u, n_z)
     u_z = np.repeat(u_z[:, None], P, axis=1).reshape(N * P, model.n_u, n_z)
     y_z = np.concatenate([mt.x_z.reshape(N * P, model.n_x, n_z), u_z,
@@ -201,7 +201,7 @@ def evaluate_input_tubes(model: CompiledModel, traj: PlannedTrajectory,
         value = np.repeat(mt.inputs, P1 - 1, axis=0)
         value_z = None
         if derivatives != "none":
-            tan = _Tangent(traj.layout)
+            tan = DecisionTangents(traj.layout)
             value_z = np.repeat(np.stack([tan.input(mt.index, k, model.n_u) for k in range(N)]),
                                 P1 - 1, axis=0)                              # (n, n_u, n_z)
         t = mt.t[:, :-1].reshape(-1)

@@ -38,6 +38,7 @@ from sqp_robust.montecarlo import ReplayPlan, replay
 from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
 from sqp_robust.tubes import evaluate_path_constraints
 from sqp_robust.usermodel import compile_model
+from fdcheck import central_differences as fd
 
 try:                                    # the tube API takes an uncertainty set (newer core)
     from sqp_robust.tubes import UncertaintySet, evaluate_input_tubes
@@ -205,15 +206,6 @@ def gains_of(spec, layout):
 def sensitivity_of(spec) -> SensitivitySpec:
     return (SensitivitySpec.with_initial_state if dict(spec)["initial_state"]
             else SensitivitySpec.parameters)(2, 2)
-
-
-def fd(fun, z, h):
-    cols = []
-    for i in range(z.size):
-        e = np.zeros_like(z)
-        e[i] = h * max(1.0, abs(z[i]))
-        cols.append((fun(z + e) - fun(z - e)) / (2 * e[i]))
-    return np.stack(cols, axis=-1)
 
 
 def close(analytic, numeric, rtol, atol, what):

@@ -6,6 +6,7 @@ import pytest
 from sqp_robust.compiled import load_model
 from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
 from sqp_robust.tubes import UncertaintySet, evaluate_path_constraints
+from fdcheck import central_differences as _fd
 
 
 def _slip_plan(N=4, substeps=2):
@@ -21,15 +22,6 @@ def _points(traj):
 
 def _thetas(traj):
     return np.concatenate([m.theta.reshape(-1) for m in traj.modes] + [traj.final_theta.ravel()])
-
-
-def _fd(fun, z, h):
-    cols = []
-    for i in range(z.size):
-        e = np.zeros_like(z)
-        e[i] = h * max(1.0, abs(z[i]))
-        cols.append((fun(z + e) - fun(z - e)) / (2 * e[i]))
-    return np.stack(cols, axis=-1)
 
 
 @pytest.mark.parametrize("initial_state", [False, True])
