@@ -134,8 +134,26 @@ def generate_source(model: HybridModel) -> str:
         f"ARGUMENTS = {[str(s) for s in argument_symbols(model)]!r}\n\n"
         f"META = {pprint.pformat(metadata(model), width=96, sort_dicts=True)}\n"
     )
-    body = "\n\n".join(print_group(name, exprs, args, what) for name, exprs, args, what in groups)
-    return header + "\n\n" + body
+    return header + "\n\n" + "\n\n".join(_print_groups(groups))
+
+
+def _print_groups(groups) -> list[str]:
+    """Print every group once: a group identical to an earlier one (same expressions in the
+    same arguments — e.g. the mass matrix and forces shared by all modes of a Lagrangian
+    model) becomes an alias of its three functions instead of a second copy."""
+    first: dict[str, str] = {}
+    texts = []
+    for name, exprs, args, what in groups:
+        key = sp.srepr((sp.ImmutableMatrix(exprs), tuple(args)))
+        if key in first:
+            source = first[key]
+            texts.append(f"# {what}: identical to {source}\n"
+                         + "".join(f"{name}{suffix} = {source}{suffix}\n"
+                                   for suffix in ("", "_jac", "_hess")))
+        else:
+            first[key] = name
+            texts.append(print_group(name, exprs, args, what))
+    return texts
 
 
 def generated_path(name: str) -> Path:

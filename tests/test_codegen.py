@@ -55,3 +55,15 @@ def test_committed_code_is_current():
 
     for name in BUILTIN_MODELS:
         assert regenerate(name, check=True), f"{name}: run `sqp-robust codegen {name}`"
+
+
+def test_identical_groups_are_printed_once():
+    """A group identical across modes (the quadruped's M and Q) is one function, aliased."""
+    from sqp_robust.models.generated import planar_quadruped as gen
+
+    for group in ("M", "Q"):
+        for mode in ("front_stance", "double_stance"):
+            for suffix in ("", "_jac", "_hess"):
+                assert getattr(gen, f"{mode}_{group}{suffix}") is getattr(gen, f"flight_{group}{suffix}")
+    source = generate_source(build_model("planar_quadruped"))
+    assert source.count("def flight_M(") == 1 and "def front_stance_M(" not in source

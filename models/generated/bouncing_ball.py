@@ -90,88 +90,22 @@ def falling_c_hess(y):
     return out
 
 
-def rising_f(y):
-    """dynamics f of mode rising: shape (..., 2)."""
-    y = numpy.asarray(y, dtype=float)
-    xdot = y[..., 1]
-    F = y[..., 2]
-    p1 = y[..., 3]
-    out = numpy.zeros(y.shape[:-1] + (2,))
-    out[..., 0] = xdot
-    out[..., 1] = -F*p1
-    return out
+# dynamics f of mode rising: identical to falling_f
+rising_f = falling_f
+rising_f_jac = falling_f_jac
+rising_f_hess = falling_f_hess
 
 
-def rising_f_jac(y):
-    """Jacobian of dynamics f of mode rising in the arguments: (..., 2, 7)."""
-    y = numpy.asarray(y, dtype=float)
-    F = y[..., 2]
-    p1 = y[..., 3]
-    out = numpy.zeros(y.shape[:-1] + (2, 7))
-    out[..., 0, 1] = 1
-    out[..., 1, 2] = -p1
-    out[..., 1, 3] = -F
-    return out
+# constraints of mode rising: identical to falling_c
+rising_c = falling_c
+rising_c_jac = falling_c_jac
+rising_c_hess = falling_c_hess
 
 
-def rising_f_hess(y):
-    """Second derivatives of dynamics f of mode rising: (..., 2, 7, 7)."""
-    y = numpy.asarray(y, dtype=float)
-    out = numpy.zeros(y.shape[:-1] + (2, 7, 7))
-    out[..., 1, 2, 3] = out[..., 1, 3, 2] = -1
-    return out
-
-
-def rising_c(y):
-    """constraints of mode rising: shape (..., 1)."""
-    y = numpy.asarray(y, dtype=float)
-    x = y[..., 0]
-    p3 = y[..., 5]
-    out = numpy.zeros(y.shape[:-1] + (1,))
-    out[..., 0] = -p3 + x
-    return out
-
-
-def rising_c_jac(y):
-    """Jacobian of constraints of mode rising in the arguments: (..., 1, 7)."""
-    y = numpy.asarray(y, dtype=float)
-    out = numpy.zeros(y.shape[:-1] + (1, 7))
-    out[..., 0, 0] = 1
-    out[..., 0, 5] = -1
-    return out
-
-
-def rising_c_hess(y):
-    """Second derivatives of constraints of mode rising: (..., 1, 7, 7)."""
-    y = numpy.asarray(y, dtype=float)
-    out = numpy.zeros(y.shape[:-1] + (1, 7, 7))
-    return out
-
-
-def falling_to_rising_guard(y):
-    """guard of falling->rising: shape (..., 1)."""
-    y = numpy.asarray(y, dtype=float)
-    x = y[..., 0]
-    p3 = y[..., 5]
-    out = numpy.zeros(y.shape[:-1] + (1,))
-    out[..., 0] = -p3 + x
-    return out
-
-
-def falling_to_rising_guard_jac(y):
-    """Jacobian of guard of falling->rising in the arguments: (..., 1, 7)."""
-    y = numpy.asarray(y, dtype=float)
-    out = numpy.zeros(y.shape[:-1] + (1, 7))
-    out[..., 0, 0] = 1
-    out[..., 0, 5] = -1
-    return out
-
-
-def falling_to_rising_guard_hess(y):
-    """Second derivatives of guard of falling->rising: (..., 1, 7, 7)."""
-    y = numpy.asarray(y, dtype=float)
-    out = numpy.zeros(y.shape[:-1] + (1, 7, 7))
-    return out
+# guard of falling->rising: identical to falling_c
+falling_to_rising_guard = falling_c
+falling_to_rising_guard_jac = falling_c_jac
+falling_to_rising_guard_hess = falling_c_hess
 
 
 def falling_to_rising_reset(y):

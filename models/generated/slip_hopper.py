@@ -174,35 +174,7 @@ def stance_c_hess(y):
     return out
 
 
-def flight_to_stance_guard(y):
-    """guard of flight->stance: shape (..., 1)."""
-    y = numpy.asarray(y, dtype=float)
-    z = y[..., 0]
-    u = y[..., 2]
-    k = y[..., 4]
-    out = numpy.zeros(y.shape[:-1] + (1,))
-    out[..., 0] = z - 0.25 - u/k
-    return out
-
-
-def flight_to_stance_guard_jac(y):
-    """Jacobian of guard of flight->stance in the arguments: (..., 1, 6)."""
-    y = numpy.asarray(y, dtype=float)
-    u = y[..., 2]
-    k = y[..., 4]
-    out = numpy.zeros(y.shape[:-1] + (1, 6))
-    out[..., 0, 0] = 1
-    out[..., 0, 2] = -1/k
-    out[..., 0, 4] = u/k**2
-    return out
-
-
-def flight_to_stance_guard_hess(y):
-    """Second derivatives of guard of flight->stance: (..., 1, 6, 6)."""
-    y = numpy.asarray(y, dtype=float)
-    u = y[..., 2]
-    k = y[..., 4]
-    out = numpy.zeros(y.shape[:-1] + (1, 6, 6))
-    out[..., 0, 2, 4] = out[..., 0, 4, 2] = k**(-2.0)
-    out[..., 0, 4, 4] = -2*u/k**3
-    return out
+# guard of flight->stance: identical to flight_c
+flight_to_stance_guard = flight_c
+flight_to_stance_guard_jac = flight_c_jac
+flight_to_stance_guard_hess = flight_c_hess
