@@ -40,6 +40,7 @@ import numpy as np
 from sqp_robust.compiled import CompiledMode, CompiledModel, CompiledTransition
 from sqp_robust.problem import Problem, load_problem
 from sqp_robust.simulate import RK4_NODES, RK4_WEIGHTS, PlanLayout
+from sqp_robust.threads import limited_blas_threads
 
 SAMPLINGS = ("ellipsoid", "box", "grid")
 NUMERICAL_FAILURE = "numerical"
@@ -685,6 +686,7 @@ class _ProgressBar:
             self.stream.flush()
 
 
+@limited_blas_threads
 def monte_carlo(problem, result_json: dict, samples: int = 100, sampling: str = "ellipsoid",
                 seed: Optional[int] = 0, progress: bool = True, max_traces: int = 100) -> dict:
     """Replay a solve result under sampled parameters: the Monte Carlo JSON of METHOD.md.

@@ -27,6 +27,7 @@ from sqp_robust.qp import ElasticQP
 from sqp_robust.simulate import (PlanLayout, PlannedTrajectory, SensitivitySpec,
                                  SimulationError, simulate_plan)
 from sqp_robust.feedback import feedback_gains
+from sqp_robust.threads import limited_blas_threads
 from sqp_robust.tubes import (PathConstraint, UncertaintySet, evaluate_input_tubes,
                               evaluate_path_constraints)
 
@@ -356,6 +357,7 @@ def _log(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
+@limited_blas_threads
 def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = None,
           verbose: Optional[bool] = None) -> SolveResult:
     """Solve the planning problem; ``mode`` is ``nominal`` (c ≥ 0), ``robust`` (c ≥ ρ_c) or
