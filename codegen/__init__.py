@@ -149,7 +149,7 @@ def _print_groups(groups) -> list[str]:
             source = first[key]
             texts.append(f"# {what}: identical to {source}\n"
                          + "".join(f"{name}{suffix} = {source}{suffix}\n"
-                                   for suffix in ("", "_jac", "_hess")))
+                                   for suffix in ("", "_jac", "_hess", "_point")))
         else:
             first[key] = name
             texts.append(print_group(name, exprs, args, what))

@@ -51,27 +51,35 @@ def derivative_tensors(exprs: sp.Matrix, args: list) -> tuple[list, list, list]:
     return value, jac, hess
 
 
-def print_function(name: str, doc: str, args: list, entries: list, shape: tuple) -> str:
-    """One NumPy function computing ``entries`` (index → expr) into an array of ``shape``.
-
-    For rank-3 entries (Hessians) only j ≤ k is given; the symmetric entry is filled too.
-    """
+def _body(args: list, entries: list, index_prefix: str) -> tuple[list, list]:
+    """Argument unpacking + CSE temporaries, and the printed entry expressions."""
     printer = _Printer({"fully_qualified_modules": True})
     names = local_names(args)
     mapping = {a: sp.Symbol(n) for a, n in zip(args, names)}
     exprs = [sp.sympify(e).xreplace(mapping) for _, e in entries]
     used = set().union(*(e.free_symbols for e in exprs)) if exprs else set()
     temps, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_c"), order="canonical")
-    lines = [f"def {name}(y):", f'    """{doc}"""']
-    lines.append("    y = numpy.asarray(y, dtype=float)")
+    lines = []
     for i, n in enumerate(names):
         if sp.Symbol(n) in used or any(sp.Symbol(n) in t.free_symbols for _, t in temps):
-            lines.append(f"    {n} = y[..., {i}]")
+            lines.append(f"    {n} = y[{index_prefix}{i}]")
     for sym, val in temps:
         lines.append(f"    {sym} = {printer.doprint(val)}")
+    return lines, [printer.doprint(expr) for expr in reduced]
+
+
+def print_function(name: str, doc: str, args: list, entries: list, shape: tuple) -> str:
+    """One NumPy function computing ``entries`` (index → expr) into an array of ``shape``.
+
+    For rank-3 entries (Hessians) only j ≤ k is given; the symmetric entry is filled too.
+    """
+    lines = [f"def {name}(y):", f'    """{doc}"""', "    y = numpy.asarray(y, dtype=float)"]
+    body, texts = _body(args, entries, "..., ")
+    lines += body
     lines.append(f"    out = numpy.zeros(y.shape[:-1] + {tuple(shape)!r})")
-    for (index, _), expr in zip(entries, reduced):
-        text = printer.doprint(expr)
+    for (index, _), text in zip(entries, texts):
+        if text == "0":             # out starts as zeros
+            continue
         target = f"out[..., {', '.join(str(i) for i in index)}]"
         if len(index) == 3 and index[1] != index[2]:
             mirror = f"out[..., {index[0]}, {index[2]}, {index[1]}]"
@@ -82,8 +90,26 @@ def print_function(name: str, doc: str, args: list, entries: list, shape: tuple)
     return "\n".join(lines) + "\n"
 
 
+def print_point_function(name: str, doc: str, args: list, entries: list) -> str:
+    """The value of a group at one point, written into ``out`` (scalar code, no allocation).
+
+    Plain Python on 1-d arrays (``numpy`` functions of scalars), so that a JIT compiler
+    (numba, :mod:`sqp_robust.kernels`) compiles it as it stands; same expressions and CSE as
+    the batched function.
+    """
+    lines = [f"def {name}(y, out):", f'    """{doc}"""']
+    body, texts = _body(args, entries, "")
+    lines += body
+    for (index, _), text in zip(entries, texts):
+        lines.append(f"    out[{index[0]}] = {text}")
+    if not entries:
+        lines.append("    pass")
+    return "\n".join(lines) + "\n"
+
+
 def print_group(group: str, exprs: sp.Matrix, args: list, what: str) -> str:
-    """Value, Jacobian and Hessian functions ``group``, ``group_jac``, ``group_hess``."""
+    """Value, Jacobian and Hessian functions ``group``, ``group_jac``, ``group_hess``, and
+    ``group_point`` (the value at one point, for the compiled kernels)."""
     exprs = sp.Matrix(exprs)
     n, m = exprs.shape[0], len(args)
     value, jac, hess = derivative_tensors(exprs, args)
@@ -93,4 +119,6 @@ def print_group(group: str, exprs: sp.Matrix, args: list, what: str) -> str:
                        args, jac, (n, m)),
         print_function(f"{group}_hess", f"Second derivatives of {what}: (..., {n}, {m}, {m}).",
                        args, hess, (n, m, m)),
+        print_point_function(f"{group}_point", f"{what} at one point y, into out ({n},).",
+                             args, value),
     ])

@@ -64,6 +64,15 @@ def falling_f_hess(y):
     return out
 
 
+def falling_f_point(y, out):
+    """dynamics f of mode falling at one point y, into out (2,)."""
+    xdot = y[1]
+    F = y[2]
+    p1 = y[3]
+    out[0] = xdot
+    out[1] = -F*p1
+
+
 def falling_c(y):
     """constraints of mode falling: shape (..., 1)."""
     y = numpy.asarray(y, dtype=float)
@@ -90,22 +99,32 @@ def falling_c_hess(y):
     return out
 
 
+def falling_c_point(y, out):
+    """constraints of mode falling at one point y, into out (1,)."""
+    x = y[0]
+    p3 = y[5]
+    out[0] = -p3 + x
+
+
 # dynamics f of mode rising: identical to falling_f
 rising_f = falling_f
 rising_f_jac = falling_f_jac
 rising_f_hess = falling_f_hess
+rising_f_point = falling_f_point
 
 
 # constraints of mode rising: identical to falling_c
 rising_c = falling_c
 rising_c_jac = falling_c_jac
 rising_c_hess = falling_c_hess
+rising_c_point = falling_c_point
 
 
 # guard of falling->rising: identical to falling_c
 falling_to_rising_guard = falling_c
 falling_to_rising_guard_jac = falling_c_jac
 falling_to_rising_guard_hess = falling_c_hess
+falling_to_rising_guard_point = falling_c_point
 
 
 def falling_to_rising_reset(y):
@@ -138,3 +157,12 @@ def falling_to_rising_reset_hess(y):
     out = numpy.zeros(y.shape[:-1] + (2, 7, 7))
     out[..., 1, 1, 4] = out[..., 1, 4, 1] = -1
     return out
+
+
+def falling_to_rising_reset_point(y, out):
+    """reset map of falling->rising at one point y, into out (2,)."""
+    x = y[0]
+    xdot = y[1]
+    p2 = y[4]
+    out[0] = x
+    out[1] = -p2*xdot

@@ -64,53 +64,19 @@ def flight_M(y):
     I = y[..., 19]
     out = numpy.zeros(y.shape[:-1] + (49,))
     out[..., 0] = m
-    out[..., 1] = 0
-    out[..., 2] = 0
-    out[..., 3] = 0
-    out[..., 4] = 0
-    out[..., 5] = 0
-    out[..., 6] = 0
-    out[..., 7] = 0
     out[..., 8] = m
-    out[..., 9] = 0
-    out[..., 10] = 0
-    out[..., 11] = 0
-    out[..., 12] = 0
-    out[..., 13] = 0
-    out[..., 14] = 0
-    out[..., 15] = 0
     out[..., 16] = I + 0.02
     out[..., 17] = 0.005
     out[..., 18] = 0.005
     out[..., 19] = 0.005
     out[..., 20] = 0.005
-    out[..., 21] = 0
-    out[..., 22] = 0
     out[..., 23] = 0.005
     out[..., 24] = 0.005
-    out[..., 25] = 0
-    out[..., 26] = 0
-    out[..., 27] = 0
-    out[..., 28] = 0
-    out[..., 29] = 0
     out[..., 30] = 0.005
-    out[..., 31] = 0
     out[..., 32] = 0.005
-    out[..., 33] = 0
-    out[..., 34] = 0
-    out[..., 35] = 0
-    out[..., 36] = 0
     out[..., 37] = 0.005
-    out[..., 38] = 0
-    out[..., 39] = 0
     out[..., 40] = 0.005
-    out[..., 41] = 0
-    out[..., 42] = 0
-    out[..., 43] = 0
     out[..., 44] = 0.005
-    out[..., 45] = 0
-    out[..., 46] = 0
-    out[..., 47] = 0
     out[..., 48] = 0.005
     return out
 
@@ -132,6 +98,61 @@ def flight_M_hess(y):
     return out
 
 
+def flight_M_point(y, out):
+    """mass matrix of mode flight (row-major) at one point y, into out (49,)."""
+    m = y[18]
+    I = y[19]
+    out[0] = m
+    out[1] = 0
+    out[2] = 0
+    out[3] = 0
+    out[4] = 0
+    out[5] = 0
+    out[6] = 0
+    out[7] = 0
+    out[8] = m
+    out[9] = 0
+    out[10] = 0
+    out[11] = 0
+    out[12] = 0
+    out[13] = 0
+    out[14] = 0
+    out[15] = 0
+    out[16] = I + 0.02
+    out[17] = 0.005
+    out[18] = 0.005
+    out[19] = 0.005
+    out[20] = 0.005
+    out[21] = 0
+    out[22] = 0
+    out[23] = 0.005
+    out[24] = 0.005
+    out[25] = 0
+    out[26] = 0
+    out[27] = 0
+    out[28] = 0
+    out[29] = 0
+    out[30] = 0.005
+    out[31] = 0
+    out[32] = 0.005
+    out[33] = 0
+    out[34] = 0
+    out[35] = 0
+    out[36] = 0
+    out[37] = 0.005
+    out[38] = 0
+    out[39] = 0
+    out[40] = 0.005
+    out[41] = 0
+    out[42] = 0
+    out[43] = 0
+    out[44] = 0.005
+    out[45] = 0
+    out[46] = 0
+    out[47] = 0
+    out[48] = 0.005
+
+
 def flight_Q(y):
     """generalised forces of mode flight: shape (..., 7)."""
     y = numpy.asarray(y, dtype=float)
@@ -151,9 +172,7 @@ def flight_Q(y):
     k = y[..., 20]
     b = y[..., 21]
     out = numpy.zeros(y.shape[:-1] + (7,))
-    out[..., 0] = 0
     out[..., 1] = -9.81*m
-    out[..., 2] = 0
     out[..., 3] = -alpha_fdot*b - k*(alpha_f + 2.356194490192345) + tau_alpha_f
     out[..., 4] = -b*beta_fdot - k*(beta_f + 0.7853981633974483) + tau_beta_f
     out[..., 5] = -alpha_rdot*b - k*(alpha_r + 2.356194490192345) + tau_alpha_r
@@ -214,6 +233,32 @@ def flight_Q_hess(y):
     out[..., 6, 6, 20] = out[..., 6, 20, 6] = -1
     out[..., 6, 13, 21] = out[..., 6, 21, 13] = -1
     return out
+
+
+def flight_Q_point(y, out):
+    """generalised forces of mode flight at one point y, into out (7,)."""
+    alpha_f = y[3]
+    beta_f = y[4]
+    alpha_r = y[5]
+    beta_r = y[6]
+    alpha_fdot = y[10]
+    beta_fdot = y[11]
+    alpha_rdot = y[12]
+    beta_rdot = y[13]
+    tau_alpha_f = y[14]
+    tau_beta_f = y[15]
+    tau_alpha_r = y[16]
+    tau_beta_r = y[17]
+    m = y[18]
+    k = y[20]
+    b = y[21]
+    out[0] = 0
+    out[1] = -9.81*m
+    out[2] = 0
+    out[3] = -alpha_fdot*b - k*(alpha_f + 2.356194490192345) + tau_alpha_f
+    out[4] = -b*beta_fdot - k*(beta_f + 0.7853981633974483) + tau_beta_f
+    out[5] = -alpha_rdot*b - k*(alpha_r + 2.356194490192345) + tau_alpha_r
+    out[6] = -b*beta_rdot - k*(beta_r + 0.7853981633974483) + tau_beta_r
 
 
 def flight_c(y):
@@ -288,16 +333,31 @@ def flight_c_hess(y):
     return out
 
 
+def flight_c_point(y, out):
+    """constraints of mode flight at one point y, into out (2,)."""
+    z = y[1]
+    theta = y[2]
+    alpha_f = y[3]
+    beta_f = y[4]
+    alpha_r = y[5]
+    beta_r = y[6]
+    _c0 = 0.2*numpy.sin(theta)
+    out[0] = _c0 + z + 0.15*numpy.sin(alpha_f + theta) + 0.15*numpy.sin(beta_f + theta)
+    out[1] = -_c0 + z + 0.15*numpy.sin(alpha_r + theta) + 0.15*numpy.sin(beta_r + theta)
+
+
 # mass matrix of mode front_stance (row-major): identical to flight_M
 front_stance_M = flight_M
 front_stance_M_jac = flight_M_jac
 front_stance_M_hess = flight_M_hess
+front_stance_M_point = flight_M_point
 
 
 # generalised forces of mode front_stance: identical to flight_Q
 front_stance_Q = flight_Q
 front_stance_Q_jac = flight_Q_jac
 front_stance_Q_hess = flight_Q_hess
+front_stance_Q_point = flight_Q_point
 
 
 def front_stance_J(y):
@@ -314,19 +374,13 @@ def front_stance_J(y):
     _c5 = 0.15*numpy.cos(_c2)
     out = numpy.zeros(y.shape[:-1] + (14,))
     out[..., 0] = 1
-    out[..., 1] = 0
     out[..., 2] = -_c1 - _c3 - 0.2*numpy.sin(theta)
     out[..., 3] = -_c1
     out[..., 4] = -_c3
-    out[..., 5] = 0
-    out[..., 6] = 0
-    out[..., 7] = 0
     out[..., 8] = 1
     out[..., 9] = _c4 + _c5 + 0.2*numpy.cos(theta)
     out[..., 10] = _c4
     out[..., 11] = _c5
-    out[..., 12] = 0
-    out[..., 13] = 0
     return out
 
 
@@ -402,6 +456,33 @@ def front_stance_J_hess(y):
     out[..., 11, 2, 4] = out[..., 11, 4, 2] = _c7
     out[..., 11, 4, 4] = _c7
     return out
+
+
+def front_stance_J_point(y, out):
+    """contact Jacobian of mode front_stance (row-major) at one point y, into out (14,)."""
+    theta = y[2]
+    alpha_f = y[3]
+    beta_f = y[4]
+    _c0 = alpha_f + theta
+    _c1 = 0.15*numpy.sin(_c0)
+    _c2 = beta_f + theta
+    _c3 = 0.15*numpy.sin(_c2)
+    _c4 = 0.15*numpy.cos(_c0)
+    _c5 = 0.15*numpy.cos(_c2)
+    out[0] = 1
+    out[1] = 0
+    out[2] = -_c1 - _c3 - 0.2*numpy.sin(theta)
+    out[3] = -_c1
+    out[4] = -_c3
+    out[5] = 0
+    out[6] = 0
+    out[7] = 0
+    out[8] = 1
+    out[9] = _c4 + _c5 + 0.2*numpy.cos(theta)
+    out[10] = _c4
+    out[11] = _c5
+    out[12] = 0
+    out[13] = 0
 
 
 def front_stance_Jdqd(y):
@@ -579,6 +660,28 @@ def front_stance_Jdqd_hess(y):
     return out
 
 
+def front_stance_Jdqd_point(y, out):
+    """contact acceleration bias J̇q̇ of mode front_stance at one point y, into out (2,)."""
+    theta = y[2]
+    alpha_f = y[3]
+    beta_f = y[4]
+    thetadot = y[9]
+    alpha_fdot = y[10]
+    beta_fdot = y[11]
+    _c0 = alpha_f + theta
+    _c1 = 0.15*numpy.cos(_c0)
+    _c2 = _c1*alpha_fdot
+    _c3 = beta_f + theta
+    _c4 = 0.15*numpy.cos(_c3)
+    _c5 = _c4*beta_fdot
+    _c6 = 0.15*numpy.sin(_c0)
+    _c7 = _c6*alpha_fdot
+    _c8 = 0.15*numpy.sin(_c3)
+    _c9 = _c8*beta_fdot
+    out[0] = alpha_fdot*(-_c1*thetadot - _c2) + beta_fdot*(-_c4*thetadot - _c5) + thetadot*(-_c2 - _c5 + thetadot*(-_c1 - _c4 - 0.2*numpy.cos(theta)))
+    out[1] = alpha_fdot*(-_c6*thetadot - _c7) + beta_fdot*(-_c8*thetadot - _c9) + thetadot*(-_c7 - _c9 + thetadot*(-_c6 - _c8 - 0.2*numpy.sin(theta)))
+
+
 def front_stance_c(y):
     """constraints of mode front_stance: shape (..., 4)."""
     y = numpy.asarray(y, dtype=float)
@@ -636,16 +739,32 @@ def front_stance_c_hess(y):
     return out
 
 
+def front_stance_c_point(y, out):
+    """constraints of mode front_stance at one point y, into out (4,)."""
+    z = y[1]
+    theta = y[2]
+    alpha_r = y[5]
+    beta_r = y[6]
+    front_Fx = y[23]
+    front_Fz = y[24]
+    out[0] = front_Fz
+    out[1] = front_Fx + 0.5*front_Fz
+    out[2] = -front_Fx + 0.5*front_Fz
+    out[3] = z - 0.2*numpy.sin(theta) + 0.15*numpy.sin(alpha_r + theta) + 0.15*numpy.sin(beta_r + theta)
+
+
 # mass matrix of mode double_stance (row-major): identical to flight_M
 double_stance_M = flight_M
 double_stance_M_jac = flight_M_jac
 double_stance_M_hess = flight_M_hess
+double_stance_M_point = flight_M_point
 
 
 # generalised forces of mode double_stance: identical to flight_Q
 double_stance_Q = flight_Q
 double_stance_Q_jac = flight_Q_jac
 double_stance_Q_hess = flight_Q_hess
+double_stance_Q_point = flight_Q_point
 
 
 def double_stance_J(y):
@@ -672,31 +791,19 @@ def double_stance_J(y):
     _c13 = 0.15*numpy.cos(_c10)
     out = numpy.zeros(y.shape[:-1] + (28,))
     out[..., 0] = 1
-    out[..., 1] = 0
     out[..., 2] = -_c0 - _c2 - _c4
     out[..., 3] = -_c2
     out[..., 4] = -_c4
-    out[..., 5] = 0
-    out[..., 6] = 0
-    out[..., 7] = 0
     out[..., 8] = 1
     out[..., 9] = _c5 + _c6 + _c7
     out[..., 10] = _c6
     out[..., 11] = _c7
-    out[..., 12] = 0
-    out[..., 13] = 0
     out[..., 14] = 1
-    out[..., 15] = 0
     out[..., 16] = _c0 - _c11 - _c9
-    out[..., 17] = 0
-    out[..., 18] = 0
     out[..., 19] = -_c9
     out[..., 20] = -_c11
-    out[..., 21] = 0
     out[..., 22] = 1
     out[..., 23] = _c12 + _c13 - _c5
-    out[..., 24] = 0
-    out[..., 25] = 0
     out[..., 26] = _c12
     out[..., 27] = _c13
     return out
@@ -836,6 +943,57 @@ def double_stance_J_hess(y):
     out[..., 27, 2, 6] = out[..., 27, 6, 2] = _c17
     out[..., 27, 6, 6] = _c17
     return out
+
+
+def double_stance_J_point(y, out):
+    """contact Jacobian of mode double_stance (row-major) at one point y, into out (28,)."""
+    theta = y[2]
+    alpha_f = y[3]
+    beta_f = y[4]
+    alpha_r = y[5]
+    beta_r = y[6]
+    _c0 = 0.2*numpy.sin(theta)
+    _c1 = alpha_f + theta
+    _c2 = 0.15*numpy.sin(_c1)
+    _c3 = beta_f + theta
+    _c4 = 0.15*numpy.sin(_c3)
+    _c5 = 0.2*numpy.cos(theta)
+    _c6 = 0.15*numpy.cos(_c1)
+    _c7 = 0.15*numpy.cos(_c3)
+    _c8 = alpha_r + theta
+    _c9 = 0.15*numpy.sin(_c8)
+    _c10 = beta_r + theta
+    _c11 = 0.15*numpy.sin(_c10)
+    _c12 = 0.15*numpy.cos(_c8)
+    _c13 = 0.15*numpy.cos(_c10)
+    out[0] = 1
+    out[1] = 0
+    out[2] = -_c0 - _c2 - _c4
+    out[3] = -_c2
+    out[4] = -_c4
+    out[5] = 0
+    out[6] = 0
+    out[7] = 0
+    out[8] = 1
+    out[9] = _c5 + _c6 + _c7
+    out[10] = _c6
+    out[11] = _c7
+    out[12] = 0
+    out[13] = 0
+    out[14] = 1
+    out[15] = 0
+    out[16] = _c0 - _c11 - _c9
+    out[17] = 0
+    out[18] = 0
+    out[19] = -_c9
+    out[20] = -_c11
+    out[21] = 0
+    out[22] = 1
+    out[23] = _c12 + _c13 - _c5
+    out[24] = 0
+    out[25] = 0
+    out[26] = _c12
+    out[27] = _c13
 
 
 def double_stance_Jdqd(y):
@@ -1167,6 +1325,46 @@ def double_stance_Jdqd_hess(y):
     return out
 
 
+def double_stance_Jdqd_point(y, out):
+    """contact acceleration bias J̇q̇ of mode double_stance at one point y, into out (4,)."""
+    theta = y[2]
+    alpha_f = y[3]
+    beta_f = y[4]
+    alpha_r = y[5]
+    beta_r = y[6]
+    thetadot = y[9]
+    alpha_fdot = y[10]
+    beta_fdot = y[11]
+    alpha_rdot = y[12]
+    beta_rdot = y[13]
+    _c0 = alpha_f + theta
+    _c1 = 0.15*numpy.cos(_c0)
+    _c2 = _c1*alpha_fdot
+    _c3 = beta_f + theta
+    _c4 = 0.15*numpy.cos(_c3)
+    _c5 = _c4*beta_fdot
+    _c6 = 0.2*numpy.cos(theta)
+    _c7 = 0.15*numpy.sin(_c0)
+    _c8 = _c7*alpha_fdot
+    _c9 = 0.15*numpy.sin(_c3)
+    _c10 = _c9*beta_fdot
+    _c11 = 0.2*numpy.sin(theta)
+    _c12 = alpha_r + theta
+    _c13 = 0.15*numpy.cos(_c12)
+    _c14 = _c13*alpha_rdot
+    _c15 = beta_r + theta
+    _c16 = 0.15*numpy.cos(_c15)
+    _c17 = _c16*beta_rdot
+    _c18 = 0.15*numpy.sin(_c12)
+    _c19 = _c18*alpha_rdot
+    _c20 = 0.15*numpy.sin(_c15)
+    _c21 = _c20*beta_rdot
+    out[0] = alpha_fdot*(-_c1*thetadot - _c2) + beta_fdot*(-_c4*thetadot - _c5) + thetadot*(-_c2 - _c5 + thetadot*(-_c1 - _c4 - _c6))
+    out[1] = alpha_fdot*(-_c7*thetadot - _c8) + beta_fdot*(-_c10 - _c9*thetadot) + thetadot*(-_c10 - _c8 + thetadot*(-_c11 - _c7 - _c9))
+    out[2] = alpha_rdot*(-_c13*thetadot - _c14) + beta_rdot*(-_c16*thetadot - _c17) + thetadot*(-_c14 - _c17 + thetadot*(-_c13 - _c16 + _c6))
+    out[3] = alpha_rdot*(-_c18*thetadot - _c19) + beta_rdot*(-_c20*thetadot - _c21) + thetadot*(-_c19 - _c21 + thetadot*(_c11 - _c18 - _c20))
+
+
 def double_stance_c(y):
     """constraints of mode double_stance: shape (..., 6)."""
     y = numpy.asarray(y, dtype=float)
@@ -1206,6 +1404,20 @@ def double_stance_c_hess(y):
     y = numpy.asarray(y, dtype=float)
     out = numpy.zeros(y.shape[:-1] + (6, 27, 27))
     return out
+
+
+def double_stance_c_point(y, out):
+    """constraints of mode double_stance at one point y, into out (6,)."""
+    front_Fx = y[23]
+    front_Fz = y[24]
+    rear_Fx = y[25]
+    rear_Fz = y[26]
+    out[0] = front_Fz
+    out[1] = front_Fx + 0.5*front_Fz
+    out[2] = -front_Fx + 0.5*front_Fz
+    out[3] = rear_Fz
+    out[4] = rear_Fx + 0.5*rear_Fz
+    out[5] = -rear_Fx + 0.5*rear_Fz
 
 
 def flight_to_front_stance_guard(y):
@@ -1255,6 +1467,15 @@ def flight_to_front_stance_guard_hess(y):
     return out
 
 
+def flight_to_front_stance_guard_point(y, out):
+    """guard of flight->front_stance at one point y, into out (1,)."""
+    z = y[1]
+    theta = y[2]
+    alpha_f = y[3]
+    beta_f = y[4]
+    out[0] = z + 0.2*numpy.sin(theta) + 0.15*numpy.sin(alpha_f + theta) + 0.15*numpy.sin(beta_f + theta)
+
+
 def front_stance_to_double_stance_guard(y):
     """guard of front_stance->double_stance: shape (..., 1)."""
     y = numpy.asarray(y, dtype=float)
@@ -1300,3 +1521,12 @@ def front_stance_to_double_stance_guard_hess(y):
     out[..., 0, 5, 5] = _c2
     out[..., 0, 6, 6] = _c3
     return out
+
+
+def front_stance_to_double_stance_guard_point(y, out):
+    """guard of front_stance->double_stance at one point y, into out (1,)."""
+    z = y[1]
+    theta = y[2]
+    alpha_r = y[5]
+    beta_r = y[6]
+    out[0] = z - 0.2*numpy.sin(theta) + 0.15*numpy.sin(alpha_r + theta) + 0.15*numpy.sin(beta_r + theta)

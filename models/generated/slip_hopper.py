@@ -57,6 +57,13 @@ def flight_f_hess(y):
     return out
 
 
+def flight_f_point(y, out):
+    """dynamics f of mode flight at one point y, into out (2,)."""
+    zdot = y[1]
+    out[0] = zdot
+    out[1] = -9.81
+
+
 def flight_c(y):
     """constraints of mode flight: shape (..., 1)."""
     y = numpy.asarray(y, dtype=float)
@@ -89,6 +96,14 @@ def flight_c_hess(y):
     out[..., 0, 2, 4] = out[..., 0, 4, 2] = k**(-2.0)
     out[..., 0, 4, 4] = -2*u/k**3
     return out
+
+
+def flight_c_point(y, out):
+    """constraints of mode flight at one point y, into out (1,)."""
+    z = y[0]
+    u = y[2]
+    k = y[4]
+    out[0] = z - 0.25 - u/k
 
 
 def stance_f(y):
@@ -141,6 +156,17 @@ def stance_f_hess(y):
     return out
 
 
+def stance_f_point(y, out):
+    """dynamics f of mode stance at one point y, into out (2,)."""
+    z = y[0]
+    zdot = y[1]
+    u = y[2]
+    m = y[3]
+    k = y[4]
+    out[0] = zdot
+    out[1] = -9.81 + (k*(0.25 - z) + u)/m
+
+
 def stance_c(y):
     """constraints of mode stance: shape (..., 2)."""
     y = numpy.asarray(y, dtype=float)
@@ -174,7 +200,17 @@ def stance_c_hess(y):
     return out
 
 
+def stance_c_point(y, out):
+    """constraints of mode stance at one point y, into out (2,)."""
+    z = y[0]
+    u = y[2]
+    k = y[4]
+    out[0] = z
+    out[1] = k*(0.25 - z) + u
+
+
 # guard of flight->stance: identical to flight_c
 flight_to_stance_guard = flight_c
 flight_to_stance_guard_jac = flight_c_jac
 flight_to_stance_guard_hess = flight_c_hess
+flight_to_stance_guard_point = flight_c_point
