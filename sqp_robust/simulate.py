@@ -22,11 +22,12 @@ where the path constraints and their tubes are imposed.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
 from sqp_robust.compiled import CompiledMode, CompiledModel, CompiledTransition, Evaluation
+from sqp_robust.kernels import mode_kernels
 
 RK4_NODES = (0.0, 0.5, 0.5, 1.0)
 RK4_WEIGHTS = (1.0, 2.0, 2.0, 1.0)
@@ -196,30 +197,85 @@ class DecisionTangents:
         return e
 
 
+def derivative_order(theta: bool, tangents: bool) -> int:
+    """The one rule for how many derivatives of f a simulation needs: 0 for x alone, 1 for
+    Θ or the z-tangents, 2 for both (∂Θ/∂z needs f_yy)."""
+    return int(bool(theta)) + int(bool(tangents))
+
+
+def _axpy(a, c: float, d):
+    return a.axpy(c, d) if isinstance(a, FlowState) else a + c * d
+
+
+@dataclass(frozen=True)
+class FlowState:
+    """x, Θ = ∂x/∂θ and their z-derivatives at one instant (absent parts are None)."""
+
+    x: np.ndarray
+    theta: Optional[np.ndarray] = None      # (n_x, n_θ)
+    x_z: Optional[np.ndarray] = None        # (n_x, n_z)
+    theta_z: Optional[np.ndarray] = None    # (n_x, n_θ, n_z)
+
+    def axpy(self, c: float, d: "FlowState") -> "FlowState":
+        """self + c·d, part by part."""
+        return FlowState(*[None if a is None else a + c * b for a, b in
+                           zip((self.x, self.theta, self.x_z, self.theta_z),
+                               (d.x, d.theta, d.x_z, d.theta_z))])
+
+    @property
+    def order(self) -> int:
+        return derivative_order(self.theta is not None, self.x_z is not None)
+
+    def finite(self) -> bool:
+        return bool(np.all(np.isfinite(self.x))
+                    and (self.theta is None or np.all(np.isfinite(self.theta))))
+
+
+@dataclass(frozen=True)
+class HeldInput:
+    """The input held over a sub-step: u, ∂u/∂z, and under feedback Θ_u = ∂u/∂θ, ∂Θ_u/∂z."""
+
+    u: np.ndarray
+    u_z: Optional[np.ndarray] = None
+    theta_u: Optional[np.ndarray] = None
+    theta_u_z: Optional[np.ndarray] = None
+
+
+def rk4(state, increment: Callable):
+    """The RK4 combinator: one step from ``state`` (an array, or a :class:`FlowState`).
+
+    ``increment(stage_state, j)`` is the h-scaled slope at stage j (node ``RK4_NODES[j]``), in
+    the structure of the state; the step is state + Σ_j (b_j/6) Δ_j with stage states
+    state + c_j Δ_{j−1}.  Used by the planned simulation (x, Θ and their z-derivatives, whose
+    increments carry the ∂h/∂z terms) and by the Monte Carlo replay (batched x).
+    """
+    total, delta = state, None
+    for j, (c, b) in enumerate(zip(RK4_NODES, RK4_WEIGHTS)):
+        delta = increment(state if delta is None else _axpy(state, c, delta), j)
+        total = _axpy(total, b / 6.0, delta)
+    return total
+
+
 def _y_tangent(model: CompiledModel, x_z, u_z, t_z) -> np.ndarray:
     n_z = x_z.shape[-1]
     return np.concatenate([x_z, u_z, np.zeros((model.n_p, n_z)), t_z[None, :]], axis=0)
 
 
-def _stage(mode: CompiledMode, model: CompiledModel, X, P, X_z, P_z, u, u_z, p, t, t_z,
-           S: Optional[np.ndarray], order: int, Pu=None, Pu_z=None,
-           ev: Optional[Evaluation] = None):
-    """One RK4 stage: k = f(X), L = f_x P + f_u Θ_u + f_p S and their tangents in z.
+def _rates(model: CompiledModel, ev: Evaluation, stage: FlowState, held: HeldInput, t_z, S):
+    """At one stage: k = f, L = f_x Θ + f_u Θ_u + f_p S and their tangents k_z, L_z in z.
 
     Θ_u = ∂u/∂θ is the sensitivity of the (held) input under feedback (eq. 4: f_u μ_x Π with
-    Θ_u = μ_x Θ at the sampling instant); None for open loop.  ``ev`` is f with its
-    derivatives at this stage point when already evaluated (batched, :func:`_stage_evaluations`).
+    Θ_u = μ_x Θ at the sampling instant); None for open loop.
     """
-    if ev is None:
-        ev, _ = mode.dynamics(np.concatenate([X, u, p, [t]]), order)
-    k, L, k_z, L_z = ev.value, None, None, None
     xs, us, ps = model.x_slice, model.u_slice, model.p_slice
+    P, Pu = stage.theta, held.theta_u
+    L = k_z = L_z = None
     if P is not None:
         L = ev.jac[:, xs] @ P + ev.jac[:, ps] @ S
         if Pu is not None:
             L = L + ev.jac[:, us] @ Pu
-    if X_z is not None:
-        y_z = _y_tangent(model, X_z, u_z, t_z)
+    if stage.x_z is not None:
+        y_z = _y_tangent(model, stage.x_z, held.u_z, t_z)
         k_z = ev.jac @ y_z
         if P is not None:
             n_x, n_y = ev.hess.shape[:2]
@@ -229,87 +285,85 @@ def _stage(mode: CompiledMode, model: CompiledModel, X, P, X_z, P_z, u, u_z, p, 
             AP = A[:, :, xs] @ P + A[:, :, ps] @ S
             if Pu is not None:
                 AP = AP + A[:, :, us] @ Pu
+            P_z = stage.theta_z
             L_z = np.swapaxes(AP, 1, 2) + (ev.jac[:, xs] @ P_z.reshape(P_z.shape[0], -1)
                                            ).reshape(P_z.shape)
             if Pu is not None:
+                Pu_z = held.theta_u_z
                 L_z = L_z + (ev.jac[:, us] @ Pu_z.reshape(Pu_z.shape[0], -1)).reshape(P_z.shape)
-    return k, L, k_z, L_z
+    return ev.value, L, k_z, L_z
+
+
+def flow_step(mode: CompiledMode, model: CompiledModel, state: FlowState, held: HeldInput,
+              p, t: float, t_z, h: float, h_z, S=None,
+              stages: Optional[Sequence[Evaluation]] = None) -> FlowState:
+    """One RK4 step of length h of x, Θ (eq. 4) and their z-tangents, the input held.
+
+    Running RK4 on the variational system is exactly the derivative of the RK4 step map; the
+    increments of the tangents carry the ∂h/∂z terms.  ``stages``: the four evaluations of f
+    with its derivatives when precomputed (:func:`_stage_evaluations`).
+    """
+    order = state.order
+
+    def increment(stage: FlowState, j: int) -> FlowState:
+        c = RK4_NODES[j]
+        ev = stages[j] if stages is not None else mode.dynamics(
+            np.concatenate([stage.x, held.u, p, [t + c * h]]), order)[0]
+        k, L, k_z, L_z = _rates(model, ev, stage, held, None if t_z is None else t_z + c * h_z,
+                                S)
+        return FlowState(h * k, None if L is None else h * L,
+                         None if k_z is None else h * k_z + np.multiply.outer(k, h_z),
+                         None if L_z is None else h * L_z + np.multiply.outer(L, h_z))
+
+    return rk4(state, increment)
 
 
 def rk4_step(mode: CompiledMode, model: CompiledModel, x, P, x_z, P_z, u, u_z, p, t, t_z,
              h: float, h_z, S=None, Pu=None, Pu_z=None,
              stages: Optional[Sequence[Evaluation]] = None):
-    """One RK4 step of length h from (x, Θ) with tangents; returns the new (x, Θ, x_z, Θ_z).
-
-    The input u (and its sensitivity Θ_u under feedback) is held over the step.  ``stages``:
-    the four stage evaluations of f when precomputed (:func:`_stage_evaluations`).
-    """
-    want_pi, want_tan = P is not None, x_z is not None
-    order = 2 if (want_pi and want_tan) else (1 if (want_pi or want_tan) else 0)
-    x_new, P_new = x.copy(), None if P is None else P.copy()
-    xz_new = None if x_z is None else x_z.copy()
-    Pz_new = None if P_z is None else P_z.copy()
-    X, Pst, X_z, P_zst = x, P, x_z, P_z
-    for s, (c, b) in enumerate(zip(RK4_NODES, RK4_WEIGHTS)):
-        if s > 0:
-            X = x + c * h * k
-            if want_pi:
-                Pst = P + c * h * L
-            if want_tan:
-                X_z = x_z + c * (h * k_z + np.multiply.outer(k, h_z))
-                if want_pi:
-                    P_zst = P_z + c * (h * L_z + np.multiply.outer(L, h_z))
-        ts = t + c * h
-        ts_z = None if t_z is None else t_z + c * h_z
-        k, L, k_z, L_z = _stage(mode, model, X, Pst, X_z, P_zst, u, u_z, p, ts, ts_z, S, order,
-                                Pu, Pu_z, None if stages is None else stages[s])
-        w = b / 6.0
-        x_new += w * h * k
-        if want_pi:
-            P_new += w * h * L
-        if want_tan:
-            xz_new += w * (h * k_z + np.multiply.outer(k, h_z))
-            if want_pi:
-                Pz_new += w * (h * L_z + np.multiply.outer(L, h_z))
-    return x_new, P_new, xz_new, Pz_new
+    """:func:`flow_step` on positional arrays; returns the new (x, Θ, x_z, Θ_z)."""
+    new = flow_step(mode, model, FlowState(x, P, x_z, P_z), HeldInput(u, u_z, Pu, Pu_z), p, t,
+                    t_z, h, h_z, S, stages)
+    return new.x, new.theta, new.x_z, new.theta_z
 
 
-def _stage_evaluations(mode: CompiledMode, model: CompiledModel, x, inputs, p, t, h: float,
-                       substeps: int, order: int):
-    """f and its derivatives at every RK4 stage point of one mode, in one batched call.
+def _stage_points(mode: CompiledMode, model: CompiledModel, x, inputs, p, t, h: float,
+                  substeps: int) -> np.ndarray:
+    """Every RK4 stage point y = (X, u, p, t) of one mode, (N, S, 4, n_y), integrating x alone.
 
     The stage points depend on the states alone (under feedback too: at nominal parameters
-    x = x_ref, so u = u_ff), so a first pass integrates x (order 0) and records them; the
-    generated code and the KKT solve are batch-vectorised, so evaluating the Jacobians and
-    Hessians at all N·substeps·4 points at once is far cheaper than point by point.  Returns
-    (k, s) → the four stage :class:`Evaluation` of sub-step s of interval k; the arithmetic is
-    that of :func:`rk4_step`, so the results are unchanged.
+    x = x_ref, so u = u_ff); the compiled kernel :func:`sqp_robust.kernels` does the same.
     """
+    kernels = mode_kernels(model, mode)
+    if kernels is not None:
+        Y, bad = kernels.stage_points(x, inputs, p, t, h, substeps)
+        if bad >= 0:
+            raise NonFiniteStateError(f"non-finite state in mode {mode.name}, interval {bad} "
+                                      f"(t = {t + (bad + 1) * substeps * h:.6g})")
+        return Y
     N = inputs.shape[0]
     Y = np.empty((N, substeps, len(RK4_NODES), model.n_y))
     for k in range(N):
         u = inputs[k]
         for s in range(substeps):
-            x_new = x.copy()
-            f = None
-            for j, (c, b) in enumerate(zip(RK4_NODES, RK4_WEIGHTS)):
-                Y[k, s, j] = np.concatenate([x if j == 0 else x + c * h * f, u, p, [t + c * h]])
-                f = mode.dynamics(Y[k, s, j], 0)[0].value
-                x_new += (b / 6.0) * h * f
-            x, t = x_new, t + h
+            def increment(X, j, k=k, s=s, u=u, t=t):
+                Y[k, s, j] = np.concatenate([X, u, p, [t + RK4_NODES[j] * h]])
+                return h * mode.dynamics(Y[k, s, j], 0)[0].value
+
+            x, t = rk4(x, increment), t + h
         if not np.all(np.isfinite(x)):
             raise NonFiniteStateError(f"non-finite state in mode {mode.name}, interval {k} "
                                       f"(t = {t:.6g})")
-    ev, _ = mode.dynamics(Y.reshape(-1, model.n_y), order)
+    return Y
+
+
+def _stage_evaluations(mode: CompiledMode, Y: np.ndarray, order: int) -> Evaluation:
+    """f and its derivatives at every stage point of one mode in one batched call (the
+    generated code and the KKT solve are batch-vectorised), shaped (N, S, 4, …)."""
+    ev, _ = mode.dynamics(Y.reshape(-1, Y.shape[-1]), order)
     shape = Y.shape[:3]
-    parts = [None if a is None else a.reshape(shape + a.shape[1:])
-             for a in (ev.value, ev.jac, ev.hess)]
-
-    def stages(k: int, s: int) -> list[Evaluation]:
-        return [Evaluation(*[None if a is None else a[k, s, j] for a in parts])
-                for j in range(len(RK4_NODES))]
-
-    return stages
+    return Evaluation(*[None if a is None else a.reshape(shape + a.shape[1:])
+                        for a in (ev.value, ev.jac, ev.hess)])
 
 
 def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, u_plus, p, t,
@@ -324,7 +378,7 @@ def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, 
     the saltation matrix (Remark 2) is the one at fixed input.
     """
     want_pi, want_tan = P is not None, x_z is not None
-    order = 2 if (want_pi and want_tan) else (1 if (want_pi or want_tan) else 0)
+    order = derivative_order(want_pi, want_tan)
     xs, us, ps, ti = model.x_slice, model.u_slice, model.p_slice, model.t_index
     source, target = model.mode(tr.source), model.mode(tr.target)
     y_minus = np.concatenate([x, u_minus, p, [t]])
@@ -382,6 +436,149 @@ def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, 
     return x_plus, P_plus, x_plus_z, P_plus_z, float(g.value), guard_z, salt, dtau
 
 
+class _Records:
+    """The record arrays of one mode over (interval k, sub-step point s = 0…S)."""
+
+    def __init__(self, N: int, S: int, n_u: int, state: FlowState, n_z: int, closed: bool):
+        lead = (N, S + 1)
+        self.t, self.t_z = np.empty(lead), np.empty(lead + (n_z,))
+        self.x = np.empty(lead + state.x.shape)
+        self.theta, self.x_z, self.theta_z = [None if a is None else np.empty(lead + a.shape)
+                                              for a in (state.theta, state.x_z, state.theta_z)]
+        n_th = None if state.theta is None else state.theta.shape[1]
+        self.theta_u = np.empty(lead + (n_u, n_th)) if closed else None
+        self.theta_u_z = np.empty(lead + (n_u, n_th, n_z)) \
+            if (closed and state.theta_z is not None) else None
+
+    def store(self, k: int, s: int, t, t_z, state: FlowState, held: HeldInput) -> None:
+        self.t[k, s], self.t_z[k, s], self.x[k, s] = t, t_z, state.x
+        for rec, value in ((self.theta, state.theta), (self.x_z, state.x_z),
+                           (self.theta_z, state.theta_z), (self.theta_u, held.theta_u),
+                           (self.theta_u_z, held.theta_u_z)):
+            if rec is not None:
+                rec[k, s] = value
+
+    def trajectory(self, name: str, index: int, dt: float, inputs) -> ModeTrajectory:
+        return ModeTrajectory(name, index, dt, self.t, self.x, self.theta, self.x_z,
+                              self.theta_z, self.t_z, inputs.copy(), self.theta_u,
+                              self.theta_u_z)
+
+
+@dataclass(frozen=True)
+class _ModeRun:
+    """What one mode's integration needs: the plan data of mode ``index``."""
+
+    mode: CompiledMode
+    index: int
+    inputs: np.ndarray
+    h: float
+    h_z: np.ndarray
+    gains: Optional[np.ndarray]
+    S: Optional[np.ndarray]
+
+
+def _propagate_numpy(model, layout, run: _ModeRun, stages: Evaluation, state: FlowState, p,
+                     t, t_z, tangents: bool, rec: _Records):
+    """The NumPy reference: :func:`flow_step` sub-step by sub-step."""
+    tan = DecisionTangents(layout)
+    closed = run.gains is not None
+    held = HeldInput(None)
+    n_sub = layout.substeps
+    for k, u in enumerate(run.inputs):
+        u_z = tan.input(run.index, k, model.n_u) if tangents else None
+        for s in range(n_sub + 1):
+            if closed and s < n_sub:          # sample the feedback law
+                K = run.gains[k, s]
+                held = HeldInput(u, u_z, -K @ state.theta, None if state.theta_z is None
+                                 else -np.einsum("ua,apz->upz", K, state.theta_z))
+            else:
+                held = HeldInput(u, u_z, held.theta_u, held.theta_u_z)
+            rec.store(k, s, t, t_z, state, held)
+            if s == n_sub:
+                break
+            evs = [Evaluation(*[None if a is None else a[k, s, j]
+                                for a in (stages.value, stages.jac, stages.hess)])
+                   for j in range(len(RK4_NODES))]
+            state = flow_step(run.mode, model, state, held, p, t, t_z if tangents else None,
+                              run.h, run.h_z, run.S, evs)
+            t, t_z = t + run.h, t_z + run.h_z
+        if not state.finite():
+            raise NonFiniteStateError(f"non-finite state in mode {run.mode.name}, interval {k} "
+                                      f"(t = {t:.6g})")
+    return state, held, t, t_z
+
+
+def _or_empty(a, shape):
+    return np.zeros(shape) if a is None else np.ascontiguousarray(a)
+
+
+def _propagate_compiled(model, layout, run: _ModeRun, stages: Evaluation, state: FlowState, p,
+                        t, t_z, tangents: bool, rec: _Records):
+    """The same recursion in the compiled kernel (:func:`sqp_robust.kernels`)."""
+    from sqp_robust import _numba_kernels as nk
+
+    N, n_sub = run.inputs.shape[0], layout.substeps
+    n_x, n_u, n_z = model.n_x, model.n_u, layout.n_z
+    want_pi, closed = state.theta is not None, run.gains is not None
+    n_th = state.theta.shape[1] if want_pi else 0
+    n_zt = n_z if tangents else 0
+    lead = (N, n_sub, len(RK4_NODES))
+    kernel_state = (state.x.copy(), _or_empty(state.theta, (n_x, 0)),
+                    _or_empty(state.x_z, (n_x, 0)), _or_empty(state.theta_z, (n_x, n_th, 0)),
+                    np.zeros((n_u, n_th)), np.zeros((n_u, n_th, n_zt if want_pi else 0)),
+                    np.ascontiguousarray(t_z))
+    records = (rec.t, rec.t_z, rec.x) + tuple(
+        _or_empty(a, (0, 0) + shape) for a, shape in
+        ((rec.theta, (0, 0)), (rec.x_z, (0, 0)), (rec.theta_z, (0, 0, 0)),
+         (rec.theta_u, (0, 0)), (rec.theta_u_z, (0, 0, 0))))
+    ucols = np.array([layout.input_index(run.index, k).start for k in range(N)], dtype=np.int64)
+    bad, out, t_end = nk.propagate(
+        np.ascontiguousarray(stages.value), _or_empty(stages.jac, lead + (n_x, 0)),
+        _or_empty(stages.hess, lead + (0, 0, 0)), kernel_state,
+        _or_empty(run.gains, (N, n_sub, n_u, n_x)), _or_empty(run.S, (model.n_p, 0)), ucols,
+        float(t), float(run.h), np.ascontiguousarray(run.h_z), (want_pi, tangents, closed),
+        records)
+    if bad >= 0:
+        raise NonFiniteStateError(f"non-finite state in mode {run.mode.name}, interval {bad} "
+                                  f"(t = {t + (bad + 1) * n_sub * run.h:.6g})")
+    x, P, x_z, P_z, Pu, Pu_z, t_z = out
+    state = FlowState(x, P if want_pi else None, x_z if tangents else None,
+                      P_z if (want_pi and tangents) else None)
+    held = HeldInput(run.inputs[-1], None, Pu if closed else None,
+                     Pu_z if (closed and tangents) else None)
+    return state, held, t_end, t_z
+
+
+def _simulate_mode(model, layout, run: _ModeRun, state: FlowState, p, t, t_z, tangents: bool):
+    """Integrate one planned mode; returns (its record, state, held input, t, t_z) at its end."""
+    n_sub = layout.substeps
+    Y = _stage_points(run.mode, model, state.x, run.inputs, p, t, run.h, n_sub)
+    stages = _stage_evaluations(run.mode, Y, state.order)
+    rec = _Records(run.inputs.shape[0], n_sub, model.n_u, state, layout.n_z,
+                   run.gains is not None)
+    propagate = _propagate_compiled if mode_kernels(model, run.mode) is not None \
+        else _propagate_numpy
+    state, held, t, t_z = propagate(model, layout, run, stages, state, p, t, t_z, tangents, rec)
+    return rec, state, held, t, t_z
+
+
+def _switch(model, layout, i: int, inputs, state: FlowState, held: HeldInput, p, t, t_z, S,
+            tangents: bool):
+    """The planned switch out of mode i: reset map and eq. 13; (record, state after)."""
+    tan = DecisionTangents(layout)
+    tr = model.transition(layout.modes[i], layout.modes[i + 1])
+    uz_minus = tan.input(i, layout.intervals[i] - 1, model.n_u) if tangents else None
+    uz_plus = tan.input(i + 1, 0, model.n_u) if tangents else None
+    x, P, x_z, P_z, g, g_z, salt, dtau = sensitivity_reset(
+        model, tr, state.x, inputs[i][-1], inputs[i + 1][0], p, t, state.theta, S, state.x_z,
+        state.theta_z, uz_minus, uz_plus, t_z, held.theta_u, held.theta_u_z)
+    after = FlowState(x, P, x_z if tangents else None, P_z if tangents else None)
+    record = SwitchRecord(tr, g, g_z, state.x.copy(), x.copy(),
+                          None if state.theta is None else state.theta.copy(),
+                          None if P is None else P.copy(), salt, dtau)
+    return record, after
+
+
 def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
                   sensitivity: Optional[SensitivitySpec] = None, tangents: bool = False,
                   t0: float = 0.0, gains: Optional[Sequence[np.ndarray]] = None
@@ -396,83 +593,28 @@ def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
     sampling instant.  The gains are constants here (not differentiated in z).
     Raises :class:`SimulationError` subclasses naming where the simulation broke down.
     """
-    x0 = np.asarray(x0, dtype=float)
-    p = np.asarray(p, dtype=float)
-    z = np.asarray(z, dtype=float)
+    x0, p, z = (np.asarray(a, dtype=float) for a in (x0, p, z))
     inputs, dts = layout.unpack(z)
-    n_x, n_z, S_steps = model.n_x, layout.n_z, layout.substeps
-    tan = DecisionTangents(layout)
+    n_z, tan = layout.n_z, DecisionTangents(layout)
     S = None if sensitivity is None else sensitivity.p_select
-    x = x0.copy()
-    P = None if sensitivity is None else sensitivity.theta0.astype(float).copy()
-    x_z = np.zeros((n_x, n_z)) if tangents else None
-    P_z = np.zeros(P.shape + (n_z,)) if (tangents and P is not None) else None
-    closed = gains is not None and P is not None
-    Pu = Pu_z = None
+    theta = None if sensitivity is None else sensitivity.theta0.astype(float).copy()
+    state = FlowState(x0.copy(), theta, np.zeros((model.n_x, n_z)) if tangents else None,
+                      np.zeros(theta.shape + (n_z,)) if (tangents and theta is not None)
+                      else None)
+    closed = gains is not None and theta is not None
     t, t_z = t0, np.zeros(n_z)
     modes, switches = [], []
     for i, name in enumerate(layout.modes):
-        mode = model.mode(name)
-        N, dt = layout.intervals[i], float(dts[i])
-        h = dt / S_steps
-        h_z = tan.unit(layout.dt_index(i), 1.0 / S_steps)
-        rec_t = np.empty((N, S_steps + 1))
-        rec_tz = np.empty((N, S_steps + 1, n_z))
-        rec_x = np.empty((N, S_steps + 1, n_x))
-        rec_P = None if P is None else np.empty((N, S_steps + 1) + P.shape)
-        rec_xz = None if x_z is None else np.empty((N, S_steps + 1, n_x, n_z))
-        rec_Pz = None if P_z is None else np.empty((N, S_steps + 1) + P_z.shape)
-        rec_Pu = None if not closed else np.empty((N, S_steps + 1, model.n_u, P.shape[1]))
-        rec_Puz = None if not (closed and tangents) else \
-            np.empty((N, S_steps + 1, model.n_u, P.shape[1], n_z))
-        order = 2 if (P is not None and tangents) else (1 if (P is not None or tangents) else 0)
-        stages = None if order == 0 else _stage_evaluations(mode, model, x, inputs[i], p, t, h,
-                                                            S_steps, order)
-        for k in range(N):
-            u = inputs[i][k]
-            u_z = tan.input(i, k, model.n_u) if tangents else None
-            for s in range(S_steps + 1):
-                if closed and s < S_steps:          # sample the feedback law
-                    K = gains[i][k, s]
-                    Pu = -K @ P
-                    Pu_z = None if P_z is None else -np.einsum("ua,apz->upz", K, P_z)
-                rec_t[k, s], rec_tz[k, s], rec_x[k, s] = t, t_z, x
-                if rec_P is not None:
-                    rec_P[k, s] = P
-                if rec_xz is not None:
-                    rec_xz[k, s] = x_z
-                if rec_Pz is not None:
-                    rec_Pz[k, s] = P_z
-                if rec_Pu is not None:              # the input held over the sub-step
-                    rec_Pu[k, s] = Pu
-                if rec_Puz is not None:
-                    rec_Puz[k, s] = Pu_z
-                if s == S_steps:
-                    break
-                x, P, x_z, P_z = rk4_step(mode, model, x, P, x_z, P_z, u, u_z, p, t,
-                                          t_z if tangents else None, h, h_z, S, Pu, Pu_z,
-                                          None if stages is None else stages(k, s))
-                t = t + h
-                t_z = t_z + h_z
-            if not (np.all(np.isfinite(x)) and (P is None or np.all(np.isfinite(P)))):
-                raise NonFiniteStateError(f"non-finite state in mode {name}, interval {k} "
-                                          f"(t = {t:.6g})")
-        modes.append(ModeTrajectory(name, i, dt, rec_t, rec_x, rec_P, rec_xz, rec_Pz, rec_tz,
-                                    inputs[i].copy(), rec_Pu, rec_Puz))
+        run = _ModeRun(model.mode(name), i, inputs[i], float(dts[i]) / layout.substeps,
+                       tan.unit(layout.dt_index(i), 1.0 / layout.substeps),
+                       gains[i] if closed else None, S)
+        rec, state, held, t, t_z = _simulate_mode(model, layout, run, state, p, t, t_z,
+                                                  tangents)
+        modes.append(rec.trajectory(name, i, float(dts[i]), inputs[i]))
         if i + 1 < layout.n_modes:
-            tr = model.transition(name, layout.modes[i + 1])
-            u_minus, u_plus = inputs[i][-1], inputs[i + 1][0]
-            uz_minus = tan.input(i, N - 1, model.n_u) if tangents else None
-            uz_plus = tan.input(i + 1, 0, model.n_u) if tangents else None
-            P_minus = None if P is None else P.copy()
-            x_minus = x.copy()
-            x, P, x_z_new, P_z_new, g, g_z, salt, dtau = sensitivity_reset(
-                model, tr, x, u_minus, u_plus, p, t, P, S, x_z, P_z, uz_minus, uz_plus, t_z,
-                Pu, Pu_z)
-            if tangents:
-                x_z, P_z = x_z_new, P_z_new
-            switches.append(SwitchRecord(tr, g, g_z, x_minus, x.copy(), P_minus,
-                                         None if P is None else P.copy(), salt, dtau))
-    return PlannedTrajectory(modes, switches, p, sensitivity, layout, final_x=x.copy(),
-                             final_x_z=None if x_z is None else x_z.copy(),
-                             final_theta=None if P is None else P.copy())
+            record, state = _switch(model, layout, i, inputs, state, held, p, t, t_z, S,
+                                    tangents)
+            switches.append(record)
+    return PlannedTrajectory(modes, switches, p, sensitivity, layout, final_x=state.x.copy(),
+                             final_x_z=None if state.x_z is None else state.x_z.copy(),
+                             final_theta=None if state.theta is None else state.theta.copy())

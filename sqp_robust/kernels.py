@@ -1,0 +1,136 @@
+"""Compiled simulation kernels (numba): the RK4 loops of :mod:`sqp_robust.simulate` as loops.
+
+The planned simulation spends its time in per-sub-step Python overhead (the SLIP) or in many
+small array operations (the quadruped).  Here the two loops of one mode run compiled:
+
+* :func:`stage_points` — the state-only RK4 pass that finds every stage point
+  y = (X, u, p, t) of the mode, calling the generated per-point value functions
+  (``<group>_point``, printed by :mod:`sqp_robust.codegen` from the same SymPy expressions and
+  CSE as the NumPy functions) through numba function pointers;
+* :func:`propagate` — the RK4 recursion of x, Θ (eq. 4), ∂x/∂z and ∂Θ/∂z (second-order
+  sensitivities) from the stage Jacobians and Hessians, which the generated NumPy code
+  evaluates at all stage points of the mode in one batched call.
+
+The arithmetic is that of the NumPy reference (:func:`sqp_robust.simulate.rk4_step`), in
+another order; ``tests/test_kernels.py`` checks both agree to 1e-12.  Why numba: see
+``docs/performance.md``.  Every kernel has ``cache=True`` (compiled once per machine, loaded
+from ``__pycache__`` afterwards) and an explicit signature where it takes function pointers,
+so the cache does not depend on which model's functions are passed.
+
+Selection: ``SQP_ROBUST_KERNELS=numpy`` forces the NumPy reference; the default ``auto`` uses
+the compiled kernels when numba imports and the model's generated module has the point
+functions (modules generated before they existed run on the reference).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import time
+from typing import Optional
+
+import numpy as np
+
+ENV_VAR = "SQP_ROBUST_KERNELS"
+EXPLICIT, LAGRANGIAN = 0, 1
+
+
+def requested() -> str:
+    """``numpy`` or ``auto`` (the environment variable, validated)."""
+    value = os.environ.get(ENV_VAR, "auto").strip().lower()
+    return value if value in ("numpy", "auto", "numba") else "auto"
+
+
+@functools.lru_cache(maxsize=1)
+def _compiled():
+    """The numba kernels (compiled or loaded from the cache on first use), or None."""
+    try:
+        from sqp_robust import _numba_kernels
+    except ImportError:
+        return None
+    return _numba_kernels
+
+
+def available() -> bool:
+    return requested() != "numpy" and _compiled() is not None
+
+
+class ModeKernels:
+    """The jitted point functions of one mode and the kernels that call them."""
+
+    def __init__(self, mode, module):
+        nk = _compiled()
+        self.nk = nk
+        name = mode.name
+        self.kind = EXPLICIT if mode.kind == "explicit" else LAGRANGIAN
+        if self.kind == EXPLICIT:
+            f = nk.point(getattr(module, f"{name}_f_point"))
+            self.fns = (f, f, f, f, f)
+        else:
+            M = nk.point(getattr(module, f"{name}_M_point"))
+            Q = nk.point(getattr(module, f"{name}_Q_point"))
+            if mode.contacts:
+                J = nk.point(getattr(module, f"{name}_J_point"))
+                b = nk.point(getattr(module, f"{name}_Jdqd_point"))
+            else:
+                J = b = M
+            self.fns = (M, M, Q, J, b)
+        self.n_q = mode.model.n_q
+        self.n_l = mode.n_lambda
+
+    def stage_points(self, x0, inputs, p, t0: float, h: float, substeps: int):
+        """(Y (N, S, 4, n_y), index of the first interval ending non-finite or −1)."""
+        N, n_y = inputs.shape[0], x0.size + inputs.shape[1] + p.size + 1
+        Y = np.empty((N, substeps, 4, n_y))
+        bad = self.nk.stage_points(self.kind, *self.fns, self.n_q, self.n_l,
+                                   np.ascontiguousarray(x0, dtype=float),
+                                   np.ascontiguousarray(inputs, dtype=float),
+                                   np.ascontiguousarray(p, dtype=float), float(t0), float(h),
+                                   int(substeps), Y)
+        return Y, int(bad)
+
+
+def is_usable(model) -> bool:
+    """Compiled kernels requested, importable, and the model has the point functions."""
+    if not available():
+        return False
+    module = model.module
+    if getattr(module, "__file__", None) is None:
+        return False
+    return all(hasattr(module, f"{m.name}_{'f' if m.kind == 'explicit' else 'M'}_point")
+               for m in model.modes)
+
+
+def mode_kernels(model, mode) -> Optional[ModeKernels]:
+    """The compiled kernels of ``mode`` (cached on the model), or None → NumPy reference."""
+    if not is_usable(model):
+        return None
+    cache = model.__dict__.setdefault("_mode_kernels", {})
+    if mode.name not in cache:
+        cache[mode.name] = ModeKernels(mode, model.module)
+    return cache[mode.name]
+
+
+def jit_seconds(problems=("slip_hopper", "planar_quadruped")) -> dict:
+    """Seconds to import numba, jit (or load from the cache) the point functions of each
+    problem's model and the generic kernels (one linearised simulation of each problem).
+    Run in a fresh process: a second call in the same process measures nothing."""
+    timings = {}
+    start = time.perf_counter()
+    available = _compiled() is not None
+    timings["import_numba"] = time.perf_counter() - start
+    if not available:
+        return timings
+    from sqp_robust.problem import load_problem
+    from sqp_robust.simulate import simulate_plan
+    from sqp_robust.sqp import initial_guess, layout_of, uncertainty_of
+
+    for name in problems:
+        start = time.perf_counter()
+        problem = load_problem(name)
+        model = problem.compiled_model()
+        spec, _ = uncertainty_of(problem, model)
+        simulate_plan(model, layout_of(problem), problem.x0, problem.p_nominal,
+                      initial_guess(problem), sensitivity=spec, tangents=True)
+        timings[name] = time.perf_counter() - start
+    return timings
