@@ -19,8 +19,12 @@ WEIGHTS = (1.0, 2.0, 2.0, 1.0)
 
 
 def point(fn):
-    """Jit a generated ``<group>_point(y, out)`` function (cached next to its module)."""
-    return numba.njit(POINT_SIGNATURE, cache=True)(fn)
+    """Jit a generated ``<group>_point(y, out)`` function (cached next to its module), as a
+    first-class function value: its address is looked up once here, not at every call."""
+    from numba.core.types.function_type import CompileResultWAP
+
+    dispatcher = numba.njit(POINT_SIGNATURE, cache=True)(fn)
+    return CompileResultWAP(dispatcher.overloads[dispatcher.signatures[0]])
 
 
 @numba.njit(cache=True)
@@ -90,113 +94,149 @@ def stage_points(kind, f, M, Q, J, b, n_q, n_l, x0, inputs, p, t0, h, substeps, 
 
 
 @numba.njit(cache=True)
-def _theta_y(P, Pu, Sel, n_y, closed):
-    """∂y/∂θ = (Θ, Θ_u, S, 0) stacked (n_y, n_θ)."""
-    n_x, n_u = P.shape[0], Pu.shape[0]
-    out = np.zeros((n_y, P.shape[1]))
-    out[:n_x] = P
-    if closed:
-        out[n_x:n_x + n_u] = Pu
-    out[n_x + n_u:n_x + n_u + Sel.shape[0]] = Sel
-    return out
+def _axpy(out, a, x, spans):
+    """out[z] += a·x[z] over the column spans (two [start, stop) ranges)."""
+    for r in range(2):
+        for z in range(spans[r, 0], spans[r, 1]):
+            out[z] += a * x[z]
 
 
 @numba.njit(cache=True)
-def _stage_rates(jac, hess, P, Pu, Sel, Xz, Pz, Puz, ucol, ts_z, want_pi, want_tan, second,
-                 closed):
-    """L = f_x Θ + f_u Θ_u + f_p S, k_z = f_y y_z, L_z (as simulate._stage)."""
-    n_x, n_y = Xz.shape[0], jac.shape[1]
-    n_u = Pu.shape[0]
-    n_th, n_z = P.shape[1], Xz.shape[1]
-    L = np.zeros((n_x, n_th))
-    k_z = np.zeros((n_x, n_z))
-    L_z = np.zeros((n_x, n_th, n_z))
+def _stage_rates(jac, hess, P, Pu, Sel, Xz, Pz, Puz, ucol, ts_z, spans, flags, work):
+    """At one stage: L = f_y ∂y/∂θ, k_z = f_y y_z, L_z (simulate._rates) into ``work``.
+
+    L_z = Σ_b (Σ_a f_yy,iba ∂y_a/∂θ) y_z,b + f_x Θ_z (+ f_u Θ_u,z): the Hessian is contracted
+    with ∂y/∂θ (n_θ columns) before y_z (n_z columns), and y_z's structure (the unit input
+    columns, the zero p rows, the t row) and the causal zeros of the tangents are used.
+    """
+    want_pi, want_tan, closed = flags
+    L, k_z, L_z, P_t, HP = work
+    n_x, n_y, n_u = Xz.shape[0], P_t.shape[0], Pu.shape[0]
+    n_th, n_p = P.shape[1], Sel.shape[0]
+    ti = n_y - 1
     if want_pi:
-        L = jac @ _theta_y(P, Pu, Sel, n_y, closed)
+        P_t[:] = 0.0
+        P_t[:n_x] = P
+        if closed:
+            P_t[n_x:n_x + n_u] = Pu
+        P_t[n_x + n_u:n_x + n_u + n_p] = Sel
+        L[:] = jac @ P_t
     if not want_tan:
-        return L, k_z, L_z
-    y_z = np.zeros((n_y, n_z))
-    y_z[:n_x] = Xz
-    for a in range(n_u):
-        y_z[n_x + a, ucol + a] = 1.0
-    y_z[n_y - 1] = ts_z
-    k_z = jac @ y_z
-    if not second:
-        return L, k_z, L_z
-    G = (hess.reshape(n_x * n_y, n_y) @ y_z).reshape(n_x, n_y, n_z)
-    P_tT = np.ascontiguousarray(_theta_y(P, Pu, Sel, n_y, closed).T)
+        return
     for i in range(n_x):
-        L_z[i] = P_tT @ G[i]
-    jac_x = np.ascontiguousarray(jac[:, :n_x])
-    L_z += (jac_x @ Pz.reshape(n_x, n_th * n_z)).reshape(n_x, n_th, n_z)
-    if closed:
-        jac_u = np.ascontiguousarray(jac[:, n_x:n_x + n_u])
-        L_z += (jac_u @ Puz.reshape(n_u, n_th * n_z)).reshape(n_x, n_th, n_z)
-    return L, k_z, L_z
+        k_z[i] = 0.0
+        _axpy(k_z[i], jac[i, ti], ts_z, spans)
+        for b in range(n_x):
+            _axpy(k_z[i], jac[i, b], Xz[b], spans)
+        for a in range(n_u):
+            k_z[i, ucol + a] += jac[i, n_x + a]
+    if not (want_pi and want_tan):
+        return
+    HP[:] = 0.0
+    for i in range(n_x):
+        for b in range(n_y):
+            for a in range(n_y):
+                hv = hess[i, b, a]
+                if hv != 0.0:
+                    for q in range(n_th):
+                        HP[i, b, q] += hv * P_t[a, q]
+        for q in range(n_th):
+            row = L_z[i, q]
+            row[:] = 0.0
+            _axpy(row, HP[i, ti, q], ts_z, spans)
+            for b in range(n_x):
+                _axpy(row, HP[i, b, q], Xz[b], spans)
+                _axpy(row, jac[i, b], Pz[b, q], spans)
+            if closed:
+                for b in range(n_u):
+                    _axpy(row, jac[i, n_x + b], Puz[b, q], spans)
+            for a in range(n_u):
+                row[ucol + a] += HP[i, n_x + a, q]
 
 
 @numba.njit(cache=True)
-def _outer(a, v):
-    out = np.empty(a.shape + v.shape)
-    flat = out.reshape(a.size, v.size)
-    af = a.reshape(a.size)
-    for i in range(a.size):
-        for z in range(v.size):
-            flat[i, z] = af[i] * v[z]
-    return out
+def _combine(base, c, h, rate, hz, dtc, spans, out):
+    """out = base + c (h·rate + rate₀ ⊗ h_z) on the active columns, rows of (…, n_z) arrays;
+    h_z has one non-zero column ``dtc``, and ``hz`` = rate₀ · h_z[dtc] per row."""
+    for i in range(base.shape[0]):
+        for r in range(2):
+            for z in range(spans[r, 0], spans[r, 1]):
+                d = h * rate[i, z]
+                if z == dtc:
+                    d += hz[i]
+                out[i, z] = base[i, z] + c * d
 
 
 @numba.njit(cache=True)
-def _rk4_step(kv, jac, hess, x, P, Xz, Pz, Pu, Puz, Sel, ucol, t_z, h, h_z, want_pi,
-              want_tan, second, closed):
-    """One RK4 sub-step of (x, Θ, x_z, Θ_z) from its four stage evaluations."""
+def _rk4_step(kv, jac, hess, x, P, Xz, Pz, Pu, Puz, Sel, ucol, t_z, h, h_z, dtc, spans, flags,
+              work):
+    """One RK4 sub-step of (x, Θ, x_z, Θ_z) from its four stage evaluations, in place."""
+    want_pi, want_tan, closed = flags
+    second = want_pi and want_tan
+    L, k_z, L_z = work[0], work[1], work[2]
+    n_x, n_th, n_z = Xz.shape[0], P.shape[1], Xz.shape[1]
+    hzv = h_z[dtc] if dtc >= 0 else 0.0
     x_new, P_new, xz_new, Pz_new = x.copy(), P.copy(), Xz.copy(), Pz.copy()
-    k, L = np.zeros_like(x), np.zeros_like(P)
-    k_z, L_z = np.zeros_like(Xz), np.zeros_like(Pz)
+    P_s, Xz_s, Pz_s = P.copy(), Xz.copy(), Pz.copy()
+    Pz2, Lz2 = Pz.reshape(n_x * n_th, n_z), L_z.reshape(n_x * n_th, n_z)
+    Pzs2, Pzn2 = Pz_s.reshape(n_x * n_th, n_z), Pz_new.reshape(n_x * n_th, n_z)
+    k = kv[0]
     for j in range(4):
         c = NODES[j]
-        if j == 0:
-            P_s, Xz_s, Pz_s = P, Xz, Pz
-        else:
-            P_s = P + c * h * L
-            Xz_s = Xz + c * (h * k_z + _outer(k, h_z))
-            Pz_s = Pz + c * (h * L_z + _outer(L, h_z)) if second else Pz
+        if j > 0:
+            P_s[:] = P + c * h * L
+            if want_tan:
+                _combine(Xz, c, h, k_z, k * hzv, dtc, spans, Xz_s)
+            if second:
+                _combine(Pz2, c, h, Lz2, L.reshape(n_x * n_th) * hzv, dtc, spans, Pzs2)
         k = kv[j]
-        L, k_z, L_z = _stage_rates(jac[j], hess[j], P_s, Pu, Sel, Xz_s, Pz_s, Puz, ucol,
-                                   t_z + c * h_z, want_pi, want_tan, second, closed)
+        _stage_rates(jac[j], hess[j], P_s, Pu, Sel, Xz_s, Pz_s, Puz, ucol, t_z + c * h_z,
+                     spans, flags, work)
         w = WEIGHTS[j] / 6.0
         x_new += w * h * k
         if want_pi:
             P_new += w * h * L
         if want_tan:
-            xz_new += w * (h * k_z + _outer(k, h_z))
-            if second:
-                Pz_new += w * (h * L_z + _outer(L, h_z))
+            _combine(xz_new, w, h, k_z, k * hzv, dtc, spans, xz_new)
+        if second:
+            _combine(Pzn2, w, h, Lz2, L.reshape(n_x * n_th) * hzv, dtc, spans, Pzn2)
     return x_new, P_new, xz_new, Pz_new
 
 
 @numba.njit(cache=True)
-def propagate(kv, jac, hess, state, gains, Sel, ucols, t0, h, h_z, flags, rec):
+def propagate(kv, jac, hess, state, gains, Sel, ucols, t0, h, h_z, z_dt, flags, rec):
     """Every sub-step of one mode: record (t, t_z, x, Θ, x_z, Θ_z, Θ_u, Θ_u,z) at every
     sub-step point and return (first non-finite interval or −1, final state, final t).
 
     ``state`` = (x, Θ, x_z, Θ_z, Θ_u, Θ_u,z, t_z), ``flags`` = (Θ?, tangents?, closed loop?),
     ``rec`` = the record arrays in that order with the times first; absent parts are empty.
+    Tangent columns of inputs after the current interval are zero (causality) and skipped;
+    ``z_dt`` is the first δt column.
     """
     want_pi, want_tan, closed = flags
     second = want_pi and want_tan
     x, P, Xz, Pz, Pu, Puz, t_z = state
     rec_t, rec_tz, rec_x, rec_P, rec_xz, rec_Pz, rec_Pu, rec_Puz = rec
     N, S = kv.shape[0], kv.shape[1]
-    n_u, n_th, n_z = Pu.shape[0], P.shape[1], Xz.shape[1]
+    n_x, n_u, n_th, n_z = x.size, Pu.shape[0], P.shape[1], Xz.shape[1]
+    n_y = jac.shape[4]
+    work = (np.zeros((n_x, n_th)), np.zeros((n_x, n_z)), np.zeros((n_x, n_th, n_z)),
+            np.zeros((n_y, n_th)), np.zeros((n_x, n_y, n_th)))
+    dtc = -1
+    for z in range(h_z.size):
+        if h_z[z] != 0.0:
+            dtc = z
     t = t0
     for kk in range(N):
+        spans = np.zeros((2, 2), dtype=np.int64)
+        if want_tan:                  # inputs up to this interval, and every δt
+            spans[0, 1], spans[1, 0], spans[1, 1] = min(ucols[kk] + n_u, z_dt), z_dt, n_z
         for s in range(S + 1):
             if closed and s < S:
                 K = np.ascontiguousarray(gains[kk, s])
                 Pu = -(K @ P)
                 if second:
-                    Puz = -(K @ Pz.reshape(Pz.shape[0], n_th * n_z)).reshape(n_u, n_th, n_z)
+                    Puz = -(K @ Pz.reshape(n_x, n_th * n_z)).reshape(n_u, n_th, n_z)
             rec_t[kk, s] = t
             rec_tz[kk, s] = t_z
             rec_x[kk, s] = x
@@ -213,8 +253,7 @@ def propagate(kv, jac, hess, state, gains, Sel, ucols, t0, h, h_z, flags, rec):
             if s == S:
                 break
             x, P, Xz, Pz = _rk4_step(kv[kk, s], jac[kk, s], hess[kk, s], x, P, Xz, Pz, Pu,
-                                     Puz, Sel, ucols[kk], t_z, h, h_z, want_pi, want_tan,
-                                     second, closed)
+                                     Puz, Sel, ucols[kk], t_z, h, h_z, dtc, spans, flags, work)
             t = t + h
             t_z = t_z + h_z
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(P))):

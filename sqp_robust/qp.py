@@ -148,6 +148,11 @@ class ElasticQP:
                              warm_starting=True, adaptive_rho=True, scaling=10)
         else:
             self._osqp.update(q=q, l=lower, u=upper, Px=Px, Ax=Ax)
+            # each QP is in the step from the new iterate: the previous step has been taken, so
+            # the primal guess is d = 0, s = 0, while the multipliers carry over (OSQP keeps
+            # y).  Measured: the converged iterations' QPs need 25–100 ADMM iterations instead
+            # of 875–4150 (docs/performance.md), with the same polished solutions
+            self._osqp.warm_start(x=np.zeros(self.n_var))
         if warm is not None:
             self._osqp.warm_start(x=np.concatenate([warm, np.zeros(self.n_var - self.n)]))
         # ADMM to a loose tolerance, then OSQP's polish (a KKT solve on the guessed active set)

@@ -536,7 +536,8 @@ def _propagate_compiled(model, layout, run: _ModeRun, stages: Evaluation, state:
         np.ascontiguousarray(stages.value), _or_empty(stages.jac, lead + (n_x, 0)),
         _or_empty(stages.hess, lead + (0, 0, 0)), kernel_state,
         _or_empty(run.gains, (N, n_sub, n_u, n_x)), _or_empty(run.S, (model.n_p, 0)), ucols,
-        float(t), float(run.h), np.ascontiguousarray(run.h_z), (want_pi, tangents, closed),
+        float(t), float(run.h), np.ascontiguousarray(run.h_z), layout.n_inputs,
+        (want_pi, tangents, closed),
         records)
     if bad >= 0:
         raise NonFiniteStateError(f"non-finite state in mode {run.mode.name}, interval {bad} "
