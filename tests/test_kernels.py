@@ -1,0 +1,104 @@
+"""The compiled kernels (numba) against the NumPy reference path, to 1e-12.
+
+Both paths are simulated on the same plan in the same process (``SQP_ROBUST_KERNELS``
+switches per call); every recorded array — x, Θ, ∂x/∂z, ∂Θ/∂z, Θ_u, ∂Θ_u/∂z, times — must
+agree.  The reference path itself is checked against finite differences elsewhere
+(test_sensitivity, test_closed_loop, test_property).
+"""
+
+import numpy as np
+import pytest
+
+import sqp_robust as sr
+from sqp_robust import kernels
+from sqp_robust.feedback import feedback_gains
+from sqp_robust.simulate import SensitivitySpec, simulate_plan
+from sqp_robust.sqp import initial_guess, layout_of
+
+pytestmark = pytest.mark.skipif(not kernels.available(), reason="numba not installed")
+
+FIELDS = ("t", "t_z", "x", "theta", "x_z", "theta_z", "theta_u", "theta_u_z")
+
+
+def _both(monkeypatch, run):
+    monkeypatch.setenv(kernels.ENV_VAR, "auto")
+    assert kernels.available()
+    compiled = run()
+    monkeypatch.setenv(kernels.ENV_VAR, "numpy")
+    assert not kernels.available()
+    reference = run()
+    return compiled, reference
+
+
+def _assert_same(a, b, tol=1e-12):
+    for ma, mb in zip(a.modes, b.modes):
+        for name in FIELDS:
+            x, y = getattr(ma, name), getattr(mb, name)
+            assert (x is None) == (y is None), (ma.name, name)
+            if x is not None:
+                scale = max(1.0, float(np.abs(y).max()))
+                np.testing.assert_allclose(x, y, rtol=0, atol=tol * scale, err_msg=f"{ma.name}.{name}")
+    for sa, sb in zip(a.switches, b.switches):
+        assert abs(sa.guard - sb.guard) <= tol
+        np.testing.assert_allclose(sa.theta_plus, sb.theta_plus, rtol=0, atol=tol * 10)
+    np.testing.assert_allclose(a.final_x_z, b.final_x_z, rtol=0, atol=tol * 10)
+
+
+def _plan(name, perturb=0.0):
+    problem = sr.load_problem(name)
+    model = problem.compiled_model()
+    layout = layout_of(problem)
+    z = initial_guess(problem)
+    rng = np.random.default_rng(1)
+    z = z + perturb * rng.standard_normal(z.size) * np.maximum(np.abs(z), 0.1)
+    z[layout.n_inputs:] = initial_guess(problem)[layout.n_inputs:]
+    return problem, model, layout, z
+
+
+@pytest.mark.parametrize("name", ["slip_hopper", "bouncing_ball", "planar_quadruped"])
+@pytest.mark.parametrize("with_x0", [False, True])
+def test_compiled_simulation_matches_numpy_reference(monkeypatch, name, with_x0):
+    problem, model, layout, z = _plan(name, perturb=0.05 if name == "slip_hopper" else 0.0)
+    spec = (SensitivitySpec.with_initial_state if with_x0 else SensitivitySpec.parameters)(
+        model.n_x, model.n_p)
+    a, b = _both(monkeypatch, lambda: simulate_plan(model, layout, problem.x0,
+                                                    problem.p_nominal, z, sensitivity=spec,
+                                                    tangents=True))
+    monkeypatch.setenv(kernels.ENV_VAR, "auto")
+    assert kernels.mode_kernels(model, model.modes[0]) is not None
+    _assert_same(a, b)
+
+
+@pytest.mark.parametrize("sensitivity,tangents", [(False, True), (True, False), (False, False)])
+def test_compiled_lower_orders_match(monkeypatch, sensitivity, tangents):
+    problem, model, layout, z = _plan("slip_hopper", perturb=0.05)
+    spec = SensitivitySpec.parameters(model.n_x, model.n_p) if sensitivity else None
+    a, b = _both(monkeypatch, lambda: simulate_plan(model, layout, problem.x0,
+                                                    problem.p_nominal, z, sensitivity=spec,
+                                                    tangents=tangents))
+    for ma, mb in zip(a.modes, b.modes):
+        np.testing.assert_allclose(ma.x, mb.x, rtol=0, atol=1e-12)
+        for name in ("theta", "x_z"):
+            assert (getattr(ma, name) is None) == (getattr(mb, name) is None)
+
+
+def test_compiled_closed_loop_matches_numpy_reference(monkeypatch):
+    problem, model, layout, z = _plan("slip_closed_loop")
+    spec = SensitivitySpec.parameters(model.n_x, model.n_p)
+    nominal = simulate_plan(model, layout, problem.x0, problem.p_nominal, z)
+    gains = feedback_gains(model, nominal, problem.feedback, problem.terminal_weights)
+    a, b = _both(monkeypatch, lambda: simulate_plan(model, layout, problem.x0,
+                                                    problem.p_nominal, z, sensitivity=spec,
+                                                    tangents=True, gains=gains))
+    assert a.modes[0].theta_u is not None and a.modes[0].theta_u_z is not None
+    _assert_same(a, b)
+
+
+def test_compiled_solve_gives_the_reference_cost(monkeypatch):
+    problem = sr.load_problem("slip_hopper")
+    monkeypatch.setenv(kernels.ENV_VAR, "auto")
+    compiled = sr.solve(problem, "robust")
+    monkeypatch.setenv(kernels.ENV_VAR, "numpy")
+    reference = sr.solve(problem, "robust")
+    assert compiled.iterations == reference.iterations
+    assert abs(compiled.cost - reference.cost) <= 1e-8
