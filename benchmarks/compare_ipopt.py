@@ -81,13 +81,14 @@ try:
 except ImportError:  # pragma: no cover - exercised by `make test` without the extra
     ca = None
 
-import sqp_robust.qp as sqp_qp
 import sqp_robust.sqp as sqp_mod
 from sqp_robust.io import dumps_json, write_text_atomic
 from sqp_robust.model import (IDENTITY, ExplicitDynamics, HybridModel, LagrangianDynamics,
                               PlasticImpact)
 from sqp_robust.montecarlo import monte_carlo
+from sqp_robust.nlp import initial_guess, plan_layout
 from sqp_robust.problem import Problem, load_problem
+from sqp_robust.results import evaluate_plan
 from sqp_robust.simulate import SensitivitySpec, simulate_plan
 
 RHO_EPS = 1e-6
@@ -426,7 +427,7 @@ class PaperNLP:
         """A full primal point from our decision vector z: x and Π by simulating z."""
         problem = self.problem
         model = problem.compiled_model()
-        layout = sqp_mod.layout_of(problem)
+        layout = plan_layout(problem)
         traj = simulate_plan(model, layout, problem.x0, problem.p_nominal, z,
                              sensitivity=SensitivitySpec.parameters(model.n_x, model.n_p))
         inputs, dts = layout.unpack(z)
@@ -488,12 +489,9 @@ class PaperNLP:
 # common evaluation of a plan (our single-shooting evaluator) and its Monte Carlo replay
 
 def common_evaluation(problem: Problem, mode: str, z: np.ndarray):
-    """Our evaluator on the plan z: (cost, max violation, SolveResult-like JSON)."""
-    evaluator = sqp_mod._Evaluator(problem, mode)
-    ev = evaluator(np.asarray(z, float), linearise=False)
-    result = sqp_mod.SolveResult("solved", "evaluated", problem, mode, np.asarray(z, float),
-                                 ev.cost, 0, 0.0, ev.max_violation(), ev.traj, ev.path, [])
-    return ev.cost, ev.max_violation(), result.to_json()
+    """Our NLP evaluated on the plan z: (cost, max violation, the plan's result JSON)."""
+    result = evaluate_plan(problem, mode, np.asarray(z, float))
+    return result.cost, result.max_violation, result.to_json()
 
 
 def mc_failures(problem: Problem, result_json: dict, samples: int, seed: int) -> dict:
@@ -504,90 +502,29 @@ def mc_failures(problem: Problem, result_json: dict, samples: int, seed: int) ->
 
 
 # ---------------------------------------------------------------------------------------
-# per-iteration profile of our SQP (monkeypatching, the core is untouched)
+# per-iteration profile of our SQP (from the solver's own per-phase timings)
 
-class SQPProfiler:
-    """Time the parts of :func:`sqp_robust.sqp.solve` by wrapping the functions it calls.
-
-    * ``simulate`` — simulate_plan of the linearisation (x, Π and their z-derivatives);
-    * ``tubes`` — evaluate_path_constraints of the linearisation (c, ρ, ∂c/∂z, ∂ρ/∂z);
-    * ``qp_assembly`` — ElasticQP.solve minus OSQP's own run time (scatter into the fixed
-      pattern, bounds, OSQP update/setup, warm start);
-    * ``osqp`` — OSQP's run time (``info.run_time``, including polishing and the fallback);
-    * ``line_search`` — every evaluation with ``linearise=False`` (simulation + constraints);
-    * ``other`` — the rest of the wall time (Gauss–Newton Hessian, scaling, merit, bookkeeping).
-    """
-
-    def __init__(self):
-        self.times = {"simulate": 0.0, "tubes": 0.0, "qp_assembly": 0.0, "osqp": 0.0,
-                      "line_search": 0.0}
-        self.calls = {"linearisations": 0, "line_search_evaluations": 0, "qp_solves": 0}
-        self._in_line_search = False
-
-    def __enter__(self):
-        self._orig = (sqp_mod.simulate_plan, sqp_mod.evaluate_path_constraints,
-                      sqp_qp.ElasticQP.solve, sqp_mod._Evaluator.__call__)
-        sim, tubes, qp_solve, ev_call = self._orig
-        prof = self
-
-        def timed(fn, key):
-            def wrapper(*a, **k):
-                if prof._in_line_search:
-                    return fn(*a, **k)
-                t0 = time.perf_counter()
-                try:
-                    return fn(*a, **k)
-                finally:
-                    prof.times[key] += time.perf_counter() - t0
-            return wrapper
-
-        def qp_wrapper(self_qp, *a, **k):
-            t0 = time.perf_counter()
-            sol = qp_solve(self_qp, *a, **k)
-            total = time.perf_counter() - t0
-            prof.times["osqp"] += sol.time_s
-            prof.times["qp_assembly"] += max(total - sol.time_s, 0.0)
-            prof.calls["qp_solves"] += 1
-            return sol
-
-        def ev_wrapper(self_ev, z, linearise):
-            if linearise:
-                prof.calls["linearisations"] += 1
-                return ev_call(self_ev, z, linearise)
-            prof.calls["line_search_evaluations"] += 1
-            t0 = time.perf_counter()
-            prof._in_line_search = True
-            try:
-                return ev_call(self_ev, z, linearise)
-            finally:
-                prof._in_line_search = False
-                prof.times["line_search"] += time.perf_counter() - t0
-
-        sqp_mod.simulate_plan = timed(sim, "simulate")
-        sqp_mod.evaluate_path_constraints = timed(tubes, "tubes")
-        sqp_qp.ElasticQP.solve = qp_wrapper
-        sqp_mod._Evaluator.__call__ = ev_wrapper
-        return self
-
-    def __exit__(self, *exc):
-        (sqp_mod.simulate_plan, sqp_mod.evaluate_path_constraints, sqp_qp.ElasticQP.solve,
-         sqp_mod._Evaluator.__call__) = self._orig
-        return False
+PHASES = ("simulation_time_s", "tubes_time_s", "gains_time_s", "qp_time_s",
+          "line_search_time_s")
 
 
 def profile_ours(problem: Problem, mode: str) -> dict:
-    with SQPProfiler() as prof:
-        start = time.perf_counter()
-        res = sqp_mod.solve(problem, mode)
-        wall = time.perf_counter() - start
-    parts = dict(prof.times)
+    """Where one solve spends its time, from ``SolveResult.history`` (IterationRecord):
+    simulation of each linearisation (x, Θ and their z-derivatives), constraints and tubes
+    (c, ρ, ∂c/∂z, ∂ρ/∂z), feedback gains, OSQP (its own run time, polish and fallbacks
+    included), the line search (every trial evaluation), and the rest (Gauss–Newton Hessian,
+    scaling, QP assembly, bookkeeping)."""
+    start = time.perf_counter()
+    res = sqp_mod.solve(problem, mode)
+    wall = time.perf_counter() - start
+    parts = {phase[:-len("_time_s")]: sum(getattr(h, phase) for h in res.history)
+             for phase in PHASES}
     parts["other"] = max(res.solve_time_s - sum(parts.values()), 0.0)
     it = max(res.iterations, 1)
     return {"status": res.status, "iterations": res.iterations, "solve_time_s": res.solve_time_s,
             "wall_s": wall, "total_s": parts, "per_iteration_ms": {k: 1e3 * v / it
                                                                    for k, v in parts.items()},
-            "fraction": {k: v / res.solve_time_s for k, v in parts.items()},
-            "calls": prof.calls}
+            "fraction": {k: v / res.solve_time_s for k, v in parts.items()}}
 
 
 # ---------------------------------------------------------------------------------------
@@ -613,7 +550,7 @@ def run_problem(name: str, repeats: int, samples: int, seed: int, structure: str
     model_time = time.perf_counter() - t0
     nlps = {"nominal": PaperNLP(problem, cmodel, robust=False, structure=structure),
             "robust": PaperNLP(problem, cmodel, robust=True, structure=structure)}
-    guess = sqp_mod.initial_guess(problem)
+    guess = initial_guess(problem)
     w_guess = nlps["nominal"].pack(guess)
     nlps["nominal"].solver(warm=False)          # set-up outside the timed solves
     nlps["robust"].solver(warm=True)
@@ -649,7 +586,7 @@ def run_problem(name: str, repeats: int, samples: int, seed: int, structure: str
         mc_ip = mc_failures(problem, json_ip, samples, seed)
         t_ours = _summary([r.solve_time_s for r in ours[mode]])
         t_ip = _summary([r.wall_s for r in ipopt[mode]])
-        layout = sqp_mod.layout_of(problem)
+        layout = plan_layout(problem)
         out["plans"][mode] = {
             "ours": {"status": r_ours.status, "iterations": r_ours.iterations,
                      "iterations_all": [r.iterations for r in ours[mode]],

@@ -12,6 +12,16 @@ BUILTIN_MODELS = {
 }
 
 
+def stick_figure_of(name: str):
+    """The model's drawing for stick-figure plots: ``stick_figure(q)`` of its definition
+    module (a list of {points, colour, width, label} polylines), or None if it has none."""
+    if name not in BUILTIN_MODELS:
+        return None
+    import importlib
+
+    return getattr(importlib.import_module(f"sqp_robust.models.{name}"), "stick_figure", None)
+
+
 class UnknownModelError(KeyError):
     """No built-in model of that name."""
 

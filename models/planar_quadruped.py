@@ -75,6 +75,27 @@ def foot_position(q, sign):
         z + half * sp.sin(theta) + l1 * sp.sin(theta + alpha) + l2 * sp.sin(theta + beta)])
 
 
+def stick_figure(x):
+    """Polylines of the robot at state x (for plots): body, and front/rear thigh + shank."""
+    import numpy as np
+
+    px, pz, th = x[0], x[1], x[2]
+    lines = []
+    hips = {}
+    for leg, sign, a, b, colour in (("front", 1.0, x[3], x[4], "tab:blue"),
+                                    ("rear", -1.0, x[5], x[6], "tab:red")):
+        hip = np.array([px + sign * BODY_LENGTH / 2 * np.cos(th),
+                        pz + sign * BODY_LENGTH / 2 * np.sin(th)])
+        knee = hip + THIGH_LENGTH * np.array([np.cos(th + a), np.sin(th + a)])
+        foot = knee + SHANK_LENGTH * np.array([np.cos(th + b), np.sin(th + b)])
+        hips[leg] = hip
+        lines.append({"points": [hip, knee, foot], "colour": colour, "width": 1.5,
+                      "marker": "o", "label": f"{leg} leg"})
+    lines.insert(0, {"points": [hips["rear"], hips["front"]], "colour": "k", "width": 3,
+                     "label": "body"})
+    return lines
+
+
 def build_model():
     """The hybrid model flight → front_stance → double_stance of PROBLEMS.md §3."""
     q = sp.Matrix(sp.symbols(_COORDINATES))

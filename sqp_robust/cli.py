@@ -126,22 +126,15 @@ def _user_model(args):
     return load_model_file(path), f"--model-file {path}"
 
 
-def _result_kind(data: dict) -> str:
-    if data.get("kind") == "sensitivity":
-        return "a sensitivity report"
-    if "failure_rate" in data and "samples" in data:
-        return "a Monte Carlo report"
-    if "x0" in data and "parameters" in data and "status" not in data:
-        return "a problem file"
-    return "not a solve result"
-
-
 def _problem_of_result(data: dict, path: str, model, origin: str):
     """The validated problem of a solve result (its ``problem_definition``) and its plan."""
-    from sqp_robust.problem import ProblemError, check_result, problem_from_dict
+    from sqp_robust.problem import ProblemError
+    from sqp_robust.problem_schema import problem_from_dict
+    from sqp_robust.results import check_result, result_kind, upgrade_result_keys
 
+    data = upgrade_result_keys(data)
     if "problem_definition" not in data or "modes" not in data:
-        kind = _result_kind(data)
+        kind = result_kind(data)
         if kind != "not a solve result":
             hint = "; solve it first (sqp-robust solve PROBLEM --out RESULT)" \
                 if kind == "a problem file" else ""
@@ -242,7 +235,8 @@ def cmd_codegen(args) -> int:
 
 
 def cmd_solve(args) -> int:
-    from sqp_robust.problem import check_qp_solver, load_problem
+    from sqp_robust.problem import load_problem
+    from sqp_robust.problem_schema import check_qp_solver
     from sqp_robust.sqp import solve
 
     if args.max_iterations is not None and args.max_iterations < 1:
@@ -258,7 +252,7 @@ def cmd_solve(args) -> int:
         changes["qp_solver"] = check_qp_solver(args.qp_solver, "--qp-solver")
     if changes:
         problem = problem.with_solver(**changes)
-    result = solve(problem, args.mode, verbose=args.verbose or None)
+    result = solve(problem, args.mode, verbose=args.verbose or None)   # --mode: formulation
     print(f"{problem.name} [{args.mode}]: {result.status} — {result.message}; cost "
           f"{result.cost:.6g}, {result.iterations} iterations, {result.solve_time_s:.3f} s",
           file=sys.stderr)
@@ -331,8 +325,8 @@ def cmd_sensitivity(args) -> int:
     except (TransversalityError, FloatingPointError, np.linalg.LinAlgError) as exc:
         raise CLIError(f"numerical failure on the initial-guess plan of {problem.name}: "
                        f"{_one_line(exc)}") from None
-    _emit(args, report, args.out)
-    for pert in report["perturbations"]:
+    _emit(args, report.to_json(), args.out)
+    for pert in report.perturbations:
         print(f"p = {pert['p']}: max error first-order {pert['max_error_first_order']:.4g}, "
               f"extended {pert['max_error_extended']:.4g}", file=sys.stderr)
     return EXIT_OK
@@ -350,7 +344,9 @@ def cmd_plot(args) -> int:
         solve_result = "status" in d and isinstance(d.get("modes"), list) and \
             isinstance(d.get("constraints"), list)
         if d.get("kind") != "sensitivity" and not solve_result:
-            kind = _result_kind(d)
+            from sqp_robust.results import result_kind
+
+            kind = result_kind(d)
             hint = "; solve it first (sqp-robust solve PROBLEM --out RESULT)" \
                 if kind == "a problem file" else ""
             raise CLIError(f"RESULT: {path} is neither a solve result nor a sensitivity report"

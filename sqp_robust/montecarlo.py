@@ -689,13 +689,17 @@ def monte_carlo(problem, result_json: dict, samples: int = 100, sampling: str = 
                 seed: Optional[int] = 0, progress: bool = True, max_traces: int = 100) -> dict:
     """Replay a solve result under sampled parameters: the Monte Carlo JSON of METHOD.md.
 
-    ``problem`` is a Problem (or a name or path for :func:`load_problem`).  Beyond the
+    ``problem`` is a Problem (or a name or path for :func:`load_problem`); ``result_json`` a
+    :class:`~sqp_robust.results.SolveResult` or its JSON.  Beyond the
     contract's keys it holds ``trial_modes`` (per planned mode: name, sub-step point times,
     checked constraint names) and ``trials``: for the first ``max_traces`` samples, p, failure,
     failure time, switch times, final mode and per planned mode the replayed x, checked
     constraint values and the ``in_mode`` mask at those points (flattened interval-major).
     """
+    from sqp_robust.results import as_result_json
+
     problem = load_problem(problem)
+    result_json = as_result_json(result_json)
     model = problem.compiled_model()
     plan = ReplayPlan.from_result(result_json, problem)
     P = sample_parameters(problem.p_nominal, problem.delta_max, samples, sampling, seed)

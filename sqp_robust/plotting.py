@@ -79,13 +79,13 @@ def plan_figure(results: Sequence[dict], montecarlo: Sequence[dict] = ()) -> byt
     n_u = len(results[0]["modes"][0]["u"][0])
     fig, axes = _figure(n_u + len(panels))
     mc_by_plan = list(montecarlo) + [None] * (len(results) - len(montecarlo))
-    modes_seen = [res.get("mode") for res in results]
+    modes_seen = [res.get("formulation") for res in results]
     for index, (res, mc) in enumerate(zip(results, mc_by_plan)):
-        colour = PLAN_COLOURS.get(res.get("mode", "robust"), "k") \
+        colour = PLAN_COLOURS.get(res.get("formulation", "robust"), "k") \
             if len(set(modes_seen)) == len(modes_seen) else f"C{index}"
         loop = " closed loop" if res.get("feedback") else ""
-        label = f"{res['problem']} {res.get('mode')}{loop} (cost {res['cost']:.4g})"
-        names = res.get("input_names", [])
+        label = f"{res['problem']} {res.get('formulation')}{loop} (cost {res['cost']:.4g})"
+        names = res.get("inputs", [])
         for j in range(n_u):
             ax = axes[j]
             for m, mode in enumerate(res["modes"]):
@@ -107,7 +107,7 @@ def plan_figure(results: Sequence[dict], montecarlo: Sequence[dict] = ()) -> byt
             ax.axhline(0.0, color="k", lw=0.6)
             ax.set_ylabel(name)
     for res in results:
-        for tau in res.get("switch_times", [])[1:-1]:
+        for tau in res.get("mode_boundaries", [])[1:-1]:
             for ax in axes:
                 ax.axvline(tau, color="0.5", lw=0.5, ls=":")
     title = results[0]["problem"]
@@ -133,54 +133,68 @@ def _draw_trials(ax, mc: dict, name: str, colour: str) -> None:
             ax.plot(t, v, color=colour, lw=0.3, alpha=0.5)
 
 
-def _quadruped_points(q: np.ndarray) -> dict:
-    """Body ends, knees and feet of the planar quadruped (PROBLEMS.md §3 geometry)."""
-    from sqp_robust.models.planar_quadruped import BODY_LENGTH, SHANK_LENGTH, THIGH_LENGTH
+def snapshots(results: Sequence[dict], frames: int = 8) -> bytes:
+    """A stick-figure strip of each plan's motion, one row per plan.
 
-    x, z, th = q[0], q[1], q[2]
-    out = {}
-    for leg, sign, a, b in (("front", 1.0, q[3], q[4]), ("rear", -1.0, q[5], q[6])):
-        hip = np.array([x + sign * BODY_LENGTH / 2 * np.cos(th),
-                        z + sign * BODY_LENGTH / 2 * np.sin(th)])
-        knee = hip + THIGH_LENGTH * np.array([np.cos(th + a), np.sin(th + a)])
-        foot = knee + SHANK_LENGTH * np.array([np.cos(th + b), np.sin(th + b)])
-        out[leg] = (hip, knee, foot)
-    return out
-
-
-def quadruped_snapshots(results: Sequence[dict], frames: int = 8) -> bytes:
-    """A stick-figure strip of the planar quadruped's motion, one row per plan."""
+    The drawing comes from the model: its definition module's ``stick_figure(q)`` (see
+    :func:`sqp_robust.models.stick_figure_of`) returns the body and leg polylines.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from sqp_robust.models import stick_figure_of
+
+    results = _as_json(list(results))
     fig, axes = plt.subplots(len(results), 1, figsize=(10, 2.2 * len(results)), squeeze=False)
     for ax, res in zip(axes[:, 0], results):
+        figure = stick_figure_of(res["model"])
+        if figure is None:
+            raise ValueError(f"model {res['model']} has no stick_figure(q) drawing")
         t = np.concatenate([m["t"] for m in res["modes"]])
         x = np.concatenate([m["x"] for m in res["modes"]])
         picks = np.unique(np.linspace(0, len(t) - 1, frames).round().astype(int))
         for n, idx in enumerate(picks):
             shift = 0.45 * n - x[idx][0]          # spread the frames along the strip
-            pts = _quadruped_points(x[idx][:7])
-            body = np.array([pts["rear"][0], pts["front"][0]])
-            ax.plot(body[:, 0] + shift, body[:, 1], color="k", lw=3)
-            for leg, colour in (("front", "tab:blue"), ("rear", "tab:red")):
-                chain = np.array(pts[leg])
-                ax.plot(chain[:, 0] + shift, chain[:, 1], color=colour, lw=1.5, marker="o",
-                        ms=2)
+            for line in figure(np.asarray(x[idx])):
+                pts = np.asarray(line["points"])
+                ax.plot(pts[:, 0] + shift, pts[:, 1], color=line.get("colour", "k"),
+                        lw=line.get("width", 1.5), marker=line.get("marker"), ms=2,
+                        label=line.get("label") if n == 0 else None)
             ax.text(0.45 * n, 0.32, f"{t[idx]:.3f} s", ha="center", fontsize=7)
         ax.axhline(0.0, color="0.4", lw=1)
         ax.set_aspect("equal")
         ax.set_ylim(-0.03, 0.36)
         ax.set_yticks([])
         ax.set_xticks([])
-        ax.set_title(f"{res['problem']} {res.get('mode')}: cost {res['cost']:.4g}", fontsize=9)
+        ax.set_title(f"{res['problem']} {res.get('formulation')}: cost {res['cost']:.4g}",
+                     fontsize=9)
+        ax.legend(fontsize=7, loc="upper right")
     return _png(fig)
 
 
+quadruped_snapshots = snapshots      # the name used before drawing came from the model
+
+
+def _as_json(item):
+    """A result object as its JSON (dicts and lists of them pass through, keys upgraded)."""
+    if isinstance(item, (list, tuple)):
+        return [_as_json(i) for i in item]
+    if hasattr(item, "to_json"):
+        item = item.to_json()
+    if isinstance(item, dict) and item.get("kind") != "sensitivity" and "modes" in item:
+        from sqp_robust.results import upgrade_result_keys
+
+        item = upgrade_result_keys(item)
+    return item
+
+
 def render(data: dict | Sequence[dict], montecarlo: Sequence[dict] = ()) -> bytes:
-    """The PNG for a sensitivity JSON, or for one or more solve results with their replays."""
+    """The PNG for a sensitivity report, or for one or more solve results with their replays
+    (result objects or their JSON)."""
+    data = _as_json(data)
+    montecarlo = [_as_json(m) for m in montecarlo]
     if isinstance(data, dict) and data.get("kind") == "sensitivity":
         return sensitivity_figure(data)
     results = [data] if isinstance(data, dict) else list(data)

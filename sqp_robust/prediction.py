@@ -10,12 +10,14 @@ each with its own sensitivity), and switches between the two branches at the pre
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from sqp_robust.montecarlo import ReplayPlan, replay
-from sqp_robust.problem import Problem
+from sqp_robust.nlp import initial_guess, plan_layout
+from sqp_robust.problem import load_problem
 from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
-from sqp_robust.sqp import initial_guess, layout_of
 
 
 def _unique_points(a: np.ndarray) -> np.ndarray:
@@ -34,14 +36,47 @@ def _branch(model, mode: str, x, theta, u, p, dt: float, intervals: int, substep
     return _unique_points(mt.x), _unique_points(mt.theta)
 
 
-def sensitivity_report(problem: Problem, perturbations) -> dict:
+@dataclass(frozen=True)
+class SensitivityReport:
+    """What :func:`sensitivity_report` computes; :meth:`to_json` is the sensitivity JSON of
+    METHOD.md (``t``, ``x_nominal``, ``Pi`` per time × n_x × n_p, ``perturbations``)."""
+
+    data: dict
+
+    def __getitem__(self, key):        # the report reads like its JSON
+        return self.data[key]
+
+    @property
+    def perturbations(self) -> list[dict]:
+        return self.data["perturbations"]
+
+    def to_json(self) -> dict:
+        return self.data
+
+    @classmethod
+    def from_json(cls, data: dict) -> "SensitivityReport":
+        missing = [k for k in ("t", "x_nominal", "Pi", "perturbations", "states") if k not in data]
+        if data.get("kind") != "sensitivity" or missing:
+            raise ValueError("not a sensitivity report of `sqp-robust sensitivity`"
+                             + (f" (missing {', '.join(missing)})" if missing else ""))
+        return cls(data)
+
+
+def sensitivity_report(problem, perturbations) -> SensitivityReport:
     """Nominal trajectory with Π, first-order and extended predictions against the truth.
 
-    The plan is the problem's initial guess; its planned switches should sit on the guards
-    (their residuals are reported as ``guard_residuals``).
+    ``problem`` is a Problem, a built-in name or a path; ``perturbations`` a list of
+    parameter vectors (each of n_p values).  The plan is the problem's initial guess; its
+    planned switches should sit on the guards (their residuals are ``guard_residuals``).
     """
+    problem = load_problem(problem)
     model = problem.compiled_model()
-    layout = layout_of(problem)
+    perturbations = [np.asarray(p, dtype=float).reshape(-1) for p in perturbations]
+    for i, p in enumerate(perturbations):
+        if p.size != model.n_p or not np.all(np.isfinite(p)):
+            raise ValueError(f"perturbation {i}: expected {model.n_p} finite values "
+                             f"({', '.join(model.parameter_names)}), got {p.size}")
+    layout = plan_layout(problem)
     z = initial_guess(problem)
     p_n = problem.p_nominal
     traj = simulate_plan(model, layout, problem.x0, p_n, z,
@@ -61,7 +96,7 @@ def sensitivity_report(problem: Problem, perturbations) -> dict:
         xb, thb = _branch(model, layout.modes[j + 1], sw.x_plus, sw.theta_plus, inputs[j + 1][0],
                           p_n, -dts[j], layout.intervals[j], S, tau)
         post.append((xb[::-1], thb[::-1]))
-    P = np.atleast_2d(np.asarray(perturbations, dtype=float)).reshape(-1, model.n_p)
+    P = np.array(perturbations, dtype=float).reshape(-1, model.n_p)
     truth = replay(model, ReplayPlan.from_decision(problem, layout, z), P) if len(P) else None
     out = []
     for b, p in enumerate(P):
@@ -90,11 +125,12 @@ def sensitivity_report(problem: Problem, perturbations) -> dict:
             "max_error_first_order_per_state": err_first.max(axis=0).tolist(),
             "max_error_extended_per_state": err_ext.max(axis=0).tolist(),
         })
-    return {
+    return SensitivityReport({
         "kind": "sensitivity",
         "problem": problem.name, "model": model.name,
-        "states": list(model.state_names), "parameters": list(model.parameter_names),
-        "p_nominal": p_n.tolist(),
+        "states": list(model.state_names), "inputs": list(model.input_names),
+        "parameters": {"names": list(model.parameter_names), "nominal": p_n.tolist(),
+                       "delta_max": problem.delta_max.tolist()},
         "t": np.concatenate(t).tolist(),
         "mode": np.concatenate([np.full(len(ti), i) for i, ti in enumerate(t)]).tolist(),
         "x_nominal": np.concatenate(x).tolist(),
@@ -105,4 +141,4 @@ def sensitivity_report(problem: Problem, perturbations) -> dict:
                         "post_t": t[j].tolist(), "post_x": post[j][0].tolist()}
                        for j in range(len(traj.switches))],
         "perturbations": out,
-    }
+    })

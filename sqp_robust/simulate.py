@@ -196,6 +196,14 @@ class DecisionTangents:
         return e
 
 
+def derivative_order(sensitivity: bool, tangents: bool, sensitivity_tangents: bool) -> int:
+    """The one rule for how many derivatives of the model functions a pass needs: second
+    derivatives for ∂Θ/∂z, first for Θ or ∂x/∂z, none for x alone."""
+    if sensitivity and sensitivity_tangents:
+        return 2
+    return 1 if (sensitivity or tangents) else 0
+
+
 def _y_tangent(model: CompiledModel, x_z, u_z, t_z) -> np.ndarray:
     n_z = x_z.shape[-1]
     return np.concatenate([x_z, u_z, np.zeros((model.n_p, n_z)), t_z[None, :]], axis=0)
@@ -221,7 +229,7 @@ def _stage(mode: CompiledMode, model: CompiledModel, X, P, X_z, P_z, u, u_z, p, 
     if X_z is not None:
         y_z = _y_tangent(model, X_z, u_z, t_z)
         k_z = ev.jac @ y_z
-        if P is not None:
+        if P is not None and P_z is not None:
             n_x, n_y = ev.hess.shape[:2]
             # A[i, z, a] = Σ_b f_iab y_z,bz;  L_z = A_x P + A_p S + f_x P_z
             # (+ A_u Θ_u + f_u Θ_u,z), as batched matmuls
@@ -242,10 +250,11 @@ def rk4_step(mode: CompiledMode, model: CompiledModel, x, P, x_z, P_z, u, u_z, p
     """One RK4 step of length h from (x, Θ) with tangents; returns the new (x, Θ, x_z, Θ_z).
 
     The input u (and its sensitivity Θ_u under feedback) is held over the step.  ``stages``:
-    the four stage evaluations of f when precomputed (:func:`_stage_evaluations`).
+    the four stage evaluations of f when precomputed (:func:`_stage_evaluations`).  Θ_z is
+    propagated only when ``P_z`` is given (x_z alone: first-order tangents of x).
     """
     want_pi, want_tan = P is not None, x_z is not None
-    order = 2 if (want_pi and want_tan) else (1 if (want_pi or want_tan) else 0)
+    order = derivative_order(want_pi, want_tan, P_z is not None)
     x_new, P_new = x.copy(), None if P is None else P.copy()
     xz_new = None if x_z is None else x_z.copy()
     Pz_new = None if P_z is None else P_z.copy()
@@ -257,7 +266,7 @@ def rk4_step(mode: CompiledMode, model: CompiledModel, x, P, x_z, P_z, u, u_z, p
                 Pst = P + c * h * L
             if want_tan:
                 X_z = x_z + c * (h * k_z + np.multiply.outer(k, h_z))
-                if want_pi:
+                if P_z is not None:
                     P_zst = P_z + c * (h * L_z + np.multiply.outer(L, h_z))
         ts = t + c * h
         ts_z = None if t_z is None else t_z + c * h_z
@@ -269,7 +278,7 @@ def rk4_step(mode: CompiledMode, model: CompiledModel, x, P, x_z, P_z, u, u_z, p
             P_new += w * h * L
         if want_tan:
             xz_new += w * (h * k_z + np.multiply.outer(k, h_z))
-            if want_pi:
+            if P_z is not None:
                 Pz_new += w * (h * L_z + np.multiply.outer(L, h_z))
     return x_new, P_new, xz_new, Pz_new
 
@@ -321,10 +330,10 @@ def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, 
     with g_θ = g_p S, T_θ = T_p S, and Θ_u⁻ the sensitivity of the input held before the
     switch under feedback (zero open loop; the guard and reset may depend on the input, as the
     SLIP's does).  Returns (x⁺, Θ⁺, x⁺_z, Θ⁺_z, guard, guard_z, saltation, ∂τ/∂θ of eq. 15);
-    the saltation matrix (Remark 2) is the one at fixed input.
+    the saltation matrix (Remark 2) is the one at fixed input.  Θ⁺_z needs ``P_z``.
     """
     want_pi, want_tan = P is not None, x_z is not None
-    order = 2 if (want_pi and want_tan) else (1 if (want_pi or want_tan) else 0)
+    order = derivative_order(want_pi, want_tan, P_z is not None)
     xs, us, ps, ti = model.x_slice, model.u_slice, model.p_slice, model.t_index
     source, target = model.mode(tr.source), model.mode(tr.target)
     y_minus = np.concatenate([x, u_minus, p, [t]])
@@ -339,7 +348,7 @@ def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, 
         x_plus_z = T.jac @ y_minus_z
     if want_pi:
         fa_ev, _ = source.dynamics(y_minus, order)
-        fp_ev, _ = target.dynamics(y_plus, 1 if want_tan else 0)
+        fp_ev, _ = target.dynamics(y_plus, 1 if P_z is not None else 0)
         fa, fp = fa_ev.value, fp_ev.value
         g_x, g_t, g_th = g.jac[xs], g.jac[ti], g.jac[ps] @ S
         T_x, T_t, T_th = T.jac[:, xs], T.jac[:, ti], T.jac[:, ps] @ S
@@ -357,7 +366,7 @@ def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, 
             P_plus = P_plus + T.jac[:, us] @ Pu
         salt = T_x + np.outer(v, g_x) / den
         dtau = -num / den
-        if want_tan:
+        if P_z is not None:
             y_plus_z = _y_tangent(model, x_plus_z, u_plus_z, t_z)
             G2 = g.hess @ y_minus_z                              # (n_y, n_z): d(g_y)/dz
             T2 = (T.hess.reshape(-1, model.n_y) @ y_minus_z).reshape(model.n_x, model.n_y, -1)
@@ -384,12 +393,13 @@ def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, 
 
 def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
                   sensitivity: Optional[SensitivitySpec] = None, tangents: bool = False,
-                  t0: float = 0.0, gains: Optional[Sequence[np.ndarray]] = None
-                  ) -> PlannedTrajectory:
+                  t0: float = 0.0, gains: Optional[Sequence[np.ndarray]] = None,
+                  sensitivity_tangents: Optional[bool] = None) -> PlannedTrajectory:
     """Simulate the plan z = (inputs, δt) from x0 under parameters p.
 
     With ``sensitivity`` the sensitivity Θ is propagated; with ``tangents`` the derivatives
-    of x (and Θ) in z are too.  ``gains`` (one (N, S, n_u, n_x) array per mode) closes the loop
+    of x (and Θ) in z are too; ``sensitivity_tangents=False`` skips ∂Θ/∂z (the second-order
+    sensitivities) while keeping ∂x/∂z (default: as ``tangents``).  ``gains`` (one (N, S, n_u, n_x) array per mode) closes the loop
     with the tracking law u = u_ff,k + K_{k,s}(x_ref − x) sampled at every RK4 sub-step point
     and held over the sub-step: at nominal parameters x = x_ref, so the trajectory is the
     open-loop one, but its sensitivity follows eq. 4 with μ_x = −K: Θ_u = −K Θ at each
@@ -406,7 +416,10 @@ def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
     x = x0.copy()
     P = None if sensitivity is None else sensitivity.theta0.astype(float).copy()
     x_z = np.zeros((n_x, n_z)) if tangents else None
-    P_z = np.zeros(P.shape + (n_z,)) if (tangents and P is not None) else None
+    if sensitivity_tangents is None:
+        sensitivity_tangents = tangents
+    P_z = np.zeros(P.shape + (n_z,)) if (tangents and sensitivity_tangents and P is not None) \
+        else None
     closed = gains is not None and P is not None
     Pu = Pu_z = None
     t, t_z = t0, np.zeros(n_z)
@@ -423,9 +436,9 @@ def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
         rec_xz = None if x_z is None else np.empty((N, S_steps + 1, n_x, n_z))
         rec_Pz = None if P_z is None else np.empty((N, S_steps + 1) + P_z.shape)
         rec_Pu = None if not closed else np.empty((N, S_steps + 1, model.n_u, P.shape[1]))
-        rec_Puz = None if not (closed and tangents) else \
+        rec_Puz = None if not (closed and P_z is not None) else \
             np.empty((N, S_steps + 1, model.n_u, P.shape[1], n_z))
-        order = 2 if (P is not None and tangents) else (1 if (P is not None or tangents) else 0)
+        order = derivative_order(P is not None, tangents, P_z is not None)
         stages = None if order == 0 else _stage_evaluations(mode, model, x, inputs[i], p, t, h,
                                                             S_steps, order)
         for k in range(N):

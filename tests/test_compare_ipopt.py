@@ -13,9 +13,9 @@ import pytest
 
 ca = pytest.importorskip("casadi")
 
-import sqp_robust.qp as sqp_qp  # noqa: E402
 import sqp_robust.sqp as sqp_mod  # noqa: E402
 from sqp_robust.compiled import load_model  # noqa: E402
+from sqp_robust.nlp import PlanningNLP, initial_guess  # noqa: E402
 from sqp_robust.problem import load_problem  # noqa: E402
 
 _PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "compare_ipopt.py"
@@ -70,11 +70,11 @@ def test_paper_nlp_is_our_discretisation(bench, name, mode):
     problem = load_problem(name)
     nlp = bench.PaperNLP(problem, _casadi_model(bench, problem.model), mode == "robust",
                          structure="leaf")
-    z0 = sqp_mod.initial_guess(problem)
+    z0 = initial_guess(problem)
     w0 = nlp.pack(z0)
     np.testing.assert_allclose(nlp.decision(w0), z0)
     g = np.asarray(nlp._violation(w0)).ravel()
-    ev = sqp_mod._Evaluator(problem, mode)(z0, linearise=False)
+    ev = PlanningNLP(problem, mode).evaluate(z0)
     eq = nlp.lbg == nlp.ubg
     # the only non-zero equality rows are the guards, which the guess does not satisfy exactly
     residual = np.sort(np.abs(g[eq]))
@@ -94,7 +94,7 @@ def test_slip_ipopt_reaches_our_plans(bench):
     cm = _casadi_model(bench, "slip_hopper")
     nominal = bench.PaperNLP(problem, cm, False, structure="nlp")
     robust = bench.PaperNLP(problem, cm, True, structure="nlp")
-    base = nominal.solve(nominal.pack(sqp_mod.initial_guess(problem)))
+    base = nominal.solve(nominal.pack(initial_guess(problem)))
     rob = robust.solve(base.w, base.lam_g, base.lam_x)
     assert base.success and rob.success
     ours_nominal = sqp_mod.solve(problem, "nominal")
@@ -106,14 +106,11 @@ def test_slip_ipopt_reaches_our_plans(bench):
     assert result["constraints"] and result["robust"]
 
 
-def test_profiler_restores_the_core(bench):
-    originals = (sqp_mod.simulate_plan, sqp_mod.evaluate_path_constraints,
-                 sqp_qp.ElasticQP.solve, sqp_mod._Evaluator.__call__)
+def test_profile_adds_up_to_the_solve_time(bench):
+    """The per-phase profile comes from the solver's own timings and accounts for its time."""
     profile = bench.profile_ours(load_problem("slip_hopper"), "robust")
-    assert (sqp_mod.simulate_plan, sqp_mod.evaluate_path_constraints, sqp_qp.ElasticQP.solve,
-            sqp_mod._Evaluator.__call__) == originals
     assert profile["status"] == "solved"
     parts = profile["total_s"]
-    assert parts["simulate"] > 0 and parts["osqp"] > 0
+    assert parts["simulation"] > 0 and parts["qp"] > 0 and parts["tubes"] > 0
     assert sum(parts.values()) == pytest.approx(profile["solve_time_s"], rel=0.05)
-    assert profile["calls"]["qp_solves"] >= profile["iterations"]
+    assert parts["other"] < 0.5 * profile["solve_time_s"]

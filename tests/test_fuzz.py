@@ -1,12 +1,12 @@
 """Fuzz the CLI with mutated problem (and result) files: a clean error or a valid result.
 
-``examples/slip_hopper.json`` is mutated by a seeded RNG (delete a key, change a type, wrong
+``sqp_robust/problems/slip_hopper.json`` is mutated by a seeded RNG (delete a key, change a type, wrong
 lengths, NaN/Infinity literal text, negative and extreme numbers, random strings, unknown keys,
 truncation, deep nesting) and fed to ``sqp-robust solve --max-iterations 2``.  Every run must
 end either with exit 0/1 and a valid result JSON in ``--out``, or with exit 2, exactly one
 line on stderr, no traceback and no output file.  60 cases run in-process
 (:func:`sqp_robust.cli.main`), 5 through a real process, 10 mutations of the closed-loop SLIP
-(``examples/slip_closed_loop.json``); 20 mutated *result* files go through
+(``sqp_robust/problems/slip_closed_loop.json``); 20 mutated *result* files go through
 ``sqp-robust montecarlo``.  ``SQP_ROBUST_FUZZ_CASES=N`` runs N in-process cases instead.
 """
 
@@ -27,7 +27,7 @@ import pytest
 
 from sqp_robust import cli
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "slip_hopper.json"
+EXAMPLE = Path(__file__).resolve().parents[1] / "sqp_robust" / "problems" / "slip_hopper.json"
 CASES = int(os.environ.get("SQP_ROBUST_FUZZ_CASES", "60"))
 STATUSES = {"solved", "max_iterations", "infeasible", "failed"}
 CLI = [sys.executable, "-m", "sqp_robust"]

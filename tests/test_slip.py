@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import sqp_robust as sr
-from sqp_robust.sqp import _Evaluator, initial_guess
+from sqp_robust.nlp import PlanningNLP, initial_guess
 
 
 @pytest.fixture(scope="module")
@@ -19,25 +19,25 @@ def plans(problem):
 
 @pytest.mark.parametrize("mode", ["nominal", "robust", "zero_order"])
 def test_nlp_jacobians_match_finite_differences(problem, mode):
-    """∂J/∂z (residuals), guards and the tightened constraints c − ρ (with ∂ρ/∂z)."""
-    evaluate = _Evaluator(problem, mode)
-    z = initial_guess(problem) + np.random.default_rng(1).normal(0, 0.01, evaluate.layout.n_z)
+    """∂J/∂z (residuals), guards and the tightened constraints c − ρ (with ∂ρ/∂z); for
+    zero_order, c − ρ̄ with ρ̄ frozen at the linearisation point, as its QP models it."""
+    nlp = PlanningNLP(problem, mode)
+    z = initial_guess(problem) + np.random.default_rng(1).normal(0, 0.01, nlp.layout.n_z)
     z[-2:] = [0.014, 0.045]
-    ev = evaluate(z, linearise=True)
+    ev = nlp.evaluate(z, linearise=True)
+    frozen = ev.radii if mode == "zero_order" else None
 
     def stacked(zz):
-        e = evaluate(zz, linearise=False)
+        e = nlp.evaluate(zz, frozen_radii=frozen)
         return np.concatenate([e.residual, e.guards, e.tightened])
 
     fd = np.stack([(stacked(z + h) - stacked(z - h)) / (2e-6)
                    for h in np.eye(z.size) * 1e-6], axis=1)
     analytic = np.vstack([ev.residual_z, ev.guards_z, ev.tightened_z])
-    if mode == "zero_order":    # ρ frozen in the QP: only c is differentiated
-        values = np.concatenate([c.value_z for c in ev.path])
-        n = ev.residual.size + ev.guards.size
-        np.testing.assert_allclose(analytic[n:], values, atol=0)
-        return
     np.testing.assert_allclose(analytic, fd, rtol=1e-5, atol=1e-5)
+    if mode == "zero_order":      # the frozen radii differ from the true ones away from z
+        moved = nlp.evaluate(z + 0.01 * np.sign(fd[-1]))
+        assert not np.allclose(moved.tightened, stacked(z + 0.01 * np.sign(fd[-1]))[-moved.tightened.size:])
 
 
 def test_baseline_plan_saturates_and_fails_most_replays(problem, plans):

@@ -1,1 +1,0 @@
-"""Example problems (JSON, the built-in problems) and demo scripts."""
