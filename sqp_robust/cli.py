@@ -252,7 +252,11 @@ def cmd_solve(args) -> int:
         changes["qp_solver"] = check_qp_solver(args.qp_solver, "--qp-solver")
     if changes:
         problem = problem.with_solver(**changes)
-    result = solve(problem, args.mode, verbose=args.verbose or None)   # --mode: formulation
+    from sqp_robust.sqp import IterationLog, progress_line
+
+    callback = None if args.quiet else (IterationLog() if args.verbose else
+                                        progress_line(f"{problem.name} [{args.mode}]"))
+    result = solve(problem, args.mode, callback=callback)    # --mode is the formulation
     print(f"{problem.name} [{args.mode}]: {result.status} — {result.message}; cost "
           f"{result.cost:.6g}, {result.iterations} iterations, {result.solve_time_s:.3f} s",
           file=sys.stderr)
@@ -420,7 +424,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("problem", metavar="PROBLEM")
     p.add_argument("--mode", choices=["nominal", "robust", "zero_order"], default="robust")
     p.add_argument("--out", metavar="FILE")
-    p.add_argument("--verbose", action="store_true", help="iteration log on stderr")
+    p.add_argument("--verbose", action="store_true",
+                   help="a full iteration table on stderr (default: one line per iteration)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no per-iteration progress")
     p.add_argument("--max-iterations", type=int)
     p.add_argument("--qp-solver", help="osqp (default) or any installed qpsolvers backend")
     _add_model_file(p)

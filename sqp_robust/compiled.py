@@ -31,7 +31,8 @@ class Evaluation:
     """A vector function and its derivatives at a batch of points y (…, n_y).
 
     ``value`` (…, n), ``jac`` (…, n, n_y) or None, ``hess`` (…, n, n_y, n_y) or None.
-    ``forces`` are the contact forces λ (…, n_λ) where the evaluation solved for them.
+    (The contact forces λ of a Lagrangian mode are a second Evaluation: see
+    :meth:`CompiledMode.dynamics`.)
     """
 
     value: np.ndarray
@@ -384,8 +385,6 @@ class CompiledModel:
                 return tr
         raise KeyError(f"model {self.name} has no transition {source} -> {target}")
 
-    def transitions_from(self, source: str) -> tuple[CompiledTransition, ...]:
-        return tuple(tr for tr in self.transitions if tr.source == source)
 
 
 def load_model(name: str) -> CompiledModel:
@@ -393,8 +392,3 @@ def load_model(name: str) -> CompiledModel:
     if name not in BUILTIN_MODELS:
         raise UnknownModelError(name)
     return CompiledModel(importlib.import_module(f"sqp_robust.models.generated.{name}"))
-
-
-def load_model_module(module: ModuleType) -> CompiledModel:
-    """Wrap an already imported generated module (e.g. a user's)."""
-    return CompiledModel(module)

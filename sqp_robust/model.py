@@ -180,7 +180,6 @@ def _validate(model: HybridModel) -> None:
     if len(set(declared)) != len(declared):
         raise ModelError(f"model {model.name}: a symbol is declared twice among states, inputs, "
                          "parameters and time")
-    base = set(declared)
     if model.nominal_parameters and len(model.nominal_parameters) != model.n_p:
         raise ModelError(f"model {model.name}: {len(model.nominal_parameters)} nominal parameter "
                          f"values for {model.n_p} parameters")
@@ -192,8 +191,17 @@ def _validate(model: HybridModel) -> None:
     for name in names:
         if not name.isidentifier():
             raise ModelError(f"mode name {name!r} is not a Python identifier")
+    _validate_coordinates(model)
+    for mode in model.modes:
+        _validate_mode(model, mode, set(declared))
+    for tr in model.transitions:
+        _validate_transition(model, tr, set(declared), names)
+    pairs = [(t.source, t.target) for t in model.transitions]
+    if len(set(pairs)) != len(pairs):
+        raise ModelError(f"model {model.name}: two transitions share a source and a target")
 
-    contacts = dict(model.contact_points)
+
+def _validate_coordinates(model: HybridModel) -> None:
     if model.coordinates:
         n_q = len(model.coordinates)
         if tuple(model.states) != tuple(model.coordinates) + tuple(model.velocities):
@@ -207,69 +215,74 @@ def _validate(model: HybridModel) -> None:
         _check_symbols(pos, set(model.coordinates) | set(model.parameters),
                        f"contact point {cname}")
 
-    for mode in model.modes:
-        where = f"mode {mode.name}"
-        dyn = mode.dynamics
-        allowed = set(base)
-        if isinstance(dyn, ExplicitDynamics):
-            rhs = _as_column(dyn.rhs, f"{where} dynamics")
-            if rhs.shape[0] != model.n_x:
-                raise ModelError(f"{where}: dynamics has {rhs.shape[0]} rows for "
-                                 f"{model.n_x} states")
-            _check_symbols(rhs, base, f"{where} dynamics")
-        elif isinstance(dyn, LagrangianDynamics):
-            if not model.coordinates:
-                raise ModelError(f"{where}: Lagrangian dynamics need model coordinates q")
-            n_q = len(model.coordinates)
-            mass = sp.Matrix(dyn.mass_matrix)
-            if mass.shape != (n_q, n_q):
-                raise ModelError(f"{where}: mass matrix is {mass.shape}, expected ({n_q}, {n_q})")
-            if mass != mass.T:
-                raise ModelError(f"{where}: mass matrix is not symmetric")
-            _check_symbols(mass, set(model.coordinates) | set(model.parameters),
-                           f"{where} mass matrix")
-            forces = _as_column(dyn.forces, f"{where} forces")
-            if forces.shape[0] != n_q:
-                raise ModelError(f"{where}: forces has {forces.shape[0]} rows for {n_q} "
-                                 "coordinates")
-            _check_symbols(forces, base, f"{where} forces")
-            for c in dyn.contacts:
-                if c not in contacts:
-                    raise ModelError(f"{where}: unknown contact point {c!r} "
-                                     f"(known: {sorted(contacts)})")
-            allowed |= set(model.mode_force_symbols(mode))
-        else:
-            raise ModelError(f"{where}: dynamics must be ExplicitDynamics or LagrangianDynamics")
-        cnames = mode.constraint_names
-        if len(set(cnames)) != len(cnames):
-            raise ModelError(f"{where}: duplicate constraint names {cnames}")
-        for cname, expr in mode.constraints:
-            if not cname.isidentifier():
-                raise ModelError(f"{where}: constraint name {cname!r} is not an identifier")
-            _check_symbols(expr, allowed, f"{where} constraint {cname}")
 
-    for tr in model.transitions:
-        where = f"transition {tr.source}->{tr.target}"
-        for end in (tr.source, tr.target):
-            if end not in names:
-                raise ModelError(f"{where}: unknown mode {end!r} (modes: {names})")
-        _check_symbols(tr.guard, base, f"{where} guard")
-        if isinstance(tr.reset, PlasticImpact):
-            target = model.mode(tr.target)
-            if not isinstance(target.dynamics, LagrangianDynamics):
-                raise ModelError(f"{where}: a plastic impact needs a Lagrangian target mode")
-        elif isinstance(tr.reset, str):
-            if tr.reset != IDENTITY:
-                raise ModelError(f"{where}: reset {tr.reset!r} is not 'identity'")
-        else:
-            reset = _as_column(tr.reset, f"{where} reset")
-            if reset.shape[0] != model.n_x:
-                raise ModelError(f"{where}: reset has {reset.shape[0]} rows for "
-                                 f"{model.n_x} states")
-            _check_symbols(reset, base, f"{where} reset")
-    pairs = [(t.source, t.target) for t in model.transitions]
-    if len(set(pairs)) != len(pairs):
-        raise ModelError(f"model {model.name}: two transitions share a source and a target")
+def _validate_mode(model: HybridModel, mode: Mode, base: set) -> None:
+    where = f"mode {mode.name}"
+    dyn = mode.dynamics
+    allowed = set(base)
+    if isinstance(dyn, ExplicitDynamics):
+        rhs = _as_column(dyn.rhs, f"{where} dynamics")
+        if rhs.shape[0] != model.n_x:
+            raise ModelError(f"{where}: dynamics has {rhs.shape[0]} rows for "
+                             f"{model.n_x} states")
+        _check_symbols(rhs, base, f"{where} dynamics")
+    elif isinstance(dyn, LagrangianDynamics):
+        _validate_lagrangian(model, mode, base)
+        allowed |= set(model.mode_force_symbols(mode))
+    else:
+        raise ModelError(f"{where}: dynamics must be ExplicitDynamics or LagrangianDynamics")
+    cnames = mode.constraint_names
+    if len(set(cnames)) != len(cnames):
+        raise ModelError(f"{where}: duplicate constraint names {cnames}")
+    for cname, expr in mode.constraints:
+        if not cname.isidentifier():
+            raise ModelError(f"{where}: constraint name {cname!r} is not an identifier")
+        _check_symbols(expr, allowed, f"{where} constraint {cname}")
+
+
+def _validate_lagrangian(model: HybridModel, mode: Mode, base: set) -> None:
+    where, dyn = f"mode {mode.name}", mode.dynamics
+    if not model.coordinates:
+        raise ModelError(f"{where}: Lagrangian dynamics need model coordinates q")
+    n_q = len(model.coordinates)
+    mass = sp.Matrix(dyn.mass_matrix)
+    if mass.shape != (n_q, n_q):
+        raise ModelError(f"{where}: mass matrix is {mass.shape}, expected ({n_q}, {n_q})")
+    if mass != mass.T:
+        raise ModelError(f"{where}: mass matrix is not symmetric")
+    _check_symbols(mass, set(model.coordinates) | set(model.parameters),
+                   f"{where} mass matrix")
+    forces = _as_column(dyn.forces, f"{where} forces")
+    if forces.shape[0] != n_q:
+        raise ModelError(f"{where}: forces has {forces.shape[0]} rows for {n_q} "
+                         "coordinates")
+    _check_symbols(forces, base, f"{where} forces")
+    contacts = dict(model.contact_points)
+    for c in dyn.contacts:
+        if c not in contacts:
+            raise ModelError(f"{where}: unknown contact point {c!r} "
+                             f"(known: {sorted(contacts)})")
+
+
+def _validate_transition(model: HybridModel, tr: Transition, base: set, names: list) -> None:
+    where = f"transition {tr.source}->{tr.target}"
+    for end in (tr.source, tr.target):
+        if end not in names:
+            raise ModelError(f"{where}: unknown mode {end!r} (modes: {names})")
+    _check_symbols(tr.guard, base, f"{where} guard")
+    if isinstance(tr.reset, PlasticImpact):
+        target = model.mode(tr.target)
+        if not isinstance(target.dynamics, LagrangianDynamics):
+            raise ModelError(f"{where}: a plastic impact needs a Lagrangian target mode")
+    elif isinstance(tr.reset, str):
+        if tr.reset != IDENTITY:
+            raise ModelError(f"{where}: reset {tr.reset!r} is not 'identity'")
+    else:
+        reset = _as_column(tr.reset, f"{where} reset")
+        if reset.shape[0] != model.n_x:
+            raise ModelError(f"{where}: reset has {reset.shape[0]} rows for "
+                             f"{model.n_x} states")
+        _check_symbols(reset, base, f"{where} reset")
 
 
 def make_model(name: str, *, states: Sequence, inputs: Sequence, parameters: Sequence,

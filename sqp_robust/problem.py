@@ -50,7 +50,7 @@ class SolverOptions:
     """Options of the SQP (:func:`sqp_robust.sqp.solve`)."""
 
     max_iterations: int = 100
-    tolerance: float = 1e-6            # on the step (scaled) and the KKT stationarity
+    tolerance: float = 1e-6            # on the max-norm of the scaled SQP step
     constraint_tolerance: float = 1e-6
     qp_solver: str = "osqp"            # or any installed qpsolvers backend
     regularization: float = 1e-6       # added to the Gauss–Newton Hessian

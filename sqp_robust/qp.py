@@ -14,7 +14,6 @@ values only) and warm-started; any installed ``qpsolvers`` backend can be used i
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 import scipy.sparse as sparse
@@ -62,11 +61,9 @@ class ElasticQP:
             [None, sparse.identity(n_eq), None],
             [None, None, sparse.identity(n_in)],
         ]
-        self._A = sparse.bmat([[b if b is not None else None for b in row] for row in blocks],
-                              format="csc")
+        self._A = sparse.bmat(blocks, format="csc")
         self._A.sort_indices()
         # map each structural entry of the Jacobian blocks to its position in A.data
-        self._A_template = self._A.copy()
         self._eq_rows, self._eq_cols = np.nonzero(eq_mask)
         self._in_rows, self._in_cols = np.nonzero(in_mask)
         self._slot_eq_hi = self._slots(self._eq_rows, self._eq_cols)
@@ -97,7 +94,7 @@ class ElasticQP:
         return P.indices.copy(), cols
 
     def _assemble(self, H, A_eq, A_in):
-        Ax = self._A_template.data.copy()
+        Ax = self._A.data.copy()
         Ax[self._slot_eq_hi] = A_eq[self._eq_rows, self._eq_cols]
         Ax[self._slot_eq_lo] = A_eq[self._eq_rows, self._eq_cols]
         Ax[self._slot_in] = A_in[self._in_rows, self._in_cols]
@@ -108,7 +105,7 @@ class ElasticQP:
 
     def solve(self, H: np.ndarray, g: np.ndarray, c_eq: np.ndarray, A_eq: np.ndarray,
               c_in: np.ndarray, A_in: np.ndarray, lb: np.ndarray, ub: np.ndarray,
-              penalty: float, warm: Optional[np.ndarray] = None) -> QPSolution:
+              penalty: float) -> QPSolution:
         n, n_eq, n_in = self.n, self.n_eq, self.n_in
         q = np.concatenate([g, np.full(n_eq + n_in, penalty)])
         inf = np.inf
@@ -122,7 +119,7 @@ class ElasticQP:
             return QPSolution(zeros(n), zeros(n_eq), zeros(n_in), zeros(n_eq), zeros(n_in),
                               "non_finite_data", 0, 0.0)
         if self.solver == "osqp":
-            x, y, status, iters, time_s = self._solve_osqp(Px, q, Ax, lower, upper, warm)
+            x, y, status, iters, time_s = self._solve_osqp(Px, q, Ax, lower, upper)
         else:
             x, y, status, iters, time_s = self._solve_qpsolvers(Px, q, Ax, lower, upper)
         if x is None:
@@ -134,13 +131,13 @@ class ElasticQP:
         return QPSolution(x[:n], x[n:n + n_eq], x[n + n_eq:], dual_eq, dual_in, status, iters,
                           time_s)
 
-    def _solve_osqp(self, Px, q, Ax, lower, upper, warm):
+    def _solve_osqp(self, Px, q, Ax, lower, upper):
         import osqp
 
         if self._osqp is None:
             P = self._P.copy()
             P.data = Px
-            A = self._A_template.copy()
+            A = self._A.copy()
             A.data = Ax
             self._osqp = osqp.OSQP()
             self._osqp.setup(P, q, A, lower, upper, verbose=False, eps_abs=self.eps,
@@ -148,8 +145,6 @@ class ElasticQP:
                              warm_starting=True, adaptive_rho=True, scaling=10)
         else:
             self._osqp.update(q=q, l=lower, u=upper, Px=Px, Ax=Ax)
-        if warm is not None:
-            self._osqp.warm_start(x=np.concatenate([warm, np.zeros(self.n_var - self.n)]))
         # ADMM to a loose tolerance, then OSQP's polish (a KKT solve on the guessed active set)
         # gives the exact solution in a fraction of the iterations; if polishing fails, the
         # ADMM iterations go on to the tight tolerance
@@ -182,7 +177,7 @@ class ElasticQP:
         P = self._P.copy()
         P.data = Px
         P = (P + sparse.triu(P, k=1).T).tocsc()
-        A = self._A_template.copy()
+        A = self._A.copy()
         A.data = Ax
         finite_hi, finite_lo = np.isfinite(upper), np.isfinite(lower)
         G = sparse.vstack([A[finite_hi], -A[finite_lo]]).tocsc()

@@ -382,6 +382,19 @@ def solve(problem, formulation: str = "robust", z0: Optional[np.ndarray] = None,
     return solver.solve(z0, callback)
 
 
+def progress_line(label: str, stream=None) -> Callable[[IterationRecord], None]:
+    """A callback writing one short line per SQP iteration (the CLI's default progress)."""
+    import sys
+
+    def show(record: IterationRecord) -> None:
+        out = stream or sys.stderr
+        out.write(f"{label} it {record.iteration:3d}: cost {record.cost:.6g}, violation "
+                  f"{record.violation:.1e}, step {record.step:.1e}, alpha {record.alpha:.3g}\n")
+        out.flush()
+
+    return show
+
+
 class IterationLog:
     """A callback printing one line per SQP iteration to a stream (stderr by default)."""
 

@@ -26,14 +26,6 @@ def slip_plan():
     return model, layout, z, feedback_gains(model, traj, spec, np.zeros(2))
 
 
-def closed_loop_truth(model, layout, z, gains, x0, p_samples, reference):
-    inputs, dts = layout.unpack(z)
-    plan = ReplayPlan(layout.modes, layout.intervals, tuple(dts), tuple(inputs), x0, S,
-                      gains=tuple(gains), reference=tuple(reference))
-    rep = replay(model, plan, p_samples, x0_samples=None)
-    return rep
-
-
 @pytest.mark.parametrize("with_x0", [False, True])
 def test_closed_loop_sensitivity_matches_perturbed_closed_loop_replay(with_x0):
     model, layout, z, gains = slip_plan()
@@ -140,3 +132,37 @@ def test_replays_from_both_ellipsoids_stay_in_the_tubes_away_from_contact():
     assert mc["failed"] == 0
     assert mc["coverage"] > 0.95
     assert all("x0" in trial for trial in mc["trials"])
+
+
+@pytest.mark.parametrize("formulation", ["robust", "zero_order"])
+def test_closed_loop_nlp_rows_match_finite_differences(formulation):
+    """Closed-loop NLP rows (path constraints and input tubes) with fixed gains: their
+    z-Jacobian is exact — with ∂ρ/∂z (robust) or with the radii frozen (zero_order)."""
+    from sqp_robust.nlp import PlanningNLP, initial_guess
+
+    problem = sr.load_problem("slip_closed_loop")
+    nlp = PlanningNLP(problem, formulation)
+    assert any(b.kind == "input" for b in nlp.structure.blocks)
+    z = initial_guess(problem) + np.random.default_rng(3).normal(0, 0.01, nlp.layout.n_z)
+    z[-2:] = [0.014, 0.045]
+    gains = nlp.feedback_gains(z)
+    ev = nlp.evaluate(z, gains, linearise=True)
+    frozen = ev.radii if formulation == "zero_order" else None
+    fd = np.stack([(nlp.evaluate(z + h, gains, frozen).tightened
+                    - nlp.evaluate(z - h, gains, frozen).tightened) / 2e-6
+                   for h in np.eye(z.size) * 1e-6], axis=1)
+    np.testing.assert_allclose(ev.tightened_z, fd, rtol=1e-5, atol=1e-5)
+
+
+def test_zero_order_closed_loop_solves():
+    """zero_order with a time-varying LQR law (the input tubes off: see the README on their
+    slow zero-order fixed point) converges to a plan between nominal and robust."""
+    problem = sr.problem.problem_from_dict({**sr.load_problem("slip_closed_loop").to_json(),
+                                            "input_tubes": False})
+    zero_order = sr.solve(problem, "zero_order")
+    robust = sr.solve(problem, "robust")
+    assert zero_order.status == "solved" and robust.status == "solved", zero_order.message
+    assert zero_order.iterations <= 15
+    assert abs(zero_order.cost - robust.cost) < 0.05 * robust.cost
+    for c in zero_order.constraints:      # the true radii at the zero-order fixed point
+        assert np.all(c.value - c.radius >= -1e-3), c.name
