@@ -62,6 +62,35 @@ class SensitivityReport:
         return cls(data)
 
 
+def _extensions(model, layout: PlanLayout, z, traj, t):
+    """Extended branches around every switch j (mode j → j+1), eqs. 18–19: the ante branch
+    forward over mode j+1's points, the post branch backward over mode j's points."""
+    inputs, dts = layout.unpack(z)
+    p_n, S = traj.p, layout.substeps
+    ante, post = [], []
+    for j, sw in enumerate(traj.switches):
+        tau = t[j][-1]
+        ante.append(_branch(model, layout.modes[j], sw.x_minus, sw.theta_minus, inputs[j][-1],
+                            p_n, dts[j + 1], layout.intervals[j + 1], S, tau))
+        xb, thb = _branch(model, layout.modes[j + 1], sw.x_plus, sw.theta_plus,
+                          inputs[j + 1][0], p_n, -dts[j], layout.intervals[j], S, tau)
+        post.append((xb[::-1], thb[::-1]))
+    return ante, post
+
+
+def _predictions(traj, t, x, th, ante, post, dp):
+    """First-order x_n + ΠΔp (eq. 12) and extended (eq. 20) predictions per mode."""
+    first = [xi + thi @ dp for xi, thi in zip(x, th)]
+    ext = [f.copy() for f in first]
+    for j, sw in enumerate(traj.switches):
+        tau_hat = t[j][-1] + float(sw.dtau_dtheta @ dp)
+        late = t[j] > tau_hat                       # mode j's points already past τ + Δτ
+        ext[j][late] = (post[j][0] + post[j][1] @ dp)[late]
+        early = t[j + 1] <= tau_hat                 # mode j+1's points still before it
+        ext[j + 1][early] = (ante[j][0] + ante[j][1] @ dp)[early]
+    return first, ext
+
+
 def sensitivity_report(problem, perturbations) -> SensitivityReport:
     """Nominal trajectory with Π, first-order and extended predictions against the truth.
 
@@ -81,34 +110,15 @@ def sensitivity_report(problem, perturbations) -> SensitivityReport:
     p_n = problem.p_nominal
     traj = simulate_plan(model, layout, problem.x0, p_n, z,
                          SensitivitySpec.parameters(model.n_x, model.n_p))
-    inputs, dts = layout.unpack(z)
-    S = layout.substeps
     t = [_unique_points(mt.t) for mt in traj.modes]
     x = [_unique_points(mt.x) for mt in traj.modes]
     th = [_unique_points(mt.theta) for mt in traj.modes]
-    # extensions around every switch j (mode j → j+1): ante forward over mode j+1's points,
-    # post backward over mode j's points (eqs. 18–19)
-    ante, post = [], []
-    for j, sw in enumerate(traj.switches):
-        tau = t[j][-1]
-        ante.append(_branch(model, layout.modes[j], sw.x_minus, sw.theta_minus, inputs[j][-1], p_n,
-                            dts[j + 1], layout.intervals[j + 1], S, tau))
-        xb, thb = _branch(model, layout.modes[j + 1], sw.x_plus, sw.theta_plus, inputs[j + 1][0],
-                          p_n, -dts[j], layout.intervals[j], S, tau)
-        post.append((xb[::-1], thb[::-1]))
+    ante, post = _extensions(model, layout, z, traj, t)
     P = np.array(perturbations, dtype=float).reshape(-1, model.n_p)
     truth = replay(model, ReplayPlan.from_decision(problem, layout, z), P) if len(P) else None
     out = []
     for b, p in enumerate(P):
-        dp = p - p_n
-        first = [xi + thi @ dp for xi, thi in zip(x, th)]
-        ext = [f.copy() for f in first]
-        for j, sw in enumerate(traj.switches):
-            tau_hat = t[j][-1] + float(sw.dtau_dtheta @ dp)
-            late = t[j] > tau_hat                       # mode j's points already past τ + Δτ
-            ext[j][late] = (post[j][0] + post[j][1] @ dp)[late]
-            early = t[j + 1] <= tau_hat                 # mode j+1's points still before it
-            ext[j + 1][early] = (ante[j][0] + ante[j][1] @ dp)[early]
+        first, ext = _predictions(traj, t, x, th, ante, post, p - p_n)
         true = [_unique_points(rec.x[b]) for rec in truth.modes]
         err_first = np.concatenate([np.abs(f - tr) for f, tr in zip(first, true)])
         err_ext = np.concatenate([np.abs(e - tr) for e, tr in zip(ext, true)])
@@ -118,7 +128,7 @@ def sensitivity_report(problem, perturbations) -> SensitivityReport:
             "x_first_order": np.concatenate(first).tolist(),
             "x_extended": np.concatenate(ext).tolist(),
             "switch_times_true": truth.switch_times[b].tolist(),
-            "switch_times_predicted": [float(t[j][-1] + sw.dtau_dtheta @ dp)
+            "switch_times_predicted": [float(t[j][-1] + sw.dtau_dtheta @ (p - p_n))
                                        for j, sw in enumerate(traj.switches)],
             "max_error_first_order": float(err_first[:, 0].max()),
             "max_error_extended": float(err_ext[:, 0].max()),
