@@ -109,7 +109,7 @@ def _stage_rates(jac, hess, P, Pu, Sel, Xz, Pz, Puz, ucol, ts_z, spans, flags, w
     with ∂y/∂θ (n_θ columns) before y_z (n_z columns), and y_z's structure (the unit input
     columns, the zero p rows, the t row) and the causal zeros of the tangents are used.
     """
-    want_pi, want_tan, closed = flags
+    want_pi, want_tan, second, closed = flags
     L, k_z, L_z, P_t, HP = work
     n_x, n_y, n_u = Xz.shape[0], P_t.shape[0], Pu.shape[0]
     n_th, n_p = P.shape[1], Sel.shape[0]
@@ -130,7 +130,7 @@ def _stage_rates(jac, hess, P, Pu, Sel, Xz, Pz, Puz, ucol, ts_z, spans, flags, w
             _axpy(k_z[i], jac[i, b], Xz[b], spans)
         for a in range(n_u):
             k_z[i, ucol + a] += jac[i, n_x + a]
-    if not (want_pi and want_tan):
+    if not second:
         return
     HP[:] = 0.0
     for i in range(n_x):
@@ -171,8 +171,7 @@ def _combine(base, c, h, rate, hz, dtc, spans, out):
 def _rk4_step(kv, jac, hess, x, P, Xz, Pz, Pu, Puz, Sel, ucol, t_z, h, h_z, dtc, spans, flags,
               work):
     """One RK4 sub-step of (x, Θ, x_z, Θ_z) from its four stage evaluations, in place."""
-    want_pi, want_tan, closed = flags
-    second = want_pi and want_tan
+    want_pi, want_tan, second, closed = flags
     L, k_z, L_z = work[0], work[1], work[2]
     n_x, n_th, n_z = Xz.shape[0], P.shape[1], Xz.shape[1]
     hzv = h_z[dtc] if dtc >= 0 else 0.0
@@ -208,13 +207,12 @@ def propagate(kv, jac, hess, state, gains, Sel, ucols, t0, h, h_z, z_dt, flags, 
     """Every sub-step of one mode: record (t, t_z, x, Θ, x_z, Θ_z, Θ_u, Θ_u,z) at every
     sub-step point and return (first non-finite interval or −1, final state, final t).
 
-    ``state`` = (x, Θ, x_z, Θ_z, Θ_u, Θ_u,z, t_z), ``flags`` = (Θ?, tangents?, closed loop?),
+    ``state`` = (x, Θ, x_z, Θ_z, Θ_u, Θ_u,z, t_z), ``flags`` = (Θ?, ∂x/∂z?, ∂Θ/∂z?, closed loop?),
     ``rec`` = the record arrays in that order with the times first; absent parts are empty.
     Tangent columns of inputs after the current interval are zero (causality) and skipped;
     ``z_dt`` is the first δt column.
     """
-    want_pi, want_tan, closed = flags
-    second = want_pi and want_tan
+    want_pi, want_tan, second, closed = flags
     x, P, Xz, Pz, Pu, Puz, t_z = state
     rec_t, rec_tz, rec_x, rec_P, rec_xz, rec_Pz, rec_Pu, rec_Puz = rec
     N, S = kv.shape[0], kv.shape[1]

@@ -123,7 +123,7 @@ def jit_seconds(problems=("slip_hopper", "planar_quadruped")) -> dict:
         return timings
     from sqp_robust.problem import load_problem
     from sqp_robust.simulate import simulate_plan
-    from sqp_robust.sqp import initial_guess, layout_of, uncertainty_of
+    from sqp_robust.nlp import initial_guess, plan_layout as layout_of, uncertainty_of
 
     for name in problems:
         start = time.perf_counter()

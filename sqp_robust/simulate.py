@@ -197,10 +197,12 @@ class DecisionTangents:
         return e
 
 
-def derivative_order(theta: bool, tangents: bool) -> int:
-    """The one rule for how many derivatives of f a simulation needs: 0 for x alone, 1 for
-    Θ or the z-tangents, 2 for both (∂Θ/∂z needs f_yy)."""
-    return int(bool(theta)) + int(bool(tangents))
+def derivative_order(sensitivity: bool, tangents: bool, sensitivity_tangents: bool) -> int:
+    """The one rule for how many derivatives of the model functions a pass needs: second
+    derivatives for ∂Θ/∂z, first for Θ or ∂x/∂z, none for x alone."""
+    if sensitivity and sensitivity_tangents:
+        return 2
+    return 1 if (sensitivity or tangents) else 0
 
 
 def _axpy(a, c: float, d):
@@ -224,7 +226,8 @@ class FlowState:
 
     @property
     def order(self) -> int:
-        return derivative_order(self.theta is not None, self.x_z is not None)
+        return derivative_order(self.theta is not None, self.x_z is not None,
+                                self.theta_z is not None)
 
     def finite(self) -> bool:
         return bool(np.all(np.isfinite(self.x))
@@ -277,7 +280,7 @@ def _rates(model: CompiledModel, ev: Evaluation, stage: FlowState, held: HeldInp
     if stage.x_z is not None:
         y_z = _y_tangent(model, stage.x_z, held.u_z, t_z)
         k_z = ev.jac @ y_z
-        if P is not None:
+        if stage.theta_z is not None:
             n_x, n_y = ev.hess.shape[:2]
             # A[i, z, a] = Σ_b f_iab y_z,bz;  L_z = A_x P + A_p S + f_x P_z
             # (+ A_u Θ_u + f_u Θ_u,z), as batched matmuls
@@ -375,10 +378,10 @@ def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, 
     with g_θ = g_p S, T_θ = T_p S, and Θ_u⁻ the sensitivity of the input held before the
     switch under feedback (zero open loop; the guard and reset may depend on the input, as the
     SLIP's does).  Returns (x⁺, Θ⁺, x⁺_z, Θ⁺_z, guard, guard_z, saltation, ∂τ/∂θ of eq. 15);
-    the saltation matrix (Remark 2) is the one at fixed input.
+    the saltation matrix (Remark 2) is the one at fixed input.  Θ⁺_z needs ``P_z``.
     """
     want_pi, want_tan = P is not None, x_z is not None
-    order = derivative_order(want_pi, want_tan)
+    order = derivative_order(want_pi, want_tan, P_z is not None)
     xs, us, ps, ti = model.x_slice, model.u_slice, model.p_slice, model.t_index
     source, target = model.mode(tr.source), model.mode(tr.target)
     y_minus = np.concatenate([x, u_minus, p, [t]])
@@ -393,7 +396,7 @@ def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, 
         x_plus_z = T.jac @ y_minus_z
     if want_pi:
         fa_ev, _ = source.dynamics(y_minus, order)
-        fp_ev, _ = target.dynamics(y_plus, 1 if want_tan else 0)
+        fp_ev, _ = target.dynamics(y_plus, 1 if P_z is not None else 0)
         fa, fp = fa_ev.value, fp_ev.value
         g_x, g_t, g_th = g.jac[xs], g.jac[ti], g.jac[ps] @ S
         T_x, T_t, T_th = T.jac[:, xs], T.jac[:, ti], T.jac[:, ps] @ S
@@ -411,7 +414,7 @@ def sensitivity_reset(model: CompiledModel, tr: CompiledTransition, x, u_minus, 
             P_plus = P_plus + T.jac[:, us] @ Pu
         salt = T_x + np.outer(v, g_x) / den
         dtau = -num / den
-        if want_tan:
+        if P_z is not None:
             y_plus_z = _y_tangent(model, x_plus_z, u_plus_z, t_z)
             G2 = g.hess @ y_minus_z                              # (n_y, n_z): d(g_y)/dz
             T2 = (T.hess.reshape(-1, model.n_y) @ y_minus_z).reshape(model.n_x, model.n_y, -1)
@@ -520,12 +523,12 @@ def _propagate_compiled(model, layout, run: _ModeRun, stages: Evaluation, state:
     N, n_sub = run.inputs.shape[0], layout.substeps
     n_x, n_u, n_z = model.n_x, model.n_u, layout.n_z
     want_pi, closed = state.theta is not None, run.gains is not None
+    second = state.theta_z is not None
     n_th = state.theta.shape[1] if want_pi else 0
-    n_zt = n_z if tangents else 0
     lead = (N, n_sub, len(RK4_NODES))
     kernel_state = (state.x.copy(), _or_empty(state.theta, (n_x, 0)),
                     _or_empty(state.x_z, (n_x, 0)), _or_empty(state.theta_z, (n_x, n_th, 0)),
-                    np.zeros((n_u, n_th)), np.zeros((n_u, n_th, n_zt if want_pi else 0)),
+                    np.zeros((n_u, n_th)), np.zeros((n_u, n_th, n_z if second else 0)),
                     np.ascontiguousarray(t_z))
     records = (rec.t, rec.t_z, rec.x) + tuple(
         _or_empty(a, (0, 0) + shape) for a, shape in
@@ -537,16 +540,16 @@ def _propagate_compiled(model, layout, run: _ModeRun, stages: Evaluation, state:
         _or_empty(stages.hess, lead + (0, 0, 0)), kernel_state,
         _or_empty(run.gains, (N, n_sub, n_u, n_x)), _or_empty(run.S, (model.n_p, 0)), ucols,
         float(t), float(run.h), np.ascontiguousarray(run.h_z), layout.n_inputs,
-        (want_pi, tangents, closed),
+        (want_pi, tangents, second, closed),
         records)
     if bad >= 0:
         raise NonFiniteStateError(f"non-finite state in mode {run.mode.name}, interval {bad} "
                                   f"(t = {t + (bad + 1) * n_sub * run.h:.6g})")
     x, P, x_z, P_z, Pu, Pu_z, t_z = out
     state = FlowState(x, P if want_pi else None, x_z if tangents else None,
-                      P_z if (want_pi and tangents) else None)
+                      P_z if second else None)
     held = HeldInput(run.inputs[-1], None, Pu if closed else None,
-                     Pu_z if (closed and tangents) else None)
+                     Pu_z if (closed and second) else None)
     return state, held, t_end, t_z
 
 
@@ -573,7 +576,7 @@ def _switch(model, layout, i: int, inputs, state: FlowState, held: HeldInput, p,
     x, P, x_z, P_z, g, g_z, salt, dtau = sensitivity_reset(
         model, tr, state.x, inputs[i][-1], inputs[i + 1][0], p, t, state.theta, S, state.x_z,
         state.theta_z, uz_minus, uz_plus, t_z, held.theta_u, held.theta_u_z)
-    after = FlowState(x, P, x_z if tangents else None, P_z if tangents else None)
+    after = FlowState(x, P, x_z if tangents else None, P_z)
     record = SwitchRecord(tr, g, g_z, state.x.copy(), x.copy(),
                           None if state.theta is None else state.theta.copy(),
                           None if P is None else P.copy(), salt, dtau)
@@ -582,12 +585,13 @@ def _switch(model, layout, i: int, inputs, state: FlowState, held: HeldInput, p,
 
 def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
                   sensitivity: Optional[SensitivitySpec] = None, tangents: bool = False,
-                  t0: float = 0.0, gains: Optional[Sequence[np.ndarray]] = None
-                  ) -> PlannedTrajectory:
+                  t0: float = 0.0, gains: Optional[Sequence[np.ndarray]] = None,
+                  sensitivity_tangents: Optional[bool] = None) -> PlannedTrajectory:
     """Simulate the plan z = (inputs, δt) from x0 under parameters p.
 
     With ``sensitivity`` the sensitivity Θ is propagated; with ``tangents`` the derivatives
-    of x (and Θ) in z are too.  ``gains`` (one (N, S, n_u, n_x) array per mode) closes the loop
+    of x (and Θ) in z are too; ``sensitivity_tangents=False`` skips ∂Θ/∂z (the second-order
+    sensitivities) while keeping ∂x/∂z (default: as ``tangents``).  ``gains`` (one (N, S, n_u, n_x) array per mode) closes the loop
     with the tracking law u = u_ff,k + K_{k,s}(x_ref − x) sampled at every RK4 sub-step point
     and held over the sub-step: at nominal parameters x = x_ref, so the trajectory is the
     open-loop one, but its sensitivity follows eq. 4 with μ_x = −K: Θ_u = −K Θ at each
@@ -599,8 +603,9 @@ def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
     n_z, tan = layout.n_z, DecisionTangents(layout)
     S = None if sensitivity is None else sensitivity.p_select
     theta = None if sensitivity is None else sensitivity.theta0.astype(float).copy()
+    second = tangents and (tangents if sensitivity_tangents is None else sensitivity_tangents)
     state = FlowState(x0.copy(), theta, np.zeros((model.n_x, n_z)) if tangents else None,
-                      np.zeros(theta.shape + (n_z,)) if (tangents and theta is not None)
+                      np.zeros(theta.shape + (n_z,)) if (second and theta is not None)
                       else None)
     closed = gains is not None and theta is not None
     t, t_z = t0, np.zeros(n_z)

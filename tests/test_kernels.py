@@ -13,7 +13,7 @@ import sqp_robust as sr
 from sqp_robust import kernels
 from sqp_robust.feedback import feedback_gains
 from sqp_robust.simulate import SensitivitySpec, simulate_plan
-from sqp_robust.sqp import initial_guess, layout_of
+from sqp_robust.nlp import initial_guess, plan_layout as layout_of
 
 pytestmark = pytest.mark.skipif(not kernels.available(), reason="numba not installed")
 
@@ -69,17 +69,22 @@ def test_compiled_simulation_matches_numpy_reference(monkeypatch, name, with_x0)
     _assert_same(a, b)
 
 
-@pytest.mark.parametrize("sensitivity,tangents", [(False, True), (True, False), (False, False)])
-def test_compiled_lower_orders_match(monkeypatch, sensitivity, tangents):
+@pytest.mark.parametrize("sensitivity,tangents,second", [
+    (False, True, True), (True, False, True), (False, False, True), (True, True, False)])
+def test_compiled_lower_orders_match(monkeypatch, sensitivity, tangents, second):
     problem, model, layout, z = _plan("slip_hopper", perturb=0.05)
     spec = SensitivitySpec.parameters(model.n_x, model.n_p) if sensitivity else None
     a, b = _both(monkeypatch, lambda: simulate_plan(model, layout, problem.x0,
                                                     problem.p_nominal, z, sensitivity=spec,
-                                                    tangents=tangents))
+                                                    tangents=tangents,
+                                                    sensitivity_tangents=second))
     for ma, mb in zip(a.modes, b.modes):
-        np.testing.assert_allclose(ma.x, mb.x, rtol=0, atol=1e-12)
-        for name in ("theta", "x_z"):
-            assert (getattr(ma, name) is None) == (getattr(mb, name) is None)
+        for name in FIELDS:
+            x, y = getattr(ma, name), getattr(mb, name)
+            assert (x is None) == (y is None), name
+            if x is not None:
+                np.testing.assert_allclose(x, y, rtol=0, atol=1e-12 * max(1.0, np.abs(y).max()))
+    assert (a.modes[0].theta_z is None) == (not (sensitivity and tangents and second))
 
 
 def test_compiled_closed_loop_matches_numpy_reference(monkeypatch):
