@@ -177,8 +177,9 @@ def _rk4_step(kv, jac, hess, x, P, Xz, Pz, Pu, Puz, Sel, ucol, t_z, h, h_z, dtc,
     hzv = h_z[dtc] if dtc >= 0 else 0.0
     x_new, P_new, xz_new, Pz_new = x.copy(), P.copy(), Xz.copy(), Pz.copy()
     P_s, Xz_s, Pz_s = P.copy(), Xz.copy(), Pz.copy()
-    Pz2, Lz2 = Pz.reshape(n_x * n_th, n_z), L_z.reshape(n_x * n_th, n_z)
-    Pzs2, Pzn2 = Pz_s.reshape(n_x * n_th, n_z), Pz_new.reshape(n_x * n_th, n_z)
+    n_zt = Pz.shape[2]                # n_z with ∂Θ/∂z, else 0
+    Pz2, Lz2 = Pz.reshape(n_x * n_th, n_zt), L_z.reshape(n_x * n_th, n_z)
+    Pzs2, Pzn2 = Pz_s.reshape(n_x * n_th, n_zt), Pz_new.reshape(n_x * n_th, n_zt)
     k = kv[0]
     for j in range(4):
         c = NODES[j]
