@@ -66,9 +66,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
+import os
 import platform
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -82,6 +86,7 @@ except ImportError:  # pragma: no cover - exercised by `make test` without the e
     ca = None
 
 import sqp_robust.sqp as sqp_mod
+from sqp_robust import kernels
 from sqp_robust.io import dumps_json, write_text_atomic
 from sqp_robust.model import (IDENTITY, ExplicitDynamics, HybridModel, LagrangianDynamics,
                               PlasticImpact)
@@ -528,6 +533,32 @@ def profile_ours(problem: Problem, mode: str) -> dict:
 
 
 # ---------------------------------------------------------------------------------------
+# compile (JIT) cost of the numba kernels, measured apart from the solves
+
+JIT_PROBE = ("import json; from sqp_robust import kernels; "
+             "print(json.dumps(kernels.jit_seconds({problems!r})))")
+
+
+def jit_cost(problems) -> dict:
+    """Seconds to import numba and jit (cold: an empty cache directory) or load (cached: the
+    same directory again) the kernels for ``problems``, each in a fresh process; the timed
+    solves run after an in-process warm-up, so they exclude it."""
+    out = {"kernels": "numba" if kernels.available() else "numpy (reference)"}
+    if not kernels.available():
+        return out
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        for key in ("cold", "cached"):
+            start = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-c", JIT_PROBE.format(problems=list(problems))],
+                                  env=env, capture_output=True, text=True, check=True)
+            out[key] = json.loads(proc.stdout.strip().splitlines()[-1])
+            out[key]["process_s"] = time.perf_counter() - start
+            _log(f"JIT {key}: " + ", ".join(f"{k} {v:.2f} s" for k, v in out[key].items()))
+    return out
+
+
+# ---------------------------------------------------------------------------------------
 # driver
 
 def _summary(times):
@@ -712,15 +743,21 @@ def markdown(report: dict) -> str:
               "extra solve per plan with the parts wrapped; OSQP includes its tolerance-ladder "
               "re-solves and any second-order-correction QP):", "",
               "| problem | plan | iter | simulate x, Π, ∂/∂z | constraints + tubes | "
-              "QP assembly | OSQP | line search | other | total [s] |",
+              "gains | QP (assembly + OSQP) | line search | other | total [s] |",
               "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    keys = ("simulate", "tubes", "qp_assembly", "osqp", "line_search", "other")
+    keys = ("simulation", "tubes", "gains", "qp", "line_search", "other")
     for prob in report["problems"]:
         for mode, pr in prob["profile"].items():
             cells = " | ".join(f"{pr['per_iteration_ms'][k]:.1f} ({100 * pr['fraction'][k]:.0f} %)"
                                for k in keys)
             lines.append(f"| {prob['problem']} | {mode} | {pr['iterations']} | {cells} | "
                          f"{pr['solve_time_s']:.3f} |")
+    jit = report.get("jit", {})
+    lines += ["", f"Kernels: {jit.get('kernels', '?')}. Not in the times above — numba import "
+              "and JIT, each in a fresh process (cold: empty cache; cached: loaded from it):", ""]
+    for key in ("cold", "cached"):
+        if key in jit:
+            lines.append(f"- {key}: " + ", ".join(f"{k} {v:.2f} s" for k, v in jit[key].items()))
     lines += ["", "Not in the times above: building the CasADi graph and Ipopt's set-up "
               "(nlpsol, derivative generation):", ""]
     for prob in report["problems"]:
@@ -755,6 +792,8 @@ def main(argv=None) -> int:
               "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
               "ipopt_options": IPOPT_OPTIONS, "ipopt_warm_start_options": WARM_START_OPTIONS,
               "rho_epsilon": RHO_EPS, "problems": []}
+    report["jit"] = jit_cost(args.problems)
+    report["jit"]["in_process_warm_up"] = kernels.jit_seconds(args.problems)
     for name in args.problems:
         repeats = args.repeats or DEFAULT_REPEATS.get(name, 3)
         samples = args.samples or DEFAULT_SAMPLES.get(name, 100)

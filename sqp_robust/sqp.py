@@ -327,12 +327,17 @@ class SQPSolver:
             searched = time.perf_counter()
             accepted, alpha, corrected = (None, 0.0, False) if converged else \
                 self.line_search(state, direction, scaling)
+            searched = time.perf_counter() - searched
+            if accepted is not None and accepted.linearised:
+                # the linearisation of the accepted point is the next iteration's simulation
+                # and tubes time (its record reports them): not counted twice
+                searched -= accepted.timings["simulation_s"] + accepted.timings["tubes_s"]
             record = IterationRecord(
                 iteration, values.cost, values.max_violation(), direction.norm, alpha, corrected,
                 self.merit(values, scaling, direction.penalty), direction.penalty,
                 direction.qp.status, direction.qp.iterations, direction.qp.time_s,
                 values.timings["simulation_s"], values.timings["tubes_s"],
-                values.timings.get("gains_s", 0.0), time.perf_counter() - searched)
+                values.timings.get("gains_s", 0.0), searched)
             history.append(record)
             if callback is not None:
                 callback(record)
