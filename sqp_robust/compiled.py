@@ -58,6 +58,23 @@ def _group(module: ModuleType, name: str) -> _Group:
                   getattr(module, f"{name}_hess"))
 
 
+def _contract_middle(A: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Σ_j A[…, i, j, a] v[…, j] → (…, i, a), as one batched matmul (einsum does not use BLAS)."""
+    return (v[..., None, None, :] @ A)[..., 0, :]
+
+
+def _contract_first(A: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Σ_j A[…, j, i, a] v[…, j] → (…, i, a)."""
+    lead, (n_j, n_i, n_a) = A.shape[:-3], A.shape[-3:]
+    return (v[..., None, :] @ A.reshape(lead + (n_j, n_i * n_a))).reshape(lead + (n_i, n_a))
+
+
+def _apply_jacobian(A: np.ndarray, B: np.ndarray, first: bool = False) -> np.ndarray:
+    """Σ_j A[…, i, j, a] B[…, j, b] (or A[…, j, i, a] with ``first``) → (…, i, a, b)."""
+    At = np.moveaxis(A, -3, -1) if first else np.swapaxes(A, -1, -2)
+    return At @ B[..., None, :, :]
+
+
 def implicit_solve(K: Evaluation, r: Evaluation, order: int) -> Evaluation:
     """w = K⁻¹ r and its derivatives, with K (…, n, n[, n_y[, n_y]]) and r (…, n[, …]).
 
@@ -77,7 +94,7 @@ def implicit_solve(K: Evaluation, r: Evaluation, order: int) -> Evaluation:
     n, n_y = w_y.shape[-2:]
     cross = K_ya @ w_y[..., None, :, :]                     # Σ_j K_ija w_y,jb
     K_hh = K.hess.reshape(K.hess.shape[:-2] + (n_y * n_y,))
-    Kyy_w = np.einsum("...ijc,...j->...ic", K_hh, w).reshape(r.hess.shape)
+    Kyy_w = _contract_middle(K_hh, w).reshape(r.hess.shape)
     rhs = r.hess - Kyy_w - cross - np.swapaxes(cross, -1, -2)
     w_yy = K_inv @ rhs.reshape(rhs.shape[:-2] + (n_y * n_y,))
     return Evaluation(w, w_y, w_yy.reshape(w_yy.shape[:-1] + (n_y, n_y)))
@@ -91,11 +108,11 @@ def _kkt_apply(M_d: np.ndarray, J_d: Optional[np.ndarray], qdd: np.ndarray,
     directions (d = n_y for the Jacobian, n_y² for the flattened Hessian); the result is
     (…, n_q + n_λ, d) = (M_d q̈ − J_dᵀ λ, J_d q̈).
     """
-    top = np.einsum("...ija,...j->...ia", M_d, qdd)
+    top = _contract_middle(M_d, qdd)
     if J_d is None:
         return top
-    top = top - np.einsum("...jia,...j->...ia", J_d, lam)
-    return np.concatenate([top, np.einsum("...ija,...j->...ia", J_d, qdd)], axis=-2)
+    top = top - _contract_first(J_d, lam)
+    return np.concatenate([top, _contract_middle(J_d, qdd)], axis=-2)
 
 
 def _reshape_matrix(ev: Evaluation, rows: int, cols: int) -> Evaluation:
@@ -126,14 +143,17 @@ def compose(outer: Evaluation, inner: Evaluation, n_y: int, order: int) -> Evalu
     if order == 0:
         return Evaluation(outer.value)
     c_y, c_l = outer.jac[..., :n_y], outer.jac[..., n_y:]
-    jac = c_y + np.einsum("...il,...la->...ia", c_l, inner.jac)
+    jac = c_y + c_l @ inner.jac
     if order == 1:
         return Evaluation(outer.value, jac)
     H = outer.hess
-    H_yl = np.einsum("...ial,...lb->...iab", H[..., :n_y, n_y:], inner.jac)
+    lam_y = inner.jac[..., None, :, :]
+    H_yl = H[..., :n_y, n_y:] @ lam_y
+    lead, n_l = c_l.shape[:-1], c_l.shape[-1]
     hess = (H[..., :n_y, :n_y] + H_yl + np.swapaxes(H_yl, -1, -2)
-            + np.einsum("...la,...ilm,...mb->...iab", inner.jac, H[..., n_y:, n_y:], inner.jac)
-            + np.einsum("...il,...lab->...iab", c_l, inner.hess))
+            + np.swapaxes(lam_y, -1, -2) @ (H[..., n_y:, n_y:] @ lam_y)
+            + (c_l @ inner.hess.reshape(inner.hess.shape[:-2] + (n_y * n_y,))
+               ).reshape(lead + (n_y, n_y)))
     return Evaluation(outer.value, jac, hess)
 
 
@@ -216,10 +236,10 @@ class CompiledMode:
         Kyy_w = _kkt_apply(flat(M.hess), None if J is None else flat(J.hess), qdd, lam)
         Kyy_w = Kyy_w.reshape(Kyy_w.shape[:-1] + (n_y, n_y))
         qdd_y, lam_y = w_y[..., :n_q, :], w_y[..., n_q:, :]
-        cross = np.einsum("...ija,...jb->...iab", M.jac, qdd_y)      # (∂K) w_y, block-wise
+        cross = _apply_jacobian(M.jac, qdd_y)                     # (∂K) w_y, block-wise
         if J is not None:
-            cross = np.concatenate([cross - np.einsum("...jia,...jb->...iab", J.jac, lam_y),
-                                    np.einsum("...ija,...jb->...iab", J.jac, qdd_y)], axis=-3)
+            cross = np.concatenate([cross - _apply_jacobian(J.jac, lam_y, first=True),
+                                    _apply_jacobian(J.jac, qdd_y)], axis=-3)
         rhs = r.hess - Kyy_w - cross - np.swapaxes(cross, -1, -2)
         w_yy = K_inv @ rhs.reshape(rhs.shape[:-2] + (n_y * n_y,))
         return Evaluation(w, w_y, w_yy.reshape(w_yy.shape[:-1] + (n_y, n_y)))

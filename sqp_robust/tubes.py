@@ -27,10 +27,9 @@ def constraint_sensitivity(c_jac: np.ndarray, theta: np.ndarray, p_select: np.nd
                            ) -> np.ndarray:
     """Π_c = c_x Θ + c_u Θ_u + c_p S (eq. 6; Θ_u = ∂u/∂θ under feedback, else absent)
     for a batch: c_jac (…, n_c, n_y), Θ (…, n_x, n_θ), Θ_u (…, n_u, n_θ)."""
-    out = (np.einsum("...ca,...ap->...cp", c_jac[..., model.x_slice], theta)
-           + c_jac[..., model.p_slice] @ p_select)
+    out = c_jac[..., model.x_slice] @ theta + c_jac[..., model.p_slice] @ p_select
     if theta_u is not None:
-        out = out + np.einsum("...ca,...ap->...cp", c_jac[..., model.u_slice], theta_u)
+        out = out + c_jac[..., model.u_slice] @ theta_u
     return out
 
 
@@ -56,9 +55,9 @@ def tube_radius_jacobian(pi_c: np.ndarray, pi_c_z: np.ndarray, delta: np.ndarray
         weight = pi_c * delta ** 2
         safe = np.where(rho > 0, rho, 1.0)
         return np.where((rho > 0)[..., None],
-                        np.einsum("...p,...pz->...z", weight, pi_c_z) / safe[..., None], 0.0)
+                        (weight[..., None, :] @ pi_c_z)[..., 0, :] / safe[..., None], 0.0)
     if norm == "box":
-        return np.einsum("...p,...pz->...z", np.sign(pi_c) * delta, pi_c_z)
+        return ((np.sign(pi_c) * delta)[..., None, :] @ pi_c_z)[..., 0, :]
     raise ValueError(f"unknown tube norm {norm!r} (ellipsoid or box)")
 
 
@@ -128,6 +127,28 @@ def _points(a: Optional[np.ndarray]) -> Optional[np.ndarray]:
     return None if a is None else a.reshape((-1,) + a.shape[2:])
 
 
+def _constraint_sensitivity_tangent(model: CompiledModel, c_hess, c_jac, y_z, theta, theta_u,
+                                    S, mt: ModeTrajectory) -> np.ndarray:
+    """∂Π_c/∂z (n, n_c, n_θ, n_z) = Σ_b (Σ_a c_yy,ba ∂y_a/∂θ) y_z,b + c_x Θ_z (+ c_u Θ_u,z).
+
+    ∂y/∂θ = (Θ, Θ_u, S, 0) has n_θ columns and y_z has n_z, so the Hessian is contracted with
+    ∂y/∂θ first (c_yy is symmetric), as batched matmuls."""
+    n, n_y = y_z.shape[0], model.n_y
+    theta_y = np.zeros((n, n_y, theta.shape[-1]))
+    theta_y[:, model.x_slice] = theta
+    theta_y[:, model.p_slice] = S
+    if theta_u is not None:
+        theta_y[:, model.u_slice] = theta_u
+    HP = c_hess @ theta_y[:, None]                                  # (n, n_c, n_y, n_θ)
+    out = np.swapaxes(HP, -1, -2) @ y_z[:, None]                    # (n, n_c, n_θ, n_z)
+    tangents = [(model.x_slice, _points(mt.theta_z))]
+    if theta_u is not None:
+        tangents.append((model.u_slice, _points(mt.theta_u_z)))
+    for part, d in tangents:
+        out = out + (c_jac[:, :, part] @ d.reshape(n, d.shape[1], -1)).reshape(out.shape)
+    return out
+
+
 def evaluate_path_constraints(model: CompiledModel, traj: PlannedTrajectory,
                               selected: Sequence[tuple[str, str]], uncertainty: UncertaintySet,
                               derivatives: str = "none") -> list[PathConstraint]:
@@ -140,7 +161,6 @@ def evaluate_path_constraints(model: CompiledModel, traj: PlannedTrajectory,
     """
     out = []
     S = None if traj.sensitivity is None else traj.sensitivity.p_select
-    us = model.u_slice
     for mt in traj.modes:
         names = [c for m, c in selected if m == mt.name]
         if not names:
@@ -153,7 +173,7 @@ def evaluate_path_constraints(model: CompiledModel, traj: PlannedTrajectory,
         y, y_z = _point_y_and_tangent(model, traj, mt, want_z)
         ev = mode.constraints(y, order)
         value = ev.value[:, idx]
-        value_z = None if not want_z else np.einsum("nca,naz->ncz", ev.jac[:, idx], y_z)
+        value_z = None if not want_z else ev.jac[:, idx] @ y_z
         radius = np.zeros_like(value)
         radius_z = None if not want_z else np.zeros_like(value_z)
         if mt.theta is not None:
@@ -162,15 +182,8 @@ def evaluate_path_constraints(model: CompiledModel, traj: PlannedTrajectory,
             pi_c = constraint_sensitivity(c_jac, theta, S, model, theta_u)
             radius = uncertainty.radius(pi_c)
             if want_rho_z:
-                C2 = np.einsum("ncab,nbz->ncaz", ev.hess[:, idx], y_z)
-                pi_c_z = (np.einsum("ncaz,nap->ncpz", C2[:, :, model.x_slice], theta)
-                          + np.einsum("nca,napz->ncpz", c_jac[:, :, model.x_slice],
-                                      _points(mt.theta_z))
-                          + np.einsum("ncaz,ap->ncpz", C2[:, :, model.p_slice], S))
-                if theta_u is not None:
-                    pi_c_z = pi_c_z + (np.einsum("ncaz,nap->ncpz", C2[:, :, us], theta_u)
-                                       + np.einsum("nca,napz->ncpz", c_jac[:, :, us],
-                                                   _points(mt.theta_u_z)))
+                pi_c_z = _constraint_sensitivity_tangent(model, ev.hess[:, idx], c_jac, y_z,
+                                                         theta, theta_u, S, mt)
                 radius_z = uncertainty.radius_jacobian(pi_c, pi_c_z)
         t = mt.t.reshape(-1)
         for j, name in enumerate(names):
