@@ -95,7 +95,10 @@ def stage_points(kind, f, M, Q, J, b, n_q, n_l, x0, inputs, p, t0, h, substeps, 
 
 @numba.njit(cache=True)
 def _axpy(out, a, x, spans):
-    """out[z] += a·x[z] over the column spans (two [start, stop) ranges)."""
+    """out[z] += a·x[z] over the column spans (two [start, stop) ranges); nothing for a = 0
+    (structural zeros of f_y and f_yy: the velocity rows of a Lagrangian mode, …)."""
+    if a == 0.0:
+        return
     for r in range(2):
         for z in range(spans[r, 0], spans[r, 1]):
             out[z] += a * x[z]

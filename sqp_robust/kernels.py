@@ -102,13 +102,20 @@ def is_usable(model) -> bool:
 
 
 def mode_kernels(model, mode) -> Optional[ModeKernels]:
-    """The compiled kernels of ``mode`` (cached on the model), or None → NumPy reference."""
+    """The compiled kernels of ``mode`` (one per generated module and mode, memoised: a
+    problem's CompiledModel is rebuilt per solve, its jitted functions need not be), or
+    None → the NumPy reference."""
     if not is_usable(model):
         return None
-    cache = model.__dict__.setdefault("_mode_kernels", {})
-    if mode.name not in cache:
-        cache[mode.name] = ModeKernels(mode, model.module)
-    return cache[mode.name]
+    return _mode_kernels(model.module, mode.index)
+
+
+@functools.lru_cache(maxsize=None)
+def _mode_kernels(module, index: int) -> ModeKernels:
+    from sqp_robust.compiled import CompiledModel
+
+    model = CompiledModel(module)
+    return ModeKernels(model.modes[index], module)
 
 
 def jit_seconds(problems=("slip_hopper", "planar_quadruped")) -> dict:

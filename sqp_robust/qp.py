@@ -142,7 +142,11 @@ class ElasticQP:
             self._osqp = osqp.OSQP()
             self._osqp.setup(P, q, A, lower, upper, verbose=False, eps_abs=self.eps,
                              eps_rel=self.eps, max_iter=self.max_iter, polishing=True,
-                             warm_starting=True, adaptive_rho=True, scaling=10)
+                             warm_starting=True, adaptive_rho=True, scaling=10,
+                             # re-tune ρ on a 2× (not 5×) residual imbalance: the first QPs
+                             # of the quadruped take 1500–1600 instead of 1975–3775 ADMM
+                             # iterations, same polished solution (docs/performance.md)
+                             adaptive_rho_tolerance=2.0)
         else:
             self._osqp.update(q=q, l=lower, u=upper, Px=Px, Ax=Ax)
             # each QP is in the step from the new iterate: the previous step has been taken, so
