@@ -62,11 +62,13 @@ def render(readme: str, report: dict) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--json", default="out/compare_ipopt.json")
+    parser.add_argument("--json", nargs="+", default=["out/compare_ipopt.json"],
+                        help="one or more compare_ipopt reports (their problems in order)")
     parser.add_argument("--readme", default="README.md")
     parser.add_argument("--check", action="store_true")
     args = parser.parse_args(argv)
-    report = json.loads(Path(args.json).read_text())
+    reports = [json.loads(Path(name).read_text()) for name in args.json]
+    report = {**reports[0], "problems": [p for r in reports for p in r["problems"]]}
     path = Path(args.readme)
     text = path.read_text()
     new = render(text, report)
