@@ -19,7 +19,8 @@ so the cache does not depend on which model's functions are passed.
 
 Selection: ``SQP_ROBUST_KERNELS=numpy`` forces the NumPy reference; the default ``auto`` uses
 the compiled kernels when numba imports and the model's generated module has the point
-functions (modules generated before they existed run on the reference).
+functions (modules generated before they existed, and modules built in memory — a
+``--model-file`` model — run on the reference).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from __future__ import annotations
 import functools
 import os
 import time
+import warnings
 from typing import Optional
 
 import numpy as np
@@ -95,8 +97,9 @@ def is_usable(model) -> bool:
     if not available():
         return False
     module = model.module
-    if getattr(module, "__file__", None) is None:
-        return False
+    path = getattr(module, "__file__", None)
+    if not (isinstance(path, str) and os.path.isfile(path)):
+        return False          # built in memory (a --model-file model): no cache to load from
     return all(hasattr(module, f"{m.name}_{'f' if m.kind == 'explicit' else 'M'}_point")
                for m in model.modes)
 
@@ -111,11 +114,16 @@ def mode_kernels(model, mode) -> Optional[ModeKernels]:
 
 
 @functools.lru_cache(maxsize=None)
-def _mode_kernels(module, index: int) -> ModeKernels:
+def _mode_kernels(module, index: int) -> Optional[ModeKernels]:
     from sqp_robust.compiled import CompiledModel
 
     model = CompiledModel(module)
-    return ModeKernels(model.modes[index], module)
+    try:
+        return ModeKernels(model.modes[index], module)
+    except Exception as exc:        # numba could not compile or cache: the reference runs
+        warnings.warn(f"compiled kernels unavailable for {model.name}: {exc}; using NumPy",
+                      RuntimeWarning, stacklevel=3)
+        return None
 
 
 def jit_seconds(problems=("slip_hopper", "planar_quadruped")) -> dict:
