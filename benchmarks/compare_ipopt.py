@@ -625,7 +625,7 @@ def run_problem(name: str, repeats: int, samples: int, seed: int, structure: str
                      "max_violation": r_ours.max_violation,
                      "max_violation_common": viol_c, "cost_common": cost_c,
                      "dt": layout.unpack(r_ours.z)[1].tolist(), "montecarlo": mc_ours,
-                     "qp_time_s": sum(h.get("qp_time_s", 0.0) for h in r_ours.history),
+                     "qp_time_s": sum(h.qp_time_s for h in r_ours.history),
                      "start": "problem initial guess",
                      "decision_variables": int(r_ours.z.size)},
             "ipopt": {"status": r_ip.status, "success": r_ip.success,
@@ -769,11 +769,22 @@ def markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _repeats(option, name: str) -> int:
+    """``--repeats`` for problem ``name``: an int for all, or ``name=N,…``."""
+    if option is None:
+        return DEFAULT_REPEATS.get(name, 3)
+    if "=" not in option:
+        return int(option)
+    given = dict(part.split("=", 1) for part in option.split(","))
+    return int(given[name]) if name in given else DEFAULT_REPEATS.get(name, 3)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--problems", nargs="+", default=["slip_hopper", "planar_quadruped"])
-    parser.add_argument("--repeats", type=int, default=None,
-                        help="solves per method and plan (default: 5 SLIP, 3 quadruped)")
+    parser.add_argument("--repeats", default=None,
+                        help="solves per method and plan: N, or name=N,… per problem "
+                             "(default: 5 SLIP, 3 quadruped)")
     parser.add_argument("--samples", type=int, default=None,
                         help="Monte Carlo samples (default: 100 SLIP, 625 quadruped)")
     parser.add_argument("--seed", type=int, default=0)
@@ -795,7 +806,7 @@ def main(argv=None) -> int:
     report["jit"] = jit_cost(args.problems)
     report["jit"]["in_process_warm_up"] = kernels.jit_seconds(args.problems)
     for name in args.problems:
-        repeats = args.repeats or DEFAULT_REPEATS.get(name, 3)
+        repeats = _repeats(args.repeats, name)
         samples = args.samples or DEFAULT_SAMPLES.get(name, 100)
         structure = args.structure or DEFAULT_STRUCTURE.get(name, "leaf")
         report["problems"].append(run_problem(name, repeats, samples, args.seed, structure,

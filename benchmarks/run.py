@@ -30,7 +30,7 @@ def main(argv):
             solves = [sr.solve(problem, mode) for _ in range(repeats)]
             res = solves[-1]
             solver_time = statistics.median(r.solve_time_s for r in solves)
-            qp_time = sum(h["qp_time_s"] for h in res.history)
+            qp_time = sum(h.qp_time_s for h in res.history)
             rows.append((name, mode, res.status, res.iterations, res.cost, solver_time, qp_time))
             data = res.to_json()
             for samples in (100, 1000) if name == "slip_hopper" else (625,):
