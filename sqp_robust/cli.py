@@ -17,6 +17,8 @@ Exit codes (docs/hardening.md):
 from __future__ import annotations
 
 import argparse
+import errno
+import io
 import math
 import os
 import signal
@@ -26,8 +28,9 @@ import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
-from sqp_robust.io import (MAX_RESULT_BYTES, JSONInputError, dumps_json, read_json, size_text,
-                           write_bytes_atomic, write_text_atomic)
+from sqp_robust.io import (MAX_RESULT_BYTES, JSONInputError, OutputPathError,
+                           check_output_path, dumps_json, read_json, size_text,
+                           write_bytes_atomic)
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_BROKEN_PIPE = 130, 143, 141
@@ -53,43 +56,70 @@ def _one_line(text) -> str:
     return " ".join(str(text).split("\n")).strip()
 
 
-def _emit(args, obj, out: str | None) -> None:
-    text = dumps_json(obj)
-    if out:
-        _check_out(out)
-        try:
-            write_text_atomic(out, text)
-        except OSError as exc:
-            raise CLIError(f"--out: cannot write {out}: {exc.strerror or exc}") from None
-    else:
+def _log(text: str) -> None:
+    """A log line: stderr only (never stdout, which may hold the JSON)."""
+    print(text, file=sys.stderr)
+
+
+def _silence_stdout() -> None:
+    """After a failed write to stdout: point fd 1 at /dev/null so that the interpreter's final
+    flush does not print a second error."""
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+    except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+        pass
+
+
+def _write_stdout(text: str) -> None:
+    try:
         sys.stdout.write(text)
         sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except (OSError, ValueError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else _one_line(exc)
+        _silence_stdout()
+        raise CLIError(f"cannot write to stdout: {reason}") from None
+
+
+def _write_file(args, path: str, data: bytes, option: str) -> None:
+    """Write an output atomically (io.write_bytes_atomic); record the new file's identity
+    first, so that an interrupt around the rename is reported truthfully."""
+    def staged(identity):
+        args.staged = identity
+
+    try:
+        write_bytes_atomic(path, data, getattr(args, "follow_symlinks", False), staged)
+    except OutputPathError as exc:
+        raise CLIError(f"{option}: {exc}") from None
+    except OSError as exc:
+        raise CLIError(f"{option}: cannot write {path}: {exc.strerror or exc}") from None
     args.written = True
 
 
-def _check_out(out: str, option: str = "--out", inputs=()) -> None:
-    """The output path is writable (checked before any work) and is none of the inputs."""
-    if not out:
-        raise CLIError(f"{option}: empty file name")
-    path = Path(out)
-    if path.is_dir():
-        raise CLIError(f"{option}: {out} is a directory; give a file name")
-    parent = path.resolve().parent
-    if not parent.exists():
-        raise CLIError(f"{option}: directory {parent} does not exist")
-    if not parent.is_dir():
-        raise CLIError(f"{option}: {parent} is not a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise CLIError(f"{option}: directory {parent} is not writable")
-    for what, source in inputs:
-        try:
-            same = source and Path(source).exists() and path.exists() and \
-                os.path.samefile(source, path)
-        except OSError:
-            same = False
-        if same:
-            raise CLIError(f"{option}: {out} is also the input {what}; refusing to overwrite it "
-                           "(choose another output file)")
+def _emit(args, obj, out: str | None) -> None:
+    """The JSON output: to ``--out`` (``-`` or none: stdout)."""
+    text = dumps_json(obj)
+    if out and out != "-":
+        _write_file(args, out, text.encode("utf-8"), "--out")
+    else:
+        _write_stdout(text)
+    args.written = True
+
+
+def _check_out(args, out: str, option: str = "--out", inputs=()) -> None:
+    """Before any work: the output may be written (io.check_output_path): a regular file or a
+    new name, not a link (without --follow-symlinks), not in the package, none of the inputs
+    (the ``--model-file`` included)."""
+    if option == "--out" and out == "-":
+        return
+    inputs = list(inputs) + [("--model-file", getattr(args, "model_file", None))]
+    try:
+        check_output_path(out, inputs, getattr(args, "follow_symlinks", False))
+    except OutputPathError as exc:
+        raise CLIError(f"{option}: {exc}") from None
 
 
 def _read_json(path: str, what: str) -> dict:
@@ -160,6 +190,16 @@ def _problem_of_result(data: dict, path: str, model, origin: str):
     return problem
 
 
+def _within_limits(check, *what) -> None:
+    """A size limit (sqp_robust.limits) as one line, exit 2; ``--force`` skips it."""
+    from sqp_robust.limits import LimitError
+
+    try:
+        check(*what)
+    except LimitError as exc:
+        raise CLIError(str(exc)) from None
+
+
 def _physical_memory() -> float:
     try:
         return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
@@ -172,10 +212,9 @@ def cmd_list(args) -> int:
     from sqp_robust.models import BUILTIN_MODELS
     from sqp_robust.problem import builtin_problems
 
-    for name, desc in sorted(BUILTIN_MODELS.items()):
-        print(f"model   {name:20s} {desc}")
-    for name in builtin_problems():
-        print(f"problem {name}")
+    lines = [f"model   {name:20s} {desc}" for name, desc in sorted(BUILTIN_MODELS.items())]
+    lines += [f"problem {name}" for name in builtin_problems()]
+    _write_stdout("".join(f"{line}\n" for line in lines))
     return EXIT_OK
 
 
@@ -187,19 +226,23 @@ def _codegen_model_file(args) -> int:
     source_path = Path(args.model_file)
     out = args.out or str(source_path.with_name(f"{source_path.stem}_generated.py"))
     if not args.check:
-        _check_out(out, inputs=(("model file", args.model_file),))
+        _check_out(args, out)
     model, source = generated_source_of_file(args.model_file)
-    current = Path(out).is_file() and Path(out).read_text(errors="replace") == source
+    if out == "-" and not args.check:
+        _write_stdout(source)
+        args.written = True
+        return EXIT_OK
+    try:
+        current = Path(out).is_file() and Path(out).read_text(errors="replace") == source
+    except OSError as exc:
+        raise CLIError(f"--out: cannot read {out}: {exc.strerror or exc}") from None
     if args.check:
-        print(f"{model.name}: {'current' if current else 'STALE'} ({out})", file=sys.stderr)
+        _log(f"{model.name}: {'current' if current else 'STALE'} ({out})")
         return EXIT_OK if current else EXIT_NOT_CONVERGED
     if not current:
-        try:
-            write_text_atomic(out, source)
-        except OSError as exc:
-            raise CLIError(f"--out: cannot write {out}: {exc.strerror or exc}") from None
+        _write_file(args, out, source.encode("utf-8"), "--out")
     args.written = True
-    print(f"{model.name}: {'unchanged' if current else 'written'} {out}", file=sys.stderr)
+    _log(f"{model.name}: {'unchanged' if current else 'written'} {out}")
     return EXIT_OK
 
 
@@ -228,29 +271,31 @@ def cmd_codegen(args) -> int:
         args.pending.remove(name)
         took = time.perf_counter() - start
         if args.check:
-            print(f"{name}: {'current' if current else 'STALE'}", file=sys.stderr)
+            _log(f"{name}: {'current' if current else 'STALE'}")
             if not current:
                 stale.append(name)
         else:
             print(f"{name}: {'unchanged' if current else 'written'} ({took:.2f} s)",
                   file=sys.stderr)
     if stale:
-        print(f"stale generated code: {', '.join(stale)}; run `sqp-robust codegen`",
-              file=sys.stderr)
+        _log(f"stale generated code: {', '.join(stale)}; run `sqp-robust codegen`")
         return EXIT_NOT_CONVERGED
     return EXIT_OK
 
 
 def cmd_solve(args) -> int:
+    from sqp_robust.limits import check_solve_size
     from sqp_robust.problem import check_qp_solver, load_problem
     from sqp_robust.sqp import solve
 
     if args.max_iterations is not None and args.max_iterations < 1:
         raise CLIError(f"--max-iterations must be at least 1, got {args.max_iterations}")
     if args.out:
-        _check_out(args.out, inputs=(("PROBLEM", args.problem),))
+        _check_out(args, args.out, inputs=(("PROBLEM", args.problem),))
     model, origin = _user_model(args)
     problem = load_problem(args.problem, model=model, model_origin=origin)
+    if not args.force:
+        _within_limits(check_solve_size, problem, args.mode)
     changes = {}
     if args.max_iterations is not None:
         changes["max_iterations"] = args.max_iterations
@@ -259,14 +304,13 @@ def cmd_solve(args) -> int:
     if changes:
         problem = problem.with_solver(**changes)
     result = solve(problem, args.mode, verbose=args.verbose or None)
-    print(f"{problem.name} [{args.mode}]: {result.status} — {result.message}; cost "
-          f"{result.cost:.6g}, {result.iterations} iterations, {result.solve_time_s:.3f} s",
-          file=sys.stderr)
     data = result.to_json()
     if model is not None:             # so that a replay can insist on the same model file
         data["model_file"] = str(Path(args.model_file).resolve())
         data["model_code_sha1"] = getattr(model.module, "SOURCE_SHA1", None)
     _emit(args, data, args.out)
+    _log(f"{problem.name} [{args.mode}]: {result.status} — {result.message}; cost "
+         f"{result.cost:.6g}, {result.iterations} iterations, {result.solve_time_s:.3f} s")
     return EXIT_OK if result.success else EXIT_NOT_CONVERGED
 
 
@@ -278,7 +322,7 @@ def cmd_montecarlo(args) -> int:
     if args.seed < 0:
         raise CLIError(f"--seed must be a non-negative integer, got {args.seed}")
     if args.out:
-        _check_out(args.out, inputs=(("RESULT", args.result),))
+        _check_out(args, args.out, inputs=(("RESULT", args.result),))
     result = _read_json(args.result, "RESULT")
     model, origin = _user_model(args)
     if model is None and result.get("model_file"):
@@ -286,9 +330,8 @@ def cmd_montecarlo(args) -> int:
                        f"{result['model_file']}; pass --model-file PATH")
     if model is not None and result.get("model_code_sha1") not in (
             None, getattr(model.module, "SOURCE_SHA1", None)):
-        print(f"sqp-robust montecarlo: warning: model {model.name} of {args.model_file} differs "
-              "from the one the result was solved with (replaying the plan on it anyway)",
-              file=sys.stderr)
+        _log(f"sqp-robust montecarlo: warning: model {model.name} of {args.model_file} differs "
+             "from the one the result was solved with (replaying the plan on it anyway)")
     problem = _problem_of_result(result, args.result, model, origin)
     compiled = problem.compiled_model()
     steps = sum(m.intervals for m in problem.modes) * problem.substeps
@@ -305,10 +348,10 @@ def cmd_montecarlo(args) -> int:
     except ValueError as exc:       # sampling (grid size), plan/problem mismatch
         raise CLIError(_one_line(exc)) from None
     coverage = report["coverage"]
-    print(f"{problem.name}: {report['failed']}/{report['samples']} failed "
-          f"({100 * report['failure_rate']:.1f} %), tube coverage "
-          f"{'n/a' if coverage is None else f'{coverage:.3f}'}", file=sys.stderr)
     _emit(args, report, args.out)
+    _log(f"{problem.name}: {report['failed']}/{report['samples']} failed "
+         f"({100 * report['failure_rate']:.1f} %), tube coverage "
+         f"{'n/a' if coverage is None else f'{coverage:.3f}'}")
     return EXIT_OK
 
 
@@ -317,10 +360,10 @@ def cmd_sensitivity(args) -> int:
 
     from sqp_robust.prediction import sensitivity_report
     from sqp_robust.problem import load_problem
-    from sqp_robust.simulate import TransversalityError
+    from sqp_robust.simulate import SimulationError
 
     if args.out:
-        _check_out(args.out, inputs=(("PROBLEM", args.problem),))
+        _check_out(args, args.out, inputs=(("PROBLEM", args.problem),))
     model, origin = _user_model(args)
     problem = load_problem(args.problem, model=model, model_origin=origin)
     compiled = problem.compiled_model()
@@ -328,22 +371,23 @@ def cmd_sensitivity(args) -> int:
                      for text in (args.perturb or [])]
     try:
         report = sensitivity_report(problem, perturbations)
-    except (TransversalityError, FloatingPointError, np.linalg.LinAlgError) as exc:
+    except (SimulationError, FloatingPointError, np.linalg.LinAlgError) as exc:
         raise CLIError(f"numerical failure on the initial-guess plan of {problem.name}: "
                        f"{_one_line(exc)}") from None
     _emit(args, report, args.out)
     for pert in report["perturbations"]:
-        print(f"p = {pert['p']}: max error first-order {pert['max_error_first_order']:.4g}, "
-              f"extended {pert['max_error_extended']:.4g}", file=sys.stderr)
+        _log(f"p = {pert['p']}: max error first-order {pert['max_error_first_order']:.4g}, "
+             f"extended {pert['max_error_extended']:.4g}")
     return EXIT_OK
 
 
 def cmd_plot(args) -> int:
     from sqp_robust import plotting
+    from sqp_robust.limits import check_plot_size
 
     if not args.output.lower().endswith(".png"):
         raise CLIError(f"-o: the figure must be a .png file, got {args.output!r}")
-    _check_out(args.output, "-o", inputs=[("RESULT", r) for r in args.result]
+    _check_out(args, args.output, "-o", inputs=[("RESULT", r) for r in args.result]
                + [("--montecarlo", m) for m in (args.montecarlo or [])])
     data = [_read_json(path, "RESULT") for path in args.result]
     for path, d in zip(args.result, data):
@@ -362,6 +406,14 @@ def cmd_plot(args) -> int:
                            "`sqp-robust montecarlo`")
     if len(mc) > len(data):
         raise CLIError(f"--montecarlo: {len(mc)} reports for {len(data)} RESULT files")
+    reports = [path for path, d in zip(args.result, data) if d.get("kind") == "sensitivity"]
+    if reports and len(data) > 1:
+        raise CLIError(f"RESULT: {reports[0]} is a sensitivity report; it is plotted alone "
+                       "(give it as the only RESULT)")
+    if reports and mc:
+        raise CLIError("--montecarlo: a sensitivity report has no Monte Carlo replay")
+    if not args.force:
+        _within_limits(check_plot_size, data, mc)
     try:
         png = plotting.render(data[0] if len(data) == 1 else data, mc)
     except (KeyError, TypeError, ValueError, IndexError) as exc:
@@ -369,12 +421,8 @@ def cmd_plot(args) -> int:
             raise
         raise CLIError(f"cannot plot {', '.join(args.result)}: a file is malformed "
                        f"({type(exc).__name__}: {_one_line(exc)})") from None
-    try:
-        write_bytes_atomic(args.output, png)
-    except OSError as exc:
-        raise CLIError(f"-o: cannot write {args.output}: {exc.strerror or exc}") from None
-    args.written = True
-    print(f"wrote {args.output}", file=sys.stderr)
+    _write_file(args, args.output, png, "-o")
+    _log(f"wrote {args.output}")
     return EXIT_OK
 
 
@@ -385,6 +433,14 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {_one_line(message)} "
                                   f"(see {self.prog} --help)\n")
+
+
+def _add_output_options(p, force: str = "") -> None:
+    p.add_argument("--follow-symlinks", action="store_true",
+                   help="if the output is a symbolic link, replace its target (by default a "
+                        "link is refused)")
+    if force:
+        p.add_argument("--force", action="store_true", help=force)
 
 
 def _add_model_file(p) -> None:
@@ -417,13 +473,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_file(p)
     p.add_argument("--out", metavar="FILE",
                    help="with --model-file: where to write the generated module "
-                        "(default <stem>_generated.py beside the model file)")
+                        "(default <stem>_generated.py beside the model file; - for stdout)")
+    _add_output_options(p)
     p.set_defaults(func=cmd_codegen)
 
     p = command("solve", help="solve a planning problem (JSON path or built-in name)")
     p.add_argument("problem", metavar="PROBLEM")
     p.add_argument("--mode", choices=["nominal", "robust", "zero_order"], default="robust")
-    p.add_argument("--out", metavar="FILE")
+    p.add_argument("--out", metavar="FILE", help="the result JSON (default or -: stdout)")
+    _add_output_options(p, "solve a plan above the size limit (sqp_robust.limits)")
     p.add_argument("--verbose", action="store_true", help="iteration log on stderr")
     p.add_argument("--max-iterations", type=int)
     p.add_argument("--qp-solver", help="osqp (default) or any installed qpsolvers backend")
@@ -435,7 +493,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=int, default=100)
     p.add_argument("--sampling", choices=["ellipsoid", "box", "grid"], default="ellipsoid")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", metavar="FILE")
+    p.add_argument("--out", metavar="FILE", help="the report JSON (default or -: stdout)")
+    _add_output_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_model_file(p)
     p.set_defaults(func=cmd_montecarlo)
@@ -446,7 +505,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("problem", metavar="PROBLEM")
     p.add_argument("--perturb", action="append", metavar="v1,v2,...",
                    help="perturbed parameter vector (repeatable)")
-    p.add_argument("--out", metavar="FILE")
+    p.add_argument("--out", metavar="FILE", help="the report JSON (default or -: stdout)")
+    _add_output_options(p)
     _add_model_file(p)
     p.set_defaults(func=cmd_sensitivity)
 
@@ -456,101 +516,216 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--montecarlo", action="append", metavar="MC",
                    help="Monte Carlo JSON of the n-th RESULT (repeatable, in order)")
     p.add_argument("-o", "--output", required=True, metavar="FIG.png")
+    _add_output_options(p, "draw a figure above the size limit (40 panels, 2e6 points)")
     p.set_defaults(func=cmd_plot)
     return parser
 
 
+def _output_of(args):
+    """The output file of the command (None: stdout or nothing)."""
+    out = getattr(args, "out", None) or getattr(args, "output", None)
+    if args.command == "codegen" and not out and getattr(args, "model_file", None):
+        stem = Path(args.model_file)
+        out = str(stem.with_name(f"{stem.stem}_generated.py"))
+    return None if out == "-" else out
+
+
+def _written(args, out) -> bool:
+    """Whether the output is in place: the command said so, or the file at ``out`` is the one
+    this run staged (an interrupt can land between the rename and the next statement)."""
+    if getattr(args, "written", False):
+        return True
+    staged = getattr(args, "staged", None)
+    if staged is None or not out:
+        return False
+    try:
+        st = os.stat(out)
+    except (OSError, ValueError):
+        return False
+    return (st.st_dev, st.st_ino) == staged
+
+
 def _not_written(args) -> str:
     """What an interrupted command did not write (and that existing files are untouched)."""
+    if args is None:
+        return "nothing was written (it was still starting)"
     if args.command == "codegen" and not getattr(args, "model_file", None):
         pending = getattr(args, "pending", None)
         if pending:
             return f"not regenerated: {', '.join(pending)} (files already written are complete)"
         return "no generated file was left half-written"
     what = _PRODUCT.get(args.command, "the output")
-    out = getattr(args, "out", None) or getattr(args, "output", None)
-    if args.command == "codegen" and not out:
-        stem = Path(args.model_file)
-        out = str(stem.with_name(f"{stem.stem}_generated.py"))
-    if getattr(args, "written", False):
+    out = _output_of(args)
+    if _written(args, out):
         return f"{what} had already been written to {out or 'stdout'}"
     if args.command == "list":
         return "nothing to write"
     if not out:
         return f"{what} was not written (stdout)"
-    state = "the existing file is unchanged" if Path(out).exists() else "it was not created"
+    try:
+        state = "the existing file is unchanged" if os.path.lexists(out) else \
+            "it was not created"
+    except (OSError, ValueError):
+        state = "any existing file is unchanged"
     return f"{what} was not written to {out} ({state})"
+
+
+class _Interrupts:
+    """The signals of one run.  While ``armed`` (the command's work) SIGINT / SIGTERM raise
+    KeyboardInterrupt / :class:`Terminated`; the first one disarms, and while the outcome is
+    being reported a signal is only remembered in ``late`` (reported after, never a
+    traceback)."""
+
+    def __init__(self):
+        self.armed = True
+        self.late = None
+
+    def handler(self, signum, frame):
+        if not self.armed:
+            self.late = self.late or signum
+            return
+        self.armed = False
+        raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
 
 @contextmanager
 def _signals():
-    """SIGTERM behaves like Ctrl-C (main thread only); the previous handler is restored."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def terminate(signum, frame):
-        raise Terminated()
-
+    """Install the SIGINT / SIGTERM handler of :class:`_Interrupts` (main thread only; an
+    ignored signal stays ignored, e.g. SIGINT of a background job); restored afterwards."""
+    interrupts = _Interrupts()
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                if signal.getsignal(sig) is not signal.SIG_IGN:
+                    previous[sig] = signal.signal(sig, interrupts.handler)
+            except (ValueError, OSError):
+                pass
     try:
-        previous = signal.signal(signal.SIGTERM, terminate)
-    except (ValueError, OSError):
-        yield
-        return
-    try:
-        yield
+        yield interrupts
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        interrupts.armed = False
+        for sig, handler in previous.items():
+            signal.signal(sig, signal.SIG_DFL if handler is None else handler)
 
 
-def main(argv=None) -> int:
-    parser = build_parser()
+class _ClosedStream(io.TextIOBase):
+    """Stands for a standard stream that was closed when the process started."""
+
+    def write(self, text):
+        raise OSError(errno.EBADF, "it was closed when sqp-robust started (use --out FILE)")
+
+
+def _standard_streams() -> None:
+    """Closed standard streams (``2>&-``) are reopened on /dev/null, so that no file this run
+    opens becomes fd 1 or 2 and a log line can never land in stdout or an output; writing to a
+    closed stdout is an error (exit 2); a stream that cannot encode a character (an ASCII
+    locale, PYTHONIOENCODING=ascii) escapes it instead of failing."""
+    for fd in (0, 1, 2):
+        try:
+            os.fstat(fd)
+        except OSError:
+            try:
+                null = os.open(os.devnull, os.O_RDWR)
+            except OSError:
+                continue
+            if null != fd:
+                os.dup2(null, fd)
+                os.close(null)
+    if sys.stderr is None:
+        sys.stderr = open(os.devnull, "w", encoding="utf-8")
+    if sys.stdout is None:
+        sys.stdout = _ClosedStream()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.reconfigure(errors="backslashreplace")
+        except (AttributeError, ValueError, OSError, io.UnsupportedOperation):
+            pass
+
+
+def _interrupted(args, exc: KeyboardInterrupt) -> int:
+    terminated = isinstance(exc, Terminated)
+    prefix = f"sqp-robust {args.command}" if args is not None else "sqp-robust"
+    _log(f"{prefix}: {'terminated' if terminated else 'interrupted'}; {_not_written(args)}")
+    return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+
+
+def _parse(argv):
+    """The parsed arguments, or the exit code of --help or an argument error (printed)."""
     try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:       # --help, or a one-line argument error (printed)
+        return build_parser().parse_args(argv)
+    except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
-    from sqp_robust.io import JSONInputError as _JSONInputError
+
+
+def _run(args, interrupts: _Interrupts) -> int:
+    """The command, with every outcome as one line and its exit code (docs/hardening.md)."""
     from sqp_robust.models import UnknownModelError
     from sqp_robust.problem import ProblemError
     from sqp_robust.usermodel import ModelFileError
 
-    bad_input = (CLIError, ProblemError, UnknownModelError, ModelFileError, _JSONInputError)
+    bad_input = (CLIError, ProblemError, UnknownModelError, ModelFileError, JSONInputError)
     prefix = f"sqp-robust {args.command}"
-    with _signals(), warnings.catch_warnings():
-        if not args.debug:          # numerical trouble is reported by status, not warnings
-            warnings.simplefilter("ignore", RuntimeWarning)
+    try:
+        code = args.func(args)
+        interrupts.armed = False
+        return code
+    except bad_input as exc:
+        interrupts.armed = False
+        if args.debug:
+            raise
+        _log(f"{prefix}: error: {_one_line(exc)}")
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt as exc:
+        interrupts.armed = False
+        if args.debug:
+            raise
+        return _interrupted(args, exc)
+    except BrokenPipeError:         # stdout closed early (e.g. piped into head)
+        interrupts.armed = False
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+    except MemoryError:
+        interrupts.armed = False
+        if args.debug:
+            raise
+        _log(f"{prefix}: error: out of memory; {_not_written(args)} (use fewer samples, "
+             "intervals or substeps)")
+        return EXIT_INTERNAL
+    except Exception as exc:  # noqa: BLE001 - a bug: one line, the traceback with --debug
+        interrupts.armed = False
+        if args.debug:
+            raise
+        _log(f"{prefix}: internal error: {type(exc).__name__}: {_one_line(exc)}; "
+             f"{_not_written(args)}; this is a bug, please report it (rerun with --debug "
+             "for the traceback)")
+        return EXIT_INTERNAL
+
+
+def main(argv=None) -> int:
+    """The ``sqp-robust`` command.  The signal handler is installed first thing, so that a
+    SIGTERM even during start-up is one line (exit 143)."""
+    with _signals() as interrupts:
+        args = None
         try:
-            return args.func(args)
-        except bad_input as exc:
-            if args.debug:
+            _standard_streams()
+            args = _parse(argv)
+            if isinstance(args, int):
+                interrupts.armed = False
+                return args
+            with warnings.catch_warnings():
+                if not args.debug:      # numerical trouble is reported by status, not warnings
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                code = _run(args, interrupts)
+        except KeyboardInterrupt as exc:    # during start-up, or while reporting the outcome
+            interrupts.armed = False
+            if args is not None and args.debug:
                 raise
-            print(f"{prefix}: error: {_one_line(exc)}", file=sys.stderr)
-            return EXIT_BAD_INPUT
-        except KeyboardInterrupt as exc:
-            if args.debug:
-                raise
-            how = "terminated" if isinstance(exc, Terminated) else "interrupted"
-            print(f"{prefix}: {how}; {_not_written(args)}", file=sys.stderr)
-            return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
-        except BrokenPipeError:
-            try:                    # stdout closed early (e.g. piped into head)
-                sys.stdout = open(os.devnull, "w")
-            except OSError:
-                pass
-            return EXIT_BROKEN_PIPE
-        except MemoryError:
-            if args.debug:
-                raise
-            print(f"{prefix}: error: out of memory; {_not_written(args)} (use fewer samples, "
-                  "intervals or substeps)", file=sys.stderr)
-            return EXIT_INTERNAL
-        except Exception as exc:  # noqa: BLE001 - a bug: one line, the traceback with --debug
-            if args.debug:
-                raise
-            print(f"{prefix}: internal error: {type(exc).__name__}: {_one_line(exc)}; "
-                  f"{_not_written(args)}; this is a bug, please report it (rerun with --debug "
-                  "for the traceback)", file=sys.stderr)
-            return EXIT_INTERNAL
+            return _interrupted(args, exc)
+        if interrupts.late is not None:     # after the work: say so, truthfully
+            return _interrupted(args, Terminated() if interrupts.late == signal.SIGTERM
+                                else KeyboardInterrupt())
+        return code
 
 
 if __name__ == "__main__":
