@@ -10,17 +10,38 @@ sensitivity tubes (eqs. 6–7)::
     report = sr.monte_carlo(problem, result.to_json(), samples=100)
 """
 
-from sqp_robust import plotting
-from sqp_robust.compiled import CompiledModel, load_model
-from sqp_robust.montecarlo import ReplayPlan, monte_carlo, replay, sample_parameters
-from sqp_robust.prediction import sensitivity_report
-from sqp_robust.problem import Problem, ProblemError, SolverOptions, load_problem
-from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
-from sqp_robust.sqp import SolveResult, solve
+import importlib
 
 __version__ = "0.1.0"
 
-__all__ = ["CompiledModel", "load_model", "ReplayPlan", "monte_carlo", "replay",
-           "sample_parameters", "sensitivity_report", "Problem", "ProblemError", "SolverOptions",
-           "load_problem", "PlanLayout", "SensitivitySpec", "simulate_plan", "SolveResult", "solve",
-           "plotting"]
+# Names are imported on first use (PEP 562), so that ``import sqp_robust`` (and so the
+# ``sqp-robust`` command's start-up, before its signal handler is installed) stays light.
+_EXPORTS = {
+    "CompiledModel": "sqp_robust.compiled", "load_model": "sqp_robust.compiled",
+    "ReplayPlan": "sqp_robust.montecarlo", "monte_carlo": "sqp_robust.montecarlo",
+    "replay": "sqp_robust.montecarlo", "sample_parameters": "sqp_robust.montecarlo",
+    "sensitivity_report": "sqp_robust.prediction",
+    "Problem": "sqp_robust.problem", "ProblemError": "sqp_robust.problem",
+    "SolverOptions": "sqp_robust.problem", "load_problem": "sqp_robust.problem",
+    "PlanLayout": "sqp_robust.simulate", "SensitivitySpec": "sqp_robust.simulate",
+    "simulate_plan": "sqp_robust.simulate",
+    "SolveResult": "sqp_robust.sqp", "solve": "sqp_robust.sqp",
+}
+_SUBMODULES = ("plotting",)
+
+__all__ = list(_EXPORTS) + list(_SUBMODULES)
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+    elif name in _SUBMODULES:
+        value = importlib.import_module(f"sqp_robust.{name}")
+    else:
+        raise AttributeError(f"module 'sqp_robust' has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -28,8 +28,8 @@ import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
-from sqp_robust.io import (MAX_RESULT_BYTES, JSONInputError, OutputPathError,
-                           check_output_path, dumps_json, read_json, size_text,
+from sqp_robust.io import (MAX_JSON_DEPTH, MAX_RESULT_BYTES, JSONInputError, OutputPathError,
+                           check_output_path, dumps_json, json_depth, read_json, size_text,
                            write_bytes_atomic)
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
@@ -130,6 +130,10 @@ def _read_json(path: str, what: str) -> dict:
     if not isinstance(data, dict):
         raise CLIError(f"{what}: {path} must hold a JSON object, not "
                        f"{'a list' if isinstance(data, list) else type(data).__name__}")
+    depth = json_depth(data)
+    if depth > MAX_JSON_DEPTH:
+        raise CLIError(f"{what}: {path} is nested more than {MAX_JSON_DEPTH} levels deep; the "
+                       "files of sqp-robust are at most 8 deep (not one of its outputs?)")
     return data
 
 
@@ -706,26 +710,31 @@ def main(argv=None) -> int:
     """The ``sqp-robust`` command.  The signal handler is installed first thing, so that a
     SIGTERM even during start-up is one line (exit 143)."""
     with _signals() as interrupts:
-        args = None
-        try:
-            _standard_streams()
-            args = _parse(argv)
-            if isinstance(args, int):
-                interrupts.armed = False
-                return args
-            with warnings.catch_warnings():
-                if not args.debug:      # numerical trouble is reported by status, not warnings
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                code = _run(args, interrupts)
-        except KeyboardInterrupt as exc:    # during start-up, or while reporting the outcome
+        args, code = _start_and_run(argv, interrupts)
+    if interrupts.late is not None:     # a signal after the work: said so, truthfully
+        return _interrupted(args, Terminated() if interrupts.late == signal.SIGTERM
+                            else KeyboardInterrupt())
+    return code
+
+
+def _start_and_run(argv, interrupts: _Interrupts):
+    """(args, exit code); a signal during start-up or while reporting is one line too."""
+    args = None
+    try:
+        _standard_streams()
+        args = _parse(argv)
+        if isinstance(args, int):
             interrupts.armed = False
-            if args is not None and args.debug:
-                raise
-            return _interrupted(args, exc)
-        if interrupts.late is not None:     # after the work: say so, truthfully
-            return _interrupted(args, Terminated() if interrupts.late == signal.SIGTERM
-                                else KeyboardInterrupt())
-        return code
+            return None, args
+        with warnings.catch_warnings():
+            if not args.debug:          # numerical trouble is reported by status, not warnings
+                warnings.simplefilter("ignore", RuntimeWarning)
+            return args, _run(args, interrupts)
+    except KeyboardInterrupt as exc:    # during start-up, or while reporting the outcome
+        interrupts.armed = False
+        if args is not None and args.debug:
+            raise
+        return args, _interrupted(args, exc)
 
 
 if __name__ == "__main__":
