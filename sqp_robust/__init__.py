@@ -7,7 +7,7 @@ sensitivity tubes (eqs. 6–7)::
     import sqp_robust as sr
     problem = sr.load_problem("slip_hopper")
     result = sr.solve(problem, "robust")
-    report = sr.monte_carlo(problem, result.to_json(), samples=100)
+    report = sr.monte_carlo(problem, result, samples=100)
 """
 
 import importlib
@@ -20,12 +20,14 @@ _EXPORTS = {
     "CompiledModel": "sqp_robust.compiled", "load_model": "sqp_robust.compiled",
     "ReplayPlan": "sqp_robust.montecarlo", "monte_carlo": "sqp_robust.montecarlo",
     "replay": "sqp_robust.montecarlo", "sample_parameters": "sqp_robust.montecarlo",
-    "sensitivity_report": "sqp_robust.prediction",
+    "PlanningNLP": "sqp_robust.nlp",
+    "SensitivityReport": "sqp_robust.prediction", "sensitivity_report": "sqp_robust.prediction",
     "Problem": "sqp_robust.problem", "ProblemError": "sqp_robust.problem",
     "SolverOptions": "sqp_robust.problem", "load_problem": "sqp_robust.problem",
+    "SolveResult": "sqp_robust.results",
     "PlanLayout": "sqp_robust.simulate", "SensitivitySpec": "sqp_robust.simulate",
     "simulate_plan": "sqp_robust.simulate",
-    "SolveResult": "sqp_robust.sqp", "solve": "sqp_robust.sqp",
+    "IterationRecord": "sqp_robust.sqp", "SQPSolver": "sqp_robust.sqp", "solve": "sqp_robust.sqp",
 }
 _SUBMODULES = ("plotting",)
 

@@ -160,22 +160,15 @@ def _user_model(args):
     return load_model_file(path), f"--model-file {path}"
 
 
-def _result_kind(data: dict) -> str:
-    if data.get("kind") == "sensitivity":
-        return "a sensitivity report"
-    if "failure_rate" in data and "samples" in data:
-        return "a Monte Carlo report"
-    if "x0" in data and "parameters" in data and "status" not in data:
-        return "a problem file"
-    return "not a solve result"
-
-
 def _problem_of_result(data: dict, path: str, model, origin: str):
     """The validated problem of a solve result (its ``problem_definition``) and its plan."""
-    from sqp_robust.problem import ProblemError, check_result, problem_from_dict
+    from sqp_robust.problem import ProblemError
+    from sqp_robust.problem_schema import problem_from_dict
+    from sqp_robust.results import check_result, result_kind, upgrade_result_keys
 
+    data = upgrade_result_keys(data)
     if "problem_definition" not in data or "modes" not in data:
-        kind = _result_kind(data)
+        kind = result_kind(data)
         if kind != "not a solve result":
             hint = "; solve it first (sqp-robust solve PROBLEM --out RESULT)" \
                 if kind == "a problem file" else ""
@@ -279,8 +272,7 @@ def cmd_codegen(args) -> int:
             if not current:
                 stale.append(name)
         else:
-            print(f"{name}: {'unchanged' if current else 'written'} ({took:.2f} s)",
-                  file=sys.stderr)
+            _log(f"{name}: {'unchanged' if current else 'written'} ({took:.2f} s)")
     if stale:
         _log(f"stale generated code: {', '.join(stale)}; run `sqp-robust codegen`")
         return EXIT_NOT_CONVERGED
@@ -289,7 +281,8 @@ def cmd_codegen(args) -> int:
 
 def cmd_solve(args) -> int:
     from sqp_robust.limits import check_solve_size
-    from sqp_robust.problem import check_qp_solver, load_problem
+    from sqp_robust.problem import load_problem
+    from sqp_robust.problem_schema import check_qp_solver
     from sqp_robust.sqp import solve
 
     if args.max_iterations is not None and args.max_iterations < 1:
@@ -307,7 +300,7 @@ def cmd_solve(args) -> int:
         changes["qp_solver"] = check_qp_solver(args.qp_solver, "--qp-solver")
     if changes:
         problem = problem.with_solver(**changes)
-    result = solve(problem, args.mode, verbose=args.verbose or None)
+    result = solve(problem, args.mode, verbose=args.verbose or None)   # --mode: formulation
     data = result.to_json()
     if model is not None:             # so that a replay can insist on the same model file
         data["model_file"] = str(Path(args.model_file).resolve())
@@ -378,11 +371,49 @@ def cmd_sensitivity(args) -> int:
     except (SimulationError, FloatingPointError, np.linalg.LinAlgError) as exc:
         raise CLIError(f"numerical failure on the initial-guess plan of {problem.name}: "
                        f"{_one_line(exc)}") from None
-    _emit(args, report, args.out)
-    for pert in report["perturbations"]:
+    _emit(args, report.to_json(), args.out)
+    for pert in report.perturbations:
         _log(f"p = {pert['p']}: max error first-order {pert['max_error_first_order']:.4g}, "
              f"extended {pert['max_error_extended']:.4g}")
     return EXIT_OK
+
+
+def _plot_input(path: str, data: dict, option: str) -> dict:
+    """A plot input validated before any work (results.check_*), nulls as NaN for drawing."""
+    from sqp_robust.problem import ProblemError
+    from sqp_robust.results import (check_montecarlo_json, check_result_arrays,
+                                    check_sensitivity_json, result_kind, upgrade_result_keys)
+
+    if option == "--montecarlo":
+        if "trials" not in data or "failure_rate" not in data:
+            raise CLIError(f"--montecarlo: {path} is not a Monte Carlo report of "
+                           "`sqp-robust montecarlo`")
+        check = check_montecarlo_json
+    elif data.get("kind") == "sensitivity":
+        check = check_sensitivity_json
+    elif "status" in data and isinstance(data.get("modes"), list):
+        data, check = upgrade_result_keys(data), check_result_arrays
+    else:
+        kind = result_kind(data)
+        hint = "; solve it first (sqp-robust solve PROBLEM --out RESULT)" \
+            if kind == "a problem file" else ""
+        raise CLIError(f"RESULT: {path} is neither a solve result nor a sensitivity report"
+                       f" ({kind}){hint}")
+    try:
+        check(data)
+    except ProblemError as exc:
+        raise CLIError(f"{option}: {path}: {exc}") from None
+    if check is check_result_arrays:
+        data = dict(data, cost=math.nan if data.get("cost") is None else data["cost"],
+                    constraints=[_nulls_as_nan(c) for c in data.get("constraints", [])],
+                    input_tubes=[_nulls_as_nan(c) for c in data.get("input_tubes") or []])
+    return data
+
+
+def _nulls_as_nan(curve: dict) -> dict:
+    """A constraint curve with null (a non-finite value, as written) as NaN (not drawn)."""
+    return dict(curve, **{key: [math.nan if v is None else v for v in curve[key]]
+                          for key in ("value", "radius")})
 
 
 def cmd_plot(args) -> int:
@@ -394,20 +425,7 @@ def cmd_plot(args) -> int:
     _check_out(args, args.output, "-o", inputs=[("RESULT", r) for r in args.result]
                + [("--montecarlo", m) for m in (args.montecarlo or [])])
     data = [_read_json(path, "RESULT") for path in args.result]
-    for path, d in zip(args.result, data):
-        solve_result = "status" in d and isinstance(d.get("modes"), list) and \
-            isinstance(d.get("constraints"), list)
-        if d.get("kind") != "sensitivity" and not solve_result:
-            kind = _result_kind(d)
-            hint = "; solve it first (sqp-robust solve PROBLEM --out RESULT)" \
-                if kind == "a problem file" else ""
-            raise CLIError(f"RESULT: {path} is neither a solve result nor a sensitivity report"
-                           f" ({kind}){hint}")
     mc = [_read_json(path, "--montecarlo") for path in (args.montecarlo or [])]
-    for path, d in zip(args.montecarlo or [], mc):
-        if "trials" not in d or "failure_rate" not in d:
-            raise CLIError(f"--montecarlo: {path} is not a Monte Carlo report of "
-                           "`sqp-robust montecarlo`")
     if len(mc) > len(data):
         raise CLIError(f"--montecarlo: {len(mc)} reports for {len(data)} RESULT files")
     reports = [path for path, d in zip(args.result, data) if d.get("kind") == "sensitivity"]
@@ -416,6 +434,8 @@ def cmd_plot(args) -> int:
                        "(give it as the only RESULT)")
     if reports and mc:
         raise CLIError("--montecarlo: a sensitivity report has no Monte Carlo replay")
+    data = [_plot_input(path, d, "RESULT") for path, d in zip(args.result, data)]
+    mc = [_plot_input(path, d, "--montecarlo") for path, d in zip(args.montecarlo or [], mc)]
     if not args.force:
         _within_limits(check_plot_size, data, mc)
     try:

@@ -116,8 +116,14 @@ class Context:
         return self.cache["user"]
 
     def package_examples(self) -> Path:
-        proc = subprocess.run([self.python, "-c", "import sqp_robust.examples as e; "
-                               "print(list(e.__path__)[0])"], capture_output=True, text=True,
+        """The directory of the built-in problems (sqp_robust/problems; older: examples/)."""
+        code = ("import pathlib, sqp_robust\n"
+                "p = pathlib.Path(sqp_robust.__file__).parent / 'problems'\n"
+                "if not p.is_dir():\n"
+                "    import sqp_robust.examples as e\n"
+                "    p = list(e.__path__)[0]\n"
+                "print(p)\n")
+        proc = subprocess.run([self.python, "-c", code], capture_output=True, text=True,
                               env=self.env(), check=True)
         return Path(proc.stdout.strip())
 
