@@ -13,6 +13,7 @@ serialised: ``to_json`` still writes only the model's name).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Optional
@@ -197,7 +198,9 @@ def load_problem(source, model: Optional[CompiledModel] = None,
         return problem_from_dict(source, model=model, model_origin=model_origin)
     text_source = str(source)
     path = Path(text_source)
-    if not path.suffix and not path.exists():
+    # os.path.exists: False (not an exception) for a path in a directory one cannot enter;
+    # read_json then names the permission problem
+    if not path.suffix and not os.path.exists(path):
         if text_source not in builtin_problems():
             known = builtin_problems()
             raise ProblemError("problem", f"no file {_short(text_source, 80)!r} and no built-in "
@@ -205,7 +208,8 @@ def load_problem(source, model: Optional[CompiledModel] = None,
                                           f"(built-in: {', '.join(known)})")
         path = PROBLEM_DIR / f"{text_source}.json"
     try:
-        data = read_json(path if path.exists() else text_source, "problem", MAX_PROBLEM_BYTES)
+        data = read_json(path if os.path.exists(path) else text_source, "problem",
+                         MAX_PROBLEM_BYTES)
     except JSONInputError as exc:
         raise ProblemError("problem", str(exc)) from None
     return problem_from_dict(data, str(path), model=model, model_origin=model_origin)

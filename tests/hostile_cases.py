@@ -350,6 +350,9 @@ def _no_entry(kind):
             shutil.copy(ctx.package_examples() / "slip_hopper.json", problem)
             problem.chmod(0)
             argv = ["solve", problem, *FAST, "--out", t / "r.json"]
+        elif kind == "problem in it":
+            shutil.copy(ctx.package_examples() / "slip_hopper.json", locked / "p.json")
+            argv = ["solve", locked / "p.json", *FAST, "--out", t / "r.json"]
         else:
             shutil.copy(ctx.result(), locked / "r.json")
             argv = ["montecarlo", locked / "r.json", "--samples", "4", "--quiet"]
@@ -521,6 +524,8 @@ CASES: dict[str, tuple[Callable, int, str]] = {
     "--out name of 250 bytes": (_long_name(250), 0, ""),
     "--out in a directory one cannot enter": (_no_entry("out"), 2, "Permission denied"),
     "PROBLEM unreadable (mode 000)": (_no_entry("problem"), 2, "Permission denied"),
+    "PROBLEM in a directory one cannot enter": (_no_entry("problem in it"), 2,
+                                                "Permission denied"),
     "RESULT in a directory one cannot enter": (_no_entry("result"), 2, "Permission denied"),
     "sensitivity with a zero nominal mass": (_zero_mass, 2, ""),
     "RESULT problem field nested 600 deep": (_result_case(lambda d: d.update(
