@@ -290,6 +290,133 @@ def test_mutated_result_files_through_montecarlo(tmp_path, slip_result_data):
     assert not failures, "\n".join(failures)
 
 
+# ---------------------------------------------------------------------------------------
+# mutated result, sensitivity and Monte Carlo files through `montecarlo` and `plot`, with
+# absurd but finite values too; an output that existed before must stay byte-identical
+
+FILE_CASES = int(os.environ.get("SQP_ROBUST_FUZZ_FILES", "12"))
+PRECIOUS = b"precious: an earlier output that must survive\n"
+ABSURD = [1e308, -1e308, 1e300, 5e-324, -5e-324, 1e17, -1e17, 10 ** 400, -10 ** 400,
+          float("nan"), float("inf"), None, True, "1.5", [], {}, 0, -1]
+
+
+def _absurd(data, rng: random.Random):
+    data = copy.deepcopy(data)
+    numbers = [(p, v) for p, v in _paths(data) if isinstance(v, (int, float))
+               and not isinstance(v, bool)]
+    path, _ = rng.choice(numbers)
+    value = rng.choice(ABSURD)
+    _set(data, path, value)
+    shown = "10**400" if isinstance(value, int) and abs(value) > 10 ** 20 else repr(value)
+    return f"set {'/'.join(map(str, path))} = {shown}", data
+
+
+def _nested(data, rng: random.Random):
+    data = copy.deepcopy(data)
+    path, value = rng.choice(list(_paths(data)))
+    for _ in range(600):
+        value = [value]
+    _set(data, path, value)
+    return f"nest {'/'.join(map(str, path))} 600 deep", data
+
+
+def file_mutations(data, n: int, seed: int):
+    """Structural mutations (as for problems), absurd numbers anywhere, deep nesting."""
+    rng = random.Random(seed)
+    out = []
+    for i in range(n):
+        pick = rng.random()
+        mutate = _mutate_tree if pick < 0.45 else _absurd if pick < 0.92 else _nested
+        what, mutated = mutate(data, rng)
+        try:
+            text = json.dumps(mutated)
+        except (ValueError, RecursionError):
+            continue
+        out.append((f"{i:02d}: {what}", text))
+    return out
+
+
+def _outcome_keeps_output(what, code, stderr, out: Path, kind: str):
+    """Exit 0 with a valid new output, or exit 2: one line, the old output byte-identical."""
+    assert "Traceback" not in stderr, f"{what}: {stderr}"
+    if code == 0:
+        if kind == "png":
+            assert out.read_bytes().startswith(b"\x89PNG"), f"{what}: not a PNG"
+        else:
+            assert {"samples", "failures", "failure_rate"} <= set(_strict_json(
+                out.read_text())), what
+        return
+    lines = stderr.strip().splitlines()
+    assert code == 2, f"{what}: exit {code}; stderr: {stderr}"
+    assert len(lines) == 1 and " error: " in lines[0], f"{what}: {stderr}"
+    assert out.read_bytes() == PRECIOUS, f"{what}: exit 2 but {out.name} changed"
+
+
+def _fuzz_files(tmp_path, cases, argv_of, out_name, kind):
+    failures = []
+    for what, text in cases:
+        path = tmp_path / "input.json"
+        path.write_text(text)
+        out = tmp_path / out_name
+        out.write_bytes(PRECIOUS)
+        code, stdout, stderr = run_in_process(argv_of(path, out))
+        try:
+            assert stdout == "", f"{what}: stdout {stdout[:80]!r}"
+            _outcome_keeps_output(what, code, stderr, out, kind)
+            left = {p.name for p in tmp_path.iterdir()} - {"input.json", out_name, "mc.json",
+                                                           "r.json"}
+            assert not left, f"{what}: left behind {left}"
+        except AssertionError as exc:
+            failures.append(str(exc))
+    assert not failures, "\n".join(failures)
+
+
+@pytest.fixture(scope="module")
+def report_files(tmp_path_factory):
+    """A slim nominal SLIP result, its Monte Carlo report (8 trials), a sensitivity report."""
+    base = tmp_path_factory.mktemp("reports")
+    code, _, err = run_in_process(["solve", "slip_hopper", "--mode", "nominal", "--out",
+                                   base / "r.json"])
+    assert code == 0, err
+    result = json.loads((base / "r.json").read_text())
+    for mode in result["modes"]:
+        for key in ("theta_points", "Pi_points", "x_points", "t_points"):
+            mode.pop(key, None)
+    result.pop("history", None)
+    (base / "r.json").write_text(json.dumps(result))
+    code, _, err = run_in_process(["montecarlo", base / "r.json", "--samples", "8", "--quiet",
+                                   "--out", base / "mc.json"])
+    assert code == 0, err
+    code, _, err = run_in_process(["sensitivity", "slip_hopper", "--perturb", "1.1,110",
+                                   "--out", base / "s.json"])
+    assert code == 0, err
+    return {name: json.loads((base / name).read_text()) for name in ("r.json", "mc.json",
+                                                                   "s.json")}
+
+
+def test_mutated_results_through_montecarlo_keep_the_old_report(tmp_path, report_files):
+    _fuzz_files(tmp_path, file_mutations(report_files["r.json"], FILE_CASES, seed=14),
+                lambda path, out: ["montecarlo", path, "--samples", "4", "--quiet", "--out",
+                                   out], "out.json", "json")
+
+
+def test_mutated_results_through_plot_keep_the_old_figure(tmp_path, report_files):
+    _fuzz_files(tmp_path, file_mutations(report_files["r.json"], FILE_CASES, seed=15),
+                lambda path, out: ["plot", path, "-o", out], "fig.png", "png")
+
+
+def test_mutated_sensitivity_reports_through_plot(tmp_path, report_files):
+    _fuzz_files(tmp_path, file_mutations(report_files["s.json"], FILE_CASES, seed=16),
+                lambda path, out: ["plot", path, "-o", out], "fig.png", "png")
+
+
+def test_mutated_montecarlo_reports_through_plot(tmp_path, report_files):
+    (tmp_path / "r.json").write_text(json.dumps(report_files["r.json"]))
+    _fuzz_files(tmp_path, file_mutations(report_files["mc.json"], FILE_CASES, seed=17),
+                lambda path, out: ["plot", tmp_path / "r.json", "--montecarlo", path, "-o",
+                                   out], "fig.png", "png")
+
+
 if __name__ == "__main__":                           # list the cases
     for what, _ in FUZZ:
         print(what)
