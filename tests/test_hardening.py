@@ -130,6 +130,38 @@ def _reverse_modes(d):
     d["modes"].reverse()
 
 
+def _existing(t: Path, name: str = "keep.json", mode: int = 0o644) -> Path:
+    path = t / name
+    path.write_text(PRECIOUS)
+    path.chmod(mode)
+    return path
+
+
+def _link(t: Path) -> Path:
+    _existing(t, "target.json")
+    (t / "link.json").symlink_to("target.json")
+    return t / "link.json"
+
+
+def _set_plan(key, value, mode=0):
+    def mutate(d):
+        if key == "t0":
+            d["modes"][mode]["t"][0] = value
+        else:
+            d["modes"][mode][key] = value
+    return mutate
+
+
+def _many_constraints(d):
+    d["constraints"] = [dict(d["constraints"][0], name=f"c{i}") for i in range(300)]
+
+
+def _package_problem() -> Path:
+    import sqp_robust
+
+    return Path(sqp_robust.__file__).resolve().parent / "problems" / "slip_hopper.json"
+
+
 # ---------------------------------------------------------------------------------------
 # the table: case → (argv builder, expected message part, exit code, output option)
 #
@@ -386,6 +418,57 @@ CASES = {
     "codegen: MODEL and --model-file": (lambda t, r: ["codegen", "slip_hopper", "--model-file",
                                                       model_file(t, USER_MODEL)],
                                         "give MODEL names or --model-file, not both", 2, None),
+    # --- output paths, results, limits (issue 14; more cases through a real process in
+    # tests/test_write_path.py) ------------------------------------------------------------
+    "--out is the --model-file": (lambda t, r: ["solve", user_problem(t), "--model-file",
+                                                model_file(t, USER_MODEL), "--out",
+                                                t / "user_model.py"],
+                                  "is also the input --model-file", 2, None),
+    "--out is a file of the installed package": (lambda t, r: ["solve", "slip_hopper", "--out",
+                                                               _package_problem()],
+                                                 "is inside the installed sqp_robust package",
+                                                 2, None),
+    "--out keep.json/ (trailing slash)": (lambda t, r: ["solve", "slip_hopper", "--out",
+                                                        f"{_existing(t)}/"],
+                                          "ends with '/'", 2, None),
+    "--out is a symbolic link": (lambda t, r: ["solve", "slip_hopper", "--out", _link(t)],
+                                 "is a symbolic link (to target.json); refusing to replace", 2,
+                                 None),
+    "--out is read-only (0444)": (lambda t, r: ["solve", "slip_hopper", "--out",
+                                                _existing(t, mode=0o444)],
+                                  "is read-only (mode 0444); refusing to replace it", 2, None),
+    "--out name over 255 bytes": (lambda t, r: ["solve", "slip_hopper", "--out",
+                                                t / ("r" * 300 + ".json")],
+                                  "is 305 bytes long; this file system allows at most", 2, None),
+    "RESULT nested 600 deep": (lambda t, r: ["montecarlo", result_variant(
+        t, r, lambda d: d.update(problem=json.loads(_deep(600))))],
+                               "is nested more than 64 levels deep", 2, "--out"),
+    "RESULT with dt = 1e308": (lambda t, r: ["montecarlo", result_variant(
+        t, r, _set_plan("dt", 1e308))], "modes[0].dt: 1e+308 is outside the dt_bounds", 2,
+                               "--out"),
+    "RESULT with dt = 5e-324": (lambda t, r: ["montecarlo", result_variant(
+        t, r, _set_plan("dt", 5e-324))], "modes[0].dt: 4.94066e-324 is outside the dt_bounds",
+                                2, "--out"),
+    "RESULT with t[0] = 1e17": (lambda t, r: ["montecarlo", result_variant(
+        t, r, _set_plan("t0", 1e17))], "modes[0].t[0]: is 1e+17; the plan starts mode flight "
+                                       "at 0", 2, "--out"),
+    "RESULT is a sensitivity report": (lambda t, r: ["montecarlo", write(
+        t, "s.json", {"kind": "sensitivity", "t": [0.0]})],
+                                       "is a sensitivity report, not a result of", 2, "--out"),
+    "plot: a 400-digit integer cost": (lambda t, r: ["plot", result_variant(
+        t, r, lambda d: d.update(cost=10 ** 400))],
+                                       "cost: must be a finite number, got an integer of 401 "
+                                       "digits", 2, "-o"),
+    "plot: a sensitivity report with a result": (lambda t, r: ["plot", write(
+        t, "s.json", {"kind": "sensitivity"}), r], "is a sensitivity report; it is plotted alone",
+                                                 2, "-o"),
+    "plot of 300 constraint panels": (lambda t, r: ["plot", result_variant(
+        t, r, _many_constraints)], "the figure would have 301 panels (limit 40", 2, "-o"),
+    "solve with 1000 substeps": (lambda t, r: ["solve", problem(t, lambda d: d.update(
+        substeps=1000))], "the plan is large: 30 intervals × 1001 points", 2, "--out"),
+    "solve with 500 intervals per mode": (lambda t, r: ["solve", problem(t, lambda d: [
+        m.update(intervals=500, initial_guess=dict(m["initial_guess"], u=m["initial_guess"][
+            "u"][0])) for m in d["modes"]])], "the plan is large: 1000 intervals", 2, "--out"),
 }
 
 
