@@ -76,6 +76,16 @@ def _os_reason(exc: OSError) -> str:
     return exc.strerror or str(exc)
 
 
+def _stat(path, error, missing: str, failed: str) -> os.stat_result:
+    """``os.stat(path)``; a missing path or any other OSError as ``error`` (one line)."""
+    try:
+        return os.stat(path)
+    except FileNotFoundError:
+        raise error(missing) from None
+    except OSError as exc:
+        raise error(f"{failed}: {_os_reason(exc)}") from None
+
+
 def name_limit(directory) -> int:
     """The longest file name (in bytes) the file system of ``directory`` allows."""
     try:
@@ -139,12 +149,8 @@ def _check_existing(path: str, st: os.stat_result) -> None:
 
 def _check_directory(path: str) -> None:
     parent = os.path.dirname(path) or "."
-    try:
-        st = os.stat(parent)
-    except FileNotFoundError:
-        raise OutputPathError(f"directory {os.path.abspath(parent)} does not exist") from None
-    except OSError as exc:
-        raise OutputPathError(f"cannot use the directory {parent}: {_os_reason(exc)}") from None
+    st = _stat(parent, OutputPathError, f"directory {os.path.abspath(parent)} does not exist",
+               f"cannot use the directory {parent}")
     if not stat.S_ISDIR(st.st_mode):
         raise OutputPathError(f"{parent} is not a directory")
     if not os.access(parent, os.W_OK | os.X_OK):
@@ -368,12 +374,7 @@ def read_json(path, what: str = "", max_bytes: int = MAX_PROBLEM_BYTES) -> Any:
     ``what`` prefixes nothing; it is only used in messages (e.g. ``"problem file"``).
     """
     label = str(path)
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        raise JSONInputError(f"file not found: {label}") from None
-    except OSError as exc:
-        raise JSONInputError(f"cannot read {label}: {_os_reason(exc)}") from None
+    st = _stat(path, JSONInputError, f"file not found: {label}", f"cannot read {label}")
     if stat.S_ISDIR(st.st_mode):
         raise JSONInputError(f"{label} is a directory, not a JSON file")
     if not stat.S_ISREG(st.st_mode):

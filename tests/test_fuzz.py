@@ -16,7 +16,6 @@ import contextlib
 import copy
 import io
 import json
-import math
 import os
 import random
 import subprocess

@@ -11,7 +11,6 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -588,10 +587,17 @@ def test_a_failed_write_leaves_the_existing_file_and_no_temporary(monkeypatch, t
     assert _listing(tmp_path) == {"r.json"}
 
 
-def test_ctrl_c_during_the_write_removes_the_temporary(monkeypatch, tmp_path):
+@pytest.mark.parametrize("after_rename", [False, True], ids=["before", "after"])
+def test_ctrl_c_during_the_write_removes_the_temporary(monkeypatch, tmp_path, after_rename):
+    """Ctrl-C just before the rename: the old file stays; just after it (issue 14): the
+    report says the result had already been written (it is in place), never "unchanged"."""
     import sqp_robust.io as sio
 
+    real = sio.os.replace
+
     def interrupted(src, dst):
+        if after_rename:
+            real(src, dst)
         raise KeyboardInterrupt
 
     monkeypatch.setattr(sio.os, "replace", interrupted)
@@ -599,9 +605,13 @@ def test_ctrl_c_during_the_write_removes_the_temporary(monkeypatch, tmp_path):
     out.write_text(PRECIOUS)
     code, _, err = run(["solve", "slip_hopper", "--mode", "nominal", "--out", out])
     assert code == 130
-    assert f"interrupted; the result was not written to {out} (the existing file is " \
-           "unchanged)" in err
-    assert out.read_text() == PRECIOUS
+    if after_rename:
+        assert f"interrupted; the result had already been written to {out}" in err, err
+        assert json.loads(out.read_text())["status"] == "solved"
+    else:
+        assert f"interrupted; the result was not written to {out} (the existing file is " \
+               "unchanged)" in err
+        assert out.read_text() == PRECIOUS
     assert _listing(tmp_path) == {"r.json"}
 
 

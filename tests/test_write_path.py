@@ -158,34 +158,6 @@ def test_json_depth_without_recursion():
 # ---------------------------------------------------------------------------------------
 # signals and streams (in-process)
 
-def test_interrupt_just_after_the_rename_says_written(monkeypatch, tmp_path):
-    real = sio.os.replace
-
-    def replace_then_interrupt(src, dst):
-        real(src, dst)
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(sio.os, "replace", replace_then_interrupt)
-    out = tmp_path / "r.json"
-    out.write_bytes(PRECIOUS)
-    code, _, err = run(["solve", "slip_hopper", "--mode", "nominal", "--out", out])
-    assert code == 130
-    assert f"interrupted; the result had already been written to {out}" in err, err
-    assert json.loads(out.read_text())["status"] == "solved"
-
-
-def test_interrupt_just_before_the_rename_says_unchanged(monkeypatch, tmp_path):
-    def interrupt(src, dst):
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(sio.os, "replace", interrupt)
-    out = tmp_path / "r.json"
-    out.write_bytes(PRECIOUS)
-    code, _, err = run(["solve", "slip_hopper", "--mode", "nominal", "--out", out])
-    assert code == 130 and "(the existing file is unchanged)" in err, err
-    assert out.read_bytes() == PRECIOUS and os.listdir(tmp_path) == ["r.json"]
-
-
 def test_success_message_only_after_the_rename(monkeypatch, tmp_path):
     def full(src, dst):
         raise OSError(errno.ENOSPC, "No space left on device")
