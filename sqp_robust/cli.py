@@ -1,16 +1,20 @@
 """Command-line interface: ``sqp-robust list | codegen | solve | montecarlo | sensitivity | plot``.
 
-Logs and progress go to stderr, JSON to stdout or ``--out`` (written atomically: a temporary
-file beside it, renamed into place, so an existing file is replaced only by a complete one).
+Logs and progress go to stderr only, JSON to stdout (``--out -`` or none) or ``--out``:
+written atomically (a temporary file beside it, renamed into place, so an existing file is
+replaced only by a complete one), and only to a regular file or a new name that is none of
+the command's inputs and no file of the package (:func:`sqp_robust.io.check_output_path`).
 Exit codes (docs/hardening.md):
 
 ====  ==================================================================================
 0     success
 1     a solve that ended without converging (its result is still written, with its status)
-2     bad input: one line on stderr naming what is wrong, no traceback (``--debug`` shows it)
+2     bad input, or the environment (permissions, name too long, disk full, stdout closed):
+      one line on stderr naming what is wrong, no traceback (``--debug`` shows it)
 3     internal error (a bug): one line on stderr; ``--debug`` shows the traceback
 130   interrupted (Ctrl-C): one line saying what was not written; existing outputs untouched
-143   terminated (SIGTERM): the same
+143   terminated (SIGTERM): the same (from the start of ``main``; a signal after the output
+      is in place says it had already been written)
 ====  ==================================================================================
 """
 
@@ -673,6 +677,15 @@ def _standard_streams() -> None:
             pass
 
 
+def _check_stdout(args) -> None:
+    """Before any work: a command whose output goes to stdout needs an open stdout."""
+    to_stdout = args.command in ("list", "solve", "montecarlo", "sensitivity") or \
+        (args.command == "codegen" and getattr(args, "out", None) == "-")
+    if to_stdout and not _output_of(args) and isinstance(sys.stdout, _ClosedStream):
+        raise CLIError("stdout was closed when sqp-robust started; nothing to write "
+                       f"{_PRODUCT.get(args.command, 'the list')} to (use --out FILE)")
+
+
 def _interrupted(args, exc: KeyboardInterrupt) -> int:
     terminated = isinstance(exc, Terminated)
     prefix = f"sqp-robust {args.command}" if args is not None else "sqp-robust"
@@ -697,6 +710,7 @@ def _run(args, interrupts: _Interrupts) -> int:
     bad_input = (CLIError, ProblemError, UnknownModelError, ModelFileError, JSONInputError)
     prefix = f"sqp-robust {args.command}"
     try:
+        _check_stdout(args)
         code = args.func(args)
         interrupts.armed = False
         return code

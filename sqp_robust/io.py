@@ -142,7 +142,7 @@ def _check_existing(path: str, st: os.stat_result) -> None:
     if not stat.S_ISREG(st.st_mode):
         raise OutputPathError(f"{path} is {_kind_of(st.st_mode)}, not a regular file; "
                               "refusing to replace it")
-    if not st.st_mode & 0o222:
+    if not st.st_mode & 0o222 or not os.access(path, os.W_OK):
         raise OutputPathError(f"{path} is read-only (mode {stat.S_IMODE(st.st_mode):04o}); "
                               "refusing to replace it (make it writable or remove it first)")
 

@@ -2,8 +2,8 @@
 
 Every case starts ``python -c 'main()'`` of a given interpreter (and ``PYTHONPATH``), so the same
 cases run against an older checkout: ``python tests/hostile_cases.py --before SITE`` prints the
-table "case | before | after" of docs/hardening.md (exit code, first stderr line, what was
-damaged).  ``tests/test_write_path.py`` asserts the "after" column.
+table "case | before | after" of docs/hardening.md (exit code, the stderr line reporting the
+outcome — the last one, after any progress lines —, what was damaged).  ``tests/test_write_path.py`` asserts the "after" column.
 
 A case builds, in its own temporary directory, a dict: ``argv``; optionally ``precious`` (files
 that must stay byte-identical; a device node or FIFO must stay one), ``stdout`` (a file path,
@@ -554,7 +554,7 @@ CASES: dict[str, tuple[Callable, int, str]] = {
                                                  "cannot write to stdout: No space left"),
     "stdout on a full disk (solve > /dev/full)": (_full_stdout("solve"), 2,
                                                   "cannot write to stdout: No space left"),
-    "stdout closed (>&-)": (_stdout_closed, 2, "cannot write to stdout"),
+    "stdout closed (>&-)": (_stdout_closed, 2, "stdout was closed when sqp-robust started"),
     "--out on a full file system (16 KiB tmpfs)": (_full_disk, 2, "No space left on device"),
     "PYTHONIOENCODING=ascii sqp-robust list": (_ascii_list, 0, ""),
     "--out - (stdout)": (_dash_is_stdout, 0, ""),
@@ -577,9 +577,10 @@ class Outcome:
     damage: list
 
     @property
-    def first_line(self) -> str:
+    def last_line(self) -> str:
+        """The line that reports the outcome (after any progress lines)."""
         lines = self.stderr.strip().splitlines()
-        return lines[0] if lines else "(nothing)"
+        return lines[-1] if lines else "(nothing)"
 
 
 def _fingerprint(path: Path):
@@ -666,7 +667,7 @@ def run_case(name: str, ctx: Context, t: Path, overrides: Optional[dict] = None)
 
 
 def _cell(outcome: Outcome, t: Path) -> str:
-    line = outcome.first_line.replace(str(t), "…").replace("|", "\\|")
+    line = outcome.last_line.replace(str(t), "…").replace("|", "\\|")
     line = line if len(line) <= 160 else line[:160] + "…"
     extra = "; ".join(outcome.damage + outcome.notes)
     return f"{outcome.code} | `{line}`" + (f" ({extra})" if extra else "")
@@ -675,8 +676,8 @@ def _cell(outcome: Outcome, t: Path) -> str:
 def table(before: Optional[str]) -> str:
     after_ctx = Context(sys.executable)
     before_ctx = Context(sys.executable, before) if before else None
-    rows = ["| case | before: exit | before: stderr line 1 (damage) | after: exit | after: "
-            "stderr line 1 (notes) |", "|---|---|---|---|---|"]
+    rows = ["| case | before: exit | before: last stderr line (damage) | after: exit | after: "
+            "last stderr line (notes) |", "|---|---|---|---|---|"]
     for name in CASES:
         cells = []
         for ctx in ([before_ctx] if before_ctx else []) + [after_ctx]:

@@ -47,10 +47,9 @@ def test_issue14_case(name, context, tmp_path):
     assert outcome.code == code, (outcome.code, stderr)
     assert not outcome.damage, outcome.damage
     lines = stderr.strip().splitlines()
-    if code == cli.EXIT_BAD_INPUT:
-        assert len(lines) == 1, stderr
-        assert lines[0].startswith("sqp-robust") and " error: " in lines[0], lines[0]
-        assert expected in lines[0], lines[0]
+    if code == cli.EXIT_BAD_INPUT:          # one error line (after progress lines, if any)
+        assert [line for line in lines if " error: " in line] == lines[-1:], stderr
+        assert lines[-1].startswith("sqp-robust") and expected in lines[-1], lines[-1]
     elif expected:
         assert expected in lines[-1], stderr
     assert not [p.name for p in tmp_path.rglob(".*.tmp")], "a temporary file was left"
@@ -163,7 +162,7 @@ def test_success_message_only_after_the_rename(monkeypatch, tmp_path):
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(sio.os, "replace", full)
-    code, _, err = run(["solve", "slip_hopper", "--mode", "nominal", "--out",
+    code, _, err = run(["solve", "slip_hopper", "--mode", "nominal", "-q", "--out",
                         tmp_path / "r.json"])
     assert code == 2 and err.count("\n") == 1 and "solved" not in err, err
 
