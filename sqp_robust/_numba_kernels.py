@@ -19,15 +19,16 @@ WEIGHTS = (1.0, 2.0, 2.0, 1.0)
 
 
 def point(fn):
-    """Jit a generated ``<group>_point(y, out)`` function (cached next to its module), as a
+    """Jit a generated ``<group>_point(y, out)`` function (cached next to its module; NumPy
+    floating-point semantics: x/0 is inf, as in the reference), as a
     first-class function value: its address is looked up once here, not at every call."""
     from numba.core.types.function_type import CompileResultWAP
 
-    dispatcher = numba.njit(POINT_SIGNATURE, cache=True)(fn)
+    dispatcher = numba.njit(POINT_SIGNATURE, cache=True, error_model="numpy")(fn)
     return CompileResultWAP(dispatcher.overloads[dispatcher.signatures[0]])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _rates(kind, f, M, Q, J, b, n_q, n_l, y, out):
     """ẋ at one point: explicit f, or (q̇, q̈) from the contact KKT system (compiled.py)."""
     if kind == 0:
@@ -60,7 +61,7 @@ def _rates(kind, f, M, Q, J, b, n_q, n_l, y, out):
 @numba.njit(types.int64(types.int64, POINT, POINT, POINT, POINT, POINT, types.int64,
                         types.int64, types.float64[::1], types.float64[:, ::1],
                         types.float64[::1], types.float64, types.float64, types.int64,
-                        types.float64[:, :, :, ::1]), cache=True)
+                        types.float64[:, :, :, ::1]), cache=True, error_model="numpy")
 def stage_points(kind, f, M, Q, J, b, n_q, n_l, x0, inputs, p, t0, h, substeps, Y):
     """Integrate x alone and record every RK4 stage point y = (X, u, p, t) into Y.
 
@@ -93,7 +94,7 @@ def stage_points(kind, f, M, Q, J, b, n_q, n_l, x0, inputs, p, t0, h, substeps, 
     return -1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _axpy(out, a, x, spans):
     """out[z] += a·x[z] over the column spans (two [start, stop) ranges); nothing for a = 0
     (structural zeros of f_y and f_yy: the velocity rows of a Lagrangian mode, …)."""
@@ -104,7 +105,7 @@ def _axpy(out, a, x, spans):
             out[z] += a * x[z]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _stage_rates(jac, hess, P, Pu, Sel, Xz, Pz, Puz, ucol, ts_z, spans, flags, work):
     """At one stage: L = f_y ∂y/∂θ, k_z = f_y y_z, L_z (simulate._rates) into ``work``.
 
@@ -157,7 +158,7 @@ def _stage_rates(jac, hess, P, Pu, Sel, Xz, Pz, Puz, ucol, ts_z, spans, flags, w
                 row[ucol + a] += HP[i, n_x + a, q]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _combine(base, c, h, rate, hz, dtc, spans, out):
     """out = base + c (h·rate + rate₀ ⊗ h_z) on the active columns, rows of (…, n_z) arrays;
     h_z has one non-zero column ``dtc``, and ``hz`` = rate₀ · h_z[dtc] per row."""
@@ -170,7 +171,7 @@ def _combine(base, c, h, rate, hz, dtc, spans, out):
                 out[i, z] = base[i, z] + c * d
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _rk4_step(kv, jac, hess, x, P, Xz, Pz, Pu, Puz, Sel, ucol, t_z, h, h_z, dtc, spans, flags,
               work):
     """One RK4 sub-step of (x, Θ, x_z, Θ_z) from its four stage evaluations, in place."""
@@ -206,7 +207,7 @@ def _rk4_step(kv, jac, hess, x, P, Xz, Pz, Pu, Puz, Sel, ucol, t_z, h, h_z, dtc,
     return x_new, P_new, xz_new, Pz_new
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def propagate(kv, jac, hess, state, gains, Sel, ucols, t0, h, h_z, z_dt, flags, rec):
     """Every sub-step of one mode: record (t, t_z, x, Θ, x_z, Θ_z, Θ_u, Θ_u,z) at every
     sub-step point and return (first non-finite interval or −1, final state, final t).
