@@ -740,8 +740,8 @@ def markdown(report: dict) -> str:
             lines.append(f"- planar_quadruped robust: ours ≥ 10× faster than Ipopt (median): "
                          f"{'yes' if ok else 'NO'} ({robust['speedup_median']:.1f}×)")
     lines += ["", "Per-iteration profile of our SQP (ms per iteration; share of solve time; one "
-              "extra solve per plan with the parts wrapped; OSQP includes its tolerance-ladder "
-              "re-solves and any second-order-correction QP):", "",
+              "extra solve per plan, from the solver's per-phase timings; the QP includes its "
+              "tolerance-ladder re-solves and any second-order-correction QP):", "",
               "| problem | plan | iter | simulate x, Π, ∂/∂z | constraints + tubes | "
               "gains | QP (assembly + OSQP) | line search | other | total [s] |",
               "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
@@ -803,6 +803,7 @@ def main(argv=None) -> int:
               "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
               "ipopt_options": IPOPT_OPTIONS, "ipopt_warm_start_options": WARM_START_OPTIONS,
               "rho_epsilon": RHO_EPS, "problems": []}
+    report["load_average_start"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
     report["jit"] = jit_cost(args.problems)
     report["jit"]["in_process_warm_up"] = kernels.jit_seconds(args.problems)
     for name in args.problems:
@@ -811,6 +812,7 @@ def main(argv=None) -> int:
         structure = args.structure or DEFAULT_STRUCTURE.get(name, "leaf")
         report["problems"].append(run_problem(name, repeats, samples, args.seed, structure,
                                               not args.no_variants))
+    report["load_average_end"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
     text = markdown(report)
     print(text)
     report["markdown"] = text

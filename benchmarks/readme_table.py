@@ -49,6 +49,10 @@ def table(report: dict) -> str:
         if key in jit:
             total = jit[key].get("process_s", 0.0)
             note.append(f"JIT {key} (fresh process, excluded above): {total:.1f} s.")
+    loads = [report.get(k) for k in ("load_average_start", "load_average_end")]
+    if all(loads):
+        note.append(f"Machine load (1-min average) {loads[0][0]:.1f} at the start, "
+                    f"{loads[1][0]:.1f} at the end.")
     return "\n".join(lines + ["", " ".join(note)])
 
 
