@@ -1,6 +1,7 @@
 """Write the README's performance table from a benchmark JSON (never typed by hand)::
 
     python benchmarks/compare_ipopt.py            # → out/compare_ipopt.json
+    cp out/compare_ipopt.json benchmarks/results/ # the run the README shows, kept in git
     python benchmarks/readme_table.py             # rewrites README.md between the markers
     python benchmarks/readme_table.py --check     # exit 1 if README.md is not what the JSON gives
 
@@ -66,7 +67,7 @@ def render(readme: str, report: dict) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--json", nargs="+", default=["out/compare_ipopt.json"],
+    parser.add_argument("--json", nargs="+", default=["benchmarks/results/compare_ipopt.json"],
                         help="one or more compare_ipopt reports (their problems in order)")
     parser.add_argument("--readme", default="README.md")
     parser.add_argument("--check", action="store_true")
