@@ -12,7 +12,8 @@ sensitivity tubes (eqs. 6–7)::
 
 from sqp_robust import plotting
 from sqp_robust.compiled import CompiledModel, load_model
-from sqp_robust.montecarlo import ReplayPlan, monte_carlo, replay, sample_parameters
+from sqp_robust.hybrid_sim import IntegratorOptions
+from sqp_robust.montecarlo import MonteCarloResult, ReplayPlan, monte_carlo, replay, sample_parameters
 from sqp_robust.prediction import sensitivity_report
 from sqp_robust.problem import Problem, ProblemError, SolverOptions, load_problem
 from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
@@ -21,6 +22,7 @@ from sqp_robust.sqp import SolveResult, solve
 __version__ = "0.1.0"
 
 __all__ = ["CompiledModel", "load_model", "ReplayPlan", "monte_carlo", "replay",
+           "IntegratorOptions", "MonteCarloResult",
            "sample_parameters", "sensitivity_report", "Problem", "ProblemError", "SolverOptions",
            "load_problem", "PlanLayout", "SensitivitySpec", "simulate_plan", "SolveResult", "solve",
            "plotting"]

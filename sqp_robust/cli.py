@@ -271,7 +271,7 @@ def cmd_solve(args) -> int:
 
 
 def cmd_montecarlo(args) -> int:
-    from sqp_robust.montecarlo import monte_carlo
+    from sqp_robust.montecarlo import certification_samples, monte_carlo
 
     if args.samples < 1:
         raise CLIError(f"--samples must be at least 1, got {args.samples}")
@@ -290,26 +290,63 @@ def cmd_montecarlo(args) -> int:
               "from the one the result was solved with (replaying the plan on it anyway)",
               file=sys.stderr)
     problem = _problem_of_result(result, args.result, model, origin)
+    options = _integrator_options(args)
+    samples = args.samples
+    if args.certify is not None:
+        if not 0.0 < args.certify < 1.0:
+            raise CLIError(f"--certify must lie in (0, 1), got {args.certify}")
+        samples = certification_samples(args.certify)
+    _check_memory(problem, samples, args.chunk_size)
+    try:
+        report = monte_carlo(problem, result, samples=samples, sampling=args.sampling,
+                             seed=args.seed, progress=not args.quiet, max_traces=args.traces,
+                             options=options, chunk_size=args.chunk_size,
+                             certify=args.certify, self_check=not args.no_self_check,
+                             model_file=result.get("model_file"))
+    except ValueError as exc:       # sampling (grid size), plan/problem mismatch
+        raise CLIError(_one_line(exc)) from None
+    coverage = report.coverage
+    lo, hi = report["failure_probability"]["ci95"]
+    print(f"{problem.name}: {report.failed}/{report.samples} failed "
+          f"({100 * report.failure_rate:.1f} %, 95 % CI {100 * lo:.2f}–{100 * hi:.2f} %), tube "
+          f"coverage {'n/a' if coverage is None else f'{coverage:.3f}'}", file=sys.stderr)
+    if report.certify is not None:
+        c = report.certify
+        print(f"{problem.name}: p_fail ≤ {c['target']:g} at 95 % confidence "
+              f"{'shown' if c['shown'] else 'NOT shown'} (upper bound {c['upper_bound']:.3g} "
+              f"from {c['samples']} samples)", file=sys.stderr)
+    _emit(args, report.to_json(), args.out)
+    return EXIT_OK
+
+
+def _integrator_options(args):
+    from sqp_robust.hybrid_sim import IntegratorOptions
+
+    rtol = args.rtol if args.rtol is not None else (args.tolerance or 1e-8)
+    atol = args.atol if args.atol is not None else rtol / 10
+    for name, value in (("--rtol", rtol), ("--atol", atol)):
+        if not value > 0:
+            raise CLIError(f"{name} must be positive, got {value}")
+    if args.traces < 0:
+        raise CLIError(f"--traces must be non-negative, got {args.traces}")
+    if args.chunk_size < 1:
+        raise CLIError(f"--chunk-size must be at least 1, got {args.chunk_size}")
+    return IntegratorOptions(args.integrator, rtol, atol)
+
+
+def _check_memory(problem, samples: int, chunk_size: int) -> None:
+    """Refuse a run whose chunk replay plus failure list would not fit in memory."""
     compiled = problem.compiled_model()
     steps = sum(m.intervals for m in problem.modes) * problem.substeps
     checks = sum(1 for c in problem.constraints if c.failure)
-    estimate = 8.0 * args.samples * (steps + 1) * (2 * compiled.n_x + 2 + checks) * 1.5
+    per_chunk = 8.0 * min(samples, chunk_size) * (steps + 1) * (2 * compiled.n_x + 2 + checks)
+    failures = 8.0 * samples * (compiled.n_p + compiled.n_x + 6)
+    estimate = 1.5 * (per_chunk + failures)
     memory = _physical_memory()
     if estimate > 0.8 * memory:
-        raise CLIError(f"--samples {args.samples}: the replay would need about "
+        raise CLIError(f"--samples {samples}: the replay would need about "
                        f"{size_text(estimate)} of memory and this machine has "
                        f"{size_text(memory)}; use fewer samples")
-    try:
-        report = monte_carlo(problem, result, samples=args.samples, sampling=args.sampling,
-                             seed=args.seed, progress=not args.quiet)
-    except ValueError as exc:       # sampling (grid size), plan/problem mismatch
-        raise CLIError(_one_line(exc)) from None
-    coverage = report["coverage"]
-    print(f"{problem.name}: {report['failed']}/{report['samples']} failed "
-          f"({100 * report['failure_rate']:.1f} %), tube coverage "
-          f"{'n/a' if coverage is None else f'{coverage:.3f}'}", file=sys.stderr)
-    _emit(args, report, args.out)
-    return EXIT_OK
 
 
 def cmd_sensitivity(args) -> int:
@@ -436,7 +473,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sampling", choices=["ellipsoid", "box", "grid"], default="ellipsoid")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", metavar="FILE")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--integrator", choices=["accurate", "plan"], default="accurate",
+                   help="accurate: error-controlled DOPRI5 with constraints monitored between "
+                        "steps (default); plan: RK4 on the plan's own grid (diagnosis)")
+    p.add_argument("--rtol", type=float, help="relative tolerance of the accurate replay "
+                                              "(default 1e-8)")
+    p.add_argument("--atol", type=float, help="absolute tolerance (default rtol/10)")
+    p.add_argument("--tolerance", type=float, help="shorthand for --rtol")
+    p.add_argument("--certify", type=float, metavar="P",
+                   help="replay as many samples as needed to show p_fail <= P at 95 %% "
+                        "confidence if none fail (overrides --samples)")
+    p.add_argument("--traces", type=int, default=100,
+                   help="samples whose trajectories are kept for plots (default 100)")
+    p.add_argument("--chunk-size", type=int, default=4096,
+                   help="samples replayed at once (memory is O(chunk))")
+    p.add_argument("--no-self-check", action="store_true",
+                   help="skip the re-run of a subset at 10x tighter tolerance")
     _add_model_file(p)
     p.set_defaults(func=cmd_montecarlo)
 

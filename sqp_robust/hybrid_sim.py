@@ -1,100 +1,111 @@
-"""Monte Carlo replay of a plan on the true hybrid system under perturbed parameters.
+"""Batched event-driven simulation of the true hybrid system along a plan (the replay).
 
-Implements the shared conventions of PROBLEMS.md — uncertainty set and sampling, open-loop
-replay, failure, failure classification — and the Monte Carlo JSON of METHOD.md.
+A *replay* integrates B samples (perturbed p, and x₀) of the hybrid system under the plan's
+inputs, vectorised over the samples, following PROBLEMS.md "Open-loop replay", "Failure" and
+"Failure classification".  Shared by both integrators:
 
-Open-loop replay (PROBLEMS.md "Open-loop replay"), vectorised over the samples:
-
-* the integration grid is the plan's RK4 sub-step grid, the union over modes of mode i's
-  planned interval [T_i, T_{i+1}] split into N_i·substeps equal steps;
-* a sample that is actually in mode m at time t gets the input of interval
+* a sample actually in mode m at time t gets the input of interval
   k = clip(⌊(t − T_m)/δt_m⌋, 0, N_m − 1) of mode m (its last input held past the planned end,
-  its first input used before the planned start), looked up at the step midpoint;
-* from mode m_i only the planned transition to m_{i+1} is watched; it fires when the guard
-  g(x, u, p, t) crosses zero from above (event detection by a bracketing root finder on the
-  partial RK4 step), or at once when the guard is already ≤ 0 at the start of a step or right
-  after a switch (an input jump or a reset can put it there).  The reset map is applied and the
-  rest of the step is integrated in the new mode, so several switches may happen in one step;
-* a sample fails (PROBLEMS.md "Failure", "Failure classification") at the first instant a
-  checked constraint of its *current* mode is < 0, evaluated with that instant's input: at
-  every step start (this covers input jumps and the instant after a reset) and at every step
-  end, with the crossing inside a step located by the same root finder; crossings within
-  ``TIE_TOLERANCE`` seconds are ties and go to the constraint listed first.  At the end of the
-  horizon a sample that is not in the last planned mode fails with the problem's
-  missed-contact label; a non-finite state is the failure ``numerical``.  Each sample counts
-  once, under its first failure; failed samples are integrated on (for plots).
+  its first input used before the planned start); a closed-loop plan samples its law
+  u = u_ff + K (x_ref − x) at the mode's RK4 sub-step points and holds it over the sub-step
+  (right after a switch from the state carried back to the sub-step start, as eq. 13 assumes);
+* from mode m_i only the planned transition to m_{i+1} is watched.  **Guard arming rule:** the
+  guard is *armed* once it has been > 0 since its mode was entered; an armed guard fires when it
+  reaches ≤ 0 — at its located crossing, or at once when an input jump puts it there.  A guard
+  that is ≤ 0 on entering its mode (the natural liftoff guard l0 − l is exactly 0 at touchdown)
+  therefore does not fire until it has become positive.  The reset map is applied and the
+  sample continues in the new mode;
+* a sample fails at the first instant a checked constraint of its *current* mode is < 0,
+  evaluated with that instant's input; crossings within ``TIE_TOLERANCE`` seconds are ties and
+  go to the constraint listed first.  At the end of the horizon a sample that is not in the last
+  planned mode fails with the problem's missed-contact label; a non-finite state (or a step size
+  underflow) is the failure ``numerical``.  Each sample counts once, under its first failure,
+  with its time, hybrid mode, constraint and the constraint's value there.
 
-Limitation: a constraint (or guard) that dips below zero and recovers within one RK4 sub-step
-is not seen, as it is not by the plan, whose constraints are imposed at the same points.
+**Accurate replay** (``integrator="accurate"``, the default of Monte Carlo): independent of the
+plan's discretisation.  Dormand–Prince 5(4) (:mod:`sqp_robust.dopri5`) with a per-sample step
+size under the error control atol + rtol·|x|, vectorised over the samples (each loop pass
+attempts one step for every running sample, grouped by actual mode; rejected samples retry
+with a smaller step, the others move on).  Steps never cross an input breakpoint of the
+sample's current mode (interval ends; sub-step points for a closed-loop law), so each step
+integrates a smooth field with a constant input.  On every accepted step the guard and every
+checked constraint are evaluated on the quartic dense output at ``monitor_points`` + 1 equally
+spaced points of the step (both ends included):
+
+* a sampled sign change is bracketed and its first crossing located by Illinois regula falsi on
+  the dense output (to ``ROOT_TOLERANCE`` s);
+* otherwise every discrete local minimum of the samples (the ends included, one-sided) whose
+  value lies within one neighbouring variation of zero is refined by golden-section search on
+  the dense output over its two neighbouring sub-intervals; a minimum below zero is a crossing,
+  located in [left sample, minimum].  So a constraint that dips below zero and recovers inside
+  a step fails at its first crossing; only two separate minima within two sampling spacings of
+  a step (a wiggle faster than the error-controlled step resolves) could hide one.
+
+The guard's event truncates the step (the constraints count up to it); the state there is the
+dense output.  Samples that have failed stop (unless ``follow`` asks for their trajectory).
+
+**Plan-grid replay** (``integrator="plan"``, for diagnosis: what the plan itself can see):
+RK4 on the plan's own sub-step grid (the union over modes of mode i's planned interval split
+into N_i·substeps equal steps), input looked up at the step midpoint, guard and constraint
+crossings located on the partial RK4 step from sign changes between step ends only — a dip
+that recovers within one sub-step is not seen, as it is not by the plan.
 """
 
 from __future__ import annotations
 
-import sys
-import time
 from dataclasses import dataclass, field
 from typing import Callable, Optional, Sequence
 
 import numpy as np
 
+from sqp_robust import dopri5
 from sqp_robust.compiled import CompiledMode, CompiledModel, CompiledTransition
-from sqp_robust.problem import Problem, load_problem
+from sqp_robust.problem import Problem
 from sqp_robust.simulate import RK4_NODES, RK4_WEIGHTS, PlanLayout
 
-SAMPLINGS = ("ellipsoid", "box", "grid")
+INTEGRATORS = ("accurate", "plan")
 NUMERICAL_FAILURE = "numerical"
 ROOT_TOLERANCE = 1e-13      # s: bracket width at which an event time is accepted
 ROOT_ITERATIONS = 100
+GOLDEN_ITERATIONS = 32      # golden-section shrink 0.618^32 ≈ 2e-7 of a monitor spacing
 TIE_TOLERANCE = 1e-10       # s: constraint crossings closer than this are one instant
-X0_SEED_OFFSET = 1_000_003  # seed of the initial-state draws = seed + this
 
 
-# ---------------------------------------------------------------------------------------
-# sampling
+@dataclass(frozen=True)
+class IntegratorOptions:
+    """How a replay integrates: ``accurate`` (error-controlled DOPRI5) or ``plan`` (RK4 grid).
 
-def sample_parameters(p_nominal, delta_max, samples: int, sampling: str = "ellipsoid",
-                      seed: Optional[int] = 0) -> np.ndarray:
-    """Draw ``samples`` parameter vectors (samples, n_p) (PROBLEMS.md "Sampling").
-
-    ``ellipsoid``: uniform in E = {Σ((p − p_n)/Δ)² ≤ 1} (Gaussian direction, radius U^(1/n));
-    ``box``: uniform in |p_i − p_n,i| ≤ Δ_i; ``grid``: n points per parameter,
-    np.linspace(−1, 1, n) scaled by Δ, so ``samples`` must be n^n_p.  Parameters with Δ_i = 0
-    are certain: they stay at p_n,i, and E, the box and the grid live in the remaining n
-    dimensions (n = number of Δ_i > 0).  Seeded with ``numpy.random.default_rng(seed)``.
+    ``rtol``/``atol`` and ``monitor_points`` (constraint samples per step, refined between)
+    apply to ``accurate``; ``max_steps`` bounds the accepted + rejected steps per sample.
     """
-    p_n = np.asarray(p_nominal, dtype=float).reshape(-1)
-    delta = np.asarray(delta_max, dtype=float).reshape(-1)
-    if p_n.shape != delta.shape:
-        raise ValueError(f"p_nominal has {p_n.size} entries but delta_max has {delta.size}")
-    if np.any(delta < 0) or not np.all(np.isfinite(delta)):
-        raise ValueError("delta_max must be finite and non-negative")
-    if isinstance(samples, bool) or int(samples) != samples or samples < 1:
-        raise ValueError(f"samples must be a positive integer, got {samples!r}")
-    if sampling not in SAMPLINGS:
-        raise ValueError(f"unknown sampling {sampling!r}; expected one of {', '.join(SAMPLINGS)}")
-    samples = int(samples)
-    uncertain = np.nonzero(delta > 0)[0]
-    n = uncertain.size
-    rng = np.random.default_rng(seed)
-    if not n:
-        unit = np.zeros((samples, 0))
-    elif sampling == "grid":
-        per_axis = int(round(samples ** (1.0 / n)))
-        if per_axis ** n != samples:
-            raise ValueError(f"grid sampling needs samples = n^{n} (n points per uncertain "
-                             f"parameter, {n} uncertain), got {samples}; e.g. "
-                             f"{max(per_axis, 2) ** n}")
-        axes = np.meshgrid(*[np.linspace(-1.0, 1.0, per_axis)] * n, indexing="ij")
-        unit = np.stack([a.reshape(-1) for a in axes], axis=-1).reshape(samples, n)
-    elif sampling == "box":
-        unit = rng.uniform(-1.0, 1.0, size=(samples, n))
-    else:
-        direction = rng.standard_normal((samples, n))
-        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-        unit = direction * rng.uniform(size=(samples, 1)) ** (1.0 / n)
-    p = np.tile(p_n, (samples, 1))
-    p[:, uncertain] += unit * delta[uncertain]
-    return p
+
+    integrator: str = "accurate"
+    rtol: float = 1e-8
+    atol: float = 1e-9
+    monitor_points: int = 8
+    max_steps: int = 100_000
+
+    def __post_init__(self):
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got "
+                             f"{self.integrator!r}")
+        for name in ("rtol", "atol"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if self.monitor_points < 2 or self.max_steps < 1:
+            raise ValueError("monitor_points must be ≥ 2 and max_steps ≥ 1")
+
+    def tighter(self, factor: float = 10.0) -> "IntegratorOptions":
+        """The same options with rtol and atol divided by ``factor``."""
+        return IntegratorOptions(self.integrator, self.rtol / factor, self.atol / factor,
+                                 self.monitor_points, self.max_steps * int(np.ceil(factor)))
+
+    def to_json(self) -> dict:
+        if self.integrator == "plan":
+            return {"integrator": "plan"}
+        return {"integrator": self.integrator, "rtol": self.rtol, "atol": self.atol,
+                "monitor_points": self.monitor_points}
 
 
 # ---------------------------------------------------------------------------------------
@@ -233,6 +244,23 @@ class ReplayPlan:
                               self.reference[i][k, ref_sub] - x)
         return u
 
+    def input_step(self, i: int) -> tuple[float, int]:
+        """(length, count) of mode i's input pieces: intervals, or sub-steps in closed loop."""
+        if self.closed_loop:
+            return self.dts[i] / self.substeps, self.intervals[i] * self.substeps
+        return self.dts[i], self.intervals[i]
+
+    def next_break(self, i: int, t) -> np.ndarray:
+        """The next time (n,) after t at which mode i's input may change (else the horizon end).
+
+        Past the mode's planned end its input is held, so no break remains there.
+        """
+        t = np.asarray(t, dtype=float)
+        length, count = self.input_step(i)
+        T, end = self.mode_starts[i], self.mode_starts[-1]
+        k = np.maximum(np.floor((t - T) / length + 1e-9) + 1, 1)
+        return np.where(k < count, np.minimum(T + k * length, end), end)
+
     def inputs_at(self, t: float) -> np.ndarray:
         """(M, n_u): the input each mode applies at time t (held before/after its interval)."""
         T = self.mode_starts
@@ -253,8 +281,10 @@ class _ModeOps:
     transition: Optional[CompiledTransition]   # to the next planned mode (None: last mode)
     check_index: np.ndarray                    # columns of mode.constraints(…) that are checked
     check_labels: np.ndarray                   # their failure labels (object array)
+    check_names: np.ndarray                    # their constraint names (object array)
 
-    def _field(self, x, u, p, t):
+    def field(self, x, u, p, t):
+        """The mode's vector field ẋ at (x, u, p, t), batched."""
         return self.mode.dynamics(self.model.stack(x, u, p, t))[0].value
 
     def flow(self, x, u, p, t, h):
@@ -262,7 +292,7 @@ class _ModeOps:
         hh = h[..., None]
         x_new, k = x.copy(), None
         for c, b in zip(RK4_NODES, RK4_WEIGHTS):
-            k = self._field(x if k is None else x + c * hh * k, u, p, t + c * h)
+            k = self.field(x if k is None else x + c * hh * k, u, p, t + c * h)
             x_new += (b / 6.0) * hh * k
         return x_new
 
@@ -290,7 +320,8 @@ def _mode_ops(model: CompiledModel, plan: ReplayPlan) -> tuple[_ModeOps, ...]:
                   if m == name]
         tr = model.transition(name, plan.modes[i + 1]) if i + 1 < plan.n_modes else None
         ops.append(_ModeOps(model, mode, tr, np.array([c for c, _ in checks], dtype=int),
-                            np.array([label for _, label in checks], dtype=object)))
+                            np.array([label for _, label in checks], dtype=object),
+                            np.array([mode.constraint_names[c] for c, _ in checks], dtype=object)))
     return tuple(ops)
 
 
@@ -329,36 +360,82 @@ def _bracket_root(phi: Callable, lo, hi, f_lo, f_hi, crossed: Callable, tol) -> 
 # the replay
 
 @dataclass
-class _ReplayState:
-    """Mutable per-sample state of a replay in progress (internal)."""
+class _Outcome:
+    """Per-sample outcome of a replay in progress (internal): first failure and switch times."""
 
-    x: np.ndarray               # (B, n_x)
-    mode: np.ndarray            # (B,) index into the planned sequence
-    p: np.ndarray               # (B, n_p)
-    failure: np.ndarray         # (B,) object: label or None
-    failure_time: np.ndarray    # (B,)
-    switch_times: np.ndarray    # (B, M − 1)
-    U: np.ndarray = None        # (M, B, n_u) input each planned mode applies to each sample
-    plan: "ReplayPlan" = None
+    failure: np.ndarray               # (B,) object: label or None
+    failure_time: np.ndarray          # (B,)
+    failure_mode: np.ndarray          # (B,) planned-mode index at the failure, −1 if none
+    failure_constraint: np.ndarray    # (B,) object: constraint name or None
+    failure_value: np.ndarray         # (B,) its value at the failure instant
+    switch_times: np.ndarray          # (B, M − 1)
 
-    def fail(self, samples, labels, times) -> None:
+    @classmethod
+    def empty(cls, B: int, M: int) -> dict:
+        return dict(failure=np.full(B, None, dtype=object), failure_time=np.full(B, np.nan),
+                    failure_mode=np.full(B, -1), failure_constraint=np.full(B, None, dtype=object),
+                    failure_value=np.full(B, np.nan), switch_times=np.full((B, M - 1), np.nan))
+
+    def fail(self, samples, labels, times, modes, constraints=None, values=np.nan) -> None:
         """Record a failure for those of ``samples`` that have not failed yet."""
         samples = np.asarray(samples, dtype=int)
         new = self.failure[samples] == None  # noqa: E711 (element-wise on an object array)
-        labels = np.broadcast_to(np.asarray(labels, dtype=object), samples.shape)
-        times = np.broadcast_to(times, samples.shape)
+        shape = samples.shape
+        labels = np.broadcast_to(np.asarray(labels, dtype=object), shape)
+        names = np.broadcast_to(np.asarray(constraints, dtype=object), shape)
         self.failure[samples[new]] = labels[new]
-        self.failure_time[samples[new]] = times[new]
+        self.failure_time[samples[new]] = np.broadcast_to(times, shape)[new]
+        self.failure_mode[samples[new]] = np.broadcast_to(modes, shape)[new]
+        self.failure_constraint[samples[new]] = names[new]
+        self.failure_value[samples[new]] = np.broadcast_to(values, shape)[new]
 
     @property
     def alive(self) -> np.ndarray:
         return self.failure == None  # noqa: E711
 
 
+@dataclass
+class _ReplayState(_Outcome):
+    """Mutable per-sample state of a plan-grid replay in progress (internal)."""
+
+    x: np.ndarray = None        # (B, n_x)
+    mode: np.ndarray = None     # (B,) index into the planned sequence
+    p: np.ndarray = None        # (B, n_p)
+    armed: np.ndarray = None    # (B,) the current mode's guard has been > 0 since entry
+    U: np.ndarray = None        # (M, B, n_u) input each planned mode applies to each sample
+    plan: "ReplayPlan" = None
+
+
+def _entry_input(ops: Sequence[_ModeOps], plan: "ReplayPlan", i: int, x, p, t) -> np.ndarray:
+    """The input of planned mode i for samples entering it at t (n,) in state x.
+
+    Open loop: the interval's feed-forward.  Closed loop: the law sampled as the plan does, at
+    the sub-step start t_s with the state carried back to t_s along the mode's field (a late
+    switch gets the input eq. 13 assumes).
+    """
+    t = np.broadcast_to(np.asarray(t, dtype=float), (len(x),))
+    if not plan.closed_loop:
+        return plan.applied_inputs(i, t, x)
+    T, h = plan.mode_starts[i], plan.dts[i] / plan.substeps
+    last = T + h * (plan.intervals[i] * plan.substeps - 1)
+    t_s = np.clip(T + h * np.floor((t - T) / h + 1e-9), T, last)
+    k = np.clip(((t_s - T) / plan.dts[i] + 1e-9).astype(int), 0, plan.intervals[i] - 1)
+    f = ops[i].field(x, plan.inputs[i][k], p, t)
+    return plan.applied_inputs(i, t_s, x - f * (t - t_s)[:, None])
+
+
+def _armed(op: _ModeOps, x, u, p, t) -> np.ndarray:
+    """Whether the mode's watched guard is > 0 at (x, u, p, t) (the last mode has none)."""
+    if op.transition is None:
+        return np.zeros(len(x), dtype=bool)
+    return op.guard(x, u, p, t) > 0
+
+
 def _switch(ops: Sequence[_ModeOps], st: _ReplayState, samples, i: int, x_minus, t):
     """Switch ``samples`` from planned mode i to i+1 at time(s) t: x⁺ = T(x⁻, u⁻, p, t).
 
-    Closed loop, the new mode's input is sampled at once from x⁺.
+    Closed loop, the new mode's input is sampled at once from x⁺; the new guard is armed if
+    it is > 0 at x⁺.
     """
     if not samples.size:
         return
@@ -366,18 +443,9 @@ def _switch(ops: Sequence[_ModeOps], st: _ReplayState, samples, i: int, x_minus,
     st.mode[samples] = i + 1
     st.switch_times[samples, i] = t
     if st.plan.closed_loop:
-        # sample the law as the plan does: at the sub-step start t_s, with the state carried
-        # back to t_s along the new mode's field (a late switch gets the input eq. 13 assumes)
-        plan = st.plan
-        T, h = plan.mode_starts[i + 1], plan.dts[i + 1] / plan.substeps
-        t = np.broadcast_to(np.asarray(t, dtype=float), samples.shape)
-        last = T + h * (plan.intervals[i + 1] * plan.substeps - 1)
-        t_s = np.clip(T + h * np.floor((t - T) / h + 1e-9), T, last)
-        k = np.clip(((t_s - T) / plan.dts[i + 1] + 1e-9).astype(int), 0,
-                    plan.intervals[i + 1] - 1)
-        x = st.x[samples]
-        f = ops[i + 1]._field(x, plan.inputs[i + 1][k], st.p[samples], t)
-        st.U[i + 1, samples] = plan.applied_inputs(i + 1, t_s, x - f * (t - t_s)[:, None])
+        st.U[i + 1, samples] = _entry_input(ops, st.plan, i + 1, st.x[samples], st.p[samples], t)
+    st.armed[samples] = _armed(ops[i + 1], st.x[samples], st.U[i + 1, samples], st.p[samples],
+                               np.broadcast_to(t, samples.shape))
 
 
 def _check_instant(ops, st: _ReplayState, idx, t) -> None:
@@ -389,7 +457,10 @@ def _check_instant(ops, st: _ReplayState, idx, t) -> None:
         s = idx[pos]
         bad = op.checks(st.x[s], st.U[i, s], st.p[s], t[pos]) < 0
         hit = np.nonzero(bad.any(axis=1))[0]
-        st.fail(s[hit], op.check_labels[np.argmax(bad[hit], axis=1)], t[pos][hit])
+        col = np.argmax(bad[hit], axis=1)
+        values = op.checks(st.x[s[hit]], st.U[i, s[hit]], st.p[s[hit]], t[pos][hit])
+        st.fail(s[hit], op.check_labels[col], t[pos][hit], i, op.check_names[col],
+                values[np.arange(hit.size), col])
 
 
 def _check_segment(op: _ModeOps, st: _ReplayState, u, s, x0, t0, H, theta_end, x_end):
@@ -418,16 +489,19 @@ def _check_segment(op: _ModeOps, st: _ReplayState, u, s, x0, t0, H, theta_end, x
                           c_end[rows, cols], lambda f: f < 0, ROOT_TOLERANCE / H[rows])
     times = np.full(c_end.shape, np.inf)
     times[rows, cols] = t0[rows] + hi * H[rows]
+    values = np.full(c_end.shape, np.nan)
+    values[rows, cols] = phi(np.arange(rows.size), hi)
     hit = np.unique(rows)
     first = np.argmax(times[hit] <= times[hit].min(axis=1, keepdims=True) + TIE_TOLERANCE, axis=1)
-    st.fail(s[hit], op.check_labels[first], times[hit, first])
+    st.fail(s[hit], op.check_labels[first], times[hit, first], st.mode[s[hit]],
+            op.check_names[first], values[hit, first])
 
 
 def _advance(ops, st: _ReplayState, idx, t0, H) -> None:
     """Advance samples idx from times t0 (n,) by H (n,) in their actual modes.
 
-    At t0: switch samples whose watched guard is already ≤ 0 (in sequence, so simultaneous
-    contacts chain), then check constraints.  Over the step: RK4 per mode group; a guard
+    At t0: switch samples whose watched guard is armed and already ≤ 0 (an input jump put it
+    there; in sequence, so simultaneous contacts chain), then check constraints.  Over the step: RK4 per mode group; a guard
     crossing from above is located, the constraints are checked up to just before it, the
     reset applied, and the rest of the step advanced recursively in the new mode.
     """
@@ -435,7 +509,8 @@ def _advance(ops, st: _ReplayState, idx, t0, H) -> None:
         pos = np.nonzero(st.mode[idx] == i)[0]
         if pos.size:
             s = idx[pos]
-            now = np.nonzero(op.guard(st.x[s], st.U[i, s], st.p[s], t0[pos]) <= 0)[0]
+            g = op.guard(st.x[s], st.U[i, s], st.p[s], t0[pos])
+            now = np.nonzero((g <= 0) & st.armed[s])[0]
             _switch(ops, st, s[now], i, st.x[s[now]], t0[pos][now])
     _check_instant(ops, st, idx, t0)
     rest = []
@@ -450,7 +525,8 @@ def _advance(ops, st: _ReplayState, idx, t0, H) -> None:
         cross = np.zeros(0, dtype=int)
         if op.transition is not None:
             g_end = op.guard(x_end, u, p, ts + Hs)
-            cross = np.nonzero(g_end <= 0)[0]
+            cross = np.nonzero((g_end <= 0) & st.armed[s])[0]
+            st.armed[s] |= g_end > 0
         if cross.size:
             g_start = op.guard(x_start[cross], u[cross], p[cross], ts[cross])
 
@@ -513,6 +589,10 @@ class Replay:
     final_mode: np.ndarray
     final_x: np.ndarray
     modes: tuple[ModeRecord, ...] = field(default=())
+    failure_mode: Optional[np.ndarray] = None         # (B,) planned-mode index, −1 if none
+    failure_constraint: Optional[np.ndarray] = None   # (B,) object: constraint name or None
+    failure_value: Optional[np.ndarray] = None        # (B,) its value at the failure instant
+    options: IntegratorOptions = IntegratorOptions("plan")
 
     @property
     def failed(self) -> np.ndarray:
@@ -524,15 +604,20 @@ class Replay:
 
 
 def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = True,
-           progress: Optional[Callable[[float], None]] = None, x0_samples=None) -> Replay:
+           progress: Optional[Callable[[float], None]] = None, x0_samples=None,
+           options: Optional[IntegratorOptions] = None, follow=None) -> Replay:
     """Replay of ``plan`` under each parameter vector of ``p_samples`` (B, n_p).
 
     Follows PROBLEMS.md "Open-loop replay" and "Failure classification" (see the module
-    docstring), vectorised over the samples.  A closed-loop plan applies its tracking law
-    u = u_ff + K (x_ref − x) at every step start (and right after a switch) to each sample.
-    ``x0_samples`` (B, n_x) perturbs the initial state too.  ``progress`` is called with the
-    completed fraction of the time steps.
+    docstring), vectorised over the samples.  ``options`` chooses the integrator; without it
+    the plan-grid replay of earlier versions (``IntegratorOptions("plan")``), kept as the
+    default of this function so that existing callers see the same numbers; Monte Carlo and
+    the predictions' truth use the accurate one.  ``x0_samples`` (B, n_x) perturbs the
+    initial state too.  ``progress`` is called with the completed fraction.  ``follow`` (B,)
+    bool: which failed samples the accurate replay integrates on to the horizon end (default:
+    all of them when ``record``, none otherwise); the plan-grid replay integrates everyone.
     """
+    options = IntegratorOptions("plan") if options is None else options
     P = np.atleast_2d(np.asarray(p_samples, dtype=float))
     if P.ndim != 2 or P.shape[1] != model.n_p:
         raise ValueError(f"p_samples must be (samples, {model.n_p}), got {P.shape}")
@@ -545,37 +630,65 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
     B, M = len(P), plan.n_modes
     X0 = np.tile(plan.x0, (B, 1)) if x0_samples is None else \
         np.array(np.broadcast_to(np.asarray(x0_samples, dtype=float), (B, model.n_x)))
-    st = _ReplayState(X0, np.zeros(B, dtype=int), P,
-                      np.full(B, None, dtype=object), np.full(B, np.nan),
-                      np.full((B, M - 1), np.nan), np.zeros((M, B, model.n_u)), plan)
+    grid = plan.grid
+    hist = _History.empty(len(grid), B, model.n_x) if record else None
+    with np.errstate(all="ignore"):
+        if options.integrator == "plan":
+            st = _replay_on_grid(ops, plan, P, X0, hist, progress)
+        else:
+            follow = np.full(B, record) if follow is None else np.asarray(follow, dtype=bool)
+            st = _replay_accurate(ops, plan, P, X0, options, hist, progress, follow)
+        late = np.nonzero(st.mode != M - 1)[0]
+        st.fail(late, plan.missed_contact_failure, grid[-1], st.mode[late])
+        records = tuple(_record(ops[i], plan, i, grid, hist.x, hist.mode, P)
+                        for i in range(M)) if record else ()
+    return Replay(plan, P, st.failure, st.failure_time, st.switch_times, st.mode, st.x, records,
+                  st.failure_mode, st.failure_constraint, st.failure_value, options)
+
+
+@dataclass(frozen=True, eq=False)
+class _History:
+    """States (points, B, n_x) and actual modes (points, B) at the plan's grid points."""
+
+    x: np.ndarray
+    mode: np.ndarray
+
+    @classmethod
+    def empty(cls, points: int, B: int, n_x: int) -> "_History":
+        return cls(np.full((points, B, n_x), np.nan), np.full((points, B), -1, dtype=int))
+
+
+def _replay_on_grid(ops, plan: ReplayPlan, P, X0, hist: Optional[_History], progress
+                    ) -> _ReplayState:
+    """The plan-grid replay: RK4 over the plan's sub-step grid (module docstring)."""
+    B, M = len(P), plan.n_modes
+    st = _ReplayState(**_Outcome.empty(B, M), x=X0, mode=np.zeros(B, dtype=int), p=P,
+                      U=np.zeros((M, B, ops[0].model.n_u)), plan=plan)
     grid = plan.grid
     steps = len(grid) - 1
-    hist_x = np.empty((steps + 1, B, model.n_x)) if record else None
-    hist_mode = np.empty((steps + 1, B), dtype=int) if record else None
     everyone = np.arange(B)
-    with np.errstate(all="ignore"):
-        if record:
-            hist_x[0], hist_mode[0] = st.x, st.mode
-        for j in range(steps):
-            if plan.closed_loop:
-                # sample every mode's law on the grid; past a mode's planned end its last
-                # applied input is held (PROBLEMS.md "Open-loop replay", per sample)
-                ends = plan.mode_starts[1:]
-                for i in range(M):
-                    if i == M - 1 or grid[j] < ends[i] - 1e-12:
-                        st.U[i] = plan.applied_inputs(i, grid[j], st.x)
-            else:
-                st.U[:] = plan.inputs_at(0.5 * (grid[j] + grid[j + 1]))[:, None, :]
-            _advance(ops, st, everyone, np.full(B, grid[j]), np.full(B, grid[j + 1] - grid[j]))
-            st.fail(np.nonzero(~np.isfinite(st.x).all(axis=1))[0], NUMERICAL_FAILURE, grid[j + 1])
-            if record:
-                hist_x[j + 1], hist_mode[j + 1] = st.x, st.mode
-            if progress is not None:
-                progress((j + 1) / steps)
-        st.fail(np.nonzero(st.mode != M - 1)[0], plan.missed_contact_failure, grid[-1])
-        records = tuple(_record(ops[i], plan, i, grid, hist_x, hist_mode, P)
-                        for i in range(M)) if record else ()
-    return Replay(plan, P, st.failure, st.failure_time, st.switch_times, st.mode, st.x, records)
+    st.U[0] = _entry_input(ops, plan, 0, st.x, P, grid[0])
+    st.armed = _armed(ops[0], st.x, st.U[0], P, np.full(B, grid[0]))
+    if hist is not None:
+        hist.x[0], hist.mode[0] = st.x, st.mode
+    for j in range(steps):
+        if plan.closed_loop:
+            # sample every mode's law on the grid; past a mode's planned end its last
+            # applied input is held (PROBLEMS.md "Open-loop replay", per sample)
+            ends = plan.mode_starts[1:]
+            for i in range(M):
+                if i == M - 1 or grid[j] < ends[i] - 1e-12:
+                    st.U[i] = plan.applied_inputs(i, grid[j], st.x)
+        else:
+            st.U[:] = plan.inputs_at(0.5 * (grid[j] + grid[j + 1]))[:, None, :]
+        _advance(ops, st, everyone, np.full(B, grid[j]), np.full(B, grid[j + 1] - grid[j]))
+        bad = np.nonzero(~np.isfinite(st.x).all(axis=1))[0]
+        st.fail(bad, NUMERICAL_FAILURE, grid[j + 1], st.mode[bad])
+        if hist is not None:
+            hist.x[j + 1], hist.mode[j + 1] = st.x, st.mode
+        if progress is not None:
+            progress((j + 1) / steps)
+    return st
 
 
 def _record(op: _ModeOps, plan: ReplayPlan, i: int, grid, hist_x, hist_mode, P) -> ModeRecord:
@@ -597,147 +710,274 @@ def _record(op: _ModeOps, plan: ReplayPlan, i: int, grid, hist_x, hist_mode, P) 
                       np.moveaxis(hist_mode[index], 2, 0) == i)
 
 
+
 # ---------------------------------------------------------------------------------------
-# summaries
+# the accurate replay: error-controlled DOPRI5, constraints monitored between steps
 
-def failure_counts(rep: Replay) -> dict[str, int]:
-    """{label: count}: every checked label (zeros included), then missed-contact and
-    ``numerical`` failures if any occurred."""
-    labels = list(dict.fromkeys(label for _, _, label in rep.plan.checks))
-    counts = {label: int(np.sum(rep.failure == label)) for label in labels}
-    for label in (rep.plan.missed_contact_failure, NUMERICAL_FAILURE):
-        n = int(np.sum(rep.failure == label))
-        if n and label not in counts:
-            counts[label] = n
-    return counts
+@dataclass
+class _FlowState(_Outcome):
+    """Mutable per-sample state of an accurate replay in progress (internal)."""
+
+    x: np.ndarray = None          # (B, n_x)
+    t: np.ndarray = None          # (B,)
+    mode: np.ndarray = None       # (B,) index into the planned sequence
+    p: np.ndarray = None          # (B, n_p)
+    u: np.ndarray = None          # (B, n_u) input of the current mode over the current piece
+    h: np.ndarray = None          # (B,) proposed step length
+    k_first: np.ndarray = None    # (B, n_x) field at (x, t) with u (FSAL), where valid
+    k_valid: np.ndarray = None    # (B,)
+    armed: np.ndarray = None      # (B,)
+    piece_end: np.ndarray = None  # (B,) next input breakpoint of the current mode
+    running: np.ndarray = None    # (B,)
+    steps: np.ndarray = None      # (B,) attempted steps
+    next_out: np.ndarray = None   # (B,) next grid point to record
 
 
-def plan_constraints(result: dict) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
-    """{mode: {constraint: (value, radius)}} from a Result JSON's ``constraints`` list, each
-    array over the mode's sub-step points, interval-major (N·(substeps+1) entries)."""
-    out: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
-    for entry in result.get("constraints", []):
-        out.setdefault(entry["mode"], {}).setdefault(
-            entry["name"], (np.asarray(entry["value"], dtype=float),
-                            np.asarray(entry["radius"], dtype=float)))
+def _enter(ops, plan: ReplayPlan, st: _FlowState, s, i: int) -> None:
+    """Samples s (at st.x, st.t) enter planned mode i: input, breakpoint, guard arming."""
+    x, p, t = st.x[s], st.p[s], st.t[s]
+    st.mode[s] = i
+    st.u[s] = _entry_input(ops, plan, i, x, p, t)
+    st.piece_end[s] = plan.next_break(i, t)
+    st.armed[s] = _armed(ops[i], x, st.u[s], p, t)
+    st.k_valid[s] = False
+
+
+def _new_piece(ops, plan: ReplayPlan, st: _FlowState, s, i: int) -> None:
+    """Samples s of mode i at an input breakpoint: the next piece's input (closed loop: the law
+    at this sub-step point, unless past the mode's planned end, where it is held)."""
+    t = st.t[s]
+    if plan.closed_loop:
+        sampled = np.nonzero((t < plan.mode_starts[i + 1] - 1e-12) | (i == plan.n_modes - 1))[0]
+        st.u[s[sampled]] = plan.applied_inputs(i, t[sampled], st.x[s[sampled]])
+    else:
+        st.u[s] = plan.applied_inputs(i, t, st.x[s])
+    st.piece_end[s] = plan.next_break(i, t)
+    st.k_valid[s] = False
+
+
+def _replay_accurate(ops, plan: ReplayPlan, P, X0, options: IntegratorOptions,
+                     hist: Optional[_History], progress, follow) -> _FlowState:
+    """The accurate replay (module docstring): one DOPRI5 attempt per running sample per pass."""
+    B, M, n_x = len(P), plan.n_modes, X0.shape[1]
+    t0, t_end = plan.mode_starts[0], plan.mode_starts[-1]
+    span = max(t_end - t0, 1e-300)
+    st = _FlowState(**_Outcome.empty(B, M), x=X0.copy(), t=np.full(B, t0),
+                    mode=np.zeros(B, dtype=int), p=P, u=np.zeros((B, ops[0].model.n_u)),
+                    h=np.full(B, min(1e-3, span) * 1e-2), k_first=np.zeros((B, n_x)),
+                    k_valid=np.zeros(B, dtype=bool), armed=np.zeros(B, dtype=bool),
+                    piece_end=np.zeros(B), running=np.ones(B, dtype=bool),
+                    steps=np.zeros(B, dtype=int), next_out=np.ones(B, dtype=int))
+    everyone = np.arange(B)
+    _enter(ops, plan, st, everyone, 0)
+    if hist is not None:
+        hist.x[0], hist.mode[0] = st.x, 0
+    while True:
+        idx = np.nonzero(st.running)[0]
+        if not idx.size:
+            break
+        h = np.minimum(st.h[idx], st.piece_end[idx] - st.t[idx])
+        groups = [(i, np.nonzero(st.mode[idx] == i)[0]) for i in range(M)]
+        for i, pos in groups:         # grouped before any sample switches in this pass
+            if pos.size:
+                _attempt(ops, plan, st, i, idx[pos], h[pos], options, hist, follow)
+        if progress is not None:
+            progress(float(np.mean(np.where(st.running, (st.t - t0) / span, 1.0))))
+    return st
+
+
+def _attempt(ops, plan, st: _FlowState, i: int, s, h, options, hist, follow) -> None:
+    """One DOPRI5 attempt for samples s of mode i; accepted steps are monitored and applied."""
+    op, x, u, p, t = ops[i], st.x[s], st.u[s], st.p[s], st.t[s]
+    field = lambda xs, ts: op.field(xs, u, p, ts)  # noqa: E731
+    k0 = np.where(st.k_valid[s][:, None], st.k_first[s], 0.0)
+    fresh = np.nonzero(~st.k_valid[s])[0]
+    if fresh.size:
+        k0[fresh] = op.field(x[fresh], u[fresh], p[fresh], t[fresh])
+    x_new, error, K = dopri5.step(field, x, t, h, k0)
+    norm = dopri5.error_norm(error, x, x_new, options.rtol, options.atol)
+    tiny = h <= 1e-14 * np.maximum(1.0, np.abs(t))
+    ok = (norm <= 1.0) | tiny
+    clipped = h < st.h[s]
+    proposal = h * dopri5.step_factor(norm, ok)
+    st.h[s] = np.where(ok & clipped, np.maximum(st.h[s], proposal), proposal)
+    st.k_first[s], st.k_valid[s] = k0, True
+    st.steps[s] += 1
+    done = np.nonzero(ok)[0]
+    if done.size:
+        _complete(ops, plan, st, i, s[done], x[done], x_new[done], K[done], h[done], hist,
+                  options.monitor_points)
+    over = s[(st.steps[s] >= options.max_steps) | ~np.isfinite(st.h[s]) | tiny & ~np.isfinite(norm)]
+    st.fail(over, NUMERICAL_FAILURE, st.t[over], st.mode[over])
+    st.running[over] = False
+    stopped = s[~st.alive[s] & ~follow[s]]
+    st.running[stopped] = False
+
+
+def _complete(ops, plan: ReplayPlan, st: _FlowState, i: int, s, x0, x1, K, h, hist,
+              monitor_points: int) -> None:
+    """Samples s of mode i took an accepted step (x0 → x1 over h): monitor it, then apply it
+    (up to the guard's event, where the reset is applied), record grid points, move on."""
+    op, u, p, t0 = ops[i], st.u[s], st.p[s], st.t[s]
+    n, thetas = len(s), np.linspace(0.0, 1.0, monitor_points + 1)
+    Q = dopri5.dense_coefficients(K, h)
+    X = dopri5.dense_state(x0, Q, np.broadcast_to(thetas, (n, thetas.size)))
+    X[:, 0], X[:, -1] = x0, x1
+    T = t0[:, None] + thetas[None] * h[:, None]
+    tol = ROOT_TOLERANCE / np.maximum(h, 1e-300)
+
+    def state_at(rows, theta):
+        return dopri5.dense_state(x0[rows], Q[rows], theta)
+
+    theta_end, event = np.ones(n), np.zeros(n, dtype=bool)
+    if op.transition is not None:
+        g = op.guard(X, u[:, None], p[:, None], T)
+        positive = g > 0
+        start = np.where(st.armed[s], 0, np.where(positive.any(axis=1),
+                                                  np.argmax(positive, axis=1), thetas.size))
+
+        def guard_at(rows, theta):
+            return op.guard(state_at(rows, theta), u[rows], p[rows], t0[rows] + theta * h[rows])
+
+        theta_g = _first_crossing(g, thetas, start, lambda v: v <= 0, guard_at, tol)
+        event = np.isfinite(theta_g)
+        theta_end = np.where(event, theta_g, 1.0)
+        st.armed[s] |= positive.any(axis=1)
+    live = np.nonzero(st.alive[s])[0]
+    if op.check_index.size and live.size:
+        _monitor_checks(op, st, i, s, live, X, T, thetas, state_at, theta_end, h, tol)
+    if hist is not None:
+        _record_points(st, hist, i, s, x0, Q, t0, h, t0 + theta_end * h, plan.grid)
+    _apply_step(ops, plan, st, i, s, x1, K, h, state_at, theta_end, event)
+
+
+def _apply_step(ops, plan, st: _FlowState, i: int, s, x1, K, h, state_at, theta_end, event):
+    """Move samples s to the end of their accepted step (or its guard event)."""
+    op, u, p, t0 = ops[i], st.u[s], st.p[s], st.t[s]
+    ev = np.nonzero(event)[0]
+    x_end = x1.copy()
+    if ev.size:
+        x_end[ev] = state_at(ev, theta_end[ev])
+    t_end = t0 + theta_end * h
+    at_break = ~event & (t0 + h >= st.piece_end[s] - 1e-12 * np.maximum(1.0, np.abs(t0)))
+    t_end[at_break] = st.piece_end[s[at_break]]
+    st.x[s], st.t[s] = x_end, t_end
+    st.k_first[s], st.k_valid[s] = K[:, 6], ~event
+    if ev.size:
+        r = s[ev]
+        st.x[r] = op.reset(x_end[ev], u[ev], p[ev], t_end[ev])
+        st.switch_times[r, i] = t_end[ev]
+        _enter(ops, plan, st, r, i + 1)
+    br = s[at_break]
+    if br.size:
+        _new_piece(ops, plan, st, br, i)
+    bad = s[~np.isfinite(st.x[s]).all(axis=1)]
+    st.fail(bad, NUMERICAL_FAILURE, st.t[bad], st.mode[bad])
+    st.running[bad] = False
+    st.running[s[st.t[s] >= plan.mode_starts[-1]]] = False
+
+
+def _monitor_checks(op, st: _FlowState, i: int, s, live, X, T, thetas, state_at, theta_end,
+                    h, tol) -> None:
+    """First crossing of any checked constraint over [0, θ_end] of the step, for live rows."""
+    u, p, t0 = st.u[s], st.p[s], st.t[s]
+    C = op.checks(X[live], u[live][:, None], p[live][:, None], T[live])     # (L, m, n_c)
+    L, n_c = len(live), C.shape[-1]
+    values = np.swapaxes(C, 1, 2).reshape(L * n_c, -1)
+    row_s, row_c = np.repeat(live, n_c), np.tile(np.arange(n_c), L)
+
+    def check_at(rows, theta):
+        r = row_s[rows]
+        c = op.checks(state_at(r, theta), u[r], p[r], t0[r] + theta * h[r])
+        return c[np.arange(len(rows)), row_c[rows]]
+
+    theta = _first_crossing(values, thetas, np.zeros(L * n_c, dtype=int), lambda v: v < 0,
+                            check_at, tol[row_s]).reshape(L, n_c)
+    theta[theta > theta_end[live][:, None]] = np.inf
+    hit = np.nonzero(np.isfinite(theta).any(axis=1))[0]
+    if not hit.size:
+        return
+    times = t0[live][:, None] + theta * h[live][:, None]
+    first = np.argmax(times[hit] <= times[hit].min(axis=1, keepdims=True) + TIE_TOLERANCE, axis=1)
+    value = check_at(hit * n_c + first, theta[hit, first])
+    st.fail(s[live[hit]], op.check_labels[first], times[hit, first], i, op.check_names[first],
+            value)
+
+
+def _record_points(st: _FlowState, hist: _History, i: int, s, x0, Q, t0, h, t_stop, grid):
+    """Dense-output states at the plan's grid points in (t0, t_stop] of samples s (mode i)."""
+    rows = np.arange(len(s))
+    last = len(grid) - 1
+    while rows.size:
+        j = st.next_out[s[rows]]
+        rows = rows[(j <= last) & (grid[np.minimum(j, last)] <= t_stop[rows] + 1e-12)]
+        if not rows.size:
+            return
+        j = st.next_out[s[rows]]
+        theta = np.clip((grid[j] - t0[rows]) / h[rows], 0.0, 1.0)
+        hist.x[j, s[rows]] = dopri5.dense_state(x0[rows], Q[rows], theta)
+        hist.mode[j, s[rows]] = i
+        st.next_out[s[rows]] += 1
+
+
+def _first_crossing(values, thetas, start, crossed: Callable, evaluate: Callable, tol
+                    ) -> np.ndarray:
+    """First θ ≥ θ_start in [0, 1] at which a function crosses (``crossed``), per row; inf if none.
+
+    ``values`` (r, m) are the function at the monitor points ``thetas`` (m,); ``evaluate(rows,
+    θ)`` evaluates it on the dense output.  A sampled crossing is bracketed and located; else
+    each near-zero local minimum of the samples is refined (golden section) and, if it crosses,
+    its crossing located (module docstring).
+    """
+    r, m = values.shape
+    q = np.arange(m)
+    eligible = q[None] >= start[:, None]
+    hit = crossed(values) & eligible
+    has = hit.any(axis=1)
+    first = np.argmax(hit, axis=1)
+    out = np.full(r, np.inf)
+    now = np.nonzero(has & (first == start))[0]
+    out[now] = thetas[first[now]]
+    inner = np.nonzero(has & (first > start))[0]
+    if inner.size:
+        k = first[inner]
+        _, out[inner] = _bracket_root(lambda sel, th: evaluate(inner[sel], th), thetas[k - 1],
+                                      thetas[k], values[inner, k - 1], values[inner, k], crossed,
+                                      tol[inner])
+    inf = np.full((r, 1), np.inf)
+    left = np.where(q[None] > start[:, None], np.hstack([inf, values[:, :-1]]), np.inf)
+    right = np.hstack([values[:, 1:], inf])
+    spread = np.maximum(np.where(np.isfinite(left), np.abs(left - values), 0.0),
+                        np.where(np.isfinite(right), np.abs(right - values), 0.0))
+    candidate = (~has[:, None] & eligible & (values <= left) & (values <= right)
+                 & (values - spread <= 0))
+    rows, k = np.nonzero(candidate)
+    if rows.size:
+        a, b = thetas[np.maximum(k - 1, start[rows])], thetas[np.minimum(k + 1, m - 1)]
+        theta_min, f_min = _golden_min(lambda sel, th: evaluate(rows[sel], th), a, b)
+        dip = np.nonzero(crossed(f_min))[0]
+        if dip.size:
+            d = rows[dip]
+            f_a = evaluate(d, a[dip])
+            _, th = _bracket_root(lambda sel, th: evaluate(d[sel], th), a[dip], theta_min[dip],
+                                  f_a, f_min[dip], crossed, tol[d])
+            np.minimum.at(out, d, th)
     return out
 
 
-def coverage(rep: Replay, planned: dict, away_intervals: float = 2.0,
-             atol: float = 1e-9) -> Optional[float]:
-    """Fraction of replayed constraint values within the planned tube value ± radius.
-
-    ``planned`` is :func:`plan_constraints` of the result.  Counted: every checked constraint
-    present in both, at every sub-step point of its mode that lies more than
-    ``away_intervals`` intervals (δt of that mode) from every planned switch, for every sample
-    that is actually in that mode there.  None when no point qualifies.  A mode that occurs
-    more than once in the sequence is compared on its first occurrence only.
-    """
-    switches = rep.plan.mode_starts[1:-1]
-    inside = total = 0
-    for i, rec in enumerate(rep.modes):
-        if rec.name in rep.plan.modes[:i]:
-            continue
-        far = np.ones(rec.t.shape, dtype=bool)
-        if switches.size:
-            far = np.abs(rec.t[..., None] - switches).min(axis=-1) > away_intervals * rec.dt
-        mask = rec.in_mode & far
-        for j, name in enumerate(rec.constraint_names):
-            if name not in planned.get(rec.name, {}):
-                continue
-            value, radius = planned[rec.name][name]
-            if value.size != rec.t.size or radius.size != rec.t.size:
-                raise ValueError(f"planned {rec.name}.{name} has {value.size} points; the plan "
-                                 f"has {rec.t.size} sub-step points in that mode")
-            ok = np.abs(rec.constraints[..., j] - value.reshape(rec.t.shape)) \
-                <= radius.reshape(rec.t.shape) + atol
-            inside += int(np.sum(ok & mask))
-            total += int(np.sum(mask))
-    return inside / total if total else None
-
-
-def _json_array(a: np.ndarray) -> list:
-    """A float array as nested lists with non-finite entries as null."""
-    a = np.asarray(a, dtype=float)
-    out = a.astype(object)
-    out[~np.isfinite(a)] = None
-    return out.tolist()
-
-
-def _json_float(v) -> Optional[float]:
-    return float(v) if np.isfinite(v) else None
-
-
-class _ProgressBar:
-    """A carriage-return progress line on stderr (start and end lines only when not a TTY)."""
-
-    def __init__(self, stream, every: float = 0.05):
-        self.stream, self.every, self.shown = stream, every, -1.0
-        self.tty = hasattr(stream, "isatty") and stream.isatty()
-
-    def __call__(self, fraction: float) -> None:
-        if self.tty and (fraction - self.shown >= self.every or fraction >= 1.0):
-            self.shown = fraction
-            bar = "#" * int(round(30 * fraction))
-            self.stream.write(f"\r  [{bar:<30}] {100 * fraction:5.1f} %")
-            if fraction >= 1.0:
-                self.stream.write("\n")
-            self.stream.flush()
-
-
-def monte_carlo(problem, result_json: dict, samples: int = 100, sampling: str = "ellipsoid",
-                seed: Optional[int] = 0, progress: bool = True, max_traces: int = 100) -> dict:
-    """Replay a solve result under sampled parameters: the Monte Carlo JSON of METHOD.md.
-
-    ``problem`` is a Problem (or a name or path for :func:`load_problem`).  Beyond the
-    contract's keys it holds ``trial_modes`` (per planned mode: name, sub-step point times,
-    checked constraint names) and ``trials``: for the first ``max_traces`` samples, p, failure,
-    failure time, switch times, final mode and per planned mode the replayed x, checked
-    constraint values and the ``in_mode`` mask at those points (flattened interval-major).
-    """
-    problem = load_problem(problem)
-    model = problem.compiled_model()
-    plan = ReplayPlan.from_result(result_json, problem)
-    P = sample_parameters(problem.p_nominal, problem.delta_max, samples, sampling, seed)
-    X0 = None
-    if problem.x0_delta is not None:
-        # an independent draw from the initial-state set (its own stream, so that the
-        # parameter samples stay the same with and without x₀ uncertainty)
-        X0 = sample_parameters(problem.x0, problem.x0_delta, samples, sampling,
-                               None if seed is None else seed + X0_SEED_OFFSET)
-    log = sys.stderr
-    if progress:
-        log.write(f"montecarlo: replaying {problem.name} with {samples} {sampling} samples "
-                  f"(seed {seed}), {len(plan.grid) - 1} steps\n")
-    start = time.perf_counter()
-    rep = replay(model, plan, P, record=True, progress=_ProgressBar(log) if progress else None,
-                 x0_samples=X0)
-    elapsed = time.perf_counter() - start
-    failed = int(np.sum(rep.failed))
-    if progress:
-        log.write(f"montecarlo: {failed}/{samples} failed, replay {elapsed:.3f} s\n")
-    traces = range(min(max_traces, rep.samples))
-    return {
-        "problem": result_json.get("problem", problem.name),
-        "robust": result_json.get("robust"),
-        "samples": int(samples), "sampling": sampling, "seed": seed,
-        "parameters": {"names": list(model.parameter_names),
-                       "nominal": problem.p_nominal.tolist(),
-                       "delta_max": problem.delta_max.tolist()},
-        "failures": failure_counts(rep), "failed": failed, "failure_rate": failed / samples,
-        "coverage": coverage(rep, plan_constraints(result_json)),
-        "time_s": elapsed,
-        "trial_modes": [{"name": rec.name, "t": rec.t.reshape(-1).tolist(),
-                         "constraints": list(rec.constraint_names)} for rec in rep.modes],
-        "trials": [{
-            "p": P[b].tolist(), "failure": rep.failure[b],
-            **({"x0": X0[b].tolist()} if X0 is not None else {}),
-            "failure_time": _json_float(rep.failure_time[b]),
-            "switch_times": [_json_float(v) for v in rep.switch_times[b]],
-            "final_mode": plan.modes[int(rep.final_mode[b])],
-            "modes": [{"x": _json_array(rec.x[b].reshape(-1, rec.x.shape[-1])),
-                       "constraints": {name: _json_array(rec.constraints[b, ..., j].reshape(-1))
-                                       for j, name in enumerate(rec.constraint_names)},
-                       "in_mode": rec.in_mode[b].reshape(-1).tolist()} for rec in rep.modes],
-        } for b in traces],
-    }
+def _golden_min(f: Callable, a, b) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised golden-section search for the minimum of f(sel, θ) on [a, b] per row."""
+    ratio = (np.sqrt(5.0) - 1.0) / 2.0
+    a, b = np.array(a, dtype=float), np.array(b, dtype=float)
+    everyone = np.arange(a.size)
+    c, d = b - ratio * (b - a), a + ratio * (b - a)
+    fc, fd = f(everyone, c), f(everyone, d)
+    for _ in range(GOLDEN_ITERATIONS):
+        left = fc < fd
+        b, a = np.where(left, d, b), np.where(left, a, c)
+        new = np.where(left, b - ratio * (b - a), a + ratio * (b - a))
+        f_new = f(everyone, new)
+        c, d, fc, fd = (np.where(left, new, d), np.where(left, c, new),
+                        np.where(left, f_new, fd), np.where(left, fc, f_new))
+    best = fc < fd
+    return np.where(best, c, d), np.where(best, fc, fd)

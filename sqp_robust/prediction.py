@@ -5,14 +5,14 @@ The first-order prediction x̃(t) = x_n(t) + Π(t) Δp resets Π at the *nominal
 the ante-event trajectory past τ and the post-event trajectory back before τ (eqs. 18–19,
 each with its own sensitivity), and switches between the two branches at the predicted time
 τ + Δτ with Δτ from eq. 15 (eq. 20).  The truth comes from the event-driven replay
-(:func:`sqp_robust.montecarlo.replay`).
+(:func:`sqp_robust.hybrid_sim.replay`, accurate integrator at rtol 1e-10).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from sqp_robust.montecarlo import ReplayPlan, replay
+from sqp_robust.hybrid_sim import IntegratorOptions, ReplayPlan, replay
 from sqp_robust.problem import Problem
 from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
 from sqp_robust.sqp import initial_guess, layout_of
@@ -62,7 +62,8 @@ def sensitivity_report(problem: Problem, perturbations) -> dict:
                           p_n, -dts[j], layout.intervals[j], S, tau)
         post.append((xb[::-1], thb[::-1]))
     P = np.atleast_2d(np.asarray(perturbations, dtype=float)).reshape(-1, model.n_p)
-    truth = replay(model, ReplayPlan.from_decision(problem, layout, z), P) if len(P) else None
+    truth = replay(model, ReplayPlan.from_decision(problem, layout, z), P,
+                   options=IntegratorOptions(rtol=1e-10, atol=1e-12)) if len(P) else None
     out = []
     for b, p in enumerate(P):
         dp = p - p_n
