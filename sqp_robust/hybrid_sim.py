@@ -195,6 +195,18 @@ class ReplayPlan:
         return cls(layout.modes, layout.intervals, tuple(dts), tuple(inputs), problem.x0,
                    layout.substeps, t0, _problem_checks(problem), problem.missed_contact_failure)
 
+    def refined(self, max_step: float) -> "ReplayPlan":
+        """The same open-loop input schedule on a finer grid: every interval of mode i split
+        into ⌈δt_i/max_step⌉ pieces (inputs repeated), one RK4 step each — so that the
+        plan-grid replay of it is a fixed-step check with h ≤ max_step."""
+        if self.closed_loop:
+            raise ValueError("a refined plan needs an open-loop plan (its law is per sub-step)")
+        split = [int(np.ceil(dt / max_step - 1e-9)) for dt in self.dts]
+        return ReplayPlan(self.modes, tuple(n * r for n, r in zip(self.intervals, split)),
+                          tuple(dt / r for dt, r in zip(self.dts, split)),
+                          tuple(np.repeat(u, r, axis=0) for u, r in zip(self.inputs, split)),
+                          self.x0, 1, self.t0, self.checks, self.missed_contact_failure)
+
     @property
     def n_modes(self) -> int:
         return len(self.modes)

@@ -217,10 +217,12 @@ def _result_json(problem, layout, z):
 def test_monte_carlo_json(capsys):
     problem, layout, z, plan = _slip_plan(stance_u=np.r_[np.full(5, 30.0), np.full(10, 10.0)])
     result = _result_json(problem, layout, z)
-    mc = monte_carlo(problem, result, samples=30, seed=3, max_traces=4)
+    mc = monte_carlo(problem, result, samples=30, seed=3, max_traces=4).to_json()
     json.dumps(mc, allow_nan=False)
     assert "30 ellipsoid samples" in capsys.readouterr().err
-    assert set(mc["failures"]) == {"body_ground_contact", "foot_liftoff"}
+    # every label is always present, zero or not (issue 11)
+    assert set(mc["failures"]) == {"body_ground_contact", "foot_liftoff", "missed_touchdown",
+                                   "numerical"}
     assert sum(mc["failures"].values()) == mc["failed"] and mc["failure_rate"] == mc["failed"] / 30
     assert 0.5 < mc["coverage"] <= 1.0 and mc["time_s"] > 0
     assert len(mc["trials"]) == 4 and len(mc["trial_modes"]) == 2
