@@ -1,0 +1,168 @@
+"""The accurate replay (sqp_robust.hybrid_sim, integrator "accurate") and the Monte Carlo
+statistics and chunking of sqp_robust.montecarlo (issue 11)."""
+
+import json
+import pickle
+
+import numpy as np
+import pytest
+import sympy as sp
+from scipy.stats import binom
+
+from sqp_robust import dopri5
+from sqp_robust.hybrid_sim import IntegratorOptions, ReplayPlan, replay
+from sqp_robust.model import ExplicitDynamics, Mode, Transition, make_model
+from sqp_robust.montecarlo import (ChunkSummary, ModelRef, MonteCarloResult, certification_samples,
+                                   chunk_tasks, clopper_pearson, monte_carlo, run_chunk,
+                                   upper_bound)
+from sqp_robust.problem import load_problem
+from sqp_robust.sampling import sample_parameters
+from sqp_robust.usermodel import compile_model
+
+ACCURATE = IntegratorOptions()
+PLAN = IntegratorOptions("plan")
+
+
+# ---------------------------------------------------------------------------------------
+# a constructed violation strictly between two plan points
+
+def _coast_model():
+    """ẏ = v, v̇ = u − 9.81 p; constraint height = y ≥ 0; guard y − 1 (never reached)."""
+    y, v, u, p = sp.symbols("y v u p")
+    rhs = ExplicitDynamics(sp.Matrix([v, u - 9.81 * p]))
+    return compile_model(make_model(
+        "coast", states=[y, v], inputs=[u], parameters=[p], nominal_parameters=[1.0],
+        modes=[Mode("coast", rhs, (("height", y),)), Mode("after", rhs, (("height", y),))],
+        transitions=[Transition("coast", "after", guard=1.0 - y)]))
+
+
+def _dip_plan(y_min=-1e-6, dt=0.045):
+    """y(t) = y0 + v0 t + a t²/2 with its minimum y_min at t* = 0.2 s, between grid points."""
+    v0, a = -1.0, 4.99995
+    y0 = y_min + v0 ** 2 / (2 * a)
+    u = np.full((10, 1), a + 9.81)
+    plan = ReplayPlan(("coast",), (10,), (dt,), (u,), [y0, v0], substeps=4,
+                      checks=(("coast", "height", "ground"),))
+    t_star = -v0 / a
+    return plan, t_star, t_star - np.sqrt(max(-2 * y_min / a, 0.0))
+
+
+def test_a_dip_between_plan_points_is_missed_by_the_plan_grid_and_caught_by_the_accurate_replay():
+    model = _coast_model()
+    plan, t_star, t_cross = _dip_plan()
+    grid = plan.grid
+    k = np.searchsorted(grid, t_star)
+    assert grid[k - 1] < t_cross < t_star < grid[k]         # strictly between two plan points
+    on_grid = replay(model, plan, [[1.0]], options=PLAN)
+    assert not on_grid.failed[0]                              # the plan's own replay misses it
+    assert on_grid.modes[0].constraints[0].min() > 0
+    accurate = replay(model, plan, [[1.0]], options=ACCURATE)
+    assert accurate.failure[0] == "ground"
+    assert abs(accurate.failure_time[0] - t_cross) < 1e-9    # at its first crossing
+    assert accurate.failure_constraint[0] == "height" and accurate.failure_mode[0] == 0
+    assert abs(accurate.failure_value[0]) < 1e-9
+    # the same dip with fewer monitor points, and no dip at all (y_min > 0): no false alarm
+    few = replay(model, plan, [[1.0]], options=IntegratorOptions(monitor_points=2))
+    assert few.failure[0] == "ground" and abs(few.failure_time[0] - t_cross) < 1e-9
+    clear, _, _ = _dip_plan(y_min=1e-6)
+    assert not replay(model, clear, [[1.0]], options=ACCURATE).failed[0]
+
+
+def test_dopri5_is_fifth_order_and_its_dense_output_fourth():
+    field = lambda x, t: np.stack([x[:, 1], -x[:, 0]], axis=1)  # noqa: E731 (harmonic)
+    x0 = np.array([[1.0, 0.0]] * 2)
+    h = np.array([0.2, 0.1])
+    x1, err, K = dopri5.step(field, x0, np.zeros(2), h, field(x0, 0))
+    local = np.abs(x1[:, 0] - np.cos(h))
+    assert 40 < local[0] / local[1] < 90                     # ~2⁶: local error O(h⁶)
+    mid = dopri5.dense_state(x0, dopri5.dense_coefficients(K, h), np.full(2, 0.5))
+    dense = np.abs(mid[:, 0] - np.cos(h / 2))
+    assert 15 < dense[0] / dense[1] < 70                     # O(h⁵) local
+    assert np.all(np.abs(err).max(axis=1) > local / 100)
+
+
+# ---------------------------------------------------------------------------------------
+# statistics
+
+def test_clopper_pearson_against_known_values():
+    lo, hi = clopper_pearson(0, 10)
+    assert lo == 0.0 and abs(hi - (1 - 0.025 ** 0.1)) < 1e-12          # 0.30850
+    lo, hi = clopper_pearson(10, 10)
+    assert hi == 1.0 and abs(lo - 0.025 ** 0.1) < 1e-12
+    lo, hi = clopper_pearson(5, 10)
+    assert abs(lo - 0.187086) < 1e-6 and abs(hi - 0.812914) < 1e-6     # tables
+    lo, hi = clopper_pearson(12, 625)          # the defining binomial tail equations
+    assert lo < 12 / 625 < hi
+    assert abs(binom.sf(11, 625, lo) - 0.025) < 1e-9 and abs(binom.cdf(12, 625, hi) - 0.025) < 1e-9
+    assert certification_samples(1e-3) == 2995 and certification_samples(1e-4) == 29956
+    n = certification_samples(0.01)
+    assert upper_bound(0, n) <= 0.01 < upper_bound(0, n - 1)
+
+
+# ---------------------------------------------------------------------------------------
+# chunks, every failure kept, the JSON
+
+def _slip_nominal_result():
+    import sqp_robust as sr
+
+    return sr.solve(load_problem("slip_hopper"), "nominal").to_json()
+
+
+@pytest.fixture(scope="module")
+def slip_nominal():
+    return _slip_nominal_result()
+
+
+def _without_timings(d: dict) -> dict:
+    d = dict(d)
+    d.pop("time_s")
+    return d
+
+
+def test_monte_carlo_is_the_same_for_any_chunking_and_keeps_every_failure(slip_nominal):
+    runs = [monte_carlo("slip_hopper", slip_nominal, samples=1000, seed=1, progress=False,
+                        chunk_size=size) for size in (1000, 333)]
+    a, b = (json.dumps(_without_timings(r.to_json()), sort_keys=True) for r in runs)
+    assert a == b
+    mc = runs[1].to_json()
+    assert mc["failed"] > 900 and mc["integrator"]["integrator"] == "accurate"
+    table = mc["failure_samples"]
+    assert len(table["index"]) == mc["failed"] == sum(mc["failures"].values())
+    assert table["index"] == sorted(table["index"]) and len(set(table["index"])) == mc["failed"]
+    assert set(table["mode"]) == {"stance"} and set(table["constraint"]) == {"z", "F_z"}
+    assert len(mc["trials"]) == mc["traces"] == 100
+    assert mc["self_check"]["agree"] and mc["self_check"]["samples"] == 200 + (1000 - mc["failed"])
+    lo, hi = mc["failure_probability"]["ci95"]
+    assert lo < mc["failure_rate"] < hi
+    back = MonteCarloResult.from_json(json.loads(json.dumps(mc)))
+    assert json.dumps(back.to_json(), sort_keys=True) == json.dumps(mc, sort_keys=True)
+
+
+def test_run_chunk_is_picklable_and_merging_is_associative(slip_nominal):
+    problem = load_problem("slip_hopper")
+    model = problem.compiled_model()
+    plan = ReplayPlan.from_result(slip_nominal, problem)
+    P = sample_parameters(problem.p_nominal, problem.delta_max, 90, "box", seed=2)
+    tasks = chunk_tasks(ModelRef.of(model), plan, P, None, ACCURATE, traces=5, chunk_size=30)
+    shipped = pickle.loads(pickle.dumps(tasks))
+    assert shipped[0].model.compiled is None and shipped[1].offset == 30
+    parts = [run_chunk(t) for t in shipped]
+    left = parts[0].merge(parts[1]).merge(parts[2])
+    right = parts[0].merge(parts[1].merge(parts[2]))
+    whole = run_chunk(chunk_tasks(ModelRef.of(model), plan, P, None, ACCURATE, 5, {}, 90)[0])
+    for s in (left, right):
+        assert isinstance(s, ChunkSummary) and s.counts == whole.counts
+        np.testing.assert_array_equal(s.failures.index, whole.failures.index)
+        np.testing.assert_array_equal(s.failures.time, whole.failures.time)
+        assert len(s.traces) == 5
+
+
+def test_certify_picks_the_sample_count_and_reports_it():
+    import sqp_robust as sr
+
+    res = sr.solve(load_problem("slip_hopper"), "robust").to_json()
+    mc = monte_carlo("slip_hopper", res, certify=0.02, progress=False, self_check=False)
+    assert mc.samples == certification_samples(0.02) == 149
+    assert mc.certify == {"target": 0.02, "confidence": 0.95, "samples": 149,
+                          "upper_bound": upper_bound(mc.failed, 149),
+                          "shown": mc.failed == 0}
