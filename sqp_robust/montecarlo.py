@@ -519,15 +519,16 @@ def monte_carlo(problem, result_json, samples: int = 100, sampling: str = "ellip
     """Replay a solve result under sampled parameters (module docstring).
 
     ``problem`` is a Problem (or a name or path for :func:`load_problem`); ``result_json`` a
-    Result JSON dict (or an object with ``to_json()``).  ``options`` picks the integrator
+    :class:`~sqp_robust.results.SolveResult` or its JSON.  ``options`` picks the integrator
     (default: the accurate replay at its default tolerance).  ``certify=P`` overrides
     ``samples`` with :func:`certification_samples`.  ``max_traces`` leading samples keep their
     trajectories (``trials``, the plot layout).  ``map`` applies :func:`run_chunk` to the tasks
     (builtin ``map`` by default).
     """
+    from sqp_robust.results import as_result_json
+
     problem = load_problem(problem)
-    if hasattr(result_json, "to_json"):
-        result_json = result_json.to_json()
+    result_json = as_result_json(result_json)
     options = IntegratorOptions() if options is None else options
     model = problem.compiled_model()
     plan = ReplayPlan.from_result(result_json, problem)
