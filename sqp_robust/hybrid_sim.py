@@ -53,7 +53,7 @@ that recovers within one sub-step is not seen, as it is not by the plan.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Optional, Sequence
 
 import numpy as np
@@ -605,6 +605,7 @@ class Replay:
     failure_constraint: Optional[np.ndarray] = None   # (B,) object: constraint name or None
     failure_value: Optional[np.ndarray] = None        # (B,) its value at the failure instant
     options: IntegratorOptions = IntegratorOptions("plan")
+    midpoints: tuple[ModeRecord, ...] = ()            # at sub-step midpoints (``midpoints``)
 
     @property
     def failed(self) -> np.ndarray:
@@ -617,7 +618,8 @@ class Replay:
 
 def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = True,
            progress: Optional[Callable[[float], None]] = None, x0_samples=None,
-           options: Optional[IntegratorOptions] = None, follow=None) -> Replay:
+           options: Optional[IntegratorOptions] = None, follow=None,
+           midpoints: bool = False) -> Replay:
     """Replay of ``plan`` under each parameter vector of ``p_samples`` (B, n_p).
 
     Follows PROBLEMS.md "Open-loop replay" and "Failure classification" (see the module
@@ -628,6 +630,7 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
     initial state too.  ``progress`` is called with the completed fraction.  ``follow`` (B,)
     bool: which failed samples the accurate replay integrates on to the horizon end (default:
     all of them when ``record``, none otherwise); the plan-grid replay integrates everyone.
+    ``midpoints`` (accurate, open loop, with ``record``): also record every sub-step midpoint.
     """
     options = IntegratorOptions("plan") if options is None else options
     P = np.atleast_2d(np.asarray(p_samples, dtype=float))
@@ -642,8 +645,9 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
     B, M = len(P), plan.n_modes
     X0 = np.tile(plan.x0, (B, 1)) if x0_samples is None else \
         np.array(np.broadcast_to(np.asarray(x0_samples, dtype=float), (B, model.n_x)))
-    grid = plan.grid
-    hist = _History.empty(len(grid), B, model.n_x) if record else None
+    midpoints = midpoints and record and options.integrator == "accurate" and not plan.closed_loop
+    grid = (replace(plan, substeps=2 * plan.substeps) if midpoints else plan).grid
+    hist = _History.empty(grid, B, model.n_x) if record else None
     with np.errstate(all="ignore"):
         if options.integrator == "plan":
             st = _replay_on_grid(ops, plan, P, X0, hist, progress)
@@ -652,22 +656,27 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
             st = _replay_accurate(ops, plan, P, X0, options, hist, progress, follow)
         late = np.nonzero(st.mode != M - 1)[0]
         st.fail(late, plan.missed_contact_failure, grid[-1], st.mode[late])
-        records = tuple(_record(ops[i], plan, i, grid, hist.x, hist.mode, P)
+        stride = 2 if midpoints else 1
+        records = tuple(_record(ops[i], plan, i, hist, P, stride * plan.point_index(i))
                         for i in range(M)) if record else ()
+        middle = tuple(_record(ops[i], plan, i, hist, P, 2 * plan.point_index(i)[:, :-1] + 1)
+                       for i in range(M)) if midpoints else ()
     return Replay(plan, P, st.failure, st.failure_time, st.switch_times, st.mode, st.x, records,
-                  st.failure_mode, st.failure_constraint, st.failure_value, options)
+                  st.failure_mode, st.failure_constraint, st.failure_value, options, middle)
 
 
 @dataclass(frozen=True, eq=False)
 class _History:
-    """States (points, B, n_x) and actual modes (points, B) at the plan's grid points."""
+    """States (points, B, n_x) and actual modes (points, B) at the recording ``grid``."""
 
+    grid: np.ndarray
     x: np.ndarray
     mode: np.ndarray
 
     @classmethod
-    def empty(cls, points: int, B: int, n_x: int) -> "_History":
-        return cls(np.full((points, B, n_x), np.nan), np.full((points, B), -1, dtype=int))
+    def empty(cls, grid: np.ndarray, B: int, n_x: int) -> "_History":
+        points = len(grid)
+        return cls(grid, np.full((points, B, n_x), np.nan), np.full((points, B), -1, dtype=int))
 
 
 def _replay_on_grid(ops, plan: ReplayPlan, P, X0, hist: Optional[_History], progress
@@ -703,10 +712,10 @@ def _replay_on_grid(ops, plan: ReplayPlan, P, X0, hist: Optional[_History], prog
     return st
 
 
-def _record(op: _ModeOps, plan: ReplayPlan, i: int, grid, hist_x, hist_mode, P) -> ModeRecord:
-    """States and checked constraints at planned mode i's sub-step points, for every sample."""
-    index = plan.point_index(i)                                   # (N, S+1)
-    x = np.moveaxis(hist_x[index], 2, 0)                          # (B, N, S+1, n_x)
+def _record(op: _ModeOps, plan: ReplayPlan, i: int, hist: _History, P, index) -> ModeRecord:
+    """States and checked constraints of planned mode i at the recorded points ``index``
+    (N, K) of ``hist`` — its sub-step points (K = S + 1) or midpoints (K = S) — per sample."""
+    x = np.moveaxis(hist.x[index], 2, 0)                          # (B, N, K, n_x)
     u = np.broadcast_to(plan.inputs[i][:, None, :], index.shape + plan.inputs[i].shape[1:])[None]
     if plan.closed_loop:
         # the input held over sub-step s was sampled at point s; the interval's end point
@@ -716,10 +725,11 @@ def _record(op: _ModeOps, plan: ReplayPlan, i: int, grid, hist_x, hist_mode, P) 
         ref = plan.reference[i][:, held]
         K = plan.gains[i][:, held]
         u = u + np.einsum("kspa,bksa->bksp", K, ref[None] - x_held)
-    c = op.checks(x, u, P[:, None, None, :], grid[index][None])
+    t = hist.grid[index]
+    c = op.checks(x, u, P[:, None, None, :], t[None])
     names = tuple(op.mode.constraint_names[k] for k in op.check_index)
-    return ModeRecord(plan.modes[i], plan.dts[i], grid[index], x, names, c,
-                      np.moveaxis(hist_mode[index], 2, 0) == i)
+    return ModeRecord(plan.modes[i], plan.dts[i], t, x, names, c,
+                      np.moveaxis(hist.mode[index], 2, 0) == i)
 
 
 
@@ -859,7 +869,7 @@ def _complete(ops, plan: ReplayPlan, st: _FlowState, i: int, s, x0, x1, K, h, hi
     if op.check_index.size and live.size:
         _monitor_checks(op, st, i, s, live, X, T, thetas, state_at, theta_end, h, tol)
     if hist is not None:
-        _record_points(st, hist, i, s, x0, Q, t0, h, t0 + theta_end * h, plan.grid)
+        _record_points(st, hist, i, s, x0, Q, t0, h, t0 + theta_end * h, hist.grid)
     _apply_step(ops, plan, st, i, s, x1, K, h, state_at, theta_end, event)
 
 

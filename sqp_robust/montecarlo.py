@@ -154,6 +154,7 @@ class ChunkTask:
     x0: Optional[np.ndarray] = None   # (n, n_x)
     traces: int = 0                   # samples with global index < traces keep traces
     planned: dict = field(default_factory=dict)   # plan_constraints(result), for coverage
+    between: Optional[dict] = None    # midpoint_tube(…): the tube at sub-step midpoints
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,6 +221,8 @@ class ChunkSummary:
     traces: tuple = ()                # JSON-ready trial dicts (the plot layout)
     coverage_inside: int = 0
     coverage_total: int = 0
+    between_inside: int = 0
+    between_total: int = 0
     time_s: float = 0.0
 
     def merge(self, other: "ChunkSummary") -> "ChunkSummary":
@@ -229,7 +232,9 @@ class ChunkSummary:
                             FailureTable.concatenate(self.failures, other.failures),
                             self.traces + other.traces,
                             self.coverage_inside + other.coverage_inside,
-                            self.coverage_total + other.coverage_total, self.time_s + other.time_s)
+                            self.coverage_total + other.coverage_total,
+                            self.between_inside + other.between_inside,
+                            self.between_total + other.between_total, self.time_s + other.time_s)
 
     @property
     def failed(self) -> int:
@@ -238,6 +243,10 @@ class ChunkSummary:
     @property
     def coverage(self) -> Optional[float]:
         return self.coverage_inside / self.coverage_total if self.coverage_total else None
+
+    @property
+    def coverage_between(self) -> Optional[float]:
+        return self.between_inside / self.between_total if self.between_total else None
 
 
 def failure_labels(plan: ReplayPlan) -> list[str]:
@@ -253,7 +262,7 @@ def run_chunk(task: ChunkTask) -> ChunkSummary:
     n = len(task.p)
     traced = task.offset + np.arange(n) < task.traces
     rep = replay(model, task.plan, task.p, record=True, x0_samples=task.x0,
-                 options=task.options, follow=traced)
+                 options=task.options, follow=traced, midpoints=task.between is not None)
     bad = np.nonzero(rep.failed)[0]
     mode_names = np.asarray(task.plan.modes, dtype=object)
     failures = FailureTable(
@@ -262,8 +271,11 @@ def run_chunk(task: ChunkTask) -> ChunkSummary:
         rep.p[bad], None if task.x0 is None else task.x0[bad] - task.plan.x0)
     counts = {label: int(np.sum(rep.failure == label)) for label in failure_labels(task.plan)}
     inside, total = coverage_counts(rep, task.planned)
+    between = coverage_counts(rep, task.between, records=rep.midpoints) if rep.midpoints \
+        else (0, 0)
     traces = tuple(_trace(rep, b, task.x0) for b in np.nonzero(traced)[0])
-    return ChunkSummary(n, counts, failures, traces, inside, total, time.perf_counter() - start)
+    return ChunkSummary(n, counts, failures, traces, inside, total, *between,
+                        time.perf_counter() - start)
 
 
 def _trace(rep: Replay, b: int, X0) -> dict:
@@ -308,19 +320,49 @@ def plan_constraints(result: dict) -> dict[str, dict[str, tuple[np.ndarray, np.n
     return out
 
 
+def midpoint_tube(problem: Problem, plan: ReplayPlan) -> Optional[dict]:
+    """{mode: {constraint: (value, radius)}} of the planned nominal at every sub-step midpoint.
+
+    The tube between the plan's points: the plan's inputs and δt simulated with Θ (eqs. 4,
+    12–13) on 2·substeps RK4 sub-steps per interval, whose odd points are the plan's sub-step
+    midpoints, and ρ = ‖Π_c D‖ there (eqs. 6–7) — the same first-order tube the planner
+    imposes at its points, evaluated where it does not look.  None for a closed-loop plan
+    (its law is held per planned sub-step, which a finer grid would resample).
+    """
+    from sqp_robust.nlp import uncertainty_of
+    from sqp_robust.simulate import PlanLayout, simulate_plan
+    from sqp_robust.tubes import evaluate_path_constraints
+
+    if plan.closed_loop:
+        return None
+    model = problem.compiled_model()
+    layout = PlanLayout(plan.modes, plan.intervals, model.n_u, 2 * plan.substeps)
+    spec, uncertainty = uncertainty_of(problem, model)
+    traj = simulate_plan(model, layout, plan.x0, problem.p_nominal,
+                         layout.pack(plan.inputs, plan.dts), spec)
+    selected = [(m, c) for m, c, _ in plan.checks]
+    out: dict = {}
+    for pc in evaluate_path_constraints(model, traj, selected, uncertainty):
+        odd = np.arange(pc.value.size).reshape(plan.intervals[pc.mode_index], -1)[:, 1::2]
+        out.setdefault(pc.mode, {}).setdefault(pc.name, (pc.value[odd].reshape(-1),
+                                                         pc.radius[odd].reshape(-1)))
+    return out
+
+
 def coverage_counts(rep: Replay, planned: dict, away_intervals: float = 2.0,
-                    atol: float = 1e-9) -> tuple[int, int]:
+                    atol: float = 1e-9, records=None) -> tuple[int, int]:
     """(inside, total) replayed constraint values within the planned value ± radius.
 
     Counted: every checked constraint present in both, at every sub-step point of its mode
     more than ``away_intervals`` intervals (δt of that mode) from every planned switch, for
     every sample actually in that mode there and not failed before.  A mode that occurs more
-    than once in the sequence is compared on its first occurrence only.
+    than once in the sequence is compared on its first occurrence only.  ``records`` (default
+    ``rep.modes``) may be ``rep.midpoints``, with ``planned`` from :func:`midpoint_tube`.
     """
     switches = rep.plan.mode_starts[1:-1]
     inside = total = 0
     failed_at = np.where(np.isnan(rep.failure_time), np.inf, rep.failure_time)
-    for i, rec in enumerate(rep.modes):
+    for i, rec in enumerate(rep.modes if records is None else records):
         if rec.name in rep.plan.modes[:i]:
             continue
         far = np.ones(rec.t.shape, dtype=bool)
@@ -332,8 +374,8 @@ def coverage_counts(rep: Replay, planned: dict, away_intervals: float = 2.0,
                 continue
             value, radius = planned[rec.name][name]
             if value.size != rec.t.size or radius.size != rec.t.size:
-                raise ValueError(f"planned {rec.name}.{name} has {value.size} points; the plan "
-                                 f"has {rec.t.size} sub-step points in that mode")
+                raise ValueError(f"planned {rec.name}.{name} has {value.size} points; the "
+                                 f"replay recorded {rec.t.size} points in that mode")
             ok = np.abs(rec.constraints[..., j] - value.reshape(rec.t.shape)) \
                 <= radius.reshape(rec.t.shape) + atol
             inside += int(np.sum(ok & mask))
@@ -369,12 +411,14 @@ def _json_float(v) -> Optional[float]:
 
 def chunk_tasks(model: ModelRef, plan: ReplayPlan, P, X0, options: IntegratorOptions,
                 traces: int = 0, planned: Optional[dict] = None,
-                chunk_size: int = CHUNK_SIZE) -> list[ChunkTask]:
+                chunk_size: int = CHUNK_SIZE, between: Optional[dict] = None
+                ) -> list[ChunkTask]:
     """The samples (P, X0) cut into consecutive chunks of at most ``chunk_size``."""
     if chunk_size < 1:
         raise ValueError(f"chunk_size must be at least 1, got {chunk_size}")
     return [ChunkTask(model, plan, P[a:a + chunk_size], a, options,
-                      None if X0 is None else X0[a:a + chunk_size], traces, planned or {})
+                      None if X0 is None else X0[a:a + chunk_size], traces, planned or {},
+                      between)
             for a in range(0, len(P), chunk_size)]
 
 
@@ -469,7 +513,10 @@ class MonteCarloResult:
             "failure_probability": probability_json(self.failed, self.samples),
             "failure_probability_by_mode": {k: probability_json(v, self.samples)
                                             for k, v in s.counts.items()},
-            "coverage_points": {"inside": s.coverage_inside, "total": s.coverage_total},
+            "coverage_between": s.coverage_between,
+            "coverage_points": {"inside": s.coverage_inside, "total": s.coverage_total,
+                                "between_inside": s.between_inside,
+                                "between_total": s.between_total},
             "self_check": self.self_check, "certify": self.certify,
             "failure_samples": s.failures.to_json(),
             "traces": len(s.traces),
@@ -498,7 +545,8 @@ class MonteCarloResult:
         cov = d.get("coverage_points", {})
         summary = ChunkSummary(int(d["samples"]), dict(d["failures"]), failures,
                                tuple(d.get("trials", [])), int(cov.get("inside", 0)),
-                               int(cov.get("total", 0)), float(d.get("time_s", 0.0)))
+                               int(cov.get("total", 0)), int(cov.get("between_inside", 0)),
+                               int(cov.get("between_total", 0)), float(d.get("time_s", 0.0)))
         integ = d.get("integrator", {"integrator": "plan"})
         options = IntegratorOptions(**{k: integ[k] for k in ("integrator", "rtol", "atol",
                                                              "monitor_points") if k in integ})
@@ -537,8 +585,9 @@ def monte_carlo(problem, result_json, samples: int = 100, sampling: str = "ellip
     P = sample_parameters(problem.p_nominal, problem.delta_max, samples, sampling, seed)
     X0 = sample_initial_states(problem.x0, problem.x0_delta, samples, sampling, seed)
     ref = ModelRef.of(model, model_file or result_json.get("model_file"))
+    between = midpoint_tube(problem, plan) if options.integrator == "accurate" else None
     tasks = chunk_tasks(ref, plan, P, X0, options, max_traces, plan_constraints(result_json),
-                        chunk_size)
+                        chunk_size, between)
     log = sys.stderr
     if progress:
         log.write(f"montecarlo: replaying {problem.name} with {samples} {sampling} samples "

@@ -166,3 +166,31 @@ def test_certify_picks_the_sample_count_and_reports_it():
     assert mc.certify == {"target": 0.02, "confidence": 0.95, "samples": 149,
                           "upper_bound": upper_bound(mc.failed, 149),
                           "shown": mc.failed == 0}
+
+
+def test_the_midpoint_tube_is_the_first_order_tube_of_the_true_system_between_points(
+        slip_nominal):
+    """Values and radii at the sub-step midpoints against central differences (in p) of the
+    accurate replay recorded there (eqs. 6–7: ρ = ‖Π_c D‖₂), away from the switch."""
+    from sqp_robust.montecarlo import coverage_counts, midpoint_tube
+
+    problem = load_problem("slip_hopper")
+    model = problem.compiled_model()
+    plan = ReplayPlan.from_result(slip_nominal, problem)
+    between = midpoint_tube(problem, plan)
+    tight = IntegratorOptions(rtol=1e-11, atol=1e-12)
+    p_n, h = problem.p_nominal, 1e-5
+    P = np.concatenate([p_n[None], p_n + h * np.eye(2), p_n - h * np.eye(2)])
+    rep = replay(model, plan, P, options=tight, midpoints=True)
+    stance = rep.midpoints[1]
+    far = np.abs(stance.t - plan.mode_starts[1]) > 2 * plan.dts[1]
+    assert stance.in_mode[:, far].all()
+    for j, name in enumerate(stance.constraint_names):
+        value, radius = (a.reshape(stance.t.shape) for a in between["stance"][name])
+        c = stance.constraints[..., j]
+        np.testing.assert_allclose(value[far], c[0][far], rtol=1e-4, atol=1e-6)   # RK4 error
+        pi_c = np.stack([(c[1 + k] - c[3 + k]) / (2 * h) for k in range(2)], axis=-1)
+        rho_fd = np.linalg.norm(pi_c * problem.delta_max, axis=-1)
+        np.testing.assert_allclose(radius[far], rho_fd[far], rtol=1e-3, atol=1e-6)
+    inside, total = coverage_counts(rep, between, records=rep.midpoints)
+    assert total > 0 and inside == total        # the nominal replay is inside its tube

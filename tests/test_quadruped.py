@@ -154,3 +154,35 @@ def test_monte_carlo_replay(problem, nominal, robust):
     slips = base["failures"].get("front_slip", 0) + base["failures"].get("rear_slip", 0)
     assert slips >= 0.9 * base["failed"]
     assert rob["failed"] <= 0.05 * 625
+
+
+def _accurate_and_fine(problem, result, samples: int, seed: int, take=None):
+    """Failed-sample masks of the accurate replay and of an independent fixed-step check
+    (the plan-grid RK4 replay of the same input schedule refined to h ≤ 1e-4)."""
+    from sqp_robust.hybrid_sim import IntegratorOptions, ReplayPlan, replay
+    from sqp_robust.sampling import sample_parameters
+
+    model = problem.compiled_model()
+    plan = ReplayPlan.from_result(result.to_json(), problem)
+    P = sample_parameters(problem.p_nominal, problem.delta_max, samples, "ellipsoid", seed)
+    P = P if take is None else P[take]
+    fine_plan = plan.refined(1e-4)
+    assert max(fine_plan.dts) <= 1e-4
+    accurate = replay(model, plan, P, record=False, options=IntegratorOptions())
+    fine = replay(model, fine_plan, P, record=False, options=IntegratorOptions("plan"))
+    return accurate, fine
+
+
+def test_accurate_replay_agrees_with_a_fine_fixed_step_check_reduced(problem, robust):
+    """Reduced size for `make test`: 40 of the 625 seed-0 samples, every outcome compared."""
+    accurate, fine = _accurate_and_fine(problem, robust, 625, 0, take=slice(0, 40))
+    assert abs(int(accurate.failed.sum()) - int(fine.failed.sum())) <= 1
+    assert np.sum(accurate.failure != fine.failure) <= 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_accurate_replay_agrees_with_a_fine_fixed_step_check(problem, robust, seed):
+    """625 ellipsoid samples: accurate and fine (h ≤ 1e-4) counts within ±1 sample."""
+    accurate, fine = _accurate_and_fine(problem, robust, 625, seed)
+    assert abs(int(accurate.failed.sum()) - int(fine.failed.sum())) <= 1
