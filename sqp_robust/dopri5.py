@@ -34,11 +34,11 @@ def step(field: Callable, x: np.ndarray, t: np.ndarray, h: np.ndarray,
     K = np.empty((len(x), 7, x.shape[1]))
     K[:, 0] = k_first
     for i in range(1, 6):
-        dx = np.einsum("j,njx->nx", MATRIX[i, :i], K[:, :i]) * hh
+        dx = np.matmul(MATRIX[i, :i], K[:, :i]) * hh
         K[:, i] = field(x + dx, t + NODES[i] * h)
-    x_new = x + hh * np.einsum("j,njx->nx", WEIGHTS, K[:, :6])
+    x_new = x + hh * np.matmul(WEIGHTS, K[:, :6])
     K[:, 6] = field(x_new, t + h)
-    error = hh * np.einsum("j,njx->nx", ERROR_WEIGHTS, K)
+    error = hh * np.matmul(ERROR_WEIGHTS, K)
     return x_new, error, K
 
 
@@ -59,13 +59,20 @@ def step_factor(norm: np.ndarray, accepted: np.ndarray) -> np.ndarray:
 
 def dense_coefficients(K: np.ndarray, h: np.ndarray) -> np.ndarray:
     """Q (n, n_x, 4) with x(t + θh) = x + Q @ (θ, θ², θ³, θ⁴)."""
-    return h[:, None, None] * np.einsum("nkx,kj->nxj", K, DENSE)
+    return h[:, None, None] * np.matmul(np.swapaxes(K, 1, 2), DENSE)
+
+
+def _powers(theta: np.ndarray) -> np.ndarray:
+    """(…, 4): θ, θ², θ³, θ⁴."""
+    theta2 = theta * theta
+    return np.stack([theta, theta2, theta2 * theta, theta2 * theta2], axis=-1)
 
 
 def dense_state(x: np.ndarray, Q: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """States at step fractions θ: θ (n,) → (n, n_x); θ (n, m) → (n, m, n_x)."""
-    theta = np.asarray(theta, dtype=float)
-    powers = np.cumprod(np.repeat(theta[..., None], 4, axis=-1), axis=-1)
-    if theta.ndim == 1:
-        return x + np.einsum("nxj,nj->nx", Q, powers)
-    return x[:, None] + np.einsum("nxj,nmj->nmx", Q, powers)
+    """States at per-sample step fractions θ (n,) → (n, n_x)."""
+    return x + np.matmul(Q, _powers(np.asarray(theta, dtype=float))[:, :, None])[..., 0]
+
+
+def dense_grid(x: np.ndarray, Q: np.ndarray, thetas: np.ndarray) -> np.ndarray:
+    """States at the step fractions ``thetas`` (m,) shared by every sample → (n, m, n_x)."""
+    return x[:, None, :] + np.swapaxes(np.matmul(Q, _powers(np.asarray(thetas)).T), 1, 2)

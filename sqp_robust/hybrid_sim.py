@@ -843,7 +843,7 @@ def _complete(ops, plan: ReplayPlan, st: _FlowState, i: int, s, x0, x1, K, h, hi
     op, u, p, t0 = ops[i], st.u[s], st.p[s], st.t[s]
     n, thetas = len(s), np.linspace(0.0, 1.0, monitor_points + 1)
     Q = dopri5.dense_coefficients(K, h)
-    X = dopri5.dense_state(x0, Q, np.broadcast_to(thetas, (n, thetas.size)))
+    X = dopri5.dense_grid(x0, Q, thetas)
     X[:, 0], X[:, -1] = x0, x1
     T = t0[:, None] + thetas[None] * h[:, None]
     tol = ROOT_TOLERANCE / np.maximum(h, 1e-300)
