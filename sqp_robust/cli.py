@@ -431,6 +431,27 @@ def _add_model_file(p) -> None:
                         "It is executed; problem JSON never is")
 
 
+def _add_replay_options(p) -> None:
+    """The montecarlo options beyond METHOD.md's contract (integrator, statistics, output)."""
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--integrator", choices=["accurate", "plan"], default="accurate",
+                   help="accurate: error-controlled DOPRI5 with constraints monitored between "
+                        "steps (default); plan: RK4 on the plan's own grid (diagnosis)")
+    p.add_argument("--rtol", type=float, help="relative tolerance of the accurate replay "
+                                              "(default 1e-8)")
+    p.add_argument("--atol", type=float, help="absolute tolerance (default rtol/10)")
+    p.add_argument("--tolerance", type=float, help="shorthand for --rtol")
+    p.add_argument("--certify", type=float, metavar="P",
+                   help="replay as many samples as needed to show p_fail <= P at 95 %% "
+                        "confidence if none fail (overrides --samples)")
+    p.add_argument("--traces", type=int, default=100,
+                   help="samples whose trajectories are kept for plots (default 100)")
+    p.add_argument("--chunk-size", type=int, default=4096,
+                   help="samples replayed at once (memory is O(chunk))")
+    p.add_argument("--no-self-check", action="store_true",
+                   help="skip the re-run of a subset at 10x tighter tolerance")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="sqp-robust",
@@ -476,23 +497,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sampling", choices=["ellipsoid", "box", "grid"], default="ellipsoid")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", metavar="FILE")
-    p.add_argument("--quiet", action="store_true", help="no progress line")
-    p.add_argument("--integrator", choices=["accurate", "plan"], default="accurate",
-                   help="accurate: error-controlled DOPRI5 with constraints monitored between "
-                        "steps (default); plan: RK4 on the plan's own grid (diagnosis)")
-    p.add_argument("--rtol", type=float, help="relative tolerance of the accurate replay "
-                                              "(default 1e-8)")
-    p.add_argument("--atol", type=float, help="absolute tolerance (default rtol/10)")
-    p.add_argument("--tolerance", type=float, help="shorthand for --rtol")
-    p.add_argument("--certify", type=float, metavar="P",
-                   help="replay as many samples as needed to show p_fail <= P at 95 %% "
-                        "confidence if none fail (overrides --samples)")
-    p.add_argument("--traces", type=int, default=100,
-                   help="samples whose trajectories are kept for plots (default 100)")
-    p.add_argument("--chunk-size", type=int, default=4096,
-                   help="samples replayed at once (memory is O(chunk))")
-    p.add_argument("--no-self-check", action="store_true",
-                   help="skip the re-run of a subset at 10x tighter tolerance")
+    _add_replay_options(p)
     _add_model_file(p)
     p.set_defaults(func=cmd_montecarlo)
 
