@@ -3,6 +3,7 @@ the uncertainty set, and whether the replayed constraint left the first-order tu
 planned sub-step points (tube underestimates the deviation) or only between them.
 
     python benchmarks/failure_analysis.py RESULT.json [--samples 625] [--seed 0]
+        [--integrator accurate|plan]
 """
 
 import argparse
@@ -21,6 +22,7 @@ def main():
     parser.add_argument("--samples", type=int, default=625)
     parser.add_argument("--sampling", default="ellipsoid")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--integrator", choices=["accurate", "plan"], default="accurate")
     args = parser.parse_args()
     data = json.load(open(args.result))
     problem = problem_from_dict(data["problem_definition"])
@@ -28,7 +30,7 @@ def main():
     plan = ReplayPlan.from_result(data, problem)
     P = sample_parameters(problem.p_nominal, problem.delta_max, args.samples, args.sampling,
                           args.seed)
-    rep = replay(model, plan, P)
+    rep = replay(model, plan, P, options=sr.IntegratorOptions(args.integrator))
     planned = {(c["mode"], c["name"]): (np.array(c["value"]), np.array(c["radius"]))
                for c in data["constraints"]}
     failed = np.nonzero(rep.failed)[0]

@@ -50,10 +50,11 @@ def error_norm(error: np.ndarray, x: np.ndarray, x_new: np.ndarray, rtol: float,
 
 
 def step_factor(norm: np.ndarray, accepted: np.ndarray) -> np.ndarray:
-    """Next-step factor 0.9·norm^(−1/5) clipped to [0.2, 5] (≤ 1 after a rejection)."""
-    with np.errstate(divide="ignore"):
+    """Next-step factor 0.9·norm^(−1/5) clipped to [0.2, 5] (≤ 1 after a rejection); a
+    non-finite error estimate shrinks the step by 5."""
+    with np.errstate(divide="ignore", invalid="ignore"):
         factor = 0.9 * norm ** (-1.0 / (ORDER + 1))
-    factor = np.where(np.isfinite(factor), factor, 5.0)
+    factor = np.where(np.isnan(factor), 0.2, factor)
     return np.clip(factor, 0.2, np.where(accepted, 5.0, 1.0))
 
 

@@ -513,7 +513,7 @@ def _advance(ops, st: _ReplayState, idx, t0, H) -> None:
     """Advance samples idx from times t0 (n,) by H (n,) in their actual modes.
 
     At t0: switch samples whose watched guard is armed and already ≤ 0 (an input jump put it
-    there; in sequence, so simultaneous contacts chain), then check constraints.  Over the step: RK4 per mode group; a guard
+    there), then check constraints.  Over the step: RK4 per mode group; an armed guard's
     crossing from above is located, the constraints are checked up to just before it, the
     reset applied, and the rest of the step advanced recursively in the new mode.
     """
@@ -829,7 +829,8 @@ def _attempt(ops, plan, st: _FlowState, i: int, s, h, options, hist, follow) -> 
     if done.size:
         _complete(ops, plan, st, i, s[done], x[done], x_new[done], K[done], h[done], hist,
                   options.monitor_points)
-    over = s[(st.steps[s] >= options.max_steps) | ~np.isfinite(st.h[s]) | tiny & ~np.isfinite(norm)]
+    over = s[(st.steps[s] >= options.max_steps) | ~np.isfinite(st.h[s])
+             | (tiny & ~np.isfinite(norm))]
     st.fail(over, NUMERICAL_FAILURE, st.t[over], st.mode[over])
     st.running[over] = False
     stopped = s[~st.alive[s] & ~follow[s]]
@@ -944,7 +945,7 @@ def _record_points(st: _FlowState, hist: _History, i: int, s, x0, Q, t0, h, t_st
 
 def _first_crossing(values, thetas, start, crossed: Callable, evaluate: Callable, tol
                     ) -> np.ndarray:
-    """First θ ≥ θ_start in [0, 1] at which a function crosses (``crossed``), per row; inf if none.
+    """First θ ≥ θ_start in [0, 1] where a function crosses (``crossed``), per row; inf if none.
 
     ``values`` (r, m) are the function at the monitor points ``thetas`` (m,); ``evaluate(rows,
     θ)`` evaluates it on the dense output.  A sampled crossing is bracketed and located; else
