@@ -194,3 +194,31 @@ def test_the_midpoint_tube_is_the_first_order_tube_of_the_true_system_between_po
         np.testing.assert_allclose(radius[far], rho_fd[far], rtol=1e-3, atol=1e-6)
     inside, total = coverage_counts(rep, between, records=rep.midpoints)
     assert total > 0 and inside == total        # the nominal replay is inside its tube
+
+
+# ---------------------------------------------------------------------------------------
+# the guard arming rule
+
+def _toss_model():
+    """A ball tossed from below a ledge: guard y − 0.1 is < 0 on entry, > 0, then crosses."""
+    y, v, u, p = sp.symbols("y v u p")
+    rhs = ExplicitDynamics(sp.Matrix([v, u - 9.81 * p]))
+    return compile_model(make_model(
+        "toss", states=[y, v], inputs=[u], parameters=[p], nominal_parameters=[1.0],
+        modes=[Mode("up", rhs, (("height", y),)), Mode("down", rhs, (("height", y),))],
+        transitions=[Transition("up", "down", guard=y - 0.1)]))
+
+
+@pytest.mark.parametrize("options", [ACCURATE, PLAN], ids=["accurate", "plan"])
+def test_a_guard_negative_on_entry_fires_only_after_it_has_been_positive(options):
+    model = _toss_model()
+    zero = np.zeros((10, 1))
+    plan = ReplayPlan(("up", "down"), (10, 10), (0.04, 0.02), (zero, zero), [0.05, 2.0],
+                      substeps=4)
+    p = np.array([[1.0], [1.1]])
+    rep = replay(model, plan, p, options=options)
+    g = 9.81 * p[:, 0]
+    # y(t) = 0.05 + 2t − g t²/2 = 0.1: the later root is the crossing from above
+    t_fall = (2 + np.sqrt(4 - 2 * g * 0.05)) / g
+    np.testing.assert_allclose(rep.switch_times[:, 0], t_fall, atol=1e-9)
+    assert not rep.failed.any() and np.all(rep.final_mode == 1)

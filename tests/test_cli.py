@@ -131,3 +131,25 @@ def test_infeasible_problem_reports_infeasible_and_writes_result(tmp_path):
     out = run("solve", _bad_problem(tmp_path, too_short_flight), "--out", str(path))
     assert out.returncode == 1
     assert json.loads(path.read_text())["status"] == "infeasible"
+
+
+def test_montecarlo_accurate_and_plan_replays_statistics_and_certify(tmp_path):
+    path = tmp_path / "r.json"
+    assert run("solve", "slip_hopper", "--mode", "robust", "--out", str(path)).returncode == 0
+    runs = {}
+    for integrator in ("accurate", "plan"):
+        mc_path = tmp_path / f"mc_{integrator}.json"
+        out = run("montecarlo", str(path), "--certify", "0.05", "--integrator", integrator,
+                  "--traces", "3", "--out", str(mc_path))
+        assert out.returncode == 0, out.stderr
+        runs[integrator] = report = json.loads(mc_path.read_text())
+        assert report["samples"] == 59 and report["integrator"]["integrator"] == integrator
+        assert report["certify"]["shown"] == (report["failed"] == 0)
+        assert "p_fail ≤ 0.05 at 95 % confidence" in out.stderr
+        assert len(report["trials"]) == report["traces"] == 3
+        assert report["failure_probability"]["ci95"][0] == 0.0
+    assert runs["accurate"]["integrator"]["rtol"] == 1e-8
+    assert runs["accurate"]["self_check"]["agree"] and runs["plan"]["self_check"] is None
+    assert runs["accurate"]["coverage_between"] > 0.9 and runs["plan"]["coverage_between"] is None
+    bad = run("montecarlo", str(path), "--rtol", "0")
+    assert bad.returncode == 2 and "--rtol must be positive" in bad.stderr
