@@ -34,12 +34,14 @@ spaced points of the step (both ends included):
 
 * a sampled sign change is bracketed and its first crossing located by Illinois regula falsi on
   the dense output (to ``ROOT_TOLERANCE`` s);
-* otherwise every discrete local minimum of the samples (the ends included, one-sided) whose
-  value lies within one neighbouring variation of zero is refined by golden-section search on
-  the dense output over its two neighbouring sub-intervals; a minimum below zero is a crossing,
-  located in [left sample, minimum].  So a constraint that dips below zero and recovers inside
-  a step fails at its first crossing; only two separate minima within two sampling spacings of
-  a step (a wiggle faster than the error-controlled step resolves) could hide one.
+* every discrete local minimum of the samples before that (the ends included, one-sided)
+  whose value lies within one neighbouring variation of zero is refined by golden-section
+  search on the dense output over its two neighbouring sub-intervals; a minimum below zero is
+  a crossing, located in [left sample, minimum]; the earliest crossing wins.  So a constraint
+  that dips below zero and recovers inside a step fails at its first crossing.  What could
+  still hide a dip: a minimum and a maximum within one monitor spacing (1/8 of an
+  error-controlled step), so that no sample is a local minimum — a wiggle on a scale the
+  step-size control does not resolve.
 
 The guard's event truncates the step (the constraints count up to it); the state there is the
 dense output.  Samples that have failed stop (unless ``follow`` asks for their trajectory).
@@ -948,9 +950,9 @@ def _first_crossing(values, thetas, start, crossed: Callable, evaluate: Callable
     """First θ ≥ θ_start in [0, 1] where a function crosses (``crossed``), per row; inf if none.
 
     ``values`` (r, m) are the function at the monitor points ``thetas`` (m,); ``evaluate(rows,
-    θ)`` evaluates it on the dense output.  A sampled crossing is bracketed and located; else
-    each near-zero local minimum of the samples is refined (golden section) and, if it crosses,
-    its crossing located (module docstring).
+    θ)`` evaluates it on the dense output.  A sampled crossing is bracketed and located; each
+    near-zero local minimum of the samples before it is refined (golden section) and, if it
+    crosses, its crossing located; the earliest wins (module docstring).
     """
     r, m = values.shape
     q = np.arange(m)
@@ -972,8 +974,8 @@ def _first_crossing(values, thetas, start, crossed: Callable, evaluate: Callable
     right = np.hstack([values[:, 1:], inf])
     spread = np.maximum(np.where(np.isfinite(left), np.abs(left - values), 0.0),
                         np.where(np.isfinite(right), np.abs(right - values), 0.0))
-    candidate = (~has[:, None] & eligible & (values <= left) & (values <= right)
-                 & (values - spread <= 0))
+    before = q[None] < np.where(has, first, m)[:, None]     # dips before a sampled crossing
+    candidate = before & eligible & (values <= left) & (values <= right) & (values - spread <= 0)
     rows, k = np.nonzero(candidate)
     if rows.size:
         a, b = thetas[np.maximum(k - 1, start[rows])], thetas[np.minimum(k + 1, m - 1)]

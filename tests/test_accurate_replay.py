@@ -222,3 +222,22 @@ def test_a_guard_negative_on_entry_fires_only_after_it_has_been_positive(options
     t_fall = (2 + np.sqrt(4 - 2 * g * 0.05)) / g
     np.testing.assert_allclose(rep.switch_times[:, 0], t_fall, atol=1e-9)
     assert not rep.failed.any() and np.all(rep.final_mode == 1)
+
+
+def test_first_crossing_finds_a_dip_before_a_sampled_crossing():
+    """f = ((θ − 0.31)² − 1e-4)(0.8 − θ): a dip below zero on (0.30, 0.32), narrower than
+    the monitor spacing 0.125, before the sampled crossing at 0.8; the first crossing is 0.30."""
+    from sqp_robust.hybrid_sim import _first_crossing
+
+    def f(theta):
+        return ((theta - 0.31) ** 2 - 1e-4) * (0.8 - theta)
+
+    thetas = np.linspace(0.0, 1.0, 9)
+    values = f(thetas)[None]
+    assert (values[0, :7] > 0).all()                       # no sampled value in the dip
+    theta = _first_crossing(values, thetas, np.zeros(1, dtype=int), lambda v: v < 0,
+                            lambda rows, th: f(th), np.full(1, 1e-13))
+    assert abs(theta[0] - 0.30) < 1e-10
+    rising = _first_crossing(f(thetas)[None] + 1.0, thetas, np.zeros(1, dtype=int),
+                             lambda v: v < 0, lambda rows, th: f(th) + 1.0, np.full(1, 1e-13))
+    assert np.isinf(rising[0])
