@@ -19,6 +19,7 @@ __version__ = "0.1.0"
 _EXPORTS = {
     "CompiledModel": "sqp_robust.compiled", "load_model": "sqp_robust.compiled",
     "ReplayPlan": "sqp_robust.montecarlo", "monte_carlo": "sqp_robust.montecarlo",
+    "MonteCarloResult": "sqp_robust.montecarlo", "IntegratorOptions": "sqp_robust.hybrid_sim",
     "replay": "sqp_robust.montecarlo", "sample_parameters": "sqp_robust.montecarlo",
     "PlanningNLP": "sqp_robust.nlp",
     "SensitivityReport": "sqp_robust.prediction", "sensitivity_report": "sqp_robust.prediction",
