@@ -63,7 +63,7 @@ import numpy as np
 from sqp_robust import dopri5
 from sqp_robust.compiled import CompiledMode, CompiledModel, CompiledTransition
 from sqp_robust.problem import Problem
-from sqp_robust.simulate import RK4_NODES, RK4_WEIGHTS, PlanLayout
+from sqp_robust.simulate import RK4_NODES, PlanLayout, rk4
 
 INTEGRATORS = ("accurate", "plan")
 NUMERICAL_FAILURE = "numerical"
@@ -302,13 +302,10 @@ class _ModeOps:
         return self.mode.dynamics(self.model.stack(x, u, p, t))[0].value
 
     def flow(self, x, u, p, t, h):
-        """One RK4 step of per-sample length h (n,) from (x, t), as in simulate.rk4_step."""
+        """One RK4 step of per-sample length h (n,) from (x, t): the combinator of the
+        planned simulation (:func:`sqp_robust.simulate.rk4`) on the batched state."""
         hh = h[..., None]
-        x_new, k = x.copy(), None
-        for c, b in zip(RK4_NODES, RK4_WEIGHTS):
-            k = self.field(x if k is None else x + c * hh * k, u, p, t + c * h)
-            x_new += (b / 6.0) * hh * k
-        return x_new
+        return rk4(x, lambda X, j: hh * self.field(X, u, p, t + RK4_NODES[j] * h))
 
     def guard(self, x, u, p, t):
         return self.transition.guard(self.model.stack(x, u, p, t)).value
