@@ -129,6 +129,8 @@ def generate_source(model: HybridModel) -> str:
         f"Regenerate with: sqp-robust codegen {model.name}\n\n"
         "Every function takes y = (x, u, p, t[, λ]) on the last axis, with any leading batch\n"
         "axes, and returns the value, Jacobian (_jac) or second derivatives (_hess).\n"
+        "The _point functions (one point, written into out) are compiled by\n"
+        "sqp_robust.kernels with numba, NumPy floating-point error model (x/0 = inf).\n"
         '"""\n\n'
         "import numpy\n\n"
         f"ARGUMENTS = {[str(s) for s in argument_symbols(model)]!r}\n\n"
