@@ -512,9 +512,11 @@ def main(argv=None) -> int:
     from sqp_robust.io import JSONInputError as _JSONInputError
     from sqp_robust.models import UnknownModelError
     from sqp_robust.problem import ProblemError
+    from sqp_robust.sanity import ModelSanityError
     from sqp_robust.usermodel import ModelFileError
 
-    bad_input = (CLIError, ProblemError, UnknownModelError, ModelFileError, _JSONInputError)
+    bad_input = (CLIError, ProblemError, UnknownModelError, ModelFileError, _JSONInputError,
+                 ModelSanityError)
     prefix = f"sqp-robust {args.command}"
     with _signals(), warnings.catch_warnings():
         if not args.debug:          # numerical trouble is reported by status, not warnings

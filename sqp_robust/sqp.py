@@ -27,6 +27,7 @@ from sqp_robust.qp import ElasticQP
 from sqp_robust.simulate import (PlanLayout, PlannedTrajectory, SensitivitySpec,
                                  SimulationError, simulate_plan)
 from sqp_robust.feedback import feedback_gains
+from sqp_robust.sanity import ModelSanityError, check_guards, check_plan
 from sqp_robust.tubes import (PathConstraint, UncertaintySet, evaluate_input_tubes,
                               evaluate_path_constraints)
 
@@ -357,13 +358,45 @@ def _log(message: str) -> None:
 
 
 def solve(problem: Problem, mode: str = "robust", z0: Optional[np.ndarray] = None,
-          verbose: Optional[bool] = None) -> SolveResult:
+          verbose: Optional[bool] = None, check_model: bool = True) -> SolveResult:
     """Solve the planning problem; ``mode`` is ``nominal`` (c ≥ 0), ``robust`` (c ≥ ρ_c) or
     ``zero_order`` (c ≥ ρ_c with ρ frozen in each QP).  Starts from the problem's initial
     guess unless ``z0`` is given.  Never raises on numerical trouble: the status says.
+
+    With ``check_model`` the plan is checked by :mod:`sqp_robust.sanity` at the start and on a
+    converged solution; a model that cannot make the planned switches raises
+    :class:`~sqp_robust.sanity.ModelSanityError` (on a solution it carries ``.result``).
     """
     if mode not in SOLVE_MODES:
         raise ValueError(f"mode must be one of {', '.join(SOLVE_MODES)}, got {mode!r}")
+    if check_model:
+        _check_start(problem, mode, z0)
+    result = _solve(problem, mode, z0, verbose)
+    if check_model and result.success and result.trajectory is not None:
+        try:
+            check_guards(problem.compiled_model(), result.trajectory, "solution")
+        except ModelSanityError as exc:
+            exc.result = result
+            raise
+    return result
+
+
+def _check_start(problem: Problem, mode: str, z0: Optional[np.ndarray]) -> None:
+    """Sanity of the plan at the starting point (skipped when it cannot be simulated: the
+    solve then reports that itself)."""
+    lb, ub = bounds(problem)
+    z = np.clip(initial_guess(problem) if z0 is None else np.asarray(z0, float), lb, ub)
+    try:
+        with np.errstate(all="ignore"):
+            traj = simulate_plan(problem.compiled_model(), layout_of(problem), problem.x0,
+                                 problem.p_nominal, z)
+    except _NUMERICAL_FAILURES:
+        return
+    check_plan(problem, traj, mode, "initial guess" if z0 is None else "starting point")
+
+
+def _solve(problem: Problem, mode: str, z0: Optional[np.ndarray],
+           verbose: Optional[bool]) -> SolveResult:
     opts = problem.solver
     verbose = opts.verbose if verbose is None else verbose
     start = time.perf_counter()
