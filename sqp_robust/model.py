@@ -165,12 +165,26 @@ def _as_column(expr, what: str) -> sp.Matrix:
     return matrix
 
 
-def _check_symbols(expr, allowed: set, what: str) -> None:
+def _check_symbols(expr, allowed: set, what: str, hint: str = "") -> None:
     stray = set(sp.sympify(expr).free_symbols) - allowed
     if stray:
         names = ", ".join(sorted(str(s) for s in stray))
         raise ModelError(f"{what} uses {names}, which is not a declared state, input, parameter "
-                         "or time symbol")
+                         f"or time symbol{hint}")
+
+
+def _force_hint(model: "HybridModel", mode: Mode) -> str:
+    """For constraints of Lagrangian models: the contact-force names the mode provides."""
+    if not model.contact_points:
+        return ""
+    forces = model.mode_force_symbols(mode)
+    if forces:
+        return (f" (contact forces are named {{contact}}_Fx/_Fz; expected names in mode "
+                f"{mode.name}: {', '.join(str(f) for f in forces)})")
+    known = ", ".join(str(f) for c, _ in model.contact_points
+                      for f in model.contact_force_symbols(c))
+    return (f" (mode {mode.name} holds no contact, so it has no contact forces; forces "
+            f"{known} exist only in modes whose LagrangianDynamics(contacts=...) lists them)")
 
 
 def _validate(model: HybridModel) -> None:
@@ -246,7 +260,8 @@ def _validate(model: HybridModel) -> None:
         for cname, expr in mode.constraints:
             if not cname.isidentifier():
                 raise ModelError(f"{where}: constraint name {cname!r} is not an identifier")
-            _check_symbols(expr, allowed, f"{where} constraint {cname}")
+            _check_symbols(expr, allowed, f"{where} constraint {cname}",
+                           _force_hint(model, mode))
 
     for tr in model.transitions:
         where = f"transition {tr.source}->{tr.target}"

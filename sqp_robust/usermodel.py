@@ -15,7 +15,10 @@ Loading (:func:`load_model_file`):
 3. the generated source is compiled **in memory** into a module and wrapped as a
    :class:`CompiledModel`.  Nothing is written next to the model file; ``sqp-robust codegen
    --model-file FILE`` writes the generated module (to ``<stem>_generated.py`` or ``--out``)
-   for reading.  Within one process a file is compiled once per (path, size, mtime).
+   for reading.  Within one process a file is compiled once per (path, size, mtime); across
+   runs the generated code is cached on disk, keyed on the file's content
+   (:mod:`sqp_robust.codecache`, ``~/.cache/sqp-robust``), so only the first run of a model
+   file pays for code generation (and a cached run does not execute the file).
    While the file runs (import and ``build_model()``), what it prints goes to stderr, so
    JSON on stdout stays clean.
 
@@ -202,17 +205,56 @@ def _build(resolved: Path, label: str) -> HybridModel:
                 pass
 
 
-def load_model_file(path) -> CompiledModel:
+def load_model_file(path, use_cache: bool = True) -> CompiledModel:
     """The compiled model defined by the Python model file ``path``.
 
-    Raises :class:`ModelFileError` (one line, naming the file) on any problem.
+    The generated code is cached on disk across runs, keyed on the file's content
+    (:mod:`sqp_robust.codecache`); a cache hit does not execute the model file.  Raises
+    :class:`ModelFileError` (one line, naming the file) on any problem.
     """
     resolved, label = _check_path(path)
     stat = resolved.stat()
     key = (str(resolved), stat.st_size, stat.st_mtime_ns)
     if key not in _CACHE:
-        _CACHE[key] = compile_model(_build(resolved, label), label)
+        _CACHE[key] = _cached_compile(resolved, label) if use_cache else \
+            compile_model(_build(resolved, label), label)
     return _CACHE[key]
+
+
+def _cached_compile(resolved: Path, label: str) -> CompiledModel:
+    """The compiled model from the on-disk cache, or generated (and then stored there)."""
+    from sqp_robust import codecache
+    from sqp_robust.codegen import generate_source
+
+    try:
+        key = codecache.model_file_key(resolved)
+    except OSError as exc:
+        raise ModelFileError(f"{label}: cannot read it: {exc.strerror or exc}") from None
+    source = codecache.read_cached(key)
+    if source is not None:
+        try:
+            return _compiled_from_source(source, key)
+        except Exception:  # noqa: BLE001 - a stale or damaged entry: regenerate it
+            codecache.forget(key)
+    model = _build(resolved, label)
+    try:
+        source = generate_source(model)
+    except Exception as exc:  # noqa: BLE001 - reported in one line
+        raise ModelFileError(f"{label}: code generation for model {model.name} failed: "
+                             f"{_describe(exc)}") from None
+    try:
+        compiled = _compiled_from_source(source, key)
+    except Exception as exc:  # noqa: BLE001 - a codegen bug, but say which model
+        raise ModelFileError(f"{label}: the generated code of model {model.name} does not "
+                             f"load: {_describe(exc)}") from None
+    codecache.write_cached(key, source)
+    return compiled
+
+
+def _compiled_from_source(source: str, key: str) -> CompiledModel:
+    module = module_from_source(source, f"sqp_robust_generated_user_{key[:12]}",
+                                "<generated code of a model file>")
+    return CompiledModel(module)
 
 
 def generated_source_of_file(path) -> tuple[HybridModel, str]:

@@ -36,3 +36,25 @@ def test_a_valid_model_builds():
 def test_inconsistent_models_are_rejected(changes, message):
     with pytest.raises(ModelError, match=message):
         build(**changes)
+
+
+def _hopping_mass(constraint):
+    """A point mass on a pinned foot (Lagrangian), with one stance constraint."""
+    zq, zd = sp.symbols("zq zd")
+    m = sp.Symbol("m")
+    stance = Mode("stance", LagrangianDynamics(sp.Matrix([[m]]), sp.Matrix([-9.81 * m + u]),
+                                               ("foot",)), (("c", constraint),))
+    flight = Mode("flight", LagrangianDynamics(sp.Matrix([[m]]), sp.Matrix([-9.81 * m])),
+                  (("c", constraint),))
+    return make_model("hop", states=[zq, zd], inputs=[u], parameters=[m],
+                      nominal_parameters=[1.0], coordinates=[zq], velocities=[zd],
+                      contact_points={"foot": sp.Matrix([0, zq])}, modes=[stance, flight],
+                      transitions=[Transition("stance", "flight", guard=zq)])
+
+
+def test_a_wrong_force_name_says_the_expected_names():
+    with pytest.raises(ModelError, match=r"mode stance constraint c uses Fz_foot.*expected "
+                                         r"names in mode stance: foot_Fx, foot_Fz"):
+        _hopping_mass(sp.Symbol("Fz_foot"))
+    with pytest.raises(ModelError, match=r"mode flight holds no contact"):
+        _hopping_mass(sp.Symbol("foot_Fz"))
