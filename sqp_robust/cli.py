@@ -333,8 +333,10 @@ def cmd_sensitivity(args) -> int:
                        f"{_one_line(exc)}") from None
     _emit(args, report, args.out)
     for pert in report["perturbations"]:
-        print(f"p = {pert['p']}: max error first-order {pert['max_error_first_order']:.4g}, "
-              f"extended {pert['max_error_extended']:.4g}", file=sys.stderr)
+        per_state = ", ".join(f"{name} {e['first_order']:.3g} / {e['extended']:.3g}"
+                              for name, e in pert["max_error_by_state"].items())
+        print(f"p = {pert['p']}: max error per state (first-order / extended): {per_state}",
+              file=sys.stderr)
     return EXIT_OK
 
 

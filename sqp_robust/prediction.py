@@ -85,10 +85,16 @@ def sensitivity_report(problem: Problem, perturbations) -> dict:
             "switch_times_true": truth.switch_times[b].tolist(),
             "switch_times_predicted": [float(t[j][-1] + sw.dtau_dtheta @ dp)
                                        for j, sw in enumerate(traj.switches)],
+            # the scalar summaries are those of the first state (``max_error_state``)
+            "max_error_state": model.state_names[0],
             "max_error_first_order": float(err_first[:, 0].max()),
             "max_error_extended": float(err_ext[:, 0].max()),
             "max_error_first_order_per_state": err_first.max(axis=0).tolist(),
             "max_error_extended_per_state": err_ext.max(axis=0).tolist(),
+            "max_error_by_state": {
+                name: {"first_order": float(a), "extended": float(b)}
+                for name, a, b in zip(model.state_names, err_first.max(axis=0),
+                                      err_ext.max(axis=0))},
         })
     return {
         "kind": "sensitivity",

@@ -64,6 +64,15 @@ def test_sensitivity_reports_the_fig2_comparison(tmp_path):
         assert {"p", "x_true", "x_first_order", "x_extended"} <= set(pert)
         # the paper's Fig. 2 point: the extended prediction is far better near the impact
         assert pert["max_error_extended"] <= pert["max_error_first_order"] / 5
+        # summaries for every state, named (not state 0 only)
+        assert pert["max_error_state"] == "x"
+        by_state = pert["max_error_by_state"]
+        assert list(by_state) == data["states"]
+        assert [e["first_order"] for e in by_state.values()] == \
+            pert["max_error_first_order_per_state"]
+        assert by_state["x"]["first_order"] == pert["max_error_first_order"]
+    assert out.stderr.count("max error per state (first-order / extended): x ") == 2
+    assert ", xdot " in out.stderr
 
 
 def _bad_problem(tmp_path, mutate):
