@@ -432,6 +432,7 @@ def _solve(problem: Problem, mode: str, z0: Optional[np.ndarray],
         row_in = 1.0 / np.maximum(1.0, np.abs(current.tightened_z * scale).max(axis=1, initial=0))
     while current is not None and iteration < opts.max_iterations:
         iteration += 1
+        cost_scale = max(1.0, current.cost)
         Jr = current.residual_z * scale
         H = 2.0 * Jr.T @ Jr / cost_scale
         H += max(opts.regularization, 1e-6 * np.trace(H) / layout.n_z) * np.eye(layout.n_z)
