@@ -79,6 +79,13 @@ class ElasticQP:
         self._rows_P, self._cols_P = self._triu_indices(P)
         self._osqp = None
 
+    def set_tolerance(self, eps: float) -> None:
+        """Solve to ``eps`` from now on (the fallback tolerance no looser than it)."""
+        self.eps = eps
+        self.eps_fallback = min(self.eps_fallback, eps)
+        if self._osqp is not None:
+            self._osqp.update_settings(eps_abs=eps, eps_rel=eps)
+
     def _slots(self, rows, cols) -> np.ndarray:
         """Position in A.data of each structural entry (rows[i], cols[i]), vectorised.
 

@@ -17,7 +17,7 @@ sees every iteration; the record (also kept in ``history``) has per-phase timing
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Callable, Optional
 
 import numpy as np
@@ -27,6 +27,8 @@ from sqp_robust.nlp import (NUMERICAL_FAILURES, NLPValues, PlanningNLP, decision
 from sqp_robust.problem import Problem, load_problem
 from sqp_robust.qp import ElasticQP, QPSolution
 from sqp_robust.results import SolveResult
+from sqp_robust.sanity import ModelSanityError, check_guards, check_plan
+from sqp_robust.simulate import simulate_plan
 
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
 PENALTY_CAP = 1e8          # the ℓ1 penalty is not raised beyond this within one direction
@@ -35,7 +37,11 @@ PENALTY_RETRIES = 6        # QP re-solves with a 10× penalty while the slacks s
 # the reasons a solve ends, and the status each gives (set in one place: _termination)
 _STATUS = {"converged": "solved", "stalled_feasible": "solved", "iteration_limit":
            "max_iterations", "qp_failed": "failed", "line_search": "failed",
-           "inconsistent": "infeasible", "numerical": "failed", "initial_guess": "failed"}
+           "inconsistent": "infeasible", "stalled_infeasible": "infeasible",
+           "numerical": "failed", "initial_guess": "failed"}
+QP_EPS_MIN = 1e-9          # the QP tolerance is tightened (×1e-2) down to this when steps stall
+INFEASIBLE_WINDOW = 4      # iterations over which a stalled violation means local infeasibility
+INFEASIBLE_PROGRESS = 5e-2  # … when it fell by less than this fraction, at the penalty cap
 
 
 @dataclass(frozen=True)
@@ -67,8 +73,12 @@ class Scaling:
     """Fixed scalings of one solve (they keep the merit function consistent).
 
     Variables by their bound width (by their magnitude where a bound is absent or absurdly
-    wide: 1e300 = a user's "unbounded" would overflow the scaled Hessian), the cost by its
-    value at the starting point, every constraint row by its Jacobian norm there.
+    wide: 1e300 = a user's "unbounded" would overflow the scaled Hessian), every constraint
+    row by its Jacobian norm at the starting point.  The cost scale J_s = max(1, J(z_k)) is
+    that of the *current* iterate (:meth:`with_cost`, once per iteration; the merit function
+    of one line search uses one J_s): fixed from a poor initial guess (J(z₀) ≫ J*), it made
+    the scaled QP objective near the optimum smaller than the QP tolerance, so that the QP
+    step predicted no decrease and the line search could never succeed.
     """
 
     variables: np.ndarray
@@ -89,6 +99,10 @@ class Scaling:
 
         return Scaling(variables, max(1.0, first.cost), rows(first.guards_z),
                        rows(first.tightened_z))
+
+    def with_cost(self, values: NLPValues) -> "Scaling":
+        """The same scaling with the cost scale of the iterate ``values``."""
+        return replace(self, cost=max(1.0, values.cost))
 
     def violation(self, values: NLPValues) -> float:
         return float(np.abs(self.eq_rows * values.guards).sum()
@@ -111,6 +125,7 @@ class Direction:
     A_in: np.ndarray
     d_lower: np.ndarray
     d_upper: np.ndarray
+    restoration: bool = False        # a feasibility-restoration step (cost ignored)
 
     @property
     def norm(self) -> float:
@@ -176,14 +191,23 @@ class SQPSolver:
             state.frozen_radii = values.radii
         return values
 
-    def direction(self, values: NLPValues, scaling: Scaling, penalty: float) -> Direction:
-        """The elastic QP step at ``values`` (the penalty is raised while slacks persist)."""
+    def direction(self, values: NLPValues, scaling: Scaling, penalty: float,
+                  restoration: bool = False) -> Direction:
+        """The elastic QP step at ``values`` (the penalty is raised while slacks persist).
+
+        ``restoration``: the feasibility-restoration step instead — the cost replaced by
+        ½‖d‖², so that the QP minimises the linearised violation with the smallest step; its
+        predicted decrease is that of the violation alone (line search with
+        :meth:`Scaling.with_cost` ∞)."""
         opts = self.options
         n_z = self.layout.n_z
-        Jr = values.residual_z * scaling.variables
-        H = 2.0 * Jr.T @ Jr / scaling.cost
-        H += max(opts.regularization, 1e-6 * np.trace(H) / n_z) * np.eye(n_z)
-        g = 2.0 * Jr.T @ values.residual / scaling.cost
+        if restoration:
+            H, g = np.eye(n_z), np.zeros(n_z)
+        else:
+            Jr = values.residual_z * scaling.variables
+            H = 2.0 * Jr.T @ Jr / scaling.cost
+            H += max(opts.regularization, 1e-6 * np.trace(H) / n_z) * np.eye(n_z)
+            g = 2.0 * Jr.T @ values.residual / scaling.cost
         A_eq = scaling.eq_rows[:, None] * values.guards_z * scaling.variables
         A_in = scaling.in_rows[:, None] * values.tightened_z * scaling.variables
         c_eq, c_in = scaling.eq_rows * values.guards, scaling.in_rows * values.tightened
@@ -192,22 +216,24 @@ class SQPSolver:
         lo, hi = (self.lower - z) / scaling.variables, (self.upper - z) / scaling.variables
         if opts.trust_region > 0:
             lo, hi = np.maximum(lo, -opts.trust_region), np.minimum(hi, opts.trust_region)
-        for _ in range(PENALTY_RETRIES):
+        for _ in range(1 if restoration else PENALTY_RETRIES):
             sol = self.qp.solve(H, g, c_eq, A_eq, c_in, A_in, lo, hi, penalty)
             slack = float(sol.slack_eq.sum() + sol.slack_in.sum())
             if not sol.ok or slack <= 1e-8 * (1 + viol0) or penalty >= PENALTY_CAP:
                 break
             penalty *= 10.0
         d = sol.step
-        if sol.ok:
+        if sol.ok and not restoration:
             multipliers = np.concatenate([np.abs(sol.dual_eq), np.abs(sol.dual_in)])
             if multipliers.size:
                 penalty = max(penalty, 1.5 * float(multipliers.max()))
         lin_viol = float(np.abs(c_eq + A_eq @ d).sum()
                          + np.maximum(0.0, -(c_in + A_in @ d)).sum())
-        predicted = -(g @ d + 0.5 * d @ H @ d) + penalty * (viol0 - lin_viol)
+        predicted = penalty * (viol0 - lin_viol)
+        if not restoration:
+            predicted -= g @ d + 0.5 * d @ H @ d
         return Direction(d, d * scaling.variables, sol, penalty, slack, predicted, H, g, A_eq,
-                         A_in, lo, hi)
+                         A_in, lo, hi, restoration)
 
     def stopping(self, values: NLPValues, direction: Direction) -> bool:
         """Converged: the scaled step and the constraint violation are below tolerance."""
@@ -263,6 +289,50 @@ class SQPSolver:
             alpha *= 0.5
         return None, alpha, False
 
+    def recover(self, state: _Iterate, direction: Direction, scaling: Scaling
+                ) -> tuple[Optional[NLPValues], float, bool, Direction]:
+        """After a failed line search, in turn (each followed by a line search):
+
+        1. a more accurate QP — its tolerance ×1e-2 (down to :data:`QP_EPS_MIN`), kept for
+           the rest of the solve: an inexact QP step may predict a decrease it does not give;
+        2. at a feasible point, the penalty reset to its initial value (the multipliers raise
+           it again as far as needed): a penalty grown large on the way blocks the small
+           violations that a decrease of the cost along the constraints needs;
+        3. at an infeasible point, a feasibility-restoration step (:meth:`direction`).
+
+        Returns (accepted evaluation or None, α, correction taken, the direction used).
+        """
+        values, opts = state.values, self.options
+        attempts = []
+        if self.qp.eps > QP_EPS_MIN:
+            self.qp.set_tolerance(max(QP_EPS_MIN, 1e-2 * self.qp.eps))
+            attempts.append((direction.penalty, False))
+        if values.max_violation() <= opts.constraint_tolerance:
+            attempts.append((opts.penalty, False))
+        else:
+            attempts.append((direction.penalty, True))
+        for penalty, restoration in attempts:
+            retry = self.direction(values, scaling, penalty, restoration)
+            if not retry.qp.ok:
+                continue
+            measure = replace(scaling, cost=np.inf) if restoration else scaling
+            accepted, alpha, corrected = self.line_search(state, retry, measure)
+            if accepted is not None:
+                return accepted, alpha, corrected, retry
+        return None, 0.0, False, direction
+
+    @staticmethod
+    def violation_stalled(history: list, direction: Direction) -> bool:
+        """Local infeasibility: at the penalty cap with inconsistent linearisations, the
+        violation fell by less than :data:`INFEASIBLE_PROGRESS` over the last
+        :data:`INFEASIBLE_WINDOW` iterations."""
+        if len(history) <= INFEASIBLE_WINDOW or direction.penalty < PENALTY_CAP:
+            return False
+        if direction.slack <= 1e-6:
+            return False
+        before, now = history[-INFEASIBLE_WINDOW - 1].violation, history[-1].violation
+        return now > 0 and before - now < INFEASIBLE_PROGRESS * before
+
     # -- the loop ----------------------------------------------------------------------
     def _termination(self, reason: str, iteration: int, values: Optional[NLPValues],
                      detail: str = "", direction: Optional[Direction] = None
@@ -279,6 +349,9 @@ class SQPSolver:
                                    f"iteration {iteration}",
             "inconsistent": lambda: "the linearised constraints stay inconsistent (slack "
                                     f"{direction.slack:.3g}) at iteration {iteration}",
+            "stalled_infeasible": lambda: f"locally infeasible: the violation "
+                                          f"{values.max_violation():.3g} stopped decreasing "
+                                          f"at the penalty cap (iteration {iteration})",
             "numerical": lambda: f"iteration {iteration}: {detail}",
             "initial_guess": lambda: f"initial guess: {detail}",
         }
@@ -316,6 +389,7 @@ class SQPSolver:
         while iteration < self.options.max_iterations:
             iteration += 1
             values = state.values
+            scaling = scaling.with_cost(values)
             direction = self.direction(values, scaling, state.penalty)
             state.penalty = direction.penalty
             if not direction.qp.ok:
@@ -325,6 +399,9 @@ class SQPSolver:
             searched = time.perf_counter()
             accepted, alpha, corrected = (None, 0.0, False) if converged else \
                 self.line_search(state, direction, scaling)
+            if accepted is None and not converged:
+                accepted, alpha, corrected, direction = self.recover(state, direction, scaling)
+                state.penalty = direction.penalty
             record = IterationRecord(
                 iteration, values.cost, values.max_violation(), direction.norm, alpha, corrected,
                 self.merit(values, scaling, direction.penalty), direction.penalty,
@@ -344,6 +421,9 @@ class SQPSolver:
             if accepted is None:
                 reason = self._failed_search_reason(values, direction)
                 break
+            if self.violation_stalled(history, direction):
+                reason = "stalled_infeasible"
+                break
             try:
                 state.values = accepted if accepted.linearised else \
                     self.linearise(accepted.z, state)
@@ -359,27 +439,67 @@ class SQPSolver:
 
 
 def solve(problem, formulation: str = "robust", z0: Optional[np.ndarray] = None,
-          verbose: Optional[bool] = None, callback=None, mode: Optional[str] = None
-          ) -> SolveResult:
+          verbose: Optional[bool] = None, callback=None, mode: Optional[str] = None,
+          init=None, strategy: str = "auto", check_model: bool = True) -> SolveResult:
     """Solve the planning problem (a :class:`Problem`, a built-in name or a JSON path).
 
     ``formulation`` is ``nominal`` (c ≥ 0), ``robust`` (c ≥ ρ_c) or ``zero_order`` (c ≥ ρ_c
-    with ρ frozen in each QP).  Starts from the problem's initial guess unless ``z0`` is
-    given.  ``verbose`` logs one line per iteration on stderr (default: the problem's
-    ``solver.verbose``).  ``mode=`` is the deprecated name of ``formulation``.
+    with ρ frozen in each QP).  Starts from the problem's initial guess, or from ``z0``, or
+    from ``init`` — an earlier result of the same problem (a :class:`SolveResult` or a result
+    JSON dict), e.g. the nominal plan.  ``strategy`` (:mod:`sqp_robust.globalisation`):
+    ``auto`` falls back on a continuation from the nominal plan in the uncertainty scale
+    when the robust solve from the starting point does not succeed; ``continuation`` always
+    does; ``direct`` never.  ``check_model``: the plan is checked by
+    :mod:`sqp_robust.sanity` at the start and on the solution (a model that cannot make the
+    planned switches raises :class:`~sqp_robust.sanity.ModelSanityError`).  ``verbose``
+    logs one line per iteration on stderr (default: the problem's ``solver.verbose``).
+    ``mode=`` is the deprecated name of ``formulation``.
     """
+    from sqp_robust.globalisation import decision_from_init, solve_globalised
+
     if mode is not None:
         import warnings
 
         warnings.warn("solve(mode=...) is deprecated; use formulation=", DeprecationWarning,
                       stacklevel=2)
         formulation = mode
-    solver = SQPSolver(problem, formulation)
+    problem = load_problem(problem)
+    if init is not None:
+        if z0 is not None:
+            raise ValueError("give z0 or init, not both")
+        z0 = decision_from_init(problem, init)
     if verbose is None:
-        verbose = solver.options.verbose
+        verbose = problem.solver.verbose
     if verbose and callback is None:
         callback = IterationLog()
-    return solver.solve(z0, callback)
+    if check_model:
+        _check_start(problem, formulation, z0)
+
+    def run(stage_problem, stage_formulation, start):
+        return SQPSolver(stage_problem, stage_formulation).solve(start, callback)
+
+    result = solve_globalised(run, problem, formulation, z0, strategy)
+    if check_model and result.success and result.trajectory is not None:
+        try:
+            check_guards(problem.compiled_model(), result.trajectory, "solution")
+        except ModelSanityError as exc:
+            exc.result = result
+            raise
+    return result
+
+
+def _check_start(problem: Problem, formulation: str, z0) -> None:
+    """Sanity of the plan at the starting point (skipped when it cannot be simulated: the
+    solve then reports that itself)."""
+    lower, upper = decision_bounds(problem)
+    z = np.clip(initial_guess(problem) if z0 is None else np.asarray(z0, float), lower, upper)
+    try:
+        with np.errstate(all="ignore"):
+            traj = simulate_plan(problem.compiled_model(), plan_layout(problem), problem.x0,
+                                 problem.p_nominal, z)
+    except NUMERICAL_FAILURES:
+        return
+    check_plan(problem, traj, formulation, "initial guess" if z0 is None else "starting point")
 
 
 class IterationLog:

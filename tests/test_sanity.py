@@ -13,7 +13,8 @@ from sqp_robust import cli
 from sqp_robust.problem import load_problem
 from sqp_robust.sanity import ModelSanityError, check_guards, guard_profiles, guard_rate
 from sqp_robust.simulate import simulate_plan
-from sqp_robust.sqp import initial_guess, layout_of, solve
+from sqp_robust.nlp import initial_guess, plan_layout as layout_of
+from sqp_robust.sqp import solve
 
 SLIP_SOURCE = Path(__file__).resolve().parents[1] / "models" / "slip_hopper.py"
 
