@@ -252,7 +252,9 @@ def cmd_solve(args) -> int:
         changes["qp_solver"] = check_qp_solver(args.qp_solver, "--qp-solver")
     if changes:
         problem = problem.with_solver(**changes)
-    result = solve(problem, args.mode, verbose=args.verbose or None)   # --mode: formulation
+    init = _init_plan(args, problem) if args.init else None
+    result = solve(problem, args.mode, verbose=args.verbose or None,   # --mode: formulation
+                   init=init, strategy=args.strategy)
     print(f"{problem.name} [{args.mode}]: {result.status} — {result.message}; cost "
           f"{result.cost:.6g}, {result.iterations} iterations, {result.solve_time_s:.3f} s",
           file=sys.stderr)
@@ -262,6 +264,24 @@ def cmd_solve(args) -> int:
         data["model_code_sha1"] = getattr(model.module, "SOURCE_SHA1", None)
     _emit(args, data, args.out)
     return EXIT_OK if result.success else EXIT_NOT_CONVERGED
+
+
+def _init_plan(args, problem) -> dict:
+    """The result JSON of ``--init`` (a solve result whose plan fits the problem)."""
+    from sqp_robust.globalisation import decision_from_init
+    from sqp_robust.problem import ProblemError
+    from sqp_robust.results import result_kind
+
+    data = _read_json(args.init, "--init")
+    kind = result_kind(data)
+    if kind != "a solve result":
+        raise CLIError(f"--init: {args.init} is {kind}, not a result of `sqp-robust solve`")
+    try:
+        decision_from_init(problem, data)
+    except ProblemError as exc:
+        raise CLIError(f"--init: {args.init} does not fit problem {problem.name}: "
+                       f"{exc}") from None
+    return data
 
 
 def cmd_montecarlo(args) -> int:
@@ -423,6 +443,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=["nominal", "robust", "zero_order"], default="robust")
     p.add_argument("--out", metavar="FILE")
     p.add_argument("--verbose", action="store_true", help="iteration log on stderr")
+    p.add_argument("--init", metavar="RESULT",
+                   help="warm start from an earlier solve result of the same problem (e.g. "
+                        "the nominal plan)")
+    p.add_argument("--strategy", choices=["auto", "continuation", "direct"], default="auto",
+                   help="auto (default): if the robust solve fails, continue from the nominal "
+                        "plan in the uncertainty scale; continuation: always; direct: never")
     p.add_argument("--max-iterations", type=int)
     p.add_argument("--qp-solver", help="osqp (default) or any installed qpsolvers backend")
     _add_model_file(p)

@@ -1,0 +1,139 @@
+"""Cold-start robust solves (issue 13): the cost scale of the iterate, recovery from failed
+line searches, continuation in the uncertainty scale, warm starts, infeasibility detection.
+The reference costs are those of the built-in SLIP problem (docs/models.md, Table I)."""
+
+import contextlib
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sqp_robust import cli
+from sqp_robust.globalisation import decision_from_init, with_uncertainty_scale
+from sqp_robust.nlp import initial_guess
+from sqp_robust.problem import ProblemError, load_problem
+from sqp_robust.sqp import solve
+
+VARIANTS = Path(__file__).parent / "data" / "variants"
+SLIP_NOMINAL, SLIP_ROBUST = 21.1909, 31.6904
+
+
+def slip_with_stance_guess(u: float):
+    data = load_problem("slip_hopper").to_json()
+    data["modes"][1]["initial_guess"]["u"] = [u]
+    return load_problem(data)
+
+
+@pytest.mark.parametrize("u", [100.0, -100.0])
+@pytest.mark.parametrize("formulation, reference", [("nominal", SLIP_NOMINAL),
+                                                    ("robust", SLIP_ROBUST)])
+def test_poor_slip_guesses_reach_the_reference_costs(u, formulation, reference):
+    # J(z₀) = 0.1·100²·15 = 1.5e4: a cost scale fixed there made these fail or stop early
+    result = solve(slip_with_stance_guess(u), formulation, strategy="direct")
+    assert result.status == "solved", result.message
+    assert result.cost == pytest.approx(reference, abs=1e-4)
+    assert result.max_violation <= 1e-6
+
+
+def test_warm_start_from_a_result_object_or_its_json():
+    problem = load_problem("slip_hopper")
+    nominal = solve(problem, "nominal")
+    z = decision_from_init(problem, nominal)
+    np.testing.assert_array_equal(z, nominal.z)
+    np.testing.assert_allclose(decision_from_init(problem, nominal.to_json()), nominal.z,
+                               rtol=0, atol=0)
+    warm = solve(problem, "robust", init=nominal.to_json())
+    assert warm.status == "solved" and warm.cost == pytest.approx(SLIP_ROBUST, abs=1e-4)
+    # the robust plan itself is a fixed point: warm-started there, it stops at once
+    again = solve(problem, "robust", init=warm)
+    assert again.status == "solved" and again.iterations <= 2
+    assert again.cost == pytest.approx(warm.cost, rel=1e-9)
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda d: d["modes"].pop(), "init.modes"),
+    (lambda d: d["modes"][0].update(name="stance"), "init.modes[0].name"),
+    (lambda d: d["modes"][1].update(u=[[1.0]] * 3), "init.modes[1]"),
+    (lambda d: d["modes"][1].update(dt=None), "init.modes[1]"),
+])
+def test_an_init_of_another_plan_is_refused_naming_the_field(mutate, field):
+    problem = load_problem("slip_hopper")
+    data = solve(problem, "nominal").to_json()
+    mutate(data)
+    with pytest.raises(ProblemError) as info:
+        decision_from_init(problem, data)
+    assert info.value.field == field
+
+
+def run(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = cli.main([str(a) for a in argv])
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_cli_init(tmp_path):
+    nominal = tmp_path / "n.json"
+    assert run(["solve", "slip_hopper", "--mode", "nominal", "--out", nominal])[0] == 0
+    robust = tmp_path / "r.json"
+    code, _, err = run(["solve", "slip_hopper", "--init", nominal, "--out", robust])
+    assert code == 0, err
+    assert json.loads(robust.read_text())["cost"] == pytest.approx(SLIP_ROBUST, abs=1e-4)
+    code, _, err = run(["solve", "planar_quadruped", "--init", nominal, "--out",
+                        tmp_path / "q.json"])
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "--init" in err and "does not fit problem planar_quadruped" in err
+    code, _, err = run(["solve", "slip_hopper", "--init", tmp_path / "missing.json"])
+    assert code == 2 and "--init" in err
+
+
+def test_continuation_reaches_the_same_robust_plan():
+    problem = slip_with_stance_guess(100.0)
+    result = solve(problem, "robust", strategy="continuation")
+    assert result.status == "solved" and result.cost == pytest.approx(SLIP_ROBUST, abs=1e-4)
+    assert "[continuation: nominal" in result.message and "s=1" in result.message
+    assert result.problem is problem
+    assert result.iterations == len(result.history)
+
+
+def test_uncertainty_scale():
+    problem = load_problem("slip_closed_loop")
+    half = with_uncertainty_scale(problem, 0.5)
+    np.testing.assert_allclose(half.delta_max, 0.5 * problem.delta_max)
+    if problem.x0_delta is not None:
+        np.testing.assert_allclose(half.x0_delta, 0.5 * problem.x0_delta)
+    assert with_uncertainty_scale(problem, 1.0) is problem
+
+
+def test_an_infeasible_uncertainty_set_ends_infeasible_fast():
+    data = load_problem("slip_hopper").to_json()
+    data["parameters"]["delta_max"] = [1e3, 1e6]      # tubes far wider than any force
+    result = solve(load_problem(data), "robust")
+    assert result.status == "infeasible", result.message
+    assert result.iterations <= 25
+
+
+@pytest.mark.parametrize("formulation", ["nominal", "robust"])
+def test_slip_variant_with_a_poor_guess_solves(formulation):
+    result = solve(load_problem(VARIANTS / "slip_N30_guess.json"), formulation)
+    assert result.status == "solved", result.message
+    assert result.max_violation <= 1e-6
+
+
+def test_quadruped_variant_without_a_false_failure():
+    # converged cost and violation; the step used to stall just above the stall threshold
+    result = solve(load_problem(VARIANTS / "quad_z0.225.json"), "nominal")
+    assert result.status == "solved", result.message
+    assert result.max_violation <= 1e-6
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(p.stem for p in VARIANTS.glob("*.json")))
+@pytest.mark.parametrize("formulation", ["nominal", "robust"])
+def test_every_variant_solves_from_its_own_guess(name, formulation):
+    result = solve(load_problem(VARIANTS / f"{name}.json"), formulation)
+    assert result.status == "solved", result.message
+    assert result.max_violation <= 1e-6
+    assert np.all(np.isfinite(initial_guess(result.problem)))
