@@ -22,6 +22,16 @@ def stick_figure_of(name: str):
     return getattr(importlib.import_module(f"sqp_robust.models.{name}"), "stick_figure", None)
 
 
+def units_of(name: str) -> dict:
+    """Units of a model's named quantities (states, inputs, constraints) for axis labels:
+    the ``UNITS`` dict of its definition module ({} for a model without one)."""
+    if name not in BUILTIN_MODELS:
+        return {}
+    import importlib
+
+    return dict(getattr(importlib.import_module(f"sqp_robust.models.{name}"), "UNITS", {}))
+
+
 class UnknownModelError(KeyError):
     """No built-in model of that name."""
 

@@ -7,6 +7,9 @@ import sympy as sp
 
 from sqp_robust.model import ExplicitDynamics, Mode, Transition, constraints, make_model
 
+# units of the quantities plotted (states, inputs, constraints), for axis labels
+UNITS = {"x": "m", "xdot": "m/s", "F": "N", "height": "m"}
+
 
 def build_model():
     x, xd = sp.symbols("x xdot")

@@ -36,6 +36,12 @@ QDOT0 = (0.5, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0)
 
 _COORDINATES = ("x", "z", "theta", "alpha_f", "beta_f", "alpha_r", "beta_r")
 _JOINTS = _COORDINATES[3:]
+# units of the quantities plotted (states, inputs, constraints), for axis labels
+UNITS = {"x": "m", "z": "m", "theta": "rad", **{j: "rad" for j in _JOINTS},
+         "xdot": "m/s", "zdot": "m/s", "thetadot": "rad/s",
+         **{f"{j}dot": "rad/s" for j in _JOINTS}, **{f"tau_{j}": "N m" for j in _JOINTS},
+         "front_Fz": "N", "rear_Fz": "N", "front_height": "m", "rear_height": "m",
+         **{f"{leg}_slip_{side}": "N" for leg in ("front", "rear") for side in ("pos", "neg")}}
 
 
 def _lagrange_forces(T, V, q, qd):

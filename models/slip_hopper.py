@@ -12,6 +12,8 @@ from sqp_robust.model import ExplicitDynamics, Mode, Transition, constraints, ma
 
 REST_LENGTH = 0.25
 GRAVITY = 9.81
+# units of the quantities plotted (states, inputs, constraints), for axis labels
+UNITS = {"z": "m", "zdot": "m/s", "u": "N", "F_z": "N", "foot_height": "m"}
 
 
 def build_model():

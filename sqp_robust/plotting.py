@@ -5,119 +5,243 @@ from __future__ import annotations
 
 import io
 from collections import OrderedDict
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
 EXTENSION_WINDOW = 0.06   # s either side of a switch for the dashed extended branches
 PLAN_COLOURS = {"nominal": "#7b3294", "robust": "#2c7bb6", "zero_order": "#1a9641"}
+LEG_COLOURS = {"front": "tab:blue", "rear": "tab:red"}   # as the stick figure (paper Fig. 5)
+PLAN_NAMES = {"nominal": "baseline (nominal)", "robust": "robust", "zero_order": "zero-order robust"}
+PAGE_WIDTH = 7.2          # in: a two-column page width
+ROW_HEIGHT = 1.75         # in per panel row
 
 
-def _figure(rows: int, cols: int = 1, height: float = 2.4, width: float = 8.0):
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(rows, cols, figsize=(width, height * rows), squeeze=False,
-                             sharex=True)
-    return fig, axes[:, 0]
+    return plt
 
 
-def _png(fig) -> bytes:
-    import matplotlib.pyplot as plt
+def _figure(rows: int, cols: int = 1, height: float = ROW_HEIGHT, width: float = PAGE_WIDTH,
+            sharey: bool = False):
+    fig, axes = _pyplot().subplots(rows, cols, figsize=(width, height * rows + 0.5),
+                                   squeeze=False, sharex="col", sharey="row" if sharey else False)
+    return fig, axes
 
+
+def _png(fig, rect=(0.0, 0.0, 1.0, 1.0)) -> bytes:
     buf = io.BytesIO()
-    fig.tight_layout()
+    fig.tight_layout(rect=rect)
     fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
+    _pyplot().close(fig)
     return buf.getvalue()
+
+
+def _with_unit(label: str, units: dict, key: str) -> str:
+    unit = units.get(key)
+    return f"{label} [{unit}]" if unit else label
+
+
+def _units(data: dict) -> dict:
+    from sqp_robust.models import units_of
+
+    return units_of(data.get("model", ""))
 
 
 def sensitivity_figure(data: dict) -> bytes:
     """Fig. 2: nominal, perturbed truth, first-order (eq. 12) and extended (eq. 20)."""
+    from matplotlib.lines import Line2D
+
     n_state = len(data["states"])
     fig, axes = _figure(n_state)
+    axes = axes[:, 0]
+    units = _units(data)
     t = np.asarray(data["t"])
     xn = np.asarray(data["x_nominal"])
     for k, ax in enumerate(axes):
-        ax.plot(t, xn[:, k], color="k", lw=2, label="nominal")
+        ax.plot(t, xn[:, k], color="k", lw=2)
         for tau, ext in zip(data["switch_times"], data.get("extensions", [])):
             for side in ("ante", "post"):       # the extended nominal branches near τ only
                 te, xe = np.asarray(ext[f"{side}_t"]), np.asarray(ext[f"{side}_x"])[:, k]
                 near = np.abs(te - tau) < EXTENSION_WINDOW
                 ax.plot(te[near], xe[near], color="0.6", ls="--", lw=1)
-        for i, pert in enumerate(data["perturbations"]):
-            lab = (lambda s: s if i == 0 else None)
-            ax.plot(t, np.asarray(pert["x_true"])[:, k], color="c", lw=2, label=lab("perturbed"))
-            ax.plot(t, np.asarray(pert["x_first_order"])[:, k], color="tab:orange", lw=1.3,
-                    label=lab("first order x_n + ΠΔp"))
-            ax.plot(t, np.asarray(pert["x_extended"])[:, k], color="tab:purple", lw=1.3, ls="-.",
-                    label=lab("extended (eq. 20)"))
+        for pert in data["perturbations"]:
+            ax.plot(t, np.asarray(pert["x_true"])[:, k], color="c", lw=2)
+            ax.plot(t, np.asarray(pert["x_first_order"])[:, k], color="tab:orange", lw=1.3)
+            ax.plot(t, np.asarray(pert["x_extended"])[:, k], color="tab:purple", lw=1.3, ls="-.")
             for tau in pert["switch_times_predicted"]:
                 ax.axvline(tau, color="tab:purple", lw=0.6, ls=":")
         for tau in data["switch_times"]:
             ax.axvline(tau, color="k", lw=0.6, ls=":")
-        ax.set_ylabel(data["states"][k])
-    axes[0].legend(fontsize=8, loc="best")
-    axes[0].set_title(f"{data['model']}: hybrid parametric sensitivity")
+        name = data["states"][k]
+        ax.set_ylabel(_with_unit(name, units, name))
+    handles = [Line2D([], [], color="k", lw=2, label="nominal x_n"),
+               Line2D([], [], color="0.6", ls="--", lw=1,
+                      label="nominal continued past the switch (eqs. 18–19)"),
+               Line2D([], [], color="c", lw=2, label="perturbed (true hybrid system)"),
+               Line2D([], [], color="tab:orange", lw=1.3, label="first order x_n + ΠΔp (eq. 12)"),
+               Line2D([], [], color="tab:purple", lw=1.3, ls="-.", label="extended (eq. 20)"),
+               Line2D([], [], color="k", lw=0.6, ls=":", label="nominal switch τ"),
+               Line2D([], [], color="tab:purple", lw=0.6, ls=":",
+                      label="predicted switch τ + Δτ (eq. 15)")]
+    axes[0].legend(handles=handles, fontsize=6.5, loc="best", ncol=2)
+    axes[0].set_title(f"{data['model']}: hybrid parametric sensitivity", fontsize=10)
     axes[-1].set_xlabel("t [s]")
     return _png(fig)
 
 
-def _constraint_panels(results: Sequence[dict]) -> "OrderedDict[str, list]":
-    panels: "OrderedDict[str, list]" = OrderedDict()
+def leg_of(name: str) -> str:
+    """``front``/``rear`` for a quantity of one leg (prefix front_/rear_, suffix _f/_r)."""
+    for leg in LEG_COLOURS:
+        if name.startswith(f"{leg}_") or name.endswith(f"_{leg[0]}"):
+            return leg
+    return ""
+
+
+def family_of(name: str) -> str:
+    """The panel a constraint goes to: its name without the leg and the ± side, so that
+    front_Fz and rear_Fz share the normal-force panel, front_slip_pos/neg and rear_slip_pos/neg
+    the friction-cone panel."""
+    leg = leg_of(name)
+    if leg and name.startswith(f"{leg}_"):
+        name = name[len(leg) + 1:]
+    for side in ("_pos", "_neg"):
+        if name.endswith(side):
+            name = name[:-len(side)]
+    return name
+
+
+FAMILY_TITLES = {"Fz": "normal force F_z", "F_z": "normal force F_z",
+                 "slip": "friction cone μF_z ± F_x", "height": "foot height", "z": "body height z"}
+
+
+def _families(results: Sequence[dict]) -> "OrderedDict[str, list[str]]":
+    families: "OrderedDict[str, list[str]]" = OrderedDict()
     for res in results:
         for c in res["constraints"]:
-            panels.setdefault(c["name"], [])
-    return panels
+            names = families.setdefault(family_of(c["name"]), [])
+            if c["name"] not in names:
+                names.append(c["name"])
+    return families
+
+
+def _line_style(name: str, index: int) -> dict:
+    leg = leg_of(name)
+    colour = LEG_COLOURS[leg] if leg else f"C{index}"
+    return {"color": colour, "ls": "-." if name.endswith("_neg") else "-"}
+
+
+def _column_title(res: dict, mc: Optional[dict]) -> str:
+    label = PLAN_NAMES.get(res.get("formulation"), str(res.get("formulation")))
+    if res.get("feedback"):
+        label += ", closed loop"
+    label += f" — cost {res['cost']:.4g}"
+    if mc is not None:
+        label += f", {mc.get('failed')}/{mc.get('samples')} failed"
+    return label
+
+
+def _suptitle(results: Sequence[dict], montecarlo: Sequence[Optional[dict]]) -> str:
+    title = results[0]["problem"]
+    parts = [f"{PLAN_NAMES.get(r.get('formulation'), r.get('formulation')).split(' ')[0]} "
+             f"{mc.get('failed')}/{mc.get('samples')} failed"
+             for r, mc in zip(results, montecarlo) if mc is not None]
+    return title + ("  —  " + ", ".join(parts) if parts else "")
+
+
+def _draw_inputs(ax, res: dict, units: dict) -> None:
+    names = res.get("inputs", [])
+    n_u = len(res["modes"][0]["u"][0])
+    for j in range(n_u):
+        name = names[j] if j < len(names) else f"u{j}"
+        style = _line_style(name, j)
+        style["ls"] = "-" if j % 2 == 0 or not leg_of(name) else "--"
+        for m, mode in enumerate(res["modes"]):
+            t, u = np.asarray(mode["t"]), np.asarray(mode["u"])[:, j]
+            ax.step(t, np.append(u, u[-1]), where="post", lw=1.2,
+                    label=name if m == 0 else None, **style)
+        for tube in res.get("input_tubes", []):       # the applied input's tube (feedback)
+            if tube["name"] == name:
+                t, v, r = (np.asarray(tube[k]) for k in ("t", "value", "radius"))
+                ax.fill_between(t, v - r, v + r, color=style["color"], alpha=0.2, lw=0,
+                                step="post")
+    common = {units.get(n) for n in names}
+    unit = common.pop() if len(common) == 1 else None
+    ax.set_ylabel(f"input [{unit}]" if unit else "input")
+
+
+def _draw_family(ax, res: dict, mc: Optional[dict], names: list[str]) -> None:
+    for index, name in enumerate(names):
+        style = _line_style(name, index)
+        for c in (c for c in res["constraints"] if c["name"] == name):
+            t, v, r = (np.asarray(c[k]) for k in ("t", "value", "radius"))
+            ax.plot(t, v, lw=1.5, label=name, **style)
+            ax.fill_between(t, v - r, v + r, color=style["color"], alpha=0.18, lw=0)
+        if mc is not None:
+            _draw_trials(ax, mc, name, style["color"])
+    ax.axhline(0.0, color="k", lw=0.6)
+    _dedupe_legend_labels(ax)
+
+
+def _dedupe_legend_labels(ax) -> None:
+    seen = set()
+    for line in ax.get_lines():
+        label = line.get_label()
+        if label in seen:
+            line.set_label("_" + label)
+        seen.add(label)
+
+
+def _proxies(montecarlo) -> list:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = [Patch(color="0.5", alpha=0.3, label="tube c ± ρ_c"),
+               Line2D([], [], color="0.5", lw=0.6, ls=":", label="planned mode switch"),
+               Line2D([], [], color="k", lw=0.6, label="c = 0")]
+    if any(mc is not None for mc in montecarlo):
+        handles.insert(1, Line2D([], [], color="0.5", lw=0.4,
+                                 label="Monte Carlo replays (in the planned mode)"))
+    return handles
 
 
 def plan_figure(results: Sequence[dict], montecarlo: Sequence[dict] = ()) -> bytes:
-    """Figs. 3–5: inputs, constraint values with their tubes, and replayed trials (thin)."""
-    panels = _constraint_panels(results)
-    n_u = len(results[0]["modes"][0]["u"][0])
-    fig, axes = _figure(n_u + len(panels))
+    """Figs. 3–5: one column per plan (baseline | robust), one row for the inputs and one per
+    constraint family (normal forces, friction cones, heights…): constraint values with their
+    tubes, replayed trials (thin), legs coloured front/rear, sized for a page."""
+    families = _families(results)
     mc_by_plan = list(montecarlo) + [None] * (len(results) - len(montecarlo))
-    modes_seen = [res.get("formulation") for res in results]
-    for index, (res, mc) in enumerate(zip(results, mc_by_plan)):
-        colour = PLAN_COLOURS.get(res.get("formulation", "robust"), "k") \
-            if len(set(modes_seen)) == len(modes_seen) else f"C{index}"
-        loop = " closed loop" if res.get("feedback") else ""
-        label = f"{res['problem']} {res.get('formulation')}{loop} (cost {res['cost']:.4g})"
-        names = res.get("inputs", [])
-        for j in range(n_u):
-            ax = axes[j]
-            for m, mode in enumerate(res["modes"]):
-                t, u = np.asarray(mode["t"]), np.asarray(mode["u"])[:, j]
-                ax.step(t, np.append(u, u[-1]), where="post", color=colour,
-                        label=label if (m == 0 and j == 0) else None)
-            for tube in res.get("input_tubes", []):    # the applied input's tube (feedback)
-                if j < len(names) and tube["name"] == names[j]:
-                    t, v, r = (np.asarray(tube[k]) for k in ("t", "value", "radius"))
-                    ax.fill_between(t, v - r, v + r, color=colour, alpha=0.2, lw=0, step="post")
-            ax.set_ylabel(names[j] if j < len(names) else f"input {j}")
-        for ax, name in zip(axes[n_u:], panels):
-            for c in (c for c in res["constraints"] if c["name"] == name):
-                t, v, r = (np.asarray(c[k]) for k in ("t", "value", "radius"))
-                ax.plot(t, v, color=colour, lw=2)
-                ax.fill_between(t, v - r, v + r, color=colour, alpha=0.2, lw=0)
-            if mc is not None:
-                _draw_trials(ax, mc, name, colour)
-            ax.axhline(0.0, color="k", lw=0.6)
-            ax.set_ylabel(name)
-    for res in results:
+    rows, cols = 1 + len(families), len(results)
+    fig, axes = _figure(rows, cols, sharey=True)
+    units = _units(results[0])
+    for col, (res, mc) in enumerate(zip(results, mc_by_plan)):
+        _draw_inputs(axes[0, col], res, units)
+        for row, (family, names) in enumerate(families.items(), start=1):
+            _draw_family(axes[row, col], res, mc, names)
+            title = FAMILY_TITLES.get(family, family)
+            axes[row, col].set_ylabel(_with_unit(title, units, names[0]) if col == 0 else "")
         for tau in res.get("mode_boundaries", [])[1:-1]:
-            for ax in axes:
-                ax.axvline(tau, color="0.5", lw=0.5, ls=":")
-    title = results[0]["problem"]
-    if montecarlo:
-        title += "  —  " + ", ".join(f"{mc.get('failed')}/{mc.get('samples')} failed"
-                                     for mc in montecarlo)
-    axes[0].set_title(title)
-    axes[0].legend(fontsize=8, loc="best")
-    axes[-1].set_xlabel("t [s]")
-    return _png(fig)
+            for ax in axes[:, col]:
+                ax.axvline(tau, color="0.5", lw=0.6, ls=":")
+        axes[0, col].set_title(_column_title(res, mc), fontsize=8)
+        axes[-1, col].set_xlabel("t [s]")
+        if col:
+            axes[0, col].set_ylabel("")
+    for row in range(rows):
+        handles, _ = axes[row, -1].get_legend_handles_labels()
+        axes[row, -1].legend(handles=handles, fontsize=6, loc="best",
+                             ncol=2 if len(handles) > 2 else 1)
+    fig.legend(handles=_proxies(mc_by_plan), loc="lower center", ncol=4, fontsize=7,
+               frameon=False)
+    fig.suptitle(_suptitle(results, mc_by_plan), fontsize=10)
+    for ax in axes.flat:
+        ax.tick_params(labelsize=7)
+        ax.yaxis.label.set_size(8)
+    return _png(fig, rect=(0.0, 0.035, 1.0, 1.0))
 
 
 def _draw_trials(ax, mc: dict, name: str, colour: str) -> None:
@@ -130,7 +254,7 @@ def _draw_trials(ax, mc: dict, name: str, colour: str) -> None:
             v = np.asarray(rec["constraints"][name], dtype=float)
             mask = np.asarray(rec["in_mode"], dtype=bool)
             v = np.where(mask, v, np.nan)
-            ax.plot(t, v, color=colour, lw=0.3, alpha=0.5)
+            ax.plot(t, v, color=colour, lw=0.3, alpha=0.4, label="_replay")
 
 
 def snapshots(results: Sequence[dict], frames: int = 8) -> bytes:
@@ -147,7 +271,8 @@ def snapshots(results: Sequence[dict], frames: int = 8) -> bytes:
     from sqp_robust.models import stick_figure_of
 
     results = _as_json(list(results))
-    fig, axes = plt.subplots(len(results), 1, figsize=(10, 2.2 * len(results)), squeeze=False)
+    fig, axes = plt.subplots(len(results), 1, figsize=(PAGE_WIDTH, 1.7 * len(results) + 0.3),
+                             squeeze=False)
     for ax, res in zip(axes[:, 0], results):
         figure = stick_figure_of(res["model"])
         if figure is None:
@@ -163,14 +288,15 @@ def snapshots(results: Sequence[dict], frames: int = 8) -> bytes:
                         lw=line.get("width", 1.5), marker=line.get("marker"), ms=2,
                         label=line.get("label") if n == 0 else None)
             ax.text(0.45 * n, 0.32, f"{t[idx]:.3f} s", ha="center", fontsize=7)
-        ax.axhline(0.0, color="0.4", lw=1)
+        ax.axhline(0.0, color="0.4", lw=1, label="ground")
         ax.set_aspect("equal")
         ax.set_ylim(-0.03, 0.36)
         ax.set_yticks([])
         ax.set_xticks([])
         ax.set_title(f"{res['problem']} {res.get('formulation')}: cost {res['cost']:.4g}",
                      fontsize=9)
-        ax.legend(fontsize=7, loc="upper right")
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=4,
+                  frameon=False)
     return _png(fig)
 
 
