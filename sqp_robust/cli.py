@@ -252,8 +252,12 @@ def cmd_solve(args) -> int:
         changes["qp_solver"] = check_qp_solver(args.qp_solver, "--qp-solver")
     if changes:
         problem = problem.with_solver(**changes)
+    from sqp_robust.sqp import IterationLog, progress_line
+
     init = _init_plan(args, problem) if args.init else None
-    result = solve(problem, args.mode, verbose=args.verbose or None,   # --mode: formulation
+    callback = None if args.quiet else (IterationLog() if args.verbose else
+                                        progress_line(f"{problem.name} [{args.mode}]"))
+    result = solve(problem, args.mode, callback=callback,    # --mode is the formulation
                    init=init, strategy=args.strategy)
     print(f"{problem.name} [{args.mode}]: {result.status} — {result.message}; cost "
           f"{result.cost:.6g}, {result.iterations} iterations, {result.solve_time_s:.3f} s",
@@ -442,7 +446,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("problem", metavar="PROBLEM")
     p.add_argument("--mode", choices=["nominal", "robust", "zero_order"], default="robust")
     p.add_argument("--out", metavar="FILE")
-    p.add_argument("--verbose", action="store_true", help="iteration log on stderr")
+    p.add_argument("--verbose", action="store_true",
+                   help="a full iteration table on stderr (default: one line per iteration)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no per-iteration progress")
     p.add_argument("--init", metavar="RESULT",
                    help="warm start from an earlier solve result of the same problem (e.g. "
                         "the nominal plan)")

@@ -70,9 +70,9 @@ def decision_from_init(problem: Problem, init) -> np.ndarray:
     inputs, dts = [], []
     for i, (entry, spec) in enumerate(zip(modes, problem.modes)):
         where = f"init.modes[{i}]"
-        if not isinstance(entry, dict) or entry.get("name") != spec.name:
-            raise ProblemError(f"{where}.name", f"expected mode {spec.name!r}, got "
-                                                f"{entry.get('name') if isinstance(entry, dict) else entry!r}")
+        name = entry.get("name") if isinstance(entry, dict) else entry
+        if name != spec.name:
+            raise ProblemError(f"{where}.name", f"expected mode {spec.name!r}, got {name!r}")
         try:
             u = np.asarray(entry["u"], dtype=float).reshape(spec.intervals, layout.n_u)
             dt = float(entry["dt"])

@@ -502,6 +502,19 @@ def _check_start(problem: Problem, formulation: str, z0) -> None:
     check_plan(problem, traj, formulation, "initial guess" if z0 is None else "starting point")
 
 
+def progress_line(label: str, stream=None) -> Callable[[IterationRecord], None]:
+    """A callback writing one short line per SQP iteration (the CLI's default progress)."""
+    import sys
+
+    def show(record: IterationRecord) -> None:
+        out = stream or sys.stderr
+        out.write(f"{label} it {record.iteration:3d}: cost {record.cost:.6g}, violation "
+                  f"{record.violation:.1e}, step {record.step:.1e}, alpha {record.alpha:.3g}\n")
+        out.flush()
+
+    return show
+
+
 class IterationLog:
     """A callback printing one line per SQP iteration to a stream (stderr by default)."""
 
