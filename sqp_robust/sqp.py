@@ -39,6 +39,7 @@ _STATUS = {"converged": "solved", "stalled_feasible": "solved", "iteration_limit
            "max_iterations", "qp_failed": "failed", "line_search": "failed",
            "inconsistent": "infeasible", "stalled_infeasible": "infeasible",
            "numerical": "failed", "initial_guess": "failed"}
+COST_RESCALE = 10.0        # the cost scale follows the cost when it has fallen by this factor
 QP_EPS_MIN = 1e-9          # the QP tolerance is tightened (×1e-2) down to this when steps stall
 INFEASIBLE_WINDOW = 4      # iterations over which a stalled violation means local infeasibility
 INFEASIBLE_PROGRESS = 5e-2  # … when it fell by less than this fraction, at the penalty cap
@@ -74,8 +75,8 @@ class Scaling:
 
     Variables by their bound width (by their magnitude where a bound is absent or absurdly
     wide: 1e300 = a user's "unbounded" would overflow the scaled Hessian), every constraint
-    row by its Jacobian norm at the starting point.  The cost scale J_s = max(1, J(z_k)) is
-    that of the *current* iterate (:meth:`with_cost`, once per iteration; the merit function
+    row by its Jacobian norm at the starting point.  The cost scale J_s = max(1, J) follows
+    the iterate's cost by decades (:meth:`with_cost`, once per iteration; the merit function
     of one line search uses one J_s): fixed from a poor initial guess (J(z₀) ≫ J*), it made
     the scaled QP objective near the optimum smaller than the QP tolerance, so that the QP
     step predicted no decrease and the line search could never succeed.
@@ -101,7 +102,11 @@ class Scaling:
                        rows(first.tightened_z))
 
     def with_cost(self, values: NLPValues) -> "Scaling":
-        """The same scaling with the cost scale of the iterate ``values``."""
+        """The scaling at the iterate ``values``: the cost scale follows the cost once it has
+        fallen by more than :data:`COST_RESCALE` (in decades, so that a solve from a
+        reasonable guess keeps one scale and its quadratic local convergence)."""
+        if values.cost * COST_RESCALE >= self.cost:
+            return self
         return replace(self, cost=max(1.0, values.cost))
 
     def violation(self, values: NLPValues) -> float:
