@@ -13,6 +13,7 @@ EXTENSION_WINDOW = 0.06   # s either side of a switch for the dashed extended br
 PLAN_COLOURS = {"nominal": "#7b3294", "robust": "#2c7bb6", "zero_order": "#1a9641"}
 LEG_COLOURS = {"front": "tab:blue", "rear": "tab:red"}   # as the stick figure (paper Fig. 5)
 PLAN_NAMES = {"nominal": "baseline (nominal)", "robust": "robust", "zero_order": "zero-order robust"}
+FRAME_SPACING = 0.6       # m between stick-figure frames
 PAGE_WIDTH = 7.2          # in: a two-column page width
 ROW_HEIGHT = 1.75         # in per panel row
 
@@ -119,6 +120,9 @@ FAMILY_TITLES = {"Fz": "normal force F_z", "F_z": "normal force F_z",
                  "slip": "friction cone μF_z ± F_x", "height": "foot height", "z": "body height z"}
 
 
+FAMILY_ORDER = ("Fz", "F_z", "slip")     # contact forces first (paper Fig. 5), then the rest
+
+
 def _families(results: Sequence[dict]) -> "OrderedDict[str, list[str]]":
     families: "OrderedDict[str, list[str]]" = OrderedDict()
     for res in results:
@@ -126,7 +130,9 @@ def _families(results: Sequence[dict]) -> "OrderedDict[str, list[str]]":
             names = families.setdefault(family_of(c["name"]), [])
             if c["name"] not in names:
                 names.append(c["name"])
-    return families
+    rank = {f: FAMILY_ORDER.index(f) if f in FAMILY_ORDER else len(FAMILY_ORDER)
+            for f in families}
+    return OrderedDict(sorted(families.items(), key=lambda item: rank[item[0]]))
 
 
 def _line_style(name: str, index: int) -> dict:
@@ -271,7 +277,7 @@ def snapshots(results: Sequence[dict], frames: int = 8) -> bytes:
     from sqp_robust.models import stick_figure_of
 
     results = _as_json(list(results))
-    fig, axes = plt.subplots(len(results), 1, figsize=(PAGE_WIDTH, 1.7 * len(results) + 0.3),
+    fig, axes = plt.subplots(len(results), 1, figsize=(PAGE_WIDTH, 1.25 * len(results) + 0.2),
                              squeeze=False)
     for ax, res in zip(axes[:, 0], results):
         figure = stick_figure_of(res["model"])
@@ -281,20 +287,21 @@ def snapshots(results: Sequence[dict], frames: int = 8) -> bytes:
         x = np.concatenate([m["x"] for m in res["modes"]])
         picks = np.unique(np.linspace(0, len(t) - 1, frames).round().astype(int))
         for n, idx in enumerate(picks):
-            shift = 0.45 * n - x[idx][0]          # spread the frames along the strip
+            shift = FRAME_SPACING * n - x[idx][0]     # spread the frames along the strip
             for line in figure(np.asarray(x[idx])):
                 pts = np.asarray(line["points"])
                 ax.plot(pts[:, 0] + shift, pts[:, 1], color=line.get("colour", "k"),
                         lw=line.get("width", 1.5), marker=line.get("marker"), ms=2,
                         label=line.get("label") if n == 0 else None)
-            ax.text(0.45 * n, 0.32, f"{t[idx]:.3f} s", ha="center", fontsize=7)
+            ax.text(FRAME_SPACING * n, 0.345, f"{t[idx]:.3f} s", ha="center", fontsize=7)
         ax.axhline(0.0, color="0.4", lw=1, label="ground")
         ax.set_aspect("equal")
-        ax.set_ylim(-0.03, 0.36)
+        ax.set_ylim(-0.03, 0.39)
         ax.set_yticks([])
         ax.set_xticks([])
-        ax.set_title(f"{res['problem']} {res.get('formulation')}: cost {res['cost']:.4g}",
-                     fontsize=9)
+        plan = PLAN_NAMES.get(res.get("formulation"), res.get("formulation"))
+        ax.set_title(f"{res['problem']}, {plan}: cost {res['cost']:.4g} (frames "
+                     f"{FRAME_SPACING} m apart)", fontsize=8)
         ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=4,
                   frameon=False)
     return _png(fig)
