@@ -89,10 +89,10 @@ def sensitivity_figure(data: dict) -> bytes:
                Line2D([], [], color="k", lw=0.6, ls=":", label="nominal switch τ"),
                Line2D([], [], color="tab:purple", lw=0.6, ls=":",
                       label="predicted switch τ + Δτ (eq. 15)")]
-    axes[0].legend(handles=handles, fontsize=6.5, loc="best", ncol=2)
+    fig.legend(handles=handles, fontsize=6.5, loc="lower center", ncol=3, frameon=False)
     axes[0].set_title(f"{data['model']}: hybrid parametric sensitivity", fontsize=10)
     axes[-1].set_xlabel("t [s]")
-    return _png(fig)
+    return _png(fig, rect=(0.0, 0.1 if n_state > 1 else 0.2, 1.0, 1.0))
 
 
 def leg_of(name: str) -> str:

@@ -137,3 +137,19 @@ def test_every_variant_solves_from_its_own_guess(name, formulation):
     assert result.status == "solved", result.message
     assert result.max_violation <= 1e-6
     assert np.all(np.isfinite(initial_guess(result.problem)))
+
+
+def test_the_user_model_example_solves_robust_from_its_cold_guess():
+    import sqp_robust as sr
+    from sqp_robust.usermodel import load_model_file
+
+    root = Path(__file__).resolve().parents[1] / "examples"
+    model = load_model_file(root / "pogo_cart.py")
+    problem = load_problem(root / "pogo_cart.json", model=model)
+    baseline, robust = (solve(problem, f) for f in ("nominal", "robust"))
+    assert baseline.status == robust.status == "solved", (baseline.message, robust.message)
+    assert robust.cost > baseline.cost             # robustness costs something
+    reports = [sr.monte_carlo(problem, r.to_json(), samples=100, seed=0)
+               for r in (baseline, robust)]
+    failed = [r["failed"] if isinstance(r, dict) else r.failed for r in reports]
+    assert failed[1] == 0 and failed[0] > failed[1]
