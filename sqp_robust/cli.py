@@ -344,6 +344,9 @@ def cmd_sensitivity(args) -> int:
     compiled = problem.compiled_model()
     perturbations = [_parse_vector(text, compiled.n_p, "--perturb", compiled.parameter_names)
                      for text in (args.perturb or [])]
+    from sqp_robust.sanity import check_start
+
+    check_start(problem, "nominal")          # a wrong-sign guard: one line, exit 2
     try:
         report = sensitivity_report(problem, perturbations)
     except (TransversalityError, FloatingPointError, np.linalg.LinAlgError) as exc:

@@ -209,6 +209,23 @@ def _check_surface_values(model: CompiledModel, traj: PlannedTrajectory, mode: s
                 f"hold at the planned switch; {_ZERO_HINT}")
 
 
+def check_start(problem, formulation: str, z0=None) -> None:
+    """:func:`check_plan` at the starting point z0 (default: the problem's initial guess);
+    skipped when it cannot be simulated (a solve then reports that itself)."""
+    from sqp_robust.nlp import NUMERICAL_FAILURES, decision_bounds, initial_guess, plan_layout
+    from sqp_robust.simulate import simulate_plan
+
+    lower, upper = decision_bounds(problem)
+    z = np.clip(initial_guess(problem) if z0 is None else np.asarray(z0, float), lower, upper)
+    try:
+        with np.errstate(all="ignore"):
+            traj = simulate_plan(problem.compiled_model(), plan_layout(problem), problem.x0,
+                                 problem.p_nominal, z)
+    except NUMERICAL_FAILURES:
+        return
+    check_plan(problem, traj, formulation, "initial guess" if z0 is None else "starting point")
+
+
 def check_plan(problem, traj: PlannedTrajectory, formulation: str, at: str) -> None:
     """All sanity checks of a planned (nominal) trajectory; see the module docstring."""
     model = problem.compiled_model()
@@ -218,4 +235,4 @@ def check_plan(problem, traj: PlannedTrajectory, formulation: str, at: str) -> N
 
 
 __all__ = ["ModelSanityError", "GuardProfile", "guard_profiles", "guard_rate", "check_guards",
-           "check_zero_at_switch", "check_plan", "GUARD_RATE_MARGIN"]
+           "check_zero_at_switch", "check_plan", "check_start", "GUARD_RATE_MARGIN"]

@@ -27,8 +27,7 @@ from sqp_robust.nlp import (NUMERICAL_FAILURES, NLPValues, PlanningNLP, decision
 from sqp_robust.problem import Problem, load_problem
 from sqp_robust.qp import ElasticQP, QPSolution
 from sqp_robust.results import SolveResult
-from sqp_robust.sanity import ModelSanityError, check_guards, check_plan
-from sqp_robust.simulate import simulate_plan
+from sqp_robust.sanity import ModelSanityError, check_guards, check_start
 
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
 PENALTY_CAP = 1e8          # the ℓ1 penalty is not raised beyond this within one direction
@@ -478,7 +477,7 @@ def solve(problem, formulation: str = "robust", z0: Optional[np.ndarray] = None,
     if verbose and callback is None:
         callback = IterationLog()
     if check_model:
-        _check_start(problem, formulation, z0)
+        check_start(problem, formulation, z0)
 
     def run(stage_problem, stage_formulation, start):
         return SQPSolver(stage_problem, stage_formulation).solve(start, callback)
@@ -491,20 +490,6 @@ def solve(problem, formulation: str = "robust", z0: Optional[np.ndarray] = None,
             exc.result = result
             raise
     return result
-
-
-def _check_start(problem: Problem, formulation: str, z0) -> None:
-    """Sanity of the plan at the starting point (skipped when it cannot be simulated: the
-    solve then reports that itself)."""
-    lower, upper = decision_bounds(problem)
-    z = np.clip(initial_guess(problem) if z0 is None else np.asarray(z0, float), lower, upper)
-    try:
-        with np.errstate(all="ignore"):
-            traj = simulate_plan(problem.compiled_model(), plan_layout(problem), problem.x0,
-                                 problem.p_nominal, z)
-    except NUMERICAL_FAILURES:
-        return
-    check_plan(problem, traj, formulation, "initial guess" if z0 is None else "starting point")
 
 
 def progress_line(label: str, stream=None) -> Callable[[IterationRecord], None]:

@@ -51,6 +51,14 @@ def test_wrong_sign_guard_exits_2_with_one_line_naming_the_transition(tmp_path, 
     assert "g = -0.25 at the start" in lines[0]          # the value: ℓ₀ − z₀ = 0.25 − 0.5
 
 
+def test_sensitivity_of_a_wrong_sign_guard_exits_2(tmp_path):
+    model, problem = slip_variant(tmp_path, "leg_length - z")
+    code, stdout, err = run(["sensitivity", problem, "--model-file", model, "--perturb",
+                             "1.1,110"])
+    assert code == 2 and stdout == "" and len(err.strip().splitlines()) == 1
+    assert "transition flight->stance" in err
+
+
 def test_right_guard_passes_and_its_rate_is_reported_at_the_switch():
     problem = load_problem("slip_hopper")
     model = problem.compiled_model()
