@@ -39,7 +39,7 @@ _STATUS = {"converged": "solved", "stalled_feasible": "solved", "iteration_limit
            "inconsistent": "infeasible", "stalled_infeasible": "infeasible",
            "numerical": "failed", "initial_guess": "failed"}
 COST_RESCALE = 10.0        # the cost scale follows the cost when it has fallen by this factor
-QP_EPS_MIN = 1e-9          # the QP tolerance is tightened (×1e-2) down to this when steps stall
+QP_EPS_MIN = 1e-7          # the QP tolerance is tightened (×1e-2) down to this when steps stall
 INFEASIBLE_WINDOW = 4      # iterations over which a stalled violation means local infeasibility
 INFEASIBLE_PROGRESS = 5e-2  # … when it fell by less than this fraction, at the penalty cap
 
@@ -201,8 +201,8 @@ class SQPSolver:
 
         ``restoration``: the feasibility-restoration step instead — the cost replaced by
         ½‖d‖², so that the QP minimises the linearised violation with the smallest step; its
-        predicted decrease is that of the violation alone (line search with
-        :meth:`Scaling.with_cost` ∞)."""
+        predicted decrease is that of the violation alone (its line search measures the
+        violation alone: the cost scale set to ∞)."""
         opts = self.options
         n_z = self.layout.n_z
         if restoration:

@@ -153,3 +153,38 @@ def test_the_user_model_example_solves_robust_from_its_cold_guess():
                for r in (baseline, robust)]
     failed = [r["failed"] if isinstance(r, dict) else r.failed for r in reports]
     assert failed[1] == 0 and failed[0] > failed[1]
+
+
+def test_restoration_step_reduces_the_violation_alone():
+    from dataclasses import replace
+
+    from sqp_robust.sqp import Scaling, SQPSolver, _Iterate
+
+    problem = slip_with_stance_guess(100.0)
+    solver = SQPSolver(problem, "robust")
+    state = _Iterate(None, problem.solver.penalty, None, None)
+    state.values = solver.linearise(solver.starting_point(), state)
+    scaling = Scaling.at(state.values, solver.lower, solver.upper)
+    violation = scaling.violation(state.values)
+    assert violation > 1e-3                               # the cold guess is infeasible
+    step = solver.direction(state.values, scaling, 1e3, restoration=True)
+    assert step.restoration and step.qp.ok and step.predicted > 0
+    assert np.all(step.gradient == 0)                     # the cost plays no part
+    accepted, alpha, _ = solver.line_search(state, step, replace(scaling, cost=np.inf))
+    assert accepted is not None and scaling.violation(accepted) < violation
+
+
+def test_cost_scale_follows_the_cost_by_decades():
+    from dataclasses import replace
+
+    from sqp_robust.sqp import Scaling, SQPSolver, _Iterate
+
+    problem = slip_with_stance_guess(100.0)
+    solver = SQPSolver(problem, "nominal")
+    state = _Iterate(None, problem.solver.penalty, None, None)
+    values = solver.linearise(solver.starting_point(), state)
+    scaling = Scaling.at(values, solver.lower, solver.upper)
+    assert scaling.cost == pytest.approx(values.cost) and values.cost > 1e4
+    assert scaling.with_cost(replace(values, cost=0.5 * values.cost)) is scaling
+    assert scaling.with_cost(replace(values, cost=30.0)).cost == 30.0
+    assert scaling.with_cost(replace(values, cost=1e-3)).cost == 1.0
