@@ -386,7 +386,25 @@ CASES = {
     "codegen: MODEL and --model-file": (lambda t, r: ["codegen", "slip_hopper", "--model-file",
                                                       model_file(t, USER_MODEL)],
                                         "give MODEL names or --model-file, not both", 2, None),
+    "guard with the wrong sign": (lambda t, r: ["solve", problem(t), "--model-file",
+                                                model_file(t, WRONG_SIGN_SLIP)],
+                                  "transition flight->stance: its guard is never positive in "
+                                  "mode flight", 2, "--out"),
+    "robust constraint 0 at a switch": (lambda t, r: ["solve", problem(t, _robust_foot_height)],
+                                        "identically 0 on the guard surface of transition "
+                                        "flight->stance", 2, "--out"),
+    "--init of another problem": (lambda t, r: ["solve", "planar_quadruped", "--init", r],
+                                  "does not fit problem planar_quadruped", 2, "--out"),
 }
+
+
+WRONG_SIGN_SLIP = (Path(__file__).resolve().parents[1] / "models" / "slip_hopper.py"
+                   ).read_text().replace("guard=z - leg_length", "guard=leg_length - z")
+
+
+def _robust_foot_height(data: dict) -> None:
+    data["constraints"].append({"mode": "flight", "name": "foot_height", "robust": True,
+                                "failure": None})
 
 
 def _listing(directory: Path) -> set:
