@@ -5,7 +5,7 @@ The first-order prediction x̃(t) = x_n(t) + Π(t) Δp resets Π at the *nominal
 the ante-event trajectory past τ and the post-event trajectory back before τ (eqs. 18–19,
 each with its own sensitivity), and switches between the two branches at the predicted time
 τ + Δτ with Δτ from eq. 15 (eq. 20).  The truth comes from the event-driven replay
-(:func:`sqp_robust.montecarlo.replay`).
+(:func:`sqp_robust.hybrid_sim.replay`, the accurate integrator at rtol 1e-10).
 """
 
 from __future__ import annotations
@@ -14,10 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sqp_robust.montecarlo import ReplayPlan, replay
+from sqp_robust.hybrid_sim import IntegratorOptions, ReplayPlan, replay
 from sqp_robust.nlp import initial_guess, plan_layout
 from sqp_robust.problem import load_problem
 from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
+
+TRUTH = IntegratorOptions(rtol=1e-10, atol=1e-12)   # the perturbed truth: the accurate replay
 
 
 def _unique_points(a: np.ndarray) -> np.ndarray:
@@ -115,7 +117,8 @@ def sensitivity_report(problem, perturbations) -> SensitivityReport:
     th = [_unique_points(mt.theta) for mt in traj.modes]
     ante, post = _extensions(model, layout, z, traj, t)
     P = np.array(perturbations, dtype=float).reshape(-1, model.n_p)
-    truth = replay(model, ReplayPlan.from_decision(problem, layout, z), P) if len(P) else None
+    truth = replay(model, ReplayPlan.from_decision(problem, layout, z), P,
+                   options=TRUTH) if len(P) else None
     out = []
     for b, p in enumerate(P):
         first, ext = _predictions(traj, t, x, th, ante, post, p - p_n)

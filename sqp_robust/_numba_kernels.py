@@ -1,0 +1,263 @@
+"""The numba kernels behind :mod:`sqp_robust.kernels` (importing this module needs numba).
+
+All loops of one mode of the planned simulation; the arithmetic of
+:func:`sqp_robust.simulate.rk4_step` (RK4 on x, on the variational system of Θ, eq. 4, and
+forward-mode in z with the exact second derivatives).  Shapes as in
+:class:`sqp_robust.simulate.ModeTrajectory`.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import types
+
+POINT_SIGNATURE = types.void(types.float64[::1], types.float64[::1])
+POINT = types.FunctionType(POINT_SIGNATURE)
+NODES = (0.0, 0.5, 0.5, 1.0)
+WEIGHTS = (1.0, 2.0, 2.0, 1.0)
+
+
+def point(fn):
+    """Jit a generated ``<group>_point(y, out)`` function (cached next to its module), as a
+    first-class function value: its address is looked up once here, not at every call."""
+    from numba.core.types.function_type import CompileResultWAP
+
+    dispatcher = numba.njit(POINT_SIGNATURE, cache=True)(fn)
+    return CompileResultWAP(dispatcher.overloads[dispatcher.signatures[0]])
+
+
+@numba.njit(cache=True)
+def _rates(kind, f, M, Q, J, b, n_q, n_l, y, out):
+    """ẋ at one point: explicit f, or (q̇, q̈) from the contact KKT system (compiled.py)."""
+    if kind == 0:
+        f(y, out)
+        return
+    n = n_q + n_l
+    m_flat, q_vec = np.empty(n_q * n_q), np.empty(n_q)
+    M(y, m_flat)
+    Q(y, q_vec)
+    K, r = np.zeros((n, n)), np.empty(n)
+    for i in range(n_q):
+        r[i] = q_vec[i]
+        for j in range(n_q):
+            K[i, j] = m_flat[i * n_q + j]
+    if n_l > 0:
+        j_flat, bias = np.empty(n_l * n_q), np.empty(n_l)
+        J(y, j_flat)
+        b(y, bias)
+        for i in range(n_l):
+            r[n_q + i] = -bias[i]
+            for j in range(n_q):
+                K[n_q + i, j] = j_flat[i * n_q + j]
+                K[j, n_q + i] = -j_flat[i * n_q + j]
+    w = np.linalg.solve(K, r)
+    for i in range(n_q):
+        out[i] = y[n_q + i]
+        out[n_q + i] = w[i]
+
+
+@numba.njit(types.int64(types.int64, POINT, POINT, POINT, POINT, POINT, types.int64,
+                        types.int64, types.float64[::1], types.float64[:, ::1],
+                        types.float64[::1], types.float64, types.float64, types.int64,
+                        types.float64[:, :, :, ::1]), cache=True)
+def stage_points(kind, f, M, Q, J, b, n_q, n_l, x0, inputs, p, t0, h, substeps, Y):
+    """Integrate x alone and record every RK4 stage point y = (X, u, p, t) into Y.
+
+    Returns the first interval after which x is not finite, or −1.
+    """
+    n_x, n_u, n_p = x0.size, inputs.shape[1], p.size
+    n_y = n_x + n_u + n_p + 1
+    x, t = x0.copy(), t0
+    y, k = np.empty(n_y), np.zeros(n_x)
+    for kk in range(inputs.shape[0]):
+        for s in range(substeps):
+            x_new = x.copy()
+            for j in range(4):
+                c = NODES[j]
+                for a in range(n_x):
+                    y[a] = x[a] if j == 0 else x[a] + c * h * k[a]
+                for a in range(n_u):
+                    y[n_x + a] = inputs[kk, a]
+                for a in range(n_p):
+                    y[n_x + n_u + a] = p[a]
+                y[n_y - 1] = t + c * h
+                Y[kk, s, j, :] = y
+                _rates(kind, f, M, Q, J, b, n_q, n_l, y, k)
+                w = WEIGHTS[j] / 6.0
+                for a in range(n_x):
+                    x_new[a] += w * h * k[a]
+            x, t = x_new, t + h
+        if not np.all(np.isfinite(x)):
+            return kk
+    return -1
+
+
+@numba.njit(cache=True)
+def _axpy(out, a, x, spans):
+    """out[z] += a·x[z] over the column spans (two [start, stop) ranges); nothing for a = 0
+    (structural zeros of f_y and f_yy: the velocity rows of a Lagrangian mode, …)."""
+    if a == 0.0:
+        return
+    for r in range(2):
+        for z in range(spans[r, 0], spans[r, 1]):
+            out[z] += a * x[z]
+
+
+@numba.njit(cache=True)
+def _stage_rates(jac, hess, P, Pu, Sel, Xz, Pz, Puz, ucol, ts_z, spans, flags, work):
+    """At one stage: L = f_y ∂y/∂θ, k_z = f_y y_z, L_z (simulate._rates) into ``work``.
+
+    L_z = Σ_b (Σ_a f_yy,iba ∂y_a/∂θ) y_z,b + f_x Θ_z (+ f_u Θ_u,z): the Hessian is contracted
+    with ∂y/∂θ (n_θ columns) before y_z (n_z columns), and y_z's structure (the unit input
+    columns, the zero p rows, the t row) and the causal zeros of the tangents are used.
+    """
+    want_pi, want_tan, second, closed = flags
+    L, k_z, L_z, P_t, HP = work
+    n_x, n_y, n_u = Xz.shape[0], P_t.shape[0], Pu.shape[0]
+    n_th, n_p = P.shape[1], Sel.shape[0]
+    ti = n_y - 1
+    if want_pi:
+        P_t[:] = 0.0
+        P_t[:n_x] = P
+        if closed:
+            P_t[n_x:n_x + n_u] = Pu
+        P_t[n_x + n_u:n_x + n_u + n_p] = Sel
+        L[:] = jac @ P_t
+    if not want_tan:
+        return
+    for i in range(n_x):
+        k_z[i] = 0.0
+        _axpy(k_z[i], jac[i, ti], ts_z, spans)
+        for b in range(n_x):
+            _axpy(k_z[i], jac[i, b], Xz[b], spans)
+        for a in range(n_u):
+            k_z[i, ucol + a] += jac[i, n_x + a]
+    if not second:
+        return
+    HP[:] = 0.0
+    for i in range(n_x):
+        for b in range(n_y):
+            for a in range(n_y):
+                hv = hess[i, b, a]
+                if hv != 0.0:
+                    for q in range(n_th):
+                        HP[i, b, q] += hv * P_t[a, q]
+        for q in range(n_th):
+            row = L_z[i, q]
+            row[:] = 0.0
+            _axpy(row, HP[i, ti, q], ts_z, spans)
+            for b in range(n_x):
+                _axpy(row, HP[i, b, q], Xz[b], spans)
+                _axpy(row, jac[i, b], Pz[b, q], spans)
+            if closed:
+                for b in range(n_u):
+                    _axpy(row, jac[i, n_x + b], Puz[b, q], spans)
+            for a in range(n_u):
+                row[ucol + a] += HP[i, n_x + a, q]
+
+
+@numba.njit(cache=True)
+def _combine(base, c, h, rate, hz, dtc, spans, out):
+    """out = base + c (h·rate + rate₀ ⊗ h_z) on the active columns, rows of (…, n_z) arrays;
+    h_z has one non-zero column ``dtc``, and ``hz`` = rate₀ · h_z[dtc] per row."""
+    for i in range(base.shape[0]):
+        for r in range(2):
+            for z in range(spans[r, 0], spans[r, 1]):
+                d = h * rate[i, z]
+                if z == dtc:
+                    d += hz[i]
+                out[i, z] = base[i, z] + c * d
+
+
+@numba.njit(cache=True)
+def _rk4_step(kv, jac, hess, x, P, Xz, Pz, Pu, Puz, Sel, ucol, t_z, h, h_z, dtc, spans, flags,
+              work):
+    """One RK4 sub-step of (x, Θ, x_z, Θ_z) from its four stage evaluations, in place."""
+    want_pi, want_tan, second, closed = flags
+    L, k_z, L_z = work[0], work[1], work[2]
+    n_x, n_th, n_z = Xz.shape[0], P.shape[1], Xz.shape[1]
+    hzv = h_z[dtc] if dtc >= 0 else 0.0
+    x_new, P_new, xz_new, Pz_new = x.copy(), P.copy(), Xz.copy(), Pz.copy()
+    P_s, Xz_s, Pz_s = P.copy(), Xz.copy(), Pz.copy()
+    n_zt = Pz.shape[2]                # n_z with ∂Θ/∂z, else 0
+    Pz2, Lz2 = Pz.reshape(n_x * n_th, n_zt), L_z.reshape(n_x * n_th, n_z)
+    Pzs2, Pzn2 = Pz_s.reshape(n_x * n_th, n_zt), Pz_new.reshape(n_x * n_th, n_zt)
+    k = kv[0]
+    for j in range(4):
+        c = NODES[j]
+        if j > 0:
+            P_s[:] = P + c * h * L
+            if want_tan:
+                _combine(Xz, c, h, k_z, k * hzv, dtc, spans, Xz_s)
+            if second:
+                _combine(Pz2, c, h, Lz2, L.reshape(n_x * n_th) * hzv, dtc, spans, Pzs2)
+        k = kv[j]
+        _stage_rates(jac[j], hess[j], P_s, Pu, Sel, Xz_s, Pz_s, Puz, ucol, t_z + c * h_z,
+                     spans, flags, work)
+        w = WEIGHTS[j] / 6.0
+        x_new += w * h * k
+        if want_pi:
+            P_new += w * h * L
+        if want_tan:
+            _combine(xz_new, w, h, k_z, k * hzv, dtc, spans, xz_new)
+        if second:
+            _combine(Pzn2, w, h, Lz2, L.reshape(n_x * n_th) * hzv, dtc, spans, Pzn2)
+    return x_new, P_new, xz_new, Pz_new
+
+
+@numba.njit(cache=True)
+def propagate(kv, jac, hess, state, gains, Sel, ucols, t0, h, h_z, z_dt, flags, rec):
+    """Every sub-step of one mode: record (t, t_z, x, Θ, x_z, Θ_z, Θ_u, Θ_u,z) at every
+    sub-step point and return (first non-finite interval or −1, final state, final t).
+
+    ``state`` = (x, Θ, x_z, Θ_z, Θ_u, Θ_u,z, t_z), ``flags`` = (Θ?, ∂x/∂z?, ∂Θ/∂z?, closed loop?),
+    ``rec`` = the record arrays in that order with the times first; absent parts are empty.
+    Tangent columns of inputs after the current interval are zero (causality) and skipped;
+    ``z_dt`` is the first δt column.
+    """
+    want_pi, want_tan, second, closed = flags
+    x, P, Xz, Pz, Pu, Puz, t_z = state
+    rec_t, rec_tz, rec_x, rec_P, rec_xz, rec_Pz, rec_Pu, rec_Puz = rec
+    N, S = kv.shape[0], kv.shape[1]
+    n_x, n_u, n_th, n_z = x.size, Pu.shape[0], P.shape[1], Xz.shape[1]
+    n_y = jac.shape[4]
+    work = (np.zeros((n_x, n_th)), np.zeros((n_x, n_z)), np.zeros((n_x, n_th, n_z)),
+            np.zeros((n_y, n_th)), np.zeros((n_x, n_y, n_th)))
+    dtc = -1
+    for z in range(h_z.size):
+        if h_z[z] != 0.0:
+            dtc = z
+    t = t0
+    for kk in range(N):
+        spans = np.zeros((2, 2), dtype=np.int64)
+        if want_tan:                  # inputs up to this interval, and every δt
+            spans[0, 1], spans[1, 0], spans[1, 1] = min(ucols[kk] + n_u, z_dt), z_dt, n_z
+        for s in range(S + 1):
+            if closed and s < S:
+                K = np.ascontiguousarray(gains[kk, s])
+                Pu = -(K @ P)
+                if second:
+                    Puz = -(K @ Pz.reshape(n_x, n_th * n_z)).reshape(n_u, n_th, n_z)
+            rec_t[kk, s] = t
+            rec_tz[kk, s] = t_z
+            rec_x[kk, s] = x
+            if want_pi:
+                rec_P[kk, s] = P
+            if want_tan:
+                rec_xz[kk, s] = Xz
+            if second:
+                rec_Pz[kk, s] = Pz
+            if closed:
+                rec_Pu[kk, s] = Pu
+                if second:
+                    rec_Puz[kk, s] = Puz
+            if s == S:
+                break
+            x, P, Xz, Pz = _rk4_step(kv[kk, s], jac[kk, s], hess[kk, s], x, P, Xz, Pz, Pu,
+                                     Puz, Sel, ucols[kk], t_z, h, h_z, dtc, spans, flags, work)
+            t = t + h
+            t_z = t_z + h_z
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(P))):
+            return kk, (x, P, Xz, Pz, Pu, Puz, t_z), t
+    return -1, (x, P, Xz, Pz, Pu, Puz, t_z), t
