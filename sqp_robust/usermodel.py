@@ -167,8 +167,12 @@ def _kind(value: Any) -> str:
 def _check_path(path) -> tuple[Path, str]:
     label = f"model file {path}"
     p = Path(path)
-    if not p.exists():
-        raise ModelFileError(f"{label}: file not found")
+    try:
+        p.stat()
+    except FileNotFoundError:
+        raise ModelFileError(f"{label}: file not found") from None
+    except OSError as exc:          # e.g. in a directory one cannot enter
+        raise ModelFileError(f"{label}: cannot read it: {exc.strerror or exc}") from None
     if p.is_dir():
         raise ModelFileError(f"{label}: is a directory, not a Python file")
     if p.suffix != ".py":

@@ -350,6 +350,10 @@ def _no_entry(kind):
             shutil.copy(ctx.package_examples() / "slip_hopper.json", problem)
             problem.chmod(0)
             argv = ["solve", problem, *FAST, "--out", t / "r.json"]
+        elif kind == "model in it":
+            model, problem, _ = _user_copy(t, ctx)
+            shutil.move(model, locked / model.name)
+            argv = ["solve", problem, "--model-file", locked / model.name, *FAST]
         elif kind == "problem in it":
             shutil.copy(ctx.package_examples() / "slip_hopper.json", locked / "p.json")
             argv = ["solve", locked / "p.json", *FAST, "--out", t / "r.json"]
@@ -527,6 +531,8 @@ CASES: dict[str, tuple[Callable, int, str]] = {
     "PROBLEM in a directory one cannot enter": (_no_entry("problem in it"), 2,
                                                 "Permission denied"),
     "RESULT in a directory one cannot enter": (_no_entry("result"), 2, "Permission denied"),
+    "--model-file in a directory one cannot enter": (_no_entry("model in it"), 2,
+                                                     "cannot read it: Permission denied"),
     "sensitivity with a zero nominal mass": (_zero_mass, 2, ""),
     "RESULT problem field nested 600 deep": (_result_case(lambda d: d.update(
         problem=_deep(600))), 2, "nested more than"),
