@@ -64,6 +64,7 @@ class Context:
     pythonpath: Optional[str] = None
     root: Path = field(default_factory=lambda: Path(tempfile.mkdtemp(prefix="sqp14-")))
     cache: dict = field(default_factory=dict)
+    timeout: float = 600.0        # seconds a case may run (the table gives old code less)
 
     def env(self, extra=None) -> dict:
         env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",
@@ -652,7 +653,12 @@ def run_case(name: str, ctx: Context, t: Path, overrides: Optional[dict] = None)
         elif term is not None:
             time.sleep(term)
             proc.send_signal(signal.SIGTERM)
-        _, err = proc.communicate(timeout=600)
+        try:
+            _, err = proc.communicate(timeout=ctx.timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+            err = f"(still running after {ctx.timeout:.0f} s: killed)".encode()
     finally:
         if out_handle is not subprocess.PIPE:
             out_handle.close()
@@ -669,7 +675,8 @@ def run_case(name: str, ctx: Context, t: Path, overrides: Optional[dict] = None)
             damage.append(str(exc))
     if spec.get("cleanup"):
         spec["cleanup"]()
-    return Outcome(proc.returncode, (err or b"").decode(errors="replace"), notes, damage)
+    code = None if err.startswith(b"(still running") else proc.returncode
+    return Outcome(code, (err or b"").decode(errors="replace"), notes, damage)
 
 
 def _cell(outcome: Outcome, t: Path) -> str:
@@ -681,7 +688,7 @@ def _cell(outcome: Outcome, t: Path) -> str:
 
 def table(before: Optional[str]) -> str:
     after_ctx = Context(sys.executable)
-    before_ctx = Context(sys.executable, before) if before else None
+    before_ctx = Context(sys.executable, before, timeout=90.0) if before else None
     rows = ["| case | before: exit | before: last stderr line (damage) | after: exit | after: "
             "last stderr line (notes) |", "|---|---|---|---|---|"]
     for name in CASES:

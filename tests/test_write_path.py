@@ -40,8 +40,8 @@ def context():
 def test_issue14_case(name, context, tmp_path):
     _, code, expected = hostile_cases.CASES[name]
     outcome = hostile_cases.run_case(name, context, tmp_path)
-    if outcome.code is None:
-        pytest.skip("; ".join(outcome.notes))
+    if outcome.code is None and outcome.notes[:1] and outcome.notes[0].startswith("skipped"):
+        pytest.skip(outcome.notes[0])
     stderr = outcome.stderr
     assert "Traceback" not in stderr, stderr
     assert outcome.code == code, (outcome.code, stderr)
