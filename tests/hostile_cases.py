@@ -655,6 +655,7 @@ def run_case(name: str, ctx: Context, t: Path, overrides: Optional[dict] = None)
             proc.send_signal(signal.SIGTERM)
         try:
             _, err = proc.communicate(timeout=ctx.timeout)
+            err = err or b""                # None when stderr is closed
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.communicate()
@@ -676,7 +677,7 @@ def run_case(name: str, ctx: Context, t: Path, overrides: Optional[dict] = None)
     if spec.get("cleanup"):
         spec["cleanup"]()
     code = None if err.startswith(b"(still running") else proc.returncode
-    return Outcome(code, (err or b"").decode(errors="replace"), notes, damage)
+    return Outcome(code, err.decode(errors="replace"), notes, damage)
 
 
 def _cell(outcome: Outcome, t: Path) -> str:
