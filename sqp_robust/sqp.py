@@ -35,10 +35,13 @@ PENALTY_CAP = 1e8          # the ℓ1 penalty is not raised beyond this within o
 PENALTY_RETRIES = 6        # QP re-solves with a 10× penalty while the slacks stay non-zero
 
 # the reasons a solve ends, and the status each gives (set in one place: _termination)
-_STATUS = {"converged": "solved", "stalled_feasible": "solved", "iteration_limit":
+_STATUS = {"converged": "solved", "stalled_feasible": "solved", "stationary": "solved",
+           "iteration_limit":
            "max_iterations", "qp_failed": "failed", "line_search": "failed",
            "inconsistent": "infeasible", "stalled_infeasible": "infeasible",
            "numerical": "failed", "initial_guess": "failed"}
+STATIONARY_WINDOW = 3      # iterations of a feasible, unchanging cost that count as converged
+STATIONARY_COST = 1e-7     # … relative cost change below this, with the step below 1e3·tol
 COST_RESCALE = 10.0        # the cost scale follows the cost when it has fallen by this factor
 QP_EPS_MIN = 1e-7          # the QP tolerance is tightened (×1e-2) down to this when steps stall
 INFEASIBLE_WINDOW = 4      # iterations over which a stalled violation means local infeasibility
@@ -326,6 +329,21 @@ class SQPSolver:
                 return accepted, alpha, corrected, retry
         return None, 0.0, False, direction
 
+    def stationary(self, history: list) -> bool:
+        """Converged in cost and violation although the step is not below tolerance: over the
+        last :data:`STATIONARY_WINDOW` iterations feasible, the cost unchanged to
+        :data:`STATIONARY_COST` (relative) and the step below 1e3·tolerance.  The solve first
+        raises the QP accuracy (the drift may be the QP's inexactness) and stops only when
+        the iterates stay stationary with the QP at :data:`QP_EPS_MIN`."""
+        opts = self.options
+        if len(history) < STATIONARY_WINDOW:
+            return False
+        last = history[-STATIONARY_WINDOW:]
+        costs = [r.cost for r in last]
+        return (all(r.violation <= opts.constraint_tolerance for r in last)
+                and all(r.step < 1e3 * opts.tolerance for r in last)
+                and max(costs) - min(costs) <= STATIONARY_COST * max(1.0, abs(costs[-1])))
+
     @staticmethod
     def violation_stalled(history: list, direction: Direction) -> bool:
         """Local infeasibility: at the penalty cap with inconsistent linearisations, the
@@ -348,6 +366,9 @@ class SQPSolver:
             "converged": lambda: f"step {direction.norm:.2e} and violation "
                                  f"{values.max_violation():.2e} below tolerance",
             "stalled_feasible": lambda: f"no further decrease at step {direction.norm:.2e}",
+            "stationary": lambda: f"cost and violation {values.max_violation():.2e} stationary "
+                                  f"over {STATIONARY_WINDOW} iterations at step "
+                                  f"{direction.norm:.2e}",
             "iteration_limit": lambda: f"reached {opts.max_iterations} iterations",
             "qp_failed": lambda: f"QP subproblem: {direction.qp.status} (iteration {iteration})",
             "line_search": lambda: "line search could not decrease the merit function at "
@@ -392,6 +413,7 @@ class SQPSolver:
                                0, time.perf_counter() - start, float("nan"), None, (), ())
         scaling = Scaling.at(state.values, self.lower, self.upper)
         reason, detail, direction, iteration = "iteration_limit", "", None, 0
+        tightened_at = 0         # history index of the last stationary-triggered QP tightening
         while iteration < self.options.max_iterations:
             iteration += 1
             values = state.values
@@ -429,6 +451,13 @@ class SQPSolver:
             if converged:
                 reason = "converged"
                 break
+            if self.stationary(history[tightened_at:]):
+                if self.qp.eps <= QP_EPS_MIN:
+                    reason = "stationary"
+                    break
+                # the drift may be the QP's inexactness: a more accurate QP first
+                self.qp.set_tolerance(max(QP_EPS_MIN, 1e-2 * self.qp.eps))
+                tightened_at = len(history)
             if accepted is None:
                 reason = self._failed_search_reason(values, direction)
                 break
