@@ -417,15 +417,6 @@ CASES = {
     "codegen: MODEL and --model-file": (lambda t, r: ["codegen", "slip_hopper", "--model-file",
                                                       model_file(t, USER_MODEL)],
                                         "give MODEL names or --model-file, not both", 2, None),
-    "guard with the wrong sign": (lambda t, r: ["solve", problem(t), "--model-file",
-                                                model_file(t, WRONG_SIGN_SLIP)],
-                                  "transition flight->stance: its guard is never positive in "
-                                  "mode flight", 2, "--out"),
-    "robust constraint 0 at a switch": (lambda t, r: ["solve", problem(t, _robust_foot_height)],
-                                        "identically 0 on the guard surface of transition "
-                                        "flight->stance", 2, "--out"),
-    "--init of another problem": (lambda t, r: ["solve", "planar_quadruped", "--init", r],
-                                  "does not fit problem planar_quadruped", 2, "--out"),
     # --- output paths, results, limits (issue 14; more cases through a real process in
     # tests/test_write_path.py) ------------------------------------------------------------
     "--out is the --model-file": (lambda t, r: ["solve", user_problem(t), "--model-file",
@@ -477,6 +468,15 @@ CASES = {
     "solve with 500 intervals per mode": (lambda t, r: ["solve", problem(t, lambda d: [
         m.update(intervals=500, initial_guess=dict(m["initial_guess"], u=m["initial_guess"][
             "u"][0])) for m in d["modes"]])], "the plan is large: 1000 intervals", 2, "--out"),
+    "guard with the wrong sign": (lambda t, r: ["solve", problem(t), "--model-file",
+                                                model_file(t, WRONG_SIGN_SLIP)],
+                                  "transition flight->stance: its guard is never positive in "
+                                  "mode flight", 2, "--out"),
+    "robust constraint 0 at a switch": (lambda t, r: ["solve", problem(t, _robust_foot_height)],
+                                        "identically 0 on the guard surface of transition "
+                                        "flight->stance", 2, "--out"),
+    "--init of another problem": (lambda t, r: ["solve", "planar_quadruped", "--init", r],
+                                  "does not fit problem planar_quadruped", 2, "--out"),
 }
 
 
