@@ -102,6 +102,9 @@ class PathConstraint:
     value_z: Optional[np.ndarray] = None
     radius_z: Optional[np.ndarray] = None
     kind: str = "constraint"        # or "input": an input tube (name = the input's name)
+    # extra check points (sqp_robust.continuous_tubes): the interval of the mode whose input
+    # and time step each point depends on last (causal structure of the QP rows), per point
+    intervals: Optional[np.ndarray] = None
 
 
 def _point_y_and_tangent(model: CompiledModel, traj: PlannedTrajectory, mt: ModeTrajectory,
@@ -128,6 +131,40 @@ def _points(a: Optional[np.ndarray]) -> Optional[np.ndarray]:
     return None if a is None else a.reshape((-1,) + a.shape[2:])
 
 
+def constraint_tubes(model: CompiledModel, mode_name: str, names: Sequence[str], y, y_z,
+                     theta, theta_z, theta_u, theta_u_z, p_select, uncertainty: UncertaintySet,
+                     derivatives: str = "none"):
+    """c, ρ_c (eqs. 6–7) and their z-derivatives of the named constraints of one mode at a
+    batch of points: y (n, n_y) with tangent y_z (n, n_y, n_z), Θ (n, n_x, n_θ) with ∂Θ/∂z,
+    Θ_u (n, n_u, n_θ) under feedback (else None).  Returns (value, radius, value_z, radius_z),
+    each (n, n_c[, n_z]); radii are zero without Θ, derivatives None unless asked for."""
+    mode = model.mode(mode_name)
+    idx = [mode.constraint_names.index(c) for c in names]
+    want_z = derivatives != "none"
+    want_rho_z = derivatives == "full" and theta is not None
+    order = 2 if want_rho_z else (1 if (want_z or theta is not None) else 0)
+    us = model.u_slice
+    ev = mode.constraints(y, order)
+    value = ev.value[:, idx]
+    value_z = None if not want_z else np.einsum("nca,naz->ncz", ev.jac[:, idx], y_z)
+    radius = np.zeros_like(value)
+    radius_z = None if not want_z else np.zeros_like(value_z)
+    if theta is not None:
+        c_jac = ev.jac[:, idx]
+        pi_c = constraint_sensitivity(c_jac, theta, p_select, model, theta_u)
+        radius = uncertainty.radius(pi_c)
+        if want_rho_z:
+            C2 = np.einsum("ncab,nbz->ncaz", ev.hess[:, idx], y_z)
+            pi_c_z = (np.einsum("ncaz,nap->ncpz", C2[:, :, model.x_slice], theta)
+                      + np.einsum("nca,napz->ncpz", c_jac[:, :, model.x_slice], theta_z)
+                      + np.einsum("ncaz,ap->ncpz", C2[:, :, model.p_slice], p_select))
+            if theta_u is not None:
+                pi_c_z = pi_c_z + (np.einsum("ncaz,nap->ncpz", C2[:, :, us], theta_u)
+                                   + np.einsum("nca,napz->ncpz", c_jac[:, :, us], theta_u_z))
+            radius_z = uncertainty.radius_jacobian(pi_c, pi_c_z)
+    return value, radius, value_z, radius_z
+
+
 def evaluate_path_constraints(model: CompiledModel, traj: PlannedTrajectory,
                               selected: Sequence[tuple[str, str]], uncertainty: UncertaintySet,
                               derivatives: str = "none") -> list[PathConstraint]:
@@ -140,38 +177,14 @@ def evaluate_path_constraints(model: CompiledModel, traj: PlannedTrajectory,
     """
     out = []
     S = None if traj.sensitivity is None else traj.sensitivity.p_select
-    us = model.u_slice
     for mt in traj.modes:
         names = [c for m, c in selected if m == mt.name]
         if not names:
             continue
-        mode = model.mode(mt.name)
-        idx = [mode.constraint_names.index(c) for c in names]
-        want_z = derivatives != "none"
-        want_rho_z = derivatives == "full" and mt.theta is not None
-        order = 2 if want_rho_z else (1 if (want_z or mt.theta is not None) else 0)
-        y, y_z = _point_y_and_tangent(model, traj, mt, want_z)
-        ev = mode.constraints(y, order)
-        value = ev.value[:, idx]
-        value_z = None if not want_z else np.einsum("nca,naz->ncz", ev.jac[:, idx], y_z)
-        radius = np.zeros_like(value)
-        radius_z = None if not want_z else np.zeros_like(value_z)
-        if mt.theta is not None:
-            theta, theta_u = _points(mt.theta), _points(mt.theta_u)
-            c_jac = ev.jac[:, idx]
-            pi_c = constraint_sensitivity(c_jac, theta, S, model, theta_u)
-            radius = uncertainty.radius(pi_c)
-            if want_rho_z:
-                C2 = np.einsum("ncab,nbz->ncaz", ev.hess[:, idx], y_z)
-                pi_c_z = (np.einsum("ncaz,nap->ncpz", C2[:, :, model.x_slice], theta)
-                          + np.einsum("nca,napz->ncpz", c_jac[:, :, model.x_slice],
-                                      _points(mt.theta_z))
-                          + np.einsum("ncaz,ap->ncpz", C2[:, :, model.p_slice], S))
-                if theta_u is not None:
-                    pi_c_z = pi_c_z + (np.einsum("ncaz,nap->ncpz", C2[:, :, us], theta_u)
-                                       + np.einsum("nca,napz->ncpz", c_jac[:, :, us],
-                                                   _points(mt.theta_u_z)))
-                radius_z = uncertainty.radius_jacobian(pi_c, pi_c_z)
+        y, y_z = _point_y_and_tangent(model, traj, mt, derivatives != "none")
+        value, radius, value_z, radius_z = constraint_tubes(
+            model, mt.name, names, y, y_z, _points(mt.theta), _points(mt.theta_z),
+            _points(mt.theta_u), _points(mt.theta_u_z), S, uncertainty, derivatives)
         t = mt.t.reshape(-1)
         for j, name in enumerate(names):
             out.append(PathConstraint(

@@ -1,0 +1,303 @@
+"""Contact robustness in continuous time: tubes between check points and across event windows.
+
+The paper imposes c − ρ_c ≥ 0 (eqs. 6–7) at the RK4 sub-step points of the nominal mode
+sequence.  Two gaps remain (issue 12):
+
+* **Between check points.**  Inside a sub-step c − ρ_c can dip below zero while it is positive
+  at both ends (right after an impact the contact forces move fast).  Here extra check points
+  are inserted at fixed fractions φ of every sub-step [t_s, t_s + h]: each is one partial RK4
+  step of length φh from the recorded sub-step start (x, Θ and their z-tangents), so it is a
+  smooth function of z with an exact derivative (:func:`between_points`).
+* **Across the contact-timing window** (Remark 1, Sect. IV-B).  A perturbed system switches at
+  τ + Δτ, Δτ = (∂τ/∂θ) Δθ (eq. 15), not at the nominal τ.  Over the uncertainty set
+  |Δτ| ≤ ρ_τ = ‖(∂τ/∂θ) D‖ (the tube of the switch time, eq. 7 applied to eq. 15).  In the
+  window [τ − ρ_τ, τ] an early system is already in the post-event mode: its state is the
+  extended post-event branch x_ext^p + Π_ext^p Δp (eqs. 18–20, integrated backwards from τ
+  from the reset state with the post mode's first input — the replay's input rule).  In
+  [τ, τ + ρ_τ] a late system is still in the ante-event mode: the extended ante-event branch
+  (integrated forwards from the switch state with the ante mode's last input).  Each mode's
+  robust constraints are imposed on its extended branch at τ ∓ φρ_τ, with the branch's own
+  tube (:func:`window_points`).  The check times are fixed fractions of ρ_τ, so they are
+  smooth in z; ∂ρ_τ/∂z comes from the second-order sensitivities (:func:`switch_time_tube`).
+
+A constraint that vanishes at the switch by construction (the guard foot's height on the ante
+branch) is not imposed on that branch: past τ it is negative on the extension, and under the
+replay rules its crossing is just the (early) switch itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from sqp_robust.compiled import CompiledModel, Evaluation
+from sqp_robust.simulate import (RK4_NODES, DecisionTangents, ModeTrajectory,
+                                 PlannedTrajectory, rk4_step)
+from sqp_robust.tubes import PathConstraint, UncertaintySet, constraint_tubes
+
+ZERO_AT_SWITCH = 1e-9      # |c(x⁻)| below this: the constraint vanishes at the switch
+
+
+@dataclass(frozen=True)
+class CheckPoints:
+    """A batch of extra check points of one mode (leading axis n).
+
+    ``kind``: ``between`` (inside sub-steps), ``ante`` / ``post`` (extended branches around
+    switch ``switch``).  ``intervals``: the interval of the mode whose input each point uses
+    (causal structure).  Tangent fields are None when not computed.
+    """
+
+    mode: str
+    mode_index: int
+    kind: str
+    t: np.ndarray
+    x: np.ndarray
+    theta: Optional[np.ndarray]
+    u: np.ndarray
+    intervals: np.ndarray
+    t_z: Optional[np.ndarray] = None
+    x_z: Optional[np.ndarray] = None
+    theta_z: Optional[np.ndarray] = None
+    u_z: Optional[np.ndarray] = None
+    theta_u: Optional[np.ndarray] = None
+    theta_u_z: Optional[np.ndarray] = None
+    switch: Optional[int] = None
+
+
+@dataclass(frozen=True)
+class StepStart:
+    """Where partial RK4 steps start, batched over points: state, Θ, input, time, tangents."""
+
+    x: np.ndarray
+    theta: Optional[np.ndarray]
+    u: np.ndarray
+    t: np.ndarray
+    x_z: Optional[np.ndarray] = None
+    theta_z: Optional[np.ndarray] = None
+    u_z: Optional[np.ndarray] = None
+    t_z: Optional[np.ndarray] = None
+    theta_u: Optional[np.ndarray] = None
+    theta_u_z: Optional[np.ndarray] = None
+
+
+def _batched_stages(model: CompiledModel, mode_name: str, start: StepStart, p, h, order: int):
+    """The four RK4 stage evaluations of every point's single step, in one batched call."""
+    mode = model.mode(mode_name)
+    n = start.x.shape[0]
+    Y = np.empty((n, len(RK4_NODES), model.n_y))
+    f = None
+    for j, c in enumerate(RK4_NODES):
+        X = start.x if j == 0 else start.x + (c * h)[:, None] * f
+        Y[:, j] = model.stack(X, start.u, p, start.t + c * h)
+        f = mode.dynamics(Y[:, j], 0)[0].value
+    ev, _ = mode.dynamics(Y.reshape(-1, model.n_y), order)
+    parts = [None if a is None else a.reshape((n, len(RK4_NODES)) + a.shape[1:])
+             for a in (ev.value, ev.jac, ev.hess)]
+    return [[Evaluation(*[None if a is None else a[b, j] for a in parts])
+             for j in range(len(RK4_NODES))] for b in range(n)]
+
+
+def partial_steps(model: CompiledModel, mode_name: str, start: StepStart, p, S, h, h_z=None):
+    """One RK4 step of length h[b] (negative: backwards) from every start point b.
+
+    Returns (x, Θ, x_z, Θ_z) batched; the arithmetic is :func:`sqp_robust.simulate.rk4_step`'s,
+    so the z-tangents (with h_z[b] = ∂h[b]/∂z) are exact derivatives of the step.
+    """
+    mode = model.mode(mode_name)
+    want_pi, want_x_z = start.theta is not None, start.x_z is not None
+    split = want_pi and want_x_z and start.theta_z is None     # x-tangents without ∂Θ/∂z
+    order = 2 if (want_pi and start.theta_z is not None) else (1 if want_pi or want_x_z else 0)
+    stages = _batched_stages(model, mode_name, start, p, h, order)
+    out = [[], [], [], []]
+    for b in range(start.x.shape[0]):
+        pick = (lambda a: None if a is None else a[b])
+        t_z = pick(start.t_z) if want_x_z else None
+        u_z, Pu, Pu_z = pick(start.u_z), pick(start.theta_u), pick(start.theta_u_z)
+        args = (start.u[b], u_z, p, start.t[b], t_z, h[b], pick(h_z), S, Pu)
+        if split:
+            x, P, _, _ = rk4_step(mode, model, start.x[b], start.theta[b], None, None, *args,
+                                  None, stages[b])
+            _, _, x_z, P_z = rk4_step(mode, model, start.x[b], None, start.x_z[b], None, *args,
+                                      None, stages[b])
+        else:
+            x, P, x_z, P_z = rk4_step(mode, model, start.x[b], pick(start.theta),
+                                      pick(start.x_z), pick(start.theta_z), *args, Pu_z,
+                                      stages[b])
+        for store, value in zip(out, (x, P, x_z, P_z)):
+            store.append(value)
+    return tuple(None if v[0] is None else np.stack(v) for v in out)
+
+
+def _flat(a: Optional[np.ndarray], k: np.ndarray, s: np.ndarray) -> Optional[np.ndarray]:
+    return None if a is None else a[k, s]
+
+
+def between_points(model: CompiledModel, traj: PlannedTrajectory, mt: ModeTrajectory,
+                   fractions: Sequence[float]) -> CheckPoints:
+    """Check points at t_s + φh inside every RK4 sub-step of mode ``mt`` (φ ∈ ``fractions``)."""
+    N, S1 = mt.t.shape
+    S = S1 - 1
+    F = len(fractions)
+    k = np.repeat(np.arange(N), S * F)
+    s = np.tile(np.repeat(np.arange(S), F), N)
+    phi = np.tile(np.asarray(fractions, dtype=float), N * S)
+    layout = traj.layout
+    tangents = mt.x_z is not None
+    tan = DecisionTangents(layout)
+    u_z = None
+    if tangents:
+        u_z = np.stack([tan.input(mt.index, kk, model.n_u) for kk in k])
+    start = StepStart(mt.x[k, s], _flat(mt.theta, k, s), mt.inputs[k], mt.t[k, s],
+                      _flat(mt.x_z, k, s), _flat(mt.theta_z, k, s), u_z, _flat(mt.t_z, k, s),
+                      _flat(mt.theta_u, k, s), _flat(mt.theta_u_z, k, s))
+    h = phi * mt.dt / S
+    h_z = None
+    if tangents:
+        h_z = phi[:, None] * tan.unit(layout.dt_index(mt.index), 1.0 / S)[None, :]
+    x, P, x_z, P_z = partial_steps(model, mt.name, start, traj.p,
+                                   None if traj.sensitivity is None
+                                   else traj.sensitivity.p_select, h, h_z)
+    return CheckPoints(mt.name, mt.index, "between", start.t + h, x, P, start.u, k,
+                       None if h_z is None else start.t_z + h_z, x_z, P_z, u_z,
+                       start.theta_u, start.theta_u_z)
+
+
+def _switch_side(model: CompiledModel, traj: PlannedTrajectory, j: int, post: bool):
+    """The (batch-of-one) start of the extended branch of switch j: the switch state of the
+    ante mode (its last interval's input) or the reset state of the post mode (first input)."""
+    mt = traj.modes[j + 1] if post else traj.modes[j]
+    k, s = (0, 0) if post else (mt.t.shape[0] - 1, mt.t.shape[1] - 1)
+    tan = DecisionTangents(traj.layout)
+    u_z = None if mt.x_z is None else tan.input(mt.index, k, model.n_u)
+    one = (lambda a: None if a is None else a[k, s][None])
+    start = StepStart(one(mt.x), one(mt.theta), mt.inputs[k][None], one(mt.t), one(mt.x_z),
+                      one(mt.theta_z), None if u_z is None else u_z[None], one(mt.t_z),
+                      one(mt.theta_u), one(mt.theta_u_z))
+    return mt, k, start
+
+
+def switch_time_tube(model: CompiledModel, traj: PlannedTrajectory, j: int,
+                     uncertainty: UncertaintySet):
+    """∂τ/∂θ of switch j (eq. 15), its tube ρ_τ = ‖(∂τ/∂θ) D‖ and their z-derivatives.
+
+    Δτ = −(g_θ + g_x Θ⁻ + g_u Θ_u⁻)/(g_t + g_x fᵃ).  Returns (dτ/dθ, ρ_τ, ∂(dτ/dθ)/∂z, ∂ρ_τ/∂z);
+    the derivatives are None without the second-order sensitivities ∂Θ/∂z.
+    """
+    mt, k, st = _switch_side(model, traj, j, post=False)
+    tr = model.transition(mt.name, traj.layout.modes[j + 1])
+    xs, us, ps, ti = model.x_slice, model.u_slice, model.p_slice, model.t_index
+    Sel = traj.sensitivity.p_select
+    want_z = st.theta_z is not None
+    y = model.stack(st.x[0], st.u[0], traj.p, st.t[0])
+    g = tr.guard(y, 2 if want_z else 1)
+    fa_ev, _ = model.mode(mt.name).dynamics(y, 2 if want_z else 1)
+    theta, Pu = st.theta[0], None if st.theta_u is None else st.theta_u[0]
+    num = g.jac[xs] @ theta + g.jac[ps] @ Sel + (0.0 if Pu is None else g.jac[us] @ Pu)
+    den = float(g.jac[ti] + g.jac[xs] @ fa_ev.value)
+    dtau = -num / den
+    rho = float(uncertainty.radius(dtau))
+    if not want_z:
+        return dtau, rho, None, None
+    y_z = np.concatenate([st.x_z[0], st.u_z[0], np.zeros((model.n_p, traj.layout.n_z)),
+                          st.t_z[0][None]], axis=0)
+    gy_z = g.hess @ y_z                                  # ∂(∂g/∂y)/∂z  (n_y, n_z)
+    fa_z = fa_ev.jac @ y_z
+    num_z = (np.einsum("az,ap->pz", gy_z[xs], theta) + np.einsum("a,apz->pz", g.jac[xs],
+                                                                 st.theta_z[0])
+             + np.einsum("az,ap->pz", gy_z[ps], Sel))
+    if Pu is not None:
+        num_z = num_z + (np.einsum("az,ap->pz", gy_z[us], Pu)
+                         + np.einsum("a,apz->pz", g.jac[us], st.theta_u_z[0]))
+    den_z = gy_z[ti] + fa_ev.value @ gy_z[xs] + g.jac[xs] @ fa_z
+    dtau_z = -num_z / den + np.outer(num, den_z) / den ** 2
+    return dtau, rho, dtau_z, uncertainty.radius_jacobian(dtau, dtau_z)
+
+
+def window_points(model: CompiledModel, traj: PlannedTrajectory, j: int,
+                  uncertainty: UncertaintySet, fractions: Sequence[float]
+                  ) -> tuple[CheckPoints, CheckPoints, float]:
+    """The extended ante branch at τ + φρ_τ and post branch at τ − φρ_τ of switch j
+    (eqs. 18–19, φ ∈ ``fractions``); also returns ρ_τ."""
+    _, rho, _, rho_z = switch_time_tube(model, traj, j, uncertainty)
+    phi = np.asarray(fractions, dtype=float)
+    S = traj.sensitivity.p_select
+    out = []
+    for post, sign in ((False, 1.0), (True, -1.0)):
+        mt, k, one = _switch_side(model, traj, j, post)
+        rep = (lambda a: None if a is None else np.repeat(a, phi.size, axis=0))
+        start = StepStart(*(rep(getattr(one, f)) for f in StepStart.__dataclass_fields__))
+        h = sign * phi * rho
+        h_z = None
+        if start.x_z is not None:
+            h_z = sign * np.outer(phi, rho_z if rho_z is not None else np.zeros(traj.layout.n_z))
+        x, P, x_z, P_z = partial_steps(model, mt.name, start, traj.p, S, h, h_z)
+        out.append(CheckPoints(mt.name, mt.index, "post" if post else "ante", start.t + h, x, P,
+                               start.u, np.full(phi.size, k),
+                               None if h_z is None else start.t_z + h_z, x_z, P_z, start.u_z,
+                               start.theta_u, start.theta_u_z, switch=j))
+    return out[0], out[1], rho
+
+
+def evaluate_check_points(model: CompiledModel, traj: PlannedTrajectory, cp: CheckPoints,
+                          names: Sequence[str], uncertainty: UncertaintySet,
+                          derivatives: str = "none") -> list[PathConstraint]:
+    """c, ρ_c (eqs. 6–7, with the points' own Θ) and z-derivatives of the named constraints."""
+    if not names:
+        return []
+    want_z = derivatives != "none" and cp.x_z is not None
+    y = model.stack(cp.x, cp.u, traj.p, cp.t)
+    y_z = None
+    if want_z:
+        n = cp.t.size
+        y_z = np.concatenate([cp.x_z, cp.u_z, np.zeros((n, model.n_p, traj.layout.n_z)),
+                              cp.t_z[:, None]], axis=1)
+    S = None if traj.sensitivity is None else traj.sensitivity.p_select
+    value, radius, value_z, radius_z = constraint_tubes(
+        model, cp.mode, names, y, y_z, cp.theta, cp.theta_z, cp.theta_u, cp.theta_u_z, S,
+        uncertainty, derivatives if want_z else "none")
+    return [PathConstraint(cp.mode, cp.mode_index, name, cp.t, value[:, c], radius[:, c],
+                           None if value_z is None else value_z[:, c],
+                           None if radius_z is None else radius_z[:, c],
+                           kind=cp.kind, intervals=cp.intervals)
+            for c, name in enumerate(names)]
+
+
+def _vanishing_at_switch(model: CompiledModel, traj: PlannedTrajectory, cp: CheckPoints,
+                         names: Sequence[str]) -> list[str]:
+    """The names among ``names`` whose constraint is zero at the planned switch of ``cp``."""
+    mt = traj.modes[cp.mode_index]
+    y = model.stack(mt.x[-1, -1], mt.inputs[-1], traj.p, mt.t[-1, -1])
+    mode = model.mode(cp.mode)
+    values = mode.constraints(y[None], 0).value[0]
+    return [n for n in names if abs(values[mode.constraint_names.index(n)]) <= ZERO_AT_SWITCH]
+
+
+def continuous_constraints(model: CompiledModel, traj: PlannedTrajectory,
+                           robust: Sequence[tuple[str, str]], uncertainty: UncertaintySet,
+                           between: Sequence[float] = (), window: Sequence[float] = (),
+                           derivatives: str = "none") -> list[PathConstraint]:
+    """The extra check rows of the robust constraints ``robust`` (mode, name): inside every
+    sub-step at the fractions ``between``, and on the extended branches of every switch at
+    the fractions ``window`` of ρ_τ.  Empty fractions switch a part off."""
+    out: list[PathConstraint] = []
+    by_mode = {}
+    for m, c in robust:
+        by_mode.setdefault(m, []).append(c)
+    if len(between):
+        for mt in traj.modes:
+            if by_mode.get(mt.name):
+                cp = between_points(model, traj, mt, between)
+                out += evaluate_check_points(model, traj, cp, by_mode[mt.name], uncertainty,
+                                             derivatives)
+    if len(window) and traj.sensitivity is not None:
+        for j in range(len(traj.switches)):
+            ante, post, _ = window_points(model, traj, j, uncertainty, window)
+            names = by_mode.get(ante.mode, [])
+            skip = set(_vanishing_at_switch(model, traj, ante, names))
+            out += evaluate_check_points(model, traj, ante, [n for n in names if n not in skip],
+                                         uncertainty, derivatives)
+            out += evaluate_check_points(model, traj, post, by_mode.get(post.mode, []),
+                                         uncertainty, derivatives)
+    return out
