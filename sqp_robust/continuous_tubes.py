@@ -20,9 +20,9 @@ sequence.  Two gaps remain (issue 12):
   tube (:func:`window_points`).  The check times are fixed fractions of ρ_τ, so they are
   smooth in z; ∂ρ_τ/∂z comes from the second-order sensitivities (:func:`switch_time_tube`).
 
-A constraint that vanishes at the switch by construction (the guard foot's height on the ante
-branch) is not imposed on that branch: past τ it is negative on the extension, and under the
-replay rules its crossing is just the (early) switch itself.
+A constraint that is the guard itself (the guard foot's height, zero at the switch by
+construction) is not imposed on the ante branch: past τ it is negative on the extension, and
+under the replay rules its crossing is just the switch itself (:func:`guard_constraints`).
 """
 
 from __future__ import annotations
@@ -36,9 +36,6 @@ from sqp_robust.compiled import CompiledModel, Evaluation
 from sqp_robust.simulate import (RK4_NODES, DecisionTangents, ModeTrajectory,
                                  PlannedTrajectory, rk4_step)
 from sqp_robust.tubes import PathConstraint, UncertaintySet, constraint_tubes
-
-ZERO_AT_SWITCH = 1e-9      # |c(x⁻)| below this: the constraint vanishes at the switch
-
 
 @dataclass(frozen=True)
 class CheckPoints:
@@ -264,40 +261,57 @@ def evaluate_check_points(model: CompiledModel, traj: PlannedTrajectory, cp: Che
             for c, name in enumerate(names)]
 
 
-def _vanishing_at_switch(model: CompiledModel, traj: PlannedTrajectory, cp: CheckPoints,
-                         names: Sequence[str]) -> list[str]:
-    """The names among ``names`` whose constraint is zero at the planned switch of ``cp``."""
-    mt = traj.modes[cp.mode_index]
-    y = model.stack(mt.x[-1, -1], mt.inputs[-1], traj.p, mt.t[-1, -1])
-    mode = model.mode(cp.mode)
-    values = mode.constraints(y[None], 0).value[0]
-    return [n for n in names if abs(values[mode.constraint_names.index(n)]) <= ZERO_AT_SWITCH]
+def guard_constraints(model: CompiledModel, source: str, target: str, names: Sequence[str],
+                      y_ref: np.ndarray) -> list[str]:
+    """The constraints among ``names`` of mode ``source`` that are the guard of the switch
+    source → target itself (equal to it at points scattered around ``y_ref``): zero at the
+    switch by construction, negative past it on the extended ante branch."""
+    mode, tr = model.mode(source), model.transition(source, target)
+    y = y_ref + 0.01 * np.random.default_rng(0).standard_normal((4, y_ref.size))
+    with np.errstate(all="ignore"):
+        g = tr.guard(y, 0).value.reshape(-1)
+        c = mode.constraints(y, 0).value
+    same = np.all(np.abs(c - g[:, None]) <= 1e-9 * (1.0 + np.abs(g[:, None])), axis=0)
+    return [n for n in names if same[mode.constraint_names.index(n)]]
+
+
+def window_constraints(model: CompiledModel, modes: Sequence[str],
+                       robust: Sequence[tuple[str, str]], y_ref: np.ndarray
+                       ) -> tuple[tuple[tuple[str, ...], tuple[str, ...]], ...]:
+    """Per planned switch j: the robust constraints imposed on its extended ante branch (all
+    of mode j's but the guard itself, :func:`guard_constraints`) and post branch (mode j+1's)."""
+    out = []
+    for j in range(len(modes) - 1):
+        ante = [c for m, c in robust if m == modes[j]]
+        skip = set(guard_constraints(model, modes[j], modes[j + 1], ante, y_ref))
+        out.append((tuple(c for c in ante if c not in skip),
+                    tuple(c for m, c in robust if m == modes[j + 1])))
+    return tuple(out)
 
 
 def continuous_constraints(model: CompiledModel, traj: PlannedTrajectory,
-                           robust: Sequence[tuple[str, str]], uncertainty: UncertaintySet,
-                           between: Sequence[float] = (), window: Sequence[float] = (),
+                           between: dict, windows: Sequence[tuple[Sequence[str], Sequence[str]]],
+                           uncertainty: UncertaintySet, between_fractions: Sequence[float] = (),
+                           window_fractions: Sequence[float] = (),
                            derivatives: str = "none") -> list[PathConstraint]:
-    """The extra check rows of the robust constraints ``robust`` (mode, name): inside every
-    sub-step at the fractions ``between``, and on the extended branches of every switch at
-    the fractions ``window`` of ρ_τ.  Empty fractions switch a part off."""
+    """The extra check rows: the constraints ``between`` (mode name → names) inside every
+    sub-step at ``between_fractions``; per switch j the constraints ``windows[j]`` = (ante
+    names, post names) on the extended branches at ``window_fractions`` of ρ_τ (needs Θ).
+    Empty fractions switch a part off.  Rows of the window are ordered ante, then post."""
     out: list[PathConstraint] = []
-    by_mode = {}
-    for m, c in robust:
-        by_mode.setdefault(m, []).append(c)
-    if len(between):
+    if len(between_fractions):
         for mt in traj.modes:
-            if by_mode.get(mt.name):
-                cp = between_points(model, traj, mt, between)
-                out += evaluate_check_points(model, traj, cp, by_mode[mt.name], uncertainty,
+            if between.get(mt.name):
+                cp = between_points(model, traj, mt, between_fractions)
+                out += evaluate_check_points(model, traj, cp, between[mt.name], uncertainty,
                                              derivatives)
-    if len(window) and traj.sensitivity is not None:
-        for j in range(len(traj.switches)):
-            ante, post, _ = window_points(model, traj, j, uncertainty, window)
-            names = by_mode.get(ante.mode, [])
-            skip = set(_vanishing_at_switch(model, traj, ante, names))
-            out += evaluate_check_points(model, traj, ante, [n for n in names if n not in skip],
-                                         uncertainty, derivatives)
-            out += evaluate_check_points(model, traj, post, by_mode.get(post.mode, []),
-                                         uncertainty, derivatives)
+    if len(window_fractions) and traj.sensitivity is not None:
+        for j, (ante_names, post_names) in enumerate(windows):
+            if not (ante_names or post_names):
+                continue
+            ante, post, _ = window_points(model, traj, j, uncertainty, window_fractions)
+            out += evaluate_check_points(model, traj, ante, ante_names, uncertainty,
+                                         derivatives)
+            out += evaluate_check_points(model, traj, post, post_names, uncertainty,
+                                         derivatives)
     return out

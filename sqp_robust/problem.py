@@ -85,6 +85,38 @@ class ConstraintSpec:
 
 
 @dataclass(frozen=True)
+class TubeOptions:
+    """Contact robustness in continuous time (issue 12; :mod:`sqp_robust.continuous_tubes`).
+
+    The defaults are the paper's first-order tube at the RK4 sub-step points alone.
+    ``between_points``: check points inside every sub-step, at fractions j/(n+1);
+    ``event_timing``: the robust constraints on the extended branches (eqs. 18–20) over the
+    switch-time window τ ± ρ_τ (eq. 15), at fractions j/``window_points`` of ρ_τ;
+    ``radius_scale``: every constraint radius multiplied by this (≥ 1: a back-off for the
+    terms beyond first order).  In a problem file: ``"tube": {"norm": "ellipsoid", …}``.
+    """
+
+    between_points: int = 0
+    event_timing: bool = False
+    window_points: int = 4
+    radius_scale: float = 1.0
+
+    @property
+    def first_order(self) -> bool:
+        return self == TubeOptions()
+
+    @property
+    def between_fractions(self) -> tuple[float, ...]:
+        n = self.between_points
+        return tuple((j + 1) / (n + 1) for j in range(n))
+
+    @property
+    def window_fractions(self) -> tuple[float, ...]:
+        n = self.window_points if self.event_timing else 0
+        return tuple((j + 1) / n for j in range(n))
+
+
+@dataclass(frozen=True)
 class FeedbackSpec:
     """A tracking law u = u_ff + K (x_ref − x) around the plan (paper eqs. 2, 4).
 
@@ -135,6 +167,15 @@ class Problem:
     feedback: Optional[FeedbackSpec] = None
     x0_delta: Optional[np.ndarray] = None     # initial-state uncertainty half-widths (Remark 2)
     input_tubes: bool = True                  # tighten input bounds by ρ_u under feedback
+    tube_options: TubeOptions = field(default_factory=TubeOptions)
+
+    @property
+    def tube_json(self):
+        """The ``tube`` entry of the problem file: the norm, or an object with the options."""
+        if self.tube_options.first_order:
+            return self.tube
+        return {"norm": self.tube, **{k: getattr(self.tube_options, k)
+                                      for k in TubeOptions.__dataclass_fields__}}
 
     @property
     def mode_names(self) -> tuple[str, ...]:
@@ -152,7 +193,7 @@ class Problem:
         """The problem as a JSON-ready dict (round-trips through :func:`problem_from_dict`)."""
         return {
             "name": self.name, "model": self.model, "description": self.description,
-            "x0": self.x0.tolist(), "substeps": self.substeps, "tube": self.tube,
+            "x0": self.x0.tolist(), "substeps": self.substeps, "tube": self.tube_json,
             "parameters": {"nominal": self.p_nominal.tolist(),
                            "delta_max": self.delta_max.tolist()},
             "terminal_cost": {"weights": self.terminal_weights.tolist(),

@@ -18,7 +18,7 @@ from sqp_robust.compiled import CompiledModel, load_model
 from sqp_robust.models import UnknownModelError
 from sqp_robust.problem import (MAX_INTERVALS, MAX_PLAN_BYTES, MAX_SUBSTEPS, TUBE_NORMS,
                                 ConstraintSpec, FeedbackSpec, ModeSpec, Problem, ProblemError,
-                                SolverOptions)
+                                SolverOptions, TubeOptions)
 
 # (lower bound, lower bound inclusive?, upper bound) of the numeric solver options
 _SOLVER_RANGES = {
@@ -355,11 +355,7 @@ def problem_from_dict(data: Any, source: str = "", model: Optional[CompiledModel
     p_nominal, delta = _parse_parameters(data["parameters"], compiled)
     tw, tt = _parse_terminal(data.get("terminal_cost", {}), compiled)
     constraints = _parse_constraints(data["constraints"], compiled, modes)
-    tube = data.get("tube", "ellipsoid")
-    if not isinstance(tube, str) or tube not in TUBE_NORMS:
-        shown = repr(_short(tube)) if isinstance(tube, str) else _kind(tube)
-        raise ProblemError("tube", f"expected one of {', '.join(map(repr, TUBE_NORMS))}, got "
-                                   f"{shown}")
+    tube, tube_options = _parse_tube(data.get("tube", "ellipsoid"))
     missed = _string(data.get("missed_contact_failure", "missed_touchdown"),
                      "missed_contact_failure")
     solver = _parse_solver(data.get("solver", {}))
@@ -372,7 +368,34 @@ def problem_from_dict(data: Any, source: str = "", model: Optional[CompiledModel
         raise ProblemError("input_tubes", f"expected true or false, got {_kind(input_tubes)}")
     return Problem(name, model_name, modes, x0, p_nominal, delta, tw, tt, constraints,
                    substeps, tube, missed, solver, description, model_override=model,
-                   feedback=feedback, x0_delta=x0_delta, input_tubes=input_tubes)
+                   feedback=feedback, x0_delta=x0_delta, input_tubes=input_tubes,
+                   tube_options=tube_options)
+
+
+def _parse_tube(tube: Any) -> tuple[str, TubeOptions]:
+    """``"ellipsoid"`` / ``"box"`` (the paper's first-order tube) or an object
+    {norm, between_points, event_timing, window_points, radius_scale} (issue 12)."""
+    if isinstance(tube, dict):
+        _check_keys(tube, {"norm"} | set(TubeOptions.__dataclass_fields__), "tube")
+        norm, where = tube.get("norm", "ellipsoid"), "tube.norm"
+    else:
+        norm, where = tube, "tube"
+    if not isinstance(norm, str) or norm not in TUBE_NORMS:
+        shown = repr(_short(norm)) if isinstance(norm, str) else _kind(norm)
+        raise ProblemError(where, f"expected one of {', '.join(map(repr, TUBE_NORMS))}"
+                                  f"{' or an object' if where == 'tube' else ''}, got {shown}")
+    if not isinstance(tube, dict):
+        return norm, TubeOptions()
+    event = tube.get("event_timing", False)
+    if not isinstance(event, bool):
+        raise ProblemError("tube.event_timing", f"expected true or false, got {_kind(event)}")
+    scale = _number(tube.get("radius_scale", 1.0), "tube.radius_scale")
+    if scale < 1.0:
+        raise ProblemError("tube.radius_scale", f"must be at least 1, got {_number_text(scale)}")
+    return norm, TubeOptions(_integer(tube.get("between_points", 0), "tube.between_points", 0,
+                                      64),
+                             event, _integer(tube.get("window_points", 4),
+                                             "tube.window_points", 1, 64), scale)
 
 
 def _parse_modes(modes_raw: Any, compiled: CompiledModel) -> tuple[ModeSpec, ...]:

@@ -150,7 +150,7 @@ class SolveResult:
             "parameters": {"names": list(model.parameter_names),
                            "nominal": problem.p_nominal.tolist(),
                            "delta_max": problem.delta_max.tolist()},
-            "tube": problem.tube, "substeps": problem.substeps, "x0": problem.x0.tolist(),
+            "tube": problem.tube_json, "substeps": problem.substeps, "x0": problem.x0.tolist(),
             "states": list(model.state_names), "inputs": list(model.input_names),
             "theta_names": _theta_names(problem, model),
             "modes": [self._mode_json(i, u, dt, boundaries[i])

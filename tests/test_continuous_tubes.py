@@ -15,11 +15,12 @@ import pytest
 from hypothesis import given, settings
 
 from sqp_robust.continuous_tubes import (between_points, continuous_constraints,
-                                         switch_time_tube, window_points)
+                                         guard_constraints, switch_time_tube,
+                                         window_constraints, window_points)
 from sqp_robust.montecarlo import ReplayPlan, replay, sample_parameters
 from sqp_robust.problem import load_problem
 from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
-from sqp_robust.sqp import initial_guess, layout_of, uncertainty_of
+from sqp_robust.nlp import initial_guess, plan_layout as layout_of, uncertainty_of
 from sqp_robust.tubes import UncertaintySet
 from fdcheck import central_differences as fd
 from test_property import (PROFILE, close, gains_of, sensitivity_of, systems, usable_plan)
@@ -34,14 +35,23 @@ def _rows(cons, with_z):
     return np.concatenate([np.concatenate([c.value, c.radius]) for c in cons])
 
 
+def _extra_rows(model, layout, traj, selected, uncertainty, derivatives="none"):
+    between = {}
+    for m, c in selected:
+        between.setdefault(m, []).append(c)
+    y_ref = model.stack(traj.modes[0].x[0, 0], traj.modes[0].inputs[0], traj.p, 0.0)
+    windows = window_constraints(model, layout.modes, selected, y_ref)
+    return continuous_constraints(model, traj, between, windows, uncertainty, BETWEEN, WINDOW,
+                                  derivatives)
+
+
 def _check_all_derivatives(model, layout, x0, p, z, sens, uncertainty, selected, gains=None):
     def values(zz):
         tr = simulate_plan(model, layout, x0, p, zz, sensitivity=sens, gains=gains)
-        return _rows(continuous_constraints(model, tr, selected, uncertainty, BETWEEN, WINDOW),
-                     False)
+        return _rows(_extra_rows(model, layout, tr, selected, uncertainty), False)
 
     traj = simulate_plan(model, layout, x0, p, z, sensitivity=sens, tangents=True, gains=gains)
-    cons = continuous_constraints(model, traj, selected, uncertainty, BETWEEN, WINDOW, "full")
+    cons = _extra_rows(model, layout, traj, selected, uncertainty, "full")
     assert {c.kind for c in cons} >= {"between", "post"}
     close(_rows(cons, True), fd(values, z, 1e-6), 1e-5, 1e-6, "d(c, rho)/dz at check points")
 
@@ -88,32 +98,42 @@ def test_check_point_derivatives_match_fd_on_the_slip_hopper():
     assert {c.kind for c in cons} == {"between", "post"}     # flight has no constraints
 
 
-def test_between_points_are_the_plan_at_a_finer_grid():
-    """A partial RK4 step of φh from a sub-step start equals the plan simulated with the
-    sub-step split — to RK4 accuracy, independent of the check-point code."""
+def test_between_points_are_the_sub_step_integrated_finely():
+    """A partial RK4 step of φh from a sub-step start equals that part of the sub-step
+    integrated with 64 RK4 steps (x and Θ) — to RK4 accuracy, independent of the check-point
+    code — and sits at t_s + φh."""
     problem, model, layout, z, sens, _ = _slip()
     traj = simulate_plan(model, layout, problem.x0, problem.p_nominal, z, sensitivity=sens)
-    cp = between_points(model, traj, traj.modes[1], (0.5,))
-    fine = PlanLayout(layout.modes, layout.intervals, layout.n_u, 64 * layout.substeps)
-    ref = simulate_plan(model, fine, problem.x0, problem.p_nominal, z, sensitivity=sens)
-    mid = ref.modes[1].x[:, 32::64][:, :layout.substeps].reshape(-1, model.n_x)
-    np.testing.assert_allclose(cp.t, ref.modes[1].t[:, 32::64][:, :layout.substeps].ravel())
-    np.testing.assert_allclose(cp.x, mid, rtol=1e-5, atol=1e-7)
-    mid_theta = ref.modes[1].theta[:, 32::64][:, :layout.substeps].reshape(cp.theta.shape)
-    np.testing.assert_allclose(cp.theta, mid_theta, rtol=1e-4, atol=1e-6)
+    mt = traj.modes[1]
+    cp = between_points(model, traj, mt, (0.3, 0.8))
+    h = mt.dt / layout.substeps
+    for b in (0, 1, 7, cp.t.size - 1):
+        k, s = divmod(b // 2, layout.substeps)
+        phi = (0.3, 0.8)[b % 2]
+        assert cp.t[b] == pytest.approx(mt.t[k, s] + phi * h, abs=1e-15)
+        one = PlanLayout(("stance",), (1,), layout.n_u, 64)
+        ref = simulate_plan(model, one, mt.x[k, s], problem.p_nominal,
+                            one.pack([mt.inputs[k][None]], [phi * h]),
+                            SensitivitySpec(mt.theta[k, s], np.eye(model.n_p)), t0=mt.t[k, s])
+        np.testing.assert_allclose(cp.x[b], ref.final_x, rtol=1e-6, atol=1e-8)  # (ωh)⁵/5! ≈ 3e-7
+        np.testing.assert_allclose(cp.theta[b], ref.final_theta, rtol=1e-5, atol=1e-7)
 
 
 def test_extended_branches_match_the_prediction_module_and_the_window_holds_the_replays():
     """The ante (post) branch continues the switch (reset) state forwards (backwards) with
     the ante (post) mode's dynamics: compared with a plan simulated through that mode alone.
-    And ρ_τ bounds the replayed switch times to first order: every sampled |τ̄ − τ| ≤ 1.05 ρ_τ.
+    And ρ_τ bounds the replayed switch times to first order.
     """
-    problem, model, layout, z, sens, uncertainty = _slip()
+    problem, model, layout, _, sens, uncertainty = _slip()
+    # a preloaded leg (u = −5 N: the guard z − ℓ₀ − u/k depends on k) touching down exactly at
+    # the end of the planned flight (free fall from 0.5 m to 0.2 m; RK4 is exact on it)
+    inputs = [np.full((15, 1), -5.0), np.full((15, 1), 10.0)]
+    z = layout.pack(inputs, [np.sqrt(2 * 0.3 / 9.81) / 15, 0.05])
     traj = simulate_plan(model, layout, problem.x0, problem.p_nominal, z, sensitivity=sens)
+    assert abs(traj.switches[0].guard) < 1e-12
     ante, post, rho = window_points(model, traj, 0, uncertainty, (1.0,))
     tau = traj.modes[0].t[-1, -1]
     assert ante.t[0] == pytest.approx(tau + rho) and post.t[0] == pytest.approx(tau - rho)
-    inputs, _ = layout.unpack(z)
     for cp, mode, x_start, theta_start, u, h in (
             (ante, "flight", traj.switches[0].x_minus, traj.switches[0].theta_minus,
              inputs[0][-1], rho),
@@ -126,6 +146,23 @@ def test_extended_branches_match_the_prediction_module_and_the_window_holds_the_
         np.testing.assert_allclose(cp.theta[0], ref.final_theta, rtol=1e-7, atol=1e-10)
     P = sample_parameters(problem.p_nominal, problem.delta_max, 200, "ellipsoid", 3)
     rep = replay(model, ReplayPlan.from_decision(problem, layout, z), P, record=False)
-    shift = np.abs(rep.switch_times[:, 0] - tau)
-    assert np.all(np.isfinite(shift)) and np.all(shift <= 1.05 * rho)
-    assert shift.max() >= 0.5 * rho      # and is not loose      # and is not loose
+    shift = rep.switch_times[:, 0] - tau
+    predicted = (P - problem.p_nominal) @ traj.switches[0].dtau_dtheta        # eq. 15
+    assert np.all(np.isfinite(shift))
+    # first order: the error of eq. 15 is second order in Δp (measured 0.10 ρ_τ here, as
+    # τ ∝ √(z₀ − ℓ₀ − u/k)), so the window is exceeded by at most that much
+    assert np.abs(shift - predicted).max() <= 0.15 * rho
+    assert np.abs(shift).max() <= 1.15 * rho and np.abs(shift).max() >= 0.8 * rho      # and is not loose
+
+
+def test_the_guard_foot_height_is_not_imposed_on_the_extended_ante_branch():
+    """On the quadruped the flight constraint front_height is the guard of flight →
+    front_stance (zero at the switch by construction); rear_height is not."""
+    problem = load_problem("planar_quadruped")
+    model = problem.compiled_model()
+    y = model.stack(problem.x0, np.zeros(model.n_u), problem.p_nominal, 0.0)
+    names = list(model.mode("flight").constraint_names)
+    assert guard_constraints(model, "flight", "front_stance", names, y) == ["front_height"]
+    assert guard_constraints(model, "front_stance", "double_stance",
+                             list(model.mode("front_stance").constraint_names), y) == \
+        ["rear_height"]
