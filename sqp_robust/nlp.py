@@ -27,6 +27,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from sqp_robust.compiled import CompiledModel
+from sqp_robust.continuous_tubes import continuous_constraints, window_constraints
 from sqp_robust.feedback import feedback_gains
 from sqp_robust.problem import Problem
 from sqp_robust.simulate import (PlanLayout, PlannedTrajectory, SensitivitySpec,
@@ -80,11 +81,39 @@ class RowBlock:
 
     mode_index: int
     name: str
-    kind: str                  # "constraint" or "input"
-    points_per_interval: int   # S + 1 for constraints, S for input tubes
+    kind: str                  # "constraint", "input", or check points "between", "ante", "post"
+    points_per_interval: int   # S + 1 for constraints, S for input tubes, S·F between
     tightened: bool            # c − ρ (True) or c (False)
     sign: float = 1.0
     bound: float = 0.0
+    at_interval: Optional[int] = None   # ante/post: all points use this interval's input
+    count: int = 0                      # … and there are this many
+
+
+def _check_point_blocks(problem: Problem, model: CompiledModel):
+    """The rows of the continuous-time tubes (:mod:`continuous_tubes`): between-point blocks
+    per robust constraint, then per switch its ante and post blocks; and the names per
+    mode / per switch that :func:`continuous_constraints` evaluates."""
+    options, S = problem.tube_options, problem.substeps
+    robust = [(c.mode, c.name) for c in problem.constraints if c.robust]
+    between = {}
+    blocks = []
+    if options.between_points:
+        for i, mode in enumerate(problem.modes):
+            names = [c for m, c in robust if m == mode.name]
+            between[mode.name] = names
+            blocks += [RowBlock(i, c, "between", S * options.between_points, True)
+                       for c in names]
+    windows = ()
+    if options.event_timing:
+        y_ref = model.stack(problem.x0, problem.modes[0].guess_u[0], problem.p_nominal, 0.0)
+        windows = window_constraints(model, problem.mode_names, robust, y_ref)
+        n = options.window_points
+        for j, (ante, post) in enumerate(windows):
+            blocks += [RowBlock(j, c, "ante", 0, True, at_interval=problem.modes[j].intervals - 1,
+                                count=n) for c in ante]
+            blocks += [RowBlock(j + 1, c, "post", 0, True, at_interval=0, count=n) for c in post]
+    return blocks, between, windows
 
 
 @dataclass(frozen=True)
@@ -94,6 +123,8 @@ class RowStructure:
     blocks: tuple[RowBlock, ...]
     eq_mask: np.ndarray        # (n_eq, n_z) structural non-zeros of the guard rows
     in_mask: np.ndarray        # (n_in, n_z) of the inequality rows
+    between: dict = field(default_factory=dict)    # mode → robust constraints between points
+    windows: tuple = ()        # per switch: (ante names, post names) on the extended branches
 
 
 def _causal_mask(layout: PlanLayout, rows: Sequence[tuple[int, int]]) -> np.ndarray:
@@ -116,6 +147,10 @@ def row_structure(problem: Problem, formulation: str) -> RowStructure:
         for c in problem.constraints:
             if c.mode == mode.name:
                 blocks.append(RowBlock(i, c.name, "constraint", S + 1, tight and c.robust))
+    between, windows = {}, ()
+    if tight:
+        extra, between, windows = _check_point_blocks(problem, model)
+        blocks += extra
     if tight and problem.input_tubes and problem.feedback is not None:
         for i, mode in enumerate(problem.modes):
             for j, name in enumerate(model.input_names):
@@ -124,11 +159,12 @@ def row_structure(problem: Problem, formulation: str) -> RowStructure:
                         blocks.append(RowBlock(i, name, "input", S, True, sign, float(bound)))
     layout = plan_layout(problem)
     in_rows = [(b.mode_index, k) for b in blocks
-               for k in np.repeat(np.arange(problem.modes[b.mode_index].intervals),
-                                  b.points_per_interval)]
+               for k in (np.full(b.count, b.at_interval) if b.at_interval is not None else
+                         np.repeat(np.arange(problem.modes[b.mode_index].intervals),
+                                   b.points_per_interval))]
     eq_rows = [(i, layout.intervals[i] - 1) for i in range(layout.n_modes - 1)]
     return RowStructure(tuple(blocks), _causal_mask(layout, eq_rows),
-                        _causal_mask(layout, in_rows))
+                        _causal_mask(layout, in_rows), between, windows)
 
 
 @dataclass(frozen=True)
@@ -219,6 +255,12 @@ class PlanningNLP:
                                               derivs)
             if any(b.kind == "input" for b in self.structure.blocks):
                 found += evaluate_input_tubes(self.model, traj, self.uncertainty, derivs)
+            options = self.problem.tube_options
+            if self.structure.between or self.structure.windows:
+                found += continuous_constraints(
+                    self.model, traj, self.structure.between, self.structure.windows,
+                    self.uncertainty, options.between_fractions, options.window_fractions,
+                    derivs)
         constraints = tuple(found)
         radii = tuple(c.radius for c in constraints) if frozen_radii is None \
             else tuple(frozen_radii)
@@ -242,13 +284,17 @@ class PlanningNLP:
         """Stack the inequality rows of :attr:`structure` (and their z-derivatives)."""
         by_key = {(c.mode_index, c.name, c.kind): (c, r) for c, r in zip(constraints, radii)}
         rows, rows_z = [], []
+        scale = self.problem.tube_options.radius_scale
         for block in self.structure.blocks:
             c, radius = by_key[(block.mode_index, block.name, block.kind)]
-            value = c.value if block.kind == "constraint" else block.sign * (c.value - block.bound)
-            rows.append(value - radius if block.tightened else value)
+            is_input = block.kind == "input"
+            value = block.sign * (c.value - block.bound) if is_input else c.value
+            s = 1.0 if is_input else scale
+            rows.append(value - s * radius if block.tightened else value)
             if linearise:
-                value_z = c.value_z if block.kind == "constraint" else block.sign * c.value_z
-                rows_z.append(value_z - c.radius_z if (block.tightened and full) else value_z)
+                value_z = block.sign * c.value_z if is_input else c.value_z
+                rows_z.append(value_z - s * c.radius_z if (block.tightened and full)
+                              else value_z)
         n_z = self.layout.n_z
         tightened = np.concatenate(rows) if rows else np.zeros(0)
         tightened_z = (np.vstack(rows_z) if rows_z else np.zeros((0, n_z))) if linearise \

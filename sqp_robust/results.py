@@ -15,6 +15,8 @@ ends appear twice: as point S of interval k and point 0 of interval k + 1; older
 (older: ``state_names``/``input_names``), ``parameters`` = {names, nominal, delta_max}.  Each
 constraint carries ``value``, ``radius``, ``margin`` = value − radius (METHOD.md; computed for
 nominal plans too) and ``tightened`` (whether the plan imposed value − radius ≥ 0 or value ≥ 0).
+``check_points`` (issue 12): the extra rows of the continuous-time tubes (``tube`` options),
+each {name, mode, kind: between | ante | post, t, value, radius, margin}.
 """
 
 from __future__ import annotations
@@ -31,6 +33,8 @@ from sqp_robust.problem import Problem, ProblemError
 from sqp_robust.problem_schema import _kind, _list, _number, _plural, _string, _vector
 from sqp_robust.simulate import PlannedTrajectory
 from sqp_robust.tubes import PathConstraint
+
+CHECK_POINT_KINDS = ("between", "ante", "post")   # sqp_robust.continuous_tubes
 
 # old key → new key, read from result files written by earlier versions
 RENAMED_KEYS = {"mode": "formulation", "switch_times": "mode_boundaries",
@@ -161,6 +165,12 @@ class SolveResult:
                              "robust": _spec(problem, c.mode, c.name).robust,
                              "tightened": tightened[(c.mode, c.name)]}
                             for c in self.constraints if c.kind == "constraint"],
+            "check_points": [{"name": c.name, "mode": c.mode, "kind": c.kind,
+                              "t": c.t.tolist(), "value": c.value.tolist(),
+                              "radius": c.radius.tolist(),
+                              "margin": (c.value - problem.tube_options.radius_scale
+                                         * c.radius).tolist()}
+                             for c in self.constraints if c.kind in CHECK_POINT_KINDS],
             "mode_boundaries": boundaries.tolist(),
             "history": [h.to_json() if hasattr(h, "to_json") else dict(h) for h in self.history],
             "input_tubes": [{"name": c.name, "mode": c.mode, "t": c.t.tolist(),

@@ -20,7 +20,8 @@ from sqp_robust.continuous_tubes import (between_points, continuous_constraints,
 from sqp_robust.montecarlo import ReplayPlan, replay, sample_parameters
 from sqp_robust.problem import load_problem
 from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
-from sqp_robust.nlp import initial_guess, plan_layout as layout_of, uncertainty_of
+from sqp_robust.nlp import PlanningNLP, initial_guess, plan_layout as layout_of, uncertainty_of
+from sqp_robust.problem_schema import problem_from_dict
 from sqp_robust.tubes import UncertaintySet
 from fdcheck import central_differences as fd
 from test_property import (PROFILE, close, gains_of, sensitivity_of, systems, usable_plan)
@@ -166,3 +167,38 @@ def test_the_guard_foot_height_is_not_imposed_on_the_extended_ante_branch():
     assert guard_constraints(model, "front_stance", "double_stance",
                              list(model.mode("front_stance").constraint_names), y) == \
         ["rear_height"]
+
+
+@pytest.mark.parametrize("formulation", ["robust", "zero_order"])
+def test_nlp_rows_with_continuous_tubes_match_finite_differences(formulation):
+    """The NLP's tightened rows with check points between sub-step points and in the event
+    windows (radius scaled): exact Jacobians (zero_order: ρ and ρ_τ frozen, as its QP)."""
+    base = load_problem("slip_hopper")
+    data = base.to_json()
+    data["tube"] = {"norm": "ellipsoid", "between_points": 2, "event_timing": True,
+                    "window_points": 3, "radius_scale": 1.2}
+    problem = problem_from_dict(data)
+    nlp = PlanningNLP(problem, formulation)
+    kinds = {b.kind for b in nlp.structure.blocks}
+    assert kinds == {"constraint", "between", "post"}
+    z = initial_guess(problem) + np.random.default_rng(1).normal(0, 0.01, nlp.layout.n_z)
+    z[:15] = -3.0 + 0.1 * np.arange(15) / 15            # a preload: ρ_τ > 0
+    z[-2:] = [0.014, 0.045]
+    ev = nlp.evaluate(z, linearise=True)
+    assert ev.tightened.size == sum(
+        b.count or problem.modes[b.mode_index].intervals * b.points_per_interval
+        for b in nlp.structure.blocks)
+    frozen = ev.radii if formulation == "zero_order" else None
+
+    def rows(zz):
+        return nlp.evaluate(zz, frozen_radii=frozen).tightened
+
+    numeric = fd(rows, z, 1e-6)
+    if formulation == "zero_order":      # the window's width ρ_τ is frozen as well there
+        window = np.concatenate([np.full(b.count or problem.modes[b.mode_index].intervals
+                                         * b.points_per_interval, b.kind == "post")
+                                 for b in nlp.structure.blocks])
+        numeric, analytic = numeric[~window], ev.tightened_z[~window]
+    else:
+        analytic = ev.tightened_z
+    close(analytic, numeric, 1e-5, 1e-6, f"NLP rows ({formulation})")
