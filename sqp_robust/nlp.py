@@ -205,11 +205,15 @@ class NLPValues:
 class PlanningNLP:
     """The NLP of ``problem`` in ``formulation``; :meth:`evaluate` is pure."""
 
-    def __init__(self, problem: Problem, formulation: str = "robust"):
+    def __init__(self, problem: Problem, formulation: str = "robust",
+                 backoff: Optional[dict] = None):
+        """``backoff``: {(mode index, constraint, row kind): β per point}, subtracted from
+        the tightened rows (the second-order back-off, :mod:`sqp_robust.second_order`)."""
         if formulation not in FORMULATIONS:
             raise ValueError(f"formulation must be one of {', '.join(FORMULATIONS)}, "
                              f"got {formulation!r}")
         self.problem, self.formulation = problem, formulation
+        self.backoff = dict(backoff or {})
         self.model: CompiledModel = problem.compiled_model()
         self.layout = plan_layout(problem)
         self.structure = row_structure(problem, formulation)
@@ -290,7 +294,8 @@ class PlanningNLP:
             is_input = block.kind == "input"
             value = block.sign * (c.value - block.bound) if is_input else c.value
             s = 1.0 if is_input else scale
-            rows.append(value - s * radius if block.tightened else value)
+            beta = self.backoff.get((block.mode_index, block.name, block.kind), 0.0)
+            rows.append(value - s * radius - beta if block.tightened else value)
             if linearise:
                 value_z = block.sign * c.value_z if is_input else c.value_z
                 rows_z.append(value_z - s * c.radius_z if (block.tightened and full)

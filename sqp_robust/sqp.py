@@ -131,11 +131,11 @@ class _Iterate:
 class SQPSolver:
     """The SQP for one problem and formulation (``nominal``, ``robust`` or ``zero_order``)."""
 
-    def __init__(self, problem, formulation: str = "robust"):
+    def __init__(self, problem, formulation: str = "robust", backoff: Optional[dict] = None):
         problem = load_problem(problem)
         self.problem, self.formulation = problem, formulation
         self.options = problem.solver
-        self.nlp = PlanningNLP(problem, formulation)
+        self.nlp = PlanningNLP(problem, formulation, backoff)
         self.layout = plan_layout(problem)
         self.lower, self.upper = decision_bounds(problem)
         opts = self.options

@@ -18,7 +18,7 @@ from sqp_robust.continuous_tubes import (between_points, continuous_constraints,
                                          guard_constraints, switch_time_tube,
                                          window_constraints, window_points)
 from sqp_robust.montecarlo import ReplayPlan, replay, sample_parameters
-from sqp_robust.problem import load_problem
+from sqp_robust.problem import ProblemError, load_problem
 from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
 from sqp_robust.nlp import PlanningNLP, initial_guess, plan_layout as layout_of, uncertainty_of
 from sqp_robust.problem_schema import problem_from_dict
@@ -202,3 +202,32 @@ def test_nlp_rows_with_continuous_tubes_match_finite_differences(formulation):
     else:
         analytic = ev.tightened_z
     close(analytic, numeric, 1e-5, 1e-6, f"NLP rows ({formulation})")
+
+
+@pytest.mark.parametrize("tube, message", [
+    ({"norm": "sphere"}, "tube.norm: expected one of 'ellipsoid', 'box', got 'sphere'"),
+    ({"between_point": 2}, "tube.between_point: unknown key (did you mean 'between_points'?)"),
+    ({"event_timing": 1}, "tube.event_timing: expected true or false, got the number 1"),
+    ({"radius_scale": 0.5}, "tube.radius_scale: must be at least 1, got 0.5"),
+    ({"window_points": 0}, "tube.window_points: must be at least 1, got 0"),
+    (3, "tube: expected one of 'ellipsoid', 'box' or an object, got the number 3"),
+])
+def test_tube_options_are_validated_with_one_line_field_errors(tube, message):
+    data = load_problem("slip_hopper").to_json()
+    data["tube"] = tube
+    with pytest.raises(ProblemError) as err:
+        problem_from_dict(data)
+    assert str(err.value) == message
+
+
+def test_tube_options_round_trip_and_the_string_form_stays_first_order():
+    data = load_problem("slip_hopper").to_json()
+    data["tube"] = "box"
+    plain = problem_from_dict(data)
+    assert plain.tube == "box" and plain.tube_options.first_order and plain.tube_json == "box"
+    data["tube"] = {"norm": "box", "between_points": 3, "event_timing": True}
+    rich = problem_from_dict(data)
+    assert rich.tube == "box" and rich.tube_options.between_fractions == (0.25, 0.5, 0.75)
+    assert rich.tube_options.window_fractions == (0.25, 0.5, 0.75, 1.0)
+    again = problem_from_dict(rich.to_json())
+    assert again.tube_options == rich.tube_options and again.tube == "box"

@@ -1,0 +1,45 @@
+"""Second-order back-off (issue 12, part 3): stencil Hessians, the ball bound, the replay."""
+
+import numpy as np
+import pytest
+
+from sqp_robust.nlp import initial_guess
+from sqp_robust.problem import load_problem
+from sqp_robust.second_order import (backoff_of_hessians, hessian_stencil, second_order_backoff,
+                                     stencil_hessians)
+
+
+def test_stencil_hessian_is_exact_on_quadratics():
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(4, 4))
+    H = A + A.T
+    g = rng.normal(size=4)
+    s = hessian_stencil(4, 0.5)
+    assert s.shape == (1 + 8 + 24, 4)
+    values = 1.0 + s @ g + 0.5 * np.einsum("bi,ij,bj->b", s, H, s)
+    np.testing.assert_allclose(stencil_hessians(values, 4, 0.5), H, atol=1e-12)
+
+
+def test_backoff_is_the_worst_quadratic_term_over_the_unit_ball():
+    """½ min over ‖s‖ ≤ 1 of sᵀĤs, against a dense sampling of the sphere."""
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(3, 3))
+    H = A + A.T
+    s = rng.normal(size=(200000, 3))
+    s /= np.linalg.norm(s, axis=1, keepdims=True)
+    worst = -0.5 * np.einsum("bi,ij,bj->b", s, H, s).min()
+    assert backoff_of_hessians(H) == pytest.approx(max(worst, 0.0), rel=1e-3)
+    assert backoff_of_hessians(np.eye(3)) == 0.0       # convex: no back-off
+
+
+def test_slip_backoff_has_a_value_per_row_point_and_is_positive_where_c_curves():
+    """β for every point of every row block of the SLIP's checked constraints (stance F_z
+    and z; the window rows too), finite and ≥ 0, and non-zero: F_z = k(ℓ₀ − z) + u is
+    bilinear in (k, z(p)), so it curves in p."""
+    problem = load_problem("slip_hopper")
+    z = initial_guess(problem)
+    beta = second_order_backoff(problem, z, eps=0.25)
+    assert set(k[2] for k in beta) == {"constraint", "ante", "post"}
+    fz = beta[(1, "F_z", "constraint")]
+    assert fz.shape == (15 * 5,) and np.all(np.isfinite(fz)) and np.all(fz >= 0)
+    assert fz.max() > 0
