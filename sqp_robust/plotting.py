@@ -13,14 +13,15 @@ EXTENSION_WINDOW = 0.06   # s either side of a switch for the dashed extended br
 PLAN_COLOURS = {"nominal": "#7b3294", "robust": "#2c7bb6", "zero_order": "#1a9641"}
 
 
-def _figure(rows: int, cols: int = 1, height: float = 2.4, width: float = 8.0):
+def _figure(rows: int, cols: int = 1, height: float = 2.4, width: float = 8.0,
+            sharex: bool = True):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(rows, cols, figsize=(width, height * rows), squeeze=False,
-                             sharex=True)
+                             sharex=sharex)
     return fig, axes[:, 0]
 
 
