@@ -33,8 +33,8 @@ from typing import Optional, Sequence
 import numpy as np
 
 from sqp_robust.compiled import CompiledModel, Evaluation
-from sqp_robust.simulate import (RK4_NODES, DecisionTangents, ModeTrajectory,
-                                 PlannedTrajectory, rk4_step)
+from sqp_robust.simulate import (RK4_NODES, RK4_WEIGHTS, DecisionTangents, ModeTrajectory,
+                                 PlannedTrajectory)
 from sqp_robust.tubes import PathConstraint, UncertaintySet, constraint_tubes
 
 @dataclass(frozen=True)
@@ -79,8 +79,10 @@ class StepStart:
     theta_u_z: Optional[np.ndarray] = None
 
 
-def _batched_stages(model: CompiledModel, mode_name: str, start: StepStart, p, h, order: int):
-    """The four RK4 stage evaluations of every point's single step, in one batched call."""
+def _batched_stages(model: CompiledModel, mode_name: str, start: StepStart, p, h, order: int
+                    ) -> list[Evaluation]:
+    """The four RK4 stage evaluations of every point's single step, batched: one
+    :class:`Evaluation` per stage with a leading point axis (one call for all derivatives)."""
     mode = model.mode(mode_name)
     n = start.x.shape[0]
     Y = np.empty((n, len(RK4_NODES), model.n_y))
@@ -92,39 +94,79 @@ def _batched_stages(model: CompiledModel, mode_name: str, start: StepStart, p, h
     ev, _ = mode.dynamics(Y.reshape(-1, model.n_y), order)
     parts = [None if a is None else a.reshape((n, len(RK4_NODES)) + a.shape[1:])
              for a in (ev.value, ev.jac, ev.hess)]
-    return [[Evaluation(*[None if a is None else a[b, j] for a in parts])
-             for j in range(len(RK4_NODES))] for b in range(n)]
+    return [Evaluation(*[None if a is None else a[:, j] for a in parts])
+            for j in range(len(RK4_NODES))]
+
+
+def _batched_stage(model: CompiledModel, ev: Evaluation, Sel, P, X_z, P_z, y_z, Pu, Pu_z):
+    """k = f, L = f_x Θ + f_p S (+ f_u Θ_u) and their z-tangents for a batch of stage points:
+    :func:`sqp_robust.simulate._stage` with a leading point axis."""
+    xs, us, ps = model.x_slice, model.u_slice, model.p_slice
+    jac = ev.jac
+    L = k_z = L_z = None
+    if P is not None:
+        L = jac[..., xs] @ P + jac[..., ps] @ Sel
+        if Pu is not None:
+            L = L + jac[..., us] @ Pu
+    if X_z is not None:
+        k_z = jac @ y_z
+        if P_z is not None:
+            T = np.swapaxes(ev.hess @ y_z[:, None], 2, 3)          # [b, i, z, a]
+            AP = T[..., xs] @ P[:, None] + T[..., ps] @ Sel
+            if Pu is not None:
+                AP = AP + T[..., us] @ Pu[:, None]
+            B, n_x = P_z.shape[:2]
+            L_z = np.swapaxes(AP, 2, 3) + (jac[..., xs] @ P_z.reshape(B, n_x, -1)
+                                           ).reshape(P_z.shape)
+            if Pu is not None:
+                L_z = L_z + (jac[..., us] @ Pu_z.reshape(B, Pu_z.shape[1], -1)
+                             ).reshape(P_z.shape)
+    return ev.value, L, k_z, L_z
 
 
 def partial_steps(model: CompiledModel, mode_name: str, start: StepStart, p, S, h, h_z=None):
-    """One RK4 step of length h[b] (negative: backwards) from every start point b.
+    """One RK4 step of length h[b] (negative: backwards) from every start point b, batched.
 
-    Returns (x, Θ, x_z, Θ_z) batched; the arithmetic is :func:`sqp_robust.simulate.rk4_step`'s,
-    so the z-tangents (with h_z[b] = ∂h[b]/∂z) are exact derivatives of the step.
+    Returns (x, Θ, x_z, Θ_z); the arithmetic is :func:`sqp_robust.simulate.rk4_step`'s with a
+    leading point axis, so the z-tangents (with h_z[b] = ∂h[b]/∂z) are exact derivatives of
+    the step.  Θ_z is computed only when the start has it (∂x/∂z alone otherwise).
     """
-    mode = model.mode(mode_name)
-    want_pi, want_x_z = start.theta is not None, start.x_z is not None
-    split = want_pi and want_x_z and start.theta_z is None     # x-tangents without ∂Θ/∂z
-    order = 2 if (want_pi and start.theta_z is not None) else (1 if want_pi or want_x_z else 0)
+    want_pi, want_tan = start.theta is not None, start.x_z is not None
+    want_pz = want_pi and want_tan and start.theta_z is not None
+    order = 2 if want_pz else (1 if want_pi or want_tan else 0)
     stages = _batched_stages(model, mode_name, start, p, h, order)
-    out = [[], [], [], []]
-    for b in range(start.x.shape[0]):
-        pick = (lambda a: None if a is None else a[b])
-        t_z = pick(start.t_z) if want_x_z else None
-        u_z, Pu, Pu_z = pick(start.u_z), pick(start.theta_u), pick(start.theta_u_z)
-        args = (start.u[b], u_z, p, start.t[b], t_z, h[b], pick(h_z), S, Pu)
-        if split:
-            x, P, _, _ = rk4_step(mode, model, start.x[b], start.theta[b], None, None, *args,
-                                  None, stages[b])
-            _, _, x_z, P_z = rk4_step(mode, model, start.x[b], None, start.x_z[b], None, *args,
-                                      None, stages[b])
-        else:
-            x, P, x_z, P_z = rk4_step(mode, model, start.x[b], pick(start.theta),
-                                      pick(start.x_z), pick(start.theta_z), *args, Pu_z,
-                                      stages[b])
-        for store, value in zip(out, (x, P, x_z, P_z)):
-            store.append(value)
-    return tuple(None if v[0] is None else np.stack(v) for v in out)
+    x, P, x_z, P_z = start.x, start.theta, start.x_z, start.theta_z if want_pz else None
+    n = x.shape[0]
+    x_new, P_new, xz_new, Pz_new = x.copy(), None if P is None else P.copy(), \
+        None if x_z is None else x_z.copy(), None if P_z is None else P_z.copy()
+    X, Pst, X_z, P_zst = x, P, x_z, P_z
+    hb = h[:, None]
+    k = L = k_z = L_z = None
+    for s, (c, w) in enumerate(zip(RK4_NODES, RK4_WEIGHTS)):
+        if s > 0:
+            X = x + c * hb * k
+            Pst = None if P is None else P + c * hb[..., None] * L
+            if want_tan:
+                X_z = x_z + c * (hb[..., None] * k_z + k[:, :, None] * h_z[:, None, :])
+                if want_pz:
+                    P_zst = P_z + c * (hb[..., None, None] * L_z
+                                       + L[..., None] * h_z[:, None, None, :])
+        y_z = None
+        if want_tan:
+            y_z = np.concatenate([X_z, start.u_z, np.zeros((n, model.n_p, h_z.shape[1])),
+                                  (start.t_z + c * h_z)[:, None, :]], axis=1)
+        k, L, k_z, L_z = _batched_stage(model, stages[s], S, Pst, X_z, P_zst, y_z,
+                                        start.theta_u, start.theta_u_z if want_pz else None)
+        w = w / 6.0
+        x_new = x_new + w * hb * k
+        if want_pi:
+            P_new = P_new + w * hb[..., None] * L
+        if want_tan:
+            xz_new = xz_new + w * (hb[..., None] * k_z + k[:, :, None] * h_z[:, None, :])
+            if want_pz:
+                Pz_new = Pz_new + w * (hb[..., None, None] * L_z
+                                       + L[..., None] * h_z[:, None, None, :])
+    return x_new, P_new, xz_new, Pz_new
 
 
 def _flat(a: Optional[np.ndarray], k: np.ndarray, s: np.ndarray) -> Optional[np.ndarray]:

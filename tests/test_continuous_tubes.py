@@ -231,3 +231,33 @@ def test_tube_options_round_trip_and_the_string_form_stays_first_order():
     assert rich.tube_options.window_fractions == (0.25, 0.5, 0.75, 1.0)
     again = problem_from_dict(rich.to_json())
     assert again.tube_options == rich.tube_options and again.tube == "box"
+
+
+def test_batched_partial_steps_equal_the_simulators_rk4_step_point_by_point():
+    """The batched kernel against :func:`sqp_robust.simulate.rk4_step` at every point (x, Θ
+    and both tangents), on the quadruped's double stance (a KKT-solved Lagrangian mode)."""
+    from sqp_robust.continuous_tubes import StepStart, partial_steps
+    from sqp_robust.simulate import DecisionTangents, rk4_step
+
+    problem = load_problem("planar_quadruped")
+    model = problem.compiled_model()
+    layout = layout_of(problem)
+    sens, _ = uncertainty_of(problem, model)
+    z = initial_guess(problem)
+    traj = simulate_plan(model, layout, problem.x0, problem.p_nominal, z, sensitivity=sens,
+                         tangents=True)
+    mt = traj.modes[1]
+    k, s = np.array([0, 3, 9]), np.array([0, 2, 3])
+    tan = DecisionTangents(layout)
+    u_z = np.stack([tan.input(1, kk, model.n_u) for kk in k])
+    start = StepStart(mt.x[k, s], mt.theta[k, s], mt.inputs[k], mt.t[k, s], mt.x_z[k, s],
+                      mt.theta_z[k, s], u_z, mt.t_z[k, s])
+    h = np.array([0.3, -0.5, 0.9]) * mt.dt / layout.substeps
+    h_z = np.outer([0.3, -0.5, 0.9], tan.unit(layout.dt_index(1), 1.0 / layout.substeps))
+    batched = partial_steps(model, mt.name, start, problem.p_nominal, sens.p_select, h, h_z)
+    for b in range(3):
+        ref = rk4_step(model.mode(mt.name), model, start.x[b], start.theta[b], start.x_z[b],
+                       start.theta_z[b], start.u[b], u_z[b], problem.p_nominal, start.t[b],
+                       start.t_z[b], h[b], h_z[b], sens.p_select)
+        for got, want in zip(batched, ref):
+            np.testing.assert_allclose(got[b], want, rtol=1e-12, atol=1e-13)
