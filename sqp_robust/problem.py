@@ -92,14 +92,17 @@ class TubeOptions:
     ``between_points``: check points inside every sub-step, at fractions j/(n+1);
     ``event_timing``: the robust constraints on the extended branches (eqs. 18–20) over the
     switch-time window τ ± ρ_τ (eq. 15), at fractions j/``window_points`` of ρ_τ;
-    ``radius_scale``: every constraint radius multiplied by this (≥ 1: a back-off for the
-    terms beyond first order).  In a problem file: ``"tube": {"norm": "ellipsoid", …}``.
+    ``radius_scale``: every constraint radius multiplied by this (≥ 1: a uniform back-off for
+    the terms beyond first order); ``second_order``: the back-off β = ½ max(0, −λ_min(D H_c D))
+    of the constraint's curvature in p, re-solved until β settles
+    (:mod:`sqp_robust.second_order`).  In a problem file: ``"tube": {"norm": "ellipsoid", …}``.
     """
 
     between_points: int = 0
     event_timing: bool = False
     window_points: int = 4
     radius_scale: float = 1.0
+    second_order: bool = False
 
     @property
     def first_order(self) -> bool:

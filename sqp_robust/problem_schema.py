@@ -374,7 +374,8 @@ def problem_from_dict(data: Any, source: str = "", model: Optional[CompiledModel
 
 def _parse_tube(tube: Any) -> tuple[str, TubeOptions]:
     """``"ellipsoid"`` / ``"box"`` (the paper's first-order tube) or an object
-    {norm, between_points, event_timing, window_points, radius_scale} (issue 12)."""
+    {norm, between_points, event_timing, window_points, radius_scale, second_order}
+    (issue 12)."""
     if isinstance(tube, dict):
         _check_keys(tube, {"norm"} | set(TubeOptions.__dataclass_fields__), "tube")
         norm, where = tube.get("norm", "ellipsoid"), "tube.norm"
@@ -386,16 +387,19 @@ def _parse_tube(tube: Any) -> tuple[str, TubeOptions]:
                                   f"{' or an object' if where == 'tube' else ''}, got {shown}")
     if not isinstance(tube, dict):
         return norm, TubeOptions()
-    event = tube.get("event_timing", False)
-    if not isinstance(event, bool):
-        raise ProblemError("tube.event_timing", f"expected true or false, got {_kind(event)}")
+    flags = {}
+    for key in ("event_timing", "second_order"):
+        flags[key] = tube.get(key, False)
+        if not isinstance(flags[key], bool):
+            raise ProblemError(f"tube.{key}", f"expected true or false, got {_kind(flags[key])}")
     scale = _number(tube.get("radius_scale", 1.0), "tube.radius_scale")
     if scale < 1.0:
         raise ProblemError("tube.radius_scale", f"must be at least 1, got {_number_text(scale)}")
     return norm, TubeOptions(_integer(tube.get("between_points", 0), "tube.between_points", 0,
                                       64),
-                             event, _integer(tube.get("window_points", 4),
-                                             "tube.window_points", 1, 64), scale)
+                             flags["event_timing"], _integer(tube.get("window_points", 4),
+                                                             "tube.window_points", 1, 64),
+                             scale, flags["second_order"])
 
 
 def _parse_modes(modes_raw: Any, compiled: CompiledModel) -> tuple[ModeSpec, ...]:

@@ -114,6 +114,10 @@ class SolveResult:
     constraints: tuple[PathConstraint, ...]
     history: tuple = ()
     gains: Optional[list] = None
+    # the second-order back-off (tube.second_order, sqp_robust.second_order): β per row block
+    # {(mode index, constraint, kind): array} imposed in the last solve, and one entry per round
+    backoff: Optional[dict] = None
+    refinement: tuple = ()
 
     @property
     def success(self) -> bool:
@@ -163,14 +167,14 @@ class SolveResult:
                              "value": c.value.tolist(), "radius": c.radius.tolist(),
                              "margin": (c.value - c.radius).tolist(),
                              "robust": _spec(problem, c.mode, c.name).robust,
-                             "tightened": tightened[(c.mode, c.name)]}
+                             "tightened": tightened[(c.mode, c.name)],
+                             **self._backoff_json(c)}
                             for c in self.constraints if c.kind == "constraint"],
             "check_points": [{"name": c.name, "mode": c.mode, "kind": c.kind,
                               "t": c.t.tolist(), "value": c.value.tolist(),
-                              "radius": c.radius.tolist(),
-                              "margin": (c.value - problem.tube_options.radius_scale
-                                         * c.radius).tolist()}
+                              "radius": c.radius.tolist(), **self._backoff_json(c)}
                              for c in self.constraints if c.kind in CHECK_POINT_KINDS],
+            "second_order": list(self.refinement),
             "mode_boundaries": boundaries.tolist(),
             "history": [h.to_json() if hasattr(h, "to_json") else dict(h) for h in self.history],
             "input_tubes": [{"name": c.name, "mode": c.mode, "t": c.t.tolist(),
@@ -181,6 +185,16 @@ class SolveResult:
                 "gains": [K.tolist() for K in self.gains]},
             "problem_definition": problem.to_json(),
         }
+
+    def _backoff_json(self, c: PathConstraint) -> dict:
+        """``backoff`` β and the imposed margin c − s·ρ − β of a row block (second order)."""
+        if c.kind == "constraint" and self.backoff is None:
+            return {}
+        beta = np.zeros_like(c.value) if self.backoff is None else \
+            self.backoff.get((c.mode_index, c.name, c.kind), np.zeros_like(c.value))
+        scale = self.problem.tube_options.radius_scale
+        return {"backoff": np.asarray(beta).tolist(),
+                "imposed_margin": (c.value - scale * c.radius - beta).tolist()}
 
     def _mode_json(self, i: int, u: np.ndarray, dt: float, start: float) -> dict:
         entry = {"name": self.problem.modes[i].name, "dt": float(dt), "u": u.tolist(),

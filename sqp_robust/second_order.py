@@ -118,12 +118,13 @@ def solve_second_order(problem: Problem, formulation: str = "robust",
                        tolerance: float = 0.05, eps: float = 0.5, callback=None):
     """Solve, then re-solve with the second-order back-off β of the last plan (β only grows:
     the maximum over the rounds), until β changes by less than ``tolerance`` relative (or
-    ``rounds`` re-solves).  Returns (result, β, log); the result's solve time is the total."""
+    ``rounds`` re-solves).  The result carries β (``backoff``) and one ``refinement`` entry
+    per round; its solve time and iteration count are the totals over all solves."""
     from sqp_robust.sqp import SQPSolver
 
     start = time.perf_counter()
     result = SQPSolver(problem, formulation).solve(z0, callback)
-    beta, log = None, []
+    beta, log, iterations = None, [], result.iterations
     for r in range(rounds):
         new = second_order_backoff(problem, result.z, eps)
         merged = new if beta is None else {k: np.maximum(beta[k], v) for k, v in new.items()}
@@ -136,5 +137,6 @@ def solve_second_order(problem: Problem, formulation: str = "robust",
             break
         beta = merged
         result = SQPSolver(problem, formulation, backoff=beta).solve(result.z, callback)
-    total = time.perf_counter() - start
-    return dataclasses.replace(result, solve_time_s=total), beta, log
+        iterations += result.iterations
+    return dataclasses.replace(result, solve_time_s=time.perf_counter() - start,
+                               iterations=iterations, backoff=beta, refinement=tuple(log))

@@ -379,6 +379,10 @@ def solve(problem, formulation: str = "robust", z0: Optional[np.ndarray] = None,
         verbose = solver.options.verbose
     if verbose and callback is None:
         callback = IterationLog()
+    if solver.problem.tube_options.second_order and formulation != "nominal":
+        from sqp_robust.second_order import solve_second_order
+
+        return solve_second_order(solver.problem, formulation, z0, callback=callback)
     return solver.solve(z0, callback)
 
 
