@@ -542,7 +542,7 @@ def _ipopt_entry(run: IpoptRun) -> dict:
 
 def run_problem(name: str, repeats: int, samples: int, seed: int, structure: str,
                 variants: bool = True) -> dict:
-    problem = load_problem(name)
+    problem = load_problem(name).first_order()     # the paper's formulation
     model = importlib.import_module(f"sqp_robust.models.{problem.model}").build_model()
     _log(f"[{name}] building the CasADi model and the paper's NLPs (structure {structure})")
     t0 = time.perf_counter()

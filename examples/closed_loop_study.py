@@ -38,7 +38,7 @@ def main():
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(exist_ok=True)
-    open_loop = sr.load_problem("slip_hopper")
+    open_loop = sr.load_problem("slip_hopper").first_order()    # as slip_closed_loop
     closed_loop = sr.load_problem("slip_closed_loop")
     with_x0 = [(f"{label} + x0", problem_from_dict({**p.to_json(), "initial_state_uncertainty":
                                                     {"delta_max": X0_DELTA}}))

@@ -192,6 +192,11 @@ class Problem:
     def with_solver(self, **changes) -> "Problem":
         return replace(self, solver=replace(self.solver, **changes))
 
+    def first_order(self) -> "Problem":
+        """The problem with the paper's first-order tube alone (eqs. 6–7 at the sub-step
+        points; the norm kept): the baseline of the contact-robust tube options."""
+        return replace(self, tube_options=TubeOptions())
+
     def to_json(self) -> dict:
         """The problem as a JSON-ready dict (round-trips through :func:`problem_from_dict`)."""
         return {

@@ -111,7 +111,7 @@ def test_lqr_gains_stabilise_the_stance_deviation():
 
 
 def test_closed_loop_robust_slip_is_cheaper_with_narrower_tubes_and_no_more_failures():
-    open_loop, closed_loop = sr.load_problem("slip_hopper"), sr.load_problem("slip_closed_loop")
+    open_loop, closed_loop = sr.load_problem("slip_hopper").first_order(), sr.load_problem("slip_closed_loop")
     results = {}
     for name, problem in (("open", open_loop), ("closed", closed_loop)):
         res = sr.solve(problem, "robust")

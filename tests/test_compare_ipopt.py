@@ -67,7 +67,7 @@ def test_casadi_model_matches_generated_code(bench, name):
 def test_paper_nlp_is_our_discretisation(bench, name, mode):
     """At the initial guess (x, Π simulated), the multiple-shooting defects vanish and the cost
     and every path-constraint row equal our single-shooting evaluator's (robust: up to ε)."""
-    problem = load_problem(name)
+    problem = load_problem(name).first_order()
     nlp = bench.PaperNLP(problem, _casadi_model(bench, problem.model), mode == "robust",
                          structure="leaf")
     z0 = initial_guess(problem)
@@ -90,7 +90,7 @@ def test_paper_nlp_is_our_discretisation(bench, name, mode):
 
 def test_slip_ipopt_reaches_our_plans(bench):
     """Both formulations land on the same SLIP plans (cost within 0.1 %)."""
-    problem = load_problem("slip_hopper")
+    problem = load_problem("slip_hopper").first_order()    # the paper's formulation
     cm = _casadi_model(bench, "slip_hopper")
     nominal = bench.PaperNLP(problem, cm, False, structure="nlp")
     robust = bench.PaperNLP(problem, cm, True, structure="nlp")
@@ -108,7 +108,7 @@ def test_slip_ipopt_reaches_our_plans(bench):
 
 def test_profile_adds_up_to_the_solve_time(bench):
     """The per-phase profile comes from the solver's own timings and accounts for its time."""
-    profile = bench.profile_ours(load_problem("slip_hopper"), "robust")
+    profile = bench.profile_ours(load_problem("slip_hopper").first_order(), "robust")
     assert profile["status"] == "solved"
     parts = profile["total_s"]
     assert parts["simulation"] > 0 and parts["qp"] > 0 and parts["tubes"] > 0

@@ -23,7 +23,7 @@ N_POINTS = 10 * (4 + 1)          # intervals × (substeps + 1) sub-step points p
 
 @pytest.fixture(scope="module")
 def problem():
-    return load_problem(PROBLEM)
+    return load_problem(PROBLEM).first_order()     # the paper's tube (Table II)
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ from sqp_robust.nlp import PlanningNLP, initial_guess
 
 @pytest.fixture(scope="module")
 def problem():
-    return sr.load_problem("slip_hopper")
+    return sr.load_problem("slip_hopper").first_order()     # the paper's tube (Table I)
 
 
 @pytest.fixture(scope="module")
