@@ -12,7 +12,9 @@ sensitivity tubes (eqs. 6–7)::
 
 from sqp_robust import plotting
 from sqp_robust.compiled import CompiledModel, load_model
-from sqp_robust.montecarlo import ReplayPlan, monte_carlo, replay, sample_parameters
+from sqp_robust.hybrid_sim import IntegratorOptions
+from sqp_robust.montecarlo import (MonteCarloResult, ReplayPlan, monte_carlo, replay,
+                                   sample_parameters)
 from sqp_robust.nlp import PlanningNLP
 from sqp_robust.prediction import SensitivityReport, sensitivity_report
 from sqp_robust.problem import Problem, ProblemError, SolverOptions, load_problem
@@ -23,6 +25,7 @@ from sqp_robust.sqp import IterationRecord, SQPSolver, solve
 __version__ = "0.1.0"
 
 __all__ = ["CompiledModel", "load_model", "ReplayPlan", "monte_carlo", "replay",
+           "IntegratorOptions", "MonteCarloResult",
            "sample_parameters", "PlanningNLP", "SensitivityReport", "sensitivity_report",
            "Problem", "ProblemError", "SolverOptions", "load_problem", "SolveResult",
            "PlanLayout", "SensitivitySpec", "simulate_plan", "IterationRecord", "SQPSolver",
