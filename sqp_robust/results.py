@@ -117,6 +117,7 @@ class SolveResult:
     # the second-order back-off (tube.second_order, sqp_robust.second_order): β per row block
     # {(mode index, constraint, kind): array} imposed in the last solve, and one entry per round
     backoff: Optional[dict] = None
+    backoff_upper: Optional[dict] = None     # its counterpart above (reported, not imposed)
     refinement: tuple = ()
 
     @property
@@ -193,8 +194,12 @@ class SolveResult:
         beta = np.zeros_like(c.value) if self.backoff is None else \
             self.backoff.get((c.mode_index, c.name, c.kind), np.zeros_like(c.value))
         scale = self.problem.tube_options.radius_scale
-        return {"backoff": np.asarray(beta).tolist(),
-                "imposed_margin": (c.value - scale * c.radius - beta).tolist()}
+        out = {"backoff": np.asarray(beta).tolist(),
+               "imposed_margin": (c.value - scale * c.radius - beta).tolist()}
+        if self.backoff_upper is not None:
+            out["backoff_upper"] = np.asarray(self.backoff_upper.get(
+                (c.mode_index, c.name, c.kind), np.zeros_like(c.value))).tolist()
+        return out
 
     def _mode_json(self, i: int, u: np.ndarray, dt: float, start: float) -> dict:
         entry = {"name": self.problem.modes[i].name, "dt": float(dt), "u": u.tolist(),

@@ -81,6 +81,13 @@ def second_order_backoff(problem: Problem, z: np.ndarray, eps: float = 0.5) -> d
     Only the checked constraints (those with a failure label, as the replay checks them) get
     a back-off; the event-window rows take the β of the mode's nearest plan point.
     """
+    return second_order_bounds(problem, z, eps)[0]
+
+
+def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5
+                        ) -> tuple[dict, dict]:
+    """(β⁻, β⁺): the back-off below (imposed) and its counterpart above, ½ max(0, λ_max(Ĥ)),
+    so that the second-order tube is [c − ρ − β⁻, c + ρ + β⁺] (reported, not imposed)."""
     from sqp_robust.nlp import plan_layout
 
     model = problem.compiled_model()
@@ -91,11 +98,16 @@ def second_order_backoff(problem: Problem, z: np.ndarray, eps: float = 0.5) -> d
                                substeps=layout.substeps * L)
     s = hessian_stencil(model.n_p, eps)
     rep = replay(model, plan, problem.p_nominal + s * problem.delta_max, record=True)
-    S = layout.substeps
+    hessians = [stencil_hessians(rec.constraints, model.n_p, eps) for rec in rep.modes]
+    return tuple(_per_row_block(rep, options, layout.substeps, L, [sign * H for H in hessians])
+                 for sign in (1.0, -1.0))
+
+
+def _per_row_block(rep, options, S: int, L: int, hessians) -> dict:
+    """β of Ĥ per mode, laid out as the NLP's row blocks (see :func:`second_order_bounds`)."""
     out = {}
-    for i, rec in enumerate(rep.modes):
+    for i, (rec, H) in enumerate(zip(rep.modes, hessians)):
         valid = rec.in_mode.all(axis=0)                                   # (N, S·L+1)
-        H = stencil_hessians(rec.constraints, model.n_p, eps)            # (N, S·L+1, n_c, ..)
         beta = backoff_of_hessians(H)                                     # (N, S·L+1, n_c)
         beta = np.where(valid[..., None], beta, np.nan)
         worst = np.nanmax(np.where(np.isnan(beta), -np.inf, beta), axis=1, keepdims=True)
@@ -126,7 +138,7 @@ def solve_second_order(problem: Problem, formulation: str = "robust",
     result = SQPSolver(problem, formulation).solve(z0, callback)
     beta, log, iterations = None, [], result.iterations
     for r in range(rounds):
-        new = second_order_backoff(problem, result.z, eps)
+        new, upper = second_order_bounds(problem, result.z, eps)
         merged = new if beta is None else {k: np.maximum(beta[k], v) for k, v in new.items()}
         change = max(float(np.max(np.abs(merged[k] - (0.0 if beta is None else beta[k]))))
                      for k in merged)
@@ -139,4 +151,5 @@ def solve_second_order(problem: Problem, formulation: str = "robust",
         result = SQPSolver(problem, formulation, backoff=beta).solve(result.z, callback)
         iterations += result.iterations
     return dataclasses.replace(result, solve_time_s=time.perf_counter() - start,
-                               iterations=iterations, backoff=beta, refinement=tuple(log))
+                               iterations=iterations, backoff=beta, backoff_upper=upper,
+                               refinement=tuple(log))

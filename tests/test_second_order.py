@@ -39,7 +39,8 @@ def test_slip_backoff_has_a_value_per_row_point_and_is_positive_where_c_curves()
     problem = load_problem("slip_hopper")
     z = initial_guess(problem)
     beta = second_order_backoff(problem, z, eps=0.25)
-    assert set(k[2] for k in beta) == {"constraint", "ante", "post"}
+    assert set(k[2] for k in beta) == {"constraint", "between", "ante", "post"}
+    assert beta[(1, "F_z", "between")].shape == (15 * 4 * 3,)
     fz = beta[(1, "F_z", "constraint")]
     assert fz.shape == (15 * 5,) and np.all(np.isfinite(fz)) and np.all(fz >= 0)
     assert fz.max() > 0
