@@ -38,48 +38,44 @@ from sqp_robust.simulate import (RK4_NODES, RK4_WEIGHTS, DecisionTangents, ModeT
 from sqp_robust.tubes import PathConstraint, UncertaintySet, constraint_tubes
 
 @dataclass(frozen=True)
-class CheckPoints:
-    """A batch of extra check points of one mode (leading axis n).
+class PointStates:
+    """A batch of points (leading axis n): state, Θ, input, time and their z-tangents, and
+    the input sensitivity Θ_u under feedback — where partial RK4 steps start, or the check
+    points they reach.  Tangent fields are None when not computed."""
 
-    ``kind``: ``between`` (inside sub-steps), ``ante`` / ``post`` (extended branches around
-    switch ``switch``).  ``intervals``: the interval of the mode whose input each point uses
-    (causal structure).  Tangent fields are None when not computed.
-    """
+    x: np.ndarray
+    theta: Optional[np.ndarray]
+    u: np.ndarray
+    t: np.ndarray
+    x_z: Optional[np.ndarray] = None
+    theta_z: Optional[np.ndarray] = None
+    u_z: Optional[np.ndarray] = None
+    t_z: Optional[np.ndarray] = None
+    theta_u: Optional[np.ndarray] = None
+    theta_u_z: Optional[np.ndarray] = None
+
+
+@dataclass(frozen=True)
+class CheckPoints:
+    """Extra check points of one mode: ``kind`` ``between`` (inside sub-steps) or ``ante`` /
+    ``post`` (extended branches of switch ``switch``); ``intervals`` the interval of the mode
+    whose input each point uses (causal structure); ``at`` their states (whose fields x, t,
+    theta, u, … are readable on the check points directly)."""
 
     mode: str
     mode_index: int
     kind: str
-    t: np.ndarray
-    x: np.ndarray
-    theta: Optional[np.ndarray]
-    u: np.ndarray
     intervals: np.ndarray
-    t_z: Optional[np.ndarray] = None
-    x_z: Optional[np.ndarray] = None
-    theta_z: Optional[np.ndarray] = None
-    u_z: Optional[np.ndarray] = None
-    theta_u: Optional[np.ndarray] = None
-    theta_u_z: Optional[np.ndarray] = None
+    at: PointStates
     switch: Optional[int] = None
 
-
-@dataclass(frozen=True)
-class StepStart:
-    """Where partial RK4 steps start, batched over points: state, Θ, input, time, tangents."""
-
-    x: np.ndarray
-    theta: Optional[np.ndarray]
-    u: np.ndarray
-    t: np.ndarray
-    x_z: Optional[np.ndarray] = None
-    theta_z: Optional[np.ndarray] = None
-    u_z: Optional[np.ndarray] = None
-    t_z: Optional[np.ndarray] = None
-    theta_u: Optional[np.ndarray] = None
-    theta_u_z: Optional[np.ndarray] = None
+    def __getattr__(self, name):
+        if name == "at":                       # not yet set (unpickling, copying)
+            raise AttributeError(name)
+        return getattr(self.at, name)
 
 
-def _batched_stages(model: CompiledModel, mode_name: str, start: StepStart, p, h, order: int
+def _batched_stages(model: CompiledModel, mode_name: str, start: PointStates, p, h, order: int
                     ) -> list[Evaluation]:
     """The four RK4 stage evaluations of every point's single step, batched: one
     :class:`Evaluation` per stage with a leading point axis (one call for all derivatives)."""
@@ -124,7 +120,7 @@ def _batched_stage(model: CompiledModel, ev: Evaluation, Sel, P, X_z, P_z, y_z, 
     return ev.value, L, k_z, L_z
 
 
-def partial_steps(model: CompiledModel, mode_name: str, start: StepStart, p, S, h, h_z=None):
+def partial_steps(model: CompiledModel, mode_name: str, start: PointStates, p, S, h, h_z=None):
     """One RK4 step of length h[b] (negative: backwards) from every start point b, batched.
 
     Returns (x, Θ, x_z, Θ_z); the arithmetic is :func:`sqp_robust.simulate.rk4_step`'s with a
@@ -188,7 +184,7 @@ def between_points(model: CompiledModel, traj: PlannedTrajectory, mt: ModeTrajec
     u_z = None
     if tangents:
         u_z = np.stack([tan.input(mt.index, kk, model.n_u) for kk in k])
-    start = StepStart(mt.x[k, s], _flat(mt.theta, k, s), mt.inputs[k], mt.t[k, s],
+    start = PointStates(mt.x[k, s], _flat(mt.theta, k, s), mt.inputs[k], mt.t[k, s],
                       _flat(mt.x_z, k, s), _flat(mt.theta_z, k, s), u_z, _flat(mt.t_z, k, s),
                       _flat(mt.theta_u, k, s), _flat(mt.theta_u_z, k, s))
     h = phi * mt.dt / S
@@ -198,9 +194,9 @@ def between_points(model: CompiledModel, traj: PlannedTrajectory, mt: ModeTrajec
     x, P, x_z, P_z = partial_steps(model, mt.name, start, traj.p,
                                    None if traj.sensitivity is None
                                    else traj.sensitivity.p_select, h, h_z)
-    return CheckPoints(mt.name, mt.index, "between", start.t + h, x, P, start.u, k,
-                       None if h_z is None else start.t_z + h_z, x_z, P_z, u_z,
-                       start.theta_u, start.theta_u_z)
+    return CheckPoints(mt.name, mt.index, "between", k, PointStates(
+        x, P, start.u, start.t + h, x_z, P_z, u_z, None if h_z is None else start.t_z + h_z,
+        start.theta_u, start.theta_u_z))
 
 
 def _switch_side(model: CompiledModel, traj: PlannedTrajectory, j: int, post: bool):
@@ -211,7 +207,7 @@ def _switch_side(model: CompiledModel, traj: PlannedTrajectory, j: int, post: bo
     tan = DecisionTangents(traj.layout)
     u_z = None if mt.x_z is None else tan.input(mt.index, k, model.n_u)
     one = (lambda a: None if a is None else a[k, s][None])
-    start = StepStart(one(mt.x), one(mt.theta), mt.inputs[k][None], one(mt.t), one(mt.x_z),
+    start = PointStates(one(mt.x), one(mt.theta), mt.inputs[k][None], one(mt.t), one(mt.x_z),
                       one(mt.theta_z), None if u_z is None else u_z[None], one(mt.t_z),
                       one(mt.theta_u), one(mt.theta_u_z))
     return mt, k, start
@@ -266,16 +262,17 @@ def window_points(model: CompiledModel, traj: PlannedTrajectory, j: int,
     for post, sign in ((False, 1.0), (True, -1.0)):
         mt, k, one = _switch_side(model, traj, j, post)
         rep = (lambda a: None if a is None else np.repeat(a, phi.size, axis=0))
-        start = StepStart(*(rep(getattr(one, f)) for f in StepStart.__dataclass_fields__))
+        start = PointStates(*(rep(getattr(one, f)) for f in PointStates.__dataclass_fields__))
         h = sign * phi * rho
         h_z = None
         if start.x_z is not None:
             h_z = sign * np.outer(phi, rho_z if rho_z is not None else np.zeros(traj.layout.n_z))
         x, P, x_z, P_z = partial_steps(model, mt.name, start, traj.p, S, h, h_z)
-        out.append(CheckPoints(mt.name, mt.index, "post" if post else "ante", start.t + h, x, P,
-                               start.u, np.full(phi.size, k),
-                               None if h_z is None else start.t_z + h_z, x_z, P_z, start.u_z,
-                               start.theta_u, start.theta_u_z, switch=j))
+        out.append(CheckPoints(mt.name, mt.index, "post" if post else "ante",
+                               np.full(phi.size, k), PointStates(
+                                   x, P, start.u, start.t + h, x_z, P_z, start.u_z,
+                                   None if h_z is None else start.t_z + h_z, start.theta_u,
+                                   start.theta_u_z), switch=j))
     return out[0], out[1], rho
 
 

@@ -236,7 +236,7 @@ def test_tube_options_round_trip_and_the_string_form_stays_first_order():
 def test_batched_partial_steps_equal_the_simulators_rk4_step_point_by_point():
     """The batched kernel against :func:`sqp_robust.simulate.rk4_step` at every point (x, Θ
     and both tangents), on the quadruped's double stance (a KKT-solved Lagrangian mode)."""
-    from sqp_robust.continuous_tubes import StepStart, partial_steps
+    from sqp_robust.continuous_tubes import PointStates, partial_steps
     from sqp_robust.simulate import DecisionTangents, rk4_step
 
     problem = load_problem("planar_quadruped")
@@ -250,7 +250,7 @@ def test_batched_partial_steps_equal_the_simulators_rk4_step_point_by_point():
     k, s = np.array([0, 3, 9]), np.array([0, 2, 3])
     tan = DecisionTangents(layout)
     u_z = np.stack([tan.input(1, kk, model.n_u) for kk in k])
-    start = StepStart(mt.x[k, s], mt.theta[k, s], mt.inputs[k], mt.t[k, s], mt.x_z[k, s],
+    start = PointStates(mt.x[k, s], mt.theta[k, s], mt.inputs[k], mt.t[k, s], mt.x_z[k, s],
                       mt.theta_z[k, s], u_z, mt.t_z[k, s])
     h = np.array([0.3, -0.5, 0.9]) * mt.dt / layout.substeps
     h_z = np.outer([0.3, -0.5, 0.9], tan.unit(layout.dt_index(1), 1.0 / layout.substeps))
