@@ -383,8 +383,9 @@ def _parse_tube(tube: Any) -> tuple[str, TubeOptions]:
         norm, where = tube, "tube"
     if not isinstance(norm, str) or norm not in TUBE_NORMS:
         shown = repr(_short(norm)) if isinstance(norm, str) else _kind(norm)
-        raise ProblemError(where, f"expected one of {', '.join(map(repr, TUBE_NORMS))}"
-                                  f"{' or an object' if where == 'tube' else ''}, got {shown}")
+        either = " or an object" if not isinstance(tube, (str, dict)) else ""
+        raise ProblemError(where, f"expected one of {', '.join(map(repr, TUBE_NORMS))}{either}, "
+                                  f"got {shown}")
     if not isinstance(tube, dict):
         return norm, TubeOptions()
     flags = {}
