@@ -62,7 +62,11 @@ def _grid_coverage(data, rep, L, scale, tally):
             if (rec.name, name) in between:
                 b = between[(rec.name, name)]
                 t = np.asarray(b["t"])
-                idx = np.rint((t - rec.t[0, 0]) / (rec.t[0, 1] - rec.t[0, 0])).astype(int)
+                n_pts = rec.t.shape[1]                   # S·L + 1 per interval, ends repeated
+                k = np.floor((t - rec.t[0, 0]) / rec.dt + 1e-9).astype(int)
+                local = np.rint((t - rec.t[k, 0]) / (rec.dt / (n_pts - 1))).astype(int)
+                idx = k * n_pts + local
+                assert np.allclose(rec.t.reshape(-1)[idx], t, atol=1e-12)
                 flat, mode_mask = c.reshape(len(c), -1), rec.in_mode.reshape(len(c), -1)
                 ok = _within(flat[:, idx], b, idx.shape, scale)
                 _count(ok, mode_mask[:, idx], tally, "inside sub-steps")

@@ -44,3 +44,28 @@ def test_slip_backoff_has_a_value_per_row_point_and_is_positive_where_c_curves()
     fz = beta[(1, "F_z", "constraint")]
     assert fz.shape == (15 * 5,) and np.all(np.isfinite(fz)) and np.all(fz >= 0)
     assert fz.max() > 0
+
+
+def test_default_slip_plan_is_contact_robust():
+    """The built-in slip_hopper solves with every tube option (between points, event windows,
+    second order): every imposed margin c − ρ − β ≥ 0, β settled within the rounds, a cost
+    above the first-order plan's, and no failure in 300 accurate replays; the result JSON says
+    what was used."""
+    import sqp_robust as sr
+
+    problem = load_problem("slip_hopper")
+    assert problem.tube_options.second_order and problem.tube_options.event_timing
+    res = sr.solve(problem, "robust")
+    assert res.status == "solved"
+    data = res.to_json()
+    assert data["tube"]["between_points"] == 3 and data["tube"]["second_order"] is True
+    rows = data["constraints"] + data["check_points"]
+    assert {c["kind"] for c in data["check_points"]} == {"between", "post"}
+    for row in rows:
+        if row.get("tightened", True):
+            assert min(row["imposed_margin"]) >= -1e-6, (row["name"], row.get("kind"))
+    rounds = data["second_order"]
+    assert len(rounds) >= 2 and rounds[-1]["change"] <= 0.05 * rounds[-1]["max_backoff"]
+    assert res.cost > 31.69                                  # the first-order robust plan
+    mc = sr.monte_carlo(problem, data, samples=300, seed=5, progress=False)
+    assert mc["failed"] == 0
