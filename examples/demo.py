@@ -13,18 +13,26 @@ OUT = Path("out")
 
 
 def solve_and_replay(problem, prefix: str, samples: int):
-    """Nominal and robust plans, each replayed on the same samples (ellipsoid, seed 0), with
-    out/<prefix>_<mode>.json and _mc.json written; returns [(result, data, report)]."""
+    """The paper's nominal and robust plans (first-order tube) and the contact-robust plan
+    (the problem's own tube options, docs/contact-robust.md), each replayed on the same
+    samples (ellipsoid, seed 0), with out/<prefix>_<plan>.json and _mc.json written; returns
+    [(result, data, report)] in that order."""
     OUT.mkdir(exist_ok=True)
     rows = []
-    for mode in ("nominal", "robust"):
-        result = sr.solve(problem, mode)
+    plans = (("nominal", problem.first_order(), "nominal"),
+             ("robust", problem.first_order(), "robust"),
+             ("contact_robust", problem, "robust"))
+    for name, prob, formulation in plans:
+        result = sr.solve(prob, formulation)
         data = result.to_json()
-        report = sr.monte_carlo(problem, data, samples=samples, sampling="ellipsoid", seed=0)
-        write_text_atomic(OUT / f"{prefix}_{mode}.json", dumps_json(data))
-        write_text_atomic(OUT / f"{prefix}_{mode}_mc.json", dumps_json(report))
+        report = sr.monte_carlo(prob, data, samples=samples, sampling="ellipsoid", seed=0)
+        write_text_atomic(OUT / f"{prefix}_{name}.json", dumps_json(data))
+        write_text_atomic(OUT / f"{prefix}_{name}_mc.json", dumps_json(report))
         rows.append((result, data, report))
     return rows
+
+
+HEADER = f"{'':24s}{'baseline':>12s}{'robust':>12s}{'contact-rob.':>12s}"
 
 
 def main() -> None:
@@ -32,7 +40,7 @@ def main() -> None:
     results = [r[0] for r in rows]
     reports = [(r[1], r[2]) for r in rows]
     print("\nSLIP hopper, 100 ellipsoid samples (seed 0) — paper Table I: baseline 91, robust 12")
-    print(f"{'':24s}{'baseline':>12s}{'robust':>12s}")
+    print(HEADER)
     labels = list(reports[0][1]["failures"])
     for label in labels:
         print(f"{label:24s}" + "".join(f"{rep['failures'].get(label, 0):12d}"
@@ -44,8 +52,8 @@ def main() -> None:
     print(f"{'solve time [s]':24s}" + "".join(f"{r.solve_time_s:12.3f}" for r in results))
     print(f"{'tube coverage':24s}" + "".join(f"{rep['coverage'] or float('nan'):12.3f}"
                                             for _, rep in reports))
-    write_bytes_atomic(OUT / "slip_table1.png",
-                       sr.plotting.render([d for d, _ in reports], [m for _, m in reports]))
+    write_bytes_atomic(OUT / "slip_table1.png", sr.plotting.render(
+        [d for d, _ in reports[:2]], [m for _, m in reports[:2]]))
     ball = sr.sensitivity_report(sr.load_problem("bouncing_ball"),
                                  [[0.8, 0.95, -0.02], [1.2, 1.05, 0.02]])
     write_bytes_atomic(OUT / "ball_fig2.png", sr.plotting.render(ball))
