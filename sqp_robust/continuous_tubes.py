@@ -230,7 +230,7 @@ def switch_time_tube(model: CompiledModel, traj: PlannedTrajectory, j: int,
     fa_ev, _ = model.mode(mt.name).dynamics(y, 2 if want_z else 1)
     theta, Pu = st.theta[0], None if st.theta_u is None else st.theta_u[0]
     num = g.jac[xs] @ theta + g.jac[ps] @ Sel + (0.0 if Pu is None else g.jac[us] @ Pu)
-    den = float(g.jac[ti] + g.jac[xs] @ fa_ev.value)
+    den = np.float64(g.jac[ti] + g.jac[xs] @ fa_ev.value)      # numpy: inf, not OverflowError
     dtau = -num / den
     rho = float(uncertainty.radius(dtau))
     if not want_z:

@@ -131,14 +131,24 @@ def solve_second_order(problem: Problem, formulation: str = "robust",
     """Solve, then re-solve with the second-order back-off β of the last plan (β only grows:
     the maximum over the rounds), until β changes by less than ``tolerance`` relative (or
     ``rounds`` re-solves).  The result carries β (``backoff``) and one ``refinement`` entry
-    per round; its solve time and iteration count are the totals over all solves."""
+    per round; its solve time and iteration count are the totals over all solves.  A plan
+    that is not solved (or whose stencil replay breaks down numerically) is returned as it is,
+    with the reason in its last ``refinement`` entry."""
     from sqp_robust.sqp import SQPSolver
 
     start = time.perf_counter()
     result = SQPSolver(problem, formulation).solve(z0, callback)
     beta, log, iterations = None, [], result.iterations
+    upper = None
     for r in range(rounds):
-        new, upper = second_order_bounds(problem, result.z, eps)
+        if result.status != "solved":          # nothing to refine (the status says why)
+            log.append({"round": r, "status": result.status, "skipped": "plan not solved"})
+            break
+        try:
+            new, upper = second_order_bounds(problem, result.z, eps)
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+            log.append({"round": r, "status": result.status, "skipped": f"replay: {exc}"})
+            break
         merged = new if beta is None else {k: np.maximum(beta[k], v) for k, v in new.items()}
         change = max(float(np.max(np.abs(merged[k] - (0.0 if beta is None else beta[k]))))
                      for k in merged)
