@@ -54,7 +54,14 @@ def _check_all_derivatives(model, layout, x0, p, z, sens, uncertainty, selected,
     traj = simulate_plan(model, layout, x0, p, z, sensitivity=sens, tangents=True, gains=gains)
     cons = _extra_rows(model, layout, traj, selected, uncertainty, "full")
     assert {c.kind for c in cons} >= {"between", "post"}
-    close(_rows(cons, True), fd(values, z, 1e-6), 1e-5, 1e-6, "d(c, rho)/dz at check points")
+    # ρ = ‖Π_c D‖ has a kink where it vanishes: next to it (0 < ρ < 1e-4, e.g. c ∝ u with
+    # u = 1e-108) the analytic one-sided slope is right but central differences see |·|, as
+    # in test_property.near_kink; exactly zero is fine (symmetric)
+    keep = np.concatenate([np.concatenate([np.ones(c.value.size, bool),
+                                           ~((c.radius > 0) & (c.radius < 1e-4))])
+                           for c in cons])
+    close(_rows(cons, True)[keep], fd(values, z, 1e-6)[keep], 1e-5, 1e-6,
+          "d(c, rho)/dz at check points")
 
     def tau_tube(zz):
         tr = simulate_plan(model, layout, x0, p, zz, sensitivity=sens, gains=gains)

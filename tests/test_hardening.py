@@ -585,7 +585,7 @@ def test_signal_during_a_long_monte_carlo_exits_cleanly(tmp_path, slip_result, s
 
 def test_ctrl_c_during_a_solve_exits_cleanly(tmp_path):
     """SIGINT once the SQP is iterating (a slow variant of the quadruped problem)."""
-    data = load_problem("planar_quadruped").to_json()
+    data = load_problem("planar_quadruped").first_order().to_json()   # iterations in seconds
     for mode in data["modes"]:
         mode["intervals"] = 20
         mode["initial_guess"]["u"] = [0.0] * 4
