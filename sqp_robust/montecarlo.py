@@ -50,6 +50,7 @@ from sqp_robust.hybrid_sim import (NUMERICAL_FAILURE, IntegratorOptions, ModeRec
 from sqp_robust.problem import Problem, load_problem
 from sqp_robust.sampling import (SAMPLINGS, X0_SEED_OFFSET, sample_initial_states,  # noqa: F401
                                  sample_parameters)
+from sqp_robust.threads import limited_blas_threads
 
 CHUNK_SIZE = 4096
 CONFIDENCE = 0.95
@@ -558,6 +559,7 @@ class MonteCarloResult:
                    {k: v for k, v in d.items() if k not in known})
 
 
+@limited_blas_threads
 def monte_carlo(problem, result_json, samples: int = 100, sampling: str = "ellipsoid",
                 seed: Optional[int] = 0, progress: bool = True, max_traces: int = 100,
                 options: Optional[IntegratorOptions] = None, chunk_size: int = CHUNK_SIZE,
