@@ -19,7 +19,7 @@ from sqp_robust.continuous_tubes import (continuous_constraints, evaluate_check_
                                          switch_time_tube, window_constraints, window_points)
 from sqp_robust.montecarlo import ReplayPlan, replay, sample_parameters
 from sqp_robust.nlp import plan_layout, uncertainty_of
-from sqp_robust.plotting import _figure, _png
+from sqp_robust.plotting import _png, _pyplot
 from sqp_robust.simulate import simulate_plan
 from sqp_robust.tubes import evaluate_path_constraints
 
@@ -57,7 +57,9 @@ def touchdown_figure(problem, z: np.ndarray, samples: int = 40, seed: int = 0,
     rep = replay(model, plan, sample_parameters(problem.p_nominal, problem.delta_max, samples,
                                                 "ellipsoid", seed), record=True)
     panels = _panels(problem, windows)
-    fig, axes = _figure(len(panels), height=2.2, width=8.0, sharex=False)
+    fig, axes = _pyplot().subplots(len(panels), 1, figsize=(8.0, 2.2 * len(panels)),
+                                   squeeze=False)          # each switch its own zoom
+    axes = axes[:, 0]
     for ax, (j, i, name) in zip(axes, panels):
         tau = traj.modes[j].t[-1, -1]
         _, rho_tau, _, _ = switch_time_tube(model, traj, j, unc)

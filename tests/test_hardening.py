@@ -468,7 +468,25 @@ CASES = {
     "solve with 500 intervals per mode": (lambda t, r: ["solve", problem(t, lambda d: [
         m.update(intervals=500, initial_guess=dict(m["initial_guess"], u=m["initial_guess"][
             "u"][0])) for m in d["modes"]])], "the plan is large: 1000 intervals", 2, "--out"),
+    "guard with the wrong sign": (lambda t, r: ["solve", problem(t), "--model-file",
+                                                model_file(t, WRONG_SIGN_SLIP)],
+                                  "transition flight->stance: its guard is never positive in "
+                                  "mode flight", 2, "--out"),
+    "robust constraint 0 at a switch": (lambda t, r: ["solve", problem(t, _robust_foot_height)],
+                                        "identically 0 on the guard surface of transition "
+                                        "flight->stance", 2, "--out"),
+    "--init of another problem": (lambda t, r: ["solve", "planar_quadruped", "--init", r],
+                                  "does not fit problem planar_quadruped", 2, "--out"),
 }
+
+
+WRONG_SIGN_SLIP = (Path(__file__).resolve().parents[1] / "models" / "slip_hopper.py"
+                   ).read_text().replace("guard=z - leg_length", "guard=leg_length - z")
+
+
+def _robust_foot_height(data: dict) -> None:
+    data["constraints"].append({"mode": "flight", "name": "foot_height", "robust": True,
+                                "failure": None})
 
 
 def _listing(directory: Path) -> set:
