@@ -15,6 +15,8 @@ ends appear twice: as point S of interval k and point 0 of interval k + 1; older
 (older: ``state_names``/``input_names``), ``parameters`` = {names, nominal, delta_max}.  Each
 constraint carries ``value``, ``radius``, ``margin`` = value − radius (METHOD.md; computed for
 nominal plans too) and ``tightened`` (whether the plan imposed value − radius ≥ 0 or value ≥ 0).
+``check_points`` (issue 12): the extra rows of the continuous-time tubes (``tube`` options),
+each {name, mode, kind: between | ante | post, t, value, radius, margin}.
 """
 
 from __future__ import annotations
@@ -31,6 +33,8 @@ from sqp_robust.problem import Problem, ProblemError
 from sqp_robust.problem_schema import _kind, _list, _number, _plural, _string, _vector
 from sqp_robust.simulate import PlannedTrajectory
 from sqp_robust.tubes import PathConstraint
+
+CHECK_POINT_KINDS = ("between", "ante", "post")   # sqp_robust.continuous_tubes
 
 # old key → new key, read from result files written by earlier versions
 RENAMED_KEYS = {"mode": "formulation", "switch_times": "mode_boundaries",
@@ -110,6 +114,11 @@ class SolveResult:
     constraints: tuple[PathConstraint, ...]
     history: tuple = ()
     gains: Optional[list] = None
+    # the second-order back-off (tube.second_order, sqp_robust.second_order): β per row block
+    # {(mode index, constraint, kind): array} imposed in the last solve, and one entry per round
+    backoff: Optional[dict] = None
+    backoff_upper: Optional[dict] = None     # its counterpart above (reported, not imposed)
+    refinement: tuple = ()
 
     @property
     def success(self) -> bool:
@@ -150,7 +159,7 @@ class SolveResult:
             "parameters": {"names": list(model.parameter_names),
                            "nominal": problem.p_nominal.tolist(),
                            "delta_max": problem.delta_max.tolist()},
-            "tube": problem.tube, "substeps": problem.substeps, "x0": problem.x0.tolist(),
+            "tube": problem.tube_json, "substeps": problem.substeps, "x0": problem.x0.tolist(),
             "states": list(model.state_names), "inputs": list(model.input_names),
             "theta_names": _theta_names(problem, model),
             "modes": [self._mode_json(i, u, dt, boundaries[i])
@@ -159,8 +168,14 @@ class SolveResult:
                              "value": c.value.tolist(), "radius": c.radius.tolist(),
                              "margin": (c.value - c.radius).tolist(),
                              "robust": _spec(problem, c.mode, c.name).robust,
-                             "tightened": tightened[(c.mode, c.name)]}
+                             "tightened": tightened[(c.mode, c.name)],
+                             **self._backoff_json(c)}
                             for c in self.constraints if c.kind == "constraint"],
+            "check_points": [{"name": c.name, "mode": c.mode, "kind": c.kind,
+                              "t": c.t.tolist(), "value": c.value.tolist(),
+                              "radius": c.radius.tolist(), **self._backoff_json(c)}
+                             for c in self.constraints if c.kind in CHECK_POINT_KINDS],
+            "second_order": list(self.refinement),
             "mode_boundaries": boundaries.tolist(),
             "history": [h.to_json() if hasattr(h, "to_json") else dict(h) for h in self.history],
             "input_tubes": [{"name": c.name, "mode": c.mode, "t": c.t.tolist(),
@@ -171,6 +186,20 @@ class SolveResult:
                 "gains": [K.tolist() for K in self.gains]},
             "problem_definition": problem.to_json(),
         }
+
+    def _backoff_json(self, c: PathConstraint) -> dict:
+        """``backoff`` β and the imposed margin c − s·ρ − β of a row block (second order)."""
+        if c.kind == "constraint" and self.backoff is None:
+            return {}
+        beta = np.zeros_like(c.value) if self.backoff is None else \
+            self.backoff.get((c.mode_index, c.name, c.kind), np.zeros_like(c.value))
+        scale = self.problem.tube_options.radius_scale
+        out = {"backoff": np.asarray(beta).tolist(),
+               "imposed_margin": (c.value - scale * c.radius - beta).tolist()}
+        if self.backoff_upper is not None:
+            out["backoff_upper"] = np.asarray(self.backoff_upper.get(
+                (c.mode_index, c.name, c.kind), np.zeros_like(c.value))).tolist()
+        return out
 
     def _mode_json(self, i: int, u: np.ndarray, dt: float, start: float) -> dict:
         entry = {"name": self.problem.modes[i].name, "dt": float(dt), "u": u.tolist(),

@@ -154,11 +154,11 @@ class _Iterate:
 class SQPSolver:
     """The SQP for one problem and formulation (``nominal``, ``robust`` or ``zero_order``)."""
 
-    def __init__(self, problem, formulation: str = "robust"):
+    def __init__(self, problem, formulation: str = "robust", backoff: Optional[dict] = None):
         problem = load_problem(problem)
         self.problem, self.formulation = problem, formulation
         self.options = problem.solver
-        self.nlp = PlanningNLP(problem, formulation)
+        self.nlp = PlanningNLP(problem, formulation, backoff)
         self.layout = plan_layout(problem)
         self.lower, self.upper = decision_bounds(problem)
         opts = self.options
@@ -516,6 +516,11 @@ def solve(problem, formulation: str = "robust", z0: Optional[np.ndarray] = None,
         check_start(problem, formulation, z0)
 
     def run(stage_problem, stage_formulation, start):
+        if stage_problem.tube_options.second_order and stage_formulation != "nominal":
+            from sqp_robust.second_order import solve_second_order
+
+            return solve_second_order(stage_problem, stage_formulation, start,
+                                      callback=callback)
         return SQPSolver(stage_problem, stage_formulation).solve(start, callback)
 
     result = solve_globalised(run, problem, formulation, z0, strategy)

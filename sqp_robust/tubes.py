@@ -101,6 +101,9 @@ class PathConstraint:
     value_z: Optional[np.ndarray] = None
     radius_z: Optional[np.ndarray] = None
     kind: str = "constraint"        # or "input": an input tube (name = the input's name)
+    # extra check points (sqp_robust.continuous_tubes): the interval of the mode whose input
+    # and time step each point depends on last (causal structure of the QP rows), per point
+    intervals: Optional[np.ndarray] = None
 
 
 def _point_y_and_tangent(model: CompiledModel, traj: PlannedTrajectory, mt: ModeTrajectory,
@@ -128,7 +131,7 @@ def _points(a: Optional[np.ndarray]) -> Optional[np.ndarray]:
 
 
 def _constraint_sensitivity_tangent(model: CompiledModel, c_hess, c_jac, y_z, theta, theta_u,
-                                    S, mt: ModeTrajectory) -> np.ndarray:
+                                    S, theta_z, theta_u_z) -> np.ndarray:
     """∂Π_c/∂z (n, n_c, n_θ, n_z) = Σ_b (Σ_a c_yy,ba ∂y_a/∂θ) y_z,b + c_x Θ_z (+ c_u Θ_u,z).
 
     ∂y/∂θ = (Θ, Θ_u, S, 0) has n_θ columns and y_z has n_z, so the Hessian is contracted with
@@ -141,12 +144,40 @@ def _constraint_sensitivity_tangent(model: CompiledModel, c_hess, c_jac, y_z, th
         theta_y[:, model.u_slice] = theta_u
     HP = c_hess @ theta_y[:, None]                                  # (n, n_c, n_y, n_θ)
     out = np.swapaxes(HP, -1, -2) @ y_z[:, None]                    # (n, n_c, n_θ, n_z)
-    tangents = [(model.x_slice, _points(mt.theta_z))]
+    tangents = [(model.x_slice, theta_z)]
     if theta_u is not None:
-        tangents.append((model.u_slice, _points(mt.theta_u_z)))
+        tangents.append((model.u_slice, theta_u_z))
     for part, d in tangents:
         out = out + (c_jac[:, :, part] @ d.reshape(n, d.shape[1], -1)).reshape(out.shape)
     return out
+
+
+def constraint_tubes(model: CompiledModel, mode_name: str, names: Sequence[str], y, y_z,
+                     theta, theta_z, theta_u, theta_u_z, p_select, uncertainty: UncertaintySet,
+                     derivatives: str = "none"):
+    """c, ρ_c (eqs. 6–7) and their z-derivatives of the named constraints of one mode at a
+    batch of points: y (n, n_y) with tangent y_z (n, n_y, n_z), Θ (n, n_x, n_θ) with ∂Θ/∂z,
+    Θ_u (n, n_u, n_θ) under feedback (else None).  Returns (value, radius, value_z, radius_z),
+    each (n, n_c[, n_z]); radii are zero without Θ, derivatives None unless asked for."""
+    mode = model.mode(mode_name)
+    idx = [mode.constraint_names.index(c) for c in names]
+    want_z = derivatives != "none"
+    want_rho_z = derivatives == "full" and theta is not None
+    order = 2 if want_rho_z else (1 if (want_z or theta is not None) else 0)
+    ev = mode.constraints(y, order)
+    value = ev.value[:, idx]
+    value_z = None if not want_z else ev.jac[:, idx] @ y_z
+    radius = np.zeros_like(value)
+    radius_z = None if not want_z else np.zeros_like(value_z)
+    if theta is not None:
+        c_jac = ev.jac[:, idx]
+        pi_c = constraint_sensitivity(c_jac, theta, p_select, model, theta_u)
+        radius = uncertainty.radius(pi_c)
+        if want_rho_z:
+            pi_c_z = _constraint_sensitivity_tangent(model, ev.hess[:, idx], c_jac, y_z, theta,
+                                                     theta_u, p_select, theta_z, theta_u_z)
+            radius_z = uncertainty.radius_jacobian(pi_c, pi_c_z)
+    return value, radius, value_z, radius_z
 
 
 def evaluate_path_constraints(model: CompiledModel, traj: PlannedTrajectory,
@@ -165,26 +196,10 @@ def evaluate_path_constraints(model: CompiledModel, traj: PlannedTrajectory,
         names = [c for m, c in selected if m == mt.name]
         if not names:
             continue
-        mode = model.mode(mt.name)
-        idx = [mode.constraint_names.index(c) for c in names]
-        want_z = derivatives != "none"
-        want_rho_z = derivatives == "full" and mt.theta is not None
-        order = 2 if want_rho_z else (1 if (want_z or mt.theta is not None) else 0)
-        y, y_z = _point_y_and_tangent(model, traj, mt, want_z)
-        ev = mode.constraints(y, order)
-        value = ev.value[:, idx]
-        value_z = None if not want_z else ev.jac[:, idx] @ y_z
-        radius = np.zeros_like(value)
-        radius_z = None if not want_z else np.zeros_like(value_z)
-        if mt.theta is not None:
-            theta, theta_u = _points(mt.theta), _points(mt.theta_u)
-            c_jac = ev.jac[:, idx]
-            pi_c = constraint_sensitivity(c_jac, theta, S, model, theta_u)
-            radius = uncertainty.radius(pi_c)
-            if want_rho_z:
-                pi_c_z = _constraint_sensitivity_tangent(model, ev.hess[:, idx], c_jac, y_z,
-                                                         theta, theta_u, S, mt)
-                radius_z = uncertainty.radius_jacobian(pi_c, pi_c_z)
+        y, y_z = _point_y_and_tangent(model, traj, mt, derivatives != "none")
+        value, radius, value_z, radius_z = constraint_tubes(
+            model, mt.name, names, y, y_z, _points(mt.theta), _points(mt.theta_z),
+            _points(mt.theta_u), _points(mt.theta_u_z), S, uncertainty, derivatives)
         t = mt.t.reshape(-1)
         for j, name in enumerate(names):
             out.append(PathConstraint(
