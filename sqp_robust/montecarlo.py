@@ -550,7 +550,8 @@ class MonteCarloResult:
         integ = d.get("integrator", {"integrator": "plan"})
         options = IntegratorOptions(**{k: integ[k] for k in ("integrator", "rtol", "atol",
                                                              "monitor_points") if k in integ})
-        known = set(cls(None, None, 1, "", None, {}, options, summary, 0.0).to_json())
+        empty = ChunkSummary(1, {}, FailureTable.empty(0, None))
+        known = set(cls(None, None, 1, "", None, {}, options, empty, 0.0).to_json())
         return cls(d.get("problem"), d.get("robust"), int(d["samples"]), d["sampling"],
                    d.get("seed"), d.get("parameters", {}), options, summary,
                    float(d.get("time_s", 0.0)), tuple(d.get("trial_modes", [])),
