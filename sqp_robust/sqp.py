@@ -27,6 +27,7 @@ from sqp_robust.nlp import (NUMERICAL_FAILURES, NLPValues, PlanningNLP, decision
 from sqp_robust.problem import Problem, load_problem
 from sqp_robust.qp import ElasticQP, QPSolution
 from sqp_robust.results import SolveResult
+from sqp_robust.threads import limited_blas_threads
 
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
 PENALTY_CAP = 1e8          # the ℓ1 penalty is not raised beyond this within one direction
@@ -296,6 +297,7 @@ class SQPSolver:
             return "inconsistent"
         return "line_search"
 
+    @limited_blas_threads
     def solve(self, z0=None, callback: Optional[Callable[[IterationRecord], None]] = None
               ) -> SolveResult:
         """Solve from z0 (default: the problem's initial guess).  Never raises on numerical
@@ -325,12 +327,17 @@ class SQPSolver:
             searched = time.perf_counter()
             accepted, alpha, corrected = (None, 0.0, False) if converged else \
                 self.line_search(state, direction, scaling)
+            searched = time.perf_counter() - searched
+            if accepted is not None and accepted.linearised:
+                # the linearisation of the accepted point is the next iteration's simulation
+                # and tubes time (its record reports them): not counted twice
+                searched -= accepted.timings["simulation_s"] + accepted.timings["tubes_s"]
             record = IterationRecord(
                 iteration, values.cost, values.max_violation(), direction.norm, alpha, corrected,
                 self.merit(values, scaling, direction.penalty), direction.penalty,
                 direction.qp.status, direction.qp.iterations, direction.qp.time_s,
                 values.timings["simulation_s"], values.timings["tubes_s"],
-                values.timings.get("gains_s", 0.0), time.perf_counter() - searched)
+                values.timings.get("gains_s", 0.0), searched)
             history.append(record)
             if callback is not None:
                 callback(record)
