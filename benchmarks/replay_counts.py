@@ -12,8 +12,8 @@ For every plan and seed (the same ellipsoid samples as `sqp-robust montecarlo`):
   refined to RK4 steps h ≤ ``--fine-step`` (``ReplayPlan.refined``), crossings located on
   every step.
 
-Prints a Markdown table (counts with their per-label split, samples/s) and writes the numbers
-as JSON.  README/docs counts are produced by this script.
+Prints a Markdown table (counts with their per-label split, samples per second of wall
+time; the JSON also has samples per CPU second, which a busy machine distorts less).  README/docs counts are produced by this script.
 """
 
 import argparse
@@ -34,11 +34,11 @@ def counts_of(rep) -> dict:
 
 
 def run_one(model, plan, P, X0, options) -> dict:
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     rep = replay(model, plan, P, record=False, x0_samples=X0, options=options)
-    elapsed = time.perf_counter() - start
+    elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
     return {"failed": int(rep.failed.sum()), "failures": counts_of(rep), "time_s": elapsed,
-            "samples_per_s": len(P) / elapsed}
+            "samples_per_s": len(P) / elapsed, "cpu_s": cpu, "samples_per_cpu_s": len(P) / cpu}
 
 
 def split_text(entry: dict) -> str:
