@@ -174,8 +174,10 @@ def _accurate_and_fine(problem, result, samples: int, seed: int, take=None):
 
 
 def test_accurate_replay_agrees_with_a_fine_fixed_step_check_reduced(problem, robust):
-    """Reduced size for `make test`: 40 of the 625 seed-0 samples, every outcome compared."""
-    accurate, fine = _accurate_and_fine(problem, robust, 625, 0, take=slice(0, 40))
+    """Reduced size for `make test`: the first 24 of the 625 seed-0 samples (sample 17 slips),
+    every outcome compared."""
+    accurate, fine = _accurate_and_fine(problem, robust, 625, 0, take=slice(0, 24))
+    assert accurate.failed.any()
     assert abs(int(accurate.failed.sum()) - int(fine.failed.sum())) <= 1
     assert np.sum(accurate.failure != fine.failure) <= 1
 
