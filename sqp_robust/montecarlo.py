@@ -30,8 +30,6 @@ is not seen, as it is not by the plan, whose constraints are imposed at the same
 
 from __future__ import annotations
 
-import sys
-import time
 from dataclasses import dataclass, field
 from typing import Callable, Optional, Sequence
 
@@ -623,15 +621,16 @@ def plan_constraints(result: dict) -> dict[str, dict[str, tuple[np.ndarray, np.n
     return out
 
 
-def coverage(rep: Replay, planned: dict, away_intervals: float = 2.0,
-             atol: float = 1e-9) -> Optional[float]:
-    """Fraction of replayed constraint values within the planned tube value ± radius.
+def coverage_counts(rep: Replay, planned: dict, away_intervals: float = 2.0,
+                    atol: float = 1e-9) -> tuple[int, int]:
+    """(inside, total): replayed constraint values within the planned tube value ± radius.
 
     ``planned`` is :func:`plan_constraints` of the result.  Counted: every checked constraint
     present in both, at every sub-step point of its mode that lies more than
     ``away_intervals`` intervals (δt of that mode) from every planned switch, for every sample
     that is actually in that mode there.  None when no point qualifies.  A mode that occurs
-    more than once in the sequence is compared on its first occurrence only.
+    more than once in the sequence is compared on its first occurrence only.  Integer counts,
+    so that chunks of samples add up exactly (:func:`coverage` is their ratio).
     """
     switches = rep.plan.mode_starts[1:-1]
     inside = total = 0
@@ -653,6 +652,14 @@ def coverage(rep: Replay, planned: dict, away_intervals: float = 2.0,
                 <= radius.reshape(rec.t.shape) + atol
             inside += int(np.sum(ok & mask))
             total += int(np.sum(mask))
+    return inside, total
+
+
+def coverage(rep: Replay, planned: dict, away_intervals: float = 2.0,
+             atol: float = 1e-9) -> Optional[float]:
+    """Fraction of replayed constraint values within the planned tube value ± radius (see
+    :func:`coverage_counts`); None when no point qualifies."""
+    inside, total = coverage_counts(rep, planned, away_intervals, atol)
     return inside / total if total else None
 
 
@@ -668,76 +675,54 @@ def _json_float(v) -> Optional[float]:
     return float(v) if np.isfinite(v) else None
 
 
-class _ProgressBar:
-    """A carriage-return progress line on stderr (start and end lines only when not a TTY)."""
+def trial_json(rep: Replay, b: int, x0=None) -> dict:
+    """The ``trials`` entry of sample b of a replay (``x0``: its initial state, if drawn)."""
+    plan = rep.plan
+    return {
+        "p": rep.p[b].tolist(), "failure": rep.failure[b],
+        **({"x0": np.asarray(x0).tolist()} if x0 is not None else {}),
+        "failure_time": _json_float(rep.failure_time[b]),
+        "switch_times": [_json_float(v) for v in rep.switch_times[b]],
+        "final_mode": plan.modes[int(rep.final_mode[b])],
+        "modes": [{"x": _json_array(rec.x[b].reshape(-1, rec.x.shape[-1])),
+                   "constraints": {name: _json_array(rec.constraints[b, ..., j].reshape(-1))
+                                   for j, name in enumerate(rec.constraint_names)},
+                   "in_mode": rec.in_mode[b].reshape(-1).tolist()} for rec in rep.modes],
+    }
 
-    def __init__(self, stream, every: float = 0.05):
-        self.stream, self.every, self.shown = stream, every, -1.0
-        self.tty = hasattr(stream, "isatty") and stream.isatty()
 
-    def __call__(self, fraction: float) -> None:
-        if self.tty and (fraction - self.shown >= self.every or fraction >= 1.0):
-            self.shown = fraction
-            bar = "#" * int(round(30 * fraction))
-            self.stream.write(f"\r  [{bar:<30}] {100 * fraction:5.1f} %")
-            if fraction >= 1.0:
-                self.stream.write("\n")
-            self.stream.flush()
-
-
-def monte_carlo(problem, result_json: dict, samples: int = 100, sampling: str = "ellipsoid",
-                seed: Optional[int] = 0, progress: bool = True, max_traces: int = 100) -> dict:
-    """Replay a solve result under sampled parameters: the Monte Carlo JSON of METHOD.md.
-
-    ``problem`` is a Problem (or a name or path for :func:`load_problem`).  Beyond the
-    contract's keys it holds ``trial_modes`` (per planned mode: name, sub-step point times,
-    checked constraint names) and ``trials``: for the first ``max_traces`` samples, p, failure,
-    failure time, switch times, final mode and per planned mode the replayed x, checked
-    constraint values and the ``in_mode`` mask at those points (flattened interval-major).
-    """
-    problem = load_problem(problem)
-    model = problem.compiled_model()
-    plan = ReplayPlan.from_result(result_json, problem)
+def draw_samples(problem: Problem, samples: int, sampling: str = "ellipsoid",
+                 seed: Optional[int] = 0) -> tuple[np.ndarray, Optional[np.ndarray]]:
+    """(P, X0): the parameter draws of :func:`sample_parameters` and, with initial-state
+    uncertainty, an independent draw of x₀ (its own stream, seed + X0_SEED_OFFSET, so that
+    the parameter samples stay the same with and without x₀ uncertainty; else None)."""
     P = sample_parameters(problem.p_nominal, problem.delta_max, samples, sampling, seed)
     X0 = None
     if problem.x0_delta is not None:
-        # an independent draw from the initial-state set (its own stream, so that the
-        # parameter samples stay the same with and without x₀ uncertainty)
         X0 = sample_parameters(problem.x0, problem.x0_delta, samples, sampling,
                                None if seed is None else seed + X0_SEED_OFFSET)
-    log = sys.stderr
-    if progress:
-        log.write(f"montecarlo: replaying {problem.name} with {samples} {sampling} samples "
-                  f"(seed {seed}), {len(plan.grid) - 1} steps\n")
-    start = time.perf_counter()
-    rep = replay(model, plan, P, record=True, progress=_ProgressBar(log) if progress else None,
-                 x0_samples=X0)
-    elapsed = time.perf_counter() - start
-    failed = int(np.sum(rep.failed))
-    if progress:
-        log.write(f"montecarlo: {failed}/{samples} failed, replay {elapsed:.3f} s\n")
-    traces = range(min(max_traces, rep.samples))
-    return {
-        "problem": result_json.get("problem", problem.name),
-        "robust": result_json.get("robust"),
-        "samples": int(samples), "sampling": sampling, "seed": seed,
-        "parameters": {"names": list(model.parameter_names),
-                       "nominal": problem.p_nominal.tolist(),
-                       "delta_max": problem.delta_max.tolist()},
-        "failures": failure_counts(rep), "failed": failed, "failure_rate": failed / samples,
-        "coverage": coverage(rep, plan_constraints(result_json)),
-        "time_s": elapsed,
-        "trial_modes": [{"name": rec.name, "t": rec.t.reshape(-1).tolist(),
-                         "constraints": list(rec.constraint_names)} for rec in rep.modes],
-        "trials": [{
-            "p": P[b].tolist(), "failure": rep.failure[b],
-            **({"x0": X0[b].tolist()} if X0 is not None else {}),
-            "failure_time": _json_float(rep.failure_time[b]),
-            "switch_times": [_json_float(v) for v in rep.switch_times[b]],
-            "final_mode": plan.modes[int(rep.final_mode[b])],
-            "modes": [{"x": _json_array(rec.x[b].reshape(-1, rec.x.shape[-1])),
-                       "constraints": {name: _json_array(rec.constraints[b, ..., j].reshape(-1))
-                                       for j, name in enumerate(rec.constraint_names)},
-                       "in_mode": rec.in_mode[b].reshape(-1).tolist()} for rec in rep.modes],
-        } for b in traces],
-    }
+    return P, X0
+
+
+def monte_carlo(problem, result_json: dict, samples: int = 100, sampling: str = "ellipsoid",
+                seed: Optional[int] = 0, progress: bool = True, max_traces: int = 100,
+                workers=1, chunk_size: Optional[int] = None) -> dict:
+    """Replay a solve result under sampled parameters: the Monte Carlo JSON of METHOD.md.
+
+    ``problem`` is a Problem (or a name or path for :func:`load_problem`).  Beyond the
+    contract's keys it holds ``failed_samples`` (index, failure, time, p [, x0] of every
+    failing sample), ``trial_modes`` (per planned mode: name, sub-step point times, checked
+    constraint names) and ``trials``: for the first ``max_traces`` samples, p, failure,
+    failure time, switch times, final mode and per planned mode the replayed x, checked
+    constraint values and the ``in_mode`` mask at those points (flattened interval-major).
+
+    The samples are replayed in chunks of ``chunk_size`` and aggregated as a stream
+    (:mod:`sqp_robust.chunks`); ``workers`` is 1 (in this process), a number of worker
+    processes (−1: every core), or a map-like callable ``workers(func, tasks)`` such as
+    ``multiprocessing.Pool.imap`` or :class:`sqp_robust.parallel.DaskMap` (SciPy's
+    convention).  The report is the same for every chunk size and backend.
+    """
+    from sqp_robust.chunks import chunked_monte_carlo
+
+    return chunked_monte_carlo(problem, result_json, samples, sampling, seed, progress,
+                               max_traces, workers, chunk_size)

@@ -78,6 +78,7 @@ def module_from_source(source: str, name: str, filename: str = "") -> ModuleType
     code = compile(source, module.__file__, "exec")
     exec(code, module.__dict__)  # noqa: S102 - generated code, made by codegen from the model
     module.SOURCE_SHA1 = hashlib.sha1(source.encode("utf-8")).hexdigest()
+    module.GENERATED_SOURCE = source     # so that the model can travel to worker processes
     return module
 
 
