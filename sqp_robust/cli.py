@@ -35,7 +35,7 @@ EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_BROKEN_PIPE = 130, 143, 141
 # what each command writes (for the message when it is interrupted)
 _PRODUCT = {"solve": "the result", "montecarlo": "the Monte Carlo report",
             "sensitivity": "the sensitivity report", "plot": "the figure",
-            "codegen": "the generated code"}
+            "codegen": "the generated code", "sweep": "the sweep table"}
 
 
 class CLIError(Exception):
@@ -270,6 +270,44 @@ def cmd_solve(args) -> int:
     return EXIT_OK if result.success else EXIT_NOT_CONVERGED
 
 
+def _check_sample_memory(problem, samples: int) -> None:
+    """The drawn samples (held whole; the replay itself runs in bounded chunks) must fit."""
+    compiled = problem.compiled_model()
+    n = compiled.n_p + (compiled.n_x if problem.x0_delta is not None else 0)
+    estimate = 8.0 * samples * (n + 1) * 2
+    memory = _physical_memory()
+    if estimate > 0.8 * memory:
+        raise CLIError(f"--samples {samples}: the replay would need about "
+                       f"{size_text(estimate)} of memory and this machine has "
+                       f"{size_text(memory)}; use fewer samples")
+
+
+@contextmanager
+def _backend(args):
+    """The ``workers`` argument of --workers N / --scheduler ADDRESS (closed on exit)."""
+    from sqp_robust.parallel import BackendError, DaskMap, worker_count
+
+    if args.chunk_size is not None and args.chunk_size < 1:
+        raise CLIError(f"--chunk-size must be at least 1, got {args.chunk_size}")
+    if args.scheduler is not None:
+        if args.workers != 1:
+            raise CLIError("--workers and --scheduler exclude each other (the cluster's "
+                           "workers run the chunks)")
+        try:
+            mapper = DaskMap(args.scheduler)
+        except BackendError as exc:
+            raise CLIError(_one_line(exc)) from None
+        with mapper:
+            yield mapper
+        return
+    try:
+        worker_count(args.workers)
+    except ValueError:
+        raise CLIError(f"--workers must be a positive integer or -1 (every core), got "
+                       f"{args.workers}") from None
+    yield args.workers
+
+
 def cmd_montecarlo(args) -> int:
     from sqp_robust.montecarlo import monte_carlo
 
@@ -290,20 +328,14 @@ def cmd_montecarlo(args) -> int:
               "from the one the result was solved with (replaying the plan on it anyway)",
               file=sys.stderr)
     problem = _problem_of_result(result, args.result, model, origin)
-    compiled = problem.compiled_model()
-    steps = sum(m.intervals for m in problem.modes) * problem.substeps
-    checks = sum(1 for c in problem.constraints if c.failure)
-    estimate = 8.0 * args.samples * (steps + 1) * (2 * compiled.n_x + 2 + checks) * 1.5
-    memory = _physical_memory()
-    if estimate > 0.8 * memory:
-        raise CLIError(f"--samples {args.samples}: the replay would need about "
-                       f"{size_text(estimate)} of memory and this machine has "
-                       f"{size_text(memory)}; use fewer samples")
-    try:
-        report = monte_carlo(problem, result, samples=args.samples, sampling=args.sampling,
-                             seed=args.seed, progress=not args.quiet)
-    except ValueError as exc:       # sampling (grid size), plan/problem mismatch
-        raise CLIError(_one_line(exc)) from None
+    _check_sample_memory(problem, args.samples)
+    with _backend(args) as workers:
+        try:
+            report = monte_carlo(problem, result, samples=args.samples, sampling=args.sampling,
+                                 seed=args.seed, progress=not args.quiet, workers=workers,
+                                 chunk_size=args.chunk_size)
+        except ValueError as exc:       # sampling (grid size), plan/problem mismatch
+            raise CLIError(_one_line(exc)) from None
     coverage = report["coverage"]
     print(f"{problem.name}: {report['failed']}/{report['samples']} failed "
           f"({100 * report['failure_rate']:.1f} %), tube coverage "
@@ -378,6 +410,68 @@ def cmd_plot(args) -> int:
     return EXIT_OK
 
 
+def _sweep_out(out: str) -> Path:
+    """The sweep's output directory: created if missing (its parent must exist)."""
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise CLIError(f"--out: {out} exists and is not a directory")
+    _check_out(str(path / "sweep.json") if path.is_dir() else out)
+    return path
+
+
+def cmd_sweep(args) -> int:
+    import time
+
+    from sqp_robust import plotting
+    from sqp_robust.chunks import ModelRef
+    from sqp_robust.problem import SOLVE_MODES, load_problem
+    from sqp_robust.sweep import (SweepError, parse_numbers, parse_setting, run_sweep,
+                                  sweep_table, sweep_tasks)
+
+    if args.samples < 1:
+        raise CLIError(f"--samples must be at least 1, got {args.samples}")
+    if args.seed < 0:
+        raise CLIError(f"--seed must be a non-negative integer, got {args.seed}")
+    out = _sweep_out(args.out)
+    unknown = [f for f in args.formulations.split(",") if f not in SOLVE_MODES]
+    if unknown:
+        raise CLIError(f"--formulations: unknown {', '.join(map(repr, unknown))}; expected "
+                       f"some of {', '.join(SOLVE_MODES)}")
+    model, origin = _user_model(args)
+    problem = load_problem(args.problem, model=model, model_origin=origin)
+    try:
+        scales = parse_numbers(args.scale, "--scale")
+        settings = [parse_setting(text) for text in (args.set or [])]
+        tasks = sweep_tasks(problem.to_json(), scales, settings, args.samples, args.sampling,
+                            args.seed, None if model is None else ModelRef.of(model),
+                            tuple(args.formulations.split(",")))
+    except SweepError as exc:
+        raise CLIError(_one_line(exc)) from None
+    print(f"sweep: {problem.name}, {len(tasks)} points × {args.formulations}, "
+          f"{args.samples} samples each", file=sys.stderr)
+
+    def progress(row, total):
+        parts = [f"{f} cost {row[f].get('cost', float('nan')):.4g} failed "
+                 f"{row[f].get('failed', '-')}" for f in args.formulations.split(",")]
+        print(f"sweep: point {row['index'] + 1}/{total} (scale {row['scale']:g}"
+              f"{''.join(f', {k}={v:g}' for k, v in row['set'].items())}): "
+              f"{'; '.join(parts)}", file=sys.stderr)
+
+    start = time.perf_counter()
+    with _backend(args) as workers:
+        rows = run_sweep(tasks, workers, progress=None if args.quiet else progress)
+    table = sweep_table(problem.name, tasks, rows, time.perf_counter() - start)
+    out.mkdir(exist_ok=True)
+    _emit(args, table, str(out / "sweep.json"))
+    try:
+        write_bytes_atomic(out / "sweep.png", plotting.sweep_figure(table))
+    except OSError as exc:
+        raise CLIError(f"--out: cannot write {out / 'sweep.png'}: {exc.strerror or exc}") from None
+    print(f"sweep: wrote {out / 'sweep.json'} and {out / 'sweep.png'} "
+          f"({table['time_s']:.1f} s)", file=sys.stderr)
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------------------------------
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (no usage block): ``sqp-robust solve: error: …``."""
@@ -391,6 +485,18 @@ def _add_model_file(p) -> None:
     p.add_argument("--model-file", metavar="PATH",
                    help="a Python file defining build_model() (or MODEL): a model of your own. "
                         "It is executed; problem JSON never is")
+
+
+def _add_backend(p) -> None:
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="worker processes on this machine (default 1: this process; -1: "
+                        "every core)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on the Dask distributed cluster at ADDRESS (tcp://host:8786; "
+                        "needs the distributed extra, see docs/scale-out.md)")
+    p.add_argument("--chunk-size", type=int, metavar="N",
+                   help="samples per chunk (default: bounded memory, ≥ 4 chunks per worker); "
+                        "the result does not depend on it")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -437,8 +543,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", metavar="FILE")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_backend(p)
     _add_model_file(p)
     p.set_defaults(func=cmd_montecarlo)
+
+    p = command("sweep", help="solve and replay nominal and robust plans over uncertainty "
+                               "scales and problem fields (points run in parallel)")
+    p.add_argument("problem", metavar="PROBLEM")
+    p.add_argument("--scale", default="1", metavar="S1,S2,...",
+                   help="multiply Δp_max (and x0 half-widths) by each (default 1)")
+    p.add_argument("--set", action="append", metavar="KEY=V1,V2,...",
+                   help="vary a numeric problem field, e.g. x0[1]=0.2,0.25 (repeatable; the "
+                        "points are the product of all axes)")
+    p.add_argument("--formulations", default="nominal,robust",
+                   help="comma-separated formulations to solve at each point")
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--sampling", choices=["ellipsoid", "box", "grid"], default="ellipsoid")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="directory for sweep.json and sweep.png (created if missing)")
+    p.add_argument("--quiet", action="store_true", help="no per-point log")
+    _add_backend(p)
+    _add_model_file(p)
+    p.set_defaults(func=cmd_sweep)
 
     p = command("sensitivity",
                 help="nominal simulation with Π, first-order and extended predictions "
@@ -511,6 +638,7 @@ def main(argv=None) -> int:
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     from sqp_robust.io import JSONInputError as _JSONInputError
     from sqp_robust.models import UnknownModelError
+    from sqp_robust.parallel import BackendError
     from sqp_robust.problem import ProblemError
     from sqp_robust.usermodel import ModelFileError
 
@@ -526,6 +654,11 @@ def main(argv=None) -> int:
                 raise
             print(f"{prefix}: error: {_one_line(exc)}", file=sys.stderr)
             return EXIT_BAD_INPUT
+        except BackendError as exc:     # a cluster that cannot be used or keeps losing work
+            if args.debug:
+                raise
+            print(f"{prefix}: error: {_one_line(exc)}; {_not_written(args)}", file=sys.stderr)
+            return EXIT_INTERNAL
         except KeyboardInterrupt as exc:
             if args.debug:
                 raise

@@ -185,3 +185,40 @@ def render(data: dict | Sequence[dict], montecarlo: Sequence[dict] = ()) -> byte
         return sensitivity_figure(data)
     results = [data] if isinstance(data, dict) else list(data)
     return plan_figure(results, montecarlo)
+
+
+def sweep_figure(table: dict) -> bytes:
+    """Cost against failure probability of every plan of a sweep (``sqp-robust sweep``).
+
+    One marker per point and formulation, with a horizontal bar over its Clopper–Pearson
+    interval (``table['confidence']``), labelled with the point's scale and set fields.
+    """
+    fig, axes = _figure(1, 1, height=4.8, width=8.0)
+    ax = axes[0]
+    markers = {"nominal": "o", "robust": "s", "zero_order": "^"}
+    for formulation in table["formulations"]:
+        colour = PLAN_COLOURS.get(formulation, "gray")
+        marker = markers.get(formulation, "D")
+        rows = [(p, p[formulation]) for p in table["points"]
+                if p.get(formulation, {}).get("status") not in (None, "error")]
+        if not rows:
+            continue
+        prob = np.array([r["failure_probability"] for _, r in rows])
+        cost = np.array([r["cost"] for _, r in rows])
+        lo = np.array([r["interval"][0] for _, r in rows])
+        hi = np.array([r["interval"][1] for _, r in rows])
+        ax.errorbar(prob, cost, xerr=[prob - lo, hi - prob], fmt=marker, color=colour,
+                    capsize=3, label=formulation)
+        for (point, _), x, y in zip(rows, prob, cost):
+            text = ", ".join([f"×{point['scale']:g}"] + [f"{k}={v:g}"
+                                                         for k, v in point["set"].items()])
+            ax.annotate(text, (x, y), textcoords="offset points", xytext=(5, 4), fontsize=7,
+                        color=colour)
+    ax.set_xlabel(f"failure probability ({100 * table['confidence']:g} % Clopper–Pearson, "
+                  f"{table['samples']} {table['sampling']} samples)")
+    ax.set_ylabel("cost")
+    ax.set_xlim(-0.03, 1.03)
+    ax.set_title(f"{table['problem']}: cost against failure probability")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
+    return _png(fig)
