@@ -263,7 +263,8 @@ class DaskMap:
         return self.client.submit(func, task, key=f"sqp-robust-{self._run}-{index}", pure=False)
 
     def wait_any(self, futures) -> None:
-        self._dist.wait(futures, return_when="FIRST_COMPLETED")
+        with self.client.as_current():
+            self._dist.wait(futures, return_when="FIRST_COMPLETED")
 
     def is_lost(self, exc: BaseException) -> bool:
         return isinstance(exc, self._dist.KilledWorker)
