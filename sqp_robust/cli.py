@@ -447,9 +447,6 @@ def cmd_sweep(args) -> int:
                             tuple(args.formulations.split(",")))
     except SweepError as exc:
         raise CLIError(_one_line(exc)) from None
-    print(f"sweep: {problem.name}, {len(tasks)} points × {args.formulations}, "
-          f"{args.samples} samples each", file=sys.stderr)
-
     def progress(row, total):
         parts = [f"{f} cost {row[f].get('cost', float('nan')):.4g} failed "
                  f"{row[f].get('failed', '-')}" for f in args.formulations.split(",")]
@@ -459,6 +456,8 @@ def cmd_sweep(args) -> int:
 
     start = time.perf_counter()
     with _backend(args) as workers:
+        print(f"sweep: {problem.name}, {len(tasks)} points × {args.formulations}, "
+              f"{args.samples} samples each", file=sys.stderr)
         rows = run_sweep(tasks, workers, progress=None if args.quiet else progress)
     table = sweep_table(problem.name, tasks, rows, time.perf_counter() - start)
     out.mkdir(exist_ok=True)

@@ -1,0 +1,107 @@
+"""Sweeps (sqp_robust.sweep, ``sqp-robust sweep``): options, intervals, the table and figure."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.stats import binom
+
+from sqp_robust.problem import load_problem
+from sqp_robust.sweep import (SweepError, clopper_pearson, parse_numbers, parse_setting,
+                              scale_uncertainty, set_field, sweep_tasks)
+
+CLI = [sys.executable, "-m", "sqp_robust"]
+
+
+def test_clopper_pearson_against_the_binomial_tails():
+    for failed, samples in ((3, 50), (12, 625), (1, 3000), (499, 500)):
+        lo, hi = clopper_pearson(failed, samples)
+        # the exact interval: P(X ≥ k | lo) = P(X ≤ k | hi) = 2.5 %
+        assert binom.sf(failed - 1, samples, lo) == pytest.approx(0.025, rel=1e-6)
+        assert binom.cdf(failed, samples, hi) == pytest.approx(0.025, rel=1e-6)
+    lo, hi = clopper_pearson(0, 3000)
+    assert lo == 0.0 and hi == pytest.approx(1 - 0.025 ** (1 / 3000), rel=1e-9)
+    assert clopper_pearson(40, 40)[1] == 1.0
+
+
+def test_parsing_and_setting_fields():
+    assert parse_numbers("0.5,1,2", "--scale") == (0.5, 1.0, 2.0)
+    assert parse_setting("x0[1]=0.2,0.25") == ("x0[1]", (0.2, 0.25))
+    for text, message in (("x0[1]", "expected KEY=V1,V2"), ("x0[1]=a,b", "not a comma"),
+                          ("x0[1]=nan", "finite"), ("x0-1=1", "not a field name")):
+        with pytest.raises(SweepError, match=message):
+            parse_setting(text)
+    data = load_problem("planar_quadruped").to_json()
+    set_field(data, "x0[1]", 0.3)
+    set_field(data, "modes[2].intervals", 12)
+    assert data["x0"][1] == 0.3 and data["modes"][2]["intervals"] == 12
+    for key, value, message in (("x0[99]", 1, "no field 99"), ("mass", 1, "no field 'mass'"),
+                                ("modes[0].name", 1, "holds str"),
+                                ("modes[0].intervals", 2.5, "is an integer")):
+        with pytest.raises(SweepError, match=message):
+            set_field(data, key, value)
+    before = list(data["parameters"]["delta_max"])
+    scale_uncertainty(data, 1.5)
+    assert np.allclose(data["parameters"]["delta_max"], 1.5 * np.array(before))
+
+
+def test_sweep_points_are_the_product_of_the_axes_and_are_validated():
+    data = load_problem("slip_hopper").to_json()
+    tasks = sweep_tasks(data, (0.5, 2.0), [("x0[0]", (0.45, 0.5, 0.55))], samples=10)
+    assert len(tasks) == 6
+    assert [(t.scale, t.settings) for t in tasks[:3]] == [
+        (0.5, (("x0[0]", 0.45),)), (0.5, (("x0[0]", 0.5),)), (0.5, (("x0[0]", 0.55),))]
+    assert tasks[4].problem["x0"][0] == 0.5
+    assert tasks[4].problem["parameters"]["delta_max"] == [0.2, 20.0]
+    assert data["parameters"]["delta_max"] == [0.1, 10.0]          # the input is untouched
+    with pytest.raises(SweepError, match="point scale 1, substeps=0: substeps"):
+        sweep_tasks(data, (1.0,), [("substeps", (0.0,))], samples=10)
+
+
+def test_cli_sweep_writes_the_table_and_figure_the_same_on_two_workers(tmp_path):
+    def sweep(out, *extra):
+        proc = subprocess.run(CLI + ["sweep", "slip_hopper", "--scale", "0,1", "--set",
+                                     "x0[0]=0.5,0.55", "--samples", "80", "--out", str(out),
+                                     "--quiet", *extra],
+                              capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        return json.loads((out / "sweep.json").read_text())
+
+    serial = sweep(tmp_path / "one")
+    pooled = sweep(tmp_path / "two", "--workers", "2")
+    png = (tmp_path / "one" / "sweep.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    assert serial["axes"] == {"scale": [0.0, 1.0], "x0[0]": [0.5, 0.55]}
+
+    def results(table):
+        return [{f: {k: v for k, v in p[f].items() if not k.endswith("time_s")}
+                 for f in ("nominal", "robust")} for p in table["points"]]
+
+    assert results(serial) == results(pooled)
+    points = {(p["scale"], p["set"]["x0[0]"]): p for p in serial["points"]}
+    for height in (0.5, 0.55):
+        zero, one = points[(0.0, height)], points[(1.0, height)]
+        assert zero["robust"]["cost"] == pytest.approx(zero["nominal"]["cost"], rel=1e-6)
+        assert one["robust"]["failed"] < one["nominal"]["failed"]
+        lo, hi = one["nominal"]["interval"]
+        assert lo <= one["nominal"]["failure_probability"] <= hi
+    # a different release height is a different plan
+    assert points[(1.0, 0.5)]["robust"]["cost"] != points[(1.0, 0.55)]["robust"]["cost"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--set", "x0[7]=1,2"], "--set x0[7]: the problem has no field 7 there"),
+    (["--scale", "1,x"], "--scale: '1,x' is not a comma-separated list of numbers"),
+    (["--formulations", "nominal,sturdy"], "--formulations: unknown 'sturdy'"),
+    (["--workers", "-3"], "--workers must be a positive integer or -1"),
+])
+def test_cli_sweep_bad_options_are_one_line(tmp_path, args, message):
+    out = tmp_path / "sw"
+    proc = subprocess.run(CLI + ["sweep", "slip_hopper", "--samples", "5", "--out", str(out)]
+                          + args, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], proc.stderr
+    assert not out.exists()
