@@ -295,8 +295,10 @@ def chunked_monte_carlo(problem, result_json: dict, samples: int = 100,
                         chunk_size: Optional[int] = None) -> dict:
     """:func:`sqp_robust.montecarlo.monte_carlo` (see there) over chunks on any backend."""
     from sqp_robust.parallel import executor, worker_count
+    from sqp_robust.results import as_result_json
 
     problem = load_problem(problem)
+    result_json = as_result_json(result_json)
     model = problem.compiled_model()
     plan = ReplayPlan.from_result(result_json, problem)
     P, X0 = draw_samples(problem, samples, sampling, seed)
