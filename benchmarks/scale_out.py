@@ -1,0 +1,142 @@
+"""Scale-out benchmark (issue 16): the same Monte Carlo on 1 process, 2 worker processes and a
+Dask cluster of 2 workers; identical JSON (minus ``time_s``), wall times, speed-up, the Dask
+path's per-sample overhead, and a worker killed mid-run.
+
+    python benchmarks/scale_out.py RESULT.json --samples 100000 [--kill] [--out FILE]
+
+The machine's load average is recorded with every timing (the 2 cores may be shared).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from sqp_robust.io import dumps_json, read_json, write_text_atomic
+from sqp_robust.montecarlo import monte_carlo
+from sqp_robust.parallel import DaskMap
+
+CLI = [sys.executable, "-m", "sqp_robust"]
+
+
+def _strip(report: dict) -> dict:
+    return json.loads(json.dumps({k: v for k, v in report.items() if k != "time_s"}))
+
+
+def _timed(label: str, run) -> tuple[dict, dict]:
+    load = os.getloadavg()[0]
+    start = time.perf_counter()
+    report = run()
+    wall = time.perf_counter() - start
+    print(f"{label:28s} wall {wall:8.2f} s  failed {report['failed']:7d}  "
+          f"load {load:.1f}", flush=True)
+    return report, {"wall_s": wall, "replay_s": report["time_s"], "load_before": load,
+                    "load_after": os.getloadavg()[0]}
+
+
+def _dask_cluster(workers: int):
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address=None, host="127.0.0.1")
+    return cluster, Client(cluster, set_as_default=False)
+
+
+def _kill_run(result_path: str, samples: int, reference: dict, chunk: int) -> dict:
+    """`montecarlo --workers 2` in a subprocess; SIGKILL one worker process mid-run."""
+    import psutil
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "mc.json"
+        run = subprocess.Popen(CLI + ["montecarlo", result_path, "--samples", str(samples),
+                                      "--workers", "2", "--chunk-size", str(chunk),
+                                      "--out", str(out), "--quiet"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        victim = None
+        deadline = time.monotonic() + 120
+        while victim is None and time.monotonic() < deadline and run.poll() is None:
+            victim = next((c for c in psutil.Process(run.pid).children(recursive=True)
+                           if _busy(c)), None)
+        time.sleep(2.0)
+        killed = victim is not None and run.poll() is None
+        if killed:
+            os.kill(victim.pid, signal.SIGKILL)
+        _, stderr = run.communicate(timeout=3600)
+        same = run.returncode == 0 and _strip(json.loads(out.read_text())) == reference
+    print(f"killed worker pid {victim.pid if victim else None} mid-run: exit {run.returncode}, "
+          f"same report {same}", flush=True)
+    return {"killed": killed, "exit": run.returncode, "same_report": same,
+            "stderr_tail": stderr.strip().splitlines()[-2:]}
+
+
+def _busy(proc) -> bool:
+    import psutil
+
+    try:
+        return proc.cpu_percent(interval=0.2) > 20
+    except psutil.Error:
+        return False
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("result")
+    parser.add_argument("--samples", type=int, default=100_000)
+    parser.add_argument("--chunk-size", type=int)
+    parser.add_argument("--kill", action="store_true", help="also kill a worker mid-run")
+    parser.add_argument("--out", help="write the measurements here (JSON)")
+    args = parser.parse_args()
+    result = read_json(args.result, "result", 2 ** 30)
+    kw = dict(samples=args.samples, seed=0, progress=False, chunk_size=args.chunk_size)
+    print(f"{result['problem']}: {args.samples} samples, {os.cpu_count()} cores", flush=True)
+    serial, t1 = _timed("workers 1 (this process)", lambda: monte_carlo(_problem(result),
+                                                                          result, **kw))
+    reference = _strip(serial)
+    pooled, t2 = _timed("workers 2 (processes)", lambda: monte_carlo(_problem(result), result,
+                                                                       workers=2, **kw))
+    runs = {}
+    for n in (1, 2):
+        cluster, client = _dask_cluster(n)
+        try:
+            runs[n] = _timed(f"Dask LocalCluster, {n} worker{'s' * (n > 1)}",
+                             lambda: monte_carlo(_problem(result), result,
+                                                 workers=DaskMap(client), **kw))
+        finally:
+            client.close()
+            cluster.close()
+    (dask1, td1), (dask, td) = runs[1], runs[2]
+    same = {"workers_2": _strip(pooled) == reference, "dask_1": _strip(dask1) == reference,
+            "dask_2": _strip(dask) == reference}
+    out = {"problem": result["problem"], "samples": args.samples, "failed": serial["failed"],
+           "failures": serial["failures"], "coverage": serial["coverage"],
+           "identical_to_serial": same, "serial": t1, "workers_2": t2, "dask_1": td1, "dask_2": td,
+           "speedup_workers_2": t1["wall_s"] / t2["wall_s"],
+           "speedup_dask_2": t1["wall_s"] / td["wall_s"],
+           # one Dask worker against this process: what the Dask path adds per sample
+           "dask_overhead_per_sample_s": (td1["wall_s"] - t1["wall_s"]) / args.samples}
+    print(f"identical JSON (minus time_s): {same}; speed-up 2 processes "
+          f"{out['speedup_workers_2']:.2f}x, Dask {out['speedup_dask_2']:.2f}x; Dask path "
+          f"overhead (1 Dask worker − this process) "
+          f"{1e6 * out['dask_overhead_per_sample_s']:.1f} µs/sample", flush=True)
+    if args.kill:
+        out["killed_worker"] = _kill_run(args.result, args.samples, reference,
+                                         args.chunk_size or 2000)
+    if args.out:
+        write_text_atomic(args.out, dumps_json(out))
+
+
+def _problem(result: dict):
+    from sqp_robust.problem import problem_from_dict
+
+    return problem_from_dict(result["problem_definition"])
+
+
+if __name__ == "__main__":
+    main()
