@@ -21,20 +21,8 @@ distributed = pytest.importorskip("distributed")
 from sqp_robust.montecarlo import monte_carlo  # noqa: E402
 from sqp_robust.parallel import DaskMap  # noqa: E402
 from sqp_robust.problem import load_problem  # noqa: E402
-from sqp_robust.sqp import solve  # noqa: E402
 from sqp_robust.sweep import run_sweep, sweep_tasks  # noqa: E402
-
-CLI = [sys.executable, "-m", "sqp_robust"]
-
-
-def _strip(report: dict) -> dict:
-    return {k: v for k, v in report.items() if k != "time_s"}
-
-
-@pytest.fixture(scope="module")
-def slip():
-    problem = load_problem("slip_hopper")
-    return problem, solve(problem, "nominal").to_json()
+from test_parallel import CLI, _strip, slip  # noqa: E402,F401 (slip: a fixture)
 
 
 @pytest.fixture(scope="module")
