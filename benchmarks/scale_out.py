@@ -26,8 +26,9 @@ from sqp_robust.parallel import DaskMap
 CLI = [sys.executable, "-m", "sqp_robust"]
 
 
-def _strip(report: dict) -> dict:
-    return json.loads(json.dumps({k: v for k, v in report.items() if k != "time_s"}))
+def _strip(report) -> dict:
+    data = report.to_json() if hasattr(report, "to_json") else report
+    return json.loads(dumps_json({k: v for k, v in data.items() if k != "time_s"}))
 
 
 def _timed(label: str, run) -> tuple[dict, dict]:

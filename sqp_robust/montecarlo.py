@@ -1,602 +1,313 @@
-"""Monte Carlo replay of a plan on the true hybrid system under perturbed parameters.
+"""Monte Carlo: a plan replayed on the true hybrid system under sampled parameters.
 
-Implements the shared conventions of PROBLEMS.md — uncertainty set and sampling, open-loop
-replay, failure, failure classification — and the Monte Carlo JSON of METHOD.md.
+Chunk contract (for parallel and distributed runs, issue 16)
+-------------------------------------------------------------
+The samples are processed in chunks and aggregated as a stream, so memory is O(chunk):
 
-Open-loop replay (PROBLEMS.md "Open-loop replay"), vectorised over the samples:
+* ``run_chunk(task: ChunkTask) -> ChunkSummary`` is a pure, picklable, module-level function.
+  A :class:`ChunkTask` carries plain data only: the model reference (:class:`ModelRef`: a
+  built-in name, or a model-file path with the SHA1 of its generated code, checked on load),
+  the plan (:class:`~sqp_robust.hybrid_sim.ReplayPlan`, arrays), the chunk's parameter
+  samples ``p`` (and initial states ``x0``), their global sample ``offset``, the integrator
+  options, how many leading samples keep traces, and the planned tube for coverage.
+* ``ChunkSummary.merge(other)`` is associative; merging the summaries of consecutive chunks in
+  chunk order gives the same result (counts, the list of every failure, traces, coverage
+  counts) for any chunking, as each sample's replay depends on that sample alone.
+* :func:`monte_carlo` draws the samples (:mod:`sqp_robust.sampling`, unchanged draws), builds
+  the tasks (:func:`chunk_tasks`), applies ``map(run_chunk, tasks)`` — the builtin ``map`` by
+  default, or any map-like callable (``executor.map``, a Dask wrapper) — and merges in order.
 
-* the integration grid is the plan's RK4 sub-step grid, the union over modes of mode i's
-  planned interval [T_i, T_{i+1}] split into N_i·substeps equal steps;
-* a sample that is actually in mode m at time t gets the input of interval
-  k = clip(⌊(t − T_m)/δt_m⌋, 0, N_m − 1) of mode m (its last input held past the planned end,
-  its first input used before the planned start), looked up at the step midpoint;
-* from mode m_i only the planned transition to m_{i+1} is watched; it fires when the guard
-  g(x, u, p, t) crosses zero from above (event detection by a bracketing root finder on the
-  partial RK4 step), or at once when the guard is already ≤ 0 at the start of a step or right
-  after a switch (an input jump or a reset can put it there).  The reset map is applied and the
-  rest of the step is integrated in the new mode, so several switches may happen in one step;
-* a sample fails (PROBLEMS.md "Failure", "Failure classification") at the first instant a
-  checked constraint of its *current* mode is < 0, evaluated with that instant's input: at
-  every step start (this covers input jumps and the instant after a reset) and at every step
-  end, with the crossing inside a step located by the same root finder; crossings within
-  ``TIE_TOLERANCE`` seconds are ties and go to the constraint listed first.  At the end of the
-  horizon a sample that is not in the last planned mode fails with the problem's
-  missed-contact label; a non-finite state is the failure ``numerical``.  Each sample counts
-  once, under its first failure; failed samples are integrated on (for plots).
+Implements PROBLEMS.md's failure rules through :mod:`sqp_robust.hybrid_sim` (the accurate
+replay by default; ``integrator="plan"`` replays on the plan's own grid, for diagnosis) and
+METHOD.md's Monte Carlo JSON (:class:`MonteCarloResult`).  Statistics: the failure probability
+with its 95 % Clopper–Pearson interval, overall and per failure label; ``certify=P`` chooses
+n = ⌈ln 0.05 / ln(1 − P)⌉ samples, the fewest with which zero failures show p_fail ≤ P at 95 %
+confidence (one-sided Clopper–Pearson bound), and reports whether it was shown.  A self-check
+replays a bounded subset (every failure up to a cap, plus as many successes) at a 10× tighter
+tolerance and reports whether the counts agree.
 
-Limitation: a constraint (or guard) that dips below zero and recovers within one RK4 sub-step
-is not seen, as it is not by the plan, whose constraints are imposed at the same points.
+Coverage is the fraction of replayed constraint values within the planned tube value ± radius
+at the plan's sub-step points away from switches (METHOD.md), counted per sample up to its
+failure (a failed trajectory is not the system the tube describes).
 """
 
 from __future__ import annotations
 
+import functools
+import math
+import sys
+import time
 from dataclasses import dataclass, field
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional
 
 import numpy as np
+from scipy.stats import beta
 
-from sqp_robust.compiled import CompiledMode, CompiledModel, CompiledTransition
+from sqp_robust.compiled import CompiledModel, load_model
+from sqp_robust.hybrid_sim import (NUMERICAL_FAILURE, IntegratorOptions, ModeRecord,  # noqa: F401
+                                   Replay, ReplayPlan, replay)
 from sqp_robust.problem import Problem, load_problem
-from sqp_robust.simulate import RK4_NODES, RK4_WEIGHTS, PlanLayout
+from sqp_robust.sampling import (SAMPLINGS, X0_SEED_OFFSET, sample_initial_states,  # noqa: F401
+                                 sample_parameters)
 
-SAMPLINGS = ("ellipsoid", "box", "grid")
-NUMERICAL_FAILURE = "numerical"
-ROOT_TOLERANCE = 1e-13      # s: bracket width at which an event time is accepted
-ROOT_ITERATIONS = 100
-TIE_TOLERANCE = 1e-10       # s: constraint crossings closer than this are one instant
-X0_SEED_OFFSET = 1_000_003  # seed of the initial-state draws = seed + this
-
-
-# ---------------------------------------------------------------------------------------
-# sampling
-
-def sample_parameters(p_nominal, delta_max, samples: int, sampling: str = "ellipsoid",
-                      seed: Optional[int] = 0) -> np.ndarray:
-    """Draw ``samples`` parameter vectors (samples, n_p) (PROBLEMS.md "Sampling").
-
-    ``ellipsoid``: uniform in E = {Σ((p − p_n)/Δ)² ≤ 1} (Gaussian direction, radius U^(1/n));
-    ``box``: uniform in |p_i − p_n,i| ≤ Δ_i; ``grid``: n points per parameter,
-    np.linspace(−1, 1, n) scaled by Δ, so ``samples`` must be n^n_p.  Parameters with Δ_i = 0
-    are certain: they stay at p_n,i, and E, the box and the grid live in the remaining n
-    dimensions (n = number of Δ_i > 0).  Seeded with ``numpy.random.default_rng(seed)``.
-    """
-    p_n = np.asarray(p_nominal, dtype=float).reshape(-1)
-    delta = np.asarray(delta_max, dtype=float).reshape(-1)
-    if p_n.shape != delta.shape:
-        raise ValueError(f"p_nominal has {p_n.size} entries but delta_max has {delta.size}")
-    if np.any(delta < 0) or not np.all(np.isfinite(delta)):
-        raise ValueError("delta_max must be finite and non-negative")
-    if isinstance(samples, bool) or int(samples) != samples or samples < 1:
-        raise ValueError(f"samples must be a positive integer, got {samples!r}")
-    if sampling not in SAMPLINGS:
-        raise ValueError(f"unknown sampling {sampling!r}; expected one of {', '.join(SAMPLINGS)}")
-    samples = int(samples)
-    uncertain = np.nonzero(delta > 0)[0]
-    n = uncertain.size
-    rng = np.random.default_rng(seed)
-    if not n:
-        unit = np.zeros((samples, 0))
-    elif sampling == "grid":
-        per_axis = int(round(samples ** (1.0 / n)))
-        if per_axis ** n != samples:
-            raise ValueError(f"grid sampling needs samples = n^{n} (n points per uncertain "
-                             f"parameter, {n} uncertain), got {samples}; e.g. "
-                             f"{max(per_axis, 2) ** n}")
-        axes = np.meshgrid(*[np.linspace(-1.0, 1.0, per_axis)] * n, indexing="ij")
-        unit = np.stack([a.reshape(-1) for a in axes], axis=-1).reshape(samples, n)
-    elif sampling == "box":
-        unit = rng.uniform(-1.0, 1.0, size=(samples, n))
-    else:
-        direction = rng.standard_normal((samples, n))
-        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-        unit = direction * rng.uniform(size=(samples, 1)) ** (1.0 / n)
-    p = np.tile(p_n, (samples, 1))
-    p[:, uncertain] += unit * delta[uncertain]
-    return p
+CHUNK_SIZE = 4096
+MIN_CHUNK = 64                   # samples per chunk at least, with several workers …
+CHUNKS_PER_WORKER = 4            # … that each get this many chunks for load balance
+CONFIDENCE = 0.95
+SELF_CHECK_FAILURES = 200        # at most this many failures re-run by the self-check …
+SELF_CHECK_SUCCESSES = 100       # … plus this many successes
 
 
 # ---------------------------------------------------------------------------------------
-# the plan being replayed
+# statistics
 
-def _problem_checks(problem: Problem) -> tuple[tuple[str, str, str], ...]:
-    """(mode, constraint, failure label) of the problem's constraints that have a label."""
-    return tuple((c.mode, c.name, c.failure) for c in problem.constraints if c.failure)
-
-
-@dataclass(frozen=True, eq=False)
-class ReplayPlan:
-    """What an open-loop replay needs of a plan: mode sequence, grid, inputs, checks.
-
-    ``inputs[i]`` is (N_i, n_u); ``checks`` lists (mode, constraint name, failure label) in
-    priority order (ties at one instant go to the one listed first).
-    """
-
-    modes: tuple[str, ...]
-    intervals: tuple[int, ...]
-    dts: tuple[float, ...]
-    inputs: tuple[np.ndarray, ...]
-    x0: np.ndarray
-    substeps: int = 4
-    t0: float = 0.0
-    checks: tuple[tuple[str, str, str], ...] = ()
-    missed_contact_failure: str = "missed_touchdown"
-    gains: Optional[tuple[np.ndarray, ...]] = None       # per mode (N, S, n_u, n_x)
-    reference: Optional[tuple[np.ndarray, ...]] = None   # per mode (N, S+1, n_x): planned x
-
-    def __post_init__(self):
-        inputs = tuple(np.atleast_2d(np.asarray(u, dtype=float)) for u in self.inputs)
-        setter = object.__setattr__
-        setter(self, "modes", tuple(self.modes))
-        setter(self, "intervals", tuple(int(n) for n in self.intervals))
-        setter(self, "dts", tuple(float(d) for d in self.dts))
-        setter(self, "inputs", inputs)
-        setter(self, "x0", np.asarray(self.x0, dtype=float).reshape(-1))
-        setter(self, "checks", tuple(tuple(c) for c in self.checks))
-        M = len(self.modes)
-        if not M or len(self.intervals) != M or len(self.dts) != M or len(inputs) != M:
-            raise ValueError(f"plan needs one entry per mode in intervals, dts and inputs; got "
-                             f"{M} modes, {len(self.intervals)} intervals, {len(self.dts)} dts, "
-                             f"{len(inputs)} input arrays")
-        for name, n, dt, u in zip(self.modes, self.intervals, self.dts, inputs):
-            if n < 1 or u.shape[0] != n:
-                raise ValueError(f"mode {name}: {u.shape[0]} input rows for {n} intervals")
-            if not dt > 0:
-                raise ValueError(f"mode {name}: dt must be positive, got {dt}")
-        if self.substeps < 1:
-            raise ValueError(f"substeps must be at least 1, got {self.substeps}")
-        if (self.gains is None) != (self.reference is None):
-            raise ValueError("a closed-loop plan needs both gains and the reference trajectory")
-        if self.gains is not None:
-            setter(self, "gains", tuple(np.asarray(K, dtype=float) for K in self.gains))
-            setter(self, "reference", tuple(np.asarray(r, dtype=float) for r in self.reference))
-            for name, n, K, r in zip(self.modes, self.intervals, self.gains, self.reference):
-                if K.shape[:2] != (n, self.substeps) or r.shape[:2] != (n, self.substeps + 1):
-                    raise ValueError(f"mode {name}: gains {K.shape} / reference {r.shape} do "
-                                     f"not match {n} intervals of {self.substeps} sub-steps")
-
-    @classmethod
-    def from_result(cls, result: dict, problem: Problem) -> "ReplayPlan":
-        """The plan of a solve Result JSON (METHOD.md: ``modes`` = [{name, dt, t, x, u}])."""
-        modes = result["modes"]
-        names = tuple(m["name"] for m in modes)
-        if names != problem.mode_names:
-            raise ValueError(f"result modes {', '.join(names)} do not match problem "
-                             f"{problem.name} ({', '.join(problem.mode_names)})")
-        inputs = tuple(np.asarray(m["u"], dtype=float).reshape(len(m["u"]), -1) for m in modes)
-        gains = reference = None
-        feedback = result.get("feedback")
-        if feedback:
-            S = problem.substeps
-            gains = tuple(np.asarray(K, dtype=float) for K in feedback["gains"])
-            reference = tuple(np.asarray(m["x_points"], dtype=float).reshape(len(m["u"]), S + 1, -1)
-                              for m in modes)
-        return cls(names, tuple(len(u) for u in inputs), tuple(float(m["dt"]) for m in modes),
-                   inputs, problem.x0, problem.substeps, float(modes[0]["t"][0]),
-                   _problem_checks(problem), problem.missed_contact_failure, gains, reference)
-
-    @classmethod
-    def from_decision(cls, problem: Problem, layout: PlanLayout, z, t0: float = 0.0
-                      ) -> "ReplayPlan":
-        """The plan of a decision vector z = (inputs, δt per mode) laid out by ``layout``."""
-        inputs, dts = layout.unpack(np.asarray(z, dtype=float))
-        return cls(layout.modes, layout.intervals, tuple(dts), tuple(inputs), problem.x0,
-                   layout.substeps, t0, _problem_checks(problem), problem.missed_contact_failure)
-
-    @property
-    def n_modes(self) -> int:
-        return len(self.modes)
-
-    @property
-    def mode_starts(self) -> np.ndarray:
-        """T_0 … T_M: planned start of every mode and the end of the horizon."""
-        durations = np.asarray(self.intervals) * np.asarray(self.dts)
-        return self.t0 + np.concatenate([[0.0], np.cumsum(durations)])
-
-    @property
-    def grid(self) -> np.ndarray:
-        """The integration grid: every planned RK4 sub-step time, both horizon ends included."""
-        T = self.mode_starts
-        parts = [T[i] + (self.dts[i] / self.substeps) * np.arange(n * self.substeps)
-                 for i, n in enumerate(self.intervals)]
-        return np.concatenate(parts + [T[-1:]])
-
-    def point_index(self, mode: int) -> np.ndarray:
-        """Grid indices (N_i, substeps + 1) of mode i's sub-step points, interval-major."""
-        S = self.substeps
-        offset = S * sum(self.intervals[:mode])
-        return offset + S * np.arange(self.intervals[mode])[:, None] + np.arange(S + 1)
-
-    @property
-    def closed_loop(self) -> bool:
-        return self.gains is not None
-
-    def applied_inputs(self, i: int, t, x) -> np.ndarray:
-        """Input of planned mode i applied at time(s) t (n,) to states x (n, n_x).
-
-        Open loop: the feed-forward input of the interval holding t (clipped to the mode's
-        span).  Closed loop: u_ff + K_{k,s}(x_ref,{k,s} − x) with (k, s) the sub-step holding
-        t; before the mode's planned start the first sub-step's law, past its planned end the
-        last one's gain with the planned end state as reference (so that at nominal
-        parameters the input is the plan's up to the switch).
-        """
-        t = np.broadcast_to(np.asarray(t, dtype=float), (len(x),))
-        T, S, N = self.mode_starts[i], self.substeps, self.intervals[i]
-        raw = np.floor((t - T) / (self.dts[i] / S) + 1e-9)
-        step = np.clip(raw, 0, N * S - 1).astype(int)
-        k, sub = step // S, step % S
-        u = self.inputs[i][k]
-        if self.gains is not None:
-            ref_sub = np.where(raw >= N * S, S, sub)
-            u = u + np.einsum("nua,na->nu", self.gains[i][k, sub],
-                              self.reference[i][k, ref_sub] - x)
-        return u
-
-    def inputs_at(self, t: float) -> np.ndarray:
-        """(M, n_u): the input each mode applies at time t (held before/after its interval)."""
-        T = self.mode_starts
-        rows = [u[int(np.clip(np.floor((t - T[i]) / self.dts[i]), 0, len(u) - 1))]
-                for i, u in enumerate(self.inputs)]
-        return np.stack(rows)
-
-
-# ---------------------------------------------------------------------------------------
-# batched evaluation of one planned mode
-
-@dataclass(frozen=True, eq=False)
-class _ModeOps:
-    """Batched flow, guard, reset and checked constraints of one mode of the plan."""
-
-    model: CompiledModel
-    mode: CompiledMode
-    transition: Optional[CompiledTransition]   # to the next planned mode (None: last mode)
-    check_index: np.ndarray                    # columns of mode.constraints(…) that are checked
-    check_labels: np.ndarray                   # their failure labels (object array)
-
-    def _field(self, x, u, p, t):
-        return self.mode.dynamics(self.model.stack(x, u, p, t))[0].value
-
-    def flow(self, x, u, p, t, h):
-        """One RK4 step of per-sample length h (n,) from (x, t), as in simulate.rk4_step."""
-        hh = h[..., None]
-        x_new, k = x.copy(), None
-        for c, b in zip(RK4_NODES, RK4_WEIGHTS):
-            k = self._field(x if k is None else x + c * hh * k, u, p, t + c * h)
-            x_new += (b / 6.0) * hh * k
-        return x_new
-
-    def guard(self, x, u, p, t):
-        return self.transition.guard(self.model.stack(x, u, p, t)).value
-
-    def reset(self, x, u, p, t):
-        return self.transition.reset(self.model.stack(x, u, p, t)).value
-
-    def checks(self, x, u, p, t):
-        """Checked constraint values (…, n_checks)."""
-        return self.mode.constraints(self.model.stack(x, u, p, t)).value[..., self.check_index]
-
-
-def _mode_ops(model: CompiledModel, plan: ReplayPlan) -> tuple[_ModeOps, ...]:
-    unknown = [f"{m}.{c}" for m, c, _ in plan.checks
-               if m not in plan.modes or c not in model.mode(m).constraint_names]
-    if unknown:
-        raise ValueError(f"checked constraints {', '.join(unknown)} are not constraints of a "
-                         f"planned mode of model {model.name}")
-    ops = []
-    for i, name in enumerate(plan.modes):
-        mode = model.mode(name)
-        checks = [(mode.constraint_names.index(c), label) for m, c, label in plan.checks
-                  if m == name]
-        tr = model.transition(name, plan.modes[i + 1]) if i + 1 < plan.n_modes else None
-        ops.append(_ModeOps(model, mode, tr, np.array([c for c, _ in checks], dtype=int),
-                            np.array([label for _, label in checks], dtype=object)))
-    return tuple(ops)
-
-
-def _bracket_root(phi: Callable, lo, hi, f_lo, f_hi, crossed: Callable, tol) -> tuple:
-    """Vectorised Illinois (regula falsi) on brackets [lo, hi] of step fractions.
-
-    Invariant: ``crossed(f_hi)`` and not ``crossed(f_lo)``; ``phi(sel, theta)`` evaluates the
-    event function of the brackets ``sel`` at ``theta``.  Iterates until hi − lo ≤ tol (per
-    bracket).  Each secant point is kept at least tol/2 inside the bracket, so that once it
-    lands on the root the next one closes the bracket from the other side; a non-finite one
-    is replaced by the midpoint.  Returns (lo, hi).
-    """
-    lo, hi, f_lo, f_hi = (np.array(a, dtype=float) for a in (lo, hi, f_lo, f_hi))
-    last = np.zeros(lo.shape, dtype=np.int8)          # +1: hi moved last, −1: lo moved last
-    active = np.nonzero(hi - lo > tol)[0]
-    for _ in range(ROOT_ITERATIONS):
-        if not active.size:
-            break
-        a = active
-        width = hi[a] - lo[a]
-        theta = lo[a] + width * f_lo[a] / (f_lo[a] - f_hi[a])
-        theta = np.where(np.isfinite(theta), theta, lo[a] + 0.5 * width)
-        theta = np.clip(theta, lo[a] + 0.5 * tol[a], hi[a] - 0.5 * tol[a])
-        f = phi(a, theta)
-        c = crossed(f)
-        up, down = a[c], a[~c]
-        f_lo[up[last[up] == 1]] *= 0.5
-        hi[up], f_hi[up], last[up] = theta[c], f[c], 1
-        f_hi[down[last[down] == -1]] *= 0.5
-        lo[down], f_lo[down], last[down] = theta[~c], f[~c], -1
-        active = a[hi[a] - lo[a] > tol[a]]
+def clopper_pearson(failed: int, samples: int, level: float = CONFIDENCE) -> tuple[float, float]:
+    """Two-sided Clopper–Pearson interval for a binomial proportion (failed of samples)."""
+    alpha = 1.0 - level
+    lo = 0.0 if failed == 0 else float(beta.ppf(alpha / 2, failed, samples - failed + 1))
+    hi = 1.0 if failed == samples else float(beta.ppf(1 - alpha / 2, failed + 1, samples - failed))
     return lo, hi
 
 
+def upper_bound(failed: int, samples: int, level: float = CONFIDENCE) -> float:
+    """One-sided Clopper–Pearson upper confidence bound on p_fail."""
+    return 1.0 if failed == samples else float(beta.ppf(level, failed + 1, samples - failed))
+
+
+def certification_samples(target: float, level: float = CONFIDENCE) -> int:
+    """Fewest samples with which zero failures show p_fail ≤ target at ``level`` confidence."""
+    if not 0.0 < target < 1.0:
+        raise ValueError(f"certify target must lie in (0, 1), got {target!r}")
+    return int(math.ceil(math.log(1.0 - level) / math.log1p(-target)))
+
+
+def probability_json(failed: int, samples: int) -> dict:
+    lo, hi = clopper_pearson(failed, samples)
+    return {"estimate": failed / samples, "ci95": [lo, hi], "method": "clopper-pearson"}
+
+
 # ---------------------------------------------------------------------------------------
-# the replay
+# the model a chunk replays on
 
-@dataclass
-class _ReplayState:
-    """Mutable per-sample state of a replay in progress (internal)."""
-
-    x: np.ndarray               # (B, n_x)
-    mode: np.ndarray            # (B,) index into the planned sequence
-    p: np.ndarray               # (B, n_p)
-    failure: np.ndarray         # (B,) object: label or None
-    failure_time: np.ndarray    # (B,)
-    switch_times: np.ndarray    # (B, M − 1)
-    U: np.ndarray = None        # (M, B, n_u) input each planned mode applies to each sample
-    plan: "ReplayPlan" = None
-
-    def fail(self, samples, labels, times) -> None:
-        """Record a failure for those of ``samples`` that have not failed yet."""
-        samples = np.asarray(samples, dtype=int)
-        new = self.failure[samples] == None  # noqa: E711 (element-wise on an object array)
-        labels = np.broadcast_to(np.asarray(labels, dtype=object), samples.shape)
-        times = np.broadcast_to(times, samples.shape)
-        self.failure[samples[new]] = labels[new]
-        self.failure_time[samples[new]] = times[new]
-
-    @property
-    def alive(self) -> np.ndarray:
-        return self.failure == None  # noqa: E711
-
-
-def _switch(ops: Sequence[_ModeOps], st: _ReplayState, samples, i: int, x_minus, t):
-    """Switch ``samples`` from planned mode i to i+1 at time(s) t: x⁺ = T(x⁻, u⁻, p, t).
-
-    Closed loop, the new mode's input is sampled at once from x⁺.
-    """
-    if not samples.size:
-        return
-    st.x[samples] = ops[i].reset(x_minus, st.U[i, samples], st.p[samples], t)
-    st.mode[samples] = i + 1
-    st.switch_times[samples, i] = t
-    if st.plan.closed_loop:
-        # sample the law as the plan does: at the sub-step start t_s, with the state carried
-        # back to t_s along the new mode's field (a late switch gets the input eq. 13 assumes)
-        plan = st.plan
-        T, h = plan.mode_starts[i + 1], plan.dts[i + 1] / plan.substeps
-        t = np.broadcast_to(np.asarray(t, dtype=float), samples.shape)
-        last = T + h * (plan.intervals[i + 1] * plan.substeps - 1)
-        t_s = np.clip(T + h * np.floor((t - T) / h + 1e-9), T, last)
-        k = np.clip(((t_s - T) / plan.dts[i + 1] + 1e-9).astype(int), 0,
-                    plan.intervals[i + 1] - 1)
-        x = st.x[samples]
-        f = ops[i + 1]._field(x, plan.inputs[i + 1][k], st.p[samples], t)
-        st.U[i + 1, samples] = plan.applied_inputs(i + 1, t_s, x - f * (t - t_s)[:, None])
-
-
-def _check_instant(ops, st: _ReplayState, idx, t) -> None:
-    """Fail live samples whose current mode has a checked constraint < 0 at time t (n,)."""
-    for i, op in enumerate(ops):
-        pos = np.nonzero((st.mode[idx] == i) & st.alive[idx])[0]
-        if not pos.size or not op.check_index.size:
-            continue
-        s = idx[pos]
-        bad = op.checks(st.x[s], st.U[i, s], st.p[s], t[pos]) < 0
-        hit = np.nonzero(bad.any(axis=1))[0]
-        st.fail(s[hit], op.check_labels[np.argmax(bad[hit], axis=1)], t[pos][hit])
-
-
-def _check_segment(op: _ModeOps, st: _ReplayState, u, s, x0, t0, H, theta_end, x_end):
-    """Locate the first checked-constraint crossing in [t0, t0 + θ_end·H] of live samples s.
-
-    Constraints were ≥ 0 at t0 (checked there); each constraint < 0 at the segment end is
-    bracketed and its crossing located on the partial RK4 step; the earliest wins, with
-    crossings within TIE_TOLERANCE going to the constraint listed first.
-    """
-    live = st.alive[s]
-    if not op.check_index.size or not live.any():
-        return
-    c_end = op.checks(x_end, u, st.p[s], t0 + theta_end * H)
-    rows, cols = np.nonzero((c_end < 0) & live[:, None])
-    if not rows.size:
-        return
-    c_start = op.checks(x0[rows], u[rows], st.p[s[rows]], t0[rows])[np.arange(rows.size), cols]
-
-    def phi(sel, theta):
-        r = rows[sel]
-        h = theta * H[r]
-        x = op.flow(x0[r], u[r], st.p[s[r]], t0[r], h)
-        return op.checks(x, u[r], st.p[s[r]], t0[r] + h)[np.arange(sel.size), cols[sel]]
-
-    _, hi = _bracket_root(phi, np.zeros(rows.size), theta_end[rows], c_start,
-                          c_end[rows, cols], lambda f: f < 0, ROOT_TOLERANCE / H[rows])
-    times = np.full(c_end.shape, np.inf)
-    times[rows, cols] = t0[rows] + hi * H[rows]
-    hit = np.unique(rows)
-    first = np.argmax(times[hit] <= times[hit].min(axis=1, keepdims=True) + TIE_TOLERANCE, axis=1)
-    st.fail(s[hit], op.check_labels[first], times[hit, first])
-
-
-def _advance(ops, st: _ReplayState, idx, t0, H) -> None:
-    """Advance samples idx from times t0 (n,) by H (n,) in their actual modes.
-
-    At t0: switch samples whose watched guard is already ≤ 0 (in sequence, so simultaneous
-    contacts chain), then check constraints.  Over the step: RK4 per mode group; a guard
-    crossing from above is located, the constraints are checked up to just before it, the
-    reset applied, and the rest of the step advanced recursively in the new mode.
-    """
-    for i, op in enumerate(ops[:-1]):
-        pos = np.nonzero(st.mode[idx] == i)[0]
-        if pos.size:
-            s = idx[pos]
-            now = np.nonzero(op.guard(st.x[s], st.U[i, s], st.p[s], t0[pos]) <= 0)[0]
-            _switch(ops, st, s[now], i, st.x[s[now]], t0[pos][now])
-    _check_instant(ops, st, idx, t0)
-    rest = []
-    groups = [(i, np.nonzero(st.mode[idx] == i)[0]) for i in range(len(ops))]
-    for i, pos in groups:
-        if not pos.size:
-            continue
-        op, s, ts, Hs = ops[i], idx[pos], t0[pos], H[pos]
-        x_start, p, u = st.x[s], st.p[s], st.U[i, s]
-        x_end = op.flow(x_start, u, p, ts, Hs)
-        theta_end, x_check = np.ones(pos.size), x_end.copy()
-        cross = np.zeros(0, dtype=int)
-        if op.transition is not None:
-            g_end = op.guard(x_end, u, p, ts + Hs)
-            cross = np.nonzero(g_end <= 0)[0]
-        if cross.size:
-            g_start = op.guard(x_start[cross], u[cross], p[cross], ts[cross])
-
-            def phi(sel, theta):
-                r = cross[sel]
-                h = theta * Hs[r]
-                return op.guard(op.flow(x_start[r], u[r], p[r], ts[r], h), u[r], p[r], ts[r] + h)
-
-            lo, hi = _bracket_root(phi, np.zeros(cross.size), np.ones(cross.size), g_start,
-                                   g_end[cross], lambda f: f <= 0, ROOT_TOLERANCE / Hs[cross])
-            theta_end[cross] = lo
-            x_check[cross] = op.flow(x_start[cross], u[cross], p[cross], ts[cross], lo * Hs[cross])
-        _check_segment(op, st, u, s, x_start, ts, Hs, theta_end, x_check)
-        st.x[s] = x_end
-        if cross.size:
-            h_switch = hi * Hs[cross]
-            x_minus = op.flow(x_start[cross], u[cross], p[cross], ts[cross], h_switch)
-            _switch(ops, st, s[cross], i, x_minus, ts[cross] + h_switch)
-            rest.append((s[cross], ts[cross] + h_switch, Hs[cross] - h_switch))
-    if rest:
-        samples, times, lengths = (np.concatenate(a) for a in zip(*rest))
-        _advance(ops, st, samples, times, lengths)
-
-
-@dataclass(frozen=True, eq=False)
-class ModeRecord:
-    """A planned mode's sub-step points (interval k, sub-step s = 0…S) in the replay.
-
-    ``x`` (B, N, S+1, n_x) is the replayed state at the planned point times ``t`` (N, S+1);
-    ``constraints`` (B, N, S+1, n_c) the checked constraints of this mode there, each with its
-    interval's input; both are meaningful only where ``in_mode`` (B, N, S+1) is true, i.e.
-    where the sample is actually in this mode at that time.
-    """
+@dataclass(frozen=True)
+class ModelRef:
+    """How a worker finds the model: a built-in ``name``; or a user model's generated NumPy
+    ``source`` (what travels to other processes and machines: no SymPy, and the model file is
+    not executed there) with its SHA1 ``code_sha1``, checked on load; or, without source, a
+    ``model_file`` whose generated code must have that SHA1.  ``compiled`` (not pickled)
+    short-cuts the load in the process that built the reference."""
 
     name: str
-    dt: float
-    t: np.ndarray
-    x: np.ndarray
-    constraint_names: tuple[str, ...]
-    constraints: np.ndarray
-    in_mode: np.ndarray
+    model_file: Optional[str] = None
+    code_sha1: Optional[str] = None
+    compiled: Optional[CompiledModel] = field(default=None, compare=False, repr=False)
+    source: Optional[str] = field(default=None, compare=False, repr=False)
 
-
-@dataclass(frozen=True, eq=False)
-class Replay:
-    """Outcome of :func:`replay` for B samples.
-
-    ``failure`` (B,) object: the label of each sample's first failure, or None;
-    ``failure_time`` (B,) NaN if none; ``switch_times`` (B, M − 1) time of the switch out of
-    planned mode i, NaN if it never happened; ``final_mode`` (B,) index into the planned
-    sequence; ``final_x`` (B, n_x) at the end of the horizon; ``modes``: one
-    :class:`ModeRecord` per planned mode (empty without ``record``).
-    """
-
-    plan: ReplayPlan
-    p: np.ndarray
-    failure: np.ndarray
-    failure_time: np.ndarray
-    switch_times: np.ndarray
-    final_mode: np.ndarray
-    final_x: np.ndarray
-    modes: tuple[ModeRecord, ...] = field(default=())
+    @classmethod
+    def of(cls, model: CompiledModel, model_file: Optional[str] = None) -> "ModelRef":
+        builtin = model.module.__name__ == f"sqp_robust.models.generated.{model.name}"
+        source = None if builtin else getattr(model.module, "GENERATED_SOURCE", None)
+        return cls(model.name, model_file, getattr(model.module, "SOURCE_SHA1", None), model,
+                   source)
 
     @property
-    def failed(self) -> np.ndarray:
-        return self.failure != None  # noqa: E711
+    def builtin(self) -> bool:
+        return self.model_file is None and self.source is None
 
-    @property
-    def samples(self) -> int:
-        return len(self.p)
+    def load(self) -> CompiledModel:
+        if self.compiled is not None:
+            return self.compiled
+        if self.source is not None:
+            return _load_source(self.name, self.source, self.code_sha1)
+        if self.builtin:
+            return load_model(self.name)
+        return _load_model_file(self.model_file, self.code_sha1)
 
+    def __getstate__(self):
+        if self.compiled is not None and self.builtin and \
+                self.compiled.module.__name__ != f"sqp_robust.models.generated.{self.name}":
+            raise TypeError(f"model {self.name} is neither built in nor from a model file; it "
+                            "cannot be sent to another process")
+        return {"name": self.name, "model_file": self.model_file, "code_sha1": self.code_sha1,
+                "compiled": None, "source": self.source}
 
-def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = True,
-           progress: Optional[Callable[[float], None]] = None, x0_samples=None) -> Replay:
-    """Replay of ``plan`` under each parameter vector of ``p_samples`` (B, n_p).
-
-    Follows PROBLEMS.md "Open-loop replay" and "Failure classification" (see the module
-    docstring), vectorised over the samples.  A closed-loop plan applies its tracking law
-    u = u_ff + K (x_ref − x) at every step start (and right after a switch) to each sample.
-    ``x0_samples`` (B, n_x) perturbs the initial state too.  ``progress`` is called with the
-    completed fraction of the time steps.
-    """
-    P = np.atleast_2d(np.asarray(p_samples, dtype=float))
-    if P.ndim != 2 or P.shape[1] != model.n_p:
-        raise ValueError(f"p_samples must be (samples, {model.n_p}), got {P.shape}")
-    if plan.x0.shape != (model.n_x,):
-        raise ValueError(f"plan x0 has {plan.x0.size} entries; model {model.name} has "
-                         f"{model.n_x} states")
-    if any(u.shape[1] != model.n_u for u in plan.inputs):
-        raise ValueError(f"plan inputs must have {model.n_u} columns (model {model.name})")
-    ops = _mode_ops(model, plan)
-    B, M = len(P), plan.n_modes
-    X0 = np.tile(plan.x0, (B, 1)) if x0_samples is None else \
-        np.array(np.broadcast_to(np.asarray(x0_samples, dtype=float), (B, model.n_x)))
-    st = _ReplayState(X0, np.zeros(B, dtype=int), P,
-                      np.full(B, None, dtype=object), np.full(B, np.nan),
-                      np.full((B, M - 1), np.nan), np.zeros((M, B, model.n_u)), plan)
-    grid = plan.grid
-    steps = len(grid) - 1
-    hist_x = np.empty((steps + 1, B, model.n_x)) if record else None
-    hist_mode = np.empty((steps + 1, B), dtype=int) if record else None
-    everyone = np.arange(B)
-    with np.errstate(all="ignore"):
-        if record:
-            hist_x[0], hist_mode[0] = st.x, st.mode
-        for j in range(steps):
-            if plan.closed_loop:
-                # sample every mode's law on the grid; past a mode's planned end its last
-                # applied input is held (PROBLEMS.md "Open-loop replay", per sample)
-                ends = plan.mode_starts[1:]
-                for i in range(M):
-                    if i == M - 1 or grid[j] < ends[i] - 1e-12:
-                        st.U[i] = plan.applied_inputs(i, grid[j], st.x)
-            else:
-                st.U[:] = plan.inputs_at(0.5 * (grid[j] + grid[j + 1]))[:, None, :]
-            _advance(ops, st, everyone, np.full(B, grid[j]), np.full(B, grid[j + 1] - grid[j]))
-            st.fail(np.nonzero(~np.isfinite(st.x).all(axis=1))[0], NUMERICAL_FAILURE, grid[j + 1])
-            if record:
-                hist_x[j + 1], hist_mode[j + 1] = st.x, st.mode
-            if progress is not None:
-                progress((j + 1) / steps)
-        st.fail(np.nonzero(st.mode != M - 1)[0], plan.missed_contact_failure, grid[-1])
-        records = tuple(_record(ops[i], plan, i, grid, hist_x, hist_mode, P)
-                        for i in range(M)) if record else ()
-    return Replay(plan, P, st.failure, st.failure_time, st.switch_times, st.mode, st.x, records)
+    def __setstate__(self, state):
+        for key, value in state.items():
+            object.__setattr__(self, key, value)
 
 
-def _record(op: _ModeOps, plan: ReplayPlan, i: int, grid, hist_x, hist_mode, P) -> ModeRecord:
-    """States and checked constraints at planned mode i's sub-step points, for every sample."""
-    index = plan.point_index(i)                                   # (N, S+1)
-    x = np.moveaxis(hist_x[index], 2, 0)                          # (B, N, S+1, n_x)
-    u = np.broadcast_to(plan.inputs[i][:, None, :], index.shape + plan.inputs[i].shape[1:])[None]
-    if plan.closed_loop:
-        # the input held over sub-step s was sampled at point s; the interval's end point
-        # carries the input of its last sub-step (as in the plan's tubes)
-        held = np.minimum(np.arange(plan.substeps + 1), plan.substeps - 1)
-        x_held = x[:, :, held]
-        ref = plan.reference[i][:, held]
-        K = plan.gains[i][:, held]
-        u = u + np.einsum("kspa,bksa->bksp", K, ref[None] - x_held)
-    c = op.checks(x, u, P[:, None, None, :], grid[index][None])
-    names = tuple(op.mode.constraint_names[k] for k in op.check_index)
-    return ModeRecord(plan.modes[i], plan.dts[i], grid[index], x, names, c,
-                      np.moveaxis(hist_mode[index], 2, 0) == i)
+@functools.lru_cache(maxsize=8)
+def _load_model_file(path: str, code_sha1: Optional[str]) -> CompiledModel:
+    from sqp_robust.usermodel import load_model_file
+
+    model = load_model_file(path)
+    found = getattr(model.module, "SOURCE_SHA1", None)
+    if code_sha1 is not None and found != code_sha1:
+        raise ValueError(f"model file {path}: its generated code has SHA1 {found}, the plan "
+                         f"was made with {code_sha1}")
+    return model
+
+
+@functools.lru_cache(maxsize=8)
+def _load_source(name: str, source: str, code_sha1: Optional[str]) -> CompiledModel:
+    """A user model from its generated source (per-process memo: compiled once per worker)."""
+    import hashlib
+
+    from sqp_robust.usermodel import module_from_source
+
+    found = hashlib.sha1(source.encode("utf-8")).hexdigest()
+    if code_sha1 is not None and found != code_sha1:
+        raise ValueError(f"model {name}: the generated source received has SHA1 {found}, the "
+                         f"plan was made with {code_sha1}")
+    return CompiledModel(module_from_source(source, f"sqp_robust_remote_{name}_{found[:12]}",
+                                            f"<generated code of model {name}>"))
 
 
 # ---------------------------------------------------------------------------------------
-# summaries
+# one chunk
+
+@dataclass(frozen=True, eq=False)
+class ChunkTask:
+    """Everything :func:`run_chunk` needs, as plain (picklable) data."""
+
+    model: ModelRef
+    plan: ReplayPlan
+    p: np.ndarray                     # (n, n_p)
+    offset: int                       # global index of p[0]
+    options: IntegratorOptions
+    x0: Optional[np.ndarray] = None   # (n, n_x)
+    traces: int = 0                   # samples with global index < traces keep traces
+    planned: dict = field(default_factory=dict)   # plan_constraints(result), for coverage
+
+
+@dataclass(frozen=True, eq=False)
+class FailureTable:
+    """Every failed sample, columnar: global index, label, time, hybrid mode, constraint,
+    its value at the failure instant, p and the x₀ offset (x₀ − planned x₀)."""
+
+    index: np.ndarray
+    label: np.ndarray                 # object
+    time: np.ndarray
+    mode: np.ndarray                  # object: hybrid mode name
+    constraint: np.ndarray            # object: constraint name or None
+    value: np.ndarray
+    p: np.ndarray                     # (k, n_p)
+    x0_offset: Optional[np.ndarray]   # (k, n_x) or None
+
+    COLUMNS = ("index", "label", "time", "mode", "constraint", "value", "p", "x0_offset")
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    @classmethod
+    def concatenate(cls, a: "FailureTable", b: "FailureTable") -> "FailureTable":
+        cols = {}
+        for name in cls.COLUMNS:
+            u, v = getattr(a, name), getattr(b, name)
+            cols[name] = None if u is None or v is None else np.concatenate([u, v])
+        return cls(**cols)
+
+    def to_json(self) -> dict:
+        out = {name: _json_list(getattr(self, name)) for name in self.COLUMNS[:-1]}
+        if self.x0_offset is not None:
+            out["x0_offset"] = _json_list(self.x0_offset)
+        return out
+
+    @classmethod
+    def from_json(cls, d: dict, n_p: int) -> "FailureTable":
+        def floats(key):
+            return np.array([np.nan if v is None else v for v in d.get(key, [])], dtype=float)
+
+        x0 = d.get("x0_offset")
+        return cls(np.asarray(d.get("index", []), dtype=int),
+                   np.asarray(d.get("label", []), dtype=object), floats("time"),
+                   np.asarray(d.get("mode", []), dtype=object),
+                   np.asarray(d.get("constraint", []), dtype=object), floats("value"),
+                   np.asarray(d.get("p", []), dtype=float).reshape(-1, n_p),
+                   None if x0 is None else np.asarray(x0, dtype=float).reshape(len(x0), -1))
+
+    @classmethod
+    def empty(cls, n_p: int, n_x: Optional[int]) -> "FailureTable":
+        none = np.zeros(0, dtype=object)
+        return cls(np.zeros(0, dtype=int), none, np.zeros(0), none, none, np.zeros(0),
+                   np.zeros((0, n_p)), None if n_x is None else np.zeros((0, n_x)))
+
+
+@dataclass(frozen=True, eq=False)
+class ChunkSummary:
+    """What a chunk contributes: sample count, failures by label, every failure, traces,
+    coverage counts and compute time.  :meth:`merge` is associative."""
+
+    samples: int
+    counts: dict                      # label → count, every label present
+    failures: FailureTable
+    traces: tuple = ()                # JSON-ready trial dicts (the plot layout)
+    coverage_inside: int = 0
+    coverage_total: int = 0
+    time_s: float = 0.0
+
+    def merge(self, other: "ChunkSummary") -> "ChunkSummary":
+        counts = {k: self.counts.get(k, 0) + other.counts.get(k, 0)
+                  for k in dict.fromkeys([*self.counts, *other.counts])}
+        return ChunkSummary(self.samples + other.samples, counts,
+                            FailureTable.concatenate(self.failures, other.failures),
+                            self.traces + other.traces,
+                            self.coverage_inside + other.coverage_inside,
+                            self.coverage_total + other.coverage_total, self.time_s + other.time_s)
+
+    @property
+    def failed(self) -> int:
+        return len(self.failures)
+
+    @property
+    def coverage(self) -> Optional[float]:
+        return self.coverage_inside / self.coverage_total if self.coverage_total else None
+
+
+def failure_labels(plan: ReplayPlan) -> list[str]:
+    """Every failure label a replay of ``plan`` can report, in priority order."""
+    labels = list(dict.fromkeys(label for _, _, label in plan.checks))
+    return labels + [x for x in (plan.missed_contact_failure, NUMERICAL_FAILURE) if x not in labels]
+
+
+def run_chunk(task: ChunkTask) -> ChunkSummary:
+    """Replay one chunk of samples and summarise it (the picklable unit of work)."""
+    start = time.perf_counter()
+    model = task.model.load()
+    n = len(task.p)
+    traced = task.offset + np.arange(n) < task.traces
+    rep = replay(model, task.plan, task.p, record=True, x0_samples=task.x0,
+                 options=task.options, follow=traced)
+    bad = np.nonzero(rep.failed)[0]
+    mode_names = np.asarray(task.plan.modes, dtype=object)
+    failures = FailureTable(
+        task.offset + bad, rep.failure[bad], rep.failure_time[bad],
+        mode_names[rep.failure_mode[bad]], rep.failure_constraint[bad], rep.failure_value[bad],
+        rep.p[bad], None if task.x0 is None else task.x0[bad] - task.plan.x0)
+    counts = {label: int(np.sum(rep.failure == label)) for label in failure_labels(task.plan)}
+    inside, total = coverage_counts(rep, task.planned)
+    traces = tuple(_trace(rep, b, task.x0) for b in np.nonzero(traced)[0])
+    return ChunkSummary(n, counts, failures, traces, inside, total, time.perf_counter() - start)
+
+
+def _trace(rep: Replay, b: int, X0) -> dict:
+    """Sample b's replay in the plot layout (``trials`` of the Monte Carlo JSON)."""
+    modes = rep.plan.modes
+    return {
+        "p": rep.p[b].tolist(), "failure": rep.failure[b],
+        **({"x0": X0[b].tolist()} if X0 is not None else {}),
+        "failure_time": _json_float(rep.failure_time[b]),
+        "switch_times": [_json_float(v) for v in rep.switch_times[b]],
+        "final_mode": modes[int(rep.final_mode[b])],
+        "modes": [{"x": _json_list(rec.x[b].reshape(-1, rec.x.shape[-1])),
+                   "constraints": {name: _json_list(rec.constraints[b, ..., j].reshape(-1))
+                                   for j, name in enumerate(rec.constraint_names)},
+                   "in_mode": rec.in_mode[b].reshape(-1).tolist()} for rec in rep.modes],
+    }
+
+
+# ---------------------------------------------------------------------------------------
+# summaries of one replay
 
 def failure_counts(rep: Replay) -> dict[str, int]:
     """{label: count}: every checked label (zeros included), then missed-contact and
@@ -623,24 +334,23 @@ def plan_constraints(result: dict) -> dict[str, dict[str, tuple[np.ndarray, np.n
 
 def coverage_counts(rep: Replay, planned: dict, away_intervals: float = 2.0,
                     atol: float = 1e-9) -> tuple[int, int]:
-    """(inside, total): replayed constraint values within the planned tube value ± radius.
+    """(inside, total) replayed constraint values within the planned value ± radius.
 
-    ``planned`` is :func:`plan_constraints` of the result.  Counted: every checked constraint
-    present in both, at every sub-step point of its mode that lies more than
-    ``away_intervals`` intervals (δt of that mode) from every planned switch, for every sample
-    that is actually in that mode there.  None when no point qualifies.  A mode that occurs
-    more than once in the sequence is compared on its first occurrence only.  Integer counts,
-    so that chunks of samples add up exactly (:func:`coverage` is their ratio).
+    Counted: every checked constraint present in both, at every sub-step point of its mode
+    more than ``away_intervals`` intervals (δt of that mode) from every planned switch, for
+    every sample actually in that mode there and not failed before.  A mode that occurs more
+    than once in the sequence is compared on its first occurrence only.
     """
     switches = rep.plan.mode_starts[1:-1]
     inside = total = 0
+    failed_at = np.where(np.isnan(rep.failure_time), np.inf, rep.failure_time)
     for i, rec in enumerate(rep.modes):
         if rec.name in rep.plan.modes[:i]:
             continue
         far = np.ones(rec.t.shape, dtype=bool)
         if switches.size:
             far = np.abs(rec.t[..., None] - switches).min(axis=-1) > away_intervals * rec.dt
-        mask = rec.in_mode & far
+        mask = rec.in_mode & far & (rec.t[None] <= failed_at[:, None, None])
         for j, name in enumerate(rec.constraint_names):
             if name not in planned.get(rec.name, {}):
                 continue
@@ -657,15 +367,18 @@ def coverage_counts(rep: Replay, planned: dict, away_intervals: float = 2.0,
 
 def coverage(rep: Replay, planned: dict, away_intervals: float = 2.0,
              atol: float = 1e-9) -> Optional[float]:
-    """Fraction of replayed constraint values within the planned tube value ± radius (see
-    :func:`coverage_counts`); None when no point qualifies."""
+    """:func:`coverage_counts` as a fraction; None when no point qualifies."""
     inside, total = coverage_counts(rep, planned, away_intervals, atol)
     return inside / total if total else None
 
 
-def _json_array(a: np.ndarray) -> list:
-    """A float array as nested lists with non-finite entries as null."""
-    a = np.asarray(a, dtype=float)
+def _json_list(a) -> list:
+    """An array as nested lists with non-finite floats as null."""
+    a = np.asarray(a)
+    if a.dtype == object:
+        return a.tolist()
+    if a.dtype.kind in "iub":
+        return a.tolist()
     out = a.astype(object)
     out[~np.isfinite(a)] = None
     return out.tolist()
@@ -675,54 +388,256 @@ def _json_float(v) -> Optional[float]:
     return float(v) if np.isfinite(v) else None
 
 
-def trial_json(rep: Replay, b: int, x0=None) -> dict:
-    """The ``trials`` entry of sample b of a replay (``x0``: its initial state, if drawn)."""
-    plan = rep.plan
-    return {
-        "p": rep.p[b].tolist(), "failure": rep.failure[b],
-        **({"x0": np.asarray(x0).tolist()} if x0 is not None else {}),
-        "failure_time": _json_float(rep.failure_time[b]),
-        "switch_times": [_json_float(v) for v in rep.switch_times[b]],
-        "final_mode": plan.modes[int(rep.final_mode[b])],
-        "modes": [{"x": _json_array(rec.x[b].reshape(-1, rec.x.shape[-1])),
-                   "constraints": {name: _json_array(rec.constraints[b, ..., j].reshape(-1))
-                                   for j, name in enumerate(rec.constraint_names)},
-                   "in_mode": rec.in_mode[b].reshape(-1).tolist()} for rec in rep.modes],
-    }
+# ---------------------------------------------------------------------------------------
+# the whole Monte Carlo
+
+def default_chunk_size(samples: int, workers: int = 1) -> int:
+    """CHUNK_SIZE samples per chunk, fewer (not under MIN_CHUNK) so that each of several
+    workers gets at least CHUNKS_PER_WORKER chunks."""
+    if workers <= 1:
+        return CHUNK_SIZE
+    return max(MIN_CHUNK, min(CHUNK_SIZE, math.ceil(samples / (CHUNKS_PER_WORKER * workers))))
 
 
-def draw_samples(problem: Problem, samples: int, sampling: str = "ellipsoid",
-                 seed: Optional[int] = 0) -> tuple[np.ndarray, Optional[np.ndarray]]:
-    """(P, X0): the parameter draws of :func:`sample_parameters` and, with initial-state
-    uncertainty, an independent draw of x₀ (its own stream, seed + X0_SEED_OFFSET, so that
-    the parameter samples stay the same with and without x₀ uncertainty; else None)."""
-    P = sample_parameters(problem.p_nominal, problem.delta_max, samples, sampling, seed)
-    X0 = None
-    if problem.x0_delta is not None:
-        X0 = sample_parameters(problem.x0, problem.x0_delta, samples, sampling,
-                               None if seed is None else seed + X0_SEED_OFFSET)
-    return P, X0
+def chunk_tasks(model: ModelRef, plan: ReplayPlan, P, X0, options: IntegratorOptions,
+                traces: int = 0, planned: Optional[dict] = None,
+                chunk_size: int = CHUNK_SIZE) -> list[ChunkTask]:
+    """The samples (P, X0) cut into consecutive chunks of at most ``chunk_size``."""
+    if chunk_size < 1:
+        raise ValueError(f"chunk_size must be at least 1, got {chunk_size}")
+    return [ChunkTask(model, plan, P[a:a + chunk_size], a, options,
+                      None if X0 is None else X0[a:a + chunk_size], traces, planned or {})
+            for a in range(0, len(P), chunk_size)]
 
 
-def monte_carlo(problem, result_json: dict, samples: int = 100, sampling: str = "ellipsoid",
+class Progress:
+    """Samples done, failures and ETA on one stderr line (carriage return on a TTY; on a
+    pipe a line at most every ~20 % of the run)."""
+
+    def __init__(self, stream, total: int, enabled: bool = True):
+        self.stream, self.total, self.enabled = stream, total, enabled
+        self.tty = hasattr(stream, "isatty") and stream.isatty()
+        self.start, self.shown = time.perf_counter(), 0.0
+
+    def __call__(self, done: int, failed: int) -> None:
+        if not self.enabled:
+            return
+        fraction = done / self.total
+        if not self.tty and fraction < 1.0 and fraction - self.shown < 0.2:
+            return
+        self.shown = fraction
+        elapsed = time.perf_counter() - self.start
+        rate = done / elapsed if elapsed > 0 else float("inf")
+        eta = (self.total - done) / rate if rate > 0 else float("inf")
+        line = (f"montecarlo: {done}/{self.total} samples ({100 * fraction:.1f} %), {failed} "
+                f"failed, {rate:.0f} samples/s, ETA {_duration(eta)}")
+        end = "\n" if not self.tty or fraction >= 1.0 else ""
+        self.stream.write(("\r" if self.tty else "") + line + end)
+        self.stream.flush()
+
+
+def _duration(seconds: float) -> str:
+    if not np.isfinite(seconds):
+        return "?"
+    m, s = divmod(int(round(seconds)), 60)
+    return f"{m // 60}:{m % 60:02d}:{s:02d}"
+
+
+def aggregate(summaries, on_chunk: Optional[Callable[[ChunkSummary], None]] = None
+              ) -> ChunkSummary:
+    """Merge chunk summaries in the order given (a stream: one chunk held at a time)."""
+    total = None
+    for part in summaries:
+        total = part if total is None else total.merge(part)
+        if on_chunk is not None:
+            on_chunk(total)
+    return total
+
+
+@dataclass(frozen=True, eq=False)
+class MonteCarloResult:
+    """A Monte Carlo run: METHOD.md's JSON keys and the full failure list
+    (:meth:`to_json` / :meth:`from_json`); ``result["key"]`` reads the JSON view."""
+
+    problem: str
+    robust: Optional[bool]
+    samples: int
+    sampling: str
+    seed: Optional[int]
+    parameters: dict
+    options: IntegratorOptions
+    summary: ChunkSummary
+    time_s: float
+    trial_modes: tuple = ()
+    self_check: Optional[dict] = None
+    certify: Optional[dict] = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def failed(self) -> int:
+        return self.summary.failed
+
+    @property
+    def failures(self) -> dict:
+        return dict(self.summary.counts)
+
+    @property
+    def failure_rate(self) -> float:
+        return self.failed / self.samples
+
+    @property
+    def coverage(self) -> Optional[float]:
+        return self.summary.coverage
+
+    def to_json(self) -> dict:
+        s = self.summary
+        return {
+            "problem": self.problem, "robust": self.robust,
+            "samples": self.samples, "sampling": self.sampling, "seed": self.seed,
+            "parameters": self.parameters,
+            "failures": self.failures, "failed": self.failed, "failure_rate": self.failure_rate,
+            "coverage": self.coverage, "time_s": self.time_s,
+            "integrator": self.options.to_json(),
+            "failure_probability": probability_json(self.failed, self.samples),
+            "failure_probability_by_mode": {k: probability_json(v, self.samples)
+                                            for k, v in s.counts.items()},
+            "coverage_points": {"inside": s.coverage_inside, "total": s.coverage_total},
+            "self_check": self.self_check, "certify": self.certify,
+            "failure_samples": s.failures.to_json(),
+            "traces": len(s.traces),
+            "trial_modes": list(self.trial_modes), "trials": list(s.traces),
+            **self.extra,
+        }
+
+    @functools.cached_property
+    def _json(self) -> dict:
+        return self.to_json()
+
+    def __getitem__(self, key):
+        return self._json[key]
+
+    def get(self, key, default=None):
+        return self._json.get(key, default)
+
+    def keys(self):
+        return self._json.keys()
+
+    @classmethod
+    def from_json(cls, d: dict) -> "MonteCarloResult":
+        """Read a Monte Carlo JSON written by :meth:`to_json` (or by earlier versions)."""
+        n_p = len(d.get("parameters", {}).get("names", [])) or None
+        failures = FailureTable.from_json(d.get("failure_samples", {}), n_p or 0)
+        cov = d.get("coverage_points", {})
+        summary = ChunkSummary(int(d["samples"]), dict(d["failures"]), failures,
+                               tuple(d.get("trials", [])), int(cov.get("inside", 0)),
+                               int(cov.get("total", 0)), float(d.get("time_s", 0.0)))
+        integ = d.get("integrator", {"integrator": "plan"})
+        options = IntegratorOptions(**{k: integ[k] for k in ("integrator", "rtol", "atol",
+                                                             "monitor_points") if k in integ})
+        known = set(cls(None, None, 1, "", None, {}, options, summary, 0.0).to_json())
+        return cls(d.get("problem"), d.get("robust"), int(d["samples"]), d["sampling"],
+                   d.get("seed"), d.get("parameters", {}), options, summary,
+                   float(d.get("time_s", 0.0)), tuple(d.get("trial_modes", [])),
+                   d.get("self_check"), d.get("certify"),
+                   {k: v for k, v in d.items() if k not in known})
+
+
+def monte_carlo(problem, result_json, samples: int = 100, sampling: str = "ellipsoid",
                 seed: Optional[int] = 0, progress: bool = True, max_traces: int = 100,
-                workers=1, chunk_size: Optional[int] = None) -> dict:
-    """Replay a solve result under sampled parameters: the Monte Carlo JSON of METHOD.md.
+                options: Optional[IntegratorOptions] = None, chunk_size: Optional[int] = None,
+                certify: Optional[float] = None, self_check: bool = True,
+                map: Optional[Callable] = None, model_file: Optional[str] = None,
+                workers=1) -> MonteCarloResult:
+    """Replay a solve result under sampled parameters (module docstring).
 
-    ``problem`` is a Problem (or a name or path for :func:`load_problem`).  Beyond the
-    contract's keys it holds ``failed_samples`` (index, failure, time, p [, x0] of every
-    failing sample), ``trial_modes`` (per planned mode: name, sub-step point times, checked
-    constraint names) and ``trials``: for the first ``max_traces`` samples, p, failure,
-    failure time, switch times, final mode and per planned mode the replayed x, checked
-    constraint values and the ``in_mode`` mask at those points (flattened interval-major).
-
-    The samples are replayed in chunks of ``chunk_size`` and aggregated as a stream
-    (:mod:`sqp_robust.chunks`); ``workers`` is 1 (in this process), a number of worker
-    processes (−1: every core), or a map-like callable ``workers(func, tasks)`` such as
-    ``multiprocessing.Pool.imap`` or :class:`sqp_robust.parallel.DaskMap` (SciPy's
-    convention).  The report is the same for every chunk size and backend.
+    ``problem`` is a Problem (or a name or path for :func:`load_problem`); ``result_json`` a
+    Result JSON dict (or an object with ``to_json()``).  ``options`` picks the integrator
+    (default: the accurate replay at its default tolerance).  ``certify=P`` overrides
+    ``samples`` with :func:`certification_samples`.  ``max_traces`` leading samples keep their
+    trajectories (``trials``, the plot layout).  ``workers`` runs the chunks: 1 (this
+    process), a number of worker processes (−1: every core), or a map-like callable
+    ``workers(func, tasks)`` yielding results in order (SciPy's convention; e.g.
+    :class:`sqp_robust.parallel.DaskMap`); ``map`` is the same as a callable ``workers``.
+    ``chunk_size`` defaults to :func:`default_chunk_size`; the result depends on neither.
     """
-    from sqp_robust.chunks import chunked_monte_carlo
+    from sqp_robust.parallel import describe, executor, worker_count
 
-    return chunked_monte_carlo(problem, result_json, samples, sampling, seed, progress,
-                               max_traces, workers, chunk_size)
+    problem = load_problem(problem)
+    if hasattr(result_json, "to_json"):
+        result_json = result_json.to_json()
+    options = IntegratorOptions() if options is None else options
+    model = problem.compiled_model()
+    plan = ReplayPlan.from_result(result_json, problem)
+    if certify is not None:
+        samples = certification_samples(certify)
+    P = sample_parameters(problem.p_nominal, problem.delta_max, samples, sampling, seed)
+    X0 = sample_initial_states(problem.x0, problem.x0_delta, samples, sampling, seed)
+    ref = ModelRef.of(model, model_file or result_json.get("model_file"))
+    workers = map or workers
+    chunk_size = chunk_size or default_chunk_size(samples, worker_count(workers))
+    tasks = chunk_tasks(ref, plan, P, X0, options, max_traces, plan_constraints(result_json),
+                        chunk_size)
+    log = sys.stderr
+    if progress:
+        log.write(f"montecarlo: replaying {problem.name} with {samples} {sampling} samples "
+                  f"(seed {seed}), {_integrator_text(options)}, {len(tasks)} chunks of "
+                  f"{min(chunk_size, samples)} on {describe(workers)}\n")
+    bar = Progress(log, samples, progress)
+    start = time.perf_counter()
+    with executor(workers) as mapper:
+        summary = aggregate(mapper(run_chunk, tasks), lambda total: bar(total.samples,
+                                                                        total.failed))
+    elapsed = time.perf_counter() - start
+    check = _self_check(ref, plan, P, X0, options, summary) if self_check else None
+    if progress:
+        log.write(f"montecarlo: {summary.failed}/{samples} failed, replay {elapsed:.3f} s\n")
+        if check is not None:
+            log.write(f"montecarlo: self-check at 10x tighter tolerance on {check['samples']} "
+                      f"samples: {check['failed_tight']} vs {check['failed']} failed — "
+                      f"{'agree' if check['agree'] else 'DISAGREE'}\n")
+    cert = None
+    if certify is not None:
+        bound = upper_bound(summary.failed, samples)
+        cert = {"target": certify, "confidence": CONFIDENCE, "samples": samples,
+                "upper_bound": bound, "shown": bound <= certify}
+    return MonteCarloResult(
+        result_json.get("problem", problem.name), result_json.get("robust"), int(samples),
+        sampling, seed, {"names": list(model.parameter_names),
+                         "nominal": problem.p_nominal.tolist(),
+                         "delta_max": problem.delta_max.tolist()},
+        options, summary, elapsed, tuple(_trial_modes(plan, model)), check, cert)
+
+
+def _integrator_text(options: IntegratorOptions) -> str:
+    if options.integrator == "plan":
+        return "plan-grid RK4 replay"
+    return f"accurate replay (DOPRI5, rtol {options.rtol:g}, atol {options.atol:g})"
+
+
+def _trial_modes(plan: ReplayPlan, model: CompiledModel) -> list[dict]:
+    grid = plan.grid
+    out = []
+    for i, name in enumerate(plan.modes):
+        mode = model.mode(name)
+        names = [c for m, c, _ in plan.checks if m == name]
+        out.append({"name": name, "t": grid[plan.point_index(i)].reshape(-1).tolist(),
+                    "constraints": [c for c in mode.constraint_names if c in names]})
+    return out
+
+
+def _self_check(ref: ModelRef, plan: ReplayPlan, P, X0, options: IntegratorOptions,
+                summary: ChunkSummary) -> Optional[dict]:
+    """Re-run every failure (up to a cap) and some successes at a 10× tighter tolerance."""
+    if options.integrator == "plan":
+        return None
+    failed = summary.failures.index[:SELF_CHECK_FAILURES]
+    ok = np.setdiff1d(np.arange(len(P)), summary.failures.index)[:SELF_CHECK_SUCCESSES]
+    subset = np.sort(np.concatenate([failed, ok])).astype(int)
+    tight = options.tighter(10.0)
+    rep = replay(ref.load(), plan, P[subset], record=False,
+                 x0_samples=None if X0 is None else X0[subset], options=tight)
+    before = np.isin(subset, summary.failures.index)
+    after = rep.failed
+    return {"rtol": tight.rtol, "atol": tight.atol, "samples": int(subset.size),
+            "failed": int(before.sum()), "failed_tight": int(after.sum()),
+            "changed": int(np.sum(before != after)), "agree": bool(before.sum() == after.sum())}

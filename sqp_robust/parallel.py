@@ -3,7 +3,7 @@
 Every backend is a *map-like callable* ``mapper(func, tasks)`` (SciPy's ``workers``
 convention) that yields ``func(task)`` for every task **in task order**, lazily: at most
 ``window`` tasks are in flight, so a caller that folds the results as they come
-(:func:`sqp_robust.chunks.fold`) holds O(window) results, never all of them.
+(:func:`sqp_robust.montecarlo.aggregate`) holds O(window) results, never all of them.
 
 * ``workers=1``: the built-in :func:`map`, in this process.
 * ``workers=N`` (``-1``: every core): :class:`ProcessMap`, a
@@ -49,6 +49,14 @@ def worker_count(workers) -> int:
         raise ValueError(f"workers must be a positive integer, -1 (every core) or a map-like "
                          f"callable, got {workers!r}")
     return (os.cpu_count() or 1) if workers == -1 else workers
+
+
+def describe(workers) -> str:
+    """Where ``workers`` runs chunks, for the log line."""
+    if callable(workers):
+        return getattr(workers, "description", "the given map")
+    n = worker_count(workers)
+    return "this process" if n == 1 else f"{n} worker processes"
 
 
 @contextmanager

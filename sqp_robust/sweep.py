@@ -22,10 +22,9 @@ from typing import Optional
 
 import numpy as np
 
-from sqp_robust.chunks import ModelRef
+from sqp_robust.montecarlo import CONFIDENCE, ModelRef, clopper_pearson
 
 FORMULATIONS = ("nominal", "robust")
-CONFIDENCE = 0.95
 _TOKEN = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
 
 
@@ -141,18 +140,6 @@ def sweep_tasks(problem_json: dict, scales, settings, samples: int, sampling: st
     return tasks
 
 
-def clopper_pearson(failed: int, samples: int, confidence: float = CONFIDENCE
-                    ) -> tuple[float, float]:
-    """Two-sided exact binomial interval of a failure probability (Clopper & Pearson 1934)."""
-    from scipy.stats import beta
-
-    alpha = 1.0 - confidence
-    lo = 0.0 if failed == 0 else float(beta.ppf(alpha / 2, failed, samples - failed + 1))
-    hi = 1.0 if failed == samples else float(beta.ppf(1 - alpha / 2, failed + 1,
-                                                      samples - failed))
-    return lo, hi
-
-
 def _plan_row(problem, formulation: str, task: SweepTask) -> dict:
     """Solve one formulation at the point and replay the plan (serially, in this process)."""
     from sqp_robust.montecarlo import monte_carlo
@@ -167,7 +154,9 @@ def _plan_row(problem, formulation: str, task: SweepTask) -> dict:
             "iterations": int(result.iterations), "solve_time_s": float(result.solve_time_s),
             "failures": mc["failures"], "failed": mc["failed"],
             "failure_probability": mc["failure_rate"], "interval": [lo, hi],
-            "coverage": mc["coverage"], "replay_time_s": mc["time_s"]}
+            "coverage": mc["coverage"], "integrator": mc["integrator"],
+            "self_check_agree": None if mc["self_check"] is None else mc["self_check"]["agree"],
+            "replay_time_s": mc["time_s"]}
 
 
 def run_point(task: SweepTask) -> dict:

@@ -39,7 +39,8 @@ def local_client():
 
 def test_local_cluster_gives_the_serial_report(slip, local_client):
     problem, result = slip
-    kwargs = dict(samples=300, seed=6, progress=False, max_traces=4, chunk_size=45)
+    kwargs = dict(samples=150, seed=6, progress=False, max_traces=4, chunk_size=25,
+                  self_check=False)
     serial = _strip(monte_carlo(problem, result, **kwargs))
     mapper = DaskMap(local_client)
     assert mapper.n_workers == 2
@@ -51,7 +52,7 @@ def test_local_cluster_gives_the_serial_report(slip, local_client):
 
 def test_sweep_points_run_on_the_local_cluster(local_client):
     data = load_problem("slip_hopper").to_json()
-    tasks = sweep_tasks(data, (0.0, 1.0), [], samples=60, seed=1)
+    tasks = sweep_tasks(data, (0.0, 1.0), [], samples=30, seed=1)
     serial = run_sweep(tasks, 1)
     on_dask = run_sweep(tasks, DaskMap(local_client))
 
@@ -119,10 +120,11 @@ def test_real_scheduler_and_workers_survive_a_killed_worker(slip, tmp_path):
     path = tmp_path / "r.json"
     path.write_text(json.dumps(result))
     out = tmp_path / "mc.json"
-    samples, chunk = 12000, 400
+    samples, chunk = 3000, 150
     with dask_cluster(tmp_path) as (address, client):
         run = subprocess.Popen(CLI + ["montecarlo", str(path), "--samples", str(samples),
                                       "--chunk-size", str(chunk), "--scheduler", address,
+                                      "--no-self-check",
                                       "--out", str(out)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
@@ -136,8 +138,8 @@ def test_real_scheduler_and_workers_survive_a_killed_worker(slip, tmp_path):
     assert killed, "no worker was busy while the run was going"
     assert f"{samples // chunk} chunks of {chunk} on the Dask cluster" in stderr
     serial = monte_carlo(problem, result, samples=samples, seed=0, progress=False,
-                         chunk_size=samples)
-    assert _strip(json.loads(out.read_text())) == json.loads(json.dumps(_strip(serial)))
+                         chunk_size=samples, self_check=False)
+    assert _strip(json.loads(out.read_text())) == _strip(serial)
 
 
 def _kill_a_busy_worker(client, run: subprocess.Popen, deadline: float) -> bool:

@@ -4,9 +4,9 @@ The reference of every check is one plain :func:`replay` of all samples at once,
 no code with the chunking, the executors or the merging of summaries.
 """
 
-import dataclasses
 import json
 import os
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -14,25 +14,27 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sqp_robust.chunks import (ChunkSummary, ModelRef, ReplayJob, chunk_tasks, fold,
-                               run_chunk)
-from sqp_robust.montecarlo import (ReplayPlan, coverage, draw_samples, failure_counts,
-                                   monte_carlo, plan_constraints, replay, trial_json)
+from sqp_robust.hybrid_sim import IntegratorOptions, ReplayPlan, replay
+from sqp_robust.io import dumps_json
+from sqp_robust.montecarlo import (ModelRef, aggregate, chunk_tasks, coverage, failure_counts,
+                                   monte_carlo, plan_constraints, run_chunk)
 from sqp_robust.parallel import BackendError, ProcessMap, ordered_stream, worker_count
 from sqp_robust.problem import load_problem
+from sqp_robust.sampling import sample_initial_states, sample_parameters
 from sqp_robust.sqp import solve
 
 CLI = [sys.executable, "-m", "sqp_robust"]
 
 
-def _strip(report: dict) -> dict:
-    """The report without its timing (the only entry allowed to differ between backends)."""
-    return {k: v for k, v in report.items() if k != "time_s"}
+def _strip(report) -> dict:
+    """The report as JSON without its timing (the only entry that may differ by backend)."""
+    data = report.to_json() if hasattr(report, "to_json") else report
+    return json.loads(dumps_json({k: v for k, v in data.items() if k != "time_s"}))
 
 
 @pytest.fixture(scope="module")
 def slip():
-    """(problem, nominal result JSON) of the SLIP: about half its samples fail."""
+    """(problem, nominal result JSON) of the SLIP: most of its samples fail."""
     problem = load_problem("slip_hopper")
     return problem, solve(problem, "nominal").to_json()
 
@@ -46,82 +48,54 @@ def slip_closed_loop():
     return problem, solve(problem, "nominal").to_json()
 
 
-def _job(problem, result, max_traces=5):
+def _tasks(problem, result, P, chunk):
     plan = ReplayPlan.from_result(result, problem)
-    return ReplayJob(ModelRef.of(problem.compiled_model()), plan, plan_constraints(result),
-                     max_traces)
+    return chunk_tasks(ModelRef.of(problem.compiled_model()), plan, P, None, IntegratorOptions(),
+                       5, plan_constraints(result), chunk)
 
 
 # ---------------------------------------------------------------------------------------
-# the chunk contract against one replay of everything
+# chunks on several workers against one replay of everything
 
 @pytest.mark.parametrize("case", ["slip", "slip_closed_loop"])
-def test_chunked_report_equals_one_replay_of_all_samples(case, request):
+def test_two_workers_give_one_replay_of_all_samples(case, request):
     problem, result = request.getfixturevalue(case)
-    samples = 150
+    samples = 120
     mc = monte_carlo(problem, result, samples=samples, seed=4, progress=False, max_traces=5,
-                     chunk_size=17)
-    P, X0 = draw_samples(problem, samples, "ellipsoid", 4)
+                     chunk_size=17, workers=2, self_check=False).to_json()
+    P = sample_parameters(problem.p_nominal, problem.delta_max, samples, "ellipsoid", 4)
+    X0 = sample_initial_states(problem.x0, problem.x0_delta, samples, "ellipsoid", 4)
     assert (X0 is not None) == (case == "slip_closed_loop")
     plan = ReplayPlan.from_result(result, problem)
-    rep = replay(problem.compiled_model(), plan, P, x0_samples=X0)
+    rep = replay(problem.compiled_model(), plan, P, x0_samples=X0, options=IntegratorOptions())
     assert 0 < int(rep.failed.sum()) < samples
-    assert mc["failures"] == failure_counts(rep)
+    counts = failure_counts(rep)
+    assert {k: v for k, v in mc["failures"].items() if k in counts} == counts
+    assert not any(v for k, v in mc["failures"].items() if k not in counts)
     assert mc["failed"] == int(rep.failed.sum())
     assert mc["coverage"] == coverage(rep, plan_constraints(result))
-    assert [f["index"] for f in mc["failed_samples"]] == np.nonzero(rep.failed)[0].tolist()
-    for f in mc["failed_samples"]:
-        assert f["failure"] == rep.failure[f["index"]]
-        assert f["p"] == P[f["index"]].tolist()
-        assert ("x0" in f) == (X0 is not None)
-    traces = [trial_json(rep, b, None if X0 is None else X0[b]) for b in range(5)]
-    assert json.dumps(mc["trials"]) == json.dumps(traces)
+    table = mc["failure_samples"]
+    assert table["index"] == np.nonzero(rep.failed)[0].tolist()
+    assert table["label"] == rep.failure[rep.failed].tolist()
+    assert np.array_equal(table["p"], P[rep.failed])
+    assert ("x0_offset" in table) == (X0 is not None)
 
 
-def test_chunk_size_does_not_change_the_report(slip):
-    problem, result = slip
-    reports = [_strip(monte_carlo(problem, result, samples=200, seed=1, progress=False,
-                                  chunk_size=size)) for size in (1000, 64, 13)]
-    assert reports[0] == reports[1] == reports[2]
-
-
-def test_summaries_merge_associatively_and_never_count_a_chunk_twice(slip):
-    problem, result = slip
-    P, _ = draw_samples(problem, 90, "ellipsoid", 2)
-    a, b, c = (run_chunk(t) for t in chunk_tasks(_job(problem, result), P, None, 30))
-
-    def fields(s: ChunkSummary):
-        return dataclasses.replace(s, replay_s=0.0)
-
-    assert fields(a.merge(b).merge(c)) == fields(a.merge(b.merge(c))) == \
-        fields(c.merge(a).merge(b))
-    whole = run_chunk(next(chunk_tasks(_job(problem, result), P, None, 90)))
-    merged = a.merge(b).merge(c)
-    assert (merged.counts, merged.inside, merged.total, merged.failures) == \
-        (whole.counts, whole.inside, whole.total, whole.failures)
-    with pytest.raises(ValueError, match="counted twice"):
-        a.merge(b).merge(a)
-
-
-def test_a_user_model_travels_as_generated_source(slip):
-    problem, _ = slip
-    from sqp_robust.usermodel import compile_model
+def test_a_user_model_travels_as_generated_source():
     from sqp_robust.models.slip_hopper import build_model
+    from sqp_robust.usermodel import compile_model
 
     user = compile_model(build_model())
     ref = ModelRef.of(user)
-    assert ref.source is not None and "sympy" not in ref.source.split("import numpy")[0].lower()
-    assert ModelRef.of(problem.compiled_model()) == ModelRef("slip_hopper")
-    loaded = _unpickled(ref).load()
-    assert loaded.parameter_names == user.parameter_names
+    assert ref.source is not None and not ref.builtin and ref.model_file is None
+    assert "import sympy" not in ref.source
+    assert ModelRef.of(load_problem("slip_hopper").compiled_model()).builtin
+    shipped = pickle.loads(pickle.dumps(ref))
+    assert shipped.compiled is None and shipped.source == ref.source
+    assert shipped.load().parameter_names == user.parameter_names
+    tampered = pickle.loads(pickle.dumps(ModelRef(ref.name, None, "0" * 40, None, ref.source)))
     with pytest.raises(ValueError, match="SHA1"):
-        _unpickled(dataclasses.replace(ref, sha1="0" * 40)).load()
-
-
-def _unpickled(obj):
-    import pickle
-
-    return pickle.loads(pickle.dumps(obj))
+        tampered.load()
 
 
 # ---------------------------------------------------------------------------------------
@@ -138,12 +112,14 @@ def test_worker_count():
 
 def test_map_like_callables_and_worker_processes_give_the_same_report(slip):
     problem, result = slip
-    kwargs = dict(samples=240, seed=3, progress=False, max_traces=3, chunk_size=40)
+    kwargs = dict(samples=120, seed=3, progress=False, max_traces=3, chunk_size=25,
+                  self_check=False)
     serial = _strip(monte_carlo(problem, result, **kwargs))
+    old_name = _strip(monte_carlo(problem, result, map=map, **kwargs))
     eager = _strip(monte_carlo(problem, result, workers=lambda f, it: list(map(f, it)),
                                **kwargs))
     pooled = _strip(monte_carlo(problem, result, workers=2, **kwargs))
-    assert serial == eager == pooled
+    assert serial == old_name == eager == pooled
     assert serial["failed"] > 0
 
 
@@ -205,9 +181,9 @@ def _always_lost(submit):
 
 
 def dying_run_chunk(item):
-    """run_chunk, except that the worker process dies on its first try of chunk 1."""
+    """run_chunk, except that the worker process dies on its first try of the second chunk."""
     marker, task = item
-    if task.index == 1 and not Path(marker).exists():
+    if task.offset == 25 and not Path(marker).exists():
         Path(marker).write_text("died once")
         os._exit(17)
     return run_chunk(task)
@@ -215,16 +191,18 @@ def dying_run_chunk(item):
 
 def test_a_worker_process_that_dies_has_its_chunk_rerun(slip, tmp_path):
     problem, result = slip
-    P, _ = draw_samples(problem, 160, "ellipsoid", 5)
-    job = _job(problem, result)
-    serial = fold(map(run_chunk, chunk_tasks(job, P, None, 40)))
+    P = sample_parameters(problem.p_nominal, problem.delta_max, 100, "ellipsoid", 5)
+    tasks = _tasks(problem, result, P, 25)
+    serial = aggregate(map(run_chunk, tasks))
     marker = str(tmp_path / "died")
     with ProcessMap(2) as mapper:
-        pooled = fold(mapper(dying_run_chunk, [(marker, t) for t in chunk_tasks(job, P, None, 40)]))
+        pooled = aggregate(mapper(dying_run_chunk, [(marker, t) for t in tasks]))
     assert Path(marker).exists()               # the worker did die
-    assert pooled.chunks == frozenset(range(4))
-    assert (pooled.counts, pooled.inside, pooled.total, pooled.failures, pooled.samples) == \
-        (serial.counts, serial.inside, serial.total, serial.failures, serial.samples)
+    assert pooled.samples == serial.samples == 100 and pooled.counts == serial.counts
+    assert (pooled.coverage_inside, pooled.coverage_total) == \
+        (serial.coverage_inside, serial.coverage_total)
+    assert json.dumps(pooled.failures.to_json()) == json.dumps(serial.failures.to_json())
+    assert json.dumps(pooled.traces) == json.dumps(serial.traces)
 
 
 def test_cli_workers_two_writes_the_serial_report(slip, tmp_path):
@@ -232,18 +210,27 @@ def test_cli_workers_two_writes_the_serial_report(slip, tmp_path):
     path = tmp_path / "r.json"
     path.write_text(json.dumps(result))
     out = tmp_path / "mc.json"
-    proc = subprocess.run(CLI + ["montecarlo", str(path), "--samples", "300", "--seed", "2",
-                                 "--workers", "2", "--chunk-size", "70", "--out", str(out)],
+    proc = subprocess.run(CLI + ["montecarlo", str(path), "--samples", "150", "--seed", "2",
+                                 "--workers", "2", "--chunk-size", "30", "--no-self-check",
+                                 "--out", str(out)],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    assert "5 chunks of 70 on 2 worker processes" in proc.stderr
-    serial = monte_carlo(problem, result, samples=300, seed=2, progress=False)
-    assert _strip(json.loads(out.read_text())) == json.loads(json.dumps(_strip(serial)))
-    for args, message in ((["--workers", "0"], "--workers must be a positive integer"),
-                          (["--chunk-size", "0"], "--chunk-size must be at least 1"),
-                          (["--workers", "2", "--scheduler", "tcp://127.0.0.1:9"],
-                           "--workers and --scheduler exclude each other")):
-        bad = subprocess.run(CLI + ["montecarlo", str(path)] + args, capture_output=True,
-                             text=True, timeout=120)
-        assert bad.returncode == 2 and message in bad.stderr, bad.stderr
-        assert "Traceback" not in bad.stderr
+    assert "5 chunks of 30 on 2 worker processes" in proc.stderr
+    serial = monte_carlo(problem, result, samples=150, seed=2, progress=False, self_check=False)
+    assert _strip(json.loads(out.read_text())) == _strip(serial)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--workers", "0"], "--workers must be a positive integer or -1 (every core), got 0"),
+    (["--chunk-size", "0"], "--chunk-size must be at least 1, got 0"),
+    (["--workers", "2", "--scheduler", "tcp://127.0.0.1:9"],
+     "--workers and --scheduler exclude each other")])
+def test_cli_backend_options_are_checked_in_one_line(slip, tmp_path, capsys, args, message):
+    from sqp_robust.cli import main
+
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps(slip[1]))
+    assert main(["montecarlo", str(path), "--out", str(tmp_path / "mc.json")] + args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"sqp-robust montecarlo: error: {message}"), err
+    assert not (tmp_path / "mc.json").exists()

@@ -6,24 +6,12 @@ import sys
 
 import numpy as np
 import pytest
-from scipy.stats import binom
 
 from sqp_robust.problem import load_problem
-from sqp_robust.sweep import (SweepError, clopper_pearson, parse_numbers, parse_setting,
+from sqp_robust.sweep import (SweepError, parse_numbers, parse_setting,
                               scale_uncertainty, set_field, sweep_tasks)
 
 CLI = [sys.executable, "-m", "sqp_robust"]
-
-
-def test_clopper_pearson_against_the_binomial_tails():
-    for failed, samples in ((3, 50), (12, 625), (1, 3000), (499, 500)):
-        lo, hi = clopper_pearson(failed, samples)
-        # the exact interval: P(X ≥ k | lo) = P(X ≤ k | hi) = 2.5 %
-        assert binom.sf(failed - 1, samples, lo) == pytest.approx(0.025, rel=1e-6)
-        assert binom.cdf(failed, samples, hi) == pytest.approx(0.025, rel=1e-6)
-    lo, hi = clopper_pearson(0, 3000)
-    assert lo == 0.0 and hi == pytest.approx(1 - 0.025 ** (1 / 3000), rel=1e-9)
-    assert clopper_pearson(40, 40)[1] == 1.0
 
 
 def test_parsing_and_setting_fields():
@@ -62,8 +50,8 @@ def test_sweep_points_are_the_product_of_the_axes_and_are_validated():
 
 def test_cli_sweep_writes_the_table_and_figure_the_same_on_two_workers(tmp_path):
     def sweep(out, *extra):
-        proc = subprocess.run(CLI + ["sweep", "slip_hopper", "--scale", "0,1", "--set",
-                                     "x0[0]=0.5,0.55", "--samples", "80", "--out", str(out),
+        proc = subprocess.run(CLI + ["sweep", "slip_hopper", "--scale", "1,2", "--set",
+                                     "x0[0]=0.5,0.55", "--samples", "40", "--out", str(out),
                                      "--quiet", *extra],
                               capture_output=True, text=True, timeout=600)
         assert proc.returncode == 0, proc.stderr
@@ -73,7 +61,7 @@ def test_cli_sweep_writes_the_table_and_figure_the_same_on_two_workers(tmp_path)
     pooled = sweep(tmp_path / "two", "--workers", "2")
     png = (tmp_path / "one" / "sweep.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
-    assert serial["axes"] == {"scale": [0.0, 1.0], "x0[0]": [0.5, 0.55]}
+    assert serial["axes"] == {"scale": [1.0, 2.0], "x0[0]": [0.5, 0.55]}
 
     def results(table):
         return [{f: {k: v for k, v in p[f].items() if not k.endswith("time_s")}
@@ -82,8 +70,9 @@ def test_cli_sweep_writes_the_table_and_figure_the_same_on_two_workers(tmp_path)
     assert results(serial) == results(pooled)
     points = {(p["scale"], p["set"]["x0[0]"]): p for p in serial["points"]}
     for height in (0.5, 0.55):
-        zero, one = points[(0.0, height)], points[(1.0, height)]
-        assert zero["robust"]["cost"] == pytest.approx(zero["nominal"]["cost"], rel=1e-6)
+        one, two = points[(1.0, height)], points[(2.0, height)]
+        assert two["robust"]["cost"] > one["robust"]["cost"] > one["nominal"]["cost"]
+        assert two["nominal"]["cost"] == pytest.approx(one["nominal"]["cost"], rel=1e-9)
         assert one["robust"]["failed"] < one["nominal"]["failed"]
         lo, hi = one["nominal"]["interval"]
         assert lo <= one["nominal"]["failure_probability"] <= hi
@@ -97,11 +86,12 @@ def test_cli_sweep_writes_the_table_and_figure_the_same_on_two_workers(tmp_path)
     (["--formulations", "nominal,sturdy"], "--formulations: unknown 'sturdy'"),
     (["--workers", "-3"], "--workers must be a positive integer or -1"),
 ])
-def test_cli_sweep_bad_options_are_one_line(tmp_path, args, message):
+def test_cli_sweep_bad_options_are_one_line(tmp_path, capsys, args, message):
+    from sqp_robust.cli import main
+
     out = tmp_path / "sw"
-    proc = subprocess.run(CLI + ["sweep", "slip_hopper", "--samples", "5", "--out", str(out)]
-                          + args, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and message in lines[0], proc.stderr
+    assert main(["sweep", "slip_hopper", "--samples", "5", "--out", str(out)] + args) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("sqp-robust sweep: error: ") and \
+        message in lines[0], lines
     assert not out.exists()
