@@ -223,9 +223,10 @@ def sweep_figure(table: dict) -> bytes:
         hi = np.array([r["interval"][1] for _, r in rows])
         ax.errorbar(prob, cost, xerr=[prob - lo, hi - prob], fmt=marker, color=colour,
                     capsize=3, label=formulation)
+        scaled = len(table["axes"]["scale"]) > 1
         for (point, _), x, y in zip(rows, prob, cost):
-            text = ", ".join([f"×{point['scale']:g}"] + [f"{k}={v:g}"
-                                                         for k, v in point["set"].items()])
+            text = ", ".join([f"×{point['scale']:g}"] * scaled +
+                             [f"{k}={v:g}" for k, v in point["set"].items()])
             ax.annotate(text, (x, y), textcoords="offset points", xytext=(5, 4), fontsize=7,
                         color=colour)
     ax.set_xlabel(f"failure probability ({100 * table['confidence']:g} % Clopper–Pearson, "
