@@ -166,3 +166,78 @@ def test_certify_picks_the_sample_count_and_reports_it():
     assert mc.certify == {"target": 0.02, "confidence": 0.95, "samples": 149,
                           "upper_bound": upper_bound(mc.failed, 149),
                           "shown": mc.failed == 0}
+
+
+def test_the_midpoint_tube_is_the_first_order_tube_of_the_true_system_between_points(
+        slip_nominal):
+    """Values and radii at the sub-step midpoints against central differences (in p) of the
+    accurate replay recorded there (eqs. 6–7: ρ = ‖Π_c D‖₂), away from the switch."""
+    from sqp_robust.montecarlo import coverage_counts, midpoint_tube
+
+    problem = load_problem("slip_hopper")
+    model = problem.compiled_model()
+    plan = ReplayPlan.from_result(slip_nominal, problem)
+    between = midpoint_tube(problem, plan)
+    tight = IntegratorOptions(rtol=1e-11, atol=1e-12)
+    p_n, h = problem.p_nominal, 1e-5
+    P = np.concatenate([p_n[None], p_n + h * np.eye(2), p_n - h * np.eye(2)])
+    rep = replay(model, plan, P, options=tight, midpoints=True)
+    stance = rep.midpoints[1]
+    far = np.abs(stance.t - plan.mode_starts[1]) > 2 * plan.dts[1]
+    assert stance.in_mode[:, far].all()
+    for j, name in enumerate(stance.constraint_names):
+        value, radius = (a.reshape(stance.t.shape) for a in between["stance"][name])
+        c = stance.constraints[..., j]
+        np.testing.assert_allclose(value[far], c[0][far], rtol=1e-4, atol=1e-6)   # RK4 error
+        pi_c = np.stack([(c[1 + k] - c[3 + k]) / (2 * h) for k in range(2)], axis=-1)
+        rho_fd = np.linalg.norm(pi_c * problem.delta_max, axis=-1)
+        np.testing.assert_allclose(radius[far], rho_fd[far], rtol=1e-3, atol=1e-6)
+    inside, total = coverage_counts(rep, between, records=rep.midpoints)
+    assert total > 0 and inside == total        # the nominal replay is inside its tube
+
+
+# ---------------------------------------------------------------------------------------
+# the guard arming rule
+
+def _toss_model():
+    """A ball tossed from below a ledge: guard y − 0.1 is < 0 on entry, > 0, then crosses."""
+    y, v, u, p = sp.symbols("y v u p")
+    rhs = ExplicitDynamics(sp.Matrix([v, u - 9.81 * p]))
+    return compile_model(make_model(
+        "toss", states=[y, v], inputs=[u], parameters=[p], nominal_parameters=[1.0],
+        modes=[Mode("up", rhs, (("height", y),)), Mode("down", rhs, (("height", y),))],
+        transitions=[Transition("up", "down", guard=y - 0.1)]))
+
+
+@pytest.mark.parametrize("options", [ACCURATE, PLAN], ids=["accurate", "plan"])
+def test_a_guard_negative_on_entry_fires_only_after_it_has_been_positive(options):
+    model = _toss_model()
+    zero = np.zeros((10, 1))
+    plan = ReplayPlan(("up", "down"), (10, 10), (0.04, 0.02), (zero, zero), [0.05, 2.0],
+                      substeps=4)
+    p = np.array([[1.0], [1.1]])
+    rep = replay(model, plan, p, options=options)
+    g = 9.81 * p[:, 0]
+    # y(t) = 0.05 + 2t − g t²/2 = 0.1: the later root is the crossing from above
+    t_fall = (2 + np.sqrt(4 - 2 * g * 0.05)) / g
+    np.testing.assert_allclose(rep.switch_times[:, 0], t_fall, atol=1e-9)
+    assert not rep.failed.any() and np.all(rep.final_mode == 1)
+
+
+def test_first_crossing_finds_a_dip_before_a_sampled_crossing():
+    """f = ((θ − 0.31)² − 1e-4)(0.8 − θ): a dip below zero on (0.30, 0.32), narrower than
+    the monitor spacing 0.125, before the sampled crossing at 0.8; the first crossing is 0.30."""
+    from sqp_robust.hybrid_sim import _first_crossing
+
+    def f(theta):
+        return ((theta - 0.31) ** 2 - 1e-4) * (0.8 - theta)
+
+    thetas = np.linspace(0.0, 1.0, 9)
+    values = f(thetas)[None]
+    assert (values[0, :7] > 0).all()                       # no sampled value in the dip
+    theta = _first_crossing(values, thetas, np.zeros(1, dtype=int), lambda v: v < 0,
+                            lambda rows, th: f(th), np.full(1, 1e-13))
+    assert abs(theta[0] - 0.30) < 1e-10
+    rising = _first_crossing(f(thetas)[None] + 1.0, thetas, np.zeros(1, dtype=int),
+                             lambda v: v < 0, lambda rows, th: f(th) + 1.0, np.full(1, 1e-13))
+    assert np.isinf(rising[0])

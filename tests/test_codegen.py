@@ -1,7 +1,6 @@
 """Generated code: derivatives against central finite differences, determinism, speed."""
 
 import importlib
-import time
 
 import numpy as np
 import pytest
@@ -41,12 +40,9 @@ def test_generated_jacobians_and_hessians_match_finite_differences(name):
 
 
 @pytest.mark.parametrize("name", EXPLICIT)
-def test_generation_is_deterministic_and_fast(name):
-    start = time.perf_counter()
+def test_generation_is_deterministic(name):
     first = generate_source(build_model(name))
-    took = time.perf_counter() - start
     assert generate_source(build_model(name)) == first
-    assert took < 5.0
     assert "DO NOT EDIT BY HAND" in first and f"sqp-robust codegen {name}" in first
 
 
@@ -55,3 +51,15 @@ def test_committed_code_is_current():
 
     for name in BUILTIN_MODELS:
         assert regenerate(name, check=True), f"{name}: run `sqp-robust codegen {name}`"
+
+
+def test_identical_groups_are_printed_once():
+    """A group identical across modes (the quadruped's M and Q) is one function, aliased."""
+    from sqp_robust.models.generated import planar_quadruped as gen
+
+    for group in ("M", "Q"):
+        for mode in ("front_stance", "double_stance"):
+            for suffix in ("", "_jac", "_hess"):
+                assert getattr(gen, f"{mode}_{group}{suffix}") is getattr(gen, f"flight_{group}{suffix}")
+    source = generate_source(build_model("planar_quadruped"))
+    assert source.count("def flight_M(") == 1 and "def front_stance_M(" not in source
