@@ -86,6 +86,65 @@ def _busy(proc) -> bool:
         return False
 
 
+def timed_chunk(task):
+    """run_chunk with the CPU seconds it took in its worker (and that worker's pid)."""
+    from sqp_robust.montecarlo import run_chunk
+
+    start = time.process_time()
+    summary = run_chunk(task)
+    return os.getpid(), time.process_time() - start, summary.failed
+
+
+def cpu_accounting(result: dict, samples: int, chunk: int) -> dict:
+    """CPU seconds instead of wall time (the wall clock is at the mercy of the machine's other
+    load): per-worker chunk CPU, the coordinator's CPU, and from them the speed-up the run
+    would have on two idle cores, ΣCPU(serial) / (max worker CPU + coordinator CPU), and the
+    CPU each backend adds per sample."""
+    from sqp_robust.hybrid_sim import IntegratorOptions, ReplayPlan
+    from sqp_robust.montecarlo import ModelRef, chunk_tasks, plan_constraints
+    from sqp_robust.parallel import ProcessMap
+    from sqp_robust.sampling import sample_parameters
+
+    problem = _problem(result)
+    plan = ReplayPlan.from_result(result, problem)
+    P = sample_parameters(problem.p_nominal, problem.delta_max, samples, "ellipsoid", 0)
+    tasks = chunk_tasks(ModelRef.of(problem.compiled_model()), plan, P, None,
+                        IntegratorOptions(), 0, plan_constraints(result), chunk)
+    out = {}
+
+    def account(name, mapper):
+        coord = time.process_time()
+        per_worker: dict = {}
+        failed = 0
+        for pid, cpu, k in mapper(timed_chunk, tasks):
+            per_worker[pid] = per_worker.get(pid, 0.0) + cpu
+            failed += k
+        coord = time.process_time() - coord
+        out[name] = {"worker_cpu_s": sorted(per_worker.values()), "coordinator_cpu_s": coord,
+                     "failed": failed}
+
+    account("serial", map)
+    serial_cpu = sum(out["serial"]["worker_cpu_s"])   # includes the coordinator's own work
+    with ProcessMap(2) as mapper:
+        account("workers_2", mapper)
+    cluster, client = _dask_cluster(2)
+    try:
+        account("dask_2", DaskMap(client))
+    finally:
+        client.close()
+        cluster.close()
+    for name in ("workers_2", "dask_2"):
+        r = out[name]
+        r["idle_speedup"] = serial_cpu / (max(r["worker_cpu_s"]) + r["coordinator_cpu_s"])
+        r["added_cpu_per_sample_s"] = (sum(r["worker_cpu_s"]) + r["coordinator_cpu_s"]
+                                       - serial_cpu) / samples
+        print(f"{name}: worker CPU {[round(c, 2) for c in r['worker_cpu_s']]} s, coordinator "
+              f"{r['coordinator_cpu_s']:.2f} s; speed-up on idle cores "
+              f"{r['idle_speedup']:.2f}x; added CPU {1e6 * r['added_cpu_per_sample_s']:.1f} "
+              f"µs/sample (serial CPU {serial_cpu:.2f} s)", flush=True)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("result")
@@ -93,8 +152,15 @@ def main() -> None:
     parser.add_argument("--chunk-size", type=int)
     parser.add_argument("--kill", action="store_true", help="also kill a worker mid-run")
     parser.add_argument("--out", help="write the measurements here (JSON)")
+    parser.add_argument("--cpu-only", action="store_true",
+                        help="only the CPU accounting (speed-up on idle cores, overheads)")
     args = parser.parse_args()
     result = read_json(args.result, "result", 2 ** 30)
+    if args.cpu_only:
+        out = cpu_accounting(result, args.samples, args.chunk_size or 2048)
+        if args.out:
+            write_text_atomic(args.out, dumps_json(out))
+        return
     kw = dict(samples=args.samples, seed=0, progress=False, chunk_size=args.chunk_size)
     print(f"{result['problem']}: {args.samples} samples, {os.cpu_count()} cores", flush=True)
     serial, t1 = _timed("workers 1 (this process)", lambda: monte_carlo(_problem(result),
