@@ -637,6 +637,28 @@ def _add_replay_options(p) -> None:
                    help="skip the re-run of a subset at 10x tighter tolerance")
 
 
+def _add_sweep_arguments(p) -> None:
+    """``sqp-robust sweep``'s options (docs/scale-out.md, "Sweeps")."""
+    p.add_argument("problem", metavar="PROBLEM")
+    p.add_argument("--scale", default="1", metavar="S1,S2,...",
+                   help="multiply Δp_max (and x0 half-widths) by each (default 1)")
+    p.add_argument("--set", action="append", metavar="KEY=V1,V2,...",
+                   help="vary a numeric problem field, e.g. x0[1]=0.2,0.25 (repeatable; the "
+                        "points are the product of all axes)")
+    p.add_argument("--formulations", default="nominal,robust",
+                   help="comma-separated formulations to solve at each point")
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--sampling", choices=["ellipsoid", "box", "grid"], default="ellipsoid")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="directory for sweep.json and sweep.png (created if missing)")
+    p.add_argument("--quiet", action="store_true", help="no per-point log")
+    _add_output_options(p)
+    _add_backend(p)
+    _add_model_file(p)
+    p.set_defaults(func=cmd_sweep)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="sqp-robust",
@@ -690,26 +712,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_file(p)
     p.set_defaults(func=cmd_montecarlo)
 
-    p = command("sweep", help="solve and replay nominal and robust plans over uncertainty "
-                               "scales and problem fields (points run in parallel)")
-    p.add_argument("problem", metavar="PROBLEM")
-    p.add_argument("--scale", default="1", metavar="S1,S2,...",
-                   help="multiply Δp_max (and x0 half-widths) by each (default 1)")
-    p.add_argument("--set", action="append", metavar="KEY=V1,V2,...",
-                   help="vary a numeric problem field, e.g. x0[1]=0.2,0.25 (repeatable; the "
-                        "points are the product of all axes)")
-    p.add_argument("--formulations", default="nominal,robust",
-                   help="comma-separated formulations to solve at each point")
-    p.add_argument("--samples", type=int, default=1000)
-    p.add_argument("--sampling", choices=["ellipsoid", "box", "grid"], default="ellipsoid")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True, metavar="DIR",
-                   help="directory for sweep.json and sweep.png (created if missing)")
-    p.add_argument("--quiet", action="store_true", help="no per-point log")
-    _add_output_options(p)
-    _add_backend(p)
-    _add_model_file(p)
-    p.set_defaults(func=cmd_sweep)
+    _add_sweep_arguments(command("sweep", help="solve and replay nominal and robust plans over "
+                                              "uncertainty scales and problem fields (points run "
+                                              "in parallel)"))
 
     p = command("sensitivity",
                 help="nominal simulation with Π, first-order and extended predictions "
