@@ -42,7 +42,7 @@ EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_BROKEN_PIPE = 130, 143, 141
 # what each command writes (for the message when it is interrupted)
 _PRODUCT = {"solve": "the result", "montecarlo": "the Monte Carlo report",
             "sensitivity": "the sensitivity report", "plot": "the figure",
-            "codegen": "the generated code"}
+            "codegen": "the generated code", "sweep": "the sweep table"}
 
 
 class CLIError(Exception):
@@ -339,8 +339,34 @@ def _init_plan(args, problem) -> dict:
     return data
 
 
+@contextmanager
+def _backend(args):
+    """The ``workers`` argument of --workers N / --scheduler ADDRESS (closed on exit)."""
+    from sqp_robust.parallel import BackendError, DaskMap, worker_count
+
+    if getattr(args, "chunk_size", None) is not None and args.chunk_size < 1:
+        raise CLIError(f"--chunk-size must be at least 1, got {args.chunk_size}")
+    if args.scheduler is not None:
+        if args.workers != 1:
+            raise CLIError("--workers and --scheduler exclude each other (the cluster's "
+                           "workers run the chunks)")
+        try:
+            mapper = DaskMap(args.scheduler)
+        except BackendError as exc:
+            raise CLIError(_one_line(exc)) from None
+        with mapper:
+            yield mapper
+        return
+    try:
+        worker_count(args.workers)
+    except ValueError:
+        raise CLIError(f"--workers must be a positive integer or -1 (every core), got "
+                       f"{args.workers}") from None
+    yield args.workers
+
+
 def cmd_montecarlo(args) -> int:
-    from sqp_robust.montecarlo import certification_samples, monte_carlo
+    from sqp_robust.montecarlo import CHUNK_SIZE, certification_samples, monte_carlo
 
     if args.samples < 1:
         raise CLIError(f"--samples must be at least 1, got {args.samples}")
@@ -364,16 +390,18 @@ def cmd_montecarlo(args) -> int:
         if not 0.0 < args.certify < 1.0:
             raise CLIError(f"--certify must lie in (0, 1), got {args.certify}")
         samples = certification_samples(args.certify)
-    _check_memory(problem, samples, args.chunk_size)
-    try:
-        report = monte_carlo(problem, result, samples=samples, sampling=args.sampling,
-                             seed=args.seed, progress=not args.quiet, max_traces=args.traces,
-                             options=options, chunk_size=args.chunk_size,
-                             certify=args.certify, self_check=not args.no_self_check,
-                             model_file=str(Path(args.model_file).resolve())
-                             if args.model_file else None)
-    except ValueError as exc:       # sampling (grid size), plan/problem mismatch
-        raise CLIError(_one_line(exc)) from None
+    _check_memory(problem, samples, args.chunk_size or CHUNK_SIZE)
+    with _backend(args) as workers:
+        try:
+            report = monte_carlo(problem, result, samples=samples, sampling=args.sampling,
+                                 seed=args.seed, progress=not args.quiet,
+                                 max_traces=args.traces, options=options,
+                                 chunk_size=args.chunk_size, certify=args.certify,
+                                 self_check=not args.no_self_check,
+                                 model_file=str(Path(args.model_file).resolve())
+                                 if args.model_file else None, workers=workers)
+        except ValueError as exc:       # sampling (grid size), plan/problem mismatch
+            raise CLIError(_one_line(exc)) from None
     coverage = report.coverage
     lo, hi = report["failure_probability"]["ci95"]
     _emit(args, report.to_json(), args.out)
@@ -398,8 +426,6 @@ def _integrator_options(args):
             raise CLIError(f"{name} must be positive, got {value}")
     if args.traces < 0:
         raise CLIError(f"--traces must be non-negative, got {args.traces}")
-    if args.chunk_size < 1:
-        raise CLIError(f"--chunk-size must be at least 1, got {args.chunk_size}")
     return IntegratorOptions(args.integrator, rtol, atol)
 
 
@@ -520,6 +546,66 @@ def cmd_plot(args) -> int:
     return EXIT_OK
 
 
+def _sweep_out(args, out: str) -> Path:
+    """The sweep's output directory: created if missing (its parent must exist); the two
+    files it will hold are checked like any output."""
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise CLIError(f"--out: {out} exists and is not a directory")
+    for target in ((path / "sweep.json", path / "sweep.png") if path.is_dir() else (path,)):
+        _check_out(args, str(target))
+    return path
+
+
+def cmd_sweep(args) -> int:
+    import time
+
+    from sqp_robust import plotting
+    from sqp_robust.montecarlo import ModelRef
+    from sqp_robust.problem import SOLVE_MODES, load_problem
+    from sqp_robust.sweep import (SweepError, parse_numbers, parse_setting, run_sweep,
+                                  sweep_table, sweep_tasks)
+
+    if args.samples < 1:
+        raise CLIError(f"--samples must be at least 1, got {args.samples}")
+    if args.seed < 0:
+        raise CLIError(f"--seed must be a non-negative integer, got {args.seed}")
+    out = _sweep_out(args, args.out)
+    unknown = [f for f in args.formulations.split(",") if f not in SOLVE_MODES]
+    if unknown:
+        raise CLIError(f"--formulations: unknown {', '.join(map(repr, unknown))}; expected "
+                       f"some of {', '.join(SOLVE_MODES)}")
+    model, origin = _user_model(args)
+    problem = load_problem(args.problem, model=model, model_origin=origin)
+    try:
+        scales = parse_numbers(args.scale, "--scale")
+        settings = [parse_setting(text) for text in (args.set or [])]
+        tasks = sweep_tasks(problem.to_json(), scales, settings, args.samples, args.sampling,
+                            args.seed, None if model is None else ModelRef.of(model),
+                            tuple(args.formulations.split(",")))
+    except SweepError as exc:
+        raise CLIError(_one_line(exc)) from None
+    def progress(row, total):
+        parts = [f"{f} cost {row[f].get('cost', float('nan')):.4g} failed "
+                 f"{row[f].get('failed', '-')}" for f in args.formulations.split(",")]
+        print(f"sweep: point {row['index'] + 1}/{total} (scale {row['scale']:g}"
+              f"{''.join(f', {k}={v:g}' for k, v in row['set'].items())}): "
+              f"{'; '.join(parts)}", file=sys.stderr)
+
+    start = time.perf_counter()
+    with _backend(args) as workers:
+        print(f"sweep: {problem.name}, {len(tasks)} points × {args.formulations}, "
+              f"{args.samples} samples each", file=sys.stderr)
+        rows = run_sweep(tasks, workers, progress=None if args.quiet else progress)
+    table = sweep_table(problem.name, tasks, rows, time.perf_counter() - start)
+    out.mkdir(exist_ok=True)
+    _emit(args, table, str(out / "sweep.json"))
+    _write_file(args, str(out / "sweep.png"), plotting.sweep_figure(table), "--out")
+    print(f"sweep: wrote {out / 'sweep.json'} and {out / 'sweep.png'} "
+          f"({table['time_s']:.1f} s)", file=sys.stderr)
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------------------------------
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (no usage block): ``sqp-robust solve: error: …``."""
@@ -543,6 +629,15 @@ def _add_model_file(p) -> None:
                         "It is executed; problem JSON never is")
 
 
+def _add_backend(p) -> None:
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="worker processes on this machine (default 1: this process; -1: "
+                        "every core)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on the Dask distributed cluster at ADDRESS (tcp://host:8786; "
+                        "needs the distributed extra, see docs/scale-out.md)")
+
+
 def _add_replay_options(p) -> None:
     """The montecarlo options beyond METHOD.md's contract (integrator, statistics, output)."""
     p.add_argument("--quiet", action="store_true", help="no progress line")
@@ -558,10 +653,34 @@ def _add_replay_options(p) -> None:
                         "confidence if none fail (overrides --samples)")
     p.add_argument("--traces", type=int, default=100,
                    help="samples whose trajectories are kept for plots (default 100)")
-    p.add_argument("--chunk-size", type=int, default=4096,
-                   help="samples replayed at once (memory is O(chunk))")
+    p.add_argument("--chunk-size", type=int, metavar="N",
+                   help="samples replayed at once (memory is O(chunk); default 4096, or fewer "
+                        "so that every worker gets at least 4 chunks); the result does not "
+                        "depend on it")
     p.add_argument("--no-self-check", action="store_true",
                    help="skip the re-run of a subset at 10x tighter tolerance")
+
+
+def _add_sweep_arguments(p) -> None:
+    """``sqp-robust sweep``'s options (docs/scale-out.md, "Sweeps")."""
+    p.add_argument("problem", metavar="PROBLEM")
+    p.add_argument("--scale", default="1", metavar="S1,S2,...",
+                   help="multiply Δp_max (and x0 half-widths) by each (default 1)")
+    p.add_argument("--set", action="append", metavar="KEY=V1,V2,...",
+                   help="vary a numeric problem field, e.g. x0[1]=0.2,0.25 (repeatable; the "
+                        "points are the product of all axes)")
+    p.add_argument("--formulations", default="nominal,robust",
+                   help="comma-separated formulations to solve at each point")
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--sampling", choices=["ellipsoid", "box", "grid"], default="ellipsoid")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="directory for sweep.json and sweep.png (created if missing)")
+    p.add_argument("--quiet", action="store_true", help="no per-point log")
+    _add_output_options(p)
+    _add_backend(p)
+    _add_model_file(p)
+    p.set_defaults(func=cmd_sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -619,8 +738,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE", help="the report JSON (default or -: stdout)")
     _add_output_options(p)
     _add_replay_options(p)
+    _add_backend(p)
     _add_model_file(p)
     p.set_defaults(func=cmd_montecarlo)
+
+    _add_sweep_arguments(command("sweep", help="solve and replay nominal and robust plans over "
+                                              "uncertainty scales and problem fields (points run "
+                                              "in parallel)"))
 
     p = command("sensitivity",
                 help="nominal simulation with Π, first-order and extended predictions "
@@ -793,6 +917,7 @@ def _parse(argv):
 def _run(args, interrupts: _Interrupts) -> int:
     """The command, with every outcome as one line and its exit code (docs/hardening.md)."""
     from sqp_robust.models import UnknownModelError
+    from sqp_robust.parallel import BackendError
     from sqp_robust.problem import ProblemError
     from sqp_robust.sanity import ModelSanityError
     from sqp_robust.usermodel import ModelFileError
@@ -811,6 +936,12 @@ def _run(args, interrupts: _Interrupts) -> int:
             raise
         _log(f"{prefix}: error: {_one_line(exc)}")
         return EXIT_BAD_INPUT
+    except BackendError as exc:     # a cluster that cannot be used or keeps losing work
+        interrupts.armed = False
+        if args.debug:
+            raise
+        _log(f"{prefix}: error: {_one_line(exc)}; {_not_written(args)}")
+        return EXIT_INTERNAL
     except KeyboardInterrupt as exc:
         interrupts.armed = False
         if args.debug:

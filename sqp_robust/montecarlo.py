@@ -33,7 +33,6 @@ failure (a failed trajectory is not the system the tube describes).
 
 from __future__ import annotations
 
-import builtins
 import functools
 import math
 import sys
@@ -53,6 +52,8 @@ from sqp_robust.sampling import (SAMPLINGS, X0_SEED_OFFSET, sample_initial_state
 from sqp_robust.threads import limited_blas_threads
 
 CHUNK_SIZE = 4096
+MIN_CHUNK = 64                   # samples per chunk at least, with several workers …
+CHUNKS_PER_WORKER = 4            # … that each get this many chunks for load balance
 CONFIDENCE = 0.95
 SELF_CHECK_FAILURES = 200        # at most this many failures re-run by the self-check …
 SELF_CHECK_SUCCESSES = 100       # … plus this many successes
@@ -91,26 +92,34 @@ def probability_json(failed: int, samples: int) -> dict:
 
 @dataclass(frozen=True)
 class ModelRef:
-    """How a worker finds the model: a built-in ``name``, or a ``model_file`` whose generated
-    code must have SHA1 ``code_sha1``.  ``compiled`` (not pickled) short-cuts the load in the
-    process that built the reference."""
+    """How a worker finds the model: a built-in ``name``; or a user model's generated NumPy
+    ``source`` (what travels to other processes and machines: no SymPy, and the model file is
+    not executed there) with its SHA1 ``code_sha1``, checked on load; or, without source, a
+    ``model_file`` whose generated code must have that SHA1.  ``compiled`` (not pickled)
+    short-cuts the load in the process that built the reference."""
 
     name: str
     model_file: Optional[str] = None
     code_sha1: Optional[str] = None
     compiled: Optional[CompiledModel] = field(default=None, compare=False, repr=False)
+    source: Optional[str] = field(default=None, compare=False, repr=False)
 
     @classmethod
     def of(cls, model: CompiledModel, model_file: Optional[str] = None) -> "ModelRef":
-        return cls(model.name, model_file, getattr(model.module, "SOURCE_SHA1", None), model)
+        builtin = model.module.__name__ == f"sqp_robust.models.generated.{model.name}"
+        source = None if builtin else getattr(model.module, "GENERATED_SOURCE", None)
+        return cls(model.name, model_file, getattr(model.module, "SOURCE_SHA1", None), model,
+                   source)
 
     @property
     def builtin(self) -> bool:
-        return self.model_file is None
+        return self.model_file is None and self.source is None
 
     def load(self) -> CompiledModel:
         if self.compiled is not None:
             return self.compiled
+        if self.source is not None:
+            return _load_source(self.name, self.source, self.code_sha1)
         if self.builtin:
             return load_model(self.name)
         return _load_model_file(self.model_file, self.code_sha1)
@@ -121,7 +130,7 @@ class ModelRef:
             raise TypeError(f"model {self.name} is neither built in nor from a model file; it "
                             "cannot be sent to another process")
         return {"name": self.name, "model_file": self.model_file, "code_sha1": self.code_sha1,
-                "compiled": None}
+                "compiled": None, "source": self.source}
 
     def __setstate__(self, state):
         for key, value in state.items():
@@ -138,6 +147,21 @@ def _load_model_file(path: str, code_sha1: Optional[str]) -> CompiledModel:
         raise ValueError(f"model file {path}: its generated code has SHA1 {found}, the plan "
                          f"was made with {code_sha1}")
     return model
+
+
+@functools.lru_cache(maxsize=8)
+def _load_source(name: str, source: str, code_sha1: Optional[str]) -> CompiledModel:
+    """A user model from its generated source (per-process memo: compiled once per worker)."""
+    import hashlib
+
+    from sqp_robust.usermodel import module_from_source
+
+    found = hashlib.sha1(source.encode("utf-8")).hexdigest()
+    if code_sha1 is not None and found != code_sha1:
+        raise ValueError(f"model {name}: the generated source received has SHA1 {found}, the "
+                         f"plan was made with {code_sha1}")
+    return CompiledModel(module_from_source(source, f"sqp_robust_remote_{name}_{found[:12]}",
+                                            f"<generated code of model {name}>"))
 
 
 # ---------------------------------------------------------------------------------------
@@ -256,6 +280,7 @@ def failure_labels(plan: ReplayPlan) -> list[str]:
     return labels + [x for x in (plan.missed_contact_failure, NUMERICAL_FAILURE) if x not in labels]
 
 
+@limited_blas_threads
 def run_chunk(task: ChunkTask) -> ChunkSummary:
     """Replay one chunk of samples and summarise it (the picklable unit of work)."""
     start = time.perf_counter()
@@ -410,6 +435,14 @@ def _json_float(v) -> Optional[float]:
 # ---------------------------------------------------------------------------------------
 # the whole Monte Carlo
 
+def default_chunk_size(samples: int, workers: int = 1) -> int:
+    """CHUNK_SIZE samples per chunk, fewer (not under MIN_CHUNK) so that each of several
+    workers gets at least CHUNKS_PER_WORKER chunks."""
+    if workers <= 1:
+        return CHUNK_SIZE
+    return max(MIN_CHUNK, min(CHUNK_SIZE, math.ceil(samples / (CHUNKS_PER_WORKER * workers))))
+
+
 def chunk_tasks(model: ModelRef, plan: ReplayPlan, P, X0, options: IntegratorOptions,
                 traces: int = 0, planned: Optional[dict] = None,
                 chunk_size: int = CHUNK_SIZE, between: Optional[dict] = None
@@ -563,19 +596,23 @@ class MonteCarloResult:
 @limited_blas_threads
 def monte_carlo(problem, result_json, samples: int = 100, sampling: str = "ellipsoid",
                 seed: Optional[int] = 0, progress: bool = True, max_traces: int = 100,
-                options: Optional[IntegratorOptions] = None, chunk_size: int = CHUNK_SIZE,
+                options: Optional[IntegratorOptions] = None, chunk_size: Optional[int] = None,
                 certify: Optional[float] = None, self_check: bool = True,
-                map: Optional[Callable] = None, model_file: Optional[str] = None
-                ) -> MonteCarloResult:
+                map: Optional[Callable] = None, model_file: Optional[str] = None,
+                workers=1) -> MonteCarloResult:
     """Replay a solve result under sampled parameters (module docstring).
 
     ``problem`` is a Problem (or a name or path for :func:`load_problem`); ``result_json`` a
     :class:`~sqp_robust.results.SolveResult` or its JSON.  ``options`` picks the integrator
     (default: the accurate replay at its default tolerance).  ``certify=P`` overrides
     ``samples`` with :func:`certification_samples`.  ``max_traces`` leading samples keep their
-    trajectories (``trials``, the plot layout).  ``map`` applies :func:`run_chunk` to the tasks
-    (builtin ``map`` by default).
+    trajectories (``trials``, the plot layout).  ``workers`` runs the chunks: 1 (this
+    process), a number of worker processes (−1: every core), or a map-like callable
+    ``workers(func, tasks)`` yielding results in order (SciPy's convention; e.g.
+    :class:`sqp_robust.parallel.DaskMap`); ``map`` is the same as a callable ``workers``.
+    ``chunk_size`` defaults to :func:`default_chunk_size`; the result depends on neither.
     """
+    from sqp_robust.parallel import describe, executor, worker_count
     from sqp_robust.results import as_result_json
 
     problem = load_problem(problem)
@@ -588,17 +625,21 @@ def monte_carlo(problem, result_json, samples: int = 100, sampling: str = "ellip
     P = sample_parameters(problem.p_nominal, problem.delta_max, samples, sampling, seed)
     X0 = sample_initial_states(problem.x0, problem.x0_delta, samples, sampling, seed)
     ref = ModelRef.of(model, model_file or result_json.get("model_file"))
+    workers = map or workers
+    chunk_size = chunk_size or default_chunk_size(samples, worker_count(workers))
     between = midpoint_tube(problem, plan) if options.integrator == "accurate" else None
     tasks = chunk_tasks(ref, plan, P, X0, options, max_traces, plan_constraints(result_json),
                         chunk_size, between)
     log = sys.stderr
     if progress:
         log.write(f"montecarlo: replaying {problem.name} with {samples} {sampling} samples "
-                  f"(seed {seed}), {_integrator_text(options)}\n")
+                  f"(seed {seed}), {_integrator_text(options)}, {len(tasks)} chunks of "
+                  f"{min(chunk_size, samples)} on {describe(workers)}\n")
     bar = Progress(log, samples, progress)
     start = time.perf_counter()
-    summary = aggregate((map or builtins.map)(run_chunk, tasks),
-                        lambda total: bar(total.samples, total.failed))
+    with executor(workers) as mapper:
+        summary = aggregate(mapper(run_chunk, tasks), lambda total: bar(total.samples,
+                                                                        total.failed))
     elapsed = time.perf_counter() - start
     check = _self_check(ref, plan, P, X0, options, summary) if self_check else None
     if progress:
