@@ -341,7 +341,7 @@ def sweep_figure(table: dict) -> bytes:
     interval (``table['confidence']``), labelled with the point's scale and set fields.
     """
     fig, axes = _figure(1, 1, height=4.8, width=8.0)
-    ax = axes[0]
+    ax = axes[0, 0]
     markers = {"nominal": "o", "robust": "s", "zero_order": "^"}
     for formulation in table["formulations"]:
         colour = PLAN_COLOURS.get(formulation, "gray")

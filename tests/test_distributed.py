@@ -51,7 +51,7 @@ def test_local_cluster_gives_the_serial_report(slip, local_client):
 
 
 def test_sweep_points_run_on_the_local_cluster(local_client):
-    data = load_problem("slip_hopper").to_json()
+    data = load_problem("slip_hopper").first_order().to_json()   # the paper's tube
     tasks = sweep_tasks(data, (0.0, 1.0), [], samples=30, seed=1)
     serial = run_sweep(tasks, 1)
     on_dask = run_sweep(tasks, DaskMap(local_client))

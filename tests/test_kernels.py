@@ -100,7 +100,7 @@ def test_compiled_closed_loop_matches_numpy_reference(monkeypatch):
 
 
 def test_compiled_solve_gives_the_reference_cost(monkeypatch):
-    problem = sr.load_problem("slip_hopper")
+    problem = sr.load_problem("slip_hopper").first_order()     # no sampled second-order term
     monkeypatch.setenv(kernels.ENV_VAR, "auto")
     compiled = sr.solve(problem, "robust")
     monkeypatch.setenv(kernels.ENV_VAR, "numpy")

@@ -49,8 +49,11 @@ def test_sweep_points_are_the_product_of_the_axes_and_are_validated():
 
 
 def test_cli_sweep_writes_the_table_and_figure_the_same_on_two_workers(tmp_path):
+    slip = tmp_path / "slip_first_order.json"          # the paper's tube (a quick solve)
+    slip.write_text(json.dumps(load_problem("slip_hopper").first_order().to_json()))
+
     def sweep(out, *extra):
-        proc = subprocess.run(CLI + ["sweep", "slip_hopper", "--scale", "1,2", "--set",
+        proc = subprocess.run(CLI + ["sweep", str(slip), "--scale", "1,2", "--set",
                                      "x0[0]=0.5,0.55", "--samples", "40", "--out", str(out),
                                      "--quiet", *extra],
                               capture_output=True, text=True, timeout=600)
