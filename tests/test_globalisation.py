@@ -17,11 +17,11 @@ from sqp_robust.problem import ProblemError, load_problem
 from sqp_robust.sqp import solve
 
 VARIANTS = Path(__file__).parent / "data" / "variants"
-SLIP_NOMINAL, SLIP_ROBUST = 21.1909, 31.6904
+SLIP_NOMINAL, SLIP_ROBUST = 21.1909, 31.6904        # the paper's first-order tube (REFERENCE-COUNTS)
 
 
 def slip_with_stance_guess(u: float):
-    data = load_problem("slip_hopper").to_json()
+    data = load_problem("slip_hopper").first_order().to_json()
     data["modes"][1]["initial_guess"]["u"] = [u]
     return load_problem(data)
 
@@ -38,7 +38,7 @@ def test_poor_slip_guesses_reach_the_reference_costs(u, formulation, reference):
 
 
 def test_warm_start_from_a_result_object_or_its_json():
-    problem = load_problem("slip_hopper")
+    problem = load_problem("slip_hopper").first_order()
     nominal = solve(problem, "nominal")
     z = decision_from_init(problem, nominal)
     np.testing.assert_array_equal(z, nominal.z)
@@ -59,7 +59,7 @@ def test_warm_start_from_a_result_object_or_its_json():
     (lambda d: d["modes"][1].update(dt=None), "init.modes[1]"),
 ])
 def test_an_init_of_another_plan_is_refused_naming_the_field(mutate, field):
-    problem = load_problem("slip_hopper")
+    problem = load_problem("slip_hopper").first_order()
     data = solve(problem, "nominal").to_json()
     mutate(data)
     with pytest.raises(ProblemError) as info:
@@ -108,7 +108,7 @@ def test_uncertainty_scale():
 
 
 def test_an_infeasible_uncertainty_set_ends_infeasible_fast():
-    data = load_problem("slip_hopper").to_json()
+    data = load_problem("slip_hopper").first_order().to_json()
     data["parameters"]["delta_max"] = [1e3, 1e6]      # tubes far wider than any force
     result = solve(load_problem(data), "robust")
     assert result.status == "infeasible", result.message
