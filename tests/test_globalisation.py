@@ -78,7 +78,9 @@ def test_cli_init(tmp_path):
     nominal = tmp_path / "n.json"
     assert run(["solve", "slip_hopper", "--mode", "nominal", "--out", nominal])[0] == 0
     robust = tmp_path / "r.json"
-    code, _, err = run(["solve", "slip_hopper", "--init", nominal, "--out", robust])
+    paper = tmp_path / "slip_first_order.json"          # the paper's tube: SLIP_ROBUST
+    paper.write_text(json.dumps(load_problem("slip_hopper").first_order().to_json()))
+    code, _, err = run(["solve", paper, "--init", nominal, "--out", robust])
     assert code == 0, err
     assert json.loads(robust.read_text())["cost"] == pytest.approx(SLIP_ROBUST, abs=1e-4)
     code, _, err = run(["solve", "planar_quadruped", "--init", nominal, "--out",
