@@ -17,7 +17,7 @@ from sqp_robust.problem import ProblemError, load_problem
 from sqp_robust.sqp import solve
 
 VARIANTS = Path(__file__).parent / "data" / "variants"
-SLIP_NOMINAL, SLIP_ROBUST = 21.1909, 31.6904
+SLIP_NOMINAL, SLIP_ROBUST = 21.1909, 31.6904        # the paper's first-order tube (REFERENCE-COUNTS)
 
 
 def slip_with_stance_guess(u: float):
