@@ -156,11 +156,6 @@ class ElasticQP:
                              adaptive_rho_tolerance=2.0)
         else:
             self._osqp.update(q=q, l=lower, u=upper, Px=Px, Ax=Ax)
-            # each QP is in the step from the new iterate: the previous step has been taken, so
-            # the primal guess is d = 0, s = 0, while the multipliers carry over (OSQP keeps
-            # y).  Measured: the converged iterations' QPs need 25–100 ADMM iterations instead
-            # of 875–4150 (docs/performance.md), with the same polished solutions
-            self._osqp.warm_start(x=np.zeros(self.n_var))
         # ADMM to a loose tolerance, then OSQP's polish (a KKT solve on the guessed active set)
         # gives the exact solution in a fraction of the iterations; if polishing fails, the
         # ADMM iterations go on to the tight tolerance
