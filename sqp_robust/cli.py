@@ -306,9 +306,11 @@ def cmd_solve(args) -> int:
         problem = problem.with_solver(**changes)
     from sqp_robust.sqp import IterationLog, progress_line
 
+    init = _init_plan(args, problem) if args.init else None
     callback = None if args.quiet else (IterationLog() if args.verbose else
                                         progress_line(f"{problem.name} [{args.mode}]"))
-    result = solve(problem, args.mode, callback=callback)    # --mode is the formulation
+    result = solve(problem, args.mode, callback=callback,    # --mode is the formulation
+                   init=init, strategy=args.strategy)
     data = result.to_json()
     if model is not None:             # so that a replay can insist on the same model file
         data["model_file"] = str(Path(args.model_file).resolve())
@@ -343,6 +345,24 @@ def _backend(args):
         raise CLIError(f"--workers must be a positive integer or -1 (every core), got "
                        f"{args.workers}") from None
     yield args.workers
+
+
+def _init_plan(args, problem) -> dict:
+    """The result JSON of ``--init`` (a solve result whose plan fits the problem)."""
+    from sqp_robust.globalisation import decision_from_init
+    from sqp_robust.problem import ProblemError
+    from sqp_robust.results import result_kind
+
+    data = _read_json(args.init, "--init")
+    kind = result_kind(data)
+    if kind != "a solve result":
+        raise CLIError(f"--init: {args.init} is {kind}, not a result of `sqp-robust solve`")
+    try:
+        decision_from_init(problem, data)
+    except ProblemError as exc:
+        raise CLIError(f"--init: {args.init} does not fit problem {problem.name}: "
+                       f"{exc}") from None
+    return data
 
 
 def cmd_montecarlo(args) -> int:
@@ -438,6 +458,9 @@ def cmd_sensitivity(args) -> int:
     compiled = problem.compiled_model()
     perturbations = [_parse_vector(text, compiled.n_p, "--perturb", compiled.parameter_names)
                      for text in (args.perturb or [])]
+    from sqp_robust.sanity import check_start
+
+    check_start(problem, "nominal")          # a wrong-sign guard: one line, exit 2
     try:
         report = sensitivity_report(problem, perturbations)
     except (SimulationError, FloatingPointError, np.linalg.LinAlgError) as exc:
@@ -445,8 +468,9 @@ def cmd_sensitivity(args) -> int:
                        f"{_one_line(exc)}") from None
     _emit(args, report.to_json(), args.out)
     for pert in report.perturbations:
-        _log(f"p = {pert['p']}: max error first-order {pert['max_error_first_order']:.4g}, "
-             f"extended {pert['max_error_extended']:.4g}")
+        per_state = ", ".join(f"{name} {e['first_order']:.3g} / {e['extended']:.3g}"
+                              for name, e in pert["max_error_by_state"].items())
+        _log(f"p = {pert['p']}: max error per state (first-order / extended): {per_state}")
     return EXIT_OK
 
 
@@ -695,6 +719,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--verbose", action="store_true",
                    help="a full iteration table on stderr (default: one line per iteration)")
     p.add_argument("-q", "--quiet", action="store_true", help="no per-iteration progress")
+    p.add_argument("--init", metavar="RESULT",
+                   help="warm start from an earlier solve result of the same problem (e.g. "
+                        "the nominal plan)")
+    p.add_argument("--strategy", choices=["auto", "continuation", "direct"], default="auto",
+                   help="auto (default): if the robust solve fails, continue from the nominal "
+                        "plan in the uncertainty scale; continuation: always; direct: never")
     p.add_argument("--max-iterations", type=int)
     p.add_argument("--qp-solver", help="osqp (default) or any installed qpsolvers backend")
     _add_model_file(p)
@@ -889,9 +919,11 @@ def _run(args, interrupts: _Interrupts) -> int:
     from sqp_robust.models import UnknownModelError
     from sqp_robust.parallel import BackendError
     from sqp_robust.problem import ProblemError
+    from sqp_robust.sanity import ModelSanityError
     from sqp_robust.usermodel import ModelFileError
 
-    bad_input = (CLIError, ProblemError, UnknownModelError, ModelFileError, JSONInputError)
+    bad_input = (CLIError, ProblemError, UnknownModelError, ModelFileError, JSONInputError,
+                 ModelSanityError)
     prefix = f"sqp-robust {args.command}"
     try:
         _check_stdout(args)

@@ -64,6 +64,7 @@ class Context:
     pythonpath: Optional[str] = None
     root: Path = field(default_factory=lambda: Path(tempfile.mkdtemp(prefix="sqp14-")))
     cache: dict = field(default_factory=dict)
+    timeout: float = 600.0        # seconds a case may run (the table gives old code less)
 
     def env(self, extra=None) -> dict:
         env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",
@@ -350,6 +351,10 @@ def _no_entry(kind):
             shutil.copy(ctx.package_examples() / "slip_hopper.json", problem)
             problem.chmod(0)
             argv = ["solve", problem, *FAST, "--out", t / "r.json"]
+        elif kind == "model in it":
+            model, problem, _ = _user_copy(t, ctx)
+            shutil.move(model, locked / model.name)
+            argv = ["solve", problem, "--model-file", locked / model.name, *FAST]
         elif kind == "problem in it":
             shutil.copy(ctx.package_examples() / "slip_hopper.json", locked / "p.json")
             argv = ["solve", locked / "p.json", *FAST, "--out", t / "r.json"]
@@ -527,6 +532,8 @@ CASES: dict[str, tuple[Callable, int, str]] = {
     "PROBLEM in a directory one cannot enter": (_no_entry("problem in it"), 2,
                                                 "Permission denied"),
     "RESULT in a directory one cannot enter": (_no_entry("result"), 2, "Permission denied"),
+    "--model-file in a directory one cannot enter": (_no_entry("model in it"), 2,
+                                                     "cannot read it: Permission denied"),
     "sensitivity with a zero nominal mass": (_zero_mass, 2, ""),
     "RESULT problem field nested 600 deep": (_result_case(lambda d: d.update(
         problem=_deep(600))), 2, "nested more than"),
@@ -646,7 +653,13 @@ def run_case(name: str, ctx: Context, t: Path, overrides: Optional[dict] = None)
         elif term is not None:
             time.sleep(term)
             proc.send_signal(signal.SIGTERM)
-        _, err = proc.communicate(timeout=600)
+        try:
+            _, err = proc.communicate(timeout=ctx.timeout)
+            err = err or b""                # None when stderr is closed
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+            err = f"(still running after {ctx.timeout:.0f} s: killed)".encode()
     finally:
         if out_handle is not subprocess.PIPE:
             out_handle.close()
@@ -663,7 +676,8 @@ def run_case(name: str, ctx: Context, t: Path, overrides: Optional[dict] = None)
             damage.append(str(exc))
     if spec.get("cleanup"):
         spec["cleanup"]()
-    return Outcome(proc.returncode, (err or b"").decode(errors="replace"), notes, damage)
+    code = None if err.startswith(b"(still running") else proc.returncode
+    return Outcome(code, err.decode(errors="replace"), notes, damage)
 
 
 def _cell(outcome: Outcome, t: Path) -> str:
@@ -675,7 +689,7 @@ def _cell(outcome: Outcome, t: Path) -> str:
 
 def table(before: Optional[str]) -> str:
     after_ctx = Context(sys.executable)
-    before_ctx = Context(sys.executable, before) if before else None
+    before_ctx = Context(sys.executable, before, timeout=90.0) if before else None
     rows = ["| case | before: exit | before: last stderr line (damage) | after: exit | after: "
             "last stderr line (notes) |", "|---|---|---|---|---|"]
     for name in CASES:
