@@ -657,10 +657,16 @@ def test_ctrl_c_in_process_says_what_was_not_written(monkeypatch, tmp_path, slip
     assert code == 130 and stdout == "" and "was not written (stdout)" in err
 
 
+def _as_in_a_terminal():
+    """The child's SIGINT as in a foreground terminal: a background job (or a CI runner)
+    starts with SIGINT ignored, and the CLI rightly keeps an ignored signal ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(argv, wait_for: str, timeout: float = 60.0):
     """Start the CLI in a real process; return once ``wait_for`` appeared on its stderr."""
     proc = subprocess.Popen(CLI + argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=_as_in_a_terminal)
     seen = []
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
