@@ -683,6 +683,26 @@ def _add_sweep_arguments(p) -> None:
     p.set_defaults(func=cmd_sweep)
 
 
+def _add_solve_arguments(p) -> None:
+    p.add_argument("problem", metavar="PROBLEM")
+    p.add_argument("--mode", choices=["nominal", "robust", "zero_order"], default="robust")
+    p.add_argument("--out", metavar="FILE", help="the result JSON (default or -: stdout)")
+    _add_output_options(p, "solve a plan above the size limit (sqp_robust.limits)")
+    p.add_argument("--verbose", action="store_true",
+                   help="a full iteration table on stderr (default: one line per iteration)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no per-iteration progress")
+    p.add_argument("--init", metavar="RESULT",
+                   help="warm start from an earlier solve result of the same problem (e.g. "
+                        "the nominal plan)")
+    p.add_argument("--strategy", choices=["auto", "continuation", "direct"], default="auto",
+                   help="auto (default): if the robust solve fails, continue from the nominal "
+                        "plan in the uncertainty scale; continuation: always; direct: never")
+    p.add_argument("--max-iterations", type=int)
+    p.add_argument("--qp-solver", help="osqp (default) or any installed qpsolvers backend")
+    _add_model_file(p)
+    p.set_defaults(func=cmd_solve)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="sqp-robust",
@@ -711,24 +731,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_output_options(p)
     p.set_defaults(func=cmd_codegen)
 
-    p = command("solve", help="solve a planning problem (JSON path or built-in name)")
-    p.add_argument("problem", metavar="PROBLEM")
-    p.add_argument("--mode", choices=["nominal", "robust", "zero_order"], default="robust")
-    p.add_argument("--out", metavar="FILE", help="the result JSON (default or -: stdout)")
-    _add_output_options(p, "solve a plan above the size limit (sqp_robust.limits)")
-    p.add_argument("--verbose", action="store_true",
-                   help="a full iteration table on stderr (default: one line per iteration)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no per-iteration progress")
-    p.add_argument("--init", metavar="RESULT",
-                   help="warm start from an earlier solve result of the same problem (e.g. "
-                        "the nominal plan)")
-    p.add_argument("--strategy", choices=["auto", "continuation", "direct"], default="auto",
-                   help="auto (default): if the robust solve fails, continue from the nominal "
-                        "plan in the uncertainty scale; continuation: always; direct: never")
-    p.add_argument("--max-iterations", type=int)
-    p.add_argument("--qp-solver", help="osqp (default) or any installed qpsolvers backend")
-    _add_model_file(p)
-    p.set_defaults(func=cmd_solve)
+    _add_solve_arguments(command("solve", help="solve a planning problem (JSON path or "
+                                               "built-in name)"))
 
     p = command("montecarlo", help="replay a solve result under perturbed parameters")
     p.add_argument("result", metavar="RESULT")

@@ -396,6 +396,30 @@ class SQPSolver:
         return "line_search"
 
     @limited_blas_threads
+    def _search(self, state: _Iterate, direction: Direction, scaling: Scaling, iteration: int,
+                converged: bool):
+        """Line search (and recovery when it fails) from the current iterate; returns
+        (accepted evaluation or None, the direction finally used, the IterationRecord)."""
+        values = state.values
+        searched = time.perf_counter()
+        accepted, alpha, corrected = (None, 0.0, False) if converged else \
+            self.line_search(state, direction, scaling)
+        if accepted is None and not converged:
+            accepted, alpha, corrected, direction = self.recover(state, direction, scaling)
+            state.penalty = direction.penalty
+        searched = time.perf_counter() - searched
+        if accepted is not None and accepted.linearised:
+            # the linearisation of the accepted point is the next iteration's simulation
+            # and tubes time (its record reports them): not counted twice
+            searched -= accepted.timings["simulation_s"] + accepted.timings["tubes_s"]
+        record = IterationRecord(
+            iteration, values.cost, values.max_violation(), direction.norm, alpha, corrected,
+            self.merit(values, scaling, direction.penalty), direction.penalty,
+            direction.qp.status, direction.qp.iterations, direction.qp.time_s,
+            values.timings["simulation_s"], values.timings["tubes_s"],
+            values.timings.get("gains_s", 0.0), searched)
+        return accepted, direction, record
+
     def solve(self, z0=None, callback: Optional[Callable[[IterationRecord], None]] = None
               ) -> SolveResult:
         """Solve from z0 (default: the problem's initial guess).  Never raises on numerical
@@ -424,23 +448,8 @@ class SQPSolver:
                 reason = "qp_failed"
                 break
             converged = self.stopping(values, direction)
-            searched = time.perf_counter()
-            accepted, alpha, corrected = (None, 0.0, False) if converged else \
-                self.line_search(state, direction, scaling)
-            if accepted is None and not converged:
-                accepted, alpha, corrected, direction = self.recover(state, direction, scaling)
-                state.penalty = direction.penalty
-            searched = time.perf_counter() - searched
-            if accepted is not None and accepted.linearised:
-                # the linearisation of the accepted point is the next iteration's simulation
-                # and tubes time (its record reports them): not counted twice
-                searched -= accepted.timings["simulation_s"] + accepted.timings["tubes_s"]
-            record = IterationRecord(
-                iteration, values.cost, values.max_violation(), direction.norm, alpha, corrected,
-                self.merit(values, scaling, direction.penalty), direction.penalty,
-                direction.qp.status, direction.qp.iterations, direction.qp.time_s,
-                values.timings["simulation_s"], values.timings["tubes_s"],
-                values.timings.get("gains_s", 0.0), searched)
+            accepted, direction, record = self._search(state, direction, scaling, iteration,
+                                                       converged)
             history.append(record)
             if callback is not None:
                 callback(record)
