@@ -27,7 +27,7 @@ def solve_and_replay(problem, prefix: str, samples: int):
         data = result.to_json()
         report = sr.monte_carlo(prob, data, samples=samples, sampling="ellipsoid", seed=0)
         write_text_atomic(OUT / f"{prefix}_{name}.json", dumps_json(data))
-        write_text_atomic(OUT / f"{prefix}_{name}_mc.json", dumps_json(report))
+        write_text_atomic(OUT / f"{prefix}_{name}_mc.json", dumps_json(report.to_json()))
         rows.append((result, data, report))
     return rows
 
