@@ -42,19 +42,6 @@ RENAMED_KEYS = {"mode": "formulation", "switch_times": "mode_boundaries",
 RENAMED_MODE_KEYS = {"Pi_points": "theta_points"}
 
 
-def json_array(a) -> list:
-    """A float array as nested lists with non-finite entries as null."""
-    a = np.asarray(a, dtype=float)
-    out = a.astype(object)
-    out[~np.isfinite(a)] = None
-    return out.tolist()
-
-
-def json_float(v) -> Optional[float]:
-    """A float, or None (JSON null) when it is not finite."""
-    return float(v) if v is not None and math.isfinite(v) else None
-
-
 def upgrade_result_keys(data: dict) -> dict:
     """A result dict with the current key names (a shallow copy; old files stay readable)."""
     out = dict(data)
