@@ -82,10 +82,10 @@ def implicit_solve(K: Evaluation, r: Evaluation, order: int) -> Evaluation:
     K is inverted once per point and the three right-hand sides are applied by matmul (the
     systems are small, n ≤ 16, so this is cheaper than three factorisations and einsum).
     """
+    if order == 0:
+        return Evaluation(np.linalg.solve(K.value, r.value[..., None])[..., 0])
     K_inv = np.linalg.inv(K.value)
     w = (K_inv @ r.value[..., None])[..., 0]
-    if order == 0:
-        return Evaluation(w)
     K_ya = np.swapaxes(K.jac, -1, -2)                       # (…, n, n_y, n): [i, a, j]
     Ky_w = (K_ya @ w[..., None, :, None])[..., 0]           # Σ_j K_ija w_j
     w_y = K_inv @ (r.jac - Ky_w)
@@ -221,10 +221,10 @@ class CompiledMode:
                              for a, c in zip((r.value, r.jac, r.hess), (b.value, b.jac, b.hess))])
         else:
             K_value = M.value
+        if order == 0:      # one right-hand side: a factorisation, not an inverse (the replay)
+            return Evaluation(np.linalg.solve(K_value, r.value[..., None])[..., 0])
         K_inv = np.linalg.inv(K_value)
         w = (K_inv @ r.value[..., None])[..., 0]
-        if order == 0:
-            return Evaluation(w)
         qdd, lam = w[..., :n_q], w[..., n_q:]
         w_y = K_inv @ (r.jac - _kkt_apply(M.jac, None if J is None else J.jac, qdd, lam))
         if order == 1:

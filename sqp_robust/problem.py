@@ -53,7 +53,7 @@ class SolverOptions:
     max_iterations: int = 100
     tolerance: float = 1e-6            # on the max-norm of the scaled SQP step
     constraint_tolerance: float = 1e-6
-    qp_solver: str = "osqp"            # or any installed qpsolvers backend
+    qp_solver: str = "auto"            # daqp (dense) / osqp (sparse), or a qpsolvers backend
     regularization: float = 1e-6       # added to the Gauss–Newton Hessian
     penalty: float = 100.0             # initial ℓ1 merit penalty (raised as needed)
     trust_region: float = 0.0          # > 0: box bound on the scaled step (0: none)

@@ -178,18 +178,21 @@ def _suggest(name: str, known) -> str:
     return f" (did you mean {near[0]!r}?)" if near else ""
 
 
+BUILT_IN_QP_SOLVERS = ("auto", "daqp", "osqp")    # sqp_robust.qp drives these directly
+
+
 def available_qp_solvers() -> tuple[str, ...]:
-    """``osqp`` (built in) and every installed ``qpsolvers`` backend."""
+    """``auto``, ``daqp``, ``osqp`` (built in) and every installed ``qpsolvers`` backend."""
     try:
         import qpsolvers
-        extra = tuple(s for s in qpsolvers.available_solvers if s != "osqp")
-    except Exception:  # noqa: BLE001 - qpsolvers missing or broken: only osqp
+        extra = tuple(s for s in qpsolvers.available_solvers if s not in BUILT_IN_QP_SOLVERS)
+    except Exception:  # noqa: BLE001 - qpsolvers missing or broken: only the built-in ones
         extra = ()
-    return ("osqp",) + extra
+    return BUILT_IN_QP_SOLVERS + extra
 
 
 def check_qp_solver(name: str, where: str = "solver.qp_solver") -> str:
-    if name == "osqp":
+    if name in BUILT_IN_QP_SOLVERS:
         return name
     available = available_qp_solvers()
     if name not in available:

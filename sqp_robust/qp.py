@@ -6,17 +6,35 @@
                 lb ≤ d ≤ ub,  s ≥ 0
 
 The slacks make every linearisation feasible; when the linearisation is consistent and ν
-exceeds the multipliers they are zero and the step is that of the plain QP.  OSQP is set up
-once with the structural sparsity of the problem and then updated in place (same pattern,
-values only) and warm-started; any installed ``qpsolvers`` backend can be used instead.
+exceeds the multipliers they are zero and the step is that of the plain QP.
+
+Backends (``solver.qp_solver``):
+
+* ``daqp`` — the dense dual active-set solver DAQP solves the *plain* QP (no slacks) exactly;
+  when it is feasible and every multiplier is ≤ ν, (d, s = 0) satisfies the KKT conditions of
+  the elastic QP, so it is the elastic step.  Otherwise (an inconsistent linearisation, or ν
+  below a multiplier) the elastic QP is solved by OSQP as below.  On the built-in problems
+  (32–123 variables, 150–600 rows) a plain DAQP solve takes 0.1–3 ms against 3–700 ms of ADMM
+  (docs/performance.md, "The QP").
+* ``osqp`` — the elastic QP by OSQP, set up once with the structural sparsity of the problem,
+  then updated in place (same pattern, values only) and warm-started.
+* ``auto`` (the default) — ``daqp`` when the step has at most :data:`DENSE_QP_MAX_VARIABLES`
+  variables, ``osqp`` (sparse) above.
+* any other installed ``qpsolvers`` backend — the elastic QP through ``qpsolvers``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import time
+
 import numpy as np
 import scipy.sparse as sparse
+
+DENSE_QP_MAX_VARIABLES = 400    # "auto": dense active set (DAQP) up to here, sparse ADMM above
+DAQP_INFINITY = 1e30            # DAQP's "no bound"
+MULTIPLIER_SLACK = 1e-9         # relative: a plain-QP multiplier ≤ ν(1 + this) keeps s = 0
 
 
 @dataclass(frozen=True)
@@ -42,11 +60,14 @@ class ElasticQP:
     constraint Jacobians; values outside them must be zero.
     """
 
-    def __init__(self, n: int, eq_mask: np.ndarray, in_mask: np.ndarray, solver: str = "osqp",
+    def __init__(self, n: int, eq_mask: np.ndarray, in_mask: np.ndarray, solver: str = "auto",
                  eps: float = 1e-3, max_iter: int = 20000, eps_fallback: float = 1e-5):
         self.n, self.n_eq, self.n_in = n, eq_mask.shape[0], in_mask.shape[0]
+        if solver == "auto":
+            solver = "daqp" if n <= DENSE_QP_MAX_VARIABLES and _daqp_available() else "osqp"
         self.solver = solver
         self.eps, self.max_iter, self.eps_fallback = eps, max_iter, eps_fallback
+        self.elastic_solves = 0     # daqp: how many steps needed the elastic QP (OSQP)
         n_eq, n_in = self.n_eq, self.n_in
         self.n_var = n + n_eq + n_in
         # rows: [eq upper | eq lower | in | bounds on d | bounds on s]
@@ -76,8 +97,13 @@ class ElasticQP:
         self._rows_P, self._cols_P = self._triu_indices(P)
         self._osqp = None
 
+    @property
+    def exact(self) -> bool:
+        """Whether the backend's steps are exact (an active-set solve): no tolerance to tighten."""
+        return self.solver == "daqp"
+
     def set_tolerance(self, eps: float) -> None:
-        """Solve to ``eps`` from now on (the fallback tolerance no looser than it)."""
+        """Solve to ``eps`` from now on (the fallback tolerance no looser than it; OSQP)."""
         self.eps = eps
         self.eps_fallback = min(self.eps_fallback, eps)
         if self._osqp is not None:
@@ -114,6 +140,11 @@ class ElasticQP:
               c_in: np.ndarray, A_in: np.ndarray, lb: np.ndarray, ub: np.ndarray,
               penalty: float) -> QPSolution:
         n, n_eq, n_in = self.n, self.n_eq, self.n_in
+        if self.solver == "daqp":
+            plain = self._solve_daqp_plain(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty)
+            if plain is not None:
+                return plain
+            self.elastic_solves += 1
         q = np.concatenate([g, np.full(n_eq + n_in, penalty)])
         inf = np.inf
         lower = np.concatenate([np.full(n_eq, -inf), -c_eq, -c_in, lb, np.zeros(n_eq + n_in)])
@@ -125,7 +156,7 @@ class ElasticQP:
             zeros = np.zeros          # overflowed linearisation: report, do not call OSQP
             return QPSolution(zeros(n), zeros(n_eq), zeros(n_in), zeros(n_eq), zeros(n_in),
                               "non_finite_data", 0, 0.0)
-        if self.solver == "osqp":
+        if self.solver in ("osqp", "daqp"):
             x, y, status, iters, time_s = self._solve_osqp(Px, q, Ax, lower, upper)
         else:
             x, y, status, iters, time_s = self._solve_qpsolvers(Px, q, Ax, lower, upper)
@@ -180,9 +211,37 @@ class ElasticQP:
             return None, None, mapped, iters, run_time
         return res.x, res.y, mapped, iters, run_time
 
-    def _solve_qpsolvers(self, Px, q, Ax, lower, upper):
-        import time
+    def _solve_daqp_plain(self, H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty
+                          ) -> "QPSolution | None":
+        """The plain QP by DAQP; None when it is not the elastic step (see the module doc)."""
+        import daqp
 
+        n, n_eq = self.n, self.n_eq
+        big = DAQP_INFINITY
+        upper = np.concatenate([np.minimum(ub, big), -c_eq, np.full(self.n_in, big)])
+        lower = np.concatenate([np.maximum(lb, -big), -c_eq, -c_in])
+        if not (np.all(np.isfinite(H)) and np.all(np.isfinite(g)) and np.all(np.isfinite(A_eq))
+                and np.all(np.isfinite(A_in)) and np.all(np.isfinite(upper))
+                and np.all(np.isfinite(lower))):
+            return None                    # the elastic path reports non-finite data
+        sense = np.zeros(upper.size, dtype=np.intc)
+        sense[n:n + n_eq] = 5              # DAQP: equality constraint
+        start = time.perf_counter()
+        x, _, exitflag, info = daqp.solve(np.ascontiguousarray(H), np.ascontiguousarray(g),
+                                          np.ascontiguousarray(np.vstack([A_eq, A_in])),
+                                          upper, lower, sense)
+        elapsed = time.perf_counter() - start
+        if exitflag < 1 or not np.all(np.isfinite(x)):
+            return None                    # infeasible linearisation (or a DAQP failure)
+        lam = np.asarray(info["lam"])[n:]  # OSQP's sign convention: > 0 upper, < 0 lower
+        dual_eq, dual_in = -lam[:n_eq], -lam[n_eq:]
+        worst = max(np.abs(dual_eq).max(initial=0.0), dual_in.max(initial=0.0))
+        if worst > penalty * (1.0 + MULTIPLIER_SLACK):
+            return None                    # ν below a multiplier: the elastic step differs
+        return QPSolution(np.array(x), np.zeros(n_eq), np.zeros(self.n_in), dual_eq,
+                          np.maximum(dual_in, 0.0), "solved", int(info["iterations"]), elapsed)
+
+    def _solve_qpsolvers(self, Px, q, Ax, lower, upper):
         import qpsolvers
 
         P = self._P.copy()
@@ -208,3 +267,11 @@ class ElasticQP:
         z[finite_hi] += sol.z[:n_hi]
         z[finite_lo] -= sol.z[n_hi:]
         return sol.x, z, "solved", 0, elapsed
+
+
+def _daqp_available() -> bool:
+    try:
+        import daqp  # noqa: F401
+    except ImportError:
+        return False
+    return True

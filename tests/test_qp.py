@@ -1,0 +1,96 @@
+"""The SQP subproblem (sqp_robust.qp): the DAQP plain-QP path against the OSQP elastic QP.
+
+DAQP solves the QP without slacks and hands it back only when its multipliers certify that it
+is the elastic step; otherwise the elastic QP goes to OSQP.  Both backends must give the same
+step, slacks and multipliers on consistent, inconsistent and penalty-limited subproblems.
+"""
+
+import numpy as np
+import pytest
+
+from sqp_robust import solve
+from sqp_robust.problem import load_problem
+from sqp_robust.qp import ElasticQP
+
+
+def _random_qp(rng, n=12, n_eq=2, n_in=20):
+    """A strictly convex QP whose linearisation is consistent (d = 0 satisfies the rows
+    c_in + A_in d ≥ 0 strictly; two equality rows in twelve variables)."""
+    G = rng.standard_normal((n, n))
+    H = G @ G.T + 0.1 * np.eye(n)
+    eq_mask = rng.random((n_eq, n)) < 0.6
+    in_mask = rng.random((n_in, n)) < 0.6
+    A_eq = np.where(eq_mask, rng.standard_normal((n_eq, n)), 0.0)
+    A_in = np.where(in_mask, rng.standard_normal((n_in, n)), 0.0)
+    return dict(H=H, g=rng.standard_normal(n), c_eq=0.1 * rng.standard_normal(n_eq), A_eq=A_eq,
+                c_in=rng.random(n_in) + 0.05, A_in=A_in, lb=-np.full(n, 2.0),
+                ub=np.full(n, 2.0)), eq_mask, in_mask
+
+
+def _solve(backend, data, eq_mask, in_mask, penalty):
+    qp = ElasticQP(data["H"].shape[0], eq_mask, in_mask, backend, eps=1e-7,
+                   eps_fallback=1e-9, max_iter=200_000)
+    return qp, qp.solve(penalty=penalty, **data)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("penalty", [1e4, 0.05])
+def test_daqp_step_is_the_elastic_step(seed, penalty):
+    """Same step, slacks and multipliers as the OSQP elastic QP (the large penalty: slacks zero
+    when consistent; the small one: slacks forced by ν below the multipliers)."""
+    data, eq_mask, in_mask = _random_qp(np.random.default_rng(seed))
+    _, ref = _solve("osqp", data, eq_mask, in_mask, penalty)
+    qp, sol = _solve("daqp", data, eq_mask, in_mask, penalty)
+    assert ref.status == "solved" and sol.ok
+    assert np.allclose(sol.step, ref.step, atol=1e-6)
+    assert np.allclose(sol.slack_eq, ref.slack_eq, atol=1e-6)
+    assert np.allclose(sol.slack_in, ref.slack_in, atol=1e-6)
+    assert np.allclose(sol.dual_in, ref.dual_in, atol=1e-5 * (1 + penalty))
+    assert np.allclose(sol.dual_eq, ref.dual_eq, atol=1e-5 * (1 + penalty))
+    elastic = ref.slack_eq.sum() + ref.slack_in.sum() > 1e-7
+    assert qp.elastic_solves == int(elastic)     # the plain path is used exactly when it is valid
+
+
+def test_daqp_multipliers_satisfy_the_kkt_conditions():
+    data, eq_mask, in_mask = _random_qp(np.random.default_rng(11))
+    qp, sol = _solve("daqp", data, eq_mask, in_mask, 1e6)
+    assert qp.elastic_solves == 0
+    d = sol.step
+    free = (d > data["lb"] + 1e-9) & (d < data["ub"] - 1e-9)
+    # H d + g − A_eqᵀ μ_eq − A_inᵀ μ_in = 0 on the variables off their bounds
+    stationarity = (data["H"] @ d + data["g"] - data["A_eq"].T @ sol.dual_eq
+                    - data["A_in"].T @ sol.dual_in)
+    assert np.abs(stationarity[free]).max() < 1e-9
+    c_in = data["c_in"] + data["A_in"] @ d
+    assert c_in.min() > -1e-9 and np.abs(sol.dual_in * c_in).max() < 1e-9
+    assert np.abs(data["c_eq"] + data["A_eq"] @ d).max() < 1e-9
+
+
+def test_inconsistent_linearisation_goes_elastic():
+    """x₀ = 1 and x₀ = −1 cannot both hold: DAQP reports infeasible, the elastic QP answers."""
+    n = 3
+    data = dict(H=np.eye(n), g=np.zeros(n), c_eq=np.array([-1.0, 1.0]),
+                A_eq=np.array([[1.0, 0, 0], [1.0, 0, 0]]), c_in=np.zeros(1),
+                A_in=np.array([[0, 1.0, 0]]), lb=-np.full(n, 5.0), ub=np.full(n, 5.0))
+    eq_mask, in_mask = data["A_eq"] != 0, data["A_in"] != 0
+    qp, sol = _solve("daqp", data, eq_mask, in_mask, 10.0)
+    assert qp.elastic_solves == 1 and sol.ok
+    assert sol.slack_eq.sum() == pytest.approx(2.0, abs=1e-5)
+
+
+def test_auto_picks_dense_for_small_and_sparse_for_large_steps():
+    from sqp_robust.qp import DENSE_QP_MAX_VARIABLES
+    small = ElasticQP(4, np.ones((1, 4), bool), np.ones((2, 4), bool), "auto")
+    n = DENSE_QP_MAX_VARIABLES + 1
+    large = ElasticQP(n, np.ones((1, n), bool), np.ones((2, n), bool), "auto")
+    assert (small.solver, large.solver) == ("daqp", "osqp")
+    assert small.exact and not large.exact
+
+
+@pytest.mark.parametrize("formulation", ["nominal", "robust"])
+def test_slip_plans_agree_across_backends(formulation):
+    problem = load_problem("slip_hopper").first_order()
+    dense = solve(problem, formulation)
+    sparse = solve(problem.with_solver(qp_solver="osqp"), formulation)
+    assert dense.status == sparse.status == "solved"
+    assert abs(dense.cost - sparse.cost) <= 1e-8 * abs(sparse.cost)
