@@ -68,12 +68,19 @@ class ElasticQP:
         self.solver = solver
         self.eps, self.max_iter, self.eps_fallback = eps, max_iter, eps_fallback
         self.elastic_solves = 0     # daqp: how many steps needed the elastic QP (OSQP)
-        n_eq, n_in = self.n_eq, self.n_in
-        self.n_var = n + n_eq + n_in
+        self.n_var = n + self.n_eq + self.n_in
+        self._eq_mask, self._in_mask = eq_mask, in_mask
+        self._A = None              # the elastic QP's sparse structure, built on first use
+        self._osqp = None
+
+    def _elastic_structure(self) -> None:
+        """The sparse constraint matrix and Hessian pattern of the elastic QP, with the
+        position in their data arrays of every structural Jacobian entry."""
+        n, n_eq, n_in = self.n, self.n_eq, self.n_in
         # rows: [eq upper | eq lower | in | bounds on d | bounds on s]
         eye_eq, eye_in = sparse.identity(n_eq, format="csr"), sparse.identity(n_in, format="csr")
-        pattern_eq = sparse.csr_matrix(eq_mask.astype(float))
-        pattern_in = sparse.csr_matrix(in_mask.astype(float))
+        pattern_eq = sparse.csr_matrix(self._eq_mask.astype(float))
+        pattern_in = sparse.csr_matrix(self._in_mask.astype(float))
         blocks = [
             [pattern_eq, -eye_eq, None],
             [pattern_eq, eye_eq, None],
@@ -84,9 +91,8 @@ class ElasticQP:
         ]
         self._A = sparse.bmat(blocks, format="csc")
         self._A.sort_indices()
-        # map each structural entry of the Jacobian blocks to its position in A.data
-        self._eq_rows, self._eq_cols = np.nonzero(eq_mask)
-        self._in_rows, self._in_cols = np.nonzero(in_mask)
+        self._eq_rows, self._eq_cols = np.nonzero(self._eq_mask)
+        self._in_rows, self._in_cols = np.nonzero(self._in_mask)
         self._slot_eq_hi = self._slots(self._eq_rows, self._eq_cols)
         self._slot_eq_lo = self._slots(self._eq_rows + n_eq, self._eq_cols)
         self._slot_in = self._slots(self._in_rows + 2 * n_eq, self._in_cols)
@@ -127,6 +133,8 @@ class ElasticQP:
         return P.indices.copy(), cols
 
     def _assemble(self, H, A_eq, A_in):
+        if self._A is None:
+            self._elastic_structure()
         Ax = self._A.data.copy()
         Ax[self._slot_eq_hi] = A_eq[self._eq_rows, self._eq_cols]
         Ax[self._slot_eq_lo] = A_eq[self._eq_rows, self._eq_cols]

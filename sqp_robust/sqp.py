@@ -420,6 +420,7 @@ class SQPSolver:
             values.timings.get("gains_s", 0.0), searched)
         return accepted, direction, record
 
+    @limited_blas_threads
     def solve(self, z0=None, callback: Optional[Callable[[IterationRecord], None]] = None
               ) -> SolveResult:
         """Solve from z0 (default: the problem's initial guess).  Never raises on numerical
@@ -487,6 +488,7 @@ class SQPSolver:
                            tuple(history), state.gains)
 
 
+@limited_blas_threads
 def solve(problem, formulation: str = "robust", z0: Optional[np.ndarray] = None,
           verbose: Optional[bool] = None, callback=None, mode: Optional[str] = None,
           init=None, strategy: str = "auto", check_model: bool = True) -> SolveResult:
