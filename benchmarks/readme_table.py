@@ -29,7 +29,7 @@ def _ratio(speedup: float) -> str:
 
 def table(report: dict) -> str:
     """The Markdown table (and its provenance line) for ``report``."""
-    lines = ["| problem | plan | ours (forward Π + OSQP SQP) | Ipopt (Π as variables) | ratio | "
+    lines = ["| problem | plan | ours (forward Π + DAQP SQP) | Ipopt (Π as variables) | ratio | "
              "cost ours / Ipopt | MC failures ours / Ipopt |",
              "|---|---|---:|---:|---:|---|---|"]
     for prob in report["problems"]:

@@ -29,34 +29,98 @@ def point(fn):
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _solve_in_place(K, r):
+    """r ← K⁻¹ r by Gaussian elimination with partial pivoting (K overwritten).  Unlike
+    numba's ``np.linalg.solve`` it does not raise on a non-finite K: NaN and inf propagate,
+    as in NumPy's batched solve, and the replay classifies the sample as ``numerical``."""
+    n = r.size
+    for k in range(n):
+        pivot_row, best = k, abs(K[k, k])
+        for i in range(k + 1, n):
+            if abs(K[i, k]) > best:
+                pivot_row, best = i, abs(K[i, k])
+        if pivot_row != k:
+            for j in range(n):
+                K[k, j], K[pivot_row, j] = K[pivot_row, j], K[k, j]
+            r[k], r[pivot_row] = r[pivot_row], r[k]
+        for i in range(k + 1, n):
+            factor = K[i, k] / K[k, k]
+            if factor != 0.0:
+                for j in range(k + 1, n):
+                    K[i, j] -= factor * K[k, j]
+                r[i] -= factor * r[k]
+    for k in range(n - 1, -1, -1):
+        acc = r[k]
+        for j in range(k + 1, n):
+            acc -= K[k, j] * r[j]
+        r[k] = acc / K[k, k]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _kkt_solution(M, Q, J, b, n_q, n_l, y, w, K, m_flat, j_flat):
+    """w = (q̈, λ) at one point from the contact KKT system [[M, −Jᵀ], [J, 0]] w = (Q, −J̇q̇)
+    (compiled.py).  K (n, n), m_flat (n_q²) and j_flat (n_λ n_q) are work arrays."""
+    M(y, m_flat)
+    Q(y, w[:n_q])
+    for i in range(n_q):
+        for j in range(n_q):
+            K[i, j] = m_flat[i * n_q + j]
+    if n_l > 0:
+        J(y, j_flat)
+        b(y, w[n_q:])
+        for i in range(n_l):
+            w[n_q + i] = -w[n_q + i]
+            for j in range(n_q):
+                K[n_q + i, j] = j_flat[i * n_q + j]
+                K[j, n_q + i] = -j_flat[i * n_q + j]
+            for j in range(n_l):
+                K[n_q + i, n_q + j] = 0.0
+    _solve_in_place(K, w)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _kkt_work(n_q, n_l):
+    n = n_q + n_l
+    return np.empty(n), np.empty((n, n)), np.empty(n_q * n_q), np.empty(max(n_l, 1) * n_q)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _rates(kind, f, M, Q, J, b, n_q, n_l, y, out):
     """ẋ at one point: explicit f, or (q̇, q̈) from the contact KKT system (compiled.py)."""
     if kind == 0:
         f(y, out)
         return
-    n = n_q + n_l
-    m_flat, q_vec = np.empty(n_q * n_q), np.empty(n_q)
-    M(y, m_flat)
-    Q(y, q_vec)
-    K, r = np.zeros((n, n)), np.empty(n)
-    for i in range(n_q):
-        r[i] = q_vec[i]
-        for j in range(n_q):
-            K[i, j] = m_flat[i * n_q + j]
-    if n_l > 0:
-        j_flat, bias = np.empty(n_l * n_q), np.empty(n_l)
-        J(y, j_flat)
-        b(y, bias)
-        for i in range(n_l):
-            r[n_q + i] = -bias[i]
-            for j in range(n_q):
-                K[n_q + i, j] = j_flat[i * n_q + j]
-                K[j, n_q + i] = -j_flat[i * n_q + j]
-    w = np.linalg.solve(K, r)
+    w, K, m_flat, j_flat = _kkt_work(n_q, n_l)
+    _kkt_solution(M, Q, J, b, n_q, n_l, y, w, K, m_flat, j_flat)
     for i in range(n_q):
         out[i] = y[n_q + i]
         out[n_q + i] = w[i]
 
+
+@numba.njit(types.void(types.int64, POINT, POINT, POINT, POINT, POINT, types.int64,
+                       types.int64, types.float64[:, ::1], types.float64[:, ::1],
+                       types.float64[:, ::1]), cache=True, error_model="numpy")
+def field_batch(kind, f, M, Q, J, b, n_q, n_l, Y, Xdot, forces):
+    """ẋ (and, for a Lagrangian mode, the contact forces λ) at every row of Y (the replay)."""
+    w, K, m_flat, j_flat = _kkt_work(n_q, n_l)
+    for s in range(Y.shape[0]):
+        if kind == 0:
+            f(Y[s], Xdot[s])
+            continue
+        _kkt_solution(M, Q, J, b, n_q, n_l, Y[s], w, K, m_flat, j_flat)
+        for i in range(n_q):
+            Xdot[s, i] = Y[s, n_q + i]
+            Xdot[s, n_q + i] = w[i]
+        for i in range(n_l):
+            forces[s, i] = w[n_q + i]
+
+
+@numba.njit(types.void(POINT, types.float64[:, ::1], types.float64[:, ::1]), cache=True,
+            error_model="numpy")
+def point_batch(fn, Y, out):
+    """fn at every row of Y (constraints, guards: the replay)."""
+    for s in range(Y.shape[0]):
+        fn(Y[s], out[s])
 
 @numba.njit(types.int64(types.int64, POINT, POINT, POINT, POINT, POINT, types.int64,
                         types.int64, types.float64[::1], types.float64[:, ::1],

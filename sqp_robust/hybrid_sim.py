@@ -62,6 +62,7 @@ import numpy as np
 
 from sqp_robust import dopri5
 from sqp_robust.compiled import CompiledMode, CompiledModel, CompiledTransition
+from sqp_robust.kernels import ModeKernels, mode_kernels
 from sqp_robust.problem import Problem
 from sqp_robust.simulate import RK4_NODES, PlanLayout, rk4
 
@@ -296,10 +297,14 @@ class _ModeOps:
     check_index: np.ndarray                    # columns of mode.constraints(…) that are checked
     check_labels: np.ndarray                   # their failure labels (object array)
     check_names: np.ndarray                    # their constraint names (object array)
+    kernels: Optional[ModeKernels] = None      # compiled field and constraints, or NumPy
 
     def field(self, x, u, p, t):
         """The mode's vector field ẋ at (x, u, p, t), batched."""
-        return self.mode.dynamics(self.model.stack(x, u, p, t))[0].value
+        y = self.model.stack(x, u, p, t)
+        if self.kernels is not None:
+            return self.kernels.field(y)[0]
+        return self.mode.dynamics(y)[0].value
 
     def flow(self, x, u, p, t, h):
         """One RK4 step of per-sample length h (n,) from (x, t): the combinator of the
@@ -315,7 +320,10 @@ class _ModeOps:
 
     def checks(self, x, u, p, t):
         """Checked constraint values (…, n_checks)."""
-        return self.mode.constraints(self.model.stack(x, u, p, t)).value[..., self.check_index]
+        y = self.model.stack(x, u, p, t)
+        if self.kernels is not None and self.kernels.constraints_point is not None:
+            return self.kernels.constraints(y)[..., self.check_index]
+        return self.mode.constraints(y).value[..., self.check_index]
 
 
 def _mode_ops(model: CompiledModel, plan: ReplayPlan) -> tuple[_ModeOps, ...]:
@@ -332,7 +340,8 @@ def _mode_ops(model: CompiledModel, plan: ReplayPlan) -> tuple[_ModeOps, ...]:
         tr = model.transition(name, plan.modes[i + 1]) if i + 1 < plan.n_modes else None
         ops.append(_ModeOps(model, mode, tr, np.array([c for c, _ in checks], dtype=int),
                             np.array([label for _, label in checks], dtype=object),
-                            np.array([mode.constraint_names[c] for c, _ in checks], dtype=object)))
+                            np.array([mode.constraint_names[c] for c, _ in checks], dtype=object),
+                            mode_kernels(model, mode)))
     return tuple(ops)
 
 

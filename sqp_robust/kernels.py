@@ -79,17 +79,55 @@ class ModeKernels:
             self.fns = (M, M, Q, J, b)
         self.n_q = mode.model.n_q
         self.n_l = mode.n_lambda
+        # the kernels that take function pointers have one explicit signature: call its
+        # compiled entry point directly (numba's dispatcher would type the five function
+        # arguments again at every call, ≈ 70 µs)
+        self._stage_points = _entry_point(nk.stage_points)
+        self._field_batch = _entry_point(nk.field_batch)
+        self._point_batch = _entry_point(nk.point_batch)
+        self.n_x, self.n_y = mode.model.n_x, mode.model.n_y
+        self.n_c = len(mode.constraint_names)
+        c_point = getattr(module, f"{name}_c_point", None)
+        self.constraints_point = None if c_point is None else nk.point(c_point)
+
+    def field(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(ẋ (…, n_x), contact forces λ (…, n_λ)) at the points y (…, n_y), compiled:
+        the replay's order-0 :meth:`sqp_robust.compiled.CompiledMode.dynamics`."""
+        lead = y.shape[:-1]
+        Y = np.ascontiguousarray(y, dtype=float).reshape(-1, self.n_y)
+        xdot = np.empty((Y.shape[0], self.n_x))
+        forces = np.empty((Y.shape[0], self.n_l))
+        self._field_batch(self.kind, *self.fns, self.n_q, self.n_l, Y, xdot, forces)
+        return xdot.reshape(lead + (self.n_x,)), forces.reshape(lead + (self.n_l,))
+
+    def constraints(self, y: np.ndarray) -> np.ndarray:
+        """The mode's constraint values (…, n_c) at y (…, n_y), compiled (order 0 of
+        :meth:`sqp_robust.compiled.CompiledMode.constraints`: with the contact forces)."""
+        if self.n_l:
+            y = np.concatenate([y, self.field(y)[1]], axis=-1)
+        lead = y.shape[:-1]
+        Y = np.ascontiguousarray(y, dtype=float).reshape(-1, y.shape[-1])
+        out = np.empty((Y.shape[0], self.n_c))
+        self._point_batch(self.constraints_point, Y, out)
+        return out.reshape(lead + (self.n_c,))
 
     def stage_points(self, x0, inputs, p, t0: float, h: float, substeps: int):
         """(Y (N, S, 4, n_y), index of the first interval ending non-finite or −1)."""
         N, n_y = inputs.shape[0], x0.size + inputs.shape[1] + p.size + 1
         Y = np.empty((N, substeps, 4, n_y))
-        bad = self.nk.stage_points(self.kind, *self.fns, self.n_q, self.n_l,
+        bad = self._stage_points(self.kind, *self.fns, self.n_q, self.n_l,
                                    np.ascontiguousarray(x0, dtype=float),
                                    np.ascontiguousarray(inputs, dtype=float),
                                    np.ascontiguousarray(p, dtype=float), float(t0), float(h),
                                    int(substeps), Y)
         return Y, int(bad)
+
+
+def _entry_point(dispatcher):
+    """The compiled function of a kernel jitted with one explicit signature (arguments must
+    then match it exactly: the callers pass contiguous float64 arrays and Python ints)."""
+    (signature,) = dispatcher.signatures
+    return dispatcher.overloads[signature].entry_point
 
 
 def is_usable(model) -> bool:

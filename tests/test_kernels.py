@@ -107,3 +107,41 @@ def test_compiled_solve_gives_the_reference_cost(monkeypatch):
     reference = sr.solve(problem, "robust")
     assert compiled.iterations == reference.iterations
     assert abs(compiled.cost - reference.cost) <= 1e-8
+
+
+@pytest.mark.parametrize("name", ["slip_hopper", "bouncing_ball", "planar_quadruped"])
+def test_compiled_replay_field_and_constraints_match_numpy(name):
+    """The replay's batched ẋ, contact forces and constraints (order 0) at random points."""
+    model = sr.load_problem(name).compiled_model()
+    rng = np.random.default_rng(3)
+    for mode in model.modes:
+        compiled = kernels.mode_kernels(model, mode)
+        assert compiled is not None and compiled.constraints_point is not None
+        y = rng.uniform(-1.0, 1.0, (7, 5, model.n_y)) + 0.5 * rng.standard_normal(model.n_y)
+        xdot, forces = compiled.field(y)
+        ref_xdot, ref_forces = mode.dynamics(y)
+        scale = max(1.0, float(np.abs(ref_xdot.value).max()))
+        np.testing.assert_allclose(xdot, ref_xdot.value, rtol=0, atol=1e-12 * scale)
+        if ref_forces is not None:
+            np.testing.assert_allclose(forces, ref_forces.value, rtol=0,
+                                       atol=1e-12 * max(1.0, float(np.abs(ref_forces.value).max())))
+        ref_c = mode.constraints(y).value
+        np.testing.assert_allclose(compiled.constraints(y), ref_c, rtol=0,
+                                   atol=1e-12 * max(1.0, float(np.abs(ref_c).max())))
+
+
+def test_compiled_replay_gives_the_reference_failures(monkeypatch):
+    """The accurate replay of the first-order quadruped plan: same failures, sample for
+    sample, with the compiled field and constraints as with the NumPy reference."""
+    problem = sr.load_problem("planar_quadruped").first_order()
+    plan = sr.solve(problem, "robust")
+
+    def replay():
+        return sr.monte_carlo(problem, plan, samples=150, seed=1, progress=False)
+
+    compiled, reference = _both(monkeypatch, replay)
+    assert compiled["failed"] == reference["failed"] > 0
+    a, b = compiled["failure_samples"], reference["failure_samples"]
+    for key in ("index", "label", "mode", "constraint"):
+        assert a[key] == b[key], key
+    np.testing.assert_allclose(a["time"], b["time"], rtol=0, atol=1e-9)
