@@ -16,6 +16,7 @@ The plastic impact reset uses the same system with right-hand side (M q̇⁻, 0)
 
 from __future__ import annotations
 
+import functools
 import importlib
 from dataclasses import dataclass
 from types import ModuleType
@@ -408,7 +409,13 @@ class CompiledModel:
 
 
 def load_model(name: str) -> CompiledModel:
-    """The compiled built-in model ``name`` (imports only its generated NumPy module)."""
+    """The compiled built-in model ``name`` (imports only its generated NumPy module; one
+    :class:`CompiledModel` per process — it is read-only, and a solve asks for it often)."""
     if name not in BUILTIN_MODELS:
         raise UnknownModelError(name)
+    return _builtin_model(name)
+
+
+@functools.lru_cache(maxsize=None)
+def _builtin_model(name: str) -> CompiledModel:
     return CompiledModel(importlib.import_module(f"sqp_robust.models.generated.{name}"))

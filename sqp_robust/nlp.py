@@ -130,11 +130,14 @@ class RowStructure:
 def _causal_mask(layout: PlanLayout, rows: Sequence[tuple[int, int]]) -> np.ndarray:
     """Structural non-zeros in z of rows given as (mode index, interval): a row at interval k
     of mode i depends on the inputs up to interval k and the time steps of modes 0…i."""
-    mask = np.zeros((len(rows), layout.n_z), dtype=bool)
-    for r, (mode_index, k) in enumerate(rows):
-        mask[r, :layout.input_index(mode_index, k).stop] = True
-        mask[r, layout.n_inputs:layout.n_inputs + mode_index + 1] = True
-    return mask
+    rows = np.asarray(rows, dtype=np.int64).reshape(-1, 2)
+    mode_index, interval = rows[:, 0], rows[:, 1]
+    offsets = np.concatenate([[0], np.cumsum(layout.intervals)]) * layout.n_u
+    input_stop = offsets[mode_index] + (interval + 1) * layout.n_u
+    column = np.arange(layout.n_z)
+    dt_mode = column - layout.n_inputs          # the time step columns: mode 0, 1, …
+    return ((column[None, :] < input_stop[:, None])
+            | ((dt_mode[None, :] >= 0) & (dt_mode[None, :] <= mode_index[:, None])))
 
 
 def row_structure(problem: Problem, formulation: str) -> RowStructure:
