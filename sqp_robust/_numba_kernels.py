@@ -97,6 +97,63 @@ def _rates(kind, f, M, Q, J, b, n_q, n_l, y, out):
         out[n_q + i] = w[i]
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _rates_work(kind, f, M, Q, J, b, n_q, n_l, y, out, w, K, m_flat, j_flat):
+    """:func:`_rates` on caller-owned work arrays (from :func:`_kkt_work`)."""
+    if kind == 0:
+        f(y, out)
+        return
+    _kkt_solution(M, Q, J, b, n_q, n_l, y, w, K, m_flat, j_flat)
+    for i in range(n_q):
+        out[i] = y[n_q + i]
+        out[n_q + i] = w[i]
+
+
+@numba.njit(types.void(types.int64, POINT, POINT, POINT, POINT, POINT, types.int64,
+                       types.int64, types.float64[:, ::1], types.float64[:, ::1],
+                       types.float64[:, ::1], types.float64[::1], types.float64[::1],
+                       types.float64[::1], types.float64[:, ::1], types.float64[::1],
+                       types.float64[::1], types.float64[:, :, ::1], types.float64[:, ::1],
+                       types.float64[:, ::1]), cache=True, error_model="numpy")
+def dopri5_step_batch(kind, f, M, Q, J, b, n_q, n_l, X, U, P, T, H, nodes, A, weights,
+                      error_weights, K, X_new, E):
+    """One Dormand–Prince step per row (:func:`sqp_robust.dopri5.step`, fused with the field
+    evaluations): K[:, 0] holds the first stage on entry; fills stages 1–6 (6 = the field at
+    the new state, FSAL), the new state and the error estimate."""
+    n_x, n_u, n_p = X.shape[1], U.shape[1], P.shape[1]
+    n_y = n_x + n_u + n_p + 1
+    y = np.empty(n_y)
+    w, Kkkt, m_flat, j_flat = _kkt_work(n_q, n_l)
+    for s in range(X.shape[0]):
+        h = H[s]
+        for a in range(n_u):
+            y[n_x + a] = U[s, a]
+        for a in range(n_p):
+            y[n_x + n_u + a] = P[s, a]
+        for i in range(1, 7):
+            if i < 6:
+                for a in range(n_x):
+                    acc = 0.0
+                    for j in range(i):
+                        acc += A[i, j] * K[s, j, a]
+                    y[a] = X[s, a] + acc * h
+                y[n_y - 1] = T[s] + nodes[i] * h
+            else:
+                for a in range(n_x):
+                    acc = 0.0
+                    for j in range(6):
+                        acc += weights[j] * K[s, j, a]
+                    X_new[s, a] = X[s, a] + h * acc
+                    y[a] = X_new[s, a]
+                y[n_y - 1] = T[s] + h
+            _rates_work(kind, f, M, Q, J, b, n_q, n_l, y, K[s, i], w, Kkkt, m_flat, j_flat)
+        for a in range(n_x):
+            acc = 0.0
+            for j in range(7):
+                acc += error_weights[j] * K[s, j, a]
+            E[s, a] = h * acc
+
+
 @numba.njit(types.void(types.int64, POINT, POINT, POINT, POINT, POINT, types.int64,
                        types.int64, types.float64[:, ::1], types.float64[:, ::1],
                        types.float64[:, ::1]), cache=True, error_model="numpy")

@@ -306,6 +306,12 @@ class _ModeOps:
             return self.kernels.field(y)[0]
         return self.mode.dynamics(y)[0].value
 
+    def dopri5_step(self, x, u, p, t, h, k_first):
+        """One DOPRI5 step of the batch (:func:`sqp_robust.dopri5.step`), compiled if it can."""
+        if self.kernels is not None:
+            return self.kernels.dopri5_step(x, u, p, t, h, k_first)
+        return dopri5.step(lambda xs, ts: self.field(xs, u, p, ts), x, t, h, k_first)
+
     def flow(self, x, u, p, t, h):
         """One RK4 step of per-sample length h (n,) from (x, t): the combinator of the
         planned simulation (:func:`sqp_robust.simulate.rk4`) on the batched state."""
@@ -819,12 +825,11 @@ def _replay_accurate(ops, plan: ReplayPlan, P, X0, options: IntegratorOptions,
 def _attempt(ops, plan, st: _FlowState, i: int, s, h, options, hist, follow) -> None:
     """One DOPRI5 attempt for samples s of mode i; accepted steps are monitored and applied."""
     op, x, u, p, t = ops[i], st.x[s], st.u[s], st.p[s], st.t[s]
-    field = lambda xs, ts: op.field(xs, u, p, ts)  # noqa: E731
     k0 = np.where(st.k_valid[s][:, None], st.k_first[s], 0.0)
     fresh = np.nonzero(~st.k_valid[s])[0]
     if fresh.size:
         k0[fresh] = op.field(x[fresh], u[fresh], p[fresh], t[fresh])
-    x_new, error, K = dopri5.step(field, x, t, h, k0)
+    x_new, error, K = op.dopri5_step(x, u, p, t, h, k0)
     norm = dopri5.error_norm(error, x, x_new, options.rtol, options.atol)
     tiny = h <= 1e-14 * np.maximum(1.0, np.abs(t))
     ok = (norm <= 1.0) | tiny

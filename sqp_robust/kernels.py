@@ -85,6 +85,7 @@ class ModeKernels:
         self._stage_points = _entry_point(nk.stage_points)
         self._field_batch = _entry_point(nk.field_batch)
         self._point_batch = _entry_point(nk.point_batch)
+        self._dopri5_step = _entry_point(nk.dopri5_step_batch)
         self.n_x, self.n_y = mode.model.n_x, mode.model.n_y
         self.n_c = len(mode.constraint_names)
         c_point = getattr(module, f"{name}_c_point", None)
@@ -99,6 +100,22 @@ class ModeKernels:
         forces = np.empty((Y.shape[0], self.n_l))
         self._field_batch(self.kind, *self.fns, self.n_q, self.n_l, Y, xdot, forces)
         return xdot.reshape(lead + (self.n_x,)), forces.reshape(lead + (self.n_l,))
+
+    def dopri5_step(self, x, u, p, t, h, k_first):
+        """:func:`sqp_robust.dopri5.step` for this mode's field at inputs u (n, n_u) and
+        parameters p (n, n_p), compiled and fused: (x_new, error, stages K (n, 7, n_x))."""
+        from sqp_robust import dopri5
+
+        n = x.shape[0]
+        K = np.empty((n, 7, self.n_x))
+        K[:, 0] = k_first
+        x_new, error = np.empty((n, self.n_x)), np.empty((n, self.n_x))
+        c = np.ascontiguousarray
+        self._dopri5_step(self.kind, *self.fns, self.n_q, self.n_l, c(x, dtype=float),
+                          c(u, dtype=float), c(p, dtype=float), c(t, dtype=float),
+                          c(h, dtype=float), dopri5.NODES, dopri5.MATRIX, dopri5.WEIGHTS,
+                          dopri5.ERROR_WEIGHTS, K, x_new, error)
+        return x_new, error, K
 
     def constraints(self, y: np.ndarray) -> np.ndarray:
         """The mode's constraint values (…, n_c) at y (…, n_y), compiled (order 0 of

@@ -145,3 +145,30 @@ def test_compiled_replay_gives_the_reference_failures(monkeypatch):
     for key in ("index", "label", "mode", "constraint"):
         assert a[key] == b[key], key
     np.testing.assert_allclose(a["time"], b["time"], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["slip_hopper", "planar_quadruped"])
+def test_compiled_dopri5_step_matches_the_numpy_step(name):
+    """The fused DOPRI5 step of the replay against :func:`sqp_robust.dopri5.step` on the
+    NumPy field, per sample with its own h (new state, error estimate and all 7 stages)."""
+    from sqp_robust import dopri5
+
+    problem = sr.load_problem(name)
+    model = problem.compiled_model()
+    rng = np.random.default_rng(5)
+    n = 9
+    for mode in model.modes:
+        compiled = kernels.mode_kernels(model, mode)
+        x = problem.x0 + 0.05 * rng.standard_normal((n, model.n_x))
+        u = rng.uniform(-1.0, 1.0, (n, len(model.input_names)))
+        p = problem.p_nominal * (1.0 + 0.1 * rng.uniform(-1.0, 1.0, (n, model.n_p)))
+        t, h = rng.uniform(0.0, 0.3, n), rng.uniform(1e-4, 2e-2, n)
+
+        def field(xs, ts):
+            return mode.dynamics(model.stack(xs, u, p, ts))[0].value
+
+        k0 = field(x, t)
+        expected = dopri5.step(field, x, t, h, k0)
+        for got, ref in zip(compiled.dopri5_step(x, u, p, t, h, k0), expected):
+            np.testing.assert_allclose(got, ref, rtol=0,
+                                       atol=1e-12 * max(1.0, float(np.abs(ref).max())))
