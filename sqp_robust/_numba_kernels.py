@@ -85,21 +85,9 @@ def _kkt_work(n_q, n_l):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _rates(kind, f, M, Q, J, b, n_q, n_l, y, out):
-    """ẋ at one point: explicit f, or (q̇, q̈) from the contact KKT system (compiled.py)."""
-    if kind == 0:
-        f(y, out)
-        return
-    w, K, m_flat, j_flat = _kkt_work(n_q, n_l)
-    _kkt_solution(M, Q, J, b, n_q, n_l, y, w, K, m_flat, j_flat)
-    for i in range(n_q):
-        out[i] = y[n_q + i]
-        out[n_q + i] = w[i]
-
-
-@numba.njit(cache=True, error_model="numpy")
 def _rates_work(kind, f, M, Q, J, b, n_q, n_l, y, out, w, K, m_flat, j_flat):
-    """:func:`_rates` on caller-owned work arrays (from :func:`_kkt_work`)."""
+    """ẋ at one point: explicit f, or (q̇, q̈) from the contact KKT system (compiled.py); the
+    work arrays come from :func:`_kkt_work`."""
     if kind == 0:
         f(y, out)
         return
@@ -192,6 +180,7 @@ def stage_points(kind, f, M, Q, J, b, n_q, n_l, x0, inputs, p, t0, h, substeps, 
     n_y = n_x + n_u + n_p + 1
     x, t = x0.copy(), t0
     y, k = np.empty(n_y), np.zeros(n_x)
+    w, kkt, m_flat, j_flat = _kkt_work(n_q, n_l)
     for kk in range(inputs.shape[0]):
         for s in range(substeps):
             x_new = x.copy()
@@ -205,7 +194,7 @@ def stage_points(kind, f, M, Q, J, b, n_q, n_l, x0, inputs, p, t0, h, substeps, 
                     y[n_x + n_u + a] = p[a]
                 y[n_y - 1] = t + c * h
                 Y[kk, s, j, :] = y
-                _rates(kind, f, M, Q, J, b, n_q, n_l, y, k)
+                _rates_work(kind, f, M, Q, J, b, n_q, n_l, y, k, w, kkt, m_flat, j_flat)
                 w = WEIGHTS[j] / 6.0
                 for a in range(n_x):
                     x_new[a] += w * h * k[a]
