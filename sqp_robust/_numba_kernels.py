@@ -180,7 +180,7 @@ def stage_points(kind, f, M, Q, J, b, n_q, n_l, x0, inputs, p, t0, h, substeps, 
     n_y = n_x + n_u + n_p + 1
     x, t = x0.copy(), t0
     y, k = np.empty(n_y), np.zeros(n_x)
-    w, kkt, m_flat, j_flat = _kkt_work(n_q, n_l)
+    solution, kkt, m_flat, j_flat = _kkt_work(n_q, n_l)
     for kk in range(inputs.shape[0]):
         for s in range(substeps):
             x_new = x.copy()
@@ -194,7 +194,7 @@ def stage_points(kind, f, M, Q, J, b, n_q, n_l, x0, inputs, p, t0, h, substeps, 
                     y[n_x + n_u + a] = p[a]
                 y[n_y - 1] = t + c * h
                 Y[kk, s, j, :] = y
-                _rates_work(kind, f, M, Q, J, b, n_q, n_l, y, k, w, kkt, m_flat, j_flat)
+                _rates_work(kind, f, M, Q, J, b, n_q, n_l, y, k, solution, kkt, m_flat, j_flat)
                 w = WEIGHTS[j] / 6.0
                 for a in range(n_x):
                     x_new[a] += w * h * k[a]
