@@ -133,10 +133,10 @@ class ModeKernels:
         N, n_y = inputs.shape[0], x0.size + inputs.shape[1] + p.size + 1
         Y = np.empty((N, substeps, 4, n_y))
         bad = self._stage_points(self.kind, *self.fns, self.n_q, self.n_l,
-                                   np.ascontiguousarray(x0, dtype=float),
-                                   np.ascontiguousarray(inputs, dtype=float),
-                                   np.ascontiguousarray(p, dtype=float), float(t0), float(h),
-                                   int(substeps), Y)
+                                 np.ascontiguousarray(x0, dtype=float),
+                                 np.ascontiguousarray(inputs, dtype=float),
+                                 np.ascontiguousarray(p, dtype=float), float(t0), float(h),
+                                 int(substeps), Y)
         return Y, int(bad)
 
 
