@@ -9,7 +9,10 @@ small array operations (the quadruped).  Here the two loops of one mode run comp
   CSE as the NumPy functions) through numba function pointers;
 * :func:`propagate` — the RK4 recursion of x, Θ (eq. 4), ∂x/∂z and ∂Θ/∂z (second-order
   sensitivities) from the stage Jacobians and Hessians, which the generated NumPy code
-  evaluates at all stage points of the mode in one batched call.
+  evaluates at all stage points of the mode in one batched call;
+* for the Monte Carlo replay (:mod:`sqp_robust.hybrid_sim`), :meth:`ModeKernels.dopri5_step`
+  (one Dormand–Prince step per sample, stages fused with the field),
+  :meth:`ModeKernels.field` and :meth:`ModeKernels.constraints` (order 0, batched).
 
 The arithmetic is that of the NumPy reference (:func:`sqp_robust.simulate.rk4_step`), in
 another order; ``tests/test_kernels.py`` checks both agree to 1e-12.  Why numba: see
