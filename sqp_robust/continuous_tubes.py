@@ -107,11 +107,16 @@ def _batched_stage(model: CompiledModel, ev: Evaluation, Sel, P, X_z, P_z, y_z, 
     if X_z is not None:
         k_z = jac @ y_z
         if P_z is not None:
-            T = np.swapaxes(ev.hess @ y_z[:, None], 2, 3)          # [b, i, z, a]
-            AP = T[..., xs] @ P[:, None] + T[..., ps] @ Sel
-            if Pu is not None:
-                AP = AP + T[..., us] @ Pu[:, None]
+            # Σ_ml f_yy[b,i,m,l] y_z[b,l,z] (∂y/∂θ)[b,m,a]: contract with the n_θ directions
+            # ∂y/∂θ = (Θ, Θ_u, S, 0) first, then with the n_z tangent columns (as the
+            # compiled kernel does; n_θ ≪ n_z, so far fewer flops than f_yy y_z first)
             B, n_x = P_z.shape[:2]
+            y_theta = np.zeros((B, model.n_y, P.shape[-1]))
+            y_theta[:, xs], y_theta[:, ps] = P, Sel
+            if Pu is not None:
+                y_theta[:, us] = Pu
+            G = np.swapaxes(ev.hess, -1, -2) @ y_theta[:, None]    # [b, i, l, a]
+            AP = np.swapaxes(y_z, 1, 2)[:, None] @ G               # [b, i, z, a]
             L_z = np.swapaxes(AP, 2, 3) + (jac[..., xs] @ P_z.reshape(B, n_x, -1)
                                            ).reshape(P_z.shape)
             if Pu is not None:
