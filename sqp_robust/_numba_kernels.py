@@ -101,15 +101,19 @@ def _rates_work(kind, f, M, Q, J, b, n_q, n_l, y, out, w, K, m_flat, j_flat):
                        types.int64, types.float64[:, ::1], types.float64[:, ::1],
                        types.float64[:, ::1], types.float64[::1], types.float64[::1],
                        types.float64[::1], types.float64[:, ::1], types.float64[::1],
-                       types.float64[::1], types.float64[:, :, ::1], types.float64[:, ::1],
-                       types.float64[:, ::1]), cache=True, error_model="numpy")
-def dopri5_step_batch(kind, f, M, Q, J, b, n_q, n_l, X, U, P, T, H, nodes, A, weights,
-                      error_weights, K, X_new, E):
-    """One Dormand–Prince step per row (:func:`sqp_robust.dopri5.step`, fused with the field
-    evaluations): K[:, 0] holds the first stage on entry; fills stages 1–6 (6 = the field at
-    the new state, FSAL), the new state and the error estimate."""
+                       types.int64, types.float64[:, :, ::1], types.float64[:, ::1]),
+            cache=True, error_model="numpy")
+def explicit_rk_batch(kind, f, M, Q, J, b, n_q, n_l, X, U, P, T, H, nodes, A, weights,
+                      first_given, K, X_new):
+    """One explicit Runge–Kutta step per row, stages fused with the field (the replay).
+
+    Tableau: stage i at t + nodes[i]·h and x + h Σ_j A[i, j] k_j; x_new = x + h Σ_i
+    weights[i] k_i (zero coefficients skipped, so a zero weight never meets a non-finite
+    stage).  ``first_given``: K[:, 0] already holds stage 0 (FSAL), else it is evaluated.
+    """
     n_x, n_u, n_p = X.shape[1], U.shape[1], P.shape[1]
     n_y = n_x + n_u + n_p + 1
+    n_stages = nodes.size
     y = np.empty(n_y)
     w, Kkkt, m_flat, j_flat = _kkt_work(n_q, n_l)
     for s in range(X.shape[0]):
@@ -118,28 +122,21 @@ def dopri5_step_batch(kind, f, M, Q, J, b, n_q, n_l, X, U, P, T, H, nodes, A, we
             y[n_x + a] = U[s, a]
         for a in range(n_p):
             y[n_x + n_u + a] = P[s, a]
-        for i in range(1, 7):
-            if i < 6:
-                for a in range(n_x):
-                    acc = 0.0
-                    for j in range(i):
+        for i in range(1 if first_given else 0, n_stages):
+            for a in range(n_x):
+                acc = 0.0
+                for j in range(i):
+                    if A[i, j] != 0.0:
                         acc += A[i, j] * K[s, j, a]
-                    y[a] = X[s, a] + acc * h
-                y[n_y - 1] = T[s] + nodes[i] * h
-            else:
-                for a in range(n_x):
-                    acc = 0.0
-                    for j in range(6):
-                        acc += weights[j] * K[s, j, a]
-                    X_new[s, a] = X[s, a] + h * acc
-                    y[a] = X_new[s, a]
-                y[n_y - 1] = T[s] + h
+                y[a] = X[s, a] + acc * h
+            y[n_y - 1] = T[s] + nodes[i] * h
             _rates_work(kind, f, M, Q, J, b, n_q, n_l, y, K[s, i], w, Kkkt, m_flat, j_flat)
         for a in range(n_x):
             acc = 0.0
-            for j in range(7):
-                acc += error_weights[j] * K[s, j, a]
-            E[s, a] = h * acc
+            for j in range(n_stages):
+                if weights[j] != 0.0:
+                    acc += weights[j] * K[s, j, a]
+            X_new[s, a] = X[s, a] + h * acc
 
 
 @numba.njit(types.void(types.int64, POINT, POINT, POINT, POINT, POINT, types.int64,

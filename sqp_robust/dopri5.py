@@ -20,6 +20,11 @@ WEIGHTS = np.asarray(RK45.B, dtype=float)        # b_i of the 5th-order solution
 ERROR_WEIGHTS = np.asarray(RK45.E, dtype=float)  # b_i − b̂_i over the 7 stages (FSAL included)
 DENSE = np.asarray(RK45.P, dtype=float)          # (7, 4): x(θ) = x + h Σ_i k_i Σ_j P_ij θ^(j+1)
 ORDER = 4                                        # of the error estimate (step-size exponent 1/5)
+# the 7-stage tableau (nodes, A, weights) with the FSAL stage — the field at the new state —
+# as its last row, for a generic explicit Runge–Kutta kernel (sqp_robust.kernels)
+TABLEAU = (np.append(NODES, 1.0),
+           np.vstack([np.hstack([MATRIX, np.zeros((6, 2))]), np.append(WEIGHTS, 0.0)]),
+           np.append(WEIGHTS, 0.0))
 
 
 def step(field: Callable, x: np.ndarray, t: np.ndarray, h: np.ndarray,
@@ -40,6 +45,12 @@ def step(field: Callable, x: np.ndarray, t: np.ndarray, h: np.ndarray,
     K[:, 6] = field(x_new, t + h)
     error = hh * np.matmul(ERROR_WEIGHTS, K)
     return x_new, error, K
+
+
+def finish(x: np.ndarray, x_new: np.ndarray, K: np.ndarray, h: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(x_new, error estimate, K) of a step taken by another kernel on :data:`TABLEAU`."""
+    return x_new, h[:, None] * np.matmul(ERROR_WEIGHTS, K), K
 
 
 def error_norm(error: np.ndarray, x: np.ndarray, x_new: np.ndarray, rtol: float,

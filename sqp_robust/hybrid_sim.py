@@ -64,7 +64,7 @@ from sqp_robust import dopri5
 from sqp_robust.compiled import CompiledMode, CompiledModel, CompiledTransition
 from sqp_robust.kernels import ModeKernels, mode_kernels
 from sqp_robust.problem import Problem
-from sqp_robust.simulate import RK4_NODES, PlanLayout, rk4
+from sqp_robust.simulate import RK4_NODES, RK4_WEIGHTS, PlanLayout, rk4
 
 INTEGRATORS = ("accurate", "plan")
 NUMERICAL_FAILURE = "numerical"
@@ -72,6 +72,9 @@ ROOT_TOLERANCE = 1e-13      # s: bracket width at which an event time is accepte
 ROOT_ITERATIONS = 100
 GOLDEN_ITERATIONS = 32      # golden-section shrink 0.618^32 ≈ 2e-7 of a monitor spacing
 TIE_TOLERANCE = 1e-10       # s: constraint crossings closer than this are one instant
+RK4_TABLEAU = (np.asarray(RK4_NODES, dtype=float),                 # (nodes, A, weights)
+               np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1.0, 0]]),
+               np.asarray(RK4_WEIGHTS, dtype=float) / 6.0)
 
 
 @dataclass(frozen=True)
@@ -309,12 +312,20 @@ class _ModeOps:
     def dopri5_step(self, x, u, p, t, h, k_first):
         """One DOPRI5 step of the batch (:func:`sqp_robust.dopri5.step`), compiled if it can."""
         if self.kernels is not None:
-            return self.kernels.dopri5_step(x, u, p, t, h, k_first)
+            x_new, K = self.kernels.rk_step(dopri5.TABLEAU, x, u, p, t, h, k_first)
+            return dopri5.finish(x, x_new, K, h)
         return dopri5.step(lambda xs, ts: self.field(xs, u, p, ts), x, t, h, k_first)
 
     def flow(self, x, u, p, t, h):
         """One RK4 step of per-sample length h (n,) from (x, t): the combinator of the
-        planned simulation (:func:`sqp_robust.simulate.rk4`) on the batched state."""
+        planned simulation (:func:`sqp_robust.simulate.rk4`) on the batched state (compiled,
+        on the same tableau, when it can)."""
+        if self.kernels is not None and x.ndim == 2 and np.ndim(u) == 2 and np.ndim(p) == 2:
+            n = x.shape[0]
+            shape = lambda a, k: np.broadcast_to(a, (n, k))  # noqa: E731
+            return self.kernels.rk_step(RK4_TABLEAU, x, shape(u, u.shape[-1]),
+                                        shape(p, p.shape[-1]), np.broadcast_to(t, (n,)),
+                                        np.broadcast_to(h, (n,)))[0]
         hh = h[..., None]
         return rk4(x, lambda X, j: hh * self.field(X, u, p, t + RK4_NODES[j] * h))
 

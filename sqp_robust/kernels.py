@@ -10,8 +10,8 @@ small array operations (the quadruped).  Here the two loops of one mode run comp
 * :func:`propagate` — the RK4 recursion of x, Θ (eq. 4), ∂x/∂z and ∂Θ/∂z (second-order
   sensitivities) from the stage Jacobians and Hessians, which the generated NumPy code
   evaluates at all stage points of the mode in one batched call;
-* for the Monte Carlo replay (:mod:`sqp_robust.hybrid_sim`), :meth:`ModeKernels.dopri5_step`
-  (one Dormand–Prince step per sample, stages fused with the field),
+* for the Monte Carlo replay (:mod:`sqp_robust.hybrid_sim`), :meth:`ModeKernels.rk_step`
+  (one explicit Runge–Kutta step per sample — DOPRI5, RK4 — stages fused with the field),
   :meth:`ModeKernels.field` and :meth:`ModeKernels.constraints` (order 0, batched).
 
 The arithmetic is that of the NumPy reference (:func:`sqp_robust.simulate.rk4_step`), in
@@ -88,7 +88,7 @@ class ModeKernels:
         self._stage_points = _entry_point(nk.stage_points)
         self._field_batch = _entry_point(nk.field_batch)
         self._point_batch = _entry_point(nk.point_batch)
-        self._dopri5_step = _entry_point(nk.dopri5_step_batch)
+        self._explicit_rk = _entry_point(nk.explicit_rk_batch)
         self.n_x, self.n_y = mode.model.n_x, mode.model.n_y
         self.n_c = len(mode.constraint_names)
         c_point = getattr(module, f"{name}_c_point", None)
@@ -104,21 +104,24 @@ class ModeKernels:
         self._field_batch(self.kind, *self.fns, self.n_q, self.n_l, Y, xdot, forces)
         return xdot.reshape(lead + (self.n_x,)), forces.reshape(lead + (self.n_l,))
 
-    def dopri5_step(self, x, u, p, t, h, k_first):
-        """:func:`sqp_robust.dopri5.step` for this mode's field at inputs u (n, n_u) and
-        parameters p (n, n_p), compiled and fused: (x_new, error, stages K (n, 7, n_x))."""
-        from sqp_robust import dopri5
+    def rk_step(self, tableau, x, u, p, t, h, k_first=None):
+        """One explicit Runge–Kutta step of the batch for this mode's field at inputs u
+        (n, n_u) and parameters p (n, n_p), compiled, stages fused with the field.
 
+        ``tableau`` = (nodes, A, weights); ``k_first`` is stage 0 if known (FSAL).
+        Returns (x_new, stages K (n, stages, n_x))."""
+        nodes, A, weights = tableau
         n = x.shape[0]
-        K = np.empty((n, 7, self.n_x))
-        K[:, 0] = k_first
-        x_new, error = np.empty((n, self.n_x)), np.empty((n, self.n_x))
+        K = np.empty((n, nodes.size, self.n_x))
+        if k_first is not None:
+            K[:, 0] = k_first
+        x_new = np.empty((n, self.n_x))
         c = np.ascontiguousarray
-        self._dopri5_step(self.kind, *self.fns, self.n_q, self.n_l, c(x, dtype=float),
+        self._explicit_rk(self.kind, *self.fns, self.n_q, self.n_l, c(x, dtype=float),
                           c(u, dtype=float), c(p, dtype=float), c(t, dtype=float),
-                          c(h, dtype=float), dopri5.NODES, dopri5.MATRIX, dopri5.WEIGHTS,
-                          dopri5.ERROR_WEIGHTS, K, x_new, error)
-        return x_new, error, K
+                          c(h, dtype=float), nodes, A, weights, int(k_first is not None), K,
+                          x_new)
+        return x_new, K
 
     def constraints(self, y: np.ndarray) -> np.ndarray:
         """The mode's constraint values (…, n_c) at y (…, n_y), compiled (order 0 of

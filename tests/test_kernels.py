@@ -148,10 +148,12 @@ def test_compiled_replay_gives_the_reference_failures(monkeypatch):
 
 
 @pytest.mark.parametrize("name", ["slip_hopper", "planar_quadruped"])
-def test_compiled_dopri5_step_matches_the_numpy_step(name):
-    """The fused DOPRI5 step of the replay against :func:`sqp_robust.dopri5.step` on the
-    NumPy field, per sample with its own h (new state, error estimate and all 7 stages)."""
+def test_compiled_runge_kutta_steps_match_the_numpy_steps(name):
+    """The replay's fused steps against the NumPy ones on the NumPy field, per sample with its
+    own h: DOPRI5 (new state, error estimate, all 7 stages) and RK4."""
     from sqp_robust import dopri5
+    from sqp_robust.hybrid_sim import RK4_TABLEAU
+    from sqp_robust.simulate import RK4_NODES, rk4
 
     problem = sr.load_problem(name)
     model = problem.compiled_model()
@@ -169,6 +171,13 @@ def test_compiled_dopri5_step_matches_the_numpy_step(name):
 
         k0 = field(x, t)
         expected = dopri5.step(field, x, t, h, k0)
-        for got, ref in zip(compiled.dopri5_step(x, u, p, t, h, k0), expected):
+        x_new, K = compiled.rk_step(dopri5.TABLEAU, x, u, p, t, h, k0)
+        for got, ref in zip(dopri5.finish(x, x_new, K, h), expected):
             np.testing.assert_allclose(got, ref, rtol=0,
                                        atol=1e-12 * max(1.0, float(np.abs(ref).max())))
+        # the classical RK4 step of the plan-grid replay, against the combinator
+        hh = h[:, None]
+        rk4_ref = rk4(x, lambda X, j: hh * field(X, t + RK4_NODES[j] * h))
+        got = compiled.rk_step(RK4_TABLEAU, x, u, p, t, h)[0]
+        np.testing.assert_allclose(got, rk4_ref, rtol=0,
+                                   atol=1e-12 * max(1.0, float(np.abs(rk4_ref).max())))
