@@ -47,6 +47,7 @@ class QPSolution:
     status: str                 # "solved", "inaccurate", or the backend's failure status
     iterations: int
     time_s: float
+    exact: bool = False         # an active-set solution (DAQP): no tolerance to tighten
 
     @property
     def ok(self) -> bool:
@@ -247,7 +248,8 @@ class ElasticQP:
         if worst > penalty * (1.0 + MULTIPLIER_SLACK):
             return None                    # ν below a multiplier: the elastic step differs
         return QPSolution(np.array(x), np.zeros(n_eq), np.zeros(self.n_in), dual_eq,
-                          np.maximum(dual_in, 0.0), "solved", int(info["iterations"]), elapsed)
+                          np.maximum(dual_in, 0.0), "solved", int(info["iterations"]), elapsed,
+                          exact=True)
 
     def _solve_qpsolvers(self, Px, q, Ax, lower, upper):
         import qpsolvers

@@ -302,7 +302,8 @@ class SQPSolver:
         """After a failed line search, in turn (each followed by a line search):
 
         1. a more accurate QP — its tolerance ×1e-2 (down to :data:`QP_EPS_MIN`), kept for
-           the rest of the solve: an inexact QP step may predict a decrease it does not give;
+           the rest of the solve: an inexact QP step may predict a decrease it does not give
+           (not for an exact active-set step, which a tolerance would not change);
         2. at a feasible point, the penalty reset to its initial value (the multipliers raise
            it again as far as needed): a penalty grown large on the way blocks the small
            violations that a decrease of the cost along the constraints needs;
@@ -312,7 +313,7 @@ class SQPSolver:
         """
         values, opts = state.values, self.options
         attempts = []
-        if self.qp.eps > QP_EPS_MIN:
+        if self.qp.eps > QP_EPS_MIN and not direction.qp.exact:
             self.qp.set_tolerance(max(QP_EPS_MIN, 1e-2 * self.qp.eps))
             attempts.append((direction.penalty, False))
         if values.max_violation() <= opts.constraint_tolerance:
