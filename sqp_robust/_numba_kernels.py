@@ -146,15 +146,10 @@ def field_batch(kind, f, M, Q, J, b, n_q, n_l, Y, Xdot, forces):
     """ẋ (and, for a Lagrangian mode, the contact forces λ) at every row of Y (the replay)."""
     w, K, m_flat, j_flat = _kkt_work(n_q, n_l)
     for s in range(Y.shape[0]):
-        if kind == 0:
-            f(Y[s], Xdot[s])
-            continue
-        _kkt_solution(M, Q, J, b, n_q, n_l, Y[s], w, K, m_flat, j_flat)
-        for i in range(n_q):
-            Xdot[s, i] = Y[s, n_q + i]
-            Xdot[s, n_q + i] = w[i]
-        for i in range(n_l):
-            forces[s, i] = w[n_q + i]
+        _rates_work(kind, f, M, Q, J, b, n_q, n_l, Y[s], Xdot[s], w, K, m_flat, j_flat)
+        if kind != 0:
+            for i in range(n_l):
+                forces[s, i] = w[n_q + i]
 
 
 @numba.njit(types.void(POINT, types.float64[:, ::1], types.float64[:, ::1]), cache=True,

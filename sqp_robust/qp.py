@@ -25,9 +25,8 @@ Backends (``solver.qp_solver``):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sparse
@@ -102,7 +101,6 @@ class ElasticQP:
         P.sort_indices()
         self._P = P
         self._rows_P, self._cols_P = self._triu_indices(P)
-        self._osqp = None
 
     @property
     def exact(self) -> bool:
