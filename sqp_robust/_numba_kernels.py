@@ -10,25 +10,50 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from llvmlite import ir
 from numba import types
+from numba.core import errors
+from numba.extending import intrinsic
 
-POINT_SIGNATURE = types.void(types.float64[::1], types.float64[::1])
-POINT = types.FunctionType(POINT_SIGNATURE)
+# a generated point function compiled as a C callable, void f(const double *y, double *out)
+POINT_SIGNATURE = types.void(types.CPointer(types.float64), types.CPointer(types.float64))
 NODES = (0.0, 0.5, 0.5, 1.0)
 WEIGHTS = (1.0, 2.0, 2.0, 1.0)
 
 
 def point(fn):
-    """Jit a generated ``<group>_point(y, out)`` function (cached next to its module; NumPy
-    floating-point semantics: x/0 is inf, as in the reference), as a
-    first-class function value: its address is looked up once here, not at every call."""
-    from numba.core.types.function_type import CompileResultWAP
-
-    dispatcher = numba.njit(POINT_SIGNATURE, cache=True, error_model="numpy")(fn)
-    return CompileResultWAP(dispatcher.overloads[dispatcher.signatures[0]])
+    """Compile a generated ``<group>_point(y, out)`` function as a C callable (cached next to
+    its module; NumPy floating-point semantics: x/0 is inf, as in the reference).  The kernels
+    take its ``address`` (an int64) and call it with :func:`call_point`: a first-class numba
+    function value would cost ≈ 30 ns more per call once passed on to a helper."""
+    return numba.cfunc(POINT_SIGNATURE, cache=True, error_model="numpy")(fn)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@intrinsic
+def call_point(typingctx, address, y, out, offset):
+    """Call the point function at ``address`` (from :func:`point`) on contiguous y, writing
+    from out[offset] on.  (An intrinsic, not a helper taking views: a jitted call with array
+    arguments in a per-point loop costs reference counting at every pass even when not taken.)
+    """
+    for arr in (y, out):
+        if not (isinstance(arr, types.Array) and arr.dtype == types.float64
+                and arr.layout == "C"):
+            raise errors.TypingError(f"call_point needs contiguous float64 arrays, got {arr}")
+
+    def codegen(context, builder, signature, args):
+        address_value, y_value, out_value, offset_value = args
+        double_ptr = ir.DoubleType().as_pointer()
+        fn_type = ir.FunctionType(ir.VoidType(), [double_ptr, double_ptr])
+        fn = builder.inttoptr(address_value, fn_type.as_pointer())
+        y_arr = context.make_array(signature.args[1])(context, builder, y_value)
+        out_arr = context.make_array(signature.args[2])(context, builder, out_value)
+        builder.call(fn, [y_arr.data, builder.gep(out_arr.data, [offset_value])])
+        return context.get_dummy_value()
+
+    return types.void(types.int64, y, out, types.int64), codegen
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _solve_in_place(K, r):
     """r ← K⁻¹ r by Gaussian elimination with partial pivoting (K overwritten).  Unlike
     numba's ``np.linalg.solve`` it does not raise on a non-finite K: NaN and inf propagate,
@@ -56,18 +81,19 @@ def _solve_in_place(K, r):
         r[k] = acc / K[k, k]
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _kkt_solution(M, Q, J, b, n_q, n_l, y, w, K, m_flat, j_flat):
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _kkt_solution(fns, n_q, n_l, y, w, K, m_flat, j_flat):
     """w = (q̈, λ) at one point from the contact KKT system [[M, −Jᵀ], [J, 0]] w = (Q, −J̇q̇)
-    (compiled.py).  K (n, n), m_flat (n_q²) and j_flat (n_λ n_q) are work arrays."""
-    M(y, m_flat)
-    Q(y, w[:n_q])
+    (compiled.py); ``fns`` = addresses of (f, M, Q, J, J̇q̇).  K (n, n), m_flat (n_q²) and
+    j_flat (n_λ n_q) are work arrays."""
+    call_point(fns[1], y, m_flat, 0)
+    call_point(fns[2], y, w, 0)
     for i in range(n_q):
         for j in range(n_q):
             K[i, j] = m_flat[i * n_q + j]
     if n_l > 0:
-        J(y, j_flat)
-        b(y, w[n_q:])
+        call_point(fns[3], y, j_flat, 0)
+        call_point(fns[4], y, w, n_q)
         for i in range(n_l):
             w[n_q + i] = -w[n_q + i]
             for j in range(n_q):
@@ -84,26 +110,26 @@ def _kkt_work(n_q, n_l):
     return np.empty(n), np.empty((n, n)), np.empty(n_q * n_q), np.empty(max(n_l, 1) * n_q)
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _rates_work(kind, f, M, Q, J, b, n_q, n_l, y, out, w, K, m_flat, j_flat):
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _rates_work(kind, fns, n_q, n_l, y, out, w, K, m_flat, j_flat):
     """ẋ at one point: explicit f, or (q̇, q̈) from the contact KKT system (compiled.py); the
     work arrays come from :func:`_kkt_work`."""
     if kind == 0:
-        f(y, out)
+        call_point(fns[0], y, out, 0)
         return
-    _kkt_solution(M, Q, J, b, n_q, n_l, y, w, K, m_flat, j_flat)
+    _kkt_solution(fns, n_q, n_l, y, w, K, m_flat, j_flat)
     for i in range(n_q):
         out[i] = y[n_q + i]
         out[n_q + i] = w[i]
 
 
-@numba.njit(types.void(types.int64, POINT, POINT, POINT, POINT, POINT, types.int64,
+@numba.njit(types.void(types.int64, types.int64[::1], types.int64,
                        types.int64, types.float64[:, ::1], types.float64[:, ::1],
                        types.float64[:, ::1], types.float64[::1], types.float64[::1],
                        types.float64[::1], types.float64[:, ::1], types.float64[::1],
                        types.int64, types.float64[:, :, ::1], types.float64[:, ::1]),
             cache=True, error_model="numpy")
-def explicit_rk_batch(kind, f, M, Q, J, b, n_q, n_l, X, U, P, T, H, nodes, A, weights,
+def explicit_rk_batch(kind, fns, n_q, n_l, X, U, P, T, H, nodes, A, weights,
                       first_given, K, X_new):
     """One explicit Runge–Kutta step per row, stages fused with the field (the replay).
 
@@ -130,7 +156,7 @@ def explicit_rk_batch(kind, f, M, Q, J, b, n_q, n_l, X, U, P, T, H, nodes, A, we
                         acc += A[i, j] * K[s, j, a]
                 y[a] = X[s, a] + acc * h
             y[n_y - 1] = T[s] + nodes[i] * h
-            _rates_work(kind, f, M, Q, J, b, n_q, n_l, y, K[s, i], w, Kkkt, m_flat, j_flat)
+            _rates_work(kind, fns, n_q, n_l, y, K[s, i], w, Kkkt, m_flat, j_flat)
         for a in range(n_x):
             acc = 0.0
             for j in range(n_stages):
@@ -139,31 +165,31 @@ def explicit_rk_batch(kind, f, M, Q, J, b, n_q, n_l, X, U, P, T, H, nodes, A, we
             X_new[s, a] = X[s, a] + h * acc
 
 
-@numba.njit(types.void(types.int64, POINT, POINT, POINT, POINT, POINT, types.int64,
+@numba.njit(types.void(types.int64, types.int64[::1], types.int64,
                        types.int64, types.float64[:, ::1], types.float64[:, ::1],
                        types.float64[:, ::1]), cache=True, error_model="numpy")
-def field_batch(kind, f, M, Q, J, b, n_q, n_l, Y, Xdot, forces):
+def field_batch(kind, fns, n_q, n_l, Y, Xdot, forces):
     """ẋ (and, for a Lagrangian mode, the contact forces λ) at every row of Y (the replay)."""
     w, K, m_flat, j_flat = _kkt_work(n_q, n_l)
     for s in range(Y.shape[0]):
-        _rates_work(kind, f, M, Q, J, b, n_q, n_l, Y[s], Xdot[s], w, K, m_flat, j_flat)
+        _rates_work(kind, fns, n_q, n_l, Y[s], Xdot[s], w, K, m_flat, j_flat)
         if kind != 0:
             for i in range(n_l):
                 forces[s, i] = w[n_q + i]
 
 
-@numba.njit(types.void(POINT, types.float64[:, ::1], types.float64[:, ::1]), cache=True,
-            error_model="numpy")
+@numba.njit(types.void(types.int64, types.float64[:, ::1], types.float64[:, ::1]),
+            cache=True, error_model="numpy")
 def point_batch(fn, Y, out):
-    """fn at every row of Y (constraints, guards: the replay)."""
+    """The point function at address fn at every row of Y (constraints, guards: the replay)."""
     for s in range(Y.shape[0]):
-        fn(Y[s], out[s])
+        call_point(fn, Y[s], out[s], 0)
 
-@numba.njit(types.int64(types.int64, POINT, POINT, POINT, POINT, POINT, types.int64,
+@numba.njit(types.int64(types.int64, types.int64[::1], types.int64,
                         types.int64, types.float64[::1], types.float64[:, ::1],
                         types.float64[::1], types.float64, types.float64, types.int64,
                         types.float64[:, :, :, ::1]), cache=True, error_model="numpy")
-def stage_points(kind, f, M, Q, J, b, n_q, n_l, x0, inputs, p, t0, h, substeps, Y):
+def stage_points(kind, fns, n_q, n_l, x0, inputs, p, t0, h, substeps, Y):
     """Integrate x alone and record every RK4 stage point y = (X, u, p, t) into Y.
 
     Returns the first interval after which x is not finite, or −1.
@@ -186,7 +212,7 @@ def stage_points(kind, f, M, Q, J, b, n_q, n_l, x0, inputs, p, t0, h, substeps, 
                     y[n_x + n_u + a] = p[a]
                 y[n_y - 1] = t + c * h
                 Y[kk, s, j, :] = y
-                _rates_work(kind, f, M, Q, J, b, n_q, n_l, y, k, solution, kkt, m_flat, j_flat)
+                _rates_work(kind, fns, n_q, n_l, y, k, solution, kkt, m_flat, j_flat)
                 w = WEIGHTS[j] / 6.0
                 for a in range(n_x):
                     x_new[a] += w * h * k[a]

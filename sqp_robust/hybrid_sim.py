@@ -62,6 +62,7 @@ import numpy as np
 
 from sqp_robust import dopri5
 from sqp_robust.compiled import CompiledMode, CompiledModel, CompiledTransition
+from sqp_robust import kernels as compiled_kernels
 from sqp_robust.kernels import ModeKernels, mode_kernels
 from sqp_robust.problem import Problem
 from sqp_robust.simulate import RK4_NODES, RK4_WEIGHTS, PlanLayout, rk4
@@ -301,6 +302,7 @@ class _ModeOps:
     check_labels: np.ndarray                   # their failure labels (object array)
     check_names: np.ndarray                    # their constraint names (object array)
     kernels: Optional[ModeKernels] = None      # compiled field and constraints, or NumPy
+    guard_point: Optional[object] = None       # the guard's jitted point function, or None
 
     def field(self, x, u, p, t):
         """The mode's vector field ẋ at (x, u, p, t), batched."""
@@ -358,7 +360,7 @@ def _mode_ops(model: CompiledModel, plan: ReplayPlan) -> tuple[_ModeOps, ...]:
         ops.append(_ModeOps(model, mode, tr, np.array([c for c, _ in checks], dtype=int),
                             np.array([label for _, label in checks], dtype=object),
                             np.array([mode.constraint_names[c] for c, _ in checks], dtype=object),
-                            mode_kernels(model, mode)))
+                            mode_kernels(model, mode), compiled_kernels.guard_point(model, tr)))
     return tuple(ops)
 
 
@@ -678,7 +680,9 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
             st = _replay_on_grid(ops, plan, P, X0, hist, progress)
         else:
             follow = np.full(B, record) if follow is None else np.asarray(follow, dtype=bool)
-            st = _replay_accurate(ops, plan, P, X0, options, hist, progress, follow)
+            accurate = (_replay_accurate_compiled if _compiled_replay_usable(ops)
+                        else _replay_accurate)
+            st = accurate(ops, plan, P, X0, options, hist, progress, follow)
         late = np.nonzero(st.mode != M - 1)[0]
         st.fail(late, plan.missed_contact_failure, grid[-1], st.mode[late])
         stride = 2 if midpoints else 1
@@ -806,19 +810,10 @@ def _new_piece(ops, plan: ReplayPlan, st: _FlowState, s, i: int) -> None:
 def _replay_accurate(ops, plan: ReplayPlan, P, X0, options: IntegratorOptions,
                      hist: Optional[_History], progress, follow) -> _FlowState:
     """The accurate replay (module docstring): one DOPRI5 attempt per running sample per pass."""
-    B, M, n_x = len(P), plan.n_modes, X0.shape[1]
+    M = plan.n_modes
     t0, t_end = plan.mode_starts[0], plan.mode_starts[-1]
     span = max(t_end - t0, 1e-300)
-    st = _FlowState(**_Outcome.empty(B, M), x=X0.copy(), t=np.full(B, t0),
-                    mode=np.zeros(B, dtype=int), p=P, u=np.zeros((B, ops[0].model.n_u)),
-                    h=np.full(B, min(1e-3, span) * 1e-2), k_first=np.zeros((B, n_x)),
-                    k_valid=np.zeros(B, dtype=bool), armed=np.zeros(B, dtype=bool),
-                    piece_end=np.zeros(B), running=np.ones(B, dtype=bool),
-                    steps=np.zeros(B, dtype=int), next_out=np.ones(B, dtype=int))
-    everyone = np.arange(B)
-    _enter(ops, plan, st, everyone, 0)
-    if hist is not None:
-        hist.x[0], hist.mode[0] = st.x, 0
+    st = _flow_start(ops, plan, P, X0, hist)
     while True:
         idx = np.nonzero(st.running)[0]
         if not idx.size:
@@ -830,6 +825,106 @@ def _replay_accurate(ops, plan: ReplayPlan, P, X0, options: IntegratorOptions,
                 _attempt(ops, plan, st, i, idx[pos], h[pos], options, hist, follow)
         if progress is not None:
             progress(float(np.mean(np.where(st.running, (st.t - t0) / span, 1.0))))
+    return st
+
+
+def _flow_start(ops, plan: ReplayPlan, P, X0, hist: Optional[_History]) -> _FlowState:
+    """Every sample at the start of the horizon, entering planned mode 0."""
+    B, M, n_x = len(P), plan.n_modes, X0.shape[1]
+    t0, t_end = plan.mode_starts[0], plan.mode_starts[-1]
+    span = max(t_end - t0, 1e-300)
+    st = _FlowState(**_Outcome.empty(B, M), x=np.array(X0, dtype=float, order="C"),
+                    t=np.full(B, t0), mode=np.zeros(B, dtype=np.int64),
+                    p=np.ascontiguousarray(P, dtype=float), u=np.zeros((B, ops[0].model.n_u)),
+                    h=np.full(B, min(1e-3, span) * 1e-2), k_first=np.zeros((B, n_x)),
+                    k_valid=np.zeros(B, dtype=bool), armed=np.zeros(B, dtype=bool),
+                    piece_end=np.zeros(B), running=np.ones(B, dtype=bool),
+                    steps=np.zeros(B, dtype=np.int64), next_out=np.ones(B, dtype=np.int64))
+    _enter(ops, plan, st, np.arange(B), 0)
+    if hist is not None:
+        hist.x[0], hist.mode[0] = st.x, 0
+    return st
+
+
+def _compiled_replay_usable(ops: Sequence[_ModeOps]) -> bool:
+    """The compiled accurate replay can run: numba, and jitted field, checked constraints and
+    guard functions for every planned mode (else the NumPy loop, the reference, runs)."""
+    if compiled_kernels.replay_kernel() is None:
+        return False
+    return all(op.kernels is not None
+               and (op.kernels.constraints_point is not None or not op.check_index.size)
+               and (op.transition is None or op.guard_point is not None) for op in ops)
+
+
+def _replay_accurate_compiled(ops, plan: ReplayPlan, P, X0, options: IntegratorOptions,
+                              hist: Optional[_History], progress, follow) -> _FlowState:
+    """The accurate replay with every sample's steps in compiled code (:mod:`sqp_robust.
+    _numba_replay`, the rules of :func:`_replay_accurate`): the planned modes one after the
+    other, the reset and the entry into the next mode here."""
+    nr = compiled_kernels.replay_kernel()
+    B, M, n_x = len(P), plan.n_modes, X0.shape[1]
+    st = _flow_start(ops, plan, P, X0, hist)
+    status = np.where(st.running, nr.RUNNING, nr.STOPPED).astype(np.int64)
+    over = np.zeros(B, dtype=bool)
+    code, when = np.full(B, nr.NO_FAILURE, dtype=np.int64), np.full(B, np.nan)
+    value, where_mode = np.full(B, np.nan), np.full(B, -1, dtype=np.int64)
+    outcome = (code, when, value, where_mode)
+    state = (st.x, st.t, st.p, st.u, st.h, st.k_first, st.k_valid, st.armed, st.piece_end,
+             st.steps, st.next_out, np.ascontiguousarray(follow, dtype=bool), status, over)
+    tableau = (dopri5.TABLEAU[0], np.ascontiguousarray(dopri5.TABLEAU[1]), dopri5.TABLEAU[2],
+               dopri5.ERROR_WEIGHTS, np.ascontiguousarray(dopri5.DENSE),
+               np.linspace(0.0, 1.0, options.monitor_points + 1))
+    history = ((hist.grid, hist.x, hist.mode) if hist is not None else
+               (np.zeros(1), np.zeros((1, 1, n_x)), np.zeros((1, 1), dtype=np.int64)))
+    empty4, empty3 = np.zeros((0, 0, 0, 0)), np.zeros((0, 0, 0))
+    starts, end = plan.mode_starts, plan.mode_starts[-1]
+
+    def fail_numerical(samples, mode):
+        new = samples[code[samples] == nr.NO_FAILURE]
+        code[new], when[new], where_mode[new] = nr.NUMERICAL, st.t[new], mode
+        status[samples] = nr.STOPPED
+
+    for i, op in enumerate(ops):
+        rows = np.nonzero((status == nr.RUNNING) & (st.mode == i))[0]
+        if rows.size:
+            k = op.kernels
+            fns = np.append(k.fns, [k.fns[0] if k.constraints_point is None else
+                                    k.constraints_point,
+                                    k.fns[0] if op.guard_point is None else
+                                    op.guard_point.address])
+            N, S = plan.intervals[i], plan.substeps
+            dims = np.array([k.kind, k.n_q, k.n_l, op.transition is not None,
+                             plan.closed_loop, N, S, i == M - 1, options.monitor_points,
+                             options.max_steps, hist is not None, i, ROOT_ITERATIONS,
+                             GOLDEN_ITERATIONS], dtype=np.int64)
+            reals = np.array([starts[i], starts[i + 1], plan.dts[i], end, options.rtol,
+                              options.atol, ROOT_TOLERANCE, TIE_TOLERANCE])
+            plan_arrays = ((np.ascontiguousarray(plan.inputs[i]),
+                            np.ascontiguousarray(plan.gains[i]),
+                            np.ascontiguousarray(plan.reference[i])) if plan.closed_loop else
+                           (np.ascontiguousarray(plan.inputs[i]), empty4, empty3))
+            nr.replay_mode(fns, dims, reals, plan_arrays, tableau,
+                           np.ascontiguousarray(op.check_index, dtype=np.int64), rows, state,
+                           outcome, history)
+        ev = rows[status[rows] == nr.SWITCHED] if rows.size else rows
+        if ev.size:
+            st.x[ev] = op.reset(st.x[ev], st.u[ev], st.p[ev], st.t[ev])
+            st.switch_times[ev, i] = st.t[ev]
+            _enter(ops, plan, st, ev, i + 1)
+            status[ev] = nr.RUNNING
+            fail_numerical(ev[~np.isfinite(st.x[ev]).all(axis=1)], i + 1)
+            status[ev[st.t[ev] >= end]] = nr.STOPPED
+            fail_numerical(ev[over[ev]], i + 1)
+            status[ev[(code[ev] != nr.NO_FAILURE) & ~follow[ev]]] = nr.STOPPED
+        if progress is not None:
+            progress((i + 1) / M)
+    numerical = np.nonzero(code == nr.NUMERICAL)[0]
+    st.fail(numerical, NUMERICAL_FAILURE, when[numerical], where_mode[numerical])
+    for i, op in enumerate(ops):
+        s = np.nonzero((code >= 0) & (where_mode == i))[0]
+        if s.size:
+            st.fail(s, op.check_labels[code[s]], when[s], i, op.check_names[code[s]], value[s])
+    st.running[:] = False
     return st
 
 

@@ -70,7 +70,7 @@ class ModeKernels:
         self.kind = EXPLICIT if mode.kind == "explicit" else LAGRANGIAN
         if self.kind == EXPLICIT:
             f = nk.point(getattr(module, f"{name}_f_point"))
-            self.fns = (f, f, f, f, f)
+            points = (f, f, f, f, f)
         else:
             M = nk.point(getattr(module, f"{name}_M_point"))
             Q = nk.point(getattr(module, f"{name}_Q_point"))
@@ -79,7 +79,9 @@ class ModeKernels:
                 b = nk.point(getattr(module, f"{name}_Jdqd_point"))
             else:
                 J = b = M
-            self.fns = (M, M, Q, J, b)
+            points = (M, M, Q, J, b)
+        self._points = points       # the compiled callables stay alive with their addresses
+        self.fns = np.array([fn.address for fn in points], dtype=np.int64)
         self.n_q = mode.model.n_q
         self.n_l = mode.n_lambda
         # the kernels that take function pointers have one explicit signature: call its
@@ -92,7 +94,8 @@ class ModeKernels:
         self.n_x, self.n_y = mode.model.n_x, mode.model.n_y
         self.n_c = len(mode.constraint_names)
         c_point = getattr(module, f"{name}_c_point", None)
-        self.constraints_point = None if c_point is None else nk.point(c_point)
+        self._constraints = None if c_point is None else nk.point(c_point)
+        self.constraints_point = None if c_point is None else self._constraints.address
 
     def field(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(ẋ (…, n_x), contact forces λ (…, n_λ)) at the points y (…, n_y), compiled:
@@ -101,7 +104,7 @@ class ModeKernels:
         Y = np.ascontiguousarray(y, dtype=float).reshape(-1, self.n_y)
         xdot = np.empty((Y.shape[0], self.n_x))
         forces = np.empty((Y.shape[0], self.n_l))
-        self._field_batch(self.kind, *self.fns, self.n_q, self.n_l, Y, xdot, forces)
+        self._field_batch(self.kind, self.fns, self.n_q, self.n_l, Y, xdot, forces)
         return xdot.reshape(lead + (self.n_x,)), forces.reshape(lead + (self.n_l,))
 
     def rk_step(self, tableau, x, u, p, t, h, k_first=None):
@@ -117,7 +120,7 @@ class ModeKernels:
             K[:, 0] = k_first
         x_new = np.empty((n, self.n_x))
         c = np.ascontiguousarray
-        self._explicit_rk(self.kind, *self.fns, self.n_q, self.n_l, c(x, dtype=float),
+        self._explicit_rk(self.kind, self.fns, self.n_q, self.n_l, c(x, dtype=float),
                           c(u, dtype=float), c(p, dtype=float), c(t, dtype=float),
                           c(h, dtype=float), nodes, A, weights, int(k_first is not None), K,
                           x_new)
@@ -138,7 +141,7 @@ class ModeKernels:
         """(Y (N, S, 4, n_y), index of the first interval ending non-finite or −1)."""
         N, n_y = inputs.shape[0], x0.size + inputs.shape[1] + p.size + 1
         Y = np.empty((N, substeps, 4, n_y))
-        bad = self._stage_points(self.kind, *self.fns, self.n_q, self.n_l,
+        bad = self._stage_points(self.kind, self.fns, self.n_q, self.n_l,
                                  np.ascontiguousarray(x0, dtype=float),
                                  np.ascontiguousarray(inputs, dtype=float),
                                  np.ascontiguousarray(p, dtype=float), float(t0), float(h),
@@ -185,6 +188,32 @@ def _mode_kernels(module, index: int) -> Optional[ModeKernels]:
         warnings.warn(f"compiled kernels unavailable for {model.name}: {exc}; using NumPy",
                       RuntimeWarning, stacklevel=3)
         return None
+
+
+@functools.lru_cache(maxsize=1)
+def replay_kernel():
+    """The compiled accurate replay (:mod:`sqp_robust._numba_replay`), or None."""
+    if not available():
+        return None
+    try:
+        from sqp_robust import _numba_replay
+    except ImportError:
+        return None
+    return _numba_replay
+
+
+def guard_point(model, transition):
+    """The jitted ``<source>_to_<target>_guard_point`` of a transition, or None (no compiled
+    kernels for this model, or a module generated before the guards had point functions)."""
+    if transition is None or not is_usable(model):
+        return None
+    return _guard_point(model.module, f"{transition.source}_to_{transition.target}")
+
+
+@functools.lru_cache(maxsize=None)
+def _guard_point(module, stem: str):
+    fn = getattr(module, f"{stem}_guard_point", None)
+    return None if fn is None else _compiled().point(fn)
 
 
 def jit_seconds(problems=("slip_hopper", "planar_quadruped")) -> dict:

@@ -181,3 +181,56 @@ def test_compiled_runge_kutta_steps_match_the_numpy_steps(name):
         got = compiled.rk_step(RK4_TABLEAU, x, u, p, t, h)[0]
         np.testing.assert_allclose(got, rk4_ref, rtol=0,
                                    atol=1e-12 * max(1.0, float(np.abs(rk4_ref).max())))
+
+
+def _replays(monkeypatch, problem, plan_json, samples, record, seed=2):
+    """The accurate replay of a plan by the compiled per-sample loop and by the NumPy loop."""
+    from sqp_robust import hybrid_sim
+
+    model = problem.compiled_model()
+    plan = hybrid_sim.ReplayPlan.from_result(plan_json, problem)
+    rng = np.random.default_rng(seed)
+    P = problem.p_nominal + rng.uniform(-1.5, 1.5, (samples, model.n_p)) * problem.delta_max
+    options = hybrid_sim.IntegratorOptions()
+    monkeypatch.setattr(hybrid_sim, "_compiled_replay_usable", lambda ops: True)
+    compiled = hybrid_sim.replay(model, plan, P, record=record, options=options)
+    monkeypatch.setattr(hybrid_sim, "_compiled_replay_usable", lambda ops: False)
+    reference = hybrid_sim.replay(model, plan, P, record=record, options=options)
+    return compiled, reference
+
+
+def _assert_same_replay(a, b):
+    np.testing.assert_array_equal(a.failure, b.failure)
+    np.testing.assert_array_equal(a.failure_mode, b.failure_mode)
+    np.testing.assert_array_equal(a.failure_constraint, b.failure_constraint)
+    np.testing.assert_array_equal(a.final_mode, b.final_mode)
+    for x, y, tol in ((a.failure_time, b.failure_time, 1e-9),
+                      (a.switch_times, b.switch_times, 1e-9),
+                      (a.failure_value, b.failure_value, 1e-9), (a.final_x, b.final_x, 1e-8)):
+        np.testing.assert_array_equal(np.isnan(x), np.isnan(y))
+        np.testing.assert_allclose(np.nan_to_num(x), np.nan_to_num(y), rtol=0, atol=tol)
+    for ma, mb in zip(a.modes, b.modes):
+        np.testing.assert_array_equal(ma.in_mode, mb.in_mode)
+        np.testing.assert_allclose(ma.x, mb.x, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(ma.constraints, mb.constraints, rtol=0, atol=1e-7)
+
+
+@pytest.mark.parametrize("name, formulation, record",
+                         [("slip_hopper", "nominal", True), ("slip_hopper", "robust", False),
+                          ("slip_closed_loop", "robust", True),
+                          ("planar_quadruped", "nominal", True)])
+def test_compiled_accurate_replay_is_the_numpy_loop_sample_for_sample(monkeypatch, name,
+                                                                      formulation, record):
+    """The compiled per-sample event loop (``_numba_replay``) against the batched NumPy loop
+    it compiles: same failures (label, planned mode, constraint), the same times, switch
+    times, states and recorded grid points (failed samples followed when recording)."""
+    problem = sr.load_problem(name)
+    if name == "slip_closed_loop":
+        problem = problem.first_order()
+    plan = sr.solve(problem.first_order() if name == "planar_quadruped" else problem,
+                    formulation)
+    samples = 60 if name == "planar_quadruped" else 300
+    compiled, reference = _replays(monkeypatch, problem, plan.to_json(), samples, record)
+    if formulation == "nominal":
+        assert reference.failed.sum() > samples // 4        # failures are compared, not none
+    _assert_same_replay(compiled, reference)
