@@ -13,7 +13,7 @@ import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.core import errors
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 
 # a generated point function compiled as a C callable, void f(const double *y, double *out)
 POINT_SIGNATURE = types.void(types.CPointer(types.float64), types.CPointer(types.float64))
@@ -54,82 +54,98 @@ def call_point(typingctx, address, y, out, offset):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _solve_in_place(K, r):
-    """r ← K⁻¹ r by Gaussian elimination with partial pivoting (K overwritten).  Unlike
-    numba's ``np.linalg.solve`` it does not raise on a non-finite K: NaN and inf propagate,
-    as in NumPy's batched solve, and the replay classifies the sample as ``numerical``."""
-    n = r.size
+def _solve_in_place(work, k0, n):
+    """work[0:n] ← K⁻¹ work[0:n], K the n × n matrix stored row-major from work[k0] (and
+    overwritten), by Gaussian elimination with partial pivoting.  Unlike numba's
+    ``np.linalg.solve`` it does not raise on a non-finite K: NaN and inf propagate, as in
+    NumPy's batched solve, and the replay classifies the sample as ``numerical``."""
     for k in range(n):
-        pivot_row, best = k, abs(K[k, k])
+        pivot_row, best = k, abs(work[k0 + k * n + k])
         for i in range(k + 1, n):
-            if abs(K[i, k]) > best:
-                pivot_row, best = i, abs(K[i, k])
+            if abs(work[k0 + i * n + k]) > best:
+                pivot_row, best = i, abs(work[k0 + i * n + k])
         if pivot_row != k:
             for j in range(n):
-                K[k, j], K[pivot_row, j] = K[pivot_row, j], K[k, j]
-            r[k], r[pivot_row] = r[pivot_row], r[k]
+                a, b = k0 + k * n + j, k0 + pivot_row * n + j
+                work[a], work[b] = work[b], work[a]
+            work[k], work[pivot_row] = work[pivot_row], work[k]
         for i in range(k + 1, n):
-            factor = K[i, k] / K[k, k]
+            factor = work[k0 + i * n + k] / work[k0 + k * n + k]
             if factor != 0.0:
                 for j in range(k + 1, n):
-                    K[i, j] -= factor * K[k, j]
-                r[i] -= factor * r[k]
+                    work[k0 + i * n + j] -= factor * work[k0 + k * n + j]
+                work[i] -= factor * work[k]
     for k in range(n - 1, -1, -1):
-        acc = r[k]
+        acc = work[k]
         for j in range(k + 1, n):
-            acc -= K[k, j] * r[j]
-        r[k] = acc / K[k, k]
-
-
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _kkt_solution(fns, n_q, n_l, y, w, K, m_flat, j_flat):
-    """w = (q̈, λ) at one point from the contact KKT system [[M, −Jᵀ], [J, 0]] w = (Q, −J̇q̇)
-    (compiled.py); ``fns`` = addresses of (f, M, Q, J, J̇q̇).  K (n, n), m_flat (n_q²) and
-    j_flat (n_λ n_q) are work arrays."""
-    call_point(fns[1], y, m_flat, 0)
-    call_point(fns[2], y, w, 0)
-    for i in range(n_q):
-        for j in range(n_q):
-            K[i, j] = m_flat[i * n_q + j]
-    if n_l > 0:
-        call_point(fns[3], y, j_flat, 0)
-        call_point(fns[4], y, w, n_q)
-        for i in range(n_l):
-            w[n_q + i] = -w[n_q + i]
-            for j in range(n_q):
-                K[n_q + i, j] = j_flat[i * n_q + j]
-                K[j, n_q + i] = -j_flat[i * n_q + j]
-            for j in range(n_l):
-                K[n_q + i, n_q + j] = 0.0
-    _solve_in_place(K, w)
+            acc -= work[k0 + k * n + j] * work[j]
+        work[k] = acc / work[k0 + k * n + k]
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _kkt_work(n_q, n_l):
+def kkt_work(n_q, n_l):
+    """The flat work array of :func:`rates`: w = (q̈, λ) (n), then the KKT matrix (n²), M
+    (n_q²) and J (n_λ n_q), n = n_q + n_λ."""
     n = n_q + n_l
-    return np.empty(n), np.empty((n, n)), np.empty(n_q * n_q), np.empty(max(n_l, 1) * n_q)
+    return np.empty(n + n * n + n_q * n_q + n_l * n_q)
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _rates_work(kind, fns, n_q, n_l, y, out, w, K, m_flat, j_flat):
-    """ẋ at one point: explicit f, or (q̇, q̈) from the contact KKT system (compiled.py); the
-    work arrays come from :func:`_kkt_work`."""
-    if kind == 0:
-        call_point(fns[0], y, out, 0)
-        return
-    _kkt_solution(fns, n_q, n_l, y, w, K, m_flat, j_flat)
-    for i in range(n_q):
-        out[i] = y[n_q + i]
-        out[n_q + i] = w[i]
+def rates(fns, n_q, n_l, y, out, work):
+    """ẋ at one point y into out: the explicit field (``fns`` = (f,)) or, for a Lagrangian mode
+    (``fns`` = (M, Q, J, J̇q̇)), (q̇, q̈) from the contact KKT system [[M, −Jᵀ], [J, 0]]
+    (q̈, λ) = (Q, −J̇q̇) (compiled.py), λ left in work[n_q:n_q + n_λ].  The mode kind is the
+    length of the ``fns`` tuple, so each kind compiles to its own straight-line code."""
 
 
-@numba.njit(types.void(types.int64, types.int64[::1], types.int64,
-                       types.int64, types.float64[:, ::1], types.float64[:, ::1],
-                       types.float64[:, ::1], types.float64[::1], types.float64[::1],
-                       types.float64[::1], types.float64[:, ::1], types.float64[::1],
-                       types.int64, types.float64[:, :, ::1], types.float64[:, ::1]),
-            cache=True, error_model="numpy")
-def explicit_rk_batch(kind, fns, n_q, n_l, X, U, P, T, H, nodes, A, weights,
+@overload(rates, inline="always")
+def _rates_overload(fns, n_q, n_l, y, out, work):
+    if isinstance(fns, types.UniTuple) and fns.count == 1:
+        def explicit(fns, n_q, n_l, y, out, work):
+            call_point(fns[0], y, out, 0)
+        return explicit
+
+    def lagrangian(fns, n_q, n_l, y, out, work):
+        n = n_q + n_l
+        k0 = n
+        m0 = k0 + n * n
+        j0 = m0 + n_q * n_q
+        call_point(fns[0], y, work, m0)
+        call_point(fns[1], y, work, 0)
+        for i in range(n_q):
+            for j in range(n_q):
+                work[k0 + i * n + j] = work[m0 + i * n_q + j]
+        if n_l > 0:
+            call_point(fns[2], y, work, j0)
+            call_point(fns[3], y, work, n_q)
+            for i in range(n_l):
+                work[n_q + i] = -work[n_q + i]
+                for j in range(n_q):
+                    work[k0 + (n_q + i) * n + j] = work[j0 + i * n_q + j]
+                    work[k0 + j * n + n_q + i] = -work[j0 + i * n_q + j]
+                for j in range(n_l):
+                    work[k0 + (n_q + i) * n + n_q + j] = 0.0
+        _solve_in_place(work, k0, n)
+        for i in range(n_q):
+            out[i] = y[n_q + i]
+            out[n_q + i] = work[i]
+    return lagrangian
+
+
+EXPLICIT_FNS = types.UniTuple(types.int64, 1)      # (f,)
+LAGRANGIAN_FNS = types.UniTuple(types.int64, 4)    # (M, Q, J, J̇q̇)
+
+
+def _signatures(build):
+    """One explicit signature per mode kind: ``build(fns_type)``."""
+    return [build(EXPLICIT_FNS), build(LAGRANGIAN_FNS)]
+
+
+@numba.njit(_signatures(lambda fns: types.void(
+    fns, types.int64, types.int64, types.float64[:, ::1], types.float64[:, ::1],
+    types.float64[:, ::1], types.float64[::1], types.float64[::1], types.float64[::1],
+    types.float64[:, ::1], types.float64[::1], types.int64, types.float64[:, :, ::1],
+    types.float64[:, ::1])), cache=True, error_model="numpy")
+def explicit_rk_batch(fns, n_q, n_l, X, U, P, T, H, nodes, A, weights,
                       first_given, K, X_new):
     """One explicit Runge–Kutta step per row, stages fused with the field (the replay).
 
@@ -141,7 +157,7 @@ def explicit_rk_batch(kind, fns, n_q, n_l, X, U, P, T, H, nodes, A, weights,
     n_y = n_x + n_u + n_p + 1
     n_stages = nodes.size
     y = np.empty(n_y)
-    w, Kkkt, m_flat, j_flat = _kkt_work(n_q, n_l)
+    work = kkt_work(n_q, n_l)
     for s in range(X.shape[0]):
         h = H[s]
         for a in range(n_u):
@@ -156,7 +172,7 @@ def explicit_rk_batch(kind, fns, n_q, n_l, X, U, P, T, H, nodes, A, weights,
                         acc += A[i, j] * K[s, j, a]
                 y[a] = X[s, a] + acc * h
             y[n_y - 1] = T[s] + nodes[i] * h
-            _rates_work(kind, fns, n_q, n_l, y, K[s, i], w, Kkkt, m_flat, j_flat)
+            rates(fns, n_q, n_l, y, K[s, i], work)
         for a in range(n_x):
             acc = 0.0
             for j in range(n_stages):
@@ -165,17 +181,16 @@ def explicit_rk_batch(kind, fns, n_q, n_l, X, U, P, T, H, nodes, A, weights,
             X_new[s, a] = X[s, a] + h * acc
 
 
-@numba.njit(types.void(types.int64, types.int64[::1], types.int64,
-                       types.int64, types.float64[:, ::1], types.float64[:, ::1],
-                       types.float64[:, ::1]), cache=True, error_model="numpy")
-def field_batch(kind, fns, n_q, n_l, Y, Xdot, forces):
+@numba.njit(_signatures(lambda fns: types.void(
+    fns, types.int64, types.int64, types.float64[:, ::1], types.float64[:, ::1],
+    types.float64[:, ::1])), cache=True, error_model="numpy")
+def field_batch(fns, n_q, n_l, Y, Xdot, forces):
     """ẋ (and, for a Lagrangian mode, the contact forces λ) at every row of Y (the replay)."""
-    w, K, m_flat, j_flat = _kkt_work(n_q, n_l)
+    work = kkt_work(n_q, n_l)
     for s in range(Y.shape[0]):
-        _rates_work(kind, fns, n_q, n_l, Y[s], Xdot[s], w, K, m_flat, j_flat)
-        if kind != 0:
-            for i in range(n_l):
-                forces[s, i] = w[n_q + i]
+        rates(fns, n_q, n_l, Y[s], Xdot[s], work)
+        for i in range(forces.shape[1]):
+            forces[s, i] = work[n_q + i]
 
 
 @numba.njit(types.void(types.int64, types.float64[:, ::1], types.float64[:, ::1]),
@@ -185,11 +200,11 @@ def point_batch(fn, Y, out):
     for s in range(Y.shape[0]):
         call_point(fn, Y[s], out[s], 0)
 
-@numba.njit(types.int64(types.int64, types.int64[::1], types.int64,
-                        types.int64, types.float64[::1], types.float64[:, ::1],
-                        types.float64[::1], types.float64, types.float64, types.int64,
-                        types.float64[:, :, :, ::1]), cache=True, error_model="numpy")
-def stage_points(kind, fns, n_q, n_l, x0, inputs, p, t0, h, substeps, Y):
+@numba.njit(_signatures(lambda fns: types.int64(
+    fns, types.int64, types.int64, types.float64[::1], types.float64[:, ::1],
+    types.float64[::1], types.float64, types.float64, types.int64,
+    types.float64[:, :, :, ::1])), cache=True, error_model="numpy")
+def stage_points(fns, n_q, n_l, x0, inputs, p, t0, h, substeps, Y):
     """Integrate x alone and record every RK4 stage point y = (X, u, p, t) into Y.
 
     Returns the first interval after which x is not finite, or −1.
@@ -198,7 +213,7 @@ def stage_points(kind, fns, n_q, n_l, x0, inputs, p, t0, h, substeps, Y):
     n_y = n_x + n_u + n_p + 1
     x, t = x0.copy(), t0
     y, k = np.empty(n_y), np.zeros(n_x)
-    solution, kkt, m_flat, j_flat = _kkt_work(n_q, n_l)
+    work = kkt_work(n_q, n_l)
     for kk in range(inputs.shape[0]):
         for s in range(substeps):
             x_new = x.copy()
@@ -212,7 +227,7 @@ def stage_points(kind, fns, n_q, n_l, x0, inputs, p, t0, h, substeps, Y):
                     y[n_x + n_u + a] = p[a]
                 y[n_y - 1] = t + c * h
                 Y[kk, s, j, :] = y
-                _rates_work(kind, fns, n_q, n_l, y, k, solution, kkt, m_flat, j_flat)
+                rates(fns, n_q, n_l, y, k, work)
                 w = WEIGHTS[j] / 6.0
                 for a in range(n_x):
                     x_new[a] += w * h * k[a]

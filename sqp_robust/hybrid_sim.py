@@ -888,22 +888,21 @@ def _replay_accurate_compiled(ops, plan: ReplayPlan, P, X0, options: IntegratorO
         rows = np.nonzero((status == nr.RUNNING) & (st.mode == i))[0]
         if rows.size:
             k = op.kernels
-            fns = np.append(k.fns, [k.fns[0] if k.constraints_point is None else
-                                    k.constraints_point,
-                                    k.fns[0] if op.guard_point is None else
-                                    op.guard_point.address])
             N, S = plan.intervals[i], plan.substeps
-            dims = np.array([k.kind, k.n_q, k.n_l, op.transition is not None,
-                             plan.closed_loop, N, S, i == M - 1, options.monitor_points,
-                             options.max_steps, hist is not None, i, ROOT_ITERATIONS,
-                             GOLDEN_ITERATIONS], dtype=np.int64)
+            dims = np.array([k.n_q, k.n_l, op.transition is not None, plan.closed_loop, N, S,
+                             i == M - 1, options.monitor_points, options.max_steps,
+                             hist is not None, i, ROOT_ITERATIONS, GOLDEN_ITERATIONS],
+                            dtype=np.int64)
             reals = np.array([starts[i], starts[i + 1], plan.dts[i], end, options.rtol,
                               options.atol, ROOT_TOLERANCE, TIE_TOLERANCE])
             plan_arrays = ((np.ascontiguousarray(plan.inputs[i]),
                             np.ascontiguousarray(plan.gains[i]),
                             np.ascontiguousarray(plan.reference[i])) if plan.closed_loop else
                            (np.ascontiguousarray(plan.inputs[i]), empty4, empty3))
-            nr.replay_mode(fns, dims, reals, plan_arrays, tableau,
+            unused = k.fns[0]                # a valid address where a mode has no such function
+            nr.replay_mode(k.fns, unused if k.constraints_point is None else k.constraints_point,
+                           unused if op.guard_point is None else int(op.guard_point.address),
+                           dims, reals, plan_arrays, tableau,
                            np.ascontiguousarray(op.check_index, dtype=np.int64), rows, state,
                            outcome, history)
         ev = rows[status[rows] == nr.SWITCHED] if rows.size else rows

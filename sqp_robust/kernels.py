@@ -70,7 +70,7 @@ class ModeKernels:
         self.kind = EXPLICIT if mode.kind == "explicit" else LAGRANGIAN
         if self.kind == EXPLICIT:
             f = nk.point(getattr(module, f"{name}_f_point"))
-            points = (f, f, f, f, f)
+            points = (f,)
         else:
             M = nk.point(getattr(module, f"{name}_M_point"))
             Q = nk.point(getattr(module, f"{name}_Q_point"))
@@ -79,23 +79,23 @@ class ModeKernels:
                 b = nk.point(getattr(module, f"{name}_Jdqd_point"))
             else:
                 J = b = M
-            points = (M, M, Q, J, b)
+            points = (M, Q, J, b)
         self._points = points       # the compiled callables stay alive with their addresses
-        self.fns = np.array([fn.address for fn in points], dtype=np.int64)
+        self.fns = tuple(int(fn.address) for fn in points)
         self.n_q = mode.model.n_q
         self.n_l = mode.n_lambda
-        # the kernels that take function pointers have one explicit signature: call its
-        # compiled entry point directly (numba's dispatcher would type the five function
-        # arguments again at every call, ≈ 70 µs)
-        self._stage_points = _entry_point(nk.stage_points)
-        self._field_batch = _entry_point(nk.field_batch)
+        # the kernels have one explicit signature per mode kind: call this kind's compiled
+        # entry point directly (numba's dispatcher would type the arguments at every call)
+        fns_type = nk.EXPLICIT_FNS if self.kind == EXPLICIT else nk.LAGRANGIAN_FNS
+        self._stage_points = _entry_point(nk.stage_points, fns_type)
+        self._field_batch = _entry_point(nk.field_batch, fns_type)
         self._point_batch = _entry_point(nk.point_batch)
-        self._explicit_rk = _entry_point(nk.explicit_rk_batch)
+        self._explicit_rk = _entry_point(nk.explicit_rk_batch, fns_type)
         self.n_x, self.n_y = mode.model.n_x, mode.model.n_y
         self.n_c = len(mode.constraint_names)
         c_point = getattr(module, f"{name}_c_point", None)
         self._constraints = None if c_point is None else nk.point(c_point)
-        self.constraints_point = None if c_point is None else self._constraints.address
+        self.constraints_point = None if c_point is None else int(self._constraints.address)
 
     def field(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(ẋ (…, n_x), contact forces λ (…, n_λ)) at the points y (…, n_y), compiled:
@@ -104,7 +104,7 @@ class ModeKernels:
         Y = np.ascontiguousarray(y, dtype=float).reshape(-1, self.n_y)
         xdot = np.empty((Y.shape[0], self.n_x))
         forces = np.empty((Y.shape[0], self.n_l))
-        self._field_batch(self.kind, self.fns, self.n_q, self.n_l, Y, xdot, forces)
+        self._field_batch(self.fns, self.n_q, self.n_l, Y, xdot, forces)
         return xdot.reshape(lead + (self.n_x,)), forces.reshape(lead + (self.n_l,))
 
     def rk_step(self, tableau, x, u, p, t, h, k_first=None):
@@ -120,7 +120,7 @@ class ModeKernels:
             K[:, 0] = k_first
         x_new = np.empty((n, self.n_x))
         c = np.ascontiguousarray
-        self._explicit_rk(self.kind, self.fns, self.n_q, self.n_l, c(x, dtype=float),
+        self._explicit_rk(self.fns, self.n_q, self.n_l, c(x, dtype=float),
                           c(u, dtype=float), c(p, dtype=float), c(t, dtype=float),
                           c(h, dtype=float), nodes, A, weights, int(k_first is not None), K,
                           x_new)
@@ -141,7 +141,7 @@ class ModeKernels:
         """(Y (N, S, 4, n_y), index of the first interval ending non-finite or −1)."""
         N, n_y = inputs.shape[0], x0.size + inputs.shape[1] + p.size + 1
         Y = np.empty((N, substeps, 4, n_y))
-        bad = self._stage_points(self.kind, self.fns, self.n_q, self.n_l,
+        bad = self._stage_points(self.fns, self.n_q, self.n_l,
                                  np.ascontiguousarray(x0, dtype=float),
                                  np.ascontiguousarray(inputs, dtype=float),
                                  np.ascontiguousarray(p, dtype=float), float(t0), float(h),
@@ -149,10 +149,12 @@ class ModeKernels:
         return Y, int(bad)
 
 
-def _entry_point(dispatcher):
-    """The compiled function of a kernel jitted with one explicit signature (arguments must
-    then match it exactly: the callers pass contiguous float64 arrays and Python ints)."""
-    (signature,) = dispatcher.signatures
+def _entry_point(dispatcher, fns_type=None):
+    """The compiled function of a kernel jitted with explicit signatures — the one whose first
+    argument is ``fns_type`` (the mode kind), or its only one (arguments must then match it
+    exactly: the callers pass contiguous float64 arrays and Python ints)."""
+    signatures = [s for s in dispatcher.signatures if fns_type is None or s[0] == fns_type]
+    (signature,) = signatures
     return dispatcher.overloads[signature].entry_point
 
 
