@@ -1,6 +1,8 @@
 """Benchmarks: solve times, iterations and Monte Carlo throughput (`make bench`).
 
 Prints a table; numbers are wall-clock on this machine (median of repeated runs).
+``--throughput``: accurate-replay Monte Carlo throughput on one core (CPU time) of the
+first-order nominal and robust plans and of the default (contact-robust) plans.
 """
 
 import statistics
@@ -19,7 +21,31 @@ def median_time(fn, repeats):
     return statistics.median(times), out
 
 
+def replay_throughput(name, formulation, samples):
+    """Accurate-replay Monte Carlo of one plan: samples per CPU second of the whole
+    ``monte_carlo`` call (replay, coverage, the 10× tighter self-check) on one core."""
+    problem = sr.load_problem(name)
+    if formulation != "default":
+        problem = problem.first_order()
+    data = (sr.solve(problem) if formulation == "default" else
+            sr.solve(problem, formulation)).to_json()
+    sr.monte_carlo(problem, data, samples=50, seed=0, progress=False)      # JIT, caches
+    cpu, wall = time.process_time(), time.perf_counter()
+    mc = sr.monte_carlo(problem, data, samples=samples, seed=0, progress=False)
+    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    print(f"replay {name:16s} {formulation:8s} {samples:6d} samples: {mc['failed']:6d} failed, "
+          f"{samples / cpu:8,.0f} samples/CPU-s ({samples / wall:,.0f} per wall-s)", flush=True)
+
+
 def main(argv):
+    if "--throughput" in argv:
+        from sqp_robust.threads import blas_thread_limit
+
+        with blas_thread_limit():
+            for name, samples in (("slip_hopper", 20000), ("planar_quadruped", 2000)):
+                for formulation in ("nominal", "robust", "default"):
+                    replay_throughput(name, formulation, samples)
+        return
     quadruped = "--quadruped" in argv
     rows = []
     problems = ["slip_hopper"] + (["planar_quadruped"] if quadruped else [])

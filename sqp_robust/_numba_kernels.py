@@ -56,7 +56,8 @@ def call_point(typingctx, address, y, out, offset):
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _solve_in_place(work, k0, n):
     """work[0:n] ← K⁻¹ work[0:n], K the n × n matrix stored row-major from work[k0] (and
-    overwritten), by Gaussian elimination with partial pivoting.  Unlike numba's
+    overwritten: its diagonal holds the pivots' reciprocals), by Gaussian elimination with
+    partial pivoting.  Unlike numba's
     ``np.linalg.solve`` it does not raise on a non-finite K: NaN and inf propagate, as in
     NumPy's batched solve, and the replay classifies the sample as ``numerical``."""
     for k in range(n):
@@ -64,13 +65,16 @@ def _solve_in_place(work, k0, n):
         for i in range(k + 1, n):
             if abs(work[k0 + i * n + k]) > best:
                 pivot_row, best = i, abs(work[k0 + i * n + k])
-        if pivot_row != k:
-            for j in range(n):
+        if pivot_row != k:         # columns < k are eliminated and never read again
+            for j in range(k, n):
                 a, b = k0 + k * n + j, k0 + pivot_row * n + j
                 work[a], work[b] = work[b], work[a]
             work[k], work[pivot_row] = work[pivot_row], work[k]
+        # one division per pivot (a division costs ~10 multiplications; 0 → inf, NaN as before)
+        inverse = 1.0 / work[k0 + k * n + k]
+        work[k0 + k * n + k] = inverse
         for i in range(k + 1, n):
-            factor = work[k0 + i * n + k] / work[k0 + k * n + k]
+            factor = work[k0 + i * n + k] * inverse
             if factor != 0.0:
                 for j in range(k + 1, n):
                     work[k0 + i * n + j] -= factor * work[k0 + k * n + j]
@@ -79,7 +83,7 @@ def _solve_in_place(work, k0, n):
         acc = work[k]
         for j in range(k + 1, n):
             acc -= work[k0 + k * n + j] * work[j]
-        work[k] = acc / work[k0 + k * n + k]
+        work[k] = acc * work[k0 + k * n + k]
 
 
 @numba.njit(cache=True, error_model="numpy")
