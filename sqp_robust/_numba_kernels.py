@@ -53,7 +53,7 @@ def call_point(typingctx, address, y, out, offset):
     return types.void(types.int64, y, out, types.int64), codegen
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy")
 def _solve_in_place(work, k0, n):
     """work[0:n] ← K⁻¹ work[0:n], K the n × n matrix stored row-major from work[k0] (and
     overwritten: its diagonal holds the pivots' reciprocals), by Gaussian elimination with

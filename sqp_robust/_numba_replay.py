@@ -265,10 +265,14 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
     g_vals = np.empty(m)
     C = np.empty((n_checks, m))
     theta_c = np.empty(max(n_checks, 1))
+    # contact forces at the step's ends, from its first and last stage: the constraints there
+    # need no KKT solve of their own (the same point, the same numbers)
+    forces_start, forces_end = np.empty(n_l), np.empty(n_l)
     bufs = (xs, y, xdot, cvals, work)
     for r in range(rows.size):
         s = rows[r]
         u, p = U[s], P[s]
+        forces_known = False
         for a in range(n_u):
             y[n_x + a] = u[a]
         for a in range(n_p):
@@ -278,15 +282,13 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
             h = min(H[s], piece_end[s] - t0)
             for a in range(n_x):
                 x0[a] = X[s, a]
-            if not k_valid[s]:
+            fresh = not k_valid[s] or (n_l > 0 and not forces_known)
+            if not fresh:
                 for a in range(n_x):
-                    y[a] = x0[a]
-                y[n_y - 1] = t0
-                rates(fns, n_q, n_l, y, Kf[s], work)
-            for a in range(n_x):
-                K[0, a] = Kf[s, a]
-            # -- one DOPRI5 step (hybrid_sim._attempt; dopri5.step on the 7-stage tableau)
-            for i in range(1, n_stages):
+                    K[0, a] = Kf[s, a]
+            # -- one DOPRI5 step (hybrid_sim._attempt; dopri5.step on the 7-stage tableau;
+            # stage 0 at (x0, t0) unless it is the previous step's last, FSAL)
+            for i in range(0 if fresh else 1, n_stages):
                 for a in range(n_x):
                     acc = 0.0
                     for j in range(i):
@@ -295,6 +297,16 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                     y[a] = x0[a] + acc * h
                 y[n_y - 1] = t0 + nodes[i] * h
                 rates(fns, n_q, n_l, y, K[i], work)
+                if i == 0:
+                    for a in range(n_l):
+                        forces_start[a] = work[n_q + a]
+                elif i == n_stages - 1:
+                    for a in range(n_l):
+                        forces_end[a] = work[n_q + a]
+            forces_known = True
+            if fresh:
+                for a in range(n_x):
+                    Kf[s, a] = K[0, a]
             norm = 0.0
             for a in range(n_x):
                 acc = 0.0
@@ -345,7 +357,12 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                         call_point(g_fn, y, cvals, 0)
                         g_vals[q] = cvals[0]
                     if live and n_checks:
-                        _evaluate(fns, c_fn, g_fn, n_q, n_l, CHECK, y, xdot, cvals, work)
+                        if n_l > 0 and (q == 0 or q == m - 1):
+                            for a in range(n_l):
+                                y[n_y + a] = forces_start[a] if q == 0 else forces_end[a]
+                            call_point(c_fn, y, cvals, 0)
+                        else:
+                            _evaluate(fns, c_fn, g_fn, n_q, n_l, CHECK, y, xdot, cvals, work)
                         for c in range(n_checks):
                             C[c, q] = cvals[check_cols[c]]
                 dense = (x0, Qd, u, p, t0, h)
@@ -410,6 +427,8 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                     for a in range(n_x):
                         X[s, a] = x1[a]
                         Kf[s, a] = K[n_stages - 1, a]
+                    for a in range(n_l):
+                        forces_start[a] = forces_end[a]
                     Tt[s] = t_stop
                     if t0 + h >= piece_end[s] - 1e-12 * max(1.0, abs(t0)):
                         t = piece_end[s]

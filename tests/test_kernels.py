@@ -183,7 +183,7 @@ def test_compiled_runge_kutta_steps_match_the_numpy_steps(name):
                                    atol=1e-12 * max(1.0, float(np.abs(rk4_ref).max())))
 
 
-def _replays(monkeypatch, problem, plan_json, samples, record, seed=2):
+def _replays(monkeypatch, problem, plan_json, samples, record, seed=2, max_steps=100_000):
     """The accurate replay of a plan by the compiled per-sample loop and by the NumPy loop."""
     from sqp_robust import hybrid_sim
 
@@ -191,7 +191,7 @@ def _replays(monkeypatch, problem, plan_json, samples, record, seed=2):
     plan = hybrid_sim.ReplayPlan.from_result(plan_json, problem)
     rng = np.random.default_rng(seed)
     P = problem.p_nominal + rng.uniform(-1.5, 1.5, (samples, model.n_p)) * problem.delta_max
-    options = hybrid_sim.IntegratorOptions()
+    options = hybrid_sim.IntegratorOptions(max_steps=max_steps)
     monkeypatch.setattr(hybrid_sim, "_compiled_replay_usable", lambda ops: True)
     compiled = hybrid_sim.replay(model, plan, P, record=record, options=options)
     monkeypatch.setattr(hybrid_sim, "_compiled_replay_usable", lambda ops: False)
@@ -234,3 +234,15 @@ def test_compiled_accurate_replay_is_the_numpy_loop_sample_for_sample(monkeypatc
     if formulation == "nominal":
         assert reference.failed.sum() > samples // 4        # failures are compared, not none
     _assert_same_replay(compiled, reference)
+
+
+def test_compiled_accurate_replay_runs_out_of_steps_like_the_numpy_loop(monkeypatch):
+    """A step budget too small for the horizon: the samples fail ``numerical`` where the
+    NumPy loop's do, at the same instants, in the same planned mode (before or after the
+    switch)."""
+    problem = sr.load_problem("slip_hopper").first_order()
+    plan = sr.solve(problem, "nominal").to_json()
+    for budget in (5, 20, 45):          # in flight, in stance, after some have failed
+        compiled, reference = _replays(monkeypatch, problem, plan, 200, True, max_steps=budget)
+        assert (reference.failure == "numerical").sum() > 0
+        _assert_same_replay(compiled, reference)
