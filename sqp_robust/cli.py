@@ -698,7 +698,8 @@ def _add_solve_arguments(p) -> None:
                    help="auto (default): if the robust solve fails, continue from the nominal "
                         "plan in the uncertainty scale; continuation: always; direct: never")
     p.add_argument("--max-iterations", type=int)
-    p.add_argument("--qp-solver", help="osqp (default) or any installed qpsolvers backend")
+    p.add_argument("--qp-solver", help="auto (default: DAQP up to 400 step variables, OSQP "
+                   "above), daqp, osqp, or any installed qpsolvers backend")
     _add_model_file(p)
     p.set_defaults(func=cmd_solve)
 
