@@ -3,7 +3,10 @@
 All loops of one mode of the planned simulation; the arithmetic of
 :func:`sqp_robust.simulate.rk4_step` (RK4 on x, on the variational system of Θ, eq. 4, and
 forward-mode in z with the exact second derivatives).  Shapes as in
-:class:`sqp_robust.simulate.ModeTrajectory`.
+:class:`sqp_robust.simulate.ModeTrajectory`.  The model enters as the addresses of its
+generated point functions (:func:`point`, :func:`call_point`); :func:`rates` is the field
+(explicit, or from the contact KKT system) that every loop here and in
+:mod:`sqp_robust._numba_replay` evaluates.
 """
 
 from __future__ import annotations

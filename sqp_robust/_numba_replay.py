@@ -222,6 +222,14 @@ def _next_break(closed, N, S, T, dt, end, t):
 
 
 @numba.njit(**_JIT)
+def _fail_numerical(outcome, s, t, mode_index):
+    """Sample s fails ``numerical`` at t unless it has failed before."""
+    fail_code, fail_time, fail_value, fail_mode = outcome
+    if fail_code[s] == NO_FAILURE:
+        fail_code[s], fail_time[s], fail_mode[s], fail_value[s] = NUMERICAL, t, mode_index, np.nan
+
+
+@numba.njit(**_JIT)
 def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, rows, state,
                 outcome, history):
     """Run samples ``rows`` of one planned mode until their event, the horizon end or a stop.
@@ -443,9 +451,7 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                     for a in range(n_x):
                         finite = finite and np.isfinite(X[s, a])
                     if not finite:
-                        if fail_code[s] == NO_FAILURE:
-                            fail_code[s], fail_time[s] = NUMERICAL, Tt[s]
-                            fail_mode[s], fail_value[s] = mode_index, np.nan
+                        _fail_numerical(outcome, s, Tt[s], mode_index)
                         status[s] = STOPPED
                     elif Tt[s] >= t_end:
                         status[s] = STOPPED
@@ -454,9 +460,7 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                 if status[s] == SWITCHED:
                     over[s] = True          # recorded in the next mode, after the reset
                 else:
-                    if fail_code[s] == NO_FAILURE:
-                        fail_code[s], fail_time[s] = NUMERICAL, Tt[s]
-                        fail_mode[s], fail_value[s] = mode_index, np.nan
+                    _fail_numerical(outcome, s, Tt[s], mode_index)
                     status[s] = STOPPED
             if status[s] == RUNNING and fail_code[s] != NO_FAILURE and not follow[s]:
                 status[s] = STOPPED

@@ -6,19 +6,21 @@ small array operations (the quadruped).  Here the two loops of one mode run comp
 * :func:`stage_points` — the state-only RK4 pass that finds every stage point
   y = (X, u, p, t) of the mode, calling the generated per-point value functions
   (``<group>_point``, printed by :mod:`sqp_robust.codegen` from the same SymPy expressions and
-  CSE as the NumPy functions) through numba function pointers;
+  CSE as the NumPy functions, compiled as C callables) by their addresses;
 * :func:`propagate` — the RK4 recursion of x, Θ (eq. 4), ∂x/∂z and ∂Θ/∂z (second-order
   sensitivities) from the stage Jacobians and Hessians, which the generated NumPy code
   evaluates at all stage points of the mode in one batched call;
 * for the Monte Carlo replay (:mod:`sqp_robust.hybrid_sim`), :meth:`ModeKernels.rk_step`
   (one explicit Runge–Kutta step per sample — DOPRI5, RK4 — stages fused with the field),
-  :meth:`ModeKernels.field` and :meth:`ModeKernels.constraints` (order 0, batched).
+  :meth:`ModeKernels.field` and :meth:`ModeKernels.constraints` (order 0, batched), and
+  the accurate replay's whole per-sample event loop (:func:`replay_kernel`,
+  :mod:`sqp_robust._numba_replay`).
 
 The arithmetic is that of the NumPy reference (:func:`sqp_robust.simulate.rk4_step`), in
 another order; ``tests/test_kernels.py`` checks both agree to 1e-12.  Why numba: see
 ``docs/performance.md``.  Every kernel has ``cache=True`` (compiled once per machine, loaded
-from ``__pycache__`` afterwards) and an explicit signature where it takes function pointers,
-so the cache does not depend on which model's functions are passed.
+from ``__pycache__`` afterwards); the model's functions are passed as a tuple of addresses
+(its length is the mode kind), so the cache does not depend on which model is run.
 
 Selection: ``SQP_ROBUST_KERNELS=numpy`` forces the NumPy reference; the default ``auto`` uses
 the compiled kernels when numba imports and the model's generated module has the point

@@ -1,4 +1,5 @@
-"""The compiled kernels (numba) against the NumPy reference path, to 1e-12.
+"""The compiled kernels (numba) against the NumPy reference path, to 1e-12; the compiled
+accurate replay against the NumPy replay loop, sample for sample.
 
 Both paths are simulated on the same plan in the same process (``SQP_ROBUST_KERNELS``
 switches per call); every recorded array — x, Θ, ∂x/∂z, ∂Θ/∂z, Θ_u, ∂Θ_u/∂z, times — must
