@@ -60,9 +60,9 @@ def call_point(typingctx, address, y, out, offset):
 def _solve_in_place(work, k0, n):
     """work[0:n] ← K⁻¹ work[0:n], K the n × n matrix stored row-major from work[k0] (and
     overwritten: its diagonal holds the pivots' reciprocals), by Gaussian elimination with
-    partial pivoting.  Unlike numba's
-    ``np.linalg.solve`` it does not raise on a non-finite K: NaN and inf propagate, as in
-    NumPy's batched solve, and the replay classifies the sample as ``numerical``."""
+    partial pivoting.  Unlike numba's ``np.linalg.solve`` it does not raise on a non-finite
+    K: NaN and inf propagate, as in NumPy's batched solve, and the replay classifies the
+    sample as ``numerical``."""
     for k in range(n):
         pivot_row, best = k, abs(work[k0 + k * n + k])
         for i in range(k + 1, n):

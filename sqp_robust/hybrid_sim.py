@@ -45,6 +45,9 @@ spaced points of the step (both ends included):
 
 The guard's event truncates the step (the constraints count up to it); the state there is the
 dense output.  Samples that have failed stop (unless ``follow`` asks for their trajectory).
+With the compiled kernels the same loop runs per sample in compiled code
+(:mod:`sqp_robust._numba_replay`, :func:`_replay_accurate_compiled`); this NumPy loop is its
+reference (``tests/test_kernels.py`` compares the two sample for sample).
 
 **Plan-grid replay** (``integrator="plan"``, for diagnosis: what the plan itself can see):
 RK4 on the plan's own sub-step grid (the union over modes of mode i's planned interval split

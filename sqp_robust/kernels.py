@@ -194,11 +194,14 @@ def _mode_kernels(module, index: int) -> Optional[ModeKernels]:
         return None
 
 
-@functools.lru_cache(maxsize=1)
 def replay_kernel():
-    """The compiled accurate replay (:mod:`sqp_robust._numba_replay`), or None."""
-    if not available():
-        return None
+    """The compiled accurate replay (:mod:`sqp_robust._numba_replay`), or None (numba missing,
+    or ``SQP_ROBUST_KERNELS=numpy`` now)."""
+    return _replay_module() if available() else None
+
+
+@functools.lru_cache(maxsize=1)
+def _replay_module():
     try:
         from sqp_robust import _numba_replay
     except ImportError:
@@ -217,7 +220,14 @@ def guard_point(model, transition):
 @functools.lru_cache(maxsize=None)
 def _guard_point(module, stem: str):
     fn = getattr(module, f"{stem}_guard_point", None)
-    return None if fn is None else _compiled().point(fn)
+    if fn is None:
+        return None
+    try:
+        return _compiled().point(fn)
+    except Exception as exc:        # numba could not compile or cache: the NumPy loop runs
+        warnings.warn(f"compiled guard {stem} unavailable: {exc}; the replay uses NumPy",
+                      RuntimeWarning, stacklevel=3)
+        return None
 
 
 def jit_seconds(problems=("slip_hopper", "planar_quadruped")) -> dict:
