@@ -223,7 +223,8 @@ def _next_break(closed, N, S, T, dt, end, t):
 
 @numba.njit(**_JIT)
 def _fail_numerical(outcome, s, t, mode_index):
-    """Sample s fails ``numerical`` at t unless it has failed before."""
+    """Sample s fails ``numerical`` at t unless it has failed before.  (Not inlined: inlined,
+    numba lost these writes — the step-budget test in tests/test_kernels.py saw it.)"""
     fail_code, fail_time, fail_value, fail_mode = outcome
     if fail_code[s] == NO_FAILURE:
         fail_code[s], fail_time[s], fail_mode[s], fail_value[s] = NUMERICAL, t, mode_index, np.nan
@@ -237,7 +238,8 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
     ``fns`` = the mode's field functions (``_numba_kernels.rates``), ``c_fn``/``g_fn`` the
     addresses of its constraints and of its watched guard's point functions;
     ``dims`` = (n_q, n_λ, has_guard, closed, N, S, last_mode, monitor_points, max_steps,
-    record, mode index, root iterations, golden iterations); ``reals`` = (T_i, T_{i+1}, δt_i,
+    record, mode index, root iterations, golden iterations, number of the mode's constraints —
+    checked or not, all are written); ``reals`` = (T_i, T_{i+1}, δt_i,
     horizon end, rtol, atol, root tolerance, tie tolerance); ``tableau`` = (nodes, A, weights,
     error weights, dense (7, 4), monitor thetas); ``state`` = (x, t, p, u, h, k_first,
     k_valid, armed, piece_end, steps, next_out, follow, status, over); ``outcome`` =
@@ -250,6 +252,7 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
     last_mode, monitor_points, max_steps, record, mode_index = (dims[6], dims[7], dims[8],
                                                                  dims[9], dims[10])
     search = (dims[11], dims[12])
+    n_c = dims[13]
     T_i, T_next, dt, t_end, rtol, atol = (reals[0], reals[1], reals[2], reals[3], reals[4],
                                           reals[5])
     root_tolerance, tie_tolerance = reals[6], reals[7]
@@ -261,9 +264,6 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
     n_y = n_x + n_u + n_p + 1
     n_stages, m = nodes.size, monitor_points + 1
     n_checks = check_cols.size
-    n_c = 1
-    for c in range(n_checks):
-        n_c = max(n_c, check_cols[c] + 1)
     work = kkt_work(n_q, n_l)
     K = np.empty((n_stages, n_x))
     y = np.empty(n_y + n_l)

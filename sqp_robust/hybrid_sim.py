@@ -894,8 +894,8 @@ def _replay_accurate_compiled(ops, plan: ReplayPlan, P, X0, options: IntegratorO
             N, S = plan.intervals[i], plan.substeps
             dims = np.array([k.n_q, k.n_l, op.transition is not None, plan.closed_loop, N, S,
                              i == M - 1, options.monitor_points, options.max_steps,
-                             hist is not None, i, ROOT_ITERATIONS, GOLDEN_ITERATIONS],
-                            dtype=np.int64)
+                             hist is not None, i, ROOT_ITERATIONS, GOLDEN_ITERATIONS,
+                             k.n_c], dtype=np.int64)
             reals = np.array([starts[i], starts[i + 1], plan.dts[i], end, options.rtol,
                               options.atol, ROOT_TOLERANCE, TIE_TOLERANCE])
             plan_arrays = ((np.ascontiguousarray(plan.inputs[i]),
