@@ -350,6 +350,8 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                 tol = root_tolerance / max(h, 1e-300)
                 live = fail_code[s] == NO_FAILURE
                 for q in range(m):
+                    # (written out, not through the helpers: an inlined helper binding arrays
+                    # costs their reference counting here, at every monitor point)
                     if q == 0:
                         for a in range(n_x):
                             y[a] = x0[a]
@@ -357,20 +359,25 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                         for a in range(n_x):
                             y[a] = x1[a]
                     else:
-                        _dense_state(x0, Qd, thetas[q], xs)
+                        th = thetas[q]
+                        th2 = th * th
                         for a in range(n_x):
-                            y[a] = xs[a]
+                            y[a] = x0[a] + (Qd[a, 0] * th + Qd[a, 1] * th2 + Qd[a, 2] * (th2 * th)
+                                            + Qd[a, 3] * (th2 * th2))
                     y[n_y - 1] = t0 + thetas[q] * h
                     if has_guard:
                         call_point(g_fn, y, cvals, 0)
                         g_vals[q] = cvals[0]
                     if live and n_checks:
-                        if n_l > 0 and (q == 0 or q == m - 1):
-                            for a in range(n_l):
-                                y[n_y + a] = forces_start[a] if q == 0 else forces_end[a]
-                            call_point(c_fn, y, cvals, 0)
-                        else:
-                            _evaluate(fns, c_fn, g_fn, n_q, n_l, CHECK, y, xdot, cvals, work)
+                        if n_l > 0:
+                            if q == 0 or q == m - 1:
+                                for a in range(n_l):
+                                    y[n_y + a] = forces_start[a] if q == 0 else forces_end[a]
+                            else:
+                                rates(fns, n_q, n_l, y, xdot, work)
+                                for a in range(n_l):
+                                    y[n_y + a] = work[n_q + a]
+                        call_point(c_fn, y, cvals, 0)
                         for c in range(n_checks):
                             C[c, q] = cvals[check_cols[c]]
                 dense = (x0, Qd, u, p, t0, h)
