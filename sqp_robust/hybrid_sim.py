@@ -797,6 +797,14 @@ def _enter(ops, plan: ReplayPlan, st: _FlowState, s, i: int) -> None:
     st.k_valid[s] = False
 
 
+def _switch_flow(ops, plan: ReplayPlan, st: _FlowState, s, i: int) -> None:
+    """Samples s, at their guard event (st.x, st.t) in planned mode i, switch to mode i+1:
+    x⁺ = T(x⁻, u⁻, p, t), the switch time recorded, the new mode entered."""
+    st.x[s] = ops[i].reset(st.x[s], st.u[s], st.p[s], st.t[s])
+    st.switch_times[s, i] = st.t[s]
+    _enter(ops, plan, st, s, i + 1)
+
+
 def _new_piece(ops, plan: ReplayPlan, st: _FlowState, s, i: int) -> None:
     """Samples s of mode i at an input breakpoint: the next piece's input (closed loop: the law
     at this sub-step point, unless past the mode's planned end, where it is held)."""
@@ -910,9 +918,7 @@ def _replay_accurate_compiled(ops, plan: ReplayPlan, P, X0, options: IntegratorO
                            outcome, history)
         ev = rows[status[rows] == nr.SWITCHED] if rows.size else rows
         if ev.size:
-            st.x[ev] = op.reset(st.x[ev], st.u[ev], st.p[ev], st.t[ev])
-            st.switch_times[ev, i] = st.t[ev]
-            _enter(ops, plan, st, ev, i + 1)
+            _switch_flow(ops, plan, st, ev, i)
             status[ev] = nr.RUNNING
             fail_numerical(ev[~np.isfinite(st.x[ev]).all(axis=1)], i + 1)
             status[ev[st.t[ev] >= end]] = nr.STOPPED
@@ -997,7 +1003,7 @@ def _complete(ops, plan: ReplayPlan, st: _FlowState, i: int, s, x0, x1, K, h, hi
 
 def _apply_step(ops, plan, st: _FlowState, i: int, s, x1, K, h, state_at, theta_end, event):
     """Move samples s to the end of their accepted step (or its guard event)."""
-    op, u, p, t0 = ops[i], st.u[s], st.p[s], st.t[s]
+    t0 = st.t[s]
     ev = np.nonzero(event)[0]
     x_end = x1.copy()
     if ev.size:
@@ -1008,10 +1014,7 @@ def _apply_step(ops, plan, st: _FlowState, i: int, s, x1, K, h, state_at, theta_
     st.x[s], st.t[s] = x_end, t_end
     st.k_first[s], st.k_valid[s] = K[:, 6], ~event
     if ev.size:
-        r = s[ev]
-        st.x[r] = op.reset(x_end[ev], u[ev], p[ev], t_end[ev])
-        st.switch_times[r, i] = t_end[ev]
-        _enter(ops, plan, st, r, i + 1)
+        _switch_flow(ops, plan, st, s[ev], i)
     br = s[at_break]
     if br.size:
         _new_piece(ops, plan, st, br, i)
