@@ -223,7 +223,7 @@ class CompiledMode:
         else:
             K_value = M.value
         if order == 0:      # one right-hand side: a factorisation, not an inverse (the replay)
-            return Evaluation(np.linalg.solve(K_value, r.value[..., None])[..., 0])
+            return implicit_solve(Evaluation(K_value), r, 0)
         K_inv = np.linalg.inv(K_value)
         w = (K_inv @ r.value[..., None])[..., 0]
         qdd, lam = w[..., :n_q], w[..., n_q:]
