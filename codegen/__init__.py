@@ -17,10 +17,15 @@ group                 expressions
 ``<a>_to_<b>_reset``  the explicit reset map T(x, u, p, t)
 ====================  ==================================================================
 
+and, for every Lagrangian mode, ``<mode>_dynamics_point``: the accelerations and contact
+forces (q̈, λ) of the contact KKT system at one point, solved in straight-line code that
+follows the sparsity of M and J (:mod:`codegen.kkt`), for the compiled kernels.
+
 Second derivatives are exact and symbolic, so second-order sensitivities (∂Π/∂z, needed for
 ∂ρ/∂z) are exact too.  For Lagrangian modes the accelerations and contact forces are *not*
 solved symbolically (that would blow up); :mod:`sqp_robust.compiled` solves the contact KKT
-system numerically and differentiates it implicitly, twice, from these groups.
+system numerically and differentiates it implicitly, twice, from these groups (the NumPy
+reference), and ``<mode>_dynamics_point`` prints only the numerical elimination.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import sympy as sp
 
 from sqp_robust.model import (ExplicitDynamics, HybridModel, LagrangianDynamics, PlasticImpact)
 
+from .kkt import print_dynamics_point
 from .printer import print_group
 
 GENERATED_PACKAGE = "sqp_robust.models.generated"
@@ -78,6 +84,17 @@ def metadata(model: HybridModel) -> dict:
     }
 
 
+def _contact_dynamics(model: HybridModel, mode):
+    """(M, Q, J_c, J̇_c q̇) of a Lagrangian mode; J_c and the bias are None without contacts."""
+    q, qd = sp.Matrix(model.coordinates), sp.Matrix(model.velocities)
+    dyn = mode.dynamics
+    if not dyn.contacts:
+        return sp.Matrix(dyn.mass_matrix), sp.Matrix(dyn.forces), None, None
+    pos = sp.Matrix.vstack(*[model.contact_point(c) for c in dyn.contacts])
+    jac = pos.jacobian(q)
+    return sp.Matrix(dyn.mass_matrix), sp.Matrix(dyn.forces), jac, (jac * qd).jacobian(q) * qd
+
+
 def _mode_groups(model: HybridModel, mode) -> list[tuple[str, sp.Matrix, list, str]]:
     y = argument_symbols(model)
     dyn = mode.dynamics
@@ -85,16 +102,11 @@ def _mode_groups(model: HybridModel, mode) -> list[tuple[str, sp.Matrix, list, s
     if isinstance(dyn, ExplicitDynamics):
         groups.append((f"{mode.name}_f", sp.Matrix(dyn.rhs), y, f"dynamics f of mode {mode.name}"))
     else:
-        q, qd = sp.Matrix(model.coordinates), sp.Matrix(model.velocities)
-        mass = sp.Matrix(dyn.mass_matrix)
+        mass, forces, jac, bias = _contact_dynamics(model, mode)
         groups.append((f"{mode.name}_M", mass.reshape(mass.shape[0] ** 2, 1), y,
                        f"mass matrix of mode {mode.name} (row-major)"))
-        groups.append((f"{mode.name}_Q", sp.Matrix(dyn.forces), y,
-                       f"generalised forces of mode {mode.name}"))
-        if dyn.contacts:
-            pos = sp.Matrix.vstack(*[model.contact_point(c) for c in dyn.contacts])
-            jac = pos.jacobian(q)
-            bias = (jac * qd).jacobian(q) * qd
+        groups.append((f"{mode.name}_Q", forces, y, f"generalised forces of mode {mode.name}"))
+        if jac is not None:
             groups.append((f"{mode.name}_J", jac.reshape(jac.shape[0] * jac.shape[1], 1), y,
                            f"contact Jacobian of mode {mode.name} (row-major)"))
             groups.append((f"{mode.name}_Jdqd", bias, y,
@@ -104,6 +116,18 @@ def _mode_groups(model: HybridModel, mode) -> list[tuple[str, sp.Matrix, list, s
         else sp.zeros(0, 1)
     groups.append((f"{mode.name}_c", exprs, c_args, f"constraints of mode {mode.name}"))
     return groups
+
+
+def _dynamics_functions(model: HybridModel) -> list[str]:
+    """``<mode>_dynamics_point`` of every Lagrangian mode (:mod:`codegen.kkt`)."""
+    texts = []
+    for mode in model.modes:
+        if isinstance(mode.dynamics, LagrangianDynamics):
+            text = print_dynamics_point(f"{mode.name}_dynamics_point", mode.name,
+                                        argument_symbols(model), *_contact_dynamics(model, mode))
+            if text is not None:
+                texts.append(text)
+    return texts
 
 
 def _transition_groups(model: HybridModel, tr) -> list[tuple[str, sp.Matrix, list, str]]:
@@ -136,7 +160,7 @@ def generate_source(model: HybridModel) -> str:
         f"ARGUMENTS = {[str(s) for s in argument_symbols(model)]!r}\n\n"
         f"META = {pprint.pformat(metadata(model), width=96, sort_dicts=True)}\n"
     )
-    return header + "\n\n" + "\n\n".join(_print_groups(groups))
+    return header + "\n\n" + "\n\n".join(_print_groups(groups) + _dynamics_functions(model))
 
 
 def _print_groups(groups) -> list[str]:

@@ -56,6 +56,35 @@ def call_point(typingctx, address, y, out, offset):
     return types.void(types.int64, y, out, types.int64), codegen
 
 
+# the pivoted KKT solve as a C callable: void f(const double *y, double *work, int64 size of
+# y, int64 n_q, int64 n_λ, int64 M, int64 Q, int64 J, int64 J̇q̇) — see :func:`rates`
+PIVOTED_SIGNATURE = types.void(types.CPointer(types.float64), types.CPointer(types.float64),
+                               *([types.int64] * 7))
+
+
+@intrinsic
+def call_pivoted(typingctx, address, y, work, n_y, n_q, n_l, m_fn, q_fn, j_fn, b_fn):
+    """Call the pivoted KKT solve at ``address`` (:data:`PIVOTED_SIGNATURE`) on contiguous y
+    and work, like :func:`call_point`: no reference counting of the arrays."""
+    for arr in (y, work):
+        if not (isinstance(arr, types.Array) and arr.dtype == types.float64
+                and arr.layout == "C"):
+            raise errors.TypingError(f"call_pivoted needs contiguous float64 arrays, got {arr}")
+
+    def codegen(context, builder, signature, args):
+        address_value, y_value, work_value = args[:3]
+        double_ptr = ir.DoubleType().as_pointer()
+        int64 = ir.IntType(64)
+        fn_type = ir.FunctionType(ir.VoidType(), [double_ptr, double_ptr] + [int64] * 7)
+        fn = builder.inttoptr(address_value, fn_type.as_pointer())
+        y_arr = context.make_array(signature.args[1])(context, builder, y_value)
+        work_arr = context.make_array(signature.args[2])(context, builder, work_value)
+        builder.call(fn, [y_arr.data, work_arr.data] + list(args[3:]))
+        return context.get_dummy_value()
+
+    return types.void(types.int64, y, work, *([types.int64] * 7)), codegen
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _solve_in_place(work, k0, n):
     """work[0:n] ← K⁻¹ work[0:n], K the n × n matrix stored row-major from work[k0] (and
@@ -97,11 +126,50 @@ def kkt_work(n_q, n_l):
     return np.empty(n + n * n + n_q * n_q + n_l * n_q)
 
 
+@numba.cfunc(PIVOTED_SIGNATURE, cache=True, error_model="numpy")
+def _pivoted_kkt(y_ptr, work_ptr, y_size, n_q, n_l, m_fn, q_fn, j_fn, b_fn):
+    """work[:n_q + n_λ] ← (q̈, λ) of [[M, −Jᵀ], [J, 0]] (q̈, λ) = (Q, −J̇q̇) at y, assembled
+    from the point functions and solved with partial pivoting (the work layout of
+    :func:`kkt_work`)."""
+    n = n_q + n_l
+    y = numba.carray(y_ptr, y_size)
+    work = numba.carray(work_ptr, n + n * n + n_q * n_q + n_l * n_q)
+    k0 = n
+    m0 = k0 + n * n
+    j0 = m0 + n_q * n_q
+    call_point(m_fn, y, work, m0)
+    call_point(q_fn, y, work, 0)
+    for i in range(n_q):
+        for j in range(n_q):
+            work[k0 + i * n + j] = work[m0 + i * n_q + j]
+    if n_l > 0:
+        call_point(j_fn, y, work, j0)
+        call_point(b_fn, y, work, n_q)
+        for i in range(n_l):
+            work[n_q + i] = -work[n_q + i]
+            for j in range(n_q):
+                work[k0 + (n_q + i) * n + j] = work[j0 + i * n_q + j]
+                work[k0 + j * n + n_q + i] = -work[j0 + i * n_q + j]
+            for j in range(n_l):
+                work[k0 + (n_q + i) * n + n_q + j] = 0.0
+    _solve_in_place(work, k0, n)
+
+
+def pivoted_kkt_address() -> int:
+    """The address of the pivoted KKT solve, the last entry of a Lagrangian ``fns``."""
+    return int(_pivoted_kkt.address)
+
+
 def rates(fns, n_q, n_l, y, out, work):
     """ẋ at one point y into out: the explicit field (``fns`` = (f,)) or, for a Lagrangian mode
-    (``fns`` = (M, Q, J, J̇q̇)), (q̇, q̈) from the contact KKT system [[M, −Jᵀ], [J, 0]]
-    (q̈, λ) = (Q, −J̇q̇) (compiled.py), λ left in work[n_q:n_q + n_λ].  The mode kind is the
-    length of the ``fns`` tuple, so each kind compiles to its own straight-line code."""
+    (``fns`` = (M, Q, J, J̇q̇, D, pivoted)), (q̇, q̈) from the contact KKT system
+    [[M, −Jᵀ], [J, 0]] (q̈, λ) = (Q, −J̇q̇) (compiled.py), λ left in work[n_q:n_q + n_λ].
+    D, where its address is not 0, is the generated ``<mode>_dynamics_point``
+    (codegen/kkt.py): the solve in straight-line code without pivoting, which says whether its
+    pivots were positive; where they were not (or without D) :func:`_pivoted_kkt` assembles
+    the system and solves it with partial pivoting.  Both are called by address: a jitted call
+    taking arrays here would cost their reference counting at every point.  The mode kind is
+    the length of the ``fns`` tuple, so each kind compiles to its own straight-line code."""
 
 
 @overload(rates, inline="always")
@@ -113,25 +181,11 @@ def _rates_overload(fns, n_q, n_l, y, out, work):
 
     def lagrangian(fns, n_q, n_l, y, out, work):
         n = n_q + n_l
-        k0 = n
-        m0 = k0 + n * n
-        j0 = m0 + n_q * n_q
-        call_point(fns[0], y, work, m0)
-        call_point(fns[1], y, work, 0)
-        for i in range(n_q):
-            for j in range(n_q):
-                work[k0 + i * n + j] = work[m0 + i * n_q + j]
-        if n_l > 0:
-            call_point(fns[2], y, work, j0)
-            call_point(fns[3], y, work, n_q)
-            for i in range(n_l):
-                work[n_q + i] = -work[n_q + i]
-                for j in range(n_q):
-                    work[k0 + (n_q + i) * n + j] = work[j0 + i * n_q + j]
-                    work[k0 + j * n + n_q + i] = -work[j0 + i * n_q + j]
-                for j in range(n_l):
-                    work[k0 + (n_q + i) * n + n_q + j] = 0.0
-        _solve_in_place(work, k0, n)
+        if fns[4] != 0:
+            call_point(fns[4], y, work, 0)
+        if fns[4] == 0 or work[n] != 1.0:
+            call_pivoted(fns[5], y, work, y.size, n_q, n_l, fns[0], fns[1], fns[2],
+                         fns[3])
         for i in range(n_q):
             out[i] = y[n_q + i]
             out[n_q + i] = work[i]
@@ -139,7 +193,7 @@ def _rates_overload(fns, n_q, n_l, y, out, work):
 
 
 EXPLICIT_FNS = types.UniTuple(types.int64, 1)      # (f,)
-LAGRANGIAN_FNS = types.UniTuple(types.int64, 4)    # (M, Q, J, J̇q̇)
+LAGRANGIAN_FNS = types.UniTuple(types.int64, 6)    # (M, Q, J, J̇q̇, D or 0, pivoted)
 
 
 def _signatures(build):

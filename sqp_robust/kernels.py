@@ -81,9 +81,13 @@ class ModeKernels:
                 b = nk.point(getattr(module, f"{name}_Jdqd_point"))
             else:
                 J = b = M
-            points = (M, Q, J, b)
+            dynamics = getattr(module, f"{name}_dynamics_point", None)  # older modules: none
+            points = (M, Q, J, b) + (() if dynamics is None else (nk.point(dynamics),))
         self._points = points       # the compiled callables stay alive with their addresses
         self.fns = tuple(int(fn.address) for fn in points)
+        if self.kind == LAGRANGIAN:
+            self.fns = self.fns[:4] + (self.fns[4] if len(self.fns) == 5 else 0,
+                                       nk.pivoted_kkt_address())
         self.n_q = mode.model.n_q
         self.n_l = mode.n_lambda
         # the kernels have one explicit signature per mode kind: call this kind's compiled

@@ -1,0 +1,212 @@
+"""The generated straight-line contact dynamics (codegen/kkt.py) against a dense solve.
+
+``<mode>_dynamics_point`` solves [[M, −Jᵀ], [J, 0]] (q̈, λ) = (Q, −J̇q̇) by a sparse LDLᵀ of M
+and the Schur complement, without pivoting, and flags whether every pivot was positive; where
+one was not, the kernels fall back to the pivoted elimination.  Both are checked against
+``numpy.linalg.solve`` of the assembled system, and the emitter on sparsity patterns that the
+built-in models do not have.
+"""
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import sqp_robust as sr
+from sqp_robust import kernels
+from sqp_robust.codegen.kkt import elimination_order, print_dynamics_point
+
+
+def _kkt_solve(M, Q, J, b):
+    """(q̈, λ) of the assembled KKT system, dense and pivoted (numpy.linalg.solve)."""
+    n, m = M.shape[0], 0 if J is None else J.shape[0]
+    K = np.zeros((n + m, n + m))
+    K[:n, :n] = M
+    rhs = np.concatenate([Q, np.zeros(m)])
+    if m:
+        K[:n, n:], K[n:, :n], rhs[n:] = -J.T, J, -b
+    return np.linalg.solve(K, rhs)
+
+
+def _compile(text, name):
+    namespace = {}
+    exec("import numpy\n" + text, namespace)     # generated from symbols made in this test
+    return namespace[name]
+
+
+def _quadruped_mode_points(mode, rng, count, mass=None):
+    problem = sr.load_problem("planar_quadruped")
+    model = problem.compiled_model()
+    x = problem.x0 + 0.2 * rng.standard_normal((count, model.n_x))
+    u = rng.standard_normal((count, model.n_u))
+    p = np.tile(problem.p_nominal, (count, 1)) * rng.uniform(0.7, 1.3, (count, model.n_p))
+    if mass is not None:
+        p[:, model.module.META["parameters"].index("m")] = mass
+    return model, model.stack(x, u, p, np.zeros(count))
+
+
+@pytest.mark.parametrize("mode_name", ["flight", "front_stance", "double_stance"])
+def test_generated_dynamics_solve_the_kkt_system(mode_name):
+    """At physical parameters every pivot is positive and (q̈, λ) is the dense solve's."""
+    from sqp_robust.models.generated import planar_quadruped as gen
+
+    rng = np.random.default_rng(11)
+    model, Y = _quadruped_mode_points(mode_name, rng, 20)
+    n_q = model.n_q
+    dynamics = getattr(gen, f"{mode_name}_dynamics_point")
+    for y in Y:
+        M = getattr(gen, f"{mode_name}_M")(y).reshape(n_q, n_q)
+        Q = getattr(gen, f"{mode_name}_Q")(y)
+        J = b = None
+        if hasattr(gen, f"{mode_name}_J"):
+            J = getattr(gen, f"{mode_name}_J")(y).reshape(-1, n_q)
+            b = getattr(gen, f"{mode_name}_Jdqd")(y)
+        reference = _kkt_solve(M, Q, J, b)
+        out = np.empty(reference.size + 1)
+        dynamics(y, out)
+        assert out[-1] == 1.0
+        np.testing.assert_allclose(out[:-1], reference, rtol=0,
+                                   atol=1e-12 * max(1.0, np.abs(reference).max()))
+
+
+def test_non_physical_mass_is_flagged_and_the_kernels_fall_back():
+    """m < 0 makes M indefinite: the generated solve says so, and the compiled field is then
+    the pivoted elimination's, equal to the NumPy reference."""
+    from sqp_robust.models.generated import planar_quadruped as gen
+
+    rng = np.random.default_rng(5)
+    model, Y = _quadruped_mode_points("double_stance", rng, 6, mass=-2.0)
+    out = np.empty(model.n_q + 4 + 1)
+    for y in Y:
+        gen.double_stance_dynamics_point(y, out)
+        assert out[-1] == 0.0
+    mode = model.mode("double_stance")
+    compiled = kernels.mode_kernels(model, mode)
+    assert compiled is not None
+    xdot, forces = compiled.field(Y)
+    ref_xdot, ref_forces = mode.dynamics(Y)
+    np.testing.assert_allclose(xdot, ref_xdot.value, rtol=0,
+                               atol=1e-12 * np.abs(ref_xdot.value).max())
+    np.testing.assert_allclose(forces, ref_forces.value, rtol=0,
+                               atol=1e-12 * np.abs(ref_forces.value).max())
+
+
+@pytest.mark.parametrize("mode_name", ["flight", "front_stance", "double_stance"])
+def test_kernels_without_the_generated_solve_give_the_same_field(mode_name):
+    """A module generated before ``<mode>_dynamics_point`` existed (address 0) runs the
+    pivoted elimination; both paths agree."""
+    rng = np.random.default_rng(8)
+    model, Y = _quadruped_mode_points(mode_name, rng, 30)
+    compiled = kernels.mode_kernels(model, model.mode(mode_name))
+    xdot, forces = compiled.field(Y)
+    fns = compiled.fns
+    assert fns[4] != 0
+    try:
+        compiled.fns = fns[:4] + (0,) + fns[5:]
+        pivoted_xdot, pivoted_forces = compiled.field(Y)
+    finally:
+        compiled.fns = fns
+    np.testing.assert_allclose(xdot, pivoted_xdot, rtol=0, atol=1e-12 * np.abs(xdot).max())
+    if forces.size:
+        np.testing.assert_allclose(forces, pivoted_forces, rtol=0,
+                                   atol=1e-12 * np.abs(forces).max())
+
+
+def _pattern(kind, n):
+    """Lower-triangle off-diagonal non-zeros {(i, j), i > j} of a symmetric pattern."""
+    if kind == "dense":
+        return {(i, j) for i in range(n) for j in range(i)}
+    if kind == "diagonal":
+        return set()
+    if kind == "arrow_first":        # index 0 coupled to all: minimum degree puts it last
+        return {(i, 0) for i in range(1, n)}
+    if kind == "tridiagonal":
+        return {(i, i - 1) for i in range(1, n)}
+    if kind == "two_blocks":         # two dense blocks coupled through one entry
+        half = n // 2
+        return ({(i, j) for i in range(half) for j in range(i)}
+                | {(i, j) for i in range(half, n) for j in range(half, i)} | {(n - 1, 0)})
+    raise ValueError(kind)
+
+
+@pytest.mark.parametrize("kind", ["dense", "diagonal", "arrow_first", "tridiagonal",
+                                  "two_blocks"])
+@pytest.mark.parametrize("contacts", [0, 1, 3])
+def test_emitter_on_sparsity_patterns(kind, contacts):
+    """The printed elimination (ordering, fill-in, Schur complement) on symbolic matrices of
+    a given sparsity, evaluated at random values, is the dense solve."""
+    n = 6
+    rng = np.random.default_rng(hash((kind, contacts)) % 2**32)
+    lower = _pattern(kind, n)
+    M = sp.zeros(n, n)
+    symbols = []
+    for i in range(n):
+        for j in range(i + 1):
+            if i == j or (i, j) in lower:
+                s = sp.Symbol(f"m{i}_{j}")
+                symbols.append(s)
+                M[i, j] = M[j, i] = s
+    Q = sp.Matrix([sp.Symbol(f"q{i}") for i in range(n)])
+    symbols += list(Q)
+    J = b = None
+    if contacts:
+        J = sp.zeros(contacts, n)
+        for r in range(contacts):
+            for j in range(n):
+                if j == r or rng.random() < 0.5:     # sparse rows, full row rank
+                    J[r, j] = sp.Symbol(f"j{r}_{j}")
+                    symbols.append(J[r, j])
+        b = sp.Matrix([sp.Symbol(f"b{r}") for r in range(contacts)])
+        symbols += list(b)
+    text = print_dynamics_point("dynamics_point", "test", symbols, M, Q, J, b)
+    dynamics = _compile(text, "dynamics_point")
+    for trial in range(5):
+        values = dict(zip(symbols, rng.uniform(-1.0, 1.0, len(symbols))))
+        M_num = np.array(M.subs(values), dtype=float)
+        # positive definite on the pattern: diagonally dominant
+        for i in range(n):
+            values[M[i, i]] = np.abs(M_num[i]).sum() + 0.5
+        M_num = np.array(M.subs(values), dtype=float)
+        J_num = None if J is None else np.array(J.subs(values), dtype=float)
+        b_num = None if b is None else np.array(b.subs(values), dtype=float).ravel()
+        reference = _kkt_solve(M_num, np.array(Q.subs(values), dtype=float).ravel(), J_num,
+                               b_num)
+        y = np.array([values[s] for s in symbols])
+        out = np.empty(n + contacts + 1)
+        dynamics(y, out)
+        assert out[-1] == 1.0
+        np.testing.assert_allclose(out[:-1], reference, rtol=0,
+                                   atol=1e-11 * max(1.0, np.abs(reference).max()))
+        values[M[n - 1, n - 1]] = -1.0                # indefinite: flagged
+        dynamics(np.array([values[s] for s in symbols]), out)
+        assert out[-1] == 0.0
+
+
+def _fill_in(order, edges):
+    """Edges the elimination in ``order`` adds to the graph."""
+    adjacent = {i: set() for i in order}
+    for i, j in edges:
+        adjacent[i].add(j)
+        adjacent[j].add(i)
+    added = 0
+    for k in order:
+        neighbours = adjacent.pop(k)
+        for a in neighbours:
+            adjacent[a].discard(k)
+            added += len(neighbours - {a} - adjacent[a])
+            adjacent[a] |= neighbours - {a}
+    return added // 2
+
+
+def test_minimum_degree_order_avoids_fill_in():
+    arrow = {(i, 0) for i in range(1, 6)}
+    assert _fill_in(list(range(6)), arrow) == 10          # the hub first fills everything
+    assert _fill_in(elimination_order(6, arrow), arrow) == 0
+    path = {(1, 0), (2, 1), (3, 2)}
+    assert elimination_order(4, path) == [0, 1, 2, 3]
+    assert sorted(elimination_order(3, set())) == [0, 1, 2]
+
+
+def test_an_unsymmetric_mass_matrix_gets_no_generated_solve():
+    a, c = sp.symbols("a c")
+    M = sp.Matrix([[a, 1], [2, c]])
+    assert print_dynamics_point("f", "test", [a, c], M, sp.Matrix([a, c]), None, None) is None
