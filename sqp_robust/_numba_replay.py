@@ -270,8 +270,10 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
     x0, x1, xs, xdot = np.empty(n_x), np.empty(n_x), np.empty(n_x), np.empty(n_x)
     cvals = np.empty(max(n_c, 1))
     Qd = np.empty((n_x, 4))
-    g_vals = np.empty(m)
-    C = np.empty((n_checks, m))
+    acc_x = np.empty(n_x)
+    # the sampled values of the watched guard (row 0) and of each checked constraint (rows 1…)
+    V = np.empty((1 + n_checks, m))
+    suspect = np.empty(1 + n_checks, dtype=np.bool_)
     theta_c = np.empty(max(n_checks, 1))
     # contact forces at the step's ends, from its first and last stage: the constraints there
     # need no KKT solve of their own (the same point, the same numbers)
@@ -298,13 +300,17 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
             # stage 0 at (x0, t0) unless it is the previous step's last, FSAL)
             for i in range(0 if fresh else 1, n_stages):
                 for a in range(n_x):
-                    acc = 0.0
-                    for j in range(i):
-                        if A[i, j] != 0.0:
-                            acc += A[i, j] * K[j, a]
-                    y[a] = x0[a] + acc * h
+                    acc_x[a] = 0.0
+                for j in range(i):
+                    if A[i, j] != 0.0:
+                        for a in range(n_x):
+                            acc_x[a] += A[i, j] * K[j, a]
+                for a in range(n_x):
+                    y[a] = x0[a] + acc_x[a] * h
                 y[n_y - 1] = t0 + nodes[i] * h
-                rates(fns, n_q, n_l, y, K[i], work)
+                rates(fns, n_q, n_l, y, xdot, work)
+                for a in range(n_x):
+                    K[i, a] = xdot[a]
                 if i == 0:
                     for a in range(n_l):
                         forces_start[a] = work[n_q + a]
@@ -367,7 +373,7 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                     y[n_y - 1] = t0 + thetas[q] * h
                     if has_guard:
                         call_point(g_fn, y, cvals, 0)
-                        g_vals[q] = cvals[0]
+                        V[0, q] = cvals[0]
                     if live and n_checks:
                         if n_l > 0:
                             if q == 0 or q == m - 1:
@@ -379,23 +385,38 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                                     y[n_y + a] = work[n_q + a]
                         call_point(c_fn, y, cvals, 0)
                         for c in range(n_checks):
-                            C[c, q] = cvals[check_cols[c]]
-                dense = (x0, Qd, u, p, t0, h)
-                theta_end, event = 1.0, False
+                            V[1 + c, q] = cvals[check_cols[c]]
+                first_positive = m
                 if has_guard:
-                    first_positive = m
                     for q in range(m):
-                        if g_vals[q] > 0.0:
+                        if V[0, q] > 0.0:
                             first_positive = q
                             break
-                    start = 0 if armed[s] else first_positive
+                start = 0 if armed[s] else first_positive
+                # Which rows may cross or dip (_scan)?  A sampled crossing (v ≤ 0) or a dip
+                # (v ≤ a neighbouring variation) needs min v ≤ max |Δv|; the common step has
+                # min v > max |Δv| on every row and skips the scans (views of V handed to a
+                # helper cost their reference counting at every step).
+                for row in range(1 + n_checks):
+                    suspect[row] = False
+                    lo = start if row == 0 else 0
+                    if (row == 0 and not has_guard) or (row > 0 and not live):
+                        continue
+                    smallest, widest = np.inf, 0.0
+                    for q in range(lo, m):
+                        smallest = min(smallest, V[row, q])
+                        if q > lo:
+                            widest = max(widest, abs(V[row, q] - V[row, q - 1]))
+                    suspect[row] = not smallest > widest
+                theta_end, event = 1.0, False
+                if has_guard:
                     theta_g = np.inf
-                    if start < m:
-                        first, dip = _scan(GUARD, g_vals, start)
+                    if start < m and suspect[0]:
+                        first, dip = _scan(GUARD, V[0], start)
                         if first < m or dip:
                             theta_g = _first_crossing(fns, c_fn, g_fn, n_q, n_l, GUARD, 0,
-                                                      g_vals, thetas, start, dense, bufs, tol,
-                                                      search)
+                                                      V[0], thetas, start,
+                                                      (x0, Qd, u, p, t0, h), bufs, tol, search)
                     event = np.isfinite(theta_g)
                     if event:
                         theta_end = theta_g
@@ -405,11 +426,12 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                     any_hit = False
                     for c in range(n_checks):
                         th = np.inf
-                        first, dip = _scan(CHECK, C[c], 0)
-                        if first < m or dip:
-                            th = _first_crossing(fns, c_fn, g_fn, n_q, n_l, CHECK,
-                                                 check_cols[c], C[c], thetas, 0, dense, bufs,
-                                                 tol, search)
+                        if suspect[1 + c]:
+                            first, dip = _scan(CHECK, V[1 + c], 0)
+                            if first < m or dip:
+                                th = _first_crossing(fns, c_fn, g_fn, n_q, n_l, CHECK,
+                                                     check_cols[c], V[1 + c], thetas, 0,
+                                                     (x0, Qd, u, p, t0, h), bufs, tol, search)
                         theta_c[c] = np.inf if th > theta_end else th
                         any_hit = any_hit or np.isfinite(theta_c[c])
                     if any_hit:
@@ -421,8 +443,8 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                                 fail_code[s], fail_mode[s] = c, mode_index
                                 fail_time[s] = t0 + theta_c[c] * h
                                 fail_value[s] = _value(fns, c_fn, g_fn, n_q, n_l, CHECK,
-                                                       check_cols[c], dense, bufs,
-                                                       theta_c[c])
+                                                       check_cols[c], (x0, Qd, u, p, t0, h),
+                                                       bufs, theta_c[c])
                                 break
                 t_stop = t0 + theta_end * h
                 if record:
