@@ -56,6 +56,29 @@ def call_point(typingctx, address, y, out, offset):
     return types.void(types.int64, y, out, types.int64), codegen
 
 
+@intrinsic
+def call_point_at(typingctx, address, y, y_offset, out, out_offset):
+    """:func:`call_point` on y from y[y_offset] on: rows of a C-contiguous batch without taking
+    a view of each (a view is reference counted)."""
+    for arr in (y, out):
+        if not (isinstance(arr, types.Array) and arr.dtype == types.float64
+                and arr.layout == "C"):
+            raise errors.TypingError(f"call_point_at needs contiguous float64 arrays, got {arr}")
+
+    def codegen(context, builder, signature, args):
+        address_value, y_value, y_offset_value, out_value, out_offset_value = args
+        double_ptr = ir.DoubleType().as_pointer()
+        fn_type = ir.FunctionType(ir.VoidType(), [double_ptr, double_ptr])
+        fn = builder.inttoptr(address_value, fn_type.as_pointer())
+        y_arr = context.make_array(signature.args[1])(context, builder, y_value)
+        out_arr = context.make_array(signature.args[3])(context, builder, out_value)
+        builder.call(fn, [builder.gep(y_arr.data, [y_offset_value]),
+                          builder.gep(out_arr.data, [out_offset_value])])
+        return context.get_dummy_value()
+
+    return types.void(types.int64, y, types.int64, out, types.int64), codegen
+
+
 # the pivoted KKT solve as a C callable: void f(const double *y, double *work, int64 size of
 # y, int64 n_q, int64 n_λ, int64 M, int64 Q, int64 J, int64 J̇q̇) — see :func:`rates`
 PIVOTED_SIGNATURE = types.void(types.CPointer(types.float64), types.CPointer(types.float64),
@@ -254,12 +277,24 @@ def field_batch(fns, n_q, n_l, Y, Xdot, forces):
             forces[s, i] = work[n_q + i]
 
 
-@numba.njit(types.void(types.int64, types.float64[:, ::1], types.float64[:, ::1]),
-            cache=True, error_model="numpy")
-def point_batch(fn, Y, out):
-    """The point function at address fn at every row of Y (constraints, guards: the replay)."""
+@numba.njit(_signatures(lambda fns: types.void(
+    fns, types.int64, types.int64, types.int64, types.float64[:, ::1],
+    types.float64[:, ::1])), cache=True, error_model="numpy")
+def constraints_batch(fns, n_q, n_l, c_fn, Y, out):
+    """The constraints (point function at address c_fn) at every row y of Y, with the contact
+    forces of the mode's KKT system at y appended where the mode has them (the replay)."""
+    n_y = Y.shape[1]
+    y = np.empty(n_y + n_l)
+    xdot = np.empty(2 * n_q)
+    work = kkt_work(n_q, n_l)
     for s in range(Y.shape[0]):
-        call_point(fn, Y[s], out[s], 0)
+        for a in range(n_y):
+            y[a] = Y[s, a]
+        if n_l > 0:
+            rates(fns, n_q, n_l, y, xdot, work)
+            for a in range(n_l):
+                y[n_y + a] = work[n_q + a]
+        call_point_at(c_fn, y, 0, out, s * out.shape[1])
 
 @numba.njit(_signatures(lambda fns: types.int64(
     fns, types.int64, types.int64, types.float64[::1], types.float64[:, ::1],

@@ -95,7 +95,7 @@ class ModeKernels:
         fns_type = nk.EXPLICIT_FNS if self.kind == EXPLICIT else nk.LAGRANGIAN_FNS
         self._stage_points = _entry_point(nk.stage_points, fns_type)
         self._field_batch = _entry_point(nk.field_batch, fns_type)
-        self._point_batch = _entry_point(nk.point_batch)
+        self._constraints_batch = _entry_point(nk.constraints_batch, fns_type)
         self._explicit_rk = _entry_point(nk.explicit_rk_batch, fns_type)
         self.n_x, self.n_y = mode.model.n_x, mode.model.n_y
         self.n_c = len(mode.constraint_names)
@@ -135,12 +135,10 @@ class ModeKernels:
     def constraints(self, y: np.ndarray) -> np.ndarray:
         """The mode's constraint values (…, n_c) at y (…, n_y), compiled (order 0 of
         :meth:`sqp_robust.compiled.CompiledMode.constraints`: with the contact forces)."""
-        if self.n_l:
-            y = np.concatenate([y, self.field(y)[1]], axis=-1)
         lead = y.shape[:-1]
         Y = np.ascontiguousarray(y, dtype=float).reshape(-1, y.shape[-1])
         out = np.empty((Y.shape[0], self.n_c))
-        self._point_batch(self.constraints_point, Y, out)
+        self._constraints_batch(self.fns, self.n_q, self.n_l, self.constraints_point, Y, out)
         return out.reshape(lead + (self.n_c,))
 
     def stage_points(self, x0, inputs, p, t0: float, h: float, substeps: int):
