@@ -19,7 +19,8 @@ group                 expressions
 
 and, for every Lagrangian mode, ``<mode>_dynamics_point``: the accelerations and contact
 forces (q̈, λ) of the contact KKT system at one point, solved in straight-line code that
-follows the sparsity of M and J (:mod:`codegen.kkt`), for the compiled kernels.
+follows the sparsity of M and J (:mod:`codegen.kkt`), for the compiled kernels; with
+contacts also ``<mode>_forces_point``, λ alone (for the constraints).
 
 Second derivatives are exact and symbolic, so second-order sensitivities (∂Π/∂z, needed for
 ∂ρ/∂z) are exact too.  For Lagrangian modes the accelerations and contact forces are *not*
@@ -119,14 +120,20 @@ def _mode_groups(model: HybridModel, mode) -> list[tuple[str, sp.Matrix, list, s
 
 
 def _dynamics_functions(model: HybridModel) -> list[str]:
-    """``<mode>_dynamics_point`` of every Lagrangian mode (:mod:`codegen.kkt`)."""
+    """``<mode>_dynamics_point`` of every Lagrangian mode and ``<mode>_forces_point`` of every
+    one with contacts (:mod:`codegen.kkt`)."""
     texts = []
     for mode in model.modes:
         if isinstance(mode.dynamics, LagrangianDynamics):
-            text = print_dynamics_point(f"{mode.name}_dynamics_point", mode.name,
-                                        argument_symbols(model), *_contact_dynamics(model, mode))
-            if text is not None:
-                texts.append(text)
+            dynamics = _contact_dynamics(model, mode)
+            for suffix, forces_only in (("dynamics", False), ("forces", True)):
+                if forces_only and dynamics[2] is None:
+                    continue
+                text = print_dynamics_point(f"{mode.name}_{suffix}_point", mode.name,
+                                            argument_symbols(model), *dynamics,
+                                            forces_only=forces_only)
+                if text is not None:
+                    texts.append(text)
     return texts
 
 

@@ -144,10 +144,11 @@ def _is_symmetric(M: sp.Matrix) -> bool:
 
 def print_dynamics_point(name: str, mode: str, args: list, mass: sp.Matrix,
                          forces: sp.Matrix, jacobian: Optional[sp.Matrix],
-                         bias: Optional[sp.Matrix]) -> Optional[str]:
+                         bias: Optional[sp.Matrix], forces_only: bool = False) -> Optional[str]:
     """``name(y, out)``: out = (q̈ (n_q), λ (n_λ), 1.0 or 0.0) at one point y (module
     docstring), or None when M is not symmetric as printed (the caller then always solves
-    with pivoting)."""
+    with pivoting).  ``forces_only``: λ and the flag alone, at the same places of out (the
+    constraints need no q̈; the last back substitution is left out)."""
     mass, forces = sp.Matrix(mass), sp.Matrix(forces)
     n = mass.shape[0]
     if not _is_symmetric(mass):
@@ -204,19 +205,21 @@ def print_dynamics_point(name: str, mode: str, args: list, mass: sp.Matrix,
         Ls, schur_pivots, schur_inverses = _ldl(prog, schur, m)
         lam = _backward(prog, Ls, _scale(prog, _forward(prog, Ls, rhs), schur_inverses))
         pivots = pivots + schur_pivots
-        w = [prog.add(w[a], [_times(Yd[r][a], lam[r]) for r in range(m)
-                             if Yd[r][a] is not None and lam[r] is not None])
-             for a in range(n)]
-    qdd = _backward(prog, L, w)
+        if not forces_only:
+            w = [prog.add(w[a], [_times(Yd[r][a], lam[r]) for r in range(m)
+                                 if Yd[r][a] is not None and lam[r] is not None])
+                 for a in range(n)]
+    qdd = [] if forces_only else _backward(prog, L, w)
 
+    what = ("Contact forces λ" if forces_only else "Accelerations q̈ and contact forces λ")
+    layout = "(·, λ, 1.0) — q̈'s entries left as they were —" if forces_only else "(q̈, λ, 1.0)"
     lines = [f"def {name}(y, out):",
-             f'    """Accelerations q̈ and contact forces λ of mode {mode} at one point y, '
-             f"into out ({n + m + 1},):\n"
-             f"    (q̈, λ, 1.0), or 0.0 last where a pivot of the unpivoted LDLᵀ "
+             f'    """{what} of mode {mode} at one point y, into out ({n + m + 1},):\n'
+             f"    {layout}, or 0.0 last where a pivot of the unpivoted LDLᵀ "
              f'solve was not positive."""']
     lines += body + prog.lines
-    for a in range(n):
-        lines.append(f"    out[{order[a]}] = {qdd[a] or '0.0'}")
+    for a, value in enumerate(qdd):
+        lines.append(f"    out[{order[a]}] = {value or '0.0'}")
     for r in range(m):
         lines.append(f"    out[{n + r}] = {lam[r] or '0.0'}")
     checks = [f"{p} > 0.0" for p in pivots if not (_is_number(p) and float(p) > 0.0)]

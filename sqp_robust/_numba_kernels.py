@@ -185,7 +185,7 @@ def pivoted_kkt_address() -> int:
 
 def rates(fns, n_q, n_l, y, out, work):
     """ẋ at one point y into out: the explicit field (``fns`` = (f,)) or, for a Lagrangian mode
-    (``fns`` = (M, Q, J, J̇q̇, D, pivoted)), (q̇, q̈) from the contact KKT system
+    (``fns`` = (M, Q, J, J̇q̇, D, pivoted, F)), (q̇, q̈) from the contact KKT system
     [[M, −Jᵀ], [J, 0]] (q̈, λ) = (Q, −J̇q̇) (compiled.py), λ left in work[n_q:n_q + n_λ].
     D, where its address is not 0, is the generated ``<mode>_dynamics_point``
     (codegen/kkt.py): the solve in straight-line code without pivoting, which says whether its
@@ -215,8 +215,31 @@ def _rates_overload(fns, n_q, n_l, y, out, work):
     return lagrangian
 
 
+def contact_forces(fns, n_q, n_l, y, work):
+    """The contact forces λ of a Lagrangian mode with contacts at y into
+    work[n_q:n_q + n_λ] (what the constraints need): the generated ``<mode>_forces_point`` F,
+    the last entry of ``fns``, where its address is not 0 and its pivots were positive, else
+    the pivoted solve, as in :func:`rates`.  Does nothing for an explicit mode."""
+
+
+@overload(contact_forces, inline="always")
+def _contact_forces_overload(fns, n_q, n_l, y, work):
+    if isinstance(fns, types.UniTuple) and fns.count == 1:
+        def explicit(fns, n_q, n_l, y, work):
+            pass
+        return explicit
+
+    def lagrangian(fns, n_q, n_l, y, work):
+        if fns[6] != 0:
+            call_point(fns[6], y, work, 0)
+        if fns[6] == 0 or work[n_q + n_l] != 1.0:
+            call_pivoted(fns[5], y, work, y.size, n_q, n_l, fns[0], fns[1], fns[2],
+                         fns[3])
+    return lagrangian
+
+
 EXPLICIT_FNS = types.UniTuple(types.int64, 1)      # (f,)
-LAGRANGIAN_FNS = types.UniTuple(types.int64, 6)    # (M, Q, J, J̇q̇, D or 0, pivoted)
+LAGRANGIAN_FNS = types.UniTuple(types.int64, 7)    # (M, Q, J, J̇q̇, D or 0, pivoted, F or 0)
 
 
 def _signatures(build):
@@ -285,13 +308,12 @@ def constraints_batch(fns, n_q, n_l, c_fn, Y, out):
     forces of the mode's KKT system at y appended where the mode has them (the replay)."""
     n_y = Y.shape[1]
     y = np.empty(n_y + n_l)
-    xdot = np.empty(2 * n_q)
     work = kkt_work(n_q, n_l)
     for s in range(Y.shape[0]):
         for a in range(n_y):
             y[a] = Y[s, a]
         if n_l > 0:
-            rates(fns, n_q, n_l, y, xdot, work)
+            contact_forces(fns, n_q, n_l, y, work)
             for a in range(n_l):
                 y[n_y + a] = work[n_q + a]
         call_point_at(c_fn, y, 0, out, s * out.shape[1])

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from sqp_robust._numba_kernels import call_point, kkt_work, rates
+from sqp_robust._numba_kernels import call_point, contact_forces, kkt_work, rates
 
 NO_FAILURE, NUMERICAL = -1, -2          # fail_code: else the position of the failing check
 RUNNING, SWITCHED, STOPPED = 0, 1, 2    # status after replay_mode
@@ -54,14 +54,14 @@ def _fill_y(y, x, u, p, t):
 
 
 @numba.njit(inline="always", **_JIT)
-def _evaluate(fns, c_fn, g_fn, n_q, n_l, which, y, xdot, cvals, work):
+def _evaluate(fns, c_fn, g_fn, n_q, n_l, which, y, cvals, work):
     """The guard (which = GUARD, into cvals[0]) or every constraint (into cvals) at y; y has
     n_λ spare entries at its end, where the contact forces go for the constraints."""
     if which == GUARD:
         call_point(g_fn, y, cvals, 0)
         return
     if n_l > 0:
-        rates(fns, n_q, n_l, y, xdot, work)
+        contact_forces(fns, n_q, n_l, y, work)
         n_y = y.size - n_l
         for a in range(n_l):
             y[n_y + a] = work[n_q + a]
@@ -107,12 +107,12 @@ def _scan(which, values, start):
 def _value_at(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, theta):
     """The guard or checked constraint column ``col`` on the dense output at step fraction θ:
     ``dense`` = (x0, Qd, u, p, t0, h), the step's dense output, input, parameters, start and
-    length; ``bufs`` = (x, y (n_y + n_λ), ẋ, constraint values, KKT work)."""
+    length; ``bufs`` = (x, y (n_y + n_λ), constraint values, KKT work)."""
     x0, Qd, u, p, t0, h = dense
-    x, y, xdot, cvals, work = bufs
+    x, y, cvals, work = bufs
     _dense_state(x0, Qd, theta, x)
     _fill_y(y, x, u, p, t0 + theta * h)
-    _evaluate(fns, c_fn, g_fn, n_q, n_l, which, y, xdot, cvals, work)
+    _evaluate(fns, c_fn, g_fn, n_q, n_l, which, y, cvals, work)
     return cvals[0] if which == GUARD else cvals[col]
 
 
@@ -278,7 +278,7 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
     # contact forces at the step's ends, from its first and last stage: the constraints there
     # need no KKT solve of their own (the same point, the same numbers)
     forces_start, forces_end = np.empty(n_l), np.empty(n_l)
-    bufs = (xs, y, xdot, cvals, work)
+    bufs = (xs, y, cvals, work)
     for r in range(rows.size):
         s = rows[r]
         u, p = U[s], P[s]
@@ -380,7 +380,7 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                                 for a in range(n_l):
                                     y[n_y + a] = forces_start[a] if q == 0 else forces_end[a]
                             else:
-                                rates(fns, n_q, n_l, y, xdot, work)
+                                contact_forces(fns, n_q, n_l, y, work)
                                 for a in range(n_l):
                                     y[n_y + a] = work[n_q + a]
                         call_point(c_fn, y, cvals, 0)

@@ -81,13 +81,17 @@ class ModeKernels:
                 b = nk.point(getattr(module, f"{name}_Jdqd_point"))
             else:
                 J = b = M
-            dynamics = getattr(module, f"{name}_dynamics_point", None)  # older modules: none
-            points = (M, Q, J, b) + (() if dynamics is None else (nk.point(dynamics),))
+            # the generated straight-line solves (codegen/kkt.py); modules generated before
+            # them have none, and the pivoted solve runs instead
+            D, F = (getattr(module, f"{name}_{what}_point", None) for what in ("dynamics", "forces"))
+            points = (M, Q, J, b) + tuple(nk.point(fn) for fn in (D, F) if fn is not None)
         self._points = points       # the compiled callables stay alive with their addresses
         self.fns = tuple(int(fn.address) for fn in points)
         if self.kind == LAGRANGIAN:
-            self.fns = self.fns[:4] + (self.fns[4] if len(self.fns) == 5 else 0,
-                                       nk.pivoted_kkt_address())
+            address = {fn: int(compiled.address) for fn, compiled in
+                       zip((fn for fn in (D, F) if fn is not None), points[4:])}
+            self.fns = self.fns[:4] + (address.get(D, 0), nk.pivoted_kkt_address(),
+                                       address.get(F, 0))
         self.n_q = mode.model.n_q
         self.n_l = mode.n_lambda
         # the kernels have one explicit signature per mode kind: call this kind's compiled

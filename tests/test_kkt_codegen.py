@@ -66,6 +66,11 @@ def test_generated_dynamics_solve_the_kkt_system(mode_name):
         assert out[-1] == 1.0
         np.testing.assert_allclose(out[:-1], reference, rtol=0,
                                    atol=1e-12 * max(1.0, np.abs(reference).max()))
+        if J is not None:           # λ alone: the same numbers, at the same places
+            forces = np.full(out.size, np.nan)
+            getattr(gen, f"{mode_name}_forces_point")(y, forces)
+            assert np.isnan(forces[:n_q]).all()
+            np.testing.assert_array_equal(forces[n_q:], out[n_q:])
 
 
 def test_non_physical_mass_is_flagged_and_the_kernels_fall_back():
@@ -79,6 +84,8 @@ def test_non_physical_mass_is_flagged_and_the_kernels_fall_back():
     for y in Y:
         gen.double_stance_dynamics_point(y, out)
         assert out[-1] == 0.0
+        gen.double_stance_forces_point(y, out)
+        assert out[-1] == 0.0
     mode = model.mode("double_stance")
     compiled = kernels.mode_kernels(model, mode)
     assert compiled is not None
@@ -88,6 +95,9 @@ def test_non_physical_mass_is_flagged_and_the_kernels_fall_back():
                                atol=1e-12 * np.abs(ref_xdot.value).max())
     np.testing.assert_allclose(forces, ref_forces.value, rtol=0,
                                atol=1e-12 * np.abs(ref_forces.value).max())
+    ref_c = mode.constraints(Y).value        # the constraints' forces: the pivoted path too
+    np.testing.assert_allclose(compiled.constraints(Y), ref_c, rtol=0,
+                               atol=1e-12 * np.abs(ref_c).max())
 
 
 @pytest.mark.parametrize("mode_name", ["flight", "front_stance", "double_stance"])
@@ -98,14 +108,17 @@ def test_kernels_without_the_generated_solve_give_the_same_field(mode_name):
     model, Y = _quadruped_mode_points(mode_name, rng, 30)
     compiled = kernels.mode_kernels(model, model.mode(mode_name))
     xdot, forces = compiled.field(Y)
+    c = compiled.constraints(Y)
     fns = compiled.fns
-    assert fns[4] != 0
+    assert fns[4] != 0 and (fns[6] != 0) == (compiled.n_l > 0)
     try:
-        compiled.fns = fns[:4] + (0,) + fns[5:]
+        compiled.fns = fns[:4] + (0,) + fns[5:6] + (0,)
         pivoted_xdot, pivoted_forces = compiled.field(Y)
+        pivoted_c = compiled.constraints(Y)
     finally:
         compiled.fns = fns
     np.testing.assert_allclose(xdot, pivoted_xdot, rtol=0, atol=1e-12 * np.abs(xdot).max())
+    np.testing.assert_allclose(c, pivoted_c, rtol=0, atol=1e-12 * np.abs(c).max())
     if forces.size:
         np.testing.assert_allclose(forces, pivoted_forces, rtol=0,
                                    atol=1e-12 * np.abs(forces).max())
@@ -159,6 +172,8 @@ def test_emitter_on_sparsity_patterns(kind, contacts):
         symbols += list(b)
     text = print_dynamics_point("dynamics_point", "test", symbols, M, Q, J, b)
     dynamics = _compile(text, "dynamics_point")
+    forces = _compile(print_dynamics_point("forces_point", "test", symbols, M, Q, J, b,
+                                           forces_only=True), "forces_point")
     for trial in range(5):
         values = dict(zip(symbols, rng.uniform(-1.0, 1.0, len(symbols))))
         M_num = np.array(M.subs(values), dtype=float)
@@ -176,6 +191,9 @@ def test_emitter_on_sparsity_patterns(kind, contacts):
         assert out[-1] == 1.0
         np.testing.assert_allclose(out[:-1], reference, rtol=0,
                                    atol=1e-11 * max(1.0, np.abs(reference).max()))
+        alone = np.empty(n + contacts + 1)
+        forces(y, alone)
+        np.testing.assert_array_equal(alone[n:], out[n:])
         values[M[n - 1, n - 1]] = -1.0                # indefinite: flagged
         dynamics(np.array([values[s] for s in symbols]), out)
         assert out[-1] == 0.0
