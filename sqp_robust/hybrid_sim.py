@@ -76,6 +76,7 @@ ROOT_TOLERANCE = 1e-13      # s: bracket width at which an event time is accepte
 ROOT_ITERATIONS = 100
 GOLDEN_ITERATIONS = 32      # golden-section shrink 0.618^32 ≈ 2e-7 of a monitor spacing
 TIE_TOLERANCE = 1e-10       # s: constraint crossings closer than this are one instant
+RECORD_BLOCK = 256          # samples per block of the recorded constraint values
 RK4_TABLEAU = (np.asarray(RK4_NODES, dtype=float),                 # (nodes, A, weights)
                np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1.0, 0]]),
                np.asarray(RK4_WEIGHTS, dtype=float) / 6.0)
@@ -758,7 +759,12 @@ def _record(op: _ModeOps, plan: ReplayPlan, i: int, hist: _History, P, index) ->
         K = plan.gains[i][:, held]
         u = u + np.einsum("kspa,bksa->bksp", K, ref[None] - x_held)
     t = hist.grid[index]
-    c = op.checks(x, u, P[:, None, None, :], t[None])
+    # in blocks of samples: the stacked arguments of a whole chunk would not stay in cache
+    c = np.empty(x.shape[:-1] + (op.check_index.size,))
+    for lo in range(0, x.shape[0], RECORD_BLOCK):
+        hi = lo + RECORD_BLOCK
+        c[lo:hi] = op.checks(x[lo:hi], u if u.shape[0] == 1 else u[lo:hi],
+                             P[lo:hi, None, None, :], t[None])
     names = tuple(op.mode.constraint_names[k] for k in op.check_index)
     return ModeRecord(plan.modes[i], plan.dts[i], t, x, names, c,
                       np.moveaxis(hist.mode[index], 2, 0) == i)
