@@ -18,9 +18,10 @@ The sparsity of M and J is known symbolically, so the printed code computes only
 that are not structurally zero: for the planar quadruped's arrow-shaped mass matrix a few
 dozen multiplications instead of a pivoted 11 × 11 elimination.  There is no pivoting, which
 is exact arithmetic's LDLᵀ of a positive definite matrix and backward stable in any order;
-the function's last output is 1.0 when every pivot of D and D_S was positive (M and S
-positive definite, so the answer is the KKT system's) and 0.0 otherwise — a non-physical
-parameter, a rank-deficient J, a non-finite input — and the caller then solves with pivoting
+the function's last output is 1.0 when every pivot of D and D_S was positive and not
+cancelled to below 1e-12 of the diagonal entry it started from (M and S safely positive
+definite, so the answer is the KKT system's), and 0.0 otherwise — a non-physical parameter,
+a rank-deficient J, a non-finite input — and the caller then solves with pivoting
 (:func:`sqp_robust._numba_kernels.rates`).
 """
 
@@ -31,6 +32,8 @@ from typing import Optional
 import sympy as sp
 
 from .printer import _body
+
+PIVOT_RATIO = 1e-12     # a pivot below this fraction of its starting diagonal: pivot instead
 
 
 def elimination_order(n: int, edges: set) -> list[int]:
@@ -90,12 +93,19 @@ def _times(a: str, b: str) -> str:
 
 def _ldl(prog: _Program, lower: dict, n: int):
     """Right-looking LDLᵀ of the symmetric n × n matrix whose lower triangle is ``lower``
-    {(i, j): value, i ≥ j}, filling in as it goes → (L {(i, k): value}, pivots, inverses)."""
+    {(i, j): value, i ≥ j}, filling in as it goes → (L {(i, k): value}, pivot checks,
+    inverses).  A pivot passes its check when it is above PIVOT_RATIO times the diagonal
+    entry it started from: positive, and not lost to cancellation (a singular matrix)."""
     a = dict(lower)
-    L, pivots, inverses = {}, [], []
+    L, checks, inverses = {}, [], []
     for k in range(n):
         pivot = a.get((k, k)) or "0.0"
-        pivots.append(pivot)
+        start = lower.get((k, k)) or "0.0"
+        if pivot == start:
+            if not (_is_number(pivot) and float(pivot) > 0.0):
+                checks.append(f"{pivot} > 0.0")
+        else:
+            checks.append(f"{pivot} > {PIVOT_RATIO!r} * {start}")
         inverses.append(prog.let(f"1.0 / {pivot}"))
         column = [i for i in range(k + 1, n) if a.get((i, k)) is not None]
         for i in column:
@@ -103,7 +113,7 @@ def _ldl(prog: _Program, lower: dict, n: int):
         for position, i in enumerate(column):
             for j in column[:position + 1]:          # k < j ≤ i
                 a[i, j] = prog.subtract(a.get((i, j)), [_times(L[i, k], a[j, k])])
-    return L, pivots, inverses
+    return L, checks, inverses
 
 
 def _forward(prog: _Program, L: dict, v: list) -> list:
@@ -189,7 +199,7 @@ def print_dynamics_point(name: str, mode: str, args: list, mass: sp.Matrix,
         else:
             b[i] = value
 
-    L, pivots, inverses = _ldl(prog, lower, n)
+    L, checks, inverses = _ldl(prog, lower, n)
     z = _forward(prog, L, Q)                               # L⁻¹ Q
     w = _scale(prog, z, inverses)                          # D⁻¹ L⁻¹ Q
     lam = []
@@ -202,9 +212,9 @@ def print_dynamics_point(name: str, mode: str, args: list, mass: sp.Matrix,
             projected = _dot(prog, Y[r], w)
             terms = [t for t in (b[r], projected) if t is not None]
             rhs.append(prog.let("-(" + " + ".join(terms) + ")") if terms else None)
-        Ls, schur_pivots, schur_inverses = _ldl(prog, schur, m)
+        Ls, schur_checks, schur_inverses = _ldl(prog, schur, m)
         lam = _backward(prog, Ls, _scale(prog, _forward(prog, Ls, rhs), schur_inverses))
-        pivots = pivots + schur_pivots
+        checks = checks + schur_checks
         if not forces_only:
             w = [prog.add(w[a], [_times(Yd[r][a], lam[r]) for r in range(m)
                                  if Yd[r][a] is not None and lam[r] is not None])
@@ -222,7 +232,6 @@ def print_dynamics_point(name: str, mode: str, args: list, mass: sp.Matrix,
         lines.append(f"    out[{order[a]}] = {value or '0.0'}")
     for r in range(m):
         lines.append(f"    out[{n + r}] = {lam[r] or '0.0'}")
-    checks = [f"{p} > 0.0" for p in pivots if not (_is_number(p) and float(p) > 0.0)]
     lines.append(f"    out[{n + m}] = 1.0 if {' and '.join(checks)} else 0.0" if checks
                  else f"    out[{n + m}] = 1.0")
     return "\n".join(lines) + "\n"

@@ -224,6 +224,25 @@ def test_minimum_degree_order_avoids_fill_in():
     assert sorted(elimination_order(3, set())) == [0, 1, 2]
 
 
+def test_a_rank_deficient_contact_jacobian_is_flagged():
+    """Two equal contact rows make S = J M⁻¹ Jᵀ singular: its last pivot cancels to rounding
+    noise, which the check against its starting diagonal catches (the pivoted path then
+    answers, as the reference's dense elimination would)."""
+    m0, m1, q0, q1, j0, j1 = sp.symbols("m0 m1 q0 q1 j0 j1")
+    J = sp.Matrix([[j0, j1], [j0, j1]])
+    text = print_dynamics_point("f", "test", [m0, m1, q0, q1, j0, j1], sp.diag(m0, m1),
+                                sp.Matrix([q0, q1]), J, sp.Matrix([0, 0]))
+    solve = _compile(text, "f")
+    rng = np.random.default_rng(0)
+    out = np.empty(5)
+    flags = []
+    with np.errstate(all="ignore"):
+        for _ in range(200):      # positivity alone lets ~15 % of these through (the noise)
+            solve(np.concatenate([rng.uniform(0.5, 2.0, 2), rng.uniform(-1.0, 1.0, 4)]), out)
+            flags.append(out[-1])
+    assert not any(flags)
+
+
 def test_an_unsymmetric_mass_matrix_gets_no_generated_solve():
     a, c = sp.symbols("a c")
     M = sp.Matrix([[a, 1], [2, c]])

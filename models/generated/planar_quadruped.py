@@ -1593,7 +1593,7 @@ def flight_dynamics_point(y, out):
     out[5] = _s30
     out[2] = _s29
     out[6] = _s28
-    out[7] = 1.0 if m > 0.0 and m > 0.0 and _s16 > 0.0 and _s19 > 0.0 else 0.0
+    out[7] = 1.0 if m > 0.0 and m > 0.0 and _s16 > 1e-12 * _s0 and _s19 > 1e-12 * 0.005 else 0.0
 
 
 def front_stance_dynamics_point(y, out):
@@ -1710,7 +1710,7 @@ def front_stance_dynamics_point(y, out):
     out[6] = _s67
     out[7] = _s61
     out[8] = _s60
-    out[9] = 1.0 if m > 0.0 and m > 0.0 and _s20 > 0.0 and _s23 > 0.0 and _s47 > 0.0 and _s56 > 0.0 else 0.0
+    out[9] = 1.0 if m > 0.0 and m > 0.0 and _s20 > 1e-12 * _s0 and _s23 > 1e-12 * 0.005 and _s47 > 0.0 and _s56 > 1e-12 * _s49 else 0.0
 
 
 def front_stance_forces_point(y, out):
@@ -1810,7 +1810,7 @@ def front_stance_forces_point(y, out):
     _s61 = _s59 - (_s55 * _s60)
     out[7] = _s61
     out[8] = _s60
-    out[9] = 1.0 if m > 0.0 and m > 0.0 and _s20 > 0.0 and _s23 > 0.0 and _s47 > 0.0 and _s56 > 0.0 else 0.0
+    out[9] = 1.0 if m > 0.0 and m > 0.0 and _s20 > 1e-12 * _s0 and _s23 > 1e-12 * 0.005 and _s47 > 0.0 and _s56 > 1e-12 * _s49 else 0.0
 
 
 def double_stance_dynamics_point(y, out):
@@ -1993,7 +1993,7 @@ def double_stance_dynamics_point(y, out):
     out[8] = _s109
     out[9] = _s108
     out[10] = _s107
-    out[11] = 1.0 if m > 0.0 and m > 0.0 and _s24 > 0.0 and _s27 > 0.0 and _s63 > 0.0 and _s85 > 0.0 and _s94 > 0.0 and _s99 > 0.0 else 0.0
+    out[11] = 1.0 if m > 0.0 and m > 0.0 and _s24 > 1e-12 * _s0 and _s27 > 1e-12 * 0.005 and _s63 > 0.0 and _s85 > 1e-12 * _s65 and _s94 > 1e-12 * _s68 and _s99 > 1e-12 * _s72 else 0.0
 
 
 def double_stance_forces_point(y, out):
@@ -2158,4 +2158,4 @@ def double_stance_forces_point(y, out):
     out[8] = _s109
     out[9] = _s108
     out[10] = _s107
-    out[11] = 1.0 if m > 0.0 and m > 0.0 and _s24 > 0.0 and _s27 > 0.0 and _s63 > 0.0 and _s85 > 0.0 and _s94 > 0.0 and _s99 > 0.0 else 0.0
+    out[11] = 1.0 if m > 0.0 and m > 0.0 and _s24 > 1e-12 * _s0 and _s27 > 1e-12 * 0.005 and _s63 > 0.0 and _s85 > 1e-12 * _s65 and _s94 > 1e-12 * _s68 and _s99 > 1e-12 * _s72 else 0.0
