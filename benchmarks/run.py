@@ -23,7 +23,12 @@ def median_time(fn, repeats):
 
 def replay_throughput(name, formulation, samples):
     """Accurate-replay Monte Carlo of one plan: samples per CPU second of the whole
-    ``monte_carlo`` call (replay, coverage, the 10× tighter self-check) on one core."""
+    ``monte_carlo`` call (replay, coverage, the 10× tighter self-check) on one core, and of
+    the accurate replay alone on the same samples (``hybrid_sim.replay`` without recording:
+    what the coverage adds is the difference)."""
+    from sqp_robust.hybrid_sim import IntegratorOptions, ReplayPlan, replay
+    from sqp_robust.sampling import sample_initial_states, sample_parameters
+
     problem = sr.load_problem(name)
     if formulation != "default":
         problem = problem.first_order()
@@ -33,8 +38,16 @@ def replay_throughput(name, formulation, samples):
     cpu, wall = time.process_time(), time.perf_counter()
     mc = sr.monte_carlo(problem, data, samples=samples, seed=0, progress=False)
     cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    P = sample_parameters(problem.p_nominal, problem.delta_max, samples, "ellipsoid", 0)
+    X0 = sample_initial_states(problem.x0, problem.x0_delta, samples, "ellipsoid", 0)
+    model, plan = problem.compiled_model(), ReplayPlan.from_result(data, problem)
+    alone = time.process_time()
+    rep = replay(model, plan, P, record=False, x0_samples=X0, options=IntegratorOptions())
+    alone = time.process_time() - alone
     print(f"replay {name:16s} {formulation:8s} {samples:6d} samples: {mc['failed']:6d} failed, "
-          f"{samples / cpu:8,.0f} samples/CPU-s ({samples / wall:,.0f} per wall-s)", flush=True)
+          f"{samples / cpu:8,.0f} samples/CPU-s ({samples / wall:,.0f} per wall-s); "
+          f"replay alone {samples / alone:8,.0f} /CPU-s ({int(rep.failed.sum())} failed)",
+          flush=True)
 
 
 def main(argv):
