@@ -32,26 +32,40 @@ def point(fn):
     return numba.cfunc(POINT_SIGNATURE, cache=True, error_model="numpy")(fn)
 
 
+def _require_contiguous(name, *arrays):
+    for arr in arrays:
+        if not (isinstance(arr, types.Array) and arr.dtype == types.float64
+                and arr.layout == "C"):
+            raise errors.TypingError(f"{name} needs contiguous float64 arrays, got {arr}")
+
+
+def _call_by_address(context, builder, signature, args, arrays, fn_args):
+    """Call the C function at address args[0] with the data pointers of the array arguments
+    at positions ``arrays`` (each shifted by the int64 argument after it, or not) followed by
+    the int64 arguments at positions ``fn_args``."""
+    double_ptr = ir.DoubleType().as_pointer()
+    pointers = []
+    for position, offset in arrays:
+        data = context.make_array(signature.args[position])(context, builder,
+                                                            args[position]).data
+        pointers.append(data if offset is None else builder.gep(data, [args[offset]]))
+    fn_type = ir.FunctionType(ir.VoidType(), [double_ptr] * len(pointers)
+                              + [ir.IntType(64)] * len(fn_args))
+    fn = builder.inttoptr(args[0], fn_type.as_pointer())
+    builder.call(fn, pointers + [args[i] for i in fn_args])
+    return context.get_dummy_value()
+
+
 @intrinsic
 def call_point(typingctx, address, y, out, offset):
     """Call the point function at ``address`` (from :func:`point`) on contiguous y, writing
     from out[offset] on.  (An intrinsic, not a helper taking views: a jitted call with array
     arguments in a per-point loop costs reference counting at every pass even when not taken.)
     """
-    for arr in (y, out):
-        if not (isinstance(arr, types.Array) and arr.dtype == types.float64
-                and arr.layout == "C"):
-            raise errors.TypingError(f"call_point needs contiguous float64 arrays, got {arr}")
+    _require_contiguous("call_point", y, out)
 
     def codegen(context, builder, signature, args):
-        address_value, y_value, out_value, offset_value = args
-        double_ptr = ir.DoubleType().as_pointer()
-        fn_type = ir.FunctionType(ir.VoidType(), [double_ptr, double_ptr])
-        fn = builder.inttoptr(address_value, fn_type.as_pointer())
-        y_arr = context.make_array(signature.args[1])(context, builder, y_value)
-        out_arr = context.make_array(signature.args[2])(context, builder, out_value)
-        builder.call(fn, [y_arr.data, builder.gep(out_arr.data, [offset_value])])
-        return context.get_dummy_value()
+        return _call_by_address(context, builder, signature, args, [(1, None), (2, 3)], [])
 
     return types.void(types.int64, y, out, types.int64), codegen
 
@@ -60,21 +74,10 @@ def call_point(typingctx, address, y, out, offset):
 def call_point_at(typingctx, address, y, y_offset, out, out_offset):
     """:func:`call_point` on y from y[y_offset] on: rows of a C-contiguous batch without taking
     a view of each (a view is reference counted)."""
-    for arr in (y, out):
-        if not (isinstance(arr, types.Array) and arr.dtype == types.float64
-                and arr.layout == "C"):
-            raise errors.TypingError(f"call_point_at needs contiguous float64 arrays, got {arr}")
+    _require_contiguous("call_point_at", y, out)
 
     def codegen(context, builder, signature, args):
-        address_value, y_value, y_offset_value, out_value, out_offset_value = args
-        double_ptr = ir.DoubleType().as_pointer()
-        fn_type = ir.FunctionType(ir.VoidType(), [double_ptr, double_ptr])
-        fn = builder.inttoptr(address_value, fn_type.as_pointer())
-        y_arr = context.make_array(signature.args[1])(context, builder, y_value)
-        out_arr = context.make_array(signature.args[3])(context, builder, out_value)
-        builder.call(fn, [builder.gep(y_arr.data, [y_offset_value]),
-                          builder.gep(out_arr.data, [out_offset_value])])
-        return context.get_dummy_value()
+        return _call_by_address(context, builder, signature, args, [(1, 2), (3, 4)], [])
 
     return types.void(types.int64, y, types.int64, out, types.int64), codegen
 
@@ -89,21 +92,11 @@ PIVOTED_SIGNATURE = types.void(types.CPointer(types.float64), types.CPointer(typ
 def call_pivoted(typingctx, address, y, work, n_y, n_q, n_l, m_fn, q_fn, j_fn, b_fn):
     """Call the pivoted KKT solve at ``address`` (:data:`PIVOTED_SIGNATURE`) on contiguous y
     and work, like :func:`call_point`: no reference counting of the arrays."""
-    for arr in (y, work):
-        if not (isinstance(arr, types.Array) and arr.dtype == types.float64
-                and arr.layout == "C"):
-            raise errors.TypingError(f"call_pivoted needs contiguous float64 arrays, got {arr}")
+    _require_contiguous("call_pivoted", y, work)
 
     def codegen(context, builder, signature, args):
-        address_value, y_value, work_value = args[:3]
-        double_ptr = ir.DoubleType().as_pointer()
-        int64 = ir.IntType(64)
-        fn_type = ir.FunctionType(ir.VoidType(), [double_ptr, double_ptr] + [int64] * 7)
-        fn = builder.inttoptr(address_value, fn_type.as_pointer())
-        y_arr = context.make_array(signature.args[1])(context, builder, y_value)
-        work_arr = context.make_array(signature.args[2])(context, builder, work_value)
-        builder.call(fn, [y_arr.data, work_arr.data] + list(args[3:]))
-        return context.get_dummy_value()
+        return _call_by_address(context, builder, signature, args, [(1, None), (2, None)],
+                                list(range(3, 10)))
 
     return types.void(types.int64, y, work, *([types.int64] * 7)), codegen
 
@@ -179,7 +172,7 @@ def _pivoted_kkt(y_ptr, work_ptr, y_size, n_q, n_l, m_fn, q_fn, j_fn, b_fn):
 
 
 def pivoted_kkt_address() -> int:
-    """The address of the pivoted KKT solve, the last entry of a Lagrangian ``fns``."""
+    """The address of the pivoted KKT solve, entry 5 of a Lagrangian ``fns``."""
     return int(_pivoted_kkt.address)
 
 
@@ -189,7 +182,7 @@ def rates(fns, n_q, n_l, y, out, work):
     [[M, −Jᵀ], [J, 0]] (q̈, λ) = (Q, −J̇q̇) (compiled.py), λ left in work[n_q:n_q + n_λ].
     D, where its address is not 0, is the generated ``<mode>_dynamics_point``
     (codegen/kkt.py): the solve in straight-line code without pivoting, which says whether its
-    pivots were positive; where they were not (or without D) :func:`_pivoted_kkt` assembles
+    pivots passed their checks; where they did not (or without D) :func:`_pivoted_kkt` assembles
     the system and solves it with partial pivoting.  Both are called by address: a jitted call
     taking arrays here would cost their reference counting at every point.  The mode kind is
     the length of the ``fns`` tuple, so each kind compiles to its own straight-line code."""
@@ -218,7 +211,7 @@ def _rates_overload(fns, n_q, n_l, y, out, work):
 def contact_forces(fns, n_q, n_l, y, work):
     """The contact forces λ of a Lagrangian mode with contacts at y into
     work[n_q:n_q + n_λ] (what the constraints need): the generated ``<mode>_forces_point`` F,
-    the last entry of ``fns``, where its address is not 0 and its pivots were positive, else
+    the last entry of ``fns``, where its address is not 0 and its pivots passed, else
     the pivoted solve, as in :func:`rates`.  Does nothing for an explicit mode."""
 
 
@@ -317,6 +310,7 @@ def constraints_batch(fns, n_q, n_l, c_fn, Y, out):
             for a in range(n_l):
                 y[n_y + a] = work[n_q + a]
         call_point_at(c_fn, y, 0, out, s * out.shape[1])
+
 
 @numba.njit(_signatures(lambda fns: types.int64(
     fns, types.int64, types.int64, types.float64[::1], types.float64[:, ::1],
