@@ -81,17 +81,17 @@ class ModeKernels:
                 b = nk.point(getattr(module, f"{name}_Jdqd_point"))
             else:
                 J = b = M
-            # the generated straight-line solves (codegen/kkt.py); modules generated before
-            # them have none, and the pivoted solve runs instead
-            D, F = (getattr(module, f"{name}_{what}_point", None) for what in ("dynamics", "forces"))
-            points = (M, Q, J, b) + tuple(nk.point(fn) for fn in (D, F) if fn is not None)
+            # the generated straight-line solves D, F (codegen/kkt.py); a module generated
+            # before them has neither (address 0), and the pivoted solve runs instead
+            solves = [getattr(module, f"{name}_{what}_point", None)
+                      for what in ("dynamics", "forces")]
+            solves = [None if fn is None else nk.point(fn) for fn in solves]
+            points = (M, Q, J, b) + tuple(fn for fn in solves if fn is not None)
         self._points = points       # the compiled callables stay alive with their addresses
         self.fns = tuple(int(fn.address) for fn in points)
         if self.kind == LAGRANGIAN:
-            address = {fn: int(compiled.address) for fn, compiled in
-                       zip((fn for fn in (D, F) if fn is not None), points[4:])}
-            self.fns = self.fns[:4] + (address.get(D, 0), nk.pivoted_kkt_address(),
-                                       address.get(F, 0))
+            D, F = (0 if fn is None else int(fn.address) for fn in solves)
+            self.fns = self.fns[:4] + (D, nk.pivoted_kkt_address(), F)
         self.n_q = mode.model.n_q
         self.n_l = mode.n_lambda
         # the kernels have one explicit signature per mode kind: call this kind's compiled
