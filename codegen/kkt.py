@@ -16,9 +16,9 @@ factored the same way, and
 
 The sparsity of M and J is known symbolically, so the printed code computes only entries
 that are not structurally zero: for the planar quadruped's arrow-shaped mass matrix a few
-dozen multiplications instead of a pivoted 11 × 11 elimination.  There is no pivoting, which
-is exact arithmetic's LDLᵀ of a positive definite matrix and backward stable in any order;
-the function's last output is 1.0 when every pivot of D and D_S was positive and not
+dozen multiplications instead of a pivoted 11 × 11 elimination.  There is no pivoting: for
+a positive definite matrix LDLᵀ is backward stable in any symmetric order.  So the
+function's last output is 1.0 when every pivot of D and D_S was positive and not
 cancelled to below 1e-12 of the diagonal entry it started from (M and S safely positive
 definite, so the answer is the KKT system's), and 0.0 otherwise — a non-physical parameter,
 a rank-deficient J, a non-finite input — and the caller then solves with pivoting
@@ -226,7 +226,7 @@ def print_dynamics_point(name: str, mode: str, args: list, mass: sp.Matrix,
     lines = [f"def {name}(y, out):",
              f'    """{what} of mode {mode} at one point y, into out ({n + m + 1},):\n'
              f"    {layout}, or 0.0 last where a pivot of the unpivoted LDLᵀ "
-             f'solve was not positive."""']
+             f'solve failed its check."""']
     lines += body + prog.lines
     for a, value in enumerate(qdd):
         lines.append(f"    out[{order[a]}] = {value or '0.0'}")

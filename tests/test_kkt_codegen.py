@@ -33,7 +33,7 @@ def _compile(text, name):
     return namespace[name]
 
 
-def _quadruped_mode_points(mode, rng, count, mass=None):
+def _quadruped_points(rng, count, mass=None):
     problem = sr.load_problem("planar_quadruped")
     model = problem.compiled_model()
     x = problem.x0 + 0.2 * rng.standard_normal((count, model.n_x))
@@ -50,7 +50,7 @@ def test_generated_dynamics_solve_the_kkt_system(mode_name):
     from sqp_robust.models.generated import planar_quadruped as gen
 
     rng = np.random.default_rng(11)
-    model, Y = _quadruped_mode_points(mode_name, rng, 20)
+    model, Y = _quadruped_points(rng, 20)
     n_q = model.n_q
     dynamics = getattr(gen, f"{mode_name}_dynamics_point")
     for y in Y:
@@ -79,7 +79,7 @@ def test_non_physical_mass_is_flagged_and_the_kernels_fall_back():
     from sqp_robust.models.generated import planar_quadruped as gen
 
     rng = np.random.default_rng(5)
-    model, Y = _quadruped_mode_points("double_stance", rng, 6, mass=-2.0)
+    model, Y = _quadruped_points(rng, 6, mass=-2.0)
     out = np.empty(model.n_q + 4 + 1)
     for y in Y:
         gen.double_stance_dynamics_point(y, out)
@@ -105,7 +105,7 @@ def test_kernels_without_the_generated_solve_give_the_same_field(mode_name):
     """A module generated before ``<mode>_dynamics_point`` existed (address 0) runs the
     pivoted elimination; both paths agree."""
     rng = np.random.default_rng(8)
-    model, Y = _quadruped_mode_points(mode_name, rng, 30)
+    model, Y = _quadruped_points(rng, 30)
     compiled = kernels.mode_kernels(model, model.mode(mode_name))
     xdot, forces = compiled.field(Y)
     c = compiled.constraints(Y)

@@ -1536,7 +1536,7 @@ def front_stance_to_double_stance_guard_point(y, out):
 
 def flight_dynamics_point(y, out):
     """Accelerations q̈ and contact forces λ of mode flight at one point y, into out (8,):
-    (q̈, λ, 1.0), or 0.0 last where a pivot of the unpivoted LDLᵀ solve was not positive."""
+    (q̈, λ, 1.0), or 0.0 last where a pivot of the unpivoted LDLᵀ solve failed its check."""
     alpha_f = y[3]
     beta_f = y[4]
     alpha_r = y[5]
@@ -1598,7 +1598,7 @@ def flight_dynamics_point(y, out):
 
 def front_stance_dynamics_point(y, out):
     """Accelerations q̈ and contact forces λ of mode front_stance at one point y, into out (10,):
-    (q̈, λ, 1.0), or 0.0 last where a pivot of the unpivoted LDLᵀ solve was not positive."""
+    (q̈, λ, 1.0), or 0.0 last where a pivot of the unpivoted LDLᵀ solve failed its check."""
     theta = y[2]
     alpha_f = y[3]
     beta_f = y[4]
@@ -1715,7 +1715,7 @@ def front_stance_dynamics_point(y, out):
 
 def front_stance_forces_point(y, out):
     """Contact forces λ of mode front_stance at one point y, into out (10,):
-    (·, λ, 1.0) — q̈'s entries left as they were —, or 0.0 last where a pivot of the unpivoted LDLᵀ solve was not positive."""
+    (·, λ, 1.0) — q̈'s entries left as they were —, or 0.0 last where a pivot of the unpivoted LDLᵀ solve failed its check."""
     theta = y[2]
     alpha_f = y[3]
     beta_f = y[4]
@@ -1815,7 +1815,7 @@ def front_stance_forces_point(y, out):
 
 def double_stance_dynamics_point(y, out):
     """Accelerations q̈ and contact forces λ of mode double_stance at one point y, into out (12,):
-    (q̈, λ, 1.0), or 0.0 last where a pivot of the unpivoted LDLᵀ solve was not positive."""
+    (q̈, λ, 1.0), or 0.0 last where a pivot of the unpivoted LDLᵀ solve failed its check."""
     theta = y[2]
     alpha_f = y[3]
     beta_f = y[4]
@@ -1998,7 +1998,7 @@ def double_stance_dynamics_point(y, out):
 
 def double_stance_forces_point(y, out):
     """Contact forces λ of mode double_stance at one point y, into out (12,):
-    (·, λ, 1.0) — q̈'s entries left as they were —, or 0.0 last where a pivot of the unpivoted LDLᵀ solve was not positive."""
+    (·, λ, 1.0) — q̈'s entries left as they were —, or 0.0 last where a pivot of the unpivoted LDLᵀ solve failed its check."""
     theta = y[2]
     alpha_f = y[3]
     beta_f = y[4]
