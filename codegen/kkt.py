@@ -84,6 +84,10 @@ class _Program:
         return self.let(" + ".join(([base] if base is not None else []) + terms))
 
 
+class _StructurallySingular(Exception):
+    """A pivot that is a non-positive constant: no positive definite factorisation exists."""
+
+
 def _times(a: str, b: str) -> str:
     """The printed product a·b, without a unit factor."""
     if a in ("1", "1.0"):
@@ -101,6 +105,8 @@ def _ldl(prog: _Program, lower: dict, n: int):
     for k in range(n):
         pivot = a.get((k, k)) or "0.0"
         start = lower.get((k, k)) or "0.0"
+        if _is_number(pivot) and float(pivot) <= 0.0:
+            raise _StructurallySingular(k)
         if pivot == start:
             if not (_is_number(pivot) and float(pivot) > 0.0):
                 checks.append(f"{pivot} > 0.0")
@@ -156,8 +162,8 @@ def print_dynamics_point(name: str, mode: str, args: list, mass: sp.Matrix,
                          forces: sp.Matrix, jacobian: Optional[sp.Matrix],
                          bias: Optional[sp.Matrix], forces_only: bool = False) -> Optional[str]:
     """``name(y, out)``: out = (q̈ (n_q), λ (n_λ), 1.0 or 0.0) at one point y (module
-    docstring), or None when M is not symmetric as printed (the caller then always solves
-    with pivoting).  ``forces_only``: λ and the flag alone, at the same places of out (the
+    docstring), or None when M is not symmetric as printed or the system is structurally
+    singular (a constant pivot ≤ 0; the caller then always solves with pivoting).  ``forces_only``: λ and the flag alone, at the same places of out (the
     constraints need no q̈; the last back substitution is left out)."""
     mass, forces = sp.Matrix(mass), sp.Matrix(forces)
     n = mass.shape[0]
@@ -199,6 +205,13 @@ def print_dynamics_point(name: str, mode: str, args: list, mass: sp.Matrix,
         else:
             b[i] = value
 
+    try:
+        return _print_solve(name, mode, n, m, order, body, prog, lower, Q, J, b, forces_only)
+    except _StructurallySingular:
+        return None          # e.g. a contact direction no coordinate moves: always pivoted
+
+
+def _print_solve(name, mode, n, m, order, body, prog, lower, Q, J, b, forces_only):
     L, checks, inverses = _ldl(prog, lower, n)
     z = _forward(prog, L, Q)                               # L⁻¹ Q
     w = _scale(prog, z, inverses)                          # D⁻¹ L⁻¹ Q

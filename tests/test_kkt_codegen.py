@@ -247,3 +247,14 @@ def test_an_unsymmetric_mass_matrix_gets_no_generated_solve():
     a, c = sp.symbols("a c")
     M = sp.Matrix([[a, 1], [2, c]])
     assert print_dynamics_point("f", "test", [a, c], M, sp.Matrix([a, c]), None, None) is None
+
+
+def test_a_structurally_singular_system_gets_no_generated_solve():
+    """A contact direction that no coordinate moves (a zero row of J) makes S singular for
+    every y: no straight-line solve is printed, the pivoted one always runs."""
+    z, m = sp.symbols("z m")
+    J = sp.Matrix([[0], [1]])
+    assert print_dynamics_point("f", "test", [z, m], sp.Matrix([[m]]), sp.Matrix([-m]), J,
+                                sp.Matrix([0, 0])) is None
+    assert print_dynamics_point("f", "test", [z, m], sp.Matrix([[m]]), sp.Matrix([-m]),
+                                J[1:, :], sp.Matrix([0])) is not None
