@@ -212,6 +212,8 @@ def print_dynamics_point(name: str, mode: str, args: list, mass: sp.Matrix,
 
 
 def _print_solve(name, mode, n, m, order, body, prog, lower, Q, J, b, forces_only):
+    """The function text: ``body`` (arguments, CSE), ``prog`` (the entries' locals) and the
+    elimination of the module docstring on the entries M (``lower``), Q, J, b."""
     L, checks, inverses = _ldl(prog, lower, n)
     z = _forward(prog, L, Q)                               # L⁻¹ Q
     w = _scale(prog, z, inverses)                          # D⁻¹ L⁻¹ Q
