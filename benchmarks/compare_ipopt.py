@@ -21,7 +21,7 @@ The Ipopt formulation (multiple shooting on our grid; see benchmarks/README.md)
   first node of the first mode is fixed to (x₀, 0); the first node of every later mode is the
   post-reset node.
 * Dynamics: x_{i,k+1} = F(x_{i,k}, u_{i,k}, p, t, δt_i) and Π_{i,k+1} = F_Π(x_{i,k}, Π_{i,k}, …),
-  where F is ``substeps`` RK4 steps (the step map of ``sqp_robust.simulate``) and F_Π is RK4 on
+  where F is ``substeps`` RK4 steps (the step map of ``sqp_robust.simulation.planned``) and F_Π is RK4 on
   the variational system Π̇ = f_x Π + f_p through the same sub-steps — exactly the derivative
   of the RK4 step map, as in our simulator.  Equality constraints.
 * Switches: guard g(x_{i,N}, u_{i,N−1}, p, t) = 0; x_{i+1,0} = T(x_{i,N}, …) and
@@ -56,7 +56,7 @@ again), ``--repeats`` times.  Reported per problem and plan: median wall time of
 call (building the CasADi graph and Ipopt's set-up are reported apart), iterations, final cost,
 max constraint violation (the solver's own, and the common measure: our single-shooting
 evaluator run on the plan's inputs and δt — guards and c − ρ at every sub-step point), and the
-Monte Carlo failures of each plan replayed by ``sqp_robust.montecarlo`` on the same samples.
+Monte Carlo failures of each plan replayed by ``sqp_robust.analysis.montecarlo`` on the same samples.
 Then a per-iteration profile of our SQP (simulation + sensitivities, constraint/tube
 evaluation, QP assembly, OSQP, line search) by wrapping those functions.  A Markdown report is
 printed and the JSON written atomically to ``out/compare_ipopt.json``.
@@ -85,16 +85,18 @@ try:
 except ImportError:  # pragma: no cover - exercised by `make test` without the extra
     ca = None
 
-import sqp_robust.sqp as sqp_mod
-from sqp_robust import kernels
-from sqp_robust.io import dumps_json, write_text_atomic
+import sqp_robust.solver.sqp as sqp_mod
+from sqp_robust.model import kernels as kernels
+from sqp_robust.common.io import dumps_json, write_text_atomic
 from sqp_robust.model import (IDENTITY, ExplicitDynamics, HybridModel, LagrangianDynamics,
                               PlasticImpact)
-from sqp_robust.montecarlo import monte_carlo
-from sqp_robust.nlp import initial_guess, plan_layout
-from sqp_robust.problem import Problem, load_problem
-from sqp_robust.results import evaluate_plan
-from sqp_robust.simulate import SensitivitySpec, simulate_plan
+from sqp_robust.analysis.montecarlo import monte_carlo
+from sqp_robust.problem.layout import initial_guess, plan_layout
+from sqp_robust.problem.description import Problem
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.results.solve_result import evaluate_plan
+from sqp_robust.problem.uncertainty import SensitivitySpec
+from sqp_robust.simulation.planned import simulate_plan
 
 RHO_EPS = 1e-6
 DEFAULT_SAMPLES = {"slip_hopper": 100, "planar_quadruped": 625}
@@ -377,7 +379,7 @@ class PaperNLP:
         """(x, vec Π, u, t₀, δt) → (x_end, vec Π_end, path constraints at the S+1 points).
 
         ``S`` RK4 steps of the state and of the variational system Π̇ = f_x Π + f_p (exactly
-        the derivative of the RK4 step map, as in ``sqp_robust.simulate``).  Structure
+        the derivative of the RK4 step map, as in ``sqp_robust.simulation.planned``).  Structure
         ``nlp``: everything inlined into one SX NLP (fastest to evaluate; its symbolic exact
         Hessian is only affordable for small models); ``interval``: one SX function per
         interval, called from an MX NLP; ``leaf``: an MX function calling the SX leaves, so
@@ -401,7 +403,7 @@ class PaperNLP:
             t = t + h
             if point is not None:
                 cons.append(point(X, P, u, t))
-        # constraint-major order, as sqp_robust.tubes: rows × points
+        # constraint-major order, as sqp_robust.tubes.path: rows × points
         C = ca.vec(ca.horzcat(*cons).T) if cons else Sym(0, 1)
         return ca.Function(f"interval_{mode}", [x, Pv, u, t0, dt], [X, P, C])
 

@@ -25,11 +25,11 @@ import sys
 
 import numpy as np
 
-from sqp_robust.continuous_tubes import evaluate_check_points, switch_time_tube, window_points
-from sqp_robust.hybrid_sim import IntegratorOptions, ReplayPlan, replay
-from sqp_robust.nlp import uncertainty_of
-from sqp_robust.results import SolveResult
-from sqp_robust.sampling import sample_parameters
+from sqp_robust.tubes.continuous import evaluate_check_points, switch_time_tube, window_points
+from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan, replay
+from sqp_robust.problem.uncertainty import uncertainty_of
+from sqp_robust.results.solve_result import SolveResult
+from sqp_robust.analysis.sampling import sample_parameters
 
 
 def _within(c, entry, shape, scale) -> np.ndarray:

@@ -19,10 +19,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import compare_ipopt as bench  # noqa: E402
-import sqp_robust.sqp as sqp_mod  # noqa: E402
+import sqp_robust.solver.sqp as sqp_mod  # noqa: E402
 from sqp_robust import kernels  # noqa: E402
-from sqp_robust.nlp import initial_guess  # noqa: E402
-from sqp_robust.problem import load_problem  # noqa: E402
+from sqp_robust.problem.layout import initial_guess
+from sqp_robust.problem.loading import load_problem
 
 
 def cpu(fn):

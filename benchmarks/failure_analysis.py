@@ -12,8 +12,8 @@ import json
 import numpy as np
 
 import sqp_robust as sr
-from sqp_robust.montecarlo import ReplayPlan, replay, sample_parameters
-from sqp_robust.problem import problem_from_dict
+from sqp_robust.analysis.montecarlo import ReplayPlan, replay, sample_parameters
+from sqp_robust.problem.schema import problem_from_dict
 
 
 def main():

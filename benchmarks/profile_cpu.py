@@ -18,7 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import compare_ipopt as bench  # noqa: E402
 from sqp_robust import kernels  # noqa: E402
-from sqp_robust.problem import load_problem  # noqa: E402
+from sqp_robust.problem.loading import load_problem
 
 time.perf_counter = time.process_time    # the solver's phase clocks → CPU time (see above)
 PARTS = ("simulation", "tubes", "gains", "line_search")

@@ -5,7 +5,7 @@
                                          [--out study.json]
 
 Prints one table of the two solves (status, iterations, cost, solver time, mode durations, the
-smallest margin c − ρ per constraint), and, when :mod:`sqp_robust.montecarlo` is available,
+smallest margin c − ρ per constraint), and, when :mod:`sqp_robust.analysis.montecarlo` is available,
 replays both plans on ``--samples`` parameter draws and prints the failures by mode next to
 the reference implementation's numbers.  ``--out`` writes everything as JSON.
 """
@@ -17,8 +17,8 @@ import json
 import sys
 import time
 
-from sqp_robust.problem import load_problem
-from sqp_robust.sqp import solve
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.solver.sqp import solve
 
 PROBLEM = "planar_quadruped"
 REFERENCE = {  # PROBLEMS.md §3, reference implementation, constraints at every sub-step
@@ -30,7 +30,7 @@ REFERENCE = {  # PROBLEMS.md §3, reference implementation, constraints at every
 
 def _load_montecarlo():
     try:
-        from sqp_robust import montecarlo
+        from sqp_robust.analysis import montecarlo as montecarlo
     except ImportError:
         return None
     return getattr(montecarlo, "monte_carlo", None)
@@ -152,7 +152,7 @@ def main(argv=None) -> int:
     mc = {}
     monte_carlo = None if args.no_montecarlo else _load_montecarlo()
     if monte_carlo is None and not args.no_montecarlo:
-        print("\n(sqp_robust.montecarlo.monte_carlo not available: no replay)")
+        print("\n(sqp_robust.analysis.montecarlo.monte_carlo not available: no replay)")
     if monte_carlo is not None:
         for mode, result in results.items():
             mc[mode] = monte_carlo(problem, result.to_json(), samples=args.samples,

@@ -17,7 +17,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sqp_robust.io import write_text_atomic  # noqa: E402
+from sqp_robust.common.io import write_text_atomic  # noqa: E402
 
 START, END = "<!-- perf-table:start -->", "<!-- perf-table:end -->"
 NAMES = {"slip_hopper": "SLIP", "planar_quadruped": "quadruped"}

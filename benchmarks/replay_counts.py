@@ -23,10 +23,10 @@ import time
 
 import numpy as np
 
-from sqp_robust.hybrid_sim import IntegratorOptions, ReplayPlan, replay
-from sqp_robust.montecarlo import failure_labels
-from sqp_robust.problem import problem_from_dict
-from sqp_robust.sampling import sample_initial_states, sample_parameters
+from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan, replay
+from sqp_robust.analysis.montecarlo import failure_labels
+from sqp_robust.problem.schema import problem_from_dict
+from sqp_robust.analysis.sampling import sample_initial_states, sample_parameters
 
 
 def counts_of(rep) -> dict:

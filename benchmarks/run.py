@@ -26,8 +26,8 @@ def replay_throughput(name, formulation, samples):
     ``monte_carlo`` call (replay, coverage, the 10× tighter self-check) on one core, and of
     the accurate replay alone on the same samples (``hybrid_sim.replay`` without recording:
     what the coverage adds is the difference)."""
-    from sqp_robust.hybrid_sim import IntegratorOptions, ReplayPlan, replay
-    from sqp_robust.sampling import sample_initial_states, sample_parameters
+    from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan, replay
+    from sqp_robust.analysis.sampling import sample_initial_states, sample_parameters
 
     problem = sr.load_problem(name)
     if formulation != "default":
@@ -52,7 +52,7 @@ def replay_throughput(name, formulation, samples):
 
 def main(argv):
     if "--throughput" in argv:
-        from sqp_robust.threads import blas_thread_limit
+        from sqp_robust.common.threads import blas_thread_limit
 
         with blas_thread_limit():
             for name, samples in (("slip_hopper", 20000), ("planar_quadruped", 2000)):

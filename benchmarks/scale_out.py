@@ -19,9 +19,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from sqp_robust.io import dumps_json, read_json, write_text_atomic
-from sqp_robust.montecarlo import monte_carlo
-from sqp_robust.parallel import DaskMap
+from sqp_robust.common.io import dumps_json, read_json, write_text_atomic
+from sqp_robust.analysis.montecarlo import monte_carlo
+from sqp_robust.common.parallel import DaskMap
 
 CLI = [sys.executable, "-m", "sqp_robust"]
 
@@ -88,7 +88,7 @@ def _busy(proc) -> bool:
 
 def timed_chunk(task):
     """run_chunk with the CPU seconds it took in its worker (and that worker's pid)."""
-    from sqp_robust.montecarlo import run_chunk
+    from sqp_robust.analysis.montecarlo import run_chunk
 
     start = time.process_time()
     summary = run_chunk(task)
@@ -100,10 +100,10 @@ def cpu_accounting(result: dict, samples: int, chunk: int) -> dict:
     load): per-worker chunk CPU, the coordinator's CPU, and from them the speed-up the run
     would have on two idle cores, ΣCPU(serial) / (max worker CPU + coordinator CPU), and the
     CPU each backend adds per sample."""
-    from sqp_robust.hybrid_sim import IntegratorOptions, ReplayPlan
-    from sqp_robust.montecarlo import ModelRef, chunk_tasks, plan_constraints
-    from sqp_robust.parallel import ProcessMap
-    from sqp_robust.sampling import sample_parameters
+    from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan
+    from sqp_robust.analysis.montecarlo import ModelRef, chunk_tasks, plan_constraints
+    from sqp_robust.common.parallel import ProcessMap
+    from sqp_robust.analysis.sampling import sample_parameters
 
     problem = _problem(result)
     plan = ReplayPlan.from_result(result, problem)
@@ -200,7 +200,7 @@ def main() -> None:
 
 
 def _problem(result: dict):
-    from sqp_robust.problem import problem_from_dict
+    from sqp_robust.problem.schema import problem_from_dict
 
     return problem_from_dict(result["problem_definition"])
 

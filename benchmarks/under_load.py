@@ -2,7 +2,7 @@
 
     python benchmarks/under_load.py [--problem planar_quadruped] [--formulation robust]
 
-For BLAS limited to one thread (the default, :mod:`sqp_robust.threads`) and unlimited
+For BLAS limited to one thread (the default, :mod:`sqp_robust.common.threads`) and unlimited
 (``SQP_ROBUST_BLAS_THREADS=0``): solver wall time alone, and with one busy-looping Python
 process beside it.  Prints a table and the process CPU time, which load does not inflate.
 """
@@ -16,8 +16,8 @@ import sys
 import time
 
 import sqp_robust as sr
-from sqp_robust import kernels
-from sqp_robust.threads import ENV_VAR
+from sqp_robust.model import kernels as kernels
+from sqp_robust.common.threads import ENV_VAR
 
 BUSY = "while True:\n    pass\n"
 

@@ -24,7 +24,7 @@ contacts also ``<mode>_forces_point``, λ alone (for the constraints).
 
 Second derivatives are exact and symbolic, so second-order sensitivities (∂Π/∂z, needed for
 ∂ρ/∂z) are exact too.  For Lagrangian modes the accelerations and contact forces are *not*
-solved symbolically (that would blow up); :mod:`sqp_robust.compiled` solves the contact KKT
+solved symbolically (that would blow up); :mod:`sqp_robust.model.compiled` solves the contact KKT
 system numerically and differentiates it implicitly, twice, from these groups (the NumPy
 reference), and ``<mode>_dynamics_point`` prints only the numerical elimination.
 """
@@ -37,7 +37,7 @@ from pathlib import Path
 
 import sympy as sp
 
-from sqp_robust.model import (ExplicitDynamics, HybridModel, LagrangianDynamics, PlasticImpact)
+from sqp_robust.model import ExplicitDynamics, HybridModel, LagrangianDynamics, PlasticImpact
 
 from .kkt import print_dynamics_point
 from .printer import print_group
@@ -161,7 +161,7 @@ def generate_source(model: HybridModel) -> str:
         "Every function takes y = (x, u, p, t[, λ]) on the last axis, with any leading batch\n"
         "axes, and returns the value, Jacobian (_jac) or second derivatives (_hess).\n"
         "The _point functions (one point, written into out) are compiled by\n"
-        "sqp_robust.kernels with numba, NumPy floating-point error model (x/0 = inf).\n"
+        "sqp_robust.model.kernels with numba, NumPy floating-point error model (x/0 = inf).\n"
         '"""\n\n'
         "import numpy\n\n"
         f"ARGUMENTS = {[str(s) for s in argument_symbols(model)]!r}\n\n"
@@ -209,7 +209,7 @@ def regenerate(name: str, check: bool = False) -> bool:
     path = generated_path(name)
     current = path.exists() and path.read_text() == source
     if not check and not current:
-        from sqp_robust.io import write_text_atomic
+        from sqp_robust.common.io import write_text_atomic
 
         write_text_atomic(path, source)
     return current

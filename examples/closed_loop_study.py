@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 import sqp_robust as sr
-from sqp_robust.io import write_bytes_atomic
-from sqp_robust.problem import problem_from_dict
+from sqp_robust.common.io import write_bytes_atomic
+from sqp_robust.problem.schema import problem_from_dict
 
 X0_DELTA = [0.01, 0.1]      # 1 cm of height, 0.1 m/s of vertical velocity at the start
 

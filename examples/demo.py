@@ -7,7 +7,7 @@ and the bouncing-ball Fig. 2 (out/ball_fig2.png); prints a Table I-style compari
 from pathlib import Path
 
 import sqp_robust as sr
-from sqp_robust.io import dumps_json, write_bytes_atomic, write_text_atomic
+from sqp_robust.common.io import dumps_json, write_bytes_atomic, write_text_atomic
 
 OUT = Path("out")
 

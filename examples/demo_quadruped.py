@@ -8,8 +8,8 @@ out/quadruped_snapshots.png (stick-figure strip).
 from demo import HEADER, OUT, solve_and_replay      # examples/ is the script's directory
 
 import sqp_robust as sr
-from sqp_robust.io import write_bytes_atomic
-from sqp_robust.touchdown_plot import touchdown_figure
+from sqp_robust.common.io import write_bytes_atomic
+from sqp_robust.plotting.touchdown import touchdown_figure
 
 PAPER = {"front_liftoff": 181, "rear_liftoff": 6, "front_slip": 333, "rear_slip": 96}
 

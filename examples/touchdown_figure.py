@@ -8,8 +8,8 @@ import argparse
 import json
 from pathlib import Path
 
-from sqp_robust.results import SolveResult
-from sqp_robust.touchdown_plot import touchdown_figure
+from sqp_robust.results.solve_result import SolveResult
+from sqp_robust.plotting.touchdown import touchdown_figure
 
 
 def main():

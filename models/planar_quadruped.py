@@ -158,7 +158,7 @@ def touchdown_guess(p=NOMINAL_PARAMETERS):
     import numpy as np
     from scipy.integrate import solve_ivp
 
-    from sqp_robust.compiled import load_model
+    from sqp_robust.model.compiled import load_model
 
     model = load_model("planar_quadruped")
     p, u = np.asarray(p, dtype=float), np.zeros(model.n_u)

@@ -12,25 +12,32 @@ sensitivity tubes (eqs. 6–7)::
 
 import importlib
 
+from sqp_robust import _moved
+
 __version__ = "0.1.0"
+_moved.install()
 
 # Names are imported on first use (PEP 562), so that ``import sqp_robust`` (and so the
 # ``sqp-robust`` command's start-up, before its signal handler is installed) stays light.
 _EXPORTS = {
-    "CompiledModel": "sqp_robust.compiled", "load_model": "sqp_robust.compiled",
-    "ReplayPlan": "sqp_robust.montecarlo", "monte_carlo": "sqp_robust.montecarlo",
-    "MonteCarloResult": "sqp_robust.montecarlo", "IntegratorOptions": "sqp_robust.hybrid_sim",
-    "replay": "sqp_robust.montecarlo", "sample_parameters": "sqp_robust.montecarlo",
-    "PlanningNLP": "sqp_robust.nlp",
-    "SensitivityReport": "sqp_robust.prediction", "sensitivity_report": "sqp_robust.prediction",
-    "Problem": "sqp_robust.problem", "ProblemError": "sqp_robust.problem",
-    "SolverOptions": "sqp_robust.problem", "load_problem": "sqp_robust.problem",
-    "SolveResult": "sqp_robust.results",
-    "PlanLayout": "sqp_robust.simulate", "SensitivitySpec": "sqp_robust.simulate",
-    "simulate_plan": "sqp_robust.simulate",
-    "IterationRecord": "sqp_robust.sqp", "SQPSolver": "sqp_robust.sqp", "solve": "sqp_robust.sqp",
+    "CompiledModel": "sqp_robust.model.compiled", "load_model": "sqp_robust.model.compiled",
+    "ReplayPlan": "sqp_robust.replay.engine", "monte_carlo": "sqp_robust.analysis.montecarlo",
+    "MonteCarloResult": "sqp_robust.analysis.montecarlo",
+    "IntegratorOptions": "sqp_robust.replay.engine", "replay": "sqp_robust.replay.engine",
+    "sample_parameters": "sqp_robust.analysis.sampling",
+    "PlanningNLP": "sqp_robust.solver.nlp",
+    "SensitivityReport": "sqp_robust.analysis.prediction", "sensitivity_report": "sqp_robust.analysis.prediction",
+    "Problem": "sqp_robust.problem.description",
+    "ProblemError": "sqp_robust.problem.description",
+    "SolverOptions": "sqp_robust.problem.description", "load_problem": "sqp_robust.problem.loading",
+    "SolveResult": "sqp_robust.results.solve_result",
+    "PlanLayout": "sqp_robust.problem.layout", "SensitivitySpec": "sqp_robust.problem.uncertainty",
+    "simulate_plan": "sqp_robust.simulation.planned",
+    "IterationRecord": "sqp_robust.solver.sqp", "SQPSolver": "sqp_robust.solver.sqp",
+    "solve": "sqp_robust.solver.sqp",
 }
-_SUBMODULES = ("plotting",)
+_SUBMODULES = ("common", "model", "problem", "simulation", "tubes", "results", "replay", "solver",
+               "analysis", "plotting", "cli")
 
 __all__ = list(_EXPORTS) + list(_SUBMODULES)
 

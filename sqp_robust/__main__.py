@@ -2,6 +2,6 @@
 
 import sys
 
-from sqp_robust.cli import main
+from sqp_robust.cli.main import main
 
 sys.exit(main())

@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from sqp_robust.compiled import load_model
-from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
+from sqp_robust.model.compiled import load_model
+from sqp_robust.problem.layout import PlanLayout
+from sqp_robust.problem.uncertainty import SensitivitySpec
+from sqp_robust.simulation.planned import simulate_plan
 
 FORCE, T_END = 10.0, 0.6
 

@@ -76,7 +76,7 @@ def test_sensitivity_reports_the_fig2_comparison(tmp_path):
 
 
 def _bad_problem(tmp_path, mutate):
-    from sqp_robust.problem import load_problem
+    from sqp_robust.problem.loading import load_problem
 
     data = load_problem("slip_hopper").to_json()
     mutate(data)

@@ -5,12 +5,15 @@ import numpy as np
 import pytest
 
 import sqp_robust as sr
-from sqp_robust.compiled import load_model
-from sqp_robust.feedback import feedback_gains, lqr_gains
-from sqp_robust.montecarlo import ReplayPlan, replay
-from sqp_robust.problem import FeedbackSpec
-from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
-from sqp_robust.tubes import UncertaintySet, evaluate_input_tubes, evaluate_path_constraints
+from sqp_robust.model.compiled import load_model
+from sqp_robust.simulation.feedback import feedback_gains, lqr_gains
+from sqp_robust.analysis.montecarlo import ReplayPlan, replay
+from sqp_robust.problem.description import FeedbackSpec
+from sqp_robust.problem.layout import PlanLayout
+from sqp_robust.problem.uncertainty import SensitivitySpec
+from sqp_robust.simulation.planned import simulate_plan
+from sqp_robust.problem.uncertainty import UncertaintySet
+from sqp_robust.tubes.path import evaluate_input_tubes, evaluate_path_constraints
 
 N, S = 6, 4
 
@@ -138,7 +141,8 @@ def test_replays_from_both_ellipsoids_stay_in_the_tubes_away_from_contact():
 def test_closed_loop_nlp_rows_match_finite_differences(formulation):
     """Closed-loop NLP rows (path constraints and input tubes) with fixed gains: their
     z-Jacobian is exact — with ∂ρ/∂z (robust) or with the radii frozen (zero_order)."""
-    from sqp_robust.nlp import PlanningNLP, initial_guess
+    from sqp_robust.solver.nlp import PlanningNLP
+    from sqp_robust.problem.layout import initial_guess
 
     problem = sr.load_problem("slip_closed_loop")
     nlp = PlanningNLP(problem, formulation)

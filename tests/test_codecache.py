@@ -1,10 +1,10 @@
-"""The on-disk cache of user models' generated code (sqp_robust.codecache)."""
+"""The on-disk cache of user models' generated code (sqp_robust.model.codecache)."""
 
 from pathlib import Path
 
 import pytest
 
-from sqp_robust import codecache, usermodel
+from sqp_robust.model import codecache, usermodel
 
 MODEL = '''\
 from pathlib import Path

@@ -13,10 +13,11 @@ import pytest
 
 ca = pytest.importorskip("casadi")
 
-import sqp_robust.sqp as sqp_mod  # noqa: E402
-from sqp_robust.compiled import load_model  # noqa: E402
-from sqp_robust.nlp import PlanningNLP, initial_guess  # noqa: E402
-from sqp_robust.problem import load_problem  # noqa: E402
+import sqp_robust.solver.sqp as sqp_mod  # noqa: E402
+from sqp_robust.model.compiled import load_model  # noqa: E402
+from sqp_robust.solver.nlp import PlanningNLP
+from sqp_robust.problem.layout import initial_guess
+from sqp_robust.problem.loading import load_problem
 
 _PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "compare_ipopt.py"
 

@@ -5,7 +5,7 @@ the property tests (their guard x − c·p2 − d + e·u + f·t is time- and inp
 reset parameter-dependent, open and closed loop) and on the SLIP hopper — and the values
 against independent computations: partial RK4 steps against the plan re-simulated with more
 sub-steps, ∂τ/∂θ against the simulator's eq. 15, the extended branches against
-:mod:`sqp_robust.prediction`'s, ρ_τ against the event-driven replay's switch times.
+:mod:`sqp_robust.analysis.prediction`'s, ρ_τ against the event-driven replay's switch times.
 """
 
 from __future__ import annotations
@@ -14,15 +14,20 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 
-from sqp_robust.continuous_tubes import (between_points, continuous_constraints,
+from sqp_robust.tubes.continuous import (between_points, continuous_constraints,
                                          guard_constraints, switch_time_tube,
                                          window_constraints, window_points)
-from sqp_robust.montecarlo import ReplayPlan, replay, sample_parameters
-from sqp_robust.problem import ProblemError, load_problem
-from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
-from sqp_robust.nlp import PlanningNLP, initial_guess, plan_layout as layout_of, uncertainty_of
-from sqp_robust.problem_schema import problem_from_dict
-from sqp_robust.tubes import UncertaintySet
+from sqp_robust.analysis.montecarlo import ReplayPlan, replay, sample_parameters
+from sqp_robust.problem.description import ProblemError
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.problem.layout import PlanLayout
+from sqp_robust.problem.uncertainty import SensitivitySpec
+from sqp_robust.simulation.planned import simulate_plan
+from sqp_robust.solver.nlp import PlanningNLP
+from sqp_robust.problem.layout import initial_guess, plan_layout as layout_of
+from sqp_robust.problem.uncertainty import uncertainty_of
+from sqp_robust.problem.schema import problem_from_dict
+from sqp_robust.problem.uncertainty import UncertaintySet
 from fdcheck import central_differences as fd
 from test_property import (PROFILE, close, gains_of, sensitivity_of, systems, usable_plan)
 
@@ -241,10 +246,10 @@ def test_tube_options_round_trip_and_the_string_form_stays_first_order():
 
 
 def test_batched_partial_steps_equal_the_simulators_rk4_step_point_by_point():
-    """The batched kernel against :func:`sqp_robust.simulate.rk4_step` at every point (x, Θ
+    """The batched kernel against :func:`sqp_robust.simulation.planned.rk4_step` at every point (x, Θ
     and both tangents), on the quadruped's double stance (a KKT-solved Lagrangian mode)."""
-    from sqp_robust.continuous_tubes import PointStates, partial_steps
-    from sqp_robust.simulate import DecisionTangents, rk4_step
+    from sqp_robust.tubes.continuous import PointStates, partial_steps
+    from sqp_robust.simulation.planned import DecisionTangents, rk4_step
 
     problem = load_problem("planar_quadruped")
     model = problem.compiled_model()

@@ -18,10 +18,10 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
-from sqp_robust.montecarlo import monte_carlo  # noqa: E402
-from sqp_robust.parallel import DaskMap  # noqa: E402
-from sqp_robust.problem import load_problem  # noqa: E402
-from sqp_robust.sweep import run_sweep, sweep_tasks  # noqa: E402
+from sqp_robust.analysis.montecarlo import monte_carlo  # noqa: E402
+from sqp_robust.common.parallel import DaskMap  # noqa: E402
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.analysis.sweep import run_sweep, sweep_tasks  # noqa: E402
 from test_parallel import CLI, _strip, slip  # noqa: E402,F401 (slip: a fixture)
 
 

@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 from sqp_robust import cli
-from sqp_robust.globalisation import decision_from_init, with_uncertainty_scale
-from sqp_robust.nlp import initial_guess
-from sqp_robust.problem import ProblemError, load_problem
-from sqp_robust.sqp import solve
+from sqp_robust.solver.globalisation import decision_from_init, with_uncertainty_scale
+from sqp_robust.problem.layout import initial_guess
+from sqp_robust.problem.description import ProblemError
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.solver.sqp import solve
 
 VARIANTS = Path(__file__).parent / "data" / "variants"
 SLIP_NOMINAL, SLIP_ROBUST = 21.1909, 31.6904        # the paper's first-order tube (REFERENCE-COUNTS)
@@ -143,7 +144,7 @@ def test_every_variant_solves_from_its_own_guess(name, formulation):
 
 def test_the_user_model_example_solves_robust_from_its_cold_guess():
     import sqp_robust as sr
-    from sqp_robust.usermodel import load_model_file
+    from sqp_robust.model.usermodel import load_model_file
 
     root = Path(__file__).resolve().parents[1] / "examples"
     model = load_model_file(root / "pogo_cart.py")
@@ -160,7 +161,7 @@ def test_the_user_model_example_solves_robust_from_its_cold_guess():
 def test_restoration_step_reduces_the_violation_alone():
     from dataclasses import replace
 
-    from sqp_robust.sqp import Scaling, SQPSolver, _Iterate
+    from sqp_robust.solver.sqp import Scaling, SQPSolver, _Iterate
 
     problem = slip_with_stance_guess(100.0)
     solver = SQPSolver(problem, "robust")
@@ -179,7 +180,7 @@ def test_restoration_step_reduces_the_violation_alone():
 def test_cost_scale_follows_the_cost_by_decades():
     from dataclasses import replace
 
-    from sqp_robust.sqp import Scaling, SQPSolver, _Iterate
+    from sqp_robust.solver.sqp import Scaling, SQPSolver, _Iterate
 
     problem = slip_with_stance_guess(100.0)
     solver = SQPSolver(problem, "nominal")

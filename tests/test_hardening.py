@@ -21,7 +21,8 @@ import numpy as np
 import pytest
 
 from sqp_robust import cli
-from sqp_robust.problem import load_problem, problem_from_dict
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.problem.schema import problem_from_dict
 
 CLI = [sys.executable, "-m", "sqp_robust"]
 PRECIOUS = "precious: an earlier result that must survive\n"
@@ -549,7 +550,7 @@ def test_debug_shows_the_traceback(tmp_path):
 def test_json_round_trip_keeps_unbounded_inputs():
     """Regression: unbounded input bounds are -inf/+inf in to_json and null in written JSON;
     both must load again (a Monte Carlo of a quadruped result read its problem_definition)."""
-    from sqp_robust.io import dumps_json
+    from sqp_robust.common.io import dumps_json
 
     quad = load_problem("planar_quadruped")
     for data in (quad.to_json(), json.loads(dumps_json(quad.to_json()))):
@@ -559,8 +560,8 @@ def test_json_round_trip_keeps_unbounded_inputs():
 
 
 def test_every_builtin_problem_round_trips():
-    from sqp_robust.io import dumps_json
-    from sqp_robust.problem import builtin_problems
+    from sqp_robust.common.io import dumps_json
+    from sqp_robust.problem.loading import builtin_problems
 
     for name in builtin_problems():
         original = load_problem(name)
@@ -570,7 +571,7 @@ def test_every_builtin_problem_round_trips():
 
 def test_internal_errors_are_one_line_exit_3(monkeypatch, tmp_path):
     """A bug (an unexpected exception) is not reported as bad input and says so."""
-    import sqp_robust.sqp as sqp
+    import sqp_robust.solver.sqp as sqp
 
     def broken(*args, **kwargs):
         raise RuntimeError("something inside broke")
@@ -591,7 +592,7 @@ def test_internal_errors_are_one_line_exit_3(monkeypatch, tmp_path):
 def test_a_failed_write_leaves_the_existing_file_and_no_temporary(monkeypatch, tmp_path):
     import errno
 
-    import sqp_robust.io as sio
+    import sqp_robust.common.io as sio
 
     def full(src, dst):
         raise OSError(errno.ENOSPC, "No space left on device")
@@ -609,7 +610,7 @@ def test_a_failed_write_leaves_the_existing_file_and_no_temporary(monkeypatch, t
 def test_ctrl_c_during_the_write_removes_the_temporary(monkeypatch, tmp_path, after_rename):
     """Ctrl-C just before the rename: the old file stays; just after it (issue 14): the
     report says the result had already been written (it is in place), never "unchanged"."""
-    import sqp_robust.io as sio
+    import sqp_robust.common.io as sio
 
     real = sio.os.replace
 
@@ -636,16 +637,16 @@ def test_ctrl_c_during_the_write_removes_the_temporary(monkeypatch, tmp_path, af
 @pytest.mark.parametrize("command", ["solve", "montecarlo", "sensitivity"])
 def test_ctrl_c_in_process_says_what_was_not_written(monkeypatch, tmp_path, slip_result,
                                                      command):
-    import sqp_robust.montecarlo
-    import sqp_robust.prediction
-    import sqp_robust.sqp
+    import sqp_robust.analysis.montecarlo
+    import sqp_robust.analysis.prediction
+    import sqp_robust.solver.sqp
 
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
 
-    target = {"solve": (sqp_robust.sqp, "solve"),
-              "montecarlo": (sqp_robust.montecarlo, "monte_carlo"),
-              "sensitivity": (sqp_robust.prediction, "sensitivity_report")}[command]
+    target = {"solve": (sqp_robust.solver.sqp, "solve"),
+              "montecarlo": (sqp_robust.analysis.montecarlo, "monte_carlo"),
+              "sensitivity": (sqp_robust.analysis.prediction, "sensitivity_report")}[command]
     monkeypatch.setattr(*target, interrupt)
     arg = slip_result if command == "montecarlo" else "slip_hopper"
     fresh = tmp_path / "new.json"
@@ -777,8 +778,8 @@ def test_replay_warns_when_the_model_file_changed(tmp_path):
 
 
 def test_load_model_file_library_api(tmp_path):
-    from sqp_robust.compiled import CompiledModel
-    from sqp_robust.usermodel import load_model_file
+    from sqp_robust.model.compiled import CompiledModel
+    from sqp_robust.model.usermodel import load_model_file
 
     mfile = model_file(tmp_path, USER_MODEL)
     model = load_model_file(mfile)
@@ -796,7 +797,7 @@ def test_load_model_file_library_api(tmp_path):
 
 
 def test_model_file_may_import_a_helper_beside_it(tmp_path):
-    from sqp_robust.usermodel import load_model_file
+    from sqp_robust.model.usermodel import load_model_file
 
     write(tmp_path, "ball_helpers.py", "NOMINAL = [2.0, 0.5]\n")
     source = USER_MODEL.replace("import sympy as sp", "import sympy as sp\nimport ball_helpers")

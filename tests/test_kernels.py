@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 import sqp_robust as sr
-from sqp_robust import kernels
-from sqp_robust.feedback import feedback_gains
-from sqp_robust.simulate import SensitivitySpec, simulate_plan
-from sqp_robust.nlp import initial_guess, plan_layout as layout_of
+from sqp_robust.model import kernels as kernels
+from sqp_robust.simulation.feedback import feedback_gains
+from sqp_robust.problem.uncertainty import SensitivitySpec
+from sqp_robust.simulation.planned import simulate_plan
+from sqp_robust.problem.layout import initial_guess, plan_layout as layout_of
 
 pytestmark = pytest.mark.skipif(not kernels.available(), reason="numba not installed")
 
@@ -103,6 +104,7 @@ def test_compiled_closed_loop_matches_numpy_reference(monkeypatch):
 def test_compiled_solve_gives_the_reference_cost(monkeypatch):
     problem = sr.load_problem("slip_hopper").first_order()     # no sampled second-order term
     monkeypatch.setenv(kernels.ENV_VAR, "auto")
+    assert kernels.replay_kernel() is not None, "the compiled replay loop is not available"
     compiled = sr.solve(problem, "robust")
     monkeypatch.setenv(kernels.ENV_VAR, "numpy")
     reference = sr.solve(problem, "robust")
@@ -152,9 +154,9 @@ def test_compiled_replay_gives_the_reference_failures(monkeypatch):
 def test_compiled_runge_kutta_steps_match_the_numpy_steps(name):
     """The replay's fused steps against the NumPy ones on the NumPy field, per sample with its
     own h: DOPRI5 (new state, error estimate, all 7 stages) and RK4."""
-    from sqp_robust import dopri5
-    from sqp_robust.hybrid_sim import RK4_TABLEAU
-    from sqp_robust.simulate import RK4_NODES, rk4
+    from sqp_robust.replay import dopri5 as dopri5
+    from sqp_robust.replay.engine import RK4_TABLEAU
+    from sqp_robust.simulation.planned import RK4_NODES, rk4
 
     problem = sr.load_problem(name)
     model = problem.compiled_model()
@@ -186,16 +188,16 @@ def test_compiled_runge_kutta_steps_match_the_numpy_steps(name):
 
 def _replays(monkeypatch, problem, plan_json, samples, record, seed=2, max_steps=100_000):
     """The accurate replay of a plan by the compiled per-sample loop and by the NumPy loop."""
-    from sqp_robust import hybrid_sim
-
+    from sqp_robust.replay import engine as hybrid_sim
     model = problem.compiled_model()
     plan = hybrid_sim.ReplayPlan.from_result(plan_json, problem)
     rng = np.random.default_rng(seed)
     P = problem.p_nominal + rng.uniform(-1.5, 1.5, (samples, model.n_p)) * problem.delta_max
     options = hybrid_sim.IntegratorOptions(max_steps=max_steps)
-    monkeypatch.setattr(hybrid_sim, "_compiled_replay_usable", lambda ops: True)
+    monkeypatch.setenv(kernels.ENV_VAR, "auto")
+    assert kernels.replay_kernel() is not None, "the compiled replay loop is not available"
     compiled = hybrid_sim.replay(model, plan, P, record=record, options=options)
-    monkeypatch.setattr(hybrid_sim, "_compiled_replay_usable", lambda ops: False)
+    monkeypatch.setenv(kernels.ENV_VAR, "numpy")         # the NumPy loop, the reference
     reference = hybrid_sim.replay(model, plan, P, record=record, options=options)
     return compiled, reference
 

@@ -1,15 +1,17 @@
-"""Monte Carlo replay (sqp_robust.montecarlo) against closed forms and the planned simulation."""
+"""Monte Carlo replay (sqp_robust.analysis.montecarlo) against closed forms and the planned simulation."""
 
 import json
 
 import numpy as np
 import pytest
 
-from sqp_robust.compiled import load_model
-from sqp_robust.montecarlo import (ReplayPlan, coverage, failure_counts, monte_carlo,
+from sqp_robust.model.compiled import load_model
+from sqp_robust.analysis.montecarlo import (ReplayPlan, coverage, failure_counts, monte_carlo,
                                    plan_constraints, replay, sample_parameters)
-from sqp_robust.problem import load_problem
-from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.problem.layout import PlanLayout
+from sqp_robust.problem.uncertainty import SensitivitySpec
+from sqp_robust.simulation.planned import simulate_plan
 
 G = 9.81
 L0 = 0.25

@@ -1,4 +1,4 @@
-"""Chunked, parallel and distributed Monte Carlo (sqp_robust.chunks, sqp_robust.parallel).
+"""Chunked, parallel and distributed Monte Carlo (sqp_robust.chunks, sqp_robust.common.parallel).
 
 The reference of every check is one plain :func:`replay` of all samples at once, which shares
 no code with the chunking, the executors or the merging of summaries.
@@ -14,14 +14,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sqp_robust.hybrid_sim import IntegratorOptions, ReplayPlan, replay
-from sqp_robust.io import dumps_json
-from sqp_robust.montecarlo import (ModelRef, aggregate, chunk_tasks, coverage, failure_counts,
+from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan, replay
+from sqp_robust.common.io import dumps_json
+from sqp_robust.analysis.montecarlo import (ModelRef, aggregate, chunk_tasks, coverage, failure_counts,
                                    monte_carlo, plan_constraints, run_chunk)
-from sqp_robust.parallel import BackendError, ProcessMap, ordered_stream, worker_count
-from sqp_robust.problem import load_problem
-from sqp_robust.sampling import sample_initial_states, sample_parameters
-from sqp_robust.sqp import solve
+from sqp_robust.common.parallel import BackendError, ProcessMap, ordered_stream, worker_count
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.analysis.sampling import sample_initial_states, sample_parameters
+from sqp_robust.solver.sqp import solve
 
 CLI = [sys.executable, "-m", "sqp_robust"]
 
@@ -83,7 +83,7 @@ def test_two_workers_give_one_replay_of_all_samples(case, request):
 
 def test_a_user_model_travels_as_generated_source():
     from sqp_robust.models.slip_hopper import build_model
-    from sqp_robust.usermodel import compile_model
+    from sqp_robust.model.usermodel import compile_model
 
     user = compile_model(build_model())
     ref = ModelRef.of(user)

@@ -6,8 +6,8 @@ import struct
 import pytest
 
 from sqp_robust import plotting
-from sqp_robust.problem import load_problem
-from sqp_robust.sqp import solve
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.solver.sqp import solve
 
 
 def png_size(data: bytes) -> tuple[int, int]:
@@ -28,7 +28,7 @@ def test_the_title_says_which_plan_is_which():
     results = [{"problem": "slip_hopper", "formulation": "nominal"},
                {"problem": "slip_hopper", "formulation": "robust"}]
     reports = [{"failed": 98, "samples": 100}, {"failed": 0, "samples": 100}]
-    assert plotting._suptitle(results, reports) == \
+    assert plotting.plan_title(results, reports) == \
         "slip_hopper  —  baseline 98/100 failed, robust 0/100 failed"
 
 
@@ -48,7 +48,7 @@ def test_friction_and_force_panels_come_first():
     results = [{"constraints": [{"name": n} for n in
                                 ("rear_height", "front_Fz", "front_slip_pos", "front_slip_neg",
                                  "rear_Fz", "rear_slip_pos", "rear_slip_neg")]}]
-    families = plotting._families(results)
+    families = plotting.constraint_families(results)
     assert list(families) == ["Fz", "slip", "height"]
     assert families["slip"] == ["front_slip_pos", "front_slip_neg", "rear_slip_pos",
                                 "rear_slip_neg"]

@@ -5,14 +5,14 @@ Hypothesis draws a two-mode system a → b with 2 states (x, v), 1 input u and 2
 x − c·p2 − d + e·u crossed from above, a parameter-dependent reset and parameter-dependent
 constraints in both modes.  Each system goes the way a user's model goes: ``make_model`` →
 ``codegen.generate_source`` → an in-memory module → ``CompiledModel``
-(:func:`sqp_robust.usermodel.compile_model`).  The planned duration of mode a is found by root
+(:func:`sqp_robust.model.usermodel.compile_model`).  The planned duration of mode a is found by root
 finding the guard along the nominal planned simulation, so the planned switch sits on the
 guard.  Checked against central finite differences:
 
 1. the planned simulation's tangents ∂x/∂z, ∂Θ/∂z (second-order sensitivities, through the
    eq. 13 reset) and the guard's ∂g/∂z, in the decision variables z = (inputs, δt);
 2. Θ (before and after the switch, eq. 13) and ∂τ/∂p (eq. 15) against the *event-driven*
-   replay (:func:`sqp_robust.montecarlo.replay`) perturbed in p, at fixed times away from the
+   replay (:func:`sqp_robust.analysis.montecarlo.replay`) perturbed in p, at fixed times away from the
    switch;
 3. ∂c/∂z and ∂ρ/∂z of the tube-tightened path constraints (ellipsoid and box tubes).
 
@@ -34,14 +34,17 @@ from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 from sqp_robust.model import ExplicitDynamics, Mode, Transition, constraints, make_model
-from sqp_robust.montecarlo import ReplayPlan, replay
-from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
-from sqp_robust.tubes import evaluate_path_constraints
-from sqp_robust.usermodel import compile_model
+from sqp_robust.analysis.montecarlo import ReplayPlan, replay
+from sqp_robust.problem.layout import PlanLayout
+from sqp_robust.problem.uncertainty import SensitivitySpec
+from sqp_robust.simulation.planned import simulate_plan
+from sqp_robust.tubes.path import evaluate_path_constraints
+from sqp_robust.model.usermodel import compile_model
 from fdcheck import central_differences as fd
 
 try:                                    # the tube API takes an uncertainty set (newer core)
-    from sqp_robust.tubes import UncertaintySet, evaluate_input_tubes
+    from sqp_robust.problem.uncertainty import UncertaintySet
+    from sqp_robust.tubes.path import evaluate_input_tubes
 except ImportError:                     # pragma: no cover - older core: (delta, norm)
     UncertaintySet = evaluate_input_tubes = None
 
@@ -329,7 +332,7 @@ def check_theta_against_replay(spec, assume=assume, closed_loop_known_bad=None):
         reps += [run(x0 + sign * h * e, p[None]) for e in np.eye(2) for sign in (1.0, -1.0)]
     rep = reps[0]
     assert rep.failure[0] is None, rep.failure[0]
-    tau = layout.switch_times(dts)[1]
+    tau = layout.mode_boundaries(dts)[1]
     assert abs(rep.switch_times[0, 0] - tau) < 1e-9, (rep.switch_times[0, 0], tau)
     for i, mt in enumerate(traj.modes):
         recs = [r.modes[i] for r in reps]
@@ -426,7 +429,7 @@ def test_regression_closed_loop_theta_matches_replay_after_a_late_switch():
 
 def _slip_closed_loop_error(closed: bool) -> float:
     """max |Θ − FD(replay)| / max |FD| in stance for a SLIP plan touching down on the guard."""
-    from sqp_robust.compiled import load_model
+    from sqp_robust.model.compiled import load_model
 
     model = load_model("slip_hopper")
     p, x0, N, S = np.array([1.0, 100.0]), np.array([0.5, 0.0]), 15, 4

@@ -1,4 +1,4 @@
-"""The SQP subproblem (sqp_robust.qp): the DAQP plain-QP path against the OSQP elastic QP.
+"""The SQP subproblem (sqp_robust.solver.qp): the DAQP plain-QP path against the OSQP elastic QP.
 
 DAQP solves the QP without slacks and hands it back only when its multipliers certify that it
 is the elastic step; otherwise the elastic QP goes to OSQP.  Both backends must give the same
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from sqp_robust import solve
-from sqp_robust.problem import load_problem
-from sqp_robust.qp import ElasticQP
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.solver.qp import ElasticQP
 
 
 def _random_qp(rng, n=12, n_eq=2, n_in=20):
@@ -79,7 +79,7 @@ def test_inconsistent_linearisation_goes_elastic():
 
 
 def test_auto_picks_dense_for_small_and_sparse_for_large_steps():
-    from sqp_robust.qp import DENSE_QP_MAX_VARIABLES
+    from sqp_robust.solver.qp import DENSE_QP_MAX_VARIABLES
     small = ElasticQP(4, np.ones((1, 4), bool), np.ones((2, 4), bool), "auto")
     n = DENSE_QP_MAX_VARIABLES + 1
     large = ElasticQP(n, np.ones((1, n), bool), np.ones((2, n), bool), "auto")

@@ -2,7 +2,7 @@
 
 The two solves take about 3 s (nominal) and 7 s (robust) on one core, so they run in the
 default (fast) suite; each is done once per module (fixtures).  The Monte Carlo replay check
-needs :mod:`sqp_robust.montecarlo` and is skipped without it.
+needs :mod:`sqp_robust.analysis.montecarlo` and is skipped without it.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from sqp_robust.problem import load_problem
-from sqp_robust.sqp import solve
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.solver.sqp import solve
 
 PROBLEM = "planar_quadruped"
 SLIP_CONSTRAINTS = ("front_slip_pos", "front_slip_neg", "rear_slip_pos", "rear_slip_neg")
@@ -143,9 +143,9 @@ def test_result_json_contract(robust):
 
 def test_monte_carlo_replay(problem, nominal, robust):
     """625 ellipsoid samples (seed 0): the baseline fails in most replays, the robust rarely."""
-    montecarlo = pytest.importorskip("sqp_robust.montecarlo")
+    montecarlo = pytest.importorskip("sqp_robust.analysis.montecarlo")
     if not hasattr(montecarlo, "monte_carlo"):
-        pytest.skip("sqp_robust.montecarlo has no monte_carlo()")
+        pytest.skip("sqp_robust.analysis.montecarlo has no monte_carlo()")
     base = montecarlo.monte_carlo(problem, nominal.to_json(), samples=625, sampling="ellipsoid",
                                   seed=0, progress=False)
     rob = montecarlo.monte_carlo(problem, robust.to_json(), samples=625, sampling="ellipsoid",
@@ -159,8 +159,8 @@ def test_monte_carlo_replay(problem, nominal, robust):
 def _accurate_and_fine(problem, result, samples: int, seed: int, take=None):
     """Failed-sample masks of the accurate replay and of an independent fixed-step check
     (the plan-grid RK4 replay of the same input schedule refined to h ≤ 1e-4)."""
-    from sqp_robust.hybrid_sim import IntegratorOptions, ReplayPlan, replay
-    from sqp_robust.sampling import sample_parameters
+    from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan, replay
+    from sqp_robust.analysis.sampling import sample_parameters
 
     model = problem.compiled_model()
     plan = ReplayPlan.from_result(result.to_json(), problem)

@@ -1,4 +1,4 @@
-"""Model sanity checks (sqp_robust.sanity): guards that can switch, constraints that can be
+"""Model sanity checks (sqp_robust.solver.sanity): guards that can switch, constraints that can be
 tightened at a switch — through the CLI (exit 2, one line) and the library."""
 
 import contextlib
@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from sqp_robust import cli
-from sqp_robust.problem import load_problem
-from sqp_robust.sanity import ModelSanityError, check_guards, guard_profiles, guard_rate
-from sqp_robust.simulate import simulate_plan
-from sqp_robust.nlp import initial_guess, plan_layout as layout_of
-from sqp_robust.sqp import solve
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.solver.sanity import ModelSanityError, check_guards, guard_profiles, guard_rate
+from sqp_robust.simulation.planned import simulate_plan
+from sqp_robust.problem.layout import initial_guess, plan_layout as layout_of
+from sqp_robust.solver.sqp import solve
 
 SLIP_SOURCE = Path(__file__).resolve().parents[1] / "models" / "slip_hopper.py"
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from sqp_robust.nlp import initial_guess
-from sqp_robust.problem import load_problem
-from sqp_robust.second_order import (backoff_of_hessians, hessian_stencil, second_order_backoff,
+from sqp_robust.problem.layout import initial_guess
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.solver.backoff import (backoff_of_hessians, hessian_stencil, second_order_backoff,
                                      stencil_hessians)
 
 

@@ -3,9 +3,12 @@
 import numpy as np
 import pytest
 
-from sqp_robust.compiled import load_model
-from sqp_robust.simulate import PlanLayout, SensitivitySpec, simulate_plan
-from sqp_robust.tubes import UncertaintySet, evaluate_path_constraints
+from sqp_robust.model.compiled import load_model
+from sqp_robust.problem.layout import PlanLayout
+from sqp_robust.problem.uncertainty import SensitivitySpec
+from sqp_robust.simulation.planned import simulate_plan
+from sqp_robust.problem.uncertainty import UncertaintySet
+from sqp_robust.tubes.path import evaluate_path_constraints
 from fdcheck import central_differences as _fd
 
 

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 import sqp_robust as sr
-from sqp_robust.nlp import PlanningNLP, initial_guess
+from sqp_robust.solver.nlp import PlanningNLP
+from sqp_robust.problem.layout import initial_guess
 
 
 @pytest.fixture(scope="module")

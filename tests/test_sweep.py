@@ -1,4 +1,4 @@
-"""Sweeps (sqp_robust.sweep, ``sqp-robust sweep``): options, intervals, the table and figure."""
+"""Sweeps (sqp_robust.analysis.sweep, ``sqp-robust sweep``): options, intervals, the table and figure."""
 
 import json
 import subprocess
@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from sqp_robust.problem import load_problem
-from sqp_robust.sweep import (SweepError, parse_numbers, parse_setting,
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.analysis.sweep import (SweepError, parse_numbers, parse_setting,
                               scale_uncertainty, set_field, sweep_tasks)
 
 CLI = [sys.executable, "-m", "sqp_robust"]

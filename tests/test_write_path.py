@@ -4,7 +4,7 @@ limits.
 ``test_issue14_case`` runs every case of ``tests/hostile_cases.py`` through a real process
 (exit code, one stderr line with the expected text, every pre-existing file byte-identical, no
 traceback).  The other tests check the pieces in-process: the write path of
-``sqp_robust.io``, the truthful interrupt report, the size limits and ``--force``.
+``sqp_robust.common.io``, the truthful interrupt report, the size limits and ``--force``.
 """
 
 from __future__ import annotations
@@ -20,8 +20,10 @@ from pathlib import Path
 import pytest
 
 import hostile_cases
-from sqp_robust import cli, io as sio, limits
-from sqp_robust.problem import builtin_problems, load_problem
+import sqp_robust
+from sqp_robust import cli
+from sqp_robust.common import io as sio, limits
+from sqp_robust.problem.loading import builtin_problems, load_problem
 from hostile_cases import PRECIOUS
 from test_hardening import run
 
@@ -56,7 +58,7 @@ def test_issue14_case(name, context, tmp_path):
 
 
 # ---------------------------------------------------------------------------------------
-# the write path (sqp_robust.io)
+# the write path (sqp_robust.common.io)
 
 def test_check_output_path_refuses_what_it_must(tmp_path):
     keep = tmp_path / "keep.json"
@@ -81,12 +83,12 @@ def test_check_output_path_refuses_what_it_must(tmp_path):
 
 def test_package_files_are_refused_and_the_package_is_found():
     directories = sio.package_directories()
-    package = Path(cli.__file__).resolve().parent
+    package = Path(sqp_robust.__file__).resolve().parent
     assert package in directories
     for name in builtin_problems():
         with pytest.raises(sio.OutputPathError, match="inside the installed sqp_robust package"):
             sio.check_output_path(package / "problems" / f"{name}.json")
-    generated = Path(sys.modules["sqp_robust.io"].__file__).resolve().parents[1] / "models"
+    generated = Path(sqp_robust.__file__).resolve().parents[1] / "models"
     if generated in directories:
         with pytest.raises(sio.OutputPathError):
             sio.check_output_path(generated / "new.json")
@@ -203,7 +205,7 @@ def test_solve_work_counts_the_sensitivity_directions():
 
 
 def test_force_skips_the_solve_limit(monkeypatch, tmp_path):
-    import sqp_robust.sqp as sqp
+    import sqp_robust.solver.sqp as sqp
 
     data = load_problem("slip_hopper").to_json()
     data["substeps"] = 1000

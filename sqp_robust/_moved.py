@@ -1,0 +1,82 @@
+"""The flat module names of sqp-robust 0.1 (``sqp_robust.hybrid_sim``, ``sqp_robust.nlp``, …).
+
+Since 0.2 the modules live in subpackages, one per stage of the pipeline
+(``docs/architecture.md``).  Scripts that import an old name keep working: the name resolves
+to a stand-in module that looks each attribute up in the module(s) that now define it, with
+one :class:`DeprecationWarning` naming where to import from.  Names that are packages now
+(``sqp_robust.model``, ``problem``, ``tubes``, ``results``, ``plotting``, ``cli``) export their
+old contents themselves.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.abc
+import importlib.machinery
+import sys
+import types
+import warnings
+
+MOVED = {
+    "io": ("common.io",), "limits": ("common.limits",), "threads": ("common.threads",),
+    "parallel": ("common.parallel",),
+    "compiled": ("model.compiled",), "kernels": ("model.kernels",),
+    "_numba_kernels": ("model._numba_kernels",), "usermodel": ("model.usermodel",),
+    "codecache": ("model.codecache",),
+    "problem_schema": ("problem.schema", "problem.fields"),
+    "simulate": ("simulation.planned", "problem.layout", "problem.uncertainty"),
+    "feedback": ("simulation.feedback",),
+    "continuous_tubes": ("tubes.continuous",),
+    "dopri5": ("replay.dopri5",), "hybrid_sim": ("replay.engine",),
+    "_numba_replay": ("replay._numba_replay",),
+    "nlp": ("solver.nlp", "problem.layout", "problem.uncertainty"), "qp": ("solver.qp",),
+    "sqp": ("solver.sqp",), "globalisation": ("solver.globalisation",),
+    "sanity": ("solver.sanity",), "second_order": ("solver.backoff",),
+    "montecarlo": ("analysis.montecarlo",), "sampling": ("analysis.sampling",),
+    "prediction": ("analysis.prediction",), "sweep": ("analysis.sweep",),
+    "touchdown_plot": ("plotting.touchdown",),
+}
+
+
+class _StandIn(types.ModuleType):
+    """An old module name: attributes come from the modules that define them now."""
+
+    def __getattr__(self, name: str):
+        for target in self.__targets__:
+            module = importlib.import_module(target)
+            if hasattr(module, name):
+                return getattr(module, name)
+        raise AttributeError(f"module {self.__name__!r} has no attribute {name!r} "
+                             f"(it moved to {', '.join(self.__targets__)})")
+
+    def __dir__(self):
+        return sorted({n for t in self.__targets__ for n in dir(importlib.import_module(t))})
+
+
+class _Finder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    def find_spec(self, fullname, path=None, target=None):
+        package, _, name = fullname.rpartition(".")
+        if package != "sqp_robust" or name not in MOVED:
+            return None
+        return importlib.machinery.ModuleSpec(fullname, self)
+
+    def create_module(self, spec):
+        targets = tuple(f"sqp_robust.{t}" for t in MOVED[spec.name.rpartition(".")[2]])
+        # stacklevel 2: the importer (warnings skips the import machinery's frames)
+        warnings.warn(f"{spec.name} is deprecated since sqp-robust 0.2; import from "
+                      f"{' / '.join(targets)}", DeprecationWarning, stacklevel=2)
+        module = _StandIn(spec.name)
+        module.__targets__ = targets
+        return module
+
+    def exec_module(self, module):
+        pass
+
+
+FINDER = _Finder()
+
+
+def install() -> None:
+    """Put the finder last on ``sys.meta_path`` (once): it answers only for the old names."""
+    if not any(isinstance(f, _Finder) for f in sys.meta_path):
+        sys.meta_path.append(FINDER)

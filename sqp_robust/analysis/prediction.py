@@ -1,0 +1,164 @@
+"""First-order (eq. 12) and extended (eqs. 18–20) predictions of perturbed hybrid trajectories.
+
+The first-order prediction x̃(t) = x_n(t) + Π(t) Δp resets Π at the *nominal* switch time τ
+(Remark 1), so it is wrong between τ and the perturbed τ̄.  The extended prediction continues
+the ante-event trajectory past τ and the post-event trajectory back before τ (eqs. 18–19,
+each with its own sensitivity), and switches between the two branches at the predicted time
+τ + Δτ with Δτ from eq. 15 (eq. 20).  The truth comes from the event-driven replay
+(:func:`sqp_robust.replay.engine.replay`, the accurate integrator at rtol 1e-10).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sqp_robust.problem.layout import PlanLayout, initial_guess, plan_layout
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.problem.uncertainty import SensitivitySpec
+from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan, replay
+from sqp_robust.simulation.planned import simulate_plan
+
+TRUTH = IntegratorOptions(rtol=1e-10, atol=1e-12)   # the perturbed truth: the accurate replay
+
+
+def _unique_points(a: np.ndarray) -> np.ndarray:
+    """(N, S+1, …) sub-step records → the N·S + 1 distinct points of the mode, in time order."""
+    return np.concatenate([a[:, :-1].reshape((-1,) + a.shape[2:]), a[-1:, -1]], axis=0)
+
+
+def _branch(model, mode: str, x, theta, u, p, dt: float, intervals: int, substeps: int,
+            t0: float):
+    """Simulate ``mode`` from (x, Θ) at t0 with constant input u for ``intervals`` steps of
+    ``dt`` (negative: backwards in time); returns the distinct points (x, Θ)."""
+    layout = PlanLayout((mode,), (intervals,), model.n_u, substeps)
+    z = layout.pack([np.tile(u, (intervals, 1))], [dt])
+    spec = SensitivitySpec(np.array(theta, dtype=float), np.eye(model.n_p))
+    mt = simulate_plan(model, layout, x, p, z, spec, t0=t0).modes[0]
+    return _unique_points(mt.x), _unique_points(mt.theta)
+
+
+@dataclass(frozen=True)
+class SensitivityReport:
+    """What :func:`sensitivity_report` computes; :meth:`to_json` is the sensitivity JSON of
+    METHOD.md (``t``, ``x_nominal``, ``Pi`` per time × n_x × n_p, ``perturbations``)."""
+
+    data: dict
+
+    def __getitem__(self, key):        # the report reads like its JSON
+        return self.data[key]
+
+    @property
+    def perturbations(self) -> list[dict]:
+        return self.data["perturbations"]
+
+    def to_json(self) -> dict:
+        return self.data
+
+    @classmethod
+    def from_json(cls, data: dict) -> "SensitivityReport":
+        missing = [k for k in ("t", "x_nominal", "Pi", "perturbations", "states") if k not in data]
+        if data.get("kind") != "sensitivity" or missing:
+            raise ValueError("not a sensitivity report of `sqp-robust sensitivity`"
+                             + (f" (missing {', '.join(missing)})" if missing else ""))
+        return cls(data)
+
+
+def _extensions(model, layout: PlanLayout, z, traj, t):
+    """Extended branches around every switch j (mode j → j+1), eqs. 18–19: the ante branch
+    forward over mode j+1's points, the post branch backward over mode j's points."""
+    inputs, dts = layout.unpack(z)
+    p_n, S = traj.p, layout.substeps
+    ante, post = [], []
+    for j, sw in enumerate(traj.switches):
+        tau = t[j][-1]
+        ante.append(_branch(model, layout.modes[j], sw.x_minus, sw.theta_minus, inputs[j][-1],
+                            p_n, dts[j + 1], layout.intervals[j + 1], S, tau))
+        xb, thb = _branch(model, layout.modes[j + 1], sw.x_plus, sw.theta_plus,
+                          inputs[j + 1][0], p_n, -dts[j], layout.intervals[j], S, tau)
+        post.append((xb[::-1], thb[::-1]))
+    return ante, post
+
+
+def _predictions(traj, t, x, th, ante, post, dp):
+    """First-order x_n + ΠΔp (eq. 12) and extended (eq. 20) predictions per mode."""
+    first = [xi + thi @ dp for xi, thi in zip(x, th)]
+    ext = [f.copy() for f in first]
+    for j, sw in enumerate(traj.switches):
+        tau_hat = t[j][-1] + float(sw.dtau_dtheta @ dp)
+        late = t[j] > tau_hat                       # mode j's points already past τ + Δτ
+        ext[j][late] = (post[j][0] + post[j][1] @ dp)[late]
+        early = t[j + 1] <= tau_hat                 # mode j+1's points still before it
+        ext[j + 1][early] = (ante[j][0] + ante[j][1] @ dp)[early]
+    return first, ext
+
+
+def sensitivity_report(problem, perturbations) -> SensitivityReport:
+    """Nominal trajectory with Π, first-order and extended predictions against the truth.
+
+    ``problem`` is a Problem, a built-in name or a path; ``perturbations`` a list of
+    parameter vectors (each of n_p values).  The plan is the problem's initial guess; its
+    planned switches should sit on the guards (their residuals are ``guard_residuals``).
+    """
+    problem = load_problem(problem)
+    model = problem.compiled_model()
+    perturbations = [np.asarray(p, dtype=float).reshape(-1) for p in perturbations]
+    for i, p in enumerate(perturbations):
+        if p.size != model.n_p or not np.all(np.isfinite(p)):
+            raise ValueError(f"perturbation {i}: expected {model.n_p} finite values "
+                             f"({', '.join(model.parameter_names)}), got {p.size}")
+    layout = plan_layout(problem)
+    z = initial_guess(problem)
+    p_n = problem.p_nominal
+    traj = simulate_plan(model, layout, problem.x0, p_n, z,
+                         SensitivitySpec.parameters(model.n_x, model.n_p))
+    t = [_unique_points(mt.t) for mt in traj.modes]
+    x = [_unique_points(mt.x) for mt in traj.modes]
+    th = [_unique_points(mt.theta) for mt in traj.modes]
+    ante, post = _extensions(model, layout, z, traj, t)
+    P = np.array(perturbations, dtype=float).reshape(-1, model.n_p)
+    truth = replay(model, ReplayPlan.from_decision(problem, layout, z), P,
+                   options=TRUTH) if len(P) else None
+    out = []
+    for b, p in enumerate(P):
+        first, ext = _predictions(traj, t, x, th, ante, post, p - p_n)
+        true = [_unique_points(rec.x[b]) for rec in truth.modes]
+        err_first = np.concatenate([np.abs(f - tr) for f, tr in zip(first, true)])
+        err_ext = np.concatenate([np.abs(e - tr) for e, tr in zip(ext, true)])
+        out.append({
+            "p": p.tolist(),
+            "x_true": np.concatenate(true).tolist(),
+            "x_first_order": np.concatenate(first).tolist(),
+            "x_extended": np.concatenate(ext).tolist(),
+            "switch_times_true": truth.switch_times[b].tolist(),
+            "switch_times_predicted": [float(t[j][-1] + sw.dtau_dtheta @ (p - p_n))
+                                       for j, sw in enumerate(traj.switches)],
+            # the scalar summaries are those of the first state (``max_error_state``)
+            "max_error_state": model.state_names[0],
+            "max_error_first_order": float(err_first[:, 0].max()),
+            "max_error_extended": float(err_ext[:, 0].max()),
+            "max_error_first_order_per_state": err_first.max(axis=0).tolist(),
+            "max_error_extended_per_state": err_ext.max(axis=0).tolist(),
+            "max_error_by_state": {
+                name: {"first_order": float(a), "extended": float(b)}
+                for name, a, b in zip(model.state_names, err_first.max(axis=0),
+                                      err_ext.max(axis=0))},
+        })
+    return SensitivityReport({
+        "kind": "sensitivity",
+        "problem": problem.name, "model": model.name,
+        "states": list(model.state_names), "inputs": list(model.input_names),
+        "parameters": {"names": list(model.parameter_names), "nominal": p_n.tolist(),
+                       "delta_max": problem.delta_max.tolist()},
+        "t": np.concatenate(t).tolist(),
+        "mode": np.concatenate([np.full(len(ti), i) for i, ti in enumerate(t)]).tolist(),
+        "x_nominal": np.concatenate(x).tolist(),
+        "Pi": np.concatenate(th).tolist(),
+        "switch_times": [float(ti[-1]) for ti in t[:-1]],
+        "guard_residuals": [sw.guard for sw in traj.switches],
+        "extensions": [{"ante_t": t[j + 1].tolist(), "ante_x": ante[j][0].tolist(),
+                        "post_t": t[j].tolist(), "post_x": post[j][0].tolist()}
+                       for j in range(len(traj.switches))],
+        "perturbations": out,
+    })

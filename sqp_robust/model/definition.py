@@ -1,0 +1,325 @@
+"""Symbolic definition of a parametric hybrid system (paper §III–IV).
+
+A :class:`HybridModel` is what a user writes in SymPy: named modes with their continuous
+dynamics and constraint functions, and transitions between modes with a guard and a reset map.
+It is *only* a definition — nothing here evaluates numbers.  ``sqp_robust.codegen`` derives
+every derivative from it and prints a plain NumPy module; the solver only ever sees that
+generated module (through :mod:`sqp_robust.model.compiled`).
+
+Two kinds of continuous dynamics are supported:
+
+* :class:`ExplicitDynamics` — ẋ = f(x, u, p, t) given directly (bouncing ball, SLIP).
+* :class:`LagrangianDynamics` — M(q, p) q̈ = Q(q, q̇, u, p, t) + J_cᵀ λ with the contact points
+  of the mode held fixed (J_c q̈ + J̇_c q̇ = 0); the state is x = (q, q̇) and the contact forces λ
+  are available to the mode's constraint functions (planar quadruped).
+
+Transitions carry a guard g(x, u, p, t) (the switch happens when g crosses zero from above)
+and a reset: an explicit map T(x, u, p, t), :data:`IDENTITY`, or :class:`PlasticImpact`
+(q̇⁺ = (I − M⁻¹J_cᵀ(J_c M⁻¹ J_cᵀ)⁻¹ J_c) q̇⁻ with the contacts of the target mode).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping, Sequence, Union
+
+import sympy as sp
+
+
+class ModelError(ValueError):
+    """A hybrid model definition is inconsistent (raised on construction)."""
+
+
+@dataclass(frozen=True)
+class ExplicitDynamics:
+    """ẋ = rhs(x, u, p, t)."""
+
+    rhs: sp.Matrix
+
+
+@dataclass(frozen=True)
+class LagrangianDynamics:
+    """M(q, p) q̈ = forces(q, q̇, u, p, t) + J_cᵀ λ, with the named contact points pinned.
+
+    ``forces`` is the full generalised force (inputs, springs, dampers, gravity, minus the
+    Coriolis/centrifugal terms h(q, q̇)); ``contacts`` names entries of
+    :attr:`HybridModel.contact_points` that are held fixed in this mode.
+    """
+
+    mass_matrix: sp.Matrix
+    forces: sp.Matrix
+    contacts: tuple[str, ...] = ()
+
+
+Dynamics = Union[ExplicitDynamics, LagrangianDynamics]
+
+
+@dataclass(frozen=True)
+class PlasticImpact:
+    """Perfectly plastic impact onto the contact set of the transition's target mode; q⁺ = q⁻."""
+
+
+IDENTITY = "identity"
+Reset = Union[sp.Matrix, PlasticImpact, str]
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One domain of the hybrid system: its dynamics and its named scalar constraints c ≥ 0."""
+
+    name: str
+    dynamics: Dynamics
+    constraints: tuple[tuple[str, sp.Expr], ...] = ()
+
+    @property
+    def constraint_names(self) -> tuple[str, ...]:
+        return tuple(name for name, _ in self.constraints)
+
+
+@dataclass(frozen=True)
+class Transition:
+    """Switch ``source → target`` when ``guard`` reaches zero, then apply ``reset``."""
+
+    source: str
+    target: str
+    guard: sp.Expr
+    reset: Reset = IDENTITY
+
+
+@dataclass(frozen=True)
+class HybridModel:
+    """A parametric hybrid system, validated on construction.
+
+    Parameters
+    ----------
+    name : identifier of the model (also the generated module's name).
+    states, inputs, parameters : SymPy symbols, in order.
+    modes, transitions : the hybrid structure.
+    time : the time symbol t (dynamics may depend on it explicitly).
+    nominal_parameters : p_n, the model's default nominal parameter values.
+    coordinates : for Lagrangian modes, the generalised coordinates q; the state must then be
+        (q, q̇) with q̇ given in ``velocities``.
+    contact_points : name → position of the point in world coordinates (a 2- or 3-vector in q);
+        a contact's force components are the symbols ``contact_force_symbols(name)``.
+    description : one line for ``sqp-robust list``.
+    """
+
+    name: str
+    states: tuple[sp.Symbol, ...]
+    inputs: tuple[sp.Symbol, ...]
+    parameters: tuple[sp.Symbol, ...]
+    modes: tuple[Mode, ...]
+    transitions: tuple[Transition, ...]
+    time: sp.Symbol = sp.Symbol("t")
+    nominal_parameters: tuple[float, ...] = ()
+    coordinates: tuple[sp.Symbol, ...] = ()
+    velocities: tuple[sp.Symbol, ...] = ()
+    contact_points: tuple[tuple[str, sp.Matrix], ...] = ()
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    # -- lookups -------------------------------------------------------------------------
+    @property
+    def n_x(self) -> int:
+        return len(self.states)
+
+    @property
+    def n_u(self) -> int:
+        return len(self.inputs)
+
+    @property
+    def n_p(self) -> int:
+        return len(self.parameters)
+
+    def mode(self, name: str) -> Mode:
+        for mode in self.modes:
+            if mode.name == name:
+                return mode
+        raise KeyError(name)
+
+    def contact_point(self, name: str) -> sp.Matrix:
+        return dict(self.contact_points)[name]
+
+    def contact_force_symbols(self, contact: str) -> tuple[sp.Symbol, ...]:
+        """The force components (F_x, F_z) or (F_x, F_y, F_z) of contact point ``contact``."""
+        dim = len(self.contact_point(contact))
+        axes = ("x", "z") if dim == 2 else ("x", "y", "z")[:dim]
+        return tuple(sp.Symbol(f"{contact}_F{axis}") for axis in axes)
+
+    def mode_force_symbols(self, mode: Mode) -> tuple[sp.Symbol, ...]:
+        """λ of a mode: the force symbols of its contacts, stacked in the listed order."""
+        if not isinstance(mode.dynamics, LagrangianDynamics):
+            return ()
+        return tuple(s for c in mode.dynamics.contacts for s in self.contact_force_symbols(c))
+
+
+def _as_column(expr, what: str) -> sp.Matrix:
+    try:
+        matrix = sp.Matrix(expr)
+    except Exception as exc:  # noqa: BLE001 - re-raised with context
+        raise ModelError(f"{what}: not a SymPy matrix ({exc})") from None
+    if matrix.shape[1] != 1:
+        raise ModelError(f"{what}: expected a column vector, got shape {matrix.shape}")
+    return matrix
+
+
+def _check_symbols(expr, allowed: set, what: str, hint: str = "") -> None:
+    stray = set(sp.sympify(expr).free_symbols) - allowed
+    if stray:
+        names = ", ".join(sorted(str(s) for s in stray))
+        raise ModelError(f"{what} uses {names}, which is not a declared state, input, parameter "
+                         f"or time symbol{hint}")
+
+
+def _force_hint(model: "HybridModel", mode: Mode) -> str:
+    """For constraints of Lagrangian models: the contact-force names the mode provides."""
+    if not model.contact_points:
+        return ""
+    forces = model.mode_force_symbols(mode)
+    if forces:
+        return (f" (contact forces are named {{contact}}_Fx/_Fz; expected names in mode "
+                f"{mode.name}: {', '.join(str(f) for f in forces)})")
+    known = ", ".join(str(f) for c, _ in model.contact_points
+                      for f in model.contact_force_symbols(c))
+    return (f" (mode {mode.name} holds no contact, so it has no contact forces; forces "
+            f"{known} exist only in modes whose LagrangianDynamics(contacts=...) lists them)")
+
+
+def _validate(model: HybridModel) -> None:
+    if not model.name.isidentifier():
+        raise ModelError(f"model name {model.name!r} is not a Python identifier")
+    declared = list(model.states) + list(model.inputs) + list(model.parameters) + [model.time]
+    if len(set(declared)) != len(declared):
+        raise ModelError(f"model {model.name}: a symbol is declared twice among states, inputs, "
+                         "parameters and time")
+    if model.nominal_parameters and len(model.nominal_parameters) != model.n_p:
+        raise ModelError(f"model {model.name}: {len(model.nominal_parameters)} nominal parameter "
+                         f"values for {model.n_p} parameters")
+    if not model.modes:
+        raise ModelError(f"model {model.name}: no modes")
+    names = [m.name for m in model.modes]
+    if len(set(names)) != len(names):
+        raise ModelError(f"model {model.name}: duplicate mode names {names}")
+    for name in names:
+        if not name.isidentifier():
+            raise ModelError(f"mode name {name!r} is not a Python identifier")
+    _validate_coordinates(model)
+    for mode in model.modes:
+        _validate_mode(model, mode, set(declared))
+    for tr in model.transitions:
+        _validate_transition(model, tr, set(declared), names)
+    pairs = [(t.source, t.target) for t in model.transitions]
+    if len(set(pairs)) != len(pairs):
+        raise ModelError(f"model {model.name}: two transitions share a source and a target")
+
+
+def _validate_coordinates(model: HybridModel) -> None:
+    if model.coordinates:
+        n_q = len(model.coordinates)
+        if tuple(model.states) != tuple(model.coordinates) + tuple(model.velocities):
+            raise ModelError(f"model {model.name}: with coordinates q the states must be (q, q̇) "
+                             "in that order")
+        if len(model.velocities) != n_q:
+            raise ModelError(f"model {model.name}: {len(model.velocities)} velocities for "
+                             f"{n_q} coordinates")
+    for cname, pos in model.contact_points:
+        _as_column(pos, f"contact point {cname}")
+        _check_symbols(pos, set(model.coordinates) | set(model.parameters),
+                       f"contact point {cname}")
+
+
+def _validate_mode(model: HybridModel, mode: Mode, base: set) -> None:
+    where = f"mode {mode.name}"
+    dyn = mode.dynamics
+    allowed = set(base)
+    if isinstance(dyn, ExplicitDynamics):
+        rhs = _as_column(dyn.rhs, f"{where} dynamics")
+        if rhs.shape[0] != model.n_x:
+            raise ModelError(f"{where}: dynamics has {rhs.shape[0]} rows for "
+                             f"{model.n_x} states")
+        _check_symbols(rhs, base, f"{where} dynamics")
+    elif isinstance(dyn, LagrangianDynamics):
+        _validate_lagrangian(model, mode, base)
+        allowed |= set(model.mode_force_symbols(mode))
+    else:
+        raise ModelError(f"{where}: dynamics must be ExplicitDynamics or LagrangianDynamics")
+    cnames = mode.constraint_names
+    if len(set(cnames)) != len(cnames):
+        raise ModelError(f"{where}: duplicate constraint names {cnames}")
+    for cname, expr in mode.constraints:
+        if not cname.isidentifier():
+            raise ModelError(f"{where}: constraint name {cname!r} is not an identifier")
+        _check_symbols(expr, allowed, f"{where} constraint {cname}", _force_hint(model, mode))
+
+
+def _validate_lagrangian(model: HybridModel, mode: Mode, base: set) -> None:
+    where, dyn = f"mode {mode.name}", mode.dynamics
+    if not model.coordinates:
+        raise ModelError(f"{where}: Lagrangian dynamics need model coordinates q")
+    n_q = len(model.coordinates)
+    mass = sp.Matrix(dyn.mass_matrix)
+    if mass.shape != (n_q, n_q):
+        raise ModelError(f"{where}: mass matrix is {mass.shape}, expected ({n_q}, {n_q})")
+    if mass != mass.T:
+        raise ModelError(f"{where}: mass matrix is not symmetric")
+    _check_symbols(mass, set(model.coordinates) | set(model.parameters),
+                   f"{where} mass matrix")
+    forces = _as_column(dyn.forces, f"{where} forces")
+    if forces.shape[0] != n_q:
+        raise ModelError(f"{where}: forces has {forces.shape[0]} rows for {n_q} "
+                         "coordinates")
+    _check_symbols(forces, base, f"{where} forces")
+    contacts = dict(model.contact_points)
+    for c in dyn.contacts:
+        if c not in contacts:
+            raise ModelError(f"{where}: unknown contact point {c!r} "
+                             f"(known: {sorted(contacts)})")
+
+
+def _validate_transition(model: HybridModel, tr: Transition, base: set, names: list) -> None:
+    where = f"transition {tr.source}->{tr.target}"
+    for end in (tr.source, tr.target):
+        if end not in names:
+            raise ModelError(f"{where}: unknown mode {end!r} (modes: {names})")
+    _check_symbols(tr.guard, base, f"{where} guard")
+    if isinstance(tr.reset, PlasticImpact):
+        target = model.mode(tr.target)
+        if not isinstance(target.dynamics, LagrangianDynamics):
+            raise ModelError(f"{where}: a plastic impact needs a Lagrangian target mode")
+    elif isinstance(tr.reset, str):
+        if tr.reset != IDENTITY:
+            raise ModelError(f"{where}: reset {tr.reset!r} is not 'identity'")
+    else:
+        reset = _as_column(tr.reset, f"{where} reset")
+        if reset.shape[0] != model.n_x:
+            raise ModelError(f"{where}: reset has {reset.shape[0]} rows for "
+                             f"{model.n_x} states")
+        _check_symbols(reset, base, f"{where} reset")
+
+
+def make_model(name: str, *, states: Sequence, inputs: Sequence, parameters: Sequence,
+               modes: Sequence[Mode], transitions: Sequence[Transition],
+               nominal_parameters: Sequence[float] = (), time=None,
+               coordinates: Sequence = (), velocities: Sequence = (),
+               contact_points: Mapping[str, sp.Matrix] | None = None,
+               description: str = "") -> HybridModel:
+    """Convenience constructor accepting lists and dicts."""
+    return HybridModel(
+        name=name, states=tuple(states), inputs=tuple(inputs), parameters=tuple(parameters),
+        modes=tuple(modes), transitions=tuple(transitions),
+        time=time if time is not None else sp.Symbol("t"),
+        nominal_parameters=tuple(float(v) for v in nominal_parameters),
+        coordinates=tuple(coordinates), velocities=tuple(velocities),
+        contact_points=tuple((k, sp.Matrix(v)) for k, v in (contact_points or {}).items()),
+        description=description)
+
+
+def constraints(**named) -> tuple[tuple[str, sp.Expr], ...]:
+    """``constraints(z=z, F_z=k*(l0 - z) + u)`` → the tuple form :class:`Mode` stores."""
+    return tuple((k, sp.sympify(v)) for k, v in named.items())
+
+
+__all__ = ["ModelError", "ExplicitDynamics", "LagrangianDynamics", "PlasticImpact", "IDENTITY",
+           "Mode", "Transition", "HybridModel", "make_model", "constraints"]

@@ -1,0 +1,263 @@
+"""Compiled simulation kernels (numba): the RK4 loops of :mod:`sqp_robust.simulation.planned` as loops.
+
+The planned simulation spends its time in per-sub-step Python overhead (the SLIP) or in many
+small array operations (the quadruped).  Here the two loops of one mode run compiled:
+
+* :func:`stage_points` — the state-only RK4 pass that finds every stage point
+  y = (X, u, p, t) of the mode, calling the generated per-point value functions
+  (``<group>_point``, printed by :mod:`sqp_robust.codegen` from the same SymPy expressions and
+  CSE as the NumPy functions, compiled as C callables) by their addresses;
+* :func:`propagate` — the RK4 recursion of x, Θ (eq. 4), ∂x/∂z and ∂Θ/∂z (second-order
+  sensitivities) from the stage Jacobians and Hessians, which the generated NumPy code
+  evaluates at all stage points of the mode in one batched call;
+* for the Monte Carlo replay (:mod:`sqp_robust.replay.engine`), :meth:`ModeKernels.rk_step`
+  (one explicit Runge–Kutta step per sample — DOPRI5, RK4 — stages fused with the field),
+  :meth:`ModeKernels.field` and :meth:`ModeKernels.constraints` (order 0, batched), and
+  the accurate replay's whole per-sample event loop (:func:`replay_kernel`,
+  :mod:`sqp_robust.replay._numba_replay`).
+
+The arithmetic is that of the NumPy reference (:func:`sqp_robust.simulation.planned.rk4_step`), in
+another order; ``tests/test_kernels.py`` checks both agree to 1e-12.  Why numba: see
+``docs/performance.md``.  Every kernel has ``cache=True`` (compiled once per machine, loaded
+from ``__pycache__`` afterwards); the model's functions are passed as a tuple of addresses
+(its length is the mode kind), so the cache does not depend on which model is run.
+
+Selection: ``SQP_ROBUST_KERNELS=numpy`` forces the NumPy reference; the default ``auto`` uses
+the compiled kernels when numba imports and the model's generated module has the point
+functions (modules generated before they existed, and modules built in memory — a
+``--model-file`` model — run on the reference).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import time
+import warnings
+from typing import Optional
+
+import numpy as np
+
+ENV_VAR = "SQP_ROBUST_KERNELS"
+EXPLICIT, LAGRANGIAN = 0, 1
+
+
+def requested() -> str:
+    """``numpy`` or ``auto`` (the environment variable, validated)."""
+    value = os.environ.get(ENV_VAR, "auto").strip().lower()
+    return value if value in ("numpy", "auto", "numba") else "auto"
+
+
+@functools.lru_cache(maxsize=1)
+def _compiled():
+    """The numba kernels (compiled or loaded from the cache on first use), or None."""
+    try:
+        from sqp_robust.model import _numba_kernels as _numba_kernels
+    except ImportError:
+        return None
+    return _numba_kernels
+
+
+def available() -> bool:
+    return requested() != "numpy" and _compiled() is not None
+
+
+class ModeKernels:
+    """The jitted point functions of one mode and the kernels that call them."""
+
+    def __init__(self, mode, module):
+        nk = _compiled()
+        self.nk = nk
+        name = mode.name
+        self.kind = EXPLICIT if mode.kind == "explicit" else LAGRANGIAN
+        if self.kind == EXPLICIT:
+            f = nk.point(getattr(module, f"{name}_f_point"))
+            points = (f,)
+        else:
+            M = nk.point(getattr(module, f"{name}_M_point"))
+            Q = nk.point(getattr(module, f"{name}_Q_point"))
+            if mode.contacts:
+                J = nk.point(getattr(module, f"{name}_J_point"))
+                b = nk.point(getattr(module, f"{name}_Jdqd_point"))
+            else:
+                J = b = M
+            # the generated straight-line solves D, F (codegen/kkt.py); a module generated
+            # before them has neither (address 0), and the pivoted solve runs instead
+            solves = [getattr(module, f"{name}_{what}_point", None)
+                      for what in ("dynamics", "forces")]
+            solves = [None if fn is None else nk.point(fn) for fn in solves]
+            points = (M, Q, J, b) + tuple(fn for fn in solves if fn is not None)
+        self._points = points       # the compiled callables stay alive with their addresses
+        self.fns = tuple(int(fn.address) for fn in points)
+        if self.kind == LAGRANGIAN:
+            D, F = (0 if fn is None else int(fn.address) for fn in solves)
+            self.fns = self.fns[:4] + (D, nk.pivoted_kkt_address(), F)
+        self.n_q = mode.model.n_q
+        self.n_l = mode.n_lambda
+        # the kernels have one explicit signature per mode kind: call this kind's compiled
+        # entry point directly (numba's dispatcher would type the arguments at every call)
+        fns_type = nk.EXPLICIT_FNS if self.kind == EXPLICIT else nk.LAGRANGIAN_FNS
+        self._stage_points = _entry_point(nk.stage_points, fns_type)
+        self._field_batch = _entry_point(nk.field_batch, fns_type)
+        self._constraints_batch = _entry_point(nk.constraints_batch, fns_type)
+        self._explicit_rk = _entry_point(nk.explicit_rk_batch, fns_type)
+        self.n_x, self.n_y = mode.model.n_x, mode.model.n_y
+        self.n_c = len(mode.constraint_names)
+        c_point = getattr(module, f"{name}_c_point", None)
+        self._constraints = None if c_point is None else nk.point(c_point)
+        self.constraints_point = None if c_point is None else int(self._constraints.address)
+
+    def field(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(ẋ (…, n_x), contact forces λ (…, n_λ)) at the points y (…, n_y), compiled:
+        the replay's order-0 :meth:`sqp_robust.model.compiled.CompiledMode.dynamics`."""
+        lead = y.shape[:-1]
+        Y = np.ascontiguousarray(y, dtype=float).reshape(-1, self.n_y)
+        xdot = np.empty((Y.shape[0], self.n_x))
+        forces = np.empty((Y.shape[0], self.n_l))
+        self._field_batch(self.fns, self.n_q, self.n_l, Y, xdot, forces)
+        return xdot.reshape(lead + (self.n_x,)), forces.reshape(lead + (self.n_l,))
+
+    def rk_step(self, tableau, x, u, p, t, h, k_first=None):
+        """One explicit Runge–Kutta step of the batch for this mode's field at inputs u
+        (n, n_u) and parameters p (n, n_p), compiled, stages fused with the field.
+
+        ``tableau`` = (nodes, A, weights); ``k_first`` is stage 0 if known (FSAL).
+        Returns (x_new, stages K (n, stages, n_x))."""
+        nodes, A, weights = tableau
+        n = x.shape[0]
+        K = np.empty((n, nodes.size, self.n_x))
+        if k_first is not None:
+            K[:, 0] = k_first
+        x_new = np.empty((n, self.n_x))
+        c = np.ascontiguousarray
+        self._explicit_rk(self.fns, self.n_q, self.n_l, c(x, dtype=float),
+                          c(u, dtype=float), c(p, dtype=float), c(t, dtype=float),
+                          c(h, dtype=float), nodes, A, weights, int(k_first is not None), K,
+                          x_new)
+        return x_new, K
+
+    def constraints(self, y: np.ndarray) -> np.ndarray:
+        """The mode's constraint values (…, n_c) at y (…, n_y), compiled (order 0 of
+        :meth:`sqp_robust.model.compiled.CompiledMode.constraints`: with the contact forces)."""
+        lead = y.shape[:-1]
+        Y = np.ascontiguousarray(y, dtype=float).reshape(-1, y.shape[-1])
+        out = np.empty((Y.shape[0], self.n_c))
+        self._constraints_batch(self.fns, self.n_q, self.n_l, self.constraints_point, Y, out)
+        return out.reshape(lead + (self.n_c,))
+
+    def stage_points(self, x0, inputs, p, t0: float, h: float, substeps: int):
+        """(Y (N, S, 4, n_y), index of the first interval ending non-finite or −1)."""
+        N, n_y = inputs.shape[0], x0.size + inputs.shape[1] + p.size + 1
+        Y = np.empty((N, substeps, 4, n_y))
+        bad = self._stage_points(self.fns, self.n_q, self.n_l,
+                                 np.ascontiguousarray(x0, dtype=float),
+                                 np.ascontiguousarray(inputs, dtype=float),
+                                 np.ascontiguousarray(p, dtype=float), float(t0), float(h),
+                                 int(substeps), Y)
+        return Y, int(bad)
+
+
+def _entry_point(dispatcher, fns_type=None):
+    """The compiled function of a kernel jitted with explicit signatures — the one whose first
+    argument is ``fns_type`` (the mode kind), or its only one (arguments must then match it
+    exactly: the callers pass contiguous float64 arrays and Python ints)."""
+    signatures = [s for s in dispatcher.signatures if fns_type is None or s[0] == fns_type]
+    (signature,) = signatures
+    return dispatcher.overloads[signature].entry_point
+
+
+def is_usable(model) -> bool:
+    """Compiled kernels requested, importable, and the model has the point functions."""
+    if not available():
+        return False
+    module = model.module
+    path = getattr(module, "__file__", None)
+    if not (isinstance(path, str) and os.path.isfile(path)):
+        return False          # built in memory (a --model-file model): no cache to load from
+    return all(hasattr(module, f"{m.name}_{'f' if m.kind == 'explicit' else 'M'}_point")
+               for m in model.modes)
+
+
+def mode_kernels(model, mode) -> Optional[ModeKernels]:
+    """The compiled kernels of ``mode`` (one per generated module and mode, memoised: a
+    problem's CompiledModel is rebuilt per solve, its jitted functions need not be), or
+    None → the NumPy reference."""
+    if not is_usable(model):
+        return None
+    return _mode_kernels(model.module, mode.index)
+
+
+@functools.lru_cache(maxsize=None)
+def _mode_kernels(module, index: int) -> Optional[ModeKernels]:
+    from sqp_robust.model.compiled import CompiledModel
+
+    model = CompiledModel(module)
+    try:
+        return ModeKernels(model.modes[index], module)
+    except Exception as exc:        # numba could not compile or cache: the reference runs
+        warnings.warn(f"compiled kernels unavailable for {model.name}: {exc}; using NumPy",
+                      RuntimeWarning, stacklevel=3)
+        return None
+
+
+def replay_kernel():
+    """The compiled accurate replay (:mod:`sqp_robust.replay._numba_replay`), or None (numba missing,
+    or ``SQP_ROBUST_KERNELS=numpy`` now)."""
+    return _replay_module() if available() else None
+
+
+@functools.lru_cache(maxsize=1)
+def _replay_module():
+    try:
+        from sqp_robust.replay import _numba_replay as _numba_replay
+    except ImportError:
+        return None
+    return _numba_replay
+
+
+def guard_point(model, transition):
+    """The jitted ``<source>_to_<target>_guard_point`` of a transition, or None (no compiled
+    kernels for this model, or a module generated before the guards had point functions)."""
+    if transition is None or not is_usable(model):
+        return None
+    return _guard_point(model.module, f"{transition.source}_to_{transition.target}")
+
+
+@functools.lru_cache(maxsize=None)
+def _guard_point(module, stem: str):
+    fn = getattr(module, f"{stem}_guard_point", None)
+    if fn is None:
+        return None
+    try:
+        return _compiled().point(fn)
+    except Exception as exc:        # numba could not compile or cache: the NumPy loop runs
+        warnings.warn(f"compiled guard {stem} unavailable: {exc}; the replay uses NumPy",
+                      RuntimeWarning, stacklevel=3)
+        return None
+
+
+def jit_seconds(problems=("slip_hopper", "planar_quadruped")) -> dict:
+    """Seconds to import numba, jit (or load from the cache) the point functions of each
+    problem's model and the generic kernels (one linearised simulation of each problem).
+    Run in a fresh process: a second call in the same process measures nothing."""
+    timings = {}
+    start = time.perf_counter()
+    available = _compiled() is not None
+    timings["import_numba"] = time.perf_counter() - start
+    if not available:
+        return timings
+    from sqp_robust.problem.layout import initial_guess
+    from sqp_robust.problem.layout import plan_layout as layout_of
+    from sqp_robust.problem.loading import load_problem
+    from sqp_robust.problem.uncertainty import uncertainty_of
+    from sqp_robust.simulation.planned import simulate_plan
+
+    for name in problems:
+        start = time.perf_counter()
+        problem = load_problem(name)
+        model = problem.compiled_model()
+        spec, _ = uncertainty_of(problem, model)
+        simulate_plan(model, layout_of(problem), problem.x0, problem.p_nominal,
+                      initial_guess(problem), sensitivity=spec, tangents=True)
+        timings[name] = time.perf_counter() - start
+    return timings

@@ -1,0 +1,282 @@
+"""Models from users: a Python model file → a :class:`~sqp_robust.model.compiled.CompiledModel`.
+
+A *model file* is ordinary Python that defines either a function ``build_model()`` returning a
+:class:`~sqp_robust.model.HybridModel` (built with :func:`~sqp_robust.model.make_model`), or a
+module-level ``MODEL`` holding one.  **It is executed** — load only model files you trust, as
+you would any Python script.  Problem files (JSON) are never executed; they only name the model.
+
+Loading (:func:`load_model_file`):
+
+1. the file is imported from its path (``importlib.util.spec_from_file_location``) under a
+   private module name, with its own directory on ``sys.path`` for the duration of the import
+   and of ``build_model()`` (so it may import helper modules that sit next to it);
+2. the model is validated (the :class:`~sqp_robust.model.HybridModel` constructor does that)
+   and its NumPy code generated with :func:`sqp_robust.codegen.generate_source`;
+3. the generated source is compiled **in memory** into a module and wrapped as a
+   :class:`CompiledModel`.  Nothing is written next to the model file; ``sqp-robust codegen
+   --model-file FILE`` writes the generated module (to ``<stem>_generated.py`` or ``--out``)
+   for reading.  Within one process a file is compiled once per (path, size, mtime); across
+   runs the generated code is cached on disk, keyed on the file's content
+   (:mod:`sqp_robust.model.codecache`, ``~/.cache/sqp-robust``), so only the first run of a model
+   file pays for code generation (and a cached run does not execute the file).
+   While the file runs (import and ``build_model()``), what it prints goes to stderr, so
+   JSON on stdout stays clean.
+
+Every failure raises :class:`ModelFileError` with one line that names the file and says what
+is wrong (missing file, syntax error with its line, no model defined, ``build_model()``
+raising, a return value that is not a HybridModel, an invalid model).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import importlib.util
+import sys
+import traceback
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.model.definition import HybridModel, ModelError
+
+__all__ = ["ModelFileError", "load_model_file", "build_model_from_file", "compile_model",
+           "module_from_source"]
+
+_CACHE: dict[tuple, CompiledModel] = {}
+
+
+class ModelFileError(ValueError):
+    """A model file cannot be loaded; the message is one line naming the file."""
+
+
+def _one_line(text: str, limit: int = 300) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[:limit] + "…"
+
+
+def _where_in(exc: BaseException, path: Path) -> str:
+    """`` (line N)`` of the innermost traceback frame inside the model file, if any."""
+    line = None
+    for frame in traceback.extract_tb(exc.__traceback__):
+        try:
+            same = Path(frame.filename).resolve() == path
+        except (OSError, ValueError):
+            same = False
+        if same:
+            line = frame.lineno
+    return f" (line {line})" if line else ""
+
+
+def _describe(exc: BaseException) -> str:
+    message = _one_line(exc)
+    return f"{type(exc).__name__}: {message}" if message else type(exc).__name__
+
+
+def module_from_source(source: str, name: str, filename: str = "") -> ModuleType:
+    """Compile Python ``source`` into a fresh module object (not added to ``sys.modules``)."""
+    module = ModuleType(name)
+    module.__file__ = filename or f"<{name}>"
+    code = compile(source, module.__file__, "exec")
+    exec(code, module.__dict__)  # noqa: S102 - generated code, made by codegen from the model
+    module.SOURCE_SHA1 = hashlib.sha1(source.encode("utf-8")).hexdigest()
+    module.GENERATED_SOURCE = source     # so that the model can travel to worker processes
+    return module
+
+
+def compile_model(model: HybridModel, origin: str = "") -> CompiledModel:
+    """Generate the NumPy code of ``model`` and load it in memory as a CompiledModel."""
+    from sqp_robust.codegen import generate_source
+
+    if not isinstance(model, HybridModel):
+        raise TypeError(f"expected a HybridModel, got {type(model).__name__}")
+    where = f"{origin}: " if origin else ""
+    try:
+        source = generate_source(model)
+    except Exception as exc:  # noqa: BLE001 - reported in one line
+        raise ModelFileError(f"{where}code generation for model {model.name} failed: "
+                             f"{_describe(exc)}") from None
+    digest = hashlib.sha1(source.encode("utf-8")).hexdigest()[:12]
+    try:
+        module = module_from_source(source, f"sqp_robust_generated_{model.name}_{digest}",
+                                    f"<generated code of model {model.name}>")
+        return CompiledModel(module)
+    except Exception as exc:  # noqa: BLE001 - a codegen bug, but say which model
+        raise ModelFileError(f"{where}the generated code of model {model.name} does not load: "
+                             f"{_describe(exc)}") from None
+
+
+def _import_file(path: Path, label: str) -> ModuleType:
+    digest = hashlib.sha1(str(path).encode("utf-8")).hexdigest()[:10]
+    stem = "".join(c if c.isalnum() else "_" for c in path.stem)
+    name = f"sqp_robust_user_model_{stem}_{digest}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise ModelFileError(f"{label}: cannot be imported as a Python module")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module          # dataclasses and pickling look modules up here
+    try:
+        with contextlib.redirect_stdout(sys.stderr):      # keep stdout for JSON output
+            spec.loader.exec_module(module)
+    except SyntaxError as exc:
+        sys.modules.pop(name, None)
+        line = f" line {exc.lineno}" if exc.lineno else ""
+        raise ModelFileError(f"{label}{line}: syntax error: {_one_line(exc.msg)} — a model file "
+                             "must be Python source") from None
+    except BaseException as exc:
+        sys.modules.pop(name, None)
+        if isinstance(exc, KeyboardInterrupt):
+            raise
+        raise ModelFileError(f"{label}: importing it raised {_describe(exc)}"
+                             f"{_where_in(exc, path)}") from None
+    return module
+
+
+def _model_of(module: ModuleType, path: Path, label: str) -> HybridModel:
+    build = getattr(module, "build_model", None)
+    if build is not None:
+        if not callable(build):
+            raise ModelFileError(f"{label}: build_model is {type(build).__name__}, not a function")
+        try:
+            with contextlib.redirect_stdout(sys.stderr):
+                model = build()
+        except ModelError as exc:
+            raise ModelFileError(f"{label}: invalid model: {_one_line(exc)}") from None
+        except BaseException as exc:
+            if isinstance(exc, KeyboardInterrupt):
+                raise
+            raise ModelFileError(f"{label}: build_model() raised {_describe(exc)}"
+                                 f"{_where_in(exc, path)}") from None
+        what = "build_model() returned"
+    elif hasattr(module, "MODEL"):
+        model, what = module.MODEL, "MODEL is"
+    else:
+        raise ModelFileError(f"{label} defines no model: expected a function build_model() "
+                             "returning a HybridModel (sqp_robust.model.make_model), or a "
+                             "module-level MODEL")
+    if not isinstance(model, HybridModel):
+        raise ModelFileError(f"{label}: {what} {_kind(model)}, not a sqp_robust.model."
+                             "HybridModel (build it with sqp_robust.model.make_model)")
+    return model
+
+
+def _kind(value: Any) -> str:
+    if value is None:
+        return "None"
+    name = type(value).__name__
+    return f"an {name}" if name[:1].lower() in "aeiou" else f"a {name}"
+
+
+def _check_path(path) -> tuple[Path, str]:
+    label = f"model file {path}"
+    p = Path(path)
+    try:
+        p.stat()
+    except FileNotFoundError:
+        raise ModelFileError(f"{label}: file not found") from None
+    except OSError as exc:          # e.g. in a directory one cannot enter
+        raise ModelFileError(f"{label}: cannot read it: {exc.strerror or exc}") from None
+    if p.is_dir():
+        raise ModelFileError(f"{label}: is a directory, not a Python file")
+    if p.suffix != ".py":
+        raise ModelFileError(f"{label}: not a Python file (expected a .py file defining "
+                             "build_model())")
+    try:
+        p.read_bytes()[:1]
+    except OSError as exc:
+        raise ModelFileError(f"{label}: cannot read it: {exc.strerror or exc}") from None
+    return p.resolve(), label
+
+
+def build_model_from_file(path) -> HybridModel:
+    """Execute the model file ``path`` and return its HybridModel (see the module docstring)."""
+    return _build(*_check_path(path))
+
+
+def _build(resolved: Path, label: str) -> HybridModel:
+    directory = str(resolved.parent)
+    added = directory not in sys.path
+    if added:
+        sys.path.insert(0, directory)
+    try:
+        module = _import_file(resolved, label)
+        return _model_of(module, resolved, label)
+    finally:
+        if added:
+            try:
+                sys.path.remove(directory)
+            except ValueError:
+                pass
+
+
+def load_model_file(path, use_cache: bool = True) -> CompiledModel:
+    """The compiled model defined by the Python model file ``path``.
+
+    The generated code is cached on disk across runs, keyed on the file's content
+    (:mod:`sqp_robust.model.codecache`); a cache hit does not execute the model file.  Raises
+    :class:`ModelFileError` (one line, naming the file) on any problem.
+    """
+    resolved, label = _check_path(path)
+    stat = resolved.stat()
+    key = (str(resolved), stat.st_size, stat.st_mtime_ns)
+    if key not in _CACHE:
+        _CACHE[key] = _cached_compile(resolved, label) if use_cache else \
+            compile_model(_build(resolved, label), label)
+    return _CACHE[key]
+
+
+def _cached_compile(resolved: Path, label: str) -> CompiledModel:
+    """The compiled model from the on-disk cache, or generated (and then stored there)."""
+    from sqp_robust.codegen import generate_source
+    from sqp_robust.model import codecache as codecache
+
+    try:
+        key = codecache.model_file_key(resolved)
+    except OSError as exc:
+        raise ModelFileError(f"{label}: cannot read it: {exc.strerror or exc}") from None
+    source = codecache.read_cached(key)
+    if source is not None:
+        try:
+            return _compiled_from_source(source, key)
+        except Exception:  # noqa: BLE001 - a stale or damaged entry: regenerate it
+            codecache.forget(key)
+    model = _build(resolved, label)
+    try:
+        source = generate_source(model)
+    except Exception as exc:  # noqa: BLE001 - reported in one line
+        raise ModelFileError(f"{label}: code generation for model {model.name} failed: "
+                             f"{_describe(exc)}") from None
+    try:
+        compiled = _compiled_from_source(source, key)
+    except Exception as exc:  # noqa: BLE001 - a codegen bug, but say which model
+        raise ModelFileError(f"{label}: the generated code of model {model.name} does not "
+                             f"load: {_describe(exc)}") from None
+    codecache.write_cached(key, source)
+    return compiled
+
+
+def _compiled_from_source(source: str, key: str) -> CompiledModel:
+    module = module_from_source(source, f"sqp_robust_generated_user_{key[:12]}",
+                                "<generated code of a model file>")
+    return CompiledModel(module)
+
+
+def generated_source_of_file(path) -> tuple[HybridModel, str]:
+    """(model, generated NumPy source) of a model file, for ``sqp-robust codegen``."""
+    from sqp_robust.codegen import generate_source
+
+    resolved, label = _check_path(path)
+    model = _build(resolved, label)
+    try:
+        source = generate_source(model)
+    except Exception as exc:  # noqa: BLE001
+        raise ModelFileError(f"{label}: code generation for model {model.name} failed: "
+                             f"{_describe(exc)}") from None
+    # the header names the built-in source and command; say where this one comes from
+    source = source.replace(
+        f"Source: models/{model.name}.py (sqp_robust.models.{model.name}).\n"
+        f"Regenerate with: sqp-robust codegen {model.name}\n",
+        f"Source: the model file {resolved.name} (executed Python).\n"
+        f"Regenerate with: sqp-robust codegen --model-file {resolved.name}\n", 1)
+    return model, source

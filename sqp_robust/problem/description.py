@@ -1,0 +1,217 @@
+"""The description of one robust planning problem: frozen dataclasses, and loading.
+
+A :class:`Problem` says what is fixed — model, planned mode sequence, grid, x₀, uncertainty
+set, cost, constraints, solver options.  Problem files are plain JSON; reading and validating
+them is :mod:`sqp_robust.problem.schema` (every error names the field, nothing is executed).
+Built-in problems are the JSON files of ``sqp_robust/problems/`` (``sqp-robust list``).
+
+A problem normally names a built-in model.  A model of the user's own (a Python model file,
+:func:`sqp_robust.model.usermodel.load_model_file`) is passed as ``model=`` to :func:`load_problem`
+or :func:`problem_from_dict`; the Problem then carries it in ``model_override`` (not
+serialised: ``to_json`` still writes only the model's name).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Optional
+
+import numpy as np
+
+from sqp_robust.model.compiled import CompiledModel, load_model
+
+TUBE_NORMS = ("ellipsoid", "box")
+FORMULATIONS = ("nominal", "robust", "zero_order")
+SOLVE_MODES = FORMULATIONS      # the formulation's old name (kept for scripts that import it)
+
+# sanity limits (docs/hardening.md): far above any real problem, low enough that a typo
+# (an extra digit) is an error rather than an hour of swapping
+MAX_INTERVALS = 100_000
+MAX_SUBSTEPS = 1_000
+MAX_PLAN_BYTES = 2 * 2 ** 30      # estimated memory of the second-order sensitivities ∂Θ/∂z
+
+
+class ProblemError(ValueError):
+    """A problem file or argument is invalid; ``field`` names where."""
+
+    def __init__(self, field: str, message: str):
+        super().__init__(f"{field}: {message}" if field else message)
+        self.field = field
+        self.detail = message
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Options of the SQP (:func:`sqp_robust.solver.sqp.solve`)."""
+
+    max_iterations: int = 100
+    tolerance: float = 1e-6            # on the max-norm of the scaled SQP step
+    constraint_tolerance: float = 1e-6
+    qp_solver: str = "auto"            # daqp (dense) / osqp (sparse), or a qpsolvers backend
+    regularization: float = 1e-6       # added to the Gauss–Newton Hessian
+    penalty: float = 100.0             # initial ℓ1 merit penalty (raised as needed)
+    trust_region: float = 0.0          # > 0: box bound on the scaled step (0: none)
+    line_search_steps: int = 20
+    armijo: float = 1e-4
+    osqp_eps: float = 1e-3            # ADMM tolerance before polishing (exact on success)
+    osqp_eps_fallback: float = 1e-5   # ADMM tolerance when polishing fails
+    osqp_max_iter: int = 4000
+    verbose: bool = False
+
+
+@dataclass(frozen=True)
+class ModeSpec:
+    name: str
+    intervals: int
+    dt_bounds: tuple[float, float]
+    u_lower: np.ndarray
+    u_upper: np.ndarray
+    input_weights: np.ndarray
+    guess_u: np.ndarray          # (N, n_u)
+    guess_dt: float
+
+
+@dataclass(frozen=True)
+class ConstraintSpec:
+    mode: str
+    name: str
+    robust: bool = True
+    failure: Optional[str] = None   # failure mode reported by the Monte Carlo replay
+
+
+@dataclass(frozen=True)
+class TubeOptions:
+    """Contact robustness in continuous time (issue 12; :mod:`sqp_robust.tubes.continuous`).
+
+    The defaults are the paper's first-order tube at the RK4 sub-step points alone.
+    ``between_points``: check points inside every sub-step, at fractions j/(n+1);
+    ``event_timing``: the robust constraints on the extended branches (eqs. 18–20) over the
+    switch-time window τ ± ρ_τ (eq. 15), at fractions j/``window_points`` of ρ_τ;
+    ``radius_scale``: every constraint radius multiplied by this (≥ 1: a uniform back-off for
+    the terms beyond first order); ``second_order``: the back-off β = ½ max(0, −λ_min(D H_c D))
+    of the constraint's curvature in p, re-solved until β settles
+    (:mod:`sqp_robust.solver.backoff`).  In a problem file: ``"tube": {"norm": "ellipsoid", …}``.
+    """
+
+    between_points: int = 0
+    event_timing: bool = False
+    window_points: int = 4
+    radius_scale: float = 1.0
+    second_order: bool = False
+
+    @property
+    def first_order(self) -> bool:
+        return self == TubeOptions()
+
+    @property
+    def between_fractions(self) -> tuple[float, ...]:
+        n = self.between_points
+        return tuple((j + 1) / (n + 1) for j in range(n))
+
+    @property
+    def window_fractions(self) -> tuple[float, ...]:
+        n = self.window_points if self.event_timing else 0
+        return tuple((j + 1) / n for j in range(n))
+
+
+@dataclass(frozen=True)
+class FeedbackSpec:
+    """A tracking law u = u_ff + K (x_ref − x) around the plan (paper eqs. 2, 4).
+
+    ``kind`` is ``"lqr"`` (time-varying LQR along the nominal trajectory, recomputed every SQP
+    iteration from ``state_weights`` and ``input_weights``) or ``"gain"`` (a constant K per
+    mode, ``gains``: mode → (n_u, n_x); modes not listed are open loop).
+    """
+
+    kind: str
+    state_weights: Optional[np.ndarray] = None
+    input_weights: Optional[np.ndarray] = None
+    gains: tuple[tuple[str, np.ndarray], ...] = ()
+
+    def gain_of(self, mode: str) -> Optional[np.ndarray]:
+        return dict(self.gains).get(mode)
+
+    def to_json(self) -> dict:
+        if self.kind == "lqr":
+            return {"type": "lqr", "state_weights": self.state_weights.tolist(),
+                    "input_weights": self.input_weights.tolist()}
+        return {"type": "gain", "gains": {m: K.tolist() for m, K in self.gains}}
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A validated planning problem (see ``docs/problem-format.md``).
+
+    ``model_override`` is a compiled model of the user's own (``--model-file``); when set,
+    :meth:`compiled_model` returns it instead of the built-in model named ``model``.  It is
+    not serialised and not compared.
+    """
+
+    name: str
+    model: str
+    modes: tuple[ModeSpec, ...]
+    x0: np.ndarray
+    p_nominal: np.ndarray
+    delta_max: np.ndarray
+    terminal_weights: np.ndarray
+    terminal_target: np.ndarray
+    constraints: tuple[ConstraintSpec, ...]
+    substeps: int = 4
+    tube: str = "ellipsoid"
+    missed_contact_failure: str = "missed_touchdown"
+    solver: SolverOptions = field(default_factory=SolverOptions)
+    description: str = ""
+    model_override: Optional[CompiledModel] = field(default=None, compare=False, repr=False)
+    feedback: Optional[FeedbackSpec] = None
+    x0_delta: Optional[np.ndarray] = None     # initial-state uncertainty half-widths (Remark 2)
+    input_tubes: bool = True                  # tighten input bounds by ρ_u under feedback
+    tube_options: TubeOptions = field(default_factory=TubeOptions)
+
+    @property
+    def tube_json(self):
+        """The ``tube`` entry of the problem file: the norm, or an object with the options."""
+        if self.tube_options.first_order:
+            return self.tube
+        return {"norm": self.tube, **{k: getattr(self.tube_options, k)
+                                      for k in TubeOptions.__dataclass_fields__}}
+
+    @property
+    def mode_names(self) -> tuple[str, ...]:
+        return tuple(m.name for m in self.modes)
+
+    def compiled_model(self) -> CompiledModel:
+        if self.model_override is not None:
+            return self.model_override
+        return load_model(self.model)
+
+    def with_solver(self, **changes) -> "Problem":
+        return replace(self, solver=replace(self.solver, **changes))
+
+    def first_order(self) -> "Problem":
+        """The problem with the paper's first-order tube alone (eqs. 6–7 at the sub-step
+        points; the norm kept): the baseline of the contact-robust tube options."""
+        return replace(self, tube_options=TubeOptions())
+
+    def to_json(self) -> dict:
+        """The problem as a JSON-ready dict (round-trips through :func:`problem_from_dict`)."""
+        return {
+            "name": self.name, "model": self.model, "description": self.description,
+            "x0": self.x0.tolist(), "substeps": self.substeps, "tube": self.tube_json,
+            "parameters": {"nominal": self.p_nominal.tolist(),
+                           "delta_max": self.delta_max.tolist()},
+            "terminal_cost": {"weights": self.terminal_weights.tolist(),
+                              "target": self.terminal_target.tolist()},
+            "modes": [{"name": m.name, "intervals": m.intervals, "dt_bounds": list(m.dt_bounds),
+                       "input_lower": m.u_lower.tolist(), "input_upper": m.u_upper.tolist(),
+                       "input_weights": m.input_weights.tolist(),
+                       "initial_guess": {"u": m.guess_u.tolist(), "dt": m.guess_dt}}
+                      for m in self.modes],
+            "constraints": [{"mode": c.mode, "name": c.name, "robust": c.robust,
+                             "failure": c.failure} for c in self.constraints],
+            "missed_contact_failure": self.missed_contact_failure,
+            "solver": {k: getattr(self.solver, k) for k in SolverOptions.__dataclass_fields__},
+            **({"feedback": self.feedback.to_json()} if self.feedback else {}),
+            **({"initial_state_uncertainty": {"delta_max": self.x0_delta.tolist()}}
+               if self.x0_delta is not None else {}),
+            "input_tubes": self.input_tubes,
+        }

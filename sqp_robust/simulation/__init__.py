@@ -1,0 +1,1 @@
+"""Single-shooting simulation of a plan with its sensitivities Θ and their z-derivatives."""

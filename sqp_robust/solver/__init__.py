@@ -1,0 +1,1 @@
+"""The robust SQP: the NLP, its QP, the iteration, and the solve strategies around it."""

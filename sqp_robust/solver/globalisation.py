@@ -1,0 +1,152 @@
+"""Robust solves that do not need a hand-made initial guess: warm starts and continuation.
+
+A robust solve from a cold start (a problem's own initial guess, far from any robust plan) may
+fail or stall where the same solve warm-started from the nominal plan succeeds in a few
+iterations.  :func:`solve_globalised` therefore runs
+
+* ``strategy="auto"`` (default): the robust solve from the starting point; if it ends
+  ``failed`` or ``max_iterations`` (an ``infeasible`` end — local infeasibility detected at
+  the penalty cap — is trusted, so that an infeasible problem ends fast), the
+  *continuation*: the nominal problem first, then the uncertainty set scaled
+  by s (Δp_max·s, and the initial-state set alike) for s → 1, each step warm-started from the
+  last solution; a step that fails is halved (s between the last solved scale and the failed
+  one), at most :data:`MAX_STAGES` stages in all;
+* ``strategy="continuation"``: the continuation always (nominal, then s = 1, backing off);
+* ``strategy="direct"``: the single solve.
+
+A robust problem whose *nominal* problem is already infeasible ends ``infeasible`` at once;
+one whose continuation stalls below s = 1 ends with the status of the failed step and says at
+which scale.  Warm starts (:func:`decision_from_init`) accept any earlier result of the same
+problem: a :class:`~sqp_robust.results.solve_result.SolveResult` or a result JSON dict.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Callable, Optional
+
+import numpy as np
+
+from sqp_robust.problem.description import Problem, ProblemError
+from sqp_robust.problem.layout import plan_layout
+from sqp_robust.results.solve_result import SolveResult, upgrade_result_keys
+
+STRATEGIES = ("auto", "continuation", "direct")
+MAX_STAGES = 6             # solves of one continuation (nominal and every scale)
+
+
+def with_uncertainty_scale(problem: Problem, scale: float) -> Problem:
+    """The problem with its uncertainty sets scaled by ``scale`` (Δp_max·s, Δx₀·s)."""
+    if scale == 1.0:
+        return problem
+    x0_delta = None if problem.x0_delta is None else problem.x0_delta * scale
+    return replace(problem, delta_max=problem.delta_max * scale, x0_delta=x0_delta)
+
+
+def decision_from_init(problem: Problem, init) -> np.ndarray:
+    """z of an earlier result of the same problem (a SolveResult or a result JSON dict).
+
+    Raises :class:`~sqp_robust.problem.description.ProblemError` naming the field when its plan does not
+    fit the problem (other modes, interval counts or input sizes).
+    """
+    layout = plan_layout(problem)
+    if isinstance(init, SolveResult):
+        z = np.asarray(init.z, dtype=float)
+        if init.problem.mode_names != problem.mode_names or z.size != layout.n_z:
+            raise ProblemError("init", f"the result is of a plan with modes "
+                                       f"{list(init.problem.mode_names)} and {z.size} decision "
+                                       f"variables; problem {problem.name} has "
+                                       f"{list(problem.mode_names)} and {layout.n_z}")
+        return z
+    if not isinstance(init, dict):
+        raise ProblemError("init", f"expected a SolveResult or a result JSON object, got "
+                                   f"{type(init).__name__}")
+    modes = upgrade_result_keys(init).get("modes")
+    if not isinstance(modes, list) or len(modes) != layout.n_modes:
+        raise ProblemError("init.modes", f"expected {layout.n_modes} modes "
+                                         f"({', '.join(problem.mode_names)}), got "
+                                         f"{len(modes) if isinstance(modes, list) else 'none'}")
+    inputs, dts = [], []
+    for i, (entry, spec) in enumerate(zip(modes, problem.modes)):
+        where = f"init.modes[{i}]"
+        name = entry.get("name") if isinstance(entry, dict) else entry
+        if name != spec.name:
+            raise ProblemError(f"{where}.name", f"expected mode {spec.name!r}, got {name!r}")
+        try:
+            u = np.asarray(entry["u"], dtype=float).reshape(spec.intervals, layout.n_u)
+            dt = float(entry["dt"])
+        except (KeyError, TypeError, ValueError):
+            raise ProblemError(where, f"needs dt and u of {spec.intervals} intervals × "
+                                      f"{layout.n_u} inputs") from None
+        if not (np.all(np.isfinite(u)) and np.isfinite(dt)):
+            raise ProblemError(where, "u and dt must be finite")
+        inputs.append(u)
+        dts.append(dt)
+    return layout.pack(inputs, dts)
+
+
+def _combine(results: list[tuple[str, SolveResult]], final: SolveResult, started: float
+             ) -> SolveResult:
+    """The final result with the iterations, time and history of every stage."""
+    stages = ", ".join(f"{label} {r.iterations} it ({r.status})" for label, r in results)
+    history = tuple(h for _, r in results for h in r.history)
+    return replace(final, iterations=sum(r.iterations for _, r in results),
+                   solve_time_s=time.perf_counter() - started, history=history,
+                   message=f"{final.message} [continuation: {stages}]")
+
+
+def continuation(run: Callable, problem: Problem, formulation: str, z0,
+                 started: float, before: Optional[list] = None) -> SolveResult:
+    """Nominal first, then the uncertainty scale s → 1 (see the module docstring).
+
+    ``run(problem, formulation, z0)`` solves one stage; ``before`` holds stages already run
+    (label, result), counted in the totals.  A stage ending ``infeasible`` is trusted (the
+    infeasibility detection of the SQP is local but the stage started from a solved smaller
+    set); one ending ``failed`` or ``max_iterations`` is retried at half the scale step.
+    """
+    stages = list(before or [])
+    nominal = run(problem, "nominal", z0)
+    stages.append(("nominal", nominal))
+    if not nominal.success:
+        return _combine(stages, nominal, started)
+    at_one = [r for _, r in stages if r.problem is problem and r.formulation == formulation]
+    solved_scale, z, scale = 0.0, nominal.z, 1.0
+    for _ in range(MAX_STAGES - 1):
+        stage = run(with_uncertainty_scale(problem, scale), formulation, z)
+        stages.append((f"s={scale:.3g}", stage))
+        if scale == 1.0:
+            at_one.append(stage)
+        if stage.success and scale == 1.0:
+            return _combine(stages, stage, started)
+        if stage.status == "infeasible":
+            break
+        if stage.success:
+            solved_scale, z, scale = scale, stage.z, 1.0
+        else:
+            scale = 0.5 * (solved_scale + scale)
+    final = at_one[-1]
+    if solved_scale > 0.0:
+        final = replace(final, message=f"{final.message}; the continuation solved the "
+                                       f"uncertainty scale {solved_scale:.3g} at most")
+    return _combine(stages, final, started)
+
+
+def solve_globalised(run: Callable, problem: Problem, formulation: str, z0,
+                     strategy: str = "auto") -> SolveResult:
+    """One solve under ``strategy`` (``auto``, ``continuation`` or ``direct``)."""
+    if strategy not in STRATEGIES:
+        raise ValueError(f"strategy must be one of {', '.join(STRATEGIES)}, got {strategy!r}")
+    started = time.perf_counter()
+    if formulation == "nominal" or strategy == "direct":
+        return run(problem, formulation, z0)
+    if strategy == "continuation":
+        return continuation(run, problem, formulation, z0, started)
+    direct = run(problem, formulation, z0)
+    if direct.success or direct.status == "infeasible":
+        return direct
+    return continuation(run, problem, formulation, z0, started, [("direct", direct)])
+
+
+__all__ = ["STRATEGIES", "MAX_STAGES", "with_uncertainty_scale", "decision_from_init",
+           "continuation", "solve_globalised"]

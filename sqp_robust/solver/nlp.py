@@ -1,0 +1,281 @@
+"""The nonlinear program of one planning problem in one formulation (paper eqs. 21–25).
+
+Decision variables z = (inputs of every interval, δt per mode) (:class:`PlanLayout`).  States
+and sensitivities come from single-shooting simulation (:mod:`sqp_robust.simulation.planned`), so the
+NLP is
+
+    minimise    J(z) = ‖r(z)‖²                 (inputs √R u, terminal √Q (x_N − x_ref))
+    subject to  g_m(x_{m,N}(z)) = 0            (every planned switch)
+                c(z) − ρ_c(z) ≥ 0              (every path constraint at every RK4 sub-step
+                                                point; c ≥ 0 in the ``nominal`` formulation)
+                (u − u_min) − ρ_u ≥ 0,  (u_max − u) − ρ_u ≥ 0   (input tubes, closed loop)
+                lower ≤ z ≤ upper
+
+The formulations: ``nominal`` (c ≥ 0), ``robust`` (c ≥ ρ_c with the exact ∂ρ/∂z from
+second-order sensitivities) and ``zero_order`` (ρ frozen at the last linearisation, as in
+acados' zoRO).  :meth:`PlanningNLP.evaluate` is a pure function of (z, feedback gains, frozen
+radii); everything fixed — layout, row structure, objective weights, uncertainty set — is
+computed once in the constructor.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Optional, Sequence
+
+import numpy as np
+
+from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.problem.description import Problem
+from sqp_robust.problem.layout import PlanLayout, plan_layout
+from sqp_robust.problem.uncertainty import uncertainty_of
+from sqp_robust.simulation.feedback import feedback_gains
+from sqp_robust.simulation.planned import PlannedTrajectory, SimulationError, simulate_plan
+from sqp_robust.tubes.continuous import continuous_constraints, window_constraints
+from sqp_robust.tubes.path import PathConstraint, evaluate_input_tubes, evaluate_path_constraints
+
+FORMULATIONS = ("nominal", "robust", "zero_order")
+NUMERICAL_FAILURES = (SimulationError, FloatingPointError, np.linalg.LinAlgError)
+
+
+@dataclass(frozen=True)
+class RowBlock:
+    """One block of inequality rows: a path constraint (or one side of an input tube) over
+    its sub-step points.  ``sign``/``bound`` map an input tube value u to ±(u − bound)."""
+
+    mode_index: int
+    name: str
+    kind: str                  # "constraint", "input", or check points "between", "ante", "post"
+    points_per_interval: int   # S + 1 for constraints, S for input tubes, S·F between
+    tightened: bool            # c − ρ (True) or c (False)
+    sign: float = 1.0
+    bound: float = 0.0
+    at_interval: Optional[int] = None   # ante/post: all points use this interval's input
+    count: int = 0                      # … and there are this many
+
+
+def _check_point_blocks(problem: Problem, model: CompiledModel):
+    """The rows of the continuous-time tubes (:mod:`continuous_tubes`): between-point blocks
+    per robust constraint, then per switch its ante and post blocks; and the names per
+    mode / per switch that :func:`continuous_constraints` evaluates."""
+    options, S = problem.tube_options, problem.substeps
+    robust = [(c.mode, c.name) for c in problem.constraints if c.robust]
+    between = {}
+    blocks = []
+    if options.between_points:
+        for i, mode in enumerate(problem.modes):
+            names = [c for m, c in robust if m == mode.name]
+            between[mode.name] = names
+            blocks += [RowBlock(i, c, "between", S * options.between_points, True)
+                       for c in names]
+    windows = ()
+    if options.event_timing:
+        y_ref = model.stack(problem.x0, problem.modes[0].guess_u[0], problem.p_nominal, 0.0)
+        windows = window_constraints(model, problem.mode_names, robust, y_ref)
+        n = options.window_points
+        for j, (ante, post) in enumerate(windows):
+            blocks += [RowBlock(j, c, "ante", 0, True, at_interval=problem.modes[j].intervals - 1,
+                                count=n) for c in ante]
+            blocks += [RowBlock(j + 1, c, "post", 0, True, at_interval=0, count=n) for c in post]
+    return blocks, between, windows
+
+
+@dataclass(frozen=True)
+class RowStructure:
+    """The fixed row structure of the NLP: inequality blocks and causal sparsity masks."""
+
+    blocks: tuple[RowBlock, ...]
+    eq_mask: np.ndarray        # (n_eq, n_z) structural non-zeros of the guard rows
+    in_mask: np.ndarray        # (n_in, n_z) of the inequality rows
+    between: dict = field(default_factory=dict)    # mode → robust constraints between points
+    windows: tuple = ()        # per switch: (ante names, post names) on the extended branches
+
+
+def _causal_mask(layout: PlanLayout, rows: Sequence[tuple[int, int]]) -> np.ndarray:
+    """Structural non-zeros in z of rows given as (mode index, interval): a row at interval k
+    of mode i depends on the inputs up to interval k and the time steps of modes 0…i."""
+    rows = np.asarray(rows, dtype=np.int64).reshape(-1, 2)
+    mode_index, interval = rows[:, 0], rows[:, 1]
+    offsets = np.concatenate([[0], np.cumsum(layout.intervals)]) * layout.n_u
+    input_stop = offsets[mode_index] + (interval + 1) * layout.n_u
+    column = np.arange(layout.n_z)
+    dt_mode = column - layout.n_inputs          # the time step columns: mode 0, 1, …
+    return ((column[None, :] < input_stop[:, None])
+            | ((dt_mode[None, :] >= 0) & (dt_mode[None, :] <= mode_index[:, None])))
+
+
+def row_structure(problem: Problem, formulation: str) -> RowStructure:
+    """The inequality blocks in the order :meth:`PlanningNLP.evaluate` stacks them."""
+    model = problem.compiled_model()
+    tight = formulation != "nominal"
+    S = problem.substeps
+    blocks = []
+    for i, mode in enumerate(problem.modes):
+        for c in problem.constraints:
+            if c.mode == mode.name:
+                blocks.append(RowBlock(i, c.name, "constraint", S + 1, tight and c.robust))
+    between, windows = {}, ()
+    if tight:
+        extra, between, windows = _check_point_blocks(problem, model)
+        blocks += extra
+    if tight and problem.input_tubes and problem.feedback is not None:
+        for i, mode in enumerate(problem.modes):
+            for j, name in enumerate(model.input_names):
+                for sign, bound in ((1.0, mode.u_lower[j]), (-1.0, mode.u_upper[j])):
+                    if np.isfinite(bound):
+                        blocks.append(RowBlock(i, name, "input", S, True, sign, float(bound)))
+    layout = plan_layout(problem)
+    in_rows = [(b.mode_index, k) for b in blocks
+               for k in (np.full(b.count, b.at_interval) if b.at_interval is not None else
+                         np.repeat(np.arange(problem.modes[b.mode_index].intervals),
+                                   b.points_per_interval))]
+    eq_rows = [(i, layout.intervals[i] - 1) for i in range(layout.n_modes - 1)]
+    return RowStructure(tuple(blocks), _causal_mask(layout, eq_rows),
+                        _causal_mask(layout, in_rows), between, windows)
+
+
+@dataclass(frozen=True)
+class NLPValues:
+    """The NLP functions at one z, and their Jacobians when linearised.
+
+    ``constraints`` holds every path constraint and input tube (value, radius, derivatives);
+    ``radii`` the radius of each used in ``tightened`` (frozen ones for ``zero_order``);
+    ``timings`` the seconds spent simulating and evaluating constraints and tubes.
+    """
+
+    z: np.ndarray
+    trajectory: PlannedTrajectory
+    cost: float
+    residual: np.ndarray
+    guards: np.ndarray
+    constraints: tuple[PathConstraint, ...]
+    radii: tuple[np.ndarray, ...]
+    tightened: np.ndarray                  # c − ρ (or c) of every inequality row, stacked
+    residual_z: Optional[np.ndarray] = None
+    guards_z: Optional[np.ndarray] = None
+    tightened_z: Optional[np.ndarray] = None
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def linearised(self) -> bool:
+        return self.residual_z is not None
+
+    def violation(self) -> float:
+        """ℓ1 constraint violation Σ|g| + Σ max(0, −(c − ρ))."""
+        return float(np.abs(self.guards).sum() + np.maximum(0.0, -self.tightened).sum())
+
+    def max_violation(self) -> float:
+        parts = [np.abs(self.guards), np.maximum(0.0, -self.tightened)]
+        return float(max((p.max() for p in parts if p.size), default=0.0))
+
+
+class PlanningNLP:
+    """The NLP of ``problem`` in ``formulation``; :meth:`evaluate` is pure."""
+
+    def __init__(self, problem: Problem, formulation: str = "robust",
+                 backoff: Optional[dict] = None):
+        """``backoff``: {(mode index, constraint, row kind): β per point}, subtracted from
+        the tightened rows (the second-order back-off, :mod:`sqp_robust.solver.backoff`)."""
+        if formulation not in FORMULATIONS:
+            raise ValueError(f"formulation must be one of {', '.join(FORMULATIONS)}, "
+                             f"got {formulation!r}")
+        self.problem, self.formulation = problem, formulation
+        self.backoff = dict(backoff or {})
+        self.model: CompiledModel = problem.compiled_model()
+        self.layout = plan_layout(problem)
+        self.structure = row_structure(problem, formulation)
+        self.sensitivity, self.uncertainty = uncertainty_of(problem, self.model)
+        self.selected = tuple((c.mode, c.name) for c in problem.constraints)
+        self.sqrt_r = np.sqrt(np.concatenate([np.tile(m.input_weights, m.intervals)
+                                              for m in problem.modes]))
+        self.sqrt_q = np.sqrt(problem.terminal_weights)
+
+    @property
+    def updates_gains(self) -> bool:
+        """Whether the feedback gains follow the iterate (time-varying LQR)."""
+        return self.problem.feedback is not None and self.problem.feedback.kind == "lqr"
+
+    def feedback_gains(self, z: np.ndarray) -> Optional[list[np.ndarray]]:
+        """The tracking-law gains for the plan z (None open loop); see :mod:`feedback`."""
+        feedback = self.problem.feedback
+        if feedback is None:
+            return None
+        nominal = simulate_plan(self.model, self.layout, self.problem.x0,
+                                self.problem.p_nominal, z)
+        return feedback_gains(self.model, nominal, feedback, self.problem.terminal_weights)
+
+    def evaluate(self, z: np.ndarray, gains: Optional[Sequence[np.ndarray]] = None,
+                 frozen_radii: Optional[Sequence[np.ndarray]] = None,
+                 linearise: bool = False) -> NLPValues:
+        """Cost, guards and tightened constraints at z (with Jacobians when ``linearise``).
+
+        ``gains`` closes the loop (fixed: not differentiated); ``frozen_radii`` replaces the
+        radii in the tightened rows (``zero_order`` between linearisations).  Raises
+        :class:`SimulationError` subclasses when the plan cannot be simulated.
+        """
+        z = np.asarray(z, dtype=float)
+        full = linearise and self.formulation == "robust"
+        start = time.perf_counter()
+        with np.errstate(all="ignore"):      # non-finite values are reported by simulate
+            traj = simulate_plan(self.model, self.layout, self.problem.x0,
+                                 self.problem.p_nominal, z, sensitivity=self.sensitivity,
+                                 tangents=linearise, gains=gains, sensitivity_tangents=full)
+            simulated = time.perf_counter()
+            derivs = "none" if not linearise else ("full" if full else "value")
+            found = evaluate_path_constraints(self.model, traj, self.selected, self.uncertainty,
+                                              derivs)
+            if any(b.kind == "input" for b in self.structure.blocks):
+                found += evaluate_input_tubes(self.model, traj, self.uncertainty, derivs)
+            options = self.problem.tube_options
+            if self.structure.between or self.structure.windows:
+                found += continuous_constraints(
+                    self.model, traj, self.structure.between, self.structure.windows,
+                    self.uncertainty, options.between_fractions, options.window_fractions,
+                    derivs)
+        constraints = tuple(found)
+        radii = tuple(c.radius for c in constraints) if frozen_radii is None \
+            else tuple(frozen_radii)
+        rows, rows_z = self._rows(constraints, radii, linearise, full)
+        residual = np.concatenate([self.sqrt_r * z[:self.layout.n_inputs],
+                                   self.sqrt_q * (traj.final_x - self.problem.terminal_target)])
+        values = dict(z=z, trajectory=traj, cost=float(residual @ residual), residual=residual,
+                      guards=np.array([sw.guard for sw in traj.switches]),
+                      constraints=constraints, radii=radii, tightened=rows)
+        if linearise:
+            n_z = self.layout.n_z
+            values.update(residual_z=self._residual_z(traj),
+                          guards_z=np.array([sw.guard_z for sw in traj.switches]
+                                            ).reshape(-1, n_z),
+                          tightened_z=rows_z)
+        values["timings"] = {"simulation_s": simulated - start,
+                             "tubes_s": time.perf_counter() - simulated}
+        return NLPValues(**values)
+
+    def _rows(self, constraints, radii, linearise: bool, full: bool):
+        """Stack the inequality rows of :attr:`structure` (and their z-derivatives)."""
+        by_key = {(c.mode_index, c.name, c.kind): (c, r) for c, r in zip(constraints, radii)}
+        rows, rows_z = [], []
+        scale = self.problem.tube_options.radius_scale
+        for block in self.structure.blocks:
+            c, radius = by_key[(block.mode_index, block.name, block.kind)]
+            is_input = block.kind == "input"
+            value = block.sign * (c.value - block.bound) if is_input else c.value
+            s = 1.0 if is_input else scale
+            beta = self.backoff.get((block.mode_index, block.name, block.kind), 0.0)
+            rows.append(value - s * radius - beta if block.tightened else value)
+            if linearise:
+                value_z = block.sign * c.value_z if is_input else c.value_z
+                rows_z.append(value_z - s * c.radius_z if (block.tightened and full)
+                              else value_z)
+        n_z = self.layout.n_z
+        tightened = np.concatenate(rows) if rows else np.zeros(0)
+        tightened_z = (np.vstack(rows_z) if rows_z else np.zeros((0, n_z))) if linearise \
+            else None
+        return tightened, tightened_z
+
+    def _residual_z(self, traj: PlannedTrajectory) -> np.ndarray:
+        n_in, n_z = self.layout.n_inputs, self.layout.n_z
+        top = np.zeros((n_in, n_z))
+        top[np.arange(n_in), np.arange(n_in)] = self.sqrt_r
+        return np.vstack([top, self.sqrt_q[:, None] * traj.final_x_z])

@@ -1,0 +1,368 @@
+"""Contact robustness in continuous time: tubes between check points and across event windows.
+
+The paper imposes c − ρ_c ≥ 0 (eqs. 6–7) at the RK4 sub-step points of the nominal mode
+sequence.  Two gaps remain (issue 12):
+
+* **Between check points.**  Inside a sub-step c − ρ_c can dip below zero while it is positive
+  at both ends (right after an impact the contact forces move fast).  Here extra check points
+  are inserted at fixed fractions φ of every sub-step [t_s, t_s + h]: each is one partial RK4
+  step of length φh from the recorded sub-step start (x, Θ and their z-tangents), so it is a
+  smooth function of z with an exact derivative (:func:`between_points`).
+* **Across the contact-timing window** (Remark 1, Sect. IV-B).  A perturbed system switches at
+  τ + Δτ, Δτ = (∂τ/∂θ) Δθ (eq. 15), not at the nominal τ.  Over the uncertainty set
+  |Δτ| ≤ ρ_τ = ‖(∂τ/∂θ) D‖ (the tube of the switch time, eq. 7 applied to eq. 15).  In the
+  window [τ − ρ_τ, τ] an early system is already in the post-event mode: its state is the
+  extended post-event branch x_ext^p + Π_ext^p Δp (eqs. 18–20, integrated backwards from τ
+  from the reset state with the post mode's first input — the replay's input rule).  In
+  [τ, τ + ρ_τ] a late system is still in the ante-event mode: the extended ante-event branch
+  (integrated forwards from the switch state with the ante mode's last input).  Each mode's
+  robust constraints are imposed on its extended branch at τ ∓ φρ_τ, with the branch's own
+  tube (:func:`window_points`).  The check times are fixed fractions of ρ_τ, so they are
+  smooth in z; ∂ρ_τ/∂z comes from the second-order sensitivities (:func:`switch_time_tube`).
+
+A constraint that is the guard itself (the guard foot's height, zero at the switch by
+construction) is not imposed on the ante branch: past τ it is negative on the extension, and
+under the replay rules its crossing is just the switch itself (:func:`guard_constraints`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from sqp_robust.model.compiled import CompiledModel, Evaluation
+from sqp_robust.problem.uncertainty import UncertaintySet
+from sqp_robust.simulation.planned import (
+    RK4_NODES,
+    RK4_WEIGHTS,
+    DecisionTangents,
+    ModeTrajectory,
+    PlannedTrajectory,
+)
+from sqp_robust.tubes.path import PathConstraint, constraint_tubes
+
+
+@dataclass(frozen=True)
+class PointStates:
+    """A batch of points (leading axis n): state, Θ, input, time and their z-tangents, and
+    the input sensitivity Θ_u under feedback — where partial RK4 steps start, or the check
+    points they reach.  Tangent fields are None when not computed."""
+
+    x: np.ndarray
+    theta: Optional[np.ndarray]
+    u: np.ndarray
+    t: np.ndarray
+    x_z: Optional[np.ndarray] = None
+    theta_z: Optional[np.ndarray] = None
+    u_z: Optional[np.ndarray] = None
+    t_z: Optional[np.ndarray] = None
+    theta_u: Optional[np.ndarray] = None
+    theta_u_z: Optional[np.ndarray] = None
+
+
+@dataclass(frozen=True)
+class CheckPoints:
+    """Extra check points of one mode: ``kind`` ``between`` (inside sub-steps) or ``ante`` /
+    ``post`` (extended branches of switch ``switch``); ``intervals`` the interval of the mode
+    whose input each point uses (causal structure); ``at`` their states (whose fields x, t,
+    theta, u, … are readable on the check points directly)."""
+
+    mode: str
+    mode_index: int
+    kind: str
+    intervals: np.ndarray
+    at: PointStates
+    switch: Optional[int] = None
+
+    def __getattr__(self, name):
+        if name == "at":                       # not yet set (unpickling, copying)
+            raise AttributeError(name)
+        return getattr(self.at, name)
+
+
+def _batched_stages(model: CompiledModel, mode_name: str, start: PointStates, p, h, order: int
+                    ) -> list[Evaluation]:
+    """The four RK4 stage evaluations of every point's single step, batched: one
+    :class:`Evaluation` per stage with a leading point axis (one call for all derivatives)."""
+    mode = model.mode(mode_name)
+    n = start.x.shape[0]
+    Y = np.empty((n, len(RK4_NODES), model.n_y))
+    f = None
+    for j, c in enumerate(RK4_NODES):
+        X = start.x if j == 0 else start.x + (c * h)[:, None] * f
+        Y[:, j] = model.stack(X, start.u, p, start.t + c * h)
+        f = mode.dynamics(Y[:, j], 0)[0].value
+    ev, _ = mode.dynamics(Y.reshape(-1, model.n_y), order)
+    parts = [None if a is None else a.reshape((n, len(RK4_NODES)) + a.shape[1:])
+             for a in (ev.value, ev.jac, ev.hess)]
+    return [Evaluation(*[None if a is None else a[:, j] for a in parts])
+            for j in range(len(RK4_NODES))]
+
+
+def _batched_stage(model: CompiledModel, ev: Evaluation, Sel, P, X_z, P_z, y_z, Pu, Pu_z):
+    """k = f, L = f_x Θ + f_p S (+ f_u Θ_u) and their z-tangents for a batch of stage points:
+    :func:`sqp_robust.simulation.planned._stage` with a leading point axis."""
+    xs, us, ps = model.x_slice, model.u_slice, model.p_slice
+    jac = ev.jac
+    L = k_z = L_z = None
+    if P is not None:
+        L = jac[..., xs] @ P + jac[..., ps] @ Sel
+        if Pu is not None:
+            L = L + jac[..., us] @ Pu
+    if X_z is not None:
+        k_z = jac @ y_z
+        if P_z is not None:
+            # Σ_ml f_yy[b,i,m,l] y_z[b,l,z] (∂y/∂θ)[b,m,a]: contract with the n_θ directions
+            # ∂y/∂θ = (Θ, Θ_u, S, 0) first, then with the n_z tangent columns (as the
+            # compiled kernel does; n_θ ≪ n_z, so far fewer flops than f_yy y_z first)
+            B, n_x = P_z.shape[:2]
+            y_theta = np.zeros((B, model.n_y, P.shape[-1]))
+            y_theta[:, xs], y_theta[:, ps] = P, Sel
+            if Pu is not None:
+                y_theta[:, us] = Pu
+            G = np.swapaxes(ev.hess, -1, -2) @ y_theta[:, None]    # [b, i, l, a]
+            AP = np.swapaxes(y_z, 1, 2)[:, None] @ G               # [b, i, z, a]
+            L_z = np.swapaxes(AP, 2, 3) + (jac[..., xs] @ P_z.reshape(B, n_x, -1)
+                                           ).reshape(P_z.shape)
+            if Pu is not None:
+                L_z = L_z + (jac[..., us] @ Pu_z.reshape(B, Pu_z.shape[1], -1)
+                             ).reshape(P_z.shape)
+    return ev.value, L, k_z, L_z
+
+
+def partial_steps(model: CompiledModel, mode_name: str, start: PointStates, p, S, h, h_z=None):
+    """One RK4 step of length h[b] (negative: backwards) from every start point b, batched.
+
+    Returns (x, Θ, x_z, Θ_z); the arithmetic is :func:`sqp_robust.simulation.planned.rk4_step`'s with a
+    leading point axis, so the z-tangents (with h_z[b] = ∂h[b]/∂z) are exact derivatives of
+    the step.  Θ_z is computed only when the start has it (∂x/∂z alone otherwise).
+    """
+    want_pi, want_tan = start.theta is not None, start.x_z is not None
+    want_pz = want_pi and want_tan and start.theta_z is not None
+    order = 2 if want_pz else (1 if want_pi or want_tan else 0)
+    stages = _batched_stages(model, mode_name, start, p, h, order)
+    x, P, x_z, P_z = start.x, start.theta, start.x_z, start.theta_z if want_pz else None
+    n = x.shape[0]
+    x_new, P_new, xz_new, Pz_new = x.copy(), None if P is None else P.copy(), \
+        None if x_z is None else x_z.copy(), None if P_z is None else P_z.copy()
+    X, Pst, X_z, P_zst = x, P, x_z, P_z
+    hb = h[:, None]
+    k = L = k_z = L_z = None
+    for s, (c, w) in enumerate(zip(RK4_NODES, RK4_WEIGHTS)):
+        if s > 0:
+            X = x + c * hb * k
+            Pst = None if P is None else P + c * hb[..., None] * L
+            if want_tan:
+                X_z = x_z + c * (hb[..., None] * k_z + k[:, :, None] * h_z[:, None, :])
+                if want_pz:
+                    P_zst = P_z + c * (hb[..., None, None] * L_z
+                                       + L[..., None] * h_z[:, None, None, :])
+        y_z = None
+        if want_tan:
+            y_z = np.concatenate([X_z, start.u_z, np.zeros((n, model.n_p, h_z.shape[1])),
+                                  (start.t_z + c * h_z)[:, None, :]], axis=1)
+        k, L, k_z, L_z = _batched_stage(model, stages[s], S, Pst, X_z, P_zst, y_z,
+                                        start.theta_u, start.theta_u_z if want_pz else None)
+        w = w / 6.0
+        x_new = x_new + w * hb * k
+        if want_pi:
+            P_new = P_new + w * hb[..., None] * L
+        if want_tan:
+            xz_new = xz_new + w * (hb[..., None] * k_z + k[:, :, None] * h_z[:, None, :])
+            if want_pz:
+                Pz_new = Pz_new + w * (hb[..., None, None] * L_z
+                                       + L[..., None] * h_z[:, None, None, :])
+    return x_new, P_new, xz_new, Pz_new
+
+
+def _flat(a: Optional[np.ndarray], k: np.ndarray, s: np.ndarray) -> Optional[np.ndarray]:
+    return None if a is None else a[k, s]
+
+
+def between_points(model: CompiledModel, traj: PlannedTrajectory, mt: ModeTrajectory,
+                   fractions: Sequence[float]) -> CheckPoints:
+    """Check points at t_s + φh inside every RK4 sub-step of mode ``mt`` (φ ∈ ``fractions``)."""
+    N, S1 = mt.t.shape
+    S = S1 - 1
+    F = len(fractions)
+    k = np.repeat(np.arange(N), S * F)
+    s = np.tile(np.repeat(np.arange(S), F), N)
+    phi = np.tile(np.asarray(fractions, dtype=float), N * S)
+    layout = traj.layout
+    tangents = mt.x_z is not None
+    tan = DecisionTangents(layout)
+    u_z = None
+    if tangents:
+        u_z = np.stack([tan.input(mt.index, kk, model.n_u) for kk in k])
+    start = PointStates(mt.x[k, s], _flat(mt.theta, k, s), mt.inputs[k], mt.t[k, s],
+                      _flat(mt.x_z, k, s), _flat(mt.theta_z, k, s), u_z, _flat(mt.t_z, k, s),
+                      _flat(mt.theta_u, k, s), _flat(mt.theta_u_z, k, s))
+    h = phi * mt.dt / S
+    h_z = None
+    if tangents:
+        h_z = phi[:, None] * tan.unit(layout.dt_index(mt.index), 1.0 / S)[None, :]
+    x, P, x_z, P_z = partial_steps(model, mt.name, start, traj.p,
+                                   None if traj.sensitivity is None
+                                   else traj.sensitivity.p_select, h, h_z)
+    return CheckPoints(mt.name, mt.index, "between", k, PointStates(
+        x, P, start.u, start.t + h, x_z, P_z, u_z, None if h_z is None else start.t_z + h_z,
+        start.theta_u, start.theta_u_z))
+
+
+def _switch_side(model: CompiledModel, traj: PlannedTrajectory, j: int, post: bool):
+    """The (batch-of-one) start of the extended branch of switch j: the switch state of the
+    ante mode (its last interval's input) or the reset state of the post mode (first input)."""
+    mt = traj.modes[j + 1] if post else traj.modes[j]
+    k, s = (0, 0) if post else (mt.t.shape[0] - 1, mt.t.shape[1] - 1)
+    tan = DecisionTangents(traj.layout)
+    u_z = None if mt.x_z is None else tan.input(mt.index, k, model.n_u)
+    one = (lambda a: None if a is None else a[k, s][None])
+    start = PointStates(one(mt.x), one(mt.theta), mt.inputs[k][None], one(mt.t), one(mt.x_z),
+                      one(mt.theta_z), None if u_z is None else u_z[None], one(mt.t_z),
+                      one(mt.theta_u), one(mt.theta_u_z))
+    return mt, k, start
+
+
+def switch_time_tube(model: CompiledModel, traj: PlannedTrajectory, j: int,
+                     uncertainty: UncertaintySet):
+    """∂τ/∂θ of switch j (eq. 15), its tube ρ_τ = ‖(∂τ/∂θ) D‖ and their z-derivatives.
+
+    Δτ = −(g_θ + g_x Θ⁻ + g_u Θ_u⁻)/(g_t + g_x fᵃ).  Returns (dτ/dθ, ρ_τ, ∂(dτ/dθ)/∂z, ∂ρ_τ/∂z);
+    the derivatives are None without the second-order sensitivities ∂Θ/∂z.
+    """
+    mt, k, st = _switch_side(model, traj, j, post=False)
+    tr = model.transition(mt.name, traj.layout.modes[j + 1])
+    xs, us, ps, ti = model.x_slice, model.u_slice, model.p_slice, model.t_index
+    Sel = traj.sensitivity.p_select
+    want_z = st.theta_z is not None
+    y = model.stack(st.x[0], st.u[0], traj.p, st.t[0])
+    g = tr.guard(y, 2 if want_z else 1)
+    fa_ev, _ = model.mode(mt.name).dynamics(y, 2 if want_z else 1)
+    theta, Pu = st.theta[0], None if st.theta_u is None else st.theta_u[0]
+    num = g.jac[xs] @ theta + g.jac[ps] @ Sel + (0.0 if Pu is None else g.jac[us] @ Pu)
+    den = np.float64(g.jac[ti] + g.jac[xs] @ fa_ev.value)      # numpy: inf, not OverflowError
+    dtau = -num / den
+    rho = float(uncertainty.radius(dtau))
+    if not want_z:
+        return dtau, rho, None, None
+    y_z = np.concatenate([st.x_z[0], st.u_z[0], np.zeros((model.n_p, traj.layout.n_z)),
+                          st.t_z[0][None]], axis=0)
+    gy_z = g.hess @ y_z                                  # ∂(∂g/∂y)/∂z  (n_y, n_z)
+    fa_z = fa_ev.jac @ y_z
+    num_z = (np.einsum("az,ap->pz", gy_z[xs], theta) + np.einsum("a,apz->pz", g.jac[xs],
+                                                                 st.theta_z[0])
+             + np.einsum("az,ap->pz", gy_z[ps], Sel))
+    if Pu is not None:
+        num_z = num_z + (np.einsum("az,ap->pz", gy_z[us], Pu)
+                         + np.einsum("a,apz->pz", g.jac[us], st.theta_u_z[0]))
+    den_z = gy_z[ti] + fa_ev.value @ gy_z[xs] + g.jac[xs] @ fa_z
+    dtau_z = -num_z / den + np.outer(num, den_z) / den ** 2
+    return dtau, rho, dtau_z, uncertainty.radius_jacobian(dtau, dtau_z)
+
+
+def window_points(model: CompiledModel, traj: PlannedTrajectory, j: int,
+                  uncertainty: UncertaintySet, fractions: Sequence[float]
+                  ) -> tuple[CheckPoints, CheckPoints, float]:
+    """The extended ante branch at τ + φρ_τ and post branch at τ − φρ_τ of switch j
+    (eqs. 18–19, φ ∈ ``fractions``); also returns ρ_τ."""
+    _, rho, _, rho_z = switch_time_tube(model, traj, j, uncertainty)
+    phi = np.asarray(fractions, dtype=float)
+    S = traj.sensitivity.p_select
+    out = []
+    for post, sign in ((False, 1.0), (True, -1.0)):
+        mt, k, one = _switch_side(model, traj, j, post)
+        rep = (lambda a: None if a is None else np.repeat(a, phi.size, axis=0))
+        start = PointStates(*(rep(getattr(one, f)) for f in PointStates.__dataclass_fields__))
+        h = sign * phi * rho
+        h_z = None
+        if start.x_z is not None:
+            h_z = sign * np.outer(phi, rho_z if rho_z is not None else np.zeros(traj.layout.n_z))
+        x, P, x_z, P_z = partial_steps(model, mt.name, start, traj.p, S, h, h_z)
+        out.append(CheckPoints(mt.name, mt.index, "post" if post else "ante",
+                               np.full(phi.size, k), PointStates(
+                                   x, P, start.u, start.t + h, x_z, P_z, start.u_z,
+                                   None if h_z is None else start.t_z + h_z, start.theta_u,
+                                   start.theta_u_z), switch=j))
+    return out[0], out[1], rho
+
+
+def evaluate_check_points(model: CompiledModel, traj: PlannedTrajectory, cp: CheckPoints,
+                          names: Sequence[str], uncertainty: UncertaintySet,
+                          derivatives: str = "none") -> list[PathConstraint]:
+    """c, ρ_c (eqs. 6–7, with the points' own Θ) and z-derivatives of the named constraints."""
+    if not names:
+        return []
+    want_z = derivatives != "none" and cp.x_z is not None
+    y = model.stack(cp.x, cp.u, traj.p, cp.t)
+    y_z = None
+    if want_z:
+        n = cp.t.size
+        y_z = np.concatenate([cp.x_z, cp.u_z, np.zeros((n, model.n_p, traj.layout.n_z)),
+                              cp.t_z[:, None]], axis=1)
+    S = None if traj.sensitivity is None else traj.sensitivity.p_select
+    value, radius, value_z, radius_z = constraint_tubes(
+        model, cp.mode, names, y, y_z, cp.theta, cp.theta_z, cp.theta_u, cp.theta_u_z, S,
+        uncertainty, derivatives if want_z else "none")
+    return [PathConstraint(cp.mode, cp.mode_index, name, cp.t, value[:, c], radius[:, c],
+                           None if value_z is None else value_z[:, c],
+                           None if radius_z is None else radius_z[:, c],
+                           kind=cp.kind, intervals=cp.intervals)
+            for c, name in enumerate(names)]
+
+
+def guard_constraints(model: CompiledModel, source: str, target: str, names: Sequence[str],
+                      y_ref: np.ndarray) -> list[str]:
+    """The constraints among ``names`` of mode ``source`` that are the guard of the switch
+    source → target itself (equal to it at points scattered around ``y_ref``): zero at the
+    switch by construction, negative past it on the extended ante branch."""
+    mode, tr = model.mode(source), model.transition(source, target)
+    y = y_ref + 0.01 * np.random.default_rng(0).standard_normal((4, y_ref.size))
+    with np.errstate(all="ignore"):
+        g = tr.guard(y, 0).value.reshape(-1)
+        c = mode.constraints(y, 0).value
+    same = np.all(np.abs(c - g[:, None]) <= 1e-9 * (1.0 + np.abs(g[:, None])), axis=0)
+    return [n for n in names if same[mode.constraint_names.index(n)]]
+
+
+def window_constraints(model: CompiledModel, modes: Sequence[str],
+                       robust: Sequence[tuple[str, str]], y_ref: np.ndarray
+                       ) -> tuple[tuple[tuple[str, ...], tuple[str, ...]], ...]:
+    """Per planned switch j: the robust constraints imposed on its extended ante branch (all
+    of mode j's but the guard itself, :func:`guard_constraints`) and post branch (mode j+1's)."""
+    out = []
+    for j in range(len(modes) - 1):
+        ante = [c for m, c in robust if m == modes[j]]
+        skip = set(guard_constraints(model, modes[j], modes[j + 1], ante, y_ref))
+        out.append((tuple(c for c in ante if c not in skip),
+                    tuple(c for m, c in robust if m == modes[j + 1])))
+    return tuple(out)
+
+
+def continuous_constraints(model: CompiledModel, traj: PlannedTrajectory,
+                           between: dict, windows: Sequence[tuple[Sequence[str], Sequence[str]]],
+                           uncertainty: UncertaintySet, between_fractions: Sequence[float] = (),
+                           window_fractions: Sequence[float] = (),
+                           derivatives: str = "none") -> list[PathConstraint]:
+    """The extra check rows: the constraints ``between`` (mode name → names) inside every
+    sub-step at ``between_fractions``; per switch j the constraints ``windows[j]`` = (ante
+    names, post names) on the extended branches at ``window_fractions`` of ρ_τ (needs Θ).
+    Empty fractions switch a part off.  Rows of the window are ordered ante, then post."""
+    out: list[PathConstraint] = []
+    if len(between_fractions):
+        for mt in traj.modes:
+            if between.get(mt.name):
+                cp = between_points(model, traj, mt, between_fractions)
+                out += evaluate_check_points(model, traj, cp, between[mt.name], uncertainty,
+                                             derivatives)
+    if len(window_fractions) and traj.sensitivity is not None:
+        for j, (ante_names, post_names) in enumerate(windows):
+            if not (ante_names or post_names):
+                continue
+            ante, post, _ = window_points(model, traj, j, uncertainty, window_fractions)
+            out += evaluate_check_points(model, traj, ante, ante_names, uncertainty,
+                                         derivatives)
+            out += evaluate_check_points(model, traj, post, post_names, uncertainty,
+                                         derivatives)
+    return out
