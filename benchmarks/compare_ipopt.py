@@ -85,8 +85,10 @@ try:
 except ImportError:  # pragma: no cover - exercised by `make test` without the extra
     ca = None
 
-import sqp_robust.solver.sqp as sqp_mod
-from sqp_robust.model import kernels as kernels
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import jit  # noqa: E402 (benchmarks/jit.py)
+from sqp_robust.solver.api import solve
+from sqp_robust.model import kernels
 from sqp_robust.common.io import dumps_json, write_text_atomic
 from sqp_robust.model import (IDENTITY, ExplicitDynamics, HybridModel, LagrangianDynamics,
                               PlasticImpact)
@@ -94,7 +96,7 @@ from sqp_robust.analysis.montecarlo import monte_carlo
 from sqp_robust.problem.layout import initial_guess, plan_layout
 from sqp_robust.problem.description import Problem
 from sqp_robust.problem.loading import load_problem
-from sqp_robust.results.solve_result import evaluate_plan
+from sqp_robust.solver.nlp import evaluate_plan
 from sqp_robust.problem.uncertainty import SensitivitySpec
 from sqp_robust.simulation.planned import simulate_plan
 
@@ -522,7 +524,7 @@ def profile_ours(problem: Problem, mode: str) -> dict:
     included), the line search (every trial evaluation), and the rest (Gauss–Newton Hessian,
     scaling, QP assembly, bookkeeping)."""
     start = time.perf_counter()
-    res = sqp_mod.solve(problem, mode)
+    res = solve(problem, mode)
     wall = time.perf_counter() - start
     parts = {phase[:-len("_time_s")]: sum(getattr(h, phase) for h in res.history)
              for phase in PHASES}
@@ -537,8 +539,8 @@ def profile_ours(problem: Problem, mode: str) -> dict:
 # ---------------------------------------------------------------------------------------
 # compile (JIT) cost of the numba kernels, measured apart from the solves
 
-JIT_PROBE = ("import json; from sqp_robust import kernels; "
-             "print(json.dumps(kernels.jit_seconds({problems!r})))")
+JIT_PROBE = ("import json, sys; sys.path.insert(0, {bench!r}); import jit; "
+             "print(json.dumps(jit.jit_seconds({problems!r})))")
 
 
 def jit_cost(problems) -> dict:
@@ -552,7 +554,7 @@ def jit_cost(problems) -> dict:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         for key in ("cold", "cached"):
             start = time.perf_counter()
-            proc = subprocess.run([sys.executable, "-c", JIT_PROBE.format(problems=list(problems))],
+            proc = subprocess.run([sys.executable, "-c", JIT_PROBE.format(bench=str(Path(__file__).resolve().parent), problems=list(problems))],
                                   env=env, capture_output=True, text=True, check=True)
             out[key] = json.loads(proc.stdout.strip().splitlines()[-1])
             out[key]["process_s"] = time.perf_counter() - start
@@ -591,7 +593,7 @@ def run_problem(name: str, repeats: int, samples: int, seed: int, structure: str
     ipopt = {"nominal": [], "robust": []}
     for rep in range(repeats):
         tag = f"[{name}] rep {rep + 1}/{repeats}"
-        r = sqp_mod.solve(problem, "nominal")
+        r = solve(problem, "nominal")
         ours["nominal"].append(r)
         _log(f"{tag} ours nominal: {r.status}, {r.iterations} it, {r.solve_time_s:.3f} s, "
              f"cost {r.cost:.6g}")
@@ -599,7 +601,7 @@ def run_problem(name: str, repeats: int, samples: int, seed: int, structure: str
         ipopt["nominal"].append(base)
         _log(f"{tag} ipopt nominal: {base.status}, {base.iterations} it, {base.wall_s:.3f} s, "
              f"cost {base.cost:.6g}")
-        r = sqp_mod.solve(problem, "robust")
+        r = solve(problem, "robust")
         ours["robust"].append(r)
         _log(f"{tag} ours robust: {r.status}, {r.iterations} it, {r.solve_time_s:.3f} s, "
              f"cost {r.cost:.6g}")
@@ -654,7 +656,7 @@ def run_problem(name: str, repeats: int, samples: int, seed: int, structure: str
         var["ipopt_warm_primal_only"] = _ipopt_entry(run)
         run = nlps["robust"].solve(w_guess)
         var["ipopt_cold_initial_guess"] = _ipopt_entry(run)
-        r = sqp_mod.solve(problem, "robust", z0=ours["nominal"][-1].z)
+        r = solve(problem, "robust", z0=ours["nominal"][-1].z)
         var["ours_warm_from_baseline"] = {"status": r.status, "iterations": r.iterations,
                                           "wall_s": r.solve_time_s, "cost": r.cost,
                                           "max_violation": r.max_violation}
@@ -807,7 +809,7 @@ def main(argv=None) -> int:
               "rho_epsilon": RHO_EPS, "problems": []}
     report["load_average_start"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
     report["jit"] = jit_cost(args.problems)
-    report["jit"]["in_process_warm_up"] = kernels.jit_seconds(args.problems)
+    report["jit"]["in_process_warm_up"] = jit.jit_seconds(args.problems)
     for name in args.problems:
         repeats = _repeats(args.repeats, name)
         samples = args.samples or DEFAULT_SAMPLES.get(name, 100)

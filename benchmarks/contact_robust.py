@@ -26,7 +26,9 @@ import sys
 import numpy as np
 
 from sqp_robust.tubes.continuous import evaluate_check_points, switch_time_tube, window_points
-from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan, replay
+from sqp_robust.replays.options import IntegratorOptions
+from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.replays.engine import replay
 from sqp_robust.problem.uncertainty import uncertainty_of
 from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.analysis.sampling import sample_parameters

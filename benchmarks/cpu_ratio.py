@@ -19,8 +19,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import compare_ipopt as bench  # noqa: E402
-import sqp_robust.solver.sqp as sqp_mod  # noqa: E402
-from sqp_robust import kernels  # noqa: E402
+from sqp_robust.solver.api import solve  # noqa: E402
+import jit  # noqa: E402
+from sqp_robust.model import kernels  # noqa: E402
 from sqp_robust.problem.layout import initial_guess
 from sqp_robust.problem.loading import load_problem
 
@@ -44,15 +45,15 @@ def main(argv=None) -> int:
             for f in ("nominal", "robust")}
     nlps["nominal"].solver(warm=False)
     nlps["robust"].solver(warm=True)
-    kernels.jit_seconds([args.problem])           # JIT outside the timings
+    jit.jit_seconds([args.problem])           # JIT outside the timings
     w0 = nlps["nominal"].pack(initial_guess(problem))
     times = {(who, f): [] for who in ("ours", "ipopt") for f in ("nominal", "robust")}
     for _ in range(args.repeats):
-        t, _ = cpu(lambda: sqp_mod.solve(problem, "nominal"))
+        t, _ = cpu(lambda: solve(problem, "nominal"))
         times["ours", "nominal"].append(t)
         t, base = cpu(lambda: nlps["nominal"].solve(w0))
         times["ipopt", "nominal"].append(t)
-        t, _ = cpu(lambda: sqp_mod.solve(problem, "robust"))
+        t, _ = cpu(lambda: solve(problem, "robust"))
         times["ours", "robust"].append(t)
         t, _ = cpu(lambda: nlps["robust"].solve(base.w, base.lam_g, base.lam_x))
         times["ipopt", "robust"].append(t)

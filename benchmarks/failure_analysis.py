@@ -12,7 +12,9 @@ import json
 import numpy as np
 
 import sqp_robust as sr
-from sqp_robust.analysis.montecarlo import ReplayPlan, replay, sample_parameters
+from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.replays.engine import replay
+from sqp_robust.analysis.sampling import sample_parameters
 from sqp_robust.problem.schema import problem_from_dict
 
 

@@ -18,7 +18,7 @@ import sys
 import time
 
 from sqp_robust.problem.loading import load_problem
-from sqp_robust.solver.sqp import solve
+from sqp_robust.solver.api import solve
 
 PROBLEM = "planar_quadruped"
 REFERENCE = {  # PROBLEMS.md §3, reference implementation, constraints at every sub-step

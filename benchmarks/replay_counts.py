@@ -23,8 +23,10 @@ import time
 
 import numpy as np
 
-from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan, replay
-from sqp_robust.analysis.montecarlo import failure_labels
+from sqp_robust.replays.options import IntegratorOptions
+from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.replays.engine import replay
+from sqp_robust.analysis.chunks import failure_labels
 from sqp_robust.problem.schema import problem_from_dict
 from sqp_robust.analysis.sampling import sample_initial_states, sample_parameters
 

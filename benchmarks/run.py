@@ -26,7 +26,9 @@ def replay_throughput(name, formulation, samples):
     ``monte_carlo`` call (replay, coverage, the 10× tighter self-check) on one core, and of
     the accurate replay alone on the same samples (``hybrid_sim.replay`` without recording:
     what the coverage adds is the difference)."""
-    from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan, replay
+    from sqp_robust.replays.options import IntegratorOptions
+    from sqp_robust.replays.plan import ReplayPlan
+    from sqp_robust.replays.engine import replay
     from sqp_robust.analysis.sampling import sample_initial_states, sample_parameters
 
     problem = sr.load_problem(name)

@@ -88,7 +88,7 @@ def _busy(proc) -> bool:
 
 def timed_chunk(task):
     """run_chunk with the CPU seconds it took in its worker (and that worker's pid)."""
-    from sqp_robust.analysis.montecarlo import run_chunk
+    from sqp_robust.analysis.chunks import run_chunk
 
     start = time.process_time()
     summary = run_chunk(task)
@@ -100,8 +100,11 @@ def cpu_accounting(result: dict, samples: int, chunk: int) -> dict:
     load): per-worker chunk CPU, the coordinator's CPU, and from them the speed-up the run
     would have on two idle cores, ΣCPU(serial) / (max worker CPU + coordinator CPU), and the
     CPU each backend adds per sample."""
-    from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan
-    from sqp_robust.analysis.montecarlo import ModelRef, chunk_tasks, plan_constraints
+    from sqp_robust.replays.options import IntegratorOptions
+    from sqp_robust.replays.plan import ReplayPlan
+    from sqp_robust.analysis.model_ref import ModelRef
+    from sqp_robust.analysis.chunks import chunk_tasks
+    from sqp_robust.analysis.coverage import plan_constraints
     from sqp_robust.common.parallel import ProcessMap
     from sqp_robust.analysis.sampling import sample_parameters
 

@@ -21,9 +21,9 @@ _moved.install()
 # ``sqp-robust`` command's start-up, before its signal handler is installed) stays light.
 _EXPORTS = {
     "CompiledModel": "sqp_robust.model.compiled", "load_model": "sqp_robust.model.compiled",
-    "ReplayPlan": "sqp_robust.replay.engine", "monte_carlo": "sqp_robust.analysis.montecarlo",
+    "ReplayPlan": "sqp_robust.replays.plan", "monte_carlo": "sqp_robust.analysis.montecarlo",
     "MonteCarloResult": "sqp_robust.analysis.montecarlo",
-    "IntegratorOptions": "sqp_robust.replay.engine", "replay": "sqp_robust.replay.engine",
+    "IntegratorOptions": "sqp_robust.replays.options", "replay": "sqp_robust.replays.engine",
     "sample_parameters": "sqp_robust.analysis.sampling",
     "PlanningNLP": "sqp_robust.solver.nlp",
     "SensitivityReport": "sqp_robust.analysis.prediction", "sensitivity_report": "sqp_robust.analysis.prediction",
@@ -34,9 +34,9 @@ _EXPORTS = {
     "PlanLayout": "sqp_robust.problem.layout", "SensitivitySpec": "sqp_robust.problem.uncertainty",
     "simulate_plan": "sqp_robust.simulation.planned",
     "IterationRecord": "sqp_robust.solver.sqp", "SQPSolver": "sqp_robust.solver.sqp",
-    "solve": "sqp_robust.solver.sqp",
+    "solve": "sqp_robust.solver.api",
 }
-_SUBMODULES = ("common", "model", "problem", "simulation", "tubes", "results", "replay", "solver",
+_SUBMODULES = ("common", "model", "problem", "simulation", "tubes", "results", "replays", "solver",
                "analysis", "plotting", "cli")
 
 __all__ = list(_EXPORTS) + list(_SUBMODULES)

@@ -1,4 +1,4 @@
-"""The accurate replay (sqp_robust.replay.engine, integrator "accurate") and the Monte Carlo
+"""The accurate replay (sqp_robust.replays.engine, integrator "accurate") and the Monte Carlo
 statistics and chunking of sqp_robust.analysis.montecarlo (issue 11)."""
 
 import json
@@ -9,12 +9,15 @@ import pytest
 import sympy as sp
 from scipy.stats import binom
 
-from sqp_robust.replay import dopri5 as dopri5
-from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan, replay
+from sqp_robust.replays import dopri5 as dopri5
+from sqp_robust.replays.options import IntegratorOptions
+from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.replays.engine import replay
 from sqp_robust.model import ExplicitDynamics, Mode, Transition, make_model
-from sqp_robust.analysis.montecarlo import (ChunkSummary, ModelRef, MonteCarloResult, certification_samples,
-                                   chunk_tasks, clopper_pearson, monte_carlo, run_chunk,
-                                   upper_bound)
+from sqp_robust.analysis.chunks import ChunkSummary, chunk_tasks, run_chunk
+from sqp_robust.analysis.model_ref import ModelRef
+from sqp_robust.analysis.montecarlo import MonteCarloResult, monte_carlo
+from sqp_robust.analysis.statistics import certification_samples, clopper_pearson, upper_bound
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.analysis.sampling import sample_parameters
 from sqp_robust.model.usermodel import compile_model
@@ -172,7 +175,7 @@ def test_the_midpoint_tube_is_the_first_order_tube_of_the_true_system_between_po
         slip_nominal):
     """Values and radii at the sub-step midpoints against central differences (in p) of the
     accurate replay recorded there (eqs. 6–7: ρ = ‖Π_c D‖₂), away from the switch."""
-    from sqp_robust.analysis.montecarlo import coverage_counts, midpoint_tube
+    from sqp_robust.analysis.coverage import coverage_counts, midpoint_tube
 
     problem = load_problem("slip_hopper")
     model = problem.compiled_model()
@@ -227,7 +230,7 @@ def test_a_guard_negative_on_entry_fires_only_after_it_has_been_positive(options
 def test_first_crossing_finds_a_dip_before_a_sampled_crossing():
     """f = ((θ − 0.31)² − 1e-4)(0.8 − θ): a dip below zero on (0.30, 0.32), narrower than
     the monitor spacing 0.125, before the sampled crossing at 0.8; the first crossing is 0.30."""
-    from sqp_robust.replay.engine import _first_crossing
+    from sqp_robust.replays.events import first_crossing as _first_crossing
 
     def f(theta):
         return ((theta - 0.31) ** 2 - 1e-4) * (0.8 - theta)

@@ -7,7 +7,8 @@ import pytest
 import sqp_robust as sr
 from sqp_robust.model.compiled import load_model
 from sqp_robust.simulation.feedback import feedback_gains, lqr_gains
-from sqp_robust.analysis.montecarlo import ReplayPlan, replay
+from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.replays.engine import replay
 from sqp_robust.problem.description import FeedbackSpec
 from sqp_robust.problem.layout import PlanLayout
 from sqp_robust.problem.uncertainty import SensitivitySpec

@@ -13,7 +13,7 @@ import pytest
 
 ca = pytest.importorskip("casadi")
 
-import sqp_robust.solver.sqp as sqp_mod  # noqa: E402
+from sqp_robust.solver.api import solve  # noqa: E402
 from sqp_robust.model.compiled import load_model  # noqa: E402
 from sqp_robust.solver.nlp import PlanningNLP
 from sqp_robust.problem.layout import initial_guess
@@ -98,8 +98,8 @@ def test_slip_ipopt_reaches_our_plans(bench):
     base = nominal.solve(nominal.pack(initial_guess(problem)))
     rob = robust.solve(base.w, base.lam_g, base.lam_x)
     assert base.success and rob.success
-    ours_nominal = sqp_mod.solve(problem, "nominal")
-    ours_robust = sqp_mod.solve(problem, "robust")
+    ours_nominal = solve(problem, "nominal")
+    ours_robust = solve(problem, "robust")
     assert base.cost == pytest.approx(ours_nominal.cost, rel=1e-3)
     assert rob.cost == pytest.approx(ours_robust.cost, rel=1e-3)
     _, violation, result = bench.common_evaluation(problem, "robust", rob.z)

@@ -17,7 +17,9 @@ from hypothesis import given, settings
 from sqp_robust.tubes.continuous import (between_points, continuous_constraints,
                                          guard_constraints, switch_time_tube,
                                          window_constraints, window_points)
-from sqp_robust.analysis.montecarlo import ReplayPlan, replay, sample_parameters
+from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.replays.engine import replay
+from sqp_robust.analysis.sampling import sample_parameters
 from sqp_robust.problem.description import ProblemError
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.problem.layout import PlanLayout

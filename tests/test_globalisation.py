@@ -15,7 +15,7 @@ from sqp_robust.solver.globalisation import decision_from_init, with_uncertainty
 from sqp_robust.problem.layout import initial_guess
 from sqp_robust.problem.description import ProblemError
 from sqp_robust.problem.loading import load_problem
-from sqp_robust.solver.sqp import solve
+from sqp_robust.solver.api import solve
 
 VARIANTS = Path(__file__).parent / "data" / "variants"
 SLIP_NOMINAL, SLIP_ROBUST = 21.1909, 31.6904        # the paper's first-order tube (REFERENCE-COUNTS)

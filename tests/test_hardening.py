@@ -571,7 +571,7 @@ def test_every_builtin_problem_round_trips():
 
 def test_internal_errors_are_one_line_exit_3(monkeypatch, tmp_path):
     """A bug (an unexpected exception) is not reported as bad input and says so."""
-    import sqp_robust.solver.sqp as sqp
+    import sqp_robust.solver.api as sqp
 
     def broken(*args, **kwargs):
         raise RuntimeError("something inside broke")
@@ -639,12 +639,12 @@ def test_ctrl_c_in_process_says_what_was_not_written(monkeypatch, tmp_path, slip
                                                      command):
     import sqp_robust.analysis.montecarlo
     import sqp_robust.analysis.prediction
-    import sqp_robust.solver.sqp
+    import sqp_robust.solver.api
 
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
 
-    target = {"solve": (sqp_robust.solver.sqp, "solve"),
+    target = {"solve": (sqp_robust.solver.api, "solve"),
               "montecarlo": (sqp_robust.analysis.montecarlo, "monte_carlo"),
               "sensitivity": (sqp_robust.analysis.prediction, "sensitivity_report")}[command]
     monkeypatch.setattr(*target, interrupt)

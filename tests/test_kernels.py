@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 import sqp_robust as sr
-from sqp_robust.model import kernels as kernels
+from sqp_robust.model import kernels
+from sqp_robust.replays.compiled_loop import replay_kernel
 from sqp_robust.simulation.feedback import feedback_gains
 from sqp_robust.problem.uncertainty import SensitivitySpec
 from sqp_robust.simulation.planned import simulate_plan
@@ -104,7 +105,7 @@ def test_compiled_closed_loop_matches_numpy_reference(monkeypatch):
 def test_compiled_solve_gives_the_reference_cost(monkeypatch):
     problem = sr.load_problem("slip_hopper").first_order()     # no sampled second-order term
     monkeypatch.setenv(kernels.ENV_VAR, "auto")
-    assert kernels.replay_kernel() is not None, "the compiled replay loop is not available"
+    assert replay_kernel() is not None, "the compiled replay loop is not available"
     compiled = sr.solve(problem, "robust")
     monkeypatch.setenv(kernels.ENV_VAR, "numpy")
     reference = sr.solve(problem, "robust")
@@ -154,8 +155,8 @@ def test_compiled_replay_gives_the_reference_failures(monkeypatch):
 def test_compiled_runge_kutta_steps_match_the_numpy_steps(name):
     """The replay's fused steps against the NumPy ones on the NumPy field, per sample with its
     own h: DOPRI5 (new state, error estimate, all 7 stages) and RK4."""
-    from sqp_robust.replay import dopri5 as dopri5
-    from sqp_robust.replay.engine import RK4_TABLEAU
+    from sqp_robust.replays import dopri5 as dopri5
+    from sqp_robust.replays.ops import RK4_TABLEAU
     from sqp_robust.simulation.planned import RK4_NODES, rk4
 
     problem = sr.load_problem(name)
@@ -188,14 +189,14 @@ def test_compiled_runge_kutta_steps_match_the_numpy_steps(name):
 
 def _replays(monkeypatch, problem, plan_json, samples, record, seed=2, max_steps=100_000):
     """The accurate replay of a plan by the compiled per-sample loop and by the NumPy loop."""
-    from sqp_robust.replay import engine as hybrid_sim
+    from sqp_robust import replays as hybrid_sim
     model = problem.compiled_model()
     plan = hybrid_sim.ReplayPlan.from_result(plan_json, problem)
     rng = np.random.default_rng(seed)
     P = problem.p_nominal + rng.uniform(-1.5, 1.5, (samples, model.n_p)) * problem.delta_max
     options = hybrid_sim.IntegratorOptions(max_steps=max_steps)
     monkeypatch.setenv(kernels.ENV_VAR, "auto")
-    assert kernels.replay_kernel() is not None, "the compiled replay loop is not available"
+    assert replay_kernel() is not None, "the compiled replay loop is not available"
     compiled = hybrid_sim.replay(model, plan, P, record=record, options=options)
     monkeypatch.setenv(kernels.ENV_VAR, "numpy")         # the NumPy loop, the reference
     reference = hybrid_sim.replay(model, plan, P, record=record, options=options)

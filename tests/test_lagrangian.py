@@ -172,7 +172,12 @@ def test_flight_centre_of_mass_is_ballistic():
 
 @pytest.fixture(scope="module")
 def touchdown():
-    return pq.touchdown_guess()
+    from sqp_robust.model.compiled import load_model
+    from sqp_robust.problem.guess import touchdown_times
+
+    return touchdown_times(load_model("planar_quadruped"),
+                           ("flight", "front_stance", "double_stance"),
+                           pq.Q0 + pq.QDOT0, pq.NOMINAL_PARAMETERS)
 
 
 def test_touchdown_guess_matches_closed_form_flight(touchdown):

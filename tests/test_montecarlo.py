@@ -6,8 +6,12 @@ import numpy as np
 import pytest
 
 from sqp_robust.model.compiled import load_model
-from sqp_robust.analysis.montecarlo import (ReplayPlan, coverage, failure_counts, monte_carlo,
-                                   plan_constraints, replay, sample_parameters)
+from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.analysis.coverage import coverage, plan_constraints
+from sqp_robust.analysis.chunks import failure_counts
+from sqp_robust.analysis.montecarlo import monte_carlo
+from sqp_robust.replays.engine import replay
+from sqp_robust.analysis.sampling import sample_parameters
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.problem.layout import PlanLayout
 from sqp_robust.problem.uncertainty import SensitivitySpec

@@ -14,14 +14,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan, replay
+from sqp_robust.replays.options import IntegratorOptions
+from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.replays.engine import replay
 from sqp_robust.common.io import dumps_json
-from sqp_robust.analysis.montecarlo import (ModelRef, aggregate, chunk_tasks, coverage, failure_counts,
-                                   monte_carlo, plan_constraints, run_chunk)
+from sqp_robust.analysis.model_ref import ModelRef
+from sqp_robust.analysis.chunks import aggregate, chunk_tasks, failure_counts, run_chunk
+from sqp_robust.analysis.coverage import coverage, plan_constraints
+from sqp_robust.analysis.montecarlo import monte_carlo
 from sqp_robust.common.parallel import BackendError, ProcessMap, ordered_stream, worker_count
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.analysis.sampling import sample_initial_states, sample_parameters
-from sqp_robust.solver.sqp import solve
+from sqp_robust.solver.api import solve
 
 CLI = [sys.executable, "-m", "sqp_robust"]
 

@@ -7,7 +7,7 @@ import pytest
 
 from sqp_robust import plotting
 from sqp_robust.problem.loading import load_problem
-from sqp_robust.solver.sqp import solve
+from sqp_robust.solver.api import solve
 
 
 def png_size(data: bytes) -> tuple[int, int]:

@@ -34,7 +34,8 @@ from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 from sqp_robust.model import ExplicitDynamics, Mode, Transition, constraints, make_model
-from sqp_robust.analysis.montecarlo import ReplayPlan, replay
+from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.replays.engine import replay
 from sqp_robust.problem.layout import PlanLayout
 from sqp_robust.problem.uncertainty import SensitivitySpec
 from sqp_robust.simulation.planned import simulate_plan

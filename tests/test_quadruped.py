@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from sqp_robust.problem.loading import load_problem
-from sqp_robust.solver.sqp import solve
+from sqp_robust.solver.api import solve
 
 PROBLEM = "planar_quadruped"
 SLIP_CONSTRAINTS = ("front_slip_pos", "front_slip_neg", "rear_slip_pos", "rear_slip_neg")
@@ -70,9 +70,10 @@ def test_problem_matches_spec(problem):
 
 def test_initial_guess_is_zero_input_touchdown(problem):
     """δt of flight and front stance put the guard foot on the ground under zero input."""
-    from sqp_robust.models.planar_quadruped import touchdown_guess
+    from sqp_robust.problem.guess import touchdown_times
 
-    t_front, t_rear = touchdown_guess(tuple(problem.p_nominal))
+    t_front, t_rear = touchdown_times(problem.compiled_model(), problem.mode_names,
+                                      problem.x0, problem.p_nominal)
     assert t_front == pytest.approx(0.0704172, abs=1e-6)
     assert t_rear == pytest.approx(0.1113141, abs=1e-6)
     flight, front, double = problem.modes
@@ -159,7 +160,9 @@ def test_monte_carlo_replay(problem, nominal, robust):
 def _accurate_and_fine(problem, result, samples: int, seed: int, take=None):
     """Failed-sample masks of the accurate replay and of an independent fixed-step check
     (the plan-grid RK4 replay of the same input schedule refined to h ≤ 1e-4)."""
-    from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan, replay
+    from sqp_robust.replays.options import IntegratorOptions
+    from sqp_robust.replays.plan import ReplayPlan
+    from sqp_robust.replays.engine import replay
     from sqp_robust.analysis.sampling import sample_parameters
 
     model = problem.compiled_model()

@@ -14,7 +14,7 @@ from sqp_robust.problem.loading import load_problem
 from sqp_robust.solver.sanity import ModelSanityError, check_guards, guard_profiles, guard_rate
 from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.problem.layout import initial_guess, plan_layout as layout_of
-from sqp_robust.solver.sqp import solve
+from sqp_robust.solver.api import solve
 
 SLIP_SOURCE = Path(__file__).resolve().parents[1] / "models" / "slip_hopper.py"
 

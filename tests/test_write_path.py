@@ -205,7 +205,7 @@ def test_solve_work_counts_the_sensitivity_directions():
 
 
 def test_force_skips_the_solve_limit(monkeypatch, tmp_path):
-    import sqp_robust.solver.sqp as sqp
+    import sqp_robust.solver.api as sqp
 
     data = load_problem("slip_hopper").to_json()
     data["substeps"] = 1000

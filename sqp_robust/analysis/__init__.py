@@ -1,1 +1,19 @@
-"""What is done with plans: Monte Carlo replay, sampling, predictions against the truth, sweeps."""
+"""What is done with plans: Monte Carlo replay, sampling, predictions against the truth, sweeps.
+
+:mod:`.montecarlo` (:func:`monte_carlo`, :class:`MonteCarloResult`) runs :mod:`.chunks` over
+the samples of :mod:`.sampling` and reports :mod:`.statistics` and :mod:`.coverage`;
+:mod:`.model_ref` names the model a worker loads.  :mod:`.prediction` is eqs. 12 and 18–20
+against the perturbed truth (``sqp-robust sensitivity``); :mod:`.sweep` solves and replays
+over uncertainty scales and problem fields.
+"""
+
+from sqp_robust.common.lazy import lazy_exports
+
+_NAMES = {
+    ".montecarlo": ("monte_carlo", "MonteCarloResult"),
+    ".sampling": ("sample_parameters", "sample_initial_states", "SAMPLINGS"),
+    ".statistics": ("clopper_pearson", "upper_bound", "certification_samples", "CONFIDENCE"),
+    ".prediction": ("sensitivity_report", "SensitivityReport"),
+}
+__all__ = [n for names in _NAMES.values() for n in names]
+__getattr__, __dir__ = lazy_exports(__name__, {n: m for m, names in _NAMES.items() for n in names})

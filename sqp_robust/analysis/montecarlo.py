@@ -7,7 +7,7 @@ The samples are processed in chunks and aggregated as a stream, so memory is O(c
 * ``run_chunk(task: ChunkTask) -> ChunkSummary`` is a pure, picklable, module-level function.
   A :class:`ChunkTask` carries plain data only: the model reference (:class:`ModelRef`: a
   built-in name, or a model-file path with the SHA1 of its generated code, checked on load),
-  the plan (:class:`~sqp_robust.replay.engine.ReplayPlan`, arrays), the chunk's parameter
+  the plan (:class:`~sqp_robust.replays.plan.ReplayPlan`, arrays), the chunk's parameter
   samples ``p`` (and initial states ``x0``), their global sample ``offset``, the integrator
   options, how many leading samples keep traces, and the planned tube for coverage.
 * ``ChunkSummary.merge(other)`` is associative; merging the summaries of consecutive chunks in
@@ -17,7 +17,7 @@ The samples are processed in chunks and aggregated as a stream, so memory is O(c
   the tasks (:func:`chunk_tasks`), applies ``map(run_chunk, tasks)`` — the builtin ``map`` by
   default, or any map-like callable (``executor.map``, a Dask wrapper) — and merges in order.
 
-Implements PROBLEMS.md's failure rules through :mod:`sqp_robust.replay.engine` (the accurate
+Implements PROBLEMS.md's failure rules through :mod:`sqp_robust.replays.engine` (the accurate
 replay by default; ``integrator="plan"`` replays on the plan's own grid, for diagnosis) and
 METHOD.md's Monte Carlo JSON (:class:`MonteCarloResult`).  Statistics: the failure probability
 with its 95 % Clopper–Pearson interval, overall and per failure label; ``certify=P`` chooses
@@ -28,444 +28,51 @@ tolerance and reports whether the counts agree.
 
 Coverage is the fraction of replayed constraint values within the planned tube value ± radius
 at the plan's sub-step points away from switches (METHOD.md), counted per sample up to its
-failure (a failed trajectory is not the system the tube describes).
-"""
+failure (a failed trajectory is not the system the tube describes)."""
 
 from __future__ import annotations
 
 import functools
-import math
 import sys
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 import numpy as np
-from scipy.stats import beta
 
+from sqp_robust.analysis.chunks import (
+    ChunkSummary,
+    FailureTable,
+    aggregate,
+    chunk_tasks,
+    default_chunk_size,
+    run_chunk,
+)
+from sqp_robust.analysis.coverage import midpoint_tube, plan_constraints
+from sqp_robust.analysis.model_ref import ModelRef
 from sqp_robust.analysis.sampling import (  # noqa: F401
     SAMPLINGS,
     X0_SEED_OFFSET,
     sample_initial_states,
     sample_parameters,
 )
-from sqp_robust.common.threads import limited_blas_threads
-from sqp_robust.model.compiled import CompiledModel, load_model
-from sqp_robust.problem.description import Problem
-from sqp_robust.problem.loading import load_problem
-from sqp_robust.replay.engine import (  # noqa: F401
-    NUMERICAL_FAILURE,
-    IntegratorOptions,
-    ModeRecord,
-    Replay,
-    ReplayPlan,
-    replay,
+from sqp_robust.analysis.statistics import (
+    CONFIDENCE,
+    certification_samples,
+    probability_json,
+    upper_bound,
 )
+from sqp_robust.common.threads import limited_blas_threads
+from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.replays.engine import replay
+from sqp_robust.replays.options import IntegratorOptions
+from sqp_robust.replays.plan import ReplayPlan
 
-CHUNK_SIZE = 4096
-MIN_CHUNK = 64                   # samples per chunk at least, with several workers …
-CHUNKS_PER_WORKER = 4            # … that each get this many chunks for load balance
-CONFIDENCE = 0.95
 SELF_CHECK_FAILURES = 200        # at most this many failures re-run by the self-check …
+
+
 SELF_CHECK_SUCCESSES = 100       # … plus this many successes
-
-
-# ---------------------------------------------------------------------------------------
-# statistics
-
-def clopper_pearson(failed: int, samples: int, level: float = CONFIDENCE) -> tuple[float, float]:
-    """Two-sided Clopper–Pearson interval for a binomial proportion (failed of samples)."""
-    alpha = 1.0 - level
-    lo = 0.0 if failed == 0 else float(beta.ppf(alpha / 2, failed, samples - failed + 1))
-    hi = 1.0 if failed == samples else float(beta.ppf(1 - alpha / 2, failed + 1, samples - failed))
-    return lo, hi
-
-
-def upper_bound(failed: int, samples: int, level: float = CONFIDENCE) -> float:
-    """One-sided Clopper–Pearson upper confidence bound on p_fail."""
-    return 1.0 if failed == samples else float(beta.ppf(level, failed + 1, samples - failed))
-
-
-def certification_samples(target: float, level: float = CONFIDENCE) -> int:
-    """Fewest samples with which zero failures show p_fail ≤ target at ``level`` confidence."""
-    if not 0.0 < target < 1.0:
-        raise ValueError(f"certify target must lie in (0, 1), got {target!r}")
-    return int(math.ceil(math.log(1.0 - level) / math.log1p(-target)))
-
-
-def probability_json(failed: int, samples: int) -> dict:
-    lo, hi = clopper_pearson(failed, samples)
-    return {"estimate": failed / samples, "ci95": [lo, hi], "method": "clopper-pearson"}
-
-
-# ---------------------------------------------------------------------------------------
-# the model a chunk replays on
-
-@dataclass(frozen=True)
-class ModelRef:
-    """How a worker finds the model: a built-in ``name``; or a user model's generated NumPy
-    ``source`` (what travels to other processes and machines: no SymPy, and the model file is
-    not executed there) with its SHA1 ``code_sha1``, checked on load; or, without source, a
-    ``model_file`` whose generated code must have that SHA1.  ``compiled`` (not pickled)
-    short-cuts the load in the process that built the reference."""
-
-    name: str
-    model_file: Optional[str] = None
-    code_sha1: Optional[str] = None
-    compiled: Optional[CompiledModel] = field(default=None, compare=False, repr=False)
-    source: Optional[str] = field(default=None, compare=False, repr=False)
-
-    @classmethod
-    def of(cls, model: CompiledModel, model_file: Optional[str] = None) -> "ModelRef":
-        builtin = model.module.__name__ == f"sqp_robust.models.generated.{model.name}"
-        source = None if builtin else getattr(model.module, "GENERATED_SOURCE", None)
-        return cls(model.name, model_file, getattr(model.module, "SOURCE_SHA1", None), model,
-                   source)
-
-    @property
-    def builtin(self) -> bool:
-        return self.model_file is None and self.source is None
-
-    def load(self) -> CompiledModel:
-        if self.compiled is not None:
-            return self.compiled
-        if self.source is not None:
-            return _load_source(self.name, self.source, self.code_sha1)
-        if self.builtin:
-            return load_model(self.name)
-        return _load_model_file(self.model_file, self.code_sha1)
-
-    def __getstate__(self):
-        if self.compiled is not None and self.builtin and \
-                self.compiled.module.__name__ != f"sqp_robust.models.generated.{self.name}":
-            raise TypeError(f"model {self.name} is neither built in nor from a model file; it "
-                            "cannot be sent to another process")
-        return {"name": self.name, "model_file": self.model_file, "code_sha1": self.code_sha1,
-                "compiled": None, "source": self.source}
-
-    def __setstate__(self, state):
-        for key, value in state.items():
-            object.__setattr__(self, key, value)
-
-
-@functools.lru_cache(maxsize=8)
-def _load_model_file(path: str, code_sha1: Optional[str]) -> CompiledModel:
-    from sqp_robust.model.usermodel import load_model_file
-
-    model = load_model_file(path)
-    found = getattr(model.module, "SOURCE_SHA1", None)
-    if code_sha1 is not None and found != code_sha1:
-        raise ValueError(f"model file {path}: its generated code has SHA1 {found}, the plan "
-                         f"was made with {code_sha1}")
-    return model
-
-
-@functools.lru_cache(maxsize=8)
-def _load_source(name: str, source: str, code_sha1: Optional[str]) -> CompiledModel:
-    """A user model from its generated source (per-process memo: compiled once per worker)."""
-    import hashlib
-
-    from sqp_robust.model.usermodel import module_from_source
-
-    found = hashlib.sha1(source.encode("utf-8")).hexdigest()
-    if code_sha1 is not None and found != code_sha1:
-        raise ValueError(f"model {name}: the generated source received has SHA1 {found}, the "
-                         f"plan was made with {code_sha1}")
-    return CompiledModel(module_from_source(source, f"sqp_robust_remote_{name}_{found[:12]}",
-                                            f"<generated code of model {name}>"))
-
-
-# ---------------------------------------------------------------------------------------
-# one chunk
-
-@dataclass(frozen=True, eq=False)
-class ChunkTask:
-    """Everything :func:`run_chunk` needs, as plain (picklable) data."""
-
-    model: ModelRef
-    plan: ReplayPlan
-    p: np.ndarray                     # (n, n_p)
-    offset: int                       # global index of p[0]
-    options: IntegratorOptions
-    x0: Optional[np.ndarray] = None   # (n, n_x)
-    traces: int = 0                   # samples with global index < traces keep traces
-    planned: dict = field(default_factory=dict)   # plan_constraints(result), for coverage
-    between: Optional[dict] = None    # midpoint_tube(…): the tube at sub-step midpoints
-
-
-@dataclass(frozen=True, eq=False)
-class FailureTable:
-    """Every failed sample, columnar: global index, label, time, hybrid mode, constraint,
-    its value at the failure instant, p and the x₀ offset (x₀ − planned x₀)."""
-
-    index: np.ndarray
-    label: np.ndarray                 # object
-    time: np.ndarray
-    mode: np.ndarray                  # object: hybrid mode name
-    constraint: np.ndarray            # object: constraint name or None
-    value: np.ndarray
-    p: np.ndarray                     # (k, n_p)
-    x0_offset: Optional[np.ndarray]   # (k, n_x) or None
-
-    COLUMNS = ("index", "label", "time", "mode", "constraint", "value", "p", "x0_offset")
-
-    def __len__(self) -> int:
-        return len(self.index)
-
-    @classmethod
-    def concatenate(cls, a: "FailureTable", b: "FailureTable") -> "FailureTable":
-        cols = {}
-        for name in cls.COLUMNS:
-            u, v = getattr(a, name), getattr(b, name)
-            cols[name] = None if u is None or v is None else np.concatenate([u, v])
-        return cls(**cols)
-
-    def to_json(self) -> dict:
-        out = {name: _json_list(getattr(self, name)) for name in self.COLUMNS[:-1]}
-        if self.x0_offset is not None:
-            out["x0_offset"] = _json_list(self.x0_offset)
-        return out
-
-    @classmethod
-    def from_json(cls, d: dict, n_p: int) -> "FailureTable":
-        def floats(key):
-            return np.array([np.nan if v is None else v for v in d.get(key, [])], dtype=float)
-
-        x0 = d.get("x0_offset")
-        return cls(np.asarray(d.get("index", []), dtype=int),
-                   np.asarray(d.get("label", []), dtype=object), floats("time"),
-                   np.asarray(d.get("mode", []), dtype=object),
-                   np.asarray(d.get("constraint", []), dtype=object), floats("value"),
-                   np.asarray(d.get("p", []), dtype=float).reshape(-1, n_p),
-                   None if x0 is None else np.asarray(x0, dtype=float).reshape(len(x0), -1))
-
-    @classmethod
-    def empty(cls, n_p: int, n_x: Optional[int]) -> "FailureTable":
-        none = np.zeros(0, dtype=object)
-        return cls(np.zeros(0, dtype=int), none, np.zeros(0), none, none, np.zeros(0),
-                   np.zeros((0, n_p)), None if n_x is None else np.zeros((0, n_x)))
-
-
-@dataclass(frozen=True, eq=False)
-class ChunkSummary:
-    """What a chunk contributes: sample count, failures by label, every failure, traces,
-    coverage counts and compute time.  :meth:`merge` is associative."""
-
-    samples: int
-    counts: dict                      # label → count, every label present
-    failures: FailureTable
-    traces: tuple = ()                # JSON-ready trial dicts (the plot layout)
-    coverage_inside: int = 0
-    coverage_total: int = 0
-    between_inside: int = 0
-    between_total: int = 0
-    time_s: float = 0.0
-
-    def merge(self, other: "ChunkSummary") -> "ChunkSummary":
-        counts = {k: self.counts.get(k, 0) + other.counts.get(k, 0)
-                  for k in dict.fromkeys([*self.counts, *other.counts])}
-        return ChunkSummary(self.samples + other.samples, counts,
-                            FailureTable.concatenate(self.failures, other.failures),
-                            self.traces + other.traces,
-                            self.coverage_inside + other.coverage_inside,
-                            self.coverage_total + other.coverage_total,
-                            self.between_inside + other.between_inside,
-                            self.between_total + other.between_total, self.time_s + other.time_s)
-
-    @property
-    def failed(self) -> int:
-        return len(self.failures)
-
-    @property
-    def coverage(self) -> Optional[float]:
-        return self.coverage_inside / self.coverage_total if self.coverage_total else None
-
-    @property
-    def coverage_between(self) -> Optional[float]:
-        return self.between_inside / self.between_total if self.between_total else None
-
-
-def failure_labels(plan: ReplayPlan) -> list[str]:
-    """Every failure label a replay of ``plan`` can report, in priority order."""
-    labels = list(dict.fromkeys(label for _, _, label in plan.checks))
-    return labels + [x for x in (plan.missed_contact_failure, NUMERICAL_FAILURE) if x not in labels]
-
-
-@limited_blas_threads
-def run_chunk(task: ChunkTask) -> ChunkSummary:
-    """Replay one chunk of samples and summarise it (the picklable unit of work)."""
-    start = time.perf_counter()
-    model = task.model.load()
-    n = len(task.p)
-    traced = task.offset + np.arange(n) < task.traces
-    rep = replay(model, task.plan, task.p, record=True, x0_samples=task.x0,
-                 options=task.options, follow=traced, midpoints=task.between is not None)
-    bad = np.nonzero(rep.failed)[0]
-    mode_names = np.asarray(task.plan.modes, dtype=object)
-    failures = FailureTable(
-        task.offset + bad, rep.failure[bad], rep.failure_time[bad],
-        mode_names[rep.failure_mode[bad]], rep.failure_constraint[bad], rep.failure_value[bad],
-        rep.p[bad], None if task.x0 is None else task.x0[bad] - task.plan.x0)
-    counts = {label: int(np.sum(rep.failure == label)) for label in failure_labels(task.plan)}
-    inside, total = coverage_counts(rep, task.planned)
-    between = coverage_counts(rep, task.between, records=rep.midpoints) if rep.midpoints \
-        else (0, 0)
-    traces = tuple(_trace(rep, b, task.x0) for b in np.nonzero(traced)[0])
-    return ChunkSummary(n, counts, failures, traces, inside, total, *between,
-                        time.perf_counter() - start)
-
-
-def _trace(rep: Replay, b: int, X0) -> dict:
-    """Sample b's replay in the plot layout (``trials`` of the Monte Carlo JSON)."""
-    modes = rep.plan.modes
-    return {
-        "p": rep.p[b].tolist(), "failure": rep.failure[b],
-        **({"x0": X0[b].tolist()} if X0 is not None else {}),
-        "failure_time": _json_float(rep.failure_time[b]),
-        "switch_times": [_json_float(v) for v in rep.switch_times[b]],
-        "final_mode": modes[int(rep.final_mode[b])],
-        "modes": [{"x": _json_list(rec.x[b].reshape(-1, rec.x.shape[-1])),
-                   "constraints": {name: _json_list(rec.constraints[b, ..., j].reshape(-1))
-                                   for j, name in enumerate(rec.constraint_names)},
-                   "in_mode": rec.in_mode[b].reshape(-1).tolist()} for rec in rep.modes],
-    }
-
-
-# ---------------------------------------------------------------------------------------
-# summaries of one replay
-
-def failure_counts(rep: Replay) -> dict[str, int]:
-    """{label: count}: every checked label (zeros included), then missed-contact and
-    ``numerical`` failures if any occurred."""
-    labels = list(dict.fromkeys(label for _, _, label in rep.plan.checks))
-    counts = {label: int(np.sum(rep.failure == label)) for label in labels}
-    for label in (rep.plan.missed_contact_failure, NUMERICAL_FAILURE):
-        n = int(np.sum(rep.failure == label))
-        if n and label not in counts:
-            counts[label] = n
-    return counts
-
-
-def plan_constraints(result: dict) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
-    """{mode: {constraint: (value, radius)}} from a Result JSON's ``constraints`` list, each
-    array over the mode's sub-step points, interval-major (N·(substeps+1) entries)."""
-    out: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
-    for entry in result.get("constraints", []):
-        out.setdefault(entry["mode"], {}).setdefault(
-            entry["name"], (np.asarray(entry["value"], dtype=float),
-                            np.asarray(entry["radius"], dtype=float)))
-    return out
-
-
-def midpoint_tube(problem: Problem, plan: ReplayPlan) -> Optional[dict]:
-    """{mode: {constraint: (value, radius)}} of the planned nominal at every sub-step midpoint.
-
-    The tube between the plan's points: the plan's inputs and δt simulated with Θ (eqs. 4,
-    12–13) on 2·substeps RK4 sub-steps per interval, whose odd points are the plan's sub-step
-    midpoints, and ρ = ‖Π_c D‖ there (eqs. 6–7) — the same first-order tube the planner
-    imposes at its points, evaluated where it does not look.  None for a closed-loop plan
-    (its law is held per planned sub-step, which a finer grid would resample).
-    """
-    from sqp_robust.problem.layout import PlanLayout
-    from sqp_robust.problem.uncertainty import uncertainty_of
-    from sqp_robust.simulation.planned import simulate_plan
-    from sqp_robust.tubes.path import evaluate_path_constraints
-
-    if plan.closed_loop:
-        return None
-    model = problem.compiled_model()
-    layout = PlanLayout(plan.modes, plan.intervals, model.n_u, 2 * plan.substeps)
-    spec, uncertainty = uncertainty_of(problem, model)
-    traj = simulate_plan(model, layout, plan.x0, problem.p_nominal,
-                         layout.pack(plan.inputs, plan.dts), spec)
-    selected = [(m, c) for m, c, _ in plan.checks]
-    out: dict = {}
-    for pc in evaluate_path_constraints(model, traj, selected, uncertainty):
-        odd = np.arange(pc.value.size).reshape(plan.intervals[pc.mode_index], -1)[:, 1::2]
-        out.setdefault(pc.mode, {}).setdefault(pc.name, (pc.value[odd].reshape(-1),
-                                                         pc.radius[odd].reshape(-1)))
-    return out
-
-
-def coverage_counts(rep: Replay, planned: dict, away_intervals: float = 2.0,
-                    atol: float = 1e-9, records=None) -> tuple[int, int]:
-    """(inside, total) replayed constraint values within the planned value ± radius.
-
-    Counted: every checked constraint present in both, at every sub-step point of its mode
-    more than ``away_intervals`` intervals (δt of that mode) from every planned switch, for
-    every sample actually in that mode there and not failed before.  A mode that occurs more
-    than once in the sequence is compared on its first occurrence only.  ``records`` (default
-    ``rep.modes``) may be ``rep.midpoints``, with ``planned`` from :func:`midpoint_tube`.
-    """
-    switches = rep.plan.mode_starts[1:-1]
-    inside = total = 0
-    failed_at = np.where(np.isnan(rep.failure_time), np.inf, rep.failure_time)
-    for i, rec in enumerate(rep.modes if records is None else records):
-        if rec.name in rep.plan.modes[:i]:
-            continue
-        far = np.ones(rec.t.shape, dtype=bool)
-        if switches.size:
-            far = np.abs(rec.t[..., None] - switches).min(axis=-1) > away_intervals * rec.dt
-        mask = rec.in_mode & far & (rec.t[None] <= failed_at[:, None, None])
-        for j, name in enumerate(rec.constraint_names):
-            if name not in planned.get(rec.name, {}):
-                continue
-            value, radius = planned[rec.name][name]
-            if value.size != rec.t.size or radius.size != rec.t.size:
-                raise ValueError(f"planned {rec.name}.{name} has {value.size} points; the "
-                                 f"replay recorded {rec.t.size} points in that mode")
-            ok = np.abs(rec.constraints[..., j] - value.reshape(rec.t.shape)) \
-                <= radius.reshape(rec.t.shape) + atol
-            inside += int(np.sum(ok & mask))
-            total += int(np.sum(mask))
-    return inside, total
-
-
-def coverage(rep: Replay, planned: dict, away_intervals: float = 2.0,
-             atol: float = 1e-9) -> Optional[float]:
-    """:func:`coverage_counts` as a fraction; None when no point qualifies."""
-    inside, total = coverage_counts(rep, planned, away_intervals, atol)
-    return inside / total if total else None
-
-
-def _json_list(a) -> list:
-    """An array as nested lists with non-finite floats as null."""
-    a = np.asarray(a)
-    if a.dtype == object:
-        return a.tolist()
-    if a.dtype.kind in "iub":
-        return a.tolist()
-    out = a.astype(object)
-    out[~np.isfinite(a)] = None
-    return out.tolist()
-
-
-def _json_float(v) -> Optional[float]:
-    return float(v) if np.isfinite(v) else None
-
-
-# ---------------------------------------------------------------------------------------
-# the whole Monte Carlo
-
-def default_chunk_size(samples: int, workers: int = 1) -> int:
-    """CHUNK_SIZE samples per chunk, fewer (not under MIN_CHUNK) so that each of several
-    workers gets at least CHUNKS_PER_WORKER chunks."""
-    if workers <= 1:
-        return CHUNK_SIZE
-    return max(MIN_CHUNK, min(CHUNK_SIZE, math.ceil(samples / (CHUNKS_PER_WORKER * workers))))
-
-
-def chunk_tasks(model: ModelRef, plan: ReplayPlan, P, X0, options: IntegratorOptions,
-                traces: int = 0, planned: Optional[dict] = None,
-                chunk_size: int = CHUNK_SIZE, between: Optional[dict] = None
-                ) -> list[ChunkTask]:
-    """The samples (P, X0) cut into consecutive chunks of at most ``chunk_size``."""
-    if chunk_size < 1:
-        raise ValueError(f"chunk_size must be at least 1, got {chunk_size}")
-    return [ChunkTask(model, plan, P[a:a + chunk_size], a, options,
-                      None if X0 is None else X0[a:a + chunk_size], traces, planned or {},
-                      between)
-            for a in range(0, len(P), chunk_size)]
 
 
 class Progress:
@@ -499,17 +106,6 @@ def _duration(seconds: float) -> str:
         return "?"
     m, s = divmod(int(round(seconds)), 60)
     return f"{m // 60}:{m % 60:02d}:{s:02d}"
-
-
-def aggregate(summaries, on_chunk: Optional[Callable[[ChunkSummary], None]] = None
-              ) -> ChunkSummary:
-    """Merge chunk summaries in the order given (a stream: one chunk held at a time)."""
-    total = None
-    for part in summaries:
-        total = part if total is None else total.merge(part)
-        if on_chunk is not None:
-            on_chunk(total)
-    return total
 
 
 @dataclass(frozen=True, eq=False)

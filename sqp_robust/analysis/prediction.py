@@ -5,7 +5,7 @@ The first-order prediction x̃(t) = x_n(t) + Π(t) Δp resets Π at the *nominal
 the ante-event trajectory past τ and the post-event trajectory back before τ (eqs. 18–19,
 each with its own sensitivity), and switches between the two branches at the predicted time
 τ + Δτ with Δτ from eq. 15 (eq. 20).  The truth comes from the event-driven replay
-(:func:`sqp_robust.replay.engine.replay`, the accurate integrator at rtol 1e-10).
+(:func:`sqp_robust.replays.engine.replay`, the accurate integrator at rtol 1e-10).
 """
 
 from __future__ import annotations
@@ -17,7 +17,9 @@ import numpy as np
 from sqp_robust.problem.layout import PlanLayout, initial_guess, plan_layout
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.problem.uncertainty import SensitivitySpec
-from sqp_robust.replay.engine import IntegratorOptions, ReplayPlan, replay
+from sqp_robust.replays.engine import replay
+from sqp_robust.replays.options import IntegratorOptions
+from sqp_robust.replays.plan import ReplayPlan
 from sqp_robust.simulation.planned import simulate_plan
 
 TRUTH = IntegratorOptions(rtol=1e-10, atol=1e-12)   # the perturbed truth: the accurate replay

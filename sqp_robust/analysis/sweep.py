@@ -22,7 +22,8 @@ from typing import Optional
 
 import numpy as np
 
-from sqp_robust.analysis.montecarlo import CONFIDENCE, ModelRef, clopper_pearson
+from sqp_robust.analysis.model_ref import ModelRef
+from sqp_robust.analysis.statistics import CONFIDENCE, clopper_pearson
 
 FORMULATIONS = ("nominal", "robust")
 _TOKEN = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
@@ -144,7 +145,7 @@ def sweep_tasks(problem_json: dict, scales, settings, samples: int, sampling: st
 def _plan_row(problem, formulation: str, task: SweepTask) -> dict:
     """Solve one formulation at the point and replay the plan (serially, in this process)."""
     from sqp_robust.analysis.montecarlo import monte_carlo
-    from sqp_robust.solver.sqp import solve
+    from sqp_robust.solver.api import solve
 
     result = solve(problem, formulation)
     data = result.to_json()

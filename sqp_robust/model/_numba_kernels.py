@@ -6,7 +6,7 @@ forward-mode in z with the exact second derivatives).  Shapes as in
 :class:`sqp_robust.simulation.planned.ModeTrajectory`.  The model enters as the addresses of its
 generated point functions (:func:`point`, :func:`call_point`); :func:`rates` is the field
 (explicit, or from the contact KKT system) that every loop here and in
-:mod:`sqp_robust.replay._numba_replay` evaluates.
+:mod:`sqp_robust.replays._numba_replay` evaluates.
 """
 
 from __future__ import annotations

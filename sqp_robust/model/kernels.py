@@ -10,11 +10,11 @@ small array operations (the quadruped).  Here the two loops of one mode run comp
 * :func:`propagate` — the RK4 recursion of x, Θ (eq. 4), ∂x/∂z and ∂Θ/∂z (second-order
   sensitivities) from the stage Jacobians and Hessians, which the generated NumPy code
   evaluates at all stage points of the mode in one batched call;
-* for the Monte Carlo replay (:mod:`sqp_robust.replay.engine`), :meth:`ModeKernels.rk_step`
+* for the Monte Carlo replay (:mod:`sqp_robust.replays.engine`), :meth:`ModeKernels.rk_step`
   (one explicit Runge–Kutta step per sample — DOPRI5, RK4 — stages fused with the field),
   :meth:`ModeKernels.field` and :meth:`ModeKernels.constraints` (order 0, batched), and
   the accurate replay's whole per-sample event loop (:func:`replay_kernel`,
-  :mod:`sqp_robust.replay._numba_replay`).
+  :mod:`sqp_robust.replays._numba_replay`).
 
 The arithmetic is that of the NumPy reference (:func:`sqp_robust.simulation.planned.rk4_step`), in
 another order; ``tests/test_kernels.py`` checks both agree to 1e-12.  Why numba: see
@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import functools
 import os
-import time
 import warnings
 from typing import Optional
 
@@ -200,21 +199,6 @@ def _mode_kernels(module, index: int) -> Optional[ModeKernels]:
         return None
 
 
-def replay_kernel():
-    """The compiled accurate replay (:mod:`sqp_robust.replay._numba_replay`), or None (numba missing,
-    or ``SQP_ROBUST_KERNELS=numpy`` now)."""
-    return _replay_module() if available() else None
-
-
-@functools.lru_cache(maxsize=1)
-def _replay_module():
-    try:
-        from sqp_robust.replay import _numba_replay as _numba_replay
-    except ImportError:
-        return None
-    return _numba_replay
-
-
 def guard_point(model, transition):
     """The jitted ``<source>_to_<target>_guard_point`` of a transition, or None (no compiled
     kernels for this model, or a module generated before the guards had point functions)."""
@@ -234,30 +218,3 @@ def _guard_point(module, stem: str):
         warnings.warn(f"compiled guard {stem} unavailable: {exc}; the replay uses NumPy",
                       RuntimeWarning, stacklevel=3)
         return None
-
-
-def jit_seconds(problems=("slip_hopper", "planar_quadruped")) -> dict:
-    """Seconds to import numba, jit (or load from the cache) the point functions of each
-    problem's model and the generic kernels (one linearised simulation of each problem).
-    Run in a fresh process: a second call in the same process measures nothing."""
-    timings = {}
-    start = time.perf_counter()
-    available = _compiled() is not None
-    timings["import_numba"] = time.perf_counter() - start
-    if not available:
-        return timings
-    from sqp_robust.problem.layout import initial_guess
-    from sqp_robust.problem.layout import plan_layout as layout_of
-    from sqp_robust.problem.loading import load_problem
-    from sqp_robust.problem.uncertainty import uncertainty_of
-    from sqp_robust.simulation.planned import simulate_plan
-
-    for name in problems:
-        start = time.perf_counter()
-        problem = load_problem(name)
-        model = problem.compiled_model()
-        spec, _ = uncertainty_of(problem, model)
-        simulate_plan(model, layout_of(problem), problem.x0, problem.p_nominal,
-                      initial_guess(problem), sensitivity=spec, tangents=True)
-        timings[name] = time.perf_counter() - start
-    return timings

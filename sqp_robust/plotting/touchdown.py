@@ -15,10 +15,12 @@ from typing import Optional
 
 import numpy as np
 
-from sqp_robust.analysis.montecarlo import ReplayPlan, replay, sample_parameters
+from sqp_robust.analysis.sampling import sample_parameters
 from sqp_robust.plotting.figures import _png, _pyplot
 from sqp_robust.problem.layout import plan_layout
 from sqp_robust.problem.uncertainty import uncertainty_of
+from sqp_robust.replays.engine import replay
+from sqp_robust.replays.plan import ReplayPlan
 from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.tubes.continuous import (
     continuous_constraints,

@@ -42,7 +42,7 @@ class ProblemError(ValueError):
 
 @dataclass(frozen=True)
 class SolverOptions:
-    """Options of the SQP (:func:`sqp_robust.solver.sqp.solve`)."""
+    """Options of the SQP (:func:`sqp_robust.solver.api.solve`)."""
 
     max_iterations: int = 100
     tolerance: float = 1e-6            # on the max-norm of the scaled SQP step

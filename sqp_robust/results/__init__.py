@@ -1,12 +1,15 @@
-"""A solve's result: the typed record, its JSON, and the checks of result files."""
+"""A solve's result: the typed record and its JSON (:mod:`.solve_result`), and the checks of
+result and report files read back (:mod:`.checks`)."""
 
 from sqp_robust.common.lazy import lazy_exports
 
 _NAMES = {
-    ".solve_result": ("SolveResult", "evaluate_plan", "as_result_json", "upgrade_result_keys",
-                      "result_kind", "check_result", "check_result_arrays",
-                      "check_sensitivity_json", "check_montecarlo_json", "RENAMED_KEYS",
-                      "RENAMED_MODE_KEYS", "CHECK_POINT_KINDS", "STATUSES", "DT_SLACK"),
+    ".solve_result": ("SolveResult", "as_result_json", "upgrade_result_keys", "result_kind",
+                      "RENAMED_KEYS", "RENAMED_MODE_KEYS", "CHECK_POINT_KINDS"),
+    ".checks": ("check_result", "check_result_arrays", "check_sensitivity_json",
+                "check_montecarlo_json", "STATUSES", "DT_SLACK"),
 }
 __all__ = [n for names in _NAMES.values() for n in names]
-__getattr__, __dir__ = lazy_exports(__name__, {n: m for m, names in _NAMES.items() for n in names})
+__getattr__, __dir__ = lazy_exports(
+    __name__, {n: m for m, names in _NAMES.items() for n in names},
+    deprecated={"evaluate_plan": ("sqp_robust.solver.nlp", "sqp_robust.solver.nlp.evaluate_plan")})

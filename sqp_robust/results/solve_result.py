@@ -16,36 +16,34 @@ ends appear twice: as point S of interval k and point 0 of interval k + 1; older
 constraint carries ``value``, ``radius``, ``margin`` = value − radius (METHOD.md; computed for
 nominal plans too) and ``tightened`` (whether the plan imposed value − radius ≥ 0 or value ≥ 0).
 ``check_points`` (issue 12): the extra rows of the continuous-time tubes (``tube`` options),
-each {name, mode, kind: between | ante | post, t, value, radius, margin}.
-"""
+each {name, mode, kind: between | ante | post, t, value, radius, margin}."""
 
 from __future__ import annotations
 
 import math
 import warnings
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Optional
 
 import numpy as np
 
 from sqp_robust.model.compiled import CompiledModel
 from sqp_robust.problem.description import Problem, ProblemError
 from sqp_robust.problem.fields import (
-    json_list,
-    json_number,
-    json_string,
-    json_vector,
     kind_of,
-    plural,
 )
+from sqp_robust.results.checks import check_result
 from sqp_robust.simulation.planned import PlannedTrajectory
 from sqp_robust.tubes.path import PathConstraint
 
 CHECK_POINT_KINDS = ("between", "ante", "post")   # sqp_robust.tubes.continuous
 
+
 # old key → new key, read from result files written by earlier versions
 RENAMED_KEYS = {"mode": "formulation", "switch_times": "mode_boundaries",
                 "state_names": "states", "input_names": "inputs"}
+
+
 RENAMED_MODE_KEYS = {"Pi_points": "theta_points"}
 
 
@@ -87,7 +85,7 @@ class SolveResult:
     """Outcome of :func:`sqp_robust.solve`.
 
     ``status`` is ``solved``, ``max_iterations``, ``infeasible`` or ``failed`` (or
-    ``evaluated`` for :func:`evaluate_plan`); ``z`` the
+    ``evaluated`` for :func:`sqp_robust.solver.nlp.evaluate_plan`); ``z`` the
     plan (inputs, δt per mode); ``trajectory`` the simulated plan with its sensitivities
     (None when the initial guess failed to simulate); ``constraints`` every path constraint
     and input tube with value and radius at every sub-step point; ``history`` one
@@ -243,20 +241,6 @@ class SolveResult:
                    tuple(data.get("history", []) or ()), gains)
 
 
-def evaluate_plan(problem, formulation: str, z) -> SolveResult:
-    """The plan z of ``problem`` evaluated (not solved) as a result, status ``evaluated``:
-    its NLP values, trajectory and tubes, e.g. to replay a plan that another solver found."""
-    from sqp_robust.problem.loading import load_problem
-    from sqp_robust.solver.nlp import PlanningNLP
-
-    nlp = PlanningNLP(load_problem(problem), formulation)
-    gains = nlp.feedback_gains(np.asarray(z, dtype=float))
-    values = nlp.evaluate(z, gains)
-    return SolveResult("evaluated", "the plan evaluated, not solved", nlp.problem, formulation,
-                       values.z, values.cost, 0, 0.0, values.max_violation(), values.trajectory,
-                       values.constraints, (), gains)
-
-
 def as_result_json(result) -> dict:
     """A result as its JSON dict: a :class:`SolveResult` is converted, a dict upgraded."""
     if isinstance(result, SolveResult):
@@ -290,8 +274,7 @@ def _float_or_nan(value) -> float:
 def _resimulate(problem: Problem, z: np.ndarray, gains) -> Optional[PlannedTrajectory]:
     from sqp_robust.problem.layout import plan_layout
     from sqp_robust.problem.uncertainty import uncertainty_of
-    from sqp_robust.simulation.planned import simulate_plan
-    from sqp_robust.solver.nlp import NUMERICAL_FAILURES
+    from sqp_robust.simulation.planned import NUMERICAL_FAILURES, simulate_plan
 
     model = problem.compiled_model()
     spec, _ = uncertainty_of(problem, model)
@@ -314,232 +297,3 @@ def _constraints_from_json(data: dict, problem: Problem) -> tuple[PathConstraint
                                       np.asarray(c.get("t", []), dtype=float), value, radius,
                                       kind=kind))
     return tuple(out)
-
-
-def _finite_rows(value: Any, where: str, rows: int, cols: int, names, what: str) -> None:
-    value = json_list(value, where, f"{rows} rows ({what})")
-    if len(value) != rows:
-        raise ProblemError(where, f"has {plural(len(value), 'row')}; expected {rows} ({what})")
-    for k, row in enumerate(value):
-        json_vector(row, f"{where}[{k}]", cols, names)
-
-
-# ---------------------------------------------------------------------------------------
-# validation of the files the CLI reads back, before any work: every number finite (null
-# only where the tool itself writes null for a non-finite value), every array as long as it
-# must be, absurd but finite values (δt outside its bounds, a plan not starting at t = 0)
-# refused naming the field
-
-STATUSES = ("solved", "max_iterations", "infeasible", "failed", "evaluated")
-DT_SLACK = 1e-3       # relative: a plan's δt may sit this far outside dt_bounds (QP tolerance)
-
-
-def _numbers(value: Any, where: str, length: Optional[int] = None,
-             nullable: bool = False) -> list:
-    """A list of finite numbers (or null where ``nullable``), of ``length`` if given."""
-    value = json_list(value, where, "numbers")
-    if length is not None and len(value) != length:
-        raise ProblemError(where, f"has {plural(len(value), 'value')}; expected {length}")
-    return [None if (nullable and v is None) else json_number(v, f"{where}[{k}]")
-            for k, v in enumerate(value)]
-
-
-def _rows(value: Any, where: str, rows: int, cols: int, nullable: bool = False) -> None:
-    value = json_list(value, where, "rows of numbers")
-    if len(value) != rows:
-        raise ProblemError(where, f"has {plural(len(value), 'row')}; expected {rows}")
-    for k, row in enumerate(value):
-        _numbers(row, f"{where}[{k}]", cols, nullable)
-
-
-def _object(value: Any, where: str) -> dict:
-    if not isinstance(value, dict):
-        raise ProblemError(where, f"expected a JSON object, got {kind_of(value)}")
-    return value
-
-
-def _curves(items: Any, where: str) -> None:
-    """Constraint values or input tubes: ``t``, ``value``, ``radius`` of one length."""
-    for j, c in enumerate(json_list(items, where, "objects")):
-        here = f"{where}[{j}]"
-        _object(c, here)
-        json_string(c.get("name"), f"{here}.name")
-        t = _numbers(c.get("t"), f"{here}.t")
-        for key in ("value", "radius"):
-            _numbers(c.get(key), f"{here}.{key}", len(t), nullable=True)
-
-
-def check_result_arrays(data: Any) -> None:
-    """What a figure of a solve result reads — no problem or model needed (so also for a
-    result of a model file): ``status``, ``cost`` (null for a failed solve), per mode ``t``
-    and ``u`` (N + 1 times, N rows of n_u), the constraint and input-tube curves."""
-    data = _object(data, "result")
-    status = data.get("status")
-    if status not in STATUSES:
-        raise ProblemError("status", f"is {kind_of(status)}; expected one of {', '.join(STATUSES)}")
-    for key in ("problem", "formulation"):
-        if key in data:
-            json_string(data[key], key)
-    if data.get("cost") is not None:
-        json_number(data["cost"], "cost")
-    modes = json_list(data.get("modes"), "modes", "mode objects")
-    if not modes:
-        raise ProblemError("modes", "is empty; expected one object per planned mode")
-    width = None
-    for i, entry in enumerate(modes):
-        where = f"modes[{i}]"
-        _object(entry, where)
-        json_string(entry.get("name"), f"{where}.name")
-        t = _numbers(entry.get("t"), f"{where}.t")
-        if len(t) < 2:
-            raise ProblemError(f"{where}.t", f"has {plural(len(t), 'value')}; expected the "
-                                             "N + 1 node times of the mode")
-        u = json_list(entry.get("u"), f"{where}.u", "rows of inputs")
-        width = width if width is not None else (len(u[0]) if u and isinstance(u[0], list)
-                                                 else 0)
-        _rows(u, f"{where}.u", len(t) - 1, width)
-    _curves(data.get("constraints", []), "constraints")
-    _curves(data.get("input_tubes") or [], "input_tubes")
-    if data.get("mode_boundaries") is not None:
-        _numbers(data["mode_boundaries"], "mode_boundaries")
-
-
-def _check_plan_timing(modes: list, problem: Problem) -> None:
-    """δt within the mode's dt_bounds; node times from t = 0, each mode starting where the
-    previous one ends (a plan shifted to t = 1e17 or with δt = 1e308 is not this plan)."""
-    start = 0.0
-    for i, (entry, spec) in enumerate(zip(modes, problem.modes)):
-        where = f"modes[{i}]"
-        dt = json_number(entry["dt"], f"{where}.dt")
-        lower, upper = spec.dt_bounds
-        if not lower * (1 - DT_SLACK) <= dt <= upper * (1 + DT_SLACK):
-            raise ProblemError(f"{where}.dt", f"{dt:g} is outside the dt_bounds [{lower:g}, "
-                                              f"{upper:g}] of mode {spec.name} in its "
-                                              "problem_definition")
-        t = _numbers(entry["t"], f"{where}.t", spec.intervals + 1)
-        scale = 1e-6 * max(1.0, abs(start) + spec.intervals * dt)
-        if abs(t[0] - start) > scale:
-            raise ProblemError(f"{where}.t[0]", f"is {t[0]:g}; the plan starts mode "
-                                                f"{spec.name} at {start:g}")
-        start = t[0] + spec.intervals * dt
-        if abs(t[-1] - start) > scale:
-            raise ProblemError(f"{where}.t[{spec.intervals}]", f"is {t[-1]:g}; expected "
-                                                               f"t[0] + N·dt = {start:g}")
-
-
-def _check_gains(data: dict, modes: list, problem: Problem, model: CompiledModel) -> None:
-    feedback = data.get("feedback")
-    if not isinstance(feedback, dict) or not isinstance(feedback.get("gains"), list):
-        raise ProblemError("feedback", "expected an object with a list of gains per mode")
-    if len(feedback["gains"]) != len(modes):
-        raise ProblemError("feedback.gains", f"has {plural(len(feedback['gains']), 'entry')}"
-                                             f"; expected one per mode ({len(modes)})")
-    S = problem.substeps
-    for i, spec in enumerate(problem.modes):
-        if "x_points" not in modes[i]:
-            raise ProblemError(f"modes[{i}].x_points", "is required with feedback")
-        _finite_rows(modes[i]["x_points"], f"modes[{i}].x_points", spec.intervals * (S + 1),
-                     model.n_x, model.state_names, "one state per sub-step point")
-        shape = (spec.intervals, S, model.n_u, model.n_x)
-        try:
-            gains = np.asarray(feedback["gains"][i], dtype=float)
-        except (TypeError, ValueError, OverflowError):
-            raise ProblemError(f"feedback.gains[{i}]", "expected a nested list of numbers") \
-                from None
-        if gains.shape != shape:
-            raise ProblemError(f"feedback.gains[{i}]", f"has shape {gains.shape}; expected "
-                                                       f"{shape} (intervals, substeps, n_u, n_x)")
-        if not np.all(np.isfinite(gains)):
-            raise ProblemError(f"feedback.gains[{i}]", "holds a non-finite number (NaN, "
-                                                       "Infinity or null)")
-
-
-def check_result(data: Any, problem: Problem) -> None:
-    """Check that a solve result's plan fits ``problem`` (its ``problem_definition``).
-
-    Raises :class:`ProblemError` with the field inside the result (``modes[1].u``, …): the
-    arrays of :func:`check_result_arrays`, the modes' names, δt within dt_bounds, node times
-    from t = 0, inputs (one finite row per interval), the planned constraint values and
-    radii (one per sub-step point), and feedback gains (N, S, n_u, n_x, finite) if present.
-    """
-    model = problem.compiled_model()
-    modes = json_list(_object(data, "result").get("modes"), "modes", "mode objects")
-    if len(modes) != len(problem.modes):
-        raise ProblemError("modes", f"has {plural(len(modes), 'entry')}; its problem_definition "
-                                    f"plans {len(problem.modes)} ({', '.join(problem.mode_names)})")
-    for i, (entry, spec) in enumerate(zip(modes, problem.modes)):
-        where = f"modes[{i}]"
-        _object(entry, where)
-        for key in ("name", "dt", "t", "u"):
-            if key not in entry:
-                raise ProblemError(f"{where}.{key}", "is required")
-        if entry["name"] != spec.name:
-            raise ProblemError(f"{where}.name", f"is {kind_of(entry['name'])}; the "
-                                                f"problem_definition plans mode {spec.name!r} here")
-        _finite_rows(entry["u"], f"{where}.u", spec.intervals, model.n_u, model.input_names,
-                     f"one input per interval of mode {spec.name}")
-    _check_plan_timing(modes, problem)
-    check_result_arrays(data)
-    if data.get("feedback") is not None:
-        _check_gains(data, modes, problem, model)
-    points = {m.name: m.intervals * (problem.substeps + 1) for m in problem.modes}
-    for j, c in enumerate(json_list(data.get("constraints", []), "constraints", "objects")):
-        mode = c.get("mode")
-        if mode not in points:
-            raise ProblemError(f"constraints[{j}].mode", f"is {kind_of(mode)}; expected a planned "
-                                                         f"mode ({', '.join(problem.mode_names)})")
-        if len(c["value"]) != points[mode]:
-            raise ProblemError(f"constraints[{j}].value",
-                               f"has {plural(len(c['value']), 'value')}; mode {mode} has "
-                               f"{points[mode]} sub-step points")
-
-
-def check_sensitivity_json(data: Any) -> None:
-    """A sensitivity report of ``sqp-robust sensitivity`` as the figure reads it: ``states``,
-    ``t``, ``x_nominal`` (one row per time), each perturbation's truth and predictions (the
-    same shape; null where a prediction was not finite), the extended branches."""
-    data = _object(data, "report")
-    states = json_list(data.get("states"), "states", "state names")
-    for k, name in enumerate(states):
-        json_string(name, f"states[{k}]")
-    n = len(states)
-    t = _numbers(data.get("t"), "t")
-    _rows(data.get("x_nominal"), "x_nominal", len(t), n)
-    _numbers(data.get("mode_boundaries", data.get("switch_times", [])), "switch_times")
-    for e, ext in enumerate(json_list(data.get("extensions", []), "extensions", "objects")):
-        _object(ext, f"extensions[{e}]")
-        for side in ("ante", "post"):
-            te = _numbers(ext.get(f"{side}_t"), f"extensions[{e}].{side}_t")
-            _rows(ext.get(f"{side}_x"), f"extensions[{e}].{side}_x", len(te), n, nullable=True)
-    for i, pert in enumerate(json_list(data.get("perturbations"), "perturbations", "objects")):
-        where = f"perturbations[{i}]"
-        _object(pert, where)
-        _numbers(pert.get("p"), f"{where}.p")
-        for key in ("x_true", "x_first_order", "x_extended"):
-            _rows(pert.get(key), f"{where}.{key}", len(t), n, nullable=True)
-        _numbers(pert.get("switch_times_predicted", []), f"{where}.switch_times_predicted",
-                 nullable=True)
-
-
-def check_montecarlo_json(data: Any) -> None:
-    """A Monte Carlo report as the figure reads it: ``samples``/``failed`` counts, the time
-    grid of every mode (``trial_modes[i].t``) and each trial's constraint curves on it."""
-    data = _object(data, "report")
-    for key in ("samples", "failed"):
-        if not isinstance(data.get(key), int) or isinstance(data.get(key), bool) or \
-                data[key] < 0:
-            raise ProblemError(key, f"expected a non-negative integer, got {kind_of(data.get(key))}")
-    grids = [len(_numbers(_object(m, f"trial_modes[{i}]").get("t"), f"trial_modes[{i}].t"))
-             for i, m in enumerate(json_list(data.get("trial_modes"), "trial_modes", "objects"))]
-    for j, trial in enumerate(json_list(data.get("trials"), "trials", "objects")):
-        modes = json_list(_object(trial, f"trials[{j}]").get("modes"), f"trials[{j}].modes",
-                      "objects")
-        for i, (record, size) in enumerate(zip(modes, grids)):
-            where = f"trials[{j}].modes[{i}]"
-            curves = _object(_object(record, where).get("constraints"), f"{where}.constraints")
-            for name, values in curves.items():
-                _numbers(values, f"{where}.constraints.{name}", size, nullable=True)
-            in_mode = json_list(record.get("in_mode"), f"{where}.in_mode", "booleans")
-            if len(in_mode) != size:
-                raise ProblemError(f"{where}.in_mode", f"has {plural(len(in_mode), 'value')}; "
-                                                       f"expected {size}")

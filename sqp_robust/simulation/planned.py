@@ -47,6 +47,10 @@ class NonFiniteStateError(SimulationError):
     """The state or its sensitivity became NaN/Inf (message: mode, interval, time)."""
 
 
+# what a plan's evaluation may raise when it breaks down numerically (reported, not a bug)
+NUMERICAL_FAILURES = (SimulationError, FloatingPointError, np.linalg.LinAlgError)
+
+
 @dataclass
 class ModeTrajectory:
     """Everything recorded in one mode; arrays over (interval k, sub-step point s = 0…S)."""

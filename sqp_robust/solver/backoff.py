@@ -25,8 +25,9 @@ from typing import Optional
 
 import numpy as np
 
-from sqp_robust.analysis.montecarlo import ReplayPlan, replay
 from sqp_robust.problem.description import Problem
+from sqp_robust.replays.engine import replay
+from sqp_robust.replays.plan import ReplayPlan
 
 KINDS_ON_GRID = ("constraint", "between")
 

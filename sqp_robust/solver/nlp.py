@@ -29,14 +29,15 @@ import numpy as np
 from sqp_robust.model.compiled import CompiledModel
 from sqp_robust.problem.description import Problem
 from sqp_robust.problem.layout import PlanLayout, plan_layout
+from sqp_robust.problem.loading import load_problem
 from sqp_robust.problem.uncertainty import uncertainty_of
+from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.simulation.feedback import feedback_gains
-from sqp_robust.simulation.planned import PlannedTrajectory, SimulationError, simulate_plan
+from sqp_robust.simulation.planned import NUMERICAL_FAILURES, PlannedTrajectory, simulate_plan  # noqa: F401
 from sqp_robust.tubes.continuous import continuous_constraints, window_constraints
 from sqp_robust.tubes.path import PathConstraint, evaluate_input_tubes, evaluate_path_constraints
 
 FORMULATIONS = ("nominal", "robust", "zero_order")
-NUMERICAL_FAILURES = (SimulationError, FloatingPointError, np.linalg.LinAlgError)
 
 
 @dataclass(frozen=True)
@@ -279,3 +280,14 @@ class PlanningNLP:
         top = np.zeros((n_in, n_z))
         top[np.arange(n_in), np.arange(n_in)] = self.sqrt_r
         return np.vstack([top, self.sqrt_q[:, None] * traj.final_x_z])
+
+
+def evaluate_plan(problem, formulation: str, z) -> SolveResult:
+    """The plan z of ``problem`` evaluated (not solved) as a result, status ``evaluated``:
+    its NLP values, trajectory and tubes, e.g. to replay a plan that another solver found."""
+    nlp = PlanningNLP(load_problem(problem), formulation)
+    gains = nlp.feedback_gains(np.asarray(z, dtype=float))
+    values = nlp.evaluate(z, gains)
+    return SolveResult("evaluated", "the plan evaluated, not solved", nlp.problem, formulation,
+                       values.z, values.cost, 0, 0.0, values.max_violation(), values.trajectory,
+                       values.constraints, (), gains)

@@ -2,17 +2,17 @@
 
 :func:`replay_mode` runs every sample of one planned mode from where it stands to the guard's
 event, the end of the horizon or its failure, with the arithmetic and rules of the batched
-NumPy loop in :mod:`sqp_robust.replay.engine` (``_attempt``, ``_complete``, ``_apply_step``,
-``_monitor_checks``, ``_first_crossing``, ``_bracket_root``, ``_golden_min``,
-``_record_points``, ``_new_piece``): the DOPRI5 step and its error control, the quartic dense
+NumPy loop in :mod:`sqp_robust.replays.engine` (``attempt_step``, ``complete_step``, ``apply_step``,
+``monitor_checks``, ``first_crossing``, ``bracket_root``, ``golden_min``,
+``record_points``, ``new_piece``): the DOPRI5 step and its error control, the quartic dense
 output on ``monitor_points`` + 1 points, the located first crossings of the guard (arming rule)
 and of every checked constraint (with the golden-section dip search), the tie rule, the input
 pieces of open- and closed-loop plans, the recording of grid points.  A sample never returns to
 an earlier planned mode, so the modes can run one after the other; the reset map and the entry
-into the next mode stay with the Python driver (``hybrid_sim._replay_accurate_compiled``).
+into the next mode stay with the Python driver (``replays.compiled_loop.replay_accurate_compiled``).
 
 Performance: the common step — no sampled crossing, no near-zero dip — runs inline in
-:func:`replay_mode`; only a step with something to locate calls :func:`_first_crossing`.
+:func:`replay_mode`; only a step with something to locate calls :func:`first_crossing`.
 (A jitted call that takes arrays costs their reference counting at every pass.)
 
 Importing this module needs numba.  The NumPy loop stays the reference the tests compare with.
@@ -125,7 +125,7 @@ def _value(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, theta):
 @numba.njit(inline="always", **_JIT)
 def _bracket_root(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, lo, hi, f_lo, f_hi,
                   tol, iterations):
-    """Illinois regula falsi on [lo, hi] (hybrid_sim._bracket_root, one bracket): returns hi."""
+    """Illinois regula falsi on [lo, hi] (replays.events.bracket_root, one bracket): returns hi."""
     last = 0
     if not hi - lo > tol:
         return hi
@@ -152,9 +152,9 @@ def _bracket_root(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, lo, hi, f_
 @numba.njit(**_JIT)
 def _first_crossing(fns, c_fn, g_fn, n_q, n_l, which, col, values, thetas, start, dense,
                     bufs, tol, search):
-    """First θ ≥ θ_start where the function crosses, inf if none (hybrid_sim._first_crossing
+    """First θ ≥ θ_start where the function crosses, inf if none (replays.events.first_crossing
     for one row): the sampled crossing located, every near-zero local minimum before it
-    refined by golden section (hybrid_sim._golden_min) and, if it crosses, its crossing
+    refined by golden section (replays.events.golden_min) and, if it crosses, its crossing
     located; the earliest wins."""
     root_iterations, golden_iterations = search
     m = values.size
@@ -296,7 +296,7 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
             if not fresh:
                 for a in range(n_x):
                     K[0, a] = Kf[s, a]
-            # -- one DOPRI5 step (hybrid_sim._attempt; dopri5.step on the 7-stage tableau;
+            # -- one DOPRI5 step (replays.accurate.attempt_step; dopri5.step on the 7-stage tableau;
             # stage 0 at (x0, t0) unless it is the previous step's last, FSAL)
             for i in range(0 if fresh else 1, n_stages):
                 for a in range(n_x):
@@ -345,7 +345,7 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
             k_valid[s] = True
             steps[s] += 1
             if ok:
-                # -- the accepted step (hybrid_sim._complete): dense output on the monitor
+                # -- the accepted step (replays.accurate.complete_step): dense output on the monitor
                 # points, guard event, constraint crossings, grid points, then applied
                 for a in range(n_x):
                     for c in range(4):
@@ -455,7 +455,7 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                         _dense_state(x0, Qd, theta, hist_x[j, s])
                         hist_mode[j, s] = mode_index
                         next_out[s] += 1
-                # -- apply the step (hybrid_sim._apply_step)
+                # -- apply the step (replays.accurate.apply_step)
                 if event:
                     _dense_state(x0, Qd, theta_end, X[s])
                     Tt[s] = t_stop

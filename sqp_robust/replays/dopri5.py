@@ -1,6 +1,6 @@
 """Dormand–Prince 5(4): one embedded Runge–Kutta step and its dense output, batched.
 
-Pure kernels for :mod:`sqp_robust.replay.engine`'s accurate replay.  The tableau, the error
+Pure kernels for :mod:`sqp_robust.replays.engine`'s accurate replay.  The tableau, the error
 weights and the quartic dense output are those of Dormand & Prince (1980) with Shampine's
 interpolant, taken from :class:`scipy.integrate.RK45` (the same pair ``solve_ivp``'s default
 uses), so that the coefficients are not retyped here.  Every array carries a leading batch axis

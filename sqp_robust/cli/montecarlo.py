@@ -1,0 +1,69 @@
+"""``sqp-robust montecarlo``: replay a result on the true hybrid system under sampled parameters."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from sqp_robust.cli.errors import EXIT_OK, CLIError, log, one_line
+from sqp_robust.cli.inputs import (
+    backend,
+    check_memory,
+    integrator_options,
+    problem_of_result,
+    read_input,
+    user_model,
+)
+from sqp_robust.cli.output import check_out, emit
+
+
+def cmd_montecarlo(args) -> int:
+    from sqp_robust.analysis.chunks import CHUNK_SIZE
+    from sqp_robust.analysis.montecarlo import monte_carlo
+    from sqp_robust.analysis.statistics import certification_samples
+
+    if args.samples < 1:
+        raise CLIError(f"--samples must be at least 1, got {args.samples}")
+    if args.seed < 0:
+        raise CLIError(f"--seed must be a non-negative integer, got {args.seed}")
+    if args.out:
+        check_out(args, args.out, inputs=(("RESULT", args.result),))
+    result = read_input(args.result, "RESULT")
+    model, origin = user_model(args)
+    if model is None and result.get("model_file"):
+        raise CLIError(f"RESULT: {args.result} was solved with the model file "
+                       f"{result['model_file']}; pass --model-file PATH")
+    if model is not None and result.get("model_code_sha1") not in (
+            None, getattr(model.module, "SOURCE_SHA1", None)):
+        log(f"sqp-robust montecarlo: warning: model {model.name} of {args.model_file} differs "
+            "from the one the result was solved with (replaying the plan on it anyway)")
+    problem = problem_of_result(result, args.result, model, origin)
+    options = integrator_options(args)
+    samples = args.samples
+    if args.certify is not None:
+        if not 0.0 < args.certify < 1.0:
+            raise CLIError(f"--certify must lie in (0, 1), got {args.certify}")
+        samples = certification_samples(args.certify)
+    check_memory(problem, samples, args.chunk_size or CHUNK_SIZE)
+    with backend(args) as workers:
+        try:
+            report = monte_carlo(problem, result, samples=samples, sampling=args.sampling,
+                                 seed=args.seed, progress=not args.quiet,
+                                 max_traces=args.traces, options=options,
+                                 chunk_size=args.chunk_size, certify=args.certify,
+                                 self_check=not args.no_self_check,
+                                 model_file=str(Path(args.model_file).resolve())
+                                 if args.model_file else None, workers=workers)
+        except ValueError as exc:       # sampling (grid size), plan/problem mismatch
+            raise CLIError(one_line(exc)) from None
+    coverage = report.coverage
+    lo, hi = report["failure_probability"]["ci95"]
+    emit(args, report.to_json(), args.out)
+    if report.certify is not None:
+        c = report.certify
+        log(f"{problem.name}: p_fail ≤ {c['target']:g} at 95 % confidence "
+            f"{'shown' if c['shown'] else 'NOT shown'} (upper bound {c['upper_bound']:.3g} "
+            f"from {c['samples']} samples)")
+    log(f"{problem.name}: {report.failed}/{report.samples} failed "
+        f"({100 * report.failure_rate:.1f} %, 95 % CI {100 * lo:.2f}–{100 * hi:.2f} %), tube "
+        f"coverage {'n/a' if coverage is None else f'{coverage:.3f}'}")
+    return EXIT_OK

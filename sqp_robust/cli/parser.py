@@ -1,0 +1,180 @@
+"""The ``sqp-robust`` argument parser (one-line argument errors, exit 2)."""
+
+from __future__ import annotations
+
+import argparse
+
+from sqp_robust.cli.codegen import cmd_codegen
+from sqp_robust.cli.errors import EXIT_BAD_INPUT, one_line
+from sqp_robust.cli.listing import cmd_list
+from sqp_robust.cli.montecarlo import cmd_montecarlo
+from sqp_robust.cli.plot import cmd_plot
+from sqp_robust.cli.sensitivity import cmd_sensitivity
+from sqp_robust.cli.solve import cmd_solve
+from sqp_robust.cli.sweep import cmd_sweep
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block): ``sqp-robust solve: error: …``."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {one_line(message)} "
+                                  f"(see {self.prog} --help)\n")
+
+
+def add_output_options(p, force: str = "") -> None:
+    p.add_argument("--follow-symlinks", action="store_true",
+                   help="if the output is a symbolic link, replace its target (by default a "
+                        "link is refused)")
+    if force:
+        p.add_argument("--force", action="store_true", help=force)
+
+
+def add_model_file(p) -> None:
+    p.add_argument("--model-file", metavar="PATH",
+                   help="a Python file defining build_model() (or MODEL): a model of your own. "
+                        "It is executed; problem JSON never is")
+
+
+def add_backend(p) -> None:
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="worker processes on this machine (default 1: this process; -1: "
+                        "every core)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on the Dask distributed cluster at ADDRESS (tcp://host:8786; "
+                        "needs the distributed extra, see docs/scale-out.md)")
+
+
+def add_replay_options(p) -> None:
+    """The montecarlo options beyond METHOD.md's contract (integrator, statistics, output)."""
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--integrator", choices=["accurate", "plan"], default="accurate",
+                   help="accurate: error-controlled DOPRI5 with constraints monitored between "
+                        "steps (default); plan: RK4 on the plan's own grid (diagnosis)")
+    p.add_argument("--rtol", type=float, help="relative tolerance of the accurate replay "
+                                              "(default 1e-8)")
+    p.add_argument("--atol", type=float, help="absolute tolerance (default rtol/10)")
+    p.add_argument("--tolerance", type=float, help="shorthand for --rtol")
+    p.add_argument("--certify", type=float, metavar="P",
+                   help="replay as many samples as needed to show p_fail <= P at 95 %% "
+                        "confidence if none fail (overrides --samples)")
+    p.add_argument("--traces", type=int, default=100,
+                   help="samples whose trajectories are kept for plots (default 100)")
+    p.add_argument("--chunk-size", type=int, metavar="N",
+                   help="samples replayed at once (memory is O(chunk); default 4096, or fewer "
+                        "so that every worker gets at least 4 chunks); the result does not "
+                        "depend on it")
+    p.add_argument("--no-self-check", action="store_true",
+                   help="skip the re-run of a subset at 10x tighter tolerance")
+
+
+def add_sweep_arguments(p) -> None:
+    """``sqp-robust sweep``'s options (docs/scale-out.md, "Sweeps")."""
+    p.add_argument("problem", metavar="PROBLEM")
+    p.add_argument("--scale", default="1", metavar="S1,S2,...",
+                   help="multiply Δp_max (and x0 half-widths) by each (default 1)")
+    p.add_argument("--set", action="append", metavar="KEY=V1,V2,...",
+                   help="vary a numeric problem field, e.g. x0[1]=0.2,0.25 (repeatable; the "
+                        "points are the product of all axes)")
+    p.add_argument("--formulations", default="nominal,robust",
+                   help="comma-separated formulations to solve at each point")
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--sampling", choices=["ellipsoid", "box", "grid"], default="ellipsoid")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="directory for sweep.json and sweep.png (created if missing)")
+    p.add_argument("--quiet", action="store_true", help="no per-point log")
+    add_output_options(p)
+    add_backend(p)
+    add_model_file(p)
+    p.set_defaults(func=cmd_sweep)
+
+
+def add_solve_arguments(p) -> None:
+    p.add_argument("problem", metavar="PROBLEM")
+    p.add_argument("--mode", choices=["nominal", "robust", "zero_order"], default="robust")
+    p.add_argument("--out", metavar="FILE", help="the result JSON (default or -: stdout)")
+    add_output_options(p, "solve a plan above the size limit (sqp_robust.common.limits)")
+    p.add_argument("--verbose", action="store_true",
+                   help="a full iteration table on stderr (default: one line per iteration)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no per-iteration progress")
+    p.add_argument("--init", metavar="RESULT",
+                   help="warm start from an earlier solve result of the same problem (e.g. "
+                        "the nominal plan)")
+    p.add_argument("--strategy", choices=["auto", "continuation", "direct"], default="auto",
+                   help="auto (default): if the robust solve fails, continue from the nominal "
+                        "plan in the uncertainty scale; continuation: always; direct: never")
+    p.add_argument("--max-iterations", type=int)
+    p.add_argument("--qp-solver", help="auto (default: DAQP up to 400 step variables, OSQP "
+                   "above), daqp, osqp, or any installed qpsolvers backend")
+    add_model_file(p)
+    p.set_defaults(func=cmd_solve)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = Parser(
+        prog="sqp-robust",
+        description="Contact-robust trajectory optimisation of hybrid systems via parametric "
+                    "sensitivity tubes.")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+
+    def command(name, **kwargs):
+        p = sub.add_parser(name, **kwargs)
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show tracebacks")
+        return p
+
+    p = command("list", help="built-in models and problems")
+    p.set_defaults(func=cmd_list)
+
+    p = command("codegen", help="regenerate model code from the SymPy definitions")
+    p.add_argument("models", nargs="*", metavar="MODEL")
+    p.add_argument("--check", action="store_true",
+                   help="exit 1 if the committed generated code is stale (writes nothing)")
+    add_model_file(p)
+    p.add_argument("--out", metavar="FILE",
+                   help="with --model-file: where to write the generated module "
+                        "(default <stem>_generated.py beside the model file; - for stdout)")
+    add_output_options(p)
+    p.set_defaults(func=cmd_codegen)
+
+    add_solve_arguments(command("solve", help="solve a planning problem (JSON path or "
+                                               "built-in name)"))
+
+    p = command("montecarlo", help="replay a solve result under perturbed parameters")
+    p.add_argument("result", metavar="RESULT")
+    p.add_argument("--samples", type=int, default=100)
+    p.add_argument("--sampling", choices=["ellipsoid", "box", "grid"], default="ellipsoid")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", metavar="FILE", help="the report JSON (default or -: stdout)")
+    add_output_options(p)
+    add_replay_options(p)
+    add_backend(p)
+    add_model_file(p)
+    p.set_defaults(func=cmd_montecarlo)
+
+    add_sweep_arguments(command("sweep", help="solve and replay nominal and robust plans over "
+                                              "uncertainty scales and problem fields (points run "
+                                              "in parallel)"))
+
+    p = command("sensitivity",
+                help="nominal simulation with Π, first-order and extended predictions "
+                     "(eqs. 12, 20) against the perturbed truth")
+    p.add_argument("problem", metavar="PROBLEM")
+    p.add_argument("--perturb", action="append", metavar="v1,v2,...",
+                   help="perturbed parameter vector (repeatable)")
+    p.add_argument("--out", metavar="FILE", help="the report JSON (default or -: stdout)")
+    add_output_options(p)
+    add_model_file(p)
+    p.set_defaults(func=cmd_sensitivity)
+
+    p = command("plot", help="plot results (solve or sensitivity JSON) to PNG")
+    p.add_argument("result", metavar="RESULT", nargs="+",
+                   help="one sensitivity report, or one or more solve results to overlay")
+    p.add_argument("--montecarlo", action="append", metavar="MC",
+                   help="Monte Carlo JSON of the n-th RESULT (repeatable, in order)")
+    p.add_argument("-o", "--output", required=True, metavar="FIG.png")
+    add_output_options(p, "draw a figure above the size limit (40 panels, 2e6 points)")
+    p.set_defaults(func=cmd_plot)
+    return parser

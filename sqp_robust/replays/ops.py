@@ -1,0 +1,119 @@
+"""One planned mode of a replay, batched over samples: its field, DOPRI5 and RK4 steps, guard,
+reset and checked constraints (compiled where it can be); the input a sample gets on entering
+a mode and the guard arming rule."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from sqp_robust.model import kernels as compiled_kernels
+from sqp_robust.model.compiled import CompiledMode, CompiledModel, CompiledTransition
+from sqp_robust.model.kernels import ModeKernels, mode_kernels
+from sqp_robust.replays import dopri5
+from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.simulation.planned import RK4_NODES, RK4_WEIGHTS, rk4
+
+RK4_TABLEAU = (np.asarray(RK4_NODES, dtype=float),                 # (nodes, A, weights)
+               np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1.0, 0]]),
+               np.asarray(RK4_WEIGHTS, dtype=float) / 6.0)
+
+
+@dataclass(frozen=True, eq=False)
+class ModeOps:
+    """Batched flow, guard, reset and checked constraints of one mode of the plan."""
+
+    model: CompiledModel
+    mode: CompiledMode
+    transition: Optional[CompiledTransition]   # to the next planned mode (None: last mode)
+    check_index: np.ndarray                    # columns of mode.constraints(…) that are checked
+    check_labels: np.ndarray                   # their failure labels (object array)
+    check_names: np.ndarray                    # their constraint names (object array)
+    kernels: Optional[ModeKernels] = None      # compiled field and constraints, or NumPy
+    guard_point: Optional[object] = None       # the guard's jitted point function, or None
+
+    def field(self, x, u, p, t):
+        """The mode's vector field ẋ at (x, u, p, t), batched."""
+        y = self.model.stack(x, u, p, t)
+        if self.kernels is not None:
+            return self.kernels.field(y)[0]
+        return self.mode.dynamics(y)[0].value
+
+    def dopri5_step(self, x, u, p, t, h, k_first):
+        """One DOPRI5 step of the batch (:func:`sqp_robust.replays.dopri5.step`), compiled if it can."""
+        if self.kernels is not None:
+            x_new, K = self.kernels.rk_step(dopri5.TABLEAU, x, u, p, t, h, k_first)
+            return dopri5.finish(x, x_new, K, h)
+        return dopri5.step(lambda xs, ts: self.field(xs, u, p, ts), x, t, h, k_first)
+
+    def flow(self, x, u, p, t, h):
+        """One RK4 step of per-sample length h (n,) from (x, t): the combinator of the
+        planned simulation (:func:`sqp_robust.simulation.planned.rk4`) on the batched state (compiled,
+        on the same tableau, when it can)."""
+        if self.kernels is not None and x.ndim == 2 and np.ndim(u) == 2 and np.ndim(p) == 2:
+            n = x.shape[0]
+            shape = lambda a, k: np.broadcast_to(a, (n, k))  # noqa: E731
+            return self.kernels.rk_step(RK4_TABLEAU, x, shape(u, u.shape[-1]),
+                                        shape(p, p.shape[-1]), np.broadcast_to(t, (n,)),
+                                        np.broadcast_to(h, (n,)))[0]
+        hh = h[..., None]
+        return rk4(x, lambda X, j: hh * self.field(X, u, p, t + RK4_NODES[j] * h))
+
+    def guard(self, x, u, p, t):
+        return self.transition.guard(self.model.stack(x, u, p, t)).value
+
+    def reset(self, x, u, p, t):
+        return self.transition.reset(self.model.stack(x, u, p, t)).value
+
+    def checks(self, x, u, p, t):
+        """Checked constraint values (…, n_checks)."""
+        y = self.model.stack(x, u, p, t)
+        if self.kernels is not None and self.kernels.constraints_point is not None:
+            return self.kernels.constraints(y)[..., self.check_index]
+        return self.mode.constraints(y).value[..., self.check_index]
+
+
+def mode_ops(model: CompiledModel, plan: ReplayPlan) -> tuple[ModeOps, ...]:
+    unknown = [f"{m}.{c}" for m, c, _ in plan.checks
+               if m not in plan.modes or c not in model.mode(m).constraint_names]
+    if unknown:
+        raise ValueError(f"checked constraints {', '.join(unknown)} are not constraints of a "
+                         f"planned mode of model {model.name}")
+    ops = []
+    for i, name in enumerate(plan.modes):
+        mode = model.mode(name)
+        checks = [(mode.constraint_names.index(c), label) for m, c, label in plan.checks
+                  if m == name]
+        tr = model.transition(name, plan.modes[i + 1]) if i + 1 < plan.n_modes else None
+        ops.append(ModeOps(model, mode, tr, np.array([c for c, _ in checks], dtype=int),
+                            np.array([label for _, label in checks], dtype=object),
+                            np.array([mode.constraint_names[c] for c, _ in checks], dtype=object),
+                            mode_kernels(model, mode), compiled_kernels.guard_point(model, tr)))
+    return tuple(ops)
+
+
+def entry_input(ops: Sequence[ModeOps], plan: "ReplayPlan", i: int, x, p, t) -> np.ndarray:
+    """The input of planned mode i for samples entering it at t (n,) in state x.
+
+    Open loop: the interval's feed-forward.  Closed loop: the law sampled as the plan does, at
+    the sub-step start t_s with the state carried back to t_s along the mode's field (a late
+    switch gets the input eq. 13 assumes).
+    """
+    t = np.broadcast_to(np.asarray(t, dtype=float), (len(x),))
+    if not plan.closed_loop:
+        return plan.applied_inputs(i, t, x)
+    T, h = plan.mode_starts[i], plan.dts[i] / plan.substeps
+    last = T + h * (plan.intervals[i] * plan.substeps - 1)
+    t_s = np.clip(T + h * np.floor((t - T) / h + 1e-9), T, last)
+    k = np.clip(((t_s - T) / plan.dts[i] + 1e-9).astype(int), 0, plan.intervals[i] - 1)
+    f = ops[i].field(x, plan.inputs[i][k], p, t)
+    return plan.applied_inputs(i, t_s, x - f * (t - t_s)[:, None])
+
+
+def guard_armed(op: ModeOps, x, u, p, t) -> np.ndarray:
+    """Whether the mode's watched guard is > 0 at (x, u, p, t) (the last mode has none)."""
+    if op.transition is None:
+        return np.zeros(len(x), dtype=bool)
+    return op.guard(x, u, p, t) > 0

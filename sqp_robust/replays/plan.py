@@ -1,0 +1,182 @@
+"""The plan being replayed: mode sequence, grid, inputs (and a feedback law), the checked
+constraints and their failure labels."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from sqp_robust.problem.description import Problem
+from sqp_robust.problem.layout import PlanLayout
+
+
+def problem_checks(problem: Problem) -> tuple[tuple[str, str, str], ...]:
+    """(mode, constraint, failure label) of the problem's constraints that have a label."""
+    return tuple((c.mode, c.name, c.failure) for c in problem.constraints if c.failure)
+
+
+@dataclass(frozen=True, eq=False)
+class ReplayPlan:
+    """What an open-loop replay needs of a plan: mode sequence, grid, inputs, checks.
+
+    ``inputs[i]`` is (N_i, n_u); ``checks`` lists (mode, constraint name, failure label) in
+    priority order (ties at one instant go to the one listed first).
+    """
+
+    modes: tuple[str, ...]
+    intervals: tuple[int, ...]
+    dts: tuple[float, ...]
+    inputs: tuple[np.ndarray, ...]
+    x0: np.ndarray
+    substeps: int = 4
+    t0: float = 0.0
+    checks: tuple[tuple[str, str, str], ...] = ()
+    missed_contact_failure: str = "missed_touchdown"
+    gains: Optional[tuple[np.ndarray, ...]] = None       # per mode (N, S, n_u, n_x)
+    reference: Optional[tuple[np.ndarray, ...]] = None   # per mode (N, S+1, n_x): planned x
+
+    def __post_init__(self):
+        inputs = tuple(np.atleast_2d(np.asarray(u, dtype=float)) for u in self.inputs)
+        setter = object.__setattr__
+        setter(self, "modes", tuple(self.modes))
+        setter(self, "intervals", tuple(int(n) for n in self.intervals))
+        setter(self, "dts", tuple(float(d) for d in self.dts))
+        setter(self, "inputs", inputs)
+        setter(self, "x0", np.asarray(self.x0, dtype=float).reshape(-1))
+        setter(self, "checks", tuple(tuple(c) for c in self.checks))
+        M = len(self.modes)
+        if not M or len(self.intervals) != M or len(self.dts) != M or len(inputs) != M:
+            raise ValueError(f"plan needs one entry per mode in intervals, dts and inputs; got "
+                             f"{M} modes, {len(self.intervals)} intervals, {len(self.dts)} dts, "
+                             f"{len(inputs)} input arrays")
+        for name, n, dt, u in zip(self.modes, self.intervals, self.dts, inputs):
+            if n < 1 or u.shape[0] != n:
+                raise ValueError(f"mode {name}: {u.shape[0]} input rows for {n} intervals")
+            if not dt > 0:
+                raise ValueError(f"mode {name}: dt must be positive, got {dt}")
+        if self.substeps < 1:
+            raise ValueError(f"substeps must be at least 1, got {self.substeps}")
+        if (self.gains is None) != (self.reference is None):
+            raise ValueError("a closed-loop plan needs both gains and the reference trajectory")
+        if self.gains is not None:
+            setter(self, "gains", tuple(np.asarray(K, dtype=float) for K in self.gains))
+            setter(self, "reference", tuple(np.asarray(r, dtype=float) for r in self.reference))
+            for name, n, K, r in zip(self.modes, self.intervals, self.gains, self.reference):
+                if K.shape[:2] != (n, self.substeps) or r.shape[:2] != (n, self.substeps + 1):
+                    raise ValueError(f"mode {name}: gains {K.shape} / reference {r.shape} do "
+                                     f"not match {n} intervals of {self.substeps} sub-steps")
+
+    @classmethod
+    def from_result(cls, result: dict, problem: Problem) -> "ReplayPlan":
+        """The plan of a solve Result JSON (METHOD.md: ``modes`` = [{name, dt, t, x, u}])."""
+        modes = result["modes"]
+        names = tuple(m["name"] for m in modes)
+        if names != problem.mode_names:
+            raise ValueError(f"result modes {', '.join(names)} do not match problem "
+                             f"{problem.name} ({', '.join(problem.mode_names)})")
+        inputs = tuple(np.asarray(m["u"], dtype=float).reshape(len(m["u"]), -1) for m in modes)
+        gains = reference = None
+        feedback = result.get("feedback")
+        if feedback:
+            S = problem.substeps
+            gains = tuple(np.asarray(K, dtype=float) for K in feedback["gains"])
+            reference = tuple(np.asarray(m["x_points"], dtype=float).reshape(len(m["u"]), S + 1, -1)
+                              for m in modes)
+        return cls(names, tuple(len(u) for u in inputs), tuple(float(m["dt"]) for m in modes),
+                   inputs, problem.x0, problem.substeps, float(modes[0]["t"][0]),
+                   problem_checks(problem), problem.missed_contact_failure, gains, reference)
+
+    @classmethod
+    def from_decision(cls, problem: Problem, layout: PlanLayout, z, t0: float = 0.0
+                      ) -> "ReplayPlan":
+        """The plan of a decision vector z = (inputs, δt per mode) laid out by ``layout``."""
+        inputs, dts = layout.unpack(np.asarray(z, dtype=float))
+        return cls(layout.modes, layout.intervals, tuple(dts), tuple(inputs), problem.x0,
+                   layout.substeps, t0, problem_checks(problem), problem.missed_contact_failure)
+
+    def refined(self, max_step: float) -> "ReplayPlan":
+        """The same open-loop input schedule on a finer grid: every interval of mode i split
+        into ⌈δt_i/max_step⌉ pieces (inputs repeated), one RK4 step each — so that the
+        plan-grid replay of it is a fixed-step check with h ≤ max_step."""
+        if self.closed_loop:
+            raise ValueError("a refined plan needs an open-loop plan (its law is per sub-step)")
+        split = [int(np.ceil(dt / max_step - 1e-9)) for dt in self.dts]
+        return ReplayPlan(self.modes, tuple(n * r for n, r in zip(self.intervals, split)),
+                          tuple(dt / r for dt, r in zip(self.dts, split)),
+                          tuple(np.repeat(u, r, axis=0) for u, r in zip(self.inputs, split)),
+                          self.x0, 1, self.t0, self.checks, self.missed_contact_failure)
+
+    @property
+    def n_modes(self) -> int:
+        return len(self.modes)
+
+    @property
+    def mode_starts(self) -> np.ndarray:
+        """T_0 … T_M: planned start of every mode and the end of the horizon."""
+        durations = np.asarray(self.intervals) * np.asarray(self.dts)
+        return self.t0 + np.concatenate([[0.0], np.cumsum(durations)])
+
+    @property
+    def grid(self) -> np.ndarray:
+        """The integration grid: every planned RK4 sub-step time, both horizon ends included."""
+        T = self.mode_starts
+        parts = [T[i] + (self.dts[i] / self.substeps) * np.arange(n * self.substeps)
+                 for i, n in enumerate(self.intervals)]
+        return np.concatenate(parts + [T[-1:]])
+
+    def point_index(self, mode: int) -> np.ndarray:
+        """Grid indices (N_i, substeps + 1) of mode i's sub-step points, interval-major."""
+        S = self.substeps
+        offset = S * sum(self.intervals[:mode])
+        return offset + S * np.arange(self.intervals[mode])[:, None] + np.arange(S + 1)
+
+    @property
+    def closed_loop(self) -> bool:
+        return self.gains is not None
+
+    def applied_inputs(self, i: int, t, x) -> np.ndarray:
+        """Input of planned mode i applied at time(s) t (n,) to states x (n, n_x).
+
+        Open loop: the feed-forward input of the interval holding t (clipped to the mode's
+        span).  Closed loop: u_ff + K_{k,s}(x_ref,{k,s} − x) with (k, s) the sub-step holding
+        t; before the mode's planned start the first sub-step's law, past its planned end the
+        last one's gain with the planned end state as reference (so that at nominal
+        parameters the input is the plan's up to the switch).
+        """
+        t = np.broadcast_to(np.asarray(t, dtype=float), (len(x),))
+        T, S, N = self.mode_starts[i], self.substeps, self.intervals[i]
+        raw = np.floor((t - T) / (self.dts[i] / S) + 1e-9)
+        step = np.clip(raw, 0, N * S - 1).astype(int)
+        k, sub = step // S, step % S
+        u = self.inputs[i][k]
+        if self.gains is not None:
+            ref_sub = np.where(raw >= N * S, S, sub)
+            u = u + np.einsum("nua,na->nu", self.gains[i][k, sub],
+                              self.reference[i][k, ref_sub] - x)
+        return u
+
+    def input_step(self, i: int) -> tuple[float, int]:
+        """(length, count) of mode i's input pieces: intervals, or sub-steps in closed loop."""
+        if self.closed_loop:
+            return self.dts[i] / self.substeps, self.intervals[i] * self.substeps
+        return self.dts[i], self.intervals[i]
+
+    def next_break(self, i: int, t) -> np.ndarray:
+        """The next time (n,) after t at which mode i's input may change (else the horizon end).
+
+        Past the mode's planned end its input is held, so no break remains there.
+        """
+        t = np.asarray(t, dtype=float)
+        length, count = self.input_step(i)
+        T, end = self.mode_starts[i], self.mode_starts[-1]
+        k = np.maximum(np.floor((t - T) / length + 1e-9) + 1, 1)
+        return np.where(k < count, np.minimum(T + k * length, end), end)
+
+    def inputs_at(self, t: float) -> np.ndarray:
+        """(M, n_u): the input each mode applies at time t (held before/after its interval)."""
+        T = self.mode_starts
+        rows = [u[int(np.clip(np.floor((t - T[i]) / self.dts[i]), 0, len(u) - 1))]
+                for i, u in enumerate(self.inputs)]
+        return np.stack(rows)
