@@ -251,7 +251,8 @@ def test_batched_partial_steps_equal_the_simulators_rk4_step_point_by_point():
     """The batched kernel against :func:`sqp_robust.simulation.planned.rk4_step` at every point (x, Θ
     and both tangents), on the quadruped's double stance (a KKT-solved Lagrangian mode)."""
     from sqp_robust.tubes.continuous import PointStates, partial_steps
-    from sqp_robust.simulation.planned import DecisionTangents, rk4_step
+    from sqp_robust.simulation.trajectory import DecisionTangents
+    from sqp_robust.simulation.flow import rk4_step
 
     problem = load_problem("planar_quadruped")
     model = problem.compiled_model()

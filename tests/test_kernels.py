@@ -157,7 +157,7 @@ def test_compiled_runge_kutta_steps_match_the_numpy_steps(name):
     own h: DOPRI5 (new state, error estimate, all 7 stages) and RK4."""
     from sqp_robust.replays import dopri5 as dopri5
     from sqp_robust.replays.ops import RK4_TABLEAU
-    from sqp_robust.simulation.planned import RK4_NODES, rk4
+    from sqp_robust.simulation.flow import RK4_NODES, rk4
 
     problem = sr.load_problem(name)
     model = problem.compiled_model()

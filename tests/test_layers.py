@@ -10,8 +10,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 REPO = Path(__file__).resolve().parents[1]
 # (physical folder, package name) of the installed package's parts (pyproject's package-dir)
 SOURCES = ((REPO / "sqp_robust", "sqp_robust"), (REPO / "models", "sqp_robust.models"),
@@ -176,8 +174,7 @@ def test_the_reader_sees_function_level_imports(tmp_path):
 
 
 # still being split (issue 22); each entry goes as soon as its module is split
-TOO_LARGE_FOR_NOW = {"sqp_robust.solver.sqp", "sqp_robust.simulation.planned",
-                     "sqp_robust.model._numba_kernels"}
+TOO_LARGE_FOR_NOW = {"sqp_robust.model._numba_kernels"}
 TOO_LONG_FOR_NOW = {"sqp_robust.replays._numba_replay.replay_mode"}
 
 

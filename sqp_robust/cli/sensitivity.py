@@ -13,7 +13,7 @@ def cmd_sensitivity(args) -> int:
 
     from sqp_robust.analysis.prediction import sensitivity_report
     from sqp_robust.problem.loading import load_problem
-    from sqp_robust.simulation.planned import SimulationError
+    from sqp_robust.simulation.trajectory import SimulationError
 
     if args.out:
         check_out(args, args.out, inputs=(("PROBLEM", args.problem),))

@@ -30,7 +30,7 @@ def cmd_solve(args) -> int:
         changes["qp_solver"] = check_qp_solver(args.qp_solver, "--qp-solver")
     if changes:
         problem = problem.with_solver(**changes)
-    from sqp_robust.solver.sqp import IterationLog, progress_line
+    from sqp_robust.solver.progress import IterationLog, progress_line
 
     init = init_plan(args, problem) if args.init else None
     callback = None if args.quiet else (IterationLog() if args.verbose else

@@ -33,7 +33,7 @@ from sqp_robust.problem.fields import (
     kind_of,
 )
 from sqp_robust.results.checks import check_result
-from sqp_robust.simulation.planned import PlannedTrajectory
+from sqp_robust.simulation.trajectory import PlannedTrajectory
 from sqp_robust.tubes.path import PathConstraint
 
 CHECK_POINT_KINDS = ("between", "ante", "post")   # sqp_robust.tubes.continuous
@@ -274,7 +274,8 @@ def _float_or_nan(value) -> float:
 def _resimulate(problem: Problem, z: np.ndarray, gains) -> Optional[PlannedTrajectory]:
     from sqp_robust.problem.layout import plan_layout
     from sqp_robust.problem.uncertainty import uncertainty_of
-    from sqp_robust.simulation.planned import NUMERICAL_FAILURES, simulate_plan
+    from sqp_robust.simulation.planned import simulate_plan
+    from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
 
     model = problem.compiled_model()
     spec, _ = uncertainty_of(problem, model)

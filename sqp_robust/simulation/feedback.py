@@ -16,7 +16,9 @@ import numpy as np
 from sqp_robust.model.compiled import CompiledModel
 from sqp_robust.problem.description import FeedbackSpec
 from sqp_robust.problem.layout import PlanLayout
-from sqp_robust.simulation.planned import PlannedTrajectory, rk4_step, sensitivity_reset
+from sqp_robust.simulation.flow import rk4_step
+from sqp_robust.simulation.reset import sensitivity_reset
+from sqp_robust.simulation.trajectory import PlannedTrajectory
 
 
 def constant_gains(model: CompiledModel, layout: PlanLayout, spec: FeedbackSpec

@@ -17,8 +17,9 @@ from sqp_robust.problem.loading import load_problem
 from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.solver.backoff import solve_second_order
 from sqp_robust.solver.globalisation import decision_from_init, solve_globalised
+from sqp_robust.solver.progress import IterationLog
 from sqp_robust.solver.sanity import ModelSanityError, check_guards, check_start
-from sqp_robust.solver.sqp import IterationLog, SQPSolver
+from sqp_robust.solver.sqp import SQPSolver
 
 
 @limited_blas_threads

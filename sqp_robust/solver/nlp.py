@@ -33,7 +33,8 @@ from sqp_robust.problem.loading import load_problem
 from sqp_robust.problem.uncertainty import uncertainty_of
 from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.simulation.feedback import feedback_gains
-from sqp_robust.simulation.planned import NUMERICAL_FAILURES, PlannedTrajectory, simulate_plan  # noqa: F401
+from sqp_robust.simulation.planned import simulate_plan
+from sqp_robust.simulation.trajectory import PlannedTrajectory
 from sqp_robust.tubes.continuous import continuous_constraints, window_constraints
 from sqp_robust.tubes.path import PathConstraint, evaluate_input_tubes, evaluate_path_constraints
 

@@ -38,7 +38,7 @@ from typing import Optional
 import numpy as np
 
 from sqp_robust.model.compiled import CompiledModel, CompiledTransition
-from sqp_robust.simulation.planned import ModeTrajectory, PlannedTrajectory
+from sqp_robust.simulation.trajectory import ModeTrajectory, PlannedTrajectory
 
 GUARD_RATE_MARGIN = 1e-6   # ġ must be below −margin, margin relative to max|g| / mode duration
 ON_GUARD = 1e-3            # an initial guess "ends on the guard" when |g| ≤ ON_GUARD · max|g|
@@ -214,7 +214,7 @@ def check_start(problem, formulation: str, z0=None) -> None:
     skipped when it cannot be simulated (a solve then reports that itself)."""
     from sqp_robust.problem.layout import decision_bounds, initial_guess, plan_layout
     from sqp_robust.simulation.planned import simulate_plan
-    from sqp_robust.solver.nlp import NUMERICAL_FAILURES
+    from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
 
     lower, upper = decision_bounds(problem)
     z = np.clip(initial_guess(problem) if z0 is None else np.asarray(z0, float), lower, upper)

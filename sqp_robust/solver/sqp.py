@@ -26,7 +26,8 @@ from sqp_robust.common.threads import limited_blas_threads
 from sqp_robust.problem.layout import decision_bounds, initial_guess, plan_layout
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.results.solve_result import SolveResult
-from sqp_robust.solver.nlp import NUMERICAL_FAILURES, NLPValues, PlanningNLP
+from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
+from sqp_robust.solver.nlp import NLPValues, PlanningNLP
 from sqp_robust.solver.qp import ElasticQP, QPSolution
 
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
@@ -486,38 +487,3 @@ class SQPSolver:
                            values.cost, iteration, time.perf_counter() - start,
                            values.max_violation(), values.trajectory, values.constraints,
                            tuple(history), state.gains)
-
-
-def progress_line(label: str, stream=None) -> Callable[[IterationRecord], None]:
-    """A callback writing one short line per SQP iteration (the CLI's default progress)."""
-    import sys
-
-    def show(record: IterationRecord) -> None:
-        out = stream or sys.stderr
-        out.write(f"{label} it {record.iteration:3d}: cost {record.cost:.6g}, violation "
-                  f"{record.violation:.1e}, step {record.step:.1e}, alpha {record.alpha:.3g}\n")
-        out.flush()
-
-    return show
-
-
-class IterationLog:
-    """A callback printing one line per SQP iteration to a stream (stderr by default)."""
-
-    def __init__(self, stream=None, prefix: str = ""):
-        self.stream, self.prefix, self.header = stream, prefix, False
-
-    def __call__(self, record: IterationRecord) -> None:
-        import sys
-
-        stream = self.stream or sys.stderr
-        if not self.header:
-            stream.write(f"{self.prefix}{'it':>3} {'cost':>12} {'viol':>10} {'step':>9} "
-                         f"{'alpha':>7} {'penalty':>9} {'qp':>11} {'ms':>7}\n")
-            self.header = True
-        total = 1e3 * (record.simulation_time_s + record.tubes_time_s + record.qp_time_s
-                       + record.gains_time_s + record.line_search_time_s)
-        stream.write(f"{self.prefix}{record.iteration:3d} {record.cost:12.6g} "
-                     f"{record.violation:10.3e} {record.step:9.2e} {record.alpha:7.4f} "
-                     f"{record.penalty:9.3g} {record.qp_status:>11} {total:7.1f}\n")
-        stream.flush()

@@ -34,13 +34,8 @@ import numpy as np
 
 from sqp_robust.model.compiled import CompiledModel, Evaluation
 from sqp_robust.problem.uncertainty import UncertaintySet
-from sqp_robust.simulation.planned import (
-    RK4_NODES,
-    RK4_WEIGHTS,
-    DecisionTangents,
-    ModeTrajectory,
-    PlannedTrajectory,
-)
+from sqp_robust.simulation.flow import RK4_NODES, RK4_WEIGHTS
+from sqp_robust.simulation.trajectory import DecisionTangents, ModeTrajectory, PlannedTrajectory
 from sqp_robust.tubes.path import PathConstraint, constraint_tubes
 
 

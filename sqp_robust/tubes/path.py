@@ -20,7 +20,7 @@ import numpy as np
 
 from sqp_robust.model.compiled import CompiledModel
 from sqp_robust.problem.uncertainty import UncertaintySet
-from sqp_robust.simulation.planned import DecisionTangents, ModeTrajectory, PlannedTrajectory
+from sqp_robust.simulation.trajectory import DecisionTangents, ModeTrajectory, PlannedTrajectory
 
 
 def constraint_sensitivity(c_jac: np.ndarray, theta: np.ndarray, p_select: np.ndarray,

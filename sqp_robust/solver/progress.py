@@ -1,0 +1,41 @@
+"""Progress of a solve on a stream (stderr by default): callbacks that take each
+:class:`~sqp_robust.solver.sqp.IterationRecord` — one short line per iteration (the CLI's
+default), or a table (``--verbose``)."""
+
+from __future__ import annotations
+
+import sys
+from typing import Callable
+
+from sqp_robust.solver.sqp import IterationRecord
+
+
+def progress_line(label: str, stream=None) -> Callable[[IterationRecord], None]:
+    """A callback writing one short line per SQP iteration (the CLI's default progress)."""
+    def show(record: IterationRecord) -> None:
+        out = stream or sys.stderr
+        out.write(f"{label} it {record.iteration:3d}: cost {record.cost:.6g}, violation "
+                  f"{record.violation:.1e}, step {record.step:.1e}, alpha {record.alpha:.3g}\n")
+        out.flush()
+
+    return show
+
+
+class IterationLog:
+    """A callback printing one line per SQP iteration to a stream (stderr by default)."""
+
+    def __init__(self, stream=None, prefix: str = ""):
+        self.stream, self.prefix, self.header = stream, prefix, False
+
+    def __call__(self, record: IterationRecord) -> None:
+        stream = self.stream or sys.stderr
+        if not self.header:
+            stream.write(f"{self.prefix}{'it':>3} {'cost':>12} {'viol':>10} {'step':>9} "
+                         f"{'alpha':>7} {'penalty':>9} {'qp':>11} {'ms':>7}\n")
+            self.header = True
+        total = 1e3 * (record.simulation_time_s + record.tubes_time_s + record.qp_time_s
+                       + record.gains_time_s + record.line_search_time_s)
+        stream.write(f"{self.prefix}{record.iteration:3d} {record.cost:12.6g} "
+                     f"{record.violation:10.3e} {record.step:9.2e} {record.alpha:7.4f} "
+                     f"{record.penalty:9.3g} {record.qp_status:>11} {total:7.1f}\n")
+        stream.flush()
