@@ -13,8 +13,8 @@ sensitivity tubes (eqs. 6–7)::
 import importlib
 
 from sqp_robust import _moved
+from sqp_robust.common.version import VERSION as __version__  # noqa: F401
 
-__version__ = "0.1.0"
 _moved.install()
 
 # Names are imported on first use (PEP 562), so that ``import sqp_robust`` (and so the

@@ -56,8 +56,8 @@ def test_warm_start_from_a_result_object_or_its_json():
 @pytest.mark.parametrize("mutate, field", [
     (lambda d: d["modes"].pop(), "init.modes"),
     (lambda d: d["modes"][0].update(name="stance"), "init.modes[0].name"),
-    (lambda d: d["modes"][1].update(u=[[1.0]] * 3), "init.modes[1]"),
-    (lambda d: d["modes"][1].update(dt=None), "init.modes[1]"),
+    (lambda d: d["modes"][1].update(u=[[1.0]] * 3), "init.modes[1].u"),
+    (lambda d: d["modes"][1].update(dt=None), "init.modes[1].dt"),
 ])
 def test_an_init_of_another_plan_is_refused_naming_the_field(mutate, field):
     problem = load_problem("slip_hopper").first_order()

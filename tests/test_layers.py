@@ -22,6 +22,7 @@ LAYERS = (
     ("built-in models", ("sqp_robust.models",)),
     ("codegen", ("sqp_robust.codegen",)),
     ("compiled model", ("sqp_robust.model.compiled", "sqp_robust.model.kernels",
+                        "sqp_robust.model.evaluation", "sqp_robust.model.kinds",
                         "sqp_robust.model._numba_kernels", "sqp_robust.model.usermodel",
                         "sqp_robust.model.codecache")),
     ("problem", ("sqp_robust.problem",)),

@@ -16,16 +16,16 @@ from sqp_robust.analysis.sampling import (  # noqa: F401
 from sqp_robust.problem.description import Problem
 from sqp_robust.replays.outcome import Replay
 from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.results.solve_result import SolveResult
 
 
-def plan_constraints(result: dict) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
-    """{mode: {constraint: (value, radius)}} from a Result JSON's ``constraints`` list, each
-    array over the mode's sub-step points, interval-major (N·(substeps+1) entries)."""
+def plan_constraints(result: SolveResult) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """{mode: {constraint: (value, radius)}} of a result's path constraints, each array over
+    the mode's sub-step points, interval-major (N·(substeps+1) entries)."""
     out: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
-    for entry in result.get("constraints", []):
-        out.setdefault(entry["mode"], {}).setdefault(
-            entry["name"], (np.asarray(entry["value"], dtype=float),
-                            np.asarray(entry["radius"], dtype=float)))
+    for c in result.constraints:
+        if c.kind == "constraint":
+            out.setdefault(c.mode, {}).setdefault(c.name, (c.value, c.radius))
     return out
 
 

@@ -63,11 +63,13 @@ from sqp_robust.analysis.statistics import (
     upper_bound,
 )
 from sqp_robust.common.threads import limited_blas_threads
+from sqp_robust.common.version import SCHEMA_VERSION
 from sqp_robust.model.compiled import CompiledModel
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.replays.engine import replay
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.results.solve_result import as_solve_result
 
 SELF_CHECK_FAILURES = 200        # at most this many failures re-run by the self-check …
 
@@ -146,6 +148,7 @@ class MonteCarloResult:
     def to_json(self) -> dict:
         s = self.summary
         return {
+            "schema_version": SCHEMA_VERSION,
             "problem": self.problem, "robust": self.robust,
             "samples": self.samples, "sampling": self.sampling, "seed": self.seed,
             "parameters": self.parameters,
@@ -202,7 +205,7 @@ class MonteCarloResult:
 
 
 @limited_blas_threads
-def monte_carlo(problem, result_json, samples: int = 100, sampling: str = "ellipsoid",
+def monte_carlo(problem, result, samples: int = 100, sampling: str = "ellipsoid",
                 seed: Optional[int] = 0, progress: bool = True, max_traces: int = 100,
                 options: Optional[IntegratorOptions] = None, chunk_size: Optional[int] = None,
                 certify: Optional[float] = None, self_check: bool = True,
@@ -210,8 +213,9 @@ def monte_carlo(problem, result_json, samples: int = 100, sampling: str = "ellip
                 workers=1) -> MonteCarloResult:
     """Replay a solve result under sampled parameters (module docstring).
 
-    ``problem`` is a Problem (or a name or path for :func:`load_problem`); ``result_json`` a
-    :class:`~sqp_robust.results.solve_result.SolveResult` or its JSON.  ``options`` picks the integrator
+    ``problem`` is a Problem (or a name or path for :func:`load_problem`): its uncertainty set
+    is sampled, its model replays; ``result`` a :class:`~sqp_robust.results.solve_result.
+    SolveResult` (or its JSON, read with :meth:`SolveResult.from_json`).  ``options`` picks the integrator
     (default: the accurate replay at its default tolerance).  ``certify=P`` overrides
     ``samples`` with :func:`certification_samples`.  ``max_traces`` leading samples keep their
     trajectories (``trials``, the plot layout).  ``workers`` runs the chunks: 1 (this
@@ -221,22 +225,20 @@ def monte_carlo(problem, result_json, samples: int = 100, sampling: str = "ellip
     ``chunk_size`` defaults to :func:`default_chunk_size`; the result depends on neither.
     """
     from sqp_robust.common.parallel import describe, executor, worker_count
-    from sqp_robust.results.solve_result import as_result_json
-
     problem = load_problem(problem)
-    result_json = as_result_json(result_json)
+    result = as_solve_result(result, problem)
     options = IntegratorOptions() if options is None else options
     model = problem.compiled_model()
-    plan = ReplayPlan.from_result(result_json, problem)
+    plan = ReplayPlan.from_result(result, problem)
     if certify is not None:
         samples = certification_samples(certify)
     P = sample_parameters(problem.p_nominal, problem.delta_max, samples, sampling, seed)
     X0 = sample_initial_states(problem.x0, problem.x0_delta, samples, sampling, seed)
-    ref = ModelRef.of(model, model_file or result_json.get("model_file"))
+    ref = ModelRef.of(model, model_file or result.model_file)
     workers = map or workers
     chunk_size = chunk_size or default_chunk_size(samples, worker_count(workers))
-    between = midpoint_tube(problem, plan) if options.integrator == "accurate" else None
-    tasks = chunk_tasks(ref, plan, P, X0, options, max_traces, plan_constraints(result_json),
+    between = midpoint_tube(problem, plan) if options.accurate else None
+    tasks = chunk_tasks(ref, plan, P, X0, options, max_traces, plan_constraints(result),
                         chunk_size, between)
     log = sys.stderr
     if progress:
@@ -262,7 +264,7 @@ def monte_carlo(problem, result_json, samples: int = 100, sampling: str = "ellip
         cert = {"target": certify, "confidence": CONFIDENCE, "samples": samples,
                 "upper_bound": bound, "shown": bound <= certify}
     return MonteCarloResult(
-        result_json.get("problem", problem.name), result_json.get("robust"), int(samples),
+        result.problem.name, result.robust, int(samples),
         sampling, seed, {"names": list(model.parameter_names),
                          "nominal": problem.p_nominal.tolist(),
                          "delta_max": problem.delta_max.tolist()},
@@ -270,7 +272,7 @@ def monte_carlo(problem, result_json, samples: int = 100, sampling: str = "ellip
 
 
 def _integrator_text(options: IntegratorOptions) -> str:
-    if options.integrator == "plan":
+    if not options.accurate:
         return "plan-grid RK4 replay"
     return f"accurate replay (DOPRI5, rtol {options.rtol:g}, atol {options.atol:g})"
 
@@ -289,7 +291,7 @@ def _trial_modes(plan: ReplayPlan, model: CompiledModel) -> list[dict]:
 def _self_check(ref: ModelRef, plan: ReplayPlan, P, X0, options: IntegratorOptions,
                 summary: ChunkSummary) -> Optional[dict]:
     """Re-run every failure (up to a cap) and some successes at a 10× tighter tolerance."""
-    if options.integrator == "plan":
+    if not options.accurate:
         return None
     failed = summary.failures.index[:SELF_CHECK_FAILURES]
     ok = np.setdiff1d(np.arange(len(P)), summary.failures.index)[:SELF_CHECK_SUCCESSES]

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sqp_robust.common.version import SCHEMA_VERSION
 from sqp_robust.problem.layout import PlanLayout, initial_guess, plan_layout
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.problem.uncertainty import SensitivitySpec
@@ -148,11 +149,12 @@ def sensitivity_report(problem, perturbations) -> SensitivityReport:
                                       err_ext.max(axis=0))},
         })
     return SensitivityReport({
-        "kind": "sensitivity",
+        "schema_version": SCHEMA_VERSION, "kind": "sensitivity",
         "problem": problem.name, "model": model.name,
         "states": list(model.state_names), "inputs": list(model.input_names),
         "parameters": {"names": list(model.parameter_names), "nominal": p_n.tolist(),
                        "delta_max": problem.delta_max.tolist()},
+        "p_nominal": p_n.tolist(),      # deprecated (0.1's key): parameters.nominal; until 0.3
         "t": np.concatenate(t).tolist(),
         "mode": np.concatenate([np.full(len(ti), i) for i, ti in enumerate(t)]).tolist(),
         "x_nominal": np.concatenate(x).tolist(),

@@ -24,6 +24,7 @@ import numpy as np
 
 from sqp_robust.analysis.model_ref import ModelRef
 from sqp_robust.analysis.statistics import CONFIDENCE, clopper_pearson
+from sqp_robust.common.version import SCHEMA_VERSION
 
 FORMULATIONS = ("nominal", "robust")
 _TOKEN = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
@@ -148,8 +149,7 @@ def _plan_row(problem, formulation: str, task: SweepTask) -> dict:
     from sqp_robust.solver.api import solve
 
     result = solve(problem, formulation)
-    data = result.to_json()
-    mc = monte_carlo(problem, data, samples=task.samples, sampling=task.sampling,
+    mc = monte_carlo(problem, result, samples=task.samples, sampling=task.sampling,
                      seed=task.seed, progress=False, max_traces=0)
     lo, hi = clopper_pearson(mc["failed"], mc["samples"], task.confidence)
     return {"status": result.status, "cost": float(result.cost),
@@ -200,7 +200,7 @@ def sweep_table(problem_name: str, tasks, rows, elapsed: float) -> dict:
     axes = {"scale": sorted({t.scale for t in tasks})}
     for key, _ in first.settings:
         axes[key] = sorted({dict(t.settings)[key] for t in tasks})
-    return {"kind": "sweep", "problem": problem_name, "samples": first.samples,
+    return {"schema_version": SCHEMA_VERSION, "kind": "sweep", "problem": problem_name, "samples": first.samples,
             "sampling": first.sampling, "seed": first.seed, "confidence": first.confidence,
             "formulations": list(first.formulations), "axes": axes, "points": rows,
             "time_s": elapsed}

@@ -56,12 +56,12 @@ def user_model(args):
     return load_model_file(path), f"--model-file {path}"
 
 
-def problem_of_result(data: dict, path: str, model, origin: str):
-    """The validated problem of a solve result (its ``problem_definition``) and its plan."""
+def result_of_file(data: dict, path: str, model, origin: str):
+    """The :class:`~sqp_robust.results.solve_result.SolveResult` of a result file, validated:
+    its ``problem_definition`` first (errors name that field), then its plan against it."""
     from sqp_robust.problem.description import ProblemError
     from sqp_robust.problem.schema import problem_from_dict
-    from sqp_robust.results.checks import check_result
-    from sqp_robust.results.solve_result import result_kind, upgrade_result_keys
+    from sqp_robust.results.solve_result import SolveResult, result_kind, upgrade_result_keys
 
     data = upgrade_result_keys(data)
     if "problem_definition" not in data or "modes" not in data:
@@ -78,10 +78,9 @@ def problem_of_result(data: dict, path: str, model, origin: str):
         field = "" if exc.field in ("", "problem") else f".{exc.field}"
         raise CLIError(f"RESULT: {path}: problem_definition{field}: {exc.detail}") from None
     try:
-        check_result(data, problem)
+        return SolveResult.from_json(data, model=problem.model_override)
     except ProblemError as exc:
         raise CLIError(f"RESULT: {path}: {exc}") from None
-    return problem
 
 
 def within_limits(check, *what) -> None:

@@ -9,8 +9,8 @@ from sqp_robust.cli.inputs import (
     backend,
     check_memory,
     integrator_options,
-    problem_of_result,
     read_input,
+    result_of_file,
     user_model,
 )
 from sqp_robust.cli.output import check_out, emit
@@ -27,16 +27,17 @@ def cmd_montecarlo(args) -> int:
         raise CLIError(f"--seed must be a non-negative integer, got {args.seed}")
     if args.out:
         check_out(args, args.out, inputs=(("RESULT", args.result),))
-    result = read_input(args.result, "RESULT")
+    data = read_input(args.result, "RESULT")
     model, origin = user_model(args)
-    if model is None and result.get("model_file"):
+    if model is None and data.get("model_file"):
         raise CLIError(f"RESULT: {args.result} was solved with the model file "
-                       f"{result['model_file']}; pass --model-file PATH")
-    if model is not None and result.get("model_code_sha1") not in (
+                       f"{data['model_file']}; pass --model-file PATH")
+    result = result_of_file(data, args.result, model, origin)
+    if model is not None and result.model_code_sha1 not in (
             None, getattr(model.module, "SOURCE_SHA1", None)):
         log(f"sqp-robust montecarlo: warning: model {model.name} of {args.model_file} differs "
             "from the one the result was solved with (replaying the plan on it anyway)")
-    problem = problem_of_result(result, args.result, model, origin)
+    problem = result.problem
     options = integrator_options(args)
     samples = args.samples
     if args.certify is not None:

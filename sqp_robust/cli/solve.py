@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from sqp_robust.cli.errors import EXIT_NOT_CONVERGED, EXIT_OK, CLIError, log
@@ -37,11 +38,10 @@ def cmd_solve(args) -> int:
                                         progress_line(f"{problem.name} [{args.mode}]"))
     result = solve(problem, args.mode, callback=callback,    # --mode is the formulation
                    init=init, strategy=args.strategy)
-    data = result.to_json()
     if model is not None:             # so that a replay can insist on the same model file
-        data["model_file"] = str(Path(args.model_file).resolve())
-        data["model_code_sha1"] = getattr(model.module, "SOURCE_SHA1", None)
-    emit(args, data, args.out)
+        result = replace(result, model_file=str(Path(args.model_file).resolve()),
+                         model_code_sha1=getattr(model.module, "SOURCE_SHA1", None))
+    emit(args, result.to_json(), args.out)
     log(f"{problem.name} [{args.mode}]: {result.status} — {result.message}; cost "
         f"{result.cost:.6g}, {result.iterations} iterations, {result.solve_time_s:.3f} s")
     return EXIT_OK if result.success else EXIT_NOT_CONVERGED

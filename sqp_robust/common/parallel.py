@@ -31,6 +31,8 @@ import uuid
 from contextlib import contextmanager
 from typing import Callable, Iterable, Iterator, Optional
 
+from sqp_robust.common.version import VERSION
+
 RETRIES = 3                   # lost-worker attempts of one task before giving up
 WINDOW_PER_WORKER = 2         # tasks in flight per worker
 
@@ -219,9 +221,7 @@ def _distributed():
 
 
 def _worker_version() -> str:
-    import sqp_robust
-
-    return sqp_robust.__version__
+    return VERSION
 
 
 class DaskMap:
@@ -248,7 +248,6 @@ class DaskMap:
         self._run = uuid.uuid4().hex[:8]
 
     def _check_workers(self) -> None:
-        import sqp_robust
 
         try:
             versions = self.client.run(_worker_version)
@@ -260,11 +259,11 @@ class DaskMap:
             self.close()
             raise BackendError("--scheduler: the cluster has no workers (start `dask worker "
                                "ADDRESS`)")
-        wrong = {w: v for w, v in versions.items() if v != sqp_robust.__version__}
+        wrong = {w: v for w, v in versions.items() if v != VERSION}
         if wrong:
             self.close()
             raise BackendError(f"--scheduler: workers run other sqp_robust versions "
-                               f"{sorted(set(wrong.values()))} than {sqp_robust.__version__}")
+                               f"{sorted(set(wrong.values()))} than {VERSION}")
 
     # backend protocol ---------------------------------------------------------------
     def submit(self, func, task, index):

@@ -39,6 +39,9 @@ import numpy as np
 
 ENV_VAR = "SQP_ROBUST_KERNELS"
 EXPLICIT, LAGRANGIAN = 0, 1
+# the compiled point functions of each dynamics kind (sqp_robust.model.kinds): the kernels'
+# code for the kind, and the generated point function that marks a module as having them
+KERNEL_KINDS = {"explicit": (EXPLICIT, "f"), "lagrangian": (LAGRANGIAN, "M")}
 
 
 def requested() -> str:
@@ -68,7 +71,7 @@ class ModeKernels:
         nk = _compiled()
         self.nk = nk
         name = mode.name
-        self.kind = EXPLICIT if mode.kind == "explicit" else LAGRANGIAN
+        self.kind = KERNEL_KINDS[mode.kind][0]
         if self.kind == EXPLICIT:
             f = nk.point(getattr(module, f"{name}_f_point"))
             points = (f,)
@@ -173,7 +176,8 @@ def is_usable(model) -> bool:
     path = getattr(module, "__file__", None)
     if not (isinstance(path, str) and os.path.isfile(path)):
         return False          # built in memory (a --model-file model): no cache to load from
-    return all(hasattr(module, f"{m.name}_{'f' if m.kind == 'explicit' else 'M'}_point")
+    return all(m.kind in KERNEL_KINDS
+               and hasattr(module, f"{m.name}_{KERNEL_KINDS[m.kind][1]}_point")
                for m in model.modes)
 
 

@@ -20,6 +20,7 @@ from sqp_robust.plotting.figures import _png, _pyplot
 from sqp_robust.problem.layout import plan_layout
 from sqp_robust.problem.uncertainty import uncertainty_of
 from sqp_robust.replays.engine import replay
+from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
 from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.tubes.continuous import (
@@ -63,7 +64,7 @@ def touchdown_figure(problem, z: np.ndarray, samples: int = 40, seed: int = 0,
     plan = dataclasses.replace(ReplayPlan.from_decision(problem, layout, z),
                                substeps=layout.substeps * fine)
     rep = replay(model, plan, sample_parameters(problem.p_nominal, problem.delta_max, samples,
-                                                "ellipsoid", seed), record=True)
+                                                "ellipsoid", seed), record=True, options=IntegratorOptions.plan_grid())
     panels = _panels(problem, windows)
     fig, axes = _pyplot().subplots(len(panels), 1, figsize=(8.0, 2.2 * len(panels)),
                                    squeeze=False)          # each switch its own zoom

@@ -57,6 +57,7 @@ that recovers within one sub-step is not seen, as it is not by the plan."""
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 from typing import Callable, Optional
 
@@ -67,9 +68,25 @@ from sqp_robust.replays.accurate import replay_accurate
 from sqp_robust.replays.compiled_loop import compiled_replay_usable, replay_accurate_compiled
 from sqp_robust.replays.grid import replay_on_grid
 from sqp_robust.replays.ops import mode_ops
-from sqp_robust.replays.options import IntegratorOptions
+from sqp_robust.replays.options import Integrator, IntegratorOptions
 from sqp_robust.replays.outcome import History, Replay, record_mode
 from sqp_robust.replays.plan import ReplayPlan
+
+
+def _accurate(ops, plan, P, X0, options, hist, progress, follow):
+    """The accurate replay: the compiled per-sample loop where it can run, else the NumPy
+    loop (its reference)."""
+    run = replay_accurate_compiled if compiled_replay_usable(ops) else replay_accurate
+    return run(ops, plan, P, X0, options, hist, progress, follow)
+
+
+def _plan_grid(ops, plan, P, X0, options, hist, progress, follow):
+    return replay_on_grid(ops, plan, P, X0, hist, progress)
+
+
+# one runner per integrator (replays/options.py names them): a new integrator is a module
+# with its loop and one entry here
+RUNNERS = {Integrator.ACCURATE: _accurate, Integrator.PLAN: _plan_grid}
 
 
 def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = True,
@@ -79,16 +96,21 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
     """Replay of ``plan`` under each parameter vector of ``p_samples`` (B, n_p).
 
     Follows PROBLEMS.md "Open-loop replay" and "Failure classification" (see the module
-    docstring), vectorised over the samples.  ``options`` chooses the integrator; without it
-    the plan-grid replay of earlier versions (``IntegratorOptions("plan")``), kept as the
-    default of this function so that existing callers see the same numbers; Monte Carlo and
-    the predictions' truth use the accurate one.  ``x0_samples`` (B, n_x) perturbs the
+    docstring), vectorised over the samples.  ``options`` chooses the integrator
+    (:class:`IntegratorOptions`: the accurate replay, or ``IntegratorOptions.plan_grid()``).
+    Without it this function replays on the plan grid, as in 0.1 — deprecated: from 0.3 the
+    default will be the accurate replay that Monte Carlo and the CLI use, so pass it
+    explicitly (a :class:`DeprecationWarning` says so).  ``x0_samples`` (B, n_x) perturbs the
     initial state too.  ``progress`` is called with the completed fraction.  ``follow`` (B,)
     bool: which failed samples the accurate replay integrates on to the horizon end (default:
     all of them when ``record``, none otherwise); the plan-grid replay integrates everyone.
     ``midpoints`` (accurate, open loop, with ``record``): also record every sub-step midpoint.
     """
-    options = IntegratorOptions("plan") if options is None else options
+    if options is None:
+        warnings.warn("replay() without options replays on the plan grid (as in 0.1); from 0.3 "
+                      "it will be the accurate replay: pass options=IntegratorOptions() or "
+                      "IntegratorOptions.plan_grid()", DeprecationWarning, stacklevel=2)
+        options = IntegratorOptions.plan_grid()
     P = np.atleast_2d(np.asarray(p_samples, dtype=float))
     if P.ndim != 2 or P.shape[1] != model.n_p:
         raise ValueError(f"p_samples must be (samples, {model.n_p}), got {P.shape}")
@@ -101,17 +123,12 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
     B, M = len(P), plan.n_modes
     X0 = np.tile(plan.x0, (B, 1)) if x0_samples is None else \
         np.array(np.broadcast_to(np.asarray(x0_samples, dtype=float), (B, model.n_x)))
-    midpoints = midpoints and record and options.integrator == "accurate" and not plan.closed_loop
+    midpoints = midpoints and record and options.accurate and not plan.closed_loop
     grid = (replace(plan, substeps=2 * plan.substeps) if midpoints else plan).grid
     hist = History.empty(grid, B, model.n_x) if record else None
     with np.errstate(all="ignore"):
-        if options.integrator == "plan":
-            st = replay_on_grid(ops, plan, P, X0, hist, progress)
-        else:
-            follow = np.full(B, record) if follow is None else np.asarray(follow, dtype=bool)
-            accurate = (replay_accurate_compiled if compiled_replay_usable(ops)
-                        else replay_accurate)
-            st = accurate(ops, plan, P, X0, options, hist, progress, follow)
+        follow = np.full(B, record) if follow is None else np.asarray(follow, dtype=bool)
+        st = RUNNERS[options.integrator](ops, plan, P, X0, options, hist, progress, follow)
         late = np.nonzero(st.mode != M - 1)[0]
         st.fail(late, plan.missed_contact_failure, grid[-1], st.mode[late])
         stride = 2 if midpoints else 1

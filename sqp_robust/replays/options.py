@@ -3,10 +3,19 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import Enum
 
 import numpy as np
 
-INTEGRATORS = ("accurate", "plan")
+
+class Integrator(str, Enum):
+    """Which integrator a replay runs (a ``str``: ``"accurate"`` / ``"plan"`` compare equal)."""
+
+    ACCURATE = "accurate"   # error-controlled DOPRI5, constraints monitored between steps
+    PLAN = "plan"           # RK4 on the plan's own sub-step grid (diagnosis)
+
+
+INTEGRATORS = tuple(i.value for i in Integrator)
 
 
 @dataclass(frozen=True)
@@ -17,7 +26,7 @@ class IntegratorOptions:
     apply to ``accurate``; ``max_steps`` bounds the accepted + rejected steps per sample.
     """
 
-    integrator: str = "accurate"
+    integrator: Integrator = Integrator.ACCURATE
     rtol: float = 1e-8
     atol: float = 1e-9
     monitor_points: int = 8
@@ -27,6 +36,7 @@ class IntegratorOptions:
         if self.integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got "
                              f"{self.integrator!r}")
+        object.__setattr__(self, "integrator", Integrator(self.integrator))
         for name in ("rtol", "atol"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
@@ -39,8 +49,17 @@ class IntegratorOptions:
         return IntegratorOptions(self.integrator, self.rtol / factor, self.atol / factor,
                                  self.monitor_points, self.max_steps * int(np.ceil(factor)))
 
+    @classmethod
+    def plan_grid(cls) -> "IntegratorOptions":
+        """The plan-grid replay (RK4 on the plan's own sub-step grid)."""
+        return cls(Integrator.PLAN)
+
+    @property
+    def accurate(self) -> bool:
+        return self.integrator is Integrator.ACCURATE
+
     def to_json(self) -> dict:
-        if self.integrator == "plan":
-            return {"integrator": "plan"}
-        return {"integrator": self.integrator, "rtol": self.rtol, "atol": self.atol,
+        if not self.accurate:
+            return {"integrator": Integrator.PLAN.value}
+        return {"integrator": self.integrator.value, "rtol": self.rtol, "atol": self.atol,
                 "monitor_points": self.monitor_points}

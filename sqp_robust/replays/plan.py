@@ -10,6 +10,7 @@ import numpy as np
 
 from sqp_robust.problem.description import Problem
 from sqp_robust.problem.layout import PlanLayout
+from sqp_robust.results.solve_result import as_solve_result
 
 
 def problem_checks(problem: Problem) -> tuple[tuple[str, str, str], ...]:
@@ -69,24 +70,27 @@ class ReplayPlan:
                                      f"not match {n} intervals of {self.substeps} sub-steps")
 
     @classmethod
-    def from_result(cls, result: dict, problem: Problem) -> "ReplayPlan":
-        """The plan of a solve Result JSON (METHOD.md: ``modes`` = [{name, dt, t, x, u}])."""
-        modes = result["modes"]
-        names = tuple(m["name"] for m in modes)
-        if names != problem.mode_names:
-            raise ValueError(f"result modes {', '.join(names)} do not match problem "
-                             f"{problem.name} ({', '.join(problem.mode_names)})")
-        inputs = tuple(np.asarray(m["u"], dtype=float).reshape(len(m["u"]), -1) for m in modes)
-        gains = reference = None
-        feedback = result.get("feedback")
-        if feedback:
-            S = problem.substeps
-            gains = tuple(np.asarray(K, dtype=float) for K in feedback["gains"])
-            reference = tuple(np.asarray(m["x_points"], dtype=float).reshape(len(m["u"]), S + 1, -1)
-                              for m in modes)
-        return cls(names, tuple(len(u) for u in inputs), tuple(float(m["dt"]) for m in modes),
-                   inputs, problem.x0, problem.substeps, float(modes[0]["t"][0]),
-                   problem_checks(problem), problem.missed_contact_failure, gains, reference)
+    def from_result(cls, result, problem: Optional[Problem] = None) -> "ReplayPlan":
+        """The plan of a solve result (a :class:`~sqp_robust.results.solve_result.SolveResult`,
+        or its JSON: read with the model of ``problem`` when that is a user's model).
+
+        Replayed from the problem's x₀ with its checked constraints (``problem``, or the
+        result's own problem); a closed-loop plan carries its gains and reference states."""
+        result = as_solve_result(result, problem)
+        problem = result.problem if problem is None else problem
+        if result.problem.mode_names != problem.mode_names:
+            raise ValueError(f"result modes {', '.join(result.problem.mode_names)} do not match "
+                             f"problem {problem.name} ({', '.join(problem.mode_names)})")
+        inputs, dts = result.inputs_and_dts()
+        reference = None
+        if result.gains is not None:
+            if result.trajectory is None:
+                raise ValueError("a closed-loop result needs its recorded states (x_points)")
+            reference = tuple(m.x for m in result.trajectory.modes)
+        return cls(problem.mode_names, tuple(len(u) for u in inputs), tuple(dts), tuple(inputs),
+                   problem.x0, problem.substeps, 0.0, problem_checks(problem),
+                   problem.missed_contact_failure,
+                   None if result.gains is None else tuple(result.gains), reference)
 
     @classmethod
     def from_decision(cls, problem: Problem, layout: PlanLayout, z, t0: float = 0.0

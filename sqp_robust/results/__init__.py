@@ -5,9 +5,9 @@ from sqp_robust.common.lazy import lazy_exports
 
 _NAMES = {
     ".solve_result": ("SolveResult", "as_result_json", "upgrade_result_keys", "result_kind",
-                      "RENAMED_KEYS", "RENAMED_MODE_KEYS", "CHECK_POINT_KINDS"),
+                      "as_solve_result", "RENAMED_KEYS", "RENAMED_MODE_KEYS"),
     ".checks": ("check_result", "check_result_arrays", "check_sensitivity_json",
-                "check_montecarlo_json", "STATUSES", "DT_SLACK"),
+                "check_montecarlo_json", "STATUSES", "DT_SLACK", "CHECK_POINT_KINDS"),
 }
 __all__ = [n for names in _NAMES.values() for n in names]
 __getattr__, __dir__ = lazy_exports(

@@ -29,6 +29,7 @@ def _finite_rows(value: Any, where: str, rows: int, cols: int, names, what: str)
         json_vector(row, f"{where}[{k}]", cols, names)
 
 
+CHECK_POINT_KINDS = ("between", "ante", "post")   # sqp_robust.tubes.continuous
 STATUSES = ("solved", "max_iterations", "infeasible", "failed", "evaluated")
 
 
@@ -100,7 +101,13 @@ def check_result_arrays(data: Any) -> None:
                                                  else 0)
         _rows(u, f"{where}.u", len(t) - 1, width)
     _curves(data.get("constraints", []), "constraints")
+    _curves(data.get("check_points") or [], "check_points")
     _curves(data.get("input_tubes") or [], "input_tubes")
+    for j, c in enumerate(data.get("check_points") or []):
+        if c.get("kind") not in CHECK_POINT_KINDS:
+            raise ProblemError(f"check_points[{j}].kind", f"is {kind_of(c.get('kind'))}; "
+                                                          f"expected one of "
+                                                          f"{', '.join(CHECK_POINT_KINDS)}")
     if data.get("mode_boundaries") is not None:
         _numbers(data["mode_boundaries"], "mode_boundaries")
 
@@ -155,6 +162,30 @@ def _check_gains(data: dict, modes: list, problem: Problem, model: CompiledModel
                                                        "Infinity or null)")
 
 
+def _check_rows_modes(entries: list, key: str, problem: Problem) -> None:
+    """Each row block's ``mode_index`` (written since 0.2) names a planned mode of its ``mode``
+    name, and its back-off arrays are as long as its values."""
+    for j, c in enumerate(entries):
+        where = f"{key}[{j}]"
+        index = c.get("mode_index")
+        if index is not None:
+            if not (isinstance(index, int) and not isinstance(index, bool)
+                    and 0 <= index < len(problem.modes)):
+                raise ProblemError(f"{where}.mode_index", f"is {kind_of(index)}; expected an "
+                                                          f"index of the {len(problem.modes)} "
+                                                          "planned modes")
+            if problem.modes[index].name != c.get("mode"):
+                raise ProblemError(f"{where}.mode_index", f"planned mode {index} is "
+                                                          f"{problem.modes[index].name!r}, not "
+                                                          f"{c.get('mode')!r}")
+        elif c.get("mode") not in problem.mode_names:
+            raise ProblemError(f"{where}.mode", f"is {kind_of(c.get('mode'))}; expected a "
+                                                f"planned mode ({', '.join(problem.mode_names)})")
+        for extra in ("backoff", "backoff_upper", "imposed_margin"):
+            if extra in c:
+                _numbers(c[extra], f"{where}.{extra}", len(c["value"]), nullable=True)
+
+
 def check_result(data: Any, problem: Problem) -> None:
     """Check that a solve result's plan fits ``problem`` (its ``problem_definition``).
 
@@ -183,6 +214,8 @@ def check_result(data: Any, problem: Problem) -> None:
     check_result_arrays(data)
     if data.get("feedback") is not None:
         _check_gains(data, modes, problem, model)
+    for key in ("constraints", "check_points", "input_tubes"):
+        _check_rows_modes(data.get(key) or [], key, problem)
     points = {m.name: m.intervals * (problem.substeps + 1) for m in problem.modes}
     for j, c in enumerate(json_list(data.get("constraints", []), "constraints", "objects")):
         mode = c.get("mode")

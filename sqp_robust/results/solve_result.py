@@ -27,24 +27,33 @@ from typing import Optional
 
 import numpy as np
 
+from sqp_robust.common.version import SCHEMA_VERSION
 from sqp_robust.model.compiled import CompiledModel
 from sqp_robust.problem.description import Problem, ProblemError
-from sqp_robust.problem.fields import (
-    kind_of,
-)
-from sqp_robust.results.checks import check_result
-from sqp_robust.simulation.trajectory import PlannedTrajectory
+from sqp_robust.problem.fields import kind_of
+from sqp_robust.results.checks import CHECK_POINT_KINDS, check_result
+from sqp_robust.simulation.trajectory import ModeTrajectory, PlannedTrajectory
 from sqp_robust.tubes.path import PathConstraint
-
-CHECK_POINT_KINDS = ("between", "ante", "post")   # sqp_robust.tubes.continuous
-
 
 # old key → new key, read from result files written by earlier versions
 RENAMED_KEYS = {"mode": "formulation", "switch_times": "mode_boundaries",
                 "state_names": "states", "input_names": "inputs"}
-
-
 RENAMED_MODE_KEYS = {"Pi_points": "theta_points"}
+# renamed in 0.2: still written under the old name too, until 0.3 (docs/CHANGELOG.md)
+ALSO_WRITTEN = {"formulation": "mode", "mode_boundaries": "switch_times",
+                "states": "state_names", "inputs": "input_names"}
+ALSO_WRITTEN_MODE = {"theta_points": "Pi_points"}
+
+
+def with_old_names(data: dict, renamed: dict) -> dict:
+    """``data`` with every key of ``renamed`` also under its old name (deprecated, one minor
+    version); the old name follows the new one."""
+    out = {}
+    for key, value in data.items():
+        out[key] = value
+        if key in renamed:
+            out[renamed[key]] = value
+    return out
 
 
 def upgrade_result_keys(data: dict) -> dict:
@@ -111,6 +120,10 @@ class SolveResult:
     backoff: Optional[dict] = None
     backoff_upper: Optional[dict] = None     # its counterpart above (reported, not imposed)
     refinement: tuple = ()
+    # the user's model file the plan was solved with (``--model-file``), and the SHA1 of its
+    # generated code, so that a replay can insist on the same model; None for a built-in
+    model_file: Optional[str] = None
+    model_code_sha1: Optional[str] = None
 
     @property
     def success(self) -> bool:
@@ -143,7 +156,8 @@ class SolveResult:
         inputs, dts = layout.unpack(self.z)
         boundaries = layout.mode_boundaries(dts)
         tightened = {(c.mode, c.name): self.robust and c.robust for c in problem.constraints}
-        return {
+        data = {
+            "schema_version": SCHEMA_VERSION,
             "status": self.status, "message": self.message, "problem": problem.name,
             "model": problem.model, "robust": self.robust, "formulation": self.formulation,
             "cost": self.cost, "iterations": self.iterations, "solve_time_s": self.solve_time_s,
@@ -156,21 +170,24 @@ class SolveResult:
             "theta_names": _theta_names(problem, model),
             "modes": [self._mode_json(i, u, dt, boundaries[i])
                       for i, (u, dt) in enumerate(zip(inputs, dts))],
-            "constraints": [{"name": c.name, "mode": c.mode, "t": c.t.tolist(),
+            "constraints": [{"name": c.name, "mode": c.mode, "mode_index": c.mode_index,
+                             "t": c.t.tolist(),
                              "value": c.value.tolist(), "radius": c.radius.tolist(),
                              "margin": (c.value - c.radius).tolist(),
                              "robust": _spec(problem, c.mode, c.name).robust,
                              "tightened": tightened[(c.mode, c.name)],
                              **self._backoff_json(c)}
                             for c in self.constraints if c.kind == "constraint"],
-            "check_points": [{"name": c.name, "mode": c.mode, "kind": c.kind,
+            "check_points": [{"name": c.name, "mode": c.mode, "mode_index": c.mode_index,
+                              "kind": c.kind,
                               "t": c.t.tolist(), "value": c.value.tolist(),
                               "radius": c.radius.tolist(), **self._backoff_json(c)}
                              for c in self.constraints if c.kind in CHECK_POINT_KINDS],
             "second_order": list(self.refinement),
             "mode_boundaries": boundaries.tolist(),
             "history": [h.to_json() if hasattr(h, "to_json") else dict(h) for h in self.history],
-            "input_tubes": [{"name": c.name, "mode": c.mode, "t": c.t.tolist(),
+            "input_tubes": [{"name": c.name, "mode": c.mode, "mode_index": c.mode_index,
+                             "t": c.t.tolist(),
                              "value": c.value.tolist(), "radius": c.radius.tolist()}
                             for c in self.constraints if c.kind == "input"],
             "feedback": None if self.gains is None else {
@@ -178,6 +195,9 @@ class SolveResult:
                 "gains": [K.tolist() for K in self.gains]},
             "problem_definition": problem.to_json(),
         }
+        if self.model_file is not None:
+            data.update(model_file=self.model_file, model_code_sha1=self.model_code_sha1)
+        return with_old_names(data, ALSO_WRITTEN)
 
     def _backoff_json(self, c: PathConstraint) -> dict:
         """``backoff`` β and the imposed margin c − s·ρ − β of a row block (second order)."""
@@ -203,14 +223,19 @@ class SolveResult:
                          x_points=mt.x.reshape(-1, mt.x.shape[-1]).tolist())
             if mt.theta is not None:
                 entry["theta_points"] = mt.theta.reshape((-1,) + mt.theta.shape[2:]).tolist()
-        return entry
+        return with_old_names(entry, ALSO_WRITTEN_MODE)
 
     @classmethod
-    def from_json(cls, data: dict, model: Optional[CompiledModel] = None) -> "SolveResult":
-        """A result read back from its JSON (validated; old key names accepted).
+    def from_json(cls, data: dict, model: Optional[CompiledModel] = None,
+                  problem: Optional[Problem] = None) -> "SolveResult":
+        """A result read back from its JSON: validated (:func:`check_result`), old key names
+        accepted, nothing re-simulated.
 
         ``model``: the user's compiled model when the result was solved with a model file.
-        The trajectory is re-simulated from the plan (it is a pure function of it).
+        ``problem``: the problem of a result JSON that does not carry its own
+        ``problem_definition`` (METHOD.md's minimal result, e.g. a plan of another tool).
+        ``trajectory`` holds what the file records — x (and Θ) at every sub-step point of
+        every mode, no z-derivatives and no switch records (None if the file has no points).
         """
         from sqp_robust.problem.layout import plan_layout
         from sqp_robust.problem.schema import problem_from_dict
@@ -218,27 +243,43 @@ class SolveResult:
         if not isinstance(data, dict):
             raise ProblemError("result", f"expected a JSON object, got {kind_of(data)}")
         data = upgrade_result_keys(data)
-        if "problem_definition" not in data:
+        if "problem_definition" in data:
+            problem = problem_from_dict(data["problem_definition"], model=model)
+        elif problem is None:
             raise ProblemError("problem_definition", "is required (is this a result of "
                                                      "`sqp-robust solve`?)")
-        problem = problem_from_dict(data["problem_definition"], model=model)
         check_result(data, problem)
         layout = plan_layout(problem)
-        z = layout.pack([np.asarray(m["u"], dtype=float) for m in data["modes"]],
-                        [float(m["dt"]) for m in data["modes"]])
+        inputs = [np.asarray(m["u"], dtype=float) for m in data["modes"]]
+        dts = [float(m["dt"]) for m in data["modes"]]
         gains = None
         if data.get("feedback"):
             gains = [np.asarray(K, dtype=float) for K in data["feedback"]["gains"]]
         formulation = data.get("formulation", "robust" if data.get("robust", True) else
                                "nominal")
         constraints = _constraints_from_json(data, problem)
+        backoff = _backoff_from_json(data, problem, "backoff")
         return cls(str(data.get("status", "solved")), str(data.get("message", "")), problem,
-                   formulation, z, _float_or_nan(data.get("cost")),
+                   formulation, layout.pack(inputs, dts), _float_or_nan(data.get("cost")),
                    int(data.get("iterations", 0) or 0),
                    _float_or_nan(data.get("solve_time_s")),
                    _float_or_nan(data.get("max_violation")),
-                   _resimulate(problem, z, gains), constraints,
-                   tuple(data.get("history", []) or ()), gains)
+                   _recorded_trajectory(data, problem, inputs, dts), constraints,
+                   tuple(data.get("history", []) or ()), gains, backoff,
+                   _backoff_from_json(data, problem, "backoff_upper") if backoff else None,
+                   tuple(data.get("second_order", []) or ()), data.get("model_file"),
+                   data.get("model_code_sha1"))
+
+
+def as_solve_result(result, problem: Optional[Problem] = None) -> "SolveResult":
+    """A :class:`SolveResult` as it is, or one read from its JSON (with the compiled model of
+    ``problem`` when that is a model of the user's own)."""
+    if isinstance(result, SolveResult):
+        return result
+    if isinstance(result, dict):
+        model = None if problem is None else problem.model_override
+        return SolveResult.from_json(result, model=model, problem=problem)
+    raise TypeError(f"expected a SolveResult or a result JSON dict, got {type(result).__name__}")
 
 
 def as_result_json(result) -> dict:
@@ -271,30 +312,62 @@ def _float_or_nan(value) -> float:
         return math.nan
 
 
-def _resimulate(problem: Problem, z: np.ndarray, gains) -> Optional[PlannedTrajectory]:
+def _recorded_trajectory(data: dict, problem: Problem, inputs, dts
+                         ) -> Optional[PlannedTrajectory]:
+    """The sub-step points a result file records (x, Θ), as a trajectory without tangents."""
     from sqp_robust.problem.layout import plan_layout
     from sqp_robust.problem.uncertainty import uncertainty_of
-    from sqp_robust.simulation.planned import simulate_plan
-    from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
 
+    if not all("x_points" in m and "t_points" in m for m in data["modes"]):
+        return None
     model = problem.compiled_model()
     spec, _ = uncertainty_of(problem, model)
-    try:
-        with np.errstate(all="ignore"):
-            return simulate_plan(model, plan_layout(problem), problem.x0, problem.p_nominal, z,
-                                 sensitivity=spec, gains=gains)
-    except NUMERICAL_FAILURES:
-        return None
+    S = problem.substeps
+    modes = []
+    for i, (entry, u, dt) in enumerate(zip(data["modes"], inputs, dts)):
+        N = len(u)
+        x = np.asarray(entry["x_points"], dtype=float).reshape(N, S + 1, model.n_x)
+        theta = entry.get("theta_points")
+        theta = None if theta is None else \
+            np.asarray(theta, dtype=float).reshape(N, S + 1, model.n_x, -1)
+        modes.append(ModeTrajectory(entry["name"], i, dt,
+                                    np.asarray(entry["t_points"], dtype=float).reshape(N, S + 1),
+                                    x, theta, None, None, None, u))
+    last = modes[-1]
+    return PlannedTrajectory(modes, [], problem.p_nominal, spec if last.theta is not None
+                             else None, plan_layout(problem), final_x=last.x[-1, -1].copy(),
+                             final_theta=None if last.theta is None else last.theta[-1, -1])
+
+
+def _row_mode_indices(entries: list, problem: Problem) -> list[int]:
+    """The planned-mode index of each row entry: ``mode_index`` where written (0.2), else the
+    mode's first occurrence (files of 0.1, whose plans never repeat a mode name)."""
+    first = {m.name: i for i, m in reversed(list(enumerate(problem.modes)))}
+    return [int(c["mode_index"]) if isinstance(c.get("mode_index"), int) else first[c["mode"]]
+            for c in entries]
+
+
+def _backoff_from_json(data: dict, problem: Problem, key: str) -> Optional[dict]:
+    """The second-order back-off β per row block {(mode index, name, kind): array}, or None."""
+    out = {}
+    for kind_key, fixed in (("constraints", "constraint"), ("check_points", None)):
+        entries = data.get(kind_key) or []
+        for c, i in zip(entries, _row_mode_indices(entries, problem)):
+            if key in c:
+                out[(i, c["name"], fixed or c["kind"])] = np.asarray(c[key], dtype=float)
+    return out or None
 
 
 def _constraints_from_json(data: dict, problem: Problem) -> tuple[PathConstraint, ...]:
-    index = {m.name: i for i, m in reversed(list(enumerate(problem.modes)))}
+    """Every row block the file records: constraints, check points, input tubes."""
     out = []
-    for kind, key in (("constraint", "constraints"), ("input", "input_tubes")):
-        for c in data.get(key) or []:
+    for fixed, key in (("constraint", "constraints"), (None, "check_points"),
+                       ("input", "input_tubes")):
+        entries = data.get(key) or []
+        for c, i in zip(entries, _row_mode_indices(entries, problem)):
             value = np.array([np.nan if v is None else v for v in c["value"]], dtype=float)
             radius = np.array([np.nan if v is None else v for v in c["radius"]], dtype=float)
-            out.append(PathConstraint(c["mode"], index[c["mode"]], c["name"],
+            out.append(PathConstraint(c["mode"], i, c["name"],
                                       np.asarray(c.get("t", []), dtype=float), value, radius,
-                                      kind=kind))
+                                      kind=fixed or c["kind"]))
     return tuple(out)

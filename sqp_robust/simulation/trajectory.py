@@ -41,7 +41,7 @@ class ModeTrajectory:
     theta: Optional[np.ndarray]       # (N, S+1, n_x, n_θ)
     x_z: Optional[np.ndarray]         # (N, S+1, n_x, n_z)
     theta_z: Optional[np.ndarray]     # (N, S+1, n_x, n_θ, n_z)
-    t_z: np.ndarray                   # (N, S+1, n_z)
+    t_z: Optional[np.ndarray]         # (N, S+1, n_z); None when read back from a file
     inputs: np.ndarray                # (N, n_u) feed-forward inputs
     theta_u: Optional[np.ndarray] = None    # (N, S+1, n_u, n_θ) input sensitivity (feedback)
     theta_u_z: Optional[np.ndarray] = None  # (N, S+1, n_u, n_θ, n_z)

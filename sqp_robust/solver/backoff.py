@@ -27,6 +27,7 @@ import numpy as np
 
 from sqp_robust.problem.description import Problem
 from sqp_robust.replays.engine import replay
+from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
 
 KINDS_ON_GRID = ("constraint", "between")
@@ -98,7 +99,7 @@ def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5
     plan = dataclasses.replace(ReplayPlan.from_decision(problem, layout, z),
                                substeps=layout.substeps * L)
     s = hessian_stencil(model.n_p, eps)
-    rep = replay(model, plan, problem.p_nominal + s * problem.delta_max, record=True)
+    rep = replay(model, plan, problem.p_nominal + s * problem.delta_max, record=True, options=IntegratorOptions.plan_grid())
     hessians = [stencil_hessians(rec.constraints, model.n_p, eps) for rec in rep.modes]
     return tuple(_per_row_block(rep, options, layout.substeps, L, [sign * H for H in hessians])
                  for sign in (1.0, -1.0))

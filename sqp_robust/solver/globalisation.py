@@ -30,7 +30,7 @@ import numpy as np
 
 from sqp_robust.problem.description import Problem, ProblemError
 from sqp_robust.problem.layout import plan_layout
-from sqp_robust.results.solve_result import SolveResult, upgrade_result_keys
+from sqp_robust.results.solve_result import SolveResult, as_solve_result
 
 STRATEGIES = ("auto", "continuation", "direct")
 MAX_STAGES = 6             # solves of one continuation (nominal and every scale)
@@ -45,45 +45,28 @@ def with_uncertainty_scale(problem: Problem, scale: float) -> Problem:
 
 
 def decision_from_init(problem: Problem, init) -> np.ndarray:
-    """z of an earlier result of the same problem (a SolveResult or a result JSON dict).
+    """z of an earlier result of the same problem (a SolveResult or a result JSON dict, read
+    by :meth:`SolveResult.from_json` — the one parser of a result's plan).
 
-    Raises :class:`~sqp_robust.problem.description.ProblemError` naming the field when its plan does not
-    fit the problem (other modes, interval counts or input sizes).
+    Raises :class:`~sqp_robust.problem.description.ProblemError` naming the field when the
+    result is malformed or its plan does not fit the problem (other modes, interval counts
+    or input sizes).
     """
-    layout = plan_layout(problem)
-    if isinstance(init, SolveResult):
-        z = np.asarray(init.z, dtype=float)
-        if init.problem.mode_names != problem.mode_names or z.size != layout.n_z:
-            raise ProblemError("init", f"the result is of a plan with modes "
-                                       f"{list(init.problem.mode_names)} and {z.size} decision "
-                                       f"variables; problem {problem.name} has "
-                                       f"{list(problem.mode_names)} and {layout.n_z}")
-        return z
-    if not isinstance(init, dict):
+    if not isinstance(init, (SolveResult, dict)):
         raise ProblemError("init", f"expected a SolveResult or a result JSON object, got "
                                    f"{type(init).__name__}")
-    modes = upgrade_result_keys(init).get("modes")
-    if not isinstance(modes, list) or len(modes) != layout.n_modes:
-        raise ProblemError("init.modes", f"expected {layout.n_modes} modes "
-                                         f"({', '.join(problem.mode_names)}), got "
-                                         f"{len(modes) if isinstance(modes, list) else 'none'}")
-    inputs, dts = [], []
-    for i, (entry, spec) in enumerate(zip(modes, problem.modes)):
-        where = f"init.modes[{i}]"
-        name = entry.get("name") if isinstance(entry, dict) else entry
-        if name != spec.name:
-            raise ProblemError(f"{where}.name", f"expected mode {spec.name!r}, got {name!r}")
-        try:
-            u = np.asarray(entry["u"], dtype=float).reshape(spec.intervals, layout.n_u)
-            dt = float(entry["dt"])
-        except (KeyError, TypeError, ValueError):
-            raise ProblemError(where, f"needs dt and u of {spec.intervals} intervals × "
-                                      f"{layout.n_u} inputs") from None
-        if not (np.all(np.isfinite(u)) and np.isfinite(dt)):
-            raise ProblemError(where, "u and dt must be finite")
-        inputs.append(u)
-        dts.append(dt)
-    return layout.pack(inputs, dts)
+    try:
+        result = as_solve_result(init, problem)
+    except ProblemError as exc:
+        raise ProblemError(f"init.{exc.field}" if exc.field else "init", exc.detail) from None
+    layout, theirs = plan_layout(problem), plan_layout(result.problem)
+    if theirs.modes != layout.modes or theirs.intervals != layout.intervals \
+            or theirs.n_u != layout.n_u:
+        raise ProblemError("init", f"the result is of a plan with modes {list(theirs.modes)} "
+                                   f"of {list(theirs.intervals)} intervals and {theirs.n_u} "
+                                   f"inputs; problem {problem.name} plans {list(layout.modes)} "
+                                   f"of {list(layout.intervals)} intervals and {layout.n_u}")
+    return np.asarray(result.z, dtype=float)
 
 
 def _combine(results: list[tuple[str, SolveResult]], final: SolveResult, started: float

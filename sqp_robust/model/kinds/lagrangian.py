@@ -1,0 +1,168 @@
+"""Lagrangian dynamics with holonomic contacts, and the plastic impact reset (PROBLEMS.md §3).
+
+A Lagrangian mode is evaluated by solving the contact KKT system
+
+    [ M   −J_cᵀ ] [ q̈ ]   [ Q       ]
+    [ J_c   0   ] [ λ  ] = [ −J̇_c q̇ ]
+
+numerically and differentiating it implicitly (K w_y = r_y − K_y w, and once more for w_yy),
+so ẋ = (q̇, q̈) and the constraint functions c(y, λ(y)) have exact first and second
+derivatives.  The plastic impact reset uses the same system with right-hand side (M q̇⁻, 0).
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+from typing import Optional
+
+import numpy as np
+
+from sqp_robust.model.evaluation import (
+    Evaluation,
+    apply_jacobian,
+    group,
+    implicit_solve,
+    kkt_apply,
+    kkt_block,
+    pad_rows,
+    reshape_matrix,
+)
+
+
+class LagrangianField:
+    """M(q, p) q̈ = Q(x, u, p, t) + J_cᵀ λ, J_c q̈ + J̇_c q̇ = 0: the generated groups
+    ``<mode>_M``, ``_Q`` and, with contacts, ``_J``, ``_Jdqd``."""
+
+    kind = "lagrangian"
+
+    def __init__(self, mode, module: ModuleType):
+        self.n_q = mode.model.n_q
+        self.contacts = mode.contacts
+        self.n_lambda = len(mode.force_names)
+        self.has_contact_forces = bool(self.contacts)
+        self._M = group(module, f"{mode.name}_M")
+        self._Q = group(module, f"{mode.name}_Q")
+        if self.contacts:
+            self._J = group(module, f"{mode.name}_J")
+            self._Jdqd = group(module, f"{mode.name}_Jdqd")
+
+    def mass_matrix(self, y: np.ndarray, order: int) -> Evaluation:
+        n_q = self.n_q
+        return reshape_matrix(self._M(y, order), n_q, n_q)
+
+    def contact_jacobian(self, y: np.ndarray, order: int) -> Evaluation:
+        return reshape_matrix(self._J(y, order), self.n_lambda, self.n_q)
+
+    def kkt_matrix(self, y: np.ndarray, order: int) -> Evaluation:
+        """K = [[M, −Jᵀ], [J, 0]] and its derivatives in y (just M without contacts)."""
+        M = self.mass_matrix(y, order)
+        if not self.contacts:
+            return M
+        J = self.contact_jacobian(y, order)
+        axis = y.ndim - 1
+        parts = [kkt_block(m, j, axis) if m is not None else None
+                 for m, j in zip((M.value, M.jac, M.hess), (J.value, J.jac, J.hess))]
+        return Evaluation(*parts)
+
+    def accelerations(self, y: np.ndarray, order: int) -> Evaluation:
+        """w = (q̈, λ) from the contact KKT system, with derivatives.
+
+        Implicit differentiation as in :func:`implicit_solve`, but the derivative terms
+        (∂K) w and (∂K) w_y are applied block-wise from ∂M and ∂J (:func:`_kkt_apply`) instead
+        of assembling ∂K and ∂²K ((n, n, n_y, n_y) per point, the dominant cost otherwise).
+        """
+        n_q, n_y = self.n_q, y.shape[-1]
+        axis = y.ndim - 1
+        M = self.mass_matrix(y, order)
+        r = self._Q(y, order)
+        J = None
+        if self.contacts:
+            J = self.contact_jacobian(y, order)
+            b = self._Jdqd(y, order)
+            K_value = kkt_block(M.value, J.value, axis)
+            r = Evaluation(*[None if a is None else np.concatenate([a, -c], axis=axis)
+                             for a, c in zip((r.value, r.jac, r.hess), (b.value, b.jac, b.hess))])
+        else:
+            K_value = M.value
+        if order == 0:      # one right-hand side: a factorisation, not an inverse (the replay)
+            return implicit_solve(Evaluation(K_value), r, 0)
+        K_inv = np.linalg.inv(K_value)
+        w = (K_inv @ r.value[..., None])[..., 0]
+        qdd, lam = w[..., :n_q], w[..., n_q:]
+        w_y = K_inv @ (r.jac - kkt_apply(M.jac, None if J is None else J.jac, qdd, lam))
+        if order == 1:
+            return Evaluation(w, w_y)
+
+        def flat(a):
+            return a.reshape(a.shape[:-2] + (n_y * n_y,))
+
+        Kyy_w = kkt_apply(flat(M.hess), None if J is None else flat(J.hess), qdd, lam)
+        Kyy_w = Kyy_w.reshape(Kyy_w.shape[:-1] + (n_y, n_y))
+        qdd_y, lam_y = w_y[..., :n_q, :], w_y[..., n_q:, :]
+        cross = apply_jacobian(M.jac, qdd_y)                     # (∂K) w_y, block-wise
+        if J is not None:
+            cross = np.concatenate([cross - apply_jacobian(J.jac, lam_y, first=True),
+                                    apply_jacobian(J.jac, qdd_y)], axis=-3)
+        rhs = r.hess - Kyy_w - cross - np.swapaxes(cross, -1, -2)
+        w_yy = K_inv @ rhs.reshape(rhs.shape[:-2] + (n_y * n_y,))
+        return Evaluation(w, w_y, w_yy.reshape(w_yy.shape[:-1] + (n_y, n_y)))
+
+    def dynamics(self, y: np.ndarray, order: int) -> tuple[Evaluation, Optional[Evaluation]]:
+        """(ẋ, λ): ẋ = (q̇, q̈) and the contact forces λ (None without contacts)."""
+        n_q, n_y = self.n_q, y.shape[-1]
+        w = self.accelerations(y, order)
+        lead = y.shape[:-1]
+        qd = y[..., n_q:2 * n_q]
+        value = np.concatenate([qd, w.value[..., :n_q]], axis=-1)
+        jac = hess = None
+        if order >= 1:
+            sel = np.zeros(lead + (n_q, n_y))
+            sel[..., np.arange(n_q), n_q + np.arange(n_q)] = 1.0
+            jac = np.concatenate([sel, w.jac[..., :n_q, :]], axis=-2)
+        if order >= 2:
+            hess = np.concatenate([np.zeros(lead + (n_q, n_y, n_y)), w.hess[..., :n_q, :, :]],
+                                  axis=-3)
+        forces = None
+        if self.contacts:
+            forces = Evaluation(w.value[..., n_q:], None if w.jac is None else w.jac[..., n_q:, :],
+                                None if w.hess is None else w.hess[..., n_q:, :, :])
+        return Evaluation(value, jac, hess), forces
+
+
+class PlasticReset:
+    """q⁺ = q⁻; q̇⁺ from [[M, −Jᵀ], [J, 0]] (q̇⁺, Λ) = (M q̇⁻, 0), J of the target mode's
+    contacts (every foot in contact after the impact)."""
+
+    kind = "plastic"
+
+    def __init__(self, transition, module: ModuleType):
+        self.transition = transition
+
+    def __call__(self, y: np.ndarray, order: int) -> Evaluation:
+        target = self.transition.model.mode(self.transition.target).field
+        n_q, n_y = target.n_q, y.shape[-1]
+        lead = y.shape[:-1]
+        K = target.kkt_matrix(y, order)
+        M = target.mass_matrix(y, order)
+        qd = y[..., n_q:2 * n_q]
+        n_l = target.n_lambda
+        sel = np.zeros((n_q, n_y))
+        sel[np.arange(n_q), n_q + np.arange(n_q)] = 1.0
+        value = np.einsum("...ij,...j->...i", M.value, qd)
+        jac = hess = None
+        if order >= 1:
+            jac = np.einsum("...ija,...j->...ia", M.jac, qd) + M.value @ sel
+        if order >= 2:
+            cross = np.einsum("...ija,jb->...iab", M.jac, sel)
+            hess = np.einsum("...ijab,...j->...iab", M.hess, qd) + cross + np.swapaxes(cross, -1, -2)
+        axis = len(lead)
+        r = Evaluation(*[None if a is None else pad_rows(a, n_l, axis)
+                         for a in (value, jac, hess)])
+        w = implicit_solve(K, r, order)
+        qsel = np.zeros(lead + (n_q, n_y))
+        qsel[..., np.arange(n_q), np.arange(n_q)] = 1.0
+        out_value = np.concatenate([y[..., :n_q], w.value[..., :n_q]], axis=-1)
+        out_jac = None if order < 1 else np.concatenate([qsel, w.jac[..., :n_q, :]], axis=-2)
+        out_hess = None if order < 2 else np.concatenate(
+            [np.zeros(lead + (n_q, n_y, n_y)), w.hess[..., :n_q, :, :]], axis=-3)
+        return Evaluation(out_value, out_jac, out_hess)
