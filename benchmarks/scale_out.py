@@ -105,6 +105,7 @@ def cpu_accounting(result: dict, samples: int, chunk: int) -> dict:
     from sqp_robust.analysis.model_ref import ModelRef
     from sqp_robust.analysis.chunks import chunk_tasks
     from sqp_robust.analysis.coverage import plan_constraints
+    from sqp_robust.results.solve_result import as_solve_result
     from sqp_robust.common.parallel import ProcessMap
     from sqp_robust.analysis.sampling import sample_parameters
 
@@ -112,7 +113,7 @@ def cpu_accounting(result: dict, samples: int, chunk: int) -> dict:
     plan = ReplayPlan.from_result(result, problem)
     P = sample_parameters(problem.p_nominal, problem.delta_max, samples, "ellipsoid", 0)
     tasks = chunk_tasks(ModelRef.of(problem.compiled_model()), plan, P, None,
-                        IntegratorOptions(), 0, plan_constraints(result), chunk)
+                        IntegratorOptions(), 0, plan_constraints(as_solve_result(result, problem)), chunk)
     out = {}
 
     def account(name, mapper):

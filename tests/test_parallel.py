@@ -21,6 +21,7 @@ from sqp_robust.common.io import dumps_json
 from sqp_robust.analysis.model_ref import ModelRef
 from sqp_robust.analysis.chunks import aggregate, chunk_tasks, failure_counts, run_chunk
 from sqp_robust.analysis.coverage import coverage, plan_constraints
+from sqp_robust.results.solve_result import as_solve_result
 from sqp_robust.analysis.montecarlo import monte_carlo
 from sqp_robust.common.parallel import BackendError, ProcessMap, ordered_stream, worker_count
 from sqp_robust.problem.loading import load_problem
@@ -55,7 +56,7 @@ def slip_closed_loop():
 def _tasks(problem, result, P, chunk):
     plan = ReplayPlan.from_result(result, problem)
     return chunk_tasks(ModelRef.of(problem.compiled_model()), plan, P, None, IntegratorOptions(),
-                       5, plan_constraints(result), chunk)
+                       5, plan_constraints(as_solve_result(result, problem)), chunk)
 
 
 # ---------------------------------------------------------------------------------------
@@ -77,7 +78,7 @@ def test_two_workers_give_one_replay_of_all_samples(case, request):
     assert {k: v for k, v in mc["failures"].items() if k in counts} == counts
     assert not any(v for k, v in mc["failures"].items() if k not in counts)
     assert mc["failed"] == int(rep.failed.sum())
-    assert mc["coverage"] == coverage(rep, plan_constraints(result))
+    assert mc["coverage"] == coverage(rep, plan_constraints(as_solve_result(result, problem)))
     table = mc["failure_samples"]
     assert table["index"] == np.nonzero(rep.failed)[0].tolist()
     assert table["label"] == rep.failure[rep.failed].tolist()

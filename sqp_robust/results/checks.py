@@ -186,6 +186,28 @@ def _check_rows_modes(entries: list, key: str, problem: Problem) -> None:
                 _numbers(c[extra], f"{where}.{extra}", len(c["value"]), nullable=True)
 
 
+def _check_points(entry: dict, where: str, points: int, problem: Problem,
+                  model: CompiledModel) -> None:
+    """A mode's recorded sub-step points, where present: ``t_points`` (finite, one per point),
+    ``x_points`` (one state each), ``theta_points`` (one n_x × n_θ sensitivity each)."""
+    if "t_points" in entry:
+        _numbers(entry["t_points"], f"{where}.t_points", points)
+    if "x_points" in entry:
+        _finite_rows(entry["x_points"], f"{where}.x_points", points, model.n_x,
+                     model.state_names, "one state per sub-step point")
+    if "theta_points" in entry:
+        n_theta = model.n_p + (0 if problem.x0_delta is None else model.n_x)
+        value = json_list(entry["theta_points"], f"{where}.theta_points",
+                          f"{points} sensitivities")
+        if len(value) != points:
+            raise ProblemError(f"{where}.theta_points", f"has {plural(len(value), 'entry')}; "
+                                                        f"expected {points} (one per sub-step "
+                                                        "point)")
+        for k, theta in enumerate(value):
+            _finite_rows(theta, f"{where}.theta_points[{k}]", model.n_x, n_theta, None,
+                         f"{n_theta} sensitivities per state")
+
+
 def check_result(data: Any, problem: Problem) -> None:
     """Check that a solve result's plan fits ``problem`` (its ``problem_definition``).
 
@@ -211,6 +233,9 @@ def check_result(data: Any, problem: Problem) -> None:
         _finite_rows(entry["u"], f"{where}.u", spec.intervals, model.n_u, model.input_names,
                      f"one input per interval of mode {spec.name}")
     _check_plan_timing(modes, problem)
+    for i, (entry, spec) in enumerate(zip(modes, problem.modes)):
+        _check_points(entry, f"modes[{i}]", spec.intervals * (problem.substeps + 1), problem,
+                      model)
     check_result_arrays(data)
     if data.get("feedback") is not None:
         _check_gains(data, modes, problem, model)
