@@ -92,7 +92,8 @@ def add_sweep_arguments(p) -> None:
 
 def add_solve_arguments(p) -> None:
     p.add_argument("problem", metavar="PROBLEM")
-    p.add_argument("--mode", choices=["nominal", "robust", "zero_order"], default="robust")
+    p.add_argument("--mode", dest="formulation", choices=["nominal", "robust", "zero_order"],
+                   default="robust", help="the formulation (the option keeps its 0.1 name)")
     p.add_argument("--out", metavar="FILE", help="the result JSON (default or -: stdout)")
     add_output_options(p, "solve a plan above the size limit (sqp_robust.common.limits)")
     p.add_argument("--verbose", action="store_true",

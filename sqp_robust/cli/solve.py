@@ -23,7 +23,7 @@ def cmd_solve(args) -> int:
     model, origin = user_model(args)
     problem = load_problem(args.problem, model=model, model_origin=origin)
     if not args.force:
-        within_limits(check_solve_size, problem, args.mode)
+        within_limits(check_solve_size, problem, args.formulation)
     changes = {}
     if args.max_iterations is not None:
         changes["max_iterations"] = args.max_iterations
@@ -35,13 +35,13 @@ def cmd_solve(args) -> int:
 
     init = init_plan(args, problem) if args.init else None
     callback = None if args.quiet else (IterationLog() if args.verbose else
-                                        progress_line(f"{problem.name} [{args.mode}]"))
-    result = solve(problem, args.mode, callback=callback,    # --mode is the formulation
+                                        progress_line(f"{problem.name} [{args.formulation}]"))
+    result = solve(problem, args.formulation, callback=callback,
                    init=init, strategy=args.strategy)
     if model is not None:             # so that a replay can insist on the same model file
         result = replace(result, model_file=str(Path(args.model_file).resolve()),
                          model_code_sha1=getattr(model.module, "SOURCE_SHA1", None))
     emit(args, result.to_json(), args.out)
-    log(f"{problem.name} [{args.mode}]: {result.status} — {result.message}; cost "
+    log(f"{problem.name} [{args.formulation}]: {result.status} — {result.message}; cost "
         f"{result.cost:.6g}, {result.iterations} iterations, {result.solve_time_s:.3f} s")
     return EXIT_OK if result.success else EXIT_NOT_CONVERGED
