@@ -44,6 +44,8 @@ import numpy as np
 import sympy as sp
 
 from sqp_robust.urdf import UrdfError, UrdfRobot, axis_rotation
+from sqp_robust.urdf_terms import (add_term, coriolis_of, derivative, gravity_of, mass_matrix_of,
+                                   number, rigid_bodies, rotated, vector_sum, xz)
 
 AXIS_TOLERANCE = 1e-9      # a kept joint's axis must be lateral (or in the plane) to this
 GRAVITY = 9.81
@@ -109,65 +111,6 @@ class Parameter:
 Uncertain = Union[LinkMass, LinkInertia, LinkCom, Payload, Parameter]
 
 
-# -- planar vectors: {(angle ψ, kind): coefficient}, kind 0 is e(ψ), kind 1 is e⊥(ψ) ---------
-def _add(vec: dict, angle, kind: int, coef) -> None:
-    key = (angle, kind)
-    vec[key] = vec.get(key, 0) + coef
-
-
-def _rotated(angle, v) -> dict:
-    """R(ψ) v for a constant 2-vector v = (v_x, v_z): v_x e(ψ) + v_z e⊥(ψ)."""
-    out: dict = {}
-    for kind, c in enumerate(v):
-        if c != 0:
-            _add(out, angle, kind, c)
-    return out
-
-
-def _sum(*vectors: dict) -> dict:
-    out: dict = {}
-    for vec in vectors:
-        for (angle, kind), c in vec.items():
-            _add(out, angle, kind, c)
-    return out
-
-
-def _derivative(vec: dict, s: sp.Symbol) -> dict:
-    """∂/∂s: d e(ψ)/dψ = e⊥(ψ), d e⊥(ψ)/dψ = −e(ψ)."""
-    out: dict = {}
-    for (angle, kind), c in vec.items():
-        dc = sp.diff(c, s)
-        if dc != 0:
-            _add(out, angle, kind, dc)
-        da = sp.diff(angle, s)
-        if da != 0:
-            _add(out, angle, 1 - kind, c * da * (1 if kind == 0 else -1))
-    return out
-
-
-def _dot(u: dict, v: dict):
-    """u·v from e(a)·e(b) = e⊥(a)·e⊥(b) = cos(a − b), e(a)·e⊥(b) = −e⊥(a)·e(b) = sin(a − b)."""
-    total = sp.Integer(0)
-    for (a, ka), ca in u.items():
-        for (b, kb), cb in v.items():
-            d = a - b
-            trig = sp.cos(d) if ka == kb else (sp.sin(d) if ka == 0 else -sp.sin(d))
-            total += ca * cb * trig
-    return total
-
-
-def _xz(vec: dict) -> sp.Matrix:
-    x = sum((c * (sp.cos(a) if k == 0 else -sp.sin(a)) for (a, k), c in vec.items()),
-            sp.Integer(0))
-    z = sum((c * (sp.sin(a) if k == 0 else sp.cos(a)) for (a, k), c in vec.items()),
-            sp.Integer(0))
-    return sp.Matrix([x, z])
-
-
-def _num(value) -> sp.Expr:
-    return sp.Float(float(value)) if isinstance(value, (float, int, np.floating)) else value
-
-
 @dataclass
 class _LinkPose:
     pitch: sp.Expr          # ψ of the link (of its body)
@@ -175,15 +118,6 @@ class _LinkPose:
     origin: dict            # planar vector of the link frame's origin
     body: str               # the link heading its rigid body
     offset: np.ndarray      # origin − body origin, in the body's rotated frame (x, z)
-
-
-@dataclass(frozen=True)
-class _Body:
-    pitch: sp.Expr
-    origin: dict
-    mass: sp.Expr
-    moment: tuple           # h = Σ m_i c_i (x, z), rotated by ψ
-    inertia: sp.Expr        # J about the body origin, lateral axis
 
 
 @dataclass(frozen=True)
@@ -203,6 +137,7 @@ class PlanarRobot:
     joint_angles: tuple[tuple[str, sp.Expr], ...]      # URDF joint value in q, every movable
     limits: tuple[tuple[str, float, float], ...]        # (joint, lower, upper) of kept joints
     coordinate_of: tuple[tuple[str, str], ...]          # joint → coordinate name it moves
+    merged_joints: tuple[str, ...] = ()                 # joints moving as another (merge)
     urdf: UrdfRobot = field(repr=False, compare=False, default=None)
     _poses: tuple = field(repr=False, compare=False, default=())
 
@@ -256,31 +191,75 @@ class PlanarRobot:
     def _point_vector(self, link: str, offset=(0.0, 0.0, 0.0)) -> dict:
         pose = self._pose(link)
         local = pose.rotation @ np.asarray(offset, dtype=float)
-        return _sum(pose.origin, _rotated(pose.pitch, (_num(local[0]), _num(local[2]))))
+        return vector_sum(pose.origin, rotated(pose.pitch, (number(local[0]), number(local[2]))))
 
     def point(self, link: str, offset=(0.0, 0.0, 0.0)) -> sp.Matrix:
         """World (x, z) of the point at ``offset`` [m] in the frame of ``link`` (a link merged
         through a fixed joint, such as a foot, is a frame of its own)."""
-        return _xz(self._point_vector(link, offset))
+        return xz(self._point_vector(link, offset))
 
     def point_jacobian(self, link: str, offset=(0.0, 0.0, 0.0)) -> sp.Matrix:
         """∂(x, z)/∂q of the point, derived on the planar terms (not by sp.jacobian)."""
         vec = self._point_vector(link, offset)
-        return sp.Matrix.hstack(*[_xz(_derivative(vec, q)) for q in self.coordinates])
+        return sp.Matrix.hstack(*[xz(derivative(vec, q)) for q in self.coordinates])
 
     def point_bias(self, link: str, offset=(0.0, 0.0, 0.0)) -> sp.Matrix:
         """J̇q̇ = Σ_jk q̇_j q̇_k ∂²p/∂q_j∂q_k of the point."""
         vec = self._point_vector(link, offset)
         total: dict = {}
         for qj, vj in zip(self.coordinates, self.velocities):
-            dj = _derivative(vec, qj)
+            dj = derivative(vec, qj)
             for qk, vk in zip(self.coordinates, self.velocities):
-                for key, c in _derivative(dj, qk).items():
-                    _add(total, *key, c * vj * vk)
-        return _xz(total)
+                for key, c in derivative(dj, qk).items():
+                    add_term(total, *key, c * vj * vk)
+        return xz(total)
 
     def link_pitch(self, link: str) -> sp.Expr:
         return self._pose(link).pitch
+
+    def stick_figure(self, colours: Mapping[str, str] | None = None, labels=None):
+        """A function x ↦ polylines of the robot at state x, for plots (the format of the
+        built-in models' ``stick_figure``): the base as the line through the origins of its
+        child joints, and per chain from the base the link origins down to each leaf.  A
+        chain through a merged joint is drawn once (its primary coincides with it in x–z).
+        ``colours``/``labels``: by the name of the chain's first joint."""
+        robot, merged = self.urdf, set(self.merged_joints)
+        chains = []
+        for first in robot.children(robot.root):
+            stack = [(first, [robot.root])]
+            while stack:
+                joint, path = stack.pop()
+                if joint.name in merged:
+                    continue
+                path = path + [joint.child]
+                kids = robot.children(joint.child)
+                if not kids:
+                    chains.append((first.name, path))
+                stack += [(k, path) for k in kids]
+        links = sorted({link for _, path in chains for link in path})
+        points = sp.Matrix.hstack(*[self.point(link) for link in links]) if links else None
+        at = sp.lambdify([self.coordinates], points, "numpy")
+        base = sorted({c.child for c in robot.children(robot.root)} & set(links),
+                      key=lambda link: float(self._pose(link).offset[0]))
+        palette = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple")
+        colours, labels = dict(colours or {}), dict(labels or {})
+
+        def figure(x):
+            values = np.asarray(at(np.asarray(x, dtype=float)[:len(self.coordinates)]))
+            where = {link: values[:, i] for i, link in enumerate(links)}
+            lines = [{"points": [where[b] for b in base], "colour": "k", "width": 3,
+                      "label": "base"}]
+            seen = []
+            for first, path in chains:
+                if first not in seen:
+                    seen.append(first)
+                lines.append({"points": [where[link] for link in path[1:]],
+                              "colour": colours.get(first, palette[seen.index(first) % 5]),
+                              "width": 1.5, "marker": "o",
+                              "label": labels.get(first, first)})
+            return lines
+
+        return figure
 
 
 def _identifier(name: str) -> str:
@@ -317,7 +296,7 @@ class _Builder:
         if base == "floating":
             x, z, theta = (sp.Symbol(n) for n in base_names)
             self.coords += [x, z, theta]
-            origin, pitch = _sum(_rotated(sp.Integer(0), (x, z))), theta
+            origin, pitch = vector_sum(rotated(sp.Integer(0), (x, z))), theta
         elif base == "fixed":
             origin, pitch = {}, sp.Integer(0)
         else:
@@ -355,15 +334,15 @@ class _Builder:
         parent = self.poses[joint.parent]
         shift = parent.rotation @ np.asarray(joint.xyz)
         rotation = parent.rotation @ np.asarray(joint.rotation)
-        step = _rotated(parent.pitch, (_num(shift[0]), _num(shift[2])))
-        origin = _sum(parent.origin, step)
+        step = rotated(parent.pitch, (number(shift[0]), number(shift[2])))
+        origin = vector_sum(parent.origin, step)
         world = rotation @ np.asarray(joint.axis)
         if not joint.movable or joint.name in self.fixed:
             value = float(self.fixed.get(joint.name, 0.0))
             offset = parent.offset + shift[[0, 2]]
             if joint.type == "prismatic":
                 slide = value * world
-                origin = _sum(origin, _rotated(parent.pitch, (_num(slide[0]), _num(slide[2]))))
+                origin = vector_sum(origin, rotated(parent.pitch, (number(slide[0]), number(slide[2]))))
                 offset = offset + slide[[0, 2]]
             elif joint.movable:
                 rotation = rotation @ axis_rotation(joint.axis, value)
@@ -383,7 +362,7 @@ class _Builder:
             else:
                 d = self._coordinate(joint)
                 self.slide_of[joint.name] = (d, world)
-            origin = _sum(origin, _rotated(pitch, (d * _num(world[0]), d * _num(world[2]))))
+            origin = vector_sum(origin, rotated(pitch, (d * number(world[0]), d * number(world[2]))))
             self.angles[joint.name] = d
         else:
             sigma = -int(round(world[1]))           # pitch of the child per unit joint value
@@ -403,7 +382,7 @@ class _Builder:
 def _link_masses(robot: UrdfRobot, uncertain: Sequence[Uncertain]):
     """Per link: [(mass, com (3, link frame), lateral inertia about the com or None)], the
     parameter symbols, nominal values and half-widths, in the order given."""
-    items = {link.name: [[_num(link.inertial.mass), [_num(c) for c in link.inertial.com],
+    items = {link.name: [[number(link.inertial.mass), [number(c) for c in link.inertial.com],
                           np.asarray(link.inertial.inertia, dtype=float), None]]
              for link in robot.links}
     symbols, nominal, delta = [], [], []
@@ -434,76 +413,11 @@ def _link_masses(robot: UrdfRobot, uncertain: Sequence[Uncertain]):
             entry[1][k] = symbol
         elif isinstance(spec, Payload):
             nominal.append(float(spec.nominal))
-            items[spec.link].append([symbol, [_num(c) for c in spec.at], np.zeros((3, 3)),
+            items[spec.link].append([symbol, [number(c) for c in spec.at], np.zeros((3, 3)),
                                      None])
         else:
             raise UrdfError(f"unknown uncertain-parameter specification {spec!r}")
     return items, symbols, nominal, delta
-
-
-def _bodies(poses: dict, items: dict, nominal: list, symbols: list) -> list[_Body]:
-    """Mass, first moment and inertia of every rigid body about its origin (parallel axes)."""
-    totals: dict[str, list] = {}
-    for link, pose in poses.items():
-        total = totals.setdefault(pose.body, [sp.Integer(0), sp.Integer(0), sp.Integer(0),
-                                              sp.Integer(0)])
-        for mass, com, inertia, inertia_symbol in items[link]:
-            rotated = [sum(_num(pose.rotation[r, c]) * com[c] for c in range(3))
-                       for r in range(3)]
-            cx, cz = _num(pose.offset[0]) + rotated[0], _num(pose.offset[1]) + rotated[2]
-            lateral = float((pose.rotation @ inertia @ pose.rotation.T)[1, 1])
-            if inertia_symbol is not None:
-                k = symbols.index(inertia_symbol)
-                nominal[k] = lateral if nominal[k] is None else nominal[k]
-                lateral = inertia_symbol
-            total[0] += mass
-            total[1] += mass * cx
-            total[2] += mass * cz
-            total[3] += _num(lateral) + mass * (cx ** 2 + cz ** 2)
-    return [_Body(poses[b].pitch, poses[b].origin, sp.expand(v[0]),
-                  (sp.expand(v[1]), sp.expand(v[2])), sp.expand(v[3]))
-            for b, v in totals.items()]
-
-
-def _mass_matrix(bodies: list[_Body], q: Sequence[sp.Symbol]) -> sp.Matrix:
-    """M_ij = Σ_b m Jᵢ·Jⱼ + ωᵢ Jⱼ·H + ωⱼ Jᵢ·H + J ωᵢωⱼ, H = R(ψ)h⊥ = −h_z e(ψ) + h_x e⊥(ψ)."""
-    n = len(q)
-    mass = sp.zeros(n, n)
-    for body in bodies:
-        cols = [_derivative(body.origin, qi) for qi in q]
-        omega = [sp.diff(body.pitch, qi) for qi in q]
-        hx, hz = body.moment
-        moment = _sum(_rotated(body.pitch, (-hz, hx)))
-        along = [_dot(c, moment) for c in cols]
-        for i in range(n):
-            for j in range(i, n):
-                entry = body.mass * _dot(cols[i], cols[j]) if body.mass != 0 else 0
-                entry += omega[i] * along[j] + omega[j] * along[i]
-                entry += body.inertia * omega[i] * omega[j]
-                mass[i, j] += entry
-    for i in range(n):
-        for j in range(i, n):
-            mass[i, j] = sp.expand(mass[i, j])
-            mass[j, i] = mass[i, j]
-    return mass
-
-
-def _gravity(bodies: list[_Body], q, g: float) -> sp.Matrix:
-    """g(q) = ∂V/∂q, V = g Σ_b (m z_b + (R(ψ)h)_z)."""
-    potential = sp.Integer(0)
-    for body in bodies:
-        lever = _xz(_rotated(body.pitch, body.moment))[1]
-        potential += sp.Float(g) * (body.mass * _xz(body.origin)[1] + lever)
-    return sp.Matrix([sp.expand(sp.diff(potential, qi)) for qi in q])
-
-
-def _coriolis(mass: sp.Matrix, q, qd) -> sp.Matrix:
-    """h_i = Σ_jk (∂M_ij/∂q_k − ½ ∂M_jk/∂q_i) q̇_j q̇_k (Christoffel symbols of M)."""
-    qd = sp.Matrix(qd)
-    dm = [mass.diff(qk) for qk in q]
-    mdot = sum((dm[k] * qd[k] for k in range(len(q))), sp.zeros(*mass.shape))
-    first = mdot * qd
-    return sp.Matrix([sp.expand(first[i] - (qd.T * dm[i] * qd)[0] / 2) for i in range(len(q))])
 
 
 def planar_robot(robot: UrdfRobot, *, base: str = "floating", coordinates: str = "relative",
@@ -522,17 +436,18 @@ def planar_robot(robot: UrdfRobot, *, base: str = "floating", coordinates: str =
     q = tuple(builder.coords)
     qd = tuple(sp.Symbol(f"{s}{velocity_suffix}") for s in q)
     items, symbols, nominal, delta = _link_masses(robot, uncertain)
-    bodies = _bodies(builder.poses, items, nominal, symbols)
-    mass = _mass_matrix(bodies, q)
+    bodies = rigid_bodies(builder.poses, items, nominal, symbols)
+    mass = mass_matrix_of(bodies, q)
     limits = tuple((j.name, j.lower, j.upper) for j in robot.tree_order()
                    if j.name in builder.angles and j.lower is not None
                    and j.name not in builder.merge)
     return PlanarRobot(
         name=robot.name, coordinates=q, velocities=qd, parameters=tuple(symbols),
         nominal_parameters=tuple(float(v) for v in nominal), delta_max=tuple(delta),
-        mass_matrix=mass, gravity=_gravity(bodies, q, gravity), coriolis=_coriolis(mass, q, qd),
+        mass_matrix=mass, gravity=gravity_of(bodies, q, gravity), coriolis=coriolis_of(mass, q, qd),
         joint_angles=tuple(builder.angles.items()), limits=limits,
-        coordinate_of=tuple(builder.coordinate_of.items()), urdf=robot,
+        coordinate_of=tuple(builder.coordinate_of.items()),
+        merged_joints=tuple(builder.merge), urdf=robot,
         _poses=tuple(builder.poses.items()))
 
 
