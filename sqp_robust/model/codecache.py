@@ -5,8 +5,12 @@ tens of seconds for a multi-body Lagrangian model, and every CLI call would othe
 it.  The cache keeps one generated module per *key*:
 
 * the bytes of the model file and of the ``.py`` files beside it (helpers it may import),
-* the source of the code generator (:mod:`sqp_robust.codegen`), so that a new printer never
-  reuses old code.
+* the bytes of the data files it names in a module-level ``DATA_FILES = ("path", ...)``
+  (paths relative to the model file, e.g. the URDF a model is built from; read with
+  ``ast.literal_eval``, the file is not executed),
+* the source of the code generator (:mod:`sqp_robust.codegen`) and of the URDF reader
+  (:mod:`sqp_robust.urdf`, ``urdf_*``), so that a new printer or reader never reuses old
+  code.
 
 Location: ``$SQP_ROBUST_CACHE_DIR``, else ``$XDG_CACHE_HOME/sqp-robust``, else
 ``~/.cache/sqp-robust``; ``SQP_ROBUST_CACHE_DIR=off`` disables it.  Entries are written
@@ -17,6 +21,7 @@ that cannot be written (read-only home) is silently skipped.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import os
 from pathlib import Path
@@ -42,6 +47,8 @@ def _generator_digest() -> str:
     digest = hashlib.sha256()
     for path in sorted(Path(codegen.__file__).parent.glob("*.py")):
         digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    for path in sorted(Path(__file__).parent.glob("urdf*.py")):    # the URDF → SymPy reader
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()
 
 
@@ -52,7 +59,30 @@ def model_file_key(path: Path) -> str:
     for sibling in sorted(path.parent.glob("*.py")):
         if sibling != path and sibling.is_file():
             digest.update(sibling.name.encode() + b"\0" + sibling.read_bytes())
+    for name in data_files(path):
+        data = path.parent / name
+        digest.update(b"\0data\0" + name.encode() + b"\0")
+        digest.update(data.read_bytes() if data.is_file() else b"\0missing")
     return digest.hexdigest()[:32]
+
+
+def data_files(path: Path) -> tuple[str, ...]:
+    """The paths of a model file's module-level ``DATA_FILES`` literal (() without one, or
+    when it is not a literal tuple or list of strings)."""
+    try:
+        tree = ast.parse(path.read_bytes())
+    except (SyntaxError, ValueError):
+        return ()
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "DATA_FILES"
+                                                for t in node.targets):
+            try:
+                value = ast.literal_eval(node.value)
+            except ValueError:
+                return ()
+            if isinstance(value, (tuple, list)) and all(isinstance(v, str) for v in value):
+                return tuple(value)
+    return ()
 
 
 def _entry(key: str) -> Optional[Path]:
