@@ -1,0 +1,113 @@
+"""A real robot from its URDF: Solo-12 (models/urdf/solo12.urdf) landing, reduced to the plane.
+
+The description is the Solo-12 of the ``example-robot-data`` package (BSD-3-Clause,
+models/urdf/LICENSE.solo12): 12 joints, 2.50 kg.  Its planar reduction (docs/urdf.md):
+
+* base: a planar floating base (x, z, pitch θ) at the base link's frame;
+* the abduction joints (``*_HAA``, about x) are held at 0;
+* the right legs move with the left ones (``FR_* → FL_*``, ``HR_* → HL_*``), so each planar leg
+  is a mirrored pair, its masses and inertias summed, and its joint torque the sum of two
+  motors' (hence the input bounds of twice a motor's 2.7 N m in the problem file);
+* coordinates q = (x, z, θ, front_hfe, front_kfe, rear_hfe, rear_kfe): the URDF's own joint
+  values (relative, its sign: a positive HFE swings the leg backwards);
+* the feet are point contacts at the ``FL_FOOT`` / ``HL_FOOT`` frames.
+
+Uncertain: the base mass ``m_base`` (URDF 1.161 kg ± 0.15), a payload ``m_payload`` on top of
+the base (0.3 ± 0.2 kg at 5 cm forward and 5 cm above the base frame) and the ground height
+``h`` (0 ± 2 cm).  Modes flight → front_stance → double_stance as the built-in quadruped's,
+with the guards the foot heights above the ground.
+
+    sqp-robust solve examples/urdf_robot_landing.json --model-file examples/urdf_robot.py
+    python examples/urdf_robot.py figure nominal.json robust.json -o solo_landing.png
+"""
+
+import argparse
+from pathlib import Path
+
+import sympy as sp
+
+from sqp_robust.model import LagrangianDynamics, Mode, PlasticImpact, Transition, constraints, \
+    make_model
+from sqp_robust.urdf import read_urdf
+from sqp_robust.urdf_planar import LinkMass, Parameter, Payload, planar_robot
+
+DATA_FILES = ("../models/urdf/solo12.urdf",)
+FRICTION = 0.6
+ABDUCTION = ("FL_HAA", "FR_HAA", "HL_HAA", "HR_HAA")
+MERGE = {"FR_HFE": "FL_HFE", "FR_KFE": "FL_KFE", "HR_HFE": "HL_HFE", "HR_KFE": "HL_KFE"}
+NAMES = {"FL_HFE": "front_hfe", "FL_KFE": "front_kfe", "HL_HFE": "rear_hfe",
+         "HL_KFE": "rear_kfe"}
+FEET = {"front": "FL_FOOT", "rear": "HL_FOOT"}
+UNITS = {"x": "m", "z": "m", "theta": "rad", "xdot": "m/s", "zdot": "m/s",
+         "thetadot": "rad/s", **{j: "rad" for j in NAMES.values()},
+         **{f"{j}dot": "rad/s" for j in NAMES.values()},
+         **{f"tau_{j}": "N m" for j in NAMES.values()},
+         "front_Fz": "N", "rear_Fz": "N", "front_height": "m", "rear_height": "m",
+         **{f"{leg}_slip_{side}": "N" for leg in FEET for side in ("pos", "neg")}}
+
+
+def robot():
+    """The planar Solo-12 (a PlanarRobot) with its uncertain parameters."""
+    description = read_urdf(Path(__file__).parent / DATA_FILES[0])
+    return planar_robot(description, base="floating", coordinates="relative",
+                        fixed_joints={j: 0.0 for j in ABDUCTION}, merge=MERGE, names=NAMES,
+                        uncertain=[LinkMass("base_link", "m_base", delta=0.15),
+                                   Payload("base_link", "m_payload", at=(0.05, 0.0, 0.05),
+                                           nominal=0.3, delta=0.2),
+                                   Parameter("h", nominal=0.0, delta=0.02)])
+
+
+def build_model():
+    rb = robot()
+    q, qd = rb.coordinates, rb.velocities
+    joints = [str(s) for s in q[3:]]
+    u = sp.symbols([f"tau_{j}" for j in joints])
+    h = sp.Symbol("h")
+    forces = rb.passive_forces + rb.coordinate_forces(dict(zip(joints, u)))
+    mass, mu = rb.mass_matrix, sp.Float(FRICTION)
+    front, rear = rb.point(FEET["front"]), rb.point(FEET["rear"])
+    fx, fz, rx, rz = sp.symbols("front_Fx front_Fz rear_Fx rear_Fz")
+    flight = Mode("flight", LagrangianDynamics(mass, forces),
+                  constraints(front_height=front[1] - h, rear_height=rear[1] - h))
+    front_stance = Mode(
+        "front_stance", LagrangianDynamics(mass, forces, ("front",)),
+        constraints(front_Fz=fz, front_slip_pos=mu * fz + fx, front_slip_neg=mu * fz - fx,
+                    rear_height=rear[1] - h))
+    double_stance = Mode(
+        "double_stance", LagrangianDynamics(mass, forces, ("front", "rear")),
+        constraints(front_Fz=fz, front_slip_pos=mu * fz + fx, front_slip_neg=mu * fz - fx,
+                    rear_Fz=rz, rear_slip_pos=mu * rz + rx, rear_slip_neg=mu * rz - rx))
+    return make_model(
+        "solo12_planar", states=list(q) + list(qd), inputs=u, parameters=rb.parameters,
+        nominal_parameters=rb.nominal_parameters, coordinates=q, velocities=qd,
+        contact_points={"front": front, "rear": rear},
+        modes=[flight, front_stance, double_stance],
+        transitions=[
+            Transition("flight", "front_stance", guard=front[1] - h, reset=PlasticImpact()),
+            Transition("front_stance", "double_stance", guard=rear[1] - h,
+                       reset=PlasticImpact())],
+        description="Solo-12 (URDF, example-robot-data) reduced to the sagittal plane, "
+                    "landing flight→front→double stance")
+
+
+def stick_figure():
+    """x ↦ polylines of the planar Solo-12 (front leg blue, rear leg red, as the built-in)."""
+    return robot().stick_figure(colours={"FL_HAA": "tab:blue", "HL_HAA": "tab:red"},
+                                labels={"FL_HAA": "front leg", "HL_HAA": "rear leg"})
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description="figures of the planar Solo-12 plans")
+    sub = parser.add_subparsers(dest="command", required=True)
+    fig = sub.add_parser("figure", help="stick figures of solve results (PNG)")
+    fig.add_argument("results", nargs="+")
+    fig.add_argument("-o", "--out", required=True)
+    args = parser.parse_args(argv)
+    from urdf_robot_figure import plan_strip
+
+    plan_strip(args.results, stick_figure(), args.out, UNITS)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
