@@ -15,7 +15,10 @@ models/urdf/LICENSE.solo12): 12 joints, 2.50 kg.  Its planar reduction (docs/urd
 Uncertain: the base mass ``m_base`` (URDF 1.161 kg ± 0.15), a payload ``m_payload`` on top of
 the base (0.3 ± 0.2 kg at 5 cm forward and 5 cm above the base frame) and the ground height
 ``h`` (0 ± 2 cm).  Modes flight → front_stance → double_stance as the built-in quadruped's,
-with the guards the foot heights above the ground.
+with the guards the foot heights above the ground.  ``front_sink`` / ``rear_sink`` (the
+foot's downward speed minus 0.1 m/s, before its touchdown): without them the optimiser
+pulls the foot up to meet the ground at zero speed, a grazing switch that the method's
+transversality condition (eq. 10) excludes.
 
     sqp-robust solve examples/urdf_robot_landing.json --model-file examples/urdf_robot.py
     python examples/urdf_robot.py figure nominal.json robust.json -o solo_landing.png
@@ -33,6 +36,7 @@ from sqp_robust.urdf_planar import LinkMass, Parameter, Payload, planar_robot
 
 DATA_FILES = ("../models/urdf/solo12.urdf",)
 FRICTION = 0.6
+MIN_SINK = 0.1      # m/s: the least downward speed of a foot before its planned touchdown
 ABDUCTION = ("FL_HAA", "FR_HAA", "HL_HAA", "HR_HAA")
 MERGE = {"FR_HFE": "FL_HFE", "FR_KFE": "FL_KFE", "HR_HFE": "HL_HFE", "HR_KFE": "HL_KFE"}
 NAMES = {"FL_HFE": "front_hfe", "FL_KFE": "front_kfe", "HL_HFE": "rear_hfe",
@@ -66,13 +70,17 @@ def build_model():
     forces = rb.passive_forces + rb.coordinate_forces(dict(zip(joints, u)))
     mass, mu = rb.mass_matrix, sp.Float(FRICTION)
     front, rear = rb.point(FEET["front"]), rb.point(FEET["rear"])
+    # the feet's downward speed [m/s]: a planned touchdown must cross the ground, not graze it
+    front_sink = -(front.jacobian(q) * sp.Matrix(qd))[1]
+    rear_sink = -(rear.jacobian(q) * sp.Matrix(qd))[1]
     fx, fz, rx, rz = sp.symbols("front_Fx front_Fz rear_Fx rear_Fz")
     flight = Mode("flight", LagrangianDynamics(mass, forces),
-                  constraints(front_height=front[1] - h, rear_height=rear[1] - h))
+                  constraints(front_height=front[1] - h, rear_height=rear[1] - h,
+                              front_sink=front_sink - sp.Float(MIN_SINK)))
     front_stance = Mode(
         "front_stance", LagrangianDynamics(mass, forces, ("front",)),
         constraints(front_Fz=fz, front_slip_pos=mu * fz + fx, front_slip_neg=mu * fz - fx,
-                    rear_height=rear[1] - h))
+                    rear_height=rear[1] - h, rear_sink=rear_sink - sp.Float(MIN_SINK)))
     double_stance = Mode(
         "double_stance", LagrangianDynamics(mass, forces, ("front", "rear")),
         constraints(front_Fz=fz, front_slip_pos=mu * fz + fx, front_slip_neg=mu * fz - fx,
@@ -103,10 +111,61 @@ def main(argv=None) -> int:
     fig.add_argument("results", nargs="+")
     fig.add_argument("-o", "--out", required=True)
     args = parser.parse_args(argv)
-    from urdf_robot_figure import plan_strip
-
-    plan_strip(args.results, stick_figure(), args.out, UNITS)
+    plan_figure(args.results, args.out)
     return 0
+
+
+FRAME_SPACING = 0.5      # m between the stick-figure frames of a strip
+
+
+def plan_figure(paths, out, frames=7):
+    """One stick-figure strip per plan (frames at equal times, each shifted by a multiple
+    of FRAME_SPACING along x) and the planned normal forces of both feet against time."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    results = [json.loads(Path(p).read_text()) for p in paths]
+    draw = stick_figure()
+    fig, axes = plt.subplots(len(results) + 1, 1, figsize=(9.0, 2.1 * len(results) + 2.4),
+                             gridspec_kw={"height_ratios": [1.0] * len(results) + [1.2]})
+    for ax, res in zip(axes, results):
+        t = np.concatenate([m["t"] for m in res["modes"]])
+        x = np.concatenate([m["x"] for m in res["modes"]])
+        for n, idx in enumerate(np.linspace(0, len(t) - 1, frames).round().astype(int)):
+            shift = FRAME_SPACING * n
+            for line in draw(x[idx]):
+                pts = np.asarray(line["points"])
+                ax.plot(pts[:, 0] + shift, pts[:, 1], color=line["colour"], lw=line["width"],
+                        marker=line.get("marker"), ms=2.5,
+                        label=line["label"] if n == 0 else None)
+            ax.text(shift + x[idx][0], 0.42, f"{t[idx]:.3f} s", ha="center", fontsize=7)
+        ax.axhline(0.0, color="0.4", lw=1, label="ground (nominal h = 0)")
+        ax.set_aspect("equal")
+        ax.set_ylim(-0.03, 0.47)
+        ax.set_ylabel("z [m]")
+        ax.set_xlabel(f"x [m] (frame k drawn at x + {FRAME_SPACING} k m)", fontsize=8)
+        ax.set_title(f"{res['problem']}, {res['formulation']} plan: {res['status']}, cost "
+                     f"{res['cost']:.4g}", fontsize=9)
+        ax.legend(fontsize=6, loc="upper right", ncol=4, frameon=False)
+    ax = axes[-1]
+    for res, style in zip(results, ("-", "--", ":")):
+        for c in res["constraints"]:
+            if c["name"] in ("front_Fz", "rear_Fz"):
+                colour = "tab:blue" if c["name"].startswith("front") else "tab:red"
+                ax.plot(c["t"], c["value"], style, color=colour, lw=1.2,
+                        label=f"{c['name']} ({res['formulation']}, {c['mode']})")
+    ax.axhline(0.0, color="0.4", lw=0.8)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("normal force [N]")
+    ax.legend(fontsize=6, ncol=2, frameon=False)
+    fig.tight_layout()
+    fig.savefig(out, dpi=150)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
