@@ -334,49 +334,61 @@ class _Builder:
         parent = self.poses[joint.parent]
         shift = parent.rotation @ np.asarray(joint.xyz)
         rotation = parent.rotation @ np.asarray(joint.rotation)
-        step = rotated(parent.pitch, (number(shift[0]), number(shift[2])))
-        origin = vector_sum(parent.origin, step)
-        world = rotation @ np.asarray(joint.axis)
+        origin = vector_sum(parent.origin,
+                            rotated(parent.pitch, (number(shift[0]), number(shift[2]))))
+        world = rotation @ np.asarray(joint.axis)      # the axis in the parent body's frame
         if not joint.movable or joint.name in self.fixed:
-            value = float(self.fixed.get(joint.name, 0.0))
-            offset = parent.offset + shift[[0, 2]]
-            if joint.type == "prismatic":
-                slide = value * world
-                origin = vector_sum(origin, rotated(parent.pitch, (number(slide[0]), number(slide[2]))))
-                offset = offset + slide[[0, 2]]
-            elif joint.movable:
-                rotation = rotation @ axis_rotation(joint.axis, value)
-            self.poses[joint.child] = _LinkPose(parent.pitch, rotation, origin, parent.body,
-                                                offset)
+            self._held(joint, parent, shift, rotation, origin, world)
             return
         _planar_axis(self.robot, joint, world)
         if joint.type == "prismatic":
-            pitch = parent.pitch
-            if joint.name in self.merge:
-                d, axis = self.slide_of[self.merge[joint.name]]
-                if not np.allclose(axis[[0, 2]], world[[0, 2]], atol=AXIS_TOLERANCE):
-                    raise UrdfError(f"{self.robot.source}: merge: prismatic joint "
-                                    f"{joint.name!r} slides along another axis than "
-                                    f"{self.merge[joint.name]!r}")
-                self.coordinate_of[joint.name] = str(d)
-            else:
-                d = self._coordinate(joint)
-                self.slide_of[joint.name] = (d, world)
-            origin = vector_sum(origin, rotated(pitch, (d * number(world[0]), d * number(world[2]))))
-            self.angles[joint.name] = d
+            pitch, origin = parent.pitch, self._slide(joint, parent, origin, world)
         else:
-            sigma = -int(round(world[1]))           # pitch of the child per unit joint value
-            if joint.name in self.merge:
-                primary = self.merge[joint.name]
-                relative = self.pitch_of[primary]
-                self.coordinate_of[joint.name] = self.coordinate_of[primary]
-            else:
-                q = self._coordinate(joint)
-                relative = (self.base_pitch + q - parent.pitch) if self.absolute else sigma * q
-            pitch = parent.pitch + relative
-            self.pitch_of[joint.name] = relative
-            self.angles[joint.name] = sp.expand(sigma * relative)
+            pitch = parent.pitch + self._turn(joint, parent, world)
         self.poses[joint.child] = _LinkPose(pitch, rotation, origin, joint.child, np.zeros(2))
+
+    def _held(self, joint, parent, shift, rotation, origin, world) -> None:
+        """A fixed joint, or a movable one held at its ``fixed_joints`` value: its child
+        joins the parent's rigid body."""
+        value = float(self.fixed.get(joint.name, 0.0))
+        offset = parent.offset + shift[[0, 2]]
+        if joint.type == "prismatic":
+            slide = value * world
+            origin = vector_sum(origin,
+                                rotated(parent.pitch, (number(slide[0]), number(slide[2]))))
+            offset = offset + slide[[0, 2]]
+        elif joint.movable:
+            rotation = rotation @ axis_rotation(joint.axis, value)
+        self.poses[joint.child] = _LinkPose(parent.pitch, rotation, origin, parent.body, offset)
+
+    def _slide(self, joint, parent, origin, world) -> dict:
+        """A kept prismatic joint: the child's origin moved by d along the in-plane axis."""
+        if joint.name in self.merge:
+            d, axis = self.slide_of[self.merge[joint.name]]
+            if not np.allclose(axis[[0, 2]], world[[0, 2]], atol=AXIS_TOLERANCE):
+                raise UrdfError(f"{self.robot.source}: merge: prismatic joint {joint.name!r} "
+                                f"slides along another axis than {self.merge[joint.name]!r}")
+            self.coordinate_of[joint.name] = str(d)
+        else:
+            d = self._coordinate(joint)
+            self.slide_of[joint.name] = (d, world)
+        self.angles[joint.name] = d
+        return vector_sum(origin, rotated(parent.pitch,
+                                          (d * number(world[0]), d * number(world[2]))))
+
+    def _turn(self, joint, parent, world) -> sp.Expr:
+        """A kept revolute joint: the child's pitch relative to its parent (in q)."""
+        sigma = -int(round(world[1]))           # pitch of the child per unit joint value
+        if joint.name in self.merge:
+            primary = self.merge[joint.name]
+            relative = self.pitch_of[primary]
+            self.coordinate_of[joint.name] = self.coordinate_of[primary]
+        else:
+            q = self._coordinate(joint)
+            relative = (self.base_pitch + q - parent.pitch) if self.absolute else sigma * q
+        self.pitch_of[joint.name] = relative
+        self.angles[joint.name] = sp.expand(sigma * relative)
+        return relative
 
 
 def _link_masses(robot: UrdfRobot, uncertain: Sequence[Uncertain]):
