@@ -19,8 +19,7 @@ sys.path.insert(0, str(ROOT))
 
 def agreement() -> None:
     from tests import test_urdf_pinocchio as t
-    from sqp_robust.urdf import read_urdf
-    from sqp_robust.urdf_planar import LinkMass, LinkInertia, Payload, planar_robot
+    from sqp_robust.model import LinkInertia, LinkMass, Payload, planar_robot, read_urdf
 
     quadruped = planar_robot(read_urdf(t.QUADRUPED_URDF), coordinates="absolute",
                              uncertain=[LinkMass("body", "m"), LinkInertia("body", "I")])
@@ -43,7 +42,7 @@ def agreement() -> None:
 
 
 def codegen_times() -> None:
-    from sqp_robust import usermodel
+    from sqp_robust.model import usermodel
 
     for example in ("urdf_planar_quadruped.py", "urdf_robot.py"):
         path = ROOT / "examples" / example

@@ -1,12 +1,12 @@
 """The built-in planar quadruped (models/planar_quadruped.py, PROBLEMS.md §3) built from its URDF.
 
-``models/urdf/planar_quadruped.urdf`` describes the robot; :mod:`sqp_robust.urdf_planar` derives
-M(q, p), gravity and the velocity terms in the built-in's coordinates (absolute joint angles α,
-β measured from the body's x-axis).  This file adds what a URDF does not hold — the joint
-springs and dampers Q_j = τ_j − k (q_j − rest) − b q̇_j, which act on the absolute joint
-coordinates as in the built-in — and the modes, transitions and constraints, so that the
-model has the built-in's name, states, inputs, parameters and constraints and the same
-generated dynamics (tests/test_urdf.py):
+``models/urdf/planar_quadruped.urdf`` describes the robot;
+:mod:`sqp_robust.model.urdf_planar` derives M(q, p), gravity and the velocity terms in the
+built-in's coordinates (absolute joint angles α, β measured from the body's x-axis).  This
+file adds what a URDF does not hold — the joint springs and dampers Q_j = τ_j − k (q_j −
+rest) − b q̇_j, which act on the absolute joint coordinates as in the built-in — and the
+modes, transitions and constraints, so that the model has the built-in's name, states,
+inputs, parameters and constraints and the same generated dynamics (tests/test_urdf.py):
 
     sqp-robust solve planar_quadruped --model-file examples/urdf_planar_quadruped.py
 """
@@ -16,10 +16,9 @@ from pathlib import Path
 
 import sympy as sp
 
-from sqp_robust.model import LagrangianDynamics, Mode, PlasticImpact, Transition, constraints, \
-    make_model
-from sqp_robust.urdf import read_urdf
-from sqp_robust.urdf_planar import LinkInertia, LinkMass, Parameter, planar_robot
+from sqp_robust.model import (LagrangianDynamics, LinkInertia, LinkMass, Mode, Parameter,
+                              PlasticImpact, Transition, constraints, make_model, planar_robot,
+                              read_urdf)
 
 # the description this model is built from (the code cache keys on its content too)
 DATA_FILES = ("../models/urdf/planar_quadruped.urdf",)

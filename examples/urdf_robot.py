@@ -29,10 +29,9 @@ from pathlib import Path
 
 import sympy as sp
 
-from sqp_robust.model import LagrangianDynamics, Mode, PlasticImpact, Transition, constraints, \
-    make_model
-from sqp_robust.urdf import read_urdf
-from sqp_robust.urdf_planar import LinkMass, Parameter, Payload, planar_robot
+from sqp_robust.model import (LagrangianDynamics, LinkMass, Mode, Parameter, Payload,
+                              PlasticImpact, Transition, constraints, make_model, planar_robot,
+                              read_urdf)
 
 DATA_FILES = ("../models/urdf/solo12.urdf",)
 FRICTION = 0.6

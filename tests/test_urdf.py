@@ -1,4 +1,4 @@
-"""The URDF reader and its planar dynamics (sqp_robust.urdf, sqp_robust.urdf_planar).
+"""The URDF reader and its planar dynamics (sqp_robust.model.urdf, .urdf_planar).
 
 Independent references: finite differences of the positions (Jacobians, J̇q̇), of the mass
 matrix (Coriolis terms) and of a potential summed link by link (gravity); a mass matrix summed
@@ -11,9 +11,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from sqp_robust.urdf import UrdfError, read_urdf
-from sqp_robust.urdf_planar import (LinkCom, LinkInertia, LinkMass, Parameter, Payload,
-                                    planar_robot)
+from sqp_robust.model import (LinkCom, LinkInertia, LinkMass, Parameter, Payload, UrdfError,
+                              planar_robot, read_urdf)
 from tests.fdcheck import central_differences
 from tests.urdf_cases import (QUADRUPED_URDF, SOLO_FIXED, SOLO_MERGE, SOLO_URDF,
                               SYNTHETIC_URDF, import_example)
@@ -266,8 +265,8 @@ def test_joint_forces_are_the_virtual_power_of_the_joint_torques():
 # -- the built-in quadruped from its URDF ------------------------------------------------------
 @pytest.fixture(scope="module")
 def quadruped_models():
-    from sqp_robust.compiled import load_model
-    from sqp_robust.usermodel import compile_model
+    from sqp_robust.model.compiled import load_model
+    from sqp_robust.model.usermodel import compile_model
 
     example = import_example("urdf_planar_quadruped")
     return load_model("planar_quadruped"), compile_model(example.build_model())
@@ -296,8 +295,9 @@ def test_urdf_quadruped_dynamics_equal_the_handwritten(quadruped_models):
 
 
 def test_urdf_quadruped_nlp_equals_the_builtin_at_the_guess(quadruped_models):
-    from sqp_robust.nlp import PlanningNLP, initial_guess
-    from sqp_robust.problem import load_problem
+    from sqp_robust.problem.layout import initial_guess
+    from sqp_robust.problem.loading import load_problem
+    from sqp_robust.solver.nlp import PlanningNLP
 
     builtin_problem = load_problem("planar_quadruped")
     urdf_problem = load_problem("planar_quadruped", model=quadruped_models[1])
@@ -312,8 +312,8 @@ def test_urdf_quadruped_nlp_equals_the_builtin_at_the_guess(quadruped_models):
 
 @pytest.mark.slow
 def test_urdf_quadruped_plans_equal_the_builtin(quadruped_models):
-    from sqp_robust.problem import load_problem
-    from sqp_robust.sqp import solve
+    from sqp_robust.problem.loading import load_problem
+    from sqp_robust.solver.sqp import solve
 
     for formulation in ("nominal", "robust"):
         ref = solve(load_problem("planar_quadruped"), formulation)
@@ -326,7 +326,7 @@ def test_urdf_quadruped_plans_equal_the_builtin(quadruped_models):
 def test_solo_model_builds_and_its_code_cache_follows_the_urdf(tmp_path, monkeypatch):
     import shutil
 
-    from sqp_robust import codecache
+    from sqp_robust.model import codecache
 
     example = import_example("urdf_robot")
     model = example.build_model()

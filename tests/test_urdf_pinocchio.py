@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from sqp_robust.urdf import read_urdf
-from sqp_robust.urdf_planar import LinkCom, LinkInertia, LinkMass, Payload, planar_robot
+from sqp_robust.model import LinkCom, LinkInertia, LinkMass, Payload, planar_robot, read_urdf
 from tests.urdf_cases import QUADRUPED_URDF, SOLO_FIXED, SOLO_MERGE, SOLO_URDF, SYNTHETIC_URDF
 
 pin = pytest.importorskip("pinocchio")

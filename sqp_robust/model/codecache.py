@@ -9,7 +9,7 @@ it.  The cache keeps one generated module per *key*:
   (paths relative to the model file, e.g. the URDF a model is built from; read with
   ``ast.literal_eval``, the file is not executed),
 * the source of the code generator (:mod:`sqp_robust.codegen`) and of the URDF reader
-  (:mod:`sqp_robust.urdf`, ``urdf_*``), so that a new printer or reader never reuses old
+  (:mod:`sqp_robust.model.urdf`, ``urdf_*``), so that a new printer or reader never reuses old
   code.
 
 Location: ``$SQP_ROBUST_CACHE_DIR``, else ``$XDG_CACHE_HOME/sqp-robust``, else

@@ -1,4 +1,4 @@
-"""The symbolic pieces of :mod:`sqp_robust.urdf_planar`: planar vectors, rigid bodies, and
+"""The symbolic pieces of :mod:`sqp_robust.model.urdf_planar`: planar vectors, rigid bodies, and
 M(q, p), g(q, p), h(q, q̇, p) from them (docs/urdf.md).
 
 A *planar vector* is a dict {(ψ, kind): c} standing for Σ c·e(ψ) (kind 0) or c·e⊥(ψ) (kind 1)

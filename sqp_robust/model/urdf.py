@@ -6,7 +6,7 @@ dynamics use are read — into a :class:`UrdfRobot`: its links (mass, centre of 
 inertia about it, in the link frame) and joints (type, parent, child, origin, axis, limits),
 checked to form one tree.  Every problem raises :class:`UrdfError` with one line naming the
 element and the attribute (``solo.urdf: joint 'FL_HFE' <origin xyz>: expected 3 numbers, got
-'0 0.014'``).  :mod:`sqp_robust.urdf_planar` turns the tree into SymPy dynamics.
+'0 0.014'``).  :mod:`sqp_robust.model.urdf_planar` turns the tree into SymPy dynamics.
 
 Read: ``<robot name>``, ``<link name>`` with ``<inertial>`` (``<origin xyz rpy>``, ``<mass
 value>``, ``<inertia ixx ixy ixz iyy iyz izz>``; a link without one is massless), ``<joint

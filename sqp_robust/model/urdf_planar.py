@@ -1,6 +1,6 @@
 """A URDF robot moving in the sagittal x–z plane, in SymPy (docs/urdf.md).
 
-:func:`planar_robot` turns a :class:`~sqp_robust.urdf.UrdfRobot` into a :class:`PlanarRobot`:
+:func:`planar_robot` turns a :class:`~sqp_robust.model.urdf.UrdfRobot` into a :class:`PlanarRobot`:
 generalised coordinates q (base first — x, z, pitch θ for ``base="floating"``, none for
 ``base="fixed"`` — then the movable joints in the URDF's tree order), the mass matrix M(q, p),
 the generalised gravity g(q, p) = ∂V/∂q and the Coriolis/centrifugal terms h(q, q̇, p) =
@@ -43,9 +43,10 @@ from typing import Mapping, Optional, Sequence, Union
 import numpy as np
 import sympy as sp
 
-from sqp_robust.urdf import UrdfError, UrdfRobot, axis_rotation
-from sqp_robust.urdf_terms import (add_term, coriolis_of, derivative, gravity_of, mass_matrix_of,
-                                   number, rigid_bodies, rotated, vector_sum, xz)
+from sqp_robust.model.urdf import UrdfError, UrdfRobot, axis_rotation
+from sqp_robust.model.urdf_terms import (add_term, coriolis_of, derivative, gravity_of,
+                                         mass_matrix_of, number, rigid_bodies, rotated,
+                                         vector_sum, xz)
 
 AXIS_TOLERANCE = 1e-9      # a kept joint's axis must be lateral (or in the plane) to this
 GRAVITY = 9.81
