@@ -119,7 +119,8 @@ FRAME_SPACING = 0.5      # m between the stick-figure frames of a strip
 
 def plan_figure(paths, out, frames=7):
     """One stick-figure strip per plan (frames at equal times, each shifted by a multiple
-    of FRAME_SPACING along x) and the planned normal forces of both feet against time."""
+    of FRAME_SPACING along x), and the planned normal forces and friction-cone margins of
+    both feet against time (solid: the first plan, dashed: the second)."""
     import json
 
     import matplotlib
@@ -130,8 +131,8 @@ def plan_figure(paths, out, frames=7):
 
     results = [json.loads(Path(p).read_text()) for p in paths]
     draw = stick_figure()
-    fig, axes = plt.subplots(len(results) + 1, 1, figsize=(9.0, 2.1 * len(results) + 2.4),
-                             gridspec_kw={"height_ratios": [1.0] * len(results) + [1.2]})
+    fig, axes = plt.subplots(len(results) + 2, 1, figsize=(9.0, 2.4 * len(results) + 4.0),
+                             gridspec_kw={"height_ratios": [1.0] * len(results) + [0.8, 0.8]})
     for ax, res in zip(axes, results):
         t = np.concatenate([m["t"] for m in res["modes"]])
         x = np.concatenate([m["x"] for m in res["modes"]])
@@ -150,18 +151,27 @@ def plan_figure(paths, out, frames=7):
         ax.set_xlabel(f"x [m] (frame k drawn at x + {FRAME_SPACING} k m)", fontsize=8)
         ax.set_title(f"{res['problem']}, {res['formulation']} plan: {res['status']}, cost "
                      f"{res['cost']:.4g}", fontsize=9)
-        ax.legend(fontsize=6, loc="upper right", ncol=4, frameon=False)
-    ax = axes[-1]
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.3), ncol=4,
+                  frameon=False)
+    force_ax, cone_ax = axes[-2], axes[-1]
     for res, style in zip(results, ("-", "--", ":")):
-        for c in res["constraints"]:
-            if c["name"] in ("front_Fz", "rear_Fz"):
-                colour = "tab:blue" if c["name"].startswith("front") else "tab:red"
-                ax.plot(c["t"], c["value"], style, color=colour, lw=1.2,
-                        label=f"{c['name']} ({res['formulation']}, {c['mode']})")
-    ax.axhline(0.0, color="0.4", lw=0.8)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("normal force [N]")
-    ax.legend(fontsize=6, ncol=2, frameon=False)
+        rows = {(c["mode"], c["name"]): c for c in res["constraints"]}
+        for (mode, name), c in rows.items():
+            leg = name.split("_")[0]
+            colour = "tab:blue" if leg == "front" else "tab:red"
+            label = f"{leg} ({res['formulation']})" if mode == "double_stance" else None
+            if name.endswith("_Fz"):
+                force_ax.plot(c["t"], c["value"], style, color=colour, lw=1.2, label=label)
+            if name.endswith("_slip_pos"):
+                other = np.asarray(rows[(mode, name.replace("_pos", "_neg"))]["value"])
+                cone_ax.plot(c["t"], np.minimum(c["value"], other), style, color=colour,
+                             lw=1.2, label=label)
+    for ax, what in ((force_ax, "normal force F_z [N]"),
+                     (cone_ax, "friction margin\nμF_z − |F_x| [N]")):
+        ax.axhline(0.0, color="0.4", lw=0.8)
+        ax.set_ylabel(what, fontsize=8)
+        ax.legend(fontsize=6, ncol=2, frameon=False)
+    cone_ax.set_xlabel("t [s]")
     fig.tight_layout()
     fig.savefig(out, dpi=150)
     plt.close(fig)
