@@ -7,10 +7,17 @@ models/urdf/LICENSE.solo12): 12 joints, 2.50 kg.  Its planar reduction (docs/urd
 * the abduction joints (``*_HAA``, about x) are held at 0;
 * the right legs move with the left ones (``FR_* → FL_*``, ``HR_* → HL_*``), so each planar leg
   is a mirrored pair, its masses and inertias summed, and its joint torque the sum of two
-  motors' (hence the input bounds of twice a motor's 2.7 N m in the problem file);
+  motors' (hence the limit of twice a motor's 2.7 N m);
 * coordinates q = (x, z, θ, front_hfe, front_kfe, rear_hfe, rear_kfe): the URDF's own joint
   values (relative, its sign: a positive HFE swings the leg backwards);
 * the feet are point contacts at the ``FL_FOOT`` / ``HL_FOOT`` frames.
+
+Actuation: Solo is run under joint impedance control at its motor drivers; here each joint
+torque is τ_j = u_j − K_p (q_j − q_stand) − K_d q̇_j about the standing pose, with the inputs u
+the planned feedforward torques, and constraints ``<joint>_torque_hi/_lo`` keep τ within the
+motors' ±5.4 N m.  (With the bare torques as inputs, K_p = K_d = 0, the open-loop double
+stance is unstable: the tubes grow by hundreds of newtons within 0.3 s, and the robust solve
+did not converge — docs/urdf.md.)
 
 Uncertain: the base mass ``m_base`` (URDF 1.161 kg ± 0.15), a payload ``m_payload`` on top of
 the base (0.3 ± 0.2 kg at 5 cm forward and 5 cm above the base frame) and the ground height
@@ -35,6 +42,9 @@ from sqp_robust.model import (LagrangianDynamics, LinkMass, Mode, Parameter, Pay
 
 DATA_FILES = ("../models/urdf/solo12.urdf",)
 FRICTION = 0.6
+KP, KD = 6.0, 0.3   # joint impedance of a leg pair [N m/rad, N m s/rad]: two drivers' 3, 0.15
+MOTOR_LIMIT = 5.4   # N m: a leg pair's two motors, 2.7 N m each
+STANCE = {"front_hfe": 0.8, "front_kfe": -1.6, "rear_hfe": -0.8, "rear_kfe": 1.6}
 MIN_SINK = 0.1      # m/s: the least downward speed of a foot before its planned touchdown
 ABDUCTION = ("FL_HAA", "FR_HAA", "HL_HAA", "HR_HAA")
 MERGE = {"FR_HFE": "FL_HFE", "FR_KFE": "FL_KFE", "HR_HFE": "HL_HFE", "HR_KFE": "HL_KFE"}
@@ -66,7 +76,14 @@ def build_model():
     joints = [str(s) for s in q[3:]]
     u = sp.symbols([f"tau_{j}" for j in joints])
     h = sp.Symbol("h")
-    forces = rb.passive_forces + rb.coordinate_forces(dict(zip(joints, u)))
+    # each joint under its drivers' impedance law about the standing pose, u feedforward
+    torques = {j: u_j - sp.Float(KP) * (q_j - sp.Float(STANCE[j])) - sp.Float(KD) * qd_j
+               for j, u_j, q_j, qd_j in zip(joints, u, q[3:], qd[3:])}
+    forces = rb.passive_forces + rb.coordinate_forces(torques)
+    motors = {}
+    for j in joints:        # the joint torque within the two motors' limit
+        motors[f"{j}_torque_hi"] = sp.Float(MOTOR_LIMIT) - torques[j]
+        motors[f"{j}_torque_lo"] = sp.Float(MOTOR_LIMIT) + torques[j]
     mass, mu = rb.mass_matrix, sp.Float(FRICTION)
     front, rear = rb.point(FEET["front"]), rb.point(FEET["rear"])
     # the feet's downward speed [m/s]: a planned touchdown must cross the ground, not graze it
@@ -75,15 +92,16 @@ def build_model():
     fx, fz, rx, rz = sp.symbols("front_Fx front_Fz rear_Fx rear_Fz")
     flight = Mode("flight", LagrangianDynamics(mass, forces),
                   constraints(front_height=front[1] - h, rear_height=rear[1] - h,
-                              front_sink=front_sink - sp.Float(MIN_SINK)))
+                              front_sink=front_sink - sp.Float(MIN_SINK), **motors))
     front_stance = Mode(
         "front_stance", LagrangianDynamics(mass, forces, ("front",)),
         constraints(front_Fz=fz, front_slip_pos=mu * fz + fx, front_slip_neg=mu * fz - fx,
-                    rear_height=rear[1] - h, rear_sink=rear_sink - sp.Float(MIN_SINK)))
+                    rear_height=rear[1] - h, rear_sink=rear_sink - sp.Float(MIN_SINK), **motors))
     double_stance = Mode(
         "double_stance", LagrangianDynamics(mass, forces, ("front", "rear")),
         constraints(front_Fz=fz, front_slip_pos=mu * fz + fx, front_slip_neg=mu * fz - fx,
-                    rear_Fz=rz, rear_slip_pos=mu * rz + rx, rear_slip_neg=mu * rz - rx))
+                    rear_Fz=rz, rear_slip_pos=mu * rz + rx, rear_slip_neg=mu * rz - rx,
+                    **motors))
     return make_model(
         "solo12_planar", states=list(q) + list(qd), inputs=u, parameters=rb.parameters,
         nominal_parameters=rb.nominal_parameters, coordinates=q, velocities=qd,
