@@ -67,7 +67,7 @@ BAD_URDFS = [
 @pytest.mark.parametrize("text, message", BAD_URDFS)
 def test_reader_errors_name_the_element(text, message):
     with pytest.raises(UrdfError) as info:
-        read_urdf(text if text.startswith("<") else text)
+        read_urdf(text)
     assert message in str(info.value)
     assert "\n" not in str(info.value)
 
@@ -185,7 +185,7 @@ def _link_items(rb):
     items = []
     for link in rb.urdf.links:
         mass, com = sp.Float(link.inertial.mass), [sp.Float(c) for c in link.inertial.com]
-        rotation = rb._pose(link.name).rotation
+        rotation = rb.link_rotation(link.name)
         inertia = sp.Float(float((rotation @ np.array(link.inertial.inertia) @ rotation.T)[1, 1]))
         for sym, (where, what) in specs.items():
             if where == link.name and sym in symbols:
@@ -202,10 +202,9 @@ def _link_items(rb):
 
 
 def _com_point(rb, link, com):
-    pose = rb._pose(link)
-    local = sp.Matrix(pose.rotation.tolist()) * sp.Matrix(com)
+    local = sp.Matrix(rb.link_rotation(link).tolist()) * sp.Matrix(com)
     origin = rb.point(link)
-    psi = pose.pitch
+    psi = rb.link_pitch(link)
     rot = sp.Matrix([[sp.cos(psi), -sp.sin(psi)], [sp.sin(psi), sp.cos(psi)]])
     return origin + rot * sp.Matrix([local[0], local[2]])
 

@@ -216,7 +216,12 @@ class PlanarRobot:
         return xz(total)
 
     def link_pitch(self, link: str) -> sp.Expr:
+        """ψ of ``link``: its frame is R_y(−ψ)·C in the world (linear in q)."""
         return self._pose(link).pitch
+
+    def link_rotation(self, link: str) -> np.ndarray:
+        """C of ``link``: the constant part of its frame's rotation R_y(−ψ)·C."""
+        return self._pose(link).rotation.copy()
 
     def stick_figure(self, colours: Mapping[str, str] | None = None, labels=None):
         """A function x ↦ polylines of the robot at state x, for plots (the format of the
