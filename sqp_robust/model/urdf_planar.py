@@ -419,8 +419,8 @@ def _link_masses(robot: UrdfRobot, uncertain: Sequence[Uncertain]):
             nominal.append(float(entry[0]) if spec.nominal is None else float(spec.nominal))
             entry[0] = symbol
         elif isinstance(spec, LinkInertia):
-            default = None  # filled in by the caller, which knows the link's rotation
-            nominal.append(default if spec.nominal is None else float(spec.nominal))
+            # None: the URDF's, in the link's rotated frame, filled in by rigid_bodies
+            nominal.append(None if spec.nominal is None else float(spec.nominal))
             entry[3] = symbol
         elif isinstance(spec, LinkCom):
             if spec.axis not in ("x", "y", "z"):
