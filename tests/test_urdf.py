@@ -312,7 +312,7 @@ def test_urdf_quadruped_nlp_equals_the_builtin_at_the_guess(quadruped_models):
 @pytest.mark.slow
 def test_urdf_quadruped_plans_equal_the_builtin(quadruped_models):
     from sqp_robust.problem.loading import load_problem
-    from sqp_robust.solver.sqp import solve
+    from sqp_robust.solver.api import solve
 
     for formulation in ("nominal", "robust"):
         ref = solve(load_problem("planar_quadruped"), formulation)
