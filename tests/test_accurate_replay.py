@@ -71,6 +71,40 @@ def test_a_dip_between_plan_points_is_missed_by_the_plan_grid_and_caught_by_the_
     assert not replay(model, clear, [[1.0]], options=ACCURATE).failed[0]
 
 
+def test_margins_are_the_closed_form_minimum_between_plan_points():
+    """y(t) = y0 + v0 t + (u − 9.81 p) t²/2: its minimum over the horizon is
+    y0 − v0²/(2 a(p)) at t* = −v0/a(p), between plan points; the replay's margin is that
+    minimum (negative where the sample fails: it is followed past its failure).  (This model
+    has no compiled kernels, so the NumPy loop runs; tests/test_kernels.py compares the
+    compiled loop's margins with it.)"""
+    model = _coast_model()
+    plan, _, _ = _dip_plan(y_min=-1e-6)
+    p = np.array([[0.99995], [1.0], [1.00002], [1.0001]])
+    rep = replay(model, plan, p, record=False, options=ACCURATE, margins=True)
+    y0, (v0,) = plan.x0[0], plan.x0[1:]
+    a = plan.inputs[0][0, 0] - 9.81 * p[:, 0]
+    np.testing.assert_allclose(rep.margins[:, 0], y0 - v0 ** 2 / (2 * a), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rep.margin_times[:, 0], -v0 / a, rtol=0, atol=1e-7)
+    np.testing.assert_array_equal(rep.failed, rep.margins[:, 0] < 0)
+    assert rep.failed.tolist() == [False, True, True, True]
+    assert np.all(rep.contact_margin == np.inf)                 # one planned mode: no contact
+
+
+@pytest.mark.parametrize("horizon", [0.45, 0.55])
+def test_contact_margin_is_the_time_left_after_the_contact_or_still_needed(horizon):
+    """y = 0.5 + t reaches the guard 1 − y = 0 at τ = 0.5 s: the contact margin is
+    T_end − τ when it touches down within the horizon, −(τ − T_end) when it misses."""
+    model = _coast_model()
+    n = 10
+    plan = ReplayPlan(("coast", "after"), (n, n), (0.25 / n, (horizon - 0.25) / n),
+                      (np.full((n, 1), 9.81), np.full((n, 1), 9.81)), [0.5, 1.0], substeps=4,
+                      checks=(("coast", "height", "ground"),))
+    rep = replay(model, plan, [[1.0]], record=False, options=ACCURATE, margins=True)
+    assert rep.failed[0] == (horizon < 0.5)
+    assert abs(rep.contact_margin[0] - (horizon - 0.5)) < 1e-9
+    assert abs(rep.margins[0, 0] - 0.5) < 1e-12                  # y is smallest at t = 0
+
+
 def test_dopri5_is_fifth_order_and_its_dense_output_fourth():
     field = lambda x, t: np.stack([x[:, 1], -x[:, 0]], axis=1)  # noqa: E731 (harmonic)
     x0 = np.array([[1.0, 0.0]] * 2)

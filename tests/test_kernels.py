@@ -187,7 +187,8 @@ def test_compiled_runge_kutta_steps_match_the_numpy_steps(name):
                                    atol=1e-12 * max(1.0, float(np.abs(rk4_ref).max())))
 
 
-def _replays(monkeypatch, problem, plan_json, samples, record, seed=2, max_steps=100_000):
+def _replays(monkeypatch, problem, plan_json, samples, record, seed=2, max_steps=100_000,
+             margins=False):
     """The accurate replay of a plan by the compiled per-sample loop and by the NumPy loop."""
     from sqp_robust import replays as hybrid_sim
     model = problem.compiled_model()
@@ -197,9 +198,11 @@ def _replays(monkeypatch, problem, plan_json, samples, record, seed=2, max_steps
     options = hybrid_sim.IntegratorOptions(max_steps=max_steps)
     monkeypatch.setenv(kernels.ENV_VAR, "auto")
     assert replay_kernel() is not None, "the compiled replay loop is not available"
-    compiled = hybrid_sim.replay(model, plan, P, record=record, options=options)
+    compiled = hybrid_sim.replay(model, plan, P, record=record, options=options,
+                                 margins=margins)
     monkeypatch.setenv(kernels.ENV_VAR, "numpy")         # the NumPy loop, the reference
-    reference = hybrid_sim.replay(model, plan, P, record=record, options=options)
+    reference = hybrid_sim.replay(model, plan, P, record=record, options=options,
+                                  margins=margins)
     return compiled, reference
 
 
@@ -217,6 +220,13 @@ def _assert_same_replay(a, b):
         np.testing.assert_array_equal(ma.in_mode, mb.in_mode)
         np.testing.assert_allclose(ma.x, mb.x, rtol=0, atol=1e-8)
         np.testing.assert_allclose(ma.constraints, mb.constraints, rtol=0, atol=1e-7)
+    assert (a.margins is None) == (b.margins is None)
+    if a.margins is not None:
+        np.testing.assert_array_equal(np.isinf(a.margins), np.isinf(b.margins))
+        for x, y, tol in ((a.margins, b.margins, 1e-8), (a.margin_times, b.margin_times, 1e-7),
+                          (a.contact_margin, b.contact_margin, 1e-9)):
+            finite = np.isfinite(y)
+            np.testing.assert_allclose(x[finite], y[finite], rtol=0, atol=tol)
 
 
 @pytest.mark.parametrize("name, formulation, record",
@@ -238,6 +248,22 @@ def test_compiled_accurate_replay_is_the_numpy_loop_sample_for_sample(monkeypatc
     if formulation == "nominal":
         assert reference.failed.sum() > samples // 4        # failures are compared, not none
     _assert_same_replay(compiled, reference)
+
+
+@pytest.mark.parametrize("name, formulation", [("slip_hopper", "nominal"),
+                                               ("planar_quadruped", "robust")])
+def test_compiled_margins_are_the_numpy_loops(monkeypatch, name, formulation):
+    """The running minimum of every checked constraint (``margins``) and the contact margin:
+    compiled and NumPy loops agree sample for sample, failed samples followed to the end;
+    a sample fails exactly when one of its margins is negative."""
+    problem = sr.load_problem(name).first_order()
+    plan = sr.solve(problem, formulation).to_json()
+    compiled, reference = _replays(monkeypatch, problem, plan, 60 if name == "planar_quadruped"
+                                   else 300, False, margins=True)
+    assert 0 < reference.failed.sum() < reference.samples
+    _assert_same_replay(compiled, reference)
+    negative = (compiled.margins.min(axis=1) < 0) | (compiled.contact_margin < 0)
+    np.testing.assert_array_equal(negative, compiled.failed)
 
 
 def test_compiled_accurate_replay_runs_out_of_steps_like_the_numpy_loop(monkeypatch):

@@ -2,14 +2,15 @@
 
 :func:`replay_mode` runs every sample of one planned mode from where it stands to the guard's
 event, the end of the horizon or its failure, with the arithmetic and rules of the batched
-NumPy loop in :mod:`sqp_robust.replays.engine` (``attempt_step``, ``complete_step``, ``apply_step``,
-``monitor_checks``, ``first_crossing``, ``bracket_root``, ``golden_min``,
-``record_points``, ``new_piece``): the DOPRI5 step and its error control, the quartic dense
-output on ``monitor_points`` + 1 points, the located first crossings of the guard (arming rule)
-and of every checked constraint (with the golden-section dip search), the tie rule, the input
-pieces of open- and closed-loop plans, the recording of grid points.  A sample never returns to
-an earlier planned mode, so the modes can run one after the other; the reset map and the entry
-into the next mode stay with the Python driver (``replays.compiled_loop.replay_accurate_compiled``).
+NumPy loop in :mod:`sqp_robust.replays.accurate` (``attempt_step``, ``complete_step``,
+``apply_step``, ``monitor_checks``, ``first_crossing``, ``bracket_root``, ``golden_min``,
+``record_points``, ``new_piece``, ``track_margins``): the DOPRI5 step and its error control,
+the quartic dense output on ``monitor_points`` + 1 points, the located first crossings of the
+guard (arming rule) and of every checked constraint (with the golden-section dip search), the
+tie rule, the input pieces of open- and closed-loop plans, the recording of grid points and
+the running minima of the checked constraints.  A sample never returns to an earlier planned
+mode, so the modes can run one after the other; the reset map and the entry into the next mode
+stay with the Python driver (``replays.compiled_loop.replay_accurate_compiled``).
 
 Performance: the common step — no sampled crossing, no near-zero dip — runs inline in
 :func:`replay_mode`; only a step with something to locate calls :func:`first_crossing`.
@@ -24,175 +25,13 @@ import numba
 import numpy as np
 
 from sqp_robust.model._numba_kernels import call_point, contact_forces, kkt_work, rates
+from sqp_robust.replays._numba_events import (CHECK, GUARD, _dense_state, _first_crossing,
+                                              _scan, _track_margins, _value)
 
 NO_FAILURE, NUMERICAL = -1, -2          # fail_code: else the position of the failing check
 RUNNING, SWITCHED, STOPPED = 0, 1, 2    # status after replay_mode
-GUARD, CHECK = 0, 1                     # which function an event search evaluates
 
 _JIT = dict(cache=True, error_model="numpy")
-
-
-@numba.njit(inline="always", **_JIT)
-def _dense_state(x0, Qd, theta, out):
-    """out = x0 + Qd (θ, θ², θ³, θ⁴) (dopri5.dense_state)."""
-    theta2 = theta * theta
-    p1, p2, p3, p4 = theta, theta2, theta2 * theta, theta2 * theta2
-    for a in range(x0.size):
-        out[a] = x0[a] + (Qd[a, 0] * p1 + Qd[a, 1] * p2 + Qd[a, 2] * p3 + Qd[a, 3] * p4)
-
-
-@numba.njit(inline="always", **_JIT)
-def _fill_y(y, x, u, p, t):
-    n_x, n_u, n_p = x.size, u.size, p.size
-    for a in range(n_x):
-        y[a] = x[a]
-    for a in range(n_u):
-        y[n_x + a] = u[a]
-    for a in range(n_p):
-        y[n_x + n_u + a] = p[a]
-    y[n_x + n_u + n_p] = t
-
-
-@numba.njit(inline="always", **_JIT)
-def _evaluate(fns, c_fn, g_fn, n_q, n_l, which, y, cvals, work):
-    """The guard (which = GUARD, into cvals[0]) or every constraint (into cvals) at y; y has
-    n_λ spare entries at its end, where the contact forces go for the constraints."""
-    if which == GUARD:
-        call_point(g_fn, y, cvals, 0)
-        return
-    if n_l > 0:
-        contact_forces(fns, n_q, n_l, y, work)
-        n_y = y.size - n_l
-        for a in range(n_l):
-            y[n_y + a] = work[n_q + a]
-    call_point(c_fn, y, cvals, 0)
-
-
-@numba.njit(inline="always", **_JIT)
-def _crossed(which, v):
-    return v <= 0.0 if which == GUARD else v < 0.0
-
-
-@numba.njit(inline="always", **_JIT)
-def _is_dip(values, q, start):
-    """Sample q is a discrete local minimum within one neighbouring variation of zero."""
-    m = values.size
-    v = values[q]
-    left = values[q - 1] if q > start else np.inf
-    right = values[q + 1] if q < m - 1 else np.inf
-    spread = 0.0
-    if np.isfinite(left):
-        spread = abs(left - v)
-    if np.isfinite(right):
-        spread = max(spread, abs(right - v))
-    return v <= left and v <= right and v - spread <= 0.0
-
-
-@numba.njit(inline="always", **_JIT)
-def _scan(which, values, start):
-    """(first sampled crossing at or after ``start``, or m; a dip before it to refine?)"""
-    m = values.size
-    first = m
-    for q in range(start, m):
-        if _crossed(which, values[q]):
-            first = q
-            break
-    for q in range(start, first):
-        if _is_dip(values, q, start):
-            return first, True
-    return first, False
-
-
-@numba.njit(inline="always", **_JIT)
-def _value_at(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, theta):
-    """The guard or checked constraint column ``col`` on the dense output at step fraction θ:
-    ``dense`` = (x0, Qd, u, p, t0, h), the step's dense output, input, parameters, start and
-    length; ``bufs`` = (x, y (n_y + n_λ), constraint values, KKT work)."""
-    x0, Qd, u, p, t0, h = dense
-    x, y, cvals, work = bufs
-    _dense_state(x0, Qd, theta, x)
-    _fill_y(y, x, u, p, t0 + theta * h)
-    _evaluate(fns, c_fn, g_fn, n_q, n_l, which, y, cvals, work)
-    return cvals[0] if which == GUARD else cvals[col]
-
-
-@numba.njit(**_JIT)
-def _value(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, theta):
-    """:func:`_value_at`, not inlined (the rare searches call it many times)."""
-    return _value_at(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, theta)
-
-
-@numba.njit(inline="always", **_JIT)
-def _bracket_root(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, lo, hi, f_lo, f_hi,
-                  tol, iterations):
-    """Illinois regula falsi on [lo, hi] (replays.events.bracket_root, one bracket): returns hi."""
-    last = 0
-    if not hi - lo > tol:
-        return hi
-    for _ in range(iterations):
-        width = hi - lo
-        theta = lo + width * f_lo / (f_lo - f_hi)
-        if not np.isfinite(theta):
-            theta = lo + 0.5 * width
-        theta = min(max(theta, lo + 0.5 * tol), hi - 0.5 * tol)
-        f = _value(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, theta)
-        if _crossed(which, f):
-            if last == 1:
-                f_lo *= 0.5
-            hi, f_hi, last = theta, f, 1
-        else:
-            if last == -1:
-                f_hi *= 0.5
-            lo, f_lo, last = theta, f, -1
-        if not hi - lo > tol:
-            break
-    return hi
-
-
-@numba.njit(**_JIT)
-def _first_crossing(fns, c_fn, g_fn, n_q, n_l, which, col, values, thetas, start, dense,
-                    bufs, tol, search):
-    """First θ ≥ θ_start where the function crosses, inf if none (replays.events.first_crossing
-    for one row): the sampled crossing located, every near-zero local minimum before it
-    refined by golden section (replays.events.golden_min) and, if it crosses, its crossing
-    located; the earliest wins."""
-    root_iterations, golden_iterations = search
-    m = values.size
-    first, _ = _scan(which, values, start)
-    out = np.inf
-    if first < m:
-        if first == start:
-            out = thetas[first]
-        else:
-            out = _bracket_root(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs,
-                                thetas[first - 1], thetas[first], values[first - 1],
-                                values[first], tol, root_iterations)
-    ratio = (np.sqrt(5.0) - 1.0) / 2.0
-    for q in range(start, first):
-        if not _is_dip(values, q, start):
-            continue
-        a0, b0 = thetas[max(q - 1, start)], thetas[min(q + 1, m - 1)]
-        a, b = a0, b0
-        c, d = b - ratio * (b - a), a + ratio * (b - a)
-        fc = _value(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, c)
-        fd = _value(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, d)
-        for _ in range(golden_iterations):
-            if fc < fd:
-                b = d
-                new = b - ratio * (b - a)
-                f_new = _value(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, new)
-                c, d, fc, fd = new, c, f_new, fc
-            else:
-                a = c
-                new = a + ratio * (b - a)
-                f_new = _value(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, new)
-                c, d, fc, fd = d, new, fd, f_new
-        theta_min, f_min = (c, fc) if fc < fd else (d, fd)
-        if _crossed(which, f_min):
-            f_a = _value(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, a0)
-            out = min(out, _bracket_root(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs,
-                                         a0, theta_min, f_a, f_min, tol, root_iterations))
-    return out
 
 
 @numba.njit(inline="always", **_JIT)
@@ -232,27 +71,30 @@ def _fail_numerical(outcome, s, t, mode_index):
 
 @numba.njit(**_JIT)
 def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, rows, state,
-                outcome, history):
+                outcome, history, margins):
     """Run samples ``rows`` of one planned mode until their event, the horizon end or a stop.
 
     ``fns`` = the mode's field functions (``_numba_kernels.rates``), ``c_fn``/``g_fn`` the
     addresses of its constraints and of its watched guard's point functions;
     ``dims`` = (n_q, n_λ, has_guard, closed, N, S, last_mode, monitor_points, max_steps,
     record, mode index, root iterations, golden iterations, number of the mode's constraints —
-    checked or not, all are written); ``reals`` = (T_i, T_{i+1}, δt_i,
+    checked or not, all are written —, track margins); ``reals`` = (T_i, T_{i+1}, δt_i,
     horizon end, rtol, atol, root tolerance, tie tolerance); ``tableau`` = (nodes, A, weights,
     error weights, dense (7, 4), monitor thetas); ``state`` = (x, t, p, u, h, k_first,
     k_valid, armed, piece_end, steps, next_out, follow, status, over); ``outcome`` =
     (fail_code, fail_time, fail_value, fail_mode); ``history`` = (grid, x (G, B, n_x),
-    mode (G, B)).  On return ``status[s]`` is SWITCHED (x, t are the state just before the
-    guard's event: the driver applies the reset), or STOPPED; ``over[s]`` says the step budget
-    ran out on the switching step.
+    mode (G, B)); ``margins`` = (value (B, n_slots), time (B, n_slots), slot of each checked
+    constraint (n_checks,)): the running minimum of every checked constraint and its time,
+    lowered on every accepted step when tracked (:func:`_track_margins`).  On return
+    ``status[s]`` is SWITCHED (x, t are the state just before the guard's event: the driver
+    applies the reset), or STOPPED; ``over[s]`` says the step budget ran out on the switching
+    step.
     """
     n_q, n_l, has_guard, closed, N, S = dims[0], dims[1], dims[2], dims[3], dims[4], dims[5]
     last_mode, monitor_points, max_steps, record, mode_index = (dims[6], dims[7], dims[8],
                                                                  dims[9], dims[10])
     search = (dims[11], dims[12])
-    n_c = dims[13]
+    n_c, track = dims[13], dims[14] != 0
     T_i, T_next, dt, t_end, rtol, atol = (reals[0], reals[1], reals[2], reals[3], reals[4],
                                           reals[5])
     root_tolerance, tie_tolerance = reals[6], reals[7]
@@ -374,7 +216,7 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                     if has_guard:
                         call_point(g_fn, y, cvals, 0)
                         V[0, q] = cvals[0]
-                    if live and n_checks:
+                    if (live or track) and n_checks:
                         if n_l > 0:
                             if q == 0 or q == m - 1:
                                 for a in range(n_l):
@@ -446,6 +288,10 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                                                        check_cols[c], (x0, Qd, u, p, t0, h),
                                                        bufs, theta_c[c])
                                 break
+                if track and n_checks:
+                    _track_margins(fns, c_fn, g_fn, n_q, n_l, V, thetas, theta_end, event,
+                                   check_cols, (x0, Qd, u, p, t0, h), bufs, search[1], s,
+                                   margins)
                 t_stop = t0 + theta_end * h
                 if record:
                     last = grid.size - 1

@@ -11,6 +11,7 @@ import numpy as np
 
 from sqp_robust.replays import dopri5
 from sqp_robust.replays.events import ROOT_TOLERANCE, TIE_TOLERANCE, first_crossing
+from sqp_robust.replays.margins import track_margins
 from sqp_robust.replays.ops import entry_input, guard_armed
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.outcome import NUMERICAL_FAILURE, History, Outcome
@@ -34,6 +35,8 @@ class AccurateState(Outcome):
     running: np.ndarray = None    # (B,)
     steps: np.ndarray = None      # (B,) attempted steps
     next_out: np.ndarray = None   # (B,) next grid point to record
+    margin_value: Optional[np.ndarray] = None   # (B, C) running minimum of each check, or None
+    margin_time: Optional[np.ndarray] = None    # (B, C) its time
 
 
 def enter_mode(ops, plan: ReplayPlan, st: AccurateState, s, i: int) -> None:
@@ -68,12 +71,12 @@ def new_piece(ops, plan: ReplayPlan, st: AccurateState, s, i: int) -> None:
 
 
 def replay_accurate(ops, plan: ReplayPlan, P, X0, options: IntegratorOptions,
-                     hist: Optional[History], progress, follow) -> AccurateState:
+                    hist: Optional[History], progress, follow, margins=None) -> AccurateState:
     """The accurate replay (module docstring): one DOPRI5 attempt per running sample per pass."""
     M = plan.n_modes
     t0, t_end = plan.mode_starts[0], plan.mode_starts[-1]
     span = max(t_end - t0, 1e-300)
-    st = start_accurate(ops, plan, P, X0, hist)
+    st = start_accurate(ops, plan, P, X0, hist, margins)
     while True:
         idx = np.nonzero(st.running)[0]
         if not idx.size:
@@ -88,8 +91,10 @@ def replay_accurate(ops, plan: ReplayPlan, P, X0, options: IntegratorOptions,
     return st
 
 
-def start_accurate(ops, plan: ReplayPlan, P, X0, hist: Optional[History]) -> AccurateState:
-    """Every sample at the start of the horizon, entering planned mode 0."""
+def start_accurate(ops, plan: ReplayPlan, P, X0, hist: Optional[History], margins=None
+                   ) -> AccurateState:
+    """Every sample at the start of the horizon, entering planned mode 0 (``margins``: the
+    number of checks whose running minima are tracked, or None)."""
     B, M, n_x = len(P), plan.n_modes, X0.shape[1]
     t0, t_end = plan.mode_starts[0], plan.mode_starts[-1]
     span = max(t_end - t0, 1e-300)
@@ -100,6 +105,9 @@ def start_accurate(ops, plan: ReplayPlan, P, X0, hist: Optional[History]) -> Acc
                     k_valid=np.zeros(B, dtype=bool), armed=np.zeros(B, dtype=bool),
                     piece_end=np.zeros(B), running=np.ones(B, dtype=bool),
                     steps=np.zeros(B, dtype=np.int64), next_out=np.ones(B, dtype=np.int64))
+    if margins is not None:
+        st.margin_value = np.full((B, margins), np.inf)
+        st.margin_time = np.full((B, margins), np.nan)
     enter_mode(ops, plan, st, np.arange(B), 0)
     if hist is not None:
         hist.x[0], hist.mode[0] = st.x, 0
@@ -166,6 +174,8 @@ def complete_step(ops, plan: ReplayPlan, st: AccurateState, i: int, s, x0, x1, K
     live = np.nonzero(st.alive[s])[0]
     if op.check_index.size and live.size:
         monitor_checks(op, st, i, s, live, X, T, thetas, state_at, theta_end, h, tol)
+    if st.margin_value is not None and op.check_index.size:
+        track_margins(op, st, s, X, T, thetas, state_at, theta_end, event, h)
     if hist is not None:
         record_points(st, hist, i, s, x0, Q, t0, h, t0 + theta_end * h, hist.grid)
     apply_step(ops, plan, st, i, s, x1, K, h, state_at, theta_end, event)

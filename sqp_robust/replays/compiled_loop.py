@@ -49,13 +49,16 @@ def compiled_replay_usable(ops: Sequence[ModeOps]) -> bool:
 
 
 def replay_accurate_compiled(ops, plan: ReplayPlan, P, X0, options: IntegratorOptions,
-                              hist: Optional[History], progress, follow) -> AccurateState:
+                             hist: Optional[History], progress, follow, margins=None
+                             ) -> AccurateState:
     """The accurate replay with every sample's steps in compiled code (:mod:`sqp_robust.
     _numba_replay`, the rules of :func:`replay_accurate`): the planned modes one after the
     other, the reset and the entry into the next mode here."""
     nr = replay_kernel()
     B, M, n_x = len(P), plan.n_modes, X0.shape[1]
-    st = start_accurate(ops, plan, P, X0, hist)
+    st = start_accurate(ops, plan, P, X0, hist, margins)
+    track = st.margin_value is not None
+    minima = (st.margin_value, st.margin_time) if track else (np.zeros((1, 1)), np.zeros((1, 1)))
     status = np.where(st.running, nr.RUNNING, nr.STOPPED).astype(np.int64)
     over = np.zeros(B, dtype=bool)
     code, when = np.full(B, nr.NO_FAILURE, dtype=np.int64), np.full(B, np.nan)
@@ -84,7 +87,7 @@ def replay_accurate_compiled(ops, plan: ReplayPlan, P, X0, options: IntegratorOp
             dims = np.array([k.n_q, k.n_l, op.transition is not None, plan.closed_loop, N, S,
                              i == M - 1, options.monitor_points, options.max_steps,
                              hist is not None, i, ROOT_ITERATIONS, GOLDEN_ITERATIONS,
-                             k.n_c], dtype=np.int64)
+                             k.n_c, track], dtype=np.int64)
             reals = np.array([starts[i], starts[i + 1], plan.dts[i], end, options.rtol,
                               options.atol, ROOT_TOLERANCE, TIE_TOLERANCE])
             plan_arrays = ((np.ascontiguousarray(plan.inputs[i]),
@@ -96,7 +99,7 @@ def replay_accurate_compiled(ops, plan: ReplayPlan, P, X0, options: IntegratorOp
                            unused if op.guard_point is None else int(op.guard_point.address),
                            dims, reals, plan_arrays, tableau,
                            np.ascontiguousarray(op.check_index, dtype=np.int64), rows, state,
-                           outcome, history)
+                           outcome, history, minima + (op.check_slots,))
         ev = rows[status[rows] == nr.SWITCHED] if rows.size else rows
         if ev.size:
             switch_mode(ops, plan, st, ev, i)

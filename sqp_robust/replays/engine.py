@@ -45,6 +45,9 @@ spaced points of the step (both ends included):
 
 The guard's event truncates the step (the constraints count up to it); the state there is the
 dense output.  Samples that have failed stop (unless ``follow`` asks for their trajectory).
+With ``margins`` the replay also keeps each checked constraint's minimum over the replay and
+the contact margin (:mod:`sqp_robust.replays.margins`, for the worst-case search of
+:mod:`sqp_robust.analysis.verify`).
 With the compiled kernels the same loop runs per sample in compiled code
 (:mod:`sqp_robust.replays._numba_replay`, :func:`replay_accurate_compiled`); this NumPy loop is its
 reference (``tests/test_kernels.py`` compares the two sample for sample).
@@ -67,20 +70,21 @@ from sqp_robust.model.compiled import CompiledModel
 from sqp_robust.replays.accurate import replay_accurate
 from sqp_robust.replays.compiled_loop import compiled_replay_usable, replay_accurate_compiled
 from sqp_robust.replays.grid import replay_on_grid
+from sqp_robust.replays.margins import contact_margins
 from sqp_robust.replays.ops import mode_ops
 from sqp_robust.replays.options import Integrator, IntegratorOptions
 from sqp_robust.replays.outcome import History, Replay, record_mode
 from sqp_robust.replays.plan import ReplayPlan
 
 
-def _accurate(ops, plan, P, X0, options, hist, progress, follow):
+def _accurate(ops, plan, P, X0, options, hist, progress, follow, margins=None):
     """The accurate replay: the compiled per-sample loop where it can run, else the NumPy
-    loop (its reference)."""
+    loop (its reference); ``margins``: the number of checks whose minima are tracked."""
     run = replay_accurate_compiled if compiled_replay_usable(ops) else replay_accurate
-    return run(ops, plan, P, X0, options, hist, progress, follow)
+    return run(ops, plan, P, X0, options, hist, progress, follow, margins)
 
 
-def _plan_grid(ops, plan, P, X0, options, hist, progress, follow):
+def _plan_grid(ops, plan, P, X0, options, hist, progress, follow, margins=None):
     return replay_on_grid(ops, plan, P, X0, hist, progress)
 
 
@@ -92,7 +96,7 @@ RUNNERS = {Integrator.ACCURATE: _accurate, Integrator.PLAN: _plan_grid}
 def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = True,
            progress: Optional[Callable[[float], None]] = None, x0_samples=None,
            options: Optional[IntegratorOptions] = None, follow=None,
-           midpoints: bool = False) -> Replay:
+           midpoints: bool = False, margins: bool = False) -> Replay:
     """Replay of ``plan`` under each parameter vector of ``p_samples`` (B, n_p).
 
     Follows PROBLEMS.md "Open-loop replay" and "Failure classification" (see the module
@@ -105,12 +109,17 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
     bool: which failed samples the accurate replay integrates on to the horizon end (default:
     all of them when ``record``, none otherwise); the plan-grid replay integrates everyone.
     ``midpoints`` (accurate, open loop, with ``record``): also record every sub-step midpoint.
+    ``margins`` (accurate): track each checked constraint's minimum over the replay
+    (:mod:`sqp_robust.replays.margins`, the :class:`Replay` fields); ``follow`` then defaults
+    to every sample, so that a failed sample's margins go on to the end of the horizon.
     """
     if options is None:
         warnings.warn("replay() without options replays on the plan grid (as in 0.1); from 0.3 "
                       "it will be the accurate replay: pass options=IntegratorOptions() or "
                       "IntegratorOptions.plan_grid()", DeprecationWarning, stacklevel=2)
         options = IntegratorOptions.plan_grid()
+    if margins and options.integrator is not Integrator.ACCURATE:
+        raise ValueError("margins need the accurate integrator")
     P = np.atleast_2d(np.asarray(p_samples, dtype=float))
     if P.ndim != 2 or P.shape[1] != model.n_p:
         raise ValueError(f"p_samples must be (samples, {model.n_p}), got {P.shape}")
@@ -127,14 +136,20 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
     grid = (replace(plan, substeps=2 * plan.substeps) if midpoints else plan).grid
     hist = History.empty(grid, B, model.n_x) if record else None
     with np.errstate(all="ignore"):
-        follow = np.full(B, record) if follow is None else np.asarray(follow, dtype=bool)
-        st = RUNNERS[options.integrator](ops, plan, P, X0, options, hist, progress, follow)
+        follow = np.full(B, record or margins) if follow is None else \
+            np.asarray(follow, dtype=bool)
+        st = RUNNERS[options.integrator](ops, plan, P, X0, options, hist, progress, follow,
+                                         len(plan.checks) if margins else None)
         late = np.nonzero(st.mode != M - 1)[0]
         st.fail(late, plan.missed_contact_failure, grid[-1], st.mode[late])
+        tracked = {} if not margins else dict(
+            margins=st.margin_value, margin_times=st.margin_time,
+            contact_margin=contact_margins(ops, plan, st))
         stride = 2 if midpoints else 1
         records = tuple(record_mode(ops[i], plan, i, hist, P, stride * plan.point_index(i))
                         for i in range(M)) if record else ()
         middle = tuple(record_mode(ops[i], plan, i, hist, P, 2 * plan.point_index(i)[:, :-1] + 1)
                        for i in range(M)) if midpoints else ()
     return Replay(plan, P, st.failure, st.failure_time, st.switch_times, st.mode, st.x, records,
-                  st.failure_mode, st.failure_constraint, st.failure_value, options, middle)
+                  st.failure_mode, st.failure_constraint, st.failure_value, options, middle,
+                  **tracked)

@@ -31,6 +31,7 @@ class ModeOps:
     check_index: np.ndarray                    # columns of mode.constraints(…) that are checked
     check_labels: np.ndarray                   # their failure labels (object array)
     check_names: np.ndarray                    # their constraint names (object array)
+    check_slots: np.ndarray                    # their positions in ReplayPlan.checks
     kernels: Optional[ModeKernels] = None      # compiled field and constraints, or NumPy
     guard_point: Optional[object] = None       # the guard's jitted point function, or None
 
@@ -86,11 +87,13 @@ def mode_ops(model: CompiledModel, plan: ReplayPlan) -> tuple[ModeOps, ...]:
         mode = model.mode(name)
         checks = [(mode.constraint_names.index(c), label) for m, c, label in plan.checks
                   if m == name]
+        slots = [j for j, (m, _, _) in enumerate(plan.checks) if m == name]
         tr = model.transition(name, plan.modes[i + 1]) if i + 1 < plan.n_modes else None
         ops.append(ModeOps(model, mode, tr, np.array([c for c, _ in checks], dtype=int),
                             np.array([label for _, label in checks], dtype=object),
                             np.array([mode.constraint_names[c] for c, _ in checks], dtype=object),
-                            mode_kernels(model, mode), compiled_kernels.guard_point(model, tr)))
+                            np.array(slots, dtype=np.int64), mode_kernels(model, mode),
+                            compiled_kernels.guard_point(model, tr)))
     return tuple(ops)
 
 

@@ -81,6 +81,14 @@ class Replay:
     planned mode i, NaN if it never happened; ``final_mode`` (B,) index into the planned
     sequence; ``final_x`` (B, n_x) at the end of the horizon; ``modes``: one
     :class:`ModeRecord` per planned mode (empty without ``record``).
+
+    With ``margins`` (:func:`replay`; :mod:`sqp_robust.replays.margins`): ``margins`` (B, C)
+    the smallest value of each checked constraint (``plan.checks`` order) over the sample's
+    replay while it is in that mode, ``margin_times`` where it is (+inf and NaN if the sample
+    never was in the mode), and ``contact_margin`` (B,) the time left in the horizon after the
+    last planned contact, T_end − τ_last, negative for a missed contact.  A sample that fails
+    a check has that check's margin < 0; one that misses its contact has ``contact_margin``
+    < 0.
     """
 
     plan: ReplayPlan
@@ -96,6 +104,9 @@ class Replay:
     failure_value: Optional[np.ndarray] = None        # (B,) its value at the failure instant
     options: IntegratorOptions = IntegratorOptions.plan_grid()
     midpoints: tuple[ModeRecord, ...] = ()            # at sub-step midpoints (``midpoints``)
+    margins: Optional[np.ndarray] = None              # (B, len(plan.checks)) (``margins``)
+    margin_times: Optional[np.ndarray] = None         # (B, len(plan.checks)) where they are
+    contact_margin: Optional[np.ndarray] = None       # (B,) s (``margins``)
 
     @property
     def failed(self) -> np.ndarray:
