@@ -35,6 +35,7 @@ _EXPORTS = {
     "simulate_plan": "sqp_robust.simulation.planned",
     "IterationRecord": "sqp_robust.solver.sqp", "SQPSolver": "sqp_robust.solver.sqp",
     "solve": "sqp_robust.solver.api",
+    "verify": "sqp_robust.analysis.verify", "VerifyResult": "sqp_robust.analysis.verify_report",
 }
 _SUBMODULES = ("common", "model", "problem", "simulation", "tubes", "results", "replays", "solver",
                "analysis", "plotting", "cli")

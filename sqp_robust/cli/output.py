@@ -19,6 +19,7 @@ from sqp_robust.common.io import (
 
 # what each command writes (for the message when it is interrupted)
 PRODUCT = {"solve": "the result", "montecarlo": "the Monte Carlo report",
+           "verify": "the verify report",
             "sensitivity": "the sensitivity report", "plot": "the figure",
             "codegen": "the generated code", "sweep": "the sweep table"}
 
@@ -169,7 +170,7 @@ def standard_streams() -> None:
 
 def check_stdout(args) -> None:
     """Before any work: a command whose output goes to stdout needs an open stdout."""
-    to_stdout = args.command in ("list", "solve", "montecarlo", "sensitivity") or \
+    to_stdout = args.command in ("list", "solve", "montecarlo", "verify", "sensitivity") or \
         (args.command == "codegen" and getattr(args, "out", None) == "-")
     if to_stdout and not output_of(args) and isinstance(sys.stdout, ClosedStream):
         raise CLIError("stdout was closed when sqp-robust started; nothing to write "

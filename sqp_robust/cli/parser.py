@@ -12,6 +12,7 @@ from sqp_robust.cli.plot import cmd_plot
 from sqp_robust.cli.sensitivity import cmd_sensitivity
 from sqp_robust.cli.solve import cmd_solve
 from sqp_robust.cli.sweep import cmd_sweep
+from sqp_robust.cli.verify import add_verify_arguments, cmd_verify
 
 
 class Parser(argparse.ArgumentParser):
@@ -154,6 +155,14 @@ def build_parser() -> argparse.ArgumentParser:
     add_backend(p)
     add_model_file(p)
     p.set_defaults(func=cmd_montecarlo)
+
+    p = command("verify", help="search the uncertainty set for the plan's worst case on the "
+                               "true hybrid system")
+    add_verify_arguments(p)
+    add_output_options(p)
+    add_backend(p)
+    add_model_file(p)
+    p.set_defaults(func=cmd_verify)
 
     add_sweep_arguments(command("sweep", help="solve and replay nominal and robust plans over "
                                               "uncertainty scales and problem fields (points run "
