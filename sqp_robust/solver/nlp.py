@@ -37,6 +37,7 @@ from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.simulation.trajectory import PlannedTrajectory
 from sqp_robust.tubes.continuous import continuous_constraints, window_constraints
 from sqp_robust.tubes.path import PathConstraint, evaluate_input_tubes, evaluate_path_constraints
+from sqp_robust.tubes.scenarios import evaluate_scenarios, scenario_blocks
 
 FORMULATIONS = ("nominal", "robust", "zero_order")
 
@@ -48,7 +49,8 @@ class RowBlock:
 
     mode_index: int
     name: str
-    kind: str                  # "constraint", "input", or check points "between", "ante", "post"
+    kind: str                  # "constraint", "input", check points "between", "ante", "post",
+                               # or "scenario" (a constraint at a fixed θ, tubes.scenarios)
     points_per_interval: int   # S + 1 for constraints, S for input tubes, S·F between
     tightened: bool            # c − ρ (True) or c (False)
     sign: float = 1.0
@@ -107,7 +109,7 @@ def _causal_mask(layout: PlanLayout, rows: Sequence[tuple[int, int]]) -> np.ndar
             | ((dt_mode[None, :] >= 0) & (dt_mode[None, :] <= mode_index[:, None])))
 
 
-def row_structure(problem: Problem, formulation: str) -> RowStructure:
+def row_structure(problem: Problem, formulation: str, scenarios=()) -> RowStructure:
     """The inequality blocks in the order :meth:`PlanningNLP.evaluate` stacks them."""
     model = problem.compiled_model()
     tight = formulation != "nominal"
@@ -127,6 +129,8 @@ def row_structure(problem: Problem, formulation: str) -> RowStructure:
                 for sign, bound in ((1.0, mode.u_lower[j]), (-1.0, mode.u_upper[j])):
                     if np.isfinite(bound):
                         blocks.append(RowBlock(i, name, "input", S, True, sign, float(bound)))
+    blocks += [RowBlock(i, name, "scenario", S + 1, False)
+               for i, name in scenario_blocks(problem.mode_names, scenarios)]
     layout = plan_layout(problem)
     in_rows = [(b.mode_index, k) for b in blocks
                for k in (np.full(b.count, b.at_interval) if b.at_interval is not None else
@@ -176,17 +180,20 @@ class PlanningNLP:
     """The NLP of ``problem`` in ``formulation``; :meth:`evaluate` is pure."""
 
     def __init__(self, problem: Problem, formulation: str = "robust",
-                 backoff: Optional[dict] = None):
+                 backoff: Optional[dict] = None, scenarios=()):
         """``backoff``: {(mode index, constraint, row kind): β per point}, subtracted from
-        the tightened rows (the second-order back-off, :mod:`sqp_robust.solver.backoff`)."""
+        the tightened rows (the second-order back-off, :mod:`sqp_robust.solver.backoff`);
+        ``scenarios``: :class:`~sqp_robust.tubes.scenarios.Scenario` rows, c ≥ b_s at fixed
+        θ_s (scenario refinement, :mod:`sqp_robust.solver.refinement`)."""
         if formulation not in FORMULATIONS:
             raise ValueError(f"formulation must be one of {', '.join(FORMULATIONS)}, "
                              f"got {formulation!r}")
         self.problem, self.formulation = problem, formulation
         self.backoff = dict(backoff or {})
+        self.scenarios = tuple(scenarios)
         self.model: CompiledModel = problem.compiled_model()
         self.layout = plan_layout(problem)
-        self.structure = row_structure(problem, formulation)
+        self.structure = row_structure(problem, formulation, self.scenarios)
         self.sensitivity, self.uncertainty = uncertainty_of(problem, self.model)
         self.selected = tuple((c.mode, c.name) for c in problem.constraints)
         self.sqrt_r = np.sqrt(np.concatenate([np.tile(m.input_weights, m.intervals)
@@ -235,6 +242,10 @@ class PlanningNLP:
                     self.model, traj, self.structure.between, self.structure.windows,
                     self.uncertainty, options.between_fractions, options.window_fractions,
                     derivs)
+            if self.scenarios:
+                found += evaluate_scenarios(self.model, self.layout, self.problem.x0,
+                                            self.scenarios, z, self.uncertainty, gains,
+                                            linearise)
         constraints = tuple(found)
         radii = tuple(c.radius for c in constraints) if frozen_radii is None \
             else tuple(frozen_radii)

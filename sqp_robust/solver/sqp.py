@@ -154,11 +154,12 @@ class _Iterate:
 class SQPSolver:
     """The SQP for one problem and formulation (``nominal``, ``robust`` or ``zero_order``)."""
 
-    def __init__(self, problem, formulation: str = "robust", backoff: Optional[dict] = None):
+    def __init__(self, problem, formulation: str = "robust", backoff: Optional[dict] = None,
+                 scenarios=()):
         problem = load_problem(problem)
         self.problem, self.formulation = problem, formulation
         self.options = problem.solver
-        self.nlp = PlanningNLP(problem, formulation, backoff)
+        self.nlp = PlanningNLP(problem, formulation, backoff, scenarios)
         self.layout = plan_layout(problem)
         self.lower, self.upper = decision_bounds(problem)
         opts = self.options
