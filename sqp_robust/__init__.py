@@ -36,6 +36,7 @@ _EXPORTS = {
     "IterationRecord": "sqp_robust.solver.sqp", "SQPSolver": "sqp_robust.solver.sqp",
     "solve": "sqp_robust.solver.api",
     "verify": "sqp_robust.analysis.verify", "VerifyResult": "sqp_robust.analysis.verify_report",
+    "solve_refined": "sqp_robust.analysis.refinement",
 }
 _SUBMODULES = ("common", "model", "problem", "simulation", "tubes", "results", "replays", "solver",
                "analysis", "plotting", "cli")

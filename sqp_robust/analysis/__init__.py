@@ -6,7 +6,8 @@ the samples of :mod:`.sampling` and reports :mod:`.statistics` and :mod:`.covera
 against the perturbed truth (``sqp-robust sensitivity``); :mod:`.sweep` solves and replays
 over uncertainty scales and problem fields.  :mod:`.verify` searches the uncertainty set for
 a plan's worst case on the true system (``sqp-robust verify``: starts from :mod:`.worst_case`,
-local refinement by :mod:`.pattern_search`, the report :mod:`.verify_report`).
+local refinement by :mod:`.pattern_search`, the report :mod:`.verify_report`);
+:mod:`.refinement` turns its worst cases into scenario rows (``tube.scenarios``).
 """
 
 from sqp_robust.common.lazy import lazy_exports
@@ -17,6 +18,7 @@ _NAMES = {
     ".statistics": ("clopper_pearson", "upper_bound", "certification_samples", "CONFIDENCE"),
     ".prediction": ("sensitivity_report", "SensitivityReport"),
     ".verify_report": ("VerifyResult",),
+    ".refinement": ("solve_refined", "scenario_verifier"),
 }
 __all__ = [n for names in _NAMES.values() for n in names]
 __getattr__, __dir__ = lazy_exports(__name__, {n: m for m, names in _NAMES.items() for n in names})

@@ -107,6 +107,10 @@ def add_solve_arguments(p) -> None:
                    help="auto (default): if the robust solve fails, continue from the nominal "
                         "plan in the uncertainty scale; continuation: always; direct: never")
     p.add_argument("--max-iterations", type=int)
+    p.add_argument("--refine", action="store_true",
+                   help="scenario refinement (tube.scenarios): search the set for the plan's "
+                        "worst case on the true system (as `verify` does), add each failing "
+                        "one as constraint rows, re-solve, until none fails")
     p.add_argument("--qp-solver", help="auto (default: DAQP up to 400 step variables, OSQP "
                    "above), daqp, osqp, or any installed qpsolvers backend")
     add_model_file(p)

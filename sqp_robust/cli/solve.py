@@ -31,13 +31,20 @@ def cmd_solve(args) -> int:
         changes["qp_solver"] = check_qp_solver(args.qp_solver, "--qp-solver")
     if changes:
         problem = problem.with_solver(**changes)
+    if args.refine:
+        problem = replace(problem, tube_options=replace(problem.tube_options, scenarios=True))
+    verifier = None
+    if problem.tube_options.scenarios:
+        from sqp_robust.analysis.refinement import scenario_verifier
+
+        verifier = scenario_verifier(log=None if args.quiet else log)
     from sqp_robust.solver.progress import IterationLog, progress_line
 
     init = init_plan(args, problem) if args.init else None
     callback = None if args.quiet else (IterationLog() if args.verbose else
                                         progress_line(f"{problem.name} [{args.formulation}]"))
     result = solve(problem, args.formulation, callback=callback,
-                   init=init, strategy=args.strategy)
+                   init=init, strategy=args.strategy, verifier=verifier)
     if model is not None:             # so that a replay can insist on the same model file
         result = replace(result, model_file=str(Path(args.model_file).resolve()),
                          model_code_sha1=getattr(model.module, "SOURCE_SHA1", None))

@@ -90,7 +90,10 @@ class TubeOptions:
     ``radius_scale``: every constraint radius multiplied by this (≥ 1: a uniform back-off for
     the terms beyond first order); ``second_order``: the back-off β = ½ max(0, −λ_min(D H_c D))
     of the constraint's curvature in p, re-solved until β settles
-    (:mod:`sqp_robust.solver.backoff`).  In a problem file: ``"tube": {"norm": "ellipsoid", …}``.
+    (:mod:`sqp_robust.solver.backoff`); ``scenarios``: scenario refinement — the worst cases
+    that a search of the set finds on the true system become constraint rows, re-solved until
+    none fails (:mod:`sqp_robust.solver.refinement`).  In a problem file:
+    ``"tube": {"norm": "ellipsoid", …}``.
     """
 
     between_points: int = 0
@@ -98,6 +101,7 @@ class TubeOptions:
     window_points: int = 4
     radius_scale: float = 1.0
     second_order: bool = False
+    scenarios: bool = False
 
     @property
     def first_order(self) -> bool:

@@ -265,7 +265,8 @@ def problem_from_dict(data: Any, source: str = "", model: Optional[CompiledModel
 
 def _parse_tube(tube: Any) -> tuple[str, TubeOptions]:
     """``"ellipsoid"`` / ``"box"`` (the paper's first-order tube) or an object
-    {norm, between_points, event_timing, window_points, radius_scale, second_order}
+    {norm, between_points, event_timing, window_points, radius_scale, second_order,
+    scenarios}
     (issue 12)."""
     if isinstance(tube, dict):
         check_keys(tube, {"norm"} | set(TubeOptions.__dataclass_fields__), "tube")
@@ -280,7 +281,7 @@ def _parse_tube(tube: Any) -> tuple[str, TubeOptions]:
     if not isinstance(tube, dict):
         return norm, TubeOptions()
     flags = {}
-    for key in ("event_timing", "second_order"):
+    for key in ("event_timing", "second_order", "scenarios"):
         flags[key] = tube.get(key, False)
         if not isinstance(flags[key], bool):
             raise ProblemError(f"tube.{key}", f"expected true or false, got {kind_of(flags[key])}")
@@ -291,7 +292,7 @@ def _parse_tube(tube: Any) -> tuple[str, TubeOptions]:
                                       64),
                              flags["event_timing"], json_integer(tube.get("window_points", 4),
                                                              "tube.window_points", 1, 64),
-                             scale, flags["second_order"])
+                             scale, flags["second_order"], flags["scenarios"])
 
 
 def _parse_modes(modes_raw: Any, compiled: CompiledModel) -> tuple[ModeSpec, ...]:

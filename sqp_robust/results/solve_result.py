@@ -34,6 +34,8 @@ from sqp_robust.problem.fields import kind_of
 from sqp_robust.results.checks import CHECK_POINT_KINDS, check_result
 from sqp_robust.simulation.trajectory import ModeTrajectory, PlannedTrajectory
 from sqp_robust.tubes.path import PathConstraint
+from sqp_robust.tubes.scenarios import KIND as SCENARIO_KIND
+from sqp_robust.tubes.scenarios import row_name as scenario_row_name
 
 # old key → new key, read from result files written by earlier versions
 RENAMED_KEYS = {"mode": "formulation", "switch_times": "mode_boundaries",
@@ -124,6 +126,10 @@ class SolveResult:
     # generated code, so that a replay can insist on the same model; None for a built-in
     model_file: Optional[str] = None
     model_code_sha1: Optional[str] = None
+    # scenario refinement (tube.scenarios, sqp_robust.solver.refinement): the scenario rows
+    # imposed in the last solve, and one entry per verification of the true system
+    scenarios: tuple = ()
+    scenario_rounds: tuple = ()
 
     @property
     def success(self) -> bool:
@@ -184,6 +190,9 @@ class SolveResult:
                               "radius": c.radius.tolist(), **self._backoff_json(c)}
                              for c in self.constraints if c.kind in CHECK_POINT_KINDS],
             "second_order": list(self.refinement),
+            "scenarios": [{**s.to_json(), **self._scenario_json(k)}
+                          for k, s in enumerate(self.scenarios)],
+            "scenario_rounds": list(self.scenario_rounds),
             "mode_boundaries": boundaries.tolist(),
             "history": [h.to_json() if hasattr(h, "to_json") else dict(h) for h in self.history],
             "input_tubes": [{"name": c.name, "mode": c.mode, "mode_index": c.mode_index,
@@ -198,6 +207,13 @@ class SolveResult:
         if self.model_file is not None:
             data.update(model_file=self.model_file, model_code_sha1=self.model_code_sha1)
         return with_old_names(data, ALSO_WRITTEN)
+
+    def _scenario_json(self, k: int) -> dict:
+        """The plan's rows of scenario k: times and c − b_s (value) on the planned schedule."""
+        name = scenario_row_name(k, self.scenarios[k])
+        rows = [c for c in self.constraints if c.kind == SCENARIO_KIND and c.name == name]
+        return {"t": [v for c in rows for v in c.t.tolist()],
+                "value": [v for c in rows for v in c.value.tolist()]}
 
     def _backoff_json(self, c: PathConstraint) -> dict:
         """``backoff`` β and the imposed margin c − s·ρ − β of a row block (second order)."""

@@ -3,11 +3,13 @@
 The SQP from the starting point (:class:`~sqp_robust.solver.sqp.SQPSolver`), the fallback
 strategies of :mod:`~sqp_robust.solver.globalisation` (continuation from the nominal plan in
 the uncertainty scale), the second-order back-off rounds of :mod:`~sqp_robust.solver.backoff`,
-and the model checks of :mod:`~sqp_robust.solver.sanity` before and after.
+scenario refinement (:mod:`~sqp_robust.solver.refinement`, with a verifier from the analysis
+layer) and the model checks of :mod:`~sqp_robust.solver.sanity` before and after.
 """
 
 from __future__ import annotations
 
+import warnings
 from typing import Optional
 
 import numpy as np
@@ -18,6 +20,7 @@ from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.solver.backoff import solve_second_order
 from sqp_robust.solver.globalisation import decision_from_init, solve_globalised
 from sqp_robust.solver.progress import IterationLog
+from sqp_robust.solver.refinement import solve_with_scenarios
 from sqp_robust.solver.sanity import ModelSanityError, check_guards, check_start
 from sqp_robust.solver.sqp import SQPSolver
 
@@ -25,7 +28,8 @@ from sqp_robust.solver.sqp import SQPSolver
 @limited_blas_threads
 def solve(problem, formulation: str = "robust", z0: Optional[np.ndarray] = None,
           verbose: Optional[bool] = None, callback=None, mode: Optional[str] = None,
-          init=None, strategy: str = "auto", check_model: bool = True) -> SolveResult:
+          init=None, strategy: str = "auto", check_model: bool = True,
+          verifier=None) -> SolveResult:
     """Solve the planning problem (a :class:`Problem`, a built-in name or a JSON path).
 
     ``formulation`` is ``nominal`` (c ≥ 0), ``robust`` (c ≥ ρ_c) or ``zero_order`` (c ≥ ρ_c
@@ -38,11 +42,12 @@ def solve(problem, formulation: str = "robust", z0: Optional[np.ndarray] = None,
     :mod:`sqp_robust.solver.sanity` at the start and on the solution (a model that cannot make the
     planned switches raises :class:`~sqp_robust.solver.sanity.ModelSanityError`).  ``verbose``
     logs one line per iteration on stderr (default: the problem's ``solver.verbose``).
-    ``mode=`` is the deprecated name of ``formulation``.
+    ``mode=`` is the deprecated name of ``formulation``.  With ``tube.scenarios`` the solved
+    plan is refined by scenario rows from ``verifier`` (:mod:`sqp_robust.solver.refinement`;
+    :func:`sqp_robust.analysis.refinement.solve_refined` supplies the worst-case search of
+    ``sqp-robust verify``); without a verifier the plan is returned unrefined, with a warning.
     """
     if mode is not None:
-        import warnings
-
         warnings.warn("solve(mode=...) is deprecated; use formulation=", DeprecationWarning,
                       stacklevel=2)
         formulation = mode
@@ -65,6 +70,13 @@ def solve(problem, formulation: str = "robust", z0: Optional[np.ndarray] = None,
         return SQPSolver(stage_problem, stage_formulation).solve(start, callback)
 
     result = solve_globalised(run, problem, formulation, z0, strategy)
+    if problem.tube_options.scenarios and formulation != "nominal" and result.success:
+        if verifier is None:
+            warnings.warn("tube.scenarios: no verifier given, the plan is not refined (use "
+                          "sqp_robust.solve_refined or sqp-robust solve)", stacklevel=2)
+        else:
+            result = solve_with_scenarios(problem, formulation, result, verifier,
+                                          callback=callback)
     if check_model and result.success and result.trajectory is not None:
         try:
             check_guards(problem.compiled_model(), result.trajectory, "solution")
