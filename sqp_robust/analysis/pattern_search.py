@@ -1,11 +1,11 @@
 """Batched projected pattern search: many local minimisations over a convex set at once.
 
-Used by :mod:`sqp_robust.analysis.verify` to minimise the true hybrid system's constraint margins over
-the uncertainty set, in scaled coordinates s (the set is ‖s‖ ≤ 1 per group, or a box).  Why a
-derivative-free method: the replay's margin is only piecewise smooth in s (a kink wherever
-the time of the minimum jumps, or the event order changes), and the replay has no
-sensitivities of its own; the search dimension is small (n_θ ≲ 8), so a poll of 2n points per
-start is cheap, and the polls of every start go to the objective in one batched call.
+Used by :mod:`sqp_robust.analysis.verify` to minimise the true hybrid system's constraint
+margins over the uncertainty set, in scaled coordinates s (the set is ‖s‖ ≤ 1 per group, or a
+box).  Why a derivative-free method: the replay's margin is only piecewise smooth in s (a
+kink wherever the time of the minimum jumps, or the event order changes), and the replay has
+no sensitivities of its own; the search dimension is small (n_θ ≲ 8), so a poll of 2n points
+per start is cheap, and the polls of every start go to the objective in one batched call.
 
 Each start k holds (s_k, f_k, δ_k).  One round polls, for every active start, the projected
 points P(s_k ± δ_k b_i) along the columns b_i of an orthonormal ``frame(s_k)`` (the set's:

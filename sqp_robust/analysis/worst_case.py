@@ -203,8 +203,9 @@ class PlanRows:
 
 
 def plan_rows(result, checks, sset: ScaledSet) -> PlanRows:
-    """The :class:`PlanRows` of a :class:`~sqp_robust.results.solve_result.SolveResult` (its re-simulated
-    trajectory with Θ), for ``checks`` = (mode, constraint, label) of the replay."""
+    """The :class:`PlanRows` of a :class:`~sqp_robust.results.solve_result.SolveResult` (its
+    re-simulated trajectory with Θ), for ``checks`` = (mode, constraint, label) of the
+    replay."""
     traj, model = result.trajectory, result.problem.compiled_model()
     parts = []
     for mt in traj.modes:
