@@ -43,14 +43,16 @@ from sqp_robust.analysis.model_ref import ModelRef
 from sqp_robust.analysis.pattern_search import SearchOptions, objective_values, pattern_search
 from sqp_robust.analysis.verify_report import VerifyResult, WorstCase, confirm, search_evidence
 from sqp_robust.analysis.worst_case import (PlanRows, ScaledSet, plan_point_hessians,
-                                            plan_rows, trust_region_minimiser)
+                                            plan_rows, planned_trajectory,
+                                            trust_region_minimiser)
 from sqp_robust.common.parallel import executor, worker_count
 from sqp_robust.common.threads import limited_blas_threads
 from sqp_robust.replays.engine import replay
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.outcome import NUMERICAL_FAILURE
 from sqp_robust.replays.plan import ReplayPlan
-from sqp_robust.results.solve_result import SolveResult, as_result_json
+from sqp_robust.results.solve_result import as_solve_result
+from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
 
 DEFAULT_BUDGET = 2000
 PER_COLUMN = 8                 # first-order (and second-order) starts per checked constraint
@@ -135,7 +137,8 @@ def margin_columns(plan: ReplayPlan):
     return list(plan.checks) + [(plan.modes[-1], "contact", plan.missed_contact_failure)]
 
 
-def column_scales(rows: PlanRows, columns, result, plan: ReplayPlan) -> np.ndarray:
+def column_scales(rows: PlanRows, columns, traj, plan: ReplayPlan, sset: ScaledSet
+                  ) -> np.ndarray:
     """Each column's largest first-order radius over the plan (the contact: the largest
     switch-time tube ρ_τ, at least 1e-3 of the horizon); 1 where nothing is sensitive."""
     scales = np.ones(len(columns))
@@ -144,8 +147,8 @@ def column_scales(rows: PlanRows, columns, result, plan: ReplayPlan) -> np.ndarr
         r = radius[rows.column == j]
         if r.size and r.max() > 0:
             scales[j] = r.max()
-    switches = result.trajectory.switches if result.trajectory is not None else []
-    rho = [np.linalg.norm(sw.dtau_dtheta) for sw in switches if sw.dtau_dtheta is not None]
+    rho = [float(np.linalg.norm(sset.scaled(sw.dtau_dtheta))) for sw in traj.switches
+           if sw.dtau_dtheta is not None]
     horizon = plan.mode_starts[-1] - plan.mode_starts[0]
     scales[-1] = max(rho + [1e-3 * horizon])
     return scales
@@ -192,9 +195,9 @@ def second_order_starts(problem, z, rows: PlanRows, keep, sset: ScaledSet, check
     return S[ok], sub.column[ok], (model / scales[sub.column])[ok], replays
 
 
-def switch_starts(result, sset: ScaledSet):
+def switch_starts(traj, sset: ScaledSet):
     """± the worst switch-time directions of every planned switch (eq. 15), all columns."""
-    rows = [sset.scaled(sw.dtau_dtheta) for sw in (result.trajectory.switches or [])
+    rows = [sset.scaled(sw.dtau_dtheta) for sw in traj.switches
             if sw.dtau_dtheta is not None and np.any(sset.scaled(sw.dtau_dtheta))]
     if not rows:
         return np.zeros((0, sset.n))
@@ -202,7 +205,8 @@ def switch_starts(result, sset: ScaledSet):
     return np.vstack([sset.worst_direction(G), sset.worst_direction(-G)])
 
 
-def collect_starts(problem, result, rows, sset, checks, scales, seed, second_order: bool):
+def collect_starts(problem, result, traj, rows, sset, checks, scales, seed,
+                   second_order: bool):
     """Every start, ranked: (S, columns, predicted, sources, stencil replays)."""
     S1, c1, m1, keep = first_order_starts(rows, sset, scales)
     parts = [(S1, c1, m1, "first_order")]
@@ -211,7 +215,7 @@ def collect_starts(problem, result, rows, sset, checks, scales, seed, second_ord
         S2, c2, m2, stencil = second_order_starts(problem, result.z, rows, keep, sset, checks,
                                                   scales)
         parts.append((S2, c2, m2, "second_order"))
-    Sw = switch_starts(result, sset)
+    Sw = switch_starts(traj, sset)
     parts.append((Sw, np.full(len(Sw), -1), np.full(len(Sw), np.nan), "switch_timing"))
     parts.append((np.zeros((1, sset.n)), np.array([-1]), np.array([np.nan]), "nominal"))
     Sq = sset.space_filling(16 if sset.n > 2 else 8, seed)
@@ -280,6 +284,17 @@ def first_failure(archive: Archive) -> Optional[int]:
     return int(failed[0]) + 1 if failed.size else None
 
 
+def _simulated(problem, result, sset: ScaledSet):
+    """The planned trajectory with Θ (ValueError when the plan does not simulate or the set
+    is a point)."""
+    if not sset.n:
+        raise ValueError("verify needs an uncertainty set with a non-zero half-width")
+    try:
+        return planned_trajectory(problem, result)
+    except NUMERICAL_FAILURES as exc:
+        raise ValueError(f"the plan does not simulate: {exc}") from None
+
+
 @limited_blas_threads
 def verify(result, problem=None, budget: int = DEFAULT_BUDGET, workers=1,
            options: Optional[IntegratorOptions] = None, seed: Optional[int] = 0,
@@ -292,21 +307,17 @@ def verify(result, problem=None, budget: int = DEFAULT_BUDGET, workers=1,
     if budget < 1:
         raise ValueError(f"budget must be at least 1, got {budget}")
     start, cpu = time.perf_counter(), time.process_time()
-    if not isinstance(result, SolveResult):
-        model = None if problem is None else problem.compiled_model()
-        result = SolveResult.from_json(as_result_json(result), model=model)
+    result = as_solve_result(result, problem)
     problem = problem or result.problem
     options = options or IntegratorOptions()
     model = problem.compiled_model()
-    plan = ReplayPlan.from_result(result.to_json(), problem)
+    plan = ReplayPlan.from_result(result, problem)
     sset, columns = ScaledSet.of(problem), margin_columns(plan)
-    if result.trajectory is None or not sset.n:
-        raise ValueError("verify needs a plan that simulates and an uncertainty set with a "
-                         "non-zero half-width")
-    rows = plan_rows(result, plan.checks, sset)
-    scales = column_scales(rows, columns, result, plan)
+    traj = _simulated(problem, result, sset)
+    rows = plan_rows(traj, model, plan.checks, sset)
+    scales = column_scales(rows, columns, traj, plan, sset)
     S0, c0, predicted, sources, stencil = collect_starts(
-        problem, result, rows, sset, plan.checks, scales, seed,
+        problem, result, traj, rows, sset, plan.checks, scales, seed,
         problem.tube_options.second_order)
     S0, c0, predicted, sources = (a[:max(1, budget // 3)] for a in (S0, c0, predicted, sources))
     log = (lambda text: print(text, file=sys.stderr)) if progress else None

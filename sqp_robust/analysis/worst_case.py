@@ -30,8 +30,11 @@ import numpy as np
 from scipy.stats import qmc
 
 from sqp_robust.problem.layout import plan_layout
+from sqp_robust.problem.uncertainty import uncertainty_of
 from sqp_robust.replays.engine import replay
+from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.solver.backoff import hessian_stencil, stencil_hessians
 from sqp_robust.tubes.path import constraint_sensitivity
 
@@ -202,11 +205,20 @@ class PlanRows:
     point: np.ndarray            # position within its mode's points (interval-major)
 
 
-def plan_rows(result, checks, sset: ScaledSet) -> PlanRows:
-    """The :class:`PlanRows` of a :class:`~sqp_robust.results.solve_result.SolveResult` (its
-    re-simulated trajectory with Θ), for ``checks`` = (mode, constraint, label) of the
-    replay."""
-    traj, model = result.trajectory, result.problem.compiled_model()
+def planned_trajectory(problem, result):
+    """The plan of ``result`` simulated at p_n with its sensitivity Θ (eqs. 4, 12–15) and its
+    switch records (∂τ/∂θ, eq. 15) — what the starts need; a result read from JSON records
+    x and Θ at the sub-step points, not the switches."""
+    model = problem.compiled_model()
+    spec, _ = uncertainty_of(problem, model)
+    with np.errstate(all="ignore"):
+        return simulate_plan(model, plan_layout(problem), problem.x0, problem.p_nominal,
+                             result.z, sensitivity=spec, gains=result.gains)
+
+
+def plan_rows(traj, model, checks, sset: ScaledSet) -> PlanRows:
+    """The :class:`PlanRows` of a planned trajectory with Θ (:func:`planned_trajectory`), for
+    ``checks`` = (mode, constraint, label) of the replay."""
     parts = []
     for mt in traj.modes:
         cols = [j for j, (m, _, _) in enumerate(checks) if m == mt.name]
@@ -249,7 +261,7 @@ def plan_point_hessians(problem, z, rows: PlanRows, checks, sset: ScaledSet,
     S = np.zeros((len(stencil), sset.n))
     S[:, p_cols] = stencil
     P, _ = sset.split(sset.theta(S))
-    rep = replay(model, plan, P, record=True)
+    rep = replay(model, plan, P, record=True, options=IntegratorOptions.plan_grid())
     H = np.full((rows.column.size, sset.n, sset.n), np.nan)
     row_names = np.array([checks[j][1] for j in rows.column], dtype=object)
     for i, rec in enumerate(rep.modes):

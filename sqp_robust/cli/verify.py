@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from sqp_robust.cli.errors import EXIT_OK, CLIError, log, one_line
-from sqp_robust.cli.inputs import backend, problem_of_result, read_input, user_model
+from sqp_robust.cli.inputs import backend, read_input, result_of_file, user_model
 from sqp_robust.cli.output import check_out, emit
 
 DEFAULT_BUDGET = 2000          # sqp_robust.analysis.verify.DEFAULT_BUDGET (not imported here:
@@ -53,16 +53,16 @@ def cmd_verify(args) -> int:
             raise CLIError(f"{name} must be positive, got {value}")
     if args.out:
         check_out(args, args.out, inputs=(("RESULT", args.result),))
-    result = read_input(args.result, "RESULT")
+    data = read_input(args.result, "RESULT")
     model, origin = user_model(args)
-    if model is None and result.get("model_file"):
+    if model is None and data.get("model_file"):
         raise CLIError(f"RESULT: {args.result} was solved with the model file "
-                       f"{result['model_file']}; pass --model-file PATH")
-    problem = problem_of_result(result, args.result, model, origin)
+                       f"{data['model_file']}; pass --model-file PATH")
+    result = result_of_file(data, args.result, model, origin)
     with backend(args) as workers:
         try:
-            report = verify(result, problem, budget=args.budget, workers=workers,
-                            options=IntegratorOptions("accurate", rtol, atol), seed=args.seed,
+            report = verify(result, result.problem, budget=args.budget, workers=workers,
+                            options=IntegratorOptions(rtol=rtol, atol=atol), seed=args.seed,
                             progress=not args.quiet,
                             model_file=str(Path(args.model_file).resolve())
                             if args.model_file else None)
