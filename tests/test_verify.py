@@ -14,6 +14,7 @@ from sqp_robust.analysis.verify_report import VerifyResult
 from sqp_robust.analysis.worst_case import ScaledSet, trust_region_minimiser
 from sqp_robust.cli import main
 from sqp_robust.common.io import dumps_json
+from sqp_robust.common.version import SCHEMA_VERSION
 from sqp_robust.model import ExplicitDynamics, Mode, make_model
 from sqp_robust.model.usermodel import compile_model
 from sqp_robust.problem.schema import problem_from_dict
@@ -115,12 +116,12 @@ def test_a_planted_failure_that_uniform_sampling_misses_is_found():
 def test_the_report_round_trips_through_strict_json(closed_form):
     text = dumps_json(closed_form.to_json())
     data = json.loads(text)
-    assert data["kind"] == "verify" and data["schema_version"] == 1
+    assert data["kind"] == "verify" and data["schema_version"] == SCHEMA_VERSION
     again = VerifyResult.from_json(data)
     assert dumps_json(again.to_json()) == text
     assert again.worst_margin == closed_form.worst_margin
     with pytest.raises(ValueError, match="schema_version"):
-        VerifyResult.from_json({**data, "schema_version": 99})
+        VerifyResult.from_json({**data, "schema_version": "9.9"})
     with pytest.raises(ValueError, match="kind"):
         VerifyResult.from_json({**data, "kind": "montecarlo"})
 

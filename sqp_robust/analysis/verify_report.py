@@ -1,7 +1,7 @@
 """What :func:`sqp_robust.analysis.verify.verify` reports: :class:`VerifyResult` and its JSON.
 
-JSON (strict: non-finite numbers are written as null; ``schema_version`` 1, ``kind``
-``verify``): ``verdict`` (``falsified`` | ``no_violation_found``), ``worst_margin`` (in the
+JSON (strict: non-finite numbers are written as null; ``schema_version`` the package's
+(:mod:`sqp_robust.common.version`), ``kind`` ``verify``): ``verdict`` (``falsified`` | ``no_violation_found``), ``worst_margin`` (in the
 units of ``worst_constraint``; ``worst_margin_normalised`` in its tube radii), ``theta_worst``
 (θ = p[, x₀], named by ``theta_names``), ``s_worst`` and ``s_norm`` (its scaled coordinates
 and their norm per group: ≤ 1 inside the set), ``time_worst``; ``constraints``: per checked
@@ -23,10 +23,10 @@ from typing import Optional
 
 import numpy as np
 
+from sqp_robust.common.version import SCHEMA_VERSION
 from sqp_robust.replays.engine import replay
 from sqp_robust.replays.options import IntegratorOptions
 
-SCHEMA_VERSION = 1
 VERDICTS = ("falsified", "no_violation_found")
 END_POINT = 1e-2        # end points of local searches closer than this (in s) are the same
 
@@ -91,7 +91,7 @@ class VerifyResult:
     confirmation: dict
     time_s: float
     cpu_s: float
-    schema_version: int = SCHEMA_VERSION
+    schema_version: str = SCHEMA_VERSION
 
     @property
     def worst(self) -> WorstCase:
