@@ -67,9 +67,9 @@ def test_the_key_is_the_content(tmp_path, cache):
     fresh_load(path)
     write_model(tmp_path / "m", 2.0)
     assert list(fresh_load(path).nominal_parameters) == [2.0] and runs(path) == 2
-    (tmp_path / "m" / "helper.py").write_text("# a helper beside the model changes the key\n")
+    (tmp_path / "m" / "helper.py").write_text("# a file the build does not read: no change\n")
     fresh_load(path)
-    assert runs(path) == 3
+    assert runs(path) == 2
 
 
 @pytest.mark.parametrize("damage", ["truncate", "garbage", "bad code"])

@@ -2,34 +2,59 @@
 
 Generating the NumPy code of a model (SymPy derivatives up to second order) takes seconds to
 tens of seconds for a multi-body Lagrangian model, and every CLI call would otherwise repeat
-it.  The cache keeps one generated module per *key*:
+it.  The cache keeps one generated module per model file, found by its *key* and valid while
+its *dependencies* are unchanged:
 
-* the bytes of the model file and of the ``.py`` files beside it (helpers it may import),
-* the bytes of the data files it names in a module-level ``DATA_FILES = ("path", ...)``
-  (paths relative to the model file, e.g. the URDF a model is built from; read with
-  ``ast.literal_eval``, the file is not executed),
-* the source of the code generator (:mod:`sqp_robust.codegen`) and of the URDF reader
-  (:mod:`sqp_robust.model.urdf`, ``urdf_*``), so that a new printer or reader never reuses old
-  code.
+* the key (:func:`model_file_key`): the model file's resolved path and bytes, the bytes of
+  the data files it names in a module-level ``DATA_FILES = ("path", ...)`` (paths relative
+  to the model file, e.g. the URDF a model is built from; read with ``ast.literal_eval``,
+  the file is not executed — for data read where the audit hook cannot see it), and the
+  environment (:func:`~sqp_robust.model.build_record.environment_digest`: Python's, NumPy's
+  and SymPy's versions and the source of the sqp_robust package, code generator and URDF
+  reader included);
+* the dependencies, recorded while the model was built
+  (:mod:`sqp_robust.model.build_record`: an audit hook notes the modules imported and the
+  files and directories read) and stored in the entry: each file's SHA-256, each directory
+  listing's, and the version of each installed distribution the build imported.  A lookup
+  hashes them again; any difference (an edited helper module, a changed data file, a new
+  file in a globbed directory) is a miss, and the model is built afresh.
+
+A build whose inputs cannot be known (it used the network, ran a subprocess, loaded native
+code from outside the environment, read a device or ``/proc``) is not cached: every run builds
+the model, and says so once (:class:`CodeCacheWarning`).
 
 Location: ``$SQP_ROBUST_CACHE_DIR``, else ``$XDG_CACHE_HOME/sqp-robust``, else
 ``~/.cache/sqp-robust``; ``SQP_ROBUST_CACHE_DIR=off`` disables it.  Entries are written
 atomically (temporary file + rename) and carry the SHA-1 of their own body, checked on read:
-a corrupt or truncated entry is ignored (and replaced), never executed half-written.  A cache
-that cannot be written (read-only home) is silently skipped.
+a corrupt or truncated entry is never executed; it is regenerated and replaced, with one
+warning.  A cache directory or entry that cannot be read or written (read-only, not a
+directory) is skipped with one warning; the command goes on without it.
 """
 
 from __future__ import annotations
 
 import ast
 import hashlib
+import json
 import os
+import warnings
 from pathlib import Path
 from typing import Optional
 
-from sqp_robust.common.io import write_text_atomic
+from sqp_robust.common.io import OutputPathError, write_text_atomic
+from sqp_robust.model.build_record import (
+    distribution_version,
+    environment_digest,
+    file_digest,
+    listing_digest,
+)
 
 _HEADER = "# sqp-robust code cache entry, body sha1 "
+_MANIFEST = "# dependencies "
+
+
+class CodeCacheWarning(UserWarning):
+    """The code cache was skipped, or an entry replaced (one line)."""
 
 
 def cache_dir() -> Optional[Path]:
@@ -41,24 +66,11 @@ def cache_dir() -> Optional[Path]:
     return Path(base) / "sqp-robust"
 
 
-def _generator_digest() -> str:
-    import sqp_robust.codegen as codegen
-
-    digest = hashlib.sha256()
-    for path in sorted(Path(codegen.__file__).parent.glob("*.py")):
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
-    for path in sorted(Path(__file__).parent.glob("urdf*.py")):    # the URDF → SymPy reader
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()
-
-
 def model_file_key(path: Path) -> str:
     """The cache key of a model file (see the module docstring)."""
-    digest = hashlib.sha256(_generator_digest().encode())
+    digest = hashlib.sha256(environment_digest().encode())
+    digest.update(b"\0path\0" + str(path).encode("utf-8", "surrogateescape"))
     digest.update(b"\0model\0" + path.read_bytes())
-    for sibling in sorted(path.parent.glob("*.py")):
-        if sibling != path and sibling.is_file():
-            digest.update(sibling.name.encode() + b"\0" + sibling.read_bytes())
     for name in data_files(path):
         data = path.parent / name
         digest.update(b"\0data\0" + name.encode() + b"\0")
@@ -85,45 +97,117 @@ def data_files(path: Path) -> tuple[str, ...]:
     return ()
 
 
-def _entry(key: str) -> Optional[Path]:
-    directory = cache_dir()
-    return None if directory is None else directory / f"model-{key}.py"
+def unchanged(manifest: dict) -> bool:
+    """Whether every dependency of an entry still has the digest (version) it was built with."""
+    return all(file_digest(p) == d for p, d in manifest.get("files", [])) and \
+        all(listing_digest(p) == d for p, d in manifest.get("listings", [])) and \
+        all(listing_digest(p, True) == d for p, d in manifest.get("module_listings", [])) and \
+        all(distribution_version(n) == v for n, v in manifest.get("distributions", []))
 
 
-def read_cached(key: str) -> Optional[str]:
-    """The cached generated source of ``key``, or None (missing, unreadable or corrupt)."""
-    entry = _entry(key)
-    if entry is None:
-        return None
+class CodeCache:
+    """The cache as one load uses it: at most one warning, after which an unusable cache is
+    left alone."""
+
+    def __init__(self, label: str = "model file"):
+        self.directory = cache_dir()
+        self.label = label
+        self.skipped = self.directory is None
+        self._warned = False
+
+    def warn(self, text: str) -> None:
+        if not self._warned:
+            self._warned = True
+            warnings.warn(CodeCacheWarning(text), stacklevel=3)
+
+    def skip(self, what: str, exc: BaseException) -> None:
+        reason = getattr(exc, "strerror", None) or " ".join(str(exc).split())
+        self.skipped = True
+        self.warn(f"the code cache is skipped: {what}: {reason} (the model's code is "
+                  "generated in this run and not kept; SQP_ROBUST_CACHE_DIR moves or turns "
+                  "off the cache)")
+
+    def entry(self, key: str) -> Path:
+        return self.directory / f"model-{key}.py"
+
+    def lookup(self, key: str) -> Optional[tuple[str, dict]]:
+        """(generated source, manifest) of ``key`` if its dependencies are unchanged."""
+        if self.skipped:
+            return None
+        entry = self.entry(key)
+        try:
+            raw = entry.read_bytes()
+        except FileNotFoundError:
+            return None
+        except OSError as exc:          # a directory, no permission, a file in the way
+            self.skip(f"cannot read {entry}", exc)
+            return None
+        parsed = _parse(raw)
+        if parsed is None:
+            self.warn(f"the code cache entry {entry} is damaged (its checksum does not "
+                      "match); generating the model's code again")
+            return None
+        manifest, source = parsed
+        return (source, manifest) if unchanged(manifest) else None
+
+    def store(self, key: str, source: str, manifest: dict) -> None:
+        """Keep ``source`` for the next run (atomically); a cache that cannot be written is
+        skipped with one warning."""
+        if self.skipped:
+            return
+        body = f"{_MANIFEST}{json.dumps(manifest, separators=(',', ':'))}\n{source}"
+        text = f"{_HEADER}{hashlib.sha1(body.encode('utf-8')).hexdigest()}\n{body}"
+        entry = self.entry(key)
+        try:
+            entry.parent.mkdir(parents=True, exist_ok=True)
+            write_text_atomic(entry, text)
+        except (OSError, OutputPathError) as exc:
+            self.skip(f"cannot write {entry}", exc)
+
+    def forget(self, key: str) -> None:
+        """Remove the entry of ``key`` (e.g. one whose code no longer loads)."""
+        if not self.skipped:
+            try:
+                self.entry(key).unlink()
+            except OSError:
+                pass
+
+
+def _parse(raw: bytes) -> Optional[tuple[dict, str]]:
+    """(manifest, source) of an entry's bytes; None if damaged."""
     try:
-        text = entry.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
         return None
     head, _, body = text.partition("\n")
     if not head.startswith(_HEADER) or \
             head[len(_HEADER):] != hashlib.sha1(body.encode("utf-8")).hexdigest():
         return None
-    return body
-
-
-def write_cached(key: str, source: str) -> None:
-    """Store ``source`` under ``key`` (atomically; failures to write are ignored)."""
-    entry = _entry(key)
-    if entry is None:
-        return
-    text = f"{_HEADER}{hashlib.sha1(source.encode('utf-8')).hexdigest()}\n{source}"
+    line, _, source = body.partition("\n")
+    if not line.startswith(_MANIFEST):
+        return None
     try:
-        entry.parent.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(entry, text)
-    except OSError:
-        pass
+        manifest = json.loads(line[len(_MANIFEST):])
+    except ValueError:
+        return None
+    return (manifest, source) if isinstance(manifest, dict) else None
+
+
+# the functions of the old interface (tests and callers that hold one key)
+
+def read_cached(key: str) -> Optional[str]:
+    """The cached source of ``key`` if present, undamaged and its dependencies unchanged."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CodeCacheWarning)
+        hit = CodeCache().lookup(key)
+    return None if hit is None else hit[0]
+
+
+def write_cached(key: str, source: str, manifest: Optional[dict] = None) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CodeCacheWarning)
+        CodeCache().store(key, source, manifest or {})
 
 
 def forget(key: str) -> None:
-    """Remove the entry of ``key`` (e.g. one whose code no longer loads)."""
-    entry = _entry(key)
-    if entry is not None:
-        try:
-            entry.unlink()
-        except OSError:
-            pass
+    CodeCache().forget(key)

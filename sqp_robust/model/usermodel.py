@@ -44,7 +44,7 @@ from sqp_robust.model.definition import HybridModel, ModelError
 __all__ = ["ModelFileError", "load_model_file", "build_model_from_file", "compile_model",
            "module_from_source"]
 
-_CACHE: dict[tuple, CompiledModel] = {}
+_CACHE: dict[tuple, tuple] = {}     # (path, size, mtime, cached) -> (model, manifest)
 
 
 class ModelFileError(ValueError):
@@ -117,8 +117,7 @@ def _import_file(path: Path, label: str) -> ModuleType:
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module          # dataclasses and pickling look modules up here
     try:
-        with contextlib.redirect_stdout(sys.stderr):      # keep stdout for JSON output
-            spec.loader.exec_module(module)
+        spec.loader.exec_module(module)
     except SyntaxError as exc:
         sys.modules.pop(name, None)
         line = f" line {exc.lineno}" if exc.lineno else ""
@@ -139,8 +138,7 @@ def _model_of(module: ModuleType, path: Path, label: str) -> HybridModel:
         if not callable(build):
             raise ModelFileError(f"{label}: build_model is {type(build).__name__}, not a function")
         try:
-            with contextlib.redirect_stdout(sys.stderr):
-                model = build()
+            model = build()
         except ModelError as exc:
             raise ModelFileError(f"{label}: invalid model: {_one_line(exc)}") from None
         except BaseException as exc:
@@ -195,13 +193,16 @@ def build_model_from_file(path) -> HybridModel:
 
 
 def _build(resolved: Path, label: str) -> HybridModel:
+    """Import the model file and call ``build_model()``, its directory on ``sys.path`` and
+    its output (Python's and file descriptor 1's) on stderr."""
     directory = str(resolved.parent)
     added = directory not in sys.path
     if added:
         sys.path.insert(0, directory)
     try:
-        module = _import_file(resolved, label)
-        return _model_of(module, resolved, label)
+        with stdout_to_stderr():
+            module = _import_file(resolved, label)
+            return _model_of(module, resolved, label)
     finally:
         if added:
             try:
@@ -210,38 +211,93 @@ def _build(resolved: Path, label: str) -> HybridModel:
                 pass
 
 
+@contextlib.contextmanager
+def stdout_to_stderr():
+    """What runs inside writes to stderr, not stdout (which may hold the JSON output): both
+    ``sys.stdout`` and file descriptor 1 (``os.write(1, …)``, C code's ``printf``)."""
+    import os
+
+    saved = None
+    try:
+        sys.stdout.flush()
+    except (OSError, ValueError, AttributeError):
+        pass
+    try:
+        os.fstat(2)
+        saved = os.dup(1)
+        os.dup2(2, 1)
+    except OSError:                  # fd 1 or 2 closed: Python's level only
+        if saved is not None:
+            os.close(saved)
+        saved = None
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        if saved is not None:
+            try:
+                sys.stderr.flush()
+            except (OSError, ValueError, AttributeError):
+                pass
+            os.dup2(saved, 1)
+            os.close(saved)
+
+
 def load_model_file(path, use_cache: bool = True) -> CompiledModel:
     """The compiled model defined by the Python model file ``path``.
 
-    The generated code is cached on disk across runs, keyed on the file's content
-    (:mod:`sqp_robust.model.codecache`); a cache hit does not execute the model file.  Raises
-    :class:`ModelFileError` (one line, naming the file) on any problem.
+    The generated code is cached on disk across runs, keyed on the file and valid while what
+    its build read is unchanged (:mod:`sqp_robust.model.codecache`); a cache hit does not
+    execute the model file.  Within a process a model is compiled once while its file and
+    dependencies are unchanged.  Raises :class:`ModelFileError` (one line, naming the file)
+    on any problem.
     """
+    from sqp_robust.model.codecache import unchanged
+
     resolved, label = _check_path(path)
     stat = resolved.stat()
-    key = (str(resolved), stat.st_size, stat.st_mtime_ns)
-    if key not in _CACHE:
-        _CACHE[key] = _cached_compile(resolved, label) if use_cache else \
-            compile_model(_build(resolved, label), label)
-    return _CACHE[key]
+    key = (str(resolved), stat.st_size, stat.st_mtime_ns, use_cache)
+    held = _CACHE.get(key)
+    if held is not None and unchanged(held[1]):
+        return held[0]
+    compiled, manifest = _cached_compile(resolved, label) if use_cache else \
+        _recorded_compile(resolved, label)
+    if manifest is not None:
+        _CACHE[key] = (compiled, manifest)
+    return compiled
 
 
-def _cached_compile(resolved: Path, label: str) -> CompiledModel:
-    """The compiled model from the on-disk cache, or generated (and then stored there)."""
+def _recorded_compile(resolved: Path, label: str):
+    """(compiled model, manifest of what its build read — None if unknowable)."""
+    from sqp_robust.model.build_record import recording
+
+    with recording(resolved) as record:
+        model = _build(resolved, label)
+    manifest = record.manifest()
+    return compile_model(model, label), (None if manifest["unknowable"] else manifest)
+
+
+def _cached_compile(resolved: Path, label: str):
+    """(compiled model, manifest) from the on-disk cache, or generated (and stored there)."""
     from sqp_robust.codegen import generate_source
-    from sqp_robust.model import codecache as codecache
+    from sqp_robust.model import codecache
+    from sqp_robust.model.build_record import recording
 
     try:
         key = codecache.model_file_key(resolved)
     except OSError as exc:
         raise ModelFileError(f"{label}: cannot read it: {exc.strerror or exc}") from None
-    source = codecache.read_cached(key)
-    if source is not None:
+    cache = codecache.CodeCache(label)
+    hit = cache.lookup(key)
+    if hit is not None:
+        source, manifest = hit
         try:
-            return _compiled_from_source(source, key)
+            return _compiled_from_source(source, key), manifest
         except Exception:  # noqa: BLE001 - a stale or damaged entry: regenerate it
-            codecache.forget(key)
-    model = _build(resolved, label)
+            cache.forget(key)
+    with recording(resolved) as record:
+        model = _build(resolved, label)
+    manifest = record.manifest()
     try:
         source = generate_source(model)
     except Exception as exc:  # noqa: BLE001 - reported in one line
@@ -252,8 +308,13 @@ def _cached_compile(resolved: Path, label: str) -> CompiledModel:
     except Exception as exc:  # noqa: BLE001 - a codegen bug, but say which model
         raise ModelFileError(f"{label}: the generated code of model {model.name} does not "
                              f"load: {_describe(exc)}") from None
-    codecache.write_cached(key, source)
-    return compiled
+    if manifest["unknowable"]:
+        cache.warn(f"{label}: the code cache is not used for this model: its build "
+                   f"{'; '.join(manifest['unknowable'])}, so a cached copy could be stale "
+                   "(the code is generated in every run)")
+        return compiled, None
+    cache.store(key, source, manifest)
+    return compiled, manifest
 
 
 def _compiled_from_source(source: str, key: str) -> CompiledModel:
