@@ -30,10 +30,14 @@ def upper_bound(failed: int, samples: int, level: float = CONFIDENCE) -> float:
     return 1.0 if failed == samples else float(beta.ppf(level, failed + 1, samples - failed))
 
 
+MIN_CERTIFY = 1e-9      # 3.0e9 samples at 95 %: a Monte Carlo certificate stops making sense
+
+
 def certification_samples(target: float, level: float = CONFIDENCE) -> int:
-    """Fewest samples with which zero failures show p_fail ≤ target at ``level`` confidence."""
-    if not 0.0 < target < 1.0:
-        raise ValueError(f"certify target must lie in (0, 1), got {target!r}")
+    """Fewest samples with which zero failures show p_fail ≤ target at ``level`` confidence
+    (n = ⌈ln(1 − level) / ln(1 − target)⌉ ≈ 3/target at 95 %); ``target`` ≥ MIN_CERTIFY."""
+    if not MIN_CERTIFY <= target < 1.0:
+        raise ValueError(f"certify target must lie in [{MIN_CERTIFY:g}, 1), got {target!r}")
     return int(math.ceil(math.log(1.0 - level) / math.log1p(-target)))
 
 

@@ -45,6 +45,10 @@ def parse_numbers(text: str, option: str) -> tuple[float, ...]:
         raise SweepError(f"{option}: {text!r} is not a comma-separated list of numbers") from None
     if not values or not all(np.isfinite(values)):
         raise SweepError(f"{option}: values must be finite numbers, got {text!r}")
+    twice = next((v for i, v in enumerate(values) if v in values[:i]), None)
+    if twice is not None:
+        raise SweepError(f"{option}: {twice:g} is given twice (the point would be solved "
+                         "twice); give each value once")
     return values
 
 
@@ -86,6 +90,23 @@ def set_field(data: dict, key: str, value: float) -> None:
     if isinstance(node, int) and not float(value).is_integer():
         raise SweepError(f"--set {key}: the field is an integer, got {value:g}")
     parent[last] = int(value) if isinstance(node, int) else float(value)
+    if len(path) == 3 and path[0] == "modes" and last == "intervals" and value >= 1:
+        resample_guess(parent, int(node), int(value))
+
+
+def resample_guess(mode: dict, old: int, new: int) -> None:
+    """A mode's initial guess for ``new`` intervals instead of ``old`` (in place): the input
+    rows resampled piecewise constant (new interval j takes the row of the old interval that
+    holds its midpoint), δt scaled by old/new so that the guessed mode duration stays."""
+    guess = mode.get("initial_guess")
+    if not isinstance(guess, dict) or old == new:
+        return
+    rows = guess.get("u")
+    if isinstance(rows, list) and len(rows) == old and all(isinstance(r, list) for r in rows):
+        guess["u"] = [list(rows[int((j + 0.5) * old / new)]) for j in range(new)]
+    dt = guess.get("dt")
+    if isinstance(dt, (int, float)) and not isinstance(dt, bool):
+        guess["dt"] = float(dt) * old / new
 
 
 def scale_uncertainty(data: dict, scale: float) -> None:
@@ -127,6 +148,10 @@ def sweep_tasks(problem_json: dict, scales, settings, samples: int, sampling: st
 
     compiled = None if model is None else model.load()
     keys = [key for key, _ in settings]
+    twice = next((k for i, k in enumerate(keys) if k in keys[:i]), None)
+    if twice is not None:
+        raise SweepError(f"--set {twice}: given twice (only one would count); give every "
+                         f"value in one --set {twice}=V1,V2,…")
     tasks = []
     for index, (scale, *values) in enumerate(itertools.product(scales, *[v for _, v in settings])):
         data = copy.deepcopy(problem_json)
@@ -135,12 +160,26 @@ def sweep_tasks(problem_json: dict, scales, settings, samples: int, sampling: st
             set_field(data, key, value)
         label = ", ".join([f"scale {scale:g}"] + [f"{k}={v:g}" for k, v in zip(keys, values)])
         try:
-            problem_from_dict(data, model=compiled, model_origin="the model file")
+            problem = problem_from_dict(data, model=compiled, model_origin="the model file")
         except ProblemError as exc:
             raise SweepError(f"point {label}: {exc}") from None
+        _check_sampling(problem, samples, sampling, seed)
         tasks.append(SweepTask(index, model, data, float(scale), tuple(zip(keys, values)),
                                samples, sampling, seed, tuple(formulations), confidence))
     return tasks
+
+
+def _check_sampling(problem, samples: int, sampling: str, seed: int) -> None:
+    """The point's samples can be drawn (``grid`` needs n^k of them), as montecarlo checks."""
+    from sqp_robust.analysis.sampling import sample_initial_states, sample_parameters
+
+    if sampling != "grid":          # the other samplings take any count
+        return
+    try:
+        sample_parameters(problem.p_nominal, problem.delta_max, samples, sampling, seed)
+        sample_initial_states(problem.x0, problem.x0_delta, samples, sampling, seed)
+    except ValueError as exc:
+        raise SweepError(f"--samples {samples}: {exc}") from None
 
 
 def _plan_row(problem, formulation: str, task: SweepTask) -> dict:

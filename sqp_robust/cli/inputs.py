@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from contextlib import contextmanager
+from typing import Optional
 
-from sqp_robust.cli.errors import CLIError, one_line
+from sqp_robust.cli.errors import CLIError, log, one_line
 from sqp_robust.common.io import (
     MAX_JSON_DEPTH,
     MAX_RESULT_BYTES,
@@ -24,8 +26,9 @@ def read_input(path: str, what: str) -> dict:
     except JSONInputError as exc:
         raise CLIError(f"{what}: {exc}") from None
     if not isinstance(data, dict):
-        raise CLIError(f"{what}: {path} must hold a JSON object, not "
-                       f"{'a list' if isinstance(data, list) else type(data).__name__}")
+        from sqp_robust.problem.fields import kind_of
+
+        raise CLIError(f"{what}: {path} must hold a JSON object, not {kind_of(data)}")
     depth = json_depth(data)
     if depth > MAX_JSON_DEPTH:
         raise CLIError(f"{what}: {path} is nested more than {MAX_JSON_DEPTH} levels deep; the "
@@ -104,7 +107,7 @@ def init_plan(args, problem) -> dict:
     """The result JSON of ``--init`` (a solve result whose plan fits the problem)."""
     from sqp_robust.problem.description import ProblemError
     from sqp_robust.results.solve_result import result_kind
-    from sqp_robust.solver.globalisation import decision_from_init
+    from sqp_robust.solver.globalisation import InitOutOfBounds, decision_from_init
 
     data = read_input(args.init, "--init")
     kind = result_kind(data)
@@ -112,16 +115,23 @@ def init_plan(args, problem) -> dict:
         raise CLIError(f"--init: {args.init} is {kind}, not a result of `sqp-robust solve`")
     try:
         decision_from_init(problem, data)
+    except InitOutOfBounds as exc:
+        raise CLIError(f"--init: {args.init}: {exc.field.removeprefix('init.')}: "
+                       f"{exc.detail} of problem {problem.name}") from None
     except ProblemError as exc:
+        if re.fullmatch(r"init\.modes\[\d+\]\.(dt|u)(\[\d+\])*", exc.field):
+            raise CLIError(f"--init: {args.init}: {exc.field.removeprefix('init.')}: "
+                           f"{exc.detail}") from None
         raise CLIError(f"--init: {args.init} does not fit problem {problem.name}: "
                        f"{exc}") from None
     return data
 
 
-@contextmanager
-def backend(args):
-    """The ``workers`` argument of --workers N / --scheduler ADDRESS (closed on exit)."""
-    from sqp_robust.common.parallel import BackendError, DaskMap, worker_count
+def check_backend(args) -> None:
+    """Before any work: --chunk-size, --workers and the form of --scheduler's address
+    (whether a scheduler answers there is found out by :func:`backend`)."""
+    from sqp_robust.common.parallel import worker_count
+    from sqp_robust.common.scheduler import SchedulerError, scheduler_address
 
     if getattr(args, "chunk_size", None) is not None and args.chunk_size < 1:
         raise CLIError(f"--chunk-size must be at least 1, got {args.chunk_size}")
@@ -130,18 +140,45 @@ def backend(args):
             raise CLIError("--workers and --scheduler exclude each other (the cluster's "
                            "workers run the chunks)")
         try:
-            mapper = DaskMap(args.scheduler)
-        except BackendError as exc:
-            raise CLIError(one_line(exc)) from None
-        with mapper:
-            yield mapper
+            scheduler_address(args.scheduler)
+        except SchedulerError as exc:
+            raise CLIError(str(exc)) from None
         return
     try:
         worker_count(args.workers)
     except ValueError:
         raise CLIError(f"--workers must be a positive integer or -1 (every core), got "
                        f"{args.workers}") from None
-    yield args.workers
+
+
+@contextmanager
+def backend(args, tasks: Optional[int] = None):
+    """The ``workers`` argument of --workers N / --scheduler ADDRESS (closed on exit).  A
+    pool is never larger than this machine's CPUs, nor than the ``tasks`` if known (said
+    once on stderr); a cluster's own log records are silenced (the outcome is one line)."""
+    from sqp_robust.common.parallel import BackendError, DaskMap, usable_cpus, worker_count
+    from sqp_robust.common.scheduler import silence_dask_logs
+
+    check_backend(args)
+    if args.scheduler is not None:
+        if not args.debug:
+            silence_dask_logs()
+        try:
+            mapper = DaskMap(args.scheduler)
+        except BackendError as exc:
+            raise CLIError(one_line(exc)) from None
+        with mapper:
+            yield mapper
+        return
+    requested = worker_count(args.workers)
+    cpus = usable_cpus()
+    pool = max(1, min(requested, cpus, tasks if tasks else requested))
+    if pool < requested and args.workers != -1:
+        unit = "points" if args.command == "sweep" else "chunks"
+        limits = f"{cpus} CPUs here" + (f", {tasks} {unit} to run" if tasks else "")
+        log(f"sqp-robust {args.command}: note: --workers {args.workers}: using {pool} worker "
+            f"process{'es' if pool > 1 else ''} ({limits})")
+    yield pool
 
 
 def integrator_options(args):
@@ -157,7 +194,7 @@ def integrator_options(args):
     return IntegratorOptions(args.integrator, rtol, atol)
 
 
-def check_memory(problem, samples: int, chunk_size: int) -> None:
+def check_memory(problem, samples: int, chunk_size: int, option: str = "") -> None:
     """Refuse a run whose chunk replay plus failure list would not fit in memory."""
     compiled = problem.compiled_model()
     steps = sum(m.intervals for m in problem.modes) * problem.substeps
@@ -167,6 +204,6 @@ def check_memory(problem, samples: int, chunk_size: int) -> None:
     estimate = 1.5 * (per_chunk + failures)
     memory = physical_memory()
     if estimate > 0.8 * memory:
-        raise CLIError(f"--samples {samples}: the replay would need about "
+        raise CLIError(f"{option or f'--samples {samples}'}: the replay would need about "
                        f"{size_text(estimate)} of memory and this machine has "
                        f"{size_text(memory)}; use fewer samples")

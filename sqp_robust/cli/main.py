@@ -16,7 +16,9 @@ from sqp_robust.cli.errors import (
     EXIT_BAD_INPUT,
     EXIT_BROKEN_PIPE,
     EXIT_INTERNAL,
+    EXIT_NOT_CONVERGED,
     CLIError,
+    NumericalFailure,
     Terminated,
     log,
     one_line,
@@ -43,11 +45,14 @@ def run_command(args, interrupts: Interrupts) -> int:
     from sqp_robust.model.usermodel import ModelFileError
     from sqp_robust.models import UnknownModelError
     from sqp_robust.problem.description import ProblemError
+    from sqp_robust.simulation.trajectory import SimulationError
     from sqp_robust.solver.sanity import ModelSanityError
 
     bad_input = (CLIError, ProblemError, UnknownModelError, ModelFileError, JSONInputError,
                  ModelSanityError)
+    numerical = (NumericalFailure, SimulationError)
     prefix = f"sqp-robust {args.command}"
+    args.interrupts = interrupts        # for the sections no signal may split
     try:
         check_stdout(args)
         code = args.func(args)
@@ -59,12 +64,18 @@ def run_command(args, interrupts: Interrupts) -> int:
             raise
         log(f"{prefix}: error: {one_line(exc)}")
         return EXIT_BAD_INPUT
-    except BackendError as exc:     # a cluster that cannot be used or keeps losing work
+    except BackendError as exc:     # a cluster that cannot be used, went away, loses work
         interrupts.armed = False
         if args.debug:
             raise
         log(f"{prefix}: error: {one_line(exc)}; {not_written(args)}")
-        return EXIT_INTERNAL
+        return EXIT_BAD_INPUT
+    except numerical as exc:        # the problem as given fails numerically
+        interrupts.armed = False
+        if args.debug:
+            raise
+        log(f"{prefix}: numerical failure: {one_line(exc)}; {not_written(args)}")
+        return EXIT_NOT_CONVERGED
     except KeyboardInterrupt as exc:
         interrupts.armed = False
         if args.debug:
@@ -91,6 +102,14 @@ def run_command(args, interrupts: Interrupts) -> int:
         return EXIT_INTERNAL
 
 
+def one_line_warning(command: str):
+    """``warnings.showwarning`` for the command: a warning is one line on stderr,
+    ``sqp-robust CMD: warning: …`` (``--debug`` keeps Python's two-line form)."""
+    def show(message, category, filename, lineno, file=None, line=None):
+        log(f"sqp-robust {command}: warning: {one_line(message)}")
+    return show
+
+
 def main(argv=None) -> int:
     """The ``sqp-robust`` command.  The signal handler is installed first thing, so that a
     SIGTERM even during start-up is one line (exit 143)."""
@@ -114,6 +133,7 @@ def start_and_run(argv, interrupts: Interrupts):
         with warnings.catch_warnings():
             if not args.debug:          # numerical trouble is reported by status, not warnings
                 warnings.simplefilter("ignore", RuntimeWarning)
+                warnings.showwarning = one_line_warning(args.command)
             return args, run_command(args, interrupts)
     except KeyboardInterrupt as exc:    # during start-up, or while reporting the outcome
         interrupts.armed = False

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from sqp_robust.cli.errors import EXIT_OK, CLIError, log, one_line
 from sqp_robust.cli.inputs import (
     backend,
+    check_backend,
     check_memory,
     integrator_options,
     read_input,
@@ -16,10 +18,30 @@ from sqp_robust.cli.inputs import (
 from sqp_robust.cli.output import check_out, emit
 
 
+def certify_samples(target: float) -> int:
+    """The samples of ``--certify P`` (zero failures in n show p_fail ≤ P at 95 %), or one
+    line saying why P is out of reach."""
+    from sqp_robust.analysis.statistics import (
+        CONFIDENCE,
+        MIN_CERTIFY,
+        certification_samples,
+    )
+
+    if not 0.0 < target < 1.0:
+        raise CLIError(f"--certify must lie in (0, 1), got {target:g}")
+    if target < MIN_CERTIFY:
+        needed = -math.log(1.0 - CONFIDENCE) / target
+        count = f"about {needed:.2g}" if math.isfinite(needed) else "more than 1e308"
+        raise CLIError(f"--certify {target:g}: showing p_fail <= {target:g} at "
+                       f"{100 * CONFIDENCE:g} % confidence needs {count} samples; the smallest "
+                       f"target accepted is {MIN_CERTIFY:g} "
+                       f"({certification_samples(MIN_CERTIFY)} samples)")
+    return certification_samples(target)
+
+
 def cmd_montecarlo(args) -> int:
     from sqp_robust.analysis.chunks import CHUNK_SIZE
     from sqp_robust.analysis.montecarlo import monte_carlo
-    from sqp_robust.analysis.statistics import certification_samples
 
     if args.samples < 1:
         raise CLIError(f"--samples must be at least 1, got {args.samples}")
@@ -27,6 +49,7 @@ def cmd_montecarlo(args) -> int:
         raise CLIError(f"--seed must be a non-negative integer, got {args.seed}")
     if args.out:
         check_out(args, args.out, inputs=(("RESULT", args.result),))
+    check_backend(args)
     data = read_input(args.result, "RESULT")
     model, origin = user_model(args)
     if model is None and data.get("model_file"):
@@ -41,11 +64,12 @@ def cmd_montecarlo(args) -> int:
     options = integrator_options(args)
     samples = args.samples
     if args.certify is not None:
-        if not 0.0 < args.certify < 1.0:
-            raise CLIError(f"--certify must lie in (0, 1), got {args.certify}")
-        samples = certification_samples(args.certify)
-    check_memory(problem, samples, args.chunk_size or CHUNK_SIZE)
-    with backend(args) as workers:
+        samples = certify_samples(args.certify)
+    check_memory(problem, samples, args.chunk_size or CHUNK_SIZE,
+                 "" if args.certify is None else f"--certify {args.certify:g} ({samples} "
+                                                 "samples)")
+    chunks = math.ceil(samples / args.chunk_size) if args.chunk_size else None
+    with backend(args, chunks) as workers:
         try:
             report = monte_carlo(problem, result, samples=samples, sampling=args.sampling,
                                  seed=args.seed, progress=not args.quiet,

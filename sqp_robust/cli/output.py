@@ -12,6 +12,7 @@ from pathlib import Path
 from sqp_robust.cli.errors import CLIError, one_line
 from sqp_robust.common.io import (
     OutputPathError,
+    check_output_directory,
     check_output_path,
     dumps_json,
     write_bytes_atomic,
@@ -60,6 +61,41 @@ def write_file(args, path: str, data: bytes, option: str) -> None:
     except OSError as exc:
         raise CLIError(f"{option}: cannot write {path}: {exc.strerror or exc}") from None
     args.written = True
+
+
+def write_files(args, files, option: str) -> None:
+    """Write a group of outputs together or not at all (common.file_group), the renames
+    in a section no signal splits; ``args.written`` is set inside it, so that a signal that
+    waited for the end is reported truthfully."""
+    from contextlib import contextmanager
+
+    from sqp_robust.cli.signals import deferred_signals
+    from sqp_robust.common.file_group import write_files_together
+
+    @contextmanager
+    def critical():
+        with deferred_signals(args):
+            yield
+            args.written = True
+
+    try:
+        write_files_together(files, getattr(args, "follow_symlinks", False), critical)
+    except OutputPathError as exc:
+        raise CLIError(f"{option}: {exc}") from None
+    except OSError as exc:
+        names = " and ".join(path for path, _ in files)
+        raise CLIError(f"{option}: cannot write {names}: {exc.strerror or exc}; none of them "
+                       "was replaced") from None
+
+
+def check_out_directory(args, out: str, names, inputs=(), option: str = "--out") -> None:
+    """Before any work (and again before writing): a directory for the outputs ``names``
+    (io.check_output_directory), none of them an input (the ``--model-file`` included)."""
+    inputs = list(inputs) + [("--model-file", getattr(args, "model_file", None))]
+    try:
+        check_output_directory(out, names, inputs, getattr(args, "follow_symlinks", False))
+    except OutputPathError as exc:
+        raise CLIError(f"{option}: {exc}") from None
 
 
 def emit(args, obj, out: str | None) -> None:

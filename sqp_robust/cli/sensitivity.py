@@ -3,7 +3,7 @@ against the perturbed truth."""
 
 from __future__ import annotations
 
-from sqp_robust.cli.errors import EXIT_OK, CLIError, log, one_line
+from sqp_robust.cli.errors import EXIT_OK, NumericalFailure, log, one_line
 from sqp_robust.cli.inputs import parse_vector, user_model
 from sqp_robust.cli.output import check_out, emit
 
@@ -28,8 +28,8 @@ def cmd_sensitivity(args) -> int:
     try:
         report = sensitivity_report(problem, perturbations)
     except (SimulationError, FloatingPointError, np.linalg.LinAlgError) as exc:
-        raise CLIError(f"numerical failure on the initial-guess plan of {problem.name}: "
-                       f"{one_line(exc)}") from None
+        raise NumericalFailure(f"the initial-guess plan of {problem.name}: "
+                               f"{one_line(exc)}") from None
     emit(args, report.to_json(), args.out)
     for pert in report.perturbations:
         per_state = ", ".join(f"{name} {e['first_order']:.3g} / {e['extended']:.3g}"

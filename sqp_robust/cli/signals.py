@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import signal
 import threading
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 
 from sqp_robust.cli.errors import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, log
 from sqp_robust.cli.output import not_written
@@ -26,6 +26,26 @@ class Interrupts:
             return
         self.armed = False
         raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+    @contextmanager
+    def deferred(self):
+        """A section no signal may split (the renames of a group of outputs): a SIGINT /
+        SIGTERM that arrives inside it is raised when it ends."""
+        armed, self.armed = self.armed, False
+        try:
+            yield
+        finally:
+            self.armed = armed
+            if armed and self.late is not None:
+                signum, self.late = self.late, None
+                self.armed = False
+                raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def deferred_signals(args):
+    """The command's :meth:`Interrupts.deferred` (nothing to defer without one)."""
+    interrupts = getattr(args, "interrupts", None)
+    return nullcontext() if interrupts is None else interrupts.deferred()
 
 
 @contextmanager

@@ -19,7 +19,7 @@ def cmd_solve(args) -> int:
     if args.max_iterations is not None and args.max_iterations < 1:
         raise CLIError(f"--max-iterations must be at least 1, got {args.max_iterations}")
     if args.out:
-        check_out(args, args.out, inputs=(("PROBLEM", args.problem),))
+        check_out(args, args.out, inputs=(("PROBLEM", args.problem), ("--init", args.init)))
     model, origin = user_model(args)
     problem = load_problem(args.problem, model=model, model_origin=origin)
     if not args.force:

@@ -1,24 +1,54 @@
-"""``sqp-robust sweep``: plans solved and replayed over uncertainty scales and problem fields."""
+"""``sqp-robust sweep``: plans solved and replayed over uncertainty scales and problem fields.
+
+Its two outputs, ``sweep.json`` and ``sweep.png`` in ``--out DIR``, change together or not at
+all (:mod:`sqp_robust.common.file_group`).  Exit 1 if a plan did not converge (the table is
+written, each plan with its status), as ``solve`` does.
+"""
 
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
-from sqp_robust.cli.errors import EXIT_OK, CLIError, one_line
-from sqp_robust.cli.inputs import backend, user_model
-from sqp_robust.cli.output import check_out, emit, write_file
+from sqp_robust.cli.errors import EXIT_NOT_CONVERGED, EXIT_OK, CLIError, one_line
+from sqp_robust.cli.inputs import backend, check_backend, user_model
+from sqp_robust.cli.output import check_out_directory, write_files
+
+SWEEP_FILES = ("sweep.json", "sweep.png")
 
 
-def sweep_out(args, out: str) -> Path:
-    """The sweep's output directory: created if missing (its parent must exist); the two
-    files it will hold are checked like any output."""
-    path = Path(out)
-    if path.exists() and not path.is_dir():
-        raise CLIError(f"--out: {out} exists and is not a directory")
-    for target in ((path / "sweep.json", path / "sweep.png") if path.is_dir() else (path,)):
-        check_out(args, str(target))
-    return path
+def sweep_out(args) -> Path:
+    """The sweep's output directory, checked: an existing directory whose two files may be
+    replaced (neither an input), or a new name in a writable directory."""
+    check_out_directory(args, args.out, SWEEP_FILES, (("PROBLEM", args.problem),))
+    return Path(args.out)
+
+
+def make_out_directory(args, out: Path) -> bool:
+    """The directory checked again after the work, created if missing (True if created)."""
+    sweep_out(args)
+    if out.is_dir():
+        return False
+    try:
+        out.mkdir()
+    except OSError as exc:
+        raise CLIError(f"--out: cannot create the directory {out}: "
+                       f"{exc.strerror or exc}") from None
+    return True
+
+
+def plan_text(name: str, plan: dict) -> str:
+    """One plan of a point for the progress line; a plan that did not converge says so."""
+    if plan.get("status") == "error":
+        return f"{name} FAILED ({one_line(plan.get('message', ''))[:100]})"
+    text = f"{name} cost {plan.get('cost', float('nan')):.4g} failed {plan.get('failed', '-')}"
+    return text if plan.get("status") == "solved" else \
+        f"{text} (NOT CONVERGED: {plan.get('status')})"
+
+
+def not_converged(table: dict) -> int:
+    return sum(1 for point in table["points"] for f in table["formulations"]
+               if point[f].get("status") != "solved")
 
 
 def cmd_sweep(args) -> int:
@@ -34,6 +64,7 @@ def cmd_sweep(args) -> int:
         sweep_table,
         sweep_tasks,
     )
+    from sqp_robust.common.io import dumps_json
     from sqp_robust.problem.description import SOLVE_MODES
     from sqp_robust.problem.loading import load_problem
 
@@ -41,7 +72,8 @@ def cmd_sweep(args) -> int:
         raise CLIError(f"--samples must be at least 1, got {args.samples}")
     if args.seed < 0:
         raise CLIError(f"--seed must be a non-negative integer, got {args.seed}")
-    out = sweep_out(args, args.out)
+    out = sweep_out(args)
+    check_backend(args)
     unknown = [f for f in args.formulations.split(",") if f not in SOLVE_MODES]
     if unknown:
         raise CLIError(f"--formulations: unknown {', '.join(map(repr, unknown))}; expected "
@@ -51,27 +83,49 @@ def cmd_sweep(args) -> int:
     try:
         scales = parse_numbers(args.scale, "--scale")
         settings = [parse_setting(text) for text in (args.set or [])]
+        formulations = parse_formulations(args.formulations)
         tasks = sweep_tasks(problem.to_json(), scales, settings, args.samples, args.sampling,
                             args.seed, None if model is None else ModelRef.of(model),
-                            tuple(args.formulations.split(",")))
+                            formulations)
     except SweepError as exc:
         raise CLIError(one_line(exc)) from None
+
     def progress(row, total):
-        parts = [f"{f} cost {row[f].get('cost', float('nan')):.4g} failed "
-                 f"{row[f].get('failed', '-')}" for f in args.formulations.split(",")]
         print(f"sweep: point {row['index'] + 1}/{total} (scale {row['scale']:g}"
               f"{''.join(f', {k}={v:g}' for k, v in row['set'].items())}): "
-              f"{'; '.join(parts)}", file=sys.stderr)
+              f"{'; '.join(plan_text(f, row[f]) for f in formulations)}", file=sys.stderr)
 
     start = time.perf_counter()
-    with backend(args) as workers:
+    with backend(args, len(tasks)) as workers:
         print(f"sweep: {problem.name}, {len(tasks)} points × {args.formulations}, "
               f"{args.samples} samples each", file=sys.stderr)
         rows = run_sweep(tasks, workers, progress=None if args.quiet else progress)
     table = sweep_table(problem.name, tasks, rows, time.perf_counter() - start)
-    out.mkdir(exist_ok=True)
-    emit(args, table, str(out / "sweep.json"))
-    write_file(args, str(out / "sweep.png"), plotting.sweep_figure(table), "--out")
-    print(f"sweep: wrote {out / 'sweep.json'} and {out / 'sweep.png'} "
-          f"({table['time_s']:.1f} s)", file=sys.stderr)
-    return EXIT_OK
+    files = [(str(out / SWEEP_FILES[0]), dumps_json(table).encode("utf-8")),
+             (str(out / SWEEP_FILES[1]), plotting.sweep_figure(table))]
+    created = make_out_directory(args, out)
+    try:
+        write_files(args, files, "--out")
+    except BaseException:
+        if created:                 # leave no empty directory behind
+            try:
+                out.rmdir()
+            except OSError:
+                pass
+        raise
+    failed = not_converged(table)
+    plans = len(table["points"]) * len(formulations)
+    print(f"sweep: wrote {files[0][0]} and {files[1][0]} ({table['time_s']:.1f} s)"
+          + (f"; {failed} of {plans} plans did not converge (see their status)" if failed
+             else ""), file=sys.stderr)
+    return EXIT_NOT_CONVERGED if failed else EXIT_OK
+
+
+def parse_formulations(text: str) -> tuple[str, ...]:
+    from sqp_robust.analysis.sweep import SweepError
+
+    names = tuple(text.split(","))
+    twice = next((f for i, f in enumerate(names) if f in names[:i]), None)
+    if twice is not None:
+        raise SweepError(f"--formulations: {twice} is given twice; give each once")
+    return names

@@ -195,13 +195,51 @@ def check_output_path(path, inputs: Iterable[tuple[str, Any]] = (),
         if source and _same_file(os.fspath(source), target):
             raise OutputPathError(f"{text} is also the input {what}; refusing to overwrite it "
                                   "(choose another output file)")
+    _outside_package(text, target)
+    return target
+
+
+def _outside_package(text: str, target: str) -> None:
     real = Path(os.path.realpath(target))
     for directory in package_directories():
         if real == directory or directory in real.parents:
             raise OutputPathError(f"{text} is inside the installed sqp_robust package "
-                                  f"({directory}); refusing to write there (choose a file "
+                                  f"({directory}); refusing to write there (choose a "
+                                  f"{'directory' if text.endswith(os.sep) else 'file'} "
                                   "outside it)")
-    return target
+
+
+def check_output_directory(path, names: Iterable[str], inputs: Iterable[tuple[str, Any]] = (),
+                           follow_symlinks: bool = False) -> str:
+    """Check, before any work, a directory that will hold the outputs ``names``: an existing,
+    writable directory whose ``names`` may each be written (:func:`check_output_path`, the
+    ``inputs`` included), or a new name in a writable directory (the name within the file
+    system's limit, not in the installed package).  Raises :class:`OutputPathError`."""
+    text = os.fspath(path)
+    if not text:
+        raise OutputPathError("empty directory name")
+    bare = text.rstrip(os.sep) or text
+    try:
+        st = os.stat(bare)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        if exc.errno == errno.ENOTDIR:
+            raise OutputPathError(f"{text}: a part of the path is not a directory") from None
+        if exc.errno == errno.ENAMETOOLONG:
+            raise OutputPathError(_long_name(bare)) from None
+        raise OutputPathError(f"cannot use {text}: {_os_reason(exc)}") from None
+    if st is None:
+        _check_directory(bare)
+        _outside_package(text + os.sep, bare)
+        return bare
+    if not stat.S_ISDIR(st.st_mode):
+        raise OutputPathError(f"{text} exists and is not a directory")
+    if not os.access(bare, os.W_OK | os.X_OK):
+        raise OutputPathError(f"directory {os.path.abspath(bare)} is not writable")
+    for name in names:
+        check_output_path(os.path.join(bare, name), inputs, follow_symlinks)
+    return bare
 
 
 def _umask() -> int:
@@ -217,14 +255,23 @@ def _umask() -> int:
     return mask
 
 
-def _temporary(target: str) -> tuple[int, str]:
+def _temporary(target: str, suffix: bytes = b".tmp") -> tuple[int, str]:
     """A temporary file beside ``target`` whose name fits the file system's name limit."""
     directory = os.path.dirname(target) or "."
     name = os.fsencode(os.path.basename(target))
     keep = max(1, name_limit(directory) - _TEMP_EXTRA)
-    fd, tmp = tempfile.mkstemp(prefix=b"." + name[:keep] + b".", suffix=b".tmp",
+    fd, tmp = tempfile.mkstemp(prefix=b"." + name[:keep] + b".", suffix=suffix,
                                dir=os.fsencode(directory))
     return fd, os.fsdecode(tmp)
+
+
+def temporary_name(target: str, suffix: bytes = b".old") -> str:
+    """A fresh name beside ``target`` (created empty by mkstemp, then removed: a name for a
+    hard link, which must not exist)."""
+    fd, name = _temporary(target, suffix)
+    os.close(fd)
+    os.unlink(name)
+    return name
 
 
 def _adopt_metadata(fd: int, existing: Optional[os.stat_result]) -> None:
@@ -241,7 +288,7 @@ def _adopt_metadata(fd: int, existing: Optional[os.stat_result]) -> None:
     os.fchmod(fd, stat.S_IMODE(existing.st_mode))
 
 
-def _sync_directory(directory: str) -> None:
+def sync_directory(directory: str) -> None:
     try:
         fd = os.open(directory, os.O_RDONLY)
     except OSError:
@@ -265,6 +312,22 @@ def write_bytes_atomic(path, data: bytes, follow_symlinks: bool = False,
     tell whether the file is already in place.  On any failure (KeyboardInterrupt included)
     the temporary file is removed and an existing ``path`` is left untouched.
     """
+    tmp, target, staged = stage_bytes(path, data, follow_symlinks)
+    try:
+        if on_staged is not None:
+            on_staged((staged.st_dev, staged.st_ino))
+        os.replace(tmp, target)
+    except BaseException:
+        remove_quietly(tmp)
+        raise
+    sync_directory(os.path.dirname(target) or ".")
+
+
+def stage_bytes(path, data: bytes, follow_symlinks: bool = False
+                ) -> tuple[str, str, os.stat_result]:
+    """``data`` in a new temporary file beside the file that writing ``path`` replaces
+    (checked as in :func:`write_bytes_atomic`), flushed and fsynced, with the old file's
+    permission bits: (temporary, target, the temporary's stat).  Removed on any failure."""
     target = _writable_target(os.fspath(path), follow_symlinks)
     try:
         existing = os.stat(target)
@@ -278,14 +341,19 @@ def write_bytes_atomic(path, data: bytes, follow_symlinks: bool = False,
             handle.flush()
             os.fsync(handle.fileno())
             staged = os.fstat(handle.fileno())
-        if on_staged is not None:
-            on_staged((staged.st_dev, staged.st_ino))
-        os.replace(tmp, target)
     except BaseException:
-        if os.path.lexists(tmp):
-            os.unlink(tmp)
+        remove_quietly(tmp)
         raise
-    _sync_directory(os.path.dirname(target) or ".")
+    return tmp, target, staged
+
+
+def remove_quietly(path: str) -> None:
+    """Remove a temporary file if it is still there (a failure to do so is not reported)."""
+    try:
+        if os.path.lexists(path):
+            os.unlink(path)
+    except OSError:
+        pass
 
 
 def write_text_atomic(path, text: str, follow_symlinks: bool = False,

@@ -53,6 +53,14 @@ def worker_count(workers) -> int:
     return (os.cpu_count() or 1) if workers == -1 else workers
 
 
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity mask where the platform has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
 def describe(workers) -> str:
     """Where ``workers`` runs chunks, for the log line."""
     if callable(workers):
@@ -229,14 +237,28 @@ class DaskMap:
     an existing ``distributed.Client`` (not closed here)."""
 
     def __init__(self, scheduler, window: Optional[int] = None, retries: int = RETRIES,
-                 timeout: float = 10.0):
+                 timeout: Optional[float] = None):
+        from sqp_robust.common.scheduler import (
+            SchedulerError,
+            probe_scheduler,
+            scheduler_address,
+            scheduler_timeout,
+        )
+
         dist = _distributed()
         self._dist, self.retries, self._own = dist, retries, isinstance(scheduler, str)
+        self.client = None
         if self._own:
             try:
-                self.client = dist.Client(scheduler, timeout=timeout, set_as_default=False)
+                timeout = scheduler_timeout() if timeout is None else timeout
+                address = scheduler_address(scheduler)
+                probe_scheduler(dist, address, timeout)
+            except SchedulerError as exc:
+                raise BackendError(str(exc)) from None
+            try:
+                self.client = dist.Client(address, timeout=timeout, set_as_default=False)
             except (OSError, TimeoutError) as exc:
-                raise BackendError(f"--scheduler: cannot connect to {scheduler}: "
+                raise BackendError(f"--scheduler: cannot connect to {address}: "
                                    f"{' '.join(str(exc).split())}") from None
         else:
             self.client = scheduler
@@ -283,12 +305,40 @@ class DaskMap:
 
     # map-like ----------------------------------------------------------------------
     def __call__(self, func: Callable, tasks: Iterable) -> Iterator:
-        return ordered_stream(self, func, tasks, self.window, self.retries)
+        stream = ordered_stream(self, func, tasks, self.window, self.retries)
+        while True:
+            try:
+                item = next(stream)
+            except StopIteration:
+                return
+            except Exception as exc:
+                if self.lost(exc):
+                    raise BackendError(f"--scheduler: lost the Dask scheduler at "
+                                       f"{self.address} mid-run (its tasks were cancelled: "
+                                       f"{type(exc).__name__})") from None
+                raise
+            yield item
+
+    @property
+    def address(self) -> str:
+        scheduler = getattr(self.client, "scheduler", None)
+        return getattr(scheduler, "address", None) or "the given client"
+
+    def lost(self, exc: BaseException) -> bool:
+        """Whether ``exc`` means the cluster went away (tasks cancelled, the connection
+        closed), not that a task raised it."""
+        if isinstance(exc, cf.CancelledError):
+            return True
+        return isinstance(exc, (OSError, TimeoutError)) and \
+            getattr(self.client, "status", "running") != "running"
 
     def close(self) -> None:
         if self._own and self.client is not None:
-            self.client.close()
-            self.client = None
+            client, self.client = self.client, None
+            try:
+                client.close(timeout=2)
+            except Exception:  # noqa: BLE001 - a cluster already gone: nothing to close
+                pass
 
     def __enter__(self) -> "DaskMap":
         return self

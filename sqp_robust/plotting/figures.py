@@ -368,5 +368,6 @@ def sweep_figure(table: dict) -> bytes:
     ax.set_xlim(-0.03, 1.03)
     ax.set_title(f"{table['problem']}: cost against failure probability")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best")
+    if ax.get_legend_handles_labels()[0]:      # no plan solved: nothing to label
+        ax.legend(loc="best")
     return _png(fig)

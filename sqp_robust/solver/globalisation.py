@@ -66,7 +66,41 @@ def decision_from_init(problem: Problem, init) -> np.ndarray:
                                    f"of {list(theirs.intervals)} intervals and {theirs.n_u} "
                                    f"inputs; problem {problem.name} plans {list(layout.modes)} "
                                    f"of {list(layout.intervals)} intervals and {layout.n_u}")
-    return np.asarray(result.z, dtype=float)
+    z = np.asarray(result.z, dtype=float)
+    check_init_within_bounds(problem, z)
+    return z
+
+
+INIT_SLACK = 1e-3      # relative: a solved plan may sit this far outside its bounds (QP tolerance)
+
+
+class InitOutOfBounds(ProblemError):
+    """A warm start whose δt or input lies outside the problem's bounds (``init.modes[i].dt``
+    / ``init.modes[i].u``), or is not finite."""
+
+
+def check_init_within_bounds(problem: Problem, z: np.ndarray) -> None:
+    """A warm start is checked like a problem file's initial guess: every δt within the
+    mode's dt_bounds and every input within its bounds (INIT_SLACK of slack), all finite;
+    :class:`InitOutOfBounds` names the first one that is not."""
+    inputs, dts = plan_layout(problem).unpack(z)
+    names = problem.compiled_model().input_names
+    for i, (spec, u, dt) in enumerate(zip(problem.modes, inputs, dts)):
+        lo, hi = spec.dt_bounds
+        if not (np.isfinite(dt) and lo - INIT_SLACK * lo <= dt <= hi + INIT_SLACK * hi):
+            raise InitOutOfBounds(f"init.modes[{i}].dt", f"{dt:g} is outside the dt_bounds "
+                                                         f"[{lo:g}, {hi:g}] of mode {spec.name}")
+        for side, bound, outside in (
+                ("below input_lower", spec.u_lower,
+                 u < spec.u_lower - INIT_SLACK * np.maximum(1.0, np.abs(spec.u_lower))),
+                ("above input_upper", spec.u_upper,
+                 u > spec.u_upper + INIT_SLACK * np.maximum(1.0, np.abs(spec.u_upper)))):
+            bad = np.argwhere(outside | ~np.isfinite(u))
+            if bad.size:
+                k, j = (int(v) for v in bad[0])
+                what = f"is {side} {bound[j]:g}" if np.isfinite(u[k, j]) else "is not finite"
+                raise InitOutOfBounds(f"init.modes[{i}].u", f"{u[k, j]:g} for input "
+                                                            f"{names[j]} (interval {k}) {what}")
 
 
 def _combine(results: list[tuple[str, SolveResult]], final: SolveResult, started: float
