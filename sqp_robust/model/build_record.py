@@ -20,8 +20,9 @@ imported from site-packages adds its distribution's name and version.  A build i
 unknowable, too, if it loaded a compiled extension from outside the environment (native code
 reads files unseen) or read something that is not a regular file (``/proc``, a device).
 User modules already imported when the build starts (a script's own helpers) are
-dependencies as well, and modules from the model's directory tree are imported afresh, so
-that an edited helper is never taken from ``sys.modules``.
+dependencies as well; modules from the model's directory tree are imported afresh, and the
+user modules a build imports are removed from ``sys.modules`` after it, so that an edited
+helper, or another model's module of the same name, is never taken from ``sys.modules``.
 
 Not seen: files that native code of an installed package reads (HDF5 through h5py),
 environment variables, the clock, a check that only stats a path.  A model whose build
@@ -52,6 +53,7 @@ UNKNOWABLE = {
     "os.exec": "ran a program", "os.posix_spawn": "ran a program", "os.spawn": "ran a program",
     "os.fork": "forked", "ctypes.dlopen": "loaded native code with ctypes",
 }
+_MODEL_MODULES = "sqp_robust_user_model_"      # the model file's own module (usermodel)
 _IMPORT_SYSTEM = ("_frozen_importlib_external", "importlib._bootstrap_external", "zipimport")
 _LIVE_TREES = ("/proc/", "/sys/", "/dev/")
 _RECORD: contextvars.ContextVar = contextvars.ContextVar("sqp_robust_build_record",
@@ -69,6 +71,7 @@ class BuildRecord:
         self.opened: list[str] = []
         self.listed: list[str] = []
         self.searched: list[str] = []
+        self.module_files: dict[str, Optional[str]] = {}    # filled when the build ends
         self.unknowable: list[str] = []
         self.roots = _environment_roots()
         self.preloaded = [path for path in _user_module_files(self.roots)
@@ -88,8 +91,7 @@ class BuildRecord:
         [[name, version]], "unknowable": [reason]}`` (see the module docstring)."""
         files, distributions = dict.fromkeys(self.preloaded), set()
         unknowable = list(self.unknowable)
-        for name in self.modules:
-            path = _module_file(sys.modules.get(name))
+        for name, path in self.module_files.items():
             if path is None:
                 continue
             if not self._outside(path):
@@ -160,11 +162,19 @@ def recording(model_path: Path):
         path = _module_file(module)
         if path is not None and record._in_tree(path):
             del sys.modules[name]
+    present = set(sys.modules)
     token = _RECORD.set(record)
     try:
         yield record
     finally:
         _RECORD.reset(token)
+        record.module_files = {name: _module_file(sys.modules.get(name))
+                               for name in record.modules}
+        for name in set(sys.modules) - present:     # the build's own helpers stay private:
+            path = _module_file(sys.modules[name])  # another model's `helpers` is not these
+            if path is not None and record._outside(path) and \
+                    not name.startswith(_MODEL_MODULES):
+                del sys.modules[name]
 
 
 def _install_hook() -> None:

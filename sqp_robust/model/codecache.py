@@ -123,9 +123,8 @@ class CodeCache:
     def skip(self, what: str, exc: BaseException) -> None:
         reason = getattr(exc, "strerror", None) or " ".join(str(exc).split())
         self.skipped = True
-        self.warn(f"the code cache is skipped: {what}: {reason} (the model's code is "
-                  "generated in this run and not kept; SQP_ROBUST_CACHE_DIR moves or turns "
-                  "off the cache)")
+        self.warn(f"the code cache is skipped ({what}: {reason}); the model's code is "
+                  "generated in this run and not kept")
 
     def entry(self, key: str) -> Path:
         return self.directory / f"model-{key}.py"

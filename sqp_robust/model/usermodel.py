@@ -15,12 +15,13 @@ Loading (:func:`load_model_file`):
 3. the generated source is compiled **in memory** into a module and wrapped as a
    :class:`CompiledModel`.  Nothing is written next to the model file; ``sqp-robust codegen
    --model-file FILE`` writes the generated module (to ``<stem>_generated.py`` or ``--out``)
-   for reading.  Within one process a file is compiled once per (path, size, mtime); across
-   runs the generated code is cached on disk, keyed on the file's content
-   (:mod:`sqp_robust.model.codecache`, ``~/.cache/sqp-robust``), so only the first run of a model
-   file pays for code generation (and a cached run does not execute the file).
-   While the file runs (import and ``build_model()``), what it prints goes to stderr, so
-   JSON on stdout stays clean.
+   for reading.  Across runs the generated code is cached on disk, keyed on the file and
+   valid while what its build read is unchanged (:mod:`sqp_robust.model.codecache`,
+   :mod:`sqp_robust.model.build_record`, ``~/.cache/sqp-robust``), so only the first run of
+   a model file pays for code generation (and a cached run does not execute the file);
+   within one process a model is compiled once while its file and dependencies are
+   unchanged.  While the file runs (import and ``build_model()``), what it writes to stdout
+   — ``print`` or file descriptor 1 — goes to stderr, so JSON on stdout stays clean.
 
 Every failure raises :class:`ModelFileError` with one line that names the file and says what
 is wrong (missing file, syntax error with its line, no model defined, ``build_model()``
