@@ -534,7 +534,7 @@ CASES: dict[str, tuple[Callable, int, str]] = {
     "RESULT in a directory one cannot enter": (_no_entry("result"), 2, "Permission denied"),
     "--model-file in a directory one cannot enter": (_no_entry("model in it"), 2,
                                                      "cannot read it: Permission denied"),
-    "sensitivity with a zero nominal mass": (_zero_mass, 2, ""),
+    "sensitivity with a zero nominal mass": (_zero_mass, 1, "numerical failure"),
     "RESULT problem field nested 600 deep": (_result_case(lambda d: d.update(
         problem=_deep(600))), 2, "nested more than"),
     "plot: a 400-digit integer cost": (_result_case(lambda d: d.update(cost=10 ** 400), "plot"),

@@ -160,7 +160,8 @@ def test_cli_scheduler_errors_are_one_line(tmp_path, slip):
     path.write_text(json.dumps(slip[1]))
     bad = subprocess.run(CLI + ["montecarlo", str(path), "--scheduler",
                                 f"tcp://127.0.0.1:{_free_port()}"],
-                         capture_output=True, text=True, timeout=120)
+                         capture_output=True, text=True, timeout=120,
+                         env=dict(os.environ, SQP_ROBUST_SCHEDULER_TIMEOUT="2"))
     assert bad.returncode == 2, bad.stderr
     lines = bad.stderr.strip().splitlines()
     assert len(lines) == 1 and "--scheduler: cannot connect to tcp://127.0.0.1:" in lines[0]

@@ -809,14 +809,25 @@ def test_model_file_may_import_a_helper_beside_it(tmp_path):
 
 
 def test_problem_json_is_never_executed(tmp_path):
-    """A string that looks like code stays a string (and is rejected where it does not fit)."""
+    """A string that looks like code stays a string: a name is carried through verbatim, and
+    where a number or a model name is expected it is refused naming the field (exit 2)."""
     marker = tmp_path / "pwned"
     payload = f"__import__('pathlib').Path({str(marker)!r}).write_text('x')"
-    for mutate in (lambda d: d.update(name=payload), lambda d: d.update(x0=payload),
-                   lambda d: d.update(model=payload)):
-        run(["solve", problem(tmp_path, mutate), "--max-iterations", "1", "--out",
-             tmp_path / "r.json"])
-    assert not marker.exists()
+    exec(payload)                       # the check can see an execution: it makes the marker
+    assert marker.exists()
+    marker.unlink()
+    out = tmp_path / "r.json"
+    code, _, err = run(["solve", problem(tmp_path, lambda d: d.update(name=payload)), "--mode",
+                        "nominal", "--max-iterations", "1", "-q", "--out", out])
+    assert code in (0, 1), err
+    assert json.loads(out.read_text())["problem"] == payload      # kept as text
+    for key, message in (("x0", "x0: expected a list of 2 numbers"),
+                         ("model", "model: unknown model")):
+        code, _, err = run(["solve", problem(tmp_path, lambda d: d.update({key: payload})),
+                            "--max-iterations", "1", "--out", tmp_path / "r2.json"])
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
+        assert err.startswith(f"sqp-robust solve: error: {message}"), err
+    assert not marker.exists() and not (tmp_path / "r2.json").exists()
 
 
 # ---------------------------------------------------------------------------------------

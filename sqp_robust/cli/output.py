@@ -22,7 +22,7 @@ from sqp_robust.common.io import (
 PRODUCT = {"solve": "the result", "montecarlo": "the Monte Carlo report",
            "verify": "the verify report",
             "sensitivity": "the sensitivity report", "plot": "the figure",
-            "codegen": "the generated code", "sweep": "the sweep table"}
+            "codegen": "the generated code", "sweep": "the sweep table and figure"}
 
 
 def silence_stdout() -> None:
@@ -160,14 +160,16 @@ def not_written(args) -> str:
         return f"{what} had already been written to {out or 'stdout'}"
     if args.command == "list":
         return "nothing to write"
+    was = "were" if args.command == "sweep" else "was"
     if not out:
-        return f"{what} was not written (stdout)"
+        return f"{what} {was} not written (stdout)"
+    existing = "its existing files are unchanged" if args.command == "sweep" else \
+        "the existing file is unchanged"
     try:
-        state = "the existing file is unchanged" if os.path.lexists(out) else \
-            "it was not created"
+        state = existing if os.path.lexists(out) else "it was not created"
     except (OSError, ValueError):
         state = "any existing file is unchanged"
-    return f"{what} was not written to {out} ({state})"
+    return f"{what} {was} not written to {out} ({state})"
 
 
 class ClosedStream(io.TextIOBase):
