@@ -67,14 +67,15 @@ def write_files(args, files, option: str) -> None:
     """Write a group of outputs together or not at all (common.file_group), the renames
     in a section no signal splits; ``args.written`` is set inside it, so that a signal that
     waited for the end is reported truthfully."""
-    from contextlib import contextmanager
+    from contextlib import contextmanager, nullcontext
 
-    from sqp_robust.cli.signals import deferred_signals
     from sqp_robust.common.file_group import write_files_together
+
+    interrupts = getattr(args, "interrupts", None)        # cli.signals.Interrupts
 
     @contextmanager
     def critical():
-        with deferred_signals(args):
+        with nullcontext() if interrupts is None else interrupts.deferred():
             yield
             args.written = True
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import signal
 import threading
-from contextlib import contextmanager, nullcontext
+from contextlib import contextmanager
 
 from sqp_robust.cli.errors import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, log
 from sqp_robust.cli.output import not_written
@@ -40,12 +40,6 @@ class Interrupts:
                 signum, self.late = self.late, None
                 self.armed = False
                 raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
-
-
-def deferred_signals(args):
-    """The command's :meth:`Interrupts.deferred` (nothing to defer without one)."""
-    interrupts = getattr(args, "interrupts", None)
-    return nullcontext() if interrupts is None else interrupts.deferred()
 
 
 @contextmanager
