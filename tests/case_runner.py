@@ -1,0 +1,320 @@
+"""Running an adversarial case of the CLI and describing its outcome (docs/hardening.md).
+
+A case is a builder ``build(t, runner) -> spec`` that prepares files in its own temporary
+directory ``t`` and returns a dict:
+
+``argv``
+    the command line (without ``sqp-robust``);
+``precious``
+    paths that must stay byte-identical (a file that was missing must stay missing);
+``check``
+    ``check() -> note``: raises AssertionError (the message becomes the damage) when the
+    outcome is wrong;
+``env``, ``cwd``
+    extra environment variables and the working directory of the run;
+``patch``
+    Python source defining ``install()`` (which may return an ``undo()``): run before
+    ``main`` — in a real process as a prelude, in this process around the call;
+``during``
+    ``during(target)`` run while the command runs (``target.send(signal)``,
+    ``target.stderr()``), e.g. a signal at a chosen moment;
+``process``
+    run it in a real process even when the runner is in-process (stdout at the level of
+    file descriptors, dropped capabilities, a cluster);
+``no_override``
+    as root, run without the capabilities that bypass file permissions (a real process);
+``cpus``
+    the CPUs the run may use (its affinity), so that a count in a message does not depend
+    on the machine;
+``stdout``
+    a file that receives stdout; ``timeout``, ``cleanup``, ``skip``.
+
+:class:`Runner` runs the checkout under test in this process (``python=None``, through
+:func:`sqp_robust.cli.main`) or any interpreter through a real process (the *before* column:
+``/work/wt-base/.venv/bin/python``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import re
+import shutil
+import signal
+import stat
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+ENTRY = "import sys\nfrom sqp_robust.cli import main\nsys.exit(main(sys.argv[1:]))\n"
+NO_OVERRIDE = ["setpriv", "--bounding-set=-dac_override,-dac_read_search", "--"]
+PRECIOUS = b"precious: an earlier output that must survive\n"
+
+
+@dataclass
+class Runner:
+    """Where cases run: this process (``python`` None) or ``python`` in a real process."""
+
+    python: Optional[str] = None
+    pythonpath: Optional[str] = None
+    root: Path = field(default_factory=lambda: Path(tempfile.mkdtemp(prefix="sqp25-")))
+    timeout: float = 300.0
+    cache: dict = field(default_factory=dict)
+
+    @property
+    def inprocess(self) -> bool:
+        return self.python is None
+
+    @property
+    def interpreter(self) -> str:
+        return self.python or sys.executable
+
+    def env(self, extra=None) -> dict:
+        env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",
+                                                                  "PYTHONIOENCODING")}
+        if self.pythonpath:
+            env["PYTHONPATH"] = self.pythonpath
+        env["MPLCONFIGDIR"] = str(self.root / "mpl")
+        env.update(extra or {})
+        return env
+
+    def cli(self, argv, env=None) -> tuple[int, str, str]:
+        """A preparation step with the code under test: (exit code, stdout, stderr)."""
+        argv = [str(a) for a in argv]
+        if self.inprocess:
+            with _environment(env or {}):
+                return _main(argv)
+        proc = subprocess.run([self.interpreter, "-c", ENTRY] + argv, capture_output=True,
+                              text=True, env=self.env(env), timeout=self.timeout,
+                              cwd=self.root)     # not this checkout: `-c` imports from cwd
+        return proc.returncode, proc.stdout, proc.stderr
+
+    def made(self, name: str, argv) -> Path:
+        """A file made once by the code under test (``argv`` gets ``--out``)."""
+        if name not in self.cache:
+            path = self.root / "made" / name
+            path.parent.mkdir(exist_ok=True)
+            code, _, err = self.cli(list(argv) + ["--out", path])
+            assert code in (0, 1) and path.is_file(), err
+            self.cache[name] = path
+        return self.cache[name]
+
+
+@dataclass
+class Outcome:
+    code: Optional[int]         # None: killed after the timeout
+    stderr: str
+    stdout: str
+    notes: list
+    damage: list
+    elapsed: float
+
+    @property
+    def lines(self) -> list[str]:
+        return self.stderr.strip().splitlines()
+
+
+# ---------------------------------------------------------------------------------------
+# running
+
+def _main(argv) -> tuple[int, str, str]:
+    from sqp_robust import cli
+    from sqp_robust.model import usermodel
+
+    usermodel._CACHE.clear()                # as in a fresh process
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = cli.main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+@contextlib.contextmanager
+def _environment(extra: dict):
+    saved = {k: os.environ.get(k) for k in extra}
+    os.environ.update({k: str(v) for k, v in extra.items()})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+@contextlib.contextmanager
+def _patched(source: Optional[str]):
+    if not source:
+        yield
+        return
+    namespace: dict = {}
+    exec(source, namespace)  # noqa: S102 - a test's own patch
+    undo = namespace["install"]()
+    try:
+        yield
+    finally:
+        if callable(undo):
+            undo()
+
+
+class _Target:
+    """What ``during`` may act on: the running command."""
+
+    def __init__(self, send, stderr):
+        self.send, self.stderr = send, stderr
+
+
+def _fingerprint(path: Path):
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return ("missing", None, None)
+    if stat.S_ISREG(st.st_mode):
+        return ("file", path.read_bytes(), stat.S_IMODE(st.st_mode))
+    if stat.S_ISDIR(st.st_mode):
+        return ("dir", tuple(sorted(p.name for p in path.iterdir())), None)
+    return (stat.S_IFMT(st.st_mode), None, None)
+
+
+def run_case(build, runner: Runner, t: Path) -> Outcome:
+    spec = build(t, runner)
+    if "skip" in spec:
+        return Outcome(None, "", "", [f"skipped: {spec['skip']}"], [], 0.0)
+    before = {Path(p): _fingerprint(Path(p)) for p in spec.get("precious", [])}
+    start = time.monotonic()
+    try:
+        if runner.inprocess and not spec.get("process") and not spec.get("no_override"):
+            code, out, err = _run_inprocess(spec)
+        else:
+            code, out, err = _run_process(spec, runner)
+        elapsed = time.monotonic() - start
+        notes, damage = [], []
+        for path, print_before in before.items():
+            now = _fingerprint(path)
+            if now != print_before:
+                damage.append(f"{path.name} " + ("deleted" if now[0] == "missing" else
+                                                 "created" if print_before[0] == "missing"
+                                                 else "replaced"))
+        if spec.get("check"):
+            try:
+                note = spec["check"](Outcome(code, err, out, [], [], elapsed))
+                if note:
+                    notes.append(note)
+            except (AssertionError, OSError, ValueError) as exc:
+                damage.append(str(exc))
+    finally:
+        if spec.get("cleanup"):
+            spec["cleanup"]()
+    return Outcome(code, err, out, notes, damage, elapsed)
+
+
+def _run_inprocess(spec) -> tuple[int, str, str]:
+    from sqp_robust import cli
+    from sqp_robust.model import usermodel
+
+    usermodel._CACHE.clear()
+    out, err = io.StringIO(), io.StringIO()
+    cwd = os.getcwd()
+    helper = None
+    with _environment(spec.get("env", {})), _patched(spec.get("patch")):
+        if spec.get("during"):
+            target = _Target(lambda sig: os.kill(os.getpid(), sig), err.getvalue)
+            helper = threading.Thread(target=spec["during"], args=(target,), daemon=True)
+        try:
+            if spec.get("cwd"):
+                os.chdir(spec["cwd"])
+            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+                if helper is not None:
+                    helper.start()
+                code = cli.main([str(a) for a in spec["argv"]])
+        finally:
+            os.chdir(cwd)
+            if helper is not None:
+                helper.join(timeout=30)
+    return code, out.getvalue(), err.getvalue()
+
+
+def _run_process(spec, runner: Runner) -> tuple[Optional[int], str, str]:
+    source = spec.get("patch")
+    prelude = f"{source}\ninstall()\n" if source else ""
+    argv = [runner.interpreter, "-c", prelude + ENTRY] + [str(a) for a in spec["argv"]]
+    if spec.get("no_override") and os.geteuid() == 0:
+        argv = NO_OVERRIDE + argv
+    cpus = spec.get("cpus")
+
+    def preexec():
+        if cpus and hasattr(os, "sched_setaffinity"):
+            os.sched_setaffinity(0, sorted(os.sched_getaffinity(0))[:cpus])
+
+    workdir = Path(tempfile.mkdtemp(dir=runner.root))
+    err_path, out_path = workdir / "stderr.txt", Path(spec.get("stdout") or workdir / "out")
+    with open(err_path, "wb") as err_file, open(out_path, "wb") as out_file:
+        proc = subprocess.Popen(argv, stdout=out_file, stderr=err_file,
+                                cwd=spec.get("cwd") or workdir,
+                                env=runner.env(spec.get("env")), preexec_fn=preexec)
+        try:
+            if spec.get("during"):
+                spec["during"](_Target(proc.send_signal,
+                                       lambda: err_path.read_text(errors="replace")))
+            code = proc.wait(timeout=spec.get("timeout", runner.timeout))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+            code = None
+    err = err_path.read_text(errors="replace")
+    out = out_path.read_text(errors="replace")
+    shutil.rmtree(workdir, ignore_errors=True)
+    if code is None:
+        err += f"\n(still running after {spec.get('timeout', runner.timeout):.0f} s: killed)"
+    return code, out, err
+
+
+# ---------------------------------------------------------------------------------------
+# describing
+
+_TIMES = re.compile(r"\b\d+\.\d+ s\b")
+_STAMP = re.compile(r"\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d+")
+_HEX = re.compile(r"0x[0-9a-f]{6,}")
+_PORT = re.compile(r"(127\.0\.0\.1|localhost):(3[2-9]\d{3}|[4-6]\d{4})\b")   # ephemeral
+_KEY = re.compile(r"model-[0-9a-f]{32}\.py")
+
+
+def normalise(text: str, t: Path, runner: Runner) -> str:
+    """A line as the docs show it: temporary directories as …, times as … s, no addresses."""
+    for root in (str(t), str(runner.root), tempfile.gettempdir()):
+        text = text.replace(root, "…")
+    text = _PORT.sub(r"\1:PORT", text)
+    text = _STAMP.sub("…", _HEX.sub("0x…", _TIMES.sub("… s", text)))
+    text = _KEY.sub("model-KEY.py", text)
+    return text if len(text) <= 220 else text[:220] + "…"
+
+
+def describe(outcome: Outcome, t: Path, runner: Runner) -> dict:
+    """What a table shows of an outcome: exit code, stderr's first line (and how many more
+    lines, and the last), what is on disk afterwards."""
+    lines = outcome.lines
+    code = outcome.code
+    if code is None and lines and lines[-1].startswith("(still running"):
+        code = lines.pop().strip("()")          # "still running after 60 s: killed"
+    first = normalise(lines[0], t, runner) if lines else "(nothing)"
+    last = normalise(lines[-1], t, runner) if len(lines) > 1 else ""
+    disk = "; ".join(normalise(note, t, runner) for note in outcome.damage + outcome.notes)
+    return {"code": code, "first": first, "more": max(0, len(lines) - 1), "last": last,
+            "disk": disk or "—"}
+
+
+def cell(description: dict) -> str:
+    """Markdown cells: exit | stderr | on disk."""
+    text = f"`{description['first']}`".replace("|", "\\|")
+    if description["more"]:
+        text += f" (+{description['more']} more line{'s' if description['more'] > 1 else ''}"
+        if description["last"]:
+            text += f"; last: `{description['last']}`".replace("|", "\\|")
+        text += ")"
+    return f"{description['code']} | {text} | {description['disk'].replace('|', '/')}"
