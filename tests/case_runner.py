@@ -114,6 +114,7 @@ class Outcome:
     notes: list
     damage: list
     elapsed: float
+    argv: tuple = ()
 
     @property
     def lines(self) -> list[str]:
@@ -211,7 +212,7 @@ def run_case(build, runner: Runner, t: Path) -> Outcome:
     finally:
         if spec.get("cleanup"):
             spec["cleanup"]()
-    return Outcome(code, err, out, notes, damage, elapsed)
+    return Outcome(code, err, out, notes, damage, elapsed, tuple(map(str, spec["argv"])))
 
 
 def _run_inprocess(spec) -> tuple[int, str, str]:
@@ -278,6 +279,7 @@ def _run_process(spec, runner: Runner) -> tuple[Optional[int], str, str]:
 # ---------------------------------------------------------------------------------------
 # describing
 
+_PROGRESS = ("sweep: point ",)      # how far a run got before a signal depends on timing
 _TIMES = re.compile(r"\b\d+\.\d+ s\b")
 _STAMP = re.compile(r"\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d+")
 _HEX = re.compile(r"0x[0-9a-f]{6,}")
@@ -292,29 +294,55 @@ def normalise(text: str, t: Path, runner: Runner) -> str:
     text = _PORT.sub(r"\1:PORT", text)
     text = _STAMP.sub("…", _HEX.sub("0x…", _TIMES.sub("… s", text)))
     text = _KEY.sub("model-KEY.py", text)
-    return text if len(text) <= 220 else text[:220] + "…"
+    return text
 
 
-def describe(outcome: Outcome, t: Path, runner: Runner) -> dict:
-    """What a table shows of an outcome: exit code, stderr's first line (and how many more
-    lines, and the last), what is on disk afterwards."""
-    lines = outcome.lines
+def record(outcome: Outcome, t: Path, runner: Runner) -> dict:
+    """An outcome as stored and shown: exit code, every stderr line and every note about the
+    disk, normalised (temporary paths, times, ports); :func:`summary` makes the cells."""
+    lines = [normalise(line, t, runner) for line in outcome.lines]
     code = outcome.code
     if code is None and lines and lines[-1].startswith("(still running"):
         code = lines.pop().strip("()")          # "still running after 60 s: killed"
-    first = normalise(lines[0], t, runner) if lines else "(nothing)"
-    last = normalise(lines[-1], t, runner) if len(lines) > 1 else ""
-    disk = "; ".join(normalise(note, t, runner) for note in outcome.damage + outcome.notes)
-    return {"code": code, "first": first, "more": max(0, len(lines) - 1), "last": last,
-            "disk": disk or "—"}
+    return {"code": code, "lines": lines,
+            "disk": [normalise(note, t, runner) for note in outcome.damage + outcome.notes]}
 
 
-def cell(description: dict) -> str:
+def summary(recorded: dict) -> dict:
+    """The cells of a recorded outcome: stderr's first line, how many more lines and the last
+    (per-point progress lines not counted), what is on disk."""
+    lines = [line for line in recorded["lines"] if not line.startswith(_PROGRESS)]
+    return {"code": recorded["code"], "first": lines[0] if lines else "(nothing)",
+            "more": max(0, len(lines) - 1), "last": lines[-1] if len(lines) > 1 else "",
+            "disk": "; ".join(recorded["disk"]) or "—"}
+
+
+def command_line(outcome: Outcome, t: Path, runner: Runner) -> str:
+    """The case's command as a user would type it in the case's directory."""
+    import shlex
+
+    words = []
+    for arg in outcome.argv:
+        for prefix in (f"{t}{os.sep}", f"{runner.root}{os.sep}made{os.sep}", str(t)):
+            arg = arg.replace(prefix, "")
+        name = os.path.basename(arg)
+        if len(name) > 60:
+            arg = arg.replace(name, f"{name[:4]}…({len(name)} characters)")
+        words.append(shlex.quote(normalise(arg, t, runner)))
+    return "sqp-robust " + " ".join(words)
+
+
+def cell(recorded: dict) -> str:
     """Markdown cells: exit | stderr | on disk."""
-    text = f"`{description['first']}`".replace("|", "\\|")
+    description = summary(recorded)
+    text = f"`{_short(description['first'])}`".replace("|", "\\|")
     if description["more"]:
         text += f" (+{description['more']} more line{'s' if description['more'] > 1 else ''}"
         if description["last"]:
-            text += f"; last: `{description['last']}`".replace("|", "\\|")
+            text += f"; last: `{_short(description['last'])}`".replace("|", "\\|")
         text += ")"
     return f"{description['code']} | {text} | {description['disk'].replace('|', '/')}"
+
+
+def _short(line: str, keep: int = 220) -> str:
+    return line if len(line) <= keep else line[:keep] + "…"

@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 import surface_fixtures as fx
-from case_runner import PRECIOUS, Runner, cell, describe, run_case
+from case_runner import PRECIOUS, Runner, cell, command_line, record, run_case
 
 BEFORE = Path(__file__).with_name("data") / "surface_before.json"
 DOC = Path(__file__).resolve().parents[1] / "docs" / "hardening.md"
@@ -170,7 +170,7 @@ def _cache_trouble(kind):
             cache.write_bytes(PRECIOUS)
             spec["precious"] = [cache]
         else:
-            code, _, err = r.cli(argv, env)
+            code, _, err = r.cli(argv[:-1] + [t / "first.json"], env)
             assert code == 0, err
             (entry,) = cache.glob("model-*.py")
             if kind == "damaged, read-only entry":
@@ -335,7 +335,8 @@ def run_all(runner: Runner, names=None) -> dict:
     for name in names or CASES:
         t = Path(tempfile.mkdtemp(dir=runner.root))
         outcome = run_case(CASES[name][0], runner, t)
-        found[name] = (outcome, describe(outcome, t, runner))
+        found[name] = (outcome, dict(record(outcome, t, runner),
+                                     command=command_line(outcome, t, runner)))
     return found
 
 
@@ -346,7 +347,8 @@ def table(after: dict, before: dict) -> str:
     for name in CASES:
         old = before.get(name)
         old_cells = cell(old) if old else "— | (not measured) | —"
-        rows.append(f"| {name} | {old_cells} | {cell(after[name])} |")
+        command = after[name]["command"].replace("|", "\\|")
+        rows.append(f"| {name}: `{command}` | {old_cells} | {cell(after[name])} |")
     return "\n".join(rows + ["", END])
 
 
@@ -374,7 +376,8 @@ def main(argv) -> None:
     args = parser.parse_args(argv)
     if args.measure_before:
         runner = Runner(args.measure_before, timeout=60.0)
-        found = {name: d for name, (_, d) in run_all(runner, args.case).items()}
+        found = {name: {k: v for k, v in d.items() if k != "command"}
+                 for name, (_, d) in run_all(runner, args.case).items()}
         data = {"python": args.measure_before, "measured": time.strftime("%Y-%m-%d"),
                 "cases": dict(load_before(), **found)}
         BEFORE.write_text(json.dumps(data, indent=1, ensure_ascii=False) + "\n")

@@ -314,8 +314,8 @@ class DaskMap:
             except Exception as exc:
                 if self.lost(exc):
                     raise BackendError(f"--scheduler: lost the Dask scheduler at "
-                                       f"{self.address} mid-run (its tasks were cancelled: "
-                                       f"{type(exc).__name__})") from None
+                                       f"{self.address} mid-run (its tasks were cancelled)"
+                                       ) from None
                 raise
             yield item
 
