@@ -284,6 +284,11 @@ def first_failure(archive: Archive) -> Optional[int]:
     return int(failed[0]) + 1 if failed.size else None
 
 
+class PlanNotSimulated(ValueError):
+    """The plan fails numerically at the nominal parameters (a non-finite state, a singular
+    system): no worst case to search for."""
+
+
 def _simulated(problem, result, sset: ScaledSet):
     """The planned trajectory with Θ (ValueError when the plan does not simulate or the set
     is a point)."""
@@ -292,7 +297,7 @@ def _simulated(problem, result, sset: ScaledSet):
     try:
         return planned_trajectory(problem, result)
     except NUMERICAL_FAILURES as exc:
-        raise ValueError(f"the plan does not simulate: {exc}") from None
+        raise PlanNotSimulated(f"the plan does not simulate: {exc}") from None
 
 
 @limited_blas_threads

@@ -6,15 +6,16 @@
 Reads a solve result, runs :func:`sqp_robust.analysis.verify.verify`, writes the report JSON
 (:mod:`sqp_robust.analysis.verify_report`) to stdout or ``--out`` (atomically, as every
 command does) and prints one summary line on stderr.  Exit 0 for both verdicts (a falsified
-plan is an answer, not an error); 2 with one line for bad input.
+plan is an answer, not an error); 2 with one line for bad input; 1 when the plan fails
+numerically (docs/exit-codes.md).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from sqp_robust.cli.errors import EXIT_OK, CLIError, log, one_line
-from sqp_robust.cli.inputs import backend, read_input, result_of_file, user_model
+from sqp_robust.cli.errors import EXIT_OK, CLIError, NumericalFailure, log, one_line
+from sqp_robust.cli.inputs import backend, check_backend, read_input, result_of_file, user_model
 from sqp_robust.cli.output import check_out, emit
 
 DEFAULT_BUDGET = 2000          # sqp_robust.analysis.verify.DEFAULT_BUDGET (not imported here:
@@ -39,7 +40,7 @@ def add_verify_arguments(p) -> None:
 def cmd_verify(args) -> int:
     """Argument checks → :func:`~sqp_robust.analysis.verify.verify` → the report and its
     line."""
-    from sqp_robust.analysis.verify import verify
+    from sqp_robust.analysis.verify import PlanNotSimulated, verify
     from sqp_robust.replays.options import IntegratorOptions
 
     if args.budget < 1:
@@ -53,6 +54,7 @@ def cmd_verify(args) -> int:
             raise CLIError(f"{name} must be positive, got {value}")
     if args.out:
         check_out(args, args.out, inputs=(("RESULT", args.result),))
+    check_backend(args)
     data = read_input(args.result, "RESULT")
     model, origin = user_model(args)
     if model is None and data.get("model_file"):
@@ -66,7 +68,9 @@ def cmd_verify(args) -> int:
                             progress=not args.quiet,
                             model_file=str(Path(args.model_file).resolve())
                             if args.model_file else None)
-        except ValueError as exc:      # a plan that does not simulate, an empty set
+        except PlanNotSimulated as exc:    # a numerical failure (exit 1, as every command)
+            raise NumericalFailure(one_line(exc)) from None
+        except ValueError as exc:          # an empty set
             raise CLIError(one_line(exc)) from None
     emit(args, report.to_json(), args.out)
     log(report.summary())
