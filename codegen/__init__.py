@@ -82,6 +82,7 @@ def metadata(model: HybridModel) -> dict:
         "contact_points": {name: len(pos) for name, pos in model.contact_points},
         "modes": modes,
         "transitions": transitions,
+        "units": dict(model.units),
     }
 
 

@@ -22,14 +22,19 @@ def stick_figure_of(name: str):
     return getattr(importlib.import_module(f"sqp_robust.models.{name}"), "stick_figure", None)
 
 
-def units_of(name: str) -> dict:
-    """Units of a model's named quantities (states, inputs, constraints) for axis labels:
-    the ``UNITS`` dict of its definition module ({} for a model without one)."""
-    if name not in BUILTIN_MODELS:
+def units_of(model) -> dict:
+    """Units of a model's named quantities (states, inputs, parameters, constraints), for axis
+    labels: ``model`` is a compiled or symbolic model (its declared ``units``, from
+    ``make_model(units=...)``, user models included) or a built-in model's name (the ``UNITS``
+    dict of its definition module); {} for a name that is not a built-in."""
+    declared = getattr(model, "units", None)
+    if declared is not None:
+        return dict(declared)
+    if model not in BUILTIN_MODELS:
         return {}
     import importlib
 
-    return dict(getattr(importlib.import_module(f"sqp_robust.models.{name}"), "UNITS", {}))
+    return dict(getattr(importlib.import_module(f"sqp_robust.models.{model}"), "UNITS", {}))
 
 
 class UnknownModelError(KeyError):

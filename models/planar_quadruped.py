@@ -36,8 +36,9 @@ QDOT0 = (0.5, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0)
 
 _COORDINATES = ("x", "z", "theta", "alpha_f", "beta_f", "alpha_r", "beta_r")
 _JOINTS = _COORDINATES[3:]
-# units of the quantities plotted (states, inputs, constraints), for axis labels
-UNITS = {"x": "m", "z": "m", "theta": "rad", **{j: "rad" for j in _JOINTS},
+# units of the named quantities (states, inputs, parameters, constraints), for axis labels
+UNITS = {"m": "kg", "I": "kg m²", "k": "N m/rad", "b": "N m s/rad",
+         "x": "m", "z": "m", "theta": "rad", **{j: "rad" for j in _JOINTS},
          "xdot": "m/s", "zdot": "m/s", "thetadot": "rad/s",
          **{f"{j}dot": "rad/s" for j in _JOINTS}, **{f"tau_{j}": "N m" for j in _JOINTS},
          "front_Fz": "N", "rear_Fz": "N", "front_height": "m", "rear_height": "m",
@@ -144,4 +145,4 @@ def build_model():
             Transition("flight", "front_stance", guard=front[1], reset=PlasticImpact()),
             Transition("front_stance", "double_stance", guard=rear[1], reset=PlasticImpact())],
         description="Planar quadruped with parallel-elastic joints landing, "
-                    "flight→front→double stance (paper §V-B)")
+                    "flight→front→double stance (paper §V-B)", units=UNITS)

@@ -12,8 +12,9 @@ from sqp_robust.model import ExplicitDynamics, Mode, Transition, constraints, ma
 
 REST_LENGTH = 0.25
 GRAVITY = 9.81
-# units of the quantities plotted (states, inputs, constraints), for axis labels
-UNITS = {"z": "m", "zdot": "m/s", "u": "N", "F_z": "N", "foot_height": "m"}
+# units of the named quantities (states, inputs, parameters, constraints), for axis labels
+UNITS = {"z": "m", "zdot": "m/s", "u": "N", "m": "kg", "k": "N/m", "F_z": "N",
+         "foot_height": "m"}
 
 
 def build_model():
@@ -32,4 +33,5 @@ def build_model():
         states=[z, zd], inputs=[u], parameters=[m, k], nominal_parameters=[1.0, 100.0],
         modes=[flight, stance],
         transitions=[Transition("flight", "stance", guard=z - leg_length)],
-        description="Vertical spring-loaded inverted pendulum hopper, flight→stance (paper §V-A)")
+        description="Vertical spring-loaded inverted pendulum hopper, flight→stance (paper §V-A)",
+        units=UNITS)

@@ -11,7 +11,7 @@ sqp_robust.model.kernels with numba, NumPy floating-point error model (x/0 = inf
 
 import numpy
 
-ARGUMENTS = ['x', 'xdot', 'F', 'p1', 'p2', 'p3', 't']
+ARGUMENTS = ['x', 'xdot', 'F', 'force_scale', 'restitution', 'surface_height', 't']
 
 META = {'contact_points': {},
  'description': 'Ball under a constant force bouncing on an uncertain surface (paper §IV-A)',
@@ -29,9 +29,10 @@ META = {'contact_points': {},
  'n_q': 0,
  'name': 'bouncing_ball',
  'nominal_parameters': [1.0, 1.0, 0.0],
- 'parameters': ['p1', 'p2', 'p3'],
+ 'parameters': ['force_scale', 'restitution', 'surface_height'],
  'states': ['x', 'xdot'],
- 'transitions': [{'reset': 'explicit', 'source': 'falling', 'target': 'rising'}]}
+ 'transitions': [{'reset': 'explicit', 'source': 'falling', 'target': 'rising'}],
+ 'units': {'F': 'N', 'height': 'm', 'surface_height': 'm', 'x': 'm', 'xdot': 'm/s'}}
 
 
 def falling_f(y):
@@ -39,10 +40,10 @@ def falling_f(y):
     y = numpy.asarray(y, dtype=float)
     xdot = y[..., 1]
     F = y[..., 2]
-    p1 = y[..., 3]
+    force_scale = y[..., 3]
     out = numpy.zeros(y.shape[:-1] + (2,))
     out[..., 0] = xdot
-    out[..., 1] = -F*p1
+    out[..., 1] = -F*force_scale
     return out
 
 
@@ -50,10 +51,10 @@ def falling_f_jac(y):
     """Jacobian of dynamics f of mode falling in the arguments: (..., 2, 7)."""
     y = numpy.asarray(y, dtype=float)
     F = y[..., 2]
-    p1 = y[..., 3]
+    force_scale = y[..., 3]
     out = numpy.zeros(y.shape[:-1] + (2, 7))
     out[..., 0, 1] = 1
-    out[..., 1, 2] = -p1
+    out[..., 1, 2] = -force_scale
     out[..., 1, 3] = -F
     return out
 
@@ -70,18 +71,18 @@ def falling_f_point(y, out):
     """dynamics f of mode falling at one point y, into out (2,)."""
     xdot = y[1]
     F = y[2]
-    p1 = y[3]
+    force_scale = y[3]
     out[0] = xdot
-    out[1] = -F*p1
+    out[1] = -F*force_scale
 
 
 def falling_c(y):
     """constraints of mode falling: shape (..., 1)."""
     y = numpy.asarray(y, dtype=float)
     x = y[..., 0]
-    p3 = y[..., 5]
+    surface_height = y[..., 5]
     out = numpy.zeros(y.shape[:-1] + (1,))
-    out[..., 0] = -p3 + x
+    out[..., 0] = -surface_height + x
     return out
 
 
@@ -104,8 +105,8 @@ def falling_c_hess(y):
 def falling_c_point(y, out):
     """constraints of mode falling at one point y, into out (1,)."""
     x = y[0]
-    p3 = y[5]
-    out[0] = -p3 + x
+    surface_height = y[5]
+    out[0] = -surface_height + x
 
 
 # dynamics f of mode rising: identical to falling_f
@@ -134,10 +135,10 @@ def falling_to_rising_reset(y):
     y = numpy.asarray(y, dtype=float)
     x = y[..., 0]
     xdot = y[..., 1]
-    p2 = y[..., 4]
+    restitution = y[..., 4]
     out = numpy.zeros(y.shape[:-1] + (2,))
     out[..., 0] = x
-    out[..., 1] = -p2*xdot
+    out[..., 1] = -restitution*xdot
     return out
 
 
@@ -145,10 +146,10 @@ def falling_to_rising_reset_jac(y):
     """Jacobian of reset map of falling->rising in the arguments: (..., 2, 7)."""
     y = numpy.asarray(y, dtype=float)
     xdot = y[..., 1]
-    p2 = y[..., 4]
+    restitution = y[..., 4]
     out = numpy.zeros(y.shape[:-1] + (2, 7))
     out[..., 0, 0] = 1
-    out[..., 1, 1] = -p2
+    out[..., 1, 1] = -restitution
     out[..., 1, 4] = -xdot
     return out
 
@@ -165,6 +166,6 @@ def falling_to_rising_reset_point(y, out):
     """reset map of falling->rising at one point y, into out (2,)."""
     x = y[0]
     xdot = y[1]
-    p2 = y[4]
+    restitution = y[4]
     out[0] = x
-    out[1] = -p2*xdot
+    out[1] = -restitution*xdot

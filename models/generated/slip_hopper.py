@@ -31,7 +31,14 @@ META = {'contact_points': {},
  'nominal_parameters': [1.0, 100.0],
  'parameters': ['m', 'k'],
  'states': ['z', 'zdot'],
- 'transitions': [{'reset': 'identity', 'source': 'flight', 'target': 'stance'}]}
+ 'transitions': [{'reset': 'identity', 'source': 'flight', 'target': 'stance'}],
+ 'units': {'F_z': 'N',
+           'foot_height': 'm',
+           'k': 'N/m',
+           'm': 'kg',
+           'u': 'N',
+           'z': 'm',
+           'zdot': 'm/s'}}
 
 
 def flight_f(y):

@@ -112,6 +112,9 @@ class CompiledModel:
         self.input_names: tuple[str, ...] = tuple(meta["inputs"])
         self.parameter_names: tuple[str, ...] = tuple(meta["parameters"])
         self.nominal_parameters = np.array(meta["nominal_parameters"], dtype=float)
+        # {name: unit} of states, inputs, parameters, constraints (code generated before units
+        # existed has none)
+        self.units: dict[str, str] = dict(meta.get("units", {}))
         self.n_q: int = meta["n_q"]
         self.n_x, self.n_u, self.n_p = (len(self.state_names), len(self.input_names),
                                         len(self.parameter_names))

@@ -102,6 +102,8 @@ class HybridModel:
     contact_points : name → position of the point in world coordinates (a 2- or 3-vector in q);
         a contact's force components are the symbols ``contact_force_symbols(name)``.
     description : one line for ``sqp-robust list``.
+    units : (name, unit) pairs for axis labels and summaries: any state, input, parameter or
+        constraint name (e.g. ``("z", "m")``, ``("F_ground", "N")``); optional, free text.
     """
 
     name: str
@@ -116,6 +118,7 @@ class HybridModel:
     velocities: tuple[sp.Symbol, ...] = ()
     contact_points: tuple[tuple[str, sp.Matrix], ...] = ()
     description: str = ""
+    units: tuple[tuple[str, str], ...] = ()
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -138,6 +141,10 @@ class HybridModel:
             if mode.name == name:
                 return mode
         raise KeyError(name)
+
+    def unit(self, name: str) -> str:
+        """The declared unit of a state, input, parameter or constraint ("" if none)."""
+        return dict(self.units).get(name, "")
 
     def contact_point(self, name: str) -> sp.Matrix:
         return dict(self.contact_points)[name]
@@ -213,6 +220,21 @@ def _validate(model: HybridModel) -> None:
     pairs = [(t.source, t.target) for t in model.transitions]
     if len(set(pairs)) != len(pairs):
         raise ModelError(f"model {model.name}: two transitions share a source and a target")
+    _validate_units(model)
+
+
+def _validate_units(model: HybridModel) -> None:
+    """``units`` names declared quantities only, each with a non-empty string."""
+    named = [str(s) for s in (*model.states, *model.inputs, *model.parameters)]
+    named += [c for mode in model.modes for c in mode.constraint_names]
+    for name, unit in model.units:
+        if name not in named:
+            raise ModelError(f"model {model.name}: units[{name!r}]: not a state, input, "
+                             f"parameter or constraint of the model (those are: "
+                             f"{', '.join(dict.fromkeys(named))})")
+        if not isinstance(unit, str) or not unit.strip():
+            raise ModelError(f"model {model.name}: units[{name!r}] must be a non-empty string "
+                             f"such as \"m\" or \"N\", got {unit!r}")
 
 
 def _validate_coordinates(model: HybridModel) -> None:
@@ -304,8 +326,9 @@ def make_model(name: str, *, states: Sequence, inputs: Sequence, parameters: Seq
                nominal_parameters: Sequence[float] = (), time=None,
                coordinates: Sequence = (), velocities: Sequence = (),
                contact_points: Mapping[str, sp.Matrix] | None = None,
-               description: str = "") -> HybridModel:
-    """Convenience constructor accepting lists and dicts."""
+               description: str = "", units: Mapping[str, str] | None = None) -> HybridModel:
+    """Convenience constructor accepting lists and dicts.  ``units``: {name: unit} of any
+    states, inputs, parameters and constraints (axis labels, summaries)."""
     return HybridModel(
         name=name, states=tuple(states), inputs=tuple(inputs), parameters=tuple(parameters),
         modes=tuple(modes), transitions=tuple(transitions),
@@ -313,7 +336,8 @@ def make_model(name: str, *, states: Sequence, inputs: Sequence, parameters: Seq
         nominal_parameters=tuple(float(v) for v in nominal_parameters),
         coordinates=tuple(coordinates), velocities=tuple(velocities),
         contact_points=tuple((k, sp.Matrix(v)) for k, v in (contact_points or {}).items()),
-        description=description)
+        description=description,
+        units=tuple(sorted((str(k), v) for k, v in (units or {}).items())))
 
 
 def constraints(**named) -> tuple[tuple[str, sp.Expr], ...]:
