@@ -274,7 +274,10 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                                 th = _first_crossing(fns, c_fn, g_fn, n_q, n_l, CHECK,
                                                      check_cols[c], V[1 + c], thetas, 0,
                                                      (x0, Qd, u, p, t0, h), bufs, tol, search)
-                        theta_c[c] = np.inf if th > theta_end else th
+                        # past the step, or at the guard's event: the switch itself
+                        # (replays.events.after_switch)
+                        at_switch = event and (theta_end - th) * h <= tie_tolerance
+                        theta_c[c] = np.inf if th > theta_end or at_switch else th
                         any_hit = any_hit or np.isfinite(theta_c[c])
                     if any_hit:
                         earliest = np.inf

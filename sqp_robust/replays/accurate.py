@@ -10,7 +10,12 @@ from typing import Optional
 import numpy as np
 
 from sqp_robust.replays import dopri5
-from sqp_robust.replays.events import ROOT_TOLERANCE, TIE_TOLERANCE, first_crossing
+from sqp_robust.replays.events import (
+    ROOT_TOLERANCE,
+    TIE_TOLERANCE,
+    after_switch,
+    first_crossing,
+)
 from sqp_robust.replays.margins import track_margins
 from sqp_robust.replays.ops import entry_input, guard_armed
 from sqp_robust.replays.options import IntegratorOptions
@@ -173,7 +178,7 @@ def complete_step(ops, plan: ReplayPlan, st: AccurateState, i: int, s, x0, x1, K
         st.armed[s] |= positive.any(axis=1)
     live = np.nonzero(st.alive[s])[0]
     if op.check_index.size and live.size:
-        monitor_checks(op, st, i, s, live, X, T, thetas, state_at, theta_end, h, tol)
+        monitor_checks(op, st, i, s, live, X, T, thetas, state_at, theta_end, event, h, tol)
     if st.margin_value is not None and op.check_index.size:
         track_margins(op, st, s, X, T, thetas, state_at, theta_end, event, h)
     if hist is not None:
@@ -205,8 +210,10 @@ def apply_step(ops, plan, st: AccurateState, i: int, s, x1, K, h, state_at, thet
 
 
 def monitor_checks(op, st: AccurateState, i: int, s, live, X, T, thetas, state_at, theta_end,
-                    h, tol) -> None:
-    """First crossing of any checked constraint over [0, θ_end] of the step, for live rows."""
+                   event, h, tol) -> None:
+    """First crossing of any checked constraint over [0, θ_end] of the step, for live rows;
+    on a step that ends at the guard's event, a crossing within ``TIE_TOLERANCE`` of it is the
+    switch, not a failure (:func:`sqp_robust.replays.events.after_switch`)."""
     u, p, t0 = st.u[s], st.p[s], st.t[s]
     C = op.checks(X[live], u[live][:, None], p[live][:, None], T[live])     # (L, m, n_c)
     L, n_c = len(live), C.shape[-1]
@@ -220,7 +227,8 @@ def monitor_checks(op, st: AccurateState, i: int, s, live, X, T, thetas, state_a
 
     theta = first_crossing(values, thetas, np.zeros(L * n_c, dtype=int), lambda v: v < 0,
                             check_at, tol[row_s]).reshape(L, n_c)
-    theta[theta > theta_end[live][:, None]] = np.inf
+    theta[after_switch(theta, theta_end[live][:, None], event[live][:, None],
+                       h[live][:, None])] = np.inf
     hit = np.nonzero(np.isfinite(theta).any(axis=1))[0]
     if not hit.size:
         return

@@ -17,7 +17,11 @@ inputs, vectorised over the samples, following PROBLEMS.md "Open-loop replay", "
   sample continues in the new mode;
 * a sample fails at the first instant a checked constraint of its *current* mode is < 0,
   evaluated with that instant's input; crossings within ``TIE_TOLERANCE`` seconds are ties and
-  go to the constraint listed first.  At the end of the horizon a sample that is not in the last
+  go to the constraint listed first.  A crossing at the sample's own guard event (within
+  ``TIE_TOLERANCE``) is the switch, not a failure: a checked constraint that is the guard
+  itself (a liftoff force F_z labelled ``early_liftoff``), or vanishes with it, is 0 there,
+  and the sample is in the next mode after it (:func:`~sqp_robust.replays.events.after_switch`;
+  the plan-grid replay checks up to the guard's bracket from above, which has the same effect).  At the end of the horizon a sample that is not in the last
   planned mode fails with the problem's missed-contact label; a non-finite state (or a step size
   underflow) is the failure ``numerical``.  Each sample counts once, under its first failure,
   with its time, hybrid mode, constraint and the constraint's value there.

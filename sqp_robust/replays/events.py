@@ -19,6 +19,18 @@ GOLDEN_ITERATIONS = 32      # golden-section shrink 0.618^32 ≈ 2e-7 of a monit
 TIE_TOLERANCE = 1e-10       # s: constraint crossings closer than this are one instant
 
 
+def after_switch(theta, theta_end, event, h):
+    """Which constraint crossings at step fractions ``theta`` do not count as failures: those
+    past the step's end ``theta_end``, and — on a step that ends at the guard's event
+    (``event``) — those within ``TIE_TOLERANCE`` seconds of it.  A constraint that reaches
+    zero at the sample's own switch (the liftoff guard F_z itself, or a friction cone that
+    vanishes with it) is 0 there, not < 0: the crossing is the switch (its root is located
+    on the same dense output to ``ROOT_TOLERANCE``, so only the side it is bracketed from
+    differs), and after it the sample is in the next mode.  Arrays broadcast."""
+    at_event = event & ((theta_end - theta) * h <= TIE_TOLERANCE)
+    return (theta > theta_end) | at_event
+
+
 def bracket_root(phi: Callable, lo, hi, f_lo, f_hi, crossed: Callable, tol) -> tuple:
     """Vectorised Illinois (regula falsi) on brackets [lo, hi] of step fractions.
 
