@@ -8,6 +8,8 @@ touchdown instant and value of the closed form.
 """
 
 import dataclasses
+import importlib.util
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,28 +17,43 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from sqp_robust.model import kernels
-from sqp_robust.model.usermodel import load_model_file
+from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.model.usermodel import generated_source_of_file
 from sqp_robust.problem.layout import initial_guess, plan_layout
 from sqp_robust.problem.loading import load_problem
+from sqp_robust.replays.compiled_loop import compiled_replay_usable
 from sqp_robust.replays.engine import replay
+from sqp_robust.replays.ops import mode_ops
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
 
 DATA = Path(__file__).parent / "data"
-LOOPS = ["compiled", "numpy", "plan"]     # accurate replay compiled / NumPy loop, plan grid
+LOOPS = ["compiled", "numpy", "plan"]     # the accurate replay's compiled / NumPy loop, plan grid
 G, FOOT_MASS, DROP = 9.81, 0.1, 0.2       # the model's constants; the foot starts 0.2 m up
 
 
 @pytest.fixture(scope="module")
-def hopper():
-    model = load_model_file(DATA / "two_mass_hopper.py")
-    return load_problem(DATA / "two_mass_hopper.json", model=model)
+def hopper(tmp_path_factory):
+    """The problem on the model's generated code imported from a file (a module built in
+    memory, as a --model-file model is, runs the NumPy loop only: the compiled loop needs a
+    file for numba's cache)."""
+    _, source = generated_source_of_file(DATA / "two_mass_hopper.py")
+    path = tmp_path_factory.mktemp("hopper") / "two_mass_hopper_generated.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location("two_mass_hopper_generated", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module           # numba's cache locates a function by its module
+    spec.loader.exec_module(module)
+    return load_problem(DATA / "two_mass_hopper.json", model=CompiledModel(module))
 
 
 def _replay(monkeypatch, problem, plan, P, loop):
     if loop == "compiled" and not kernels.available():
         pytest.skip("numba not installed")
     monkeypatch.setenv(kernels.ENV_VAR, "numpy" if loop == "numpy" else "auto")
+    ops = mode_ops(problem.compiled_model(), plan)
+    if loop != "plan":
+        assert compiled_replay_usable(ops) == (loop == "compiled")
     options = IntegratorOptions("plan" if loop == "plan" else "accurate")
     return replay(problem.compiled_model(), plan, P, record=False, options=options)
 
