@@ -71,8 +71,8 @@ def test_sensitivity_reports_the_fig2_comparison(tmp_path):
         assert [e["first_order"] for e in by_state.values()] == \
             pert["max_error_first_order_per_state"]
         assert by_state["x"]["first_order"] == pert["max_error_first_order"]
-    assert out.stderr.count("max error per state (first-order / extended): x ") == 2
-    assert ", xdot " in out.stderr
+    assert out.stderr.count("max error first-order / extended prediction:") == 2
+    assert out.stderr.count("  away from the switch: x ") == 2 and ", xdot " in out.stderr
 
 
 def _bad_problem(tmp_path, mutate):

@@ -103,6 +103,15 @@ class Progress:
         self.stream.flush()
 
 
+def failure_text(failed: int, samples: int, counts: dict) -> str:
+    """``689/1000 failed (overload 535, bottom_out 154)``: the labels that occurred with
+    their counts, most frequent first (ties in the problem's order); none: ``0/1000 failed``."""
+    seen = [(label, int(n)) for label, n in counts.items() if n]
+    seen.sort(key=lambda item: -item[1])
+    labels = ", ".join(f"{label} {n}" for label, n in seen)
+    return f"{failed}/{samples} failed" + (f" ({labels})" if labels else "")
+
+
 def _duration(seconds: float) -> str:
     if not np.isfinite(seconds):
         return "?"
@@ -144,6 +153,11 @@ class MonteCarloResult:
     @property
     def coverage(self) -> Optional[float]:
         return self.summary.coverage
+
+    def failure_text(self) -> str:
+        """``689/1000 failed (overload 535, bottom_out 154)``: the failed count and every
+        label that occurred, most frequent first (:func:`failure_text`)."""
+        return failure_text(self.failed, self.samples, self.failures)
 
     def to_json(self) -> dict:
         s = self.summary

@@ -97,6 +97,62 @@ def _predictions(traj, t, x, th, ante, post, dp):
     return first, ext
 
 
+def switch_windows(t, true_switches, predicted) -> tuple[list, list]:
+    """Per planned switch j: the window [lo, hi] spanning the nominal, the predicted (eq. 15)
+    and the true switch time, and inside it the *mismatch* [min, max] of the predicted and the
+    true one (to the horizon end if the truth never switches).  In the mismatch the extended
+    prediction (eq. 20) is past the switch and the truth not (or the reverse), so it differs
+    from the truth by the jump of the reset (a velocity reversal) however good it is
+    elsewhere; in the rest of the window it is on the truth's branch and the first-order
+    prediction is not."""
+    end = float(t[-1][-1])
+    windows, mismatch = [], []
+    for j, tau_pred in enumerate(predicted):
+        tau, tau_true = float(t[j][-1]), float(true_switches[j])
+        tau_true = tau_true if np.isfinite(tau_true) else end
+        windows.append([min(tau, tau_pred, tau_true), max(tau, tau_pred, tau_true)])
+        mismatch.append([min(tau_pred, tau_true), max(tau_pred, tau_true)])
+    return windows, mismatch
+
+
+def _errors(model, t, true, first, ext, true_switches, predicted) -> dict:
+    """Max |prediction − truth| per state: overall, away from every switch window, in the
+    window on the truth's side of the predicted switch, and in the mismatch between the
+    predicted and the true switch (:func:`switch_windows`).  The scalar
+    ``max_error_first_order`` / ``_extended`` are those of the first state."""
+    err_first = np.concatenate([np.abs(f - tr) for f, tr in zip(first, true)])
+    err_ext = np.concatenate([np.abs(e - tr) for e, tr in zip(ext, true)])
+    times = np.concatenate(t)
+    windows, mismatch = switch_windows(t, true_switches, predicted)
+
+    def inside(spans):
+        mask = np.zeros(times.size, dtype=bool)
+        for lo, hi in spans:
+            mask |= (times >= lo) & (times <= hi)
+        return mask
+
+    near, wrong_side = inside(windows), inside(mismatch)
+
+    def by_state(mask):
+        a = err_first[mask].max(axis=0) if mask.any() else np.zeros(model.n_x)
+        b = err_ext[mask].max(axis=0) if mask.any() else np.zeros(model.n_x)
+        return {name: {"first_order": float(ea), "extended": float(eb)}
+                for name, ea, eb in zip(model.state_names, a, b)}
+
+    return {
+        "max_error_state": model.state_names[0],
+        "max_error_first_order": float(err_first[:, 0].max()),
+        "max_error_extended": float(err_ext[:, 0].max()),
+        "max_error_first_order_per_state": err_first.max(axis=0).tolist(),
+        "max_error_extended_per_state": err_ext.max(axis=0).tolist(),
+        "max_error_by_state": by_state(np.ones(times.size, dtype=bool)),
+        "switch_windows": windows, "switch_mismatch": mismatch,
+        "max_error_away_from_switch_by_state": by_state(~near),
+        "max_error_near_switch_by_state": by_state(near & ~wrong_side),
+        "max_error_switch_mismatch_by_state": by_state(wrong_side),
+    }
+
+
 def sensitivity_report(problem, perturbations) -> SensitivityReport:
     """Nominal trajectory with Π, first-order and extended predictions against the truth.
 
@@ -127,26 +183,16 @@ def sensitivity_report(problem, perturbations) -> SensitivityReport:
     for b, p in enumerate(P):
         first, ext = _predictions(traj, t, x, th, ante, post, p - p_n)
         true = [_unique_points(rec.x[b]) for rec in truth.modes]
-        err_first = np.concatenate([np.abs(f - tr) for f, tr in zip(first, true)])
-        err_ext = np.concatenate([np.abs(e - tr) for e, tr in zip(ext, true)])
+        predicted = [float(t[j][-1] + sw.dtau_dtheta @ (p - p_n))
+                     for j, sw in enumerate(traj.switches)]
         out.append({
             "p": p.tolist(),
             "x_true": np.concatenate(true).tolist(),
             "x_first_order": np.concatenate(first).tolist(),
             "x_extended": np.concatenate(ext).tolist(),
             "switch_times_true": truth.switch_times[b].tolist(),
-            "switch_times_predicted": [float(t[j][-1] + sw.dtau_dtheta @ (p - p_n))
-                                       for j, sw in enumerate(traj.switches)],
-            # the scalar summaries are those of the first state (``max_error_state``)
-            "max_error_state": model.state_names[0],
-            "max_error_first_order": float(err_first[:, 0].max()),
-            "max_error_extended": float(err_ext[:, 0].max()),
-            "max_error_first_order_per_state": err_first.max(axis=0).tolist(),
-            "max_error_extended_per_state": err_ext.max(axis=0).tolist(),
-            "max_error_by_state": {
-                name: {"first_order": float(a), "extended": float(b)}
-                for name, a, b in zip(model.state_names, err_first.max(axis=0),
-                                      err_ext.max(axis=0))},
+            "switch_times_predicted": predicted,
+            **_errors(model, t, true, first, ext, truth.switch_times[b], predicted),
         })
     return SensitivityReport({
         "schema_version": SCHEMA_VERSION, "kind": "sensitivity",

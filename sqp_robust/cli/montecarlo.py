@@ -82,13 +82,13 @@ def cmd_montecarlo(args) -> int:
             raise CLIError(one_line(exc)) from None
     coverage = report.coverage
     lo, hi = report["failure_probability"]["ci95"]
-    emit(args, report.to_json(), args.out)
+    emit(args, report.to_json(), args.out, lambda: [])
     if report.certify is not None:
         c = report.certify
         log(f"{problem.name}: p_fail ≤ {c['target']:g} at 95 % confidence "
             f"{'shown' if c['shown'] else 'NOT shown'} (upper bound {c['upper_bound']:.3g} "
             f"from {c['samples']} samples)")
-    log(f"{problem.name}: {report.failed}/{report.samples} failed "
-        f"({100 * report.failure_rate:.1f} %, 95 % CI {100 * lo:.2f}–{100 * hi:.2f} %), tube "
-        f"coverage {'n/a' if coverage is None else f'{coverage:.3f}'}")
+    log(f"{problem.name}: {report.failure_text()}; {100 * report.failure_rate:.1f} %, 95 % CI "
+        f"{100 * lo:.2f}–{100 * hi:.2f} %; tube coverage "
+        f"{'n/a' if coverage is None else f'{coverage:.3f}'}")
     return EXIT_OK

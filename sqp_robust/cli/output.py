@@ -99,11 +99,28 @@ def check_out_directory(args, out: str, names, inputs=(), option: str = "--out")
         raise CLIError(f"{option}: {exc}") from None
 
 
-def emit(args, obj, out: str | None) -> None:
-    """The JSON output: to ``--out`` (``-`` or none: stdout)."""
+def stdout_is_terminal() -> bool:
+    """Whether stdout is a terminal (where a JSON document of thousands of lines helps nobody)."""
+    try:
+        return sys.stdout.isatty()
+    except (AttributeError, ValueError, OSError):
+        return False
+
+
+def emit(args, obj, out: str | None, summary=None) -> None:
+    """The JSON output: to ``--out`` (``-``: stdout; none: stdout, unless stdout is a terminal
+    and the command gives a ``summary`` — a callable returning lines of text — which is
+    printed instead, with how to get the JSON)."""
     text = dumps_json(obj)
     if out and out != "-":
         write_file(args, out, text.encode("utf-8"), "--out")
+    elif out is None and summary is not None and stdout_is_terminal():
+        lines = list(summary())
+        lines.append(f"({PRODUCT.get(args.command, 'the output')}, {text.count(chr(10))} "
+                     "lines of JSON, is not printed on a terminal: --out FILE writes it, "
+                     f"--out - prints it here, a pipe gets it: sqp-robust {args.command} … | "
+                     "python -m json.tool)")
+        write_stdout("".join(f"{line}\n" for line in lines))
     else:
         write_stdout(text)
     args.written = True

@@ -48,7 +48,8 @@ def add_backend(p) -> None:
 
 def add_replay_options(p) -> None:
     """The montecarlo options beyond METHOD.md's contract (integrator, statistics, output)."""
-    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress lines (the one-line outcome and errors remain)")
     p.add_argument("--integrator", choices=["accurate", "plan"], default="accurate",
                    help="accurate: error-controlled DOPRI5 with constraints monitored between "
                         "steps (default); plan: RK4 on the plan's own grid (diagnosis)")
@@ -84,7 +85,7 @@ def add_sweep_arguments(p) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, metavar="DIR",
                    help="directory for sweep.json and sweep.png (created if missing)")
-    p.add_argument("--quiet", action="store_true", help="no per-point log")
+    p.add_argument("-q", "--quiet", action="store_true", help="no per-point log")
     add_output_options(p)
     add_backend(p)
     add_model_file(p)
@@ -95,11 +96,14 @@ def add_solve_arguments(p) -> None:
     p.add_argument("problem", metavar="PROBLEM")
     p.add_argument("--mode", dest="formulation", choices=["nominal", "robust", "zero_order"],
                    default="robust", help="the formulation (the option keeps its 0.1 name)")
-    p.add_argument("--out", metavar="FILE", help="the result JSON (default or -: stdout)")
+    p.add_argument("--out", metavar="FILE",
+                   help="the result JSON (-: stdout; default: stdout, except on a terminal, "
+                        "which gets a summary of the plan)")
     add_output_options(p, "solve a plan above the size limit (sqp_robust.common.limits)")
     p.add_argument("--verbose", action="store_true",
                    help="a full iteration table on stderr (default: one line per iteration)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no per-iteration progress")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress lines (the one-line outcome and errors remain)")
     p.add_argument("--init", metavar="RESULT",
                    help="warm start from an earlier solve result of the same problem (e.g. "
                         "the nominal plan)")
@@ -153,7 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=int, default=100)
     p.add_argument("--sampling", choices=["ellipsoid", "box", "grid"], default="ellipsoid")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", metavar="FILE", help="the report JSON (default or -: stdout)")
+    p.add_argument("--out", metavar="FILE",
+                   help="the report JSON (-: stdout; default: stdout, except on a terminal)")
     add_output_options(p)
     add_replay_options(p)
     add_backend(p)
@@ -178,7 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("problem", metavar="PROBLEM")
     p.add_argument("--perturb", action="append", metavar="v1,v2,...",
                    help="perturbed parameter vector (repeatable)")
-    p.add_argument("--out", metavar="FILE", help="the report JSON (default or -: stdout)")
+    p.add_argument("--out", metavar="FILE",
+                   help="the report JSON (-: stdout; default: stdout, except on a terminal)")
     add_output_options(p)
     add_model_file(p)
     p.set_defaults(func=cmd_sensitivity)

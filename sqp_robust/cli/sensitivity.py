@@ -30,9 +30,42 @@ def cmd_sensitivity(args) -> int:
     except (SimulationError, FloatingPointError, np.linalg.LinAlgError) as exc:
         raise NumericalFailure(f"the initial-guess plan of {problem.name}: "
                                f"{one_line(exc)}") from None
-    emit(args, report.to_json(), args.out)
-    for pert in report.perturbations:
-        per_state = ", ".join(f"{name} {e['first_order']:.3g} / {e['extended']:.3g}"
-                              for name, e in pert["max_error_by_state"].items())
-        log(f"p = {pert['p']}: max error per state (first-order / extended): {per_state}")
+    emit(args, report.to_json(), args.out, lambda: [])
+    for line in summary_lines(report):
+        log(line)
     return EXIT_OK
+
+
+def summary_lines(report) -> list[str]:
+    """Per perturbation: the parameters by name, the switch times, and the max error per state
+    away from the switch, near it on the truth's side of the predicted switch, and between the
+    predicted and the true switch (where the extended prediction is in the other mode and
+    differs by the reset's jump: analysis.prediction.switch_windows)."""
+    data = report.to_json()
+    names = data["parameters"]["names"]
+    lines = []
+    for pert in report.perturbations:
+        params = ", ".join(f"{n} {v:g}" for n, v in zip(names, pert["p"]))
+        switches = "; ".join(
+            f"switch {j + 1} at {true:.4f} s (predicted {pred:.4f} s by eq. 15, nominal "
+            f"{tau:.4f} s)" for j, (tau, pred, true) in enumerate(zip(
+                data["switch_times"], pert["switch_times_predicted"],
+                pert["switch_times_true"])))
+        lines.append(f"p = ({params}): {switches or 'no switch'}; max error first-order / "
+                     "extended prediction:")
+        lines.append("  away from the switch: "
+                     + _per_state(pert["max_error_away_from_switch_by_state"]))
+        if pert.get("switch_mismatch"):
+            gap = ", ".join(f"{1e3 * (hi - lo):.2g} ms" for lo, hi in pert["switch_mismatch"])
+            lines.append("  near it, before the predicted or after the true switch (the "
+                         "extended prediction on the truth's branch, eqs. 18–20): "
+                         + _per_state(pert["max_error_near_switch_by_state"]))
+            lines.append(f"  between the predicted and the true switch ({gap}: one side "
+                         "switched, the other not — the error is the reset's jump): "
+                         + _per_state(pert["max_error_switch_mismatch_by_state"]))
+    return lines
+
+
+def _per_state(errors: dict) -> str:
+    return ", ".join(f"{name} {e['first_order']:.3g} / {e['extended']:.3g}"
+                     for name, e in errors.items())

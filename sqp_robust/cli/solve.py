@@ -48,7 +48,35 @@ def cmd_solve(args) -> int:
     if model is not None:             # so that a replay can insist on the same model file
         result = replace(result, model_file=str(Path(args.model_file).resolve()),
                          model_code_sha1=getattr(model.module, "SOURCE_SHA1", None))
-    emit(args, result.to_json(), args.out)
+    emit(args, result.to_json(), args.out, lambda: plan_summary(result))
     log(f"{problem.name} [{args.formulation}]: {result.status} — {result.message}; cost "
         f"{result.cost:.6g}, {result.iterations} iterations, {result.solve_time_s:.3f} s")
     return EXIT_OK if result.success else EXIT_NOT_CONVERGED
+
+
+def plan_summary(result) -> list[str]:
+    """What a terminal shows instead of the result JSON: each mode's duration and steps, and
+    the smallest value of every constraint (and of c − ρ_c where the solve tightened it),
+    with its unit from the model."""
+    from sqp_robust.models import units_of
+
+    problem = result.problem
+    units = units_of(problem.compiled_model())
+    inputs, dts = result.inputs_and_dts()
+    modes = ", ".join(f"{m.name} {len(u)} × {1e3 * dt:.3g} ms = {len(u) * dt:.4g} s"
+                      for m, u, dt in zip(problem.modes, inputs, dts))
+    horizon = sum(len(u) * dt for u, dt in zip(inputs, dts))
+    tightened = {(c.mode, c.name) for c in problem.constraints if c.robust and result.robust}
+    values = []
+    for c in result.constraints:
+        if c.kind != "constraint":
+            continue
+        unit = f" {units[c.name]}" if c.name in units else ""
+        text = f"{c.mode} {c.name} {float(c.value.min()):.4g}{unit}"
+        if (c.mode, c.name) in tightened:
+            text += f" (c − ρ_c {float((c.value - c.radius).min()):.4g}{unit})"
+        values.append(text)
+    lines = [f"plan: {modes} (horizon {horizon:.4g} s)"]
+    if values:
+        lines.append("smallest constraint value: " + ", ".join(values))
+    return lines

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import replace
 from pathlib import Path
@@ -18,6 +19,16 @@ PROBLEM_DIR = Path(__file__).parent.parent / "problems"      # the built-in prob
 
 def builtin_problems() -> list[str]:
     return sorted(p.stem for p in PROBLEM_DIR.glob("*.json"))
+
+
+def builtin_problem_descriptions() -> dict[str, str]:
+    """{name: description} of the built-in problems, in name order (the files' own
+    ``description``, read without validating the rest)."""
+    out = {}
+    for name in builtin_problems():
+        data = json.loads((PROBLEM_DIR / f"{name}.json").read_text(encoding="utf-8"))
+        out[name] = str(data.get("description", ""))
+    return out
 
 
 def load_problem(source, model: Optional[CompiledModel] = None,
