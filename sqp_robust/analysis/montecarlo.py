@@ -35,13 +35,14 @@ from __future__ import annotations
 import functools
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Optional
 
 import numpy as np
 
 from sqp_robust.analysis.chunks import (
     ChunkSummary,
+    ChunkTask,
     FailureTable,
     aggregate,
     chunk_tasks,
@@ -259,6 +260,10 @@ def monte_carlo(problem, result, samples: int = 100, sampling: str = "ellipsoid"
         log.write(f"montecarlo: replaying {problem.name} with {samples} {sampling} samples "
                   f"(seed {seed}), {_integrator_text(options)}, {len(tasks)} chunks of "
                   f"{min(chunk_size, samples)} on {describe(workers)}\n")
+    warm_up = compile_replay(model, tasks[0])
+    if progress and warm_up > WARM_UP_SHOWN:
+        log.write(f"montecarlo: replay kernels compiled in {warm_up:.1f} s (not counted in the "
+                  "replay time or the rate)\n")
     bar = Progress(log, samples, progress)
     start = time.perf_counter()
     with executor(workers) as mapper:
@@ -283,6 +288,32 @@ def monte_carlo(problem, result, samples: int = 100, sampling: str = "ellipsoid"
                          "nominal": problem.p_nominal.tolist(),
                          "delta_max": problem.delta_max.tolist()},
         options, summary, elapsed, tuple(_trial_modes(plan, model)), check, cert)
+
+
+WARM_UP_SHOWN = 1.0       # s: a kernel warm-up longer than this is reported
+
+
+def compile_replay(model: CompiledModel, task: ChunkTask) -> float:
+    """Run the first chunk's work on its first sample before the clock starts, so that the
+    compiled replay loop and the model's kernels are compiled (or loaded from numba's cache)
+    here and not inside the first chunk, whose time would otherwise turn into a rate of a few
+    samples per second; returns the seconds it took (≈ 0 without the compiled loop, or once
+    compiled in this process)."""
+    from sqp_robust.replays.compiled_loop import compiled_replay_usable
+    from sqp_robust.replays.ops import mode_ops
+
+    if task.options.integrator != "accurate" or \
+            not compiled_replay_usable(mode_ops(model, task.plan)):
+        return 0.0
+    start = time.perf_counter()
+    run_chunk(replace(task, p=task.p[:1], x0=None if task.x0 is None else task.x0[:1]))
+    elapsed = time.perf_counter() - start
+    if elapsed > WARM_UP_SHOWN:       # compiled: collect the compiler's garbage now, too
+        import gc
+
+        gc.collect()
+        elapsed = time.perf_counter() - start
+    return elapsed
 
 
 def _integrator_text(options: IntegratorOptions) -> str:

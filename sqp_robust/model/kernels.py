@@ -33,6 +33,7 @@ from __future__ import annotations
 import functools
 import os
 import warnings
+from pathlib import Path
 from typing import Optional
 
 import numpy as np
@@ -54,10 +55,78 @@ def requested() -> str:
 def _compiled():
     """The numba kernels (compiled or loaded from the cache on first use), or None."""
     try:
+        import numba  # noqa: F401 - without numba nothing compiles, and nothing is announced
+    except ImportError:
+        return None
+    notice_if_cold(Path(__file__).with_name("_numba_kernels.py"), "the solver's kernels")
+    try:
         from sqp_robust.model import _numba_kernels as _numba_kernels
     except ImportError:
         return None
     return _numba_kernels
+
+
+COLD_NOTICE = ("sqp-robust: compiling {what} with numba — the first run on this machine or "
+               "after an update, up to a minute, once (cached in {where})")
+
+
+def numba_cache_dirs(source: Path) -> list[Path]:
+    """Where numba may keep the cache of the functions of ``source`` (numba's own locators, in
+    its order): ``$NUMBA_CACHE_DIR/<dir>_<sha1 of dir>`` if set, else ``__pycache__`` beside
+    the file, else the user-wide numba cache directory."""
+    import hashlib
+
+    from numba.core import config
+
+    folder = source.resolve().parent
+    subpath = f"{folder.name}_{hashlib.sha1(str(folder).encode()).hexdigest()}"
+    if config.CACHE_DIR:
+        return [Path(config.CACHE_DIR) / subpath]
+    dirs = [folder / "__pycache__"]
+    try:
+        from numba.misc.appdirs import AppDirs
+
+        dirs.append(Path(AppDirs(appname="numba", appauthor=False).user_cache_dir) / subpath)
+    except Exception:  # noqa: BLE001 - an old numba without it: the in-tree cache only
+        pass
+    return dirs
+
+
+def cache_is_cold(source: Path) -> bool:
+    """No numba cache index of ``source``'s functions newer than the file (a few ``stat``
+    calls, nothing imported but numba's configuration): its kernels will be compiled."""
+    stem, mtime = source.stem, source.stat().st_mtime
+    for folder in numba_cache_dirs(source):
+        try:
+            if any(index.stat().st_mtime >= mtime for index in folder.glob(f"{stem}.*.nbi")):
+                return False
+        except OSError:
+            continue
+    return True
+
+
+def notice_if_cold(source: Path, what: str, stream=None) -> bool:
+    """One stderr line, once per process and ``what``, when ``source``'s kernels are about to
+    be compiled (:func:`cache_is_cold`); returns whether it was shown."""
+    try:
+        cold = cache_is_cold(source)
+    except Exception:  # noqa: BLE001 - the notice is a courtesy; never fail a run over it
+        return False
+    if cold:
+        _announce(what, str(numba_cache_dirs(source)[0]), stream)
+    return cold
+
+
+@functools.lru_cache(maxsize=None)
+def _announce(what: str, where: str, stream) -> None:
+    import sys
+
+    out = sys.stderr if stream is None else stream
+    try:
+        out.write(COLD_NOTICE.format(what=what, where=where) + "\n")
+        out.flush()
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 def available() -> bool:

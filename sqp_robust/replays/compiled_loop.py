@@ -4,6 +4,7 @@ the planned modes one after the other, resets and mode entries here, in NumPy.""
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 from typing import Optional, Sequence
 
 import numpy as np
@@ -35,6 +36,8 @@ def _replay_module():
         from sqp_robust.replays import _numba_replay as _numba_replay
     except ImportError:
         return None
+    # compiled on its first call (no explicit signatures): say so now if that will take long
+    compiled_kernels.notice_if_cold(Path(_numba_replay.__file__), "the Monte Carlo replay loop")
     return _numba_replay
 
 
