@@ -5,7 +5,7 @@ out/quadruped_fig5.png (contact forces and friction margins with tubes and repla
 out/quadruped_snapshots.png (stick-figure strip).
 """
 
-from demo import HEADER, OUT, solve_and_replay      # examples/ is the script's directory
+from demo import LEGEND, OUT, header, row, solve_and_replay  # examples/: the script's directory
 
 import sqp_robust as sr
 from sqp_robust.common.io import write_bytes_atomic
@@ -17,18 +17,19 @@ PAPER = {"front_liftoff": 181, "rear_liftoff": 6, "front_slip": 333, "rear_slip"
 def main() -> None:
     rows = solve_and_replay(sr.load_problem("planar_quadruped"), "quadruped", 625)
     print("\nPlanar quadruped, 625 ellipsoid samples (seed 0) — paper Table II: "
-          "baseline 616 (98.6 %), robust 12 (1.9 %)")
-    print(HEADER + f"{'paper base':>12s}")
+          "baseline 616 (98.6 %), robust (first-order tube) 12 (1.9 %)")
+    print(LEGEND)
+    print(header(rows, ["paper baseline"]))
     for label in rows[0][2]["failures"]:
-        print(f"{label:24s}" + "".join(f"{r[2]['failures'].get(label, 0):12d}" for r in rows)
-              + f"{PAPER.get(label, 0):12d}")
-    print(f"{'total':24s}" + "".join(f"{r[2]['failed']:12d}" for r in rows) + f"{616:12d}")
-    print(f"{'cost':24s}" + "".join(f"{r[0].cost:12.4f}" for r in rows))
-    print(f"{'iterations':24s}" + "".join(f"{r[0].iterations:12d}" for r in rows))
-    print(f"{'solve time [s]':24s}" + "".join(f"{r[0].solve_time_s:12.2f}" for r in rows))
+        print(row(label, [r[2]["failures"].get(label, 0) for r in rows] + [PAPER.get(label, 0)],
+                  "d"))
+    print(row("total", [r[2]["failed"] for r in rows] + [616], "d"))
+    print(row("cost", [r[0].cost for r in rows], ".4f"))
+    print(row("iterations", [r[0].iterations for r in rows], "d"))
+    print(row("solve time [s]", [r[0].solve_time_s for r in rows], ".2f"))
     durations = [[m["dt"] * len(m["u"]) for m in r[1]["modes"]] for r in rows]
-    print(f"{'durations [s]':24s}" + "".join(f"{'/'.join(f'{d:.3f}' for d in ds):>24s}"
-                                             for ds in durations))
+    print(row("durations [ms]", ["/".join(f"{1e3 * d:.0f}" for d in ds) for ds in durations],
+              "s"))
     write_bytes_atomic(OUT / "quadruped_fig5.png",
                        sr.plotting.render([r[1] for r in rows[:2]], [r[2] for r in rows[:2]]))
     write_bytes_atomic(OUT / "quadruped_snapshots.png",

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sqp_robust.common.version import SCHEMA_VERSION
+from sqp_robust.models import units_of
 from sqp_robust.problem.layout import PlanLayout, initial_guess, plan_layout
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.problem.uncertainty import SensitivitySpec
@@ -198,6 +199,7 @@ def sensitivity_report(problem, perturbations) -> SensitivityReport:
         "schema_version": SCHEMA_VERSION, "kind": "sensitivity",
         "problem": problem.name, "model": model.name,
         "states": list(model.state_names), "inputs": list(model.input_names),
+        "units": units_of(model),
         "parameters": {"names": list(model.parameter_names), "nominal": p_n.tolist(),
                        "delta_max": problem.delta_max.tolist()},
         "p_nominal": p_n.tolist(),      # deprecated (0.1's key): parameters.nominal; until 0.3

@@ -12,7 +12,9 @@ values; older: ``switch_times``), per mode ``t``/``x`` at the N + 1 nodes and ``
 ``x_points``/``theta_points`` at the N·(S+1) sub-step points (interval-major, so the interval
 ends appear twice: as point S of interval k and point 0 of interval k + 1; older:
 ``Pi_points``), ``theta_names`` the columns of Θ = [Π | Ψ], ``states``/``inputs`` the names
-(older: ``state_names``/``input_names``), ``parameters`` = {names, nominal, delta_max}.  Each
+(older: ``state_names``/``input_names``), ``units`` {name: unit} of the model's states,
+inputs, parameters and constraints (as declared; for axis labels), ``parameters`` = {names,
+nominal, delta_max}.  Each
 constraint carries ``value``, ``radius``, ``margin`` = value − radius (METHOD.md; computed for
 nominal plans too) and ``tightened`` (whether the plan imposed value − radius ≥ 0 or value ≥ 0).
 ``check_points`` (issue 12): the extra rows of the continuous-time tubes (``tube`` options),
@@ -154,6 +156,7 @@ class SolveResult:
 
     def to_json(self) -> dict:
         """The result JSON of METHOD.md (see the module docstring for every key)."""
+        from sqp_robust.models import units_of
         from sqp_robust.problem.layout import plan_layout
 
         problem = self.problem
@@ -173,6 +176,7 @@ class SolveResult:
                            "delta_max": problem.delta_max.tolist()},
             "tube": problem.tube_json, "substeps": problem.substeps, "x0": problem.x0.tolist(),
             "states": list(model.state_names), "inputs": list(model.input_names),
+            "units": units_of(model),
             "theta_names": _theta_names(problem, model),
             "modes": [self._mode_json(i, u, dt, boundaries[i])
                       for i, (u, dt) in enumerate(zip(inputs, dts))],

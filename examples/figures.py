@@ -1,0 +1,113 @@
+"""Regenerate every figure in docs/figures/ (each one is referenced from the README or docs/).
+
+    python examples/figures.py [--out docs/figures] [--only NAME …]
+
+Figures (PNG, at most 2000 px on the long side, sqp_robust.plotting):
+
+* ``slip_hopper_plan.png`` — SLIP: nominal, first-order and contact-robust plans with 100
+  replays each (README, "Results");
+* ``planar_quadruped_plan.png`` — the quadruped's three plans with 625 replays' first 100
+  traces (README, "Results"); ``planar_quadruped_snapshots.png`` — stick figures of the
+  nominal and contact-robust plans; ``planar_quadruped_touchdowns.png`` — the constraints
+  around each touchdown of the contact-robust plan (docs/contact-robust.md);
+* ``bouncing_ball_fig2.png`` — Fig. 2, the two perturbations of PROBLEMS.md (README);
+* ``sweep_slip.png``, ``sweep_quadruped.png`` — the sweeps of docs/scale-out.md, redrawn from
+  their tables in benchmarks/results/scale_out/ (the robust plans there used each problem's
+  own tube, the contact-robust one);
+* ``two_mass_hopper_plan.png`` — a user model (tests/data/two_mass_hopper.py, units declared
+  with make_model(units=…)): nominal and first-order robust plans, 100 replays
+  (docs/writing-a-model.md).
+"""
+
+import argparse
+import json
+import struct
+import time
+from pathlib import Path
+
+import sqp_robust as sr
+from sqp_robust.common.io import write_bytes_atomic
+from sqp_robust.model.usermodel import load_model_file
+from sqp_robust.plotting.touchdown import touchdown_figure
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _plans(problem, samples: int, plans=("nominal", "first_order", "contact_robust")):
+    """[(result JSON, Monte Carlo JSON)] of the named plans, replayed on the same samples."""
+    out = []
+    for name in plans:
+        prob = problem if name == "contact_robust" else problem.first_order()
+        result = sr.solve(prob, "nominal" if name == "nominal" else "robust")
+        data = result.to_json()
+        report = sr.monte_carlo(prob, data, samples=samples, seed=0, progress=False)
+        print(f"  {problem.name} {name}: cost {result.cost:.4f}, {report.failure_text()}")
+        out.append((data, report.to_json(), result))
+    return out
+
+
+def slip():
+    rows = _plans(sr.load_problem("slip_hopper"), 100)
+    return {"slip_hopper_plan.png": sr.plotting.render([r[0] for r in rows],
+                                                       [r[1] for r in rows])}
+
+
+def quadruped():
+    rows = _plans(sr.load_problem("planar_quadruped"), 625)
+    contact = rows[2][2]
+    return {"planar_quadruped_plan.png": sr.plotting.render([r[0] for r in rows],
+                                                            [r[1] for r in rows]),
+            "planar_quadruped_snapshots.png": sr.plotting.snapshots([rows[0][0], rows[2][0]]),
+            "planar_quadruped_touchdowns.png": touchdown_figure(contact.problem, contact.z,
+                                                                samples=40)}
+
+
+def ball():
+    report = sr.sensitivity_report("bouncing_ball", [[0.8, 0.95, -0.02], [1.2, 1.05, 0.02]])
+    return {"bouncing_ball_fig2.png": sr.plotting.render(report)}
+
+
+def sweeps():
+    out = {}
+    for name, figure in (("slip", "sweep_slip.png"), ("quadruped", "sweep_quadruped.png")):
+        table = json.loads((ROOT / f"benchmarks/results/scale_out/sweep_{name}.json").read_text())
+        tube = sr.load_problem(table["problem"]).tube_json    # what these sweeps solved with
+        for point in table["points"]:
+            for formulation in table["formulations"]:
+                point.get(formulation, {}).setdefault("tube", tube)
+        out[figure] = sr.plotting.sweep_figure(table)
+    return out
+
+
+def user_model():
+    data = ROOT / "tests" / "data"
+    model = load_model_file(data / "two_mass_hopper.py")
+    problem = sr.load_problem(data / "two_mass_hopper.json", model=model)
+    rows = _plans(problem, 100, ("nominal", "first_order"))
+    return {"two_mass_hopper_plan.png": sr.plotting.render([r[0] for r in rows],
+                                                           [r[1] for r in rows])}
+
+
+FIGURES = {"slip": slip, "quadruped": quadruped, "ball": ball, "sweeps": sweeps,
+           "user_model": user_model}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=str(ROOT / "docs" / "figures"))
+    parser.add_argument("--only", nargs="+", choices=sorted(FIGURES), default=sorted(FIGURES))
+    args = parser.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for key in args.only:
+        start = time.perf_counter()
+        print(f"{key}:")
+        for name, png in FIGURES[key]().items():
+            write_bytes_atomic(out / name, png)
+            width, height = struct.unpack(">II", png[16:24])
+            print(f"  wrote {out / name}: {width} × {height} px")
+        print(f"  ({time.perf_counter() - start:.1f} s)")
+
+
+if __name__ == "__main__":
+    main()
