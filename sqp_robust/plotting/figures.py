@@ -25,7 +25,10 @@ from sqp_robust.plotting.common import (
     units_of_json,
     with_unit,
 )
+from sqp_robust.plotting.common import PLAN_COLOURS  # noqa: F401 - this module's 0.2.0 names
 from sqp_robust.plotting.prediction import sensitivity_figure
+from sqp_robust.plotting.snapshots import quadruped_snapshots, snapshots  # noqa: F401
+from sqp_robust.plotting.sweep import sweep_figure  # noqa: F401
 
 PLAN_NAMES = {"nominal": "baseline (nominal)", "robust": "robust", "zero_order": "zero-order robust"}
 FAMILY_TITLES = {"Fz": "normal force F_z", "F_z": "normal force F_z",
