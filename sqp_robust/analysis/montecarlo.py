@@ -260,7 +260,7 @@ def monte_carlo(problem, result, samples: int = 100, sampling: str = "ellipsoid"
         log.write(f"montecarlo: replaying {problem.name} with {samples} {sampling} samples "
                   f"(seed {seed}), {_integrator_text(options)}, {len(tasks)} chunks of "
                   f"{min(chunk_size, samples)} on {describe(workers)}\n")
-    warm_up = compile_replay(model, tasks[0])
+    warm_up = compile_replay(model, tasks[0], log if progress else None)
     if progress and warm_up > WARM_UP_SHOWN:
         log.write(f"montecarlo: replay kernels compiled in {warm_up:.1f} s (not counted in the "
                   "replay time or the rate)\n")
@@ -293,20 +293,38 @@ def monte_carlo(problem, result, samples: int = 100, sampling: str = "ellipsoid"
 WARM_UP_SHOWN = 1.0       # s: a kernel warm-up longer than this is reported
 
 
-def compile_replay(model: CompiledModel, task: ChunkTask) -> float:
+WARM_UP_NOTICE = 3.0      # s: a warm-up still running after this is compiling: say so
+
+
+def compile_replay(model: CompiledModel, task: ChunkTask, log=None) -> float:
     """Run the first chunk's work on its first sample before the clock starts, so that the
     compiled replay loop and the model's kernels are compiled (or loaded from numba's cache)
     here and not inside the first chunk, whose time would otherwise turn into a rate of a few
     samples per second; returns the seconds it took (≈ 0 without the compiled loop, or once
-    compiled in this process)."""
-    from sqp_robust.replays.compiled_loop import compiled_replay_usable
+    compiled in this process).  ``log``: a stream told, if the warm-up is still running after
+    :data:`WARM_UP_NOTICE` s and no cold-cache notice was given, that it is compiling (the
+    loop for a kind of mode — Lagrangian after explicit — is compiled on its first use)."""
+    import threading
+
+    from sqp_robust.replays.compiled_loop import compiled_replay_usable, replay_cache_was_cold
     from sqp_robust.replays.ops import mode_ops
 
     if task.options.integrator != "accurate" or \
             not compiled_replay_usable(mode_ops(model, task.plan)):
         return 0.0
+    notice = None
+    if log is not None and not replay_cache_was_cold():
+        notice = threading.Timer(WARM_UP_NOTICE, _write_line, (log, (
+            "montecarlo: compiling the replay loop for this model's kind of modes with numba "
+            "— its first run on this machine or after an update, up to a minute, once")))
+        notice.daemon = True
+        notice.start()
     start = time.perf_counter()
-    run_chunk(replace(task, p=task.p[:1], x0=None if task.x0 is None else task.x0[:1]))
+    try:
+        run_chunk(replace(task, p=task.p[:1], x0=None if task.x0 is None else task.x0[:1]))
+    finally:
+        if notice is not None:
+            notice.cancel()
     elapsed = time.perf_counter() - start
     if elapsed > WARM_UP_SHOWN:       # compiled: collect the compiler's garbage now, too
         import gc
@@ -314,6 +332,14 @@ def compile_replay(model: CompiledModel, task: ChunkTask) -> float:
         gc.collect()
         elapsed = time.perf_counter() - start
     return elapsed
+
+
+def _write_line(stream, text: str) -> None:
+    try:
+        stream.write(text + "\n")
+        stream.flush()
+    except (OSError, ValueError):
+        pass
 
 
 def _integrator_text(options: IntegratorOptions) -> str:

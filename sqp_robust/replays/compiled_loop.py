@@ -37,8 +37,18 @@ def _replay_module():
     except ImportError:
         return None
     # compiled on its first call (no explicit signatures): say so now if that will take long
-    compiled_kernels.notice_if_cold(Path(_numba_replay.__file__), "the Monte Carlo replay loop")
+    replay_cache_was_cold()
     return _numba_replay
+
+
+@functools.lru_cache(maxsize=1)
+def replay_cache_was_cold() -> bool:
+    """Whether numba's cache held no compiled replay loop when this process first needed it
+    (said on stderr then: :func:`sqp_robust.model.kernels.notice_if_cold`)."""
+    from sqp_robust.replays import _numba_replay as _numba_replay
+
+    return compiled_kernels.notice_if_cold(Path(_numba_replay.__file__),
+                                           "the Monte Carlo replay loop")
 
 
 def compiled_replay_usable(ops: Sequence[ModeOps]) -> bool:
