@@ -191,7 +191,7 @@ def _plan_row(problem, formulation: str, task: SweepTask) -> dict:
     mc = monte_carlo(problem, result, samples=task.samples, sampling=task.sampling,
                      seed=task.seed, progress=False, max_traces=0)
     lo, hi = clopper_pearson(mc["failed"], mc["samples"], task.confidence)
-    return {"status": result.status, "cost": float(result.cost), "tube": data["tube"],
+    return {"status": result.status, "cost": float(result.cost), "tube": problem.tube_json,
             "iterations": int(result.iterations), "solve_time_s": float(result.solve_time_s),
             "failures": mc["failures"], "failed": mc["failed"],
             "failure_probability": mc["failure_rate"], "interval": [lo, hi],

@@ -147,3 +147,16 @@ def panel_styles(names, alternate: bool = False) -> list[dict]:
     if len(looks) < len(set(names)):
         styles = [{"color": f"C{i}", "ls": "-"} for i in range(len(names))]
     return styles
+
+
+def as_json(item):
+    """A result object as its JSON (dicts and lists of them pass through, keys upgraded)."""
+    if isinstance(item, (list, tuple)):
+        return [as_json(i) for i in item]
+    if hasattr(item, "to_json"):
+        item = item.to_json()
+    if isinstance(item, dict) and item.get("kind") != "sensitivity" and "modes" in item:
+        from sqp_robust.results.solve_result import upgrade_result_keys
+
+        item = upgrade_result_keys(item)
+    return item

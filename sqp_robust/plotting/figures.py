@@ -22,10 +22,12 @@ from sqp_robust.plotting.common import (
     short_plan_label,
     style_axes,
     subplots,
+    as_json,
     units_of_json,
     with_unit,
 )
 from sqp_robust.plotting.common import PLAN_COLOURS  # noqa: F401 - this module's 0.2.0 names
+from sqp_robust.plotting.common import as_json as _as_json  # noqa: F401
 from sqp_robust.plotting.prediction import sensitivity_figure
 from sqp_robust.plotting.snapshots import quadruped_snapshots, snapshots  # noqa: F401
 from sqp_robust.plotting.sweep import sweep_figure  # noqa: F401
@@ -237,24 +239,11 @@ def draw_plan(results: Sequence[dict], montecarlo: Sequence[dict] = ()):
     return fig
 
 
-def _as_json(item):
-    """A result object as its JSON (dicts and lists of them pass through, keys upgraded)."""
-    if isinstance(item, (list, tuple)):
-        return [_as_json(i) for i in item]
-    if hasattr(item, "to_json"):
-        item = item.to_json()
-    if isinstance(item, dict) and item.get("kind") != "sensitivity" and "modes" in item:
-        from sqp_robust.results.solve_result import upgrade_result_keys
-
-        item = upgrade_result_keys(item)
-    return item
-
-
 def render(data: dict | Sequence[dict], montecarlo: Sequence[dict] = ()) -> bytes:
     """The PNG for a sensitivity report, or for one or more solve results with their replays
     (result objects or their JSON)."""
-    data = _as_json(data)
-    montecarlo = [_as_json(m) for m in montecarlo]
+    data = as_json(data)
+    montecarlo = [as_json(m) for m in montecarlo]
     if isinstance(data, dict) and data.get("kind") == "sensitivity":
         return sensitivity_figure(data)
     results = [data] if isinstance(data, dict) else list(data)

@@ -6,7 +6,15 @@ from typing import Sequence
 
 import numpy as np
 
-from sqp_robust.plotting.common import FONT, LABEL_FONT, PAGE_WIDTH, plan_label, png, subplots
+from sqp_robust.plotting.common import (
+    FONT,
+    LABEL_FONT,
+    PAGE_WIDTH,
+    as_json,
+    plan_label,
+    png,
+    subplots,
+)
 
 FRAME_SPACING = 0.6       # m between stick-figure frames
 
@@ -18,9 +26,8 @@ def snapshots(results: Sequence[dict], frames: int = 8) -> bytes:
     :func:`sqp_robust.models.stick_figure_of`) returns the body and leg polylines.
     """
     from sqp_robust.models import stick_figure_of
-    from sqp_robust.plotting.figures import _as_json
 
-    results = _as_json(list(results))
+    results = as_json(list(results))
     fig, axes = subplots(len(results), 1, row_height=1.05, width=PAGE_WIDTH, extra=0.1)
     for ax, res in zip(axes[:, 0], results):
         figure = stick_figure_of(res["model"])
