@@ -16,7 +16,9 @@ Figures (PNG, at most 2000 px on the long side, sqp_robust.plotting):
   own tube, the contact-robust one);
 * ``two_mass_hopper_plan.png`` — a user model (tests/data/two_mass_hopper.py, units declared
   with make_model(units=…)): nominal and first-order robust plans, 100 replays
-  (docs/writing-a-model.md).
+  (docs/writing-a-model.md);
+* ``urdf_solo_landing.png`` — the planar Solo-12 from its URDF, nominal and robust plans
+  (docs/urdf.md; drawn by examples/urdf_robot.py).
 """
 
 import argparse
@@ -88,8 +90,33 @@ def user_model():
                                                            [r[1] for r in rows])}
 
 
+def urdf():
+    """The planar Solo-12 of docs/urdf.md: its nominal and robust plans, drawn by
+    ``examples/urdf_robot.py``'s own ``plan_figure`` (stick figures from the URDF)."""
+    import importlib.util
+    import tempfile
+
+    from sqp_robust.common.io import dumps_json
+
+    source = ROOT / "examples" / "urdf_robot.py"
+    spec = importlib.util.spec_from_file_location("urdf_robot_example", source)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    model = load_model_file(source)
+    problem = sr.load_problem(ROOT / "examples" / "urdf_robot_landing.json", model=model)
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = []
+        for formulation in ("nominal", "robust"):
+            result = sr.solve(problem, formulation)
+            print(f"  {problem.name} {formulation}: {result.status}, cost {result.cost:.5g}")
+            paths.append(Path(tmp) / f"{formulation}.json")
+            paths[-1].write_text(dumps_json(result.to_json()))
+        example.plan_figure(paths, Path(tmp) / "solo.png")
+        return {"urdf_solo_landing.png": (Path(tmp) / "solo.png").read_bytes()}
+
+
 FIGURES = {"slip": slip, "quadruped": quadruped, "ball": ball, "sweeps": sweeps,
-           "user_model": user_model}
+           "user_model": user_model, "urdf": urdf}
 
 
 def main():

@@ -55,7 +55,8 @@ def _replay(monkeypatch, problem, plan, P, loop):
     if loop != "plan":
         assert compiled_replay_usable(ops) == (loop == "compiled")
     options = IntegratorOptions("plan" if loop == "plan" else "accurate")
-    return replay(problem.compiled_model(), plan, P, record=False, options=options)
+    return replay(problem.compiled_model(), plan, P, record=False, options=options,
+                  margins=loop != "plan")
 
 
 def _samples(problem, n=64, seed=3):
@@ -96,6 +97,8 @@ def test_the_guard_labelled_as_a_failure_reaching_zero_at_the_switch_is_the_swit
     rep = _replay(monkeypatch, hopper, plan, P, loop)
     assert np.isfinite(rep.switch_times).all()          # every sample lands and lifts off
     assert "early_liftoff" not in set(rep.failure[rep.failed])
+    if loop != "plan":      # its margin (sqp-robust verify's) is 0 there, not −3e-11
+        np.testing.assert_array_equal(rep.margins[:, 0], 0.0)
     if loop != "plan":      # the liftoff is the sample's own (guard F_ground = 0), to 1e-9 s
         for b in (0, 17, 40):
             t_td, t_lo = _liftoff_time(P[b], plan)
@@ -120,6 +123,8 @@ def test_a_ground_force_negative_on_entering_stance_is_still_an_early_liftoff(
     expected = P[:, 2] * np.sqrt(2 * G * DROP) - 40.0 + FOOT_MASS * G
     assert (expected < 0).all()
     assert (rep.failure == "early_liftoff").all()
+    if loop != "plan":      # and its margin is that value (a failure is a negative margin)
+        np.testing.assert_allclose(rep.margins[:, 0], expected, rtol=0, atol=1e-6)
     assert (rep.failure_mode == 1).all() and (rep.failure_constraint == "F_ground").all()
     tol = 1e-9 if loop != "plan" else 1e-6
     np.testing.assert_allclose(rep.failure_time, t_td, rtol=0, atol=tol)

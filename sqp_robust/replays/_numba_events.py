@@ -158,11 +158,12 @@ def _golden_min(fns, c_fn, g_fn, n_q, n_l, which, col, dense, bufs, a, b, iterat
 
 @numba.njit(**_JIT)
 def _track_margins(fns, c_fn, g_fn, n_q, n_l, V, thetas, theta_end, event, check_cols,
-                   dense, bufs, golden_iterations, s, margins):
+                   dense, bufs, golden_iterations, s, margins, tie_tolerance):
     """Lower the running minimum of every checked constraint of sample s by this step's
     (replays.accurate.track_margins, one row): the smallest monitor value on [0, θ_end]; an
     interior discrete minimum below the running one refined by golden section over its two
-    neighbouring sub-intervals; at a guard event the value at θ_end too."""
+    neighbouring sub-intervals; at a guard event the value at θ_end too — 0 if it is < 0 but
+    was ≥ 0 ``tie_tolerance`` s before (zero at the switch: replays.margins.at_the_switch)."""
     margin_value, margin_time, slots = margins
     t0, h = dense[4], dense[5]
     m = thetas.size
@@ -183,6 +184,11 @@ def _track_margins(fns, c_fn, g_fn, n_q, n_l, V, thetas, theta_end, event, check
                 best, theta_best = f, th
         if event:
             f = _value(fns, c_fn, g_fn, n_q, n_l, CHECK, check_cols[c], dense, bufs, theta_end)
+            if f < 0.0:
+                back = max(theta_end - tie_tolerance / max(h, 1e-300), 0.0)
+                if _value(fns, c_fn, g_fn, n_q, n_l, CHECK, check_cols[c], dense, bufs,
+                          back) >= 0.0:
+                    f = 0.0
             if f < best:
                 best, theta_best = f, theta_end
         if best < margin_value[s, slot]:

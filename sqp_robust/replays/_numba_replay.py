@@ -294,7 +294,7 @@ def replay_mode(fns, c_fn, g_fn, dims, reals, plan_arrays, tableau, check_cols, 
                 if track and n_checks:
                     _track_margins(fns, c_fn, g_fn, n_q, n_l, V, thetas, theta_end, event,
                                    check_cols, (x0, Qd, u, p, t0, h), bufs, search[1], s,
-                                   margins)
+                                   margins, tie_tolerance)
                 t_stop = t0 + theta_end * h
                 if record:
                     last = grid.size - 1

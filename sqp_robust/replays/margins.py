@@ -4,8 +4,9 @@ Per sample and checked constraint (``ReplayPlan.checks`` order): the constraint'
 minimum over the replay while the sample is in that mode, lowered on every accepted step of
 the accurate replay by the step's smallest monitor value on [0, θ_end] — an interior discrete
 minimum below the running one refined by golden section over its two neighbouring
-sub-intervals, the value at a guard event included (:func:`track_margins`; the compiled loop
-does the same in ``_numba_replay._track_margins``).  Failed samples are followed to the end,
+sub-intervals, the value at a guard event included (0 for a constraint that reaches zero at
+that switch, as the failure rule has it: :func:`at_the_switch`) (:func:`track_margins`; the
+compiled loop does the same in ``_numba_events._track_margins``).  Failed samples are followed to the end,
 so a failure is a negative margin.  The **contact margin** (:func:`contact_margins`) is the
 time left in the horizon after the last planned contact, negative for a missed one.  Not
 tracked, margins cost the step loop one test per step.
@@ -15,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sqp_robust.replays.events import golden_min
+from sqp_robust.replays.events import TIE_TOLERANCE, golden_min
 
 
 def track_margins(op, st, s, X, T, thetas, state_at, theta_end, event, h) -> None:
@@ -46,12 +47,26 @@ def track_margins(op, st, s, X, T, thetas, state_at, theta_end, event, h) -> Non
     ev = np.nonzero(event)[0]
     if ev.size:
         f = op.checks(state_at(ev, theta_end[ev]), u[ev], p[ev], t0[ev] + theta_end[ev] * h[ev])
+        f = at_the_switch(op, state_at, u[ev], p[ev], t0[ev], h[ev], theta_end[ev], ev, f)
         lower = f < best[ev]
         best[ev] = np.where(lower, f, best[ev])
         at[ev] = np.where(lower, theta_end[ev][:, None], at[ev])
     r, c = np.nonzero(best < current)
     st.margin_value[s[r], op.check_slots[c]] = best[r, c]
     st.margin_time[s[r], op.check_slots[c]] = t0[r] + at[r, c] * h[r]
+
+
+def at_the_switch(op, state_at, u, p, t0, h, theta_end, rows, f):
+    """The constraint values ``f`` (n, n_c) at the guard's event, with a value < 0 that was
+    still ≥ 0 ``TIE_TOLERANCE`` s before the event counted as 0: that constraint reaches zero
+    at the sample's own switch (the guard itself, or one vanishing with it), which the replay
+    counts as the switch, not a failure (:func:`sqp_robust.replays.events.after_switch`)."""
+    below = f < 0
+    if not below.any():
+        return f
+    back = np.maximum(theta_end - TIE_TOLERANCE / np.maximum(h, 1e-300), 0.0)
+    before = op.checks(state_at(rows, back), u, p, t0 + back * h)
+    return np.where(below & (before >= 0), 0.0, f)
 
 
 def contact_margins(ops, plan, st) -> np.ndarray:
