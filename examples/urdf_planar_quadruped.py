@@ -27,6 +27,14 @@ REST = {"alpha_f": -3 * math.pi / 4, "beta_f": -math.pi / 4,
         "alpha_r": -3 * math.pi / 4, "beta_r": -math.pi / 4}
 JOINT_NAMES = {"front_hip": "alpha_f", "front_knee": "beta_f",
                "rear_hip": "alpha_r", "rear_knee": "beta_r"}
+# the built-in's units (models/planar_quadruped.py), for axis labels
+UNITS = {"m": "kg", "I": "kg m²", "k": "N m/rad", "b": "N m s/rad",
+         "x": "m", "z": "m", "theta": "rad", **{j: "rad" for j in JOINT_NAMES.values()},
+         "xdot": "m/s", "zdot": "m/s", "thetadot": "rad/s",
+         **{f"{j}dot": "rad/s" for j in JOINT_NAMES.values()},
+         **{f"tau_{j}": "N m" for j in JOINT_NAMES.values()},
+         "front_Fz": "N", "rear_Fz": "N", "front_height": "m", "rear_height": "m",
+         **{f"{leg}_slip_{side}": "N" for leg in ("front", "rear") for side in ("pos", "neg")}}
 
 
 def robot():
@@ -73,4 +81,4 @@ def build_model():
             Transition("flight", "front_stance", guard=front[1], reset=PlasticImpact()),
             Transition("front_stance", "double_stance", guard=rear[1], reset=PlasticImpact())],
         description="Planar quadruped with parallel-elastic joints landing, built from "
-                    "models/urdf/planar_quadruped.urdf")
+                    "models/urdf/planar_quadruped.urdf", units=UNITS)

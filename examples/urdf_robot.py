@@ -112,7 +112,7 @@ def build_model():
             Transition("front_stance", "double_stance", guard=rear[1] - h,
                        reset=PlasticImpact())],
         description="Solo-12 (URDF, example-robot-data) reduced to the sagittal plane, "
-                    "landing flight→front→double stance")
+                    "landing flight→front→double stance", units=UNITS)
 
 
 def stick_figure():
