@@ -1,6 +1,7 @@
 """The first run on a fresh machine (issue 24, item 4): one line says that numba is compiling
 (only when its cache is cold), and the replay's rate does not count the compilation."""
 
+import importlib.util
 import io
 import os
 import re
@@ -36,19 +37,28 @@ def test_the_cache_directories_are_numbas_own(monkeypatch, tmp_path):
     assert dirs[1] == _numba_locator_path(caching.UserWideCacheLocator, KERNELS)
 
 
-def test_cold_means_no_index_newer_than_the_source(monkeypatch, tmp_path):
-    source = tmp_path / "src" / "mod.py"
+def test_cold_means_no_index_numba_would_load(monkeypatch, tmp_path):
+    """Warm once numba has cached a function of the file (its own index, its own stamp);
+    cold again when the content changes — not when only the mtime does (a checkout)."""
+    source = tmp_path / "src" / "cold_probe.py"
     source.parent.mkdir()
-    source.write_text("x = 1\n")
+    source.write_text("import numba\n\n@numba.njit(cache=True)\ndef twice(x):\n"
+                      "    return 2 * x\n")
     monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path / "cache"))
     assert kernels.cache_is_cold(source)
-    folder = kernels.numba_cache_dirs(source)[0]
-    folder.mkdir(parents=True)
-    index = folder / "mod.f-1.py311.nbi"
-    index.write_bytes(b"")
-    os.utime(index, (source.stat().st_mtime + 10,) * 2)
+    spec = importlib.util.spec_from_file_location("cold_probe", source)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["cold_probe"] = module
+    try:
+        spec.loader.exec_module(module)
+        assert module.twice(21) == 42             # compiled and cached by numba itself
+    finally:
+        del sys.modules["cold_probe"]
+    assert list(kernels.numba_cache_dirs(source)[0].glob("cold_probe.*.nbi"))
     assert not kernels.cache_is_cold(source)
-    os.utime(index, (source.stat().st_mtime - 10,) * 2)      # the source changed since
+    os.utime(source, (source.stat().st_mtime + 100,) * 2)      # touched, same content
+    assert not kernels.cache_is_cold(source)
+    source.write_text(source.read_text().replace("2 * x", "3 * x"))
     assert kernels.cache_is_cold(source)
 
 
@@ -61,7 +71,7 @@ def test_the_notice_is_one_line_once(monkeypatch, tmp_path):
     assert kernels.notice_if_cold(source, "a test kernel", stream)
     lines = stream.getvalue().splitlines()
     assert len(lines) == 1
-    assert lines[0].startswith("sqp-robust: compiling a test kernel with numba — the first run")
+    assert lines[0].startswith("numba: compiling a test kernel — the first run")
 
 
 @pytest.mark.slow
@@ -80,10 +90,10 @@ def test_a_cold_cache_is_announced_and_not_counted_in_the_replay_rate(tmp_path):
         return out.stderr
 
     cold_solve = run("solve", "slip_hopper", "--mode", "nominal", "-q", "--out", str(result))
-    assert cold_solve.count("sqp-robust: compiling the solver's kernels with numba") == 1
+    assert cold_solve.count("numba: compiling the solver's kernels — ") == 1
     mc = ["montecarlo", str(result), "--samples", "200", "--out", str(tmp_path / "mc.json")]
     cold_mc = run(*mc)
-    assert cold_mc.count("sqp-robust: compiling the Monte Carlo replay loop") == 1
+    assert cold_mc.count("numba: compiling the Monte Carlo replay loop — ") == 1
     compiled = float(re.search(r"replay kernels compiled in ([\d.]+) s", cold_mc).group(1))
     replay_s = float(re.search(r"failed, replay ([\d.]+) s", cold_mc).group(1))
     assert replay_s < compiled / 10

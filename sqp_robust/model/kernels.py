@@ -66,7 +66,7 @@ def _compiled():
     return _numba_kernels
 
 
-COLD_NOTICE = ("sqp-robust: compiling {what} with numba — the first run on this machine or "
+COLD_NOTICE = ("numba: compiling {what} — the first run on this machine or "
                "after an update, up to a minute, once (cached in {where})")
 
 
@@ -93,16 +93,47 @@ def numba_cache_dirs(source: Path) -> list[Path]:
 
 
 def cache_is_cold(source: Path) -> bool:
-    """No numba cache index of ``source``'s functions newer than the file (a few ``stat``
-    calls, nothing imported but numba's configuration): its kernels will be compiled."""
-    stem, mtime = source.stem, source.stat().st_mtime
+    """No usable numba cache index of ``source``'s functions: its kernels will be compiled.
+
+    An index is usable when it carries the source stamp numba would compute for the file now
+    (numba's own locator: a hash of the content in numba ≥ 0.60, else mtime and size), the
+    test numba makes before it loads a cached function; a few small reads, nothing compiled.
+    """
+    import pickle
+
+    stamp = _source_stamp(source)
     for folder in numba_cache_dirs(source):
         try:
-            if any(index.stat().st_mtime >= mtime for index in folder.glob(f"{stem}.*.nbi")):
-                return False
+            indexes = list(folder.glob(f"{source.stem}.*.nbi"))
         except OSError:
             continue
+        for index in indexes:
+            try:
+                with open(index, "rb") as f:
+                    pickle.load(f)                       # numba's version
+                    saved, overloads = pickle.loads(f.read())
+            except Exception:  # noqa: BLE001 - unreadable or foreign: not a usable index
+                continue
+            if overloads and (saved == stamp if stamp is not None else
+                              index.stat().st_mtime >= source.stat().st_mtime):
+                return False
     return True
+
+
+def _source_stamp(source: Path):
+    """The stamp numba's in-tree locator gives ``source`` (None if numba has no such API)."""
+    from numba.core import caching
+
+    locator = getattr(caching, "InTreeCacheLocator", None) or \
+        getattr(caching, "_InTreeCacheLocator", None)
+
+    def probe():
+        pass
+
+    try:
+        return locator(probe, str(source)).get_source_stamp()
+    except Exception:  # noqa: BLE001 - another numba: fall back to the index's mtime
+        return None
 
 
 def notice_if_cold(source: Path, what: str, stream=None) -> bool:

@@ -72,6 +72,8 @@ def draw_sweep(table: dict):
             series.append((formulation, rows))
             costs = [r["cost"] for _, r in rows]
             ylo, yhi = min(ylo, min(costs)), max(yhi, max(costs))
+    if not series:                              # no plan solved: an empty, labelled frame
+        ylo, yhi = 0.0, 1.0
     pad = 0.08 * max(yhi - ylo, 1e-9)
     xlim, ylim = (-0.03, 1.03), (ylo - pad, yhi + 2 * pad)
     confidence = f"{100 * table['confidence']:g} %"
