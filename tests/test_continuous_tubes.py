@@ -200,9 +200,7 @@ def test_nlp_rows_with_continuous_tubes_match_finite_differences(formulation):
     z[:15] = -3.0 + 0.1 * np.arange(15) / 15            # a preload: ρ_τ > 0
     z[-2:] = [0.014, 0.045]
     ev = nlp.evaluate(z, linearise=True)
-    assert ev.tightened.size == sum(
-        b.count or problem.modes[b.mode_index].intervals * b.points_per_interval
-        for b in nlp.structure.blocks)
+    assert ev.tightened.size == sum(b.size for b in nlp.structure.blocks)
     frozen = ev.radii if formulation == "zero_order" else None
 
     def rows(zz):
@@ -210,8 +208,7 @@ def test_nlp_rows_with_continuous_tubes_match_finite_differences(formulation):
 
     numeric = fd(rows, z, 1e-6)
     if formulation == "zero_order":      # the window's width ρ_τ is frozen as well there
-        window = np.concatenate([np.full(b.count or problem.modes[b.mode_index].intervals
-                                         * b.points_per_interval, b.kind == "post")
+        window = np.concatenate([np.full(b.size, b.kind == "post")
                                  for b in nlp.structure.blocks])
         numeric, analytic = numeric[~window], ev.tightened_z[~window]
     else:

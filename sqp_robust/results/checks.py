@@ -19,6 +19,7 @@ from sqp_robust.problem.fields import (
     kind_of,
     plural,
 )
+from sqp_robust.tubes.kinds import result_kinds
 
 
 def _finite_rows(value: Any, where: str, rows: int, cols: int, names, what: str) -> None:
@@ -29,7 +30,7 @@ def _finite_rows(value: Any, where: str, rows: int, cols: int, names, what: str)
         json_vector(row, f"{where}[{k}]", cols, names)
 
 
-CHECK_POINT_KINDS = ("between", "ante", "post")   # sqp_robust.tubes.continuous
+CHECK_POINT_KINDS = result_kinds("check_points")   # the registry, sqp_robust.tubes.kinds
 STATUSES = ("solved", "max_iterations", "infeasible", "failed", "evaluated")
 
 

@@ -33,6 +33,7 @@ from sqp_robust.problem.description import Problem, ProblemError
 from sqp_robust.problem.fields import kind_of
 from sqp_robust.results.checks import CHECK_POINT_KINDS, check_result
 from sqp_robust.simulation.trajectory import ModeTrajectory, PlannedTrajectory
+from sqp_robust.tubes.kinds import result_kinds
 from sqp_robust.tubes.path import PathConstraint
 from sqp_robust.tubes.scenarios import KIND as SCENARIO_KIND
 from sqp_robust.tubes.scenarios import row_name as scenario_row_name
@@ -183,7 +184,8 @@ class SolveResult:
                              "robust": _spec(problem, c.mode, c.name).robust,
                              "tightened": tightened[(c.mode, c.name)],
                              **self._backoff_json(c)}
-                            for c in self.constraints if c.kind == "constraint"],
+                            for c in self.constraints
+                            if c.kind in result_kinds("constraints")],
             "check_points": [{"name": c.name, "mode": c.mode, "mode_index": c.mode_index,
                               "kind": c.kind,
                               "t": c.t.tolist(), "value": c.value.tolist(),
@@ -198,7 +200,8 @@ class SolveResult:
             "input_tubes": [{"name": c.name, "mode": c.mode, "mode_index": c.mode_index,
                              "t": c.t.tolist(),
                              "value": c.value.tolist(), "radius": c.radius.tolist()}
-                            for c in self.constraints if c.kind == "input"],
+                            for c in self.constraints
+                            if c.kind in result_kinds("input_tubes")],
             "feedback": None if self.gains is None else {
                 "law": "u = u_ff + K (x_ref - x), sampled at every RK4 sub-step point",
                 "gains": [K.tolist() for K in self.gains]},

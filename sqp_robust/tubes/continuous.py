@@ -177,23 +177,32 @@ def _flat(a: Optional[np.ndarray], k: np.ndarray, s: np.ndarray) -> Optional[np.
 
 
 def between_points(model: CompiledModel, traj: PlannedTrajectory, mt: ModeTrajectory,
-                   fractions: Sequence[float]) -> CheckPoints:
-    """Check points at t_s + φh inside every RK4 sub-step of mode ``mt`` (φ ∈ ``fractions``)."""
+                   fractions: Sequence[float], points: Optional[np.ndarray] = None,
+                   tangents: bool = True) -> CheckPoints:
+    """Check points at t_s + φh inside every RK4 sub-step of mode ``mt`` (φ ∈ ``fractions``).
+
+    The points are ordered (interval k, sub-step s, fraction φ); ``points`` selects some of
+    them by that index (default: all).  ``tangents=False`` leaves out the z-tangents (x and Θ
+    alone: the partial steps need first derivatives of the dynamics only)."""
     N, S1 = mt.t.shape
     S = S1 - 1
     F = len(fractions)
     k = np.repeat(np.arange(N), S * F)
     s = np.tile(np.repeat(np.arange(S), F), N)
     phi = np.tile(np.asarray(fractions, dtype=float), N * S)
+    if points is not None:
+        k, s, phi = k[points], s[points], phi[points]
     layout = traj.layout
-    tangents = mt.x_z is not None
+    tangents = tangents and mt.x_z is not None
     tan = DecisionTangents(layout)
-    u_z = None
+    u_z = x_z = theta_z = t_z = theta_u_z = None
     if tangents:
-        u_z = np.stack([tan.input(mt.index, kk, model.n_u) for kk in k])
+        units = np.stack([tan.input(mt.index, kk, model.n_u) for kk in range(N)])
+        u_z = units[k]
+        x_z, theta_z, t_z = (_flat(a, k, s) for a in (mt.x_z, mt.theta_z, mt.t_z))
+        theta_u_z = _flat(mt.theta_u_z, k, s)
     start = PointStates(mt.x[k, s], _flat(mt.theta, k, s), mt.inputs[k], mt.t[k, s],
-                      _flat(mt.x_z, k, s), _flat(mt.theta_z, k, s), u_z, _flat(mt.t_z, k, s),
-                      _flat(mt.theta_u, k, s), _flat(mt.theta_u_z, k, s))
+                        x_z, theta_z, u_z, t_z, _flat(mt.theta_u, k, s), theta_u_z)
     h = phi * mt.dt / S
     h_z = None
     if tangents:

@@ -53,6 +53,9 @@ class PathConstraint:
     # extra check points (sqp_robust.tubes.continuous): the interval of the mode whose input
     # and time step each point depends on last (causal structure of the QP rows), per point
     intervals: Optional[np.ndarray] = None
+    # screened kinds (sqp_robust.tubes.rows): which points carry exact derivatives (the
+    # others are interpolated); None: every point
+    exact: Optional[np.ndarray] = None
 
 
 def _point_y_and_tangent(model: CompiledModel, traj: PlannedTrajectory, mt: ModeTrajectory,
