@@ -21,79 +21,46 @@ computed once in the constructor.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Optional, Sequence
 
 import numpy as np
 
 from sqp_robust.model.compiled import CompiledModel
-from sqp_robust.problem.description import Problem
+from sqp_robust.problem.description import FORMULATIONS, Problem
 from sqp_robust.problem.layout import PlanLayout, plan_layout
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.problem.uncertainty import uncertainty_of
 from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.simulation.feedback import feedback_gains
 from sqp_robust.simulation.planned import simulate_plan
-from sqp_robust.simulation.trajectory import PlannedTrajectory
-from sqp_robust.tubes.continuous import continuous_constraints, window_constraints
-from sqp_robust.tubes.path import PathConstraint, evaluate_input_tubes, evaluate_path_constraints
-from sqp_robust.tubes.scenarios import evaluate_scenarios, scenario_blocks
+from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES, PlannedTrajectory  # noqa: F401
+from sqp_robust.tubes.continuous import window_constraints
+from sqp_robust.tubes.kinds import ROW_KINDS, row_kind
+from sqp_robust.tubes.path import PathConstraint
+from sqp_robust.tubes.rows import RowBlock, RowContext, RowPass
 
-FORMULATIONS = ("nominal", "robust", "zero_order")
-
-
-@dataclass(frozen=True)
-class RowBlock:
-    """One block of inequality rows: a path constraint (or one side of an input tube) over
-    its sub-step points.  ``sign``/``bound`` map an input tube value u to ±(u − bound)."""
-
-    mode_index: int
-    name: str
-    kind: str                  # "constraint", "input", check points "between", "ante", "post",
-                               # or "scenario" (a constraint at a fixed θ, tubes.scenarios)
-    points_per_interval: int   # S + 1 for constraints, S for input tubes, S·F between
-    tightened: bool            # c − ρ (True) or c (False)
-    sign: float = 1.0
-    bound: float = 0.0
-    at_interval: Optional[int] = None   # ante/post: all points use this interval's input
-    count: int = 0                      # … and there are this many
-
-
-def _check_point_blocks(problem: Problem, model: CompiledModel):
-    """The rows of the continuous-time tubes (:mod:`continuous_tubes`): between-point blocks
-    per robust constraint, then per switch its ante and post blocks; and the names per
-    mode / per switch that :func:`continuous_constraints` evaluates."""
-    options, S = problem.tube_options, problem.substeps
-    robust = [(c.mode, c.name) for c in problem.constraints if c.robust]
-    between = {}
-    blocks = []
-    if options.between_points:
-        for i, mode in enumerate(problem.modes):
-            names = [c for m, c in robust if m == mode.name]
-            between[mode.name] = names
-            blocks += [RowBlock(i, c, "between", S * options.between_points, True)
-                       for c in names]
-    windows = ()
-    if options.event_timing:
-        y_ref = model.stack(problem.x0, problem.modes[0].guess_u[0], problem.p_nominal, 0.0)
-        windows = window_constraints(model, problem.mode_names, robust, y_ref)
-        n = options.window_points
-        for j, (ante, post) in enumerate(windows):
-            blocks += [RowBlock(j, c, "ante", 0, True, at_interval=problem.modes[j].intervals - 1,
-                                count=n) for c in ante]
-            blocks += [RowBlock(j + 1, c, "post", 0, True, at_interval=0, count=n) for c in post]
-    return blocks, between, windows
 
 
 @dataclass(frozen=True)
 class RowStructure:
-    """The fixed row structure of the NLP: inequality blocks and causal sparsity masks."""
+    """The fixed row structure of the NLP: the blocks of every row kind
+    (:mod:`sqp_robust.tubes.kinds`, in registry order) and the causal sparsity masks."""
 
     blocks: tuple[RowBlock, ...]
     eq_mask: np.ndarray        # (n_eq, n_z) structural non-zeros of the guard rows
     in_mask: np.ndarray        # (n_in, n_z) of the inequality rows
-    between: dict = field(default_factory=dict)    # mode → robust constraints between points
-    windows: tuple = ()        # per switch: (ante names, post names) on the extended branches
+    context: Optional[RowContext] = None
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """First stacked row of every block, and the total (len(blocks) + 1)."""
+        return np.concatenate([[0], np.cumsum([b.size for b in self.blocks])]).astype(int)
+
+    @property
+    def windows(self) -> tuple:
+        """Per switch: (ante names, post names) on the extended branches."""
+        return () if self.context is None else self.context.windows
 
 
 def _causal_mask(layout: PlanLayout, rows: Sequence[tuple[int, int]]) -> np.ndarray:
@@ -109,36 +76,28 @@ def _causal_mask(layout: PlanLayout, rows: Sequence[tuple[int, int]]) -> np.ndar
             | ((dt_mode[None, :] >= 0) & (dt_mode[None, :] <= mode_index[:, None])))
 
 
-def row_structure(problem: Problem, formulation: str, scenarios=()) -> RowStructure:
-    """The inequality blocks in the order :meth:`PlanningNLP.evaluate` stacks them."""
+def row_context(problem: Problem, formulation: str) -> RowContext:
+    """What the row kinds need of ``problem``: its model, whether rows are tightened, and
+    per switch the constraints on each side of the event window."""
     model = problem.compiled_model()
     tight = formulation != "nominal"
-    S = problem.substeps
-    blocks = []
-    for i, mode in enumerate(problem.modes):
-        for c in problem.constraints:
-            if c.mode == mode.name:
-                blocks.append(RowBlock(i, c.name, "constraint", S + 1, tight and c.robust))
-    between, windows = {}, ()
-    if tight:
-        extra, between, windows = _check_point_blocks(problem, model)
-        blocks += extra
-    if tight and problem.input_tubes and problem.feedback is not None:
-        for i, mode in enumerate(problem.modes):
-            for j, name in enumerate(model.input_names):
-                for sign, bound in ((1.0, mode.u_lower[j]), (-1.0, mode.u_upper[j])):
-                    if np.isfinite(bound):
-                        blocks.append(RowBlock(i, name, "input", S, True, sign, float(bound)))
-    blocks += [RowBlock(i, name, "scenario", S + 1, False)
-               for i, name in scenario_blocks(problem.mode_names, scenarios)]
+    windows = ()
+    if tight and problem.tube_options.event_timing:
+        robust = [(c.mode, c.name) for c in problem.constraints if c.robust]
+        y_ref = model.stack(problem.x0, problem.modes[0].guess_u[0], problem.p_nominal, 0.0)
+        windows = window_constraints(model, problem.mode_names, robust, y_ref)
+    return RowContext(problem, model, tight, windows)
+
+
+def row_structure(problem: Problem, formulation: str) -> RowStructure:
+    """The inequality blocks in the order :meth:`PlanningNLP.evaluate` stacks them."""
+    ctx = row_context(problem, formulation)
+    blocks = tuple(b for kind in ROW_KINDS for b in kind.blocks(ctx))
     layout = plan_layout(problem)
-    in_rows = [(b.mode_index, k) for b in blocks
-               for k in (np.full(b.count, b.at_interval) if b.at_interval is not None else
-                         np.repeat(np.arange(problem.modes[b.mode_index].intervals),
-                                   b.points_per_interval))]
+    in_rows = [(b.mode_index, k) for b in blocks for k in b.intervals]
     eq_rows = [(i, layout.intervals[i] - 1) for i in range(layout.n_modes - 1)]
-    return RowStructure(tuple(blocks), _causal_mask(layout, eq_rows),
-                        _causal_mask(layout, in_rows), between, windows)
+    return RowStructure(blocks, _causal_mask(layout, eq_rows), _causal_mask(layout, in_rows),
+                        ctx)
 
 
 @dataclass(frozen=True)
@@ -162,6 +121,7 @@ class NLPValues:
     guards_z: Optional[np.ndarray] = None
     tightened_z: Optional[np.ndarray] = None
     timings: dict = field(default_factory=dict)
+    exact_rows: Optional[np.ndarray] = None   # screened: which rows' derivatives are exact
 
     @property
     def linearised(self) -> bool:
@@ -193,12 +153,22 @@ class PlanningNLP:
         self.scenarios = tuple(scenarios)
         self.model: CompiledModel = problem.compiled_model()
         self.layout = plan_layout(problem)
-        self.structure = row_structure(problem, formulation, self.scenarios)
+        self.structure = row_structure(problem, formulation)
+        self._kinds = [(kind, [b for b in self.structure.blocks if b.kind == kind.name])
+                       for kind in ROW_KINDS]
+        self._kinds = [(kind, blocks) for kind, blocks in self._kinds if blocks]
         self.sensitivity, self.uncertainty = uncertainty_of(problem, self.model)
         self.selected = tuple((c.mode, c.name) for c in problem.constraints)
         self.sqrt_r = np.sqrt(np.concatenate([np.tile(m.input_weights, m.intervals)
                                               for m in problem.modes]))
         self.sqrt_q = np.sqrt(problem.terminal_weights)
+
+    def set_problem(self, problem: Problem) -> None:
+        """The same NLP for ``problem``, which differs from the one it was built for in its
+        uncertainty set alone (:meth:`sqp_robust.solver.sqp.SQPSolver.update`): the layout,
+        the row structure and the weights stay."""
+        self.problem = problem
+        self.sensitivity, self.uncertainty = uncertainty_of(problem, self.model)
 
     @property
     def updates_gains(self) -> bool:
@@ -216,12 +186,15 @@ class PlanningNLP:
 
     def evaluate(self, z: np.ndarray, gains: Optional[Sequence[np.ndarray]] = None,
                  frozen_radii: Optional[Sequence[np.ndarray]] = None,
-                 linearise: bool = False) -> NLPValues:
+                 linearise: bool = False, exact_points: Optional[dict] = None) -> NLPValues:
         """Cost, guards and tightened constraints at z (with Jacobians when ``linearise``).
 
         ``gains`` closes the loop (fixed: not differentiated); ``frozen_radii`` replaces the
-        radii in the tightened rows (``zero_order`` between linearisations).  Raises
-        :class:`SimulationError` subclasses when the plan cannot be simulated.
+        radii in the tightened rows (``zero_order`` between linearisations).
+        ``exact_points`` (linearised): the screened kinds' rows get exact derivatives only at
+        these points {(mode index, kind): point indices}, interpolated ones elsewhere
+        (``NLPValues.exact_rows``; :mod:`sqp_robust.solver.screening`); None: everywhere.
+        Raises :class:`SimulationError` subclasses when the plan cannot be simulated.
         """
         z = np.asarray(z, dtype=float)
         full = linearise and self.formulation == "robust"
@@ -232,60 +205,90 @@ class PlanningNLP:
                                  tangents=linearise, gains=gains, sensitivity_tangents=full)
             simulated = time.perf_counter()
             derivs = "none" if not linearise else ("full" if full else "value")
-            found = evaluate_path_constraints(self.model, traj, self.selected, self.uncertainty,
-                                              derivs)
-            if any(b.kind == "input" for b in self.structure.blocks):
-                found += evaluate_input_tubes(self.model, traj, self.uncertainty, derivs)
-            options = self.problem.tube_options
-            if self.structure.between or self.structure.windows:
-                found += continuous_constraints(
-                    self.model, traj, self.structure.between, self.structure.windows,
-                    self.uncertainty, options.between_fractions, options.window_fractions,
-                    derivs)
-            if self.scenarios:
-                found += evaluate_scenarios(self.model, self.layout, self.problem.x0,
-                                            self.scenarios, z, self.uncertainty, gains,
-                                            linearise)
+            rows = RowPass(self.model, traj, self.uncertainty, derivs,
+                           exact=exact_points if linearise else None)
+            found = []
+            for kind, blocks in self._kinds:
+                for c in kind.evaluate(self.structure.context, rows, blocks):
+                    rows.found[(c.mode_index, c.name, c.kind)] = c
+                    found.append(c)
         constraints = tuple(found)
         radii = tuple(c.radius for c in constraints) if frozen_radii is None \
             else tuple(frozen_radii)
-        rows, rows_z = self._rows(constraints, radii, linearise, full)
+        stacked, stacked_z, exact = self._rows(constraints, radii, linearise, full)
         residual = np.concatenate([self.sqrt_r * z[:self.layout.n_inputs],
                                    self.sqrt_q * (traj.final_x - self.problem.terminal_target)])
         values = dict(z=z, trajectory=traj, cost=float(residual @ residual), residual=residual,
                       guards=np.array([sw.guard for sw in traj.switches]),
-                      constraints=constraints, radii=radii, tightened=rows)
+                      constraints=constraints, radii=radii, tightened=stacked,
+                      exact_rows=exact)
         if linearise:
             n_z = self.layout.n_z
             values.update(residual_z=self._residual_z(traj),
                           guards_z=np.array([sw.guard_z for sw in traj.switches]
                                             ).reshape(-1, n_z),
-                          tightened_z=rows_z)
+                          tightened_z=stacked_z)
         values["timings"] = {"simulation_s": simulated - start,
                              "tubes_s": time.perf_counter() - simulated}
         return NLPValues(**values)
 
+    def with_backoff(self, values: NLPValues) -> NLPValues:
+        """``values`` with the rows re-tightened by the current :attr:`backoff` (β is frozen
+        in z, so the derivatives do not change)."""
+        stacked, _, _ = self._rows(values.constraints, values.radii, False, False)
+        return replace(values, tightened=stacked)
+
+    def refine(self, values: NLPValues, rows: np.ndarray) -> NLPValues:
+        """``values`` with exact derivatives at the stacked inequality ``rows`` too (rows of
+        screened kinds whose derivatives were interpolated; :mod:`~.screening`)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        if values.exact_rows is None or not rows.size:
+            return values
+        offsets = self.structure.offsets
+        block_of = np.searchsorted(offsets, rows, side="right") - 1
+        wanted: dict = {}
+        for b, r in zip(block_of, rows):
+            block = self.structure.blocks[b]
+            wanted.setdefault((block.mode_index, block.name, block.kind), set()).add(
+                int(r - offsets[b]))
+        full = self.formulation == "robust"
+        rows_pass = RowPass(self.model, values.trajectory, self.uncertainty,
+                            "full" if full else "value")
+        ctx = self.structure.context
+        refined = []
+        for c in values.constraints:
+            points = wanted.get((c.mode_index, c.name, c.kind))
+            if points:
+                c = row_kind(c.kind).refine(ctx, rows_pass, c, np.array(sorted(points)))
+            refined.append(c)
+        refined = tuple(refined)
+        _, stacked_z, exact = self._rows(refined, values.radii, True, full)
+        return replace(values, constraints=refined, tightened_z=stacked_z, exact_rows=exact)
+
     def _rows(self, constraints, radii, linearise: bool, full: bool):
-        """Stack the inequality rows of :attr:`structure` (and their z-derivatives)."""
+        """Stack the inequality rows of :attr:`structure` (and their z-derivatives, and which
+        rows have exact ones: None when all do)."""
         by_key = {(c.mode_index, c.name, c.kind): (c, r) for c, r in zip(constraints, radii)}
-        rows, rows_z = [], []
+        rows, rows_z, exact = [], [], []
         scale = self.problem.tube_options.radius_scale
+        screened = False
         for block in self.structure.blocks:
-            c, radius = by_key[(block.mode_index, block.name, block.kind)]
-            is_input = block.kind == "input"
-            value = block.sign * (c.value - block.bound) if is_input else c.value
-            s = 1.0 if is_input else scale
-            beta = self.backoff.get((block.mode_index, block.name, block.kind), 0.0)
+            c, radius = by_key[block.key]
+            value = block.sign * (c.value - block.bound)
+            s = scale if row_kind(block.kind).scales_radius else 1.0
+            beta = self.backoff.get(block.key, 0.0)
             rows.append(value - s * radius - beta if block.tightened else value)
             if linearise:
-                value_z = block.sign * c.value_z if is_input else c.value_z
+                value_z = block.sign * c.value_z
                 rows_z.append(value_z - s * c.radius_z if (block.tightened and full)
                               else value_z)
+                screened |= c.exact is not None
+                exact.append(np.ones(block.size, dtype=bool) if c.exact is None else c.exact)
         n_z = self.layout.n_z
         tightened = np.concatenate(rows) if rows else np.zeros(0)
         tightened_z = (np.vstack(rows_z) if rows_z else np.zeros((0, n_z))) if linearise \
             else None
-        return tightened, tightened_z
+        return tightened, tightened_z, (np.concatenate(exact) if screened else None)
 
     def _residual_z(self, traj: PlannedTrajectory) -> np.ndarray:
         n_in, n_z = self.layout.n_inputs, self.layout.n_z
