@@ -34,12 +34,19 @@ def test_backoff_is_the_worst_quadratic_term_over_the_unit_ball():
 
 def test_slip_backoff_has_a_value_per_row_point_and_is_positive_where_c_curves():
     """β for every point of every row block of the SLIP's checked constraints (stance F_z
-    and z; the window rows too), finite and ≥ 0, and non-zero: F_z = k(ℓ₀ − z) + u is
-    bilinear in (k, z(p)), so it curves in p."""
+    and z; the window rows too) and for nothing else, finite and ≥ 0, and non-zero:
+    F_z = k(ℓ₀ − z) + u is bilinear in (k, z(p)), so it curves in p."""
+    from sqp_robust.solver.nlp import row_structure
+
     problem = load_problem("slip_hopper")
     z = initial_guess(problem)
     beta = second_order_backoff(problem, z, eps=0.25)
-    assert set(k[2] for k in beta) == {"constraint", "between", "ante", "post"}
+    checked = {(c.mode, c.name) for c in problem.constraints if c.failure}
+    blocks = [b for b in row_structure(problem, "robust").blocks
+              if (problem.mode_names[b.mode_index], b.name) in checked]
+    assert set(beta) == {b.key for b in blocks}
+    assert {k[2] for k in beta} == {"constraint", "between", "post"}
+    assert all(beta[b.key].shape == (b.size,) for b in blocks)
     assert beta[(1, "F_z", "between")].shape == (15 * 4 * 3,)
     fz = beta[(1, "F_z", "constraint")]
     assert fz.shape == (15 * 5,) and np.all(np.isfinite(fz)) and np.all(fz >= 0)

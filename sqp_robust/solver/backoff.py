@@ -1,4 +1,4 @@
-"""Beyond first order: a second-order back-off of the tube radius (issue 12, part 3).
+"""Beyond first order: a second-order back-off of the tube radius (issue 12 part 3, issue 27).
 
 The first-order tube bounds Π_c Δp over the ellipsoid (eq. 7).  The replayed constraint is
 c(p) = c_n + Π_c Δp + ½ Δpᵀ H_c Δp + …; in scaled coordinates Δp = D s (‖s‖ ≤ 1) the
@@ -8,29 +8,40 @@ quadratic term is ½ sᵀ Ĥ s with Ĥ = D H_c D, whose lowest value over the un
     β = ½ max(0, −λ_min(Ĥ)),
 
 and the plan imposes c − ρ_c − β ≥ 0.  Ĥ is the Hessian in s of the *true* hybrid system's
-constraint value at each check point, by central differences of a fine fixed-step replay
-over a stencil of 1 + 2n + 2n(n−1) parameter vectors (one vectorised replay; ``eps`` is the
-stencil half-width in s, so Ĥ is a secant curvature over that part of the set).  β is
-frozen within one SQP solve (as the zero-order radii are) and updated between solves
-(:func:`solve_second_order`): solve → β at the plan → re-solve warm-started → … until β
-settles.  Where a stencil sample is not in the planned mode at a point (near a switch), that
-point takes the largest β of its interval.
+constraint value at each check point, by central differences of one replay over a stencil of
+1 + 2n + 2n(n−1) parameter vectors (``eps`` is the stencil half-width in s, so Ĥ is a secant
+curvature over that part of the set), recorded on a fine grid (16 points per plan sub-step).
+The replay is the accurate one (error-controlled DOPRI5, the compiled per-sample loop when
+numba is there): the 33 quadruped samples take ≈ 0.04 s.  Where a stencil sample is not in
+the planned mode at a point (near a switch), that point takes the largest β of its interval.
+Each row kind maps the grid's β onto its points (:meth:`~sqp_robust.tubes.rows.RowKind.backoff`).
+
+β is frozen within each QP and line search (as the zero-order radii are: its z-derivative is
+not used) and updated *inside* the SQP iteration (:class:`BackoffSchedule`): from the first
+iterate whose step is below ``trigger``, β is recomputed at every accepted iterate, merged
+with the β imposed so far (β only grows) and imposed when it changes by more than
+``tolerance`` (relative); a converged plan stops only when β at the plan itself is within
+``tolerance`` of the one imposed — the test the separate re-solve rounds applied, without
+their restarts.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import time
-from typing import Optional
+from dataclasses import dataclass, field
+from typing import Optional, Sequence
 
 import numpy as np
 
 from sqp_robust.problem.description import Problem
+from sqp_robust.problem.layout import plan_layout
 from sqp_robust.replays.engine import replay
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.tubes.kinds import row_kind
+from sqp_robust.tubes.rows import RowBlock, RowContext
 
-KINDS_ON_GRID = ("constraint", "between")
+FINE_POINTS = 16           # stencil grid points per plan sub-step (at least)
 
 
 def hessian_stencil(n: int, eps: float) -> np.ndarray:
@@ -74,7 +85,7 @@ def backoff_of_hessians(H: np.ndarray) -> np.ndarray:
 def _fine_factor(between_points: int) -> int:
     """Fine sub-steps per plan sub-step: a multiple of (between_points + 1), at least 16."""
     n = between_points + 1
-    return n * int(np.ceil(16 / n))
+    return n * int(np.ceil(FINE_POINTS / n))
 
 
 def second_order_backoff(problem: Problem, z: np.ndarray, eps: float = 0.5) -> dict:
@@ -86,82 +97,99 @@ def second_order_backoff(problem: Problem, z: np.ndarray, eps: float = 0.5) -> d
     return second_order_bounds(problem, z, eps)[0]
 
 
-def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5
-                        ) -> tuple[dict, dict]:
+def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
+                        blocks: Optional[Sequence[RowBlock]] = None,
+                        context: Optional[RowContext] = None) -> tuple[dict, dict]:
     """(β⁻, β⁺): the back-off below (imposed) and its counterpart above, ½ max(0, λ_max(Ĥ)),
-    so that the second-order tube is [c − ρ − β⁻, c + ρ + β⁺] (reported, not imposed)."""
-    from sqp_robust.problem.layout import plan_layout
+    so that the second-order tube is [c − ρ − β⁻, c + ρ + β⁺] (reported, not imposed), per
+    row block of ``blocks`` (default: the robust NLP's)."""
+    if blocks is None or context is None:
+        from sqp_robust.solver.nlp import row_structure
 
+        structure = row_structure(problem, "robust")
+        blocks, context = structure.blocks, structure.context
     model = problem.compiled_model()
     layout = plan_layout(problem)
-    options = problem.tube_options
-    L = _fine_factor(options.between_points)
+    L = _fine_factor(problem.tube_options.between_points)
     plan = dataclasses.replace(ReplayPlan.from_decision(problem, layout, z),
                                substeps=layout.substeps * L)
     s = hessian_stencil(model.n_p, eps)
-    rep = replay(model, plan, problem.p_nominal + s * problem.delta_max, record=True, options=IntegratorOptions.plan_grid())
-    hessians = [stencil_hessians(rec.constraints, model.n_p, eps) for rec in rep.modes]
-    return tuple(_per_row_block(rep, options, layout.substeps, L, [sign * H for H in hessians])
-                 for sign in (1.0, -1.0))
+    rep = replay(model, plan, problem.p_nominal + s * problem.delta_max, record=True,
+                 options=IntegratorOptions())
+    grids = [_grid_backoff(rec, stencil_hessians(rec.constraints, model.n_p, eps))
+             for rec in rep.modes]
+    return tuple(_per_row_block(rep, blocks, context, layout.substeps, L,
+                                [g[k] for g in grids]) for k in (0, 1))
 
 
-def _per_row_block(rep, options, S: int, L: int, hessians) -> dict:
-    """β of Ĥ per mode, laid out as the NLP's row blocks (see :func:`second_order_bounds`)."""
-    out = {}
-    for i, (rec, H) in enumerate(zip(rep.modes, hessians)):
-        valid = rec.in_mode.all(axis=0)                                   # (N, S·L+1)
-        beta = backoff_of_hessians(H)                                     # (N, S·L+1, n_c)
+def _grid_backoff(rec, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(β⁻, β⁺) (N, S·L+1, n_c) on one mode's fine grid; a point where a stencil sample is in
+    another mode takes the largest valid value of its interval."""
+    valid = rec.in_mode.all(axis=0)                                       # (N, S·L+1)
+    out = []
+    for sign in (1.0, -1.0):
+        beta = backoff_of_hessians(sign * H)
         beta = np.where(valid[..., None], beta, np.nan)
         worst = np.nanmax(np.where(np.isnan(beta), -np.inf, beta), axis=1, keepdims=True)
-        beta = np.where(np.isnan(beta), np.maximum(worst, 0.0), beta)
-        for c, name in enumerate(rec.constraint_names):
-            b = beta[..., c]
-            out[(i, name, "constraint")] = b[:, ::L].reshape(-1)
-            if options.between_points:
-                idx = (L * np.arange(S)[:, None] + np.round(
-                    L * np.asarray(options.between_fractions))[None, :]).astype(int).ravel()
-                out[(i, name, "between")] = b[:, idx].reshape(-1)
-            n_w = options.window_points
-            out[(i, name, "ante")] = np.full(n_w, b[-1, -1])
-            out[(i, name, "post")] = np.full(n_w, b[0, 0])
+        out.append(np.where(np.isnan(beta), np.maximum(worst, 0.0), beta))
+    return tuple(out)
+
+
+def _per_row_block(rep, blocks, context, S: int, L: int, grids) -> dict:
+    """β of every block whose constraint the replay checks, by its kind's rule."""
+    out = {}
+    for block in blocks:
+        rec = rep.modes[block.mode_index]
+        if block.name not in rec.constraint_names or block.kind == "input":
+            continue
+        grid = grids[block.mode_index][..., rec.constraint_names.index(block.name)]
+        beta = row_kind(block.kind).backoff(block, grid, S, L, context)
+        if beta is not None:
+            out[block.key] = beta
     return out
 
 
-def solve_second_order(problem: Problem, formulation: str = "robust",
-                       z0: Optional[np.ndarray] = None, rounds: int = 3,
-                       tolerance: float = 0.05, eps: float = 0.5, callback=None):
-    """Solve, then re-solve with the second-order back-off β of the last plan (β only grows:
-    the maximum over the rounds), until β changes by less than ``tolerance`` relative (or
-    ``rounds`` re-solves).  The result carries β (``backoff``) and one ``refinement`` entry
-    per round; its solve time and iteration count are the totals over all solves.  A plan
-    that is not solved (or whose stencil replay breaks down numerically) is returned as it is,
-    with the reason in its last ``refinement`` entry."""
-    from sqp_robust.solver.sqp import SQPSolver
+@dataclass
+class BackoffSchedule:
+    """The second-order back-off inside one SQP iteration (module docstring).
 
-    start = time.perf_counter()
-    result = SQPSolver(problem, formulation).solve(z0, callback)
-    beta, log, iterations = None, [], result.iterations
-    upper = None
-    for r in range(rounds):
-        if result.status != "solved":          # nothing to refine (the status says why)
-            log.append({"round": r, "status": result.status, "skipped": "plan not solved"})
-            break
-        try:
-            new, upper = second_order_bounds(problem, result.z, eps)
-        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
-            log.append({"round": r, "status": result.status, "skipped": f"replay: {exc}"})
-            break
-        merged = new if beta is None else {k: np.maximum(beta[k], v) for k, v in new.items()}
-        change = max(float(np.max(np.abs(merged[k] - (0.0 if beta is None else beta[k]))))
-                     for k in merged)
-        scale = max(float(np.max(v)) for v in merged.values())
-        log.append({"round": r, "cost": result.cost, "status": result.status,
-                    "max_backoff": scale, "change": change})
-        if beta is not None and change <= tolerance * max(scale, 1e-12):
-            break
-        beta = merged
-        result = SQPSolver(problem, formulation, backoff=beta).solve(result.z, callback)
-        iterations += result.iterations
-    return dataclasses.replace(result, solve_time_s=time.perf_counter() - start,
-                               iterations=iterations, backoff=beta, backoff_upper=upper,
-                               refinement=tuple(log))
+    :meth:`update` computes β at an iterate and says whether the imposed β changed;
+    :attr:`log` keeps one entry per computation (the result's ``second_order``).
+    """
+
+    problem: Problem
+    blocks: tuple
+    context: RowContext
+    trigger: float = 1e-2
+    tolerance: float = 0.05
+    eps: float = 0.5
+    beta: Optional[dict] = None          # imposed
+    upper: Optional[dict] = None         # β⁺ of the last computation (reported)
+    log: list = field(default_factory=list)
+    _at: Optional[np.ndarray] = None
+
+    def due(self, step: float) -> bool:
+        """Whether to compute β at the next accepted iterate (after a step of this norm)."""
+        return self.beta is not None or step < self.trigger
+
+    def update(self, z: np.ndarray, cost: float, iteration: int) -> bool:
+        """β at z merged with the imposed one; imposed if it moved by more than the
+        tolerance (or if none was).  Returns whether the imposed β changed.  Raises the
+        replay's numerical errors (ArithmeticError, ValueError, LinAlgError)."""
+        if self._at is not None and np.array_equal(self._at, z):
+            return False
+        self._at = np.array(z, dtype=float)
+        new, self.upper = second_order_bounds(self.problem, z, self.eps, self.blocks,
+                                              self.context)
+        old = self.beta
+        merged = new if old is None else {k: np.maximum(old.get(k, 0.0), v)
+                                          for k, v in new.items()}
+        change = max((float(np.max(np.abs(v - (0.0 if old is None else old.get(k, 0.0)))))
+                      for k, v in merged.items()), default=0.0)
+        scale = max((float(np.max(v)) for v in merged.values()), default=0.0)
+        applied = old is None or change > self.tolerance * max(scale, 1e-12)
+        self.log.append({"round": len(self.log), "iteration": iteration, "cost": cost,
+                         "max_backoff": scale, "change": change, "applied": applied})
+        if applied:
+            self.beta = merged
+        return applied
