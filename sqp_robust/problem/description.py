@@ -40,6 +40,9 @@ class ProblemError(ValueError):
         self.detail = message
 
 
+HESSIANS = ("auto", "gauss_newton", "secant")   # SolverOptions.hessian (sqp_robust.solver.curvature)
+
+
 @dataclass(frozen=True)
 class SolverOptions:
     """Options of the SQP (:func:`sqp_robust.solver.api.solve`)."""
@@ -57,6 +60,10 @@ class SolverOptions:
     osqp_eps_fallback: float = 1e-5   # ADMM tolerance when polishing fails
     osqp_max_iter: int = 4000
     verbose: bool = False
+    # the QP's Hessian: Gauss–Newton (``gauss_newton``), or with the secant correction along
+    # the last step (``secant``, sqp_robust.solver.curvature); ``auto``: secant in robust
+    # solves with the contact-robust tube, Gauss–Newton otherwise
+    hessian: str = "auto"
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ import numpy as np
 from sqp_robust.model.compiled import CompiledModel, load_model
 from sqp_robust.models import UnknownModelError
 from sqp_robust.problem.description import (
+    HESSIANS,
     MAX_INTERVALS,
     MAX_PLAN_BYTES,
     MAX_SUBSTEPS,
@@ -66,7 +67,8 @@ _TERMINAL_KEYS = {"weights", "target"}
 _CONSTRAINT_KEYS = {"mode", "name", "robust", "failure"}
 
 
-BUILT_IN_QP_SOLVERS = ("auto", "daqp", "osqp")    # sqp_robust.solver.qp drives these directly
+BUILT_IN_QP_SOLVERS = ("auto", "daqp", "osqp")
+HESSIANS = ("auto", "gauss_newton", "secant")          # sqp_robust.solver.curvature    # sqp_robust.solver.qp drives these directly
 
 
 def available_qp_solvers() -> tuple[str, ...]:
@@ -187,9 +189,18 @@ def _parse_solver(obj: Any) -> SolverOptions:
             if high is not None and number >= high:
                 raise ProblemError(where, f"must be below {high}, got {number}")
             values[key] = number
+        elif key == "hessian":
+            values[key] = _choice(json_string(val, where), HESSIANS, where)
         else:
             values[key] = check_qp_solver(json_string(val, where), where)
     return SolverOptions(**values)
+
+
+def _choice(value: str, choices, where: str) -> str:
+    if value not in choices:
+        raise ProblemError(where, f"expected one of {', '.join(repr(c) for c in choices)}, "
+                                  f"got {short(value)!r}{suggest(value, choices)}")
+    return value
 
 
 def _resolve_model(name: str, model: Optional[CompiledModel], origin: str) -> CompiledModel:

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
-from typing import Callable, Optional
+from typing import Optional
 
 import numpy as np
 
@@ -113,24 +113,29 @@ def _combine(results: list[tuple[str, SolveResult]], final: SolveResult, started
                    message=f"{final.message} [continuation: {stages}]")
 
 
-def continuation(run: Callable, problem: Problem, formulation: str, z0,
-                 started: float, before: Optional[list] = None) -> SolveResult:
+def continuation(solver, z0, callback=None, started: Optional[float] = None,
+                 before: Optional[list] = None) -> SolveResult:
     """Nominal first, then the uncertainty scale s → 1 (see the module docstring).
 
-    ``run(problem, formulation, z0)`` solves one stage; ``before`` holds stages already run
-    (label, result), counted in the totals.  A stage ending ``infeasible`` is trusted (the
-    infeasibility detection of the SQP is local but the stage started from a solved smaller
-    set); one ending ``failed`` or ``max_iterations`` is retried at half the scale step.
+    ``solver`` is the front door (:class:`~sqp_robust.solver.sqp.SQPSolver`): its
+    ``nominal_stage(z0, callback)`` solves the nominal problem, its ``stage(scale, z0,
+    callback)`` the robust one with the uncertainty set scaled — the same NLP and QP
+    structure, updated (:meth:`~sqp_robust.solver.sqp.SQPSolver.update`).  ``before`` holds
+    stages already run at s = 1 (label, result), counted in the totals.  A stage ending
+    ``infeasible`` is trusted (the infeasibility detection of the SQP is local but the stage
+    started from a solved smaller set); one ending ``failed`` or ``max_iterations`` is retried
+    at half the scale step.
     """
+    started = time.perf_counter() if started is None else started
     stages = list(before or [])
-    nominal = run(problem, "nominal", z0)
+    at_one = [r for _, r in stages]
+    nominal = solver.nominal_stage(z0, callback)
     stages.append(("nominal", nominal))
     if not nominal.success:
         return _combine(stages, nominal, started)
-    at_one = [r for _, r in stages if r.problem is problem and r.formulation == formulation]
     solved_scale, z, scale = 0.0, nominal.z, 1.0
     for _ in range(MAX_STAGES - 1):
-        stage = run(with_uncertainty_scale(problem, scale), formulation, z)
+        stage = solver.stage(scale, z, callback)
         stages.append((f"s={scale:.3g}", stage))
         if scale == 1.0:
             at_one.append(stage)
@@ -149,21 +154,25 @@ def continuation(run: Callable, problem: Problem, formulation: str, z0,
     return _combine(stages, final, started)
 
 
-def solve_globalised(run: Callable, problem: Problem, formulation: str, z0,
-                     strategy: str = "auto") -> SolveResult:
-    """One solve under ``strategy`` (``auto``, ``continuation`` or ``direct``)."""
-    if strategy not in STRATEGIES:
-        raise ValueError(f"strategy must be one of {', '.join(STRATEGIES)}, got {strategy!r}")
+def solve_globalised(solver, z0, callback=None) -> SolveResult:
+    """One solve of ``solver`` (the front door) under its ``strategy``: ``auto``,
+    ``continuation`` or ``direct`` (module docstring)."""
     started = time.perf_counter()
-    if formulation == "nominal" or strategy == "direct":
-        return run(problem, formulation, z0)
-    if strategy == "continuation":
-        return continuation(run, problem, formulation, z0, started)
-    direct = run(problem, formulation, z0)
+    if solver.formulation == "nominal" or solver.strategy == "direct":
+        return solver.stage(1.0, z0, callback)
+    if solver.strategy == "continuation":
+        return continuation(solver, z0, callback, started)
+    direct = solver.stage(1.0, z0, callback)
     if direct.success or direct.status == "infeasible":
         return direct
-    return continuation(run, problem, formulation, z0, started, [("direct", direct)])
+    return continuation(solver, z0, callback, started, [("direct", direct)])
+
+
+def check_strategy(strategy: str) -> str:
+    if strategy not in STRATEGIES:
+        raise ValueError(f"strategy must be one of {', '.join(STRATEGIES)}, got {strategy!r}")
+    return strategy
 
 
 __all__ = ["STRATEGIES", "MAX_STAGES", "with_uncertainty_scale", "decision_from_init",
-           "continuation", "solve_globalised"]
+           "continuation", "solve_globalised", "check_strategy"]

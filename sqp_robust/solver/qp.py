@@ -67,6 +67,7 @@ class ElasticQP:
             solver = "daqp" if n <= DENSE_QP_MAX_VARIABLES and _daqp_available() else "osqp"
         self.solver = solver
         self.eps, self.max_iter, self.eps_fallback = eps, max_iter, eps_fallback
+        self._eps0 = (eps, eps_fallback)
         self.elastic_solves = 0     # daqp: how many steps needed the elastic QP (OSQP)
         self.n_var = n + self.n_eq + self.n_in
         self._eq_mask, self._in_mask = eq_mask, in_mask
@@ -101,6 +102,13 @@ class ElasticQP:
         P.sort_indices()
         self._P = P
         self._rows_P, self._cols_P = self._triu_indices(P)
+
+    def reset(self) -> None:
+        """Back to the options' tolerances with no ADMM state, keeping the sparse structure:
+        a new run solves its QPs as a fresh solver would (osqp's setup, not the workspace)."""
+        self.eps, self.eps_fallback = self._eps0
+        self._osqp = None
+        self.elastic_solves = 0
 
     @property
     def exact(self) -> bool:

@@ -1,490 +1,174 @@
-"""Robust SQP over inputs and per-mode time steps (METHOD.md; paper eqs. 21–25).
+"""The front door: one solver object that is the method (METHOD.md; issue 22, item 2).
 
-:class:`SQPSolver` is built once from a problem and a formulation (the NLP of
-:mod:`sqp_robust.solver.nlp`, its row structure, the OSQP QP); :meth:`SQPSolver.solve` iterates
+:class:`SQPSolver` is set up once from a problem and a formulation — the NLP with its row
+structure, the QP structure (:mod:`sqp_robust.solver.iteration`) — and then
 
-* :meth:`~SQPSolver.direction` — linearise cost (Gauss–Newton on the least-squares residuals,
-  regularised → PSD Hessian), guards and ρ-tightened path constraints; one elastic QP
-  (:mod:`sqp_robust.solver.qp`), raising the penalty while its slacks stay non-zero;
-* :meth:`~SQPSolver.stopping` — the scaled step and the constraint violation below tolerance;
-* :meth:`~SQPSolver.line_search` — backtracking on the ℓ1 merit function
-  φ = J/J_s + ν (Σ|g| + Σ max(0, −(c − ρ))) with one second-order correction,
+* :meth:`SQPSolver.solve` runs the whole method: the model checks of
+  :mod:`~sqp_robust.solver.sanity`, the strategy (``auto``: the robust solve from the
+  starting point and, if it fails, the continuation from the nominal plan in the uncertainty
+  scale, :mod:`~sqp_robust.solver.globalisation`), and the second-order back-off updated
+  inside the iteration (:mod:`~sqp_robust.solver.backoff`);
+* :meth:`SQPSolver.update` changes the uncertainty set or fixes the back-off without
+  rebuilding the NLP or the QP structure — as osqp's setup/update/solve; the continuation's
+  stages use it.
 
-in the spirit of Crocoddyl's ``SolverAbstract``.  An optional ``callback(IterationRecord)``
-sees every iteration; the record (also kept in ``history``) has per-phase timings.
+:func:`solve` is the one-line convenience ``SQPSolver(problem, formulation).solve()``.
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import replace
 from typing import Callable, Optional
 
 import numpy as np
 
 from sqp_robust.common.threads import limited_blas_threads
-from sqp_robust.problem.layout import decision_bounds, initial_guess, plan_layout
-from sqp_robust.problem.loading import load_problem
+from sqp_robust.problem.description import Problem
 from sqp_robust.results.solve_result import SolveResult
-from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
-from sqp_robust.solver.nlp import NLPValues, PlanningNLP
-from sqp_robust.solver.qp import ElasticQP, QPSolution
+from sqp_robust.solver.globalisation import (
+    check_strategy,
+    decision_from_init,
+    solve_globalised,
+    with_uncertainty_scale,
+)
+from sqp_robust.solver.iteration import (  # noqa: F401  (the names scripts import from here)
+    GAIN_FREEZE_STEP,
+    INFEASIBLE_PROGRESS,
+    INFEASIBLE_WINDOW,
+    PENALTY_CAP,
+    PENALTY_RETRIES,
+    QP_EPS_MIN,
+    STATIONARY_COST,
+    STATIONARY_WINDOW,
+    SQPIteration,
+)
+from sqp_robust.solver.records import (  # noqa: F401
+    COST_RESCALE,
+    Direction,
+    Iterate,
+    IterationLog,
+    IterationRecord,
+    Scaling,
+    progress_line,
+)
+from sqp_robust.solver.sanity import ModelSanityError, check_guards, check_start
 
-GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
-PENALTY_CAP = 1e8          # the ℓ1 penalty is not raised beyond this within one direction
-PENALTY_RETRIES = 6        # QP re-solves with a 10× penalty while the slacks stay non-zero
-
-# the reasons a solve ends, and the status each gives (set in one place: _termination)
-_STATUS = {"converged": "solved", "stalled_feasible": "solved", "stationary": "solved",
-           "iteration_limit":
-           "max_iterations", "qp_failed": "failed", "line_search": "failed",
-           "inconsistent": "infeasible", "stalled_infeasible": "infeasible",
-           "numerical": "failed", "initial_guess": "failed"}
-STATIONARY_WINDOW = 3      # iterations of a feasible, unchanging cost that count as converged
-STATIONARY_COST = 1e-7     # … relative cost change below this, with the step below 1e3·tol
-COST_RESCALE = 10.0        # the cost scale follows the cost when it has fallen by this factor
-QP_EPS_MIN = 1e-7          # the QP tolerance is tightened (×1e-2) down to this when steps stall
-INFEASIBLE_WINDOW = 4      # iterations over which a stalled violation means local infeasibility
-INFEASIBLE_PROGRESS = 5e-2  # … when it fell by less than this fraction, at the penalty cap
-
-
-@dataclass(frozen=True)
-class IterationRecord:
-    """One SQP iteration, as kept in ``SolveResult.history`` and passed to callbacks."""
-
-    iteration: int
-    cost: float
-    violation: float
-    step: float
-    alpha: float
-    second_order_correction: bool
-    merit: float
-    penalty: float
-    qp_status: str
-    qp_iterations: int
-    qp_time_s: float
-    simulation_time_s: float
-    tubes_time_s: float
-    gains_time_s: float
-    line_search_time_s: float
-
-    def to_json(self) -> dict:
-        return asdict(self)
+_Iterate = Iterate          # the earlier private name (tests and scripts)
 
 
-@dataclass(frozen=True)
-class Scaling:
-    """Fixed scalings of one solve (they keep the merit function consistent).
+class SQPSolver(SQPIteration):
+    """The method for one problem and formulation (``nominal``, ``robust``, ``zero_order``).
 
-    Variables by their bound width (by their magnitude where a bound is absent or absurdly
-    wide: 1e300 = a user's "unbounded" would overflow the scaled Hessian), every constraint
-    row by its Jacobian norm at the starting point.  The cost scale J_s = max(1, J) follows
-    the iterate's cost by decades (:meth:`with_cost`, once per iteration; the merit function
-    of one line search uses one J_s): fixed from a poor initial guess (J(z₀) ≫ J*), it made
-    the scaled QP objective near the optimum smaller than the QP tolerance, so that the QP
-    step predicted no decrease and the line search could never succeed.
+    ``strategy`` (``auto``, ``continuation``, ``direct``; :mod:`~.globalisation`) and
+    ``check_model`` (the plan is checked by :mod:`~.sanity` at the start and on the
+    solution) are those of :func:`solve`; ``backoff`` fixes the second-order back-off
+    {(mode index, constraint, kind): β} instead of updating it inside the iteration.
     """
 
-    variables: np.ndarray
-    cost: float
-    eq_rows: np.ndarray
-    in_rows: np.ndarray
-
-    @staticmethod
-    def at(first: NLPValues, lower: np.ndarray, upper: np.ndarray) -> "Scaling":
-        z = first.z
-        width = upper - lower
-        wide = ~np.isfinite(width) | (width > 1e6 * np.maximum(1.0, np.abs(z)))
-        variables = np.where(wide, np.maximum(1.0, np.abs(z)), width)
-        variables = np.where(variables > 0, variables, 1.0)
-
-        def rows(jac):
-            return 1.0 / np.maximum(1.0, np.abs(jac * variables).max(axis=1, initial=0))
-
-        return Scaling(variables, max(1.0, first.cost), rows(first.guards_z),
-                       rows(first.tightened_z))
-
-    def with_cost(self, values: NLPValues) -> "Scaling":
-        """The scaling at the iterate ``values``: the cost scale follows the cost once it has
-        fallen by more than :data:`COST_RESCALE` (in decades, so that a solve from a
-        reasonable guess keeps one scale and its quadratic local convergence)."""
-        if values.cost * COST_RESCALE >= self.cost:
-            return self
-        return replace(self, cost=max(1.0, values.cost))
-
-    def violation(self, values: NLPValues) -> float:
-        return float(np.abs(self.eq_rows * values.guards).sum()
-                     + np.maximum(0.0, -self.in_rows * values.tightened).sum())
-
-
-@dataclass(frozen=True)
-class Direction:
-    """The QP step at one iterate: scaled step d, its model and the penalty it needs."""
-
-    d: np.ndarray
-    step: np.ndarray                 # d in z units
-    qp: QPSolution
-    penalty: float
-    slack: float
-    predicted: float                 # predicted merit decrease at α = 1
-    hessian: np.ndarray
-    gradient: np.ndarray
-    A_eq: np.ndarray
-    A_in: np.ndarray
-    d_lower: np.ndarray
-    d_upper: np.ndarray
-    restoration: bool = False        # a feasibility-restoration step (cost ignored)
-
-    @property
-    def norm(self) -> float:
-        return float(np.abs(self.d).max()) if self.d.size else 0.0
-
-
-@dataclass
-class _Iterate:
-    """What changes from one iteration to the next (internal to :meth:`SQPSolver.solve`)."""
-
-    values: NLPValues
-    penalty: float
-    gains: Optional[list]
-    frozen_radii: Optional[tuple]
-    freeze_gains: bool = False
-
-
-class SQPSolver:
-    """The SQP for one problem and formulation (``nominal``, ``robust`` or ``zero_order``)."""
-
     def __init__(self, problem, formulation: str = "robust", backoff: Optional[dict] = None,
-                 scenarios=()):
-        problem = load_problem(problem)
-        self.problem, self.formulation = problem, formulation
-        self.options = problem.solver
-        self.nlp = PlanningNLP(problem, formulation, backoff, scenarios)
-        self.layout = plan_layout(problem)
-        self.lower, self.upper = decision_bounds(problem)
-        opts = self.options
-        self.qp = ElasticQP(self.layout.n_z, self.nlp.structure.eq_mask,
-                            self.nlp.structure.in_mask, opts.qp_solver, opts.osqp_eps,
-                            opts.osqp_max_iter, opts.osqp_eps_fallback)
-        # accept a trial point already linearised, unless that changes the problem (LQR gains
-        # follow the iterate; zero_order radii are frozen at the linearisation point)
-        self.linearise_trials = formulation != "zero_order" and not self.nlp.updates_gains
+                 *, strategy: str = "auto", check_model: bool = True):
+        super().__init__(problem, formulation, backoff)
+        self.strategy = check_strategy(strategy)
+        self.check_model = check_model
+        self._full = self.problem            # the uncertainty set at scale 1
+        self._nominal: Optional[SQPIteration] = None
 
-    # -- building blocks ---------------------------------------------------------------
-    def starting_point(self, z0=None) -> np.ndarray:
-        """z0 (default: the problem's initial guess), checked and clipped to the bounds."""
-        if z0 is None:
-            z = initial_guess(self.problem)
-        else:
-            z = np.asarray(z0, dtype=float).reshape(-1)
-            if z.size != self.layout.n_z:
-                raise ValueError(f"z0 has {z.size} entries; problem {self.problem.name} has "
-                                 f"{self.layout.n_z} decision variables ({self.layout.n_inputs}"
-                                 f" inputs and {self.layout.n_modes} time steps)")
-            if not np.all(np.isfinite(z)):
-                raise ValueError("z0 must be finite")
-        return np.clip(z, self.lower, self.upper)
-
-    def linearise(self, z: np.ndarray, state: _Iterate) -> NLPValues:
-        """Evaluate with Jacobians at z, updating the gains that follow the iterate."""
-        started = time.perf_counter()
-        if state.gains is None or (self.nlp.updates_gains and not state.freeze_gains):
-            state.gains = self.nlp.feedback_gains(z)
-        gains_time = time.perf_counter() - started
-        values = self.nlp.evaluate(z, state.gains, linearise=True)
-        values.timings["gains_s"] = gains_time
-        if self.formulation == "zero_order":
-            # ρ frozen at the linearisation point (acados' zoRO): the line search then
-            # measures the problem the QP models and the iteration converges to the
-            # zero-order fixed point; the result reports the true ρ at that point
-            state.frozen_radii = values.radii
-        return values
-
-    def direction(self, values: NLPValues, scaling: Scaling, penalty: float,
-                  restoration: bool = False) -> Direction:
-        """The elastic QP step at ``values`` (the penalty is raised while slacks persist).
-
-        ``restoration``: the feasibility-restoration step instead — the cost replaced by
-        ½‖d‖², so that the QP minimises the linearised violation with the smallest step; its
-        predicted decrease is that of the violation alone (its line search measures the
-        violation alone: the cost scale set to ∞)."""
-        opts = self.options
-        n_z = self.layout.n_z
-        if restoration:
-            H, g = np.eye(n_z), np.zeros(n_z)
-        else:
-            Jr = values.residual_z * scaling.variables
-            H = 2.0 * Jr.T @ Jr / scaling.cost
-            H += max(opts.regularization, 1e-6 * np.trace(H) / n_z) * np.eye(n_z)
-            g = 2.0 * Jr.T @ values.residual / scaling.cost
-        A_eq = scaling.eq_rows[:, None] * values.guards_z * scaling.variables
-        A_in = scaling.in_rows[:, None] * values.tightened_z * scaling.variables
-        c_eq, c_in = scaling.eq_rows * values.guards, scaling.in_rows * values.tightened
-        viol0 = float(np.abs(c_eq).sum() + np.maximum(0.0, -c_in).sum())
-        z = values.z
-        lo, hi = (self.lower - z) / scaling.variables, (self.upper - z) / scaling.variables
-        if opts.trust_region > 0:
-            lo, hi = np.maximum(lo, -opts.trust_region), np.minimum(hi, opts.trust_region)
-        for _ in range(1 if restoration else PENALTY_RETRIES):
-            sol = self.qp.solve(H, g, c_eq, A_eq, c_in, A_in, lo, hi, penalty)
-            slack = float(sol.slack_eq.sum() + sol.slack_in.sum())
-            if not sol.ok or slack <= 1e-8 * (1 + viol0) or penalty >= PENALTY_CAP:
-                break
-            penalty *= 10.0
-        d = sol.step
-        if sol.ok and not restoration:
-            multipliers = np.concatenate([np.abs(sol.dual_eq), np.abs(sol.dual_in)])
-            if multipliers.size:
-                penalty = max(penalty, 1.5 * float(multipliers.max()))
-        lin_viol = float(np.abs(c_eq + A_eq @ d).sum()
-                         + np.maximum(0.0, -(c_in + A_in @ d)).sum())
-        predicted = penalty * (viol0 - lin_viol)
-        if not restoration:
-            predicted -= g @ d + 0.5 * d @ H @ d
-        return Direction(d, d * scaling.variables, sol, penalty, slack, predicted, H, g, A_eq,
-                         A_in, lo, hi, restoration)
-
-    def stopping(self, values: NLPValues, direction: Direction) -> bool:
-        """Converged: the scaled step and the constraint violation are below tolerance."""
-        return (direction.norm < self.options.tolerance
-                and values.max_violation() <= self.options.constraint_tolerance)
-
-    def merit(self, values: NLPValues, scaling: Scaling, penalty: float) -> float:
-        return values.cost / scaling.cost + penalty * scaling.violation(values)
-
-    def _trial(self, z: np.ndarray, state: _Iterate, linearise: bool) -> NLPValues:
-        return self.nlp.evaluate(z, state.gains, None if linearise else state.frozen_radii,
-                                 linearise=linearise)
-
-    def _second_order_correction(self, trial: NLPValues, direction: Direction,
-                                 scaling: Scaling) -> Optional[np.ndarray]:
-        """The QP with the linearised constraints re-centred on their values at the full
-        step (against the Maratos effect); its step in z units, or None."""
-        d = direction.d
-        sol = self.qp.solve(direction.hessian, direction.gradient,
-                            scaling.eq_rows * trial.guards - direction.A_eq @ d, direction.A_eq,
-                            scaling.in_rows * trial.tightened - direction.A_in @ d,
-                            direction.A_in, direction.d_lower, direction.d_upper,
-                            direction.penalty)
-        return sol.step * scaling.variables if sol.ok else None
-
-    def line_search(self, state: _Iterate, direction: Direction, scaling: Scaling
-                    ) -> tuple[Optional[NLPValues], float, bool]:
-        """Backtracking on the ℓ1 merit function with one second-order correction.
-
-        Accepts z + α·step when φ ≤ φ₀ − η α·(predicted decrease).  Returns (accepted
-        evaluation or None, α, whether the correction was taken).
-        """
-        opts = self.options
-        z, penalty = state.values.z, direction.penalty
-        decrease = opts.armijo * max(direction.predicted, 0.0)
-        target = self.merit(state.values, scaling, penalty) - decrease
-        alpha = 1.0
-        for attempt in range(opts.line_search_steps):
-            try:
-                trial = self._trial(z + alpha * direction.step, state,
-                                    attempt == 0 and self.linearise_trials)
-                value = self.merit(trial, scaling, penalty)
-                if np.isfinite(value) and value <= target + (1.0 - alpha) * decrease:
-                    return trial, alpha, False
-                if attempt == 0 and np.isfinite(value):
-                    corrected = self._second_order_correction(trial, direction, scaling)
-                    if corrected is not None:
-                        trial = self._trial(z + corrected, state, False)
-                        if self.merit(trial, scaling, penalty) <= target:
-                            return trial, alpha, True
-            except NUMERICAL_FAILURES:
-                pass
-            alpha *= 0.5
-        return None, alpha, False
-
-    def recover(self, state: _Iterate, direction: Direction, scaling: Scaling
-                ) -> tuple[Optional[NLPValues], float, bool, Direction]:
-        """After a failed line search, in turn (each followed by a line search):
-
-        1. a more accurate QP — its tolerance ×1e-2 (down to :data:`QP_EPS_MIN`), kept for
-           the rest of the solve: an inexact QP step may predict a decrease it does not give
-           (not for an exact active-set step, which a tolerance would not change);
-        2. at a feasible point, the penalty reset to its initial value (the multipliers raise
-           it again as far as needed): a penalty grown large on the way blocks the small
-           violations that a decrease of the cost along the constraints needs;
-        3. at an infeasible point, a feasibility-restoration step (:meth:`direction`).
-
-        Returns (accepted evaluation or None, α, correction taken, the direction used).
-        """
-        values, opts = state.values, self.options
-        attempts = []
-        if self.qp.eps > QP_EPS_MIN and not direction.qp.exact:
-            self.qp.set_tolerance(max(QP_EPS_MIN, 1e-2 * self.qp.eps))
-            attempts.append((direction.penalty, False))
-        if values.max_violation() <= opts.constraint_tolerance:
-            attempts.append((opts.penalty, False))
-        else:
-            attempts.append((direction.penalty, True))
-        for penalty, restoration in attempts:
-            retry = self.direction(values, scaling, penalty, restoration)
-            if not retry.qp.ok:
-                continue
-            measure = replace(scaling, cost=np.inf) if restoration else scaling
-            accepted, alpha, corrected = self.line_search(state, retry, measure)
-            if accepted is not None:
-                return accepted, alpha, corrected, retry
-        return None, 0.0, False, direction
-
-    def stationary(self, history: list) -> bool:
-        """Converged in cost and violation although the step is not below tolerance: over the
-        last :data:`STATIONARY_WINDOW` iterations feasible, the cost unchanged to
-        :data:`STATIONARY_COST` (relative) and the step below 1e3·tolerance.  The solve first
-        raises the QP accuracy (the drift may be the QP's inexactness) and stops only when
-        the iterates stay stationary with the QP at :data:`QP_EPS_MIN`."""
-        opts = self.options
-        if len(history) < STATIONARY_WINDOW:
-            return False
-        last = history[-STATIONARY_WINDOW:]
-        costs = [r.cost for r in last]
-        return (all(r.violation <= opts.constraint_tolerance for r in last)
-                and all(r.step < 1e3 * opts.tolerance for r in last)
-                and max(costs) - min(costs) <= STATIONARY_COST * max(1.0, abs(costs[-1])))
+    # -- setup / update ------------------------------------------------------------------
+    def update(self, delta_max=None, x0_delta=None, backoff: Optional[dict] = None
+               ) -> "SQPSolver":
+        """New half-widths of the uncertainty set (``delta_max`` per parameter, ``x0_delta``
+        per state of an initial-state set) and/or a fixed back-off β, keeping the NLP's
+        layout and row structure and the QP's structure.  Returns the solver."""
+        changes = {}
+        if delta_max is not None:
+            changes["delta_max"] = self._half_widths(delta_max, self._full.delta_max,
+                                                     "delta_max")
+        if x0_delta is not None:
+            if self._full.x0_delta is None:
+                raise ValueError("x0_delta: the problem has no initial-state uncertainty set")
+            changes["x0_delta"] = self._half_widths(x0_delta, self._full.x0_delta, "x0_delta")
+        if changes:
+            self._full = replace(self._full, **changes)
+            self._set_problem(self._full)
+        if backoff is not None:
+            self.nlp.backoff = {k: np.asarray(v, dtype=float) for k, v in backoff.items()}
+            self.fixed_backoff = True
+        return self
 
     @staticmethod
-    def violation_stalled(history: list, direction: Direction) -> bool:
-        """Local infeasibility: at the penalty cap with inconsistent linearisations, the
-        violation fell by less than :data:`INFEASIBLE_PROGRESS` over the last
-        :data:`INFEASIBLE_WINDOW` iterations."""
-        if len(history) <= INFEASIBLE_WINDOW or direction.penalty < PENALTY_CAP:
-            return False
-        if direction.slack <= 1e-6:
-            return False
-        before, now = history[-INFEASIBLE_WINDOW - 1].violation, history[-1].violation
-        return now > 0 and before - now < INFEASIBLE_PROGRESS * before
+    def _half_widths(values, current: np.ndarray, name: str) -> np.ndarray:
+        out = np.asarray(values, dtype=float).reshape(-1)
+        if out.shape != current.shape or not np.all(np.isfinite(out)) or np.any(out < 0):
+            raise ValueError(f"{name}: expected {current.size} finite non-negative numbers, "
+                             f"got {np.asarray(values).tolist()!r}")
+        return out
 
-    # -- the loop ----------------------------------------------------------------------
-    def _termination(self, reason: str, iteration: int, values: Optional[NLPValues],
-                     detail: str = "", direction: Optional[Direction] = None
-                     ) -> tuple[str, str]:
-        """(status, message) of every way a solve ends — the only place a status is set."""
-        opts = self.options
-        messages = {
-            "converged": lambda: f"step {direction.norm:.2e} and violation "
-                                 f"{values.max_violation():.2e} below tolerance",
-            "stalled_feasible": lambda: f"no further decrease at step {direction.norm:.2e}",
-            "stationary": lambda: f"cost and violation {values.max_violation():.2e} stationary "
-                                  f"over {STATIONARY_WINDOW} iterations at step "
-                                  f"{direction.norm:.2e}",
-            "iteration_limit": lambda: f"reached {opts.max_iterations} iterations",
-            "qp_failed": lambda: f"QP subproblem: {direction.qp.status} (iteration {iteration})",
-            "line_search": lambda: "line search could not decrease the merit function at "
-                                   f"iteration {iteration}",
-            "inconsistent": lambda: "the linearised constraints stay inconsistent (slack "
-                                    f"{direction.slack:.3g}) at iteration {iteration}",
-            "stalled_infeasible": lambda: f"locally infeasible: the violation "
-                                          f"{values.max_violation():.3g} stopped decreasing "
-                                          f"at the penalty cap (iteration {iteration})",
-            "numerical": lambda: f"iteration {iteration}: {detail}",
-            "initial_guess": lambda: f"initial guess: {detail}",
-        }
-        status, message = _STATUS[reason], messages[reason]()
-        if status == "solved" and values.max_violation() > opts.constraint_tolerance:
-            status, message = "infeasible", f"constraint violation {values.max_violation():.3g}"
-        return status, message
+    def _set_problem(self, problem: Problem) -> None:
+        self.problem = problem
+        self.nlp.set_problem(problem)
 
-    def _failed_search_reason(self, values: NLPValues, direction: Direction) -> str:
-        opts = self.options
-        if (values.max_violation() <= opts.constraint_tolerance
-                and direction.norm < 1e3 * opts.tolerance):
-            return "stalled_feasible"
-        if direction.slack > 1e-6 and direction.penalty >= PENALTY_CAP:
-            return "inconsistent"
-        return "line_search"
-
+    # -- solve -------------------------------------------------------------------------
     @limited_blas_threads
-    def _search(self, state: _Iterate, direction: Direction, scaling: Scaling, iteration: int,
-                converged: bool):
-        """Line search (and recovery when it fails) from the current iterate; returns
-        (accepted evaluation or None, the direction finally used, the IterationRecord)."""
-        values = state.values
-        searched = time.perf_counter()
-        accepted, alpha, corrected = (None, 0.0, False) if converged else \
-            self.line_search(state, direction, scaling)
-        if accepted is None and not converged:
-            accepted, alpha, corrected, direction = self.recover(state, direction, scaling)
-            state.penalty = direction.penalty
-        searched = time.perf_counter() - searched
-        if accepted is not None and accepted.linearised:
-            # the linearisation of the accepted point is the next iteration's simulation
-            # and tubes time (its record reports them): not counted twice
-            searched -= accepted.timings["simulation_s"] + accepted.timings["tubes_s"]
-        record = IterationRecord(
-            iteration, values.cost, values.max_violation(), direction.norm, alpha, corrected,
-            self.merit(values, scaling, direction.penalty), direction.penalty,
-            direction.qp.status, direction.qp.iterations, direction.qp.time_s,
-            values.timings["simulation_s"], values.timings["tubes_s"],
-            values.timings.get("gains_s", 0.0), searched)
-        return accepted, direction, record
-
-    @limited_blas_threads
-    def solve(self, z0=None, callback: Optional[Callable[[IterationRecord], None]] = None
-              ) -> SolveResult:
-        """Solve from z0 (default: the problem's initial guess).  Never raises on numerical
-        trouble: the status says; the result holds the last iterate evaluated successfully.
-        ``callback`` is called with each :class:`IterationRecord`."""
-        start = time.perf_counter()
-        z = self.starting_point(z0)
-        state = _Iterate(None, self.options.penalty, None, None)
-        history: list[IterationRecord] = []
-        try:
-            state.values = self.linearise(z, state)
-        except NUMERICAL_FAILURES as exc:
-            status, message = self._termination("initial_guess", 0, None, str(exc))
-            return SolveResult(status, message, self.problem, self.formulation, z, float("nan"),
-                               0, time.perf_counter() - start, float("nan"), None, (), ())
-        scaling = Scaling.at(state.values, self.lower, self.upper)
-        reason, detail, direction, iteration = "iteration_limit", "", None, 0
-        tightened_at = 0         # history index of the last stationary-triggered QP tightening
-        while iteration < self.options.max_iterations:
-            iteration += 1
-            values = state.values
-            scaling = scaling.with_cost(values)
-            direction = self.direction(values, scaling, state.penalty)
-            state.penalty = direction.penalty
-            if not direction.qp.ok:
-                reason = "qp_failed"
-                break
-            converged = self.stopping(values, direction)
-            accepted, direction, record = self._search(state, direction, scaling, iteration,
-                                                       converged)
-            history.append(record)
-            if callback is not None:
-                callback(record)
-            if direction.norm < GAIN_FREEZE_STEP:
-                # near convergence the LQR gains are frozen, so that the last iterations
-                # solve one fixed problem (the gains are not differentiated)
-                state.freeze_gains = True
-            if converged:
-                reason = "converged"
-                break
-            if self.stationary(history[tightened_at:]):
-                if self.qp.eps <= QP_EPS_MIN:
-                    reason = "stationary"
-                    break
-                # the drift may be the QP's inexactness: a more accurate QP first
-                self.qp.set_tolerance(max(QP_EPS_MIN, 1e-2 * self.qp.eps))
-                tightened_at = len(history)
-            if accepted is None:
-                reason = self._failed_search_reason(values, direction)
-                break
-            if self.violation_stalled(history, direction):
-                reason = "stalled_infeasible"
-                break
+    def solve(self, z0=None, callback: Optional[Callable[[IterationRecord], None]] = None,
+              *, init=None, verbose: Optional[bool] = None) -> SolveResult:
+        """Solve from z0 (default: the problem's initial guess), or from ``init`` — an
+        earlier result of the same problem (a :class:`SolveResult` or a result JSON dict),
+        e.g. the nominal plan.  ``verbose`` logs one line per iteration on stderr (default:
+        the problem's ``solver.verbose``).  Never raises on numerical trouble (the status
+        says); a model that cannot make the planned switches raises
+        :class:`~sqp_robust.solver.sanity.ModelSanityError` (with ``check_model``)."""
+        problem = self._full
+        if init is not None:
+            if z0 is not None:
+                raise ValueError("give z0 or init, not both")
+            z0 = decision_from_init(problem, init)
+        if verbose is None:
+            verbose = problem.solver.verbose
+        if verbose and callback is None:
+            callback = IterationLog()
+        if self.check_model:
+            check_start(problem, self.formulation, z0)
+        result = solve_globalised(self, z0, callback)
+        if self.check_model and result.success and result.trajectory is not None:
             try:
-                state.values = accepted if accepted.linearised else \
-                    self.linearise(accepted.z, state)
-            except NUMERICAL_FAILURES as exc:
-                reason, detail = "numerical", str(exc)
-                break
-        values = state.values
-        status, message = self._termination(reason, iteration, values, detail, direction)
-        return SolveResult(status, message, self.problem, self.formulation, values.z,
-                           values.cost, iteration, time.perf_counter() - start,
-                           values.max_violation(), values.trajectory, values.constraints,
-                           tuple(history), state.gains)
+                check_guards(problem.compiled_model(), result.trajectory, "solution")
+            except ModelSanityError as exc:
+                exc.result = result
+                raise
+        return result
+
+    def stage(self, scale: float, z0, callback=None) -> SolveResult:
+        """One run of this formulation with the uncertainty set scaled by ``scale``."""
+        self._set_problem(with_uncertainty_scale(self._full, scale))
+        try:
+            return self.iterate(z0, callback)
+        finally:
+            self._set_problem(self._full)
+
+    def nominal_stage(self, z0, callback=None) -> SolveResult:
+        """One run of the nominal formulation (its own NLP: no tubes, no check points)."""
+        if self.formulation == "nominal":
+            return self.stage(1.0, z0, callback)
+        if self._nominal is None or self._nominal.problem is not self._full:
+            self._nominal = SQPIteration(self._full, "nominal")
+        return self._nominal.iterate(z0, callback)
+
+
+@limited_blas_threads
+def solve(problem, formulation: str = "robust", z0: Optional[np.ndarray] = None,
+          verbose: Optional[bool] = None, callback=None, mode: Optional[str] = None,
+          init=None, strategy: str = "auto", check_model: bool = True) -> SolveResult:
+    """``SQPSolver(problem, formulation, strategy=…, check_model=…).solve(z0, callback,
+    init=…, verbose=…)`` (a :class:`Problem`, a built-in name or a JSON path).
+
+    ``formulation`` is ``nominal`` (c ≥ 0), ``robust`` (c ≥ ρ_c) or ``zero_order`` (c ≥ ρ_c
+    with ρ frozen in each QP).  ``mode=`` is the deprecated name of ``formulation``.
+    """
+    if mode is not None:
+        import warnings
+
+        warnings.warn("solve(mode=...) is deprecated; use formulation=", DeprecationWarning,
+                      stacklevel=2)
+        formulation = mode
+    return SQPSolver(problem, formulation, strategy=strategy, check_model=check_model).solve(
+        z0, callback, init=init, verbose=verbose)

@@ -1,0 +1,478 @@
+"""One SQP run over inputs and per-mode time steps (METHOD.md; paper eqs. 21–25).
+
+:class:`SQPIteration` is built once from a problem and a formulation (the NLP of
+:mod:`sqp_robust.solver.nlp`, its row structure, the QP); :meth:`SQPIteration.iterate` runs
+
+* :meth:`~SQPIteration.direction` — linearise cost (Gauss–Newton on the least-squares
+  residuals, regularised, with the secant correction of :mod:`~.curvature` on the
+  contact-robust tube), guards and ρ-tightened path constraints; one elastic QP
+  (:mod:`~.qp`), raising the penalty while its slacks stay non-zero; rows whose derivatives
+  were interpolated (:mod:`~.screening`) and that the QP finds active get exact ones and the
+  QP is solved again;
+* :meth:`~SQPIteration.stopping` — the scaled step and the constraint violation below
+  tolerance (and, with the second-order back-off, β at the plan within its tolerance of the
+  imposed one: :class:`~.backoff.BackoffSchedule`);
+* :meth:`~SQPIteration.line_search` — backtracking on the ℓ1 merit function
+  φ = J/J_s + ν (Σ|g| + Σ max(0, −(c − ρ − β))) with one second-order correction,
+
+in the spirit of Crocoddyl's ``SolverAbstract``.  An optional ``callback(IterationRecord)``
+sees every iteration; the record (also kept in ``history``) has per-phase timings.  The
+front door — strategies, continuation, model checks — is :class:`~.sqp.SQPSolver`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Callable, Optional
+
+import numpy as np
+
+from sqp_robust.common.threads import limited_blas_threads
+from sqp_robust.problem.layout import decision_bounds, initial_guess, plan_layout
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.results.solve_result import SolveResult
+from sqp_robust.solver.backoff import BackoffSchedule
+from sqp_robust.solver.curvature import Curvature, curvature_for
+from sqp_robust.solver.nlp import NUMERICAL_FAILURES, NLPValues, PlanningNLP
+from sqp_robust.solver.qp import ElasticQP
+from sqp_robust.solver.records import Direction, Iterate, IterationRecord, Scaling
+from sqp_robust.solver.screening import Screening
+
+GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
+PENALTY_CAP = 1e8          # the ℓ1 penalty is not raised beyond this within one direction
+PENALTY_RETRIES = 6        # QP re-solves with a 10× penalty while the slacks stay non-zero
+
+# the reasons a solve ends, and the status each gives (set in one place: _termination)
+_STATUS = {"converged": "solved", "stalled_feasible": "solved", "stationary": "solved",
+           "iteration_limit":
+           "max_iterations", "qp_failed": "failed", "line_search": "failed",
+           "inconsistent": "infeasible", "stalled_infeasible": "infeasible",
+           "numerical": "failed", "initial_guess": "failed"}
+STATIONARY_WINDOW = 3      # iterations of a feasible, unchanging cost that count as converged
+STATIONARY_COST = 1e-7     # … relative cost change below this, with the step below 1e3·tol
+QP_EPS_MIN = 1e-7          # the QP tolerance is tightened (×1e-2) down to this when steps stall
+INFEASIBLE_WINDOW = 4      # iterations over which a stalled violation means local infeasibility
+INFEASIBLE_PROGRESS = 5e-2  # … when it fell by less than this fraction, at the penalty cap
+BACKOFF_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError)
+
+
+class SQPIteration:
+    """The SQP for one problem and formulation (``nominal``, ``robust`` or ``zero_order``).
+
+    ``backoff`` fixes the second-order back-off {(mode index, constraint, kind): β}; without
+    it, a problem with ``tube.second_order`` updates β inside the iteration.
+    """
+
+    def __init__(self, problem, formulation: str = "robust", backoff: Optional[dict] = None):
+        problem = load_problem(problem)
+        self.problem, self.formulation = problem, formulation
+        self.options = problem.solver
+        self.nlp = PlanningNLP(problem, formulation, backoff)
+        self.fixed_backoff = backoff is not None
+        self.layout = plan_layout(problem)
+        self.lower, self.upper = decision_bounds(problem)
+        opts = self.options
+        self.qp = ElasticQP(self.layout.n_z, self.nlp.structure.eq_mask,
+                            self.nlp.structure.in_mask, opts.qp_solver, opts.osqp_eps,
+                            opts.osqp_max_iter, opts.osqp_eps_fallback)
+        # accept a trial point already linearised, unless that changes the problem (LQR gains
+        # follow the iterate; zero_order radii are frozen at the linearisation point)
+        self.linearise_trials = formulation != "zero_order" and not self.nlp.updates_gains
+        self.screening = Screening(self.nlp)
+        self.curvature: Optional[Curvature] = None
+        self.schedule: Optional[BackoffSchedule] = None
+
+    # -- building blocks ---------------------------------------------------------------
+    def starting_point(self, z0=None) -> np.ndarray:
+        """z0 (default: the problem's initial guess), checked and clipped to the bounds."""
+        if z0 is None:
+            z = initial_guess(self.problem)
+        else:
+            z = np.asarray(z0, dtype=float).reshape(-1)
+            if z.size != self.layout.n_z:
+                raise ValueError(f"z0 has {z.size} entries; problem {self.problem.name} has "
+                                 f"{self.layout.n_z} decision variables ({self.layout.n_inputs}"
+                                 f" inputs and {self.layout.n_modes} time steps)")
+            if not np.all(np.isfinite(z)):
+                raise ValueError("z0 must be finite")
+        return np.clip(z, self.lower, self.upper)
+
+    def linearise(self, z: np.ndarray, state: Iterate) -> NLPValues:
+        """Evaluate with Jacobians at z, updating the gains that follow the iterate."""
+        started = time.perf_counter()
+        if state.gains is None or (self.nlp.updates_gains and not state.freeze_gains):
+            state.gains = self.nlp.feedback_gains(z)
+        gains_time = time.perf_counter() - started
+        values = self.screening.evaluate(z, state.gains)
+        values.timings["gains_s"] = gains_time
+        if self.formulation == "zero_order":
+            # ρ frozen at the linearisation point (acados' zoRO): the line search then
+            # measures the problem the QP models and the iteration converges to the
+            # zero-order fixed point; the result reports the true ρ at that point
+            state.frozen_radii = values.radii
+        return values
+
+    def direction(self, values: NLPValues, scaling: Scaling, penalty: float,
+                  restoration: bool = False) -> Direction:
+        """The elastic QP step at ``values`` (:meth:`qp_step`); rows with interpolated
+        derivatives that it finds active get exact ones, and the QP is solved again."""
+        step = self.qp_step(values, scaling, penalty, restoration)
+        for _ in range(self.screening.MAX_REFINEMENTS):
+            refined = self.screening.refine_active(values, step, scaling)
+            if refined is None:
+                break
+            values = refined
+            step = self.qp_step(values, scaling, penalty, restoration)
+        self.screening.remember(values, step)
+        return step
+
+    def qp_step(self, values: NLPValues, scaling: Scaling, penalty: float,
+                restoration: bool = False) -> Direction:
+        """One elastic QP step at ``values`` (the penalty is raised while slacks persist).
+
+        ``restoration``: the feasibility-restoration step instead — the cost replaced by
+        ½‖d‖², so that the QP minimises the linearised violation with the smallest step; its
+        predicted decrease is that of the violation alone (its line search measures the
+        violation alone: the cost scale set to ∞)."""
+        opts = self.options
+        n_z = self.layout.n_z
+        if restoration:
+            H, g = np.eye(n_z), np.zeros(n_z)
+        else:
+            Jr = values.residual_z * scaling.variables
+            H = 2.0 * Jr.T @ Jr / scaling.cost
+            regularization = max(opts.regularization, 1e-6 * np.trace(H) / n_z)
+            H += regularization * np.eye(n_z)
+            g = 2.0 * Jr.T @ values.residual / scaling.cost
+            if self.curvature is not None:
+                H = self.curvature.corrected(H, scaling, regularization)
+        A_eq = scaling.eq_rows[:, None] * values.guards_z * scaling.variables
+        A_in = scaling.in_rows[:, None] * values.tightened_z * scaling.variables
+        c_eq, c_in = scaling.eq_rows * values.guards, scaling.in_rows * values.tightened
+        viol0 = float(np.abs(c_eq).sum() + np.maximum(0.0, -c_in).sum())
+        z = values.z
+        lo, hi = (self.lower - z) / scaling.variables, (self.upper - z) / scaling.variables
+        if opts.trust_region > 0:
+            lo, hi = np.maximum(lo, -opts.trust_region), np.minimum(hi, opts.trust_region)
+        for _ in range(1 if restoration else PENALTY_RETRIES):
+            sol = self.qp.solve(H, g, c_eq, A_eq, c_in, A_in, lo, hi, penalty)
+            slack = float(sol.slack_eq.sum() + sol.slack_in.sum())
+            if not sol.ok or slack <= 1e-8 * (1 + viol0) or penalty >= PENALTY_CAP:
+                break
+            penalty *= 10.0
+        d = sol.step
+        if sol.ok and not restoration:
+            multipliers = np.concatenate([np.abs(sol.dual_eq), np.abs(sol.dual_in)])
+            if multipliers.size:
+                penalty = max(penalty, 1.5 * float(multipliers.max()))
+        lin_viol = float(np.abs(c_eq + A_eq @ d).sum()
+                         + np.maximum(0.0, -(c_in + A_in @ d)).sum())
+        predicted = penalty * (viol0 - lin_viol)
+        if not restoration:
+            predicted -= g @ d + 0.5 * d @ H @ d
+        return Direction(d, d * scaling.variables, sol, penalty, slack, predicted, H, g, A_eq,
+                         A_in, lo, hi, restoration, values)
+
+    def stopping(self, values: NLPValues, direction: Direction) -> bool:
+        """Converged: the scaled step and the constraint violation are below tolerance."""
+        return (direction.norm < self.options.tolerance
+                and values.max_violation() <= self.options.constraint_tolerance)
+
+    def merit(self, values: NLPValues, scaling: Scaling, penalty: float) -> float:
+        return values.cost / scaling.cost + penalty * scaling.violation(values)
+
+    def _trial(self, z: np.ndarray, state: Iterate, linearise: bool) -> NLPValues:
+        if linearise:
+            return self.screening.evaluate(z, state.gains)
+        return self.nlp.evaluate(z, state.gains, state.frozen_radii)
+
+    def _second_order_correction(self, trial: NLPValues, direction: Direction,
+                                 scaling: Scaling) -> Optional[np.ndarray]:
+        """The QP with the linearised constraints re-centred on their values at the full
+        step (against the Maratos effect); its step in z units, or None."""
+        d = direction.d
+        sol = self.qp.solve(direction.hessian, direction.gradient,
+                            scaling.eq_rows * trial.guards - direction.A_eq @ d, direction.A_eq,
+                            scaling.in_rows * trial.tightened - direction.A_in @ d,
+                            direction.A_in, direction.d_lower, direction.d_upper,
+                            direction.penalty)
+        return sol.step * scaling.variables if sol.ok else None
+
+    def line_search(self, state: Iterate, direction: Direction, scaling: Scaling
+                    ) -> tuple[Optional[NLPValues], float, bool]:
+        """Backtracking on the ℓ1 merit function with one second-order correction.
+
+        Accepts z + α·step when φ ≤ φ₀ − η α·(predicted decrease).  Returns (accepted
+        evaluation or None, α, whether the correction was taken).
+        """
+        opts = self.options
+        z, penalty = state.values.z, direction.penalty
+        decrease = opts.armijo * max(direction.predicted, 0.0)
+        target = self.merit(state.values, scaling, penalty) - decrease
+        alpha = 1.0
+        for attempt in range(opts.line_search_steps):
+            try:
+                trial = self._trial(z + alpha * direction.step, state,
+                                    attempt == 0 and self.linearise_trials)
+                value = self.merit(trial, scaling, penalty)
+                if np.isfinite(value) and value <= target + (1.0 - alpha) * decrease:
+                    return trial, alpha, False
+                if attempt == 0 and np.isfinite(value):
+                    corrected = self._second_order_correction(trial, direction, scaling)
+                    if corrected is not None:
+                        trial = self._trial(z + corrected, state, False)
+                        if self.merit(trial, scaling, penalty) <= target:
+                            return trial, alpha, True
+            except NUMERICAL_FAILURES:
+                pass
+            alpha *= 0.5
+        return None, alpha, False
+
+    def recover(self, state: Iterate, direction: Direction, scaling: Scaling
+                ) -> tuple[Optional[NLPValues], float, bool, Direction]:
+        """After a failed line search, in turn (each followed by a line search):
+
+        1. a more accurate QP — its tolerance ×1e-2 (down to :data:`QP_EPS_MIN`), kept for
+           the rest of the solve: an inexact QP step may predict a decrease it does not give
+           (not for an exact active-set step, which a tolerance would not change);
+        2. at a feasible point, the penalty reset to its initial value (the multipliers raise
+           it again as far as needed): a penalty grown large on the way blocks the small
+           violations that a decrease of the cost along the constraints needs;
+        3. at an infeasible point, a feasibility-restoration step (:meth:`direction`).
+
+        Returns (accepted evaluation or None, α, correction taken, the direction used).
+        """
+        values, opts = state.values, self.options
+        attempts = []
+        if self.qp.eps > QP_EPS_MIN and not direction.qp.exact:
+            self.qp.set_tolerance(max(QP_EPS_MIN, 1e-2 * self.qp.eps))
+            attempts.append((direction.penalty, False))
+        if values.max_violation() <= opts.constraint_tolerance:
+            attempts.append((opts.penalty, False))
+        else:
+            attempts.append((direction.penalty, True))
+        for penalty, restoration in attempts:
+            retry = self.direction(values, scaling, penalty, restoration)
+            if not retry.qp.ok:
+                continue
+            measure = replace(scaling, cost=np.inf) if restoration else scaling
+            accepted, alpha, corrected = self.line_search(state, retry, measure)
+            if accepted is not None:
+                return accepted, alpha, corrected, retry
+        return None, 0.0, False, direction
+
+    def stationary(self, history: list) -> bool:
+        """Converged in cost and violation although the step is not below tolerance: over the
+        last :data:`STATIONARY_WINDOW` iterations feasible, the cost unchanged to
+        :data:`STATIONARY_COST` (relative) and the step below 1e3·tolerance.  The solve first
+        raises the QP accuracy (the drift may be the QP's inexactness) and stops only when
+        the iterates stay stationary with the QP at :data:`QP_EPS_MIN`."""
+        opts = self.options
+        if len(history) < STATIONARY_WINDOW:
+            return False
+        last = history[-STATIONARY_WINDOW:]
+        costs = [r.cost for r in last]
+        return (all(r.violation <= opts.constraint_tolerance for r in last)
+                and all(r.step < 1e3 * opts.tolerance for r in last)
+                and max(costs) - min(costs) <= STATIONARY_COST * max(1.0, abs(costs[-1])))
+
+    @staticmethod
+    def violation_stalled(history: list, direction: Direction) -> bool:
+        """Local infeasibility: at the penalty cap with inconsistent linearisations, the
+        violation fell by less than :data:`INFEASIBLE_PROGRESS` over the last
+        :data:`INFEASIBLE_WINDOW` iterations."""
+        if len(history) <= INFEASIBLE_WINDOW or direction.penalty < PENALTY_CAP:
+            return False
+        if direction.slack <= 1e-6:
+            return False
+        before, now = history[-INFEASIBLE_WINDOW - 1].violation, history[-1].violation
+        return now > 0 and before - now < INFEASIBLE_PROGRESS * before
+
+    # -- the loop ----------------------------------------------------------------------
+    def _termination(self, reason: str, iteration: int, values: Optional[NLPValues],
+                     detail: str = "", direction: Optional[Direction] = None
+                     ) -> tuple[str, str]:
+        """(status, message) of every way a solve ends — the only place a status is set."""
+        opts = self.options
+        messages = {
+            "converged": lambda: f"step {direction.norm:.2e} and violation "
+                                 f"{values.max_violation():.2e} below tolerance",
+            "stalled_feasible": lambda: f"no further decrease at step {direction.norm:.2e}",
+            "stationary": lambda: f"cost and violation {values.max_violation():.2e} stationary "
+                                  f"over {STATIONARY_WINDOW} iterations at step "
+                                  f"{direction.norm:.2e}",
+            "iteration_limit": lambda: f"reached {opts.max_iterations} iterations",
+            "qp_failed": lambda: f"QP subproblem: {direction.qp.status} (iteration {iteration})",
+            "line_search": lambda: "line search could not decrease the merit function at "
+                                   f"iteration {iteration}",
+            "inconsistent": lambda: "the linearised constraints stay inconsistent (slack "
+                                    f"{direction.slack:.3g}) at iteration {iteration}",
+            "stalled_infeasible": lambda: f"locally infeasible: the violation "
+                                          f"{values.max_violation():.3g} stopped decreasing "
+                                          f"at the penalty cap (iteration {iteration})",
+            "numerical": lambda: f"iteration {iteration}: {detail}",
+            "initial_guess": lambda: f"initial guess: {detail}",
+        }
+        status, message = _STATUS[reason], messages[reason]()
+        if status == "solved" and values.max_violation() > opts.constraint_tolerance:
+            status, message = "infeasible", f"constraint violation {values.max_violation():.3g}"
+        return status, message
+
+    def _failed_search_reason(self, values: NLPValues, direction: Direction) -> str:
+        opts = self.options
+        if (values.max_violation() <= opts.constraint_tolerance
+                and direction.norm < 1e3 * opts.tolerance):
+            return "stalled_feasible"
+        if direction.slack > 1e-6 and direction.penalty >= PENALTY_CAP:
+            return "inconsistent"
+        return "line_search"
+
+    @limited_blas_threads
+    def _search(self, state: Iterate, direction: Direction, scaling: Scaling, iteration: int,
+                converged: bool):
+        """Line search (and recovery when it fails) from the current iterate; returns
+        (accepted evaluation or None, the direction finally used, the IterationRecord)."""
+        values = state.values
+        searched = time.perf_counter()
+        accepted, alpha, corrected = (None, 0.0, False) if converged else \
+            self.line_search(state, direction, scaling)
+        if accepted is None and not converged:
+            accepted, alpha, corrected, direction = self.recover(state, direction, scaling)
+            state.penalty = direction.penalty
+        searched = time.perf_counter() - searched
+        if accepted is not None and accepted.linearised:
+            # the linearisation of the accepted point is the next iteration's simulation
+            # and tubes time (its record reports them): not counted twice
+            searched -= accepted.timings["simulation_s"] + accepted.timings["tubes_s"]
+        record = IterationRecord(
+            iteration, values.cost, values.max_violation(), direction.norm, alpha, corrected,
+            self.merit(values, scaling, direction.penalty), direction.penalty,
+            direction.qp.status, direction.qp.iterations, direction.qp.time_s,
+            values.timings["simulation_s"], values.timings["tubes_s"],
+            values.timings.get("gains_s", 0.0), searched)
+        return accepted, direction, record
+
+    def _start_run(self) -> None:
+        """Fresh per-run state: the QP's tolerance, the secant pairs, the β schedule."""
+        self.qp.reset()
+        self.screening.reset()
+        self.curvature = curvature_for(self.problem, self.formulation)
+        self.schedule = None
+        if (self.problem.tube_options.second_order and self.formulation != "nominal"
+                and not self.fixed_backoff):
+            structure = self.nlp.structure
+            self.schedule = BackoffSchedule(self.problem, structure.blocks, structure.context)
+            self.nlp.backoff = {}
+
+    def _backoff_settled(self, state: Iterate, iteration: int) -> bool:
+        """At a converged iterate: β at the plan itself within tolerance of the imposed one
+        (else the new β is imposed and the iteration goes on).  A replay that breaks down
+        keeps the imposed β (the log says why)."""
+        if self.schedule is None:
+            return True
+        return not self._update_backoff(state, iteration)
+
+    def _update_backoff(self, state: Iterate, iteration: int) -> bool:
+        """β at the current iterate; when the imposed β changes, the rows follow."""
+        try:
+            changed = self.schedule.update(state.values.z, state.values.cost, iteration)
+        except BACKOFF_ERRORS as exc:
+            self.schedule.log.append({"round": len(self.schedule.log), "iteration": iteration,
+                                      "skipped": f"replay: {exc}"})
+            return False
+        if changed:
+            self.nlp.backoff = dict(self.schedule.beta)
+            state.values = self.nlp.with_backoff(state.values)
+        return changed
+
+    def _advance(self, state: Iterate, accepted: NLPValues, direction: Direction,
+                 scaling: Scaling, iteration: int) -> None:
+        """Move to the accepted point: its linearisation, the secant pair, β."""
+        old = state.values
+        state.values = accepted if accepted.linearised else self.linearise(accepted.z, state)
+        if self.curvature is not None:
+            self.curvature.update(old, direction, state.values, scaling)
+        if self.schedule is not None and self.schedule.due(direction.norm):
+            self._update_backoff(state, iteration)
+
+    @limited_blas_threads
+    def iterate(self, z0=None, callback: Optional[Callable[[IterationRecord], None]] = None
+                ) -> SolveResult:
+        """One SQP run from z0 (default: the problem's initial guess).  Never raises on
+        numerical trouble: the status says; the result holds the last iterate evaluated
+        successfully.  ``callback`` is called with each :class:`IterationRecord`."""
+        start = time.perf_counter()
+        self._start_run()
+        z = self.starting_point(z0)
+        state = Iterate(None, self.options.penalty, None, None)
+        try:
+            state.values = self.linearise(z, state)
+        except NUMERICAL_FAILURES as exc:
+            status, message = self._termination("initial_guess", 0, None, str(exc))
+            return SolveResult(status, message, self.problem, self.formulation, z, float("nan"),
+                               0, time.perf_counter() - start, float("nan"), None, (), ())
+        reason, detail, direction, iteration, history = self._loop(state, callback)
+        values = state.values
+        status, message = self._termination(reason, iteration, values, detail, direction)
+        schedule = self.schedule
+        return SolveResult(status, message, self.problem, self.formulation, values.z,
+                           values.cost, iteration, time.perf_counter() - start,
+                           values.max_violation(), values.trajectory, values.constraints,
+                           tuple(history), state.gains,
+                           backoff=self.nlp.backoff if self.nlp.backoff else None,
+                           backoff_upper=None if schedule is None else schedule.upper,
+                           refinement=() if schedule is None else tuple(schedule.log))
+
+    def _loop(self, state: Iterate, callback):
+        """The iterations of :meth:`iterate`: (reason, detail, last direction, iterations,
+        history)."""
+        scaling = Scaling.at(state.values, self.lower, self.upper)
+        reason, detail, direction, iteration = "iteration_limit", "", None, 0
+        history: list[IterationRecord] = []
+        tightened_at = 0         # history index of the last stationary-triggered QP tightening
+        while iteration < self.options.max_iterations:
+            iteration += 1
+            values = state.values
+            scaling = scaling.with_cost(values)
+            direction = self.direction(values, scaling, state.penalty)
+            state.penalty = direction.penalty
+            if not direction.qp.ok:
+                reason = "qp_failed"
+                break
+            converged = self.stopping(values, direction)
+            if converged and not self._backoff_settled(state, iteration):
+                iteration -= 1               # a new β: the same point, another problem
+                tightened_at = len(history)
+                continue
+            accepted, direction, record = self._search(state, direction, scaling, iteration,
+                                                       converged)
+            history.append(record)
+            if callback is not None:
+                callback(record)
+            if direction.norm < GAIN_FREEZE_STEP:
+                # near convergence the LQR gains are frozen, so that the last iterations
+                # solve one fixed problem (the gains are not differentiated)
+                state.freeze_gains = True
+            if converged:
+                reason = "converged"
+                break
+            if self.stationary(history[tightened_at:]):
+                if self.qp.eps <= QP_EPS_MIN:
+                    reason = "stationary"
+                    break
+                # the drift may be the QP's inexactness: a more accurate QP first
+                self.qp.set_tolerance(max(QP_EPS_MIN, 1e-2 * self.qp.eps))
+                tightened_at = len(history)
+            if accepted is None:
+                reason = self._failed_search_reason(values, direction)
+                break
+            if self.violation_stalled(history, direction):
+                reason = "stalled_infeasible"
+                break
+            try:
+                self._advance(state, accepted, direction, scaling, iteration)
+            except NUMERICAL_FAILURES as exc:
+                reason, detail = "numerical", str(exc)
+                break
+        return reason, detail, direction, iteration, history

@@ -1,0 +1,158 @@
+"""What one SQP iteration records and works with (:mod:`sqp_robust.solver.iteration`).
+
+:class:`IterationRecord` (one per iteration: ``SolveResult.history`` and callbacks),
+:class:`Scaling` (the fixed scalings of one run), :class:`Direction` (the QP step at one
+iterate), :class:`Iterate` (what changes from one iteration to the next), and the two
+progress callbacks :func:`progress_line` and :class:`IterationLog`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+from typing import Callable, Optional
+
+import numpy as np
+
+from sqp_robust.solver.nlp import NLPValues
+from sqp_robust.solver.qp import QPSolution
+
+COST_RESCALE = 10.0        # the cost scale follows the cost when it has fallen by this factor
+
+
+@dataclass(frozen=True)
+class IterationRecord:
+    """One SQP iteration, as kept in ``SolveResult.history`` and passed to callbacks."""
+
+    iteration: int
+    cost: float
+    violation: float
+    step: float
+    alpha: float
+    second_order_correction: bool
+    merit: float
+    penalty: float
+    qp_status: str
+    qp_iterations: int
+    qp_time_s: float
+    simulation_time_s: float
+    tubes_time_s: float
+    gains_time_s: float
+    line_search_time_s: float
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Scaling:
+    """Fixed scalings of one solve (they keep the merit function consistent).
+
+    Variables by their bound width (by their magnitude where a bound is absent or absurdly
+    wide: 1e300 = a user's "unbounded" would overflow the scaled Hessian), every constraint
+    row by its Jacobian norm at the starting point.  The cost scale J_s = max(1, J) follows
+    the iterate's cost by decades (:meth:`with_cost`, once per iteration; the merit function
+    of one line search uses one J_s): fixed from a poor initial guess (J(z₀) ≫ J*), it made
+    the scaled QP objective near the optimum smaller than the QP tolerance, so that the QP
+    step predicted no decrease and the line search could never succeed.
+    """
+
+    variables: np.ndarray
+    cost: float
+    eq_rows: np.ndarray
+    in_rows: np.ndarray
+
+    @staticmethod
+    def at(first: NLPValues, lower: np.ndarray, upper: np.ndarray) -> "Scaling":
+        z = first.z
+        width = upper - lower
+        wide = ~np.isfinite(width) | (width > 1e6 * np.maximum(1.0, np.abs(z)))
+        variables = np.where(wide, np.maximum(1.0, np.abs(z)), width)
+        variables = np.where(variables > 0, variables, 1.0)
+
+        def rows(jac):
+            return 1.0 / np.maximum(1.0, np.abs(jac * variables).max(axis=1, initial=0))
+
+        return Scaling(variables, max(1.0, first.cost), rows(first.guards_z),
+                       rows(first.tightened_z))
+
+    def with_cost(self, values: NLPValues) -> "Scaling":
+        """The scaling at the iterate ``values``: the cost scale follows the cost once it has
+        fallen by more than :data:`COST_RESCALE` (in decades, so that a solve from a
+        reasonable guess keeps one scale and its quadratic local convergence)."""
+        if values.cost * COST_RESCALE >= self.cost:
+            return self
+        return replace(self, cost=max(1.0, values.cost))
+
+    def violation(self, values: NLPValues) -> float:
+        return float(np.abs(self.eq_rows * values.guards).sum()
+                     + np.maximum(0.0, -self.in_rows * values.tightened).sum())
+
+
+@dataclass(frozen=True)
+class Direction:
+    """The QP step at one iterate: scaled step d, its model and the penalty it needs."""
+
+    d: np.ndarray
+    step: np.ndarray                 # d in z units
+    qp: QPSolution
+    penalty: float
+    slack: float
+    predicted: float                 # predicted merit decrease at α = 1
+    hessian: np.ndarray
+    gradient: np.ndarray
+    A_eq: np.ndarray
+    A_in: np.ndarray
+    d_lower: np.ndarray
+    d_upper: np.ndarray
+    restoration: bool = False        # a feasibility-restoration step (cost ignored)
+    values: Optional[NLPValues] = None   # what the QP linearised (rows made exact included)
+
+    @property
+    def norm(self) -> float:
+        return float(np.abs(self.d).max()) if self.d.size else 0.0
+
+
+@dataclass
+class Iterate:
+    """What changes from one iteration to the next (internal to an SQP run)."""
+
+    values: NLPValues
+    penalty: float
+    gains: Optional[list]
+    frozen_radii: Optional[tuple]
+    freeze_gains: bool = False
+
+
+def progress_line(label: str, stream=None) -> Callable[[IterationRecord], None]:
+    """A callback writing one short line per SQP iteration (the CLI's default progress)."""
+    import sys
+
+    def show(record: IterationRecord) -> None:
+        out = stream or sys.stderr
+        out.write(f"{label} it {record.iteration:3d}: cost {record.cost:.6g}, violation "
+                  f"{record.violation:.1e}, step {record.step:.1e}, alpha {record.alpha:.3g}\n")
+        out.flush()
+
+    return show
+
+
+class IterationLog:
+    """A callback printing one line per SQP iteration to a stream (stderr by default)."""
+
+    def __init__(self, stream=None, prefix: str = ""):
+        self.stream, self.prefix, self.header = stream, prefix, False
+
+    def __call__(self, record: IterationRecord) -> None:
+        import sys
+
+        stream = self.stream or sys.stderr
+        if not self.header:
+            stream.write(f"{self.prefix}{'it':>3} {'cost':>12} {'viol':>10} {'step':>9} "
+                         f"{'alpha':>7} {'penalty':>9} {'qp':>11} {'ms':>7}\n")
+            self.header = True
+        total = 1e3 * (record.simulation_time_s + record.tubes_time_s + record.qp_time_s
+                       + record.gains_time_s + record.line_search_time_s)
+        stream.write(f"{self.prefix}{record.iteration:3d} {record.cost:12.6g} "
+                     f"{record.violation:10.3e} {record.step:9.2e} {record.alpha:7.4f} "
+                     f"{record.penalty:9.3g} {record.qp_status:>11} {total:7.1f}\n")
+        stream.flush()

@@ -1,0 +1,100 @@
+"""Exact derivatives only for the rows that can bind (issue 27, lever 1).
+
+Most check-point rows of the contact-robust tube are far from active, and their exact
+z-derivatives (second-order tangents of a partial RK4 step at every point) were most of a
+linearisation's cost.  The screened row kinds (:attr:`~sqp_robust.tubes.rows.RowKind.
+screened`) therefore evaluate value and radius at every point — so the merit function, the
+line search and the convergence test see every row exactly — but exact derivatives only at
+the points asked for, and interpolate the others' from the plan points' rows.  Which points
+get exact derivatives, at every linearisation:
+
+* the points of rows that are violated there;
+* the points of rows that the last QP found active (a positive multiplier), so that the
+  secant pairs of :mod:`~.curvature` see exact Jacobians of every row that carries a
+  multiplier, and the next QP starts from exact active rows;
+* after each QP, the points of rows with interpolated derivatives that the QP found active
+  (multiplier > 0 or linearised value ≤ 0): they are made exact and the QP is solved again
+  (:meth:`Screening.refine_active`, at most :data:`MAX_REFINEMENTS` times per step).
+
+So every row the step depends on has its exact derivative, and at a converged plan every
+active row is exact: the plan is the one of the unscreened NLP (to the solver's tolerance);
+only the work differs.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from sqp_robust.solver.nlp import NLPValues, PlanningNLP
+
+ACTIVE_TOLERANCE = 1e-9    # a scaled linearised row at most this is active in the QP
+
+
+class Screening:
+    """Which rows of the screened kinds get exact derivatives (module docstring)."""
+
+    MAX_REFINEMENTS = 3
+
+    def __init__(self, nlp: PlanningNLP):
+        self.nlp = nlp
+        structure = nlp.structure
+        offsets = structure.offsets
+        self._screened = np.zeros(offsets[-1], dtype=bool)
+        self._point = np.zeros(offsets[-1], dtype=np.int64)
+        self._key = [None] * len(structure.blocks)
+        self._block = np.zeros(offsets[-1], dtype=np.int64)
+        from sqp_robust.tubes.kinds import row_kind
+
+        for b, block in enumerate(structure.blocks):
+            rows = slice(offsets[b], offsets[b + 1])
+            self._block[rows] = b
+            self._point[rows] = np.arange(block.size)
+            self._key[b] = (block.mode_index, block.kind)
+            self._screened[rows] = row_kind(block.kind).screened
+        self.active = bool(self._screened.any()) and nlp.formulation != "nominal"
+        self.sticky: dict = {}
+        self.refinements = 0
+
+    def reset(self) -> None:
+        self.sticky, self.refinements = {}, 0
+
+    def _points(self, rows: np.ndarray) -> dict:
+        """{(mode index, kind): point indices} of the stacked ``rows``."""
+        out: dict = {}
+        for r in rows:
+            out.setdefault(self._key[self._block[r]], set()).add(int(self._point[r]))
+        return out
+
+    def evaluate(self, z: np.ndarray, gains) -> NLPValues:
+        """The NLP linearised at z, exact derivatives where they are needed."""
+        if not self.active:
+            return self.nlp.evaluate(z, gains, linearise=True)
+        values = self.nlp.evaluate(z, gains, linearise=True,
+                                   exact_points={k: sorted(v) for k, v in self.sticky.items()})
+        violated = np.nonzero(~values.exact_rows & (values.tightened < 0))[0]
+        return self.nlp.refine(values, violated) if violated.size else values
+
+    def refine_active(self, values: NLPValues, step, scaling) -> Optional[NLPValues]:
+        """``values`` with exact derivatives at the interpolated rows the QP step found
+        active, or None when there are none."""
+        if not self.active or values.exact_rows is None or not step.qp.ok:
+            return None
+        approx = np.nonzero(~values.exact_rows)[0]
+        if not approx.size:
+            return None
+        linearised = (scaling.in_rows[approx] * values.tightened[approx]
+                      + step.A_in[approx] @ step.d)
+        active = approx[(step.qp.dual_in[approx] > 0) | (linearised <= ACTIVE_TOLERANCE)]
+        if not active.size:
+            return None
+        self.refinements += 1
+        return self.nlp.refine(values, active)
+
+    def remember(self, values: NLPValues, step) -> None:
+        """The screened rows active in this QP get exact derivatives at the next
+        linearisation."""
+        if not self.active or not step.qp.ok or step.restoration:
+            return
+        self.sticky = self._points(np.nonzero(self._screened & (step.qp.dual_in > 0))[0])
