@@ -18,7 +18,8 @@ step), the curvature error along s is μ = sᵀy#/sᵀs, and the next QP's Hessi
 
     H = H_GN + μ ŝŝᵀ,   ŝ = s/‖s‖,
 
-with its eigenvalues raised to the regularisation where that makes H indefinite.  A
+a negative μ bounded so that H stays positive definite (at least :data:`KEEP` of the
+curvature H leaves along ŝ).  A
 correction of rank one along the step, rather than a full quasi-Newton matrix: measured on
 the same problems, damped BFGS and SR1 updates of the whole Lagrangian Hessian (indefinite
 off the constraints' null space, so clipped or damped) took more iterations than
@@ -36,6 +37,9 @@ from sqp_robust.problem.description import HESSIANS, Problem
 from sqp_robust.solver.nlp import NLPValues
 
 
+KEEP = 0.1       # a negative correction leaves at least this share of the curvature along ŝ
+
+
 class Curvature:
     """The rank-one secant correction along the last step (module docstring)."""
 
@@ -45,18 +49,16 @@ class Curvature:
         self.cost_scale = 1.0
         self.updates = 0
 
-    def corrected(self, H: np.ndarray, scaling, regularization: float) -> np.ndarray:
-        """H + μ ŝŝᵀ (μ rescaled with the cost scale), positive definite."""
+    def corrected(self, H: np.ndarray, scaling) -> np.ndarray:
+        """H + μ ŝŝᵀ (μ rescaled with the cost scale), positive definite: a negative μ is
+        kept above −(1 − :data:`KEEP`)/(ŝᵀH⁻¹ŝ), where H + μŝŝᵀ would become singular."""
         if self.direction is None:
             return H
+        s = self.direction
         mu = self.mu * self.cost_scale / scaling.cost
-        H = H + mu * np.outer(self.direction, self.direction)
-        if mu >= 0:
-            return H
-        w, V = np.linalg.eigh(0.5 * (H + H.T))
-        if w[0] >= regularization:
-            return H
-        return (V * np.maximum(w, regularization)) @ V.T
+        if mu < 0:
+            mu = max(mu, -(1.0 - KEEP) / float(s @ np.linalg.solve(H, s)))
+        return H + mu * np.outer(s, s)
 
     def update(self, old: NLPValues, step, new: NLPValues, scaling) -> None:
         """The secant pair of the step from ``old`` to ``new`` (``step`` its Direction)."""

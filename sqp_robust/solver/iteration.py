@@ -146,7 +146,7 @@ class SQPIteration:
             H += regularization * np.eye(n_z)
             g = 2.0 * Jr.T @ values.residual / scaling.cost
             if self.curvature is not None:
-                H = self.curvature.corrected(H, scaling, regularization)
+                H = self.curvature.corrected(H, scaling)
         A_eq = scaling.eq_rows[:, None] * values.guards_z * scaling.variables
         A_in = scaling.in_rows[:, None] * values.tightened_z * scaling.variables
         c_eq, c_in = scaling.eq_rows * values.guards, scaling.in_rows * values.tightened
