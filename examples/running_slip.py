@@ -3,8 +3,9 @@
 A point-mass body (mass m, uncertain) on a massless spring leg (stiffness k, uncertain, rest
 length ℓ₀ = 0.3 m) with a force actuator along the leg.  It arrives running in flight, places
 its foot at the leg angle φ (an input of the flight: the foot is ahead of the body for φ > 0),
-touches down and must stop over its foot within the stance — without its foot slipping
-(friction coefficient μ = 0.8) or lifting off.
+touches down and must come to rest on its leg within the stance (the problem file: at 0.25 m,
+about the static compression ℓ₀ − mg/k) — without its foot slipping (friction coefficient
+μ = 0.8) or lifting off.
 
 States (x, z, ẋ, ż, x_f) [m, m, m/s, m/s, m]: body position and velocity, and the foot's
 ground position (set at touchdown, constant in stance; unused in flight).  Inputs (φ [rad],

@@ -18,7 +18,8 @@ Each row kind maps the grid's β onto its points (:meth:`~sqp_robust.tubes.rows.
 
 β is frozen within each QP and line search (as the zero-order radii are: its z-derivative is
 not used) and updated *inside* the SQP iteration (:class:`BackoffSchedule`): from the first
-iterate whose step is below ``trigger``, β is recomputed at every accepted iterate, merged
+iterate whose step is below ``trigger``, β is recomputed whenever the plan has moved by
+``trigger`` (the sum of the scaled steps) since the last computation, merged
 with the β imposed so far (β only grows) and imposed when it changes by more than
 ``tolerance`` (relative); a converged plan stops only when β at the plan itself is within
 ``tolerance`` of the one imposed — the test the separate re-solve rounds applied, without
@@ -167,10 +168,17 @@ class BackoffSchedule:
     upper: Optional[dict] = None         # β⁺ of the last computation (reported)
     log: list = field(default_factory=list)
     _at: Optional[np.ndarray] = None
+    _moved: float = 0.0
 
     def due(self, step: float) -> bool:
-        """Whether to compute β at the next accepted iterate (after a step of this norm)."""
-        return self.beta is not None or step < self.trigger
+        """Whether to compute β at the iterate just accepted after a step of this (scaled)
+        norm: the first time once a step is below ``trigger``, then whenever the steps since
+        the last computation add up to ``trigger`` (β follows the plan, and a converged plan
+        is checked by :meth:`update` anyway)."""
+        self._moved += step
+        if self.beta is None:
+            return step < self.trigger
+        return self._moved >= self.trigger
 
     def update(self, z: np.ndarray, cost: float, iteration: int) -> bool:
         """β at z merged with the imposed one; imposed if it moved by more than the
@@ -178,7 +186,7 @@ class BackoffSchedule:
         replay's numerical errors (ArithmeticError, ValueError, LinAlgError)."""
         if self._at is not None and np.array_equal(self._at, z):
             return False
-        self._at = np.array(z, dtype=float)
+        self._at, self._moved = np.array(z, dtype=float), 0.0
         new, self.upper = second_order_bounds(self.problem, z, self.eps, self.blocks,
                                               self.context)
         old = self.beta
