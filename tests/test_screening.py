@@ -1,0 +1,147 @@
+"""Issue 27: screened check-point rows, the back-off inside the iteration, the secant
+correction of the Gauss–Newton Hessian."""
+
+import numpy as np
+import pytest
+
+import sqp_robust as sr
+from sqp_robust.problem import load_problem
+from sqp_robust.replay.engine import IntegratorOptions
+from sqp_robust.solver.backoff import second_order_bounds
+from sqp_robust.solver.curvature import KEEP, Curvature
+from sqp_robust.solver.nlp import PlanningNLP
+from sqp_robust.solver.records import Iterate, Scaling
+from sqp_robust.solver.sqp import SQPSolver
+
+
+@pytest.fixture(scope="module")
+def slip_plan():
+    return sr.solve(load_problem("slip_hopper"), "robust")
+
+
+@pytest.mark.parametrize("name", ["slip_hopper", "planar_quadruped"])
+def test_refined_rows_are_the_exact_rows(name, slip_plan):
+    """Screened rows made exact (refine) have the derivatives of the unscreened NLP to
+    1e-12, and the values of every row agree whether screened or not."""
+    problem = load_problem(name)
+    nlp = PlanningNLP(problem, "robust")
+    z = (slip_plan.z if name == "slip_hopper" else sr.solve(problem.first_order(), "robust").z)
+    z = z + np.random.default_rng(3).normal(0, 1e-4, z.size)
+    exact = nlp.evaluate(z, linearise=True)
+    screened = nlp.evaluate(z, linearise=True, exact_points={})
+    assert exact.exact_rows is None and screened.exact_rows is not None
+    approx = np.nonzero(~screened.exact_rows)[0]
+    assert approx.size > 0.5 * np.sum([b.size for b in nlp.structure.blocks
+                                       if b.kind == "between"])
+    np.testing.assert_allclose(screened.tightened, exact.tightened, rtol=1e-12, atol=1e-12)
+    refined = nlp.refine(screened, approx)
+    assert refined.exact_rows.all()
+    scale = np.abs(exact.tightened_z).max()
+    np.testing.assert_allclose(refined.tightened_z, exact.tightened_z, rtol=0, atol=1e-12 * scale)
+    # interpolated derivatives are an approximation, not the derivative
+    assert np.abs(screened.tightened_z[approx] - exact.tightened_z[approx]).max() > 0
+
+
+def test_a_screened_solve_gives_the_unscreened_plan(slip_plan):
+    """Screening changes the work, not the plan: the contact-robust SLIP with every row's
+    derivatives exact ends at the same cost (1e-8) and plan (1e-6)."""
+    problem = load_problem("slip_hopper")
+    solver = SQPSolver(problem, "robust")
+    solver.screening.active = False
+    full = solver.solve()
+    assert full.status == slip_plan.status == "solved"
+    assert abs(full.cost - slip_plan.cost) <= 1e-8 * slip_plan.cost
+    np.testing.assert_allclose(full.z, slip_plan.z, atol=1e-6)
+
+
+def test_the_backoff_at_the_plan_is_the_imposed_one(slip_plan):
+    """The converged plan was checked against β at the plan itself: within 5 % of the imposed
+    β, which is ≥ it (β only grows), and every imposed margin is ≥ 0."""
+    beta = slip_plan.backoff
+    fresh, _ = second_order_bounds(slip_plan.problem, slip_plan.z)
+    scale = max(float(np.max(v)) for v in beta.values())
+    assert scale > 1.0                                   # the SLIP's F_z curves (≈ 2.1 N)
+    for key, value in fresh.items():
+        assert np.max(np.abs(value - beta[key])) <= 0.05 * scale, key
+        assert np.all(beta[key] >= value - 0.05 * scale)
+    data = slip_plan.to_json()
+    for row in data["constraints"] + data["check_points"]:
+        if row.get("tightened", True):
+            assert min(row["imposed_margin"]) >= -1e-6, (row["name"], row.get("kind"))
+    assert data["second_order"] and data["second_order"][0]["applied"]
+
+
+def test_the_stencil_replay_is_the_fixed_step_replays_back_off(slip_plan):
+    """β from the accurate replay (error-controlled DOPRI5) against β from the fixed-step
+    RK4 replay on the fine grid (what the stencil used before): two integrators, one β
+    (to 1e-5 of its size)."""
+    problem, z = slip_plan.problem, slip_plan.z
+    accurate, _ = second_order_bounds(problem, z)
+    fixed, _ = second_order_bounds(problem, z, integrator=IntegratorOptions("plan"))
+    scale = max(float(np.max(v)) for v in fixed.values())
+    assert set(accurate) == set(fixed)
+    assert max(float(np.max(np.abs(accurate[k] - fixed[k]))) for k in fixed) <= 1e-5 * scale
+
+
+def _lagrangian_gradient(nlp, z, scaling, lam_eq, lam_in):
+    values = nlp.evaluate(z, linearise=True)
+    v = scaling.variables
+    jr = values.residual_z * v
+    A_eq = scaling.eq_rows[:, None] * values.guards_z * v
+    A_in = scaling.in_rows[:, None] * values.tightened_z * v
+    return 2.0 * jr.T @ values.residual / scaling.cost - A_eq.T @ lam_eq - A_in.T @ lam_in
+
+
+def test_the_secant_measures_the_lagrangians_missing_curvature():
+    """μ of the secant pair of a short step along ŝ equals ŝᵀ(∇²L − H_GN)ŝ, with ∇²L ŝ by
+    central differences of the Lagrangian's gradient (exact Jacobians, the QP's
+    multipliers), on the first-order SLIP at its plan (where the rows carry multipliers)."""
+    problem = load_problem("slip_hopper").first_order()
+    solver = SQPSolver(problem, "robust")
+    plan = solver.solve()
+    state = Iterate(None, solver.options.penalty, None, None)
+    first = solver.linearise(solver.starting_point(), state)
+    scaling = Scaling.at(first, solver.lower, solver.upper)
+    values = solver.linearise(plan.z, state)
+    scaling = scaling.with_cost(values)
+    step = solver.direction(values, scaling, 1e3)
+    lam_eq, lam_in = step.qp.dual_eq, step.qp.dual_in
+    assert lam_in.max() > 0
+    direction = np.random.default_rng(0).normal(size=plan.z.size)
+    direction[np.isclose(plan.z, solver.lower) | np.isclose(plan.z, solver.upper)] = 0.0
+    direction /= np.linalg.norm(direction)
+    v = scaling.variables
+    h = 1e-5
+    g_plus = _lagrangian_gradient(solver.nlp, plan.z + h * direction * v, scaling, lam_eq, lam_in)
+    g_minus = _lagrangian_gradient(solver.nlp, plan.z - h * direction * v, scaling, lam_eq,
+                                   lam_in)
+    curvature = direction @ (g_plus - g_minus) / (2 * h)
+    jr = values.residual_z * v
+    gauss_newton = direction @ (2.0 * jr.T @ jr / scaling.cost) @ direction
+    secant = Curvature()
+    new = solver.nlp.evaluate(plan.z + 1e-4 * direction * v, linearise=True)
+    secant.update(values, step, new, scaling)
+    assert secant.mu == pytest.approx(curvature - gauss_newton, rel=2e-2, abs=1e-3)
+    assert abs(curvature - gauss_newton) > 1e-2          # there is something to correct
+
+
+def test_a_negative_correction_keeps_the_hessian_positive_definite():
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(6, 6))
+    H = A @ A.T + 0.1 * np.eye(6)
+
+    class _Scale:
+        cost = 1.0
+
+    secant = Curvature()
+    secant.direction = rng.normal(size=6)
+    secant.direction /= np.linalg.norm(secant.direction)
+    secant.mu, secant.cost_scale = -1e6, 1.0
+    corrected = secant.corrected(H, _Scale())
+    assert np.linalg.eigvalsh(corrected).min() > 0
+    s = secant.direction
+    # the bound: the curvature left, 1/(ŝᵀH_c⁻¹ŝ), is KEEP of the one H had, 1/(ŝᵀH⁻¹ŝ)
+    left = 1.0 / (s @ np.linalg.solve(corrected, s))
+    assert left == pytest.approx(KEEP / (s @ np.linalg.solve(H, s)), rel=1e-8)
+    secant.mu = 3.0
+    np.testing.assert_allclose(secant.corrected(H, _Scale()), H + 3.0 * np.outer(s, s))
