@@ -6,8 +6,8 @@
 PROBLEM is a built-in name or a problem JSON path (default: slip_hopper planar_quadruped);
 ``FILE.json::MODEL.py`` (or ``--model-file``) solves a user model's problem.
 For each, the *contact-robust* plan (the problem's own tube when it has the contact-robust
-options, else the default contact-robust options: between points 3, event windows 4,
-second order) and the *first-order* plan (``Problem.first_order()``, the paper's tube) are
+options, else ``TubeOptions.contact_robust()``: between points 3, event windows 4, second
+order — the default of a problem file without ``tube``) and the *first-order* plan (``Problem.first_order()``, the paper's tube) are
 solved by ``sr.solve(problem, "robust")`` from the problem's own guess: once each to warm the
 kernels up (JIT, caches), then ``--repeats`` times alternating first-order, contact-robust.
 Times are CPU seconds (``time.process_time``: the machine is shared), best of the repeats.
@@ -26,14 +26,13 @@ import sqp_robust as sr
 from sqp_robust.common.threads import blas_thread_limit
 from sqp_robust.problem import TubeOptions
 
-CONTACT_ROBUST = dict(between_points=3, event_timing=True, window_points=4, second_order=True)
 
 
 def contact_robust(problem):
     """The problem with the contact-robust tube (its own options when it has them)."""
     if not problem.tube_options.first_order:
         return problem
-    return dataclasses.replace(problem, tube_options=TubeOptions(**CONTACT_ROBUST))
+    return dataclasses.replace(problem, tube_options=TubeOptions.contact_robust())
 
 
 def load(source, model_file=None):

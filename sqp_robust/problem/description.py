@@ -40,7 +40,11 @@ class ProblemError(ValueError):
         self.detail = message
 
 
-HESSIANS = ("auto", "gauss_newton", "secant")   # SolverOptions.hessian (sqp_robust.solver.curvature)
+HESSIANS = ("auto", "gauss_newton", "secant")
+# the ``tube`` of a problem file that names none: the contact-robust tube (issue 27); the
+# strings "ellipsoid" / "box" are the paper's first-order tube
+CONTACT_ROBUST_TUBE = {"norm": "ellipsoid", "between_points": 3, "event_timing": True,
+                       "window_points": 4, "second_order": True}   # SolverOptions.hessian (sqp_robust.solver.curvature)
 
 
 @dataclass(frozen=True)
@@ -113,6 +117,12 @@ class TubeOptions:
     @property
     def first_order(self) -> bool:
         return self == TubeOptions()
+
+    @classmethod
+    def contact_robust(cls) -> "TubeOptions":
+        """The contact-robust tube: the default of a problem file without ``tube``
+        (:data:`CONTACT_ROBUST_TUBE`)."""
+        return cls(**{k: v for k, v in CONTACT_ROBUST_TUBE.items() if k != "norm"})
 
     @property
     def between_fractions(self) -> tuple[float, ...]:

@@ -15,6 +15,7 @@ import numpy as np
 from sqp_robust.model.compiled import CompiledModel, load_model
 from sqp_robust.models import UnknownModelError
 from sqp_robust.problem.description import (
+    CONTACT_ROBUST_TUBE,
     HESSIANS,
     MAX_INTERVALS,
     MAX_PLAN_BYTES,
@@ -257,7 +258,7 @@ def problem_from_dict(data: Any, source: str = "", model: Optional[CompiledModel
     p_nominal, delta = _parse_parameters(data["parameters"], compiled)
     tw, tt = _parse_terminal(data.get("terminal_cost", {}), compiled)
     constraints = _parse_constraints(data["constraints"], compiled, modes)
-    tube, tube_options = _parse_tube(data.get("tube", "ellipsoid"))
+    tube, tube_options = _parse_tube(data.get("tube", CONTACT_ROBUST_TUBE))
     missed = json_string(data.get("missed_contact_failure", "missed_touchdown"),
                      "missed_contact_failure")
     solver = _parse_solver(data.get("solver", {}))
@@ -276,9 +277,8 @@ def problem_from_dict(data: Any, source: str = "", model: Optional[CompiledModel
 
 def _parse_tube(tube: Any) -> tuple[str, TubeOptions]:
     """``"ellipsoid"`` / ``"box"`` (the paper's first-order tube) or an object
-    {norm, between_points, event_timing, window_points, radius_scale, second_order,
-    scenarios}
-    (issue 12)."""
+    {norm, between_points, event_timing, window_points, radius_scale, second_order}
+    (issue 12); a problem without ``tube`` has :data:`CONTACT_ROBUST_TUBE` (issue 27)."""
     if isinstance(tube, dict):
         check_keys(tube, {"norm"} | set(TubeOptions.__dataclass_fields__), "tube")
         norm, where = tube.get("norm", "ellipsoid"), "tube.norm"

@@ -100,10 +100,13 @@ def second_order_backoff(problem: Problem, z: np.ndarray, eps: float = 0.5) -> d
 
 def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
                         blocks: Optional[Sequence[RowBlock]] = None,
-                        context: Optional[RowContext] = None) -> tuple[dict, dict]:
+                        context: Optional[RowContext] = None,
+                        integrator: Optional[IntegratorOptions] = None) -> tuple[dict, dict]:
     """(β⁻, β⁺): the back-off below (imposed) and its counterpart above, ½ max(0, λ_max(Ĥ)),
     so that the second-order tube is [c − ρ − β⁻, c + ρ + β⁺] (reported, not imposed), per
-    row block of ``blocks`` (default: the robust NLP's)."""
+    row block of ``blocks`` (default: the robust NLP's).  ``integrator``: the stencil's
+    replay (default the accurate one; ``IntegratorOptions("plan")`` is the fixed-step RK4
+    on the fine grid that earlier versions used)."""
     if blocks is None or context is None:
         from sqp_robust.solver.nlp import row_structure
 
@@ -116,7 +119,7 @@ def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
                                substeps=layout.substeps * L)
     s = hessian_stencil(model.n_p, eps)
     rep = replay(model, plan, problem.p_nominal + s * problem.delta_max, record=True,
-                 options=IntegratorOptions())
+                 options=IntegratorOptions() if integrator is None else integrator)
     grids = [_grid_backoff(rec, stencil_hessians(rec.constraints, model.n_p, eps))
              for rec in rep.modes]
     return tuple(_per_row_block(rep, blocks, context, layout.substeps, L,
