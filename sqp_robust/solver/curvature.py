@@ -83,12 +83,13 @@ class Curvature:
 
 def curvature_for(problem: Problem, formulation: str) -> Optional[Curvature]:
     """The correction the problem's ``solver.hessian`` asks for (``auto``: on the
-    contact-robust tube of a robust solve; Gauss–Newton alone on the first-order tube and in
-    nominal solves), or None."""
+    contact-robust tube of a robust solve with robust constraints; Gauss–Newton alone on the
+    first-order tube and in nominal solves), or None."""
     choice = problem.solver.hessian
     if choice not in HESSIANS:
         raise ValueError(f"solver.hessian must be one of {', '.join(HESSIANS)}, got {choice!r}")
     if choice == "auto":
-        choice = ("gauss_newton" if problem.tube_options.first_order or formulation == "nominal"
-                  else "secant")
+        contact_robust = (not problem.tube_options.first_order and formulation != "nominal"
+                          and any(c.robust for c in problem.constraints))
+        choice = "secant" if contact_robust else "gauss_newton"
     return Curvature() if choice == "secant" else None

@@ -359,8 +359,9 @@ class SQPIteration:
         self.screening.reset()
         self.curvature = curvature_for(self.problem, self.formulation)
         self.schedule = None
+        checked = any(c.robust and c.failure for c in self.problem.constraints)
         if (self.problem.tube_options.second_order and self.formulation != "nominal"
-                and not self.fixed_backoff):
+                and not self.fixed_backoff and checked):
             structure = self.nlp.structure
             self.schedule = BackoffSchedule(self.problem, structure.blocks, structure.context)
             self.nlp.backoff = {}
