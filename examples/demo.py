@@ -1,7 +1,9 @@
-"""`make demo`: the SLIP hopper of the paper's Table I, nominal vs robust, replayed 100 times.
+"""`make demo`: the SLIP hopper of the paper's Table I replayed 100 times, by tube: no tube
+(the nominal plan), the paper's first-order tube, the contact-robust tube (the default).
 
-Writes out/slip_{nominal,robust}.json, the Monte Carlo reports, out/slip_table1.png (Figs. 3–4)
-and the bouncing-ball Fig. 2 (out/ball_fig2.png); prints a Table I-style comparison.
+Writes out/slip_{nominal,robust,contact_robust}.json, the Monte Carlo reports,
+out/slip_table1.png (Figs. 3–4) and the bouncing-ball Fig. 2 (out/ball_fig2.png); prints a
+Table I-style comparison whose columns name the tube.
 """
 
 from pathlib import Path
@@ -13,8 +15,8 @@ OUT = Path("out")
 
 
 def solve_and_replay(problem, prefix: str, samples: int):
-    """The paper's nominal and robust plans (first-order tube) and the contact-robust plan
-    (the problem's own tube options, docs/contact-robust.md), each replayed on the same
+    """The nominal plan (no tube), the robust plan with the paper's first-order tube and with
+    the contact-robust tube (the problem's own, docs/contact-robust.md), each replayed on the same
     samples (ellipsoid, seed 0), with out/<prefix>_<plan>.json and _mc.json written; returns
     [(result, data, report)] in that order."""
     OUT.mkdir(exist_ok=True)
@@ -32,25 +34,28 @@ def solve_and_replay(problem, prefix: str, samples: int):
     return rows
 
 
-HEADER = f"{'':24s}{'baseline':>12s}{'robust':>12s}{'contact-rob.':>12s}"
+# the columns by tube: the nominal plan (none), the paper's (eqs. 6–7), the default
+HEADER = f"{'':24s}{'no tube':>15s}{'first-order':>15s}{'contact-robust':>15s}"
+WIDTH = 15
 
 
 def main() -> None:
     rows = solve_and_replay(sr.load_problem("slip_hopper"), "slip", 100)
     results = [r[0] for r in rows]
     reports = [(r[1], r[2]) for r in rows]
-    print("\nSLIP hopper, 100 ellipsoid samples (seed 0) — paper Table I: baseline 91, robust 12")
+    print("\nSLIP hopper, 100 ellipsoid samples (seed 0) — paper Table I: nominal (no tube) 91, "
+          "first-order tube 12")
     print(HEADER)
     labels = list(reports[0][1]["failures"])
     for label in labels:
-        print(f"{label:24s}" + "".join(f"{rep['failures'].get(label, 0):12d}"
+        print(f"{label:24s}" + "".join(f"{rep['failures'].get(label, 0):{WIDTH}d}"
                                         for _, rep in reports))
-    print(f"{'total':24s}" + "".join(f"{rep['failed']:12d}" for _, rep in reports))
-    print(f"{'cost':24s}" + "".join(f"{r.cost:12.4f}" for r in results))
-    print(f"{'status':24s}" + "".join(f"{r.status:>12s}" for r in results))
-    print(f"{'iterations':24s}" + "".join(f"{r.iterations:12d}" for r in results))
-    print(f"{'solve time [s]':24s}" + "".join(f"{r.solve_time_s:12.3f}" for r in results))
-    print(f"{'tube coverage':24s}" + "".join(f"{rep['coverage'] or float('nan'):12.3f}"
+    print(f"{'total':24s}" + "".join(f"{rep['failed']:{WIDTH}d}" for _, rep in reports))
+    print(f"{'cost':24s}" + "".join(f"{r.cost:{WIDTH}.4f}" for r in results))
+    print(f"{'status':24s}" + "".join(f"{r.status:>{WIDTH}s}" for r in results))
+    print(f"{'iterations':24s}" + "".join(f"{r.iterations:{WIDTH}d}" for r in results))
+    print(f"{'solve time [s]':24s}" + "".join(f"{r.solve_time_s:{WIDTH}.3f}" for r in results))
+    print(f"{'tube coverage':24s}" + "".join(f"{rep['coverage'] or float('nan'):{WIDTH}.3f}"
                                             for _, rep in reports))
     write_bytes_atomic(OUT / "slip_table1.png", sr.plotting.render(
         [d for d, _ in reports[:2]], [m for _, m in reports[:2]]))

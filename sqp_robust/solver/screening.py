@@ -8,7 +8,6 @@ line search and the convergence test see every row exactly — but exact derivat
 the points asked for, and interpolate the others' from the plan points' rows.  Which points
 get exact derivatives, at every linearisation:
 
-* the points of rows that are violated there;
 * the points of rows that the last QP found active (a positive multiplier), so that the
   secant pairs of :mod:`~.curvature` see exact Jacobians of every row that carries a
   multiplier, and the next QP starts from exact active rows;
@@ -16,6 +15,8 @@ get exact derivatives, at every linearisation:
   (multiplier > 0 or linearised value ≤ 0): they are made exact and the QP is solved again
   (:meth:`Screening.refine_active`, at most :data:`MAX_REFINEMENTS` times per step).
 
+(Making violated rows exact up front as well cost the quadruped 0.5–0.8 s more per solve
+for the same iterations: far from the plan most violated rows are not active in the QP.)
 So every row the step depends on has its exact derivative, and at a converged plan every
 active row is exact: the plan is the one of the unscreened NLP (to the solver's tolerance);
 only the work differs.
@@ -71,10 +72,8 @@ class Screening:
         """The NLP linearised at z, exact derivatives where they are needed."""
         if not self.active:
             return self.nlp.evaluate(z, gains, linearise=True)
-        values = self.nlp.evaluate(z, gains, linearise=True,
-                                   exact_points={k: sorted(v) for k, v in self.sticky.items()})
-        violated = np.nonzero(~values.exact_rows & (values.tightened < 0))[0]
-        return self.nlp.refine(values, violated) if violated.size else values
+        return self.nlp.evaluate(z, gains, linearise=True,
+                                 exact_points={k: sorted(v) for k, v in self.sticky.items()})
 
     def refine_active(self, values: NLPValues, step, scaling) -> Optional[NLPValues]:
         """``values`` with exact derivatives at the interpolated rows the QP step found
