@@ -13,7 +13,8 @@ get exact derivatives, at every linearisation:
   multiplier, and the next QP starts from exact active rows;
 * after each QP, the points of rows with interpolated derivatives that the QP found active
   (multiplier > 0 or linearised value ≤ 0): they are made exact and the QP is solved again
-  (:meth:`Screening.refine_active`, at most :data:`MAX_REFINEMENTS` times per step).
+  (:meth:`Screening.refine_active`, until none is left: each round makes at least one row
+  exact, and :data:`Screening.MAX_REFINEMENTS` only guards against a loop).
 
 (Making violated rows exact up front as well cost the quadruped 0.5–0.8 s more per solve
 for the same iterations: far from the plan most violated rows are not active in the QP.)
@@ -36,7 +37,7 @@ ACTIVE_TOLERANCE = 1e-9    # a scaled linearised row at most this is active in t
 class Screening:
     """Which rows of the screened kinds get exact derivatives (module docstring)."""
 
-    MAX_REFINEMENTS = 3
+    MAX_REFINEMENTS = 50
 
     def __init__(self, nlp: PlanningNLP):
         self.nlp = nlp
