@@ -7,10 +7,17 @@ itself) are imposed on the extended ante branch at τ + φρ_τ (:class:`AntePoi
 the extended post branch at τ − φρ_τ (:class:`PostPoints`), φ = j/``window_points``
 (:func:`sqp_robust.tubes.continuous.window_points`, eqs. 18–20).  The ante rows use mode j's
 last input, the post rows mode j+1's first, as the replay does.
+
+They are screened as the between points are (:mod:`sqp_robust.tubes.between_points`):
+value and radius always (the branches' x and Θ, ρ_τ without its z-derivative), exact
+derivatives for a switch's whole window when a point of it is asked for; elsewhere the
+derivatives of the plan row at the switch (mode j's last point, mode j+1's first), which the
+solver uses only while the row is not active.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Optional, Sequence
 
 import numpy as np
@@ -42,30 +49,81 @@ class _WindowSide(RowKind):
                     for c in names[1 if self.post else 0]]
         return out
 
+    screened = True
+
+    def _switch(self, mode_index: int) -> int:
+        return mode_index - 1 if self.post else mode_index
+
+    def _points(self, ctx, rows: RowPass, j: int, tangents: bool):
+        """The window points of this side of switch j (computed once per pass and kind of
+        derivative, shared by both sides)."""
+        key = ("window", j, tangents)
+        if key not in rows.cache:
+            traj = rows.traj if tangents else _without_tangents(rows.traj)
+            rows.cache[key] = window_points(rows.model, traj, j, rows.uncertainty,
+                                            ctx.problem.tube_options.window_fractions)
+        return rows.cache[key][1 if self.post else 0]
+
     def evaluate(self, ctx: RowContext, rows: RowPass, blocks: Sequence[RowBlock]
                  ) -> list[PathConstraint]:
         if rows.traj.sensitivity is None:
             return []
-        fractions = ctx.problem.tube_options.window_fractions
         out = []
         for j in range(len(ctx.windows)):
             names = [b.name for b in blocks if b.mode_index == self._mode(j)]
             if not names:
                 continue
-            key = ("window", j)
-            if key not in rows.cache:
-                rows.cache[key] = window_points(rows.model, rows.traj, j, rows.uncertainty,
-                                                fractions)
-            points = rows.cache[key][1 if self.post else 0]
-            out += evaluate_check_points(rows.model, rows.traj, points, names,
-                                         rows.uncertainty, rows.derivatives)
+            # screened: exact derivatives for the whole window when a point of either side
+            # is asked for (its partial steps give all of them at once), else none
+            screened = rows.derivatives != "none" and rows.exact is not None and not (
+                rows.exact.get((j, "ante")) or rows.exact.get((j + 1, "post")))
+            found = evaluate_check_points(rows.model, rows.traj,
+                                          self._points(ctx, rows, j, not screened), names,
+                                          rows.uncertainty,
+                                          "none" if screened else rows.derivatives)
+            if screened:
+                found = [self._approximate(rows, c) for c in found]
+            elif rows.exact is not None and rows.derivatives != "none":
+                found = [replace(c, exact=np.ones(c.value.size, dtype=bool)) for c in found]
+            out += found
         return out
+
+    def _approximate(self, rows: RowPass, c: PathConstraint) -> PathConstraint:
+        plan = rows.found[(c.mode_index, c.name, "constraint")]
+        end = 0 if self.post else -1
+        n = c.value.size
+        return replace(c, value_z=np.repeat(plan.value_z[end][None], n, axis=0),
+                       radius_z=np.repeat(plan.radius_z[end][None], n, axis=0),
+                       exact=np.zeros(n, dtype=bool))
+
+    def refine(self, ctx: RowContext, rows: RowPass, constraint: PathConstraint,
+               points: np.ndarray) -> PathConstraint:
+        j = self._switch(constraint.mode_index)
+        key = ("window-exact", self.name, j)
+        if key not in rows.cache:
+            names = ctx.windows[j][1 if self.post else 0]
+            rows.cache[key] = {c.name: c for c in evaluate_check_points(
+                rows.model, rows.traj, self._points(ctx, rows, j, True), names,
+                rows.uncertainty, rows.derivatives)}
+        got = rows.cache[key][constraint.name]
+        points = np.asarray(points, dtype=np.int64)
+        value_z, radius_z = constraint.value_z.copy(), constraint.radius_z.copy()
+        value_z[points], radius_z[points] = got.value_z[points], got.radius_z[points]
+        exact = constraint.exact.copy()
+        exact[points] = True
+        return replace(constraint, value_z=value_z, radius_z=radius_z, exact=exact)
 
     def backoff(self, block: RowBlock, grid_beta: np.ndarray, substeps: int, fine: int,
                 ctx: RowContext) -> Optional[np.ndarray]:
         # the β of the plan point nearest the switch: the mode's first (post) or last (ante)
         end = grid_beta[0, 0] if self.post else grid_beta[-1, -1]
         return np.full(block.size, end)
+
+
+def _without_tangents(traj):
+    """The trajectory without its z-tangents (x and Θ alone)."""
+    return replace(traj, modes=[replace(mt, x_z=None, theta_z=None, theta_u_z=None)
+                                for mt in traj.modes])
 
 
 class AntePoints(_WindowSide):
