@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from robust_cost import contact_robust, load  # noqa: E402
 
 from sqp_robust.common.threads import blas_thread_limit  # noqa: E402
-from sqp_robust.replay.engine import IntegratorOptions  # noqa: E402
+from sqp_robust.replays.options import IntegratorOptions  # noqa: E402
 from sqp_robust.solver import backoff  # noqa: E402
 from sqp_robust.solver.sqp import SQPSolver  # noqa: E402
 

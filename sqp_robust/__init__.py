@@ -33,7 +33,7 @@ _EXPORTS = {
     "SolveResult": "sqp_robust.results.solve_result",
     "PlanLayout": "sqp_robust.problem.layout", "SensitivitySpec": "sqp_robust.problem.uncertainty",
     "simulate_plan": "sqp_robust.simulation.planned",
-    "IterationRecord": "sqp_robust.solver.sqp", "SQPSolver": "sqp_robust.solver.sqp",
+    "IterationRecord": "sqp_robust.solver.records", "SQPSolver": "sqp_robust.solver.sqp",
     "solve": "sqp_robust.solver.api",
     "verify": "sqp_robust.analysis.verify", "VerifyResult": "sqp_robust.analysis.verify_report",
     "solve_refined": "sqp_robust.analysis.refinement",

@@ -6,7 +6,7 @@ import pytest
 
 import sqp_robust as sr
 from sqp_robust.problem import load_problem
-from sqp_robust.replay.engine import IntegratorOptions
+from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.solver.backoff import second_order_bounds
 from sqp_robust.solver.curvature import KEEP, Curvature
 from sqp_robust.solver.nlp import PlanningNLP

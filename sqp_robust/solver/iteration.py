@@ -34,7 +34,8 @@ from sqp_robust.problem.loading import load_problem
 from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.solver.backoff import BackoffSchedule
 from sqp_robust.solver.curvature import Curvature, curvature_for
-from sqp_robust.solver.nlp import NUMERICAL_FAILURES, NLPValues, PlanningNLP
+from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
+from sqp_robust.solver.nlp import NLPValues, PlanningNLP
 from sqp_robust.solver.qp import ElasticQP
 from sqp_robust.solver.records import Direction, Iterate, IterationRecord, Scaling
 from sqp_robust.solver.screening import Screening

@@ -1,5 +1,5 @@
 """Progress of a solve on a stream (stderr by default): callbacks that take each
-:class:`~sqp_robust.solver.sqp.IterationRecord` — one short line per iteration (the CLI's
+:class:`~sqp_robust.solver.records.IterationRecord` — one short line per iteration (the CLI's
 default), or a table (``--verbose``)."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ from __future__ import annotations
 import sys
 from typing import Callable
 
-from sqp_robust.solver.sqp import IterationRecord
+from sqp_robust.solver.records import IterationRecord
 
 
 def progress_line(label: str, stream=None) -> Callable[[IterationRecord], None]:

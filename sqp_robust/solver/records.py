@@ -2,14 +2,14 @@
 
 :class:`IterationRecord` (one per iteration: ``SolveResult.history`` and callbacks),
 :class:`Scaling` (the fixed scalings of one run), :class:`Direction` (the QP step at one
-iterate), :class:`Iterate` (what changes from one iteration to the next), and the two
-progress callbacks :func:`progress_line` and :class:`IterationLog`.
+iterate) and :class:`Iterate` (what changes from one iteration to the next); the progress
+callbacks that take the records are in :mod:`~sqp_robust.solver.progress`.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, replace
-from typing import Callable, Optional
+from typing import Optional
 
 import numpy as np
 
@@ -121,38 +121,3 @@ class Iterate:
     gains: Optional[list]
     frozen_radii: Optional[tuple]
     freeze_gains: bool = False
-
-
-def progress_line(label: str, stream=None) -> Callable[[IterationRecord], None]:
-    """A callback writing one short line per SQP iteration (the CLI's default progress)."""
-    import sys
-
-    def show(record: IterationRecord) -> None:
-        out = stream or sys.stderr
-        out.write(f"{label} it {record.iteration:3d}: cost {record.cost:.6g}, violation "
-                  f"{record.violation:.1e}, step {record.step:.1e}, alpha {record.alpha:.3g}\n")
-        out.flush()
-
-    return show
-
-
-class IterationLog:
-    """A callback printing one line per SQP iteration to a stream (stderr by default)."""
-
-    def __init__(self, stream=None, prefix: str = ""):
-        self.stream, self.prefix, self.header = stream, prefix, False
-
-    def __call__(self, record: IterationRecord) -> None:
-        import sys
-
-        stream = self.stream or sys.stderr
-        if not self.header:
-            stream.write(f"{self.prefix}{'it':>3} {'cost':>12} {'viol':>10} {'step':>9} "
-                         f"{'alpha':>7} {'penalty':>9} {'qp':>11} {'ms':>7}\n")
-            self.header = True
-        total = 1e3 * (record.simulation_time_s + record.tubes_time_s + record.qp_time_s
-                       + record.gains_time_s + record.line_search_time_s)
-        stream.write(f"{self.prefix}{record.iteration:3d} {record.cost:12.6g} "
-                     f"{record.violation:10.3e} {record.step:9.2e} {record.alpha:7.4f} "
-                     f"{record.penalty:9.3g} {record.qp_status:>11} {total:7.1f}\n")
-        stream.flush()

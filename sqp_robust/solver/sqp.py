@@ -12,7 +12,8 @@ structure, the QP structure (:mod:`sqp_robust.solver.iteration`) — and then
   rebuilding the NLP or the QP structure — as osqp's setup/update/solve; the continuation's
   stages use it.
 
-:func:`solve` is the one-line convenience ``SQPSolver(problem, formulation).solve()``.
+:func:`sqp_robust.solver.api.solve` is the one-line convenience
+``SQPSolver(problem, formulation).solve()``.
 """
 
 from __future__ import annotations
@@ -42,14 +43,13 @@ from sqp_robust.solver.iteration import (  # noqa: F401  (the names scripts impo
     STATIONARY_WINDOW,
     SQPIteration,
 )
-from sqp_robust.solver.records import (  # noqa: F401
+from sqp_robust.solver.progress import IterationLog
+from sqp_robust.solver.records import (  # noqa: F401  (the names scripts import from here)
     COST_RESCALE,
     Direction,
     Iterate,
-    IterationLog,
     IterationRecord,
     Scaling,
-    progress_line,
 )
 from sqp_robust.solver.sanity import ModelSanityError, check_guards, check_start
 
@@ -153,22 +153,3 @@ class SQPSolver(SQPIteration):
             self._nominal = SQPIteration(self._full, "nominal")
         return self._nominal.iterate(z0, callback)
 
-
-@limited_blas_threads
-def solve(problem, formulation: str = "robust", z0: Optional[np.ndarray] = None,
-          verbose: Optional[bool] = None, callback=None, mode: Optional[str] = None,
-          init=None, strategy: str = "auto", check_model: bool = True) -> SolveResult:
-    """``SQPSolver(problem, formulation, strategy=…, check_model=…).solve(z0, callback,
-    init=…, verbose=…)`` (a :class:`Problem`, a built-in name or a JSON path).
-
-    ``formulation`` is ``nominal`` (c ≥ 0), ``robust`` (c ≥ ρ_c) or ``zero_order`` (c ≥ ρ_c
-    with ρ frozen in each QP).  ``mode=`` is the deprecated name of ``formulation``.
-    """
-    if mode is not None:
-        import warnings
-
-        warnings.warn("solve(mode=...) is deprecated; use formulation=", DeprecationWarning,
-                      stacklevel=2)
-        formulation = mode
-    return SQPSolver(problem, formulation, strategy=strategy, check_model=check_model).solve(
-        z0, callback, init=init, verbose=verbose)

@@ -31,7 +31,7 @@ import numpy as np
 from sqp_robust.model.compiled import CompiledModel
 from sqp_robust.problem.description import Problem
 from sqp_robust.problem.uncertainty import UncertaintySet
-from sqp_robust.simulation.planned import PlannedTrajectory
+from sqp_robust.simulation.trajectory import PlannedTrajectory
 from sqp_robust.tubes.path import PathConstraint
 
 
