@@ -7,7 +7,8 @@ PROBLEM is a built-in name or a problem JSON path (default: slip_hopper planar_q
 ``FILE.json::MODEL.py`` (or ``--model-file``) solves a user model's problem.
 For each, the *contact-robust* plan (the problem's own tube when it has the contact-robust
 options, else ``TubeOptions.contact_robust()``: between points 3, event windows 4, second
-order — the default of a problem file without ``tube``) and the *first-order* plan (``Problem.first_order()``, the paper's tube) are
+order — the default of a problem file without ``tube``) and the *first-order* plan
+(``Problem.first_order()``, the paper's tube) are
 solved by ``sr.solve(problem, "robust")`` from the problem's own guess: once each to warm the
 kernels up (JIT, caches), then ``--repeats`` times alternating first-order, contact-robust.
 Times are CPU seconds (``time.process_time``: the machine is shared), best of the repeats.
