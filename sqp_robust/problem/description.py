@@ -40,11 +40,11 @@ class ProblemError(ValueError):
         self.detail = message
 
 
-HESSIANS = ("auto", "gauss_newton", "secant")
+HESSIANS = ("auto", "gauss_newton", "secant")   # SolverOptions.hessian (solver/curvature.py)
 # the ``tube`` of a problem file that names none: the contact-robust tube (issue 27); the
 # strings "ellipsoid" / "box" are the paper's first-order tube
 CONTACT_ROBUST_TUBE = {"norm": "ellipsoid", "between_points": 3, "event_timing": True,
-                       "window_points": 4, "second_order": True}   # SolverOptions.hessian (sqp_robust.solver.curvature)
+                       "window_points": 4, "second_order": True}
 
 
 @dataclass(frozen=True)

@@ -62,14 +62,16 @@ class SQPIteration:
     """The SQP for one problem and formulation (``nominal``, ``robust`` or ``zero_order``).
 
     ``backoff`` fixes the second-order back-off {(mode index, constraint, kind): β}; without
-    it, a problem with ``tube.second_order`` updates β inside the iteration.
+    it, a problem with ``tube.second_order`` updates β inside the iteration.  ``scenarios``:
+    scenario rows (:mod:`sqp_robust.tubes.scenarios`).
     """
 
-    def __init__(self, problem, formulation: str = "robust", backoff: Optional[dict] = None):
+    def __init__(self, problem, formulation: str = "robust", backoff: Optional[dict] = None,
+                 scenarios=()):
         problem = load_problem(problem)
         self.problem, self.formulation = problem, formulation
         self.options = problem.solver
-        self.nlp = PlanningNLP(problem, formulation, backoff)
+        self.nlp = PlanningNLP(problem, formulation, backoff, scenarios)
         self.fixed_backoff = backoff is not None
         self.layout = plan_layout(problem)
         self.lower, self.upper = decision_bounds(problem)

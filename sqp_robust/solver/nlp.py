@@ -76,9 +76,9 @@ def _causal_mask(layout: PlanLayout, rows: Sequence[tuple[int, int]]) -> np.ndar
             | ((dt_mode[None, :] >= 0) & (dt_mode[None, :] <= mode_index[:, None])))
 
 
-def row_context(problem: Problem, formulation: str) -> RowContext:
-    """What the row kinds need of ``problem``: its model, whether rows are tightened, and
-    per switch the constraints on each side of the event window."""
+def row_context(problem: Problem, formulation: str, scenarios=()) -> RowContext:
+    """What the row kinds need of ``problem``: its model, whether rows are tightened, per
+    switch the constraints on each side of the event window, and the scenario rows."""
     model = problem.compiled_model()
     tight = formulation != "nominal"
     windows = ()
@@ -86,12 +86,12 @@ def row_context(problem: Problem, formulation: str) -> RowContext:
         robust = [(c.mode, c.name) for c in problem.constraints if c.robust]
         y_ref = model.stack(problem.x0, problem.modes[0].guess_u[0], problem.p_nominal, 0.0)
         windows = window_constraints(model, problem.mode_names, robust, y_ref)
-    return RowContext(problem, model, tight, windows)
+    return RowContext(problem, model, tight, windows, tuple(scenarios))
 
 
-def row_structure(problem: Problem, formulation: str) -> RowStructure:
+def row_structure(problem: Problem, formulation: str, scenarios=()) -> RowStructure:
     """The inequality blocks in the order :meth:`PlanningNLP.evaluate` stacks them."""
-    ctx = row_context(problem, formulation)
+    ctx = row_context(problem, formulation, scenarios)
     blocks = tuple(b for kind in ROW_KINDS for b in kind.blocks(ctx))
     layout = plan_layout(problem)
     in_rows = [(b.mode_index, k) for b in blocks for k in b.intervals]
@@ -153,7 +153,7 @@ class PlanningNLP:
         self.scenarios = tuple(scenarios)
         self.model: CompiledModel = problem.compiled_model()
         self.layout = plan_layout(problem)
-        self.structure = row_structure(problem, formulation)
+        self.structure = row_structure(problem, formulation, self.scenarios)
         self._kinds = [(kind, [b for b in self.structure.blocks if b.kind == kind.name])
                        for kind in ROW_KINDS]
         self._kinds = [(kind, blocks) for kind, blocks in self._kinds if blocks]
@@ -206,7 +206,7 @@ class PlanningNLP:
             simulated = time.perf_counter()
             derivs = "none" if not linearise else ("full" if full else "value")
             rows = RowPass(self.model, traj, self.uncertainty, derivs,
-                           exact=exact_points if linearise else None)
+                           exact=exact_points if linearise else None, z=z, gains=gains)
             found = []
             for kind, blocks in self._kinds:
                 for c in kind.evaluate(self.structure.context, rows, blocks):

@@ -26,7 +26,7 @@ def solve_with_scenarios(problem, formulation: str, first, verifier: Callable[..
     scenario rows until ``verifier`` finds no violation.  The result carries the scenarios
     (``scenarios``) and one log entry per verification (``scenario_rounds``); its solve time
     and iterations are the totals, the searches included."""
-    from sqp_robust.solver.sqp import SQPSolver
+    from sqp_robust.solver.iteration import SQPIteration
 
     start = time.perf_counter()
     result, scenarios, log, iterations = first, [], [], first.iterations
@@ -40,8 +40,8 @@ def solve_with_scenarios(problem, formulation: str, first, verifier: Callable[..
         if not outcome.falsified or not outcome.new or r == rounds:
             break
         scenarios += outcome.new
-        result = SQPSolver(problem, formulation, backoff=first.backoff,
-                           scenarios=scenarios).solve(result.z, callback)
+        result = SQPIteration(problem, formulation, backoff=first.backoff,
+                              scenarios=scenarios).iterate(result.z, callback)
         iterations += result.iterations
     return dataclasses.replace(result, solve_time_s=first.solve_time_s + time.perf_counter()
                                - start, iterations=iterations, backoff=first.backoff,

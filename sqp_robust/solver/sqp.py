@@ -18,6 +18,7 @@ structure, the QP structure (:mod:`sqp_robust.solver.iteration`) — and then
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 from typing import Callable, Optional
 
@@ -44,6 +45,7 @@ from sqp_robust.solver.iteration import (  # noqa: F401  (the names scripts impo
     SQPIteration,
 )
 from sqp_robust.solver.progress import IterationLog
+from sqp_robust.solver.refinement import solve_with_scenarios
 from sqp_robust.solver.records import (  # noqa: F401  (the names scripts import from here)
     COST_RESCALE,
     Direction,
@@ -61,15 +63,19 @@ class SQPSolver(SQPIteration):
 
     ``strategy`` (``auto``, ``continuation``, ``direct``; :mod:`~.globalisation`) and
     ``check_model`` (the plan is checked by :mod:`~.sanity` at the start and on the
-    solution) are those of :func:`solve`; ``backoff`` fixes the second-order back-off
-    {(mode index, constraint, kind): β} instead of updating it inside the iteration.
+    solution) are those of :func:`~.api.solve`; ``backoff`` fixes the second-order back-off
+    {(mode index, constraint, kind): β} instead of updating it inside the iteration;
+    ``scenarios`` adds scenario rows; ``verifier`` (with ``tube.scenarios``) refines the
+    solved plan by scenario rows from the true system (:mod:`~.refinement`).
     """
 
     def __init__(self, problem, formulation: str = "robust", backoff: Optional[dict] = None,
-                 *, strategy: str = "auto", check_model: bool = True):
-        super().__init__(problem, formulation, backoff)
+                 scenarios=(), *, strategy: str = "auto", check_model: bool = True,
+                 verifier=None):
+        super().__init__(problem, formulation, backoff, scenarios)
         self.strategy = check_strategy(strategy)
         self.check_model = check_model
+        self.verifier = verifier
         self._full = self.problem            # the uncertainty set at scale 1
         self._nominal: Optional[SQPIteration] = None
 
@@ -129,6 +135,7 @@ class SQPSolver(SQPIteration):
         if self.check_model:
             check_start(problem, self.formulation, z0)
         result = solve_globalised(self, z0, callback)
+        result = self._refine(result, callback)
         if self.check_model and result.success and result.trajectory is not None:
             try:
                 check_guards(problem.compiled_model(), result.trajectory, "solution")
@@ -136,6 +143,19 @@ class SQPSolver(SQPIteration):
                 exc.result = result
                 raise
         return result
+
+    def _refine(self, result: SolveResult, callback) -> SolveResult:
+        """Scenario refinement of a solved robust plan (``tube.scenarios``) by the verifier;
+        without one, the plan as it is, with a warning."""
+        if not (self._full.tube_options.scenarios and self.formulation != "nominal"
+                and result.success):
+            return result
+        if self.verifier is None:
+            warnings.warn("tube.scenarios: no verifier given, the plan is not refined (use "
+                          "sqp_robust.solve_refined or sqp-robust solve)", stacklevel=3)
+            return result
+        return solve_with_scenarios(self._full, self.formulation, result, self.verifier,
+                                    callback=callback)
 
     def stage(self, scale: float, z0, callback=None) -> SolveResult:
         """One run of this formulation with the uncertainty set scaled by ``scale``."""
@@ -150,6 +170,6 @@ class SQPSolver(SQPIteration):
         if self.formulation == "nominal":
             return self.stage(1.0, z0, callback)
         if self._nominal is None or self._nominal.problem is not self._full:
-            self._nominal = SQPIteration(self._full, "nominal")
+            self._nominal = SQPIteration(self._full, "nominal", scenarios=self.nlp.scenarios)
         return self._nominal.iterate(z0, callback)
 

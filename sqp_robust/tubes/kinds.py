@@ -12,9 +12,10 @@ from sqp_robust.tubes.event_windows import AntePoints, PostPoints
 from sqp_robust.tubes.input_tubes import InputTubes
 from sqp_robust.tubes.plan_points import PlanPoints
 from sqp_robust.tubes.rows import RowKind
+from sqp_robust.tubes.scenarios import ScenarioRows
 
 ROW_KINDS: tuple[RowKind, ...] = (PlanPoints(), BetweenPoints(), AntePoints(), PostPoints(),
-                                  InputTubes())
+                                  InputTubes(), ScenarioRows())
 _BY_NAME = {k.name: k for k in ROW_KINDS}
 
 

@@ -69,6 +69,7 @@ class RowContext:
     model: CompiledModel
     tightened: bool                       # robust formulations: rows carry their tube
     windows: tuple = ()                   # per switch: (ante names, post names)
+    scenarios: tuple = ()                 # scenario rows (tubes/scenarios.py)
 
     @property
     def robust_names(self) -> dict:
@@ -88,7 +89,8 @@ class RowPass:
     holds the constraints evaluated so far by key (a screened kind interpolates from the plan
     points'); ``exact`` (screened kinds, when linearised): {(mode index, kind): point
     indices} that must get exact derivatives — None evaluates every point exactly;
-    ``cache`` is scratch shared by kinds that use one computation (both window sides).
+    ``cache`` is scratch shared by kinds that use one computation (both window sides);
+    ``z`` and ``gains`` are the plan's, for kinds that simulate it again (scenario rows).
     """
 
     model: CompiledModel
@@ -98,6 +100,8 @@ class RowPass:
     found: dict = field(default_factory=dict)
     exact: Optional[dict] = None
     cache: dict = field(default_factory=dict)
+    z: Optional[np.ndarray] = None        # the plan (kinds that simulate at other θ)
+    gains: Optional[Sequence] = None      # its feedback gains
 
 
 class RowKind:

@@ -25,6 +25,7 @@ import numpy as np
 
 from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.tubes.path import PathConstraint, evaluate_path_constraints
+from sqp_robust.tubes.rows import RowBlock, RowContext, RowKind, RowPass, causal_intervals
 
 KIND = "scenario"
 
@@ -89,3 +90,25 @@ class ScenarioRound:
     falsified: bool
     new: tuple[Scenario, ...] = ()
     entry: dict = dataclasses.field(default_factory=dict)
+
+
+class ScenarioRows(RowKind):
+    """The row kind of the scenarios of ``RowContext.scenarios``: c − b_s ≥ 0 at every
+    sub-step point of the scenario's mode, at θ_s (:func:`evaluate_scenarios`); the result
+    writes them with the scenarios (``scenarios``), not as rows."""
+
+    name = KIND
+    result_key = "scenarios"
+    scales_radius = False
+
+    def blocks(self, ctx: RowContext) -> list[RowBlock]:
+        S = ctx.problem.substeps
+        return [RowBlock(i, name, self.name,
+                         causal_intervals(ctx.problem.modes[i].intervals, S + 1), False)
+                for i, name in scenario_blocks(ctx.problem.mode_names, ctx.scenarios)]
+
+    def evaluate(self, ctx: RowContext, rows: RowPass, blocks) -> list[PathConstraint]:
+        traj = rows.traj
+        return evaluate_scenarios(rows.model, traj.layout, ctx.problem.x0, ctx.scenarios,
+                                  rows.z, rows.uncertainty, rows.gains,
+                                  rows.derivatives != "none")
