@@ -40,6 +40,13 @@ class ProblemError(ValueError):
         self.detail = message
 
 
+HESSIANS = ("auto", "gauss_newton", "secant")   # SolverOptions.hessian (solver/curvature.py)
+# the ``tube`` of a problem file that names none: the contact-robust tube (issue 27); the
+# strings "ellipsoid" / "box" are the paper's first-order tube
+CONTACT_ROBUST_TUBE = {"norm": "ellipsoid", "between_points": 3, "event_timing": True,
+                       "window_points": 4, "second_order": True}
+
+
 @dataclass(frozen=True)
 class SolverOptions:
     """Options of the SQP (:func:`sqp_robust.solver.api.solve`)."""
@@ -57,6 +64,10 @@ class SolverOptions:
     osqp_eps_fallback: float = 1e-5   # ADMM tolerance when polishing fails
     osqp_max_iter: int = 4000
     verbose: bool = False
+    # the QP's Hessian: Gauss–Newton (``gauss_newton``), or with the secant correction along
+    # the last step (``secant``, sqp_robust.solver.curvature); ``auto``: secant in robust
+    # solves with the contact-robust tube, Gauss–Newton otherwise
+    hessian: str = "auto"
 
 
 @dataclass(frozen=True)
@@ -106,6 +117,12 @@ class TubeOptions:
     @property
     def first_order(self) -> bool:
         return self == TubeOptions()
+
+    @classmethod
+    def contact_robust(cls) -> "TubeOptions":
+        """The contact-robust tube: the default of a problem file without ``tube``
+        (:data:`CONTACT_ROBUST_TUBE`)."""
+        return cls(**{k: v for k, v in CONTACT_ROBUST_TUBE.items() if k != "norm"})
 
     @property
     def between_fractions(self) -> tuple[float, ...]:

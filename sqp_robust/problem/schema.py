@@ -15,6 +15,8 @@ import numpy as np
 from sqp_robust.model.compiled import CompiledModel, load_model
 from sqp_robust.models import UnknownModelError
 from sqp_robust.problem.description import (
+    CONTACT_ROBUST_TUBE,
+    HESSIANS,
     MAX_INTERVALS,
     MAX_PLAN_BYTES,
     MAX_SUBSTEPS,
@@ -66,7 +68,8 @@ _TERMINAL_KEYS = {"weights", "target"}
 _CONSTRAINT_KEYS = {"mode", "name", "robust", "failure"}
 
 
-BUILT_IN_QP_SOLVERS = ("auto", "daqp", "osqp")    # sqp_robust.solver.qp drives these directly
+BUILT_IN_QP_SOLVERS = ("auto", "daqp", "osqp")
+HESSIANS = ("auto", "gauss_newton", "secant")          # sqp_robust.solver.curvature    # sqp_robust.solver.qp drives these directly
 
 
 def available_qp_solvers() -> tuple[str, ...]:
@@ -187,9 +190,18 @@ def _parse_solver(obj: Any) -> SolverOptions:
             if high is not None and number >= high:
                 raise ProblemError(where, f"must be below {high}, got {number}")
             values[key] = number
+        elif key == "hessian":
+            values[key] = _choice(json_string(val, where), HESSIANS, where)
         else:
             values[key] = check_qp_solver(json_string(val, where), where)
     return SolverOptions(**values)
+
+
+def _choice(value: str, choices, where: str) -> str:
+    if value not in choices:
+        raise ProblemError(where, f"expected one of {', '.join(repr(c) for c in choices)}, "
+                                  f"got {short(value)!r}{suggest(value, choices)}")
+    return value
 
 
 def _resolve_model(name: str, model: Optional[CompiledModel], origin: str) -> CompiledModel:
@@ -246,7 +258,7 @@ def problem_from_dict(data: Any, source: str = "", model: Optional[CompiledModel
     p_nominal, delta = _parse_parameters(data["parameters"], compiled)
     tw, tt = _parse_terminal(data.get("terminal_cost", {}), compiled)
     constraints = _parse_constraints(data["constraints"], compiled, modes)
-    tube, tube_options = _parse_tube(data.get("tube", "ellipsoid"))
+    tube, tube_options = _parse_tube(data.get("tube", CONTACT_ROBUST_TUBE))
     missed = json_string(data.get("missed_contact_failure", "missed_touchdown"),
                      "missed_contact_failure")
     solver = _parse_solver(data.get("solver", {}))
@@ -265,9 +277,8 @@ def problem_from_dict(data: Any, source: str = "", model: Optional[CompiledModel
 
 def _parse_tube(tube: Any) -> tuple[str, TubeOptions]:
     """``"ellipsoid"`` / ``"box"`` (the paper's first-order tube) or an object
-    {norm, between_points, event_timing, window_points, radius_scale, second_order,
-    scenarios}
-    (issue 12)."""
+    {norm, between_points, event_timing, window_points, radius_scale, second_order}
+    (issue 12); a problem without ``tube`` has :data:`CONTACT_ROBUST_TUBE` (issue 27)."""
     if isinstance(tube, dict):
         check_keys(tube, {"norm"} | set(TubeOptions.__dataclass_fields__), "tube")
         norm, where = tube.get("norm", "ellipsoid"), "tube.norm"
