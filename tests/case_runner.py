@@ -41,7 +41,6 @@ import io
 import os
 import re
 import shutil
-import signal
 import stat
 import subprocess
 import sys

@@ -1,16 +1,10 @@
 """The command-line contract of METHOD.md: outputs, exit codes, and bad input."""
 
 import json
-import subprocess
-import sys
 
 import pytest
-
-CLI = [sys.executable, "-m", "sqp_robust"]
-
-
-def run(*args, cwd=None):
-    return subprocess.run(CLI + list(args), capture_output=True, text=True, cwd=cwd, timeout=300)
+from cli_runner import completed as run
+from cli_runner import real_process
 
 
 def test_list_names_models_and_problems():
@@ -18,6 +12,13 @@ def test_list_names_models_and_problems():
     assert out.returncode == 0
     for name in ("bouncing_ball", "slip_hopper", "planar_quadruped"):
         assert name in out.stdout
+
+
+def test_the_module_entry_point_runs_in_a_real_process():
+    out = real_process("list")
+    assert out.returncode == 0 and "slip_hopper" in out.stdout
+    bad = real_process("solve", "no_such_problem")
+    assert bad.returncode == 2 and len(bad.stderr.splitlines()) == 1 and "Traceback" not in bad.stderr
 
 
 def test_solve_writes_the_result_contract(tmp_path):

@@ -51,8 +51,8 @@ def test_switch_times_is_the_deprecated_name_of_mode_boundaries():
 
 
 @pytest.fixture(scope="module")
-def slip_robust():
-    return sr.solve("slip_hopper", "robust")
+def slip_robust(solved):
+    return solved("slip_hopper", "robust")
 
 
 def test_the_result_json_carries_its_schema_and_both_names(slip_robust):

@@ -12,9 +12,7 @@ line on stderr, no traceback and no output file.  60 cases run in-process
 
 from __future__ import annotations
 
-import contextlib
 import copy
-import io
 import json
 import os
 import random
@@ -24,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from sqp_robust import cli
+from cli_runner import run as run_in_process
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "sqp_robust" / "problems" / "slip_hopper.json"
 CASES = int(os.environ.get("SQP_ROBUST_FUZZ_CASES", "60"))
@@ -187,11 +185,6 @@ def _strict_json(text: str):
     return json.loads(text, parse_constant=no_constant)
 
 
-def run_in_process(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = cli.main([str(a) for a in argv])
-    return code, out.getvalue(), err.getvalue()
 
 
 def check_outcome(what, code, stderr, out_path: Path, kind="result"):

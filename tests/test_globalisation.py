@@ -2,20 +2,18 @@
 line searches, continuation in the uncertainty scale, warm starts, infeasibility detection.
 The reference costs are those of the built-in SLIP problem (docs/models.md, Table I)."""
 
-import contextlib
-import io
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from sqp_robust import cli
 from sqp_robust.solver.globalisation import decision_from_init, with_uncertainty_scale
 from sqp_robust.problem.layout import initial_guess
 from sqp_robust.problem.description import ProblemError
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.solver.api import solve
+from cli_runner import run
 
 VARIANTS = Path(__file__).parent / "data" / "variants"
 SLIP_NOMINAL, SLIP_ROBUST = 21.1909, 31.6904        # the paper's first-order tube (REFERENCE-COUNTS)
@@ -68,11 +66,6 @@ def test_an_init_of_another_plan_is_refused_naming_the_field(mutate, field):
     assert info.value.field == field
 
 
-def run(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = cli.main([str(a) for a in argv])
-    return code, out.getvalue(), err.getvalue()
 
 
 def test_cli_init(tmp_path):

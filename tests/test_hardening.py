@@ -8,8 +8,6 @@ run in-process through :func:`sqp_robust.cli.main` (fast); a few go through a re
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import signal
 import subprocess
@@ -20,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cli_runner import run
+
 from sqp_robust import cli
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.problem.schema import problem_from_dict
@@ -28,12 +28,6 @@ CLI = [sys.executable, "-m", "sqp_robust"]
 PRECIOUS = "precious: an earlier result that must survive\n"
 
 
-def run(argv) -> tuple[int, str, str]:
-    """Run the CLI in-process: (exit code, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = cli.main([str(a) for a in argv])
-    return code, out.getvalue(), err.getvalue()
 
 
 def slip_dict() -> dict:

@@ -38,10 +38,9 @@ def _strip(report) -> dict:
 
 
 @pytest.fixture(scope="module")
-def slip():
+def slip(solved):
     """(problem, nominal result JSON) of the SLIP: most of its samples fail."""
-    problem = load_problem("slip_hopper")
-    return problem, solve(problem, "nominal").to_json()
+    return load_problem("slip_hopper"), solved("slip_hopper", "nominal").to_json()
 
 
 @pytest.fixture(scope="module")

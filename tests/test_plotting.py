@@ -36,9 +36,8 @@ def test_the_title_says_which_plan_is_which():
 
 
 @pytest.fixture(scope="module")
-def slip_plans():
-    problem = load_problem("slip_hopper")
-    return [solve(problem, f).to_json() for f in ("nominal", "robust")]
+def slip_plans(solved):
+    return [solved("slip_hopper", f).to_json() for f in ("nominal", "robust")]
 
 
 def test_plan_figure_fits_a_page(slip_plans):
@@ -64,7 +63,6 @@ import json  # noqa: E402
 import re  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-import numpy as np  # noqa: E402
 
 from sqp_robust.analysis.montecarlo import monte_carlo  # noqa: E402
 from sqp_robust.analysis.prediction import sensitivity_report  # noqa: E402

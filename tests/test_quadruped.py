@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 from sqp_robust.problem.loading import load_problem
-from sqp_robust.solver.api import solve
 
 PROBLEM = "planar_quadruped"
 SLIP_CONSTRAINTS = ("front_slip_pos", "front_slip_neg", "rear_slip_pos", "rear_slip_neg")
@@ -27,13 +26,13 @@ def problem():
 
 
 @pytest.fixture(scope="module")
-def nominal(problem):
-    return solve(problem, "nominal")
+def nominal(solved):
+    return solved(PROBLEM, "nominal", first_order=True)
 
 
 @pytest.fixture(scope="module")
-def robust(problem):
-    return solve(problem, "robust")
+def robust(solved):
+    return solved(PROBLEM, "robust", first_order=True)
 
 
 def _robust_flags(problem):

@@ -1,29 +1,22 @@
 """Model sanity checks (sqp_robust.solver.sanity): guards that can switch, constraints that can be
 tightened at a switch — through the CLI (exit 2, one line) and the library."""
 
-import contextlib
-import io
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from sqp_robust import cli
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.solver.sanity import ModelSanityError, check_guards, guard_profiles, guard_rate
 from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.problem.layout import initial_guess, plan_layout as layout_of
 from sqp_robust.solver.api import solve
+from cli_runner import run
 
 SLIP_SOURCE = Path(__file__).resolve().parents[1] / "models" / "slip_hopper.py"
 
 
-def run(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = cli.main([str(a) for a in argv])
-    return code, out.getvalue(), err.getvalue()
 
 
 def slip_variant(tmp_path: Path, guard: str) -> tuple[str, str]:

@@ -14,8 +14,8 @@ def problem():
 
 
 @pytest.fixture(scope="module")
-def plans(problem):
-    return {mode: sr.solve(problem, mode) for mode in ("nominal", "robust")}
+def plans(solved):
+    return {mode: solved("slip_hopper", mode, first_order=True) for mode in ("nominal", "robust")}
 
 
 @pytest.mark.parametrize("mode", ["nominal", "robust", "zero_order"])
