@@ -86,6 +86,23 @@ def result_of_file(data: dict, path: str, model, origin: str):
         raise CLIError(f"RESULT: {path}: {exc}") from None
 
 
+def solved_result(args, command: str):
+    """(the :class:`~sqp_robust.results.solve_result.SolveResult` of ``RESULT``, the compiled
+    model of ``--model-file`` or None): a result solved with a model file needs it again, and
+    a model file that differs from the one the plan was solved with is said once."""
+    data = read_input(args.result, "RESULT")
+    model, origin = user_model(args)
+    if model is None and data.get("model_file"):
+        raise CLIError(f"RESULT: {args.result} was solved with the model file "
+                       f"{data['model_file']}; pass --model-file PATH")
+    result = result_of_file(data, args.result, model, origin)
+    if model is not None and result.model_code_sha1 not in (
+            None, getattr(model.module, "SOURCE_SHA1", None)):
+        log(f"sqp-robust {command}: warning: model {model.name} of {args.model_file} differs "
+            "from the one the result was solved with (replaying the plan on it anyway)")
+    return result, model
+
+
 def within_limits(check, *what) -> None:
     """A size limit (sqp_robust.common.limits) as one line, exit 2; ``--force`` skips it."""
     from sqp_robust.common.limits import LimitError

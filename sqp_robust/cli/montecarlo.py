@@ -11,9 +11,7 @@ from sqp_robust.cli.inputs import (
     check_backend,
     check_memory,
     integrator_options,
-    read_input,
-    result_of_file,
-    user_model,
+    solved_result,
 )
 from sqp_robust.cli.output import check_out, emit
 
@@ -50,16 +48,7 @@ def cmd_montecarlo(args) -> int:
     if args.out:
         check_out(args, args.out, inputs=(("RESULT", args.result),))
     check_backend(args)
-    data = read_input(args.result, "RESULT")
-    model, origin = user_model(args)
-    if model is None and data.get("model_file"):
-        raise CLIError(f"RESULT: {args.result} was solved with the model file "
-                       f"{data['model_file']}; pass --model-file PATH")
-    result = result_of_file(data, args.result, model, origin)
-    if model is not None and result.model_code_sha1 not in (
-            None, getattr(model.module, "SOURCE_SHA1", None)):
-        log(f"sqp-robust montecarlo: warning: model {model.name} of {args.model_file} differs "
-            "from the one the result was solved with (replaying the plan on it anyway)")
+    result, _ = solved_result(args, "montecarlo")
     problem = result.problem
     options = integrator_options(args)
     samples = args.samples

@@ -15,7 +15,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from sqp_robust.cli.errors import EXIT_OK, CLIError, NumericalFailure, log, one_line
-from sqp_robust.cli.inputs import backend, check_backend, read_input, result_of_file, user_model
+from sqp_robust.cli.inputs import backend, check_backend, solved_result
 from sqp_robust.cli.output import check_out, emit
 
 DEFAULT_BUDGET = 2000          # sqp_robust.analysis.verify.DEFAULT_BUDGET (not imported here:
@@ -55,12 +55,7 @@ def cmd_verify(args) -> int:
     if args.out:
         check_out(args, args.out, inputs=(("RESULT", args.result),))
     check_backend(args)
-    data = read_input(args.result, "RESULT")
-    model, origin = user_model(args)
-    if model is None and data.get("model_file"):
-        raise CLIError(f"RESULT: {args.result} was solved with the model file "
-                       f"{data['model_file']}; pass --model-file PATH")
-    result = result_of_file(data, args.result, model, origin)
+    result, _ = solved_result(args, "verify")
     with backend(args) as workers:
         try:
             report = verify(result, result.problem, budget=args.budget, workers=workers,
