@@ -36,7 +36,6 @@ import numpy as np
 from sqp_robust.problem.description import HESSIANS, Problem
 from sqp_robust.solver.nlp import NLPValues
 
-
 KEEP = 0.1       # a negative correction leaves at least this share of the curvature along ŝ
 
 

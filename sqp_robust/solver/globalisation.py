@@ -31,6 +31,7 @@ import numpy as np
 from sqp_robust.problem.description import Problem, ProblemError
 from sqp_robust.problem.layout import plan_layout
 from sqp_robust.results.solve_result import SolveResult, as_solve_result
+from sqp_robust.solver.records import announce
 
 STRATEGIES = ("auto", "continuation", "direct")
 MAX_STAGES = 6             # solves of one continuation (nominal and every scale)
@@ -129,12 +130,18 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
     started = time.perf_counter() if started is None else started
     stages = list(before or [])
     at_one = [r for _, r in stages]
+    announce(callback, "continuation: the nominal plan first",
+             f"the direct solve ended {stages[-1][1].status}" if stages else
+             "strategy continuation")
     nominal = solver.nominal_stage(z0, callback)
     stages.append(("nominal", nominal))
     if not nominal.success:
         return _combine(stages, nominal, started)
     solved_scale, z, scale = 0.0, nominal.z, 1.0
     for _ in range(MAX_STAGES - 1):
+        announce(callback, f"continuation: uncertainty scale s = {scale:.3g}",
+                 "warm-started from the nominal plan" if solved_scale == 0.0 else
+                 f"warm-started from the plan at s = {solved_scale:.3g}")
         stage = solver.stage(scale, z, callback)
         stages.append((f"s={scale:.3g}", stage))
         if scale == 1.0:

@@ -32,12 +32,12 @@ from sqp_robust.common.threads import limited_blas_threads
 from sqp_robust.problem.layout import decision_bounds, initial_guess, plan_layout
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.results.solve_result import SolveResult
+from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
 from sqp_robust.solver.backoff import BackoffSchedule
 from sqp_robust.solver.curvature import Curvature, curvature_for
-from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
 from sqp_robust.solver.nlp import NLPValues, PlanningNLP
 from sqp_robust.solver.qp import ElasticQP
-from sqp_robust.solver.records import Direction, Iterate, IterationRecord, Scaling
+from sqp_robust.solver.records import Direction, Iterate, IterationRecord, Scaling, announce
 from sqp_robust.solver.screening import Screening
 
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
@@ -85,6 +85,7 @@ class SQPIteration:
         self.screening = Screening(self.nlp)
         self.curvature: Optional[Curvature] = None
         self.schedule: Optional[BackoffSchedule] = None
+        self.callback = None                 # of the current run (stage announcements)
 
     # -- building blocks ---------------------------------------------------------------
     def starting_point(self, z0=None) -> np.ndarray:
@@ -388,6 +389,10 @@ class SQPIteration:
         if changed:
             self.nlp.backoff = dict(self.schedule.beta)
             state.values = self.nlp.with_backoff(state.values)
+            largest = max((float(np.max(b)) for b in self.schedule.beta.values()), default=0.0)
+            announce(self.callback, "second-order back-off",
+                     f"β imposed at iteration {iteration}, largest {largest:.3g}; the "
+                     "iteration goes on with the tightened rows")
         return changed
 
     def _advance(self, state: Iterate, accepted: NLPValues, direction: Direction,
@@ -407,6 +412,7 @@ class SQPIteration:
         numerical trouble: the status says; the result holds the last iterate evaluated
         successfully.  ``callback`` is called with each :class:`IterationRecord`."""
         start = time.perf_counter()
+        self.callback = callback
         self._start_run()
         z = self.starting_point(z0)
         state = Iterate(None, self.options.penalty, None, None)
@@ -420,6 +426,10 @@ class SQPIteration:
         values = state.values
         status, message = self._termination(reason, iteration, values, detail, direction)
         schedule = self.schedule
+        imposed = [e["iteration"] for e in (schedule.log if schedule else ()) if e.get("applied")]
+        if imposed:
+            message += (f"; second-order back-off imposed at iteration"
+                        f"{'s' if len(imposed) > 1 else ''} {', '.join(map(str, imposed))}")
         return SolveResult(status, message, self.problem, self.formulation, values.z,
                            values.cost, iteration, time.perf_counter() - start,
                            values.max_violation(), values.trajectory, values.constraints,

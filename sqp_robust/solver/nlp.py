@@ -41,7 +41,6 @@ from sqp_robust.tubes.path import PathConstraint
 from sqp_robust.tubes.rows import RowBlock, RowContext, RowPass
 
 
-
 @dataclass(frozen=True)
 class RowStructure:
     """The fixed row structure of the NLP: the blocks of every row kind

@@ -1,31 +1,52 @@
 """Progress of a solve on a stream (stderr by default): callbacks that take each
 :class:`~sqp_robust.solver.records.IterationRecord` — one short line per iteration (the CLI's
-default), or a table (``--verbose``)."""
+default), or a table (``--verbose``) — and print a header line when a stage begins
+(:class:`~sqp_robust.solver.records.StageRecord`: a continuation stage, the second-order
+back-off imposed, a scenario round), so that iteration numbers that restart are explained."""
 
 from __future__ import annotations
 
 import sys
 from typing import Callable
 
-from sqp_robust.solver.records import IterationRecord
+from sqp_robust.solver.records import IterationRecord, StageRecord
 
 
-def progress_line(label: str, stream=None) -> Callable[[IterationRecord], None]:
-    """A callback writing one short line per SQP iteration (the CLI's default progress)."""
-    def show(record: IterationRecord) -> None:
-        out = stream or sys.stderr
-        out.write(f"{label} it {record.iteration:3d}: cost {record.cost:.6g}, violation "
+class ProgressLine:
+    """One short line per SQP iteration (the CLI's default progress), and one per stage."""
+
+    def __init__(self, label: str, stream=None):
+        self.label, self.stream = label, stream
+
+    def __call__(self, record: IterationRecord) -> None:
+        out = self.stream or sys.stderr
+        out.write(f"{self.label} it {record.iteration:3d}: cost {record.cost:.6g}, violation "
                   f"{record.violation:.1e}, step {record.step:.1e}, alpha {record.alpha:.3g}\n")
         out.flush()
 
-    return show
+    def stage(self, record: StageRecord) -> None:
+        out = self.stream or sys.stderr
+        out.write(f"{self.label} — {record.name} ({record.reason})\n")
+        out.flush()
+
+
+def progress_line(label: str, stream=None) -> Callable[[IterationRecord], None]:
+    """A callback writing one short line per SQP iteration (:class:`ProgressLine`)."""
+    return ProgressLine(label, stream)
 
 
 class IterationLog:
-    """A callback printing one line per SQP iteration to a stream (stderr by default)."""
+    """A callback printing one line per SQP iteration to a stream (stderr by default), a
+    table whose header is printed again after each stage's header line."""
 
     def __init__(self, stream=None, prefix: str = ""):
         self.stream, self.prefix, self.header = stream, prefix, False
+
+    def stage(self, record: StageRecord) -> None:
+        stream = self.stream or sys.stderr
+        stream.write(f"{self.prefix}— {record.name} ({record.reason})\n")
+        stream.flush()
+        self.header = False
 
     def __call__(self, record: IterationRecord) -> None:
         stream = self.stream or sys.stderr

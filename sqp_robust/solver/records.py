@@ -20,6 +20,28 @@ COST_RESCALE = 10.0        # the cost scale follows the cost when it has fallen 
 
 
 @dataclass(frozen=True)
+class StageRecord:
+    """A stage of a solve begins: its name (``continuation: nominal plan``, ``second-order
+    back-off``, …) and why it started.  Given to a callback that has a ``stage`` method (the
+    progress printers of :mod:`~sqp_robust.solver.progress`); iteration numbers restart at
+    every run of the SQP, and the header says which run the lines that follow belong to."""
+
+    name: str
+    reason: str
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def announce(callback, name: str, reason: str) -> None:
+    """Tell ``callback`` that a stage begins, if it listens (``callback.stage``); a plain
+    function callback sees only iteration records, as before."""
+    listener = getattr(callback, "stage", None)
+    if listener is not None:
+        listener(StageRecord(name, reason))
+
+
+@dataclass(frozen=True)
 class IterationRecord:
     """One SQP iteration, as kept in ``SolveResult.history`` and passed to callbacks."""
 

@@ -15,6 +15,7 @@ import dataclasses
 import time
 from typing import Callable, Optional
 
+from sqp_robust.solver.records import announce
 from sqp_robust.tubes.scenarios import ScenarioRound
 
 ROUNDS = 5
@@ -40,6 +41,9 @@ def solve_with_scenarios(problem, formulation: str, first, verifier: Callable[..
         if not outcome.falsified or not outcome.new or r == rounds:
             break
         scenarios += outcome.new
+        announce(callback, f"scenario refinement round {r + 1}",
+                 f"verify found {len(outcome.new)} violating parameter vector(s); "
+                 f"{len(scenarios)} scenario rows now")
         result = SQPIteration(problem, formulation, backoff=first.backoff,
                               scenarios=scenarios).iterate(result.z, callback)
         iterations += result.iterations

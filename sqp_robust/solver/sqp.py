@@ -45,7 +45,6 @@ from sqp_robust.solver.iteration import (  # noqa: F401  (the names scripts impo
     SQPIteration,
 )
 from sqp_robust.solver.progress import IterationLog
-from sqp_robust.solver.refinement import solve_with_scenarios
 from sqp_robust.solver.records import (  # noqa: F401  (the names scripts import from here)
     COST_RESCALE,
     Direction,
@@ -53,6 +52,7 @@ from sqp_robust.solver.records import (  # noqa: F401  (the names scripts import
     IterationRecord,
     Scaling,
 )
+from sqp_robust.solver.refinement import solve_with_scenarios
 from sqp_robust.solver.sanity import ModelSanityError, check_guards, check_start
 
 _Iterate = Iterate          # the earlier private name (tests and scripts)
