@@ -78,8 +78,8 @@ def print_solves(rows: list[dict], out=sys.stdout) -> None:
     for i, mode in enumerate(("flight", "front_stance", "double_stance")):
         line(f"duration {mode} [s]", [f"{s['durations'][i]:.5f}" for s in rows])
     line("min margin (tubed) ", [f"{s['min_robust_margin']:.2e}" for s in rows])
-    print(f"\n-- min over sub-step points of c (value) and c − ρ (margin); * = tube imposed "
-          f"in the robust solve", file=out)
+    print("\n-- min over sub-step points of c (value) and c − ρ (margin); * = tube imposed "
+          "in the robust solve", file=out)
     header = f"{'constraint':30s}" + "".join(f"{n + ' c':>{w}s}{n + ' c−ρ':>{w}s}" for n in names)
     print(header, file=out)
     for j, m in enumerate(rows[0]["margins"]):

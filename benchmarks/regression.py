@@ -29,8 +29,9 @@ PLANS = [("slip_hopper", None), ("planar_quadruped", None), ("slip_closed_loop",
 # REFERENCE-COUNTS.md: (problem, formulation, first-order tube?, samples)
 COUNTED = [("planar_quadruped", "robust", True, 625), (str(VARIANTS / "quad_N6.json"), "robust",
                                                        False, 625),
-           ("slip_hopper", "nominal", False, 1000), ("slip_hopper", "robust", True, 1000),
-           ("planar_quadruped", "robust", False, 625), ("slip_hopper", "robust", False, 1000)]
+           ("slip_hopper", "nominal", True, 1000), ("slip_hopper", "robust", True, 1000),
+           ("planar_quadruped", "robust", False, 625), ("slip_hopper", "robust", False, 1000),
+           ("slip_hopper", "nominal", False, 1000)]   # the nominal plan of the default tube
 
 
 def _label(name: str) -> str:

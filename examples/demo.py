@@ -36,10 +36,10 @@ def solve_and_replay(problem, prefix: str, samples: int):
 
 
 WIDTH = 16
-LEGEND = ("columns: nominal = the baseline plan (c ≥ 0); robust plans by tube: first-order = "
-          "the paper's tube\n  ρ_c = ‖Π_c D‖ at the sub-step points (\"tube\": \"ellipsoid\"), "
-          "contact-robust = the built-ins' default (docs/contact-robust.md),\n  the plan "
-          "`sqp-robust solve` gives")
+LEGEND = ("columns: nominal = the paper's baseline plan (c ≥ 0 at the sub-step points);\n"
+          "  robust plans by tube: first-order = the paper's tube ρ_c = ‖Π_c D‖ at the sub-step "
+          "points (\"tube\": \"ellipsoid\"),\n  contact-robust = the built-ins' default "
+          "(docs/contact-robust.md), the plan `sqp-robust solve` gives")
 
 
 def header(rows, extra=()) -> str:

@@ -68,8 +68,7 @@ _TERMINAL_KEYS = {"weights", "target"}
 _CONSTRAINT_KEYS = {"mode", "name", "robust", "failure"}
 
 
-BUILT_IN_QP_SOLVERS = ("auto", "daqp", "osqp")
-HESSIANS = ("auto", "gauss_newton", "secant")          # sqp_robust.solver.curvature    # sqp_robust.solver.qp drives these directly
+BUILT_IN_QP_SOLVERS = ("auto", "daqp", "osqp")   # sqp_robust.solver.qp drives these directly
 
 
 def available_qp_solvers() -> tuple[str, ...]:

@@ -185,8 +185,9 @@ class BackoffSchedule:
 
     def update(self, z: np.ndarray, cost: float, iteration: int) -> bool:
         """β at z merged with the imposed one; imposed if it moved by more than the
-        tolerance (or if none was).  Returns whether the imposed β changed.  Raises the
-        replay's numerical errors (ArithmeticError, ValueError, LinAlgError)."""
+        tolerance (or if none was and it is not zero).  Returns whether the imposed β
+        changed.  Raises the replay's numerical errors (ArithmeticError, ValueError,
+        LinAlgError)."""
         if self._at is not None and np.array_equal(self._at, z):
             return False
         self._at, self._moved = np.array(z, dtype=float), 0.0
@@ -198,7 +199,8 @@ class BackoffSchedule:
         change = max((float(np.max(np.abs(v - (0.0 if old is None else old.get(k, 0.0)))))
                       for k, v in merged.items()), default=0.0)
         scale = max((float(np.max(v)) for v in merged.values()), default=0.0)
-        applied = old is None or change > self.tolerance * max(scale, 1e-12)
+        # the first β is imposed unless it is zero everywhere (Δ = 0: nothing to tighten)
+        applied = scale > 0.0 if old is None else change > self.tolerance * max(scale, 1e-12)
         self.log.append({"round": len(self.log), "iteration": iteration, "cost": cost,
                          "max_backoff": scale, "change": change, "applied": applied})
         if applied:

@@ -7,11 +7,15 @@ NLP is
     minimise    J(z) = ‖r(z)‖²                 (inputs √R u, terminal √Q (x_N − x_ref))
     subject to  g_m(x_{m,N}(z)) = 0            (every planned switch)
                 c(z) − ρ_c(z) ≥ 0              (every path constraint at every RK4 sub-step
-                                                point; c ≥ 0 in the ``nominal`` formulation)
+                                                point, the robust ones also at the check
+                                                points between them and in the event-timing
+                                                windows; c ≥ 0 in the ``nominal``
+                                                formulation, at the same check points)
                 (u − u_min) − ρ_u ≥ 0,  (u_max − u) − ρ_u ≥ 0   (input tubes, closed loop)
                 lower ≤ z ≤ upper
 
-The formulations: ``nominal`` (c ≥ 0), ``robust`` (c ≥ ρ_c with the exact ∂ρ/∂z from
+The formulations: ``nominal`` (c ≥ 0 at the plan and between points: with Δ = 0 it is the
+robust problem), ``robust`` (c ≥ ρ_c with the exact ∂ρ/∂z from
 second-order sensitivities) and ``zero_order`` (ρ frozen at the last linearisation, as in
 acados' zoRO).  :meth:`PlanningNLP.evaluate` is a pure function of (z, feedback gains, frozen
 radii); everything fixed — layout, row structure, objective weights, uncertainty set — is

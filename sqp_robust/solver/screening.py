@@ -55,7 +55,7 @@ class Screening:
             self._point[rows] = np.arange(block.size)
             self._key[b] = (block.mode_index, block.kind)
             self._screened[rows] = row_kind(block.kind).screened
-        self.active = bool(self._screened.any()) and nlp.formulation != "nominal"
+        self.active = bool(self._screened.any())
         self.sticky: dict = {}
         self.refinements = 0
 

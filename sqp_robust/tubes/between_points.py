@@ -28,7 +28,9 @@ from sqp_robust.tubes.rows import RowBlock, RowContext, RowKind, RowPass, causal
 
 
 class BetweenPoints(RowKind):
-    """c − ρ_c ≥ 0 at ``tube.between_points`` check points inside every sub-step."""
+    """c − ρ_c ≥ 0 at ``tube.between_points`` check points inside every sub-step (c ≥ 0 in
+    the nominal formulation: a plan that violates its constraints between its points is not a
+    valid nominal plan either, and with Δ = 0 the two formulations are one problem)."""
 
     name = "between"
     result_key = "check_points"
@@ -36,11 +38,11 @@ class BetweenPoints(RowKind):
 
     def blocks(self, ctx: RowContext) -> list[RowBlock]:
         options = ctx.problem.tube_options
-        if not (ctx.tightened and options.between_points):
+        if not options.between_points:
             return []
         per = ctx.problem.substeps * options.between_points
         robust = ctx.robust_names
-        return [RowBlock(i, c, self.name, causal_intervals(mode.intervals, per), True)
+        return [RowBlock(i, c, self.name, causal_intervals(mode.intervals, per), ctx.tightened)
                 for i, mode in enumerate(ctx.problem.modes) for c in robust[mode.name]]
 
     def evaluate(self, ctx: RowContext, rows: RowPass, blocks: Sequence[RowBlock]

@@ -142,12 +142,11 @@ def partial_steps(model: CompiledModel, mode_name: str, start: PointStates, p, S
     n = x.shape[0]
     x_new, P_new, xz_new, Pz_new = x.copy(), None if P is None else P.copy(), \
         None if x_z is None else x_z.copy(), None if P_z is None else P_z.copy()
-    X, Pst, X_z, P_zst = x, P, x_z, P_z
+    Pst, X_z, P_zst = P, x_z, P_z
     hb = h[:, None]
     k = L = k_z = L_z = None
     for s, (c, w) in enumerate(zip(RK4_NODES, RK4_WEIGHTS)):
         if s > 0:
-            X = x + c * hb * k
             Pst = None if P is None else P + c * hb[..., None] * L
             if want_tan:
                 X_z = x_z + c * (hb[..., None] * k_z + k[:, :, None] * h_z[:, None, :])
