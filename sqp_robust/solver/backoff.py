@@ -183,6 +183,16 @@ class BackoffSchedule:
             return step < self.trigger
         return self._moved >= self.trigger
 
+    def summary(self) -> str:
+        """Where β was imposed, for the result's message ("" when it never was)."""
+        imposed = [e["iteration"] for e in self.log if e.get("applied")]
+        if not imposed:
+            return ""
+        text = f"; second-order back-off imposed at iteration {imposed[0]}"
+        if len(imposed) > 1:
+            text += f", updated at {len(imposed) - 1} later iterations (the last {imposed[-1]})"
+        return text
+
     def update(self, z: np.ndarray, cost: float, iteration: int) -> bool:
         """β at z merged with the imposed one; imposed if it moved by more than the
         tolerance (or if none was and it is not zero).  Returns whether the imposed β

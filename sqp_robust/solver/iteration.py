@@ -390,9 +390,12 @@ class SQPIteration:
             self.nlp.backoff = dict(self.schedule.beta)
             state.values = self.nlp.with_backoff(state.values)
             largest = max((float(np.max(b)) for b in self.schedule.beta.values()), default=0.0)
-            announce(self.callback, "second-order back-off",
-                     f"β imposed at iteration {iteration}, largest {largest:.3g}; the "
-                     "iteration goes on with the tightened rows")
+            first = sum(1 for e in self.schedule.log if e.get("applied")) == 1
+            announce(self.callback, "second-order back-off" if first else
+                     "second-order back-off updated",
+                     f"β imposed at iteration {iteration}, largest {largest:.3g}"
+                     + ("; the iteration goes on with the tightened rows" if first else ""),
+                     restarts=False)
         return changed
 
     def _advance(self, state: Iterate, accepted: NLPValues, direction: Direction,
@@ -426,10 +429,7 @@ class SQPIteration:
         values = state.values
         status, message = self._termination(reason, iteration, values, detail, direction)
         schedule = self.schedule
-        imposed = [e["iteration"] for e in (schedule.log if schedule else ()) if e.get("applied")]
-        if imposed:
-            message += (f"; second-order back-off imposed at iteration"
-                        f"{'s' if len(imposed) > 1 else ''} {', '.join(map(str, imposed))}")
+        message += schedule.summary() if schedule else ""
         return SolveResult(status, message, self.problem, self.formulation, values.z,
                            values.cost, iteration, time.perf_counter() - start,
                            values.max_violation(), values.trajectory, values.constraints,
@@ -490,3 +490,4 @@ class SQPIteration:
                 reason, detail = "numerical", str(exc)
                 break
         return reason, detail, direction, iteration, history
+

@@ -37,7 +37,8 @@ def progress_line(label: str, stream=None) -> Callable[[IterationRecord], None]:
 
 class IterationLog:
     """A callback printing one line per SQP iteration to a stream (stderr by default), a
-    table whose header is printed again after each stage's header line."""
+    table whose header is printed again after the header line of a stage that restarts the
+    iteration count."""
 
     def __init__(self, stream=None, prefix: str = ""):
         self.stream, self.prefix, self.header = stream, prefix, False
@@ -46,7 +47,7 @@ class IterationLog:
         stream = self.stream or sys.stderr
         stream.write(f"{self.prefix}— {record.name} ({record.reason})\n")
         stream.flush()
-        self.header = False
+        self.header = self.header and not record.restarts
 
     def __call__(self, record: IterationRecord) -> None:
         stream = self.stream or sys.stderr

@@ -28,17 +28,18 @@ class StageRecord:
 
     name: str
     reason: str
+    restarts: bool = True          # the iteration count restarts with it (a new SQP run)
 
     def to_json(self) -> dict:
         return asdict(self)
 
 
-def announce(callback, name: str, reason: str) -> None:
+def announce(callback, name: str, reason: str, restarts: bool = True) -> None:
     """Tell ``callback`` that a stage begins, if it listens (``callback.stage``); a plain
     function callback sees only iteration records, as before."""
     listener = getattr(callback, "stage", None)
     if listener is not None:
-        listener(StageRecord(name, reason))
+        listener(StageRecord(name, reason, restarts))
 
 
 @dataclass(frozen=True)
