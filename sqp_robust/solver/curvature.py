@@ -19,7 +19,11 @@ step), the curvature error along s is μ = sᵀy#/sᵀs, and the next QP's Hessi
     H = H_GN + μ ŝŝᵀ,   ŝ = s/‖s‖,
 
 a negative μ bounded so that H stays positive definite (at least :data:`KEEP` of the
-curvature H leaves along ŝ).  A
+curvature H leaves along ŝ: the QP's step along ŝ at most 1/KEEP times the one without the
+correction).  With KEEP = 0.1 the running SLIP of ``examples/`` oscillated along ŝ — a
+10× longer step, then one back (8 of its 25 iterations at a converged cost); from
+KEEP = 0.4 to 0.8 it takes 11–13 iterations (to a cheaper landing, the one Gauss–Newton
+alone finds), and no other case of ``docs/contact-robust.md`` changes.  A
 correction of rank one along the step, rather than a full quasi-Newton matrix: measured on
 the same problems, damped BFGS and SR1 updates of the whole Lagrangian Hessian (indefinite
 off the constraints' null space, so clipped or damped) took more iterations than
@@ -36,7 +40,7 @@ import numpy as np
 from sqp_robust.problem.description import HESSIANS, Problem
 from sqp_robust.solver.nlp import NLPValues
 
-KEEP = 0.1       # a negative correction leaves at least this share of the curvature along ŝ
+KEEP = 0.5       # a negative correction leaves at least this share of the curvature along ŝ
 
 
 class Curvature:
