@@ -490,4 +490,3 @@ class SQPIteration:
                 reason, detail = "numerical", str(exc)
                 break
         return reason, detail, direction, iteration, history
-

@@ -10,7 +10,7 @@ NLP is
                                                 point, the robust ones also at the check
                                                 points between them and in the event-timing
                                                 windows; c ≥ 0 in the ``nominal``
-                                                formulation, at the same check points)
+                                                formulation, at the plan and between points)
                 (u − u_min) − ρ_u ≥ 0,  (u_max − u) − ρ_u ≥ 0   (input tubes, closed loop)
                 lower ≤ z ≤ upper
 
