@@ -23,7 +23,8 @@ LAYERS = (
     ("codegen", ("sqp_robust.codegen",)),
     ("compiled model", ("sqp_robust.model.compiled", "sqp_robust.model.kernels",
                         "sqp_robust.model.evaluation", "sqp_robust.model.kinds",
-                        "sqp_robust.model._numba_kernels", "sqp_robust.model.usermodel",
+                        "sqp_robust.model._numba_kernels", "sqp_robust.model._numba_point",
+                        "sqp_robust.model.usermodel",
                         "sqp_robust.model.codecache")),
     ("problem", ("sqp_robust.problem",)),
     ("simulation", ("sqp_robust.simulation",)),
@@ -175,7 +176,7 @@ def test_the_reader_sees_function_level_imports(tmp_path):
 
 
 # still being split (issue 22); each entry goes as soon as its module is split
-TOO_LARGE_FOR_NOW = {"sqp_robust.model._numba_kernels"}
+TOO_LARGE_FOR_NOW = set()
 TOO_LONG_FOR_NOW = {"sqp_robust.replays._numba_replay.replay_mode"}
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from sqp_robust.model._numba_kernels import call_point, contact_forces
+from sqp_robust.model._numba_point import call_point, contact_forces
 
 GUARD, CHECK = 0, 1                     # which function an event search evaluates
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from sqp_robust.model._numba_kernels import call_point, contact_forces, kkt_work, rates
+from sqp_robust.model._numba_point import call_point, contact_forces, kkt_work, rates
 from sqp_robust.replays._numba_events import (CHECK, GUARD, _dense_state, _first_crossing,
                                               _scan, _track_margins, _value)
 
