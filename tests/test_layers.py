@@ -177,7 +177,7 @@ def test_the_reader_sees_function_level_imports(tmp_path):
 
 # still being split (issue 22); each entry goes as soon as its module is split
 TOO_LARGE_FOR_NOW = set()
-TOO_LONG_FOR_NOW = {"sqp_robust.replays._numba_replay.replay_mode"}
+TOO_LONG_FOR_NOW = set()
 
 
 def test_hand_written_modules_stay_small():

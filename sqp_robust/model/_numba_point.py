@@ -5,7 +5,8 @@ address (:func:`point`, :func:`call_point`, :func:`call_point_at`); the contact 
 pivoted solve (:func:`kkt_work`, ``_pivoted_kkt``, :func:`call_pivoted`); :func:`rates`, the
 field (explicit, or from the contact KKT system), and :func:`contact_forces`, which every loop
 of :mod:`sqp_robust.model._numba_kernels` and of :mod:`sqp_robust.replays._numba_replay`
-evaluates; the ``fns`` tuple types of the two mode kinds.
+evaluates; the ``fns`` tuple types of the two mode kinds; :func:`borrowed`, arrays without
+their reference count for those loops.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numba
 import numpy as np
 from llvmlite import ir
 from numba import types
-from numba.core import errors
+from numba.core import cgutils, errors, ir_utils
 from numba.extending import intrinsic, overload
 
 # a generated point function compiled as a C callable, void f(const double *y, double *out)
@@ -77,6 +78,57 @@ def call_point_at(typingctx, address, y, y_offset, out, out_offset):
         return _call_by_address(context, builder, signature, args, [(1, 2), (3, 4)], [])
 
     return types.void(types.int64, y, types.int64, out, types.int64), codegen
+
+
+def _without_reference_count(context, builder, typ, value):
+    if not isinstance(typ, types.Array):
+        return value
+    array = context.make_array(typ)(context, builder, value=value)
+    array.meminfo = cgutils.get_null_value(array.meminfo.type)
+    array.parent = cgutils.get_null_value(array.parent.type)
+    return array._getvalue()
+
+
+@intrinsic
+def borrowed(typingctx, pack):
+    """``pack`` — an array, or a tuple (named or not) of arrays and scalars — with every
+    array's reference count left out: the same data, shape and strides, no meminfo.  numba
+    reference counts an array wherever a variable binds it (two atomic operations per array at
+    every call of an inlined helper, where its pruning cannot remove them); a borrowed array's
+    are on a null pointer and compile to nothing.  Only for arrays that outlive every use of
+    the borrowed ones: a kernel's arguments, or buffers its caller holds."""
+    if isinstance(pack, types.BaseTuple):
+        members = list(pack)
+    elif isinstance(pack, types.Array):
+        members = []
+    else:
+        raise errors.TypingError(f"borrowed takes an array or a tuple of arrays, got {pack}")
+
+    def codegen(context, builder, signature, args):
+        if not members:
+            return _without_reference_count(context, builder, pack, args[0])
+        out = args[0]
+        for i, typ in enumerate(members):
+            item = _without_reference_count(context, builder, typ,
+                                            builder.extract_value(out, i))
+            out = builder.insert_value(out, item, i)
+        return out
+
+    return pack(pack), codegen
+
+
+def _borrowed_aliases_its_argument(lhs, args, alias_map, arg_aliases):
+    """numba's alias analysis: ``lhs = borrowed(x)`` aliases x, so that its dead-code
+    elimination (run after inlining) keeps the writes into a borrowed array."""
+    rhs = args[0].name
+    if rhs in arg_aliases:
+        arg_aliases.add(lhs)
+    else:
+        alias_map.setdefault(rhs, set()).add(lhs)
+        alias_map.setdefault(lhs, set()).add(rhs)
+
+
+ir_utils.alias_func_extensions[("borrowed", __name__)] = _borrowed_aliases_its_argument
 
 
 # the pivoted KKT solve as a C callable: void f(const double *y, double *work, int64 size of
