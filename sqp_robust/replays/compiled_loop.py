@@ -23,7 +23,6 @@ from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.outcome import NUMERICAL_FAILURE, History
 from sqp_robust.replays.plan import ReplayPlan
 
-
 # the compiled loop's arguments (:func:`._numba_replay.replay_mode`), named
 
 
