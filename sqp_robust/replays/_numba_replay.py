@@ -27,7 +27,11 @@ Correctness.  An inlined helper writes only into arrays it receives as arguments
 items and named fields), never into one it unpacked from a tuple (``a, b = pack``): numba's
 dead-code elimination of an inlined function drops a write into an array that is neither live
 afterwards nor known to alias an argument (an inlined ``_fail_numerical`` once lost its
-writes; the step-budget test in tests/test_kernels.py saw it).
+writes; the step-budget test in tests/test_kernels.py saw it).  Every loop is bounded by a
+local counter (the step budget, the size of the recorded grid), not only by a written status:
+a numba whose dead-code elimination dropped a write into a borrowed array (the alias rule of
+:func:`~sqp_robust.model._numba_point.borrowed` is a numba-internal hook) gives numbers the
+sample-for-sample tests against the NumPy loop reject, never a replay that does not end.
 
 Importing this module needs numba.  The NumPy loop stays the reference the tests compare with.
 """
@@ -287,12 +291,13 @@ def _record_points(history, next_out, s, t_stop, x0, Qd, t0, h, mode_index):
     """The grid points up to t_stop, on the step's dense output (replays.accurate.
     record_points)."""
     last = history.grid.size - 1
-    while next_out[s] <= last and history.grid[next_out[s]] <= t_stop + 1e-12:
-        j = next_out[s]
+    for j in range(next_out[s], last + 1):      # a bounded loop (module docstring)
+        if history.grid[j] > t_stop + 1e-12:
+            break
         theta = min(max((history.grid[j] - t0) / h, 0.0), 1.0)
         _dense_state(x0, Qd, theta, history.x[j, s])
         history.mode[j, s] = mode_index
-        next_out[s] += 1
+        next_out[s] = j + 1
 
 
 @numba.njit(**_STEP)
@@ -403,7 +408,9 @@ def _replay_rows(fns, c_fn, g_fn, settings, plan_inputs, tableau_arrays, check_c
             y[n_x + a] = u[a]
         for a in range(n_p):
             y[n_x + n_u + a] = p[a]
-        while state.status[s] == RUNNING:
+        for _attempt in range(settings.max_steps + 1):    # bounded (module docstring)
+            if state.status[s] != RUNNING:
+                break
             t0 = T[s]
             h = min(H[s], piece_end[s] - t0)
             fresh = not k_valid[s] or (n_l > 0 and not forces_known)
