@@ -175,14 +175,9 @@ def test_the_reader_sees_function_level_imports(tmp_path):
     assert imports("sqp_robust.solver.x", path, known) == {"sqp_robust.cli.main"}
 
 
-# still being split (issue 22); each entry goes as soon as its module is split
-TOO_LARGE_FOR_NOW = set()
-TOO_LONG_FOR_NOW = set()
-
-
 def test_hand_written_modules_stay_small():
     large = {m for m, p in modules().items() if len(p.read_text().splitlines()) > 500}
-    assert large == TOO_LARGE_FOR_NOW
+    assert large == set(), sorted(large)
 
 
 def test_no_hand_written_function_of_80_lines():
@@ -192,4 +187,4 @@ def test_no_hand_written_function_of_80_lines():
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 if node.end_lineno - node.lineno + 1 >= 80:
                     long.add(f"{module}.{node.name}")
-    assert long == TOO_LONG_FOR_NOW
+    assert long == set(), sorted(long)
