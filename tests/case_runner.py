@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import os
 import re
 import shutil
@@ -54,6 +55,43 @@ from typing import Optional
 ENTRY = "import sys\nfrom sqp_robust.cli import main\nsys.exit(main(sys.argv[1:]))\n"
 NO_OVERRIDE = ["setpriv", "--bounding-set=-dac_override,-dac_read_search", "--"]
 PRECIOUS = b"precious: an earlier output that must survive\n"
+
+
+def child_env(root: Path, pythonpath: Optional[str] = None, extra=None) -> dict:
+    """The environment of a real-process run: this one without PYTHONPATH and
+    PYTHONIOENCODING (``pythonpath`` instead), matplotlib's config under ``root``."""
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONIOENCODING")}
+    if pythonpath:
+        env["PYTHONPATH"] = pythonpath
+    env["MPLCONFIGDIR"] = str(root / "mpl")
+    env.update(extra or {})
+    return env
+
+
+def variant(t: Path, source: Path, mutate, name="r_bad.json") -> Path:
+    """A copy of the JSON file ``source`` in ``t``, changed by ``mutate(data)``."""
+    data = json.loads(source.read_text())
+    mutate(data)
+    path = t / name
+    path.write_text(json.dumps(data))
+    return path
+
+
+def small_tmpfs(t: Path, size_kib: int, filler_kib: int):
+    """A tmpfs of ``size_kib`` at t/small, ``filler_kib`` of it taken by a file ``filler``:
+    (mount point, unmount()) or None where mounting is not allowed."""
+    mount = t / "small"
+    mount.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size_kib}k", "tmpfs",
+                           str(mount)], capture_output=True)
+    if done.returncode != 0:
+        return None
+    with open(mount / "filler", "wb") as filler:
+        try:
+            filler.write(b"x" * (filler_kib * 1024))
+        except OSError:
+            pass
+    return mount, lambda: subprocess.run(["umount", str(mount)], capture_output=True)
 
 
 @dataclass
@@ -75,13 +113,7 @@ class Runner:
         return self.python or sys.executable
 
     def env(self, extra=None) -> dict:
-        env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",
-                                                                  "PYTHONIOENCODING")}
-        if self.pythonpath:
-            env["PYTHONPATH"] = self.pythonpath
-        env["MPLCONFIGDIR"] = str(self.root / "mpl")
-        env.update(extra or {})
-        return env
+        return child_env(self.root, self.pythonpath, extra)
 
     def cli(self, argv, env=None) -> tuple[int, str, str]:
         """A preparation step with the code under test: (exit code, stdout, stderr)."""

@@ -31,6 +31,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
 
+from case_runner import child_env, small_tmpfs, variant  # noqa: F401 (variant: the cases')
+
 ENTRY = "import sys\nfrom sqp_robust.cli import main\nsys.exit(main(sys.argv[1:]))\n"
 PRECIOUS = b"precious: an earlier result that must survive\n"
 FAST = ["--mode", "nominal"]         # the SLIP converges in 2 iterations (0.3 s)
@@ -67,13 +69,7 @@ class Context:
     timeout: float = 600.0        # seconds a case may run (the table gives old code less)
 
     def env(self, extra=None) -> dict:
-        env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",
-                                                                  "PYTHONIOENCODING")}
-        if self.pythonpath:
-            env["PYTHONPATH"] = self.pythonpath
-        env["MPLCONFIGDIR"] = str(self.root / "mpl")
-        env.update(extra or {})
-        return env
+        return child_env(self.root, self.pythonpath, extra)
 
     def cli(self, argv, **kwargs) -> subprocess.CompletedProcess:
         return subprocess.run([self.python, "-c", ENTRY] + [str(a) for a in argv],
@@ -136,14 +132,6 @@ def precious(path: Path, content: bytes = PRECIOUS, mode: Optional[int] = None) 
     path.write_bytes(content)
     if mode is not None:
         path.chmod(mode)
-    return path
-
-
-def variant(t: Path, source: Path, mutate, name="r_bad.json") -> Path:
-    data = json.loads(source.read_text())
-    mutate(data)
-    path = t / name
-    path.write_text(json.dumps(data))
     return path
 
 
@@ -455,21 +443,11 @@ def _big_plan(key, value):
 
 
 def _full_disk(t, ctx):
-    mount = t / "small"
-    mount.mkdir()
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16k", "tmpfs", str(mount)],
-                          capture_output=True)
-    if done.returncode != 0:
+    small = small_tmpfs(t, 16, 12)                     # leave a few KiB free
+    if small is None:
         return {"skip": "cannot mount a small tmpfs here"}
+    mount, unmount = small
     out = precious(mount / "mc.json")
-    with open(mount / "filler", "wb") as filler:          # leave a few KiB free
-        try:
-            filler.write(b"x" * (12 * 1024))
-        except OSError:
-            pass
-
-    def unmount():
-        subprocess.run(["umount", str(mount)], capture_output=True)
 
     def check():
         left = sorted(p.name for p in mount.iterdir())

@@ -17,14 +17,13 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 import surface_fixtures as fx
-from case_runner import PRECIOUS, Runner, cell, command_line, record, run_case
+from case_runner import PRECIOUS, Runner, cell, command_line, record, run_case, small_tmpfs
 
 BEFORE = Path(__file__).with_name("data") / "surface_before.json"
 DOC = Path(__file__).resolve().parents[1] / "docs" / "hardening.md"
@@ -66,21 +65,13 @@ def _sweep_pair(patch=None, expect="old", **extra):
 
 
 def _full_disk(t, r):
-    mount = t / "small"
-    mount.mkdir()
-    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=48k", "tmpfs", str(mount)],
-                          capture_output=True)
-    if done.returncode != 0:
+    small = small_tmpfs(t, 48, 32)                  # room for the table, not the figure
+    if small is None:
         return {"skip": "cannot mount a small tmpfs here"}
+    mount, unmount = small
     out = fx.old_pair(mount / "pd")
-    with open(mount / "filler", "wb") as filler:    # room for the table, not the figure
-        try:
-            filler.write(b"x" * (32 * 1024))
-        except OSError:
-            pass
     return {"argv": ["sweep", "slip_hopper", *SWEEP, "--out", out],
-            "check": fx.pair_check(out, "old"),
-            "cleanup": lambda: subprocess.run(["umount", str(mount)], capture_output=True)}
+            "check": fx.pair_check(out, "old"), "cleanup": unmount}
 
 
 def _dir_replaced(t, r):

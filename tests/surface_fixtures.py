@@ -17,7 +17,7 @@ import threading
 import time
 from pathlib import Path
 
-from case_runner import PRECIOUS
+from case_runner import PRECIOUS, variant  # noqa: F401 (fx.variant: the cases')
 
 PACKAGE = Path(__file__).resolve().parents[1] / "sqp_robust"
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -33,14 +33,6 @@ def slip_problem() -> Path:
 def slip_result(runner) -> Path:
     return runner.made("slip_nominal.json", ["solve", "slip_hopper", "--mode", "nominal",
                                              "-q"])
-
-
-def variant(t: Path, source: Path, mutate, name="r_bad.json") -> Path:
-    data = json.loads(source.read_text())
-    mutate(data)
-    path = t / name
-    path.write_text(json.dumps(data))
-    return path
 
 
 def set_dt(value):
