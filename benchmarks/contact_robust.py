@@ -25,6 +25,7 @@ import sys
 
 import numpy as np
 
+from sqp_robust.common.io import dumps_json, write_text_atomic
 from sqp_robust.tubes.continuous import evaluate_check_points, switch_time_tube, window_points
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
@@ -148,7 +149,7 @@ def main(argv=None) -> int:
             rows.append(row)
             print(json.dumps(row), flush=True)
     if args.out:
-        json.dump(rows, open(args.out, "w"), indent=1)
+        write_text_atomic(args.out, dumps_json(rows))
     return 0
 
 

@@ -13,10 +13,10 @@ the reference implementation's numbers.  ``--out`` writes everything as JSON.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 
+from sqp_robust.common.io import dumps_json, write_text_atomic
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.solver.api import solve
 
@@ -159,10 +159,10 @@ def main(argv=None) -> int:
                                    sampling=args.sampling, seed=args.seed, progress=False)
         print_montecarlo(mc)
     if args.out:
-        with open(args.out, "w") as fh:
-            json.dump({"problem": PROBLEM, "reference": REFERENCE, "solves": rows,
-                       "montecarlo": {m: {k: v for k, v in r.items() if k != "trials"}
-                                      for m, r in mc.items()}}, fh, indent=1)
+        write_text_atomic(args.out, dumps_json(
+            {"problem": PROBLEM, "reference": REFERENCE, "solves": rows,
+             "montecarlo": {m: {k: v for k, v in r.items() if k != "trials"}
+                            for m, r in mc.items()}}))
     ok = all(r["status"] == "solved" for r in rows)
     return 0 if ok else 1
 

@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 
+from sqp_robust.common.io import dumps_json, write_text_atomic
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
 from sqp_robust.replays.engine import replay
@@ -89,8 +90,7 @@ def main(argv=None) -> int:
               f"{split_text(r['plan_grid'])} | {fine} | {r['accurate']['samples_per_s']:.0f} | "
               f"{r['plan_grid']['samples_per_s']:.0f} |")
     if args.out:
-        with open(args.out, "w") as fh:
-            json.dump(rows, fh, indent=1)
+        write_text_atomic(args.out, dumps_json(rows))
     return 0
 
 

@@ -19,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+from sqp_robust.common.io import dumps_json, write_text_atomic
 import sqp_robust as sr
 from sqp_robust.common.threads import blas_thread_limit
 from sqp_robust.problem.schema import problem_from_dict
@@ -103,8 +104,7 @@ def main(argv=None) -> int:
             print(f"  {c['mode']}.{c['constraint']}: {margin} (t = {c['time']}, "
                   f"{'FAILS' if c['failed'] else 'holds'})")
     if args.out:
-        with open(args.out, "w") as fh:
-            json.dump(rows, fh, indent=1)
+        write_text_atomic(args.out, dumps_json(rows))
     return 0
 
 
