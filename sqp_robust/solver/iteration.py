@@ -85,7 +85,6 @@ class SQPIteration:
         self.screening = Screening(self.nlp)
         self.curvature: Optional[Curvature] = None
         self.schedule: Optional[BackoffSchedule] = None
-        self.callback = None                 # of the current run (stage announcements)
 
     # -- building blocks ---------------------------------------------------------------
     def starting_point(self, z0=None) -> np.ndarray:
@@ -370,15 +369,15 @@ class SQPIteration:
             self.schedule = BackoffSchedule(self.problem, structure.blocks, structure.context)
             self.nlp.backoff = {}
 
-    def _backoff_settled(self, state: Iterate, iteration: int) -> bool:
+    def _backoff_settled(self, state: Iterate, iteration: int, callback=None) -> bool:
         """At a converged iterate: β at the plan itself within tolerance of the imposed one
         (else the new β is imposed and the iteration goes on).  A replay that breaks down
         keeps the imposed β (the log says why)."""
         if self.schedule is None:
             return True
-        return not self._update_backoff(state, iteration)
+        return not self._update_backoff(state, iteration, callback)
 
-    def _update_backoff(self, state: Iterate, iteration: int) -> bool:
+    def _update_backoff(self, state: Iterate, iteration: int, callback=None) -> bool:
         """β at the current iterate; when the imposed β changes, the rows follow."""
         try:
             changed = self.schedule.update(state.values.z, state.values.cost, iteration)
@@ -391,7 +390,7 @@ class SQPIteration:
             state.values = self.nlp.with_backoff(state.values)
             largest = max((float(np.max(b)) for b in self.schedule.beta.values()), default=0.0)
             first = sum(1 for e in self.schedule.log if e.get("applied")) == 1
-            announce(self.callback, "second-order back-off" if first else
+            announce(callback, "second-order back-off" if first else
                      "second-order back-off updated",
                      f"β imposed at iteration {iteration}, largest {largest:.3g}"
                      + ("; the iteration goes on with the tightened rows" if first else ""),
@@ -399,14 +398,14 @@ class SQPIteration:
         return changed
 
     def _advance(self, state: Iterate, accepted: NLPValues, direction: Direction,
-                 scaling: Scaling, iteration: int) -> None:
+                 scaling: Scaling, iteration: int, callback=None) -> None:
         """Move to the accepted point: its linearisation, the secant pair, β."""
         old = state.values
         state.values = accepted if accepted.linearised else self.linearise(accepted.z, state)
         if self.curvature is not None:
             self.curvature.update(old, direction, state.values, scaling)
         if self.schedule is not None and self.schedule.due(direction.norm):
-            self._update_backoff(state, iteration)
+            self._update_backoff(state, iteration, callback)
 
     @limited_blas_threads
     def iterate(self, z0=None, callback: Optional[Callable[[IterationRecord], None]] = None
@@ -415,7 +414,6 @@ class SQPIteration:
         numerical trouble: the status says; the result holds the last iterate evaluated
         successfully.  ``callback`` is called with each :class:`IterationRecord`."""
         start = time.perf_counter()
-        self.callback = callback
         self._start_run()
         z = self.starting_point(z0)
         state = Iterate(None, self.options.penalty, None, None)
@@ -455,7 +453,7 @@ class SQPIteration:
                 reason = "qp_failed"
                 break
             converged = self.stopping(values, direction)
-            if converged and not self._backoff_settled(state, iteration):
+            if converged and not self._backoff_settled(state, iteration, callback):
                 iteration -= 1               # a new β: the same point, another problem
                 tightened_at = len(history)
                 continue
@@ -485,7 +483,7 @@ class SQPIteration:
                 reason = "stalled_infeasible"
                 break
             try:
-                self._advance(state, accepted, direction, scaling, iteration)
+                self._advance(state, accepted, direction, scaling, iteration, callback)
             except NUMERICAL_FAILURES as exc:
                 reason, detail = "numerical", str(exc)
                 break
