@@ -50,7 +50,6 @@ class Curvature:
         self.direction: Optional[np.ndarray] = None    # ŝ
         self.mu = 0.0
         self.cost_scale = 1.0
-        self.updates = 0
 
     def corrected(self, H: np.ndarray, scaling) -> np.ndarray:
         """H + μ ŝŝᵀ (μ rescaled with the cost scale), positive definite: a negative μ is
@@ -81,7 +80,6 @@ class Curvature:
         self.direction = s / np.sqrt(ss)
         self.mu = float(s @ y) / ss
         self.cost_scale = scaling.cost
-        self.updates += 1
 
 
 def curvature_for(problem: Problem, formulation: str) -> Optional[Curvature]:
