@@ -8,7 +8,7 @@ import sqp_robust as sr
 from sqp_robust.problem import load_problem
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.solver.backoff import second_order_bounds
-from sqp_robust.solver.curvature import KEEP, Curvature
+from sqp_robust.solver.curvature import KEEP, Curvature, null_space
 from sqp_robust.solver.nlp import PlanningNLP
 from sqp_robust.solver.records import Iterate, Scaling
 from sqp_robust.solver.sqp import SQPSolver
@@ -145,3 +145,105 @@ def test_a_negative_correction_keeps_the_hessian_positive_definite():
     assert left == pytest.approx(KEEP / (s @ np.linalg.solve(H, s)), rel=1e-8)
     secant.mu = 3.0
     np.testing.assert_allclose(secant.corrected(H, _Scale()), H + 3.0 * np.outer(s, s))
+
+
+def _near_singular_case(seed=2, n=8, m=3):
+    """H with one regularisation-level eigenvalue (a time step the cost sees only through
+    a terminal residual) along a direction that active rows A fix, and a step ŝ with a
+    small component along it."""
+    rng = np.random.default_rng(seed)
+    B = rng.normal(size=(n, n))
+    H = B @ B.T + 0.5 * np.eye(n)
+    w, Q = np.linalg.eigh(H)
+    w[0] = 1e-5
+    H = Q @ np.diag(w) @ Q.T
+    A = np.vstack([Q[:, 0] + 0.1 * rng.normal(size=n), rng.normal(size=(m - 1, n))])
+    s = rng.normal(size=n) + 0.3 * Q[:, 0]
+    return H, A, s / np.linalg.norm(s)
+
+
+class _Step:
+    """The parts of a Direction that Curvature.update reads."""
+
+    def __init__(self, n, dual_in, lower, upper, d):
+        self.restoration = False
+        self.d, self.d_lower, self.d_upper = d, lower, upper
+        self.qp = type("QP", (), {"dual_in": dual_in})()
+
+
+def test_the_bound_is_taken_on_the_active_rows_null_space():
+    """A negative correction keeps KEEP of the curvature that the Hessian reduced to the
+    null space of the last step's active rows has along ŝ — not of the whole space's,
+    which a regularisation-level eigenvalue would make ~0 (the correction silently off)."""
+    H, A, s = _near_singular_case()
+    n = H.shape[0]
+
+    class _Scale:
+        cost = 1.0
+
+    secant = Curvature()
+    secant.direction, secant.mu, secant.cost_scale = s, -1e6, 1.0
+    secant.active_rows = np.arange(A.shape[0])
+    whole = secant.corrected(H, _Scale())
+    reduced = secant.corrected(H, _Scale(), np.zeros((0, n)), A)
+    assert np.linalg.eigvalsh(reduced).min() > 0
+    # the whole-space bound leaves the correction near zero here …
+    assert np.abs(whole - H).max() < 1e-4
+    # … the reduced one keeps KEEP of the reduced curvature along ŝ_Z
+    Z = null_space(A, n)
+    s_z = Z.T @ s
+    had = 1.0 / (s_z @ np.linalg.solve(Z.T @ H @ Z, s_z))
+    left = 1.0 / (s_z @ np.linalg.solve(Z.T @ reduced @ Z, s_z))
+    assert left == pytest.approx(KEEP * had, rel=1e-8)
+    assert had - left > 0.1 * had                        # a real correction, not ~0
+
+
+def test_the_convexification_does_not_change_a_step_on_the_same_active_rows():
+    """σAᵀA is constant on {A d = −c}: the QP step with the active rows as equalities is the
+    one H + μŝŝᵀ itself gives there (KKT systems solved directly)."""
+    H, A, s = _near_singular_case()
+    n, m = H.shape[0], A.shape[0]
+
+    class _Scale:
+        cost = 1.0
+
+    secant = Curvature()
+    secant.direction, secant.mu, secant.cost_scale = s, -1e6, 1.0
+    secant.active_rows = np.arange(m)
+    convexified = secant.corrected(H, _Scale(), np.zeros((0, n)), A)
+    Z = null_space(A, n)
+    s_z = Z.T @ s
+    mu = -(1.0 - KEEP) / float(s_z @ np.linalg.solve(Z.T @ H @ Z, s_z))
+    plain = H + mu * np.outer(s, s)
+    assert np.linalg.eigvalsh(plain).min() < 0           # the σ term was needed
+    rng = np.random.default_rng(3)
+    g, c = rng.normal(size=n), rng.normal(size=m)
+
+    def kkt_step(hessian):
+        K = np.block([[hessian, A.T], [A, np.zeros((m, m))]])
+        return np.linalg.solve(K, np.concatenate([-g, -c]))[:n]
+
+    np.testing.assert_allclose(kkt_step(convexified), kkt_step(plain), rtol=1e-8, atol=1e-10)
+
+
+def test_the_secant_pair_records_the_active_rows_and_bounds():
+    n = 4
+    secant = Curvature()
+    values = type("V", (), {})
+
+    def linearised(z):
+        v = values()
+        v.z, v.linearised = np.asarray(z, float), True
+        v.residual, v.residual_z = np.zeros(1), np.zeros((1, n))
+        v.guards_z, v.tightened_z = np.zeros((0, n)), np.zeros((3, n))
+        return v
+
+    scaling = type("S", (), {"variables": np.ones(n), "cost": 1.0, "eq_rows": np.zeros(0),
+                             "in_rows": np.ones(3)})()
+    step = _Step(n, np.array([0.0, 2.0, 1e-12]), -np.ones(n), np.array([1.0, 1.0, 0.5, 1.0]),
+                 np.array([0.1, 0.0, 0.5, -1.0]))
+    step.A_eq, step.A_in = np.zeros((0, n)), np.zeros((3, n))
+    step.qp.dual_eq = np.zeros(0)
+    secant.update(linearised(np.zeros(n)), step, linearised(np.ones(n)), scaling)
+    np.testing.assert_array_equal(secant.active_rows, [1])
+    np.testing.assert_array_equal(secant.active_bounds, [2, 3])

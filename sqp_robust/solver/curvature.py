@@ -18,17 +18,28 @@ step), the curvature error along s is μ = sᵀy#/sᵀs, and the next QP's Hessi
 
     H = H_GN + μ ŝŝᵀ,   ŝ = s/‖s‖,
 
-a negative μ bounded so that H stays positive definite (at least :data:`KEEP` of the
-curvature H leaves along ŝ: the QP's step along ŝ at most 1/KEEP times the one without the
-correction).  With KEEP = 0.1 the running SLIP of ``examples/`` oscillated along ŝ — a
-10× longer step, then one back (8 of its 25 iterations at a converged cost); from
-KEEP = 0.4 to 0.8 it takes 11–13 iterations (to a cheaper landing, the one Gauss–Newton
-alone finds), and no other case of ``docs/contact-robust.md`` changes.  A
-correction of rank one along the step, rather than a full quasi-Newton matrix: measured on
-the same problems, damped BFGS and SR1 updates of the whole Lagrangian Hessian (indefinite
-off the constraints' null space, so clipped or damped) took more iterations than
-Gauss–Newton alone (``docs/contact-robust.md``, "Steps").  The first-order tube keeps
-Gauss–Newton (``solver.hessian: "auto"``), so that its plans stay those of REFERENCE-COUNTS.
+a negative μ bounded so that the QP still has a minimum on the rows the last step found
+active (the guards, the inequality rows with a positive multiplier, the variables at a step
+bound): with Z a basis of their null space, at least :data:`KEEP` of the curvature that
+ZᵀHZ has along Zᵀŝ is left (the QP's step along ŝ on those rows at most 1/KEEP times the one
+without the correction).  Where H + μŝŝᵀ is then not positive definite on the whole space
+(the dense QP needs it), σAᵀA is added over those rows, σ the smallest power of 4 that makes
+it so (the augmented Lagrangian's convexification, Nocedal & Wright §17.3 / Debreu's lemma:
+on {A d = −c} it adds a constant, so a step with the same active rows is unchanged).
+
+Why on those rows and not on the whole space: H_GN is nearly singular along a time step the
+cost sees only through the terminal residual (there only the regularisation, ~1e-6 trace/n),
+and a whole-space bound −(1 − KEEP)/(ŝᵀH⁻¹ŝ) is then ~1e-5 — the correction silently off.
+Measured on ``slip_N30_guess`` (contact-robust): μ −4 … −9 against ŝᵀHŝ 2 … 10 over its 35
+iterations, the whole-space bound −1e-5 each time; the active rows fix that direction.  With
+KEEP = 0.1 the running SLIP of ``examples/`` oscillated along ŝ — a 10× longer step, then one
+back (8 of its 25 iterations at a converged cost); from KEEP = 0.4 to 0.8 it takes 10–13
+iterations (to a cheaper landing, the one Gauss–Newton alone finds).  A correction of rank
+one along the step, rather than a full quasi-Newton matrix: measured on the same problems,
+damped BFGS and SR1 updates of the whole Lagrangian Hessian (indefinite off the constraints'
+null space, so clipped or damped) took more iterations than Gauss–Newton alone
+(``docs/contact-robust.md``, "Steps").  The first-order tube keeps Gauss–Newton
+(``solver.hessian: "auto"``), so that its plans stay those of REFERENCE-COUNTS.
 """
 
 from __future__ import annotations
@@ -41,6 +52,17 @@ from sqp_robust.problem.description import HESSIANS, Problem
 from sqp_robust.solver.nlp import NLPValues
 
 KEEP = 0.5       # a negative correction leaves at least this share of the curvature along ŝ
+ACTIVE_MULTIPLIER = 1e-8   # relative: a row with a larger QP multiplier counts as active
+CONVEXIFICATION_STEPS = 30  # σ = σ₀·4ʲ, j < this (σ₀ = max(1, trace H / n))
+
+
+def null_space(A: np.ndarray, n: int) -> np.ndarray:
+    """An orthonormal basis (n × k) of {d : A d = 0}."""
+    if not A.size:
+        return np.eye(n)
+    _, singular, vt = np.linalg.svd(A)
+    rank = int((singular > 1e-9 * singular[0]).sum()) if singular.size else 0
+    return vt[rank:].T
 
 
 class Curvature:
@@ -50,17 +72,46 @@ class Curvature:
         self.direction: Optional[np.ndarray] = None    # ŝ
         self.mu = 0.0
         self.cost_scale = 1.0
+        self.active_rows = np.zeros(0, dtype=np.int64)    # inequality rows active in the step
+        self.active_bounds = np.zeros(0, dtype=np.int64)  # variables at a step bound
 
-    def corrected(self, H: np.ndarray, scaling) -> np.ndarray:
+    def active_jacobian(self, A_eq: np.ndarray, A_in: np.ndarray) -> np.ndarray:
+        """The (scaled) rows the last step found active, at the current linearisation."""
+        n = A_in.shape[1] if A_in.ndim == 2 else A_eq.shape[1]
+        bounds = np.zeros((self.active_bounds.size, n))
+        bounds[np.arange(self.active_bounds.size), self.active_bounds] = 1.0
+        return np.vstack([A_eq.reshape(-1, n), A_in[self.active_rows], bounds])
+
+    def corrected(self, H: np.ndarray, scaling, A_eq: Optional[np.ndarray] = None,
+                  A_in: Optional[np.ndarray] = None) -> np.ndarray:
         """H + μ ŝŝᵀ (μ rescaled with the cost scale), positive definite: a negative μ is
-        kept above −(1 − :data:`KEEP`)/(ŝᵀH⁻¹ŝ), where H + μŝŝᵀ would become singular."""
+        kept above −(1 − :data:`KEEP`)/(ŝ_Zᵀ(ZᵀHZ)⁻¹ŝ_Z) on the null space Z of the last
+        step's active rows (the whole space without ``A_eq``/``A_in``), and σAᵀA over
+        those rows added where the sum is not positive definite (module docstring)."""
         if self.direction is None:
             return H
         s = self.direction
         mu = self.mu * self.cost_scale / scaling.cost
-        if mu < 0:
-            mu = max(mu, -(1.0 - KEEP) / float(s @ np.linalg.solve(H, s)))
-        return H + mu * np.outer(s, s)
+        if mu >= 0:
+            return H + mu * np.outer(s, s)
+        n = H.shape[0]
+        A = np.zeros((0, n)) if A_eq is None or A_in is None else self.active_jacobian(A_eq,
+                                                                                    A_in)
+        Z = null_space(A, n)
+        s_z = Z.T @ s
+        if not float(s_z @ s_z) > 1e-24:
+            return H                       # the step lies in the active rows' range
+        mu = max(mu, -(1.0 - KEEP) / float(s_z @ np.linalg.solve(Z.T @ H @ Z, s_z)))
+        corrected = H + mu * np.outer(s, s)
+        if _positive_definite(corrected):
+            return corrected
+        gram = A.T @ A
+        sigma = max(1.0, float(np.trace(H)) / n)
+        for _ in range(CONVEXIFICATION_STEPS):
+            if _positive_definite(corrected + sigma * gram):
+                return corrected + sigma * gram
+            sigma *= 4.0
+        return H                           # numerically not positive definite: no correction
 
     def update(self, old: NLPValues, step, new: NLPValues, scaling) -> None:
         """The secant pair of the step from ``old`` to ``new`` (``step`` its Direction)."""
@@ -80,6 +131,18 @@ class Curvature:
         self.direction = s / np.sqrt(ss)
         self.mu = float(s @ y) / ss
         self.cost_scale = scaling.cost
+        dual = step.qp.dual_in
+        self.active_rows = np.flatnonzero(dual > ACTIVE_MULTIPLIER * (1.0 + dual.max(initial=0)))
+        d, tol = step.d, 1e-9 * (1.0 + np.abs(step.d).max(initial=0))
+        self.active_bounds = np.flatnonzero((d <= step.d_lower + tol) | (d >= step.d_upper - tol))
+
+
+def _positive_definite(H: np.ndarray) -> bool:
+    try:
+        np.linalg.cholesky(H)
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 def curvature_for(problem: Problem, formulation: str) -> Optional[Curvature]:

@@ -148,10 +148,10 @@ class SQPIteration:
             regularization = max(opts.regularization, 1e-6 * np.trace(H) / n_z)
             H += regularization * np.eye(n_z)
             g = 2.0 * Jr.T @ values.residual / scaling.cost
-            if self.curvature is not None:
-                H = self.curvature.corrected(H, scaling)
         A_eq = scaling.eq_rows[:, None] * values.guards_z * scaling.variables
         A_in = scaling.in_rows[:, None] * values.tightened_z * scaling.variables
+        if self.curvature is not None and not restoration:
+            H = self.curvature.corrected(H, scaling, A_eq, A_in)
         c_eq, c_in = scaling.eq_rows * values.guards, scaling.in_rows * values.tightened
         viol0 = float(np.abs(c_eq).sum() + np.maximum(0.0, -c_in).sum())
         z = values.z
