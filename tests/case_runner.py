@@ -316,16 +316,19 @@ _STAMP = re.compile(r"\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d+")
 _HEX = re.compile(r"0x[0-9a-f]{6,}")
 _PORT = re.compile(r"(127\.0\.0\.1|localhost):(3[2-9]\d{3}|[4-6]\d{4})\b")   # ephemeral
 _KEY = re.compile(r"model-[0-9a-f]{32}\.py")
+# a violation at round-off (below 1e-12) changes its digits with any change of the path
+_ROUNDOFF = re.compile(r"\b\d\.\d+e-(1[3-9]|[2-9]\d)\b")
 
 
 def normalise(text: str, t: Path, runner: Runner) -> str:
-    """A line as the docs show it: temporary directories as …, times as … s, no addresses."""
+    """A line as the docs show it: temporary directories as …, times as … s, no addresses,
+    round-off as <1e-12."""
     for root in (str(t), str(runner.root), tempfile.gettempdir()):
         text = text.replace(root, "…")
     text = _PORT.sub(r"\1:PORT", text)
     text = _STAMP.sub("…", _HEX.sub("0x…", _TIMES.sub("… s", text)))
     text = _KEY.sub("model-KEY.py", text)
-    return text
+    return _ROUNDOFF.sub("<1e-12", text)
 
 
 def record(outcome: Outcome, t: Path, runner: Runner) -> dict:
