@@ -3,12 +3,13 @@ correction of the Gauss–Newton Hessian."""
 
 import numpy as np
 import pytest
+from scipy.linalg import null_space
 
 import sqp_robust as sr
 from sqp_robust.problem import load_problem
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.solver.backoff import second_order_bounds
-from sqp_robust.solver.curvature import KEEP, Curvature, null_space
+from sqp_robust.solver.curvature import KEEP, Curvature
 from sqp_robust.solver.nlp import PlanningNLP
 from sqp_robust.solver.records import Iterate, Scaling
 from sqp_robust.solver.sqp import SQPSolver
@@ -190,7 +191,7 @@ def test_the_bound_is_taken_on_the_active_rows_null_space():
     # the whole-space bound leaves the correction near zero here …
     assert np.abs(whole - H).max() < 1e-4
     # … the reduced one keeps KEEP of the reduced curvature along ŝ_Z
-    Z = null_space(A, n)
+    Z = null_space(A)
     s_z = Z.T @ s
     had = 1.0 / (s_z @ np.linalg.solve(Z.T @ H @ Z, s_z))
     left = 1.0 / (s_z @ np.linalg.solve(Z.T @ reduced @ Z, s_z))
@@ -211,7 +212,7 @@ def test_the_convexification_does_not_change_a_step_on_the_same_active_rows():
     secant.direction, secant.mu, secant.cost_scale = s, -1e6, 1.0
     secant.active_rows = np.arange(m)
     convexified = secant.corrected(H, _Scale(), np.zeros((0, n)), A)
-    Z = null_space(A, n)
+    Z = null_space(A)
     s_z = Z.T @ s
     mu = -(1.0 - KEEP) / float(s_z @ np.linalg.solve(Z.T @ H @ Z, s_z))
     plain = H + mu * np.outer(s, s)

@@ -33,12 +33,12 @@ and a whole-space bound −(1 − KEEP)/(ŝᵀH⁻¹ŝ) is then ~1e-5 — the co
 Measured on ``slip_N30_guess`` (contact-robust): μ −4 … −9 against ŝᵀHŝ 2 … 10 over its 35
 iterations, the whole-space bound −1e-5 each time; the active rows fix that direction.  With
 KEEP = 0.1 the running SLIP of ``examples/`` oscillated along ŝ — a 10× longer step, then one
-back (8 of its 25 iterations at a converged cost); from KEEP = 0.4 to 0.8 it takes 10–13
-iterations (to a cheaper landing, the one Gauss–Newton alone finds).  A correction of rank
-one along the step, rather than a full quasi-Newton matrix: measured on the same problems,
-damped BFGS and SR1 updates of the whole Lagrangian Hessian (indefinite off the constraints'
-null space, so clipped or damped) took more iterations than Gauss–Newton alone
-(``docs/contact-robust.md``, "Steps").  The first-order tube keeps Gauss–Newton
+back (8 of its 25 iterations at a converged cost); from KEEP = 0.4 to 0.8 it takes 11–13
+iterations (11 and 13 at 0.5 and 0.75; to a cheaper landing, the one Gauss–Newton alone
+finds).  A correction of rank one along the step, rather than a full quasi-Newton matrix:
+measured on the same problems, damped BFGS and SR1 updates of the whole Lagrangian Hessian
+(indefinite off the constraints' null space, so clipped or damped) took more iterations than
+Gauss–Newton alone (``docs/contact-robust.md``, "Steps").  The first-order tube keeps Gauss–Newton
 (``solver.hessian: "auto"``), so that its plans stay those of REFERENCE-COUNTS.
 """
 
@@ -56,13 +56,20 @@ ACTIVE_MULTIPLIER = 1e-8   # relative: a row with a larger QP multiplier counts 
 CONVEXIFICATION_STEPS = 30  # σ = σ₀·4ʲ, j < this (σ₀ = max(1, trace H / n))
 
 
-def null_space(A: np.ndarray, n: int) -> np.ndarray:
-    """An orthonormal basis (n × k) of {d : A d = 0}."""
-    if not A.size:
-        return np.eye(n)
-    _, singular, vt = np.linalg.svd(A)
-    rank = int((singular > 1e-9 * singular[0]).sum()) if singular.size else 0
-    return vt[rank:].T
+def row_basis(A: np.ndarray) -> np.ndarray:
+    """An orthonormal basis of the rows of A (r × n, r its numerical rank)."""
+    if not A.shape[0]:
+        return A
+    _, singular, vt = np.linalg.svd(A, full_matrices=False)
+    return vt[:int((singular > 1e-9 * singular[0]).sum())]
+
+
+def reduced_inverse_curvature(H: np.ndarray, rows: np.ndarray, s: np.ndarray) -> float:
+    """sᵀZ(ZᵀHZ)⁻¹Zᵀs with Z a basis of {d : rows d = 0} (``rows`` orthonormal, from
+    :func:`row_basis`): sᵀd of the KKT system [H rowsᵀ; rows 0] [d; λ] = [s; 0]."""
+    n, m = H.shape[0], rows.shape[0]
+    kkt = np.block([[H, rows.T], [rows, np.zeros((m, m))]])
+    return float(s @ np.linalg.solve(kkt, np.concatenate([s, np.zeros(m)]))[:n])
 
 
 class Curvature:
@@ -77,7 +84,7 @@ class Curvature:
 
     def active_jacobian(self, A_eq: np.ndarray, A_in: np.ndarray) -> np.ndarray:
         """The (scaled) rows the last step found active, at the current linearisation."""
-        n = A_in.shape[1] if A_in.ndim == 2 else A_eq.shape[1]
+        n = A_in.shape[1]
         bounds = np.zeros((self.active_bounds.size, n))
         bounds[np.arange(self.active_bounds.size), self.active_bounds] = 1.0
         return np.vstack([A_eq.reshape(-1, n), A_in[self.active_rows], bounds])
@@ -97,11 +104,11 @@ class Curvature:
         n = H.shape[0]
         A = np.zeros((0, n)) if A_eq is None or A_in is None else self.active_jacobian(A_eq,
                                                                                     A_in)
-        Z = null_space(A, n)
-        s_z = Z.T @ s
-        if not float(s_z @ s_z) > 1e-24:
+        rows = row_basis(A)
+        s_free = s - rows.T @ (rows @ s)          # ŝ's part in the active rows' null space
+        if not float(s_free @ s_free) > 1e-24:
             return H                       # the step lies in the active rows' range
-        mu = max(mu, -(1.0 - KEEP) / float(s_z @ np.linalg.solve(Z.T @ H @ Z, s_z)))
+        mu = max(mu, -(1.0 - KEEP) / reduced_inverse_curvature(H, rows, s))
         corrected = H + mu * np.outer(s, s)
         if _positive_definite(corrected):
             return corrected
