@@ -165,3 +165,15 @@ def test_cli_scheduler_errors_are_one_line(tmp_path, slip):
     assert bad.returncode == 2, bad.stderr
     lines = bad.stderr.strip().splitlines()
     assert len(lines) == 1 and "--scheduler: cannot connect to tcp://127.0.0.1:" in lines[0]
+
+
+def test_a_closed_comm_is_a_lost_cluster_even_before_the_client_notices(local_client):
+    """A scheduler killed mid-sweep may surface as CommClosedError while the client still
+    reports "running": that is the cluster gone (exit 2, "lost the Dask scheduler"), not a
+    task's exception (the race once gave exit 3)."""
+    mapper = DaskMap(local_client)
+    assert local_client.status == "running"
+    assert mapper.lost(distributed.comm.CommClosedError("in <TCP (closed) ConnectionPool>"))
+    assert not mapper.lost(OSError("a task's own OSError"))      # the cluster is running
+    assert not mapper.lost(ValueError("a task's exception"))
+    mapper.close()

@@ -326,8 +326,10 @@ class DaskMap:
 
     def lost(self, exc: BaseException) -> bool:
         """Whether ``exc`` means the cluster went away (tasks cancelled, the connection
-        closed), not that a task raised it."""
-        if isinstance(exc, cf.CancelledError):
+        closed), not that a task raised it.  A closed comm says so by itself: the client may
+        not have noticed yet (its status still "running" — a race that a scheduler killed
+        mid-sweep hit, exit 3 instead of 2)."""
+        if isinstance(exc, (cf.CancelledError, self._dist.comm.CommClosedError)):
             return True
         return isinstance(exc, (OSError, TimeoutError)) and \
             getattr(self.client, "status", "running") != "running"
