@@ -126,26 +126,32 @@ def test_the_secant_measures_the_lagrangians_missing_curvature():
     assert abs(curvature - gauss_newton) > 1e-2          # there is something to correct
 
 
+class _UnitCost:
+    """A scaling with J_s = 1: all that Curvature.corrected reads of it."""
+
+    cost = 1.0
+
+
+_UNIT_COST = _UnitCost()
+
+
 def test_a_negative_correction_keeps_the_hessian_positive_definite():
     rng = np.random.default_rng(1)
     A = rng.normal(size=(6, 6))
     H = A @ A.T + 0.1 * np.eye(6)
 
-    class _Scale:
-        cost = 1.0
-
     secant = Curvature()
     secant.direction = rng.normal(size=6)
     secant.direction /= np.linalg.norm(secant.direction)
     secant.mu, secant.cost_scale = -1e6, 1.0
-    corrected = secant.corrected(H, _Scale())
+    corrected = secant.corrected(H, _UNIT_COST)
     assert np.linalg.eigvalsh(corrected).min() > 0
     s = secant.direction
     # the bound: the curvature left, 1/(ŝᵀH_c⁻¹ŝ), is KEEP of the one H had, 1/(ŝᵀH⁻¹ŝ)
     left = 1.0 / (s @ np.linalg.solve(corrected, s))
     assert left == pytest.approx(KEEP / (s @ np.linalg.solve(H, s)), rel=1e-8)
     secant.mu = 3.0
-    np.testing.assert_allclose(secant.corrected(H, _Scale()), H + 3.0 * np.outer(s, s))
+    np.testing.assert_allclose(secant.corrected(H, _UNIT_COST), H + 3.0 * np.outer(s, s))
 
 
 def _near_singular_case(seed=2, n=8, m=3):
@@ -166,7 +172,7 @@ def _near_singular_case(seed=2, n=8, m=3):
 class _Step:
     """The parts of a Direction that Curvature.update reads."""
 
-    def __init__(self, n, dual_in, lower, upper, d):
+    def __init__(self, dual_in, lower, upper, d):
         self.restoration = False
         self.d, self.d_lower, self.d_upper = d, lower, upper
         self.qp = type("QP", (), {"dual_in": dual_in})()
@@ -179,14 +185,11 @@ def test_the_bound_is_taken_on_the_active_rows_null_space():
     H, A, s = _near_singular_case()
     n = H.shape[0]
 
-    class _Scale:
-        cost = 1.0
-
     secant = Curvature()
     secant.direction, secant.mu, secant.cost_scale = s, -1e6, 1.0
     secant.active_rows = np.arange(A.shape[0])
-    whole = secant.corrected(H, _Scale())
-    reduced = secant.corrected(H, _Scale(), np.zeros((0, n)), A)
+    whole = secant.corrected(H, _UNIT_COST)
+    reduced = secant.corrected(H, _UNIT_COST, np.zeros((0, n)), A)
     assert np.linalg.eigvalsh(reduced).min() > 0
     # the whole-space bound leaves the correction near zero here …
     assert np.abs(whole - H).max() < 1e-4
@@ -205,13 +208,10 @@ def test_the_convexification_does_not_change_a_step_on_the_same_active_rows():
     H, A, s = _near_singular_case()
     n, m = H.shape[0], A.shape[0]
 
-    class _Scale:
-        cost = 1.0
-
     secant = Curvature()
     secant.direction, secant.mu, secant.cost_scale = s, -1e6, 1.0
     secant.active_rows = np.arange(m)
-    convexified = secant.corrected(H, _Scale(), np.zeros((0, n)), A)
+    convexified = secant.corrected(H, _UNIT_COST, np.zeros((0, n)), A)
     Z = null_space(A)
     s_z = Z.T @ s
     mu = -(1.0 - KEEP) / float(s_z @ np.linalg.solve(Z.T @ H @ Z, s_z))
@@ -241,7 +241,7 @@ def test_the_secant_pair_records_the_active_rows_and_bounds():
 
     scaling = type("S", (), {"variables": np.ones(n), "cost": 1.0, "eq_rows": np.zeros(0),
                              "in_rows": np.ones(3)})()
-    step = _Step(n, np.array([0.0, 2.0, 1e-12]), -np.ones(n), np.array([1.0, 1.0, 0.5, 1.0]),
+    step = _Step(np.array([0.0, 2.0, 1e-12]), -np.ones(n), np.array([1.0, 1.0, 0.5, 1.0]),
                  np.array([0.1, 0.0, 0.5, -1.0]))
     step.A_eq, step.A_in = np.zeros((0, n)), np.zeros((3, n))
     step.qp.dual_eq = np.zeros(0)

@@ -87,7 +87,7 @@ class Curvature:
         n = A_in.shape[1]
         bounds = np.zeros((self.active_bounds.size, n))
         bounds[np.arange(self.active_bounds.size), self.active_bounds] = 1.0
-        return np.vstack([A_eq.reshape(-1, n), A_in[self.active_rows], bounds])
+        return np.vstack([A_eq, A_in[self.active_rows], bounds])
 
     def corrected(self, H: np.ndarray, scaling, A_eq: Optional[np.ndarray] = None,
                   A_in: Optional[np.ndarray] = None) -> np.ndarray:
