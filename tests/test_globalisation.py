@@ -72,7 +72,7 @@ def test_cli_init(tmp_path):
     slip = tmp_path / "slip_first_order.json"          # the paper's tube: its reference cost
     slip.write_text(json.dumps(load_problem("slip_hopper").first_order().to_json()))
     nominal = tmp_path / "n.json"
-    assert run(["solve", slip, "--mode", "nominal", "--out", nominal])[0] == 0
+    assert run(["solve", slip, "--formulation", "nominal", "--out", nominal])[0] == 0
     robust = tmp_path / "r.json"
     code, _, err = run(["solve", slip, "--init", nominal, "--out", robust])
     assert code == 0, err
@@ -154,16 +154,16 @@ def test_the_user_model_example_solves_robust_from_its_cold_guess():
 def test_restoration_step_reduces_the_violation_alone():
     from dataclasses import replace
 
-    from sqp_robust.solver.sqp import Scaling, SQPSolver, _Iterate
+    from sqp_robust.solver.sqp import Scaling, SQPSolver
 
     problem = slip_with_stance_guess(100.0)
     solver = SQPSolver(problem, "robust")
-    state = _Iterate(None, problem.solver.penalty, None, None)
+    state = solver.begin()
     state.values = solver.linearise(solver.starting_point(), state)
-    scaling = Scaling.at(state.values, solver.lower, solver.upper)
+    scaling = Scaling.at(state.values, state.lower, state.upper)
     violation = scaling.violation(state.values)
     assert violation > 1e-3                               # the cold guess is infeasible
-    step = solver.direction(state.values, scaling, 1e3, restoration=True)
+    step = solver.direction(state, state.values, scaling, 1e3, restoration=True)
     assert step.restoration and step.qp.ok and step.predicted > 0
     assert np.all(step.gradient == 0)                     # the cost plays no part
     accepted, alpha, _ = solver.line_search(state, step, replace(scaling, cost=np.inf))
@@ -173,13 +173,13 @@ def test_restoration_step_reduces_the_violation_alone():
 def test_cost_scale_follows_the_cost_by_decades():
     from dataclasses import replace
 
-    from sqp_robust.solver.sqp import Scaling, SQPSolver, _Iterate
+    from sqp_robust.solver.sqp import Scaling, SQPSolver
 
     problem = slip_with_stance_guess(100.0)
     solver = SQPSolver(problem, "nominal")
-    state = _Iterate(None, problem.solver.penalty, None, None)
+    state = solver.begin()
     values = solver.linearise(solver.starting_point(), state)
-    scaling = Scaling.at(values, solver.lower, solver.upper)
+    scaling = Scaling.at(values, state.lower, state.upper)
     assert scaling.cost == pytest.approx(values.cost) and values.cost > 1e4
     assert scaling.with_cost(replace(values, cost=0.5 * values.cost)) is scaling
     assert scaling.with_cost(replace(values, cost=30.0)).cost == 30.0

@@ -11,7 +11,7 @@ from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.solver.backoff import second_order_bounds
 from sqp_robust.solver.curvature import KEEP, Curvature
 from sqp_robust.solver.nlp import PlanningNLP
-from sqp_robust.solver.records import Iterate, Scaling
+from sqp_robust.solver.records import Scaling
 from sqp_robust.solver.sqp import SQPSolver
 
 
@@ -100,12 +100,12 @@ def test_the_secant_measures_the_lagrangians_missing_curvature():
     problem = load_problem("slip_hopper").first_order()
     solver = SQPSolver(problem, "robust")
     plan = solver.solve()
-    state = Iterate(None, solver.options.penalty, None, None)
+    state = solver.begin()
     first = solver.linearise(solver.starting_point(), state)
     scaling = Scaling.at(first, solver.lower, solver.upper)
     values = solver.linearise(plan.z, state)
     scaling = scaling.with_cost(values)
-    step = solver.direction(values, scaling, 1e3)
+    step = solver.direction(state, values, scaling, 1e3)
     lam_eq, lam_in = step.qp.dual_eq, step.qp.dual_in
     assert lam_in.max() > 0
     direction = np.random.default_rng(0).normal(size=plan.z.size)

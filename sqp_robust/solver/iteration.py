@@ -18,6 +18,12 @@
 in the spirit of Crocoddyl's ``SolverAbstract``.  An optional ``callback(IterationRecord)``
 sees every iteration; the record (also kept in ``history``) has per-phase timings.  The
 front door — strategies, continuation, model checks — is :class:`~.sqp.SQPSolver`.
+
+What is fixed lives on the object (the NLP, its row structure, the QP structure, the options,
+and :attr:`SQPIteration.data`, which only ``SQPSolver.update`` replaces); everything one run
+computes or accumulates is its own :class:`~.records.Iterate` (made by :meth:`begin`) and is
+passed to every step, so that runs through one object — interleaved, or nested in a
+callback — do not see each other.
 """
 
 from __future__ import annotations
@@ -34,27 +40,26 @@ from sqp_robust.problem.loading import load_problem
 from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
 from sqp_robust.solver.backoff import BackoffSchedule
-from sqp_robust.solver.curvature import Curvature, curvature_for
-from sqp_robust.solver.nlp import NLPValues, PlanningNLP
+from sqp_robust.solver.curvature import curvature_for
+from sqp_robust.solver.nlp import NLPData, NLPValues, PlanningNLP
 from sqp_robust.solver.qp import ElasticQP
 from sqp_robust.solver.records import Direction, Iterate, IterationRecord, Scaling, announce
 from sqp_robust.solver.screening import Screening
+from sqp_robust.solver.termination import (  # noqa: F401  (the names scripts import from here)
+    INFEASIBLE_PROGRESS,
+    INFEASIBLE_WINDOW,
+    PENALTY_CAP,
+    STATIONARY_COST,
+    STATIONARY_WINDOW,
+    failed_search_reason,
+    stationary,
+    termination,
+    violation_stalled,
+)
 
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
-PENALTY_CAP = 1e8          # the ℓ1 penalty is not raised beyond this within one direction
 PENALTY_RETRIES = 6        # QP re-solves with a 10× penalty while the slacks stay non-zero
-
-# the reasons a solve ends, and the status each gives (set in one place: _termination)
-_STATUS = {"converged": "solved", "stalled_feasible": "solved", "stationary": "solved",
-           "iteration_limit":
-           "max_iterations", "qp_failed": "failed", "line_search": "failed",
-           "inconsistent": "infeasible", "stalled_infeasible": "infeasible",
-           "numerical": "failed", "initial_guess": "failed"}
-STATIONARY_WINDOW = 3      # iterations of a feasible, unchanging cost that count as converged
-STATIONARY_COST = 1e-7     # … relative cost change below this, with the step below 1e3·tol
 QP_EPS_MIN = 1e-7          # the QP tolerance is tightened (×1e-2) down to this when steps stall
-INFEASIBLE_WINDOW = 4      # iterations over which a stalled violation means local infeasibility
-INFEASIBLE_PROGRESS = 5e-2  # … when it fell by less than this fraction, at the penalty cap
 BACKOFF_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError)
 
 
@@ -69,9 +74,10 @@ class SQPIteration:
     def __init__(self, problem, formulation: str = "robust", backoff: Optional[dict] = None,
                  scenarios=()):
         problem = load_problem(problem)
-        self.problem, self.formulation = problem, formulation
+        self.formulation = formulation
         self.options = problem.solver
         self.nlp = PlanningNLP(problem, formulation, backoff, scenarios)
+        self.data: NLPData = self.nlp.data   # what runs start from (SQPSolver.update)
         self.fixed_backoff = backoff is not None
         self.layout = plan_layout(problem)
         self.lower, self.upper = decision_bounds(problem)
@@ -83,31 +89,54 @@ class SQPIteration:
         # follow the iterate; zero_order radii are frozen at the linearisation point)
         self.linearise_trials = formulation != "zero_order" and not self.nlp.updates_gains
         self.screening = Screening(self.nlp)
-        self.curvature: Optional[Curvature] = None
-        self.schedule: Optional[BackoffSchedule] = None
+
+    @property
+    def problem(self):
+        """The problem runs solve (the one built for, as :meth:`SQPSolver.update` left it)."""
+        return self.data.problem
+
+    def begin(self, data: Optional[NLPData] = None) -> Iterate:
+        """Fresh state of one run for ``data`` (default: :attr:`data`): the QP at the
+        options' tolerance with no warm start, no secant pair, the β schedule when the
+        problem has the second-order back-off (β then starts at 0), no sticky points."""
+        data = self.data if data is None else data
+        problem = data.problem
+        schedule = None
+        checked = any(c.robust and c.failure for c in problem.constraints)
+        if (problem.tube_options.second_order and self.formulation != "nominal"
+                and not self.fixed_backoff and checked):
+            structure = self.nlp.structure
+            schedule = BackoffSchedule(problem, structure.blocks, structure.context)
+            data = data.with_backoff({})
+        lower, upper = decision_bounds(problem)
+        return Iterate(None, self.options.penalty, None, None, data=data, qp=self.qp.fresh(),
+                       curvature=curvature_for(problem, self.formulation), schedule=schedule,
+                       lower=lower, upper=upper)
 
     # -- building blocks ---------------------------------------------------------------
-    def starting_point(self, z0=None) -> np.ndarray:
+    def starting_point(self, z0=None, data: Optional[NLPData] = None) -> np.ndarray:
         """z0 (default: the problem's initial guess), checked and clipped to the bounds."""
+        problem = (self.data if data is None else data).problem
+        lower, upper = decision_bounds(problem)
         if z0 is None:
-            z = initial_guess(self.problem)
+            z = initial_guess(problem)
         else:
             z = np.asarray(z0, dtype=float).reshape(-1)
             if z.size != self.layout.n_z:
-                raise ValueError(f"z0 has {z.size} entries; problem {self.problem.name} has "
+                raise ValueError(f"z0 has {z.size} entries; problem {problem.name} has "
                                  f"{self.layout.n_z} decision variables ({self.layout.n_inputs}"
                                  f" inputs and {self.layout.n_modes} time steps)")
             if not np.all(np.isfinite(z)):
                 raise ValueError("z0 must be finite")
-        return np.clip(z, self.lower, self.upper)
+        return np.clip(z, lower, upper)
 
     def linearise(self, z: np.ndarray, state: Iterate) -> NLPValues:
         """Evaluate with Jacobians at z, updating the gains that follow the iterate."""
         started = time.perf_counter()
         if state.gains is None or (self.nlp.updates_gains and not state.freeze_gains):
-            state.gains = self.nlp.feedback_gains(z)
+            state.gains = self.nlp.feedback_gains(z, state.data)
         gains_time = time.perf_counter() - started
-        values = self.screening.evaluate(z, state.gains)
+        values = self.screening.evaluate(z, state.gains, state.data, state.sticky)
         values.timings["gains_s"] = gains_time
         if self.formulation == "zero_order":
             # ρ frozen at the linearisation point (acados' zoRO): the line search then
@@ -116,21 +145,21 @@ class SQPIteration:
             state.frozen_radii = values.radii
         return values
 
-    def direction(self, values: NLPValues, scaling: Scaling, penalty: float,
+    def direction(self, state: Iterate, values: NLPValues, scaling: Scaling, penalty: float,
                   restoration: bool = False) -> Direction:
         """The elastic QP step at ``values`` (:meth:`qp_step`); rows with interpolated
         derivatives that it finds active get exact ones, and the QP is solved again."""
-        step = self.qp_step(values, scaling, penalty, restoration)
+        step = self.qp_step(state, values, scaling, penalty, restoration)
         for _ in range(self.screening.MAX_REFINEMENTS):
-            refined = self.screening.refine_active(values, step, scaling)
+            refined = self.screening.refine_active(values, step, scaling, state.data)
             if refined is None:
                 break
             values = refined
-            step = self.qp_step(values, scaling, penalty, restoration)
-        self.screening.remember(values, step)
+            step = self.qp_step(state, values, scaling, penalty, restoration)
+        state.sticky = self.screening.remember(step, state.sticky)
         return step
 
-    def qp_step(self, values: NLPValues, scaling: Scaling, penalty: float,
+    def qp_step(self, state: Iterate, values: NLPValues, scaling: Scaling, penalty: float,
                 restoration: bool = False) -> Direction:
         """One elastic QP step at ``values`` (the penalty is raised while slacks persist).
 
@@ -150,16 +179,16 @@ class SQPIteration:
             g = 2.0 * Jr.T @ values.residual / scaling.cost
         A_eq = scaling.eq_rows[:, None] * values.guards_z * scaling.variables
         A_in = scaling.in_rows[:, None] * values.tightened_z * scaling.variables
-        if self.curvature is not None and not restoration:
-            H = self.curvature.corrected(H, scaling, A_eq, A_in)
+        if state.curvature is not None and not restoration:
+            H = state.curvature.corrected(H, scaling, A_eq, A_in)
         c_eq, c_in = scaling.eq_rows * values.guards, scaling.in_rows * values.tightened
         viol0 = float(np.abs(c_eq).sum() + np.maximum(0.0, -c_in).sum())
         z = values.z
-        lo, hi = (self.lower - z) / scaling.variables, (self.upper - z) / scaling.variables
+        lo, hi = (state.lower - z) / scaling.variables, (state.upper - z) / scaling.variables
         if opts.trust_region > 0:
             lo, hi = np.maximum(lo, -opts.trust_region), np.minimum(hi, opts.trust_region)
         for _ in range(1 if restoration else PENALTY_RETRIES):
-            sol = self.qp.solve(H, g, c_eq, A_eq, c_in, A_in, lo, hi, penalty)
+            sol = state.qp.solve(H, g, c_eq, A_eq, c_in, A_in, lo, hi, penalty)
             slack = float(sol.slack_eq.sum() + sol.slack_in.sum())
             if not sol.ok or slack <= 1e-8 * (1 + viol0) or penalty >= PENALTY_CAP:
                 break
@@ -187,15 +216,16 @@ class SQPIteration:
 
     def _trial(self, z: np.ndarray, state: Iterate, linearise: bool) -> NLPValues:
         if linearise:
-            return self.screening.evaluate(z, state.gains)
-        return self.nlp.evaluate(z, state.gains, state.frozen_radii)
+            return self.screening.evaluate(z, state.gains, state.data, state.sticky)
+        return self.nlp.evaluate(z, state.gains, state.frozen_radii, data=state.data)
 
-    def _second_order_correction(self, trial: NLPValues, direction: Direction,
-                                 scaling: Scaling) -> Optional[np.ndarray]:
+    def _second_order_correction(self, state: Iterate, trial: NLPValues,
+                                 direction: Direction, scaling: Scaling
+                                 ) -> Optional[np.ndarray]:
         """The QP with the linearised constraints re-centred on their values at the full
         step (against the Maratos effect); its step in z units, or None."""
         d = direction.d
-        sol = self.qp.solve(direction.hessian, direction.gradient,
+        sol = state.qp.solve(direction.hessian, direction.gradient,
                             scaling.eq_rows * trial.guards - direction.A_eq @ d, direction.A_eq,
                             scaling.in_rows * trial.tightened - direction.A_in @ d,
                             direction.A_in, direction.d_lower, direction.d_upper,
@@ -222,7 +252,8 @@ class SQPIteration:
                 if np.isfinite(value) and value <= target + (1.0 - alpha) * decrease:
                     return trial, alpha, False
                 if attempt == 0 and np.isfinite(value):
-                    corrected = self._second_order_correction(trial, direction, scaling)
+                    corrected = self._second_order_correction(state, trial, direction,
+                                                              scaling)
                     if corrected is not None:
                         trial = self._trial(z + corrected, state, False)
                         if self.merit(trial, scaling, penalty) <= target:
@@ -248,15 +279,15 @@ class SQPIteration:
         """
         values, opts = state.values, self.options
         attempts = []
-        if self.qp.eps > QP_EPS_MIN and not direction.qp.exact:
-            self.qp.set_tolerance(max(QP_EPS_MIN, 1e-2 * self.qp.eps))
+        if state.qp.eps > QP_EPS_MIN and not direction.qp.exact:
+            state.qp.set_tolerance(max(QP_EPS_MIN, 1e-2 * state.qp.eps))
             attempts.append((direction.penalty, False))
         if values.max_violation() <= opts.constraint_tolerance:
             attempts.append((opts.penalty, False))
         else:
             attempts.append((direction.penalty, True))
         for penalty, restoration in attempts:
-            retry = self.direction(values, scaling, penalty, restoration)
+            retry = self.direction(state, values, scaling, penalty, restoration)
             if not retry.qp.ok:
                 continue
             measure = replace(scaling, cost=np.inf) if restoration else scaling
@@ -265,72 +296,7 @@ class SQPIteration:
                 return accepted, alpha, corrected, retry
         return None, 0.0, False, direction
 
-    def stationary(self, history: list) -> bool:
-        """Converged in cost and violation although the step is not below tolerance: over the
-        last :data:`STATIONARY_WINDOW` iterations feasible, the cost unchanged to
-        :data:`STATIONARY_COST` (relative) and the step below 1e3·tolerance.  The solve first
-        raises the QP accuracy (the drift may be the QP's inexactness) and stops only when
-        the iterates stay stationary with the QP at :data:`QP_EPS_MIN`."""
-        opts = self.options
-        if len(history) < STATIONARY_WINDOW:
-            return False
-        last = history[-STATIONARY_WINDOW:]
-        costs = [r.cost for r in last]
-        return (all(r.violation <= opts.constraint_tolerance for r in last)
-                and all(r.step < 1e3 * opts.tolerance for r in last)
-                and max(costs) - min(costs) <= STATIONARY_COST * max(1.0, abs(costs[-1])))
-
-    @staticmethod
-    def violation_stalled(history: list, direction: Direction) -> bool:
-        """Local infeasibility: at the penalty cap with inconsistent linearisations, the
-        violation fell by less than :data:`INFEASIBLE_PROGRESS` over the last
-        :data:`INFEASIBLE_WINDOW` iterations."""
-        if len(history) <= INFEASIBLE_WINDOW or direction.penalty < PENALTY_CAP:
-            return False
-        if direction.slack <= 1e-6:
-            return False
-        before, now = history[-INFEASIBLE_WINDOW - 1].violation, history[-1].violation
-        return now > 0 and before - now < INFEASIBLE_PROGRESS * before
-
     # -- the loop ----------------------------------------------------------------------
-    def _termination(self, reason: str, iteration: int, values: Optional[NLPValues],
-                     detail: str = "", direction: Optional[Direction] = None
-                     ) -> tuple[str, str]:
-        """(status, message) of every way a solve ends — the only place a status is set."""
-        opts = self.options
-        messages = {
-            "converged": lambda: f"step {direction.norm:.2e} and violation "
-                                 f"{values.max_violation():.2e} below tolerance",
-            "stalled_feasible": lambda: f"no further decrease at step {direction.norm:.2e}",
-            "stationary": lambda: f"cost and violation {values.max_violation():.2e} stationary "
-                                  f"over {STATIONARY_WINDOW} iterations at step "
-                                  f"{direction.norm:.2e}",
-            "iteration_limit": lambda: f"reached {opts.max_iterations} iterations",
-            "qp_failed": lambda: f"QP subproblem: {direction.qp.status} (iteration {iteration})",
-            "line_search": lambda: "line search could not decrease the merit function at "
-                                   f"iteration {iteration}",
-            "inconsistent": lambda: "the linearised constraints stay inconsistent (slack "
-                                    f"{direction.slack:.3g}) at iteration {iteration}",
-            "stalled_infeasible": lambda: f"locally infeasible: the violation "
-                                          f"{values.max_violation():.3g} stopped decreasing "
-                                          f"at the penalty cap (iteration {iteration})",
-            "numerical": lambda: f"iteration {iteration}: {detail}",
-            "initial_guess": lambda: f"initial guess: {detail}",
-        }
-        status, message = _STATUS[reason], messages[reason]()
-        if status == "solved" and values.max_violation() > opts.constraint_tolerance:
-            status, message = "infeasible", f"constraint violation {values.max_violation():.3g}"
-        return status, message
-
-    def _failed_search_reason(self, values: NLPValues, direction: Direction) -> str:
-        opts = self.options
-        if (values.max_violation() <= opts.constraint_tolerance
-                and direction.norm < 1e3 * opts.tolerance):
-            return "stalled_feasible"
-        if direction.slack > 1e-6 and direction.penalty >= PENALTY_CAP:
-            return "inconsistent"
-        return "line_search"
-
     @limited_blas_threads
     def _search(self, state: Iterate, direction: Direction, scaling: Scaling, iteration: int,
                 converged: bool):
@@ -356,40 +322,28 @@ class SQPIteration:
             values.timings.get("gains_s", 0.0), searched)
         return accepted, direction, record
 
-    def _start_run(self) -> None:
-        """Fresh per-run state: the QP's tolerance, the secant pairs, the β schedule."""
-        self.qp.reset()
-        self.screening.reset()
-        self.curvature = curvature_for(self.problem, self.formulation)
-        self.schedule = None
-        checked = any(c.robust and c.failure for c in self.problem.constraints)
-        if (self.problem.tube_options.second_order and self.formulation != "nominal"
-                and not self.fixed_backoff and checked):
-            structure = self.nlp.structure
-            self.schedule = BackoffSchedule(self.problem, structure.blocks, structure.context)
-            self.nlp.backoff = {}
-
     def _backoff_settled(self, state: Iterate, iteration: int, callback=None) -> bool:
         """At a converged iterate: β at the plan itself within tolerance of the imposed one
         (else the new β is imposed and the iteration goes on).  A replay that breaks down
         keeps the imposed β (the log says why)."""
-        if self.schedule is None:
+        if state.schedule is None:
             return True
         return not self._update_backoff(state, iteration, callback)
 
     def _update_backoff(self, state: Iterate, iteration: int, callback=None) -> bool:
         """β at the current iterate; when the imposed β changes, the rows follow."""
+        schedule = state.schedule
         try:
-            changed = self.schedule.update(state.values.z, state.values.cost, iteration)
+            changed = schedule.update(state.values.z, state.values.cost, iteration)
         except BACKOFF_ERRORS as exc:
-            self.schedule.log.append({"round": len(self.schedule.log), "iteration": iteration,
-                                      "skipped": f"replay: {exc}"})
+            schedule.log.append({"round": len(schedule.log), "iteration": iteration,
+                                 "skipped": f"replay: {exc}"})
             return False
         if changed:
-            self.nlp.backoff = dict(self.schedule.beta)
-            state.values = self.nlp.with_backoff(state.values)
-            largest = max((float(np.max(b)) for b in self.schedule.beta.values()), default=0.0)
-            first = sum(1 for e in self.schedule.log if e.get("applied")) == 1
+            state.data = state.data.with_backoff(schedule.beta)
+            state.values = self.nlp.with_backoff(state.values, state.data)
+            largest = max((float(np.max(b)) for b in schedule.beta.values()), default=0.0)
+            first = sum(1 for e in schedule.log if e.get("applied")) == 1
             announce(callback, "second-order back-off" if first else
                      "second-order back-off updated",
                      f"β imposed at iteration {iteration}, largest {largest:.3g}"
@@ -402,44 +356,47 @@ class SQPIteration:
         """Move to the accepted point: its linearisation, the secant pair, β."""
         old = state.values
         state.values = accepted if accepted.linearised else self.linearise(accepted.z, state)
-        if self.curvature is not None:
-            self.curvature.update(old, direction, state.values, scaling)
-        if self.schedule is not None and self.schedule.due(direction.norm):
+        if state.curvature is not None:
+            state.curvature.update(old, direction, state.values, scaling)
+        if state.schedule is not None and state.schedule.due(direction.norm):
             self._update_backoff(state, iteration, callback)
 
     @limited_blas_threads
-    def iterate(self, z0=None, callback: Optional[Callable[[IterationRecord], None]] = None
-                ) -> SolveResult:
-        """One SQP run from z0 (default: the problem's initial guess).  Never raises on
-        numerical trouble: the status says; the result holds the last iterate evaluated
-        successfully.  ``callback`` is called with each :class:`IterationRecord`."""
+    def iterate(self, z0=None, callback: Optional[Callable[[IterationRecord], None]] = None,
+                data: Optional[NLPData] = None) -> SolveResult:
+        """One SQP run from z0 (default: the problem's initial guess) for ``data`` (default:
+        :attr:`data`; e.g. the uncertainty set scaled).  Never raises on numerical trouble:
+        the status says; the result holds the last iterate evaluated successfully.
+        ``callback`` is called with each :class:`IterationRecord`."""
         start = time.perf_counter()
-        self._start_run()
-        z = self.starting_point(z0)
-        state = Iterate(None, self.options.penalty, None, None)
+        state = self.begin(data)
+        problem = state.data.problem
+        z = self.starting_point(z0, state.data)
         try:
             state.values = self.linearise(z, state)
         except NUMERICAL_FAILURES as exc:
-            status, message = self._termination("initial_guess", 0, None, str(exc))
-            return SolveResult(status, message, self.problem, self.formulation, z, float("nan"),
+            status, message = termination("initial_guess", 0, None, self.options, str(exc))
+            return SolveResult(status, message, problem, self.formulation, z, float("nan"),
                                0, time.perf_counter() - start, float("nan"), None, (), ())
         reason, detail, direction, iteration, history = self._loop(state, callback)
         values = state.values
-        status, message = self._termination(reason, iteration, values, detail, direction)
-        schedule = self.schedule
+        status, message = termination(reason, iteration, values, self.options, detail,
+                                      direction)
+        schedule = state.schedule
         message += schedule.summary() if schedule else ""
-        return SolveResult(status, message, self.problem, self.formulation, values.z,
+        backoff = dict(state.data.backoff)
+        return SolveResult(status, message, problem, self.formulation, values.z,
                            values.cost, iteration, time.perf_counter() - start,
                            values.max_violation(), values.trajectory, values.constraints,
                            tuple(history), state.gains,
-                           backoff=self.nlp.backoff if self.nlp.backoff else None,
+                           backoff=backoff if backoff else None,
                            backoff_upper=None if schedule is None else schedule.upper,
                            refinement=() if schedule is None else tuple(schedule.log))
 
     def _loop(self, state: Iterate, callback):
         """The iterations of :meth:`iterate`: (reason, detail, last direction, iterations,
         history)."""
-        scaling = Scaling.at(state.values, self.lower, self.upper)
+        scaling = Scaling.at(state.values, state.lower, state.upper)
         reason, detail, direction, iteration = "iteration_limit", "", None, 0
         history: list[IterationRecord] = []
         tightened_at = 0         # history index of the last stationary-triggered QP tightening
@@ -447,7 +404,7 @@ class SQPIteration:
             iteration += 1
             values = state.values
             scaling = scaling.with_cost(values)
-            direction = self.direction(values, scaling, state.penalty)
+            direction = self.direction(state, values, scaling, state.penalty)
             state.penalty = direction.penalty
             if not direction.qp.ok:
                 reason = "qp_failed"
@@ -469,17 +426,17 @@ class SQPIteration:
             if converged:
                 reason = "converged"
                 break
-            if self.stationary(history[tightened_at:]):
-                if self.qp.eps <= QP_EPS_MIN:
+            if stationary(history[tightened_at:], self.options):
+                if state.qp.eps <= QP_EPS_MIN:
                     reason = "stationary"
                     break
                 # the drift may be the QP's inexactness: a more accurate QP first
-                self.qp.set_tolerance(max(QP_EPS_MIN, 1e-2 * self.qp.eps))
+                state.qp.set_tolerance(max(QP_EPS_MIN, 1e-2 * state.qp.eps))
                 tightened_at = len(history)
             if accepted is None:
-                reason = self._failed_search_reason(values, direction)
+                reason = failed_search_reason(values, direction, self.options)
                 break
-            if self.violation_stalled(history, direction):
+            if violation_stalled(history, direction):
                 reason = "stalled_infeasible"
                 break
             try:

@@ -18,15 +18,18 @@ The formulations: ``nominal`` (c ≥ 0 at the plan and between points: with Δ =
 robust problem), ``robust`` (c ≥ ρ_c with the exact ∂ρ/∂z from
 second-order sensitivities) and ``zero_order`` (ρ frozen at the last linearisation, as in
 acados' zoRO).  :meth:`PlanningNLP.evaluate` is a pure function of (z, feedback gains, frozen
-radii); everything fixed — layout, row structure, objective weights, uncertainty set — is
-computed once in the constructor.
+radii, :class:`NLPData`); everything fixed — layout, row structure, objective weights — is
+computed once in the constructor, and what a re-solve may change without rebuilding them —
+the initial state, the terminal target, the uncertainty set, the imposed back-off β — is an
+:class:`NLPData` value passed to every evaluation (the constructor's is :attr:`PlanningNLP.data`).
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
-from typing import Optional, Sequence
+from types import MappingProxyType
+from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -34,7 +37,7 @@ from sqp_robust.model.compiled import CompiledModel
 from sqp_robust.problem.description import FORMULATIONS, Problem
 from sqp_robust.problem.layout import PlanLayout, plan_layout
 from sqp_robust.problem.loading import load_problem
-from sqp_robust.problem.uncertainty import uncertainty_of
+from sqp_robust.problem.uncertainty import SensitivitySpec, UncertaintySet, uncertainty_of
 from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.simulation.feedback import feedback_gains
 from sqp_robust.simulation.planned import simulate_plan
@@ -104,6 +107,28 @@ def row_structure(problem: Problem, formulation: str, scenarios=()) -> RowStruct
 
 
 @dataclass(frozen=True)
+class NLPData:
+    """What one evaluation reads besides z (the Crocoddyl *data* of a fixed NLP *model*).
+
+    ``problem`` gives the initial state x₀, the terminal target, the uncertainty set (Δp_max,
+    Δx₀) and the radius scale — it differs from the problem the NLP was built for in those
+    alone (:meth:`PlanningNLP.data_for` checks); ``sensitivity`` and ``uncertainty`` are the θ
+    directions and the set D of eq. 7 derived from it; ``backoff`` the imposed second-order
+    back-off β {(mode index, constraint, row kind): β per point}, read-only.
+    """
+
+    problem: Problem
+    sensitivity: SensitivitySpec
+    uncertainty: UncertaintySet
+    backoff: Mapping = field(default_factory=lambda: MappingProxyType({}))
+
+    def with_backoff(self, backoff: Optional[dict]) -> "NLPData":
+        """The same data with β replaced (a new value; this one is unchanged)."""
+        frozen = {k: np.asarray(v, dtype=float) for k, v in (backoff or {}).items()}
+        return replace(self, backoff=MappingProxyType(frozen))
+
+
+@dataclass(frozen=True)
 class NLPValues:
     """The NLP functions at one z, and their Jacobians when linearised.
 
@@ -139,8 +164,41 @@ class NLPValues:
         return float(max((p.max() for p in parts if p.size), default=0.0))
 
 
+def _same_structure(a: Problem, b: Problem) -> bool:
+    """Whether ``a`` and ``b`` have one NLP: they differ at most in x₀, the terminal target,
+    the uncertainty set's half-widths, the radius scale, the modes' time-step bounds and
+    initial guesses."""
+    def same(x, y):
+        if x is y:
+            return True
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            return np.shape(x) == np.shape(y) and bool(np.array_equal(x, y))
+        if isinstance(x, tuple) and isinstance(y, tuple):
+            return len(x) == len(y) and all(same(u, v) for u, v in zip(x, y))
+        if hasattr(x, "__dataclass_fields__") and type(x) is type(y):
+            return all(same(getattr(x, f), getattr(y, f)) for f in x.__dataclass_fields__)
+        return x == y
+
+    def mode_structure(p: Problem):
+        return tuple((m.name, m.intervals, m.u_lower, m.u_upper, m.input_weights)
+                     for m in p.modes)
+
+    fixed = ("model", "constraints", "substeps", "tube", "feedback", "p_nominal",
+             "terminal_weights", "input_tubes", "missed_contact_failure")
+    return (all(same(getattr(a, f), getattr(b, f)) for f in fixed)
+            and same(mode_structure(a), mode_structure(b))
+            and a.compiled_model() is b.compiled_model()
+            and (a.x0_delta is None) == (b.x0_delta is None)
+            and same(replace(a.tube_options, radius_scale=1.0),
+                     replace(b.tube_options, radius_scale=1.0)))
+
+
 class PlanningNLP:
-    """The NLP of ``problem`` in ``formulation``; :meth:`evaluate` is pure."""
+    """The NLP of ``problem`` in ``formulation``; :meth:`evaluate` is pure.
+
+    Nothing of it changes after construction: a solve that changes x₀, the target, the
+    uncertainty set or β passes another :class:`NLPData` (:meth:`data_for`).
+    """
 
     def __init__(self, problem: Problem, formulation: str = "robust",
                  backoff: Optional[dict] = None, scenarios=()):
@@ -152,7 +210,6 @@ class PlanningNLP:
             raise ValueError(f"formulation must be one of {', '.join(FORMULATIONS)}, "
                              f"got {formulation!r}")
         self.problem, self.formulation = problem, formulation
-        self.backoff = dict(backoff or {})
         self.scenarios = tuple(scenarios)
         self.model: CompiledModel = problem.compiled_model()
         self.layout = plan_layout(problem)
@@ -160,36 +217,54 @@ class PlanningNLP:
         self._kinds = [(kind, [b for b in self.structure.blocks if b.kind == kind.name])
                        for kind in ROW_KINDS]
         self._kinds = [(kind, blocks) for kind, blocks in self._kinds if blocks]
-        self.sensitivity, self.uncertainty = uncertainty_of(problem, self.model)
         self.selected = tuple((c.mode, c.name) for c in problem.constraints)
         self.sqrt_r = np.sqrt(np.concatenate([np.tile(m.input_weights, m.intervals)
                                               for m in problem.modes]))
         self.sqrt_q = np.sqrt(problem.terminal_weights)
+        self.data = self.data_for(problem, backoff)
 
-    def set_problem(self, problem: Problem) -> None:
-        """The same NLP for ``problem``, which differs from the one it was built for in its
-        uncertainty set alone (:meth:`sqp_robust.solver.sqp.SQPSolver.update`): the layout,
-        the row structure and the weights stay."""
-        self.problem = problem
-        self.sensitivity, self.uncertainty = uncertainty_of(problem, self.model)
+    def data_for(self, problem: Problem, backoff: Optional[dict] = None) -> NLPData:
+        """The :class:`NLPData` of ``problem`` — this NLP's problem with another x₀, terminal
+        target, uncertainty set or radius scale (anything else would need another NLP:
+        ``ValueError``) — and the back-off β."""
+        if problem is not self.problem and not _same_structure(problem, self.problem):
+            raise ValueError("the problem differs from the NLP's in more than x0, the "
+                             "terminal target and the uncertainty set: build a new NLP")
+        sensitivity, uncertainty = uncertainty_of(problem, self.model)
+        return NLPData(problem, sensitivity, uncertainty).with_backoff(backoff)
+
+    @property
+    def backoff(self) -> Mapping:
+        """β of the constructor's data (read-only; a solve's β is in its own data)."""
+        return self.data.backoff
+
+    @property
+    def sensitivity(self) -> SensitivitySpec:
+        return self.data.sensitivity
+
+    @property
+    def uncertainty(self) -> UncertaintySet:
+        return self.data.uncertainty
 
     @property
     def updates_gains(self) -> bool:
         """Whether the feedback gains follow the iterate (time-varying LQR)."""
         return self.problem.feedback is not None and self.problem.feedback.kind == "lqr"
 
-    def feedback_gains(self, z: np.ndarray) -> Optional[list[np.ndarray]]:
+    def feedback_gains(self, z: np.ndarray, data: Optional[NLPData] = None
+                       ) -> Optional[list[np.ndarray]]:
         """The tracking-law gains for the plan z (None open loop); see :mod:`feedback`."""
-        feedback = self.problem.feedback
+        problem = (data or self.data).problem
+        feedback = problem.feedback
         if feedback is None:
             return None
-        nominal = simulate_plan(self.model, self.layout, self.problem.x0,
-                                self.problem.p_nominal, z)
-        return feedback_gains(self.model, nominal, feedback, self.problem.terminal_weights)
+        nominal = simulate_plan(self.model, self.layout, problem.x0, problem.p_nominal, z)
+        return feedback_gains(self.model, nominal, feedback, problem.terminal_weights)
 
     def evaluate(self, z: np.ndarray, gains: Optional[Sequence[np.ndarray]] = None,
                  frozen_radii: Optional[Sequence[np.ndarray]] = None,
-                 linearise: bool = False, exact_points: Optional[dict] = None) -> NLPValues:
+                 linearise: bool = False, exact_points: Optional[dict] = None,
+                 data: Optional[NLPData] = None) -> NLPValues:
         """Cost, guards and tightened constraints at z (with Jacobians when ``linearise``).
 
         ``gains`` closes the loop (fixed: not differentiated); ``frozen_radii`` replaces the
@@ -197,18 +272,21 @@ class PlanningNLP:
         ``exact_points`` (linearised): the screened kinds' rows get exact derivatives only at
         these points {(mode index, kind): point indices}, interpolated ones elsewhere
         (``NLPValues.exact_rows``; :mod:`sqp_robust.solver.screening`); None: everywhere.
+        ``data``: x₀, target, uncertainty set and β (default: :attr:`data`).
         Raises :class:`SimulationError` subclasses when the plan cannot be simulated.
         """
+        data = data or self.data
+        problem = data.problem
         z = np.asarray(z, dtype=float)
         full = linearise and self.formulation == "robust"
         start = time.perf_counter()
         with np.errstate(all="ignore"):      # non-finite values are reported by simulate
-            traj = simulate_plan(self.model, self.layout, self.problem.x0,
-                                 self.problem.p_nominal, z, sensitivity=self.sensitivity,
+            traj = simulate_plan(self.model, self.layout, problem.x0,
+                                 problem.p_nominal, z, sensitivity=data.sensitivity,
                                  tangents=linearise, gains=gains, sensitivity_tangents=full)
             simulated = time.perf_counter()
             derivs = "none" if not linearise else ("full" if full else "value")
-            rows = RowPass(self.model, traj, self.uncertainty, derivs,
+            rows = RowPass(self.model, traj, data.uncertainty, derivs,
                            exact=exact_points if linearise else None, z=z, gains=gains)
             found = []
             for kind, blocks in self._kinds:
@@ -218,9 +296,9 @@ class PlanningNLP:
         constraints = tuple(found)
         radii = tuple(c.radius for c in constraints) if frozen_radii is None \
             else tuple(frozen_radii)
-        stacked, stacked_z, exact = self._rows(constraints, radii, linearise, full)
+        stacked, stacked_z, exact = self._rows(constraints, radii, linearise, full, data)
         residual = np.concatenate([self.sqrt_r * z[:self.layout.n_inputs],
-                                   self.sqrt_q * (traj.final_x - self.problem.terminal_target)])
+                                   self.sqrt_q * (traj.final_x - problem.terminal_target)])
         values = dict(z=z, trajectory=traj, cost=float(residual @ residual), residual=residual,
                       guards=np.array([sw.guard for sw in traj.switches]),
                       constraints=constraints, radii=radii, tightened=stacked,
@@ -235,15 +313,17 @@ class PlanningNLP:
                              "tubes_s": time.perf_counter() - simulated}
         return NLPValues(**values)
 
-    def with_backoff(self, values: NLPValues) -> NLPValues:
-        """``values`` with the rows re-tightened by the current :attr:`backoff` (β is frozen
-        in z, so the derivatives do not change)."""
-        stacked, _, _ = self._rows(values.constraints, values.radii, False, False)
+    def with_backoff(self, values: NLPValues, data: NLPData) -> NLPValues:
+        """``values`` with the rows re-tightened by the β of ``data`` (β is frozen in z, so
+        the derivatives do not change)."""
+        stacked, _, _ = self._rows(values.constraints, values.radii, False, False, data)
         return replace(values, tightened=stacked)
 
-    def refine(self, values: NLPValues, rows: np.ndarray) -> NLPValues:
+    def refine(self, values: NLPValues, rows: np.ndarray, data: Optional[NLPData] = None
+               ) -> NLPValues:
         """``values`` with exact derivatives at the stacked inequality ``rows`` too (rows of
         screened kinds whose derivatives were interpolated; :mod:`~.screening`)."""
+        data = data or self.data
         rows = np.asarray(rows, dtype=np.int64)
         if values.exact_rows is None or not rows.size:
             return values
@@ -255,7 +335,7 @@ class PlanningNLP:
             wanted.setdefault((block.mode_index, block.name, block.kind), set()).add(
                 int(r - offsets[b]))
         full = self.formulation == "robust"
-        rows_pass = RowPass(self.model, values.trajectory, self.uncertainty,
+        rows_pass = RowPass(self.model, values.trajectory, data.uncertainty,
                             "full" if full else "value")
         ctx = self.structure.context
         refined = []
@@ -265,21 +345,21 @@ class PlanningNLP:
                 c = row_kind(c.kind).refine(ctx, rows_pass, c, np.array(sorted(points)))
             refined.append(c)
         refined = tuple(refined)
-        _, stacked_z, exact = self._rows(refined, values.radii, True, full)
+        _, stacked_z, exact = self._rows(refined, values.radii, True, full, data)
         return replace(values, constraints=refined, tightened_z=stacked_z, exact_rows=exact)
 
-    def _rows(self, constraints, radii, linearise: bool, full: bool):
+    def _rows(self, constraints, radii, linearise: bool, full: bool, data: NLPData):
         """Stack the inequality rows of :attr:`structure` (and their z-derivatives, and which
         rows have exact ones: None when all do)."""
         by_key = {(c.mode_index, c.name, c.kind): (c, r) for c, r in zip(constraints, radii)}
         rows, rows_z, exact = [], [], []
-        scale = self.problem.tube_options.radius_scale
+        scale = data.problem.tube_options.radius_scale
         screened = False
         for block in self.structure.blocks:
             c, radius = by_key[block.key]
             value = block.sign * (c.value - block.bound)
             s = scale if row_kind(block.kind).scales_radius else 1.0
-            beta = self.backoff.get(block.key, 0.0)
+            beta = data.backoff.get(block.key, 0.0)
             rows.append(value - s * radius - beta if block.tightened else value)
             if linearise:
                 value_z = block.sign * c.value_z

@@ -25,6 +25,7 @@ Backends (``solver.qp_solver``):
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass
 
@@ -109,6 +110,16 @@ class ElasticQP:
         self.eps, self.eps_fallback = self._eps0
         self._osqp = None
         self.elastic_solves = 0
+
+    def fresh(self) -> "ElasticQP":
+        """A QP of the same structure with the options' tolerances and no ADMM workspace —
+        one SQP run's own (its tolerance and warm start are nobody else's); the sparse
+        structure, once built, is shared (it never changes)."""
+        if self._A is None and self.solver != "daqp":
+            self._elastic_structure()
+        qp = copy.copy(self)
+        qp.reset()
+        return qp
 
     @property
     def exact(self) -> bool:

@@ -8,13 +8,17 @@ callbacks that take the records are in :mod:`~sqp_robust.solver.progress`.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
-from typing import Optional
+from dataclasses import asdict, dataclass, field, replace
+from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
-from sqp_robust.solver.nlp import NLPValues
-from sqp_robust.solver.qp import QPSolution
+from sqp_robust.solver.nlp import NLPData, NLPValues
+from sqp_robust.solver.qp import ElasticQP, QPSolution
+
+if TYPE_CHECKING:
+    from sqp_robust.solver.backoff import BackoffSchedule
+    from sqp_robust.solver.curvature import Curvature
 
 COST_RESCALE = 10.0        # the cost scale follows the cost when it has fallen by this factor
 
@@ -137,10 +141,26 @@ class Direction:
 
 @dataclass
 class Iterate:
-    """What changes from one iteration to the next (internal to an SQP run)."""
+    """One SQP run's own state, threaded through it (internal to the run; nothing of it lives
+    on the solver, so that runs through one solver object do not see each other).
+
+    What changes from one iteration to the next — the linearised iterate ``values``, the
+    penalty, the feedback gains (frozen near convergence), the zero-order radii — and what
+    the run accumulates: its ``data`` (x₀, target, uncertainty set and the imposed β:
+    :class:`~sqp_robust.solver.nlp.NLPData`), its QP workspace (tolerance and warm start),
+    the secant pair of :mod:`~.curvature`, the β schedule of :mod:`~.backoff` and the points
+    the screening makes exact (:mod:`~.screening`).  Made by ``SQPIteration.begin``.
+    """
 
     values: NLPValues
     penalty: float
     gains: Optional[list]
     frozen_radii: Optional[tuple]
     freeze_gains: bool = False
+    data: Optional[NLPData] = None
+    qp: Optional[ElasticQP] = None
+    curvature: Optional["Curvature"] = None
+    schedule: Optional["BackoffSchedule"] = None
+    sticky: dict = field(default_factory=dict)
+    lower: Optional[np.ndarray] = None       # the run's bounds on z (its problem's)
+    upper: Optional[np.ndarray] = None

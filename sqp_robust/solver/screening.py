@@ -29,13 +29,18 @@ from typing import Optional
 
 import numpy as np
 
-from sqp_robust.solver.nlp import NLPValues, PlanningNLP
+from sqp_robust.solver.nlp import NLPData, NLPValues, PlanningNLP
 
 ACTIVE_TOLERANCE = 1e-9    # a scaled linearised row at most this is active in the QP
 
 
 class Screening:
-    """Which rows of the screened kinds get exact derivatives (module docstring)."""
+    """Which rows of the screened kinds get exact derivatives (module docstring).
+
+    Fixed per NLP (which rows are screened, their blocks and points); what a run remembers —
+    the points of the rows active in its last QP, made exact at its next linearisation — is
+    the run's own ``sticky`` {(mode index, kind): points}, passed in and returned.
+    """
 
     MAX_REFINEMENTS = 50
 
@@ -56,11 +61,6 @@ class Screening:
             self._key[b] = (block.mode_index, block.kind)
             self._screened[rows] = row_kind(block.kind).screened
         self.active = bool(self._screened.any())
-        self.sticky: dict = {}
-        self.refinements = 0
-
-    def reset(self) -> None:
-        self.sticky, self.refinements = {}, 0
 
     def _points(self, rows: np.ndarray) -> dict:
         """{(mode index, kind): point indices} of the stacked ``rows``."""
@@ -69,14 +69,17 @@ class Screening:
             out.setdefault(self._key[self._block[r]], set()).add(int(self._point[r]))
         return out
 
-    def evaluate(self, z: np.ndarray, gains) -> NLPValues:
-        """The NLP linearised at z, exact derivatives where they are needed."""
+    def evaluate(self, z: np.ndarray, gains, data: Optional[NLPData] = None,
+                 sticky: Optional[dict] = None) -> NLPValues:
+        """The NLP linearised at z, exact derivatives where they are needed (the points of
+        ``sticky`` among the screened rows')."""
         if not self.active:
-            return self.nlp.evaluate(z, gains, linearise=True)
-        return self.nlp.evaluate(z, gains, linearise=True,
-                                 exact_points={k: sorted(v) for k, v in self.sticky.items()})
+            return self.nlp.evaluate(z, gains, linearise=True, data=data)
+        return self.nlp.evaluate(z, gains, linearise=True, data=data,
+                                 exact_points={k: sorted(v) for k, v in (sticky or {}).items()})
 
-    def refine_active(self, values: NLPValues, step, scaling) -> Optional[NLPValues]:
+    def refine_active(self, values: NLPValues, step, scaling, data: Optional[NLPData] = None
+                      ) -> Optional[NLPValues]:
         """``values`` with exact derivatives at the interpolated rows the QP step found
         active, or None when there are none."""
         if not self.active or values.exact_rows is None or not step.qp.ok:
@@ -89,12 +92,11 @@ class Screening:
         active = approx[(step.qp.dual_in[approx] > 0) | (linearised <= ACTIVE_TOLERANCE)]
         if not active.size:
             return None
-        self.refinements += 1
-        return self.nlp.refine(values, active)
+        return self.nlp.refine(values, active, data)
 
-    def remember(self, values: NLPValues, step) -> None:
-        """The screened rows active in this QP get exact derivatives at the next
-        linearisation."""
+    def remember(self, step, sticky: dict) -> dict:
+        """The points to make exact at the next linearisation: those of the screened rows
+        active in this QP (``sticky`` unchanged after a failed or restoration step)."""
         if not self.active or not step.qp.ok or step.restoration:
-            return
-        self.sticky = self._points(np.nonzero(self._screened & (step.qp.dual_in > 0))[0])
+            return sticky
+        return self._points(np.nonzero(self._screened & (step.qp.dual_in > 0))[0])

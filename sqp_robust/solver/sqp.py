@@ -8,9 +8,14 @@ structure, the QP structure (:mod:`sqp_robust.solver.iteration`) — and then
   starting point and, if it fails, the continuation from the nominal plan in the uncertainty
   scale, :mod:`~sqp_robust.solver.globalisation`), and the second-order back-off updated
   inside the iteration (:mod:`~sqp_robust.solver.backoff`);
-* :meth:`SQPSolver.update` changes the uncertainty set or fixes the back-off without
-  rebuilding the NLP or the QP structure — as osqp's setup/update/solve; the continuation's
-  stages use it.
+* :meth:`SQPSolver.update` changes the initial state, the terminal target, the time-step
+  bounds, the uncertainty set or fixes the back-off without rebuilding the NLP or the QP
+  structure — as osqp's setup/update/solve (shapes checked, structural changes refused);
+  ``solve(x0=…)`` is ``update(x0=…)`` then ``solve``, warm-started from ``z0``/``init``.
+
+Every run keeps its own state (:class:`~.records.Iterate`): the continuation's stages are
+runs with the uncertainty set scaled (:class:`~.nlp.NLPData`), not a swapped problem, and two
+solves through one object — interleaved or nested in a callback — give what two objects would.
 
 :func:`sqp_robust.solver.api.solve` is the one-line convenience
 ``SQPSolver(problem, formulation).solve()``.
@@ -25,7 +30,6 @@ from typing import Callable, Optional
 import numpy as np
 
 from sqp_robust.common.threads import limited_blas_threads
-from sqp_robust.problem.description import Problem
 from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.solver.globalisation import (
     check_strategy,
@@ -76,54 +80,65 @@ class SQPSolver(SQPIteration):
         self.strategy = check_strategy(strategy)
         self.check_model = check_model
         self.verifier = verifier
-        self._full = self.problem            # the uncertainty set at scale 1
-        self._nominal: Optional[SQPIteration] = None
+        self._nominal: Optional[SQPIteration] = None   # the nominal NLP, built on first use
 
     # -- setup / update ------------------------------------------------------------------
-    def update(self, delta_max=None, x0_delta=None, backoff: Optional[dict] = None
-               ) -> "SQPSolver":
-        """New half-widths of the uncertainty set (``delta_max`` per parameter, ``x0_delta``
-        per state of an initial-state set) and/or a fixed back-off β, keeping the NLP's
-        layout and row structure and the QP's structure.  Returns the solver."""
+    def update(self, x0=None, target=None, delta_max=None, x0_delta=None,
+               backoff: Optional[dict] = None, dt_bounds=None) -> "SQPSolver":
+        """Change what the next solves start from, keeping the NLP's layout and row
+        structure and the QP's structure (osqp's ``update``):
+
+        ``x0`` the initial state (n_x), ``target`` the terminal target (n_x), ``delta_max``
+        the half-widths of the parameter set (n_p, ≥ 0), ``x0_delta`` those of the
+        initial-state set (n_x, ≥ 0; only where the problem has one), ``backoff`` a fixed
+        second-order back-off β {(mode index, constraint, row kind): β per point},
+        ``dt_bounds`` per mode (lower, upper) of its time step (0 < lower ≤ upper).
+
+        Every value is checked (shape, finite); an update that gives nothing raises
+        ``ValueError``; anything else would change the NLP's structure and needs a new
+        solver.  Returns the solver."""
+        problem = self.problem
+        n_x = problem.x0.size
         changes = {}
+        if x0 is not None:
+            changes["x0"] = _vector(x0, n_x, "x0")
+        if target is not None:
+            changes["terminal_target"] = _vector(target, n_x, "target")
         if delta_max is not None:
-            changes["delta_max"] = self._half_widths(delta_max, self._full.delta_max,
-                                                     "delta_max")
+            changes["delta_max"] = _vector(delta_max, problem.delta_max.size, "delta_max",
+                                           non_negative=True)
         if x0_delta is not None:
-            if self._full.x0_delta is None:
+            if problem.x0_delta is None:
                 raise ValueError("x0_delta: the problem has no initial-state uncertainty set")
-            changes["x0_delta"] = self._half_widths(x0_delta, self._full.x0_delta, "x0_delta")
-        if changes:
-            self._full = replace(self._full, **changes)
-            self._set_problem(self._full)
+            changes["x0_delta"] = _vector(x0_delta, n_x, "x0_delta", non_negative=True)
+        if dt_bounds is not None:
+            changes["modes"] = _with_dt_bounds(problem.modes, dt_bounds)
+        if not changes and backoff is None:
+            raise ValueError("update: nothing to update (give x0, target, delta_max, "
+                             "x0_delta, backoff or dt_bounds)")
+        data = self.nlp.data_for(replace(problem, **changes), self.data.backoff) \
+            if changes else self.data
         if backoff is not None:
-            self.nlp.backoff = {k: np.asarray(v, dtype=float) for k, v in backoff.items()}
+            data = data.with_backoff(backoff)
             self.fixed_backoff = True
+        self.data = data
         return self
-
-    @staticmethod
-    def _half_widths(values, current: np.ndarray, name: str) -> np.ndarray:
-        out = np.asarray(values, dtype=float).reshape(-1)
-        if out.shape != current.shape or not np.all(np.isfinite(out)) or np.any(out < 0):
-            raise ValueError(f"{name}: expected {current.size} finite non-negative numbers, "
-                             f"got {np.asarray(values).tolist()!r}")
-        return out
-
-    def _set_problem(self, problem: Problem) -> None:
-        self.problem = problem
-        self.nlp.set_problem(problem)
 
     # -- solve -------------------------------------------------------------------------
     @limited_blas_threads
     def solve(self, z0=None, callback: Optional[Callable[[IterationRecord], None]] = None,
-              *, init=None, verbose: Optional[bool] = None) -> SolveResult:
+              *, init=None, verbose: Optional[bool] = None, x0=None) -> SolveResult:
         """Solve from z0 (default: the problem's initial guess), or from ``init`` — an
         earlier result of the same problem (a :class:`SolveResult` or a result JSON dict),
-        e.g. the nominal plan.  ``verbose`` logs one line per iteration on stderr (default:
+        e.g. the nominal plan.  ``x0``: a new initial state first (``update(x0=x0)``, kept
+        for later solves), so that ``solve(z0=last.z, x0=measured)`` re-plans from a new
+        state warm-started.  ``verbose`` logs one line per iteration on stderr (default:
         the problem's ``solver.verbose``).  Never raises on numerical trouble (the status
         says); a model that cannot make the planned switches raises
         :class:`~sqp_robust.solver.sanity.ModelSanityError` (with ``check_model``)."""
-        problem = self._full
+        if x0 is not None:
+            self.update(x0=x0)
+        problem = self.problem
         if init is not None:
             if z0 is not None:
                 raise ValueError("give z0 or init, not both")
@@ -147,29 +162,56 @@ class SQPSolver(SQPIteration):
     def _refine(self, result: SolveResult, callback) -> SolveResult:
         """Scenario refinement of a solved robust plan (``tube.scenarios``) by the verifier;
         without one, the plan as it is, with a warning."""
-        if not (self._full.tube_options.scenarios and self.formulation != "nominal"
+        problem = self.problem
+        if not (problem.tube_options.scenarios and self.formulation != "nominal"
                 and result.success):
             return result
         if self.verifier is None:
             warnings.warn("tube.scenarios: no verifier given, the plan is not refined (use "
                           "sqp_robust.solve_refined or sqp-robust solve)", stacklevel=3)
             return result
-        return solve_with_scenarios(self._full, self.formulation, result, self.verifier,
+        return solve_with_scenarios(problem, self.formulation, result, self.verifier,
                                     callback=callback)
 
     def stage(self, scale: float, z0, callback=None) -> SolveResult:
         """One run of this formulation with the uncertainty set scaled by ``scale``."""
-        self._set_problem(with_uncertainty_scale(self._full, scale))
-        try:
-            return self.iterate(z0, callback)
-        finally:
-            self._set_problem(self._full)
+        problem = self.problem
+        data = self.data if scale == 1.0 else \
+            self.nlp.data_for(with_uncertainty_scale(problem, scale), self.data.backoff)
+        return self.iterate(z0, callback, data)
 
     def nominal_stage(self, z0, callback=None) -> SolveResult:
         """One run of the nominal formulation (its own NLP: no tubes, no check points)."""
         if self.formulation == "nominal":
             return self.stage(1.0, z0, callback)
-        if self._nominal is None or self._nominal.problem is not self._full:
-            self._nominal = SQPIteration(self._full, "nominal", scenarios=self.nlp.scenarios)
-        return self._nominal.iterate(z0, callback)
+        if self._nominal is None:
+            self._nominal = SQPIteration(self.nlp.problem, "nominal",
+                                         scenarios=self.nlp.scenarios)
+        nominal = self._nominal
+        return nominal.iterate(z0, callback, nominal.nlp.data_for(self.problem))
 
+
+def _vector(values, size: int, name: str, non_negative: bool = False) -> np.ndarray:
+    """``values`` as a float vector of ``size`` finite (and, if asked, non-negative) numbers;
+    ``ValueError`` naming ``name`` otherwise."""
+    try:
+        out = np.asarray(values, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected {size} numbers, got {values!r}") from None
+    if out.shape != (size,) or not np.all(np.isfinite(out)) or (non_negative
+                                                                and np.any(out < 0)):
+        kind = "finite non-negative" if non_negative else "finite"
+        raise ValueError(f"{name}: expected {size} {kind} numbers, got "
+                         f"{np.asarray(values).tolist()!r}")
+    return out
+
+
+def _with_dt_bounds(modes, dt_bounds) -> tuple:
+    """``modes`` with their time-step bounds replaced ((lower, upper) per mode)."""
+    bounds = np.asarray(dt_bounds, dtype=float)
+    if bounds.shape != (len(modes), 2) or not np.all(np.isfinite(bounds)) \
+            or np.any(bounds[:, 0] <= 0) or np.any(bounds[:, 0] > bounds[:, 1]):
+        raise ValueError(f"dt_bounds: expected {len(modes)} pairs 0 < lower <= upper, got "
+                         f"{np.asarray(dt_bounds).tolist()!r}")
+    return tuple(replace(m, dt_bounds=(float(lo), float(hi)))
+                 for m, (lo, hi) in zip(modes, bounds))

@@ -1,0 +1,98 @@
+"""How one SQP run ends: every reason, the status it gives and its message, in one place.
+
+The loop of :mod:`~sqp_robust.solver.iteration` stops for a *reason*; :func:`termination`
+turns it into the result's ``status`` and ``message`` (the only place a status is set), and
+:func:`stationary`, :func:`violation_stalled` and :func:`failed_search_reason` are the tests
+that decide the reasons beyond convergence and the iteration limit.  Pure functions of the
+run's records, its last direction and the solver options.
+"""
+
+from __future__ import annotations
+
+
+PENALTY_CAP = 1e8          # the ℓ1 penalty is not raised beyond this within one direction
+STATIONARY_WINDOW = 3      # iterations of a feasible, unchanging cost that count as converged
+STATIONARY_COST = 1e-7     # … relative cost change below this, with the step below 1e3·tol
+INFEASIBLE_WINDOW = 4      # iterations over which a stalled violation means local infeasibility
+INFEASIBLE_PROGRESS = 5e-2  # … when it fell by less than this fraction, at the penalty cap
+
+# the reasons a run ends, and the status each gives
+STATUS_OF_REASON = {
+    "converged": "solved", "stalled_feasible": "solved", "stationary": "solved",
+    "iteration_limit": "max_iterations", "qp_failed": "failed", "line_search": "failed",
+    "inconsistent": "infeasible", "stalled_infeasible": "infeasible", "numerical": "failed",
+    "initial_guess": "failed"}
+
+
+def termination(reason: str, iteration: int, values, options, detail: str = "",
+                direction=None) -> tuple[str, str]:
+    """(status, message) of a run that ended for ``reason`` at ``iteration`` with the
+    iterate ``values`` (NLPValues; None when the initial guess failed) and the last
+    ``direction``; a ``solved`` end above the constraint tolerance is ``infeasible``."""
+    messages = {
+        "converged": lambda: f"step {direction.norm:.2e} and violation "
+                             f"{values.max_violation():.2e} below tolerance",
+        "stalled_feasible": lambda: f"no further decrease at step {direction.norm:.2e}",
+        "stationary": lambda: f"cost and violation {values.max_violation():.2e} stationary "
+                              f"over {STATIONARY_WINDOW} iterations at step "
+                              f"{direction.norm:.2e}",
+        "iteration_limit": lambda: f"reached {options.max_iterations} iterations",
+        "qp_failed": lambda: f"QP subproblem: {direction.qp.status} (iteration {iteration})",
+        "line_search": lambda: "line search could not decrease the merit function at "
+                               f"iteration {iteration}",
+        "inconsistent": lambda: "the linearised constraints stay inconsistent (slack "
+                                f"{direction.slack:.3g}) at iteration {iteration}",
+        "stalled_infeasible": lambda: f"locally infeasible: the violation "
+                                      f"{values.max_violation():.3g} stopped decreasing "
+                                      f"at the penalty cap (iteration {iteration})",
+        "numerical": lambda: f"iteration {iteration}: {detail}",
+        "initial_guess": lambda: f"initial guess: {detail}",
+    }
+    status, message = STATUS_OF_REASON[reason], messages[reason]()
+    if status == "solved" and values.max_violation() > options.constraint_tolerance:
+        status, message = "infeasible", f"constraint violation {values.max_violation():.3g}"
+    return status, message
+
+
+def stationary(history: list, options) -> bool:
+    """Converged in cost and violation although the step is not below tolerance: over the
+    last :data:`STATIONARY_WINDOW` iterations feasible, the cost unchanged to
+    :data:`STATIONARY_COST` (relative) and the step below 1e3·tolerance.  The loop first
+    raises the QP accuracy (the drift may be the QP's inexactness) and stops only when the
+    iterates stay stationary with the QP at its tightest tolerance."""
+    if len(history) < STATIONARY_WINDOW:
+        return False
+    last = history[-STATIONARY_WINDOW:]
+    costs = [r.cost for r in last]
+    return (all(r.violation <= options.constraint_tolerance for r in last)
+            and all(r.step < 1e3 * options.tolerance for r in last)
+            and max(costs) - min(costs) <= STATIONARY_COST * max(1.0, abs(costs[-1])))
+
+
+def violation_stalled(history: list, direction) -> bool:
+    """Local infeasibility: at the penalty cap with inconsistent linearisations, the
+    violation fell by less than :data:`INFEASIBLE_PROGRESS` over the last
+    :data:`INFEASIBLE_WINDOW` iterations."""
+    if len(history) <= INFEASIBLE_WINDOW or direction.penalty < PENALTY_CAP:
+        return False
+    if direction.slack <= 1e-6:
+        return False
+    before, now = history[-INFEASIBLE_WINDOW - 1].violation, history[-1].violation
+    return now > 0 and before - now < INFEASIBLE_PROGRESS * before
+
+
+def failed_search_reason(values, direction, options) -> str:
+    """Why a line search (and its recovery) found no acceptable point: a feasible iterate
+    with a tiny step has converged as far as it can; inconsistent linearisations at the
+    penalty cap are infeasibility; anything else is a failed line search."""
+    if (values.max_violation() <= options.constraint_tolerance
+            and direction.norm < 1e3 * options.tolerance):
+        return "stalled_feasible"
+    if direction.slack > 1e-6 and direction.penalty >= PENALTY_CAP:
+        return "inconsistent"
+    return "line_search"
+
+
+__all__ = ["PENALTY_CAP", "STATIONARY_WINDOW", "STATIONARY_COST", "INFEASIBLE_WINDOW",
+           "INFEASIBLE_PROGRESS", "STATUS_OF_REASON", "termination", "stationary",
+           "violation_stalled", "failed_search_reason"]
