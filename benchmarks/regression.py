@@ -43,7 +43,10 @@ def costs() -> dict:
     for name, _ in PLANS:
         problem = sr.load_problem(name)
         variants = [("nominal", problem), ("robust", problem)]
-        if not problem.tube_options.first_order:
+        opts = problem.tube_options      # is_first_order since 0.3; first_order before
+        first = opts.is_first_order if hasattr(type(opts), "is_first_order") else \
+            opts.first_order
+        if not first:
             variants.append(("robust_first_order", problem.first_order()))
         for label, p in variants:
             formulation = "nominal" if label == "nominal" else "robust"

@@ -31,7 +31,7 @@ from sqp_robust.problem import TubeOptions
 
 def contact_robust(problem):
     """The problem with the contact-robust tube (its own options when it has them)."""
-    if not problem.tube_options.first_order:
+    if not problem.tube_options.is_first_order:
         return problem
     return dataclasses.replace(problem, tube_options=TubeOptions.contact_robust())
 

@@ -35,7 +35,7 @@ from case_runner import child_env, small_tmpfs, variant  # noqa: F401 (variant: 
 
 ENTRY = "import sys\nfrom sqp_robust.cli import main\nsys.exit(main(sys.argv[1:]))\n"
 PRECIOUS = b"precious: an earlier result that must survive\n"
-FAST = ["--mode", "nominal"]         # the SLIP converges in 2 iterations (0.3 s)
+FAST = ["--formulation", "nominal"]         # the SLIP converges in 2 iterations (0.3 s)
 
 TERM_AFTER_RENAME = """
 import os, signal
@@ -86,7 +86,7 @@ class Context:
         return self.cache[name]
 
     def result(self) -> Path:
-        return self.made("slip_nominal.json", ["solve", "slip_hopper", "--mode", "nominal"])
+        return self.made("slip_nominal.json", ["solve", "slip_hopper", "--formulation", "nominal"])
 
     def closed_loop_result(self) -> Path:
         return self.made("slip_closed_loop.json", ["solve", "slip_closed_loop", "--mode",
@@ -107,7 +107,7 @@ class Context:
             (base / "user_problem.json").write_text(json.dumps(USER_PROBLEM))
             result = base / "user_result.json"
             proc = self.cli(["solve", base / "user_problem.json", "--model-file",
-                             base / "user_model.py", "--mode", "nominal", "--out", result])
+                             base / "user_model.py", "--formulation", "nominal", "--out", result])
             assert proc.returncode == 0, proc.stderr.decode()
             self.cache["user"] = (base / "user_model.py", base / "user_problem.json", result)
         return self.cache["user"]

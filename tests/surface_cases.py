@@ -91,7 +91,7 @@ def _stale_cache(edit):
     def build(t, r):
         model, problem = fx.helped_model(t)
         env = {"SQP_ROBUST_CACHE_DIR": str(t / "cache")}
-        argv = ["solve", problem, "--model-file", model, "--mode", "nominal", "-q"]
+        argv = ["solve", problem, "--model-file", model, "--formulation", "nominal", "-q"]
         code, _, err = r.cli(argv + ["--out", t / "first.json"], env)
         assert code == 0, err
         edit(model.parent)
@@ -149,7 +149,7 @@ def _cache_trouble(kind):
     def build(t, r):
         model, problem = fx.helped_model(t)
         cache = t / "cache"
-        argv = ["solve", problem, "--model-file", model, "--mode", "nominal", "-q",
+        argv = ["solve", problem, "--model-file", model, "--formulation", "nominal", "-q",
                 "--out", t / "r.json"]
         env = {"SQP_ROBUST_CACHE_DIR": str(cache)}
         spec = {"argv": argv, "env": env, "check": fx.cost_check(t / "r.json", None)}
@@ -225,13 +225,13 @@ def _null_result(t, r):
 def _fd1_model(t, r):
     model, problem = fx.noisy_model(t)
     out = t / "stdout.txt"
-    return {"argv": ["solve", problem, "--model-file", model, "--mode", "nominal", "-q"],
+    return {"argv": ["solve", problem, "--model-file", model, "--formulation", "nominal", "-q"],
             "env": {"SQP_ROBUST_CACHE_DIR": str(t / "cache")}, "stdout": out,
             "process": True, "check": fx.stdout_json(out)}
 
 
 def _long_solve_name(t, r):
-    return {"argv": ["solve", "slip_hopper", "--mode", "nominal", "-q",
+    return {"argv": ["solve", "slip_hopper", "--formulation", "nominal", "-q",
                      "--out", t / ("r" * 295 + ".json")]}
 
 

@@ -31,7 +31,7 @@ def slip_problem() -> Path:
 
 
 def slip_result(runner) -> Path:
-    return runner.made("slip_nominal.json", ["solve", "slip_hopper", "--mode", "nominal",
+    return runner.made("slip_nominal.json", ["solve", "slip_hopper", "--formulation", "nominal",
                                              "-q"])
 
 

@@ -23,7 +23,7 @@ def test_the_module_entry_point_runs_in_a_real_process():
 
 def test_solve_writes_the_result_contract(tmp_path):
     path = tmp_path / "r.json"
-    out = run("solve", "slip_hopper", "--mode", "nominal", "--out", str(path))
+    out = run("solve", "slip_hopper", "--formulation", "nominal", "--out", str(path))
     assert out.returncode == 0, out.stderr
     data = json.loads(path.read_text())
     for key in ("status", "problem", "robust", "cost", "iterations", "solve_time_s",
@@ -145,7 +145,7 @@ def test_infeasible_problem_reports_infeasible_and_writes_result(tmp_path):
 
 def test_montecarlo_accurate_and_plan_replays_statistics_and_certify(tmp_path):
     path = tmp_path / "r.json"
-    assert run("solve", "slip_hopper", "--mode", "robust", "--out", str(path)).returncode == 0
+    assert run("solve", "slip_hopper", "--formulation", "robust", "--out", str(path)).returncode == 0
     runs = {}
     for integrator in ("accurate", "plan"):
         mc_path = tmp_path / f"mc_{integrator}.json"
@@ -163,3 +163,19 @@ def test_montecarlo_accurate_and_plan_replays_statistics_and_certify(tmp_path):
     assert runs["accurate"]["coverage_between"] > 0.9 and runs["plan"]["coverage_between"] is None
     bad = run("montecarlo", str(path), "--rtol", "0")
     assert bad.returncode == 2 and "--rtol must be positive" in bad.stderr
+
+
+def test_the_old_option_names_still_work_and_say_the_new_ones(tmp_path):
+    """``solve --mode`` (METHOD.md's 0.1 contract) and ``plot --output`` still work, with one
+    warning line naming ``--formulation`` / ``--out``; the new names print none."""
+    old, new = tmp_path / "old.json", tmp_path / "new.json"
+    a = run("solve", "slip_hopper", "--mode", "nominal", "-q", "--out", str(old))
+    b = run("solve", "slip_hopper", "--formulation", "nominal", "-q", "--out", str(new))
+    assert a.returncode == b.returncode == 0
+    assert "--mode is deprecated" in a.stderr and "use --formulation" in a.stderr
+    assert "deprecated" not in b.stderr
+    assert json.loads(old.read_text())["formulation"] == "nominal"
+    assert json.loads(old.read_text())["cost"] == json.loads(new.read_text())["cost"]
+    fig = tmp_path / "f.png"
+    c = run("plot", str(new), "--output", str(fig))
+    assert c.returncode == 0 and fig.exists() and "use --out" in c.stderr

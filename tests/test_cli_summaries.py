@@ -39,7 +39,7 @@ def _run_on_a_terminal(*args, timeout=300):
 
 
 def test_solve_on_a_terminal_prints_a_summary_and_how_to_get_the_json():
-    code, out, err = _run_on_a_terminal("solve", "slip_hopper", "--mode", "nominal", "-q")
+    code, out, err = _run_on_a_terminal("solve", "slip_hopper", "--formulation", "nominal", "-q")
     assert code == 0, err
     assert "{" not in out and '"status"' not in out
     assert "plan: flight 15 × " in out and "stance 15 × " in out
@@ -49,7 +49,7 @@ def test_solve_on_a_terminal_prints_a_summary_and_how_to_get_the_json():
 
 
 def test_solve_into_a_pipe_writes_the_json():
-    proc = subprocess.run(CLI + ["solve", "slip_hopper", "--mode", "nominal", "-q"],
+    proc = subprocess.run(CLI + ["solve", "slip_hopper", "--formulation", "nominal", "-q"],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["status"] == "solved"
@@ -57,9 +57,9 @@ def test_solve_into_a_pipe_writes_the_json():
 
 def test_out_dash_prints_the_json_even_on_a_terminal(monkeypatch, capsys):
     monkeypatch.setattr(output, "stdout_is_terminal", lambda: True)
-    assert main(["solve", "slip_hopper", "--mode", "nominal", "-q", "--out", "-"]) == 0
+    assert main(["solve", "slip_hopper", "--formulation", "nominal", "-q", "--out", "-"]) == 0
     assert json.loads(capsys.readouterr().out)["cost"] > 0
-    assert main(["solve", "slip_hopper", "--mode", "nominal", "-q"]) == 0
+    assert main(["solve", "slip_hopper", "--formulation", "nominal", "-q"]) == 0
     assert capsys.readouterr().out.startswith("plan: flight")
 
 
@@ -68,10 +68,10 @@ def test_quiet_keeps_only_the_outcome_line(tmp_path, monkeypatch, capsys, to_fil
     """-q: no progress lines; the one-line outcome stays, with --out and without it."""
     monkeypatch.setattr(output, "stdout_is_terminal", lambda: False)
     out = ["--out", str(tmp_path / "r.json")] if to_file else []
-    assert main(["solve", "slip_hopper", "--mode", "nominal", "-q", *out]) == 0
+    assert main(["solve", "slip_hopper", "--formulation", "nominal", "-q", *out]) == 0
     quiet = capsys.readouterr().err.splitlines()
     assert len(quiet) == 1 and quiet[0].startswith("slip_hopper [nominal]: solved — ")
-    assert main(["solve", "slip_hopper", "--mode", "nominal", *out]) == 0
+    assert main(["solve", "slip_hopper", "--formulation", "nominal", *out]) == 0
     loud = capsys.readouterr().err.splitlines()
     assert len(loud) > 1 and loud[-1].startswith("slip_hopper [nominal]: solved — ")
     assert any(" it " in line for line in loud[:-1])
@@ -91,7 +91,7 @@ def test_list_describes_models_and_problems(capsys):
 def test_montecarlo_summary_line_names_every_failure_label_with_its_count(tmp_path, capsys):
     result = tmp_path / "r.json"
     report = tmp_path / "mc.json"
-    assert main(["solve", "slip_hopper", "--mode", "nominal", "-q", "--out", str(result)]) == 0
+    assert main(["solve", "slip_hopper", "--formulation", "nominal", "-q", "--out", str(result)]) == 0
     capsys.readouterr()
     assert main(["montecarlo", str(result), "--samples", "40", "-q", "--out", str(report)]) == 0
     line = capsys.readouterr().err.strip().splitlines()[-1]

@@ -89,7 +89,7 @@ def test_a_cold_cache_is_announced_and_not_counted_in_the_replay_rate(tmp_path):
         assert out.returncode == 0, out.stderr
         return out.stderr
 
-    cold_solve = run("solve", "slip_hopper", "--mode", "nominal", "-q", "--out", str(result))
+    cold_solve = run("solve", "slip_hopper", "--formulation", "nominal", "-q", "--out", str(result))
     assert cold_solve.count("numba: compiling the solver's kernels — ") == 1
     mc = ["montecarlo", str(result), "--samples", "200", "--out", str(tmp_path / "mc.json")]
     cold_mc = run(*mc)
@@ -97,7 +97,7 @@ def test_a_cold_cache_is_announced_and_not_counted_in_the_replay_rate(tmp_path):
     compiled = float(re.search(r"replay kernels compiled in ([\d.]+) s", cold_mc).group(1))
     replay_s = float(re.search(r"failed, replay ([\d.]+) s", cold_mc).group(1))
     assert replay_s < compiled / 10
-    warm_solve = run("solve", "slip_hopper", "--mode", "nominal", "-q", "--out", str(result))
+    warm_solve = run("solve", "slip_hopper", "--formulation", "nominal", "-q", "--out", str(result))
     warm_mc = run(*mc)
     for text in (warm_solve, warm_mc):
         assert "compiling" not in text and "compiled in" not in text

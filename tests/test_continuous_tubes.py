@@ -236,7 +236,7 @@ def test_tube_options_round_trip_and_the_string_form_stays_first_order():
     data = load_problem("slip_hopper").to_json()
     data["tube"] = "box"
     plain = problem_from_dict(data)
-    assert plain.tube == "box" and plain.tube_options.first_order and plain.tube_json == "box"
+    assert plain.tube == "box" and plain.tube_options.is_first_order and plain.tube_json == "box"
     data["tube"] = {"norm": "box", "between_points": 3, "event_timing": True}
     rich = problem_from_dict(data)
     assert rich.tube == "box" and rich.tube_options.between_fractions == (0.25, 0.5, 0.75)

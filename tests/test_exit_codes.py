@@ -35,7 +35,7 @@ class Files:
         self.slip = json.loads((Path(__file__).resolve().parents[1] / "sqp_robust" /
                                 "problems" / "slip_hopper.json").read_text())
         self.result = root / "r.json"
-        code, _, err = run(["solve", "slip_hopper", "--mode", "nominal", "-q", "--out",
+        code, _, err = run(["solve", "slip_hopper", "--formulation", "nominal", "-q", "--out",
                             self.result])
         assert code == 0, err
         self.model = root / "user_model.py"
@@ -70,7 +70,7 @@ def argv_of(command: str, kind: str, f: Files, t: Path):
     missing = t / "missing.json"
     normal = {"list": ["list"], "codegen": ["codegen", "--model-file", f.model, "--out",
                                             t / "gen.py"],
-              "solve": ["solve", "slip_hopper", "--mode", "nominal", "-q", "--out",
+              "solve": ["solve", "slip_hopper", "--formulation", "nominal", "-q", "--out",
                         t / "o.json"],
               "montecarlo": ["montecarlo", f.result, "--samples", "4", "--quiet", "--out",
                              t / "o.json"],

@@ -22,7 +22,7 @@ def test_the_solver_object_is_the_method():
     (cost to 1e-8, same iterations), back-off and all, on the contact-robust SLIP (it used
     to give 31.7730 in 3 iterations against 31.9153 in 6: the rounds lived in sr.solve)."""
     problem = load_problem("slip_hopper")
-    assert not problem.tube_options.first_order
+    assert not problem.tube_options.is_first_order
     a = SQPSolver(problem, "robust").solve()
     b = sr.solve(problem, "robust")
     assert a.status == b.status == "solved"
@@ -134,11 +134,29 @@ def test_a_new_row_kind_is_one_class(monkeypatch):
     assert b.tightened.size == 2 * n
 
 
-def test_a_problem_without_tube_is_contact_robust_and_ellipsoid_is_the_papers():
+def test_one_default_tube_and_ellipsoid_is_the_papers():
+    """A problem without ``tube``, an object's missing keys and ``TubeOptions()`` are the
+    contact-robust tube; a norm alone and ``TubeOptions.first_order()`` the paper's."""
+    assert TubeOptions() == TubeOptions.contact_robust()
+    assert TubeOptions().second_order and TubeOptions().event_timing
+    paper = TubeOptions.first_order()
+    assert paper.is_first_order and not TubeOptions().is_first_order
+    assert (paper.between_points, paper.event_timing, paper.second_order) == (0, False, False)
     data = load_problem("slip_hopper").to_json()
     data.pop("tube")
-    assert problem_from_dict(data).tube_options == TubeOptions.contact_robust()
+    assert problem_from_dict(data).tube_options == TubeOptions()
     data["tube"] = "ellipsoid"
-    assert problem_from_dict(data).tube_options.first_order
+    assert problem_from_dict(data).tube_options == paper
     data["tube"] = {"norm": "box"}
-    assert problem_from_dict(data).tube_options.first_order      # explicit objects unchanged
+    box = problem_from_dict(data)
+    assert box.tube == "box" and box.tube_options == TubeOptions()
+    data["tube"] = {"norm": "box", "second_order": False}
+    assert problem_from_dict(data).tube_options == replace(TubeOptions(), second_order=False)
+    assert load_problem("slip_hopper").first_order().tube_options == paper
+
+
+def test_the_old_first_order_property_still_answers_and_warns():
+    with pytest.warns(DeprecationWarning, match="is_first_order"):
+        assert TubeOptions.first_order().first_order is True
+    with pytest.warns(DeprecationWarning):
+        assert TubeOptions().first_order is False

@@ -243,7 +243,7 @@ def test_mutated_problem_through_a_real_process(tmp_path, what, text):
 @pytest.fixture(scope="module")
 def slip_result_data(tmp_path_factory):
     path = tmp_path_factory.mktemp("fuzz") / "r.json"
-    code, _, err = run_in_process(["solve", "slip_hopper", "--mode", "nominal", "--out", path])
+    code, _, err = run_in_process(["solve", "slip_hopper", "--formulation", "nominal", "--out", path])
     assert code == 0, err
     data = json.loads(path.read_text())
     # keep the file small: the replay reads modes (name, dt, t, u), constraints, the problem
@@ -367,7 +367,7 @@ def _fuzz_files(tmp_path, cases, argv_of, out_name, kind):
 def report_files(tmp_path_factory):
     """A slim nominal SLIP result, its Monte Carlo report (8 trials), a sensitivity report."""
     base = tmp_path_factory.mktemp("reports")
-    code, _, err = run_in_process(["solve", "slip_hopper", "--mode", "nominal", "--out",
+    code, _, err = run_in_process(["solve", "slip_hopper", "--formulation", "nominal", "--out",
                                    base / "r.json"])
     assert code == 0, err
     result = json.loads((base / "r.json").read_text())

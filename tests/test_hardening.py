@@ -96,7 +96,7 @@ def user_result(tmp: Path) -> str:
     """A nominal solve result of the user model (solved with --model-file)."""
     out = tmp / "user_result.json"
     code, _, err = run(["solve", user_problem(tmp), "--model-file", model_file(tmp, USER_MODEL),
-                        "--mode", "nominal", "--out", out])
+                        "--formulation", "nominal", "--out", out])
     assert code == 0, err
     return str(out)
 
@@ -105,7 +105,7 @@ def user_result(tmp: Path) -> str:
 def slip_result(tmp_path_factory) -> str:
     """A nominal SLIP solve result (in-process, once)."""
     path = tmp_path_factory.mktemp("result") / "slip_nominal.json"
-    code, _, err = run(["solve", "slip_hopper", "--mode", "nominal", "--out", path])
+    code, _, err = run(["solve", "slip_hopper", "--formulation", "nominal", "--out", path])
     assert code == 0, err
     return str(path)
 
@@ -326,8 +326,10 @@ CASES = {
                            "--max-iterations must be at least 1, got 0", 2, "--out"),
     "--qp-solver unknown": (lambda t, r: ["solve", "slip_hopper", "--qp-solver", "nosuch"],
                             "--qp-solver: unknown or uninstalled QP solver 'nosuch'", 2, "--out"),
-    "--mode unknown": (lambda t, r: ["solve", "slip_hopper", "--mode", "safe"],
-                       "argument --mode: invalid choice: 'safe'", 2, "--out"),
+    "--formulation unknown": (lambda t, r: ["solve", "slip_hopper", "--formulation", "safe"],
+                              "argument --formulation: invalid choice: 'safe'", 2, "--out"),
+    "--mode (0.2 name) unknown": (lambda t, r: ["solve", "slip_hopper", "--mode", "safe"],
+                                  "argument --mode: invalid choice: 'safe'", 2, "--out"),
     "unknown command": (lambda t, r: ["optimise", "slip_hopper"], "invalid choice: 'optimise'",
                         2, None),
     "missing PROBLEM argument": (lambda t, r: ["solve"],
@@ -594,7 +596,7 @@ def test_a_failed_write_leaves_the_existing_file_and_no_temporary(monkeypatch, t
     monkeypatch.setattr(sio.os, "replace", full)
     out = tmp_path / "r.json"
     out.write_text(PRECIOUS)
-    code, _, err = run(["solve", "slip_hopper", "--mode", "nominal", "--out", out])
+    code, _, err = run(["solve", "slip_hopper", "--formulation", "nominal", "--out", out])
     assert code == 2 and "--out: cannot write" in err and "No space left on device" in err
     assert out.read_text() == PRECIOUS
     assert _listing(tmp_path) == {"r.json"}
@@ -616,7 +618,7 @@ def test_ctrl_c_during_the_write_removes_the_temporary(monkeypatch, tmp_path, af
     monkeypatch.setattr(sio.os, "replace", interrupted)
     out = tmp_path / "r.json"
     out.write_text(PRECIOUS)
-    code, _, err = run(["solve", "slip_hopper", "--mode", "nominal", "--out", out])
+    code, _, err = run(["solve", "slip_hopper", "--formulation", "nominal", "--out", out])
     assert code == 130
     if after_rename:
         assert f"interrupted; the result had already been written to {out}" in err, err
@@ -725,7 +727,7 @@ def test_user_model_file_through_every_command(tmp_path):
     mfile = model_file(tmp_path, USER_MODEL)
     pfile = user_problem(tmp_path)
     result = tmp_path / "r.json"
-    code, _, err = run(["solve", pfile, "--model-file", mfile, "--mode", "nominal",
+    code, _, err = run(["solve", pfile, "--model-file", mfile, "--formulation", "nominal",
                         "--out", result])
     assert code == 0, err
     data = json.loads(result.read_text())
@@ -754,7 +756,7 @@ def test_model_file_output_does_not_pollute_stdout_json(tmp_path):
     noisy = USER_MODEL.replace("def build_model():", "print('importing');\n\n"
                                                       "def build_model():\n    print('building')")
     code, stdout, err = run(["solve", user_problem(tmp_path), "--model-file",
-                             model_file(tmp_path, noisy, name="noisy.py"), "--mode", "nominal"])
+                             model_file(tmp_path, noisy, name="noisy.py"), "--formulation", "nominal"])
     assert code == 0, err
     assert json.loads(stdout)["model"] == "user_ball"
     assert "importing" in err and "building" in err
@@ -831,7 +833,7 @@ def table(tmp_root: Path) -> str:
 
     slip_dir = Path(tempfile.mkdtemp(dir=tmp_root))
     slip = slip_dir / "slip_nominal.json"
-    assert run(["solve", "slip_hopper", "--mode", "nominal", "--out", slip])[0] == 0
+    assert run(["solve", "slip_hopper", "--formulation", "nominal", "--out", slip])[0] == 0
     rows = ["| bad input | message printed (stderr) | exit |", "|---|---|---|"]
     for name in CASES:
         case_dir = Path(tempfile.mkdtemp(dir=tmp_root))

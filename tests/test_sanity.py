@@ -34,7 +34,7 @@ def slip_variant(tmp_path: Path, guard: str) -> tuple[str, str]:
 def test_wrong_sign_guard_exits_2_with_one_line_naming_the_transition(tmp_path, mode):
     model, problem = slip_variant(tmp_path, "leg_length - z")
     out = tmp_path / "r.json"
-    code, stdout, err = run(["solve", problem, "--model-file", model, "--mode", mode,
+    code, stdout, err = run(["solve", problem, "--model-file", model, "--formulation", mode,
                              "--out", out])
     assert code == 2 and stdout == "" and not out.exists()
     lines = err.strip().splitlines()
@@ -116,7 +116,7 @@ def test_a_robust_constraint_zero_at_the_switch_gets_its_hint(tmp_path):
     assert "identically 0 on the guard surface of transition flight->stance" in err
     assert '"robust": false' in err and "friction cone" in err
     # nominal solves (c ≥ 0) are fine, and so is the same constraint without a tube
-    assert run(["solve", path, "--mode", "nominal", "--out", tmp_path / "n.json"])[0] == 0
+    assert run(["solve", path, "--formulation", "nominal", "--out", tmp_path / "n.json"])[0] == 0
     data["constraints"][-1]["robust"] = False
     problem = load_problem(data)
     assert solve(problem, "robust").success

@@ -164,14 +164,14 @@ def test_success_message_only_after_the_rename(monkeypatch, tmp_path):
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(sio.os, "replace", full)
-    code, _, err = run(["solve", "slip_hopper", "--mode", "nominal", "-q", "--out",
+    code, _, err = run(["solve", "slip_hopper", "--formulation", "nominal", "-q", "--out",
                         tmp_path / "r.json"])
     assert code == 2 and err.count("\n") == 1 and "solved" not in err, err
 
 
 def test_dash_is_stdout_in_process(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    code, stdout, err = run(["solve", "slip_hopper", "--mode", "nominal", "--out", "-"])
+    code, stdout, err = run(["solve", "slip_hopper", "--formulation", "nominal", "--out", "-"])
     assert code == 0 and json.loads(stdout)["status"] == "solved", err
     assert not (tmp_path / "-").exists()
 

@@ -23,6 +23,22 @@ class Parser(argparse.ArgumentParser):
                                   f"(see {self.prog} --help)\n")
 
 
+class RenamedOption(argparse.Action):
+    """An option's earlier name (``solve --mode``, ``plot --output``): still accepted, with a
+    warning on stderr naming the new one, for one version (docs/CHANGELOG.md)."""
+
+    def __init__(self, option_strings, dest, new: str = "", **kwargs):
+        self.new = new
+        super().__init__(option_strings, dest, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import sys
+
+        print(f"{parser.prog}: warning: {option_string} is deprecated (removed in 0.4); use "
+              f"{self.new}", file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
 def add_output_options(p, force: str = "") -> None:
     p.add_argument("--follow-symlinks", action="store_true",
                    help="if the output is a symbolic link, replace its target (by default a "
@@ -94,8 +110,12 @@ def add_sweep_arguments(p) -> None:
 
 def add_solve_arguments(p) -> None:
     p.add_argument("problem", metavar="PROBLEM")
-    p.add_argument("--mode", dest="formulation", choices=["nominal", "robust", "zero_order"],
-                   default="robust", help="the formulation (the option keeps its 0.1 name)")
+    formulations = ["nominal", "robust", "zero_order"]
+    p.add_argument("--formulation", choices=formulations, default="robust",
+                   help="nominal (c >= 0), robust (c >= rho, default) or zero_order (rho "
+                        "frozen in each QP)")
+    p.add_argument("--mode", dest="formulation", choices=formulations, action=RenamedOption,
+                   new="--formulation", help=argparse.SUPPRESS)
     p.add_argument("--out", metavar="FILE",
                    help="the result JSON (-: stdout; default: stdout, except on a terminal, "
                         "which gets a summary of the plan)")
@@ -119,6 +139,20 @@ def add_solve_arguments(p) -> None:
                    "above), daqp, osqp, or any installed qpsolvers backend")
     add_model_file(p)
     p.set_defaults(func=cmd_solve)
+
+
+def add_plot_arguments(p) -> None:
+    """``sqp-robust plot``'s options."""
+    p.add_argument("result", metavar="RESULT", nargs="+",
+                   help="one sensitivity report, or one or more solve results to overlay")
+    p.add_argument("--montecarlo", action="append", metavar="MC",
+                   help="Monte Carlo JSON of the n-th RESULT (repeatable, in order)")
+    p.add_argument("-o", "--out", dest="output", metavar="FIG.png",
+                   help="the figure (PNG; required)")
+    p.add_argument("--output", dest="output", action=RenamedOption, new="--out",
+                   help=argparse.SUPPRESS)
+    add_output_options(p, "draw a figure above the size limit (40 panels, 2e6 points)")
+    p.set_defaults(func=cmd_plot)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -189,12 +223,5 @@ def build_parser() -> argparse.ArgumentParser:
     add_model_file(p)
     p.set_defaults(func=cmd_sensitivity)
 
-    p = command("plot", help="plot results (solve or sensitivity JSON) to PNG")
-    p.add_argument("result", metavar="RESULT", nargs="+",
-                   help="one sensitivity report, or one or more solve results to overlay")
-    p.add_argument("--montecarlo", action="append", metavar="MC",
-                   help="Monte Carlo JSON of the n-th RESULT (repeatable, in order)")
-    p.add_argument("-o", "--output", required=True, metavar="FIG.png")
-    add_output_options(p, "draw a figure above the size limit (40 panels, 2e6 points)")
-    p.set_defaults(func=cmd_plot)
+    add_plot_arguments(command("plot", help="plot results (solve or sensitivity JSON) to PNG"))
     return parser

@@ -55,6 +55,8 @@ def cmd_plot(args) -> int:
     from sqp_robust import plotting
     from sqp_robust.common.limits import check_plot_size
 
+    if args.output is None:
+        raise CLIError("-o/--out: the figure to write is required (FIG.png)")
     if not args.output.lower().endswith(".png"):
         raise CLIError(f"-o: the figure must be a .png file, got {args.output!r}")
     check_out(args, args.output, "-o", inputs=[("RESULT", r) for r in args.result]

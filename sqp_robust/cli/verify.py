@@ -34,7 +34,7 @@ def add_verify_arguments(p) -> None:
                                               "(default 1e-8)")
     p.add_argument("--atol", type=float, help="absolute tolerance (default rtol/10)")
     p.add_argument("--out", metavar="FILE", help="the report JSON (default or -: stdout)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
 
 
 def cmd_verify(args) -> int:

@@ -71,10 +71,17 @@ def units_of_json(data: dict) -> dict:
 
 
 def tube_name(tube) -> str:
-    """``first-order tube`` (the paper's: the string form ``"ellipsoid"``/``"box"``) or
-    ``contact-robust tube`` (the options of docs/contact-robust.md, the built-ins' default)."""
-    return "first-order tube" if tube is None or isinstance(tube, str) else \
-        "contact-robust tube"
+    """``first-order tube`` (the paper's: the string form ``"ellipsoid"``/``"box"``),
+    ``contact-robust tube`` (``TubeOptions()``, the default) or ``custom tube`` — by what the
+    result's ``tube`` entry holds (:attr:`~sqp_robust.problem.TubeOptions.name`)."""
+    from sqp_robust.problem.schema import parse_tube
+
+    if tube is None:
+        return "first-order tube"
+    try:
+        return f"{parse_tube(tube)[1].name} tube"
+    except ValueError:
+        return "tube"
 
 
 def plan_label(res: dict) -> str:

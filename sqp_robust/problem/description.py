@@ -13,6 +13,7 @@ serialised: ``to_json`` still writes only the model's name).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field, replace
 from typing import Optional
 
@@ -41,10 +42,6 @@ class ProblemError(ValueError):
 
 
 HESSIANS = ("auto", "gauss_newton", "secant")   # SolverOptions.hessian (solver/curvature.py)
-# the ``tube`` of a problem file that names none: the contact-robust tube (issue 27); the
-# strings "ellipsoid" / "box" are the paper's first-order tube
-CONTACT_ROBUST_TUBE = {"norm": "ellipsoid", "between_points": 3, "event_timing": True,
-                       "window_points": 4, "second_order": True}
 
 
 @dataclass(frozen=True)
@@ -90,39 +87,72 @@ class ConstraintSpec:
     failure: Optional[str] = None   # failure mode reported by the Monte Carlo replay
 
 
+class _FirstOrder:
+    """``TubeOptions.first_order()`` (on the class): the paper's tube; ``options.first_order``
+    (on an instance): the 0.2 name of :attr:`TubeOptions.is_first_order`, deprecated."""
+
+    def __get__(self, instance, owner):
+        if instance is None:
+            return owner._paper
+        warnings.warn("TubeOptions.first_order on an instance is deprecated (removed in 0.4); "
+                      "use is_first_order (TubeOptions.first_order() is the paper's tube)",
+                      DeprecationWarning, stacklevel=2)
+        return instance.is_first_order
+
+
 @dataclass(frozen=True)
 class TubeOptions:
-    """Contact robustness in continuous time (issue 12; :mod:`sqp_robust.tubes.continuous`).
+    """The tube of a robust plan (docs/architecture.md, "Glossary"; :mod:`sqp_robust.tubes`).
 
-    The defaults are the paper's first-order tube at the RK4 sub-step points alone.
+    ``TubeOptions()`` is the contact-robust tube, the default everywhere (a problem file
+    without ``tube``, an object's missing keys); :meth:`first_order` is the paper's
+    first-order tube at the RK4 sub-step points alone (eqs. 6–7).  Its parts:
     ``between_points``: check points inside every sub-step, at fractions j/(n+1);
     ``event_timing``: the robust constraints on the extended branches (eqs. 18–20) over the
     switch-time window τ ± ρ_τ (eq. 15), at fractions j/``window_points`` of ρ_τ;
     ``radius_scale``: every constraint radius multiplied by this (≥ 1: a uniform back-off for
-    the terms beyond first order); ``second_order``: the back-off β = ½ max(0, −λ_min(D H_c D))
-    of the constraint's curvature in p, re-solved until β settles
-    (:mod:`sqp_robust.solver.backoff`); ``scenarios``: scenario refinement — the worst cases
-    that a search of the set finds on the true system become constraint rows, re-solved until
-    none fails (:mod:`sqp_robust.solver.refinement`).  In a problem file:
-    ``"tube": {"norm": "ellipsoid", …}``.
+    the terms beyond first order); ``second_order``: the second-order back-off
+    β = ½ max(0, −λ_min(D H_c D)) of the constraint's curvature in p, updated inside the
+    iteration until it settles (:mod:`sqp_robust.solver.backoff`); ``scenarios``: scenario
+    refinement — the worst cases that a search of the set finds on the true system become
+    constraint rows, re-solved until none fails (:mod:`sqp_robust.solver.refinement`).  In a
+    problem file: ``"tube": {"norm": "ellipsoid", …}``; ``"tube": "ellipsoid"`` (a norm
+    alone) is the paper's tube.
     """
 
-    between_points: int = 0
-    event_timing: bool = False
+    between_points: int = 3
+    event_timing: bool = True
     window_points: int = 4
     radius_scale: float = 1.0
-    second_order: bool = False
+    second_order: bool = True
     scenarios: bool = False
 
+    first_order = _FirstOrder()
+
+    @classmethod
+    def _paper(cls) -> "TubeOptions":
+        """The paper's first-order tube: c ≥ ρ_c at the RK4 sub-step points alone."""
+        return cls(between_points=0, event_timing=False, second_order=False)
+
     @property
-    def first_order(self) -> bool:
-        return self == TubeOptions()
+    def is_first_order(self) -> bool:
+        """Whether these are the paper's first-order tube's options."""
+        return self == TubeOptions._paper()
+
+    @property
+    def name(self) -> str:
+        """``first-order``, ``contact-robust`` (scenario refinement and the radius scale
+        aside) or ``custom`` (some of the contact-robust tube's parts)."""
+        if self.is_first_order:
+            return "first-order"
+        if replace(self, scenarios=False, radius_scale=1.0) == TubeOptions():
+            return "contact-robust"
+        return "custom"
 
     @classmethod
     def contact_robust(cls) -> "TubeOptions":
-        """The contact-robust tube: the default of a problem file without ``tube``
-        (:data:`CONTACT_ROBUST_TUBE`)."""
-        return cls(**{k: v for k, v in CONTACT_ROBUST_TUBE.items() if k != "norm"})
+        """The contact-robust tube (``TubeOptions()``)."""
+        return cls()
 
     @property
     def between_fractions(self) -> tuple[float, ...]:
@@ -133,6 +163,12 @@ class TubeOptions:
     def window_fractions(self) -> tuple[float, ...]:
         n = self.window_points if self.event_timing else 0
         return tuple((j + 1) / n for j in range(n))
+
+
+# the ``tube`` of a problem file that names none: the contact-robust tube
+CONTACT_ROBUST_TUBE = {"norm": "ellipsoid", **{
+    k: getattr(TubeOptions(), k) for k in ("between_points", "event_timing", "window_points",
+                                            "second_order")}}
 
 
 @dataclass(frozen=True)
@@ -191,7 +227,7 @@ class Problem:
     @property
     def tube_json(self):
         """The ``tube`` entry of the problem file: the norm, or an object with the options."""
-        if self.tube_options.first_order:
+        if self.tube_options.is_first_order:
             return self.tube
         return {"norm": self.tube, **{k: getattr(self.tube_options, k)
                                       for k in TubeOptions.__dataclass_fields__}}
@@ -211,7 +247,7 @@ class Problem:
     def first_order(self) -> "Problem":
         """The problem with the paper's first-order tube alone (eqs. 6–7 at the sub-step
         points; the norm kept): the baseline of the contact-robust tube options."""
-        return replace(self, tube_options=TubeOptions())
+        return replace(self, tube_options=TubeOptions.first_order())
 
     def to_json(self) -> dict:
         """The problem as a JSON-ready dict (round-trips through :func:`problem_from_dict`)."""

@@ -257,7 +257,7 @@ def problem_from_dict(data: Any, source: str = "", model: Optional[CompiledModel
     p_nominal, delta = _parse_parameters(data["parameters"], compiled)
     tw, tt = _parse_terminal(data.get("terminal_cost", {}), compiled)
     constraints = _parse_constraints(data["constraints"], compiled, modes)
-    tube, tube_options = _parse_tube(data.get("tube", CONTACT_ROBUST_TUBE))
+    tube, tube_options = parse_tube(data.get("tube", CONTACT_ROBUST_TUBE))
     missed = json_string(data.get("missed_contact_failure", "missed_touchdown"),
                      "missed_contact_failure")
     solver = _parse_solver(data.get("solver", {}))
@@ -274,10 +274,11 @@ def problem_from_dict(data: Any, source: str = "", model: Optional[CompiledModel
                    tube_options=tube_options)
 
 
-def _parse_tube(tube: Any) -> tuple[str, TubeOptions]:
+def parse_tube(tube: Any) -> tuple[str, TubeOptions]:
     """``"ellipsoid"`` / ``"box"`` (the paper's first-order tube) or an object
-    {norm, between_points, event_timing, window_points, radius_scale, second_order}
-    (issue 12); a problem without ``tube`` has :data:`CONTACT_ROBUST_TUBE` (issue 27)."""
+    {norm, between_points, event_timing, window_points, radius_scale, second_order,
+    scenarios} whose missing keys take the contact-robust tube's values (``TubeOptions()``);
+    a problem without ``tube`` has the contact-robust tube (:data:`CONTACT_ROBUST_TUBE`)."""
     if isinstance(tube, dict):
         check_keys(tube, {"norm"} | set(TubeOptions.__dataclass_fields__), "tube")
         norm, where = tube.get("norm", "ellipsoid"), "tube.norm"
@@ -289,20 +290,23 @@ def _parse_tube(tube: Any) -> tuple[str, TubeOptions]:
         raise ProblemError(where, f"expected one of {', '.join(map(repr, TUBE_NORMS))}{either}, "
                                   f"got {shown}")
     if not isinstance(tube, dict):
-        return norm, TubeOptions()
+        return norm, TubeOptions.first_order()
+    default = TubeOptions()
     flags = {}
     for key in ("event_timing", "second_order", "scenarios"):
-        flags[key] = tube.get(key, False)
+        flags[key] = tube.get(key, getattr(default, key))
         if not isinstance(flags[key], bool):
             raise ProblemError(f"tube.{key}", f"expected true or false, got {kind_of(flags[key])}")
-    scale = json_number(tube.get("radius_scale", 1.0), "tube.radius_scale")
+    scale = json_number(tube.get("radius_scale", default.radius_scale), "tube.radius_scale")
     if scale < 1.0:
         raise ProblemError("tube.radius_scale", f"must be at least 1, got {number_text(scale)}")
-    return norm, TubeOptions(json_integer(tube.get("between_points", 0), "tube.between_points", 0,
-                                      64),
-                             flags["event_timing"], json_integer(tube.get("window_points", 4),
-                                                             "tube.window_points", 1, 64),
-                             scale, flags["second_order"], flags["scenarios"])
+    return norm, TubeOptions(
+        json_integer(tube.get("between_points", default.between_points), "tube.between_points",
+                     0, 64),
+        flags["event_timing"],
+        json_integer(tube.get("window_points", default.window_points), "tube.window_points", 1,
+                     64),
+        scale, flags["second_order"], flags["scenarios"])
 
 
 def _parse_modes(modes_raw: Any, compiled: CompiledModel) -> tuple[ModeSpec, ...]:

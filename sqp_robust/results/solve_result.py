@@ -38,6 +38,7 @@ from sqp_robust.simulation.trajectory import ModeTrajectory, PlannedTrajectory
 from sqp_robust.tubes.kinds import result_kinds
 from sqp_robust.tubes.path import PathConstraint
 from sqp_robust.tubes.scenarios import KIND as SCENARIO_KIND
+from sqp_robust.tubes.scenarios import Scenario
 from sqp_robust.tubes.scenarios import row_name as scenario_row_name
 
 # old key → new key, read from result files written by earlier versions
@@ -291,7 +292,37 @@ class SolveResult:
                    tuple(data.get("history", []) or ()), gains, backoff,
                    _backoff_from_json(data, problem, "backoff_upper") if backoff else None,
                    tuple(data.get("second_order", []) or ()), data.get("model_file"),
-                   data.get("model_code_sha1"))
+                   data.get("model_code_sha1"),
+                   _scenarios_from_json(data, problem),
+                   tuple(data.get("scenario_rounds", []) or ()))
+
+
+def _scenarios_from_json(data: dict, problem: Problem) -> tuple:
+    """The scenario rows of a refined plan (``scenarios``), each checked: θ of n_θ finite
+    numbers, a constraint of the problem, a finite offset."""
+    entries = data.get("scenarios", []) or []
+    if not isinstance(entries, list):
+        raise ProblemError("scenarios", f"expected a list, got {kind_of(entries)}")
+    n_theta = problem.p_nominal.size + (0 if problem.x0_delta is None else problem.x0.size)
+    known = {(c.mode, c.name) for c in problem.constraints}
+    out = []
+    for k, entry in enumerate(entries):
+        field = f"scenarios[{k}]"
+        try:
+            scenario = Scenario.from_json(entry)
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise ProblemError(field, f"expected an object with theta, mode, constraint and "
+                                      f"offset ({exc})") from None
+        if scenario.theta.shape != (n_theta,) or not np.all(np.isfinite(scenario.theta)):
+            raise ProblemError(f"{field}.theta", f"expected {n_theta} finite numbers")
+        if (scenario.mode, scenario.constraint) not in known:
+            raise ProblemError(f"{field}.constraint", f"{scenario.constraint!r} in mode "
+                                                      f"{scenario.mode!r} is not a constraint "
+                                                      f"of the problem")
+        if not np.isfinite(scenario.offset):
+            raise ProblemError(f"{field}.offset", "must be finite")
+        out.append(scenario)
+    return tuple(out)
 
 
 def as_solve_result(result, problem: Optional[Problem] = None) -> "SolveResult":
