@@ -26,7 +26,7 @@ from sqp_robust.analysis.model_ref import ModelRef
 from sqp_robust.analysis.statistics import CONFIDENCE, clopper_pearson
 from sqp_robust.common.version import SCHEMA_VERSION
 
-FORMULATIONS = ("nominal", "robust")
+DEFAULT_FORMULATIONS = ("nominal", "robust")   # what a sweep solves unless told
 _TOKEN = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
 
 
@@ -135,13 +135,13 @@ class SweepTask:
     samples: int
     sampling: str = "ellipsoid"
     seed: int = 0
-    formulations: tuple = FORMULATIONS
+    formulations: tuple = DEFAULT_FORMULATIONS
     confidence: float = CONFIDENCE
 
 
 def sweep_tasks(problem_json: dict, scales, settings, samples: int, sampling: str = "ellipsoid",
                 seed: int = 0, model: Optional[ModelRef] = None,
-                formulations=FORMULATIONS, confidence: float = CONFIDENCE) -> list[SweepTask]:
+                formulations=DEFAULT_FORMULATIONS, confidence: float = CONFIDENCE) -> list[SweepTask]:
     """The points of a sweep, validated here (so that a bad field fails before any work)."""
     from sqp_robust.problem.description import ProblemError
     from sqp_robust.problem.schema import problem_from_dict

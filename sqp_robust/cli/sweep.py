@@ -65,7 +65,7 @@ def cmd_sweep(args) -> int:
         sweep_tasks,
     )
     from sqp_robust.common.io import dumps_json
-    from sqp_robust.problem.description import SOLVE_MODES
+    from sqp_robust.problem.description import FORMULATIONS
     from sqp_robust.problem.loading import load_problem
 
     if args.samples < 1:
@@ -74,10 +74,10 @@ def cmd_sweep(args) -> int:
         raise CLIError(f"--seed must be a non-negative integer, got {args.seed}")
     out = sweep_out(args)
     check_backend(args)
-    unknown = [f for f in args.formulations.split(",") if f not in SOLVE_MODES]
+    unknown = [f for f in args.formulations.split(",") if f not in FORMULATIONS]
     if unknown:
         raise CLIError(f"--formulations: unknown {', '.join(map(repr, unknown))}; expected "
-                       f"some of {', '.join(SOLVE_MODES)}")
+                       f"some of {', '.join(FORMULATIONS)}")
     model, origin = user_model(args)
     problem = load_problem(args.problem, model=model, model_origin=origin)
     try:

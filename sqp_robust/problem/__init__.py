@@ -10,7 +10,7 @@ from sqp_robust.common.lazy import lazy_exports
 
 _NAMES = {
     ".description": ("Problem", "ProblemError", "SolverOptions", "ModeSpec", "ConstraintSpec",
-                     "TubeOptions", "FeedbackSpec", "TUBE_NORMS", "FORMULATIONS", "SOLVE_MODES",
+                     "TubeOptions", "FeedbackSpec", "TUBE_NORMS", "FORMULATIONS",
                      "MAX_INTERVALS", "MAX_SUBSTEPS", "MAX_PLAN_BYTES"),
     ".loading": ("load_problem", "builtin_problems", "PROBLEM_DIR"),
     ".schema": ("problem_from_dict", "available_qp_solvers", "check_qp_solver"),
@@ -21,4 +21,6 @@ _NAMES = {
 __all__ = [n for names in _NAMES.values() for n in names]
 __getattr__, __dir__ = lazy_exports(
     __name__, {n: m for m, names in _NAMES.items() for n in names},
-    deprecated={"check_result": ("sqp_robust.results", "sqp_robust.results.check_result")})
+    deprecated={"check_result": ("sqp_robust.results", "sqp_robust.results.check_result"),
+                "SOLVE_MODES": ("sqp_robust.problem.description",
+                                "sqp_robust.problem.FORMULATIONS")})

@@ -23,7 +23,7 @@ from sqp_robust.model.compiled import CompiledModel, load_model
 
 TUBE_NORMS = ("ellipsoid", "box")
 FORMULATIONS = ("nominal", "robust", "zero_order")
-SOLVE_MODES = FORMULATIONS      # the formulation's old name (kept for scripts that import it)
+SOLVE_MODES = FORMULATIONS   # the 0.1 name (sqp_robust.problem.SOLVE_MODES warns; removed in 0.4)
 
 # sanity limits (docs/hardening.md): far above any real problem, low enough that a typo
 # (an extra digit) is an error rather than an hour of swapping
@@ -272,3 +272,4 @@ class Problem:
                if self.x0_delta is not None else {}),
             "input_tubes": self.input_tubes,
         }
+

@@ -1,12 +1,9 @@
-"""Steps that see the constraints: a secant correction of the Gauss–Newton Hessian (issue 27).
+"""Steps that see the constraints: a secant correction of the Gauss–Newton Hessian.
 
 The QP's Hessian is Gauss–Newton on the cost's least-squares residuals, H_GN = 2 JᵀJ / J_s.
 The Hessian of the Lagrangian differs from it by the residuals' curvature and the rows'
-curvature, Σ λ ∇²(c − ρ − β) (and the guards'): both invisible to H_GN.  Measured on
-``slip_N30_guess`` (first-order tube, at its solution): on the null space of the active
-constraints the smallest curvature of H_GN is 5.21 where the Lagrangian's (central
-differences) is 2.24 — the first-order SQP then converges linearly at ≈ 0.57 per iteration
-(40 iterations), and with the exact reduced curvature in 4 from a nearby start.
+curvature, Σ λ ∇²(c − ρ − β) (and the guards'): both invisible to H_GN, so that on a curved
+constraint boundary the first-order SQP converges only linearly.
 
 :class:`Curvature` corrects H_GN along the last step only.  From the structured secant
 (Dennis, Martínez and Tapia) of the step s = Δz (scaled variables),
@@ -21,25 +18,19 @@ step), the curvature error along s is μ = sᵀy#/sᵀs, and the next QP's Hessi
 a negative μ bounded so that the QP still has a minimum on the rows the last step found
 active (the guards, the inequality rows with a positive multiplier, the variables at a step
 bound): with Z a basis of their null space, at least :data:`KEEP` of the curvature that
-ZᵀHZ has along Zᵀŝ is left (the QP's step along ŝ on those rows at most 1/KEEP times the one
-without the correction).  Where H + μŝŝᵀ is then not positive definite on the whole space
+ZᵀHZ has along Zᵀŝ is left.  Where H + μŝŝᵀ is then not positive definite on the whole space
 (the dense QP needs it), σAᵀA is added over those rows, σ the smallest power of 4 that makes
-it so (the augmented Lagrangian's convexification, Nocedal & Wright §17.3 / Debreu's lemma:
-on {A d = −c} it adds a constant, so a step with the same active rows is unchanged).
+it so (the augmented Lagrangian's convexification, Nocedal & Wright §17.3: on {A d = −c} it
+adds a constant, so a step with the same active rows is unchanged).
 
-Why on those rows and not on the whole space: H_GN is nearly singular along a time step the
-cost sees only through the terminal residual (there only the regularisation, ~1e-6 trace/n),
-and a whole-space bound −(1 − KEEP)/(ŝᵀH⁻¹ŝ) is then ~1e-5 — the correction silently off.
-Measured on ``slip_N30_guess`` (contact-robust): μ −4 … −9 against ŝᵀHŝ 2 … 10 over its 35
-iterations, the whole-space bound −1e-5 each time; the active rows fix that direction.  With
-KEEP = 0.1 the running SLIP of ``examples/`` oscillated along ŝ — a 10× longer step, then one
-back (8 of its 25 iterations at a converged cost); from KEEP = 0.4 to 0.8 it takes 11–13
-iterations (11 and 13 at 0.5 and 0.75; to a cheaper landing, the one Gauss–Newton alone
-finds).  A correction of rank one along the step, rather than a full quasi-Newton matrix:
-measured on the same problems, damped BFGS and SR1 updates of the whole Lagrangian Hessian
-(indefinite off the constraints' null space, so clipped or damped) took more iterations than
-Gauss–Newton alone (``docs/contact-robust.md``, "Steps").  The first-order tube keeps Gauss–Newton
-(``solver.hessian: "auto"``), so that its plans stay those of REFERENCE-COUNTS.
+The bound is taken on the active rows' null space, not on the whole space, because H_GN is
+nearly singular along a time step that the cost sees only through the terminal residual:
+there a whole-space bound is about the regularisation and switches the correction off.  A
+rank-one correction along the step rather than a full quasi-Newton matrix: damped BFGS and
+SR1 updates of the whole (indefinite) Lagrangian Hessian took more iterations than
+Gauss–Newton alone.  The first-order tube keeps Gauss–Newton (``solver.hessian: "auto"``),
+so that its plans stay those of REFERENCE-COUNTS.  The measurements behind these choices:
+``docs/notes/2026-12-24-contact-robust-measurements.md``.
 """
 
 from __future__ import annotations
