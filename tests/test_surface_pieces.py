@@ -9,7 +9,8 @@ import signal
 import numpy as np
 import pytest
 
-from sqp_robust.analysis.sweep import SweepError, parse_numbers, resample_guess, set_field
+from sqp_robust.analysis.sweep import SweepError, resample_guess, set_field
+from sqp_robust.cli.sweep import parse_numbers
 from sqp_robust.cli.errors import Terminated
 from sqp_robust.cli.signals import Interrupts, signals
 from sqp_robust.common.file_group import write_files_together

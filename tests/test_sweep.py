@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from sqp_robust.problem.loading import load_problem
-from sqp_robust.analysis.sweep import (SweepError, parse_numbers, parse_setting,
-                              scale_uncertainty, set_field, sweep_tasks)
+from sqp_robust.analysis.sweep import SweepError, scale_uncertainty, set_field, sweep_tasks
+from sqp_robust.cli.sweep import parse_numbers, parse_setting
 
 CLI = [sys.executable, "-m", "sqp_robust"]
 

@@ -34,35 +34,7 @@ class SweepError(ValueError):
     """A malformed sweep option; the message is one line naming the option."""
 
 
-# ---------------------------------------------------------------------------------------
-# options
-
-def parse_numbers(text: str, option: str) -> tuple[float, ...]:
-    """``0.5,1,2`` → (0.5, 1.0, 2.0): finite numbers only."""
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise SweepError(f"{option}: {text!r} is not a comma-separated list of numbers") from None
-    if not values or not all(np.isfinite(values)):
-        raise SweepError(f"{option}: values must be finite numbers, got {text!r}")
-    twice = next((v for i, v in enumerate(values) if v in values[:i]), None)
-    if twice is not None:
-        raise SweepError(f"{option}: {twice:g} is given twice (the point would be solved "
-                         "twice); give each value once")
-    return values
-
-
-def parse_setting(text: str) -> tuple[str, tuple[float, ...]]:
-    """``KEY=V1,V2`` → (KEY, values); KEY is a path like ``x0[1]`` or ``solver.max_iterations``."""
-    key, sep, values = text.partition("=")
-    if not sep or not key.strip():
-        raise SweepError(f"--set: expected KEY=V1,V2,… (e.g. x0[1]=0.2,0.25), got {text!r}")
-    key = key.strip()
-    _path(key)
-    return key, parse_numbers(values, f"--set {key}")
-
-
-def _path(key: str) -> list:
+def field_path(key: str) -> list:
     """``modes[2].intervals`` → ['modes', 2, 'intervals']."""
     steps: list = []
     for token in key.split("."):
@@ -76,7 +48,7 @@ def _path(key: str) -> list:
 
 def set_field(data: dict, key: str, value: float) -> None:
     """Set the existing number at path ``key`` of the problem dict to ``value`` (in place)."""
-    path = _path(key)
+    path = field_path(key)
     parent, node = None, data
     for step in path:
         ok = (isinstance(node, dict) and isinstance(step, str) and step in node) or \

@@ -7,6 +7,7 @@ written, each plan with its status), as ``solve`` does.
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -51,6 +52,35 @@ def not_converged(table: dict) -> int:
                if point[f].get("status") != "solved")
 
 
+def parse_numbers(text: str, option: str) -> tuple[float, ...]:
+    """``0.5,1,2`` → (0.5, 1.0, 2.0): finite numbers only (``SweepError`` naming ``option``)."""
+    from sqp_robust.analysis.sweep import SweepError
+
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise SweepError(f"{option}: {text!r} is not a comma-separated list of numbers") from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise SweepError(f"{option}: values must be finite numbers, got {text!r}")
+    twice = next((v for i, v in enumerate(values) if v in values[:i]), None)
+    if twice is not None:
+        raise SweepError(f"{option}: {twice:g} is given twice (the point would be solved "
+                         "twice); give each value once")
+    return values
+
+
+def parse_setting(text: str) -> tuple[str, tuple[float, ...]]:
+    """``KEY=V1,V2`` → (KEY, values); KEY is a path like ``x0[1]`` or ``solver.max_iterations``."""
+    from sqp_robust.analysis.sweep import SweepError, field_path
+
+    key, sep, values = text.partition("=")
+    if not sep or not key.strip():
+        raise SweepError(f"--set: expected KEY=V1,V2,… (e.g. x0[1]=0.2,0.25), got {text!r}")
+    key = key.strip()
+    field_path(key)
+    return key, parse_numbers(values, f"--set {key}")
+
+
 def cmd_sweep(args) -> int:
     import time
 
@@ -58,8 +88,6 @@ def cmd_sweep(args) -> int:
     from sqp_robust.analysis.model_ref import ModelRef
     from sqp_robust.analysis.sweep import (
         SweepError,
-        parse_numbers,
-        parse_setting,
         run_sweep,
         sweep_table,
         sweep_tasks,
