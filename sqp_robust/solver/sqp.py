@@ -145,10 +145,9 @@ class SQPSolver(SQPIteration):
         return result
 
     def _refine(self, result: SolveResult, callback) -> SolveResult:
-        """Scenario refinement of a solved robust plan (``tube.scenarios``) by the verifier;
+        """Scenario refinement of a solved plan (``tube.scenarios``, any formulation) by the verifier;
         without one, the plan as it is, with a warning."""
-        if not (self._full.tube_options.scenarios and self.formulation != "nominal"
-                and result.success):
+        if not (self._full.tube_options.scenarios and result.success):
             return result
         if self.verifier is None:
             warnings.warn("tube.scenarios: no verifier given, the plan is not refined (use "
