@@ -146,6 +146,12 @@ def _set_plan(key, value, mode=0):
     return mutate
 
 
+def _set_input(value, mode=0):
+    def mutate(d):
+        d["modes"][mode]["u"][0][0] = value
+    return mutate
+
+
 def _many_constraints(d):
     d["constraints"] = [dict(d["constraints"][0], name=f"c{i}") for i in range(300)]
 
@@ -446,6 +452,49 @@ CASES = {
     "RESULT with t[0] = 1e17": (lambda t, r: ["montecarlo", result_variant(
         t, r, _set_plan("t0", 1e17))], "modes[0].t[0]: is 1e+17; the plan starts mode flight "
                                        "at 0", 2, "--out"),
+    # --- issue 34 item 16: a result that contradicts itself or its problem -------------
+    "verify: RESULT input above its bound": (lambda t, r: ["verify", result_variant(
+        t, r, _set_input(1e6))], "modes[0].u[0][0]: 1e+06 is above its upper bound 0 (u) of "
+                                 "mode flight", 2, "--out"),
+    "montecarlo: RESULT input below its bound": (lambda t, r: ["montecarlo", result_variant(
+        t, r, _set_input(-1e6))], "modes[0].u[0][0]: -1e+06 is below its lower bound", 2,
+                                                 "--out"),
+    "verify: RESULT of a failed solve": (lambda t, r: ["verify", result_variant(
+        t, r, lambda d: d.update(status="failed", cost=None))],
+                                         "status: is 'failed': the solve produced no plan", 2,
+                                         "--out"),
+    "verify: unknown schema_version": (lambda t, r: ["verify", result_variant(
+        t, r, lambda d: d.update(schema_version="9.9"))],
+                                       "schema_version: is a string ('9.9'); this version of "
+                                       "sqp-robust reads results of schema 0.2", 2, "--out"),
+    "verify: formulation banana": (lambda t, r: ["verify", result_variant(
+        t, r, lambda d: d.update(formulation="banana", mode="banana"))],
+                                   "formulation: is a string ('banana'); expected one of "
+                                   "nominal, robust, zero_order", 2, "--out"),
+    "verify: old and new key disagree": (lambda t, r: ["verify", result_variant(
+        t, r, lambda d: d.update(mode="robust"))],
+                                         "formulation: is a string ('nominal') but its old name "
+                                         "'mode' says a string ('robust')", 2, "--out"),
+    "verify: robust true with formulation nominal": (lambda t, r: ["verify", result_variant(
+        t, r, lambda d: d.update(robust=True))], "robust: is a boolean (true); formulation "
+                                                 "'nominal' is not robust", 2, "--out"),
+    "verify: parameters contradict problem_definition": (lambda t, r: ["verify", result_variant(
+        t, r, lambda d: d["parameters"].update(nominal=[2.0, 100.0]))],
+                                                         "parameters.nominal: is [2, 100]; its "
+                                                         "problem_definition says [1, 100]", 2,
+                                                         "--out"),
+    "verify: x0 contradicts problem_definition": (lambda t, r: ["verify", result_variant(
+        t, r, lambda d: d.update(x0=[0.7, 0.0]))], "x0: is [0.7, 0]; its problem_definition "
+                                                   "says [0.5, 0]", 2, "--out"),
+    "verify --rtol inf": (lambda t, r: ["verify", r, "--rtol", "inf"],
+                          "--rtol must be positive and finite, got inf", 2, "--out"),
+    "montecarlo --tolerance nan": (lambda t, r: ["montecarlo", r, "--tolerance", "nan"],
+                                   "--tolerance must be positive and finite, got nan", 2,
+                                   "--out"),
+    "verify --out ''": (lambda t, r: ["verify", r, "--out", ""],
+                        "--out: is an empty name; give a file name (or - for stdout)", 2, None),
+    "solve --out ''": (lambda t, r: ["solve", "slip_hopper", "--out", ""],
+                       "--out: is an empty name", 2, None),
     "RESULT is a sensitivity report": (lambda t, r: ["montecarlo", write(
         t, "s.json", {"kind": "sensitivity", "t": [0.0]})],
                                        "is a sensitivity report, not a result of", 2, "--out"),

@@ -60,3 +60,27 @@ def test_nominal_refinement_is_not_falsified_by_verify():
     assert result.cost > 25.0
     report = sr.verify(result, budget=600, seed=1)
     assert report.verdict == "no_violation_found", report.summary()
+
+
+# --- item 16: smaller checks ----------------------------------------------------------
+
+def test_the_old_and_new_key_pairs_checked_are_the_renamed_keys():
+    from sqp_robust.results.checks import OLD_AND_NEW_KEYS
+    from sqp_robust.results.solve_result import RENAMED_KEYS
+
+    assert dict(OLD_AND_NEW_KEYS) == RENAMED_KEYS
+
+
+def test_certify_says_which_bound_is_one_sided(tmp_path, solved):
+    """``--certify 0.5``: the certificate is a one-sided upper bound, the interval beside it
+    two-sided; both lines say which (before: "upper bound 0.451" beside "95 % CI 0–52 %")."""
+    from cli_runner import run
+
+    result = tmp_path / "r.json"
+    result.write_text(json.dumps(solved("slip_hopper", "robust").to_json()))
+    code, _, err = run(["montecarlo", result, "--certify", "0.5", "--quiet", "--out",
+                        tmp_path / "mc.json"])
+    lines = err.strip().splitlines()
+    assert code == 0, err
+    assert "one-sided upper bound 0.451 from 5 samples" in lines[0]
+    assert "two-sided 95 % CI 0.00–52.18 %" in lines[1]

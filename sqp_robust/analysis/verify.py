@@ -300,6 +300,13 @@ def _simulated(problem, result, sset: ScaledSet):
         raise PlanNotSimulated(f"the plan does not simulate: {exc}") from None
 
 
+def check_verifiable(result) -> None:
+    """A plan to verify: not the output of a solve that failed (ValueError naming the
+    status; a plan stopped at max_iterations or infeasible is verified as it is)."""
+    if result.status == "failed":
+        raise ValueError("status: is 'failed': the solve produced no plan to verify")
+
+
 @limited_blas_threads
 def verify(result, problem=None, budget: int = DEFAULT_BUDGET, workers=1,
            options: Optional[IntegratorOptions] = None, seed: Optional[int] = 0,
@@ -313,6 +320,7 @@ def verify(result, problem=None, budget: int = DEFAULT_BUDGET, workers=1,
         raise ValueError(f"budget must be at least 1, got {budget}")
     start, cpu = time.perf_counter(), time.process_time()
     result = as_solve_result(result, problem)
+    check_verifiable(result)
     problem = problem or result.problem
     options = options or IntegratorOptions()
     model = problem.compiled_model()

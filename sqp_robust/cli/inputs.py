@@ -198,14 +198,21 @@ def backend(args, tasks: Optional[int] = None):
     yield pool
 
 
+def check_tolerances(rtol: float, atol: float, rtol_option: str = "--rtol") -> None:
+    """--rtol and --atol (given or derived): positive finite numbers, named as the options
+    (not as IntegratorOptions' fields)."""
+    for name, value in ((rtol_option, rtol), ("--atol", atol)):
+        if not (value > 0 and math.isfinite(value)):
+            raise CLIError(f"{name} must be positive and finite, got {value:g}")
+
+
 def integrator_options(args):
     from sqp_robust.replays.options import IntegratorOptions
 
     rtol = args.rtol if args.rtol is not None else (args.tolerance or 1e-8)
     atol = args.atol if args.atol is not None else rtol / 10
-    for name, value in (("--rtol", rtol), ("--atol", atol)):
-        if not value > 0:
-            raise CLIError(f"{name} must be positive, got {value}")
+    check_tolerances(rtol, atol, "--tolerance" if args.rtol is None and args.tolerance
+                     else "--rtol")
     if args.traces < 0:
         raise CLIError(f"--traces must be non-negative, got {args.traces}")
     return IntegratorOptions(args.integrator, rtol, atol)

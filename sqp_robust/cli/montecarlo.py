@@ -75,9 +75,10 @@ def cmd_montecarlo(args) -> int:
     if report.certify is not None:
         c = report.certify
         log(f"{problem.name}: p_fail ≤ {c['target']:g} at 95 % confidence "
-            f"{'shown' if c['shown'] else 'NOT shown'} (upper bound {c['upper_bound']:.3g} "
-            f"from {c['samples']} samples)")
-    log(f"{problem.name}: {report.failure_text()}; {100 * report.failure_rate:.1f} %, 95 % CI "
-        f"{100 * lo:.2f}–{100 * hi:.2f} %; tube coverage "
+            f"{'shown' if c['shown'] else 'NOT shown'} (one-sided upper bound "
+            f"{c['upper_bound']:.3g} from {c['samples']} samples)")
+    interval = "95 % CI" if report.certify is None else "two-sided 95 % CI"
+    log(f"{problem.name}: {report.failure_text()}; {100 * report.failure_rate:.1f} %, "
+        f"{interval} {100 * lo:.2f}–{100 * hi:.2f} %; tube coverage "
         f"{'n/a' if coverage is None else f'{coverage:.3f}'}")
     return EXIT_OK

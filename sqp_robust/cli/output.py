@@ -225,7 +225,13 @@ def standard_streams() -> None:
 
 
 def check_stdout(args) -> None:
-    """Before any work: a command whose output goes to stdout needs an open stdout."""
+    """Before any work: an output option is not empty (``--out ""`` is no file: it would
+    have meant stdout); a command whose output goes to stdout needs an open stdout."""
+    for attr, option in (("out", "--out"), ("output", "-o")):
+        if getattr(args, attr, None) == "":
+            stdout = " (or - for stdout)" if attr == "out" and args.command not in (
+                "sweep", "plot") else ""
+            raise CLIError(f"{option}: is an empty name; give a file name{stdout}")
     to_stdout = args.command in ("list", "solve", "montecarlo", "verify", "sensitivity") or \
         (args.command == "codegen" and getattr(args, "out", None) == "-")
     if to_stdout and not output_of(args) and isinstance(sys.stdout, ClosedStream):

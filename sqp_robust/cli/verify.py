@@ -15,7 +15,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from sqp_robust.cli.errors import EXIT_OK, CLIError, NumericalFailure, log, one_line
-from sqp_robust.cli.inputs import backend, check_backend, solved_result
+from sqp_robust.cli.inputs import backend, check_backend, check_tolerances, solved_result
 from sqp_robust.cli.output import check_out, emit
 
 DEFAULT_BUDGET = 2000          # sqp_robust.analysis.verify.DEFAULT_BUDGET (not imported here:
@@ -40,7 +40,7 @@ def add_verify_arguments(p) -> None:
 def cmd_verify(args) -> int:
     """Argument checks → :func:`~sqp_robust.analysis.verify.verify` → the report and its
     line."""
-    from sqp_robust.analysis.verify import PlanNotSimulated, verify
+    from sqp_robust.analysis.verify import PlanNotSimulated, check_verifiable, verify
     from sqp_robust.replays.options import IntegratorOptions
 
     if args.budget < 1:
@@ -49,13 +49,15 @@ def cmd_verify(args) -> int:
         raise CLIError(f"--seed must be a non-negative integer, got {args.seed}")
     rtol = 1e-8 if args.rtol is None else args.rtol
     atol = rtol / 10 if args.atol is None else args.atol
-    for name, value in (("--rtol", rtol), ("--atol", atol)):
-        if not value > 0:
-            raise CLIError(f"{name} must be positive, got {value}")
+    check_tolerances(rtol, atol)
     if args.out:
         check_out(args, args.out, inputs=(("RESULT", args.result),))
     check_backend(args)
     result, _ = solved_result(args, "verify")
+    try:
+        check_verifiable(result)
+    except ValueError as exc:
+        raise CLIError(f"RESULT: {args.result}: {exc}") from None
     with backend(args) as workers:
         try:
             report = verify(result, result.problem, budget=args.budget, workers=workers,

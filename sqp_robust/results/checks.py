@@ -9,8 +9,9 @@ from typing import Any, Optional
 
 import numpy as np
 
+from sqp_robust.common.version import SCHEMA_VERSION
 from sqp_robust.model.compiled import CompiledModel
-from sqp_robust.problem.description import Problem, ProblemError
+from sqp_robust.problem.description import FORMULATIONS, Problem, ProblemError
 from sqp_robust.problem.fields import (
     json_list,
     json_number,
@@ -35,6 +36,12 @@ STATUSES = ("solved", "max_iterations", "infeasible", "failed", "evaluated")
 
 
 DT_SLACK = 1e-3       # relative: a plan's δt may sit this far outside dt_bounds (QP tolerance)
+U_SLACK = 1e-3        # relative to max(1, |bound|): an input this far outside its bound
+READABLE_SCHEMAS = (SCHEMA_VERSION,)     # and none: the files of 0.1
+# (old key, current key) of a result: both may be present (written for one minor version,
+# solve_result.ALSO_WRITTEN), never with different values
+OLD_AND_NEW_KEYS = (("mode", "formulation"), ("switch_times", "mode_boundaries"),
+                    ("state_names", "states"), ("input_names", "inputs"))
 
 
 def _numbers(value: Any, where: str, length: Optional[int] = None,
@@ -136,6 +143,88 @@ def _check_plan_timing(modes: list, problem: Problem) -> None:
                                                                f"t[0] + N·dt = {start:g}")
 
 
+def check_result_header(data: dict, problem: Problem) -> None:
+    """What a result says about itself agrees with itself and with its problem_definition:
+    ``schema_version`` one this version reads (or none: 0.1), ``formulation`` a formulation,
+    an old and a current key name (``mode``/``formulation``, …) with the same value, and the
+    top-level copies of the problem (``problem``, ``model``, ``parameters``, ``x0``,
+    ``substeps``, ``robust``) equal to what ``problem_definition`` says."""
+    version = data.get("schema_version")
+    if version is not None and version not in READABLE_SCHEMAS:
+        raise ProblemError("schema_version", f"is {kind_of(version)}; this version of "
+                                             f"sqp-robust reads results of schema "
+                                             f"{', '.join(READABLE_SCHEMAS)} (or without one: "
+                                             "0.1)")
+    for old, new in OLD_AND_NEW_KEYS:
+        if old in data and new in data and data[old] != data[new]:
+            raise ProblemError(new, f"is {kind_of(data[new])} but its old name {old!r} says "
+                                    f"{kind_of(data[old])}; a file holds one value")
+    formulation = data.get("formulation")
+    if formulation is not None and formulation not in FORMULATIONS:
+        raise ProblemError("formulation", f"is {kind_of(formulation)}; expected one of "
+                                          f"{', '.join(FORMULATIONS)}")
+    if "robust" in data and formulation is not None and \
+            data["robust"] is not (formulation != "nominal"):
+        raise ProblemError("robust", f"is {kind_of(data['robust'])}; formulation "
+                                     f"{formulation!r} is {'not ' * (formulation == 'nominal')}"
+                                     "robust")
+    copies = {"problem": problem.name, "model": problem.model, "substeps": problem.substeps,
+              "x0": problem.x0, "parameters.nominal": problem.p_nominal,
+              "parameters.delta_max": problem.delta_max}
+    for key, expected in copies.items():
+        head, _, tail = key.partition(".")
+        value = data.get(head)
+        if tail and isinstance(value, dict):
+            value = value.get(tail)
+        elif tail:
+            value = None
+        if value is None or _same(value, expected):
+            continue
+        raise ProblemError(key, f"is {_shown(value)}; its problem_definition says "
+                                f"{_shown(expected)} (a result holds one problem)")
+
+
+def _shown(value) -> str:
+    """A value for a message: a list (or array) by its numbers, anything else by its kind."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, list) and all(isinstance(v, (int, float)) and
+                                       not isinstance(v, bool) for v in value):
+        text = "[" + ", ".join(f"{v:g}" for v in value[:6]) + (", …" if len(value) > 6 else "")
+        return text + "]"
+    return kind_of(value)
+
+
+def _same(value, expected) -> bool:
+    if isinstance(expected, str):
+        return value == expected
+    try:
+        got = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        return False
+    want = np.asarray(expected, dtype=float)
+    return got.shape == want.shape and bool(np.all(np.abs(got - want) <=
+                                                   1e-12 * np.maximum(1.0, np.abs(want))))
+
+
+def _check_input_bounds(modes: list, problem: Problem, model: CompiledModel) -> None:
+    """Every input within its mode's input bounds (a QP tolerance of slack): replaying a
+    plan the solver could never have returned certifies nothing of it."""
+    for i, (entry, spec) in enumerate(zip(modes, problem.modes)):
+        u = np.asarray(entry["u"], dtype=float)
+        for bound, sign, word in ((spec.u_lower, 1.0, "below its lower"),
+                                  (spec.u_upper, -1.0, "above its upper")):
+            bound = np.broadcast_to(np.asarray(bound, dtype=float), u.shape)
+            slack = U_SLACK * np.maximum(1.0, np.abs(np.where(np.isfinite(bound), bound, 0.0)))
+            bad = np.argwhere(sign * (u - bound) < -slack)
+            if bad.size:
+                k, j = (int(v) for v in bad[0])
+                raise ProblemError(f"modes[{i}].u[{k}][{j}]",
+                                   f"{u[k, j]:g} is {word} bound {bound[k, j]:g} "
+                                   f"({model.input_names[j]}) of mode {spec.name} in its "
+                                   "problem_definition")
+
+
 def _check_gains(data: dict, modes: list, problem: Problem, model: CompiledModel) -> None:
     feedback = data.get("feedback")
     if not isinstance(feedback, dict) or not isinstance(feedback.get("gains"), list):
@@ -234,6 +323,8 @@ def check_result(data: Any, problem: Problem) -> None:
         _finite_rows(entry["u"], f"{where}.u", spec.intervals, model.n_u, model.input_names,
                      f"one input per interval of mode {spec.name}")
     _check_plan_timing(modes, problem)
+    _check_input_bounds(modes, problem, model)
+    check_result_header(data, problem)
     for i, (entry, spec) in enumerate(zip(modes, problem.modes)):
         _check_points(entry, f"modes[{i}]", spec.intervals * (problem.substeps + 1), problem,
                       model)
