@@ -84,3 +84,43 @@ def test_certify_says_which_bound_is_one_sided(tmp_path, solved):
     assert code == 0, err
     assert "one-sided upper bound 0.451 from 5 samples" in lines[0]
     assert "two-sided 95 % CI 0.00–52.18 %" in lines[1]
+
+
+# --- item 13: sensitivity on an initial guess off its guard ------------------------------
+
+def _slip_with_short_flight(tmp_path):
+    data = sr.load_problem("slip_hopper").to_json()
+    data["modes"][0]["initial_guess"]["dt"] *= 0.8       # the guess ends 9 cm above the guard
+    path = tmp_path / "short.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_sensitivity_says_when_the_initial_guess_does_not_reach_its_guard(tmp_path):
+    """Before: the report of a guess ending 9 cm above the touchdown guard printed its
+    "prediction by eq. 15" (the planned time) without a word; now one warning line names the
+    switch, g there and why the predictions are not eq. 13/15's, and the JSON says
+    ``guards[0].reached`` false."""
+    from cli_runner import run
+
+    out = tmp_path / "s.json"
+    code, _, err = run(["sensitivity", _slip_with_short_flight(tmp_path), "--perturb",
+                        "1.05,100", "--out", out])
+    assert code == 0, err
+    first = err.splitlines()[0]
+    assert first.startswith("sqp-robust sensitivity: warning: the initial guess of "
+                            "slip_hopper does not reach the guard of switch 1 "
+                            "(flight->stance): g = 0.09002"), first
+    guards = json.loads(out.read_text())["guards"]
+    assert [g["reached"] for g in guards] == [False]
+    code, _, err = run(["sensitivity", "slip_hopper", "--perturb", "1.05,100", "--out", out])
+    assert code == 0 and "warning" not in err
+    assert [g["reached"] for g in json.loads(out.read_text())["guards"]] == [True]
+
+
+def test_a_switch_the_perturbed_system_does_not_make_is_not_printed_at_nan():
+    from sqp_robust.cli.sensitivity import _switch_text
+
+    assert _switch_text(1, 0.1031, 0.1030, float("nan")) == \
+        "switch 2 not made by the perturbed system (planned 0.1031 s)"
+    assert _switch_text(1, 0.1031, None, None).startswith("switch 2 not made")

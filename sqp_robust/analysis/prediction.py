@@ -23,6 +23,7 @@ from sqp_robust.replays.engine import replay
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
 from sqp_robust.simulation.planned import simulate_plan
+from sqp_robust.solver.sanity import ON_GUARD, guard_profiles
 
 TRUTH = IntegratorOptions(rtol=1e-10, atol=1e-12)   # the perturbed truth: the accurate replay
 
@@ -154,6 +155,18 @@ def _errors(model, t, true, first, ext, true_switches, predicted) -> dict:
     }
 
 
+def guard_reached(model, traj) -> list[dict]:
+    """Per planned switch of the initial-guess plan: whether it sits on its guard (|g| ≤
+    ON_GUARD · max|g| over the source mode, the rule of
+    :func:`sqp_robust.solver.sanity.check_guards`), with g there and the time.  A switch off
+    its guard is no event of the nominal trajectory: Π's jump there (eq. 13) and the
+    switch-time prediction (eq. 15) are of a switch the system does not make."""
+    return [{"transition": prof.label, "reached": bool(abs(prof.g[-1]) <= ON_GUARD *
+                                                       prof.scale),
+             "guard": float(prof.g[-1]), "t": float(prof.t[-1])}
+            for prof in guard_profiles(model, traj)]
+
+
 def sensitivity_report(problem, perturbations) -> SensitivityReport:
     """Nominal trajectory with Π, first-order and extended predictions against the truth.
 
@@ -209,6 +222,7 @@ def sensitivity_report(problem, perturbations) -> SensitivityReport:
         "Pi": np.concatenate(th).tolist(),
         "switch_times": [float(ti[-1]) for ti in t[:-1]],
         "guard_residuals": [sw.guard for sw in traj.switches],
+        "guards": guard_reached(model, traj),
         "extensions": [{"ante_t": t[j + 1].tolist(), "ante_x": ante[j][0].tolist(),
                         "post_t": t[j].tolist(), "post_x": post[j][0].tolist()}
                        for j in range(len(traj.switches))],

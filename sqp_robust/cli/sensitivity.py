@@ -31,9 +31,31 @@ def cmd_sensitivity(args) -> int:
         raise NumericalFailure(f"the initial-guess plan of {problem.name}: "
                                f"{one_line(exc)}") from None
     emit(args, report.to_json(), args.out, lambda: [])
+    for line in guard_warnings(report):
+        log(line)
     for line in summary_lines(report):
         log(line)
     return EXIT_OK
+
+
+def guard_warnings(report) -> list[str]:
+    """One line per planned switch of the initial guess that is not on its guard: the
+    sensitivity of a switch the trajectory does not make is not eq. 13's."""
+    return [f"sqp-robust sensitivity: warning: the initial guess of {report['problem']} does "
+            f"not reach the guard of switch {j + 1} ({g['transition']}): g = {g['guard']:.4g} "
+            f"at the planned switch, t = {g['t']:.4g} s; its jump of Π (eq. 13) and the "
+            "switch-time prediction (eq. 15) are of a switch the plan does not make (give an "
+            "initial_guess that ends on the guard, e.g. a solved plan's)"
+            for j, g in enumerate(report.to_json().get("guards", [])) if not g["reached"]]
+
+
+def _switch_text(j: int, tau: float, predicted, true) -> str:
+    import math
+
+    planned = f"planned {tau:.4f} s"
+    if true is None or not math.isfinite(true):
+        return f"switch {j + 1} not made by the perturbed system ({planned})"
+    return f"switch {j + 1} at {true:.4f} s (predicted {predicted:.4f} s by eq. 15, {planned})"
 
 
 def summary_lines(report) -> list[str]:
@@ -47,8 +69,7 @@ def summary_lines(report) -> list[str]:
     for pert in report.perturbations:
         params = ", ".join(f"{n} {v:g}" for n, v in zip(names, pert["p"]))
         switches = "; ".join(
-            f"switch {j + 1} at {true:.4f} s (predicted {pred:.4f} s by eq. 15, nominal "
-            f"{tau:.4f} s)" for j, (tau, pred, true) in enumerate(zip(
+            _switch_text(j, tau, pred, true) for j, (tau, pred, true) in enumerate(zip(
                 data["switch_times"], pert["switch_times_predicted"],
                 pert["switch_times_true"])))
         lines.append(f"p = ({params}): {switches or 'no switch'}; max error first-order / "
