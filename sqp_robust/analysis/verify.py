@@ -48,6 +48,7 @@ from sqp_robust.analysis.worst_case import (PlanRows, ScaledSet, plan_point_hess
 from sqp_robust.common.parallel import executor, worker_count
 from sqp_robust.common.threads import limited_blas_threads
 from sqp_robust.replays.engine import replay
+from sqp_robust.replays.events import TIE_TOLERANCE
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.outcome import NUMERICAL_FAILURE
 from sqp_robust.replays.plan import ReplayPlan
@@ -79,7 +80,7 @@ def margin_chunk(task: MarginTask):
     last_contact = rep.switch_times[:, -1:] if rep.switch_times.shape[1] else \
         np.full((len(task.p), 1), np.nan)
     return (np.hstack([rep.margins, rep.contact_margin[:, None]]),
-            np.hstack([rep.margin_times, last_contact]), rep.failure)
+            np.hstack([rep.margin_times, last_contact]), rep.failure, rep.switch_times)
 
 
 class Archive:
@@ -93,6 +94,7 @@ class Archive:
         self.model_ref, self.plan, self.sset, self.options = model_ref, plan, sset, options
         self.scales, self.mapper, self.workers = scales, mapper, workers
         self.S, self.margins, self.times, self.labels, self.batches = [], [], [], [], []
+        self.switches = []
 
     def __call__(self, S) -> np.ndarray:
         S = np.atleast_2d(S)
@@ -102,8 +104,9 @@ class Archive:
         tasks = [MarginTask(self.model_ref, self.plan, P[a:b], None if X0 is None else X0[a:b],
                             self.options) for a, b in zip(bounds[:-1], bounds[1:])]
         parts = list(self.mapper(margin_chunk, tasks))
-        margins, times, labels = (np.concatenate(a) for a in zip(*parts))
+        margins, times, labels, switches = (np.concatenate(a) for a in zip(*parts))
         self.S.append(S)
+        self.switches.append(switches)
         self.margins.append(margins)
         self.times.append(times)
         self.labels.append(labels)
@@ -121,15 +124,25 @@ class Archive:
 
     def progress(self, what: str) -> str:
         failed = int(np.sum(self.failed_mask()))
-        return f"verify: {what}: {self.count} replays, {failed} failed"
+        numerical = int(np.sum(self.numerical_mask()))
+        return f"verify: {what}: {self.count} replays, {failed} failed" + \
+            (f" ({numerical} numerically)" if numerical else "")
 
     def stacked(self):
-        """(S, margins, times, labels) of every replay so far."""
-        return tuple(np.concatenate(a) for a in (self.S, self.margins, self.times, self.labels))
+        """(S, margins, times, labels, switch times) of every replay so far."""
+        return tuple(np.concatenate(a) for a in (self.S, self.margins, self.times, self.labels,
+                                                 self.switches))
+
+    def _labels(self) -> np.ndarray:
+        return np.concatenate(self.labels) if self.labels else np.zeros(0, dtype=object)
 
     def failed_mask(self) -> np.ndarray:
-        labels = np.concatenate(self.labels) if self.labels else np.zeros(0, dtype=object)
-        return (labels != None) & (labels != NUMERICAL_FAILURE)  # noqa: E711
+        """Replays that fail — a checked constraint < 0, a missed contact, or numerically
+        (Monte Carlo's rule: every label counts)."""
+        return self._labels() != None  # noqa: E711
+
+    def numerical_mask(self) -> np.ndarray:
+        return self._labels() == NUMERICAL_FAILURE
 
 
 def margin_columns(plan: ReplayPlan):
@@ -265,16 +278,50 @@ def refine(archive, S0, c0, values, budget: int, search: SearchOptions, count: i
     return chosen, ends
 
 
-def worst_cases(archive: Archive, columns, scales):
-    """Per column its lowest replayed margin, with θ, s and time (:class:`WorstCase`)."""
-    S, margins, times, labels = archive.stacked()
+ZERO_AT_SWITCH = 1e-9          # tube radii: a margin this close to 0 at its own switch
+
+
+def _at_own_switch(margin, time, scale, exits) -> bool:
+    """A margin that is 0 (to ZERO_AT_SWITCH tube radii) at the sample's own switch out of
+    the column's mode: a guard, or a constraint vanishing with it, at its switch — 0 by
+    construction (the failure rule counts that crossing as the switch), no information."""
+    return bool(np.isfinite(margin) and abs(margin) <= ZERO_AT_SWITCH * scale and
+                np.any(np.abs(exits - time) <= TIE_TOLERANCE))
+
+
+def worst_cases(archive: Archive, columns, scales, exits):
+    """Per column its lowest replayed margin, with θ, s and time (:class:`WorstCase`);
+    replays that failed numerically hold no margin (+inf: none, when every one did);
+    ``exits[j]``: the planned indices of the switches out of column j's mode."""
+    S, margins, times, labels, switches = archive.stacked()
     F = archive.normalised(margins, labels)
     out = []
     for j, (mode, name, label) in enumerate(columns):
         k = int(np.argmin(F[:, j]))
-        out.append(WorstCase(mode, name, label, float(scales[j]), float(margins[k, j]),
+        margin = float(margins[k, j]) if np.isfinite(F[k, j]) else np.inf
+        own = j < len(columns) - 1 and _at_own_switch(margin, times[k, j], scales[j],
+                                                      switches[k, exits[j]])
+        out.append(WorstCase(mode, name, label, float(scales[j]), margin,
                              archive.sset.theta(S[k])[0], S[k], float(times[k, j]),
-                             bool(margins[k, j] < 0 and labels[k] != NUMERICAL_FAILURE), k))
+                             bool(margin < 0), k, not own))
+    return out
+
+
+def mode_exits(plan: ReplayPlan, columns) -> list[list[int]]:
+    """Per margin column, the planned switches (indices into the switch times) out of its
+    mode."""
+    return [[i for i, m in enumerate(plan.modes[:-1]) if m == mode] for mode, _, _ in columns]
+
+
+def numerical_failures(archive: Archive) -> dict:
+    """How many replays failed numerically (a non-finite state, a singular system, the step
+    budget), and the first: its position in the evaluation order, θ and s."""
+    bad = np.nonzero(archive.numerical_mask())[0]
+    out = {"count": int(bad.size), "first_replay": None, "theta": None, "s": None}
+    if bad.size:
+        S = np.concatenate(archive.S)
+        out.update(first_replay=int(bad[0]) + 1, s=S[bad[0]].tolist(),
+                   theta=archive.sset.theta(S[bad[0]])[0].tolist())
     return out
 
 
@@ -341,11 +388,12 @@ def verify(result, problem=None, budget: int = DEFAULT_BUDGET, workers=1,
         if log is not None:
             log(archive.progress(f"{len(S0)} starts"))
         chosen, ends = refine(archive, S0, c0, values, budget, search, local_searches, log)
-    worst = worst_cases(archive, columns, scales)
+    worst = worst_cases(archive, columns, scales, mode_exits(plan, columns))
     evidence = search_evidence(budget, sources, chosen, ends, columns, sset, search, stencil)
     return VerifyResult.build(problem, result, sset, options, worst, archive.count,
                               first_failure(archive), evidence,
                               lambda w: confirm(model, plan, sset, w, columns, options,
                                                 FINE_STEP),
-                              time.perf_counter() - start, time.process_time() - cpu)
+                              time.perf_counter() - start, time.process_time() - cpu,
+                              numerical_failures(archive))
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from sqp_robust.common.version import SCHEMA_VERSION
 from sqp_robust.replays.engine import replay
+from sqp_robust.replays.events import TIE_TOLERANCE
 from sqp_robust.replays.options import IntegratorOptions
 
 VERDICTS = ("falsified", "no_violation_found")
@@ -53,6 +54,7 @@ class WorstCase:
     time: float
     failed: bool
     replay: int                  # index of that replay in the search's evaluation order
+    informative: bool = True     # False: 0 by construction, at its own switch (a guard)
 
     @property
     def normalised(self) -> float:
@@ -63,14 +65,14 @@ class WorstCase:
                 "scale": self.scale, "margin": _float(self.margin),
                 "normalised_margin": _float(self.normalised), "theta": self.theta.tolist(),
                 "s": self.s.tolist(), "time": _float(self.time), "failed": self.failed,
-                "replay": self.replay}
+                "replay": self.replay, "informative": self.informative}
 
     @classmethod
     def from_json(cls, d: dict) -> "WorstCase":
         return cls(d["mode"], d["constraint"], d["label"], float(d["scale"]),
                    _read(d["margin"]), np.asarray(d["theta"], dtype=float),
                    np.asarray(d["s"], dtype=float), _read(d["time"], math.nan),
-                   bool(d["failed"]), int(d["replay"]))
+                   bool(d["failed"]), int(d["replay"]), bool(d.get("informative", True)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,11 +94,18 @@ class VerifyResult:
     time_s: float
     cpu_s: float
     schema_version: str = SCHEMA_VERSION
+    numerical_failures: Optional[dict] = None    # {count, first_replay, theta, s}
 
     @property
     def worst(self) -> WorstCase:
-        """The constraint with the lowest margin in tube radii."""
-        return min(self.constraints, key=lambda w: w.normalised)
+        """The constraint with the lowest margin in tube radii, among the informative ones
+        (not a guard at its own switch, 0 by construction) if any is."""
+        return lowest_margin(self.constraints)
+
+    @property
+    def numerical(self) -> int:
+        """Replays of the search that failed numerically."""
+        return int((self.numerical_failures or {}).get("count", 0))
 
     @property
     def worst_margin(self) -> float:
@@ -112,13 +121,19 @@ class VerifyResult:
 
     @classmethod
     def build(cls, problem, result, sset, options: IntegratorOptions, worst, replays: int,
-              to_failure, search: dict, confirm, time_s: float, cpu_s: float):
-        """The result of a finished search (``confirm(worst case)`` replays θ_worst again)."""
-        verdict = "falsified" if any(w.failed for w in worst) else "no_violation_found"
-        lowest = min(worst, key=lambda w: w.normalised)
+              to_failure, search: dict, confirm, time_s: float, cpu_s: float,
+              numerical: Optional[dict] = None):
+        """The result of a finished search (``confirm(worst case)`` replays θ_worst again).
+        Falsified when a replayed θ fails: a margin < 0, or a replay that fails numerically
+        (Monte Carlo's rule: the plan is not shown to hold where the system cannot be
+        followed)."""
+        numerical = numerical or {"count": 0}
+        failed = any(w.failed for w in worst) or numerical.get("count", 0) > 0
+        verdict = "falsified" if failed else "no_violation_found"
         return cls(problem.name, result.formulation, float(result.cost), problem.tube_json,
                    sset.to_json(), options.to_json(), verdict, tuple(worst), replays,
-                   to_failure, search, confirm(lowest), time_s, cpu_s)
+                   to_failure, search, confirm(lowest_margin(worst)), time_s, cpu_s,
+                   SCHEMA_VERSION, numerical)
 
     def to_json(self) -> dict:
         w = self.worst
@@ -136,6 +151,7 @@ class VerifyResult:
             "s_worst": w.s.tolist(), "s_norm": s_norm, "time_worst": _float(w.time),
             "constraints": [c.to_json() for c in self.constraints],
             "replays": self.replays, "replays_to_failure": self.replays_to_failure,
+            "numerical_failures": self.numerical_failures or {"count": 0},
             "search": self.search, "confirmation": self.confirmation,
             "uncertainty_set": self.uncertainty_set, "integrator": self.integrator,
             "time_s": self.time_s, "cpu_s": self.cpu_s,
@@ -156,28 +172,62 @@ class VerifyResult:
                        d["uncertainty_set"], d["integrator"], d["verdict"],
                        tuple(WorstCase.from_json(c) for c in d["constraints"]),
                        int(d["replays"]), d["replays_to_failure"], d["search"],
-                       d["confirmation"], float(d["time_s"]), float(d["cpu_s"]))
+                       d["confirmation"], float(d["time_s"]), float(d["cpu_s"]),
+                       SCHEMA_VERSION, d.get("numerical_failures"))
         except KeyError as exc:
             raise ValueError(f"verify report: missing key {exc.args[0]!r}") from None
 
     def summary(self) -> str:
-        """One line: the verdict, the worst margin and where, the replays, the check."""
+        """One line: the verdict, the worst informative margin and where, the replays (and
+        how many failed numerically), the independent check."""
         w, c = self.worst, self.confirmation
         norm = ", ".join(f"{v:.3f}" for v in self.to_json()["s_norm"])
         first = "" if self.replays_to_failure is None else \
             f", first failure at replay {self.replays_to_failure}"
-        check = c.get("fixed_step") or c.get("tighter")
-        again = f"{check['method_short']}: " + (f"fails ({check['failure']})" if
-                                               check["failure"] else "holds") + \
-            f", margin {_text(check['margin'])}"
-        return (f"{self.problem}: {self.verdict} — worst margin {_text(w.margin)} "
-                f"({w.mode}.{w.constraint}, {_text(w.normalised)} tube radii) at ‖s‖ = {norm}"
-                f", t = {_text(w.time)} s; {self.replays} replays{first}; {again}; "
+        numerical, lead = self.numerical_failures or {}, ""
+        if numerical.get("count"):
+            count = numerical["count"]
+            which = "every replay" if count == self.replays else \
+                f"{count} of {self.replays} replays"
+            lead = (f"{which} failed numerically (first at replay "
+                    f"{numerical['first_replay']}); ")
+        if math.isfinite(w.margin):
+            worst = (f"worst margin {_text(w.margin)} ({w.mode}.{w.constraint}, "
+                     f"{_text(w.normalised)} tube radii) at ‖s‖ = {norm}, t = {_text(w.time)} s")
+        else:
+            worst = "no margin (no replay gave one)"
+        return (f"{self.problem}: {self.verdict} — {lead}{worst}; {self.replays} "
+                f"replay{'s' if self.replays != 1 else ''}{first}; {_check_text(c)}; "
                 f"{self.time_s:.1f} s")
 
 
+def lowest_margin(worst) -> WorstCase:
+    """The lowest margin in tube radii among the informative columns (all, if none is)."""
+    informative = [w for w in worst if w.informative] or list(worst)
+    return min(informative, key=lambda w: w.normalised)
+
+
+def _check_text(confirmation: dict) -> str:
+    """The independent replay of θ_worst in words: it fails (label), or holds (margin ≥ 0),
+    or counts no failure with a margin < 0; and whether it agrees with the search."""
+    check = confirmation.get("fixed_step") or confirmation.get("tighter")
+    margin = check["margin"]
+    if check["failure"]:
+        status = f"fails ({check['failure']})"
+    elif margin is None or margin >= 0:
+        status = "holds"
+    else:
+        status = "no failure counted"
+    text = f"{check['method_short']}: {status}, margin {_text(margin)}"
+    if check.get("agrees") is False:
+        text += " — disagrees with the search"
+    return text
+
+
 def _text(v) -> str:
-    return "n/a" if v is None or not math.isfinite(v) else f"{v:.4g}"
+    if v is None or not math.isfinite(v):
+        return "n/a"
+    return "0" if v == 0 else f"{v:.4g}"
 
 
 def _projected_gradient_norm(sset, s, gradient) -> Optional[float]:
@@ -239,8 +289,17 @@ def _grid_margin(rep, column, columns) -> float:
     if name == "contact" and column == len(columns) - 1:
         last = rep.switch_times[0, -1] if rep.switch_times.shape[1] else math.nan
         return float(rep.plan.mode_starts[-1] - last) if math.isfinite(last) else -math.inf
-    values = [rec.constraints[0][..., rec.constraint_names.index(name)][rec.in_mode[0]]
-              for rec in rep.modes if rec.name == mode and name in rec.constraint_names]
+    values = []
+    for i, rec in enumerate(rep.modes):
+        if rec.name != mode or name not in rec.constraint_names:
+            continue
+        v = rec.constraints[0][..., rec.constraint_names.index(name)][rec.in_mode[0]]
+        t = np.broadcast_to(rec.t, rec.in_mode[0].shape)[rec.in_mode[0]]
+        exit_time = rep.switch_times[0, i] if i < rep.switch_times.shape[1] else math.nan
+        # at the sample's own switch out of the mode (a guard an input jump fired, or the
+        # grid point of the event) a value < 0 is the switch, not a failure: the replay's rule
+        at_switch = np.abs(t - exit_time) <= TIE_TOLERANCE
+        values.append(np.where(at_switch & (v < 0), 0.0, v))
     values = np.concatenate(values) if values else np.zeros(0)
     return float(values.min()) if values.size else math.inf
 

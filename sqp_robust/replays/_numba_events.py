@@ -163,15 +163,18 @@ def _track_margins(fns, c_fn, g_fn, n_q, n_l, V, thetas, theta_end, event, check
     (replays.accurate.track_margins, one row): the smallest monitor value on [0, θ_end]; an
     interior discrete minimum below the running one refined by golden section over its two
     neighbouring sub-intervals; at a guard event the value at θ_end too — 0 if it is < 0 but
-    was ≥ 0 ``tie_tolerance`` s before (zero at the switch: replays.margins.at_the_switch)."""
+    was ≥ 0 ``tie_tolerance`` s before (zero at the switch: replays.margins.at_the_switch);
+    a guard event at the step's start (an input jump fired it) gives 0 for a value < 0 there
+    and nothing else of the step (the sample switches at once: replays.margins)."""
     margin_value, margin_time, slots = margins
     t0, h = dense[4], dense[5]
     m = thetas.size
+    at_once = event and theta_end <= 0.0
     for c in range(check_cols.size):
         slot = slots[c]
         best, q_best = np.inf, 0
         for q in range(m):
-            if thetas[q] > theta_end:
+            if thetas[q] > theta_end or at_once:
                 break
             if V[1 + c, q] < best:
                 best, q_best = V[1 + c, q], q
@@ -186,8 +189,8 @@ def _track_margins(fns, c_fn, g_fn, n_q, n_l, V, thetas, theta_end, event, check
             f = _value(fns, c_fn, g_fn, n_q, n_l, CHECK, check_cols[c], dense, bufs, theta_end)
             if f < 0.0:
                 back = max(theta_end - tie_tolerance / max(h, 1e-300), 0.0)
-                if _value(fns, c_fn, g_fn, n_q, n_l, CHECK, check_cols[c], dense, bufs,
-                          back) >= 0.0:
+                if at_once or _value(fns, c_fn, g_fn, n_q, n_l, CHECK, check_cols[c], dense,
+                                     bufs, back) >= 0.0:
                     f = 0.0
             if f < best:
                 best, theta_best = f, theta_end

@@ -6,7 +6,8 @@ NumPy loop in :mod:`sqp_robust.replays.accurate`: one DOPRI5 attempt and its err
 (:func:`_attempt_step`, :func:`_next_length`; ``attempt_step``); on an accepted step the
 quartic dense output on ``monitor_points`` + 1 points, the guard's located first crossing
 after the arming rule and every checked constraint's, dips included, with the tie rule, and
-the running minima of the checked constraints (:func:`_accepted_events` — :func:`_monitor`,
+the running minima of the checked constraints (a guard fired at once by an input jump: the
+switch, its constraints' values < 0 there counted 0) (:func:`_accepted_events` — :func:`_monitor`,
 :func:`_guard_event`, :func:`_check_crossings`, the searches in :mod:`._numba_events`;
 ``complete_step``, ``monitor_checks``, ``track_margins``), the grid points recorded
 (:func:`_record_points`; ``record_points``), the step applied and the input pieces of open- and

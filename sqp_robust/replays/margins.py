@@ -5,7 +5,9 @@ minimum over the replay while the sample is in that mode, lowered on every accep
 the accurate replay by the step's smallest monitor value on [0, θ_end] — an interior discrete
 minimum below the running one refined by golden section over its two neighbouring
 sub-intervals, the value at a guard event included (0 for a constraint that reaches zero at
-that switch, as the failure rule has it: :func:`at_the_switch`) (:func:`track_margins`; the
+that switch, as the failure rule has it: :func:`at_the_switch`; a guard fired at once by an
+input jump, at the step's start, is such a switch: a value < 0 there counts 0, as the replay
+does not count it a failure) (:func:`track_margins`; the
 compiled loop does the same in ``_numba_events._track_margins``).  Failed samples are followed to the end,
 so a failure is a negative margin.  The **contact margin** (:func:`contact_margins`) is the
 time left in the horizon after the last planned contact, negative for a missed one.  Not
@@ -26,7 +28,9 @@ def track_margins(op, st, s, X, T, thetas, state_at, theta_end, event, h) -> Non
     u, p, t0 = st.u[s], st.p[s], st.t[s]
     m = thetas.size
     C = op.checks(X, u[:, None], p[:, None], T)                            # (n, m, n_c)
-    C = np.where((thetas[None] <= theta_end[:, None])[..., None], C, np.inf)
+    at_once = np.asarray(event, dtype=bool) & (theta_end <= 0.0)    # an input jump fired it
+    C = np.where(((thetas[None] <= theta_end[:, None]) & ~at_once[:, None])[..., None], C,
+                 np.inf)
     q = np.argmin(C, axis=1)                                                # (n, n_c)
     best = np.take_along_axis(C, q[:, None], axis=1)[:, 0]
     at = thetas[q]
@@ -48,6 +52,7 @@ def track_margins(op, st, s, X, T, thetas, state_at, theta_end, event, h) -> Non
     if ev.size:
         f = op.checks(state_at(ev, theta_end[ev]), u[ev], p[ev], t0[ev] + theta_end[ev] * h[ev])
         f = at_the_switch(op, state_at, u[ev], p[ev], t0[ev], h[ev], theta_end[ev], ev, f)
+        f = np.where(at_once[ev][:, None] & (f < 0), 0.0, f)
         lower = f < best[ev]
         best[ev] = np.where(lower, f, best[ev])
         at[ev] = np.where(lower, theta_end[ev][:, None], at[ev])

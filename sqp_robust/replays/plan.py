@@ -81,6 +81,11 @@ class ReplayPlan:
         if result.problem.mode_names != problem.mode_names:
             raise ValueError(f"result modes {', '.join(result.problem.mode_names)} do not match "
                              f"problem {problem.name} ({', '.join(problem.mode_names)})")
+        if getattr(problem, "feedback", None) is not None and result.gains is None:
+            raise ValueError(f"feedback: the result holds no gains, but problem {problem.name} "
+                             "plans a closed-loop tracking law; its inputs replayed open loop "
+                             "would not be that plan (solve it again: the result records its "
+                             "gains)")
         inputs, dts = result.inputs_and_dts()
         reference = None
         if result.gains is not None:

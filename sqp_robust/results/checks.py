@@ -331,6 +331,12 @@ def check_result(data: Any, problem: Problem) -> None:
     check_result_arrays(data)
     if data.get("feedback") is not None:
         _check_gains(data, modes, problem, model)
+    elif problem.feedback is not None and data.get("status") != "failed":
+        raise ProblemError("feedback", f"is {'missing' if 'feedback' not in data else 'null'}, "
+                                       "but its problem_definition plans a closed-loop "
+                                       f"tracking law (feedback: {problem.feedback.kind})"
+                                       "; the plan is replayed with its gains, not open loop "
+                                       "(solve it again to record them)")
     for key in ("constraints", "check_points", "input_tubes"):
         _check_rows_modes(data.get(key) or [], key, problem)
     points = {m.name: m.intervals * (problem.substeps + 1) for m in problem.modes}
