@@ -1,5 +1,6 @@
 """Scenario rows (sqp_robust.tubes.scenarios) and scenario refinement (issue 23)."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -139,8 +140,8 @@ def test_solve_refine_on_the_command_line(tmp_path, capsys):
 
 def test_solve_without_a_verifier_says_the_plan_is_not_refined(slip):
     problem, z = slip
-    with_scenarios = problem_from_dict({**problem.to_json(),
-                                        "tube": {"norm": "ellipsoid", "scenarios": True}})
+    with_scenarios = dataclasses.replace(problem, tube_options=dataclasses.replace(
+        problem.tube_options, scenarios=True))
     with pytest.warns(UserWarning, match="not refined"):
         result = sr.solve(with_scenarios, "robust")
     assert result.scenario_rounds == () and np.allclose(result.z, z)

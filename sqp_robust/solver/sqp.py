@@ -160,8 +160,9 @@ class SQPSolver(SQPIteration):
         return result
 
     def _refine(self, result: SolveResult, callback) -> SolveResult:
-        """Scenario refinement of a solved plan (``tube.scenarios``, any formulation) by the verifier;
-        without one, the plan as it is, with a warning."""
+        """Scenario refinement of a solved plan (``tube.scenarios``, any formulation, the
+        nominal one included) by the verifier; without one, the plan as it is, with a
+        warning."""
         problem = self.problem
         if not (problem.tube_options.scenarios and result.success):
             return result
