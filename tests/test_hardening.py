@@ -146,6 +146,14 @@ def _set_plan(key, value, mode=0):
     return mutate
 
 
+def _closed_loop(t: Path, mutate) -> str:
+    """A slip_closed_loop result (solved here, nominal: 0.2 s), changed by ``mutate``."""
+    path = t / "closed_loop.json"
+    code, _, err = run(["solve", "slip_closed_loop", "--formulation", "nominal", "--out", path])
+    assert code == 0, err
+    return result_variant(t, str(path), mutate)
+
+
 def _set_input(value, mode=0):
     def mutate(d):
         d["modes"][mode]["u"][0][0] = value
@@ -488,6 +496,9 @@ CASES = {
     "verify: x0 contradicts problem_definition": (lambda t, r: ["verify", result_variant(
         t, r, lambda d: d.update(x0=[0.7, 0.0]))], "x0: is [0.7, 0]; its problem_definition "
                                                    "says [0.5, 0]", 2, "--out"),
+    "verify: closed-loop RESULT with feedback null": (lambda t, r: ["verify", _closed_loop(
+        t, lambda d: d.update(feedback=None))], "feedback: is null, but its problem_definition "
+                                                "plans a closed-loop tracking law", 2, "--out"),
     "verify --rtol inf": (lambda t, r: ["verify", r, "--rtol", "inf"],
                           "--rtol must be positive and finite, got inf", 2, "--out"),
     "montecarlo --tolerance nan": (lambda t, r: ["montecarlo", r, "--tolerance", "nan"],

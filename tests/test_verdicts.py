@@ -281,7 +281,7 @@ def test_a_search_whose_every_replay_failed_numerically_has_no_margin_and_is_fal
     check = {"tighter": {"method_short": "10x tighter replay", "failure": "numerical",
                          "margin": None}}
     report = VerifyResult.build(Stub, Stub, sset, options, worst, 40, 1, {}, lambda w: check,
-                                1.0, 1.0, {"count": 40, "first_replay": 1, "theta": [1, 2],
+                                (0.0, 0.0), {"count": 40, "first_replay": 1, "theta": [1, 2],
                                            "s": [0, 0]})
     assert report.verdict == "falsified"
     line = report.summary()

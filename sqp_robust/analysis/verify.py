@@ -394,6 +394,5 @@ def verify(result, problem=None, budget: int = DEFAULT_BUDGET, workers=1,
                               first_failure(archive), evidence,
                               lambda w: confirm(model, plan, sset, w, columns, options,
                                                 FINE_STEP),
-                              time.perf_counter() - start, time.process_time() - cpu,
-                              numerical_failures(archive))
+                              (start, cpu), numerical_failures(archive))
 

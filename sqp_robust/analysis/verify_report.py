@@ -6,17 +6,23 @@ units of ``worst_constraint``; ``worst_margin_normalised`` in its tube radii), `
 (θ = p[, x₀], named by ``theta_names``), ``s_worst`` and ``s_norm`` (its scaled coordinates
 and their norm per group: ≤ 1 inside the set), ``time_worst``; ``constraints``: per checked
 constraint (and the contact, ``constraint`` = ``contact``, margin in s) its lowest margin
-with θ, s and time (null margin: no replay was in that mode); ``replays`` (accurate replays
-of the search), ``replays_to_failure`` (1-based position of the first failing replay in the
-search's evaluation order, null if none); ``search`` (the evidence: starts by source, every
+with θ, s and time (null margin: no replay was in that mode) and ``informative`` (false for
+a guard, or a constraint vanishing with it, at its own switch: 0 by construction; the worst
+margin is the worst informative one); ``replays`` (accurate replays of the search),
+``replays_to_failure`` (1-based position of the first failing replay in the search's
+evaluation order, null if none), ``numerical_failures`` (how many replays failed
+numerically — failures, as Monte Carlo counts them — and the first one's position, θ and s);
+``search`` (the evidence: starts by source, every
 local search with its end, step, convergence and projected-gradient norm, how many ended at
 the best point); ``confirmation`` (θ_worst replayed at a 10× tighter tolerance and by
-fixed-step RK4); ``uncertainty_set``, ``integrator``, ``time_s``, ``cpu_s``.
+fixed-step RK4); ``uncertainty_set``, ``integrator``, ``time_s``, ``cpu_s`` (the whole
+command, the confirmation included).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections import Counter
 from dataclasses import dataclass
 from typing import Optional
@@ -121,19 +127,21 @@ class VerifyResult:
 
     @classmethod
     def build(cls, problem, result, sset, options: IntegratorOptions, worst, replays: int,
-              to_failure, search: dict, confirm, time_s: float, cpu_s: float,
+              to_failure, search: dict, confirm, started: tuple[float, float],
               numerical: Optional[dict] = None):
-        """The result of a finished search (``confirm(worst case)`` replays θ_worst again).
-        Falsified when a replayed θ fails: a margin < 0, or a replay that fails numerically
-        (Monte Carlo's rule: the plan is not shown to hold where the system cannot be
-        followed)."""
+        """The result of a finished search (``confirm(worst case)`` replays θ_worst again;
+        ``started``: (perf_counter, process_time) at the start, so that ``time_s`` and
+        ``cpu_s`` include the confirmation).  Falsified when a replayed θ fails: a margin
+        < 0, or a replay that fails numerically (Monte Carlo's rule: the plan is not shown to
+        hold where the system cannot be followed)."""
         numerical = numerical or {"count": 0}
         failed = any(w.failed for w in worst) or numerical.get("count", 0) > 0
         verdict = "falsified" if failed else "no_violation_found"
+        confirmation = confirm(lowest_margin(worst))
         return cls(problem.name, result.formulation, float(result.cost), problem.tube_json,
                    sset.to_json(), options.to_json(), verdict, tuple(worst), replays,
-                   to_failure, search, confirm(lowest_margin(worst)), time_s, cpu_s,
-                   SCHEMA_VERSION, numerical)
+                   to_failure, search, confirmation, time.perf_counter() - started[0],
+                   time.process_time() - started[1], SCHEMA_VERSION, numerical)
 
     def to_json(self) -> dict:
         w = self.worst

@@ -143,6 +143,9 @@ class CompiledModel:
         """y = (x, u, p, t) broadcast over leading batch axes."""
         x, u, p = (np.asarray(a, dtype=float) for a in (x, u, p))
         t = np.asarray(t, dtype=float)
+        lead = x.shape[:-1]
+        if u.shape[:-1] == lead and p.shape[:-1] == lead and t.shape == lead:
+            return np.concatenate([x, u, p, t[..., None]], axis=-1)   # the replay's case
         lead = np.broadcast_shapes(x.shape[:-1], u.shape[:-1], p.shape[:-1], t.shape)
         return np.concatenate([np.broadcast_to(x, lead + x.shape[-1:]),
                                np.broadcast_to(u, lead + u.shape[-1:]),

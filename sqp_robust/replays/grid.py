@@ -52,6 +52,8 @@ def check_instant(ops, st: GridState, idx, t) -> None:
         s = idx[pos]
         bad = op.checks(st.x[s], st.U[i, s], st.p[s], t[pos]) < 0
         hit = np.nonzero(bad.any(axis=1))[0]
+        if not hit.size:
+            continue
         col = np.argmax(bad[hit], axis=1)
         values = op.checks(st.x[s[hit]], st.U[i, s[hit]], st.p[s[hit]], t[pos][hit])
         st.fail(s[hit], op.check_labels[col], t[pos][hit], i, op.check_names[col],

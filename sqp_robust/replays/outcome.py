@@ -38,6 +38,8 @@ class Outcome:
     def fail(self, samples, labels, times, modes, constraints=None, values=np.nan) -> None:
         """Record a failure for those of ``samples`` that have not failed yet."""
         samples = np.asarray(samples, dtype=int)
+        if not samples.size:            # the common case of a step: nothing failed
+            return
         new = self.failure[samples] == None  # noqa: E711 (element-wise on an object array)
         shape = samples.shape
         labels = np.broadcast_to(np.asarray(labels, dtype=object), shape)
