@@ -62,7 +62,10 @@ def set_u(value):
 
 
 def zero_mass_result(d):
+    """A result whose problem has zero nominal mass (its top-level copy of the parameters
+    too: a result that contradicts its problem_definition is refused, issue 34)."""
     d["problem_definition"]["parameters"]["nominal"][0] = 0.0
+    d["parameters"]["nominal"][0] = 0.0
 
 
 def zero_mass_problem(t: Path) -> Path:
