@@ -61,6 +61,13 @@ def _mass0(d):
     d["parameters"]["nominal"][0] = 0.0
 
 
+def _result_mass0(d):
+    """A result whose problem has zero mass, its top-level copy of the parameters too (a
+    result contradicting its problem_definition is refused: issue 34)."""
+    _mass0(d["problem_definition"])
+    _mass0(d)
+
+
 def _unknown(d):
     d["model"] = "nosuch_model"
 
@@ -110,14 +117,13 @@ def argv_of(command: str, kind: str, f: Files, t: Path):
             "sweep": normal[:-1] + [f.result], "verify": normal[:-1] + [f.root]},
         "numerical failure": {
             "solve": ["solve", f.problem("mass0.json", _mass0), "-q"],
-            "montecarlo": ["montecarlo", f.result_variant(
-                "r_mass0.json", lambda d: _mass0(d["problem_definition"])), "--quiet"],
+            "montecarlo": ["montecarlo", f.result_variant("r_mass0.json", _result_mass0),
+                           "--quiet"],
             "sensitivity": ["sensitivity", f.problem("mass0.json", _mass0)],
             "sweep": ["sweep", f.problem("mass0.json", _mass0), "--formulations", "nominal",
                       "--samples", "4", "--quiet", "--out", t / "sw"],
-            "verify": ["verify", f.result_variant(
-                "r_mass0.json", lambda d: _mass0(d["problem_definition"])), "--budget", "4",
-                       "--quiet"]},
+            "verify": ["verify", f.result_variant("r_mass0.json", _result_mass0), "--budget",
+                       "4", "--quiet"]},
         "interrupted": {c: normal for c in COMMANDS},
         "internal error": {c: normal for c in COMMANDS},
     }
