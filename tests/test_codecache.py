@@ -201,3 +201,167 @@ def test_an_unusable_cache_warns_once(tmp_path, monkeypatch):
         warnings.simplefilter("always")
         fresh_load(write_model(tmp_path / "m", 1.0))
     assert [str(w.message)[:30] for w in caught] == ["the code cache is skipped (can"]
+
+
+# ---------------------------------------------------------------------------------------
+# issue 34: what the build read, wherever it lies, as it was when the build read it
+
+def test_a_file_edited_during_the_build_is_never_served_stale(tmp_path, cache):
+    """The digest is taken when the build opens a file, not after the build: an edit that
+    lands while the model is built (here: by the build itself, after reading) is a miss."""
+    path = helped(tmp_path / "m")
+    path.write_text(path.read_text().replace(
+        "    x, v, u = ", "    Path(__file__).with_name('geometry.json').write_text("
+                         "'{\"restitution\": 0.5}')\n    x, v, u = ", 1))
+    assert list(fresh_load(path).nominal_parameters) == [1.0, 0.9] and runs(path) == 1
+    assert list(fresh_load(path).nominal_parameters) == [1.0, 0.5] and runs(path) == 2
+    assert list(fresh_load(path).nominal_parameters) == [1.0, 0.5] and runs(path) == 2
+
+
+@pytest.fixture
+def site_dir(tmp_path, monkeypatch):
+    """A site-packages directory of this interpreter (as ``site`` reports it) on sys.path."""
+    import site
+
+    directory = tmp_path / "site-packages"
+    directory.mkdir()
+    real = site.getsitepackages
+    monkeypatch.setattr(site, "getsitepackages", lambda *a: [str(directory)] + real(*a))
+    monkeypatch.syspath_prepend(str(directory))
+    yield directory
+    for name in [n for n in sys.modules if n.startswith("sqp34_")]:
+        del sys.modules[name]
+
+
+def imports(directory: Path, module: str, attribute: str) -> Path:
+    """A model whose gravity scale is ``module.attribute`` (an installed module)."""
+    path = helped(directory)
+    path.write_text(path.read_text().replace("from helpers import consts",
+                                             f"import {module} as consts").replace(
+        "consts.GRAVITY_SCALE", f"consts.{attribute}"))
+    return path
+
+
+def distribution(site: Path, version: str, scale: float) -> Path:
+    """The distribution sqp34-dist (module sqp34_dist) installed in ``site``."""
+    module = site / "sqp34_dist.py"
+    module.write_text(f"SCALE = {scale}\n")
+    info = site / "sqp34_dist-1.0.dist-info"
+    info.mkdir(exist_ok=True)
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: sqp34-dist\n"
+                                   f"Version: {version}\n")
+    (info / "RECORD").write_text("sqp34_dist.py,,\n")
+    (info / "top_level.txt").write_text("sqp34_dist\n")
+    return module
+
+
+def test_an_installed_distribution_edited_without_a_new_version(tmp_path, cache, site_dir):
+    import importlib
+
+    distribution(site_dir, "1.0", 1.0)
+    importlib.invalidate_caches()
+    path = imports(tmp_path / "m", "sqp34_dist", "SCALE")
+    assert fresh_load(path).nominal_parameters[0] == 1.0
+    sys.modules.pop("sqp34_dist", None)
+    distribution(site_dir, "1.0", 2.0)                    # same version, other code
+    assert fresh_load(path).nominal_parameters[0] == 2.0 and runs(path) == 2
+    (entry,) = cache.glob("model-*.py")
+    assert '["sqp34-dist","1.0"]' in entry.read_text().split("\n")[1]
+
+
+def test_a_bare_module_in_site_packages(tmp_path, cache, site_dir):
+    import importlib
+
+    (site_dir / "sqp34_bare.py").write_text("SCALE = 1.0\n")     # no distribution owns it
+    importlib.invalidate_caches()
+    path = imports(tmp_path / "m", "sqp34_bare", "SCALE")
+    assert fresh_load(path).nominal_parameters[0] == 1.0
+    sys.modules.pop("sqp34_bare", None)
+    (site_dir / "sqp34_bare.py").write_text("SCALE = 3.0\n")
+    assert fresh_load(path).nominal_parameters[0] == 3.0 and runs(path) == 2
+
+
+def test_a_data_file_under_the_interpreters_prefix(tmp_path, cache, monkeypatch):
+    """sys.prefix/share is not the standard library: a data file there is a dependency."""
+    prefix = tmp_path / "prefix"
+    (prefix / "share").mkdir(parents=True)
+    data = prefix / "share" / "restitution.json"
+    data.write_text('{"restitution": 0.9}\n')
+    monkeypatch.setattr(sys, "prefix", str(prefix))
+    path = helped(tmp_path / "m")
+    path.write_text(path.read_text().replace('Path(__file__).with_name("geometry.json")',
+                                             f"Path({str(data)!r})"))
+    assert fresh_load(path).nominal_parameters[1] == 0.9
+    data.write_text('{"restitution": 0.4}\n')
+    assert fresh_load(path).nominal_parameters[1] == 0.4 and runs(path) == 2
+
+
+def test_a_fifo_the_build_opens_is_never_opened_by_the_recorder(tmp_path, cache):
+    """A FIFO the build reads makes it unknowable (not cached); the recorder itself neither
+    opens it nor hangs (the build's own read is fed by a writer thread)."""
+    import os
+    import threading
+
+    path = helped(tmp_path / "m")
+    fifo = tmp_path / "m" / "geometry.json"
+    fifo.unlink()
+    os.mkfifo(fifo)
+
+    def feed():
+        with open(fifo, "w") as writer:
+            writer.write('{"restitution": 0.9}\n')
+
+    feeder = threading.Thread(target=feed, daemon=True)
+    feeder.start()
+    with pytest.warns(codecache.CodeCacheWarning, match="not a regular file"):
+        assert fresh_load(path).nominal_parameters[1] == 0.9
+    feeder.join(10)
+    assert not list(cache.glob("model-*.py"))
+
+
+# a model file beside the installed package (issue 34, item 11)
+
+def test_a_model_file_in_the_checkout_root(cache):
+    """The checkout root holds the editable package (and .venv): none of it is dropped from
+    sys.modules, so build_model()'s HybridModel is the class the loader checks."""
+    from test_hardening import USER_MODEL
+
+    root = Path(__file__).resolve().parents[1]
+    path = root / "sqp34_root_model_test.py"
+    path.write_text(USER_MODEL)
+    try:
+        assert fresh_load(path).name == "user_ball"
+        assert fresh_load(path).name == "user_ball"               # and from the cache
+    finally:
+        path.unlink()
+    import sqp_robust.model
+
+    assert sys.modules["sqp_robust.model"] is sqp_robust.model
+
+
+def test_a_model_file_in_a_temporary_directory_holding_the_installation(tmp_path):
+    """A fresh installation in a temporary directory (the package copied as a wheel lays it
+    out) with the model file beside it, in a real process."""
+    import shutil
+    import subprocess
+
+    from test_hardening import USER_MODEL
+
+    root = Path(__file__).resolve().parents[1]
+    site = tmp_path / "install"
+    ignore = shutil.ignore_patterns("__pycache__")
+    shutil.copytree(root / "sqp_robust", site / "sqp_robust", ignore=ignore)
+    shutil.copytree(root / "models", site / "sqp_robust" / "models", ignore=ignore)
+    shutil.copytree(root / "codegen", site / "sqp_robust" / "codegen", ignore=ignore)
+    (tmp_path / "my_model.py").write_text(USER_MODEL)
+    code = ("import sqp_robust, sys\n"
+            "assert sqp_robust.__file__.startswith(sys.argv[1]), sqp_robust.__file__\n"
+            "from sqp_robust.model.usermodel import load_model_file\n"
+            "print(load_model_file(sys.argv[2]).name)\n")
+    env = {"PYTHONPATH": str(site), "SQP_ROBUST_CACHE_DIR": str(tmp_path / "cache"),
+           "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}
+    for _ in range(2):                                          # generated, then cached
+        done = subprocess.run([sys.executable, "-c", code, str(site),
+                               str(tmp_path / "my_model.py")], capture_output=True,
+                              text=True, env=env, timeout=300, cwd=tmp_path)
+        assert done.returncode == 0 and done.stdout == "user_ball\n", done.stderr

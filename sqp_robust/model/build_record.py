@@ -13,14 +13,20 @@ hook (PEP 578, ``sys.addaudithook``) that notes, in the recording thread only:
 * anything whose input it cannot see (:data:`UNKNOWABLE`: the network, a subprocess, native
   code loaded with ctypes) makes the build *unknowable*.
 
-:meth:`BuildRecord.manifest` then hashes the dependencies outside the *environment* (the
-standard library, site-packages, the interpreter's prefixes, the sqp_robust package — their
-state is in the key as versions, :func:`environment_digest`); a module that the build
-imported from site-packages adds its distribution's name and version.  A build is
-unknowable, too, if it loaded a compiled extension from outside the environment (native code
-reads files unseen) or read something that is not a regular file (``/proc``, a device).
-User modules already imported when the build starts (a script's own helpers) are
-dependencies as well; modules from the model's directory tree are imported afresh, and the
+:meth:`BuildRecord.manifest` then lists every dependency with its SHA-256, taken when the
+build *opened* it (before reading it: a file edited during the build is a miss at the next
+lookup, never stale) — every file except those whose state is in the key already
+(:func:`environment_digest`: the standard library, by Python's version, and the sqp_robust
+package, by its source).  Site-packages are hashed like any other file (a distribution
+edited without a version change, a bare module installed there), and so is data under the
+interpreter's prefix (``sys.prefix/share``); a module that the build imported from
+site-packages also adds its distribution's name and version.  A build is unknowable if it
+loaded a compiled extension from outside the standard library and site-packages (native code
+reads files unseen) or read something that is not a regular file (``/proc``, a device, a
+FIFO — never opened by the recorder).  User modules already imported when the build starts (a
+script's own helpers) are dependencies as well; the *user* modules of the model's directory
+tree (not the standard library's, site-packages' or the sqp_robust package's, wherever the
+model file sits — the checkout root with its ``.venv`` included) are imported afresh, and the
 user modules a build imports are removed from ``sys.modules`` after it, so that an edited
 helper, or another model's module of the same name, is never taken from ``sys.modules``.
 
@@ -37,6 +43,7 @@ import importlib.machinery
 import importlib.util
 import os
 import site
+import stat
 import sys
 import sysconfig
 import threading
@@ -68,64 +75,102 @@ class BuildRecord:
     def __init__(self, model_dir: Path):
         self.model_dir = os.path.realpath(model_dir)
         self.modules: list[str] = []
-        self.opened: list[str] = []
-        self.listed: list[str] = []
-        self.searched: list[str] = []
+        self.digests: dict[str, Optional[str]] = {}     # file -> SHA-256 when first opened
+        self.listings: dict[str, Optional[str]] = {}    # directory -> digest when listed
+        self.searched: dict[str, Optional[str]] = {}    # ... of its module names
         self.module_files: dict[str, Optional[str]] = {}    # filled when the build ends
         self.unknowable: list[str] = []
-        self.roots = _environment_roots()
-        self.preloaded = [path for path in _user_module_files(self.roots)
-                          if not self._in_tree(path)]
+        self.distributions: set = set()
+        self.covered, self.library = _environment_roots()
+        for path in _user_module_files(self):
+            if not self._in_tree(path):             # a script's own helpers, read before
+                self.note_file(path)
         self.busy = False
 
-    def _outside(self, path: str) -> bool:
-        """In the model's tree, or outside the environment: a dependency to hash."""
-        return self._in_tree(path) or not _in_environment(path, self.roots)
+    def is_covered(self, path: str) -> bool:
+        """In the standard library or the sqp_robust package: its state is in the key."""
+        real = os.path.realpath(path) + os.sep
+        return real.startswith(self.covered) and not real.startswith(self.library)
+
+    def is_user(self, path: str) -> bool:
+        """Neither covered nor in site-packages: a user's module (imported afresh)."""
+        real = os.path.realpath(path) + os.sep
+        return not real.startswith(self.library) and not self.is_covered(path)
 
     def _in_tree(self, path: str) -> bool:
         path = os.path.realpath(path)
         return path == self.model_dir or path.startswith(self.model_dir + os.sep)
 
-    def manifest(self) -> dict:
-        """``{"files": [[path, sha256]], "listings": [[dir, sha256]], "distributions":
-        [[name, version]], "unknowable": [reason]}`` (see the module docstring)."""
-        files, distributions = dict.fromkeys(self.preloaded), set()
-        unknowable = list(self.unknowable)
+    def note_file(self, path: str) -> None:
+        """A file the build opens (or imports): its digest now, before it is read."""
+        path = _source_of(path)
+        if path in self.digests or self.is_covered(path):
+            return
+        if path.startswith(_LIVE_TREES):
+            self.unknowable.append(f"read {path}, which is not a regular file")
+            return
+        try:
+            mode = os.stat(path).st_mode
+        except OSError:
+            self.digests[path] = None           # missing now: a file made later is a miss
+            return
+        if stat.S_ISDIR(mode):
+            return
+        if not stat.S_ISREG(mode):
+            self.unknowable.append(f"read {path}, which is not a regular file")
+            return
+        self.digests[path] = file_digest(path)
+
+    def note_listing(self, path: str, import_system: bool) -> None:
+        if not import_system:
+            if path not in self.listings and not self.is_covered(path):
+                self.listings[path] = listing_digest(path)
+        elif self._in_tree(path) and path not in self.searched:
+            self.searched[path] = listing_digest(path, modules_only=True)
+
+    def finish(self) -> None:
+        """At the end of the build: the files of the modules it imported (a module whose
+        file was not seen opened, e.g. a compiled extension, is hashed now)."""
         for name, path in self.module_files.items():
-            if path is None:
+            if path is None or self.is_covered(path):
                 continue
-            if not self._outside(path):
-                distributions.update(_distributions_of(name))
-            elif path.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES)):
-                unknowable.append(f"loaded the compiled extension {name} ({path}), whose "
-                                  "reads are not seen")
-            else:
-                files[path] = None
-        for path in self.opened:
-            path = _source_of(path)
-            if not self._outside(path) or os.path.isdir(path):
+            in_library = not self.is_user(path)
+            if in_library:
+                self.distributions.update(_distributions_of(name))
+            if path.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES)) and \
+                    not in_library:
+                self.unknowable.append(f"loaded the compiled extension {name} ({path}), "
+                                       "whose reads are not seen")
                 continue
-            if path.startswith(_LIVE_TREES) or (os.path.exists(path) and
-                                                not os.path.isfile(path)):
-                unknowable.append(f"read {path}, which is not a regular file")
-                continue
-            files[path] = None
-        listings = [d for d in dict.fromkeys(self.listed) if self._outside(d)]
-        return {"files": [[p, file_digest(p)] for p in sorted(files)],
-                "listings": [[d, listing_digest(d)] for d in sorted(listings)],
-                "module_listings": [[d, listing_digest(d, modules_only=True)]
-                                    for d in sorted(set(self.searched))],
-                "distributions": sorted([list(d) for d in distributions]),
-                "unknowable": list(dict.fromkeys(unknowable))}
+            self.note_file(path)
+
+    def manifest(self) -> dict:
+        """``{"files": [[path, sha256]], "listings": [[dir, sha256]], "module_listings":
+        [[dir, sha256]], "distributions": [[name, version]], "unknowable": [reason]}`` (see
+        the module docstring)."""
+        return {"files": [[p, self.digests[p]] for p in sorted(self.digests)],
+                "listings": [[d, self.listings[d]] for d in sorted(self.listings)],
+                "module_listings": [[d, self.searched[d]] for d in sorted(self.searched)],
+                "distributions": sorted([list(d) for d in self.distributions]),
+                "unknowable": list(dict.fromkeys(self.unknowable))}
 
 
 def file_digest(path: str) -> Optional[str]:
-    """SHA-256 of a file's bytes (None if it cannot be read: e.g. removed since)."""
+    """SHA-256 of a regular file's bytes (None if it cannot be read: e.g. removed since;
+    ``"not a regular file"`` for a FIFO or device, which is never read: no hang)."""
     try:
-        with open(path, "rb") as handle:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError:
+        return None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return "not a regular file"
+        with os.fdopen(os.dup(fd), "rb") as handle:
             return hashlib.file_digest(handle, "sha256").hexdigest()
     except OSError:
         return None
+    finally:
+        os.close(fd)
 
 
 def listing_digest(directory: str, modules_only: bool = False) -> Optional[str]:
@@ -155,12 +200,14 @@ def distribution_version(name: str) -> Optional[str]:
 @contextmanager
 def recording(model_path: Path):
     """Record what the build inside the ``with`` reads (this thread only): a
-    :class:`BuildRecord`.  Modules of the model's directory tree are imported afresh."""
+    :class:`BuildRecord`.  The user modules of the model's directory tree are imported
+    afresh (never the standard library's, site-packages' or the sqp_robust package's: a
+    model file in the checkout root builds with the same HybridModel class)."""
     _install_hook()
     record = BuildRecord(model_path.parent)
     for name, module in list(sys.modules.items()):
         path = _module_file(module)
-        if path is not None and record._in_tree(path):
+        if path is not None and record._in_tree(path) and record.is_user(path):
             del sys.modules[name]
     present = set(sys.modules)
     token = _RECORD.set(record)
@@ -170,9 +217,10 @@ def recording(model_path: Path):
         _RECORD.reset(token)
         record.module_files = {name: _module_file(sys.modules.get(name))
                                for name in record.modules}
+        record.finish()
         for name in set(sys.modules) - present:     # the build's own helpers stay private:
             path = _module_file(sys.modules[name])  # another model's `helpers` is not these
-            if path is not None and record._outside(path) and \
+            if path is not None and record.is_user(path) and \
                     not name.startswith(_MODEL_MODULES):
                 del sys.modules[name]
 
@@ -207,18 +255,16 @@ def _note(record: BuildRecord, event: str, args) -> None:
         reads = ("r" in mode or "+" in mode) if mode else \
             (flags & os.O_ACCMODE) != os.O_WRONLY
         if reads:
-            record.opened.append(os.path.abspath(os.fsdecode(path)))
+            record.note_file(os.path.abspath(os.fsdecode(path)))
     elif event == "sqlite3.connect":
         if args and args[0] not in (":memory:", b":memory:", ""):
-            record.opened.append(os.path.abspath(os.fsdecode(args[0])))
+            record.note_file(os.path.abspath(os.fsdecode(args[0])))
     elif event in ("os.listdir", "os.scandir"):
         if isinstance(args[0], int):
             return
         path = os.path.abspath(os.fsdecode(args[0] or "."))
-        if sys._getframe(2).f_globals.get("__name__", "") not in _IMPORT_SYSTEM:
-            record.listed.append(path)
-        elif record._in_tree(path):     # where the model's own imports are looked up
-            record.searched.append(path)
+        caller = sys._getframe(2).f_globals.get("__name__", "")
+        record.note_listing(path, caller in _IMPORT_SYSTEM)
     elif event in UNKNOWABLE:
         record.unknowable.append(f"{UNKNOWABLE[event]} ({event})")
 
@@ -241,29 +287,33 @@ def _source_of(path: str) -> str:
     return path
 
 
-def _environment_roots() -> tuple[str, ...]:
-    paths = set(sysconfig.get_paths().values())
-    paths.update({sys.prefix, sys.base_prefix, sys.exec_prefix, sys.base_exec_prefix})
+def _environment_roots() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(covered, library): the directories whose state is in the key (the standard library,
+    the sqp_robust package) and the site-packages directories (hashed like any file; a
+    site-packages directory inside the standard library's is not covered)."""
+    covered = {os.path.dirname(os.__file__), sysconfig.get_path("stdlib"),
+               sysconfig.get_path("platstdlib")}
+    covered.update(str(d) for d in package_directories())
+    library = {sysconfig.get_path("purelib"), sysconfig.get_path("platlib")}
     try:
-        paths.update(site.getsitepackages())
-        paths.add(site.getusersitepackages())
+        library.update(site.getsitepackages())
+        library.add(site.getusersitepackages())
     except AttributeError:          # a virtualenv's site without these
         pass
-    paths.update(str(d) for d in package_directories())
-    roots = {os.path.realpath(p) for p in paths if p}
-    return tuple(sorted(r + os.sep for r in roots if r != os.sep))   # never the whole disk
+
+    def roots(paths) -> tuple[str, ...]:
+        real = {os.path.realpath(p) for p in paths if p}
+        return tuple(sorted(r + os.sep for r in real if r != os.sep))   # never the disk
+
+    return roots(covered), roots(library)
 
 
-def _in_environment(path: str, roots: tuple[str, ...]) -> bool:
-    return (os.path.realpath(path) + os.sep).startswith(roots)
-
-
-def _user_module_files(roots: tuple[str, ...]) -> list[str]:
-    """Files of the modules already imported from outside the environment."""
+def _user_module_files(record: BuildRecord) -> list[str]:
+    """Files of the user modules already imported (neither covered nor site-packages')."""
     found = []
     for module in list(sys.modules.values()):
         path = _module_file(module)
-        if path is not None and not _in_environment(path, roots) and os.path.isfile(path):
+        if path is not None and record.is_user(path) and os.path.isfile(path):
             found.append(path)
     return found
 
