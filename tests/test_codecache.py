@@ -365,3 +365,74 @@ def test_a_model_file_in_a_temporary_directory_holding_the_installation(tmp_path
                                str(tmp_path / "my_model.py")], capture_output=True,
                               text=True, env=env, timeout=300, cwd=tmp_path)
         assert done.returncode == 0 and done.stdout == "user_ball\n", done.stderr
+
+
+# entries another user could have written (issue 34, item 10)
+
+def planted(cache: Path, path: Path, marker: Path) -> Path:
+    """The entry of ``path`` replaced by a well-formed one (checksum right) whose code
+    writes ``marker``: what someone sharing the cache directory could put there."""
+    fresh_load(path)
+    (entry,) = cache.glob("model-*.py")
+    key = entry.name[len("model-"):-len(".py")]
+    codecache.write_cached(key, f"open({str(marker)!r}, 'w').close()\n")
+    return entry
+
+
+@pytest.mark.parametrize("how", ["owned by another user", "writable by group or others"])
+def test_an_entry_another_user_could_have_written_is_not_executed(tmp_path, cache, how):
+    import os
+
+    path = write_model(tmp_path / "m", 1.0)
+    marker = tmp_path / "executed"
+    entry = planted(cache, path, marker)
+    if how == "owned by another user":
+        if os.geteuid() != 0:
+            pytest.skip("giving a file to another user needs root")
+        os.chown(entry, 54321, -1)
+    else:
+        entry.chmod(0o666)
+    with pytest.warns(codecache.CodeCacheWarning, match=how):
+        assert fresh_load(path).name == "cached_ball"
+    assert not marker.exists() and runs(path) == 2
+    st = entry.stat()                                   # replaced by this user's own entry
+    assert st.st_uid == os.geteuid() and not st.st_mode & 0o022
+    fresh_load(path)
+    assert runs(path) == 2
+
+
+def test_an_entry_that_is_a_symbolic_link_is_replaced_once(tmp_path, cache, recwarn):
+    import warnings
+
+    path = write_model(tmp_path / "m", 1.0)
+    marker = tmp_path / "executed"
+    entry = planted(cache, path, marker)
+    target = tmp_path / "elsewhere.py"
+    entry.rename(target)
+    entry.symlink_to(target)
+    kept = target.read_bytes()
+    with pytest.warns(codecache.CodeCacheWarning, match="is a symbolic link"):
+        assert fresh_load(path).name == "cached_ball"
+    assert not marker.exists() and not entry.is_symlink() and target.read_bytes() == kept
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", codecache.CodeCacheWarning)    # not on every run
+        fresh_load(path)
+    assert runs(path) == 2
+
+
+def test_entries_are_never_group_writable_under_a_permissive_umask(tmp_path, cache):
+    import os
+    import warnings
+
+    old = os.umask(0o002)
+    try:
+        path = write_model(tmp_path / "m", 1.0)
+        fresh_load(path)
+    finally:
+        os.umask(old)
+    (entry,) = cache.glob("model-*.py")
+    assert not entry.stat().st_mode & 0o022
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", codecache.CodeCacheWarning)
+        fresh_load(path)
+    assert runs(path) == 1

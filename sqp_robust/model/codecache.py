@@ -14,7 +14,8 @@ its *dependencies* are unchanged:
   reader included);
 * the dependencies, recorded while the model was built
   (:mod:`sqp_robust.model.build_record`: an audit hook notes the modules imported and the
-  files and directories read) and stored in the entry: each file's SHA-256, each directory
+  files and directories read) and stored in the entry: each file's SHA-256 (taken when the
+  build opened it, site-packages and the interpreter's prefix included), each directory
   listing's, and the version of each installed distribution the build imported.  A lookup
   hashes them again; any difference (an edited helper module, a changed data file, a new
   file in a globbed directory) is a miss, and the model is built afresh.
@@ -25,18 +26,24 @@ the model, and says so once (:class:`CodeCacheWarning`).
 
 Location: ``$SQP_ROBUST_CACHE_DIR``, else ``$XDG_CACHE_HOME/sqp-robust``, else
 ``~/.cache/sqp-robust``; ``SQP_ROBUST_CACHE_DIR=off`` disables it.  Entries are written
-atomically (temporary file + rename) and carry the SHA-1 of their own body, checked on read:
-a corrupt or truncated entry is never executed; it is regenerated and replaced, with one
-warning.  A cache directory or entry that cannot be read or written (read-only, not a
+atomically (temporary file + rename, mode 0644, the directory created 0700) and carry the
+SHA-1 of their own body, checked on read: a corrupt or truncated entry is never executed; it
+is regenerated and replaced, with one warning.  The checksum finds damage, not tampering: an
+entry is executed only if this user alone can have written it — a regular file, not a
+symbolic link, owned by this user and not writable by group or others (checked on the opened
+file); any other entry (another user's, in a shared cache directory) is removed and
+regenerated, with one warning.  A cache directory or entry that cannot be read or written (read-only, not a
 directory) is skipped with one warning; the command goes on without it.
 """
 
 from __future__ import annotations
 
 import ast
+import errno
 import hashlib
 import json
 import os
+import stat
 import warnings
 from pathlib import Path
 from typing import Optional
@@ -130,13 +137,21 @@ class CodeCache:
         return self.directory / f"model-{key}.py"
 
     def lookup(self, key: str) -> Optional[tuple[str, dict]]:
-        """(generated source, manifest) of ``key`` if its dependencies are unchanged."""
+        """(generated source, manifest) of ``key`` if its dependencies are unchanged.  An
+        entry that another user could have written (owned by another user, writable by
+        group or others, a symbolic link) is never executed: it is removed (replaced by the
+        generated code), with one warning."""
         if self.skipped:
             return None
         entry = self.entry(key)
         try:
-            raw = entry.read_bytes()
+            raw = _read_own_entry(entry)
         except FileNotFoundError:
+            return None
+        except _Untrusted as exc:
+            self.warn(f"the code cache entry {entry} {exc}; it is not executed: generating "
+                      "the model's code again")
+            self.forget(key)
             return None
         except OSError as exc:          # a directory, no permission, a file in the way
             self.skip(f"cannot read {entry}", exc)
@@ -158,8 +173,9 @@ class CodeCache:
         text = f"{_HEADER}{hashlib.sha1(body.encode('utf-8')).hexdigest()}\n{body}"
         entry = self.entry(key)
         try:
-            entry.parent.mkdir(parents=True, exist_ok=True)
+            entry.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
             write_text_atomic(entry, text)
+            os.chmod(entry, 0o644)      # never group-writable (a umask of 002): trusted
         except (OSError, OutputPathError) as exc:
             self.skip(f"cannot write {entry}", exc)
 
@@ -170,6 +186,35 @@ class CodeCache:
                 self.entry(key).unlink()
             except OSError:
                 pass
+
+
+class _Untrusted(Exception):
+    """A cache entry that another user could have written (the message says why)."""
+
+
+def _read_own_entry(entry: Path) -> bytes:
+    """The bytes of a cache entry that only this user can have written: a regular file (not
+    a symbolic link: ``O_NOFOLLOW``), owned by this user, not writable by group or others —
+    checked on the open file, so that a swap after the check is not read."""
+    try:
+        fd = os.open(entry, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) |
+                     getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        if exc.errno == errno.ELOOP or entry.is_symlink():
+            raise _Untrusted("is a symbolic link") from None
+        raise
+    with os.fdopen(fd, "rb") as handle:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError(errno.EISDIR, "is a directory")
+        if not stat.S_ISREG(st.st_mode):
+            raise _Untrusted("is not a regular file")
+        if hasattr(os, "geteuid") and st.st_uid != os.geteuid():
+            raise _Untrusted(f"is owned by another user (uid {st.st_uid})")
+        if st.st_mode & 0o022:
+            raise _Untrusted(f"is writable by group or others (mode "
+                             f"{stat.S_IMODE(st.st_mode):04o})")
+        return handle.read()
 
 
 def _parse(raw: bytes) -> Optional[tuple[dict, str]]:
