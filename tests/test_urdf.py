@@ -81,6 +81,55 @@ def test_reader_file_errors(tmp_path):
         read_urdf(bad)
 
 
+def test_reader_refuses_a_fifo_without_blocking(tmp_path):
+    """Issue 34.8: a URDF that is a FIFO is refused at once (reading it would block)."""
+    import os
+
+    fifo = tmp_path / "robot.urdf"
+    os.mkfifo(fifo)
+    with pytest.raises(UrdfError, match="is a FIFO \\(named pipe\\), not a regular file"):
+        read_urdf(fifo)
+
+
+@pytest.mark.parametrize("xyz", ["0 1e200 0", "0 1e-200 0", "0 -1e308 0", "0 3 0"])
+def test_an_axis_of_any_finite_length_is_normalised(xyz):
+    """Issue 34.16: 0 1e200 0 is the y axis (its square overflowed to a 'zero' axis)."""
+    robot = read_urdf(_robot(_joint(inner=f'<axis xyz="{xyz}"/><limit lower="-1" '
+                                          'upper="1"/>')))
+    assert robot.joint("j").axis == (0.0, -1.0 if xyz.split()[1].startswith("-") else 1.0, 0.0)
+
+
+def test_a_zero_axis_says_what_was_given():
+    with pytest.raises(UrdfError, match="the axis is the zero vector \\(got '0 0 0.0'\\)"):
+        read_urdf(_robot(_joint(inner='<axis xyz="0 0 0.0"/><limit lower="-1" upper="1"/>')))
+
+
+PLANAR_MISUSE = [
+    (dict(uncertain=[LinkMass("body", "m", delta=float("nan"))]),
+     "uncertain[0] (LinkMass 'body'): delta: must be a finite number ≥ 0, got nan"),
+    (dict(uncertain=[LinkMass("body", "m", delta=-0.1)]),
+     "uncertain[0] (LinkMass 'body'): delta: must be a finite number ≥ 0, got -0.1"),
+    (dict(uncertain=[Parameter("g0", nominal=float("inf"))]),
+     "uncertain[0] (Parameter): nominal: must be a finite number, got inf"),
+    (dict(merge={"rear_ankle": "front_hip"}), "merge: joint 'rear_ankle' is a fixed joint"),
+    (dict(names={"front_hip": "1 2"}),
+     "names['front_hip']: a coordinate name must be a Python identifier, got '1 2'"),
+    (dict(uncertain=[LinkMass("body", "m1", delta=0.1), LinkMass("body", "m2", delta=0.1)]),
+     "uncertain[1] (LinkMass 'body'): link 'body' already has a LinkMass (uncertain[0])"),
+    (dict(uncertain=[LinkCom("body", "x", "c1"), LinkCom("body", "x", "c2")]),
+     "already has a LinkCom for axis 'x'"),
+]
+
+
+@pytest.mark.parametrize("kwargs, message", PLANAR_MISUSE)
+def test_planar_robot_misuse_is_one_clear_error(kwargs, message):
+    """Issue 34.16: accepted before (NaN or negative Δp_max, a merged fixed joint, a
+    coordinate '1 2') or a TypeError (two LinkMass on one link)."""
+    with pytest.raises(UrdfError) as info:
+        planar_robot(read_urdf(QUADRUPED_URDF), **kwargs)
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
 def test_reader_reads_solo():
     robot = read_urdf(SOLO_URDF)
     assert robot.name == "solo" and robot.root == "base_link"

@@ -63,6 +63,11 @@ def package_directories() -> tuple[Path, ...]:
     return tuple(dict.fromkeys(found))
 
 
+def file_kind(mode: int) -> str:
+    """What a file that is not a regular file is ("a FIFO (named pipe)", …), for messages."""
+    return _kind_of(mode)
+
+
 def _kind_of(mode: int) -> str:
     for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
                        (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),

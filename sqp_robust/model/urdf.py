@@ -24,6 +24,7 @@ is R = R_z(y) R_y(p) R_x(r) (fixed axes: roll about x first), as in the URDF spe
 from __future__ import annotations
 
 import math
+import stat
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +32,7 @@ from typing import Optional
 
 import numpy as np
 
+from sqp_robust.common.io import file_kind
 from sqp_robust.model import ModelError
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
@@ -219,11 +221,7 @@ def _joint(reader: _Reader, element) -> Joint:
             reader.fail(where, f"no <{end}>")
         links[end] = reader.text(node, "link", f"{where} <{end}>")
     xyz, rotation = reader.origin(element, where)
-    axis = reader.numbers(element.find("axis"), "xyz", f"{where} <axis>", 3, (1.0, 0.0, 0.0))
-    norm = math.sqrt(sum(a * a for a in axis))
-    if kind != "fixed" and norm < 1e-12:
-        reader.fail(f"{where} <axis xyz>", "the axis is the zero vector")
-    axis = tuple(a / norm for a in axis) if norm else axis
+    axis = _unit_axis(reader, element.find("axis"), where, kind != "fixed")
     lower = upper = None
     limit = element.find("limit")
     if kind in ("revolute", "prismatic"):
@@ -235,6 +233,21 @@ def _joint(reader: _Reader, element) -> Joint:
             reader.fail(f"{where} <limit>", f"lower {lower} exceeds upper {upper}")
     return Joint(name, kind, links["parent"], links["child"], xyz, _as_tuple(rotation), axis,
                  lower, upper)
+
+
+def _unit_axis(reader: _Reader, element, where: str, movable: bool) -> tuple:
+    """A joint's ``<axis xyz>`` as a unit vector, scaled by its largest entry first so that
+    neither 1e200 (whose square overflows) nor 1e-200 (which underflows) is lost."""
+    axis = reader.numbers(element, "xyz", f"{where} <axis>", 3, (1.0, 0.0, 0.0))
+    scale = max(abs(a) for a in axis)
+    if scale == 0.0:
+        if movable:
+            given = element.get("xyz") if element is not None else ""
+            reader.fail(f"{where} <axis xyz>", f"the axis is the zero vector (got {given!r})")
+        return axis
+    scaled = [a / scale for a in axis]
+    norm = math.hypot(*scaled)
+    return tuple(a / norm for a in scaled)
 
 
 def _check_tree(reader: _Reader, links: dict, joints: list) -> str:
@@ -279,7 +292,10 @@ def read_urdf(source) -> UrdfRobot:
     else:
         path = Path(source)
         try:
-            if path.stat().st_size > MAX_URDF_BYTES:
+            st = path.stat()
+            if not stat.S_ISREG(st.st_mode):        # a FIFO would block the read
+                raise UrdfError(f"{label}: is {file_kind(st.st_mode)}, not a regular file")
+            if st.st_size > MAX_URDF_BYTES:
                 raise UrdfError(f"{label}: larger than {MAX_URDF_BYTES >> 20} MiB")
             text = path.read_text(encoding="utf-8")
         except FileNotFoundError:

@@ -44,6 +44,7 @@ import numpy as np
 import sympy as sp
 
 from sqp_robust.model.urdf import UrdfError, UrdfRobot, axis_rotation
+from sqp_robust.model.urdf_checks import check_merge, check_names, check_uncertain
 from sqp_robust.model.urdf_terms import (add_term, coriolis_of, derivative, gravity_of,
                                          mass_matrix_of, number, rigid_bodies, rotated,
                                          vector_sum, xz)
@@ -448,6 +449,9 @@ def planar_robot(robot: UrdfRobot, *, base: str = "floating", coordinates: str =
     """The :class:`PlanarRobot` of ``robot`` (see the module docstring for the arguments)."""
     if coordinates not in ("relative", "absolute"):
         raise UrdfError(f"coordinates must be 'relative' or 'absolute', not {coordinates!r}")
+    check_names(names or {}, base_names)
+    check_uncertain(robot, uncertain)
+    check_merge(robot, merge or {})
     builder = _Builder(robot, base, coordinates, fixed_joints or {}, merge or {}, names or {},
                        base_names)
     builder.walk()

@@ -168,16 +168,22 @@ def _kind(value: Any) -> str:
 
 
 def _check_path(path) -> tuple[Path, str]:
+    import stat
+
+    from sqp_robust.common.io import file_kind
+
     label = f"model file {path}"
     p = Path(path)
     try:
-        p.stat()
+        mode = p.stat().st_mode
     except FileNotFoundError:
         raise ModelFileError(f"{label}: file not found") from None
     except OSError as exc:          # e.g. in a directory one cannot enter
         raise ModelFileError(f"{label}: cannot read it: {exc.strerror or exc}") from None
-    if p.is_dir():
+    if stat.S_ISDIR(mode):
         raise ModelFileError(f"{label}: is a directory, not a Python file")
+    if not stat.S_ISREG(mode):      # a FIFO would block the read below (and the import)
+        raise ModelFileError(f"{label}: is {file_kind(mode)}, not a regular file")
     if p.suffix != ".py":
         raise ModelFileError(f"{label}: not a Python file (expected a .py file defining "
                              "build_model())")
