@@ -1,18 +1,27 @@
 # sqp-robust — everything a newcomer needs, from a machine with only python3.
+# `make demo` installs the core and the `fast` extra only (.venv/.core); `make test`, `repro`
+# and `codegen` the development extras as well (.venv/.installed: pytest, Pinocchio, Dask).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+CORE := $(VENV)/.core
 STAMP := $(VENV)/.installed
 
 .PHONY: demo test repro bench codegen clean
 
-$(STAMP): pyproject.toml
+$(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,distributed]'
-	touch $(STAMP)
 
-demo: $(STAMP)
+$(CORE): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[fast]'
+	touch $(CORE)
+
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[dev,distributed]'
+	touch $(CORE) $(STAMP)
+
+demo: $(CORE)
 	$(BIN)/python examples/demo.py
 	$(BIN)/python examples/demo_quadruped.py
 

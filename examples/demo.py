@@ -1,9 +1,10 @@
 """`make demo`: the SLIP hopper of the paper's Table I, nominal vs robust, replayed 100 times.
 
 Writes out/slip_{nominal,first_order,contact_robust}.json, the Monte Carlo reports,
-out/slip_table1.png (Figs. 3–4: the nominal and the first-order robust plan) and the
-bouncing-ball Fig. 2 (out/ball_fig2.png); prints a Table I-style comparison whose columns name
-the robust plans by their tube.
+out/slip_table1.png (Figs. 3–4: one column per plan — the nominal plan, the paper's
+first-order robust plan and the contact-robust plan that `sqp-robust solve slip_hopper`
+gives — with their replays) and the bouncing-ball Fig. 2 (out/ball_fig2.png); prints a Table
+I-style comparison whose columns name the robust plans by their tube.
 """
 
 from pathlib import Path
@@ -70,7 +71,7 @@ def main() -> None:
     print(row("solve time [s]", [r.solve_time_s for r in results], ".3f"))
     print(row("tube coverage", [rep["coverage"] or float("nan") for _, rep in reports], ".3f"))
     write_bytes_atomic(OUT / "slip_table1.png", sr.plotting.render(
-        [d for d, _ in reports[:2]], [m for _, m in reports[:2]]))
+        [d for d, _ in reports], [m for _, m in reports]))
     ball = sr.sensitivity_report(sr.load_problem("bouncing_ball"),
                                  [[0.8, 0.95, -0.02], [1.2, 1.05, 0.02]])
     write_bytes_atomic(OUT / "ball_fig2.png", sr.plotting.render(ball))

@@ -1,8 +1,11 @@
 """The planar quadruped landing of the paper's Table II: nominal vs robust, 625 replays.
 
-Part of `make demo`; writes out/quadruped_{nominal,robust}.json and _mc.json,
-out/quadruped_fig5.png (contact forces and friction margins with tubes and replays) and
-out/quadruped_snapshots.png (stick-figure strip).
+Part of `make demo`; writes out/quadruped_{nominal,first_order,contact_robust}.json and
+_mc.json, out/quadruped_fig5.png (contact forces and friction margins with tubes and replays:
+the nominal, the first-order robust and the contact-robust plan that `sqp-robust solve
+planar_quadruped` gives), out/quadruped_snapshots.png (stick-figure strips of the three) and
+out/quadruped_touchdowns.png (the contact-robust plan around each touchdown, named in its
+title).
 """
 
 from demo import LEGEND, OUT, header, row, solve_and_replay  # examples/: the script's directory
@@ -31,12 +34,13 @@ def main() -> None:
     print(row("durations [ms]", ["/".join(f"{1e3 * d:.0f}" for d in ds) for ds in durations],
               "s"))
     write_bytes_atomic(OUT / "quadruped_fig5.png",
-                       sr.plotting.render([r[1] for r in rows[:2]], [r[2] for r in rows[:2]]))
+                       sr.plotting.render([r[1] for r in rows], [r[2] for r in rows]))
     write_bytes_atomic(OUT / "quadruped_snapshots.png",
-                       sr.plotting.quadruped_snapshots([r[1] for r in rows[:2]]))
-    contact = rows[2][0]
+                       sr.plotting.quadruped_snapshots([r[1] for r in rows]))
+    contact, contact_json = rows[2][0], rows[2][1]
     write_bytes_atomic(OUT / "quadruped_touchdowns.png",
-                       touchdown_figure(contact.problem, contact.z, samples=40))
+                       touchdown_figure(contact.problem, contact.z, samples=40,
+                                        plan_name=sr.plotting.plan_label(contact_json)))
     print(f"figures: {OUT / 'quadruped_fig5.png'}, {OUT / 'quadruped_snapshots.png'}, "
           f"{OUT / 'quadruped_touchdowns.png'}")
 

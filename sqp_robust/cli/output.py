@@ -89,10 +89,22 @@ def write_files(args, files, option: str) -> None:
                        "was replaced") from None
 
 
+def model_inputs(args) -> list:
+    """The ``--model-file`` and the data files its ``DATA_FILES`` names (its URDF, say): an
+    output is none of them."""
+    path = getattr(args, "model_file", None)
+    if not path:
+        return []
+    from sqp_robust.model.codecache import data_file_paths
+
+    return [("--model-file", path)] + [
+        (f"--model-file's DATA_FILES entry {name.name}", name) for name in data_file_paths(path)]
+
+
 def check_out_directory(args, out: str, names, inputs=(), option: str = "--out") -> None:
     """Before any work (and again before writing): a directory for the outputs ``names``
     (io.check_output_directory), none of them an input (the ``--model-file`` included)."""
-    inputs = list(inputs) + [("--model-file", getattr(args, "model_file", None))]
+    inputs = list(inputs) + model_inputs(args)
     try:
         check_output_directory(out, names, inputs, getattr(args, "follow_symlinks", False))
     except OutputPathError as exc:
@@ -132,7 +144,7 @@ def check_out(args, out: str, option: str = "--out", inputs=()) -> None:
     (the ``--model-file`` included)."""
     if option == "--out" and out == "-":
         return
-    inputs = list(inputs) + [("--model-file", getattr(args, "model_file", None))]
+    inputs = list(inputs) + model_inputs(args)
     try:
         check_output_path(out, inputs, getattr(args, "follow_symlinks", False))
     except OutputPathError as exc:

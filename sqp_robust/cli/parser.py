@@ -60,7 +60,7 @@ def add_replay_options(p) -> None:
     p.add_argument("--certify", type=float, metavar="P",
                    help="replay as many samples as needed to show p_fail <= P at 95 %% "
                         "confidence if none fail (overrides --samples)")
-    p.add_argument("--traces", type=int, default=100,
+    p.add_argument("--traces", type=int, default=100, metavar="N",
                    help="samples whose trajectories are kept for plots (default 100)")
     p.add_argument("--chunk-size", type=int, metavar="N",
                    help="samples replayed at once (memory is O(chunk); default 4096, or fewer "
@@ -72,17 +72,19 @@ def add_replay_options(p) -> None:
 
 def add_sweep_arguments(p) -> None:
     """``sqp-robust sweep``'s options (docs/scale-out.md, "Sweeps")."""
-    p.add_argument("problem", metavar="PROBLEM")
+    p.add_argument("problem", metavar="PROBLEM",
+                   help="a problem JSON file or a built-in problem's name (sqp-robust list)")
     p.add_argument("--scale", default="1", metavar="S1,S2,...",
                    help="multiply Δp_max (and x0 half-widths) by each (default 1)")
     p.add_argument("--set", action="append", metavar="KEY=V1,V2,...",
                    help="vary a numeric problem field, e.g. x0[1]=0.2,0.25 (repeatable; the "
                         "points are the product of all axes)")
     p.add_argument("--formulations", default="nominal,robust",
-                   help="comma-separated formulations to solve at each point")
-    p.add_argument("--samples", type=int, default=1000)
-    p.add_argument("--sampling", choices=["ellipsoid", "box", "grid"], default="ellipsoid")
-    p.add_argument("--seed", type=int, default=0)
+                   help="comma-separated formulations to solve at each point (default "
+                        "nominal,robust)")
+    p.add_argument("--samples", type=int, default=1000, metavar="N",
+                   help="Monte Carlo replays of each plan (default 1000)")
+    add_sampling(p)
     p.add_argument("--out", required=True, metavar="DIR",
                    help="directory for sweep.json and sweep.png (created if missing)")
     p.add_argument("-q", "--quiet", action="store_true", help="no per-point log")
@@ -92,10 +94,22 @@ def add_sweep_arguments(p) -> None:
     p.set_defaults(func=cmd_sweep)
 
 
+def add_sampling(p) -> None:
+    p.add_argument("--sampling", choices=["ellipsoid", "box", "grid"], default="ellipsoid",
+                   help="how the samples fill the uncertainty set: uniform in the ellipsoid "
+                        "(default), uniform in the box, or a grid over the box")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the random samples (default 0: the same samples every run)")
+
+
 def add_solve_arguments(p) -> None:
-    p.add_argument("problem", metavar="PROBLEM")
+    p.add_argument("problem", metavar="PROBLEM",
+                   help="a problem JSON file or a built-in problem's name (sqp-robust list)")
     p.add_argument("--mode", dest="formulation", choices=["nominal", "robust", "zero_order"],
-                   default="robust", help="the formulation (the option keeps its 0.1 name)")
+                   default="robust",
+                   help="the formulation: nominal (no tube), robust (default: constraints "
+                        "tightened by the sensitivity tube) or zero_order (the tube held "
+                        "fixed within each QP, as zoRO)")
     p.add_argument("--out", metavar="FILE",
                    help="the result JSON (-: stdout; default: stdout, except on a terminal, "
                         "which gets a summary of the plan)")
@@ -110,15 +124,31 @@ def add_solve_arguments(p) -> None:
     p.add_argument("--strategy", choices=["auto", "continuation", "direct"], default="auto",
                    help="auto (default): if the robust solve fails, continue from the nominal "
                         "plan in the uncertainty scale; continuation: always; direct: never")
-    p.add_argument("--max-iterations", type=int)
+    p.add_argument("--max-iterations", type=int, metavar="N",
+                   help="stop the SQP after N iterations (default: the problem's "
+                        "solver.max_iterations, 100 unless it says otherwise)")
     p.add_argument("--refine", action="store_true",
                    help="scenario refinement (tube.scenarios): search the set for the plan's "
                         "worst case on the true system (as `verify` does), add each failing "
                         "one as constraint rows, re-solve, until none fails")
-    p.add_argument("--qp-solver", help="auto (default: DAQP up to 400 step variables, OSQP "
+    p.add_argument("--qp-solver", metavar="NAME", help="auto (default: DAQP up to 400 step variables, OSQP "
                    "above), daqp, osqp, or any installed qpsolvers backend")
     add_model_file(p)
     p.set_defaults(func=cmd_solve)
+
+
+def add_montecarlo_arguments(p) -> None:
+    p.add_argument("result", metavar="RESULT", help="a result JSON of `sqp-robust solve`")
+    p.add_argument("--samples", type=int, default=100, metavar="N",
+                   help="parameter samples to replay (default 100)")
+    add_sampling(p)
+    p.add_argument("--out", metavar="FILE",
+                   help="the report JSON (-: stdout; default: stdout, except on a terminal)")
+    add_output_options(p)
+    add_replay_options(p)
+    add_backend(p)
+    add_model_file(p)
+    p.set_defaults(func=cmd_montecarlo)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -139,7 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_list)
 
     p = command("codegen", help="regenerate model code from the SymPy definitions")
-    p.add_argument("models", nargs="*", metavar="MODEL")
+    p.add_argument("models", nargs="*", metavar="MODEL",
+                   help="built-in models to regenerate (default: all of them)")
     p.add_argument("--check", action="store_true",
                    help="exit 1 if the committed generated code is stale (writes nothing)")
     add_model_file(p)
@@ -152,18 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_solve_arguments(command("solve", help="solve a planning problem (JSON path or "
                                                "built-in name)"))
 
-    p = command("montecarlo", help="replay a solve result under perturbed parameters")
-    p.add_argument("result", metavar="RESULT")
-    p.add_argument("--samples", type=int, default=100)
-    p.add_argument("--sampling", choices=["ellipsoid", "box", "grid"], default="ellipsoid")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", metavar="FILE",
-                   help="the report JSON (-: stdout; default: stdout, except on a terminal)")
-    add_output_options(p)
-    add_replay_options(p)
-    add_backend(p)
-    add_model_file(p)
-    p.set_defaults(func=cmd_montecarlo)
+    add_montecarlo_arguments(command("montecarlo", help="replay a solve result under "
+                                                        "perturbed parameters"))
 
     p = command("verify", help="search the uncertainty set for the plan's worst case on the "
                                "true hybrid system")
@@ -180,9 +201,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = command("sensitivity",
                 help="nominal simulation with Π, first-order and extended predictions "
                      "(eqs. 12, 20) against the perturbed truth")
-    p.add_argument("problem", metavar="PROBLEM")
+    p.add_argument("problem", metavar="PROBLEM",
+                   help="a problem JSON file or a built-in problem's name (sqp-robust list)")
     p.add_argument("--perturb", action="append", metavar="v1,v2,...",
-                   help="perturbed parameter vector (repeatable)")
+                   help="perturbed parameter vector (repeatable; without it only the "
+                        "nominal simulation and its sensitivities)")
     p.add_argument("--out", metavar="FILE",
                    help="the report JSON (-: stdout; default: stdout, except on a terminal)")
     add_output_options(p)
@@ -194,7 +217,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="one sensitivity report, or one or more solve results to overlay")
     p.add_argument("--montecarlo", action="append", metavar="MC",
                    help="Monte Carlo JSON of the n-th RESULT (repeatable, in order)")
-    p.add_argument("-o", "--output", required=True, metavar="FIG.png")
+    p.add_argument("-o", "--output", required=True, metavar="FIG.png",
+                   help="the figure (a .png file)")
     add_output_options(p, "draw a figure above the size limit (40 panels, 2e6 points)")
+    add_model_file(p)
     p.set_defaults(func=cmd_plot)
     return parser

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from sqp_robust.cli.errors import EXIT_OK, CLIError, log, one_line
-from sqp_robust.cli.inputs import read_input, within_limits
+from sqp_robust.cli.inputs import read_input, user_model, within_limits
 from sqp_robust.cli.output import check_out, write_file
 
 
@@ -51,6 +51,20 @@ def nulls_as_nan(curve: dict) -> dict:
                           for key in ("value", "radius")})
 
 
+def with_model_units(args, data: list) -> list:
+    """With ``--model-file``: the units of its model for the results of that model that do
+    not carry their own (written before results had ``units``), as the other commands that
+    read a result take the model file it was solved with."""
+    model, _ = user_model(args)
+    if model is None:
+        return data
+    from sqp_robust.models import units_of
+
+    units = units_of(model)
+    return [dict(d, units=units) if d.get("model") == model.name and not d.get("units") else d
+            for d in data]
+
+
 def cmd_plot(args) -> int:
     from sqp_robust import plotting
     from sqp_robust.common.limits import check_plot_size
@@ -70,6 +84,7 @@ def cmd_plot(args) -> int:
     if reports and mc:
         raise CLIError("--montecarlo: a sensitivity report has no Monte Carlo replay")
     data = [plot_input(path, d, "RESULT") for path, d in zip(args.result, data)]
+    data = with_model_units(args, data)
     mc = [plot_input(path, d, "--montecarlo") for path, d in zip(args.montecarlo or [], mc)]
     if not args.force:
         within_limits(check_plot_size, data, mc)

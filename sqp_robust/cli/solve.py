@@ -34,6 +34,11 @@ def cmd_solve(args) -> int:
     if args.refine:
         problem = replace(problem, tube_options=replace(problem.tube_options, scenarios=True))
     verifier = None
+    if problem.tube_options.scenarios and not _uncertain(problem):
+        log(f"sqp-robust solve: note: {'--refine' if args.refine else 'tube.scenarios'}: "
+            f"problem {problem.name} has no uncertainty (every half-width is 0), so no "
+            "scenario can fail; solving without scenario refinement")
+        problem = replace(problem, tube_options=replace(problem.tube_options, scenarios=False))
     if problem.tube_options.scenarios:
         from sqp_robust.analysis.refinement import scenario_verifier
 
@@ -52,6 +57,15 @@ def cmd_solve(args) -> int:
     log(f"{problem.name} [{args.formulation}]: {result.status} — {result.message}; cost "
         f"{result.cost:.6g}, {result.iterations} iterations, {result.solve_time_s:.3f} s")
     return EXIT_OK if result.success else EXIT_NOT_CONVERGED
+
+
+def _uncertain(problem) -> bool:
+    """Whether the problem's uncertainty set (Δp_max and x₀'s half-widths) is more than a
+    point: what scenario refinement searches."""
+    import numpy as np
+
+    widths = [problem.delta_max] + ([problem.x0_delta] if problem.x0_delta is not None else [])
+    return bool(any(np.any(np.asarray(w, dtype=float) > 0) for w in widths))
 
 
 def plan_summary(result) -> list[str]:

@@ -25,7 +25,7 @@ DEFAULT_BUDGET = 2000          # sqp_robust.analysis.verify.DEFAULT_BUDGET (not 
 def add_verify_arguments(p) -> None:
     """``verify``'s own options (the shared output, backend and model-file options are added
     by the parser)."""
-    p.add_argument("result", metavar="RESULT")
+    p.add_argument("result", metavar="RESULT", help="a result JSON of `sqp-robust solve`")
     p.add_argument("--budget", type=int, default=DEFAULT_BUDGET,
                    help=f"accurate replays the search may use (default {DEFAULT_BUDGET})")
     p.add_argument("--seed", type=int, default=0,

@@ -85,12 +85,20 @@ def model_file_key(path: Path) -> str:
     return digest.hexdigest()[:32]
 
 
+class DataFilesError(ValueError):
+    """A ``DATA_FILES`` entry that cannot name a file (the message names the entry)."""
+
+
 def data_files(path: Path) -> tuple[str, ...]:
     """The paths of a model file's module-level ``DATA_FILES`` literal (() without one, or
-    when it is not a literal tuple or list of strings)."""
+    when it is not a literal tuple or list of strings, or the file is not a regular file —
+    a FIFO is never read).  Raises :class:`DataFilesError` for an entry that is no file
+    name (a lone surrogate, which no file system path can hold, or a NUL)."""
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            return ()
         tree = ast.parse(path.read_bytes())
-    except (SyntaxError, ValueError):
+    except (SyntaxError, ValueError, OSError):
         return ()
     for node in tree.body:
         if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "DATA_FILES"
@@ -100,8 +108,29 @@ def data_files(path: Path) -> tuple[str, ...]:
             except ValueError:
                 return ()
             if isinstance(value, (tuple, list)) and all(isinstance(v, str) for v in value):
+                for i, name in enumerate(value):
+                    _check_name(i, name)
                 return tuple(value)
     return ()
+
+
+def _check_name(i: int, name: str) -> None:
+    try:
+        name.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise DataFilesError(f"DATA_FILES[{i}]: {name!r} is not a file name (it holds a lone "
+                             f"surrogate, U+{ord(name[exc.start]):04X})") from None
+    if "\0" in name or not name:
+        raise DataFilesError(f"DATA_FILES[{i}]: {name!r} is not a file name")
+
+
+def data_file_paths(path) -> list[Path]:
+    """The files a model file's ``DATA_FILES`` names (relative to it); [] if it names none
+    or an entry is no file name (loading the model file reports that)."""
+    try:
+        return [Path(path).parent / name for name in data_files(Path(path))]
+    except DataFilesError:
+        return []
 
 
 def unchanged(manifest: dict) -> bool:

@@ -294,6 +294,8 @@ def _cached_compile(resolved: Path, label: str):
         key = codecache.model_file_key(resolved)
     except OSError as exc:
         raise ModelFileError(f"{label}: cannot read it: {exc.strerror or exc}") from None
+    except codecache.DataFilesError as exc:
+        raise ModelFileError(f"{label}: {exc}") from None
     cache = codecache.CodeCache(label)
     hit = cache.lookup(key)
     if hit is not None:

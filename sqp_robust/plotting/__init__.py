@@ -3,9 +3,9 @@
 from sqp_robust.common.lazy import lazy_exports
 
 _FIGURES = ("render", "plan_figure", "draw_plan", "family_of", "plan_title",
-            "constraint_families", "state_groups", "PLAN_NAMES")
+            "constraint_families", "state_groups", "input_groups", "PLAN_NAMES")
 _COMMON = ("leg_of", "plan_label", "short_plan_label", "tube_name", "PAGE_WIDTH",
-           "PAGE_HEIGHT", "MAX_PIXELS", "DPI", "PLAN_COLOURS")
+           "PAGE_HEIGHT", "MAX_PIXELS", "DPI", "PLAN_COLOURS", "units_of_json")
 __all__ = list(_FIGURES + _COMMON) + ["sensitivity_figure", "draw_sensitivity", "snapshots",
                                       "quadruped_snapshots", "sweep_figure", "draw_sweep",
                                       "touchdown_figure"]

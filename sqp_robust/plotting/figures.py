@@ -115,13 +115,28 @@ def plan_title(results: Sequence[dict], montecarlo: Sequence[Optional[dict]]) ->
     return title + ("  —  " + ", ".join(parts) if parts else "")
 
 
-def _draw_inputs(ax, res: dict, units: dict, legend: bool) -> None:
-    names = res.get("inputs", [])
+def input_groups(res: dict, units: dict) -> "OrderedDict[str, list[int]]":
+    """The input panels: inputs that share a unit share a panel, inputs of different units
+    (a force and a leg angle) never share an axis; in the order of the inputs."""
     n_u = len(res["modes"][0]["u"][0])
-    common = {units.get(n) for n in names}
-    unit = common.pop() if len(common) == 1 else None
+    names = list(res.get("inputs", []))
+    names += [f"u{j}" for j in range(len(names), n_u)]
+    groups: "OrderedDict[str, list[int]]" = OrderedDict()
+    for j in range(n_u):
+        groups.setdefault(units.get(names[j]) or "", []).append(j)
+    return groups
+
+
+def _draw_inputs(ax, res: dict, units: dict, legend: bool,
+                 indices: Optional[list[int]] = None) -> None:
+    n_u = len(res["modes"][0]["u"][0])
+    names = list(res.get("inputs", []))
     names = [names[j] if j < len(names) else f"u{j}" for j in range(n_u)]
-    for j, (name, style) in enumerate(zip(names, panel_styles(names, alternate=True))):
+    indices = list(range(n_u)) if indices is None else indices
+    common = {units.get(names[j]) for j in indices}
+    unit = common.pop() if len(common) == 1 else None
+    shown = [names[j] for j in indices]
+    for j, name, style in zip(indices, shown, panel_styles(shown, alternate=True)):
         label = name if unit or not units.get(name) else with_unit(name, units[name])
         for m, mode in enumerate(res["modes"]):
             t, u = np.asarray(mode["t"]), np.asarray(mode["u"])[:, j]
@@ -134,7 +149,7 @@ def _draw_inputs(ax, res: dict, units: dict, legend: bool) -> None:
                                 step="post")
     ax.set_ylabel(with_unit("input", unit))
     if legend:
-        legend_beside(ax, ncol=2 if n_u > 4 else 1)
+        legend_beside(ax, ncol=2 if len(indices) > 4 else 1)
 
 
 def _draw_states(ax, res: dict, mc: Optional[dict], indices: list[int], legend: bool) -> None:
@@ -201,7 +216,7 @@ def plan_figure(results: Sequence[dict], montecarlo: Sequence[dict] = ()) -> byt
 
 def draw_plan(results: Sequence[dict], montecarlo: Sequence[dict] = ()):
     """Figs. 3–5 (a matplotlib Figure): one column per plan (baseline | robust); rows: the
-    inputs, the states (one panel per unit), and one per constraint family (normal forces,
+    inputs (one panel per unit), the states (one panel per unit), and one per constraint family (normal forces,
     friction cones, heights…) with their tubes; replayed trials thin, legs coloured
     front/rear; each row's legend beside its last panel, the markers explained below; every
     axis with its unit."""
@@ -210,17 +225,20 @@ def draw_plan(results: Sequence[dict], montecarlo: Sequence[dict] = ()):
     groups = state_groups(results[0], units) if results[0].get("modes", [{}])[0].get(
         "x_points") is not None else OrderedDict()
     mc_by_plan = list(montecarlo) + [None] * (len(results) - len(montecarlo))
-    rows, cols = 1 + len(groups) + len(families), len(results)
+    inputs = input_groups(results[0], units)
+    first = len(inputs)                      # the rows of the inputs, one per unit
+    rows, cols = first + len(groups) + len(families), len(results)
     width = PAGE_WIDTH + (1.2 if cols > 1 else 0.6)          # room for the legends beside
     fig, axes = subplots(rows, cols, row_height=ROW_HEIGHT, width=width, extra=1.1,
                          sharex="col", sharey="row")
     for col, (res, mc) in enumerate(zip(results, mc_by_plan)):
         last = col == cols - 1
-        _draw_inputs(axes[0, col], res, units, last)
-        for row, (key, indices) in enumerate(groups.items(), start=1):
+        for row, indices in enumerate(inputs.values()):
+            _draw_inputs(axes[row, col], res, units, last, indices)
+        for row, (key, indices) in enumerate(groups.items(), start=first):
             _draw_states(axes[row, col], res, mc, indices, last)
             axes[row, col].set_ylabel(_wrapped(_group_label(res, key, indices)))
-        for row, (family, names) in enumerate(families.items(), start=1 + len(groups)):
+        for row, (family, names) in enumerate(families.items(), start=first + len(groups)):
             _draw_family(axes[row, col], res, mc, names, last)
             axes[row, col].set_ylabel(_wrapped(with_unit(FAMILY_TITLES.get(family, family),
                                                          units.get(names[0]))))
@@ -251,4 +269,4 @@ def render(data: dict | Sequence[dict], montecarlo: Sequence[dict] = ()) -> byte
 
 
 __all__ = ["render", "plan_figure", "draw_plan", "family_of", "plan_title", "constraint_families",
-           "state_groups", "PLAN_NAMES"]
+           "state_groups", "input_groups", "PLAN_NAMES"]

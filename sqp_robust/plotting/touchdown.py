@@ -74,14 +74,16 @@ def _legend_handles() -> list:
 
 
 def touchdown_figure(problem, z: np.ndarray, samples: int = 40, seed: int = 0,
-                     fine: int = 16, span: Optional[float] = None) -> bytes:
+                     fine: int = 16, span: Optional[float] = None,
+                     plan_name: Optional[str] = None) -> bytes:
     """PNG of the constraints around each touchdown of the plan z of ``problem``: a grid of
     panels (switch by switch, post-event mode first), time in ms from the planned switch,
     each constraint with its unit, one legend below.
 
     ``samples`` replayed trials (ellipsoid, ``seed``) at ``fine`` replay steps per plan
     sub-step; ``span``: the zoom half-width in s (default: 1.5 sub-steps of the post mode
-    or 3 ρ_τ, whichever is larger).
+    or 3 ρ_τ, whichever is larger); ``plan_name``: what the plan is, for the title (e.g.
+    ``plotting.plan_label`` of its result: "robust, contact-robust tube").
     """
     from sqp_robust.models import units_of
 
@@ -127,7 +129,9 @@ def touchdown_figure(problem, z: np.ndarray, samples: int = 40, seed: int = 0,
         style_axes(axes.flat)
     fig.legend(handles=_legend_handles(), loc="outside lower center", ncol=3, fontsize=FONT,
                frameon=False)
-    fig.suptitle(f"{problem.name}: the constraints around each planned switch", fontsize=10)
+    which = f", {plan_name} plan" if plan_name else ""
+    fig.suptitle(f"{problem.name}{which}: the constraints around each planned switch",
+                 fontsize=10)
     return png(fig)
 
 
