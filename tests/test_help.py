@@ -37,3 +37,32 @@ def test_plot_takes_the_model_file_as_every_command_reading_a_result():
     for command in ("montecarlo", "verify", "plot"):
         options = {o for a in _commands()[command]._actions for o in a.option_strings}
         assert "--model-file" in options, command
+
+
+def test_plot_with_the_model_file(tmp_path):
+    """plot --model-file: a result of that model without units gets the model's (its axes
+    labelled with them)."""
+    import json
+
+    from cli_runner import run
+    from test_hardening import USER_MODEL, USER_PROBLEM
+
+    model = tmp_path / "m.py"
+    model.write_text(USER_MODEL.replace("nominal_parameters=[1.0, 0.9],",
+                                        "nominal_parameters=[1.0, 0.9], units={'x': 'm'},"))
+    (tmp_path / "p.json").write_text(json.dumps(USER_PROBLEM))
+    result = tmp_path / "r.json"
+    code, _, err = run(["solve", tmp_path / "p.json", "--model-file", model, "--mode",
+                        "nominal", "-q", "--out", result])
+    assert code == 0, err
+    data = json.loads(result.read_text())
+    data.pop("units", None)                               # as written before results had them
+    result.write_text(json.dumps(data))
+    code, _, err = run(["plot", result, "--model-file", model, "-o", tmp_path / "f.png"])
+    assert code == 0 and (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG", err
+    from types import SimpleNamespace
+
+    from sqp_robust.cli.plot import with_model_units
+
+    (filled,) = with_model_units(SimpleNamespace(model_file=str(model)), [data])
+    assert filled["units"]["x"] == "m"

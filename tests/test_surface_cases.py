@@ -1,5 +1,6 @@
 """Issue 25: every case of ``tests/surface_cases.py`` on this checkout, and the table of
-docs/hardening.md ("The new surfaces: before and after") is exactly what they give.
+docs/notes/2026-12-24-hardening-history.md ("Issue 25: the new surfaces") is exactly what
+they give.
 
 The cases run once (a module fixture) — in this process through :func:`sqp_robust.cli.main`
 where they can, in a real process where they need one (file descriptor 1, dropped
@@ -59,4 +60,5 @@ def test_the_table_in_docs_is_what_the_cases_give(outcomes):
     rendered = surface_cases.table({n: d for n, (_, d) in outcomes.items()},
                                    surface_cases.load_before())
     assert rendered == surface_cases.committed_table(), \
-        "docs/hardening.md differs from the cases: python tests/surface_cases.py --write-docs"
+        "docs/notes/2026-12-24-hardening-history.md differs from the cases: python " \
+        "tests/surface_cases.py --write-docs"

@@ -235,7 +235,7 @@ def _read_own_entry(entry: Path) -> bytes:
     with os.fdopen(fd, "rb") as handle:
         st = os.fstat(fd)
         if stat.S_ISDIR(st.st_mode):
-            raise IsADirectoryError(errno.EISDIR, "is a directory")
+            raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR))
         if not stat.S_ISREG(st.st_mode):
             raise _Untrusted("is not a regular file")
         if hasattr(os, "geteuid") and st.st_uid != os.geteuid():
