@@ -380,3 +380,99 @@ def cell(recorded: dict) -> str:
 
 def _short(line: str, keep: int = 220) -> str:
     return line if len(line) <= keep else line[:keep] + "…"
+
+
+# ---------------------------------------------------------------------------------------
+# a table of cases, before and after (tests/surface_cases.py, tests/issue34_cases.py)
+
+@dataclass(frozen=True)
+class CaseTable:
+    """``cases`` ({name: (build, exit code, text, "first"|"last")}) with their "before"
+    (``before``: JSON measured on an older checkout) and the generated table in ``doc``
+    between the lines ``begin`` and ``end``."""
+
+    cases: dict
+    before: Path
+    doc: Path
+    begin: str
+    end: str
+
+    def run_all(self, runner: Runner, names=None) -> dict:
+        """{case: (outcome, description)} of every case run with ``runner``."""
+        found = {}
+        for name in names or self.cases:
+            t = Path(tempfile.mkdtemp(dir=runner.root))
+            outcome = run_case(self.cases[name][0], runner, t)
+            found[name] = (outcome, dict(record(outcome, t, runner),
+                                         command=command_line(outcome, t, runner)))
+        return found
+
+    def table(self, after: dict, before: dict) -> str:
+        rows = [self.begin, "",
+                "| case | before: exit | before: stderr | before: on disk | after: exit | "
+                "after: stderr | after: on disk |", "|---|---|---|---|---|---|---|"]
+        for name in self.cases:
+            old = before.get(name)
+            old_cells = cell(old) if old else "— | (not measured) | —"
+            command = after[name]["command"].replace("|", "\\|")
+            rows.append(f"| {name}: `{command}` | {old_cells} | {cell(after[name])} |")
+        return "\n".join(rows + ["", self.end])
+
+    def committed_table(self) -> str:
+        text = self.doc.read_text()
+        return text[text.index(self.begin):text.index(self.end) + len(self.end)]
+
+    def write_docs(self, rendered: str) -> None:
+        text = self.doc.read_text()
+        self.doc.write_text(text[:text.index(self.begin)] + rendered +
+                            text[text.index(self.end) + len(self.end):])
+
+    def load_before(self) -> dict:
+        return json.loads(self.before.read_text())["cases"] if self.before.exists() else {}
+
+    def main(self, argv) -> None:
+        """``--write-docs`` (rewrite the table), ``--measure-before PYTHON [--case NAME]``
+        (the "before" column), else print the table."""
+        import argparse
+
+        parser = argparse.ArgumentParser()
+        parser.add_argument("--write-docs", action="store_true")
+        parser.add_argument("--measure-before", metavar="PYTHON")
+        parser.add_argument("--case", action="append")
+        args = parser.parse_args(argv)
+        if args.measure_before:
+            runner = Runner(args.measure_before, timeout=60.0)
+            found = {name: {k: v for k, v in d.items() if k != "command"}
+                     for name, (_, d) in self.run_all(runner, args.case).items()}
+            data = {"python": args.measure_before, "measured": time.strftime("%Y-%m-%d"),
+                    "cases": dict(self.load_before(), **found)}
+            self.before.parent.mkdir(exist_ok=True)
+            self.before.write_text(json.dumps(data, indent=1, ensure_ascii=False) + "\n")
+            return
+        after = {name: d for name, (_, d) in self.run_all(Runner()).items()}
+        rendered = self.table(after, self.load_before())
+        if args.write_docs:
+            self.write_docs(rendered)
+        else:
+            print(rendered)
+
+
+def check_case(outcome: Outcome, code, expected: str, where: str) -> None:
+    """A case's outcome as its table expects: the exit code, nothing damaged, no traceback,
+    ``expected`` in the first (``where="first"``) or last stderr line, at most one line that
+    reports (``sqp-robust …``) — for an error, the last one.  A case that could not run
+    here is skipped (pytest.skip)."""
+    if outcome.code is None and outcome.notes[:1] and outcome.notes[0].startswith("skipped"):
+        import pytest
+
+        pytest.skip(outcome.notes[0])
+    assert outcome.code == code, (outcome.code, outcome.stderr)
+    assert not outcome.damage, outcome.damage
+    assert "Traceback" not in outcome.stderr, outcome.stderr
+    lines = outcome.lines
+    assert lines, "nothing on stderr"
+    assert expected in (lines[0] if where == "first" else lines[-1]), outcome.stderr
+    reports = [line for line in lines if line.startswith("sqp-robust")]
+    assert len(reports) <= 1, outcome.stderr
+    if code not in (0, 1):
+        assert len(reports) == 1 and reports[0] == lines[-1], outcome.stderr

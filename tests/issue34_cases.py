@@ -22,12 +22,10 @@ import json
 import os
 import shutil
 import sys
-import tempfile
-import time
 from pathlib import Path
 
 import surface_fixtures as fx
-from case_runner import Runner, cell, command_line, record, run_case
+from case_runner import CaseTable
 
 BEFORE = Path(__file__).with_name("data") / "issue34_before.json"
 DOC = Path(__file__).resolve().parents[1] / "docs" / "notes" / "2026-12-24-hostile-inputs.md"
@@ -178,69 +176,10 @@ CASES = {
 
 
 # ---------------------------------------------------------------------------------------
-# the table (as tests/surface_cases.py)
+# the table (case_runner.CaseTable, as tests/surface_cases.py)
 
-def run_all(runner: Runner, names=None) -> dict:
-    found = {}
-    for name in names or CASES:
-        t = Path(tempfile.mkdtemp(dir=runner.root))
-        outcome = run_case(CASES[name][0], runner, t)
-        found[name] = (outcome, dict(record(outcome, t, runner),
-                                     command=command_line(outcome, t, runner)))
-    return found
-
-
-def table(after: dict, before: dict) -> str:
-    rows = [BEGIN, "",
-            "| case | before: exit | before: stderr | before: on disk | after: exit | "
-            "after: stderr | after: on disk |", "|---|---|---|---|---|---|---|"]
-    for name in CASES:
-        old = before.get(name)
-        old_cells = cell(old) if old else "— | (not measured) | —"
-        command = after[name]["command"].replace("|", "\\|")
-        rows.append(f"| {name}: `{command}` | {old_cells} | {cell(after[name])} |")
-    return "\n".join(rows + ["", END])
-
-
-def committed_table() -> str:
-    text = DOC.read_text()
-    return text[text.index(BEGIN):text.index(END) + len(END)]
-
-
-def write_docs(rendered: str) -> None:
-    text = DOC.read_text()
-    DOC.write_text(text[:text.index(BEGIN)] + rendered + text[text.index(END) + len(END):])
-
-
-def load_before() -> dict:
-    return json.loads(BEFORE.read_text())["cases"] if BEFORE.exists() else {}
-
-
-def main(argv) -> None:
-    import argparse
-
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--write-docs", action="store_true")
-    parser.add_argument("--measure-before", metavar="PYTHON")
-    parser.add_argument("--case", action="append")
-    args = parser.parse_args(argv)
-    if args.measure_before:
-        runner = Runner(args.measure_before, timeout=60.0)
-        found = {name: {k: v for k, v in d.items() if k != "command"}
-                 for name, (_, d) in run_all(runner, args.case).items()}
-        data = {"python": args.measure_before, "measured": time.strftime("%Y-%m-%d"),
-                "cases": dict(load_before(), **found)}
-        BEFORE.parent.mkdir(exist_ok=True)
-        BEFORE.write_text(json.dumps(data, indent=1, ensure_ascii=False) + "\n")
-        return
-    after = {name: d for name, (_, d) in run_all(Runner()).items()}
-    rendered = table(after, load_before())
-    if args.write_docs:
-        write_docs(rendered)
-    else:
-        print(rendered)
+TABLE = CaseTable(CASES, BEFORE, DOC, BEGIN, END)
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(Path(__file__).parent))
-    main(sys.argv[1:])
+    TABLE.main(sys.argv[1:])

@@ -18,7 +18,7 @@ import shutil
 import pytest
 
 import surface_cases
-from case_runner import Runner
+from case_runner import Runner, check_case
 
 
 @pytest.fixture(scope="module")
@@ -35,19 +35,7 @@ def outcomes():
 @pytest.mark.parametrize("name", list(surface_cases.CASES))
 def test_surface_case(name, outcomes):
     _, code, expected, where = surface_cases.CASES[name]
-    outcome, _ = outcomes[name]
-    if outcome.code is None and outcome.notes[:1] and outcome.notes[0].startswith("skipped"):
-        pytest.skip(outcome.notes[0])
-    assert outcome.code == code, (outcome.code, outcome.stderr)
-    assert not outcome.damage, outcome.damage
-    assert "Traceback" not in outcome.stderr, outcome.stderr
-    lines = outcome.lines
-    assert lines, "nothing on stderr"
-    assert expected in (lines[0] if where == "first" else lines[-1]), outcome.stderr
-    reports = [line for line in lines if line.startswith("sqp-robust")]
-    assert len(reports) <= 1, outcome.stderr                 # one line says what happened
-    if code not in (0, 1):
-        assert len(reports) == 1 and reports[0] == lines[-1], outcome.stderr
+    check_case(outcomes[name][0], code, expected, where)
 
 
 def test_every_case_has_its_before(outcomes):
