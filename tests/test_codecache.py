@@ -436,3 +436,22 @@ def test_entries_are_never_group_writable_under_a_permissive_umask(tmp_path, cac
         warnings.simplefilter("error", codecache.CodeCacheWarning)
         fresh_load(path)
     assert runs(path) == 1
+
+
+def test_modules_the_process_imported_from_the_models_tree_stay_its_own(tmp_path, cache,
+                                                                      monkeypatch):
+    """A model in the checkout root has the test modules in its tree: they are set aside
+    for the build (imported afresh if it imports them) and put back after it, the same
+    objects (a worker pool pickles their functions by name)."""
+    import importlib
+
+    path = write_model(tmp_path / "m", 1.0)
+    (tmp_path / "m" / "sqp34_mine.py").write_text("VALUE = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path / "m"))
+    importlib.invalidate_caches()
+    mine = importlib.import_module("sqp34_mine")
+    try:
+        fresh_load(path)
+        assert sys.modules["sqp34_mine"] is mine
+    finally:
+        sys.modules.pop("sqp34_mine", None)

@@ -202,13 +202,16 @@ def recording(model_path: Path):
     """Record what the build inside the ``with`` reads (this thread only): a
     :class:`BuildRecord`.  The user modules of the model's directory tree are imported
     afresh (never the standard library's, site-packages' or the sqp_robust package's: a
-    model file in the checkout root builds with the same HybridModel class)."""
+    model file in the checkout root builds with the same HybridModel class); those the
+    process had imported before are put back afterwards (the objects it holds: a test
+    module whose functions a worker pool pickles by name)."""
     _install_hook()
     record = BuildRecord(model_path.parent)
+    aside = {}                  # the process's own user modules of the tree, back afterwards
     for name, module in list(sys.modules.items()):
         path = _module_file(module)
         if path is not None and record._in_tree(path) and record.is_user(path):
-            del sys.modules[name]
+            aside[name] = sys.modules.pop(name)
     present = set(sys.modules)
     token = _RECORD.set(record)
     try:
@@ -223,6 +226,8 @@ def recording(model_path: Path):
             if path is not None and record.is_user(path) and \
                     not name.startswith(_MODEL_MODULES):
                 del sys.modules[name]
+        for name, module in aside.items():          # a script's (or pytest's) modules stay
+            sys.modules.setdefault(name, module)    # the objects it holds
 
 
 def _install_hook() -> None:
