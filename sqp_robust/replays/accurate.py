@@ -79,7 +79,7 @@ def replay_accurate(ops, plan: ReplayPlan, P, X0, options: IntegratorOptions,
                     hist: Optional[History], progress, follow, margins=None) -> AccurateState:
     """The accurate replay (module docstring): one DOPRI5 attempt per running sample per pass."""
     M = plan.n_modes
-    t0, t_end = plan.mode_starts[0], plan.mode_starts[-1]
+    t0, t_end = plan.replay_start, plan.replay_end
     span = max(t_end - t0, 1e-300)
     st = start_accurate(ops, plan, P, X0, hist, margins)
     while True:
@@ -98,10 +98,10 @@ def replay_accurate(ops, plan: ReplayPlan, P, X0, options: IntegratorOptions,
 
 def start_accurate(ops, plan: ReplayPlan, P, X0, hist: Optional[History], margins=None
                    ) -> AccurateState:
-    """Every sample at the start of the horizon, entering planned mode 0 (``margins``: the
+    """Every sample at the start of the replay (the horizon, or the window), entering planned mode 0 (``margins``: the
     number of checks whose running minima are tracked, or None)."""
     B, M, n_x = len(P), plan.n_modes, X0.shape[1]
-    t0, t_end = plan.mode_starts[0], plan.mode_starts[-1]
+    t0, t_end = plan.replay_start, plan.replay_end
     span = max(t_end - t0, 1e-300)
     st = AccurateState(**Outcome.empty(B, M), x=np.array(X0, dtype=float, order="C"),
                     t=np.full(B, t0), mode=np.zeros(B, dtype=np.int64),
@@ -206,7 +206,7 @@ def apply_step(ops, plan, st: AccurateState, i: int, s, x1, K, h, state_at, thet
     bad = s[~np.isfinite(st.x[s]).all(axis=1)]
     st.fail(bad, NUMERICAL_FAILURE, st.t[bad], st.mode[bad])
     st.running[bad] = False
-    st.running[s[st.t[s] >= plan.mode_starts[-1]]] = False
+    st.running[s[st.t[s] >= plan.replay_end]] = False
 
 
 def monitor_checks(op, st: AccurateState, i: int, s, live, X, T, thetas, state_at, theta_end,

@@ -172,7 +172,7 @@ def mode_settings(op: ModeOps, plan: ReplayPlan, options: IntegratorOptions, i: 
         record=bool(record), mode_index=int(i), root_iterations=int(ROOT_ITERATIONS),
         golden_iterations=int(GOLDEN_ITERATIONS), n_c=int(k.n_c), track=bool(track),
         start=float(starts[i]), end=float(starts[i + 1]), dt=float(plan.dts[i]),
-        horizon_end=float(starts[-1]), rtol=float(options.rtol), atol=float(options.atol),
+        horizon_end=float(plan.replay_end), rtol=float(options.rtol), atol=float(options.atol),
         root_tolerance=float(ROOT_TOLERANCE), tie_tolerance=float(TIE_TOLERANCE))
 
 
@@ -218,7 +218,7 @@ def replay_accurate_compiled(ops, plan: ReplayPlan, P, X0, options: IntegratorOp
     history = (Recording(grid=hist.grid, x=hist.x, mode=hist.mode) if hist is not None else
                Recording(grid=np.zeros(1), x=np.zeros((1, 1, n_x)),
                          mode=np.zeros((1, 1), dtype=np.int64)))
-    end = plan.mode_starts[-1]
+    end = plan.replay_end
 
     def fail_numerical(samples, mode):
         new = samples[code[samples] == nr.NO_FAILURE]

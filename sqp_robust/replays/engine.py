@@ -113,6 +113,9 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
     bool: which failed samples the accurate replay integrates on to the horizon end (default:
     all of them when ``record``, none otherwise); the plan-grid replay integrates everyone.
     ``midpoints`` (accurate, open loop, with ``record``): also record every sub-step midpoint.
+    A plan with a ``window`` (:meth:`ReplayPlan.segment`) is replayed from ``x0_samples`` at
+    the window's start in its mode 0 to the window's stop (accurate, without ``record``);
+    the missed-contact rule applies only if the window reaches the planned horizon end.
     ``margins`` (accurate): track each checked constraint's minimum over the replay
     (:mod:`sqp_robust.replays.margins`, the :class:`Replay` fields); ``follow`` then defaults
     to every sample, so that a failed sample's margins go on to the end of the horizon.
@@ -124,6 +127,9 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
         options = IntegratorOptions.plan_grid()
     if margins and options.integrator is not Integrator.ACCURATE:
         raise ValueError("margins need the accurate integrator")
+    if plan.window is not None and (record or margins or not options.accurate):
+        raise ValueError("a segment replay (plan.window) runs the accurate integrator without "
+                         "record or margins")
     P = np.atleast_2d(np.asarray(p_samples, dtype=float))
     if P.ndim != 2 or P.shape[1] != model.n_p:
         raise ValueError(f"p_samples must be (samples, {model.n_p}), got {P.shape}")
@@ -144,8 +150,9 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
             np.asarray(follow, dtype=bool)
         st = RUNNERS[options.integrator](ops, plan, P, X0, options, hist, progress, follow,
                                          len(plan.checks) if margins else None)
-        late = np.nonzero(st.mode != M - 1)[0]
-        st.fail(late, plan.missed_contact_failure, grid[-1], st.mode[late])
+        if plan.reaches_horizon_end:
+            late = np.nonzero(st.mode != M - 1)[0]
+            st.fail(late, plan.missed_contact_failure, grid[-1], st.mode[late])
         tracked = {} if not margins else dict(
             margins=st.margin_value, margin_times=st.margin_time,
             contact_margin=contact_margins(ops, plan, st))

@@ -23,7 +23,11 @@ class ReplayPlan:
     """What an open-loop replay needs of a plan: mode sequence, grid, inputs, checks.
 
     ``inputs[i]`` is (N_i, n_u); ``checks`` lists (mode, constraint name, failure label) in
-    priority order (ties at one instant go to the one listed first).
+    priority order (ties at one instant go to the one listed first).  ``window`` (start,
+    stop): the replay covers only [start, stop] ⊆ the planned horizon [T_0, T_M] — a segment
+    from a measured state, mode 0 of this plan the sample's mode at ``start``
+    (:meth:`segment`; model-predictive control, :mod:`sqp_robust.control`); None: the whole
+    horizon.
     """
 
     modes: tuple[str, ...]
@@ -37,6 +41,7 @@ class ReplayPlan:
     missed_contact_failure: str = "missed_touchdown"
     gains: Optional[tuple[np.ndarray, ...]] = None       # per mode (N, S, n_u, n_x)
     reference: Optional[tuple[np.ndarray, ...]] = None   # per mode (N, S+1, n_x): planned x
+    window: Optional[tuple[float, float]] = None         # (start, stop) of a segment replay
 
     def __post_init__(self):
         inputs = tuple(np.atleast_2d(np.asarray(u, dtype=float)) for u in self.inputs)
@@ -68,6 +73,12 @@ class ReplayPlan:
                 if K.shape[:2] != (n, self.substeps) or r.shape[:2] != (n, self.substeps + 1):
                     raise ValueError(f"mode {name}: gains {K.shape} / reference {r.shape} do "
                                      f"not match {n} intervals of {self.substeps} sub-steps")
+        if self.window is not None:
+            start, stop = (float(v) for v in self.window)
+            if not (np.isfinite(start) and start < stop <= self.mode_starts[-1] + 1e-12):
+                raise ValueError(f"window ({start}, {stop}) must be an interval ending by the "
+                                 f"planned horizon end {self.mode_starts[-1]}")
+            setter(self, "window", (start, stop))
 
     @classmethod
     def from_result(cls, result, problem: Optional[Problem] = None) -> "ReplayPlan":
@@ -111,6 +122,39 @@ class ReplayPlan:
                           tuple(dt / r for dt, r in zip(self.dts, split)),
                           tuple(np.repeat(u, r, axis=0) for u, r in zip(self.inputs, split)),
                           self.x0, 1, self.t0, self.checks, self.missed_contact_failure)
+
+    def segment(self, first_mode: int, start: float, stop: float) -> "ReplayPlan":
+        """This plan from planned mode ``first_mode`` on, replayed over [start, stop] only
+        (``window``; the mode's inputs are looked up on its planned grid, as in the whole
+        replay: held before its planned start and past its planned end).  ``stop`` is
+        clipped to the planned horizon end; ``x0`` stays (the replay's ``x0_samples`` give
+        the measured states)."""
+        if not 0 <= first_mode < self.n_modes:
+            raise ValueError(f"first_mode {first_mode} is not a planned mode (0…{self.n_modes - 1})")
+        i = int(first_mode)
+        kept = set(self.modes[i:])
+        pick = (lambda seq: None if seq is None else tuple(seq[i:]))
+        return ReplayPlan(self.modes[i:], self.intervals[i:], self.dts[i:], self.inputs[i:],
+                          self.x0, self.substeps, float(self.mode_starts[i]),
+                          tuple(c for c in self.checks if c[0] in kept),
+                          self.missed_contact_failure, pick(self.gains), pick(self.reference),
+                          (float(start), float(min(stop, self.mode_starts[-1]))))
+
+    @property
+    def replay_start(self) -> float:
+        """When the replay starts: T_0, or the window's start."""
+        return self.mode_starts[0] if self.window is None else self.window[0]
+
+    @property
+    def replay_end(self) -> float:
+        """When the replay ends: the planned horizon end T_M, or the window's stop."""
+        return self.mode_starts[-1] if self.window is None else self.window[1]
+
+    @property
+    def reaches_horizon_end(self) -> bool:
+        """Whether the replay runs to the planned horizon end (where a sample not in the last
+        planned mode has missed its contact)."""
+        return self.replay_end >= self.mode_starts[-1] - 1e-12
 
     @property
     def n_modes(self) -> int:
@@ -174,7 +218,7 @@ class ReplayPlan:
         """
         t = np.asarray(t, dtype=float)
         length, count = self.input_step(i)
-        T, end = self.mode_starts[i], self.mode_starts[-1]
+        T, end = self.mode_starts[i], self.replay_end
         k = np.maximum(np.floor((t - T) / length + 1e-9) + 1, 1)
         return np.where(k < count, np.minimum(T + k * length, end), end)
 

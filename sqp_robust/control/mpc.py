@@ -1,0 +1,124 @@
+"""Model-predictive control on the true hybrid system: :func:`mpc` runs the closed loop of
+:mod:`sqp_robust.control.loop` for parameter samples of the uncertainty set and reports, per
+sample, the executed trajectory and its failure, per period the re-solve's time, iterations
+and status (:class:`MPCResult`, its JSON with ``schema_version``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import numpy as np
+
+from sqp_robust.analysis.sampling import sample_parameters
+from sqp_robust.analysis.statistics import probability_json
+from sqp_robust.common.version import SCHEMA_VERSION
+from sqp_robust.control.horizon import HeldPlan
+from sqp_robust.control.loop import Controller, SampleRun, run_sample
+from sqp_robust.control.resolve import PlanSolvers
+from sqp_robust.problem.description import Problem
+from sqp_robust.replays.options import IntegratorOptions
+from sqp_robust.results.solve_result import SolveResult
+from sqp_robust.solver.sqp import SQPSolver
+
+
+@dataclass(frozen=True, eq=False)
+class MPCResult:
+    """The closed-loop runs of :func:`mpc`: the settings, the initial plan and one
+    :class:`~sqp_robust.control.loop.SampleRun` per sample."""
+
+    problem: Problem
+    formulation: str
+    period: float
+    rti: bool
+    seed: Optional[int]
+    initial: SolveResult
+    runs: tuple[SampleRun, ...]
+
+    @property
+    def failures(self) -> int:
+        return sum(run.failed for run in self.runs)
+
+    def solve_times(self) -> np.ndarray:
+        """Every period's re-solve wall time (s), all samples."""
+        return np.array([r.solve_s for run in self.runs for r in run.periods])
+
+    def iterations(self) -> np.ndarray:
+        return np.array([r.iterations for run in self.runs for r in run.periods], dtype=int)
+
+    def failure_labels(self) -> dict:
+        counts: dict = {}
+        for run in self.runs:
+            if run.failed:
+                counts[run.failure[0]] = counts.get(run.failure[0], 0) + 1
+        return counts
+
+    def summary(self) -> dict:
+        """Failure rate (95 % Clopper–Pearson), costs and per-period timing."""
+        times, n = self.solve_times(), len(self.runs)
+        kept = sum(run.kept for run in self.runs)
+        timing = {} if not times.size else {
+            "periods": int(times.size), "median_s": float(np.median(times)),
+            "p99_s": float(np.percentile(times, 99)), "max_s": float(times.max()),
+            "median_iterations": float(np.median(self.iterations())), "kept": int(kept)}
+        return {"samples": n, "failures": self.failures,
+                "failure_probability": probability_json(self.failures, n),
+                "failure_labels": self.failure_labels(),
+                "effort_mean": float(np.mean([r.effort for r in self.runs])),
+                "terminal_cost_mean": float(np.mean([r.terminal_cost for r in self.runs])),
+                "timing": timing}
+
+    def to_json(self) -> dict:
+        return {"schema_version": SCHEMA_VERSION, "kind": "mpc", "problem": self.problem.name,
+                "formulation": self.formulation, "period": self.period, "rti": self.rti,
+                "seed": self.seed, "initial_plan": {"status": self.initial.status,
+                                                    "cost": self.initial.cost,
+                                                    "iterations": self.initial.iterations,
+                                                    "z": self.initial.z.tolist()},
+                "summary": self.summary(), "samples": [r.to_json() for r in self.runs]}
+
+
+def initial_plan(problem: Problem, formulation: str = "robust") -> SolveResult:
+    """The plan at the nominal parameters from the problem's x₀: the controller's first plan
+    and the open-loop plan it is compared with."""
+    return SQPSolver(problem, formulation).solve()
+
+
+def controller(problem: Problem, initial: SolveResult, rti: bool = False,
+               options: Optional[IntegratorOptions] = None,
+               log: Optional[Callable[[str], None]] = None, max_iterations: int = 20
+               ) -> Controller:
+    """The controller of ``initial``'s formulation, holding ``initial``'s plan first; its
+    re-solves keep ``initial``'s back-off fixed."""
+    solvers = PlanSolvers(initial.formulation, rti, initial.backoff, max_iterations)
+    return Controller(problem, solvers, HeldPlan.of(problem, 0, 0.0, initial.z),
+                      options or IntegratorOptions(), log)
+
+
+def mpc(problem: Problem, samples: int = 20, period: float = 0.02, rti: bool = False,
+        seed: Optional[int] = 0, formulation: str = "robust", p_samples=None,
+        initial: Optional[SolveResult] = None, options: Optional[IntegratorOptions] = None,
+        log: Optional[Callable[[str], None]] = None,
+        progress: Optional[Callable[[int, SampleRun], None]] = None) -> MPCResult:
+    """Closed-loop runs at ``samples`` parameter vectors drawn uniformly from the problem's
+    uncertainty ellipsoid (``seed``; or the given ``p_samples``), period ``period`` s, full
+    re-solves or RTI.  ``initial``: the first plan (default: solved here)."""
+    if not period > 0 or not np.isfinite(period):
+        raise ValueError(f"period must be a positive number of seconds, got {period!r}")
+    if problem.feedback is not None:
+        raise ValueError("mpc replans open-loop plans; the problem has a feedback law")
+    P = (sample_parameters(problem.p_nominal, problem.delta_max, samples, "ellipsoid", seed)
+         if p_samples is None else np.atleast_2d(np.asarray(p_samples, dtype=float)))
+    if initial is None:
+        initial = initial_plan(problem, formulation)
+    if not initial.success:
+        raise ValueError(f"the initial plan was not solved ({initial.status}: "
+                         f"{initial.message})")
+    ctrl = controller(problem, initial, rti, options, log)
+    runs = []
+    for b, p in enumerate(P):
+        runs.append(run_sample(ctrl, p, period, b))
+        if progress is not None:
+            progress(b, runs[-1])
+    return MPCResult(problem, initial.formulation, float(period), bool(rti), seed, initial,
+                     tuple(runs))

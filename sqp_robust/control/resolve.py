@@ -1,0 +1,78 @@
+"""One re-solve of the controller: the remaining problem from the measured state, warm-started,
+full (SQP to convergence) or one real-time iteration (RTI: one SQP iteration, as acados'
+RTI), and whether its plan is taken.
+
+The solvers are kept per remaining mode sequence (:class:`PlanSolvers`: one per first mode,
+set up on first use); :func:`resolve` is the one place a re-solve runs.  Until the solver
+can re-solve from a new initial state without rebuilding (``SQPSolver.update(x0=…)``), a
+re-solve sets up a solver of the remaining problem (the set-up is ~1 % of a SLIP iteration;
+see docs/notes/2026-12-24-mpc.md).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from sqp_robust.problem.description import Problem
+from sqp_robust.results.solve_result import SolveResult
+from sqp_robust.solver.sqp import SQPSolver
+
+TAKEN_STATUSES = ("solved",)                    # a full re-solve's plan is taken when solved
+RTI_TAKEN_STATUSES = ("solved", "max_iterations")   # RTI: the one iteration's plan
+
+
+@dataclass(frozen=True)
+class Resolve:
+    """What one re-solve gave: the result, the wall time, and whether its plan is taken."""
+
+    result: SolveResult
+    seconds: float
+    taken: bool
+
+    @property
+    def status(self) -> str:
+        return self.result.status
+
+    @property
+    def iterations(self) -> int:
+        return int(self.result.iterations)
+
+
+class PlanSolvers:
+    """The controller's solvers: formulation, full or RTI, a fixed back-off (of the initial
+    plan, keyed by the original mode indices) and an iteration cap per full re-solve."""
+
+    def __init__(self, formulation: str, rti: bool, backoff: Optional[dict] = None,
+                 max_iterations: int = 20):
+        self.formulation, self.rti = formulation, bool(rti)
+        self.backoff = backoff
+        self.max_iterations = 1 if rti else int(max_iterations)
+
+    def solver(self, problem: Problem, first_mode: int) -> SQPSolver:
+        """A solver of ``problem`` (the remaining problem from ``first_mode``), with this
+        controller's options.  The swap point for ``SQPSolver.update(x0=…)``."""
+        from sqp_robust.control.horizon import rekeyed_backoff
+
+        problem = problem.with_solver(max_iterations=self.max_iterations, verbose=False)
+        return SQPSolver(problem, self.formulation, rekeyed_backoff(self.backoff, first_mode),
+                         strategy="direct", check_model=False)
+
+
+def resolve(solvers: PlanSolvers, problem: Problem, first_mode: int, z0) -> Resolve:
+    """Re-solve ``problem`` (remaining from ``first_mode``) from the warm start z0."""
+    started = time.perf_counter()
+    try:
+        result = solvers.solver(problem, first_mode).solve(z0=z0)
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+        result = SolveResult("failed", f"re-solve raised: {exc}", problem, solvers.formulation,
+                             np.asarray(z0, dtype=float), float("nan"), 0, 0.0, float("nan"),
+                             None, (), ())
+    seconds = time.perf_counter() - started
+    statuses = RTI_TAKEN_STATUSES if solvers.rti else TAKEN_STATUSES
+    taken = (result.status in statuses and np.all(np.isfinite(result.z))
+             and np.isfinite(result.cost))
+    return Resolve(result, seconds, bool(taken))
