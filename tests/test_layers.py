@@ -33,6 +33,7 @@ LAYERS = (
     ("replay", ("sqp_robust.replays",)),
     ("solver", ("sqp_robust.solver",)),
     ("analysis", ("sqp_robust.analysis",)),
+    ("control", ("sqp_robust.control",)),
     ("plotting", ("sqp_robust.plotting",)),
     ("cli", ("sqp_robust.cli",)),
     ("front door", ("sqp_robust", "sqp_robust.__main__", "sqp_robust._moved")),

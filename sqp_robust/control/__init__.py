@@ -3,20 +3,20 @@ contact-robust plan at the nominal parameters from the state the true system rea
 period, over the remaining modes; the plant is the accurate replay at each sample's own
 parameters.
 
-:mod:`.mpc` (:func:`mpc`, :class:`MPCResult`) runs :mod:`.loop` (one sample's closed loop)
+:mod:`.closed_loop` (:func:`mpc`, :class:`MPCResult`) runs :mod:`.loop` (one sample's closed loop)
 with :mod:`.plant` (one period of the true system, a segment replay), :mod:`.horizon` (the
-remaining problem, the held plan, the shifted warm start) and :mod:`.resolve` (one re-solve,
+remaining problem, the held plan, the shifted warm start) and :mod:`.replan` (one re-solve,
 full or RTI).  ``docs/mpc.md``.
 """
 
 from sqp_robust.common.lazy import lazy_exports
 
 _NAMES = {
-    ".mpc": ("mpc", "MPCResult", "controller", "initial_plan"),
+    ".closed_loop": ("mpc", "MPCResult", "controller", "initial_plan"),
     ".loop": ("run_sample", "SampleRun", "PeriodRecord", "Controller"),
-    ".horizon": ("remaining_problem", "shifted_guess", "HeldPlan"),
+    ".horizon": ("remaining_problem", "shifted_guess", "replanning", "HeldPlan"),
     ".plant": ("advance", "PlantStep"),
-    ".resolve": ("resolve", "PlanSolvers", "Resolve"),
+    ".replan": ("resolve", "PlanSolvers", "Resolve"),
 }
 __all__ = [n for names in _NAMES.values() for n in names]
 __getattr__, __dir__ = lazy_exports(__name__, {n: m for m, names in _NAMES.items() for n in names})

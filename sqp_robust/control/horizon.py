@@ -5,7 +5,11 @@ At time t in planned mode m (entered at its actual switch time τ_m), the remain
 keeps the modes m … M−1 with their interval counts; its x₀ is the measured state and the
 current mode's δt bound is the part of the mode's duration bound N_m·[δt_lo, δt_hi] not yet
 used: δt ∈ [max(δt_lo − e/N_m, δt_min), max(δt_hi − e/N_m, δt_min)] with e = t − τ_m, so the
-mode's total duration stays within the original bound (the later modes keep theirs).  Within
+mode's total duration stays within the original bound (the later modes keep theirs).  The
+cost Σ w‖u_k‖² counts intervals, not seconds: the current mode's input weights are scaled by
+δt'/δt₀ (δt' the warm start's, δt₀ the initial plan's), the same cost per second of input as
+the initial plan, so that the tail of a plan is (to the re-gridding) the re-solve's optimum
+at the planned state.  Within
 a phase the NLP structure is the same from period to period (only x₀, the first δt bound and
 the guess change); a problem with fewer modes (after a switch) is another NLP.
 """
@@ -24,10 +28,12 @@ from sqp_robust.replays.plan import ReplayPlan
 MIN_DT = 1e-4      # s: the smallest δt of a re-solved mode (a mode at the end of its bound)
 
 
-def remaining_problem(problem: Problem, first_mode: int, elapsed: float, x0) -> Problem:
+def remaining_problem(problem: Problem, first_mode: int, elapsed: float, x0,
+                      weight_scale: float = 1.0) -> Problem:
     """The problem from planned mode ``first_mode`` on, from state ``x0``, ``elapsed`` s after
-    the mode was entered (module docstring).  ``first_mode`` = 0, ``elapsed`` = 0 and the
-    problem's x₀ give the problem itself (the same δt bounds)."""
+    the mode was entered, the mode's input weights × ``weight_scale`` (module docstring).
+    ``first_mode`` = 0, ``elapsed`` = 0, scale 1 and the problem's x₀ give the problem
+    itself."""
     if not 0 <= first_mode < len(problem.modes):
         raise ValueError(f"first_mode {first_mode} is not a planned mode of {problem.name}")
     x0 = np.asarray(x0, dtype=float).reshape(-1)
@@ -41,6 +47,10 @@ def remaining_problem(problem: Problem, first_mode: int, elapsed: float, x0) -> 
         bounds = (max(lo - used, MIN_DT), max(hi - used, MIN_DT * (1 + 1e-6)))
         modes[0] = replace(first, dt_bounds=bounds,
                            guess_dt=float(np.clip(first.guess_dt, *bounds)))
+    if weight_scale != 1.0:
+        if not weight_scale > 0:
+            raise ValueError(f"weight_scale must be positive, got {weight_scale!r}")
+        modes[0] = replace(modes[0], input_weights=modes[0].input_weights * weight_scale)
     kept = {m.name for m in modes}
     constraints = tuple(c for c in problem.constraints if c.mode in kept)
     return replace(problem, modes=tuple(modes), x0=x0, constraints=constraints)
@@ -112,3 +122,14 @@ def shifted_guess(held: HeldPlan, problem: Problem, mode: int, t: float) -> np.n
             inputs.append(plan.inputs[i])
             dts.append(plan.dts[i])
     return np.clip(layout.pack(inputs, dts), lower, upper)
+
+
+def replanning(problem: Problem, held: HeldPlan, mode: int, t: float, elapsed: float, x,
+               initial_dt: float) -> tuple[Problem, np.ndarray]:
+    """The remaining problem at time t in global ``mode`` (entered ``elapsed`` s ago) from the
+    measured state x, and its warm start: the held plan shifted to t; the mode's weights
+    scaled by δt'/``initial_dt`` (module docstring)."""
+    rem = remaining_problem(problem, mode, elapsed, x)
+    z0 = shifted_guess(held, rem, mode, t)
+    scale = float(z0[plan_layout(rem).dt_index(0)]) / initial_dt
+    return remaining_problem(problem, mode, elapsed, x, scale), z0

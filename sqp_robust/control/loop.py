@@ -25,9 +25,9 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from sqp_robust.control.horizon import HeldPlan, remaining_problem, shifted_guess
+from sqp_robust.control.horizon import HeldPlan, replanning
 from sqp_robust.control.plant import advance
-from sqp_robust.control.resolve import PlanSolvers, resolve
+from sqp_robust.control.replan import PlanSolvers, resolve
 from sqp_robust.problem.description import Problem
 from sqp_robust.replays.options import IntegratorOptions
 
@@ -127,8 +127,8 @@ def run_sample(ctrl: Controller, p, period: float, sample: int = 0) -> SampleRun
             break
         if held.end - t < MIN_LEFT:
             continue
-        rem = remaining_problem(problem, mode, t - entered[mode], x)
-        z0 = shifted_guess(held, rem, mode, t)
+        rem, z0 = replanning(problem, held, mode, t, t - entered[mode], x,
+                             ctrl.initial.replay_plan.dts[mode])
         out = resolve(ctrl.solvers, rem, mode, z0)
         periods.append(PeriodRecord(t, mode, out.seconds, out.iterations, out.status,
                                     out.taken))

@@ -15,7 +15,7 @@ from sqp_robust.analysis.statistics import probability_json
 from sqp_robust.common.version import SCHEMA_VERSION
 from sqp_robust.control.horizon import HeldPlan
 from sqp_robust.control.loop import Controller, SampleRun, run_sample
-from sqp_robust.control.resolve import PlanSolvers
+from sqp_robust.control.replan import PlanSolvers
 from sqp_robust.problem.description import Problem
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.results.solve_result import SolveResult

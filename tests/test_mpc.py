@@ -1,0 +1,174 @@
+"""Model-predictive control on the true hybrid system (sqp_robust.control, issue 36): the
+segment replay the plant is made of, the shrinking horizon, and the closed loop against the
+open-loop replay, on the SLIP."""
+
+import numpy as np
+import pytest
+
+from sqp_robust.analysis.sampling import sample_parameters
+from sqp_robust.control import (
+    HeldPlan,
+    PlanSolvers,
+    advance,
+    mpc,
+    remaining_problem,
+    replanning,
+    resolve,
+    shifted_guess,
+)
+from sqp_robust.problem.layout import decision_bounds
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.replays.engine import replay
+from sqp_robust.replays.options import IntegratorOptions
+from sqp_robust.replays.plan import ReplayPlan
+
+ACCURATE = IntegratorOptions()
+
+
+@pytest.fixture(scope="module")
+def slip(solved):
+    problem = load_problem("slip_hopper")
+    return problem, solved("slip_hopper", "robust")
+
+
+def weights(problem):
+    return [m.input_weights for m in problem.modes]
+
+
+def chained(model, plan, P, period):
+    """The plan replayed period by period, each segment from the last one's end state/mode."""
+    B = len(P)
+    X, mode, fail = np.tile(plan.x0, (B, 1)), np.zeros(B, dtype=int), [None] * B
+    switches = np.full((B, plan.n_modes - 1), np.nan)
+    t, end = plan.mode_starts[0], plan.mode_starts[-1]
+    while t < end - 1e-12:
+        for b in range(B):
+            if fail[b] is not None:
+                continue
+            run = replay(model, plan.segment(mode[b], t, t + period), P[b:b + 1],
+                         record=False, x0_samples=X[b:b + 1], options=ACCURATE)
+            for j, s in enumerate(run.switch_times[0]):
+                if np.isfinite(s):
+                    switches[b, mode[b] + j] = s
+            X[b], fail[b] = run.final_x[0], run.failure[0]
+            mode[b] += run.final_mode[0]
+        t = min(t + period, end)
+    return X, mode, switches, fail
+
+
+def test_segments_chain_to_the_whole_replay(slip):
+    """The whole accurate replay, cut into segments from measured states, is the replay: the
+    same failures, switch times and end states (to the error control)."""
+    problem, result = slip
+    plan = ReplayPlan.from_result(result, problem)
+    P = sample_parameters(problem.p_nominal, 2 * problem.delta_max, 8, seed=3)
+    whole = replay(problem.compiled_model(), plan, P, record=False, options=ACCURATE)
+    X, mode, switches, fail = chained(problem.compiled_model(), plan, P, 0.07)
+    assert list(fail) == list(whole.failure)
+    assert any(f is not None for f in fail) and any(f is None for f in fail)
+    ok = whole.failure == None  # noqa: E711
+    np.testing.assert_allclose(switches[ok], whole.switch_times[ok], atol=1e-7)
+    np.testing.assert_allclose(X[ok], whole.final_x[ok], atol=1e-6)
+    assert np.all(mode[ok] == plan.n_modes - 1)
+
+
+def test_segment_window_is_checked(slip):
+    problem, result = slip
+    plan = ReplayPlan.from_result(result, problem)
+    with pytest.raises(ValueError, match="window"):
+        plan.segment(0, 0.5, 0.2)
+    with pytest.raises(ValueError, match="first_mode"):
+        plan.segment(2, 0.0, 0.1)
+    with pytest.raises(ValueError, match="segment replay"):
+        replay(problem.compiled_model(), plan.segment(0, 0.0, 0.1), problem.p_nominal[None],
+               record=True, options=ACCURATE)
+    # a window short of the horizon end: no missed-contact failure in flight
+    run = replay(problem.compiled_model(), plan.segment(0, 0.0, 0.1), problem.p_nominal[None],
+                 record=False, options=ACCURATE)
+    assert run.failure[0] is None and run.final_mode[0] == 0
+
+
+def test_whole_horizon_period_is_the_open_loop_replay(slip):
+    """A closed loop with T ≥ the horizon never re-solves: sample for sample the open-loop
+    replay (failures, their times and labels, switch times)."""
+    problem, result = slip
+    P = sample_parameters(problem.p_nominal, 3 * problem.delta_max, 12, seed=5)
+    closed = mpc(problem, p_samples=P, period=10.0, initial=result)
+    open_loop = replay(problem.compiled_model(), ReplayPlan.from_result(result, problem), P,
+                       record=False, options=ACCURATE)
+    assert [r.failure[0] if r.failed else None for r in closed.runs] == list(open_loop.failure)
+    assert 0 < closed.failures < len(P)
+    for b, run in enumerate(closed.runs):
+        assert not run.periods
+        np.testing.assert_array_equal(run.switch_times, open_loop.switch_times[b])
+        if run.failed:
+            assert run.failure[1] == open_loop.failure_time[b]
+            assert run.failure[3] == open_loop.failure_constraint[b]
+        else:
+            np.testing.assert_array_equal(run.x[-1], open_loop.final_x[b])
+
+
+def test_resolve_from_the_planned_state_converges_at_once(slip):
+    """From the planned state in flight, the shifted plan is the remaining problem's solution:
+    a warm-started full re-solve and an RTI step take one iteration (the step that shows
+    convergence) and leave the plan as it is."""
+    problem, result = slip
+    held = HeldPlan.of(problem, 0, 0.0, result.z)
+    model = problem.compiled_model()
+    for t in (0.05, 0.15):
+        step = advance(model, held, problem.p_nominal, problem.x0, 0, 0.0, t, ACCURATE,
+                       weights(problem))
+        assert step.mode == 0 and step.failure is None
+        rem, z0 = replanning(problem, held, 0, t, t, step.x, held.replay_plan.dts[0])
+        for rti in (False, True):
+            out = resolve(PlanSolvers("robust", rti, result.backoff), rem, 0, z0)
+            assert out.taken and out.status == "solved"
+            assert out.iterations <= 1
+            np.testing.assert_allclose(out.result.z, z0, atol=1e-6)
+
+
+def test_remaining_problem_bounds_and_guess(slip):
+    problem, result = slip
+    same = remaining_problem(problem, 0, 0.0, problem.x0)
+    assert [m.dt_bounds for m in same.modes] == [m.dt_bounds for m in problem.modes]
+    rem = remaining_problem(problem, 1, 0.15, [0.2, -1.0], weight_scale=0.5)
+    lo, hi = problem.modes[1].dt_bounds
+    assert rem.mode_names == ("stance",) and len(rem.constraints) == 2
+    assert rem.modes[0].dt_bounds == pytest.approx((max(lo - 0.01, 1e-4), hi - 0.01))
+    np.testing.assert_allclose(rem.modes[0].input_weights, 0.5 * problem.modes[1].input_weights)
+    held = HeldPlan.of(problem, 0, 0.0, result.z)
+    z0 = shifted_guess(held, rem, 1, 0.4)
+    lower, upper = decision_bounds(rem)
+    assert z0.shape == lower.shape and np.all(z0 >= lower) and np.all(z0 <= upper)
+    # the stance intervals cover what the held plan has left of stance
+    assert z0[-1] * 15 == pytest.approx(held.end - 0.4)
+    with pytest.raises(ValueError, match="x0"):
+        remaining_problem(problem, 0, 0.0, [0.1])
+
+
+def test_nominal_plant_follows_the_plan(slip):
+    """At the nominal parameters the closed loop touches down when planned, takes every
+    re-solve and does not fail; in the open-loop limit its end state is the plan's own
+    prediction (RK4 on the plan grid, eq. 4) to the plan's discretisation error."""
+    problem, result = slip
+    run = mpc(problem, p_samples=[problem.p_nominal], period=0.05, initial=result).runs[0]
+    assert not run.failed and run.periods and all(r.taken for r in run.periods)
+    planned_touchdown = ReplayPlan.from_result(result, problem).mode_starts[1]
+    np.testing.assert_allclose(run.switch_times, [planned_touchdown], atol=1e-6)
+    assert run.mode[-1] == len(problem.modes) - 1
+    whole = mpc(problem, p_samples=[problem.p_nominal], period=10.0, initial=result).runs[0]
+    np.testing.assert_allclose(whole.x[-1], result.trajectory.final_x, atol=1e-4)
+
+
+def test_mpc_result_json(slip):
+    problem, result = slip
+    res = mpc(problem, samples=2, period=0.2, rti=True, initial=result, seed=1)
+    data = res.to_json()
+    assert data["schema_version"] and data["kind"] == "mpc" and data["rti"] is True
+    assert len(data["samples"]) == 2
+    periods = data["samples"][0]["periods"]
+    assert periods and {"t", "mode", "solve_s", "iterations", "status", "taken"} <= set(periods[0])
+    assert all(p["iterations"] <= 1 for p in periods)
+    summary = data["summary"]
+    lo, hi = summary["failure_probability"]["ci95"]
+    assert 0.0 <= lo <= summary["failure_probability"]["estimate"] <= hi <= 1.0
