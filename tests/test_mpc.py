@@ -172,3 +172,27 @@ def test_mpc_result_json(slip):
     summary = data["summary"]
     lo, hi = summary["failure_probability"]["ci95"]
     assert 0.0 <= lo <= summary["failure_probability"]["estimate"] <= hi <= 1.0
+
+
+def test_cli_mpc(tmp_path):
+    """``sqp-robust mpc``: the result JSON written atomically, one line per sample and a
+    summary on stderr; bad options exit 2 with one line and leave an existing output as it
+    was."""
+    from cli_runner import run
+
+    out = tmp_path / "mpc.json"
+    code, stdout, stderr = run(["mpc", "slip_hopper", "--samples", "2", "--period", "0.3",
+                                "--rti", "--out", out])
+    assert code == 0, stderr
+    import json
+
+    data = json.loads(out.read_text())
+    assert data["kind"] == "mpc" and len(data["samples"]) == 2 and data["schema_version"]
+    assert "sample 2/2" in stderr and "failed, 95 % CI" in stderr
+    before = out.read_bytes()
+    for bad, field in ((["--samples", "0"], "--samples"), (["--period", "nan"], "--period"),
+                       (["--scale", "-1"], "--scale"), (["--seed", "-3"], "--seed")):
+        code, _, stderr = run(["mpc", "slip_hopper", *bad, "--out", out])
+        assert code == 2 and field in stderr and len(stderr.strip().splitlines()) == 1
+        assert "Traceback" not in stderr
+    assert out.read_bytes() == before

@@ -1,7 +1,7 @@
 """``sqp-robust``: parse the arguments, run one command, report every outcome as one line.
 
 Commands (one module each): ``list`` (:mod:`.listing`), ``codegen``, ``solve``,
-``montecarlo``, ``sensitivity``, ``plot``, ``sweep``.  Logs and progress go to stderr only,
+``montecarlo``, ``sensitivity``, ``plot``, ``sweep``, ``verify``, ``mpc``.  Logs and progress go to stderr only,
 JSON to stdout or ``--out`` (:mod:`.output`: written atomically, checked before any work).
 The exit codes are :mod:`sqp_robust.cli.errors`'s table (docs/hardening.md).
 """

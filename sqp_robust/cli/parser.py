@@ -8,6 +8,7 @@ from sqp_robust.cli.codegen import cmd_codegen
 from sqp_robust.cli.errors import EXIT_BAD_INPUT, one_line
 from sqp_robust.cli.listing import cmd_list
 from sqp_robust.cli.montecarlo import cmd_montecarlo
+from sqp_robust.cli.mpc import add_mpc_arguments, cmd_mpc
 from sqp_robust.cli.plot import cmd_plot
 from sqp_robust.cli.sensitivity import cmd_sensitivity
 from sqp_robust.cli.solve import cmd_solve
@@ -188,6 +189,13 @@ def build_parser() -> argparse.ArgumentParser:
     add_output_options(p)
     add_model_file(p)
     p.set_defaults(func=cmd_sensitivity)
+
+    p = command("mpc", help="model-predictive control on the true hybrid system: re-plan from "
+                            "the measured state every period, closed-loop Monte Carlo")
+    add_mpc_arguments(p)
+    add_output_options(p)
+    add_model_file(p)
+    p.set_defaults(func=cmd_mpc)
 
     p = command("plot", help="plot results (solve or sensitivity JSON) to PNG")
     p.add_argument("result", metavar="RESULT", nargs="+",
