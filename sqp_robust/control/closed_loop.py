@@ -43,6 +43,10 @@ class MPCResult:
         """Every period's re-solve wall time (s), all samples."""
         return np.array([r.solve_s for run in self.runs for r in run.periods])
 
+    def solve_cpu_times(self) -> np.ndarray:
+        """Every period's re-solve process CPU time (s): the rate on one core under load."""
+        return np.array([r.solve_cpu_s for run in self.runs for r in run.periods])
+
     def iterations(self) -> np.ndarray:
         return np.array([r.iterations for run in self.runs for r in run.periods], dtype=int)
 
@@ -57,9 +61,11 @@ class MPCResult:
         """Failure rate (95 % Clopper–Pearson), costs and per-period timing."""
         times, n = self.solve_times(), len(self.runs)
         kept = sum(run.kept for run in self.runs)
+        cpu = self.solve_cpu_times()
         timing = {} if not times.size else {
             "periods": int(times.size), "median_s": float(np.median(times)),
             "p99_s": float(np.percentile(times, 99)), "max_s": float(times.max()),
+            "median_cpu_s": float(np.median(cpu)), "p99_cpu_s": float(np.percentile(cpu, 99)),
             "median_iterations": float(np.median(self.iterations())), "kept": int(kept)}
         return {"samples": n, "failures": self.failures,
                 "failure_probability": probability_json(self.failures, n),

@@ -38,7 +38,8 @@ MIN_LEFT = 1e-3          # s: no re-solve when less than this is left of the pla
 @dataclass(frozen=True)
 class PeriodRecord:
     """One period of a sample's run: its start time, the global mode the re-solve started in,
-    the re-solve's wall time, iterations and status, and whether its plan was taken."""
+    the re-solve's wall and process CPU time, iterations and status, and whether its plan was
+    taken."""
 
     t: float
     mode: int
@@ -46,10 +47,12 @@ class PeriodRecord:
     iterations: int
     status: str
     taken: bool
+    solve_cpu_s: float = float("nan")
 
     def to_json(self) -> dict:
         return {"t": self.t, "mode": self.mode, "solve_s": self.solve_s,
-                "iterations": self.iterations, "status": self.status, "taken": self.taken}
+                "solve_cpu_s": self.solve_cpu_s, "iterations": self.iterations,
+                "status": self.status, "taken": self.taken}
 
 
 @dataclass(frozen=True)
@@ -131,7 +134,7 @@ def run_sample(ctrl: Controller, p, period: float, sample: int = 0) -> SampleRun
                              ctrl.initial.replay_plan.dts[mode])
         out = resolve(ctrl.solvers, rem, mode, z0)
         periods.append(PeriodRecord(t, mode, out.seconds, out.iterations, out.status,
-                                    out.taken))
+                                    out.taken, out.cpu_seconds))
         if out.taken:
             held = HeldPlan.of(rem, mode, t, out.result.z)
         elif ctrl.log is not None:

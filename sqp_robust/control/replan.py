@@ -27,11 +27,13 @@ RTI_TAKEN_STATUSES = ("solved", "max_iterations")   # RTI: the one iteration's p
 
 @dataclass(frozen=True)
 class Resolve:
-    """What one re-solve gave: the result, the wall time, and whether its plan is taken."""
+    """What one re-solve gave: the result, its wall and process CPU time, and whether its
+    plan is taken."""
 
     result: SolveResult
     seconds: float
     taken: bool
+    cpu_seconds: float = float("nan")
 
     @property
     def status(self) -> str:
@@ -64,15 +66,15 @@ class PlanSolvers:
 
 def resolve(solvers: PlanSolvers, problem: Problem, first_mode: int, z0) -> Resolve:
     """Re-solve ``problem`` (remaining from ``first_mode``) from the warm start z0."""
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     try:
         result = solvers.solver(problem, first_mode).solve(z0=z0)
     except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
         result = SolveResult("failed", f"re-solve raised: {exc}", problem, solvers.formulation,
                              np.asarray(z0, dtype=float), float("nan"), 0, 0.0, float("nan"),
                              None, (), ())
-    seconds = time.perf_counter() - started
+    seconds, cpu = time.perf_counter() - started, time.process_time() - cpu
     statuses = RTI_TAKEN_STATUSES if solvers.rti else TAKEN_STATUSES
     taken = (result.status in statuses and np.all(np.isfinite(result.z))
              and np.isfinite(result.cost))
-    return Resolve(result, seconds, bool(taken))
+    return Resolve(result, seconds, bool(taken), cpu)

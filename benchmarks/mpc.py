@@ -1,0 +1,181 @@
+"""Model-predictive control on the true hybrid system (issue 36): time per period, a profile,
+and closed-loop Monte Carlo against the open-loop contact-robust plan and a nominal-tube MPC.
+
+    python benchmarks/mpc.py timing [--problem slip_hopper] [--samples 5] [--period 0.05]
+    python benchmarks/mpc.py profile [--problem slip_hopper] [--period 0.05]
+    python benchmarks/mpc.py montecarlo [--problem slip_hopper] [--samples 200] [--period 0.05]
+        [--scales 1,2,3] [--rti]
+
+Every part prints its numbers and merges them into benchmarks/results/mpc.json (one key per
+part and problem).  Run on one core (OMP/OPENBLAS/MKL_NUM_THREADS=1, taskset -c 0); never in
+parallel with another benchmark.
+"""
+
+import argparse
+import cProfile
+import io
+import json
+import pstats
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+import sqp_robust as sr
+from sqp_robust.analysis.sampling import sample_parameters
+from sqp_robust.analysis.statistics import clopper_pearson
+from sqp_robust.common.io import dumps_json, write_text_atomic
+from sqp_robust.control import initial_plan, mpc
+from sqp_robust.replays.engine import replay
+from sqp_robust.replays.options import IntegratorOptions
+from sqp_robust.replays.plan import ReplayPlan
+
+RESULTS = Path(__file__).resolve().parent / "results" / "mpc.json"
+
+
+def merge(key: str, value) -> None:
+    data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
+    data[key] = value
+    write_text_atomic(RESULTS, dumps_json(data))
+
+
+def rates(times) -> dict:
+    t = np.asarray(times)
+    return {"periods": int(t.size), "median_ms": 1e3 * float(np.median(t)),
+            "p99_ms": 1e3 * float(np.percentile(t, 99)),
+            "median_hz": 1.0 / float(np.median(t)), "p99_hz": 1.0 / float(np.percentile(t, 99))}
+
+
+def timing(args) -> None:
+    problem = sr.load_problem(args.problem)
+    init = initial_plan(problem)
+    print(f"{problem.name}: initial robust plan {init.status}, {init.iterations} iterations, "
+          f"{init.solve_time_s:.2f} s")
+    P = sample_parameters(problem.p_nominal, problem.delta_max, args.samples, seed=11)
+    out = {}
+    for rti in (False, True):
+        res = mpc(problem, p_samples=P, period=args.period, rti=rti, initial=init)
+        r = rates(res.solve_times())
+        r["cpu"] = rates(res.solve_cpu_times())
+        r["median_iterations"] = float(np.median(res.iterations()))
+        r["kept"] = res.summary()["timing"]["kept"]
+        out["rti" if rti else "full"] = r
+        print(f"  {'RTI ' if rti else 'full'}: {r['periods']} periods, median {r['median_ms']:.1f}"
+              f" ms ({r['median_hz']:.1f} Hz), p99 {r['p99_ms']:.1f} ms ({r['p99_hz']:.1f} Hz),"
+              f" median {r['median_iterations']:.0f} iterations, {r['kept']} kept; process CPU "
+              f"median {r['cpu']['median_ms']:.1f} ms ({r['cpu']['median_hz']:.1f} Hz), p99 "
+              f"{r['cpu']['p99_ms']:.1f} ms ({r['cpu']['p99_hz']:.1f} Hz)")
+    merge(f"timing/{problem.name}", {"period_s": args.period, "samples": args.samples, **out})
+
+
+def profile(args) -> None:
+    problem = sr.load_problem(args.problem)
+    init = initial_plan(problem)
+    P = sample_parameters(problem.p_nominal, problem.delta_max, 2, seed=11)
+    mpc(problem, p_samples=P[:1], period=args.period, rti=True, initial=init)   # warm
+    prof = cProfile.Profile()
+    prof.enable()
+    res = mpc(problem, p_samples=P, period=args.period, rti=True, initial=init)
+    prof.disable()
+    total = float(res.solve_times().sum())
+    stream = io.StringIO()
+    pstats.Stats(prof, stream=stream).sort_stats("cumulative").print_stats(r"sqp_robust", 40)
+    print(stream.getvalue())
+    stats = pstats.Stats(prof).stats
+    rows = {}
+    for (file, line, name), (_, _, tt, ct, _) in stats.items():
+        if "sqp_robust" in file:
+            rows[f"{Path(file).parent.name}/{Path(file).name}:{name}"] = ct
+    top = sorted(rows.items(), key=lambda kv: -kv[1])[:25]
+    merge(f"profile/{problem.name}", {"rti_resolve_s_total": total,
+                                      "periods": int(res.solve_times().size),
+                                      "cumulative_s": dict(top)})
+
+
+def open_loop(problem, result, P) -> dict:
+    plan = ReplayPlan.from_result(result, problem)
+    rp = replay(problem.compiled_model(), plan, P, record=False, options=IntegratorOptions())
+    failed = int(np.sum(rp.failed))
+    q = problem.terminal_weights
+    r = rp.final_x - problem.terminal_target
+    inputs, dts = result.inputs_and_dts()
+    effort = float(sum(np.sum((u ** 2) @ m.input_weights) * dt
+                       for u, dt, m in zip(inputs, dts, problem.modes)))
+    return summary(failed, len(P), effort, float(np.mean(np.sum(q * r * r, axis=1)[~rp.failed]))
+                   if failed < len(P) else float("nan"), labels(rp.failure))
+
+
+def labels(failures) -> dict:
+    out = {}
+    for f in failures:
+        if f is not None:
+            out[str(f)] = out.get(str(f), 0) + 1
+    return out
+
+
+def summary(failed, n, effort, terminal, by_label) -> dict:
+    lo, hi = clopper_pearson(failed, n)
+    return {"samples": n, "failures": failed, "rate": failed / n, "ci95": [lo, hi],
+            "effort_mean": effort, "terminal_cost_mean_survivors": terminal,
+            "failure_labels": by_label}
+
+
+def closed_loop(problem, init, P, period, rti) -> dict:
+    started = time.perf_counter()
+    res = mpc(problem, p_samples=P, period=period, rti=rti, initial=init)
+    ok = [r for r in res.runs if not r.failed]
+    out = summary(res.failures, len(P), float(np.mean([r.effort for r in res.runs])),
+                  float(np.mean([r.terminal_cost for r in ok])) if ok else float("nan"),
+                  res.failure_labels())
+    s = res.summary()["timing"]
+    out.update(wall_s=time.perf_counter() - started, kept=s.get("kept", 0),
+               median_resolve_ms=1e3 * s.get("median_s", float("nan")))
+    return out
+
+
+def montecarlo(args) -> None:
+    base = sr.load_problem(args.problem)
+    table = {}
+    for scale in [float(s) for s in args.scales.split(",")]:
+        problem = replace(base, delta_max=base.delta_max * scale)
+        P = sample_parameters(problem.p_nominal, problem.delta_max, args.samples, seed=2026)
+        row = {}
+        for formulation, name in (("robust", "robust"), ("nominal", "nominal")):
+            init = initial_plan(problem, formulation)
+            if not init.success:
+                row[f"open_loop_{name}"] = row[f"mpc_{name}"] = {"infeasible": init.status}
+                print(f"  ×{scale:g} {name}: initial plan {init.status}")
+                continue
+            row[f"open_loop_{name}"] = open_loop(problem, init, P)
+            row[f"mpc_{name}"] = closed_loop(problem, init, P[:args.closed_samples or None],
+                                             args.period, args.rti)
+        table[f"x{scale:g}"] = row
+        for key, value in row.items():
+            if "rate" in value:
+                lo, hi = value["ci95"]
+                print(f"  ×{scale:g} {key:18s} {value['failures']:4d}/{value['samples']:<4d} "
+                      f"failed {100 * value['rate']:5.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] "
+                      f"effort {value['effort_mean']:.4g} terminal "
+                      f"{value['terminal_cost_mean_survivors']:.4g} {value['failure_labels']}",
+                      flush=True)
+        merge(f"montecarlo/{base.name}", {"period_s": args.period, "rti": args.rti,
+                                          "seed": 2026, "table": table})
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser()
+    p.add_argument("part", choices=["timing", "profile", "montecarlo"])
+    p.add_argument("--problem", default="slip_hopper")
+    p.add_argument("--samples", type=int, default=5)
+    p.add_argument("--closed-samples", type=int, default=0,
+                   help="closed-loop samples (default: --samples), the first of the draws")
+    p.add_argument("--period", type=float, default=0.05)
+    p.add_argument("--scales", default="1,2,3")
+    p.add_argument("--rti", action="store_true")
+    args = p.parse_args(argv)
+    {"timing": timing, "profile": profile, "montecarlo": montecarlo}[args.part](args)
+
+
+if __name__ == "__main__":
+    main()
