@@ -5,6 +5,8 @@ and closed-loop Monte Carlo against the open-loop contact-robust plan and a nomi
     python benchmarks/mpc.py profile [--problem slip_hopper] [--period 0.05]
     python benchmarks/mpc.py montecarlo [--problem slip_hopper] [--samples 200] [--period 0.05]
         [--scales 1,2,3] [--rti]
+    python benchmarks/mpc.py figure [--problem planar_quadruped] [--samples 8] [--period 0.02]
+        [--scales 2]    (docs/figures/mpc_<problem>.png)
 
 Every part prints its numbers and merges them into benchmarks/results/mpc.json (one key per
 part and problem).  Run on one core (OMP/OPENBLAS/MKL_NUM_THREADS=1, taskset -c 0); never in
@@ -163,9 +165,30 @@ def montecarlo(args) -> None:
                                           "seed": 2026, "table": table})
 
 
+def figure(args) -> None:
+    from sqp_robust.models import units_of
+    from sqp_robust.plotting.mpc import mpc_figure
+
+    base = sr.load_problem(args.problem)
+    scale = float(args.scales.split(",")[0])
+    problem = replace(base, delta_max=base.delta_max * scale)
+    init = initial_plan(problem)
+    P = sample_parameters(problem.p_nominal, problem.delta_max, args.samples, seed=7)
+    rp = replay(problem.compiled_model(), ReplayPlan.from_result(init, problem), P,
+                options=IntegratorOptions())
+    closed = mpc(problem, p_samples=P, period=args.period, rti=True, initial=init, trace=8)
+    path = Path(__file__).resolve().parents[1] / "docs" / "figures" / f"mpc_{base.name}.png"
+    from sqp_robust.common.io import write_bytes_atomic
+
+    write_bytes_atomic(path, mpc_figure(problem, init, rp, closed,
+                                        units_of(problem.compiled_model())))
+    print(f"{path}: ×{scale:g}, {args.samples} samples, open loop {int(rp.failed.sum())} "
+          f"failed, closed loop (RTI, T={args.period:g} s) {closed.failures} failed")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser()
-    p.add_argument("part", choices=["timing", "profile", "montecarlo"])
+    p.add_argument("part", choices=["timing", "profile", "montecarlo", "figure"])
     p.add_argument("--problem", default="slip_hopper")
     p.add_argument("--samples", type=int, default=5)
     p.add_argument("--closed-samples", type=int, default=0,
@@ -174,7 +197,8 @@ def main(argv=None):
     p.add_argument("--scales", default="1,2,3")
     p.add_argument("--rti", action="store_true")
     args = p.parse_args(argv)
-    {"timing": timing, "profile": profile, "montecarlo": montecarlo}[args.part](args)
+    {"timing": timing, "profile": profile, "montecarlo": montecarlo,
+     "figure": figure}[args.part](args)
 
 
 if __name__ == "__main__":

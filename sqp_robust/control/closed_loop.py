@@ -105,10 +105,12 @@ def mpc(problem: Problem, samples: int = 20, period: float = 0.02, rti: bool = F
         seed: Optional[int] = 0, formulation: str = "robust", p_samples=None,
         initial: Optional[SolveResult] = None, options: Optional[IntegratorOptions] = None,
         log: Optional[Callable[[str], None]] = None,
-        progress: Optional[Callable[[int, SampleRun], None]] = None) -> MPCResult:
+        progress: Optional[Callable[[int, SampleRun], None]] = None, trace: int = 0
+        ) -> MPCResult:
     """Closed-loop runs at ``samples`` parameter vectors drawn uniformly from the problem's
     uncertainty ellipsoid (``seed``; or the given ``p_samples``), period ``period`` s, full
-    re-solves or RTI.  ``initial``: the first plan (default: solved here)."""
+    re-solves or RTI.  ``initial``: the first plan (default: solved here); ``trace``: pieces
+    per period recorded with their checked constraints (:func:`~.loop.run_sample`)."""
     if not period > 0 or not np.isfinite(period):
         raise ValueError(f"period must be a positive number of seconds, got {period!r}")
     if problem.feedback is not None:
@@ -123,7 +125,7 @@ def mpc(problem: Problem, samples: int = 20, period: float = 0.02, rti: bool = F
     ctrl = controller(problem, initial, rti, options, log)
     runs = []
     for b, p in enumerate(P):
-        runs.append(run_sample(ctrl, p, period, b))
+        runs.append(run_sample(ctrl, p, period, b, trace))
         if progress is not None:
             progress(b, runs[-1])
     return MPCResult(problem, initial.formulation, float(period), bool(rti), seed, initial,

@@ -26,7 +26,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from sqp_robust.control.horizon import HeldPlan, replanning
-from sqp_robust.control.plant import advance
+from sqp_robust.control.plant import advance, checked_values
 from sqp_robust.control.replan import PlanSolvers, resolve
 from sqp_robust.problem.description import Problem
 from sqp_robust.replays.options import IntegratorOptions
@@ -71,6 +71,7 @@ class SampleRun:
     effort: float
     terminal_cost: float
     periods: tuple[PeriodRecord, ...] = field(default=())
+    trace: tuple[dict, ...] = ()     # with ``trace``: (t, mode, x, checks) points
 
     @property
     def failed(self) -> bool:
@@ -87,7 +88,8 @@ class SampleRun:
         return {"p": self.p.tolist(), "t": self.t.tolist(), "x": self.x.tolist(),
                 "mode": self.mode.tolist(), "switch_times": self.switch_times.tolist(),
                 "failure": fail, "effort": self.effort, "terminal_cost": self.terminal_cost,
-                "periods": [r.to_json() for r in self.periods]}
+                "periods": [r.to_json() for r in self.periods],
+                **({"trace": list(self.trace)} if self.trace else {})}
 
 
 @dataclass
@@ -110,21 +112,32 @@ class Controller:
         return float(np.sum(self.problem.terminal_weights * r * r))
 
 
-def run_sample(ctrl: Controller, p, period: float, sample: int = 0) -> SampleRun:
-    """One sample's closed loop at parameters p (module docstring)."""
+def run_sample(ctrl: Controller, p, period: float, sample: int = 0, trace: int = 0
+               ) -> SampleRun:
+    """One sample's closed loop at parameters p (module docstring).  ``trace`` > 0: each
+    period is replayed in that many pieces (the same inputs; the step sequence of the error
+    control changes, to its tolerance) and every piece's end recorded with its checked
+    constraints — for figures."""
     problem, model = ctrl.problem, ctrl.problem.compiled_model()
     M = len(problem.modes)
     held, x, mode, t = ctrl.initial, problem.x0.copy(), 0, held_start(ctrl)
     entered = np.full(M, np.nan)
     entered[0] = t
     times, states, modes, periods = [t], [x.copy()], [0], []
-    effort, failure = 0.0, None
+    effort, failure, points = 0.0, None, []
     while True:
-        step = advance(model, held, p, x, mode, t, t + period, ctrl.options, ctrl.weights)
-        effort += step.effort
-        for left, when in step.switches:
-            entered[left + 1] = when
-        x, mode, t, failure = step.x, step.mode, step.t, step.failure
+        stop, pieces = min(t + period, held.end), max(trace, 1)
+        for end in [t + (stop - t) * (j + 1) / pieces for j in range(pieces - 1)] + [stop]:
+            step = advance(model, held, p, x, mode, t, end, ctrl.options, ctrl.weights)
+            effort += step.effort
+            for left, when in step.switches:
+                entered[left + 1] = when
+            x, mode, t, failure = step.x, step.mode, step.t, step.failure
+            if trace:
+                points.append({"t": t, "mode": mode, "x": x.tolist(),
+                               "checks": checked_values(model, held, p, x, mode, t)})
+            if failure is not None:
+                break
         times.append(t), states.append(x.copy()), modes.append(mode)
         if failure is not None or t >= held.end - END_TOLERANCE:
             break
@@ -143,7 +156,7 @@ def run_sample(ctrl: Controller, p, period: float, sample: int = 0) -> SampleRun
                      "are kept")
     return SampleRun(np.asarray(p, dtype=float), np.array(times), np.array(states),
                      np.array(modes), entered[1:], failure, effort, ctrl.terminal_cost(x),
-                     tuple(periods))
+                     tuple(periods), tuple(points))
 
 
 def held_start(ctrl: Controller) -> float:

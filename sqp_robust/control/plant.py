@@ -74,3 +74,19 @@ def input_effort(seg, start: float, stop: float, switch_times, weights) -> float
         k = np.clip(np.floor((mid - T) / dt), 0, len(u) - 1).astype(int)
         total += float(np.sum((u[k] ** 2 @ np.asarray(weights[j])) * np.diff(cuts)))
     return total
+
+
+def checked_values(model: CompiledModel, held: HeldPlan, p, x, mode: int, t: float) -> dict:
+    """{constraint: value} of the checked constraints of global ``mode`` at (x, t), with the
+    input the held plan applies there (for traces and figures)."""
+    from sqp_robust.replays.ops import mode_ops
+
+    seg = held.segment(mode, t, min(t + 1e-9, held.end)) if t < held.end else \
+        held.segment(mode, held.end - 1e-9, held.end)
+    op = mode_ops(model, seg)[0]
+    if not op.check_index.size:
+        return {}
+    x, p = np.asarray(x, dtype=float)[None], np.asarray(p, dtype=float)[None]
+    u = seg.applied_inputs(0, np.array([t]), x)
+    values = op.checks(x, u, p, np.array([t]))[0]
+    return {str(name): float(v) for name, v in zip(op.check_names, values)}
