@@ -122,6 +122,14 @@ def add_solve_arguments(p) -> None:
     p.set_defaults(func=cmd_solve)
 
 
+def add_mpc_command(p) -> None:
+    """``sqp-robust mpc``'s options (docs/mpc.md)."""
+    add_mpc_arguments(p)
+    add_output_options(p)
+    add_model_file(p)
+    p.set_defaults(func=cmd_mpc)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(
         prog="sqp-robust",
@@ -190,12 +198,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_model_file(p)
     p.set_defaults(func=cmd_sensitivity)
 
-    p = command("mpc", help="model-predictive control on the true hybrid system: re-plan from "
-                            "the measured state every period, closed-loop Monte Carlo")
-    add_mpc_arguments(p)
-    add_output_options(p)
-    add_model_file(p)
-    p.set_defaults(func=cmd_mpc)
+    add_mpc_command(command("mpc", help="model-predictive control on the true hybrid system: "
+                                        "re-plan from the measured state every period"))
 
     p = command("plot", help="plot results (solve or sensitivity JSON) to PNG")
     p.add_argument("result", metavar="RESULT", nargs="+",
