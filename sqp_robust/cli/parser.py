@@ -198,8 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_model_file(p)
     p.set_defaults(func=cmd_sensitivity)
 
-    add_mpc_command(command("mpc", help="model-predictive control on the true hybrid system: "
-                                        "re-plan from the measured state every period"))
+    add_mpc_command(command("mpc", help="model-predictive control: re-plan every period"))
 
     p = command("plot", help="plot results (solve or sensitivity JSON) to PNG")
     p.add_argument("result", metavar="RESULT", nargs="+",
