@@ -1,6 +1,6 @@
 """``sqp-robust mpc PROBLEM``: model-predictive control on the true hybrid system.
 
-    sqp-robust mpc PROBLEM [--samples N] [--period T] [--rti] [--seed S] [--mode FORMULATION]
+    sqp-robust mpc PROBLEM [--samples N] [--period T] [--rti] [--seed S] [--formulation F]
         [--scale K] [--model-file PATH] [--out FILE] [--quiet]
 
 Solves the initial plan at the nominal parameters, then runs the closed loop of
@@ -32,7 +32,7 @@ def add_mpc_arguments(p) -> None:
     p.add_argument("--rti", action="store_true",
                    help="real-time iteration: one SQP iteration per period")
     p.add_argument("--seed", type=int, default=0, help="seed of the samples (default 0)")
-    p.add_argument("--mode", dest="formulation", choices=["nominal", "robust", "zero_order"],
+    p.add_argument("--formulation", choices=["nominal", "robust", "zero_order"],
                    default="robust", help="the controller's formulation (default robust)")
     p.add_argument("--scale", type=float, default=1.0,
                    help="multiply Δp_max by this: the samples' set and the tube (default 1)")
