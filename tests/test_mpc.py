@@ -127,6 +127,27 @@ def test_resolve_from_the_planned_state_converges_at_once(slip):
             np.testing.assert_allclose(out.result.z, z0, atol=1e-6)
 
 
+def test_reused_solver_is_a_fresh_one(slip):
+    """``reuse``: the solver kept for a mode sequence, updated to a new state and δt bounds
+    (``SQPSolver.update``), re-solves as a solver set up for that state does."""
+    problem, result = slip
+    held = HeldPlan.of(problem, 0, 0.0, result.z)
+    model = problem.compiled_model()
+    kept = PlanSolvers("robust", False, result.backoff, reuse=True)
+    outs = []
+    for t, p in ((0.3, problem.p_nominal), (0.45, 1.1 * problem.p_nominal)):
+        step = advance(model, held, p, problem.x0, 0, 0.0, t, ACCURATE, weights(problem))
+        assert step.mode == 1
+        rem, z0 = replanning(problem, held, 1, t, t - step.switches[0][1], step.x, None)
+        again = resolve(kept, rem, 1, z0)
+        fresh = resolve(PlanSolvers("robust", False, result.backoff), rem, 1, z0)
+        assert again.status == fresh.status == "solved"
+        assert again.iterations == fresh.iterations
+        np.testing.assert_allclose(again.result.z, fresh.result.z, rtol=0, atol=1e-10)
+        outs.append(again.result.z)
+    assert len(kept._kept) == 1 and not np.allclose(outs[0], outs[1])
+
+
 def test_remaining_problem_bounds_and_guess(slip):
     problem, result = slip
     same = remaining_problem(problem, 0, 0.0, problem.x0)

@@ -92,11 +92,11 @@ def initial_plan(problem: Problem, formulation: str = "robust") -> SolveResult:
 
 def controller(problem: Problem, initial: SolveResult, rti: bool = False,
                options: Optional[IntegratorOptions] = None,
-               log: Optional[Callable[[str], None]] = None, max_iterations: int = 20
-               ) -> Controller:
+               log: Optional[Callable[[str], None]] = None, max_iterations: int = 20,
+               reuse: bool = False) -> Controller:
     """The controller of ``initial``'s formulation, holding ``initial``'s plan first; its
-    re-solves keep ``initial``'s back-off fixed."""
-    solvers = PlanSolvers(initial.formulation, rti, initial.backoff, max_iterations)
+    re-solves keep ``initial``'s back-off fixed (``reuse``: :class:`~.replan.PlanSolvers`)."""
+    solvers = PlanSolvers(initial.formulation, rti, initial.backoff, max_iterations, reuse)
     return Controller(problem, solvers, HeldPlan.of(problem, 0, 0.0, initial.z),
                       options or IntegratorOptions(), log)
 
@@ -105,12 +105,14 @@ def mpc(problem: Problem, samples: int = 20, period: float = 0.02, rti: bool = F
         seed: Optional[int] = 0, formulation: str = "robust", p_samples=None,
         initial: Optional[SolveResult] = None, options: Optional[IntegratorOptions] = None,
         log: Optional[Callable[[str], None]] = None,
-        progress: Optional[Callable[[int, SampleRun], None]] = None, trace: int = 0
-        ) -> MPCResult:
+        progress: Optional[Callable[[int, SampleRun], None]] = None, trace: int = 0,
+        reuse: bool = False) -> MPCResult:
     """Closed-loop runs at ``samples`` parameter vectors drawn uniformly from the problem's
     uncertainty ellipsoid (``seed``; or the given ``p_samples``), period ``period`` s, full
     re-solves or RTI.  ``initial``: the first plan (default: solved here); ``trace``: pieces
-    per period recorded with their checked constraints (:func:`~.loop.run_sample`)."""
+    per period recorded with their checked constraints (:func:`~.loop.run_sample`);
+    ``reuse``: one solver per first mode updated to each new state, the problem's weights
+    (:class:`~.replan.PlanSolvers`)."""
     if not period > 0 or not np.isfinite(period):
         raise ValueError(f"period must be a positive number of seconds, got {period!r}")
     if problem.feedback is not None:
@@ -122,7 +124,7 @@ def mpc(problem: Problem, samples: int = 20, period: float = 0.02, rti: bool = F
     if not initial.success:
         raise ValueError(f"the initial plan was not solved ({initial.status}: "
                          f"{initial.message})")
-    ctrl = controller(problem, initial, rti, options, log)
+    ctrl = controller(problem, initial, rti, options, log, reuse=reuse)
     runs = []
     for b, p in enumerate(P):
         runs.append(run_sample(ctrl, p, period, b, trace))

@@ -125,11 +125,13 @@ def shifted_guess(held: HeldPlan, problem: Problem, mode: int, t: float) -> np.n
 
 
 def replanning(problem: Problem, held: HeldPlan, mode: int, t: float, elapsed: float, x,
-               initial_dt: float) -> tuple[Problem, np.ndarray]:
+               initial_dt: Optional[float]) -> tuple[Problem, np.ndarray]:
     """The remaining problem at time t in global ``mode`` (entered ``elapsed`` s ago) from the
     measured state x, and its warm start: the held plan shifted to t; the mode's weights
-    scaled by δt'/``initial_dt`` (module docstring)."""
+    scaled by δt'/``initial_dt`` (module docstring; None: not scaled)."""
     rem = remaining_problem(problem, mode, elapsed, x)
     z0 = shifted_guess(held, rem, mode, t)
+    if initial_dt is None:
+        return rem, z0
     scale = float(z0[plan_layout(rem).dt_index(0)]) / initial_dt
     return remaining_problem(problem, mode, elapsed, x, scale), z0

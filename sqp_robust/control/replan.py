@@ -2,11 +2,13 @@
 full (SQP to convergence) or one real-time iteration (RTI: one SQP iteration, as acados'
 RTI), and whether its plan is taken.
 
-The solvers are kept per remaining mode sequence (:class:`PlanSolvers`: one per first mode,
-set up on first use); :func:`resolve` is the one place a re-solve runs.  Until the solver
-can re-solve from a new initial state without rebuilding (``SQPSolver.update(x0=…)``), a
-re-solve sets up a solver of the remaining problem (the set-up is ~1 % of a SLIP iteration;
-see docs/notes/2026-12-24-mpc.md).
+:func:`resolve` is the one place a re-solve runs, with the solver :class:`PlanSolvers` gives.
+By default (the time-consistent cost of :mod:`~sqp_robust.control.horizon`: the current
+mode's input weights change every period, and they are part of the NLP's structure) each
+re-solve sets up a solver of the remaining problem — 1–3 ms, ≤ 1 % of an RTI period
+(docs/notes/2026-12-24-mpc.md).  With ``reuse`` the weights stay as in the problem file and
+one solver per remaining mode sequence (per first mode) is kept and re-solved from the new
+state with ``SQPSolver.update(x0=…, dt_bounds=…)``, the NLP and QP structure unchanged.
 """
 
 from __future__ import annotations
@@ -46,22 +48,32 @@ class Resolve:
 
 class PlanSolvers:
     """The controller's solvers: formulation, full or RTI, a fixed back-off (of the initial
-    plan, keyed by the original mode indices) and an iteration cap per full re-solve."""
+    plan, keyed by the original mode indices), an iteration cap per full re-solve, and
+    whether one solver per first mode is kept and updated (``reuse``, module docstring)."""
 
     def __init__(self, formulation: str, rti: bool, backoff: Optional[dict] = None,
-                 max_iterations: int = 20):
+                 max_iterations: int = 20, reuse: bool = False):
         self.formulation, self.rti = formulation, bool(rti)
         self.backoff = backoff
         self.max_iterations = 1 if rti else int(max_iterations)
+        self.reuse = bool(reuse)
+        self._kept: dict[int, SQPSolver] = {}
 
     def solver(self, problem: Problem, first_mode: int) -> SQPSolver:
         """A solver of ``problem`` (the remaining problem from ``first_mode``), with this
-        controller's options.  The swap point for ``SQPSolver.update(x0=…)``."""
+        controller's options: a new one, or (``reuse``) the one kept for ``first_mode``
+        updated to the problem's x₀ and δt bounds."""
         from sqp_robust.control.horizon import rekeyed_backoff
 
+        kept = self._kept.get(first_mode) if self.reuse else None
+        if kept is not None:
+            return kept.update(x0=problem.x0, dt_bounds=[m.dt_bounds for m in problem.modes])
         problem = problem.with_solver(max_iterations=self.max_iterations, verbose=False)
-        return SQPSolver(problem, self.formulation, rekeyed_backoff(self.backoff, first_mode),
-                         strategy="direct", check_model=False)
+        solver = SQPSolver(problem, self.formulation, rekeyed_backoff(self.backoff, first_mode),
+                           strategy="direct", check_model=False)
+        if self.reuse:
+            self._kept[first_mode] = solver
+        return solver
 
 
 def resolve(solvers: PlanSolvers, problem: Problem, first_mode: int, z0) -> Resolve:
