@@ -181,6 +181,26 @@ def test_nominal_plant_follows_the_plan(slip):
     np.testing.assert_allclose(whole.x[-1], result.trajectory.final_x, atol=1e-4)
 
 
+def test_failed_resolve_keeps_the_plan(slip):
+    """A re-solve that is not taken (here: full re-solves capped at one iteration, which end
+    ``max_iterations`` in stance) keeps the held plan: said in the log and in the record; the
+    run goes on to the held plan's end under its inputs."""
+    from sqp_robust.control import controller, run_sample
+
+    problem, result = slip
+    lines = []
+    ctrl = controller(problem, result, rti=False, log=lines.append, max_iterations=1)
+    p = 1.05 * problem.p_nominal
+    run = run_sample(ctrl, p, 0.05)
+    kept = [r for r in run.periods if not r.taken]
+    assert kept and all(r.status == "max_iterations" and r.mode == 1 for r in kept)
+    assert len(lines) == len(kept) and all("previous plan's inputs are kept" in s for s in lines)
+    assert all(not r["taken"] for r in run.to_json()["periods"] if r["status"] != "solved")
+    assert all(r.taken for r in run.periods if r.mode == 0)     # flight: solved at once
+    # flight's re-solves leave the plan as it was: the held plan ends where the initial did
+    assert not run.failed and run.t[-1] == pytest.approx(ctrl.initial.end, abs=1e-6)
+
+
 def test_mpc_result_json(slip):
     problem, result = slip
     res = mpc(problem, samples=2, period=0.2, rti=True, initial=result, seed=1)
