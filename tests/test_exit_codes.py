@@ -21,7 +21,8 @@ import pytest
 from sqp_robust.cli import errors
 from test_hardening import USER_MODEL, run
 
-COMMANDS = ("list", "codegen", "solve", "montecarlo", "sensitivity", "plot", "sweep", "verify")
+COMMANDS = ("list", "codegen", "solve", "montecarlo", "sensitivity", "plot", "sweep", "verify",
+            "mpc")
 CLASSES = [name for name, _, _ in errors.ERROR_CLASSES]
 DOC = Path(__file__).resolve().parents[1] / "docs" / "exit-codes.md"
 MARK = {0: "", 1: "", 2: ": error: ", 3: ": internal error: ", 130: ": interrupted; "}
@@ -79,21 +80,25 @@ def argv_of(command: str, kind: str, f: Files, t: Path):
               "sweep": ["sweep", "slip_hopper", "--formulations", "nominal", "--samples", "4",
                         "--quiet", "--out", t / "sw"],
               "verify": ["verify", f.result, "--budget", "4", "--quiet", "--out",
-                         t / "o.json"]}[command]
+                         t / "o.json"],
+              "mpc": ["mpc", "slip_hopper", "--samples", "1", "--period", "0.5", "--rti", "-q",
+                      "--out", t / "o.json"]}[command]
     table = {
         "bad input file": {
             "codegen": ["codegen", "--model-file", t / "missing.py"],
             "solve": ["solve", missing], "montecarlo": ["montecarlo", missing],
             "sensitivity": ["sensitivity", missing], "plot": ["plot", missing, "-o",
                                                               t / "o.png"],
-            "sweep": ["sweep", missing, "--out", t / "sw"], "verify": ["verify", missing]},
+            "sweep": ["sweep", missing, "--out", t / "sw"], "verify": ["verify", missing],
+            "mpc": ["mpc", missing]},
         "bad option value": {
             "list": ["list", "--columns", "3"], "codegen": ["codegen", "--out", t / "x.py"],
             "solve": normal + ["--max-iterations", "0"],
             "montecarlo": normal + ["--samples", "0"],
             "sensitivity": normal + ["--perturb", "1,2,3"],
             "plot": ["plot", f.result, "-o", t / "o.jpg"],
-            "sweep": normal + ["--scale", "1,1"], "verify": normal + ["--budget", "0"]},
+            "sweep": normal + ["--scale", "1,1"], "verify": normal + ["--budget", "0"],
+            "mpc": normal + ["--samples", "0"]},
         "unknown model": {
             "codegen": ["codegen", "nosuch_model"],
             "solve": ["solve", f.problem("unknown.json", _unknown), "-q"],
@@ -102,12 +107,14 @@ def argv_of(command: str, kind: str, f: Files, t: Path):
             "sensitivity": ["sensitivity", f.problem("unknown.json", _unknown)],
             "sweep": ["sweep", f.problem("unknown.json", _unknown), "--out", t / "sw"],
             "verify": ["verify", f.result_variant(
-                "r_unknown.json", lambda d: _unknown(d["problem_definition"])), "--quiet"]},
+                "r_unknown.json", lambda d: _unknown(d["problem_definition"])), "--quiet"],
+            "mpc": ["mpc", f.problem("unknown.json", _unknown), "-q"]},
         "output path problem": {
             "codegen": ["codegen", "--model-file", f.model, "--out", f.root],
             "solve": normal[:-1] + [f.root], "montecarlo": normal[:-1] + [f.root],
             "sensitivity": normal[:-1] + [f.root], "plot": normal[:-1] + [f.root / "adir.png"],
-            "sweep": normal[:-1] + [f.result], "verify": normal[:-1] + [f.root]},
+            "sweep": normal[:-1] + [f.result], "verify": normal[:-1] + [f.root],
+            "mpc": normal[:-1] + [f.root]},
         "numerical failure": {
             "solve": ["solve", f.problem("mass0.json", _mass0), "-q"],
             "montecarlo": ["montecarlo", f.result_variant(
@@ -117,7 +124,8 @@ def argv_of(command: str, kind: str, f: Files, t: Path):
                       "--samples", "4", "--quiet", "--out", t / "sw"],
             "verify": ["verify", f.result_variant(
                 "r_mass0.json", lambda d: _mass0(d["problem_definition"])), "--budget", "4",
-                       "--quiet"]},
+                       "--quiet"],
+            "mpc": ["mpc", f.problem("mass0.json", _mass0), "-q"]},
         "interrupted": {c: normal for c in COMMANDS},
         "internal error": {c: normal for c in COMMANDS},
     }
