@@ -4,7 +4,7 @@ and closed-loop Monte Carlo against the open-loop contact-robust plan and a nomi
     python benchmarks/mpc.py timing [--problem slip_hopper] [--samples 5] [--period 0.05]
     python benchmarks/mpc.py profile [--problem slip_hopper] [--period 0.05]
     python benchmarks/mpc.py montecarlo [--problem slip_hopper] [--samples 200] [--period 0.05]
-        [--scales 1,2,3] [--rti]
+        [--scales 1,2,3] [--rti] [--tube-scale 1]
     python benchmarks/mpc.py figure [--problem planar_quadruped] [--samples 8] [--period 0.02]
         [--scales 2]    (docs/figures/mpc_<problem>.png)
 
@@ -140,8 +140,9 @@ def montecarlo(args) -> None:
     base = sr.load_problem(args.problem)
     table = {}
     for scale in [float(s) for s in args.scales.split(",")]:
-        problem = replace(base, delta_max=base.delta_max * scale)
-        P = sample_parameters(problem.p_nominal, problem.delta_max, args.samples, seed=2026)
+        tube = scale if args.tube_scale is None else args.tube_scale
+        problem = replace(base, delta_max=base.delta_max * tube)
+        P = sample_parameters(base.p_nominal, base.delta_max * scale, args.samples, seed=2026)
         row = {}
         for formulation, name in (("robust", "robust"), ("nominal", "nominal")):
             init = initial_plan(problem, formulation)
@@ -161,8 +162,9 @@ def montecarlo(args) -> None:
                       f"effort {value['effort_mean']:.4g} terminal "
                       f"{value['terminal_cost_mean_survivors']:.4g} {value['failure_labels']}",
                       flush=True)
-        merge(f"montecarlo/{base.name}", {"period_s": args.period, "rti": args.rti,
-                                          "seed": 2026, "table": table})
+        key = "" if args.tube_scale is None else f"/tube_x{args.tube_scale:g}"
+        merge(f"montecarlo/{base.name}{key}", {"period_s": args.period, "rti": args.rti,
+                                               "seed": 2026, "table": table})
 
 
 def figure(args) -> None:
@@ -194,7 +196,9 @@ def main(argv=None):
     p.add_argument("--closed-samples", type=int, default=0,
                    help="closed-loop samples (default: --samples), the first of the draws")
     p.add_argument("--period", type=float, default=0.05)
-    p.add_argument("--scales", default="1,2,3")
+    p.add_argument("--scales", default="1,2,3", help="sample sets p_n ± k·Δp")
+    p.add_argument("--tube-scale", type=float,
+                   help="the plans' tube set ×this (default: each sample scale k)")
     p.add_argument("--rti", action="store_true")
     args = p.parse_args(argv)
     {"timing": timing, "profile": profile, "montecarlo": montecarlo,
