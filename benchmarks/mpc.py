@@ -168,24 +168,16 @@ def montecarlo(args) -> None:
 
 
 def figure(args) -> None:
-    from sqp_robust.models import units_of
-    from sqp_robust.plotting.mpc import mpc_figure
+    from sqp_robust.common.io import write_bytes_atomic
+    from sqp_robust.plotting.mpc import mpc_comparison
 
     base = sr.load_problem(args.problem)
     scale = float(args.scales.split(",")[0])
     problem = replace(base, delta_max=base.delta_max * scale)
-    init = initial_plan(problem)
-    P = sample_parameters(problem.p_nominal, problem.delta_max, args.samples, seed=7)
-    rp = replay(problem.compiled_model(), ReplayPlan.from_result(init, problem), P,
-                options=IntegratorOptions())
-    closed = mpc(problem, p_samples=P, period=args.period, rti=True, initial=init, trace=8)
+    png, text = mpc_comparison(problem, args.samples, args.period)
     path = Path(__file__).resolve().parents[1] / "docs" / "figures" / f"mpc_{base.name}.png"
-    from sqp_robust.common.io import write_bytes_atomic
-
-    write_bytes_atomic(path, mpc_figure(problem, init, rp, closed,
-                                        units_of(problem.compiled_model())))
-    print(f"{path}: ×{scale:g}, {args.samples} samples, open loop {int(rp.failed.sum())} "
-          f"failed, closed loop (RTI, T={args.period:g} s) {closed.failures} failed")
+    write_bytes_atomic(path, png)
+    print(f"{path}: ×{scale:g}, {text}")
 
 
 def main(argv=None):

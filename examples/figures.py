@@ -18,7 +18,10 @@ Figures (PNG, at most 2000 px on the long side, sqp_robust.plotting):
   with make_model(units=…)): nominal and first-order robust plans, 100 replays
   (docs/writing-a-model.md);
 * ``urdf_solo_landing.png`` — the planar Solo-12 from its URDF, nominal and robust plans
-  (docs/urdf.md; drawn by examples/urdf_robot.py).
+  (docs/urdf.md; drawn by examples/urdf_robot.py);
+* ``mpc_planar_quadruped.png`` (6 samples of the ×1 set, RTI every 20 ms) and
+  ``mpc_slip_hopper.png`` (4 samples of the ×2 set, every 50 ms) — open-loop replays of the
+  contact-robust plan against the closed loop, with the plan's tubes (docs/mpc.md).
 """
 
 import argparse
@@ -115,8 +118,20 @@ def urdf():
         return {"urdf_solo_landing.png": (Path(tmp) / "solo.png").read_bytes()}
 
 
+def mpc():
+    from dataclasses import replace
+
+    from sqp_robust.plotting.mpc import mpc_comparison
+
+    slip = sr.load_problem("slip_hopper")
+    return {"mpc_planar_quadruped.png": mpc_comparison(sr.load_problem("planar_quadruped"),
+                                                       6, 0.02)[0],
+            "mpc_slip_hopper.png": mpc_comparison(replace(slip, delta_max=2 * slip.delta_max),
+                                                  4, 0.05)[0]}
+
+
 FIGURES = {"slip": slip, "quadruped": quadruped, "ball": ball, "sweeps": sweeps,
-           "user_model": user_model, "urdf": urdf}
+           "user_model": user_model, "urdf": urdf, "mpc": mpc}
 
 
 def main():

@@ -64,3 +64,25 @@ def mpc_figure(problem, result, open_replay, closed, units: dict) -> bytes:
     style_axes(axes)
     legend_beside(axes[0])
     return png(fig)
+
+
+def mpc_comparison(problem, samples: int = 6, period: float = 0.02, seed: int = 7,
+                   trace: int = 8) -> tuple[bytes, str]:
+    """Solve ``problem``'s contact-robust plan, replay it open loop under ``samples`` draws
+    of its set and run the RTI closed loop on the same draws (``trace`` points per period):
+    the PNG of :func:`mpc_figure` and one line saying what it shows."""
+    from sqp_robust.analysis.sampling import sample_parameters
+    from sqp_robust.control.closed_loop import initial_plan, mpc
+    from sqp_robust.models import units_of
+    from sqp_robust.replays.engine import replay
+    from sqp_robust.replays.options import IntegratorOptions
+    from sqp_robust.replays.plan import ReplayPlan
+
+    init = initial_plan(problem)
+    P = sample_parameters(problem.p_nominal, problem.delta_max, samples, seed=seed)
+    rp = replay(problem.compiled_model(), ReplayPlan.from_result(init, problem), P,
+                options=IntegratorOptions())
+    closed = mpc(problem, p_samples=P, period=period, rti=True, initial=init, trace=trace)
+    text = (f"{problem.name}: {samples} samples, open loop {int(rp.failed.sum())} failed, "
+            f"closed loop (RTI, T={period:g} s) {closed.failures} failed")
+    return mpc_figure(problem, init, rp, closed, units_of(problem.compiled_model())), text
