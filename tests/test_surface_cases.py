@@ -1,5 +1,6 @@
 """Issue 25: every case of ``tests/surface_cases.py`` on this checkout, and the table of
-docs/hardening.md ("The new surfaces: before and after") is exactly what they give.
+docs/notes/2026-12-24-hardening-history.md ("Issue 25: the new surfaces") is exactly what
+they give.
 
 The cases run once (a module fixture) — in this process through :func:`sqp_robust.cli.main`
 where they can, in a real process where they need one (file descriptor 1, dropped
@@ -17,7 +18,7 @@ import shutil
 import pytest
 
 import surface_cases
-from case_runner import Runner
+from case_runner import Runner, check_case
 
 
 @pytest.fixture(scope="module")
@@ -34,19 +35,7 @@ def outcomes():
 @pytest.mark.parametrize("name", list(surface_cases.CASES))
 def test_surface_case(name, outcomes):
     _, code, expected, where = surface_cases.CASES[name]
-    outcome, _ = outcomes[name]
-    if outcome.code is None and outcome.notes[:1] and outcome.notes[0].startswith("skipped"):
-        pytest.skip(outcome.notes[0])
-    assert outcome.code == code, (outcome.code, outcome.stderr)
-    assert not outcome.damage, outcome.damage
-    assert "Traceback" not in outcome.stderr, outcome.stderr
-    lines = outcome.lines
-    assert lines, "nothing on stderr"
-    assert expected in (lines[0] if where == "first" else lines[-1]), outcome.stderr
-    reports = [line for line in lines if line.startswith("sqp-robust")]
-    assert len(reports) <= 1, outcome.stderr                 # one line says what happened
-    if code not in (0, 1):
-        assert len(reports) == 1 and reports[0] == lines[-1], outcome.stderr
+    check_case(outcomes[name][0], code, expected, where)
 
 
 def test_every_case_has_its_before(outcomes):
@@ -59,4 +48,5 @@ def test_the_table_in_docs_is_what_the_cases_give(outcomes):
     rendered = surface_cases.table({n: d for n, (_, d) in outcomes.items()},
                                    surface_cases.load_before())
     assert rendered == surface_cases.committed_table(), \
-        "docs/hardening.md differs from the cases: python tests/surface_cases.py --write-docs"
+        "docs/notes/2026-12-24-hardening-history.md differs from the cases: python " \
+        "tests/surface_cases.py --write-docs"

@@ -7,6 +7,7 @@ written, each plan with its status), as ``solve`` does.
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -51,6 +52,35 @@ def not_converged(table: dict) -> int:
                if point[f].get("status") != "solved")
 
 
+def parse_numbers(text: str, option: str) -> tuple[float, ...]:
+    """``0.5,1,2`` → (0.5, 1.0, 2.0): finite numbers only (``SweepError`` naming ``option``)."""
+    from sqp_robust.analysis.sweep import SweepError
+
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise SweepError(f"{option}: {text!r} is not a comma-separated list of numbers") from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise SweepError(f"{option}: values must be finite numbers, got {text!r}")
+    twice = next((v for i, v in enumerate(values) if v in values[:i]), None)
+    if twice is not None:
+        raise SweepError(f"{option}: {twice:g} is given twice (the point would be solved "
+                         "twice); give each value once")
+    return values
+
+
+def parse_setting(text: str) -> tuple[str, tuple[float, ...]]:
+    """``KEY=V1,V2`` → (KEY, values); KEY is a path like ``x0[1]`` or ``solver.max_iterations``."""
+    from sqp_robust.analysis.sweep import SweepError, field_path
+
+    key, sep, values = text.partition("=")
+    if not sep or not key.strip():
+        raise SweepError(f"--set: expected KEY=V1,V2,… (e.g. x0[1]=0.2,0.25), got {text!r}")
+    key = key.strip()
+    field_path(key)
+    return key, parse_numbers(values, f"--set {key}")
+
+
 def cmd_sweep(args) -> int:
     import time
 
@@ -58,14 +88,12 @@ def cmd_sweep(args) -> int:
     from sqp_robust.analysis.model_ref import ModelRef
     from sqp_robust.analysis.sweep import (
         SweepError,
-        parse_numbers,
-        parse_setting,
         run_sweep,
         sweep_table,
         sweep_tasks,
     )
     from sqp_robust.common.io import dumps_json
-    from sqp_robust.problem.description import SOLVE_MODES
+    from sqp_robust.problem.description import FORMULATIONS
     from sqp_robust.problem.loading import load_problem
 
     if args.samples < 1:
@@ -74,10 +102,10 @@ def cmd_sweep(args) -> int:
         raise CLIError(f"--seed must be a non-negative integer, got {args.seed}")
     out = sweep_out(args)
     check_backend(args)
-    unknown = [f for f in args.formulations.split(",") if f not in SOLVE_MODES]
+    unknown = [f for f in args.formulations.split(",") if f not in FORMULATIONS]
     if unknown:
         raise CLIError(f"--formulations: unknown {', '.join(map(repr, unknown))}; expected "
-                       f"some of {', '.join(SOLVE_MODES)}")
+                       f"some of {', '.join(FORMULATIONS)}")
     model, origin = user_model(args)
     problem = load_problem(args.problem, model=model, model_origin=origin)
     try:

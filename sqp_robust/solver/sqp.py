@@ -160,11 +160,11 @@ class SQPSolver(SQPIteration):
         return result
 
     def _refine(self, result: SolveResult, callback) -> SolveResult:
-        """Scenario refinement of a solved robust plan (``tube.scenarios``) by the verifier;
-        without one, the plan as it is, with a warning."""
+        """Scenario refinement of a solved plan (``tube.scenarios``, any formulation, the
+        nominal one included) by the verifier; without one, the plan as it is, with a
+        warning."""
         problem = self.problem
-        if not (problem.tube_options.scenarios and self.formulation != "nominal"
-                and result.success):
+        if not (problem.tube_options.scenarios and result.success):
             return result
         if self.verifier is None:
             warnings.warn("tube.scenarios: no verifier given, the plan is not refined (use "
