@@ -8,6 +8,7 @@ from sqp_robust.cli.codegen import cmd_codegen
 from sqp_robust.cli.errors import EXIT_BAD_INPUT, one_line
 from sqp_robust.cli.listing import cmd_list
 from sqp_robust.cli.montecarlo import cmd_montecarlo
+from sqp_robust.cli.mpc import add_mpc_arguments, cmd_mpc
 from sqp_robust.cli.plot import cmd_plot
 from sqp_robust.cli.sensitivity import cmd_sensitivity
 from sqp_robust.cli.solve import cmd_solve
@@ -155,6 +156,14 @@ def add_solve_arguments(p) -> None:
     p.set_defaults(func=cmd_solve)
 
 
+def add_mpc_command(p) -> None:
+    """``sqp-robust mpc``'s options (docs/mpc.md)."""
+    add_mpc_arguments(p)
+    add_output_options(p)
+    add_model_file(p)
+    p.set_defaults(func=cmd_mpc)
+
+
 def add_plot_arguments(p) -> None:
     """``sqp-robust plot``'s options."""
     p.add_argument("result", metavar="RESULT", nargs="+",
@@ -245,5 +254,6 @@ def build_parser() -> argparse.ArgumentParser:
     add_model_file(p)
     p.set_defaults(func=cmd_sensitivity)
 
+    add_mpc_command(command("mpc", help="model-predictive control: re-plan every period"))
     add_plot_arguments(command("plot", help="plot results (solve or sensitivity JSON) to PNG"))
     return parser

@@ -1,0 +1,92 @@
+"""One re-solve of the controller: the remaining problem from the measured state, warm-started,
+full (SQP to convergence) or one real-time iteration (RTI: one SQP iteration, as acados'
+RTI), and whether its plan is taken.
+
+:func:`resolve` is the one place a re-solve runs, with the solver :class:`PlanSolvers` gives.
+By default (the time-consistent cost of :mod:`~sqp_robust.control.horizon`: the current
+mode's input weights change every period, and they are part of the NLP's structure) each
+re-solve sets up a solver of the remaining problem — 1–3 ms, ≤ 1 % of an RTI period
+(docs/notes/2026-12-24-mpc.md).  With ``reuse`` the weights stay as in the problem file and
+one solver per remaining mode sequence (per first mode) is kept and re-solved from the new
+state with ``SQPSolver.update(x0=…, dt_bounds=…)``, the NLP and QP structure unchanged.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from sqp_robust.problem.description import Problem
+from sqp_robust.results.solve_result import SolveResult
+from sqp_robust.solver.sqp import SQPSolver
+
+TAKEN_STATUSES = ("solved",)                    # a full re-solve's plan is taken when solved
+RTI_TAKEN_STATUSES = ("solved", "max_iterations")   # RTI: the one iteration's plan
+
+
+@dataclass(frozen=True)
+class Resolve:
+    """What one re-solve gave: the result, its wall and process CPU time, and whether its
+    plan is taken."""
+
+    result: SolveResult
+    seconds: float
+    taken: bool
+    cpu_seconds: float = float("nan")
+
+    @property
+    def status(self) -> str:
+        return self.result.status
+
+    @property
+    def iterations(self) -> int:
+        return int(self.result.iterations)
+
+
+class PlanSolvers:
+    """The controller's solvers: formulation, full or RTI, a fixed back-off (of the initial
+    plan, keyed by the original mode indices), an iteration cap per full re-solve, and
+    whether one solver per first mode is kept and updated (``reuse``, module docstring)."""
+
+    def __init__(self, formulation: str, rti: bool, backoff: Optional[dict] = None,
+                 max_iterations: int = 20, reuse: bool = False):
+        self.formulation, self.rti = formulation, bool(rti)
+        self.backoff = backoff
+        self.max_iterations = 1 if rti else int(max_iterations)
+        self.reuse = bool(reuse)
+        self._kept: dict[int, SQPSolver] = {}
+
+    def solver(self, problem: Problem, first_mode: int) -> SQPSolver:
+        """A solver of ``problem`` (the remaining problem from ``first_mode``), with this
+        controller's options: a new one, or (``reuse``) the one kept for ``first_mode``
+        updated to the problem's x₀ and δt bounds."""
+        from sqp_robust.control.horizon import rekeyed_backoff
+
+        kept = self._kept.get(first_mode) if self.reuse else None
+        if kept is not None:
+            return kept.update(x0=problem.x0, dt_bounds=[m.dt_bounds for m in problem.modes])
+        problem = problem.with_solver(max_iterations=self.max_iterations, verbose=False)
+        solver = SQPSolver(problem, self.formulation, rekeyed_backoff(self.backoff, first_mode),
+                           strategy="direct", check_model=False)
+        if self.reuse:
+            self._kept[first_mode] = solver
+        return solver
+
+
+def resolve(solvers: PlanSolvers, problem: Problem, first_mode: int, z0) -> Resolve:
+    """Re-solve ``problem`` (remaining from ``first_mode``) from the warm start z0."""
+    started, cpu = time.perf_counter(), time.process_time()
+    try:
+        result = solvers.solver(problem, first_mode).solve(z0=z0)
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+        result = SolveResult("failed", f"re-solve raised: {exc}", problem, solvers.formulation,
+                             np.asarray(z0, dtype=float), float("nan"), 0, 0.0, float("nan"),
+                             None, (), ())
+    seconds, cpu = time.perf_counter() - started, time.process_time() - cpu
+    statuses = RTI_TAKEN_STATUSES if solvers.rti else TAKEN_STATUSES
+    taken = (result.status in statuses and np.all(np.isfinite(result.z))
+             and np.isfinite(result.cost))
+    return Resolve(result, seconds, bool(taken), cpu)
