@@ -169,7 +169,7 @@ def test_the_old_option_names_still_work_and_say_the_new_ones(tmp_path):
     """``solve --mode`` (METHOD.md's 0.1 contract) and ``plot --output`` still work, with one
     warning line naming ``--formulation`` / ``--out``; the new names print none."""
     old, new = tmp_path / "old.json", tmp_path / "new.json"
-    a = run("solve", "slip_hopper", "--formulation", "nominal", "-q", "--out", str(old))
+    a = run("solve", "slip_hopper", "--mode", "nominal", "-q", "--out", str(old))
     b = run("solve", "slip_hopper", "--formulation", "nominal", "-q", "--out", str(new))
     assert a.returncode == b.returncode == 0
     assert "--mode is deprecated" in a.stderr and "use --formulation" in a.stderr

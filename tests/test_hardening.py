@@ -342,7 +342,7 @@ CASES = {
                             "--qp-solver: unknown or uninstalled QP solver 'nosuch'", 2, "--out"),
     "--formulation unknown": (lambda t, r: ["solve", "slip_hopper", "--formulation", "safe"],
                               "argument --formulation: invalid choice: 'safe'", 2, "--out"),
-    "--mode (0.2 name) unknown": (lambda t, r: ["solve", "slip_hopper", "--formulation", "safe"],
+    "--mode (0.2 name) unknown": (lambda t, r: ["solve", "slip_hopper", "--mode", "safe"],
                                   "argument --mode: invalid choice: 'safe'", 2, "--out"),
     "unknown command": (lambda t, r: ["optimise", "slip_hopper"], "invalid choice: 'optimise'",
                         2, None),
