@@ -1,0 +1,180 @@
+"""Robust solves on models nobody tuned (issue 33): the corpus of user models.
+
+    python benchmarks/corpus.py [--quick] [--samples 1000] [--verify-budget 300]
+        [--models NAME,…] [--out benchmarks/results/corpus.json]
+
+Every model is a model file and a problem file in ``examples/``, solved from the problem's
+own initial guess the way a user would (``sr.solve``, default strategy ``auto``):
+
+* the **nominal** plan (formulation ``nominal``);
+* the **first-order** plan (``Problem.first_order()``: the paper's tube);
+* the **contact-robust** plan (the problem's own tube when it has the contact-robust
+  options, else ``TubeOptions.contact_robust()`` — the default of a problem file without
+  ``tube``).
+
+For each: status, iterations, CPU seconds (``time.process_time``: the machine is shared) and
+wall seconds of the solve, cost; Monte Carlo failures of every plan (``--samples`` ellipsoid
+samples, seed 0, the accurate replay); and the ``verify`` verdict of the two robust plans
+(``--verify-budget`` accurate replays).  The targets of issue 33 (contact-robust ``solved`` in
+≤ 30 iterations, median ≤ 12, ≤ 5× the first-order solve's time, cost ≤ 1.5× the first-order
+plan's where both replay 0 failures, 0 failures) are checked and printed per model; they are
+not asserted.  ``--quick``: 200 samples, a verify budget of 60 (development).  A warm-up
+solve per model (untimed) keeps code generation and JIT compilation out of the times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import sqp_robust as sr
+from sqp_robust.common.io import dumps_json, write_text_atomic
+from sqp_robust.model.usermodel import load_model_file
+from sqp_robust.problem import TubeOptions
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+# (label, problem file, model file): the examples of issues 24–27 and the models of issue 33
+CORPUS = (
+    ("pogo_cart", "pogo_cart.json", "pogo_cart.py"),
+    ("monopod", "monopod.json", "monopod.py"),
+    ("running_slip", "running_slip.json", "running_slip.py"),
+    ("two_mass_hopper", "two_mass_hopper.json", "two_mass_hopper.py"),
+    ("solo12_landing", "urdf_robot_landing.json", "urdf_robot.py"),
+    ("spring_leg_hopper", "spring_leg_hopper.json", "spring_leg_hopper.py"),
+    ("double_bounce", "double_bounce.json", "double_bounce.py"),
+    ("massive_foot_pogo", "massive_foot_pogo.json", "massive_foot_pogo.py"),
+    ("urdf_hopper", "urdf_hopper.json", "urdf_hopper.py"),
+)
+PLANS = ("nominal", "first_order", "contact_robust")
+TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5
+
+
+def contact_robust(problem):
+    """The problem with the contact-robust tube (its own options when it has them)."""
+    if not problem.tube_options.first_order:
+        return problem
+    return dataclasses.replace(problem, tube_options=TubeOptions.contact_robust())
+
+
+def plans_of(problem) -> dict:
+    return {"nominal": problem, "first_order": problem.first_order(),
+            "contact_robust": contact_robust(problem)}
+
+
+def solve_plan(problem, label: str):
+    formulation = "nominal" if label == "nominal" else "robust"
+    cpu, wall = time.process_time(), time.perf_counter()
+    result = sr.solve(problem, formulation)
+    return result, time.process_time() - cpu, time.perf_counter() - wall
+
+
+def replay_counts(problem, result, samples: int) -> dict:
+    mc = sr.monte_carlo(problem, result, samples=samples, seed=0, progress=False,
+                        self_check=False, max_traces=0).to_json()
+    counts = {k: v for k, v in mc["failures"].items() if v}
+    return {"samples": samples, "failed": mc["failed"], "labels": counts}
+
+
+def verdict(problem, result, budget: int) -> dict:
+    from sqp_robust.analysis.verify import verify
+
+    if budget <= 0:
+        return {}
+    report = verify(result, problem, budget=budget).to_json()
+    worst = report["worst_constraint"]
+    return {"verdict": report["verdict"], "worst_margin": report["worst_margin"],
+            "worst_constraint": f"{worst['mode']}.{worst['constraint']}",
+            "replays": report["replays"]}
+
+
+def measure_model(label: str, problem_file: Path, model_file: Path, samples: int,
+                  budget: int) -> dict:
+    model = load_model_file(str(model_file))
+    problem = sr.load_problem(str(problem_file), model=model)
+    out = {"model": label, "problem_file": str(problem_file.relative_to(ROOT)),
+           "model_file": str(model_file.relative_to(ROOT))}
+    sr.solve(problem, "nominal")                       # warm-up: kernels, caches
+    for name, plan_problem in plans_of(problem).items():
+        result, cpu, wall = solve_plan(plan_problem, name)
+        entry = {"status": result.status, "iterations": result.iterations, "cpu_s": cpu,
+                 "wall_s": wall, "cost": result.cost, "formulation": result.formulation,
+                 "max_violation": result.max_violation, "message": result.message}
+        entry["montecarlo"] = replay_counts(plan_problem, result, samples) \
+            if result.trajectory is not None else None
+        if name != "nominal" and result.trajectory is not None:
+            entry["verify"] = verdict(plan_problem, result, budget)
+        out[name] = entry
+        print(f"  {label}/{name}: {result.status} {result.iterations} it, {cpu:.2f} s CPU, "
+              f"cost {result.cost:.5g}, MC {entry['montecarlo'] and entry['montecarlo']['failed']}"
+              f"/{samples} {entry.get('verify', {}).get('verdict', '')}", file=sys.stderr,
+              flush=True)
+    out["targets"] = targets(out)
+    return out
+
+
+def targets(entry: dict) -> dict:
+    """Issue 33's per-model targets for the contact-robust plan (None: not applicable)."""
+    cr, fo = entry["contact_robust"], entry["first_order"]
+    zero = (lambda e: e["montecarlo"] is not None and e["montecarlo"]["failed"] == 0)
+    both_zero = zero(cr) and zero(fo)
+    return {"solved": cr["status"] == "solved",
+            "iterations": cr["iterations"] <= TARGET_ITERATIONS,
+            "time": cr["cpu_s"] <= TARGET_TIME * fo["cpu_s"],
+            "cost": (cr["cost"] <= TARGET_COST * fo["cost"]) if both_zero else None,
+            "zero_failures": zero(cr)}
+
+
+def table(results: list) -> str:
+    head = ("| model | plan | status | it | CPU s | cost | MC failed | verify |\n"
+            "|---|---|---|---|---|---|---|---|")
+    rows = []
+    for e in results:
+        for name in PLANS:
+            p = e[name]
+            mc = p["montecarlo"]
+            failed = "-" if mc is None else f"{mc['failed']}/{mc['samples']}"
+            rows.append(f"| {e['model']} | {name} | {p['status']} | {p['iterations']} | "
+                        f"{p['cpu_s']:.2f} | {p['cost']:.5g} | "
+                        f"{failed} | "
+                        f"{p.get('verify', {}).get('verdict', '')} |")
+    its = [e["contact_robust"]["iterations"] for e in results]
+    summary = (f"contact-robust iterations: median {statistics.median(its):g} (target ≤ "
+               f"{TARGET_MEDIAN}), max {max(its)} (≤ {TARGET_ITERATIONS}); models meeting every "
+               f"target: {sum(all(v is not False for v in e['targets'].values()) for e in results)}"
+               f"/{len(results)}")
+    return "\n".join([head, *rows, "", summary])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true",
+                        help="200 samples and a verify budget of 60 (development)")
+    parser.add_argument("--samples", type=int, default=None, help="Monte Carlo samples (1000)")
+    parser.add_argument("--verify-budget", type=int, default=None,
+                        help="accurate replays of each verify (300; 0: no verify)")
+    parser.add_argument("--models", default="", help="comma-separated labels (default: all)")
+    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "corpus.json"))
+    args = parser.parse_args(argv)
+    samples = args.samples or (200 if args.quick else 1000)
+    budget = args.verify_budget if args.verify_budget is not None else (60 if args.quick
+                                                                          else 300)
+    chosen = [c for c in CORPUS if not args.models or c[0] in args.models.split(",")]
+    results = []
+    for label, pfile, mfile in chosen:
+        print(f"{label}:", file=sys.stderr, flush=True)
+        results.append(measure_model(label, EXAMPLES / pfile, EXAMPLES / mfile, samples,
+                                     budget))
+    print(table(results))
+    write_text_atomic(args.out, dumps_json({"version": sr.__version__, "samples": samples,
+                                            "verify_budget": budget, "models": results}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
