@@ -184,3 +184,30 @@ def test_cost_scale_follows_the_cost_by_decades():
     assert scaling.with_cost(replace(values, cost=0.5 * values.cost)) is scaling
     assert scaling.with_cost(replace(values, cost=30.0)).cost == 30.0
     assert scaling.with_cost(replace(values, cost=1e-3)).cost == 1.0
+
+
+@pytest.mark.parametrize("strategy", ["auto", "continuation"])
+def test_a_robust_solve_whose_nominal_stage_stops_is_never_the_nominal_plan(strategy):
+    # issue 34, item 6: at 2 iterations the direct solve and the continuation's nominal stage
+    # both stop at the limit; the robust command used to return the nominal stage's plan
+    # (formulation nominal, no tubes) as its result
+    from dataclasses import replace
+
+    problem = slip_with_stance_guess(100.0)
+    problem = replace(problem, solver=replace(problem.solver, max_iterations=2))
+    result = solve(problem, "robust", strategy=strategy)
+    nominal = solve(problem, "nominal", strategy="direct")
+    assert nominal.status == "max_iterations"
+    assert result.formulation == "robust" and result.status == "max_iterations"
+    assert "not solved: the continuation's nominal stage ended max_iterations" in result.message
+    assert any(c.radius is not None and np.any(np.asarray(c.radius) > 0)
+               for c in result.constraints)        # the robust tubes, not c ≥ 0
+    data = result.to_json()
+    assert data["formulation"] == "robust" and data["status"] == "max_iterations"
+    if strategy == "auto":      # the direct robust solve's last iterate
+        direct = solve(problem, "robust", strategy="direct")
+        np.testing.assert_array_equal(result.z, direct.z)
+        assert result.iterations == direct.iterations + nominal.iterations
+    else:                       # the nominal stage's iterate, evaluated with the tubes
+        np.testing.assert_array_equal(result.z, nominal.z)
+        assert result.cost == pytest.approx(nominal.cost, rel=1e-12)

@@ -31,6 +31,8 @@ import numpy as np
 from sqp_robust.problem.description import Problem, ProblemError
 from sqp_robust.problem.layout import plan_layout
 from sqp_robust.results.solve_result import SolveResult, as_solve_result
+from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
+from sqp_robust.solver.nlp import evaluate_plan
 from sqp_robust.solver.records import announce
 
 STRATEGIES = ("auto", "continuation", "direct")
@@ -114,6 +116,29 @@ def _combine(results: list[tuple[str, SolveResult]], final: SolveResult, started
                    message=f"{final.message} [continuation: {stages}]")
 
 
+def _robust_after_failed_nominal(solver, nominal: SolveResult, at_one: list) -> SolveResult:
+    """What a robust command returns when the continuation's nominal stage fails: never the
+    nominal plan (issue 34, item 6).  The last robust iterate at s = 1 (the direct solve's,
+    with its own status unless the nominal stage ended worse than ``max_iterations``) when
+    there is one, else the nominal stage's last iterate evaluated in the robust formulation
+    (no robust iterations, the nominal stage's status); the message says which."""
+    if at_one:
+        robust = at_one[-1]
+    else:
+        try:
+            robust = evaluate_plan(nominal.problem, solver.formulation, nominal.z)
+        except NUMERICAL_FAILURES:       # not even simulated: no trajectory, no tubes
+            robust = replace(nominal, formulation=solver.formulation, trajectory=None,
+                             constraints=(), cost=float("nan"), max_violation=float("nan"))
+    status = robust.status if at_one and nominal.status == "max_iterations" else nominal.status
+    source = ("the direct robust solve's last iterate" if at_one else
+              "the nominal stage's last iterate evaluated with the robust tubes")
+    return replace(robust, status=status,
+                   message=f"not solved: the continuation's nominal stage ended "
+                           f"{nominal.status} ({nominal.message}); this is {source}, "
+                           f"max violation {robust.max_violation:.3g}")
+
+
 def continuation(solver, z0, callback=None, started: Optional[float] = None,
                  before: Optional[list] = None) -> SolveResult:
     """Nominal first, then the uncertainty scale s → 1 (see the module docstring).
@@ -136,7 +161,8 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
     nominal = solver.nominal_stage(z0, callback)
     stages.append(("nominal", nominal))
     if not nominal.success:
-        return _combine(stages, nominal, started)
+        return _combine(stages, _robust_after_failed_nominal(solver, nominal, at_one),
+                        started)
     solved_scale, z, scale = 0.0, nominal.z, 1.0
     for _ in range(MAX_STAGES - 1):
         announce(callback, f"continuation: uncertainty scale s = {scale:.3g}",
