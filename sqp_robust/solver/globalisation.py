@@ -30,10 +30,12 @@ import numpy as np
 
 from sqp_robust.problem.description import Problem, ProblemError
 from sqp_robust.problem.layout import plan_layout
+from sqp_robust.problem.uncertainty import uncertainty_of
 from sqp_robust.results.solve_result import SolveResult, as_solve_result
 from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
 from sqp_robust.solver.nlp import evaluate_plan
 from sqp_robust.solver.records import announce
+from sqp_robust.tubes.transversality import grazes, transversality_margins
 
 STRATEGIES = ("auto", "continuation", "direct")
 MAX_STAGES = 6             # solves of one continuation (nominal and every scale)
@@ -106,6 +108,39 @@ def check_init_within_bounds(problem: Problem, z: np.ndarray) -> None:
                                                             f"{names[j]} (interval {k}) {what}")
 
 
+def grazing_switches(result: SolveResult) -> list[str]:
+    """The planned switches of a robust plan that meet transversality only at ε = 0
+    (:func:`sqp_robust.tubes.transversality.grazes`: ġ + ρ_ġ ≈ 0 or above, eq. 10), each as
+    one phrase with its numbers; [] for a plan without sensitivities."""
+    traj = result.trajectory
+    if traj is None or not traj.modes or traj.modes[0].theta is None:
+        return []
+    out = []
+    model = result.problem.compiled_model()
+    margins = transversality_margins(model, traj, uncertainty_of(result.problem, model)[1])
+    for j, (rate, rho) in enumerate(margins):
+        if grazes(rate, rho):
+            sw = traj.switches[j].transition
+            out.append(f"{sw.source}->{sw.target} (ġ = {rate:.4g}, its tube ρ_ġ = {rho:.4g})")
+    return out
+
+
+def robust_stage(solver, scale: float, z0, callback=None) -> SolveResult:
+    """``solver.stage(scale, …)``, a ``solved`` end with a grazing switch reported as
+    ``failed`` (issue 33: a stationary point is not a solution; the continuation then goes
+    on as after any failed stage)."""
+    result = solver.stage(scale, z0, callback)
+    if result.status != "solved":
+        return result
+    grazing = grazing_switches(result)
+    if not grazing:
+        return result
+    return replace(result, status="failed",
+                   message=f"not solved: the plan is stationary ({result.message}) but "
+                           f"meets transversality (eq. 10) only at ε = 0 — a system of the "
+                           f"uncertainty set grazes its guard at {', '.join(grazing)}")
+
+
 def _combine(results: list[tuple[str, SolveResult]], final: SolveResult, started: float
              ) -> SolveResult:
     """The final result with the iterations, time and history of every stage."""
@@ -168,7 +203,7 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
         announce(callback, f"continuation: uncertainty scale s = {scale:.3g}",
                  "warm-started from the nominal plan" if solved_scale == 0.0 else
                  f"warm-started from the plan at s = {solved_scale:.3g}")
-        stage = solver.stage(scale, z, callback)
+        stage = robust_stage(solver, scale, z, callback)
         stages.append((f"s={scale:.3g}", stage))
         if scale == 1.0:
             at_one.append(stage)
@@ -191,11 +226,13 @@ def solve_globalised(solver, z0, callback=None) -> SolveResult:
     """One solve of ``solver`` (the front door) under its ``strategy``: ``auto``,
     ``continuation`` or ``direct`` (module docstring)."""
     started = time.perf_counter()
-    if solver.formulation == "nominal" or solver.strategy == "direct":
+    if solver.formulation == "nominal":
         return solver.stage(1.0, z0, callback)
+    if solver.strategy == "direct":
+        return robust_stage(solver, 1.0, z0, callback)
     if solver.strategy == "continuation":
         return continuation(solver, z0, callback, started)
-    direct = solver.stage(1.0, z0, callback)
+    direct = robust_stage(solver, 1.0, z0, callback)
     if direct.success or direct.status == "infeasible":
         return direct
     return continuation(solver, z0, callback, started, [("direct", direct)])
@@ -208,4 +245,5 @@ def check_strategy(strategy: str) -> str:
 
 
 __all__ = ["STRATEGIES", "MAX_STAGES", "with_uncertainty_scale", "decision_from_init",
-           "continuation", "solve_globalised", "check_strategy"]
+           "continuation", "solve_globalised", "check_strategy", "robust_stage",
+           "grazing_switches"]

@@ -13,9 +13,10 @@ from sqp_robust.tubes.input_tubes import InputTubes
 from sqp_robust.tubes.plan_points import PlanPoints
 from sqp_robust.tubes.rows import RowKind
 from sqp_robust.tubes.scenarios import ScenarioRows
+from sqp_robust.tubes.transversality import GuardRate
 
 ROW_KINDS: tuple[RowKind, ...] = (PlanPoints(), BetweenPoints(), AntePoints(), PostPoints(),
-                                  InputTubes(), ScenarioRows())
+                                  InputTubes(), ScenarioRows(), GuardRate())
 _BY_NAME = {k.name: k for k in ROW_KINDS}
 
 
