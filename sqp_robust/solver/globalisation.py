@@ -10,7 +10,11 @@ iterations.  :func:`solve_globalised` therefore runs
   *continuation*: the nominal problem first, then the uncertainty set scaled
   by s (Δp_max·s, and the initial-state set alike) for s → 1, each step warm-started from the
   last solution; a step that fails is halved (s between the last solved scale and the failed
-  one), at most :data:`MAX_STAGES` stages in all;
+  one), a step solved with effort is followed by one half-way to s = 1 (:func:`next_scale`),
+  at most :data:`MAX_STAGES` stages in all.  A stage with a fallback after it (the direct
+  solve, every stage but the last) ends as soon as it crawls — short steps that do not
+  reduce the violation (:func:`~sqp_robust.solver.termination.stagnated`), not at the
+  iteration limit;
 * ``strategy="continuation"``: the continuation always (nominal, then s = 1, backing off);
 * ``strategy="direct"``: the single solve.
 
@@ -125,11 +129,12 @@ def grazing_switches(result: SolveResult) -> list[str]:
     return out
 
 
-def robust_stage(solver, scale: float, z0, callback=None) -> SolveResult:
-    """``solver.stage(scale, …)``, a ``solved`` end with a grazing switch reported as
-    ``failed`` (issue 33: a stationary point is not a solution; the continuation then goes
+def robust_stage(solver, scale: float, z0, callback=None, fallback: bool = False
+                 ) -> SolveResult:
+    """``solver.stage(scale, …, fallback)``, a ``solved`` end with a grazing switch reported
+    as ``failed`` (issue 33: a stationary point is not a solution; the continuation then goes
     on as after any failed stage)."""
-    result = solver.stage(scale, z0, callback)
+    result = solver.stage(scale, z0, callback, fallback=fallback)
     if result.status != "solved":
         return result
     grazing = grazing_switches(result)
@@ -174,6 +179,15 @@ def _robust_after_failed_nominal(solver, nominal: SolveResult, at_one: list) -> 
                            f"max violation {robust.max_violation:.3g}")
 
 
+LADDER_FAST = 10           # a stage solved in at most this many iterations: s = 1 next
+
+
+def next_scale(solved: float, iterations: int) -> float:
+    """The uncertainty scale after a stage solved ``solved`` in ``iterations``: the full set
+    when it came easily (≤ :data:`LADDER_FAST` iterations), else half-way to it."""
+    return 1.0 if iterations <= LADDER_FAST else 0.5 * (1.0 + solved)
+
+
 def continuation(solver, z0, callback=None, started: Optional[float] = None,
                  before: Optional[list] = None) -> SolveResult:
     """Nominal first, then the uncertainty scale s → 1 (see the module docstring).
@@ -185,7 +199,8 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
     stages already run at s = 1 (label, result), counted in the totals.  A stage ending
     ``infeasible`` is trusted (the infeasibility detection of the SQP is local but the stage
     started from a solved smaller set); one ending ``failed`` or ``max_iterations`` is retried
-    at half the scale step.
+    at half the scale step; one solved with effort is followed by a scale half-way to 1
+    (:func:`next_scale`).  Every stage but the last stops early when it crawls.
     """
     started = time.perf_counter() if started is None else started
     stages = list(before or [])
@@ -199,11 +214,12 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
         return _combine(stages, _robust_after_failed_nominal(solver, nominal, at_one),
                         started)
     solved_scale, z, scale = 0.0, nominal.z, 1.0
-    for _ in range(MAX_STAGES - 1):
+    for k in range(MAX_STAGES - 1):
         announce(callback, f"continuation: uncertainty scale s = {scale:.3g}",
                  "warm-started from the nominal plan" if solved_scale == 0.0 else
                  f"warm-started from the plan at s = {solved_scale:.3g}")
-        stage = robust_stage(solver, scale, z, callback)
+        # a crawl ends a stage early while another stage may follow (termination.stagnated)
+        stage = robust_stage(solver, scale, z, callback, fallback=k < MAX_STAGES - 2)
         stages.append((f"s={scale:.3g}", stage))
         if scale == 1.0:
             at_one.append(stage)
@@ -212,7 +228,7 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
         if stage.status == "infeasible":
             break
         if stage.success:
-            solved_scale, z, scale = scale, stage.z, 1.0
+            solved_scale, z, scale = scale, stage.z, next_scale(scale, stage.iterations)
         else:
             scale = 0.5 * (solved_scale + scale)
     final = at_one[-1]
@@ -232,7 +248,7 @@ def solve_globalised(solver, z0, callback=None) -> SolveResult:
         return robust_stage(solver, 1.0, z0, callback)
     if solver.strategy == "continuation":
         return continuation(solver, z0, callback, started)
-    direct = robust_stage(solver, 1.0, z0, callback)
+    direct = robust_stage(solver, 1.0, z0, callback, fallback=True)
     if direct.success or direct.status == "infeasible":
         return direct
     return continuation(solver, z0, callback, started, [("direct", direct)])
@@ -246,4 +262,4 @@ def check_strategy(strategy: str) -> str:
 
 __all__ = ["STRATEGIES", "MAX_STAGES", "with_uncertainty_scale", "decision_from_init",
            "continuation", "solve_globalised", "check_strategy", "robust_stage",
-           "grazing_switches"]
+           "grazing_switches", "next_scale"]

@@ -52,6 +52,7 @@ from sqp_robust.solver.termination import (  # noqa: F401  (the names scripts im
     STATIONARY_COST,
     STATIONARY_WINDOW,
     failed_search_reason,
+    stagnated,
     stationary,
     termination,
     violation_stalled,
@@ -363,13 +364,15 @@ class SQPIteration:
 
     @limited_blas_threads
     def iterate(self, z0=None, callback: Optional[Callable[[IterationRecord], None]] = None,
-                data: Optional[NLPData] = None) -> SolveResult:
+                data: Optional[NLPData] = None, fallback: bool = False) -> SolveResult:
         """One SQP run from z0 (default: the problem's initial guess) for ``data`` (default:
         :attr:`data`; e.g. the uncertainty set scaled).  Never raises on numerical trouble:
         the status says; the result holds the last iterate evaluated successfully.
-        ``callback`` is called with each :class:`IterationRecord`."""
+        ``callback`` is called with each :class:`IterationRecord`.  ``fallback``: the caller
+        has a fallback, so a crawl ends the run (:func:`~.termination.stagnated`)."""
         start = time.perf_counter()
         state = self.begin(data)
+        state.stop_on_stagnation = fallback
         problem = state.data.problem
         z = self.starting_point(z0, state.data)
         try:
@@ -438,6 +441,9 @@ class SQPIteration:
                 break
             if violation_stalled(history, direction):
                 reason = "stalled_infeasible"
+                break
+            if state.stop_on_stagnation and stagnated(history, self.options):
+                reason = "stagnated"
                 break
             try:
                 self._advance(state, accepted, direction, scaling, iteration, callback)

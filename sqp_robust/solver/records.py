@@ -164,3 +164,4 @@ class Iterate:
     sticky: dict = field(default_factory=dict)
     lower: Optional[np.ndarray] = None       # the run's bounds on z (its problem's)
     upper: Optional[np.ndarray] = None
+    stop_on_stagnation: bool = False         # the run has a fallback (termination.stagnated)

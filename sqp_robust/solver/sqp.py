@@ -173,12 +173,13 @@ class SQPSolver(SQPIteration):
         return solve_with_scenarios(problem, self.formulation, result, self.verifier,
                                     callback=callback)
 
-    def stage(self, scale: float, z0, callback=None) -> SolveResult:
-        """One run of this formulation with the uncertainty set scaled by ``scale``."""
+    def stage(self, scale: float, z0, callback=None, fallback: bool = False) -> SolveResult:
+        """One run of this formulation with the uncertainty set scaled by ``scale``
+        (``fallback``: the strategy has one, so a crawl ends the run early)."""
         problem = self.problem
         data = self.data if scale == 1.0 else \
             self.nlp.data_for(with_uncertainty_scale(problem, scale), self.data.backoff)
-        return self.iterate(z0, callback, data)
+        return self.iterate(z0, callback, data, fallback=fallback)
 
     def nominal_stage(self, z0, callback=None) -> SolveResult:
         """One run of the nominal formulation (its own NLP: no tubes, no check points)."""

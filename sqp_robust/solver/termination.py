@@ -15,13 +15,16 @@ STATIONARY_WINDOW = 3      # iterations of a feasible, unchanging cost that coun
 STATIONARY_COST = 1e-7     # … relative cost change below this, with the step below 1e3·tol
 INFEASIBLE_WINDOW = 4      # iterations over which a stalled violation means local infeasibility
 INFEASIBLE_PROGRESS = 5e-2  # … when it fell by less than this fraction, at the penalty cap
+STAGNATION_WINDOW = 6      # iterations of short steps without progress that count as a crawl
+STAGNATION_ALPHA = 0.25    # … every line-search step at most this
+STAGNATION_PROGRESS = 0.5  # … and the violation not below this fraction of where it was
 
 # the reasons a run ends, and the status each gives
 STATUS_OF_REASON = {
     "converged": "solved", "stalled_feasible": "solved", "stationary": "solved",
     "iteration_limit": "max_iterations", "qp_failed": "failed", "line_search": "failed",
     "inconsistent": "infeasible", "stalled_infeasible": "infeasible", "numerical": "failed",
-    "initial_guess": "failed"}
+    "initial_guess": "failed", "stagnated": "failed"}
 
 
 def termination(reason: str, iteration: int, values, options, detail: str = "",
@@ -47,6 +50,10 @@ def termination(reason: str, iteration: int, values, options, detail: str = "",
                                       f"at the penalty cap (iteration {iteration})",
         "numerical": lambda: f"iteration {iteration}: {detail}",
         "initial_guess": lambda: f"initial guess: {detail}",
+        "stagnated": lambda: f"stagnated: {STAGNATION_WINDOW} iterations at line-search "
+                             f"steps ≤ {STAGNATION_ALPHA:g} without halving the violation "
+                             f"{values.max_violation():.3g} (iteration {iteration}; a "
+                             f"strategy with a fallback stops here)",
     }
     status, message = STATUS_OF_REASON[reason], messages[reason]()
     if status == "solved" and values.max_violation() > options.constraint_tolerance:
@@ -81,6 +88,19 @@ def violation_stalled(history: list, direction) -> bool:
     return now > 0 and before - now < INFEASIBLE_PROGRESS * before
 
 
+def stagnated(history: list, options) -> bool:
+    """A crawl (issue 33): over the last :data:`STAGNATION_WINDOW` iterations every step was
+    short (α ≤ :data:`STAGNATION_ALPHA`) and the violation, still above the tolerance, fell
+    to no less than :data:`STAGNATION_PROGRESS` of its value before them.  Checked only in
+    runs that have a fallback (the strategies of :mod:`~.globalisation`)."""
+    if len(history) <= STAGNATION_WINDOW:
+        return False
+    last = history[-STAGNATION_WINDOW:]
+    before, now = history[-STAGNATION_WINDOW - 1].violation, history[-1].violation
+    return (all(r.alpha <= STAGNATION_ALPHA for r in last)
+            and now > options.constraint_tolerance and now > STAGNATION_PROGRESS * before)
+
+
 def failed_search_reason(values, direction, options) -> str:
     """Why a line search (and its recovery) found no acceptable point: a feasible iterate
     with a tiny step has converged as far as it can; inconsistent linearisations at the
@@ -95,4 +115,4 @@ def failed_search_reason(values, direction, options) -> str:
 
 __all__ = ["PENALTY_CAP", "STATIONARY_WINDOW", "STATIONARY_COST", "INFEASIBLE_WINDOW",
            "INFEASIBLE_PROGRESS", "STATUS_OF_REASON", "termination", "stationary",
-           "violation_stalled", "failed_search_reason"]
+           "violation_stalled", "failed_search_reason", "stagnated", "STAGNATION_WINDOW"]

@@ -1,0 +1,56 @@
+"""Continuation that notices stagnation (issue 33, lever 2): the crawl test of a run with a
+fallback, and the adaptive uncertainty-scale ladder."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+
+from sqp_robust.problem.description import SolverOptions
+from sqp_robust.solver.globalisation import LADDER_FAST, next_scale
+from sqp_robust.solver.records import IterationRecord
+from sqp_robust.solver.termination import STAGNATION_WINDOW, stagnated, termination
+
+OPTIONS = SolverOptions()
+
+
+def record(k, violation, alpha):
+    return IterationRecord(k, 1.0, violation, 1e-2, alpha, False, 1.0, 100.0, "solved", 10,
+                           0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def run(violations, alphas):
+    return [record(k, v, a) for k, (v, a) in enumerate(zip(violations, alphas))]
+
+
+def test_short_steps_that_do_not_halve_the_violation_are_a_crawl():
+    n = STAGNATION_WINDOW + 1
+    assert stagnated(run([1e-2] * n, [0.125] * n), OPTIONS)
+    assert stagnated(run([1e-2] + [6e-3] * (n - 1), [0.25] * n), OPTIONS)
+
+
+@pytest.mark.parametrize("violations, alphas", [
+    ([1e-2] * STAGNATION_WINDOW, [0.1] * STAGNATION_WINDOW),            # too few iterations
+    ([1e-2] * 7, [0.1] * 6 + [1.0]),                                    # one full step
+    ([1e-2] + [4e-3] * 6, [0.1] * 7),                                   # halved: progress
+    ([1e-2] * 6 + [1e-7], [0.1] * 7),                                   # feasible now
+])
+def test_progress_or_a_full_step_is_not_a_crawl(violations, alphas):
+    assert not stagnated(run(violations, alphas), OPTIONS)
+
+
+def test_a_crawl_ends_failed_and_says_so():
+    class Values:
+        @staticmethod
+        def max_violation():
+            return 3e-2
+
+    status, message = termination("stagnated", 13, Values(), OPTIONS)
+    assert status == "failed" and message.startswith("stagnated:") and "iteration 13" in message
+
+
+def test_the_ladder_adapts_to_how_the_last_stage_went():
+    assert next_scale(0.5, LADDER_FAST) == 1.0                 # easy: the full set next
+    assert next_scale(0.5, LADDER_FAST + 1) == 0.75            # hard: half-way to it
+    assert next_scale(0.0, 40) == 0.5
