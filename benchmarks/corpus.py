@@ -20,6 +20,14 @@ samples, seed 0, the accurate replay); and the ``verify`` verdict of the two rob
 plan's where both replay 0 failures, 0 failures) are checked and printed per model; they are
 not asserted.  ``--quick``: 200 samples, a verify budget of 60 (development).  A warm-up
 solve per model (untimed) keeps code generation and JIT compilation out of the times.
+``accounted_s``: the seconds the iteration records account for (QP, simulation, tubes,
+gains, line search with its recovery), against the solve's wall time.
+
+``--without LEVER,…`` switches levers of issue 33 off, to measure each alone:
+``transversality`` (the robust transversality rows, tubes/transversality.py, and the
+grazing report), ``stagnation`` (a stage with a fallback ends when it crawls),
+``ladder`` (the adaptive continuation scale: s = 1 after every solved stage, as before),
+``watchdog`` (the non-monotone acceptance after a failed line search).
 """
 
 from __future__ import annotations
@@ -53,6 +61,34 @@ CORPUS = (
 )
 PLANS = ("nominal", "first_order", "contact_robust")
 TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5
+
+
+LEVERS = ("transversality", "stagnation", "ladder", "watchdog")
+
+
+def switch_off(levers) -> None:
+    """Switch the named levers off in this process (module constants and the row registry)."""
+    from sqp_robust.solver import globalisation, iteration, nlp, termination
+
+    unknown = set(levers) - set(LEVERS)
+    if unknown:
+        raise SystemExit(f"--without: unknown lever(s) {', '.join(sorted(unknown))} "
+                         f"(known: {', '.join(LEVERS)})")
+    if "transversality" in levers:
+        nlp.ROW_KINDS = tuple(k for k in nlp.ROW_KINDS if k.name != "transversality")
+        globalisation.grazing_switches = lambda result: []
+    if "stagnation" in levers:
+        termination.STAGNATION_WINDOW = 10 ** 9
+    if "ladder" in levers:
+        globalisation.LADDER_FAST = 10 ** 9
+    if "watchdog" in levers:
+        iteration.WATCHDOG_STEPS = 0
+
+
+def accounted(result) -> float:
+    """Seconds of the solve its iteration records account for."""
+    return float(sum(h.qp_time_s + h.simulation_time_s + h.tubes_time_s + h.gains_time_s
+                     + h.line_search_time_s for h in result.history))
 
 
 def contact_robust(problem):
@@ -104,7 +140,8 @@ def measure_model(label: str, problem_file: Path, model_file: Path, samples: int
         result, cpu, wall = solve_plan(plan_problem, name)
         entry = {"status": result.status, "iterations": result.iterations, "cpu_s": cpu,
                  "wall_s": wall, "cost": result.cost, "formulation": result.formulation,
-                 "max_violation": result.max_violation, "message": result.message}
+                 "max_violation": result.max_violation, "message": result.message,
+                 "accounted_s": accounted(result)}
         entry["montecarlo"] = replay_counts(plan_problem, result, samples) \
             if result.trajectory is not None else None
         if name != "nominal" and result.trajectory is not None:
@@ -159,8 +196,12 @@ def main(argv=None) -> int:
     parser.add_argument("--verify-budget", type=int, default=None,
                         help="accurate replays of each verify (300; 0: no verify)")
     parser.add_argument("--models", default="", help="comma-separated labels (default: all)")
+    parser.add_argument("--without", default="",
+                        help=f"levers switched off, comma-separated ({', '.join(LEVERS)})")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "corpus.json"))
     args = parser.parse_args(argv)
+    without = [w for w in args.without.split(",") if w]
+    switch_off(without)
     samples = args.samples or (200 if args.quick else 1000)
     budget = args.verify_budget if args.verify_budget is not None else (60 if args.quick
                                                                           else 300)
@@ -172,7 +213,8 @@ def main(argv=None) -> int:
                                      budget))
     print(table(results))
     write_text_atomic(args.out, dumps_json({"version": sr.__version__, "samples": samples,
-                                            "verify_budget": budget, "models": results}))
+                                            "verify_budget": budget, "without": without,
+                                            "models": results}))
     return 0
 
 

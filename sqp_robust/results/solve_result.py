@@ -35,7 +35,8 @@ from sqp_robust.problem.description import Problem, ProblemError
 from sqp_robust.problem.fields import kind_of
 from sqp_robust.results.checks import CHECK_POINT_KINDS, check_result
 from sqp_robust.simulation.trajectory import ModeTrajectory, PlannedTrajectory
-from sqp_robust.tubes.kinds import result_kinds
+from sqp_robust.tubes.kinds import result_kinds, row_kind
+from sqp_robust.tubes.rows import RowKind
 from sqp_robust.tubes.path import PathConstraint
 from sqp_robust.tubes.scenarios import KIND as SCENARIO_KIND
 from sqp_robust.tubes.scenarios import Scenario
@@ -224,8 +225,11 @@ class SolveResult:
                 "value": [v for c in rows for v in c.value.tolist()]}
 
     def _backoff_json(self, c: PathConstraint) -> dict:
-        """``backoff`` β and the imposed margin c − s·ρ − β of a row block (second order)."""
+        """``backoff`` β and the imposed margin c − s·ρ − β of a row block (second order);
+        nothing for a kind that takes no back-off (the transversality rows)."""
         if c.kind == "constraint" and self.backoff is None:
+            return {}
+        if type(row_kind(c.kind)).backoff is RowKind.backoff:
             return {}
         beta = np.zeros_like(c.value) if self.backoff is None else \
             self.backoff.get((c.mode_index, c.name, c.kind), np.zeros_like(c.value))
