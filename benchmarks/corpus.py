@@ -55,6 +55,7 @@ CORPUS = (
     ("two_mass_hopper", "two_mass_hopper.json", "two_mass_hopper.py"),
     ("solo12_landing", "urdf_robot_landing.json", "urdf_robot.py"),
     ("spring_leg_hopper", "spring_leg_hopper.json", "spring_leg_hopper.py"),
+    ("spring_leg_hopper_wide", "spring_leg_hopper_wide.json", "spring_leg_hopper.py"),
     ("double_bounce", "double_bounce.json", "double_bounce.py"),
     ("massive_foot_pogo", "massive_foot_pogo.json", "massive_foot_pogo.py"),
     ("urdf_hopper", "urdf_hopper.json", "urdf_hopper.py"),
