@@ -5,8 +5,6 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-import numpy as np
-
 import pytest
 
 from sqp_robust.problem.description import SolverOptions
@@ -56,40 +54,3 @@ def test_the_ladder_adapts_to_how_the_last_stage_went():
     assert next_scale(0.5, LADDER_FAST) == 1.0                 # easy: the full set next
     assert next_scale(0.5, LADDER_FAST + 1) == 0.75            # hard: half-way to it
     assert next_scale(0.0, 40) == 0.5
-
-
-def _slip_at_guess():
-    from sqp_robust.problem.loading import load_problem
-    from sqp_robust.solver.records import Scaling
-    from sqp_robust.solver.sqp import SQPSolver
-
-    solver = SQPSolver(load_problem("slip_hopper").first_order(), "nominal")
-    state = solver.begin()
-    state.values = solver.linearise(solver.starting_point(None), state)
-    scaling = Scaling.at(state.values, state.lower, state.upper)
-    direction = solver.direction(state, state.values, scaling, state.penalty)
-    return solver, state, scaling, direction
-
-
-def test_the_watchdog_accepts_against_the_worst_recent_merit_and_only_a_few_times():
-    """Non-monotone acceptance (lever 1): the full step's merit against the worst of the
-    last iterates' (at the current penalty); never without a memory, never more than
-    WATCHDOG_STEPS times in a row."""
-    from sqp_robust.solver.iteration import WATCHDOG_STEPS
-
-    solver, state, scaling, direction = _slip_at_guess()
-    full = solver._trial(state.values.z + direction.step, state, False)
-    merit = (lambda v: solver.merit(v, scaling, direction.penalty))
-    assert solver.watchdog(state, direction, scaling) == (None, 0.0)      # no memory yet
-    assert direction.predicted > 0
-    state.recent = [full]          # the reference is the full step's own merit: it is refused
-    assert solver.watchdog(state, direction, scaling)[1] != 1.0
-    state.watchdog_steps = 0
-    worse = solver._trial(state.values.z + 3.0 * direction.step, state, False)
-    assert merit(worse) > merit(full)
-    state.recent = [worse, full]        # the worst recent merit is above the full step's
-    accepted, alpha = solver.watchdog(state, direction, scaling)
-    assert alpha == 1.0 and np.allclose(accepted.z, full.z)
-    assert state.watchdog_steps == 1
-    state.watchdog_steps = WATCHDOG_STEPS
-    assert solver.watchdog(state, direction, scaling) == (None, 0.0)

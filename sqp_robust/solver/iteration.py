@@ -60,8 +60,6 @@ from sqp_robust.solver.termination import (  # noqa: F401  (the names scripts im
 
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
 PENALTY_RETRIES = 6        # QP re-solves with a 10× penalty while the slacks stay non-zero
-WATCHDOG_MEMORY = 4        # the non-monotone reference: the worst merit of the last iterates
-WATCHDOG_STEPS = 3         # … accepted at most this many times in a row
 QP_EPS_MIN = 1e-7          # the QP tolerance is tightened (×1e-2) down to this when steps stall
 BACKOFF_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError)
 
@@ -299,29 +297,6 @@ class SQPIteration:
                 return accepted, alpha, corrected, retry
         return None, 0.0, False, direction
 
-    def watchdog(self, state: Iterate, direction: Direction, scaling: Scaling
-                 ) -> tuple[Optional[NLPValues], float]:
-        """The last resort of a failed line search and recovery (issue 33, lever 1): a
-        non-monotone acceptance — z + α·step (α = 1, ½, ¼) when its merit is below the worst
-        merit of the last :data:`WATCHDOG_MEMORY` iterates (at the current penalty) less the
-        Armijo decrease; at most :data:`WATCHDOG_STEPS` times in a row.  A run that never
-        fails a line search never comes here."""
-        if state.watchdog_steps >= WATCHDOG_STEPS or not state.recent:
-            return None, 0.0
-        penalty, opts = direction.penalty, self.options
-        reference = max(self.merit(v, scaling, penalty) for v in state.recent)
-        decrease = opts.armijo * max(direction.predicted, 0.0)
-        for alpha in (1.0, 0.5, 0.25):
-            try:
-                trial = self._trial(state.values.z + alpha * direction.step, state, False)
-            except NUMERICAL_FAILURES:
-                continue
-            value = self.merit(trial, scaling, penalty)
-            if np.isfinite(value) and value <= reference - alpha * decrease:
-                state.watchdog_steps += 1
-                return trial, alpha
-        return None, 0.0
-
     # -- the loop ----------------------------------------------------------------------
     @limited_blas_threads
     def _search(self, state: Iterate, direction: Direction, scaling: Scaling, iteration: int,
@@ -335,10 +310,6 @@ class SQPIteration:
         if accepted is None and not converged:
             accepted, alpha, corrected, direction = self.recover(state, direction, scaling)
             state.penalty = direction.penalty
-        if accepted is None and not converged:
-            accepted, alpha = self.watchdog(state, direction, scaling)
-        elif not converged:
-            state.watchdog_steps = 0
         searched = time.perf_counter() - searched
         if accepted is not None and accepted.linearised:
             # the linearisation of the accepted point is the next iteration's simulation
@@ -385,7 +356,6 @@ class SQPIteration:
                  scaling: Scaling, iteration: int, callback=None) -> None:
         """Move to the accepted point: its linearisation, the secant pair, β."""
         old = state.values
-        state.recent = (state.recent + [old])[-WATCHDOG_MEMORY:]
         state.values = accepted if accepted.linearised else self.linearise(accepted.z, state)
         if state.curvature is not None:
             state.curvature.update(old, direction, state.values, scaling)

@@ -165,5 +165,3 @@ class Iterate:
     lower: Optional[np.ndarray] = None       # the run's bounds on z (its problem's)
     upper: Optional[np.ndarray] = None
     stop_on_stagnation: bool = False         # the run has a fallback (termination.stagnated)
-    recent: list = field(default_factory=list)   # the last accepted iterates (watchdog)
-    watchdog_steps: int = 0                  # consecutive non-monotone acceptances
