@@ -21,18 +21,21 @@ plan's where both replay 0 failures, 0 failures) are checked and printed per mod
 not asserted.  ``--quick``: 200 samples, a verify budget of 60 (development).  A warm-up
 solve per model (untimed) keeps code generation and JIT compilation out of the times.
 ``accounted_s``: the seconds the iteration records account for (QP, simulation, tubes,
-gains, line search with its recovery), against the solve's wall time.
+gains, line search with its recovery), against the solve's wall time; ``qp_statuses`` how
+many iterations ended their QP with each status.
 
 ``--without LEVER,…`` switches levers of issue 33 off, to measure each alone:
 ``transversality`` (the robust transversality rows, tubes/transversality.py, and the
 grazing report), ``stagnation`` (a stage with a fallback ends when it crawls),
-``ladder`` (the adaptive continuation scale: s = 1 after every solved stage, as before),
-``watchdog`` (the non-monotone acceptance after a failed line search).
+``ladder`` (the adaptive continuation scale: s = 1 after every solved stage, as before).
+(A watchdog — a non-monotone acceptance after a failed line search — was measured and not
+kept: docs/notes/2026-12-24-convergence.md.)
 """
 
 from __future__ import annotations
 
 import argparse
+from collections import Counter
 import dataclasses
 import json
 import statistics
@@ -64,12 +67,12 @@ PLANS = ("nominal", "first_order", "contact_robust")
 TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5
 
 
-LEVERS = ("transversality", "stagnation", "ladder", "watchdog")
+LEVERS = ("transversality", "stagnation", "ladder")
 
 
 def switch_off(levers) -> None:
     """Switch the named levers off in this process (module constants and the row registry)."""
-    from sqp_robust.solver import globalisation, iteration, nlp, termination
+    from sqp_robust.solver import globalisation, nlp, termination
 
     unknown = set(levers) - set(LEVERS)
     if unknown:
@@ -82,8 +85,6 @@ def switch_off(levers) -> None:
         termination.STAGNATION_WINDOW = 10 ** 9
     if "ladder" in levers:
         globalisation.LADDER_FAST = 10 ** 9
-    if "watchdog" in levers:
-        iteration.WATCHDOG_STEPS = 0
 
 
 def accounted(result) -> float:
@@ -94,7 +95,7 @@ def accounted(result) -> float:
 
 def contact_robust(problem):
     """The problem with the contact-robust tube (its own options when it has them)."""
-    if not problem.tube_options.first_order:
+    if not problem.tube_options.is_first_order:
         return problem
     return dataclasses.replace(problem, tube_options=TubeOptions.contact_robust())
 
@@ -142,7 +143,8 @@ def measure_model(label: str, problem_file: Path, model_file: Path, samples: int
         entry = {"status": result.status, "iterations": result.iterations, "cpu_s": cpu,
                  "wall_s": wall, "cost": result.cost, "formulation": result.formulation,
                  "max_violation": result.max_violation, "message": result.message,
-                 "accounted_s": accounted(result)}
+                 "accounted_s": accounted(result),
+                 "qp_statuses": dict(Counter(h.qp_status for h in result.history))}
         entry["montecarlo"] = replay_counts(plan_problem, result, samples) \
             if result.trajectory is not None else None
         if name != "nominal" and result.trajectory is not None:
