@@ -226,11 +226,12 @@ class SolveResult:
 
     def _backoff_json(self, c: PathConstraint) -> dict:
         """``backoff`` β and the imposed margin c − s·ρ − β of a row block (second order);
-        nothing for a kind that takes no back-off (the transversality rows)."""
+        a kind that takes no back-off (the transversality rows) writes its margin c − ρ
+        alone."""
         if c.kind == "constraint" and self.backoff is None:
             return {}
         if type(row_kind(c.kind)).backoff is RowKind.backoff:
-            return {}
+            return {"imposed_margin": (c.value - c.radius).tolist()}
         beta = np.zeros_like(c.value) if self.backoff is None else \
             self.backoff.get((c.mode_index, c.name, c.kind), np.zeros_like(c.value))
         scale = self.problem.tube_options.radius_scale
