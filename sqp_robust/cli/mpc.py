@@ -24,7 +24,8 @@ from sqp_robust.cli.output import check_out, emit
 
 def add_mpc_arguments(p) -> None:
     """``mpc``'s own options (the output and model-file options are added by the parser)."""
-    p.add_argument("problem", metavar="PROBLEM")
+    p.add_argument("problem", metavar="PROBLEM",
+                   help="a problem JSON file or a built-in problem's name (sqp-robust list)")
     p.add_argument("--samples", type=int, default=20,
                    help="parameter samples, each its own closed loop (default 20)")
     p.add_argument("--period", type=float, default=0.02,

@@ -128,7 +128,8 @@ def add_solve_arguments(p) -> None:
                         "tightened by the sensitivity tube) or zero_order (the tube held "
                         "fixed within each QP, as zoRO)")
     p.add_argument("--mode", dest="formulation", choices=formulations, action=RenamedOption,
-                   new="--formulation", help=argparse.SUPPRESS)
+                   new="--formulation",
+                   help="0.2's name of --formulation (deprecated: removed in 0.4)")
     p.add_argument("--out", metavar="FILE",
                    help="the result JSON (-: stdout; default: stdout, except on a terminal, "
                         "which gets a summary of the plan)")
@@ -173,7 +174,7 @@ def add_plot_arguments(p) -> None:
     p.add_argument("-o", "--out", dest="output", metavar="FIG.png",
                    help="the figure (a .png file; required)")
     p.add_argument("--output", dest="output", action=RenamedOption, new="--out",
-                   help=argparse.SUPPRESS)
+                   help="0.2's name of --out (deprecated: removed in 0.4)")
     add_output_options(p, "draw a figure above the size limit (40 panels, 2e6 points)")
     add_model_file(p)
     p.set_defaults(func=cmd_plot)

@@ -10,7 +10,11 @@ iterations.  :func:`solve_globalised` therefore runs
   *continuation*: the nominal problem first, then the uncertainty set scaled
   by s (Δp_max·s, and the initial-state set alike) for s → 1, each step warm-started from the
   last solution; a step that fails is halved (s between the last solved scale and the failed
-  one), at most :data:`MAX_STAGES` stages in all;
+  one), a step solved with effort is followed by one half-way to s = 1 (:func:`next_scale`),
+  at most :data:`MAX_STAGES` stages in all.  A stage with a fallback after it (the direct
+  solve, every stage but the last) ends as soon as it crawls — short steps that do not
+  reduce the violation (:func:`~sqp_robust.solver.termination.stagnated`), not at the
+  iteration limit;
 * ``strategy="continuation"``: the continuation always (nominal, then s = 1, backing off);
 * ``strategy="direct"``: the single solve.
 
@@ -30,8 +34,12 @@ import numpy as np
 
 from sqp_robust.problem.description import Problem, ProblemError
 from sqp_robust.problem.layout import plan_layout
+from sqp_robust.problem.uncertainty import uncertainty_of
 from sqp_robust.results.solve_result import SolveResult, as_solve_result
+from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
+from sqp_robust.solver.nlp import evaluate_plan
 from sqp_robust.solver.records import announce
+from sqp_robust.tubes.transversality import grazes, transversality_margins
 
 STRATEGIES = ("auto", "continuation", "direct")
 MAX_STAGES = 6             # solves of one continuation (nominal and every scale)
@@ -104,6 +112,40 @@ def check_init_within_bounds(problem: Problem, z: np.ndarray) -> None:
                                                             f"{names[j]} (interval {k}) {what}")
 
 
+def grazing_switches(result: SolveResult) -> list[str]:
+    """The planned switches of a robust plan that meet transversality only at ε = 0
+    (:func:`sqp_robust.tubes.transversality.grazes`: ġ + ρ_ġ ≈ 0 or above, eq. 10), each as
+    one phrase with its numbers; [] for a plan without sensitivities."""
+    traj = result.trajectory
+    if traj is None or not traj.modes or traj.modes[0].theta is None:
+        return []
+    out = []
+    model = result.problem.compiled_model()
+    margins = transversality_margins(model, traj, uncertainty_of(result.problem, model)[1])
+    for j, (rate, rho) in enumerate(margins):
+        if grazes(rate, rho):
+            sw = traj.switches[j].transition
+            out.append(f"{sw.source}->{sw.target} (ġ = {rate:.4g}, its tube ρ_ġ = {rho:.4g})")
+    return out
+
+
+def robust_stage(solver, scale: float, z0, callback=None, fallback: bool = False
+                 ) -> SolveResult:
+    """``solver.stage(scale, …, fallback)``, a ``solved`` end with a grazing switch reported
+    as ``failed`` (issue 33: a stationary point is not a solution; the continuation then goes
+    on as after any failed stage)."""
+    result = solver.stage(scale, z0, callback, fallback=fallback)
+    if result.status != "solved":
+        return result
+    grazing = grazing_switches(result)
+    if not grazing:
+        return result
+    return replace(result, status="failed",
+                   message=f"not solved: the plan is stationary ({result.message}) but "
+                           f"meets transversality (eq. 10) only at ε = 0 — a system of the "
+                           f"uncertainty set grazes its guard at {', '.join(grazing)}")
+
+
 def _combine(results: list[tuple[str, SolveResult]], final: SolveResult, started: float
              ) -> SolveResult:
     """The final result with the iterations, time and history of every stage."""
@@ -112,6 +154,38 @@ def _combine(results: list[tuple[str, SolveResult]], final: SolveResult, started
     return replace(final, iterations=sum(r.iterations for _, r in results),
                    solve_time_s=time.perf_counter() - started, history=history,
                    message=f"{final.message} [continuation: {stages}]")
+
+
+def _robust_after_failed_nominal(solver, nominal: SolveResult, at_one: list) -> SolveResult:
+    """What a robust command returns when the continuation's nominal stage fails: never the
+    nominal plan (issue 34, item 6).  The last robust iterate at s = 1 (the direct solve's,
+    with its own status unless the nominal stage ended worse than ``max_iterations``) when
+    there is one, else the nominal stage's last iterate evaluated in the robust formulation
+    (no robust iterations, the nominal stage's status); the message says which."""
+    if at_one:
+        robust = at_one[-1]
+    else:
+        try:
+            robust = evaluate_plan(nominal.problem, solver.formulation, nominal.z)
+        except NUMERICAL_FAILURES:       # not even simulated: no trajectory, no tubes
+            robust = replace(nominal, formulation=solver.formulation, trajectory=None,
+                             constraints=(), cost=float("nan"), max_violation=float("nan"))
+    status = robust.status if at_one and nominal.status == "max_iterations" else nominal.status
+    source = ("the direct robust solve's last iterate" if at_one else
+              "the nominal stage's last iterate evaluated with the robust tubes")
+    return replace(robust, status=status,
+                   message=f"not solved: the continuation's nominal stage ended "
+                           f"{nominal.status} ({nominal.message}); this is {source}, "
+                           f"max violation {robust.max_violation:.3g}")
+
+
+LADDER_FAST = 10           # a stage solved in at most this many iterations: s = 1 next
+
+
+def next_scale(solved: float, iterations: int) -> float:
+    """The uncertainty scale after a stage solved ``solved`` in ``iterations``: the full set
+    when it came easily (≤ :data:`LADDER_FAST` iterations), else half-way to it."""
+    return 1.0 if iterations <= LADDER_FAST else 0.5 * (1.0 + solved)
 
 
 def continuation(solver, z0, callback=None, started: Optional[float] = None,
@@ -125,7 +199,8 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
     stages already run at s = 1 (label, result), counted in the totals.  A stage ending
     ``infeasible`` is trusted (the infeasibility detection of the SQP is local but the stage
     started from a solved smaller set); one ending ``failed`` or ``max_iterations`` is retried
-    at half the scale step.
+    at half the scale step; one solved with effort is followed by a scale half-way to 1
+    (:func:`next_scale`).  Every stage but the last stops early when it crawls.
     """
     started = time.perf_counter() if started is None else started
     stages = list(before or [])
@@ -136,13 +211,15 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
     nominal = solver.nominal_stage(z0, callback)
     stages.append(("nominal", nominal))
     if not nominal.success:
-        return _combine(stages, nominal, started)
+        return _combine(stages, _robust_after_failed_nominal(solver, nominal, at_one),
+                        started)
     solved_scale, z, scale = 0.0, nominal.z, 1.0
-    for _ in range(MAX_STAGES - 1):
+    for k in range(MAX_STAGES - 1):
         announce(callback, f"continuation: uncertainty scale s = {scale:.3g}",
                  "warm-started from the nominal plan" if solved_scale == 0.0 else
                  f"warm-started from the plan at s = {solved_scale:.3g}")
-        stage = solver.stage(scale, z, callback)
+        # a crawl ends a stage early while another stage may follow (termination.stagnated)
+        stage = robust_stage(solver, scale, z, callback, fallback=k < MAX_STAGES - 2)
         stages.append((f"s={scale:.3g}", stage))
         if scale == 1.0:
             at_one.append(stage)
@@ -151,7 +228,7 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
         if stage.status == "infeasible":
             break
         if stage.success:
-            solved_scale, z, scale = scale, stage.z, 1.0
+            solved_scale, z, scale = scale, stage.z, next_scale(scale, stage.iterations)
         else:
             scale = 0.5 * (solved_scale + scale)
     final = at_one[-1]
@@ -165,11 +242,13 @@ def solve_globalised(solver, z0, callback=None) -> SolveResult:
     """One solve of ``solver`` (the front door) under its ``strategy``: ``auto``,
     ``continuation`` or ``direct`` (module docstring)."""
     started = time.perf_counter()
-    if solver.formulation == "nominal" or solver.strategy == "direct":
+    if solver.formulation == "nominal":
         return solver.stage(1.0, z0, callback)
+    if solver.strategy == "direct":
+        return robust_stage(solver, 1.0, z0, callback)
     if solver.strategy == "continuation":
         return continuation(solver, z0, callback, started)
-    direct = solver.stage(1.0, z0, callback)
+    direct = robust_stage(solver, 1.0, z0, callback, fallback=True)
     if direct.success or direct.status == "infeasible":
         return direct
     return continuation(solver, z0, callback, started, [("direct", direct)])
@@ -182,4 +261,5 @@ def check_strategy(strategy: str) -> str:
 
 
 __all__ = ["STRATEGIES", "MAX_STAGES", "with_uncertainty_scale", "decision_from_init",
-           "continuation", "solve_globalised", "check_strategy"]
+           "continuation", "solve_globalised", "check_strategy", "robust_stage",
+           "grazing_switches", "next_scale"]
