@@ -15,6 +15,7 @@ group                 expressions
 ``<mode>_c``          the mode's constraint functions c(x, u, p, t[, λ])
 ``<a>_to_<b>_guard``  the guard g(x, u, p, t) with u the input before the switch
 ``<a>_to_<b>_reset``  the explicit reset map T(x, u, p, t)
+``<a>_to_<b>_c``      a plastic impact's constraints c(x, u, p, t, Λ) (when it has any)
 ====================  ==================================================================
 
 and, for every Lagrangian mode, ``<mode>_dynamics_point``: the accelerations and contact
@@ -70,7 +71,11 @@ def metadata(model: HybridModel) -> dict:
             kind = "identity"
         else:
             kind = "explicit"
-        transitions.append({"source": tr.source, "target": tr.target, "reset": kind})
+        entry = {"source": tr.source, "target": tr.target, "reset": kind}
+        if tr.constraints:      # only then: the code of models without them is unchanged
+            entry.update(constraints=list(tr.constraint_names),
+                         impulses=[str(s) for s in model.transition_impulse_symbols(tr)])
+        transitions.append(entry)
     return {
         "name": model.name,
         "description": model.description,
@@ -145,6 +150,10 @@ def _transition_groups(model: HybridModel, tr) -> list[tuple[str, sp.Matrix, lis
     if not isinstance(tr.reset, (PlasticImpact, str)):
         groups.append((f"{stem}_reset", sp.Matrix(tr.reset), y,
                        f"reset map of {tr.source}->{tr.target}"))
+    if tr.constraints:
+        groups.append((f"{stem}_c", sp.Matrix([expr for _, expr in tr.constraints]),
+                       y + list(model.transition_impulse_symbols(tr)),
+                       f"impact constraints of {tr.source}->{tr.target}"))
     return groups
 
 

@@ -12,7 +12,10 @@ and V with Lagrange's equations; M is constant in q, so the Coriolis terms vanis
 derived, not assumed.  Joint torques, springs and dampers act between the body and the leg
 coordinate they drive (see :func:`_joint_forces`).  Feet in contact are pinned (holonomic
 constraint, contact force λ = (F_x, F_z) applied by the ground on the foot, F_z > 0 pushing up)
-and touchdown is a perfectly plastic impact onto all feet in contact after it.
+and touchdown is a perfectly plastic impact onto all feet in contact after it.  Each impact
+carries the friction cone of its impulse Λ = (Λ_x, Λ_z) for every foot in contact after it
+(``{foot}_impulse_z`` = Λ_z ≥ 0, ``{foot}_impact_slip_pos/neg`` = μΛ_z ± Λ_x ≥ 0): a foot that
+lands with more tangential impulse than μΛ_z slides instead of sticking (issue 37).
 """
 
 import math
@@ -42,7 +45,10 @@ UNITS = {"m": "kg", "I": "kg m²", "k": "N m/rad", "b": "N m s/rad",
          "xdot": "m/s", "zdot": "m/s", "thetadot": "rad/s",
          **{f"{j}dot": "rad/s" for j in _JOINTS}, **{f"tau_{j}": "N m" for j in _JOINTS},
          "front_Fz": "N", "rear_Fz": "N", "front_height": "m", "rear_height": "m",
-         **{f"{leg}_slip_{side}": "N" for leg in ("front", "rear") for side in ("pos", "neg")}}
+         **{f"{leg}_slip_{side}": "N" for leg in ("front", "rear") for side in ("pos", "neg")},
+         **{f"{leg}_impulse_z": "N s" for leg in ("front", "rear")},
+         **{f"{leg}_impact_slip_{side}": "N s" for leg in ("front", "rear")
+            for side in ("pos", "neg")}}
 
 
 def _lagrange_forces(T, V, q, qd):
@@ -103,6 +109,16 @@ def stick_figure(x):
     return lines
 
 
+def impact_cone(feet, mu):
+    """The friction cone of the impact impulse of each foot: Λ_z ≥ 0, μΛ_z ± Λ_x ≥ 0."""
+    rows = {}
+    for foot in feet:
+        lx, lz = sp.symbols(f"{foot}_Lx {foot}_Lz")
+        rows.update({f"{foot}_impulse_z": lz, f"{foot}_impact_slip_pos": mu * lz + lx,
+                     f"{foot}_impact_slip_neg": mu * lz - lx})
+    return constraints(**rows)
+
+
 def build_model():
     """The hybrid model flight → front_stance → double_stance of PROBLEMS.md §3."""
     q = sp.Matrix(sp.symbols(_COORDINATES))
@@ -142,7 +158,9 @@ def build_model():
         contact_points={"front": front, "rear": rear},
         modes=[flight, front_stance, double_stance],
         transitions=[
-            Transition("flight", "front_stance", guard=front[1], reset=PlasticImpact()),
-            Transition("front_stance", "double_stance", guard=rear[1], reset=PlasticImpact())],
+            Transition("flight", "front_stance", guard=front[1], reset=PlasticImpact(),
+                       constraints=impact_cone(("front",), mu)),
+            Transition("front_stance", "double_stance", guard=rear[1], reset=PlasticImpact(),
+                       constraints=impact_cone(("front", "rear"), mu))],
         description="Planar quadruped with parallel-elastic joints landing, "
                     "flight→front→double stance (paper §V-B)", units=UNITS)

@@ -22,8 +22,11 @@ def test_generated_jacobians_and_hessians_match_finite_differences(name):
     module = importlib.import_module(f"sqp_robust.models.generated.{name}")
     rng = np.random.default_rng(0)
     n_args = len(module.ARGUMENTS)
-    # constraint groups of Lagrangian modes also take the contact forces λ
+    # constraint groups of Lagrangian modes also take the contact forces λ, those of a
+    # plastic impact its impulses Λ
     extra_arguments = {f"{m['name']}_c": len(m["forces"]) for m in module.META["modes"]}
+    extra_arguments.update({f"{t['source']}_to_{t['target']}_c": len(t.get("impulses", ()))
+                            for t in module.META["transitions"]})
     for group in _groups(module):
         f, jac, hess = (getattr(module, group + s) for s in ("", "_jac", "_hess"))
         width = n_args + extra_arguments.get(group, 0)

@@ -55,8 +55,23 @@ META = {'contact_points': {'front': 2, 'rear': 2},
             'beta_fdot',
             'alpha_rdot',
             'beta_rdot'],
- 'transitions': [{'reset': 'plastic', 'source': 'flight', 'target': 'front_stance'},
-                 {'reset': 'plastic', 'source': 'front_stance', 'target': 'double_stance'}],
+ 'transitions': [{'constraints': ['front_impulse_z',
+                                  'front_impact_slip_pos',
+                                  'front_impact_slip_neg'],
+                  'impulses': ['front_Lx', 'front_Lz'],
+                  'reset': 'plastic',
+                  'source': 'flight',
+                  'target': 'front_stance'},
+                 {'constraints': ['front_impulse_z',
+                                  'front_impact_slip_pos',
+                                  'front_impact_slip_neg',
+                                  'rear_impulse_z',
+                                  'rear_impact_slip_pos',
+                                  'rear_impact_slip_neg'],
+                  'impulses': ['front_Lx', 'front_Lz', 'rear_Lx', 'rear_Lz'],
+                  'reset': 'plastic',
+                  'source': 'front_stance',
+                  'target': 'double_stance'}],
  'units': {'I': 'kg m²',
            'alpha_f': 'rad',
            'alpha_fdot': 'rad/s',
@@ -69,12 +84,18 @@ META = {'contact_points': {'front': 2, 'rear': 2},
            'beta_rdot': 'rad/s',
            'front_Fz': 'N',
            'front_height': 'm',
+           'front_impact_slip_neg': 'N s',
+           'front_impact_slip_pos': 'N s',
+           'front_impulse_z': 'N s',
            'front_slip_neg': 'N',
            'front_slip_pos': 'N',
            'k': 'N m/rad',
            'm': 'kg',
            'rear_Fz': 'N',
            'rear_height': 'm',
+           'rear_impact_slip_neg': 'N s',
+           'rear_impact_slip_pos': 'N s',
+           'rear_impulse_z': 'N s',
            'rear_slip_neg': 'N',
            'rear_slip_pos': 'N',
            'tau_alpha_f': 'N m',
@@ -1508,6 +1529,46 @@ def flight_to_front_stance_guard_point(y, out):
     out[0] = z + 0.2*numpy.sin(theta) + 0.15*numpy.sin(alpha_f + theta) + 0.15*numpy.sin(beta_f + theta)
 
 
+def flight_to_front_stance_c(y):
+    """impact constraints of flight->front_stance: shape (..., 3)."""
+    y = numpy.asarray(y, dtype=float)
+    front_Lx = y[..., 23]
+    front_Lz = y[..., 24]
+    out = numpy.zeros(y.shape[:-1] + (3,))
+    out[..., 0] = front_Lz
+    out[..., 1] = front_Lx + 0.5*front_Lz
+    out[..., 2] = -front_Lx + 0.5*front_Lz
+    return out
+
+
+def flight_to_front_stance_c_jac(y):
+    """Jacobian of impact constraints of flight->front_stance in the arguments: (..., 3, 25)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (3, 25))
+    out[..., 0, 24] = 1
+    out[..., 1, 23] = 1
+    out[..., 1, 24] = 0.5
+    out[..., 2, 23] = -1
+    out[..., 2, 24] = 0.5
+    return out
+
+
+def flight_to_front_stance_c_hess(y):
+    """Second derivatives of impact constraints of flight->front_stance: (..., 3, 25, 25)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (3, 25, 25))
+    return out
+
+
+def flight_to_front_stance_c_point(y, out):
+    """impact constraints of flight->front_stance at one point y, into out (3,)."""
+    front_Lx = y[23]
+    front_Lz = y[24]
+    out[0] = front_Lz
+    out[1] = front_Lx + 0.5*front_Lz
+    out[2] = -front_Lx + 0.5*front_Lz
+
+
 def front_stance_to_double_stance_guard(y):
     """guard of front_stance->double_stance: shape (..., 1)."""
     y = numpy.asarray(y, dtype=float)
@@ -1562,6 +1623,61 @@ def front_stance_to_double_stance_guard_point(y, out):
     alpha_r = y[5]
     beta_r = y[6]
     out[0] = z - 0.2*numpy.sin(theta) + 0.15*numpy.sin(alpha_r + theta) + 0.15*numpy.sin(beta_r + theta)
+
+
+def front_stance_to_double_stance_c(y):
+    """impact constraints of front_stance->double_stance: shape (..., 6)."""
+    y = numpy.asarray(y, dtype=float)
+    front_Lx = y[..., 23]
+    front_Lz = y[..., 24]
+    rear_Lx = y[..., 25]
+    rear_Lz = y[..., 26]
+    out = numpy.zeros(y.shape[:-1] + (6,))
+    out[..., 0] = front_Lz
+    out[..., 1] = front_Lx + 0.5*front_Lz
+    out[..., 2] = -front_Lx + 0.5*front_Lz
+    out[..., 3] = rear_Lz
+    out[..., 4] = rear_Lx + 0.5*rear_Lz
+    out[..., 5] = -rear_Lx + 0.5*rear_Lz
+    return out
+
+
+def front_stance_to_double_stance_c_jac(y):
+    """Jacobian of impact constraints of front_stance->double_stance in the arguments: (..., 6, 27)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (6, 27))
+    out[..., 0, 24] = 1
+    out[..., 1, 23] = 1
+    out[..., 1, 24] = 0.5
+    out[..., 2, 23] = -1
+    out[..., 2, 24] = 0.5
+    out[..., 3, 26] = 1
+    out[..., 4, 25] = 1
+    out[..., 4, 26] = 0.5
+    out[..., 5, 25] = -1
+    out[..., 5, 26] = 0.5
+    return out
+
+
+def front_stance_to_double_stance_c_hess(y):
+    """Second derivatives of impact constraints of front_stance->double_stance: (..., 6, 27, 27)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (6, 27, 27))
+    return out
+
+
+def front_stance_to_double_stance_c_point(y, out):
+    """impact constraints of front_stance->double_stance at one point y, into out (6,)."""
+    front_Lx = y[23]
+    front_Lz = y[24]
+    rear_Lx = y[25]
+    rear_Lz = y[26]
+    out[0] = front_Lz
+    out[1] = front_Lx + 0.5*front_Lz
+    out[2] = -front_Lx + 0.5*front_Lz
+    out[3] = rear_Lz
+    out[4] = rear_Lx + 0.5*rear_Lz
+    out[5] = -rear_Lx + 0.5*rear_Lz
 
 
 def flight_dynamics_point(y, out):

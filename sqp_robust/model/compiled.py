@@ -84,8 +84,12 @@ class CompiledTransition:
         self.source: str = meta["source"]
         self.target: str = meta["target"]
         self.reset_kind: str = meta["reset"]
+        # a plastic impact's own constraints c(y⁻, Λ) and the names of Λ (none: no group)
+        self.constraint_names: tuple[str, ...] = tuple(meta.get("constraints", ()))
+        self.impulse_names: tuple[str, ...] = tuple(meta.get("impulses", ()))
         stem = f"{self.source}_to_{self.target}"
         self._guard = group(module, f"{stem}_guard")
+        self._c = group(module, f"{stem}_c") if self.constraint_names else None
         self._reset = reset_kind(self.reset_kind, f"model {model.name}, transition "
                                                   f"{self.source}->{self.target}")(self, module)
 
@@ -98,6 +102,24 @@ class CompiledTransition:
     def reset(self, y: np.ndarray, order: int = 0) -> Evaluation:
         """x⁺ = T(y⁻) with derivatives in y⁻ = (x⁻, u⁻, p, t)."""
         return self._reset(y, order)
+
+    def impulse(self, y: np.ndarray, order: int = 0) -> Evaluation:
+        """The impact impulse Λ (…, n_λ) of a plastic impact at y⁻, with derivatives in y⁻
+        (:meth:`~sqp_robust.model.kinds.lagrangian.PlasticReset.impulse`)."""
+        if not hasattr(self._reset, "impulse"):
+            raise TypeError(f"transition {self.source}->{self.target} has a {self.reset_kind} "
+                            "reset: no impact impulse")
+        return self._reset.impulse(y, order)
+
+    def constraints(self, y: np.ndarray, order: int = 0) -> Evaluation:
+        """The transition's constraints c(y⁻, Λ(y⁻)) at y⁻ (…, n_y), derivatives in y⁻."""
+        if self._c is None:
+            return Evaluation(np.zeros(y.shape[:-1] + (0,)),
+                              *([np.zeros(y.shape[:-1] + (0,) + (y.shape[-1],) * k)
+                                 for k in (1, 2)][:order]))
+        impulse = self.impulse(y, order)
+        outer = self._c(np.concatenate([y, impulse.value], axis=-1), order)
+        return compose(outer, impulse, self.model.n_y, order)
 
 
 class CompiledModel:

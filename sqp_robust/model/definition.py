@@ -15,7 +15,10 @@ Two kinds of continuous dynamics are supported:
 
 Transitions carry a guard g(x, u, p, t) (the switch happens when g crosses zero from above)
 and a reset: an explicit map T(x, u, p, t), :data:`IDENTITY`, or :class:`PlasticImpact`
-(q̇⁺ = (I − M⁻¹J_cᵀ(J_c M⁻¹ J_cᵀ)⁻¹ J_c) q̇⁻ with the contacts of the target mode).
+(q̇⁺ = (I − M⁻¹J_cᵀ(J_c M⁻¹ J_cᵀ)⁻¹ J_c) q̇⁻ with the contacts of the target mode).  A
+plastic impact's transition may carry constraints of its own in the impact impulse Λ of every
+contact of the target mode, the symbols ``{contact}_Lx``/``_Lz`` (M(q̇⁺ − q̇⁻) = J_cᵀΛ, the
+impulse of the ground on the foot; e.g. the friction cone μΛ_z ± Λ_x ≥ 0 of the impact).
 """
 
 from __future__ import annotations
@@ -78,12 +81,22 @@ class Mode:
 
 @dataclass(frozen=True)
 class Transition:
-    """Switch ``source → target`` when ``guard`` reaches zero, then apply ``reset``."""
+    """Switch ``source → target`` when ``guard`` reaches zero, then apply ``reset``.
+
+    ``constraints`` (a :class:`PlasticImpact` only): named scalar functions c ≥ 0 of y⁻ and
+    the impact impulse Λ of the target mode's contacts (symbols ``{contact}_Lx``/``_Lz``,
+    :meth:`HybridModel.contact_impulse_symbols`), imposed at the planned impact.
+    """
 
     source: str
     target: str
     guard: sp.Expr
     reset: Reset = IDENTITY
+    constraints: tuple[tuple[str, sp.Expr], ...] = ()
+
+    @property
+    def constraint_names(self) -> tuple[str, ...]:
+        return tuple(name for name, _ in self.constraints)
 
 
 @dataclass(frozen=True)
@@ -154,6 +167,19 @@ class HybridModel:
         dim = len(self.contact_point(contact))
         axes = ("x", "z") if dim == 2 else ("x", "y", "z")[:dim]
         return tuple(sp.Symbol(f"{contact}_F{axis}") for axis in axes)
+
+    def contact_impulse_symbols(self, contact: str) -> tuple[sp.Symbol, ...]:
+        """The impact impulse components (Λ_x, Λ_z) or (Λ_x, Λ_y, Λ_z) of ``contact``."""
+        return tuple(sp.Symbol(f"{contact}_L{str(f).rsplit('_F', 1)[1]}")
+                     for f in self.contact_force_symbols(contact))
+
+    def transition_impulse_symbols(self, tr: "Transition") -> tuple[sp.Symbol, ...]:
+        """Λ of a plastic impact: the impulse symbols of the target mode's contacts, stacked
+        in the listed order (none for other resets)."""
+        if not isinstance(tr.reset, PlasticImpact):
+            return ()
+        return tuple(s for c in self.mode(tr.target).dynamics.contacts
+                     for s in self.contact_impulse_symbols(c))
 
     def mode_force_symbols(self, mode: Mode) -> tuple[sp.Symbol, ...]:
         """λ of a mode: the force symbols of its contacts, stacked in the listed order."""
@@ -227,6 +253,7 @@ def _validate_units(model: HybridModel) -> None:
     """``units`` names declared quantities only, each with a non-empty string."""
     named = [str(s) for s in (*model.states, *model.inputs, *model.parameters)]
     named += [c for mode in model.modes for c in mode.constraint_names]
+    named += [c for tr in model.transitions for c in tr.constraint_names]
     for name, unit in model.units:
         if name not in named:
             raise ModelError(f"model {model.name}: units[{name!r}]: not a state, input, "
@@ -319,6 +346,27 @@ def _validate_transition(model: HybridModel, tr: Transition, base: set, names: l
             raise ModelError(f"{where}: reset has {reset.shape[0]} rows for "
                              f"{model.n_x} states")
         _check_symbols(reset, base, f"{where} reset")
+    _validate_transition_constraints(model, tr, base)
+
+
+def _validate_transition_constraints(model: HybridModel, tr: Transition, base: set) -> None:
+    """A transition's constraints: a plastic impact's, identifiers, in y and its impulses."""
+    where = f"transition {tr.source}->{tr.target}"
+    if not tr.constraints:
+        return
+    if not isinstance(tr.reset, PlasticImpact):
+        raise ModelError(f"{where}: constraints need a PlasticImpact reset (they are "
+                         "functions of the impact impulse)")
+    names = tr.constraint_names
+    if len(set(names)) != len(names):
+        raise ModelError(f"{where}: duplicate constraint names {names}")
+    impulses = model.transition_impulse_symbols(tr)
+    hint = (f" (impact impulses are named {{contact}}_Lx/_Lz; expected names at this impact: "
+            f"{', '.join(str(s) for s in impulses)})")
+    for cname, expr in tr.constraints:
+        if not cname.isidentifier():
+            raise ModelError(f"{where}: constraint name {cname!r} is not an identifier")
+        _check_symbols(expr, base | set(impulses), f"{where} constraint {cname}", hint)
 
 
 def make_model(name: str, *, states: Sequence, inputs: Sequence, parameters: Sequence,

@@ -131,21 +131,26 @@ class LagrangianField:
 
 class PlasticReset:
     """q⁺ = q⁻; q̇⁺ from [[M, −Jᵀ], [J, 0]] (q̇⁺, Λ) = (M q̇⁻, 0), J of the target mode's
-    contacts (every foot in contact after the impact)."""
+    contacts (every foot in contact after the impact).  Λ is the impact impulse of the ground
+    on those feet, M(q̇⁺ − q̇⁻) = JᵀΛ (the force names with F → L: ``front_Lx``, …)."""
 
     kind = "plastic"
 
     def __init__(self, transition, module: ModuleType):
         self.transition = transition
 
-    def __call__(self, y: np.ndarray, order: int) -> Evaluation:
-        target = self.transition.model.mode(self.transition.target).field
+    def _target(self):
+        return self.transition.model.mode(self.transition.target).field
+
+    def solve(self, y: np.ndarray, order: int) -> Evaluation:
+        """w = (q̇⁺, Λ) of the impact KKT system at y⁻ and its derivatives in y⁻ (implicit,
+        as :meth:`LagrangianField.accelerations`)."""
+        target = self._target()
         n_q, n_y = target.n_q, y.shape[-1]
         lead = y.shape[:-1]
         K = target.kkt_matrix(y, order)
         M = target.mass_matrix(y, order)
         qd = y[..., n_q:2 * n_q]
-        n_l = target.n_lambda
         sel = np.zeros((n_q, n_y))
         sel[np.arange(n_q), n_q + np.arange(n_q)] = 1.0
         value = np.einsum("...ij,...j->...i", M.value, qd)
@@ -155,10 +160,21 @@ class PlasticReset:
         if order >= 2:
             cross = np.einsum("...ija,jb->...iab", M.jac, sel)
             hess = np.einsum("...ijab,...j->...iab", M.hess, qd) + cross + np.swapaxes(cross, -1, -2)
-        axis = len(lead)
-        r = Evaluation(*[None if a is None else pad_rows(a, n_l, axis)
+        r = Evaluation(*[None if a is None else pad_rows(a, target.n_lambda, len(lead))
                          for a in (value, jac, hess)])
-        w = implicit_solve(K, r, order)
+        return implicit_solve(K, r, order)
+
+    def impulse(self, y: np.ndarray, order: int) -> Evaluation:
+        """Λ (…, n_λ of the target mode) with its derivatives in y⁻."""
+        n_q = self._target().n_q
+        w = self.solve(y, order)
+        return Evaluation(w.value[..., n_q:], None if w.jac is None else w.jac[..., n_q:, :],
+                          None if w.hess is None else w.hess[..., n_q:, :, :])
+
+    def __call__(self, y: np.ndarray, order: int) -> Evaluation:
+        n_q, n_y = self._target().n_q, y.shape[-1]
+        lead = y.shape[:-1]
+        w = self.solve(y, order)
         qsel = np.zeros(lead + (n_q, n_y))
         qsel[..., np.arange(n_q), np.arange(n_q)] = 1.0
         out_value = np.concatenate([y[..., :n_q], w.value[..., :n_q]], axis=-1)
