@@ -10,6 +10,7 @@ body's momentum), and the transition constraints against their closed form.
 import numpy as np
 import pytest
 import sympy as sp
+from scipy.optimize import brentq
 
 from sqp_robust.model import (LagrangianDynamics, Mode, ModelError, PlasticImpact, Transition,
                               constraints, make_model)
@@ -110,3 +111,167 @@ def test_user_model_impulse_compiled():
     np.testing.assert_allclose(tr.impulse(y).value, [-0.6, 3.0], atol=1e-12)
     np.testing.assert_allclose(tr.constraints(y).value, [0.3 * 3.0 + 0.6], atol=1e-12)
     check_derivatives(tr.constraints, y[None] + 0.01 * np.arange(y.size))
+
+
+def _quadruped_with(tube):
+    from sqp_robust.problem.loading import load_problem
+    from sqp_robust.problem.schema import problem_from_dict
+
+    data = load_problem("planar_quadruped").to_json()
+    data["tube"] = tube
+    return problem_from_dict(data)
+
+
+@pytest.mark.parametrize("formulation", ["robust", "zero_order"])
+def test_impact_rows_match_finite_differences(formulation):
+    """The NLP's impact rows c − ρ_c at both planned touchdowns: exact z-Jacobians (value,
+    and for ``robust`` the radius through Π⁻, f⁻ and ∂τ/∂θ) against central differences."""
+    from fdcheck import central_differences
+    from sqp_robust.problem.layout import initial_guess
+    from sqp_robust.solver.nlp import PlanningNLP
+
+    problem = _quadruped_with({"norm": "ellipsoid", "impact_cone": True})
+    nlp = PlanningNLP(problem, formulation)
+    impact = np.concatenate([np.full(b.size, b.kind == "impact") for b in nlp.structure.blocks])
+    assert impact.sum() == 9           # 3 rows at the front touchdown, 6 at the rear
+    z = initial_guess(problem) + np.random.default_rng(3).normal(0, 0.02, nlp.layout.n_z)
+    z[-3:] = initial_guess(problem)[-3:]
+    ev = nlp.evaluate(z, linearise=True)
+    frozen = ev.radii if formulation == "zero_order" else None
+    rows = [c for c in ev.constraints if c.kind == "impact"]
+    assert all(c.radius[0] > 0 for c in rows)
+    numeric = central_differences(
+        lambda zz: nlp.evaluate(zz, frozen_radii=frozen).tightened[impact], z, 1e-6)
+    analytic = ev.tightened_z[impact]
+    scale = max(1.0, np.abs(analytic).max())
+    assert np.abs(analytic - numeric).max() < 1e-5 * scale, np.abs(analytic - numeric).max()
+
+
+def test_impact_rows_radius_is_the_first_order_change_at_the_perturbed_impact():
+    """ρ_c against an independent re-simulation: the planned plan at p ± ε e_i, its impact
+    found by the guard (the plan's mode lengths stay; the switch is where the guard is zero
+    on the mode's extended branch) — to first order c(p + ε e_i) − c(p) = ε (Π_c)_i."""
+    from sqp_robust.problem.layout import initial_guess
+    from sqp_robust.tubes.impact_rows import impact_tubes
+    from sqp_robust.problem.uncertainty import uncertainty_of
+    from sqp_robust.problem.layout import plan_layout
+    from sqp_robust.simulation.planned import simulate_plan
+
+    problem = _quadruped_with({"norm": "box", "impact_cone": True})
+    model = problem.compiled_model()
+    layout = plan_layout(problem)
+    sens, unc = uncertainty_of(problem, model)
+    z = initial_guess(problem)
+    dt0 = layout.n_inputs          # mode 0's time step, chosen so that its guard is zero
+
+    def guard_at(dt):
+        zz = z.copy()
+        zz[dt0] = dt
+        return simulate_plan(model, layout, problem.x0, problem.p_nominal, zz).switches[0].guard
+
+    z[dt0] = brentq(guard_at, 0.5 * z[dt0], 1.5 * z[dt0], xtol=1e-15)
+    traj = simulate_plan(model, layout, problem.x0, problem.p_nominal, z, sensitivity=sens)
+    assert abs(traj.switches[0].guard) < 1e-12
+    value, radius, _, _ = impact_tubes(model, traj, 0, unc, "none")
+    # box norm: ρ = Σ_i |Π_c,i| δ_i; recover Σ_i |Δc_i| from re-simulations at p ± δ_i e_i
+    total = np.zeros_like(value)
+    for i in range(model.n_p):
+        dp = np.zeros(model.n_p)
+        dp[i] = 1e-4 * problem.delta_max[i]
+        c = [_impact_value_resimulated(model, layout, problem, z, problem.p_nominal + s * dp)
+             for s in (1.0, -1.0)]
+        total += np.abs(c[0] - c[1]) / 2 * (problem.delta_max[i] / dp[i])
+    np.testing.assert_allclose(radius, total, rtol=1e-4, atol=1e-8)
+
+
+def _impact_value_resimulated(model, layout, problem, z, p):
+    """c of the first impact at parameters p: mode 0 simulated at p, then integrated on
+    (RK4, small steps, the last input) to the guard's zero, and the constraints there."""
+    from sqp_robust.simulation.planned import simulate_plan
+
+    traj = simulate_plan(model, layout, problem.x0, p, z)
+    mt = traj.modes[0]
+    x, t, u = mt.x[-1, -1], mt.t[-1, -1], mt.inputs[-1]
+    tr = model.transitions[0]
+    mode = model.mode(tr.source)
+
+    def f(X, T):
+        return mode.dynamics(model.stack(X, u, p, T))[0].value
+
+    def flow(h):
+        n, xx = 64, x.copy()
+        for k in range(n):
+            T, dh = t + k * h / n, h / n
+            k1 = f(xx, T)
+            k2 = f(xx + dh / 2 * k1, T + dh / 2)
+            k3 = f(xx + dh / 2 * k2, T + dh / 2)
+            k4 = f(xx + dh * k3, T + dh)
+            xx = xx + dh / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return xx
+
+    def g(h):
+        return tr.guard(model.stack(flow(h), u, p, t + h)).value
+
+    h = 0.0 if g(0.0) == 0 else brentq(g, -2e-3, 2e-3, xtol=1e-15)
+    return tr.constraints(model.stack(flow(h), u, p, t + h)).value
+
+
+def _plan_with_zero_guards(problem):
+    """The initial guess with each mode's time step chosen so that its guard is zero at the
+    planned switch (the planned impact is where the replay at nominal parameters finds it)."""
+    from sqp_robust.problem.layout import initial_guess, plan_layout
+    from sqp_robust.simulation.planned import simulate_plan
+
+    model, layout = problem.compiled_model(), plan_layout(problem)
+    z = initial_guess(problem)
+    for j in range(layout.n_modes - 1):
+        column = layout.n_inputs + j
+
+        def guard_at(dt):
+            zz = z.copy()
+            zz[column] = dt
+            return simulate_plan(model, layout, problem.x0, problem.p_nominal,
+                                 zz).switches[j].guard
+
+        z[column] = brentq(guard_at, 0.3 * z[column], 3.0 * z[column], xtol=1e-15)
+    return z
+
+
+@pytest.mark.parametrize("integrator", ["accurate", "plan"])
+def test_replay_fails_an_impact_outside_its_cone(integrator):
+    """A plan whose impact asks for the impulse the NLP's impact rows say: the replay at
+    nominal parameters reports ``impact_slip`` at that switch with the row's value (the plan
+    grid exactly, the accurate replay to its tolerance); without ``impact_cone`` it does not."""
+    from sqp_robust.replays.engine import replay
+    from sqp_robust.replays.options import IntegratorOptions
+    from sqp_robust.replays.plan import ReplayPlan
+    from sqp_robust.solver.nlp import PlanningNLP
+
+    problem = _quadruped_with({"norm": "ellipsoid", "impact_cone": True})
+    z = _plan_with_zero_guards(problem)
+    rows = {(c.mode_index, c.name): c.value[0]
+            for c in PlanningNLP(problem, "robust").evaluate(z).constraints
+            if c.kind == "impact"}
+    violated = sorted((j, name) for (j, name), v in rows.items() if v < 0)
+    assert violated, rows                 # the guess lands outside the cone somewhere
+    from dataclasses import replace
+
+    from sqp_robust.problem.layout import plan_layout
+
+    plan = ReplayPlan.from_decision(problem, plan_layout(problem), z)
+    assert len(plan.impacts) == 9
+    plan = replace(plan, checks=())         # the guess slips in stance before: impacts alone
+    rep = replay(problem.compiled_model(), plan, problem.p_nominal[None],
+                 options=IntegratorOptions(integrator))
+    j, _ = violated[0]
+    first_row = min((v, n) for (jj, n), v in rows.items() if jj == j and v < 0)
+    assert rep.failure[0] == "impact_slip"
+    assert rep.failure_mode[0] == j and rep.failure_constraint[0] in {n for jj, n in violated
+                                                                       if jj == j}
+    tol = 1e-9 if integrator == "plan" else 1e-5
+    assert abs(rep.failure_value[0] - rows[(j, rep.failure_constraint[0])]) < tol
+    assert abs(rep.failure_time[0] - rep.switch_times[0, j]) == 0
+    assert first_row[0] < 0
+    rep0 = replay(problem.compiled_model(), replace(plan, impacts=()),
+                  problem.p_nominal[None], options=IntegratorOptions(integrator))
+    assert rep0.failure[0] is None

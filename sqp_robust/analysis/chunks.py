@@ -142,7 +142,8 @@ class ChunkSummary:
 
 def failure_labels(plan: ReplayPlan) -> list[str]:
     """Every failure label a replay of ``plan`` can report, in priority order."""
-    labels = list(dict.fromkeys(label for _, _, label in plan.checks))
+    labels = list(dict.fromkeys([label for _, _, label in plan.checks]
+                                + [label for _, _, label in plan.impacts]))
     return labels + [x for x in (plan.missed_contact_failure, NUMERICAL_FAILURE) if x not in labels]
 
 

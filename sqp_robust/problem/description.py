@@ -44,7 +44,7 @@ HESSIANS = ("auto", "gauss_newton", "secant")   # SolverOptions.hessian (solver/
 # the ``tube`` of a problem file that names none: the contact-robust tube (issue 27); the
 # strings "ellipsoid" / "box" are the paper's first-order tube
 CONTACT_ROBUST_TUBE = {"norm": "ellipsoid", "between_points": 3, "event_timing": True,
-                       "window_points": 4, "second_order": True}
+                       "window_points": 4, "second_order": True, "impact_cone": True}
 
 
 @dataclass(frozen=True)
@@ -103,7 +103,9 @@ class TubeOptions:
     of the constraint's curvature in p, re-solved until β settles
     (:mod:`sqp_robust.solver.backoff`); ``scenarios``: scenario refinement — the worst cases
     that a search of the set finds on the true system become constraint rows, re-solved until
-    none fails (:mod:`sqp_robust.solver.refinement`).  In a problem file:
+    none fails (:mod:`sqp_robust.solver.refinement`); ``impact_cone``: the constraints of every planned
+impact's transition (the friction cone of its impulse Λ, issue 37) as rows tightened by their
+tube (:mod:`sqp_robust.tubes.impact_rows`), and checked by the replay.  In a problem file:
     ``"tube": {"norm": "ellipsoid", …}``.
     """
 
@@ -113,6 +115,7 @@ class TubeOptions:
     radius_scale: float = 1.0
     second_order: bool = False
     scenarios: bool = False
+    impact_cone: bool = False
 
     @property
     def first_order(self) -> bool:

@@ -291,7 +291,7 @@ def _parse_tube(tube: Any) -> tuple[str, TubeOptions]:
     if not isinstance(tube, dict):
         return norm, TubeOptions()
     flags = {}
-    for key in ("event_timing", "second_order", "scenarios"):
+    for key in ("event_timing", "second_order", "scenarios", "impact_cone"):
         flags[key] = tube.get(key, False)
         if not isinstance(flags[key], bool):
             raise ProblemError(f"tube.{key}", f"expected true or false, got {kind_of(flags[key])}")
@@ -302,7 +302,8 @@ def _parse_tube(tube: Any) -> tuple[str, TubeOptions]:
                                       64),
                              flags["event_timing"], json_integer(tube.get("window_points", 4),
                                                              "tube.window_points", 1, 64),
-                             scale, flags["second_order"], flags["scenarios"])
+                             scale, flags["second_order"], flags["scenarios"],
+                             flags["impact_cone"])
 
 
 def _parse_modes(modes_raw: Any, compiled: CompiledModel) -> tuple[ModeSpec, ...]:

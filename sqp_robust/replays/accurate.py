@@ -17,7 +17,7 @@ from sqp_robust.replays.events import (
     first_crossing,
 )
 from sqp_robust.replays.margins import track_margins
-from sqp_robust.replays.ops import entry_input, guard_armed
+from sqp_robust.replays.ops import check_impact, entry_input, guard_armed
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.outcome import NUMERICAL_FAILURE, History, Outcome
 from sqp_robust.replays.plan import ReplayPlan
@@ -57,6 +57,7 @@ def enter_mode(ops, plan: ReplayPlan, st: AccurateState, s, i: int) -> None:
 def switch_mode(ops, plan: ReplayPlan, st: AccurateState, s, i: int) -> None:
     """Samples s, at their guard event (st.x, st.t) in planned mode i, switch to mode i+1:
     x⁺ = T(x⁻, u⁻, p, t), the switch time recorded, the new mode entered."""
+    check_impact(ops[i], st, s, i, st.x[s], st.u[s], st.p[s], st.t[s])
     st.x[s] = ops[i].reset(st.x[s], st.u[s], st.p[s], st.t[s])
     st.switch_times[s, i] = st.t[s]
     enter_mode(ops, plan, st, s, i + 1)

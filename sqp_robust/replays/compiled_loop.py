@@ -238,6 +238,9 @@ def replay_accurate_compiled(ops, plan: ReplayPlan, P, X0, options: IntegratorOp
                            outcome, history, Minima(*minima, op.check_slots))
         ev = rows[status[rows] == nr.SWITCHED] if rows.size else rows
         if ev.size:
+            # mode i's own failures first: an impact check at the switch comes after them
+            s = ev[(code[ev] >= 0) & (where_mode[ev] == i)]
+            st.fail(s, op.check_labels[code[s]], when[s], i, op.check_names[code[s]], value[s])
             switch_mode(ops, plan, st, ev, i)
             status[ev] = nr.RUNNING
             fail_numerical(ev[~np.isfinite(st.x[ev]).all(axis=1)], i + 1)

@@ -9,7 +9,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from sqp_robust.replays.events import ROOT_TOLERANCE, TIE_TOLERANCE, bracket_root
-from sqp_robust.replays.ops import ModeOps, entry_input, guard_armed
+from sqp_robust.replays.ops import ModeOps, check_impact, entry_input, guard_armed
 from sqp_robust.replays.outcome import NUMERICAL_FAILURE, History, Outcome
 from sqp_robust.replays.plan import ReplayPlan
 
@@ -34,6 +34,7 @@ def switch_on_grid(ops: Sequence[ModeOps], st: GridState, samples, i: int, x_min
     """
     if not samples.size:
         return
+    check_impact(ops[i], st, samples, i, x_minus, st.U[i, samples], st.p[samples], t)
     st.x[samples] = ops[i].reset(x_minus, st.U[i, samples], st.p[samples], t)
     st.mode[samples] = i + 1
     st.switch_times[samples, i] = t

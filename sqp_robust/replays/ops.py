@@ -4,7 +4,7 @@ a mode and the guard arming rule."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Optional, Sequence
 
 import numpy as np
@@ -34,6 +34,9 @@ class ModeOps:
     check_slots: np.ndarray                    # their positions in ReplayPlan.checks
     kernels: Optional[ModeKernels] = None      # compiled field and constraints, or NumPy
     guard_point: Optional[object] = None       # the guard's jitted point function, or None
+    impact_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    impact_labels: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=object))
+    # ↑ the checked constraints of the transition out of this mode (its impact), their labels
 
     def field(self, x, u, p, t):
         """The mode's vector field ẋ at (x, u, p, t), batched."""
@@ -68,6 +71,16 @@ class ModeOps:
     def reset(self, x, u, p, t):
         return self.transition.reset(self.model.stack(x, u, p, t)).value
 
+    def impact_failures(self, x, u, p, t):
+        """At the switch out of this mode: per sample the first checked impact constraint
+        (its position in ``impact_index``) that is negative, −1 where none; and the values."""
+        n = len(x)
+        if not self.impact_index.size:
+            return np.full(n, -1), np.zeros((n, 0))
+        c = self.transition.constraints(self.model.stack(x, u, p, t)).value[:, self.impact_index]
+        bad = c < 0
+        return np.where(bad.any(axis=1), np.argmax(bad, axis=1), -1), c
+
     def checks(self, x, u, p, t):
         """Checked constraint values (…, n_checks)."""
         y = self.model.stack(x, u, p, t)
@@ -79,9 +92,12 @@ class ModeOps:
 def mode_ops(model: CompiledModel, plan: ReplayPlan) -> tuple[ModeOps, ...]:
     unknown = [f"{m}.{c}" for m, c, _ in plan.checks
                if m not in plan.modes or c not in model.mode(m).constraint_names]
+    unknown += [f"switch {j}: {c}" for j, c, _ in plan.impacts
+                if not 0 <= j < plan.n_modes - 1
+                or c not in model.transition(plan.modes[j], plan.modes[j + 1]).constraint_names]
     if unknown:
         raise ValueError(f"checked constraints {', '.join(unknown)} are not constraints of a "
-                         f"planned mode of model {model.name}")
+                         f"planned mode or impact of model {model.name}")
     ops = []
     for i, name in enumerate(plan.modes):
         mode = model.mode(name)
@@ -89,12 +105,30 @@ def mode_ops(model: CompiledModel, plan: ReplayPlan) -> tuple[ModeOps, ...]:
                   if m == name]
         slots = [j for j, (m, _, _) in enumerate(plan.checks) if m == name]
         tr = model.transition(name, plan.modes[i + 1]) if i + 1 < plan.n_modes else None
+        impacts = [(tr.constraint_names.index(c), label) for j, c, label in plan.impacts
+                   if j == i]
         ops.append(ModeOps(model, mode, tr, np.array([c for c, _ in checks], dtype=int),
                             np.array([label for _, label in checks], dtype=object),
                             np.array([mode.constraint_names[c] for c, _ in checks], dtype=object),
                             np.array(slots, dtype=np.int64), mode_kernels(model, mode),
-                            compiled_kernels.guard_point(model, tr)))
+                            compiled_kernels.guard_point(model, tr),
+                            np.array([c for c, _ in impacts], dtype=int),
+                            np.array([label for _, label in impacts], dtype=object)))
     return tuple(ops)
+
+
+def check_impact(op: ModeOps, outcome, samples, i: int, x, u, p, t) -> None:
+    """Samples ``samples`` switching out of planned mode i at (x⁻, u⁻, p, t): a negative
+    checked impact constraint (the impulse outside its cone) is their failure at t."""
+    if not op.impact_index.size or not len(samples):
+        return
+    first, c = op.impact_failures(x, u, p, t)
+    bad = first >= 0
+    if bad.any():
+        names = np.array(op.transition.constraint_names, dtype=object)[op.impact_index]
+        outcome.fail(np.asarray(samples)[bad], op.impact_labels[first[bad]],
+                     np.broadcast_to(t, first.shape)[bad], i, names[first[bad]],
+                     c[bad, first[bad]])
 
 
 def entry_input(ops: Sequence[ModeOps], plan: "ReplayPlan", i: int, x, p, t) -> np.ndarray:

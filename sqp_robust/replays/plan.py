@@ -13,9 +13,23 @@ from sqp_robust.problem.layout import PlanLayout
 from sqp_robust.results.solve_result import as_solve_result
 
 
+IMPACT_FAILURE = "impact_slip"
+
+
 def problem_checks(problem: Problem) -> tuple[tuple[str, str, str], ...]:
     """(mode, constraint, failure label) of the problem's constraints that have a label."""
     return tuple((c.mode, c.name, c.failure) for c in problem.constraints if c.failure)
+
+
+def problem_impact_checks(problem: Problem) -> tuple[tuple[int, str, str], ...]:
+    """(switch j, constraint, failure label) of every planned impact's own constraints (its
+    impulse cone, issue 37) when the problem's tube imposes them (``tube.impact_cone``)."""
+    if not problem.tube_options.impact_cone:
+        return ()
+    model = problem.compiled_model()
+    names = problem.mode_names
+    return tuple((j, c, IMPACT_FAILURE) for j in range(len(names) - 1)
+                 for c in model.transition(names[j], names[j + 1]).constraint_names)
 
 
 @dataclass(frozen=True, eq=False)
@@ -23,7 +37,9 @@ class ReplayPlan:
     """What an open-loop replay needs of a plan: mode sequence, grid, inputs, checks.
 
     ``inputs[i]`` is (N_i, n_u); ``checks`` lists (mode, constraint name, failure label) in
-    priority order (ties at one instant go to the one listed first).
+    priority order (ties at one instant go to the one listed first); ``impacts`` lists
+    (switch j, constraint of its transition, failure label): checked on the impact impulse
+    at every sample's switch out of planned mode j.
     """
 
     modes: tuple[str, ...]
@@ -37,6 +53,7 @@ class ReplayPlan:
     missed_contact_failure: str = "missed_touchdown"
     gains: Optional[tuple[np.ndarray, ...]] = None       # per mode (N, S, n_u, n_x)
     reference: Optional[tuple[np.ndarray, ...]] = None   # per mode (N, S+1, n_x): planned x
+    impacts: tuple[tuple[int, str, str], ...] = ()
 
     def __post_init__(self):
         inputs = tuple(np.atleast_2d(np.asarray(u, dtype=float)) for u in self.inputs)
@@ -47,6 +64,7 @@ class ReplayPlan:
         setter(self, "inputs", inputs)
         setter(self, "x0", np.asarray(self.x0, dtype=float).reshape(-1))
         setter(self, "checks", tuple(tuple(c) for c in self.checks))
+        setter(self, "impacts", tuple((int(j), c, label) for j, c, label in self.impacts))
         M = len(self.modes)
         if not M or len(self.intervals) != M or len(self.dts) != M or len(inputs) != M:
             raise ValueError(f"plan needs one entry per mode in intervals, dts and inputs; got "
@@ -90,7 +108,8 @@ class ReplayPlan:
         return cls(problem.mode_names, tuple(len(u) for u in inputs), tuple(dts), tuple(inputs),
                    problem.x0, problem.substeps, 0.0, problem_checks(problem),
                    problem.missed_contact_failure,
-                   None if result.gains is None else tuple(result.gains), reference)
+                   None if result.gains is None else tuple(result.gains), reference,
+                   problem_impact_checks(problem))
 
     @classmethod
     def from_decision(cls, problem: Problem, layout: PlanLayout, z, t0: float = 0.0
@@ -98,7 +117,8 @@ class ReplayPlan:
         """The plan of a decision vector z = (inputs, δt per mode) laid out by ``layout``."""
         inputs, dts = layout.unpack(np.asarray(z, dtype=float))
         return cls(layout.modes, layout.intervals, tuple(dts), tuple(inputs), problem.x0,
-                   layout.substeps, t0, problem_checks(problem), problem.missed_contact_failure)
+                   layout.substeps, t0, problem_checks(problem), problem.missed_contact_failure,
+                   impacts=problem_impact_checks(problem))
 
     def refined(self, max_step: float) -> "ReplayPlan":
         """The same open-loop input schedule on a finer grid: every interval of mode i split
@@ -110,7 +130,8 @@ class ReplayPlan:
         return ReplayPlan(self.modes, tuple(n * r for n, r in zip(self.intervals, split)),
                           tuple(dt / r for dt, r in zip(self.dts, split)),
                           tuple(np.repeat(u, r, axis=0) for u, r in zip(self.inputs, split)),
-                          self.x0, 1, self.t0, self.checks, self.missed_contact_failure)
+                          self.x0, 1, self.t0, self.checks, self.missed_contact_failure,
+                          impacts=self.impacts)
 
     @property
     def n_modes(self) -> int:

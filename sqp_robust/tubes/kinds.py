@@ -9,13 +9,14 @@ from __future__ import annotations
 
 from sqp_robust.tubes.between_points import BetweenPoints
 from sqp_robust.tubes.event_windows import AntePoints, PostPoints
+from sqp_robust.tubes.impact_rows import ImpactRows
 from sqp_robust.tubes.input_tubes import InputTubes
 from sqp_robust.tubes.plan_points import PlanPoints
 from sqp_robust.tubes.rows import RowKind
 from sqp_robust.tubes.scenarios import ScenarioRows
 
 ROW_KINDS: tuple[RowKind, ...] = (PlanPoints(), BetweenPoints(), AntePoints(), PostPoints(),
-                                  InputTubes(), ScenarioRows())
+                                  ImpactRows(), InputTubes(), ScenarioRows())
 _BY_NAME = {k.name: k for k in ROW_KINDS}
 
 
