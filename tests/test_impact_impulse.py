@@ -275,3 +275,29 @@ def test_replay_fails_an_impact_outside_its_cone(integrator):
     rep0 = replay(problem.compiled_model(), replace(plan, impacts=()),
                   problem.p_nominal[None], options=IntegratorOptions(integrator))
     assert rep0.failure[0] is None
+
+
+def test_impact_rows_second_order_backoff_from_the_true_impacts():
+    """β of the impact rows (second_order): ½ max(0, −λ_min(Ĥ)) with Ĥ the stencil curvature
+    of c at each stencil sample's own impact — against Ĥ from independent re-simulations
+    (the planned RK4 grid, then 64 RK4 steps to the guard's zero) of the first touchdown."""
+    from sqp_robust.problem.layout import plan_layout
+    from sqp_robust.solver.backoff import (backoff_of_hessians, hessian_stencil,
+                                           second_order_bounds, stencil_hessians)
+
+    problem = _quadruped_with({"norm": "ellipsoid", "impact_cone": True, "second_order": True})
+    model, layout = problem.compiled_model(), plan_layout(problem)
+    z = _plan_with_zero_guards(problem)
+    lower, upper = second_order_bounds(problem, z)
+    names = model.transitions[0].constraint_names
+    got = np.array([lower[(0, c, "impact")][0] for c in names])
+    got_upper = np.array([upper[(0, c, "impact")][0] for c in names])
+    s = hessian_stencil(model.n_p, 0.5)
+    values = np.array([_impact_value_resimulated(model, layout, problem, z,
+                                                 problem.p_nominal + si * problem.delta_max)
+                       for si in s])
+    H = stencil_hessians(values, model.n_p, 0.5)
+    np.testing.assert_allclose(got, backoff_of_hessians(H), rtol=1e-3, atol=1e-7)
+    np.testing.assert_allclose(got_upper, backoff_of_hessians(-H), rtol=1e-3, atol=1e-7)
+    assert got.max() > 1e-6 and {(1, c, "impact") for c in model.transitions[1].constraint_names
+                                 } <= set(lower)

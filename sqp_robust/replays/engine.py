@@ -156,4 +156,4 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
                        for i in range(M)) if midpoints else ()
     return Replay(plan, P, st.failure, st.failure_time, st.switch_times, st.mode, st.x, records,
                   st.failure_mode, st.failure_constraint, st.failure_value, options, middle,
-                  **tracked)
+                  impact_values=st.impact_values, **tracked)

@@ -73,12 +73,10 @@ class ModeOps:
 
     def impact_failures(self, x, u, p, t):
         """At the switch out of this mode: per sample the first checked impact constraint
-        (its position in ``impact_index``) that is negative, −1 where none; and the values."""
-        n = len(x)
-        if not self.impact_index.size:
-            return np.full(n, -1), np.zeros((n, 0))
-        c = self.transition.constraints(self.model.stack(x, u, p, t)).value[:, self.impact_index]
-        bad = c < 0
+        (its position in ``impact_index``) that is negative, −1 where none; and the values
+        of all the transition's constraints (n, n_c)."""
+        c = self.transition.constraints(self.model.stack(x, u, p, t)).value
+        bad = c[:, self.impact_index] < 0
         return np.where(bad.any(axis=1), np.argmax(bad, axis=1), -1), c
 
     def checks(self, x, u, p, t):
@@ -119,16 +117,23 @@ def mode_ops(model: CompiledModel, plan: ReplayPlan) -> tuple[ModeOps, ...]:
 
 def check_impact(op: ModeOps, outcome, samples, i: int, x, u, p, t) -> None:
     """Samples ``samples`` switching out of planned mode i at (x⁻, u⁻, p, t): a negative
-    checked impact constraint (the impulse outside its cone) is their failure at t."""
+    checked impact constraint (the impulse outside its cone) is their failure at t; the
+    values are recorded in ``outcome.impact_values[i]``."""
     if not op.impact_index.size or not len(samples):
         return
+    samples = np.asarray(samples)
     first, c = op.impact_failures(x, u, p, t)
+    if outcome.impact_values is None:
+        outcome.impact_values = {}
+    outcome.impact_values.setdefault(i, np.full((len(outcome.failure), c.shape[1]), np.nan))
+    outcome.impact_values[i][samples] = c
     bad = first >= 0
     if bad.any():
         names = np.array(op.transition.constraint_names, dtype=object)[op.impact_index]
-        outcome.fail(np.asarray(samples)[bad], op.impact_labels[first[bad]],
-                     np.broadcast_to(t, first.shape)[bad], i, names[first[bad]],
-                     c[bad, first[bad]])
+        rows = np.nonzero(bad)[0]
+        outcome.fail(samples[rows], op.impact_labels[first[rows]],
+                     np.broadcast_to(t, first.shape)[rows], i, names[first[rows]],
+                     c[rows, op.impact_index[first[rows]]])
 
 
 def entry_input(ops: Sequence[ModeOps], plan: "ReplayPlan", i: int, x, p, t) -> np.ndarray:

@@ -28,6 +28,9 @@ class Outcome:
     failure_constraint: np.ndarray    # (B,) object: constraint name or None
     failure_value: np.ndarray         # (B,) its value at the failure instant
     switch_times: np.ndarray          # (B, M − 1)
+    # switch j → (B, n_c): its transition's constraints at each sample's impact (NaN: none),
+    # recorded when the plan checks impacts (ReplayPlan.impacts)
+    impact_values: Optional[dict] = None
 
     @classmethod
     def empty(cls, B: int, M: int) -> dict:
@@ -107,6 +110,9 @@ class Replay:
     margins: Optional[np.ndarray] = None              # (B, len(plan.checks)) (``margins``)
     margin_times: Optional[np.ndarray] = None         # (B, len(plan.checks)) where they are
     contact_margin: Optional[np.ndarray] = None       # (B,) s (``margins``)
+    # switch j → (B, n_c): its transition's constraints at each sample's impact (NaN where it
+    # did not switch), when the plan checks impacts (ReplayPlan.impacts)
+    impact_values: Optional[dict] = None
 
     @property
     def failed(self) -> np.ndarray:

@@ -122,8 +122,20 @@ def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
                  options=IntegratorOptions() if integrator is None else integrator)
     grids = [_grid_backoff(rec, stencil_hessians(rec.constraints, model.n_p, eps))
              for rec in rep.modes]
+    impacts = _impact_backoff(rep, model.n_p, eps)
     return tuple(_per_row_block(rep, blocks, context, layout.substeps, L,
-                                [g[k] for g in grids]) for k in (0, 1))
+                                [g[k] for g in grids], impacts[k]) for k in (0, 1))
+
+
+def _impact_backoff(rep, n_p: int, eps: float) -> tuple[dict, dict]:
+    """(β⁻, β⁺) {switch j: (n_c,)} of every checked impact's constraints, from their values
+    at each stencil sample's own impact (0 where a stencil sample did not switch)."""
+    out: tuple[dict, dict] = ({}, {})
+    for j, values in (rep.impact_values or {}).items():
+        H = stencil_hessians(values, n_p, eps)
+        for k, sign in enumerate((1.0, -1.0)):
+            out[k][j] = np.nan_to_num(backoff_of_hessians(np.nan_to_num(sign * H, nan=0.0)))
+    return out
 
 
 def _grid_backoff(rec, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -139,14 +151,18 @@ def _grid_backoff(rec, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return tuple(out)
 
 
-def _per_row_block(rep, blocks, context, S: int, L: int, grids) -> dict:
-    """β of every block whose constraint the replay checks, by its kind's rule."""
+def _per_row_block(rep, blocks, context, S: int, L: int, grids, impacts=None) -> dict:
+    """β of every block whose constraint the replay checks, by its kind's rule (an impact
+    row's from ``impacts``: switch → β of its transition's constraints)."""
     out = {}
     for block in blocks:
         rec = rep.modes[block.mode_index]
-        if block.name not in rec.constraint_names or block.kind == "input":
+        if block.kind == "impact" and block.mode_index in (impacts or {}):
+            grid = impacts[block.mode_index]
+        elif block.name not in rec.constraint_names or block.kind == "input":
             continue
-        grid = grids[block.mode_index][..., rec.constraint_names.index(block.name)]
+        else:
+            grid = grids[block.mode_index][..., rec.constraint_names.index(block.name)]
         beta = row_kind(block.kind).backoff(block, grid, S, L, context)
         if beta is not None:
             out[block.key] = beta

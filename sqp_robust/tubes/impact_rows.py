@@ -15,6 +15,8 @@ with Π⁻ the pre-impact sensitivity of the plan's last point in mode j (the re
 eq. 13), and ρ_c = ‖c_y Y_θ D‖ (eq. 7).  ∂ρ_c/∂z uses c_yy, ∂Π⁻/∂z, ∂f⁻/∂z and the
 z-derivative of ∂τ/∂θ (:func:`~sqp_robust.tubes.continuous.switch_time_tube`).  One row per
 constraint and switch; it depends on mode j's last input and on the time steps of modes ≤ j.
+With ``tube.second_order`` the row takes the back-off β = ½ max(0, −λ_min(Ĥ)) of the curvature
+of the true system's c at each stencil sample's own impact (:mod:`sqp_robust.solver.backoff`).
 """
 
 from __future__ import annotations
@@ -144,4 +146,8 @@ class ImpactRows(RowKind):
 
     def backoff(self, block: RowBlock, grid_beta: np.ndarray, substeps: int, fine: int,
                 ctx: RowContext) -> Optional[np.ndarray]:
-        return None
+        """β of the row from ``grid_beta``: β of each of the transition's constraints from
+        the stencil replay's values at its samples' own impacts (``solver.backoff``)."""
+        names = ctx.problem.mode_names
+        tr = ctx.model.transition(names[block.mode_index], names[block.mode_index + 1])
+        return np.array([grid_beta[tr.constraint_names.index(block.name)]])
