@@ -1,7 +1,7 @@
 """Saved quadruped plans replayed in MuJoCo (issue 37; needs the ``validate`` extra).
 
     python benchmarks/mujoco_replay.py NAME=RESULT.json [NAME=RESULT.json …]
-        [--samples 100] [--seed 0] [--check-every 50]
+        [--samples 100] [--seed 0] [--check-every 50] [--timestep 1e-5]
 
 Prints the validation of the MJCF against the project's dynamics (flight accelerations at 200
 random states, inputs and parameters; each plan's touchdown times at nominal parameters
@@ -24,8 +24,10 @@ from sqp_robust.models import planar_quadruped as pq
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.replays.plan import ReplayPlan
 
-SETTINGS = {"coulomb": mr.ContactSettings(),
-            "sticking": mr.ContactSettings(friction=10.0, force_ratio=pq.FRICTION)}
+def settings_of(timestep: float) -> dict:
+    return {"coulomb": mr.ContactSettings(timestep=timestep),
+            "sticking": mr.ContactSettings(timestep=timestep, friction=10.0,
+                                           force_ratio=pq.FRICTION)}
 
 
 def flight_check(n: int = 200) -> float:
@@ -43,6 +45,8 @@ def main(argv=None) -> int:
     parser.add_argument("--samples", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--check-every", type=int, default=50)
+    parser.add_argument("--timestep", type=float, default=1e-5,
+                        help="of the sample replays (the nominal ones use 1e-5)")
     args = parser.parse_args(argv)
     problem = load_problem("planar_quadruped")
     print(f"flight accelerations, 200 random states: max relative error {flight_check():.2e}")
@@ -55,8 +59,9 @@ def main(argv=None) -> int:
         errors = mr.switch_times_error(plan)
         print(f"{name}: touchdowns MuJoCo − accurate replay {errors[0]:+.2e} s, "
               f"{errors[1]:+.2e} s (nominal p, Coulomb)")
-        for label, settings in SETTINGS.items():
-            nominal = mr.replay_in_mujoco(plan, problem.p_nominal[None], settings=settings,
+        fine, coarse = settings_of(1e-5), settings_of(args.timestep)
+        for label, settings in coarse.items():
+            nominal = mr.replay_in_mujoco(plan, problem.p_nominal[None], settings=fine[label],
                                           stop=False)
             imp = nominal.impulses[0]
             ratios = np.hypot(imp[:, 1], imp[:, 2]) / imp[:, 0]

@@ -301,3 +301,26 @@ def test_impact_rows_second_order_backoff_from_the_true_impacts():
     np.testing.assert_allclose(got_upper, backoff_of_hessians(-H), rtol=1e-3, atol=1e-7)
     assert got.max() > 1e-6 and {(1, c, "impact") for c in model.transitions[1].constraint_names
                                  } <= set(lower)
+
+
+def test_the_first_order_tube_has_no_impact_rows_and_no_impact_checks():
+    """The paper's first-order tube (``"tube": "ellipsoid"``, ``Problem.first_order()``) and
+    the nominal formulation stay as they were: no impact rows, no impact checks in the replay;
+    the contact-robust default tube has both."""
+    from sqp_robust.problem.description import TubeOptions
+    from sqp_robust.problem.layout import plan_layout
+    from sqp_robust.problem.loading import load_problem
+    from sqp_robust.replays.plan import ReplayPlan
+    from sqp_robust.solver.nlp import row_structure
+
+    default = load_problem("planar_quadruped")
+    assert default.tube_options.impact_cone and TubeOptions.contact_robust().impact_cone
+    for problem, formulation, expected in ((default, "robust", 9), (default, "nominal", 0),
+                                           (default.first_order(), "robust", 0),
+                                           (_quadruped_with("ellipsoid"), "robust", 0)):
+        blocks = row_structure(problem, formulation).blocks
+        assert sum(b.kind == "impact" for b in blocks) == expected
+    z = np.zeros(plan_layout(default).n_z) + 0.01
+    assert not ReplayPlan.from_decision(default.first_order(), plan_layout(default), z).impacts
+    assert len(ReplayPlan.from_decision(default, plan_layout(default), z).impacts) == 9
+    assert not TubeOptions().impact_cone and default.first_order().tube_options.first_order
