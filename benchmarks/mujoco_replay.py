@@ -2,6 +2,7 @@
 
     python benchmarks/mujoco_replay.py NAME=RESULT.json [NAME=RESULT.json …]
         [--samples 100] [--seed 0] [--check-every 50] [--timestep 1e-5]
+        [--settings coulomb,sticking]
 
 Prints the validation of the MJCF against the project's dynamics (flight accelerations at 200
 random states, inputs and parameters; each plan's touchdown times at nominal parameters
@@ -45,6 +46,7 @@ def main(argv=None) -> int:
     parser.add_argument("--samples", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--check-every", type=int, default=50)
+    parser.add_argument("--settings", default="coulomb,sticking")
     parser.add_argument("--timestep", type=float, default=1e-5,
                         help="of the sample replays (the nominal ones use 1e-5)")
     args = parser.parse_args(argv)
@@ -60,7 +62,8 @@ def main(argv=None) -> int:
         print(f"{name}: touchdowns MuJoCo − accurate replay {errors[0]:+.2e} s, "
               f"{errors[1]:+.2e} s (nominal p, Coulomb)")
         fine, coarse = settings_of(1e-5), settings_of(args.timestep)
-        for label, settings in coarse.items():
+        for label in args.settings.split(","):
+            settings = coarse[label]
             nominal = mr.replay_in_mujoco(plan, problem.p_nominal[None], settings=fine[label],
                                           stop=False)
             imp = nominal.impulses[0]
