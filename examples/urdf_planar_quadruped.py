@@ -34,7 +34,20 @@ UNITS = {"m": "kg", "I": "kg m²", "k": "N m/rad", "b": "N m s/rad",
          **{f"{j}dot": "rad/s" for j in JOINT_NAMES.values()},
          **{f"tau_{j}": "N m" for j in JOINT_NAMES.values()},
          "front_Fz": "N", "rear_Fz": "N", "front_height": "m", "rear_height": "m",
-         **{f"{leg}_slip_{side}": "N" for leg in ("front", "rear") for side in ("pos", "neg")}}
+         **{f"{leg}_slip_{side}": "N" for leg in ("front", "rear") for side in ("pos", "neg")},
+         **{f"{leg}_impulse_z": "N s" for leg in ("front", "rear")},
+         **{f"{leg}_impact_slip_{side}": "N s" for leg in ("front", "rear")
+            for side in ("pos", "neg")}}
+
+
+def impact_cone(feet, mu):
+    """The friction cone of each foot's impact impulse (``{foot}_Lx``, ``{foot}_Lz``)."""
+    rows = {}
+    for foot in feet:
+        lx, lz = sp.symbols(f"{foot}_Lx {foot}_Lz")
+        rows.update({f"{foot}_impulse_z": lz, f"{foot}_impact_slip_pos": mu * lz + lx,
+                     f"{foot}_impact_slip_neg": mu * lz - lx})
+    return constraints(**rows)
 
 
 def robot():
@@ -78,7 +91,9 @@ def build_model():
         contact_points={"front": front, "rear": rear},
         modes=[flight, front_stance, double_stance],
         transitions=[
-            Transition("flight", "front_stance", guard=front[1], reset=PlasticImpact()),
-            Transition("front_stance", "double_stance", guard=rear[1], reset=PlasticImpact())],
+            Transition("flight", "front_stance", guard=front[1], reset=PlasticImpact(),
+                       constraints=impact_cone(("front",), mu)),
+            Transition("front_stance", "double_stance", guard=rear[1], reset=PlasticImpact(),
+                       constraints=impact_cone(("front", "rear"), mu))],
         description="Planar quadruped with parallel-elastic joints landing, built from "
                     "models/urdf/planar_quadruped.urdf", units=UNITS)

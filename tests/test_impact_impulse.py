@@ -304,9 +304,9 @@ def test_impact_rows_second_order_backoff_from_the_true_impacts():
 
 
 def test_the_first_order_tube_has_no_impact_rows_and_no_impact_checks():
-    """The paper's first-order tube (``"tube": "ellipsoid"``, ``Problem.first_order()``) and
-    the nominal formulation stay as they were: no impact rows, no impact checks in the replay;
-    the contact-robust default tube has both."""
+    """The paper's first-order tube (``"tube": "ellipsoid"``, ``Problem.first_order()``) stays
+    as it was: no impact rows, no impact checks in the replay; the contact-robust default tube
+    has both (the nominal formulation its rows untightened, as the between points)."""
     from sqp_robust.problem.description import TubeOptions
     from sqp_robust.problem.layout import plan_layout
     from sqp_robust.problem.loading import load_problem
@@ -315,7 +315,7 @@ def test_the_first_order_tube_has_no_impact_rows_and_no_impact_checks():
 
     default = load_problem("planar_quadruped")
     assert default.tube_options.impact_cone and TubeOptions.contact_robust().impact_cone
-    for problem, formulation, expected in ((default, "robust", 9), (default, "nominal", 0),
+    for problem, formulation, expected in ((default, "robust", 9), (default, "nominal", 9),
                                            (default.first_order(), "robust", 0),
                                            (_quadruped_with("ellipsoid"), "robust", 0)):
         blocks = row_structure(problem, formulation).blocks

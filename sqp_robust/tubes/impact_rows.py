@@ -15,6 +15,7 @@ with Π⁻ the pre-impact sensitivity of the plan's last point in mode j (the re
 eq. 13), and ρ_c = ‖c_y Y_θ D‖ (eq. 7).  ∂ρ_c/∂z uses c_yy, ∂Π⁻/∂z, ∂f⁻/∂z and the
 z-derivative of ∂τ/∂θ (:func:`~sqp_robust.tubes.continuous.switch_time_tube`).  One row per
 constraint and switch; it depends on mode j's last input and on the time steps of modes ≤ j.
+The nominal formulation imposes the same rows untightened (c ≥ 0), as the between points.
 With ``tube.second_order`` the row takes the back-off β = ½ max(0, −λ_min(Ĥ)) of the curvature
 of the true system's c at each stencil sample's own impact (:mod:`sqp_robust.solver.backoff`).
 """
@@ -116,12 +117,13 @@ class ImpactRows(RowKind):
     result_key = "check_points"
 
     def blocks(self, ctx: RowContext) -> list[RowBlock]:
-        if not (ctx.tightened and ctx.problem.tube_options.impact_cone):
+        if not ctx.problem.tube_options.impact_cone:
             return []
         modes = ctx.problem.modes
         out = []
         for j, names in enumerate(impact_constraint_names(ctx.model, ctx.problem.mode_names)):
-            out += [RowBlock(j, c, self.name, (modes[j].intervals - 1,), True) for c in names]
+            out += [RowBlock(j, c, self.name, (modes[j].intervals - 1,), ctx.tightened)
+                    for c in names]
         return out
 
     def evaluate(self, ctx: RowContext, rows: RowPass, blocks: Sequence[RowBlock]
