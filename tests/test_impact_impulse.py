@@ -113,6 +113,10 @@ def test_user_model_impulse_compiled():
     check_derivatives(tr.constraints, y[None] + 0.01 * np.arange(y.size))
 
 
+IMPACT_ONLY = {"norm": "ellipsoid", "between_points": 0, "event_timing": False,
+               "second_order": False, "impact_cone": True}
+
+
 def _quadruped_with(tube):
     from sqp_robust.problem.loading import load_problem
     from sqp_robust.problem.schema import problem_from_dict
@@ -130,7 +134,7 @@ def test_impact_rows_match_finite_differences(formulation):
     from sqp_robust.problem.layout import initial_guess
     from sqp_robust.solver.nlp import PlanningNLP
 
-    problem = _quadruped_with({"norm": "ellipsoid", "impact_cone": True})
+    problem = _quadruped_with(IMPACT_ONLY)
     nlp = PlanningNLP(problem, formulation)
     impact = np.concatenate([np.full(b.size, b.kind == "impact") for b in nlp.structure.blocks])
     assert impact.sum() == 9           # 3 rows at the front touchdown, 6 at the rear
@@ -157,7 +161,7 @@ def test_impact_rows_radius_is_the_first_order_change_at_the_perturbed_impact():
     from sqp_robust.problem.layout import plan_layout
     from sqp_robust.simulation.planned import simulate_plan
 
-    problem = _quadruped_with({"norm": "box", "impact_cone": True})
+    problem = _quadruped_with({**IMPACT_ONLY, "norm": "box"})
     model = problem.compiled_model()
     layout = plan_layout(problem)
     sens, unc = uncertainty_of(problem, model)
@@ -247,7 +251,7 @@ def test_replay_fails_an_impact_outside_its_cone(integrator):
     from sqp_robust.replays.plan import ReplayPlan
     from sqp_robust.solver.nlp import PlanningNLP
 
-    problem = _quadruped_with({"norm": "ellipsoid", "impact_cone": True})
+    problem = _quadruped_with(IMPACT_ONLY)
     z = _plan_with_zero_guards(problem)
     rows = {(c.mode_index, c.name): c.value[0]
             for c in PlanningNLP(problem, "robust").evaluate(z).constraints
@@ -285,7 +289,7 @@ def test_impact_rows_second_order_backoff_from_the_true_impacts():
     from sqp_robust.solver.backoff import (backoff_of_hessians, hessian_stencil,
                                            second_order_bounds, stencil_hessians)
 
-    problem = _quadruped_with({"norm": "ellipsoid", "impact_cone": True, "second_order": True})
+    problem = _quadruped_with({**IMPACT_ONLY, "second_order": True})
     model, layout = problem.compiled_model(), plan_layout(problem)
     z = _plan_with_zero_guards(problem)
     lower, upper = second_order_bounds(problem, z)
@@ -323,4 +327,5 @@ def test_the_first_order_tube_has_no_impact_rows_and_no_impact_checks():
     z = np.zeros(plan_layout(default).n_z) + 0.01
     assert not ReplayPlan.from_decision(default.first_order(), plan_layout(default), z).impacts
     assert len(ReplayPlan.from_decision(default, plan_layout(default), z).impacts) == 9
-    assert not TubeOptions().impact_cone and default.first_order().tube_options.first_order
+    assert TubeOptions().impact_cone and not TubeOptions.first_order().impact_cone
+    assert default.first_order().tube_options.is_first_order

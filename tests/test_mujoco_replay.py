@@ -8,7 +8,8 @@ mujoco = pytest.importorskip("mujoco")
 
 from sqp_robust.analysis import mujoco_replay as mr  # noqa: E402
 from sqp_robust.models import planar_quadruped as pq  # noqa: E402
-from tests.test_impact_impulse import _plan_with_zero_guards, _quadruped_with  # noqa: E402
+from tests.test_impact_impulse import (IMPACT_ONLY, _plan_with_zero_guards,  # noqa: E402
+                                       _quadruped_with)
 
 
 def test_flight_accelerations_match_the_model():
@@ -34,7 +35,7 @@ def test_state_round_trip_and_touchdown_time_and_impact_slip():
     mj, data = mr.load()
     mr.set_state(data, x)
     np.testing.assert_allclose(mr.state_of(data), x, atol=1e-14)
-    problem = _quadruped_with({"norm": "ellipsoid", "impact_cone": True})
+    problem = _quadruped_with(IMPACT_ONLY)
     plan = ReplayPlan.from_decision(problem, plan_layout(problem), _plan_with_zero_guards(problem))
     errors = mr.switch_times_error(plan)
     assert abs(errors[0]) < 1e-4
