@@ -115,8 +115,10 @@ class TubeOptions:
     β = ½ max(0, −λ_min(D H_c D)) of the constraint's curvature in p, updated inside the
     iteration until it settles (:mod:`sqp_robust.solver.backoff`); ``scenarios``: scenario
     refinement — the worst cases that a search of the set finds on the true system become
-    constraint rows, re-solved until none fails (:mod:`sqp_robust.solver.refinement`).  In a
-    problem file: ``"tube": {"norm": "ellipsoid", …}``; ``"tube": "ellipsoid"`` (a norm
+    constraint rows, re-solved until none fails (:mod:`sqp_robust.solver.refinement`);
+    ``impact_cone``: the constraints of every planned impact's transition (the friction cone
+    of its impulse Λ, issue 37) as rows tightened by their tube
+    (:mod:`sqp_robust.tubes.impact_rows`), and checked by the replay.  In a problem file: ``"tube": {"norm": "ellipsoid", …}``; ``"tube": "ellipsoid"`` (a norm
     alone) is the paper's tube.
     """
 
@@ -126,13 +128,14 @@ class TubeOptions:
     radius_scale: float = 1.0
     second_order: bool = True
     scenarios: bool = False
+    impact_cone: bool = True
 
     first_order = _FirstOrder()
 
     @classmethod
     def _paper(cls) -> "TubeOptions":
         """The paper's first-order tube: c ≥ ρ_c at the RK4 sub-step points alone."""
-        return cls(between_points=0, event_timing=False, second_order=False)
+        return cls(between_points=0, event_timing=False, second_order=False, impact_cone=False)
 
     @property
     def is_first_order(self) -> bool:
@@ -168,7 +171,7 @@ class TubeOptions:
 # the ``tube`` of a problem file that names none: the contact-robust tube
 CONTACT_ROBUST_TUBE = {"norm": "ellipsoid", **{
     k: getattr(TubeOptions(), k) for k in ("between_points", "event_timing", "window_points",
-                                            "second_order")}}
+                                            "second_order", "impact_cone")}}
 
 
 @dataclass(frozen=True)

@@ -293,7 +293,7 @@ def parse_tube(tube: Any) -> tuple[str, TubeOptions]:
         return norm, TubeOptions.first_order()
     default = TubeOptions()
     flags = {}
-    for key in ("event_timing", "second_order", "scenarios"):
+    for key in ("event_timing", "second_order", "scenarios", "impact_cone"):
         flags[key] = tube.get(key, getattr(default, key))
         if not isinstance(flags[key], bool):
             raise ProblemError(f"tube.{key}", f"expected true or false, got {kind_of(flags[key])}")
@@ -306,7 +306,7 @@ def parse_tube(tube: Any) -> tuple[str, TubeOptions]:
         flags["event_timing"],
         json_integer(tube.get("window_points", default.window_points), "tube.window_points", 1,
                      64),
-        scale, flags["second_order"], flags["scenarios"])
+        scale, flags["second_order"], flags["scenarios"], flags["impact_cone"])
 
 
 def _parse_modes(modes_raw: Any, compiled: CompiledModel) -> tuple[ModeSpec, ...]:
