@@ -17,8 +17,8 @@ from pathlib import Path
 import sympy as sp
 
 from sqp_robust.model import (LagrangianDynamics, LinkInertia, LinkMass, Mode, Parameter,
-                              PlasticImpact, Transition, constraints, make_model, planar_robot,
-                              read_urdf)
+                              PlasticImpact, Transition, constraints, impact_cone, make_model,
+                              planar_robot, read_urdf)
 
 # the description this model is built from (the code cache keys on its content too)
 DATA_FILES = ("../models/urdf/planar_quadruped.urdf",)
@@ -39,15 +39,6 @@ UNITS = {"m": "kg", "I": "kg m²", "k": "N m/rad", "b": "N m s/rad",
          **{f"{leg}_impact_slip_{side}": "N s" for leg in ("front", "rear")
             for side in ("pos", "neg")}}
 
-
-def impact_cone(feet, mu):
-    """The friction cone of each foot's impact impulse (``{foot}_Lx``, ``{foot}_Lz``)."""
-    rows = {}
-    for foot in feet:
-        lx, lz = sp.symbols(f"{foot}_Lx {foot}_Lz")
-        rows.update({f"{foot}_impulse_z": lz, f"{foot}_impact_slip_pos": mu * lz + lx,
-                     f"{foot}_impact_slip_neg": mu * lz - lx})
-    return constraints(**rows)
 
 
 def robot():

@@ -23,7 +23,7 @@ import math
 import sympy as sp
 
 from sqp_robust.model import (LagrangianDynamics, Mode, PlasticImpact, Transition, constraints,
-                              make_model)
+                              impact_cone, make_model)
 
 GRAVITY = 9.81
 BODY_LENGTH = 0.4        # L: hips at body-frame (±L/2, 0)
@@ -108,15 +108,6 @@ def stick_figure(x):
                      "label": "body"})
     return lines
 
-
-def impact_cone(feet, mu):
-    """The friction cone of the impact impulse of each foot: Λ_z ≥ 0, μΛ_z ± Λ_x ≥ 0."""
-    rows = {}
-    for foot in feet:
-        lx, lz = sp.symbols(f"{foot}_Lx {foot}_Lz")
-        rows.update({f"{foot}_impulse_z": lz, f"{foot}_impact_slip_pos": mu * lz + lx,
-                     f"{foot}_impact_slip_neg": mu * lz - lx})
-    return constraints(**rows)
 
 
 def build_model():

@@ -13,7 +13,8 @@ docs/urdf.md).
 from sqp_robust.common.lazy import lazy_exports
 
 _DEFINITION = ("ModelError", "ExplicitDynamics", "LagrangianDynamics", "PlasticImpact",
-               "IDENTITY", "Mode", "Transition", "HybridModel", "make_model", "constraints")
+               "IDENTITY", "Mode", "Transition", "HybridModel", "make_model", "constraints",
+               "impact_cone")
 _URDF = ("UrdfError", "UrdfRobot", "read_urdf")                   # .urdf: the reader
 _PLANAR = ("PlanarRobot", "planar_robot", "LinkMass", "LinkInertia", "LinkCom", "Payload",
            "Parameter")                                            # .urdf_planar: its dynamics

@@ -393,5 +393,17 @@ def constraints(**named) -> tuple[tuple[str, sp.Expr], ...]:
     return tuple((k, sp.sympify(v)) for k, v in named.items())
 
 
+def impact_cone(feet, mu) -> tuple[tuple[str, sp.Expr], ...]:
+    """The friction cone of each foot's impact impulse, as a plastic impact's transition
+    constraints: ``{foot}_impulse_z`` = Λ_z ≥ 0 and ``{foot}_impact_slip_pos/neg`` =
+    μΛ_z ± Λ_x ≥ 0, in the impulse symbols ``{foot}_Lx``, ``{foot}_Lz`` (planar feet)."""
+    rows = {}
+    for foot in feet:
+        lx, lz = sp.symbols(f"{foot}_Lx {foot}_Lz")
+        rows.update({f"{foot}_impulse_z": lz, f"{foot}_impact_slip_pos": mu * lz + lx,
+                     f"{foot}_impact_slip_neg": mu * lz - lx})
+    return constraints(**rows)
+
+
 __all__ = ["ModelError", "ExplicitDynamics", "LagrangianDynamics", "PlasticImpact", "IDENTITY",
-           "Mode", "Transition", "HybridModel", "make_model", "constraints"]
+           "Mode", "Transition", "HybridModel", "make_model", "constraints", "impact_cone"]
