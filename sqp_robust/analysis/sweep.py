@@ -215,3 +215,13 @@ def sweep_table(problem_name: str, tasks, rows, elapsed: float) -> dict:
             "sampling": first.sampling, "seed": first.seed, "confidence": first.confidence,
             "formulations": list(first.formulations), "axes": axes, "points": rows,
             "time_s": elapsed}
+
+
+def __getattr__(name: str):
+    if name == "FORMULATIONS":       # 0.2's name of DEFAULT_FORMULATIONS (removed in 0.4)
+        import warnings
+
+        warnings.warn("sqp_robust.analysis.sweep.FORMULATIONS is deprecated (removed in 0.4); "
+                      "use DEFAULT_FORMULATIONS", DeprecationWarning, stacklevel=2)
+        return DEFAULT_FORMULATIONS
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
