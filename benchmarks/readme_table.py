@@ -54,7 +54,16 @@ def table(report: dict) -> str:
     if all(loads):
         note.append(f"Machine load (1-min average) {loads[0][0]:.1f} at the start, "
                     f"{loads[1][0]:.1f} at the end.")
-    return "\n".join(lines + ["", " ".join(note)])
+    sizes = []
+    for prob in report["problems"]:
+        plan = prob["plans"]["robust"]
+        ours, ip = plan["ours"], plan["ipopt"]
+        sizes.append(f"{NAMES.get(prob['problem'], prob['problem'])}: ours "
+                     f"{ours['decision_variables']} decision variables, the paper's formulation "
+                     f"{ip['decision_variables']} × {ip['constraints']}, Ipopt "
+                     f"{ip['time']['median_s'] / ip['iterations']:.3g} s per robust iteration")
+    return "\n".join(lines + ["", " ".join(note), "", "NLP sizes (robust plans): "
+                              + "; ".join(sizes) + "."])
 
 
 def render(readme: str, report: dict) -> str:
