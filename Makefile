@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 CORE := $(VENV)/.core
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test repro bench codegen clean
+.PHONY: demo test repro bench readme codegen clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,9 @@ bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[dev,distributed,bench]'
 	$(BIN)/python benchmarks/run.py --quadruped
 	$(BIN)/python benchmarks/compare_ipopt.py
+
+readme: $(STAMP)
+	$(BIN)/python benchmarks/readme_numbers.py --collect
 
 codegen: $(STAMP)
 	$(BIN)/sqp-robust codegen
