@@ -99,7 +99,7 @@ class Context:
     def user_files(self) -> tuple[Path, Path, Path]:
         """(model file, problem, result solved with it)."""
         if "user" not in self.cache:
-            from test_hardening import USER_MODEL, USER_PROBLEM
+            from user_ball import USER_MODEL, USER_PROBLEM
 
             base = self.root / "made"
             base.mkdir(exist_ok=True)

@@ -324,7 +324,7 @@ def test_a_fifo_the_build_opens_is_never_opened_by_the_recorder(tmp_path, cache)
 def test_a_model_file_in_the_checkout_root(cache):
     """The checkout root holds the editable package (and .venv): none of it is dropped from
     sys.modules, so build_model()'s HybridModel is the class the loader checks."""
-    from test_hardening import USER_MODEL
+    from user_ball import USER_MODEL
 
     root = Path(__file__).resolve().parents[1]
     path = root / "sqp34_root_model_test.py"
@@ -345,7 +345,7 @@ def test_a_model_file_in_a_temporary_directory_holding_the_installation(tmp_path
     import shutil
     import subprocess
 
-    from test_hardening import USER_MODEL
+    from user_ball import USER_MODEL
 
     root = Path(__file__).resolve().parents[1]
     site = tmp_path / "install"

@@ -32,7 +32,7 @@ from sqp_robust.problem.uncertainty import uncertainty_of
 from sqp_robust.problem.schema import problem_from_dict
 from sqp_robust.problem.uncertainty import UncertaintySet
 from fdcheck import central_differences as fd
-from test_property import (PROFILE, close, gains_of, sensitivity_of, systems, usable_plan)
+from random_systems import PROFILE, close, gains_of, sensitivity_of, systems, usable_plan
 
 BETWEEN = (0.25, 0.5, 0.75)
 WINDOW = (0.5, 1.0)

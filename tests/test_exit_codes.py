@@ -19,7 +19,8 @@ from pathlib import Path
 import pytest
 
 from sqp_robust.cli import errors
-from test_hardening import USER_MODEL, run
+from cli_runner import run
+from user_ball import USER_MODEL
 
 COMMANDS = ("list", "codegen", "solve", "montecarlo", "sensitivity", "plot", "sweep", "verify",
             "mpc")

@@ -45,7 +45,7 @@ def test_plot_with_the_model_file(tmp_path):
     import json
 
     from cli_runner import run
-    from test_hardening import USER_MODEL, USER_PROBLEM
+    from user_ball import USER_MODEL, USER_PROBLEM
 
     model = tmp_path / "m.py"
     model.write_text(USER_MODEL.replace("nominal_parameters=[1.0, 0.9],",

@@ -25,7 +25,7 @@ from sqp_robust import cli
 from sqp_robust.common import io as sio, limits
 from sqp_robust.problem.loading import builtin_problems, load_problem
 from hostile_cases import PRECIOUS
-from test_hardening import run
+from cli_runner import run
 
 
 @pytest.fixture(scope="module")
