@@ -3,7 +3,7 @@
     python benchmarks/urdf.py            # needs the dev extra (pin) for the agreement table
 
 Prints, per robot, the largest |ours − Pinocchio| of M, gravity, Coriolis, foot Jacobians and
-J̇q̇ (tests/test_urdf_pinocchio.py asserts < 1e-10), then the CPU time of building the model
+J̇q̇ (tests/model/test_urdf_pinocchio.py asserts < 1e-10), then the CPU time of building the model
 from its URDF and generating its code (cold), and of loading it through the code cache.
 """
 

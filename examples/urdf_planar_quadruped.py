@@ -6,7 +6,7 @@ built-in's coordinates (absolute joint angles α, β measured from the body's x-
 file adds what a URDF does not hold — the joint springs and dampers Q_j = τ_j − k (q_j −
 rest) − b q̇_j, which act on the absolute joint coordinates as in the built-in — and the
 modes, transitions and constraints, so that the model has the built-in's name, states,
-inputs, parameters and constraints and the same generated dynamics (tests/test_urdf.py):
+inputs, parameters and constraints and the same generated dynamics (tests/model/test_urdf.py):
 
     sqp-robust solve planar_quadruped --model-file examples/urdf_planar_quadruped.py
 """

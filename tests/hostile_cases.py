@@ -3,7 +3,7 @@
 Every case starts ``python -c 'main()'`` of a given interpreter (and ``PYTHONPATH``), so the same
 cases run against an older checkout: ``python tests/hostile_cases.py --before SITE`` prints the
 table "case | before | after" of docs/notes/2026-12-24-hardening-history.md (exit code, the stderr line reporting the
-outcome — the last one, after any progress lines —, what was damaged).  ``tests/test_write_path.py`` asserts the "after" column.
+outcome — the last one, after any progress lines —, what was damaged).  ``tests/interface/test_write_path.py`` asserts the "after" column.
 
 A case builds, in its own temporary directory, a dict: ``argv``; optionally ``precious`` (files
 that must stay byte-identical; a device node or FIFO must stay one), ``stdout`` (a file path,

@@ -3,7 +3,7 @@ case through the CLI, before and after.
 
 ``CASES`` maps a case's name to ``(build, expected exit code, expected text, stream)`` as in
 :mod:`surface_cases` (the text must appear in the first or the last stderr line).
-``tests/test_issue34_cases.py`` runs them on this checkout (in this process where it can,
+``tests/interface/test_hostile_input_cases.py`` runs them on this checkout (in this process where it can,
 :mod:`case_runner`) and checks that the table in docs/notes/2026-12-24-hostile-inputs.md is
 what they give; the "before" column is tests/data/issue34_before.json, measured on the
 checkout before the fixes (e8b5667):
@@ -13,7 +13,7 @@ checkout before the fixes (e8b5667):
 
 The cases of the library API (site-packages and ``sys.prefix`` in the cache key, a model
 file in the checkout root or beside a temporary installation, ``planar_robot``'s arguments,
-URDF axes) are tests of their own: tests/test_codecache.py, tests/test_urdf.py.
+URDF axes) are tests of their own: tests/model/test_codecache.py, tests/model/test_urdf.py.
 """
 
 from __future__ import annotations

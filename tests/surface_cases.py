@@ -3,7 +3,7 @@ user tries them — every case, before and after.
 
 ``CASES`` maps a case's name to ``(build, expected exit code, expected text, stream)``: the
 text must appear in the first stderr line (``stream="first"``) or the last (``"last"``).
-``tests/test_surface_cases.py`` runs them all on this checkout (in this process where it
+``tests/interface/test_surface_cases.py`` runs them all on this checkout (in this process where it
 can, :mod:`case_runner`), asserts each, and checks that the table in
 docs/notes/2026-12-24-hardening-history.md (moved there from docs/hardening.md) is
 what they produce.

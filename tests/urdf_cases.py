@@ -1,4 +1,4 @@
-"""Shared URDF fixtures of tests/test_urdf.py and tests/test_urdf_pinocchio.py."""
+"""Shared URDF fixtures of tests/model/test_urdf.py and tests/model/test_urdf_pinocchio.py."""
 
 import sys
 from pathlib import Path

@@ -1,7 +1,7 @@
 """Exit codes and the errors the command reports as one line.
 
 :data:`EXIT_CODES` is the table every command follows (docs/exit-codes.md is rendered from it
-and checked against it by tests/test_exit_codes.py); :data:`ERROR_CLASSES` says which code
+and checked against it by tests/interface/test_exit_codes.py); :data:`ERROR_CLASSES` says which code
 each class of error gets.  In short: 0 success; 1 no converged answer (a solve that did not
 converge, a numerical failure); 2 bad input or the environment; 3 a bug; 130 / 143
 interrupted / terminated; 141 stdout closed early.
@@ -42,7 +42,7 @@ EXIT_CODES = (
      "SIGTERM, from the very start of the process: the same as Ctrl-C"),
 )
 
-# (class of error, exit code, examples): what tests/test_exit_codes.py runs every command
+# (class of error, exit code, examples): what tests/interface/test_exit_codes.py runs every command
 # through
 ERROR_CLASSES = (
     ("bad input file", EXIT_BAD_INPUT,

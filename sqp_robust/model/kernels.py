@@ -17,7 +17,7 @@ small array operations (the quadruped).  Here the two loops of one mode run comp
   :mod:`sqp_robust.replays._numba_replay`).
 
 The arithmetic is that of the NumPy reference (:func:`sqp_robust.simulation.planned.rk4_step`), in
-another order; ``tests/test_kernels.py`` checks both agree to 1e-12.  Why numba: see
+another order; ``tests/model/test_kernels.py`` checks both agree to 1e-12.  Why numba: see
 ``docs/performance.md``.  Every kernel has ``cache=True`` (compiled once per machine, loaded
 from ``__pycache__`` afterwards); the model's functions are passed as a tuple of addresses
 (its length is the mode kind), so the cache does not depend on which model is run.

@@ -28,7 +28,7 @@ Correctness.  An inlined helper writes only into arrays it receives as arguments
 items and named fields), never into one it unpacked from a tuple (``a, b = pack``): numba's
 dead-code elimination of an inlined function drops a write into an array that is neither live
 afterwards nor known to alias an argument (an inlined ``_fail_numerical`` once lost its
-writes; the step-budget test in tests/test_kernels.py saw it).  Every loop is bounded by a
+writes; the step-budget test in tests/model/test_kernels.py saw it).  Every loop is bounded by a
 local counter (the step budget, the size of the recorded grid), not only by a written status:
 a numba whose dead-code elimination dropped a write into a borrowed array (the alias rule of
 :func:`~sqp_robust.model._numba_point.borrowed` is a numba-internal hook) gives numbers the

@@ -54,7 +54,7 @@ the contact margin (:mod:`sqp_robust.replays.margins`, for the worst-case search
 :mod:`sqp_robust.analysis.verify`).
 With the compiled kernels the same loop runs per sample in compiled code
 (:mod:`sqp_robust.replays._numba_replay`, :func:`replay_accurate_compiled`); this NumPy loop is its
-reference (``tests/test_kernels.py`` compares the two sample for sample).
+reference (``tests/model/test_kernels.py`` compares the two sample for sample).
 
 **Plan-grid replay** (``integrator="plan"``, for diagnosis: what the plan itself can see):
 RK4 on the plan's own sub-step grid (the union over modes of mode i's planned interval split

@@ -1,4 +1,4 @@
-"""The built-in quadruped in MuJoCo against the project's dynamics (issue 37; skipped without
+"""The built-in quadruped in MuJoCo against the project's dynamics (skipped without
 the ``mujoco`` package, the ``validate`` extra)."""
 
 import numpy as np
@@ -8,7 +8,7 @@ mujoco = pytest.importorskip("mujoco")
 
 from sqp_robust.analysis import mujoco_replay as mr  # noqa: E402
 from sqp_robust.models import planar_quadruped as pq  # noqa: E402
-from tests.test_impact_impulse import (IMPACT_ONLY, _plan_with_zero_guards,  # noqa: E402
+from tests.model.test_impact_impulse import (IMPACT_ONLY, _plan_with_zero_guards,  # noqa: E402
                                        _quadruped_with)
 
 
@@ -27,7 +27,7 @@ def test_flight_accelerations_match_the_model():
 def test_state_round_trip_and_touchdown_time_and_impact_slip():
     """A plan with zero guards: MuJoCo's front touchdown within 1e-4 s of the project's
     accurate replay; the guess's impacts leave their impulse cone (the NLP's impact rows are
-    negative, tests/test_impact_impulse.py), and MuJoCo with Coulomb impacts reports a slip."""
+    negative, tests/model/test_impact_impulse.py), and MuJoCo with Coulomb impacts reports a slip."""
     from sqp_robust.problem.layout import plan_layout
     from sqp_robust.replays.plan import ReplayPlan
 

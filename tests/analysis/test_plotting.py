@@ -67,8 +67,8 @@ from pathlib import Path  # noqa: E402
 from sqp_robust.analysis.montecarlo import monte_carlo  # noqa: E402
 from sqp_robust.analysis.prediction import sensitivity_report  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[1]
-DATA = Path(__file__).parent / "data"
+REPO = Path(__file__).resolve().parents[2]
+DATA = Path(__file__).parents[1] / "data"
 UNIT = re.compile(r"\[[^\]]+\]$")
 
 
@@ -235,7 +235,7 @@ def test_the_demo_figures_show_all_three_plans(monkeypatch, solved):
 
     import sqp_robust as sr
 
-    path = Path(__file__).resolve().parents[1] / "examples" / "demo.py"
+    path = Path(__file__).resolve().parents[2] / "examples" / "demo.py"
     spec = importlib.util.spec_from_file_location("sqp34_demo", path)
     demo = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(demo)

@@ -1,7 +1,6 @@
-"""Issue 34, "Trust every verdict": answers that were wrong with exit 0 (items 1, 3, 4, 5, 12,
-13 and 16 of the issue; docs/notes/2026-12-24-verdicts.md has the table before/after).
-
-Each test fails on the code before the issue and passes after it."""
+"""Verdicts that must not be wrong with exit 0: a solve, replay, verify or sensitivity report
+that would have claimed success where it had none (the cases and their history:
+docs/notes/2026-12-24-verdicts.md).  Each test fails on the code before the fix."""
 
 from __future__ import annotations
 
@@ -231,7 +230,7 @@ def _nan_slip(tmp_path, threshold: float):
     elsewhere: the same system to round-off)."""
     from pathlib import Path
 
-    source = (Path(__file__).resolve().parents[1] / "models" / "slip_hopper.py").read_text()
+    source = (Path(__file__).resolve().parents[2] / "models" / "slip_hopper.py").read_text()
     old = "ExplicitDynamics(sp.Matrix([zd, ground_force / m - g]))"
     assert old in source
     path = tmp_path / f"slip_nan{threshold:g}.py"

@@ -1,4 +1,4 @@
-"""The worst-case search over the uncertainty set (sqp_robust.analysis.verify, issue 23)."""
+"""The worst-case search over the uncertainty set (sqp_robust.analysis.verify)."""
 
 import json
 import math

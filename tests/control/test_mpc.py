@@ -1,4 +1,4 @@
-"""Model-predictive control on the true hybrid system (sqp_robust.control, issue 36): the
+"""Model-predictive control on the true hybrid system (sqp_robust.control): the
 segment replay the plant is made of, the shrinking horizon, and the closed loop against the
 open-loop replay, on the SLIP."""
 

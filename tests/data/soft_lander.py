@@ -1,4 +1,4 @@
-"""A thruster-braked mass landing as softly as it can (tests/test_transversality.py).
+"""A thruster-braked mass landing as softly as it can (tests/tubes/test_transversality.py).
 
 States (z, ż) [m, m/s], input u [N] (thrust), parameters (m [kg], h [m]: the ground height).
 Modes ``flight`` → ``landed`` (guard z − h, identity reset; ``landed`` coasts, ż̇ = 0).  The

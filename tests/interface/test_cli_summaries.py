@@ -1,4 +1,4 @@
-"""What the command line prints for a person (issue 24, items 5 and 9): a summary instead of
+"""What the command line prints for a person: a summary instead of
 JSON on a terminal (pipes keep the JSON), ``-q``, the list's descriptions, the Monte Carlo
 failure labels on the summary line, the sensitivity report by parameter name and by switch
 window."""

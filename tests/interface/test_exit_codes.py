@@ -5,7 +5,7 @@ error of ``ERROR_CLASSES`` that applies to it — a bad input file, a bad option
 unknown model, an output path that cannot be written, a numerical failure, an interrupt, an
 internal error — and must exit with that class's code and report it in one stderr line.
 docs/exit-codes.md is rendered from ``EXIT_CODES``, ``ERROR_CLASSES`` and the matrix below;
-``python tests/test_exit_codes.py --write-docs`` rewrites it.
+``python tests/interface/test_exit_codes.py --write-docs`` rewrites it.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from user_ball import USER_MODEL
 COMMANDS = ("list", "codegen", "solve", "montecarlo", "sensitivity", "plot", "sweep", "verify",
             "mpc")
 CLASSES = [name for name, _, _ in errors.ERROR_CLASSES]
-DOC = Path(__file__).resolve().parents[1] / "docs" / "exit-codes.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "exit-codes.md"
 MARK = {0: "", 1: "", 2: ": error: ", 3: ": internal error: ", 130: ": interrupted; "}
 
 
@@ -34,7 +34,7 @@ class Files:
 
     def __init__(self, root: Path):
         self.root = root
-        self.slip = json.loads((Path(__file__).resolve().parents[1] / "sqp_robust" /
+        self.slip = json.loads((Path(__file__).resolve().parents[2] / "sqp_robust" /
                                 "problems" / "slip_hopper.json").read_text())
         self.result = root / "r.json"
         code, _, err = run(["solve", "slip_hopper", "--formulation", "nominal", "-q", "--out",
@@ -202,7 +202,7 @@ def test_every_command_exits_with_the_code_of_its_class_of_error(command, kind, 
 
 
 def test_the_exit_code_table_is_the_one_in_docs():
-    assert DOC.read_text() == render(), "regenerate: python tests/test_exit_codes.py --write-docs"
+    assert DOC.read_text() == render(), "regenerate: python tests/interface/test_exit_codes.py --write-docs"
 
 
 def render() -> str:
@@ -210,7 +210,7 @@ def render() -> str:
     lines = ["# Exit codes", "",
              "Every `sqp-robust` command exits with one of these codes (the source of truth "
              "is `EXIT_CODES` in `sqp_robust/cli/errors.py`; this page is generated from it "
-             "by `python tests/test_exit_codes.py --write-docs`, and checked by that test).",
+             "by `python tests/interface/test_exit_codes.py --write-docs`, and checked by that test).",
              "", "| code | name | meaning |", "|---|---|---|"]
     lines += [f"| {code} | {name} | {meaning} |" for code, name, meaning in errors.EXIT_CODES]
     lines += ["", "## Classes of error", "",
@@ -220,7 +220,7 @@ def render() -> str:
     lines += [f"| {name} | {code} | {example} |" for name, code, example in
               errors.ERROR_CLASSES]
     lines += ["", "## Every command through every class", "",
-              "`tests/test_exit_codes.py` runs each command into each class of error that "
+              "`tests/interface/test_exit_codes.py` runs each command into each class of error that "
               "applies to it and checks the code and the single stderr line (— : the class "
               "does not apply: `list` reads no file and writes only to stdout, `plot` "
               "needs no model and does no numerics):", "",

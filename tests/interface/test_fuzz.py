@@ -24,7 +24,7 @@ import pytest
 
 from cli_runner import run as run_in_process
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "sqp_robust" / "problems" / "slip_hopper.json"
+EXAMPLE = Path(__file__).resolve().parents[2] / "sqp_robust" / "problems" / "slip_hopper.json"
 CASES = int(os.environ.get("SQP_ROBUST_FUZZ_CASES", "60"))
 STATUSES = {"solved", "max_iterations", "infeasible", "failed"}
 CLI = [sys.executable, "-m", "sqp_robust"]

@@ -1,8 +1,8 @@
 """Hardening: bad input gets one precise line and exit 2, nothing is ever lost, user models.
 
-Complements tests/test_cli.py (which covers 13 bad inputs through a subprocess).  Most cases
+Complements tests/interface/test_cli.py (which covers 13 bad inputs through a subprocess).  Most cases
 run in-process through :func:`sqp_robust.cli.main` (fast); a few go through a real process
-(tracebacks, signals).  ``python tests/test_hardening.py`` prints the table
+(tracebacks, signals).  ``python tests/interface/test_hardening.py`` prints the table
 "bad input → message printed → exit code" of docs/hardening.md from real runs.
 """
 
@@ -403,7 +403,7 @@ CASES = {
                                                       model_file(t, USER_MODEL)],
                                         "give MODEL names or --model-file, not both", 2, None),
     # --- output paths, results, limits (issue 14; more cases through a real process in
-    # tests/test_write_path.py) ------------------------------------------------------------
+    # tests/interface/test_write_path.py) ------------------------------------------------------------
     "--out is the --model-file": (lambda t, r: ["solve", user_problem(t), "--model-file",
                                                 model_file(t, USER_MODEL), "--out",
                                                 t / "user_model.py"],
@@ -511,7 +511,7 @@ CASES = {
 }
 
 
-WRONG_SIGN_SLIP = (Path(__file__).resolve().parents[1] / "models" / "slip_hopper.py"
+WRONG_SIGN_SLIP = (Path(__file__).resolve().parents[2] / "models" / "slip_hopper.py"
                    ).read_text().replace("guard=z - leg_length", "guard=leg_length - z")
 
 

@@ -1,4 +1,4 @@
-"""``sqp-robust COMMAND --help`` describes every argument (issue 34, item 14): each option and
+"""``sqp-robust COMMAND --help`` describes every argument: each option and
 positional has a help text, an option with a default says it, and no help text speaks of
 the option's history."""
 

@@ -1,4 +1,5 @@
-"""Issue 25: every case of ``tests/surface_cases.py`` on this checkout, and the table of
+"""Bad input to the newer surfaces (sweep, workers, schedulers, warm starts: the cases of
+``tests/surface_cases.py``) on this checkout, and the table of
 docs/notes/2026-12-24-hardening-history.md ("Issue 25: the new surfaces") is exactly what
 they give.
 

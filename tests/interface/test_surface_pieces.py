@@ -1,4 +1,4 @@
-"""Issue 25, the pieces in-process: the two-file commit, deferred signals, the scheduler's
+"""The pieces of the surface cases, in-process: the two-file commit, deferred signals, the scheduler's
 address, a warm start within bounds, the resampled guess of ``--set modes[i].intervals``."""
 
 from __future__ import annotations

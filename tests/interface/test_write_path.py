@@ -1,7 +1,7 @@
-"""Issue 14: nothing a user owns is destroyed — output paths, special files, streams, signals,
+"""Nothing a user owns is destroyed — output paths, special files, streams, signals,
 limits.
 
-``test_issue14_case`` runs every case of ``tests/hostile_cases.py`` through a real process
+``test_hostile_path_case`` runs every case of ``tests/hostile_cases.py`` through a real process
 (exit code, one stderr line with the expected text, every pre-existing file byte-identical, no
 traceback).  The other tests check the pieces in-process: the write path of
 ``sqp_robust.common.io``, the truthful interrupt report, the size limits and ``--force``.
@@ -39,7 +39,7 @@ def context():
 
 
 @pytest.mark.parametrize("name", list(hostile_cases.CASES))
-def test_issue14_case(name, context, tmp_path):
+def test_hostile_path_case(name, context, tmp_path):
     _, code, expected = hostile_cases.CASES[name]
     outcome = hostile_cases.run_case(name, context, tmp_path)
     if outcome.code is None and outcome.notes[:1] and outcome.notes[0].startswith("skipped"):

@@ -326,7 +326,7 @@ def test_a_model_file_in_the_checkout_root(cache):
     sys.modules, so build_model()'s HybridModel is the class the loader checks."""
     from user_ball import USER_MODEL
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     path = root / "sqp34_root_model_test.py"
     path.write_text(USER_MODEL)
     try:
@@ -347,7 +347,7 @@ def test_a_model_file_in_a_temporary_directory_holding_the_installation(tmp_path
 
     from user_ball import USER_MODEL
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     site = tmp_path / "install"
     ignore = shutil.ignore_patterns("__pycache__")
     shutil.copytree(root / "sqp_robust", site / "sqp_robust", ignore=ignore)

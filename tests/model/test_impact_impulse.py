@@ -1,4 +1,4 @@
-"""The impact impulse Λ of a plastic impact and the constraints on it (issue 37).
+"""The impact impulse Λ of a plastic impact and the constraints on it.
 
 Λ comes from the impact KKT system [[M, −Jᵀ], [J, 0]] (q̇⁺, Λ) = (M q̇⁻, 0) of the target
 mode's contacts; its first and second derivatives in y⁻ = (x⁻, u⁻, p, t) are implicit.  They
@@ -16,7 +16,7 @@ from sqp_robust.model import (LagrangianDynamics, Mode, ModelError, PlasticImpac
                               constraints, make_model)
 from sqp_robust.model.compiled import load_model
 from sqp_robust.models import planar_quadruped as pq
-from tests.test_lagrangian import N_Q, check_derivatives, random_points
+from tests.model.test_lagrangian import N_Q, check_derivatives, random_points
 
 MODEL = load_model("planar_quadruped")
 TRANSITIONS = [(t.source, t.target) for t in MODEL.transitions]

@@ -4,7 +4,7 @@ Independent references: finite differences of the positions (Jacobians, J̇q̇),
 matrix (Coriolis terms) and of a potential summed link by link (gravity); a mass matrix summed
 link by link from the Jacobians of the centres of mass (the rigid-body merging and the
 parallel-axis theorem); the hand-written planar quadruped (models/planar_quadruped.py).
-Pinocchio agreement is in tests/test_urdf_pinocchio.py.
+Pinocchio agreement is in tests/model/test_urdf_pinocchio.py.
 """
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""The first run on a fresh machine (issue 24, item 4): one line says that numba is compiling
+"""The first run on a fresh machine: one line says that numba is compiling
 (only when its cache is cold), and the replay's rate does not count the compilation."""
 
 import importlib.util

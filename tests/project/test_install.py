@@ -1,4 +1,4 @@
-"""What installing takes (issue 34, item 15): `make demo` the core and the `fast` extra only,
+"""What installing takes: `make demo` the core and the `fast` extra only,
 `make test` the development extras; a build of the package without setuptools' warnings about
 data directories that are not packages."""
 
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _planned(target: str, venv: Path) -> list[str]:

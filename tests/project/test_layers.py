@@ -10,7 +10,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 # (physical folder, package name) of the installed package's parts (pyproject's package-dir)
 SOURCES = ((REPO / "sqp_robust", "sqp_robust"), (REPO / "models", "sqp_robust.models"),
            (REPO / "codegen", "sqp_robust.codegen"))
@@ -60,7 +60,7 @@ def layer_of(module: str) -> int:
             if (module == prefix or module.startswith(prefix + ".")) and len(prefix) > best:
                 best, level = len(prefix), i
     if level is None:
-        raise AssertionError(f"{module} is in no layer of tests/test_layers.py")
+        raise AssertionError(f"{module} is in no layer of tests/project/test_layers.py")
     return level
 
 

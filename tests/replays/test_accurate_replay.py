@@ -1,5 +1,5 @@
 """The accurate replay (sqp_robust.replays.engine, integrator "accurate") and the Monte Carlo
-statistics and chunking of sqp_robust.analysis.montecarlo (issue 11)."""
+statistics and chunking of sqp_robust.analysis.montecarlo."""
 
 import json
 import pickle
@@ -75,7 +75,7 @@ def test_margins_are_the_closed_form_minimum_between_plan_points():
     """y(t) = y0 + v0 t + (u − 9.81 p) t²/2: its minimum over the horizon is
     y0 − v0²/(2 a(p)) at t* = −v0/a(p), between plan points; the replay's margin is that
     minimum (negative where the sample fails: it is followed past its failure).  (This model
-    has no compiled kernels, so the NumPy loop runs; tests/test_kernels.py compares the
+    has no compiled kernels, so the NumPy loop runs; tests/model/test_kernels.py compares the
     compiled loop's margins with it.)"""
     model = _coast_model()
     plan, _, _ = _dip_plan(y_min=-1e-6)

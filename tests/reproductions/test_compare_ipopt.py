@@ -19,7 +19,7 @@ from sqp_robust.solver.nlp import PlanningNLP
 from sqp_robust.problem.layout import initial_guess
 from sqp_robust.problem.loading import load_problem
 
-_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "compare_ipopt.py"
+_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "compare_ipopt.py"
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Closed-loop tubes (issue: feedback, input tubes, x₀ uncertainty) against finite differences
+"""Closed-loop tubes (feedback, input tubes, x₀ uncertainty) against finite differences
 of the perturbed closed-loop simulation."""
 
 import numpy as np

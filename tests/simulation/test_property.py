@@ -18,7 +18,7 @@ guard.  Checked against central finite differences:
 
 Bounded for ``make test``: 15 examples per property, no deadline, derandomised (the same
 examples every run) and no example database.  ``SQP_ROBUST_HYPOTHESIS=thorough`` runs 200
-random examples per property instead (``pytest tests/test_property.py``).
+random examples per property instead (``pytest tests/simulation/test_property.py``).
 """
 
 from __future__ import annotations

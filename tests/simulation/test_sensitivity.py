@@ -32,7 +32,7 @@ def test_theta_before_the_switch_is_exact_derivative_of_discrete_trajectory(init
     """Before the first switch Θ is the exact derivative of the RK4 trajectory (discrete eq. 4).
 
     After a switch it is not the derivative of the fixed-node plan but of the event-driven
-    trajectory (eq. 13 includes the switch-time shift): see tests/test_ball.py.
+    trajectory (eq. 13 includes the switch-time shift): see tests/reproductions/test_ball.py.
     """
     model, layout, z = _slip_plan()
     x0, p = np.array([0.5, 0.0]), model.nominal_parameters

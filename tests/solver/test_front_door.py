@@ -1,4 +1,4 @@
-"""The one front door (issue 22, item 2) and the row kinds as classes (item 4)."""
+"""One front door: the object a user builds runs the whole method; the row kinds as classes."""
 
 from dataclasses import replace
 

@@ -1,4 +1,4 @@
-"""Cold-start robust solves (issue 13): the cost scale of the iterate, recovery from failed
+"""Cold-start robust solves: the cost scale of the iterate, recovery from failed
 line searches, continuation in the uncertainty scale, warm starts, infeasibility detection.
 The reference costs are those of the built-in SLIP problem (docs/models.md, Table I)."""
 
@@ -15,7 +15,7 @@ from sqp_robust.problem.loading import load_problem
 from sqp_robust.solver.api import solve
 from cli_runner import run
 
-VARIANTS = Path(__file__).parent / "data" / "variants"
+VARIANTS = Path(__file__).parents[1] / "data" / "variants"
 SLIP_NOMINAL, SLIP_ROBUST = 21.1909, 31.6904        # the paper's first-order tube (REFERENCE-COUNTS)
 
 
@@ -139,7 +139,7 @@ def test_the_user_model_example_solves_robust_from_its_cold_guess():
     import sqp_robust as sr
     from sqp_robust.model.usermodel import load_model_file
 
-    root = Path(__file__).resolve().parents[1] / "examples"
+    root = Path(__file__).resolve().parents[2] / "examples"
     model = load_model_file(root / "pogo_cart.py")
     problem = load_problem(root / "pogo_cart.json", model=model)
     baseline, robust = (solve(problem, f) for f in ("nominal", "robust"))

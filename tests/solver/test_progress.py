@@ -54,7 +54,7 @@ def test_back_off_updates_are_one_line_each_and_do_not_restart_the_table():
 
     from sqp_robust.problem.description import TubeOptions
 
-    variant = Path(__file__).parent / "data" / "variants" / "slip_N30_guess.json"
+    variant = Path(__file__).parents[1] / "data" / "variants" / "slip_N30_guess.json"
     problem = sr.load_problem(str(variant))
     problem = dataclasses.replace(problem, tube_options=TubeOptions.contact_robust())
     out = io.StringIO()

@@ -14,7 +14,7 @@ from sqp_robust.problem.layout import initial_guess, plan_layout as layout_of
 from sqp_robust.solver.api import solve
 from cli_runner import run
 
-SLIP_SOURCE = Path(__file__).resolve().parents[1] / "models" / "slip_hopper.py"
+SLIP_SOURCE = Path(__file__).resolve().parents[2] / "models" / "slip_hopper.py"
 
 
 

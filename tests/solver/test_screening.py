@@ -1,4 +1,4 @@
-"""Issue 27: screened check-point rows, the back-off inside the iteration, the secant
+"""Screened check-point rows, the back-off inside the iteration, the secant
 correction of the Gauss–Newton Hessian."""
 
 import numpy as np

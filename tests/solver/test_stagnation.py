@@ -1,4 +1,4 @@
-"""Continuation that notices stagnation (issue 33, lever 2): the crawl test of a run with a
+"""Continuation that notices stagnation: the crawl test of a run with a
 fallback, and the adaptive uncertainty-scale ladder."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""A failure label on the guard of the transition out of its mode (issue 24, item 1).
+"""A failure label on the guard of the transition out of its mode.
 
 The two-mass hopper of ``tests/data`` labels ``F_ground`` — the stance → flight2 guard —
 ``early_liftoff``.  At the sample's own liftoff F_ground reaches 0 by construction: that
@@ -27,7 +27,7 @@ from sqp_robust.replays.ops import mode_ops
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).parents[1] / "data"
 LOOPS = ["compiled", "numpy", "plan"]     # the accurate replay's compiled / NumPy loop, plan grid
 G, FOOT_MASS, DROP = 9.81, 0.1, 0.2       # the model's constants; the foot starts 0.2 m up
 

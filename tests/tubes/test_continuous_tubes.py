@@ -1,4 +1,4 @@
-"""Continuous-time tubes (issue 12): check points inside sub-steps and event-timing windows.
+"""Continuous-time tubes: check points inside sub-steps and event-timing windows.
 
 Every new derivative against central finite differences — on the random hybrid systems of
 the property tests (their guard x − c·p2 − d + e·u + f·t is time- and input-dependent, their

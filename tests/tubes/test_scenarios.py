@@ -1,4 +1,4 @@
-"""Scenario rows (sqp_robust.tubes.scenarios) and scenario refinement (issue 23)."""
+"""Scenario rows (sqp_robust.tubes.scenarios) and scenario refinement."""
 
 import dataclasses
 import json

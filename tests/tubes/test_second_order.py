@@ -1,4 +1,4 @@
-"""Second-order back-off (issue 12, part 3): stencil Hessians, the ball bound, the replay."""
+"""Second-order back-off: stencil Hessians, the ball bound, the replay."""
 
 import numpy as np
 import pytest

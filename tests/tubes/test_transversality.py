@@ -1,8 +1,8 @@
-"""Transversality of the planned switches over the uncertainty set (issue 33, lever 3; eq. 10).
+"""Transversality of the planned switches over the uncertainty set (eq. 10).
 
 ġ and its tube ρ_ġ against an independent computation (the plan re-simulated at perturbed
 parameters, ġ differenced in p — no Θ); the rows' z-derivatives are checked with the other
-contact-robust rows in tests/test_continuous_tubes.py.  A plan whose cost drives its
+contact-robust rows in tests/tubes/test_continuous_tubes.py.  A plan whose cost drives its
 touchdown speed to 0 (tests/data/soft_lander.*) is stationary at a grazing switch: the robust
 solves say ``failed``, never ``solved``, and the replay confirms that systems of the set miss
 the touchdown.
@@ -23,7 +23,7 @@ from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.solver.sanity import guard_rate
 from sqp_robust.tubes.transversality import grazes, guard_rate_tube
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).parents[1] / "data"
 
 
 def _rate_at(problem, z, p, j):

@@ -1,4 +1,4 @@
-"""With Δ = 0 the robust and the nominal formulation are one problem (issue 24, item 2).
+"""With Δ = 0 the robust and the nominal formulation are one problem.
 
 The continuous-time checks (rows at check points between the RK4 sub-step points) belong to
 both formulations: the nominal one imposes them untightened, c ≥ 0.  With a zero uncertainty

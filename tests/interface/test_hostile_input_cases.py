@@ -1,5 +1,5 @@
-"""Issue 34: every case of ``tests/issue34_cases.py`` on this checkout, and the table of
-docs/notes/2026-12-24-hostile-inputs.md is exactly what they give (its "before" column:
+"""Hostile inputs to every command (the cases of ``tests/issue34_cases.py``) on this checkout,
+and the table of docs/notes/2026-12-24-hostile-inputs.md is exactly what they give (its "before" column:
 tests/data/issue34_before.json, measured on e8b5667 with ``--measure-before``)."""
 
 from __future__ import annotations
