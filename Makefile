@@ -34,11 +34,11 @@ repro: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[dev,distributed,bench]'
-	$(BIN)/python benchmarks/run.py --quadruped
-	$(BIN)/python benchmarks/compare_ipopt.py
+	$(BIN)/python -m benchmarks.performance.run --quadruped
+	$(BIN)/python -m benchmarks.comparisons.compare_ipopt
 
 readme: $(STAMP)
-	$(BIN)/python benchmarks/readme_numbers.py --collect
+	$(BIN)/python -m benchmarks.guard.readme_numbers --collect
 
 codegen: $(STAMP)
 	$(BIN)/sqp-robust codegen

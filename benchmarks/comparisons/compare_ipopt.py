@@ -7,8 +7,8 @@ instead propagates Π by forward simulation and solves one small OSQP QP per ite
 script builds the paper's formulation from the project's own SymPy models, on exactly our
 discretisation, and runs both solvers side by side::
 
-    python benchmarks/compare_ipopt.py            # both problems → out/compare_ipopt.json
-    python benchmarks/compare_ipopt.py --problems slip_hopper --repeats 3
+    python -m benchmarks.comparisons.compare_ipopt            # both problems → out/compare_ipopt.json
+    python -m benchmarks.comparisons.compare_ipopt --problems slip_hopper --repeats 3
 
 It needs CasADi (``pip install -e '.[bench]'``, which ``make bench`` does); CasADi ships Ipopt
 with MUMPS.  Nothing in the core package depends on it.
@@ -85,8 +85,7 @@ try:
 except ImportError:  # pragma: no cover - exercised by `make test` without the extra
     ca = None
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import jit  # noqa: E402 (benchmarks/jit.py)
+from benchmarks.performance import jit
 from sqp_robust.solver.api import solve
 from sqp_robust.model import kernels
 from sqp_robust.common.io import dumps_json, write_text_atomic
@@ -539,7 +538,7 @@ def profile_ours(problem: Problem, mode: str) -> dict:
 # ---------------------------------------------------------------------------------------
 # compile (JIT) cost of the numba kernels, measured apart from the solves
 
-JIT_PROBE = ("import json, sys; sys.path.insert(0, {bench!r}); import jit; "
+JIT_PROBE = ("import json; from benchmarks.performance import jit; "
              "print(json.dumps(jit.jit_seconds({problems!r})))")
 
 
@@ -554,7 +553,8 @@ def jit_cost(problems) -> dict:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         for key in ("cold", "cached"):
             start = time.perf_counter()
-            proc = subprocess.run([sys.executable, "-c", JIT_PROBE.format(bench=str(Path(__file__).resolve().parent), problems=list(problems))],
+            proc = subprocess.run([sys.executable, "-c", JIT_PROBE.format(problems=list(problems))],
+                                  cwd=Path(__file__).resolve().parents[2],
                                   env=env, capture_output=True, text=True, check=True)
             out[key] = json.loads(proc.stdout.strip().splitlines()[-1])
             out[key]["process_s"] = time.perf_counter() - start

@@ -1,7 +1,7 @@
 """CPU-time ratio of our solve against the Ipopt formulation's solve call, alternating in one
 process (a loaded machine inflates wall times; process CPU time much less)::
 
-    python benchmarks/cpu_ratio.py [--problem slip_hopper] [--repeats 5]
+    python -m benchmarks.comparisons.cpu_ratio [--problem slip_hopper] [--repeats 5]
 
 Both solvers are single-threaded here (BLAS limited to one thread in our solves; CasADi's
 Ipopt with MUMPS runs on one thread), so CPU time is a fair measure of the work.
@@ -14,13 +14,11 @@ import importlib
 import statistics
 import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import compare_ipopt as bench  # noqa: E402
+from benchmarks.comparisons import compare_ipopt as bench
 from sqp_robust.solver.api import solve  # noqa: E402
-import jit  # noqa: E402
+from benchmarks.performance import jit
 from sqp_robust.model import kernels  # noqa: E402
 from sqp_robust.problem.layout import initial_guess
 from sqp_robust.problem.loading import load_problem

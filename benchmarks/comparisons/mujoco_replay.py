@@ -1,6 +1,6 @@
 """Saved quadruped plans replayed in MuJoCo (issue 37; needs the ``validate`` extra).
 
-    python benchmarks/mujoco_replay.py NAME=RESULT.json [NAME=RESULT.json …]
+    python -m benchmarks.comparisons.mujoco_replay NAME=RESULT.json [NAME=RESULT.json …]
         [--samples 100] [--seed 0] [--check-every 50] [--timestep 1e-5]
         [--settings coulomb,sticking]
 

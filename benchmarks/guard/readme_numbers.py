@@ -1,11 +1,11 @@
 """Every measured number of the README's results, written from one run (never typed by hand).
 
-    python benchmarks/readme_numbers.py --collect   # solve, replay → benchmarks/results/readme_numbers.json
-    python benchmarks/readme_numbers.py             # rewrite README.md's blocks from that JSON
-    python benchmarks/readme_numbers.py --check     # exit 1 if README.md is not what the JSON gives
+    python -m benchmarks.guard.readme_numbers --collect   # solve, replay → benchmarks/results/readme_numbers.json
+    python -m benchmarks.guard.readme_numbers             # rewrite README.md's blocks from that JSON
+    python -m benchmarks.guard.readme_numbers --check     # exit 1 if README.md is not what the JSON gives
 
 A block of README.md sits between ``<!-- numbers:NAME:start -->`` and
-``<!-- numbers:NAME:end -->``; its text is ``benchmarks/readme/NAME.md`` with every
+``<!-- numbers:NAME:end -->``; its text is ``benchmarks/guard/readme/NAME.md`` with every
 ``{dotted.key:format}`` filled from the JSON (``{slip.plans.baseline.cost:.3f}``).  The
 collection (about 10 minutes on 2 cores) solves the built-in problems and variants with the
 public API and replays every plan with ``sr.monte_carlo`` (accurate replay unless a key says
@@ -35,9 +35,9 @@ from sqp_robust.problem.description import TubeOptions
 from sqp_robust.problem.schema import problem_from_dict
 from sqp_robust.replays.options import Integrator, IntegratorOptions
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
-TEMPLATES = ROOT / "benchmarks" / "readme"
+TEMPLATES = ROOT / "benchmarks" / "guard" / "readme"
 NUMBERS = ROOT / "benchmarks" / "results" / "readme_numbers.json"
 VARIANTS = ROOT / "tests" / "data" / "variants"
 SEEDS = (0, 1, 2)
@@ -303,7 +303,7 @@ def main(argv=None) -> int:
     rendered = render_readme(text, numbers)
     if args.check:
         if rendered != text:
-            print("README.md is stale: run python benchmarks/readme_numbers.py", file=sys.stderr)
+            print("README.md is stale: run python -m benchmarks.guard.readme_numbers", file=sys.stderr)
             return 1
         return 0
     if rendered != text:

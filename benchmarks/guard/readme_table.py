@@ -1,9 +1,9 @@
 """Write the README's performance table from a benchmark JSON (never typed by hand)::
 
-    python benchmarks/compare_ipopt.py            # → out/compare_ipopt.json
+    python -m benchmarks.comparisons.compare_ipopt            # → out/compare_ipopt.json
     cp out/compare_ipopt.json benchmarks/results/ # the run the README shows, kept in git
-    python benchmarks/readme_table.py             # rewrites README.md between the markers
-    python benchmarks/readme_table.py --check     # exit 1 if README.md is not what the JSON gives
+    python -m benchmarks.guard.readme_table             # rewrites README.md between the markers
+    python -m benchmarks.guard.readme_table --check     # exit 1 if README.md is not what the JSON gives
 
 The table sits between ``<!-- perf-table:start -->`` and ``<!-- perf-table:end -->``.
 """
@@ -15,9 +15,7 @@ import json
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from sqp_robust.common.io import write_text_atomic  # noqa: E402
+from sqp_robust.common.io import write_text_atomic
 
 START, END = "<!-- perf-table:start -->", "<!-- perf-table:end -->"
 NAMES = {"slip_hopper": "SLIP", "planar_quadruped": "quadruped"}

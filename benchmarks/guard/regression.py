@@ -2,9 +2,9 @@
 
 Run it on two checkouts (each with its own environment) and compare the JSON:
 
-    python benchmarks/regression.py --out before.json      # in the old checkout
-    python benchmarks/regression.py --out after.json       # in the new one
-    python benchmarks/regression.py --compare before.json after.json
+    python -m benchmarks.guard.regression --out before.json      # in the old checkout
+    python -m benchmarks.guard.regression --out after.json       # in the new one
+    python -m benchmarks.guard.regression --compare before.json after.json
 
 Uses the public API only (``sr.load_problem``, ``sr.solve``, ``sr.monte_carlo``), so that it
 runs on every version since 0.1.  Costs of every built-in problem and variant (nominal,
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import sqp_robust as sr
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 VARIANTS = ROOT / "tests" / "data" / "variants"
 PLANS = [("slip_hopper", None), ("planar_quadruped", None), ("slip_closed_loop", None),
          ("bouncing_ball", None)] + [(str(p), None) for p in sorted(VARIANTS.glob("*.json"))]

@@ -1,6 +1,6 @@
 """Each lever of issue 27 switched off alone, on the same problems, in one process.
 
-    python benchmarks/levers.py [PROBLEM …] [--repeats 2]
+    python -m benchmarks.performance.levers [PROBLEM …] [--repeats 2]
 
 For each problem (default: slip_hopper planar_quadruped; ``FILE.json::MODEL.py`` for a user
 model) the contact-robust solve (``SQPSolver(problem, "robust").solve()``, warm, CPU time,
@@ -22,11 +22,10 @@ import argparse
 import functools
 import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from robust_cost import contact_robust, load  # noqa: E402
+from benchmarks.harness import load
+from benchmarks.studies.robust_cost import contact_robust
 
 from sqp_robust.common.threads import blas_thread_limit  # noqa: E402
 from sqp_robust.replays.options import IntegratorOptions  # noqa: E402

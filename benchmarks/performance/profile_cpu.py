@@ -1,6 +1,6 @@
 """Per-iteration profile of our SQP in CPU milliseconds (robust to machine load)::
 
-    python benchmarks/profile_cpu.py > benchmarks/results/profile_cpu.md
+    python -m benchmarks.performance.profile_cpu > benchmarks/results/profile_cpu.md
 
 The solver's per-phase timings (``SolveResult.history``) use ``time.perf_counter``; for this
 measurement only, it is replaced by ``time.process_time`` in this process, so every phase is
@@ -12,11 +12,9 @@ from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import compare_ipopt as bench  # noqa: E402
+from benchmarks.comparisons import compare_ipopt as bench
 from sqp_robust.model import kernels  # noqa: E402
 from sqp_robust.problem.loading import load_problem
 

@@ -1,6 +1,6 @@
 """Where a contact-robust solve spends its CPU time, per iteration (issue 27).
 
-    python benchmarks/profile_robust.py [PROBLEM …]
+    python -m benchmarks.performance.profile_robust [PROBLEM …]
 
 For each problem (default: slip_hopper planar_quadruped), one warm ``sr.solve(problem,
 "robust")`` with the contact-robust tube and one with the first-order tube under cProfile
@@ -21,9 +21,9 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from robust_cost import contact_robust, load  # noqa: E402
+from benchmarks.harness import load
+from benchmarks.studies.robust_cost import contact_robust
 
 import sqp_robust as sr  # noqa: E402
 

@@ -2,7 +2,7 @@
 Dask cluster of 2 workers; identical JSON (minus ``time_s``), wall times, speed-up, the Dask
 path's per-sample overhead, and a worker killed mid-run.
 
-    python benchmarks/scale_out.py RESULT.json --samples 100000 [--kill] [--out FILE]
+    python -m benchmarks.performance.scale_out RESULT.json --samples 100000 [--kill] [--out FILE]
 
 The machine's load average is recorded with every timing (the 2 cores may be shared).
 """

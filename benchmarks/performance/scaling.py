@@ -1,6 +1,6 @@
 """Growth with the horizon (issue 27): the quadruped at N = 6, 10, 15, 20 intervals per mode.
 
-    python benchmarks/scaling.py [--repeats 2] [--json OUT.json]
+    python -m benchmarks.performance.scaling [--repeats 2] [--json OUT.json]
 
 The N = 6, 15, 20 variants (``tests/data/variants/quad_N*.json``: dt bounds and guesses
 scaled by 10/N) and the built-in N = 10, each solved with the first-order and the
@@ -14,17 +14,15 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from robust_cost import load, measure  # noqa: E402
+from benchmarks.harness import VARIANTS, load
+from benchmarks.studies.robust_cost import measure
 
 from sqp_robust.common.threads import blas_thread_limit  # noqa: E402
 
-VARIANTS = Path(__file__).resolve().parent.parent / "tests" / "data" / "variants"
 HORIZONS = {6: str(VARIANTS / "quad_N6.json"), 10: "planar_quadruped",
             15: str(VARIANTS / "quad_N15.json"), 20: str(VARIANTS / "quad_N20.json")}
 

@@ -1,6 +1,6 @@
 """The robust quadruped solve alone and beside a CPU-bound process (issue 15, threads)::
 
-    python benchmarks/under_load.py [--problem planar_quadruped] [--formulation robust]
+    python -m benchmarks.performance.under_load [--problem planar_quadruped] [--formulation robust]
 
 For BLAS limited to one thread (the default, :mod:`sqp_robust.common.threads`) and unlimited
 (``SQP_ROBUST_BLAS_THREADS=0``): solver wall time alone, and with one busy-looping Python

@@ -1,6 +1,6 @@
 """URDF models: Pinocchio agreement (max errors over 50 states) and code-generation time.
 
-    python benchmarks/urdf.py            # needs the dev extra (pin) for the agreement table
+    python -m benchmarks.performance.urdf            # needs the dev extra (pin) for the agreement table
 
 Prints, per robot, the largest |ours − Pinocchio| of M, gravity, Coriolis, foot Jacobians and
 J̇q̇ (tests/model/test_urdf_pinocchio.py asserts < 1e-10), then the CPU time of building the model
@@ -8,17 +8,15 @@ from its URDF and generating its code (cold), and of loading it through the code
 """
 
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def agreement() -> None:
-    from tests import test_urdf_pinocchio as t
+    from tests.model import test_urdf_pinocchio as t
     from sqp_robust.model import LinkInertia, LinkMass, Payload, planar_robot, read_urdf
 
     quadruped = planar_robot(read_urdf(t.QUADRUPED_URDF), coordinates="absolute",

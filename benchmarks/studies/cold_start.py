@@ -2,7 +2,7 @@
 the user-model example, nominal and robust, from their own initial guesses — strategy ``auto``
 (direct solve, continuation only if it fails) against always-continuation.
 
-    python benchmarks/cold_start.py [--quick] [--strategies auto,continuation]
+    python -m benchmarks.studies.cold_start [--quick] [--strategies auto,continuation]
 
 ``--quick`` skips the quadruped variants (minutes per robust solve on 2 shared cores).
 Prints one line per solve: problem, formulation, strategy, status, iterations, time, cost.
@@ -15,7 +15,7 @@ from pathlib import Path
 import sqp_robust as sr
 from sqp_robust.model.usermodel import load_model_file
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 VARIANTS = ROOT / "tests" / "data" / "variants"
 
 

@@ -1,6 +1,6 @@
 """Contact robustness in continuous time (issue 12): failures and tube coverage of saved plans.
 
-    python benchmarks/contact_robust.py RESULT.json [RESULT.json …] [--samples 625]
+    python -m benchmarks.studies.contact_robust RESULT.json [RESULT.json …] [--samples 625]
         [--seeds 0,1,2] [--fine 16] [--out FILE.json]
 
 Per plan and seed (the ellipsoid samples of ``sqp-robust montecarlo``):

@@ -1,6 +1,6 @@
 """Robust solves on models nobody tuned (issue 33): the corpus of user models.
 
-    python benchmarks/corpus.py [--quick] [--samples 1000] [--verify-budget 300]
+    python -m benchmarks.studies.corpus [--quick] [--samples 1000] [--verify-budget 300]
         [--models NAME,…] [--out benchmarks/results/corpus.json]
 
 Every model is a model file and a problem file in ``examples/``, solved from the problem's
@@ -48,7 +48,7 @@ from sqp_robust.common.io import dumps_json, write_text_atomic
 from sqp_robust.model.usermodel import load_model_file
 from sqp_robust.problem import TubeOptions
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
 # (label, problem file, model file): the examples of issues 24–27 and the models of issue 33
 CORPUS = (

@@ -2,7 +2,7 @@
 the uncertainty set, and whether the replayed constraint left the first-order tube at the
 planned sub-step points (tube underestimates the deviation) or only between them.
 
-    python benchmarks/failure_analysis.py RESULT.json [--samples 625] [--seed 0]
+    python -m benchmarks.studies.failure_analysis RESULT.json [--samples 625] [--seed 0]
         [--integrator accurate|plan]
 """
 

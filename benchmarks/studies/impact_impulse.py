@@ -1,6 +1,6 @@
 """The impact impulse of saved quadruped plans and their replays with the impacts checked.
 
-    python benchmarks/impact_impulse.py NAME=RESULT.json [NAME=RESULT.json …]
+    python -m benchmarks.studies.impact_impulse NAME=RESULT.json [NAME=RESULT.json …]
         [--samples 625] [--seeds 0,1,2] [--no-replay]
 
 For every plan: the impulse Λ = (Λ_x, Λ_z) of each foot at each planned touchdown at nominal

@@ -1,11 +1,11 @@
 """Model-predictive control on the true hybrid system (issue 36): time per period, a profile,
 and closed-loop Monte Carlo against the open-loop contact-robust plan and a nominal-tube MPC.
 
-    python benchmarks/mpc.py timing [--problem slip_hopper] [--samples 5] [--period 0.05]
-    python benchmarks/mpc.py profile [--problem slip_hopper] [--period 0.05]
-    python benchmarks/mpc.py montecarlo [--problem slip_hopper] [--samples 200] [--period 0.05]
+    python -m benchmarks.studies.mpc timing [--problem slip_hopper] [--samples 5] [--period 0.05]
+    python -m benchmarks.studies.mpc profile [--problem slip_hopper] [--period 0.05]
+    python -m benchmarks.studies.mpc montecarlo [--problem slip_hopper] [--samples 200] [--period 0.05]
         [--scales 1,2,3] [--rti] [--tube-scale 1]
-    python benchmarks/mpc.py figure [--problem planar_quadruped] [--samples 8] [--period 0.02]
+    python -m benchmarks.studies.mpc figure [--problem planar_quadruped] [--samples 8] [--period 0.02]
         [--scales 2]    (docs/figures/mpc_<problem>.png)
 
 Every part prints its numbers and merges them into benchmarks/results/mpc.json (one key per
@@ -33,7 +33,7 @@ from sqp_robust.replays.engine import replay
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
 
-RESULTS = Path(__file__).resolve().parent / "results" / "mpc.json"
+RESULTS = Path(__file__).resolve().parents[1] / "results" / "mpc.json"
 
 
 def merge(key: str, value) -> None:
@@ -175,7 +175,7 @@ def figure(args) -> None:
     scale = float(args.scales.split(",")[0])
     problem = replace(base, delta_max=base.delta_max * scale)
     png, text = mpc_comparison(problem, args.samples, args.period)
-    path = Path(__file__).resolve().parents[1] / "docs" / "figures" / f"mpc_{base.name}.png"
+    path = Path(__file__).resolve().parents[2] / "docs" / "figures" / f"mpc_{base.name}.png"
     write_bytes_atomic(path, png)
     print(f"{path}: ×{scale:g}, {text}")
 

@@ -1,6 +1,6 @@
 """Planar quadruped study (PROBLEMS.md §3): nominal and robust solve, then Monte Carlo replay.
 
-    python benchmarks/quadruped_study.py [--samples 625] [--sampling ellipsoid] [--seed 0]
+    python -m benchmarks.studies.quadruped_study [--samples 625] [--sampling ellipsoid] [--seed 0]
                                          [--qp-solver osqp] [--no-montecarlo] [--log]
                                          [--out study.json]
 

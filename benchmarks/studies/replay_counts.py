@@ -1,6 +1,6 @@
 """Failure counts of saved plans under three replays, and their throughput.
 
-    python benchmarks/replay_counts.py NAME=RESULT.json [NAME=RESULT.json …]
+    python -m benchmarks.studies.replay_counts NAME=RESULT.json [NAME=RESULT.json …]
         [--samples 625] [--seeds 0,1,2] [--fine-step 1e-4] [--no-fine] [--out FILE.json]
 
 For every plan and seed (the same ellipsoid samples as `sqp-robust montecarlo`):

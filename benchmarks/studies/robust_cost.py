@@ -1,6 +1,6 @@
 """What the contact-robust tube costs against the paper's first-order tube (issue 27).
 
-    python benchmarks/robust_cost.py [PROBLEM …] [--model-file FILE.py] [--repeats 2]
+    python -m benchmarks.studies.robust_cost [PROBLEM …] [--model-file FILE.py] [--repeats 2]
         [--json OUT.json]
 
 PROBLEM is a built-in name or a problem JSON path (default: slip_hopper planar_quadruped);
@@ -27,6 +27,8 @@ import sqp_robust as sr
 from sqp_robust.common.threads import blas_thread_limit
 from sqp_robust.problem import TubeOptions
 
+from benchmarks.harness import load
+
 
 
 def contact_robust(problem):
@@ -34,17 +36,6 @@ def contact_robust(problem):
     if not problem.tube_options.is_first_order:
         return problem
     return dataclasses.replace(problem, tube_options=TubeOptions.contact_robust())
-
-
-def load(source, model_file=None):
-    if "::" in source:
-        source, model_file = source.split("::", 1)
-    model = None
-    if model_file:
-        from sqp_robust.model.usermodel import load_model_file
-
-        model = load_model_file(model_file)
-    return sr.load_problem(source, model=model) if model is not None else sr.load_problem(source)
 
 
 def timed_solve(problem):

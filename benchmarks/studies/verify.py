@@ -1,7 +1,7 @@
 """The worst-case search (`sqp-robust verify`) on the reference plans: verdict, worst margin
 per constraint, replays, time — against uniform sampling.
 
-    python benchmarks/verify.py [NAME=RESULT.json …] [--budget 2000] [--workers 1]
+    python -m benchmarks.studies.verify [NAME=RESULT.json …] [--budget 2000] [--workers 1]
         [--samples 625] [--out FILE.json]
 
 Without arguments it solves the plans of docs/verify.md first: the first-order quadruped
@@ -24,7 +24,7 @@ import sqp_robust as sr
 from sqp_robust.common.threads import blas_thread_limit
 from sqp_robust.problem.schema import problem_from_dict
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def default_plans() -> dict:

@@ -1,5 +1,5 @@
-"""The README's measured numbers are the ones benchmarks/readme_numbers.py writes from the stored
-run (benchmarks/results/readme_numbers.json), never typed by hand."""
+"""The README's measured numbers are the ones benchmarks/guard/readme_numbers.py writes from
+the stored run (benchmarks/results/readme_numbers.json), never typed by hand."""
 
 import copy
 import json
@@ -10,9 +10,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-import readme_numbers  # noqa: E402
+from benchmarks.guard import readme_numbers
 
 
 @pytest.fixture(scope="module")
@@ -21,9 +19,9 @@ def numbers():
 
 
 def test_readme_blocks_are_generated_from_the_stored_run():
-    proc = subprocess.run([sys.executable, "benchmarks/readme_numbers.py", "--check"], cwd=ROOT,
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.guard.readme_numbers", "--check"], cwd=ROOT,
                           capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr or "README.md: run benchmarks/readme_numbers.py"
+    assert proc.returncode == 0, proc.stderr or "README.md: run python -m benchmarks.guard.readme_numbers"
 
 
 def test_every_block_has_a_template_and_every_template_a_block():

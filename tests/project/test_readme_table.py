@@ -1,4 +1,4 @@
-"""The README's performance table is the one benchmarks/readme_table.py writes from the
+"""The README's performance table is the one benchmarks/guard/readme_table.py writes from the
 stored benchmark run (never typed by hand)."""
 
 import subprocess
@@ -9,16 +9,15 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_readme_performance_table_is_generated_from_the_stored_run():
-    proc = subprocess.run([sys.executable, "benchmarks/readme_table.py", "--check"], cwd=ROOT,
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.guard.readme_table", "--check"], cwd=ROOT,
                           capture_output=True, text=True)
-    assert proc.returncode == 0, "README.md: run `python benchmarks/readme_table.py`"
+    assert proc.returncode == 0, "README.md: run `python -m benchmarks.guard.readme_table`"
 
 
 def test_readme_table_reflects_the_json(tmp_path):
-    sys.path.insert(0, str(ROOT / "benchmarks"))
     import json
 
-    import readme_table
+    from benchmarks.guard import readme_table
 
     report = json.loads((ROOT / "benchmarks/results/compare_ipopt.json").read_text())
     plan = report["problems"][0]["plans"]["robust"]

@@ -1,12 +1,9 @@
-"""The Ipopt benchmark (benchmarks/compare_ipopt.py) builds the paper's formulation correctly.
+"""The Ipopt benchmark (benchmarks/comparisons/compare_ipopt.py) builds the paper's formulation correctly.
 
 Needs the optional ``bench`` extra (CasADi); skipped without it, so ``make test`` does not.
 """
 
 import importlib
-import importlib.util
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,19 +16,9 @@ from sqp_robust.solver.nlp import PlanningNLP
 from sqp_robust.problem.layout import initial_guess
 from sqp_robust.problem.loading import load_problem
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "compare_ipopt.py"
-
-
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("compare_ipopt", _PATH)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module      # dataclasses look their module up there
-    try:
-        spec.loader.exec_module(module)
-        yield module
-    finally:
-        sys.modules.pop(spec.name, None)
+    return importlib.import_module("benchmarks.comparisons.compare_ipopt")
 
 
 def _casadi_model(bench, name):

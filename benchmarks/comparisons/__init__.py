@@ -1,0 +1,1 @@
+"""Benchmarks: comparisons (see benchmarks/__init__.py)."""

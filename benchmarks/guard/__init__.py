@@ -1,0 +1,1 @@
+"""Benchmarks: guard (see benchmarks/__init__.py)."""

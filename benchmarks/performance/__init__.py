@@ -1,0 +1,1 @@
+"""Benchmarks: performance (see benchmarks/__init__.py)."""
