@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import sqp_robust as sr
-from sqp_robust.model.usermodel import load_model_file
+from sqp_robust.compiled.usermodel import load_model_file
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = ROOT / "tests" / "data" / "variants"

@@ -88,7 +88,7 @@ except ImportError:  # pragma: no cover - exercised by `make test` without the e
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import jit  # noqa: E402 (benchmarks/jit.py)
 from sqp_robust.solver.api import solve
-from sqp_robust.model import kernels
+from sqp_robust import kernels
 from sqp_robust.common.io import dumps_json, write_text_atomic
 from sqp_robust.model import (IDENTITY, ExplicitDynamics, HybridModel, LagrangianDynamics,
                               PlasticImpact)

@@ -45,7 +45,7 @@ from pathlib import Path
 
 import sqp_robust as sr
 from sqp_robust.common.io import dumps_json, write_text_atomic
-from sqp_robust.model.usermodel import load_model_file
+from sqp_robust.compiled.usermodel import load_model_file
 from sqp_robust.problem import TubeOptions
 
 ROOT = Path(__file__).resolve().parents[1]

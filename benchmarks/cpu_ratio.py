@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import compare_ipopt as bench  # noqa: E402
 from sqp_robust.solver.api import solve  # noqa: E402
 import jit  # noqa: E402
-from sqp_robust.model import kernels  # noqa: E402
+from sqp_robust import kernels  # noqa: E402
 from sqp_robust.problem.layout import initial_guess
 from sqp_robust.problem.loading import load_problem
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from sqp_robust.model import kernels
+from sqp_robust import kernels
 from sqp_robust.problem.layout import initial_guess, plan_layout
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.problem.uncertainty import uncertainty_of

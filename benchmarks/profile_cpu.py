@@ -17,7 +17,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import compare_ipopt as bench  # noqa: E402
-from sqp_robust.model import kernels  # noqa: E402
+from sqp_robust import kernels  # noqa: E402
 from sqp_robust.problem.loading import load_problem
 
 time.perf_counter = time.process_time    # the solver's phase clocks → CPU time (see above)

@@ -41,7 +41,7 @@ def load(source, model_file=None):
         source, model_file = source.split("::", 1)
     model = None
     if model_file:
-        from sqp_robust.model.usermodel import load_model_file
+        from sqp_robust.compiled.usermodel import load_model_file
 
         model = load_model_file(model_file)
     return sr.load_problem(source, model=model) if model is not None else sr.load_problem(source)

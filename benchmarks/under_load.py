@@ -16,7 +16,7 @@ import sys
 import time
 
 import sqp_robust as sr
-from sqp_robust.model import kernels
+from sqp_robust import kernels
 from sqp_robust.common.threads import ENV_VAR
 
 BUSY = "while True:\n    pass\n"

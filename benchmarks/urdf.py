@@ -42,7 +42,7 @@ def agreement() -> None:
 
 
 def codegen_times() -> None:
-    from sqp_robust.model import usermodel
+    from sqp_robust.compiled import usermodel
 
     for example in ("urdf_planar_quadruped.py", "urdf_robot.py"):
         path = ROOT / "examples" / example

@@ -25,7 +25,7 @@ contacts also ``<mode>_forces_point``, λ alone (for the constraints).
 
 Second derivatives are exact and symbolic, so second-order sensitivities (∂Π/∂z, needed for
 ∂ρ/∂z) are exact too.  For Lagrangian modes the accelerations and contact forces are *not*
-solved symbolically (that would blow up); :mod:`sqp_robust.model.compiled` solves the contact KKT
+solved symbolically (that would blow up); :mod:`sqp_robust.compiled.model` solves the contact KKT
 system numerically and differentiates it implicitly, twice, from these groups (the NumPy
 reference), and ``<mode>_dynamics_point`` prints only the numerical elimination.
 """

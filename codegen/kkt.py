@@ -1,6 +1,6 @@
 """Print a Lagrangian mode's contact dynamics as one straight-line point function.
 
-The contact KKT system of :mod:`sqp_robust.model.compiled`,
+The contact KKT system of :mod:`sqp_robust.compiled.model`,
 
     [[M, −Jᵀ], [J, 0]] (q̈, λ) = (Q, −J̇q̇),
 
@@ -22,7 +22,7 @@ function's last output is 1.0 when every pivot of D and D_S was positive and not
 cancelled to below 1e-12 of the diagonal entry it started from (M and S safely positive
 definite, so the answer is the KKT system's), and 0.0 otherwise — a non-physical parameter,
 a rank-deficient J, a non-finite input — and the caller then solves with pivoting
-(:func:`sqp_robust.model._numba_point.rates`).
+(:func:`sqp_robust.kernels._point.rates`).
 """
 
 from __future__ import annotations

@@ -94,7 +94,7 @@ def print_point_function(name: str, doc: str, args: list, entries: list) -> str:
     """The value of a group at one point, written into ``out`` (scalar code, no allocation).
 
     Plain Python on 1-d arrays (``numpy`` functions of scalars), so that a JIT compiler
-    (numba, :mod:`sqp_robust.model.kernels`) compiles it as it stands; same expressions and CSE as
+    (numba, :mod:`sqp_robust.kernels`) compiles it as it stands; same expressions and CSE as
     the batched function.
     """
     lines = [f"def {name}(y, out):", f'    """{doc}"""']

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import sqp_robust as sr
 from sqp_robust.common.io import write_bytes_atomic
-from sqp_robust.model.usermodel import load_model_file
+from sqp_robust.compiled import load_model_file
 from sqp_robust.plotting.touchdown import touchdown_figure
 
 ROOT = Path(__file__).resolve().parents[1]

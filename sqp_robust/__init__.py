@@ -20,7 +20,7 @@ _moved.install()
 # Names are imported on first use (PEP 562), so that ``import sqp_robust`` (and so the
 # ``sqp-robust`` command's start-up, before its signal handler is installed) stays light.
 _EXPORTS = {
-    "CompiledModel": "sqp_robust.model.compiled", "load_model": "sqp_robust.model.compiled",
+    "CompiledModel": "sqp_robust.compiled.model", "load_model": "sqp_robust.compiled.model",
     "ReplayPlan": "sqp_robust.replays.plan", "monte_carlo": "sqp_robust.analysis.montecarlo",
     "MonteCarloResult": "sqp_robust.analysis.montecarlo",
     "IntegratorOptions": "sqp_robust.replays.options", "replay": "sqp_robust.replays.engine",

@@ -1,11 +1,15 @@
-"""The flat module names of sqp-robust 0.1 (``sqp_robust.hybrid_sim``, ``sqp_robust.nlp``, …).
+"""Old module names: the flat modules of sqp-robust 0.1 (``sqp_robust.hybrid_sim``,
+``sqp_robust.nlp``, …) and the 0.2 paths that 0.3 moved (``sqp_robust.model.compiled``, …).
 
 Since 0.2 the modules live in subpackages, one per stage of the pipeline
-(``docs/architecture.md``).  Scripts that import an old name keep working: the name resolves
+(``docs/architecture.md``); 0.3 split the model definition (``sqp_robust.model``) from the
+compiled model (``sqp_robust.compiled``) and gathered the numba backend in one package
+(``sqp_robust.kernels``).  Scripts that import an old name keep working: the name resolves
 to a stand-in module that looks each attribute up in the module(s) that now define it, with
 one :class:`DeprecationWarning` naming where to import from.  Names that are packages now
-(``sqp_robust.model``, ``problem``, ``tubes``, ``results``, ``plotting``, ``cli``) export their
-old contents themselves.
+(``sqp_robust.model``, ``problem``, ``tubes``, ``results``, ``plotting``, ``cli``, and since
+0.3 ``compiled`` and ``kernels``) export their old contents themselves.  The 0.1 names go in
+0.4, the 0.2 paths in 0.5 (``docs/CHANGELOG.md``).
 """
 
 from __future__ import annotations
@@ -20,9 +24,8 @@ import warnings
 MOVED = {
     "io": ("common.io",), "limits": ("common.limits",), "threads": ("common.threads",),
     "parallel": ("common.parallel",),
-    "compiled": ("model.compiled",), "kernels": ("model.kernels",),
-    "_numba_kernels": ("model._numba_kernels",), "usermodel": ("model.usermodel",),
-    "codecache": ("model.codecache",),
+    "_numba_kernels": ("kernels._solver",), "usermodel": ("compiled.usermodel",),
+    "codecache": ("compiled.codecache",),
     "problem_schema": ("problem.schema", "problem.fields"),
     "simulate": ("simulation.planned", "simulation.trajectory", "simulation.flow",
                  "simulation.reset", "problem.layout", "problem.uncertainty"),
@@ -32,7 +35,7 @@ MOVED = {
     "hybrid_sim": ("replays.engine", "replays.plan", "replays.options", "replays.outcome",
                    "replays.ops", "replays.events", "replays.grid", "replays.accurate",
                    "replays.compiled_loop"),
-    "_numba_replay": ("replays._numba_replay",),
+    "_numba_replay": ("kernels._replay",),
     "nlp": ("solver.nlp", "problem.layout", "problem.uncertainty"), "qp": ("solver.qp",),
     "sqp": ("solver.sqp", "solver.api", "solver.progress"), "globalisation": ("solver.globalisation",),
     "sanity": ("solver.sanity",), "second_order": ("solver.backoff",),
@@ -41,6 +44,15 @@ MOVED = {
     "sampling": ("analysis.sampling",), "prediction": ("analysis.prediction",),
     "sweep": ("analysis.sweep",), "touchdown_plot": ("plotting.touchdown",),
 }
+# the 0.2 paths that 0.3 moved (model definition | compiled model | kernels), removed in 0.5
+MOVED_03 = {
+    "model.compiled": ("compiled.model",), "model.evaluation": ("compiled.evaluation",),
+    "model.kinds": ("compiled.kinds",), "model.kinds.explicit": ("compiled.kinds.explicit",),
+    "model.kinds.lagrangian": ("compiled.kinds.lagrangian",),
+    "model.usermodel": ("compiled.usermodel",), "model.codecache": ("compiled.codecache",),
+    "model.build_record": ("compiled.build_record",), "model.kernels": ("kernels",),
+}
+SINCE = {**{old: "0.2" for old in MOVED}, **{old: "0.3" for old in MOVED_03}}
 
 
 class _StandIn(types.ModuleType):
@@ -60,18 +72,23 @@ class _StandIn(types.ModuleType):
 
 class _Finder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
     def find_spec(self, fullname, path=None, target=None):
-        package, _, name = fullname.rpartition(".")
-        if package != "sqp_robust" or name not in MOVED:
+        root, _, old = fullname.partition(".")
+        if root != "sqp_robust" or old not in SINCE:
             return None
-        return importlib.machinery.ModuleSpec(fullname, self)
+        return importlib.machinery.ModuleSpec(fullname, self,
+                                              is_package=any(o.startswith(old + ".")
+                                                             for o in SINCE))
 
     def create_module(self, spec):
-        targets = tuple(f"sqp_robust.{t}" for t in MOVED[spec.name.rpartition(".")[2]])
+        old = spec.name.partition(".")[2]
+        targets = tuple(f"sqp_robust.{t}" for t in {**MOVED, **MOVED_03}[old])
         # stacklevel 2: the importer (warnings skips the import machinery's frames)
-        warnings.warn(f"{spec.name} is deprecated since sqp-robust 0.2; import from "
+        warnings.warn(f"{spec.name} is deprecated since sqp-robust {SINCE[old]}; import from "
                       f"{' / '.join(targets)}", DeprecationWarning, stacklevel=2)
         module = _StandIn(spec.name)
         module.__targets__ = targets
+        if spec.submodule_search_locations is not None:
+            module.__path__ = []        # a package once: its old submodules resolve here too
         return module
 
     def exec_module(self, module):

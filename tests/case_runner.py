@@ -157,7 +157,7 @@ class Outcome:
 
 def _main(argv) -> tuple[int, str, str]:
     from sqp_robust import cli
-    from sqp_robust.model import usermodel
+    from sqp_robust.compiled import usermodel
 
     usermodel._CACHE.clear()                # as in a fresh process
     out, err = io.StringIO(), io.StringIO()
@@ -248,7 +248,7 @@ def run_case(build, runner: Runner, t: Path) -> Outcome:
 
 def _run_inprocess(spec) -> tuple[int, str, str]:
     from sqp_robust import cli
-    from sqp_robust.model import usermodel
+    from sqp_robust.compiled import usermodel
 
     usermodel._CACHE.clear()
     out, err = io.StringIO(), io.StringIO()

@@ -20,7 +20,7 @@ from sqp_robust.analysis.montecarlo import MonteCarloResult, monte_carlo
 from sqp_robust.analysis.statistics import certification_samples, clopper_pearson, upper_bound
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.analysis.sampling import sample_parameters
-from sqp_robust.model.usermodel import compile_model
+from sqp_robust.compiled.usermodel import compile_model
 
 ACCURATE = IntegratorOptions()
 PLAN = IntegratorOptions("plan")

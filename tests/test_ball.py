@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from sqp_robust.model.compiled import load_model
+from sqp_robust.compiled.model import load_model
 from sqp_robust.problem.layout import PlanLayout
 from sqp_robust.problem.uncertainty import SensitivitySpec
 from sqp_robust.simulation.planned import simulate_plan

@@ -6,7 +6,7 @@ import pytest
 
 import sqp_robust as sr
 from sqp_robust.replays.options import IntegratorOptions
-from sqp_robust.model.compiled import load_model
+from sqp_robust.compiled.model import load_model
 from sqp_robust.simulation.feedback import feedback_gains, lqr_gains
 from sqp_robust.replays.plan import ReplayPlan
 from sqp_robust.replays.engine import replay

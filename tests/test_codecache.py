@@ -1,4 +1,4 @@
-"""The on-disk cache of user models' generated code (sqp_robust.model.codecache)."""
+"""The on-disk cache of user models' generated code (sqp_robust.compiled.codecache)."""
 
 import json
 import sys
@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from sqp_robust.model import codecache, usermodel
+from sqp_robust.compiled import codecache, usermodel
 
 MODEL = '''\
 from pathlib import Path
@@ -356,7 +356,7 @@ def test_a_model_file_in_a_temporary_directory_holding_the_installation(tmp_path
     (tmp_path / "my_model.py").write_text(USER_MODEL)
     code = ("import sqp_robust, sys\n"
             "assert sqp_robust.__file__.startswith(sys.argv[1]), sqp_robust.__file__\n"
-            "from sqp_robust.model.usermodel import load_model_file\n"
+            "from sqp_robust.compiled.usermodel import load_model_file\n"
             "print(load_model_file(sys.argv[2]).name)\n")
     env = {"PYTHONPATH": str(site), "SQP_ROBUST_CACHE_DIR": str(tmp_path / "cache"),
            "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import pytest
 
-from sqp_robust.model import kernels
+from sqp_robust import kernels
 
 numba = pytest.importorskip("numba")
 from numba.core import caching, config  # noqa: E402
 
-KERNELS = Path(kernels.__file__).with_name("_numba_kernels.py")
+KERNELS = Path(kernels.__file__).with_name("_solver.py")
 
 
 def _numba_locator_path(cls, source: Path) -> str:

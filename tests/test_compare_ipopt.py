@@ -14,7 +14,7 @@ import pytest
 ca = pytest.importorskip("casadi")
 
 from sqp_robust.solver.api import solve  # noqa: E402
-from sqp_robust.model.compiled import load_model  # noqa: E402
+from sqp_robust.compiled.model import load_model  # noqa: E402
 from sqp_robust.solver.nlp import PlanningNLP
 from sqp_robust.problem.layout import initial_guess
 from sqp_robust.problem.loading import load_problem

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 import sqp_robust as sr
-from sqp_robust._moved import MOVED
+from sqp_robust._moved import MOVED, MOVED_03
 from sqp_robust.problem.layout import plan_layout
-from sqp_robust.results.solve_result import ALSO_WRITTEN, ALSO_WRITTEN_MODE, SolveResult
+from sqp_robust.results.compat import ALSO_WRITTEN, ALSO_WRITTEN_MODE
+from sqp_robust.results.solve_result import SolveResult
 
 
 @pytest.mark.parametrize("old", sorted(MOVED))
@@ -23,6 +24,37 @@ def test_every_old_module_name_resolves_with_a_warning(old):
     public = [n for t in module.__targets__ for n in dir(importlib.import_module(t))
               if not n.startswith("_")]
     assert public and all(getattr(module, n) is not None for n in public[:20])
+
+
+@pytest.mark.parametrize("old", sorted(MOVED_03))
+def test_every_path_moved_in_0_3_resolves_with_a_warning(old):
+    """The compiled model left ``sqp_robust.model`` (now the definition alone) for
+    ``sqp_robust.compiled``, the numba backend for ``sqp_robust.kernels``."""
+    name = f"sqp_robust.{old}"
+    importlib.sys.modules.pop(name, None)
+    with pytest.warns(DeprecationWarning, match=f"{name} is deprecated since sqp-robust 0.3"):
+        module = importlib.import_module(name)
+    (target,) = module.__targets__
+    public = [n for n in dir(importlib.import_module(target)) if not n.startswith("_")]
+    assert public and all(getattr(module, n) is getattr(importlib.import_module(target), n)
+                          for n in public)
+
+
+def test_the_old_compiled_model_imports_give_the_new_objects():
+    from sqp_robust.compiled import CompiledModel, load_model_file
+    from sqp_robust.kernels import mode_kernels
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        from sqp_robust.model.compiled import CompiledModel as old_model
+        from sqp_robust.model.kernels import mode_kernels as old_kernels
+        from sqp_robust.model.kinds.lagrangian import LagrangianField as old_field
+        from sqp_robust.model.usermodel import load_model_file as old_load
+    from sqp_robust.compiled.kinds.lagrangian import LagrangianField
+
+    assert (old_model, old_kernels, old_field, old_load) == (CompiledModel, mode_kernels,
+                                                             LagrangianField, load_model_file)
+    assert sr.CompiledModel is CompiledModel
 
 
 def test_an_old_module_gives_the_same_objects():

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 
-from sqp_robust.tubes.continuous import (between_points, continuous_constraints,
+from sqp_robust.tubes.continuous import (between_points, evaluate_check_points,
                                          guard_constraints, switch_time_tube,
                                          window_constraints, window_points)
 from sqp_robust.replays.options import IntegratorOptions
@@ -45,13 +45,24 @@ def _rows(cons, with_z):
 
 
 def _extra_rows(model, layout, traj, selected, uncertainty, derivatives="none"):
-    between = {}
-    for m, c in selected:
-        between.setdefault(m, []).append(c)
+    """The check points' rows from the primitives the row kinds ``between_points`` and
+    ``event_windows`` are built on (those kinds need a Problem; these systems have none):
+    the selected constraints inside every sub-step at BETWEEN, and per switch on the
+    extended branches at WINDOW of ρ_τ, ante then post."""
+    out = []
+    for mt in traj.modes:
+        names = [c for m, c in selected if m == mt.name]
+        if names:
+            cp = between_points(model, traj, mt, BETWEEN)
+            out += evaluate_check_points(model, traj, cp, names, uncertainty, derivatives)
     y_ref = model.stack(traj.modes[0].x[0, 0], traj.modes[0].inputs[0], traj.p, 0.0)
-    windows = window_constraints(model, layout.modes, selected, y_ref)
-    return continuous_constraints(model, traj, between, windows, uncertainty, BETWEEN, WINDOW,
-                                  derivatives)
+    for j, (ante_names, post_names) in enumerate(
+            window_constraints(model, layout.modes, selected, y_ref)):
+        if ante_names or post_names:
+            ante, post, _ = window_points(model, traj, j, uncertainty, WINDOW)
+            out += evaluate_check_points(model, traj, ante, ante_names, uncertainty, derivatives)
+            out += evaluate_check_points(model, traj, post, post_names, uncertainty, derivatives)
+    return out
 
 
 def _check_all_derivatives(model, layout, x0, p, z, sens, uncertainty, selected, gains=None):

@@ -137,7 +137,7 @@ def test_every_variant_solves_from_its_own_guess(name, formulation):
 
 def test_the_user_model_example_solves_robust_from_its_cold_guess():
     import sqp_robust as sr
-    from sqp_robust.model.usermodel import load_model_file
+    from sqp_robust.compiled.usermodel import load_model_file
 
     root = Path(__file__).resolve().parents[1] / "examples"
     model = load_model_file(root / "pogo_cart.py")

@@ -834,8 +834,8 @@ def test_replay_warns_when_the_model_file_changed(tmp_path):
 
 
 def test_load_model_file_library_api(tmp_path):
-    from sqp_robust.model.compiled import CompiledModel
-    from sqp_robust.model.usermodel import load_model_file
+    from sqp_robust.compiled.model import CompiledModel
+    from sqp_robust.compiled.usermodel import load_model_file
 
     mfile = model_file(tmp_path, USER_MODEL)
     model = load_model_file(mfile)
@@ -853,7 +853,7 @@ def test_load_model_file_library_api(tmp_path):
 
 
 def test_model_file_may_import_a_helper_beside_it(tmp_path):
-    from sqp_robust.model.usermodel import load_model_file
+    from sqp_robust.compiled.usermodel import load_model_file
 
     write(tmp_path, "ball_helpers.py", "NOMINAL = [2.0, 0.5]\n")
     source = USER_MODEL.replace("import sympy as sp", "import sympy as sp\nimport ball_helpers")

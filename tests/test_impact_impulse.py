@@ -14,7 +14,7 @@ from scipy.optimize import brentq
 
 from sqp_robust.model import (LagrangianDynamics, Mode, ModelError, PlasticImpact, Transition,
                               constraints, make_model)
-from sqp_robust.model.compiled import load_model
+from sqp_robust.compiled.model import load_model
 from sqp_robust.models import planar_quadruped as pq
 from tests.test_lagrangian import N_Q, check_derivatives, random_points
 
@@ -100,7 +100,7 @@ def test_user_model_impact_constraints_are_validated():
 def test_user_model_impulse_compiled():
     """A point mass landing with velocity (v_x, v_z): Λ = −m (v_x, v_z) (it stops), and the
     model's own cone row 0.3 Λ_z − Λ_x, with its derivatives."""
-    from sqp_robust.model.usermodel import compile_model
+    from sqp_robust.compiled.usermodel import compile_model
 
     lx, lz = sp.symbols("foot_Lx foot_Lz")
     compiled = compile_model(_tiny_model(reset=PlasticImpact(),

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import sqp_robust as sr
-from sqp_robust.model import kernels
+from sqp_robust import kernels
 from sqp_robust.replays.compiled_loop import replay_kernel
 from sqp_robust.simulation.feedback import feedback_gains
 from sqp_robust.problem.uncertainty import SensitivitySpec
@@ -235,7 +235,7 @@ def _assert_same_replay(a, b):
                           ("planar_quadruped", "nominal", True)])
 def test_compiled_accurate_replay_is_the_numpy_loop_sample_for_sample(monkeypatch, name,
                                                                       formulation, record):
-    """The compiled per-sample event loop (``_numba_replay``) against the batched NumPy loop
+    """The compiled per-sample event loop (``sqp_robust.kernels._replay``) against the batched NumPy loop
     it compiles: same failures (label, planned mode, constraint), the same times, switch
     times, states and recorded grid points (failed samples followed when recording)."""
     problem = sr.load_problem(name)

@@ -5,8 +5,8 @@ import types
 
 import pytest
 
-from sqp_robust.model.compiled import CompiledModel, load_model
-from sqp_robust.model.kinds import DYNAMICS_KINDS, RESET_KINDS, UnknownKindError
+from sqp_robust.compiled.model import CompiledModel, load_model
+from sqp_robust.compiled.kinds import DYNAMICS_KINDS, RESET_KINDS, UnknownKindError
 from sqp_robust.replays.options import Integrator, IntegratorOptions
 
 

@@ -12,7 +12,7 @@ import pytest
 import sympy as sp
 
 import sqp_robust as sr
-from sqp_robust.model import kernels as kernels
+from sqp_robust import kernels
 from sqp_robust.codegen.kkt import elimination_order, print_dynamics_point
 
 

@@ -1,7 +1,7 @@
 """Lagrangian modes and plastic impacts of the planar quadruped (PROBLEMS.md §3).
 
 The generated module only provides M, Q, J_c, J̇_c q̇ and c(y, λ); accelerations, contact forces
-and the impact reset come from the KKT solves of :mod:`sqp_robust.model.compiled` and their implicit
+and the impact reset come from the KKT solves of :mod:`sqp_robust.compiled.model` and their implicit
 first and second derivatives.  These are checked here against central finite differences (the
 second derivatives by differencing the analytic Jacobian), on a batch of random points near the
 initial pose, together with the physics they must reproduce.
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from sqp_robust.model.compiled import load_model
+from sqp_robust.compiled.model import load_model
 from sqp_robust.models import planar_quadruped as pq
 
 MODEL = load_model("planar_quadruped")
@@ -172,7 +172,7 @@ def test_flight_centre_of_mass_is_ballistic():
 
 @pytest.fixture(scope="module")
 def touchdown():
-    from sqp_robust.model.compiled import load_model
+    from sqp_robust.compiled.model import load_model
     from sqp_robust.problem.guess import touchdown_times
 
     return touchdown_times(load_model("planar_quadruped"),

@@ -18,14 +18,11 @@ SOURCES = ((REPO / "sqp_robust", "sqp_robust"), (REPO / "models", "sqp_robust.mo
 # lowest first; a module belongs to the longest prefix that names it
 LAYERS = (
     ("common", ("sqp_robust.common",)),
-    ("model definition", ("sqp_robust.model", "sqp_robust.model.definition")),
+    ("model definition", ("sqp_robust.model",)),
     ("built-in models", ("sqp_robust.models",)),
     ("codegen", ("sqp_robust.codegen",)),
-    ("compiled model", ("sqp_robust.model.compiled", "sqp_robust.model.kernels",
-                        "sqp_robust.model.evaluation", "sqp_robust.model.kinds",
-                        "sqp_robust.model._numba_kernels", "sqp_robust.model._numba_point",
-                        "sqp_robust.model.usermodel",
-                        "sqp_robust.model.codecache")),
+    ("compiled model", ("sqp_robust.compiled",)),
+    ("kernels", ("sqp_robust.kernels",)),
     ("problem", ("sqp_robust.problem",)),
     ("simulation", ("sqp_robust.simulation",)),
     ("tubes", ("sqp_robust.tubes",)),
@@ -88,6 +85,9 @@ def imports(module: str, path: Path, known: dict) -> set[str]:
     return out
 
 
+_PACKAGES = {m for m, p in modules().items() if p.name == "__init__.py"}
+
+
 def graph() -> dict[str, set[str]]:
     known = modules()
     return {m: imports(m, p, known) for m, p in known.items()}
@@ -142,6 +142,15 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
 def test_every_module_is_in_a_layer():
     for module in modules():
         layer_of(module)
+
+
+def test_no_private_module_is_imported_from_another_package():
+    """A module whose name starts with ``_`` is its package's own: the numba backend's jitted
+    modules are reached through ``sqp_robust.kernels`` alone."""
+    crossing = sorted(f"{m} imports {t}" for m, targets in graph().items() for t in targets
+                      if t.rpartition(".")[2].startswith("_") and not t.endswith("__main__")
+                      and t.rpartition(".")[0] != (m if m in _PACKAGES else m.rpartition(".")[0]))
+    assert crossing == []
 
 
 def test_imports_run_only_downward():

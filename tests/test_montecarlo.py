@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from sqp_robust.model.compiled import load_model
+from sqp_robust.compiled.model import load_model
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
 from sqp_robust.analysis.coverage import coverage, plan_constraints

@@ -87,7 +87,7 @@ def test_two_workers_give_one_replay_of_all_samples(case, request):
 
 def test_a_user_model_travels_as_generated_source():
     from sqp_robust.models.slip_hopper import build_model
-    from sqp_robust.model.usermodel import compile_model
+    from sqp_robust.compiled.usermodel import compile_model
 
     user = compile_model(build_model())
     ref = ModelRef.of(user)

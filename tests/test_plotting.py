@@ -98,7 +98,7 @@ def _assert_print_ready(fig):
 
 @pytest.fixture(scope="module")
 def hopper():
-    from sqp_robust.model.usermodel import load_model_file
+    from sqp_robust.compiled.usermodel import load_model_file
 
     model = load_model_file(DATA / "two_mass_hopper.py")
     problem = load_problem(DATA / "two_mass_hopper.json", model=model)

@@ -5,7 +5,7 @@ Hypothesis draws a two-mode system a → b with 2 states (x, v), 1 input u and 2
 x − c·p2 − d + e·u crossed from above, a parameter-dependent reset and parameter-dependent
 constraints in both modes.  Each system goes the way a user's model goes: ``make_model`` →
 ``codegen.generate_source`` → an in-memory module → ``CompiledModel``
-(:func:`sqp_robust.model.usermodel.compile_model`).  The planned duration of mode a is found by root
+(:func:`sqp_robust.compiled.usermodel.compile_model`).  The planned duration of mode a is found by root
 finding the guard along the nominal planned simulation, so the planned switch sits on the
 guard.  Checked against central finite differences:
 
@@ -41,7 +41,7 @@ from sqp_robust.problem.layout import PlanLayout
 from sqp_robust.problem.uncertainty import SensitivitySpec
 from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.tubes.path import evaluate_path_constraints
-from sqp_robust.model.usermodel import compile_model
+from sqp_robust.compiled.usermodel import compile_model
 from fdcheck import central_differences as fd
 
 try:                                    # the tube API takes an uncertainty set (newer core)
@@ -431,7 +431,7 @@ def test_regression_closed_loop_theta_matches_replay_after_a_late_switch():
 
 def _slip_closed_loop_error(closed: bool) -> float:
     """max |Θ − FD(replay)| / max |FD| in stance for a SLIP plan touching down on the guard."""
-    from sqp_robust.model.compiled import load_model
+    from sqp_robust.compiled.model import load_model
 
     model = load_model("slip_hopper")
     p, x0, N, S = np.array([1.0, 100.0]), np.array([0.5, 0.0]), 15, 4

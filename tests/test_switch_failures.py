@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from sqp_robust.model import kernels
-from sqp_robust.model.compiled import CompiledModel
-from sqp_robust.model.usermodel import generated_source_of_file
+from sqp_robust import kernels
+from sqp_robust.compiled.model import CompiledModel
+from sqp_robust.compiled.usermodel import generated_source_of_file
 from sqp_robust.problem.layout import initial_guess, plan_layout
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.replays.compiled_loop import compiled_replay_usable

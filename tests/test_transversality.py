@@ -67,7 +67,7 @@ def test_grazes_only_where_the_margin_vanishes():
 
 @pytest.fixture(scope="module")
 def lander():
-    from sqp_robust.model.usermodel import load_model_file
+    from sqp_robust.compiled.usermodel import load_model_file
 
     model = load_model_file(str(DATA / "soft_lander.py"))
     return sr.load_problem(str(DATA / "soft_lander.json"), model=model)

@@ -313,8 +313,8 @@ def test_joint_forces_are_the_virtual_power_of_the_joint_torques():
 # -- the built-in quadruped from its URDF ------------------------------------------------------
 @pytest.fixture(scope="module")
 def quadruped_models():
-    from sqp_robust.model.compiled import load_model
-    from sqp_robust.model.usermodel import compile_model
+    from sqp_robust.compiled.model import load_model
+    from sqp_robust.compiled.usermodel import compile_model
 
     example = import_example("urdf_planar_quadruped")
     return load_model("planar_quadruped"), compile_model(example.build_model())
@@ -374,7 +374,7 @@ def test_urdf_quadruped_plans_equal_the_builtin(quadruped_models):
 def test_solo_model_builds_and_its_code_cache_follows_the_urdf(tmp_path, monkeypatch):
     import shutil
 
-    from sqp_robust.model import codecache
+    from sqp_robust.compiled import codecache
 
     example = import_example("urdf_robot")
     model = example.build_model()

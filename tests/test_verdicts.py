@@ -66,7 +66,7 @@ def test_nominal_refinement_is_not_falsified_by_verify():
 
 def test_the_old_and_new_key_pairs_checked_are_the_renamed_keys():
     from sqp_robust.results.checks import OLD_AND_NEW_KEYS
-    from sqp_robust.results.solve_result import RENAMED_KEYS
+    from sqp_robust.results.compat import RENAMED_KEYS
 
     assert dict(OLD_AND_NEW_KEYS) == RENAMED_KEYS
 

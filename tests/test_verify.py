@@ -16,7 +16,7 @@ from sqp_robust.cli import main
 from sqp_robust.common.io import dumps_json
 from sqp_robust.common.version import SCHEMA_VERSION
 from sqp_robust.model import ExplicitDynamics, Mode, make_model
-from sqp_robust.model.usermodel import compile_model
+from sqp_robust.compiled.usermodel import compile_model
 from sqp_robust.problem.schema import problem_from_dict
 from sqp_robust.solver.nlp import evaluate_plan
 

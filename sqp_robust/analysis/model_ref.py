@@ -13,7 +13,7 @@ from sqp_robust.analysis.sampling import (  # noqa: F401
     sample_initial_states,
     sample_parameters,
 )
-from sqp_robust.model.compiled import CompiledModel, load_model
+from sqp_robust.compiled.model import CompiledModel, load_model
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,7 @@ class ModelRef:
 
 @functools.lru_cache(maxsize=8)
 def load_model_file_checked(path: str, code_sha1: Optional[str]) -> CompiledModel:
-    from sqp_robust.model.usermodel import load_model_file
+    from sqp_robust.compiled.usermodel import load_model_file
 
     model = load_model_file(path)
     found = getattr(model.module, "SOURCE_SHA1", None)
@@ -80,7 +80,7 @@ def load_model_source(name: str, source: str, code_sha1: Optional[str]) -> Compi
     """A user model from its generated source (per-process memo: compiled once per worker)."""
     import hashlib
 
-    from sqp_robust.model.usermodel import module_from_source
+    from sqp_robust.compiled.usermodel import module_from_source
 
     found = hashlib.sha1(source.encode("utf-8")).hexdigest()
     if code_sha1 is not None and found != code_sha1:

@@ -65,7 +65,7 @@ from sqp_robust.analysis.statistics import (
 )
 from sqp_robust.common.threads import limited_blas_threads
 from sqp_robust.common.version import SCHEMA_VERSION
-from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.replays.engine import replay
 from sqp_robust.replays.options import IntegratorOptions

@@ -147,7 +147,7 @@ def flight_acceleration_error(states, inputs, parameters) -> float:
     (B, n_u) (order τ_α_f, τ_β_f, τ_α_r, τ_β_r) and parameters (B, n_p)."""
     import mujoco
 
-    from sqp_robust.model.compiled import load_model
+    from sqp_robust.compiled.model import load_model
 
     model = load_model("planar_quadruped")
     flight = model.mode("flight")
@@ -322,7 +322,7 @@ def _run_one(mj, data, schedule, check_every, settings, ids, feet: _Feet, stop: 
 def switch_times_error(plan, p: Optional[np.ndarray] = None,
                        settings: ContactSettings = CONTACT_SETTINGS) -> np.ndarray:
     """MuJoCo's touchdown times minus the project's accurate replay's, at nominal p."""
-    from sqp_robust.model.compiled import load_model
+    from sqp_robust.compiled.model import load_model
     from sqp_robust.replays.engine import replay
     from sqp_robust.replays.options import IntegratorOptions
 

@@ -9,7 +9,7 @@ from sqp_robust.cli.output import check_out, write_file, write_stdout
 
 
 def codegen_model_file(args) -> int:
-    from sqp_robust.model.usermodel import generated_source_of_file
+    from sqp_robust.compiled.usermodel import generated_source_of_file
 
     if args.models:
         raise CLIError("give MODEL names or --model-file, not both")

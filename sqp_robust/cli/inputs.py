@@ -54,7 +54,7 @@ def user_model(args):
     path = getattr(args, "model_file", None)
     if not path:
         return None, "the given model"
-    from sqp_robust.model.usermodel import load_model_file
+    from sqp_robust.compiled.usermodel import load_model_file
 
     return load_model_file(path), f"--model-file {path}"
 
@@ -64,7 +64,9 @@ def result_of_file(data: dict, path: str, model, origin: str):
     its ``problem_definition`` first (errors name that field), then its plan against it."""
     from sqp_robust.problem.description import ProblemError
     from sqp_robust.problem.schema import problem_from_dict
-    from sqp_robust.results.solve_result import SolveResult, result_kind, upgrade_result_keys
+    from sqp_robust.results.compat import upgrade_result_keys
+    from sqp_robust.results.result_json import result_kind
+    from sqp_robust.results.solve_result import SolveResult
 
     data = upgrade_result_keys(data)
     if "problem_definition" not in data or "modes" not in data:
@@ -123,7 +125,7 @@ def physical_memory() -> float:
 def init_plan(args, problem) -> dict:
     """The result JSON of ``--init`` (a solve result whose plan fits the problem)."""
     from sqp_robust.problem.description import ProblemError
-    from sqp_robust.results.solve_result import result_kind
+    from sqp_robust.results.result_json import result_kind
     from sqp_robust.solver.globalisation import InitOutOfBounds, decision_from_init
 
     data = read_input(args.init, "--init")

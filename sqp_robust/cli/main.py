@@ -42,7 +42,7 @@ def parse_arguments(argv):
 def run_command(args, interrupts: Interrupts) -> int:
     """The command, with every outcome as one line and its exit code (docs/hardening.md)."""
     from sqp_robust.common.parallel import BackendError
-    from sqp_robust.model.usermodel import ModelFileError
+    from sqp_robust.compiled.usermodel import ModelFileError
     from sqp_robust.models import UnknownModelError
     from sqp_robust.problem.description import ProblemError
     from sqp_robust.simulation.trajectory import SimulationError

@@ -95,7 +95,7 @@ def model_inputs(args) -> list:
     path = getattr(args, "model_file", None)
     if not path:
         return []
-    from sqp_robust.model.codecache import data_file_paths
+    from sqp_robust.compiled.codecache import data_file_paths
 
     return [("--model-file", path)] + [
         (f"--model-file's DATA_FILES entry {name.name}", name) for name in data_file_paths(path)]

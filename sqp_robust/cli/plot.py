@@ -17,7 +17,8 @@ def plot_input(path: str, data: dict, option: str) -> dict:
         check_result_arrays,
         check_sensitivity_json,
     )
-    from sqp_robust.results.solve_result import result_kind, upgrade_result_keys
+    from sqp_robust.results.compat import upgrade_result_keys
+    from sqp_robust.results.result_json import result_kind
 
     if option == "--montecarlo":
         if "trials" not in data or "failure_rate" not in data:

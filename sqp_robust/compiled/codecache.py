@@ -9,11 +9,11 @@ its *dependencies* are unchanged:
   the data files it names in a module-level ``DATA_FILES = ("path", ...)`` (paths relative
   to the model file, e.g. the URDF a model is built from; read with ``ast.literal_eval``,
   the file is not executed — for data read where the audit hook cannot see it), and the
-  environment (:func:`~sqp_robust.model.build_record.environment_digest`: Python's, NumPy's
+  environment (:func:`~sqp_robust.compiled.build_record.environment_digest`: Python's, NumPy's
   and SymPy's versions and the source of the sqp_robust package, code generator and URDF
   reader included);
 * the dependencies, recorded while the model was built
-  (:mod:`sqp_robust.model.build_record`: an audit hook notes the modules imported and the
+  (:mod:`sqp_robust.compiled.build_record`: an audit hook notes the modules imported and the
   files and directories read) and stored in the entry: each file's SHA-256 (taken when the
   build opened it, site-packages and the interpreter's prefix included), each directory
   listing's, and the version of each installed distribution the build imported.  A lookup
@@ -49,7 +49,7 @@ from pathlib import Path
 from typing import Optional
 
 from sqp_robust.common.io import OutputPathError, write_text_atomic
-from sqp_robust.model.build_record import (
+from sqp_robust.compiled.build_record import (
     distribution_version,
     environment_digest,
     file_digest,

@@ -4,7 +4,7 @@ Following Crocoddyl's split, a :class:`CompiledModel` holds what is fixed (dimen
 the generated functions); each evaluation returns a fresh :class:`~sqp_robust.model.
 evaluation.Evaluation` (value, first and second derivatives in y = (x, u, p, t)).  No SymPy
 is imported at run time.  How a mode's dynamics and a transition's reset are evaluated is
-their *kind* (:mod:`sqp_robust.model.kinds`: explicit or Lagrangian dynamics; explicit,
+their *kind* (:mod:`sqp_robust.compiled.kinds`: explicit or Lagrangian dynamics; explicit,
 identity or plastic-impact resets); an unknown kind is refused when the model is loaded.
 """
 
@@ -17,8 +17,8 @@ from typing import Optional
 
 import numpy as np
 
-from sqp_robust.model.evaluation import Evaluation, compose, group
-from sqp_robust.model.kinds import dynamics_kind, reset_kind
+from sqp_robust.compiled.evaluation import Evaluation, compose, group
+from sqp_robust.compiled.kinds import dynamics_kind, reset_kind
 from sqp_robust.models import BUILTIN_MODELS, UnknownModelError
 
 __all__ = ["CompiledMode", "CompiledModel", "CompiledTransition", "Evaluation", "load_model"]
@@ -105,7 +105,7 @@ class CompiledTransition:
 
     def impulse(self, y: np.ndarray, order: int = 0) -> Evaluation:
         """The impact impulse Λ (…, n_λ) of a plastic impact at y⁻, with derivatives in y⁻
-        (:meth:`~sqp_robust.model.kinds.lagrangian.PlasticReset.impulse`)."""
+        (:meth:`~sqp_robust.compiled.kinds.lagrangian.PlasticReset.impulse`)."""
         if not hasattr(self._reset, "impulse"):
             raise TypeError(f"transition {self.source}->{self.target} has a {self.reset_kind} "
                             "reset: no impact impulse")

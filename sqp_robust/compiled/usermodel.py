@@ -1,4 +1,4 @@
-"""Models from users: a Python model file → a :class:`~sqp_robust.model.compiled.CompiledModel`.
+"""Models from users: a Python model file → a :class:`~sqp_robust.compiled.model.CompiledModel`.
 
 A *model file* is ordinary Python that defines either a function ``build_model()`` returning a
 :class:`~sqp_robust.model.HybridModel` (built with :func:`~sqp_robust.model.make_model`), or a
@@ -16,8 +16,8 @@ Loading (:func:`load_model_file`):
    :class:`CompiledModel`.  Nothing is written next to the model file; ``sqp-robust codegen
    --model-file FILE`` writes the generated module (to ``<stem>_generated.py`` or ``--out``)
    for reading.  Across runs the generated code is cached on disk, keyed on the file and
-   valid while what its build read is unchanged (:mod:`sqp_robust.model.codecache`,
-   :mod:`sqp_robust.model.build_record`, ``~/.cache/sqp-robust``), so only the first run of
+   valid while what its build read is unchanged (:mod:`sqp_robust.compiled.codecache`,
+   :mod:`sqp_robust.compiled.build_record`, ``~/.cache/sqp-robust``), so only the first run of
    a model file pays for code generation (and a cached run does not execute the file);
    within one process a model is compiled once while its file and dependencies are
    unchanged.  While the file runs (import and ``build_model()``), what it writes to stdout
@@ -39,7 +39,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.model.definition import HybridModel, ModelError
 
 __all__ = ["ModelFileError", "load_model_file", "build_model_from_file", "compile_model",
@@ -254,12 +254,12 @@ def load_model_file(path, use_cache: bool = True) -> CompiledModel:
     """The compiled model defined by the Python model file ``path``.
 
     The generated code is cached on disk across runs, keyed on the file and valid while what
-    its build read is unchanged (:mod:`sqp_robust.model.codecache`); a cache hit does not
+    its build read is unchanged (:mod:`sqp_robust.compiled.codecache`); a cache hit does not
     execute the model file.  Within a process a model is compiled once while its file and
     dependencies are unchanged.  Raises :class:`ModelFileError` (one line, naming the file)
     on any problem.
     """
-    from sqp_robust.model.codecache import unchanged
+    from sqp_robust.compiled.codecache import unchanged
 
     resolved, label = _check_path(path)
     stat = resolved.stat()
@@ -276,7 +276,7 @@ def load_model_file(path, use_cache: bool = True) -> CompiledModel:
 
 def _recorded_compile(resolved: Path, label: str):
     """(compiled model, manifest of what its build read — None if unknowable)."""
-    from sqp_robust.model.build_record import recording
+    from sqp_robust.compiled.build_record import recording
 
     with recording(resolved) as record:
         model = _build(resolved, label)
@@ -287,8 +287,8 @@ def _recorded_compile(resolved: Path, label: str):
 def _cached_compile(resolved: Path, label: str):
     """(compiled model, manifest) from the on-disk cache, or generated (and stored there)."""
     from sqp_robust.codegen import generate_source
-    from sqp_robust.model import codecache
-    from sqp_robust.model.build_record import recording
+    from sqp_robust.compiled import codecache
+    from sqp_robust.compiled.build_record import recording
 
     try:
         key = codecache.model_file_key(resolved)

@@ -13,7 +13,7 @@ from typing import Optional
 import numpy as np
 
 from sqp_robust.control.horizon import HeldPlan
-from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.replays.engine import replay
 from sqp_robust.replays.options import IntegratorOptions
 

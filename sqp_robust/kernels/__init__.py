@@ -1,4 +1,13 @@
-"""Compiled simulation kernels (numba): the RK4 loops of :mod:`sqp_robust.simulation.planned` as loops.
+"""The numba backend, one package and this one entry point: compiled kernels of the planned
+simulation's RK4 loops (:mod:`sqp_robust.simulation.planned`) and of the replay.
+
+Only this module is imported from outside the package; its private modules are the jitted
+code: ``_point`` (the model at one point, called by address), ``_solver`` (the planned
+simulation's loops and the replay's batched steps), ``_events`` and ``_replay`` (the
+accurate replay's per-sample event loop).  What the rest of the package calls:
+:func:`mode_kernels` and :func:`guard_point` (a model's jitted functions, memoised),
+:func:`solver_loops` (the planned simulation's loops), :func:`replay_loop` (the accurate
+replay's loop), :func:`available` and :func:`is_usable` (the selection below).
 
 The planned simulation spends its time in per-sub-step Python overhead (the SLIP) or in many
 small array operations (the quadruped).  Here the two loops of one mode run compiled:
@@ -13,8 +22,7 @@ small array operations (the quadruped).  Here the two loops of one mode run comp
 * for the Monte Carlo replay (:mod:`sqp_robust.replays.engine`), :meth:`ModeKernels.rk_step`
   (one explicit Runge–Kutta step per sample — DOPRI5, RK4 — stages fused with the field),
   :meth:`ModeKernels.field` and :meth:`ModeKernels.constraints` (order 0, batched), and
-  the accurate replay's whole per-sample event loop (:func:`replay_kernel`,
-  :mod:`sqp_robust.replays._numba_replay`).
+  the accurate replay's whole per-sample event loop (:func:`replay_loop`, ``_replay``).
 
 The arithmetic is that of the NumPy reference (:func:`sqp_robust.simulation.planned.rk4_step`), in
 another order; ``tests/test_kernels.py`` checks both agree to 1e-12.  Why numba: see
@@ -40,7 +48,7 @@ import numpy as np
 
 ENV_VAR = "SQP_ROBUST_KERNELS"
 EXPLICIT, LAGRANGIAN = 0, 1
-# the compiled point functions of each dynamics kind (sqp_robust.model.kinds): the kernels'
+# the compiled point functions of each dynamics kind (sqp_robust.compiled.kinds): the kernels'
 # code for the kind, and the generated point function that marks a module as having them
 KERNEL_KINDS = {"explicit": (EXPLICIT, "f"), "lagrangian": (LAGRANGIAN, "M")}
 
@@ -58,12 +66,42 @@ def _compiled():
         import numba  # noqa: F401 - without numba nothing compiles, and nothing is announced
     except ImportError:
         return None
-    notice_if_cold(Path(__file__).with_name("_numba_kernels.py"), "the solver's kernels")
+    notice_if_cold(Path(__file__).with_name("_solver.py"), "the solver's kernels")
     try:
-        from sqp_robust.model import _numba_kernels as _numba_kernels
+        from sqp_robust.kernels import _solver
     except ImportError:
         return None
-    return _numba_kernels
+    return _solver
+
+
+def solver_loops():
+    """The jitted loops of the planned simulation (``_solver``: ``propagate``, ``stage_points``,
+    …), or None (numba missing, or ``SQP_ROBUST_KERNELS=numpy`` now)."""
+    return _compiled() if available() else None
+
+
+def replay_loop():
+    """The compiled accurate replay (``_replay``: ``replay_mode`` and its status codes), or
+    None (numba missing, or ``SQP_ROBUST_KERNELS=numpy`` now)."""
+    return _replay_module() if available() else None
+
+
+@functools.lru_cache(maxsize=1)
+def _replay_module():
+    try:
+        from sqp_robust.kernels import _replay
+    except ImportError:
+        return None
+    # compiled on its first call (no explicit signatures): say so now if that will take long
+    replay_cache_was_cold()
+    return _replay
+
+
+@functools.lru_cache(maxsize=1)
+def replay_cache_was_cold() -> bool:
+    """Whether numba's cache held no compiled replay loop when this process first needed it
+    (said on stderr then: :func:`notice_if_cold`)."""
+    return notice_if_cold(Path(__file__).with_name("_replay.py"), "the Monte Carlo replay loop")
 
 
 COLD_NOTICE = ("numba: compiling {what} — the first run on this machine or "
@@ -211,7 +249,7 @@ class ModeKernels:
 
     def field(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(ẋ (…, n_x), contact forces λ (…, n_λ)) at the points y (…, n_y), compiled:
-        the replay's order-0 :meth:`sqp_robust.model.compiled.CompiledMode.dynamics`."""
+        the replay's order-0 :meth:`sqp_robust.compiled.model.CompiledMode.dynamics`."""
         lead = y.shape[:-1]
         Y = np.ascontiguousarray(y, dtype=float).reshape(-1, self.n_y)
         xdot = np.empty((Y.shape[0], self.n_x))
@@ -240,7 +278,7 @@ class ModeKernels:
 
     def constraints(self, y: np.ndarray) -> np.ndarray:
         """The mode's constraint values (…, n_c) at y (…, n_y), compiled (order 0 of
-        :meth:`sqp_robust.model.compiled.CompiledMode.constraints`: with the contact forces)."""
+        :meth:`sqp_robust.compiled.model.CompiledMode.constraints`: with the contact forces)."""
         lead = y.shape[:-1]
         Y = np.ascontiguousarray(y, dtype=float).reshape(-1, y.shape[-1])
         out = np.empty((Y.shape[0], self.n_c))
@@ -292,7 +330,7 @@ def mode_kernels(model, mode) -> Optional[ModeKernels]:
 
 @functools.lru_cache(maxsize=None)
 def _mode_kernels(module, index: int) -> Optional[ModeKernels]:
-    from sqp_robust.model.compiled import CompiledModel
+    from sqp_robust.compiled.model import CompiledModel
 
     model = CompiledModel(module)
     try:

@@ -2,7 +2,7 @@
 the guard or a checked constraint at a step fraction, the located first crossing (Illinois
 regula falsi, the golden-section dip search: the rules of
 :mod:`sqp_robust.replays.events`) and the running minima of the checked constraints
-(:mod:`sqp_robust.replays.margins`).  Used by :func:`sqp_robust.replays._numba_replay.
+(:mod:`sqp_robust.replays.margins`).  Used by :func:`sqp_robust.kernels._replay.
 replay_mode`; importing this module needs numba."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from sqp_robust.model._numba_point import call_point, contact_forces
+from sqp_robust.kernels._point import call_point, contact_forces
 
 GUARD, CHECK = 0, 1                     # which function an event search evaluates
 

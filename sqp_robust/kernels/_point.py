@@ -4,7 +4,7 @@ The generated point functions ``<group>_point(y, out)`` compiled as C callables 
 address (:func:`point`, :func:`call_point`, :func:`call_point_at`); the contact KKT system's
 pivoted solve (:func:`kkt_work`, ``_pivoted_kkt``, :func:`call_pivoted`); :func:`rates`, the
 field (explicit, or from the contact KKT system), and :func:`contact_forces`, which every loop
-of :mod:`sqp_robust.model._numba_kernels` and of :mod:`sqp_robust.replays._numba_replay`
+of :mod:`sqp_robust.kernels._solver` and of :mod:`sqp_robust.kernels._replay`
 evaluates; the ``fns`` tuple types of the two mode kinds; :func:`borrowed`, arrays without
 their reference count for those loops.
 """

@@ -8,7 +8,7 @@ quartic dense output on ``monitor_points`` + 1 points, the guard's located first
 after the arming rule and every checked constraint's, dips included, with the tie rule, and
 the running minima of the checked constraints (a guard fired at once by an input jump: the
 switch, its constraints' values < 0 there counted 0) (:func:`_accepted_events` — :func:`_monitor`,
-:func:`_guard_event`, :func:`_check_crossings`, the searches in :mod:`._numba_events`;
+:func:`_guard_event`, :func:`_check_crossings`, the searches in :mod:`._events`;
 ``complete_step``, ``monitor_checks``, ``track_margins``), the grid points recorded
 (:func:`_record_points`; ``record_points``), the step applied and the input pieces of open- and
 closed-loop plans (:func:`_apply_step`; ``apply_step``, ``new_piece``); the step budget
@@ -18,11 +18,11 @@ driver (:func:`sqp_robust.replays.compiled_loop.replay_accurate_compiled`), whic
 the arguments (``ModeSettings``, ``SampleState``, …).
 
 Performance.  The step helpers are inlined (``inline="always"``) and work on *borrowed*
-arrays (:func:`sqp_robust.model._numba_point.borrowed`, taken once per mode in
+arrays (:func:`sqp_robust.kernels._point.borrowed`, taken once per mode in
 :func:`_replay_rows`): numba reference counts an array wherever a variable binds it, two
 atomic operations per array at every call of an inlined helper whose body is too large for its
 pruning; a borrowed array's compile to nothing.  Only a step with something to locate calls
-:func:`._numba_events._first_crossing`.
+:func:`._events._first_crossing`.
 
 Correctness.  An inlined helper writes only into arrays it receives as arguments (or their
 items and named fields), never into one it unpacked from a tuple (``a, b = pack``): numba's
@@ -31,7 +31,7 @@ afterwards nor known to alias an argument (an inlined ``_fail_numerical`` once l
 writes; the step-budget test in tests/test_kernels.py saw it).  Every loop is bounded by a
 local counter (the step budget, the size of the recorded grid), not only by a written status:
 a numba whose dead-code elimination dropped a write into a borrowed array (the alias rule of
-:func:`~sqp_robust.model._numba_point.borrowed` is a numba-internal hook) gives numbers the
+:func:`~sqp_robust.kernels._point.borrowed` is a numba-internal hook) gives numbers the
 sample-for-sample tests against the NumPy loop reject, never a replay that does not end.
 
 Importing this module needs numba.  The NumPy loop stays the reference the tests compare with.
@@ -42,8 +42,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from sqp_robust.model._numba_point import borrowed, call_point, contact_forces, kkt_work, rates
-from sqp_robust.replays._numba_events import (CHECK, GUARD, _dense_state, _first_crossing,
+from sqp_robust.kernels._point import borrowed, call_point, contact_forces, kkt_work, rates
+from sqp_robust.kernels._events import (CHECK, GUARD, _dense_state, _first_crossing,
                                               _scan, _track_margins, _value)
 
 NO_FAILURE, NUMERICAL = -1, -2          # fail_code: else the position of the failing check
@@ -184,7 +184,7 @@ def _monitor(fns, c_fn, g_fn, settings, checked, check_cols, thetas, t0, h, x0, 
 
 @numba.njit(**_STEP)
 def _suspect(V, row, lo):
-    """Can row V[row] cross or dip from sample lo on (:func:`._numba_events._scan`)?  A
+    """Can row V[row] cross or dip from sample lo on (:func:`._events._scan`)?  A
     sampled crossing (v ≤ 0) or a dip (v ≤ a neighbouring variation) needs min v ≤ max |Δv|;
     the common step has min v > max |Δv| on every row and skips the scans."""
     smallest, widest = np.inf, 0.0
@@ -449,13 +449,13 @@ def replay_mode(fns, c_fn, g_fn, settings, plan, tableau, check_cols, rows, stat
                 history, margins):
     """Run samples ``rows`` of one planned mode until their event, the horizon end or a stop.
 
-    ``fns`` = the mode's field functions (``_numba_point.rates``), ``c_fn``/``g_fn`` the
+    ``fns`` = the mode's field functions (``_point.rates``), ``c_fn``/``g_fn`` the
     addresses of its constraints and of its watched guard's point functions; the named tuples
     of :mod:`sqp_robust.replays.compiled_loop`: ``settings`` (``ModeSettings``, the mode's
     scalars), ``plan`` (``PlanInputs``), ``tableau`` (``Tableau``), ``state``
     (``SampleState``), ``outcome`` (``Failures``), ``history`` (``Recording``), ``margins``
     (``Minima``: the running minimum of every checked constraint and its time, lowered on
-    every accepted step when ``settings.track``, :func:`._numba_events._track_margins`);
+    every accepted step when ``settings.track``, :func:`._events._track_margins`);
     ``check_cols`` the checked constraints' columns.  On return ``status[s]`` is SWITCHED (x,
     t are the state just before the guard's event: the driver applies the reset), or STOPPED;
     ``over[s]`` says the step budget ran out on the switching step.

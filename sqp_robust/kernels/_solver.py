@@ -1,10 +1,10 @@
-"""The numba kernels behind :mod:`sqp_robust.model.kernels` (importing this module needs numba).
+"""The numba kernels behind :mod:`sqp_robust.kernels` (importing this module needs numba).
 
 All loops of one mode of the planned simulation; the arithmetic of
 :func:`sqp_robust.simulation.planned.rk4_step` (RK4 on x, on the variational system of Θ, eq. 4, and
 forward-mode in z with the exact second derivatives).  Shapes as in
 :class:`sqp_robust.simulation.planned.ModeTrajectory`.  The model enters as the addresses of its
-generated point functions, evaluated at one point by :mod:`sqp_robust.model._numba_point`
+generated point functions, evaluated at one point by :mod:`sqp_robust.kernels._point`
 (:func:`point`, :func:`rates`, :func:`contact_forces`; those that :mod:`.kernels` uses are
 re-exported here).
 """
@@ -15,7 +15,7 @@ import numba
 import numpy as np
 from numba import types
 
-from sqp_robust.model._numba_point import (  # noqa: F401 - re-exported for model.kernels
+from sqp_robust.kernels._point import (  # noqa: F401 - re-exported for sqp_robust.kernels
     EXPLICIT_FNS,
     LAGRANGIAN_FNS,
     call_point_at,

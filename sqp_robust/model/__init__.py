@@ -3,8 +3,8 @@
 The user-model API (stable): :func:`make_model`, :class:`Mode`, :class:`Transition`,
 :func:`constraints`, the dynamics types :class:`ExplicitDynamics`, :class:`LagrangianDynamics`
 and the reset :class:`PlasticImpact` (:mod:`sqp_robust.model.definition`, SymPy).  The rest of
-the package runs on :class:`~sqp_robust.model.compiled.CompiledModel` (generated NumPy, no
-SymPy at run time); a user's model file becomes one through :mod:`sqp_robust.model.usermodel`.
+the package runs on :class:`~sqp_robust.compiled.model.CompiledModel` (generated NumPy, no
+SymPy at run time); a user's model file becomes one through :mod:`sqp_robust.compiled.usermodel`.
 A robot's URDF becomes SymPy dynamics for a model file through :func:`read_urdf` and
 :func:`planar_robot` (:mod:`sqp_robust.model.urdf`, :mod:`sqp_robust.model.urdf_planar`,
 docs/urdf.md).

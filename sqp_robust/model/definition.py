@@ -4,7 +4,7 @@ A :class:`HybridModel` is what a user writes in SymPy: named modes with their co
 dynamics and constraint functions, and transitions between modes with a guard and a reset map.
 It is *only* a definition — nothing here evaluates numbers.  ``sqp_robust.codegen`` derives
 every derivative from it and prints a plain NumPy module; the solver only ever sees that
-generated module (through :mod:`sqp_robust.model.compiled`).
+generated module (through :mod:`sqp_robust.compiled.model`).
 
 Two kinds of continuous dynamics are supported:
 

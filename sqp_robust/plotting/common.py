@@ -163,7 +163,7 @@ def as_json(item):
     if hasattr(item, "to_json"):
         item = item.to_json()
     if isinstance(item, dict) and item.get("kind") != "sensitivity" and "modes" in item:
-        from sqp_robust.results.solve_result import upgrade_result_keys
+        from sqp_robust.results.compat import upgrade_result_keys
 
         item = upgrade_result_keys(item)
     return item

@@ -6,7 +6,7 @@ them is :mod:`sqp_robust.problem.schema` (every error names the field, nothing i
 Built-in problems are the JSON files of ``sqp_robust/problems/`` (``sqp-robust list``).
 
 A problem normally names a built-in model.  A model of the user's own (a Python model file,
-:func:`sqp_robust.model.usermodel.load_model_file`) is passed as ``model=`` to :func:`load_problem`
+:func:`sqp_robust.compiled.usermodel.load_model_file`) is passed as ``model=`` to :func:`load_problem`
 or :func:`problem_from_dict`; the Problem then carries it in ``model_override`` (not
 serialised: ``to_json`` still writes only the model's name).
 """
@@ -19,7 +19,7 @@ from typing import Optional
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledModel, load_model
+from sqp_robust.compiled.model import CompiledModel, load_model
 
 TUBE_NORMS = ("ellipsoid", "box")
 FORMULATIONS = ("nominal", "robust", "zero_order")

@@ -12,7 +12,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.compiled.model import CompiledModel
 
 
 def touchdown_times(model: CompiledModel, modes: Sequence[str], x0, p,

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Optional
 
 from sqp_robust.common.io import MAX_PROBLEM_BYTES, JSONInputError, read_json
-from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.problem.description import Problem, ProblemError
 from sqp_robust.problem.fields import short, suggest
 from sqp_robust.problem.schema import _resolve_model, problem_from_dict

@@ -12,7 +12,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledModel, load_model
+from sqp_robust.compiled.model import CompiledModel, load_model
 from sqp_robust.models import UnknownModelError
 from sqp_robust.problem.description import (
     CONTACT_ROBUST_TUBE,

@@ -4,7 +4,7 @@
 input schedule, guard arming, failure classification).  :mod:`.plan` (what is replayed),
 :mod:`.options` (which integrator), :mod:`.outcome` (what comes back); the integrators:
 :mod:`.accurate` (error-controlled DOPRI5, NumPy reference), :mod:`.compiled_loop` (the same
-loop per sample in compiled code, :mod:`._numba_replay` and :mod:`._numba_events`),
+loop per sample in compiled code, :func:`sqp_robust.kernels.replay_loop`),
 :mod:`.grid` (the plan's own RK4 grid, for diagnosis); shared by them :mod:`.ops` (one mode,
 batched), :mod:`.events` (root finding on a step), :mod:`.margins` (each checked constraint's
 minimum over the replay, ``margins=True``) and :mod:`.dopri5` (the tableau and dense

@@ -1,15 +1,14 @@
-"""The accurate replay with every sample's steps in compiled code (:mod:`._numba_replay`):
-the planned modes one after the other, resets and mode entries here, in NumPy."""
+"""The accurate replay with every sample's steps in compiled code
+(:func:`sqp_robust.kernels.replay_loop`): the planned modes one after the other, resets and
+mode entries here, in NumPy."""
 
 from __future__ import annotations
 
-import functools
-from pathlib import Path
 from typing import NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from sqp_robust.model import kernels as compiled_kernels
+from sqp_robust import kernels as compiled_kernels
 from sqp_robust.replays import dopri5
 from sqp_robust.replays.accurate import AccurateState, start_accurate, switch_mode
 from sqp_robust.replays.events import (
@@ -23,7 +22,7 @@ from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.outcome import NUMERICAL_FAILURE, History
 from sqp_robust.replays.plan import ReplayPlan
 
-# the compiled loop's arguments (:func:`._numba_replay.replay_mode`), named
+# the compiled loop's arguments (``replay_mode`` of :func:`sqp_robust.kernels.replay_loop`), named
 
 
 class ModeSettings(NamedTuple):
@@ -124,30 +123,15 @@ class Minima(NamedTuple):
 
 
 def replay_kernel():
-    """The compiled accurate replay (:mod:`sqp_robust.replays._numba_replay`), or None (numba missing,
-    or ``SQP_ROBUST_KERNELS=numpy`` now)."""
-    return _replay_module() if compiled_kernels.available() else None
+    """The compiled accurate replay (:func:`sqp_robust.kernels.replay_loop`), or None (numba
+    missing, or ``SQP_ROBUST_KERNELS=numpy`` now)."""
+    return compiled_kernels.replay_loop()
 
 
-@functools.lru_cache(maxsize=1)
-def _replay_module():
-    try:
-        from sqp_robust.replays import _numba_replay as _numba_replay
-    except ImportError:
-        return None
-    # compiled on its first call (no explicit signatures): say so now if that will take long
-    replay_cache_was_cold()
-    return _numba_replay
-
-
-@functools.lru_cache(maxsize=1)
 def replay_cache_was_cold() -> bool:
     """Whether numba's cache held no compiled replay loop when this process first needed it
-    (said on stderr then: :func:`sqp_robust.model.kernels.notice_if_cold`)."""
-    from sqp_robust.replays import _numba_replay as _numba_replay
-
-    return compiled_kernels.notice_if_cold(Path(_numba_replay.__file__),
-                                           "the Monte Carlo replay loop")
+    (:func:`sqp_robust.kernels.replay_cache_was_cold`)."""
+    return compiled_kernels.replay_cache_was_cold()
 
 
 def compiled_replay_usable(ops: Sequence[ModeOps]) -> bool:
@@ -196,8 +180,8 @@ def dopri5_tableau(options: IntegratorOptions) -> Tableau:
 def replay_accurate_compiled(ops, plan: ReplayPlan, P, X0, options: IntegratorOptions,
                              hist: Optional[History], progress, follow, margins=None
                              ) -> AccurateState:
-    """The accurate replay with every sample's steps in compiled code (:mod:`sqp_robust.
-    _numba_replay`, the rules of :func:`replay_accurate`): the planned modes one after the
+    """The accurate replay with every sample's steps in compiled code (:func:`sqp_robust.
+    kernels.replay_loop`, the rules of :func:`replay_accurate`): the planned modes one after the
     other, the reset and the entry into the next mode here."""
     nr = replay_kernel()
     B, M, n_x = len(P), plan.n_modes, X0.shape[1]

@@ -21,7 +21,7 @@ ERROR_WEIGHTS = np.asarray(RK45.E, dtype=float)  # b_i − b̂_i over the 7 stag
 DENSE = np.asarray(RK45.P, dtype=float)          # (7, 4): x(θ) = x + h Σ_i k_i Σ_j P_ij θ^(j+1)
 ORDER = 4                                        # of the error estimate (step-size exponent 1/5)
 # the 7-stage tableau (nodes, A, weights) with the FSAL stage — the field at the new state —
-# as its last row, for a generic explicit Runge–Kutta kernel (sqp_robust.model.kernels)
+# as its last row, for a generic explicit Runge–Kutta kernel (sqp_robust.kernels)
 TABLEAU = (np.append(NODES, 1.0),
            np.vstack([np.hstack([MATRIX, np.zeros((6, 2))]), np.append(WEIGHTS, 0.0)]),
            np.append(WEIGHTS, 0.0))

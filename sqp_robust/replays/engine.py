@@ -53,7 +53,7 @@ With ``margins`` the replay also keeps each checked constraint's minimum over th
 the contact margin (:mod:`sqp_robust.replays.margins`, for the worst-case search of
 :mod:`sqp_robust.analysis.verify`).
 With the compiled kernels the same loop runs per sample in compiled code
-(:mod:`sqp_robust.replays._numba_replay`, :func:`replay_accurate_compiled`); this NumPy loop is its
+(:mod:`sqp_robust.kernels._replay`, :func:`replay_accurate_compiled`); this NumPy loop is its
 reference (``tests/test_kernels.py`` compares the two sample for sample).
 
 **Plan-grid replay** (``integrator="plan"``, for diagnosis: what the plan itself can see):
@@ -70,7 +70,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.replays.accurate import replay_accurate
 from sqp_robust.replays.compiled_loop import compiled_replay_usable, replay_accurate_compiled
 from sqp_robust.replays.grid import replay_on_grid

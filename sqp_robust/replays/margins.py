@@ -8,7 +8,7 @@ sub-intervals, the value at a guard event included (0 for a constraint that reac
 that switch, as the failure rule has it: :func:`at_the_switch`; a guard fired at once by an
 input jump, at the step's start, is such a switch: a value < 0 there counts 0, as the replay
 does not count it a failure) (:func:`track_margins`; the
-compiled loop does the same in ``_numba_events._track_margins``).  Failed samples are followed to the end,
+compiled loop does the same in ``sqp_robust.kernels._events._track_margins``).  Failed samples are followed to the end,
 so a failure is a negative margin.  The **contact margin** (:func:`contact_margins`) is the
 time left in the horizon after the last planned contact, negative for a missed one.  Not
 tracked, margins cost the step loop one test per step.

@@ -9,9 +9,9 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from sqp_robust.model import kernels as compiled_kernels
-from sqp_robust.model.compiled import CompiledMode, CompiledModel, CompiledTransition
-from sqp_robust.model.kernels import ModeKernels, mode_kernels
+from sqp_robust import kernels as compiled_kernels
+from sqp_robust.compiled.model import CompiledMode, CompiledModel, CompiledTransition
+from sqp_robust.kernels import ModeKernels, mode_kernels
 from sqp_robust.replays import dopri5
 from sqp_robust.replays.plan import ReplayPlan
 from sqp_robust.simulation.flow import RK4_NODES, RK4_WEIGHTS, rk4

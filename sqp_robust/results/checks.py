@@ -10,7 +10,7 @@ from typing import Any, Optional
 import numpy as np
 
 from sqp_robust.common.version import SCHEMA_VERSION
-from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.problem.description import FORMULATIONS, Problem, ProblemError
 from sqp_robust.problem.fields import (
     json_list,

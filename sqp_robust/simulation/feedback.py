@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.problem.description import FeedbackSpec
 from sqp_robust.problem.layout import PlanLayout
 from sqp_robust.simulation.flow import rk4_step

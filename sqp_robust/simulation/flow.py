@@ -9,7 +9,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledMode, CompiledModel, Evaluation
+from sqp_robust.compiled.model import CompiledMode, CompiledModel, Evaluation
 
 RK4_NODES = (0.0, 0.5, 0.5, 1.0)
 

@@ -25,8 +25,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledMode, CompiledModel, Evaluation
-from sqp_robust.model.kernels import mode_kernels
+from sqp_robust.compiled.model import CompiledMode, CompiledModel, Evaluation
+from sqp_robust.kernels import mode_kernels, solver_loops
 from sqp_robust.problem.layout import PlanLayout
 from sqp_robust.problem.uncertainty import SensitivitySpec
 from sqp_robust.simulation.flow import RK4_NODES, FlowState, HeldInput, flow_step, rk4
@@ -45,7 +45,7 @@ def _stage_points(mode: CompiledMode, model: CompiledModel, x, inputs, p, t, h: 
     """Every RK4 stage point y = (X, u, p, t) of one mode, (N, S, 4, n_y), integrating x alone.
 
     The stage points depend on the states alone (under feedback too: at nominal parameters
-    x = x_ref, so u = u_ff); the compiled kernel :func:`sqp_robust.model.kernels` does the same.
+    x = x_ref, so u = u_ff); the compiled kernel :func:`sqp_robust.kernels` does the same.
     """
     kernels = mode_kernels(model, mode)
     if kernels is not None:
@@ -157,8 +157,8 @@ def _or_empty(a, shape):
 
 def _propagate_compiled(model, layout, run: _ModeRun, stages: Evaluation, state: FlowState, p,
                         t, t_z, tangents: bool, rec: _Records):
-    """The same recursion in the compiled kernel (:func:`sqp_robust.model.kernels`)."""
-    from sqp_robust.model import _numba_kernels as nk
+    """The same recursion in the compiled kernel (:func:`sqp_robust.kernels`)."""
+    nk = solver_loops()
     N, n_sub = run.inputs.shape[0], layout.substeps
     n_x, n_u, n_z = model.n_x, model.n_u, layout.n_z
     want_pi, closed = state.theta is not None, run.gains is not None

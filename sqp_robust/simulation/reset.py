@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledModel, CompiledTransition
+from sqp_robust.compiled.model import CompiledModel, CompiledTransition
 from sqp_robust.simulation.flow import derivative_order, y_tangent
 from sqp_robust.simulation.trajectory import TransversalityError
 

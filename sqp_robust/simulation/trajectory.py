@@ -8,7 +8,7 @@ from typing import Optional
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledTransition
+from sqp_robust.compiled.model import CompiledTransition
 from sqp_robust.problem.layout import PlanLayout
 from sqp_robust.problem.uncertainty import SensitivitySpec
 

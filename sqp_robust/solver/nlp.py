@@ -33,7 +33,7 @@ from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.problem.description import FORMULATIONS, Problem
 from sqp_robust.problem.layout import PlanLayout, plan_layout
 from sqp_robust.problem.loading import load_problem

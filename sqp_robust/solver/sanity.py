@@ -37,7 +37,7 @@ from typing import Optional
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledModel, CompiledTransition
+from sqp_robust.compiled.model import CompiledModel, CompiledTransition
 from sqp_robust.simulation.trajectory import ModeTrajectory, PlannedTrajectory
 
 GUARD_RATE_MARGIN = 1e-6   # ġ must be below −margin, margin relative to max|g| / mode duration

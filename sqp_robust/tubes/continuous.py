@@ -32,7 +32,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledModel, Evaluation
+from sqp_robust.compiled.model import CompiledModel, Evaluation
 from sqp_robust.problem.uncertainty import UncertaintySet
 from sqp_robust.simulation.flow import RK4_NODES, RK4_WEIGHTS
 from sqp_robust.simulation.trajectory import DecisionTangents, ModeTrajectory, PlannedTrajectory
@@ -341,31 +341,3 @@ def window_constraints(model: CompiledModel, modes: Sequence[str],
         out.append((tuple(c for c in ante if c not in skip),
                     tuple(c for m, c in robust if m == modes[j + 1])))
     return tuple(out)
-
-
-def continuous_constraints(model: CompiledModel, traj: PlannedTrajectory,
-                           between: dict, windows: Sequence[tuple[Sequence[str], Sequence[str]]],
-                           uncertainty: UncertaintySet, between_fractions: Sequence[float] = (),
-                           window_fractions: Sequence[float] = (),
-                           derivatives: str = "none") -> list[PathConstraint]:
-    """The extra check rows: the constraints ``between`` (mode name → names) inside every
-    sub-step at ``between_fractions``; per switch j the constraints ``windows[j]`` = (ante
-    names, post names) on the extended branches at ``window_fractions`` of ρ_τ (needs Θ).
-    Empty fractions switch a part off.  Rows of the window are ordered ante, then post."""
-    out: list[PathConstraint] = []
-    if len(between_fractions):
-        for mt in traj.modes:
-            if between.get(mt.name):
-                cp = between_points(model, traj, mt, between_fractions)
-                out += evaluate_check_points(model, traj, cp, between[mt.name], uncertainty,
-                                             derivatives)
-    if len(window_fractions) and traj.sensitivity is not None:
-        for j, (ante_names, post_names) in enumerate(windows):
-            if not (ante_names or post_names):
-                continue
-            ante, post, _ = window_points(model, traj, j, uncertainty, window_fractions)
-            out += evaluate_check_points(model, traj, ante, ante_names, uncertainty,
-                                         derivatives)
-            out += evaluate_check_points(model, traj, post, post_names, uncertainty,
-                                         derivatives)
-    return out

@@ -28,7 +28,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.problem.description import Problem
 from sqp_robust.problem.uncertainty import UncertaintySet
 from sqp_robust.simulation.trajectory import PlannedTrajectory

@@ -27,7 +27,7 @@ from typing import Sequence
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.problem.uncertainty import UncertaintySet
 from sqp_robust.simulation.trajectory import PlannedTrajectory
 from sqp_robust.tubes.continuous import _switch_side

@@ -9,8 +9,8 @@ module here with its class, and one entry below (and the codegen that writes it)
 
 from __future__ import annotations
 
-from sqp_robust.model.kinds.explicit import ExplicitField, ExplicitReset, IdentityReset
-from sqp_robust.model.kinds.lagrangian import LagrangianField, PlasticReset
+from sqp_robust.compiled.kinds.explicit import ExplicitField, ExplicitReset, IdentityReset
+from sqp_robust.compiled.kinds.lagrangian import LagrangianField, PlasticReset
 
 DYNAMICS_KINDS = {"explicit": ExplicitField, "lagrangian": LagrangianField}
 RESET_KINDS = {"explicit": ExplicitReset, "identity": IdentityReset, "plastic": PlasticReset}

@@ -7,7 +7,7 @@ from typing import Optional
 
 import numpy as np
 
-from sqp_robust.model.evaluation import Evaluation, group
+from sqp_robust.compiled.evaluation import Evaluation, group
 
 
 class ExplicitField:

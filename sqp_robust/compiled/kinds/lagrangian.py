@@ -17,7 +17,7 @@ from typing import Optional
 
 import numpy as np
 
-from sqp_robust.model.evaluation import (
+from sqp_robust.compiled.evaluation import (
     Evaluation,
     apply_jacobian,
     group,
