@@ -367,7 +367,7 @@ class PaperNLP:
         names = [c.name for c in problem.constraints if c.mode == mode]
         if not names:
             return stage, None
-        rob = ca.DM([1.0 if c.robust else 0.0 for c in problem.constraints if c.mode == mode])
+        rob = ca.DM([1.0 if c.tightened else 0.0 for c in problem.constraints if c.mode == mode])
         all_names = list(cm.model.mode(mode).constraint_names)
         c = cm.c[mode](x, u, p, t)[[all_names.index(n) for n in names]]
         full = ca.Function("cj", [x, Pv, u, p, t], [c, ca.jtimes(c, ca.vertcat(x, p), seeds)])

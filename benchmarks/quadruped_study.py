@@ -39,7 +39,7 @@ def _load_montecarlo():
 def summarise(result) -> dict:
     """The numbers of one solve: status, cost, timing, durations and per-constraint margins."""
     problem = result.problem
-    robust_flag = {(c.mode, c.name): c.robust for c in problem.constraints}
+    robust_flag = {(c.mode, c.name): c.tightened for c in problem.constraints}
     _, dts = result.inputs_and_dts()
     margins = []
     for c in result.constraints:

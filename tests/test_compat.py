@@ -153,3 +153,30 @@ def test_the_sensitivity_report_keeps_p_nominal():
     report = sr.sensitivity_report("bouncing_ball", [[0.8, 0.95, -0.02]]).to_json()
     assert report["schema_version"] == "0.2"
     assert report["p_nominal"] == report["parameters"]["nominal"]
+
+
+def test_the_0_2_names_of_back_off_rounds_and_tightened_constraints_warn(slip_robust):
+    """``SolveResult.refinement`` held the back-off rounds (scenario refinement is another
+    thing): now ``backoff_rounds``; ``ConstraintSpec.robust`` said its rows are tightened:
+    now ``tightened``.  The JSON keys (``second_order``, a constraint's ``robust``) stay."""
+    with pytest.warns(DeprecationWarning, match="use SolveResult.backoff_rounds"):
+        old = slip_robust.refinement
+    assert old == slip_robust.backoff_rounds and old
+    assert slip_robust.to_json()["second_order"] == list(slip_robust.backoff_rounds)
+    spec = slip_robust.problem.constraints[0]
+    with pytest.warns(DeprecationWarning, match="use ConstraintSpec.tightened"):
+        assert spec.robust is spec.tightened
+    data = slip_robust.problem.to_json()
+    assert [c["robust"] for c in data["constraints"]] == [
+        c.tightened for c in slip_robust.problem.constraints]
+
+
+def test_the_result_names_moved_in_0_3_warn_and_resolve():
+    import sqp_robust.results.compat as compat
+    import sqp_robust.results.result_json as codec
+    import sqp_robust.results.solve_result as record
+
+    with pytest.warns(DeprecationWarning, match="import it from sqp_robust.results.compat"):
+        assert record.upgrade_result_keys is compat.upgrade_result_keys
+    with pytest.warns(DeprecationWarning, match="sqp_robust.results.result_json"):
+        assert record.result_kind is codec.result_kind

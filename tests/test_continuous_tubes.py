@@ -119,7 +119,7 @@ def _slip():
 
 def test_check_point_derivatives_match_fd_on_the_slip_hopper():
     problem, model, layout, z, sens, uncertainty = _slip()
-    selected = [(c.mode, c.name) for c in problem.constraints if c.robust]
+    selected = [(c.mode, c.name) for c in problem.constraints if c.tightened]
     traj, cons = _check_all_derivatives(model, layout, problem.x0, problem.p_nominal, z, sens,
                                         uncertainty, selected)
     assert {c.kind for c in cons} == {"between", "post"}     # flight has no constraints

@@ -58,7 +58,7 @@ def test_update_backoff_fixes_beta():
     problem = load_problem("slip_hopper")
     beta = {(1, "F_z", "constraint"): np.full(75, 2.0)}
     result = SQPSolver(problem, "robust").update(backoff=beta).solve()
-    assert result.status == "solved" and result.refinement == ()
+    assert result.status == "solved" and result.backoff_rounds == ()
     rows = {(c["mode"], c["name"]): c for c in result.to_json()["constraints"]}
     fz = rows[("stance", "F_z")]
     np.testing.assert_allclose(fz["backoff"], 2.0)

@@ -255,3 +255,33 @@ def test_the_demo_figures_show_all_three_plans(monkeypatch, solved):
     assert [plotting.plan_label(p) for p in plans] == [
         "nominal (baseline)", "robust, first-order tube", "robust, contact-robust tube"]
     assert len(replays) == 3
+
+
+def test_the_touchdown_zoom_shows_the_rows_the_problem_imposes(solved):
+    """analysis.touchdown takes the plan's own NLP rows: the between points at the problem's
+    fractions (3 → 1/4, 1/2, 3/4 of each sub-step; 1 → 1/2), none for the first-order tube,
+    and the same window constraints the NLP checks."""
+    import dataclasses
+
+    import numpy as np
+
+    from sqp_robust.analysis.touchdown import touchdown_zoom
+    from sqp_robust.solver.nlp import row_context
+
+    plan = solved("slip_hopper", "robust")
+    problem = plan.problem
+    zoom = touchdown_zoom(problem, plan.z, samples=2)
+    windows = row_context(problem, "robust").windows
+    assert [(p.switch, p.mode_index, p.name) for p in zoom.panels] == [
+        (j, i, c) for j, (ante, post) in enumerate(windows)
+        for i, names in ((j + 1, post), (j, ante)) for c in names]
+    h = zoom.switches[0].post_substep
+    for options, fractions in ((problem.tube_options, (0.25, 0.5, 0.75)),
+                               (dataclasses.replace(problem.tube_options, between_points=1),
+                                (0.5,))):
+        p = dataclasses.replace(problem, tube_options=options)
+        panel = touchdown_zoom(p, plan.z, samples=2).panels[0]
+        offsets = (panel.between.t - panel.plan.t[0]) / h
+        np.testing.assert_allclose(offsets[:len(fractions)], fractions, atol=1e-9)
+    first = touchdown_zoom(problem.first_order(), plan.z, samples=2)
+    assert first.panels and all(p.between is None for p in first.panels)

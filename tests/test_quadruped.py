@@ -36,7 +36,7 @@ def robust(solved):
 
 
 def _robust_flags(problem):
-    return {(c.mode, c.name): c.robust for c in problem.constraints}
+    return {(c.mode, c.name): c.tightened for c in problem.constraints}
 
 
 def _durations(result):

@@ -31,10 +31,10 @@ def test_two_solves_interleaved_through_one_solver_are_two_solvers_solves():
     inner = []
 
     def interleave(record):
-        if record.iteration == 2 and not inner:
+        if getattr(record, "iteration", None) == 2 and not inner:
             inner.append(shared.solve(z0=nominal.z))
 
-    outer = shared.solve(callback=interleave)
+    outer = shared.solve(callbacks=[interleave])
     assert inner and outer.status == "solved"
     _same(outer, SQPSolver(problem, "robust", strategy="direct").solve())
     _same(inner[0], SQPSolver(problem, "robust", strategy="direct").solve(z0=nominal.z))

@@ -27,7 +27,7 @@ def test_robust_with_zero_uncertainty_is_the_nominal_plan(name):
     assert nominal.status == robust.status == "solved"
     assert robust.cost == pytest.approx(nominal.cost, rel=1e-9, abs=0.0)
     assert np.max(np.abs(np.asarray(robust.z) - np.asarray(nominal.z))) < 1e-5
-    assert not [e for e in robust.refinement if e.get("applied")]   # β = 0: nothing imposed
+    assert not [e for e in robust.backoff_rounds if e.get("applied")]   # β = 0: nothing imposed
     assert "back-off imposed" not in robust.message
 
 

@@ -46,9 +46,9 @@ def cmd_solve(args) -> int:
     from sqp_robust.solver.progress import IterationLog, progress_line
 
     init = init_plan(args, problem) if args.init else None
-    callback = None if args.quiet else (IterationLog() if args.verbose else
-                                        progress_line(f"{problem.name} [{args.formulation}]"))
-    result = solve(problem, args.formulation, callback=callback,
+    callbacks = [] if args.quiet else [IterationLog() if args.verbose else
+                                       progress_line(f"{problem.name} [{args.formulation}]")]
+    result = solve(problem, args.formulation, callbacks=callbacks,
                    init=init, strategy=args.strategy, verifier=verifier)
     if model is not None:             # so that a replay can insist on the same model file
         result = replace(result, model_file=str(Path(args.model_file).resolve()),

@@ -24,7 +24,7 @@ CLOSED_COLOUR = "#d7191c"
 
 def force_panels(problem, result) -> list:
     """(mode index, mode, constraint) of every robust checked constraint of ``result``."""
-    checked = {(c.mode, c.name) for c in problem.constraints if c.robust and c.failure}
+    checked = {(c.mode, c.name) for c in problem.constraints if c.tightened and c.failure}
     return [(c.mode_index, c.mode, c.name) for c in result.constraints
             if c.kind == "constraint" and (c.mode, c.name) in checked]
 

@@ -81,10 +81,21 @@ class ModeSpec:
 
 @dataclass(frozen=True)
 class ConstraintSpec:
+    """A constraint of the plan: ``tightened`` — its rows are tightened (c − s·ρ − β ≥ 0) in
+    a robust formulation (problem file and JSON key ``robust``; 0.2: ``ConstraintSpec.robust``,
+    deprecated); ``failure``: the failure the Monte Carlo replay reports when it is violated."""
+
     mode: str
     name: str
-    robust: bool = True
+    tightened: bool = True
     failure: Optional[str] = None   # failure mode reported by the Monte Carlo replay
+
+    @property
+    def robust(self) -> bool:
+        """Deprecated name of :attr:`tightened` (*robust* is a formulation)."""
+        warnings.warn("ConstraintSpec.robust is deprecated since sqp-robust 0.3; use "
+                      "ConstraintSpec.tightened", DeprecationWarning, stacklevel=2)
+        return self.tightened
 
 
 class _FirstOrder:
@@ -266,7 +277,7 @@ class Problem:
                        "input_weights": m.input_weights.tolist(),
                        "initial_guess": {"u": m.guess_u.tolist(), "dt": m.guess_dt}}
                       for m in self.modes],
-            "constraints": [{"mode": c.mode, "name": c.name, "robust": c.robust,
+            "constraints": [{"mode": c.mode, "name": c.name, "robust": c.tightened,
                              "failure": c.failure} for c in self.constraints],
             "missed_contact_failure": self.missed_contact_failure,
             "solver": {k: getattr(self.solver, k) for k in SolverOptions.__dataclass_fields__},

@@ -69,7 +69,7 @@ def result_to_json(result) -> dict:
     layout = plan_layout(problem)
     inputs, dts = layout.unpack(result.z)
     boundaries = layout.mode_boundaries(dts)
-    tightened = {(c.mode, c.name): result.robust and c.robust for c in problem.constraints}
+    tightened = {(c.mode, c.name): result.robust and c.tightened for c in problem.constraints}
     data = {
         "schema_version": SCHEMA_VERSION,
         "status": result.status, "message": result.message, "problem": problem.name,
@@ -89,7 +89,7 @@ def result_to_json(result) -> dict:
                          "t": c.t.tolist(),
                          "value": c.value.tolist(), "radius": c.radius.tolist(),
                          "margin": (c.value - c.radius).tolist(),
-                         "robust": _spec(problem, c.mode, c.name).robust,
+                         "robust": _spec(problem, c.mode, c.name).tightened,
                          "tightened": tightened[(c.mode, c.name)],
                          **_backoff_json(result, c)}
                         for c in result.constraints
@@ -99,7 +99,7 @@ def result_to_json(result) -> dict:
                           "t": c.t.tolist(), "value": c.value.tolist(),
                           "radius": c.radius.tolist(), **_backoff_json(result, c)}
                          for c in result.constraints if c.kind in CHECK_POINT_KINDS],
-        "second_order": list(result.refinement),
+        "second_order": list(result.backoff_rounds),
         "scenarios": [{**s.to_json(), **_scenario_json(result, k)}
                       for k, s in enumerate(result.scenarios)],
         "scenario_rounds": list(result.scenario_rounds),
@@ -202,7 +202,7 @@ def fields_from_json(data: dict, model: Optional[CompiledModel] = None,
         trajectory=_recorded_trajectory(data, problem, inputs, dts), constraints=constraints,
         history=tuple(data.get("history", []) or ()), gains=gains, backoff=backoff,
         backoff_upper=_backoff_from_json(data, problem, "backoff_upper") if backoff else None,
-        refinement=tuple(data.get("second_order", []) or ()),
+        backoff_rounds=tuple(data.get("second_order", []) or ()),
         model_file=data.get("model_file"), model_code_sha1=data.get("model_code_sha1"),
         scenarios=_scenarios_from_json(data, problem),
         scenario_rounds=tuple(data.get("scenario_rounds", []) or ()))

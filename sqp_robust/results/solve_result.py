@@ -18,7 +18,7 @@ import numpy as np
 from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.problem.description import Problem
 from sqp_robust.results import result_json
-from sqp_robust.results.compat import upgrade_result_keys
+from sqp_robust.results import compat
 from sqp_robust.simulation.trajectory import PlannedTrajectory
 from sqp_robust.tubes.path import PathConstraint
 
@@ -67,10 +67,11 @@ class SolveResult:
     history: tuple = ()
     gains: Optional[list] = None
     # the second-order back-off (tube.second_order, sqp_robust.solver.backoff): β per row block
-    # {(mode index, constraint, kind): array} imposed in the last solve, and one entry per round
+    # {(mode index, constraint, kind): array} imposed in the last solve, and the back-off
+    # rounds, one entry per computation of β (JSON ``second_order``; 0.2: ``refinement``)
     backoff: Optional[dict] = None
     backoff_upper: Optional[dict] = None     # its counterpart above (reported, not imposed)
-    refinement: tuple = ()
+    backoff_rounds: tuple = ()
     # the user's model file the plan was solved with (``--model-file``), and the SHA1 of its
     # generated code, so that a replay can insist on the same model; None for a built-in
     model_file: Optional[str] = None
@@ -87,6 +88,13 @@ class SolveResult:
     @property
     def robust(self) -> bool:
         return self.formulation != "nominal"
+
+    @property
+    def refinement(self) -> tuple:
+        """Deprecated name of :attr:`backoff_rounds` (scenario refinement is another thing)."""
+        warnings.warn("SolveResult.refinement is deprecated since sqp-robust 0.3; use "
+                      "SolveResult.backoff_rounds", DeprecationWarning, stacklevel=2)
+        return self.backoff_rounds
 
     @property
     def mode(self) -> str:
@@ -136,5 +144,5 @@ def as_result_json(result) -> dict:
     if isinstance(result, SolveResult):
         return result.to_json()
     if isinstance(result, dict):
-        return upgrade_result_keys(result)
+        return compat.upgrade_result_keys(result)
     raise TypeError(f"expected a SolveResult or a result JSON dict, got {type(result).__name__}")

@@ -152,6 +152,6 @@ def curvature_for(problem: Problem, formulation: str) -> Optional[Curvature]:
         raise ValueError(f"solver.hessian must be one of {', '.join(HESSIANS)}, got {choice!r}")
     if choice == "auto":
         contact_robust = (not problem.tube_options.is_first_order and formulation != "nominal"
-                          and any(c.robust for c in problem.constraints))
+                          and any(c.tightened for c in problem.constraints))
         choice = "secant" if contact_robust else "gauss_newton"
     return Curvature() if choice == "secant" else None

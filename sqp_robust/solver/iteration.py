@@ -43,7 +43,8 @@ from sqp_robust.solver.backoff import BackoffSchedule
 from sqp_robust.solver.curvature import curvature_for
 from sqp_robust.solver.nlp import NLPData, NLPValues, PlanningNLP
 from sqp_robust.solver.qp import ElasticQP
-from sqp_robust.solver.records import Direction, Iterate, IterationRecord, Scaling, announce
+from sqp_robust.solver.records import (Direction, Iterate, IterationRecord, Scaling, announce,
+                                       as_callbacks)
 from sqp_robust.solver.screening import Screening
 from sqp_robust.solver.termination import (  # noqa: F401  (the names scripts import from here)
     INFEASIBLE_PROGRESS,
@@ -103,7 +104,7 @@ class SQPIteration:
         data = self.data if data is None else data
         problem = data.problem
         schedule = None
-        checked = any(c.robust and c.failure for c in problem.constraints)
+        checked = any(c.tightened and c.failure for c in problem.constraints)
         if (problem.tube_options.second_order and self.formulation != "nominal"
                 and not self.fixed_backoff and checked):
             structure = self.nlp.structure
@@ -368,9 +369,11 @@ class SQPIteration:
         """One SQP run from z0 (default: the problem's initial guess) for ``data`` (default:
         :attr:`data`; e.g. the uncertainty set scaled).  Never raises on numerical trouble:
         the status says; the result holds the last iterate evaluated successfully.
-        ``callback`` is called with each :class:`IterationRecord`.  ``fallback``: the caller
+        ``callback``: the solve's :class:`~.records.Callbacks` (called with each record).
+        ``fallback``: the caller
         has a fallback, so a crawl ends the run (:func:`~.termination.stagnated`)."""
         start = time.perf_counter()
+        callback = as_callbacks(callback, stacklevel=4)   # the caller of the wrapper
         state = self.begin(data)
         state.stop_on_stagnation = fallback
         problem = state.data.problem
@@ -394,7 +397,7 @@ class SQPIteration:
                            tuple(history), state.gains,
                            backoff=backoff if backoff else None,
                            backoff_upper=None if schedule is None else schedule.upper,
-                           refinement=() if schedule is None else tuple(schedule.log))
+                           backoff_rounds=() if schedule is None else tuple(schedule.log))
 
     def _loop(self, state: Iterate, callback):
         """The iterations of :meth:`iterate`: (reason, detail, last direction, iterations,

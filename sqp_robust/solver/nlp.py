@@ -89,7 +89,7 @@ def row_context(problem: Problem, formulation: str, scenarios=()) -> RowContext:
     tight = formulation != "nominal"
     windows = ()
     if tight and problem.tube_options.event_timing:
-        robust = [(c.mode, c.name) for c in problem.constraints if c.robust]
+        robust = [(c.mode, c.name) for c in problem.constraints if c.tightened]
         y_ref = model.stack(problem.x0, problem.modes[0].guess_u[0], problem.p_nominal, 0.0)
         windows = window_constraints(model, problem.mode_names, robust, y_ref)
     return RowContext(problem, model, tight, windows, tuple(scenarios))

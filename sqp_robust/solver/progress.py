@@ -1,8 +1,9 @@
-"""Progress of a solve on a stream (stderr by default): callbacks that take each
-:class:`~sqp_robust.solver.records.IterationRecord` — one short line per iteration (the CLI's
-default), or a table (``--verbose``) — and print a header line when a stage begins
-(:class:`~sqp_robust.solver.records.StageRecord`: a continuation stage, the second-order
-back-off imposed, a scenario round), so that iteration numbers that restart are explained."""
+"""Progress of a solve on a stream (stderr by default): callbacks (``solve(callbacks=[...])``,
+:class:`~sqp_robust.solver.records.Callbacks`) that take every record — per
+:class:`~sqp_robust.solver.records.IterationRecord` one short line (the CLI's default), or a
+table row (``--verbose``), and per :class:`~sqp_robust.solver.records.StageRecord` (a
+continuation stage, the second-order back-off imposed, a scenario round) a header line, so
+that iteration numbers that restart are explained."""
 
 from __future__ import annotations
 
@@ -18,7 +19,10 @@ class ProgressLine:
     def __init__(self, label: str, stream=None):
         self.label, self.stream = label, stream
 
-    def __call__(self, record: IterationRecord) -> None:
+    def __call__(self, record: IterationRecord | StageRecord) -> None:
+        if isinstance(record, StageRecord):
+            self.stage(record)
+            return
         out = self.stream or sys.stderr
         out.write(f"{self.label} it {record.iteration:3d}: cost {record.cost:.6g}, violation "
                   f"{record.violation:.1e}, step {record.step:.1e}, alpha {record.alpha:.3g}\n")
@@ -30,7 +34,7 @@ class ProgressLine:
         out.flush()
 
 
-def progress_line(label: str, stream=None) -> Callable[[IterationRecord], None]:
+def progress_line(label: str, stream=None) -> Callable[[IterationRecord | StageRecord], None]:
     """A callback writing one short line per SQP iteration (:class:`ProgressLine`)."""
     return ProgressLine(label, stream)
 
@@ -49,7 +53,10 @@ class IterationLog:
         stream.flush()
         self.header = self.header and not record.restarts
 
-    def __call__(self, record: IterationRecord) -> None:
+    def __call__(self, record: IterationRecord | StageRecord) -> None:
+        if isinstance(record, StageRecord):
+            self.stage(record)
+            return
         stream = self.stream or sys.stderr
         if not self.header:
             stream.write(f"{self.prefix}{'it':>3} {'cost':>12} {'viol':>10} {'step':>9} "

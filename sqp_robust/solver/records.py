@@ -4,12 +4,19 @@
 :class:`Scaling` (the fixed scalings of one run), :class:`Direction` (the QP step at one
 iterate) and :class:`Iterate` (what changes from one iteration to the next); the progress
 callbacks that take the records are in :mod:`~sqp_robust.solver.progress`.
+
+Callbacks: one protocol, one list.  ``solve(..., callbacks=[f, g])`` calls every callable of
+the list with every record of the solve, in order: an :class:`IterationRecord` per SQP
+iteration and a :class:`StageRecord` when a stage begins (:class:`Callbacks`).  The 0.2 form
+``callback=f`` — f called with the iteration records, and with a stage through its
+``f.stage`` method if it had one — still works, with a :class:`DeprecationWarning`, until 0.4.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
-from typing import TYPE_CHECKING, Optional
+import warnings
+from typing import TYPE_CHECKING, Callable, Optional, Sequence, Union
 
 import numpy as np
 
@@ -39,11 +46,61 @@ class StageRecord:
 
 
 def announce(callback, name: str, reason: str, restarts: bool = True) -> None:
-    """Tell ``callback`` that a stage begins, if it listens (``callback.stage``); a plain
-    function callback sees only iteration records, as before."""
-    listener = getattr(callback, "stage", None)
-    if listener is not None:
-        listener(StageRecord(name, reason, restarts))
+    """Tell the solve's :class:`Callbacks` that a stage begins (a :class:`StageRecord`)."""
+    if callback is not None:
+        as_callbacks(callback)(StageRecord(name, reason, restarts))
+
+
+class Callbacks:
+    """The callback list of a solve: ``callbacks(record)`` calls each callable of it with
+    ``record`` — an :class:`IterationRecord` or a :class:`StageRecord` — in order."""
+
+    def __init__(self, callables: Sequence[Callable] = ()):
+        self.callables = tuple(callables)
+        for f in self.callables:
+            if not callable(f):
+                raise TypeError(f"callbacks: {f!r} is not callable")
+
+    def __call__(self, record: Union["IterationRecord", StageRecord]) -> None:
+        for f in self.callables:
+            f(record)
+
+    def __bool__(self) -> bool:
+        return bool(self.callables)
+
+
+class _OldCallback:
+    """A 0.2 ``callback=``: iteration records to the callable, a stage to its ``stage``
+    method if it has one."""
+
+    def __init__(self, callback):
+        self.callback = callback
+
+    def __call__(self, record) -> None:
+        if isinstance(record, StageRecord):
+            listener = getattr(self.callback, "stage", None)
+            if listener is not None:
+                listener(record)
+        else:
+            self.callback(record)
+
+
+def as_callbacks(callback=None, callbacks: Sequence[Callable] = (),
+                 stacklevel: int = 3) -> Optional[Callbacks]:
+    """The one :class:`Callbacks` of a solve from ``callbacks`` (the list) and the deprecated
+    ``callback`` (a callable of 0.2, or a :class:`Callbacks` passed on inside the solver);
+    None when there is none.  Idempotent."""
+    if isinstance(callback, Callbacks) and not callbacks:
+        return callback or None
+    out = list(callbacks)
+    if isinstance(callback, Callbacks):
+        out = list(callback.callables) + out
+    elif callback is not None:
+        warnings.warn("callback= is deprecated since sqp-robust 0.3; pass callbacks=[...] "
+                      "(each is called with every IterationRecord and StageRecord)",
+                      DeprecationWarning, stacklevel=stacklevel)
+        out.insert(0, _OldCallback(callback))
+    return Callbacks(out) if out else None
 
 
 @dataclass(frozen=True)

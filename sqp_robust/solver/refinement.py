@@ -50,5 +50,5 @@ def solve_with_scenarios(problem, formulation: str, first, verifier: Callable[..
     return dataclasses.replace(result, solve_time_s=first.solve_time_s + time.perf_counter()
                                - start, iterations=iterations, backoff=first.backoff,
                                backoff_upper=first.backoff_upper,
-                               refinement=first.refinement, scenarios=tuple(scenarios),
+                               backoff_rounds=first.backoff_rounds, scenarios=tuple(scenarios),
                                scenario_rounds=tuple(log))

@@ -168,7 +168,7 @@ def check_zero_at_switch(problem, model: CompiledModel, traj: PlannedTrajectory)
     that is 0 everywhere on a planned switch's guard surface (so c ≥ ρ_c > 0 cannot hold)."""
     if not np.any(problem.delta_max > 0) and problem.x0_delta is None:
         return
-    robust = {(c.mode, c.name) for c in problem.constraints if c.robust}
+    robust = {(c.mode, c.name) for c in problem.constraints if c.tightened}
     rng = np.random.default_rng(0)
     n_x, us = model.n_x, model.u_slice
     for mt, nxt in zip(traj.modes[:-1], traj.modes[1:]):

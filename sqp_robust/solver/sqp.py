@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import replace
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -51,10 +51,12 @@ from sqp_robust.solver.iteration import (  # noqa: F401  (the names scripts impo
 from sqp_robust.solver.progress import IterationLog
 from sqp_robust.solver.records import (  # noqa: F401  (the names scripts import from here)
     COST_RESCALE,
+    Callbacks,
     Direction,
     Iterate,
     IterationRecord,
     Scaling,
+    as_callbacks,
 )
 from sqp_robust.solver.refinement import solve_with_scenarios
 from sqp_robust.solver.sanity import ModelSanityError, check_guards, check_start
@@ -127,13 +129,16 @@ class SQPSolver(SQPIteration):
     # -- solve -------------------------------------------------------------------------
     @limited_blas_threads
     def solve(self, z0=None, callback: Optional[Callable[[IterationRecord], None]] = None,
-              *, init=None, verbose: Optional[bool] = None, x0=None) -> SolveResult:
+              *, init=None, verbose: Optional[bool] = None, x0=None,
+              callbacks: Sequence[Callable] = ()) -> SolveResult:
         """Solve from z0 (default: the problem's initial guess), or from ``init`` — an
         earlier result of the same problem (a :class:`SolveResult` or a result JSON dict),
         e.g. the nominal plan.  ``x0``: a new initial state first (``update(x0=x0)``, kept
         for later solves), so that ``solve(z0=last.z, x0=measured)`` re-plans from a new
-        state warm-started.  ``verbose`` logs one line per iteration on stderr (default:
-        the problem's ``solver.verbose``).  Never raises on numerical trouble (the status
+        state warm-started.  ``callbacks``: each called with every record of the solve
+        (:class:`~sqp_robust.solver.records.Callbacks`; ``callback=`` is its deprecated 0.2
+        form).  ``verbose`` logs one line per iteration on stderr (default: the problem's
+        ``solver.verbose``).  Never raises on numerical trouble (the status
         says); a model that cannot make the planned switches raises
         :class:`~sqp_robust.solver.sanity.ModelSanityError` (with ``check_model``)."""
         if x0 is not None:
@@ -145,8 +150,9 @@ class SQPSolver(SQPIteration):
             z0 = decision_from_init(problem, init)
         if verbose is None:
             verbose = problem.solver.verbose
+        callback = as_callbacks(callback, callbacks, stacklevel=4)   # the caller of the wrapper
         if verbose and callback is None:
-            callback = IterationLog()
+            callback = Callbacks([IterationLog()])
         if self.check_model:
             check_start(problem, self.formulation, z0)
         result = solve_globalised(self, z0, callback)

@@ -25,7 +25,7 @@ class PlanPoints(RowKind):
     def blocks(self, ctx: RowContext) -> list[RowBlock]:
         problem, S = ctx.problem, ctx.problem.substeps
         return [RowBlock(i, c.name, self.name, causal_intervals(mode.intervals, S + 1),
-                         ctx.tightened and c.robust)
+                         ctx.tightened and c.tightened)
                 for i, mode in enumerate(problem.modes)
                 for c in problem.constraints if c.mode == mode.name]
 

@@ -76,7 +76,7 @@ class RowContext:
         """Mode name → its robust constraints, in problem order."""
         out: dict = {m.name: [] for m in self.problem.modes}
         for c in self.problem.constraints:
-            if c.robust:
+            if c.tightened:
                 out[c.mode].append(c.name)
         return out
 
