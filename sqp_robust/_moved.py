@@ -8,8 +8,8 @@ compiled model (``sqp_robust.compiled``) and gathered the numba backend in one p
 to a stand-in module that looks each attribute up in the module(s) that now define it, with
 one :class:`DeprecationWarning` naming where to import from.  Names that are packages now
 (``sqp_robust.model``, ``problem``, ``tubes``, ``results``, ``plotting``, ``cli``, and since
-0.3 ``compiled`` and ``kernels``) export their old contents themselves.  The 0.1 names go in
-0.4, the 0.2 paths in 0.5 (``docs/CHANGELOG.md``).
+0.3 ``compiled`` and ``kernels``) export their old contents themselves.  Both go in 0.4
+(``docs/CHANGELOG.md``).
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ MOVED = {
     "sampling": ("analysis.sampling",), "prediction": ("analysis.prediction",),
     "sweep": ("analysis.sweep",), "touchdown_plot": ("plotting.touchdown",),
 }
-# the 0.2 paths that 0.3 moved (model definition | compiled model | kernels), removed in 0.5
+# the 0.2 paths that 0.3 moved (model definition | compiled model | kernels), removed in 0.4
 MOVED_03 = {
     "model.compiled": ("compiled.model",), "model.evaluation": ("compiled.evaluation",),
     "model.kinds": ("compiled.kinds",), "model.kinds.explicit": ("compiled.kinds.explicit",),
