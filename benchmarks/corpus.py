@@ -124,7 +124,7 @@ def verdict(problem, result, budget: int) -> dict:
 
     if budget <= 0:
         return {}
-    report = verify(result, problem, budget=budget).to_json()
+    report = verify(problem, result, budget=budget).to_json()
     worst = report["worst_constraint"]
     return {"verdict": report["verdict"], "worst_margin": report["worst_margin"],
             "worst_constraint": f"{worst['mode']}.{worst['constraint']}",

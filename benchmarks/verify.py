@@ -47,7 +47,7 @@ def default_plans() -> dict:
 def measure(name: str, data: dict, budget: int, workers: int, samples: int) -> dict:
     problem = problem_from_dict(data["problem_definition"])
     wall, cpu = time.perf_counter(), time.process_time()
-    report = sr.verify(data, budget=budget, workers=workers)
+    report = sr.verify(None, data, budget=budget, workers=workers)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     n = samples if problem.model == "planar_quadruped" else 1000
     mc = sr.monte_carlo(problem, data, samples=n, seed=0, progress=False, self_check=False)

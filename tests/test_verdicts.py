@@ -58,7 +58,7 @@ def test_nominal_refinement_is_not_falsified_by_verify():
     result = solve_refined("slip_hopper", "nominal", budget=300)
     assert result.scenarios and result.scenario_rounds[-1]["verdict"] == "no_violation_found"
     assert result.cost > 25.0
-    report = sr.verify(result, budget=600, seed=1)
+    report = sr.verify(None, result, budget=600, seed=1)
     assert report.verdict == "no_violation_found", report.summary()
 
 
@@ -304,7 +304,7 @@ def test_the_worst_margin_is_not_a_guard_at_its_own_switch(solved):
                                 "failure": "foot_strike"})
     problem = problem_from_dict(data)
     result = sr.solve(problem, "robust")
-    report = sr.verify(result, budget=300)
+    report = sr.verify(None, result, budget=300)
     columns = {(w.mode, w.constraint): w for w in report.constraints}
     guard = columns[("flight", "foot_height")]
     assert abs(guard.margin) <= 1e-12 and not guard.informative

@@ -59,7 +59,7 @@ def _tiny_result(checked):
 
 @pytest.fixture(scope="module")
 def closed_form():
-    return verify(_tiny_result(["linear", "quadratic"]), budget=1500)
+    return verify(None, _tiny_result(["linear", "quadratic"]), budget=1500)
 
 
 def test_the_worst_case_of_a_linear_and_a_quadratic_constraint_is_found_to_1e_6(closed_form):
@@ -102,7 +102,7 @@ def test_a_planted_failure_that_uniform_sampling_misses_is_found():
     mc = sr.monte_carlo(result.problem, result, samples=1000, seed=0, progress=False,
                         self_check=False)
     assert mc.failed == 0
-    r = verify(result, budget=1000)
+    r = verify(result.problem, result, budget=1000)
     assert r.verdict == "falsified"
     planted = r.constraints[0]
     assert planted.failed and abs(planted.margin + PLANTED_DEPTH) < 1e-6
@@ -224,7 +224,7 @@ def test_the_search_covers_a_box_set_and_an_initial_state_set(extra):
     both balls are searched (the worst case on both spheres)."""
     base = sr.load_problem("slip_hopper").first_order().to_json()
     problem = problem_from_dict({**base, **extra})
-    r = verify(sr.solve(problem, "robust"), budget=300)
+    r = verify(problem, sr.solve(problem, "robust"), budget=300)
     z = r.constraints[0]
     assert z.constraint == "z" and r.replays <= 300
     if "tube" in extra:
@@ -235,3 +235,15 @@ def test_the_search_covers_a_box_set_and_an_initial_state_set(extra):
         assert z.theta.size == 4 and not np.allclose(z.theta[2:], problem.x0)
         norms = [np.linalg.norm(z.s[:2]), np.linalg.norm(z.s[2:])]
         assert max(norms) <= 1 + 1e-12 and min(norms) > 0.99
+
+
+def test_verify_takes_the_problem_first_and_the_0_2_order_warns(closed_form):
+    """verify(problem, result) as monte_carlo(problem, result); verify(result) of 0.2 warns
+    and gives the same report."""
+    result = _tiny_result(["linear", "quadratic"])
+    with pytest.warns(DeprecationWarning, match=r"verify\(result, problem\) is deprecated"):
+        old = verify(result, budget=1500)
+    assert old.to_json()["theta_worst"] == closed_form.to_json()["theta_worst"]
+    assert old.verdict == closed_form.verdict and old.replays == closed_form.replays
+    with pytest.raises(TypeError, match="the result"):
+        verify(result.problem)

@@ -169,6 +169,7 @@ class MonteCarloResult:
             "parameters": self.parameters,
             "failures": self.failures, "failed": self.failed, "failure_rate": self.failure_rate,
             "coverage": self.coverage, "time_s": self.time_s,
+            "chunk_time_s": s.time_s,           # the chunks' own replay time, summed
             "integrator": self.options.to_json(),
             "failure_probability": probability_json(self.failed, self.samples),
             "failure_probability_by_mode": {k: probability_json(v, self.samples)
@@ -206,7 +207,8 @@ class MonteCarloResult:
         summary = ChunkSummary(int(d["samples"]), dict(d["failures"]), failures,
                                tuple(d.get("trials", [])), int(cov.get("inside", 0)),
                                int(cov.get("total", 0)), int(cov.get("between_inside", 0)),
-                               int(cov.get("between_total", 0)), float(d.get("time_s", 0.0)))
+                               int(cov.get("between_total", 0)),
+                               float(d.get("chunk_time_s", d.get("time_s", 0.0))))
         integ = d.get("integrator", {"integrator": "plan"})
         options = IntegratorOptions(**{k: integ[k] for k in ("integrator", "rtol", "atol",
                                                              "monitor_points") if k in integ})

@@ -57,7 +57,8 @@ def scenario_verifier(budget: int = DEFAULT_BUDGET, workers=1, seed: Optional[in
     failing worst cases as new scenarios (:func:`new_scenarios`), and a log entry; ``log``
     gets the summary line."""
     def check(result, scenarios) -> ScenarioRound:
-        report = verify(result, budget=budget, workers=workers, seed=seed, options=options)
+        report = verify(None, result, budget=budget, workers=workers, seed=seed,
+                        options=options)
         if log is not None:
             log(report.summary())
         w = report.worst

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Optional
 
@@ -52,7 +53,8 @@ from sqp_robust.replays.events import TIE_TOLERANCE
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.outcome import NUMERICAL_FAILURE
 from sqp_robust.replays.plan import ReplayPlan
-from sqp_robust.results.solve_result import as_solve_result
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.results.solve_result import SolveResult, as_solve_result
 from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
 
 DEFAULT_BUDGET = 2000
@@ -354,15 +356,33 @@ def check_verifiable(result) -> None:
         raise ValueError("status: is 'failed': the solve produced no plan to verify")
 
 
+def _is_result(value) -> bool:
+    return isinstance(value, SolveResult) or (isinstance(value, dict) and "modes" in value
+                                              and "status" in value)
+
+
 @limited_blas_threads
-def verify(result, problem=None, budget: int = DEFAULT_BUDGET, workers=1,
+def verify(problem, result=None, budget: int = DEFAULT_BUDGET, workers=1,
            options: Optional[IntegratorOptions] = None, seed: Optional[int] = 0,
            search: SearchOptions = SearchOptions(), local_searches: int = LOCAL_SEARCHES,
            model_file: Optional[str] = None, progress: bool = False) -> VerifyResult:
     """Search the uncertainty set for the plan's worst case on the true system (module
-    docstring).  ``result``: a :class:`~sqp_robust.results.solve_result.SolveResult` or its JSON;
-    ``problem`` defaults to the result's own; ``budget`` bounds the accurate replays of the
-    search; ``workers`` as in :func:`~sqp_robust.analysis.montecarlo.monte_carlo`."""
+    docstring).  The calls of the analysis take the problem first, then the plan, as
+    :func:`~sqp_robust.analysis.montecarlo.monte_carlo` does: ``problem`` (a Problem, or None
+    for the result's own), ``result`` a :class:`~sqp_robust.results.solve_result.SolveResult`
+    or its JSON; ``budget`` bounds the accurate replays of the search; ``workers`` as in
+    ``monte_carlo``.  The 0.2 order ``verify(result[, problem])`` still works, with a
+    :class:`DeprecationWarning`, until 0.4."""
+    if _is_result(problem) and not _is_result(result):
+        warnings.warn("verify(result, problem) is deprecated since sqp-robust 0.3; call "
+                      "verify(problem, result) (problem None: the result's own)",
+                      DeprecationWarning, stacklevel=3)
+        problem, result = result, problem
+    if result is None:
+        raise TypeError("verify(problem, result): the result (a SolveResult or its JSON) "
+                        "is missing")
+    if problem is not None:
+        problem = load_problem(problem)
     if budget < 1:
         raise ValueError(f"budget must be at least 1, got {budget}")
     start, cpu = time.perf_counter(), time.process_time()

@@ -60,7 +60,7 @@ def cmd_verify(args) -> int:
         raise CLIError(f"RESULT: {args.result}: {exc}") from None
     with backend(args) as workers:
         try:
-            report = verify(result, result.problem, budget=args.budget, workers=workers,
+            report = verify(result.problem, result, budget=args.budget, workers=workers,
                             options=IntegratorOptions(rtol=rtol, atol=atol), seed=args.seed,
                             progress=not args.quiet,
                             model_file=str(Path(args.model_file).resolve())
