@@ -121,7 +121,7 @@ def coverage_and_failures(path: str, samples: int, seed: int, fine: int) -> dict
     plan = ReplayPlan.from_result(data, problem)
     accurate = replay(model, plan, P, record=False, options=IntegratorOptions())
     fine_plan = dataclasses.replace(plan, substeps=problem.substeps * fine)
-    rep = replay(model, fine_plan, P, record=True, options=IntegratorOptions.plan_grid())
+    rep = replay(model, fine_plan, P, record=True, options=IntegratorOptions.rk4_grid())
     tally = {k: [0, 0] for k in ("plan points", "inside sub-steps", "event windows")}
     _grid_coverage(data, rep, fine, problem.tube_options.radius_scale, tally)
     _window_coverage(data, result, rep, tally)

@@ -153,6 +153,7 @@ def slip_nominal():
 def _without_timings(d: dict) -> dict:
     d = dict(d)
     d.pop("time_s")
+    d.pop("chunk_time_s")
     return d
 
 

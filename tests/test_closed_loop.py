@@ -49,7 +49,7 @@ def test_closed_loop_sensitivity_matches_perturbed_closed_loop_replay(with_x0):
         plan = ReplayPlan(layout.modes, layout.intervals, tuple(dts), tuple(inputs), x0, S,
                           gains=tuple(gains), reference=tuple(reference))
         x0s = np.stack([x0 + spec.theta0 @ e, x0 - spec.theta0 @ e])
-        rep = replay(model, plan, ps, x0_samples=x0s, options=IntegratorOptions.plan_grid())
+        rep = replay(model, plan, ps, x0_samples=x0s, options=IntegratorOptions.rk4_grid())
         cols.append([(rec.x[0] - rec.x[1]) / (2 * h) for rec in rep.modes])
     for i, mt in enumerate(traj.modes):
         fd = np.stack([c[i] for c in cols], axis=-1)            # (N, S+1, n_x, n_θ)

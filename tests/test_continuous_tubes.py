@@ -172,7 +172,7 @@ def test_extended_branches_match_the_prediction_module_and_the_window_holds_the_
         np.testing.assert_allclose(cp.x[0], ref.final_x, rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(cp.theta[0], ref.final_theta, rtol=1e-7, atol=1e-10)
     P = sample_parameters(problem.p_nominal, problem.delta_max, 200, "ellipsoid", 3)
-    rep = replay(model, ReplayPlan.from_decision(problem, layout, z), P, record=False, options=IntegratorOptions.plan_grid())
+    rep = replay(model, ReplayPlan.from_decision(problem, layout, z), P, record=False, options=IntegratorOptions.rk4_grid())
     shift = rep.switch_times[:, 0] - tau
     predicted = (P - problem.p_nominal) @ traj.switches[0].dtau_dtheta        # eq. 15
     assert np.all(np.isfinite(shift))

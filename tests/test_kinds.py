@@ -47,9 +47,15 @@ def test_a_lagrangian_piece_of_an_explicit_mode_is_a_clear_error():
 
 
 def test_integrators_are_an_enum_and_an_unknown_one_is_refused():
-    assert IntegratorOptions().integrator is Integrator.ACCURATE and IntegratorOptions().accurate
+    assert IntegratorOptions().integrator is Integrator.DOPRI5 and IntegratorOptions().is_dopri5
+    assert Integrator.ACCURATE is Integrator.DOPRI5 and Integrator.PLAN is Integrator.RK4_GRID
+    assert Integrator.DOPRI5 == "accurate" and Integrator.RK4_GRID == "plan"   # CLI, JSON
+    with pytest.warns(DeprecationWarning, match="use IntegratorOptions.is_dopri5"):
+        assert IntegratorOptions().accurate
+    with pytest.warns(DeprecationWarning, match=r"use IntegratorOptions.rk4_grid\(\)"):
+        assert IntegratorOptions.plan_grid() == IntegratorOptions.rk4_grid()
     plan = IntegratorOptions("plan")
-    assert plan.integrator is Integrator.PLAN and plan == IntegratorOptions.plan_grid()
+    assert plan.integrator is Integrator.RK4_GRID and plan == IntegratorOptions.rk4_grid()
     assert plan.integrator == "plan" and plan.to_json() == {"integrator": "plan"}
     with pytest.raises(ValueError, match="integrator must be one of accurate, plan"):
         IntegratorOptions("euler")

@@ -84,7 +84,7 @@ def test_ball_switch_times_and_final_state_match_the_closed_form():
     model = load_model("bouncing_ball")
     plan = _ball_plan()
     p = sample_parameters([1.0, 1.0, 0.0], [0.2, 0.05, 0.03], 40, "box", seed=4)
-    rep = replay(model, plan, p, options=IntegratorOptions.plan_grid())
+    rep = replay(model, plan, p, options=IntegratorOptions.rk4_grid())
     a = 10.0 * p[:, 0]
     tau = np.sqrt(2 * (0.5 - p[:, 2]) / a)
     assert np.abs(rep.switch_times[:, 0] - tau).max() < 1e-9
@@ -124,7 +124,7 @@ def test_slip_nominal_replay_reproduces_the_planned_simulation():
     problem, layout, z, plan = _slip_plan()
     model = problem.compiled_model()
     planned = simulate_plan(model, layout, problem.x0, problem.p_nominal, z)
-    rep = replay(model, plan, problem.p_nominal[None], options=IntegratorOptions.plan_grid())
+    rep = replay(model, plan, problem.p_nominal[None], options=IntegratorOptions.rk4_grid())
     stance = rep.modes[1]
     assert stance.in_mode[0].reshape(-1)[1:].all()
     assert np.abs(stance.x[0] - planned.modes[1].x).max() < 1e-8
@@ -152,7 +152,7 @@ def test_slip_liftoff_is_located_where_the_ground_force_crosses_zero():
     problem, _, _, plan = _slip_plan()
     model = problem.compiled_model()
     p = sample_parameters(problem.p_nominal, problem.delta_max, 5, "ellipsoid", seed=5)
-    rep = replay(model, plan, p, options=IntegratorOptions.plan_grid())
+    rep = replay(model, plan, p, options=IntegratorOptions.rk4_grid())
     assert list(rep.failure) == ["foot_liftoff"] * 5     # 10 N cannot hold the rebound
     for b in range(5):
         assert abs(_constraint_at_failure(model, rep, b, np.array([10.0]), 1)) < 1e-7
@@ -160,7 +160,7 @@ def test_slip_liftoff_is_located_where_the_ground_force_crosses_zero():
 
 def test_slip_pull_at_touchdown_fails_at_the_touchdown_instant():
     problem, _, _, plan = _slip_plan(stance_u=-100.0)
-    rep = replay(problem.compiled_model(), plan, problem.p_nominal[None], options=IntegratorOptions.plan_grid())
+    rep = replay(problem.compiled_model(), plan, problem.p_nominal[None], options=IntegratorOptions.rk4_grid())
     assert rep.failure[0] == "foot_liftoff"
     assert abs(rep.failure_time[0] - rep.switch_times[0, 0]) < 1e-15
     assert abs(rep.failure_time[0] - 15 * DT_FLIGHT) < 1e-9
@@ -169,11 +169,11 @@ def test_slip_pull_at_touchdown_fails_at_the_touchdown_instant():
 def test_slip_ground_contact_and_missed_touchdown():
     problem, _, _, plan = _slip_plan(stance_u=0.0)          # no push: the body hits the ground
     model = problem.compiled_model()
-    rep = replay(model, plan, problem.p_nominal[None], options=IntegratorOptions.plan_grid())
+    rep = replay(model, plan, problem.p_nominal[None], options=IntegratorOptions.rk4_grid())
     assert rep.failure[0] == "body_ground_contact"
     assert abs(_constraint_at_failure(model, rep, 0, np.array([0.0]), 0)) < 1e-9
     _, _, _, short = _slip_plan(dt_flight=0.002, dt_stance=0.002)   # ends in flight
-    rep = replay(model, short, problem.p_nominal[None], options=IntegratorOptions.plan_grid())
+    rep = replay(model, short, problem.p_nominal[None], options=IntegratorOptions.rk4_grid())
     assert rep.failure[0] == "missed_touchdown" and rep.final_mode[0] == 0
     assert rep.failure_time[0] == short.mode_starts[-1] and np.isnan(rep.switch_times[0, 0])
 
@@ -185,10 +185,10 @@ def test_batch_and_single_sample_replays_agree():
     problem, _, _, plan = _slip_plan(dt_stance=0.02)
     model = problem.compiled_model()
     p = sample_parameters(problem.p_nominal, 2 * problem.delta_max, 200, "box", seed=6)
-    batch = replay(model, plan, p, options=IntegratorOptions.plan_grid())
+    batch = replay(model, plan, p, options=IntegratorOptions.rk4_grid())
     assert set(batch.failure) == {None, "body_ground_contact", "foot_liftoff"}
     for b in (0, 17, 99, 123, 199):
-        one = replay(model, plan, p[b:b + 1], options=IntegratorOptions.plan_grid())
+        one = replay(model, plan, p[b:b + 1], options=IntegratorOptions.rk4_grid())
         assert one.failure[0] == batch.failure[b]
         np.testing.assert_allclose(one.failure_time, batch.failure_time[b:b + 1], atol=1e-12)
         np.testing.assert_allclose(one.switch_times, batch.switch_times[b:b + 1], atol=1e-12)
@@ -239,6 +239,6 @@ def test_monte_carlo_json(capsys):
     assert set(trial["modes"][1]["constraints"]) == {"z", "F_z"}
     # the nominal replay is the plan itself: entirely inside its tube
     nominal = replay(problem.compiled_model(), ReplayPlan.from_result(result, problem),
-                     problem.p_nominal[None], options=IntegratorOptions.plan_grid())
+                     problem.p_nominal[None], options=IntegratorOptions.rk4_grid())
     assert coverage(nominal, plan_constraints(as_solve_result(result, problem))) == 1.0
     assert failure_counts(nominal) == {"body_ground_contact": 0, "foot_liftoff": int(nominal.failed[0])}

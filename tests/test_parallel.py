@@ -34,7 +34,8 @@ CLI = [sys.executable, "-m", "sqp_robust"]
 def _strip(report) -> dict:
     """The report as JSON without its timing (the only entry that may differ by backend)."""
     data = report.to_json() if hasattr(report, "to_json") else report
-    return json.loads(dumps_json({k: v for k, v in data.items() if k != "time_s"}))
+    return json.loads(dumps_json({k: v for k, v in data.items()
+                                  if k not in ("time_s", "chunk_time_s")}))
 
 
 @pytest.fixture(scope="module")

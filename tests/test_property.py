@@ -325,7 +325,7 @@ def check_theta_against_replay(spec, assume=assume, closed_loop_known_bad=None):
     def run(x_start, p_samples):
         rplan = ReplayPlan(layout.modes, layout.intervals, tuple(dts), tuple(inputs), x_start,
                            layout.substeps, **closed)
-        return replay(model, rplan, p_samples, record=True, options=IntegratorOptions.plan_grid())
+        return replay(model, rplan, p_samples, record=True, options=IntegratorOptions.rk4_grid())
 
     # θ = (p[, x₀]): p perturbed as samples of one replay, x₀ by one replay per sign
     samples = np.array([p + sign * h * e for e in np.eye(2) for sign in (1.0, -1.0)])
@@ -453,7 +453,7 @@ def _slip_closed_loop_error(closed: bool) -> float:
                        **extra)
     h = np.array([1e-6, 1e-4])
     samples = np.array([p + sign * h[j] * np.eye(2)[j] for j in range(2) for sign in (1, -1)])
-    stance = replay(model, rplan, samples, options=IntegratorOptions.plan_grid()).modes[1]
+    stance = replay(model, rplan, samples, options=IntegratorOptions.rk4_grid()).modes[1]
     ok = (stance.t > N * dt_f + 0.05) & stance.in_mode.all(axis=0)
     numeric = np.stack([(stance.x[2 * j] - stance.x[2 * j + 1]) / (2 * h[j]) for j in range(2)],
                        axis=-1)

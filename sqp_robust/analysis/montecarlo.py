@@ -254,7 +254,7 @@ def monte_carlo(problem, result, samples: int = 100, sampling: str = "ellipsoid"
     ref = ModelRef.of(model, model_file or result.model_file)
     workers = map or workers
     chunk_size = chunk_size or default_chunk_size(samples, worker_count(workers))
-    between = midpoint_tube(problem, plan) if options.accurate else None
+    between = midpoint_tube(problem, plan) if options.is_dopri5 else None
     tasks = chunk_tasks(ref, plan, P, X0, options, max_traces, plan_constraints(result),
                         chunk_size, between)
     log = sys.stderr
@@ -345,7 +345,7 @@ def _write_line(stream, text: str) -> None:
 
 
 def _integrator_text(options: IntegratorOptions) -> str:
-    if not options.accurate:
+    if not options.is_dopri5:
         return "plan-grid RK4 replay"
     return f"accurate replay (DOPRI5, rtol {options.rtol:g}, atol {options.atol:g})"
 
@@ -364,7 +364,7 @@ def _trial_modes(plan: ReplayPlan, model: CompiledModel) -> list[dict]:
 def _self_check(ref: ModelRef, plan: ReplayPlan, P, X0, options: IntegratorOptions,
                 summary: ChunkSummary) -> Optional[dict]:
     """Re-run every failure (up to a cap) and some successes at a 10× tighter tolerance."""
-    if not options.accurate:
+    if not options.is_dopri5:
         return None
     failed = summary.failures.index[:SELF_CHECK_FAILURES]
     ok = np.setdiff1d(np.arange(len(P)), summary.failures.index)[:SELF_CHECK_SUCCESSES]

@@ -114,6 +114,6 @@ def touchdown_zoom(problem: Problem, z: np.ndarray, samples: int = 40, seed: int
                                substeps=layout.substeps * fine)
     rep = replay(model, plan, sample_parameters(problem.p_nominal, problem.delta_max, samples,
                                                 "ellipsoid", seed),
-                 record=True, options=IntegratorOptions.plan_grid())
+                 record=True, options=IntegratorOptions.rk4_grid())
     return TouchdownZoom(problem.name, tuple(layout.modes), switches, tuple(panels), rep,
                          samples, units_of(model))

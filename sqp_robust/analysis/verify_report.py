@@ -332,7 +332,7 @@ def confirm(model, plan, sset, worst: WorstCase, columns, options: IntegratorOpt
                        "difference": _float(tight_margin - worst.margin)}}
     if not plan.closed_loop:
         fine = replay(model, plan.refined(fine_step), P, record=True, x0_samples=X0,
-                      options=IntegratorOptions.plan_grid())
+                      options=IntegratorOptions.rk4_grid())
         grid = _grid_margin(fine, j, columns)
         out["fixed_step"] = {
             "method": f"fixed-step RK4, h <= {fine_step:g} s (the plan grid refined), guard "

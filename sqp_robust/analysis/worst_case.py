@@ -261,7 +261,7 @@ def plan_point_hessians(problem, z, rows: PlanRows, checks, sset: ScaledSet,
     S = np.zeros((len(stencil), sset.n))
     S[:, p_cols] = stencil
     P, _ = sset.split(sset.theta(S))
-    rep = replay(model, plan, P, record=True, options=IntegratorOptions.plan_grid())
+    rep = replay(model, plan, P, record=True, options=IntegratorOptions.rk4_grid())
     H = np.full((rows.column.size, sset.n, sset.n), np.nan)
     row_names = np.array([checks[j][1] for j in rows.column], dtype=object)
     for i, rec in enumerate(rep.modes):

@@ -94,7 +94,7 @@ def _plan_grid(ops, plan, P, X0, options, hist, progress, follow, margins=None):
 
 # one runner per integrator (replays/options.py names them): a new integrator is a module
 # with its loop and one entry here
-RUNNERS = {Integrator.ACCURATE: _accurate, Integrator.PLAN: _plan_grid}
+RUNNERS = {Integrator.DOPRI5: _accurate, Integrator.RK4_GRID: _plan_grid}
 
 
 def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = True,
@@ -105,7 +105,7 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
 
     Follows PROBLEMS.md "Open-loop replay" and "Failure classification" (see the module
     docstring), vectorised over the samples.  ``options`` chooses the integrator
-    (:class:`IntegratorOptions`: the accurate replay, or ``IntegratorOptions.plan_grid()``).
+    (:class:`IntegratorOptions`: the accurate replay, or ``IntegratorOptions.rk4_grid()``).
     Without it this function replays on the plan grid, as in 0.1 — deprecated: from 0.3 the
     default will be the accurate replay that Monte Carlo and the CLI use, so pass it
     explicitly (a :class:`DeprecationWarning` says so).  ``x0_samples`` (B, n_x) perturbs the
@@ -123,11 +123,11 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
     if options is None:
         warnings.warn("replay() without options replays on the plan grid (as in 0.1); from 0.3 "
                       "it will be the accurate replay: pass options=IntegratorOptions() or "
-                      "IntegratorOptions.plan_grid()", DeprecationWarning, stacklevel=2)
-        options = IntegratorOptions.plan_grid()
-    if margins and options.integrator is not Integrator.ACCURATE:
+                      "IntegratorOptions.rk4_grid()", DeprecationWarning, stacklevel=2)
+        options = IntegratorOptions.rk4_grid()
+    if margins and options.integrator is not Integrator.DOPRI5:
         raise ValueError("margins need the accurate integrator")
-    if plan.window is not None and (record or margins or not options.accurate):
+    if plan.window is not None and (record or margins or not options.is_dopri5):
         raise ValueError("a segment replay (plan.window) runs the accurate integrator without "
                          "record or margins")
     P = np.atleast_2d(np.asarray(p_samples, dtype=float))
@@ -142,7 +142,7 @@ def replay(model: CompiledModel, plan: ReplayPlan, p_samples, record: bool = Tru
     B, M = len(P), plan.n_modes
     X0 = np.tile(plan.x0, (B, 1)) if x0_samples is None else \
         np.array(np.broadcast_to(np.asarray(x0_samples, dtype=float), (B, model.n_x)))
-    midpoints = midpoints and record and options.accurate and not plan.closed_loop
+    midpoints = midpoints and record and options.is_dopri5 and not plan.closed_loop
     grid = (replace(plan, substeps=2 * plan.substeps) if midpoints else plan).grid
     hist = History.empty(grid, B, model.n_x) if record else None
     with np.errstate(all="ignore"):

@@ -107,7 +107,7 @@ class Replay:
     failure_mode: Optional[np.ndarray] = None         # (B,) planned-mode index, −1 if none
     failure_constraint: Optional[np.ndarray] = None   # (B,) object: constraint name or None
     failure_value: Optional[np.ndarray] = None        # (B,) its value at the failure instant
-    options: IntegratorOptions = IntegratorOptions.plan_grid()
+    options: IntegratorOptions = IntegratorOptions.rk4_grid()
     midpoints: tuple[ModeRecord, ...] = ()            # at sub-step midpoints (``midpoints``)
     margins: Optional[np.ndarray] = None              # (B, len(plan.checks)) (``margins``)
     margin_times: Optional[np.ndarray] = None         # (B, len(plan.checks)) where they are
