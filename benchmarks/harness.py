@@ -26,7 +26,7 @@ def load(source: str, model_file: Optional[str] = None):
         source, model_file = source.split("::", 1)
     if not model_file:
         return sr.load_problem(source)
-    from sqp_robust.model.usermodel import load_model_file
+    from sqp_robust.compiled.usermodel import load_model_file
 
     return sr.load_problem(source, model=load_model_file(model_file))
 

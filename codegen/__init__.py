@@ -25,7 +25,7 @@ contacts also ``<mode>_forces_point``, λ alone (for the constraints).
 
 Second derivatives are exact and symbolic, so second-order sensitivities (∂Π/∂z, needed for
 ∂ρ/∂z) are exact too.  For Lagrangian modes the accelerations and contact forces are *not*
-solved symbolically (that would blow up); :mod:`sqp_robust.model.compiled` solves the contact KKT
+solved symbolically (that would blow up); :mod:`sqp_robust.compiled.model` solves the contact KKT
 system numerically and differentiates it implicitly, twice, from these groups (the NumPy
 reference), and ``<mode>_dynamics_point`` prints only the numerical elimination.
 """
@@ -171,7 +171,7 @@ def generate_source(model: HybridModel) -> str:
         "Every function takes y = (x, u, p, t[, λ]) on the last axis, with any leading batch\n"
         "axes, and returns the value, Jacobian (_jac) or second derivatives (_hess).\n"
         "The _point functions (one point, written into out) are compiled by\n"
-        "sqp_robust.model.kernels with numba, NumPy floating-point error model (x/0 = inf).\n"
+        "sqp_robust.kernels with numba, NumPy floating-point error model (x/0 = inf).\n"
         '"""\n\n'
         "import numpy\n\n"
         f"ARGUMENTS = {[str(s) for s in argument_symbols(model)]!r}\n\n"

@@ -22,7 +22,7 @@ from sqp_robust.model import ExplicitDynamics, Mode, Transition, constraints, ma
 from sqp_robust.problem.layout import PlanLayout
 from sqp_robust.problem.uncertainty import SensitivitySpec
 from sqp_robust.simulation.planned import simulate_plan
-from sqp_robust.model.usermodel import compile_model
+from sqp_robust.compiled.usermodel import compile_model
 
 try:                                    # the tube API takes an uncertainty set (newer core)
     from sqp_robust.problem.uncertainty import UncertaintySet

@@ -19,7 +19,7 @@ import time
 from benchmarks.comparisons import compare_ipopt as bench
 from sqp_robust.solver.api import solve  # noqa: E402
 from benchmarks.performance import jit
-from sqp_robust.model import kernels  # noqa: E402
+from sqp_robust import kernels
 from sqp_robust.problem.layout import initial_guess
 from sqp_robust.problem.loading import load_problem
 

@@ -156,7 +156,7 @@ def cold_start() -> dict:
         data["name"] = f"slip_u{u:+.0f}"
         return sr.load_problem(data)
 
-    from sqp_robust.model.usermodel import load_model_file
+    from sqp_robust.compiled.usermodel import load_model_file
     cases = {"slip_plus": slip_guess(100.0), "slip_minus": slip_guess(-100.0),
              "pogo_cart": sr.load_problem(ROOT / "examples" / "pogo_cart.json",
                                           model=load_model_file(ROOT / "examples" /

@@ -15,7 +15,7 @@ import time
 
 
 from benchmarks.comparisons import compare_ipopt as bench
-from sqp_robust.model import kernels  # noqa: E402
+from sqp_robust import kernels
 from sqp_robust.problem.loading import load_problem
 
 time.perf_counter = time.process_time    # the solver's phase clocks → CPU time (see above)

@@ -45,7 +45,7 @@ from pathlib import Path
 
 import sqp_robust as sr
 from sqp_robust.common.io import dumps_json, write_text_atomic
-from sqp_robust.model.usermodel import load_model_file
+from sqp_robust.compiled.usermodel import load_model_file
 from sqp_robust.problem import TubeOptions
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -124,7 +124,7 @@ def verdict(problem, result, budget: int) -> dict:
 
     if budget <= 0:
         return {}
-    report = verify(result, problem, budget=budget).to_json()
+    report = verify(problem, result, budget=budget).to_json()
     worst = report["worst_constraint"]
     return {"verdict": report["verdict"], "worst_margin": report["worst_margin"],
             "worst_constraint": f"{worst['mode']}.{worst['constraint']}",

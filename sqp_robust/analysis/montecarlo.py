@@ -65,7 +65,7 @@ from sqp_robust.analysis.statistics import (
 )
 from sqp_robust.common.threads import limited_blas_threads
 from sqp_robust.common.version import SCHEMA_VERSION
-from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.replays.engine import replay
 from sqp_robust.replays.options import IntegratorOptions
@@ -169,6 +169,7 @@ class MonteCarloResult:
             "parameters": self.parameters,
             "failures": self.failures, "failed": self.failed, "failure_rate": self.failure_rate,
             "coverage": self.coverage, "time_s": self.time_s,
+            "chunk_time_s": s.time_s,           # the chunks' own replay time, summed
             "integrator": self.options.to_json(),
             "failure_probability": probability_json(self.failed, self.samples),
             "failure_probability_by_mode": {k: probability_json(v, self.samples)
@@ -206,7 +207,8 @@ class MonteCarloResult:
         summary = ChunkSummary(int(d["samples"]), dict(d["failures"]), failures,
                                tuple(d.get("trials", [])), int(cov.get("inside", 0)),
                                int(cov.get("total", 0)), int(cov.get("between_inside", 0)),
-                               int(cov.get("between_total", 0)), float(d.get("time_s", 0.0)))
+                               int(cov.get("between_total", 0)),
+                               float(d.get("chunk_time_s", d.get("time_s", 0.0))))
         integ = d.get("integrator", {"integrator": "plan"})
         options = IntegratorOptions(**{k: integ[k] for k in ("integrator", "rtol", "atol",
                                                              "monitor_points") if k in integ})
@@ -252,7 +254,7 @@ def monte_carlo(problem, result, samples: int = 100, sampling: str = "ellipsoid"
     ref = ModelRef.of(model, model_file or result.model_file)
     workers = map or workers
     chunk_size = chunk_size or default_chunk_size(samples, worker_count(workers))
-    between = midpoint_tube(problem, plan) if options.accurate else None
+    between = midpoint_tube(problem, plan) if options.is_dopri5 else None
     tasks = chunk_tasks(ref, plan, P, X0, options, max_traces, plan_constraints(result),
                         chunk_size, between)
     log = sys.stderr
@@ -343,7 +345,7 @@ def _write_line(stream, text: str) -> None:
 
 
 def _integrator_text(options: IntegratorOptions) -> str:
-    if not options.accurate:
+    if not options.is_dopri5:
         return "plan-grid RK4 replay"
     return f"accurate replay (DOPRI5, rtol {options.rtol:g}, atol {options.atol:g})"
 
@@ -362,7 +364,7 @@ def _trial_modes(plan: ReplayPlan, model: CompiledModel) -> list[dict]:
 def _self_check(ref: ModelRef, plan: ReplayPlan, P, X0, options: IntegratorOptions,
                 summary: ChunkSummary) -> Optional[dict]:
     """Re-run every failure (up to a cap) and some successes at a 10× tighter tolerance."""
-    if not options.accurate:
+    if not options.is_dopri5:
         return None
     failed = summary.failures.index[:SELF_CHECK_FAILURES]
     ok = np.setdiff1d(np.arange(len(P)), summary.failures.index)[:SELF_CHECK_SUCCESSES]

@@ -6,7 +6,7 @@ them is :mod:`sqp_robust.problem.schema` (every error names the field, nothing i
 Built-in problems are the JSON files of ``sqp_robust/problems/`` (``sqp-robust list``).
 
 A problem normally names a built-in model.  A model of the user's own (a Python model file,
-:func:`sqp_robust.model.usermodel.load_model_file`) is passed as ``model=`` to :func:`load_problem`
+:func:`sqp_robust.compiled.usermodel.load_model_file`) is passed as ``model=`` to :func:`load_problem`
 or :func:`problem_from_dict`; the Problem then carries it in ``model_override`` (not
 serialised: ``to_json`` still writes only the model's name).
 """
@@ -19,7 +19,7 @@ from typing import Optional
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledModel, load_model
+from sqp_robust.compiled.model import CompiledModel, load_model
 
 TUBE_NORMS = ("ellipsoid", "box")
 FORMULATIONS = ("nominal", "robust", "zero_order")
@@ -81,10 +81,21 @@ class ModeSpec:
 
 @dataclass(frozen=True)
 class ConstraintSpec:
+    """A constraint of the plan: ``tightened`` — its rows are tightened (c − s·ρ − β ≥ 0) in
+    a robust formulation (problem file and JSON key ``robust``; 0.2: ``ConstraintSpec.robust``,
+    deprecated); ``failure``: the failure the Monte Carlo replay reports when it is violated."""
+
     mode: str
     name: str
-    robust: bool = True
+    tightened: bool = True
     failure: Optional[str] = None   # failure mode reported by the Monte Carlo replay
+
+    @property
+    def robust(self) -> bool:
+        """Deprecated name of :attr:`tightened` (*robust* is a formulation)."""
+        warnings.warn("ConstraintSpec.robust is deprecated since sqp-robust 0.3; use "
+                      "ConstraintSpec.tightened", DeprecationWarning, stacklevel=2)
+        return self.tightened
 
 
 class _FirstOrder:
@@ -266,7 +277,7 @@ class Problem:
                        "input_weights": m.input_weights.tolist(),
                        "initial_guess": {"u": m.guess_u.tolist(), "dt": m.guess_dt}}
                       for m in self.modes],
-            "constraints": [{"mode": c.mode, "name": c.name, "robust": c.robust,
+            "constraints": [{"mode": c.mode, "name": c.name, "robust": c.tightened,
                              "failure": c.failure} for c in self.constraints],
             "missed_contact_failure": self.missed_contact_failure,
             "solver": {k: getattr(self.solver, k) for k in SolverOptions.__dataclass_fields__},

@@ -28,7 +28,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from sqp_robust.model.compiled import CompiledModel
+from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.problem.description import Problem
 from sqp_robust.problem.uncertainty import UncertaintySet
 from sqp_robust.simulation.trajectory import PlannedTrajectory
@@ -76,7 +76,7 @@ class RowContext:
         """Mode name → its robust constraints, in problem order."""
         out: dict = {m.name: [] for m in self.problem.modes}
         for c in self.problem.constraints:
-            if c.robust:
+            if c.tightened:
                 out[c.mode].append(c.name)
         return out
 

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 import sqp_robust as sr
-from sqp_robust._moved import MOVED
+from sqp_robust._moved import MOVED, MOVED_03
 from sqp_robust.problem.layout import plan_layout
-from sqp_robust.results.solve_result import ALSO_WRITTEN, ALSO_WRITTEN_MODE, SolveResult
+from sqp_robust.results.compat import ALSO_WRITTEN, ALSO_WRITTEN_MODE
+from sqp_robust.results.solve_result import SolveResult
 
 
 @pytest.mark.parametrize("old", sorted(MOVED))
@@ -23,6 +24,37 @@ def test_every_old_module_name_resolves_with_a_warning(old):
     public = [n for t in module.__targets__ for n in dir(importlib.import_module(t))
               if not n.startswith("_")]
     assert public and all(getattr(module, n) is not None for n in public[:20])
+
+
+@pytest.mark.parametrize("old", sorted(MOVED_03))
+def test_every_path_moved_in_0_3_resolves_with_a_warning(old):
+    """The compiled model left ``sqp_robust.model`` (now the definition alone) for
+    ``sqp_robust.compiled``, the numba backend for ``sqp_robust.kernels``."""
+    name = f"sqp_robust.{old}"
+    importlib.sys.modules.pop(name, None)
+    with pytest.warns(DeprecationWarning, match=f"{name} is deprecated since sqp-robust 0.3"):
+        module = importlib.import_module(name)
+    (target,) = module.__targets__
+    public = [n for n in dir(importlib.import_module(target)) if not n.startswith("_")]
+    assert public and all(getattr(module, n) is getattr(importlib.import_module(target), n)
+                          for n in public)
+
+
+def test_the_old_compiled_model_imports_give_the_new_objects():
+    from sqp_robust.compiled import CompiledModel, load_model_file
+    from sqp_robust.kernels import mode_kernels
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        from sqp_robust.model.compiled import CompiledModel as old_model
+        from sqp_robust.model.kernels import mode_kernels as old_kernels
+        from sqp_robust.model.kinds.lagrangian import LagrangianField as old_field
+        from sqp_robust.model.usermodel import load_model_file as old_load
+    from sqp_robust.compiled.kinds.lagrangian import LagrangianField
+
+    assert (old_model, old_kernels, old_field, old_load) == (CompiledModel, mode_kernels,
+                                                             LagrangianField, load_model_file)
+    assert sr.CompiledModel is CompiledModel
 
 
 def test_an_old_module_gives_the_same_objects():
@@ -121,3 +153,30 @@ def test_the_sensitivity_report_keeps_p_nominal():
     report = sr.sensitivity_report("bouncing_ball", [[0.8, 0.95, -0.02]]).to_json()
     assert report["schema_version"] == "0.2"
     assert report["p_nominal"] == report["parameters"]["nominal"]
+
+
+def test_the_0_2_names_of_back_off_rounds_and_tightened_constraints_warn(slip_robust):
+    """``SolveResult.refinement`` held the back-off rounds (scenario refinement is another
+    thing): now ``backoff_rounds``; ``ConstraintSpec.robust`` said its rows are tightened:
+    now ``tightened``.  The JSON keys (``second_order``, a constraint's ``robust``) stay."""
+    with pytest.warns(DeprecationWarning, match="use SolveResult.backoff_rounds"):
+        old = slip_robust.refinement
+    assert old == slip_robust.backoff_rounds and old
+    assert slip_robust.to_json()["second_order"] == list(slip_robust.backoff_rounds)
+    spec = slip_robust.problem.constraints[0]
+    with pytest.warns(DeprecationWarning, match="use ConstraintSpec.tightened"):
+        assert spec.robust is spec.tightened
+    data = slip_robust.problem.to_json()
+    assert [c["robust"] for c in data["constraints"]] == [
+        c.tightened for c in slip_robust.problem.constraints]
+
+
+def test_the_result_names_moved_in_0_3_warn_and_resolve():
+    import sqp_robust.results.compat as compat
+    import sqp_robust.results.result_json as codec
+    import sqp_robust.results.solve_result as record
+
+    with pytest.warns(DeprecationWarning, match="import it from sqp_robust.results.compat"):
+        assert record.upgrade_result_keys is compat.upgrade_result_keys
+    with pytest.warns(DeprecationWarning, match="sqp_robust.results.result_json"):
+        assert record.result_kind is codec.result_kind

@@ -34,7 +34,8 @@ CLI = [sys.executable, "-m", "sqp_robust"]
 def _strip(report) -> dict:
     """The report as JSON without its timing (the only entry that may differ by backend)."""
     data = report.to_json() if hasattr(report, "to_json") else report
-    return json.loads(dumps_json({k: v for k, v in data.items() if k != "time_s"}))
+    return json.loads(dumps_json({k: v for k, v in data.items()
+                                  if k not in ("time_s", "chunk_time_s")}))
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +88,7 @@ def test_two_workers_give_one_replay_of_all_samples(case, request):
 
 def test_a_user_model_travels_as_generated_source():
     from sqp_robust.models.slip_hopper import build_model
-    from sqp_robust.model.usermodel import compile_model
+    from sqp_robust.compiled.usermodel import compile_model
 
     user = compile_model(build_model())
     ref = ModelRef.of(user)

@@ -5,7 +5,7 @@ Hypothesis draws a two-mode system a → b with 2 states (x, v), 1 input u and 2
 x − c·p2 − d + e·u crossed from above, a parameter-dependent reset and parameter-dependent
 constraints in both modes.  Each system goes the way a user's model goes: ``make_model`` →
 ``codegen.generate_source`` → an in-memory module → ``CompiledModel``
-(:func:`sqp_robust.model.usermodel.compile_model`).  The planned duration of mode a is found by root
+(:func:`sqp_robust.compiled.usermodel.compile_model`).  The planned duration of mode a is found by root
 finding the guard along the nominal planned simulation, so the planned switch sits on the
 guard.  Checked against central finite differences:
 
@@ -140,7 +140,7 @@ def check_theta_against_replay(spec, assume=assume, closed_loop_known_bad=None):
     def run(x_start, p_samples):
         rplan = ReplayPlan(layout.modes, layout.intervals, tuple(dts), tuple(inputs), x_start,
                            layout.substeps, **closed)
-        return replay(model, rplan, p_samples, record=True, options=IntegratorOptions.plan_grid())
+        return replay(model, rplan, p_samples, record=True, options=IntegratorOptions.rk4_grid())
 
     # θ = (p[, x₀]): p perturbed as samples of one replay, x₀ by one replay per sign
     samples = np.array([p + sign * h * e for e in np.eye(2) for sign in (1.0, -1.0)])
@@ -246,7 +246,7 @@ def test_regression_closed_loop_theta_matches_replay_after_a_late_switch():
 
 def _slip_closed_loop_error(closed: bool) -> float:
     """max |Θ − FD(replay)| / max |FD| in stance for a SLIP plan touching down on the guard."""
-    from sqp_robust.model.compiled import load_model
+    from sqp_robust.compiled.model import load_model
 
     model = load_model("slip_hopper")
     p, x0, N, S = np.array([1.0, 100.0]), np.array([0.5, 0.0]), 15, 4
@@ -268,7 +268,7 @@ def _slip_closed_loop_error(closed: bool) -> float:
                        **extra)
     h = np.array([1e-6, 1e-4])
     samples = np.array([p + sign * h[j] * np.eye(2)[j] for j in range(2) for sign in (1, -1)])
-    stance = replay(model, rplan, samples, options=IntegratorOptions.plan_grid()).modes[1]
+    stance = replay(model, rplan, samples, options=IntegratorOptions.rk4_grid()).modes[1]
     ok = (stance.t > N * dt_f + 0.05) & stance.in_mode.all(axis=0)
     numeric = np.stack([(stance.x[2 * j] - stance.x[2 * j + 1]) / (2 * h[j]) for j in range(2)],
                        axis=-1)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 
-from sqp_robust.tubes.continuous import (between_points, continuous_constraints,
+from sqp_robust.tubes.continuous import (between_points, evaluate_check_points,
                                          guard_constraints, switch_time_tube,
                                          window_constraints, window_points)
 from sqp_robust.replays.options import IntegratorOptions
@@ -45,13 +45,24 @@ def _rows(cons, with_z):
 
 
 def _extra_rows(model, layout, traj, selected, uncertainty, derivatives="none"):
-    between = {}
-    for m, c in selected:
-        between.setdefault(m, []).append(c)
+    """The check points' rows from the primitives the row kinds ``between_points`` and
+    ``event_windows`` are built on (those kinds need a Problem; these systems have none):
+    the selected constraints inside every sub-step at BETWEEN, and per switch on the
+    extended branches at WINDOW of ρ_τ, ante then post."""
+    out = []
+    for mt in traj.modes:
+        names = [c for m, c in selected if m == mt.name]
+        if names:
+            cp = between_points(model, traj, mt, BETWEEN)
+            out += evaluate_check_points(model, traj, cp, names, uncertainty, derivatives)
     y_ref = model.stack(traj.modes[0].x[0, 0], traj.modes[0].inputs[0], traj.p, 0.0)
-    windows = window_constraints(model, layout.modes, selected, y_ref)
-    return continuous_constraints(model, traj, between, windows, uncertainty, BETWEEN, WINDOW,
-                                  derivatives)
+    for j, (ante_names, post_names) in enumerate(
+            window_constraints(model, layout.modes, selected, y_ref)):
+        if ante_names or post_names:
+            ante, post, _ = window_points(model, traj, j, uncertainty, WINDOW)
+            out += evaluate_check_points(model, traj, ante, ante_names, uncertainty, derivatives)
+            out += evaluate_check_points(model, traj, post, post_names, uncertainty, derivatives)
+    return out
 
 
 def _check_all_derivatives(model, layout, x0, p, z, sens, uncertainty, selected, gains=None):
@@ -108,7 +119,7 @@ def _slip():
 
 def test_check_point_derivatives_match_fd_on_the_slip_hopper():
     problem, model, layout, z, sens, uncertainty = _slip()
-    selected = [(c.mode, c.name) for c in problem.constraints if c.robust]
+    selected = [(c.mode, c.name) for c in problem.constraints if c.tightened]
     traj, cons = _check_all_derivatives(model, layout, problem.x0, problem.p_nominal, z, sens,
                                         uncertainty, selected)
     assert {c.kind for c in cons} == {"between", "post"}     # flight has no constraints
@@ -161,7 +172,7 @@ def test_extended_branches_match_the_prediction_module_and_the_window_holds_the_
         np.testing.assert_allclose(cp.x[0], ref.final_x, rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(cp.theta[0], ref.final_theta, rtol=1e-7, atol=1e-10)
     P = sample_parameters(problem.p_nominal, problem.delta_max, 200, "ellipsoid", 3)
-    rep = replay(model, ReplayPlan.from_decision(problem, layout, z), P, record=False, options=IntegratorOptions.plan_grid())
+    rep = replay(model, ReplayPlan.from_decision(problem, layout, z), P, record=False, options=IntegratorOptions.rk4_grid())
     shift = rep.switch_times[:, 0] - tau
     predicted = (P - problem.p_nominal) @ traj.switches[0].dtau_dtheta        # eq. 15
     assert np.all(np.isfinite(shift))
