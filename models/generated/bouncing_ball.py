@@ -6,7 +6,7 @@ Regenerate with: sqp-robust codegen bouncing_ball
 Every function takes y = (x, u, p, t[, λ]) on the last axis, with any leading batch
 axes, and returns the value, Jacobian (_jac) or second derivatives (_hess).
 The _point functions (one point, written into out) are compiled by
-sqp_robust.model.kernels with numba, NumPy floating-point error model (x/0 = inf).
+sqp_robust.kernels with numba, NumPy floating-point error model (x/0 = inf).
 """
 
 import numpy
