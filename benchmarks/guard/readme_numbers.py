@@ -41,7 +41,7 @@ TEMPLATES = ROOT / "benchmarks" / "guard" / "readme"
 NUMBERS = ROOT / "benchmarks" / "results" / "readme_numbers.json"
 VARIANTS = ROOT / "tests" / "data" / "variants"
 SEEDS = (0, 1, 2)
-PLAN_GRID = IntegratorOptions(integrator=Integrator.PLAN)
+PLAN_GRID = IntegratorOptions(integrator=Integrator.RK4_GRID)
 # REFERENCE-COUNTS.md (an independent fixed-step replay), seeds 0 / 1 / 2: quoted, compared
 REFERENCE = {"slip": (970, 966, 973), "quadruped": (12, 19, 11), "quad_N6": (55, 57, 59)}
 
@@ -156,7 +156,7 @@ def cold_start() -> dict:
         data["name"] = f"slip_u{u:+.0f}"
         return sr.load_problem(data)
 
-    from sqp_robust.compiled.usermodel import load_model_file
+    from sqp_robust.compiled import load_model_file
     cases = {"slip_plus": slip_guess(100.0), "slip_minus": slip_guess(-100.0),
              "pogo_cart": sr.load_problem(ROOT / "examples" / "pogo_cart.json",
                                           model=load_model_file(ROOT / "examples" /

@@ -1,5 +1,5 @@
 """Every field of the analysis reports round-trips through its JSON: a Monte Carlo run and a
-verify report read back are the run and the report (as tests/test_result_json.py checks for
+verify report read back are the run and the report (as tests/interface/test_result_json.py checks for
 SolveResult)."""
 
 import dataclasses
