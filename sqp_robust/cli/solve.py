@@ -80,7 +80,7 @@ def plan_summary(result) -> list[str]:
     modes = ", ".join(f"{m.name} {len(u)} × {1e3 * dt:.3g} ms = {len(u) * dt:.4g} s"
                       for m, u, dt in zip(problem.modes, inputs, dts))
     horizon = sum(len(u) * dt for u, dt in zip(inputs, dts))
-    tightened = {(c.mode, c.name) for c in problem.constraints if c.robust and result.robust}
+    tightened = {(c.mode, c.name) for c in problem.constraints if c.tightened and result.robust}
     values = []
     for c in result.constraints:
         if c.kind != "constraint":
