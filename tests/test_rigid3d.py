@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from sqp_robust.model import LinkInertia, read_urdf
+from sqp_robust.model import LinkInertia, ModelError, read_urdf
 from sqp_robust.model.codecache import CodeCache
 from sqp_robust.model.rigid3d import generate
 from sqp_robust.model.rigid3d.contact import EulerSingularityError, RigidBodyDynamics
+from sqp_robust.model.rigid3d.impact import plastic_impact, pyramid_matrix, pyramid_rows
 from sqp_robust.model.rigid3d.tape import Tape, emit, jacobian
 from sqp_robust.model.rigid3d.tree import UrdfError, rigid_tree
 from tests.fdcheck import central_differences
@@ -165,3 +166,68 @@ def test_bad_specifications_are_one_clear_error():
         rigid_tree(robot, names={"FL_HAA": "front left"})
     with pytest.raises(UrdfError, match="coordinates repeat"):
         rigid_tree(robot, names={"FL_HAA": "x"})
+
+
+@pytest.mark.parametrize("contacts", [(0,), (0, 1, 2, 3), (1, 2, 4)])
+def test_plastic_impact_derivatives_match_finite_differences(contacts):
+    """d(q̇⁺, Λ)/d(q, q̇⁻, p) of the impact's KKT solve against central differences; the
+    feet in contact stop, and the impact conserves nothing it should not: M(q̇⁺ − q̇⁻) = JᵀΛ."""
+    tree, fns = solo()
+    rb = RigidBodyDynamics(fns)
+    n = tree.n
+    q, v, _, p = _state(np.random.default_rng(11), n, 12, len(tree.parameters))
+    y = np.concatenate([q, v, p])
+    exact = plastic_impact(rb, q, v, p, contacts, derivatives=True)
+    rows = [3 * c + k for c in contacts for k in range(3)]
+    J = fns.point_jacobians(q).reshape(-1, n)[rows]
+    assert np.abs(J @ exact.velocity).max() < 1e-10
+    assert np.allclose(fns.mass_matrix(q, p) @ (exact.velocity - v), J.T @ exact.impulses,
+                       atol=1e-10, rtol=0)
+
+    def solve(z, part):
+        r = plastic_impact(rb, z[:n], z[n:2 * n], z[2 * n:], contacts)
+        return r.velocity if part == "v" else r.impulses
+
+    _close(exact.d_velocity, central_differences(lambda z: solve(z, "v"), y, STEP))
+    _close(exact.d_impulses, central_differences(lambda z: solve(z, "i"), y, STEP))
+
+
+@pytest.mark.parametrize("facets", [3, 4, 8])
+def test_the_friction_pyramid_is_inscribed_in_the_cone(facets):
+    """Forces the pyramid admits lie in the cone; the cone shrunk by cos(π/facets) lies in the
+    pyramid; its edges touch the cone."""
+    mu = 0.6
+    rng = np.random.default_rng(facets)
+    forces = rng.normal(size=(4000, 3)) * [1.0, 1.0, 0.5] + [0, 0, 0.5]
+    rows = pyramid_rows(forces, mu, facets)
+    tangential = np.hypot(forces[:, 0], forces[:, 1])
+    inside = (rows >= 0).all(axis=1)
+    assert inside.any() and (~inside).any()
+    assert (tangential[inside] <= mu * forces[inside, 2] + 1e-12).all()
+    shrunk = tangential <= mu * np.cos(np.pi / facets) * forces[:, 2]
+    assert inside[shrunk].all()
+    edge = 2 * np.pi * (np.arange(facets) + 0.5) / facets
+    on_edges = np.column_stack([mu * np.cos(edge), mu * np.sin(edge), np.ones(facets)])
+    assert np.abs(pyramid_rows(on_edges.reshape(-1), mu, facets).reshape(facets, -1)
+                  ).min(axis=1).max() < 1e-12
+
+
+def test_pyramid_rows_of_the_contact_forces_have_their_derivatives():
+    tree, fns = solo()
+    rb = RigidBodyDynamics(fns)
+    n, contacts = tree.n, (0, 1, 2, 3)
+    q, v, u, p = _state(np.random.default_rng(2), n, 12, len(tree.parameters))
+    y = np.concatenate([q, v, u, p])
+    exact = rb.constrained(q, v, u, p, contacts, derivatives=True)
+    rows, d_rows = pyramid_rows(exact.forces, 0.6, 4, exact.d_forces)
+    assert rows.shape == (20,) and d_rows.shape == (20, y.size)
+
+    def value(z):
+        r = rb.constrained(z[:n], z[n:2 * n], z[2 * n:2 * n + 12], z[2 * n + 12:], contacts)
+        return pyramid_rows(r.forces, 0.6, 4)
+
+    _close(d_rows, central_differences(value, y, STEP))
+    with pytest.raises(ModelError, match="at least 3 facets"):
+        pyramid_matrix(0.6, 2)
+    with pytest.raises(ModelError, match="mu: a friction coefficient"):
+        pyramid_matrix(float("nan"))

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from sqp_robust.model.rigid3d.contact import RigidBodyDynamics
+from sqp_robust.model.rigid3d.impact import plastic_impact
 from tests.rigid3d_cases import PAYLOAD_AT, SYNTHETIC_3D_URDF, solo, synthetic
 from tests.urdf_cases import SOLO_URDF
 
@@ -189,3 +190,39 @@ def test_synthetic_robot_agrees_with_pinocchio(base):
 
     contacts = ((), (0, 1, 2)) if base == "floating" else ((),)
     _report(_errors(tree, fns, text_of, p_of, contact_sets=contacts))
+
+
+def test_solo12_plastic_impacts_agree_with_pinocchio():
+    """Plastic impacts of one, two and four feet against Pinocchio's ``impulseDynamics``
+    (its own Jacobians, restitution 0), 50 random states, parameters as above."""
+    tree, fns = solo()
+    rb = RigidBodyDynamics(fns)
+    text = SOLO_URDF.read_text()
+    rng = np.random.default_rng(4)
+    errors = {}
+    for _ in range(50):
+        p = np.array([rng.uniform(0.8, 1.5), rng.uniform(0.1, 0.5), rng.uniform(-0.02, 0.03),
+                      0.0])
+        model, frames = _pinocchio(_urdf_with(text, masses=[("base_link", p[0])],
+                                              coms=[("FL_LOWER_LEG", "y", p[2])],
+                                              payload=("base_link", p[1], PAYLOAD_AT)),
+                                   True, fns.POINTS)
+        data = model.createData()
+        layout = _layout(model, tree.coordinates, True)
+        assert all(k == iv for k, _, _, iv in layout)     # Solo: the same order as ours
+        x, v = rng.uniform(-np.pi, np.pi, 18), rng.uniform(-3, 3, 18)
+        x[4] = rng.uniform(-1.4, 1.4)
+        qp, vp = _to_pin(layout, model, x, v)
+        pin.computeJointJacobians(model, data, qp)
+        pin.updateFramePlacements(model, data)
+        for contacts in ((0,), (0, 3), (0, 1, 2, 3)):
+            J = np.vstack([pin.getFrameJacobian(model, data, frames[c],
+                                                pin.LOCAL_WORLD_ALIGNED)[:3] for c in contacts])
+            after = pin.impulseDynamics(model, data, qp, vp, J, 0.0, 0.0)
+            ours = plastic_impact(rb, x, v, p, contacts)
+            for key, a, b in ((f"v+ {len(contacts)}", ours.velocity, after),
+                              (f"impulse {len(contacts)}", ours.impulses, data.impulse_c)):
+                scale = max(1.0, float(np.abs(b).max()))
+                errors[key] = max(errors.get(key, 0.0), float(np.abs(a - b).max()) / scale)
+    print(errors)
+    _report(errors)
