@@ -231,3 +231,24 @@ def test_pyramid_rows_of_the_contact_forces_have_their_derivatives():
         pyramid_matrix(0.6, 2)
     with pytest.raises(ModelError, match="mu: a friction coefficient"):
         pyramid_matrix(float("nan"))
+
+
+@pytest.mark.parametrize("contacts", [(), (0, 1, 2, 3), (1, 2, 4)])
+def test_second_derivatives_match_differences_of_the_first(contacts):
+    """∂²(q̈, λ)/∂y² against central differences of the exact first derivatives."""
+    tree, fns = solo()
+    rb = RigidBodyDynamics(fns)
+    n, n_u = tree.n, 12
+    q, v, u, p = _state(np.random.default_rng(21 + len(contacts)), n, n_u, len(tree.parameters))
+    y = np.concatenate([q, v, u, p])
+    d2a, d2f = rb.second_derivatives(q, v, u, p, contacts)
+    assert d2a.shape == (n, y.size, y.size)
+
+    def first(z, part):
+        r = rb.constrained(z[:n], z[n:2 * n], z[2 * n:2 * n + n_u], z[2 * n + n_u:], contacts,
+                           derivatives=True)
+        return r.d_acceleration if part == "a" else r.d_forces
+
+    _close(d2a, central_differences(lambda z: first(z, "a"), y, STEP), 1e-5)
+    if contacts:
+        _close(d2f, central_differences(lambda z: first(z, "f"), y, STEP), 1e-5)

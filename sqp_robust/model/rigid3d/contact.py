@@ -13,7 +13,15 @@ with ID(q, q̇, q̈, p) = M q̈ + h and γ(q, q̇, q̈) = J_c q̈ + J̇_c q̇ (t
     K [∂q̈; ∂λ] = −[[ID_q − ∂(J_cᵀλ)/∂q, ID_q̇, −B, ID_p], [γ_q, γ_q̇, 0, 0]],
 
 every partial one generated function (:mod:`~sqp_robust.model.rigid3d.generate`), evaluated at
-the solution (q̈, λ).  Without contacts it is M q̈ = B u − h.
+the solution (q̈, λ).  Without contacts it is M q̈ = B u − h.  Second derivatives: with
+F(w) = 0 the two equations in w = (q, q̇, q̈, λ, p) (u enters linearly) and s = (q̈, λ),
+differentiating F(y, s(y)) = 0 twice gives
+
+    K ∂²s[δ₁, δ₂] = −D²F[(δ₁, ∂s δ₁), (δ₂, ∂s δ₂)]
+
+for directions δ in y, D²F the generated ``kkt_second`` (two forward tangents of the traced
+equations); :meth:`RigidBodyDynamics.second_derivatives` evaluates it for every pair of unit
+directions at once (batched).
 
 The ZYX-Euler base is singular where the pitch θ is ±π/2 (the Euler-rate map to the angular
 velocity has determinant cos θ, and M is singular there): :func:`euler_margin` is cos θ, and
@@ -113,3 +121,32 @@ class RigidBodyDynamics:
         bottom = np.hstack([d_gamma, np.zeros((m, n_u + len(p)))])
         d = np.linalg.solve(K, -np.vstack([top, bottom]))
         return ConstrainedDynamics(acc, lam, contacts, d[:n], d[n:])
+
+    def second_derivatives(self, q, v, u, p, contacts: Sequence[int] = ()
+                           ) -> tuple[np.ndarray, np.ndarray]:
+        """∂²q̈/∂y² (n, n_y, n_y) and ∂²λ/∂y² (3 k, n_y, n_y), y = (q, q̇, u, p)."""
+        first = self.constrained(q, v, u, p, contacts, derivatives=True)
+        q, v, u, p = (np.asarray(x, dtype=float) for x in (q, v, u, p))
+        n, n_u, n_p = self.n, self.actuation.shape[1], len(p)
+        rows = [3 * c + k for c in first.contacts for k in range(3)]
+        n_c, n_y = 3 * self.f.N_POINTS, 2 * n + n_u + n_p
+        # each unit direction of y, in w = (q, v, a, lam, p): (n_y, 3n + n_c + n_p)
+        w = np.zeros((n_y, 3 * n + n_c + n_p))
+        w[np.arange(2 * n), np.arange(2 * n)] = 1.0
+        w[2 * n + n_u + np.arange(n_p), 3 * n + n_c + np.arange(n_p)] = 1.0
+        w[:, 2 * n:3 * n] = first.d_acceleration.T
+        w[:, 3 * n + np.array(rows, dtype=int)] = first.d_forces.T
+        full = np.zeros(n_c)
+        full[rows] = first.forces
+        j, k = np.triu_indices(n_y)
+        d2F = self.f.kkt_second(q, v, first.acceleration, full, p, w[j], w[k])
+        d2F = np.concatenate([d2F[:, :n], d2F[:, n:][:, rows]], axis=1)
+        K = np.zeros((n + len(rows), n + len(rows)))
+        K[:n, :n] = self.f.mass_matrix(q, p)
+        J = self.f.point_jacobians(q).reshape(-1, n)[rows]
+        K[:n, n:], K[n:, :n] = -J.T, J
+        d2s = np.linalg.solve(K, -d2F.T)                    # (n + m, pairs)
+        out = np.zeros((n + len(rows), n_y, n_y))
+        out[:, j, k] = d2s
+        out[:, k, j] = d2s
+        return out[:n], out[n:]

@@ -67,7 +67,21 @@ def _atoms(expr) -> list:
 
 def jacobian(tape: Tape, outputs: Sequence, wrt: Sequence[sp.Symbol]) -> list[dict]:
     """Per output, {j: ∂output/∂wrt[j]} (tape atoms, structurally non-zero entries only)."""
-    seed = {w: {j: sp.Integer(1)} for j, w in enumerate(wrt)}
+    return _propagate(tape, outputs, {w: {j: sp.Integer(1)} for j, w in enumerate(wrt)})
+
+
+def directional(tape: Tape, outputs: Sequence, direction: dict) -> list:
+    """Per output, its derivative along ``direction`` ({input symbol: its component, a
+    symbol or number}) — one forward-mode tangent, about the cost of the program itself.
+    Applied twice (to its own result, with a second direction) it gives the second
+    derivative D²f[d₁, d₂]."""
+    rows = _propagate(tape, outputs, {w: {0: sp.sympify(d)} for w, d in direction.items()
+                                      if d != 0})
+    return [row.get(0, sp.Integer(0)) for row in rows]
+
+
+def _propagate(tape: Tape, outputs: Sequence, seed: dict) -> list[dict]:
+    """Forward mode from ``seed`` ({input: {column: derivative}}) to the outputs."""
     derivatives: dict = dict(seed)
     needed = _reachable(tape, outputs)
     for symbol, expr in list(tape.entries):
@@ -115,14 +129,14 @@ class _Printer(NumPyPrinter):
 
 def emit(tape: Tape, name: str, doc: str, inputs: Sequence[tuple[str, Sequence[sp.Symbol]]],
          outputs: Sequence[tuple[tuple, sp.Expr]], shape: tuple) -> str:
-    """A NumPy function ``name(*arrays)`` returning ``(..., *shape)``: ``inputs`` names each
-    argument array and the symbols of its last axis; ``outputs`` are (index, value) pairs
+    """A NumPy function ``name(*arrays)`` returning ``(..., *shape)`` (the leading axes of
+    the arguments broadcast): ``inputs`` names each argument array and the symbols of its
+    last axis; ``outputs`` are (index, value) pairs
     (values absent are zero).  Only the assignments the outputs need are printed."""
     printer = _Printer({"fully_qualified_modules": True})
     needed = _reachable(tape, [v for _, v in outputs])
     args = ", ".join(arg for arg, _ in inputs)
     lines = [f"def {name}({args}):", f'    """{doc}"""']
-    first = inputs[0][0]
     for arg, symbols in inputs:
         lines.append(f"    {arg} = numpy.asarray({arg}, dtype=float)")
         for i, s in enumerate(symbols):
@@ -131,7 +145,8 @@ def emit(tape: Tape, name: str, doc: str, inputs: Sequence[tuple[str, Sequence[s
     for symbol, expr in tape.entries:
         if symbol in needed:
             lines.append(f"    {symbol} = {printer.doprint(expr)}")
-    lines.append(f"    out = numpy.zeros({first}.shape[:-1] + {tuple(shape)!r})")
+    lead = ", ".join(f"{arg}.shape[:-1]" for arg, _ in inputs)
+    lines.append(f"    out = numpy.zeros(numpy.broadcast_shapes({lead}) + {tuple(shape)!r})")
     for index, value in outputs:
         if value != 0:
             target = ", ".join(str(i) for i in index)
