@@ -11,7 +11,8 @@ from sqp_robust.model import LinkInertia, ModelError, read_urdf
 from sqp_robust.model.codecache import CodeCache
 from sqp_robust.model.rigid3d import generate
 from sqp_robust.model.rigid3d.contact import EulerSingularityError, RigidBodyDynamics
-from sqp_robust.model.rigid3d.impact import plastic_impact, pyramid_matrix, pyramid_rows
+from sqp_robust.model.rigid3d.impact import (impact_second_derivatives, plastic_impact,
+                                             pyramid_matrix, pyramid_rows)
 from sqp_robust.model.rigid3d.tape import Tape, emit, jacobian
 from sqp_robust.model.rigid3d.tree import UrdfError, rigid_tree
 from tests.fdcheck import central_differences
@@ -252,3 +253,21 @@ def test_second_derivatives_match_differences_of_the_first(contacts):
     _close(d2a, central_differences(lambda z: first(z, "a"), y, STEP), 1e-5)
     if contacts:
         _close(d2f, central_differences(lambda z: first(z, "f"), y, STEP), 1e-5)
+
+
+@pytest.mark.parametrize("contacts", [(0,), (0, 1, 2, 3)])
+def test_impact_second_derivatives_match_differences_of_the_first(contacts):
+    tree, fns = solo()
+    rb = RigidBodyDynamics(fns)
+    n = tree.n
+    q, v, _, p = _state(np.random.default_rng(31 + len(contacts)), n, 12, len(tree.parameters))
+    y = np.concatenate([q, v, p])
+    d2v, d2i = impact_second_derivatives(rb, q, v, p, contacts)
+    assert d2v.shape == (n, y.size, y.size)
+
+    def first(z, part):
+        r = plastic_impact(rb, z[:n], z[n:2 * n], z[2 * n:], contacts, derivatives=True)
+        return r.d_velocity if part == "v" else r.d_impulses
+
+    _close(d2v, central_differences(lambda z: first(z, "v"), y, STEP), 1e-5)
+    _close(d2i, central_differences(lambda z: first(z, "i"), y, STEP), 1e-5)

@@ -12,7 +12,11 @@ both equations at the solution, with w = q̇⁺ − q̇⁻:
 
 in (q, q̇⁻, p), where ∂(M w)/∂(q, p) is the inverse dynamics' Jacobian at (q̇ = 0, q̈ = w)
 minus its value at q̈ = 0 (gravity) and ∂(J_c q̇⁺)/∂q the points' acceleration Jacobian at
-(q̇ = 0, q̈ = q̇⁺) — generated functions all.
+(q̇ = 0, q̈ = q̇⁺) — generated functions all.  Second derivatives (:func:`impact_second_derivatives`)
+as for the contact dynamics: K ∂²s[δ₁, δ₂] = −D²G[(δ₁, ∂s δ₁), (δ₂, ∂s δ₂)], s = (q̇⁺, Λ), with
+D²G from the generated ``kkt_second``: the first block is F₁ = M q̈ + h − Jᵀλ at (q, 0,
+q̇⁺ − q̇⁻, Λ, p) minus gravity (F₁ at (q, 0, 0, 0, p)), the second F₂ = J q̈ + J̇ q̇ at
+(q, 0, q̇⁺).
 
 **Friction pyramid** (flat ground, normal +z): the Coulomb cone μ F_z ≥ ‖(F_x, F_y)‖ replaced
 by the pyramid of ``facets`` faces inscribed in it — rows F_z ≥ 0 and, for facet i with
@@ -102,3 +106,43 @@ def pyramid_rows(forces, mu: float, facets: int = 4, d_forces=None):
         return rows
     blocks = np.asarray(d_forces, dtype=float).reshape(k, 3, -1)
     return rows, np.einsum("rj,cjy->cry", A, blocks).reshape(k * A.shape[0], -1)
+
+
+def impact_second_derivatives(dynamics, q, v, p, contacts: Sequence[int]
+                              ) -> tuple[np.ndarray, np.ndarray]:
+    """∂²q̇⁺/∂y² (n, n_y, n_y) and ∂²Λ/∂y² (3 k, n_y, n_y), y = (q, q̇⁻, p)."""
+    f = dynamics.f
+    first = plastic_impact(dynamics, q, v, p, contacts, derivatives=True)
+    q, v, p = (np.asarray(x, dtype=float) for x in (q, v, p))
+    n, n_p, n_c = f.N, len(p), 3 * f.N_POINTS
+    rows = [3 * c + k for c in first.contacts for k in range(3)]
+    n_y = 2 * n + n_p
+    j, k = np.triu_indices(n_y)
+    eye = np.eye(n_y)
+
+    def directions(a_part):             # unit directions of y in w = (q, v, a, lam, p)
+        w = np.zeros((n_y, 3 * n + n_c + n_p))
+        w[:, :n] = eye[:, :n]
+        w[:, 2 * n:3 * n] = a_part
+        w[:, 3 * n + np.array(rows, dtype=int)] = first.d_impulses.T
+        w[:, 3 * n + n_c:] = eye[:, 2 * n:]
+        return w
+
+    zero, full = np.zeros(n), np.zeros(n_c)
+    full[rows] = first.impulses
+    jump = directions(first.d_velocity.T - eye[:, n:2 * n])   # d(q̇⁺ − q̇⁻)
+    top = f.kkt_second(q, zero, first.velocity - v, full, p, jump[j], jump[k])[:, :n]
+    gravity = directions(np.zeros((n_y, n)))
+    gravity[:, 3 * n:3 * n + n_c] = 0.0
+    top = top - f.kkt_second(q, zero, zero, np.zeros(n_c), p, gravity[j], gravity[k])[:, :n]
+    after = directions(first.d_velocity.T)
+    bottom = f.kkt_second(q, zero, first.velocity, full, p, after[j], after[k])[:, n:][:, rows]
+    M = f.mass_matrix(q, p)
+    J = f.point_jacobians(q).reshape(-1, n)[rows]
+    K = np.zeros((n + len(rows), n + len(rows)))
+    K[:n, :n], K[:n, n:], K[n:, :n] = M, -J.T, J
+    d2s = np.linalg.solve(K, -np.hstack([top, bottom]).T)
+    out = np.zeros((n + len(rows), n_y, n_y))
+    out[:, j, k] = d2s
+    out[:, k, j] = d2s
+    return out[:n], out[n:]
