@@ -66,6 +66,7 @@ def evaluation() -> None:
     import numpy as np
 
     from sqp_robust.model.rigid3d.contact import RigidBodyDynamics
+    from sqp_robust.model.rigid3d.impact import impact_second_derivatives, plastic_impact
     from tests.rigid3d_cases import solo
 
     tree, fns = solo()
@@ -80,11 +81,14 @@ def evaluation() -> None:
         "point_accelerations_jac": lambda: fns.point_accelerations_jac(q, v, v),
         "constrained, 4 feet": lambda: rb.constrained(q, v, u, p, (0, 1, 2, 3)),
         "constrained + derivatives": lambda: rb.constrained(q, v, u, p, (0, 1, 2, 3), True),
+        "constrained, 2nd derivatives": lambda: rb.second_derivatives(q, v, u, p, (0, 1, 2, 3)),
+        "impact of 4 feet + derivatives": lambda: plastic_impact(rb, q, v, p, (0, 1, 2, 3), True),
+        "impact, 2nd derivatives": lambda: impact_second_derivatives(rb, q, v, p, (0, 1, 2, 3)),
     }
     print("evaluation at one state (best of 5):")
     for name, call in calls.items():
         best = min(_timed(call) for _ in range(5))
-        print(f"  {name:28s} {best * 1e3:8.2f} ms")
+        print(f"  {name:32s} {best * 1e3:8.2f} ms")
     batch = np.tile(q, (625, 1))
     best = min(_timed(lambda: fns.inverse_dynamics_jac(batch, batch, batch, p)) for _ in range(3))
     print(f"  inverse_dynamics_jac, 625 states batched: {best * 1e3:8.2f} ms")

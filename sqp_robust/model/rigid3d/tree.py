@@ -28,7 +28,7 @@ import sympy as sp
 
 from sqp_robust.model.urdf import UrdfError, UrdfRobot
 from sqp_robust.model.urdf_checks import check_uncertain
-from sqp_robust.model.urdf_planar import LinkCom, LinkInertia, LinkMass, Parameter, Payload
+from sqp_robust.model.urdf_planar import LinkInertia, _link_masses
 
 BASE_NAMES = ("x", "y", "z", "yaw", "pitch", "roll")
 _BASE_JOINTS = (("prismatic", (1, 0, 0)), ("prismatic", (0, 1, 0)), ("prismatic", (0, 0, 1)),
@@ -100,43 +100,22 @@ class RigidTree:
         return chain
 
 
+def _exact(value):
+    """A planar-reader number as :func:`number` writes it (a symbol stays a symbol)."""
+    return number(value) if isinstance(value, (sp.Float, float, int, np.floating)) else value
+
+
 def _link_inertias(robot: UrdfRobot, uncertain: Sequence) -> tuple[dict, list, list, list]:
-    """Per link: [(mass, com)] with inertia about the com, in the link frame; the parameters."""
-    items = {link.name: [(number(link.inertial.mass), [number(c) for c in link.inertial.com],
-                          matrix(link.inertial.inertia))] for link in robot.links}
-    symbols, nominal, delta = [], [], []
+    """Per link: [(mass, com, inertia about the com)] in the link frame, and the parameters
+    (symbols, nominal values, half-widths) — read as the planar reduction reads them."""
     for spec in uncertain:
-        symbol = sp.Symbol(spec.symbol) if isinstance(spec.symbol, str) else spec.symbol
-        if symbol in symbols:
-            raise UrdfError(f"{robot.name}: parameter {symbol} declared twice")
-        symbols.append(symbol)
-        delta.append(float(spec.delta))
-        if isinstance(spec, Parameter):
-            nominal.append(float(spec.nominal))
-            continue
         if isinstance(spec, LinkInertia):
             raise UrdfError(f"LinkInertia({spec.link!r}): a lateral-axis inertia is planar; "
                             "not supported in 3-D")
-        robot.link(spec.link)
-        mass, com, inertia = items[spec.link][0]
-        if isinstance(spec, LinkMass):
-            nominal.append(float(mass) if spec.nominal is None else float(spec.nominal))
-            items[spec.link][0] = (symbol, com, inertia)
-        elif isinstance(spec, LinkCom):
-            if spec.axis not in ("x", "y", "z"):
-                raise UrdfError(f"LinkCom({spec.link!r}): axis must be x, y or z, not "
-                                f"{spec.axis!r}")
-            k = "xyz".index(spec.axis)
-            nominal.append(float(com[k]) if spec.nominal is None else float(spec.nominal))
-            com = list(com)
-            com[k] = symbol
-            items[spec.link][0] = (mass, com, inertia)
-        elif isinstance(spec, Payload):
-            nominal.append(float(spec.nominal))
-            items[spec.link].append((symbol, [number(c) for c in spec.at], sp.zeros(3, 3)))
-        else:
-            raise UrdfError(f"unknown uncertain-parameter specification {spec!r}")
-    return items, symbols, nominal, delta
+    items, symbols, nominal, delta = _link_masses(robot, uncertain)
+    inertias = {name: [(_exact(mass), [_exact(c) for c in com], matrix(inertia))
+                       for mass, com, inertia, _ in entries] for name, entries in items.items()}
+    return inertias, symbols, nominal, delta
 
 
 def skew(v) -> sp.Matrix:
