@@ -8,7 +8,7 @@ Cold: a fresh process reads the URDF, traces the algorithms and prints the modul
 wall time of that call, imports excluded), into an empty code cache.  Cached: a second fresh
 process does the same call, which now reads the cache (CPU and wall of the call; and of the
 whole process, interpreter start and imports included).  Agreement: the largest errors of
-tests/test_rigid3d_pinocchio.py over its 50 random states (a, λ relative to max(1, |ref|)).
+tests/model/test_rigid3d_pinocchio.py over its 50 random states (a, λ relative to max(1, |ref|)).
 """
 
 import json
@@ -101,7 +101,7 @@ def _timed(call) -> float:
 
 
 def agreement() -> None:
-    from tests import test_rigid3d_pinocchio as t
+    from tests.model import test_rigid3d_pinocchio as t
     from tests.rigid3d_cases import PAYLOAD_AT, solo
     from tests.urdf_cases import SOLO_URDF
 
