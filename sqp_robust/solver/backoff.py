@@ -101,12 +101,17 @@ def second_order_backoff(problem: Problem, z: np.ndarray, eps: float = 0.5) -> d
 def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
                         blocks: Optional[Sequence[RowBlock]] = None,
                         context: Optional[RowContext] = None,
-                        integrator: Optional[IntegratorOptions] = None) -> tuple[dict, dict]:
+                        integrator: Optional[IntegratorOptions] = None,
+                        boundary: bool = False) -> tuple[dict, dict]:
     """(β⁻, β⁺): the back-off below (imposed) and its counterpart above, ½ max(0, λ_max(Ĥ)),
     so that the second-order tube is [c − ρ − β⁻, c + ρ + β⁺] (reported, not imposed), per
     row block of ``blocks`` (default: the robust NLP's).  ``integrator``: the stencil's
     replay (default the accurate one; ``IntegratorOptions("plan")`` is the fixed-step RK4
-    on the fine grid that earlier versions used)."""
+    on the fine grid that earlier versions used).  ``boundary``: the stencil's directions
+    on the boundary of the set replayed too (:func:`boundary_samples`), and β what the
+    samples and the quadratic model's exact minimum over the set ask for beyond the
+    first-order tube (:func:`_sampled_backoff`; the tube check of
+    :mod:`sqp_robust.solver.tube_check`)."""
     if blocks is None or context is None:
         from sqp_robust.solver.nlp import row_structure
 
@@ -118,33 +123,105 @@ def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
     plan = dataclasses.replace(ReplayPlan.from_decision(problem, layout, z),
                                substeps=layout.substeps * L)
     s = hessian_stencil(model.n_p, eps)
-    rep = replay(model, plan, problem.p_nominal + s * problem.delta_max, record=True,
-                 options=IntegratorOptions() if integrator is None else integrator)
-    grids = [_grid_backoff(rec, stencil_hessians(rec.constraints, model.n_p, eps))
+    edge = boundary_samples(model.n_p, problem.tube) if boundary else s[:0]
+    rep = replay(model, plan, problem.p_nominal + np.vstack([s, edge]) * problem.delta_max,
+                 record=True, options=IntegratorOptions() if integrator is None else integrator)
+    n_s = len(s)
+    grids = [_grid_backoff(rec, stencil_hessians(rec.constraints[:n_s], model.n_p, eps),
+                           [_sampled_backoff(rec.constraints, n_s, edge, eps, problem.tube,
+                                             sign) for sign in (1.0, -1.0)])
              for rec in rep.modes]
-    impacts = _impact_backoff(rep, model.n_p, eps)
+    impacts = _impact_backoff(rep, model.n_p, eps, n_s)
     return tuple(_per_row_block(rep, blocks, context, layout.substeps, L,
                                 [g[k] for g in grids], impacts[k]) for k in (0, 1))
 
 
-def _impact_backoff(rep, n_p: int, eps: float) -> tuple[dict, dict]:
+def boundary_samples(n: int, norm: str = "ellipsoid") -> np.ndarray:
+    """Scaled offsets s on the boundary of the uncertainty set: ±eᵢ and (±1, ±1) in every
+    pair (i, j) — :func:`hessian_stencil`'s directions at full size; for the ellipsoid
+    (‖s‖₂ ≤ 1) the pairs are scaled to ‖s‖ = 1, for the box they are its corners' faces."""
+    s = hessian_stencil(n, 1.0)[1:]
+    if norm == "box":
+        return s
+    return s / np.linalg.norm(s, axis=1, keepdims=True)
+
+
+def ball_minimum(g: np.ndarray, H: np.ndarray, iterations: int = 60) -> np.ndarray:
+    """min over ‖s‖₂ ≤ 1 of g·s + ½ sᵀHs (…), vectorised: the trust-region subproblem by its
+    dual, max over μ ≥ max(0, −λ_min) of −½ Σ g̃ᵢ²/(λᵢ + μ) − ½μ (g̃ = Qᵀg, H = QΛQᵀ;
+    strong duality holds for this problem), a concave function of μ maximised by bisection
+    on its derivative ½(Σ g̃ᵢ²/(λᵢ + μ)² − 1)."""
+    lam, Q = np.linalg.eigh(H)
+    gt2 = np.einsum("...ji,...j->...i", Q, g) ** 2
+    lo = np.maximum(0.0, -lam[..., 0])
+    hi = lo + np.sqrt(np.sum(gt2, axis=-1)) + 1.0
+
+    def slope(mu):
+        d = lam + mu[..., None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            q = np.where(gt2 > 0.0, gt2 / np.maximum(d, 1e-300) ** 2, 0.0)
+        return np.sum(q, axis=-1) - 1.0
+
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        up = slope(mid) > 0.0
+        lo, hi = np.where(up, mid, lo), np.where(up, hi, mid)
+    mu = np.where(slope(np.maximum(0.0, -lam[..., 0])) <= 0.0,
+                  np.maximum(0.0, -lam[..., 0]), hi)
+    d = lam + mu[..., None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = np.where(gt2 > 0.0, gt2 / np.maximum(d, 1e-300), 0.0)
+    return -0.5 * np.sum(q, axis=-1) - 0.5 * mu
+
+
+def stencil_gradients(values: np.ndarray, n: int, eps: float) -> np.ndarray:
+    """g (…, n): central differences of :func:`hessian_stencil`'s values ±ε eᵢ, in s."""
+    return np.stack([(values[1 + 2 * i] - values[2 + 2 * i]) / (2.0 * eps) for i in range(n)],
+                    axis=-1)
+
+
+def _sampled_backoff(values: np.ndarray, n_s: int, edge: np.ndarray, eps: float, norm: str,
+                     sign: float) -> Optional[np.ndarray]:
+    """The back-off the stencil and the boundary samples s_k (``values[n_s:]``) ask for
+    beyond the first-order tube ρ̃ = ‖g‖ (g from the stencil's central differences; ‖g‖₁ for
+    the box): max of c₀ − ρ̃ − min_k c(s_k) (a sample below the tube) and, for the
+    ellipsoid, c₀ − ρ̃ − min_{‖s‖≤1} (c₀ + g·s + ½ sᵀĤs) (the quadratic model's exact minimum
+    over the set, :func:`ball_minimum`); ``sign`` −1: the bound above.  None without
+    boundary samples."""
+    if not len(edge):
+        return None
+    values = sign * values
+    n = edge.shape[1]
+    g = stencil_gradients(values[:n_s], n, eps)
+    rho = np.sum(np.abs(g), axis=-1) if norm == "box" else np.linalg.norm(g, axis=-1)
+    beta = values[0] - rho - np.min(values[n_s:], axis=0)
+    if norm != "box":
+        H = stencil_hessians(values[:n_s], n, eps)
+        beta = np.maximum(beta, -rho - ball_minimum(g, H))
+    return np.maximum(beta, 0.0)
+
+
+def _impact_backoff(rep, n_p: int, eps: float, n_s: Optional[int] = None
+                    ) -> tuple[dict, dict]:
     """(β⁻, β⁺) {switch j: (n_c,)} of every checked impact's constraints, from their values
-    at each stencil sample's own impact (0 where a stencil sample did not switch)."""
+    at each stencil sample's own impact (0 where a stencil sample did not switch; the
+    first ``n_s`` samples are the stencil)."""
     out: tuple[dict, dict] = ({}, {})
     for j, values in (rep.impact_values or {}).items():
-        H = stencil_hessians(values, n_p, eps)
+        H = stencil_hessians(values[:n_s], n_p, eps)
         for k, sign in enumerate((1.0, -1.0)):
             out[k][j] = np.nan_to_num(backoff_of_hessians(np.nan_to_num(sign * H, nan=0.0)))
     return out
 
 
-def _grid_backoff(rec, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _grid_backoff(rec, H: np.ndarray, sampled=(None, None)) -> tuple[np.ndarray, np.ndarray]:
     """(β⁻, β⁺) (N, S·L+1, n_c) on one mode's fine grid; a point where a stencil sample is in
-    another mode takes the largest valid value of its interval."""
+    another mode takes the largest valid value of its interval.  ``sampled``: (β⁻, β⁺) from
+    the boundary samples (:func:`_sampled_backoff`), used instead of the quadratic bound."""
     valid = rec.in_mode.all(axis=0)                                       # (N, S·L+1)
     out = []
-    for sign in (1.0, -1.0):
-        beta = backoff_of_hessians(sign * H)
+    for k, sign in enumerate((1.0, -1.0)):
+        beta = backoff_of_hessians(sign * H) if sampled[k] is None else sampled[k]
         beta = np.where(valid[..., None], beta, np.nan)
         worst = np.nanmax(np.where(np.isnan(beta), -np.inf, beta), axis=1, keepdims=True)
         out.append(np.where(np.isnan(beta), np.maximum(worst, 0.0), beta))
@@ -184,6 +261,7 @@ class BackoffSchedule:
     tolerance: float = 0.05
     eps: float = 0.5
     beta: Optional[dict] = None          # imposed
+    boundary: bool = False               # β also from the boundary samples (tube check)
     upper: Optional[dict] = None         # β⁺ of the last computation (reported)
     log: list = field(default_factory=list)
     _at: Optional[np.ndarray] = None
@@ -218,7 +296,7 @@ class BackoffSchedule:
             return False
         self._at, self._moved = np.array(z, dtype=float), 0.0
         new, self.upper = second_order_bounds(self.problem, z, self.eps, self.blocks,
-                                              self.context)
+                                              self.context, boundary=self.boundary)
         old = self.beta
         merged = new if old is None else {k: np.maximum(old.get(k, 0.0), v)
                                           for k, v in new.items()}

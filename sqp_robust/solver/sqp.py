@@ -7,7 +7,9 @@ structure, the QP structure (:mod:`sqp_robust.solver.iteration`) — and then
   :mod:`~sqp_robust.solver.sanity`, the strategy (``auto``: the robust solve from the
   starting point and, if it fails, the continuation from the nominal plan in the uncertainty
   scale, :mod:`~sqp_robust.solver.globalisation`), and the second-order back-off updated
-  inside the iteration (:mod:`~sqp_robust.solver.backoff`);
+  inside the iteration (:mod:`~sqp_robust.solver.backoff`), and the tube check of the solved
+  plan (:mod:`~sqp_robust.solver.tube_check`: re-solved with a larger β where the true system
+  at the set's boundary shows the back-off short);
 * :meth:`SQPSolver.update` changes the initial state, the terminal target, the time-step
   bounds, the uncertainty set or fixes the back-off without rebuilding the NLP or the QP
   structure — as osqp's setup/update/solve (shapes checked, structural changes refused);
@@ -58,6 +60,7 @@ from sqp_robust.solver.records import (  # noqa: F401  (the names scripts import
 )
 from sqp_robust.solver.refinement import solve_with_scenarios
 from sqp_robust.solver.sanity import ModelSanityError, check_guards, check_start
+from sqp_robust.solver.tube_check import checked_tube
 
 _Iterate = Iterate          # the earlier private name (tests and scripts)
 
@@ -150,6 +153,7 @@ class SQPSolver(SQPIteration):
         if self.check_model:
             check_start(problem, self.formulation, z0)
         result = solve_globalised(self, z0, callback)
+        result = checked_tube(self, result, callback)
         result = self._refine(result, callback)
         if self.check_model and result.success and result.trajectory is not None:
             try:

@@ -1,0 +1,159 @@
+"""The tube check of a solved robust plan: is its back-off what the true system needs there?
+
+The contact-robust plan imposes c − ρ_c − β ≥ 0 (eqs. 6–7 with the second-order back-off β
+of :mod:`~sqp_robust.solver.backoff`).  β is computed inside the iteration from a stencil
+of replays at half the set's size (a secant curvature), and checked at the plan itself only
+when the iteration converges; a run that ends otherwise (a stationary point, a failed line
+search accepted as solved) keeps the β of an earlier iterate.  And a quadratic model of the
+constraint in p is not conservative when the higher-order terms matter (a spring's phase
+under ±10 % stiffness and mass over a 0.4 s stance: issue 33's ``spring_leg_hopper_wide``).
+
+So a solved plan is checked once more, independently of the iteration's record: one
+accurate replay (error-controlled, on the stencil's fine grid, not the plan's) of the
+stencil *and* of the stencil's directions on the boundary of the set
+(:func:`~sqp_robust.solver.backoff.boundary_samples`), giving per check point the required
+
+    β_req = max(½ max(0, −λ_min(Ĥ)),  max_k (c₀ + g·s_k − c(s_k)))
+
+— the quadratic back-off and the largest nonlinear remainder at a boundary sample s_k beyond
+the first-order prediction (g from the stencil's central differences).  Where the plan's
+rows with β_req instead of the imposed β are violated by more than ``TOLERANCE`` of their
+tube (ρ + β), the prediction is measurably non-conservative: the plan is re-solved,
+warm-started, with β fixed at max(imposed, β_req) (β only grows), and checked again, at most
+``ROUNDS`` times.  A plan whose rows hold under β_req is returned unchanged (the built-in
+problems: their costs and iteration counts are those without the check).  Every check is
+logged in the result's ``second_order`` (``"check": "tube"``) and the message says what was
+done.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from sqp_robust.solver.backoff import second_order_bounds
+from sqp_robust.solver.records import announce
+from sqp_robust.tubes.kinds import row_kind
+
+ROUNDS = 3
+TOLERANCE = 0.05          # of the row's tube ρ + β: what "measurably" means
+CHECK_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError)
+
+
+@dataclass(frozen=True)
+class TubeCheck:
+    """One check: ``required`` β per row block (max of the imposed and β_req), the largest
+    shortfall ``excess`` of a row under it relative to the row's tube, and where it is."""
+
+    required: dict
+    excess: float
+    where: str
+
+    @property
+    def passed(self) -> bool:
+        return self.excess <= TOLERANCE
+
+
+def check_tube(structure, constraints, imposed: Optional[dict], problem, z) -> TubeCheck:
+    """The check of the plan z (its ``constraints`` evaluated at z) against the row
+    ``structure`` of its NLP (:func:`sqp_robust.solver.nlp.row_structure`)."""
+    lower, _ = second_order_bounds(problem, z, blocks=structure.blocks,
+                                   context=structure.context, boundary=True)
+    imposed = imposed or {}
+    by_key = {(c.mode_index, c.name, c.kind): c for c in constraints}
+    scale = problem.tube_options.radius_scale
+    required = dict(lower)
+    excess, where = 0.0, ""
+    for block in structure.blocks:
+        if not block.tightened or block.key not in required or block.key not in by_key:
+            continue
+        c = by_key[block.key]
+        s = scale if row_kind(block.kind).scales_radius else 1.0
+        tube = s * c.radius + required[block.key]
+        margin = block.sign * (c.value - block.bound) - tube
+        shortfall = float(np.max(-margin / np.maximum(tube, 1e-12)))
+        if shortfall > excess:
+            excess = shortfall
+            where = f"{problem.mode_names[block.mode_index]}.{block.name} ({block.kind})"
+    return TubeCheck(required, excess, where)
+
+
+def applies(solver, result) -> bool:
+    """Whether a solved plan of ``solver`` gets the tube check: a robust formulation with the
+    second-order back-off updated by the iteration (not fixed by the caller), checked
+    constraints, and a solved plan."""
+    problem = solver.problem
+    checked = any(c.robust and c.failure for c in problem.constraints)
+    return (problem.tube_options.second_order and solver.formulation != "nominal"
+            and not solver.fixed_backoff and checked and result.success
+            and result.trajectory is not None)
+
+
+def checked_tube(solver, result, callback=None):
+    """``result`` after the tube check (module docstring): unchanged when the check passes,
+    else re-solved with the required β until it passes (at most ``ROUNDS`` re-solves).  The
+    result's iterations and solve time are the totals; its ``second_order`` log has one
+    entry per check; its message says what was done."""
+    if not applies(solver, result):
+        return result
+    start = time.perf_counter()
+    problem, structure = solver.problem, solver.nlp.structure
+    first, log, iterations, current = result, list(result.refinement), result.iterations, result
+    for r in range(ROUNDS + 1):
+        try:
+            check = check_tube(structure, current.constraints, current.backoff, problem,
+                               current.z)
+        except CHECK_ERRORS as exc:
+            log.append({"check": "tube", "round": r, "skipped": f"replay: {exc}"})
+            break
+        log.append({"check": "tube", "round": r, "iteration": iterations,
+                    "cost": current.cost, "excess": check.excess, "where": check.where,
+                    "max_backoff": max((float(np.max(v)) for v in check.required.values()),
+                                       default=0.0),
+                    "applied": not check.passed and r < ROUNDS})
+        if check.passed or r == ROUNDS:
+            break
+        announce(callback, f"tube check round {r + 1}",
+                 f"the back-off at the solved plan is short by {check.excess:.0%} of the "
+                 f"tube at {check.where}; re-solving with it")
+        nxt = _checked_iteration(problem, solver.formulation, check.required,
+                                 solver.nlp.scenarios).iterate(current.z, callback)
+        iterations += nxt.iterations
+        current = nxt
+        if not nxt.success:
+            break
+    rounds = sum(1 for e in log[len(first.refinement):] if e.get("applied"))
+    if not rounds:
+        return dataclasses.replace(first, refinement=tuple(log))
+    last = log[-1]
+    note = (f"; tube check: the back-off at the solved plan was short by "
+            f"{log[len(first.refinement)]['excess']:.0%} of the tube at "
+            f"{log[len(first.refinement)]['where']} (boundary samples beyond the quadratic "
+            f"back-off), re-solved with it {rounds} time(s)")
+    if last.get("excess", 0.0) > TOLERANCE:
+        note += f"; still short by {last['excess']:.0%} at {last['where']}"
+    return dataclasses.replace(current, message=current.message + note,
+                               iterations=iterations,
+                               solve_time_s=first.solve_time_s + time.perf_counter() - start,
+                               refinement=tuple(log), backoff_upper=first.backoff_upper)
+
+
+def _checked_iteration(problem, formulation: str, seed: dict, scenarios):
+    """An SQP run whose β schedule starts from ``seed`` (imposed from the first iterate) and
+    takes the boundary samples into every update, so that β follows the plan as it moves."""
+    from sqp_robust.solver.iteration import SQPIteration
+
+    class Checked(SQPIteration):
+        def begin(self, data=None):
+            state = super().begin(data)
+            if state.schedule is not None:
+                state.schedule.boundary = True
+                state.schedule.beta = dict(seed)
+                state.data = state.data.with_backoff(seed)
+            return state
+
+    return Checked(problem, formulation, None, scenarios)
