@@ -42,6 +42,7 @@ from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.simulation.feedback import feedback_gains
 from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES, PlannedTrajectory  # noqa: F401
+from sqp_robust.solver.sanity import vanishing_at_entry
 from sqp_robust.tubes.continuous import window_constraints
 from sqp_robust.tubes.kinds import ROW_KINDS, row_kind
 from sqp_robust.tubes.path import PathConstraint
@@ -88,11 +89,13 @@ def row_context(problem: Problem, formulation: str, scenarios=()) -> RowContext:
     model = problem.compiled_model()
     tight = formulation != "nominal"
     windows = ()
+    vanishing = frozenset((f.switch + 1, f.constraint) for f in vanishing_at_entry(problem)) \
+        if tight else frozenset()
     if tight and problem.tube_options.event_timing:
         robust = [(c.mode, c.name) for c in problem.constraints if c.robust]
         y_ref = model.stack(problem.x0, problem.modes[0].guess_u[0], problem.p_nominal, 0.0)
-        windows = window_constraints(model, problem.mode_names, robust, y_ref)
-    return RowContext(problem, model, tight, windows, tuple(scenarios))
+        windows = window_constraints(model, problem.mode_names, robust, y_ref, vanishing)
+    return RowContext(problem, model, tight, windows, tuple(scenarios), vanishing)
 
 
 def row_structure(problem: Problem, formulation: str, scenarios=()) -> RowStructure:

@@ -23,7 +23,11 @@ is 0 whatever the plan does — e.g. a contact force, or a friction cone (μF_z)
 stance mode that ends at liftoff (F_z = 0 on the liftoff guard).  Such a constraint is detected
 by sampling states on the guard surface g = 0 near the planned switch (Newton-projected random
 perturbations); if |c| is 0 (to :data:`ZERO_TOLERANCE`) at all of them the robust solve is
-rejected with a hint.  (A massless leg's ground force points along the leg, so both F_x and
+rejected with a hint — for a constraint of the mode that ends there.  One of the mode that
+*starts* there (after the reset: a spring-leg force with the actuator unloaded at touchdown)
+is treated instead (issue 33, lever 4; :func:`vanishing_at_entry`): its tube is not imposed
+at the switch instant nor on the early-switch branch, where c is 0 and negative by
+construction, and the solve says so.  (A massless leg's ground force points along the leg, so both F_x and
 F_z, and μF_z ± F_x with them, vanish at liftoff.)
 
 Every failure raises :class:`ModelSanityError` with one line naming the transition, the mode
@@ -163,15 +167,41 @@ _ZERO_HINT = ("mark it \"robust\": false in the problem (c ≥ 0 is then imposed
               "liftoff, or end the mode with a guard on another quantity")
 
 
-def check_zero_at_switch(problem, model: CompiledModel, traj: PlannedTrajectory) -> None:
-    """Raise :class:`ModelSanityError` (with a hint) for a robust constraint of a robust solve
-    that is 0 everywhere on a planned switch's guard surface (so c ≥ ρ_c > 0 cannot hold)."""
+@dataclass(frozen=True)
+class ZeroAtSwitch:
+    """A robust constraint that is 0 everywhere on a planned switch's guard surface: of the
+    source mode ``at its end`` (it is the guard, or vanishes with it) or of the target mode
+    ``at its start`` (after the reset: a force that ramps from 0 at touchdown)."""
+
+    switch: int
+    mode: str
+    constraint: str
+    transition: str
+    side: str
+    largest: float
+    samples: int
+
+    @property
+    def at_start(self) -> bool:
+        return self.side == "at its start"
+
+    def describe(self) -> str:
+        return (f"constraint {self.constraint} of mode {self.mode} is robust but identically 0 "
+                f"on the guard surface of transition {self.transition} (|c| ≤ "
+                f"{self.largest:.2g} at {self.samples} states sampled on it, {self.side})")
+
+
+def zero_at_switch(problem, model: CompiledModel, traj: PlannedTrajectory
+                   ) -> list[ZeroAtSwitch]:
+    """Every robust constraint 0 at every state sampled on a planned switch's guard surface
+    (Newton-projected perturbations of the plan's switch state; module docstring)."""
     if not np.any(problem.delta_max > 0) and problem.x0_delta is None:
-        return
+        return []
     robust = {(c.mode, c.name) for c in problem.constraints if c.robust}
     rng = np.random.default_rng(0)
     n_x, us = model.n_x, model.u_slice
-    for mt, nxt in zip(traj.modes[:-1], traj.modes[1:]):
+    out = []
+    for j, (mt, nxt) in enumerate(zip(traj.modes[:-1], traj.modes[1:])):
         tr = model.transition(mt.name, nxt.name)
         y_end = _mode_points(model, traj, mt)[-1]
         samples = _surface_samples(model, tr, y_end, rng)
@@ -183,30 +213,60 @@ def check_zero_at_switch(problem, model: CompiledModel, traj: PlannedTrajectory)
         y_plus[..., us] = nxt.inputs[0]
         for mode, y, side in ((mt.name, samples, "at its end"),
                               (nxt.name, y_plus, "at its start")):
-            _check_surface_values(model, traj, mode, y, robust, f"{tr.source}->{tr.target}",
-                                  side)
+            out += [ZeroAtSwitch(j, mode, name, f"{tr.source}->{tr.target}", side, largest,
+                                 count)
+                    for name, largest, count in _surface_zeros(model, traj, mode, y, robust)]
+    return out
 
 
-def _check_surface_values(model: CompiledModel, traj: PlannedTrajectory, mode: str,
-                          y: np.ndarray, robust: set, transition: str, side: str) -> None:
-    """Raise when a robust constraint of ``mode`` is 0 at every guard-surface state ``y``
-    (relative to its magnitude along the planned mode)."""
+def check_zero_at_switch(problem, model: CompiledModel, traj: PlannedTrajectory) -> None:
+    """Raise :class:`ModelSanityError` (with a hint) for a robust constraint of a robust solve
+    that is 0 everywhere on a planned switch's guard surface at the end of its mode (so
+    c ≥ ρ_c > 0 cannot hold).  One that vanishes at the *start* of its mode is treated by
+    the rows instead (:func:`vanishing_at_entry`, issue 33 lever 4)."""
+    for found in zero_at_switch(problem, model, traj):
+        if not found.at_start:
+            raise ModelSanityError(f"{found.describe()}, so c ≥ ρ_c > 0 can never hold at "
+                                   f"the planned switch; {_ZERO_HINT}")
+
+
+def vanishing_at_entry(problem, z0=None) -> tuple[ZeroAtSwitch, ...]:
+    """The robust constraints that are 0 on a planned switch's guard surface at the start of
+    their mode (after the reset), found along the plan z0 (default: the initial guess)
+    simulated at the nominal parameters; () when it cannot be simulated."""
+    from sqp_robust.problem.layout import decision_bounds, initial_guess, plan_layout
+    from sqp_robust.simulation.planned import simulate_plan
+    from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
+
+    model = problem.compiled_model()
+    lower, upper = decision_bounds(problem)
+    z = np.clip(initial_guess(problem) if z0 is None else np.asarray(z0, float), lower, upper)
+    try:
+        with np.errstate(all="ignore"):
+            traj = simulate_plan(model, plan_layout(problem), problem.x0, problem.p_nominal, z)
+    except NUMERICAL_FAILURES:
+        return ()
+    return tuple(f for f in zero_at_switch(problem, model, traj) if f.at_start)
+
+
+def _surface_zeros(model: CompiledModel, traj: PlannedTrajectory, mode: str, y: np.ndarray,
+                   robust: set) -> list[tuple[str, float, int]]:
+    """(name, largest |c|, samples) of every robust constraint of ``mode`` that is 0 at every
+    guard-surface state ``y`` (relative to its magnitude along the planned mode)."""
     compiled = model.mode(mode)
     names = [n for n in compiled.constraint_names if (mode, n) in robust]
     if not names:
-        return
+        return []
     mt = next(m for m in traj.modes if m.name == mode)
     along = compiled.constraints(_mode_points(model, traj, mt), 0).value
     values = compiled.constraints(y, 0).value
+    out = []
     for name in names:
         j = compiled.constraint_names.index(name)
         scale = 1.0 + max(np.abs(along[:, j]).max(), np.abs(values[:, j]).max())
         if np.all(np.abs(values[:, j]) <= ZERO_TOLERANCE * scale):
-            raise ModelSanityError(
-                f"constraint {name} of mode {mode} is robust but identically 0 on the guard "
-                f"surface of transition {transition} (|c| ≤ {np.abs(values[:, j]).max():.2g} "
-                f"at {values.shape[0]} states sampled on it, {side}), so c ≥ ρ_c > 0 can never "
-                f"hold at the planned switch; {_ZERO_HINT}")
+            out.append((name, float(np.abs(values[:, j]).max()), values.shape[0]))
+    return out
 
 
 def check_start(problem, formulation: str, z0=None) -> None:
@@ -236,4 +296,5 @@ def check_plan(problem, traj: PlannedTrajectory, formulation: str, at: str) -> N
 
 
 __all__ = ["ModelSanityError", "GuardProfile", "guard_profiles", "guard_rate", "check_guards",
-           "check_zero_at_switch", "check_plan", "check_start", "GUARD_RATE_MARGIN"]
+           "check_zero_at_switch", "check_plan", "check_start", "GUARD_RATE_MARGIN",
+           "ZeroAtSwitch", "zero_at_switch", "vanishing_at_entry"]

@@ -155,6 +155,7 @@ class SQPSolver(SQPIteration):
         result = solve_globalised(self, z0, callback)
         result = checked_tube(self, result, callback)
         result = self._refine(result, callback)
+        result = self._vanishing_note(result)
         if self.check_model and result.success and result.trajectory is not None:
             try:
                 check_guards(problem.compiled_model(), result.trajectory, "solution")
@@ -162,6 +163,23 @@ class SQPSolver(SQPIteration):
                 exc.result = result
                 raise
         return result
+
+    def _vanishing_note(self, result: SolveResult) -> SolveResult:
+        """Tell the user (a warning and the result's message) which robust constraints vanish
+        at their mode's start by construction and how the rows treat them (issue 33,
+        lever 4: :func:`~.sanity.vanishing_at_entry`)."""
+        vanishing = self.nlp.structure.context.vanishing
+        if not vanishing:
+            return result
+        names = self.problem.mode_names
+        which = ", ".join(f"{names[i]}.{c} (at {names[i - 1]}->{names[i]})"
+                          for i, c in sorted(vanishing))
+        note = (f"{which} vanish(es) at the mode's start by construction (0 on the guard "
+                f"surface after the reset, for every parameter): no tube at the switch "
+                f"instant (c >= 0 there) nor on the early-switch branch; the tube applies "
+                f"from the next check point")
+        warnings.warn(note, stacklevel=3)
+        return replace(result, message=f"{result.message}; {note}")
 
     def _refine(self, result: SolveResult, callback) -> SolveResult:
         """Scenario refinement of a solved plan (``tube.scenarios``, any formulation, the

@@ -330,16 +330,20 @@ def guard_constraints(model: CompiledModel, source: str, target: str, names: Seq
 
 
 def window_constraints(model: CompiledModel, modes: Sequence[str],
-                       robust: Sequence[tuple[str, str]], y_ref: np.ndarray
+                       robust: Sequence[tuple[str, str]], y_ref: np.ndarray,
+                       vanishing=frozenset()
                        ) -> tuple[tuple[tuple[str, ...], tuple[str, ...]], ...]:
     """Per planned switch j: the robust constraints imposed on its extended ante branch (all
-    of mode j's but the guard itself, :func:`guard_constraints`) and post branch (mode j+1's)."""
+    of mode j's but the guard itself, :func:`guard_constraints`) and post branch (mode j+1's
+    but those that vanish at its start, ``vanishing`` (mode index, name): 0 at the switch by
+    construction, negative on the branch before it)."""
     out = []
     for j in range(len(modes) - 1):
         ante = [c for m, c in robust if m == modes[j]]
         skip = set(guard_constraints(model, modes[j], modes[j + 1], ante, y_ref))
         out.append((tuple(c for c in ante if c not in skip),
-                    tuple(c for m, c in robust if m == modes[j + 1])))
+                    tuple(c for m, c in robust if m == modes[j + 1]
+                          and (j + 1, c) not in vanishing)))
     return tuple(out)
 
 

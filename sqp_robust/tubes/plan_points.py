@@ -3,11 +3,14 @@
 Every path constraint c of a mode is imposed at every RK4 sub-step point of every interval
 of its mode, both interval ends included, each with its interval's input: c − ρ_c ≥ 0 where
 the constraint is robust and the formulation tightens, c ≥ 0 otherwise.  These are the
-paper's rows; with ``"tube": "ellipsoid"`` they are the only ones.
+paper's rows; with ``"tube": "ellipsoid"`` they are the only ones.  A robust constraint
+that vanishes at its mode's start by construction (``RowContext.vanishing``) has no tube at
+the mode's first point (the switch instant): c ≥ 0 there.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Optional, Sequence
 
 import numpy as np
@@ -33,9 +36,30 @@ class PlanPoints(RowKind):
                  ) -> list[PathConstraint]:
         modes = ctx.problem.mode_names
         selected = tuple((modes[b.mode_index], b.name) for b in blocks)
-        return evaluate_path_constraints(rows.model, rows.traj, selected, rows.uncertainty,
-                                         rows.derivatives)
+        out = evaluate_path_constraints(rows.model, rows.traj, selected, rows.uncertainty,
+                                        rows.derivatives)
+        if ctx.tightened and ctx.vanishing:
+            out = [_untightened_at_start(c) if (c.mode_index, c.name) in ctx.vanishing else c
+                   for c in out]
+        return out
 
     def backoff(self, block: RowBlock, grid_beta: np.ndarray, substeps: int, fine: int,
                 ctx: RowContext) -> Optional[np.ndarray]:
-        return grid_beta[:, ::fine].reshape(-1)
+        beta = grid_beta[:, ::fine].reshape(-1)
+        if (block.mode_index, block.name) in ctx.vanishing:
+            beta = beta.copy()
+            beta[0] = 0.0
+        return beta
+
+
+def _untightened_at_start(c: PathConstraint) -> PathConstraint:
+    """A constraint that vanishes at its mode's start by construction (issue 33, lever 4):
+    no tube at the mode's first point, the switch instant, where c = 0 for every system of
+    the set at its own switch (so c − ρ_c ≥ 0 could never hold there)."""
+    radius = c.radius.copy()
+    radius[0] = 0.0
+    radius_z = None
+    if c.radius_z is not None:
+        radius_z = c.radius_z.copy()
+        radius_z[0] = 0.0
+    return replace(c, radius=radius, radius_z=radius_z)

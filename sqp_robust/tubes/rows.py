@@ -70,6 +70,9 @@ class RowContext:
     tightened: bool                       # robust formulations: rows carry their tube
     windows: tuple = ()                   # per switch: (ante names, post names)
     scenarios: tuple = ()                 # scenario rows (tubes/scenarios.py)
+    # (mode index, name) of the robust constraints that vanish at their mode's start by
+    # construction (solver.sanity.vanishing_at_entry): no tube at the switch instant
+    vanishing: frozenset = frozenset()
 
     @property
     def robust_names(self) -> dict:
