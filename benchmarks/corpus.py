@@ -62,6 +62,8 @@ CORPUS = (
     ("double_bounce", "double_bounce.json", "double_bounce.py"),
     ("massive_foot_pogo", "massive_foot_pogo.json", "massive_foot_pogo.py"),
     ("urdf_hopper", "urdf_hopper.json", "urdf_hopper.py"),
+    # lever 4: the leg force ramps from 0 at touchdown by construction
+    ("clutched_leg_hopper", "clutched_leg_hopper.json", "clutched_leg_hopper.py"),
 )
 PLANS = ("nominal", "first_order", "contact_robust")
 TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5
