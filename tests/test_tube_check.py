@@ -108,16 +108,21 @@ def test_sampled_backoff_bounds_every_replayed_boundary_sample():
 
 
 def test_tube_check_passes_on_the_builtin_slip_and_leaves_its_plan_alone():
-    """slip_hopper's contact-robust plan: the check runs once, passes, and the result is the
-    plan the iteration found (cost 31.91533666 in 5 iterations, REFERENCE-COUNTS unchanged)."""
+    """slip_hopper's contact-robust plan passes the check, and the result is the plan the
+    iteration found, its log as before (cost 31.91533666 in 5 iterations)."""
     import sqp_robust as sr
 
-    result = sr.solve("slip_hopper", "robust")
-    checks = [e for e in result.refinement if e.get("check") == "tube"]
-    assert len(checks) == 1 and not checks[0]["applied"] and checks[0]["excess"] <= 0.05
+    from sqp_robust.solver.nlp import row_structure
+    from sqp_robust.solver.tube_check import check_tube
+
+    problem = sr.load_problem("slip_hopper")
+    result = sr.solve(problem, "robust")
+    check = check_tube(row_structure(problem, "robust"), result.constraints, result.backoff,
+                       problem, result.z)
+    assert check.passed and set(check.required) == set(result.backoff)
+    assert not any(e.get("check") for e in result.refinement)
     assert result.iterations == 5 and result.cost == pytest.approx(31.91533666, rel=1e-8)
     assert "tube check" not in result.message
-    assert result.to_json()["second_order"][-1]["check"] == "tube"
 
 
 def test_tube_check_does_not_run_for_the_first_order_tube_or_a_fixed_backoff():
@@ -146,6 +151,7 @@ def test_wide_spring_leg_hopper_contact_robust_plan_replays_without_failure():
     assert result.status == "solved"
     checks = [e for e in result.refinement if e.get("check") == "tube"]
     assert checks[0]["applied"] and checks[0]["excess"] > 0.05 and checks[-1]["excess"] <= 0.05
+    assert result.to_json()["second_order"][-1]["check"] == "tube"
     assert "tube check" in result.message
     first = sr.solve(problem.first_order(), "robust")
     assert result.cost <= 1.5 * first.cost

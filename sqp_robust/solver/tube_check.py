@@ -20,10 +20,11 @@ the first-order prediction (g from the stencil's central differences).  Where th
 rows with β_req instead of the imposed β are violated by more than ``TOLERANCE`` of their
 tube (ρ + β), the prediction is measurably non-conservative: the plan is re-solved,
 warm-started, with β fixed at max(imposed, β_req) (β only grows), and checked again, at most
-``ROUNDS`` times.  A plan whose rows hold under β_req is returned unchanged (the built-in
-problems: their costs and iteration counts are those without the check).  Every check is
-logged in the result's ``second_order`` (``"check": "tube"``) and the message says what was
-done.
+``ROUNDS`` times.  A plan whose rows hold under β_req is returned unchanged, its result
+exactly as before (the built-in problems: their costs, iteration counts and JSON are those
+without the check).  Otherwise every check is logged in the result's ``second_order``
+(``"check": "tube"``, with the shortfall ``excess`` and where it is) and the message says
+what was done.
 """
 
 from __future__ import annotations
@@ -108,12 +109,18 @@ def checked_tube(solver, result, callback=None):
             check = check_tube(structure, current.constraints, current.backoff, problem,
                                current.z)
         except CHECK_ERRORS as exc:
-            log.append({"check": "tube", "round": r, "skipped": f"replay: {exc}"})
+            log.append({"check": "tube", "round": len(log), "iteration": iterations,
+                        "skipped": f"replay: {exc}"})
             break
-        log.append({"check": "tube", "round": r, "iteration": iterations,
+        if check.passed and r == 0:
+            return result                      # nothing to do: the plan as the solve left it
+        imposed = current.backoff or {}
+        log.append({"check": "tube", "round": len(log), "iteration": iterations,
                     "cost": current.cost, "excess": check.excess, "where": check.where,
                     "max_backoff": max((float(np.max(v)) for v in check.required.values()),
                                        default=0.0),
+                    "change": max((float(np.max(v - imposed.get(k, 0.0)))
+                                   for k, v in check.required.items()), default=0.0),
                     "applied": not check.passed and r < ROUNDS})
         if check.passed or r == ROUNDS:
             break
