@@ -117,6 +117,40 @@ def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
 
         structure = row_structure(problem, "robust")
         blocks, context = structure.blocks, structure.context
+    rep, n_s, edge, L, S = _stencil_replay(problem, z, eps, boundary, integrator)
+    n_p = problem.compiled_model().n_p
+    grids = [_grid_backoff(rec, stencil_hessians(rec.constraints[:n_s], n_p, eps),
+                           [_sampled_backoff(rec.constraints, n_s, edge, eps, problem.tube,
+                                             sign) for sign in (1.0, -1.0)])
+             for rec in rep.modes]
+    impacts = _impact_backoff(rep, n_p, eps, n_s)
+    return tuple(_per_row_block(rep, blocks, context, S, L, [g[k] for g in grids], impacts[k])
+                 for k in (0, 1))
+
+
+def tube_check_bounds(problem: Problem, z: np.ndarray, blocks: Sequence[RowBlock],
+                      context: RowContext, eps: float = 0.5) -> tuple[dict, dict]:
+    """(β_req, violation) per row block from one replay of the stencil and the boundary
+    samples: the back-off the samples and the quadratic model's minimum over the set ask for
+    (:func:`second_order_bounds` with ``boundary``), and how far a boundary sample of the
+    true system goes below 0, max(0, −min_k c(s_k)) (the evidence that the tube is short)."""
+    rep, n_s, edge, L, S = _stencil_replay(problem, z, eps, True, None)
+    n_p = problem.compiled_model().n_p
+    out = []
+    for samples_only in (False, True):
+        grids = [_grid_backoff(rec, stencil_hessians(rec.constraints[:n_s], n_p, eps),
+                               (_sampled_backoff(rec.constraints, n_s, edge, eps, problem.tube,
+                                                 1.0, samples_only), None))
+                 for rec in rep.modes]
+        impacts = _impact_backoff(rep, n_p, eps, n_s)
+        out.append(_per_row_block(rep, blocks, context, S, L, [g[0] for g in grids],
+                                  impacts[0]))
+    return tuple(out)
+
+
+def _stencil_replay(problem: Problem, z: np.ndarray, eps: float, boundary: bool, integrator):
+    """The replay of the stencil (and the boundary samples) on the fine grid: (replay,
+    stencil size, boundary samples, fine factor L, plan sub-steps S)."""
     model = problem.compiled_model()
     layout = plan_layout(problem)
     L = _fine_factor(problem.tube_options.between_points)
@@ -126,14 +160,7 @@ def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
     edge = boundary_samples(model.n_p, problem.tube) if boundary else s[:0]
     rep = replay(model, plan, problem.p_nominal + np.vstack([s, edge]) * problem.delta_max,
                  record=True, options=IntegratorOptions() if integrator is None else integrator)
-    n_s = len(s)
-    grids = [_grid_backoff(rec, stencil_hessians(rec.constraints[:n_s], model.n_p, eps),
-                           [_sampled_backoff(rec.constraints, n_s, edge, eps, problem.tube,
-                                             sign) for sign in (1.0, -1.0)])
-             for rec in rep.modes]
-    impacts = _impact_backoff(rep, model.n_p, eps, n_s)
-    return tuple(_per_row_block(rep, blocks, context, layout.substeps, L,
-                                [g[k] for g in grids], impacts[k]) for k in (0, 1))
+    return rep, len(s), edge, L, layout.substeps
 
 
 def boundary_samples(n: int, norm: str = "ellipsoid") -> np.ndarray:
@@ -181,21 +208,24 @@ def stencil_gradients(values: np.ndarray, n: int, eps: float) -> np.ndarray:
 
 
 def _sampled_backoff(values: np.ndarray, n_s: int, edge: np.ndarray, eps: float, norm: str,
-                     sign: float) -> Optional[np.ndarray]:
+                     sign: float, samples_only: bool = False) -> Optional[np.ndarray]:
     """The back-off the stencil and the boundary samples s_k (``values[n_s:]``) ask for
     beyond the first-order tube ρ̃ = ‖g‖ (g from the stencil's central differences; ‖g‖₁ for
     the box): max of c₀ − ρ̃ − min_k c(s_k) (a sample below the tube) and, for the
     ellipsoid, c₀ − ρ̃ − min_{‖s‖≤1} (c₀ + g·s + ½ sᵀĤs) (the quadratic model's exact minimum
     over the set, :func:`ball_minimum`); ``sign`` −1: the bound above.  None without
-    boundary samples."""
+    boundary samples.  ``samples_only``: instead, how far the samples' true constraint goes
+    below 0, max(0, −min_k c(s_k)) — a failure of the plan at a sample of the set."""
     if not len(edge):
         return None
     values = sign * values
+    if samples_only:
+        return np.maximum(-np.min(values[n_s:], axis=0), 0.0)
     n = edge.shape[1]
     g = stencil_gradients(values[:n_s], n, eps)
     rho = np.sum(np.abs(g), axis=-1) if norm == "box" else np.linalg.norm(g, axis=-1)
     beta = values[0] - rho - np.min(values[n_s:], axis=0)
-    if norm != "box":
+    if norm != "box" and not samples_only:
         H = stencil_hessians(values[:n_s], n, eps)
         beta = np.maximum(beta, -rho - ball_minimum(g, H))
     return np.maximum(beta, 0.0)

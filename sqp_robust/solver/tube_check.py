@@ -13,14 +13,16 @@ accurate replay (error-controlled, on the stencil's fine grid, not the plan's) o
 stencil *and* of the stencil's directions on the boundary of the set
 (:func:`~sqp_robust.solver.backoff.boundary_samples`), giving per check point the required
 
-    β_req = max(½ max(0, −λ_min(Ĥ)),  max_k (c₀ + g·s_k − c(s_k)))
+    β_req = max(c₀ − ρ̃ − min_k c(s_k),  c₀ − ρ̃ − min_{‖s‖≤1} (c₀ + g·s + ½ sᵀĤs))
 
-— the quadratic back-off and the largest nonlinear remainder at a boundary sample s_k beyond
-the first-order prediction (g from the stencil's central differences).  Where the plan's
-rows with β_req instead of the imposed β are violated by more than ``TOLERANCE`` of their
-tube (ρ + β), the prediction is measurably non-conservative: the plan is re-solved,
-warm-started, with β fixed at max(imposed, β_req) (β only grows), and checked again, at most
-``ROUNDS`` times.  A plan whose rows hold under β_req is returned unchanged, its result
+(ρ̃ = ‖g‖, g and Ĥ from the stencil's central differences): a boundary sample below the
+first-order tube, and the quadratic model's exact minimum over the set.  Where a boundary
+sample of the true system violates a checked constraint, c(s_k) < 0 by more than
+``TOLERANCE`` of the tube ρ + β_req at a row's point (on the fine grid, mapped onto the row
+kinds' points as β is), the tube is measurably non-conservative — evidence from the true
+system, not from a model of it: the plan is re-solved, warm-started, its β schedule starting from β_req and
+taking the boundary samples into every update as the plan moves (β only grows), and checked
+again, at most ``ROUNDS`` times.  A plan that passes is returned unchanged, its result
 exactly as before (the built-in problems: their costs, iteration counts and JSON are those
 without the check).  Otherwise every check is logged in the result's ``second_order``
 (``"check": "tube"``, with the shortfall ``excess`` and where it is) and the message says
@@ -36,7 +38,7 @@ from typing import Optional
 
 import numpy as np
 
-from sqp_robust.solver.backoff import second_order_bounds
+from sqp_robust.solver.backoff import tube_check_bounds
 from sqp_robust.solver.records import announce
 from sqp_robust.tubes.kinds import row_kind
 
@@ -47,8 +49,8 @@ CHECK_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError)
 
 @dataclass(frozen=True)
 class TubeCheck:
-    """One check: ``required`` β per row block (max of the imposed and β_req), the largest
-    shortfall ``excess`` of a row under it relative to the row's tube, and where it is."""
+    """One check: ``required`` β_req per row block, the largest violation ``excess`` of a
+    boundary sample relative to the row's tube ρ + β_req, and where it is."""
 
     required: dict
     excess: float
@@ -62,21 +64,17 @@ class TubeCheck:
 def check_tube(structure, constraints, imposed: Optional[dict], problem, z) -> TubeCheck:
     """The check of the plan z (its ``constraints`` evaluated at z) against the row
     ``structure`` of its NLP (:func:`sqp_robust.solver.nlp.row_structure`)."""
-    lower, _ = second_order_bounds(problem, z, blocks=structure.blocks,
-                                   context=structure.context, boundary=True)
-    imposed = imposed or {}
+    required, violation = tube_check_bounds(problem, z, structure.blocks, structure.context)
     by_key = {(c.mode_index, c.name, c.kind): c for c in constraints}
     scale = problem.tube_options.radius_scale
-    required = dict(lower)
     excess, where = 0.0, ""
     for block in structure.blocks:
-        if not block.tightened or block.key not in required or block.key not in by_key:
+        if not block.tightened or block.key not in violation or block.key not in by_key:
             continue
         c = by_key[block.key]
         s = scale if row_kind(block.kind).scales_radius else 1.0
         tube = s * c.radius + required[block.key]
-        margin = block.sign * (c.value - block.bound) - tube
-        shortfall = float(np.max(-margin / np.maximum(tube, 1e-12)))
+        shortfall = float(np.max(violation[block.key] / np.maximum(tube, 1e-12)))
         if shortfall > excess:
             excess = shortfall
             where = f"{problem.mode_names[block.mode_index]}.{block.name} ({block.kind})"
@@ -125,8 +123,8 @@ def checked_tube(solver, result, callback=None):
         if check.passed or r == ROUNDS:
             break
         announce(callback, f"tube check round {r + 1}",
-                 f"the back-off at the solved plan is short by {check.excess:.0%} of the "
-                 f"tube at {check.where}; re-solving with it")
+                 f"a boundary sample violates {check.where} by {check.excess:.0%} of its "
+                 f"tube; re-solving with the back-off the samples ask for")
         nxt = _checked_iteration(problem, solver.formulation, check.required,
                                  solver.nlp.scenarios).iterate(current.z, callback)
         iterations += nxt.iterations
@@ -137,12 +135,12 @@ def checked_tube(solver, result, callback=None):
     if not rounds:
         return dataclasses.replace(first, refinement=tuple(log))
     last = log[-1]
-    note = (f"; tube check: the back-off at the solved plan was short by "
-            f"{log[len(first.refinement)]['excess']:.0%} of the tube at "
-            f"{log[len(first.refinement)]['where']} (boundary samples beyond the quadratic "
-            f"back-off), re-solved with it {rounds} time(s)")
+    note = (f"; tube check: a boundary sample of the uncertainty set violated "
+            f"{log[len(first.refinement)]['where']} at the solved plan by "
+            f"{log[len(first.refinement)]['excess']:.0%} of its tube, re-solved with the "
+            f"back-off the boundary samples ask for {rounds} time(s)")
     if last.get("excess", 0.0) > TOLERANCE:
-        note += f"; still short by {last['excess']:.0%} at {last['where']}"
+        note += f"; still violated by {last['excess']:.0%} of the tube at {last['where']}"
     return dataclasses.replace(current, message=current.message + note,
                                iterations=iterations,
                                solve_time_s=first.solve_time_s + time.perf_counter() - start,

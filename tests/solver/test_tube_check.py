@@ -1,4 +1,4 @@
-"""The tube check of a solved robust plan (issue 33, solver/tube_check.py): the sampled
+"""The tube check of a solved robust plan (solver/tube_check.py): the sampled
 back-off's pieces against independent computations, the check on the built-in SLIP (it
 passes: the plan is returned unchanged) and on the spring-leg hopper with twice the
 uncertainty, whose first-order+curvature tube is not conservative (its re-solved plan
@@ -13,7 +13,7 @@ import pytest
 from sqp_robust.solver.backoff import (ball_minimum, boundary_samples, hessian_stencil,
                                        second_order_bounds, stencil_gradients)
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def _sphere_and_ball(n: int, count: int, rng) -> np.ndarray:
@@ -138,7 +138,7 @@ def test_tube_check_does_not_run_for_the_first_order_tube_or_a_fixed_backoff():
 
 @pytest.mark.slow
 def test_wide_spring_leg_hopper_contact_robust_plan_replays_without_failure():
-    """spring_leg_hopper_wide (issue 33): the iteration's plan falls short of the tube its
+    """spring_leg_hopper_wide: the iteration's plan falls short of the tube its
     boundary samples ask for (it failed 106/1000 before the check); the checked plan is
     solved and fails 0 of 1000 accurate replays at seeds 0, 1, 2, at a cost within 1.5× of
     the first-order plan's."""

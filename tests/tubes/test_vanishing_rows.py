@@ -1,4 +1,4 @@
-"""Constraints that vanish at their mode's start by construction (issue 33, lever 4): the
+"""Constraints that vanish at their mode's start by construction: the
 clutched spring-leg hopper's ground force F = k(ℓ₀ − z) + a is 0 at touchdown for every
 mass and stiffness (the leg at rest length, the actuator unloaded by the reset).  Found by
 the zero-at-switch check, treated by the rows (no tube at the switch instant nor on the
@@ -18,7 +18,7 @@ from sqp_robust.solver.sanity import vanishing_at_entry
 
 from fdcheck import central_differences
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def _problem(name: str, model: str):
