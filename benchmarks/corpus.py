@@ -27,7 +27,8 @@ many iterations ended their QP with each status.
 ``--without LEVER,…`` switches levers of issue 33 off, to measure each alone:
 ``transversality`` (the robust transversality rows, tubes/transversality.py, and the
 grazing report), ``stagnation`` (a stage with a fallback ends when it crawls),
-``ladder`` (the adaptive continuation scale: s = 1 after every solved stage, as before).
+``ladder`` (the adaptive continuation scale: s = 1 after every solved stage, as before),
+``tube_check`` (the solved plan checked on the set's boundary samples, solver/tube_check.py).
 (A watchdog — a non-monotone acceptance after a failed line search — was measured and not
 kept: docs/notes/2026-12-24-convergence.md.)
 """
@@ -69,7 +70,7 @@ PLANS = ("nominal", "first_order", "contact_robust")
 TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5
 
 
-LEVERS = ("transversality", "stagnation", "ladder")
+LEVERS = ("transversality", "stagnation", "ladder", "tube_check")
 
 
 def switch_off(levers) -> None:
@@ -87,6 +88,10 @@ def switch_off(levers) -> None:
         termination.STAGNATION_WINDOW = 10 ** 9
     if "ladder" in levers:
         globalisation.LADDER_FAST = 10 ** 9
+    if "tube_check" in levers:
+        from sqp_robust.solver import tube_check
+
+        tube_check.applies = lambda solver, result: False
 
 
 def accounted(result) -> float:
