@@ -142,7 +142,8 @@ def tube_check_bounds(problem: Problem, z: np.ndarray, blocks: Sequence[RowBlock
                                (_sampled_backoff(rec.constraints, n_s, edge, eps, problem.tube,
                                                  1.0, samples_only), None))
                  for rec in rep.modes]
-        impacts = _impact_backoff(rep, n_p, eps, n_s)
+        # the impact rows' β is the stencil's curvature, not a sample's violation
+        impacts = ({},) if samples_only else _impact_backoff(rep, n_p, eps, n_s)
         out.append(_per_row_block(rep, blocks, context, S, L, [g[0] for g in grids],
                                   impacts[0]))
     return tuple(out)
