@@ -74,7 +74,10 @@ def check_tube(structure, constraints, imposed: Optional[dict], problem, z) -> T
         c = by_key[block.key]
         s = scale if row_kind(block.kind).scales_radius else 1.0
         tube = s * c.radius + required[block.key]
-        shortfall = float(np.max(violation[block.key] / np.maximum(tube, 1e-12)))
+        # a tube of ~0 (a row where Δp does not act) is measured against the replay's
+        # accuracy, not against 0
+        floor = 1e-6 * (1.0 + float(np.max(np.abs(c.value))))
+        shortfall = float(np.max(violation[block.key] / np.maximum(tube, floor)))
         if shortfall > excess:
             excess = shortfall
             where = f"{problem.mode_names[block.mode_index]}.{block.name} ({block.kind})"
@@ -88,6 +91,7 @@ def applies(solver, result) -> bool:
     problem = solver.problem
     checked = any(c.robust and c.failure for c in problem.constraints)
     return (problem.tube_options.second_order and solver.formulation != "nominal"
+            and bool(np.any(problem.delta_max > 0))
             and not solver.fixed_backoff and checked and result.success
             and result.trajectory is not None)
 
