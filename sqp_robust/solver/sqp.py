@@ -7,7 +7,9 @@ structure, the QP structure (:mod:`sqp_robust.solver.iteration`) — and then
   :mod:`~sqp_robust.solver.sanity`, the strategy (``auto``: the robust solve from the
   starting point and, if it fails, the continuation from the nominal plan in the uncertainty
   scale, :mod:`~sqp_robust.solver.globalisation`), and the second-order back-off updated
-  inside the iteration (:mod:`~sqp_robust.solver.backoff`);
+  inside the iteration (:mod:`~sqp_robust.solver.backoff`), and the tube check of the solved
+  plan (:mod:`~sqp_robust.solver.tube_check`: re-solved with a larger β where the true system
+  at the set's boundary shows the back-off short);
 * :meth:`SQPSolver.update` changes the initial state, the terminal target, the time-step
   bounds, the uncertainty set or fixes the back-off without rebuilding the NLP or the QP
   structure — as osqp's setup/update/solve (shapes checked, structural changes refused);
@@ -60,6 +62,7 @@ from sqp_robust.solver.records import (  # noqa: F401  (the names scripts import
 )
 from sqp_robust.solver.refinement import solve_with_scenarios
 from sqp_robust.solver.sanity import ModelSanityError, check_guards, check_start
+from sqp_robust.solver.tube_check import checked_tube
 
 _Iterate = Iterate          # the earlier private name (tests and scripts)
 
@@ -156,7 +159,9 @@ class SQPSolver(SQPIteration):
         if self.check_model:
             check_start(problem, self.formulation, z0)
         result = solve_globalised(self, z0, callback)
+        result = checked_tube(self, result, callback)
         result = self._refine(result, callback)
+        result = self._vanishing_note(result)
         if self.check_model and result.success and result.trajectory is not None:
             try:
                 check_guards(problem.compiled_model(), result.trajectory, "solution")
@@ -164,6 +169,23 @@ class SQPSolver(SQPIteration):
                 exc.result = result
                 raise
         return result
+
+    def _vanishing_note(self, result: SolveResult) -> SolveResult:
+        """Tell the user (a warning and the result's message) which robust constraints vanish
+        at their mode's start by construction and how the rows treat them (issue 33,
+        lever 4: :func:`~.sanity.vanishing_at_entry`)."""
+        vanishing = self.nlp.structure.context.vanishing
+        if not vanishing:
+            return result
+        names = self.problem.mode_names
+        which = ", ".join(f"{names[i]}.{c} (at {names[i - 1]}->{names[i]})"
+                          for i, c in sorted(vanishing))
+        note = (f"{which} vanish(es) at the mode's start by construction (0 on the guard "
+                f"surface after the reset, for every parameter): no tube at the switch "
+                f"instant (c >= 0 there) nor on the early-switch branch; the tube applies "
+                f"from the next check point")
+        warnings.warn(note, stacklevel=3)
+        return replace(result, message=f"{result.message}; {note}")
 
     def _refine(self, result: SolveResult, callback) -> SolveResult:
         """Scenario refinement of a solved plan (``tube.scenarios``, any formulation, the
