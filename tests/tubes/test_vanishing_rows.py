@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import sqp_robust as sr
-from sqp_robust.model.usermodel import load_model_file
+from sqp_robust.compiled.usermodel import load_model_file
 from sqp_robust.problem.layout import initial_guess
 from sqp_robust.solver.nlp import PlanningNLP, row_context
 from sqp_robust.solver.sanity import vanishing_at_entry
