@@ -20,14 +20,22 @@ samples, seed 0, the accurate replay); and the ``verify`` verdict of the two rob
 plan's where both replay 0 failures, 0 failures) are checked and printed per model; they are
 not asserted.  ``--quick``: 200 samples, a verify budget of 60 (development).  A warm-up
 solve per model (untimed) keeps code generation and JIT compilation out of the times.
-``accounted_s``: the seconds the iteration records account for (QP, simulation, tubes,
-gains, line search with its recovery), against the solve's wall time; ``qp_statuses`` how
-many iterations ended their QP with each status.
+``accounted_s``: the seconds the iteration records account for
+(``IterationRecord.accounted_s``: linearisation, direction with every QP solve, line search
+with its recovery, back-off, the rest), against the solve's wall time (``solver_s``: the
+result's ``solve_time_s``); ``backoff_s`` the back-off's share; ``qp_statuses`` how many QP
+solves (penalty retries, re-solves, corrections and recovery included) ended with each
+``backend:status``.
 
 ``--without LEVER,…`` switches levers of issue 33 off, to measure each alone:
 ``transversality`` (the robust transversality rows, tubes/transversality.py, and the
 grazing report), ``stagnation`` (a stage with a fallback ends when it crawls),
-``ladder`` (the adaptive continuation scale: s = 1 after every solved stage, as before).
+``ladder`` (the adaptive continuation scale: s = 1 after every solved stage, as before),
+``exact_stationary`` (a stationary run of exact DAQP steps ends at once instead of first
+tightening a QP tolerance that cannot change them).  ``--globalisation filter`` solves every
+plan with the filter line search (``solver.globalisation``; default: each problem's own).
+``full_steps``: the fraction of iterations whose line search took α = 1, ``corrections``
+how many took the second-order correction.
 (A watchdog — a non-monotone acceptance after a failed line search — was measured and not
 kept: docs/notes/2026-12-24-convergence.md.)
 """
@@ -67,12 +75,12 @@ PLANS = ("nominal", "first_order", "contact_robust")
 TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5
 
 
-LEVERS = ("transversality", "stagnation", "ladder")
+LEVERS = ("transversality", "stagnation", "ladder", "exact_stationary")
 
 
 def switch_off(levers) -> None:
     """Switch the named levers off in this process (module constants and the row registry)."""
-    from sqp_robust.solver import globalisation, nlp, termination
+    from sqp_robust.solver import globalisation, iteration, nlp, termination
 
     unknown = set(levers) - set(LEVERS)
     if unknown:
@@ -85,12 +93,13 @@ def switch_off(levers) -> None:
         termination.STAGNATION_WINDOW = 10 ** 9
     if "ladder" in levers:
         globalisation.LADDER_FAST = 10 ** 9
+    if "exact_stationary" in levers:
+        iteration.EXACT_STATIONARY = False
 
 
 def accounted(result) -> float:
     """Seconds of the solve its iteration records account for."""
-    return float(sum(h.qp_time_s + h.simulation_time_s + h.tubes_time_s + h.gains_time_s
-                     + h.line_search_time_s for h in result.history))
+    return float(sum(h.accounted_s for h in result.history))
 
 
 def contact_robust(problem):
@@ -132,9 +141,11 @@ def verdict(problem, result, budget: int) -> dict:
 
 
 def measure_model(label: str, problem_file: Path, model_file: Path, samples: int,
-                  budget: int) -> dict:
+                  budget: int, globalisation: str = "") -> dict:
     model = load_model_file(str(model_file))
     problem = sr.load_problem(str(problem_file), model=model)
+    if globalisation:
+        problem = problem.with_solver(globalisation=globalisation)
     out = {"model": label, "problem_file": str(problem_file.relative_to(ROOT)),
            "model_file": str(model_file.relative_to(ROOT))}
     sr.solve(problem, "nominal")                       # warm-up: kernels, caches
@@ -143,8 +154,13 @@ def measure_model(label: str, problem_file: Path, model_file: Path, samples: int
         entry = {"status": result.status, "iterations": result.iterations, "cpu_s": cpu,
                  "wall_s": wall, "cost": result.cost, "formulation": result.formulation,
                  "max_violation": result.max_violation, "message": result.message,
-                 "accounted_s": accounted(result),
-                 "qp_statuses": dict(Counter(h.qp_status for h in result.history))}
+                 "accounted_s": accounted(result), "solver_s": result.solve_time_s,
+                 "backoff_s": float(sum(h.backoff_time_s for h in result.history)),
+                 "qp_statuses": dict(Counter(s for h in result.history
+                                             for s in h.qp_solves)),
+                 "full_steps": (sum(h.alpha == 1.0 for h in result.history)
+                                / max(1, len(result.history))),
+                 "corrections": sum(h.second_order_correction for h in result.history)}
         entry["montecarlo"] = replay_counts(plan_problem, result, samples) \
             if result.trajectory is not None else None
         if name != "nominal" and result.trajectory is not None:
@@ -188,7 +204,22 @@ def table(results: list) -> str:
                f"{TARGET_MEDIAN}), max {max(its)} (≤ {TARGET_ITERATIONS}); models meeting every "
                f"target: {sum(all(v is not False for v in e['targets'].values()) for e in results)}"
                f"/{len(results)}")
-    return "\n".join([head, *rows, "", summary])
+    return "\n".join([head, *rows, "", summary, "", accounts(results)])
+
+
+def accounts(results: list) -> str:
+    """Where each solve's time went: the solver's wall seconds, what the records account
+    for, the back-off's share, the line search's full steps and the QP solves by status."""
+    rows = ["| model | plan | solver s | accounted s | back-off s | α = 1 | SOC | QP solves |",
+            "|---|---|---|---|---|---|---|---|"]
+    for e in results:
+        for name in PLANS:
+            p = e[name]
+            qps = ", ".join(f"{k} {v}" for k, v in sorted(p["qp_statuses"].items()))
+            rows.append(f"| {e['model']} | {name} | {p['solver_s']:.2f} | "
+                        f"{p['accounted_s']:.2f} | {p['backoff_s']:.2f} | "
+                        f"{p['full_steps']:.0%} | {p['corrections']} | {qps} |")
+    return "\n".join(rows)
 
 
 def main(argv=None) -> int:
@@ -201,6 +232,8 @@ def main(argv=None) -> int:
     parser.add_argument("--models", default="", help="comma-separated labels (default: all)")
     parser.add_argument("--without", default="",
                         help=f"levers switched off, comma-separated ({', '.join(LEVERS)})")
+    parser.add_argument("--globalisation", choices=["merit", "filter"], default="",
+                        help="solver.globalisation of every plan (default: the problem's)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "corpus.json"))
     args = parser.parse_args(argv)
     without = [w for w in args.without.split(",") if w]
@@ -213,10 +246,11 @@ def main(argv=None) -> int:
     for label, pfile, mfile in chosen:
         print(f"{label}:", file=sys.stderr, flush=True)
         results.append(measure_model(label, EXAMPLES / pfile, EXAMPLES / mfile, samples,
-                                     budget))
+                                     budget, args.globalisation))
     print(table(results))
     write_text_atomic(args.out, dumps_json({"version": sr.__version__, "samples": samples,
                                             "verify_budget": budget, "without": without,
+                                            "globalisation": args.globalisation,
                                             "models": results}))
     return 0
 

@@ -29,6 +29,8 @@ def cmd_solve(args) -> int:
         changes["max_iterations"] = args.max_iterations
     if args.qp_solver:
         changes["qp_solver"] = check_qp_solver(args.qp_solver, "--qp-solver")
+    if args.globalisation:
+        changes["globalisation"] = args.globalisation
     if changes:
         problem = problem.with_solver(**changes)
     if args.refine:

@@ -42,6 +42,7 @@ class ProblemError(ValueError):
 
 
 HESSIANS = ("auto", "gauss_newton", "secant")   # SolverOptions.hessian (solver/curvature.py)
+GLOBALISATIONS = ("merit", "filter")   # SolverOptions.globalisation (solver/filter.py)
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,10 @@ class SolverOptions:
     # the last step (``secant``, sqp_robust.solver.curvature); ``auto``: secant in robust
     # solves with the contact-robust tube, Gauss–Newton otherwise
     hessian: str = "auto"
+    # the line search: backtracking on the ℓ1 merit function (``merit``) or the filter line
+    # search with a second-order correction (``filter``, sqp_robust.solver.filter; Wächter &
+    # Biegler 2006)
+    globalisation: str = "merit"
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from sqp_robust.model.compiled import CompiledModel, load_model
 from sqp_robust.models import UnknownModelError
 from sqp_robust.problem.description import (
     CONTACT_ROBUST_TUBE,
+    GLOBALISATIONS,
     HESSIANS,
     MAX_INTERVALS,
     MAX_PLAN_BYTES,
@@ -191,6 +192,8 @@ def _parse_solver(obj: Any) -> SolverOptions:
             values[key] = number
         elif key == "hessian":
             values[key] = _choice(json_string(val, where), HESSIANS, where)
+        elif key == "globalisation":
+            values[key] = _choice(json_string(val, where), GLOBALISATIONS, where)
         else:
             values[key] = check_qp_solver(json_string(val, where), where)
     return SolverOptions(**values)

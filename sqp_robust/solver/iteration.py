@@ -41,9 +41,11 @@ from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
 from sqp_robust.solver.backoff import BackoffSchedule
 from sqp_robust.solver.curvature import curvature_for
+from sqp_robust.solver.filter import filter_line_search
 from sqp_robust.solver.nlp import NLPData, NLPValues, PlanningNLP
 from sqp_robust.solver.qp import ElasticQP
 from sqp_robust.solver.records import Direction, Iterate, IterationRecord, Scaling, announce
+from sqp_robust.solver.records import carry, linearisation_s, settle_accounts
 from sqp_robust.solver.screening import Screening
 from sqp_robust.solver.termination import (  # noqa: F401  (the names scripts import from here)
     INFEASIBLE_PROGRESS,
@@ -51,6 +53,7 @@ from sqp_robust.solver.termination import (  # noqa: F401  (the names scripts im
     PENALTY_CAP,
     STATIONARY_COST,
     STATIONARY_WINDOW,
+    exact_steps,
     failed_search_reason,
     stagnated,
     stationary,
@@ -61,6 +64,7 @@ from sqp_robust.solver.termination import (  # noqa: F401  (the names scripts im
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
 PENALTY_RETRIES = 6        # QP re-solves with a 10× penalty while the slacks stay non-zero
 QP_EPS_MIN = 1e-7          # the QP tolerance is tightened (×1e-2) down to this when steps stall
+EXACT_STATIONARY = True    # a stationary run of exact QP steps ends at once (issue 33)
 BACKOFF_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError)
 
 
@@ -238,9 +242,13 @@ class SQPIteration:
         """Backtracking on the ℓ1 merit function with one second-order correction.
 
         Accepts z + α·step when φ ≤ φ₀ − η α·(predicted decrease).  Returns (accepted
-        evaluation or None, α, whether the correction was taken).
+        evaluation or None, α, whether the correction was taken).  With
+        ``solver.globalisation: "filter"`` (and not for a restoration step, whose measure is
+        the violation alone) the filter line search of :mod:`~.filter` instead.
         """
         opts = self.options
+        if opts.globalisation == "filter" and np.isfinite(scaling.cost):
+            return filter_line_search(self, state, direction, scaling)
         z, penalty = state.values.z, direction.penalty
         decrease = opts.armijo * max(direction.predicted, 0.0)
         target = self.merit(state.values, scaling, penalty) - decrease
@@ -256,7 +264,8 @@ class SQPIteration:
                     corrected = self._second_order_correction(state, trial, direction,
                                                               scaling)
                     if corrected is not None:
-                        trial = self._trial(z + corrected, state, False)
+                        # linearised (where trials may be): accepted, it is the next iterate
+                        trial = self._trial(z + corrected, state, self.linearise_trials)
                         if self.merit(trial, scaling, penalty) <= target:
                             return trial, alpha, True
             except NUMERICAL_FAILURES:
@@ -293,6 +302,10 @@ class SQPIteration:
                 continue
             measure = replace(scaling, cost=np.inf) if restoration else scaling
             accepted, alpha, corrected = self.line_search(state, retry, measure)
+            if accepted is not None and restoration and state.filter is not None:
+                # the filter forbids returning to the iterate restoration left (W&B, A-9)
+                state.filter = state.filter.augmented(scaling.violation(values),
+                                                      values.cost / scaling.cost)
             if accepted is not None:
                 return accepted, alpha, corrected, retry
         return None, 0.0, False, direction
@@ -300,9 +313,10 @@ class SQPIteration:
     # -- the loop ----------------------------------------------------------------------
     @limited_blas_threads
     def _search(self, state: Iterate, direction: Direction, scaling: Scaling, iteration: int,
-                converged: bool):
+                converged: bool, direction_s: float = 0.0):
         """Line search (and recovery when it fails) from the current iterate; returns
-        (accepted evaluation or None, the direction finally used, the IterationRecord)."""
+        (accepted evaluation or None, the direction finally used, the IterationRecord, whose
+        times take what earlier steps carried over: :attr:`Iterate.unrecorded`)."""
         values = state.values
         searched = time.perf_counter()
         accepted, alpha, corrected = (None, 0.0, False) if converged else \
@@ -311,6 +325,7 @@ class SQPIteration:
             accepted, alpha, corrected, direction = self.recover(state, direction, scaling)
             state.penalty = direction.penalty
         searched = time.perf_counter() - searched
+        state.timed += searched
         if accepted is not None and accepted.linearised:
             # the linearisation of the accepted point is the next iteration's simulation
             # and tubes time (its record reports them): not counted twice
@@ -320,7 +335,12 @@ class SQPIteration:
             self.merit(values, scaling, direction.penalty), direction.penalty,
             direction.qp.status, direction.qp.iterations, direction.qp.time_s,
             values.timings["simulation_s"], values.timings["tubes_s"],
-            values.timings.get("gains_s", 0.0), searched)
+            values.timings.get("gains_s", 0.0), searched,
+            direction_time_s=direction_s + state.unrecorded.pop("direction_s", 0.0),
+            backoff_time_s=state.unrecorded.pop("backoff_s", 0.0),
+            other_time_s=state.unrecorded.pop("other_s", 0.0),
+            qp_solves=state.qp.take_solves())
+        state.reported = values
         return accepted, direction, record
 
     def _backoff_settled(self, state: Iterate, iteration: int, callback=None) -> bool:
@@ -334,12 +354,17 @@ class SQPIteration:
     def _update_backoff(self, state: Iterate, iteration: int, callback=None) -> bool:
         """β at the current iterate; when the imposed β changes, the rows follow."""
         schedule = state.schedule
+        started = time.perf_counter()
         try:
             changed = schedule.update(state.values.z, state.values.cost, iteration)
         except BACKOFF_ERRORS as exc:
             schedule.log.append({"round": len(schedule.log), "iteration": iteration,
                                  "skipped": f"replay: {exc}"})
             return False
+        finally:
+            elapsed = time.perf_counter() - started
+            carry(state, "backoff_s", elapsed)
+            state.timed += elapsed
         if changed:
             state.data = state.data.with_backoff(schedule.beta)
             state.values = self.nlp.with_backoff(state.values, state.data)
@@ -354,9 +379,13 @@ class SQPIteration:
 
     def _advance(self, state: Iterate, accepted: NLPValues, direction: Direction,
                  scaling: Scaling, iteration: int, callback=None) -> None:
-        """Move to the accepted point: its linearisation, the secant pair, β."""
+        """Move to the accepted point: its linearisation, the secant pair, β.  Its time goes
+        to the next record: the linearisation as that iterate's, the back-off as its own
+        (:attr:`Iterate.unrecorded`), the rest with the loop's other seconds."""
         old = state.values
         state.values = accepted if accepted.linearised else self.linearise(accepted.z, state)
+        if not accepted.linearised:
+            state.timed += linearisation_s(state.values)
         if state.curvature is not None:
             state.curvature.update(old, direction, state.values, scaling)
         if state.schedule is not None and state.schedule.due(direction.norm):
@@ -382,6 +411,7 @@ class SQPIteration:
             return SolveResult(status, message, problem, self.formulation, z, float("nan"),
                                0, time.perf_counter() - start, float("nan"), None, (), ())
         reason, detail, direction, iteration, history = self._loop(state, callback)
+        settle_accounts(history, state)
         values = state.values
         status, message = termination(reason, iteration, values, self.options, detail,
                                       direction)
@@ -404,50 +434,64 @@ class SQPIteration:
         history: list[IterationRecord] = []
         tightened_at = 0         # history index of the last stationary-triggered QP tightening
         while iteration < self.options.max_iterations:
-            iteration += 1
-            values = state.values
-            scaling = scaling.with_cost(values)
-            direction = self.direction(state, values, scaling, state.penalty)
-            state.penalty = direction.penalty
-            if not direction.qp.ok:
-                reason = "qp_failed"
-                break
-            converged = self.stopping(values, direction)
-            if converged and not self._backoff_settled(state, iteration, callback):
-                iteration -= 1               # a new β: the same point, another problem
-                tightened_at = len(history)
-                continue
-            accepted, direction, record = self._search(state, direction, scaling, iteration,
-                                                       converged)
-            history.append(record)
-            if callback is not None:
-                callback(record)
-            if direction.norm < GAIN_FREEZE_STEP:
-                # near convergence the LQR gains are frozen, so that the last iterations
-                # solve one fixed problem (the gains are not differentiated)
-                state.freeze_gains = True
-            if converged:
-                reason = "converged"
-                break
-            if stationary(history[tightened_at:], self.options):
-                if state.qp.eps <= QP_EPS_MIN:
-                    reason = "stationary"
-                    break
-                # the drift may be the QP's inexactness: a more accurate QP first
-                state.qp.set_tolerance(max(QP_EPS_MIN, 1e-2 * state.qp.eps))
-                tightened_at = len(history)
-            if accepted is None:
-                reason = failed_search_reason(values, direction, self.options)
-                break
-            if violation_stalled(history, direction):
-                reason = "stalled_infeasible"
-                break
-            if state.stop_on_stagnation and stagnated(history, self.options):
-                reason = "stagnated"
-                break
+            began, state.timed = time.perf_counter(), 0.0
             try:
-                self._advance(state, accepted, direction, scaling, iteration, callback)
-            except NUMERICAL_FAILURES as exc:
-                reason, detail = "numerical", str(exc)
-                break
+                iteration += 1
+                values = state.values
+                scaling = scaling.with_cost(values)
+                started = time.perf_counter()
+                direction = self.direction(state, values, scaling, state.penalty)
+                direction_s = time.perf_counter() - started
+                state.timed += direction_s
+                state.penalty = direction.penalty
+                if not direction.qp.ok:
+                    reason = "qp_failed"
+                    carry(state, "direction_s", direction_s)
+                    break
+                converged = self.stopping(values, direction)
+                if converged and not self._backoff_settled(state, iteration, callback):
+                    iteration -= 1               # a new β: the same point, another problem
+                    tightened_at = len(history)
+                    carry(state, "direction_s", direction_s)
+                    continue
+                accepted, direction, record = self._search(state, direction, scaling,
+                                                           iteration, converged, direction_s)
+                history.append(record)
+                if callback is not None:
+                    callback(record)
+                if direction.norm < GAIN_FREEZE_STEP:
+                    # near convergence the LQR gains are frozen, so that the last iterations
+                    # solve one fixed problem (the gains are not differentiated)
+                    state.freeze_gains = True
+                if converged:
+                    reason = "converged"
+                    break
+                if stationary(history[tightened_at:], self.options):
+                    if state.qp.eps <= QP_EPS_MIN or (EXACT_STATIONARY
+                                                      and exact_steps(history)):
+                        reason = "stationary"
+                        break
+                    # the drift may be the QP's inexactness: a more accurate QP first (not
+                    # where every step of the window was exact: a tolerance changes nothing)
+                    state.qp.set_tolerance(max(QP_EPS_MIN, 1e-2 * state.qp.eps))
+                    tightened_at = len(history)
+                if accepted is None:
+                    reason = failed_search_reason(values, direction, self.options)
+                    break
+                if violation_stalled(history, direction):
+                    reason = "stalled_infeasible"
+                    break
+                if state.stop_on_stagnation and stagnated(history, self.options):
+                    reason = "stagnated"
+                    break
+                try:
+                    self._advance(state, accepted, direction, scaling, iteration, callback)
+                except NUMERICAL_FAILURES as exc:
+                    reason, detail = "numerical", str(exc)
+                    break
+            finally:
+                # the rest of the iteration (bookkeeping, the secant update, the
+                # callback) to the next record (issue 33: every second accounted)
+                carry(state, "other_s", time.perf_counter() - began - state.timed)
         return reason, detail, direction, iteration, history
+

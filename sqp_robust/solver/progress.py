@@ -55,8 +55,7 @@ class IterationLog:
             stream.write(f"{self.prefix}{'it':>3} {'cost':>12} {'viol':>10} {'step':>9} "
                          f"{'alpha':>7} {'penalty':>9} {'qp':>11} {'ms':>7}\n")
             self.header = True
-        total = 1e3 * (record.simulation_time_s + record.tubes_time_s + record.qp_time_s
-                       + record.gains_time_s + record.line_search_time_s)
+        total = 1e3 * record.accounted_s      # every part of the iteration (issue 33)
         stream.write(f"{self.prefix}{record.iteration:3d} {record.cost:12.6g} "
                      f"{record.violation:10.3e} {record.step:9.2e} {record.alpha:7.4f} "
                      f"{record.penalty:9.3g} {record.qp_status:>11} {total:7.1f}\n")

@@ -70,6 +70,7 @@ class ElasticQP:
         self.eps, self.max_iter, self.eps_fallback = eps, max_iter, eps_fallback
         self._eps0 = (eps, eps_fallback)
         self.elastic_solves = 0     # daqp: how many steps needed the elastic QP (OSQP)
+        self.solves: list = []      # "backend:status" of every solve (IterationRecord)
         self.n_var = n + self.n_eq + self.n_in
         self._eq_mask, self._in_mask = eq_mask, in_mask
         self._A = None              # the elastic QP's sparse structure, built on first use
@@ -110,6 +111,7 @@ class ElasticQP:
         self.eps, self.eps_fallback = self._eps0
         self._osqp = None
         self.elastic_solves = 0
+        self.solves = []
 
     def fresh(self) -> "ElasticQP":
         """A QP of the same structure with the options' tolerances and no ADMM workspace —
@@ -162,9 +164,21 @@ class ElasticQP:
         Px = Hfull[self._rows_P, self._cols_P]
         return Px, Ax
 
+    def take_solves(self) -> tuple:
+        """The "backend:status" of every solve since the last call (and forget them)."""
+        out, self.solves = tuple(self.solves), []
+        return out
+
     def solve(self, H: np.ndarray, g: np.ndarray, c_eq: np.ndarray, A_eq: np.ndarray,
               c_in: np.ndarray, A_in: np.ndarray, lb: np.ndarray, ub: np.ndarray,
               penalty: float) -> QPSolution:
+        solution = self._solve(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty)
+        backend = "daqp" if solution.exact else (
+            "osqp" if self.solver in ("osqp", "daqp") else self.solver)
+        self.solves.append(f"{backend}:{solution.status}")
+        return solution
+
+    def _solve(self, H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty) -> QPSolution:
         n, n_eq, n_in = self.n, self.n_eq, self.n_in
         if self.solver == "daqp":
             plain = self._solve_daqp_plain(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty)

@@ -19,6 +19,7 @@ from sqp_robust.solver.qp import ElasticQP, QPSolution
 if TYPE_CHECKING:
     from sqp_robust.solver.backoff import BackoffSchedule
     from sqp_robust.solver.curvature import Curvature
+    from sqp_robust.solver.filter import Filter
 
 COST_RESCALE = 10.0        # the cost scale follows the cost when it has fallen by this factor
 
@@ -65,6 +66,25 @@ class IterationRecord:
     tubes_time_s: float
     gains_time_s: float
     line_search_time_s: float
+    # where the rest of the iteration's time went (issue 33, lever 5): the direction's wall
+    # time (every QP solve of it — penalty retries, the re-solves after rows were made exact
+    # — with their set-up, and those rows' re-evaluation; qp_time_s is its last solve's time
+    # as the backend reports it), the second-order back-off's replays, and the rest of the
+    # move to the next iterate (the secant update, a direction computed before a new β made
+    # it obsolete); the status of every QP solve of the iteration, line search and recovery
+    # included (``backend:status``)
+    direction_time_s: float = 0.0
+    backoff_time_s: float = 0.0
+    other_time_s: float = 0.0
+    qp_solves: tuple = ()
+
+    @property
+    def accounted_s(self) -> float:
+        """The iteration's seconds: the linearisation of its iterate (simulation, tubes,
+        gains), its direction, line search (with its recovery), back-off and the rest."""
+        return (self.simulation_time_s + self.tubes_time_s + self.gains_time_s
+                + self.direction_time_s + self.line_search_time_s + self.backoff_time_s
+                + self.other_time_s)
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -165,3 +185,32 @@ class Iterate:
     lower: Optional[np.ndarray] = None       # the run's bounds on z (its problem's)
     upper: Optional[np.ndarray] = None
     stop_on_stagnation: bool = False         # the run has a fallback (termination.stagnated)
+    filter: Optional["Filter"] = None        # the filter line search's (solver/filter.py)
+    unrecorded: dict = field(default_factory=dict)   # seconds the next record takes
+    reported: Optional[NLPValues] = None     # the iterate the last record reports
+    timed: float = 0.0                       # seconds of the iteration's timed parts so far
+
+
+def carry(state: Iterate, part: str, seconds: float) -> None:
+    """Seconds of ``part`` that the next iteration record takes (:attr:`Iterate.unrecorded`)."""
+    state.unrecorded[part] = state.unrecorded.get(part, 0.0) + seconds
+
+
+def linearisation_s(values: NLPValues) -> float:
+    """The seconds of one linearisation (simulation, tubes, gains)."""
+    t = values.timings
+    return t.get("simulation_s", 0.0) + t.get("tubes_s", 0.0) + t.get("gains_s", 0.0)
+
+
+def settle_accounts(history: list, state: Iterate) -> None:
+    """After the loop: what no record took — seconds carried over, and the linearisation of
+    an iterate no record reports (a run that ended at the iteration limit or at a failed
+    QP after moving) — goes to the last record's other seconds, so that the records account
+    for every second of the run's iterations."""
+    if not history:
+        return
+    spent = sum(state.unrecorded.values())
+    state.unrecorded.clear()
+    if state.values is not None and state.values is not state.reported:
+        spent += linearisation_s(state.values)
+    history[-1] = replace(history[-1], other_time_s=history[-1].other_time_s + spent)

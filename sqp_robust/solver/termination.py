@@ -76,6 +76,15 @@ def stationary(history: list, options) -> bool:
             and max(costs) - min(costs) <= STATIONARY_COST * max(1.0, abs(costs[-1])))
 
 
+def exact_steps(history: list) -> bool:
+    """Whether every QP solve of the last :data:`STATIONARY_WINDOW` iterations was exact
+    (DAQP's active-set solution: ``IterationRecord.qp_solves``), so that a more accurate QP
+    cannot change their steps."""
+    last = history[-STATIONARY_WINDOW:]
+    return len(last) == STATIONARY_WINDOW and all(
+        r.qp_solves and all(s == "daqp:solved" for s in r.qp_solves) for r in last)
+
+
 def violation_stalled(history: list, direction) -> bool:
     """Local infeasibility: at the penalty cap with inconsistent linearisations, the
     violation fell by less than :data:`INFEASIBLE_PROGRESS` over the last
@@ -115,4 +124,5 @@ def failed_search_reason(values, direction, options) -> str:
 
 __all__ = ["PENALTY_CAP", "STATIONARY_WINDOW", "STATIONARY_COST", "INFEASIBLE_WINDOW",
            "INFEASIBLE_PROGRESS", "STATUS_OF_REASON", "termination", "stationary",
-           "violation_stalled", "failed_search_reason", "stagnated", "STAGNATION_WINDOW"]
+           "violation_stalled", "failed_search_reason", "stagnated", "STAGNATION_WINDOW",
+           "exact_steps"]

@@ -1,0 +1,111 @@
+"""The filter line search (solver/filter.py; Wächter & Biegler 2006) and where a solve's time
+goes (issue 33, levers 1 and 5): the filter's tests by hand, filter solves that reach the
+reference costs of the merit search, and iteration records that account for the solve."""
+
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sqp_robust.problem.loading import load_problem
+from sqp_robust.solver import filter as F
+from sqp_robust.solver.api import solve
+from sqp_robust.solver.sqp import SQPSolver
+
+DATA = Path(__file__).parent / "data"
+SLIP_ROBUST = 31.6904          # REFERENCE-COUNTS: the first-order SLIP robust plan's cost
+
+
+def test_the_filter_forbids_the_region_of_its_corners():
+    filt = F.Filter.start(2.0, 1.0)
+    assert filt.theta_max == pytest.approx(2e4) and filt.theta_min == pytest.approx(2e-4)
+    filt = filt.augmented(1.0, 5.0)               # corner (1 − 1e-5, 5 − 1e-8)
+    assert filt.acceptable(0.5, 100.0)            # less violation
+    assert filt.acceptable(3.0, 4.9)              # less cost
+    assert not filt.acceptable(1.0, 5.0)          # the iterate itself
+    assert not filt.acceptable(2e4, -1e9)         # θ ≥ θ_max
+    assert not filt.acceptable(np.nan, 0.0)
+    # a corner that dominates an earlier one replaces it
+    assert len(filt.augmented(0.5, 4.0).corners) == 1
+    assert len(filt.augmented(0.5, 6.0).corners) == 2
+
+
+def test_switching_condition_and_the_two_step_types():
+    filt = F.Filter.start(1.0, 1.0)               # θ_min = 1e-4
+    # nearly feasible, the cost model decreases: an f-type step judged by Armijo on f alone
+    assert F.switching(-1.0, 1.0, 1e-6)
+    accept = F.judge(filt, 1e-6, 1.0, -1.0, 1.0, 5e-6, 0.5)
+    assert accept.accepted and accept.f_type      # more violation, less cost: accepted
+    assert not F.judge(filt, 1e-6, 1.0, -1.0, 1.0, 5e-6, 1.0).accepted   # no Armijo decrease
+    # far from feasible: an h-type step, either measure decreasing is enough
+    assert not F.switching(-1e-3, 1.0, 0.5)      # (1e-3)^2.3 < 0.5^1.1
+    h = F.judge(filt, 0.5, 1.0, -1e-3, 1.0, 0.4, 1.2)
+    assert h.accepted and not h.f_type
+    assert not F.judge(filt, 0.5, 1.0, -1e-3, 1.0, 0.6, 1.2).accepted
+    # α_min (eq. 23) is positive and below every step tried by halving from 1
+    assert 0.0 < F.alpha_min(filt, 0.5, -1e-3) < 1e-5
+
+
+def test_filter_search_takes_the_correction_when_the_full_step_adds_violation():
+    filt = F.Filter.start(1e-3, 1.0).augmented(1e-3, 1.0)
+    calls = []
+
+    def trial(alpha, first):
+        calls.append(alpha)
+        return "full", 0.2, 1.0 + alpha            # more violation and more cost: rejected
+
+    def corrected(values):
+        assert values == "full"
+        return "soc", 1e-4, 0.99                    # the correction removes the violation
+
+    out = F.filter_search(filt, 1e-3, 1.0, -1.0, trial, corrected, 20)
+    assert (out.accepted, out.alpha, out.corrected) == ("soc", 1.0, True)
+    assert calls == [1.0]
+
+
+@pytest.mark.parametrize("u", [100.0, -100.0])
+def test_filter_solves_reach_the_reference_costs(u):
+    data = load_problem("slip_hopper").first_order().to_json()
+    data["modes"][1]["initial_guess"]["u"] = [u]
+    data["solver"] = {"globalisation": "filter"}
+    result = solve(load_problem(data), "robust", strategy="direct")
+    assert result.status == "solved", result.message
+    assert result.cost == pytest.approx(SLIP_ROBUST, abs=1e-4)
+    assert result.max_violation <= 1e-6
+
+
+def test_an_unknown_globalisation_is_refused_naming_the_field():
+    data = load_problem("slip_hopper").to_json()
+    data["solver"] = {"globalisation": "watchdog"}
+    with pytest.raises(ValueError, match="solver.globalisation"):
+        load_problem(data)
+
+
+@pytest.mark.parametrize("name, tube", [("slip_hopper", "first_order"),
+                                        ("slip_hopper", "own"),
+                                        ("variants/slip_N30_guess.json", "first_order")])
+def test_the_records_account_for_the_solve_time(name, tube):
+    """Every second of a run in its records: the sum of their parts (linearisation,
+    direction with every QP solve, line search with its recovery, back-off, the rest) is the
+    run's wall time (SolveResult.solve_time_s: the run itself, from its starting point to
+    its result) to within the bookkeeping between the timed parts."""
+    problem = load_problem(str(DATA / name) if name.endswith(".json") else name)
+    if tube == "first_order":
+        problem = problem.first_order()
+    solver = SQPSolver(problem, "robust", strategy="direct")
+    result = solver.solve()
+    assert result.history
+    accounted = sum(h.accounted_s for h in result.history)
+    assert accounted <= result.solve_time_s
+    assert result.solve_time_s - accounted <= 0.05 * result.solve_time_s + 0.05, \
+        (accounted, result.solve_time_s)
+
+
+def test_the_records_name_every_qp_solve():
+    result = solve(load_problem("slip_hopper"), "robust", strategy="direct")
+    counts = Counter(s for h in result.history for s in h.qp_solves)
+    assert all(h.qp_solves for h in result.history)
+    assert sum(counts.values()) >= len(result.history)
+    assert all(s.split(":")[0] in ("daqp", "osqp") for s in counts)
+    assert all(h.direction_time_s >= h.qp_time_s for h in result.history)
