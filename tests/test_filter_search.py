@@ -109,3 +109,49 @@ def test_the_records_name_every_qp_solve():
     assert sum(counts.values()) >= len(result.history)
     assert all(s.split(":")[0] in ("daqp", "osqp") for s in counts)
     assert all(h.direction_time_s >= h.qp_time_s for h in result.history)
+
+
+def _record(k, solves):
+    from sqp_robust.solver.records import IterationRecord
+    return IterationRecord(k, 1.0, 0.0, 1e-5, 1.0, False, 1.0, 100.0, "solved", 10, 0.0, 0.0,
+                           0.0, 0.0, 0.0, qp_solves=solves)
+
+
+def test_a_stationary_window_of_exact_steps_needs_no_tighter_qp():
+    from sqp_robust.solver.termination import STATIONARY_WINDOW, exact_steps
+
+    exact = [_record(k, ("daqp:solved",)) for k in range(STATIONARY_WINDOW)]
+    assert exact_steps(exact)
+    assert not exact_steps(exact[1:])                            # a window too short
+    mixed = exact[:-1] + [_record(9, ("daqp:solved", "osqp:inaccurate"))]
+    assert not exact_steps(mixed)                                # an ADMM step among them
+    assert not exact_steps(exact[:-1] + [_record(9, ())])        # unknown solves
+
+
+def test_the_cli_offers_every_globalisation():
+    import argparse
+
+    from sqp_robust.cli.parser import add_solve_arguments
+    from sqp_robust.problem.description import GLOBALISATIONS
+
+    parser = argparse.ArgumentParser()
+    add_solve_arguments(parser)
+    action = next(a for a in parser._actions if a.dest == "globalisation")
+    assert tuple(action.choices) == GLOBALISATIONS
+
+
+def test_cli_globalisation(tmp_path):
+    import json
+
+    from cli_runner import run
+
+    slip = tmp_path / "slip_first_order.json"
+    slip.write_text(json.dumps(load_problem("slip_hopper").first_order().to_json()))
+    out = tmp_path / "r.json"
+    code, _, err = run(["solve", slip, "--globalisation", "filter", "--out", out])
+    assert code == 0, err
+    result = json.loads(out.read_text())
+    assert result["status"] == "solved"
+    assert result["cost"] == pytest.approx(SLIP_ROBUST, abs=1e-4)
+    code, _, err = run(["solve", slip, "--globalisation", "watchdog"])
+    assert code == 2 and "--globalisation" in err

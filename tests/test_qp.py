@@ -94,3 +94,26 @@ def test_slip_plans_agree_across_backends(formulation):
     sparse = solve(problem.with_solver(qp_solver="osqp"), formulation)
     assert dense.status == sparse.status == "solved"
     assert abs(dense.cost - sparse.cost) <= 1e-8 * abs(sparse.cost)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_an_inexact_admm_elastic_step_is_replaced_by_daqps_exact_one(seed):
+    """Where DAQP declines the plain QP (ν below a multiplier) and ADMM stops at its
+    iteration limit ("inaccurate"), DAQP solves the elastic QP itself: the same step,
+    slacks and multipliers as OSQP run to a tight tolerance, reported exact."""
+    data, eq_mask, in_mask = _random_qp(np.random.default_rng(seed))
+    penalty = 0.05
+    _, ref = _solve("osqp", data, eq_mask, in_mask, penalty)
+    crude = ElasticQP(data["H"].shape[0], eq_mask, in_mask, "osqp", eps=1e-7,
+                      eps_fallback=1e-9, max_iter=5)
+    assert crude.solve(penalty=penalty, **data).status == "inaccurate"
+    qp = ElasticQP(data["H"].shape[0], eq_mask, in_mask, "daqp", eps=1e-7,
+                   eps_fallback=1e-9, max_iter=5)
+    sol = qp.solve(penalty=penalty, **data)
+    assert qp.elastic_solves == 1 and ref.status == "solved"
+    assert sol.status == "solved" and sol.exact and qp.take_solves() == ("daqp:solved",)
+    assert np.allclose(sol.step, ref.step, atol=1e-6)
+    assert np.allclose(sol.slack_eq, ref.slack_eq, atol=1e-6)
+    assert np.allclose(sol.slack_in, ref.slack_in, atol=1e-6)
+    assert np.allclose(sol.dual_in, ref.dual_in, atol=1e-5)
+    assert np.allclose(sol.dual_eq, ref.dual_eq, atol=1e-5)

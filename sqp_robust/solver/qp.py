@@ -13,7 +13,9 @@ Backends (``solver.qp_solver``):
 * ``daqp`` — the dense dual active-set solver DAQP solves the *plain* QP (no slacks) exactly;
   when it is feasible and every multiplier is ≤ ν, (d, s = 0) satisfies the KKT conditions of
   the elastic QP, so it is the elastic step.  Otherwise (an inconsistent linearisation, or ν
-  below a multiplier) the elastic QP is solved by OSQP as below.  On the built-in problems
+  below a multiplier) the elastic QP is solved by OSQP as below, and where ADMM stops
+  inexact (``inaccurate``) by DAQP itself, over d and the slacks (exact; issue 33, lever 5).
+  On the built-in problems
   (32–123 variables, 150–600 rows) a plain DAQP solve takes 0.1–3 ms against 3–700 ms of ADMM
   (docs/performance.md, "The QP").
 * ``osqp`` — the elastic QP by OSQP, set up once with the structural sparsity of the problem,
@@ -27,7 +29,7 @@ from __future__ import annotations
 
 import copy
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sparse
@@ -198,6 +200,11 @@ class ElasticQP:
                               "non_finite_data", 0, 0.0)
         if self.solver in ("osqp", "daqp"):
             x, y, status, iters, time_s = self._solve_osqp(Px, q, Ax, lower, upper)
+            if status == "inaccurate" and self.solver == "daqp":
+                exact = self._solve_daqp_elastic(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty)
+                if exact is not None:
+                    return replace(exact, iterations=exact.iterations + iters,
+                                   time_s=exact.time_s + time_s)
         else:
             x, y, status, iters, time_s = self._solve_qpsolvers(Px, q, Ax, lower, upper)
         if x is None:
@@ -281,6 +288,40 @@ class ElasticQP:
         return QPSolution(np.array(x), np.zeros(n_eq), np.zeros(self.n_in), dual_eq,
                           np.maximum(dual_in, 0.0), "solved", int(info["iterations"]), elapsed,
                           exact=True)
+
+    def _solve_daqp_elastic(self, H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty
+                            ) -> "QPSolution | None":
+        """The elastic QP itself by DAQP (dense, over d and the slacks; its Hessian singular
+        in the slacks, so with DAQP's proximal regularisation), where ADMM stopped inexact:
+        an active-set solution instead of an ADMM iterate.  None when DAQP fails too."""
+        import daqp
+
+        n, n_eq, n_in = self.n, self.n_eq, self.n_in
+        big = DAQP_INFINITY
+        m = n + n_eq + n_in
+        Hx = np.zeros((m, m))
+        Hx[:n, :n] = H
+        f = np.concatenate([g, np.full(n_eq + n_in, penalty)])
+        A = np.zeros((2 * n_eq + n_in, m))
+        A[:n_eq, :n], A[:n_eq, n:n + n_eq] = A_eq, -np.eye(n_eq)           # c + A d ≤ s
+        A[n_eq:2 * n_eq, :n], A[n_eq:2 * n_eq, n:n + n_eq] = A_eq, np.eye(n_eq)  # ≥ −s
+        A[2 * n_eq:, :n], A[2 * n_eq:, n + n_eq:] = A_in, np.eye(n_in)     # c + A d + s ≥ 0
+        upper = np.concatenate([np.minimum(ub, big), np.full(n_eq + n_in, big), -c_eq,
+                                np.full(n_eq + n_in, big)])
+        lower = np.concatenate([np.maximum(lb, -big), np.zeros(n_eq + n_in),
+                                np.full(n_eq, -big), -c_eq, -c_in])
+        start = time.perf_counter()
+        x, _, exitflag, info = daqp.solve(Hx, f, A, upper, lower,
+                                          np.zeros(upper.size, dtype=np.intc), eps_prox=-1,
+                                          eta_prox=1e-12)   # the proximal loop run to 1e-12
+        elapsed = time.perf_counter() - start
+        if exitflag < 1 or not np.all(np.isfinite(x)):
+            return None
+        lam = np.asarray(info["lam"])[m:]         # OSQP's sign convention, as above
+        x = np.array(x)
+        return QPSolution(x[:n], np.maximum(x[n:n + n_eq], 0.0), np.maximum(x[n + n_eq:], 0.0),
+                          -(lam[:n_eq] + lam[n_eq:2 * n_eq]), np.maximum(-lam[2 * n_eq:], 0.0),
+                          "solved", int(info["iterations"]), elapsed, exact=True)
 
     def _solve_qpsolvers(self, Px, q, Ax, lower, upper):
         import qpsolvers
