@@ -232,7 +232,8 @@ def main(argv=None) -> int:
     parser.add_argument("--models", default="", help="comma-separated labels (default: all)")
     parser.add_argument("--without", default="",
                         help=f"levers switched off, comma-separated ({', '.join(LEVERS)})")
-    parser.add_argument("--globalisation", choices=["merit", "filter"], default="",
+    parser.add_argument("--globalisation", choices=["merit", "filter", "trust_region"],
+                        default="",
                         help="solver.globalisation of every plan (default: the problem's)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "corpus.json"))
     args = parser.parse_args(argv)

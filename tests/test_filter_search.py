@@ -1,6 +1,7 @@
-"""The filter line search (solver/filter.py; Wächter & Biegler 2006) and where a solve's time
-goes (issue 33, levers 1 and 5): the filter's tests by hand, filter solves that reach the
-reference costs of the merit search, and iteration records that account for the solve."""
+"""The filter line search (solver/filter.py; Wächter & Biegler 2006), the trust region
+(solver/trust_region.py) and where a solve's time goes (issue 33, levers 1 and 5): the
+filter's tests by hand, filter and trust-region solves that reach the reference costs of the
+merit search, and iteration records that account for the solve."""
 
 from collections import Counter
 from pathlib import Path
@@ -65,10 +66,15 @@ def test_filter_search_takes_the_correction_when_the_full_step_adds_violation():
 
 
 @pytest.mark.parametrize("u", [100.0, -100.0])
-def test_filter_solves_reach_the_reference_costs(u):
+@pytest.mark.parametrize("solver", [{"globalisation": "filter"},
+                                    {"globalisation": "trust_region"},
+                                    {"globalisation": "trust_region", "trust_region": 0.01}])
+def test_filter_and_trust_region_solves_reach_the_reference_costs(u, solver):
+    """From poor guesses (J(z₀) = 1.5e4); a trust region starting at 1 % of the bound widths
+    must grow to get there."""
     data = load_problem("slip_hopper").first_order().to_json()
     data["modes"][1]["initial_guess"]["u"] = [u]
-    data["solver"] = {"globalisation": "filter"}
+    data["solver"] = solver
     result = solve(load_problem(data), "robust", strategy="direct")
     assert result.status == "solved", result.message
     assert result.cost == pytest.approx(SLIP_ROBUST, abs=1e-4)
@@ -155,3 +161,43 @@ def test_cli_globalisation(tmp_path):
     assert result["cost"] == pytest.approx(SLIP_ROBUST, abs=1e-4)
     code, _, err = run(["solve", slip, "--globalisation", "watchdog"])
     assert code == 2 and "--globalisation" in err
+
+
+def test_the_trust_region_shrinks_on_a_rejected_step_and_grows_on_a_good_one():
+    from types import SimpleNamespace
+
+    from sqp_robust.solver import trust_region as T
+
+    class Values(SimpleNamespace):
+        pass
+
+    merits = iter([0.9, 0.5])                 # φ₀ = 1: the first step rises, the second falls
+
+    class Solver:
+        options = SimpleNamespace(line_search_steps=5)
+        linearise_trials = False
+
+        def merit(self, values, scaling, penalty):
+            return 1.0 if values is state.values else values.phi
+
+        def _trial(self, z, state, linearise):
+            return Values(z=z, phi=next(merits) + 0.2 * (len(calls) == 0))
+
+        def _second_order_correction(self, *args):
+            return None
+
+        def direction(self, state, values, scaling, penalty):
+            calls.append(state.radius)
+            return SimpleNamespace(norm=state.radius, step=np.full(2, state.radius),
+                                   predicted=0.4, penalty=penalty, qp=SimpleNamespace(ok=True))
+
+    calls = []
+    state = SimpleNamespace(values=Values(z=np.zeros(2)), radius=1.0)
+    first = SimpleNamespace(norm=1.0, step=np.ones(2), predicted=0.5, penalty=10.0,
+                            qp=SimpleNamespace(ok=True))
+    accepted, alpha, corrected, used = T.trust_region_search(Solver(), state, first, None)
+    # φ 1 → 1.1: rejected, Δ = ¼‖d‖ = 0.25, the QP again; φ 1 → 0.5 of a predicted 0.4:
+    # ratio 1.25 on the box, Δ doubled
+    assert calls == [0.25] and accepted.phi == 0.5 and not corrected
+    assert alpha == pytest.approx(0.25) and used.norm == 0.25
+    assert state.radius == pytest.approx(0.5)

@@ -42,7 +42,8 @@ class ProblemError(ValueError):
 
 
 HESSIANS = ("auto", "gauss_newton", "secant")   # SolverOptions.hessian (solver/curvature.py)
-GLOBALISATIONS = ("merit", "filter")   # SolverOptions.globalisation (solver/filter.py)
+# SolverOptions.globalisation (solver/filter.py, solver/trust_region.py)
+GLOBALISATIONS = ("merit", "filter", "trust_region")
 
 
 @dataclass(frozen=True)
@@ -66,9 +67,10 @@ class SolverOptions:
     # the last step (``secant``, sqp_robust.solver.curvature); ``auto``: secant in robust
     # solves with the contact-robust tube, Gauss–Newton otherwise
     hessian: str = "auto"
-    # the line search: backtracking on the ℓ1 merit function (``merit``) or the filter line
+    # the step search: backtracking on the ℓ1 merit function (``merit``), the filter line
     # search with a second-order correction (``filter``, sqp_robust.solver.filter; Wächter &
-    # Biegler 2006)
+    # Biegler 2006), or an ℓ∞ trust region on the QP step (``trust_region``, its radius
+    # following the actual/predicted merit decrease; sqp_robust.solver.trust_region)
     globalisation: str = "merit"
 
 

@@ -42,6 +42,8 @@ from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
 from sqp_robust.solver.backoff import BackoffSchedule
 from sqp_robust.solver.curvature import curvature_for
 from sqp_robust.solver.filter import filter_line_search
+from sqp_robust.solver.trust_region import at_radius, initial_radius
+from sqp_robust.solver.trust_region import search as step_search
 from sqp_robust.solver.nlp import NLPData, NLPValues, PlanningNLP
 from sqp_robust.solver.qp import ElasticQP
 from sqp_robust.solver.records import Direction, Iterate, IterationRecord, Scaling, announce
@@ -116,7 +118,7 @@ class SQPIteration:
         lower, upper = decision_bounds(problem)
         return Iterate(None, self.options.penalty, None, None, data=data, qp=self.qp.fresh(),
                        curvature=curvature_for(problem, self.formulation), schedule=schedule,
-                       lower=lower, upper=upper)
+                       lower=lower, upper=upper, radius=initial_radius(self.options))
 
     # -- building blocks ---------------------------------------------------------------
     def starting_point(self, z0=None, data: Optional[NLPData] = None) -> np.ndarray:
@@ -190,8 +192,9 @@ class SQPIteration:
         viol0 = float(np.abs(c_eq).sum() + np.maximum(0.0, -c_in).sum())
         z = values.z
         lo, hi = (state.lower - z) / scaling.variables, (state.upper - z) / scaling.variables
-        if opts.trust_region > 0:
-            lo, hi = np.maximum(lo, -opts.trust_region), np.minimum(hi, opts.trust_region)
+        radius = opts.trust_region if state.radius is None else state.radius
+        if radius > 0:                      # the ℓ∞ box (fixed, or the trust region's)
+            lo, hi = np.maximum(lo, -radius), np.minimum(hi, radius)
         for _ in range(1 if restoration else PENALTY_RETRIES):
             sol = state.qp.solve(H, g, c_eq, A_eq, c_in, A_in, lo, hi, penalty)
             slack = float(sol.slack_eq.sum() + sol.slack_in.sum())
@@ -242,10 +245,8 @@ class SQPIteration:
         """Backtracking on the ℓ1 merit function with one second-order correction.
 
         Accepts z + α·step when φ ≤ φ₀ − η α·(predicted decrease).  Returns (accepted
-        evaluation or None, α, whether the correction was taken).  With
-        ``solver.globalisation: "filter"`` (and not for a restoration step, whose measure is
-        the violation alone) the filter line search of :mod:`~.filter` instead.
-        """
+        evaluation or None, α, whether the correction was taken).  ``globalisation:
+        "filter"``: :mod:`~.filter`'s instead (not for a restoration step)."""
         opts = self.options
         if opts.globalisation == "filter" and np.isfinite(scaling.cost):
             return filter_line_search(self, state, direction, scaling)
@@ -319,8 +320,9 @@ class SQPIteration:
         times take what earlier steps carried over: :attr:`Iterate.unrecorded`)."""
         values = state.values
         searched = time.perf_counter()
-        accepted, alpha, corrected = (None, 0.0, False) if converged else \
-            self.line_search(state, direction, scaling)
+        accepted, alpha, corrected = None, 0.0, False
+        if not converged:
+            accepted, alpha, corrected, direction = step_search(self, state, direction, scaling)
         if accepted is None and not converged:
             accepted, alpha, corrected, direction = self.recover(state, direction, scaling)
             state.penalty = direction.penalty
@@ -448,7 +450,8 @@ class SQPIteration:
                     reason = "qp_failed"
                     carry(state, "direction_s", direction_s)
                     break
-                converged = self.stopping(values, direction)
+                converged = (self.stopping(values, direction)
+                             and not at_radius(state.radius, direction))
                 if converged and not self._backoff_settled(state, iteration, callback):
                     iteration -= 1               # a new β: the same point, another problem
                     tightened_at = len(history)

@@ -14,7 +14,8 @@ Backends (``solver.qp_solver``):
   when it is feasible and every multiplier is ≤ ν, (d, s = 0) satisfies the KKT conditions of
   the elastic QP, so it is the elastic step.  Otherwise (an inconsistent linearisation, or ν
   below a multiplier) the elastic QP is solved by OSQP as below, and where ADMM stops
-  inexact (``inaccurate``) by DAQP itself, over d and the slacks (exact; issue 33, lever 5).
+  inexact (``inaccurate``) by DAQP itself, over d and the slacks (exact; issue 33, lever 5),
+  when that QP is small (:data:`DENSE_ELASTIC_MAX_VARIABLES`).
   On the built-in problems
   (32–123 variables, 150–600 rows) a plain DAQP solve takes 0.1–3 ms against 3–700 ms of ADMM
   (docs/performance.md, "The QP").
@@ -36,6 +37,10 @@ import scipy.sparse as sparse
 
 DENSE_QP_MAX_VARIABLES = 400    # "auto": dense active set (DAQP) up to here, sparse ADMM above
 DAQP_INFINITY = 1e30            # DAQP's "no bound"
+# the elastic QP by DAQP where ADMM stopped inexact, up to this many variables (d and the
+# slacks): dense and singular in the slacks, it took 16–20 s at 1078 (two_mass_hopper's
+# contact-robust QPs, where OSQP's polished step took 0.1–0.8 s and agreed to 1e-14)
+DENSE_ELASTIC_MAX_VARIABLES = 300
 MULTIPLIER_SLACK = 1e-9         # relative: a plain-QP multiplier ≤ ν(1 + this) keeps s = 0
 
 
@@ -200,7 +205,8 @@ class ElasticQP:
                               "non_finite_data", 0, 0.0)
         if self.solver in ("osqp", "daqp"):
             x, y, status, iters, time_s = self._solve_osqp(Px, q, Ax, lower, upper)
-            if status == "inaccurate" and self.solver == "daqp":
+            if status == "inaccurate" and self.solver == "daqp" \
+                    and self.n_var <= DENSE_ELASTIC_MAX_VARIABLES:
                 exact = self._solve_daqp_elastic(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty)
                 if exact is not None:
                     return replace(exact, iterations=exact.iterations + iters,

@@ -189,6 +189,7 @@ class Iterate:
     unrecorded: dict = field(default_factory=dict)   # seconds the next record takes
     reported: Optional[NLPValues] = None     # the iterate the last record reports
     timed: float = 0.0                       # seconds of the iteration's timed parts so far
+    radius: Optional[float] = None           # the trust region's (solver/trust_region.py)
 
 
 def carry(state: Iterate, part: str, seconds: float) -> None:
