@@ -104,7 +104,7 @@ def test_the_records_account_for_the_solve_time(name, tube):
     assert result.history
     accounted = sum(h.accounted_s for h in result.history)
     assert accounted <= result.solve_time_s
-    assert result.solve_time_s - accounted <= 0.05 * result.solve_time_s + 0.05, \
+    assert result.solve_time_s - accounted <= 0.02 * result.solve_time_s + 0.02, \
         (accounted, result.solve_time_s)
 
 

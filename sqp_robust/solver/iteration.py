@@ -320,9 +320,8 @@ class SQPIteration:
         times take what earlier steps carried over: :attr:`Iterate.unrecorded`)."""
         values = state.values
         searched = time.perf_counter()
-        accepted, alpha, corrected = None, 0.0, False
-        if not converged:
-            accepted, alpha, corrected, direction = step_search(self, state, direction, scaling)
+        accepted, alpha, corrected, direction = (None, 0.0, False, direction) if converged \
+            else step_search(self, state, direction, scaling)
         if accepted is None and not converged:
             accepted, alpha, corrected, direction = self.recover(state, direction, scaling)
             state.penalty = direction.penalty
@@ -332,6 +331,7 @@ class SQPIteration:
             # the linearisation of the accepted point is the next iteration's simulation
             # and tubes time (its record reports them): not counted twice
             searched -= accepted.timings["simulation_s"] + accepted.timings["tubes_s"]
+        state.unreported = accepted if accepted is not None and accepted.linearised else None
         record = IterationRecord(
             iteration, values.cost, values.max_violation(), direction.norm, alpha, corrected,
             self.merit(values, scaling, direction.penalty), direction.penalty,
@@ -384,7 +384,7 @@ class SQPIteration:
         """Move to the accepted point: its linearisation, the secant pair, β.  Its time goes
         to the next record: the linearisation as that iterate's, the back-off as its own
         (:attr:`Iterate.unrecorded`), the rest with the loop's other seconds."""
-        old = state.values
+        old, state.unreported = state.values, None
         state.values = accepted if accepted.linearised else self.linearise(accepted.z, state)
         if not accepted.linearised:
             state.timed += linearisation_s(state.values)

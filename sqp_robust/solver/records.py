@@ -190,6 +190,7 @@ class Iterate:
     reported: Optional[NLPValues] = None     # the iterate the last record reports
     timed: float = 0.0                       # seconds of the iteration's timed parts so far
     radius: Optional[float] = None           # the trust region's (solver/trust_region.py)
+    unreported: Optional[NLPValues] = None   # a linearised trial accepted, not yet moved to
 
 
 def carry(state: Iterate, part: str, seconds: float) -> None:
@@ -206,12 +207,15 @@ def linearisation_s(values: NLPValues) -> float:
 def settle_accounts(history: list, state: Iterate) -> None:
     """After the loop: what no record took — seconds carried over, and the linearisation of
     an iterate no record reports (a run that ended at the iteration limit or at a failed
-    QP after moving) — goes to the last record's other seconds, so that the records account
-    for every second of the run's iterations."""
+    QP after moving, or right after a search that accepted a linearised trial) — goes to the
+    last record's other seconds, so that the records account for every second of the run's
+    iterations."""
     if not history:
         return
     spent = sum(state.unrecorded.values())
     state.unrecorded.clear()
     if state.values is not None and state.values is not state.reported:
         spent += linearisation_s(state.values)
+    if state.unreported is not None:      # accepted by the last search, the run then ended
+        spent += linearisation_s(state.unreported)
     history[-1] = replace(history[-1], other_time_s=history[-1].other_time_s + spent)
