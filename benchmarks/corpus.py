@@ -31,8 +31,9 @@ solves (penalty retries, re-solves, corrections and recovery included) ended wit
 ``transversality`` (the robust transversality rows, tubes/transversality.py, and the
 grazing report), ``stagnation`` (a stage with a fallback ends when it crawls),
 ``ladder`` (the adaptive continuation scale: s = 1 after every solved stage, as before),
-``exact_stationary`` (a stationary run of exact DAQP steps ends at once instead of first
-tightening a QP tolerance that cannot change them).  ``--globalisation filter`` solves every
+and ``--with exact_stationary`` switches on a lever that was measured and not kept (a
+stationary run of exact DAQP steps ends at once instead of first tightening the QP
+tolerance; it leaves z converged only to ~1e-5).  ``--globalisation filter`` solves every
 plan with the filter line search (``solver.globalisation``; default: each problem's own).
 ``full_steps``: the fraction of iterations whose line search took α = 1, ``corrections``
 how many took the second-order correction.
@@ -75,12 +76,12 @@ PLANS = ("nominal", "first_order", "contact_robust")
 TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5
 
 
-LEVERS = ("transversality", "stagnation", "ladder", "exact_stationary")
+LEVERS = ("transversality", "stagnation", "ladder")
 
 
 def switch_off(levers) -> None:
     """Switch the named levers off in this process (module constants and the row registry)."""
-    from sqp_robust.solver import globalisation, iteration, nlp, termination
+    from sqp_robust.solver import globalisation, nlp, termination
 
     unknown = set(levers) - set(LEVERS)
     if unknown:
@@ -93,8 +94,6 @@ def switch_off(levers) -> None:
         termination.STAGNATION_WINDOW = 10 ** 9
     if "ladder" in levers:
         globalisation.LADDER_FAST = 10 ** 9
-    if "exact_stationary" in levers:
-        iteration.EXACT_STATIONARY = False
 
 
 def accounted(result) -> float:
@@ -232,6 +231,8 @@ def main(argv=None) -> int:
     parser.add_argument("--models", default="", help="comma-separated labels (default: all)")
     parser.add_argument("--without", default="",
                         help=f"levers switched off, comma-separated ({', '.join(LEVERS)})")
+    parser.add_argument("--with", dest="with_", default="", choices=["", "exact_stationary"],
+                        help="a lever measured and not kept: exact_stationary")
     parser.add_argument("--globalisation", choices=["merit", "filter", "trust_region"],
                         default="",
                         help="solver.globalisation of every plan (default: the problem's)")
@@ -239,6 +240,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     without = [w for w in args.without.split(",") if w]
     switch_off(without)
+    if args.with_ == "exact_stationary":
+        from sqp_robust.solver import iteration
+        iteration.EXACT_STATIONARY = True
     samples = args.samples or (200 if args.quick else 1000)
     budget = args.verify_budget if args.verify_budget is not None else (60 if args.quick
                                                                           else 300)

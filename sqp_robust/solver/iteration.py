@@ -66,7 +66,7 @@ from sqp_robust.solver.termination import (  # noqa: F401  (the names scripts im
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
 PENALTY_RETRIES = 6        # QP re-solves with a 10× penalty while the slacks stay non-zero
 QP_EPS_MIN = 1e-7          # the QP tolerance is tightened (×1e-2) down to this when steps stall
-EXACT_STATIONARY = True    # a stationary run of exact QP steps ends at once (issue 33)
+EXACT_STATIONARY = False   # True: end a stationary run of exact QP steps at once (not kept)
 BACKOFF_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError)
 
 
