@@ -33,13 +33,13 @@ failure (a failed trajectory is not the system the tube describes)."""
 from __future__ import annotations
 
 import functools
-import sys
 import time
 from dataclasses import dataclass, field, replace
 from typing import Callable, Optional
 
 import numpy as np
 
+from sqp_robust.common.progress import progress_stream
 from sqp_robust.analysis.chunks import (
     ChunkSummary,
     ChunkTask,
@@ -223,7 +223,7 @@ class MonteCarloResult:
 
 @limited_blas_threads
 def monte_carlo(problem, result, samples: int = 100, sampling: str = "ellipsoid",
-                seed: Optional[int] = 0, progress: bool = True, max_traces: int = 100,
+                seed: Optional[int] = 0, progress=True, max_traces: int = 100,
                 options: Optional[IntegratorOptions] = None, chunk_size: Optional[int] = None,
                 certify: Optional[float] = None, self_check: bool = True,
                 map: Optional[Callable] = None, model_file: Optional[str] = None,
@@ -257,23 +257,23 @@ def monte_carlo(problem, result, samples: int = 100, sampling: str = "ellipsoid"
     between = midpoint_tube(problem, plan) if options.is_dopri5 else None
     tasks = chunk_tasks(ref, plan, P, X0, options, max_traces, plan_constraints(result),
                         chunk_size, between)
-    log = sys.stderr
-    if progress:
+    log = progress_stream(progress)
+    if log is not None:
         log.write(f"montecarlo: replaying {problem.name} with {samples} {sampling} samples "
                   f"(seed {seed}), {_integrator_text(options)}, {len(tasks)} chunks of "
                   f"{min(chunk_size, samples)} on {describe(workers)}\n")
-    warm_up = compile_replay(model, tasks[0], log if progress else None)
-    if progress and warm_up > WARM_UP_SHOWN:
+    warm_up = compile_replay(model, tasks[0], log)
+    if log is not None and warm_up > WARM_UP_SHOWN:
         log.write(f"montecarlo: replay kernels compiled in {warm_up:.1f} s (not counted in the "
                   "replay time or the rate)\n")
-    bar = Progress(log, samples, progress)
+    bar = Progress(log, samples, log is not None)
     start = time.perf_counter()
     with executor(workers) as mapper:
         summary = aggregate(mapper(run_chunk, tasks), lambda total: bar(total.samples,
                                                                         total.failed))
     elapsed = time.perf_counter() - start
     check = _self_check(ref, plan, P, X0, options, summary) if self_check else None
-    if progress:
+    if log is not None:
         log.write(f"montecarlo: {summary.failed}/{samples} failed, replay {elapsed:.3f} s\n")
         if check is not None:
             log.write(f"montecarlo: self-check at 10x tighter tolerance on {check['samples']} "

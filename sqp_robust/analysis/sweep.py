@@ -191,17 +191,24 @@ def run_point(task: SweepTask) -> dict:
     return row
 
 
-def run_sweep(tasks, workers=1, progress=None) -> list[dict]:
+def run_sweep(tasks, workers=1, progress=False, on_row=None) -> list[dict]:
     """Every point's row, in point order; the points run as parallel tasks on ``workers``
-    (an int, −1, or a map-like callable, as in :func:`sqp_robust.analysis.montecarlo.monte_carlo`)."""
+    (an int, −1, or a map-like callable, as in :func:`sqp_robust.analysis.montecarlo.monte_carlo`).
+    ``progress``: the library's convention (:mod:`sqp_robust.common.progress`), one line per
+    point; ``on_row(row, total)`` is called with every row as it arrives."""
     from sqp_robust.common.parallel import executor
+    from sqp_robust.common.progress import per_item_callback, progress_lines
 
+    on_row = on_row or per_item_callback(progress, "run_sweep", "on_row")
+    lines = None if on_row is progress else progress_lines(progress)
     rows = []
     with executor(workers) as mapper:
         for row in mapper(run_point, tasks):
             rows.append(row)
-            if progress is not None:
-                progress(row, len(tasks))
+            if on_row is not None:
+                on_row(row, len(tasks))
+            if lines is not None:
+                lines(f"sweep: point {len(rows)}/{len(tasks)} done")
     return rows
 
 

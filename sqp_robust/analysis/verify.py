@@ -32,7 +32,6 @@ contacts, missed contacts; Monte Carlo's failure rule and labels) comes closest 
 
 from __future__ import annotations
 
-import sys
 import time
 import warnings
 from dataclasses import dataclass
@@ -40,6 +39,7 @@ from typing import Optional
 
 import numpy as np
 
+from sqp_robust.common.progress import progress_lines
 from sqp_robust.analysis.model_ref import ModelRef
 from sqp_robust.analysis.pattern_search import SearchOptions, objective_values, pattern_search
 from sqp_robust.analysis.verify_report import VerifyResult, WorstCase, confirm, search_evidence
@@ -365,7 +365,7 @@ def _is_result(value) -> bool:
 def verify(problem, result=None, budget: int = DEFAULT_BUDGET, workers=1,
            options: Optional[IntegratorOptions] = None, seed: Optional[int] = 0,
            search: SearchOptions = SearchOptions(), local_searches: int = LOCAL_SEARCHES,
-           model_file: Optional[str] = None, progress: bool = False) -> VerifyResult:
+           model_file: Optional[str] = None, progress=False) -> VerifyResult:
     """Search the uncertainty set for the plan's worst case on the true system (module
     docstring).  The calls of the analysis take the problem first, then the plan, as
     :func:`~sqp_robust.analysis.montecarlo.monte_carlo` does: ``problem`` (a Problem, or None
@@ -400,7 +400,7 @@ def verify(problem, result=None, budget: int = DEFAULT_BUDGET, workers=1,
         problem, result, traj, rows, sset, plan.checks, scales, seed,
         problem.tube_options.second_order)
     S0, c0, predicted, sources = (a[:max(1, budget // 3)] for a in (S0, c0, predicted, sources))
-    log = (lambda text: print(text, file=sys.stderr)) if progress else None
+    log = progress_lines(progress)
     ref = ModelRef.of(model, model_file)
     with executor(workers) as mapper:
         archive = Archive(ref, plan, sset, options, scales, mapper, worker_count(workers))

@@ -76,8 +76,8 @@ def cmd_mpc(args) -> int:
                 + (f", {run.kept} kept the previous plan" if run.kept else ""))
 
     result = mpc(problem, samples=args.samples, period=args.period, rti=args.rti,
-                 seed=args.seed, initial=initial, log=None if args.quiet else log,
-                 progress=progress)
+                 seed=args.seed, initial=initial, progress=False if args.quiet else log,
+                 on_sample=progress)
     emit(args, result.to_json(), args.out)
     s = result.summary()
     lo, hi = s["failure_probability"]["ci95"]

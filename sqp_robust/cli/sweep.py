@@ -127,7 +127,7 @@ def cmd_sweep(args) -> int:
     with backend(args, len(tasks)) as workers:
         print(f"sweep: {problem.name}, {len(tasks)} points × {args.formulations}, "
               f"{args.samples} samples each", file=sys.stderr)
-        rows = run_sweep(tasks, workers, progress=None if args.quiet else progress)
+        rows = run_sweep(tasks, workers, on_row=None if args.quiet else progress)
     table = sweep_table(problem.name, tasks, rows, time.perf_counter() - start)
     files = [(str(out / SWEEP_FILES[0]), dumps_json(table).encode("utf-8")),
              (str(out / SWEEP_FILES[1]), plotting.sweep_figure(table))]

@@ -5,6 +5,7 @@ and status (:class:`MPCResult`, its JSON with ``schema_version``)."""
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Callable, Optional
 
@@ -12,6 +13,7 @@ import numpy as np
 
 from sqp_robust.analysis.sampling import sample_parameters
 from sqp_robust.analysis.statistics import probability_json
+from sqp_robust.common.progress import per_item_callback, progress_lines
 from sqp_robust.common.version import SCHEMA_VERSION
 from sqp_robust.control.horizon import HeldPlan
 from sqp_robust.control.loop import Controller, SampleRun, run_sample
@@ -104,15 +106,24 @@ def controller(problem: Problem, initial: SolveResult, rti: bool = False,
 def mpc(problem: Problem, samples: int = 20, period: float = 0.02, rti: bool = False,
         seed: Optional[int] = 0, formulation: str = "robust", p_samples=None,
         initial: Optional[SolveResult] = None, options: Optional[IntegratorOptions] = None,
-        log: Optional[Callable[[str], None]] = None,
-        progress: Optional[Callable[[int, SampleRun], None]] = None, trace: int = 0,
-        reuse: bool = False) -> MPCResult:
+        progress=False, on_sample: Optional[Callable[[int, SampleRun], None]] = None,
+        trace: int = 0, reuse: bool = False, log: Optional[Callable[[str], None]] = None
+        ) -> MPCResult:
     """Closed-loop runs at ``samples`` parameter vectors drawn uniformly from the problem's
     uncertainty ellipsoid (``seed``; or the given ``p_samples``), period ``period`` s, full
     re-solves or RTI.  ``initial``: the first plan (default: solved here); ``trace``: pieces
     per period recorded with their checked constraints (:func:`~.loop.run_sample`);
     ``reuse``: one solver per first mode updated to each new state, the problem's weights
-    (:class:`~.replan.PlanSolvers`)."""
+    (:class:`~.replan.PlanSolvers`).  ``progress``: the library's convention
+    (:mod:`sqp_robust.common.progress`: the controller's lines — a kept plan, a re-identified
+    phase); ``on_sample(b, run)`` is called after every sample.  ``log=`` (a line callable)
+    is the same as ``progress=`` and warns."""
+    if log is not None:
+        warnings.warn("mpc(log=...) is deprecated; pass the callable as progress=",
+                      DeprecationWarning, stacklevel=2)
+        progress = log
+    on_sample = on_sample or per_item_callback(progress, "mpc", "on_sample")
+    log = None if on_sample is progress else progress_lines(progress)
     if not period > 0 or not np.isfinite(period):
         raise ValueError(f"period must be a positive number of seconds, got {period!r}")
     if problem.feedback is not None:
@@ -128,7 +139,7 @@ def mpc(problem: Problem, samples: int = 20, period: float = 0.02, rti: bool = F
     runs = []
     for b, p in enumerate(P):
         runs.append(run_sample(ctrl, p, period, b, trace))
-        if progress is not None:
-            progress(b, runs[-1])
+        if on_sample is not None:
+            on_sample(b, runs[-1])
     return MPCResult(problem, initial.formulation, float(period), bool(rti), seed, initial,
                      tuple(runs))
