@@ -41,3 +41,152 @@ def test_state_round_trip_and_touchdown_time_and_impact_slip():
     assert abs(errors[0]) < 1e-4
     rep = mr.replay_in_mujoco(plan, problem.p_nominal[None], check_every=50)
     assert rep.failure[0] is not None and rep.failure[0].endswith("slip"), rep.failure
+
+
+def test_foot_kinematics_match_mujoco():
+    """The rollout's foot height and velocity along the floor (planar kinematics) against
+    MuJoCo's site position and ``mj_jacSite`` @ qvel at random states."""
+    from sqp_robust.analysis import mujoco_rollout as fr
+
+    rng = np.random.default_rng(7)
+    mj, data = mr.load()
+    jac = np.zeros((3, mj.nv))
+    for _ in range(20):
+        x = np.array(pq.Q0 + pq.QDOT0) + rng.uniform(-0.5, 0.5, 14)
+        mr.set_state(data, x)
+        mujoco.mj_forward(mj, data)
+        qvel_after = rng.uniform(-2.0, 2.0, mj.nv)
+        height, speed = fr.foot_kinematics(data.qpos.copy(), qvel_after)
+        for leg, name in enumerate(fr.FEET):
+            site = mj.site(f"{name}_foot").id
+            mujoco.mj_jacSite(mj, data, jac, None, site)
+            assert abs(height[leg] - data.site_xpos[site][2]) < 1e-14
+            assert abs(speed[leg] - jac[0] @ qvel_after) < 1e-13
+
+
+def _zero_guard_plan():
+    from sqp_robust.problem.layout import plan_layout
+    from sqp_robust.replays.plan import ReplayPlan
+
+    problem = _quadruped_with(IMPACT_ONLY)
+    return problem, ReplayPlan.from_decision(problem, plan_layout(problem),
+                                             _plan_with_zero_guards(problem))
+
+
+@pytest.mark.parametrize("contact,stop", [("coulomb", True), ("sticking", True),
+                                          ("coulomb", False)])
+def test_rollout_replay_equals_the_step_loop(contact, stop):
+    """The fast replay (``mujoco.rollout``, vectorised labels, segmented with the solver's
+    warm start carried) against the step-by-step Python loop: the same label, failure time,
+    touchdown times and impact impulses for every sample (benchmarks/mujoco_replay.py
+    --compare does the same on the solved plans, 50 samples each)."""
+    from sqp_robust.analysis import mujoco_rollout as fr
+    from sqp_robust.analysis.mujoco_montecarlo import contact_settings
+    from sqp_robust.analysis.sampling import sample_parameters
+
+    problem, plan = _zero_guard_plan()
+    P = sample_parameters(problem.p_nominal, problem.delta_max, 6, "ellipsoid", 3)
+    settings = contact_settings(contact, 5e-5)
+    old = mr.replay_in_mujoco(plan, P, settings=settings, check_every=10, stop=stop)
+    new = fr.replay_rollout(plan, P, settings=settings, check_every=10, stop=stop)
+    assert any(f is not None for f in old.failure)
+    assert list(new.failure) == list(old.failure)
+    np.testing.assert_array_equal(new.failure_time, old.failure_time)
+    np.testing.assert_array_equal(new.touchdowns, old.touchdowns)
+    np.testing.assert_allclose(new.impulses, old.impulses, rtol=1e-12, atol=1e-15)
+
+
+def test_segments_carry_the_warm_start(monkeypatch):
+    """Rolled out in short segments (the solver's warm start carried from one to the next)
+    the replay is the one of long segments."""
+    from sqp_robust.analysis import mujoco_rollout as fr
+
+    problem, plan = _zero_guard_plan()
+    p = problem.p_nominal[None]
+    long = fr.replay_rollout(plan, p, check_every=10, stop=False)
+    monkeypatch.setattr(fr, "SEGMENT_STEPS", 70)
+    short = fr.replay_rollout(plan, p, check_every=10, stop=False)
+    assert list(short.failure) == list(long.failure)
+    np.testing.assert_array_equal(short.touchdowns, long.touchdowns)
+    np.testing.assert_array_equal(short.impulses, long.impulses)
+
+
+@pytest.fixture(scope="module")
+def quick_result(tmp_path_factory):
+    """A one-iteration nominal solve of the built-in quadruped (a plan to replay, quickly)."""
+    from sqp_robust.cli.main import main
+
+    path = tmp_path_factory.mktemp("mj") / "quad.json"
+    main(["solve", "planar_quadruped", "--formulation", "nominal", "--max-iterations", "1",
+          "-q", "--out", str(path)])
+    return path
+
+
+def test_montecarlo_engine_mujoco_writes_the_monte_carlo_json(quick_result, tmp_path, capsys):
+    import json
+
+    from sqp_robust.analysis.montecarlo import monte_carlo
+    from sqp_robust.cli.main import main
+
+    out = tmp_path / "mc.json"
+    assert main(["montecarlo", str(quick_result), "--engine", "mujoco", "--samples", "4",
+                 "--mujoco-contact", "sticking", "--mujoco-timestep", "1e-4", "-q",
+                 "--out", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert report["engine"] == "mujoco"
+    assert report["mujoco"]["contact"] == "sticking" and report["mujoco"]["timestep"] == 1e-4
+    assert report["mujoco"]["force_ratio"] == pq.FRICTION
+    assert report["failed"] == sum(report["failures"].values())
+    assert len(report["failure_samples"]["index"]) == report["failed"]
+    accurate = monte_carlo("planar_quadruped", json.loads(quick_result.read_text()),
+                           samples=4, progress=False, self_check=False).to_json()
+    for key in ("samples", "sampling", "seed", "failures", "failed", "failure_rate",
+                "coverage", "time_s"):                      # METHOD.md's keys
+        assert key in report
+    missing = set(accurate) - set(report)                   # the accurate engine's keys
+    assert not missing, missing
+    assert report["parameters"] == accurate["parameters"]
+    assert "MuJoCo (sticking impacts)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("extra,message", [
+    (["--mujoco-timestep", "1e-5"], "--mujoco-timestep applies to --engine mujoco only"),
+    (["--engine", "mujoco", "--mujoco-timestep", "1e-3"], "--mujoco-timestep must lie in"),
+    (["--engine", "mujoco", "--mujoco-timestep", "nan"], "--mujoco-timestep must lie in"),
+    (["--engine", "mujoco", "--mujoco-check-every", "0"], "--mujoco-check-every must be"),
+    (["--engine", "mujoco", "--rtol", "1e-6"], "apply to the accurate engine"),
+    (["--engine", "mujoco", "--workers", "2"], "runs in this process"),
+    (["--engine", "mujoco", "--mujoco-contact", "soft"], "--mujoco-contact: invalid choice"),
+])
+def test_montecarlo_engine_mujoco_bad_input(quick_result, tmp_path, capsys, extra, message):
+    from sqp_robust.cli.main import main
+
+    out = tmp_path / "mc.json"
+    out.write_text("keep")
+    try:
+        code = main(["montecarlo", str(quick_result), "--out", str(out), *extra])
+    except SystemExit as exc:                                  # argparse's choices
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert out.read_text() == "keep"
+
+
+def test_montecarlo_engine_mujoco_needs_an_mjcf_and_mujoco(tmp_path, capsys, monkeypatch):
+    """A model without an MJCF (the SLIP) and a missing ``mujoco``: one line each, exit 2."""
+    import sys
+
+    from sqp_robust.cli.main import main
+
+    result = tmp_path / "slip.json"
+    main(["solve", "slip_hopper", "--formulation", "nominal", "-q", "--out", str(result)])
+    capsys.readouterr()
+    assert main(["montecarlo", str(result), "--engine", "mujoco", "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "has no MJCF" in err[0] and "slip_hopper" in err[0], err
+    monkeypatch.setitem(sys.modules, "mujoco", None)           # import mujoco fails
+    assert main(["montecarlo", str(result), "--engine", "mujoco", "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "needs the mujoco package" in err[0], err
+

@@ -47,6 +47,11 @@ def cmd_montecarlo(args) -> int:
         raise CLIError(f"--seed must be a non-negative integer, got {args.seed}")
     if args.out:
         check_out(args, args.out, inputs=(("RESULT", args.result),))
+    if getattr(args, "engine", "accurate") == "mujoco":
+        return _mujoco_montecarlo(args)
+    for option in ("mujoco_timestep", "mujoco_contact", "mujoco_check_every"):
+        if getattr(args, option, None) is not None:
+            raise CLIError(f"--{option.replace('_', '-')} applies to --engine mujoco only")
     check_backend(args)
     result, _ = solved_result(args, "montecarlo")
     problem = result.problem
@@ -81,4 +86,62 @@ def cmd_montecarlo(args) -> int:
     log(f"{problem.name}: {report.failure_text()}; {100 * report.failure_rate:.1f} %, "
         f"{interval} {100 * lo:.2f}–{100 * hi:.2f} %; tube coverage "
         f"{'n/a' if coverage is None else f'{coverage:.3f}'}")
+    return EXIT_OK
+
+
+MUJOCO_MAX_TIMESTEP = 1e-4     # s: half the contact's time constant (2e-4 s)
+
+
+def _mujoco_options(args) -> tuple:
+    """(contact, time step, check period) of ``--engine mujoco``, checked (one line each)."""
+    from sqp_robust.analysis.mujoco_montecarlo import (
+        DEFAULT_CHECK_EVERY,
+        DEFAULT_TIMESTEP,
+    )
+
+    if args.integrator != "accurate" or any(getattr(args, o) is not None for o in
+                                            ("rtol", "atol", "tolerance")):
+        raise CLIError("--integrator, --rtol, --atol and --tolerance apply to the accurate "
+                       "engine, not --engine mujoco (its step: --mujoco-timestep)")
+    if args.workers != 1 or args.scheduler:
+        raise CLIError("--engine mujoco runs in this process (no --workers or --scheduler)")
+    step = DEFAULT_TIMESTEP if args.mujoco_timestep is None else args.mujoco_timestep
+    if not (math.isfinite(step) and 0.0 < step <= MUJOCO_MAX_TIMESTEP):
+        raise CLIError(f"--mujoco-timestep must lie in (0, {MUJOCO_MAX_TIMESTEP:g}] s (half "
+                       f"the contact's time constant), got {step:g}")
+    every = DEFAULT_CHECK_EVERY if args.mujoco_check_every is None else args.mujoco_check_every
+    if every < 1:
+        raise CLIError(f"--mujoco-check-every must be at least 1, got {every}")
+    return args.mujoco_contact or "coulomb", step, every
+
+
+def _mujoco_montecarlo(args) -> int:
+    """``--engine mujoco``: the samples replayed in MuJoCo (docs/montecarlo.md)."""
+    import sys
+
+    contact, step, every = _mujoco_options(args)
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        raise CLIError("--engine mujoco needs the mujoco package: pip install "
+                       "'sqp-robust[validate]'") from None
+    from sqp_robust.analysis.mujoco_montecarlo import mjcf_support, mujoco_monte_carlo
+
+    result, _ = solved_result(args, "montecarlo")
+    problem = result.problem
+    why = mjcf_support(problem.compiled_model(), args.model_file or result.model_file)
+    if why is not None:
+        raise CLIError(f"--engine mujoco: {why}")
+    samples = certify_samples(args.certify) if args.certify is not None else args.samples
+    try:
+        report = mujoco_monte_carlo(problem, result, samples=samples, sampling=args.sampling,
+                                    seed=args.seed, contact=contact, timestep=step,
+                                    check_every=every, certify=args.certify,
+                                    progress=None if args.quiet else sys.stderr)
+    except ValueError as exc:       # sampling (grid size), a closed-loop plan
+        raise CLIError(f"--engine mujoco: {one_line(exc)}") from None
+    lo, hi = report["failure_probability"]["ci95"]
+    emit(args, report.to_json(), args.out, lambda: [])
+    log(f"{problem.name} in MuJoCo ({contact} impacts): {report.failure_text()}; "
+        f"{100 * report.failure_rate:.1f} %, 95 % CI {100 * lo:.2f}–{100 * hi:.2f} %")
     return EXIT_OK

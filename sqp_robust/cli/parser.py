@@ -189,9 +189,27 @@ def add_montecarlo_arguments(p) -> None:
                    help="the report JSON (-: stdout; default: stdout, except on a terminal)")
     add_output_options(p)
     add_replay_options(p)
+    add_engine_options(p)
     add_backend(p)
     add_model_file(p)
     p.set_defaults(func=cmd_montecarlo)
+
+
+def add_engine_options(p) -> None:
+    """``montecarlo --engine``: the project's replay (default) or MuJoCo (docs/montecarlo.md)."""
+    p.add_argument("--engine", choices=["accurate", "mujoco"], default="accurate",
+                   help="accurate: the project's replay (default, --integrator); mujoco: the "
+                        "samples replayed in MuJoCo, a validation engine (the validate extra; "
+                        "the built-in planar_quadruped only)")
+    p.add_argument("--mujoco-timestep", type=float, metavar="H",
+                   help="MuJoCo's time step in s (default 5e-05; at most 1e-04)")
+    p.add_argument("--mujoco-contact", choices=["coulomb", "sticking"],
+                   help="coulomb: friction mu = 0.5 during the impact too, as a real foot "
+                        "(default); sticking: the impact the plan assumes (mu = 10, a slip "
+                        "where the force or the impact's impulse leaves the 0.5 cone)")
+    p.add_argument("--mujoco-check-every", type=int, metavar="K",
+                   help="check the feet every K steps away from impacts (default 10; every "
+                        "step near a touchdown)")
 
 
 def build_parser() -> argparse.ArgumentParser:
