@@ -1,16 +1,23 @@
 """Saved quadruped plans replayed in MuJoCo (issue 37; needs the ``validate`` extra).
 
     python benchmarks/mujoco_replay.py NAME=RESULT.json [NAME=RESULT.json …]
-        [--samples 100] [--seed 0] [--check-every 50] [--timestep 1e-5]
-        [--settings coulomb,sticking]
+        [--samples 625] [--seeds 0] [--check-every 10] [--timestep 5e-5]
+        [--settings coulomb,sticking] [--compare N] [--json OUT]
 
-Prints the validation of the MJCF against the project's dynamics (flight accelerations at 200
-random states, inputs and parameters; each plan's touchdown times at nominal parameters
-against the accurate replay), then per plan and contact setting — Coulomb impacts (μ = 0.5
-throughout) and impacts made sticking (μ = 10, a slip when |F_t| > 0.5 F_n or, over the
-impact window, |Λ_t| > 0.5 Λ_n) — the MuJoCo impulse ratio at nominal parameters and the
-failure counts over the first ``--samples`` of the ellipsoid samples of ``sqp-robust
-montecarlo`` for ``--seed`` (parameters and initial states), with the replay's labels.
+Prints the validation of the MJCF against the project's dynamics first (flight accelerations at
+200 random states, inputs and parameters; each plan's touchdown times at nominal parameters,
+MuJoCo at 1e-5 s with Coulomb impacts, against the accurate replay), then per plan and
+contact setting — Coulomb impacts (μ = 0.5 throughout) and impacts made sticking (μ = 10, a
+slip when |F_t| > 0.5 F_n or, over the impact window, |Λ_t| > 0.5 Λ_n;
+``sqp_robust.analysis.mujoco_montecarlo.contact_settings``) — the MuJoCo impulse ratio at
+nominal parameters (1e-5 s) and the failure counts over the first ``--samples`` of the
+ellipsoid samples of ``sqp-robust montecarlo`` for each seed, with the replay's labels, by
+the fast replay (``mujoco.rollout``) with its samples/s.
+
+``--compare N``: also replays the first N samples of each plan and setting (first seed) with
+the step-by-step Python loop (``mujoco_replay.replay_in_mujoco``), prints both replays'
+samples/s (wall and CPU) and whether every sample's label, failure time, touchdown times and
+impulses agree.
 """
 
 import argparse
@@ -20,15 +27,15 @@ import time
 import numpy as np
 
 from sqp_robust.analysis import mujoco_replay as mr
+from sqp_robust.analysis.mujoco_montecarlo import contact_settings
+from sqp_robust.analysis.mujoco_rollout import replay_rollout
 from sqp_robust.analysis.sampling import sample_initial_states, sample_parameters
 from sqp_robust.models import planar_quadruped as pq
+from sqp_robust.model.compiled import load_model
 from sqp_robust.problem.loading import load_problem
+from sqp_robust.replays.engine import replay
+from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
-
-def settings_of(timestep: float) -> dict:
-    return {"coulomb": mr.ContactSettings(timestep=timestep),
-            "sticking": mr.ContactSettings(timestep=timestep, friction=10.0,
-                                           force_ratio=pq.FRICTION)}
 
 
 def flight_check(n: int = 200) -> float:
@@ -40,43 +47,96 @@ def flight_check(n: int = 200) -> float:
     return mr.flight_acceleration_error(x, u, p)
 
 
+def timed(run):
+    wall, cpu = time.perf_counter(), time.process_time()
+    out = run()
+    return out, time.perf_counter() - wall, time.process_time() - cpu
+
+
+def agree(a: mr.MujocoReplay, b: mr.MujocoReplay) -> bool:
+    return (list(a.failure) == list(b.failure)
+            and np.array_equal(a.failure_time, b.failure_time, equal_nan=True)
+            and np.array_equal(a.touchdowns, b.touchdowns, equal_nan=True)
+            and np.allclose(a.impulses, b.impulses, rtol=1e-12, atol=1e-15))
+
+
+def validation(plan, problem) -> None:
+    p = problem.p_nominal
+    ours = replay(load_model("planar_quadruped"), plan, p[None], record=False,
+                  options=IntegratorOptions()).switch_times[0]
+    fine = contact_settings("coulomb", 1e-5)
+    theirs = replay_rollout(plan, p[None], settings=fine, check_every=1, stop=False)
+    errors = theirs.touchdowns[0] - ours
+    print(f"  touchdowns MuJoCo (1e-5 s, Coulomb) − accurate replay: front {errors[0]:+.2e} s, "
+          f"rear {errors[1]:+.2e} s")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("results", nargs="+", metavar="NAME=RESULT.json")
-    parser.add_argument("--samples", type=int, default=100)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--check-every", type=int, default=50)
+    parser.add_argument("--samples", type=int, default=625)
+    parser.add_argument("--seeds", default="0")
+    parser.add_argument("--check-every", type=int, default=10)
     parser.add_argument("--settings", default="coulomb,sticking")
-    parser.add_argument("--timestep", type=float, default=1e-5,
+    parser.add_argument("--timestep", type=float, default=5e-5,
                         help="of the sample replays (the nominal ones use 1e-5)")
+    parser.add_argument("--compare", type=int, default=0, metavar="N")
+    parser.add_argument("--json", metavar="OUT")
     args = parser.parse_args(argv)
     problem = load_problem("planar_quadruped")
+    seeds = [int(s) for s in args.seeds.split(",")]
     print(f"flight accelerations, 200 random states: max relative error {flight_check():.2e}")
-    P = sample_parameters(problem.p_nominal, problem.delta_max, 625, "ellipsoid", args.seed)
-    X0 = sample_initial_states(problem.x0, problem.x0_delta, 625, "ellipsoid", args.seed)
-    P, X0 = P[:args.samples], None if X0 is None else X0[:args.samples]
+    table = []
     for item in args.results:
         name, path = item.split("=", 1)
-        plan = ReplayPlan.from_result(json.load(open(path)), problem)
-        errors = mr.switch_times_error(plan)
-        print(f"{name}: touchdowns MuJoCo − accurate replay {errors[0]:+.2e} s, "
-              f"{errors[1]:+.2e} s (nominal p, Coulomb)")
-        fine, coarse = settings_of(1e-5), settings_of(args.timestep)
+        result = json.load(open(path))
+        plan = ReplayPlan.from_result(result, problem)
+        print(f"{name} (cost {result['cost']:.5f}):")
+        validation(plan, problem)
         for label in args.settings.split(","):
-            settings = coarse[label]
-            nominal = mr.replay_in_mujoco(plan, problem.p_nominal[None], settings=fine[label],
-                                          stop=False)
+            nominal = replay_rollout(plan, problem.p_nominal[None],
+                                     settings=contact_settings(label, 1e-5), stop=False)
             imp = nominal.impulses[0]
             ratios = np.hypot(imp[:, 1], imp[:, 2]) / imp[:, 0]
-            start = time.perf_counter()
-            rep = mr.replay_in_mujoco(plan, P, X0, settings=settings,
-                                      check_every=args.check_every)
-            failed = sum(f is not None for f in rep.failure)
-            split = ", ".join(f"{k} {v}" for k, v in rep.counts().items())
-            print(f"  {label}: nominal impulse ratio front {ratios[0]:.3f}, rear "
-                  f"{ratios[1]:.3f}; {failed}/{len(P)} failed" + (f" ({split})" if split else "")
-                  + f" [{time.perf_counter() - start:.0f} s]")
+            print(f"  {label}: nominal impulse ratio front {ratios[0]:.3f}, rear {ratios[1]:.3f}")
+            settings = contact_settings(label, args.timestep)
+            for seed in seeds:
+                P = sample_parameters(problem.p_nominal, problem.delta_max, 625, "ellipsoid",
+                                      seed)[:args.samples]
+                X0 = sample_initial_states(problem.x0, problem.x0_delta, 625, "ellipsoid", seed)
+                X0 = None if X0 is None else X0[:args.samples]
+                rep, wall, cpu = timed(lambda: replay_rollout(
+                    plan, P, X0, settings=settings, check_every=args.check_every))
+                failed = sum(f is not None for f in rep.failure)
+                split = ", ".join(f"{k} {v}" for k, v in rep.counts().items())
+                print(f"    seed {seed}: {failed}/{len(P)} failed" + (f" ({split})" if split
+                                                                    else "")
+                      + f" [{len(P) / wall:.2f} samples/s wall, {len(P) / cpu:.2f} per CPU-s]",
+                      flush=True)
+                table.append({"plan": name, "cost": result["cost"], "contact": label,
+                              "seed": seed, "samples": len(P), "failed": failed,
+                              "failures": rep.counts(), "nominal_ratio": ratios.tolist(),
+                              "wall_s": wall, "cpu_s": cpu})
+            if args.compare:
+                compare(plan, problem, settings, args.compare, seeds[0], args.check_every)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(table, f, indent=1)
     return 0
+
+
+def compare(plan, problem, settings, n, seed, check_every) -> None:
+    P = sample_parameters(problem.p_nominal, problem.delta_max, 625, "ellipsoid", seed)[:n]
+    X0 = sample_initial_states(problem.x0, problem.x0_delta, 625, "ellipsoid", seed)
+    X0 = None if X0 is None else X0[:n]
+    new, wall_new, cpu_new = timed(lambda: replay_rollout(plan, P, X0, settings=settings,
+                                                          check_every=check_every))
+    old, wall_old, cpu_old = timed(lambda: mr.replay_in_mujoco(plan, P, X0, settings=settings,
+                                                               check_every=check_every))
+    print(f"    compare on {n} samples: step loop {n / wall_old:.2f} samples/s wall, "
+          f"{n / cpu_old:.2f} per CPU-s; rollout {n / wall_new:.2f} wall, {n / cpu_new:.2f} "
+          f"per CPU-s ({cpu_old / cpu_new:.1f}x CPU); every sample the same: "
+          f"{agree(old, new)}", flush=True)
 
 
 if __name__ == "__main__":
