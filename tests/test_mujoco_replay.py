@@ -190,3 +190,18 @@ def test_montecarlo_engine_mujoco_needs_an_mjcf_and_mujoco(tmp_path, capsys, mon
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "needs the mujoco package" in err[0], err
 
+
+
+def test_a_failed_sample_still_records_both_touchdowns():
+    """``stop=False`` follows a sample past its first failure: both feet's touchdowns are
+    recorded even when the front foot fails at every check before the rear lands (here: any
+    speed along the floor is a slip)."""
+    from sqp_robust.analysis import mujoco_rollout as fr
+
+    problem, plan = _zero_guard_plan()
+    strict = mr.ContactSettings(timestep=5e-5, slip_speed=0.0)
+    rep = fr.replay_rollout(plan, problem.p_nominal[None], settings=strict, check_every=10,
+                            stop=False)
+    assert rep.failure[0] == "impact_slip", rep.failure
+    assert np.isfinite(rep.touchdowns[0]).all(), rep.touchdowns
+    assert rep.touchdowns[0, 0] < rep.touchdowns[0, 1]

@@ -251,34 +251,44 @@ class _Feet:
 
 
 def _foot_events(mj, data, settings, ids, feet: _Feet, jac, f6, dt: float):
-    """The failure this check finds (label or None); touchdowns and impact impulses (over
-    the last ``dt``) recorded in ``feet``."""
+    """The failure this check finds (label or None: the front foot's before the rear's);
+    touchdowns and impact impulses (over the last ``dt``) recorded in ``feet`` for both feet,
+    also after a failure (``stop=False`` records every touchdown)."""
+    found = None
+    for leg, foot in enumerate(ids):
+        label = _leg_event(mj, data, settings, leg, foot, feet, jac, f6, dt)   # both feet
+        found = found or label
+    return found
+
+
+def _leg_event(mj, data, settings, leg, ids, feet: _Feet, jac, f6, dt: float):
+    """One foot's part of :func:`_foot_events`."""
     import mujoco
 
-    for leg, (geom, site, floor, name) in enumerate(ids):
-        force = _foot_force(mj, data, geom, floor, f6)
-        if np.isnan(feet.touch[leg]):
-            if force is None:
-                continue
-            feet.touch[leg] = data.time
-            if leg == 1 and np.isnan(feet.touch[0]):
-                return "unplanned_contact"
-        since = data.time - feet.touch[leg]
-        if since < settings.impact_window:        # the compliant impact: its impulse
-            if force is not None:
-                feet.impulse[leg] += force * dt
-            continue
-        ratio = settings.force_ratio
-        if ratio is not None and since - dt < settings.impact_window and \
-                np.hypot(*feet.impulse[leg, 1:]) > ratio * feet.impulse[leg, 0]:
-            return "impact_slip"
+    geom, site, floor, name = ids
+    force = _foot_force(mj, data, geom, floor, f6)
+    if np.isnan(feet.touch[leg]):
         if force is None:
-            return f"{name}_liftoff"
-        mujoco.mj_jacSite(mj, data, jac, None, site)
-        slips = abs(float(jac[0] @ data.qvel)) > settings.slip_speed or (
-            ratio is not None and np.hypot(*force[1:]) > ratio * force[0])
-        if slips:
-            return "impact_slip" if since < 2 * settings.impact_window else f"{name}_slip"
+            return None
+        feet.touch[leg] = data.time
+        if leg == 1 and np.isnan(feet.touch[0]):
+            return "unplanned_contact"
+    since = data.time - feet.touch[leg]
+    if since < settings.impact_window:        # the compliant impact: its impulse
+        if force is not None:
+            feet.impulse[leg] += force * dt
+        return None
+    ratio = settings.force_ratio
+    if ratio is not None and since - dt < settings.impact_window and \
+            np.hypot(*feet.impulse[leg, 1:]) > ratio * feet.impulse[leg, 0]:
+        return "impact_slip"
+    if force is None:
+        return f"{name}_liftoff"
+    mujoco.mj_jacSite(mj, data, jac, None, site)
+    slips = abs(float(jac[0] @ data.qvel)) > settings.slip_speed or (
+        ratio is not None and np.hypot(*force[1:]) > ratio * force[0])
+    if slips:
+        return "impact_slip" if since < 2 * settings.impact_window else f"{name}_slip"
     return None
 
 

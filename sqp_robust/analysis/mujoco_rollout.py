@@ -115,11 +115,12 @@ class _Segment:
 def _check(labels: _Labels, seg: _Segment, n: int, mask: np.ndarray, dt: np.ndarray,
            settings: mr.ContactSettings) -> None:
     """The loop's ``_foot_events`` after step ``n`` of the segment, for the samples ``mask``
-    (over the segment's rows), the impulse over ``dt`` (per row)."""
+    (over the segment's rows), the impulse over ``dt`` (per row): each foot's first event
+    (``done`` after it), the front foot's reported first."""
     rows, t = seg.rows, seg.time[:, n]
-    done = ~mask
     ratio = settings.force_ratio
     for leg, name in enumerate(FEET):
+        done = ~mask
         has = seg.found[:, n, leg]
         touch = labels.touch[rows, leg]
         fresh = np.isnan(touch)
@@ -152,7 +153,6 @@ def _check(labels: _Labels, seg: _Segment, n: int, mask: np.ndarray, dt: np.ndar
         early = since < 2 * settings.impact_window
         labels.report(rows[slip], np.where(early[slip], "impact_slip", f"{name}_slip"),
                       t[slip])
-        done = done | slip
 
 
 def _label_segment(labels: _Labels, seg: _Segment, carry: tuple, k: int, h: float,
