@@ -12,7 +12,8 @@ slip when |F_t| > 0.5 F_n or, over the impact window, |Λ_t| > 0.5 Λ_n;
 ``sqp_robust.analysis.mujoco_montecarlo.contact_settings``) — the MuJoCo impulse ratio at
 nominal parameters (1e-5 s) and the failure counts over the first ``--samples`` of the
 ellipsoid samples of ``sqp-robust montecarlo`` for each seed, with the replay's labels, by
-the fast replay (``mujoco.rollout``) with its samples/s.
+the fast replay (``mujoco.rollout``) with its samples/s (``--samples 0``: the validation and
+the nominal ratios alone).
 
 ``--compare N``: also replays the first N samples of each plan and setting (first seed) with
 the step-by-step Python loop (``mujoco_replay.replay_in_mujoco``), prints both replays'
@@ -100,7 +101,7 @@ def main(argv=None) -> int:
             ratios = np.hypot(imp[:, 1], imp[:, 2]) / imp[:, 0]
             print(f"  {label}: nominal impulse ratio front {ratios[0]:.3f}, rear {ratios[1]:.3f}")
             settings = contact_settings(label, args.timestep)
-            for seed in seeds:
+            for seed in seeds if args.samples > 0 else ():
                 P = sample_parameters(problem.p_nominal, problem.delta_max, 625, "ellipsoid",
                                       seed)[:args.samples]
                 X0 = sample_initial_states(problem.x0, problem.x0_delta, 625, "ellipsoid", seed)
@@ -136,7 +137,24 @@ def compare(plan, problem, settings, n, seed, check_every) -> None:
     print(f"    compare on {n} samples: step loop {n / wall_old:.2f} samples/s wall, "
           f"{n / cpu_old:.2f} per CPU-s; rollout {n / wall_new:.2f} wall, {n / cpu_new:.2f} "
           f"per CPU-s ({cpu_old / cpu_new:.1f}x CPU); every sample the same: "
-          f"{agree(old, new)}", flush=True)
+          f"{agree(old, new)}; MuJoCo's own step (rollout alone) {bare_step(plan, settings):.1f} "
+          "us CPU", flush=True)
+
+
+def bare_step(plan, settings) -> float:
+    """CPU µs per step of ``mujoco.rollout`` alone (no sensors, no checks) over the horizon:
+    the floor under the fast replay's cost."""
+    import mujoco
+    from mujoco import rollout
+
+    mj, data = mr.load(settings)
+    _, inputs = mr._input_schedule(plan, settings.timestep)
+    mr.set_state(data, plan.x0)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(mj, spec))
+    mujoco.mj_getState(mj, data, state, spec)
+    _, _, cpu = timed(lambda: rollout.rollout(mj, data, state[None], inputs[None]))
+    return 1e6 * cpu / len(inputs)
 
 
 if __name__ == "__main__":
