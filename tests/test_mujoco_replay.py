@@ -98,13 +98,15 @@ def test_rollout_replay_equals_the_step_loop(contact, stop):
 
 def test_segments_carry_the_warm_start(monkeypatch):
     """Rolled out in short segments (the solver's warm start carried from one to the next)
-    the replay is the one of long segments."""
+    and small batches the replay is the one of long segments and one batch."""
     from sqp_robust.analysis import mujoco_rollout as fr
 
     problem, plan = _zero_guard_plan()
     p = problem.p_nominal[None]
+    p = np.vstack([p, p * 1.1, p * 0.9])
     long = fr.replay_rollout(plan, p, check_every=10, stop=False)
     monkeypatch.setattr(fr, "SEGMENT_STEPS", 70)
+    monkeypatch.setattr(fr, "BATCH_SAMPLES", 2)             # and in batches of 2 samples
     short = fr.replay_rollout(plan, p, check_every=10, stop=False)
     assert list(short.failure) == list(long.failure)
     np.testing.assert_array_equal(short.touchdowns, long.touchdowns)

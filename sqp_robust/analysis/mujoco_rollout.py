@@ -34,6 +34,8 @@ from sqp_robust.models import planar_quadruped as pq
 
 SEGMENT_STEPS = 500        # steps per rollout call and sample (a multiple of check_every is used)
 
+BATCH_SAMPLES = 256        # samples labelled together (memory ≈ 256 · 500 · 23 doubles)
+
 FEET = ("front", "rear")
 LEG_JOINTS = ((1.0, 3, 4), (-1.0, 5, 6))    # (side of the body, α index, κ index) in qpos
 NEAR_FLOOR = 2e-3          # m: a foot this close to the floor before its touchdown is stepped singly
@@ -202,6 +204,16 @@ def replay_rollout(plan, p_samples, x0_samples=None,
         np.atleast_2d(np.asarray(x0_samples, dtype=float))
     _, inputs = mr._input_schedule(plan, settings.timestep * check_every)
     controls = np.repeat(inputs, check_every, axis=0)
+    parts = [_replay_batch(mj, data, controls, P[b:b + BATCH_SAMPLES],
+                           X0[b:b + BATCH_SAMPLES], settings, check_every, stop)
+             for b in range(0, len(P), BATCH_SAMPLES)]
+    return mr.MujocoReplay(*(np.concatenate([getattr(part, name) for part in parts])
+                             for name in ("failure", "failure_time", "touchdowns",
+                                          "impulses")))
+
+
+def _replay_batch(mj, data, controls, P, X0, settings, check_every: int, stop: bool):
+    """:func:`replay_rollout` of one batch of samples (memory O(batch · segment))."""
     states, warm = _initial_states(mj, data, X0), np.zeros((len(P), mj.nv))
     labels = _Labels.start(len(P), stop)
     height, _ = foot_kinematics(X0[:, :7] @ mr._TO_MUJOCO.T, np.zeros((len(P), 7)))
