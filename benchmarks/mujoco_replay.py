@@ -63,13 +63,19 @@ def agree(a: mr.MujocoReplay, b: mr.MujocoReplay) -> bool:
 
 def validation(plan, problem) -> None:
     p = problem.p_nominal
-    ours = replay(load_model("planar_quadruped"), plan, p[None], record=False,
-                  options=IntegratorOptions()).switch_times[0]
+    accurate = replay(load_model("planar_quadruped"), plan, p[None], record=False,
+                      options=IntegratorOptions())
+    ours = accurate.switch_times[0]
     fine = contact_settings("coulomb", 1e-5)
     theirs = replay_rollout(plan, p[None], settings=fine, check_every=1, stop=False)
     errors = theirs.touchdowns[0] - ours
-    print(f"  touchdowns MuJoCo (1e-5 s, Coulomb) − accurate replay: front {errors[0]:+.2e} s, "
-          f"rear {errors[1]:+.2e} s")
+    line = (f"  touchdowns MuJoCo (1e-5 s, Coulomb) − accurate replay: front {errors[0]:+.2e} s, "
+            f"rear {errors[1]:+.2e} s")
+    if accurate.failed[0]:
+        line += (f" (the accurate replay fails at nominal p at t = "
+                 f"{accurate.failure_time[0]:.5f} s: {accurate.failure[0]}; MuJoCo's "
+                 f"touchdowns {theirs.touchdowns[0, 0]:.5f}, {theirs.touchdowns[0, 1]:.5f} s)")
+    print(line)
 
 
 def main(argv=None) -> int:
