@@ -68,7 +68,7 @@ from sqp_robust.common.version import SCHEMA_VERSION
 from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.replays.engine import replay
-from sqp_robust.replays.options import IntegratorOptions
+from sqp_robust.replays.options import INTEGRATORS, IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
 from sqp_robust.results.solve_result import as_solve_result
 
@@ -210,15 +210,18 @@ class MonteCarloResult:
                                int(cov.get("between_total", 0)),
                                float(d.get("chunk_time_s", d.get("time_s", 0.0))))
         integ = d.get("integrator", {"integrator": "plan"})
-        options = IntegratorOptions(**{k: integ[k] for k in ("integrator", "rtol", "atol",
-                                                             "monitor_points") if k in integ})
+        foreign = integ.get("integrator") not in INTEGRATORS      # another engine: MuJoCo
+        options = IntegratorOptions() if foreign else IntegratorOptions(
+            **{k: integ[k] for k in ("integrator", "rtol", "atol", "monitor_points") if k in integ})
         empty = ChunkSummary(1, {}, FailureTable.empty(0, None))
         known = set(cls(None, None, 1, "", None, {}, options, empty, 0.0).to_json())
+        extra = {k: v for k, v in d.items() if k not in known}
+        if foreign:
+            extra["integrator"] = integ                   # written back as it was read
         return cls(d.get("problem"), d.get("robust"), int(d["samples"]), d["sampling"],
                    d.get("seed"), d.get("parameters", {}), options, summary,
                    float(d.get("time_s", 0.0)), tuple(d.get("trial_modes", [])),
-                   d.get("self_check"), d.get("certify"),
-                   {k: v for k, v in d.items() if k not in known})
+                   d.get("self_check"), d.get("certify"), extra)
 
 
 @limited_blas_threads

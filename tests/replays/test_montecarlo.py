@@ -242,3 +242,18 @@ def test_monte_carlo_json(capsys):
                      problem.p_nominal[None], options=IntegratorOptions.rk4_grid())
     assert coverage(nominal, plan_constraints(as_solve_result(result, problem))) == 1.0
     assert failure_counts(nominal) == {"body_ground_contact": 0, "foot_liftoff": int(nominal.failed[0])}
+
+
+def test_a_report_of_another_engine_reads_back_and_writes_what_it_read():
+    """A MuJoCo Monte Carlo report (``"integrator": {"integrator": "mujoco", …}``) is a
+    MonteCarloResult too: read back, its engine settings are written out unchanged."""
+    import sqp_robust as sr
+    from sqp_robust.analysis.montecarlo import MonteCarloResult
+
+    problem = sr.load_problem("slip_hopper")
+    data = sr.monte_carlo(problem, sr.solve(problem, "nominal"), samples=10, progress=False,
+                          max_traces=0).to_json()
+    data["integrator"] = {"integrator": "mujoco", "timestep": 5e-5, "contact": "coulomb"}
+    again = MonteCarloResult.from_json(data).to_json()
+    assert again["integrator"] == data["integrator"]
+    assert again["failed"] == data["failed"] and again["samples"] == 10
