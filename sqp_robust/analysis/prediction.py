@@ -46,28 +46,63 @@ def _branch(model, mode: str, x, theta, u, p, dt: float, intervals: int, substep
 
 @dataclass(frozen=True)
 class SensitivityReport:
-    """What :func:`sensitivity_report` computes; :meth:`to_json` is the sensitivity JSON of
-    METHOD.md (``t``, ``x_nominal``, ``Pi`` per time × n_x × n_p, ``perturbations``)."""
+    """What :func:`sensitivity_report` computes, field by field; :meth:`to_json` is the
+    sensitivity JSON of METHOD.md (``t``, ``x_nominal``, ``Pi`` per time × n_x × n_p,
+    ``perturbations``) and :meth:`from_json` reads it back.  ``report["key"]`` reads a key
+    of that JSON (as 0.2's dict-backed report did)."""
 
-    data: dict
+    problem: str
+    model: str
+    states: tuple
+    inputs: tuple
+    units: dict
+    parameters: dict                 # names, nominal, delta_max
+    t: list                          # every distinct sub-step point, in time order
+    mode: list                       # the mode index of each point
+    x_nominal: list
+    Pi: list                         # Θ = ∂x/∂p at each point (n_x × n_p)
+    switch_times: list
+    guard_residuals: list
+    guards: list
+    extensions: list                 # per switch: the extended ante/post branches (eqs. 18–19)
+    perturbations: list              # per p̄: the truth, both predictions and their errors
+
+    FIELDS = ("problem", "model", "states", "inputs", "units", "parameters", "t", "mode",
+              "x_nominal", "Pi", "switch_times", "guard_residuals", "guards", "extensions",
+              "perturbations")
 
     def __getitem__(self, key):        # the report reads like its JSON
-        return self.data[key]
+        return self.to_json()[key]
 
     @property
-    def perturbations(self) -> list[dict]:
-        return self.data["perturbations"]
+    def data(self) -> dict:
+        """The report's JSON (0.2's name for it)."""
+        return self.to_json()
 
     def to_json(self) -> dict:
-        return self.data
+        out = {"schema_version": SCHEMA_VERSION, "kind": "sensitivity"}
+        out.update({name: getattr(self, name) for name in self.FIELDS})
+        out["states"], out["inputs"] = list(self.states), list(self.inputs)
+        out["p_nominal"] = self.parameters["nominal"]   # 0.1's key: parameters.nominal
+        return out
 
     @classmethod
     def from_json(cls, data: dict) -> "SensitivityReport":
-        missing = [k for k in ("t", "x_nominal", "Pi", "perturbations", "states") if k not in data]
+        missing = [k for k in cls.FIELDS if k not in data and k not in OPTIONAL_KEYS]
         if data.get("kind") != "sensitivity" or missing:
             raise ValueError("not a sensitivity report of `sqp-robust sensitivity`"
                              + (f" (missing {', '.join(missing)})" if missing else ""))
-        return cls(data)
+        values = {k: data.get(k, OPTIONAL_KEYS.get(k)) for k in cls.FIELDS}
+        values["states"], values["inputs"] = tuple(values["states"]), tuple(values["inputs"])
+        if not values["parameters"]:
+            values["parameters"] = {"nominal": data.get("p_nominal", [])}
+        return cls(**values)
+
+
+# keys a report of an earlier version may lack, and what they read as
+OPTIONAL_KEYS = {"problem": None, "model": None, "inputs": (), "units": {}, "parameters": {},
+                 "mode": [], "switch_times": [], "guard_residuals": [], "guards": [],
+                 "extensions": []}
 
 
 def _extensions(model, layout: PlanLayout, z, traj, t):
@@ -208,23 +243,20 @@ def sensitivity_report(problem, perturbations) -> SensitivityReport:
             "switch_times_predicted": predicted,
             **_errors(model, t, true, first, ext, truth.switch_times[b], predicted),
         })
-    return SensitivityReport({
-        "schema_version": SCHEMA_VERSION, "kind": "sensitivity",
-        "problem": problem.name, "model": model.name,
-        "states": list(model.state_names), "inputs": list(model.input_names),
-        "units": units_of(model),
-        "parameters": {"names": list(model.parameter_names), "nominal": p_n.tolist(),
-                       "delta_max": problem.delta_max.tolist()},
-        "p_nominal": p_n.tolist(),      # deprecated (0.1's key): parameters.nominal; until 0.3
-        "t": np.concatenate(t).tolist(),
-        "mode": np.concatenate([np.full(len(ti), i) for i, ti in enumerate(t)]).tolist(),
-        "x_nominal": np.concatenate(x).tolist(),
-        "Pi": np.concatenate(th).tolist(),
-        "switch_times": [float(ti[-1]) for ti in t[:-1]],
-        "guard_residuals": [sw.guard for sw in traj.switches],
-        "guards": guard_reached(model, traj),
-        "extensions": [{"ante_t": t[j + 1].tolist(), "ante_x": ante[j][0].tolist(),
-                        "post_t": t[j].tolist(), "post_x": post[j][0].tolist()}
-                       for j in range(len(traj.switches))],
-        "perturbations": out,
-    })
+    return SensitivityReport(
+        problem=problem.name, model=model.name,
+        states=tuple(model.state_names), inputs=tuple(model.input_names),
+        units=units_of(model),
+        parameters={"names": list(model.parameter_names), "nominal": p_n.tolist(),
+                    "delta_max": problem.delta_max.tolist()},
+        t=np.concatenate(t).tolist(),
+        mode=np.concatenate([np.full(len(ti), i) for i, ti in enumerate(t)]).tolist(),
+        x_nominal=np.concatenate(x).tolist(),
+        Pi=np.concatenate(th).tolist(),
+        switch_times=[float(ti[-1]) for ti in t[:-1]],
+        guard_residuals=[sw.guard for sw in traj.switches],
+        guards=guard_reached(model, traj),
+        extensions=[{"ante_t": t[j + 1].tolist(), "ante_x": ante[j][0].tolist(),
+                     "post_t": t[j].tolist(), "post_x": post[j][0].tolist()}
+                    for j in range(len(traj.switches))],
+        perturbations=out)

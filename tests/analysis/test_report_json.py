@@ -56,3 +56,17 @@ def test_every_field_of_a_verify_report_round_trips(slip):
     back = VerifyResult.from_json(json.loads(json.dumps(report.to_json())))
     for f in dataclasses.fields(VerifyResult):
         _same(getattr(report, f.name), getattr(back, f.name), f.name)
+
+
+def test_every_field_of_a_sensitivity_report_round_trips():
+    from sqp_robust.analysis.prediction import SensitivityReport
+
+    report = sr.sensitivity_report("bouncing_ball", [[0.8, 0.95, -0.02]])
+    text = json.dumps(report.to_json())                     # plain JSON
+    again = SensitivityReport.from_json(json.loads(text))
+    for field in dataclasses.fields(SensitivityReport):
+        assert getattr(again, field.name) == getattr(report, field.name), field.name
+    assert again.to_json() == json.loads(text)
+    assert report["perturbations"] is not None and report.data["kind"] == "sensitivity"
+    with pytest.raises(ValueError, match="missing Pi"):
+        SensitivityReport.from_json({k: v for k, v in report.to_json().items() if k != "Pi"})
