@@ -300,7 +300,9 @@ def worst_cases(archive: Archive, columns, scales, exits):
     out = []
     for j, (mode, name, label) in enumerate(columns):
         k = int(np.argmin(F[:, j]))
-        margin = float(margins[k, j]) if np.isfinite(F[k, j]) else np.inf
+        # +inf: no margin (every replay failed numerically); −inf is a margin: a sample that
+        # never reaches its last planned contact has the contact margin −inf, and fails
+        margin = np.inf if np.isnan(F[k, j]) or F[k, j] == np.inf else float(margins[k, j])
         own = j < len(columns) - 1 and _at_own_switch(margin, times[k, j], scales[j],
                                                       switches[k, exits[j]])
         out.append(WorstCase(mode, name, label, float(scales[j]), margin,

@@ -247,3 +247,34 @@ def test_verify_takes_the_problem_first_and_the_0_2_order_warns(closed_form):
     assert old.verdict == closed_form.verdict and old.replays == closed_form.replays
     with pytest.raises(TypeError, match="the result"):
         verify(result.problem)
+
+
+def test_a_sample_that_never_reaches_its_last_contact_falsifies():
+    """The contact margin of a replay that never makes its planned switches is −inf: the
+    worst case of the contact column is that sample, failed — not "no margin" (+inf, which
+    only a numerical failure means).  Found on examples/clutched_leg_hopper: Monte Carlo
+    failed half the samples (missed_touchdown) and verify said no_violation_found."""
+    from sqp_robust.analysis.verify import worst_cases
+
+    class Archive:                   # what worst_cases reads of the search's archive
+        class sset:
+            @staticmethod
+            def theta(s):
+                return np.atleast_2d(s)
+
+        def stacked(self):
+            S = np.array([[0.1, 0.0], [0.9, 0.2]])
+            margins = np.array([[0.5, 0.3], [0.4, -np.inf]])
+            times = np.array([[0.1, 0.5], [0.2, np.nan]])
+            labels = np.array([None, "missed_touchdown"], dtype=object)
+            switches = np.array([[0.3], [np.nan]])
+            return S, margins, times, labels, switches
+
+        def normalised(self, margins, labels):
+            return margins / np.array([1.0, 1.0])
+
+    columns = [("stance", "F", "liftoff"), ("flight", "contact", "missed_touchdown")]
+    worst = worst_cases(Archive(), columns, np.array([1.0, 1.0]), [[0], []])
+    contact = worst[1]
+    assert contact.failed and contact.margin == -np.inf and contact.replay == 1
+    assert not worst[0].failed
