@@ -4,7 +4,7 @@ optional ``validate`` extra).
 
 What is counted is that of :func:`~sqp_robust.analysis.mujoco_replay.replay_in_mujoco` (the
 step-by-step Python loop, kept as the reference): the same checks at the same steps, so the
-same label at the same time for every sample (``tests/test_mujoco_replay.py`` compares them
+same label at the same time for every sample (``tests/analysis/test_mujoco_replay.py`` compares them
 sample for sample).  The quantities the loop read from ``mjData`` after each ``mj_step`` are
 recorded by the rollout for every step:
 

@@ -78,7 +78,7 @@ def _zero_guard_plan():
 def test_rollout_replay_equals_the_step_loop(contact, stop):
     """The fast replay (``mujoco.rollout``, vectorised labels, segmented with the solver's
     warm start carried) against the step-by-step Python loop: the same label, failure time,
-    touchdown times and impact impulses for every sample (benchmarks/mujoco_replay.py
+    touchdown times and impact impulses for every sample (benchmarks/comparisons/mujoco_replay.py
     --compare does the same on the solved plans, 50 samples each)."""
     from sqp_robust.analysis import mujoco_rollout as fr
     from sqp_robust.analysis.mujoco_montecarlo import contact_settings

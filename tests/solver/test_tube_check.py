@@ -143,7 +143,7 @@ def test_wide_spring_leg_hopper_contact_robust_plan_replays_without_failure():
     solved and fails 0 of 1000 accurate replays at seeds 0, 1, 2, at a cost within 1.5× of
     the first-order plan's."""
     import sqp_robust as sr
-    from sqp_robust.model.usermodel import load_model_file
+    from sqp_robust.compiled.usermodel import load_model_file
 
     model = load_model_file(str(EXAMPLES / "spring_leg_hopper.py"))
     problem = sr.load_problem(str(EXAMPLES / "spring_leg_hopper_wide.json"), model=model)
