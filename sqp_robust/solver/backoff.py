@@ -129,12 +129,18 @@ def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
 
 
 def tube_check_bounds(problem: Problem, z: np.ndarray, blocks: Sequence[RowBlock],
-                      context: RowContext, eps: float = 0.5) -> tuple[dict, dict]:
-    """(β_req, violation) per row block from one replay of the stencil and the boundary
-    samples: the back-off the samples and the quadratic model's minimum over the set ask for
-    (:func:`second_order_bounds` with ``boundary``), and how far a boundary sample of the
-    true system goes below 0, max(0, −min_k c(s_k)) (the evidence that the tube is short)."""
+                      context: RowContext, eps: float = 0.5) -> tuple[dict, dict, tuple]:
+    """(β_req, violation, missed) per row block from one replay of the stencil and the
+    boundary samples: the back-off the samples and the quadratic model's minimum over the set
+    ask for (:func:`second_order_bounds` with ``boundary``), how far a boundary sample of the
+    true system goes below 0, max(0, −min_k c(s_k)) (the evidence that the tube is short),
+    and the scaled offsets s of the samples that never make their planned switches (a missed
+    contact: no back-off can mend it)."""
     rep, n_s, edge, L, S = _stencil_replay(problem, z, eps, True, None)
+    offsets = np.vstack([hessian_stencil(problem.compiled_model().n_p, eps), edge])
+    missed_label = ReplayPlan.missed_contact_failure
+    missed = tuple(tuple(float(v) for v in offsets[k]) for k, label in enumerate(rep.failure)
+                   if label == missed_label)
     n_p = problem.compiled_model().n_p
     out = []
     for samples_only in (False, True):
@@ -146,7 +152,7 @@ def tube_check_bounds(problem: Problem, z: np.ndarray, blocks: Sequence[RowBlock
         impacts = ({},) if samples_only else _impact_backoff(rep, n_p, eps, n_s)
         out.append(_per_row_block(rep, blocks, context, S, L, [g[0] for g in grids],
                                   impacts[0]))
-    return tuple(out)
+    return out[0], out[1], missed
 
 
 def _stencil_replay(problem: Problem, z: np.ndarray, eps: float, boundary: bool, integrator):

@@ -55,6 +55,7 @@ class TubeCheck:
     required: dict
     excess: float
     where: str
+    missed: tuple = ()       # scaled offsets s of samples that miss a planned switch
 
     @property
     def passed(self) -> bool:
@@ -64,7 +65,8 @@ class TubeCheck:
 def check_tube(structure, constraints, imposed: Optional[dict], problem, z) -> TubeCheck:
     """The check of the plan z (its ``constraints`` evaluated at z) against the row
     ``structure`` of its NLP (:func:`sqp_robust.solver.nlp.row_structure`)."""
-    required, violation = tube_check_bounds(problem, z, structure.blocks, structure.context)
+    required, violation, missed = tube_check_bounds(problem, z, structure.blocks,
+                                                    structure.context)
     by_key = {(c.mode_index, c.name, c.kind): c for c in constraints}
     scale = problem.tube_options.radius_scale
     excess, where = 0.0, ""
@@ -81,7 +83,7 @@ def check_tube(structure, constraints, imposed: Optional[dict], problem, z) -> T
         if shortfall > excess:
             excess = shortfall
             where = f"{problem.mode_names[block.mode_index]}.{block.name} ({block.kind})"
-    return TubeCheck(required, excess, where)
+    return TubeCheck(required, excess, where, missed)
 
 
 def applies(solver, result) -> bool:
@@ -114,6 +116,8 @@ def checked_tube(solver, result, callback=None):
             log.append({"check": "tube", "round": len(log), "iteration": iterations,
                         "skipped": f"replay: {exc}"})
             break
+        if check.missed:
+            return _missed_switch(current, check, iterations, log)
         if check.passed and r == 0:
             return result                      # nothing to do: the plan as the solve left it
         imposed = current.backoff or {}
@@ -149,6 +153,20 @@ def checked_tube(solver, result, callback=None):
                                iterations=iterations,
                                solve_time_s=first.solve_time_s + time.perf_counter() - start,
                                backoff_rounds=tuple(log), backoff_upper=first.backoff_upper)
+
+
+def _missed_switch(result, check: TubeCheck, iterations: int, log: list):
+    """A plan whose replay at a sample of the set never makes its planned switches is not
+    robust to the set, whatever its tubes say: ``failed``, and the message says where."""
+    log.append({"check": "tube", "round": len(log), "iteration": iterations,
+                "missed_switch": [list(s) for s in check.missed]})
+    s = ", ".join(f"{v:+.2f}" for v in check.missed[0])
+    return dataclasses.replace(
+        result, status="failed", iterations=iterations, backoff_rounds=tuple(log),
+        message=(f"{result.message}; tube check: {len(check.missed)} sample(s) of the "
+                 f"uncertainty set (e.g. s = ({s}), p = p_n + s·Δp) never make the planned "
+                 "switches in the accurate replay (a missed contact, which no back-off "
+                 "mends): the plan is not robust to its set"))
 
 
 def _checked_iteration(problem, formulation: str, seed: dict, scenarios):

@@ -159,3 +159,36 @@ def test_wide_spring_leg_hopper_contact_robust_plan_replays_without_failure():
         mc = sr.monte_carlo(problem, result, samples=1000, seed=seed, progress=False,
                             self_check=False, max_traces=0)
         assert mc.to_json()["failed"] == 0, seed
+
+
+def test_a_sample_that_misses_its_planned_switch_fails_the_solve(monkeypatch):
+    """No back-off mends a missed contact: a plan whose tube-check replay has a sample of the
+    set that never makes its planned switches is reported ``failed``, saying where."""
+    import sqp_robust as sr
+    from sqp_robust.solver import tube_check
+
+    real = tube_check.tube_check_bounds
+
+    def with_a_missed_switch(*args, **kwargs):
+        required, violation, _ = real(*args, **kwargs)
+        return required, violation, ((0.5, 0.0, 0.0),)
+
+    monkeypatch.setattr(tube_check, "tube_check_bounds", with_a_missed_switch)
+    result = sr.solve(sr.load_problem("slip_hopper"), "robust")
+    assert result.status == "failed" and not result.success
+    assert "never make the planned switches" in result.message
+    assert any("missed_switch" in e for e in result.backoff_rounds)
+
+
+@pytest.mark.slow
+def test_the_clutched_hopper_is_not_called_robust():
+    """examples/clutched_leg_hopper: Monte Carlo fails half its samples (missed liftoffs under
+    the held input); its contact-robust solve says so instead of ``solved``."""
+    import sqp_robust as sr
+    from sqp_robust.compiled.usermodel import load_model_file
+
+    root = Path(__file__).resolve().parents[2] / "examples"
+    problem = sr.load_problem(root / "clutched_leg_hopper.json",
+                              model=load_model_file(root / "clutched_leg_hopper.py"))
+    result = sr.solve(problem, "robust")
+    assert result.status == "failed" and "never make the planned switches" in result.message
