@@ -69,6 +69,9 @@ class MPCResult:
             "p99_s": float(np.percentile(times, 99)), "max_s": float(times.max()),
             "median_cpu_s": float(np.median(cpu)), "p99_cpu_s": float(np.percentile(cpu, 99)),
             "median_iterations": float(np.median(self.iterations())), "kept": int(kept)}
+        if self.rti:
+            timing["rti_fallbacks"] = sum(r.rti_step == "line_search" for run in self.runs
+                                          for r in run.periods)
         return {"samples": n, "failures": self.failures,
                 "failure_probability": probability_json(self.failures, n),
                 "failure_labels": self.failure_labels(),
@@ -95,10 +98,14 @@ def initial_plan(problem: Problem, formulation: str = "robust") -> SolveResult:
 def controller(problem: Problem, initial: SolveResult, rti: bool = False,
                options: Optional[IntegratorOptions] = None,
                log: Optional[Callable[[str], None]] = None, max_iterations: int = 20,
-               reuse: bool = False) -> Controller:
+               reuse: bool = False, rti_line_search: bool = False) -> Controller:
     """The controller of ``initial``'s formulation, holding ``initial``'s plan first; its
-    re-solves keep ``initial``'s back-off fixed (``reuse``: :class:`~.replan.PlanSolvers`)."""
-    solvers = PlanSolvers(initial.formulation, rti, initial.backoff, max_iterations, reuse)
+    re-solves keep ``initial``'s back-off fixed (``reuse``, ``rti_line_search``:
+    :class:`~.replan.PlanSolvers`)."""
+    solvers = PlanSolvers(initial.formulation, rti, initial.backoff, max_iterations, reuse,
+                          rti_line_search)
+    if initial.history:       # RTI: the QP's ℓ1 penalty starts where the initial plan's ended
+        solvers.penalty = float(initial.history[-1].penalty)
     return Controller(problem, solvers, HeldPlan.of(problem, 0, 0.0, initial.z),
                       options or IntegratorOptions(), log)
 
@@ -107,11 +114,12 @@ def mpc(problem: Problem, samples: int = 20, period: float = 0.02, rti: bool = F
         seed: Optional[int] = 0, formulation: str = "robust", p_samples=None,
         initial: Optional[SolveResult] = None, options: Optional[IntegratorOptions] = None,
         progress=False, on_sample: Optional[Callable[[int, SampleRun], None]] = None,
-        trace: int = 0, reuse: bool = False, log: Optional[Callable[[str], None]] = None
-        ) -> MPCResult:
+        trace: int = 0, reuse: bool = False, log: Optional[Callable[[str], None]] = None,
+        rti_line_search: bool = False) -> MPCResult:
     """Closed-loop runs at ``samples`` parameter vectors drawn uniformly from the problem's
     uncertainty ellipsoid (``seed``; or the given ``p_samples``), period ``period`` s, full
-    re-solves or RTI.  ``initial``: the first plan (default: solved here); ``trace``: pieces
+    re-solves or RTI (the safeguarded full step, :mod:`~.rti`; ``rti_line_search``: one
+    SQP iteration with its line search instead).  ``initial``: the first plan (default: solved here); ``trace``: pieces
     per period recorded with their checked constraints (:func:`~.loop.run_sample`);
     ``reuse``: one solver per first mode updated to each new state, the problem's weights
     (:class:`~.replan.PlanSolvers`).  ``progress``: the library's convention
@@ -135,7 +143,8 @@ def mpc(problem: Problem, samples: int = 20, period: float = 0.02, rti: bool = F
     if not initial.success:
         raise ValueError(f"the initial plan was not solved ({initial.status}: "
                          f"{initial.message})")
-    ctrl = controller(problem, initial, rti, options, log, reuse=reuse)
+    ctrl = controller(problem, initial, rti, options, log, reuse=reuse,
+                      rti_line_search=rti_line_search)
     runs = []
     for b, p in enumerate(P):
         runs.append(run_sample(ctrl, p, period, b, trace))

@@ -48,11 +48,18 @@ class PeriodRecord:
     status: str
     taken: bool
     solve_cpu_s: float = float("nan")
+    rti_step: str = ""       # RTI: "full", or "line_search" when the safeguard fell back
+    note: str = ""           # RTI: what the safeguard saw when it fell back
 
     def to_json(self) -> dict:
-        return {"t": self.t, "mode": self.mode, "solve_s": self.solve_s,
-                "solve_cpu_s": self.solve_cpu_s, "iterations": self.iterations,
-                "status": self.status, "taken": self.taken}
+        out = {"t": self.t, "mode": self.mode, "solve_s": self.solve_s,
+               "solve_cpu_s": self.solve_cpu_s, "iterations": self.iterations,
+               "status": self.status, "taken": self.taken}
+        if self.rti_step:
+            out["rti_step"] = self.rti_step
+        if self.note:
+            out["note"] = self.note
+        return out
 
 
 @dataclass(frozen=True)
@@ -147,7 +154,9 @@ def run_sample(ctrl: Controller, p, period: float, sample: int = 0, trace: int =
                              None if ctrl.solvers.reuse else ctrl.initial.replay_plan.dts[mode])
         out = resolve(ctrl.solvers, rem, mode, z0)
         periods.append(PeriodRecord(t, mode, out.seconds, out.iterations, out.status,
-                                    out.taken, out.cpu_seconds))
+                                    out.taken, out.cpu_seconds, out.rti_step, out.note))
+        if out.note and ctrl.log is not None:
+            ctrl.log(f"sample {sample}: RTI at t={t:.4f} s: {out.note}")
         if out.taken:
             held = HeldPlan.of(rem, mode, t, out.result.z)
         elif ctrl.log is not None:

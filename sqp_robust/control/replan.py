@@ -1,6 +1,7 @@
 """One re-solve of the controller: the remaining problem from the measured state, warm-started,
-full (SQP to convergence) or one real-time iteration (RTI: one SQP iteration, as acados'
-RTI), and whether its plan is taken.
+full (SQP to convergence) or one real-time iteration (RTI as acados': the full step of one
+SQP iteration with a safeguard, :mod:`~sqp_robust.control.rti`; or, with
+``rti_line_search``, one SQP iteration with its line search), and whether its plan is taken.
 
 :func:`resolve` is the one place a re-solve runs, with the solver :class:`PlanSolvers` gives.
 By default (the time-consistent cost of :mod:`~sqp_robust.control.horizon`: the current
@@ -19,6 +20,7 @@ from typing import Optional
 
 import numpy as np
 
+from sqp_robust.control.rti import real_time_iteration
 from sqp_robust.problem.description import Problem
 from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.solver.sqp import SQPSolver
@@ -36,6 +38,8 @@ class Resolve:
     seconds: float
     taken: bool
     cpu_seconds: float = float("nan")
+    rti_step: str = ""        # RTI: "full" (the full step) or "line_search" (the fallback)
+    note: str = ""            # RTI: why the full step was not taken
 
     @property
     def status(self) -> str:
@@ -49,15 +53,19 @@ class Resolve:
 class PlanSolvers:
     """The controller's solvers: formulation, full or RTI, a fixed back-off (of the initial
     plan, keyed by the original mode indices), an iteration cap per full re-solve, and
-    whether one solver per first mode is kept and updated (``reuse``, module docstring)."""
+    whether one solver per first mode is kept and updated (``reuse``, module docstring);
+    ``rti_line_search``: an RTI is one SQP iteration with its line search (the 2026-12-24
+    RTI) instead of the safeguarded full step."""
 
     def __init__(self, formulation: str, rti: bool, backoff: Optional[dict] = None,
-                 max_iterations: int = 20, reuse: bool = False):
+                 max_iterations: int = 20, reuse: bool = False, rti_line_search: bool = False):
         self.formulation, self.rti = formulation, bool(rti)
+        self.full_step = self.rti and not rti_line_search
         self.backoff = backoff
         self.max_iterations = 1 if rti else int(max_iterations)
         self.reuse = bool(reuse)
         self._kept: dict[int, SQPSolver] = {}
+        self.penalty = 0.0      # RTI: the largest ℓ1 penalty a step needed (control.rti)
 
     def solver(self, problem: Problem, first_mode: int) -> SQPSolver:
         """A solver of ``problem`` (the remaining problem from ``first_mode``), with this
@@ -79,8 +87,17 @@ class PlanSolvers:
 def resolve(solvers: PlanSolvers, problem: Problem, first_mode: int, z0) -> Resolve:
     """Re-solve ``problem`` (remaining from ``first_mode``) from the warm start z0."""
     started, cpu = time.perf_counter(), time.process_time()
+    step, note = "", ""
     try:
-        result = solvers.solver(problem, first_mode).solve(z0=z0)
+        solver = solvers.solver(problem, first_mode)
+        if solvers.full_step:
+            rti = real_time_iteration(solver, z0, solvers.penalty)
+            result, note = rti.result, rti.note
+            if np.isfinite(rti.penalty):
+                solvers.penalty = max(solvers.penalty, rti.penalty)
+            step = "full" if rti.full_step else "line_search"
+        else:
+            result = solver.solve(z0=z0)
     except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
         result = SolveResult("failed", f"re-solve raised: {exc}", problem, solvers.formulation,
                              np.asarray(z0, dtype=float), float("nan"), 0, 0.0, float("nan"),
@@ -89,4 +106,4 @@ def resolve(solvers: PlanSolvers, problem: Problem, first_mode: int, z0) -> Reso
     statuses = RTI_TAKEN_STATUSES if solvers.rti else TAKEN_STATUSES
     taken = (result.status in statuses and np.all(np.isfinite(result.z))
              and np.isfinite(result.cost))
-    return Resolve(result, seconds, bool(taken), cpu)
+    return Resolve(result, seconds, bool(taken), cpu, step, note)
