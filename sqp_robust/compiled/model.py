@@ -60,8 +60,13 @@ class CompiledMode:
         return self._lagrangian().kkt_matrix(y, order)
 
     # -- the interface the simulator uses -------------------------------------------------
-    def dynamics(self, y: np.ndarray, order: int = 0) -> tuple[Evaluation, Optional[Evaluation]]:
-        """(ẋ, λ): the vector field and, for Lagrangian modes with contacts, the contact forces."""
+    def dynamics(self, y: np.ndarray, order: int = 0, kkt=None
+                 ) -> tuple[Evaluation, Optional[Evaluation]]:
+        """(ẋ, λ): the vector field and, for Lagrangian modes with contacts, the contact forces.
+        ``kkt``: the compiled contact KKT derivatives for a Lagrangian mode
+        (``sqp_robust.kernels.kkt_solver()``; ignored by the other kinds)."""
+        if kkt is not None and self.field.kind == "lagrangian":
+            return self.field.dynamics(y, order, kkt)
         return self.field.dynamics(y, order)
 
     def constraints(self, y: np.ndarray, order: int = 0,

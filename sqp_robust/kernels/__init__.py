@@ -4,10 +4,12 @@ simulation's RK4 loops (:mod:`sqp_robust.simulation.planned`) and of the replay.
 Only this module is imported from outside the package; its private modules are the jitted
 code: ``_point`` (the model at one point, called by address), ``_solver`` (the planned
 simulation's loops and the replay's batched steps), ``_events`` and ``_replay`` (the
-accurate replay's per-sample event loop).  What the rest of the package calls:
+accurate replay's per-sample event loop), ``_kkt`` (the contact KKT system's implicit
+derivatives).  What the rest of the package calls:
 :func:`mode_kernels` and :func:`guard_point` (a model's jitted functions, memoised),
 :func:`solver_loops` (the planned simulation's loops), :func:`replay_loop` (the accurate
-replay's loop), :func:`available` and :func:`is_usable` (the selection below).
+replay's loop), :func:`kkt_solver` (the ``kkt`` of a Lagrangian mode's ``dynamics``),
+:func:`available` and :func:`is_usable` (the selection below).
 
 The planned simulation spends its time in per-sub-step Python overhead (the SLIP) or in many
 small array operations (the quadruped).  Here the two loops of one mode run compiled:
@@ -19,6 +21,11 @@ small array operations (the quadruped).  Here the two loops of one mode run comp
 * :func:`propagate` — the RK4 recursion of x, Θ (eq. 4), ∂x/∂z and ∂Θ/∂z (second-order
   sensitivities) from the stage Jacobians and Hessians, which the generated NumPy code
   evaluates at all stage points of the mode in one batched call;
+* :func:`kkt_solver` — w = (q̈, λ) of the contact KKT system with its first and second
+  derivatives (:meth:`~sqp_robust.compiled.kinds.lagrangian.LagrangianField.accelerations`
+  at orders 1, 2: a loop over the points, one LU per point, instead of NumPy's batched
+  inverse and the block-wise products of ∂M and ∂J; the generated NumPy code still
+  evaluates M, J, Q, J̇q̇ and their derivatives);
 * for the Monte Carlo replay (:mod:`sqp_robust.replays.engine`), :meth:`ModeKernels.rk_step`
   (one explicit Runge–Kutta step per sample — DOPRI5, RK4 — stages fused with the field),
   :meth:`ModeKernels.field` and :meth:`ModeKernels.constraints` (order 0, batched), and
@@ -78,6 +85,67 @@ def solver_loops():
     """The jitted loops of the planned simulation (``_solver``: ``propagate``, ``stage_points``,
     …), or None (numba missing, or ``SQP_ROBUST_KERNELS=numpy`` now)."""
     return _compiled() if available() else None
+
+
+def kkt_solver():
+    """The compiled implicit derivatives of the contact KKT system, as the ``kkt`` argument of
+    :meth:`sqp_robust.compiled.model.CompiledMode.dynamics` (a callable (M, J, r, order) →
+    :class:`~sqp_robust.compiled.evaluation.Evaluation` of w = (q̈, λ)), or None (numba
+    missing, or ``SQP_ROBUST_KERNELS=numpy`` now: the NumPy reference)."""
+    return _kkt_call if available() and _kkt_module() is not None else None
+
+
+@functools.lru_cache(maxsize=1)
+def _kkt_module():
+    try:
+        from sqp_robust.kernels import _kkt
+    except ImportError:
+        return None
+    return _kkt
+
+
+def _kkt_call(M, J, r, order: int):
+    """:func:`kkt_solver`'s callable: the Evaluations M (…, n_q, n_q[, …]), J (…, n_λ, n_q[, …])
+    or None, r (…, n[, …]) flattened to points and passed to ``_kkt.kkt_derivatives``."""
+    from sqp_robust.compiled.evaluation import Evaluation
+
+    n_q, lead = M.value.shape[-1], M.value.shape[:-2]
+    n_y = r.jac.shape[-1]
+    n = r.value.shape[-1]
+    P = int(np.prod(lead, dtype=int))
+
+    def flat(a, tail):
+        return np.ascontiguousarray(a, dtype=float).reshape((P,) + tail)
+
+    n_l = n - n_q
+    empty = np.empty((P, 0, n_q))
+    Jv = empty if J is None else flat(J.value, (n_l, n_q))
+    Jj = empty[..., None] if J is None else flat(J.jac, (n_l, n_q, n_y))
+    second = order >= 2
+    Mh = flat(M.hess, (n_q, n_q, n_y, n_y)) if second else np.empty((P, 0, 0, 0, 0))
+    Jh = (flat(J.hess, (n_l, n_q, n_y, n_y)) if J is not None else empty[..., None, None]) \
+        if second else np.empty((P, 0, 0, 0, 0))
+    rh = flat(r.hess, (n, n_y, n_y)) if second else np.empty((P, 0, 0, 0))
+    w, wy = np.empty((P, n)), np.empty((P, n, n_y))
+    wyy = np.empty((P, n, n_y, n_y) if second else (P, 0, 0, 0))
+    Mj = flat(M.jac, (n_q, n_q, n_y))
+    _kkt_module().kkt_derivatives(flat(M.value, (n_q, n_q)), Mj, Mh, Jv, Jj, Jh,
+                                  flat(r.value, (n,)), flat(r.jac, (n, n_y)), rh, int(order),
+                                  _nonzero_directions(Mj, Jj, n_y),
+                                  _nonzero_directions(Mh, Jh, n_y * n_y) if second
+                                  else np.empty(0, dtype=np.int64), w, wy, wyy)
+    return Evaluation(w.reshape(lead + (n,)), wy.reshape(lead + (n, n_y)),
+                      wyy.reshape(lead + (n, n_y, n_y)) if second else None)
+
+
+def _nonzero_directions(Md, Jd, size: int) -> np.ndarray:
+    """The derivative directions (the flattened last axes) in which M's or J's derivative is
+    non-zero at some point: the only ones the KKT derivatives need to apply."""
+    mask = np.zeros(size, dtype=bool)
+    for D in (Md, Jd):
+        if D.size:
+            mask |= np.any(D.reshape(-1, size) != 0, axis=0)
+    return np.nonzero(mask)[0].astype(np.int64)
 
 
 def replay_loop():

@@ -26,7 +26,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from sqp_robust.compiled.model import CompiledMode, CompiledModel, Evaluation
-from sqp_robust.kernels import mode_kernels, solver_loops
+from sqp_robust.kernels import kkt_solver, mode_kernels, solver_loops
 from sqp_robust.problem.layout import PlanLayout
 from sqp_robust.problem.uncertainty import SensitivitySpec
 from sqp_robust.simulation.flow import RK4_NODES, FlowState, HeldInput, flow_step, rk4
@@ -73,7 +73,7 @@ def _stage_points(mode: CompiledMode, model: CompiledModel, x, inputs, p, t, h: 
 def _stage_evaluations(mode: CompiledMode, Y: np.ndarray, order: int) -> Evaluation:
     """f and its derivatives at every stage point of one mode in one batched call (the
     generated code and the KKT solve are batch-vectorised), shaped (N, S, 4, …)."""
-    ev, _ = mode.dynamics(Y.reshape(-1, Y.shape[-1]), order)
+    ev, _ = mode.dynamics(Y.reshape(-1, Y.shape[-1]), order, kkt_solver())
     shape = Y.shape[:3]
     return Evaluation(*[None if a is None else a.reshape(shape + a.shape[1:])
                         for a in (ev.value, ev.jac, ev.hess)])

@@ -33,6 +33,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from sqp_robust.compiled.model import CompiledModel, Evaluation
+from sqp_robust.kernels import kkt_solver
 from sqp_robust.problem.uncertainty import UncertaintySet
 from sqp_robust.simulation.flow import RK4_NODES, RK4_WEIGHTS
 from sqp_robust.simulation.trajectory import DecisionTangents, ModeTrajectory, PlannedTrajectory
@@ -89,7 +90,7 @@ def _batched_stages(model: CompiledModel, mode_name: str, start: PointStates, p,
         X = start.x if j == 0 else start.x + (c * h)[:, None] * f
         Y[:, j] = model.stack(X, start.u, p, start.t + c * h)
         f = mode.dynamics(Y[:, j], 0)[0].value
-    ev, _ = mode.dynamics(Y.reshape(-1, model.n_y), order)
+    ev, _ = mode.dynamics(Y.reshape(-1, model.n_y), order, kkt_solver())
     parts = [None if a is None else a.reshape((n, len(RK4_NODES)) + a.shape[1:])
              for a in (ev.value, ev.jac, ev.hess)]
     return [Evaluation(*[None if a is None else a[:, j] for a in parts])

@@ -64,8 +64,12 @@ class LagrangianField:
                  for m, j in zip((M.value, M.jac, M.hess), (J.value, J.jac, J.hess))]
         return Evaluation(*parts)
 
-    def accelerations(self, y: np.ndarray, order: int) -> Evaluation:
+    def accelerations(self, y: np.ndarray, order: int, kkt=None) -> Evaluation:
         """w = (q̈, λ) from the contact KKT system, with derivatives.
+
+        ``kkt`` (orders 1, 2): a callable (M, J, r, order) → w with its derivatives that
+        replaces the NumPy solve below (``sqp_robust.kernels.kkt_solver``, compiled; J is
+        None without contacts); None: the NumPy reference.
 
         Implicit differentiation as in :func:`implicit_solve`, but the derivative terms
         (∂K) w and (∂K) w_y are applied block-wise from ∂M and ∂J (:func:`_kkt_apply`) instead
@@ -86,6 +90,8 @@ class LagrangianField:
             K_value = M.value
         if order == 0:      # one right-hand side: a factorisation, not an inverse (the replay)
             return implicit_solve(Evaluation(K_value), r, 0)
+        if kkt is not None:
+            return kkt(M, J, r, order)
         K_inv = np.linalg.inv(K_value)
         w = (K_inv @ r.value[..., None])[..., 0]
         qdd, lam = w[..., :n_q], w[..., n_q:]
@@ -107,10 +113,12 @@ class LagrangianField:
         w_yy = K_inv @ rhs.reshape(rhs.shape[:-2] + (n_y * n_y,))
         return Evaluation(w, w_y, w_yy.reshape(w_yy.shape[:-1] + (n_y, n_y)))
 
-    def dynamics(self, y: np.ndarray, order: int) -> tuple[Evaluation, Optional[Evaluation]]:
-        """(ẋ, λ): ẋ = (q̇, q̈) and the contact forces λ (None without contacts)."""
+    def dynamics(self, y: np.ndarray, order: int, kkt=None
+                 ) -> tuple[Evaluation, Optional[Evaluation]]:
+        """(ẋ, λ): ẋ = (q̇, q̈) and the contact forces λ (None without contacts); ``kkt`` as
+        in :meth:`accelerations`."""
         n_q, n_y = self.n_q, y.shape[-1]
-        w = self.accelerations(y, order)
+        w = self.accelerations(y, order, kkt)
         lead = y.shape[:-1]
         qd = y[..., n_q:2 * n_q]
         value = np.concatenate([qd, w.value[..., :n_q]], axis=-1)

@@ -1,0 +1,89 @@
+"""The compiled contact KKT derivatives (``sqp_robust.kernels.kkt_solver``, ``kernels/_kkt.py``)
+against the NumPy reference of ``LagrangianField.accelerations`` and against finite
+differences, on every mode of the built-in planar quadruped; and the quadruped's robust plan
+with the kernel against the plan with the NumPy reference (slow)."""
+
+import numpy as np
+import pytest
+
+import sqp_robust as sr
+from sqp_robust import kernels
+
+pytestmark = pytest.mark.skipif(not kernels.available(), reason="numba not installed")
+
+
+def _points(model, n=5, seed=3):
+    rng = np.random.default_rng(seed)
+    problem = sr.load_problem("planar_quadruped")
+    y0 = model.stack(problem.x0, np.zeros(model.n_u), problem.p_nominal, 0.0)
+    return y0 + 0.1 * rng.standard_normal((n, model.n_y)) * np.maximum(np.abs(y0), 0.1)
+
+
+@pytest.fixture(scope="module")
+def quadruped():
+    return sr.load_problem("planar_quadruped").compiled_model()
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_compiled_kkt_is_the_numpy_reference(quadruped, order):
+    kkt = kernels.kkt_solver()
+    assert kkt is not None
+    Y = _points(quadruped)
+    for mode in quadruped.modes:
+        ref = mode.field.accelerations(Y, order)
+        got = mode.field.accelerations(Y, order, kkt)
+        for a, b in zip((got.value, got.jac, got.hess), (ref.value, ref.jac, ref.hess)):
+            if b is None:
+                assert a is None
+                continue
+            scale = max(1.0, float(np.abs(b).max()))
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * scale, err_msg=mode.name)
+        # the mode's whole field and forces through CompiledMode.dynamics
+        (f_ref, l_ref), (f_got, l_got) = mode.dynamics(Y, order), mode.dynamics(Y, order, kkt)
+        np.testing.assert_allclose(f_got.jac, f_ref.jac, rtol=0,
+                                   atol=1e-12 * max(1.0, np.abs(f_ref.jac).max()))
+        if l_ref is not None:
+            np.testing.assert_allclose(l_got.jac, l_ref.jac, rtol=0,
+                                       atol=1e-12 * max(1.0, np.abs(l_ref.jac).max()))
+
+
+def test_compiled_kkt_derivatives_are_finite_differences(quadruped):
+    """w_y and w_yy of the kernel against central differences of w (order 0, a NumPy solve)
+    and of the kernel's own w_y."""
+    kkt = kernels.kkt_solver()
+    y = _points(quadruped, 1, seed=7)[0]
+    h = 1e-6
+    for mode in quadruped.modes:
+        got = mode.field.accelerations(y[None], 2, kkt)
+        fd_jac = np.empty_like(got.jac[0])
+        fd_hess = np.empty_like(got.hess[0])
+        for a in range(quadruped.n_y):
+            e = np.zeros(quadruped.n_y)
+            e[a] = h
+            fd_jac[:, a] = (mode.field.accelerations(y + e, 0).value
+                            - mode.field.accelerations(y - e, 0).value) / (2 * h)
+            both = mode.field.accelerations(np.stack([y + e, y - e]), 1, kkt).jac
+            fd_hess[:, :, a] = (both[0] - both[1]) / (2 * h)
+        scale_j = max(1.0, np.abs(got.jac).max())
+        scale_h = max(1.0, np.abs(got.hess).max())
+        np.testing.assert_allclose(got.jac[0], fd_jac, rtol=0, atol=1e-6 * scale_j,
+                                   err_msg=mode.name)
+        np.testing.assert_allclose(got.hess[0], fd_hess, rtol=0, atol=1e-6 * scale_h,
+                                   err_msg=mode.name)
+
+
+@pytest.mark.slow
+def test_quadruped_plan_with_the_compiled_kkt_is_the_reference_plan(monkeypatch):
+    """The built-in quadruped's robust plan: the same iterations and cost to 1e-12 with the
+    compiled KKT derivatives as with the NumPy reference (SQP_ROBUST_KERNELS=numpy)."""
+    problem = sr.load_problem("planar_quadruped")
+    monkeypatch.setenv(kernels.ENV_VAR, "auto")
+    assert kernels.kkt_solver() is not None
+    compiled = sr.solve(problem, "robust")
+    monkeypatch.setenv(kernels.ENV_VAR, "numpy")
+    assert kernels.kkt_solver() is None
+    reference = sr.solve(problem, "robust")
+    assert compiled.status == reference.status == "solved"
+    assert compiled.iterations == reference.iterations
+    assert abs(compiled.cost - reference.cost) <= 1e-12 * max(1.0, abs(reference.cost))
+    np.testing.assert_allclose(compiled.z, reference.z, rtol=0, atol=1e-9)
