@@ -6,7 +6,7 @@ parameters.
 :mod:`.closed_loop` (:func:`mpc`, :class:`MPCResult`) runs :mod:`.loop` (one sample's closed loop)
 with :mod:`.plant` (one period of the true system, a segment replay), :mod:`.horizon` (the
 remaining problem, the held plan, the shifted warm start) and :mod:`.replan` (one re-solve,
-full or RTI).  ``docs/mpc.md``.
+full or RTI: :mod:`.rti`, the safeguarded full step).  ``docs/mpc.md``.
 """
 
 from sqp_robust.common.lazy import lazy_exports
@@ -17,6 +17,7 @@ _NAMES = {
     ".horizon": ("remaining_problem", "shifted_guess", "replanning", "HeldPlan"),
     ".plant": ("advance", "PlantStep"),
     ".replan": ("resolve", "PlanSolvers", "Resolve"),
+    ".rti": ("real_time_iteration", "RTIStep"),
 }
 __all__ = [n for names in _NAMES.values() for n in names]
 __getattr__, __dir__ = lazy_exports(__name__, {n: m for m, names in _NAMES.items() for n in names})

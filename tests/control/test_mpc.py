@@ -237,3 +237,58 @@ def test_cli_mpc(tmp_path):
         assert code == 2 and field in stderr and len(stderr.strip().splitlines()) == 1
         assert "Traceback" not in stderr
     assert out.read_bytes() == before
+
+
+def _stance_replanning(problem, result, t=0.3, scale=1.05):
+    """The remaining problem and warm start at t in the SLIP's run at parameters × scale
+    (in stance by t = 0.3 s)."""
+    held = HeldPlan.of(problem, 0, 0.0, result.z)
+    model = problem.compiled_model()
+    step = advance(model, held, scale * problem.p_nominal, problem.x0, 0, 0.0, t, ACCURATE,
+                   weights(problem))
+    assert step.failure is None
+    entered = step.switches[-1][1] if step.switches else 0.0
+    rem, z0 = replanning(problem, held, step.mode, t, t - entered, step.x,
+                         held.replay_plan.dts[step.mode])
+    return rem, step.mode, z0
+
+
+def test_rti_takes_the_full_qp_step(slip):
+    """The RTI (as acados') takes the QP's full step: where the 2026-12-24 RTI's line search
+    accepted α = 1 without a correction, the two plans are the same; the full step is said in
+    the record."""
+    problem, result = slip
+    rem, mode, z0 = _stance_replanning(problem, result)
+    full = resolve(PlanSolvers("robust", True, result.backoff), rem, mode, z0)
+    searched = resolve(PlanSolvers("robust", True, result.backoff, rti_line_search=True),
+                       rem, mode, z0)
+    record = searched.result.history[0]
+    assert record.alpha == 1.0 and not record.second_order_correction
+    assert full.taken and full.rti_step == "full" and not full.note
+    assert searched.rti_step == ""
+    assert np.max(np.abs(full.result.z - z0)) > 1e-6          # a real step
+    np.testing.assert_allclose(full.result.z, searched.result.z, rtol=0, atol=1e-12)
+    assert full.result.cost == pytest.approx(searched.result.cost, rel=1e-12)
+
+
+def test_rti_safeguard_falls_back_to_the_line_search(slip, monkeypatch):
+    """A full step whose violation 'explodes' (here every step: the test replaced) is not taken: the line search's step is, and the period's record and the log
+    say so."""
+    from sqp_robust.control import controller, rti, run_sample
+
+    assert rti.explodes(1e-6, float("nan")) and rti.explodes(1e-6, 1.0)
+    assert not rti.explodes(1e-6, 5e-4) and not rti.explodes(1e-2, 5e-2)
+    problem, result = slip
+    rem, mode, z0 = _stance_replanning(problem, result)
+    searched = resolve(PlanSolvers("robust", True, result.backoff, rti_line_search=True),
+                       rem, mode, z0)
+    monkeypatch.setattr(rti, "explodes", lambda before, after: True)
+    out = resolve(PlanSolvers("robust", True, result.backoff), rem, mode, z0)
+    assert out.taken and out.rti_step == "line_search" and "line search's step" in out.note
+    np.testing.assert_allclose(out.result.z, searched.result.z, rtol=0, atol=1e-12)
+    lines = []
+    ctrl = controller(problem, result, rti=True, log=lines.append)
+    run = run_sample(ctrl, 1.05 * problem.p_nominal, 0.1)
+    assert run.periods and all(r.rti_step == "line_search" for r in run.periods)
+    assert all(p["rti_step"] == "line_search" and p["note"] for p in run.to_json()["periods"])
+    assert len([s for s in lines if "RTI at t=" in s]) == len(run.periods)
