@@ -2,6 +2,7 @@
 and closed-loop Monte Carlo against the open-loop contact-robust plan and a nominal-tube MPC.
 
     python -m benchmarks.studies.mpc timing [--problem slip_hopper] [--samples 5] [--period 0.05]
+        [--variants full,rti,rti_line_search]
     python -m benchmarks.studies.mpc profile [--problem slip_hopper] [--period 0.05]
     python -m benchmarks.studies.mpc montecarlo [--problem slip_hopper] [--samples 200] [--period 0.05]
         [--scales 1,2,3] [--rti] [--tube-scale 1]
@@ -56,19 +57,28 @@ def timing(args) -> None:
           f"{init.solve_time_s:.2f} s")
     P = sample_parameters(problem.p_nominal, problem.delta_max, args.samples, seed=11)
     out = {}
-    for rti in (False, True):
-        res = mpc(problem, p_samples=P, period=args.period, rti=rti, initial=init)
+    from sqp_robust import kernels
+    variants = args.variants.split(",")
+    mpc(problem, p_samples=P[:1], period=args.period, rti=True, initial=init)   # warm caches
+    for variant in variants:
+        rti, searched = variant != "full", variant == "rti_line_search"
+        res = mpc(problem, p_samples=P, period=args.period, rti=rti, initial=init,
+                  rti_line_search=searched)
         r = rates(res.solve_times())
         r["cpu"] = rates(res.solve_cpu_times())
         r["median_iterations"] = float(np.median(res.iterations()))
         r["kept"] = res.summary()["timing"]["kept"]
-        out["rti" if rti else "full"] = r
-        print(f"  {'RTI ' if rti else 'full'}: {r['periods']} periods, median {r['median_ms']:.1f}"
+        r["rti_fallbacks"] = res.summary()["timing"].get("rti_fallbacks", 0)
+        r["kkt_kernel"] = kernels.kkt_solver() is not None
+        out[variant] = r
+        print(f"  {variant}: {r['periods']} periods, median {r['median_ms']:.1f}"
               f" ms ({r['median_hz']:.1f} Hz), p99 {r['p99_ms']:.1f} ms ({r['p99_hz']:.1f} Hz),"
-              f" median {r['median_iterations']:.0f} iterations, {r['kept']} kept; process CPU "
+              f" median {r['median_iterations']:.0f} iterations, {r['kept']} kept, "
+              f"{r['rti_fallbacks']} RTI fallbacks; process CPU "
               f"median {r['cpu']['median_ms']:.1f} ms ({r['cpu']['median_hz']:.1f} Hz), p99 "
               f"{r['cpu']['p99_ms']:.1f} ms ({r['cpu']['p99_hz']:.1f} Hz)")
-    merge(f"timing/{problem.name}", {"period_s": args.period, "samples": args.samples, **out})
+    key = f"timing/{problem.name}" + ("" if kernels.kkt_solver() else "/numpy_kkt")
+    merge(key, {"period_s": args.period, "samples": args.samples, **out})
 
 
 def profile(args) -> None:
@@ -132,7 +142,10 @@ def closed_loop(problem, init, P, period, rti) -> dict:
                   res.failure_labels())
     s = res.summary()["timing"]
     out.update(wall_s=time.perf_counter() - started, kept=s.get("kept", 0),
-               median_resolve_ms=1e3 * s.get("median_s", float("nan")))
+               median_resolve_ms=1e3 * s.get("median_s", float("nan")),
+               median_resolve_cpu_ms=1e3 * s.get("median_cpu_s", float("nan")),
+               p99_resolve_cpu_ms=1e3 * s.get("p99_cpu_s", float("nan")),
+               rti_fallbacks=s.get("rti_fallbacks", 0))
     return out
 
 
@@ -144,7 +157,8 @@ def montecarlo(args) -> None:
         problem = replace(base, delta_max=base.delta_max * tube)
         P = sample_parameters(base.p_nominal, base.delta_max * scale, args.samples, seed=2026)
         row = {}
-        for formulation, name in (("robust", "robust"), ("nominal", "nominal")):
+        for formulation in args.formulations.split(","):
+            name = formulation
             init = initial_plan(problem, formulation)
             if not init.success:
                 row[f"open_loop_{name}"] = row[f"mpc_{name}"] = {"infeasible": init.status}
@@ -192,6 +206,11 @@ def main(argv=None):
     p.add_argument("--tube-scale", type=float,
                    help="the plans' tube set ×this (default: each sample scale k)")
     p.add_argument("--rti", action="store_true")
+    p.add_argument("--variants", default="full,rti,rti_line_search",
+                   help="timing: full re-solves, the RTI's full step, the RTI with its line "
+                        "search")
+    p.add_argument("--formulations", default="robust,nominal",
+                   help="montecarlo: the plans and controllers (robust, nominal)")
     args = p.parse_args(argv)
     {"timing": timing, "profile": profile, "montecarlo": montecarlo,
      "figure": figure}[args.part](args)

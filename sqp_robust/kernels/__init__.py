@@ -23,9 +23,9 @@ small array operations (the quadruped).  Here the two loops of one mode run comp
   evaluates at all stage points of the mode in one batched call;
 * :func:`kkt_solver` — w = (q̈, λ) of the contact KKT system with its first and second
   derivatives (:meth:`~sqp_robust.compiled.kinds.lagrangian.LagrangianField.accelerations`
-  at orders 1, 2: a loop over the points, one LU per point, instead of NumPy's batched
-  inverse and the block-wise products of ∂M and ∂J; the generated NumPy code still
-  evaluates M, J, Q, J̇q̇ and their derivatives);
+  at order 2 — the robust formulation's linearisation: a loop over the points, one LU per
+  point, instead of NumPy's batched inverse and the block-wise products of ∂M and ∂J; the
+  generated NumPy code still evaluates M, J, Q, J̇q̇ and their derivatives);
 * for the Monte Carlo replay (:mod:`sqp_robust.replays.engine`), :meth:`ModeKernels.rk_step`
   (one explicit Runge–Kutta step per sample — DOPRI5, RK4 — stages fused with the field),
   :meth:`ModeKernels.field` and :meth:`ModeKernels.constraints` (order 0, batched), and

@@ -24,11 +24,18 @@ def quadruped():
     return sr.load_problem("planar_quadruped").compiled_model()
 
 
-@pytest.mark.parametrize("order", [1, 2])
-def test_compiled_kkt_is_the_numpy_reference(quadruped, order):
+def test_compiled_kkt_is_the_numpy_reference(quadruped):
+    """At order 2 (w, w_y, w_yy all from the kernel) the kernel is the NumPy solve to 1e-12;
+    at orders 0 and 1 the NumPy solve runs with or without it (bit for bit)."""
     kkt = kernels.kkt_solver()
     assert kkt is not None
     Y = _points(quadruped)
+    for mode in quadruped.modes:
+        for low in (0, 1):
+            ref, got = mode.field.accelerations(Y, low), mode.field.accelerations(Y, low, kkt)
+            assert np.array_equal(got.value, ref.value)
+            assert low == 0 or np.array_equal(got.jac, ref.jac)
+    order = 2
     for mode in quadruped.modes:
         ref = mode.field.accelerations(Y, order)
         got = mode.field.accelerations(Y, order, kkt)
@@ -48,8 +55,8 @@ def test_compiled_kkt_is_the_numpy_reference(quadruped, order):
 
 
 def test_compiled_kkt_derivatives_are_finite_differences(quadruped):
-    """w_y and w_yy of the kernel against central differences of w (order 0, a NumPy solve)
-    and of the kernel's own w_y."""
+    """w_y and w_yy of the kernel against central differences of w (order 0) and of w_y
+    (order 1), both the NumPy solve."""
     kkt = kernels.kkt_solver()
     y = _points(quadruped, 1, seed=7)[0]
     h = 1e-6
@@ -74,16 +81,21 @@ def test_compiled_kkt_derivatives_are_finite_differences(quadruped):
 
 @pytest.mark.slow
 def test_quadruped_plan_with_the_compiled_kkt_is_the_reference_plan(monkeypatch):
-    """The built-in quadruped's robust plan: the same iterations and cost to 1e-12 with the
-    compiled KKT derivatives as with the NumPy reference (SQP_ROBUST_KERNELS=numpy)."""
+    """The built-in quadruped's robust plan: the same iterations and the cost to 1e-11
+    (relative) with the compiled KKT derivatives as with the NumPy ones (every other kernel
+    the same: the two callers' ``kkt_solver`` replaced by None).  Measured 2.2e-12 — the
+    round-off of the converged plan (the last step 3e-7): the compiled simulation loops
+    against SQP_ROBUST_KERNELS=numpy differ by 1.4e-12 on this plan."""
+    from sqp_robust.simulation import planned
+    from sqp_robust.tubes import continuous
+
     problem = sr.load_problem("planar_quadruped")
-    monkeypatch.setenv(kernels.ENV_VAR, "auto")
     assert kernels.kkt_solver() is not None
     compiled = sr.solve(problem, "robust")
-    monkeypatch.setenv(kernels.ENV_VAR, "numpy")
-    assert kernels.kkt_solver() is None
+    for module in (planned, continuous):
+        monkeypatch.setattr(module, "kkt_solver", lambda: None)
     reference = sr.solve(problem, "robust")
     assert compiled.status == reference.status == "solved"
     assert compiled.iterations == reference.iterations
-    assert abs(compiled.cost - reference.cost) <= 1e-12 * max(1.0, abs(reference.cost))
+    assert abs(compiled.cost - reference.cost) <= 1e-11 * max(1.0, abs(reference.cost))
     np.testing.assert_allclose(compiled.z, reference.z, rtol=0, atol=1e-9)

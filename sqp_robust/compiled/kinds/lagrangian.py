@@ -67,9 +67,13 @@ class LagrangianField:
     def accelerations(self, y: np.ndarray, order: int, kkt=None) -> Evaluation:
         """w = (q̈, λ) from the contact KKT system, with derivatives.
 
-        ``kkt`` (orders 1, 2): a callable (M, J, r, order) → w with its derivatives that
-        replaces the NumPy solve below (``sqp_robust.kernels.kkt_solver``, compiled; J is
-        None without contacts); None: the NumPy reference.
+        ``kkt`` (order 2): a callable (M, J, r, order) → w with its derivatives that replaces
+        the NumPy solve below (``sqp_robust.kernels.kkt_solver``, compiled; J is None without
+        contacts); None: the NumPy reference.  Orders 0 and 1 (the nominal formulation, the
+        replays, the value-only evaluations) keep the NumPy solve: their numbers stay those
+        of the reference to the last bit (with the kernel at order 1 too, the nominal
+        quadruped's solve ends two iterations later at the same cost to 1e-12, a round-off
+        difference at its stopping test).
 
         Implicit differentiation as in :func:`implicit_solve`, but the derivative terms
         (∂K) w and (∂K) w_y are applied block-wise from ∂M and ∂J (:func:`_kkt_apply`) instead
@@ -90,7 +94,7 @@ class LagrangianField:
             K_value = M.value
         if order == 0:      # one right-hand side: a factorisation, not an inverse (the replay)
             return implicit_solve(Evaluation(K_value), r, 0)
-        if kkt is not None:
+        if kkt is not None and order == 2:
             return kkt(M, J, r, order)
         K_inv = np.linalg.inv(K_value)
         w = (K_inv @ r.value[..., None])[..., 0]
