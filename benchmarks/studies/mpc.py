@@ -2,7 +2,7 @@
 and closed-loop Monte Carlo against the open-loop contact-robust plan and a nominal-tube MPC.
 
     python -m benchmarks.studies.mpc timing [--problem slip_hopper] [--samples 5] [--period 0.05]
-        [--variants full,rti,rti_line_search]
+        [--variants full,rti,rti_line_search,rti_numpy_kkt]
     python -m benchmarks.studies.mpc profile [--problem slip_hopper] [--period 0.05]
     python -m benchmarks.studies.mpc montecarlo [--problem slip_hopper] [--samples 200] [--period 0.05]
         [--scales 1,2,3] [--rti] [--tube-scale 1]
@@ -15,6 +15,7 @@ parallel with another benchmark.
 """
 
 import argparse
+import contextlib
 import cProfile
 import io
 import json
@@ -50,6 +51,22 @@ def rates(times) -> dict:
             "median_hz": 1.0 / float(np.median(t)), "p99_hz": 1.0 / float(np.percentile(t, 99))}
 
 
+@contextlib.contextmanager
+def numpy_kkt(on: bool):
+    """With ``on``: the contact KKT derivatives by NumPy (the compiled ``kernels.kkt_solver``
+    withheld from its two callers), every other kernel as it is."""
+    from sqp_robust.simulation import planned
+    from sqp_robust.tubes import continuous
+
+    saved = planned.kkt_solver, continuous.kkt_solver
+    if on:
+        planned.kkt_solver = continuous.kkt_solver = lambda: None
+    try:
+        yield
+    finally:
+        planned.kkt_solver, continuous.kkt_solver = saved
+
+
 def timing(args) -> None:
     problem = sr.load_problem(args.problem)
     init = initial_plan(problem)
@@ -62,14 +79,15 @@ def timing(args) -> None:
     mpc(problem, p_samples=P[:1], period=args.period, rti=True, initial=init)   # warm caches
     for variant in variants:
         rti, searched = variant != "full", variant == "rti_line_search"
-        res = mpc(problem, p_samples=P, period=args.period, rti=rti, initial=init,
-                  rti_line_search=searched)
+        with numpy_kkt(variant == "rti_numpy_kkt"):
+            res = mpc(problem, p_samples=P, period=args.period, rti=rti, initial=init,
+                      rti_line_search=searched)
         r = rates(res.solve_times())
         r["cpu"] = rates(res.solve_cpu_times())
         r["median_iterations"] = float(np.median(res.iterations()))
         r["kept"] = res.summary()["timing"]["kept"]
         r["rti_fallbacks"] = res.summary()["timing"].get("rti_fallbacks", 0)
-        r["kkt_kernel"] = kernels.kkt_solver() is not None
+        r["kkt_kernel"] = kernels.kkt_solver() is not None and variant != "rti_numpy_kkt"
         out[variant] = r
         print(f"  {variant}: {r['periods']} periods, median {r['median_ms']:.1f}"
               f" ms ({r['median_hz']:.1f} Hz), p99 {r['p99_ms']:.1f} ms ({r['p99_hz']:.1f} Hz),"
@@ -208,7 +226,7 @@ def main(argv=None):
     p.add_argument("--rti", action="store_true")
     p.add_argument("--variants", default="full,rti,rti_line_search",
                    help="timing: full re-solves, the RTI's full step, the RTI with its line "
-                        "search")
+                        "search, the RTI's full step with the KKT derivatives by NumPy")
     p.add_argument("--formulations", default="robust,nominal",
                    help="montecarlo: the plans and controllers (robust, nominal)")
     args = p.parse_args(argv)

@@ -31,7 +31,9 @@ def add_mpc_arguments(p) -> None:
     p.add_argument("--period", type=float, default=0.02,
                    help="re-solve period T in seconds (default 0.02)")
     p.add_argument("--rti", action="store_true",
-                   help="real-time iteration: one SQP iteration per period")
+                   help="real-time iteration: one linearisation, one QP and its full step "
+                        "per period (a step whose violation explodes falls back to the line "
+                        "search, said in the period's record)")
     p.add_argument("--seed", type=int, default=0, help="seed of the samples (default 0)")
     p.add_argument("--formulation", choices=["nominal", "robust", "zero_order"],
                    default="robust", help="the controller's formulation (default robust)")
