@@ -194,7 +194,8 @@ def montecarlo(args) -> None:
                       f"effort {value['effort_mean']:.4g} terminal "
                       f"{value['terminal_cost_mean_survivors']:.4g} {value['failure_labels']}",
                       flush=True)
-        key = "" if args.tube_scale is None else f"/tube_x{args.tube_scale:g}"
+        key = ("" if args.tube_scale is None else f"/tube_x{args.tube_scale:g}") + \
+            (f"/{args.tag}" if args.tag else "")
         merge(f"montecarlo/{base.name}{key}", {"period_s": args.period, "rti": args.rti,
                                                "seed": 2026, "table": table})
 
@@ -227,6 +228,8 @@ def main(argv=None):
     p.add_argument("--variants", default="full,rti,rti_line_search",
                    help="timing: full re-solves, the RTI's full step, the RTI with its line "
                         "search, the RTI's full step with the KKT derivatives by NumPy")
+    p.add_argument("--tag", default="",
+                   help="montecarlo: appended to the results key (runs of other sizes)")
     p.add_argument("--formulations", default="robust,nominal",
                    help="montecarlo: the plans and controllers (robust, nominal)")
     args = p.parse_args(argv)
