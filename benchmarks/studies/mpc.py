@@ -95,7 +95,8 @@ def timing(args) -> None:
               f"{r['rti_fallbacks']} RTI fallbacks; process CPU "
               f"median {r['cpu']['median_ms']:.1f} ms ({r['cpu']['median_hz']:.1f} Hz), p99 "
               f"{r['cpu']['p99_ms']:.1f} ms ({r['cpu']['p99_hz']:.1f} Hz)")
-    key = f"timing/{problem.name}" + ("" if kernels.kkt_solver() else "/numpy_kkt")
+    key = f"timing/{problem.name}" + ("" if kernels.kkt_solver() else "/numpy_kkt") + \
+        (f"/{args.tag}" if args.tag else "")
     merge(key, {"period_s": args.period, "samples": args.samples, **out})
 
 
@@ -229,7 +230,7 @@ def main(argv=None):
                    help="timing: full re-solves, the RTI's full step, the RTI with its line "
                         "search, the RTI's full step with the KKT derivatives by NumPy")
     p.add_argument("--tag", default="",
-                   help="montecarlo: appended to the results key (runs of other sizes)")
+                   help="appended to the results key (runs of other sizes or variants)")
     p.add_argument("--formulations", default="robust,nominal",
                    help="montecarlo: the plans and controllers (robust, nominal)")
     args = p.parse_args(argv)
