@@ -39,6 +39,7 @@ from sqp_robust.problem.layout import plan_layout
 from sqp_robust.replays.engine import replay
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.tubes.guard_crossing import crossing_backoff
 from sqp_robust.tubes.kinds import row_kind
 from sqp_robust.tubes.rows import RowBlock, RowContext
 
@@ -124,8 +125,9 @@ def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
                                              sign) for sign in (1.0, -1.0)])
              for rec in rep.modes]
     impacts = _impact_backoff(rep, n_p, eps, n_s)
-    return tuple(_per_row_block(rep, blocks, context, S, L, [g[k] for g in grids], impacts[k])
-                 for k in (0, 1))
+    lower, upper = (_per_row_block(rep, blocks, context, S, L, [g[k] for g in grids],
+                                   impacts[k]) for k in (0, 1))
+    return _with_crossing(lower, problem, z, eps, boundary, blocks), upper
 
 
 def tube_check_bounds(problem: Problem, z: np.ndarray, blocks: Sequence[RowBlock],
@@ -150,9 +152,32 @@ def tube_check_bounds(problem: Problem, z: np.ndarray, blocks: Sequence[RowBlock
                  for rec in rep.modes]
         # the impact rows' β is the stencil's curvature, not a sample's violation
         impacts = ({},) if samples_only else _impact_backoff(rep, n_p, eps, n_s)
-        out.append(_per_row_block(rep, blocks, context, S, L, [g[0] for g in grids],
-                                  impacts[0]))
+        out.append(_with_crossing(_per_row_block(rep, blocks, context, S, L,
+                                                 [g[0] for g in grids], impacts[0]),
+                                  problem, z, eps, True, blocks, samples_only))
     return out[0], out[1], missed
+
+
+def _with_crossing(beta: dict, problem: Problem, z: np.ndarray, eps: float, boundary: bool,
+                   blocks, samples_only: bool = False) -> dict:
+    """``beta`` with the guard-crossing rows' β (:func:`~sqp_robust.tubes.guard_crossing.
+    crossing_backoff`) by the rule of the other rows: the stencil's curvature, or with the
+    boundary samples :func:`_sampled_backoff` (``samples_only``: how far a sample is from
+    having crossed)."""
+    if not any(b.kind == "crossing" for b in blocks):
+        return beta
+    n_p = problem.compiled_model().n_p
+    stencil = hessian_stencil(n_p, eps)
+    edge = boundary_samples(n_p, problem.tube) if boundary else stencil[:0]
+
+    def rule(sample):
+        values = sample(np.vstack([stencil, edge]))
+        if not boundary:
+            return backoff_of_hessians(stencil_hessians(values, n_p, eps))
+        return _sampled_backoff(values, len(stencil), edge, eps, problem.tube, 1.0,
+                                samples_only)
+
+    return {**beta, **crossing_backoff(problem, z, eps, rule)}
 
 
 def _stencil_replay(problem: Problem, z: np.ndarray, eps: float, boundary: bool, integrator):

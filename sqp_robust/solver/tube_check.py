@@ -116,21 +116,26 @@ def checked_tube(solver, result, callback=None):
             log.append({"check": "tube", "round": len(log), "iteration": iterations,
                         "skipped": f"replay: {exc}"})
             break
-        if check.missed:
+        if check.missed and (r == ROUNDS or not _crossing_rows(structure)):
             return _missed_switch(current, check, iterations, log)
-        if check.passed and r == 0:
+        if check.passed and not check.missed and r == 0:
             return result                      # nothing to do: the plan as the solve left it
         imposed = current.backoff or {}
+        redo = (not check.passed or bool(check.missed)) and r < ROUNDS
         log.append({"check": "tube", "round": len(log), "iteration": iterations,
                     "cost": current.cost, "excess": check.excess, "where": check.where,
                     "max_backoff": max((float(np.max(v)) for v in check.required.values()),
                                        default=0.0),
                     "change": max((float(np.max(v - imposed.get(k, 0.0)))
                                    for k, v in check.required.items()), default=0.0),
-                    "applied": not check.passed and r < ROUNDS})
-        if check.passed or r == ROUNDS:
+                    "applied": redo,
+                    **({"missed_switch": [list(s) for s in check.missed]} if check.missed
+                       else {})})
+        if not redo:
             break
         announce(callback, f"tube check round {r + 1}",
+                 f"{len(check.missed)} sample(s) of the set miss a planned switch; re-solving "
+                 f"with the guard-crossing back-off the samples ask for" if check.missed else
                  f"a boundary sample violates {check.where} by {check.excess:.0%} of its "
                  f"tube; re-solving with the back-off the samples ask for")
         nxt = _checked_iteration(problem, solver.formulation, check.required,
@@ -142,17 +147,27 @@ def checked_tube(solver, result, callback=None):
     rounds = sum(1 for e in log[len(first.backoff_rounds):] if e.get("applied"))
     if not rounds:
         return dataclasses.replace(first, backoff_rounds=tuple(log))
-    last = log[-1]
-    note = (f"; tube check: a boundary sample of the uncertainty set violated "
-            f"{log[len(first.backoff_rounds)]['where']} at the solved plan by "
-            f"{log[len(first.backoff_rounds)]['excess']:.0%} of its tube, re-solved with the "
-            f"back-off the boundary samples ask for {rounds} time(s)")
+    last, entry = log[-1], log[len(first.backoff_rounds)]
+    if entry.get("missed_switch"):
+        found = (f"{len(entry['missed_switch'])} sample(s) of the uncertainty set missed a "
+                 f"planned switch at the solved plan")
+    else:
+        found = (f"a boundary sample of the uncertainty set violated {entry['where']} at the "
+                 f"solved plan by {entry['excess']:.0%} of its tube")
+    note = (f"; tube check: {found}, re-solved with the back-off the boundary samples ask "
+            f"for {rounds} time(s)")
     if last.get("excess", 0.0) > TOLERANCE:
         note += f"; still violated by {last['excess']:.0%} of the tube at {last['where']}"
     return dataclasses.replace(current, message=current.message + note,
                                iterations=iterations,
                                solve_time_s=first.solve_time_s + time.perf_counter() - start,
                                backoff_rounds=tuple(log), backoff_upper=first.backoff_upper)
+
+
+def _crossing_rows(structure) -> bool:
+    """Whether the NLP has guard-crossing rows (:mod:`sqp_robust.tubes.guard_crossing`),
+    whose back-off from the samples can make a missed switch happen."""
+    return any(b.kind == "crossing" for b in structure.blocks)
 
 
 def _missed_switch(result, check: TubeCheck, iterations: int, log: list):

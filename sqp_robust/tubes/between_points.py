@@ -24,6 +24,7 @@ import numpy as np
 
 from sqp_robust.tubes.continuous import between_points, evaluate_check_points
 from sqp_robust.tubes.path import PathConstraint
+from sqp_robust.tubes.plan_points import _untightened_at_start
 from sqp_robust.tubes.rows import RowBlock, RowContext, RowKind, RowPass, causal_intervals
 
 
@@ -59,6 +60,9 @@ class BetweenPoints(RowKind):
                                              rows.uncertainty, rows.derivatives)
                 continue
             out += self._screened(ctx, rows, mt, names, fractions)
+        if ctx.tightened and ctx.vanishing:
+            out = [_untightened_at_start(c, len(fractions))
+                   if (c.mode_index, c.name) in ctx.vanishing else c for c in out]
         return out
 
     def _screened(self, ctx, rows: RowPass, mt, names, fractions) -> list[PathConstraint]:
@@ -91,6 +95,8 @@ class BetweenPoints(RowKind):
         got = rows.cache[key][constraint.name]
         value_z, radius_z = constraint.value_z.copy(), constraint.radius_z.copy()
         value_z[points], radius_z[points] = got.value_z, got.radius_z
+        if ctx.tightened and (constraint.mode_index, constraint.name) in ctx.vanishing:
+            radius_z[:len(ctx.problem.tube_options.between_fractions)] = 0.0
         exact = constraint.exact.copy()
         exact[points] = True
         return replace(constraint, value_z=value_z, radius_z=radius_z, exact=exact)
@@ -100,7 +106,11 @@ class BetweenPoints(RowKind):
         fractions = np.asarray(ctx.problem.tube_options.between_fractions)
         idx = (fine * np.arange(substeps)[:, None]
                + np.round(fine * fractions)[None, :]).astype(int).ravel()
-        return grid_beta[:, idx].reshape(-1)
+        beta = grid_beta[:, idx].reshape(-1)
+        if (block.mode_index, block.name) in ctx.vanishing:
+            beta = beta.copy()
+            beta[:fractions.size] = 0.0          # the first sub-step: untightened (evaluate)
+        return beta
 
 
 def _interpolated(plan_z: Optional[np.ndarray], S: int, fractions) -> Optional[np.ndarray]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from sqp_robust.tubes.between_points import BetweenPoints
 from sqp_robust.tubes.event_windows import AntePoints, PostPoints
+from sqp_robust.tubes.guard_crossing import GuardCrossed
 from sqp_robust.tubes.impact_rows import ImpactRows
 from sqp_robust.tubes.input_tubes import InputTubes
 from sqp_robust.tubes.plan_points import PlanPoints
@@ -17,7 +18,8 @@ from sqp_robust.tubes.scenarios import ScenarioRows
 from sqp_robust.tubes.transversality import GuardRate
 
 ROW_KINDS: tuple[RowKind, ...] = (PlanPoints(), BetweenPoints(), AntePoints(), PostPoints(),
-                                  ImpactRows(), InputTubes(), ScenarioRows(), GuardRate())
+                                  ImpactRows(), InputTubes(), ScenarioRows(), GuardRate(),
+                                  GuardCrossed())
 _BY_NAME = {k.name: k for k in ROW_KINDS}
 
 

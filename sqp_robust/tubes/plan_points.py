@@ -52,14 +52,15 @@ class PlanPoints(RowKind):
         return beta
 
 
-def _untightened_at_start(c: PathConstraint) -> PathConstraint:
+def _untightened_at_start(c: PathConstraint, points: int = 1) -> PathConstraint:
     """A constraint that vanishes at its mode's start by construction (issue 33, lever 4):
-    no tube at the mode's first point, the switch instant, where c = 0 for every system of
-    the set at its own switch (so c − ρ_c ≥ 0 could never hold there)."""
+    no tube at the mode's first ``points`` points — the switch instant, where c = 0 for every
+    system of the set at its own switch (so c − ρ_c ≥ 0 could never hold there), and the
+    check points inside the first sub-step (:mod:`sqp_robust.tubes.between_points`)."""
     radius = c.radius.copy()
-    radius[0] = 0.0
+    radius[:points] = 0.0
     radius_z = None
     if c.radius_z is not None:
         radius_z = c.radius_z.copy()
-        radius_z[0] = 0.0
+        radius_z[:points] = 0.0
     return replace(c, radius=radius, radius_z=radius_z)
