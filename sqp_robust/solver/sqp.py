@@ -182,8 +182,9 @@ class SQPSolver(SQPIteration):
                           for i, c in sorted(vanishing))
         note = (f"{which} vanish(es) at the mode's start by construction (0 on the guard "
                 f"surface after the reset, for every parameter): no tube at the switch "
-                f"instant (c >= 0 there) nor on the early-switch branch; the tube applies "
-                f"from the next check point")
+                f"instant (c >= 0 there) nor on the early-switch branch; instead its rate "
+                f"at the switch is robustly positive (dc/dt - rho >= 0), and the tube applies "
+                f"from the end of the mode's first sub-step")
         warnings.warn(note, stacklevel=3)
         return replace(result, message=f"{result.message}; {note}")
 

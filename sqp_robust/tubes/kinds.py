@@ -8,6 +8,7 @@ added to :data:`ROW_KINDS`.
 from __future__ import annotations
 
 from sqp_robust.tubes.between_points import BetweenPoints
+from sqp_robust.tubes.entry_rate import EntryRate
 from sqp_robust.tubes.event_windows import AntePoints, PostPoints
 from sqp_robust.tubes.guard_crossing import GuardCrossed
 from sqp_robust.tubes.impact_rows import ImpactRows
@@ -19,7 +20,7 @@ from sqp_robust.tubes.transversality import GuardRate
 
 ROW_KINDS: tuple[RowKind, ...] = (PlanPoints(), BetweenPoints(), AntePoints(), PostPoints(),
                                   ImpactRows(), InputTubes(), ScenarioRows(), GuardRate(),
-                                  GuardCrossed())
+                                  GuardCrossed(), EntryRate())
 _BY_NAME = {k.name: k for k in ROW_KINDS}
 
 

@@ -39,26 +39,28 @@ FD_STEP = 1e-6                 # relative step of the central difference of ġ_y
 REPORT_MARGIN = 1e-3           # binding: −ġ − ρ_ġ ≤ REPORT_MARGIN · (|ġ| + ρ_ġ)
 
 
-def _rate_and_gradient(model: CompiledModel, tr, mode: str, y: np.ndarray):
-    """ġ = g_t + g_x fᵃ and ġ_y (n_y) at one point y of the source mode (inputs held)."""
+def _rate_and_gradient(model: CompiledModel, scalar, mode: str, y: np.ndarray):
+    """ċ = c_t + c_x fᵃ and ċ_y (n_y) at one point y of ``mode`` (inputs held) of a scalar
+    function c of y (``scalar(y, order)`` → an Evaluation: the guard of a transition, a
+    constraint of the mode)."""
     xs, ti = model.x_slice, model.t_index
-    g = tr.guard(y, 2)
+    g = scalar(y, 2)
     f, _ = model.mode(mode).dynamics(y, 1)
     rate = float(g.jac[ti] + g.jac[xs] @ f.value)
     grad = g.hess[ti] + f.value @ g.hess[xs] + g.jac[xs] @ f.jac
     return rate, grad
 
 
-def _gradient_jacobian(model: CompiledModel, tr, mode: str, y: np.ndarray) -> np.ndarray:
-    """∂ġ_y/∂y (n_y, n_y) by central differences of the exact ġ_y."""
+def _gradient_jacobian(model: CompiledModel, scalar, mode: str, y: np.ndarray) -> np.ndarray:
+    """∂ċ_y/∂y (n_y, n_y) by central differences of the exact ċ_y."""
     out = np.empty((y.size, y.size))
     for a in range(y.size):
         h = FD_STEP * max(1.0, abs(y[a]))
         up, down = y.copy(), y.copy()
         up[a] += h
         down[a] -= h
-        out[:, a] = (_rate_and_gradient(model, tr, mode, up)[1]
-                     - _rate_and_gradient(model, tr, mode, down)[1]) / (2 * h)
+        out[:, a] = (_rate_and_gradient(model, scalar, mode, up)[1]
+                     - _rate_and_gradient(model, scalar, mode, down)[1]) / (2 * h)
     return out
 
 
@@ -68,9 +70,17 @@ def guard_rate_tube(model: CompiledModel, traj: PlannedTrajectory, j: int,
     ``full``) and ∂ρ_ġ/∂z (``full``).  Returns (ġ, ρ_ġ, ġ_z, ρ_z); ρ_ġ = 0 without Θ."""
     mt, _, st = _switch_side(model, traj, j, post=False)
     tr = model.transition(mt.name, traj.layout.modes[j + 1])
+    return rate_tube(model, traj, st, mt.name, tr.guard, uncertainty, derivatives)
+
+
+def rate_tube(model: CompiledModel, traj: PlannedTrajectory, st, mode: str, scalar,
+              uncertainty: UncertaintySet, derivatives: str = "none"):
+    """ċ of the scalar c (:func:`_rate_and_gradient`) at the point ``st`` (a batch of one,
+    :func:`~sqp_robust.tubes.continuous._switch_side`) of ``mode``, its tube
+    ρ_ċ = ‖ċ_θ D‖ (eqs. 6–7 on ċ) and, as asked, their z-derivatives (module docstring)."""
     xs, us, ps = model.x_slice, model.u_slice, model.p_slice
     y = model.stack(st.x[0], st.u[0], traj.p, st.t[0])
-    rate, grad = _rate_and_gradient(model, tr, mt.name, y)
+    rate, grad = _rate_and_gradient(model, scalar, mode, y)
     rate_z = rho_z = None
     y_z = None
     if derivatives != "none":
@@ -84,7 +94,7 @@ def guard_rate_tube(model: CompiledModel, traj: PlannedTrajectory, j: int,
     rate_theta = grad[xs] @ theta + grad[ps] @ Sel + (0.0 if Pu is None else grad[us] @ Pu)
     rho = float(uncertainty.radius(rate_theta))
     if derivatives == "full" and st.theta_z is not None:
-        grad_z = _gradient_jacobian(model, tr, mt.name, y) @ y_z              # (n_y, n_z)
+        grad_z = _gradient_jacobian(model, scalar, mode, y) @ y_z              # (n_y, n_z)
         theta_z = (np.einsum("az,ap->pz", grad_z[xs], theta)
                    + np.einsum("a,apz->pz", grad[xs], st.theta_z[0])
                    + np.einsum("az,ap->pz", grad_z[ps], Sel))
@@ -138,4 +148,5 @@ class GuardRate(RowKind):
         return out
 
 
-__all__ = ["GuardRate", "guard_rate_tube", "transversality_margins", "grazes", "NAME"]
+__all__ = ["GuardRate", "guard_rate_tube", "rate_tube", "transversality_margins", "grazes",
+           "NAME"]

@@ -88,9 +88,9 @@ def test_the_continuation_runs_its_stages_on_one_solver(monkeypatch):
 def test_row_kinds_are_registered_once_and_unknown_kinds_fail():
     names = [k.name for k in ROW_KINDS]
     assert names == ["constraint", "between", "ante", "post", "impact", "input", "scenario",
-                     "transversality"]
+                     "transversality", "crossing", "entry_rate"]
     assert result_kinds("check_points") == ("between", "ante", "post", "impact",
-                                            "transversality")
+                                            "transversality", "crossing", "entry_rate")
     with pytest.raises(ValueError, match="unknown row kind 'midpoint'.*constraint"):
         row_kind("midpoint")
 

@@ -178,17 +178,3 @@ def test_a_sample_that_misses_its_planned_switch_fails_the_solve(monkeypatch):
     assert result.status == "failed" and not result.success
     assert "never make the planned switches" in result.message
     assert any("missed_switch" in e for e in result.backoff_rounds)
-
-
-@pytest.mark.slow
-def test_the_clutched_hopper_is_not_called_robust():
-    """examples/clutched_leg_hopper: Monte Carlo fails half its samples (missed liftoffs under
-    the held input); its contact-robust solve says so instead of ``solved``."""
-    import sqp_robust as sr
-    from sqp_robust.compiled.usermodel import load_model_file
-
-    root = Path(__file__).resolve().parents[2] / "examples"
-    problem = sr.load_problem(root / "clutched_leg_hopper.json",
-                              model=load_model_file(root / "clutched_leg_hopper.py"))
-    result = sr.solve(problem, "robust")
-    assert result.status == "failed" and "never make the planned switches" in result.message

@@ -206,7 +206,7 @@ def test_nlp_rows_with_continuous_tubes_match_finite_differences(formulation):
     problem = problem_from_dict(data)
     nlp = PlanningNLP(problem, formulation)
     kinds = {b.kind for b in nlp.structure.blocks}
-    assert kinds == {"constraint", "between", "post", "transversality"}
+    assert kinds == {"constraint", "between", "post", "transversality", "crossing"}
     z = initial_guess(problem) + np.random.default_rng(1).normal(0, 0.01, nlp.layout.n_z)
     z[:15] = -3.0 + 0.1 * np.arange(15) / 15            # a preload: ρ_τ > 0
     z[-2:] = [0.014, 0.045]
@@ -219,7 +219,7 @@ def test_nlp_rows_with_continuous_tubes_match_finite_differences(formulation):
 
     numeric = fd(rows, z, 1e-6)
     if formulation == "zero_order":      # the window's width ρ_τ is frozen as well there
-        window = np.concatenate([np.full(b.size, b.kind == "post")
+        window = np.concatenate([np.full(b.size, b.kind in ("post", "crossing"))
                                  for b in nlp.structure.blocks])
         numeric, analytic = numeric[~window], ev.tightened_z[~window]
     else:
