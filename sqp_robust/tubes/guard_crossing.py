@@ -53,6 +53,7 @@ from sqp_robust.simulation.trajectory import PlannedTrajectory
 from sqp_robust.tubes.continuous import _switch_side, partial_steps, switch_time_tube
 from sqp_robust.tubes.path import PathConstraint
 from sqp_robust.tubes.rows import RowBlock, RowContext, RowKind, RowPass
+from sqp_robust.tubes.transversality import switch_blocks
 
 NAME = "guard_crossed"         # the rows' constraint name (in the result: check_points)
 WINDOW_FACTOR = 2.0            # κ: the check time τ + κρ_τ (module docstring)
@@ -173,11 +174,7 @@ class GuardCrossed(RowKind):
     scales_radius = False
 
     def blocks(self, ctx: RowContext) -> list[RowBlock]:
-        problem = ctx.problem
-        if not (ctx.tightened and problem.tube_options.event_timing):
-            return []
-        return [RowBlock(j, NAME, self.name, (problem.modes[j].intervals - 1,), True)
-                for j in range(len(problem.modes) - 1)]
+        return switch_blocks(ctx, NAME, self.name)
 
     def evaluate(self, ctx: RowContext, rows: RowPass, blocks: Sequence[RowBlock]
                  ) -> list[PathConstraint]:

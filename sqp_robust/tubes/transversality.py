@@ -119,6 +119,16 @@ def grazes(rate: float, rho: float) -> bool:
     return -rate - rho <= REPORT_MARGIN * (abs(rate) + rho)
 
 
+def switch_blocks(ctx: RowContext, name: str, kind: str) -> list[RowBlock]:
+    """One row per planned switch, on the source mode's last interval, in the contact-robust
+    tube's robust formulations (``event_timing``); none otherwise."""
+    problem = ctx.problem
+    if not (ctx.tightened and problem.tube_options.event_timing):
+        return []
+    return [RowBlock(j, name, kind, (problem.modes[j].intervals - 1,), True)
+            for j in range(len(problem.modes) - 1)]
+
+
 class GuardRate(RowKind):
     """−ġ − ρ_ġ ≥ 0 at every planned switch (contact-robust tube; module docstring)."""
 
@@ -127,11 +137,7 @@ class GuardRate(RowKind):
     scales_radius = False
 
     def blocks(self, ctx: RowContext) -> list[RowBlock]:
-        problem = ctx.problem
-        if not (ctx.tightened and problem.tube_options.event_timing):
-            return []
-        return [RowBlock(j, NAME, self.name, (problem.modes[j].intervals - 1,), True)
-                for j in range(len(problem.modes) - 1)]
+        return switch_blocks(ctx, NAME, self.name)
 
     def evaluate(self, ctx: RowContext, rows: RowPass, blocks: Sequence[RowBlock]
                  ) -> list[PathConstraint]:
@@ -148,5 +154,5 @@ class GuardRate(RowKind):
         return out
 
 
-__all__ = ["GuardRate", "guard_rate_tube", "rate_tube", "transversality_margins", "grazes",
+__all__ = ["GuardRate", "guard_rate_tube", "rate_tube", "switch_blocks", "transversality_margins", "grazes",
            "NAME"]
