@@ -50,7 +50,8 @@ from sqp_robust.problem.layout import plan_layout
 from sqp_robust.problem.uncertainty import UncertaintySet, uncertainty_of
 from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.simulation.trajectory import PlannedTrajectory
-from sqp_robust.tubes.continuous import _switch_side, partial_steps, switch_time_tube
+from sqp_robust.tubes.continuous import (PointStates, _switch_side, partial_steps,
+                                          switch_time_tube)
 from sqp_robust.tubes.path import PathConstraint
 from sqp_robust.tubes.rows import RowBlock, RowContext, RowKind, RowPass
 from sqp_robust.tubes.transversality import switch_blocks
@@ -119,36 +120,48 @@ def guard_crossing_tube(model: CompiledModel, traj: PlannedTrajectory, j: int,
     return float(g.value.reshape(-1)[0]), rho, value_z, rho_z, t
 
 
-def _branch_guard(model: CompiledModel, traj: PlannedTrajectory, j: int, h: float) -> float:
-    """g at τ + h on switch j's extended ante branch of ``traj`` (no Θ, no tangents)."""
-    mt, _, start = _switch_side(model, traj, j, post=False)
-    at = replace(start, theta=None, x_z=None, theta_z=None, u_z=None, t_z=None,
-                 theta_u=None, theta_u_z=None)
-    for _ in range(STEPS):
-        x, _, _, _ = partial_steps(model, mt.name, at, traj.p, None, np.array([h / STEPS]))
-        at = replace(at, x=x, t=at.t + h / STEPS)
-    tr = model.transition(mt.name, traj.layout.modes[j + 1])
-    y = model.stack(at.x[0], at.u[0], traj.p, float(at.t[0]))
-    return float(tr.guard(y, 0).value.reshape(-1)[0])
+def _switch_states(model: CompiledModel, problem: Problem, z: np.ndarray, P: np.ndarray):
+    """Per planned switch j, (x, u, t) of every sample (rows of P) at the end of mode j: the
+    plan's RK4 sub-steps (:func:`~sqp_robust.tubes.continuous.partial_steps`, the planned
+    simulation's arithmetic) batched over the samples, the planned resets between modes."""
+    layout = plan_layout(problem)
+    inputs, dts = layout.unpack(z)
+    n, S = len(P), layout.substeps
+    x, t = np.repeat(np.asarray(problem.x0, dtype=float)[None], n, axis=0), np.zeros(n)
+    out = []
+    for i in range(len(problem.modes) - 1):
+        h = np.full(n, dts[i] / S)
+        for u_k in inputs[i]:
+            u = np.repeat(u_k[None], n, axis=0)
+            for _ in range(S):
+                x = partial_steps(model, layout.modes[i], PointStates(x, None, u, t), P, None,
+                                  h)[0]
+                t = t + h
+        out.append((x, u, t))
+        tr = model.transition(layout.modes[i], layout.modes[i + 1])
+        x = tr.reset(model.stack(x, u, P, t), 0).value
+    return out
 
 
 def crossing_samples(problem: Problem, z: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """c(s) = −g at T = τ + κρ_τ (ρ_τ of the plan at p_n) on each sample's own extended ante
     branch, the plan re-simulated at p_n + s·Δp for every row of ``offsets``: (n_samples,
-    n_switches)."""
+    n_switches).  All samples are one batch of RK4 steps."""
     model = problem.compiled_model()
     layout = plan_layout(problem)
     sensitivity, uncertainty = uncertainty_of(problem, model)
     nominal = simulate_plan(model, layout, problem.x0, problem.p_nominal, z,
                             sensitivity=sensitivity)
-    n = len(problem.modes) - 1
-    widths = [WINDOW_FACTOR * switch_time_tube(model, nominal, j, uncertainty)[1]
-              for j in range(n)]
-    out = np.empty((len(offsets), n))
-    for k, s in enumerate(offsets):
-        traj = simulate_plan(model, layout, problem.x0, problem.p_nominal + s * problem.delta_max,
-                             z)
-        out[k] = [-_branch_guard(model, traj, j, widths[j]) for j in range(n)]
+    P = problem.p_nominal + np.asarray(offsets, dtype=float) * problem.delta_max
+    out = np.empty((len(P), len(problem.modes) - 1))
+    for j, (x, u, t) in enumerate(_switch_states(model, problem, z, P)):
+        h = WINDOW_FACTOR * switch_time_tube(model, nominal, j, uncertainty)[1] / STEPS
+        at = PointStates(x, None, u, t)
+        for _ in range(STEPS):
+            x = partial_steps(model, layout.modes[j], at, P, None, np.full(len(P), h))[0]
+            at = replace(at, x=x, t=at.t + h)
+        tr = model.transition(layout.modes[j], layout.modes[j + 1])
+        out[:, j] = -tr.guard(model.stack(at.x, at.u, P, at.t), 0).value.reshape(-1)
     return out
 
 
