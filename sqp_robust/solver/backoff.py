@@ -127,7 +127,8 @@ def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
     impacts = _impact_backoff(rep, n_p, eps, n_s)
     lower, upper = (_per_row_block(rep, blocks, context, S, L, [g[k] for g in grids],
                                    impacts[k]) for k in (0, 1))
-    return _with_crossing(lower, problem, z, eps, boundary, blocks), upper
+    crossing = _crossing_bounds(problem, z, eps, boundary, blocks)
+    return {**lower, **crossing[0]}, {**upper, **crossing[1]}
 
 
 def tube_check_bounds(problem: Problem, z: np.ndarray, blocks: Sequence[RowBlock],
@@ -152,32 +153,46 @@ def tube_check_bounds(problem: Problem, z: np.ndarray, blocks: Sequence[RowBlock
                  for rec in rep.modes]
         # the impact rows' β is the stencil's curvature, not a sample's violation
         impacts = ({},) if samples_only else _impact_backoff(rep, n_p, eps, n_s)
-        out.append(_with_crossing(_per_row_block(rep, blocks, context, S, L,
-                                                 [g[0] for g in grids], impacts[0]),
-                                  problem, z, eps, True, blocks, samples_only))
+        beta = _per_row_block(rep, blocks, context, S, L, [g[0] for g in grids], impacts[0])
+        out.append({**beta, **_crossing_bounds(problem, z, eps, True, blocks,
+                                               samples_only)[0]})
     return out[0], out[1], missed
 
 
-def _with_crossing(beta: dict, problem: Problem, z: np.ndarray, eps: float, boundary: bool,
-                   blocks, samples_only: bool = False) -> dict:
-    """``beta`` with the guard-crossing rows' β (:func:`~sqp_robust.tubes.guard_crossing.
+def _crossing_bounds(problem: Problem, z: np.ndarray, eps: float, boundary: bool, blocks,
+                     samples_only: bool = False) -> tuple[dict, dict]:
+    """(β⁻, β⁺) of the guard-crossing rows (:func:`~sqp_robust.tubes.guard_crossing.
     crossing_backoff`) by the rule of the other rows: the stencil's curvature, or with the
     boundary samples :func:`_sampled_backoff` (``samples_only``: how far a sample is from
-    having crossed)."""
+    having crossed); ({}, {}) without such rows."""
     if not any(b.kind == "crossing" for b in blocks):
-        return beta
+        return {}, {}
     n_p = problem.compiled_model().n_p
     stencil = hessian_stencil(n_p, eps)
     edge = boundary_samples(n_p, problem.tube) if boundary else stencil[:0]
+    found = {}
 
     def rule(sample):
-        values = sample(np.vstack([stencil, edge]))
-        if not boundary:
-            return backoff_of_hessians(stencil_hessians(values, n_p, eps))
-        return _sampled_backoff(values, len(stencil), edge, eps, problem.tube, 1.0,
-                                samples_only)
+        found["values"] = values = sample(np.vstack([stencil, edge]))
+        return _crossing_rule(values, n_p, len(stencil), edge, eps, problem.tube, 1.0,
+                              boundary, samples_only)
 
-    return {**beta, **crossing_backoff(problem, z, eps, rule)}
+    lower = crossing_backoff(problem, z, eps, rule)
+    if not lower:
+        return {}, {}
+    upper = _crossing_rule(found["values"], n_p, len(stencil), edge, eps, problem.tube, -1.0,
+                           boundary, samples_only)
+    return lower, {k: np.array([float(b)]) for k, b in zip(lower, upper)}
+
+
+def _crossing_rule(values, n_p: int, n_s: int, edge, eps: float, norm: str, sign: float,
+                   boundary: bool, samples_only: bool) -> np.ndarray:
+    """β (n_switches,) from the crossing rows' values at the samples: the stencil's
+    curvature (:func:`backoff_of_hessians`) or, with the boundary samples,
+    :func:`_sampled_backoff`; ``sign`` −1: the bound above."""
+    if not boundary:
+        return backoff_of_hessians(stencil_hessians(sign * values, n_p, eps))
+    return _sampled_backoff(values, n_s, edge, eps, norm, sign, samples_only)
 
 
 def _stencil_replay(problem: Problem, z: np.ndarray, eps: float, boundary: bool, integrator):

@@ -67,7 +67,8 @@ def test_default_slip_plan_is_contact_robust():
     data = res.to_json()
     assert data["tube"]["between_points"] == 3 and data["tube"]["second_order"] is True
     rows = data["constraints"] + data["check_points"]
-    assert {c["kind"] for c in data["check_points"]} == {"between", "post", "transversality"}
+    assert {c["kind"] for c in data["check_points"]} == {"between", "post", "transversality",
+                                                         "crossing"}
     for row in rows:
         if row.get("tightened", True):
             assert min(row["imposed_margin"]) >= -1e-6, (row["name"], row.get("kind"))
