@@ -34,7 +34,7 @@ def test_backoff_is_the_worst_quadratic_term_over_the_unit_ball():
 
 def test_slip_backoff_has_a_value_per_row_point_and_is_positive_where_c_curves():
     """β for every point of every row block of the SLIP's checked constraints (stance F_z
-    and z; the window rows too) and for nothing else, finite and ≥ 0, and non-zero:
+    and z; the window rows too) and of its guard-crossing row, and for nothing else, finite and ≥ 0, and non-zero:
     F_z = k(ℓ₀ − z) + u is bilinear in (k, z(p)), so it curves in p."""
     from sqp_robust.solver.nlp import row_structure
 
@@ -43,9 +43,12 @@ def test_slip_backoff_has_a_value_per_row_point_and_is_positive_where_c_curves()
     beta = second_order_backoff(problem, z, eps=0.25)
     checked = {(c.mode, c.name) for c in problem.constraints if c.failure}
     blocks = [b for b in row_structure(problem, "robust").blocks
-              if (problem.mode_names[b.mode_index], b.name) in checked]
+              if (problem.mode_names[b.mode_index], b.name) in checked
+              or b.kind == "crossing"]       # every switch's guard crossing (guard_crossing)
     assert set(beta) == {b.key for b in blocks}
-    assert {k[2] for k in beta} == {"constraint", "between", "post"}
+    assert {k[2] for k in beta} == {"constraint", "between", "post", "crossing"}
+    crossing = beta[(0, "guard_crossed", "crossing")]
+    assert crossing.shape == (1,) and np.isfinite(crossing[0]) and crossing[0] >= 0
     assert all(beta[b.key].shape == (b.size,) for b in blocks)
     assert beta[(1, "F_z", "between")].shape == (15 * 4 * 3,)
     fz = beta[(1, "F_z", "constraint")]
