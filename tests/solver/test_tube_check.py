@@ -162,8 +162,10 @@ def test_wide_spring_leg_hopper_contact_robust_plan_replays_without_failure():
 
 
 def test_a_sample_that_misses_its_planned_switch_fails_the_solve(monkeypatch):
-    """No back-off mends a missed contact: a plan whose tube-check replay has a sample of the
-    set that never makes its planned switches is reported ``failed``, saying where."""
+    """A plan whose tube-check replay has a sample of the set that never makes its planned
+    switches is re-solved with the guard-crossing back-off (tubes/guard_crossing.py) at most
+    ``ROUNDS`` times; if a sample still misses (here: injected every time), ``failed``,
+    saying where."""
     import sqp_robust as sr
     from sqp_robust.solver import tube_check
 
@@ -177,4 +179,7 @@ def test_a_sample_that_misses_its_planned_switch_fails_the_solve(monkeypatch):
     result = sr.solve(sr.load_problem("slip_hopper"), "robust")
     assert result.status == "failed" and not result.success
     assert "never make the planned switches" in result.message
-    assert any("missed_switch" in e for e in result.backoff_rounds)
+    # re-solved with the guard-crossing back-off (ROUNDS times) before it is called failed
+    assert sum("missed_switch" in e for e in result.backoff_rounds) == tube_check.ROUNDS + 1
+    assert sum(bool(e.get("applied")) for e in result.backoff_rounds
+               if "missed_switch" in e) == tube_check.ROUNDS
