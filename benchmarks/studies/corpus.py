@@ -32,10 +32,15 @@ solves (penalty retries, re-solves, corrections and recovery included) ended wit
 grazing report), ``stagnation`` (a stage with a fallback ends when it crawls),
 ``ladder`` (the adaptive continuation scale: s = 1 after every solved stage, as before),
 ``tube_check`` (the solved plan checked on the set's boundary samples, solver/tube_check.py),
-and ``--with exact_stationary`` switches on a lever that was measured and not kept (a
-stationary run of exact DAQP steps ends at once instead of first tightening the QP
-tolerance; it leaves z converged only to ~1e-5).  ``--globalisation filter`` solves every
-plan with the filter line search (``solver.globalisation``; default: each problem's own).
+``replay_reuse`` (the tube check reads the converged β check's replay, solver/backoff.py
+``StencilReplays``: without it, it replays the plan again),
+and ``--exact-stationary on|off`` sets ``solver.exact_stationary`` of every plan (a
+stationary run of exact DAQP steps ends at once, where the tail's estimated rest is within
+10 × tolerance, instead of first tightening the QP tolerance; ``--with exact_stationary``:
+``on``).  ``--globalisation merit`` solves every plan with the ℓ1-merit line search alone
+(``solver.globalisation``; default: each problem's own, ``auto`` unless it says; also
+``filter``, ``trust_region``).  ``--plans first_order,contact_robust`` solves only those
+plans; ``--samples 0`` skips the Monte Carlo replays (lever-alone measurements).
 ``full_steps``: the fraction of iterations whose line search took α = 1, ``corrections``
 how many took the second-order correction.
 (A watchdog — a non-monotone acceptance after a failed line search — was measured and not
@@ -57,6 +62,7 @@ import sqp_robust as sr
 from sqp_robust.common.io import dumps_json, write_text_atomic
 from sqp_robust.compiled.usermodel import load_model_file
 from sqp_robust.problem import TubeOptions
+from sqp_robust.problem.description import GLOBALISATIONS
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
@@ -74,12 +80,14 @@ CORPUS = (
     ("urdf_hopper", "urdf_hopper.json", "urdf_hopper.py"),
     # lever 4: the leg force ramps from 0 at touchdown by construction
     ("clutched_leg_hopper", "clutched_leg_hopper.json", "clutched_leg_hopper.py"),
+    # written for the default globalisation's test (conv33), solved as written: two legs
+    ("biped_step", "biped_step.json", "biped_step.py"),
 )
 PLANS = ("nominal", "first_order", "contact_robust")
 TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5
 
 
-LEVERS = ("transversality", "stagnation", "ladder", "tube_check")
+LEVERS = ("transversality", "stagnation", "ladder", "tube_check", "replay_reuse")
 
 
 def switch_off(levers) -> None:
@@ -101,6 +109,10 @@ def switch_off(levers) -> None:
         from sqp_robust.solver import tube_check
 
         tube_check.applies = lambda solver, result: False
+    if "replay_reuse" in levers:
+        from sqp_robust.solver import backoff
+
+        backoff.StencilReplays.get = lambda self, problem, z, eps: None
 
 
 def accounted(result) -> float:
@@ -147,15 +159,18 @@ def verdict(problem, result, budget: int) -> dict:
 
 
 def measure_model(label: str, problem_file: Path, model_file: Path, samples: int,
-                  budget: int, globalisation: str = "") -> dict:
+                  budget: int, solver: dict | None = None, plans=PLANS) -> dict:
+    """One model's row; ``solver``: SolverOptions fields set on every plan."""
     model = load_model_file(str(model_file))
     problem = sr.load_problem(str(problem_file), model=model)
-    if globalisation:
-        problem = problem.with_solver(globalisation=globalisation)
+    if solver:
+        problem = problem.with_solver(**solver)
     out = {"model": label, "problem_file": str(problem_file.relative_to(ROOT)),
            "model_file": str(model_file.relative_to(ROOT))}
     sr.solve(problem, "nominal")                       # warm-up: kernels, caches
     for name, plan_problem in plans_of(problem).items():
+        if name not in plans:
+            continue
         result, cpu, wall = solve_plan(plan_problem, name)
         entry = {"status": result.status, "iterations": result.iterations, "cpu_s": cpu,
                  "wall_s": wall, "cost": result.cost, "formulation": result.formulation,
@@ -168,7 +183,7 @@ def measure_model(label: str, problem_file: Path, model_file: Path, samples: int
                                 / max(1, len(result.history))),
                  "corrections": sum(h.second_order_correction for h in result.history)}
         entry["montecarlo"] = replay_counts(plan_problem, result, samples) \
-            if result.trajectory is not None else None
+            if result.trajectory is not None and samples > 0 else None
         if name != "nominal" and result.trajectory is not None:
             entry["verify"] = verdict(plan_problem, result, budget)
         out[name] = entry
@@ -176,7 +191,7 @@ def measure_model(label: str, problem_file: Path, model_file: Path, samples: int
               f"cost {result.cost:.5g}, MC {entry['montecarlo'] and entry['montecarlo']['failed']}"
               f"/{samples} {entry.get('verify', {}).get('verdict', '')}", file=sys.stderr,
               flush=True)
-    out["targets"] = targets(out)
+    out["targets"] = targets(out) if all(p in out for p in PLANS) else {}
     return out
 
 
@@ -213,6 +228,20 @@ def table(results: list) -> str:
     return "\n".join([head, *rows, "", summary, "", accounts(results)])
 
 
+def brief(results: list, plans) -> str:
+    """Iterations, CPU seconds and cost of the plans solved (no targets)."""
+    rows = ["| model | " + " | ".join(f"{p} it / CPU s / cost" for p in plans) + " |",
+            "|---|" + "---|" * len(plans)]
+    for e in results:
+        rows.append(f"| {e['model']} | " + " | ".join(
+            f"{e[p]['status']} {e[p]['iterations']} / {e[p]['cpu_s']:.2f} / {e[p]['cost']:.7g}"
+            for p in plans) + " |")
+    its = [e[plans[-1]]["iterations"] for e in results]
+    rows.append(f"\n{plans[-1]} iterations: median {statistics.median(its):g}, max {max(its)}"
+                f", CPU total {sum(e[p]['cpu_s'] for e in results for p in plans):.1f} s")
+    return "\n".join(rows)
+
+
 def accounts(results: list) -> str:
     """Where each solve's time went: the solver's wall seconds, what the records account
     for, the back-off's share, the line search's full steps and the QP solves by status."""
@@ -240,17 +269,23 @@ def main(argv=None) -> int:
                         help=f"levers switched off, comma-separated ({', '.join(LEVERS)})")
     parser.add_argument("--with", dest="with_", default="", choices=["", "exact_stationary"],
                         help="a lever measured and not kept: exact_stationary")
-    parser.add_argument("--globalisation", choices=["merit", "filter", "trust_region"],
-                        default="",
+    parser.add_argument("--globalisation", choices=list(GLOBALISATIONS), default="",
                         help="solver.globalisation of every plan (default: the problem's)")
+    parser.add_argument("--exact-stationary", choices=["", "on", "off"], default="",
+                        help="solver.exact_stationary of every plan (default: the problem's)")
+    parser.add_argument("--plans", default=",".join(PLANS),
+                        help="comma-separated plans to solve (default: all three)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "corpus.json"))
     args = parser.parse_args(argv)
     without = [w for w in args.without.split(",") if w]
     switch_off(without)
-    if args.with_ == "exact_stationary":
-        from sqp_robust.solver import iteration
-        iteration.EXACT_STATIONARY = True
-    samples = args.samples or (200 if args.quick else 1000)
+    solver = {"globalisation": args.globalisation} if args.globalisation else {}
+    if args.with_ == "exact_stationary" or args.exact_stationary:
+        solver["exact_stationary"] = args.exact_stationary != "off"
+    plans = tuple(p for p in args.plans.split(",") if p)
+    if set(plans) - set(PLANS):
+        raise SystemExit(f"--plans: expected some of {', '.join(PLANS)}")
+    samples = args.samples if args.samples is not None else (200 if args.quick else 1000)
     budget = args.verify_budget if args.verify_budget is not None else (60 if args.quick
                                                                           else 300)
     chosen = [c for c in CORPUS if not args.models or c[0] in args.models.split(",")]
@@ -258,11 +293,12 @@ def main(argv=None) -> int:
     for label, pfile, mfile in chosen:
         print(f"{label}:", file=sys.stderr, flush=True)
         results.append(measure_model(label, EXAMPLES / pfile, EXAMPLES / mfile, samples,
-                                     budget, args.globalisation))
-    print(table(results))
+                                     budget, solver, plans))
+    print(table(results) if plans == PLANS else brief(results, plans))
     write_text_atomic(args.out, dumps_json({"version": sr.__version__, "samples": samples,
                                             "verify_budget": budget, "without": without,
                                             "globalisation": args.globalisation,
+                                            "solver": solver,
                                             "models": results}))
     return 0
 

@@ -151,10 +151,11 @@ def add_solve_arguments(p) -> None:
                    help="scenario refinement (tube.scenarios): search the set for the plan's "
                         "worst case on the true system (as `verify` does), add each failing "
                         "one as constraint rows, re-solve, until none fails")
-    p.add_argument("--globalisation", choices=["merit", "filter", "trust_region"],
+    p.add_argument("--globalisation", choices=["auto", "merit", "filter", "trust_region"],
                    help="the step search (default: the problem's solver.globalisation, "
-                        "merit unless it says otherwise): merit (backtracking on the ℓ1 "
-                        "merit function), filter (Wächter–Biegler filter line search with "
+                        "auto unless it says otherwise): auto (merit, switching to "
+                        "trust-region steps where its line search fails), merit "
+                        "(backtracking on the ℓ1 merit function alone), filter (Wächter–Biegler filter line search with "
                         "a second-order correction) or trust_region (an ℓ∞ box on the QP "
                         "step, its radius following the merit decrease)")
     p.add_argument("--qp-solver", metavar="NAME", help="auto (default: DAQP up to 400 step variables, OSQP "

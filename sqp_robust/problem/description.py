@@ -43,7 +43,7 @@ class ProblemError(ValueError):
 
 HESSIANS = ("auto", "gauss_newton", "secant")   # SolverOptions.hessian (solver/curvature.py)
 # SolverOptions.globalisation (solver/filter.py, solver/trust_region.py)
-GLOBALISATIONS = ("merit", "filter", "trust_region")
+GLOBALISATIONS = ("auto", "merit", "filter", "trust_region")
 
 
 @dataclass(frozen=True)
@@ -70,8 +70,14 @@ class SolverOptions:
     # the step search: backtracking on the ℓ1 merit function (``merit``), the filter line
     # search with a second-order correction (``filter``, sqp_robust.solver.filter; Wächter &
     # Biegler 2006), or an ℓ∞ trust region on the QP step (``trust_region``, its radius
-    # following the actual/predicted merit decrease; sqp_robust.solver.trust_region)
-    globalisation: str = "merit"
+    # following the actual/predicted merit decrease; sqp_robust.solver.trust_region);
+    # ``auto``: the merit search, switching to trust-region steps for the rest of the run
+    # where its line search and recovery fail (instead of ending the run failed)
+    globalisation: str = "auto"
+    # a stationary window (solver/termination.py) of exact QP steps (DAQP) ends the run at
+    # once instead of first tightening the QP tolerance, when the steps' linear contraction
+    # leaves at most ``tolerance`` to go (termination.exact_stationary)
+    exact_stationary: bool = False
 
 
 @dataclass(frozen=True)

@@ -102,7 +102,8 @@ def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
                         blocks: Optional[Sequence[RowBlock]] = None,
                         context: Optional[RowContext] = None,
                         integrator: Optional[IntegratorOptions] = None,
-                        boundary: bool = False) -> tuple[dict, dict]:
+                        boundary: bool = False, replays: Optional["StencilReplays"] = None,
+                        replay_boundary: bool = False) -> tuple[dict, dict]:
     """(β⁻, β⁺): the back-off below (imposed) and its counterpart above, ½ max(0, λ_max(Ĥ)),
     so that the second-order tube is [c − ρ − β⁻, c + ρ + β⁺] (reported, not imposed), per
     row block of ``blocks`` (default: the robust NLP's).  ``integrator``: the stencil's
@@ -111,17 +112,22 @@ def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
     on the boundary of the set replayed too (:func:`boundary_samples`), and β what the
     samples and the quadratic model's exact minimum over the set ask for beyond the
     first-order tube (:func:`_sampled_backoff`; the tube check of
-    :mod:`sqp_robust.solver.tube_check`)."""
+    :mod:`sqp_robust.solver.tube_check`).  ``replay_boundary``: the boundary samples
+    replayed along but not used (β from the stencil alone, as without them), so that the
+    tube check of the same plan reads the replay from ``replays`` (:class:`StencilReplays`)."""
     if blocks is None or context is None:
         from sqp_robust.solver.nlp import row_structure
 
         structure = row_structure(problem, "robust")
         blocks, context = structure.blocks, structure.context
-    rep, n_s, edge, L, S = _stencil_replay(problem, z, eps, boundary, integrator)
+    rep, n_s, edge, L, S = _stencil_replay(problem, z, eps, boundary or replay_boundary,
+                                           integrator, replays)
+    used = edge if boundary else edge[:0]
     n_p = problem.compiled_model().n_p
     grids = [_grid_backoff(rec, stencil_hessians(rec.constraints[:n_s], n_p, eps),
-                           [_sampled_backoff(rec.constraints, n_s, edge, eps, problem.tube,
-                                             sign) for sign in (1.0, -1.0)])
+                           [_sampled_backoff(rec.constraints, n_s, used, eps, problem.tube,
+                                             sign) for sign in (1.0, -1.0)],
+                           None if boundary else n_s)
              for rec in rep.modes]
     impacts = _impact_backoff(rep, n_p, eps, n_s)
     return tuple(_per_row_block(rep, blocks, context, S, L, [g[k] for g in grids], impacts[k])
@@ -129,14 +135,16 @@ def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
 
 
 def tube_check_bounds(problem: Problem, z: np.ndarray, blocks: Sequence[RowBlock],
-                      context: RowContext, eps: float = 0.5) -> tuple[dict, dict, tuple]:
+                      context: RowContext, eps: float = 0.5,
+                      replays: Optional["StencilReplays"] = None) -> tuple[dict, dict, tuple]:
     """(β_req, violation, missed) per row block from one replay of the stencil and the
     boundary samples: the back-off the samples and the quadratic model's minimum over the set
     ask for (:func:`second_order_bounds` with ``boundary``), how far a boundary sample of the
     true system goes below 0, max(0, −min_k c(s_k)) (the evidence that the tube is short),
     and the scaled offsets s of the samples that never make their planned switches (a missed
-    contact: no back-off can mend it)."""
-    rep, n_s, edge, L, S = _stencil_replay(problem, z, eps, True, None)
+    contact: no back-off can mend it).  ``replays``: a replay of this plan already made
+    (:class:`StencilReplays`) is read, not made again."""
+    rep, n_s, edge, L, S = _stencil_replay(problem, z, eps, True, None, replays)
     offsets = np.vstack([hessian_stencil(problem.compiled_model().n_p, eps), edge])
     missed_label = ReplayPlan.missed_contact_failure
     missed = tuple(tuple(float(v) for v in offsets[k]) for k, label in enumerate(rep.failure)
@@ -155,9 +163,36 @@ def tube_check_bounds(problem: Problem, z: np.ndarray, blocks: Sequence[RowBlock
     return out[0], out[1], missed
 
 
-def _stencil_replay(problem: Problem, z: np.ndarray, eps: float, boundary: bool, integrator):
+@dataclass
+class StencilReplays:
+    """The last accurate replay of the stencil *and* the boundary samples made by one
+    solver, for the tube check of the plan it was made at (issue 33: two_mass_hopper's
+    replays were half its contact-robust solve).  The β check at a converged iterate
+    (:meth:`BackoffSchedule.update`, ``final``) replays the boundary samples along — its β
+    still the stencil's alone — and :func:`tube_check_bounds` at that plan reads it instead
+    of replaying again.  Keyed on the problem (the object), z and ε; one entry."""
+
+    key: Optional[tuple] = None
+    value: Optional[tuple] = None
+
+    def get(self, problem: Problem, z: np.ndarray, eps: float) -> Optional[tuple]:
+        if (self.key is not None and self.key[0] is problem and self.key[2] == eps
+                and np.array_equal(self.key[1], z)):
+            return self.value
+        return None
+
+    def put(self, problem: Problem, z: np.ndarray, eps: float, value: tuple) -> None:
+        self.key, self.value = (problem, np.array(z, dtype=float), eps), value
+
+
+def _stencil_replay(problem: Problem, z: np.ndarray, eps: float, boundary: bool, integrator,
+                    replays: Optional[StencilReplays] = None):
     """The replay of the stencil (and the boundary samples) on the fine grid: (replay,
-    stencil size, boundary samples, fine factor L, plan sub-steps S)."""
+    stencil size, boundary samples, fine factor L, plan sub-steps S); the accurate replay
+    with the boundary samples is read from / kept in ``replays`` when given."""
+    keep = replays is not None and boundary and integrator is None
+    if keep and (kept := replays.get(problem, z, eps)) is not None:
+        return kept
     model = problem.compiled_model()
     layout = plan_layout(problem)
     L = _fine_factor(problem.tube_options.between_points)
@@ -167,7 +202,10 @@ def _stencil_replay(problem: Problem, z: np.ndarray, eps: float, boundary: bool,
     edge = boundary_samples(model.n_p, problem.tube) if boundary else s[:0]
     rep = replay(model, plan, problem.p_nominal + np.vstack([s, edge]) * problem.delta_max,
                  record=True, options=IntegratorOptions() if integrator is None else integrator)
-    return rep, len(s), edge, L, layout.substeps
+    out = rep, len(s), edge, L, layout.substeps
+    if keep:
+        replays.put(problem, z, eps, out)
+    return out
 
 
 def boundary_samples(n: int, norm: str = "ellipsoid") -> np.ndarray:
@@ -251,11 +289,13 @@ def _impact_backoff(rep, n_p: int, eps: float, n_s: Optional[int] = None
     return out
 
 
-def _grid_backoff(rec, H: np.ndarray, sampled=(None, None)) -> tuple[np.ndarray, np.ndarray]:
+def _grid_backoff(rec, H: np.ndarray, sampled=(None, None), samples: Optional[int] = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """(β⁻, β⁺) (N, S·L+1, n_c) on one mode's fine grid; a point where a stencil sample is in
     another mode takes the largest valid value of its interval.  ``sampled``: (β⁻, β⁺) from
-    the boundary samples (:func:`_sampled_backoff`), used instead of the quadratic bound."""
-    valid = rec.in_mode.all(axis=0)                                       # (N, S·L+1)
+    the boundary samples (:func:`_sampled_backoff`), used instead of the quadratic bound.
+    ``samples``: the replay's first samples that count (default: all)."""
+    valid = rec.in_mode[:samples].all(axis=0)                             # (N, S·L+1)
     out = []
     for k, sign in enumerate((1.0, -1.0)):
         beta = backoff_of_hessians(sign * H) if sampled[k] is None else sampled[k]
@@ -299,6 +339,7 @@ class BackoffSchedule:
     eps: float = 0.5
     beta: Optional[dict] = None          # imposed
     boundary: bool = False               # β also from the boundary samples (tube check)
+    replays: Optional[StencilReplays] = None   # the solver's, for the tube check
     upper: Optional[dict] = None         # β⁺ of the last computation (reported)
     log: list = field(default_factory=list)
     _at: Optional[np.ndarray] = None
@@ -324,16 +365,18 @@ class BackoffSchedule:
             text += f", updated at {len(imposed) - 1} later iterations (the last {imposed[-1]})"
         return text
 
-    def update(self, z: np.ndarray, cost: float, iteration: int) -> bool:
+    def update(self, z: np.ndarray, cost: float, iteration: int, final: bool = False) -> bool:
         """β at z merged with the imposed one; imposed if it moved by more than the
         tolerance (or if none was and it is not zero).  Returns whether the imposed β
-        changed.  Raises the replay's numerical errors (ArithmeticError, ValueError,
-        LinAlgError)."""
+        changed.  ``final``: z is a converged iterate, which the tube check replays next:
+        the boundary samples are replayed along, kept in :attr:`replays`.  Raises the
+        replay's numerical errors (ArithmeticError, ValueError, LinAlgError)."""
         if self._at is not None and np.array_equal(self._at, z):
             return False
         self._at, self._moved = np.array(z, dtype=float), 0.0
-        new, self.upper = second_order_bounds(self.problem, z, self.eps, self.blocks,
-                                              self.context, boundary=self.boundary)
+        new, self.upper = second_order_bounds(
+            self.problem, z, self.eps, self.blocks, self.context, boundary=self.boundary,
+            replays=self.replays, replay_boundary=final and self.replays is not None)
         old = self.beta
         merged = new if old is None else {k: np.maximum(old.get(k, 0.0), v)
                                           for k, v in new.items()}

@@ -38,33 +38,24 @@ from sqp_robust.problem.layout import decision_bounds, initial_guess, plan_layou
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
-from sqp_robust.solver.backoff import BackoffSchedule
+from sqp_robust.solver.backoff import BackoffSchedule, StencilReplays
 from sqp_robust.solver.curvature import curvature_for
 from sqp_robust.solver.filter import filter_line_search
-from sqp_robust.solver.trust_region import at_radius, initial_radius, search as step_search
+from sqp_robust.solver.trust_region import (at_radius, initial_radius, search as step_search,
+                                            switch_to_trust_region)
 from sqp_robust.solver.nlp import NLPData, NLPValues, PlanningNLP
 from sqp_robust.solver.qp import ElasticQP
 from sqp_robust.solver.records import (Direction, Iterate, IterationRecord, Scaling, announce,
                                        as_callbacks, carry, linearisation_s, settle_accounts)
 from sqp_robust.solver.screening import Screening
 from sqp_robust.solver.termination import (  # noqa: F401  (the names scripts import from here)
-    INFEASIBLE_PROGRESS,
-    INFEASIBLE_WINDOW,
-    PENALTY_CAP,
-    STATIONARY_COST,
-    STATIONARY_WINDOW,
-    exact_steps,
-    failed_search_reason,
-    stagnated,
-    stationary,
-    termination,
-    violation_stalled,
-)
+    INFEASIBLE_PROGRESS, INFEASIBLE_WINDOW, PENALTY_CAP, STATIONARY_COST, STATIONARY_WINDOW,
+    exact_stationary, exact_steps, failed_search_reason, stagnated, stationary, termination,
+    violation_stalled)
 
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
 PENALTY_RETRIES = 6        # QP re-solves with a 10× penalty while the slacks stay non-zero
 QP_EPS_MIN = 1e-7          # the QP tolerance is tightened (×1e-2) down to this when steps stall
-EXACT_STATIONARY = False   # True: end a stationary run of exact QP steps at once (not kept)
 BACKOFF_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError)
 
 
@@ -94,6 +85,7 @@ class SQPIteration:
         # follow the iterate; zero_order radii are frozen at the linearisation point)
         self.linearise_trials = formulation != "zero_order" and not self.nlp.updates_gains
         self.screening = Screening(self.nlp)
+        self.stencil_replays = StencilReplays()   # the converged β check's, for the tube check
 
     @property
     def problem(self):
@@ -111,7 +103,8 @@ class SQPIteration:
         if (problem.tube_options.second_order and self.formulation != "nominal"
                 and not self.fixed_backoff and checked):
             structure = self.nlp.structure
-            schedule = BackoffSchedule(problem, structure.blocks, structure.context)
+            schedule = BackoffSchedule(problem, structure.blocks, structure.context,
+                                       replays=self.stencil_replays)
             data = data.with_backoff({})
         lower, upper = decision_bounds(problem)
         return Iterate(None, self.options.penalty, None, None, data=data, qp=self.qp.fresh(),
@@ -282,7 +275,9 @@ class SQPIteration:
         2. at a feasible point, the penalty reset to its initial value (the multipliers raise
            it again as far as needed): a penalty grown large on the way blocks the small
            violations that a decrease of the cost along the constraints needs;
-        3. at an infeasible point, a feasibility-restoration step (:meth:`direction`).
+        3. at an infeasible point, a feasibility-restoration step (:meth:`direction`);
+        4. ``globalisation: "auto"``: trust-region steps for the rest of the run
+           (:func:`~.trust_region.switch_to_trust_region`).
 
         Returns (accepted evaluation or None, α, correction taken, the direction used).
         """
@@ -307,7 +302,7 @@ class SQPIteration:
                                                       values.cost / scaling.cost)
             if accepted is not None:
                 return accepted, alpha, corrected, retry
-        return None, 0.0, False, direction
+        return switch_to_trust_region(self, state, direction, scaling)
 
     # -- the loop ----------------------------------------------------------------------
     @limited_blas_threads
@@ -349,14 +344,15 @@ class SQPIteration:
         keeps the imposed β (the log says why)."""
         if state.schedule is None:
             return True
-        return not self._update_backoff(state, iteration, callback)
+        return not self._update_backoff(state, iteration, callback, final=True)
 
-    def _update_backoff(self, state: Iterate, iteration: int, callback=None) -> bool:
-        """β at the current iterate; when the imposed β changes, the rows follow."""
-        schedule = state.schedule
-        started = time.perf_counter()
+    def _update_backoff(self, state: Iterate, iteration: int, callback=None,
+                        final: bool = False) -> bool:
+        """β at the current iterate (``final``: a converged one); when the imposed β
+        changes, the rows follow."""
+        schedule, started = state.schedule, time.perf_counter()
         try:
-            changed = schedule.update(state.values.z, state.values.cost, iteration)
+            changed = schedule.update(state.values.z, state.values.cost, iteration, final)
         except BACKOFF_ERRORS as exc:
             schedule.log.append({"round": len(schedule.log), "iteration": iteration,
                                  "skipped": f"replay: {exc}"})
@@ -398,8 +394,7 @@ class SQPIteration:
         :attr:`data`; e.g. the uncertainty set scaled).  Never raises on numerical trouble:
         the status says; the result holds the last iterate evaluated successfully.
         ``callback``: the solve's :class:`~.records.Callbacks` (called with each record).
-        ``fallback``: the caller
-        has a fallback, so a crawl ends the run (:func:`~.termination.stagnated`)."""
+        ``fallback``: the caller has a fallback, so a crawl ends the run (``stagnated``)."""
         start = time.perf_counter()
         callback = as_callbacks(callback, stacklevel=4)   # the caller of the wrapper
         state = self.begin(data)
@@ -429,8 +424,7 @@ class SQPIteration:
                            backoff_rounds=() if schedule is None else tuple(schedule.log))
 
     def _loop(self, state: Iterate, callback):
-        """The iterations of :meth:`iterate`: (reason, detail, last direction, iterations,
-        history)."""
+        """The iterations of :meth:`iterate`: (reason, detail, direction, iterations, history)."""
         scaling = Scaling.at(state.values, state.lower, state.upper)
         reason, detail, direction, iteration = "iteration_limit", "", None, 0
         history: list[IterationRecord] = []
@@ -470,8 +464,7 @@ class SQPIteration:
                     reason = "converged"
                     break
                 if stationary(history[tightened_at:], self.options):
-                    if state.qp.eps <= QP_EPS_MIN or (EXACT_STATIONARY
-                                                      and exact_steps(history)):
+                    if state.qp.eps <= QP_EPS_MIN or exact_stationary(history, self.options):
                         reason = "stationary"
                         break
                     # the drift may be the QP's inexactness: a more accurate QP first (not

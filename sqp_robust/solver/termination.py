@@ -15,6 +15,7 @@ STATIONARY_WINDOW = 3      # iterations of a feasible, unchanging cost that coun
 STATIONARY_COST = 1e-7     # … relative cost change below this, with the step below 1e3·tol
 INFEASIBLE_WINDOW = 4      # iterations over which a stalled violation means local infeasibility
 INFEASIBLE_PROGRESS = 5e-2  # … when it fell by less than this fraction, at the penalty cap
+STATIONARY_REMAINING = 1.0   # exact_stationary: the tail's estimated rest ≤ this × tolerance
 STAGNATION_WINDOW = 6      # iterations of short steps without progress that count as a crawl
 STAGNATION_ALPHA = 0.25    # … every line-search step at most this
 STAGNATION_PROGRESS = 0.5  # … and the violation not below this fraction of where it was
@@ -85,6 +86,26 @@ def exact_steps(history: list) -> bool:
         r.qp_solves and all(s == "daqp:solved" for s in r.qp_solves) for r in last)
 
 
+def exact_stationary(history: list, options) -> bool:
+    """``solver.exact_stationary``: a stationary window (:func:`stationary`) of exact steps
+    (:func:`exact_steps`) ends the run without tightening the QP, when the steps contract
+    linearly (each below the one before, the largest ratio ρ < 1: the Gauss–Newton tail of a
+    non-zero residual) and the rest of that tail, the geometric series ρ/(1 − ρ)·‖d_last‖∞,
+    is at most :data:`STATIONARY_REMAINING` × ``tolerance`` (scaled): the run stops where
+    its z is, by that estimate, as close to where the tail goes as a converged step
+    (‖d‖∞ < tolerance) leaves it — so two solves of one plan with other tails (the nominal
+    and the zero-uncertainty robust solve: Gauss–Newton and secant) end as close as two
+    converged ones.  (The bare window, the step below 1e3 × tolerance, left them 1.6e-5
+    apart in z on the planar quadruped.)"""
+    if not (options.exact_stationary and exact_steps(history)):
+        return False
+    steps = [r.step for r in history[-STATIONARY_WINDOW - 1:]]
+    if len(steps) <= STATIONARY_WINDOW or min(steps[:-1]) <= 0.0:
+        return False
+    rho = max(b / a for a, b in zip(steps[:-1], steps[1:]))
+    return rho < 1.0 and rho / (1.0 - rho) * steps[-1] <= STATIONARY_REMAINING * options.tolerance
+
+
 def violation_stalled(history: list, direction) -> bool:
     """Local infeasibility: at the penalty cap with inconsistent linearisations, the
     violation fell by less than :data:`INFEASIBLE_PROGRESS` over the last
@@ -125,4 +146,4 @@ def failed_search_reason(values, direction, options) -> str:
 __all__ = ["PENALTY_CAP", "STATIONARY_WINDOW", "STATIONARY_COST", "INFEASIBLE_WINDOW",
            "INFEASIBLE_PROGRESS", "STATUS_OF_REASON", "termination", "stationary",
            "violation_stalled", "failed_search_reason", "stagnated", "STAGNATION_WINDOW",
-           "exact_steps"]
+           "exact_steps", "exact_stationary", "STATIONARY_REMAINING"]

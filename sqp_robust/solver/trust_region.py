@@ -1,5 +1,5 @@
-"""The trust-region step (``solver.globalisation: "trust_region"``), and the step search of
-one iteration whichever the globalisation.
+"""The trust-region step (``solver.globalisation: "trust_region"``, and ``"auto"`` once its
+line search has failed), and the step search of one iteration whichever the globalisation.
 
 Instead of backtracking along one QP step, the QP's step is bounded in the ℓ∞ norm by a
 radius Δ (a box on the scaled step, :meth:`~.iteration.SQPIteration.qp_step`), and the step
@@ -18,6 +18,13 @@ are scaled by their bound widths, so 1 is a bound's whole width): where full ste
 accepted the iterates are those of the merit line search.  The record's α is ‖d‖∞ of the
 accepted step over that of the first QP step (1 when the first was accepted), so that the
 crawl test reads it as it reads a line search's α.
+
+``globalisation: "auto"`` (the default) is the merit line search until its search and the
+recovery (:meth:`~.iteration.SQPIteration.recover`) find no acceptable point; then, instead of
+ending the run failed (and the strategy falling back to continuation), the run goes on with
+trust-region steps from that iterate, Δ starting at ¼‖d‖∞ of the failed step
+(:func:`switch_to_trust_region`).  Where no line search fails, its iterates are those of
+``"merit"``.
 """
 
 from __future__ import annotations
@@ -40,6 +47,22 @@ def initial_radius(options) -> float | None:
     if options.globalisation != "trust_region":
         return None
     return options.trust_region if options.trust_region > 0 else RADIUS_START
+
+
+def switch_to_trust_region(solver, state, direction, scaling):
+    """``globalisation: "auto"`` after a failed line search and recovery: the run becomes a
+    trust-region run (``state.radius`` set, kept for its remaining iterations), its first
+    trial at Δ = ¼‖d‖∞ of the failed step.  (accepted or None, α, correction taken, the
+    direction used); a run that is already a trust-region one, or another globalisation,
+    is returned as failed."""
+    if (solver.options.globalisation != "auto" or state.radius is not None
+            or direction.restoration or not direction.norm > 0):
+        return None, 0.0, False, direction
+    state.radius = SHRINK * direction.norm
+    retry = solver.direction(state, state.values, scaling, direction.penalty)
+    if not retry.qp.ok:
+        return None, 0.0, False, direction
+    return trust_region_search(solver, state, retry, scaling)
 
 
 def at_radius(radius, direction) -> bool:
@@ -103,5 +126,5 @@ def trust_region_search(solver, state, direction, scaling):
     return None, 0.0, False, direction
 
 
-__all__ = ["search", "trust_region_search", "initial_radius", "at_radius", "ACCEPT",
+__all__ = ["search", "trust_region_search", "switch_to_trust_region", "initial_radius", "at_radius", "ACCEPT",
            "SHRINK", "EXPAND", "RADIUS_START", "RADIUS_MAX", "RADIUS_MIN"]

@@ -62,11 +62,13 @@ class TubeCheck:
         return self.excess <= TOLERANCE
 
 
-def check_tube(structure, constraints, imposed: Optional[dict], problem, z) -> TubeCheck:
+def check_tube(structure, constraints, imposed: Optional[dict], problem, z,
+               replays=None) -> TubeCheck:
     """The check of the plan z (its ``constraints`` evaluated at z) against the row
-    ``structure`` of its NLP (:func:`sqp_robust.solver.nlp.row_structure`)."""
+    ``structure`` of its NLP (:func:`sqp_robust.solver.nlp.row_structure`); ``replays``:
+    the solver's :class:`~.backoff.StencilReplays` (the replay of z, when it has it)."""
     required, violation, missed = tube_check_bounds(problem, z, structure.blocks,
-                                                    structure.context)
+                                                    structure.context, replays=replays)
     by_key = {(c.mode_index, c.name, c.kind): c for c in constraints}
     scale = problem.tube_options.radius_scale
     excess, where = 0.0, ""
@@ -111,7 +113,7 @@ def checked_tube(solver, result, callback=None):
     for r in range(ROUNDS + 1):
         try:
             check = check_tube(structure, current.constraints, current.backoff, problem,
-                               current.z)
+                               current.z, getattr(solver, "stencil_replays", None))
         except CHECK_ERRORS as exc:
             log.append({"check": "tube", "round": len(log), "iteration": iterations,
                         "skipped": f"replay: {exc}"})
