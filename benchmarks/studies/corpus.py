@@ -184,8 +184,9 @@ def measure_model(label: str, problem_file: Path, model_file: Path, samples: int
                  "corrections": sum(h.second_order_correction for h in result.history)}
         entry["montecarlo"] = replay_counts(plan_problem, result, samples) \
             if result.trajectory is not None and samples > 0 else None
-        if name != "nominal" and result.trajectory is not None:
-            entry["verify"] = verdict(plan_problem, result, budget)
+        if name != "nominal" and result.trajectory is not None and result.success:
+            entry["verify"] = verdict(plan_problem, result, budget)   # (verify refuses a
+            # plan that is not solved: a failed robust solve has no verdict)
         out[name] = entry
         print(f"  {label}/{name}: {result.status} {result.iterations} it, {cpu:.2f} s CPU, "
               f"cost {result.cost:.5g}, MC {entry['montecarlo'] and entry['montecarlo']['failed']}"
@@ -294,6 +295,7 @@ def main(argv=None) -> int:
         print(f"{label}:", file=sys.stderr, flush=True)
         results.append(measure_model(label, EXAMPLES / pfile, EXAMPLES / mfile, samples,
                                      budget, solver, plans))
+        write_text_atomic(args.out, dumps_json({"partial": True, "models": results}))
     print(table(results) if plans == PLANS else brief(results, plans))
     write_text_atomic(args.out, dumps_json({"version": sr.__version__, "samples": samples,
                                             "verify_budget": budget, "without": without,
