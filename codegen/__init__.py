@@ -38,7 +38,8 @@ from pathlib import Path
 
 import sympy as sp
 
-from sqp_robust.model import ExplicitDynamics, HybridModel, LagrangianDynamics, PlasticImpact
+from sqp_robust.model import (ExplicitDynamics, HybridModel, LagrangianDynamics, PlasticImpact,
+                              Rigid3dDynamics)
 
 from .kkt import print_dynamics_point
 from .printer import print_group
@@ -60,13 +61,18 @@ def metadata(model: HybridModel) -> dict:
         if isinstance(dyn, LagrangianDynamics):
             entry.update(kind="lagrangian", contacts=list(dyn.contacts),
                          forces=[str(s) for s in model.mode_force_symbols(mode)])
+        elif isinstance(dyn, Rigid3dDynamics):
+            entry.update(kind="rigid3d", contacts=list(dyn.contacts),
+                         forces=[str(s) for s in model.mode_force_symbols(mode)],
+                         points=[dyn.points.index(c) for c in dyn.contacts])
         else:
             entry.update(kind="explicit", contacts=[], forces=[])
         modes.append(entry)
     transitions = []
     for tr in model.transitions:
         if isinstance(tr.reset, PlasticImpact):
-            kind = "plastic"
+            target = model.mode(tr.target).dynamics
+            kind = "rigid3d" if isinstance(target, Rigid3dDynamics) else "plastic"
         elif isinstance(tr.reset, str):
             kind = "identity"
         else:
@@ -76,7 +82,7 @@ def metadata(model: HybridModel) -> dict:
             entry.update(constraints=list(tr.constraint_names),
                          impulses=[str(s) for s in model.transition_impulse_symbols(tr)])
         transitions.append(entry)
-    return {
+    meta = {
         "name": model.name,
         "description": model.description,
         "states": [str(s) for s in model.states],
@@ -89,6 +95,21 @@ def metadata(model: HybridModel) -> dict:
         "transitions": transitions,
         "units": dict(model.units),
     }
+    tree = _rigid3d(model)
+    if tree is not None:        # only then: the code of other models is unchanged
+        meta["rigid3d"] = {"points": list(tree.points), "coordinates": list(tree.coordinates),
+                           "parameters": [model.parameters.index(s)
+                                          for s in tree.tree_parameters],
+                           "min_margin": float(tree.min_margin)}
+    return meta
+
+
+def _rigid3d(model: HybridModel):
+    """The Rigid3dDynamics of the model's first 3-D mode (all share one tree), or None."""
+    for mode in model.modes:
+        if isinstance(mode.dynamics, Rigid3dDynamics):
+            return mode.dynamics
+    return None
 
 
 def _contact_dynamics(model: HybridModel, mode):
@@ -108,6 +129,9 @@ def _mode_groups(model: HybridModel, mode) -> list[tuple[str, sp.Matrix, list, s
     groups = []
     if isinstance(dyn, ExplicitDynamics):
         groups.append((f"{mode.name}_f", sp.Matrix(dyn.rhs), y, f"dynamics f of mode {mode.name}"))
+    elif isinstance(dyn, Rigid3dDynamics):     # M, h, J, J̇q̇: the tree's code (RIGID3D_SOURCE)
+        groups.append((f"{mode.name}_Q", sp.Matrix(dyn.forces), y,
+                       f"applied generalised forces of 3-D mode {mode.name}"))
     else:
         mass, forces, jac, bias = _contact_dynamics(model, mode)
         groups.append((f"{mode.name}_M", mass.reshape(mass.shape[0] ** 2, 1), y,
@@ -177,6 +201,9 @@ def generate_source(model: HybridModel) -> str:
         f"ARGUMENTS = {[str(s) for s in argument_symbols(model)]!r}\n\n"
         f"META = {pprint.pformat(metadata(model), width=96, sort_dicts=True)}\n"
     )
+    tree = _rigid3d(model)
+    if tree is not None:        # the 3-D tree's generated module, executed by the rigid3d kind
+        header += f"\nRIGID3D_SOURCE = {tree.source!r}\n"
     return header + "\n\n" + "\n\n".join(_print_groups(groups) + _dynamics_functions(model))
 
 

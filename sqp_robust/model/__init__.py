@@ -12,7 +12,8 @@ docs/urdf.md).
 
 from sqp_robust.common.lazy import lazy_exports
 
-_DEFINITION = ("ModelError", "ExplicitDynamics", "LagrangianDynamics", "PlasticImpact",
+_DEFINITION = ("ModelError", "ExplicitDynamics", "LagrangianDynamics", "Rigid3dDynamics",
+               "PlasticImpact",
                "IDENTITY", "Mode", "Transition", "HybridModel", "make_model", "constraints",
                "impact_cone")
 _URDF = ("UrdfError", "UrdfRobot", "read_urdf")                   # .urdf: the reader

@@ -54,7 +54,35 @@ class LagrangianDynamics:
     contacts: tuple[str, ...] = ()
 
 
-Dynamics = Union[ExplicitDynamics, LagrangianDynamics]
+@dataclass(frozen=True)
+class Rigid3dDynamics:
+    """M(q, p) q̈ + h(q, q̇, p) = forces(x, u, p, t) + J_cᵀ λ of a 3-D rigid-body tree, the
+    named contact points pinned (J_c q̈ + J̇_c q̇ = 0, three rows each, world axes).
+
+    M, h = C q̇ + g, J_c and J̇_c q̇ are not SymPy expressions: they are the generated module
+    ``source`` of :mod:`sqp_robust.compiled.rigid3d` (traced RNEA/CRBA with exact first and
+    second derivatives), which evaluates them numerically (the dynamics kind ``rigid3d``).
+    ``points`` names the generated module's points in order (the model's contact points
+    among them), ``tree_parameters`` the model parameters the tree reads, in the generated
+    order (p_0, p_1, …), ``coordinates`` the tree's coordinate names, ``min_margin`` the
+    least cos(pitch) of the ZYX-Euler base that is evaluated (docs/urdf.md, "3-D dynamics").
+    ``forces`` is the applied generalised force (joint torques, in SymPy) without h.
+    Build it with :meth:`sqp_robust.compiled.rigid3d.SpatialRobot.dynamics`.
+    """
+
+    source: str
+    points: tuple[str, ...]
+    tree_parameters: tuple[sp.Symbol, ...]
+    coordinates: tuple[str, ...]
+    forces: sp.Matrix
+    contacts: tuple[str, ...] = ()
+    min_margin: float = 1e-6
+
+    def __hash__(self) -> int:          # the source is large: hash what identifies the tree
+        return hash((len(self.source), self.points, self.coordinates, self.contacts))
+
+
+Dynamics = Union[ExplicitDynamics, LagrangianDynamics, Rigid3dDynamics]
 
 
 @dataclass(frozen=True)
@@ -183,7 +211,7 @@ class HybridModel:
 
     def mode_force_symbols(self, mode: Mode) -> tuple[sp.Symbol, ...]:
         """λ of a mode: the force symbols of its contacts, stacked in the listed order."""
-        if not isinstance(mode.dynamics, LagrangianDynamics):
+        if not isinstance(mode.dynamics, (LagrangianDynamics, Rigid3dDynamics)):
             return ()
         return tuple(s for c in mode.dynamics.contacts for s in self.contact_force_symbols(c))
 
@@ -292,8 +320,12 @@ def _validate_mode(model: HybridModel, mode: Mode, base: set) -> None:
     elif isinstance(dyn, LagrangianDynamics):
         _validate_lagrangian(model, mode, base)
         allowed |= set(model.mode_force_symbols(mode))
+    elif isinstance(dyn, Rigid3dDynamics):
+        _validate_rigid3d(model, mode, base)
+        allowed |= set(model.mode_force_symbols(mode))
     else:
-        raise ModelError(f"{where}: dynamics must be ExplicitDynamics or LagrangianDynamics")
+        raise ModelError(f"{where}: dynamics must be ExplicitDynamics, LagrangianDynamics or "
+                         "Rigid3dDynamics")
     cnames = mode.constraint_names
     if len(set(cnames)) != len(cnames):
         raise ModelError(f"{where}: duplicate constraint names {cnames}")
@@ -327,6 +359,38 @@ def _validate_lagrangian(model: HybridModel, mode: Mode, base: set) -> None:
                              f"(known: {sorted(contacts)})")
 
 
+def _validate_rigid3d(model: HybridModel, mode: Mode, base: set) -> None:
+    """A 3-D rigid-body mode: q is the tree's coordinates, its contacts are points of the
+    tree and contact points of the model, the tree's parameters are model parameters."""
+    where, dyn = f"mode {mode.name}", mode.dynamics
+    names = tuple(str(s) for s in model.coordinates)
+    if names != tuple(dyn.coordinates):
+        raise ModelError(f"{where}: the model coordinates ({', '.join(names)}) are not the "
+                         f"3-D tree's ({', '.join(dyn.coordinates)})")
+    forces = _as_column(dyn.forces, f"{where} forces")
+    if forces.shape[0] != len(names):
+        raise ModelError(f"{where}: forces has {forces.shape[0]} rows for {len(names)} "
+                         "coordinates")
+    _check_symbols(forces, base, f"{where} forces")
+    stray = [str(s) for s in dyn.tree_parameters if s not in model.parameters]
+    if stray:
+        raise ModelError(f"{where}: the 3-D tree's parameters {', '.join(stray)} are not "
+                         "model parameters")
+    contacts = dict(model.contact_points)
+    for c in dyn.contacts:
+        if c not in contacts or c not in dyn.points:
+            raise ModelError(f"{where}: contact {c!r} is not both a contact point of the model "
+                             f"({', '.join(sorted(contacts))}) and a point of the 3-D tree "
+                             f"({', '.join(dyn.points)})")
+        if len(contacts[c]) != 3:
+            raise ModelError(f"{where}: contact point {c!r} of a 3-D mode needs 3 components")
+    for other in model.modes:
+        if isinstance(other.dynamics, Rigid3dDynamics) and (
+                other.dynamics.source != dyn.source or other.dynamics.points != dyn.points):
+            raise ModelError(f"{where}: modes {other.name} and {mode.name} use different 3-D "
+                             "trees (one generated tree per model)")
+
+
 def _validate_transition(model: HybridModel, tr: Transition, base: set, names: list) -> None:
     where = f"transition {tr.source}->{tr.target}"
     for end in (tr.source, tr.target):
@@ -335,8 +399,11 @@ def _validate_transition(model: HybridModel, tr: Transition, base: set, names: l
     _check_symbols(tr.guard, base, f"{where} guard")
     if isinstance(tr.reset, PlasticImpact):
         target = model.mode(tr.target)
-        if not isinstance(target.dynamics, LagrangianDynamics):
-            raise ModelError(f"{where}: a plastic impact needs a Lagrangian target mode")
+        if not isinstance(target.dynamics, (LagrangianDynamics, Rigid3dDynamics)):
+            raise ModelError(f"{where}: a plastic impact needs a Lagrangian or 3-D target "
+                             "mode")
+        if isinstance(target.dynamics, Rigid3dDynamics) and not target.dynamics.contacts:
+            raise ModelError(f"{where}: a plastic impact needs contacts in its target mode")
     elif isinstance(tr.reset, str):
         if tr.reset != IDENTITY:
             raise ModelError(f"{where}: reset {tr.reset!r} is not 'identity'")
@@ -405,5 +472,6 @@ def impact_cone(feet, mu) -> tuple[tuple[str, sp.Expr], ...]:
     return constraints(**rows)
 
 
-__all__ = ["ModelError", "ExplicitDynamics", "LagrangianDynamics", "PlasticImpact", "IDENTITY",
+__all__ = ["ModelError", "ExplicitDynamics", "LagrangianDynamics", "Rigid3dDynamics",
+           "PlasticImpact", "IDENTITY",
            "Mode", "Transition", "HybridModel", "make_model", "constraints", "impact_cone"]

@@ -92,7 +92,9 @@ class LinkCom:
 
 @dataclass(frozen=True)
 class Payload:
-    """A point mass ``symbol`` [kg] fixed at ``at`` (link frame, [m]) on ``link``."""
+    """A point mass ``symbol`` [kg] fixed at ``at`` (link frame, [m]) on ``link``; in 3-D
+    (:func:`sqp_robust.compiled.rigid3d.spatial_robot`) a coordinate of ``at`` may be the
+    symbol of a :class:`Parameter` (an uncertain payload position)."""
 
     link: str
     symbol: Symbolish
@@ -432,8 +434,9 @@ def _link_masses(robot: UrdfRobot, uncertain: Sequence[Uncertain]):
             entry[1][k] = symbol
         elif isinstance(spec, Payload):
             nominal.append(float(spec.nominal))
-            items[spec.link].append([symbol, [number(c) for c in spec.at], np.zeros((3, 3)),
-                                     None])
+            # a coordinate of ``at`` may be a declared parameter's symbol (3-D trees)
+            at = [c if isinstance(c, sp.Symbol) else number(c) for c in spec.at]
+            items[spec.link].append([symbol, at, np.zeros((3, 3)), None])
         else:
             raise UrdfError(f"unknown uncertain-parameter specification {spec!r}")
     return items, symbols, nominal, delta

@@ -11,9 +11,12 @@ from __future__ import annotations
 
 from sqp_robust.compiled.kinds.explicit import ExplicitField, ExplicitReset, IdentityReset
 from sqp_robust.compiled.kinds.lagrangian import LagrangianField, PlasticReset
+from sqp_robust.compiled.kinds.rigid3d import Rigid3dField, Rigid3dImpact
 
-DYNAMICS_KINDS = {"explicit": ExplicitField, "lagrangian": LagrangianField}
-RESET_KINDS = {"explicit": ExplicitReset, "identity": IdentityReset, "plastic": PlasticReset}
+DYNAMICS_KINDS = {"explicit": ExplicitField, "lagrangian": LagrangianField,
+                  "rigid3d": Rigid3dField}
+RESET_KINDS = {"explicit": ExplicitReset, "identity": IdentityReset, "plastic": PlasticReset,
+               "rigid3d": Rigid3dImpact}
 
 
 class UnknownKindError(ValueError):

@@ -143,13 +143,28 @@ def source_key(tree: RigidTree, points: Points) -> str:
     return "rigid3d-" + digest.hexdigest()[:32]
 
 
-def load(tree: RigidTree, points: Points, cache=None) -> types.SimpleNamespace:
-    """The generated functions of ``tree`` (generated, or read from ``cache``)."""
+_SOURCES: dict[str, str] = {}     # source_key -> source: each tree is generated once a process
+
+
+def cached_source(tree: RigidTree, points: Points, cache=None) -> tuple[str, str, bool]:
+    """(key, source, from the on-disk cache) of ``tree`` with ``points``: generated once per
+    process, and read from / stored in ``cache`` when given one."""
     key = source_key(tree, points)
     hit = cache.lookup(key) if cache is not None else None
-    source = hit[0] if hit is not None else generate_source(tree, points)
-    if hit is None and cache is not None:
-        cache.store(key, source, {})
+    if hit is not None:
+        source = hit[0]
+    else:
+        source = _SOURCES.get(key) or generate_source(tree, points)
+        if cache is not None:
+            cache.store(key, source, {})
+    _SOURCES[key] = source
+    return key, source, hit is not None
+
+
+def load(tree: RigidTree, points: Points, cache=None) -> types.SimpleNamespace:
+    """The generated functions of ``tree`` (generated, or read from ``cache``)."""
+    key, source, from_cache = cached_source(tree, points, cache)
+    hit = True if from_cache else None
     namespace: dict = {}
     exec(compile(source, f"<rigid3d {tree.name}>", "exec"), namespace)
     namespace.pop("__builtins__", None)
