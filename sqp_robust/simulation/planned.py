@@ -26,6 +26,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from sqp_robust.compiled.model import CompiledMode, CompiledModel, Evaluation
+from sqp_robust.compiled.rigid3d.contact import EulerSingularityError
 from sqp_robust.kernels import mode_kernels, solver_loops
 from sqp_robust.problem.layout import PlanLayout
 from sqp_robust.problem.uncertainty import SensitivitySpec
@@ -36,6 +37,7 @@ from sqp_robust.simulation.trajectory import (
     ModeTrajectory,
     NonFiniteStateError,
     PlannedTrajectory,
+    SingularStateError,
     SwitchRecord,
 )
 
@@ -253,13 +255,16 @@ def simulate_plan(model: CompiledModel, layout: PlanLayout, x0, p, z,
         run = _ModeRun(model.mode(name), i, inputs[i], float(dts[i]) / layout.substeps,
                        tan.unit(layout.dt_index(i), 1.0 / layout.substeps),
                        gains[i] if closed else None, S)
-        rec, state, held, t, t_z = _simulate_mode(model, layout, run, state, p, t, t_z,
-                                                  tangents)
-        modes.append(rec.trajectory(name, i, float(dts[i]), inputs[i]))
-        if i + 1 < layout.n_modes:
-            record, state = _switch(model, layout, i, inputs, state, held, p, t, t_z, S,
-                                    tangents)
-            switches.append(record)
+        try:
+            rec, state, held, t, t_z = _simulate_mode(model, layout, run, state, p, t, t_z,
+                                                      tangents)
+            modes.append(rec.trajectory(name, i, float(dts[i]), inputs[i]))
+            if i + 1 < layout.n_modes:
+                record, state = _switch(model, layout, i, inputs, state, held, p, t, t_z, S,
+                                        tangents)
+                switches.append(record)
+        except EulerSingularityError as exc:     # a 3-D base's attitude the plan cannot hold
+            raise SingularStateError(f"mode {name} (from t = {t:.6g}): {exc}") from None
     return PlannedTrajectory(modes, switches, p, sensitivity, layout, final_x=state.x.copy(),
                              final_x_z=None if state.x_z is None else state.x_z.copy(),
                              final_theta=None if state.theta is None else state.theta.copy())

@@ -25,6 +25,11 @@ class NonFiniteStateError(SimulationError):
     """The state or its sensitivity became NaN/Inf (message: mode, interval, time)."""
 
 
+class SingularStateError(SimulationError):
+    """The plan reaches a state its coordinates cannot represent: a 3-D floating base at the
+    ZYX-Euler singularity, pitch ±π/2 (message: mode, time, pitch)."""
+
+
 # what a plan's evaluation may raise when it breaks down numerically (reported, not a bug)
 NUMERICAL_FAILURES = (SimulationError, FloatingPointError, np.linalg.LinAlgError)
 

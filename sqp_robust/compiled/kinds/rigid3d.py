@@ -51,13 +51,42 @@ def tree_functions(module: ModuleType) -> types.SimpleNamespace:
     return held
 
 
+class _OnePoint:
+    """A batch of one point evaluated without its batch axis: the generated straight-line
+    code then runs on NumPy scalars, about ten times faster than on arrays of one element
+    (the simulation integrates its stage points one at a time)."""
+
+    def __init__(self, functions):
+        self._functions = functions
+
+    def __getattr__(self, name):
+        fn = getattr(self._functions, name)
+        if not callable(fn):
+            return fn
+
+        def call(*args):
+            if args[0].shape[0] != 1:
+                return fn(*args)
+            return fn(*[a[0] for a in args])[None]
+
+        return call
+
+
+def _group_call(g, y: np.ndarray, order: int) -> Evaluation:
+    """A generated SymPy group at the points y (B, n_y), a single point without its axis."""
+    if y.shape[0] != 1:
+        return g(y, order)
+    ev = g(y[0], order)
+    return Evaluation(*[None if a is None else a[None] for a in (ev.value, ev.jac, ev.hess)])
+
+
 class _Tree:
     """The tree's functions with the model's layout: q, q̇ = y[:n], y[n:2n]; its parameters
     are the model parameters ``p_cols`` of y."""
 
     def __init__(self, model, module: ModuleType):
         meta = module.META["rigid3d"]
-        self.f = tree_functions(module)
+        self.f = _OnePoint(tree_functions(module))
         self.n, self.n_y, self.name = self.f.N, model.n_y, model.name
         self.p_cols = model.n_x + model.n_u + np.asarray(meta["parameters"], dtype=int)
         self.min_margin = float(meta["min_margin"])
@@ -159,7 +188,7 @@ class Rigid3dField:
         q, v, p = t.split(y)
         zero = np.zeros_like(q)
         K, M, J = t.kkt(q, p, rows)
-        Q = self._Q(y, order)
+        Q = _group_call(self._Q, y, order)
         rhs = Q.value - t.f.inverse_dynamics(q, v, zero, p)
         if rows:
             bias = t.f.point_accelerations(q, v, zero).reshape(len(q), -1)[:, rows]
