@@ -136,3 +136,30 @@ def test_euler_singularity_is_refused_naming_it(model, pitch):
         model.mode("FL").dynamics(Y, 0)
     with pytest.raises(EulerSingularityError, match="pitch"):
         model.transition("flight", "FL").reset(Y[1], 1)
+
+
+def _problem(model, tmp_path, **changes):
+    import json
+
+    from sqp_robust.problem.loading import load_problem
+
+    data = json.loads((MODEL_FILE.parent / "solo12_3d_landing.json").read_text())
+    data.update(changes)
+    path = tmp_path / "problem.json"
+    path.write_text(json.dumps(data))
+    return load_problem(str(path), model=model)
+
+
+def test_planned_simulation_reports_the_euler_singularity(model, tmp_path):
+    """A plan whose base pitch reaches π/2 is a SimulationError naming the mode, the time and
+    the singularity; a solve starting there fails with that message (no traceback)."""
+    from sqp_robust.problem.layout import initial_guess, plan_layout
+    from sqp_robust.simulation.planned import simulate_plan
+    from sqp_robust.simulation.trajectory import SingularStateError
+
+    x0 = list(_problem(model, tmp_path).x0)
+    x0[4] = np.pi / 2
+    problem = _problem(model, tmp_path, x0=x0)
+    with pytest.raises(SingularStateError, match=r"mode flight \(from t = 0\).*ZYX-Euler"):
+        simulate_plan(model, plan_layout(problem), problem.x0, problem.p_nominal,
+                      initial_guess(problem))
