@@ -1,0 +1,66 @@
+"""Writes examples/solo12_3d_landing.json (the problem of examples/solo12_3d.py): the mode
+sequence, its intervals and the constraint list, which names every pyramid facet and foot
+height of every mode (too many to write by hand consistently).
+
+    python examples/make_solo12_3d_landing.py examples/solo12_3d_landing.json
+
+TORQUE_ROWS: the joint-torque limits (24 rows per point) are left out of the problem: with
+them the elastic QPs of the first iterations (OSQP, ~3000 rows over 244 dense columns) took
+minutes each on this machine; the inputs are bounded (±2.7 N m feedforward) instead.
+"""
+LEGS = ("FL", "FR", "HL", "HR")
+TORQUE_ROWS = False
+import json, sys
+LEGS = ("FL", "FR", "HL", "HR")
+TORQUE_ROWS = False
+STANCES = (("flight", ()), ("FL", ("FL",)), ("FL_FR", ("FL", "FR")), ("FL_FR_HL", ("FL", "FR", "HL")))
+JOINTS = [f"{l}_{j}" for l in LEGS for j in ("HAA", "HFE", "KFE")]
+STAND = [0.0, 0.8, -1.6] * 2 + [0.0, -0.8, 1.6] * 2
+q0 = [0.0, 0.0, 0.30, 0.0, 0.08, -0.08] + STAND
+v0 = [0.3, 0.2, -0.5, 0.5, 0.0, 0.0] + [0.0] * 12
+intervals = {"flight": 4, "FL": 3, "FL_FR": 2, "FL_FR_HL": 4}
+dt = {"flight": 0.016, "FL": 0.0067, "FL_FR": 0.0025, "FL_FR_HL": 0.008}
+bounds = {"flight": [0.002, 0.02], "FL": [0.001, 0.0125], "FL_FR": [0.001, 0.0125],
+          "FL_FR_HL": [0.006, 0.01]}
+modes = [{"name": m, "intervals": intervals[m], "dt_bounds": bounds[m],
+          "input_lower": [-2.7] * 12, "input_upper": [2.7] * 12, "input_weights": [0.1] * 12,
+          "initial_guess": {"u": [0.0] * 12, "dt": dt[m]}} for m, _ in STANCES]
+cons = []
+for i, (m, feet) in enumerate(STANCES):
+    nxt = STANCES[i + 1][1] if i + 1 < len(STANCES) else ()
+    for leg in feet:
+        cons.append({"mode": m, "name": f"{leg}_Fz", "robust": True, "failure": f"{leg}_liftoff"})
+        for k in range(4):
+            cons.append({"mode": m, "name": f"{leg}_facet{k}", "robust": True, "failure": f"{leg}_slip"})
+    for leg in LEGS:
+        if leg in feet:
+            continue
+        if leg in nxt:
+            cons.append({"mode": m, "name": f"{leg}_height", "robust": False, "failure": None})
+            cons.append({"mode": m, "name": f"{leg}_sink", "robust": False, "failure": None})
+        else:
+            cons.append({"mode": m, "name": f"{leg}_height", "robust": True, "failure": "unplanned_contact"})
+    for j in (JOINTS if TORQUE_ROWS else ()):
+        for side in ("hi", "lo"):
+            cons.append({"mode": m, "name": f"{j}_torque_{side}", "robust": False, "failure": None})
+problem = {
+    "name": "solo12_3d_landing", "model": "solo12_3d",
+    "description": "Solo-12 in 3-D (examples/solo12_3d.py) released with lateral, yaw and "
+                   "downward motion, nose-down and rolled left, with an off-centre payload: "
+                   "touchdowns front-left, front-right, hind-left (tripod, the hind-right foot "
+                   "held up), robust to the base mass, the payload's mass and lateral position "
+                   "and the ground height",
+    "x0": q0 + v0, "substeps": 4,
+    "parameters": {"nominal": [1.16115091, 0.3, 0.04, 0.0], "delta_max": [0.15, 0.2, 0.02, 0.02]},
+    "modes": modes,
+    "terminal_cost": {"weights": [0, 0, 0, 0, 10, 10] + [10] * 12 + [10] * 18,
+                      "target": [0, 0, 0, 0, 0, 0] + STAND + [0] * 18},
+    "constraints": cons, "missed_contact_failure": "missed_touchdown",
+    "tube": {"norm": "ellipsoid", "between_points": 3, "event_timing": True, "window_points": 4,
+             "second_order": True},
+    "solver": {"max_iterations": 300},
+}
+out = sys.argv[1]
+with open(out, "w") as fh:
+    fh.write(json.dumps(problem, indent=None).replace('{"mode"', '\n    {"mode"'))
+    fh.write("\n")
