@@ -8,9 +8,10 @@ TORQUE_ROWS: the joint-torque limits (24 rows per point) are left out of the pro
 them the elastic QPs of the first iterations (OSQP, ~3000 rows over 244 dense columns) took
 minutes each on this machine; the inputs are bounded (±2.7 N m feedforward) instead.
 """
-LEGS = ("FL", "FR", "HL", "HR")
-TORQUE_ROWS = False
-import json, sys
+
+import json
+import sys
+
 LEGS = ("FL", "FR", "HL", "HR")
 TORQUE_ROWS = False
 STANCES = (("flight", ()), ("FL", ("FL",)), ("FL_FR", ("FL", "FR")), ("FL_FR_HL", ("FL", "FR", "HL")))
