@@ -163,3 +163,26 @@ def test_planned_simulation_reports_the_euler_singularity(model, tmp_path):
     with pytest.raises(SingularStateError, match=r"mode flight \(from t = 0\).*ZYX-Euler"):
         simulate_plan(model, plan_layout(problem), problem.x0, problem.p_nominal,
                       initial_guess(problem))
+
+
+def test_planned_sensitivity_of_the_3d_flow_matches_finite_differences(model, tmp_path):
+    """Π = ∂x/∂p of the planned simulation's RK4 flow (eq. 4) in the 3-D flight mode at every
+    interval end, against central differences of re-simulations in p.  (Across a planned
+    switch Π is the true hybrid system's, with the switch-time term of eqs. 12–15, which a
+    re-simulation at fixed switch times does not reproduce; the impact's own Jacobians are
+    checked above.)"""
+    from sqp_robust.problem.layout import initial_guess, plan_layout
+    from sqp_robust.problem.uncertainty import SensitivitySpec
+    from sqp_robust.simulation.planned import simulate_plan
+
+    problem = _problem(model, tmp_path)
+    layout, z = plan_layout(problem), initial_guess(problem)
+    spec = SensitivitySpec.parameters(model.n_x, model.n_p)
+    traj = simulate_plan(model, layout, problem.x0, problem.p_nominal, z, sensitivity=spec)
+
+    def flight_ends(p):
+        return simulate_plan(model, layout, problem.x0, p, z).modes[0].x[:, -1]
+
+    numeric = central_differences(flight_ends, np.asarray(problem.p_nominal, dtype=float), 1e-6)
+    _close(traj.modes[0].theta[:, -1], numeric, 1e-6)
+    assert np.abs(traj.modes[0].theta[:, -1]).max() > 1e-4     # p does move the state
