@@ -3,6 +3,10 @@ sequence, its intervals and the constraint list, which names every pyramid facet
 height of every mode (too many to write by hand consistently).
 
     python examples/make_solo12_3d_landing.py examples/solo12_3d_landing.json
+    python examples/make_solo12_3d_landing.py examples/solo12_3d_touchdown.json --small
+
+``--small``: the first two touchdowns alone (flight → FL → FL+FR, 3 + 2 + 3 intervals), a
+3-D case that solves in minutes on this machine.
 
 TORQUE_ROWS: the joint-torque limits (24 rows per point) are left out of the problem: with
 them the elastic QPs of the first iterations (OSQP, ~3000 rows over 244 dense columns) took
@@ -14,15 +18,24 @@ import sys
 
 LEGS = ("FL", "FR", "HL", "HR")
 TORQUE_ROWS = False
+SMALL = "--small" in sys.argv[2:]
 STANCES = (("flight", ()), ("FL", ("FL",)), ("FL_FR", ("FL", "FR")), ("FL_FR_HL", ("FL", "FR", "HL")))
+if SMALL:
+    STANCES = STANCES[:3]
 JOINTS = [f"{l}_{j}" for l in LEGS for j in ("HAA", "HFE", "KFE")]
 STAND = [0.0, 0.8, -1.6] * 2 + [0.0, -0.8, 1.6] * 2
 q0 = [0.0, 0.0, 0.30, 0.0, 0.08, -0.08] + STAND
-v0 = [0.3, 0.2, -0.5, 0.5, 0.0, 0.0] + [0.0] * 12
+v0 = [0.1, 0.1, -0.5, 0.3, 0.0, 0.0] + [0.0] * 12
 intervals = {"flight": 4, "FL": 3, "FL_FR": 2, "FL_FR_HL": 4}
+if SMALL:
+    intervals = {"flight": 3, "FL": 2, "FL_FR": 3}
 dt = {"flight": 0.016, "FL": 0.0067, "FL_FR": 0.0025, "FL_FR_HL": 0.008}
+if SMALL:
+    dt = {"flight": 0.0213, "FL": 0.01, "FL_FR": 0.006}
 bounds = {"flight": [0.002, 0.02], "FL": [0.001, 0.0125], "FL_FR": [0.001, 0.0125],
           "FL_FR_HL": [0.006, 0.01]}
+if SMALL:
+    bounds["flight"] = [0.002, 0.025]
 modes = [{"name": m, "intervals": intervals[m], "dt_bounds": bounds[m],
           "input_lower": [-2.7] * 12, "input_upper": [2.7] * 12, "input_weights": [0.1] * 12,
           "initial_guess": {"u": [0.0] * 12, "dt": dt[m]}} for m, _ in STANCES]
@@ -45,8 +58,11 @@ for i, (m, feet) in enumerate(STANCES):
         for side in ("hi", "lo"):
             cons.append({"mode": m, "name": f"{j}_torque_{side}", "robust": False, "failure": None})
 problem = {
-    "name": "solo12_3d_landing", "model": "solo12_3d",
-    "description": "Solo-12 in 3-D (examples/solo12_3d.py) released with lateral, yaw and "
+    "name": "solo12_3d_touchdown" if SMALL else "solo12_3d_landing", "model": "solo12_3d",
+    "description": ("Solo-12 in 3-D (examples/solo12_3d.py), the first two touchdowns of "
+                    "solo12_3d_landing alone: front-left, then front-right, robust to the base "
+                    "mass, the payload's mass and lateral position and the ground height")
+    if SMALL else "Solo-12 in 3-D (examples/solo12_3d.py) released with lateral, yaw and "
                    "downward motion, nose-down and rolled left, with an off-centre payload: "
                    "touchdowns front-left, front-right, hind-left (tripod, the hind-right foot "
                    "held up), robust to the base mass, the payload's mass and lateral position "
