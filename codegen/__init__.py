@@ -9,7 +9,8 @@ group                 expressions
 ====================  ==================================================================
 ``<mode>_f``          explicit dynamics f(x, u, p, t)
 ``<mode>_M``          mass matrix M(q, p), row-major flattened (Lagrangian modes)
-``<mode>_Q``          generalised forces Q(q, q̇, u, p, t) (Lagrangian modes)
+``<mode>_Q``          generalised forces Q(q, q̇, u, p, t) (Lagrangian modes; of a
+                      ``rigid3d`` mode the applied forces alone, without h)
 ``<mode>_J``          contact Jacobian J_c(q), row-major flattened (modes with contacts)
 ``<mode>_Jdqd``       contact acceleration bias J̇_c(q, q̇) q̇ (modes with contacts)
 ``<mode>_c``          the mode's constraint functions c(x, u, p, t[, λ])
@@ -18,7 +19,12 @@ group                 expressions
 ``<a>_to_<b>_c``      a plastic impact's constraints c(x, u, p, t, Λ) (when it has any)
 ====================  ==================================================================
 
-and, for every Lagrangian mode, ``<mode>_dynamics_point``: the accelerations and contact
+A model with ``rigid3d`` modes (:class:`~sqp_robust.model.Rigid3dDynamics`) also carries its
+tree's generated module as the string ``RIGID3D_SOURCE`` and ``META["rigid3d"]`` (the points,
+coordinates, which model parameters the tree reads, the Euler margin); M, h, J_c and J̇_c q̇
+of those modes are evaluated from it by :mod:`sqp_robust.compiled.kinds.rigid3d`.
+
+And, for every Lagrangian mode, ``<mode>_dynamics_point``: the accelerations and contact
 forces (q̈, λ) of the contact KKT system at one point, solved in straight-line code that
 follows the sparsity of M and J (:mod:`codegen.kkt`), for the compiled kernels; with
 contacts also ``<mode>_forces_point``, λ alone (for the constraints).
