@@ -186,3 +186,12 @@ def test_planned_sensitivity_of_the_3d_flow_matches_finite_differences(model, tm
     numeric = central_differences(flight_ends, np.asarray(problem.p_nominal, dtype=float), 1e-6)
     _close(traj.modes[0].theta[:, -1], numeric, 1e-6)
     assert np.abs(traj.modes[0].theta[:, -1]).max() > 1e-4     # p does move the state
+
+
+def test_a_non_finite_state_is_not_called_a_singularity(model):
+    """A NaN pitch (a diverged replay sample) stays NaN — the replay labels it a numerical
+    failure — instead of raising the singularity error for the whole batch."""
+    Y = _points(model, 3, seed=4)
+    Y[2, 4] = np.nan
+    ev, _ = model.mode("FL").dynamics(Y, 0)
+    assert np.all(np.isfinite(ev.value[:2])) and not np.all(np.isfinite(ev.value[2]))

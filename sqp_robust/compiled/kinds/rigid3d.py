@@ -95,7 +95,7 @@ class _Tree:
         n = self.n
         q, v, p = y[:, :n], y[:, n:2 * n], y[:, self.p_cols]
         margin = np.cos(q[:, PITCH])
-        bad = ~(margin >= self.min_margin)
+        bad = margin < self.min_margin     # a NaN state is not a singularity: it stays NaN
         if bad.any():
             i = int(np.argmax(bad))
             raise EulerSingularityError(
