@@ -195,3 +195,13 @@ def test_a_non_finite_state_is_not_called_a_singularity(model):
     Y[2, 4] = np.nan
     ev, _ = model.mode("FL").dynamics(Y, 0)
     assert np.all(np.isfinite(ev.value[:2])) and not np.all(np.isfinite(ev.value[2]))
+
+
+def test_a_singular_kkt_matrix_fails_its_point_not_the_batch():
+    """One singular K in a batch (a diverged replay sample) gives NaN at that point alone."""
+    from sqp_robust.compiled.kinds.rigid3d import _solve
+
+    K = np.stack([np.eye(3), np.zeros((3, 3)), 2 * np.eye(3)])
+    out = _solve(K, np.ones((3, 3)))
+    np.testing.assert_allclose(out[[0, 2]], [[1.0] * 3, [0.5] * 3])
+    assert np.isnan(out[1]).all()

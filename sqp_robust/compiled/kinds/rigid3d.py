@@ -130,6 +130,21 @@ class _Tree:
         return W
 
 
+def _solve(K: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """K⁻¹ rhs at every point; a point whose K is singular (a diverged replay sample) gets
+    NaN — the replay labels it a numerical failure — instead of failing the whole batch."""
+    try:
+        return np.linalg.solve(K, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        out = np.full(rhs.shape, np.nan)
+        for i in range(len(K)):
+            try:
+                out[i] = np.linalg.solve(K[i], rhs[i])
+            except np.linalg.LinAlgError:
+                pass
+        return out
+
+
 def _pairs(W: np.ndarray):
     """The upper-triangle pairs (j ≤ k) of the directions that are not zero at every point."""
     active = np.flatnonzero(np.any(W != 0.0, axis=(0, 2)))
@@ -194,7 +209,7 @@ class Rigid3dField:
             bias = t.f.point_accelerations(q, v, zero).reshape(len(q), -1)[:, rows]
             rhs = np.concatenate([rhs, -bias], axis=1)
         if order == 0:
-            return Evaluation(np.linalg.solve(K, rhs[..., None])[..., 0])
+            return Evaluation(_solve(K, rhs))
         K_inv = np.linalg.inv(K)
         s = (K_inv @ rhs[..., None])[..., 0]
         acc, full = s[:, :n], t.full(s[:, n:], rows)
@@ -257,7 +272,7 @@ class Rigid3dImpact:
         K, M, J = t.kkt(q, p, rows)
         rhs = np.concatenate([(M @ v[..., None])[..., 0], np.zeros((len(q), len(rows)))], axis=1)
         if order == 0:
-            return Evaluation(np.linalg.solve(K, rhs[..., None])[..., 0])
+            return Evaluation(_solve(K, rhs))
         K_inv = np.linalg.inv(K)
         s = (K_inv @ rhs[..., None])[..., 0]
         after, full = s[:, :n], t.full(s[:, n:], rows)
