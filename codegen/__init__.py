@@ -9,7 +9,8 @@ group                 expressions
 ====================  ==================================================================
 ``<mode>_f``          explicit dynamics f(x, u, p, t)
 ``<mode>_M``          mass matrix M(q, p), row-major flattened (Lagrangian modes)
-``<mode>_Q``          generalised forces Q(q, q̇, u, p, t) (Lagrangian modes)
+``<mode>_Q``          generalised forces Q(q, q̇, u, p, t) (Lagrangian modes; of a
+                      ``rigid3d`` mode the applied forces alone, without h)
 ``<mode>_J``          contact Jacobian J_c(q), row-major flattened (modes with contacts)
 ``<mode>_Jdqd``       contact acceleration bias J̇_c(q, q̇) q̇ (modes with contacts)
 ``<mode>_c``          the mode's constraint functions c(x, u, p, t[, λ])
@@ -18,7 +19,12 @@ group                 expressions
 ``<a>_to_<b>_c``      a plastic impact's constraints c(x, u, p, t, Λ) (when it has any)
 ====================  ==================================================================
 
-and, for every Lagrangian mode, ``<mode>_dynamics_point``: the accelerations and contact
+A model with ``rigid3d`` modes (:class:`~sqp_robust.model.Rigid3dDynamics`) also carries its
+tree's generated module as the string ``RIGID3D_SOURCE`` and ``META["rigid3d"]`` (the points,
+coordinates, which model parameters the tree reads, the Euler margin); M, h, J_c and J̇_c q̇
+of those modes are evaluated from it by :mod:`sqp_robust.compiled.kinds.rigid3d`.
+
+And, for every Lagrangian mode, ``<mode>_dynamics_point``: the accelerations and contact
 forces (q̈, λ) of the contact KKT system at one point, solved in straight-line code that
 follows the sparsity of M and J (:mod:`codegen.kkt`), for the compiled kernels; with
 contacts also ``<mode>_forces_point``, λ alone (for the constraints).
@@ -38,7 +44,8 @@ from pathlib import Path
 
 import sympy as sp
 
-from sqp_robust.model import ExplicitDynamics, HybridModel, LagrangianDynamics, PlasticImpact
+from sqp_robust.model import (ExplicitDynamics, HybridModel, LagrangianDynamics, PlasticImpact,
+                              Rigid3dDynamics)
 
 from .kkt import print_dynamics_point
 from .printer import print_group
@@ -60,13 +67,18 @@ def metadata(model: HybridModel) -> dict:
         if isinstance(dyn, LagrangianDynamics):
             entry.update(kind="lagrangian", contacts=list(dyn.contacts),
                          forces=[str(s) for s in model.mode_force_symbols(mode)])
+        elif isinstance(dyn, Rigid3dDynamics):
+            entry.update(kind="rigid3d", contacts=list(dyn.contacts),
+                         forces=[str(s) for s in model.mode_force_symbols(mode)],
+                         points=[dyn.points.index(c) for c in dyn.contacts])
         else:
             entry.update(kind="explicit", contacts=[], forces=[])
         modes.append(entry)
     transitions = []
     for tr in model.transitions:
         if isinstance(tr.reset, PlasticImpact):
-            kind = "plastic"
+            target = model.mode(tr.target).dynamics
+            kind = "rigid3d" if isinstance(target, Rigid3dDynamics) else "plastic"
         elif isinstance(tr.reset, str):
             kind = "identity"
         else:
@@ -76,7 +88,7 @@ def metadata(model: HybridModel) -> dict:
             entry.update(constraints=list(tr.constraint_names),
                          impulses=[str(s) for s in model.transition_impulse_symbols(tr)])
         transitions.append(entry)
-    return {
+    meta = {
         "name": model.name,
         "description": model.description,
         "states": [str(s) for s in model.states],
@@ -89,6 +101,21 @@ def metadata(model: HybridModel) -> dict:
         "transitions": transitions,
         "units": dict(model.units),
     }
+    tree = _rigid3d(model)
+    if tree is not None:        # only then: the code of other models is unchanged
+        meta["rigid3d"] = {"points": list(tree.points), "coordinates": list(tree.coordinates),
+                           "parameters": [model.parameters.index(s)
+                                          for s in tree.tree_parameters],
+                           "min_margin": float(tree.min_margin)}
+    return meta
+
+
+def _rigid3d(model: HybridModel):
+    """The Rigid3dDynamics of the model's first 3-D mode (all share one tree), or None."""
+    for mode in model.modes:
+        if isinstance(mode.dynamics, Rigid3dDynamics):
+            return mode.dynamics
+    return None
 
 
 def _contact_dynamics(model: HybridModel, mode):
@@ -108,6 +135,9 @@ def _mode_groups(model: HybridModel, mode) -> list[tuple[str, sp.Matrix, list, s
     groups = []
     if isinstance(dyn, ExplicitDynamics):
         groups.append((f"{mode.name}_f", sp.Matrix(dyn.rhs), y, f"dynamics f of mode {mode.name}"))
+    elif isinstance(dyn, Rigid3dDynamics):     # M, h, J, J̇q̇: the tree's code (RIGID3D_SOURCE)
+        groups.append((f"{mode.name}_Q", sp.Matrix(dyn.forces), y,
+                       f"applied generalised forces of 3-D mode {mode.name}"))
     else:
         mass, forces, jac, bias = _contact_dynamics(model, mode)
         groups.append((f"{mode.name}_M", mass.reshape(mass.shape[0] ** 2, 1), y,
@@ -177,6 +207,9 @@ def generate_source(model: HybridModel) -> str:
         f"ARGUMENTS = {[str(s) for s in argument_symbols(model)]!r}\n\n"
         f"META = {pprint.pformat(metadata(model), width=96, sort_dicts=True)}\n"
     )
+    tree = _rigid3d(model)
+    if tree is not None:        # the 3-D tree's generated module, executed by the rigid3d kind
+        header += f"\nRIGID3D_SOURCE = {tree.source!r}\n"
     return header + "\n\n" + "\n\n".join(_print_groups(groups) + _dynamics_functions(model))
 
 
