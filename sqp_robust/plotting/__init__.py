@@ -8,10 +8,10 @@ _COMMON = ("leg_of", "plan_label", "short_plan_label", "tube_name", "PAGE_WIDTH"
            "PAGE_HEIGHT", "MAX_PIXELS", "DPI", "PLAN_COLOURS", "units_of_json")
 __all__ = list(_FIGURES + _COMMON) + ["sensitivity_figure", "draw_sensitivity", "snapshots",
                                       "quadruped_snapshots", "sweep_figure", "draw_sweep",
-                                      "touchdown_figure"]
+                                      "touchdown_figure", "snapshots_3d"]
 __getattr__, __dir__ = lazy_exports(__name__, {
     **{n: ".figures" for n in _FIGURES}, **{n: ".common" for n in _COMMON},
     "sensitivity_figure": ".prediction", "draw_sensitivity": ".prediction",
     "draw_sweep": ".sweep", "snapshots": ".snapshots",
     "quadruped_snapshots": ".snapshots", "sweep_figure": ".sweep",
-    "touchdown_figure": ".touchdown"})
+    "touchdown_figure": ".touchdown", "snapshots_3d": ".snapshots3d"})

@@ -1,0 +1,198 @@
+"""A 3-D plan's inputs replayed in MuJoCo at parameter samples, each sample labelled with
+the replay's failure labels (issue 35, item 6; optional ``validate`` extra).
+
+The robot is a :class:`~sqp_robust.analysis.mujoco_solo3d.MujocoRobot` (Solo-12 from its URDF)
+with one ``contact`` sensor (found, force in the contact frame) and a ``framepos`` and
+``framelinvel`` sensor per foot site added to its MJCF (:func:`sensor_mjcf`).  Each sample:
+its parameters into the model (base mass, payload mass and position, ground height …), the
+plan's initial state mapped to MuJoCo's coordinates, the plan's inputs open loop by time
+(the input of the plan's interval that holds the step's start), the whole horizon in one
+``mujoco.rollout`` call; then the labels from the recorded sensors (sample i of a sensor is
+MuJoCo's forward pass at the start of step i, time i h), all in NumPy:
+
+* a foot touching the floor before a foot planned to touch earlier has, or a foot the plan
+  never puts down touching: ``unplanned_contact`` (at its first contact);
+* ``impact_window`` after a foot's first contact (the compliant impact; not checked in it):
+  the foot leaving the floor is ``{foot}_liftoff``; moving along the floor faster than
+  ``slip_speed``, or (``force_ratio``) |F_t| > ratio · F_n, is ``{foot}_slip``, or
+  ``impact_slip`` within the next ``impact_window``; with ``force_ratio``, the impulse over the
+  impact window outside the ratio is ``impact_slip`` too;
+* a foot planned to touch down not down at the horizon's end: ``missed_touchdown``.
+
+The first failure in time is the sample's label.  Plans with a planned liftoff are not
+replayed (a landing's feet stay down).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional, Sequence
+
+import numpy as np
+
+from sqp_robust.analysis import mujoco_solo3d as ms
+
+SENSOR_WIDTH = 10           # per foot: found, force (3), position (3), velocity (3)
+
+
+@dataclass(frozen=True)
+class Replay3dSettings:
+    """The contact (:class:`~sqp_robust.analysis.mujoco_solo3d.Contact3d`) and the labels'
+    thresholds (module docstring)."""
+
+    contact: ms.Contact3d = field(default_factory=ms.Contact3d)
+    slip_speed: float = 0.02
+    impact_window: float = 2e-3
+    force_ratio: Optional[float] = None
+
+
+@dataclass(frozen=True)
+class Replay3d:
+    """Per sample: the first failure label (None) and time, each foot's first contact time
+    (B, k; NaN: none) and its impact impulse (Λ_n, |Λ_t|) over the impact window (B, k, 2)."""
+
+    failure: np.ndarray
+    failure_time: np.ndarray
+    touchdowns: np.ndarray
+    impulses: np.ndarray
+
+    def counts(self) -> dict:
+        labels = [f for f in self.failure if f is not None]
+        return {label: labels.count(label) for label in sorted(set(labels))}
+
+
+def sensor_mjcf(text: str, feet: Sequence[str]) -> str:
+    """The MJCF ``text`` with the sensors of the module docstring for the foot ``feet``."""
+    sensors = "".join(
+        f'<contact name="{foot}_contact" geom1="{foot}" geom2="floor" data="found force" '
+        f'reduce="none" num="1"/><framepos name="{foot}_pos" objtype="site" objname="{foot}"/>'
+        f'<framelinvel name="{foot}_vel" objtype="site" objname="{foot}"/>' for foot in feet)
+    return text.replace("</mujoco>", f"  <sensor>{sensors}</sensor>\n</mujoco>")
+
+
+def step_inputs(plan, h: float) -> np.ndarray:
+    """The plan's input at the start of every step of length ``h`` over its horizon (open
+    loop, by time; (S, n_u))."""
+    starts, end = plan.mode_starts, plan.mode_starts[-1]
+    t = np.arange(int(np.floor((end - starts[0]) / h + 1e-9))) * h + starts[0]
+    i = np.clip(np.searchsorted(starts, t + 1e-12, side="right") - 1, 0, plan.n_modes - 1)
+    out = np.empty((t.size, plan.inputs[0].shape[1]))
+    for mode in range(plan.n_modes):
+        rows = np.flatnonzero(i == mode)
+        k = np.clip(np.floor((t[rows] - starts[mode]) / plan.dts[mode] + 1e-9).astype(int), 0,
+                    plan.intervals[mode] - 1)
+        out[rows] = plan.inputs[mode][k]
+    return out
+
+
+def replay_3d(robot: ms.MujocoRobot, plan, touchdown_rank: Sequence[Optional[int]],
+              p_samples, x0_samples=None, settings: Replay3dSettings = Replay3dSettings(),
+              feet_names: Optional[Sequence[str]] = None) -> Replay3d:
+    """The plan's inputs (a :class:`~sqp_robust.replays.plan.ReplayPlan`, open loop) in MuJoCo at
+    each parameter sample (rows of ``p_samples``; initial states ``x0_samples`` or the plan's
+    x0).  ``touchdown_rank[f]``: the planned order of foot f's touchdown (0 first; equal ranks
+    land together; None: never planned down).  ``robot`` must carry the sensors
+    (:func:`sensor_mjcf`, :func:`load_replay_robot`)."""
+    import mujoco
+    from mujoco import rollout
+
+    if plan.closed_loop:
+        raise ValueError("the MuJoCo replay takes open-loop plans")
+    mj, data = robot.mj, robot.data
+    k = len(robot.points)
+    if mj.nsensordata != SENSOR_WIDTH * k or len(touchdown_rank) != k:
+        raise ValueError("robot needs the replay's sensors (load_replay_robot) and one "
+                         "touchdown rank per foot")
+    P = np.atleast_2d(np.asarray(p_samples, dtype=float))
+    B, n = len(P), len(plan.x0) // 2
+    X0 = np.tile(plan.x0, (B, 1)) if x0_samples is None else np.atleast_2d(
+        np.asarray(x0_samples, dtype=float))
+    h = mj.opt.timestep
+    controls = step_inputs(plan, h)[None]
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty((1, mujoco.mj_stateSize(mj, spec)))
+    sens = np.empty((1, controls.shape[1], mj.nsensordata))
+    out = _Outcome.start(B, k)
+    names = tuple(feet_names or robot.points)
+    with rollout.Rollout(nthread=0) as runner:
+        for s in range(B):
+            robot.set_parameters(P[s])
+            mujoco.mj_resetData(mj, data)
+            robot.set_state(X0[s, :n], X0[s, n:])
+            mujoco.mj_getState(mj, data, state0[0], spec)
+            runner.rollout([mj], [data], state0, controls, nstep=controls.shape[1],
+                           sensordata=sens, skip_checks=True)
+            _label(out, s, sens[0].reshape(-1, k, SENSOR_WIDTH), h, touchdown_rank, names,
+                   settings)
+    return Replay3d(out.failure, out.when, out.touch, out.impulse)
+
+
+@dataclass
+class _Outcome:
+    failure: np.ndarray
+    when: np.ndarray
+    touch: np.ndarray
+    impulse: np.ndarray
+
+    @classmethod
+    def start(cls, count: int, feet: int) -> "_Outcome":
+        return cls(np.full(count, None, dtype=object), np.full(count, np.nan),
+                   np.full((count, feet), np.nan), np.zeros((count, feet, 2)))
+
+
+def _first(mask: np.ndarray) -> Optional[int]:
+    hits = np.flatnonzero(mask)
+    return int(hits[0]) if hits.size else None
+
+
+def _label(out: _Outcome, s: int, sens: np.ndarray, h: float, rank, names, settings) -> None:
+    """One sample's labels from its sensor record (S, k, 10) (module docstring)."""
+    steps = sens.shape[0]
+    t = np.arange(steps) * h
+    found = sens[:, :, 0] > 0
+    window = int(round(settings.impact_window / h))
+    events = []                                     # (time, label)
+    first = [_first(found[:, f]) for f in range(found.shape[1])]
+    for f, i in enumerate(first):
+        if i is None:
+            if rank[f] is not None:
+                events.append((t[-1], "missed_touchdown"))
+            continue
+        out.touch[s, f] = t[i]
+        earlier = [g for g in range(len(first)) if rank[g] is not None and rank[f] is not None
+                   and rank[g] < rank[f]]
+        if rank[f] is None or any(first[g] is None or first[g] > i for g in earlier):
+            events.append((t[i], "unplanned_contact"))
+        force = sens[:, f, 1:4]
+        hit = slice(i, min(i + window, steps))
+        impulse = force[hit].sum(axis=0) * h
+        out.impulse[s, f] = impulse[0], np.hypot(impulse[1], impulse[2])
+        ratio = settings.force_ratio
+        if ratio is not None and out.impulse[s, f, 1] > ratio * out.impulse[s, f, 0]:
+            events.append((t[min(i + window, steps - 1)], "impact_slip"))
+        after = slice(i + window, steps)
+        lift = _first(~found[after, f])
+        if lift is not None:
+            events.append((t[i + window + lift], f"{names[f]}_liftoff"))
+        speed = np.hypot(sens[after, f, 7], sens[after, f, 8])
+        slips = speed > settings.slip_speed
+        if ratio is not None:
+            slips |= np.hypot(force[after, 1], force[after, 2]) > ratio * force[after, 0]
+        slips &= found[after, f]
+        slip = _first(slips)
+        if slip is not None:
+            label = "impact_slip" if slip < window else f"{names[f]}_slip"
+            events.append((t[i + window + slip], label))
+    if events:
+        out.when[s], out.failure[s] = min(events, key=lambda e: e[0])
+
+
+def load_replay_robot(robot, coordinates, points, uncertain=(), law=ms.JointLaw(),
+                      settings: Replay3dSettings = Replay3dSettings(),
+                      gravity: float = 9.81) -> ms.MujocoRobot:
+    """The :class:`~sqp_robust.analysis.mujoco_solo3d.MujocoRobot` of a URDF robot with the
+    replay's sensors."""
+    text = ms.robot_mjcf(robot, points, payloads=ms.payloads_of(uncertain), law=law,
+                         contact=settings.contact, gravity=gravity)
+    text = sensor_mjcf(text, ms.point_names(points))
+    return ms.MujocoRobot(text, coordinates, points, ms.parameter_targets(uncertain))
