@@ -231,23 +231,43 @@ class ParameterTarget:
     axis: int = 0
 
 
-def parameter_targets(uncertain: Sequence, payload_names: Sequence[str] = ()) -> tuple:
-    """The :class:`ParameterTarget` of each of the project's uncertain specifications
-    (``LinkMass``, ``Payload``: its mass, ``LinkCom``, ``Parameter``: the ground height);
-    payload number i is body ``payload_names[i]`` (default ``payload{i}``)."""
+def _payload_specs(uncertain: Sequence) -> list:
+    from sqp_robust.model.urdf_planar import Payload
+
+    return [s for s in uncertain if isinstance(s, Payload)]
+
+
+def _position_symbols(uncertain: Sequence) -> dict:
+    """{symbol name: (payload body name, axis)} of the payload coordinates that are symbols."""
+    out = {}
+    for i, spec in enumerate(_payload_specs(uncertain)):
+        for axis, c in enumerate(spec.at):
+            if not isinstance(c, (int, float)):
+                out[str(c)] = (f"payload{i}", axis)
+    return out
+
+
+def parameter_targets(uncertain: Sequence, ground: str = "h") -> tuple:
+    """The :class:`ParameterTarget` of each of the project's uncertain specifications:
+    ``LinkMass``, ``Payload`` (its mass; payload i is body ``payload{i}``), ``LinkCom``, and a
+    ``Parameter``: a payload's coordinate where its symbol is one (``Payload(at=(…, y, …))``),
+    the ground height if named ``ground``."""
     from sqp_robust.model.urdf_planar import LinkCom, LinkMass, Parameter, Payload
 
+    positions = _position_symbols(uncertain)
     targets, k = [], 0
     for spec in uncertain:
         if isinstance(spec, LinkMass):
             targets.append(ParameterTarget("mass", spec.link))
         elif isinstance(spec, Payload):
-            name = payload_names[k] if k < len(payload_names) else f"payload{k}"
-            targets.append(ParameterTarget("mass", name))
+            targets.append(ParameterTarget("mass", f"payload{k}"))
             k += 1
         elif isinstance(spec, LinkCom):
             targets.append(ParameterTarget("com", spec.link, "xyz".index(spec.axis)))
-        elif isinstance(spec, Parameter):
+        elif isinstance(spec, Parameter) and str(spec.symbol) in positions:
+            body, axis = positions[str(spec.symbol)]
+            targets.append(ParameterTarget("position", body, axis))
+        elif isinstance(spec, Parameter) and str(spec.symbol) == ground:
             targets.append(ParameterTarget("ground"))
         else:
             raise ValueError(f"no MuJoCo counterpart of the parameter {spec!r}")
@@ -256,12 +276,15 @@ def parameter_targets(uncertain: Sequence, payload_names: Sequence[str] = ()) ->
 
 def payloads_of(uncertain: Sequence) -> tuple:
     """(link, body name, at, nominal mass) of each ``Payload`` among the project's uncertain
-    specifications, named ``payload0``, ``payload1``, … as :func:`parameter_targets` names them."""
-    from sqp_robust.model.urdf_planar import Payload
+    specifications, named ``payload0``, ``payload1``, … as :func:`parameter_targets` names them
+    (a coordinate that is a parameter at the parameter's nominal value)."""
+    from sqp_robust.model.urdf_planar import Parameter
 
-    found = [s for s in uncertain if isinstance(s, Payload)]
-    return tuple((s.link, f"payload{i}", tuple(float(c) for c in s.at), float(s.nominal))
-                 for i, s in enumerate(found))
+    nominal = {str(s.symbol): float(s.nominal) for s in uncertain if isinstance(s, Parameter)}
+    return tuple((s.link, f"payload{i}",
+                  tuple(float(c) if isinstance(c, (int, float)) else nominal[str(c)]
+                        for c in s.at), float(s.nominal))
+                 for i, s in enumerate(_payload_specs(uncertain)))
 
 
 def load_robot(robot: UrdfRobot, coordinates: Sequence[str], points, uncertain: Sequence = (),
