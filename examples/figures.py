@@ -19,6 +19,9 @@ Figures (PNG, at most 2000 px on the long side, sqp_robust.plotting):
   (docs/writing-a-model.md);
 * ``urdf_solo_landing.png`` — the planar Solo-12 from its URDF, nominal and robust plans
   (docs/urdf.md; drawn by examples/urdf_robot.py);
+* ``solo12_3d_snapshots.png`` — Solo-12 in 3-D (examples/solo12_3d.py), the nominal plan of
+  examples/solo12_3d_landing.json in five snapshots (links between frame origins, feet, base
+  box; sqp_robust.plotting.snapshots3d, docs/urdf.md);
 * ``mpc_planar_quadruped.png`` (6 samples of the ×1 set, RTI every 20 ms) and
   ``mpc_slip_hopper.png`` (4 samples of the ×2 set, every 50 ms) — open-loop replays of the
   contact-robust plan against the closed loop, with the plan's tubes (docs/mpc.md).
@@ -118,6 +121,31 @@ def urdf():
         return {"urdf_solo_landing.png": (Path(tmp) / "solo.png").read_bytes()}
 
 
+def solo12_3d(result_path=None):
+    """Solo-12 in 3-D: snapshots of the landing's nominal plan (solved here, or read from
+    ``result_path``), the poses from the URDF (sqp_robust.analysis.pose3d)."""
+    from sqp_robust.analysis import pose3d
+    from sqp_robust.model import read_urdf
+    from sqp_robust.plotting.snapshots3d import snapshots_3d
+
+    model = load_model_file(ROOT / "examples" / "solo12_3d.py")
+    problem = sr.load_problem(ROOT / "examples" / "solo12_3d_landing.json", model=model)
+    if result_path is None:
+        result = sr.solve(problem, "nominal")
+        print(f"  {problem.name} nominal: {result.status}, cost {result.cost:.5g}")
+        data = result.to_json()
+    else:
+        data = json.loads(Path(result_path).read_text())
+    robot = read_urdf(ROOT / "models" / "urdf" / "solo12.urdf")
+    t, x = pose3d.result_trajectory(data)
+    feet = [f"{leg}_FOOT" for leg in ("FL", "FR", "HL", "HR")]
+    frames = pose3d.snapshots_of(robot, t, x, feet, count=5)
+    modes = " → ".join(m["name"] for m in data["modes"])
+    title = (f"{problem.name}, {data.get('formulation', 'nominal')} plan ({modes}), cost "
+             f"{data['cost']:.4g}")
+    return {"solo12_3d_snapshots.png": snapshots_3d(frames, title)}
+
+
 def mpc():
     from dataclasses import replace
 
@@ -131,7 +159,7 @@ def mpc():
 
 
 FIGURES = {"slip": slip, "quadruped": quadruped, "ball": ball, "sweeps": sweeps,
-           "user_model": user_model, "urdf": urdf, "mpc": mpc}
+           "user_model": user_model, "urdf": urdf, "mpc": mpc, "solo12_3d": solo12_3d}
 
 
 def main():

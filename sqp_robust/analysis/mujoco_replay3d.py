@@ -49,12 +49,14 @@ class Replay3dSettings:
 @dataclass(frozen=True)
 class Replay3d:
     """Per sample: the first failure label (None) and time, each foot's first contact time
-    (B, k; NaN: none) and its impact impulse (Λ_n, |Λ_t|) over the impact window (B, k, 2)."""
+    (B, k; NaN: none) and its impact impulse (Λ_n, |Λ_t|) over the impact window (B, k, 2),
+    and the state at the horizon's end in the project's coordinates (B, n_x)."""
 
     failure: np.ndarray
     failure_time: np.ndarray
     touchdowns: np.ndarray
     impulses: np.ndarray
+    final_x: np.ndarray
 
     def counts(self) -> dict:
         labels = [f for f in self.failure if f is not None]
@@ -112,6 +114,8 @@ def replay_3d(robot: ms.MujocoRobot, plan, touchdown_rank: Sequence[Optional[int
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state0 = np.empty((1, mujoco.mj_stateSize(mj, spec)))
     sens = np.empty((1, controls.shape[1], mj.nsensordata))
+    states = np.empty((1, controls.shape[1], state0.shape[1]))
+    final = np.empty((B, 2 * n))
     out = _Outcome.start(B, k)
     names = tuple(feet_names or robot.points)
     with rollout.Rollout(nthread=0) as runner:
@@ -121,10 +125,12 @@ def replay_3d(robot: ms.MujocoRobot, plan, touchdown_rank: Sequence[Optional[int
             robot.set_state(X0[s, :n], X0[s, n:])
             mujoco.mj_getState(mj, data, state0[0], spec)
             runner.rollout([mj], [data], state0, controls, nstep=controls.shape[1],
-                           sensordata=sens, skip_checks=True)
+                           state=states, sensordata=sens, skip_checks=True)
+            last = states[0, -1, 1:]                 # (time, qpos, qvel, …)
+            final[s] = np.concatenate(ms.from_mujoco(last[:mj.nq], last[mj.nq:mj.nq + mj.nv]))
             _label(out, s, sens[0].reshape(-1, k, SENSOR_WIDTH), h, touchdown_rank, names,
                    settings)
-    return Replay3d(out.failure, out.when, out.touch, out.impulse)
+    return Replay3d(out.failure, out.when, out.touch, out.impulse, final)
 
 
 @dataclass

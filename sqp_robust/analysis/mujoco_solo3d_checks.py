@@ -132,3 +132,30 @@ def impact_impulses(robot: ms.MujocoRobot, q, v, p, contacts: Sequence[int],
     finally:
         mj.opt.gravity[:] = saved
     return impulse
+
+
+def model_flight_error(model, robot: ms.MujocoRobot, states, inputs, parameters,
+                       mode: str = "flight") -> float:
+    """:func:`flight_acceleration_error` against a compiled model's contact-free mode
+    ``mode`` (its joint law included: MuJoCo's actuators must carry the same
+    :class:`~sqp_robust.analysis.mujoco_solo3d.JointLaw`), all samples in one batched call."""
+    import mujoco
+
+    mj, data = robot.mj, robot.data
+    X, U, P = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (states, inputs, parameters))
+    n = X.shape[1] // 2
+    ours = model.mode(mode).dynamics(model.stack(X, U, P, 0.0))[0].value[:, n:]
+    saved = mj.opt.disableflags
+    mj.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    worst = 0.0
+    try:
+        for x, u, p, a in zip(X, U, P, ours):
+            robot.set_parameters(p)
+            robot.set_state(x[:n], x[n:])
+            data.ctrl[:] = u
+            mujoco.mj_forward(mj, data)
+            theirs = ms.acceleration_from_mujoco(x[:n], x[n:], data.qacc)
+            worst = max(worst, float(np.abs(theirs - a).max() / max(1.0, np.abs(a).max())))
+    finally:
+        mj.opt.disableflags = saved
+    return worst

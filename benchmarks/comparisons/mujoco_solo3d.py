@@ -1,0 +1,275 @@
+"""Solo-12 in 3-D in MuJoCo (issue 35, item 6; needs the ``validate`` extra).
+
+    python -m benchmarks.comparisons.mujoco_solo3d [NAME=RESULT.json …] [--problem P.json]
+        [--samples 625] [--seeds 0] [--settings base,sticking,soft,fine] [--json OUT]
+
+Prints first the MJCF's agreement with the project's 3-D dynamics: the flight accelerations of
+``examples/solo12_3d.py``'s compiled model (its joint law) at 50 random states, inputs and
+parameters; the 4-foot stance against the KKT solution (rigid3d ``ConstrainedDynamics``) at the
+default soft contact and at a hard one; the plastic impacts' impulses of 1, 2 and 4 feet.  Then
+a plan's touchdown times and final state at nominal parameters, MuJoCo (1e-5 s) against the
+project's accurate replay, and each planned impact's impulse ratio |Λ_t|/Λ_n (the project's
+plastic impact at the replay's pre-impact state; MuJoCo's impulse over the impact window)
+against μ.  Without result files the plan is a hand-made one (zero feed-forward: the joint
+law's PD hold) — ``hand``.  Then per plan and contact setting the failures over ``--samples``
+of the Monte Carlo's samples (``sample_parameters``, ellipsoid, per seed) with the replay's
+labels (``sqp_robust.analysis.mujoco_replay3d``).
+
+Settings (``SETTINGS``): ``base`` — time step 5e-5 s, time constant 2e-4 s, damping ratio 10,
+impedance 0.95, Coulomb μ as the model's, foot spheres of 1 mm; ``sticking`` — the same with
+μ = 10 and a slip when |F_t| > μ_model F_n or the impact impulse leaves the cone; ``soft`` —
+time constant 1e-3 s; ``fine`` — time step 2e-5 s.
+"""
+
+import argparse
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "examples" / "solo12_3d.py"
+FEET = ("FL", "FR", "HL", "HR")
+
+
+def _example():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("solo12_3d_example", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _uncertain():
+    """The uncertain parameters of examples/solo12_3d.py's ``robot()`` (checked against the
+    compiled model's names and nominal values in :func:`setup`)."""
+    import sympy as sp
+
+    from sqp_robust.model import LinkMass, Parameter, Payload
+
+    return [LinkMass("base_link", "m_base", delta=0.15),
+            Payload("base_link", "m_payload", at=(0.05, sp.Symbol("y_payload"), 0.04),
+                    nominal=0.3, delta=0.2),
+            Parameter("y_payload", nominal=0.04, delta=0.02), Parameter("h", nominal=0.0, delta=0.02)]
+
+
+def setup():
+    """(compiled model, example module, URDF robot, coordinates, joint law, uncertain)."""
+    from sqp_robust.analysis import mujoco_solo3d as ms
+    from sqp_robust.compiled import load_model_file
+    from sqp_robust.compiled.rigid3d.tree import BASE_NAMES
+    from sqp_robust.model import read_urdf
+
+    model = load_model_file(EXAMPLE)
+    example = _example()
+    uncertain = _uncertain()
+    names = tuple(str(s.symbol) for s in uncertain)
+    assert names == tuple(model.parameter_names), (names, model.parameter_names)
+    robot = read_urdf(ROOT / "models" / "urdf" / "solo12.urdf")
+    joints = [j.name for j in robot.tree_order() if j.movable]
+    law = ms.JointLaw(example.KP, example.KD, tuple(example.STANCE[j] for j in joints))
+    return model, example, robot, BASE_NAMES + tuple(joints), law, uncertain
+
+
+def settings_named(name: str, mu: float):
+    from sqp_robust.analysis import mujoco_replay3d as mr3
+    from sqp_robust.analysis import mujoco_solo3d as ms
+
+    base = mr3.Replay3dSettings(contact=ms.Contact3d(friction=mu))
+    if name == "base":
+        return base
+    if name == "sticking":
+        return replace(base, contact=replace(base.contact, friction=10.0), force_ratio=mu)
+    if name == "soft":
+        return replace(base, contact=replace(base.contact, time_constant=1e-3))
+    if name == "fine":
+        return replace(base, contact=replace(base.contact, timestep=2e-5))
+    if name == "nominal_check":
+        return replace(base, contact=replace(base.contact, timestep=1e-5))
+    raise ValueError(name)
+
+
+def validation(model, robot, coordinates, law, uncertain, tree_functions):
+    from sqp_robust.analysis import mujoco_solo3d as ms
+    from sqp_robust.analysis import mujoco_solo3d_checks as mc
+    from sqp_robust.compiled.rigid3d.contact import RigidBodyDynamics
+    from sqp_robust.compiled.rigid3d.impact import plastic_impact
+
+    points = tuple((f"{leg}_FOOT", (0.0, 0.0, 0.0)) for leg in FEET)
+    rng = np.random.default_rng(0)
+    n, nominal = 18, np.asarray(model.nominal_parameters)
+    X = np.concatenate([rng.uniform(-1.0, 1.0, (50, n)), rng.uniform(-3, 3, (50, n))], axis=1)
+    X[:, 2] += 1.0
+    U = rng.uniform(-2, 2, (50, 12))
+    P = nominal + rng.uniform(-1, 1, (50, 4)) * np.array([0.15, 0.2, 0.02, 0.02])
+    out = {}
+    rob = ms.load_robot(robot, coordinates, points, uncertain, law)
+    out["flight_model"] = mc.model_flight_error(model, rob, X, U, P)
+    rb = RigidBodyDynamics(tree_functions)
+    stand = np.concatenate([[0, 0, 0.25, 0, 0, 0], law.rest])
+    cases = []
+    while len(cases) < 10:
+        q = stand + rng.uniform(-0.2, 0.2, n)
+        q[3] = rng.uniform(-np.pi, np.pi)
+        p = nominal + rng.uniform(-1, 1, 4) * np.array([0.15, 0.2, 0.02, 0.02])
+        q = mc.feet_on_floor(tree_functions, q, range(4), p[3])
+        v = mc.still_feet(tree_functions, q, rng.uniform(-0.3, 0.3, n), range(4))
+        u = rng.uniform(-0.3, 0.3, 12)
+        lam = rb.constrained(q, v, u, p, range(4)).forces.reshape(4, 3)
+        if lam[:, 2].min() > 0.5 and (np.hypot(lam[:, 0], lam[:, 1]) / lam[:, 2]).max() < 2:
+            cases.append((np.concatenate([q, v]), u, p))
+    for label, d, r in (("soft 0.95, 1 mm", 0.95, 1e-3), ("hard 0.9999, 1 mm", 0.9999, 1e-3),
+                        ("hard 0.9999, 1e-7 m", 0.9999, 1e-7)):
+        stance = ms.load_robot(robot, coordinates, points, uncertain,
+                               contact=ms.Contact3d(impedance=d, foot_radius=r, friction=10.0))
+        stance.mj.opt.tolerance, stance.mj.opt.iterations = 1e-14, 200
+        out[f"stance {label}"] = mc.stance_errors(stance, rb, *zip(*cases), range(4), 3)
+    p = nominal.copy()
+    for contacts, pitch, roll in (((0,), 0.15, -0.2), ((0, 2), 0.0, -0.2), ((0, 1, 2, 3), 0, 0)):
+        q = stand.copy()
+        q[4], q[5] = pitch, roll
+        q = mc.feet_on_floor(tree_functions, q, contacts, p[3])
+        v = np.zeros(n)
+        v[:4] = (0.4, 0.3, -1.0, 0.5)
+        plastic = plastic_impact(rb, q, v, p, contacts).impulses.reshape(-1, 3)
+        for r in (1e-3, 1e-6):
+            hit = ms.load_robot(robot, coordinates, points, uncertain,
+                                contact=ms.Contact3d(timestep=1e-5, friction=10.0, foot_radius=r))
+            got = mc.impact_impulses(hit, q, v, p, contacts, 2e-3)
+            out[f"impact {contacts} r={r:g}"] = float(np.abs(got - plastic).max()
+                                                      / np.abs(plastic).max())
+    return out
+
+
+def hand_plan(model):
+    from sqp_robust.replays.plan import ReplayPlan
+
+    stand = np.zeros(12)
+    stand[1::3], stand[2::3] = (0.8, 0.8, -0.8, -0.8), (-1.6, -1.6, 1.6, 1.6)
+    q0 = np.concatenate([[0, 0, 0.28, 0, 0.08, -0.05], stand])
+    v0 = np.zeros(18)
+    v0[:4] = (0.3, 0.2, -0.5, 0.5)
+    n = (5, 2, 2, 5)
+    return ReplayPlan(modes=("flight", "FL", "FL_FR", "FL_FR_HL"), intervals=n,
+                      dts=(0.02, 0.01, 0.01, 0.02), inputs=tuple(np.zeros((k, 12)) for k in n),
+                      x0=np.concatenate([q0, v0]))
+
+
+def ranks_of(plan):
+    """Each foot's planned touchdown order from the plan's mode names (feet joined by '_')."""
+    rank = {}
+    for i, mode in enumerate(plan.modes):
+        for foot in (mode.split("_") if mode != "flight" else ()):
+            rank.setdefault(foot, i)
+    return tuple(rank.get(f) for f in FEET)
+
+
+def planned_impacts(model, plan, p):
+    """Per planned switch: {foot: |Λ_t|/Λ_n} of every foot in contact after it — the
+    project's plastic impact in the accurate replay at nominal p, read back from the
+    transition's impulse-pyramid rows (4 facets: Λ_x = (r₂ − r₀)/2, Λ_y = (r₃ − r₁)/2,
+    Λ_z its own row) — and the replay (without those checks)."""
+    from sqp_robust.replays.engine import replay
+    from sqp_robust.replays.options import IntegratorOptions
+
+    impacts = tuple((j, c, "impact_slip") for j in range(plan.n_modes - 1)
+                    for c in model.transition(plan.modes[j], plan.modes[j + 1]).constraint_names)
+    checked = replace(plan, impacts=impacts)
+    values = replay(model, checked, p[None], record=False, options=IntegratorOptions(),
+                    follow=np.ones(1, dtype=bool)).impact_values
+    out = []
+    for j in range(plan.n_modes - 1):
+        names = model.transition(plan.modes[j], plan.modes[j + 1]).constraint_names
+        row = dict(zip(names, values[j][0]))
+        ratios = {}
+        for foot in plan.modes[j + 1].split("_"):
+            r = [row[f"{foot}_impact_facet{i}"] for i in range(4)]
+            lx, ly, lz = (r[2] - r[0]) / 2, (r[3] - r[1]) / 2, row[f"{foot}_impulse_z"]
+            ratios[foot] = float(np.hypot(lx, ly) / lz)
+        out.append(ratios)
+    rep = replay(model, plan, p[None], record=False, options=IntegratorOptions())
+    return rep, out
+
+
+def main():
+    from sqp_robust.analysis import mujoco_replay3d as mr3
+    from sqp_robust.analysis.sampling import sample_parameters
+    from sqp_robust.compiled.kinds.rigid3d import tree_functions
+    from sqp_robust.replays.plan import ReplayPlan
+    from sqp_robust.results.solve_result import as_solve_result
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("plans", nargs="*", help="NAME=RESULT.json")
+    parser.add_argument("--problem", default=str(ROOT / "examples" / "solo12_3d_landing.json"))
+    parser.add_argument("--samples", type=int, default=625)
+    parser.add_argument("--seeds", default="0")
+    parser.add_argument("--settings", default="base,sticking,soft,fine")
+    parser.add_argument("--no-validation", action="store_true")
+    parser.add_argument("--json")
+    args = parser.parse_args()
+    model, example, robot, coordinates, law, uncertain = setup()
+    fns = tree_functions(model.module)
+    report = {}
+    if not args.no_validation:
+        report["validation"] = validation(model, robot, coordinates, law, uncertain, fns)
+        for key, value in report["validation"].items():
+            print(f"validation {key}: {value}")
+    plans, problem = {}, None
+    if args.plans:
+        from sqp_robust.problem.loading import load_problem
+
+        problem = load_problem(args.problem, model=model)
+        for item in args.plans:
+            name, path = item.split("=", 1)
+            result = as_solve_result(json.loads(Path(path).read_text()), problem)
+            plans[name] = ReplayPlan.from_result(result, problem)
+    else:
+        plans["hand"] = hand_plan(model)
+    points = tuple((f"{leg}_FOOT", (0.0, 0.0, 0.0)) for leg in FEET)
+    nominal = np.asarray(model.nominal_parameters)
+    for name, plan in plans.items():
+        rank = ranks_of(plan)
+        rep, impacts = planned_impacts(model, plan, nominal)
+        check = settings_named("nominal_check", example.FRICTION)
+        rob = mr3.load_replay_robot(robot, coordinates, points, uncertain, law, check)
+        mj = mr3.replay_3d(rob, plan, rank, nominal[None], settings=check, feet_names=FEET)
+        ours = rep.switch_times[0]
+        theirs = [mj.touchdowns[0, FEET.index(m.split("_")[-1])] for m in plan.modes[1:]]
+        entry = {"rank": rank, "switch_times_project": ours.tolist(),
+                 "touchdowns_mujoco": [float(t) for t in theirs],
+                 "final_state_error": float(np.abs(mj.final_x[0] - rep.final_x[0]).max()),
+                 "nominal_label": mj.failure[0], "project_impact_ratios": impacts,
+                 "mujoco_impact_ratios": (mj.impulses[0, :, 1] / mj.impulses[0, :, 0]).tolist()}
+        print(f"{name}: {json.dumps(entry)}")
+        for setting in args.settings.split(","):
+            st = settings_named(setting, example.FRICTION)
+            rob = mr3.load_replay_robot(robot, coordinates, points, uncertain, law, st)
+            for seed in (int(s) for s in args.seeds.split(",")):
+                if problem is not None:
+                    P = sample_parameters(problem.p_nominal, problem.delta_max, args.samples,
+                                          "ellipsoid", seed)
+                else:
+                    P = sample_parameters(nominal, np.array([0.15, 0.2, 0.02, 0.02]),
+                                          args.samples, "ellipsoid", seed)
+                start = time.perf_counter()
+                res = mr3.replay_3d(rob, plan, rank, P, settings=st, feet_names=FEET)
+                took = time.perf_counter() - start
+                failed = int(np.sum(res.failure != None))  # noqa: E711
+                ratios = res.impulses[:, :, 1] / np.where(res.impulses[:, :, 0] > 0,
+                                                          res.impulses[:, :, 0], np.nan)
+                entry[f"{setting} seed {seed}"] = {
+                    "failed": failed, "samples": len(P), "counts": res.counts(),
+                    "impulse_ratio_max": np.nanmax(ratios, axis=0).tolist(), "seconds": took}
+                print(f"  {setting} seed {seed}: {failed}/{len(P)} {res.counts()} "
+                      f"max |Λt|/Λn per foot {np.round(np.nanmax(ratios, axis=0), 3).tolist()} "
+                      f"({took:.1f} s)")
+        report[name] = entry
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=1, default=str))
+
+
+if __name__ == "__main__":
+    main()
