@@ -144,3 +144,67 @@ def test_compliant_impact_impulse_matches_the_plastic_impact(contacts):
         robot = _robot(timestep=1e-5, friction=10.0, foot_radius=radius)
         got = mc.impact_impulses(robot, q, v, p, contacts, 2e-3)
         assert np.abs(got - plastic).max() < tol * np.abs(plastic).max(), (got, plastic)
+
+
+@pytest.fixture(scope="module")
+def landing():
+    """examples/solo12_3d.py compiled, and its robot in MuJoCo with the same joint law."""
+    import sympy as sp
+
+    from sqp_robust.compiled.rigid3d.tree import BASE_NAMES
+    from sqp_robust.compiled.usermodel import load_model_file
+    from sqp_robust.model import LinkMass, Parameter, Payload
+    from tests.urdf_cases import ROOT
+
+    model = load_model_file(ROOT / "examples" / "solo12_3d.py")
+    uncertain = [LinkMass("base_link", "m_base"),
+                 Payload("base_link", "m_payload", at=(0.05, sp.Symbol("y_payload"), 0.04),
+                         nominal=0.3),
+                 Parameter("y_payload", nominal=0.04), Parameter("h")]
+    assert tuple(model.parameter_names) == tuple(str(s.symbol) for s in uncertain)
+    robot = read_urdf(SOLO_URDF)
+    joints = [j.name for j in robot.tree_order() if j.movable]
+    stand = {f"{leg}_{j}": v for leg in ("FL", "FR", "HL", "HR")
+             for j, v in (("HAA", 0.0), ("HFE", 0.8 if leg[0] == "F" else -0.8),
+                          ("KFE", -1.6 if leg[0] == "F" else 1.6))}
+    law = ms.JointLaw(3.0, 0.15, tuple(stand[j] for j in joints))
+    points = tuple((f"{leg}_FOOT", (0.0, 0.0, 0.0)) for leg in ("FL", "FR", "HL", "HR"))
+    return model, robot, BASE_NAMES + tuple(joints), points, law, uncertain
+
+
+def test_the_landing_models_flight_with_its_joint_law_matches_mujoco(landing):
+    """The compiled model's flight mode (τ = u − 3 (q − q_stand) − 0.15 q̇, the payload's
+    lateral position a parameter) against MuJoCo's actuators at 30 random states."""
+    model, robot, coordinates, points, law, uncertain = landing
+    rng = np.random.default_rng(2)
+    X = np.concatenate([rng.uniform(-1, 1, (30, 18)), rng.uniform(-3, 3, (30, 18))], axis=1)
+    U = rng.uniform(-2, 2, (30, 12))
+    P = np.asarray(model.nominal_parameters) + rng.uniform(-1, 1, (30, 4)) * (0.15, 0.2, 0.02, 0.02)
+    rob = ms.load_robot(robot, coordinates, points, uncertain, law)
+    assert mc.model_flight_error(model, rob, X, U, P) < 1e-9
+
+
+def test_touchdown_times_of_a_plan_match_the_accurate_replay(landing):
+    """A hand-made plan of the landing's modes (zero feed-forward: the PD hold), nominal
+    parameters: MuJoCo's (1e-5 s) first contact of FL, FR, HL within 2e-5 s of the accurate
+    replay's switch times."""
+    from sqp_robust.analysis import mujoco_replay3d as mr3
+    from sqp_robust.replays.engine import replay
+    from sqp_robust.replays.options import IntegratorOptions
+    from sqp_robust.replays.plan import ReplayPlan
+
+    model, robot, coordinates, points, law, uncertain = landing
+    q0 = np.concatenate([[0, 0, 0.28, 0, 0.08, -0.05], law.rest])
+    v0 = np.zeros(18)
+    v0[:4] = (0.3, 0.2, -0.5, 0.5)
+    n = (5, 2, 2, 5)
+    plan = ReplayPlan(("flight", "FL", "FL_FR", "FL_FR_HL"), n, (0.02, 0.01, 0.01, 0.02),
+                      tuple(np.zeros((k, 12)) for k in n), np.concatenate([q0, v0]))
+    p = np.asarray(model.nominal_parameters)
+    ours = replay(model, plan, p[None], record=False, options=IntegratorOptions()).switch_times[0]
+    settings = mr3.Replay3dSettings(contact=ms.Contact3d(timestep=1e-5, friction=0.6))
+    rob = mr3.load_replay_robot(robot, coordinates, points, uncertain, law, settings)
+    theirs = mr3.replay_3d(rob, plan, (0, 1, 2, None), p[None], settings=settings).touchdowns[0]
+    assert np.all(np.diff(ours) > 0.01)
+    np.testing.assert_allclose(theirs[:3], ours, atol=2e-5)
+    assert not theirs[3] <= ours[-1]          # HR (held up) not before the tripod
