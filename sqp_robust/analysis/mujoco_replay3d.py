@@ -31,6 +31,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from sqp_robust.analysis import mujoco_solo3d as ms
+from sqp_robust.analysis.mujoco_replay import MujocoReplay
 
 SENSOR_WIDTH = 10           # per foot: found, force (3), position (3), velocity (3)
 
@@ -47,20 +48,13 @@ class Replay3dSettings:
 
 
 @dataclass(frozen=True)
-class Replay3d:
-    """Per sample: the first failure label (None) and time, each foot's first contact time
-    (B, k; NaN: none) and its impact impulse (Λ_n, |Λ_t|) over the impact window (B, k, 2),
-    and the state at the horizon's end in the project's coordinates (B, n_x)."""
+class Replay3d(MujocoReplay):
+    """The planar replay's record (:class:`~sqp_robust.analysis.mujoco_replay.MujocoReplay`:
+    per sample the first failure label (None) and time, each foot's first contact time (B, k;
+    NaN: none)) with each foot's impact impulse as (Λ_n, |Λ_t|) over the impact window
+    (B, k, 2), and the state at the horizon's end in the project's coordinates (B, n_x)."""
 
-    failure: np.ndarray
-    failure_time: np.ndarray
-    touchdowns: np.ndarray
-    impulses: np.ndarray
-    final_x: np.ndarray
-
-    def counts(self) -> dict:
-        labels = [f for f in self.failure if f is not None]
-        return {label: labels.count(label) for label in sorted(set(labels))}
+    final_x: Optional[np.ndarray] = None
 
 
 def sensor_mjcf(text: str, feet: Sequence[str]) -> str:
