@@ -20,7 +20,7 @@ Figures (PNG, at most 2000 px on the long side, sqp_robust.plotting):
 * ``urdf_solo_landing.png`` — the planar Solo-12 from its URDF, nominal and robust plans
   (docs/urdf.md; drawn by examples/urdf_robot.py);
 * ``solo12_3d_snapshots.png`` — Solo-12 in 3-D (examples/solo12_3d.py), the nominal plan of
-  examples/solo12_3d_landing.json in five snapshots (links between frame origins, feet, base
+  examples/solo12_3d_landing.json (as the accurate replay runs it) in five snapshots (links between frame origins, feet, base
   box; sqp_robust.plotting.snapshots3d, docs/urdf.md);
 * ``mpc_planar_quadruped.png`` (6 samples of the ×1 set, RTI every 20 ms) and
   ``mpc_slip_hopper.png`` (4 samples of the ×2 set, every 50 ms) — open-loop replays of the
@@ -123,26 +123,38 @@ def urdf():
 
 def solo12_3d(result_path=None):
     """Solo-12 in 3-D: snapshots of the landing's nominal plan (solved here, or read from
-    ``result_path``), the poses from the URDF (sqp_robust.analysis.pose3d)."""
+    ``result_path``; ``result_path="guess"``: the problem's initial guess) as the accurate
+    replay runs it at nominal parameters, the poses from the URDF (sqp_robust.analysis.pose3d)."""
+    import numpy as np
+
     from sqp_robust.analysis import pose3d
     from sqp_robust.model import read_urdf
     from sqp_robust.plotting.snapshots3d import snapshots_3d
+    from sqp_robust.problem.layout import initial_guess, plan_layout
+    from sqp_robust.replays.plan import ReplayPlan
+    from sqp_robust.results.solve_result import as_solve_result
 
     model = load_model_file(ROOT / "examples" / "solo12_3d.py")
     problem = sr.load_problem(ROOT / "examples" / "solo12_3d_landing.json", model=model)
-    if result_path is None:
-        result = sr.solve(problem, "nominal")
-        print(f"  {problem.name} nominal: {result.status}, cost {result.cost:.5g}")
-        data = result.to_json()
+    if result_path == "guess":
+        plan = ReplayPlan.from_decision(problem, plan_layout(problem), initial_guess(problem))
+        what = "initial guess (not a solved plan)"
     else:
-        data = json.loads(Path(result_path).read_text())
+        if result_path is None:
+            result = sr.solve(problem, "nominal")
+            print(f"  {problem.name} nominal: {result.status}, cost {result.cost:.5g}")
+        else:
+            result = as_solve_result(json.loads(Path(result_path).read_text()), problem)
+        plan = ReplayPlan.from_result(result, problem)
+        what = f"{result.formulation} plan, cost {result.cost:.4g}"
+    rep = sr.replay(model, plan, np.asarray(problem.p_nominal)[None], record=True,
+                    options=sr.IntegratorOptions())
+    t, x = pose3d.replay_trajectory(rep)
     robot = read_urdf(ROOT / "models" / "urdf" / "solo12.urdf")
-    t, x = pose3d.result_trajectory(data)
     feet = [f"{leg}_FOOT" for leg in ("FL", "FR", "HL", "HR")]
     frames = pose3d.snapshots_of(robot, t, x, feet, count=5)
-    modes = " → ".join(m["name"] for m in data["modes"])
-    title = (f"{problem.name}, {data.get('formulation', 'nominal')} plan ({modes}), cost "
-             f"{data['cost']:.4g}")
+    title = (f"{problem.name}: {what}, accurate replay at nominal parameters "
+             f"({' → '.join(plan.modes)})")
     return {"solo12_3d_snapshots.png": snapshots_3d(frames, title)}
 
 

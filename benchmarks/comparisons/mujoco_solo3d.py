@@ -1,6 +1,6 @@
 """Solo-12 in 3-D in MuJoCo (issue 35, item 6; needs the ``validate`` extra).
 
-    python -m benchmarks.comparisons.mujoco_solo3d [NAME=RESULT.json …] [--problem P.json]
+    python -m benchmarks.comparisons.mujoco_solo3d [NAME=RESULT.json|NAME=guess …] [--problem P.json]
         [--samples 625] [--seeds 0] [--settings base,sticking,soft,fine] [--json OUT]
 
 Prints first the MJCF's agreement with the project's 3-D dynamics: the flight accelerations of
@@ -11,7 +11,7 @@ a plan's touchdown times and final state at nominal parameters, MuJoCo (1e-5 s) 
 project's accurate replay, and each planned impact's impulse ratio |Λ_t|/Λ_n (the project's
 plastic impact at the replay's pre-impact state; MuJoCo's impulse over the impact window)
 against μ.  Without result files the plan is a hand-made one (zero feed-forward: the joint
-law's PD hold) — ``hand``.  Then per plan and contact setting the failures over ``--samples``
+law's PD hold) — ``hand``; ``NAME=guess``: the problem's initial guess as a plan.  Then per plan and contact setting the failures over ``--samples``
 of the Monte Carlo's samples (``sample_parameters``, ellipsoid, per seed) with the replay's
 labels (``sqp_robust.analysis.mujoco_replay3d``).
 
@@ -224,6 +224,12 @@ def main():
         problem = load_problem(args.problem, model=model)
         for item in args.plans:
             name, path = item.split("=", 1)
+            if path == "guess":             # the problem's initial guess, as a plan
+                from sqp_robust.problem.layout import initial_guess, plan_layout
+
+                plans[name] = ReplayPlan.from_decision(problem, plan_layout(problem),
+                                                       initial_guess(problem))
+                continue
             result = as_solve_result(json.loads(Path(path).read_text()), problem)
             plans[name] = ReplayPlan.from_result(result, problem)
     else:

@@ -80,3 +80,16 @@ def result_trajectory(result: dict) -> tuple[np.ndarray, np.ndarray]:
     t = np.concatenate([np.asarray(m["t"], dtype=float) for m in result["modes"]])
     x = np.concatenate([np.asarray(m["x"], dtype=float) for m in result["modes"]])
     return t, x
+
+
+def replay_trajectory(replay, sample: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(times, states) of one sample of a recorded replay (``replay(..., record=True)``): its
+    planned modes' sub-step points where the sample is in that mode, in time order."""
+    times, states = [], []
+    for record in replay.modes:
+        inside = np.asarray(record.in_mode)[sample].reshape(-1)
+        times.append(np.asarray(record.t).reshape(-1)[inside])
+        states.append(np.asarray(record.x)[sample].reshape(-1, record.x.shape[-1])[inside])
+    t, x = np.concatenate(times), np.concatenate(states)
+    order = np.argsort(t, kind="stable")
+    return t[order], x[order]
