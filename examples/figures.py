@@ -19,8 +19,9 @@ Figures (PNG, at most 2000 px on the long side, sqp_robust.plotting):
   (docs/writing-a-model.md);
 * ``urdf_solo_landing.png`` — the planar Solo-12 from its URDF, nominal and robust plans
   (docs/urdf.md; drawn by examples/urdf_robot.py);
-* ``solo12_3d_snapshots.png`` — Solo-12 in 3-D (examples/solo12_3d.py), the nominal plan of
-  examples/solo12_3d_landing.json (as the accurate replay runs it) in five snapshots (links between frame origins, feet, base
+* ``solo12_3d_snapshots.png`` — Solo-12 in 3-D (examples/solo12_3d.py): the initial guess of
+  examples/solo12_3d_landing.json (``solo12_3d("guess")``; ``solo12_3d()`` solves the nominal
+  plan, ``solo12_3d(RESULT)`` draws a saved one) as the accurate replay runs it, five snapshots (links between frame origins, feet, base
   box; sqp_robust.plotting.snapshots3d, docs/urdf.md);
 * ``mpc_planar_quadruped.png`` (6 samples of the ×1 set, RTI every 20 ms) and
   ``mpc_slip_hopper.png`` (4 samples of the ×2 set, every 50 ms) — open-loop replays of the
@@ -171,7 +172,8 @@ def mpc():
 
 
 FIGURES = {"slip": slip, "quadruped": quadruped, "ball": ball, "sweeps": sweeps,
-           "user_model": user_model, "urdf": urdf, "mpc": mpc, "solo12_3d": solo12_3d}
+           "user_model": user_model, "urdf": urdf, "mpc": mpc,
+           "solo12_3d": lambda: solo12_3d("guess")}
 
 
 def main():
