@@ -30,7 +30,7 @@ def test_the_generated_kinds_are_known():
 def test_an_unknown_dynamics_kind_is_refused_naming_it():
     module = _module_with(lambda meta: meta["modes"][1].update(kind="hamiltonian"))
     with pytest.raises(UnknownKindError, match=r"mode stance: unknown dynamics kind "
-                                               r"'hamiltonian' \(known: explicit, lagrangian\)"):
+                                               r"'hamiltonian' \(known: explicit, lagrangian, rigid3d\)"):
         CompiledModel(module)
 
 
