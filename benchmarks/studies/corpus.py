@@ -36,8 +36,8 @@ grazing report), ``stagnation`` (a stage with a fallback ends when it crawls),
 ``StencilReplays``: without it, it replays the plan again),
 and ``--exact-stationary on|off`` sets ``solver.exact_stationary`` of every plan (a
 stationary run of exact DAQP steps ends at once, where the tail's estimated rest is within
-10 × tolerance, instead of first tightening the QP tolerance; ``--with exact_stationary``:
-``on``).  ``--globalisation merit`` solves every plan with the ℓ1-merit line search alone
+10 × tolerance, instead of first tightening the QP tolerance; the older spelling
+``--with exact_stationary`` still means ``on``, with a warning).  ``--globalisation merit`` solves every plan with the ℓ1-merit line search alone
 (``solver.globalisation``; default: each problem's own, ``auto`` unless it says; also
 ``filter``, ``trust_region``).  ``--plans first_order,contact_robust`` solves only those
 plans; ``--samples 0`` skips the Monte Carlo replays (lever-alone measurements).
@@ -269,7 +269,7 @@ def main(argv=None) -> int:
     parser.add_argument("--without", default="",
                         help=f"levers switched off, comma-separated ({', '.join(LEVERS)})")
     parser.add_argument("--with", dest="with_", default="", choices=["", "exact_stationary"],
-                        help="a lever measured and not kept: exact_stationary")
+                        help="deprecated: --exact-stationary on (one door for one option)")
     parser.add_argument("--globalisation", choices=list(GLOBALISATIONS), default="",
                         help="solver.globalisation of every plan (default: the problem's)")
     parser.add_argument("--exact-stationary", choices=["", "on", "off"], default="",
@@ -281,6 +281,9 @@ def main(argv=None) -> int:
     without = [w for w in args.without.split(",") if w]
     switch_off(without)
     solver = {"globalisation": args.globalisation} if args.globalisation else {}
+    if args.with_:
+        print("corpus: --with exact_stationary is deprecated; use --exact-stationary on",
+              file=sys.stderr)
     if args.with_ == "exact_stationary" or args.exact_stationary:
         solver["exact_stationary"] = args.exact_stationary != "off"
     plans = tuple(p for p in args.plans.split(",") if p)
