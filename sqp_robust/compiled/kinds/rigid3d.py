@@ -31,9 +31,13 @@ from typing import Optional
 import numpy as np
 
 from sqp_robust.compiled.evaluation import Evaluation, group, kkt_block
+from sqp_robust.compiled.kinds.rigid3d_hessian import (FirstOrder, HessianLayout,
+                                                       second_derivatives, used_coordinates)
 from sqp_robust.compiled.rigid3d.contact import PITCH, EulerSingularityError
 
 PAIR_BATCH = 60_000      # (points × direction pairs) per kkt_second call: bounds its memory
+STRUCTURED_FROM = 2      # points from which s_yy comes from the structure (fewer: all pairs,
+#                          cheaper on NumPy scalars; docs/notes/2026-12-25-rigid3d-speed.md)
 
 
 def tree_functions(module: ModuleType) -> types.SimpleNamespace:
@@ -90,6 +94,7 @@ class _Tree:
         self.n, self.n_y, self.name = self.f.N, model.n_y, model.name
         self.p_cols = model.n_x + model.n_u + np.asarray(meta["parameters"], dtype=int)
         self.min_margin = float(meta["min_margin"])
+        self.used = used_coordinates(module.RIGID3D_SOURCE, self.n)
 
     def split(self, y: np.ndarray):
         n = self.n
@@ -196,9 +201,38 @@ class Rigid3dField:
         self.n_lambda = len(self.rows)
         self.has_contact_forces = bool(self.contacts)
         self._Q = group(module, f"{mode.name}_Q")
+        t = self.tree
+        self._layout = HessianLayout(t.n, t.n_y, t.f.N_POINTS, t.p_cols, tuple(self.rows),
+                                     *t.used)
 
     def accelerations(self, y: np.ndarray, order: int) -> Evaluation:
-        """s = (q̈, λ) at the points y (B, n_y) with derivatives in y."""
+        """s = (q̈, λ) at the points y (B, n_y) with derivatives in y; the second derivatives
+        of a batch from the equations' structure (:mod:`.rigid3d_hessian`), of one point
+        from all pairs (:meth:`reference_second`)."""
+        if order < 2:
+            return self._first_order(y, order)[0]
+        if len(y) < STRUCTURED_FROM:
+            return self.reference_second(y)
+        first, Q = self._first_order(y, 2, keep=True)
+        return Evaluation(first.s, first.s_y,
+                          second_derivatives(self._layout, self.tree.f, first, Q.hess))
+
+    def reference_second(self, y: np.ndarray) -> Evaluation:
+        """s with its derivatives to order 2 as before :mod:`.rigid3d_hessian`: the generated
+        ``kkt_second`` at every pair of the directions of w (1 326 pairs a point for Solo-12),
+        the independent check of :meth:`accelerations` (tests)."""
+        first, Q = self._first_order(y, 2, keep=True)
+        t, rows, n = self.tree, self.rows, self.tree.n
+        W = t.w_directions(first.s_y, rows)
+        j, k = _pairs(W)
+        d2 = _kkt_second(t.f, (first.q, first.v, first.acc, first.full, first.p), W, W, j, k)
+        d2 = np.concatenate([d2[..., :n] - np.moveaxis(Q.hess[:, :, j, k], 1, 2),
+                             d2[..., n:][..., rows]], axis=-1)
+        return Evaluation(first.s, first.s_y, _second_solve(first.K_inv, d2, j, k, t.n_y))
+
+    def _first_order(self, y: np.ndarray, order: int, keep: bool = False):
+        """(s with derivatives to min(order, 1), Q) — with ``keep`` a :class:`FirstOrder`
+        (the solution and the tree's arguments) instead of the Evaluation."""
         t, rows, n = self.tree, self.rows, self.tree.n
         q, v, p = t.split(y)
         zero = np.zeros_like(q)
@@ -209,7 +243,7 @@ class Rigid3dField:
             bias = t.f.point_accelerations(q, v, zero).reshape(len(q), -1)[:, rows]
             rhs = np.concatenate([rhs, -bias], axis=1)
         if order == 0:
-            return Evaluation(_solve(K, rhs))
+            return Evaluation(_solve(K, rhs)), Q
         K_inv = np.linalg.inv(K)
         s = (K_inv @ rhs[..., None])[..., 0]
         acc, full = s[:, :n], t.full(s[:, n:], rows)
@@ -222,14 +256,9 @@ class Rigid3dField:
         if rows:
             F_y[:, n:, :2 * n] = t.f.point_accelerations_jac(q, v, acc)[:, rows]
         s_y = -(K_inv @ F_y)
-        if order == 1:
-            return Evaluation(s, s_y)
-        W = t.w_directions(s_y, rows)
-        j, k = _pairs(W)
-        d2 = _kkt_second(t.f, (q, v, acc, full, p), W, W, j, k)
-        d2 = np.concatenate([d2[..., :n] - np.moveaxis(Q.hess[:, :, j, k], 1, 2),
-                             d2[..., n:][..., rows]], axis=-1)
-        return Evaluation(s, s_y, _second_solve(K_inv, d2, j, k, t.n_y))
+        if keep:
+            return FirstOrder(s, s_y, K_inv, q, v, p, acc, full), Q
+        return Evaluation(s, s_y), Q
 
     def dynamics(self, y: np.ndarray, order: int) -> tuple[Evaluation, Optional[Evaluation]]:
         """(ẋ, λ): ẋ = (q̇, q̈) and the contact forces λ (None without contacts)."""
