@@ -49,3 +49,15 @@ def test_used_coordinates_are_the_generated_jacobians_columns(model):  # noqa: F
     assert emitted_columns(source, "point_forces_jac") == tuple(range(3, n))
     with pytest.raises(KeyError):
         emitted_columns(source, "no_such_function")
+
+
+def test_structured_second_derivatives_match_finite_differences(model):  # noqa: F811
+    """s_yy of a two-point batch (the structured path) against central differences of the
+    exact first derivatives at the first point."""
+    from tests.fdcheck import central_differences
+
+    field = model.mode("FL_FR_HL").field
+    y = _points(model, 2, seed=5)
+    hess = field.accelerations(y, 2).hess[0]
+    numeric = central_differences(lambda z: field.accelerations(z[None], 1).jac[0], y[0], 1e-6)
+    assert _rel(hess, numeric) <= 1e-5

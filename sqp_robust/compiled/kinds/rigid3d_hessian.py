@@ -122,12 +122,18 @@ def _k_terms(lay: HessianLayout, Gid, Gpa, s_y) -> np.ndarray:
     dM = Gid[:, :n][..., qp_w] - Gid[:, n:n + 1][..., qp_w]            # [b, c, i, j]: ∂M_ic/∂y_j
     A, L = s_y[:, :n], s_y[:, n:]
     T = np.zeros((B, n_s, n_y, n_y))
-    T[:, :n, qp_y] = np.einsum("bcij,bck->bijk", dM, A)
+    T[:, :n, qp_y] = _contract(dM.transpose(0, 2, 3, 1), A)          # Σ_c ∂M_ic/∂y_j A_ck
     if rows:
         dJ = Gpa[:, :n][:, :, rows, :n]                               # [b, c, r, j]: ∂J_rc/∂q_j
-        T[:, :n, :n] -= np.einsum("birj,brk->bijk", dJ, L)
-        T[:, n:, :n] = np.einsum("bcrj,bck->brjk", dJ, A)
+        T[:, :n, :n] -= _contract(dJ.transpose(0, 1, 3, 2), L)         # Σ_r ∂J_ri/∂q_j L_rk
+        T[:, n:, :n] = _contract(dJ.transpose(0, 2, 3, 1), A)          # Σ_c ∂J_rc/∂q_j A_ck
     return T
+
+
+def _contract(X, Y) -> np.ndarray:
+    """Σ_c X[b, i, j, c] Y[b, c, k] → (b, i, j, k), one batched matrix product."""
+    b, i, j, c = X.shape
+    return (np.ascontiguousarray(X).reshape(b, i * j, c) @ Y).reshape(b, i, j, Y.shape[-1])
 
 
 def _velocity_terms(lay: HessianLayout, Gid, Gpa, n_s) -> np.ndarray:
