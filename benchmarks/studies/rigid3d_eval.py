@@ -5,6 +5,8 @@ the touchdown and landing problems, nominal and robust (issue 35).
     python -m benchmarks.studies.rigid3d_eval                  # kind timings + touchdown NLP
     python -m benchmarks.studies.rigid3d_eval --landing        # also the 13-interval landing
     python -m benchmarks.studies.rigid3d_eval --reference      # also the all-pairs s_yy
+    python -m benchmarks.studies.rigid3d_eval --all-pairs      # NLP with the all-pairs s_yy
+    python -m benchmarks.studies.rigid3d_eval --no-kind        # the NLP evaluations only
 
 CPU times (``time.process_time``; the machine is shared, wall times are longer), best of
 ``--repeat`` (default 3) for the kind calls, one evaluation (after one warm-up) for the NLP.
@@ -56,13 +58,17 @@ def kind_timings(model, repeat: int, reference: bool) -> None:
               f"order 2 {t2 / B * 1e3:8.2f}", flush=True)
 
 
-def nlp_timing(model, name: str) -> None:
+def nlp_timing(model, name: str, all_pairs: bool) -> None:
     import sqp_robust as sr
     from sqp_robust.problem.layout import initial_guess
     from sqp_robust.solver.nlp import PlanningNLP
 
     problem = sr.load_problem(ROOT / "examples" / f"{name}.json", model=model)
     z = initial_guess(problem)
+    if all_pairs:                    # the evaluation before the structured s_yy, for comparison
+        from sqp_robust.compiled.kinds import rigid3d
+        rigid3d.STRUCTURED_FROM = 10 ** 9
+        name += " (all pairs)"
     for formulation in ("nominal", "robust"):
         nlp = PlanningNLP(problem, formulation)
         gains = nlp.feedback_gains(z)
@@ -82,11 +88,12 @@ def main(argv) -> None:
     start = time.perf_counter()
     model = load_model_file(ROOT / "examples" / "solo12_3d.py")
     print(f"model loaded in {time.perf_counter() - start:.1f} s wall")
-    kind_timings(model, repeat, "--reference" in argv)
+    if "--no-kind" not in argv:
+        kind_timings(model, repeat, "--reference" in argv)
     print("one linearised NLP evaluation at the initial guess:")
     for name in ("solo12_3d_touchdown",) + (("solo12_3d_landing",) if "--landing" in argv
                                             else ()):
-        nlp_timing(model, name)
+        nlp_timing(model, name, "--all-pairs" in argv)
 
 
 if __name__ == "__main__":

@@ -190,5 +190,8 @@ def second_derivatives(lay: HessianLayout, f, first: FirstOrder, Q_hess) -> np.n
         H[:, :, k[off], j[off]] += d2[:, :, off]
         H[:, :n] -= Q_hess[sl]
         b = H.shape[0]
-        out[sl] = -(part.K_inv @ H.reshape(b, n_s, -1)).reshape(b, n_s, n_y, n_y)
+        # einsum, not matmul: on a loaded machine the threaded BLAS product of these stacks
+        # took 10-20x longer (docs/notes/2026-12-25-rigid3d-speed.md)
+        out[sl] = -np.einsum("bij,bjk->bik", part.K_inv,
+                             H.reshape(b, n_s, -1)).reshape(b, n_s, n_y, n_y)
     return out
