@@ -7,6 +7,7 @@ the touchdown and landing problems, nominal and robust (issue 35).
     python -m benchmarks.studies.rigid3d_eval --reference      # also the all-pairs s_yy
     python -m benchmarks.studies.rigid3d_eval --all-pairs      # NLP with the all-pairs s_yy
     python -m benchmarks.studies.rigid3d_eval --no-kind        # the NLP evaluations only
+    python -m benchmarks.studies.rigid3d_eval --no-nlp         # the kind timings only
 
 CPU times (``time.process_time``; the machine is shared, wall times are longer), best of
 ``--repeat`` (default 3) for the kind calls, one evaluation (after one warm-up) for the NLP.
@@ -90,6 +91,8 @@ def main(argv) -> None:
     print(f"model loaded in {time.perf_counter() - start:.1f} s wall")
     if "--no-kind" not in argv:
         kind_timings(model, repeat, "--reference" in argv)
+    if "--no-nlp" in argv:
+        return
     print("one linearised NLP evaluation at the initial guess:")
     for name in ("solo12_3d_touchdown",) + (("solo12_3d_landing",) if "--landing" in argv
                                             else ()):
