@@ -82,6 +82,8 @@ CORPUS = (
     ("clutched_leg_hopper", "clutched_leg_hopper.json", "clutched_leg_hopper.py"),
     # written for the default globalisation's test (conv33), solved as written: two legs
     ("biped_step", "biped_step.json", "biped_step.py"),
+    # written by the maintainer from the docs, never tuned: a corner contact with rotation
+    ("wheel_box_corner", "wheel_box_corner.json", "wheel_box_corner.py"),
 )
 PLANS = ("nominal", "first_order", "contact_robust")
 TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5

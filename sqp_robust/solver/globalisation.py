@@ -4,9 +4,11 @@ A robust solve from a cold start (a problem's own initial guess, far from any ro
 fail or stall where the same solve warm-started from the nominal plan succeeds in a few
 iterations.  :func:`solve_globalised` therefore runs
 
-* ``strategy="auto"`` (default): the robust solve from the starting point; if it ends
-  ``failed`` or ``max_iterations`` (an ``infeasible`` end — local infeasibility detected at
-  the penalty cap — is trusted, so that an infeasible problem ends fast), the
+* ``strategy="auto"`` (default): the robust solve from the starting point; if it does not
+  end ``solved`` — ``failed``, ``max_iterations`` or ``infeasible``: local infeasibility
+  detected at the penalty cap from a starting point far from any robust plan says little
+  about the problem (a user model, ``wheel_box_corner``, ended ``infeasible`` from its guess
+  where the first-order plan meets every contact-robust row) — the
   *continuation*: the nominal problem first, then the uncertainty set scaled
   by s (Δp_max·s, and the initial-state set alike) for s → 1, each step warm-started from the
   last solution; a step that fails is halved (s between the last solved scale and the failed
@@ -249,7 +251,7 @@ def solve_globalised(solver, z0, callback=None) -> SolveResult:
     if solver.strategy == "continuation":
         return continuation(solver, z0, callback, started)
     direct = robust_stage(solver, 1.0, z0, callback, fallback=True)
-    if direct.success or direct.status == "infeasible":
+    if direct.success:
         return direct
     return continuation(solver, z0, callback, started, [("direct", direct)])
 

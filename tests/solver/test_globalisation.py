@@ -211,3 +211,25 @@ def test_a_robust_solve_whose_nominal_stage_stops_is_never_the_nominal_plan(stra
     else:                       # the nominal stage's iterate, evaluated with the tubes
         np.testing.assert_array_equal(result.z, nominal.z)
         assert result.cost == pytest.approx(nominal.cost, rel=1e-12)
+
+
+@pytest.mark.parametrize("status", ["infeasible", "failed", "max_iterations"])
+def test_auto_continues_after_a_direct_solve_that_is_not_solved(monkeypatch, status):
+    # a cold start's local infeasibility is not the problem's (examples/wheel_box_corner:
+    # the direct solve ended infeasible where the first-order plan meets every row)
+    from types import SimpleNamespace
+
+    from sqp_robust.solver import globalisation
+
+    direct = SimpleNamespace(status=status, success=False)
+    calls = []
+    monkeypatch.setattr(globalisation, "robust_stage", lambda *a, **k: direct)
+    monkeypatch.setattr(globalisation, "continuation",
+                        lambda solver, z0, callback, started, before: calls.append(before)
+                        or "continued")
+    solver = SimpleNamespace(formulation="robust", strategy="auto")
+    assert globalisation.solve_globalised(solver, None) == "continued"
+    assert calls == [[("direct", direct)]]
+    solved = SimpleNamespace(status="solved", success=True)
+    monkeypatch.setattr(globalisation, "robust_stage", lambda *a, **k: solved)
+    assert globalisation.solve_globalised(solver, None) is solved
