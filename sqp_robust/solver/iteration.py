@@ -185,7 +185,9 @@ class SQPIteration:
         lo, hi = (state.lower - z) / scaling.variables, (state.upper - z) / scaling.variables
         radius = opts.trust_region if state.radius is None else state.radius
         if radius > 0:                      # the ℓ∞ box (fixed, or the trust region's)
-            lo, hi = np.maximum(lo, -radius), np.minimum(hi, radius)
+            # clipped, not intersected: an iterate outside its bounds by more than the radius
+            # (an inexact QP's step) gets the box's edge, never lower > upper
+            lo, hi = np.clip(lo, -radius, radius), np.clip(hi, -radius, radius)
         for _ in range(1 if restoration else PENALTY_RETRIES):
             sol = state.qp.solve(H, g, c_eq, A_eq, c_in, A_in, lo, hi, penalty)
             slack = float(sol.slack_eq.sum() + sol.slack_in.sum())

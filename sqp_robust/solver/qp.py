@@ -198,6 +198,12 @@ class ElasticQP:
         upper = np.concatenate([-c_eq, np.full(n_eq, inf), np.full(n_in, inf), ub,
                                 np.full(n_eq + n_in, inf)])
         Px, Ax = self._assemble(H, A_eq, A_in)
+        if np.any(lower > upper):
+            # OSQP's update refuses such data with a message on stderr and keeps the previous
+            # QP's, whose solution it would then return as solved
+            zeros = np.zeros
+            return QPSolution(zeros(n), zeros(n_eq), zeros(n_in), zeros(n_eq), zeros(n_in),
+                              "invalid_bounds", 0, 0.0)
         if not (np.all(np.isfinite(Px)) and np.all(np.isfinite(q)) and np.all(np.isfinite(Ax))
                 and not np.any(np.isnan(lower)) and not np.any(np.isnan(upper))):
             zeros = np.zeros          # overflowed linearisation: report, do not call OSQP

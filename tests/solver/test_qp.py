@@ -117,3 +117,16 @@ def test_an_inexact_admm_elastic_step_is_replaced_by_daqps_exact_one(seed):
     assert np.allclose(sol.slack_in, ref.slack_in, atol=1e-6)
     assert np.allclose(sol.dual_in, ref.dual_in, atol=1e-5)
     assert np.allclose(sol.dual_eq, ref.dual_eq, atol=1e-5)
+
+
+@pytest.mark.parametrize("backend", ["osqp", "daqp"])
+def test_crossed_bounds_are_refused_not_solved_with_the_previous_qp(backend):
+    # OSQP's update keeps its previous data when lower > upper (one line on stderr), and its
+    # solve then returns the previous QP's solution as "solved"
+    data, eq_mask, in_mask = _random_qp(np.random.default_rng(3))
+    qp, first = _solve(backend, data, eq_mask, in_mask, 1e4)
+    assert first.ok
+    crossed = dict(data, lb=data["lb"].copy())
+    crossed["lb"][0] = data["ub"][0] + 1e-6
+    sol = qp.solve(penalty=1e4, **crossed)
+    assert not sol.ok and sol.status == "invalid_bounds"
