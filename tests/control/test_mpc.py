@@ -271,8 +271,50 @@ def test_rti_takes_the_full_qp_step(slip):
     assert full.result.cost == pytest.approx(searched.result.cost, rel=1e-12)
 
 
+def test_rti_safeguard_scales_each_row():
+    """The safeguard measures each row's violation in the merit function's row scale: a
+    force row (Jacobian norm 500 over the variables' ranges) violated by 0.075 N does not
+    fall back; the same violation on a row of scale 1, a huge violation and a non-finite
+    one do — unless (not for the non-finite) it is a small remainder of the QP's predicted
+    change of the rows (the linear model holds: the next period's QP repairs it)."""
+    from types import SimpleNamespace
+
+    from sqp_robust.control import rti
+    from sqp_robust.solver.records import Scaling
+
+    scaling = Scaling(np.ones(3), 1.0, np.array([1.0, 1.0]), np.array([1.0, 1.0 / 500.0]))
+
+    def values(guards, tightened):
+        return SimpleNamespace(guards=np.array(guards), tightened=np.array(tightened))
+
+    warm = rti.scaled_violation(values([0.0, 0.0], [0.1, 0.0]), scaling)
+    assert warm == 0.0
+    force = rti.scaled_violation(values([1e-5, 0.0], [0.2, -0.075]), scaling)
+    assert force == pytest.approx(1.5e-4) and not rti.explodes(warm, force)
+    plain = rti.scaled_violation(values([0.0, 0.0], [-0.075, 0.0]), scaling)
+    assert plain == pytest.approx(0.075) and rti.explodes(warm, plain)
+    huge = rti.scaled_violation(values([0.0, 0.0], [0.0, -5e6]), scaling)
+    assert rti.explodes(warm, huge)
+    guard = rti.scaled_violation(values([-2e-3, 0.0], [0.0, 0.0]), scaling)
+    assert guard == pytest.approx(2e-3) and rti.explodes(warm, guard)
+    for nan in ([float("nan"), 0.0], [0.0, 0.0]), ([0.0, 0.0], [0.0, float("nan")]):
+        assert rti.explodes(warm, rti.scaled_violation(values(*nan), scaling))
+    # the linear-model test: a step that moved the rows by 0.3 (scaled) keeps a remainder
+    # below half of it; one whose violation is larger than half the predicted change, or
+    # non-finite, explodes however far it moved
+    step = SimpleNamespace(A_eq=np.array([[1.0, 0.0, 0.0]]), d=np.array([0.1, -0.3, 0.2]),
+                           A_in=np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]))
+    moved = rti.predicted_change(step)
+    assert moved == pytest.approx(0.3)
+    assert not rti.explodes(warm, plain, moved) and not rti.explodes(warm, 0.15, moved)
+    assert rti.explodes(warm, 0.151, moved) and rti.explodes(warm, float("nan"), 1e9)
+    empty = Scaling(np.ones(3), 1.0, np.zeros(0), np.zeros(0))
+    assert rti.scaled_violation(values([], []), empty) == 0.0
+
+
 def test_rti_safeguard_falls_back_to_the_line_search(slip, monkeypatch):
-    """A full step whose violation 'explodes' (here every step: the test replaced) is not taken: the line search's step is, and the period's record and the log
+    """A full step whose violation 'explodes' (here every step: the test replaced) is not
+    taken: the line search's step is, and the period's record and the log
     say so."""
     from sqp_robust.control import controller, rti, run_sample
 
@@ -282,7 +324,7 @@ def test_rti_safeguard_falls_back_to_the_line_search(slip, monkeypatch):
     rem, mode, z0 = _stance_replanning(problem, result)
     searched = resolve(PlanSolvers("robust", True, result.backoff, rti_line_search=True),
                        rem, mode, z0)
-    monkeypatch.setattr(rti, "explodes", lambda before, after: True)
+    monkeypatch.setattr(rti, "explodes", lambda *args: True)
     out = resolve(PlanSolvers("robust", True, result.backoff), rem, mode, z0)
     assert out.taken and out.rti_step == "line_search" and "line search's step" in out.note
     np.testing.assert_allclose(out.result.z, searched.result.z, rtol=0, atol=1e-12)
