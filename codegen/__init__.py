@@ -225,7 +225,9 @@ def _print_groups(groups) -> list[str]:
             source = first[key]
             texts.append(f"# {what}: identical to {source}\n"
                          + "".join(f"{name}{suffix} = {source}{suffix}\n"
-                                   for suffix in ("", "_jac", "_hess", "_point")))
+                                   for suffix in ("", "_jac", "_hess", "_point",
+                                                  "_jac_directions", "_hess_pairs",
+                                                  "_hess_compact")))
         else:
             first[key] = name
             texts.append(print_group(name, exprs, args, what))

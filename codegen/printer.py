@@ -107,12 +107,46 @@ def print_point_function(name: str, doc: str, args: list, entries: list) -> str:
     return "\n".join(lines) + "\n"
 
 
+def structural_pairs(hess: list, m: int) -> list[int]:
+    """The flattened argument pairs a·m + b (both orders, ascending) in which some second
+    derivative of the group is not identically zero."""
+    return sorted({j * m + k for _, j, k in (e[0] for e in hess)}
+                  | {k * m + j for _, j, k in (e[0] for e in hess)})
+
+
+def print_compact_hessian(name: str, doc: str, args: list, hess: list, n: int) -> str:
+    """The second derivatives on the structural pairs only (:func:`structural_pairs`):
+    ``(..., n, len(pairs))``, column c the pair ``pairs[c]`` — the same expressions and CSE
+    as the dense ``_hess`` function, without its (..., n, m, m) zeros."""
+    m = len(args)
+    pairs = structural_pairs(hess, m)
+    column = {pair: c for c, pair in enumerate(pairs)}
+    lines = [f"def {name}(y):", f'    """{doc}"""', "    y = numpy.asarray(y, dtype=float)"]
+    body, texts = _body(args, hess, "..., ")
+    lines += body
+    lines.append(f"    out = numpy.zeros(y.shape[:-1] + {(n, len(pairs))!r})")
+    for ((i, j, k), _), text in zip(hess, texts):
+        if text == "0":
+            continue
+        target = f"out[..., {i}, {column[j * m + k]}]"
+        if j != k:
+            target += f" = out[..., {i}, {column[k * m + j]}]"
+        lines.append(f"    {target} = {text}")
+    lines.append("    return out")
+    return "\n".join(lines) + "\n"
+
+
 def print_group(group: str, exprs: sp.Matrix, args: list, what: str) -> str:
-    """Value, Jacobian and Hessian functions ``group``, ``group_jac``, ``group_hess``, and
-    ``group_point`` (the value at one point, for the compiled kernels)."""
+    """Value, Jacobian and Hessian functions ``group``, ``group_jac``, ``group_hess``,
+    ``group_point`` (the value at one point, for the compiled kernels), and the structure of
+    the derivatives: ``group_jac_directions`` (the arguments a with ∂/∂a not identically
+    zero), ``group_hess_pairs`` (:func:`structural_pairs`) with ``group_hess_compact`` (the
+    second derivatives on those pairs alone, :func:`print_compact_hessian`)."""
     exprs = sp.Matrix(exprs)
     n, m = exprs.shape[0], len(args)
     value, jac, hess = derivative_tensors(exprs, args)
+    directions = tuple(sorted({j for (_, j), _ in jac}))
+    pairs = tuple(structural_pairs(hess, m))
     return "\n\n".join([
         print_function(group, f"{what}: shape (..., {n}).", args, value, (n,)),
         print_function(f"{group}_jac", f"Jacobian of {what} in the arguments: (..., {n}, {m}).",
@@ -121,4 +155,8 @@ def print_group(group: str, exprs: sp.Matrix, args: list, what: str) -> str:
                        args, hess, (n, m, m)),
         print_point_function(f"{group}_point", f"{what} at one point y, into out ({n},).",
                              args, value),
+        f"{group}_jac_directions = {directions!r}\n{group}_hess_pairs = {pairs!r}\n",
+        print_compact_hessian(f"{group}_hess_compact",
+                              f"Second derivatives of {what} on {group}_hess_pairs: "
+                              f"(..., {n}, {len(pairs)}).", args, hess, n),
     ])

@@ -76,6 +76,18 @@ def falling_f_point(y, out):
     out[1] = -F*force_scale
 
 
+falling_f_jac_directions = (1, 2, 3)
+falling_f_hess_pairs = (17, 23)
+
+
+def falling_f_hess_compact(y):
+    """Second derivatives of dynamics f of mode falling on falling_f_hess_pairs: (..., 2, 2)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (2, 2))
+    out[..., 1, 0] = out[..., 1, 1] = -1
+    return out
+
+
 def falling_c(y):
     """constraints of mode falling: shape (..., 1)."""
     y = numpy.asarray(y, dtype=float)
@@ -109,11 +121,25 @@ def falling_c_point(y, out):
     out[0] = -surface_height + x
 
 
+falling_c_jac_directions = (0, 5)
+falling_c_hess_pairs = ()
+
+
+def falling_c_hess_compact(y):
+    """Second derivatives of constraints of mode falling on falling_c_hess_pairs: (..., 1, 0)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (1, 0))
+    return out
+
+
 # dynamics f of mode rising: identical to falling_f
 rising_f = falling_f
 rising_f_jac = falling_f_jac
 rising_f_hess = falling_f_hess
 rising_f_point = falling_f_point
+rising_f_jac_directions = falling_f_jac_directions
+rising_f_hess_pairs = falling_f_hess_pairs
+rising_f_hess_compact = falling_f_hess_compact
 
 
 # constraints of mode rising: identical to falling_c
@@ -121,6 +147,9 @@ rising_c = falling_c
 rising_c_jac = falling_c_jac
 rising_c_hess = falling_c_hess
 rising_c_point = falling_c_point
+rising_c_jac_directions = falling_c_jac_directions
+rising_c_hess_pairs = falling_c_hess_pairs
+rising_c_hess_compact = falling_c_hess_compact
 
 
 # guard of falling->rising: identical to falling_c
@@ -128,6 +157,9 @@ falling_to_rising_guard = falling_c
 falling_to_rising_guard_jac = falling_c_jac
 falling_to_rising_guard_hess = falling_c_hess
 falling_to_rising_guard_point = falling_c_point
+falling_to_rising_guard_jac_directions = falling_c_jac_directions
+falling_to_rising_guard_hess_pairs = falling_c_hess_pairs
+falling_to_rising_guard_hess_compact = falling_c_hess_compact
 
 
 def falling_to_rising_reset(y):
@@ -169,3 +201,15 @@ def falling_to_rising_reset_point(y, out):
     restitution = y[4]
     out[0] = x
     out[1] = -restitution*xdot
+
+
+falling_to_rising_reset_jac_directions = (0, 1, 4)
+falling_to_rising_reset_hess_pairs = (11, 29)
+
+
+def falling_to_rising_reset_hess_compact(y):
+    """Second derivatives of reset map of falling->rising on falling_to_rising_reset_hess_pairs: (..., 2, 2)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (2, 2))
+    out[..., 1, 0] = out[..., 1, 1] = -1
+    return out

@@ -206,6 +206,17 @@ def flight_M_point(y, out):
     out[48] = 0.005
 
 
+flight_M_jac_directions = (18, 19)
+flight_M_hess_pairs = ()
+
+
+def flight_M_hess_compact(y):
+    """Second derivatives of mass matrix of mode flight (row-major) on flight_M_hess_pairs: (..., 49, 0)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (49, 0))
+    return out
+
+
 def flight_Q(y):
     """generalised forces of mode flight: shape (..., 7)."""
     y = numpy.asarray(y, dtype=float)
@@ -314,6 +325,25 @@ def flight_Q_point(y, out):
     out[6] = -b*beta_rdot - k*(beta_r + 0.7853981633974483) + tau_beta_r
 
 
+flight_Q_jac_directions = (3, 4, 5, 6, 10, 11, 12, 13, 14, 15, 16, 17, 18, 20, 21)
+flight_Q_hess_pairs = (89, 112, 135, 158, 251, 274, 297, 320, 463, 464, 465, 466, 493, 494, 495, 496)
+
+
+def flight_Q_hess_compact(y):
+    """Second derivatives of generalised forces of mode flight on flight_Q_hess_pairs: (..., 7, 16)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (7, 16))
+    out[..., 3, 0] = out[..., 3, 8] = -1
+    out[..., 3, 4] = out[..., 3, 12] = -1
+    out[..., 4, 1] = out[..., 4, 9] = -1
+    out[..., 4, 5] = out[..., 4, 13] = -1
+    out[..., 5, 2] = out[..., 5, 10] = -1
+    out[..., 5, 6] = out[..., 5, 14] = -1
+    out[..., 6, 3] = out[..., 6, 11] = -1
+    out[..., 6, 7] = out[..., 6, 15] = -1
+    return out
+
+
 def flight_c(y):
     """constraints of mode flight: shape (..., 2)."""
     y = numpy.asarray(y, dtype=float)
@@ -399,11 +429,49 @@ def flight_c_point(y, out):
     out[1] = -_c0 + z + 0.15*numpy.sin(alpha_r + theta) + 0.15*numpy.sin(beta_r + theta)
 
 
+flight_c_jac_directions = (1, 2, 3, 4, 5, 6)
+flight_c_hess_pairs = (48, 49, 50, 51, 52, 71, 72, 94, 96, 117, 120, 140, 144)
+
+
+def flight_c_hess_compact(y):
+    """Second derivatives of constraints of mode flight on flight_c_hess_pairs: (..., 2, 13)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    _c0 = 0.2*numpy.sin(theta)
+    _c1 = 0.15*numpy.sin(alpha_f + theta)
+    _c2 = 0.15*numpy.sin(beta_f + theta)
+    _c3 = -_c1
+    _c4 = -_c2
+    _c5 = 0.15*numpy.sin(alpha_r + theta)
+    _c6 = 0.15*numpy.sin(beta_r + theta)
+    _c7 = -_c5
+    _c8 = -_c6
+    out = numpy.zeros(y.shape[:-1] + (2, 13))
+    out[..., 0, 0] = -_c0 - _c1 - _c2
+    out[..., 0, 1] = out[..., 0, 5] = _c3
+    out[..., 0, 2] = out[..., 0, 7] = _c4
+    out[..., 0, 6] = _c3
+    out[..., 0, 8] = _c4
+    out[..., 1, 0] = _c0 - _c5 - _c6
+    out[..., 1, 3] = out[..., 1, 9] = _c7
+    out[..., 1, 4] = out[..., 1, 11] = _c8
+    out[..., 1, 10] = _c7
+    out[..., 1, 12] = _c8
+    return out
+
+
 # mass matrix of mode front_stance (row-major): identical to flight_M
 front_stance_M = flight_M
 front_stance_M_jac = flight_M_jac
 front_stance_M_hess = flight_M_hess
 front_stance_M_point = flight_M_point
+front_stance_M_jac_directions = flight_M_jac_directions
+front_stance_M_hess_pairs = flight_M_hess_pairs
+front_stance_M_hess_compact = flight_M_hess_compact
 
 
 # generalised forces of mode front_stance: identical to flight_Q
@@ -411,6 +479,9 @@ front_stance_Q = flight_Q
 front_stance_Q_jac = flight_Q_jac
 front_stance_Q_hess = flight_Q_hess
 front_stance_Q_point = flight_Q_point
+front_stance_Q_jac_directions = flight_Q_jac_directions
+front_stance_Q_hess_pairs = flight_Q_hess_pairs
+front_stance_Q_hess_compact = flight_Q_hess_compact
 
 
 def front_stance_J(y):
@@ -536,6 +607,50 @@ def front_stance_J_point(y, out):
     out[11] = _c5
     out[12] = 0
     out[13] = 0
+
+
+front_stance_J_jac_directions = (2, 3, 4)
+front_stance_J_hess_pairs = (48, 49, 50, 71, 72, 94, 96)
+
+
+def front_stance_J_hess_compact(y):
+    """Second derivatives of contact Jacobian of mode front_stance (row-major) on front_stance_J_hess_pairs: (..., 14, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    _c0 = alpha_f + theta
+    _c1 = 0.15*numpy.sin(_c0)
+    _c2 = beta_f + theta
+    _c3 = 0.15*numpy.sin(_c2)
+    _c4 = 0.15*numpy.cos(_c0)
+    _c5 = 0.15*numpy.cos(_c2)
+    _c6 = -_c4
+    _c7 = -_c5
+    out = numpy.zeros(y.shape[:-1] + (14, 7))
+    out[..., 2, 0] = _c1 + _c3 + 0.2*numpy.sin(theta)
+    out[..., 2, 1] = out[..., 2, 3] = _c1
+    out[..., 2, 2] = out[..., 2, 5] = _c3
+    out[..., 2, 4] = _c1
+    out[..., 2, 6] = _c3
+    out[..., 3, 0] = _c1
+    out[..., 3, 1] = out[..., 3, 3] = _c1
+    out[..., 3, 4] = _c1
+    out[..., 4, 0] = _c3
+    out[..., 4, 2] = out[..., 4, 5] = _c3
+    out[..., 4, 6] = _c3
+    out[..., 9, 0] = -_c4 - _c5 - 0.2*numpy.cos(theta)
+    out[..., 9, 1] = out[..., 9, 3] = _c6
+    out[..., 9, 2] = out[..., 9, 5] = _c7
+    out[..., 9, 4] = _c6
+    out[..., 9, 6] = _c7
+    out[..., 10, 0] = _c6
+    out[..., 10, 1] = out[..., 10, 3] = _c6
+    out[..., 10, 4] = _c6
+    out[..., 11, 0] = _c7
+    out[..., 11, 2] = out[..., 11, 5] = _c7
+    out[..., 11, 6] = _c7
+    return out
 
 
 def front_stance_Jdqd(y):
@@ -735,6 +850,103 @@ def front_stance_Jdqd_point(y, out):
     out[1] = alpha_fdot*(-_c6*thetadot - _c7) + beta_fdot*(-_c8*thetadot - _c9) + thetadot*(-_c7 - _c9 + thetadot*(-_c6 - _c8 - 0.2*numpy.sin(theta)))
 
 
+front_stance_Jdqd_jac_directions = (2, 3, 4, 9, 10, 11)
+front_stance_Jdqd_hess_pairs = (48, 49, 50, 55, 56, 57, 71, 72, 78, 79, 94, 96, 101, 103, 209, 210, 211, 216, 217, 218, 232, 233, 239, 240, 255, 257, 262, 264)
+
+
+def front_stance_Jdqd_hess_compact(y):
+    """Second derivatives of contact acceleration bias J̇q̇ of mode front_stance on front_stance_Jdqd_hess_pairs: (..., 2, 28)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    thetadot = y[..., 9]
+    alpha_fdot = y[..., 10]
+    beta_fdot = y[..., 11]
+    _c0 = alpha_f + theta
+    _c1 = numpy.cos(_c0)
+    _c2 = 0.15*_c1
+    _c3 = _c2*alpha_fdot
+    _c4 = _c2*thetadot + _c3
+    _c5 = _c4*alpha_fdot
+    _c6 = beta_f + theta
+    _c7 = numpy.cos(_c6)
+    _c8 = 0.15*_c7
+    _c9 = _c8*beta_fdot
+    _c10 = _c8*thetadot + _c9
+    _c11 = _c10*beta_fdot
+    _c12 = numpy.cos(theta)
+    _c13 = 0.2*_c12 + _c2 + _c8
+    _c14 = _c4*thetadot + _c5
+    _c15 = _c10*thetadot + _c11
+    _c16 = numpy.sin(_c0)
+    _c17 = 0.3*_c16
+    _c18 = _c17*alpha_fdot
+    _c19 = numpy.sin(_c6)
+    _c20 = 0.3*_c19
+    _c21 = _c20*beta_fdot
+    _c22 = numpy.sin(theta)
+    _c23 = 0.15*_c16
+    _c24 = 0.15*_c19
+    _c25 = thetadot*(0.2*_c22 + _c23 + _c24)
+    _c26 = _c17*thetadot + _c18
+    _c27 = _c20*thetadot + _c21
+    _c28 = 0.3*_c1
+    _c29 = 0.3*_c7
+    _c30 = -_c28
+    _c31 = -_c29
+    _c32 = _c23*alpha_fdot
+    _c33 = _c23*thetadot + _c32
+    _c34 = _c33*alpha_fdot
+    _c35 = _c24*beta_fdot
+    _c36 = _c24*thetadot + _c35
+    _c37 = _c36*beta_fdot
+    _c38 = _c33*thetadot + _c34
+    _c39 = _c36*thetadot + _c37
+    _c40 = _c28*alpha_fdot
+    _c41 = _c29*beta_fdot
+    _c42 = -_c28*thetadot - _c40
+    _c43 = -_c29*thetadot - _c41
+    _c44 = -_c17
+    _c45 = -_c20
+    out = numpy.zeros(y.shape[:-1] + (2, 28))
+    out[..., 0, 0] = _c11 + _c5 + thetadot*(_c13*thetadot + _c3 + _c9)
+    out[..., 0, 1] = out[..., 0, 6] = _c14
+    out[..., 0, 2] = out[..., 0, 10] = _c15
+    out[..., 0, 3] = out[..., 0, 14] = _c18 + _c21 + 2*_c25
+    out[..., 0, 4] = out[..., 0, 20] = _c26
+    out[..., 0, 5] = out[..., 0, 24] = _c27
+    out[..., 0, 7] = _c14
+    out[..., 0, 8] = out[..., 0, 15] = _c26
+    out[..., 0, 9] = out[..., 0, 21] = _c26
+    out[..., 0, 11] = _c15
+    out[..., 0, 12] = out[..., 0, 16] = _c27
+    out[..., 0, 13] = out[..., 0, 25] = _c27
+    out[..., 0, 17] = -0.4*_c12 - _c28 - _c29
+    out[..., 0, 18] = out[..., 0, 22] = _c30
+    out[..., 0, 19] = out[..., 0, 26] = _c31
+    out[..., 0, 23] = _c30
+    out[..., 0, 27] = _c31
+    out[..., 1, 0] = _c34 + _c37 + thetadot*(_c25 + _c32 + _c35)
+    out[..., 1, 1] = out[..., 1, 6] = _c38
+    out[..., 1, 2] = out[..., 1, 10] = _c39
+    out[..., 1, 3] = out[..., 1, 14] = -2*_c13*thetadot - _c40 - _c41
+    out[..., 1, 4] = out[..., 1, 20] = _c42
+    out[..., 1, 5] = out[..., 1, 24] = _c43
+    out[..., 1, 7] = _c38
+    out[..., 1, 8] = out[..., 1, 15] = _c42
+    out[..., 1, 9] = out[..., 1, 21] = _c42
+    out[..., 1, 11] = _c39
+    out[..., 1, 12] = out[..., 1, 16] = _c43
+    out[..., 1, 13] = out[..., 1, 25] = _c43
+    out[..., 1, 17] = -_c17 - _c20 - 0.4*_c22
+    out[..., 1, 18] = out[..., 1, 22] = _c44
+    out[..., 1, 19] = out[..., 1, 26] = _c45
+    out[..., 1, 23] = _c44
+    out[..., 1, 27] = _c45
+    return out
+
+
 def front_stance_c(y):
     """constraints of mode front_stance: shape (..., 4)."""
     y = numpy.asarray(y, dtype=float)
@@ -806,11 +1018,37 @@ def front_stance_c_point(y, out):
     out[3] = z - 0.2*numpy.sin(theta) + 0.15*numpy.sin(alpha_r + theta) + 0.15*numpy.sin(beta_r + theta)
 
 
+front_stance_c_jac_directions = (1, 2, 5, 6, 23, 24)
+front_stance_c_hess_pairs = (52, 55, 56, 127, 130, 152, 156)
+
+
+def front_stance_c_hess_compact(y):
+    """Second derivatives of constraints of mode front_stance on front_stance_c_hess_pairs: (..., 4, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    _c0 = 0.15*numpy.sin(alpha_r + theta)
+    _c1 = 0.15*numpy.sin(beta_r + theta)
+    _c2 = -_c0
+    _c3 = -_c1
+    out = numpy.zeros(y.shape[:-1] + (4, 7))
+    out[..., 3, 0] = -_c0 - _c1 + 0.2*numpy.sin(theta)
+    out[..., 3, 1] = out[..., 3, 3] = _c2
+    out[..., 3, 2] = out[..., 3, 5] = _c3
+    out[..., 3, 4] = _c2
+    out[..., 3, 6] = _c3
+    return out
+
+
 # mass matrix of mode double_stance (row-major): identical to flight_M
 double_stance_M = flight_M
 double_stance_M_jac = flight_M_jac
 double_stance_M_hess = flight_M_hess
 double_stance_M_point = flight_M_point
+double_stance_M_jac_directions = flight_M_jac_directions
+double_stance_M_hess_pairs = flight_M_hess_pairs
+double_stance_M_hess_compact = flight_M_hess_compact
 
 
 # generalised forces of mode double_stance: identical to flight_Q
@@ -818,6 +1056,9 @@ double_stance_Q = flight_Q
 double_stance_Q_jac = flight_Q_jac
 double_stance_Q_hess = flight_Q_hess
 double_stance_Q_point = flight_Q_point
+double_stance_Q_jac_directions = flight_Q_jac_directions
+double_stance_Q_hess_pairs = flight_Q_hess_pairs
+double_stance_Q_hess_compact = flight_Q_hess_compact
 
 
 def double_stance_J(y):
@@ -1047,6 +1288,84 @@ def double_stance_J_point(y, out):
     out[25] = 0
     out[26] = _c12
     out[27] = _c13
+
+
+double_stance_J_jac_directions = (2, 3, 4, 5, 6)
+double_stance_J_hess_pairs = (48, 49, 50, 51, 52, 71, 72, 94, 96, 117, 120, 140, 144)
+
+
+def double_stance_J_hess_compact(y):
+    """Second derivatives of contact Jacobian of mode double_stance (row-major) on double_stance_J_hess_pairs: (..., 28, 13)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    _c0 = 0.2*numpy.sin(theta)
+    _c1 = alpha_f + theta
+    _c2 = 0.15*numpy.sin(_c1)
+    _c3 = beta_f + theta
+    _c4 = 0.15*numpy.sin(_c3)
+    _c5 = 0.2*numpy.cos(theta)
+    _c6 = 0.15*numpy.cos(_c1)
+    _c7 = 0.15*numpy.cos(_c3)
+    _c8 = -_c6
+    _c9 = -_c7
+    _c10 = alpha_r + theta
+    _c11 = 0.15*numpy.sin(_c10)
+    _c12 = beta_r + theta
+    _c13 = 0.15*numpy.sin(_c12)
+    _c14 = 0.15*numpy.cos(_c10)
+    _c15 = 0.15*numpy.cos(_c12)
+    _c16 = -_c14
+    _c17 = -_c15
+    out = numpy.zeros(y.shape[:-1] + (28, 13))
+    out[..., 2, 0] = _c0 + _c2 + _c4
+    out[..., 2, 1] = out[..., 2, 5] = _c2
+    out[..., 2, 2] = out[..., 2, 7] = _c4
+    out[..., 2, 6] = _c2
+    out[..., 2, 8] = _c4
+    out[..., 3, 0] = _c2
+    out[..., 3, 1] = out[..., 3, 5] = _c2
+    out[..., 3, 6] = _c2
+    out[..., 4, 0] = _c4
+    out[..., 4, 2] = out[..., 4, 7] = _c4
+    out[..., 4, 8] = _c4
+    out[..., 9, 0] = -_c5 - _c6 - _c7
+    out[..., 9, 1] = out[..., 9, 5] = _c8
+    out[..., 9, 2] = out[..., 9, 7] = _c9
+    out[..., 9, 6] = _c8
+    out[..., 9, 8] = _c9
+    out[..., 10, 0] = _c8
+    out[..., 10, 1] = out[..., 10, 5] = _c8
+    out[..., 10, 6] = _c8
+    out[..., 11, 0] = _c9
+    out[..., 11, 2] = out[..., 11, 7] = _c9
+    out[..., 11, 8] = _c9
+    out[..., 16, 0] = -_c0 + _c11 + _c13
+    out[..., 16, 3] = out[..., 16, 9] = _c11
+    out[..., 16, 4] = out[..., 16, 11] = _c13
+    out[..., 16, 10] = _c11
+    out[..., 16, 12] = _c13
+    out[..., 19, 0] = _c11
+    out[..., 19, 3] = out[..., 19, 9] = _c11
+    out[..., 19, 10] = _c11
+    out[..., 20, 0] = _c13
+    out[..., 20, 4] = out[..., 20, 11] = _c13
+    out[..., 20, 12] = _c13
+    out[..., 23, 0] = -_c14 - _c15 + _c5
+    out[..., 23, 3] = out[..., 23, 9] = _c16
+    out[..., 23, 4] = out[..., 23, 11] = _c17
+    out[..., 23, 10] = _c16
+    out[..., 23, 12] = _c17
+    out[..., 26, 0] = _c16
+    out[..., 26, 3] = out[..., 26, 9] = _c16
+    out[..., 26, 10] = _c16
+    out[..., 27, 0] = _c17
+    out[..., 27, 4] = out[..., 27, 11] = _c17
+    out[..., 27, 12] = _c17
+    return out
 
 
 def double_stance_Jdqd(y):
@@ -1418,6 +1737,189 @@ def double_stance_Jdqd_point(y, out):
     out[3] = alpha_rdot*(-_c18*thetadot - _c19) + beta_rdot*(-_c20*thetadot - _c21) + thetadot*(-_c19 - _c21 + thetadot*(_c11 - _c18 - _c20))
 
 
+double_stance_Jdqd_jac_directions = (2, 3, 4, 5, 6, 9, 10, 11, 12, 13)
+double_stance_Jdqd_hess_pairs = (48, 49, 50, 51, 52, 55, 56, 57, 58, 59, 71, 72, 78, 79, 94, 96, 101, 103, 117, 120, 124, 127, 140, 144, 147, 151, 209, 210, 211, 212, 213, 216, 217, 218, 219, 220, 232, 233, 239, 240, 255, 257, 262, 264, 278, 281, 285, 288, 301, 305, 308, 312)
+
+
+def double_stance_Jdqd_hess_compact(y):
+    """Second derivatives of contact acceleration bias J̇q̇ of mode double_stance on double_stance_Jdqd_hess_pairs: (..., 4, 52)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    thetadot = y[..., 9]
+    alpha_fdot = y[..., 10]
+    beta_fdot = y[..., 11]
+    alpha_rdot = y[..., 12]
+    beta_rdot = y[..., 13]
+    _c0 = alpha_f + theta
+    _c1 = numpy.cos(_c0)
+    _c2 = 0.15*_c1
+    _c3 = _c2*alpha_fdot
+    _c4 = _c2*thetadot + _c3
+    _c5 = _c4*alpha_fdot
+    _c6 = beta_f + theta
+    _c7 = numpy.cos(_c6)
+    _c8 = 0.15*_c7
+    _c9 = _c8*beta_fdot
+    _c10 = _c8*thetadot + _c9
+    _c11 = _c10*beta_fdot
+    _c12 = numpy.cos(theta)
+    _c13 = 0.2*_c12
+    _c14 = _c13 + _c2 + _c8
+    _c15 = _c4*thetadot + _c5
+    _c16 = _c10*thetadot + _c11
+    _c17 = numpy.sin(_c0)
+    _c18 = 0.3*_c17
+    _c19 = _c18*alpha_fdot
+    _c20 = numpy.sin(_c6)
+    _c21 = 0.3*_c20
+    _c22 = _c21*beta_fdot
+    _c23 = numpy.sin(theta)
+    _c24 = 0.2*_c23
+    _c25 = 0.15*_c17
+    _c26 = 0.15*_c20
+    _c27 = thetadot*(_c24 + _c25 + _c26)
+    _c28 = _c18*thetadot + _c19
+    _c29 = _c21*thetadot + _c22
+    _c30 = 0.4*_c12
+    _c31 = 0.3*_c1
+    _c32 = 0.3*_c7
+    _c33 = -_c31
+    _c34 = -_c32
+    _c35 = _c25*alpha_fdot
+    _c36 = _c25*thetadot + _c35
+    _c37 = _c36*alpha_fdot
+    _c38 = _c26*beta_fdot
+    _c39 = _c26*thetadot + _c38
+    _c40 = _c39*beta_fdot
+    _c41 = _c36*thetadot + _c37
+    _c42 = _c39*thetadot + _c40
+    _c43 = _c31*alpha_fdot
+    _c44 = _c32*beta_fdot
+    _c45 = -_c31*thetadot - _c43
+    _c46 = -_c32*thetadot - _c44
+    _c47 = 0.4*_c23
+    _c48 = -_c18
+    _c49 = -_c21
+    _c50 = alpha_r + theta
+    _c51 = numpy.cos(_c50)
+    _c52 = 0.15*_c51
+    _c53 = _c52*alpha_rdot
+    _c54 = _c52*thetadot + _c53
+    _c55 = _c54*alpha_rdot
+    _c56 = beta_r + theta
+    _c57 = numpy.cos(_c56)
+    _c58 = 0.15*_c57
+    _c59 = _c58*beta_rdot
+    _c60 = _c58*thetadot + _c59
+    _c61 = _c60*beta_rdot
+    _c62 = -_c13 + _c52 + _c58
+    _c63 = _c54*thetadot + _c55
+    _c64 = _c60*thetadot + _c61
+    _c65 = numpy.sin(_c50)
+    _c66 = 0.3*_c65
+    _c67 = _c66*alpha_rdot
+    _c68 = numpy.sin(_c56)
+    _c69 = 0.3*_c68
+    _c70 = _c69*beta_rdot
+    _c71 = 0.15*_c65
+    _c72 = 0.15*_c68
+    _c73 = thetadot*(-_c24 + _c71 + _c72)
+    _c74 = _c66*thetadot + _c67
+    _c75 = _c69*thetadot + _c70
+    _c76 = 0.3*_c51
+    _c77 = 0.3*_c57
+    _c78 = -_c76
+    _c79 = -_c77
+    _c80 = _c71*alpha_rdot
+    _c81 = _c71*thetadot + _c80
+    _c82 = _c81*alpha_rdot
+    _c83 = _c72*beta_rdot
+    _c84 = _c72*thetadot + _c83
+    _c85 = _c84*beta_rdot
+    _c86 = _c81*thetadot + _c82
+    _c87 = _c84*thetadot + _c85
+    _c88 = _c76*alpha_rdot
+    _c89 = _c77*beta_rdot
+    _c90 = -_c76*thetadot - _c88
+    _c91 = -_c77*thetadot - _c89
+    _c92 = -_c66
+    _c93 = -_c69
+    out = numpy.zeros(y.shape[:-1] + (4, 52))
+    out[..., 0, 0] = _c11 + _c5 + thetadot*(_c14*thetadot + _c3 + _c9)
+    out[..., 0, 1] = out[..., 0, 10] = _c15
+    out[..., 0, 2] = out[..., 0, 14] = _c16
+    out[..., 0, 5] = out[..., 0, 26] = _c19 + _c22 + 2*_c27
+    out[..., 0, 6] = out[..., 0, 36] = _c28
+    out[..., 0, 7] = out[..., 0, 40] = _c29
+    out[..., 0, 11] = _c15
+    out[..., 0, 12] = out[..., 0, 27] = _c28
+    out[..., 0, 13] = out[..., 0, 37] = _c28
+    out[..., 0, 15] = _c16
+    out[..., 0, 16] = out[..., 0, 28] = _c29
+    out[..., 0, 17] = out[..., 0, 41] = _c29
+    out[..., 0, 31] = -_c30 - _c31 - _c32
+    out[..., 0, 32] = out[..., 0, 38] = _c33
+    out[..., 0, 33] = out[..., 0, 42] = _c34
+    out[..., 0, 39] = _c33
+    out[..., 0, 43] = _c34
+    out[..., 1, 0] = _c37 + _c40 + thetadot*(_c27 + _c35 + _c38)
+    out[..., 1, 1] = out[..., 1, 10] = _c41
+    out[..., 1, 2] = out[..., 1, 14] = _c42
+    out[..., 1, 5] = out[..., 1, 26] = -2*_c14*thetadot - _c43 - _c44
+    out[..., 1, 6] = out[..., 1, 36] = _c45
+    out[..., 1, 7] = out[..., 1, 40] = _c46
+    out[..., 1, 11] = _c41
+    out[..., 1, 12] = out[..., 1, 27] = _c45
+    out[..., 1, 13] = out[..., 1, 37] = _c45
+    out[..., 1, 15] = _c42
+    out[..., 1, 16] = out[..., 1, 28] = _c46
+    out[..., 1, 17] = out[..., 1, 41] = _c46
+    out[..., 1, 31] = -_c18 - _c21 - _c47
+    out[..., 1, 32] = out[..., 1, 38] = _c48
+    out[..., 1, 33] = out[..., 1, 42] = _c49
+    out[..., 1, 39] = _c48
+    out[..., 1, 43] = _c49
+    out[..., 2, 0] = _c55 + _c61 + thetadot*(_c53 + _c59 + _c62*thetadot)
+    out[..., 2, 3] = out[..., 2, 18] = _c63
+    out[..., 2, 4] = out[..., 2, 22] = _c64
+    out[..., 2, 5] = out[..., 2, 26] = _c67 + _c70 + 2*_c73
+    out[..., 2, 8] = out[..., 2, 44] = _c74
+    out[..., 2, 9] = out[..., 2, 48] = _c75
+    out[..., 2, 19] = _c63
+    out[..., 2, 20] = out[..., 2, 29] = _c74
+    out[..., 2, 21] = out[..., 2, 45] = _c74
+    out[..., 2, 23] = _c64
+    out[..., 2, 24] = out[..., 2, 30] = _c75
+    out[..., 2, 25] = out[..., 2, 49] = _c75
+    out[..., 2, 31] = _c30 - _c76 - _c77
+    out[..., 2, 34] = out[..., 2, 46] = _c78
+    out[..., 2, 35] = out[..., 2, 50] = _c79
+    out[..., 2, 47] = _c78
+    out[..., 2, 51] = _c79
+    out[..., 3, 0] = _c82 + _c85 + thetadot*(_c73 + _c80 + _c83)
+    out[..., 3, 3] = out[..., 3, 18] = _c86
+    out[..., 3, 4] = out[..., 3, 22] = _c87
+    out[..., 3, 5] = out[..., 3, 26] = -2*_c62*thetadot - _c88 - _c89
+    out[..., 3, 8] = out[..., 3, 44] = _c90
+    out[..., 3, 9] = out[..., 3, 48] = _c91
+    out[..., 3, 19] = _c86
+    out[..., 3, 20] = out[..., 3, 29] = _c90
+    out[..., 3, 21] = out[..., 3, 45] = _c90
+    out[..., 3, 23] = _c87
+    out[..., 3, 24] = out[..., 3, 30] = _c91
+    out[..., 3, 25] = out[..., 3, 49] = _c91
+    out[..., 3, 31] = _c47 - _c66 - _c69
+    out[..., 3, 34] = out[..., 3, 46] = _c92
+    out[..., 3, 35] = out[..., 3, 50] = _c93
+    out[..., 3, 47] = _c92
+    out[..., 3, 51] = _c93
+    return out
+
+
 def double_stance_c(y):
     """constraints of mode double_stance: shape (..., 6)."""
     y = numpy.asarray(y, dtype=float)
@@ -1471,6 +1973,17 @@ def double_stance_c_point(y, out):
     out[3] = rear_Fz
     out[4] = rear_Fx + 0.5*rear_Fz
     out[5] = -rear_Fx + 0.5*rear_Fz
+
+
+double_stance_c_jac_directions = (23, 24, 25, 26)
+double_stance_c_hess_pairs = ()
+
+
+def double_stance_c_hess_compact(y):
+    """Second derivatives of constraints of mode double_stance on double_stance_c_hess_pairs: (..., 6, 0)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (6, 0))
+    return out
 
 
 def flight_to_front_stance_guard(y):
@@ -1529,6 +2042,29 @@ def flight_to_front_stance_guard_point(y, out):
     out[0] = z + 0.2*numpy.sin(theta) + 0.15*numpy.sin(alpha_f + theta) + 0.15*numpy.sin(beta_f + theta)
 
 
+flight_to_front_stance_guard_jac_directions = (1, 2, 3, 4)
+flight_to_front_stance_guard_hess_pairs = (48, 49, 50, 71, 72, 94, 96)
+
+
+def flight_to_front_stance_guard_hess_compact(y):
+    """Second derivatives of guard of flight->front_stance on flight_to_front_stance_guard_hess_pairs: (..., 1, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_f = y[..., 3]
+    beta_f = y[..., 4]
+    _c0 = 0.15*numpy.sin(alpha_f + theta)
+    _c1 = 0.15*numpy.sin(beta_f + theta)
+    _c2 = -_c0
+    _c3 = -_c1
+    out = numpy.zeros(y.shape[:-1] + (1, 7))
+    out[..., 0, 0] = -_c0 - _c1 - 0.2*numpy.sin(theta)
+    out[..., 0, 1] = out[..., 0, 3] = _c2
+    out[..., 0, 2] = out[..., 0, 5] = _c3
+    out[..., 0, 4] = _c2
+    out[..., 0, 6] = _c3
+    return out
+
+
 def flight_to_front_stance_c(y):
     """impact constraints of flight->front_stance: shape (..., 3)."""
     y = numpy.asarray(y, dtype=float)
@@ -1567,6 +2103,17 @@ def flight_to_front_stance_c_point(y, out):
     out[0] = front_Lz
     out[1] = front_Lx + 0.5*front_Lz
     out[2] = -front_Lx + 0.5*front_Lz
+
+
+flight_to_front_stance_c_jac_directions = (23, 24)
+flight_to_front_stance_c_hess_pairs = ()
+
+
+def flight_to_front_stance_c_hess_compact(y):
+    """Second derivatives of impact constraints of flight->front_stance on flight_to_front_stance_c_hess_pairs: (..., 3, 0)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (3, 0))
+    return out
 
 
 def front_stance_to_double_stance_guard(y):
@@ -1625,6 +2172,29 @@ def front_stance_to_double_stance_guard_point(y, out):
     out[0] = z - 0.2*numpy.sin(theta) + 0.15*numpy.sin(alpha_r + theta) + 0.15*numpy.sin(beta_r + theta)
 
 
+front_stance_to_double_stance_guard_jac_directions = (1, 2, 5, 6)
+front_stance_to_double_stance_guard_hess_pairs = (48, 51, 52, 117, 120, 140, 144)
+
+
+def front_stance_to_double_stance_guard_hess_compact(y):
+    """Second derivatives of guard of front_stance->double_stance on front_stance_to_double_stance_guard_hess_pairs: (..., 1, 7)."""
+    y = numpy.asarray(y, dtype=float)
+    theta = y[..., 2]
+    alpha_r = y[..., 5]
+    beta_r = y[..., 6]
+    _c0 = 0.15*numpy.sin(alpha_r + theta)
+    _c1 = 0.15*numpy.sin(beta_r + theta)
+    _c2 = -_c0
+    _c3 = -_c1
+    out = numpy.zeros(y.shape[:-1] + (1, 7))
+    out[..., 0, 0] = -_c0 - _c1 + 0.2*numpy.sin(theta)
+    out[..., 0, 1] = out[..., 0, 3] = _c2
+    out[..., 0, 2] = out[..., 0, 5] = _c3
+    out[..., 0, 4] = _c2
+    out[..., 0, 6] = _c3
+    return out
+
+
 def front_stance_to_double_stance_c(y):
     """impact constraints of front_stance->double_stance: shape (..., 6)."""
     y = numpy.asarray(y, dtype=float)
@@ -1678,6 +2248,17 @@ def front_stance_to_double_stance_c_point(y, out):
     out[3] = rear_Lz
     out[4] = rear_Lx + 0.5*rear_Lz
     out[5] = -rear_Lx + 0.5*rear_Lz
+
+
+front_stance_to_double_stance_c_jac_directions = (23, 24, 25, 26)
+front_stance_to_double_stance_c_hess_pairs = ()
+
+
+def front_stance_to_double_stance_c_hess_compact(y):
+    """Second derivatives of impact constraints of front_stance->double_stance on front_stance_to_double_stance_c_hess_pairs: (..., 6, 0)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (6, 0))
+    return out
 
 
 def flight_dynamics_point(y, out):

@@ -73,6 +73,17 @@ def flight_f_point(y, out):
     out[1] = -9.81
 
 
+flight_f_jac_directions = (1,)
+flight_f_hess_pairs = ()
+
+
+def flight_f_hess_compact(y):
+    """Second derivatives of dynamics f of mode flight on flight_f_hess_pairs: (..., 2, 0)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (2, 0))
+    return out
+
+
 def flight_c(y):
     """constraints of mode flight: shape (..., 1)."""
     y = numpy.asarray(y, dtype=float)
@@ -113,6 +124,21 @@ def flight_c_point(y, out):
     u = y[2]
     k = y[4]
     out[0] = z - 0.25 - u/k
+
+
+flight_c_jac_directions = (0, 2, 4)
+flight_c_hess_pairs = (16, 26, 28)
+
+
+def flight_c_hess_compact(y):
+    """Second derivatives of constraints of mode flight on flight_c_hess_pairs: (..., 1, 3)."""
+    y = numpy.asarray(y, dtype=float)
+    u = y[..., 2]
+    k = y[..., 4]
+    out = numpy.zeros(y.shape[:-1] + (1, 3))
+    out[..., 0, 0] = out[..., 0, 1] = k**(-2.0)
+    out[..., 0, 2] = -2*u/k**3
+    return out
 
 
 def stance_f(y):
@@ -176,6 +202,28 @@ def stance_f_point(y, out):
     out[1] = -9.81 + (k*(0.25 - z) + u)/m
 
 
+stance_f_jac_directions = (0, 1, 2, 3, 4)
+stance_f_hess_pairs = (3, 4, 15, 18, 20, 21, 22, 24, 27)
+
+
+def stance_f_hess_compact(y):
+    """Second derivatives of dynamics f of mode stance on stance_f_hess_pairs: (..., 2, 9)."""
+    y = numpy.asarray(y, dtype=float)
+    z = y[..., 0]
+    u = y[..., 2]
+    m = y[..., 3]
+    k = y[..., 4]
+    _c0 = m**(-2.0)
+    _c1 = 0.25 - z
+    out = numpy.zeros(y.shape[:-1] + (2, 9))
+    out[..., 1, 0] = out[..., 1, 3] = _c0*k
+    out[..., 1, 1] = out[..., 1, 7] = -1/m
+    out[..., 1, 2] = out[..., 1, 4] = -_c0
+    out[..., 1, 5] = 2*(_c1*k + u)/m**3
+    out[..., 1, 6] = out[..., 1, 8] = -_c0*_c1
+    return out
+
+
 def stance_c(y):
     """constraints of mode stance: shape (..., 2)."""
     y = numpy.asarray(y, dtype=float)
@@ -218,8 +266,23 @@ def stance_c_point(y, out):
     out[1] = k*(0.25 - z) + u
 
 
+stance_c_jac_directions = (0, 2, 4)
+stance_c_hess_pairs = (4, 24)
+
+
+def stance_c_hess_compact(y):
+    """Second derivatives of constraints of mode stance on stance_c_hess_pairs: (..., 2, 2)."""
+    y = numpy.asarray(y, dtype=float)
+    out = numpy.zeros(y.shape[:-1] + (2, 2))
+    out[..., 1, 0] = out[..., 1, 1] = -1
+    return out
+
+
 # guard of flight->stance: identical to flight_c
 flight_to_stance_guard = flight_c
 flight_to_stance_guard_jac = flight_c_jac
 flight_to_stance_guard_hess = flight_c_hess
 flight_to_stance_guard_point = flight_c_point
+flight_to_stance_guard_jac_directions = flight_c_jac_directions
+flight_to_stance_guard_hess_pairs = flight_c_hess_pairs
+flight_to_stance_guard_hess_compact = flight_c_hess_compact

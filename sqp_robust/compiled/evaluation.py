@@ -31,22 +31,68 @@ class Evaluation:
 
 @dataclass(frozen=True)
 class Group:
-    """value / Jacobian / Hessian functions of one generated expression group."""
+    """value / Jacobian / Hessian functions of one generated expression group, and — in
+    modules generated since 2026-12-25 — the structure of its derivatives
+    (``jac_directions``: the arguments with a derivative not identically zero;
+    ``hess_pairs``: the flattened pairs a·n_y + b of the second derivatives not identically
+    zero, and ``hess_compact``: y → (…, n, len(hess_pairs)) those alone); None otherwise."""
 
     value: Callable
     jac: Callable
     hess: Callable
+    jac_directions: Optional[np.ndarray] = None
+    hess_pairs: Optional[np.ndarray] = None
+    hess_compact: Optional[Callable] = None
 
     def __call__(self, y: np.ndarray, order: int) -> Evaluation:
         return Evaluation(self.value(y), self.jac(y) if order >= 1 else None,
                           self.hess(y) if order >= 2 else None)
 
+    @property
+    def structured(self) -> bool:
+        return self.hess_compact is not None
+
+
+@dataclass(frozen=True)
+class SecondOrderStructure:
+    """What the compiled KKT derivatives need beyond M, J, r at order 1, from the generated
+    structure (:class:`Group`): ∂²M (…, n_q, n_q, k) and ∂²J (…, n_λ, n_q, k) on the
+    flattened pairs ``pairs`` (k,) alone, ∂²r (…, n, k_r) on ``r_pairs``, and the directions
+    ``first`` in which ∂M or ∂J is not identically zero — every other entry is exactly
+    zero, so no (…, n, n_y, n_y) array of them is built."""
+
+    M_second: np.ndarray
+    J_second: Optional[np.ndarray]
+    pairs: np.ndarray
+    r_second: np.ndarray
+    r_pairs: np.ndarray
+    first: np.ndarray
+
+
+def on_pairs(parts, pairs: np.ndarray) -> np.ndarray:
+    """Compact second derivatives ``parts`` — (values (…, n_i, k_i), their pairs (k_i,)) —
+    stacked on the rows and spread onto the union ``pairs`` (…, Σ n_i, len(pairs)), zeros
+    where a part has no pair."""
+    lead = parts[0][0].shape[:-2]
+    out = np.zeros(lead + (sum(v.shape[-2] for v, _ in parts), pairs.size))
+    row = 0
+    for values, own in parts:
+        out[..., row:row + values.shape[-2], np.searchsorted(pairs, own)] = values
+        row += values.shape[-2]
+    return out
+
 
 def group(module: ModuleType, name: str) -> Group:
     """The value / Jacobian / Hessian functions ``name``, ``name_jac``, ``name_hess`` of a
-    generated module."""
+    generated module, with the structure ``name_jac_directions``, ``name_hess_pairs``,
+    ``name_hess_compact`` where the module has it."""
+    def indices(suffix):
+        found = getattr(module, f"{name}{suffix}", None)
+        return None if found is None else np.asarray(found, dtype=np.int64)
+
     return Group(getattr(module, name), getattr(module, f"{name}_jac"),
-                  getattr(module, f"{name}_hess"))
+                 getattr(module, f"{name}_hess"), indices("_jac_directions"),
+                 indices("_hess_pairs"), getattr(module, f"{name}_hess_compact", None))
 
 
 def contract_middle(A: np.ndarray, v: np.ndarray) -> np.ndarray:

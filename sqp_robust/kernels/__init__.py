@@ -104,9 +104,13 @@ def _kkt_module():
     return _kkt
 
 
-def _kkt_call(M, J, r, order: int):
+def _kkt_call(M, J, r, order: int, structure=None):
     """:func:`kkt_solver`'s callable: the Evaluations M (…, n_q, n_q[, …]), J (…, n_λ, n_q[, …])
-    or None, r (…, n[, …]) flattened to points and passed to ``_kkt.kkt_derivatives``."""
+    or None, r (…, n[, …]) flattened to points and passed to ``_kkt.kkt_derivatives``.  With
+    ``structure`` (a :class:`~sqp_robust.compiled.evaluation.SecondOrderStructure`, the
+    generated modules' structural non-zeros) M, J, r come at order 1 and their second
+    derivatives on their structural pairs; without, the directions are found in the dense
+    arrays (:func:`_nonzero_directions`) — the same arithmetic either way."""
     from sqp_robust.compiled.evaluation import Evaluation
 
     n_q, lead = M.value.shape[-1], M.value.shape[:-2]
@@ -121,19 +125,29 @@ def _kkt_call(M, J, r, order: int):
     empty = np.empty((P, 0, n_q))
     Jv = empty if J is None else flat(J.value, (n_l, n_q))
     Jj = empty[..., None] if J is None else flat(J.jac, (n_l, n_q, n_y))
+    Mj = flat(M.jac, (n_q, n_q, n_y))
     second = order >= 2
-    Mh = flat(M.hess, (n_q, n_q, n_y, n_y)) if second else np.empty((P, 0, 0, 0, 0))
-    Jh = (flat(J.hess, (n_l, n_q, n_y, n_y)) if J is not None else empty[..., None, None]) \
-        if second else np.empty((P, 0, 0, 0, 0))
-    rh = flat(r.hess, (n, n_y, n_y)) if second else np.empty((P, 0, 0, 0))
+    if not second:
+        pairs = r_pairs = np.empty(0, dtype=np.int64)
+        Mc, Jc, rc = np.empty((P, 0, 0, 0)), np.empty((P, 0, 0, 0)), np.empty((P, 0, 0))
+        first = _nonzero_directions(Mj, Jj, n_y)
+    elif structure is not None:
+        pairs, r_pairs, first = structure.pairs, structure.r_pairs, structure.first
+        k = pairs.size
+        Mc = flat(structure.M_second, (n_q, n_q, k))
+        Jc = empty[..., None] if J is None else flat(structure.J_second, (n_l, n_q, k))
+        rc = flat(structure.r_second, (n, r_pairs.size))
+    else:
+        Mh = flat(M.hess, (n_q, n_q, n_y * n_y))
+        Jh = empty[..., None] if J is None else flat(J.hess, (n_l, n_q, n_y * n_y))
+        pairs, first = _nonzero_directions(Mh, Jh, n_y * n_y), _nonzero_directions(Mj, Jj, n_y)
+        Mc, Jc = np.ascontiguousarray(Mh[..., pairs]), np.ascontiguousarray(Jh[..., pairs])
+        rc, r_pairs = flat(r.hess, (n, n_y * n_y)), np.arange(n_y * n_y, dtype=np.int64)
     w, wy = np.empty((P, n)), np.empty((P, n, n_y))
     wyy = np.empty((P, n, n_y, n_y) if second else (P, 0, 0, 0))
-    Mj = flat(M.jac, (n_q, n_q, n_y))
-    _kkt_module().kkt_derivatives(flat(M.value, (n_q, n_q)), Mj, Mh, Jv, Jj, Jh,
-                                  flat(r.value, (n,)), flat(r.jac, (n, n_y)), rh, int(order),
-                                  _nonzero_directions(Mj, Jj, n_y),
-                                  _nonzero_directions(Mh, Jh, n_y * n_y) if second
-                                  else np.empty(0, dtype=np.int64), w, wy, wyy)
+    _kkt_module().kkt_derivatives(flat(M.value, (n_q, n_q)), Mj, Mc, Jv, Jj, Jc,
+                                  flat(r.value, (n,)), flat(r.jac, (n, n_y)), rc, r_pairs,
+                                  int(order), first, pairs, w, wy, wyy)
     return Evaluation(w.reshape(lead + (n,)), wy.reshape(lead + (n, n_y)),
                       wyy.reshape(lead + (n, n_y, n_y)) if second else None)
 

@@ -92,33 +92,37 @@ def _apply(Kinv, R, out):
 
 
 @numba.njit(cache=True)
-def _apply_K_derivative(Md, Jd, vq, vl, n_q, n_l, out, sign, directions):
-    """out[i, d] += sign · (K_d v)_i for K_d v = (M_d v_q − J_dᵀ v_λ, J_d v_q) in the
-    ``directions`` d (Md (n_q, n_q, ·), Jd (n_λ, n_q, ·)); the other directions, where ∂M and
-    ∂J are zero at every point of the call, contribute nothing."""
+def _apply_K_derivative(Md, Jd, vq, vl, n_q, n_l, out, sign, read, write):
+    """out[i, write[c]] += sign · (K_d v)_i for K_d v = (M_d v_q − J_dᵀ v_λ, J_d v_q), the
+    derivative d = write[c] read from Md[·, ·, read[c]] (n_q, n_q, ·) and Jd[·, ·, read[c]]
+    (n_λ, n_q, ·); the other directions, where ∂M and ∂J are zero, contribute nothing."""
+    n_d = read.shape[0]
     for i in range(n_q):
         for j in range(n_q):
             f = sign * vq[j]
-            for d in directions:
-                out[i, d] += f * Md[i, j, d]
+            for c in range(n_d):
+                out[i, write[c]] += f * Md[i, j, read[c]]
     for l in range(n_l):
         f = -sign * vl[l]
         for i in range(n_q):
-            for d in directions:
-                out[i, d] += f * Jd[l, i, d]
+            for c in range(n_d):
+                out[i, write[c]] += f * Jd[l, i, read[c]]
         for j in range(n_q):
             f = sign * vq[j]
-            for d in directions:
-                out[n_q + l, d] += f * Jd[l, j, d]
+            for c in range(n_d):
+                out[n_q + l, write[c]] += f * Jd[l, j, read[c]]
 
 
 @numba.njit(cache=True)
-def kkt_derivatives(Mv, Mj, Mh, Jv, Jj, Jh, rv, rj, rh, order, first, second, w, wy, wyy):
+def kkt_derivatives(Mv, Mj, Mc, Jv, Jj, Jc, rv, rj, rc, r_pairs, order, first, second, w, wy,
+                    wyy):
     """w = (q̈, λ) and its first (``order`` ≥ 1) and second (``order`` 2) derivatives at P
-    points: M (P, n_q, n_q[, n_y[, n_y]]), J (P, n_λ, n_q[, …]) (n_λ = 0: no contacts),
-    r (P, n[, …]) with n = n_q + n_λ; ``first`` the directions a in which ∂M or ∂J is
-    non-zero at some point, ``second`` the flattened pairs a·n_y + b in which ∂²M or ∂²J is;
-    written to w (P, n), wy (P, n, n_y), wyy (P, n, n_y, n_y) (module docstring)."""
+    points: M (P, n_q, n_q), ∂M (P, n_q, n_q, n_y), J (P, n_λ, n_q), ∂J (…, n_y) (n_λ = 0: no
+    contacts), r (P, n), ∂r (P, n, n_y) with n = n_q + n_λ; ``first`` the directions a in
+    which ∂M or ∂J may be non-zero; the second derivatives on flattened pairs a·n_y + b only:
+    ∂²M, ∂²J on ``second`` (Mc (P, n_q, n_q, len(second)), Jc (P, n_λ, n_q, …)), ∂²r on
+    ``r_pairs`` (rc (P, n, len(r_pairs))), every other pair zero; written to w (P, n),
+    wy (P, n, n_y), wyy (P, n, n_y, n_y) (module docstring)."""
     P, n_q = Mv.shape[0], Mv.shape[1]
     n_l = Jv.shape[1]
     n = n_q + n_l
@@ -128,6 +132,7 @@ def kkt_derivatives(Mv, Mj, Mh, Jv, Jj, Jh, rv, rj, rh, order, first, second, w,
     R1 = np.empty((n, n_y))
     R2 = np.empty((n, n_y * n_y))
     C = np.empty((n, n_y, n_y))
+    compact = np.arange(second.shape[0])
     for p in range(P):
         K[:n_q, :n_q] = Mv[p]
         K[n_q:, :n_q] = Jv[p]
@@ -142,18 +147,21 @@ def kkt_derivatives(Mv, Mj, Mh, Jv, Jj, Jh, rv, rj, rh, order, first, second, w,
         if order < 1:
             continue
         R1[:, :] = rj[p]
-        _apply_K_derivative(Mj[p], Jj[p], w[p, :n_q], w[p, n_q:], n_q, n_l, R1, -1.0, first)
+        _apply_K_derivative(Mj[p], Jj[p], w[p, :n_q], w[p, n_q:], n_q, n_l, R1, -1.0, first,
+                            first)
         _apply(Kinv, R1, wy[p])
         if order < 2:
             continue
-        R2[:, :] = rh[p].reshape((n, n_y * n_y))
-        _apply_K_derivative(Mh[p].reshape((n_q, n_q, n_y * n_y)),
-                            Jh[p].reshape((n_l, n_q, n_y * n_y)), w[p, :n_q], w[p, n_q:],
-                            n_q, n_l, R2, -1.0, second)
+        R2[:, :] = 0.0
+        for i in range(n):
+            for c in range(r_pairs.shape[0]):
+                R2[i, r_pairs[c]] = rc[p, i, c]
+        _apply_K_derivative(Mc[p], Jc[p], w[p, :n_q], w[p, n_q:], n_q, n_l, R2, -1.0, compact,
+                            second)
         C[:, :, :] = 0.0           # C[i, a, b] = (K_a w_b)_i
         for b in range(n_y):
             _apply_K_derivative(Mj[p], Jj[p], wy[p, :n_q, b].copy(), wy[p, n_q:, b].copy(),
-                                n_q, n_l, C[:, :, b], 1.0, first)
+                                n_q, n_l, C[:, :, b], 1.0, first, first)
         for i in range(n):
             for a in range(n_y):
                 for b in range(n_y):

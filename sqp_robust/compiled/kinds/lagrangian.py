@@ -19,11 +19,13 @@ import numpy as np
 
 from sqp_robust.compiled.evaluation import (
     Evaluation,
+    SecondOrderStructure,
     apply_jacobian,
     group,
     implicit_solve,
     kkt_apply,
     kkt_block,
+    on_pairs,
     pad_rows,
     reshape_matrix,
 )
@@ -79,6 +81,8 @@ class LagrangianField:
         (∂K) w and (∂K) w_y are applied block-wise from ∂M and ∂J (:func:`_kkt_apply`) instead
         of assembling ∂K and ∂²K ((n, n, n_y, n_y) per point, the dominant cost otherwise).
         """
+        if kkt is not None and order == 2 and self._structured():
+            return self._structured_kkt(y, kkt)
         n_q, n_y = self.n_q, y.shape[-1]
         axis = y.ndim - 1
         M = self.mass_matrix(y, order)
@@ -116,6 +120,42 @@ class LagrangianField:
         rhs = r.hess - Kyy_w - cross - np.swapaxes(cross, -1, -2)
         w_yy = K_inv @ rhs.reshape(rhs.shape[:-2] + (n_y * n_y,))
         return Evaluation(w, w_y, w_yy.reshape(w_yy.shape[:-1] + (n_y, n_y)))
+
+    def _structured(self) -> bool:
+        groups = (self._M, self._Q) + ((self._J, self._Jdqd) if self.contacts else ())
+        return all(g.structured for g in groups)
+
+    def _structured_kkt(self, y: np.ndarray, kkt) -> Evaluation:
+        """Order 2 through the compiled ``kkt`` with the generated structure: M, J, Q, J̇q̇
+        at order 1 and their second derivatives on their structural pairs alone
+        (:class:`~sqp_robust.compiled.evaluation.SecondOrderStructure`; the quadruped's M has
+        none, J a few of its 23² pairs) — the numbers of the dense order-2 call, without
+        its (…, n, n_y, n_y) arrays of zeros."""
+        axis = y.ndim - 1
+        M, r = self.mass_matrix(y, 1), self._Q(y, 1)
+        second_M = [(self._M.hess_compact(y), self._M.hess_pairs)]
+        second_r = [(self._Q.hess_compact(y), self._Q.hess_pairs)]
+        directions = [self._M.jac_directions]
+        J = None
+        if self.contacts:
+            J, b = self.contact_jacobian(y, 1), self._Jdqd(y, 1)
+            r = Evaluation(np.concatenate([r.value, -b.value], axis=axis),
+                           np.concatenate([r.jac, -b.jac], axis=axis))
+            second_M.append((self._J.hess_compact(y), self._J.hess_pairs))
+            second_r.append((-self._Jdqd.hess_compact(y), self._Jdqd.hess_pairs))
+            directions.append(self._J.jac_directions)
+        pairs = np.union1d(second_M[0][1], second_M[-1][1]).astype(np.int64)
+        r_pairs = np.union1d(second_r[0][1], second_r[-1][1]).astype(np.int64)
+        MJ = on_pairs(second_M, pairs)
+        n_mm = self.n_q * self.n_q
+        lead = y.shape[:-1]
+        structure = SecondOrderStructure(
+            MJ[..., :n_mm, :].reshape(lead + (self.n_q, self.n_q, pairs.size)),
+            MJ[..., n_mm:, :].reshape(lead + (self.n_lambda, self.n_q, pairs.size))
+            if self.contacts else None,
+            pairs, on_pairs(second_r, r_pairs), r_pairs,
+            np.union1d(directions[0], directions[-1]).astype(np.int64))
+        return kkt(M, J, r, 2, structure)
 
     def dynamics(self, y: np.ndarray, order: int, kkt=None
                  ) -> tuple[Evaluation, Optional[Evaluation]]:
