@@ -2,7 +2,7 @@
 and closed-loop Monte Carlo against the open-loop contact-robust plan and a nominal-tube MPC.
 
     python -m benchmarks.studies.mpc timing [--problem slip_hopper] [--samples 5] [--period 0.05]
-        [--variants full,rti,rti_line_search,rti_numpy_kkt]
+        [--variants full,rti,rti_line_search,rti_numpy_kkt,rti_dense_hessians]
     python -m benchmarks.studies.mpc profile [--problem slip_hopper] [--period 0.05]
     python -m benchmarks.studies.mpc montecarlo [--problem slip_hopper] [--samples 200] [--period 0.05]
         [--scales 1,2,3] [--rti] [--tube-scale 1]
@@ -67,6 +67,22 @@ def numpy_kkt(on: bool):
         planned.kkt_solver, continuous.kkt_solver = saved
 
 
+@contextlib.contextmanager
+def dense_hessians(on: bool):
+    """With ``on``: the compiled KKT derivatives fed the dense order-2 arrays of the generated
+    M, J, Q, J̇q̇ (the code before the generated structure, 2026-12-25), not the structural
+    pairs alone — the same numbers, bit for bit."""
+    from sqp_robust.compiled.kinds.lagrangian import LagrangianField
+
+    saved = LagrangianField._structured
+    if on:
+        LagrangianField._structured = lambda self: False
+    try:
+        yield
+    finally:
+        LagrangianField._structured = saved
+
+
 def timing(args) -> None:
     problem = sr.load_problem(args.problem)
     init = initial_plan(problem)
@@ -79,7 +95,8 @@ def timing(args) -> None:
     mpc(problem, p_samples=P[:1], period=args.period, rti=True, initial=init)   # warm caches
     for variant in variants:
         rti, searched = variant != "full", variant == "rti_line_search"
-        with numpy_kkt(variant == "rti_numpy_kkt"):
+        with numpy_kkt(variant == "rti_numpy_kkt"), \
+                dense_hessians(variant == "rti_dense_hessians"):
             res = mpc(problem, p_samples=P, period=args.period, rti=rti, initial=init,
                       rti_line_search=searched)
         r = rates(res.solve_times())
@@ -88,6 +105,7 @@ def timing(args) -> None:
         r["kept"] = res.summary()["timing"]["kept"]
         r["rti_fallbacks"] = res.summary()["timing"].get("rti_fallbacks", 0)
         r["kkt_kernel"] = kernels.kkt_solver() is not None and variant != "rti_numpy_kkt"
+        r["structured_hessians"] = variant not in ("rti_numpy_kkt", "rti_dense_hessians")
         out[variant] = r
         print(f"  {variant}: {r['periods']} periods, median {r['median_ms']:.1f}"
               f" ms ({r['median_hz']:.1f} Hz), p99 {r['p99_ms']:.1f} ms ({r['p99_hz']:.1f} Hz),"
@@ -228,7 +246,8 @@ def main(argv=None):
     p.add_argument("--rti", action="store_true")
     p.add_argument("--variants", default="full,rti,rti_line_search",
                    help="timing: full re-solves, the RTI's full step, the RTI with its line "
-                        "search, the RTI's full step with the KKT derivatives by NumPy")
+                        "search, the RTI's full step with the KKT derivatives by NumPy, the "
+                        "RTI's full step with dense generated Hessians (before the structure)")
     p.add_argument("--tag", default="",
                    help="appended to the results key (runs of other sizes or variants)")
     p.add_argument("--formulations", default="robust,nominal",
