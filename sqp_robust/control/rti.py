@@ -10,18 +10,19 @@ merit function's scaling** (:func:`scaled_violation`: each row's violation |g_i|
 therefore :data:`VIOLATION_FLOOR` of what a change of its variables by their full range
 moves it — for the quadruped's contact-force rows (row scales 5–38 measured) 0.005–0.04 N
 instead of the absolute 10⁻³ that made ~15 % of its closed-loop periods fall back; alone it
-removed 2 of 9 fallbacks on 6 samples (docs/notes/2026-12-25-mpc-closed-loop.md).  And, as acados' RTI takes every full
-step and lets the next period's QP repair what it left, a violation that is only the
-linearisation's remainder is accepted: at most :data:`LINEAR_MODEL_ERROR` (½) of the largest
-change of a row the QP's linear model predicts for the step, max |A d|
-(:func:`predicted_change`, same scaling) — a ratio test like a trust region's: measured on
-the quadruped's closed loop the remainder is 0.4–4 % of the predicted change.  When the step
-explodes — non-finite, the simulation fails, or the scaled violation at z₁ exceeds
-:data:`VIOLATION_GROWTH` × the scaled violation at z₀, :data:`VIOLATION_FLOOR` and
-½ max |A d| (the linear model no longer predicts the rows) — it falls back to the solver's
-line search along the same direction (the merit line search of
-:meth:`~sqp_robust.solver.iteration.SQPIteration.line_search`), and :class:`RTIStep` says
-so (``full_step`` False, the reason in ``note``; the period's record carries it).
+removed 2 of 9 fallbacks on 6 samples (docs/notes/2026-12-25-mpc-closed-loop.md).  And, as
+acados' RTI takes every full step and lets the next period's QP repair what it left, a
+violation that is only the linearisation's remainder is accepted: at most
+:data:`LINEAR_MODEL_ERROR` (½) of the largest change of a row the QP's linear model
+predicts for the step, max |A d| (:func:`predicted_change`, same scaling) — a ratio test
+like a trust region's; measured on the quadruped's closed loop (6 samples) the remainder
+was 0.4–4 % of the predicted change.  When the step explodes — non-finite, the simulation
+fails, or the scaled violation at z₁ exceeds :data:`VIOLATION_GROWTH` × the scaled
+violation at z₀, :data:`VIOLATION_FLOOR` and ½ max |A d| (the linear model no longer
+predicts the rows) — it falls back to the solver's line search along the same direction
+(the merit line search of :meth:`~sqp_robust.solver.iteration.SQPIteration.line_search`),
+and :class:`RTIStep` says so (``full_step`` False, the reason in ``note``; the period's
+record carries it).
 
 The ℓ1 penalty ν of the elastic QP starts at ``penalty`` (the controller passes the largest
 one its plans needed so far, :class:`~sqp_robust.control.replan.PlanSolvers`): with ν above
