@@ -330,7 +330,8 @@ def test_urdf_quadruped_has_the_builtin_interface(quadruped_models):
 def test_urdf_quadruped_dynamics_equal_the_handwritten(quadruped_models):
     builtin, urdf = quadruped_models
     names = [n for n in dir(builtin.module) if n.split("_")[0] in
-             ("flight", "front", "double") and not n.endswith("_point")]
+             ("flight", "front", "double") and not n.endswith("_point")
+             and callable(getattr(builtin.module, n))]      # not the structure's constants
     assert len(names) > 30
     rng = np.random.default_rng(1)
     width = len(builtin.module.ARGUMENTS) + 4                # + contact forces
@@ -339,7 +340,9 @@ def test_urdf_quadruped_dynamics_equal_the_handwritten(quadruped_models):
     for name in names:
         ref = getattr(builtin.module, name)(y)
         got = getattr(urdf.module, name)(y)
-        assert np.abs(got - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max()), name
+        assert got.shape == ref.shape, name           # a compact Hessian: the same pairs
+        assert np.abs(got - ref).max(initial=0.0) <= \
+            1e-12 * max(1.0, np.abs(ref).max(initial=0.0)), name
 
 
 def test_urdf_quadruped_nlp_equals_the_builtin_at_the_guess(quadruped_models):
