@@ -8,6 +8,12 @@ height of every mode (too many to write by hand consistently).
 ``--small``: the first two touchdowns alone (flight → FL → FL+FR, 3 + 2 + 3 intervals), a
 3-D case that solves in minutes on this machine.
 
+The initial guess (δt of every mode) is :func:`sqp_robust.problem.guess.hold_guess`: the
+model's own hybrid dynamics under zero feedforward (the joint law's PD hold of the crouch)
+from x₀, each mode ended on its planned guard, the last one at 0.8 of the time to its first
+unplanned contact; it also checks that the planned order of touchdowns is the one these
+dynamics produce (loads the model: its generated code from the cache, or ~1–3 min cold).
+
 TORQUE_ROWS: the joint-torque limits (24 rows per point) are left out of the problem: with
 them the elastic QPs of the first iterations (OSQP, ~3000 rows over 244 dense columns) took
 minutes each on this machine; the inputs are bounded (±2.7 N m feedforward) instead.
@@ -77,6 +83,25 @@ problem = {
              "second_order": True},
     "solver": {"max_iterations": 300},
 }
+
+
+def hold_dts(problem_dict):
+    """δt of every mode from the hold simulation (sqp_robust.problem.guess.hold_guess)."""
+    from pathlib import Path
+
+    from sqp_robust.compiled.usermodel import load_model_file
+    from sqp_robust.problem.guess import hold_guess
+    from sqp_robust.problem.loading import load_problem
+
+    model = load_model_file(Path(__file__).with_name("solo12_3d.py"))
+    guess = hold_guess(load_problem(problem_dict, model=model))
+    print(f"hold guess: switches {[round(t, 6) for t in guess.switch_times]} s, end "
+          f"{guess.end_time:.6f} s, first unplanned contact {guess.first_contact}")
+    return guess.dts
+
+
+for mode, dt in zip(modes, hold_dts(problem)):
+    mode["initial_guess"]["dt"] = round(dt, 7)
 out = sys.argv[1]
 with open(out, "w") as fh:
     fh.write(json.dumps(problem, indent=None).replace('{"mode"', '\n    {"mode"'))

@@ -13,7 +13,10 @@ Backends (``solver.qp_solver``):
 * ``daqp`` — the dense dual active-set solver DAQP solves the *plain* QP (no slacks) exactly;
   when it is feasible and every multiplier is ≤ ν, (d, s = 0) satisfies the KKT conditions of
   the elastic QP, so it is the elastic step.  Otherwise (an inconsistent linearisation, or ν
-  below a multiplier) the elastic QP is solved by OSQP as below, and where ADMM stops
+  below a multiplier) DAQP solves the elastic QP with slacks on a working set of rows (the
+  rows violated at the iterate, then those whose multiplier exceeds ν; exact, issue 35:
+  0.02 s where OSQP took 21 s on the 3-D touchdown's 1068 rows); only where that set grows
+  too large is the elastic QP solved by OSQP as below, and where ADMM stops
   inexact (``inaccurate``) by DAQP itself, over d and the slacks (exact; issue 33, lever 5),
   when that QP is small (:data:`DENSE_ELASTIC_MAX_VARIABLES`).
   On the built-in problems
@@ -42,6 +45,8 @@ DAQP_INFINITY = 1e30            # DAQP's "no bound"
 # contact-robust QPs, where OSQP's polished step took 0.1–0.8 s and agreed to 1e-14)
 DENSE_ELASTIC_MAX_VARIABLES = 300
 MULTIPLIER_SLACK = 1e-9         # relative: a plain-QP multiplier ≤ ν(1 + this) keeps s = 0
+WORKING_SET_ROUNDS = 8          # the working-set elastic QP: rows joining, at most this often
+WORKING_SET_MAX_VARIABLES = 600  # … and its size (d, every guard's and the set's slacks)
 
 
 @dataclass(frozen=True)
@@ -192,6 +197,10 @@ class ElasticQP:
             if plain is not None:
                 return plain
             self.elastic_solves += 1
+            working = self._solve_daqp_working_set(H, g, c_eq, A_eq, c_in, A_in, lb, ub,
+                                                   penalty)
+            if working is not None:
+                return working
         q = np.concatenate([g, np.full(n_eq + n_in, penalty)])
         inf = np.inf
         lower = np.concatenate([np.full(n_eq, -inf), -c_eq, -c_in, lb, np.zeros(n_eq + n_in)])
@@ -295,26 +304,60 @@ class ElasticQP:
                           np.maximum(dual_in, 0.0), "solved", int(info["iterations"]), elapsed,
                           exact=True)
 
-    def _solve_daqp_elastic(self, H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty
-                            ) -> "QPSolution | None":
+    def _solve_daqp_working_set(self, H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty
+                                ) -> "QPSolution | None":
+        """The elastic QP by DAQP with slacks on a *working set* of rows only (issue 35: at
+        the 3-D landing's guess the plain QP is inconsistent and the elastic QP with one
+        slack per row — ~3000 — took OSQP 15–35 s and thousands of ADMM iterations).
+
+        The set starts with every guard and every path row violated at d₀ = the point of
+        the step bounds nearest 0 (c_in + A_in d₀ < 0), so that d₀ is feasible and DAQP
+        always finds a solution.  A row outside the set whose multiplier exceeds ν joins it
+        and the QP is solved again; when none does, (d, s) with s = 0 outside the set
+        satisfies the elastic QP's KKT conditions (s_i = 0 with 0 ≤ λ_i ≤ ν), so it is the
+        elastic step, exact.  None (OSQP takes over) if the set would exceed
+        :data:`WORKING_SET_MAX_VARIABLES` variables, or DAQP fails."""
+        if np.any(lb > ub):
+            return None
+        working = c_in + A_in @ np.clip(0.0, lb, ub) < 0.0
+        for _ in range(WORKING_SET_ROUNDS):
+            if self.n + self.n_eq + int(working.sum()) > WORKING_SET_MAX_VARIABLES:
+                return None
+            sol = self._solve_daqp_elastic(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty,
+                                           slack_rows=working)
+            if sol is None:
+                return None
+            joining = ~working & (sol.dual_in > penalty * (1.0 + MULTIPLIER_SLACK))
+            if not joining.any():
+                return sol
+            working = working | joining
+        return None
+
+    def _solve_daqp_elastic(self, H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty,
+                            slack_rows=None) -> "QPSolution | None":
         """The elastic QP itself by DAQP (dense, over d and the slacks; its Hessian singular
         in the slacks, so with DAQP's proximal regularisation), where ADMM stopped inexact:
-        an active-set solution instead of an ADMM iterate.  None when DAQP fails too."""
+        an active-set solution instead of an ADMM iterate.  ``slack_rows`` (a mask of the
+        path rows; default all) have a slack, the others are hard rows c + A d ≥ 0.
+        None when DAQP fails too."""
         import daqp
 
         n, n_eq, n_in = self.n, self.n_eq, self.n_in
+        rows = np.ones(n_in, bool) if slack_rows is None else np.asarray(slack_rows, bool)
+        n_s = int(rows.sum())
         big = DAQP_INFINITY
-        m = n + n_eq + n_in
+        m = n + n_eq + n_s
         Hx = np.zeros((m, m))
         Hx[:n, :n] = H
-        f = np.concatenate([g, np.full(n_eq + n_in, penalty)])
+        f = np.concatenate([g, np.full(n_eq + n_s, penalty)])
         A = np.zeros((2 * n_eq + n_in, m))
         A[:n_eq, :n], A[:n_eq, n:n + n_eq] = A_eq, -np.eye(n_eq)           # c + A d ≤ s
         A[n_eq:2 * n_eq, :n], A[n_eq:2 * n_eq, n:n + n_eq] = A_eq, np.eye(n_eq)  # ≥ −s
-        A[2 * n_eq:, :n], A[2 * n_eq:, n + n_eq:] = A_in, np.eye(n_in)     # c + A d + s ≥ 0
-        upper = np.concatenate([np.minimum(ub, big), np.full(n_eq + n_in, big), -c_eq,
+        A[2 * n_eq:, :n] = A_in                                            # c + A d + s ≥ 0
+        A[2 * n_eq + np.flatnonzero(rows), n + n_eq + np.arange(n_s)] = 1.0
+        upper = np.concatenate([np.minimum(ub, big), np.full(n_eq + n_s, big), -c_eq,
                                 np.full(n_eq + n_in, big)])
-        lower = np.concatenate([np.maximum(lb, -big), np.zeros(n_eq + n_in),
+        lower = np.concatenate([np.maximum(lb, -big), np.zeros(n_eq + n_s),
                                 np.full(n_eq, -big), -c_eq, -c_in])
         start = time.perf_counter()
         x, _, exitflag, info = daqp.solve(Hx, f, A, upper, lower,
@@ -325,7 +368,9 @@ class ElasticQP:
             return None
         lam = np.asarray(info["lam"])[m:]         # OSQP's sign convention, as above
         x = np.array(x)
-        return QPSolution(x[:n], np.maximum(x[n:n + n_eq], 0.0), np.maximum(x[n + n_eq:], 0.0),
+        slack_in = np.zeros(n_in)
+        slack_in[rows] = np.maximum(x[n + n_eq:], 0.0)
+        return QPSolution(x[:n], np.maximum(x[n:n + n_eq], 0.0), slack_in,
                           -(lam[:n_eq] + lam[n_eq:2 * n_eq]), np.maximum(-lam[2 * n_eq:], 0.0),
                           "solved", int(info["iterations"]), elapsed, exact=True)
 

@@ -117,3 +117,45 @@ def test_an_inexact_admm_elastic_step_is_replaced_by_daqps_exact_one(seed):
     assert np.allclose(sol.slack_in, ref.slack_in, atol=1e-6)
     assert np.allclose(sol.dual_in, ref.dual_in, atol=1e-5)
     assert np.allclose(sol.dual_eq, ref.dual_eq, atol=1e-5)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("penalty", [1e3, 0.05])
+def test_the_working_set_elastic_step_is_the_full_elastic_step(seed, penalty):
+    """An inconsistent linearisation (a quarter of the rows violated at d = 0, the bounds
+    excluding d = 0 by 1e-16 as a rounded iterate does): the elastic QP with slacks on the
+    working set alone (the violated rows, then those whose multiplier exceeds ν) is the
+    elastic QP with one slack per row — solved independently by DAQP over all slacks and
+    (where it converges) by OSQP to 1e-9 — and is what the DAQP backend returns, exact, without OSQP."""
+    rng = np.random.default_rng(100 + seed)
+    data, eq_mask, in_mask = _random_qp(rng, n=12, n_eq=2, n_in=40)
+    violated = rng.random(40) < 0.25
+    data["c_in"] = np.where(violated, -rng.random(40) - 0.1, data["c_in"])
+    data["lb"][:2] = 1e-16
+    qp = ElasticQP(12, eq_mask, in_mask, "daqp", eps=1e-7, eps_fallback=1e-9, max_iter=200_000)
+    args = [data[k] for k in ("H", "g", "c_eq", "A_eq", "c_in", "A_in", "lb", "ub")]
+    full = qp._solve_daqp_elastic(*args, penalty)
+    _, ref = _solve("osqp", data, eq_mask, in_mask, penalty)
+    sol = qp.solve(penalty=penalty, **data)
+    assert qp.elastic_solves == 1 and qp.take_solves() == ("daqp:solved",) and sol.exact
+    assert full is not None
+    # OSQP polishes some of these only to "inaccurate" (ν = 1e3): compared where it solves
+    for other, tol in ((full, 1e-9),) + (((ref, 1e-6),) if ref.status == "solved" else ()):
+        assert np.allclose(sol.step, other.step, atol=tol)
+        assert np.allclose(sol.slack_in, other.slack_in, atol=tol)
+        assert np.allclose(sol.slack_eq, other.slack_eq, atol=tol)
+        assert np.allclose(sol.dual_in, other.dual_in, atol=10 * tol * (1 + penalty))
+    assert sol.slack_in.sum() > 0.1
+
+
+def test_working_set_rows_join_where_their_multiplier_exceeds_the_penalty():
+    """A consistent QP (d = 0 feasible: the set starts empty) with ν below some multipliers:
+    those rows join the set and get slacks, as in the full elastic QP."""
+    data, eq_mask, in_mask = _random_qp(np.random.default_rng(3))
+    qp = ElasticQP(12, eq_mask, in_mask, "daqp")
+    args = [data[k] for k in ("H", "g", "c_eq", "A_eq", "c_in", "A_in", "lb", "ub")]
+    full = qp._solve_daqp_elastic(*args, 0.05)
+    working = qp._solve_daqp_working_set(*args, 0.05)
+    assert full.slack_in.sum() + full.slack_eq.sum() > 1e-3
+    assert np.allclose(working.step, full.step, atol=1e-9)
+    assert np.allclose(working.slack_in, full.slack_in, atol=1e-9)
