@@ -6,7 +6,11 @@ height of every mode (too many to write by hand consistently).
     python examples/make_solo12_3d_landing.py examples/solo12_3d_touchdown.json --small
 
 ``--small``: the first two touchdowns alone (flight → FL → FL+FR, 3 + 2 + 3 intervals), a
-3-D case that solves in minutes on this machine.
+3-D case that solves in minutes on this machine.  Its velocities are weighted 0.1 (not 10) in
+the terminal cost: the landing goes on after it, and zero joint speeds 5 ms after the second
+impact (the hold guess's front knees at 7–8 rad/s: 98 % of its cost of 1924) cannot be
+reached with ±2.7 N m — the plan pushed every row to its bound and the SQP crawled
+(docs/notes/2026-12-25-solo12-3d-solve.md).
 
 The initial guess (δt of every mode) is :func:`sqp_robust.problem.guess.hold_guess`: the
 model's own hybrid dynamics under zero feedforward (the joint law's PD hold of the crouch)
@@ -76,7 +80,7 @@ problem = {
     "x0": q0 + v0, "substeps": 4,
     "parameters": {"nominal": [1.16115091, 0.3, 0.04, 0.0], "delta_max": [0.15, 0.2, 0.02, 0.02]},
     "modes": modes,
-    "terminal_cost": {"weights": [0, 0, 0, 0, 10, 10] + [10] * 12 + [10] * 18,
+    "terminal_cost": {"weights": [0, 0, 0, 0, 10, 10] + [10] * 12 + [0.1 if SMALL else 10] * 18,
                       "target": [0, 0, 0, 0, 0, 0] + STAND + [0] * 18},
     "constraints": cons, "missed_contact_failure": "missed_touchdown",
     "tube": {"norm": "ellipsoid", "between_points": 3, "event_timing": True, "window_points": 4,
