@@ -45,7 +45,11 @@ if SMALL:
 bounds = {"flight": [0.002, 0.02], "FL": [0.001, 0.0125], "FL_FR": [0.001, 0.0125],
           "FL_FR_HL": [0.006, 0.01]}
 if SMALL:
+    # the front-pair stance ends within 12 ms (HL lands 6 ms after FR under the hold): with
+    # 37.5 ms allowed the plan stretched it to the bound, the front feet's forces at the
+    # pyramid's facet 2 at its end, and the SQP crawled (steps α = 1/64 at violation 1.6e-3)
     bounds["flight"] = [0.002, 0.025]
+    bounds["FL_FR"] = [0.001, 0.004]
 modes = [{"name": m, "intervals": intervals[m], "dt_bounds": bounds[m],
           "input_lower": [-2.7] * 12, "input_upper": [2.7] * 12, "input_weights": [0.1] * 12,
           "initial_guess": {"u": [0.0] * 12, "dt": dt[m]}} for m, _ in STANCES]
