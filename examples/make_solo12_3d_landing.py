@@ -6,7 +6,17 @@ height of every mode (too many to write by hand consistently).
     python examples/make_solo12_3d_landing.py examples/solo12_3d_touchdown.json --small
 
 ``--small``: the first two touchdowns alone (flight → FL → FL+FR, 3 + 2 + 3 intervals), a
-3-D case that solves in minutes on this machine.
+3-D case that solves in minutes on this machine.  Its velocities are weighted 0.1 (not 10) in
+the terminal cost: the landing goes on after it, and zero joint speeds 5 ms after the second
+impact (the hold guess's front knees at 7–8 rad/s: 98 % of its cost of 1924) cannot be
+reached with ±2.7 N m — the plan pushed every row to its bound and the SQP crawled
+(docs/notes/2026-12-25-solo12-3d-solve.md).
+
+The initial guess (δt of every mode) is :func:`sqp_robust.problem.guess.hold_guess`: the
+model's own hybrid dynamics under zero feedforward (the joint law's PD hold of the crouch)
+from x₀, each mode ended on its planned guard, the last one at 0.8 of the time to its first
+unplanned contact; it also checks that the planned order of touchdowns is the one these
+dynamics produce (loads the model: its generated code from the cache, or ~1–3 min cold).
 
 TORQUE_ROWS: the joint-torque limits (24 rows per point) are left out of the problem: with
 them the elastic QPs of the first iterations (OSQP, ~3000 rows over 244 dense columns) took
@@ -35,7 +45,11 @@ if SMALL:
 bounds = {"flight": [0.002, 0.02], "FL": [0.001, 0.0125], "FL_FR": [0.001, 0.0125],
           "FL_FR_HL": [0.006, 0.01]}
 if SMALL:
+    # the front-pair stance ends within 12 ms (HL lands 6 ms after FR under the hold): with
+    # 37.5 ms allowed the plan stretched it to the bound, the front feet's forces at the
+    # pyramid's facet 2 at its end, and the SQP crawled (steps α = 1/64 at violation 1.6e-3)
     bounds["flight"] = [0.002, 0.025]
+    bounds["FL_FR"] = [0.001, 0.004]
 modes = [{"name": m, "intervals": intervals[m], "dt_bounds": bounds[m],
           "input_lower": [-2.7] * 12, "input_upper": [2.7] * 12, "input_weights": [0.1] * 12,
           "initial_guess": {"u": [0.0] * 12, "dt": dt[m]}} for m, _ in STANCES]
@@ -70,13 +84,32 @@ problem = {
     "x0": q0 + v0, "substeps": 4,
     "parameters": {"nominal": [1.16115091, 0.3, 0.04, 0.0], "delta_max": [0.15, 0.2, 0.02, 0.02]},
     "modes": modes,
-    "terminal_cost": {"weights": [0, 0, 0, 0, 10, 10] + [10] * 12 + [10] * 18,
+    "terminal_cost": {"weights": [0, 0, 0, 0, 10, 10] + [10] * 12 + [0.1 if SMALL else 10] * 18,
                       "target": [0, 0, 0, 0, 0, 0] + STAND + [0] * 18},
     "constraints": cons, "missed_contact_failure": "missed_touchdown",
     "tube": {"norm": "ellipsoid", "between_points": 3, "event_timing": True, "window_points": 4,
              "second_order": True},
     "solver": {"max_iterations": 300},
 }
+
+
+def hold_dts(problem_dict):
+    """δt of every mode from the hold simulation (sqp_robust.problem.guess.hold_guess)."""
+    from pathlib import Path
+
+    from sqp_robust.compiled.usermodel import load_model_file
+    from sqp_robust.problem.guess import hold_guess
+    from sqp_robust.problem.loading import load_problem
+
+    model = load_model_file(Path(__file__).with_name("solo12_3d.py"))
+    guess = hold_guess(load_problem(problem_dict, model=model))
+    print(f"hold guess: switches {[round(t, 6) for t in guess.switch_times]} s, end "
+          f"{guess.end_time:.6f} s, first unplanned contact {guess.first_contact}")
+    return guess.dts
+
+
+for mode, dt in zip(modes, hold_dts(problem)):
+    mode["initial_guess"]["dt"] = round(dt, 7)
 out = sys.argv[1]
 with open(out, "w") as fh:
     fh.write(json.dumps(problem, indent=None).replace('{"mode"', '\n    {"mode"'))
