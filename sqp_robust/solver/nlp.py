@@ -34,6 +34,7 @@ from typing import Mapping, Optional, Sequence
 import numpy as np
 
 from sqp_robust.compiled.model import CompiledModel
+from sqp_robust.compiled.rigid3d.contact import EulerSingularityError
 from sqp_robust.problem.description import FORMULATIONS, Problem
 from sqp_robust.problem.layout import PlanLayout, plan_layout
 from sqp_robust.problem.loading import load_problem
@@ -41,7 +42,8 @@ from sqp_robust.problem.uncertainty import SensitivitySpec, UncertaintySet, unce
 from sqp_robust.results.solve_result import SolveResult
 from sqp_robust.simulation.feedback import feedback_gains
 from sqp_robust.simulation.planned import simulate_plan
-from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES, PlannedTrajectory  # noqa: F401
+from sqp_robust.simulation.trajectory import (NUMERICAL_FAILURES, PlannedTrajectory,  # noqa: F401
+                                              SingularStateError)
 from sqp_robust.solver.sanity import vanishing_at_entry
 from sqp_robust.tubes.continuous import window_constraints
 from sqp_robust.tubes.kinds import ROW_KINDS, row_kind
@@ -292,10 +294,13 @@ class PlanningNLP:
             rows = RowPass(self.model, traj, data.uncertainty, derivs,
                            exact=exact_points if linearise else None, z=z, gains=gains)
             found = []
-            for kind, blocks in self._kinds:
-                for c in kind.evaluate(self.structure.context, rows, blocks):
-                    rows.found[(c.mode_index, c.name, c.kind)] = c
-                    found.append(c)
+            try:
+                for kind, blocks in self._kinds:
+                    for c in kind.evaluate(self.structure.context, rows, blocks):
+                        rows.found[(c.mode_index, c.name, c.kind)] = c
+                        found.append(c)
+            except EulerSingularityError as exc:   # a tube's branch off the planned points
+                raise SingularStateError(f"the tubes' {kind.name} rows: {exc}") from None
         constraints = tuple(found)
         radii = tuple(c.radius for c in constraints) if frozen_radii is None \
             else tuple(frozen_radii)

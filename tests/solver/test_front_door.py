@@ -7,6 +7,7 @@ import pytest
 
 import sqp_robust as sr
 from sqp_robust.problem import TubeOptions, load_problem
+from sqp_robust.problem.layout import initial_guess
 from sqp_robust.problem.schema import problem_from_dict
 from sqp_robust.solver import iteration
 from sqp_robust.solver.nlp import PlanningNLP
@@ -162,3 +163,24 @@ def test_the_old_first_order_property_still_answers_and_warns():
         assert TubeOptions.first_order().first_order is True
     with pytest.warns(DeprecationWarning):
         assert TubeOptions().first_order is False
+
+
+def test_an_euler_singularity_in_a_tube_is_a_simulation_failure_not_a_bug(monkeypatch):
+    # issue 35: a 3-D robust solve's event-window branch (one RK4 step over τ ± ρ_τ) reached
+    # the ZYX-Euler singularity and the CLI said "internal error … this is a bug"; the NLP
+    # now raises the planned simulation's SingularStateError, which the line search rejects
+    from sqp_robust.compiled.rigid3d.contact import EulerSingularityError
+    from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES, SingularStateError
+
+    problem = load_problem("slip_hopper")
+    nlp = PlanningNLP(problem, "robust")
+    z = initial_guess(problem)
+    kind, blocks = nlp._kinds[-1]
+
+    def singular(*args, **kwargs):
+        raise EulerSingularityError("pitch 1.5708 rad: the ZYX-Euler singularity")
+
+    monkeypatch.setattr(kind, "evaluate", singular)
+    with pytest.raises(SingularStateError, match="singularity") as caught:
+        nlp.evaluate(z)
+    assert isinstance(caught.value, NUMERICAL_FAILURES)
