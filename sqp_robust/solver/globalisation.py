@@ -38,7 +38,7 @@ from sqp_robust.problem.uncertainty import uncertainty_of
 from sqp_robust.results.solve_result import SolveResult, as_solve_result
 from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES
 from sqp_robust.solver.nlp import evaluate_plan
-from sqp_robust.solver.records import announce
+from sqp_robust.solver.records import announce, with_check_seconds
 from sqp_robust.tubes.transversality import grazes, transversality_margins
 
 STRATEGIES = ("auto", "continuation", "direct")
@@ -134,16 +134,27 @@ def robust_stage(solver, scale: float, z0, callback=None, fallback: bool = False
     """``solver.stage(scale, …, fallback)``, a ``solved`` end with a grazing switch reported
     as ``failed`` (issue 33: a stationary point is not a solution; the continuation then goes
     on as after any failed stage)."""
+    began = time.perf_counter()
     result = solver.stage(scale, z0, callback, fallback=fallback)
     if result.status != "solved":
-        return result
+        return with_stage_seconds(result, began)
     grazing = grazing_switches(result)
+    result = with_stage_seconds(result, began)
     if not grazing:
         return result
     return replace(result, status="failed",
                    message=f"not solved: the plan is stationary ({result.message}) but "
                            f"meets transversality (eq. 10) only at ε = 0 — a system of the "
                            f"uncertainty set grazes its guard at {', '.join(grazing)}")
+
+
+def with_stage_seconds(result: SolveResult, began: float) -> SolveResult:
+    """``result`` of a stage that began at ``began``: its solve time the stage's, the
+    seconds outside its run (the stage's set-up, its grazing check) in its last record's
+    ``check_time_s`` (issue 33, lever 5: every second of a solve in its records)."""
+    total = time.perf_counter() - began
+    return replace(result, solve_time_s=total,
+                   history=with_check_seconds(result.history, total - result.solve_time_s))
 
 
 def _combine(results: list[tuple[str, SolveResult]], final: SolveResult, started: float
@@ -208,7 +219,8 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
     announce(callback, "continuation: the nominal plan first",
              f"the direct solve ended {stages[-1][1].status}" if stages else
              "strategy continuation")
-    nominal = solver.nominal_stage(z0, callback)
+    began = time.perf_counter()
+    nominal = with_stage_seconds(solver.nominal_stage(z0, callback), began)
     stages.append(("nominal", nominal))
     if not nominal.success:
         return _combine(stages, _robust_after_failed_nominal(solver, nominal, at_one),

@@ -42,7 +42,7 @@ from sqp_robust.solver.backoff import BackoffSchedule, StencilReplays
 from sqp_robust.solver.curvature import curvature_for
 from sqp_robust.solver.filter import filter_line_search
 from sqp_robust.solver.trust_region import (at_radius, initial_radius, search as step_search,
-                                            switch_to_trust_region)
+                                            stalled_trust_region, switch_to_trust_region)
 from sqp_robust.solver.nlp import NLPData, NLPValues, PlanningNLP
 from sqp_robust.solver.qp import ElasticQP
 from sqp_robust.solver.records import (Direction, Iterate, IterationRecord, Scaling, announce,
@@ -315,7 +315,8 @@ class SQPIteration:
         searched = time.perf_counter()
         accepted, alpha, corrected, direction = (None, 0.0, False, direction) if converged \
             else step_search(self, state, direction, scaling)
-        if accepted is None and not converged:
+        if accepted is None and not converged and not stalled_trust_region(state, direction,
+                                                                           self.options):
             accepted, alpha, corrected, direction = self.recover(state, direction, scaling)
             state.penalty = direction.penalty
         searched = time.perf_counter() - searched

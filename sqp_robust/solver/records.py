@@ -134,14 +134,20 @@ class IterationRecord:
     backoff_time_s: float = 0.0
     other_time_s: float = 0.0
     qp_solves: tuple = ()
+    # the solve's seconds outside its runs' iterations, on the last record of the run they
+    # follow: the tube check of the plan the run ended at (its replays) and the set-up of
+    # the re-solve it starts (solver/tube_check.py), a continuation stage's set-up and its
+    # grazing check (solver/globalisation.py)
+    check_time_s: float = 0.0
 
     @property
     def accounted_s(self) -> float:
         """The iteration's seconds: the linearisation of its iterate (simulation, tubes,
-        gains), its direction, line search (with its recovery), back-off and the rest."""
+        gains), its direction, line search (with its recovery), back-off, the rest, and
+        the solve's checks and set-up that followed it (:attr:`check_time_s`)."""
         return (self.simulation_time_s + self.tubes_time_s + self.gains_time_s
                 + self.direction_time_s + self.line_search_time_s + self.backoff_time_s
-                + self.other_time_s)
+                + self.other_time_s + self.check_time_s)
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -259,6 +265,15 @@ def linearisation_s(values: NLPValues) -> float:
     """The seconds of one linearisation (simulation, tubes, gains)."""
     t = values.timings
     return t.get("simulation_s", 0.0) + t.get("tubes_s", 0.0) + t.get("gains_s", 0.0)
+
+
+def with_check_seconds(history: tuple, seconds: float) -> tuple:
+    """``history`` with ``seconds`` of the solve outside its iterations (a tube check, a
+    stage's set-up) added to its last record's :attr:`~IterationRecord.check_time_s`."""
+    if not history or seconds <= 0.0:
+        return tuple(history)
+    last = history[-1]
+    return tuple(history[:-1]) + (replace(last, check_time_s=last.check_time_s + seconds),)
 
 
 def settle_accounts(history: list, state: Iterate) -> None:

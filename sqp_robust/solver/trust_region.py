@@ -56,13 +56,32 @@ def switch_to_trust_region(solver, state, direction, scaling):
     direction used); a run that is already a trust-region one, or another globalisation,
     is returned as failed."""
     if (solver.options.globalisation != "auto" or state.radius is not None
-            or direction.restoration or not direction.norm > 0):
+            or direction.restoration or not direction.norm > 0
+            or converged_as_far_as_it_can(state.values, direction, solver.options)):
         return None, 0.0, False, direction
     state.radius = SHRINK * direction.norm
     retry = solver.direction(state, state.values, scaling, direction.penalty)
     if not retry.qp.ok:
         return None, 0.0, False, direction
     return trust_region_search(solver, state, retry, scaling)
+
+
+def converged_as_far_as_it_can(values, direction, options) -> bool:
+    """A feasible iterate whose step is below 1e3·tolerance (the run then ends
+    ``stalled_feasible``, solved: :func:`~.termination.failed_search_reason`): no
+    trust-region steps from there — they polish the merit function's rounding at the cost of
+    a QP and a linearised trial each (issue 33, lever 5: 12 s of the wide hopper's solve for
+    a step of 1e-6)."""
+    return (values.max_violation() <= options.constraint_tolerance
+            and direction.norm < 1e3 * options.tolerance)
+
+
+def stalled_trust_region(state, direction, options) -> bool:
+    """A trust-region run whose search found nothing at a point converged as far as it can
+    (:func:`converged_as_far_as_it_can`): no recovery (its line searches are the merit's,
+    20 trials each); the run ends ``stalled_feasible``."""
+    return state.radius is not None and converged_as_far_as_it_can(state.values, direction,
+                                                                     options)
 
 
 def at_radius(radius, direction) -> bool:
@@ -95,16 +114,20 @@ def _ratio(solver, state, trial, direction, scaling, phi0) -> float:
 def trust_region_search(solver, state, direction, scaling):
     """Trial steps of a shrinking radius until one is accepted (module docstring)."""
     z, first = state.values.z, direction.norm
-    for _ in range(solver.options.line_search_steps):
+    for attempt in range(solver.options.line_search_steps):
         phi0 = solver.merit(state.values, scaling, direction.penalty)
         ratio, trial, corrected = -np.inf, None, False
+        # the first trial linearised (where trials may be: accepted, it is the next
+        # iterate), the trials after a rejection evaluated without derivatives (the
+        # accepted one is linearised as it is moved to): the same iterates, fewer passes
+        linearise = attempt == 0 and solver.linearise_trials
         try:
-            trial = solver._trial(z + direction.step, state, solver.linearise_trials)
+            trial = solver._trial(z + direction.step, state, linearise)
             ratio = _ratio(solver, state, trial, direction, scaling, phi0)
             if ratio < ACCEPT and np.isfinite(ratio):
                 step = solver._second_order_correction(state, trial, direction, scaling)
                 if step is not None:
-                    soc = solver._trial(z + step, state, solver.linearise_trials)
+                    soc = solver._trial(z + step, state, linearise)
                     soc_ratio = _ratio(solver, state, soc, direction, scaling, phi0)
                     if soc_ratio >= ACCEPT:
                         trial, ratio, corrected = soc, soc_ratio, True
@@ -118,7 +141,8 @@ def trust_region_search(solver, state, direction, scaling):
             alpha = 1.0 if first <= 0 else min(1.0, direction.norm / first)
             return trial, alpha, corrected, direction
         state.radius = SHRINK * direction.norm
-        if state.radius < RADIUS_MIN:
+        if state.radius < RADIUS_MIN or converged_as_far_as_it_can(state.values, direction,
+                                                                   solver.options):
             break
         direction = solver.direction(state, state.values, scaling, direction.penalty)
         if not direction.qp.ok:
@@ -126,5 +150,6 @@ def trust_region_search(solver, state, direction, scaling):
     return None, 0.0, False, direction
 
 
-__all__ = ["search", "trust_region_search", "switch_to_trust_region", "initial_radius", "at_radius", "ACCEPT",
+__all__ = ["search", "trust_region_search", "switch_to_trust_region", "initial_radius", "at_radius",
+           "converged_as_far_as_it_can", "stalled_trust_region", "ACCEPT",
            "SHRINK", "EXPAND", "RADIUS_START", "RADIUS_MAX", "RADIUS_MIN"]

@@ -39,7 +39,7 @@ from typing import Optional
 import numpy as np
 
 from sqp_robust.solver.backoff import tube_check_bounds
-from sqp_robust.solver.records import announce
+from sqp_robust.solver.records import announce, with_check_seconds
 from sqp_robust.tubes.kinds import row_kind
 
 ROUNDS = 3
@@ -103,14 +103,20 @@ def applies(solver, result) -> bool:
 def checked_tube(solver, result, callback=None):
     """``result`` after the tube check (module docstring): unchanged when the check passes,
     else re-solved with the required β until it passes (at most ``ROUNDS`` re-solves).  The
-    result's iterations and solve time are the totals; its ``second_order`` log has one
-    entry per check; its message says what was done."""
+    result's iterations and solve time are the totals, its history every run's records (each
+    check's seconds, with the set-up of the re-solve it starts, in ``check_time_s`` of the
+    last record before it); its ``second_order`` log has one entry per check; its message
+    says what was done."""
     if not applies(solver, result):
         return result
     start = time.perf_counter()
     problem, structure = solver.problem, solver.nlp.structure
     first, log, iterations, current = result, list(result.backoff_rounds), result.iterations, result
+    # every record of every run, the checks' seconds on the last record of the run they
+    # check (issue 33, lever 5: every second of the solve in its records)
+    history = list(result.history)
     for r in range(ROUNDS + 1):
+        checking = time.perf_counter()
         try:
             check = check_tube(structure, current.constraints, current.backoff, problem,
                                current.z, getattr(solver, "stencil_replays", None))
@@ -118,10 +124,15 @@ def checked_tube(solver, result, callback=None):
             log.append({"check": "tube", "round": len(log), "iteration": iterations,
                         "skipped": f"replay: {exc}"})
             break
+        finally:
+            history = list(with_check_seconds(history, time.perf_counter() - checking))
         if check.missed and (r == ROUNDS or not _crossing_rows(structure)):
-            return _missed_switch(current, check, iterations, log)
+            return dataclasses.replace(_missed_switch(current, check, iterations, log),
+                                       history=tuple(history), solve_time_s=_total(first, start))
         if check.passed and not check.missed and r == 0:
-            return result                      # nothing to do: the plan as the solve left it
+            # nothing to do: the plan as the solve left it (its check's seconds recorded)
+            return dataclasses.replace(result, history=tuple(history),
+                                       solve_time_s=_total(first, start))
         imposed = current.backoff or {}
         redo = (not check.passed or bool(check.missed)) and r < ROUNDS
         log.append({"check": "tube", "round": len(log), "iteration": iterations,
@@ -140,15 +151,20 @@ def checked_tube(solver, result, callback=None):
                  f"with the guard-crossing back-off the samples ask for" if check.missed else
                  f"a boundary sample violates {check.where} by {check.excess:.0%} of its "
                  f"tube; re-solving with the back-off the samples ask for")
-        nxt = _checked_iteration(problem, solver.formulation, check.required,
-                                 solver.nlp.scenarios).iterate(current.z, callback)
+        building = time.perf_counter()
+        checked = _checked_iteration(problem, solver.formulation, check.required,
+                                     solver.nlp.scenarios)
+        history = list(with_check_seconds(history, time.perf_counter() - building))
+        nxt = checked.iterate(current.z, callback)
         iterations += nxt.iterations
+        history.extend(nxt.history)
         current = nxt
         if not nxt.success:
             break
     rounds = sum(1 for e in log[len(first.backoff_rounds):] if e.get("applied"))
     if not rounds:
-        return dataclasses.replace(first, backoff_rounds=tuple(log))
+        return dataclasses.replace(first, backoff_rounds=tuple(log), history=tuple(history),
+                                   solve_time_s=_total(first, start))
     last, entry = log[-1], log[len(first.backoff_rounds)]
     if entry.get("missed_switch"):
         found = (f"{len(entry['missed_switch'])} sample(s) of the uncertainty set missed a "
@@ -161,9 +177,14 @@ def checked_tube(solver, result, callback=None):
     if last.get("excess", 0.0) > TOLERANCE:
         note += f"; still violated by {last['excess']:.0%} of the tube at {last['where']}"
     return dataclasses.replace(current, message=current.message + note,
-                               iterations=iterations,
-                               solve_time_s=first.solve_time_s + time.perf_counter() - start,
+                               iterations=iterations, history=tuple(history),
+                               solve_time_s=_total(first, start),
                                backoff_rounds=tuple(log), backoff_upper=first.backoff_upper)
+
+
+def _total(first, start: float) -> float:
+    """The solve's seconds: the first run's and everything since the check began."""
+    return first.solve_time_s + time.perf_counter() - start
 
 
 def _crossing_rows(structure) -> bool:
