@@ -39,6 +39,7 @@ EXPAND = 0.75          # above it, with the step on the box, the radius doubles
 RADIUS_START = 1.0     # scaled: a bound's whole width
 RADIUS_MAX = 1e3
 RADIUS_MIN = 1e-10     # a radius below this ends the search (failed)
+LINEARISE_RETRIALS = False  # trials after a rejection without derivatives (True: as before)
 NEGLIGIBLE = 1e-12     # a predicted decrease below this (relative to φ₀) is not a ratio's
 
 
@@ -120,7 +121,7 @@ def trust_region_search(solver, state, direction, scaling):
         # the first trial linearised (where trials may be: accepted, it is the next
         # iterate), the trials after a rejection evaluated without derivatives (the
         # accepted one is linearised as it is moved to): the same iterates, fewer passes
-        linearise = attempt == 0 and solver.linearise_trials
+        linearise = (attempt == 0 or LINEARISE_RETRIALS) and solver.linearise_trials
         try:
             trial = solver._trial(z + direction.step, state, linearise)
             ratio = _ratio(solver, state, trial, direction, scaling, phi0)

@@ -161,10 +161,16 @@ def checked_tube(solver, result, callback=None):
         current = nxt
         if not nxt.success:
             break
+    return _re_solved(first, current, log, iterations, tuple(history), _total(first, start))
+
+
+def _re_solved(first, current, log: list, iterations: int, history: tuple, total: float):
+    """The result of a tube check that re-solved (or was skipped): the last run's plan with
+    the totals, every run's records and a message saying what was done."""
     rounds = sum(1 for e in log[len(first.backoff_rounds):] if e.get("applied"))
     if not rounds:
-        return dataclasses.replace(first, backoff_rounds=tuple(log), history=tuple(history),
-                                   solve_time_s=_total(first, start))
+        return dataclasses.replace(first, backoff_rounds=tuple(log), history=history,
+                                   solve_time_s=total)
     last, entry = log[-1], log[len(first.backoff_rounds)]
     if entry.get("missed_switch"):
         found = (f"{len(entry['missed_switch'])} sample(s) of the uncertainty set missed a "
@@ -177,8 +183,8 @@ def checked_tube(solver, result, callback=None):
     if last.get("excess", 0.0) > TOLERANCE:
         note += f"; still violated by {last['excess']:.0%} of the tube at {last['where']}"
     return dataclasses.replace(current, message=current.message + note,
-                               iterations=iterations, history=tuple(history),
-                               solve_time_s=_total(first, start),
+                               iterations=iterations, history=history,
+                               solve_time_s=total,
                                backoff_rounds=tuple(log), backoff_upper=first.backoff_upper)
 
 

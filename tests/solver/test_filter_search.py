@@ -170,12 +170,14 @@ def test_the_trust_region_shrinks_on_a_rejected_step_and_grows_on_a_good_one():
     from sqp_robust.solver import trust_region as T
 
     class Values(SimpleNamespace):
-        pass
+        def max_violation(self):              # infeasible: not a stalled end
+            return 1.0
 
     merits = iter([0.9, 0.5])                 # φ₀ = 1: the first step rises, the second falls
 
     class Solver:
-        options = SimpleNamespace(line_search_steps=5)
+        options = SimpleNamespace(line_search_steps=5, tolerance=1e-6,
+                                  constraint_tolerance=1e-6)
         linearise_trials = False
 
         def merit(self, values, scaling, penalty):
