@@ -241,18 +241,16 @@ def monitor_checks(op, st: AccurateState, i: int, s, live, X, T, thetas, state_a
 
 
 def record_points(st: AccurateState, hist: History, i: int, s, x0, Q, t0, h, t_stop, grid):
-    """Dense-output states at the plan's grid points in (t0, t_stop] of samples s (mode i):
-    every sample's points from its next unrecorded one up to the last at or before its
-    t_stop (the grid is sorted), all in one batched dense-output evaluation (issue 33: one
-    NumPy pass per step instead of one per grid point)."""
-    start = st.next_out[s]
-    end = np.maximum(np.searchsorted(grid, t_stop + 1e-12, side="right"), start)
-    counts = end - start
-    if not counts.any():
-        return
-    rows = np.repeat(np.arange(len(s)), counts)
-    j = start[rows] + (np.arange(rows.size) - np.repeat(np.cumsum(counts) - counts, counts))
-    theta = np.clip((grid[j] - t0[rows]) / h[rows], 0.0, 1.0)
-    hist.x[j, s[rows]] = dopri5.dense_state(x0[rows], Q[rows], theta)
-    hist.mode[j, s[rows]] = i
-    st.next_out[s] = end
+    """Dense-output states at the plan's grid points in (t0, t_stop] of samples s (mode i)."""
+    rows = np.arange(len(s))
+    last = len(grid) - 1
+    while rows.size:
+        j = st.next_out[s[rows]]
+        rows = rows[(j <= last) & (grid[np.minimum(j, last)] <= t_stop[rows] + 1e-12)]
+        if not rows.size:
+            return
+        j = st.next_out[s[rows]]
+        theta = np.clip((grid[j] - t0[rows]) / h[rows], 0.0, 1.0)
+        hist.x[j, s[rows]] = dopri5.dense_state(x0[rows], Q[rows], theta)
+        hist.mode[j, s[rows]] = i
+        st.next_out[s[rows]] += 1
