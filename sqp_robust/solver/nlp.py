@@ -44,6 +44,7 @@ from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.simulation.trajectory import NUMERICAL_FAILURES, PlannedTrajectory  # noqa: F401
 from sqp_robust.solver.sanity import vanishing_at_entry
 from sqp_robust.tubes.continuous import window_constraints
+from sqp_robust.tubes.guard_clearance import guard_clearance_constraints
 from sqp_robust.tubes.kinds import ROW_KINDS, row_kind
 from sqp_robust.tubes.path import PathConstraint
 from sqp_robust.tubes.rows import RowBlock, RowContext, RowPass
@@ -88,14 +89,15 @@ def row_context(problem: Problem, formulation: str, scenarios=()) -> RowContext:
     switch the constraints on each side of the event window, and the scenario rows."""
     model = problem.compiled_model()
     tight = formulation != "nominal"
-    windows = ()
+    windows, clearance = (), frozenset()
     vanishing = frozenset((f.switch + 1, f.constraint) for f in vanishing_at_entry(problem)) \
         if tight else frozenset()
     if tight and problem.tube_options.event_timing:
         robust = [(c.mode, c.name) for c in problem.constraints if c.tightened]
         y_ref = model.stack(problem.x0, problem.modes[0].guess_u[0], problem.p_nominal, 0.0)
         windows = window_constraints(model, problem.mode_names, robust, y_ref, vanishing)
-    return RowContext(problem, model, tight, windows, tuple(scenarios), vanishing)
+        clearance = guard_clearance_constraints(problem, model, y_ref)
+    return RowContext(problem, model, tight, windows, tuple(scenarios), vanishing, clearance)
 
 
 def row_structure(problem: Problem, formulation: str, scenarios=()) -> RowStructure:

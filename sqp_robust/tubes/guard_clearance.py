@@ -1,0 +1,86 @@
+"""No unplanned switch inside a mode: the guard's valleys kept clear by their tube (issue 33).
+
+A planned mode j ends when the guard g of its transition j → j+1 falls through 0 at τ.  The
+event-timing window (eq. 15, :mod:`sqp_robust.tubes.event_windows`) covers a system of the
+set that switches a little early or late, near τ.  It does not cover a guard that dips
+towards 0 *earlier* in the mode and rises again — a swing foot that scuffs the ground at
+mid-stance (examples/biped_step.py: the swing foot's height is 0.6 mm at the stance's lowest
+point, its tube 8.6 mm, and half of the set touches down there, 0.33 s before the planned
+touchdown; every such sample then fails).  There the nominal plan meets g ≥ 0 (the guard's
+own constraint is imposed without a tube: 0 at the switch by construction) but a system of
+the set switches where no switch is planned.
+
+So the contact-robust tube imposes the guard's constraint (a constraint of mode j equal to
+the guard of j → j+1, :func:`~sqp_robust.tubes.continuous.guard_constraints`; the documented
+way to keep a guard positive in its mode) with its tube, g − ρ_g ≥ 0 (eqs. 6–7), at the plan
+points of the guard's *valleys*: every point after the initial stretch where the nominal g
+does not fall (the departure, e.g. a foot rising after liftoff from g = 0) and before the
+final stretch where it does not rise (the approach to the planned switch, which the window
+covers; there g − ρ_g ≈ |ġ|(τ − t − ρ_τ) < 0 inside the window by construction).  On a guard
+without a valley — it rises, then falls to its switch, as a hopper's foot in flight — no
+point is tightened, and the rows are those of before.  The stretches are taken from the
+current plan at each evaluation (a point changes side at a local maximum of g, where its
+clearance is largest, so the switch of a point's radius on or off is where the row holds
+with most margin).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from sqp_robust.tubes.continuous import guard_constraints
+from sqp_robust.tubes.path import PathConstraint
+
+# the guard's relative wiggle ignored when finding where it rises or falls
+MONOTONE_TOLERANCE = 1e-9
+
+
+def guard_valley(values: np.ndarray) -> np.ndarray:
+    """Mask of the points of a guard's sequence of values ``values`` (the plan points of its
+    mode, in time order) that lie strictly between the initial stretch where it does not
+    fall and the final stretch where it does not rise (module docstring); all False for a
+    guard that rises, then falls."""
+    g = np.asarray(values, dtype=float)
+    n = g.size
+    mask = np.zeros(n, dtype=bool)
+    if n < 3:
+        return mask
+    tol = MONOTONE_TOLERANCE * (1.0 + float(np.max(np.abs(g))))
+    step = np.diff(g)
+    falls = np.flatnonzero(step < -tol)          # steps where g falls
+    rises = np.flatnonzero(step > tol)           # steps where g rises
+    if not len(falls) or not len(rises):
+        return mask
+    first = int(falls[0])                        # last point of the departure
+    last = int(rises[-1]) + 1                    # first point of the approach
+    if last > first + 1:
+        mask[first + 1:last] = True
+    return mask
+
+
+def with_clearance(c: PathConstraint) -> PathConstraint:
+    """The guard's constraint with its tube only at its valley's points (none elsewhere:
+    c ≥ 0 there, as without this row)."""
+    keep = guard_valley(c.value)
+    radius = np.where(keep, c.radius, 0.0)
+    radius_z = None if c.radius_z is None else np.where(keep[:, None], c.radius_z, 0.0)
+    return replace(c, radius=radius, radius_z=radius_z)
+
+
+def guard_clearance_constraints(problem, model, y_ref: np.ndarray) -> frozenset:
+    """(mode index, name) of every non-robust constraint of a mode that is the guard of its
+    planned exit (:func:`~sqp_robust.tubes.continuous.guard_constraints`, at points
+    scattered around ``y_ref``): the rows that keep the guard's valleys clear."""
+    names = problem.mode_names
+    out = set()
+    for j in range(len(names) - 1):
+        loose = [c.name for c in problem.constraints if c.mode == names[j] and not c.tightened]
+        out.update((j, n) for n in guard_constraints(model, names[j], names[j + 1], loose,
+                                                     y_ref))
+    return frozenset(out)
+
+
+__all__ = ["guard_valley", "with_clearance", "guard_clearance_constraints",
+           "MONOTONE_TOLERANCE"]
