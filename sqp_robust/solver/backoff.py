@@ -39,6 +39,7 @@ from sqp_robust.problem.layout import plan_layout
 from sqp_robust.replays.engine import replay
 from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.replays.plan import ReplayPlan
+from sqp_robust.tubes.guard_clearance import clearance_backoff
 from sqp_robust.tubes.guard_crossing import crossing_backoff
 from sqp_robust.tubes.kinds import row_kind
 from sqp_robust.tubes.rows import RowBlock, RowContext
@@ -134,7 +135,8 @@ def second_order_bounds(problem: Problem, z: np.ndarray, eps: float = 0.5,
     lower, upper = (_per_row_block(rep, blocks, context, S, L, [g[k] for g in grids],
                                    impacts[k]) for k in (0, 1))
     crossing = _crossing_bounds(problem, z, eps, boundary, blocks)
-    return {**lower, **crossing[0]}, {**upper, **crossing[1]}
+    clear = _clearance_bounds(problem, z, eps, boundary, context)
+    return {**lower, **crossing[0], **clear[0]}, {**upper, **crossing[1], **clear[1]}
 
 
 def tube_check_bounds(problem: Problem, z: np.ndarray, blocks: Sequence[RowBlock],
@@ -163,7 +165,8 @@ def tube_check_bounds(problem: Problem, z: np.ndarray, blocks: Sequence[RowBlock
         impacts = ({},) if samples_only else _impact_backoff(rep, n_p, eps, n_s)
         beta = _per_row_block(rep, blocks, context, S, L, [g[0] for g in grids], impacts[0])
         out.append({**beta, **_crossing_bounds(problem, z, eps, True, blocks,
-                                               samples_only)[0]})
+                                               samples_only)[0],
+                    **_clearance_bounds(problem, z, eps, True, context, samples_only)[0]})
     return out[0], out[1], missed
 
 
@@ -191,6 +194,25 @@ def _crossing_bounds(problem: Problem, z: np.ndarray, eps: float, boundary: bool
     upper = _crossing_rule(found["values"], n_p, len(stencil), edge, eps, problem.tube, -1.0,
                            boundary, samples_only)
     return lower, {k: np.array([float(b)]) for k, b in zip(lower, upper)}
+
+
+def _clearance_bounds(problem: Problem, z: np.ndarray, eps: float, boundary: bool,
+                      context: RowContext, samples_only: bool = False) -> tuple[dict, dict]:
+    """(β⁻, β⁺) of the guard-clearance rows (:mod:`~sqp_robust.tubes.guard_clearance`) by
+    the crossing rows' rule (:func:`_crossing_rule`) on the guard's values at the samples,
+    the plan re-simulated there (:func:`~sqp_robust.tubes.guard_clearance.
+    clearance_samples`); ({}, {}) without such rows."""
+    if not context.clearance:
+        return {}, {}
+    n_p = problem.compiled_model().n_p
+    stencil = hessian_stencil(n_p, eps)
+    edge = boundary_samples(n_p, problem.tube) if boundary else stencil[:0]
+    offsets = np.vstack([stencil, edge])
+    return tuple(clearance_backoff(
+        problem, z, offsets, context.clearance,
+        lambda values, sign=sign: _crossing_rule(values, n_p, len(stencil), edge, eps,
+                                                 problem.tube, sign, boundary, samples_only))
+        for sign in (1.0, -1.0))
 
 
 def _crossing_rule(values, n_p: int, n_s: int, edge, eps: float, norm: str, sign: float,

@@ -12,16 +12,23 @@ the set switches where no switch is planned.
 
 So the contact-robust tube imposes the guard's constraint (a constraint of mode j equal to
 the guard of j → j+1, :func:`~sqp_robust.tubes.continuous.guard_constraints`; the documented
-way to keep a guard positive in its mode) with its tube, g − ρ_g ≥ 0 (eqs. 6–7), at the plan
-points of the guard's *valleys*: every point after the initial stretch where the nominal g
-does not fall (the departure, e.g. a foot rising after liftoff from g = 0) and before the
-final stretch where it does not rise (the approach to the planned switch, which the window
-covers; there g − ρ_g ≈ |ġ|(τ − t − ρ_τ) < 0 inside the window by construction).  On a guard
-without a valley — it rises, then falls to its switch, as a hopper's foot in flight — no
-point is tightened, and the rows are those of before.  The stretches are taken from the
-current plan at each evaluation (a point changes side at a local maximum of g, where its
-clearance is largest, so the switch of a point's radius on or off is where the row holds
-with most margin).
+way to keep a guard positive in its mode) with its tube, g − ρ_g − β ≥ 0 (eqs. 6–7; β the
+second-order back-off of the other rows, :mod:`sqp_robust.solver.backoff`, from the plan
+re-simulated at the stencil's samples, :func:`clearance_samples`), at the plan points of the
+guard's *valleys*: every point after the initial stretch where the nominal g does not fall
+(the departure, e.g. a foot rising after liftoff from g = 0) and before the final stretch
+where it does not rise (the approach to the planned switch, which the window covers; there
+g − ρ_g ≈ |ġ|(τ − t − ρ_τ) < 0 inside the window by construction).  On a guard without a
+valley — it rises, then falls to its switch, as a hopper's foot in flight — no point is
+tightened, and the rows are those of before.  The stretches are taken from the current plan
+at each evaluation (a point changes side at a local maximum of g, where its clearance is
+largest).
+
+Not covered (measured on the biped, docs/notes/2026-12-25-biped-step.md): a *shoulder* on
+the approach — g nearly flat a few millimetres above 0, then falling to the switch — where
+systems of the set that sink lower touch down far earlier than eq. 15's ρ_τ says (0.15 s
+against ρ_τ ≈ 6 ms).  Tightening the approach up to τ − 2ρ_τ as well removed those, but
+its solve then stalled in the tube check's re-solve (100 iterations); not kept.
 """
 
 from __future__ import annotations
@@ -30,7 +37,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from sqp_robust.tubes.continuous import guard_constraints
+from sqp_robust.problem.layout import plan_layout
+from sqp_robust.tubes.continuous import PointStates, guard_constraints, partial_steps
 from sqp_robust.tubes.path import PathConstraint
 
 # the guard's relative wiggle ignored when finding where it rises or falls
@@ -61,8 +69,8 @@ def guard_valley(values: np.ndarray) -> np.ndarray:
 
 
 def with_clearance(c: PathConstraint) -> PathConstraint:
-    """The guard's constraint with its tube only at its valley's points (none elsewhere:
-    c ≥ 0 there, as without this row)."""
+    """The guard's constraint with its tube only at its valley's points (:func:`guard_valley`);
+    none elsewhere: c ≥ 0 there, as without this row."""
     keep = guard_valley(c.value)
     radius = np.where(keep, c.radius, 0.0)
     radius_z = None if c.radius_z is None else np.where(keep[:, None], c.radius_z, 0.0)
@@ -82,5 +90,57 @@ def guard_clearance_constraints(problem, model, y_ref: np.ndarray) -> frozenset:
     return frozenset(out)
 
 
+def clearance_samples(problem, z: np.ndarray, offsets: np.ndarray, keys) -> dict:
+    """{(mode index, name): (n_samples, N·(S+1))}: the guard's constraint at every plan point
+    of its mode on the plan re-simulated at p_n + s·Δp for every row s of ``offsets`` —
+    the plan's RK4 sub-steps batched over the samples (the planned simulation's arithmetic),
+    each mode continued to its planned end whatever its guard does (a sample whose value
+    falls below 0 in a valley switches there in the replay) and the planned resets between
+    modes.  ``keys``: the (mode index, name) wanted."""
+    keys = sorted(keys)
+    if not keys:
+        return {}
+    model = problem.compiled_model()
+    layout = plan_layout(problem)
+    inputs, dts = layout.unpack(z)
+    P = problem.p_nominal + np.asarray(offsets, dtype=float) * problem.delta_max
+    n, S = len(P), layout.substeps
+    x, t = np.repeat(np.asarray(problem.x0, dtype=float)[None], n, axis=0), np.zeros(n)
+    out = {}
+    for i in range(max(k[0] for k in keys) + 1):
+        names = [name for j, name in keys if j == i]
+        mode = model.mode(layout.modes[i])
+        index = [list(mode.constraint_names).index(name) for name in names]
+        h = np.full(n, dts[i] / S)
+        points = []
+        for u_k in inputs[i]:
+            u = np.repeat(u_k[None], n, axis=0)
+            for s in range(S + 1):
+                if names:
+                    points.append(mode.constraints(model.stack(x, u, P, t), 0).value[:, index])
+                if s < S:
+                    x = partial_steps(model, layout.modes[i], PointStates(x, None, u, t), P,
+                                      None, h)[0]
+                    t = t + h
+        for k, name in enumerate(names):
+            out[(i, name)] = np.stack([v[:, k] for v in points], axis=1)
+        if i + 1 < len(layout.modes):
+            tr = model.transition(layout.modes[i], layout.modes[i + 1])
+            x = tr.reset(model.stack(x, u, P, t), 0).value
+    return out
+
+
+def clearance_backoff(problem, z: np.ndarray, offsets: np.ndarray, keys, rule) -> dict:
+    """β {(mode index, name, "constraint"): (N·(S+1),)} of the clearance rows: ``rule``
+    (values (n_samples, n_points) → β (n_points,), the back-off's rule of the other rows,
+    :mod:`sqp_robust.solver.backoff`) at the valley's points of the nominal sample (the first
+    row of ``offsets`` must be s = 0), 0 elsewhere (no tube there)."""
+    out = {}
+    for (i, name), values in clearance_samples(problem, z, offsets, keys).items():
+        beta = np.where(guard_valley(values[0]), rule(values), 0.0)
+        out[(i, name, "constraint")] = np.nan_to_num(beta, nan=0.0)
+    return out
+
+
 __all__ = ["guard_valley", "with_clearance", "guard_clearance_constraints",
-           "MONOTONE_TOLERANCE"]
+           "clearance_samples", "clearance_backoff", "MONOTONE_TOLERANCE"]

@@ -76,3 +76,71 @@ def test_the_clearance_rows_derivatives_against_central_differences(biped):
     exact = values.tightened_z[rows]
     scale = np.abs(fd[mask]).max()
     assert np.abs(exact[mask] - fd[mask]).max() <= 1e-5 * scale
+
+
+def test_the_guard_at_the_samples_is_the_plan_re_simulated_there(biped):
+    """s = 0: the planned simulation's own values; s ≠ 0: an independent error-controlled
+    integration (DOP853) of single support at that parameter, at the plan's point times."""
+    from scipy.integrate import solve_ivp
+
+    from sqp_robust.problem.layout import plan_layout
+    from sqp_robust.tubes.guard_clearance import clearance_samples
+
+    z = initial_guess(biped)
+    offsets = np.array([[0.0, 0.0], [0.7, -0.7]])
+    values = clearance_samples(biped, z, offsets, {(0, "swing_height")})[(0, "swing_height")]
+    nlp = PlanningNLP(biped, "nominal")
+    (g,) = [c for c in nlp.evaluate(z).constraints
+            if (c.mode_index, c.name, c.kind) == (0, "swing_height", "constraint")]
+    assert np.allclose(values[0], g.value, rtol=0, atol=1e-12)
+    model = biped.compiled_model()
+    layout = plan_layout(biped)
+    inputs, dts = layout.unpack(z)
+    p = biped.p_nominal + offsets[1] * biped.delta_max
+    mode = model.mode("single_support")
+    x, t, out = np.array(biped.x0, float), 0.0, []
+    for u in inputs[0]:
+        def f(tt, xx, u=u):
+            return mode.dynamics(model.stack(xx[None], u[None], p[None], np.array([tt])),
+                                 0)[0].value[0]
+        ts = t + dts[0] * np.arange(layout.substeps + 1) / layout.substeps
+        sol = solve_ivp(f, (t, ts[-1]), x, method="DOP853", t_eval=ts, rtol=1e-11,
+                        atol=1e-12)
+        out += [float(mode.constraints(model.stack(sol.y[:, k][None], u[None], p[None],
+                                                   np.array([ts[k]])), 0).value[0, 0])
+                for k in range(len(ts))]
+        x, t = sol.y[:, -1], ts[-1]
+    # RK4 sub-steps of the plan against DOP853: agree to the plan's integration error
+    assert np.abs(values[1] - np.array(out)).max() < 1e-5
+
+
+def test_the_clearance_backoff_is_the_stencils_curvature_at_the_valley(biped):
+    from sqp_robust.solver.backoff import backoff_of_hessians, hessian_stencil, stencil_hessians
+    from sqp_robust.tubes.guard_clearance import clearance_backoff, clearance_samples
+
+    z = initial_guess(biped)
+    stencil = hessian_stencil(2, 0.5)
+    keys = {(0, "swing_height")}
+    values = clearance_samples(biped, z, stencil, keys)[(0, "swing_height")]
+    beta = clearance_backoff(biped, z, stencil, keys, lambda v: backoff_of_hessians(
+        stencil_hessians(v, 2, 0.5)))[(0, "swing_height", "constraint")]
+    valley = guard_valley(values[0])
+    assert np.all(beta[~valley] == 0.0)
+    assert np.allclose(beta[valley],
+                       backoff_of_hessians(stencil_hessians(values, 2, 0.5))[valley])
+    assert beta[valley].max() > 0.0
+
+
+@pytest.mark.slow
+def test_the_biped_step_is_solved_without_a_switch_nobody_planned(biped):
+    """On main before this row the contact-robust solve ended ``infeasible`` after 5 iterations
+    with β of a leg force at 1909 N (3.2 body weights): the stencil's samples that scuffed
+    the ground at mid-stance, 0.3 s before the planned touchdown, made the "curvature".  Now:
+    solved, β below a body weight, and no sample of the accurate replay fails."""
+    result = sr.solve(biped, "robust")
+    assert result.status == "solved" and result.iterations <= 30
+    weight = biped.p_nominal[0] * 9.81
+    assert max(float(np.max(b)) for b in result.backoff.values()) < weight
+    mc = sr.monte_carlo(biped, result, samples=300, seed=0, progress=False,
+                        self_check=False, max_traces=0).to_json()
+    assert mc["failed"] == 0
