@@ -4,9 +4,9 @@ A planned mode j ends when the guard g of its transition j → j+1 falls through
 event-timing window (eq. 15, :mod:`sqp_robust.tubes.event_windows`) covers a system of the
 set that switches a little early or late, near τ.  It does not cover a guard that dips
 towards 0 *earlier* in the mode and rises again — a swing foot that scuffs the ground at
-mid-stance (examples/biped_step.py: the swing foot's height is 0.6 mm at the stance's lowest
-point, its tube 8.6 mm, and half of the set touches down there, 0.33 s before the planned
-touchdown; every such sample then fails).  There the nominal plan meets g ≥ 0 (the guard's
+mid-stance (examples/biped_step.py, first-order plan: the swing foot's height is 0 — its row
+active — at t = 0.18 s, its tube 6.6 mm, and half of the set touches down there, 0.3 s before
+the planned touchdown; every such sample then fails).  There the nominal plan meets g ≥ 0 (the guard's
 own constraint is imposed without a tube: 0 at the switch by construction) but a system of
 the set switches where no switch is planned.
 
