@@ -202,7 +202,7 @@ def _clearance_bounds(problem: Problem, z: np.ndarray, eps: float, boundary: boo
     the crossing rows' rule (:func:`_crossing_rule`) on the guard's values at the samples,
     the plan re-simulated there (:func:`~sqp_robust.tubes.guard_clearance.
     clearance_samples`); ({}, {}) without such rows."""
-    if not context.clearance:
+    if not context.clearance or not problem.tube_options.event_timing:
         return {}, {}
     n_p = problem.compiled_model().n_p
     stencil = hessian_stencil(n_p, eps)

@@ -96,6 +96,8 @@ def row_context(problem: Problem, formulation: str, scenarios=()) -> RowContext:
         robust = [(c.mode, c.name) for c in problem.constraints if c.tightened]
         y_ref = model.stack(problem.x0, problem.modes[0].guess_u[0], problem.p_nominal, 0.0)
         windows = window_constraints(model, problem.mode_names, robust, y_ref, vanishing)
+    if tight:
+        y_ref = model.stack(problem.x0, problem.modes[0].guess_u[0], problem.p_nominal, 0.0)
         clearance = guard_clearance_constraints(problem, model, y_ref)
     return RowContext(problem, model, tight, windows, tuple(scenarios), vanishing, clearance)
 

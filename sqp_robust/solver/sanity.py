@@ -225,9 +225,19 @@ def check_zero_at_switch(problem, model: CompiledModel, traj: PlannedTrajectory)
     c ≥ ρ_c > 0 cannot hold).  One that vanishes at the *start* of its mode is treated by
     the rows instead (:func:`vanishing_at_entry`, issue 33 lever 4)."""
     for found in zero_at_switch(problem, model, traj):
-        if not found.at_start:
+        if not found.at_start and not _is_exit_guard(model, traj, found):
             raise ModelSanityError(f"{found.describe()}, so c ≥ ρ_c > 0 can never hold at "
                                    f"the planned switch; {_ZERO_HINT}")
+
+
+def _is_exit_guard(model: CompiledModel, traj: PlannedTrajectory, found: ZeroAtSwitch) -> bool:
+    """Whether the constraint found is the guard of its mode's exit itself: robust, it gets the
+    clearance rows of its valleys (:mod:`sqp_robust.tubes.guard_clearance`), not a refusal."""
+    from sqp_robust.tubes.continuous import guard_constraints
+
+    source, target = found.transition.split("->")
+    y_end = _mode_points(model, traj, traj.modes[found.switch])[-1]
+    return bool(guard_constraints(model, source, target, [found.constraint], y_end))
 
 
 def vanishing_at_entry(problem, z0=None) -> tuple[ZeroAtSwitch, ...]:

@@ -44,7 +44,8 @@ class BetweenPoints(RowKind):
         per = ctx.problem.substeps * options.between_points
         robust = ctx.robust_names
         return [RowBlock(i, c, self.name, causal_intervals(mode.intervals, per), ctx.tightened)
-                for i, mode in enumerate(ctx.problem.modes) for c in robust[mode.name]]
+                for i, mode in enumerate(ctx.problem.modes) for c in robust[mode.name]
+                if (i, c) not in ctx.clearance]
 
     def evaluate(self, ctx: RowContext, rows: RowPass, blocks: Sequence[RowBlock]
                  ) -> list[PathConstraint]:
@@ -87,7 +88,7 @@ class BetweenPoints(RowKind):
         points = np.asarray(points, dtype=np.int64)
         key = ("between-exact", mt.index, points.tobytes())
         if key not in rows.cache:
-            names = [b for b in ctx.robust_names[mt.name]]
+            names = [b for b in ctx.robust_names[mt.name] if (mt.index, b) not in ctx.clearance]
             cp = between_points(rows.model, rows.traj, mt,
                                 ctx.problem.tube_options.between_fractions, points)
             rows.cache[key] = {c.name: c for c in evaluate_check_points(

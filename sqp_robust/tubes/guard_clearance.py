@@ -68,24 +68,25 @@ def guard_valley(values: np.ndarray) -> np.ndarray:
     return mask
 
 
-def with_clearance(c: PathConstraint) -> PathConstraint:
+def with_clearance(c: PathConstraint, valleys: bool = True) -> PathConstraint:
     """The guard's constraint with its tube only at its valley's points (:func:`guard_valley`);
-    none elsewhere: c ≥ 0 there, as without this row."""
-    keep = guard_valley(c.value)
+    none elsewhere: c ≥ 0 there.  ``valleys`` False (a tube without the event-timing
+    window: the first-order tube): no tube at any point."""
+    keep = guard_valley(c.value) if valleys else np.zeros(c.value.size, dtype=bool)
     radius = np.where(keep, c.radius, 0.0)
     radius_z = None if c.radius_z is None else np.where(keep[:, None], c.radius_z, 0.0)
     return replace(c, radius=radius, radius_z=radius_z)
 
 
 def guard_clearance_constraints(problem, model, y_ref: np.ndarray) -> frozenset:
-    """(mode index, name) of every non-robust constraint of a mode that is the guard of its
+    """(mode index, name) of every robust constraint of a mode that is the guard of its
     planned exit (:func:`~sqp_robust.tubes.continuous.guard_constraints`, at points
     scattered around ``y_ref``): the rows that keep the guard's valleys clear."""
     names = problem.mode_names
     out = set()
     for j in range(len(names) - 1):
-        loose = [c.name for c in problem.constraints if c.mode == names[j] and not c.tightened]
-        out.update((j, n) for n in guard_constraints(model, names[j], names[j + 1], loose,
+        robust = [c.name for c in problem.constraints if c.mode == names[j] and c.tightened]
+        out.update((j, n) for n in guard_constraints(model, names[j], names[j + 1], robust,
                                                      y_ref))
     return frozenset(out)
 

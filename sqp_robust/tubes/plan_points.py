@@ -5,9 +5,9 @@ of its mode, both interval ends included, each with its interval's input: c − 
 the constraint is robust and the formulation tightens, c ≥ 0 otherwise.  These are the
 paper's rows; with ``"tube": "ellipsoid"`` they are the only ones.  A robust constraint
 that vanishes at its mode's start by construction (``RowContext.vanishing``) has no tube at
-the mode's first point (the switch instant): c ≥ 0 there.  The constraint that is the guard
-of its mode's planned exit (robust or not: ``RowContext.clearance``, contact-robust tube)
-carries its tube at the guard's valleys alone (:mod:`sqp_robust.tubes.guard_clearance`).
+the mode's first point (the switch instant): c ≥ 0 there.  A robust constraint that is the
+guard of its mode's planned exit (``RowContext.clearance``) carries its tube at the guard's
+valleys alone (:mod:`sqp_robust.tubes.guard_clearance`; none in the first-order tube).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ class PlanPoints(RowKind):
     def blocks(self, ctx: RowContext) -> list[RowBlock]:
         problem, S = ctx.problem, ctx.problem.substeps
         return [RowBlock(i, c.name, self.name, causal_intervals(mode.intervals, S + 1),
-                         ctx.tightened and (c.tightened or (i, c.name) in ctx.clearance))
+                         ctx.tightened and c.tightened)
                 for i, mode in enumerate(problem.modes)
                 for c in problem.constraints if c.mode == mode.name]
 
@@ -45,7 +45,8 @@ class PlanPoints(RowKind):
             out = [_untightened_at_start(c) if (c.mode_index, c.name) in ctx.vanishing else c
                    for c in out]
         if ctx.tightened and ctx.clearance:
-            out = [with_clearance(c) if (c.mode_index, c.name) in ctx.clearance else c
+            valleys = ctx.problem.tube_options.event_timing
+            out = [with_clearance(c, valleys) if (c.mode_index, c.name) in ctx.clearance else c
                    for c in out]
         return out
 

@@ -73,8 +73,8 @@ class RowContext:
     # (mode index, name) of the robust constraints that vanish at their mode's start by
     # construction (solver.sanity.vanishing_at_entry): no tube at the switch instant
     vanishing: frozenset = frozenset()
-    # (mode index, name) of the non-robust constraints equal to the guard that ends their
-    # mode (contact-robust tube): tightened at the guard's valleys (tubes/guard_clearance.py)
+    # (mode index, name) of the robust constraints equal to the guard that ends their mode:
+    # tightened at the guard's valleys alone (tubes/guard_clearance.py)
     clearance: frozenset = frozenset()
 
     @property

@@ -3,6 +3,7 @@ whose height dips towards 0 at mid-stance and rises again is a switch nobody pla
 part of the set that sinks lower; the contact-robust tube imposes the guard's constraint with
 its tube there, and only there."""
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +48,17 @@ def test_the_guard_constraint_is_tightened_at_its_valley_only(biped):
     ctx = row_context(biped, "robust")
     assert ctx.clearance == frozenset({(0, "swing_height")})
     assert row_context(biped, "nominal").clearance == frozenset()
-    assert row_context(biped.first_order(), "robust").clearance == frozenset()
+    # the first-order tube has no window: the guard's constraint gets no tube at all
+    first = PlanningNLP(biped.first_order(), "robust")
+    (g,) = [c for c in first.evaluate(initial_guess(biped)).constraints
+            if (c.mode_index, c.name, c.kind) == (0, "swing_height", "constraint")]
+    assert np.all(g.radius == 0.0)
+    # non-robust (as the docs wrote guards before): no clearance rows, as on main
+    loose = _problem("biped_step", "biped_step")
+    loose = dataclasses.replace(loose, constraints=tuple(
+        dataclasses.replace(c, tightened=False) if c.name == "swing_height" else c
+        for c in loose.constraints))
+    assert row_context(loose, "robust").clearance == frozenset()
     nlp = PlanningNLP(biped, "robust")
     (block,) = [b for b in nlp.structure.blocks if b.key == (0, "swing_height", "constraint")]
     assert block.tightened
