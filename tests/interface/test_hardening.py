@@ -503,9 +503,6 @@ CASES = {
                                                 model_file(t, WRONG_SIGN_SLIP)],
                                   "transition flight->stance: its guard is never positive in "
                                   "mode flight", 2, "--out"),
-    "robust constraint 0 at a switch": (lambda t, r: ["solve", problem(t, _robust_foot_height)],
-                                        "identically 0 on the guard surface of transition "
-                                        "flight->stance", 2, "--out"),
     "--init of another problem": (lambda t, r: ["solve", "planar_quadruped", "--init", r],
                                   "does not fit problem planar_quadruped", 2, "--out"),
 }
@@ -513,11 +510,6 @@ CASES = {
 
 WRONG_SIGN_SLIP = (Path(__file__).resolve().parents[2] / "models" / "slip_hopper.py"
                    ).read_text().replace("guard=z - leg_length", "guard=leg_length - z")
-
-
-def _robust_foot_height(data: dict) -> None:
-    data["constraints"].append({"mode": "flight", "name": "foot_height", "robust": True,
-                                "failure": None})
 
 
 def _listing(directory: Path) -> set:

@@ -103,20 +103,20 @@ def test_armed_once_positive_accepts_a_guard_that_starts_at_zero():
     assert prof.g[0] == pytest.approx(0.0, abs=1e-12) and prof.armed()
 
 
-def test_a_robust_constraint_zero_at_the_switch_gets_its_hint(tmp_path):
+def test_a_robust_guard_constraint_is_kept_clear_not_refused(tmp_path):
+    """The flight constraint foot_height *is* the touchdown guard (0 at every planned switch).
+    Robust, it was refused with the zero-at-switch hint; now it gets the clearance rows of its
+    valleys (tubes/guard_clearance.py, issue 33) — the SLIP's foot rises, then falls: no
+    valley, so the plan is the one of the constraint without a tube."""
     data = load_problem("slip_hopper").to_json()
-    # the flight constraint foot_height *is* the touchdown guard: 0 at every planned switch
     data["constraints"].append({"mode": "flight", "name": "foot_height", "robust": True,
                                 "failure": None})
     path = tmp_path / "p.json"
     path.write_text(json.dumps(data))
     code, _, err = run(["solve", path, "--out", tmp_path / "r.json"])
-    assert code == 2 and len(err.strip().splitlines()) == 1, err
-    assert "constraint foot_height of mode flight" in err
-    assert "identically 0 on the guard surface of transition flight->stance" in err
-    assert '"robust": false' in err and "friction cone" in err
-    # nominal solves (c ≥ 0) are fine, and so is the same constraint without a tube
-    assert run(["solve", path, "--formulation", "nominal", "--out", tmp_path / "n.json"])[0] == 0
+    assert code == 0, err
+    robust = json.loads((tmp_path / "r.json").read_text())
     data["constraints"][-1]["robust"] = False
-    problem = load_problem(data)
-    assert solve(problem, "robust").success
+    loose = solve(load_problem(data), "robust")
+    assert loose.success
+    assert abs(robust["cost"] - loose.cost) <= 1e-9 * abs(loose.cost)
