@@ -10,9 +10,10 @@ the planned touchdown; every such sample then fails).  There the nominal plan me
 own constraint is imposed without a tube: 0 at the switch by construction) but a system of
 the set switches where no switch is planned.
 
-So the contact-robust tube imposes the guard's constraint (a constraint of mode j equal to
-the guard of j → j+1, :func:`~sqp_robust.tubes.continuous.guard_constraints`; the documented
-way to keep a guard positive in its mode) with its tube, g − ρ_g − β ≥ 0 (eqs. 6–7; β the
+So the contact-robust tube imposes the guard's constraint — a constraint of mode j equal to
+the guard of j → j+1 (:func:`~sqp_robust.tubes.continuous.guard_constraints`) that the user
+marks robust (the zero-at-switch check refused that until now; non-robust, it keeps g ≥ 0
+without a tube, as before) — with its tube, g − ρ_g − β ≥ 0 (eqs. 6–7; β the
 second-order back-off of the other rows, :mod:`sqp_robust.solver.backoff`, from the plan
 re-simulated at the stencil's samples, :func:`clearance_samples`), at the plan points of the
 guard's *valleys*: every point after the initial stretch where the nominal g does not fall
@@ -20,7 +21,9 @@ guard's *valleys*: every point after the initial stretch where the nominal g doe
 where it does not rise (the approach to the planned switch, which the window covers; there
 g − ρ_g ≈ |ġ|(τ − t − ρ_τ) < 0 inside the window by construction).  On a guard without a
 valley — it rises, then falls to its switch, as a hopper's foot in flight — no point is
-tightened, and the rows are those of before.  The stretches are taken from the current plan
+tightened.  The first-order tube (no event-timing window) gives it no tube at all, and it
+has no between-point rows.  (On for every exit guard, it moved two_mass_hopper, whose
+valleys are harmless, from solved to failed: so it is the user's choice per guard.)  The stretches are taken from the current plan
 at each evaluation (a point changes side at a local maximum of g, where its clearance is
 largest).
 
