@@ -22,9 +22,9 @@ support by the problem).  Parameters (m, k).
 
 Constraints: ``FA_z`` ≥ 0 (leg A's vertical ground force: no liftoff) and the friction cone of
 leg A (``slipA_pos``, ``slipA_neg``, μ = 0.8) in both modes; ``FB_z`` ≥ 0 and leg B's cone in
-double support; ``swing_height`` (single support, the guard itself: robust in the problem file, so the
-contact-robust tube keeps the swing foot clear at mid-stance — tubes/guard_clearance.py).  At
-touchdown leg B is at its rest length, so F_B = u_B there: its force rows need the actuator.
+double support; ``swing_height`` (single support, the guard itself: robust in the problem
+file, so the contact-robust tube keeps the swing foot clear at mid-stance,
+tubes/guard_clearance.py).  At touchdown leg B is at its rest length, so F_B = u_B there: its force rows need the actuator.
 """
 
 import sympy as sp
