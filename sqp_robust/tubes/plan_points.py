@@ -5,7 +5,9 @@ of its mode, both interval ends included, each with its interval's input: c − 
 the constraint is robust and the formulation tightens, c ≥ 0 otherwise.  These are the
 paper's rows; with ``"tube": "ellipsoid"`` they are the only ones.  A robust constraint
 that vanishes at its mode's start by construction (``RowContext.vanishing``) has no tube at
-the mode's first point (the switch instant): c ≥ 0 there.
+the mode's first point (the switch instant): c ≥ 0 there.  A robust constraint that is the
+guard of its mode's planned exit (``RowContext.clearance``) carries its tube at the guard's
+valleys alone (:mod:`sqp_robust.tubes.guard_clearance`; none in the first-order tube).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from sqp_robust.tubes.guard_clearance import with_clearance
 from sqp_robust.tubes.path import PathConstraint, evaluate_path_constraints
 from sqp_robust.tubes.rows import RowBlock, RowContext, RowKind, RowPass, causal_intervals
 
@@ -40,6 +43,10 @@ class PlanPoints(RowKind):
                                         rows.derivatives)
         if ctx.tightened and ctx.vanishing:
             out = [_untightened_at_start(c) if (c.mode_index, c.name) in ctx.vanishing else c
+                   for c in out]
+        if ctx.tightened and ctx.clearance:
+            valleys = ctx.problem.tube_options.event_timing
+            out = [with_clearance(c, valleys) if (c.mode_index, c.name) in ctx.clearance else c
                    for c in out]
         return out
 
