@@ -87,6 +87,7 @@ def _differences(values, f0, step, basis):
     n = basis.shape[1]
     plus, minus = values[:n], values[n:2 * n]
     ok = np.isfinite(plus) & np.isfinite(minus)
+    plus, minus = np.where(ok, plus, f0), np.where(ok, minus, f0)   # no inf − inf warnings
     g = np.where(ok, (plus - minus) / (2.0 * step), 0.0)
     c = np.where(ok, (plus - 2.0 * f0 + minus) / step ** 2, 0.0)
     d = np.where(c > 0, -g / np.where(c > 0, c, 1.0), -2.0 * step * np.sign(g))
