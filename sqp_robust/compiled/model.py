@@ -174,10 +174,11 @@ class CompiledModel:
         if u.shape[:-1] == lead and p.shape[:-1] == lead and t.shape == lead:
             return np.concatenate([x, u, p, t[..., None]], axis=-1)   # the replay's case
         lead = np.broadcast_shapes(x.shape[:-1], u.shape[:-1], p.shape[:-1], t.shape)
-        return np.concatenate([np.broadcast_to(x, lead + x.shape[-1:]),
-                               np.broadcast_to(u, lead + u.shape[-1:]),
-                               np.broadcast_to(p, lead + p.shape[-1:]),
-                               np.broadcast_to(t, lead)[..., None]], axis=-1)
+        y = np.empty(lead + (x.shape[-1] + u.shape[-1] + p.shape[-1] + 1,))
+        n_x, n_xu = x.shape[-1], x.shape[-1] + u.shape[-1]      # the same values as a
+        y[..., :n_x], y[..., n_x:n_xu] = x, u                   # concatenation of the
+        y[..., n_xu:-1], y[..., -1] = p, t                      # broadcast parts, copied
+        return y
 
     def mode(self, name: str) -> CompiledMode:
         for mode in self.modes:

@@ -84,11 +84,14 @@ def _batched_stages(model: CompiledModel, mode_name: str, start: PointStates, p,
     :class:`Evaluation` per stage with a leading point axis (one call for all derivatives)."""
     mode = model.mode(mode_name)
     n = start.x.shape[0]
-    Y = np.empty((n, len(RK4_NODES), model.n_y))
+    xs, us, ps = model.x_slice, model.u_slice, model.p_slice
+    Y = np.empty((n, len(RK4_NODES), model.n_y))     # y = (x, u, p, t) of every stage point,
+    Y[:, :, us] = np.asarray(start.u, dtype=float)[..., None, :]   # filled in place: the
+    Y[:, :, ps] = np.asarray(p, dtype=float)[..., None, :]         # values of model.stack
     f = None
     for j, c in enumerate(RK4_NODES):
-        X = start.x if j == 0 else start.x + (c * h)[:, None] * f
-        Y[:, j] = model.stack(X, start.u, p, start.t + c * h)
+        Y[:, j, xs] = start.x if j == 0 else start.x + (c * h)[:, None] * f
+        Y[:, j, -1] = start.t + c * h
         f = mode.dynamics(Y[:, j], 0)[0].value
     ev, _ = mode.dynamics(Y.reshape(-1, model.n_y), order, kkt_solver())
     parts = [None if a is None else a.reshape((n, len(RK4_NODES)) + a.shape[1:])

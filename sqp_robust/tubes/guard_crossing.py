@@ -81,8 +81,9 @@ def crossing_point(model: CompiledModel, traj: PlannedTrajectory, j: int,
         step_z = None if h_z is None else h_z / STEPS
         x, P, x_z, P_z = partial_steps(model, mt.name, at, traj.p, traj.sensitivity.p_select,
                                        h / STEPS, step_z)
-        at = replace(at, x=x, theta=P, t=at.t + h / STEPS, x_z=x_z, theta_z=P_z,
-                     t_z=None if step_z is None else at.t_z + step_z)
+        # replace(at, x=…, theta=…, t=…, x_z=…, theta_z=…, t_z=…) without its field scan
+        at = PointStates(x, P, at.u, at.t + h / STEPS, x_z, P_z, at.u_z,
+                         None if step_z is None else at.t_z + step_z, at.theta_u, at.theta_u_z)
     return mt, start, h, x, P, x_z, P_z, h_z
 
 

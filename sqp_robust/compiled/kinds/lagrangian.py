@@ -167,13 +167,13 @@ class LagrangianField:
         qd = y[..., n_q:2 * n_q]
         value = np.concatenate([qd, w.value[..., :n_q]], axis=-1)
         jac = hess = None
-        if order >= 1:
-            sel = np.zeros(lead + (n_q, n_y))
-            sel[..., np.arange(n_q), n_q + np.arange(n_q)] = 1.0
-            jac = np.concatenate([sel, w.jac[..., :n_q, :]], axis=-2)
-        if order >= 2:
-            hess = np.concatenate([np.zeros(lead + (n_q, n_y, n_y)), w.hess[..., :n_q, :, :]],
-                                  axis=-3)
+        if order >= 1:      # [selection of q̇; ∂q̈/∂y], filled in place (no concatenation)
+            jac = np.zeros(lead + (2 * n_q, n_y))
+            jac[..., np.arange(n_q), n_q + np.arange(n_q)] = 1.0
+            jac[..., n_q:, :] = w.jac[..., :n_q, :]
+        if order >= 2:      # [0; ∂²q̈/∂y²]
+            hess = np.zeros(lead + (2 * n_q, n_y, n_y))
+            hess[..., n_q:, :, :] = w.hess[..., :n_q, :, :]
         forces = None
         if self.contacts:
             forces = Evaluation(w.value[..., n_q:], None if w.jac is None else w.jac[..., n_q:, :],
