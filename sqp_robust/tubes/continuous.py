@@ -148,19 +148,24 @@ def partial_steps(model: CompiledModel, mode_name: str, start: PointStates, p, S
         None if x_z is None else x_z.copy(), None if P_z is None else P_z.copy()
     Pst, X_z, P_zst = P, x_z, P_z
     hb = h[:, None]
-    k = L = k_z = L_z = None
+    k = L = k_z = L_z = y_z = None
+    if want_tan:        # ∂y/∂z = (X_z, u_z, 0, t_z) of the stage points, one array refilled
+        xs = model.x_slice
+        y_z = np.empty((n, model.n_y, h_z.shape[1]))
+        y_z[:, model.u_slice], y_z[:, model.p_slice] = start.u_z, 0.0
     for s, (c, w) in enumerate(zip(RK4_NODES, RK4_WEIGHTS)):
         if s > 0:
             Pst = None if P is None else P + c * hb[..., None] * L
             if want_tan:
-                X_z = x_z + c * (hb[..., None] * k_z + k[:, :, None] * h_z[:, None, :])
+                X_z = np.add(x_z, c * (hb[..., None] * k_z + k[:, :, None] * h_z[:, None, :]),
+                             out=y_z[:, xs])
                 if want_pz:
                     P_zst = P_z + c * (hb[..., None, None] * L_z
                                        + L[..., None] * h_z[:, None, None, :])
-        y_z = None
         if want_tan:
-            y_z = np.concatenate([X_z, start.u_z, np.zeros((n, model.n_p, h_z.shape[1])),
-                                  (start.t_z + c * h_z)[:, None, :]], axis=1)
+            if s == 0:
+                y_z[:, xs] = x_z
+            y_z[:, -1] = start.t_z + c * h_z
         k, L, k_z, L_z = _batched_stage(model, stages[s], S, Pst, X_z, P_zst, y_z,
                                         start.theta_u, start.theta_u_z if want_pz else None)
         w = w / 6.0
