@@ -104,6 +104,7 @@ def timing(args) -> None:
         r["median_iterations"] = float(np.median(res.iterations()))
         r["kept"] = res.summary()["timing"]["kept"]
         r["rti_fallbacks"] = res.summary()["timing"].get("rti_fallbacks", 0)
+        r["by_mode"] = by_mode(res)
         r["kkt_kernel"] = kernels.kkt_solver() is not None and variant != "rti_numpy_kkt"
         r["structured_hessians"] = variant not in ("rti_numpy_kkt", "rti_dense_hessians")
         out[variant] = r
@@ -113,9 +114,24 @@ def timing(args) -> None:
               f"{r['rti_fallbacks']} RTI fallbacks; process CPU "
               f"median {r['cpu']['median_ms']:.1f} ms ({r['cpu']['median_hz']:.1f} Hz), p99 "
               f"{r['cpu']['p99_ms']:.1f} ms ({r['cpu']['p99_hz']:.1f} Hz)")
+        for mode, m in r["by_mode"].items():
+            print(f"    re-solves from mode {mode}: {m['periods']} periods, process CPU median "
+                  f"{m['median_cpu_ms']:.1f} ms, max {m['max_cpu_ms']:.1f} ms")
     key = f"timing/{problem.name}" + ("" if kernels.kkt_solver() else "/numpy_kkt") + \
         (f"/{args.tag}" if args.tag else "")
     merge(key, {"period_s": args.period, "samples": args.samples, **out})
+
+
+def by_mode(res) -> dict:
+    """The re-solves' process CPU time by the global mode they started in (which periods
+    make the p99: the SLIP's flight-phase re-solves, docs/notes/2026-12-25-mpc-rates-2.md)."""
+    periods = [r for run in res.runs for r in run.periods]
+    out = {}
+    for mode in sorted({r.mode for r in periods}):
+        cpu = np.array([r.solve_cpu_s for r in periods if r.mode == mode])
+        out[str(mode)] = {"periods": int(cpu.size), "median_cpu_ms": 1e3 * float(np.median(cpu)),
+                          "max_cpu_ms": 1e3 * float(cpu.max())}
+    return out
 
 
 def profile(args) -> None:
