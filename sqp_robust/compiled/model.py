@@ -174,10 +174,11 @@ class CompiledModel:
         if u.shape[:-1] == lead and p.shape[:-1] == lead and t.shape == lead:
             return np.concatenate([x, u, p, t[..., None]], axis=-1)   # the replay's case
         lead = np.broadcast_shapes(x.shape[:-1], u.shape[:-1], p.shape[:-1], t.shape)
+        # filled by slices: the values of the broadcast parts concatenated, one array
         y = np.empty(lead + (x.shape[-1] + u.shape[-1] + p.shape[-1] + 1,))
-        n_x, n_xu = x.shape[-1], x.shape[-1] + u.shape[-1]      # the same values as a
-        y[..., :n_x], y[..., n_x:n_xu] = x, u                   # concatenation of the
-        y[..., n_xu:-1], y[..., -1] = p, t                      # broadcast parts, copied
+        n_x, n_xu = x.shape[-1], x.shape[-1] + u.shape[-1]
+        y[..., :n_x], y[..., n_x:n_xu] = x, u
+        y[..., n_xu:-1], y[..., -1] = p, t
         return y
 
     def mode(self, name: str) -> CompiledMode:

@@ -85,9 +85,10 @@ def _batched_stages(model: CompiledModel, mode_name: str, start: PointStates, p,
     mode = model.mode(mode_name)
     n = start.x.shape[0]
     xs, us, ps = model.x_slice, model.u_slice, model.p_slice
-    Y = np.empty((n, len(RK4_NODES), model.n_y))     # y = (x, u, p, t) of every stage point,
-    Y[:, :, us] = np.asarray(start.u, dtype=float)[..., None, :]   # filled in place: the
-    Y[:, :, ps] = np.asarray(p, dtype=float)[..., None, :]         # values of model.stack
+    # y = (x, u, p, t) of every stage point filled in place (the values of model.stack)
+    Y = np.empty((n, len(RK4_NODES), model.n_y))
+    Y[:, :, us] = np.asarray(start.u, dtype=float)[..., None, :]
+    Y[:, :, ps] = np.asarray(p, dtype=float)[..., None, :]
     f = None
     for j, c in enumerate(RK4_NODES):
         Y[:, j, xs] = start.x if j == 0 else start.x + (c * h)[:, None] * f
