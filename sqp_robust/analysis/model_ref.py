@@ -80,11 +80,24 @@ def load_model_source(name: str, source: str, code_sha1: Optional[str]) -> Compi
     """A user model from its generated source (per-process memo: compiled once per worker)."""
     import hashlib
 
-    from sqp_robust.compiled.usermodel import module_from_source
-
     found = hashlib.sha1(source.encode("utf-8")).hexdigest()
     if code_sha1 is not None and found != code_sha1:
         raise ValueError(f"model {name}: the generated source received has SHA1 {found}, the "
                          f"plan was made with {code_sha1}")
-    return CompiledModel(module_from_source(source, f"sqp_robust_remote_{name}_{found[:12]}",
-                                            f"<generated code of model {name}>"))
+    return CompiledModel(_module_of(source, name, found))
+
+
+def _module_of(source: str, name: str, sha1: str):
+    """The module of a user model's generated source: from its file in the code cache when
+    it can be used (the compiled kernels then run, their numba cache shared with the process
+    that made the plan: :mod:`sqp_robust.compiled.modulefile`), else built in memory (the
+    NumPy reference; the process that loaded the model has said so)."""
+    from sqp_robust.compiled.codecache import cache_dir
+    from sqp_robust.compiled.modulefile import ModuleFileUnavailable, module_from_file
+    from sqp_robust.compiled.usermodel import module_from_source
+
+    try:
+        return module_from_file(source, cache_dir())
+    except ModuleFileUnavailable:
+        return module_from_source(source, f"sqp_robust_remote_{name}_{sha1[:12]}",
+                                  f"<generated code of model {name}>")

@@ -160,7 +160,8 @@ class CodeCache:
         reason = getattr(exc, "strerror", None) or " ".join(str(exc).split())
         self.skipped = True
         self.warn(f"the code cache is skipped ({what}: {reason}); the model's code is "
-                  "generated in this run and not kept")
+                  "generated in this run and not kept (nor its compiled kernels: it runs on "
+                  "the NumPy reference)")
 
     def entry(self, key: str) -> Path:
         return self.directory / f"model-{key}.py"

@@ -301,7 +301,7 @@ def _cached_compile(resolved: Path, label: str):
     if hit is not None:
         source, manifest = hit
         try:
-            return _compiled_from_source(source, key), manifest
+            return _compiled_from_source(source, key, cache), manifest
         except Exception:  # noqa: BLE001 - a stale or damaged entry: regenerate it
             cache.forget(key)
     with recording(resolved) as record:
@@ -312,21 +312,36 @@ def _cached_compile(resolved: Path, label: str):
     except Exception as exc:  # noqa: BLE001 - reported in one line
         raise ModelFileError(f"{label}: code generation for model {model.name} failed: "
                              f"{_describe(exc)}") from None
-    try:
-        compiled = _compiled_from_source(source, key)
-    except Exception as exc:  # noqa: BLE001 - a codegen bug, but say which model
-        raise ModelFileError(f"{label}: the generated code of model {model.name} does not "
-                             f"load: {_describe(exc)}") from None
     if manifest["unknowable"]:
         cache.warn(f"{label}: the code cache is not used for this model: its build "
                    f"{'; '.join(manifest['unknowable'])}, so a cached copy could be stale "
                    "(the code is generated in every run)")
-        return compiled, None
-    cache.store(key, source, manifest)
+        manifest = None
+    else:
+        cache.store(key, source, manifest)
+    try:
+        compiled = _compiled_from_source(source, key, cache)
+    except Exception as exc:  # noqa: BLE001 - a codegen bug, but say which model
+        cache.forget(key)
+        raise ModelFileError(f"{label}: the generated code of model {model.name} does not "
+                             f"load: {_describe(exc)}") from None
     return compiled, manifest
 
 
-def _compiled_from_source(source: str, key: str) -> CompiledModel:
+def _compiled_from_source(source: str, key: str, cache) -> CompiledModel:
+    """The model of the generated ``source``, its module executed from its file in the code
+    cache (:mod:`sqp_robust.compiled.modulefile`: the compiled kernels can then be cached by
+    numba and are used); built in memory — the NumPy reference — when the cache is off or
+    skipped, or the module file cannot be used (said once, when numba is installed)."""
+    from sqp_robust.compiled.modulefile import ModuleFileUnavailable, module_from_file
+
+    if not cache.skipped:
+        try:
+            return CompiledModel(module_from_file(source, cache.directory))
+        except ModuleFileUnavailable as exc:
+            if importlib.util.find_spec("numba") is not None:
+                cache.warn(f"{cache.label}: the compiled kernels are not used for this model "
+                           f"({exc}); it runs on the NumPy reference")
     module = module_from_source(source, f"sqp_robust_generated_user_{key[:12]}",
                                 "<generated code of a model file>")
     return CompiledModel(module)

@@ -39,8 +39,10 @@ from ``__pycache__`` afterwards); the model's functions are passed as a tuple of
 
 Selection: ``SQP_ROBUST_KERNELS=numpy`` forces the NumPy reference; the default ``auto`` uses
 the compiled kernels when numba imports and the model's generated module has the point
-functions (modules generated before they existed, and modules built in memory — a
-``--model-file`` model — run on the reference).
+functions (modules generated before they existed run on the reference, and so do modules
+built in memory: numba cannot cache what has no source file.  A ``--model-file`` model's
+module is executed from its file in the code cache, :mod:`sqp_robust.compiled.modulefile`,
+and runs compiled; built in memory only where that cache is off or cannot be used).
 """
 
 from __future__ import annotations
@@ -395,7 +397,7 @@ def is_usable(model) -> bool:
     module = model.module
     path = getattr(module, "__file__", None)
     if not (isinstance(path, str) and os.path.isfile(path)):
-        return False          # built in memory (a --model-file model): no cache to load from
+        return False          # built in memory (no code cache for it): numba cannot cache it
     return all(m.kind in KERNEL_KINDS
                and hasattr(module, f"{m.name}_{KERNEL_KINDS[m.kind][1]}_point")
                for m in model.modes)
