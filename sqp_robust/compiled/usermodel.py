@@ -339,12 +339,19 @@ def _compiled_from_source(source: str, key: str, cache) -> CompiledModel:
         try:
             return CompiledModel(module_from_file(source, cache.directory))
         except ModuleFileUnavailable as exc:
-            if importlib.util.find_spec("numba") is not None:
+            if _numba_installed():
                 cache.warn(f"{cache.label}: the compiled kernels are not used for this model "
                            f"({exc}); it runs on the NumPy reference")
     module = module_from_source(source, f"sqp_robust_generated_user_{key[:12]}",
                                 "<generated code of a model file>")
     return CompiledModel(module)
+
+
+def _numba_installed() -> bool:
+    try:
+        return importlib.util.find_spec("numba") is not None
+    except (ImportError, ValueError):       # a None in sys.modules: blocked
+        return False
 
 
 def generated_source_of_file(path) -> tuple[HybridModel, str]:
