@@ -14,26 +14,10 @@ import sqp_robust as sr
 from sqp_robust import kernels
 from sqp_robust.compiled import codecache, usermodel
 from sqp_robust.problem import TubeOptions
+from test_codecache import write_model as codecache_model  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
-
-MODEL = '''\
-import sympy as sp
-from sqp_robust.model import ExplicitDynamics, Mode, Transition, constraints, make_model
-
-
-def build_model():
-    PROBE
-    x, v, u, k = sp.symbols("x v u k")
-    rhs = sp.Matrix([v, -k * u])
-    return make_model("kernel_ball", states=[x, v], inputs=[u], parameters=[k],
-                      nominal_parameters=[1.0],
-                      modes=[Mode("down", ExplicitDynamics(rhs), constraints(height=x)),
-                             Mode("up", ExplicitDynamics(rhs))],
-                      transitions=[Transition("down", "up", guard=x,
-                                              reset=sp.Matrix([x, -v]))])
-'''
 
 
 @pytest.fixture
@@ -46,9 +30,10 @@ def cache(tmp_path, monkeypatch):
 
 
 def write_model(directory: Path, probe: str = "pass") -> Path:
-    directory.mkdir(parents=True, exist_ok=True)
-    path = directory / "ball.py"
-    path.write_text(MODEL.replace("PROBE", probe))
+    """test_codecache's model file, ``probe`` run first in its build_model()."""
+    path = codecache_model(directory, 1.0)
+    path.write_text(path.read_text().replace("def build_model():\n",
+                                             f"def build_model():\n    {probe}\n", 1))
     return path
 
 
