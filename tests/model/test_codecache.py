@@ -1,6 +1,7 @@
 """The on-disk cache of user models' generated code (sqp_robust.compiled.codecache)."""
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -103,8 +104,10 @@ def test_an_unwritable_cache_is_skipped(tmp_path, monkeypatch):
     blocker.write_text("not a directory")
     monkeypatch.setenv("SQP_ROBUST_CACHE_DIR", str(blocker / "cache"))
     monkeypatch.setattr(usermodel, "_CACHE", {})
-    with pytest.warns(codecache.CodeCacheWarning, match="skipped"):
-        assert fresh_load(write_model(tmp_path / "m", 1.0)).name == "cached_ball"
+    with pytest.warns(codecache.CodeCacheWarning, match="skipped.*it runs on the NumPy reference"):
+        model = fresh_load(write_model(tmp_path / "m", 1.0))
+    assert model.name == "cached_ball"
+    assert not os.path.isfile(model.module.__file__)     # in memory: no compiled kernels
 
 
 def test_the_cache_can_be_switched_off(tmp_path, monkeypatch):

@@ -110,16 +110,6 @@ def test_the_cache_switched_off_builds_in_memory_quietly(tmp_path, monkeypatch):
     assert not os.path.isfile(model.module.__file__) and not kernels.is_usable(model)
 
 
-def test_an_unwritable_cache_says_the_model_runs_on_numpy(tmp_path, monkeypatch):
-    blocker = tmp_path / "file"
-    blocker.write_text("not a directory")
-    monkeypatch.setenv("SQP_ROBUST_CACHE_DIR", str(blocker / "cache"))
-    monkeypatch.setattr(usermodel, "_CACHE", {})
-    with pytest.warns(codecache.CodeCacheWarning, match="it runs on the NumPy reference"):
-        model = fresh_load(write_model(tmp_path / "m"))
-    assert not kernels.is_usable(model)
-
-
 def test_a_worker_loads_the_model_from_the_same_module_file(tmp_path, cache):
     from sqp_robust.analysis.model_ref import ModelRef, load_model_source
 
