@@ -12,7 +12,10 @@ Loading (:func:`load_model_file`):
    and of ``build_model()`` (so it may import helper modules that sit next to it);
 2. the model is validated (the :class:`~sqp_robust.model.HybridModel` constructor does that)
    and its NumPy code generated with :func:`sqp_robust.codegen.generate_source`;
-3. the generated source is compiled **in memory** into a module and wrapped as a
+3. the generated source is executed from its own file in the code cache
+   (:mod:`sqp_robust.compiled.modulefile`, so that numba caches the model's compiled kernels
+   and its solves run on them) — **in memory**, on the NumPy reference, where the cache is
+   off or cannot be used, and always for :func:`compile_model` — and wrapped as a
    :class:`CompiledModel`.  Nothing is written next to the model file; ``sqp-robust codegen
    --model-file FILE`` writes the generated module (to ``<stem>_generated.py`` or ``--out``)
    for reading.  Across runs the generated code is cached on disk, keyed on the file and
