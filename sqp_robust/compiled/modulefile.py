@@ -19,8 +19,9 @@ are the generated source in hand (compiled with the file's name), never what is 
 from the file; the file is rewritten when its bytes differ (damaged, truncated).
 
 numba's cache files are pickles, loaded without checks: the module file is only used when
-the cache directory, ``modules/`` and ``modules/__pycache__`` are directories (not symbolic
-links) owned by this user and not writable by group or others (``modules/`` and its
+the cache directory (after following a symbolic link to it), ``modules/`` and
+``modules/__pycache__`` (neither a symbolic link) are directories owned by this user and not
+writable by group or others (``modules/`` and its
 ``__pycache__`` are created 0700).  Otherwise — the cache switched off
 (``SQP_ROBUST_CACHE_DIR=off``), a directory that cannot be written or is shared — the module
 is built in memory and the model runs on the NumPy reference (the caller says so, once:
@@ -61,16 +62,20 @@ def module_from_file(source: str, directory: Optional[Path]) -> ModuleType:
     when the directory is None (cache off), not private to this user, or cannot be written."""
     if directory is None:
         raise ModuleFileUnavailable("the code cache is switched off")
-    path = module_path(Path(directory), source)
+    try:                     # the directory itself may be a link (to a directory checked below)
+        Path(directory).mkdir(mode=0o700, parents=True, exist_ok=True)
+        directory = Path(directory).resolve()
+    except (OSError, RuntimeError) as exc:
+        raise ModuleFileUnavailable(f"cannot create {directory}: {_reason(exc)}") from None
+    path = module_path(directory, source)
     digest = path.stem[len("gen_"):]
     name = f"sqp_robust_generated_{digest[:20]}"
     held = sys.modules.get(name)
     if held is not None and getattr(held, "__file__", None) == str(path) and \
             getattr(held, "SOURCE_SHA1", None) == digest and _holds(path, source):
         return held
-    for folder in (Path(directory), path.parent):
+    for folder in (directory, path.parent, path.parent / "__pycache__"):
         _private_directory(folder, create=True)
-    _private_directory(path.parent / "__pycache__", create=True)
     if not _holds(path, source):
         try:
             write_text_atomic(path, source)

@@ -101,6 +101,17 @@ def test_a_cache_directory_others_could_write_runs_on_numpy_with_one_warning(tmp
     assert len(messages) == 1 and "it runs on the NumPy reference" in messages[0]
 
 
+def test_a_cache_directory_that_is_a_link_to_a_private_one_is_used(tmp_path, monkeypatch):
+    (tmp_path / "disk").mkdir(mode=0o700)
+    (tmp_path / "link").symlink_to(tmp_path / "disk")     # e.g. ~/.cache on another disk
+    monkeypatch.setenv("SQP_ROBUST_CACHE_DIR", str(tmp_path / "link"))
+    monkeypatch.setattr(usermodel, "_CACHE", {})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model = fresh_load(write_model(tmp_path / "m"))
+    assert in_cache(model, tmp_path / "disk")
+
+
 def test_the_cache_switched_off_builds_in_memory_quietly(tmp_path, monkeypatch):
     monkeypatch.setenv("SQP_ROBUST_CACHE_DIR", "off")
     monkeypatch.setattr(usermodel, "_CACHE", {})
