@@ -12,7 +12,10 @@ Loading (:func:`load_model_file`):
    and of ``build_model()`` (so it may import helper modules that sit next to it);
 2. the model is validated (the :class:`~sqp_robust.model.HybridModel` constructor does that)
    and its NumPy code generated with :func:`sqp_robust.codegen.generate_source`;
-3. the generated source is compiled **in memory** into a module and wrapped as a
+3. the generated source is executed from its own file in the code cache
+   (:mod:`sqp_robust.compiled.modulefile`, so that numba caches the model's compiled kernels
+   and its solves run on them) — **in memory**, on the NumPy reference, where the cache is
+   off or cannot be used, and always for :func:`compile_model` — and wrapped as a
    :class:`CompiledModel`.  Nothing is written next to the model file; ``sqp-robust codegen
    --model-file FILE`` writes the generated module (to ``<stem>_generated.py`` or ``--out``)
    for reading.  Across runs the generated code is cached on disk, keyed on the file and
@@ -301,7 +304,7 @@ def _cached_compile(resolved: Path, label: str):
     if hit is not None:
         source, manifest = hit
         try:
-            return _compiled_from_source(source, key), manifest
+            return _compiled_from_source(source, key, cache), manifest
         except Exception:  # noqa: BLE001 - a stale or damaged entry: regenerate it
             cache.forget(key)
     with recording(resolved) as record:
@@ -312,24 +315,46 @@ def _cached_compile(resolved: Path, label: str):
     except Exception as exc:  # noqa: BLE001 - reported in one line
         raise ModelFileError(f"{label}: code generation for model {model.name} failed: "
                              f"{_describe(exc)}") from None
-    try:
-        compiled = _compiled_from_source(source, key)
-    except Exception as exc:  # noqa: BLE001 - a codegen bug, but say which model
-        raise ModelFileError(f"{label}: the generated code of model {model.name} does not "
-                             f"load: {_describe(exc)}") from None
     if manifest["unknowable"]:
         cache.warn(f"{label}: the code cache is not used for this model: its build "
                    f"{'; '.join(manifest['unknowable'])}, so a cached copy could be stale "
                    "(the code is generated in every run)")
-        return compiled, None
-    cache.store(key, source, manifest)
+        manifest = None
+    else:
+        cache.store(key, source, manifest)
+    try:
+        compiled = _compiled_from_source(source, key, cache)
+    except Exception as exc:  # noqa: BLE001 - a codegen bug, but say which model
+        cache.forget(key)
+        raise ModelFileError(f"{label}: the generated code of model {model.name} does not "
+                             f"load: {_describe(exc)}") from None
     return compiled, manifest
 
 
-def _compiled_from_source(source: str, key: str) -> CompiledModel:
+def _compiled_from_source(source: str, key: str, cache) -> CompiledModel:
+    """The model of the generated ``source``, its module executed from its file in the code
+    cache (:mod:`sqp_robust.compiled.modulefile`: the compiled kernels can then be cached by
+    numba and are used); built in memory — the NumPy reference — when the cache is off or
+    skipped, or the module file cannot be used (said once, when numba is installed)."""
+    from sqp_robust.compiled.modulefile import ModuleFileUnavailable, module_from_file
+
+    if not cache.skipped:
+        try:
+            return CompiledModel(module_from_file(source, cache.directory))
+        except ModuleFileUnavailable as exc:
+            if _numba_installed():
+                cache.warn(f"{cache.label}: the compiled kernels are not used for this model "
+                           f"({exc}); it runs on the NumPy reference")
     module = module_from_source(source, f"sqp_robust_generated_user_{key[:12]}",
                                 "<generated code of a model file>")
     return CompiledModel(module)
+
+
+def _numba_installed() -> bool:
+    try:
+        return importlib.util.find_spec("numba") is not None
+    except (ImportError, ValueError):       # a None in sys.modules: blocked
+        return False
 
 
 def generated_source_of_file(path) -> tuple[HybridModel, str]:
