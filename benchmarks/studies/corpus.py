@@ -84,6 +84,8 @@ CORPUS = (
     ("biped_step", "biped_step.json", "biped_step.py"),
     # written by the maintainer from the docs, never tuned: a corner contact with rotation
     ("wheel_box_corner", "wheel_box_corner.json", "wheel_box_corner.py"),
+    # written by the maintainer from the docs, never tuned: a point foot on an uncertain slope
+    ("slope_lander", "slope_lander.json", "slope_lander.py"),
 )
 PLANS = ("nominal", "first_order", "contact_robust")
 TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5

@@ -44,7 +44,7 @@ from sqp_robust.solver.filter import filter_line_search
 from sqp_robust.solver.trust_region import (at_radius, initial_radius, search as step_search,
                                             stalled_trust_region, switch_to_trust_region)
 from sqp_robust.solver.nlp import NLPData, NLPValues, PlanningNLP
-from sqp_robust.solver.qp import ElasticQP
+from sqp_robust.solver.qp import ElasticQP, penalty_steered_solve
 from sqp_robust.solver.records import (Direction, Iterate, IterationRecord, Scaling, announce,
                                        as_callbacks, carry, linearisation_s, settle_accounts)
 from sqp_robust.solver.screening import Screening
@@ -188,12 +188,9 @@ class SQPIteration:
             # clipped, not intersected: an iterate outside its bounds by more than the radius
             # (an inexact QP's step) gets the box's edge, never lower > upper
             lo, hi = np.clip(lo, -radius, radius), np.clip(hi, -radius, radius)
-        for _ in range(1 if restoration else PENALTY_RETRIES):
-            sol = state.qp.solve(H, g, c_eq, A_eq, c_in, A_in, lo, hi, penalty)
-            slack = float(sol.slack_eq.sum() + sol.slack_in.sum())
-            if not sol.ok or slack <= 1e-8 * (1 + viol0) or penalty >= PENALTY_CAP:
-                break
-            penalty *= 10.0
+        sol, slack, penalty = penalty_steered_solve(
+            lambda nu: state.qp.solve(H, g, c_eq, A_eq, c_in, A_in, lo, hi, nu), penalty,
+            viol0, retries=1 if restoration else PENALTY_RETRIES, cap=PENALTY_CAP)
         d = sol.step
         if sol.ok and not restoration:
             multipliers = np.concatenate([np.abs(sol.dual_eq), np.abs(sol.dual_in)])

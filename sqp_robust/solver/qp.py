@@ -47,6 +47,11 @@ DENSE_ELASTIC_MAX_VARIABLES = 300
 MULTIPLIER_SLACK = 1e-9         # relative: a plain-QP multiplier ≤ ν(1 + this) keeps s = 0
 WORKING_SET_ROUNDS = 8          # the working-set elastic QP: rows joining, at most this often
 WORKING_SET_MAX_VARIABLES = 600  # … and its size (d, every guard's and the set's slacks)
+# DAQP's proximal loop (the elastic QP's Hessian is singular in the slacks) stops when an outer
+# iterate moves by less than this: 1e-8 gives the 1e-12 steps to ~1e-10 in 0.14 s where 1e-12
+# took 1–6 s and could end in DAQP's iteration limit (docs/notes/2026-12-25-elastic-qp.md)
+ELASTIC_PROXIMAL_TOLERANCE = 1e-8
+STALLED_SLACK = 0.999  # the penalty is raised while each re-solve cuts the slacks by > 0.1 %
 
 
 @dataclass(frozen=True)
@@ -65,6 +70,28 @@ class QPSolution:
     def ok(self) -> bool:
         return self.status in ("solved", "inaccurate")
 
+
+
+def penalty_steered_solve(solve, penalty: float, viol0: float, retries: int, cap: float):
+    """(solution, its slack sum, penalty) of the elastic QP ``solve(ν)``, ν raised 10× while
+    its slacks stay non-zero — at most ``retries`` solves, ν up to ``cap``.
+
+    A re-solve whose slack sum is not below :data:`STALLED_SLACK` × the previous one's ends
+    the loop with the previous (smaller-penalty) solution: the linearisation is inconsistent
+    within the step box, and a larger ν would only worsen the QP's conditioning without
+    reducing the linearised violation (the test of Byrd, Nocedal & Waltz's steering rule,
+    "Steering exact penalty methods for nonlinear programming", 2008)."""
+    previous = None
+    for _ in range(retries):
+        sol = solve(penalty)
+        slack = float(sol.slack_eq.sum() + sol.slack_in.sum())
+        if previous is not None and sol.ok and slack >= STALLED_SLACK * previous[1]:
+            return previous[0], previous[1], penalty / 10.0
+        if not sol.ok or slack <= 1e-8 * (1 + viol0) or penalty >= cap:
+            break
+        previous = (sol, slack)
+        penalty *= 10.0
+    return sol, slack, penalty
 
 class ElasticQP:
     """Elastic QP with a fixed sparsity pattern.
@@ -368,7 +395,7 @@ class ElasticQP:
         start = time.perf_counter()
         x, _, exitflag, info = daqp.solve(Hx, f, A, upper, lower,
                                           np.zeros(upper.size, dtype=np.intc), eps_prox=-1,
-                                          eta_prox=1e-12)   # the proximal loop run to 1e-12
+                                          eta_prox=ELASTIC_PROXIMAL_TOLERANCE)
         elapsed = time.perf_counter() - start
         if exitflag < 1 or not np.all(np.isfinite(x)):
             return None
