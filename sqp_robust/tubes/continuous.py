@@ -19,6 +19,10 @@ sequence.  Two gaps remain (issue 12):
   robust constraints are imposed on its extended branch at τ ∓ φρ_τ, with the branch's own
   tube (:func:`window_points`).  The check times are fixed fractions of ρ_τ, so they are
   smooth in z; ∂ρ_τ/∂z comes from the second-order sensitivities (:func:`switch_time_tube`).
+  A branch is integrated with M equal RK4 sub-steps, M the least number that keeps them no
+  longer than the plan's sub-step of that mode (M = 1 while φρ_τ ≤ h): the window is as
+  accurate as the plan (one step over a wide window diverges on stiff dynamics).  M is
+  piecewise constant in z; the derivatives are exact for the M in use.
 
 A constraint that is the guard itself (the guard foot's height, zero at the switch by
 construction) is not imposed on the ante branch: past τ it is negative on the extension, and
@@ -283,13 +287,39 @@ def window_points(model: CompiledModel, traj: PlannedTrajectory, j: int,
         h_z = None
         if start.x_z is not None:
             h_z = sign * np.outer(phi, rho_z if rho_z is not None else np.zeros(traj.layout.n_z))
-        x, P, x_z, P_z = partial_steps(model, mt.name, start, traj.p, S, h, h_z)
+        M = branch_substeps(float(np.max(np.abs(h), initial=0.0)), mt.dt / traj.layout.substeps)
+        end = sub_stepped_branch(model, mt.name, start, traj.p, S, h, h_z, M)
         out.append(CheckPoints(mt.name, mt.index, "post" if post else "ante",
-                               np.full(phi.size, k), PointStates(
-                                   x, P, start.u, start.t + h, x_z, P_z, start.u_z,
-                                   None if h_z is None else start.t_z + h_z, start.theta_u,
-                                   start.theta_u_z), switch=j))
+                               np.full(phi.size, k), end, switch=j))
     return out[0], out[1], rho
+
+
+# a window wider than this many plan sub-steps is integrated with sub-steps longer than the
+# plan's (ρ_τ unbounded where the guard is nearly tangent: the line search rejects such points)
+MAX_BRANCH_SUBSTEPS = 64
+
+
+def branch_substeps(length: float, plan_substep: float) -> int:
+    """The least number M of equal sub-steps of a branch of ``length`` no longer than the
+    plan's sub-step (1 for a non-finite or zero length; at most MAX_BRANCH_SUBSTEPS)."""
+    if not (np.isfinite(length) and np.isfinite(plan_substep)) or plan_substep <= 0.0:
+        return 1
+    return int(min(MAX_BRANCH_SUBSTEPS, max(1, np.ceil(length / plan_substep - 1e-12))))
+
+
+def sub_stepped_branch(model: CompiledModel, mode_name: str, start: PointStates, p, S, h,
+                       h_z, M: int) -> PointStates:
+    """Every point b integrated over h[b] (negative: backwards) with M RK4 steps of h[b]/M,
+    the input (and Θ_u) held as in one step: x, Θ and their z-tangents, exact derivatives of
+    the M-step map (h_z[b] = ∂h[b]/∂z)."""
+    at = start
+    for _ in range(M):
+        step_z = None if h_z is None else h_z / M
+        x, P, x_z, P_z = partial_steps(model, mode_name, at, p, S, h / M, step_z)
+        at = PointStates(x, P, at.u, at.t + h / M, x_z, P_z, at.u_z,
+                         None if step_z is None else at.t_z + step_z, at.theta_u,
+                         at.theta_u_z)
+    return at
 
 
 def evaluate_check_points(model: CompiledModel, traj: PlannedTrajectory, cp: CheckPoints,

@@ -51,7 +51,7 @@ from sqp_robust.problem.uncertainty import UncertaintySet, uncertainty_of
 from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.simulation.trajectory import PlannedTrajectory
 from sqp_robust.tubes.continuous import (PointStates, _switch_side, partial_steps,
-                                          switch_time_tube)
+                                          sub_stepped_branch, switch_time_tube)
 from sqp_robust.tubes.path import PathConstraint
 from sqp_robust.tubes.rows import RowBlock, RowContext, RowKind, RowPass
 from sqp_robust.tubes.transversality import switch_blocks
@@ -76,14 +76,9 @@ def crossing_point(model: CompiledModel, traj: PlannedTrajectory, j: int,
     if tangents:
         rz = rho_tau_z if rho_tau_z is not None else np.zeros(traj.layout.n_z)
         h_z = WINDOW_FACTOR * np.asarray(rz, dtype=float)[None]
-    at = start
-    for _ in range(STEPS):
-        step_z = None if h_z is None else h_z / STEPS
-        x, P, x_z, P_z = partial_steps(model, mt.name, at, traj.p, traj.sensitivity.p_select,
-                                       h / STEPS, step_z)
-        at = replace(at, x=x, theta=P, t=at.t + h / STEPS, x_z=x_z, theta_z=P_z,
-                     t_z=None if step_z is None else at.t_z + step_z)
-    return mt, start, h, x, P, x_z, P_z, h_z
+    at = sub_stepped_branch(model, mt.name, start, traj.p, traj.sensitivity.p_select, h, h_z,
+                            STEPS)
+    return mt, start, h, at.x, at.theta, at.x_z, at.theta_z, h_z
 
 
 def guard_crossing_tube(model: CompiledModel, traj: PlannedTrajectory, j: int,
