@@ -19,9 +19,10 @@ Figures (PNG, at most 2000 px on the long side, sqp_robust.plotting):
   (docs/writing-a-model.md);
 * ``urdf_solo_landing.png`` — the planar Solo-12 from its URDF, nominal and robust plans
   (docs/urdf.md; drawn by examples/urdf_robot.py);
-* ``solo12_3d_snapshots.png`` — Solo-12 in 3-D (examples/solo12_3d.py): the initial guess of
-  examples/solo12_3d_landing.json (``solo12_3d("guess")``; ``solo12_3d()`` solves the nominal
-  plan, ``solo12_3d(RESULT)`` draws a saved one) as the accurate replay runs it, five snapshots (links between frame origins, feet, base
+* ``solo12_3d_snapshots.png`` — Solo-12 in 3-D (examples/solo12_3d.py): the first-order
+  robust plan of examples/solo12_3d_touchdown_first_order.json (benchmarks/results/;
+  ``solo12_3d("guess")`` draws the landing's initial guess, ``solo12_3d()`` solves the
+  landing's nominal plan) as the accurate replay runs it, five snapshots (links between frame origins, feet, base
   box; sqp_robust.plotting.snapshots3d, docs/urdf.md);
 * ``mpc_planar_quadruped.png`` (6 samples of the ×1 set, RTI every 20 ms) and
   ``mpc_slip_hopper.png`` (4 samples of the ×2 set, every 50 ms) — open-loop replays of the
@@ -122,10 +123,11 @@ def urdf():
         return {"urdf_solo_landing.png": (Path(tmp) / "solo.png").read_bytes()}
 
 
-def solo12_3d(result_path=None):
-    """Solo-12 in 3-D: snapshots of the landing's nominal plan (solved here, or read from
-    ``result_path``; ``result_path="guess"``: the problem's initial guess) as the accurate
-    replay runs it at nominal parameters, the poses from the URDF (sqp_robust.analysis.pose3d)."""
+def solo12_3d(result_path=None, problem_file="solo12_3d_landing.json"):
+    """Solo-12 in 3-D: snapshots of a plan of ``problem_file`` (in examples/; the nominal plan
+    solved here, or read from ``result_path``; ``result_path="guess"``: the problem's initial
+    guess) as the accurate replay runs it at nominal parameters, the poses from the URDF
+    (sqp_robust.analysis.pose3d)."""
     import numpy as np
 
     from sqp_robust.analysis import pose3d
@@ -136,7 +138,7 @@ def solo12_3d(result_path=None):
     from sqp_robust.results.solve_result import as_solve_result
 
     model = load_model_file(ROOT / "examples" / "solo12_3d.py")
-    problem = sr.load_problem(ROOT / "examples" / "solo12_3d_landing.json", model=model)
+    problem = sr.load_problem(ROOT / "examples" / problem_file, model=model)
     if result_path == "guess":
         plan = ReplayPlan.from_decision(problem, plan_layout(problem), initial_guess(problem))
         what = "initial guess (not a solved plan)"
@@ -147,7 +149,9 @@ def solo12_3d(result_path=None):
         else:
             result = as_solve_result(json.loads(Path(result_path).read_text()), problem)
         plan = ReplayPlan.from_result(result, problem)
-        what = f"{result.formulation} plan, cost {result.cost:.4g}"
+        tube = " (first-order tube)" if (result.formulation == "robust"
+                                         and problem.tube_options.is_first_order) else ""
+        what = f"{result.formulation}{tube} plan, cost {result.cost:.4g}"
     rep = sr.replay(model, plan, np.asarray(problem.p_nominal)[None], record=True,
                     options=sr.IntegratorOptions())
     t, x = pose3d.replay_trajectory(rep)
@@ -173,7 +177,9 @@ def mpc():
 
 FIGURES = {"slip": slip, "quadruped": quadruped, "ball": ball, "sweeps": sweeps,
            "user_model": user_model, "urdf": urdf, "mpc": mpc,
-           "solo12_3d": lambda: solo12_3d("guess")}
+           "solo12_3d": lambda: solo12_3d(
+               ROOT / "benchmarks" / "results" / "solo12_3d_touchdown_first_order.json",
+               "solo12_3d_touchdown_first_order.json")}
 
 
 def main():
