@@ -217,9 +217,9 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
     """
     started = time.perf_counter() if started is None else started
     stages = list(before or [])
-    at_one = [r for _, r in stages]
+    at_one = [r for label, r in stages if label != FIRST_ORDER]
     announce(callback, "continuation: the nominal plan first",
-             f"the direct solve ended {stages[-1][1].status}" if stages else
+             f"the {stages[-1][0]} stage ended {stages[-1][1].status}" if stages else
              "strategy continuation")
     began = time.perf_counter()
     nominal = with_stage_seconds(solver.nominal_stage(z0, callback), began)
@@ -265,7 +265,40 @@ def solve_globalised(solver, z0, callback=None) -> SolveResult:
     direct = robust_stage(solver, 1.0, z0, callback, fallback=True)
     if direct.success:
         return direct
-    return continuation(solver, z0, callback, started, [("direct", direct)])
+    stages = [("direct", direct)]
+    warm = from_first_order(solver, z0, callback, stages)
+    if warm is not None:
+        return _combine(stages, warm, started)
+    return continuation(solver, z0, callback, started, stages)
+
+
+FIRST_ORDER = "first_order"    # the label of the first-order stage in a result's message
+
+
+def from_first_order(solver, z0, callback, stages: list) -> Optional[SolveResult]:
+    """After a failed direct solve: the first-order plan (the paper's tube, eqs. 6–7, from
+    ``z0``), then the robust solve at s = 1 warm-started from it; the solved result, or None
+    (the nominal continuation follows).  Each run goes to ``stages`` (its iterations count).
+    Where the problem's tube is the first-order one already, nothing is run.
+
+    Why (issue 33): the first-order plan meets most rows of the contact-robust tube, and the
+    plan one solve away from it is in the robust plan's basin where the nominal plan may not
+    be — ``wheel_box_corner``: direct 11 it (infeasible), first-order 14, s = 1 from it 5,
+    where the nominal ladder took 34 + 18."""
+    if solver.formulation != "robust" or solver.problem.tube_options.is_first_order:
+        return None
+    announce(callback, "continuation: the first-order plan first",
+             f"the direct solve ended {stages[-1][1].status}")
+    began = time.perf_counter()
+    first = with_stage_seconds(solver.first_order_stage(z0, callback), began)
+    stages.append((FIRST_ORDER, first))
+    if not first.success:
+        return None
+    announce(callback, "continuation: uncertainty scale s = 1",
+             "warm-started from the first-order plan")
+    stage = robust_stage(solver, 1.0, first.z, callback, fallback=True)
+    stages.append(("s=1", stage))
+    return stage if stage.success else None
 
 
 def check_strategy(strategy: str) -> str:
@@ -276,4 +309,4 @@ def check_strategy(strategy: str) -> str:
 
 __all__ = ["STRATEGIES", "MAX_STAGES", "with_uncertainty_scale", "decision_from_init",
            "continuation", "solve_globalised", "check_strategy", "robust_stage",
-           "grazing_switches", "next_scale"]
+           "grazing_switches", "next_scale", "from_first_order"]

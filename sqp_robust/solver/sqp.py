@@ -86,6 +86,7 @@ class SQPSolver(SQPIteration):
         self.check_model = check_model
         self.verifier = verifier
         self._nominal: Optional[SQPIteration] = None   # the nominal NLP, built on first use
+        self._first_order: Optional[SQPIteration] = None   # the paper's tube, likewise
 
     # -- setup / update ------------------------------------------------------------------
     def update(self, x0=None, target=None, delta_max=None, x0_delta=None,
@@ -219,6 +220,19 @@ class SQPSolver(SQPIteration):
                                          scenarios=self.nlp.scenarios)
         nominal = self._nominal
         return nominal.iterate(z0, callback, nominal.nlp.data_for(self.problem))
+
+    def first_order_stage(self, z0, callback=None) -> SolveResult:
+        """One robust run with the paper's first-order tube (eqs. 6–7 at the sub-step
+        points: :meth:`~sqp_robust.problem.description.Problem.first_order`; its own NLP,
+        built on first use), a crawl ending it early (a fallback follows)."""
+        problem = self.problem
+        if self._first_order is None:
+            self._first_order = SQPIteration(self.nlp.problem.first_order(), "robust",
+                                             scenarios=self.nlp.scenarios)
+        first_order = self._first_order
+        return first_order.iterate(z0, callback,
+                                   first_order.nlp.data_for(problem.first_order()),
+                                   fallback=True)
 
 
 def _vector(values, size: int, name: str, non_negative: bool = False) -> np.ndarray:

@@ -10,7 +10,7 @@ import pytest
 
 from sqp_robust.solver.globalisation import decision_from_init, with_uncertainty_scale
 from sqp_robust.problem.layout import initial_guess
-from sqp_robust.problem.description import ProblemError
+from sqp_robust.problem.description import ProblemError, TubeOptions
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.solver.api import solve
 from cli_runner import run
@@ -227,9 +227,89 @@ def test_auto_continues_after_a_direct_solve_that_is_not_solved(monkeypatch, sta
     monkeypatch.setattr(globalisation, "continuation",
                         lambda solver, z0, callback, started, before: calls.append(before)
                         or "continued")
-    solver = SimpleNamespace(formulation="robust", strategy="auto")
+    problem = SimpleNamespace(tube_options=TubeOptions.first_order())  # no first-order stage
+    solver = SimpleNamespace(formulation="robust", strategy="auto", problem=problem)
     assert globalisation.solve_globalised(solver, None) == "continued"
     assert calls == [[("direct", direct)]]
     solved = SimpleNamespace(status="solved", success=True)
     monkeypatch.setattr(globalisation, "robust_stage", lambda *a, **k: solved)
     assert globalisation.solve_globalised(solver, None) is solved
+
+
+def _stage_result(status, iterations, z):
+    from types import SimpleNamespace
+
+    return SimpleNamespace(status=status, success=status == "solved", iterations=iterations,
+                           z=z, history=(), solve_time_s=0.0, message=status)
+
+
+@pytest.mark.parametrize("first_solved, warm_solved", [(True, True), (True, False),
+                                                       (False, None)])
+def test_auto_tries_the_first_order_plan_before_the_nominal_ladder(monkeypatch, first_solved,
+                                                                   warm_solved):
+    # issue 33 (wheel_box_corner): after a failed direct solve of a contact-robust problem,
+    # the first-order plan from the same guess and the robust solve at s = 1 warm-started
+    # from it; only when that fails the nominal continuation (with every stage counted)
+    from types import SimpleNamespace
+
+    from sqp_robust.solver import globalisation
+
+    direct = _stage_result("infeasible", 11, np.zeros(2))
+    first = _stage_result("solved" if first_solved else "failed", 14, np.array([1.0, 2.0]))
+    warm = _stage_result("solved" if warm_solved else "failed", 5, np.array([1.5, 2.5]))
+    starts, continued = [], []
+
+    def robust_stage(solver, scale, z0, callback=None, fallback=False):
+        starts.append((scale, None if z0 is None else tuple(z0), fallback))
+        return direct if z0 is None else warm
+
+    monkeypatch.setattr(globalisation, "robust_stage", robust_stage)
+    monkeypatch.setattr(globalisation, "with_stage_seconds", lambda result, began: result)
+    monkeypatch.setattr(globalisation, "continuation",
+                        lambda solver, z0, callback, started, before:
+                        continued.append(list(before)) or "continued")
+    monkeypatch.setattr(globalisation, "replace",
+                        lambda r, **k: SimpleNamespace(**{**vars(r), **k}))
+    guesses = []
+    solver = SimpleNamespace(formulation="robust", strategy="auto",
+                             problem=SimpleNamespace(tube_options=TubeOptions()),
+                             first_order_stage=lambda z0, callback: guesses.append(z0)
+                             or first)
+    result = globalisation.solve_globalised(solver, None)
+    assert guesses == [None]                        # the first-order plan from the same guess
+    if first_solved and warm_solved:
+        assert starts == [(1.0, None, True), (1.0, (1.0, 2.0), True)]
+        assert result.iterations == 11 + 14 + 5 and result.status == "solved"
+        assert "direct 11 it (infeasible), first_order 14 it (solved), s=1 5 it (solved)" \
+            in result.message
+        assert continued == []
+    else:
+        assert result == "continued"
+        labels = [label for label, _ in continued[0]]
+        assert labels == (["direct", "first_order", "s=1"] if first_solved else
+                          ["direct", "first_order"])
+    # the paper's tube already: no first-order stage, straight to the nominal ladder
+    guesses.clear()
+    solver.problem = SimpleNamespace(tube_options=TubeOptions.first_order())
+    assert globalisation.solve_globalised(solver, None) == "continued" and guesses == []
+
+
+def test_the_first_order_stage_is_the_first_order_plan():
+    # SQPSolver.first_order_stage: the robust solve of Problem.first_order() (its own NLP),
+    # for the solver's current data (an updated uncertainty set included)
+    from dataclasses import replace
+
+    from sqp_robust.solver.sqp import SQPSolver
+
+    problem = replace(load_problem("slip_hopper"), tube_options=TubeOptions())
+    solver = SQPSolver(problem, "robust")
+    stage = solver.first_order_stage(None)
+    plan = solve(problem.first_order(), "robust", strategy="direct")
+    assert stage.status == plan.status == "solved"
+    assert stage.problem.tube_options.is_first_order
+    np.testing.assert_allclose(stage.z, plan.z, rtol=0, atol=1e-9)
+    solver.update(delta_max=0.5 * problem.delta_max)
+    half = solve(replace(problem, delta_max=0.5 * problem.delta_max).first_order(), "robust",
+                 strategy="direct")
+    np.testing.assert_allclose(solver.first_order_stage(None).z, half.z, rtol=0, atol=1e-9)
+    assert not np.allclose(half.z, plan.z, atol=1e-6)
