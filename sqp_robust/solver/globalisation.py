@@ -8,7 +8,10 @@ iterations.  :func:`solve_globalised` therefore runs
   end ``solved`` — ``failed``, ``max_iterations`` or ``infeasible``: local infeasibility
   detected at the penalty cap from a starting point far from any robust plan says little
   about the problem (a user model, ``wheel_box_corner``, ended ``infeasible`` from its guess
-  where the first-order plan meets every contact-robust row) — the
+  where the first-order plan meets every contact-robust row) — first, where the problem's
+  tube is not the paper's first-order one, the first-order plan from the same starting
+  point and the robust solve at s = 1 warm-started from it (:func:`from_first_order`); when
+  that is not solved either, the
   *continuation*: the nominal problem first, then the uncertainty set scaled
   by s (Δp_max·s, and the initial-state set alike) for s → 1, each step warm-started from the
   last solution; a step that fails is halved (s between the last solved scale and the failed
