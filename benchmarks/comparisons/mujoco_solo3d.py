@@ -74,22 +74,45 @@ def setup():
     return model, example, robot, BASE_NAMES + tuple(joints), law, uncertain
 
 
+KEYS = {"h": "timestep", "tc": "time_constant", "zeta": "damping_ratio", "d": "impedance",
+        "r": "foot_radius", "mu": "friction"}
+
+
 def settings_named(name: str, mu: float):
+    """The replay settings of a name: ``base``, ``sticking``, ``soft``, ``fine``,
+    ``nominal_check`` or ``pyramid`` (sticking, labelled against the project's inscribed
+    4-facet pyramid), optionally followed by ``/key=value`` changes of the contact (``h`` time
+    step, ``tc`` time constant, ``zeta`` damping ratio, ``d`` impedance, ``r`` foot radius,
+    ``mu`` friction) or ``/time`` (the inputs by time whatever the mode the robot is in, as
+    before 2026-12-25, instead of the project's input model), e.g. ``base/d=0.99/h=1e-4``.  MuJoCo raises a time constant below two
+    time steps to two time steps (``refsafe``): :func:`effective_time_constant`."""
     from sqp_robust.analysis import mujoco_replay3d as mr3
     from sqp_robust.analysis import mujoco_solo3d as ms
 
+    head, *changes = name.split("/")
     base = mr3.Replay3dSettings(contact=ms.Contact3d(friction=mu))
-    if name == "base":
-        return base
-    if name == "sticking":
-        return replace(base, contact=replace(base.contact, friction=10.0), force_ratio=mu)
-    if name == "soft":
-        return replace(base, contact=replace(base.contact, time_constant=1e-3))
-    if name == "fine":
-        return replace(base, contact=replace(base.contact, timestep=2e-5))
-    if name == "nominal_check":
-        return replace(base, contact=replace(base.contact, timestep=1e-5))
-    raise ValueError(name)
+    stuck = replace(base, contact=replace(base.contact, friction=10.0), force_ratio=mu)
+    named = {"base": base, "sticking": stuck, "pyramid": replace(stuck, pyramid=True),
+             "soft": replace(base, contact=replace(base.contact, time_constant=1e-3)),
+             "fine": replace(base, contact=replace(base.contact, timestep=2e-5)),
+             "nominal_check": replace(base, contact=replace(base.contact, timestep=1e-5))}
+    if head not in named:
+        raise ValueError(f"setting {name!r}: unknown name {head!r} (one of {sorted(named)})")
+    out = named[head]
+    for change in changes:
+        if change == "time":        # the inputs by time whatever the mode (not the project's)
+            out = replace(out, schedule="time")
+            continue
+        key, _, value = change.partition("=")
+        if key not in KEYS:
+            raise ValueError(f"setting {name!r}: unknown key {key!r} (one of {sorted(KEYS)})")
+        out = replace(out, contact=replace(out.contact, **{KEYS[key]: float(value)}))
+    return out
+
+
+def effective_time_constant(contact) -> float:
+    """The time constant MuJoCo uses (``solref`` raised to 2 time steps, as ``refsafe`` does)."""
+    return max(contact.time_constant, 2 * contact.timestep)
 
 
 def validation(model, robot, coordinates, law, uncertain, tree_functions):
@@ -194,12 +217,104 @@ def planned_impacts(model, plan, p):
     return rep, out
 
 
-def main():
-    from sqp_robust.analysis import mujoco_replay3d as mr3
-    from sqp_robust.analysis.sampling import sample_parameters
-    from sqp_robust.compiled.kinds.rigid3d import tree_functions
+def load_plans(args, model):
+    """{name: (ReplayPlan, SolveResult or None)} of the command line, and the problem."""
+    from sqp_robust.problem.loading import load_problem
     from sqp_robust.replays.plan import ReplayPlan
     from sqp_robust.results.solve_result import as_solve_result
+
+    if not args.plans:
+        return {"hand": (hand_plan(model), None)}, None
+    problem = load_problem(args.problem, model=model)
+    plans = {}
+    for item in args.plans:
+        name, path = item.split("=", 1)
+        if path == "guess":             # the problem's initial guess, as a plan
+            from sqp_robust.problem.layout import initial_guess, plan_layout
+
+            plans[name] = (ReplayPlan.from_decision(problem, plan_layout(problem),
+                                                    initial_guess(problem)), None)
+            continue
+        result = as_solve_result(json.loads(Path(path).read_text()), problem)
+        plans[name] = (ReplayPlan.from_result(result, problem), result)
+    return plans, problem
+
+
+def project_labels(problem, result, samples: int, seed: int) -> np.ndarray:
+    """Each sample's label (None: no failure) in the project's accurate-replay Monte Carlo
+    (``sqp-robust montecarlo``'s samples and checks: ``problem``'s)."""
+    from sqp_robust.analysis.montecarlo import monte_carlo
+
+    mc = monte_carlo(problem, result, samples, "ellipsoid", seed, progress=False,
+                     max_traces=0, self_check=False)
+    labels = np.full(samples, None, dtype=object)
+    table = mc.summary.failures
+    labels[np.asarray(table.index, dtype=int)] = table.label
+    return labels
+
+
+def cross_table(ours: np.ndarray, theirs: np.ndarray) -> dict:
+    """{"project label | MuJoCo label": count} over the samples (``ok``: no failure)."""
+    pairs = {}
+    for a, b in zip(ours, theirs):
+        key = f"{a or 'ok'} | {b or 'ok'}"
+        pairs[key] = pairs.get(key, 0) + 1
+    return dict(sorted(pairs.items(), key=lambda kv: -kv[1]))
+
+
+def nominal_entry(model, example, robot, coordinates, law, uncertain, plan) -> dict:
+    """The plan at nominal parameters: touchdown times and final state, MuJoCo (1e-5 s)
+    against the accurate replay, and each planned impact's impulse ratio in both."""
+    from sqp_robust.analysis import mujoco_replay3d as mr3
+
+    points = tuple((f"{leg}_FOOT", (0.0, 0.0, 0.0)) for leg in FEET)
+    nominal = np.asarray(model.nominal_parameters)
+    rank = ranks_of(plan)
+    rep, impacts = planned_impacts(model, plan, nominal)
+    check = settings_named("nominal_check", example.FRICTION)
+    rob = mr3.load_replay_robot(robot, coordinates, points, uncertain, law, check)
+    mj = mr3.replay_3d(rob, plan, rank, nominal[None], settings=check, feet_names=FEET)
+    theirs = [mj.touchdowns[0, FEET.index(m.split("_")[-1])] for m in plan.modes[1:]]
+    return {"rank": rank, "switch_times_project": rep.switch_times[0].tolist(),
+            "touchdowns_mujoco": [float(t) for t in theirs],
+            "final_state_error": float(np.abs(mj.final_x[0] - rep.final_x[0]).max()),
+            "nominal_label": mj.failure[0], "project_impact_ratios": impacts,
+            "mujoco_impact_ratios": (mj.impulses[0, :, 1] / mj.impulses[0, :, 0]).tolist()}
+
+
+def samples_of(problem, model, count: int, seed: int) -> np.ndarray:
+    from sqp_robust.analysis.sampling import sample_parameters
+
+    if problem is not None:
+        return sample_parameters(problem.p_nominal, problem.delta_max, count, "ellipsoid", seed)
+    return sample_parameters(np.asarray(model.nominal_parameters),
+                             np.array([0.15, 0.2, 0.02, 0.02]), count, "ellipsoid", seed)
+
+
+def setting_entry(res, took: float, st, ours=None) -> dict:
+    """One plan, setting and seed: counts, the largest impulse ratio per foot, the settings."""
+    failed = int(np.sum(res.failure != None))  # noqa: E711
+    ratios = res.impulses[:, :, 1] / np.where(res.impulses[:, :, 0] > 0,
+                                              res.impulses[:, :, 0], np.nan)
+    with np.errstate(all="ignore"):
+        top = [float(np.nanmax(r)) if np.any(np.isfinite(r)) else None for r in ratios.T]
+    c = st.contact
+    out = {"failed": failed, "samples": len(res.failure), "counts": res.counts(),
+           "impulse_ratio_max": top, "seconds": took,
+           "contact": {"timestep": c.timestep, "time_constant": c.time_constant,
+                       "time_constant_effective": effective_time_constant(c),
+                       "damping_ratio": c.damping_ratio, "impedance": c.impedance,
+                       "friction": c.friction, "foot_radius": c.foot_radius,
+                       "force_ratio": st.force_ratio, "pyramid": st.pyramid,
+                       "schedule": st.schedule}}
+    if ours is not None:
+        out["project_vs_mujoco"] = cross_table(ours, res.failure)
+    return out
+
+
+def main():
+    from sqp_robust.analysis import mujoco_replay3d as mr3
+    from sqp_robust.compiled.kinds.rigid3d import tree_functions
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("plans", nargs="*", help="NAME=RESULT.json")
@@ -208,73 +323,50 @@ def main():
     parser.add_argument("--seeds", default="0")
     parser.add_argument("--settings", default="base,sticking,soft,fine")
     parser.add_argument("--no-validation", action="store_true")
+    parser.add_argument("--project", action="store_true",
+                        help="also the accurate-replay Monte Carlo at the same samples, "
+                             "sample by sample against MuJoCo's labels")
     parser.add_argument("--json")
     args = parser.parse_args()
     model, example, robot, coordinates, law, uncertain = setup()
-    fns = tree_functions(model.module)
     report = {}
     if not args.no_validation:
-        report["validation"] = validation(model, robot, coordinates, law, uncertain, fns)
+        report["validation"] = validation(model, robot, coordinates, law, uncertain,
+                                          tree_functions(model.module))
         for key, value in report["validation"].items():
-            print(f"validation {key}: {value}")
-    plans, problem = {}, None
-    if args.plans:
-        from sqp_robust.problem.loading import load_problem
-
-        problem = load_problem(args.problem, model=model)
-        for item in args.plans:
-            name, path = item.split("=", 1)
-            if path == "guess":             # the problem's initial guess, as a plan
-                from sqp_robust.problem.layout import initial_guess, plan_layout
-
-                plans[name] = ReplayPlan.from_decision(problem, plan_layout(problem),
-                                                       initial_guess(problem))
-                continue
-            result = as_solve_result(json.loads(Path(path).read_text()), problem)
-            plans[name] = ReplayPlan.from_result(result, problem)
-    else:
-        plans["hand"] = hand_plan(model)
+            print(f"validation {key}: {value}", flush=True)
+    plans, problem = load_plans(args, model)
     points = tuple((f"{leg}_FOOT", (0.0, 0.0, 0.0)) for leg in FEET)
-    nominal = np.asarray(model.nominal_parameters)
-    for name, plan in plans.items():
-        rank = ranks_of(plan)
-        rep, impacts = planned_impacts(model, plan, nominal)
-        check = settings_named("nominal_check", example.FRICTION)
-        rob = mr3.load_replay_robot(robot, coordinates, points, uncertain, law, check)
-        mj = mr3.replay_3d(rob, plan, rank, nominal[None], settings=check, feet_names=FEET)
-        ours = rep.switch_times[0]
-        theirs = [mj.touchdowns[0, FEET.index(m.split("_")[-1])] for m in plan.modes[1:]]
-        entry = {"rank": rank, "switch_times_project": ours.tolist(),
-                 "touchdowns_mujoco": [float(t) for t in theirs],
-                 "final_state_error": float(np.abs(mj.final_x[0] - rep.final_x[0]).max()),
-                 "nominal_label": mj.failure[0], "project_impact_ratios": impacts,
-                 "mujoco_impact_ratios": (mj.impulses[0, :, 1] / mj.impulses[0, :, 0]).tolist()}
-        print(f"{name}: {json.dumps(entry)}")
+    seeds = [int(s) for s in args.seeds.split(",")]
+    for name, (plan, result) in plans.items():
+        entry = nominal_entry(model, example, robot, coordinates, law, uncertain, plan)
+        print(f"{name}: {json.dumps(entry)}", flush=True)
+        ours = {}
+        if args.project and result is not None:
+            for seed in seeds:
+                start = time.perf_counter()
+                ours[seed] = project_labels(problem, result, args.samples, seed)
+                counts = cross_table(ours[seed], ours[seed])
+                entry[f"project seed {seed}"] = {"labels": counts,
+                                                 "seconds": time.perf_counter() - start}
+                print(f"  project (accurate replay) seed {seed}: {counts}", flush=True)
         for setting in args.settings.split(","):
             st = settings_named(setting, example.FRICTION)
             rob = mr3.load_replay_robot(robot, coordinates, points, uncertain, law, st)
-            for seed in (int(s) for s in args.seeds.split(",")):
-                if problem is not None:
-                    P = sample_parameters(problem.p_nominal, problem.delta_max, args.samples,
-                                          "ellipsoid", seed)
-                else:
-                    P = sample_parameters(nominal, np.array([0.15, 0.2, 0.02, 0.02]),
-                                          args.samples, "ellipsoid", seed)
+            for seed in seeds:
+                P = samples_of(problem, model, args.samples, seed)
                 start = time.perf_counter()
-                res = mr3.replay_3d(rob, plan, rank, P, settings=st, feet_names=FEET)
-                took = time.perf_counter() - start
-                failed = int(np.sum(res.failure != None))  # noqa: E711
-                ratios = res.impulses[:, :, 1] / np.where(res.impulses[:, :, 0] > 0,
-                                                          res.impulses[:, :, 0], np.nan)
-                entry[f"{setting} seed {seed}"] = {
-                    "failed": failed, "samples": len(P), "counts": res.counts(),
-                    "impulse_ratio_max": np.nanmax(ratios, axis=0).tolist(), "seconds": took}
-                print(f"  {setting} seed {seed}: {failed}/{len(P)} {res.counts()} "
-                      f"max |Λt|/Λn per foot {np.round(np.nanmax(ratios, axis=0), 3).tolist()} "
-                      f"({took:.1f} s)")
+                res = mr3.replay_3d(rob, plan, ranks_of(plan), P, settings=st, feet_names=FEET)
+                e = setting_entry(res, time.perf_counter() - start, st, ours.get(seed))
+                entry[f"{setting} seed {seed}"] = e
+                print(f"  {setting} seed {seed}: {e['failed']}/{len(P)} {e['counts']} "
+                      f"max |Λt|/Λn per foot {np.round(np.array(e['impulse_ratio_max'], float), 3).tolist()} "
+                      f"tc_eff {e['contact']['time_constant_effective']:g} ({e['seconds']:.1f} s)"
+                      + (f"\n    project | MuJoCo: {e['project_vs_mujoco']}"
+                         if "project_vs_mujoco" in e else ""), flush=True)
         report[name] = entry
-    if args.json:
-        Path(args.json).write_text(json.dumps(report, indent=1, default=str))
+        if args.json:               # after each plan: a long run keeps what it has
+            Path(args.json).write_text(json.dumps(report, indent=1, default=str))
 
 
 if __name__ == "__main__":

@@ -5,10 +5,16 @@ The robot is a :class:`~sqp_robust.analysis.mujoco_solo3d.MujocoRobot` (Solo-12 
 with one ``contact`` sensor (found, force in the contact frame) and a ``framepos`` and
 ``framelinvel`` sensor per foot site added to its MJCF (:func:`sensor_mjcf`).  Each sample:
 its parameters into the model (base mass, payload mass and position, ground height …), the
-plan's initial state mapped to MuJoCo's coordinates, the plan's inputs open loop by time
-(the input of the plan's interval that holds the step's start), the whole horizon in one
-``mujoco.rollout`` call; then the labels from the recorded sensors (sample i of a sensor is
-MuJoCo's forward pass at the start of step i, time i h), all in NumPy:
+plan's initial state mapped to MuJoCo's coordinates, the plan's inputs open loop under the
+project's input model (PROBLEMS.md "Open-loop replay": a function of absolute time *and of
+the mode the system is actually in* — past the end of a mode's planned interval its last
+input is held, a mode entered before its planned start uses its first input; the mode
+switches when a foot the next planned mode adds first touches the floor in MuJoCo): one
+``mujoco.rollout`` call per mode from the step of its touchdown to the horizon's end, cut at
+the next touchdown (:func:`mode_step_inputs`; ``Replay3dSettings.schedule="time"``: the plan's interval that
+holds the step's start whatever the mode, :func:`step_inputs`, one call); then the labels
+from the recorded sensors (sample i of a sensor is MuJoCo's forward pass at the start of
+step i, time i h), all in NumPy:
 
 * a foot touching the floor before a foot planned to touch earlier has, or a foot the plan
   never puts down touching: ``unplanned_contact`` (at its first contact);
@@ -16,7 +22,10 @@ MuJoCo's forward pass at the start of step i, time i h), all in NumPy:
   the foot leaving the floor is ``{foot}_liftoff``; moving along the floor faster than
   ``slip_speed``, or (``force_ratio``) |F_t| > ratio · F_n, is ``{foot}_slip``, or
   ``impact_slip`` within the next ``impact_window``; with ``force_ratio``, the impulse over the
-  impact window outside the ratio is ``impact_slip`` too;
+  impact window outside the ratio is ``impact_slip`` too; ``pyramid``: the ratio's
+  inscribed pyramid of 4 facets instead of its cone (the project's ``friction_pyramid``:
+  |F_x|, |F_y| ≤ ratio cos(π/4) F_n; MuJoCo's frame of a sphere on the plane floor has its
+  tangents along world y and −x, so the facets are the contact frame's axes);
 * a foot planned to touch down not down at the horizon's end: ``missed_touchdown``.
 
 The first failure in time is the sample's label.  Plans with a planned liftoff are not
@@ -45,6 +54,8 @@ class Replay3dSettings:
     slip_speed: float = 0.02
     impact_window: float = 2e-3
     force_ratio: Optional[float] = None
+    pyramid: bool = False
+    schedule: str = "mode"          # the inputs' schedule (module docstring): "mode" or "time"
 
 
 @dataclass(frozen=True)
@@ -81,19 +92,72 @@ def step_inputs(plan, h: float) -> np.ndarray:
     return out
 
 
+def mode_step_inputs(plan, mode: int, h: float) -> np.ndarray:
+    """Mode ``mode``'s input at the start of every step of length ``h`` over the plan's
+    horizon, the time clamped into the mode's planned interval (its first input before it,
+    its last after it: PROBLEMS.md "Open-loop replay"; (S, n_u))."""
+    starts = plan.mode_starts
+    t = np.arange(int(np.floor((starts[-1] - starts[0]) / h + 1e-9))) * h + starts[0]
+    k = np.floor((t - starts[mode]) / plan.dts[mode] + 1e-9).astype(int)
+    return plan.inputs[mode][np.clip(k, 0, plan.intervals[mode] - 1)]
+
+
+def _switch_step(found: np.ndarray, rank, mode: int) -> Optional[int]:
+    """The first step at which a foot of the (mode + 1)-th planned touchdown (the ranks'
+    distinct values in order) touches (None: never, or no such touchdown)."""
+    levels = sorted({r for r in rank if r is not None})
+    if mode >= len(levels):
+        return None
+    feet = [f for f, r in enumerate(rank) if r == levels[mode]]
+    return _first(found[:, feet].any(axis=1))
+
+
+def _roll_sample(runner, robot, plan, rank, state0, schedule: str):
+    """One sample's sensor record (S, n_sensor) and final state, rolled mode by mode."""
+    mj, data = robot.mj, robot.data
+    h, k = mj.opt.timestep, len(robot.points)
+    if schedule == "time":
+        controls = [step_inputs(plan, h)]
+    else:
+        controls = [mode_step_inputs(plan, m, h) for m in range(plan.n_modes)]
+    steps = controls[0].shape[0]
+    record = np.empty((steps, mj.nsensordata))
+    state, start, mode = state0, 0, 0
+    while True:
+        n = steps - start
+        states = np.empty((1, n, state0.shape[1]))
+        sens = np.empty((1, n, mj.nsensordata))
+        runner.rollout([mj], [data], state, controls[mode][None, start:], nstep=n,
+                       state=states, sensordata=sens, skip_checks=True)
+        found = sens[0].reshape(n, k, SENSOR_WIDTH)[:, :, 0] > 0
+        cut = None if schedule == "time" or mode + 1 >= plan.n_modes else \
+            _switch_step(found, rank, mode)
+        if cut is None:
+            record[start:] = sens[0]
+            return record, states[0, -1]
+        record[start:start + cut] = sens[0, :cut]
+        if cut > 0:
+            state = states[:, cut - 1]
+        start, mode = start + cut, mode + 1
+
+
 def replay_3d(robot: ms.MujocoRobot, plan, touchdown_rank: Sequence[Optional[int]],
               p_samples, x0_samples=None, settings: Replay3dSettings = Replay3dSettings(),
               feet_names: Optional[Sequence[str]] = None) -> Replay3d:
     """The plan's inputs (a :class:`~sqp_robust.replays.plan.ReplayPlan`, open loop) in MuJoCo at
     each parameter sample (rows of ``p_samples``; initial states ``x0_samples`` or the plan's
     x0).  ``touchdown_rank[f]``: the planned order of foot f's touchdown (0 first; equal ranks
-    land together; None: never planned down).  ``robot`` must carry the sensors
+    land together; None: never planned down), the mode switches of ``settings.schedule``
+    ``"mode"`` (module docstring) at the j-th rank's first touchdown.  ``robot`` must carry the sensors
     (:func:`sensor_mjcf`, :func:`load_replay_robot`)."""
     import mujoco
     from mujoco import rollout
 
     if plan.closed_loop:
         raise ValueError("the MuJoCo replay takes open-loop plans")
+    schedule = settings.schedule
+    if schedule not in ("mode", "time"):
+        raise ValueError(f"schedule: 'mode' or 'time', got {schedule!r}")
     mj, data = robot.mj, robot.data
     k = len(robot.points)
     if mj.nsensordata != SENSOR_WIDTH * k or len(touchdown_rank) != k:
@@ -104,11 +168,8 @@ def replay_3d(robot: ms.MujocoRobot, plan, touchdown_rank: Sequence[Optional[int
     X0 = np.tile(plan.x0, (B, 1)) if x0_samples is None else np.atleast_2d(
         np.asarray(x0_samples, dtype=float))
     h = mj.opt.timestep
-    controls = step_inputs(plan, h)[None]
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state0 = np.empty((1, mujoco.mj_stateSize(mj, spec)))
-    sens = np.empty((1, controls.shape[1], mj.nsensordata))
-    states = np.empty((1, controls.shape[1], state0.shape[1]))
     final = np.empty((B, 2 * n))
     out = _Outcome.start(B, k)
     names = tuple(feet_names or robot.points)
@@ -118,11 +179,10 @@ def replay_3d(robot: ms.MujocoRobot, plan, touchdown_rank: Sequence[Optional[int
             mujoco.mj_resetData(mj, data)
             robot.set_state(X0[s, :n], X0[s, n:])
             mujoco.mj_getState(mj, data, state0[0], spec)
-            runner.rollout([mj], [data], state0, controls, nstep=controls.shape[1],
-                           state=states, sensordata=sens, skip_checks=True)
-            last = states[0, -1, 1:]                 # (time, qpos, qvel, …)
+            sens, last = _roll_sample(runner, robot, plan, touchdown_rank, state0, schedule)
+            last = last[1:]                          # (time, qpos, qvel, …)
             final[s] = np.concatenate(ms.from_mujoco(last[:mj.nq], last[mj.nq:mj.nq + mj.nv]))
-            _label(out, s, sens[0].reshape(-1, k, SENSOR_WIDTH), h, touchdown_rank, names,
+            _label(out, s, sens.reshape(-1, k, SENSOR_WIDTH), h, touchdown_rank, names,
                    settings)
     return Replay3d(out.failure, out.when, out.touch, out.impulse, final)
 
@@ -143,6 +203,15 @@ class _Outcome:
 def _first(mask: np.ndarray) -> Optional[int]:
     hits = np.flatnonzero(mask)
     return int(hits[0]) if hits.size else None
+
+
+def _outside(force: np.ndarray, ratio: float, pyramid: bool) -> np.ndarray:
+    """Whether each contact-frame force (…, 3) = (normal, tangent 1, tangent 2) leaves the
+    cone |F_t| ≤ ratio F_n or (``pyramid``) the inscribed 4-facet pyramid."""
+    if pyramid:
+        tangential = np.maximum(np.abs(force[..., 1]), np.abs(force[..., 2]))
+        return tangential > ratio * np.cos(np.pi / 4) * force[..., 0]
+    return np.hypot(force[..., 1], force[..., 2]) > ratio * force[..., 0]
 
 
 def _label(out: _Outcome, s: int, sens: np.ndarray, h: float, rank, names, settings) -> None:
@@ -168,7 +237,7 @@ def _label(out: _Outcome, s: int, sens: np.ndarray, h: float, rank, names, setti
         impulse = force[hit].sum(axis=0) * h
         out.impulse[s, f] = impulse[0], np.hypot(impulse[1], impulse[2])
         ratio = settings.force_ratio
-        if ratio is not None and out.impulse[s, f, 1] > ratio * out.impulse[s, f, 0]:
+        if ratio is not None and _outside(impulse[None], ratio, settings.pyramid)[0]:
             events.append((t[min(i + window, steps - 1)], "impact_slip"))
         after = slice(i + window, steps)
         lift = _first(~found[after, f])
@@ -177,7 +246,7 @@ def _label(out: _Outcome, s: int, sens: np.ndarray, h: float, rank, names, setti
         speed = np.hypot(sens[after, f, 7], sens[after, f, 8])
         slips = speed > settings.slip_speed
         if ratio is not None:
-            slips |= np.hypot(force[after, 1], force[after, 2]) > ratio * force[after, 0]
+            slips |= _outside(force[after], ratio, settings.pyramid)
         slips &= found[after, f]
         slip = _first(slips)
         if slip is not None:

@@ -82,6 +82,36 @@ def test_force_ratio_flags_an_impulse_outside_the_cone():
     assert out.impulse[0, 0, 1] / out.impulse[0, 0, 0] == pytest.approx(0.6)
 
 
+@pytest.mark.parametrize("tangent,cone,pyramid", [
+    ((4.0, 0.0), None, "impact_slip"),       # along a facet's normal: ratio 0.4, facet 0.354
+    ((3.0, 3.0), None, None),                # towards the pyramid's edge: 0.424 in both
+    ((0.0, 5.5), "impact_slip", "impact_slip")])
+def test_pyramid_is_the_cones_inscribed_4_facet_pyramid(tangent, cone, pyramid):
+    rec = _record()
+    _touch(rec, 0, 20)
+    rec[20:, 0, 2:4] = tangent
+    _touch(rec, 1, 40)
+    ratio = dict(impact_window=1e-3, force_ratio=0.5)
+    assert _labelled(rec, (0, 1), mr3.Replay3dSettings(**ratio))[0] == cone
+    assert _labelled(rec, (0, 1), mr3.Replay3dSettings(pyramid=True, **ratio))[0] == pyramid
+
+
+def test_contact_frame_of_a_sphere_on_the_floor_has_world_tangents():
+    """The pyramid's facets are the contact frame's axes only if MuJoCo's frame of a sphere
+    on the plane floor has its tangents along world x and y (here: y, −x)."""
+    mujoco = pytest.importorskip("mujoco")
+    mj = mujoco.MjModel.from_xml_string(
+        '<mujoco><option cone="elliptic"/><worldbody><geom type="plane" size="5 5 .1"/>'
+        '<body pos="0.3 -0.2 0.0009"><freejoint/><geom type="sphere" size="0.001" '
+        'mass="1"/></body></worldbody></mujoco>')
+    data = mujoco.MjData(mj)
+    data.qvel[:3] = (0.5, 0.2, -1.0)
+    mujoco.mj_forward(mj, data)
+    assert data.ncon == 1
+    frame = data.contact.frame[0].reshape(3, 3)
+    np.testing.assert_allclose(np.abs(frame), [[0, 0, 1], [0, 1, 0], [1, 0, 0]], atol=1e-15)
+
+
 def test_step_inputs_follow_the_plan_by_time():
     from sqp_robust.replays.plan import ReplayPlan
 
@@ -90,6 +120,21 @@ def test_step_inputs_follow_the_plan_by_time():
     u = mr3.step_inputs(plan, 0.05)
     assert u.shape == (8, 1)
     np.testing.assert_array_equal(u[:, 0], [1, 1, 2, 2, 3, 3, 3, 3])
+
+
+def test_mode_step_inputs_clamp_the_time_into_the_modes_interval():
+    from sqp_robust.replays.plan import ReplayPlan
+
+    plan = ReplayPlan(("a", "b"), (2, 1), (0.1, 0.2), (np.array([[1.0], [2.0]]), np.array([[3.0]])),
+                      np.zeros(2))
+    np.testing.assert_array_equal(mr3.mode_step_inputs(plan, 0, 0.05)[:, 0],
+                                  [1, 1, 2, 2, 2, 2, 2, 2])      # its last input held
+    np.testing.assert_array_equal(mr3.mode_step_inputs(plan, 1, 0.05)[:, 0], [3] * 8)
+    found = np.zeros((8, 3), dtype=bool)
+    found[5:, 2], found[3:, 0] = True, True
+    assert mr3._switch_step(found, (4, None, 7), 0) == 3       # the first touchdown: rank 4
+    assert mr3._switch_step(found, (4, None, 7), 1) == 5
+    assert mr3._switch_step(found, (4, None, 7), 2) is None
 
 
 def test_parameter_targets_of_the_landing():

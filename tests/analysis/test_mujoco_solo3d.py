@@ -2,6 +2,8 @@
 without the ``mujoco`` package, the ``validate`` extra): the coordinate maps, the flight
 accelerations, the feet's kinematics, the 4-foot stance and plastic impacts."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -208,3 +210,46 @@ def test_touchdown_times_of_a_plan_match_the_accurate_replay(landing):
     assert np.all(np.diff(ours) > 0.01)
     np.testing.assert_allclose(theirs[:3], ours, atol=2e-5)
     assert not theirs[3] <= ours[-1]          # HR (held up) not before the tripod
+
+
+def _hold_plan(law, inputs=(0.0, 0.0, 0.0, 0.0), flight=(5, 0.02), last=0.02):
+    """The hand plan of the landing's modes, mode m's inputs all ``inputs[m]``, the flight
+    ``flight`` = (intervals, dt), the tripod's 5 intervals ``last`` long."""
+    from sqp_robust.replays.plan import ReplayPlan
+
+    q0 = np.concatenate([[0, 0, 0.28, 0, 0.08, -0.05], law.rest])
+    v0 = np.zeros(18)
+    v0[:4] = (0.3, 0.2, -0.5, 0.5)
+    n = (flight[0], 2, 2, 5)
+    return ReplayPlan(("flight", "FL", "FL_FR", "FL_FR_HL"), n, (flight[1], 0.01, 0.01, last),
+                      tuple(np.full((k, 12), u) for k, u in zip(n, inputs)),
+                      np.concatenate([q0, v0]))
+
+
+def test_inputs_follow_the_mode_the_robot_is_in(landing):
+    """PROBLEMS.md's input model: a mode entered before its planned start uses its inputs
+    from then on.  FL lands at about 0.058 s, the plan's flight lasts 0.1 s: with the flight's
+    input 0 and 0.5 N m after it, the mode schedule is the time schedule of the plan whose
+    flight ends at MuJoCo's FL touchdown (the same horizon: its FR and HL touchdowns, its
+    final state), and the
+    time schedule of the 0.1 s plan (the flight's input to 0.1 s) is not."""
+    from sqp_robust.analysis import mujoco_replay3d as mr3
+
+    model, robot, coordinates, points, law, uncertain = landing
+    p = np.asarray(model.nominal_parameters)
+    settings = mr3.Replay3dSettings(contact=ms.Contact3d(timestep=5e-5, friction=0.6))
+    rob = mr3.load_replay_robot(robot, coordinates, points, uncertain, law, settings)
+    rank = (0, 1, 2, None)
+
+    def run(plan, schedule):
+        return mr3.replay_3d(rob, plan, rank, p[None], settings=replace(settings,
+                                                                        schedule=schedule))
+
+    pushed = (0.0, 0.5, 0.5, 0.5)
+    by_mode, by_time = run(_hold_plan(law, pushed), "mode"), run(_hold_plan(law, pushed), "time")
+    t_fl = by_mode.touchdowns[0, 0]
+    assert t_fl < 0.1 - 0.03 and t_fl == by_time.touchdowns[0, 0]      # the same flight
+    timed = run(_hold_plan(law, pushed, (1, t_fl), (0.1 + 0.1 - t_fl) / 5), "time")
+    np.testing.assert_allclose(by_mode.touchdowns, timed.touchdowns, atol=1e-12)
+    np.testing.assert_allclose(by_mode.final_x, timed.final_x, atol=1e-6)
+    assert abs(by_time.touchdowns[0, 1] - by_mode.touchdowns[0, 1]) > 5e-4
