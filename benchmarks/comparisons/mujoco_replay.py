@@ -2,7 +2,8 @@
 
     python -m benchmarks.comparisons.mujoco_replay NAME=RESULT.json [NAME=RESULT.json …]
         [--samples 625] [--seeds 0] [--check-every 10] [--timestep 5e-5]
-        [--settings coulomb,sticking] [--compare N] [--json OUT]
+        [--settings coulomb,sticking] [--impedance D] [--time-constant TC] [--compare N]
+        [--json OUT]
 
 Prints the validation of the MJCF against the project's dynamics first (flight accelerations at
 200 random states, inputs and parameters; each plan's touchdown times at nominal parameters,
@@ -24,6 +25,7 @@ impulses agree.
 import argparse
 import json
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -87,6 +89,10 @@ def main(argv=None) -> int:
     parser.add_argument("--settings", default="coulomb,sticking")
     parser.add_argument("--timestep", type=float, default=5e-5,
                         help="of the sample replays (the nominal ones use 1e-5)")
+    parser.add_argument("--impedance", type=float, default=None,
+                        help="MuJoCo's solimp d (default: MuJoCo's own, 0.9 to 0.95)")
+    parser.add_argument("--time-constant", type=float, default=None,
+                        help="solref's time constant (default 2e-4 s)")
     parser.add_argument("--compare", type=int, default=0, metavar="N")
     parser.add_argument("--json", metavar="OUT")
     args = parser.parse_args(argv)
@@ -107,6 +113,10 @@ def main(argv=None) -> int:
             ratios = np.hypot(imp[:, 1], imp[:, 2]) / imp[:, 0]
             print(f"  {label}: nominal impulse ratio front {ratios[0]:.3f}, rear {ratios[1]:.3f}")
             settings = contact_settings(label, args.timestep)
+            if args.impedance is not None:
+                settings = replace(settings, impedance=args.impedance)
+            if args.time_constant is not None:
+                settings = replace(settings, time_constant=args.time_constant)
             for seed in seeds if args.samples > 0 else ():
                 P = sample_parameters(problem.p_nominal, problem.delta_max, 625, "ellipsoid",
                                       seed)[:args.samples]
@@ -123,6 +133,8 @@ def main(argv=None) -> int:
                 table.append({"plan": name, "cost": result["cost"], "contact": label,
                               "seed": seed, "samples": len(P), "failed": failed,
                               "failures": rep.counts(), "nominal_ratio": ratios.tolist(),
+                              "timestep": settings.timestep, "impedance": settings.impedance,
+                              "time_constant": settings.time_constant,
                               "wall_s": wall, "cpu_s": cpu})
             if args.compare:
                 compare(plan, problem, settings, args.compare, seeds[0], args.check_every)

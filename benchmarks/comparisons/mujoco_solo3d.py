@@ -83,7 +83,7 @@ def settings_named(name: str, mu: float):
     ``nominal_check`` or ``pyramid`` (sticking, labelled against the project's inscribed
     4-facet pyramid), optionally followed by ``/key=value`` changes of the contact (``h`` time
     step, ``tc`` time constant, ``zeta`` damping ratio, ``d`` impedance, ``r`` foot radius,
-    ``mu`` friction) or ``/time`` (the inputs by time whatever the mode the robot is in, as
+    ``mu`` friction, ``w`` the labels' impact window) or ``/time`` (the inputs by time whatever the mode the robot is in, as
     before 2026-12-25, instead of the project's input model), e.g. ``base/d=0.99/h=1e-4``.  MuJoCo raises a time constant below two
     time steps to two time steps (``refsafe``): :func:`effective_time_constant`."""
     from sqp_robust.analysis import mujoco_replay3d as mr3
@@ -104,8 +104,12 @@ def settings_named(name: str, mu: float):
             out = replace(out, schedule="time")
             continue
         key, _, value = change.partition("=")
+        if key == "w":              # the impact window of the labels (default 2e-3 s)
+            out = replace(out, impact_window=float(value))
+            continue
         if key not in KEYS:
-            raise ValueError(f"setting {name!r}: unknown key {key!r} (one of {sorted(KEYS)})")
+            raise ValueError(f"setting {name!r}: unknown key {key!r} (one of "
+                             f"{sorted(KEYS) + ['w']})")
         out = replace(out, contact=replace(out.contact, **{KEYS[key]: float(value)}))
     return out
 
@@ -250,7 +254,11 @@ def project_labels(problem, result, samples: int, seed: int) -> np.ndarray:
     labels = np.full(samples, None, dtype=object)
     table = mc.summary.failures
     labels[np.asarray(table.index, dtype=int)] = table.label
-    return labels
+    where = {}
+    for label, mode, row in zip(table.label, table.mode, table.constraint):
+        key = f"{label} in {mode} at {row}"
+        where[key] = where.get(key, 0) + 1
+    return labels, where
 
 
 def cross_table(ours: np.ndarray, theirs: np.ndarray) -> dict:
@@ -345,11 +353,10 @@ def main():
         if args.project and result is not None:
             for seed in seeds:
                 start = time.perf_counter()
-                ours[seed] = project_labels(problem, result, args.samples, seed)
-                counts = cross_table(ours[seed], ours[seed])
-                entry[f"project seed {seed}"] = {"labels": counts,
+                ours[seed], where = project_labels(problem, result, args.samples, seed)
+                entry[f"project seed {seed}"] = {"labels": where,
                                                  "seconds": time.perf_counter() - start}
-                print(f"  project (accurate replay) seed {seed}: {counts}", flush=True)
+                print(f"  project (accurate replay) seed {seed}: {where}", flush=True)
         for setting in args.settings.split(","):
             st = settings_named(setting, example.FRICTION)
             rob = mr3.load_replay_robot(robot, coordinates, points, uncertain, law, st)

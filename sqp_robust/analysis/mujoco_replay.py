@@ -47,6 +47,7 @@ class ContactSettings:
     slip_speed: float = 0.02
     impact_window: float = 2e-3
     force_ratio: Optional[float] = None   # also a slip: |F_t| > this · F_n (sticking runs)
+    impedance: Optional[float] = None     # solimp d_0 = d_width; None: MuJoCo's (0.9, 0.95)
 
 
 CONTACT_SETTINGS = ContactSettings()
@@ -87,7 +88,7 @@ def quadruped_mjcf(settings: ContactSettings = CONTACT_SETTINGS,
     return f"""<mujoco model="planar_quadruped">
   <option timestep="{settings.timestep}" gravity="0 0 {-pq.GRAVITY}" cone="elliptic"
           integrator="implicitfast"/>
-  <default><geom solref="{settings.time_constant} {settings.damping_ratio}" condim="3"/></default>
+  <default><geom solref="{settings.time_constant} {settings.damping_ratio}" condim="3"{_solimp(settings)}/></default>
   <worldbody>
     <geom name="floor" type="plane" size="10 10 0.1" pos="0 0 {-r}"
           friction="{settings.friction} 0.005 0.0001"/>
@@ -215,6 +216,11 @@ def replay_in_mujoco(plan, p_samples, x0_samples=None,
         failure[s], when[s] = _run_one(mj, data, schedule, check_every, settings, ids,
                                        _Feet(touch[s], impulse[s]), stop)
     return MujocoReplay(failure, when, touch, impulse)
+
+
+def _solimp(settings: ContactSettings) -> str:
+    d = settings.impedance
+    return "" if d is None else f' solimp="{d:.17g} {d:.17g} 0.001 0.5 2"'
 
 
 def _input_schedule(plan, dt_check: float):
