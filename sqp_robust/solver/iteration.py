@@ -50,8 +50,8 @@ from sqp_robust.solver.records import (Direction, Iterate, IterationRecord, Scal
 from sqp_robust.solver.screening import Screening
 from sqp_robust.solver.termination import (  # noqa: F401  (the names scripts import from here)
     INFEASIBLE_PROGRESS, INFEASIBLE_WINDOW, PENALTY_CAP, STATIONARY_COST, STATIONARY_WINDOW,
-    exact_stationary, exact_steps, failed_search_reason, stagnated, stationary, termination,
-    violation_stalled)
+    crawled_feasible, exact_stationary, exact_steps, failed_search_reason, stagnated,
+    stationary, termination, violation_stalled)
 
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
 PENALTY_RETRIES = 6        # QP re-solves with a 10× penalty while the slacks stay non-zero
@@ -188,7 +188,7 @@ class SQPIteration:
             # clipped, not intersected: an iterate outside its bounds by more than the radius
             # (an inexact QP's step) gets the box's edge, never lower > upper
             lo, hi = np.clip(lo, -radius, radius), np.clip(hi, -radius, radius)
-        sol, slack, penalty = penalty_steered_solve(
+        sol, slack, penalty, inconsistent = penalty_steered_solve(
             lambda nu: state.qp.solve(H, g, c_eq, A_eq, c_in, A_in, lo, hi, nu), penalty,
             viol0, retries=1 if restoration else PENALTY_RETRIES, cap=PENALTY_CAP)
         d = sol.step
@@ -202,7 +202,7 @@ class SQPIteration:
         if not restoration:
             predicted -= g @ d + 0.5 * d @ H @ d
         return Direction(d, d * scaling.variables, sol, penalty, slack, predicted, H, g, A_eq,
-                         A_in, lo, hi, restoration, values)
+                         A_in, lo, hi, restoration, values, inconsistent)
 
     def stopping(self, values: NLPValues, direction: Direction) -> bool:
         """Converged: the scaled step and the constraint violation are below tolerance."""
@@ -479,6 +479,9 @@ class SQPIteration:
                     break
                 if state.stop_on_stagnation and stagnated(history, self.options):
                     reason = "stagnated"
+                    break
+                if state.stop_on_stagnation and crawled_feasible(history, self.options):
+                    reason = "crawled_feasible"
                     break
                 try:
                     self._advance(state, accepted, direction, scaling, iteration, callback)

@@ -73,25 +73,26 @@ class QPSolution:
 
 
 def penalty_steered_solve(solve, penalty: float, viol0: float, retries: int, cap: float):
-    """(solution, its slack sum, penalty) of the elastic QP ``solve(ν)``, ν raised 10× while
-    its slacks stay non-zero — at most ``retries`` solves, ν up to ``cap``.
+    """(solution, its slack sum, penalty, inconsistent) of the elastic QP ``solve(ν)``, ν
+    raised 10× while its slacks stay non-zero — at most ``retries`` solves, ν up to ``cap``.
 
     A re-solve whose slack sum is not below :data:`STALLED_SLACK` × the previous one's ends
     the loop with the previous (smaller-penalty) solution: the linearisation is inconsistent
     within the step box, and a larger ν would only worsen the QP's conditioning without
     reducing the linearised violation (the test of Byrd, Nocedal & Waltz's steering rule,
-    "Steering exact penalty methods for nonlinear programming", 2008)."""
+    "Steering exact penalty methods for nonlinear programming", 2008); ``inconsistent`` says
+    so, the evidence of local infeasibility that reaching ``cap`` gave before."""
     previous = None
     for _ in range(retries):
         sol = solve(penalty)
         slack = float(sol.slack_eq.sum() + sol.slack_in.sum())
         if previous is not None and sol.ok and slack >= STALLED_SLACK * previous[1]:
-            return previous[0], previous[1], penalty / 10.0
+            return previous[0], previous[1], penalty / 10.0, True
         if not sol.ok or slack <= 1e-8 * (1 + viol0) or penalty >= cap:
             break
         previous = (sol, slack)
         penalty *= 10.0
-    return sol, slack, penalty
+    return sol, slack, penalty, False
 
 class ElasticQP:
     """Elastic QP with a fixed sparsity pattern.

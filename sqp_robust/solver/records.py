@@ -216,6 +216,7 @@ class Direction:
     d_upper: np.ndarray
     restoration: bool = False        # a feasibility-restoration step (cost ignored)
     values: Optional[NLPValues] = None   # what the QP linearised (rows made exact included)
+    inconsistent: bool = False       # 10× the penalty no longer reduced the QP's slacks
 
     @property
     def norm(self) -> float:

@@ -19,13 +19,15 @@ STATIONARY_REMAINING = 1.0   # exact_stationary: the tail's estimated rest ≤ t
 STAGNATION_WINDOW = 6      # iterations of short steps without progress that count as a crawl
 STAGNATION_ALPHA = 0.25    # … every line-search step at most this
 STAGNATION_PROGRESS = 0.5  # … and the violation not below this fraction of where it was
+CRAWL_ALPHA = 1e-2         # a feasible crawl: every step of the window at most this …
+CRAWL_COST = 1e-3          # … and the cost down by less than this fraction over it
 
 # the reasons a run ends, and the status each gives
 STATUS_OF_REASON = {
     "converged": "solved", "stalled_feasible": "solved", "stationary": "solved",
     "iteration_limit": "max_iterations", "qp_failed": "failed", "line_search": "failed",
     "inconsistent": "infeasible", "stalled_infeasible": "infeasible", "numerical": "failed",
-    "initial_guess": "failed", "stagnated": "failed"}
+    "initial_guess": "failed", "stagnated": "failed", "crawled_feasible": "failed"}
 
 
 def termination(reason: str, iteration: int, values, options, detail: str = "",
@@ -48,13 +50,18 @@ def termination(reason: str, iteration: int, values, options, detail: str = "",
                                 f"{direction.slack:.3g}) at iteration {iteration}",
         "stalled_infeasible": lambda: f"locally infeasible: the violation "
                                       f"{values.max_violation():.3g} stopped decreasing "
-                                      f"at the penalty cap (iteration {iteration})",
+                                      f"with inconsistent linearisations (iteration "
+                                      f"{iteration})",
         "numerical": lambda: f"iteration {iteration}: {detail}",
         "initial_guess": lambda: f"initial guess: {detail}",
         "stagnated": lambda: f"stagnated: {STAGNATION_WINDOW} iterations at line-search "
                              f"steps ≤ {STAGNATION_ALPHA:g} without halving the violation "
                              f"{values.max_violation():.3g} (iteration {iteration}; a "
                              f"strategy with a fallback stops here)",
+        "crawled_feasible": lambda: f"crawled: {STAGNATION_WINDOW} iterations at line-search "
+                                    f"steps ≤ {CRAWL_ALPHA:g} at a feasible point, the cost "
+                                    f"down by less than {CRAWL_COST:g} of itself (iteration "
+                                    f"{iteration}; a strategy with a fallback stops here)",
     }
     status, message = STATUS_OF_REASON[reason], messages[reason]()
     if status == "solved" and values.max_violation() > options.constraint_tolerance:
@@ -107,10 +114,12 @@ def exact_stationary(history: list, options) -> bool:
 
 
 def violation_stalled(history: list, direction) -> bool:
-    """Local infeasibility: at the penalty cap with inconsistent linearisations, the
+    """Local infeasibility: with inconsistent linearisations — at the penalty cap, or where
+    raising the penalty no longer reduced the QP's slacks (``direction.inconsistent``) — the
     violation fell by less than :data:`INFEASIBLE_PROGRESS` over the last
     :data:`INFEASIBLE_WINDOW` iterations."""
-    if len(history) <= INFEASIBLE_WINDOW or direction.penalty < PENALTY_CAP:
+    if len(history) <= INFEASIBLE_WINDOW or (direction.penalty < PENALTY_CAP
+                                             and not direction.inconsistent):
         return False
     if direction.slack <= 1e-6:
         return False
@@ -131,6 +140,22 @@ def stagnated(history: list, options) -> bool:
             and now > options.constraint_tolerance and now > STAGNATION_PROGRESS * before)
 
 
+def crawled_feasible(history: list, options) -> bool:
+    """A crawl at a feasible point (issue 33, examples/wheel_box_corner: 90 iterations at
+    α ≈ 1e-4 with the violation at 4e-11): over the last :data:`STAGNATION_WINDOW`
+    iterations every step was tiny (α ≤ :data:`CRAWL_ALPHA`) though the QP's step was not
+    (above 1e3·tolerance, so not a converging tail), every iterate feasible, and the cost
+    fell by less than :data:`CRAWL_COST` of itself.  Checked only in runs that have a
+    fallback, as :func:`stagnated`."""
+    if len(history) <= STAGNATION_WINDOW:
+        return False
+    last = history[-STAGNATION_WINDOW:]
+    before, now = history[-STAGNATION_WINDOW - 1].cost, history[-1].cost
+    return (all(r.alpha <= CRAWL_ALPHA and r.step > 1e3 * options.tolerance
+                and r.violation <= options.constraint_tolerance for r in last)
+            and before - now < CRAWL_COST * abs(before))
+
+
 def failed_search_reason(values, direction, options) -> str:
     """Why a line search (and its recovery) found no acceptable point: a feasible iterate
     with a tiny step has converged as far as it can; inconsistent linearisations at the
@@ -146,4 +171,4 @@ def failed_search_reason(values, direction, options) -> str:
 __all__ = ["PENALTY_CAP", "STATIONARY_WINDOW", "STATIONARY_COST", "INFEASIBLE_WINDOW",
            "INFEASIBLE_PROGRESS", "STATUS_OF_REASON", "termination", "stationary",
            "violation_stalled", "failed_search_reason", "stagnated", "STAGNATION_WINDOW",
-           "exact_steps", "exact_stationary", "STATIONARY_REMAINING"]
+           "exact_steps", "exact_stationary", "STATIONARY_REMAINING", "crawled_feasible"]

@@ -108,7 +108,10 @@ def test_an_infeasible_uncertainty_set_ends_infeasible_fast():
     data["parameters"]["delta_max"] = [1e3, 1e6]      # tubes far wider than any force
     result = solve(load_problem(data), "robust")
     assert result.status == "infeasible", result.message
-    assert result.iterations <= 25
+    # tens of iterations, not the hundreds of a ladder: 23 when an inconsistent QP sent the
+    # penalty straight to its cap; 27 since the penalty grows only as its multipliers ask
+    # (solver.qp.penalty_steered_solve), each stage's verdict 2 iterations later
+    assert result.iterations <= 30
 
 
 @pytest.mark.parametrize("formulation", ["nominal", "robust"])

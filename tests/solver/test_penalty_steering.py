@@ -23,18 +23,20 @@ def test_an_inconsistent_linearisation_keeps_the_smaller_penalty():
     # the slack sum cannot go below 0.66 (the QP has no consistent step in its box): the
     # old loop went on to ν = 1e8 (7 solves); the steered one stops at the first stall
     solve, calls = _stub(lambda nu: 0.66 + 1e-6 / nu)
-    sol, slack, nu = penalty_steered_solve(solve, 100.0, viol0=1.0, retries=PENALTY_RETRIES, cap=PENALTY_CAP)
+    sol, slack, nu, inconsistent = penalty_steered_solve(
+        solve, 100.0, viol0=1.0, retries=PENALTY_RETRIES, cap=PENALTY_CAP)
     assert calls == [100.0, 1000.0]
-    assert nu == 100.0 and sol.nu == 100.0
+    assert nu == 100.0 and sol.nu == 100.0 and inconsistent
     assert slack == 0.66 + 1e-8
 
 
 def test_the_penalty_still_rises_while_it_removes_the_slack():
     # slack ∝ 1/ν² until ν = 1e4, where the step becomes consistent
     solve, calls = _stub(lambda nu: 0.0 if nu >= 1e4 else 1e4 / nu ** 2)
-    sol, slack, nu = penalty_steered_solve(solve, 100.0, viol0=1.0, retries=PENALTY_RETRIES, cap=PENALTY_CAP)
+    sol, slack, nu, inconsistent = penalty_steered_solve(
+        solve, 100.0, viol0=1.0, retries=PENALTY_RETRIES, cap=PENALTY_CAP)
     assert calls == [100.0, 1000.0, 10000.0]
-    assert nu == 1e4 and slack == 0.0
+    assert nu == 1e4 and slack == 0.0 and not inconsistent
 
 
 def test_the_loop_is_bounded_by_the_retries_and_the_cap():

@@ -10,7 +10,8 @@ import pytest
 from sqp_robust.problem.description import SolverOptions
 from sqp_robust.solver.globalisation import LADDER_FAST, next_scale
 from sqp_robust.solver.records import IterationRecord
-from sqp_robust.solver.termination import STAGNATION_WINDOW, stagnated, termination
+from sqp_robust.solver.termination import (STAGNATION_WINDOW, crawled_feasible, stagnated,
+                                           termination)
 
 OPTIONS = SolverOptions()
 
@@ -54,3 +55,26 @@ def test_the_ladder_adapts_to_how_the_last_stage_went():
     assert next_scale(0.5, LADDER_FAST) == 1.0                 # easy: the full set next
     assert next_scale(0.5, LADDER_FAST + 1) == 0.75            # hard: half-way to it
     assert next_scale(0.0, 40) == 0.5
+
+
+def feasible_run(costs, alphas, step=0.127):
+    return [IterationRecord(k, c, 4e-11, step, a, False, 1.0, 100.0, "solved", 10,
+                            0.0, 0.0, 0.0, 0.0, 0.0)
+            for k, (c, a) in enumerate(zip(costs, alphas))]
+
+
+def test_tiny_steps_at_a_feasible_point_that_barely_move_the_cost_are_a_crawl():
+    # examples/wheel_box_corner's direct contact-robust solve: α ≈ 1e-4, cost −3e-6 a step
+    n = STAGNATION_WINDOW + 1
+    costs = [0.489475 - 3e-6 * k for k in range(n)]
+    assert crawled_feasible(feasible_run(costs, [1e-4] * n), OPTIONS)
+
+
+@pytest.mark.parametrize("costs, alphas, step", [
+    ([1.0 - 3e-6 * k for k in range(7)], [1e-4] * 6 + [0.5], 0.127),    # one real step
+    ([1.0 - 1e-3 * k for k in range(7)], [1e-4] * 7, 0.127),            # the cost moves
+    ([1.0 - 3e-6 * k for k in range(7)], [1e-4] * 7, 1e-5),             # a converging tail
+    ([1.0] * STAGNATION_WINDOW, [1e-4] * STAGNATION_WINDOW, 0.127),     # too few iterations
+])
+def test_progress_a_real_step_or_a_short_qp_step_is_not_a_feasible_crawl(costs, alphas, step):
+    assert not crawled_feasible(feasible_run(costs, alphas, step), OPTIONS)
