@@ -87,9 +87,11 @@ def _differences(values, f0, step, basis):
     n = basis.shape[1]
     plus, minus = values[:n], values[n:2 * n]
     ok = np.isfinite(plus) & np.isfinite(minus)
-    plus, minus = np.where(ok, plus, f0), np.where(ok, minus, f0)   # no inf − inf warnings
+    ok_c = ok & np.isfinite(f0)                  # the curvature needs f0 too
+    plus, minus = np.where(ok, plus, 0.0), np.where(ok, minus, 0.0)   # no inf − inf warnings
+    centre = np.where(ok_c, f0, 0.0)
     g = np.where(ok, (plus - minus) / (2.0 * step), 0.0)
-    c = np.where(ok, (plus - 2.0 * f0 + minus) / step ** 2, 0.0)
+    c = np.where(ok_c, (plus - 2.0 * centre + minus) / step ** 2, 0.0)
     d = np.where(c > 0, -g / np.where(c > 0, c, 1.0), -2.0 * step * np.sign(g))
     return g, c, basis @ np.clip(d, -4.0 * step, 4.0 * step)
 
