@@ -71,7 +71,6 @@ class QPSolution:
         return self.status in ("solved", "inaccurate")
 
 
-
 def penalty_steered_solve(solve, penalty: float, viol0: float, retries: int, cap: float):
     """(solution, its slack sum, penalty, inconsistent) of the elastic QP ``solve(ν)``, ν
     raised 10× while its slacks stay non-zero — at most ``retries`` solves, ν up to ``cap``.
@@ -93,6 +92,7 @@ def penalty_steered_solve(solve, penalty: float, viol0: float, retries: int, cap
         previous = (sol, slack)
         penalty *= 10.0
     return sol, slack, penalty, False
+
 
 class ElasticQP:
     """Elastic QP with a fixed sparsity pattern.
