@@ -29,7 +29,10 @@ small array operations (the quadruped).  Here the two loops of one mode run comp
 * for the Monte Carlo replay (:mod:`sqp_robust.replays.engine`), :meth:`ModeKernels.rk_step`
   (one explicit Runge–Kutta step per sample — DOPRI5, RK4 — stages fused with the field),
   :meth:`ModeKernels.field` and :meth:`ModeKernels.constraints` (order 0, batched), and
-  the accurate replay's whole per-sample event loop (:func:`replay_loop`, ``_replay``).
+  the accurate replay's whole per-sample event loop (:func:`replay_loop`, ``_replay``);
+* :func:`branch_loop` — the extended branches' M-step RK4 recursion of x, Θ and their
+  z-tangents (``_branch``; the guard-crossing rows and the event windows,
+  :mod:`sqp_robust.tubes.compiled_branch`).
 
 The arithmetic is that of the NumPy reference (:func:`sqp_robust.simulation.planned.rk4_step`), in
 another order; ``tests/model/test_kernels.py`` checks both agree to 1e-12.  Why numba: see
@@ -162,6 +165,23 @@ def _nonzero_directions(Md, Jd, size: int) -> np.ndarray:
         if D.size:
             mask |= np.any(D.reshape(-1, size) != 0, axis=0)
     return np.nonzero(mask)[0].astype(np.int64)
+
+
+def branch_loop():
+    """The compiled M-step RK4 recursion of the extended branches (``_branch``:
+    ``branch_propagate``; :mod:`sqp_robust.tubes.compiled_branch`), or None (numba missing,
+    or ``SQP_ROBUST_KERNELS=numpy`` now)."""
+    return _branch_module() if available() else None
+
+
+@functools.lru_cache(maxsize=1)
+def _branch_module():
+    try:
+        from sqp_robust.kernels import _branch
+    except ImportError:
+        return None
+    notice_if_cold(Path(__file__).with_name("_branch.py"), "the event branches' kernel")
+    return _branch
 
 
 def replay_loop():

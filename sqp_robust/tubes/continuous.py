@@ -41,6 +41,7 @@ from sqp_robust.kernels import kkt_solver
 from sqp_robust.problem.uncertainty import UncertaintySet
 from sqp_robust.simulation.flow import RK4_NODES, RK4_WEIGHTS
 from sqp_robust.simulation.trajectory import DecisionTangents, ModeTrajectory, PlannedTrajectory
+from sqp_robust.tubes.compiled_branch import compiled_branch
 from sqp_robust.tubes.path import PathConstraint, constraint_tubes
 
 
@@ -320,7 +321,14 @@ def sub_stepped_branch(model: CompiledModel, mode_name: str, start: PointStates,
                        h_z, M: int) -> PointStates:
     """Every point b integrated over h[b] (negative: backwards) with M RK4 steps of h[b]/M,
     the input (and Θ_u) held as in one step: x, Θ and their z-tangents, exact derivatives of
-    the M-step map (h_z[b] = ∂h[b]/∂z)."""
+    the M-step map (h_z[b] = ∂h[b]/∂z).  On the compiled kernels where they run
+    (:func:`sqp_robust.tubes.compiled_branch.compiled_branch`, the same arithmetic); the
+    NumPy reference is M calls of :func:`partial_steps`."""
+    compiled = compiled_branch(model, mode_name, start, p, S, h, h_z, M)
+    if compiled is not None:
+        x, P, x_z, P_z, t, t_z = compiled
+        return PointStates(x, P, start.u, t, x_z, P_z, start.u_z, t_z, start.theta_u,
+                           start.theta_u_z)
     at = start
     for _ in range(M):
         step_z = None if h_z is None else h_z / M
