@@ -24,7 +24,7 @@ import numpy as np
 
 from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.kernels import branch_loop, kkt_solver, mode_kernels
-from sqp_robust.simulation.flow import RK4_NODES
+from sqp_robust.simulation.flow import RK4_NODES, RK4_WEIGHTS
 
 
 def _empty(a: Optional[np.ndarray], shape) -> np.ndarray:
@@ -78,3 +78,25 @@ def compiled_branch(model: CompiledModel, mode_name: str, start, p, S, h, h_z, M
         t = t + h / M
     return (X, P if want_pi else None, Xz if want_tan else None, Pz if second else None, t,
             Tz if want_tan else None)
+
+
+# RK4 as (nodes, A, weights) for ModeKernels.rk_step (the replays' RK4, replays/ops.py)
+RK4_TABLEAU = (np.asarray(RK4_NODES, dtype=float),
+               np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1.0, 0]]),
+               np.asarray(RK4_WEIGHTS, dtype=float) / 6.0)
+
+
+def compiled_state_steps(model: CompiledModel, mode_name: str, x, u, p, t, h):
+    """One RK4 step of x alone from every row b (length h[b], parameters p or p[b]),
+    compiled (:meth:`~sqp_robust.kernels.ModeKernels.rk_step`, the replays' batched step):
+    the new states, or None when the kernels cannot run it (then the NumPy reference does).
+    The guard-crossing back-off's samples (:mod:`sqp_robust.tubes.guard_crossing`)."""
+    kernels = mode_kernels(model, model.mode(mode_name))
+    if kernels is None:
+        return None
+    x = np.asarray(x, dtype=float)
+    n = x.shape[0]
+    P = np.broadcast_to(np.asarray(p, dtype=float), (n, model.n_p))
+    U = np.broadcast_to(np.asarray(u, dtype=float), (n, model.n_u))
+    T = np.broadcast_to(np.asarray(t, dtype=float), (n,))
+    return kernels.rk_step(RK4_TABLEAU, x, U, P, T, np.broadcast_to(np.asarray(h, float), (n,)))[0]

@@ -41,7 +41,7 @@ from sqp_robust.kernels import kkt_solver
 from sqp_robust.problem.uncertainty import UncertaintySet
 from sqp_robust.simulation.flow import RK4_NODES, RK4_WEIGHTS
 from sqp_robust.simulation.trajectory import DecisionTangents, ModeTrajectory, PlannedTrajectory
-from sqp_robust.tubes.compiled_branch import compiled_branch
+from sqp_robust.tubes.compiled_branch import compiled_branch, compiled_state_steps
 from sqp_robust.tubes.path import PathConstraint, constraint_tubes
 
 
@@ -142,9 +142,15 @@ def partial_steps(model: CompiledModel, mode_name: str, start: PointStates, p, S
 
     Returns (x, Θ, x_z, Θ_z); the arithmetic is :func:`sqp_robust.simulation.planned.rk4_step`'s with a
     leading point axis, so the z-tangents (with h_z[b] = ∂h[b]/∂z) are exact derivatives of
-    the step.  Θ_z is computed only when the start has it (∂x/∂z alone otherwise).
+    the step.  Θ_z is computed only when the start has it (∂x/∂z alone otherwise).  x alone
+    (no Θ, no tangents) runs on the compiled kernels where they run
+    (:func:`~sqp_robust.tubes.compiled_branch.compiled_state_steps`).
     """
     want_pi, want_tan = start.theta is not None, start.x_z is not None
+    if not (want_pi or want_tan):
+        x_new = compiled_state_steps(model, mode_name, start.x, start.u, p, start.t, h)
+        if x_new is not None:
+            return x_new, None, None, None
     want_pz = want_pi and want_tan and start.theta_z is not None
     order = 2 if want_pz else (1 if want_pi or want_tan else 0)
     stages = _batched_stages(model, mode_name, start, p, h, order)

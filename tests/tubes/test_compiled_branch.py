@@ -130,3 +130,34 @@ def test_sub_stepped_branch_runs_compiled_by_default(monkeypatch):
     model, traj, mode, start, h, h_z = next(iter(_branches(problem)))
     sub_stepped_branch(model, mode, start, traj.p, traj.sensitivity.p_select, h, h_z, 2)
     assert calls == [True]
+
+
+@pytest.mark.parametrize("name", ["planar_quadruped", "two_mass_hopper"])
+def test_the_back_off_samples_run_compiled_and_equal_the_reference(name, monkeypatch):
+    """x alone over a batch of samples at their own parameters (the guard-crossing and
+    guard-clearance back-offs, partial_steps without Θ or tangents): the compiled batched
+    step equals the NumPy step, and crossing_samples (the whole plan re-simulated at each
+    sample, then each sample's branch) is the same either way."""
+    from sqp_robust.tubes.continuous import partial_steps
+    from sqp_robust.tubes.guard_crossing import crossing_samples
+
+    problem = _problem(name)
+    if not kernels.is_usable(problem.compiled_model()):
+        pytest.skip("no compiled kernels for this model here")
+    model, traj, mode, start, h, _ = next(iter(_branches(problem)))
+    rng = np.random.default_rng(1)
+    P = problem.p_nominal + rng.uniform(-1, 1, (3, model.n_p)) * problem.delta_max
+    x_only = PointStates(start.x, None, start.u, start.t)
+    got = cb.compiled_state_steps(model, mode, start.x, start.u, P, start.t, h)
+    assert got is not None
+    offsets = rng.uniform(-1, 1, (4, model.n_p))
+    z = initial_guess(problem)
+    fast = crossing_samples(problem, z, offsets)
+    monkeypatch.setenv(kernels.ENV_VAR, "numpy")
+    assert cb.compiled_state_steps(model, mode, start.x, start.u, P, start.t, h) is None
+    ref = partial_steps(model, mode, x_only, P, None, h)[0]
+    slow = crossing_samples(problem, z, offsets)
+    monkeypatch.delenv(kernels.ENV_VAR)
+    assert _relative(ref, got) <= 1e-14
+    print(f"\n{name}: crossing_samples compiled vs NumPy, max difference {np.max(np.abs(fast - slow)):.1e} of {np.max(np.abs(slow)):.1e}")
+    np.testing.assert_allclose(fast, slow, rtol=1e-10, atol=1e-12 * np.max(np.abs(slow)))
