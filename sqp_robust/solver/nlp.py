@@ -20,7 +20,8 @@ second-order sensitivities) and ``zero_order`` (ρ frozen at the last linearisat
 acados' zoRO).  :meth:`PlanningNLP.evaluate` is a pure function of (z, feedback gains, frozen
 radii, :class:`NLPData`); everything fixed — layout, row structure, objective weights — is
 computed once in the constructor, and what a re-solve may change without rebuilding them —
-the initial state, the terminal target, the uncertainty set, the imposed back-off β — is an
+the initial state, the terminal target, the uncertainty set, the imposed back-off β, the
+time-step bounds, the input weights' values — is an
 :class:`NLPData` value passed to every evaluation (the constructor's is :attr:`PlanningNLP.data`).
 """
 
@@ -120,16 +121,19 @@ class NLPData:
     """What one evaluation reads besides z (the Crocoddyl *data* of a fixed NLP *model*).
 
     ``problem`` gives the initial state x₀, the terminal target, the uncertainty set (Δp_max,
-    Δx₀) and the radius scale — it differs from the problem the NLP was built for in those
-    alone (:meth:`PlanningNLP.data_for` checks); ``sensitivity`` and ``uncertainty`` are the θ
-    directions and the set D of eq. 7 derived from it; ``backoff`` the imposed second-order
-    back-off β {(mode index, constraint, row kind): β per point}, read-only.
+    Δx₀), the radius scale and the input weights R of the cost — it differs from the problem
+    the NLP was built for in those alone (:meth:`PlanningNLP.data_for` checks);
+    ``sensitivity`` and ``uncertainty`` are the θ directions and the set D of eq. 7 derived
+    from it; ``backoff`` the imposed second-order back-off β {(mode index, constraint, row
+    kind): β per point}, read-only; ``sqrt_r`` √R per input of every interval (the cost's
+    input residual √R u, eq. 21; None: the NLP's own, :func:`sqrt_input_weights`).
     """
 
     problem: Problem
     sensitivity: SensitivitySpec
     uncertainty: UncertaintySet
     backoff: Mapping = field(default_factory=lambda: MappingProxyType({}))
+    sqrt_r: Optional[np.ndarray] = None
 
     def with_backoff(self, backoff: Optional[dict]) -> "NLPData":
         """The same data with β replaced (a new value; this one is unchanged)."""
@@ -173,10 +177,17 @@ class NLPValues:
         return float(max((p.max() for p in parts if p.size), default=0.0))
 
 
+def sqrt_input_weights(problem: Problem) -> np.ndarray:
+    """√R of the cost's input residual √R u (eq. 21): every mode's input weights, once per
+    interval, in the layout's order of the inputs."""
+    return np.sqrt(np.concatenate([np.tile(m.input_weights, m.intervals)
+                                   for m in problem.modes]))
+
+
 def _same_structure(a: Problem, b: Problem) -> bool:
     """Whether ``a`` and ``b`` have one NLP: they differ at most in x₀, the terminal target,
-    the uncertainty set's half-widths, the radius scale, the modes' time-step bounds and
-    initial guesses."""
+    the uncertainty set's half-widths, the radius scale, the modes' time-step bounds, input
+    weights (values of the cost, not its structure) and initial guesses."""
     def same(x, y):
         if x is y:
             return True
@@ -189,7 +200,7 @@ def _same_structure(a: Problem, b: Problem) -> bool:
         return x == y
 
     def mode_structure(p: Problem):
-        return tuple((m.name, m.intervals, m.u_lower, m.u_upper, m.input_weights)
+        return tuple((m.name, m.intervals, m.u_lower, m.u_upper, np.shape(m.input_weights))
                      for m in p.modes)
 
     fixed = ("model", "constraints", "substeps", "tube", "feedback", "p_nominal",
@@ -227,20 +238,24 @@ class PlanningNLP:
                        for kind in ROW_KINDS]
         self._kinds = [(kind, blocks) for kind, blocks in self._kinds if blocks]
         self.selected = tuple((c.mode, c.name) for c in problem.constraints)
-        self.sqrt_r = np.sqrt(np.concatenate([np.tile(m.input_weights, m.intervals)
-                                              for m in problem.modes]))
+        self.sqrt_r = sqrt_input_weights(problem)
         self.sqrt_q = np.sqrt(problem.terminal_weights)
         self.data = self.data_for(problem, backoff)
 
     def data_for(self, problem: Problem, backoff: Optional[dict] = None) -> NLPData:
         """The :class:`NLPData` of ``problem`` — this NLP's problem with another x₀, terminal
-        target, uncertainty set or radius scale (anything else would need another NLP:
-        ``ValueError``) — and the back-off β."""
-        if problem is not self.problem and not _same_structure(problem, self.problem):
+        target, uncertainty set, radius scale, time-step bounds or input weights (anything
+        else would need another NLP: ``ValueError``) — and the back-off β."""
+        if problem is self.problem:
+            sqrt_r = self.sqrt_r
+        elif _same_structure(problem, self.problem):
+            sqrt_r = sqrt_input_weights(problem)
+        else:
             raise ValueError("the problem differs from the NLP's in more than x0, the "
-                             "terminal target and the uncertainty set: build a new NLP")
+                             "terminal target, the uncertainty set, the time-step bounds "
+                             "and the input weights: build a new NLP")
         sensitivity, uncertainty = uncertainty_of(problem, self.model)
-        return NLPData(problem, sensitivity, uncertainty).with_backoff(backoff)
+        return NLPData(problem, sensitivity, uncertainty, sqrt_r=sqrt_r).with_backoff(backoff)
 
     @property
     def backoff(self) -> Mapping:
@@ -309,7 +324,8 @@ class PlanningNLP:
         radii = tuple(c.radius for c in constraints) if frozen_radii is None \
             else tuple(frozen_radii)
         stacked, stacked_z, exact = self._rows(constraints, radii, linearise, full, data)
-        residual = np.concatenate([self.sqrt_r * z[:self.layout.n_inputs],
+        sqrt_r = self.sqrt_r if data.sqrt_r is None else data.sqrt_r
+        residual = np.concatenate([sqrt_r * z[:self.layout.n_inputs],
                                    self.sqrt_q * (traj.final_x - problem.terminal_target)])
         values = dict(z=z, trajectory=traj, cost=float(residual @ residual), residual=residual,
                       guards=np.array([sw.guard for sw in traj.switches]),
@@ -317,7 +333,7 @@ class PlanningNLP:
                       exact_rows=exact)
         if linearise:
             n_z = self.layout.n_z
-            values.update(residual_z=self._residual_z(traj),
+            values.update(residual_z=self._residual_z(traj, sqrt_r),
                           guards_z=np.array([sw.guard_z for sw in traj.switches]
                                             ).reshape(-1, n_z),
                           tightened_z=stacked_z)
@@ -385,10 +401,10 @@ class PlanningNLP:
             else None
         return tightened, tightened_z, (np.concatenate(exact) if screened else None)
 
-    def _residual_z(self, traj: PlannedTrajectory) -> np.ndarray:
+    def _residual_z(self, traj: PlannedTrajectory, sqrt_r: np.ndarray) -> np.ndarray:
         n_in, n_z = self.layout.n_inputs, self.layout.n_z
         top = np.zeros((n_in, n_z))
-        top[np.arange(n_in), np.arange(n_in)] = self.sqrt_r
+        top[np.arange(n_in), np.arange(n_in)] = sqrt_r
         return np.vstack([top, self.sqrt_q[:, None] * traj.final_x_z])
 
 

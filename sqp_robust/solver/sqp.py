@@ -11,7 +11,8 @@ structure, the QP structure (:mod:`sqp_robust.solver.iteration`) — and then
   plan (:mod:`~sqp_robust.solver.tube_check`: re-solved with a larger β where the true system
   at the set's boundary shows the back-off short);
 * :meth:`SQPSolver.update` changes the initial state, the terminal target, the time-step
-  bounds, the uncertainty set or fixes the back-off without rebuilding the NLP or the QP
+  bounds, the input weights, the uncertainty set or fixes the back-off without rebuilding
+  the NLP or the QP
   structure — as osqp's setup/update/solve (shapes checked, structural changes refused);
   ``solve(x0=…)`` is ``update(x0=…)`` then ``solve``, warm-started from ``z0``/``init``.
 
@@ -90,7 +91,8 @@ class SQPSolver(SQPIteration):
 
     # -- setup / update ------------------------------------------------------------------
     def update(self, x0=None, target=None, delta_max=None, x0_delta=None,
-               backoff: Optional[dict] = None, dt_bounds=None) -> "SQPSolver":
+               backoff: Optional[dict] = None, dt_bounds=None,
+               input_weights=None) -> "SQPSolver":
         """Change what the next solves start from, keeping the NLP's layout and row
         structure and the QP's structure (osqp's ``update``):
 
@@ -98,7 +100,10 @@ class SQPSolver(SQPIteration):
         the half-widths of the parameter set (n_p, ≥ 0), ``x0_delta`` those of the
         initial-state set (n_x, ≥ 0; only where the problem has one), ``backoff`` a fixed
         second-order back-off β {(mode index, constraint, row kind): β per point},
-        ``dt_bounds`` per mode (lower, upper) of its time step (0 < lower ≤ upper).
+        ``dt_bounds`` per mode (lower, upper) of its time step (0 < lower ≤ upper),
+        ``input_weights`` per mode its n_u input weights R (≥ 0; the cost Σ u_kᵀ R u_k of
+        eq. 21, e.g. the controller's time-consistent weights,
+        :func:`~sqp_robust.control.horizon.remaining_problem`).
 
         Every value is checked (shape, finite); an update that gives nothing raises
         ``ValueError``; anything else would change the NLP's structure and needs a new
@@ -119,9 +124,12 @@ class SQPSolver(SQPIteration):
             changes["x0_delta"] = _vector(x0_delta, n_x, "x0_delta", non_negative=True)
         if dt_bounds is not None:
             changes["modes"] = _with_dt_bounds(problem.modes, dt_bounds)
+        if input_weights is not None:
+            changes["modes"] = _with_input_weights(changes.get("modes", problem.modes),
+                                                   input_weights)
         if not changes and backoff is None:
             raise ValueError("update: nothing to update (give x0, target, delta_max, "
-                             "x0_delta, backoff or dt_bounds)")
+                             "x0_delta, backoff, dt_bounds or input_weights)")
         data = self.nlp.data_for(replace(problem, **changes), self.data.backoff) \
             if changes else self.data
         if backoff is not None:
@@ -259,3 +267,19 @@ def _with_dt_bounds(modes, dt_bounds) -> tuple:
                          f"{np.asarray(dt_bounds).tolist()!r}")
     return tuple(replace(m, dt_bounds=(float(lo), float(hi)))
                  for m, (lo, hi) in zip(modes, bounds))
+
+
+def _with_input_weights(modes, input_weights) -> tuple:
+    """``modes`` with their input weights replaced (n_u finite non-negative numbers per
+    mode)."""
+    n_u = np.size(modes[0].input_weights)
+    try:
+        weights = np.asarray(input_weights, dtype=float)
+    except (TypeError, ValueError):
+        weights = np.full(0, np.nan)
+    if weights.shape != (len(modes), n_u) or not np.all(np.isfinite(weights)) \
+            or np.any(weights < 0):
+        given = getattr(input_weights, "tolist", lambda: input_weights)()
+        raise ValueError(f"input_weights: expected {len(modes)} rows of {n_u} finite "
+                         f"non-negative numbers, got {given!r}")
+    return tuple(replace(m, input_weights=w.copy()) for m, w in zip(modes, weights))

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from sqp_robust.problem import load_problem
+from sqp_robust.solver.records import Scaling
 from sqp_robust.solver.sqp import SQPSolver
 
 
@@ -88,6 +89,57 @@ def test_update_target_and_dt_bounds_match_a_fresh_solver():
     assert result.cost == pytest.approx(fresh.cost, rel=1e-10)
 
 
+def _time_consistent(problem, scales):
+    """The problem with its modes' input weights × ``scales`` and a tighter first δt bound
+    (what the controller's remaining problem changes from period to period,
+    control/horizon.py)."""
+    modes = [replace(m, input_weights=m.input_weights * s) for m, s in zip(problem.modes, scales)]
+    lo, hi = modes[0].dt_bounds
+    modes[0] = replace(modes[0], dt_bounds=(lo, 0.8 * hi))
+    return replace(problem, modes=tuple(modes))
+
+
+def test_update_input_weights_gives_the_fresh_solvers_nlp_and_qp():
+    """update(input_weights=…, dt_bounds=…, x0=…) of a solver built for one problem gives, at
+    one z, the NLP values and Jacobians and the QP step of a solver built for the updated
+    problem — equal bit for bit — without rebuilding the NLP or the QP structure; the cost's
+    gradient in the new weights matches central finite differences."""
+    problem = load_problem("slip_hopper")
+    changed = replace(_time_consistent(problem, (0.7, 1.3)),
+                      x0=problem.x0 + np.array([0.01, -0.05] + [0.0] * (problem.x0.size - 2)))
+    solver = SQPSolver(problem, "robust", strategy="direct")
+    structure, qp = solver.nlp.structure, solver.qp
+    solver.update(x0=changed.x0, dt_bounds=[m.dt_bounds for m in changed.modes],
+                  input_weights=[m.input_weights for m in changed.modes])
+    fresh = SQPSolver(changed, "robust", strategy="direct")
+    assert solver.nlp.structure is structure and solver.qp is qp
+    np.testing.assert_array_equal(solver.problem.modes[0].input_weights,
+                                  changed.modes[0].input_weights)
+    z = solver.starting_point()
+    z = solver.starting_point(np.concatenate([z[:solver.layout.n_inputs] + 0.5,
+                                              z[solver.layout.n_inputs:]]))   # u ≠ 0
+    steps = []
+    for s in (solver, fresh):
+        state = s.begin()
+        values = s.linearise(z, state)
+        scaling = Scaling.at(values, state.lower, state.upper).with_cost(values)
+        steps.append((values, s.direction(state, values, scaling, state.penalty)))
+    (a, da), (b, db) = steps
+    assert a.cost == b.cost
+    for name in ("residual", "guards", "tightened", "residual_z", "guards_z", "tightened_z"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    np.testing.assert_array_equal(da.step, db.step)
+    own_weights = solver.nlp.data_for(replace(changed, modes=problem.modes))
+    assert solver.nlp.evaluate(z, data=own_weights).cost != a.cost    # the weights count
+    gradient = 2.0 * a.residual_z.T @ a.residual
+    h = 1e-6
+    for j in (0, 1, solver.layout.n_inputs - 1):      # first-mode inputs, the last input
+        e = np.zeros_like(z)
+        e[j] = h
+        plus, minus = (solver.nlp.evaluate(z + s * e, data=solver.data).cost for s in (1, -1))
+        assert gradient[j] == pytest.approx((plus - minus) / (2 * h), rel=1e-5, abs=1e-8)
+
+
 @pytest.mark.parametrize("kwargs, match", [
     ({}, "nothing to update"),
     ({"x0": [0.1, 0.2, 0.3]}, "x0: expected"),
@@ -95,6 +147,11 @@ def test_update_target_and_dt_bounds_match_a_fresh_solver():
     ({"target": "up"}, "target: expected"),
     ({"delta_max": [-1.0, 0.0]}, "delta_max: expected"),
     ({"dt_bounds": [(0.01, 0.001), (0.01, 0.02)]}, "dt_bounds"),
+    ({"input_weights": [[1.0]]}, "input_weights: expected 2 rows of 1"),
+    ({"input_weights": [[1.0], [-1.0]]}, "input_weights: expected"),
+    ({"input_weights": [[1.0], [np.inf]]}, "input_weights: expected"),
+    ({"input_weights": [[1.0], [1.0, 2.0]]}, "input_weights: expected"),
+    ({"input_weights": "heavy"}, "input_weights: expected"),
 ])
 def test_update_is_checked(kwargs, match):
     solver = SQPSolver(load_problem("slip_hopper").first_order(), "robust")
