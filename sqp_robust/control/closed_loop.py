@@ -98,7 +98,7 @@ def initial_plan(problem: Problem, formulation: str = "robust") -> SolveResult:
 def controller(problem: Problem, initial: SolveResult, rti: bool = False,
                options: Optional[IntegratorOptions] = None,
                log: Optional[Callable[[str], None]] = None, max_iterations: int = 20,
-               reuse: bool = False, rti_line_search: bool = False) -> Controller:
+               reuse: bool = True, rti_line_search: bool = False) -> Controller:
     """The controller of ``initial``'s formulation, holding ``initial``'s plan first; its
     re-solves keep ``initial``'s back-off fixed (``reuse``, ``rti_line_search``:
     :class:`~.replan.PlanSolvers`)."""
@@ -114,15 +114,15 @@ def mpc(problem: Problem, samples: int = 20, period: float = 0.02, rti: bool = F
         seed: Optional[int] = 0, formulation: str = "robust", p_samples=None,
         initial: Optional[SolveResult] = None, options: Optional[IntegratorOptions] = None,
         progress=False, on_sample: Optional[Callable[[int, SampleRun], None]] = None,
-        trace: int = 0, reuse: bool = False, log: Optional[Callable[[str], None]] = None,
+        trace: int = 0, reuse: bool = True, log: Optional[Callable[[str], None]] = None,
         rti_line_search: bool = False) -> MPCResult:
     """Closed-loop runs at ``samples`` parameter vectors drawn uniformly from the problem's
     uncertainty ellipsoid (``seed``; or the given ``p_samples``), period ``period`` s, full
     re-solves or RTI (the safeguarded full step, :mod:`~.rti`; ``rti_line_search``: one
     SQP iteration with its line search instead).  ``initial``: the first plan (default: solved here); ``trace``: pieces
     per period recorded with their checked constraints (:func:`~.loop.run_sample`);
-    ``reuse``: one solver per first mode updated to each new state, the problem's weights
-    (:class:`~.replan.PlanSolvers`).  ``progress``: the library's convention
+    ``reuse`` (default): one solver per first mode updated to each new state (the same
+    re-solves as a solver set up every period, ``reuse=False``; :class:`~.replan.PlanSolvers`).  ``progress``: the library's convention
     (:mod:`sqp_robust.common.progress`: the controller's lines — a kept plan, a re-identified
     phase); ``on_sample(b, run)`` is called after every sample.  ``log=`` (a line callable)
     is the same as ``progress=`` and warns."""

@@ -151,7 +151,7 @@ def run_sample(ctrl: Controller, p, period: float, sample: int = 0, trace: int =
         if held.end - t < MIN_LEFT:
             continue
         rem, z0 = replanning(problem, held, mode, t, t - entered[mode], x,
-                             None if ctrl.solvers.reuse else ctrl.initial.replay_plan.dts[mode])
+                             ctrl.initial.replay_plan.dts[mode])
         out = resolve(ctrl.solvers, rem, mode, z0)
         periods.append(PeriodRecord(t, mode, out.seconds, out.iterations, out.status,
                                     out.taken, out.cpu_seconds, out.rti_step, out.note))

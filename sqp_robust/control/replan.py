@@ -4,12 +4,16 @@ SQP iteration with a safeguard, :mod:`~sqp_robust.control.rti`; or, with
 ``rti_line_search``, one SQP iteration with its line search), and whether its plan is taken.
 
 :func:`resolve` is the one place a re-solve runs, with the solver :class:`PlanSolvers` gives.
-By default (the time-consistent cost of :mod:`~sqp_robust.control.horizon`: the current
-mode's input weights change every period, and they are part of the NLP's structure) each
-re-solve sets up a solver of the remaining problem — 1–3 ms, ≤ 1 % of an RTI period
-(docs/notes/2026-12-24-mpc.md).  With ``reuse`` the weights stay as in the problem file and
-one solver per remaining mode sequence (per first mode) is kept and re-solved from the new
-state with ``SQPSolver.update(x0=…, dt_bounds=…)``, the NLP and QP structure unchanged.
+By default (``reuse``) one solver per remaining mode sequence (per first mode) is set up
+once and re-solved from each new state with ``SQPSolver.update(x0=…, dt_bounds=…,
+input_weights=…)`` — the state, the current mode's δt bound and the time-consistent input
+weights of :mod:`~sqp_robust.control.horizon`, the NLP and QP structure unchanged.  Its row
+context (which robust constraints vanish at a mode's entry, the event windows' and the guard
+clearance's constraints: :func:`~sqp_robust.solver.nlp.row_context`) is that of the first
+period's remaining problem; it is a property of the model's constraints and guards, not of
+the state (sampled around x₀, it is the same at every state of the closed loops measured,
+docs/notes/2026-12-25-mpc-rates-3.md), so the re-solves are bit for bit those of a solver
+set up every period (``reuse=False``; tests/control/test_mpc.py).
 """
 
 from __future__ import annotations
@@ -53,12 +57,13 @@ class Resolve:
 class PlanSolvers:
     """The controller's solvers: formulation, full or RTI, a fixed back-off (of the initial
     plan, keyed by the original mode indices), an iteration cap per full re-solve, and
-    whether one solver per first mode is kept and updated (``reuse``, module docstring);
+    whether one solver per first mode is kept and updated (``reuse``, the default; False: a
+    solver set up every period; module docstring);
     ``rti_line_search``: an RTI is one SQP iteration with its line search (the 2026-12-24
     RTI) instead of the safeguarded full step."""
 
     def __init__(self, formulation: str, rti: bool, backoff: Optional[dict] = None,
-                 max_iterations: int = 20, reuse: bool = False, rti_line_search: bool = False):
+                 max_iterations: int = 20, reuse: bool = True, rti_line_search: bool = False):
         self.formulation, self.rti = formulation, bool(rti)
         self.full_step = self.rti and not rti_line_search
         self.backoff = backoff
@@ -70,12 +75,13 @@ class PlanSolvers:
     def solver(self, problem: Problem, first_mode: int) -> SQPSolver:
         """A solver of ``problem`` (the remaining problem from ``first_mode``), with this
         controller's options: a new one, or (``reuse``) the one kept for ``first_mode``
-        updated to the problem's x₀ and δt bounds."""
+        updated to the problem's x₀, δt bounds and input weights."""
         from sqp_robust.control.horizon import rekeyed_backoff
 
         kept = self._kept.get(first_mode) if self.reuse else None
         if kept is not None:
-            return kept.update(x0=problem.x0, dt_bounds=[m.dt_bounds for m in problem.modes])
+            return kept.update(x0=problem.x0, dt_bounds=[m.dt_bounds for m in problem.modes],
+                               input_weights=[m.input_weights for m in problem.modes])
         problem = problem.with_solver(max_iterations=self.max_iterations, verbose=False)
         solver = SQPSolver(problem, self.formulation, rekeyed_backoff(self.backoff, first_mode),
                            strategy="direct", check_model=False)

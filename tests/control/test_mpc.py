@@ -128,24 +128,51 @@ def test_resolve_from_the_planned_state_converges_at_once(slip):
 
 
 def test_reused_solver_is_a_fresh_one(slip):
-    """``reuse``: the solver kept for a mode sequence, updated to a new state and δt bounds
-    (``SQPSolver.update``), re-solves as a solver set up for that state does."""
+    """``reuse``: the solver kept for a mode sequence, updated to a new state, δt bounds and
+    time-consistent input weights (``SQPSolver.update``), re-solves bit for bit as a solver
+    set up for that remaining problem does — in flight (both modes, the event-window,
+    guard-crossing and transversality rows) and in stance."""
     problem, result = slip
     held = HeldPlan.of(problem, 0, 0.0, result.z)
     model = problem.compiled_model()
     kept = PlanSolvers("robust", False, result.backoff, reuse=True)
-    outs = []
-    for t, p in ((0.3, problem.p_nominal), (0.45, 1.1 * problem.p_nominal)):
+    outs = {0: [], 1: []}
+    for t, p in ((0.04, problem.p_nominal), (0.1, 1.1 * problem.p_nominal),
+                 (0.3, problem.p_nominal), (0.45, 1.1 * problem.p_nominal)):
         step = advance(model, held, p, problem.x0, 0, 0.0, t, ACCURATE, weights(problem))
-        assert step.mode == 1
-        rem, z0 = replanning(problem, held, 1, t, t - step.switches[0][1], step.x, None)
-        again = resolve(kept, rem, 1, z0)
-        fresh = resolve(PlanSolvers("robust", False, result.backoff), rem, 1, z0)
+        entered = step.switches[-1][1] if step.switches else 0.0
+        rem, z0 = replanning(problem, held, step.mode, t, t - entered, step.x,
+                             held.replay_plan.dts[step.mode])
+        again = resolve(kept, rem, step.mode, z0)
+        fresh = resolve(PlanSolvers("robust", False, result.backoff), rem, step.mode, z0)
         assert again.status == fresh.status == "solved"
         assert again.iterations == fresh.iterations
-        np.testing.assert_allclose(again.result.z, fresh.result.z, rtol=0, atol=1e-10)
-        outs.append(again.result.z)
-    assert len(kept._kept) == 1 and not np.allclose(outs[0], outs[1])
+        np.testing.assert_array_equal(again.result.z, fresh.result.z)
+        assert again.result.cost == fresh.result.cost
+        outs[step.mode].append(again.result.z)
+    assert sorted(kept._kept) == [0, 1]
+    assert all(len(z) == 2 and not np.allclose(*z) for z in outs.values())
+
+
+def test_reused_solvers_closed_loop_is_the_per_period_set_up_one(slip):
+    """The closed loop (RTI every 20 ms, SLIP samples of the ×2 set) with one solver per
+    remaining mode sequence is, sample for sample, the one that sets up a solver every
+    period: every executed state, period record (but the times), failure and cost equal."""
+    problem, result = slip
+    P = sample_parameters(problem.p_nominal, 2 * problem.delta_max, 2, seed=2026)
+    runs = [mpc(problem, p_samples=P, period=0.02, rti=True, initial=result, reuse=reuse)
+            for reuse in (True, False)]
+
+    def fields(run):
+        data = run.to_json()
+        for r in data["periods"]:
+            del r["solve_s"], r["solve_cpu_s"]
+        return data
+
+    kept, fresh = ([fields(r) for r in res.runs] for res in runs)
+    assert kept == fresh
+    assert all(len(r["periods"]) > 10 for r in kept)
+    assert {r["mode"] for r in kept[0]["periods"]} == {0, 1}
 
 
 def test_remaining_problem_bounds_and_guess(slip):
