@@ -2,7 +2,7 @@
 and closed-loop Monte Carlo against the open-loop contact-robust plan and a nominal-tube MPC.
 
     python -m benchmarks.studies.mpc timing [--problem slip_hopper] [--samples 5] [--period 0.05]
-        [--variants full,rti,rti_line_search,rti_numpy_kkt,rti_dense_hessians]
+        [--variants full,rti,rti_line_search,rti_numpy_kkt,rti_dense_hessians,rti_setup_per_period]
     python -m benchmarks.studies.mpc profile [--problem slip_hopper] [--period 0.05]
     python -m benchmarks.studies.mpc montecarlo [--problem slip_hopper] [--samples 200] [--period 0.05]
         [--scales 1,2,3] [--rti] [--tube-scale 1]
@@ -98,7 +98,7 @@ def timing(args) -> None:
         with numpy_kkt(variant == "rti_numpy_kkt"), \
                 dense_hessians(variant == "rti_dense_hessians"):
             res = mpc(problem, p_samples=P, period=args.period, rti=rti, initial=init,
-                      rti_line_search=searched)
+                      rti_line_search=searched, reuse=variant != "rti_setup_per_period")
         r = rates(res.solve_times())
         r["cpu"] = rates(res.solve_cpu_times())
         r["median_iterations"] = float(np.median(res.iterations()))
@@ -263,7 +263,8 @@ def main(argv=None):
     p.add_argument("--variants", default="full,rti,rti_line_search",
                    help="timing: full re-solves, the RTI's full step, the RTI with its line "
                         "search, the RTI's full step with the KKT derivatives by NumPy, the "
-                        "RTI's full step with dense generated Hessians (before the structure)")
+                        "RTI's full step with dense generated Hessians (before the structure), "
+                        "the RTI's full step with a solver set up every period (reuse=False)")
     p.add_argument("--tag", default="",
                    help="appended to the results key (runs of other sizes or variants)")
     p.add_argument("--formulations", default="robust,nominal",
