@@ -3,7 +3,7 @@
     python -m benchmarks.comparisons.mujoco_replay NAME=RESULT.json [NAME=RESULT.json …]
         [--samples 625] [--seeds 0] [--check-every 10] [--timestep 5e-5]
         [--settings coulomb,sticking] [--impedance D] [--time-constant TC] [--compare N]
-        [--json OUT]
+        [--schedule mode|time] [--json OUT]
 
 Prints the validation of the MJCF against the project's dynamics first (flight accelerations at
 200 random states, inputs and parameters; each plan's touchdown times at nominal parameters,
@@ -15,6 +15,10 @@ nominal parameters (1e-5 s) and the failure counts over the first ``--samples`` 
 ellipsoid samples of ``sqp-robust montecarlo`` for each seed, with the replay's labels, by
 the fast replay (``mujoco.rollout``) with its samples/s (``--samples 0``: the validation and
 the nominal ratios alone).
+
+``--schedule``: the inputs under the project's input model (``mode``, the default: the input of
+the mode the robot is in) or by time alone (``time``, every count before 2026-12-25); the
+validation's touchdown times use it too.
 
 ``--compare N``: also replays the first N samples of each plan and setting (first seed) with
 the step-by-step Python loop (``mujoco_replay.replay_in_mujoco``), prints both replays'
@@ -63,12 +67,12 @@ def agree(a: mr.MujocoReplay, b: mr.MujocoReplay) -> bool:
             and np.allclose(a.impulses, b.impulses, rtol=1e-12, atol=1e-15))
 
 
-def validation(plan, problem) -> None:
+def validation(plan, problem, schedule: str = "mode") -> None:
     p = problem.p_nominal
     accurate = replay(load_model("planar_quadruped"), plan, p[None], record=False,
                       options=IntegratorOptions())
     ours = accurate.switch_times[0]
-    fine = contact_settings("coulomb", 1e-5)
+    fine = replace(contact_settings("coulomb", 1e-5), schedule=schedule)
     theirs = replay_rollout(plan, p[None], settings=fine, check_every=1, stop=False)
     errors = theirs.touchdowns[0] - ours
     line = (f"  touchdowns MuJoCo (1e-5 s, Coulomb) − accurate replay: front {errors[0]:+.2e} s, "
@@ -93,6 +97,7 @@ def main(argv=None) -> int:
                         help="MuJoCo's solimp d (default: MuJoCo's own, 0.9 to 0.95)")
     parser.add_argument("--time-constant", type=float, default=None,
                         help="solref's time constant (default 2e-4 s)")
+    parser.add_argument("--schedule", choices=("mode", "time"), default="mode")
     parser.add_argument("--compare", type=int, default=0, metavar="N")
     parser.add_argument("--json", metavar="OUT")
     args = parser.parse_args(argv)
@@ -105,14 +110,15 @@ def main(argv=None) -> int:
         result = json.load(open(path))
         plan = ReplayPlan.from_result(result, problem)
         print(f"{name} (cost {result['cost']:.5f}):")
-        validation(plan, problem)
+        validation(plan, problem, args.schedule)
         for label in args.settings.split(","):
-            nominal = replay_rollout(plan, problem.p_nominal[None],
-                                     settings=contact_settings(label, 1e-5), stop=False)
+            nominal = replay_rollout(plan, problem.p_nominal[None], stop=False,
+                                     settings=replace(contact_settings(label, 1e-5),
+                                                      schedule=args.schedule))
             imp = nominal.impulses[0]
             ratios = np.hypot(imp[:, 1], imp[:, 2]) / imp[:, 0]
             print(f"  {label}: nominal impulse ratio front {ratios[0]:.3f}, rear {ratios[1]:.3f}")
-            settings = contact_settings(label, args.timestep)
+            settings = replace(contact_settings(label, args.timestep), schedule=args.schedule)
             if args.impedance is not None:
                 settings = replace(settings, impedance=args.impedance)
             if args.time_constant is not None:
@@ -135,6 +141,7 @@ def main(argv=None) -> int:
                               "failures": rep.counts(), "nominal_ratio": ratios.tolist(),
                               "timestep": settings.timestep, "impedance": settings.impedance,
                               "time_constant": settings.time_constant,
+                              "schedule": settings.schedule,
                               "wall_s": wall, "cpu_s": cpu})
             if args.compare:
                 compare(plan, problem, settings, args.compare, seeds[0], args.check_every)

@@ -38,7 +38,12 @@ class ContactSettings:
     planned stance moving faster than this along the ground is a slip; ``impact_window``:
     the compliant impact — a foot is not checked for this long after its first contact, and
     a slip found within the next ``impact_window`` is ``impact_slip`` (the impact did not
-    stop it), later ``{foot}_slip``."""
+    stop it), later ``{foot}_slip``.  ``schedule``: ``"mode"`` (the project's input model,
+    PROBLEMS.md "Open-loop replay": the input of the mode the robot is in — it enters the
+    next planned mode at the first step whose start has that mode's new foot on the floor —
+    at the check period's start time, clamped into the mode's planned interval: its first
+    input before it, its last after it) or ``"time"`` (the planned mode's input at the
+    period's start, whatever the robot does; the replay of every count before 2026-12-25)."""
 
     timestep: float = 1e-5
     time_constant: float = 2e-4
@@ -48,6 +53,7 @@ class ContactSettings:
     impact_window: float = 2e-3
     force_ratio: Optional[float] = None   # also a slip: |F_t| > this · F_n (sticking runs)
     impedance: Optional[float] = None     # solimp d_0 = d_width; None: MuJoCo's (0.9, 0.95)
+    schedule: str = "mode"                # the inputs' schedule: "mode" or "time" (below)
 
 
 CONTACT_SETTINGS = ContactSettings()
@@ -207,7 +213,7 @@ def replay_in_mujoco(plan, p_samples, x0_samples=None,
     floor = mj.geom("floor").id
     ids = [(mj.geom(f"{leg}_foot").id, mj.site(f"{leg}_foot").id, floor, leg)
            for leg in ("front", "rear")]
-    schedule = _input_schedule(plan, settings.timestep * check_every)
+    schedule = input_schedules(plan, settings.timestep * check_every, settings.schedule)
     for s in range(B):
         mujoco.mj_resetData(mj, data)
         set_parameters(mj, P[s])
@@ -221,6 +227,55 @@ def replay_in_mujoco(plan, p_samples, x0_samples=None,
 def _solimp(settings: ContactSettings) -> str:
     d = settings.impedance
     return "" if d is None else f' solimp="{d:.17g} {d:.17g} 0.001 0.5 2"'
+
+
+MODE_FEET = {"flight": (), "front_stance": (0,), "double_stance": (0, 1)}   # feet down
+
+
+def switch_feet(plan) -> tuple:
+    """Per planned mode but the last, the foot (0 front, 1 rear) whose first contact enters
+    the next planned mode (the quadruped's modes, :data:`MODE_FEET`)."""
+    unknown = [m for m in plan.modes if m not in MODE_FEET]
+    if unknown:
+        raise ValueError(f"the mode schedule knows the modes {', '.join(MODE_FEET)}, "
+                         f"not {unknown[0]!r}")
+    out = []
+    for before, after in zip(plan.modes, plan.modes[1:]):
+        new = set(MODE_FEET[after]) - set(MODE_FEET[before])
+        if len(new) != 1 or not set(MODE_FEET[before]) <= set(MODE_FEET[after]):
+            raise ValueError(f"the mode schedule needs one touchdown per switch, not "
+                             f"{before} -> {after}")
+        out.append(new.pop())
+    return tuple(out)
+
+
+def input_schedules(plan, dt_check: float, schedule: str = "mode"):
+    """(times, inputs (M, P, n_u), switch feet) of the check periods: ``"mode"``: per planned
+    mode its input at each period's start time clamped into the mode's planned interval (its
+    first input before it, its last after it), the modes entered at :func:`switch_feet`'s
+    touchdowns; ``"time"``: one row of the planned mode's input at the period's start, no
+    switches (:func:`_input_schedule`)."""
+    times, by_time = _input_schedule(plan, dt_check)
+    if schedule == "time":
+        return times, by_time[None], ()
+    if schedule != "mode":
+        raise ValueError(f"schedule: 'mode' or 'time', got {schedule!r}")
+    switch = switch_feet(plan)
+    starts = plan.mode_starts
+    rows = []
+    for m in range(plan.n_modes):
+        k = np.clip(np.floor((times - starts[m]) / plan.dts[m] + 1e-9).astype(int), 0,
+                    plan.intervals[m] - 1)
+        rows.append(plan.inputs[m][k])
+    return times, np.stack(rows), switch
+
+
+def advance_mode(mode: int, switch: tuple, down) -> int:
+    """The mode after ``mode`` when the feet ``down(foot)`` touch: every next planned
+    touchdown whose foot is down, in order."""
+    while mode < len(switch) and down(switch[mode]):
+        mode += 1
+    return mode
 
 
 def _input_schedule(plan, dt_check: float):
@@ -310,20 +365,38 @@ def _near_impact(mj, data, ids, feet: _Feet, settings) -> bool:
     return False
 
 
+def _touching(data, geom: int, floor: int) -> bool:
+    return any({c.geom1, c.geom2} == {geom, floor} for c in data.contact[:data.ncon])
+
+
 def _run_one(mj, data, schedule, check_every, settings, ids, feet: _Feet, stop: bool = True):
     """One sample's replay; returns (first failure label or None, its time).  ``stop``:
-    end at the first failure (else go on to the horizon, recording the touchdowns)."""
+    end at the first failure (else go on to the horizon, recording the touchdowns).  Under
+    the mode schedule every step is ``mj_step1`` (its contacts decide the mode), the input,
+    ``mj_step2``."""
     import mujoco
 
-    _, inputs = schedule
+    _, inputs, switch = schedule
     jac, f6 = np.zeros((3, mj.nv)), np.zeros(6)
     found, found_at = None, np.nan
-    h = mj.opt.timestep
-    for u in inputs:
-        data.ctrl[:] = u
+    h, mode = mj.opt.timestep, 0
+
+    def down(foot: int) -> bool:
+        return _touching(data, ids[foot][0], ids[foot][2])
+
+    for n in range(inputs.shape[1]):
         single = _near_impact(mj, data, ids, feet, settings)
-        for _ in range(check_every if single else 1):
-            mujoco.mj_step(mj, data, nstep=1 if single else check_every)
+        for i in range(check_every if single or switch else 1):
+            if switch:
+                mujoco.mj_step1(mj, data)
+                mode = advance_mode(mode, switch, down)
+                data.ctrl[:] = inputs[mode, n]
+                mujoco.mj_step2(mj, data)
+                if not single and i < check_every - 1:
+                    continue
+            else:
+                data.ctrl[:] = inputs[0, n]
+                mujoco.mj_step(mj, data, nstep=1 if single else check_every)
             label = _foot_events(mj, data, settings, ids, feet, jac, f6,
                                  h if single else h * check_every)
             if label is not None and found is None:

@@ -202,9 +202,10 @@ def replay_rollout(plan, p_samples, x0_samples=None,
     P = np.atleast_2d(np.asarray(p_samples, dtype=float))
     X0 = np.tile(plan.x0, (len(P), 1)) if x0_samples is None else \
         np.atleast_2d(np.asarray(x0_samples, dtype=float))
-    _, inputs = mr._input_schedule(plan, settings.timestep * check_every)
-    controls = np.repeat(inputs, check_every, axis=0)
-    parts = [_replay_batch(mj, data, controls, P[b:b + BATCH_SAMPLES],
+    _, inputs, switch = mr.input_schedules(plan, settings.timestep * check_every,
+                                           settings.schedule)
+    controls = np.repeat(inputs, check_every, axis=1)          # (modes, steps, n_u)
+    parts = [_replay_batch(mj, data, (controls, switch), P[b:b + BATCH_SAMPLES],
                            X0[b:b + BATCH_SAMPLES], settings, check_every, stop)
              for b in range(0, len(P), BATCH_SAMPLES)]
     return mr.MujocoReplay(*(np.concatenate([getattr(part, name) for part in parts])
@@ -212,19 +213,23 @@ def replay_rollout(plan, p_samples, x0_samples=None,
                                           "impulses")))
 
 
-def _replay_batch(mj, data, controls, P, X0, settings, check_every: int, stop: bool):
-    """:func:`replay_rollout` of one batch of samples (memory O(batch · segment))."""
+def _replay_batch(mj, data, schedule, P, X0, settings, check_every: int, stop: bool):
+    """:func:`replay_rollout` of one batch of samples (memory O(batch · segment));
+    ``schedule``: (controls per mode (M, steps, n_u), switch feet)."""
+    controls, switch = schedule
     states, warm = _initial_states(mj, data, X0), np.zeros((len(P), mj.nv))
+    modes = np.zeros(len(P), dtype=int)
     labels = _Labels.start(len(P), stop)
     height, _ = foot_kinematics(X0[:, :7] @ mr._TO_MUJOCO.T, np.zeros((len(P), 7)))
     carry = (height, np.zeros(len(P)))
     segment = max(1, SEGMENT_STEPS // check_every) * check_every
-    for start in range(0, len(controls), segment):
+    for start in range(0, controls.shape[1], segment):
         rows = np.flatnonzero(labels.running)
         if rows.size == 0:
             break
-        seg, states[rows], warm[rows] = _roll(mj, data, P, rows, states[rows], warm[rows],
-                                              controls[start:start + segment])
+        seg, states[rows], warm[rows], modes[rows] = _roll(
+            mj, data, P, rows, (states[rows], warm[rows], modes[rows]),
+            (controls[:, start:start + segment], switch))
         _label_segment(labels, seg, (carry[0][rows], carry[1][rows]), check_every,
                        mj.opt.timestep, settings)
         carry[0][rows], carry[1][rows] = seg.height[:, -1], seg.time[:, -1]
@@ -246,22 +251,30 @@ def _initial_states(mj, data, X0: np.ndarray) -> np.ndarray:
     return out
 
 
-def _roll(mj, data, P, rows, states, warm, controls):
-    """Roll the samples ``rows`` (parameters ``P[rows]``) over ``controls`` from ``states``
-    with the solver warm starts ``warm``; returns the recorded :class:`_Segment` and the
-    final states and warm starts."""
+def _roll(mj, data, P, rows, start, schedule):
+    """Roll the samples ``rows`` (parameters ``P[rows]``) over a segment from ``start`` =
+    (states, solver warm starts, modes) under ``schedule`` = (the segment's controls per mode
+    (M, S, n_u), switch feet); returns the recorded :class:`_Segment` and the final states,
+    warm starts and modes."""
     from mujoco import rollout
 
-    steps = len(controls)
+    states, warm, modes = start
+    controls, switch = schedule
+    steps = controls.shape[1]
     out = np.empty((len(rows), steps, states.shape[1]))
     sens = np.empty((len(rows), steps, mj.nsensordata))
-    final_warm = np.empty_like(warm)
+    final_warm, final_mode = np.empty_like(warm), np.empty_like(modes)
     with rollout.Rollout(nthread=0) as runner:
         for i, s in enumerate(rows):
             mr.set_parameters(mj, P[s])
-            runner.rollout([mj], [data], states[i:i + 1], controls[None], nstep=steps,
-                           initial_warmstart=warm[i:i + 1], state=out[i:i + 1],
-                           sensordata=sens[i:i + 1], skip_checks=True)
+
+            def run(ctrl):
+                runner.rollout([mj], [data], states[i:i + 1], ctrl[None], nstep=steps,
+                               initial_warmstart=warm[i:i + 1], state=out[i:i + 1],
+                               sensordata=sens[i:i + 1], skip_checks=True)
+                return sens[i].reshape(steps, 2, 4)[:, :, 0] > 0
+
+            final_mode[i] = _roll_modes(run, controls, switch, int(modes[i]))
             final_warm[i] = data.qacc_warmstart
     nq = mj.nq
     qpos, qvel = out[:, :, 1:1 + nq], out[:, :, 1 + nq:1 + nq + mj.nv]
@@ -270,4 +283,23 @@ def _roll(mj, data, P, rows, states, warm, controls):
     sens = sens.reshape(len(rows), steps, 2, 4)
     force = sens[..., 1:] * np.array([1.0, -1.0, -1.0])
     seg = _Segment(rows, out[:, :, 0], sens[..., 0] > 0, force, height, speed)
-    return seg, out[:, -1], final_warm
+    return seg, out[:, -1], final_warm, final_mode
+
+
+def _roll_modes(run, controls, switch, mode: int) -> int:
+    """One sample's segment under the mode schedule: ``run(ctrl)`` rolls the segment from its
+    start (state and warm start) and returns the feet found on the floor at each step's
+    start (S, 2); a step whose start has the next planned touchdown's foot down takes the next
+    mode's controls from that step on and the segment is rolled again from its start (the
+    steps before are the same, the warm start exact).  Returns the mode at the end."""
+    ctrl = controls[mode]
+    found, first = run(ctrl), 0
+    while mode < len(switch):
+        hits = np.flatnonzero(found[first:, switch[mode]])
+        if hits.size == 0:
+            break
+        first += int(hits[0])
+        mode = mr.advance_mode(mode, switch, lambda foot: bool(found[first, foot]))
+        ctrl = np.concatenate([ctrl[:first], controls[mode, first:]])
+        found = run(ctrl)
+    return mode

@@ -207,3 +207,75 @@ def test_a_failed_sample_still_records_both_touchdowns():
     assert rep.failure[0] == "impact_slip", rep.failure
     assert np.isfinite(rep.touchdowns[0]).all(), rep.touchdowns
     assert rep.touchdowns[0, 0] < rep.touchdowns[0, 1]
+
+
+def _per_mode_plan(flight_scale: float):
+    """The zero-guard plan with one constant input per mode (0 in flight, the front legs'
+    torques in front stance, the rear legs' in double stance), its flight planned
+    ``flight_scale`` times as long (the double stance shortened by as much: the same
+    horizon), without checks (the accurate replay goes on to the horizon's end)."""
+    from dataclasses import replace
+
+    problem, plan = _zero_guard_plan()
+    flight, front, _ = np.diff(plan.mode_starts)
+    durations = (flight * flight_scale, front, 0.03 + flight * (1.0 - flight_scale))
+    inputs = (np.zeros(4), np.array([0.4, -0.4, 0.0, 0.0]), np.array([0.0, 0.0, 0.4, -0.4]))
+    return problem, replace(
+        plan, dts=tuple(d / n for d, n in zip(durations, plan.intervals)),
+        inputs=tuple(np.tile(u, (n, 1)) for u, n in zip(inputs, plan.intervals)),
+        checks=(), impacts=())
+
+
+@pytest.mark.parametrize("flight_scale", [0.7, 1.3])
+def test_inputs_follow_the_mode_the_robot_is_in(flight_scale):
+    """PROBLEMS.md's input model: the touchdown later (flight planned 0.7 times as long) or
+    earlier (1.3 times) than planned, the mode schedule gives each mode's inputs from the step
+    its foot touches in MuJoCo: the touchdowns are the project's accurate replay's (which
+    follows that model) to MuJoCo's step (at most 2 h: the contact found at a step's start,
+    recorded at its end) and do not depend on the planned flight; the time schedule's differ
+    by more than 0.1 ms.  The fast replay and the step loop agree sample for sample."""
+    from dataclasses import replace
+
+    from sqp_robust.analysis import mujoco_rollout as fr
+    from sqp_robust.compiled.model import load_model
+    from sqp_robust.replays.engine import replay
+    from sqp_robust.replays.options import IntegratorOptions
+
+    problem, plan = _per_mode_plan(flight_scale)
+    p = problem.p_nominal[None]
+    accurate = replay(load_model("planar_quadruped"), plan, p, record=False,
+                      options=IntegratorOptions())
+    assert not accurate.failed[0] and np.isfinite(accurate.switch_times[0]).all()
+    h = 1e-5
+    mode = mr.ContactSettings(timestep=h)
+    by_mode = fr.replay_rollout(plan, p, settings=mode, stop=False)
+    by_time = fr.replay_rollout(plan, p, settings=replace(mode, schedule="time"), stop=False)
+    error = by_mode.touchdowns[0] - accurate.switch_times[0]
+    assert np.all(np.abs(error) <= 2 * h), error
+    assert np.max(np.abs(by_time.touchdowns[0] - accurate.switch_times[0])) > 1e-4
+    _, planned = _per_mode_plan(1.0)
+    as_planned = fr.replay_rollout(planned, p, settings=mode, stop=False)
+    np.testing.assert_allclose(by_mode.touchdowns, as_planned.touchdowns, rtol=0, atol=1e-12)
+    from sqp_robust.analysis.sampling import sample_parameters
+
+    P = sample_parameters(problem.p_nominal, problem.delta_max, 3, "ellipsoid", 5)
+    coarse = mr.ContactSettings(timestep=5e-5)
+    old = mr.replay_in_mujoco(plan, P, settings=coarse, stop=False)
+    new = fr.replay_rollout(plan, P, settings=coarse, stop=False)
+    assert list(new.failure) == list(old.failure)
+    np.testing.assert_array_equal(new.failure_time, old.failure_time)
+    np.testing.assert_array_equal(new.touchdowns, old.touchdowns)
+    np.testing.assert_allclose(new.impulses, old.impulses, rtol=1e-12, atol=1e-15)
+
+
+def test_mode_schedule_needs_the_quadrupeds_modes():
+    from dataclasses import replace
+
+    _, plan = _zero_guard_plan()
+    with pytest.raises(ValueError, match="knows the modes"):
+        mr.input_schedules(replace(plan, modes=("flight", "hop", "double_stance")), 1e-4)
+    with pytest.raises(ValueError, match="'mode' or 'time'"):
+        mr.input_schedules(plan, 1e-4, "clock")
+    times, inputs, switch = mr.input_schedules(plan, 1e-4, "time")
+    assert inputs.shape[0] == 1 and switch == ()
+    assert mr.input_schedules(plan, 1e-4)[2] == (0, 1)
