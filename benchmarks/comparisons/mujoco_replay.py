@@ -3,7 +3,7 @@
     python -m benchmarks.comparisons.mujoco_replay NAME=RESULT.json [NAME=RESULT.json …]
         [--samples 625] [--seeds 0] [--check-every 10] [--timestep 5e-5]
         [--settings coulomb,sticking] [--impedance D] [--time-constant TC] [--compare N]
-        [--schedule mode|time] [--json OUT]
+        [--schedule mode|time] [--liftoff-height H] [--no-validation] [--json OUT]
 
 Prints the validation of the MJCF against the project's dynamics first (flight accelerations at
 200 random states, inputs and parameters; each plan's touchdown times at nominal parameters,
@@ -19,6 +19,10 @@ the nominal ratios alone).
 ``--schedule``: the inputs under the project's input model (``mode``, the default: the input of
 the mode the robot is in) or by time alone (``time``, every count before 2026-12-25); the
 validation's touchdown times use it too.
+
+``--liftoff-height H``: a planted foot without contact is a liftoff only when it is higher
+than H (m) above the floor (``ContactSettings.liftoff_height``; default: at any step without
+contact).  ``--no-validation``: skip the validation lines and the nominal ratios.
 
 ``--compare N``: also replays the first N samples of each plan and setting (first seed) with
 the step-by-step Python loop (``mujoco_replay.replay_in_mujoco``), prints both replays'
@@ -98,27 +102,36 @@ def main(argv=None) -> int:
     parser.add_argument("--time-constant", type=float, default=None,
                         help="solref's time constant (default 2e-4 s)")
     parser.add_argument("--schedule", choices=("mode", "time"), default="mode")
+    parser.add_argument("--liftoff-height", type=float, default=None)
+    parser.add_argument("--no-validation", action="store_true")
     parser.add_argument("--compare", type=int, default=0, metavar="N")
     parser.add_argument("--json", metavar="OUT")
     args = parser.parse_args(argv)
     problem = load_problem("planar_quadruped")
     seeds = [int(s) for s in args.seeds.split(",")]
-    print(f"flight accelerations, 200 random states: max relative error {flight_check():.2e}")
+    if not args.no_validation:
+        print(f"flight accelerations, 200 random states: max relative error "
+              f"{flight_check():.2e}")
     table = []
     for item in args.results:
         name, path = item.split("=", 1)
         result = json.load(open(path))
         plan = ReplayPlan.from_result(result, problem)
         print(f"{name} (cost {result['cost']:.5f}):")
-        validation(plan, problem, args.schedule)
+        if not args.no_validation:
+            validation(plan, problem, args.schedule)
         for label in args.settings.split(","):
-            nominal = replay_rollout(plan, problem.p_nominal[None], stop=False,
-                                     settings=replace(contact_settings(label, 1e-5),
-                                                      schedule=args.schedule))
-            imp = nominal.impulses[0]
-            ratios = np.hypot(imp[:, 1], imp[:, 2]) / imp[:, 0]
-            print(f"  {label}: nominal impulse ratio front {ratios[0]:.3f}, rear {ratios[1]:.3f}")
-            settings = replace(contact_settings(label, args.timestep), schedule=args.schedule)
+            ratios = np.full(2, np.nan)
+            if not args.no_validation:
+                nominal = replay_rollout(plan, problem.p_nominal[None], stop=False,
+                                         settings=replace(contact_settings(label, 1e-5),
+                                                          schedule=args.schedule))
+                imp = nominal.impulses[0]
+                ratios = np.hypot(imp[:, 1], imp[:, 2]) / imp[:, 0]
+                print(f"  {label}: nominal impulse ratio front {ratios[0]:.3f}, "
+                      f"rear {ratios[1]:.3f}")
+            settings = replace(contact_settings(label, args.timestep), schedule=args.schedule,
+                               liftoff_height=args.liftoff_height)
             if args.impedance is not None:
                 settings = replace(settings, impedance=args.impedance)
             if args.time_constant is not None:
@@ -142,6 +155,7 @@ def main(argv=None) -> int:
                               "timestep": settings.timestep, "impedance": settings.impedance,
                               "time_constant": settings.time_constant,
                               "schedule": settings.schedule,
+                              "liftoff_height": settings.liftoff_height,
                               "wall_s": wall, "cpu_s": cpu})
             if args.compare:
                 compare(plan, problem, settings, args.compare, seeds[0], args.check_every)

@@ -43,7 +43,12 @@ class ContactSettings:
     next planned mode at the first step whose start has that mode's new foot on the floor —
     at the check period's start time, clamped into the mode's planned interval: its first
     input before it, its last after it) or ``"time"`` (the planned mode's input at the
-    period's start, whatever the robot does; the replay of every count before 2026-12-25)."""
+    period's start, whatever the robot does; the replay of every count before 2026-12-25).
+    ``liftoff_height``: a planted foot without contact is ``{foot}_liftoff`` only when it is
+    higher than this above the floor (a step without contact below it is a contact flicker:
+    not a failure, not checked for slip); None: at any step without contact (the default;
+    docs/notes/2026-12-25-mujoco-planar.md shows the nanometre flickers this counts at a
+    hard contact)."""
 
     timestep: float = 1e-5
     time_constant: float = 2e-4
@@ -54,6 +59,7 @@ class ContactSettings:
     force_ratio: Optional[float] = None   # also a slip: |F_t| > this · F_n (sticking runs)
     impedance: Optional[float] = None     # solimp d_0 = d_width; None: MuJoCo's (0.9, 0.95)
     schedule: str = "mode"                # the inputs' schedule: "mode" or "time" (below)
+    liftoff_height: Optional[float] = None   # m; None: any step without contact is a liftoff
 
 
 CONTACT_SETTINGS = ContactSettings()
@@ -344,7 +350,9 @@ def _leg_event(mj, data, settings, leg, ids, feet: _Feet, jac, f6, dt: float):
             np.hypot(*feet.impulse[leg, 1:]) > ratio * feet.impulse[leg, 0]:
         return "impact_slip"
     if force is None:
-        return f"{name}_liftoff"
+        high = settings.liftoff_height is None or \
+            data.site_xpos[site][2] > settings.liftoff_height      # at the step's start
+        return f"{name}_liftoff" if high else None
     mujoco.mj_jacSite(mj, data, jac, None, site)
     slips = abs(float(jac[0] @ data.qvel)) > settings.slip_speed or (
         ratio is not None and np.hypot(*force[1:]) > ratio * force[0])

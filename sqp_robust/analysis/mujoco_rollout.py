@@ -144,9 +144,11 @@ def _check(labels: _Labels, seg: _Segment, n: int, mask: np.ndarray, dt: np.ndar
                 (np.hypot(imp[:, 1], imp[:, 2]) > ratio * imp[:, 0])
             labels.report(rows[kick], "impact_slip", t[kick])
             done, go = done | kick, go & ~kick
-        lift = go & ~has
+        off = go & ~has
+        lift = off if settings.liftoff_height is None else \
+            off & (seg.height[:, n, leg] > settings.liftoff_height)
         labels.report(rows[lift], f"{name}_liftoff", t[lift])
-        done, go = done | lift, go & ~lift
+        done, go = done | off, go & ~off
         f = seg.force[:, n, leg]
         slips = np.abs(seg.speed[:, n, leg]) > settings.slip_speed
         if ratio is not None:

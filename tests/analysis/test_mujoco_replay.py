@@ -279,3 +279,35 @@ def test_mode_schedule_needs_the_quadrupeds_modes():
     times, inputs, switch = mr.input_schedules(plan, 1e-4, "time")
     assert inputs.shape[0] == 1 and switch == ()
     assert mr.input_schedules(plan, 1e-4)[2] == (0, 1)
+
+
+def test_liftoff_height_still_counts_a_foot_that_leaves():
+    """``liftoff_height``: the front leg driven up in front stance (hip −3, knee +3 N m) leaves
+    the floor — ``front_liftoff`` with and without the threshold, with it once the foot is
+    0.1 mm up (later, within 1 ms); the step loop and the fast replay agree with the
+    threshold, here and at parameter samples of the zero-guard plan."""
+    from dataclasses import replace
+
+    from sqp_robust.analysis import mujoco_rollout as fr
+    from sqp_robust.analysis.sampling import sample_parameters
+
+    problem, plan = _per_mode_plan(1.0)
+    inputs = list(plan.inputs)
+    inputs[1] = np.tile([-3.0, 3.0, 0.0, 0.0], (plan.intervals[1], 1))
+    plan = replace(plan, inputs=tuple(inputs))
+    p = problem.p_nominal[None]
+    settings = mr.ContactSettings(timestep=5e-5)
+    raised = replace(settings, liftoff_height=1e-4)
+    any_gap = fr.replay_rollout(plan, p, settings=settings)
+    gap = fr.replay_rollout(plan, p, settings=raised)
+    assert any_gap.failure[0] == gap.failure[0] == "front_liftoff"
+    assert any_gap.failure_time[0] < gap.failure_time[0] < any_gap.failure_time[0] + 1e-3
+    loop = mr.replay_in_mujoco(plan, p, settings=raised)
+    assert loop.failure[0] == "front_liftoff" and loop.failure_time[0] == gap.failure_time[0]
+    zero_problem, zero_plan = _zero_guard_plan()
+    P = sample_parameters(zero_problem.p_nominal, zero_problem.delta_max, 4, "ellipsoid", 3)
+    old = mr.replay_in_mujoco(zero_plan, P, settings=raised, stop=False)
+    new = fr.replay_rollout(zero_plan, P, settings=raised, stop=False)
+    assert list(new.failure) == list(old.failure)
+    np.testing.assert_array_equal(new.failure_time, old.failure_time)
+    np.testing.assert_array_equal(new.touchdowns, old.touchdowns)
