@@ -82,8 +82,18 @@ def separation(tr: dict, window: float) -> dict:
     e = s + back[0] if back.size else len(t)
     lost = ~front[s:]
     return dict(t_rear=t_rear, start=t[s] - t_rear, steps=e - s, duration=(e - s) * h,
+                at=t[s], force_before=float(tr["fn"][s - 1]),
                 height=float(tr["z"][s:e].max()), vz=float(tr["vz"][s]),
                 total_off=float(lost.sum() * h), max_height=float(tr["z"][s:].max()))
+
+
+def _nearest(record, values: np.ndarray, when) -> float:
+    """The recorded value (in mode) nearest in time to ``when`` (NaN: none)."""
+    if when is None or not np.isfinite(values).any():
+        return np.nan
+    t = np.broadcast_to(record.t, record.in_mode.shape[1:]).reshape(-1)
+    t = np.where(np.isfinite(values), t, np.inf)
+    return float(values[np.argmin(np.abs(t - when))])
 
 
 def main(argv=None) -> int:
@@ -115,9 +125,10 @@ def main(argv=None) -> int:
     double = acc.modes[2]
     fz = np.where(double.in_mode, double.constraints[..., double.constraint_names.index(
         "front_Fz")], np.nan).reshape(len(picked), -1)
-    print("sample | MuJoCo: label time − t_rear ms; first step without contact − t_rear ms, off steps, off ms, max gap um, vz mm/s, "
-          "total off ms, max gap later um, front Λ_n(rear window) N s, min F_n(rear window) N"
-          " | project: label, Λ_z front at rear impact N s, min front_Fz double stance N")
+    print("sample | MuJoCo: label time − t_rear ms; first step without contact − t_rear ms, off steps, off ms, max gap nm, vz mm/s, "
+          "total off ms, max gap later nm, F_n the step before N, front Λ_n(rear window) N s, "
+          "min F_n(rear window) N | project: label, Λ_z front at rear impact N s, min front_Fz "
+          "double stance N, front_Fz at the recorded point nearest the first flicker N")
     window = settings.impact_window
     for row, s in enumerate(picked):
         tr = trace(plan, P[s], plan.x0 if X0 is None else X0[s], settings, args.check_every)
@@ -127,10 +138,12 @@ def main(argv=None) -> int:
         fmin = float(tr["fn"][w].min()) if w.any() else np.nan
         print(f"{s:4d} | {1e3 * (rep.failure_time[s] - sep['t_rear']):+.2f}; "
               f"{1e3 * sep['start']:+.3f}, {sep.get('steps', 0)}, "
-              f"{1e3 * sep.get('duration', np.nan):.3f}, {1e6 * sep.get('height', np.nan):.2f}, "
+              f"{1e3 * sep.get('duration', np.nan):.3f}, {1e9 * sep.get('height', np.nan):.3f}, "
               f"{1e3 * sep.get('vz', np.nan):+.2f}, {1e3 * sep.get('total_off', np.nan):.3f}, "
-              f"{1e6 * sep.get('max_height', np.nan):.2f}, {lam:.5f}, {fmin:.3f} | "
-              f"{acc.failure[row]}, {lam_z[row]:.5f}, {np.nanmin(fz[row]):.3f}", flush=True)
+              f"{1e9 * sep.get('max_height', np.nan):.3f}, {sep.get('force_before', np.nan):.2f}, "
+              f"{lam:.5f}, {fmin:.3f} | {acc.failure[row]}, {lam_z[row]:.5f}, "
+              f"{np.nanmin(fz[row]):.3f}, {_nearest(double, fz[row], sep.get('at')):.3f}",
+              flush=True)
     return 0
 
 
