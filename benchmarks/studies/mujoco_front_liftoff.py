@@ -125,7 +125,8 @@ def main(argv=None) -> int:
     double = acc.modes[2]
     fz = np.where(double.in_mode, double.constraints[..., double.constraint_names.index(
         "front_Fz")], np.nan).reshape(len(picked), -1)
-    print("sample | MuJoCo: label time − t_rear ms; first step without contact − t_rear ms, off steps, off ms, max gap nm, vz mm/s, "
+    print("sample | MuJoCo: label time − t_rear ms; first step without contact − t_rear ms, "
+          "off steps, off ms, max gap nm, vz mm/s, "
           "total off ms, max gap later nm, F_n the step before N, front Λ_n(rear window) N s, "
           "min F_n(rear window) N | project: label, Λ_z front at rear impact N s, min front_Fz "
           "double stance N, front_Fz at the recorded point nearest the first flicker N")
