@@ -14,7 +14,9 @@ group                 expressions
 ``<mode>_J``          contact Jacobian J_c(q), row-major flattened (modes with contacts)
 ``<mode>_Jdqd``       contact acceleration bias J̇_c(q, q̇) q̇ (modes with contacts)
 ``<mode>_c``          the mode's constraint functions c(x, u, p, t[, λ])
-``<a>_to_<b>_guard``  the guard g(x, u, p, t) with u the input before the switch
+``<a>_to_<b>_guard``  the guard g(x, u, p, t[, λ]) with u the input before the switch; λ
+                      the source mode's contact forces when the guard uses them
+                      (``META`` transition ``guard_forces``: a liftoff guard ``foot_Fz``)
 ``<a>_to_<b>_reset``  the explicit reset map T(x, u, p, t)
 ``<a>_to_<b>_c``      a plastic impact's constraints c(x, u, p, t, Λ) (when it has any)
 ====================  ==================================================================
@@ -84,6 +86,8 @@ def metadata(model: HybridModel) -> dict:
         else:
             kind = "explicit"
         entry = {"source": tr.source, "target": tr.target, "reset": kind}
+        if model.guard_force_symbols(tr):   # only then: the code of other models is unchanged
+            entry["guard_forces"] = True
         if tr.constraints:      # only then: the code of models without them is unchanged
             entry.update(constraints=list(tr.constraint_names),
                          impulses=[str(s) for s in model.transition_impulse_symbols(tr)])
@@ -176,7 +180,9 @@ def _dynamics_functions(model: HybridModel) -> list[str]:
 def _transition_groups(model: HybridModel, tr) -> list[tuple[str, sp.Matrix, list, str]]:
     y = argument_symbols(model)
     stem = f"{tr.source}_to_{tr.target}"
-    groups = [(f"{stem}_guard", sp.Matrix([tr.guard]), y, f"guard of {tr.source}->{tr.target}")]
+    forces = list(model.guard_force_symbols(tr))     # a guard on the source mode's forces
+    groups = [(f"{stem}_guard", sp.Matrix([tr.guard]), y + forces,
+               f"guard of {tr.source}->{tr.target}")]
     if not isinstance(tr.reset, (PlasticImpact, str)):
         groups.append((f"{stem}_reset", sp.Matrix(tr.reset), y,
                        f"reset map of {tr.source}->{tr.target}"))

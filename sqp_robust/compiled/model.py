@@ -92,17 +92,33 @@ class CompiledTransition:
         # a plastic impact's own constraints c(y⁻, Λ) and the names of Λ (none: no group)
         self.constraint_names: tuple[str, ...] = tuple(meta.get("constraints", ()))
         self.impulse_names: tuple[str, ...] = tuple(meta.get("impulses", ()))
+        # a guard on the source mode's contact forces: g(y, λ(y)) (a liftoff guard foot_Fz)
+        self.guard_uses_forces: bool = bool(meta.get("guard_forces", False))
         stem = f"{self.source}_to_{self.target}"
         self._guard = group(module, f"{stem}_guard")
         self._c = group(module, f"{stem}_c") if self.constraint_names else None
         self._reset = reset_kind(self.reset_kind, f"model {model.name}, transition "
                                                   f"{self.source}->{self.target}")(self, module)
 
-    def guard(self, y: np.ndarray, order: int = 0) -> Evaluation:
-        """g(y) as a scalar per batch point: value (…,), jac (…, n_y), hess (…, n_y, n_y)."""
-        ev = self._guard(y, order)
+    def guard(self, y: np.ndarray, order: int = 0,
+              forces: Optional[Evaluation] = None) -> Evaluation:
+        """g(y) as a scalar per batch point: value (…,), jac (…, n_y), hess (…, n_y, n_y).
+
+        A guard on contact forces is g(y, λ(y)) with λ the source mode's KKT forces, composed
+        with their first and second derivatives in y as :meth:`CompiledMode.constraints` does
+        (so g_x includes ∂λ/∂x in eqs. 12–15); ``forces``: λ at y if already evaluated."""
+        ev = self._guard_composed(y, order, forces) if self.guard_uses_forces \
+            else self._guard(y, order)
         return Evaluation(ev.value[..., 0], None if ev.jac is None else ev.jac[..., 0, :],
                           None if ev.hess is None else ev.hess[..., 0, :, :])
+
+    def _guard_composed(self, y: np.ndarray, order: int,
+                        forces: Optional[Evaluation]) -> Evaluation:
+        if forces is None or (order >= 1 and forces.jac is None) or \
+                (order >= 2 and forces.hess is None):
+            forces = self.model.mode(self.source).dynamics(y, order)[1]
+        outer = self._guard(np.concatenate([y, forces.value], axis=-1), order)
+        return compose(outer, forces, self.model.n_y, order)
 
     def reset(self, y: np.ndarray, order: int = 0) -> Evaluation:
         """x⁺ = T(y⁻) with derivatives in y⁻ = (x⁻, u⁻, p, t)."""

@@ -427,8 +427,11 @@ def _mode_kernels(module, index: int) -> Optional[ModeKernels]:
 
 def guard_point(model, transition):
     """The jitted ``<source>_to_<target>_guard_point`` of a transition, or None (no compiled
-    kernels for this model, or a module generated before the guards had point functions)."""
-    if transition is None or not is_usable(model):
+    kernels for this model, or a module generated before the guards had point functions, or a
+    guard on contact forces — g(y, λ): the replay's NumPy loop evaluates it, composed with the
+    source mode's forces by ``CompiledTransition.guard``)."""
+    if transition is None or not is_usable(model) or \
+            getattr(transition, "guard_uses_forces", False):
         return None
     return _guard_point(model.module, f"{transition.source}_to_{transition.target}")
 

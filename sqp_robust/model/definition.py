@@ -215,6 +215,14 @@ class HybridModel:
             return ()
         return tuple(s for c in mode.dynamics.contacts for s in self.contact_force_symbols(c))
 
+    def guard_force_symbols(self, tr: "Transition") -> tuple[sp.Symbol, ...]:
+        """λ of a guard on contact forces: the source mode's force symbols (all of them, in
+        :meth:`mode_force_symbols` order) when the guard uses any, else () — a liftoff guard
+        ``foot_Fz`` is g(y, λ(y)) with λ the source mode's contact forces."""
+        forces = self.mode_force_symbols(self.mode(tr.source))
+        used = set(sp.sympify(tr.guard).free_symbols)
+        return forces if used & set(forces) else ()
+
 
 def _as_column(expr, what: str) -> sp.Matrix:
     try:
@@ -396,7 +404,9 @@ def _validate_transition(model: HybridModel, tr: Transition, base: set, names: l
     for end in (tr.source, tr.target):
         if end not in names:
             raise ModelError(f"{where}: unknown mode {end!r} (modes: {names})")
-    _check_symbols(tr.guard, base, f"{where} guard")
+    source = model.mode(tr.source)
+    _check_symbols(tr.guard, base | set(model.mode_force_symbols(source)), f"{where} guard",
+                   _force_hint(model, source))
     if isinstance(tr.reset, PlasticImpact):
         target = model.mode(tr.target)
         if not isinstance(target.dynamics, (LagrangianDynamics, Rigid3dDynamics)):
