@@ -69,14 +69,21 @@ class CompiledMode:
             return self.field.dynamics(y, order, kkt)
         return self.field.dynamics(y, order)
 
+    def forces(self, y: np.ndarray, order: int,
+               forces: Optional[Evaluation] = None) -> Evaluation:
+        """λ(y) to ``order`` in y: ``forces`` when it carries the derivatives asked for, else
+        evaluated (the KKT solve of the dynamics)."""
+        if forces is None or (order >= 1 and forces.jac is None) or \
+                (order >= 2 and forces.hess is None):
+            forces = self.dynamics(y, order)[1]
+        return forces
+
     def constraints(self, y: np.ndarray, order: int = 0,
                     forces: Optional[Evaluation] = None) -> Evaluation:
         """The mode's constraint functions at y (…, n_y) with derivatives in y."""
         if not self.contacts:
             return self._c(y, order)
-        if forces is None or (order >= 1 and forces.jac is None) or \
-                (order >= 2 and forces.hess is None):
-            forces = self.dynamics(y, order)[1]
+        forces = self.forces(y, order, forces)
         outer = self._c(np.concatenate([y, forces.value], axis=-1), order)
         return compose(outer, forces, self.model.n_y, order)
 
@@ -114,9 +121,7 @@ class CompiledTransition:
 
     def _guard_composed(self, y: np.ndarray, order: int,
                         forces: Optional[Evaluation]) -> Evaluation:
-        if forces is None or (order >= 1 and forces.jac is None) or \
-                (order >= 2 and forces.hess is None):
-            forces = self.model.mode(self.source).dynamics(y, order)[1]
+        forces = self.model.mode(self.source).forces(y, order, forces)
         outer = self._guard(np.concatenate([y, forces.value], axis=-1), order)
         return compose(outer, forces, self.model.n_y, order)
 
