@@ -226,3 +226,26 @@ def test_the_replay_detects_the_liftoff(compiled, integrator):
         expected.append(_liftoff_time(p)[0])
     tol = 1e-6 if integrator == "accurate" else 5e-3
     np.testing.assert_allclose(out.switch_times[:, 0], expected, atol=tol)
+
+
+@pytest.mark.slow
+def test_jumping_leg_example_liftoff_guard():
+    """examples/jumping_leg.py: its liftoff guard foot_Fz is the push mode's KKT normal force,
+    with exact derivatives, at the problem's crouch (the foot on the ground at x = 0)."""
+    import json
+    from pathlib import Path
+
+    from sqp_robust.compiled.usermodel import load_model_file
+
+    examples = Path(__file__).resolve().parents[2] / "examples"
+    model = load_model_file(examples / "jumping_leg.py")
+    x0 = np.array(json.loads((examples / "jumping_leg.json").read_text())["x0"])
+    tr = model.transition("push", "flight")
+    assert tr.guard_uses_forces
+    y = model.stack(x0 + 0.01 * np.arange(10), [0.5, -6.0], model.nominal_parameters, 0.0)
+    ev = tr.guard(y, 2)
+    np.testing.assert_allclose(ev.value, model.mode("push").dynamics(y)[1].value[1], rtol=1e-12)
+    jac = central_differences(lambda v: tr.guard(v, 0).value, y, 1e-6)
+    np.testing.assert_allclose(ev.jac, jac, rtol=1e-6, atol=1e-6)
+    hess = central_differences(lambda v: tr.guard(v, 1).jac, y, 1e-5)
+    np.testing.assert_allclose(ev.hess, hess, rtol=1e-5, atol=1e-5)
