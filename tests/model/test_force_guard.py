@@ -242,6 +242,8 @@ def test_jumping_leg_example_liftoff_guard():
     x0 = np.array(json.loads((examples / "jumping_leg.json").read_text())["x0"])
     tr = model.transition("push", "flight")
     assert tr.guard_uses_forces
+    from sqp_robust import kernels
+    assert kernels.guard_point(model, tr) is None      # the replay's NumPy loop evaluates it
     y = model.stack(x0 + 0.01 * np.arange(10), [0.5, -6.0], model.nominal_parameters, 0.0)
     ev = tr.guard(y, 2)
     np.testing.assert_allclose(ev.value, model.mode("push").dynamics(y)[1].value[1], rtol=1e-12)
