@@ -22,6 +22,8 @@ import numpy as np
 from sqp_robust.compiled.model import CompiledModel, load_model
 
 TUBE_NORMS = ("ellipsoid", "box")
+# the constructions of an event-timing window's early side (``tube.early_branch``)
+EARLY_BRANCHES = ("post_backward", "reset_forward")
 FORMULATIONS = ("nominal", "robust", "zero_order")
 SOLVE_MODES = FORMULATIONS   # the 0.1 name (sqp_robust.problem.SOLVE_MODES warns; removed in 0.4)
 
@@ -142,7 +144,12 @@ class TubeOptions:
     constraint rows, re-solved until none fails (:mod:`sqp_robust.solver.refinement`);
     ``impact_cone``: the constraints of every planned impact's transition (the friction cone
     of its impulse Λ, issue 37) as rows tightened by their tube
-    (:mod:`sqp_robust.tubes.impact_rows`), and checked by the replay.  In a problem file: ``"tube": {"norm": "ellipsoid", …}``; ``"tube": "ellipsoid"`` (a norm
+    (:mod:`sqp_robust.tubes.impact_rows`), and checked by the replay; ``early_branch``: the
+    construction of an event-timing window's early side, ``"post_backward"`` (the post mode
+    run backwards from the reset state, eqs. 18–20) or ``"reset_forward"`` (the ante branch
+    reset at τ − φρ_τ, eqs. 12–13: the early system just after its own touchdown,
+    :func:`sqp_robust.tubes.continuous.reset_forward_branch`); either is the contact-robust
+    tube (:attr:`name`).  In a problem file: ``"tube": {"norm": "ellipsoid", …}``; ``"tube": "ellipsoid"`` (a norm
     alone) is the paper's tube.
     """
 
@@ -153,8 +160,14 @@ class TubeOptions:
     second_order: bool = True
     scenarios: bool = False
     impact_cone: bool = True
+    early_branch: str = "post_backward"
 
     first_order = _FirstOrder()
+
+    def __post_init__(self):
+        if self.early_branch not in EARLY_BRANCHES:
+            raise ValueError(f"early_branch: expected one of {', '.join(EARLY_BRANCHES)}, "
+                             f"got {self.early_branch!r}")
 
     @classmethod
     def _paper(cls) -> "TubeOptions":
@@ -172,7 +185,8 @@ class TubeOptions:
         aside) or ``custom`` (some of the contact-robust tube's parts)."""
         if self.is_first_order:
             return "first-order"
-        if replace(self, scenarios=False, radius_scale=1.0) == TubeOptions():
+        if replace(self, scenarios=False, radius_scale=1.0,
+                   early_branch=TubeOptions.early_branch) == TubeOptions():
             return "contact-robust"
         return "custom"
 

@@ -16,6 +16,7 @@ from sqp_robust.compiled.model import CompiledModel, load_model
 from sqp_robust.models import UnknownModelError
 from sqp_robust.problem.description import (
     CONTACT_ROBUST_TUBE,
+    EARLY_BRANCHES,
     GLOBALISATIONS,
     HESSIANS,
     MAX_INTERVALS,
@@ -280,7 +281,7 @@ def problem_from_dict(data: Any, source: str = "", model: Optional[CompiledModel
 def parse_tube(tube: Any) -> tuple[str, TubeOptions]:
     """``"ellipsoid"`` / ``"box"`` (the paper's first-order tube) or an object
     {norm, between_points, event_timing, window_points, radius_scale, second_order,
-    scenarios} whose missing keys take the contact-robust tube's values (``TubeOptions()``);
+    scenarios, impact_cone, early_branch} whose missing keys take the contact-robust tube's values (``TubeOptions()``);
     a problem without ``tube`` has the contact-robust tube (:data:`CONTACT_ROBUST_TUBE`)."""
     if isinstance(tube, dict):
         check_keys(tube, {"norm"} | set(TubeOptions.__dataclass_fields__), "tube")
@@ -300,6 +301,11 @@ def parse_tube(tube: Any) -> tuple[str, TubeOptions]:
         flags[key] = tube.get(key, getattr(default, key))
         if not isinstance(flags[key], bool):
             raise ProblemError(f"tube.{key}", f"expected true or false, got {kind_of(flags[key])}")
+    early = tube.get("early_branch", default.early_branch)
+    if not isinstance(early, str) or early not in EARLY_BRANCHES:
+        shown = repr(short(early)) if isinstance(early, str) else kind_of(early)
+        raise ProblemError("tube.early_branch",
+                           f"expected one of {', '.join(map(repr, EARLY_BRANCHES))}, got {shown}")
     scale = json_number(tube.get("radius_scale", default.radius_scale), "tube.radius_scale")
     if scale < 1.0:
         raise ProblemError("tube.radius_scale", f"must be at least 1, got {number_text(scale)}")
@@ -309,7 +315,7 @@ def parse_tube(tube: Any) -> tuple[str, TubeOptions]:
         flags["event_timing"],
         json_integer(tube.get("window_points", default.window_points), "tube.window_points", 1,
                      64),
-        scale, flags["second_order"], flags["scenarios"], flags["impact_cone"])
+        scale, flags["second_order"], flags["scenarios"], flags["impact_cone"], early)
 
 
 def _parse_modes(modes_raw: Any, compiled: CompiledModel) -> tuple[ModeSpec, ...]:

@@ -23,6 +23,14 @@ sequence.  Two gaps remain (issue 12):
   longer than the plan's sub-step of that mode (M = 1 while φρ_τ ≤ h): the window is as
   accurate as the plan (one step over a wide window diverges on stiff dynamics).  M is
   piecewise constant in z; the derivatives are exact for the M in use.
+  The early side has two constructions (``tube.early_branch``): ``post_backward`` (the above,
+  eqs. 18–20) and ``reset_forward`` — the early system taken from its own touchdown: the
+  ante mode's switch state backwards by φρ_τ (the ante mode's last input: within the last
+  interval, the plan itself), the transition's reset there with the sensitivity of the
+  touchdown state (eq. 13 at the touchdown instant), giving the post-mode state just after
+  an early touchdown at τ − φρ_τ (:func:`reset_forward_branch`).  Where the post mode
+  is strongly damped (a swing leg's PD law), its backward branch grows like e^{(K_d/I)ρ_τ}
+  and describes no system of the set; the reset-forward points do.
 
 A constraint that is the guard itself (the guard foot's height, zero at the switch by
 construction) is not imposed on the ante branch: past τ it is negative on the extension, and
@@ -38,8 +46,9 @@ import numpy as np
 
 from sqp_robust.compiled.model import CompiledModel, Evaluation
 from sqp_robust.kernels import kkt_solver
+from sqp_robust.problem.description import EARLY_BRANCHES
 from sqp_robust.problem.uncertainty import UncertaintySet
-from sqp_robust.simulation.flow import RK4_NODES, RK4_WEIGHTS
+from sqp_robust.simulation.flow import RK4_NODES, RK4_WEIGHTS, derivative_order, y_tangent
 from sqp_robust.simulation.trajectory import DecisionTangents, ModeTrajectory, PlannedTrajectory
 from sqp_robust.tubes.path import PathConstraint, constraint_tubes
 
@@ -280,27 +289,98 @@ def switch_time_tube(model: CompiledModel, traj: PlannedTrajectory, j: int,
 
 
 def window_points(model: CompiledModel, traj: PlannedTrajectory, j: int,
-                  uncertainty: UncertaintySet, fractions: Sequence[float]
+                  uncertainty: UncertaintySet, fractions: Sequence[float],
+                  early_branch: str = "post_backward"
                   ) -> tuple[CheckPoints, CheckPoints, float]:
-    """The extended ante branch at τ + φρ_τ and post branch at τ − φρ_τ of switch j
-    (eqs. 18–19, φ ∈ ``fractions``); also returns ρ_τ."""
+    """The extended ante branch at τ + φρ_τ and the early side at τ − φρ_τ of switch j
+    (φ ∈ ``fractions``): the post branch run backwards (eqs. 18–19, ``post_backward``) or
+    the early systems just after their own touchdown (``reset_forward``,
+    :func:`reset_forward_branch`); also returns ρ_τ."""
+    if early_branch not in EARLY_BRANCHES:
+        raise ValueError(f"early_branch: expected one of {EARLY_BRANCHES}, got {early_branch!r}")
     _, rho, _, rho_z = switch_time_tube(model, traj, j, uncertainty)
     phi = np.asarray(fractions, dtype=float)
-    S = traj.sensitivity.p_select
     out = []
     for post, sign in ((False, 1.0), (True, -1.0)):
-        mt, k, one = _switch_side(model, traj, j, post)
-        rep = (lambda a: None if a is None else np.repeat(a, phi.size, axis=0))
-        start = PointStates(*(rep(getattr(one, f)) for f in PointStates.__dataclass_fields__))
-        h = sign * phi * rho
-        h_z = None
-        if start.x_z is not None:
-            h_z = sign * np.outer(phi, rho_z if rho_z is not None else np.zeros(traj.layout.n_z))
-        M = branch_substeps(float(np.max(np.abs(h), initial=0.0)), mt.dt / traj.layout.substeps)
-        end = sub_stepped_branch(model, mt.name, start, traj.p, S, h, h_z, M)
+        mt, k, _ = _switch_side(model, traj, j, post)
+        if post and early_branch == "reset_forward":
+            end = reset_forward_branch(model, traj, j, phi, rho, rho_z)
+        else:
+            end = _extended_branch(model, traj, j, post, sign * phi, rho, rho_z)
         out.append(CheckPoints(mt.name, mt.index, "post" if post else "ante",
                                np.full(phi.size, k), end, switch=j))
     return out[0], out[1], rho
+
+
+def _extended_branch(model: CompiledModel, traj: PlannedTrajectory, j: int, post: bool,
+                     signed_phi: np.ndarray, rho: float, rho_z: Optional[np.ndarray]
+                     ) -> PointStates:
+    """Switch j's ante (``post`` False) or post side's extended branch at τ + φρ_τ for the
+    signed fractions φ (negative: backwards), with M sub-steps (:func:`branch_substeps`)."""
+    mt, _, one = _switch_side(model, traj, j, post)
+    rep = (lambda a: None if a is None else np.repeat(a, signed_phi.size, axis=0))
+    start = PointStates(*(rep(getattr(one, f)) for f in PointStates.__dataclass_fields__))
+    h = signed_phi * rho
+    h_z = None
+    if start.x_z is not None:
+        h_z = np.outer(signed_phi, rho_z if rho_z is not None else np.zeros(traj.layout.n_z))
+    M = branch_substeps(float(np.max(np.abs(h), initial=0.0)), mt.dt / traj.layout.substeps)
+    return sub_stepped_branch(model, mt.name, start, traj.p, traj.sensitivity.p_select, h,
+                              h_z, M)
+
+
+def reset_forward_branch(model: CompiledModel, traj: PlannedTrajectory, j: int,
+                         phi: np.ndarray, rho: float, rho_z: Optional[np.ndarray]
+                         ) -> PointStates:
+    """Early systems of switch j just after their own touchdown at τ − φρ_τ.
+
+    The ante mode's switch state taken backwards by φρ_τ (its last input and Θ_u held,
+    :func:`_extended_branch`), then the transition's reset there, x⁺ = T(x⁻) (eq. 12), with
+    the sensitivity of the touchdown state at that instant, Θ⁺ = T_x Θ⁻ + T_u Θ_u⁻ + T_θ: eq.
+    13 without its switch-time term (fᵖ − T_x fᵃ − T_t) ∂τ/∂θ, because a system touching down
+    at τ − φρ_τ is reset at that time (the term would move it by (fᵖ − T_x fᵃ − T_t)φρ_τ
+    to the time of the nominal switch; docs/notes/2026-12-25-early-branch.md).  With the
+    z-tangents of x, Θ, t and both inputs; post-mode points with the post mode's first input
+    and its Θ_u, as the post side of eqs. 18–20 uses.  The guard is not evaluated: the
+    transversality of the planned switch is its own row."""
+    back = _extended_branch(model, traj, j, False, -np.asarray(phi, dtype=float), rho, rho_z)
+    ante, post = traj.modes[j], traj.modes[j + 1]
+    tr = model.transition(ante.name, post.name)
+    first = _switch_side(model, traj, j, post=True)[2]
+    item = (lambda a, b: None if a is None else a[b])
+    parts = [_touchdown_reset(model, tr, traj.p, traj.sensitivity.p_select, back.x[b],
+                              back.u[b], float(back.t[b]), back.theta[b], item(back.theta_u, b),
+                              item(back.x_z, b), item(back.u_z, b), item(back.t_z, b),
+                              item(back.theta_z, b), item(back.theta_u_z, b))
+             for b in range(back.x.shape[0])]
+    stack = (lambda i: None if parts[0][i] is None else np.stack([q[i] for q in parts]))
+    rep = (lambda a: None if a is None else np.repeat(a, back.x.shape[0], axis=0))
+    return PointStates(stack(0), stack(1), rep(first.u), back.t, stack(2), stack(3),
+                       rep(first.u_z), back.t_z, rep(first.theta_u), rep(first.theta_u_z))
+
+
+def _touchdown_reset(model: CompiledModel, tr, p, S, x, u, t, P, Pu, x_z, u_z, t_z, P_z, Pu_z):
+    """x⁺ = T(y⁻), Θ⁺ = T_y ∂y⁻/∂θ with ∂y⁻/∂θ = (Θ⁻, Θ_u⁻, S, 0), and their z-derivatives
+    (the chain rule through T's first and second derivatives); Θ⁺_z needs ``P_z``."""
+    xs, us, ps = model.x_slice, model.u_slice, model.p_slice
+    want_tan = x_z is not None
+    T = tr.reset(model.stack(x, u, p, t), derivative_order(True, want_tan, P_z is not None))
+    y_theta = np.zeros((model.n_y, P.shape[1]))
+    y_theta[xs], y_theta[ps] = P, S
+    if Pu is not None:
+        y_theta[us] = Pu
+    theta = T.jac @ y_theta
+    if not want_tan:
+        return T.value, theta, None, None
+    y_z = y_tangent(model, x_z, u_z, t_z)
+    theta_z = None
+    if P_z is not None:
+        T2 = (T.hess.reshape(-1, model.n_y) @ y_z).reshape(model.n_x, model.n_y, -1)
+        theta_z = np.einsum("iaz,ap->ipz", T2, y_theta) + np.einsum("ia,apz->ipz",
+                                                                     T.jac[:, xs], P_z)
+        if Pu is not None:
+            theta_z = theta_z + np.einsum("ia,apz->ipz", T.jac[:, us], Pu_z)
+    return T.value, theta, T.jac @ y_z, theta_z
 
 
 # a window wider than this many plan sub-steps is integrated with sub-steps longer than the

@@ -60,8 +60,9 @@ class _WindowSide(RowKind):
         key = ("window", j, tangents)
         if key not in rows.cache:
             traj = rows.traj if tangents else _without_tangents(rows.traj)
+            options = ctx.problem.tube_options
             rows.cache[key] = window_points(rows.model, traj, j, rows.uncertainty,
-                                            ctx.problem.tube_options.window_fractions)
+                                            options.window_fractions, options.early_branch)
         return rows.cache[key][1 if self.post else 0]
 
     def evaluate(self, ctx: RowContext, rows: RowPass, blocks: Sequence[RowBlock]
