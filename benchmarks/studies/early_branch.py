@@ -18,9 +18,9 @@ from dataclasses import replace
 import sqp_robust as sr
 from sqp_robust.common.io import write_text_atomic
 
-# built-in problems whose own tube is the contact-robust one, REFERENCE-COUNTS sample counts
-# (slip_closed_loop: no reference count; solved only)
-PROBLEMS = (("slip_hopper", 1000), ("planar_quadruped", 625), ("slip_closed_loop", None))
+# the built-in problems whose own tube has event-timing windows (slip_closed_loop's is the
+# first-order tube), with their REFERENCE-COUNTS sample counts
+PROBLEMS = (("slip_hopper", 1000), ("planar_quadruped", 625))
 
 
 def measure(name: str, samples, branch: str) -> dict:

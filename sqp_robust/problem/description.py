@@ -176,8 +176,9 @@ class TubeOptions:
 
     @property
     def is_first_order(self) -> bool:
-        """Whether these are the paper's first-order tube's options."""
-        return self == TubeOptions._paper()
+        """Whether these are the paper's first-order tube's options (whatever
+        ``early_branch`` says: without event-timing windows there is no early side)."""
+        return replace(self, early_branch=TubeOptions.early_branch) == TubeOptions._paper()
 
     @property
     def name(self) -> str:

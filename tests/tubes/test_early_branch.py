@@ -14,6 +14,7 @@ state to second order in the set's size.  The default stays ``post_backward`` bi
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -219,6 +220,7 @@ def test_the_default_is_post_backward_bit_for_bit():
     assert not np.allclose(default[1].x, other[1].x)
     assert TubeOptions().early_branch == "post_backward"
     assert TubeOptions(early_branch="reset_forward").name == "contact-robust"
+    assert replace(TubeOptions.first_order(), early_branch="reset_forward").is_first_order
     with pytest.raises(ValueError, match="early_branch"):
         window_points(model, traj, 0, unc, FRACTIONS, "forward")
 
