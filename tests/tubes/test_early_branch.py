@@ -274,3 +274,56 @@ def test_nlp_rows_with_reset_forward_windows_match_finite_differences():
     post = np.concatenate([np.full(b.size, b.kind == "post") for b in nlp.structure.blocks])
     assert not np.allclose(ev.tightened[post], base.tightened[post])
     np.testing.assert_array_equal(ev.tightened[~post], base.tightened[~post])
+
+
+@pytest.mark.slow
+def test_the_3d_touchdown_reset_forward_points():
+    """Solo-12 at the first-order plan, its own set (ρ_τ = 16.4 and 12.0 ms): on the
+    post-backward points the stance rows are far outside the cone (FL_facet1 −7 992 N: the
+    FL mode's swing legs' damping run backwards), on the reset-forward points every
+    contact-force row holds with its tube (worst +6.9 and +0.45 measured); the earliest
+    system of the first switch (DOP853 from x₀, event located, touchdown 33.03 ms against
+    τ − ρ_τ = 33.15 ms) has FL rows within 0.25 N of the point's
+    (docs/notes/2026-12-25-early-branch.md §2)."""
+    from pathlib import Path
+
+    from sqp_robust.compiled.usermodel import load_model_file
+    from sqp_robust.solver.globalisation import decision_from_init
+
+    root = Path(__file__).resolve().parents[2]
+    model = load_model_file(root / "examples" / "solo12_3d.py")
+    problem = load_problem(root / "examples" / "solo12_3d_touchdown.json", model=model)
+    layout = layout_of(problem)
+    sens, unc = uncertainty_of(problem, model)
+    plan = json.loads((root / "benchmarks" / "results"
+                       / "solo12_3d_touchdown_first_order.json").read_text())
+    z = decision_from_init(problem, plan)
+    traj = simulate_plan(model, layout, problem.x0, problem.p_nominal, z, sensitivity=sens)
+    worst = {}
+    for j in range(2):
+        rows = [n for n in model.mode(traj.modes[j + 1].name).constraint_names
+                if "facet" in n or n.endswith("_Fz")]
+        for branch in ("post_backward", "reset_forward"):
+            _, post, _ = window_points(model, traj, j, unc, FRACTIONS, branch)
+            worst[(j, branch)] = min(float(np.min(c.value - c.radius)) for c in
+                                     evaluate_check_points(model, traj, post, rows, unc))
+    print(worst)
+    assert worst[(0, "post_backward")] < -1e3 and worst[(1, "post_backward")] < -10.0
+    assert worst[(0, "reset_forward")] > 0.0 and worst[(1, "reset_forward")] > 0.0
+    mt, S = traj.modes[0], traj.sensitivity.p_select
+    dtau, rho, _, _ = switch_time_tube(model, traj, 0, unc)
+    d_theta = -unc.delta ** 2 * dtau / np.linalg.norm(unc.delta * dtau)
+    p_star = problem.p_nominal + S @ d_theta
+    tr = model.transition(mt.name, traj.modes[1].name)
+    t_star, x_star = _hybrid_touchdown(model, mt, tr, problem.x0, p_star)
+    assert abs(t_star - (mt.t[-1, -1] - rho)) < 0.02 * rho
+    _, post, _ = window_points(model, traj, 0, unc, (1.0,), "reset_forward")
+    fl = model.mode("FL")
+    names = [n for n in fl.constraint_names if n.startswith("FL_")]
+    index = [fl.constraint_names.index(n) for n in names]
+    true = fl.constraints(model.stack(x_star, traj.modes[1].inputs[0], p_star, t_star)[None],
+                          0).value[0][index]
+    at_point = np.concatenate([c.value for c in
+                               evaluate_check_points(model, traj, post, names, unc)])
+    print(dict(zip(names, np.round(true, 3))), dict(zip(names, np.round(at_point, 3))))
+    np.testing.assert_allclose(at_point, true, atol=0.25)
