@@ -147,10 +147,11 @@ class TubeOptions:
     (:mod:`sqp_robust.tubes.impact_rows`), and checked by the replay; ``early_branch``: the
     construction of an event-timing window's early side, ``"post_backward"`` (the post mode
     run backwards from the reset state, eqs. 18–20) or ``"reset_forward"`` (the ante branch
-    reset at τ − φρ_τ, eqs. 12–13: the early system just after its own touchdown,
-    :func:`sqp_robust.tubes.continuous.reset_forward_branch`); either is the contact-robust
-    tube (:attr:`name`).  In a problem file: ``"tube": {"norm": "ellipsoid", …}``; ``"tube": "ellipsoid"`` (a norm
-    alone) is the paper's tube.
+    reset at τ − φρ_τ, eq. 12 and the touchdown state's sensitivity: the early system just
+    after its own touchdown, :func:`sqp_robust.tubes.continuous.reset_forward_branch`);
+    either is the contact-robust tube (:attr:`name`).  In a problem file:
+    ``"tube": {"norm": "ellipsoid", …}``; ``"tube": "ellipsoid"`` (a norm alone) is the
+    paper's tube.
     """
 
     between_points: int = 3

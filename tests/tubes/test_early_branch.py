@@ -28,27 +28,22 @@ from sqp_robust.problem.description import ProblemError, TubeOptions
 from sqp_robust.problem.layout import initial_guess, plan_layout as layout_of
 from sqp_robust.problem.loading import load_problem
 from sqp_robust.problem.schema import problem_from_dict
-from sqp_robust.problem.uncertainty import UncertaintySet, uncertainty_of
+from sqp_robust.problem.uncertainty import uncertainty_of
 from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.simulation.reset import sensitivity_reset
 from sqp_robust.solver.nlp import PlanningNLP
 from sqp_robust.tubes.continuous import (branch_substeps, evaluate_check_points,
                                          switch_time_tube, window_points)
+from test_window_substeps import _dop853_branch, _slip_wide_window
 
 FRACTIONS = (0.25, 0.5, 0.75, 1.0)
 
 
 def _slip(scale: float, on_guard: bool):
-    """The SLIP hopper with a preloaded leg (its guard depends on k, so ρ_τ > 0), generic
-    inputs and the uncertainty scaled; ``on_guard``: the flight duration solved so that the
-    plan's switch state is on the guard (a touchdown the true hybrid system makes too)."""
-    problem = load_problem("slip_hopper")
-    model = problem.compiled_model()
-    layout = layout_of(problem)
-    sens, unc = uncertainty_of(problem, model)
-    inputs = [np.full((15, 1), -5.0), np.full((15, 1), 10.0)]
-    z = layout.pack(inputs, [np.sqrt(2 * 0.3 / 9.81) / 15, 0.05])
-    z = z + 0.01 * np.sin(np.arange(z.size))              # generic, non-symmetric
+    """The SLIP hopper with a preloaded leg, generic inputs and the uncertainty scaled
+    (:func:`test_window_substeps._slip_wide_window`); ``on_guard``: the flight duration solved
+    so that the plan's switch state is on the guard (a touchdown the true system makes too)."""
+    problem, model, layout, z, sens, unc = _slip_wide_window(scale)
     if on_guard:
         i = layout.dt_index(0)
 
@@ -62,7 +57,7 @@ def _slip(scale: float, on_guard: bool):
                                               mt.t[-1, -1]), 0).value)
 
         z[i] = brentq(guard_at_switch, 0.005, 0.05, xtol=1e-15)
-    return problem, model, layout, z, sens, UncertaintySet(unc.delta * scale, unc.norm)
+    return problem, model, layout, z, sens, unc
 
 
 def test_reset_forward_points_have_exact_derivatives():
@@ -99,23 +94,6 @@ def test_reset_forward_points_have_exact_derivatives():
     close(analytic, numeric, 1e-5, 1e-6, "d(x, Theta, t, c, rho)/dz at reset-forward points")
 
 
-def _dop853(model, mode_name, x0, theta0, u, p, S, t0, t1):
-    """x and Θ (eq. 4, open loop) from t0 to t1 with DOP853, 1e-12."""
-    mode, n_x = model.mode(mode_name), model.n_x
-    n_th = theta0.shape[1]
-
-    def rhs(t, w):
-        ev, _ = mode.dynamics(model.stack(w[:n_x], u, p, t), 1)
-        theta = w[n_x:].reshape(n_x, n_th)
-        d_theta = ev.jac[:, model.x_slice] @ theta + ev.jac[:, model.p_slice] @ S
-        return np.concatenate([ev.value, d_theta.ravel()])
-
-    sol = solve_ivp(rhs, (t0, t1), np.concatenate([x0, theta0.ravel()]), method="DOP853",
-                    rtol=1e-12, atol=1e-12)
-    assert sol.success
-    return sol.y[:n_x, -1], sol.y[n_x:, -1].reshape(n_x, n_th)
-
-
 def test_reset_forward_points_match_dop853_then_the_reset():
     """×5 set (ρ_τ = 26 ms, 16 sub-steps): each point is T(x⁻) with x⁻ the ante (flight)
     mode from the switch state backwards by φρ_τ, and Θ⁺ = T_x Θ⁻ + T_θ — x⁻, Θ⁻ by DOP853
@@ -129,8 +107,8 @@ def test_reset_forward_points_match_dop853_then_the_reset():
     xs, ps = model.x_slice, model.p_slice
     for b, phi in enumerate(FRACTIONS):
         assert post.t[b] == pytest.approx(tau - phi * rho, abs=1e-14)
-        x, theta = _dop853(model, mt.name, sw.x_minus, sw.theta_minus, u_minus, traj.p, S, tau,
-                           post.t[b])
+        x, theta = _dop853_branch(model, mt.name, sw.x_minus, sw.theta_minus, u_minus,
+                                  traj.p, S, tau, post.t[b])
         T = tr.reset(model.stack(x, u_minus, traj.p, post.t[b]), 1)
         np.testing.assert_allclose(post.x[b], T.value, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(post.theta[b], T.jac[:, xs] @ theta + T.jac[:, ps] @ S,
