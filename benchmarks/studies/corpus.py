@@ -32,6 +32,8 @@ solves (penalty retries, re-solves, corrections and recovery included) ended wit
 grazing report), ``stagnation`` (a stage with a fallback ends when it crawls),
 ``ladder`` (the adaptive continuation scale: s = 1 after every solved stage, as before),
 ``tube_check`` (the solved plan checked on the set's boundary samples, solver/tube_check.py),
+``warm_start_stop`` (an intermediate stage ends at its first
+stationary window, solver/termination.py ``settled_for_warm_start``),
 ``replay_reuse`` (the tube check reads the converged β check's replay, solver/backoff.py
 ``StencilReplays``: without it, it replays the plan again),
 and ``--exact-stationary on|off`` sets ``solver.exact_stationary`` of every plan (a
@@ -91,7 +93,8 @@ PLANS = ("nominal", "first_order", "contact_robust")
 TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5
 
 
-LEVERS = ("transversality", "stagnation", "ladder", "tube_check", "replay_reuse")
+LEVERS = ("transversality", "stagnation", "ladder", "tube_check", "replay_reuse",
+          "warm_start_stop")
 
 
 def switch_off(levers) -> None:
@@ -113,6 +116,8 @@ def switch_off(levers) -> None:
         from sqp_robust.solver import tube_check
 
         tube_check.applies = lambda solver, result: False
+    if "warm_start_stop" in levers:
+        termination.WARM_START_STOP = False
     if "replay_reuse" in levers:
         from sqp_robust.solver import backoff
 

@@ -140,7 +140,8 @@ def robust_stage(solver, scale: float, z0, callback=None, fallback: bool = False
     as ``failed`` (issue 33: a stationary point is not a solution; the continuation then goes
     on as after any failed stage)."""
     began = time.perf_counter()
-    result = solver.stage(scale, z0, callback, fallback=fallback)
+    # below s = 1 the plan only starts the next stage (termination.settled_for_warm_start)
+    result = solver.stage(scale, z0, callback, fallback=fallback, warm_start=scale < 1.0)
     if result.status != "solved":
         return with_stage_seconds(result, began)
     grazing = grazing_switches(result)

@@ -51,7 +51,7 @@ from sqp_robust.solver.screening import Screening
 from sqp_robust.solver.termination import (  # noqa: F401  (the names scripts import from here)
     INFEASIBLE_PROGRESS, INFEASIBLE_WINDOW, PENALTY_CAP, STATIONARY_COST, STATIONARY_WINDOW,
     crawled_feasible, exact_stationary, exact_steps, failed_search_reason, stagnated,
-    stationary, termination, violation_stalled)
+    stationary, termination, violation_stalled, settled_for_warm_start)
 
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
 PENALTY_RETRIES = 6        # QP re-solves with a 10× penalty while the slacks stay non-zero
@@ -389,16 +389,17 @@ class SQPIteration:
 
     @limited_blas_threads
     def iterate(self, z0=None, callback: Optional[Callable[[IterationRecord], None]] = None,
-                data: Optional[NLPData] = None, fallback: bool = False) -> SolveResult:
+                data: Optional[NLPData] = None, fallback=False, warm_start=False) -> SolveResult:
         """One SQP run from z0 (default: the problem's initial guess) for ``data`` (default:
         :attr:`data`; e.g. the uncertainty set scaled).  Never raises on numerical trouble:
         the status says; the result holds the last iterate evaluated successfully.
-        ``callback``: the solve's :class:`~.records.Callbacks` (called with each record).
-        ``fallback``: the caller has a fallback, so a crawl ends the run (``stagnated``)."""
+        ``callback``: the solve's :class:`~.records.Callbacks`; ``fallback``: a crawl ends the
+        run (``stagnated``); ``warm_start``: its first stationary window does (its plan only
+        starts another stage: :func:`~.termination.settled_for_warm_start`)."""
         start = time.perf_counter()
         callback = as_callbacks(callback, stacklevel=4)   # the caller of the wrapper
         state = self.begin(data)
-        state.stop_on_stagnation = fallback
+        state.stop_on_stagnation, state.warm_start = fallback, warm_start
         problem = state.data.problem
         z = self.starting_point(z0, state.data)
         try:
@@ -462,6 +463,9 @@ class SQPIteration:
                     state.freeze_gains = True
                 if converged:
                     reason = "converged"
+                    break
+                if settled_for_warm_start(history[tightened_at:], self.options, state.warm_start):
+                    reason = "settled_for_warm_start"
                     break
                 if stationary(history[tightened_at:], self.options):
                     if state.qp.eps <= QP_EPS_MIN or exact_stationary(history, self.options):

@@ -249,6 +249,7 @@ class Iterate:
     lower: Optional[np.ndarray] = None       # the run's bounds on z (its problem's)
     upper: Optional[np.ndarray] = None
     stop_on_stagnation: bool = False         # the run has a fallback (termination.stagnated)
+    warm_start: bool = False                 # its plan only starts the next stage
     filter: Optional["Filter"] = None        # the filter line search's (solver/filter.py)
     unrecorded: dict = field(default_factory=dict)   # seconds the next record takes
     reported: Optional[NLPValues] = None     # the iterate the last record reports

@@ -203,28 +203,33 @@ class SQPSolver(SQPIteration):
         return solve_with_scenarios(problem, self.formulation, result, self.verifier,
                                     callback=callback)
 
-    def stage(self, scale: float, z0, callback=None, fallback: bool = False) -> SolveResult:
+    def stage(self, scale: float, z0, callback=None, fallback: bool = False,
+              warm_start: bool = False) -> SolveResult:
         """One run of this formulation with the uncertainty set scaled by ``scale``
-        (``fallback``: the strategy has one, so a crawl ends the run early)."""
+        (``fallback``: the strategy has one, so a crawl ends the run early; ``warm_start``:
+        its plan only starts the next stage, :func:`~.termination.settled_for_warm_start`)."""
         problem = self.problem
         data = self.data if scale == 1.0 else \
             self.nlp.data_for(with_uncertainty_scale(problem, scale), self.data.backoff)
-        return self.iterate(z0, callback, data, fallback=fallback)
+        return self.iterate(z0, callback, data, fallback=fallback, warm_start=warm_start)
 
     def nominal_stage(self, z0, callback=None) -> SolveResult:
-        """One run of the nominal formulation (its own NLP: no tubes, no check points)."""
+        """One run of the nominal formulation (its own NLP: no tubes, no check points), a
+        warm start for the robust stages (its first stationary window ends it)."""
         if self.formulation == "nominal":
             return self.stage(1.0, z0, callback)
         if self._nominal is None:
             self._nominal = SQPIteration(self.nlp.problem, "nominal",
                                          scenarios=self.nlp.scenarios)
         nominal = self._nominal
-        return nominal.iterate(z0, callback, nominal.nlp.data_for(self.problem))
+        return nominal.iterate(z0, callback, nominal.nlp.data_for(self.problem),
+                               warm_start=True)
 
     def first_order_stage(self, z0, callback=None) -> SolveResult:
         """One robust run with the paper's first-order tube (eqs. 6–7 at the sub-step
         points: :meth:`~sqp_robust.problem.description.Problem.first_order`; its own NLP,
-        built on first use), a crawl ending it early (a fallback follows)."""
+        built on first use), a crawl ending it early (a fallback follows), its first
+        stationary window too (its plan only starts the s = 1 stage)."""
         problem = self.problem
         if self._first_order is None:
             self._first_order = SQPIteration(self.nlp.problem.first_order(), "robust",
@@ -232,7 +237,7 @@ class SQPSolver(SQPIteration):
         first_order = self._first_order
         return first_order.iterate(z0, callback,
                                    first_order.nlp.data_for(problem.first_order()),
-                                   fallback=True)
+                                   fallback=True, warm_start=True)
 
 
 def _vector(values, size: int, name: str, non_negative: bool = False) -> np.ndarray:

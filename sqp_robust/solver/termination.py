@@ -21,13 +21,15 @@ STAGNATION_ALPHA = 0.25    # … every line-search step at most this
 STAGNATION_PROGRESS = 0.5  # … and the violation not below this fraction of where it was
 CRAWL_ALPHA = 1e-2         # a feasible crawl: every step of the window at most this …
 CRAWL_COST = 1e-3          # … and the cost down by less than this fraction over it
+WARM_START_STOP = True     # an intermediate stage ends at its first stationary window
 
 # the reasons a run ends, and the status each gives
 STATUS_OF_REASON = {
     "converged": "solved", "stalled_feasible": "solved", "stationary": "solved",
     "iteration_limit": "max_iterations", "qp_failed": "failed", "line_search": "failed",
     "inconsistent": "infeasible", "stalled_infeasible": "infeasible", "numerical": "failed",
-    "initial_guess": "failed", "stagnated": "failed", "crawled_feasible": "failed"}
+    "initial_guess": "failed", "stagnated": "failed", "crawled_feasible": "failed",
+    "settled_for_warm_start": "solved"}
 
 
 def termination(reason: str, iteration: int, values, options, detail: str = "",
@@ -58,6 +60,11 @@ def termination(reason: str, iteration: int, values, options, detail: str = "",
                              f"steps ≤ {STAGNATION_ALPHA:g} without halving the violation "
                              f"{values.max_violation():.3g} (iteration {iteration}; a "
                              f"strategy with a fallback stops here)",
+        "settled_for_warm_start": lambda: f"settled for a warm start: cost and violation "
+                                          f"{values.max_violation():.2e} stationary over "
+                                          f"{STATIONARY_WINDOW} iterations at step "
+                                          f"{direction.norm:.2e} (a stage whose plan only "
+                                          f"starts the next one)",
         "crawled_feasible": lambda: f"crawled: {STAGNATION_WINDOW} iterations at line-search "
                                     f"steps ≤ {CRAWL_ALPHA:g} at a feasible point, the cost "
                                     f"down by less than {CRAWL_COST:g} of itself (iteration "
@@ -82,6 +89,18 @@ def stationary(history: list, options) -> bool:
     return (all(r.violation <= options.constraint_tolerance for r in last)
             and all(r.step < 1e3 * options.tolerance for r in last)
             and max(costs) - min(costs) <= STATIONARY_COST * max(1.0, abs(costs[-1])))
+
+
+def settled_for_warm_start(history: list, options, warm_start: bool) -> bool:
+    """An intermediate stage — one whose plan only warm-starts the next stage (the
+    first-order stage before s = 1, the continuation's nominal stage and its scales below 1:
+    :mod:`~.globalisation`) — ends at its first :func:`stationary` window (feasible, the cost
+    unchanged to :data:`STATIONARY_COST`, the step below 1e3·tolerance) instead of running
+    its linear tail down to the step tolerance: the next stage starts from a plan that far
+    (≤ 1e-3 scaled) from its own limit and converges to the tolerance itself (issue 33:
+    slope_lander's first-order stage, a 15-iteration tail at an unchanged cost, rate 0.64).
+    A stage whose plan is the result (``warm_start`` false) never ends here."""
+    return WARM_START_STOP and warm_start and stationary(history, options)
 
 
 def exact_steps(history: list) -> bool:
@@ -171,4 +190,5 @@ def failed_search_reason(values, direction, options) -> str:
 __all__ = ["PENALTY_CAP", "STATIONARY_WINDOW", "STATIONARY_COST", "INFEASIBLE_WINDOW",
            "INFEASIBLE_PROGRESS", "STATUS_OF_REASON", "termination", "stationary",
            "violation_stalled", "failed_search_reason", "stagnated", "STAGNATION_WINDOW",
-           "exact_steps", "exact_stationary", "STATIONARY_REMAINING", "crawled_feasible"]
+           "exact_steps", "exact_stationary", "STATIONARY_REMAINING", "crawled_feasible",
+           "settled_for_warm_start"]
