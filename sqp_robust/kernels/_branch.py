@@ -66,19 +66,26 @@ def _second_rate(jac, hess, n_x, n_u, P_s, Pu, Sel, Pz_s, Puz, closed, y_z, y_th
                 if hv != 0.0:
                     for a in range(n_th):
                         HP[i, l, a] += hv * y_th[m, a]
-    for i in range(n_x):
+    for i in range(n_x):                 # rows of contiguous z-columns; structural zeros skipped
         for a in range(n_th):
-            for z in range(n_z):
-                acc = 0.0
-                for l in range(n_y):
-                    acc += y_z[l, z] * HP[i, l, a]
-                d = 0.0
-                for b in range(n_x):
-                    d += jac[i, b] * Pz_s[b, a, z]
-                if closed:
-                    for b in range(n_u):
-                        d += jac[i, n_x + b] * Puz[b, a, z]
-                L_z[i, a, z] = acc + d
+            row = L_z[i, a]
+            row[:] = 0.0
+            for l in range(n_y):
+                hv = HP[i, l, a]
+                if hv != 0.0:
+                    for z in range(n_z):
+                        row[z] += hv * y_z[l, z]
+            for b in range(n_x):
+                jv = jac[i, b]
+                if jv != 0.0:
+                    for z in range(n_z):
+                        row[z] += jv * Pz_s[b, a, z]
+            if closed:
+                for b in range(n_u):
+                    jv = jac[i, n_x + b]
+                    if jv != 0.0:
+                        for z in range(n_z):
+                            row[z] += jv * Puz[b, a, z]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -95,11 +102,13 @@ def _tangent_rate(jac, n_x, n_u, Xz_s, u_z, tz_s, y_z, k_z):
     for z in range(n_z):
         y_z[n_y - 1, z] = tz_s[z]
     for i in range(n_x):
-        for z in range(n_z):
-            acc = 0.0
-            for b in range(n_y):
-                acc += jac[i, b] * y_z[b, z]
-            k_z[i, z] = acc
+        row = k_z[i]
+        row[:] = 0.0
+        for b in range(n_y):
+            jv = jac[i, b]
+            if jv != 0.0:
+                for z in range(n_z):
+                    row[z] += jv * y_z[b, z]
 
 
 @numba.njit(cache=True, error_model="numpy")

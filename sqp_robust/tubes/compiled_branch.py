@@ -14,6 +14,11 @@ missing, ``SQP_ROBUST_KERNELS=numpy``, a model module without point functions
    reference makes one such call per step);
 3. the recursion of x, Θ, ∂x/∂z, ∂Θ/∂z over the M steps (``_branch.branch_propagate``: the
    arithmetic of ``partial_steps`` one point at a time, with its dense ∂h/∂z).
+
+``partial_steps`` itself (one step from every point of a batch: the between-sub-step check
+points, :func:`~sqp_robust.tubes.continuous.between_points`) runs pass 3 compiled on its own
+batched stage evaluations (:func:`compiled_partial_step`), and x alone (the back-offs'
+samples) on the replays' batched RK4 step (:func:`compiled_state_steps`).
 """
 
 from __future__ import annotations
@@ -41,42 +46,74 @@ def compiled_branch(model: CompiledModel, mode_name: str, start, p, S, h, h_z, M
     loop = branch_loop()
     if kernels is None or loop is None or np.ndim(p) != 1 or M < 1:
         return None
+    flags, order = _flags(start)
+    B, M_, n_y = start.x.shape[0], int(M), model.n_y
+    h = np.asarray(h, dtype=float)
+    p = np.ascontiguousarray(p, dtype=float)
+    Y = np.empty((B, M_, len(RK4_NODES), n_y))
+    for b in range(B):
+        Y[b] = kernels.stage_points(np.ascontiguousarray(start.x[b], dtype=float),
+                                    np.asarray(start.u[b], dtype=float)[None], p,
+                                    float(start.t[b]), float(h[b] / M_), M_)[0][0]
+    ev, _ = mode.dynamics(Y.reshape(-1, n_y), order, kkt_solver())
+    lead = (B, M_, len(RK4_NODES))
+    x, P, x_z, P_z, t_z = _recursion(loop, model, start, S, h, h_z, flags, [
+        None if a is None else a.reshape(lead + a.shape[1:]) for a in (ev.value, ev.jac, ev.hess)])
+    t = start.t
+    for _ in range(M_):
+        t = t + h / M_
+    return x, P, x_z, P_z, t, t_z
+
+
+def compiled_partial_step(model: CompiledModel, mode_name: str, start, S, h, h_z, stages):
+    """:func:`~sqp_robust.tubes.continuous.partial_steps`' recursion (one RK4 step of x, Θ
+    and their z-tangents from every point) compiled, from its four batched stage
+    evaluations ``stages``: (x, Θ, x_z, Θ_z), or None when the kernels cannot run it."""
+    loop = branch_loop()
+    if loop is None or mode_kernels(model, model.mode(mode_name)) is None:
+        return None
+    flags, _ = _flags(start)
+    parts = []
+    for field in ("value", "jac", "hess"):                 # (B, 4, …) → (B, M = 1, 4, …)
+        arrays = [getattr(ev, field) for ev in stages]
+        parts.append(None if arrays[0] is None else np.stack(arrays, axis=1)[:, None])
+    return _recursion(loop, model, start, S, np.asarray(h, dtype=float), h_z, flags, parts)[:4]
+
+
+def _flags(start):
+    """(Θ?, ∂x/∂z?, ∂Θ/∂z?, Θ_u held?) of a start and the derivative order it needs."""
     want_pi, want_tan = start.theta is not None, start.x_z is not None
     second = want_pi and want_tan and start.theta_z is not None
     closed = want_pi and start.theta_u is not None
-    order = 2 if second else (1 if want_pi or want_tan else 0)
-    X = np.array(start.x, dtype=float, order="C")
-    B, n_x, n_u = X.shape[0], model.n_x, model.n_u
-    h = np.asarray(h, dtype=float)
-    p = np.ascontiguousarray(p, dtype=float)
-    Y = np.empty((B, M, len(RK4_NODES), model.n_y))
-    for b in range(B):
-        Y[b] = kernels.stage_points(X[b], np.asarray(start.u[b], dtype=float)[None], p,
-                                    float(start.t[b]), float(h[b] / M), M)[0][0]
-    ev, _ = mode.dynamics(Y.reshape(-1, model.n_y), order, kkt_solver())
+    return (want_pi, want_tan, second, closed), (2 if second else
+                                                  (1 if want_pi or want_tan else 0))
+
+
+def _recursion(loop, model: CompiledModel, start, S, h, h_z, flags, stages):
+    """``_branch.branch_propagate`` on the stage evaluations (f, f_y, f_yy), each
+    (B, M, 4, …) or None: (x, Θ, x_z, Θ_z, t_z) at the end, None where not computed."""
+    want_pi, want_tan, second, closed = flags
+    value, jac, hess = stages
+    B, M = value.shape[:2]
+    n_x, n_u = model.n_x, model.n_u
     lead = (B, M, len(RK4_NODES))
-    kv = np.ascontiguousarray(ev.value.reshape(lead + (n_x,)))
-    jac = _empty(None if order < 1 else ev.jac.reshape(lead + ev.jac.shape[1:]),
-                 lead + (n_x, model.n_y))
-    hess = _empty(None if order < 2 else ev.hess.reshape(lead + ev.hess.shape[1:]),
-                  lead + (n_x, 0, 0))
     n_th = start.theta.shape[-1] if want_pi else 0
     n_z = h_z.shape[1] if want_tan else 0
     n_zs = n_z if second else 0
+    X = np.array(start.x, dtype=float, order="C")
     P = np.array(_empty(start.theta, (B, n_x, 0)), order="C")
     Xz = np.array(_empty(start.x_z, (B, n_x, 0)), order="C")
     Pz = np.array(_empty(start.theta_z if second else None, (B, n_x, n_th, 0)), order="C")
     Tz = np.array(_empty(start.t_z if want_tan else None, (B, 0)), order="C")
     loop.branch_propagate(
-        kv, jac, hess, X, P, Xz, Pz, _empty(start.theta_u if closed else None, (B, n_u, n_th)),
+        _empty(value, ()), _empty(jac if (want_pi or want_tan) else None, lead + (n_x, 0)),
+        _empty(hess if second else None, lead + (n_x, 0, 0)), X, P, Xz, Pz,
+        _empty(start.theta_u if closed else None, (B, n_u, n_th)),
         _empty(start.theta_u_z if (closed and second) else None, (B, n_u, n_th, n_zs)),
         _empty(S if want_pi else None, (model.n_p, n_th)),
         _empty(start.u_z if want_tan else None, (B, n_u, 0)), Tz, np.ascontiguousarray(h),
-        _empty(h_z if want_tan else None, (B, 0)), (want_pi, want_tan, second, closed))
-    t = start.t
-    for _ in range(M):
-        t = t + h / M
-    return (X, P if want_pi else None, Xz if want_tan else None, Pz if second else None, t,
+        _empty(h_z if want_tan else None, (B, 0)), flags)
+    return (X, P if want_pi else None, Xz if want_tan else None, Pz if second else None,
             Tz if want_tan else None)
 
 

@@ -41,7 +41,8 @@ from sqp_robust.kernels import kkt_solver
 from sqp_robust.problem.uncertainty import UncertaintySet
 from sqp_robust.simulation.flow import RK4_NODES, RK4_WEIGHTS
 from sqp_robust.simulation.trajectory import DecisionTangents, ModeTrajectory, PlannedTrajectory
-from sqp_robust.tubes.compiled_branch import compiled_branch, compiled_state_steps
+from sqp_robust.tubes.compiled_branch import (compiled_branch, compiled_partial_step,
+                                              compiled_state_steps)
 from sqp_robust.tubes.path import PathConstraint, constraint_tubes
 
 
@@ -154,6 +155,9 @@ def partial_steps(model: CompiledModel, mode_name: str, start: PointStates, p, S
     want_pz = want_pi and want_tan and start.theta_z is not None
     order = 2 if want_pz else (1 if want_pi or want_tan else 0)
     stages = _batched_stages(model, mode_name, start, p, h, order)
+    compiled = compiled_partial_step(model, mode_name, start, S, h, h_z, stages)
+    if compiled is not None:
+        return compiled
     x, P, x_z, P_z = start.x, start.theta, start.x_z, start.theta_z if want_pz else None
     n = x.shape[0]
     x_new, P_new, xz_new, Pz_new = x.copy(), None if P is None else P.copy(), \

@@ -161,3 +161,35 @@ def test_the_back_off_samples_run_compiled_and_equal_the_reference(name, monkeyp
     assert _relative(ref, got) <= 1e-14
     print(f"\n{name}: crossing_samples compiled vs NumPy, max difference {np.max(np.abs(fast - slow)):.1e} of {np.max(np.abs(slow)):.1e}")
     np.testing.assert_allclose(fast, slow, rtol=1e-10, atol=1e-12 * np.max(np.abs(slow)))
+
+
+@pytest.mark.parametrize("name", ["planar_quadruped", "two_mass_hopper"])
+def test_the_between_points_step_is_the_numpy_step(name, monkeypatch):
+    """partial_steps with Θ and tangents (between_points: one step of φh from every sub-step
+    start of a mode, a large batch) on the compiled recursion equals the NumPy recursion."""
+    from sqp_robust.tubes import continuous
+
+    problem = _problem(name)
+    if not kernels.is_usable(problem.compiled_model()):
+        pytest.skip("no compiled kernels for this model here")
+    model = problem.compiled_model()
+    sensitivity, _ = uncertainty_of(problem, model)
+    traj = simulate_plan(model, plan_layout(problem), problem.x0, problem.p_nominal,
+                         initial_guess(problem), sensitivity=sensitivity, tangents=True)
+    calls = []
+    original = continuous.compiled_partial_step
+
+    def spy(*args):
+        out = original(*args)
+        calls.append(out is not None)
+        return out
+
+    monkeypatch.setattr(continuous, "compiled_partial_step", spy)
+    fast = [continuous.between_points(model, traj, mt, (0.25, 0.75)) for mt in traj.modes]
+    assert calls and all(calls)
+    monkeypatch.setattr(continuous, "compiled_partial_step", lambda *args: None)
+    slow = [continuous.between_points(model, traj, mt, (0.25, 0.75)) for mt in traj.modes]
+    worst = max(_relative(getattr(a, f), getattr(b, f)) for a, b in zip(slow, fast)
+                for f in ("x", "theta", "x_z", "theta_z") if np.any(getattr(a, f)))
+    print(f"\n{name}: between points, worst relative difference {worst:.1e}")
+    assert worst <= 1e-13
