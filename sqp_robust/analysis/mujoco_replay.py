@@ -13,8 +13,9 @@ Each foot is a sphere of radius ``FOOT_RADIUS`` on a floor at z = −r, so that 
 floor when the model's foot point reaches z = 0.
 
 :func:`flight_acceleration_error` checks MuJoCo's flight dynamics against the project's at
-given states; :func:`replay_in_mujoco` replays a plan's inputs (open loop, by time, as the
-project's replay) at parameter samples and labels each sample's first failure with the
+given states; :func:`replay_in_mujoco` replays a plan's inputs (open loop, under the project's
+input model — by time and by the mode the robot is in — or by time alone:
+``ContactSettings.schedule``) at parameter samples and labels each sample's first failure with the
 replay's labels (module :data:`CONTACT_SETTINGS` documents the contact).
 """
 

@@ -17,7 +17,11 @@ recorded by the rollout for every step:
   after it; the foot height that decides where the loop stepped one step at a time
   (``_near_impact``) likewise at the start of the last step.
 
-Inputs are open loop and piecewise constant over each check period, as in the loop.  The
+Inputs are open loop and piecewise constant over each check period, as in the loop, under the
+settings' ``schedule``: by the mode the robot is in (each sample its own controls: a segment
+is rolled with its current mode's controls and, where a step's start has the next planned
+touchdown's foot down, rolled again from the segment's start with the next mode's controls
+from that step, :func:`_roll_modes`) or by time.  The
 horizon is rolled out in segments of :data:`SEGMENT_STEPS` steps; a sample that has failed is
 not rolled out further (``stop``).  Each sample keeps MuJoCo's constraint-solver warm start
 across segments (``initial_warmstart``), so a segmented rollout is the continuous one.
