@@ -73,20 +73,24 @@ def _zero_guard_plan():
                                              _plan_with_zero_guards(problem))
 
 
-@pytest.mark.parametrize("contact,stop", [("coulomb", True), ("sticking", True),
-                                          ("coulomb", False)])
-def test_rollout_replay_equals_the_step_loop(contact, stop):
+@pytest.mark.parametrize("contact,stop,schedule", [("coulomb", True, "mode"),
+                                                   ("sticking", True, "mode"),
+                                                   ("coulomb", False, "mode"),
+                                                   ("coulomb", True, "time")])
+def test_rollout_replay_equals_the_step_loop(contact, stop, schedule):
     """The fast replay (``mujoco.rollout``, vectorised labels, segmented with the solver's
     warm start carried) against the step-by-step Python loop: the same label, failure time,
     touchdown times and impact impulses for every sample (benchmarks/comparisons/mujoco_replay.py
     --compare does the same on the solved plans, 50 samples each)."""
+    from dataclasses import replace
+
     from sqp_robust.analysis import mujoco_rollout as fr
     from sqp_robust.analysis.mujoco_montecarlo import contact_settings
     from sqp_robust.analysis.sampling import sample_parameters
 
     problem, plan = _zero_guard_plan()
     P = sample_parameters(problem.p_nominal, problem.delta_max, 6, "ellipsoid", 3)
-    settings = contact_settings(contact, 5e-5)
+    settings = replace(contact_settings(contact, 5e-5), schedule=schedule)
     old = mr.replay_in_mujoco(plan, P, settings=settings, check_every=10, stop=stop)
     new = fr.replay_rollout(plan, P, settings=settings, check_every=10, stop=stop)
     assert any(f is not None for f in old.failure)
