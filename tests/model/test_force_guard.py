@@ -27,7 +27,7 @@ PHI0, U = 0.3, 0.4                           # initial lean [rad], torque [N m]
 X0 = np.array([-P_NOMINAL[2] * np.sin(PHI0), P_NOMINAL[2] * np.cos(PHI0), PHI0, 0, 0, 0])
 
 
-def _model(guard_of=None):
+def _model(guard_of=None, hand=False):
     q = sp.Matrix(sp.symbols("x z phi"))
     qd = sp.Matrix(sp.symbols("xdot zdot phidot"))
     u = sp.Symbol("u")
@@ -43,7 +43,8 @@ def _model(guard_of=None):
     guard = fz if guard_of is None else guard_of
     return make_model("pendulum_liftoff", states=list(q) + list(qd), inputs=[u],
                       parameters=[m, inertia, length], nominal_parameters=list(P_NOMINAL),
-                      coordinates=list(q), velocities=list(qd), contact_points={"foot": foot},
+                      coordinates=list(q), velocities=list(qd),
+                      contact_points={"foot": foot, **({"hand": q[:2, 0]} if hand else {})},
                       modes=[stance, flight],
                       transitions=[Transition("stance", "flight", guard=guard, reset=IDENTITY)])
 
@@ -118,6 +119,15 @@ def test_a_misnamed_force_in_a_guard_names_the_expected_ones():
     message = str(err.value)
     assert "\n" not in message
     assert "guard uses Fz_foot" in message
+    assert "expected names in mode stance: foot_Fx, foot_Fz" in message
+
+
+def test_a_force_of_a_contact_the_source_mode_does_not_pin_is_one_clear_error():
+    with pytest.raises(ModelError) as err:
+        _model(guard_of=sp.Symbol("hand_Fz"), hand=True)
+    message = str(err.value)
+    assert "\n" not in message
+    assert "transition stance->flight guard uses hand_Fz" in message
     assert "expected names in mode stance: foot_Fx, foot_Fz" in message
 
 
