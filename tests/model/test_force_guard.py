@@ -113,21 +113,14 @@ def test_a_force_of_a_mode_without_that_contact_is_one_clear_error():
     assert "mode air holds no contact" in message
 
 
-def test_a_misnamed_force_in_a_guard_names_the_expected_ones():
+@pytest.mark.parametrize("name, hand", [("Fz_foot", False), ("hand_Fz", True)])
+def test_a_misnamed_or_unpinned_force_in_a_guard_names_the_expected_ones(name, hand):
+    """A misspelt force, or the force of a contact the source mode does not pin."""
     with pytest.raises(ModelError) as err:
-        _model(guard_of=sp.Symbol("Fz_foot"))
+        _model(guard_of=sp.Symbol(name), hand=hand)
     message = str(err.value)
     assert "\n" not in message
-    assert "guard uses Fz_foot" in message
-    assert "expected names in mode stance: foot_Fx, foot_Fz" in message
-
-
-def test_a_force_of_a_contact_the_source_mode_does_not_pin_is_one_clear_error():
-    with pytest.raises(ModelError) as err:
-        _model(guard_of=sp.Symbol("hand_Fz"), hand=True)
-    message = str(err.value)
-    assert "\n" not in message
-    assert "transition stance->flight guard uses hand_Fz" in message
+    assert f"transition stance->flight guard uses {name}" in message
     assert "expected names in mode stance: foot_Fx, foot_Fz" in message
 
 
