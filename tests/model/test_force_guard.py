@@ -27,7 +27,7 @@ PHI0, U = 0.3, 0.4                           # initial lean [rad], torque [N m]
 X0 = np.array([-P_NOMINAL[2] * np.sin(PHI0), P_NOMINAL[2] * np.cos(PHI0), PHI0, 0, 0, 0])
 
 
-def _model(guard_of=None):
+def _model(guard_of=None, hand=False):
     q = sp.Matrix(sp.symbols("x z phi"))
     qd = sp.Matrix(sp.symbols("xdot zdot phidot"))
     u = sp.Symbol("u")
@@ -43,7 +43,8 @@ def _model(guard_of=None):
     guard = fz if guard_of is None else guard_of
     return make_model("pendulum_liftoff", states=list(q) + list(qd), inputs=[u],
                       parameters=[m, inertia, length], nominal_parameters=list(P_NOMINAL),
-                      coordinates=list(q), velocities=list(qd), contact_points={"foot": foot},
+                      coordinates=list(q), velocities=list(qd),
+                      contact_points={"foot": foot, **({"hand": q[:2, 0]} if hand else {})},
                       modes=[stance, flight],
                       transitions=[Transition("stance", "flight", guard=guard, reset=IDENTITY)])
 
@@ -112,12 +113,14 @@ def test_a_force_of_a_mode_without_that_contact_is_one_clear_error():
     assert "mode air holds no contact" in message
 
 
-def test_a_misnamed_force_in_a_guard_names_the_expected_ones():
+@pytest.mark.parametrize("name, hand", [("Fz_foot", False), ("hand_Fz", True)])
+def test_a_misnamed_or_unpinned_force_in_a_guard_names_the_expected_ones(name, hand):
+    """A misspelt force, or the force of a contact the source mode does not pin."""
     with pytest.raises(ModelError) as err:
-        _model(guard_of=sp.Symbol("Fz_foot"))
+        _model(guard_of=sp.Symbol(name), hand=hand)
     message = str(err.value)
     assert "\n" not in message
-    assert "guard uses Fz_foot" in message
+    assert f"transition stance->flight guard uses {name}" in message
     assert "expected names in mode stance: foot_Fx, foot_Fz" in message
 
 
