@@ -21,8 +21,7 @@ STAGNATION_ALPHA = 0.25    # … every line-search step at most this
 STAGNATION_PROGRESS = 0.5  # … and the violation not below this fraction of where it was
 CRAWL_ALPHA = 1e-2         # a feasible crawl: every step of the window at most this …
 CRAWL_COST = 1e-3          # … and the cost down by less than this fraction over it
-WARM_START_STOP = True     # an intermediate stage ends at its first settled window:
-WARM_START_COST = 1e-5     # … feasible, the cost unchanged to this (relative), step < 1e3·tol
+WARM_START_STOP = True     # an intermediate stage ends at its first stationary window
 
 # the reasons a run ends, and the status each gives
 STATUS_OF_REASON = {
@@ -61,8 +60,7 @@ def termination(reason: str, iteration: int, values, options, detail: str = "",
                              f"steps ≤ {STAGNATION_ALPHA:g} without halving the violation "
                              f"{values.max_violation():.3g} (iteration {iteration}; a "
                              f"strategy with a fallback stops here)",
-        "settled_for_warm_start": lambda: f"settled for a warm start: cost (to "
-                                          f"{WARM_START_COST:g}) and violation "
+        "settled_for_warm_start": lambda: f"settled for a warm start: cost and violation "
                                           f"{values.max_violation():.2e} stationary over "
                                           f"{STATIONARY_WINDOW} iterations at step "
                                           f"{direction.norm:.2e} (a stage whose plan only "
@@ -78,33 +76,31 @@ def termination(reason: str, iteration: int, values, options, detail: str = "",
     return status, message
 
 
-def stationary(history: list, options, cost_change: float = STATIONARY_COST) -> bool:
+def stationary(history: list, options) -> bool:
     """Converged in cost and violation although the step is not below tolerance: over the
     last :data:`STATIONARY_WINDOW` iterations feasible, the cost unchanged to
-    ``cost_change`` (relative; :data:`STATIONARY_COST`) and the step below 1e3·tolerance.
-    The loop first raises the QP accuracy (the drift may be the QP's inexactness) and stops
-    only when the iterates stay stationary with the QP at its tightest tolerance."""
+    :data:`STATIONARY_COST` (relative) and the step below 1e3·tolerance.  The loop first
+    raises the QP accuracy (the drift may be the QP's inexactness) and stops only when the
+    iterates stay stationary with the QP at its tightest tolerance."""
     if len(history) < STATIONARY_WINDOW:
         return False
     last = history[-STATIONARY_WINDOW:]
     costs = [r.cost for r in last]
     return (all(r.violation <= options.constraint_tolerance for r in last)
             and all(r.step < 1e3 * options.tolerance for r in last)
-            and max(costs) - min(costs) <= cost_change * max(1.0, abs(costs[-1])))
+            and max(costs) - min(costs) <= STATIONARY_COST * max(1.0, abs(costs[-1])))
 
 
 def settled_for_warm_start(history: list, options, warm_start: bool) -> bool:
     """An intermediate stage — one whose plan only warm-starts the next stage (the
     first-order stage before s = 1, the continuation's nominal stage and its scales below 1:
-    :mod:`~.globalisation`) — ends when over the last :data:`STATIONARY_WINDOW` iterations
-    it was feasible, its cost unchanged to :data:`WARM_START_COST` (relative) and its step
-    below 1e3·tolerance, instead of running its linear tail down to the step tolerance: the
-    next stage starts from a plan that close (≤ 1e-3 scaled) to this one's limit, moves the
-    cost by far more than that (another uncertainty set or tube) and converges to the
-    tolerance itself (issue 33: slope_lander's first-order stage, a 15-iteration tail at a
-    cost unchanged to 1e-5, rate 0.64).  A stage whose plan is the result (``warm_start``
-    false) never ends here."""
-    return WARM_START_STOP and warm_start and stationary(history, options, WARM_START_COST)
+    :mod:`~.globalisation`) — ends at its first :func:`stationary` window (feasible, the cost
+    unchanged to :data:`STATIONARY_COST`, the step below 1e3·tolerance) instead of running
+    its linear tail down to the step tolerance: the next stage starts from a plan that far
+    (≤ 1e-3 scaled) from its own limit and converges to the tolerance itself (issue 33:
+    slope_lander's first-order stage, a 15-iteration tail at an unchanged cost, rate 0.64).
+    A stage whose plan is the result (``warm_start`` false) never ends here."""
+    return WARM_START_STOP and warm_start and stationary(history, options)
 
 
 def exact_steps(history: list) -> bool:
@@ -195,4 +191,4 @@ __all__ = ["PENALTY_CAP", "STATIONARY_WINDOW", "STATIONARY_COST", "INFEASIBLE_WI
            "INFEASIBLE_PROGRESS", "STATUS_OF_REASON", "termination", "stationary",
            "violation_stalled", "failed_search_reason", "stagnated", "STAGNATION_WINDOW",
            "exact_steps", "exact_stationary", "STATIONARY_REMAINING", "crawled_feasible",
-           "settled_for_warm_start", "WARM_START_COST"]
+           "settled_for_warm_start"]
