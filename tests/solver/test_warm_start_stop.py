@@ -20,9 +20,9 @@ def tail(costs, steps, violation=1e-9):
             for k, (c, s) in enumerate(zip(costs, steps))]
 
 
-# examples/slope_lander's first-order stage: cost 1.609 unchanged, steps 5.6e-4 → 6.9e-7 at
-# a rate of 0.64 an iteration
-SLOPE_TAIL = tail([1.6090001, 1.6090000, 1.6090000], [5.6e-4, 3.6e-4, 2.3e-4])
+# examples/slope_lander's first-order stage, its iterations 25–27 (feasible from 25; the
+# cost 1.60894 unchanged, steps 2e-5 → 6e-6): on main 5 more iterations to the tolerance
+SLOPE_TAIL = tail([1.6089401, 1.6089400, 1.6089400], [2e-5, 1e-5, 6e-6], violation=6e-7)
 
 
 def test_a_feasible_tail_at_an_unchanged_cost_settles_an_intermediate_stage():
