@@ -34,7 +34,7 @@ def test_short_steps_that_do_not_halve_the_violation_are_a_crawl():
 @pytest.mark.parametrize("violations, alphas", [
     ([1e-2] * STAGNATION_WINDOW, [0.1] * STAGNATION_WINDOW),            # too few iterations
     ([1e-2] * 7, [0.1] * 6 + [1.0]),                                    # one full step
-    ([1e-2] + [4e-3] * 6, [0.1] * 7),                                   # halved: progress
+    ([1e-2] + [4e-3] * STAGNATION_WINDOW, [0.1] * (STAGNATION_WINDOW + 1)),   # halved
     ([1e-2] * 6 + [1e-7], [0.1] * 7),                                   # feasible now
 ])
 def test_progress_or_a_full_step_is_not_a_crawl(violations, alphas):
@@ -78,3 +78,15 @@ def test_tiny_steps_at_a_feasible_point_that_barely_move_the_cost_are_a_crawl():
 ])
 def test_progress_a_real_step_or_a_short_qp_step_is_not_a_feasible_crawl(costs, alphas, step):
     assert not crawled_feasible(feasible_run(costs, alphas, step), OPTIONS)
+
+
+def test_three_iterations_of_a_crawl_are_enough():
+    # issue 33, lever (b): examples/slope_lander's direct solve crawled 7 iterations at
+    # α = 1e-3–4e-3 at violation 5.2e-3, wheel_box_corner's 7 at α ≈ 1e-4 at a feasible point,
+    # before a window of 6 ended them; a window of 3 ends both 3 iterations sooner (the
+    # same plans after the fallback)
+    assert STAGNATION_WINDOW == 3
+    assert stagnated(run([2e-2] + [5.2e-3] * 4, [1.0, 0.0039, 0.002, 0.002, 0.0039]), OPTIONS)
+    costs = [0.489475, 0.489463, 0.489461, 0.489455]
+    assert crawled_feasible(feasible_run(costs, [1.2e-4, 3.1e-5, 6.1e-5, 3.1e-5], step=0.1),
+                            OPTIONS)
