@@ -14,11 +14,7 @@ from sqp_robust.compiled.model import CompiledMode, CompiledModel, CompiledTrans
 from sqp_robust.kernels import ModeKernels, mode_kernels
 from sqp_robust.replays import dopri5
 from sqp_robust.replays.plan import ReplayPlan
-from sqp_robust.simulation.flow import RK4_NODES, RK4_WEIGHTS, rk4
-
-RK4_TABLEAU = (np.asarray(RK4_NODES, dtype=float),                 # (nodes, A, weights)
-               np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1.0, 0]]),
-               np.asarray(RK4_WEIGHTS, dtype=float) / 6.0)
+from sqp_robust.simulation.flow import RK4_NODES, RK4_TABLEAU, rk4
 
 
 @dataclass(frozen=True, eq=False)

@@ -16,6 +16,12 @@ RK4_NODES = (0.0, 0.5, 0.5, 1.0)
 
 RK4_WEIGHTS = (1.0, 2.0, 2.0, 1.0)
 
+# the same RK4 as (nodes, A, weights) for the compiled kernels' batched step
+# (ModeKernels.rk_step: the replays' RK4 and the back-offs' sample steps)
+RK4_TABLEAU = (np.asarray(RK4_NODES, dtype=float),
+               np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1.0, 0]]),
+               np.asarray(RK4_WEIGHTS, dtype=float) / 6.0)
+
 
 def derivative_order(sensitivity: bool, tangents: bool, sensitivity_tangents: bool) -> int:
     """The one rule for how many derivatives of the model functions a pass needs: second

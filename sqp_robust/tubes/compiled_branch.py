@@ -29,7 +29,7 @@ import numpy as np
 
 from sqp_robust.compiled.model import CompiledModel
 from sqp_robust.kernels import branch_loop, kkt_solver, mode_kernels
-from sqp_robust.simulation.flow import RK4_NODES, RK4_WEIGHTS
+from sqp_robust.simulation.flow import RK4_NODES, RK4_TABLEAU
 
 
 def _empty(a: Optional[np.ndarray], shape) -> np.ndarray:
@@ -115,12 +115,6 @@ def _recursion(loop, model: CompiledModel, start, S, h, h_z, flags, stages):
         _empty(h_z if want_tan else None, (B, 0)), flags)
     return (X, P if want_pi else None, Xz if want_tan else None, Pz if second else None,
             Tz if want_tan else None)
-
-
-# RK4 as (nodes, A, weights) for ModeKernels.rk_step (the replays' RK4, replays/ops.py)
-RK4_TABLEAU = (np.asarray(RK4_NODES, dtype=float),
-               np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1.0, 0]]),
-               np.asarray(RK4_WEIGHTS, dtype=float) / 6.0)
 
 
 def compiled_state_steps(model: CompiledModel, mode_name: str, x, u, p, t, h):
