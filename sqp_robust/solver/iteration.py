@@ -350,9 +350,9 @@ class SQPIteration:
                         final: bool = False) -> bool:
         """β at the current iterate (``final``: a converged one); when the imposed β
         changes, the rows follow."""
-        schedule, started = state.schedule, time.perf_counter()
+        schedule, started, at = state.schedule, time.perf_counter(), state.values
         try:
-            changed = schedule.update(state.values.z, state.values.cost, iteration, final)
+            changed = schedule.update(at.z, at.cost, iteration, final, at.constraints)
         except BACKOFF_ERRORS as exc:
             schedule.log.append({"round": len(schedule.log), "iteration": iteration,
                                  "skipped": f"replay: {exc}"})
@@ -384,7 +384,7 @@ class SQPIteration:
             state.timed += linearisation_s(state.values)
         if state.curvature is not None:
             state.curvature.update(old, direction, state.values, scaling)
-        if state.schedule is not None and state.schedule.due(direction.norm):
+        if state.schedule and state.schedule.due(direction.norm, state.values.max_violation()):
             self._update_backoff(state, iteration, callback)
 
     @limited_blas_threads
