@@ -36,11 +36,9 @@ grazing report), ``stagnation`` (a stage with a fallback ends when it crawls),
 stationary window, solver/termination.py ``settled_for_warm_start``),
 ``replay_reuse`` (the tube check reads the converged β check's replay, solver/backoff.py
 ``StencilReplays``: without it, it replays the plan again),
-``hold_updates`` (a β update waits for an iterate that meets the rows of the β imposed,
-solver/backoff.py ``BackoffSchedule.holds``), ``extrapolation`` (β predicted along the
-plan's motion, ``BackoffSchedule._extrapolated``), ``first_beta_samples`` (the tube
-check at the iterate of a run's first β, solver/tube_check.py ``samples_check``: where it
-fails, the boundary samples in every update of that run),
+``in_run_check`` (the tube check at every converged iterate of a run, solver/tube_check.py
+``samples_check``: where it fails, the same run goes on with the samples' β instead of a
+re-solve after it),
 and ``--exact-stationary on|off`` sets ``solver.exact_stationary`` of every plan (a
 stationary run of exact DAQP steps ends at once, where the tail's estimated rest is within
 10 × tolerance, instead of first tightening the QP tolerance; the older spelling
@@ -99,7 +97,7 @@ TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5
 
 
 LEVERS = ("transversality", "stagnation", "ladder", "tube_check", "replay_reuse",
-          "warm_start_stop", "hold_updates", "extrapolation", "first_beta_samples")
+          "warm_start_stop", "in_run_check")
 
 
 def switch_off(levers) -> None:
@@ -127,18 +125,10 @@ def switch_off(levers) -> None:
         from sqp_robust.solver import backoff
 
         backoff.StencilReplays.get = lambda self, problem, z, eps: None
-    if "hold_updates" in levers:
-        from sqp_robust.solver import backoff
-
-        backoff.HOLD_UPDATES = False
-    if "extrapolation" in levers:
-        from sqp_robust.solver import backoff
-
-        backoff.EXTRAPOLATE = False
-    if "first_beta_samples" in levers:
+    if "in_run_check" in levers:
         from sqp_robust.solver import tube_check
 
-        tube_check.SAMPLES_AT_FIRST_BETA = False
+        tube_check.IN_RUN_CHECK = False
 
 
 def accounted(result) -> float:

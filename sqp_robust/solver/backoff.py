@@ -45,8 +45,6 @@ from sqp_robust.tubes.kinds import row_kind
 from sqp_robust.tubes.rows import RowBlock, RowContext
 
 FINE_POINTS = 16           # stencil grid points per plan sub-step (at least)
-HOLD_UPDATES = True        # issue 33 (a): a β update waits for a (nearly) feasible iterate
-EXTRAPOLATE = True         # issue 33 (b): β predicted along the plan's motion
 
 
 def hessian_stencil(n: int, eps: float) -> np.ndarray:
@@ -408,29 +406,17 @@ class BackoffSchedule:
     log: list = field(default_factory=list)
     _at: Optional[np.ndarray] = None
     _moved: float = 0.0
-    _last: Optional[tuple] = None        # (β computed, motion before it): the last computation
-    samples_check: Optional[Callable] = None   # (z, constraints, β) → β_req or None: lever (c)
+    samples_check: Optional[Callable] = None   # (z, constraints, β) → β_req or None (final)
 
-    def due(self, step: float, violation: Optional[float] = None) -> bool:
+    def due(self, step: float) -> bool:
         """Whether to compute β at the iterate just accepted after a step of this (scaled)
         norm: the first time once a step is below ``trigger``, then whenever the steps since
         the last computation add up to ``trigger`` (β follows the plan, and a converged plan
-        is checked by :meth:`update` anyway) — with :data:`HOLD_UPDATES`, only once the
-        iterate has absorbed the β imposed (:meth:`holds`)."""
+        is checked by :meth:`update` anyway)."""
         self._moved += step
         if self.beta is None:
             return step < self.trigger
-        if HOLD_UPDATES and violation is not None and self.holds(step, violation):
-            return False
         return self._moved >= self.trigger
-
-    def holds(self, step: float, violation: float) -> bool:
-        """Whether an update of the imposed β waits (issue 33, lever (a)): the ``violation``
-        above what an update moves the rows by (``tolerance`` × the largest β imposed), or
-        the ``step`` not below ``trigger`` — an iterate still converging onto the last β's
-        rows; held, the steps add up and one update follows where it meets them."""
-        scale = max((float(np.max(v)) for v in (self.beta or {}).values()), default=0.0)
-        return violation > self.tolerance * scale or step >= self.trigger
 
     def summary(self) -> str:
         """Where β was imposed, for the result's message ("" when it never was)."""
@@ -448,23 +434,20 @@ class BackoffSchedule:
         tolerance (or if none was and it is not zero).  Returns whether the imposed β
         changed.  ``final``: z is a converged iterate, which the tube check replays next:
         the boundary samples are replayed along, kept in :attr:`replays`.  ``constraints``:
-        the iterate's, for :attr:`samples_check` at the first computation.  Raises the
+        the iterate's, for :attr:`samples_check` at a converged iterate.  Raises the
         replay's numerical errors (ArithmeticError, ValueError, LinAlgError)."""
         if self._at is not None and np.array_equal(self._at, z):
             return False
-        moved = self._moved
         self._at, self._moved = np.array(z, dtype=float), 0.0
-        check = (self.beta is None and not self.boundary and constraints is not None
+        check = (final and not self.boundary and constraints is not None
                  and self.samples_check is not None)
         new, self.upper = second_order_bounds(
             self.problem, z, self.eps, self.blocks, self.context, boundary=self.boundary,
             replays=self.replays, replay_boundary=(final or check) and self.replays is not None)
         if check and (required := self.samples_check(z, constraints, new)) is not None:
-            self.boundary = True            # the samples from here on (lever (c))
+            self.boundary = True            # the samples from here on (issue 33 (c))
             new = {k: np.maximum(new.get(k, 0.0), required.get(k, 0.0))
                    for k in {**new, **required}}
-        if EXTRAPOLATE and not final:
-            new = self._extrapolated(new, moved)
         old = self.beta
         merged = new if old is None else {k: np.maximum(old.get(k, 0.0), v)
                                           for k, v in new.items()}
@@ -478,17 +461,3 @@ class BackoffSchedule:
         if applied:
             self.beta = merged
         return applied
-
-    def _extrapolated(self, new: dict, moved: float) -> dict:
-        """β computed here, ``new``, predicted at the plan the iteration goes to (issue 33,
-        lever (b)): with the last computation's β₋ (a motion m₋ before it) and the motion
-        since, m: β + max(0, β − β₋)·min(1, r/(1 − r)), r = m/m₋ — the rest of a geometric
-        tail of the motion, β growing as it grew (at most one more motion's growth; only
-        upwards).  The first computation, and a converged plan (m = 0), as computed."""
-        last, self._last = self._last, (new, moved)
-        if last is None or moved <= 0.0 or last[1] <= 0.0:
-            return new
-        ratio = moved / last[1]
-        factor = 1.0 if ratio >= 0.5 else ratio / (1.0 - ratio)
-        return {k: v + factor * np.maximum(0.0, v - last[0].get(k, v)) if
-                np.shape(last[0].get(k, v)) == np.shape(v) else v for k, v in new.items()}

@@ -384,7 +384,7 @@ class SQPIteration:
             state.timed += linearisation_s(state.values)
         if state.curvature is not None:
             state.curvature.update(old, direction, state.values, scaling)
-        if state.schedule and state.schedule.due(direction.norm, state.values.max_violation()):
+        if state.schedule is not None and state.schedule.due(direction.norm):
             self._update_backoff(state, iteration, callback)
 
     @limited_blas_threads

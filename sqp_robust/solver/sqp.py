@@ -91,10 +91,10 @@ class SQPSolver(SQPIteration):
         self._first_order: Optional[SQPIteration] = None   # the paper's tube, likewise
 
     def begin(self, data=None):
-        """A run's fresh state, its β schedule with the tube check at its first β
-        (:func:`~.tube_check.samples_check`, ``tube_check.SAMPLES_AT_FIRST_BETA``)."""
+        """A run's fresh state, its β schedule with the tube check at its converged
+        iterates (:func:`~.tube_check.samples_check`, ``tube_check.IN_RUN_CHECK``)."""
         state = super().begin(data)
-        if state.schedule is not None and tube_check.SAMPLES_AT_FIRST_BETA:
+        if state.schedule is not None and tube_check.IN_RUN_CHECK:
             state.schedule.samples_check = tube_check.samples_check(
                 self.nlp.structure, state.data.problem, self.stencil_replays,
                 self.options.constraint_tolerance)

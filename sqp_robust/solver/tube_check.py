@@ -44,7 +44,7 @@ from sqp_robust.tubes.kinds import row_kind
 
 ROUNDS = 3
 TOLERANCE = 0.05          # of the row's tube ρ + β: what "measurably" means
-SAMPLES_AT_FIRST_BETA = True   # issue 33 (c): the check at the first β's iterate as well
+IN_RUN_CHECK = True       # issue 33 (c): the check at every converged iterate, in the run
 CHECK_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError)
 
 
@@ -90,14 +90,14 @@ def check_tube(structure, constraints, imposed: Optional[dict], problem, z,
 
 
 def samples_check(structure, problem, replays, constraint_tolerance: float):
-    """The tube check at the iterate of a run's first β (issue 33, lever (c)), for
-    :attr:`~.backoff.BackoffSchedule.samples_check`: a callable (z, constraints, β) → β_req
-    when, at a point of a row that the iterate meets with the stencil's β (value − ρ − β ≥
-    −``constraint_tolerance``), a boundary sample of the true system violates it by more
-    than :data:`TOLERANCE` of its tube ρ + β_req — the evidence :func:`check_tube` finds at
-    a converged plan, found before the plan converges onto a β that is short — else None.
-    The schedule then takes the boundary samples into every update (as the re-solve
-    would), and the plan converges once, onto the samples' β."""
+    """The tube check inside the run (issue 33, lever (c)), for
+    :attr:`~.backoff.BackoffSchedule.samples_check` at a converged iterate: a callable
+    (z, constraints, β) → β_req when, at a point of a row that the iterate meets
+    (value − ρ − β ≥ −``constraint_tolerance``), a boundary sample of the true system
+    violates it by more than :data:`TOLERANCE` of its tube ρ + β_req — what
+    :func:`check_tube` finds at the solved plan — else None.  The schedule then takes β_req
+    and the boundary samples into every later update, and the same run goes on (its secant
+    pair, penalty and QP kept) instead of a re-solve from the plan after it ends."""
     scale = problem.tube_options.radius_scale
 
     def check(z, constraints, beta):
