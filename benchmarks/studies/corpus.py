@@ -36,9 +36,6 @@ grazing report), ``stagnation`` (a stage with a fallback ends when it crawls),
 stationary window, solver/termination.py ``settled_for_warm_start``),
 ``replay_reuse`` (the tube check reads the converged β check's replay, solver/backoff.py
 ``StencilReplays``: without it, it replays the plan again),
-``in_run_check`` (the tube check at every converged iterate of a run, solver/tube_check.py
-``samples_check``: where it fails, the same run goes on with the samples' β instead of a
-re-solve after it),
 and ``--exact-stationary on|off`` sets ``solver.exact_stationary`` of every plan (a
 stationary run of exact DAQP steps ends at once, where the tail's estimated rest is within
 10 × tolerance, instead of first tightening the QP tolerance; the older spelling
@@ -97,7 +94,7 @@ TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5
 
 
 LEVERS = ("transversality", "stagnation", "ladder", "tube_check", "replay_reuse",
-          "warm_start_stop", "in_run_check")
+          "warm_start_stop")
 
 
 def switch_off(levers) -> None:
@@ -125,10 +122,6 @@ def switch_off(levers) -> None:
         from sqp_robust.solver import backoff
 
         backoff.StencilReplays.get = lambda self, problem, z, eps: None
-    if "in_run_check" in levers:
-        from sqp_robust.solver import tube_check
-
-        tube_check.IN_RUN_CHECK = False
 
 
 def accounted(result) -> float:

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Callable, Optional, Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -406,7 +406,6 @@ class BackoffSchedule:
     log: list = field(default_factory=list)
     _at: Optional[np.ndarray] = None
     _moved: float = 0.0
-    samples_check: Optional[Callable] = None   # (z, constraints, β) → β_req or None (final)
 
     def due(self, step: float) -> bool:
         """Whether to compute β at the iterate just accepted after a step of this (scaled)
@@ -428,26 +427,18 @@ class BackoffSchedule:
             text += f", updated at {len(imposed) - 1} later iterations (the last {imposed[-1]})"
         return text
 
-    def update(self, z: np.ndarray, cost: float, iteration: int, final: bool = False,
-               constraints=None) -> bool:
+    def update(self, z: np.ndarray, cost: float, iteration: int, final: bool = False) -> bool:
         """β at z merged with the imposed one; imposed if it moved by more than the
         tolerance (or if none was and it is not zero).  Returns whether the imposed β
         changed.  ``final``: z is a converged iterate, which the tube check replays next:
-        the boundary samples are replayed along, kept in :attr:`replays`.  ``constraints``:
-        the iterate's, for :attr:`samples_check` at a converged iterate.  Raises the
+        the boundary samples are replayed along, kept in :attr:`replays`.  Raises the
         replay's numerical errors (ArithmeticError, ValueError, LinAlgError)."""
         if self._at is not None and np.array_equal(self._at, z):
             return False
         self._at, self._moved = np.array(z, dtype=float), 0.0
-        check = (final and not self.boundary and constraints is not None
-                 and self.samples_check is not None)
         new, self.upper = second_order_bounds(
             self.problem, z, self.eps, self.blocks, self.context, boundary=self.boundary,
-            replays=self.replays, replay_boundary=(final or check) and self.replays is not None)
-        if check and (required := self.samples_check(z, constraints, new)) is not None:
-            self.boundary = True            # the samples from here on (issue 33 (c))
-            new = {k: np.maximum(new.get(k, 0.0), required.get(k, 0.0))
-                   for k in {**new, **required}}
+            replays=self.replays, replay_boundary=final and self.replays is not None)
         old = self.beta
         merged = new if old is None else {k: np.maximum(old.get(k, 0.0), v)
                                           for k, v in new.items()}

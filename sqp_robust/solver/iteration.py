@@ -350,9 +350,9 @@ class SQPIteration:
                         final: bool = False) -> bool:
         """β at the current iterate (``final``: a converged one); when the imposed β
         changes, the rows follow."""
-        schedule, started, at = state.schedule, time.perf_counter(), state.values
+        schedule, started = state.schedule, time.perf_counter()
         try:
-            changed = schedule.update(at.z, at.cost, iteration, final, at.constraints)
+            changed = schedule.update(state.values.z, state.values.cost, iteration, final)
         except BACKOFF_ERRORS as exc:
             schedule.log.append({"round": len(schedule.log), "iteration": iteration,
                                  "skipped": f"replay: {exc}"})

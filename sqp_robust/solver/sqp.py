@@ -63,7 +63,6 @@ from sqp_robust.solver.records import (  # noqa: F401  (the names scripts import
 )
 from sqp_robust.solver.refinement import solve_with_scenarios
 from sqp_robust.solver.sanity import ModelSanityError, check_guards, check_start
-from sqp_robust.solver import tube_check
 from sqp_robust.solver.tube_check import checked_tube
 
 _Iterate = Iterate          # the earlier private name (tests and scripts)
@@ -89,16 +88,6 @@ class SQPSolver(SQPIteration):
         self.verifier = verifier
         self._nominal: Optional[SQPIteration] = None   # the nominal NLP, built on first use
         self._first_order: Optional[SQPIteration] = None   # the paper's tube, likewise
-
-    def begin(self, data=None):
-        """A run's fresh state, its β schedule with the tube check at its converged
-        iterates (:func:`~.tube_check.samples_check`, ``tube_check.IN_RUN_CHECK``)."""
-        state = super().begin(data)
-        if state.schedule is not None and tube_check.IN_RUN_CHECK:
-            state.schedule.samples_check = tube_check.samples_check(
-                self.nlp.structure, state.data.problem, self.stencil_replays,
-                self.options.constraint_tolerance)
-        return state
 
     # -- setup / update ------------------------------------------------------------------
     def update(self, x0=None, target=None, delta_max=None, x0_delta=None,

@@ -44,7 +44,6 @@ from sqp_robust.tubes.kinds import row_kind
 
 ROUNDS = 3
 TOLERANCE = 0.05          # of the row's tube ρ + β: what "measurably" means
-IN_RUN_CHECK = True       # issue 33 (c): the check at every converged iterate, in the run
 CHECK_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError)
 
 
@@ -87,36 +86,6 @@ def check_tube(structure, constraints, imposed: Optional[dict], problem, z,
             excess = shortfall
             where = f"{problem.mode_names[block.mode_index]}.{block.name} ({block.kind})"
     return TubeCheck(required, excess, where, missed)
-
-
-def samples_check(structure, problem, replays, constraint_tolerance: float):
-    """The tube check inside the run (issue 33, lever (c)), for
-    :attr:`~.backoff.BackoffSchedule.samples_check` at a converged iterate: a callable
-    (z, constraints, β) → β_req when, at a point of a row that the iterate meets
-    (value − ρ − β ≥ −``constraint_tolerance``), a boundary sample of the true system
-    violates it by more than :data:`TOLERANCE` of its tube ρ + β_req — what
-    :func:`check_tube` finds at the solved plan — else None.  The schedule then takes β_req
-    and the boundary samples into every later update, and the same run goes on (its secant
-    pair, penalty and QP kept) instead of a re-solve from the plan after it ends."""
-    scale = problem.tube_options.radius_scale
-
-    def check(z, constraints, beta):
-        required, violation, _ = tube_check_bounds(problem, z, structure.blocks,
-                                                   structure.context, replays=replays)
-        by_key = {(c.mode_index, c.name, c.kind): c for c in constraints}
-        for block in structure.blocks:
-            if not block.tightened or block.key not in violation or block.key not in by_key:
-                continue
-            c = by_key[block.key]
-            rho = (scale if row_kind(block.kind).scales_radius else 1.0) * c.radius
-            met = c.value - rho - beta.get(block.key, 0.0) >= -constraint_tolerance
-            floor = 1e-6 * (1.0 + float(np.max(np.abs(c.value))))
-            short = violation[block.key] / np.maximum(rho + required[block.key], floor)
-            if np.any(met & (short > TOLERANCE)):
-                return required
-        return None
-
-    return check
 
 
 def applies(solver, result) -> bool:
