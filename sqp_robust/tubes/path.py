@@ -19,6 +19,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from sqp_robust.compiled.model import CompiledModel
+from sqp_robust.kernels import kkt_solver
 from sqp_robust.problem.uncertainty import UncertaintySet
 from sqp_robust.simulation.trajectory import DecisionTangents, ModeTrajectory, PlannedTrajectory
 
@@ -104,6 +105,15 @@ def _constraint_sensitivity_tangent(model: CompiledModel, c_hess, c_jac, y_z, th
     return out
 
 
+def _second_order_forces(mode, y, order: int):
+    """The contact forces λ(y) with their first and second derivatives by the compiled KKT
+    derivatives (``kernels.kkt_solver``, as the planned simulation's stage evaluations), for
+    a Lagrangian mode with contacts at ``order`` 2; None otherwise (``mode.constraints``
+    then solves the KKT system by NumPy, the reference; orders 0 and 1 always do)."""
+    kkt = kkt_solver() if order == 2 and mode.contacts else None
+    return None if kkt is None else mode.dynamics(y, 2, kkt)[1]
+
+
 def constraint_tubes(model: CompiledModel, mode_name: str, names: Sequence[str], y, y_z,
                      theta, theta_z, theta_u, theta_u_z, p_select, uncertainty: UncertaintySet,
                      derivatives: str = "none"):
@@ -116,7 +126,7 @@ def constraint_tubes(model: CompiledModel, mode_name: str, names: Sequence[str],
     want_z = derivatives != "none"
     want_rho_z = derivatives == "full" and theta is not None
     order = 2 if want_rho_z else (1 if (want_z or theta is not None) else 0)
-    ev = mode.constraints(y, order)
+    ev = mode.constraints(y, order, _second_order_forces(mode, y, order))
     value = ev.value[:, idx]
     value_z = None if not want_z else ev.jac[:, idx] @ y_z
     radius = np.zeros_like(value)

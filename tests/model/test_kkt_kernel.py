@@ -99,3 +99,32 @@ def test_quadruped_plan_with_the_compiled_kkt_is_the_reference_plan(monkeypatch)
     assert compiled.iterations == reference.iterations
     assert abs(compiled.cost - reference.cost) <= 1e-11 * max(1.0, abs(reference.cost))
     np.testing.assert_allclose(compiled.z, reference.z, rtol=0, atol=1e-9)
+
+
+def test_constraint_tubes_forces_by_the_kernel_are_the_numpy_reference(monkeypatch):
+    """The path constraints' contact forces at order 2 (the robust linearisation's
+    ∂ρ_c/∂z needs λ_yy) by the compiled KKT derivatives (``tubes.path``) against the NumPy
+    solve: every row of the quadruped's robust NLP linearised at its initial guess, values
+    and Jacobians, to 1e-12 of their scale; the value-only evaluation (orders 0 and 1, the
+    NumPy solve either way) bit for bit."""
+    from sqp_robust.problem.layout import initial_guess
+    from sqp_robust.solver.nlp import PlanningNLP
+    from sqp_robust.tubes import path
+
+    problem = sr.load_problem("planar_quadruped")
+    nlp = PlanningNLP(problem, "robust")
+    z = initial_guess(problem)
+    asked = []
+
+    def counted():
+        asked.append(1)
+        return kernels.kkt_solver()
+
+    monkeypatch.setattr(path, "kkt_solver", counted)
+    got, got_value = nlp.evaluate(z, linearise=True), nlp.evaluate(z)
+    assert asked                                   # the rows' order-2 forces took the kernel
+    monkeypatch.setattr(path, "kkt_solver", lambda: None)
+    ref, ref_value = nlp.evaluate(z, linearise=True), nlp.evaluate(z)
+    assert np.array_equal(got_value.tightened, ref_value.tightened)
+    for a, b in ((got.tightened, ref.tightened), (got.tightened_z, ref.tightened_z)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, float(np.abs(b).max())))
