@@ -411,16 +411,23 @@ def _entry_point(dispatcher, fns_type=None):
 
 
 def is_usable(model) -> bool:
-    """Compiled kernels requested, importable, and the model has the point functions."""
+    """Compiled kernels requested (now: the environment variable is read every call),
+    importable, and the model has the point functions."""
     if not available():
         return False
-    module = model.module
+    return _has_point_functions(model.module, tuple((m.name, m.kind) for m in model.modes))
+
+
+@functools.lru_cache(maxsize=None)
+def _has_point_functions(module, modes: tuple) -> bool:
+    """Whether the generated ``module`` is a file with the point functions of every (name,
+    kind) of ``modes`` (memoised per module: a property of the imported code, and the
+    kernels' own check ran on every call of the solver's inner loops before)."""
     path = getattr(module, "__file__", None)
     if not (isinstance(path, str) and os.path.isfile(path)):
         return False          # built in memory (no code cache for it): numba cannot cache it
-    return all(m.kind in KERNEL_KINDS
-               and hasattr(module, f"{m.name}_{KERNEL_KINDS[m.kind][1]}_point")
-               for m in model.modes)
+    return all(kind in KERNEL_KINDS and hasattr(module, f"{name}_{KERNEL_KINDS[kind][1]}_point")
+               for name, kind in modes)
 
 
 def mode_kernels(model, mode) -> Optional[ModeKernels]:
