@@ -46,6 +46,7 @@ from sqp_robust.simulation.planned import simulate_plan
 from sqp_robust.simulation.trajectory import (NUMERICAL_FAILURES, PlannedTrajectory,  # noqa: F401
                                               SingularStateError)
 from sqp_robust.solver.sanity import vanishing_at_entry
+from sqp_robust.tubes.between_points import refine_batch_key
 from sqp_robust.tubes.continuous import window_constraints
 from sqp_robust.tubes.guard_clearance import guard_clearance_constraints
 from sqp_robust.tubes.kinds import ROW_KINDS, row_kind
@@ -365,6 +366,10 @@ class PlanningNLP:
         full = self.formulation == "robust"
         rows_pass = RowPass(self.model, values.trajectory, data.uncertainty,
                             "full" if full else "value")
+        for (mode_index, _, kind), points in wanted.items():     # one batch per mode, kind
+            key = refine_batch_key(mode_index, kind)
+            rows_pass.cache[key] = np.union1d(rows_pass.cache.get(key, []), sorted(points)
+                                              ).astype(np.int64)
         ctx = self.structure.context
         refined = []
         for c in values.constraints:

@@ -86,16 +86,23 @@ class BetweenPoints(RowKind):
                points: np.ndarray) -> PathConstraint:
         mt = rows.traj.modes[constraint.mode_index]
         points = np.asarray(points, dtype=np.int64)
-        key = ("between-exact", mt.index, points.tobytes())
+        # one batch for every constraint of the mode: the points the pass refines in this
+        # mode (``refine_batch``, set by PlanningNLP.refine) when they hold ``points``
+        batch = rows.cache.get(refine_batch_key(mt.index, self.name))
+        if batch is None or not np.isin(points, batch).all():
+            batch = points
+        key = ("between-exact", mt.index, batch.tobytes())
         if key not in rows.cache:
             names = [b for b in ctx.robust_names[mt.name] if (mt.index, b) not in ctx.clearance]
             cp = between_points(rows.model, rows.traj, mt,
-                                ctx.problem.tube_options.between_fractions, points)
+                                ctx.problem.tube_options.between_fractions, batch)
             rows.cache[key] = {c.name: c for c in evaluate_check_points(
                 rows.model, rows.traj, cp, names, rows.uncertainty, rows.derivatives)}
         got = rows.cache[key][constraint.name]
+        order = np.argsort(batch, kind="stable")
+        at = order[np.searchsorted(batch[order], points)]
         value_z, radius_z = constraint.value_z.copy(), constraint.radius_z.copy()
-        value_z[points], radius_z[points] = got.value_z, got.radius_z
+        value_z[points], radius_z[points] = got.value_z[at], got.radius_z[at]
         if ctx.tightened and (constraint.mode_index, constraint.name) in ctx.vanishing:
             radius_z[:len(ctx.problem.tube_options.between_fractions)] = 0.0
         exact = constraint.exact.copy()
@@ -112,6 +119,14 @@ class BetweenPoints(RowKind):
             beta = beta.copy()
             beta[:fractions.size] = 0.0          # the first sub-step: untightened (evaluate)
         return beta
+
+
+def refine_batch_key(mode_index: int, kind: str) -> tuple:
+    """The :attr:`RowPass.cache` key of the points a refining pass makes exact in one mode
+    and kind (every constraint's), so that a screened kind evaluates them in one batch: each
+    point's partial step and rows are computed point by point, the same numbers in any
+    batch (tests/solver/test_screening.py)."""
+    return ("refine-batch", mode_index, kind)
 
 
 def _interpolated(plan_z: Optional[np.ndarray], S: int, fractions) -> Optional[np.ndarray]:

@@ -43,6 +43,46 @@ def test_refined_rows_are_the_exact_rows(name, slip_plan):
     assert np.abs(screened.tightened_z[approx] - exact.tightened_z[approx]).max() > 0
 
 
+def test_refining_rows_of_one_mode_in_one_batch_is_bit_for_bit(slip_plan, monkeypatch):
+    """PlanningNLP.refine evaluates the exact between points of every constraint of a mode
+    in one batch (the union of the points asked for): the refined values, Jacobians and
+    exact flags equal, bit for bit, those of one batch per constraint — different points
+    for different constraints, as the QP's active rows give them."""
+    from sqp_robust.solver import nlp as nlpmod
+
+    problem = load_problem("slip_hopper")
+    nlp = PlanningNLP(problem, "robust")
+    z = slip_plan.z + np.random.default_rng(5).normal(0, 1e-4, slip_plan.z.size)
+    screened = nlp.evaluate(z, linearise=True, exact_points={})
+    offsets = nlp.structure.offsets
+    between = [b for b, block in enumerate(nlp.structure.blocks) if block.kind == "between"]
+    first_mode = nlp.structure.blocks[between[0]].mode_index
+    same_mode = [b for b in between if nlp.structure.blocks[b].mode_index == first_mode]
+    assert len(same_mode) >= 2
+    rows = np.concatenate([offsets[same_mode[0]] + np.array([1, 5]),     # other points for
+                           offsets[same_mode[1]] + np.array([5, 9, 12])])  # each constraint
+    from sqp_robust.tubes import between_points as between_kind
+
+    batches = []
+
+    def counted(*args, **kwargs):
+        batches.append(len(args[4]))
+        return step(*args, **kwargs)
+
+    step = between_kind.between_points
+    monkeypatch.setattr(between_kind, "between_points", counted)
+    batched = nlp.refine(screened, rows)
+    assert batches == [4]                     # points 1, 5, 9, 12 of the mode at once
+    monkeypatch.setattr(nlpmod, "refine_batch_key", lambda mode, kind: ("off", mode, kind))
+    alone = nlp.refine(screened, rows)
+    assert batches == [4, 2, 3]
+    assert np.array_equal(batched.exact_rows, alone.exact_rows)
+    assert batched.exact_rows[rows].all()
+    assert batched.exact_rows.sum() == screened.exact_rows.sum() + rows.size
+    assert np.array_equal(batched.tightened_z, alone.tightened_z)
+    assert not np.array_equal(batched.tightened_z, screened.tightened_z)
+
+
 def test_a_screened_solve_gives_the_unscreened_plan(slip_plan):
     """Screening changes the work, not the plan: the contact-robust SLIP with every row's
     derivatives exact ends at the same cost (1e-8) and plan (1e-6)."""
