@@ -49,6 +49,7 @@ from sqp_robust.solver.sanity import vanishing_at_entry
 from sqp_robust.tubes.continuous import window_constraints
 from sqp_robust.tubes.guard_clearance import guard_clearance_constraints
 from sqp_robust.tubes.kinds import ROW_KINDS, row_kind
+from sqp_robust.tubes.nonfinite import NonFiniteRowError, describe_non_finite
 from sqp_robust.tubes.path import PathConstraint
 from sqp_robust.tubes.rows import RowBlock, RowContext, RowPass
 
@@ -324,6 +325,9 @@ class PlanningNLP:
         radii = tuple(c.radius for c in constraints) if frozen_radii is None \
             else tuple(frozen_radii)
         stacked, stacked_z, exact = self._rows(constraints, radii, linearise, full, data)
+        if linearise:
+            _raise_non_finite(self.model, traj, data.uncertainty, constraints, stacked,
+                              stacked_z)
         sqrt_r = self.sqrt_r if data.sqrt_r is None else data.sqrt_r
         residual = np.concatenate([sqrt_r * z[:self.layout.n_inputs],
                                    self.sqrt_q * (traj.final_x - problem.terminal_target)])
@@ -406,6 +410,15 @@ class PlanningNLP:
         top = np.zeros((n_in, n_z))
         top[np.arange(n_in), np.arange(n_in)] = sqrt_r
         return np.vstack([top, self.sqrt_q[:, None] * traj.final_x_z])
+
+
+def _raise_non_finite(model, traj, uncertainty, constraints, stacked, stacked_z) -> None:
+    """A linearisation whose rows or Jacobian are not finite cannot make a QP: raise
+    :class:`NonFiniteRowError` naming the row and why (never a bare ``non_finite_data``)."""
+    if np.all(np.isfinite(stacked)) and (stacked_z is None or np.all(np.isfinite(stacked_z))):
+        return
+    line = describe_non_finite(model, traj, uncertainty, constraints)
+    raise NonFiniteRowError(line or "the stacked inequality rows are not finite")
 
 
 def evaluate_plan(problem, formulation: str, z) -> SolveResult:

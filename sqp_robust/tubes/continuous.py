@@ -301,15 +301,18 @@ def switch_time_tube(model: CompiledModel, traj: PlannedTrajectory, j: int,
 
 def window_points(model: CompiledModel, traj: PlannedTrajectory, j: int,
                   uncertainty: UncertaintySet, fractions: Sequence[float],
-                  early_branch: str = "post_backward"
+                  early_branch: str = "post_backward", rho_cap: Optional[float] = None
                   ) -> tuple[CheckPoints, CheckPoints, float]:
     """The extended ante branch at τ + φρ_τ and the early side at τ − φρ_τ of switch j
     (φ ∈ ``fractions``): the post branch run backwards (eqs. 18–19, ``post_backward``) or
     the early systems just after their own touchdown (``reset_forward``,
-    :func:`reset_forward_branch`); also returns ρ_τ."""
+    :func:`reset_forward_branch`); also returns ρ_τ.  ``rho_cap``: ρ_τ (held, zero
+    z-derivative) at most this (:mod:`sqp_robust.tubes.window_cap`)."""
     if early_branch not in EARLY_BRANCHES:
         raise ValueError(f"early_branch: expected one of {EARLY_BRANCHES}, got {early_branch!r}")
     _, rho, _, rho_z = switch_time_tube(model, traj, j, uncertainty)
+    if rho_cap is not None and not rho <= rho_cap:
+        rho, rho_z = rho_cap, None if rho_z is None else np.zeros_like(rho_z)
     phi = np.asarray(fractions, dtype=float)
     out = []
     for post, sign in ((False, 1.0), (True, -1.0)):

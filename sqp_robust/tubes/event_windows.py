@@ -13,6 +13,9 @@ value and radius always (the branches' x and Θ, ρ_τ without its z-derivative)
 derivatives for a switch's whole window when a point of it is asked for; elsewhere the
 derivatives of the plan row at the switch (mode j's last point, mode j+1's first), which the
 solver uses only while the row is not active.
+
+A window whose points are not finite is evaluated with ρ_τ capped, and its guard-crossing row
+becomes the window's deficit (:mod:`sqp_robust.tubes.window_cap`).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import numpy as np
 from sqp_robust.tubes.continuous import evaluate_check_points, window_points
 from sqp_robust.tubes.path import PathConstraint
 from sqp_robust.tubes.rows import RowBlock, RowContext, RowKind, RowPass
+from sqp_robust.tubes.window_cap import capped, finite_points, mark_capped, window_cap
 
 
 class _WindowSide(RowKind):
@@ -61,8 +65,16 @@ class _WindowSide(RowKind):
         if key not in rows.cache:
             traj = rows.traj if tangents else _without_tangents(rows.traj)
             options = ctx.problem.tube_options
-            rows.cache[key] = window_points(rows.model, traj, j, rows.uncertainty,
-                                            options.window_fractions, options.early_branch)
+            args = (rows.model, traj, j, rows.uncertainty, options.window_fractions,
+                    options.early_branch)
+            found = window_points(*args)
+            cap = capped(rows.cache, j)
+            if cap is None and not finite_points(*found[:2]):
+                cap = window_cap(rows.traj, j)      # too wide to integrate: capped, flagged
+                mark_capped(rows.cache, j, cap)
+            if cap is not None and not found[2] <= cap:
+                found = window_points(*args, rho_cap=cap)
+            rows.cache[key] = found
         return rows.cache[key][1 if self.post else 0]
 
     def evaluate(self, ctx: RowContext, rows: RowPass, blocks: Sequence[RowBlock]

@@ -55,6 +55,7 @@ from sqp_robust.tubes.continuous import (PointStates, _switch_side, partial_step
 from sqp_robust.tubes.path import PathConstraint
 from sqp_robust.tubes.rows import RowBlock, RowContext, RowKind, RowPass
 from sqp_robust.tubes.transversality import switch_blocks
+from sqp_robust.tubes.window_cap import capped, mark_capped, window_cap, window_deficit
 
 NAME = "guard_crossed"         # the rows' constraint name (in the result: check_points)
 WINDOW_FACTOR = 2.0            # κ: the check time τ + κρ_τ (module docstring)
@@ -192,6 +193,13 @@ class GuardCrossed(RowKind):
         for b in blocks:
             g, rho, g_z, rho_z, t = guard_crossing_tube(rows.model, rows.traj, b.mode_index,
                                                         rows.uncertainty, rows.derivatives)
+            cap = capped(rows.cache, b.mode_index)
+            if cap is None and not all(a is None or np.all(np.isfinite(a))
+                                       for a in (g, rho, g_z, rho_z)):
+                cap = window_cap(rows.traj, b.mode_index)
+                mark_capped(rows.cache, b.mode_index, cap)
+            if cap is not None:
+                g, rho, g_z, rho_z, t = _deficit_row(rows, b.mode_index, cap)
             mt = rows.traj.modes[b.mode_index]
             out.append(PathConstraint(
                 mt.name, b.mode_index, NAME, np.array([t]), np.array([-g]), np.array([rho]),
@@ -203,6 +211,19 @@ class GuardCrossed(RowKind):
                 ctx: RowContext):
         """None from the replay's grid: the row's β comes from :func:`crossing_backoff`."""
         return None
+
+
+def _deficit_row(rows: RowPass, j: int, cap: float):
+    """The row of a capped window (:mod:`sqp_robust.tubes.window_cap`) in the form of
+    :func:`guard_crossing_tube`'s result: "g" = −κ(ρ_cap − ρ_τ), no tube, at τ + κρ_cap."""
+    _, rho_tau, _, rho_tau_z = switch_time_tube(rows.model, rows.traj, j, rows.uncertainty)
+    if rows.derivatives != "none" and rho_tau_z is None:
+        rho_tau_z = np.zeros(rows.traj.layout.n_z)
+    value, value_z = window_deficit(rho_tau, None if rows.derivatives == "none" else rho_tau_z,
+                                    cap, WINDOW_FACTOR)
+    zero_z = None if value_z is None else np.zeros_like(value_z)
+    tau = float(rows.traj.modes[j].t[-1, -1])
+    return -value, 0.0, None if value_z is None else -value_z, zero_z, tau + WINDOW_FACTOR * cap
 
 
 __all__ = ["GuardCrossed", "guard_crossing_tube", "crossing_point", "crossing_samples",
