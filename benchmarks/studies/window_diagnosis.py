@@ -7,13 +7,14 @@ transversality row −ġ − ρ_ġ, the window's span [τ − ρ_τ, τ + 2ρ_τ
 extent, the first time on the extended ante branch where the mode's dynamics are not
 finite; then every row block with a non-finite value, radius or derivative.
 
-    python -m benchmarks.study window_diagnosis examples/jumping_leg.json \\
+    python -m benchmarks.studies.window_diagnosis examples/jumping_leg.json \\
         --model-file examples/jumping_leg.py --plan nominal.json
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 
 import numpy as np
@@ -59,9 +60,7 @@ def main(argv=None) -> int:
     model = load_model_file(args.model_file)
     problem = sr.load_problem(args.problem, model=model)
     if problem.tube_options.is_first_order:
-        problem = problem.with_tube(TubeOptions.contact_robust()) if hasattr(
-            problem, "with_tube") else __import__("dataclasses").replace(
-            problem, tube_options=TubeOptions.contact_robust())
+        problem = dataclasses.replace(problem, tube_options=TubeOptions.contact_robust())
     with open(args.plan) as fh:
         plan = SolveResult.from_json(json.load(fh), model=model)
     nlp = sr.PlanningNLP(problem, "robust")

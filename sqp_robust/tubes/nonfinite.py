@@ -22,6 +22,7 @@ from sqp_robust.problem.uncertainty import UncertaintySet
 from sqp_robust.simulation.trajectory import PlannedTrajectory, SimulationError
 from sqp_robust.tubes.continuous import (_switch_side, branch_substeps, partial_steps,
                                           switch_time_tube)
+from sqp_robust.tubes.guard_crossing import STEPS as CROSSING_STEPS
 from sqp_robust.tubes.guard_crossing import WINDOW_FACTOR as CROSSING_FACTOR
 from sqp_robust.tubes.path import PathConstraint
 
@@ -104,8 +105,8 @@ def _window_reason(model: CompiledModel, traj: PlannedTrajectory, j: int,
     side_post = kind == "post"
     mode = traj.modes[j + 1] if side_post else mt
     h_plan = float(mode.dt) / traj.layout.substeps
-    longest = rho if side_post else far
-    M = branch_substeps(longest, h_plan)
+    longest = far if kind == "crossing" else rho
+    M = CROSSING_STEPS if kind == "crossing" else branch_substeps(longest, h_plan)
     if np.isfinite(longest) and longest / M > h_plan * (1 + 1e-9):
         text += (f"; the {mode.name} branch is integrated with {M} RK4 sub-steps of "
                  f"{longest / M:.3g} s, {longest / M / h_plan:.3g}× the plan's {h_plan:.3g} s")
