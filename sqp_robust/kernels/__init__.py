@@ -414,13 +414,19 @@ def is_usable(model) -> bool:
     """Compiled kernels requested, importable, and the model has the point functions."""
     if not available():
         return False
-    module = model.module
+    return _module_has_kernels(model.module, tuple((m.name, m.kind) for m in model.modes))
+
+
+@functools.lru_cache(maxsize=None)
+def _module_has_kernels(module, modes: tuple) -> bool:
+    """The generated ``module`` has a source file (numba can cache its point functions) and
+    the point functions of every (name, kind) of ``modes`` — checked once per module (it was
+    a file-system call in every :func:`is_usable`, thousands per solve)."""
     path = getattr(module, "__file__", None)
     if not (isinstance(path, str) and os.path.isfile(path)):
         return False          # built in memory (no code cache for it): numba cannot cache it
-    return all(m.kind in KERNEL_KINDS
-               and hasattr(module, f"{m.name}_{KERNEL_KINDS[m.kind][1]}_point")
-               for m in model.modes)
+    return all(kind in KERNEL_KINDS and hasattr(module, f"{name}_{KERNEL_KINDS[kind][1]}_point")
+               for name, kind in modes)
 
 
 def mode_kernels(model, mode) -> Optional[ModeKernels]:

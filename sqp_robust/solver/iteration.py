@@ -44,7 +44,7 @@ from sqp_robust.solver.filter import filter_line_search
 from sqp_robust.solver.trust_region import (at_radius, initial_radius, search as step_search,
                                             stalled_trust_region, switch_to_trust_region)
 from sqp_robust.solver.nlp import NLPData, NLPValues, PlanningNLP
-from sqp_robust.solver.qp import ElasticQP, penalty_steered_solve
+from sqp_robust.solver.qp import ElasticQP, hinted, penalty_steered_solve
 from sqp_robust.solver.records import (Direction, Iterate, IterationRecord, Scaling, announce,
                                        as_callbacks, carry, linearisation_s, settle_accounts)
 from sqp_robust.solver.screening import Screening
@@ -153,18 +153,18 @@ class SQPIteration:
             if refined is None:
                 break
             values = refined
-            step = self.qp_step(state, values, scaling, penalty, restoration)
+            step = self.qp_step(state, values, scaling, penalty, restoration, step.qp.working_set)
         state.sticky = self.screening.remember(step, state.sticky)
         return step
 
     def qp_step(self, state: Iterate, values: NLPValues, scaling: Scaling, penalty: float,
-                restoration: bool = False) -> Direction:
+                restoration: bool = False, hint=None) -> Direction:
         """One elastic QP step at ``values`` (the penalty is raised while slacks persist).
 
         ``restoration``: the feasibility-restoration step instead — the cost replaced by
         ½‖d‖², so that the QP minimises the linearised violation with the smallest step; its
         predicted decrease is that of the violation alone (its line search measures the
-        violation alone: the cost scale set to ∞)."""
+        violation alone: the cost scale set to ∞).  ``hint``: a DAQP working set to start from."""
         opts = self.options
         n_z = self.layout.n_z
         if restoration:
@@ -189,7 +189,7 @@ class SQPIteration:
             # (an inexact QP's step) gets the box's edge, never lower > upper
             lo, hi = np.clip(lo, -radius, radius), np.clip(hi, -radius, radius)
         sol, slack, penalty, inconsistent = penalty_steered_solve(
-            lambda nu: state.qp.solve(H, g, c_eq, A_eq, c_in, A_in, lo, hi, nu), penalty,
+            hinted(state.qp, hint, H, g, c_eq, A_eq, c_in, A_in, lo, hi), penalty,
             viol0, retries=1 if restoration else PENALTY_RETRIES, cap=PENALTY_CAP)
         d = sol.step
         if sol.ok and not restoration:

@@ -65,6 +65,10 @@ class QPSolution:
     iterations: int
     time_s: float
     exact: bool = False         # an active-set solution (DAQP): no tolerance to tighten
+    # the working-set elastic step's final set of slack rows (a mask of the path rows), the
+    # start of the next solve of the same iteration's QP (:meth:`ElasticQP.solve`'s
+    # ``working_hint``; a plain DAQP step passes its hint on); None from every other path
+    working_set: "np.ndarray | None" = None
 
     @property
     def ok(self) -> bool:
@@ -92,6 +96,22 @@ def penalty_steered_solve(solve, penalty: float, viol0: float, retries: int, cap
         previous = (sol, slack)
         penalty *= 10.0
     return sol, slack, penalty, False
+
+
+def hinted(qp: "ElasticQP", hint, H, g, c_eq, A_eq, c_in, A_in, lb, ub):
+    """``solve(ν)`` of one iteration's elastic QP for :func:`penalty_steered_solve`: each
+    solve starts DAQP's working set from the last one's (``hint`` first: the set of an earlier
+    QP of the same iteration) — the re-solves at 10× the penalty and after refined rows
+    (:meth:`ElasticQP.solve`'s ``working_hint``; the steps are the same).  Local to the
+    call: nothing is kept from one iteration to the next."""
+    last = [hint]
+
+    def solve(penalty: float) -> QPSolution:
+        sol = qp.solve(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty, last[0])
+        last[0] = last[0] if sol.working_set is None else sol.working_set
+        return sol
+
+    return solve
 
 
 class ElasticQP:
@@ -211,22 +231,28 @@ class ElasticQP:
 
     def solve(self, H: np.ndarray, g: np.ndarray, c_eq: np.ndarray, A_eq: np.ndarray,
               c_in: np.ndarray, A_in: np.ndarray, lb: np.ndarray, ub: np.ndarray,
-              penalty: float) -> QPSolution:
-        solution = self._solve(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty)
+              penalty: float, working_hint: "np.ndarray | None" = None) -> QPSolution:
+        """The elastic step (module docstring).  ``working_hint``: path rows that start in
+        the DAQP working set besides the violated ones — the ``working_set`` of an earlier
+        solve of the same iteration (a higher penalty, refined rows); the step is the same
+        (the set only ends where the KKT conditions of the whole elastic QP hold), the rows
+        that would join one round at a time are there from the start."""
+        solution = self._solve(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty, working_hint)
         backend = "daqp" if solution.exact else (
             "osqp" if self.solver in ("osqp", "daqp") else self.solver)
         self.solves.append(f"{backend}:{solution.status}")
         return solution
 
-    def _solve(self, H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty) -> QPSolution:
+    def _solve(self, H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty, working_hint=None
+               ) -> QPSolution:
         n, n_eq, n_in = self.n, self.n_eq, self.n_in
         if self.solver == "daqp":
             plain = self._solve_daqp_plain(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty)
-            if plain is not None:
-                return plain
+            if plain is not None:     # the hint stays the set a later elastic solve starts from
+                return plain if working_hint is None else replace(plain, working_set=working_hint)
             self.elastic_solves += 1
             working = self._solve_daqp_working_set(H, g, c_eq, A_eq, c_in, A_in, lb, ub,
-                                                   penalty)
+                                                   penalty, working_hint)
             if working is not None:
                 return working
         q = np.concatenate([g, np.full(n_eq + n_in, penalty)])
@@ -338,8 +364,8 @@ class ElasticQP:
                           np.maximum(dual_in, 0.0), "solved", int(info["iterations"]), elapsed,
                           exact=True)
 
-    def _solve_daqp_working_set(self, H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty
-                                ) -> "QPSolution | None":
+    def _solve_daqp_working_set(self, H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty,
+                                hint=None) -> "QPSolution | None":
         """The elastic QP by DAQP with slacks on a *working set* of rows only (issue 35: at
         the 3-D landing's guess the plain QP is inconsistent and the elastic QP with one
         slack per row — ~3000 — took OSQP 15–35 s and thousands of ADMM iterations).
@@ -350,10 +376,14 @@ class ElasticQP:
         and the QP is solved again; when none does, (d, s) with s = 0 outside the set
         satisfies the elastic QP's KKT conditions (s_i = 0 with 0 ≤ λ_i ≤ ν), so it is the
         elastic step, exact.  None (OSQP takes over) if the set would exceed
-        :data:`WORKING_SET_MAX_VARIABLES` variables, or DAQP fails."""
+        :data:`WORKING_SET_MAX_VARIABLES` variables, or DAQP fails.  ``hint`` (a mask of
+        the path rows): rows that start in the set too (:meth:`solve`); the solution's
+        ``working_set`` is the final set."""
         if np.any(lb > ub):
             return None
         working = c_in + A_in @ np.clip(0.0, lb, ub) < 0.0
+        if hint is not None and hint.shape == working.shape:
+            working = working | hint
         for _ in range(WORKING_SET_ROUNDS):
             if self.n + self.n_eq + int(working.sum()) > WORKING_SET_MAX_VARIABLES:
                 return None
@@ -363,7 +393,7 @@ class ElasticQP:
                 return None
             joining = ~working & (sol.dual_in > penalty * (1.0 + MULTIPLIER_SLACK))
             if not joining.any():
-                return sol
+                return replace(sol, working_set=working)
             working = working | joining
         return None
 

@@ -46,8 +46,8 @@ def entry_rate_tube(model, traj, mode_index: int, name: str, uncertainty,
 
     def scalar(y, order):
         ev = mode.constraints(y, order)
-        return type(ev)(ev.value[index], None if ev.jac is None else ev.jac[index],
-                        None if ev.hess is None else ev.hess[index])
+        return type(ev)(ev.value[..., index], None if ev.jac is None else ev.jac[..., index, :],
+                        None if ev.hess is None else ev.hess[..., index, :, :])
 
     return rate_tube(model, traj, st, mt.name, scalar, uncertainty, derivatives)
 

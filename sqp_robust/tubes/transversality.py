@@ -42,17 +42,34 @@ REPORT_MARGIN = 1e-3           # binding: −ġ − ρ_ġ ≤ REPORT_MARGIN · (
 def _rate_and_gradient(model: CompiledModel, scalar, mode: str, y: np.ndarray):
     """ċ = c_t + c_x fᵃ and ċ_y (n_y) at one point y of ``mode`` (inputs held) of a scalar
     function c of y (``scalar(y, order)`` → an Evaluation: the guard of a transition, a
-    constraint of the mode)."""
+    constraint of the mode); batched: y (…, n_y) → ċ (…,), ċ_y (…, n_y)."""
     xs, ti = model.x_slice, model.t_index
     g = scalar(y, 2)
     f, _ = model.mode(mode).dynamics(y, 1)
-    rate = float(g.jac[ti] + g.jac[xs] @ f.value)
-    grad = g.hess[ti] + f.value @ g.hess[xs] + g.jac[xs] @ f.jac
+    if y.ndim == 1:
+        rate = float(g.jac[ti] + g.jac[xs] @ f.value)
+        grad = g.hess[ti] + f.value @ g.hess[xs] + g.jac[xs] @ f.jac
+        return rate, grad
+    g_x = g.jac[..., xs]
+    rate = g.jac[..., ti] + np.einsum("...a,...a->...", g_x, f.value)
+    grad = (g.hess[..., ti, :] + np.einsum("...a,...ab->...b", f.value, g.hess[..., xs, :])
+            + np.einsum("...a,...ab->...b", g_x, f.jac))
     return rate, grad
 
 
 def _gradient_jacobian(model: CompiledModel, scalar, mode: str, y: np.ndarray) -> np.ndarray:
-    """∂ċ_y/∂y (n_y, n_y) by central differences of the exact ċ_y."""
+    """∂ċ_y/∂y (n_y, n_y) by central differences of the exact ċ_y: all 2·n_y shifted points
+    in one batched evaluation (:func:`gradient_jacobian_per_point` is the loop it replaces)."""
+    h = FD_STEP * np.maximum(1.0, np.abs(y))
+    shifts = np.diag(h)
+    points = np.concatenate([y + shifts, y - shifts], axis=0)        # (2 n_y, n_y)
+    _, grads = _rate_and_gradient(model, scalar, mode, points)
+    return ((grads[:y.size] - grads[y.size:]) / (2 * h)[:, None]).T
+
+
+def gradient_jacobian_per_point(model: CompiledModel, scalar, mode: str, y: np.ndarray
+                                ) -> np.ndarray:
+    """The reference of :func:`_gradient_jacobian`: one point at a time (2·n_y calls)."""
     out = np.empty((y.size, y.size))
     for a in range(y.size):
         h = FD_STEP * max(1.0, abs(y[a]))

@@ -10,7 +10,7 @@ import pytest
 
 from sqp_robust import solve
 from sqp_robust.problem.loading import load_problem
-from sqp_robust.solver.qp import ElasticQP
+from sqp_robust.solver.qp import ElasticQP, hinted
 
 
 def _random_qp(rng, n=12, n_eq=2, n_in=20):
@@ -172,3 +172,41 @@ def test_working_set_rows_join_where_their_multiplier_exceeds_the_penalty():
     assert full.slack_in.sum() + full.slack_eq.sum() > 1e-3
     assert np.allclose(working.step, full.step, atol=1e-9)
     assert np.allclose(working.slack_in, full.slack_in, atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_working_set_started_from_a_hint_gives_the_same_elastic_step(seed):
+    """The DAQP working set started from an earlier solve's set (a higher penalty, refined
+    rows: solver/qp.py ``hinted``) or from rows that need no slack: the same elastic step as
+    the cold start and as the elastic QP with one slack per row, in no more DAQP solves."""
+    rng = np.random.default_rng(200 + seed)
+    data, eq_mask, in_mask = _random_qp(rng, n=12, n_eq=2, n_in=40)
+    violated = rng.random(40) < 0.25
+    data["c_in"] = np.where(violated, -rng.random(40) - 0.1, data["c_in"])
+    qp = ElasticQP(12, eq_mask, in_mask, "daqp")
+    args = [data[k] for k in ("H", "g", "c_eq", "A_eq", "c_in", "A_in", "lb", "ub")]
+    calls = []
+    original = qp._solve_daqp_elastic
+    qp._solve_daqp_elastic = lambda *a, **k: calls.append(1) or original(*a, **k)
+    for penalty in (1e3, 0.05):
+        full = original(*args, penalty)
+        calls.clear()
+        cold = qp._solve_daqp_working_set(*args, penalty)
+        cold_calls = len(calls)
+        calls.clear()
+        warm = qp._solve_daqp_working_set(*args, penalty, cold.working_set)
+        assert len(calls) == 1 <= cold_calls            # the set is complete at once
+        extra = cold.working_set | (rng.random(40) < 0.3)     # rows with zero slacks too
+        padded = qp._solve_daqp_working_set(*args, penalty, extra)
+        for other in (cold, padded, full):
+            assert np.allclose(warm.step, other.step, atol=1e-9)
+            assert np.allclose(warm.slack_in, other.slack_in, atol=1e-9)
+            assert np.allclose(warm.slack_eq, other.slack_eq, atol=1e-9)
+        assert warm.working_set.shape == (40,) and warm.working_set.any()
+    # the iteration's solve(ν) carries the set from one penalty to the next
+    seen, plain_solve = [], qp.solve
+    qp.solve = lambda *a: seen.append(a[-1]) or plain_solve(*a)
+    solve = hinted(qp, None, *args)
+    first = solve(0.05)
+    solve(0.5)
+    assert seen[0] is None and seen[1] is first.working_set is not None

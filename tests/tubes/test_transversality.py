@@ -92,3 +92,74 @@ def test_a_plan_stationary_at_a_grazing_touchdown_is_not_solved(lander):
     rows = [c for c in data["check_points"] if c["kind"] == "transversality"]
     assert len(rows) == 1 and rows[0]["mode"] == "flight"
     assert rows[0]["value"][0] - rows[0]["radius"][0] == pytest.approx(0.0, abs=1e-6)
+
+
+def _switch_point(problem, j):
+    from sqp_robust.tubes.continuous import _switch_side
+
+    model = problem.compiled_model()
+    z = initial_guess(problem)
+    traj = simulate_plan(model, plan_layout(problem), problem.x0, problem.p_nominal, z)
+    mt, _, st = _switch_side(model, traj, j, post=False)
+    return model, mt.name, model.stack(st.x[0], st.u[0], traj.p, st.t[0]), traj
+
+
+@pytest.mark.parametrize("name, model_file, j", [
+    ("planar_quadruped", None, 0),                      # built-in, Lagrangian
+    ("two_mass_hopper", "two_mass_hopper", 1),          # model file, explicit
+    ("slope_lander", "slope_lander", 0),                # model file, Lagrangian
+])
+def test_the_batched_gradient_jacobian_is_the_per_point_loop(name, model_file, j):
+    # ∂ċ_y/∂y of ρ_ġ's z-derivative: all 2·n_y shifted points in one batched call, the same
+    # central differences as one point at a time (the loop it replaced)
+    from sqp_robust.compiled.usermodel import load_model_file
+
+    examples = Path(__file__).parents[2] / "examples"
+    problem = load_problem(name) if model_file is None else sr.load_problem(
+        str(examples / f"{name}.json"), model=load_model_file(str(examples / f"{model_file}.py")))
+    model, mode, y, traj = _switch_point(problem, j)
+    tr = model.transition(mode, traj.layout.modes[j + 1])
+    _agree(model, tr.guard, mode, y)
+
+
+def _agree(model, scalar, mode, y):
+    """ċ, ċ_y batched at the 2·n_y shifted points = one point at a time (≤ 1e-12), and the
+    difference quotients within what rounding of ċ_y allows once divided by 2h."""
+    from sqp_robust.tubes.transversality import (FD_STEP, _gradient_jacobian,
+                                                 _rate_and_gradient, gradient_jacobian_per_point)
+
+    h = FD_STEP * np.maximum(1.0, np.abs(y))
+    points = np.concatenate([y + np.diag(h), y - np.diag(h)])
+    rates, grads = _rate_and_gradient(model, scalar, mode, points)
+    for k, point in enumerate(points):
+        rate, grad = _rate_and_gradient(model, scalar, mode, point)
+        scale = max(1.0, np.max(np.abs(grad)))
+        assert abs(rates[k] - rate) <= 1e-12 * max(1.0, abs(rate))
+        assert np.max(np.abs(grads[k] - grad)) <= 1e-12 * scale
+    batched = _gradient_jacobian(model, scalar, mode, y)
+    reference = gradient_jacobian_per_point(model, scalar, mode, y)
+    assert batched.shape == reference.shape == (y.size, y.size)
+    rounding = 1e-12 * max(1.0, np.max(np.abs(grads))) / np.min(h)
+    assert np.max(np.abs(batched - reference)) <= rounding
+    assert np.max(np.abs(reference)) > 10 * rounding         # not a comparison of noise
+
+
+def test_the_batched_entry_rate_scalar_is_the_per_point_loop():
+    # entry_rate's scalar (one constraint of the mode) evaluated on a batch of points
+    from sqp_robust.compiled.usermodel import load_model_file
+
+    examples = Path(__file__).parents[2] / "examples"
+    problem = sr.load_problem(str(examples / "clutched_leg_hopper.json"),
+                              model=load_model_file(str(examples / "clutched_leg_hopper.py")))
+    model, _, _, traj = _switch_point(problem, 0)
+    from sqp_robust.tubes.continuous import _switch_side
+
+    mt, _, st = _switch_side(model, traj, 1, post=True)
+    mode = model.mode(mt.name)
+    index = list(mode.constraint_names).index("F")
+
+    def scalar(y, order):
+        ev = mode.constraints(y, order)
+        return type(ev)(ev.value[..., index], ev.jac[..., index, :], ev.hess[..., index, :, :])
+
+    _agree(model, scalar, mt.name, model.stack(st.x[0], st.u[0], traj.p, st.t[0]))
