@@ -14,7 +14,8 @@ Backends (``solver.qp_solver``):
   when it is feasible and every multiplier is ≤ ν, (d, s = 0) satisfies the KKT conditions of
   the elastic QP, so it is the elastic step.  Otherwise (an inconsistent linearisation, or ν
   below a multiplier) DAQP solves the elastic QP with slacks on a working set of rows (the
-  rows violated at the iterate, then those whose multiplier exceeds ν; exact, issue 35:
+  rows violated at the iterate — and at a re-solve in the same iteration the set the last
+  solve ended with, :func:`hinted` —, then those whose multiplier exceeds ν; exact, issue 35:
   0.02 s where OSQP took 21 s on the 3-D touchdown's 1068 rows); only where that set grows
   too large is the elastic QP solved by OSQP as below, and where ADMM stops
   inexact (``inaccurate``) by DAQP itself, over d and the slacks (exact; issue 33, lever 5),
