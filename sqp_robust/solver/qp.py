@@ -107,12 +107,12 @@ def hinted(qp: "ElasticQP", hint, H, g, c_eq, A_eq, c_in, A_in, lb, ub):
     call: nothing is kept from one iteration to the next."""
     last = [hint]
 
-    def solve(penalty: float) -> QPSolution:
+    def solve_at(penalty: float) -> QPSolution:
         sol = qp.solve(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty, last[0])
         last[0] = last[0] if sol.working_set is None else sol.working_set
         return sol
 
-    return solve
+    return solve_at
 
 
 class ElasticQP:
