@@ -3,7 +3,8 @@
     python -m benchmarks.comparisons.mujoco_replay NAME=RESULT.json [NAME=RESULT.json …]
         [--samples 625] [--seeds 0] [--check-every 10] [--timestep 5e-5]
         [--settings coulomb,sticking] [--impedance D] [--time-constant TC] [--compare N]
-        [--schedule mode|time] [--liftoff-height H] [--no-validation] [--json OUT]
+        [--schedule mode|time] [--liftoff-height H] [--liftoff-duration S] [--no-validation]
+        [--json OUT]
 
 Prints the validation of the MJCF against the project's dynamics first (flight accelerations at
 200 random states, inputs and parameters; each plan's touchdown times at nominal parameters,
@@ -22,7 +23,8 @@ validation's touchdown times use it too.
 
 ``--liftoff-height H``: a planted foot without contact is a liftoff only when it is higher
 than H (m) above the floor (``ContactSettings.liftoff_height``; default: at any step without
-contact).  ``--no-validation``: skip the validation lines and the nominal ratios.
+contact).  ``--liftoff-duration S``: only when it has had no contact for S seconds in a row
+(``ContactSettings.liftoff_duration``; default: one step).  ``--no-validation``: skip the validation lines and the nominal ratios.
 
 ``--compare N``: also replays the first N samples of each plan and setting (first seed) with
 the step-by-step Python loop (``mujoco_replay.replay_in_mujoco``), prints both replays'
@@ -103,6 +105,7 @@ def main(argv=None) -> int:
                         help="solref's time constant (default 2e-4 s)")
     parser.add_argument("--schedule", choices=("mode", "time"), default="mode")
     parser.add_argument("--liftoff-height", type=float, default=None)
+    parser.add_argument("--liftoff-duration", type=float, default=None)
     parser.add_argument("--no-validation", action="store_true")
     parser.add_argument("--compare", type=int, default=0, metavar="N")
     parser.add_argument("--json", metavar="OUT")
@@ -131,7 +134,8 @@ def main(argv=None) -> int:
                 print(f"  {label}: nominal impulse ratio front {ratios[0]:.3f}, "
                       f"rear {ratios[1]:.3f}")
             settings = replace(contact_settings(label, args.timestep), schedule=args.schedule,
-                               liftoff_height=args.liftoff_height)
+                               liftoff_height=args.liftoff_height,
+                               liftoff_duration=args.liftoff_duration)
             if args.impedance is not None:
                 settings = replace(settings, impedance=args.impedance)
             if args.time_constant is not None:
@@ -156,6 +160,7 @@ def main(argv=None) -> int:
                               "time_constant": settings.time_constant,
                               "schedule": settings.schedule,
                               "liftoff_height": settings.liftoff_height,
+                              "liftoff_duration": settings.liftoff_duration,
                               "wall_s": wall, "cpu_s": cpu})
             if args.compare:
                 compare(plan, problem, settings, args.compare, seeds[0], args.check_every)

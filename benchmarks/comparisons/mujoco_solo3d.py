@@ -83,7 +83,8 @@ def settings_named(name: str, mu: float):
     ``nominal_check`` or ``pyramid`` (sticking, labelled against the project's inscribed
     4-facet pyramid), optionally followed by ``/key=value`` changes of the contact (``h`` time
     step, ``tc`` time constant, ``zeta`` damping ratio, ``d`` impedance, ``r`` foot radius,
-    ``mu`` friction, ``w`` the labels' impact window) or ``/time`` (the inputs by time whatever the mode the robot is in, as
+    ``mu`` friction, ``w`` the labels' impact window, ``lift`` the labels' liftoff duration in s:
+    ``Replay3dSettings.liftoff_duration``) or ``/time`` (the inputs by time whatever the mode the robot is in, as
     before 2026-12-25, instead of the project's input model), e.g. ``base/d=0.99/h=1e-4``.  MuJoCo raises a time constant below two
     time steps to two time steps (``refsafe``): :func:`effective_time_constant`."""
     from sqp_robust.analysis import mujoco_replay3d as mr3
@@ -107,9 +108,12 @@ def settings_named(name: str, mu: float):
         if key == "w":              # the impact window of the labels (default 2e-3 s)
             out = replace(out, impact_window=float(value))
             continue
+        if key == "lift":           # the labels' liftoff duration (default: one step)
+            out = replace(out, liftoff_duration=float(value))
+            continue
         if key not in KEYS:
             raise ValueError(f"setting {name!r}: unknown key {key!r} (one of "
-                             f"{sorted(KEYS) + ['w']})")
+                             f"{sorted(KEYS) + ['lift', 'w']})")
         out = replace(out, contact=replace(out.contact, **{KEYS[key]: float(value)}))
     return out
 
@@ -281,13 +285,42 @@ def nominal_entry(model, example, robot, coordinates, law, uncertain, plan) -> d
     rep, impacts = planned_impacts(model, plan, nominal)
     check = settings_named("nominal_check", example.FRICTION)
     rob = mr3.load_replay_robot(robot, coordinates, points, uncertain, law, check)
-    mj = mr3.replay_3d(rob, plan, rank, nominal[None], settings=check, feet_names=FEET)
+    free = replace(plan, checks=(), impacts=())      # the motion, not stopped at a failure
+    times, ours, free_rep = states_before_switches(model, free, nominal)
+    mj = mr3.replay_3d(rob, plan, rank, nominal[None], settings=check, feet_names=FEET,
+                       times=times)
     theirs = [mj.touchdowns[0, FEET.index(m.split("_")[-1])] for m in plan.modes[1:]]
+    n = len(plan.x0) // 2
+    gaps = np.abs(mj.x_at[0] - ours) if times else np.zeros((0, 2 * n))
     return {"rank": rank, "switch_times_project": rep.switch_times[0].tolist(),
             "touchdowns_mujoco": [float(t) for t in theirs],
-            "final_state_error": float(np.abs(mj.final_x[0] - rep.final_x[0]).max()),
+            "state_before_switch_times": times,
+            "state_before_switch_error_q": gaps[:, :n].max(axis=1).tolist(),
+            "state_before_switch_error_v": gaps[:, n:].max(axis=1).tolist(),
+            "switch_times_project_unchecked": free_rep.switch_times[0].tolist(),
+            "final_state_error": float(np.abs(mj.final_x[0] - free_rep.final_x[0]).max()),
             "nominal_label": mj.failure[0], "project_impact_ratios": impacts,
             "mujoco_impact_ratios": (mj.impulses[0, :, 1] / mj.impulses[0, :, 0]).tolist()}
+
+
+def states_before_switches(model, plan, p):
+    """Per planned switch the accurate replay's state at nominal ``p`` at the last of the plan's
+    points before it (in the mode it leaves): (times, states (J, n_x)); a switch the replay
+    does not reach is left out — and the replay."""
+    from sqp_robust.replays.engine import replay
+    from sqp_robust.replays.options import IntegratorOptions
+
+    rep = replay(model, plan, p[None], record=True, options=IntegratorOptions())
+    times, states = [], []
+    for j, switch in enumerate(rep.switch_times[0]):
+        rec = rep.modes[j]
+        ok = rec.in_mode[0] & (rec.t < switch - 1e-9)
+        if not np.isfinite(switch) or not ok.any():
+            continue
+        k = np.flatnonzero(ok.reshape(-1))[-1]
+        times.append(float(rec.t.reshape(-1)[k]))
+        states.append(rec.x[0].reshape(-1, rec.x.shape[-1])[k])
+    return times, np.array(states), rep
 
 
 def samples_of(problem, model, count: int, seed: int) -> np.ndarray:
@@ -314,7 +347,7 @@ def setting_entry(res, took: float, st, ours=None) -> dict:
                        "damping_ratio": c.damping_ratio, "impedance": c.impedance,
                        "friction": c.friction, "foot_radius": c.foot_radius,
                        "force_ratio": st.force_ratio, "pyramid": st.pyramid,
-                       "schedule": st.schedule}}
+                       "schedule": st.schedule, "liftoff_duration": st.liftoff_duration}}
     if ours is not None:
         out["project_vs_mujoco"] = cross_table(ours, res.failure)
     return out

@@ -49,7 +49,14 @@ class ContactSettings:
     higher than this above the floor (a step without contact below it is a contact flicker:
     not a failure, not checked for slip); None: at any step without contact (the default;
     docs/notes/2026-12-25-mujoco-planar.md shows the nanometre flickers this counts at a
-    hard contact)."""
+    hard contact).  ``liftoff_duration``: a planted foot without contact is
+    ``{foot}_liftoff`` only when it has had no contact at the start of each of its last
+    :func:`liftoff_steps` steps (⌈duration / timestep⌉; a shorter loss of contact is a
+    flicker: not a failure, not checked for slip; with ``liftoff_height`` both must hold);
+    None: one step without contact is enough (the default).
+    docs/notes/2026-12-25-mujoco-3d-counts.md: a loaded foot's flicker lasts one step, the
+    contact's time constant (``solref``, raised to two steps by MuJoCo) is the proposed
+    duration."""
 
     timestep: float = 1e-5
     time_constant: float = 2e-4
@@ -61,9 +68,33 @@ class ContactSettings:
     impedance: Optional[float] = None     # solimp d_0 = d_width; None: MuJoCo's (0.9, 0.95)
     schedule: str = "mode"                # the inputs' schedule: "mode" or "time" (below)
     liftoff_height: Optional[float] = None   # m; None: any step without contact is a liftoff
+    liftoff_duration: Optional[float] = None   # s without contact; None: one step is enough
 
 
 CONTACT_SETTINGS = ContactSettings()
+
+
+def liftoff_steps(duration: Optional[float], timestep: float) -> int:
+    """The consecutive steps without contact that make a planted foot's loss of contact a
+    liftoff: ⌈``duration`` / ``timestep``⌉ (at least 1), 1 for None (any step)."""
+    if duration is None:
+        return 1
+    if not duration > 0:
+        raise ValueError(f"liftoff_duration must be positive (s), got {duration!r}")
+    return max(1, int(np.ceil(duration / timestep - 1e-9)))
+
+
+def contact_gap_runs(found: np.ndarray, carry=0) -> np.ndarray:
+    """Per step (axis 1 of ``found`` (A, S, …), whether the step's start has the contact)
+    the number of consecutive steps up to and including it without contact; ``carry``
+    (A, …): the run at the end of the previous segment."""
+    found = np.asarray(found, dtype=bool)
+    shape = [1] * found.ndim
+    shape[1] = found.shape[1]
+    step = np.arange(found.shape[1]).reshape(shape)
+    last = np.maximum.accumulate(np.where(found, step, -1), axis=1)
+    carried = np.broadcast_to(np.asarray(carry), found[:, 0].shape)[:, None]
+    return np.where(last < 0, step + 1 + carried, step - last)
 
 
 def quadruped_mjcf(settings: ContactSettings = CONTACT_SETTINGS,
@@ -316,6 +347,7 @@ class _Feet:
 
     touch: np.ndarray
     impulse: np.ndarray
+    gap: np.ndarray = None      # per foot: consecutive steps without contact (liftoff_duration)
 
 
 def _foot_events(mj, data, settings, ids, feet: _Feet, jac, f6, dt: float):
@@ -353,7 +385,9 @@ def _leg_event(mj, data, settings, leg, ids, feet: _Feet, jac, f6, dt: float):
     if force is None:
         high = settings.liftoff_height is None or \
             data.site_xpos[site][2] > settings.liftoff_height      # at the step's start
-        return f"{name}_liftoff" if high else None
+        long = settings.liftoff_duration is None or feet.gap[leg] >= liftoff_steps(
+            settings.liftoff_duration, mj.opt.timestep)
+        return f"{name}_liftoff" if high and long else None
     mujoco.mj_jacSite(mj, data, jac, None, site)
     slips = abs(float(jac[0] @ data.qvel)) > settings.slip_speed or (
         ratio is not None and np.hypot(*force[1:]) > ratio * force[0])
@@ -389,23 +423,27 @@ def _run_one(mj, data, schedule, check_every, settings, ids, feet: _Feet, stop: 
     jac, f6 = np.zeros((3, mj.nv)), np.zeros(6)
     found, found_at = None, np.nan
     h, mode = mj.opt.timestep, 0
+    track = settings.liftoff_duration is not None       # every step's contact counted
+    feet.gap = np.zeros(len(ids), dtype=int)
 
     def down(foot: int) -> bool:
         return _touching(data, ids[foot][0], ids[foot][2])
 
     for n in range(inputs.shape[1]):
         single = _near_impact(mj, data, ids, feet, settings)
-        for i in range(check_every if single or switch else 1):
+        for i in range(check_every if single or switch or track else 1):
             if switch:
                 mujoco.mj_step1(mj, data)
                 mode = advance_mode(mode, switch, down)
                 data.ctrl[:] = inputs[mode, n]
                 mujoco.mj_step2(mj, data)
-                if not single and i < check_every - 1:
-                    continue
             else:
                 data.ctrl[:] = inputs[0, n]
-                mujoco.mj_step(mj, data, nstep=1 if single else check_every)
+                mujoco.mj_step(mj, data, nstep=1 if single or track else check_every)
+            if track:
+                feet.gap[:] = [0 if down(f) else feet.gap[f] + 1 for f in range(len(ids))]
+            if (switch or track) and not single and i < check_every - 1:
+                continue
             label = _foot_events(mj, data, settings, ids, feet, jac, f6,
                                  h if single else h * check_every)
             if label is not None and found is None:

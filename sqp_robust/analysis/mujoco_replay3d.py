@@ -19,7 +19,9 @@ step i, time i h), all in NumPy:
 * a foot touching the floor before a foot planned to touch earlier has, or a foot the plan
   never puts down touching: ``unplanned_contact`` (at its first contact);
 * ``impact_window`` after a foot's first contact (the compliant impact; not checked in it):
-  the foot leaving the floor is ``{foot}_liftoff``; moving along the floor faster than
+  the foot leaving the floor is ``{foot}_liftoff`` (with ``liftoff_duration``: only once it
+  has had no contact for that long, :func:`~sqp_robust.analysis.mujoco_replay.liftoff_steps`
+  steps in a row; a shorter loss of contact is a flicker); moving along the floor faster than
   ``slip_speed``, or (``force_ratio``) |F_t| > ratio · F_n, is ``{foot}_slip``, or
   ``impact_slip`` within the next ``impact_window``; with ``force_ratio``, the impulse over the
   impact window outside the ratio is ``impact_slip`` too; ``pyramid``: the ratio's
@@ -40,7 +42,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from sqp_robust.analysis import mujoco_solo3d as ms
-from sqp_robust.analysis.mujoco_replay import MujocoReplay
+from sqp_robust.analysis.mujoco_replay import MujocoReplay, contact_gap_runs, liftoff_steps
 
 SENSOR_WIDTH = 10           # per foot: found, force (3), position (3), velocity (3)
 
@@ -56,6 +58,7 @@ class Replay3dSettings:
     force_ratio: Optional[float] = None
     pyramid: bool = False
     schedule: str = "mode"          # the inputs' schedule (module docstring): "mode" or "time"
+    liftoff_duration: Optional[float] = None    # s without contact; None: one step is enough
 
 
 @dataclass(frozen=True)
@@ -63,9 +66,12 @@ class Replay3d(MujocoReplay):
     """The planar replay's record (:class:`~sqp_robust.analysis.mujoco_replay.MujocoReplay`:
     per sample the first failure label (None) and time, each foot's first contact time (B, k;
     NaN: none)) with each foot's impact impulse as (Λ_n, |Λ_t|) over the impact window
-    (B, k, 2), and the state at the horizon's end in the project's coordinates (B, n_x)."""
+    (B, k, 2), and the state at the horizon's end in the project's coordinates (B, n_x);
+    ``x_at`` (B, T, n_x): the states at :func:`replay_3d`'s ``times`` (the step start nearest
+    each; None without them)."""
 
     final_x: Optional[np.ndarray] = None
+    x_at: Optional[np.ndarray] = None
 
 
 def sensor_mjcf(text: str, feet: Sequence[str]) -> str:
@@ -113,7 +119,8 @@ def _switch_step(found: np.ndarray, rank, mode: int) -> Optional[int]:
 
 
 def _roll_sample(runner, robot, plan, rank, state0, schedule: str):
-    """One sample's sensor record (S, n_sensor) and final state, rolled mode by mode."""
+    """One sample's sensor record (S, n_sensor) and MuJoCo state after each step (S, n_state),
+    rolled mode by mode."""
     mj, data = robot.mj, robot.data
     h, k = mj.opt.timestep, len(robot.points)
     if schedule == "time":
@@ -122,6 +129,7 @@ def _roll_sample(runner, robot, plan, rank, state0, schedule: str):
         controls = [mode_step_inputs(plan, m, h) for m in range(plan.n_modes)]
     steps = controls[0].shape[0]
     record = np.empty((steps, mj.nsensordata))
+    trajectory = np.empty((steps, state0.shape[1]))
     state, start, mode = state0, 0, 0
     while True:
         n = steps - start
@@ -133,9 +141,10 @@ def _roll_sample(runner, robot, plan, rank, state0, schedule: str):
         cut = None if schedule == "time" or mode + 1 >= plan.n_modes else \
             _switch_step(found, rank, mode)
         if cut is None:
-            record[start:] = sens[0]
-            return record, states[0, -1]
+            record[start:], trajectory[start:] = sens[0], states[0]
+            return record, trajectory
         record[start:start + cut] = sens[0, :cut]
+        trajectory[start:start + cut] = states[0, :cut]
         if cut > 0:
             state = states[:, cut - 1]
         start, mode = start + cut, mode + 1
@@ -143,13 +152,14 @@ def _roll_sample(runner, robot, plan, rank, state0, schedule: str):
 
 def replay_3d(robot: ms.MujocoRobot, plan, touchdown_rank: Sequence[Optional[int]],
               p_samples, x0_samples=None, settings: Replay3dSettings = Replay3dSettings(),
-              feet_names: Optional[Sequence[str]] = None) -> Replay3d:
+              feet_names: Optional[Sequence[str]] = None, times=None) -> Replay3d:
     """The plan's inputs (a :class:`~sqp_robust.replays.plan.ReplayPlan`, open loop) in MuJoCo at
     each parameter sample (rows of ``p_samples``; initial states ``x0_samples`` or the plan's
     x0).  ``touchdown_rank[f]``: the planned order of foot f's touchdown (0 first; equal ranks
     land together; None: never planned down), the mode switches of ``settings.schedule``
     ``"mode"`` (module docstring) at the j-th rank's first touchdown.  ``robot`` must carry the sensors
-    (:func:`sensor_mjcf`, :func:`load_replay_robot`)."""
+    (:func:`sensor_mjcf`, :func:`load_replay_robot`); ``times``: also the states there
+    (``Replay3d.x_at``)."""
     import mujoco
     from mujoco import rollout
 
@@ -171,6 +181,8 @@ def replay_3d(robot: ms.MujocoRobot, plan, touchdown_rank: Sequence[Optional[int
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state0 = np.empty((1, mujoco.mj_stateSize(mj, spec)))
     final = np.empty((B, 2 * n))
+    at = None if times is None else np.rint(np.asarray(times, float) / h).astype(int)
+    x_at = None if at is None else np.empty((B, len(at), 2 * n))
     out = _Outcome.start(B, k)
     names = tuple(feet_names or robot.points)
     with rollout.Rollout(nthread=0) as runner:
@@ -179,12 +191,19 @@ def replay_3d(robot: ms.MujocoRobot, plan, touchdown_rank: Sequence[Optional[int
             mujoco.mj_resetData(mj, data)
             robot.set_state(X0[s, :n], X0[s, n:])
             mujoco.mj_getState(mj, data, state0[0], spec)
-            sens, last = _roll_sample(runner, robot, plan, touchdown_rank, state0, schedule)
-            last = last[1:]                          # (time, qpos, qvel, …)
-            final[s] = np.concatenate(ms.from_mujoco(last[:mj.nq], last[mj.nq:mj.nq + mj.nv]))
+            sens, path = _roll_sample(runner, robot, plan, touchdown_rank, state0, schedule)
+            final[s] = _project_state(mj, path[-1])
+            for j, i in enumerate(() if at is None else at):   # the state at step i's start
+                x_at[s, j] = _project_state(mj, state0[0] if i == 0 else path[i - 1])
             _label(out, s, sens.reshape(-1, k, SENSOR_WIDTH), h, touchdown_rank, names,
                    settings)
-    return Replay3d(out.failure, out.when, out.touch, out.impulse, final)
+    return Replay3d(out.failure, out.when, out.touch, out.impulse, final, x_at)
+
+
+def _project_state(mj, full: np.ndarray) -> np.ndarray:
+    """The project's (q, q̇) of a MuJoCo full physics state (time, qpos, qvel, …)."""
+    qpos, qvel = full[1:1 + mj.nq], full[1 + mj.nq:1 + mj.nq + mj.nv]
+    return np.concatenate(ms.from_mujoco(qpos, qvel))
 
 
 @dataclass
@@ -220,6 +239,7 @@ def _label(out: _Outcome, s: int, sens: np.ndarray, h: float, rank, names, setti
     t = np.arange(steps) * h
     found = sens[:, :, 0] > 0
     window = int(round(settings.impact_window / h))
+    gap = contact_gap_runs(found[None])[0] >= liftoff_steps(settings.liftoff_duration, h)
     events = []                                     # (time, label)
     first = [_first(found[:, f]) for f in range(found.shape[1])]
     for f, i in enumerate(first):
@@ -240,7 +260,7 @@ def _label(out: _Outcome, s: int, sens: np.ndarray, h: float, rank, names, setti
         if ratio is not None and _outside(impulse[None], ratio, settings.pyramid)[0]:
             events.append((t[min(i + window, steps - 1)], "impact_slip"))
         after = slice(i + window, steps)
-        lift = _first(~found[after, f])
+        lift = _first(gap[after, f])
         if lift is not None:
             events.append((t[i + window + lift], f"{names[f]}_liftoff"))
         speed = np.hypot(sens[after, f, 7], sens[after, f, 8])

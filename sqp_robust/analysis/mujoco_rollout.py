@@ -29,7 +29,8 @@ across segments (``initial_warmstart``), so a segmented rollout is the continuou
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Optional
 
 import numpy as np
 
@@ -108,7 +109,8 @@ class _Labels:
 class _Segment:
     """The recorded steps of the running samples ``rows`` (indices into the batch): time
     after each step (A, S), contact found (A, S, 2), force (A, S, 2, 3), foot height before
-    the step (A, S, 2) and velocity along the floor (A, S, 2)."""
+    the step (A, S, 2) and velocity along the floor (A, S, 2); ``gap``: the steps without
+    contact up to each step (A, S, 2; :func:`~sqp_robust.analysis.mujoco_replay.contact_gap_runs`)."""
 
     rows: np.ndarray
     time: np.ndarray
@@ -116,6 +118,7 @@ class _Segment:
     force: np.ndarray
     height: np.ndarray
     speed: np.ndarray
+    gap: Optional[np.ndarray] = None
 
 
 def _check(labels: _Labels, seg: _Segment, n: int, mask: np.ndarray, dt: np.ndarray,
@@ -151,6 +154,9 @@ def _check(labels: _Labels, seg: _Segment, n: int, mask: np.ndarray, dt: np.ndar
         off = go & ~has
         lift = off if settings.liftoff_height is None else \
             off & (seg.height[:, n, leg] > settings.liftoff_height)
+        if settings.liftoff_duration is not None:
+            lift = lift & (seg.gap[:, n, leg] >= mr.liftoff_steps(settings.liftoff_duration,
+                                                                  settings.timestep))
         labels.report(rows[lift], f"{name}_liftoff", t[lift])
         done, go = done | off, go & ~off
         f = seg.force[:, n, leg]
@@ -224,7 +230,7 @@ def _replay_batch(mj, data, schedule, P, X0, settings, check_every: int, stop: b
     ``schedule``: (controls per mode (M, steps, n_u), switch feet)."""
     controls, switch = schedule
     states, warm = _initial_states(mj, data, X0), np.zeros((len(P), mj.nv))
-    modes = np.zeros(len(P), dtype=int)
+    modes, gaps = np.zeros(len(P), dtype=int), np.zeros((len(P), 2), dtype=int)
     labels = _Labels.start(len(P), stop)
     height, _ = foot_kinematics(X0[:, :7] @ mr._TO_MUJOCO.T, np.zeros((len(P), 7)))
     carry = (height, np.zeros(len(P)))
@@ -236,6 +242,8 @@ def _replay_batch(mj, data, schedule, P, X0, settings, check_every: int, stop: b
         seg, states[rows], warm[rows], modes[rows] = _roll(
             mj, data, P, rows, (states[rows], warm[rows], modes[rows]),
             (controls[:, start:start + segment], switch))
+        seg = replace(seg, gap=mr.contact_gap_runs(seg.found, gaps[rows]))
+        gaps[rows] = seg.gap[:, -1]
         _label_segment(labels, seg, (carry[0][rows], carry[1][rows]), check_every,
                        mj.opt.timestep, settings)
         carry[0][rows], carry[1][rows] = seg.height[:, -1], seg.time[:, -1]

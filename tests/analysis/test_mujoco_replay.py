@@ -315,3 +315,43 @@ def test_liftoff_height_still_counts_a_foot_that_leaves():
     assert list(new.failure) == list(old.failure)
     np.testing.assert_array_equal(new.failure_time, old.failure_time)
     np.testing.assert_array_equal(new.touchdowns, old.touchdowns)
+
+
+@pytest.mark.parametrize("schedule", ["mode", "time"])
+def test_liftoff_duration_ignores_flickers_and_counts_a_foot_that_leaves(schedule):
+    """``liftoff_duration`` (4 steps of 5e-5 s): the zero-guard plan at impedance 0.99, whose
+    front foot loses contact for a step while it slides (``front_liftoff`` at the first such
+    check without the duration), is labelled by what follows (not ``front_liftoff``, later);
+    the front leg driven up in front stance still lifts off, at most 1 ms after the first
+    check without contact; the step loop (which steps singly to count the run) and the fast
+    replay agree sample for sample."""
+    from dataclasses import replace
+
+    from sqp_robust.analysis import mujoco_rollout as fr
+    from sqp_robust.analysis.sampling import sample_parameters
+
+    problem, plan = _zero_guard_plan()
+    P = sample_parameters(problem.p_nominal, problem.delta_max, 8, "ellipsoid", 3)
+    any_gap = mr.ContactSettings(timestep=5e-5, impedance=0.99, schedule=schedule)
+    lasting = replace(any_gap, liftoff_duration=2e-4)
+    before = fr.replay_rollout(plan, P, settings=any_gap)
+    after = fr.replay_rollout(plan, P, settings=lasting)
+    assert list(before.failure) == ["front_liftoff"] * 8
+    assert list(after.failure).count("front_liftoff") <= 1
+    assert np.all(after.failure_time > before.failure_time)
+    P, after = P[:2], fr.replay_rollout(plan, P[:2], settings=lasting)
+    loop = mr.replay_in_mujoco(plan, P, settings=lasting)
+    assert list(loop.failure) == list(after.failure)
+    np.testing.assert_array_equal(loop.failure_time, after.failure_time)
+    np.testing.assert_array_equal(loop.touchdowns, after.touchdowns)
+    _, driven = _per_mode_plan(1.0)
+    inputs = list(driven.inputs)
+    inputs[1] = np.tile([-3.0, 3.0, 0.0, 0.0], (driven.intervals[1], 1))
+    driven = replace(driven, inputs=tuple(inputs))
+    p = problem.p_nominal[None]
+    first = fr.replay_rollout(driven, p, settings=any_gap)
+    late = fr.replay_rollout(driven, p, settings=lasting)
+    assert first.failure[0] == late.failure[0] == "front_liftoff"
+    assert first.failure_time[0] <= late.failure_time[0] < first.failure_time[0] + 1e-3
+    loop = mr.replay_in_mujoco(driven, p, settings=lasting)
+    assert loop.failure[0] == "front_liftoff" and loop.failure_time[0] == late.failure_time[0]
