@@ -210,6 +210,16 @@ def test_touchdown_times_of_a_plan_match_the_accurate_replay(landing):
     assert np.all(np.diff(ours) > 0.01)
     np.testing.assert_allclose(theirs[:3], ours, atol=2e-5)
     assert not theirs[3] <= ours[-1]          # HR (held up) not before the tripod
+    # the states (Replay3d.x_at): at t = 0 the plan's x0 (the coordinate maps), at the last
+    # recorded flight point before FL's touchdown the accurate replay's state
+    flight = replay(model, plan, p[None], record=True, options=IntegratorOptions()).modes[0]
+    k = np.flatnonzero((flight.in_mode[0] & (flight.t < ours[0] - 1e-9)).reshape(-1))[-1]
+    t_before = float(flight.t.reshape(-1)[k])
+    at = mr3.replay_3d(rob, plan, (0, 1, 2, None), p[None], settings=settings,
+                       times=[0.0, t_before]).x_at[0]
+    np.testing.assert_allclose(at[0], plan.x0, rtol=0, atol=1e-12)
+    before = flight.x[0].reshape(-1, 36)[k]     # measured: 2.2e-6 (q), 2.0e-7 (q̇) at 45 ms
+    np.testing.assert_allclose(at[1], before, rtol=0, atol=1e-5)   # MuJoCo's 1e-5 s steps
 
 
 def _hold_plan(law, inputs=(0.0, 0.0, 0.0, 0.0), flight=(5, 0.02), last=0.02):
