@@ -35,16 +35,14 @@ def switch_report(nlp, traj, j: int) -> dict:
     tr = model.transition(mt.name, traj.layout.modes[j + 1])
     y = model.stack(st.x[0], st.u[0], traj.p, st.t[0])
     g = tr.guard(y, 1)
-    f, _ = model.mode(mt.name).dynamics(y, 1)
     xs, ps = model.x_slice, model.p_slice
-    rate = float(g.jac[model.t_index] + g.jac[xs] @ f.value)
     g_theta = g.jac[xs] @ st.theta[0] + g.jac[ps] @ traj.sensitivity.p_select
     dtau, rho_tau, _, _ = switch_time_tube(model, traj, j, unc)
     rate_v, rho_rate, _, _ = guard_rate_tube(model, traj, j, unc)
     tau, start = float(mt.t[-1, -1]), float(mt.t[0, 0])
     breakdown = branch_breakdown(model, traj, j, 2.0 * rho_tau)
     return {"switch": f"{mt.name} -> {traj.layout.modes[j + 1]}", "tau": tau,
-            "mode_extent": [start, tau], "g_dot": rate, "g_theta": g_theta.tolist(),
+            "mode_extent": [start, tau], "g_dot": rate_v, "g_theta": g_theta.tolist(),
             "g_theta_D_norm": float(unc.radius(g_theta)), "dtau_dtheta": dtau.tolist(),
             "rho_tau": rho_tau, "window": [tau - rho_tau, tau + 2.0 * rho_tau],
             "transversality_row": -rate_v - rho_rate, "rho_g_dot": rho_rate,

@@ -25,6 +25,7 @@ from sqp_robust.tubes.continuous import (_switch_side, branch_substeps, partial_
 from sqp_robust.tubes.guard_crossing import STEPS as CROSSING_STEPS
 from sqp_robust.tubes.guard_crossing import WINDOW_FACTOR as CROSSING_FACTOR
 from sqp_robust.tubes.path import PathConstraint
+from sqp_robust.tubes.transversality import guard_rate_tube
 
 WINDOW_KINDS = ("ante", "post", "crossing", "transversality")
 
@@ -93,11 +94,7 @@ def _window_reason(model: CompiledModel, traj: PlannedTrajectory, j: int,
     tau, begin = float(mt.t[-1, -1]), float(mt.t[0, 0])
     with np.errstate(all="ignore"):
         _, rho, _, _ = switch_time_tube(model, traj, j, uncertainty)
-        st = _switch_side(model, traj, j, False)[2]
-        y = model.stack(st.x[0], st.u[0], traj.p, st.t[0])
-        g = model.transition(ante, post).guard(y, 1)
-        f = model.mode(ante).dynamics(y, 0)[0].value
-        rate = float(g.jac[model.t_index] + g.jac[model.x_slice] @ f)
+        rate = guard_rate_tube(model, traj, j, uncertainty)[0]
     far = CROSSING_FACTOR * rho
     text = (f"the {ante} → {post} switch at τ = {tau:.4g} s: ġ = {rate:.3g}, ρ_τ = {rho:.3g} s, "
             f"window [τ − ρ_τ, τ + {CROSSING_FACTOR:g}ρ_τ] = [{tau - rho:.4g}, {tau + far:.4g}] s "
