@@ -283,12 +283,19 @@ def main(argv=None) -> int:
                         help="solver.globalisation of every plan (default: the problem's)")
     parser.add_argument("--exact-stationary", choices=["", "on", "off"], default="",
                         help="solver.exact_stationary of every plan (default: the problem's)")
+    parser.add_argument("--auto-hessian", choices=["", "secant", "multi_secant"], default="",
+                        help="what solver.hessian auto runs on the contact-robust tube "
+                             "(solver/curvature.py AUTO_CONTACT_ROBUST; default: its own)")
     parser.add_argument("--plans", default=",".join(PLANS),
                         help="comma-separated plans to solve (default: all three)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "corpus.json"))
     args = parser.parse_args(argv)
     without = [w for w in args.without.split(",") if w]
     switch_off(without)
+    if args.auto_hessian:
+        from sqp_robust.solver import curvature
+
+        curvature.AUTO_CONTACT_ROBUST = args.auto_hessian
     solver = {"globalisation": args.globalisation} if args.globalisation else {}
     if args.with_:
         print("corpus: --with exact_stationary is deprecated; use --exact-stationary on",
@@ -313,6 +320,7 @@ def main(argv=None) -> int:
                                             "verify_budget": budget, "without": without,
                                             "globalisation": args.globalisation,
                                             "solver": solver,
+                                            "auto_hessian": args.auto_hessian,
                                             "models": results}))
     return 0
 

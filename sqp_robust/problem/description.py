@@ -43,7 +43,7 @@ class ProblemError(ValueError):
         self.detail = message
 
 
-HESSIANS = ("auto", "gauss_newton", "secant")   # SolverOptions.hessian (solver/curvature.py)
+HESSIANS = ("auto", "gauss_newton", "secant", "multi_secant")   # SolverOptions.hessian (solver/curvature.py)
 # SolverOptions.globalisation (solver/filter.py, solver/trust_region.py)
 GLOBALISATIONS = ("auto", "merit", "filter", "trust_region")
 

@@ -45,6 +45,7 @@ from sqp_robust.solver.nlp import NLPValues
 KEEP = 0.5       # a negative correction leaves at least this share of the curvature along ŝ
 ACTIVE_MULTIPLIER = 1e-8   # relative: a row with a larger QP multiplier counts as active
 CONVEXIFICATION_STEPS = 30  # σ = σ₀·4ʲ, j < this (σ₀ = max(1, trace H / n))
+AUTO_CONTACT_ROBUST = "secant"   # what ``solver.hessian: "auto"`` runs on the contact-robust tube
 
 
 def row_basis(A: np.ndarray) -> np.ndarray:
@@ -96,43 +97,154 @@ class Curvature:
         A = np.zeros((0, n)) if A_eq is None or A_in is None else self.active_jacobian(A_eq,
                                                                                     A_in)
         rows = row_basis(A)
-        s_free = s - rows.T @ (rows @ s)          # ŝ's part in the active rows' null space
-        if not float(s_free @ s_free) > 1e-24:
+        mu = bounded_negative(H, mu, s, rows)
+        if mu is None:
             return H                       # the step lies in the active rows' range
-        mu = max(mu, -(1.0 - KEEP) / reduced_inverse_curvature(H, rows, s))
-        corrected = H + mu * np.outer(s, s)
-        if _positive_definite(corrected):
-            return corrected
-        gram = A.T @ A
-        sigma = max(1.0, float(np.trace(H)) / n)
-        for _ in range(CONVEXIFICATION_STEPS):
-            if _positive_definite(corrected + sigma * gram):
-                return corrected + sigma * gram
-            sigma *= 4.0
-        return H                           # numerically not positive definite: no correction
+        return convexified(H + mu * np.outer(s, s), H, A)
 
     def update(self, old: NLPValues, step, new: NLPValues, scaling) -> None:
         """The secant pair of the step from ``old`` to ``new`` (``step`` its Direction)."""
-        if step.restoration or not (new.linearised and old.linearised):
+        pair = secant_pair(old, step, new, scaling)
+        if pair is None:
             return
-        v = scaling.variables
-        s = (new.z - old.z) / v
+        s, y = pair
         ss = float(s @ s)
-        if not ss > 0:
-            return
-        A_eq = scaling.eq_rows[:, None] * new.guards_z * v
-        A_in = scaling.in_rows[:, None] * new.tightened_z * v
-        y = ((2.0 / scaling.cost) * ((new.residual_z - old.residual_z) * v).T @ new.residual
-             - (A_eq - step.A_eq).T @ step.qp.dual_eq - (A_in - step.A_in).T @ step.qp.dual_in)
-        if not np.all(np.isfinite(y)):
-            return
         self.direction = s / np.sqrt(ss)
         self.mu = float(s @ y) / ss
         self.cost_scale = scaling.cost
-        dual = step.qp.dual_in
-        self.active_rows = np.flatnonzero(dual > ACTIVE_MULTIPLIER * (1.0 + dual.max(initial=0)))
-        d, tol = step.d, 1e-9 * (1.0 + np.abs(step.d).max(initial=0))
-        self.active_bounds = np.flatnonzero((d <= step.d_lower + tol) | (d >= step.d_upper - tol))
+        self.active_rows, self.active_bounds = active_sets(step)
+
+
+class MultiSecant(Curvature):
+    """``solver.hessian: "multi_secant"``: the correction on the span of the last
+    :data:`MEMORY` steps instead of the last one alone (issue 33: the linear tails of the
+    rank-one correction).  With S = [s₁ … s_k] the kept steps (scaled), Y# their y# (module
+    docstring) and S = QR,
+
+        H = H_GN + Q M Qᵀ,   M = R⁻ᵀ sym(SᵀY#) R⁻¹,
+
+    the symmetric matrix on span S whose quadratic form along every kept step is that
+    step's measured curvature error sᵢᵀy#ᵢ (and sᵢᵀ E sⱼ the mean of sᵢᵀy#ⱼ and sⱼᵀy#ᵢ); for
+    k = 1 it is the rank-one μŝŝᵀ.  Steps are kept newest first while each adds a direction
+    (its part orthogonal to the newer kept ones at least :data:`INDEPENDENT` of its length),
+    so that a tail of nearly parallel steps keeps one of them, not an ill-conditioned R.
+    M's negative eigen-directions are bounded one at a time as the rank-one correction's
+    (:func:`bounded_negative`, on the last step's active rows) and the sum convexified as
+    it is (:func:`convexified`)."""
+
+    MEMORY = 6
+    INDEPENDENT = 0.2
+    TAIL_STEP = 1e-2     # only steps this short (scaled, ∞-norm) are kept: the tail's
+
+    def __init__(self):
+        super().__init__()
+        self.pairs: list[tuple[np.ndarray, np.ndarray, float]] = []   # (s, y#, J_s), oldest first
+
+    def update(self, old: NLPValues, step, new: NLPValues, scaling) -> None:
+        pair = secant_pair(old, step, new, scaling)
+        if pair is None:
+            return
+        super().update(old, step, new, scaling)
+        self.keep(pair[0], pair[1], scaling.cost)
+
+    def keep(self, s: np.ndarray, y: np.ndarray, cost: float) -> None:
+        """Remember the pair (s, y#) measured at the cost scale ``cost``: the last
+        :data:`MEMORY` of a tail; a step above :data:`TAIL_STEP` forgets them all (far from
+        the limit, the rank-one correction alone)."""
+        if np.abs(s).max() > self.TAIL_STEP:
+            self.pairs = []
+            return
+        self.pairs = (self.pairs + [(s, y, cost)])[-self.MEMORY:]
+
+    def subspace(self, cost: float) -> tuple[np.ndarray, np.ndarray]:
+        """(U, λ): the correction Q M Qᵀ = U diag(λ) Uᵀ (orthonormal U) at the cost scale
+        ``cost``, from the kept steps (class docstring)."""
+        steps, errors, basis = [], [], []
+        for s, y, scale in reversed(self.pairs):
+            rest = s - sum((q @ s) * q for q in basis) if basis else s
+            if np.linalg.norm(rest) < self.INDEPENDENT * np.linalg.norm(s):
+                continue
+            basis.append(rest / np.linalg.norm(rest))
+            steps.append(s)
+            errors.append(y * scale / cost)
+        S, Y = np.array(steps).T, np.array(errors).T
+        Q, R = np.linalg.qr(S)
+        T = S.T @ Y
+        R_inv = np.linalg.inv(R)
+        M = R_inv.T @ (0.5 * (T + T.T)) @ R_inv
+        lam, V = np.linalg.eigh(0.5 * (M + M.T))
+        return Q @ V, lam
+
+    def corrected(self, H: np.ndarray, scaling, A_eq: Optional[np.ndarray] = None,
+                  A_in: Optional[np.ndarray] = None) -> np.ndarray:
+        if not self.pairs:
+            return super().corrected(H, scaling, A_eq, A_in)
+        U, lam = self.subspace(scaling.cost)
+        corrected = H + (U[:, lam > 0] * lam[lam > 0]) @ U[:, lam > 0].T
+        if not (lam < 0).any():
+            return corrected
+        n = H.shape[0]
+        A = np.zeros((0, n)) if A_eq is None or A_in is None else self.active_jacobian(A_eq,
+                                                                                    A_in)
+        rows = row_basis(A)
+        for k in np.flatnonzero(lam < 0):
+            mu = bounded_negative(corrected, float(lam[k]), U[:, k], rows)
+            if mu is not None:
+                corrected = corrected + mu * np.outer(U[:, k], U[:, k])
+        return convexified(corrected, H, A)
+
+
+def secant_pair(old: NLPValues, step, new: NLPValues, scaling):
+    """(s, y#) of the step from ``old`` to ``new`` in scaled variables (module docstring),
+    or None where it carries no curvature (a restoration step, a point not linearised, no
+    motion, a non-finite y#)."""
+    if step.restoration or not (new.linearised and old.linearised):
+        return None
+    v = scaling.variables
+    s = (new.z - old.z) / v
+    if not float(s @ s) > 0:
+        return None
+    A_eq = scaling.eq_rows[:, None] * new.guards_z * v
+    A_in = scaling.in_rows[:, None] * new.tightened_z * v
+    y = ((2.0 / scaling.cost) * ((new.residual_z - old.residual_z) * v).T @ new.residual
+         - (A_eq - step.A_eq).T @ step.qp.dual_eq - (A_in - step.A_in).T @ step.qp.dual_in)
+    if not np.all(np.isfinite(y)):
+        return None
+    return s, y
+
+
+def active_sets(step) -> tuple[np.ndarray, np.ndarray]:
+    """The inequality rows with a positive QP multiplier and the variables at a step bound
+    in ``step`` (the rows a correction's bound and convexification see)."""
+    dual = step.qp.dual_in
+    rows = np.flatnonzero(dual > ACTIVE_MULTIPLIER * (1.0 + dual.max(initial=0)))
+    d, tol = step.d, 1e-9 * (1.0 + np.abs(step.d).max(initial=0))
+    return rows, np.flatnonzero((d <= step.d_lower + tol) | (d >= step.d_upper - tol))
+
+
+def bounded_negative(H: np.ndarray, mu: float, s: np.ndarray, rows: np.ndarray):
+    """A negative curvature correction μ along the unit vector s, kept above
+    −(1 − :data:`KEEP`)/(sᵀZ(ZᵀHZ)⁻¹Zᵀs) on the null space Z of ``rows`` (orthonormal);
+    None where s lies in the rows' range (nothing to bound it on)."""
+    s_free = s - rows.T @ (rows @ s)          # s's part in the active rows' null space
+    if not float(s_free @ s_free) > 1e-24:
+        return None
+    return max(mu, -(1.0 - KEEP) / reduced_inverse_curvature(H, rows, s))
+
+
+def convexified(corrected: np.ndarray, H: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """``corrected`` if positive definite, else with σAᵀA added (σ = σ₀·4ʲ, the smallest
+    that makes it so: the augmented Lagrangian's convexification over the active rows A);
+    ``H`` (no correction) where none does."""
+    if _positive_definite(corrected):
+        return corrected
+    gram = A.T @ A
+    sigma = max(1.0, float(np.trace(H)) / H.shape[0])
+    for _ in range(CONVEXIFICATION_STEPS):
+        if _positive_definite(corrected + sigma * gram):
+            return corrected + sigma * gram
+        sigma *= 4.0
+    return H                           # numerically not positive definite: no correction
 
 
 def _positive_definite(H: np.ndarray) -> bool:
@@ -153,5 +265,7 @@ def curvature_for(problem: Problem, formulation: str) -> Optional[Curvature]:
     if choice == "auto":
         contact_robust = (not problem.tube_options.is_first_order and formulation != "nominal"
                           and any(c.tightened for c in problem.constraints))
-        choice = "secant" if contact_robust else "gauss_newton"
+        choice = AUTO_CONTACT_ROBUST if contact_robust else "gauss_newton"
+    if choice == "multi_secant":
+        return MultiSecant()
     return Curvature() if choice == "secant" else None
