@@ -286,6 +286,8 @@ def main(argv=None) -> int:
     parser.add_argument("--auto-hessian", choices=["", "secant", "multi_secant"], default="",
                         help="what solver.hessian auto runs on the contact-robust tube "
                              "(solver/curvature.py AUTO_CONTACT_ROBUST; default: its own)")
+    parser.add_argument("--stop", choices=["", "step", "kkt"], default="",
+                        help="solver.stop of every plan (default: the problem's, step)")
     parser.add_argument("--plans", default=",".join(PLANS),
                         help="comma-separated plans to solve (default: all three)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "corpus.json"))
@@ -300,6 +302,8 @@ def main(argv=None) -> int:
     if args.with_:
         print("corpus: --with exact_stationary is deprecated; use --exact-stationary on",
               file=sys.stderr)
+    if args.stop:
+        solver["stop"] = args.stop
     if args.with_ == "exact_stationary" or args.exact_stationary:
         solver["exact_stationary"] = args.exact_stationary != "off"
     plans = tuple(p for p in args.plans.split(",") if p)

@@ -46,6 +46,7 @@ class ProblemError(ValueError):
 HESSIANS = ("auto", "gauss_newton", "secant", "multi_secant")   # SolverOptions.hessian (solver/curvature.py)
 # SolverOptions.globalisation (solver/filter.py, solver/trust_region.py)
 GLOBALISATIONS = ("auto", "merit", "filter", "trust_region")
+STOP_TESTS = ("step", "kkt")   # SolverOptions.stop (solver/termination.py kkt_converged)
 
 
 @dataclass(frozen=True)
@@ -80,6 +81,10 @@ class SolverOptions:
     # once instead of first tightening the QP tolerance, when the steps' linear contraction
     # leaves at most ``tolerance`` to go (termination.exact_stationary)
     exact_stationary: bool = False
+    # the convergence test besides the violation: ``step`` (the scaled QP step below
+    # ``tolerance``), or ``kkt``: that, or the QP's measure of the Lagrangian's stationarity
+    # and complementarity below termination.KKT_TOLERANCE (termination.kkt_converged)
+    stop: str = "step"
 
 
 @dataclass(frozen=True)

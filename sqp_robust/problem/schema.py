@@ -19,6 +19,7 @@ from sqp_robust.problem.description import (
     EARLY_BRANCHES,
     GLOBALISATIONS,
     HESSIANS,
+    STOP_TESTS,
     MAX_INTERVALS,
     MAX_PLAN_BYTES,
     MAX_SUBSTEPS,
@@ -195,6 +196,8 @@ def _parse_solver(obj: Any) -> SolverOptions:
             values[key] = _choice(json_string(val, where), HESSIANS, where)
         elif key == "globalisation":
             values[key] = _choice(json_string(val, where), GLOBALISATIONS, where)
+        elif key == "stop":
+            values[key] = _choice(json_string(val, where), STOP_TESTS, where)
         else:
             values[key] = check_qp_solver(json_string(val, where), where)
     return SolverOptions(**values)

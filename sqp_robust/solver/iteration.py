@@ -51,7 +51,7 @@ from sqp_robust.solver.screening import Screening
 from sqp_robust.solver.termination import (  # noqa: F401  (the names scripts import from here)
     INFEASIBLE_PROGRESS, INFEASIBLE_WINDOW, PENALTY_CAP, STATIONARY_COST, STATIONARY_WINDOW,
     crawled_feasible, exact_stationary, exact_steps, failed_search_reason, stagnated,
-    stationary, termination, violation_stalled, settled_for_warm_start)
+    stationary, termination, violation_stalled, settled_for_warm_start, kkt_converged)
 
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
 PENALTY_RETRIES = 6        # QP re-solves with a 10× penalty while the slacks stay non-zero
@@ -205,8 +205,8 @@ class SQPIteration:
                          A_in, lo, hi, restoration, values, inconsistent)
 
     def stopping(self, values: NLPValues, direction: Direction) -> bool:
-        """Converged: the scaled step and the constraint violation are below tolerance."""
-        return (direction.norm < self.options.tolerance
+        """Converged: the scaled step (or :func:`kkt_converged`) and the violation small."""
+        return ((direction.norm < self.options.tolerance or kkt_converged(direction, self.options))
                 and values.max_violation() <= self.options.constraint_tolerance)
 
     def merit(self, values: NLPValues, scaling: Scaling, penalty: float) -> float:

@@ -22,6 +22,7 @@ STAGNATION_PROGRESS = 0.5  # … and the violation not below this fraction of wh
 CRAWL_ALPHA = 1e-2         # a feasible crawl: every step of the window at most this …
 CRAWL_COST = 1e-3          # … and the cost down by less than this fraction over it
 WARM_START_STOP = True     # an intermediate stage ends at its first stationary window
+KKT_TOLERANCE = 1e-8       # solver.stop "kkt": the QP's KKT measure (scaled cost) below this
 
 # the reasons a run ends, and the status each gives
 STATUS_OF_REASON = {
@@ -132,6 +133,32 @@ def exact_stationary(history: list, options) -> bool:
     return rho < 1.0 and rho / (1.0 - rho) * steps[-1] <= STATIONARY_REMAINING * options.tolerance
 
 
+def kkt_measure(direction) -> float:
+    """The QP's measure of how far its iterate is from a KKT point, in units of the scaled
+    cost: max(½dᵀHd, |gᵀd + dᵀHd|) of its step d.  By the QP's own KKT conditions
+    (H d + g + Aᵀλ + bound multipliers = 0) the Lagrangian's gradient at the iterate, with
+    the QP's multipliers, is ∇L = −H d − (bound multipliers): ½dᵀHd is half its squared
+    norm in H⁻¹'s metric (the dual infeasibility) and gᵀd + dᵀHd = −λᵀA d − (bound terms),
+    which on the active rows (A d = −c) is the multipliers times the violation
+    (complementarity).  Both are first-order in how far the iterate's cost is from the
+    stationary point's along the model: a measure in the cost's units where the step
+    test is in the variables'."""
+    d, H = direction.d, direction.hessian
+    curvature = float(d @ H @ d)
+    return max(0.5 * curvature, abs(float(direction.gradient @ d) + curvature))
+
+
+def kkt_converged(direction, options) -> bool:
+    """``solver.stop: "kkt"`` (opt-in; issue 33): a step that is not a restoration step
+    whose :func:`kkt_measure` is at most :data:`KKT_TOLERANCE` counts as converged (the
+    caller checks the violation against ``constraint_tolerance``) — as Ipopt and SNOPT stop
+    on scaled dual infeasibility and complementarity, not on the step.  A linear tail whose
+    steps still move z by 1e-5–1e-4 (scaled) at a cost unchanged to 1e-8 stops there
+    (docs/notes/2026-12-25-robust-iterations-4.md); ``step`` (the default) never does."""
+    return (options.stop == "kkt" and not direction.restoration
+            and kkt_measure(direction) <= KKT_TOLERANCE)
+
+
 def violation_stalled(history: list, direction) -> bool:
     """Local infeasibility: with inconsistent linearisations — at the penalty cap, or where
     raising the penalty no longer reduced the QP's slacks (``direction.inconsistent``) — the
@@ -191,4 +218,4 @@ __all__ = ["PENALTY_CAP", "STATIONARY_WINDOW", "STATIONARY_COST", "INFEASIBLE_WI
            "INFEASIBLE_PROGRESS", "STATUS_OF_REASON", "termination", "stationary",
            "violation_stalled", "failed_search_reason", "stagnated", "STAGNATION_WINDOW",
            "exact_steps", "exact_stationary", "STATIONARY_REMAINING", "crawled_feasible",
-           "settled_for_warm_start"]
+           "settled_for_warm_start", "kkt_measure", "kkt_converged", "KKT_TOLERANCE"]
