@@ -7,9 +7,9 @@ import pytest
 import sqp_robust as sr
 from sqp_robust.problem import load_problem
 from sqp_robust.problem.description import SolverOptions
-from sqp_robust.solver.records import Scaling
 from sqp_robust.solver.sqp import SQPSolver
 from sqp_robust.solver.termination import KKT_TOLERANCE, kkt_converged, kkt_measure
+from tests.solver.test_multi_secant import first_order_slip_step
 
 
 class _Direction:
@@ -48,17 +48,7 @@ def test_the_qp_step_satisfies_the_kkt_identity_behind_the_measure():
     """At a QP step of the first-order SLIP near its plan, g − A_eqᵀλ_eq − A_inᵀλ_in + H d
     vanishes on the variables off their step bounds (the QP's stationarity): so ∇L at the
     iterate with the QP's multipliers is −H d there, and ½dᵀHd its H⁻¹-norm."""
-    problem = load_problem("slip_hopper").first_order()
-    solver = SQPSolver(problem, "robust")
-    plan = solver.solve()
-    state = solver.begin()
-    first = solver.linearise(solver.starting_point(), state)
-    scaling = Scaling.at(first, solver.lower, solver.upper)
-    z = plan.z + np.random.default_rng(1).normal(0, 1e-4, plan.z.size) * scaling.variables
-    z = np.clip(z, solver.lower, solver.upper)
-    values = solver.linearise(z, state)
-    scaling = scaling.with_cost(values)
-    step = solver.direction(state, values, scaling, 1e3)
+    *_, step = first_order_slip_step(perturbation=1e-4)
     assert step.qp.ok and step.qp.dual_in.max() > 0
     residual = (step.gradient - step.A_eq.T @ step.qp.dual_eq - step.A_in.T @ step.qp.dual_in
                 + step.hessian @ step.d)

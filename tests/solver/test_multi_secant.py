@@ -11,6 +11,7 @@ from sqp_robust.problem import load_problem
 from sqp_robust.solver.curvature import Curvature, MultiSecant, curvature_for
 from sqp_robust.solver.records import Scaling
 from sqp_robust.solver.sqp import SQPSolver
+from tests.solver.test_screening import _lagrangian_gradient
 
 
 class _UnitCost:
@@ -23,13 +24,21 @@ def _filled(pairs):
     return secant
 
 
-def _lagrangian_gradient(nlp, z, scaling, lam_eq, lam_in):
-    values = nlp.evaluate(z, linearise=True)
-    v = scaling.variables
-    jr = values.residual_z * v
-    A_eq = scaling.eq_rows[:, None] * values.guards_z * v
-    A_in = scaling.in_rows[:, None] * values.tightened_z * v
-    return 2.0 * jr.T @ values.residual / scaling.cost - A_eq.T @ lam_eq - A_in.T @ lam_in
+def first_order_slip_step(perturbation=0.0, seed=1):
+    """(solver, plan, z, values, scaling, step): the first-order SLIP's plan, a point z near
+    it (a normal perturbation of this size, scaled by the variables), its linearisation
+    and its QP step (penalty 1e3)."""
+    problem = load_problem("slip_hopper").first_order()
+    solver = SQPSolver(problem, "robust")
+    plan = solver.solve()
+    state = solver.begin()
+    first = solver.linearise(solver.starting_point(), state)
+    scaling = Scaling.at(first, solver.lower, solver.upper)
+    noise = np.random.default_rng(seed).normal(0, perturbation, plan.z.size) if perturbation else 0
+    z = np.clip(plan.z + noise * scaling.variables, solver.lower, solver.upper)
+    values = solver.linearise(z, state)
+    scaling = scaling.with_cost(values)
+    return solver, plan, z, values, scaling, solver.direction(state, values, scaling, 1e3)
 
 
 def test_the_correction_is_the_lagrangians_missing_curvature_on_the_steps_span():
@@ -37,15 +46,7 @@ def test_the_correction_is_the_lagrangians_missing_curvature_on_the_steps_span()
     correction's bilinear form on their span equals that of ∇²L − H_GN (∇²L by central
     differences of the Lagrangian's gradient, exact Jacobians, the QP's multipliers) —
     uᵀEu, wᵀEw and the symmetrised uᵀEw."""
-    problem = load_problem("slip_hopper").first_order()
-    solver = SQPSolver(problem, "robust")
-    plan = solver.solve()
-    state = solver.begin()
-    first = solver.linearise(solver.starting_point(), state)
-    scaling = Scaling.at(first, solver.lower, solver.upper)
-    values = solver.linearise(plan.z, state)
-    scaling = scaling.with_cost(values)
-    step = solver.direction(state, values, scaling, 1e3)
+    solver, plan, _, values, scaling, step = first_order_slip_step()
     lam_eq, lam_in = step.qp.dual_eq, step.qp.dual_in
     assert lam_in.max() > 0
     rng = np.random.default_rng(0)
