@@ -184,6 +184,23 @@ def _branch_module():
     return _branch
 
 
+def ball_kernel():
+    """The compiled bisection of the back-off's trust-region subproblem (``_ball``:
+    ``ball_bisection``; :func:`sqp_robust.solver.backoff.ball_minimum`), or None (numba
+    missing, or ``SQP_ROBUST_KERNELS=numpy`` now)."""
+    return _ball_module() if available() else None
+
+
+@functools.lru_cache(maxsize=1)
+def _ball_module():
+    try:
+        from sqp_robust.kernels import _ball
+    except ImportError:
+        return None
+    notice_if_cold(Path(__file__).with_name("_ball.py"), "the back-off's subproblem kernel")
+    return _ball
+
+
 def replay_loop():
     """The compiled accurate replay (``_replay``: ``replay_mode`` and its status codes), or
     None (numba missing, or ``SQP_ROBUST_KERNELS=numpy`` now)."""

@@ -34,6 +34,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from sqp_robust.kernels import ball_kernel
 from sqp_robust.problem.description import Problem
 from sqp_robust.problem.layout import plan_layout
 from sqp_robust.replays.engine import replay
@@ -280,13 +281,21 @@ def boundary_samples(n: int, norm: str = "ellipsoid") -> np.ndarray:
     return s / np.linalg.norm(s, axis=1, keepdims=True)
 
 
-def ball_minimum(g: np.ndarray, H: np.ndarray, iterations: int = 60) -> np.ndarray:
+def ball_minimum(g: np.ndarray, H: np.ndarray, iterations: int = 60,
+                 compiled: bool = True) -> np.ndarray:
     """min over ‖s‖₂ ≤ 1 of g·s + ½ sᵀHs (…), vectorised: the trust-region subproblem by its
     dual, max over μ ≥ max(0, −λ_min) of −½ Σ g̃ᵢ²/(λᵢ + μ) − ½μ (g̃ = Qᵀg, H = QΛQᵀ;
     strong duality holds for this problem), a concave function of μ maximised by bisection
-    on its derivative ½(Σ g̃ᵢ²/(λᵢ + μ)² − 1)."""
+    on its derivative ½(Σ g̃ᵢ²/(λᵢ + μ)² − 1).  The bisection runs on the compiled kernel
+    where it runs (``compiled``, :func:`sqp_robust.kernels.ball_kernel`: the same arithmetic
+    one problem at a time); the NumPy loop below is its reference."""
     lam, Q = np.linalg.eigh(H)
     gt2 = np.einsum("...ji,...j->...i", Q, g) ** 2
+    kernel = ball_kernel() if compiled else None
+    if kernel is not None and lam.shape[-1] > 0:
+        lead = lam.shape[:-1]
+        flat = (lambda a: np.ascontiguousarray(a, dtype=float).reshape(-1, a.shape[-1]))
+        return kernel.ball_bisection(flat(lam), flat(gt2), int(iterations)).reshape(lead)
     lo = np.maximum(0.0, -lam[..., 0])
     hi = lo + np.sqrt(np.sum(gt2, axis=-1)) + 1.0
 

@@ -45,6 +45,39 @@ def test_ball_minimum_is_the_trust_region_subproblems_minimum(n):
         min(0.0, 0.5 * np.linalg.eigvalsh(H[0])[0]))
 
 
+@pytest.mark.parametrize("n", [1, 2, 3, 5])
+def test_the_compiled_ball_minimum_is_the_numpy_loop(n):
+    """The compiled bisection (kernels._ball) against the NumPy reference on a batch (…, n)
+    with indefinite, definite, zero and hard-case (g ⟂ the lowest eigenvector) problems, a
+    zero gradient and a non-finite entry: the same minima to 1e-14 (relative), NaN where the
+    reference has NaN."""
+    pytest.importorskip("numba")
+    from sqp_robust.kernels import ball_kernel
+    if ball_kernel() is None:
+        pytest.skip("compiled kernels off (SQP_ROBUST_KERNELS=numpy)")
+    rng = np.random.default_rng(10 + n)
+    A = rng.normal(size=(3, 50, n, n))
+    H = A + np.swapaxes(A, -1, -2)
+    H[0, :10] = np.einsum("bij,bkj->bik", A[0, :10], A[0, :10]) + 0.1 * np.eye(n)
+    H[1, :5] = 0.0
+    g = rng.normal(size=(3, 50, n)) * 10.0 ** rng.uniform(-6, 2, size=(3, 50, 1))
+    g[2, :5] = 0.0
+    lam, Q = np.linalg.eigh(H[2, 5:10])
+    g[2, 5:10] = np.einsum("bij,bj->bi", Q[..., 1:], rng.normal(size=(5, n - 1))) \
+        if n > 1 else 0.0                       # hard case: no component along λ_min
+    g[1, 7, 0] = np.nan
+    H[1, 8, 0, 0] = np.inf
+    with np.errstate(invalid="ignore"):
+        ref = ball_minimum(g, H, compiled=False)
+        got = ball_minimum(g, H)
+    assert got.shape == ref.shape == (3, 50)
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(ref))
+    finite = np.isfinite(ref)
+    assert finite.sum() >= 140
+    np.testing.assert_allclose(got[finite], ref[finite], rtol=1e-14, atol=0.0)
+    assert ball_minimum(g[0, 0], H[0, 0]) == pytest.approx(float(ref[0, 0]), rel=1e-14)
+
+
 def test_boundary_samples_are_on_the_sets_boundary():
     s = boundary_samples(3)
     assert s.shape == (2 * 3 + 4 * 3, 3)
