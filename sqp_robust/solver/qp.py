@@ -48,6 +48,9 @@ DENSE_ELASTIC_MAX_VARIABLES = 300
 MULTIPLIER_SLACK = 1e-9         # relative: a plain-QP multiplier ≤ ν(1 + this) keeps s = 0
 WORKING_SET_ROUNDS = 8          # the working-set elastic QP: rows joining, at most this often
 WORKING_SET_MAX_VARIABLES = 600  # … and its size (d, every guard's and the set's slacks)
+# … started from the rows an inexact ADMM iterate violates (only where OSQP stopped
+# "inaccurate"): an exact step at up to this size (690: 2.4 s of DAQP, wheel_box_corner)
+ADMM_WORKING_SET_MAX_VARIABLES = 1200
 # DAQP's proximal loop (the elastic QP's Hessian is singular in the slacks) stops when an outer
 # iterate moves by less than this: 1e-8 gives the 1e-12 steps to ~1e-10 in 0.14 s where 1e-12
 # took 1–6 s and could end in DAQP's iteration limit (docs/notes/2026-12-25-elastic-qp.md)
@@ -275,9 +278,9 @@ class ElasticQP:
                               "non_finite_data", 0, 0.0)
         if self.solver in ("osqp", "daqp"):
             x, y, status, iters, time_s = self._solve_osqp(Px, q, Ax, lower, upper)
-            if status == "inaccurate" and self.solver == "daqp" \
-                    and self.n_var <= DENSE_ELASTIC_MAX_VARIABLES:
-                exact = self._solve_daqp_elastic(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty)
+            if status == "inaccurate" and self.solver == "daqp":
+                exact = self._exact_after_admm(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty,
+                                               x)
                 if exact is not None:
                     return replace(exact, iterations=exact.iterations + iters,
                                    time_s=exact.time_s + time_s)
@@ -365,8 +368,24 @@ class ElasticQP:
                           np.maximum(dual_in, 0.0), "solved", int(info["iterations"]), elapsed,
                           exact=True)
 
+    def _exact_after_admm(self, H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty, x
+                          ) -> "QPSolution | None":
+        """The exact elastic step where ADMM stopped ``inaccurate``: DAQP over every slack
+        when the elastic QP is small, else DAQP's working set started from the rows the
+        ADMM iterate ``x`` leaves within OSQP's tolerance of violation (wheel_box_corner's
+        first iteration: 1015 rows violated at d₀, too many to start from; 657 at ADMM's d,
+        of which 651 need a slack: 2 rounds; issue 33, item 5).  None: DAQP fails too."""
+        if self.n_var <= DENSE_ELASTIC_MAX_VARIABLES:
+            return self._solve_daqp_elastic(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty)
+        if x is None:
+            return None
+        near = c_in + A_in @ x[:self.n] < self.eps
+        return self._solve_daqp_working_set(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty,
+                                            start=near, cap=ADMM_WORKING_SET_MAX_VARIABLES)
+
     def _solve_daqp_working_set(self, H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty,
-                                hint=None) -> "QPSolution | None":
+                                hint=None, start=None, cap=WORKING_SET_MAX_VARIABLES
+                                ) -> "QPSolution | None":
         """The elastic QP by DAQP with slacks on a *working set* of rows only (issue 35: at
         the 3-D landing's guess the plain QP is inconsistent and the elastic QP with one
         slack per row — ~3000 — took OSQP 15–35 s and thousands of ADMM iterations).
@@ -379,14 +398,16 @@ class ElasticQP:
         elastic step, exact.  None (OSQP takes over) if the set would exceed
         :data:`WORKING_SET_MAX_VARIABLES` variables, or DAQP fails.  ``hint`` (a mask of
         the path rows): rows that start in the set too (:meth:`solve`); the solution's
-        ``working_set`` is the final set."""
+        ``working_set`` is the final set.  ``start`` (a mask): the set starts there instead
+        of at the rows violated at d₀ (DAQP may then find the hard rows infeasible: None),
+        ``cap`` its variables."""
         if np.any(lb > ub):
             return None
-        working = c_in + A_in @ np.clip(0.0, lb, ub) < 0.0
+        working = c_in + A_in @ np.clip(0.0, lb, ub) < 0.0 if start is None else start.copy()
         if hint is not None and hint.shape == working.shape:
             working = working | hint
         for _ in range(WORKING_SET_ROUNDS):
-            if self.n + self.n_eq + int(working.sum()) > WORKING_SET_MAX_VARIABLES:
+            if self.n + self.n_eq + int(working.sum()) > cap:
                 return None
             sol = self._solve_daqp_elastic(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty,
                                            slack_rows=working)

@@ -119,6 +119,35 @@ def test_an_inexact_admm_elastic_step_is_replaced_by_daqps_exact_one(seed):
     assert np.allclose(sol.dual_eq, ref.dual_eq, atol=1e-5)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_an_inexact_admm_step_too_large_for_dense_daqp_is_made_exact(seed, monkeypatch):
+    """wheel_box_corner's first iteration (issue 33, item 5): too many rows violated at d₀
+    for DAQP's working set, too many variables for DAQP over every slack, and ADMM stops
+    "inaccurate" — then the working set starts from the rows the ADMM iterate violates: the
+    step, slacks and multipliers of the elastic QP with one slack per row (DAQP, to 1e-9),
+    reported exact (before: OSQP's inexact iterate, "osqp:inaccurate")."""
+    import sqp_robust.solver.qp as qp_module
+    rng = np.random.default_rng(300 + seed)
+    data, eq_mask, in_mask = _random_qp(rng, n=12, n_eq=2, n_in=60)
+    violated = rng.random(60) < 0.5
+    data["c_in"] = np.where(violated, -rng.random(60) - 0.1, data["c_in"])
+    args = [data[k] for k in ("H", "g", "c_eq", "A_eq", "c_in", "A_in", "lb", "ub")]
+    penalty = 1.0
+    full = ElasticQP(12, eq_mask, in_mask, "daqp")._solve_daqp_elastic(*args, penalty)
+    assert full is not None and full.slack_in.sum() > 0.1
+    monkeypatch.setattr(qp_module, "WORKING_SET_MAX_VARIABLES", 12 + 2 + int(violated.sum()) - 1)
+    monkeypatch.setattr(qp_module, "DENSE_ELASTIC_MAX_VARIABLES", 12 + 2 + 60 - 1)
+    crude = ElasticQP(12, eq_mask, in_mask, "osqp", eps=1e-3, eps_fallback=1e-3, max_iter=60)
+    assert crude.solve(penalty=penalty, **data).status == "inaccurate"
+    qp = ElasticQP(12, eq_mask, in_mask, "daqp", eps=1e-3, eps_fallback=1e-3, max_iter=60)
+    sol = qp.solve(penalty=penalty, **data)
+    assert qp.take_solves() == ("daqp:solved",) and sol.exact and sol.status == "solved"
+    assert np.allclose(sol.step, full.step, atol=1e-9)
+    assert np.allclose(sol.slack_in, full.slack_in, atol=1e-9)
+    assert np.allclose(sol.slack_eq, full.slack_eq, atol=1e-9)
+    assert np.allclose(sol.dual_in, full.dual_in, atol=1e-8 * (1 + penalty))
+
+
 @pytest.mark.parametrize("backend", ["osqp", "daqp"])
 def test_crossed_bounds_are_refused_not_solved_with_the_previous_qp(backend):
     # OSQP's update keeps its previous data when lower > upper (one line on stderr), and its
