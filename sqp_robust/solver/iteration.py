@@ -44,7 +44,7 @@ from sqp_robust.solver.filter import filter_line_search
 from sqp_robust.solver.trust_region import (at_radius, initial_radius, search as step_search,
                                             stalled_trust_region, switch_to_trust_region)
 from sqp_robust.solver.nlp import NLPData, NLPValues, PlanningNLP
-from sqp_robust.solver.qp import ElasticQP, hinted, penalty_steered_solve
+from sqp_robust.solver.qp_steps import ElasticQP, hinted, penalty_steered_solve
 from sqp_robust.solver.records import (Direction, Iterate, IterationRecord, Scaling, announce,
                                        as_callbacks, carry, linearisation_s, settle_accounts)
 from sqp_robust.solver.screening import Screening
@@ -153,7 +153,7 @@ class SQPIteration:
             if refined is None:
                 break
             values = refined
-            step = self.qp_step(state, values, scaling, penalty, restoration, step.qp.working_set)
+            step = self.qp_step(state, values, scaling, penalty, restoration, step.qp)
         state.sticky = self.screening.remember(step, state.sticky)
         return step
 

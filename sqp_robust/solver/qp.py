@@ -73,6 +73,10 @@ class QPSolution:
     # start of the next solve of the same iteration's QP (:meth:`ElasticQP.solve`'s
     # ``working_hint``; a plain DAQP step passes its hint on); None from every other path
     working_set: "np.ndarray | None" = None
+    # the (penalty, QP data, solution) of every solve of the same iteration's QP before and
+    # with this one (:func:`hinted`): a later QP that differs only in rows inactive there
+    # reuses that solution (:func:`still_optimal`); () from every other path
+    earlier: tuple = ()
 
     @property
     def ok(self) -> bool:
@@ -100,22 +104,6 @@ def penalty_steered_solve(solve, penalty: float, viol0: float, retries: int, cap
         previous = (sol, slack)
         penalty *= 10.0
     return sol, slack, penalty, False
-
-
-def hinted(qp: "ElasticQP", hint, H, g, c_eq, A_eq, c_in, A_in, lb, ub):
-    """``solve(ν)`` of one iteration's elastic QP for :func:`penalty_steered_solve`: each
-    solve starts DAQP's working set from the last one's (``hint`` first: the set of an earlier
-    QP of the same iteration) — the re-solves at 10× the penalty and after refined rows
-    (:meth:`ElasticQP.solve`'s ``working_hint``; the steps are the same).  Local to the
-    call: nothing is kept from one iteration to the next."""
-    last = [hint]
-
-    def solve_at(penalty: float) -> QPSolution:
-        sol = qp.solve(H, g, c_eq, A_eq, c_in, A_in, lb, ub, penalty, last[0])
-        last[0] = last[0] if sol.working_set is None else sol.working_set
-        return sol
-
-    return solve_at
 
 
 class ElasticQP:

@@ -10,7 +10,8 @@ import pytest
 
 from sqp_robust import solve
 from sqp_robust.problem.loading import load_problem
-from sqp_robust.solver.qp import ElasticQP, hinted
+from sqp_robust.solver.qp import ElasticQP
+from sqp_robust.solver.qp_steps import hinted, still_optimal
 
 
 def _random_qp(rng, n=12, n_eq=2, n_in=20):
@@ -239,3 +240,40 @@ def test_a_working_set_started_from_a_hint_gives_the_same_elastic_step(seed):
     first = solve(0.05)
     solve(0.5)
     assert seen[0] is None and seen[1] is first.working_set is not None
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_refined_qp_that_differs_in_inactive_rows_reuses_the_earlier_solution(seed):
+    """The refined QP step of an iteration (qp_steps.hinted with the earlier step's solution
+    as hint): rows whose Jacobian changed but that are strictly inactive with zero slack and
+    multiplier at the earlier solution — that solution is the new QP's (the same step as a
+    fresh DAQP solve of the changed QP to 1e-9), returned without solving; a changed row
+    that was active makes it solve again."""
+    rng = np.random.default_rng(400 + seed)
+    data, eq_mask, in_mask = _random_qp(rng, n=12, n_eq=2, n_in=40)
+    violated = rng.random(40) < 0.25
+    data["c_in"] = np.where(violated, -rng.random(40) - 0.1, data["c_in"])
+    qp = ElasticQP(12, eq_mask, in_mask, "daqp")
+    args = [data[k] for k in ("H", "g", "c_eq", "A_eq", "c_in", "A_in", "lb", "ub")]
+    first = hinted(qp, None, *args)(1.0)
+    r = data["c_in"] + data["A_in"] @ first.step
+    inactive = (r > 1e-3) & (first.dual_in == 0.0) & (first.slack_in == 0.0)
+    active = first.dual_in > 1e-6
+    assert inactive.sum() >= 3 and active.any()
+    for rows, reused in ((inactive, True), (active, False)):
+        A_in = data["A_in"].copy()
+        k = np.flatnonzero(rows)[:3]
+        A_in[k] *= 1.0 + 1e-4 * rng.standard_normal(A_in[k].shape)   # a refined row
+        assert (still_optimal(first.earlier, 1.0, tuple(args[:5] + [A_in] + args[6:]))
+                is not None) == reused
+        calls = []
+        original = qp.solve
+        qp.solve = lambda *a: calls.append(1) or original(*a)
+        got = hinted(qp, first, *args[:5], A_in, *args[6:])(1.0)
+        qp.solve = original
+        fresh = ElasticQP(12, eq_mask, in_mask, "daqp").solve(*args[:5], A_in, *args[6:], 1.0)
+        assert len(calls) == (0 if reused else 1)
+        assert (got.step is first.step) == reused
+        assert np.allclose(got.step, fresh.step, atol=1e-9)
+        assert np.allclose(got.slack_in, fresh.slack_in, atol=1e-9)
+    assert hinted(qp, first, *args)(10.0).step is not first.step    # another penalty: solved
