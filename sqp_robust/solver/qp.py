@@ -15,7 +15,8 @@ Backends (``solver.qp_solver``):
   the elastic QP, so it is the elastic step.  Otherwise (an inconsistent linearisation, or ν
   below a multiplier) DAQP solves the elastic QP with slacks on a working set of rows (the
   rows violated at the iterate — and at a re-solve in the same iteration the set the last
-  solve ended with, :func:`hinted` —, then those whose multiplier exceeds ν; exact, issue 35:
+  solve ended with, :func:`~sqp_robust.solver.qp_steps.hinted` —, then those whose
+  multiplier exceeds ν; exact, issue 35:
   0.02 s where OSQP took 21 s on the 3-D touchdown's 1068 rows); only where that set grows
   too large is the elastic QP solved by OSQP as below, and where ADMM stops
   inexact (``inaccurate``) by DAQP itself, over d and the slacks (exact; issue 33, lever 5),
@@ -74,8 +75,8 @@ class QPSolution:
     # ``working_hint``; a plain DAQP step passes its hint on); None from every other path
     working_set: "np.ndarray | None" = None
     # the (penalty, QP data, solution) of every solve of the same iteration's QP before and
-    # with this one (:func:`hinted`): a later QP that differs only in rows inactive there
-    # reuses that solution (:func:`still_optimal`); () from every other path
+    # with this one (solver/qp_steps.py ``hinted``): a later QP that differs only in rows
+    # inactive there reuses that solution (``still_optimal``); () from every other path
     earlier: tuple = ()
 
     @property
