@@ -204,17 +204,24 @@ def test_working_set_rows_join_where_their_multiplier_exceeds_the_penalty():
     assert np.allclose(working.slack_in, full.slack_in, atol=1e-9)
 
 
+def _inconsistent_qp(rng):
+    """A quarter of 40 rows violated at d = 0 (12 variables, 2 guards): the QP data, its masks,
+    a DAQP ElasticQP and the positional arguments of its solves."""
+    data, eq_mask, in_mask = _random_qp(rng, n=12, n_eq=2, n_in=40)
+    violated = rng.random(40) < 0.25
+    data["c_in"] = np.where(violated, -rng.random(40) - 0.1, data["c_in"])
+    qp = ElasticQP(12, eq_mask, in_mask, "daqp")
+    args = [data[k] for k in ("H", "g", "c_eq", "A_eq", "c_in", "A_in", "lb", "ub")]
+    return data, eq_mask, in_mask, qp, args
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_a_working_set_started_from_a_hint_gives_the_same_elastic_step(seed):
     """The DAQP working set started from an earlier solve's set (a higher penalty, refined
     rows: solver/qp.py ``hinted``) or from rows that need no slack: the same elastic step as
     the cold start and as the elastic QP with one slack per row, in no more DAQP solves."""
     rng = np.random.default_rng(200 + seed)
-    data, eq_mask, in_mask = _random_qp(rng, n=12, n_eq=2, n_in=40)
-    violated = rng.random(40) < 0.25
-    data["c_in"] = np.where(violated, -rng.random(40) - 0.1, data["c_in"])
-    qp = ElasticQP(12, eq_mask, in_mask, "daqp")
-    args = [data[k] for k in ("H", "g", "c_eq", "A_eq", "c_in", "A_in", "lb", "ub")]
+    data, eq_mask, in_mask, qp, args = _inconsistent_qp(rng)
     calls = []
     original = qp._solve_daqp_elastic
     qp._solve_daqp_elastic = lambda *a, **k: calls.append(1) or original(*a, **k)
@@ -250,11 +257,7 @@ def test_a_refined_qp_that_differs_in_inactive_rows_reuses_the_earlier_solution(
     fresh DAQP solve of the changed QP to 1e-9), returned without solving; a changed row
     that was active makes it solve again."""
     rng = np.random.default_rng(400 + seed)
-    data, eq_mask, in_mask = _random_qp(rng, n=12, n_eq=2, n_in=40)
-    violated = rng.random(40) < 0.25
-    data["c_in"] = np.where(violated, -rng.random(40) - 0.1, data["c_in"])
-    qp = ElasticQP(12, eq_mask, in_mask, "daqp")
-    args = [data[k] for k in ("H", "g", "c_eq", "A_eq", "c_in", "A_in", "lb", "ub")]
+    data, eq_mask, in_mask, qp, args = _inconsistent_qp(rng)
     first = hinted(qp, None, *args)(1.0)
     r = data["c_in"] + data["A_in"] @ first.step
     inactive = (r > 1e-3) & (first.dual_in == 0.0) & (first.slack_in == 0.0)
