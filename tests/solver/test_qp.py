@@ -10,7 +10,8 @@ import pytest
 
 from sqp_robust import solve
 from sqp_robust.problem.loading import load_problem
-from sqp_robust.solver.qp import ElasticQP, hinted
+from sqp_robust.solver.qp import ElasticQP
+from sqp_robust.solver.qp_steps import hinted, still_optimal
 
 
 def _random_qp(rng, n=12, n_eq=2, n_in=20):
@@ -119,6 +120,35 @@ def test_an_inexact_admm_elastic_step_is_replaced_by_daqps_exact_one(seed):
     assert np.allclose(sol.dual_eq, ref.dual_eq, atol=1e-5)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_an_inexact_admm_step_too_large_for_dense_daqp_is_made_exact(seed, monkeypatch):
+    """wheel_box_corner's first iteration (issue 33, item 5): too many rows violated at d₀
+    for DAQP's working set, too many variables for DAQP over every slack, and ADMM stops
+    "inaccurate" — then the working set starts from the rows the ADMM iterate violates: the
+    step, slacks and multipliers of the elastic QP with one slack per row (DAQP, to 1e-9),
+    reported exact (before: OSQP's inexact iterate, "osqp:inaccurate")."""
+    import sqp_robust.solver.qp as qp_module
+    rng = np.random.default_rng(300 + seed)
+    data, eq_mask, in_mask = _random_qp(rng, n=12, n_eq=2, n_in=60)
+    violated = rng.random(60) < 0.5
+    data["c_in"] = np.where(violated, -rng.random(60) - 0.1, data["c_in"])
+    args = [data[k] for k in ("H", "g", "c_eq", "A_eq", "c_in", "A_in", "lb", "ub")]
+    penalty = 1.0
+    full = ElasticQP(12, eq_mask, in_mask, "daqp")._solve_daqp_elastic(*args, penalty)
+    assert full is not None and full.slack_in.sum() > 0.1
+    monkeypatch.setattr(qp_module, "WORKING_SET_MAX_VARIABLES", 12 + 2 + int(violated.sum()) - 1)
+    monkeypatch.setattr(qp_module, "DENSE_ELASTIC_MAX_VARIABLES", 12 + 2 + 60 - 1)
+    crude = ElasticQP(12, eq_mask, in_mask, "osqp", eps=1e-3, eps_fallback=1e-3, max_iter=60)
+    assert crude.solve(penalty=penalty, **data).status == "inaccurate"
+    qp = ElasticQP(12, eq_mask, in_mask, "daqp", eps=1e-3, eps_fallback=1e-3, max_iter=60)
+    sol = qp.solve(penalty=penalty, **data)
+    assert qp.take_solves() == ("daqp:solved",) and sol.exact and sol.status == "solved"
+    assert np.allclose(sol.step, full.step, atol=1e-9)
+    assert np.allclose(sol.slack_in, full.slack_in, atol=1e-9)
+    assert np.allclose(sol.slack_eq, full.slack_eq, atol=1e-9)
+    assert np.allclose(sol.dual_in, full.dual_in, atol=1e-8 * (1 + penalty))
+
+
 @pytest.mark.parametrize("backend", ["osqp", "daqp"])
 def test_crossed_bounds_are_refused_not_solved_with_the_previous_qp(backend):
     # OSQP's update keeps its previous data when lower > upper (one line on stderr), and its
@@ -174,17 +204,24 @@ def test_working_set_rows_join_where_their_multiplier_exceeds_the_penalty():
     assert np.allclose(working.slack_in, full.slack_in, atol=1e-9)
 
 
+def _inconsistent_qp(rng):
+    """A quarter of 40 rows violated at d = 0 (12 variables, 2 guards): the QP data, its masks,
+    a DAQP ElasticQP and the positional arguments of its solves."""
+    data, eq_mask, in_mask = _random_qp(rng, n=12, n_eq=2, n_in=40)
+    violated = rng.random(40) < 0.25
+    data["c_in"] = np.where(violated, -rng.random(40) - 0.1, data["c_in"])
+    qp = ElasticQP(12, eq_mask, in_mask, "daqp")
+    args = [data[k] for k in ("H", "g", "c_eq", "A_eq", "c_in", "A_in", "lb", "ub")]
+    return data, eq_mask, in_mask, qp, args
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_a_working_set_started_from_a_hint_gives_the_same_elastic_step(seed):
     """The DAQP working set started from an earlier solve's set (a higher penalty, refined
     rows: solver/qp.py ``hinted``) or from rows that need no slack: the same elastic step as
     the cold start and as the elastic QP with one slack per row, in no more DAQP solves."""
     rng = np.random.default_rng(200 + seed)
-    data, eq_mask, in_mask = _random_qp(rng, n=12, n_eq=2, n_in=40)
-    violated = rng.random(40) < 0.25
-    data["c_in"] = np.where(violated, -rng.random(40) - 0.1, data["c_in"])
-    qp = ElasticQP(12, eq_mask, in_mask, "daqp")
-    args = [data[k] for k in ("H", "g", "c_eq", "A_eq", "c_in", "A_in", "lb", "ub")]
+    data, eq_mask, in_mask, qp, args = _inconsistent_qp(rng)
     calls = []
     original = qp._solve_daqp_elastic
     qp._solve_daqp_elastic = lambda *a, **k: calls.append(1) or original(*a, **k)
@@ -210,3 +247,36 @@ def test_a_working_set_started_from_a_hint_gives_the_same_elastic_step(seed):
     first = solve(0.05)
     solve(0.5)
     assert seen[0] is None and seen[1] is first.working_set is not None
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_refined_qp_that_differs_in_inactive_rows_reuses_the_earlier_solution(seed):
+    """The refined QP step of an iteration (qp_steps.hinted with the earlier step's solution
+    as hint): rows whose Jacobian changed but that are strictly inactive with zero slack and
+    multiplier at the earlier solution — that solution is the new QP's (the same step as a
+    fresh DAQP solve of the changed QP to 1e-9), returned without solving; a changed row
+    that was active makes it solve again."""
+    rng = np.random.default_rng(400 + seed)
+    data, eq_mask, in_mask, qp, args = _inconsistent_qp(rng)
+    first = hinted(qp, None, *args)(1.0)
+    r = data["c_in"] + data["A_in"] @ first.step
+    inactive = (r > 1e-3) & (first.dual_in == 0.0) & (first.slack_in == 0.0)
+    active = first.dual_in > 1e-6
+    assert inactive.sum() >= 3 and active.any()
+    for rows, reused in ((inactive, True), (active, False)):
+        A_in = data["A_in"].copy()
+        k = np.flatnonzero(rows)[:3]
+        A_in[k] *= 1.0 + 1e-4 * rng.standard_normal(A_in[k].shape)   # a refined row
+        assert (still_optimal(first.earlier, 1.0, tuple(args[:5] + [A_in] + args[6:]))
+                is not None) == reused
+        calls = []
+        original = qp.solve
+        qp.solve = lambda *a: calls.append(1) or original(*a)
+        got = hinted(qp, first, *args[:5], A_in, *args[6:])(1.0)
+        qp.solve = original
+        fresh = ElasticQP(12, eq_mask, in_mask, "daqp").solve(*args[:5], A_in, *args[6:], 1.0)
+        assert len(calls) == (0 if reused else 1)
+        assert (got.step is first.step) == reused
+        assert np.allclose(got.step, fresh.step, atol=1e-9)
+        assert np.allclose(got.slack_in, fresh.slack_in, atol=1e-9)
+    assert hinted(qp, first, *args)(10.0).step is not first.step    # another penalty: solved
