@@ -334,7 +334,7 @@ class SQPIteration:
             direction_time_s=direction_s + state.unrecorded.pop("direction_s", 0.0),
             backoff_time_s=state.unrecorded.pop("backoff_s", 0.0),
             other_time_s=state.unrecorded.pop("other_s", 0.0),
-            qp_solves=state.qp.take_solves(), trust_radius=state.searched_radius)
+            qp_solves=state.qp.take_solves())
         state.reported = values
         return accepted, direction, record
 

@@ -139,10 +139,6 @@ class IterationRecord:
     # the re-solve it starts (solver/tube_check.py), a continuation stage's set-up and its
     # grazing check (solver/globalisation.py)
     check_time_s: float = 0.0
-    # the trust region's radius Δ the iteration's step search began with (None: a line
-    # search; solver/trust_region.py), so that a crawl test's window does not span a switch
-    # of the step search (termination.stagnated)
-    trust_radius: Optional[float] = None
 
     @property
     def accounted_s(self) -> float:
@@ -260,8 +256,6 @@ class Iterate:
     timed: float = 0.0                       # seconds of the iteration's timed parts so far
     radius: Optional[float] = None           # the trust region's (solver/trust_region.py)
     unreported: Optional[NLPValues] = None   # a linearised trial accepted, not yet moved to
-    cut_steps: int = 0                       # consecutive cut line-search steps (crawl switch)
-    searched_radius: Optional[float] = None  # Δ the iteration's step search began with
 
 
 def carry(state: Iterate, part: str, seconds: float) -> None:

@@ -146,13 +146,6 @@ def violation_stalled(history: list, direction) -> bool:
     return now > 0 and before - now < INFEASIBLE_PROGRESS * before
 
 
-def one_search(records) -> bool:
-    """Whether ``records`` were all taken by one step search — all line searches or all
-    trust-region steps (``IterationRecord.trust_radius``): a crawl test's window does not
-    span a switch of the search (trust_region.switch_on_crawl), whose α mean other things."""
-    return len({r.trust_radius is None for r in records}) <= 1
-
-
 def stagnated(history: list, options) -> bool:
     """A crawl (issue 33): over the last :data:`STAGNATION_WINDOW` iterations every step was
     short (α ≤ :data:`STAGNATION_ALPHA`) and the violation, still above the tolerance, fell
@@ -162,7 +155,7 @@ def stagnated(history: list, options) -> bool:
         return False
     last = history[-STAGNATION_WINDOW:]
     before, now = history[-STAGNATION_WINDOW - 1].violation, history[-1].violation
-    return (one_search(last) and all(r.alpha <= STAGNATION_ALPHA for r in last)
+    return (all(r.alpha <= STAGNATION_ALPHA for r in last)
             and now > options.constraint_tolerance and now > STAGNATION_PROGRESS * before)
 
 
@@ -177,9 +170,8 @@ def crawled_feasible(history: list, options) -> bool:
         return False
     last = history[-STAGNATION_WINDOW:]
     before, now = history[-STAGNATION_WINDOW - 1].cost, history[-1].cost
-    return (one_search(last)
-            and all(r.alpha <= CRAWL_ALPHA and r.step > 1e3 * options.tolerance
-                    and r.violation <= options.constraint_tolerance for r in last)
+    return (all(r.alpha <= CRAWL_ALPHA and r.step > 1e3 * options.tolerance
+                and r.violation <= options.constraint_tolerance for r in last)
             and before - now < CRAWL_COST * abs(before))
 
 
@@ -199,4 +191,4 @@ __all__ = ["PENALTY_CAP", "STATIONARY_WINDOW", "STATIONARY_COST", "INFEASIBLE_WI
            "INFEASIBLE_PROGRESS", "STATUS_OF_REASON", "termination", "stationary",
            "violation_stalled", "failed_search_reason", "stagnated", "STAGNATION_WINDOW",
            "exact_steps", "exact_stationary", "STATIONARY_REMAINING", "crawled_feasible",
-           "settled_for_warm_start", "one_search"]
+           "settled_for_warm_start"]

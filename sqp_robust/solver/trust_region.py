@@ -93,42 +93,11 @@ def at_radius(radius, direction) -> bool:
 def search(solver, state, direction, scaling):
     """The step search of one iteration: (accepted evaluation or None, α, correction taken,
     the direction finally used) — the trust-region search, or the line search
-    (``SQPIteration.line_search``: the merit or the filter one; under ``"auto"`` a crawl of
-    it switches the run to the trust region, :func:`switch_on_crawl`)."""
-    state.searched_radius = state.radius
+    (``SQPIteration.line_search``: the merit or the filter one)."""
     if state.radius is None:
         accepted, alpha, corrected = solver.line_search(state, direction, scaling)
-        switch_on_crawl(solver, state, direction, accepted, alpha)
         return accepted, alpha, corrected, direction
     return trust_region_search(solver, state, direction, scaling)
-
-
-CRAWL_SWITCH = True         # "auto": a crawl of the line search switches to the trust region
-CRAWL_SWITCH_ALPHA = 1.0 / 16.0   # … a crawl: accepted steps cut to at most this α
-CRAWL_SWITCH_STEPS = 2      # … in this many consecutive iterations
-
-
-def crawling(cut_steps: int, accepted, alpha: float, restoration: bool) -> int:
-    """The count of consecutive cut steps after one more line search: one more when it
-    accepted a step cut to α ≤ :data:`CRAWL_SWITCH_ALPHA` (not a restoration step), else 0."""
-    cut = accepted is not None and not restoration and alpha <= CRAWL_SWITCH_ALPHA
-    return cut_steps + 1 if cut else 0
-
-
-def switch_on_crawl(solver, state, direction, accepted, alpha: float) -> None:
-    """``globalisation: "auto"`` (issue 33, item 1): after :data:`CRAWL_SWITCH_STEPS`
-    consecutive line searches that accepted a step cut to α ≤ :data:`CRAWL_SWITCH_ALPHA` —
-    the ℓ1 merit accepting only a sliver of each QP step, the crawl of
-    docs/notes/2026-12-25-solo12-3d-stall.md §4 — the run's next iterations take
-    trust-region steps (``state.radius`` set to ¼‖d‖∞ of the last step, as
-    :func:`switch_to_trust_region` after a failed search): a box-bounded QP picks another,
-    short direction instead of a sliver of the long one.  A run that never crawls is the
-    merit line search's."""
-    if not CRAWL_SWITCH or solver.options.globalisation != "auto":
-        return
-    state.cut_steps = crawling(state.cut_steps, accepted, alpha, direction.restoration)
-    if state.cut_steps >= CRAWL_SWITCH_STEPS and direction.norm > 0:
-        state.radius = SHRINK * direction.norm
 
 
 def _ratio(solver, state, trial, direction, scaling, phi0) -> float:
@@ -182,7 +151,6 @@ def trust_region_search(solver, state, direction, scaling):
     return None, 0.0, False, direction
 
 
-__all__ = ["search", "trust_region_search", "switch_to_trust_region", "switch_on_crawl",
-           "crawling", "CRAWL_SWITCH", "CRAWL_SWITCH_ALPHA", "CRAWL_SWITCH_STEPS", "initial_radius", "at_radius",
+__all__ = ["search", "trust_region_search", "switch_to_trust_region", "initial_radius", "at_radius",
            "converged_as_far_as_it_can", "stalled_trust_region", "ACCEPT",
            "SHRINK", "EXPAND", "RADIUS_START", "RADIUS_MAX", "RADIUS_MIN"]
