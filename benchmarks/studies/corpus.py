@@ -34,6 +34,8 @@ grazing report), ``stagnation`` (a stage with a fallback ends when it crawls),
 ``tube_check`` (the solved plan checked on the set's boundary samples, solver/tube_check.py),
 ``warm_start_stop`` (an intermediate stage ends at its first
 stationary window, solver/termination.py ``settled_for_warm_start``),
+``warm_start_near`` (… or where its cost settled at a violation ≤ 5e-4, termination.py
+``settled_near_feasible``),
 ``replay_reuse`` (the tube check reads the converged β check's replay, solver/backoff.py
 ``StencilReplays``: without it, it replays the plan again),
 and ``--exact-stationary on|off`` sets ``solver.exact_stationary`` of every plan (a
@@ -94,7 +96,7 @@ TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5
 
 
 LEVERS = ("transversality", "stagnation", "ladder", "tube_check", "replay_reuse",
-          "warm_start_stop")
+          "warm_start_stop", "warm_start_near")
 
 
 def switch_off(levers) -> None:
@@ -118,6 +120,8 @@ def switch_off(levers) -> None:
         tube_check.applies = lambda solver, result: False
     if "warm_start_stop" in levers:
         termination.WARM_START_STOP = False
+    if "warm_start_near" in levers:
+        termination.WARM_START_NEAR = False
     if "replay_reuse" in levers:
         from sqp_robust.solver import backoff
 

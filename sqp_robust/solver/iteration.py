@@ -51,7 +51,7 @@ from sqp_robust.solver.screening import Screening
 from sqp_robust.solver.termination import (  # noqa: F401  (the names scripts import from here)
     INFEASIBLE_PROGRESS, INFEASIBLE_WINDOW, PENALTY_CAP, STATIONARY_COST, STATIONARY_WINDOW,
     crawled_feasible, exact_stationary, exact_steps, failed_search_reason, stagnated,
-    stationary, termination, violation_stalled, settled_for_warm_start)
+    stationary, termination, violation_stalled, settled_for_warm_start, warm_start_reason)
 
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
 PENALTY_RETRIES = 6        # QP re-solves with a 10× penalty while the slacks stay non-zero
@@ -464,8 +464,8 @@ class SQPIteration:
                 if converged:
                     reason = "converged"
                     break
-                if settled_for_warm_start(history[tightened_at:], self.options, state.warm_start):
-                    reason = "settled_for_warm_start"
+                if why := warm_start_reason(history[tightened_at:], self.options, state.warm_start):
+                    reason = why
                     break
                 if stationary(history[tightened_at:], self.options):
                     if state.qp.eps <= QP_EPS_MIN or exact_stationary(history, self.options):

@@ -22,6 +22,9 @@ STAGNATION_PROGRESS = 0.5  # … and the violation not below this fraction of wh
 CRAWL_ALPHA = 1e-2         # a feasible crawl: every step of the window at most this …
 CRAWL_COST = 1e-3          # … and the cost down by less than this fraction over it
 WARM_START_STOP = True     # an intermediate stage ends at its first stationary window
+WARM_START_NEAR = True     # … or where its cost settled while its violation is still small
+WARM_START_VIOLATION = 5e-4  # … at most this (the next stage's rows move by more)
+WARM_START_COST = 1e-5     # … and its cost unchanged to this (relative) over the window
 
 # the reasons a run ends, and the status each gives
 STATUS_OF_REASON = {
@@ -29,7 +32,7 @@ STATUS_OF_REASON = {
     "iteration_limit": "max_iterations", "qp_failed": "failed", "line_search": "failed",
     "inconsistent": "infeasible", "stalled_infeasible": "infeasible", "numerical": "failed",
     "initial_guess": "failed", "stagnated": "failed", "crawled_feasible": "failed",
-    "settled_for_warm_start": "solved"}
+    "settled_for_warm_start": "solved", "settled_near_feasible": "solved"}
 
 
 def termination(reason: str, iteration: int, values, options, detail: str = "",
@@ -65,12 +68,20 @@ def termination(reason: str, iteration: int, values, options, detail: str = "",
                                           f"{STATIONARY_WINDOW} iterations at step "
                                           f"{direction.norm:.2e} (a stage whose plan only "
                                           f"starts the next one)",
+        "settled_near_feasible": lambda: f"settled for a warm start near feasibility: the "
+                                         f"cost unchanged over {STATIONARY_WINDOW} "
+                                         f"iterations at violation "
+                                         f"{values.max_violation():.2e} (≤ "
+                                         f"{WARM_START_VIOLATION:g}, not the tolerance: a "
+                                         f"stage whose plan only starts the next one)",
         "crawled_feasible": lambda: f"crawled: {STAGNATION_WINDOW} iterations at line-search "
                                     f"steps ≤ {CRAWL_ALPHA:g} at a feasible point, the cost "
                                     f"down by less than {CRAWL_COST:g} of itself (iteration "
                                     f"{iteration}; a strategy with a fallback stops here)",
     }
     status, message = STATUS_OF_REASON[reason], messages[reason]()
+    if reason == "settled_near_feasible" and values.max_violation() <= WARM_START_VIOLATION:
+        return status, message
     if status == "solved" and values.max_violation() > options.constraint_tolerance:
         status, message = "infeasible", f"constraint violation {values.max_violation():.3g}"
     return status, message
@@ -101,6 +112,41 @@ def settled_for_warm_start(history: list, options, warm_start: bool) -> bool:
     slope_lander's first-order stage, a 15-iteration tail at an unchanged cost, rate 0.64).
     A stage whose plan is the result (``warm_start`` false) never ends here."""
     return WARM_START_STOP and warm_start and stationary(history, options)
+
+
+def warm_start_reason(history: list, options, warm_start: bool) -> str:
+    """Why an intermediate stage (``warm_start``) ends now, or "" (it goes on):
+    ``settled_for_warm_start`` (:func:`settled_for_warm_start`) or ``settled_near_feasible``
+    (:func:`settled_near_feasible`)."""
+    if settled_for_warm_start(history, options, warm_start):
+        return "settled_for_warm_start"
+    if WARM_START_STOP and warm_start and settled_near_feasible(history, options):
+        return "settled_near_feasible"
+    return ""
+
+
+def settled_near_feasible(history: list, options) -> bool:
+    """An intermediate stage whose cost has settled while its violation is still being driven
+    to the tolerance (issue 33, lever (c): examples/slope_lander's first-order stage, the cost
+    1.60894 from its iteration 17 at violation 4e-4, feasible only from 25, the violation
+    falling ~0.4× an iteration): over the last :data:`STATIONARY_WINDOW` iterations the
+    violation at most :data:`WARM_START_VIOLATION` and not rising, still above the
+    tolerance at the last (a feasible tail is :func:`settled_for_warm_start`'s), the step below
+    1e3·tolerance and the cost unchanged to :data:`WARM_START_COST` (relative).  Its plan
+    only starts the next stage, whose rows differ (another tube, another scale): that stage's
+    first iterate violates them by far more (slope_lander's s = 1 stage: 6e-2) and its cost
+    moves by far more (1.609 → 1.842) whatever this one's last iterations do.  Such a stage
+    ends ``solved`` with a message that gives its violation (:func:`termination`; never the
+    returned plan).  Off with :data:`WARM_START_NEAR` false."""
+    if not WARM_START_NEAR or len(history) < STATIONARY_WINDOW:
+        return False
+    last = history[-STATIONARY_WINDOW:]
+    costs, violations = [r.cost for r in last], [r.violation for r in last]
+    return (options.constraint_tolerance < violations[-1]
+            and all(v <= WARM_START_VIOLATION for v in violations)
+            and all(b <= a for a, b in zip(violations, violations[1:]))
+            and all(r.step < 1e3 * options.tolerance for r in last)
+            and max(costs) - min(costs) <= WARM_START_COST * max(1.0, abs(costs[-1])))
 
 
 def exact_steps(history: list) -> bool:
@@ -191,4 +237,5 @@ __all__ = ["PENALTY_CAP", "STATIONARY_WINDOW", "STATIONARY_COST", "INFEASIBLE_WI
            "INFEASIBLE_PROGRESS", "STATUS_OF_REASON", "termination", "stationary",
            "violation_stalled", "failed_search_reason", "stagnated", "STAGNATION_WINDOW",
            "exact_steps", "exact_stationary", "STATIONARY_REMAINING", "crawled_feasible",
-           "settled_for_warm_start"]
+           "settled_for_warm_start", "settled_near_feasible", "warm_start_reason",
+           "WARM_START_VIOLATION"]
