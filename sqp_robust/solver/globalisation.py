@@ -197,6 +197,29 @@ def _robust_after_failed_nominal(solver, nominal: SolveResult, at_one: list) -> 
 
 
 LADDER_FAST = 10           # a stage solved in at most this many iterations: s = 1 next
+LADDER_FLOOR = 0.125       # no stage below this fraction of the uncertainty set
+
+
+def descent_stop(scale: float, stage_index: int) -> Optional[str]:
+    """Why the continuation does not run its stage ``stage_index`` (0: the first after the
+    nominal one) at ``scale``, or None when it does (issue 33, item 2: the jumping leg's
+    ladder went on to s = 0.0625 after four failed stages and crawled 65 iterations there).
+
+    A stage below s = 1 only starts the next one, so it is worth its iterations only when a
+    stage is left after it (the last stage runs at s = 1 or not at all), and only at
+    s ≥ :data:`LADDER_FLOOR`: a plan robust to less than an eighth of the set says little
+    about the set, and a solver that cannot reach s = 1 from there within the remaining
+    stages gives the user no plan to use — the verdict (the largest s solved) is what is
+    left to report, and it is known without that stage."""
+    if scale >= 1.0:
+        return None
+    if stage_index >= MAX_STAGES - 2:
+        return (f"the continuation's stages are spent: a plan at s = {scale:.3g} would "
+                f"leave no stage for s = 1")
+    if scale < LADDER_FLOOR:
+        return (f"s = {scale:.3g} is below the ladder's floor {LADDER_FLOOR:g} of the "
+                f"uncertainty set")
+    return None
 
 
 def next_scale(solved: float, iterations: int) -> float:
@@ -231,8 +254,12 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
     if not nominal.success:
         return _combine(stages, _robust_after_failed_nominal(solver, nominal, at_one),
                         started)
-    solved_scale, z, scale = 0.0, nominal.z, 1.0
+    solved_scale, z, scale, stopped = 0.0, nominal.z, 1.0, None
     for k in range(MAX_STAGES - 1):
+        stopped = descent_stop(scale, k)
+        if stopped is not None:
+            announce(callback, "continuation: stopped", stopped, restarts=False)
+            break
         announce(callback, f"continuation: uncertainty scale s = {scale:.3g}",
                  "warm-started from the nominal plan" if solved_scale == 0.0 else
                  f"warm-started from the plan at s = {solved_scale:.3g}")
@@ -250,9 +277,17 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
         else:
             scale = 0.5 * (solved_scale + scale)
     final = at_one[-1]
+    if stopped is not None:
+        final = replace(final, message=f"{final.message}; no stage at s = {scale:.3g}: "
+                                       f"{stopped}")
     if solved_scale > 0.0:
         final = replace(final, message=f"{final.message}; the continuation solved the "
                                        f"uncertainty scale {solved_scale:.3g} at most")
+    elif stopped is not None:
+        tried = ", ".join(dict.fromkeys(label[2:] for label, _ in stages
+                                        if label.startswith("s=")))
+        final = replace(final, message=f"{final.message}; the continuation solved no "
+                                       f"uncertainty scale (s = {tried})")
     return _combine(stages, final, started)
 
 
@@ -313,4 +348,5 @@ def check_strategy(strategy: str) -> str:
 
 __all__ = ["STRATEGIES", "MAX_STAGES", "with_uncertainty_scale", "decision_from_init",
            "continuation", "solve_globalised", "check_strategy", "robust_stage",
-           "grazing_switches", "next_scale", "from_first_order"]
+           "grazing_switches", "next_scale", "from_first_order", "descent_stop",
+           "LADDER_FLOOR"]
