@@ -214,12 +214,30 @@ def descent_stop(scale: float, stage_index: int) -> Optional[str]:
     if scale >= 1.0:
         return None
     if stage_index >= MAX_STAGES - 2:
-        return (f"the continuation's stages are spent: a plan at s = {scale:.3g} would "
-                f"leave no stage for s = 1")
+        return (f"no stage at s = {scale:.3g}, the continuation's stages are spent: its "
+                f"plan would leave no stage for s = 1")
     if scale < LADDER_FLOOR:
-        return (f"s = {scale:.3g} is below the ladder's floor {LADDER_FLOOR:g} of the "
-                f"uncertainty set")
+        return (f"no stage at s = {scale:.3g}, below the ladder's floor {LADDER_FLOOR:g} "
+                f"of the uncertainty set")
     return None
+
+
+def halving_futile(failed: Optional[tuple], scale: float, violation: float) -> Optional[str]:
+    """Why the ladder stops after a failed stage at ``scale`` that ended at ``violation``,
+    or None: when the stage before it, at a larger scale from the same plan (``failed``:
+    (its scale, its violation), None after a solved stage), stalled infeasible and no
+    farther from feasible — a smaller set that the solver gets no closer to says that the set's size
+    is not what stops it, and halving again costs a stage for the same verdict (issue 33,
+    the jumping leg from its nominal plan: s = 1 stalled at 3.3e-2, 0.5 at 8.2e-2, 0.25 at
+    3.9e-2, 0.125 at 6.8e-3, 0.0625 at 2.8e-2 after 62 iterations)."""
+    if failed is None or not (np.isfinite(violation) and np.isfinite(failed[1])):
+        return None
+    larger, before = failed
+    if larger <= scale or before <= 0.0 or violation < before:
+        return None
+    return (f"halving the set did not help: the stage at s = {scale:.3g} stalled at violation "
+            f"{violation:.3g}, the one at s = {larger:.3g} at {before:.3g} (from the same "
+            f"plan): the set's size is not what stops the solve")
 
 
 def next_scale(solved: float, iterations: int) -> float:
@@ -254,7 +272,7 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
     if not nominal.success:
         return _combine(stages, _robust_after_failed_nominal(solver, nominal, at_one),
                         started)
-    solved_scale, z, scale, stopped = 0.0, nominal.z, 1.0, None
+    solved_scale, z, scale, stopped, failed = 0.0, nominal.z, 1.0, None, None
     for k in range(MAX_STAGES - 1):
         stopped = descent_stop(scale, k)
         if stopped is not None:
@@ -274,12 +292,16 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
             break
         if stage.success:
             solved_scale, z, scale = scale, stage.z, next_scale(scale, stage.iterations)
-        else:
-            scale = 0.5 * (solved_scale + scale)
+            failed = None
+            continue
+        stopped = halving_futile(failed, scale, stage.max_violation)
+        if stopped is not None:
+            announce(callback, "continuation: stopped", stopped, restarts=False)
+            break
+        failed, scale = (scale, stage.max_violation), 0.5 * (solved_scale + scale)
     final = at_one[-1]
     if stopped is not None:
-        final = replace(final, message=f"{final.message}; no stage at s = {scale:.3g}: "
-                                       f"{stopped}")
+        final = replace(final, message=f"{final.message}; the ladder stopped: {stopped}")
     if solved_scale > 0.0:
         final = replace(final, message=f"{final.message}; the continuation solved the "
                                        f"uncertainty scale {solved_scale:.3g} at most")
@@ -349,4 +371,4 @@ def check_strategy(strategy: str) -> str:
 __all__ = ["STRATEGIES", "MAX_STAGES", "with_uncertainty_scale", "decision_from_init",
            "continuation", "solve_globalised", "check_strategy", "robust_stage",
            "grazing_switches", "next_scale", "from_first_order", "descent_stop",
-           "LADDER_FLOOR"]
+           "LADDER_FLOOR", "halving_futile"]
