@@ -51,7 +51,7 @@ from sqp_robust.solver.screening import Screening
 from sqp_robust.solver.termination import (  # noqa: F401  (the names scripts import from here)
     INFEASIBLE_PROGRESS, INFEASIBLE_WINDOW, PENALTY_CAP, STATIONARY_COST, STATIONARY_WINDOW,
     crawled_feasible, exact_stationary, exact_steps, failed_search_reason, stagnated,
-    stationary, termination, violation_stalled, settled_for_warm_start)
+    stationary, termination, violation_stalled, settled_for_warm_start, stalled_reason)
 
 GAIN_FREEZE_STEP = 1e-3    # scaled SQP step below which time-varying LQR gains are frozen
 PENALTY_RETRIES = 6        # QP re-solves with a 10× penalty while the slacks stay non-zero
@@ -478,8 +478,8 @@ class SQPIteration:
                 if accepted is None:
                     reason = failed_search_reason(values, direction, self.options)
                     break
-                if violation_stalled(history, direction):
-                    reason = "stalled_infeasible"
+                if stalled_reason(history, direction, self.options):
+                    reason = stalled_reason(history, direction, self.options)
                     break
                 if state.stop_on_stagnation and stagnated(history, self.options):
                     reason = "stagnated"

@@ -29,7 +29,7 @@ STATUS_OF_REASON = {
     "iteration_limit": "max_iterations", "qp_failed": "failed", "line_search": "failed",
     "inconsistent": "infeasible", "stalled_infeasible": "infeasible", "numerical": "failed",
     "initial_guess": "failed", "stagnated": "failed", "crawled_feasible": "failed",
-    "settled_for_warm_start": "solved"}
+    "settled_for_warm_start": "solved", "zero_step_infeasible": "failed"}
 
 
 def termination(reason: str, iteration: int, values, options, detail: str = "",
@@ -65,6 +65,13 @@ def termination(reason: str, iteration: int, values, options, detail: str = "",
                                           f"{STATIONARY_WINDOW} iterations at step "
                                           f"{direction.norm:.2e} (a stage whose plan only "
                                           f"starts the next one)",
+        "zero_step_infeasible": lambda: f"the QP step is 0 at violation "
+                                        f"{values.max_violation():.3g} over "
+                                        f"{STATIONARY_WINDOW} iterations (iteration "
+                                        f"{iteration}): the violated rows are within the "
+                                        f"QP's tolerance at their row scaling (1/‖∇row‖ "
+                                        f"at the run's start), so no step brings the "
+                                        f"plan closer",
         "crawled_feasible": lambda: f"crawled: {STAGNATION_WINDOW} iterations at line-search "
                                     f"steps ≤ {CRAWL_ALPHA:g} at a feasible point, the cost "
                                     f"down by less than {CRAWL_COST:g} of itself (iteration "
@@ -146,6 +153,33 @@ def violation_stalled(history: list, direction) -> bool:
     return now > 0 and before - now < INFEASIBLE_PROGRESS * before
 
 
+def zero_step_infeasible(history: list, options) -> bool:
+    """A run that cannot move (issue 33, the jumping leg at s = 0.003: 22 iterations of
+    step 0 at violation 5.5e-3, α = 1, until the iteration limit): over the last
+    :data:`STATIONARY_WINDOW` iterations the QP's step was below the step tolerance, the
+    violation above the constraint tolerance and the same.  The QP sees a feasible point
+    there — the violated rows (the friction cone's −2.8e-2 N at s = 0.0625), scaled by
+    1/‖∇row‖ at the run's start (7.6e-6 where ∂F/∂z is large), are −2.1e-7 to it,
+    within its tolerance — so the iterate cannot change; only a new back-off could change
+    the rows, and it changes their violation, which ends the window."""
+    if len(history) < STATIONARY_WINDOW:
+        return False
+    last = history[-STATIONARY_WINDOW:]
+    violations = [r.violation for r in last]
+    return (all(r.step < options.tolerance for r in last)
+            and min(violations) > options.constraint_tolerance
+            and max(violations) - min(violations) <= 1e-12 * max(violations))
+
+
+def stalled_reason(history: list, direction, options) -> str:
+    """The reason a run that is not converging ends here ("" for none): local
+    infeasibility (:func:`violation_stalled`: ``stalled_infeasible``) or a zero step at an
+    infeasible point (:func:`zero_step_infeasible`)."""
+    if violation_stalled(history, direction):
+        return "stalled_infeasible"
+    return "zero_step_infeasible" if zero_step_infeasible(history, options) else ""
+
+
 def stagnated(history: list, options) -> bool:
     """A crawl (issue 33): over the last :data:`STAGNATION_WINDOW` iterations every step was
     short (α ≤ :data:`STAGNATION_ALPHA`) and the violation, still above the tolerance, fell
@@ -191,4 +225,4 @@ __all__ = ["PENALTY_CAP", "STATIONARY_WINDOW", "STATIONARY_COST", "INFEASIBLE_WI
            "INFEASIBLE_PROGRESS", "STATUS_OF_REASON", "termination", "stationary",
            "violation_stalled", "failed_search_reason", "stagnated", "STAGNATION_WINDOW",
            "exact_steps", "exact_stationary", "STATIONARY_REMAINING", "crawled_feasible",
-           "settled_for_warm_start"]
+           "settled_for_warm_start", "zero_step_infeasible", "stalled_reason"]

@@ -90,3 +90,35 @@ def test_three_iterations_of_a_crawl_are_enough():
     costs = [0.489475, 0.489463, 0.489461, 0.489455]
     assert crawled_feasible(feasible_run(costs, [1.2e-4, 3.1e-5, 6.1e-5, 3.1e-5], step=0.1),
                             OPTIONS)
+
+
+def zero_step_run(violations, steps):
+    return [IterationRecord(k, 8.42998, v, d, 1.0, False, 1.0, 1.6e8, "solved", 10,
+                            0.0, 0.0, 0.0, 0.0, 0.0)
+            for k, (v, d) in enumerate(zip(violations, steps))]
+
+
+def test_a_zero_step_at_an_infeasible_point_ends_the_run():
+    # examples/jumping_leg.json at s = 0.003 from its nominal plan: from iteration 19 the QP
+    # step is exactly 0 at violation 5.509e-3 (α = 1), 22 iterations to the limit
+    from sqp_robust.solver.termination import stalled_reason, zero_step_infeasible
+
+    run_ = zero_step_run([7.6e-3, 5.509e-3, 5.509e-3, 5.509e-3], [0.36, 0.0, 0.0, 0.0])
+    assert zero_step_infeasible(run_, OPTIONS)
+    direction = type("D", (), {"penalty": 1.6e8, "inconsistent": False, "slack": 0.0})()
+    assert stalled_reason(run_, direction, OPTIONS) == "zero_step_infeasible"
+    status, message = termination("zero_step_infeasible", 22, type(
+        "V", (), {"max_violation": staticmethod(lambda: 5.509e-3)})(), OPTIONS)
+    assert status == "failed" and "the QP step is 0 at violation 0.00551" in message
+
+
+@pytest.mark.parametrize("violations, steps", [
+    ([5.5e-3] * 2, [0.0] * 2),                                  # too few iterations
+    ([5.5e-3] * 3, [0.0, 0.0, 0.2]),                            # it moved
+    ([1e-9] * 3, [0.0] * 3),                                    # feasible: converged
+    ([5.5e-3, 5.5e-3, 5.0e-3], [0.0] * 3),                      # new rows (a back-off)
+])
+def test_a_moving_feasible_or_changed_run_is_not_a_zero_step_stall(violations, steps):
+    from sqp_robust.solver.termination import zero_step_infeasible
+
+    assert not zero_step_infeasible(zero_step_run(violations, steps), OPTIONS)
