@@ -228,8 +228,9 @@ def halving_futile(failed: Optional[tuple], scale: float, violation: float) -> O
     (its scale, its violation), None after a solved stage), stalled infeasible and no
     farther from feasible — a smaller set that the solver gets no closer to says that the set's size
     is not what stops it, and halving again costs a stage for the same verdict (issue 33,
-    the jumping leg from its nominal plan: s = 1 stalled at 3.3e-2, 0.5 at 8.2e-2, 0.25 at
-    3.9e-2, 0.125 at 6.8e-3, 0.0625 at 2.8e-2 after 62 iterations)."""
+    the jumping leg from its nominal plan at main 3437f91: s = 1 stalled at 3.3e-2, 0.5 at
+    8.2e-2; its violated rows are the friction cone's at the liftoff, infeasible at every s:
+    docs/notes/2026-12-25-jumping-leg-2.md)."""
     if failed is None or not (np.isfinite(violation) and np.isfinite(failed[1])):
         return None
     larger, before = failed
