@@ -197,6 +197,48 @@ def _robust_after_failed_nominal(solver, nominal: SolveResult, at_one: list) -> 
 
 
 LADDER_FAST = 10           # a stage solved in at most this many iterations: s = 1 next
+LADDER_FLOOR = 0.125       # no stage below this fraction of the uncertainty set
+
+
+def descent_stop(scale: float, stage_index: int) -> Optional[str]:
+    """Why the continuation does not run its stage ``stage_index`` (0: the first after the
+    nominal one) at ``scale``, or None when it does (issue 33, item 2: the jumping leg's
+    ladder went on to s = 0.0625 after four failed stages and crawled 65 iterations there).
+
+    A stage below s = 1 only starts the next one, so it is worth its iterations only when a
+    stage is left after it (the last stage runs at s = 1 or not at all), and only at
+    s ≥ :data:`LADDER_FLOOR`: a plan robust to less than an eighth of the set says little
+    about the set, and a solver that cannot reach s = 1 from there within the remaining
+    stages gives the user no plan to use — the verdict (the largest s solved) is what is
+    left to report, and it is known without that stage."""
+    if scale >= 1.0:
+        return None
+    if stage_index >= MAX_STAGES - 2:
+        return (f"no stage at s = {scale:.3g}, the continuation's stages are spent: its "
+                f"plan would leave no stage for s = 1")
+    if scale < LADDER_FLOOR:
+        return (f"no stage at s = {scale:.3g}, below the ladder's floor {LADDER_FLOOR:g} "
+                f"of the uncertainty set")
+    return None
+
+
+def halving_futile(failed: Optional[tuple], scale: float, violation: float) -> Optional[str]:
+    """Why the ladder stops after a failed stage at ``scale`` that ended at ``violation``,
+    or None: when the stage before it, at a larger scale from the same plan (``failed``:
+    (its scale, its violation), None after a solved stage), stalled infeasible and no
+    farther from feasible — a smaller set that the solver gets no closer to says that the set's size
+    is not what stops it, and halving again costs a stage for the same verdict (issue 33,
+    the jumping leg from its nominal plan at main 3437f91: s = 1 stalled at 3.3e-2, 0.5 at
+    8.2e-2; its violated rows are the friction cone's at the liftoff, infeasible at every s:
+    docs/notes/2026-12-25-jumping-leg-2.md)."""
+    if failed is None or not (np.isfinite(violation) and np.isfinite(failed[1])):
+        return None
+    larger, before = failed
+    if larger <= scale or before <= 0.0 or violation < before:
+        return None
+    return (f"halving the set did not help: the stage at s = {scale:.3g} stalled at violation "
+            f"{violation:.3g}, the one at s = {larger:.3g} at {before:.3g} (from the same "
+            f"plan): the set's size is not what stops the solve")
 
 
 def next_scale(solved: float, iterations: int) -> float:
@@ -231,8 +273,12 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
     if not nominal.success:
         return _combine(stages, _robust_after_failed_nominal(solver, nominal, at_one),
                         started)
-    solved_scale, z, scale = 0.0, nominal.z, 1.0
+    solved_scale, z, scale, stopped, failed = 0.0, nominal.z, 1.0, None, None
     for k in range(MAX_STAGES - 1):
+        stopped = descent_stop(scale, k)
+        if stopped is not None:
+            announce(callback, "continuation: stopped", stopped, restarts=False)
+            break
         announce(callback, f"continuation: uncertainty scale s = {scale:.3g}",
                  "warm-started from the nominal plan" if solved_scale == 0.0 else
                  f"warm-started from the plan at s = {solved_scale:.3g}")
@@ -247,12 +293,24 @@ def continuation(solver, z0, callback=None, started: Optional[float] = None,
             break
         if stage.success:
             solved_scale, z, scale = scale, stage.z, next_scale(scale, stage.iterations)
-        else:
-            scale = 0.5 * (solved_scale + scale)
+            failed = None
+            continue
+        stopped = halving_futile(failed, scale, stage.max_violation)
+        if stopped is not None:
+            announce(callback, "continuation: stopped", stopped, restarts=False)
+            break
+        failed, scale = (scale, stage.max_violation), 0.5 * (solved_scale + scale)
     final = at_one[-1]
+    if stopped is not None:
+        final = replace(final, message=f"{final.message}; the ladder stopped: {stopped}")
     if solved_scale > 0.0:
         final = replace(final, message=f"{final.message}; the continuation solved the "
                                        f"uncertainty scale {solved_scale:.3g} at most")
+    elif stopped is not None:
+        tried = ", ".join(dict.fromkeys(label[2:] for label, _ in stages
+                                        if label.startswith("s=")))
+        final = replace(final, message=f"{final.message}; the continuation solved no "
+                                       f"uncertainty scale (s = {tried})")
     return _combine(stages, final, started)
 
 
@@ -313,4 +371,5 @@ def check_strategy(strategy: str) -> str:
 
 __all__ = ["STRATEGIES", "MAX_STAGES", "with_uncertainty_scale", "decision_from_init",
            "continuation", "solve_globalised", "check_strategy", "robust_stage",
-           "grazing_switches", "next_scale", "from_first_order"]
+           "grazing_switches", "next_scale", "from_first_order", "descent_stop",
+           "LADDER_FLOOR", "halving_futile"]
