@@ -88,6 +88,8 @@ CORPUS = (
     ("wheel_box_corner", "wheel_box_corner.json", "wheel_box_corner.py"),
     # written by the maintainer from the docs, never tuned: a point foot on an uncertain slope
     ("slope_lander", "slope_lander.json", "slope_lander.py"),
+    # written from the docs, never tuned (user33): two heel strikes with an angular reset
+    ("ankle_walker", "ankle_walker.json", "ankle_walker.py"),
 )
 PLANS = ("nominal", "first_order", "contact_robust")
 TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5
