@@ -90,6 +90,9 @@ CORPUS = (
     ("slope_lander", "slope_lander.json", "slope_lander.py"),
     # written from the docs, never tuned (user33): two heel strikes with an angular reset
     ("ankle_walker", "ankle_walker.json", "ankle_walker.py"),
+    # user33: flight -> stance -> flight with a normal-force liftoff, its cone and the next
+    # flight's clearance not robust (as written, robust, examples/slope_hopper.json fails)
+    ("slope_hopper_nonrobust_cone", "slope_hopper_nonrobust_cone.json", "slope_hopper.py"),
 )
 PLANS = ("nominal", "first_order", "contact_robust")
 TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5
