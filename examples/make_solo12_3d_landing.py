@@ -5,6 +5,15 @@ height of every mode (too many to write by hand consistently).
     python examples/make_solo12_3d_landing.py examples/solo12_3d_landing.json
     python examples/make_solo12_3d_landing.py examples/solo12_3d_touchdown.json --small
 
+``--diagonal`` (implies ``--small``'s intervals and weights): the diagonal landing of
+examples/solo12_3d_diagonal.py, flight → FL → FL_HR, the front-right and hind-left legs
+held retracted (hip 1.0, knee 2.0 rad in magnitude) by a constant feedforward
+``RETRACT_U`` = K_p (q_retracted − q_stand) (the guess's inputs and the hold simulation's),
+their feet held up; the terminal target the retracted posture
+(docs/notes/2026-12-25-solo12-3d-impact.md: why the diagonal).
+
+    python examples/make_solo12_3d_landing.py examples/solo12_3d_diagonal_touchdown.json --diagonal
+
 ``--small``: the first two touchdowns alone (flight → FL → FL+FR, 3 + 2 + 3 intervals), a
 3-D case that solves in minutes on this machine.  Its velocities are weighted 0.1 (not 10) in
 the terminal cost: the landing goes on after it, and zero joint speeds 5 ms after the second
@@ -28,13 +37,22 @@ import sys
 
 LEGS = ("FL", "FR", "HL", "HR")
 TORQUE_ROWS = False
-SMALL = "--small" in sys.argv[2:]
+DIAGONAL = "--diagonal" in sys.argv[2:]
+SMALL = "--small" in sys.argv[2:] or DIAGONAL
+MODEL_FILE = "solo12_3d_diagonal.py" if DIAGONAL else "solo12_3d.py"
 STANCES = (("flight", ()), ("FL", ("FL",)), ("FL_FR", ("FL", "FR")), ("FL_FR_HL", ("FL", "FR", "HL")))
 if SMALL:
     STANCES = STANCES[:3]
+if DIAGONAL:
+    STANCES = (("flight", ()), ("FL", ("FL",)), ("FL_HR", ("FL", "HR")))
 JOINTS = [f"{l}_{j}" for l in LEGS for j in ("HAA", "HFE", "KFE")]
 STAND = [0.0, 0.8, -1.6] * 2 + [0.0, -0.8, 1.6] * 2
-q0 = [0.0, 0.0, 0.30, 0.0, 0.08, -0.08] + STAND
+KP = 3.0                # examples/solo12_3d.py's joint stiffness [N m/rad]
+POSE = list(STAND)
+if DIAGONAL:            # FR and HL retracted: their feet ~5 cm higher, still under the hips
+    POSE[3:6], POSE[6:9] = [0.0, 1.0, -2.0], [0.0, -1.0, 2.0]
+RETRACT_U = [KP * (a - b) for a, b in zip(POSE, STAND)]
+q0 = [0.0, 0.0, 0.30, 0.0, 0.08, -0.08] + POSE
 v0 = [0.1, 0.1, -0.5, 0.3, 0.0, 0.0] + [0.0] * 12
 intervals = {"flight": 4, "FL": 3, "FL_FR": 2, "FL_FR_HL": 4}
 if SMALL:
@@ -50,9 +68,12 @@ if SMALL:
     # pyramid's facet 2 at its end, and the SQP crawled (steps α = 1/64 at violation 1.6e-3)
     bounds["flight"] = [0.002, 0.025]
     bounds["FL_FR"] = [0.001, 0.004]
+if DIAGONAL:            # HR lands later after FL than FR did: FL's stance may last 40 ms
+    intervals["FL_HR"], dt["FL_HR"], bounds["FL_HR"] = 3, 0.003, [0.001, 0.004]
+    bounds["FL"] = [0.001, 0.02]
 modes = [{"name": m, "intervals": intervals[m], "dt_bounds": bounds[m],
           "input_lower": [-2.7] * 12, "input_upper": [2.7] * 12, "input_weights": [0.1] * 12,
-          "initial_guess": {"u": [0.0] * 12, "dt": dt[m]}} for m, _ in STANCES]
+          "initial_guess": {"u": list(RETRACT_U), "dt": dt[m]}} for m, _ in STANCES]
 cons = []
 for i, (m, feet) in enumerate(STANCES):
     nxt = STANCES[i + 1][1] if i + 1 < len(STANCES) else ()
@@ -72,8 +93,13 @@ for i, (m, feet) in enumerate(STANCES):
         for side in ("hi", "lo"):
             cons.append({"mode": m, "name": f"{j}_torque_{side}", "robust": False, "failure": None})
 problem = {
-    "name": "solo12_3d_touchdown" if SMALL else "solo12_3d_landing", "model": "solo12_3d",
-    "description": ("Solo-12 in 3-D (examples/solo12_3d.py), the first two touchdowns of "
+    "name": ("solo12_3d_diagonal_touchdown" if DIAGONAL else "solo12_3d_touchdown") if SMALL
+    else "solo12_3d_landing", "model": MODEL_FILE[:-3],
+    "description": ("Solo-12 in 3-D (examples/solo12_3d_diagonal.py) landing on the diagonal "
+                    "pair: front-left, then hind-right (front-right and hind-left retracted), "
+                    "robust to the base mass, the payload's mass and lateral position and the "
+                    "ground height") if DIAGONAL else
+    ("Solo-12 in 3-D (examples/solo12_3d.py), the first two touchdowns of "
                     "solo12_3d_landing alone: front-left, then front-right, robust to the base "
                     "mass, the payload's mass and lateral position and the ground height")
     if SMALL else "Solo-12 in 3-D (examples/solo12_3d.py) released with lateral, yaw and "
@@ -85,10 +111,10 @@ problem = {
     "parameters": {"nominal": [1.16115091, 0.3, 0.04, 0.0], "delta_max": [0.15, 0.2, 0.02, 0.02]},
     "modes": modes,
     "terminal_cost": {"weights": [0, 0, 0, 0, 10, 10] + [10] * 12 + [0.1 if SMALL else 10] * 18,
-                      "target": [0, 0, 0, 0, 0, 0] + STAND + [0] * 18},
+                      "target": [0, 0, 0, 0, 0, 0] + POSE + [0] * 18},
     "constraints": cons, "missed_contact_failure": "missed_touchdown",
     "tube": {"norm": "ellipsoid", "between_points": 3, "event_timing": True, "window_points": 4,
-             "second_order": True},
+             "second_order": True, "early_branch": "reset_forward"},
     "solver": {"max_iterations": 300},
 }
 
@@ -101,8 +127,8 @@ def hold_dts(problem_dict):
     from sqp_robust.problem.guess import hold_guess
     from sqp_robust.problem.loading import load_problem
 
-    model = load_model_file(Path(__file__).with_name("solo12_3d.py"))
-    guess = hold_guess(load_problem(problem_dict, model=model))
+    model = load_model_file(Path(__file__).with_name(MODEL_FILE))
+    guess = hold_guess(load_problem(problem_dict, model=model), u=RETRACT_U)
     print(f"hold guess: switches {[round(t, 6) for t in guess.switch_times]} s, end "
           f"{guess.end_time:.6f} s, first unplanned contact {guess.first_contact}")
     return guess.dts

@@ -64,6 +64,14 @@ def robot():
 
 
 def build_model():
+    return build_model_of(STANCES, "solo12_3d",
+                          "Solo-12 (URDF, example-robot-data) in 3-D, landing flight→FL→FL+FR→"
+                          "tripod FL+FR+HL with an off-centre payload")
+
+
+def build_model_of(stances, name, description):
+    """The model with the planned sequence ``stances`` ((mode name, feet in contact), …; each
+    mode one foot more than the one before): its modes, guards and plastic impacts."""
     rb = robot()
     q, qd = rb.coordinates, rb.velocities
     joints = [str(s) for s in rb.joints]
@@ -79,29 +87,28 @@ def build_model():
     height = {leg: rb.point(leg)[2] - h for leg in LEGS}
     sink = {leg: -rb.point_velocity(leg)[2] for leg in LEGS}
     modes, transitions = [], []
-    for i, (name, feet) in enumerate(STANCES):
+    for i, (mode_name, feet) in enumerate(stances):
         rows = {}
         for leg in feet:
             rows.update(friction_pyramid(leg, FRICTION, FACETS))
-        following = STANCES[i + 1][1] if i + 1 < len(STANCES) else ()
+        following = stances[i + 1][1] if i + 1 < len(stances) else ()
         for leg in LEGS:
             if leg not in feet:
                 rows[f"{leg}_height"] = height[leg]
             if leg in following and leg not in feet:
                 rows[f"{leg}_sink"] = sink[leg] - sp.Float(MIN_SINK)
         rows.update(motors)
-        modes.append(Mode(name, rb.dynamics(forces, feet), constraints(**rows)))
+        modes.append(Mode(mode_name, rb.dynamics(forces, feet), constraints(**rows)))
         if i:
-            (source, before), new = STANCES[i - 1], [leg for leg in feet
-                                                    if leg not in STANCES[i - 1][1]][0]
+            (source, before), new = stances[i - 1], [leg for leg in feet
+                                                    if leg not in stances[i - 1][1]][0]
             cone = {}
             for leg in feet:
                 cone.update(friction_pyramid(leg, FRICTION, FACETS, impulse=True))
-            transitions.append(Transition(source, name, guard=height[new],
+            transitions.append(Transition(source, mode_name, guard=height[new],
                                           reset=PlasticImpact(), constraints=constraints(**cone)))
     return make_model(
-        "solo12_3d", states=list(q) + list(qd), inputs=u, parameters=rb.parameters,
+        name, states=list(q) + list(qd), inputs=u, parameters=rb.parameters,
         nominal_parameters=rb.nominal_parameters, coordinates=q, velocities=qd,
         contact_points=rb.contact_points(), modes=modes, transitions=transitions,
-        description="Solo-12 (URDF, example-robot-data) in 3-D, landing flight→FL→FL+FR→"
-                    "tripod FL+FR+HL with an off-centre payload")
+        description=description)
