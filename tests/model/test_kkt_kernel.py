@@ -128,3 +128,27 @@ def test_constraint_tubes_forces_by_the_kernel_are_the_numpy_reference(monkeypat
     assert np.array_equal(got_value.tightened, ref_value.tightened)
     for a, b in ((got.tightened, ref.tightened), (got.tightened_z, ref.tightened_z)):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, float(np.abs(b).max())))
+
+
+def test_structural_indices_are_the_groups_unions_and_memoised_bit_for_bit(quadruped):
+    """``LagrangianField._structural_indices`` (computed once per field) are the unions of the
+    generated structure of M, J (pairs, directions) and Q, J̇q̇ (pairs), and the order-2
+    accelerations through the kernel are bit for bit the same with the memo cold and warm."""
+    kkt = kernels.kkt_solver()
+    Y = _points(quadruped, 3, seed=11)
+    for mode in quadruped.modes:
+        field = mode.field
+        if not field._structured():
+            continue
+        field._indices = None
+        cold = field.accelerations(Y, 2, kkt)
+        warm = field.accelerations(Y, 2, kkt)
+        for a, b in zip((cold.value, cold.jac, cold.hess), (warm.value, warm.jac, warm.hess)):
+            assert np.array_equal(a, b)
+        M_groups = (field._M, field._J) if field.contacts else (field._M,)
+        r_groups = (field._Q, field._Jdqd) if field.contacts else (field._Q,)
+        expected = (np.union1d(M_groups[0].hess_pairs, M_groups[-1].hess_pairs),
+                    np.union1d(r_groups[0].hess_pairs, r_groups[-1].hess_pairs),
+                    np.union1d(M_groups[0].jac_directions, M_groups[-1].jac_directions))
+        for got, want in zip(field._structural_indices(), expected):
+            assert got.dtype == np.int64 and np.array_equal(got, want)

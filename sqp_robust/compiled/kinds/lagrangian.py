@@ -135,7 +135,6 @@ class LagrangianField:
         M, r = self.mass_matrix(y, 1), self._Q(y, 1)
         second_M = [(self._M.hess_compact(y), self._M.hess_pairs)]
         second_r = [(self._Q.hess_compact(y), self._Q.hess_pairs)]
-        directions = [self._M.jac_directions]
         J = None
         if self.contacts:
             J, b = self.contact_jacobian(y, 1), self._Jdqd(y, 1)
@@ -143,9 +142,7 @@ class LagrangianField:
                            np.concatenate([r.jac, -b.jac], axis=axis))
             second_M.append((self._J.hess_compact(y), self._J.hess_pairs))
             second_r.append((-self._Jdqd.hess_compact(y), self._Jdqd.hess_pairs))
-            directions.append(self._J.jac_directions)
-        pairs = np.union1d(second_M[0][1], second_M[-1][1]).astype(np.int64)
-        r_pairs = np.union1d(second_r[0][1], second_r[-1][1]).astype(np.int64)
+        pairs, r_pairs, first = self._structural_indices()
         MJ = on_pairs(second_M, pairs)
         n_mm = self.n_q * self.n_q
         lead = y.shape[:-1]
@@ -153,9 +150,25 @@ class LagrangianField:
             MJ[..., :n_mm, :].reshape(lead + (self.n_q, self.n_q, pairs.size)),
             MJ[..., n_mm:, :].reshape(lead + (self.n_lambda, self.n_q, pairs.size))
             if self.contacts else None,
-            pairs, on_pairs(second_r, r_pairs), r_pairs,
-            np.union1d(directions[0], directions[-1]).astype(np.int64))
+            pairs, on_pairs(second_r, r_pairs), r_pairs, first)
         return kkt(M, J, r, 2, structure)
+
+    def _structural_indices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The unions of the generated structure that :meth:`_structured_kkt` reads — the
+        second-derivative pairs of (M, J), of (Q, J̇q̇), the first-derivative directions of
+        (M, J) — properties of the generated code, so computed once per field (before: at
+        every call, ~17 × 3 ``np.union1d`` per quadruped RTI); the same integer arrays."""
+        found = getattr(self, "_indices", None)
+        if found is None:
+            pair = (lambda a, b: (a, b)) if self.contacts else (lambda a, b: (a, a))
+            M_groups, r_groups = pair(self._M, getattr(self, "_J", None)), \
+                pair(self._Q, getattr(self, "_Jdqd", None))
+            found = (np.union1d(M_groups[0].hess_pairs, M_groups[1].hess_pairs).astype(np.int64),
+                     np.union1d(r_groups[0].hess_pairs, r_groups[1].hess_pairs).astype(np.int64),
+                     np.union1d(M_groups[0].jac_directions, M_groups[1].jac_directions
+                                ).astype(np.int64))
+            self._indices = found
+        return found
 
     def dynamics(self, y: np.ndarray, order: int, kkt=None
                  ) -> tuple[Evaluation, Optional[Evaluation]]:
