@@ -159,14 +159,11 @@ class LagrangianField:
         (M, J) — properties of the generated code, so computed once per field (before: at
         every call, ~17 × 3 ``np.union1d`` per quadruped RTI); the same integer arrays."""
         found = getattr(self, "_indices", None)
-        if found is None:
-            pair = (lambda a, b: (a, b)) if self.contacts else (lambda a, b: (a, a))
-            M_groups, r_groups = pair(self._M, getattr(self, "_J", None)), \
-                pair(self._Q, getattr(self, "_Jdqd", None))
-            found = (np.union1d(M_groups[0].hess_pairs, M_groups[1].hess_pairs).astype(np.int64),
-                     np.union1d(r_groups[0].hess_pairs, r_groups[1].hess_pairs).astype(np.int64),
-                     np.union1d(M_groups[0].jac_directions, M_groups[1].jac_directions
-                                ).astype(np.int64))
+        if found is None:        # without contacts M and Q alone (a union with themselves)
+            J, Jdqd = (self._J, self._Jdqd) if self.contacts else (self._M, self._Q)
+            found = tuple(np.union1d(a, b).astype(np.int64) for a, b in (
+                (self._M.hess_pairs, J.hess_pairs), (self._Q.hess_pairs, Jdqd.hess_pairs),
+                (self._M.jac_directions, J.jac_directions)))
             self._indices = found
         return found
 
