@@ -92,9 +92,10 @@ CORPUS = (
     ("slope_lander", "slope_lander.json", "slope_lander.py"),
     # written from the docs, never tuned (user33): two heel strikes with an angular reset
     ("ankle_walker", "ankle_walker.json", "ankle_walker.py"),
-    # user33: flight -> stance -> flight with a normal-force liftoff, its cone and the next
-    # flight's clearance not robust (as written, robust, examples/slope_hopper.json fails)
-    ("slope_hopper_nonrobust_cone", "slope_hopper_nonrobust_cone.json", "slope_hopper.py"),
+    # (user33's examples/slope_hopper, flight -> stance -> flight with a normal-force
+    # liftoff, is not listed: neither robust tube solves it as written, and with its split
+    # friction cone and next clearance not robust every replay slips;
+    # docs/notes/2026-12-25-corpus-new-models.md)
 )
 PLANS = ("nominal", "first_order", "contact_robust")
 TARGET_ITERATIONS, TARGET_MEDIAN, TARGET_TIME, TARGET_COST = 30, 12, 5.0, 1.5

@@ -4,8 +4,8 @@ Each model file against an independent reference written out here: the walker's 
 against the angular momentum about the new foot and its ground force against m a − m g from an
 independent integration; the hopper's liftoff guard against its own KKT solve and its impact
 against the plastic-impact equations.  Derivatives against central differences.
-(The corpus entry slope_hopper_nonrobust_cone is examples/slope_hopper.json with three rows
-not robust: the same model file.)
+(examples/slope_hopper_nonrobust_cone.json is examples/slope_hopper.json with three rows not
+robust: the same model file; neither is in the corpus.)
 """
 
 import math
