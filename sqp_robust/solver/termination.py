@@ -248,10 +248,13 @@ def zero_step_infeasible(history: list, options) -> bool:
 def stalled_reason(history: list, direction, options) -> str:
     """The reason a run that is not converging ends here ("" for none): local
     infeasibility (:func:`violation_stalled`: ``stalled_infeasible``) or a zero step at an
-    infeasible point (:func:`zero_step_infeasible`)."""
+    infeasible point of a consistent QP (:func:`zero_step_infeasible`; an inconsistent QP's
+    zero step is left to :func:`violation_stalled`, which calls it infeasible)."""
     if violation_stalled(history, direction):
         return "stalled_infeasible"
-    return "zero_step_infeasible" if zero_step_infeasible(history, options) else ""
+    consistent = direction.slack <= 1e-6 and not direction.inconsistent
+    return ("zero_step_infeasible" if consistent and zero_step_infeasible(history, options)
+            else "")
 
 
 def stagnated(history: list, options) -> bool:

@@ -112,6 +112,18 @@ def test_a_zero_step_at_an_infeasible_point_ends_the_run():
     assert status == "failed" and "the QP step is 0 at violation 0.00551" in message
 
 
+def test_a_zero_step_of_an_inconsistent_qp_is_left_to_the_infeasibility_test():
+    # tests/interface/test_cli.py's out-of-reach touchdown: the step is 0 because the
+    # linearised rows are inconsistent (slack > 0): that is `infeasible`, not a QP blind spot
+    from sqp_robust.solver.termination import stalled_reason
+
+    run_ = zero_step_run([0.2, 0.1, 0.1, 0.1], [0.36, 0.0, 0.0, 0.0])
+    for slack, inconsistent in ((0.05, False), (0.0, True)):
+        direction = type("D", (), {"penalty": 1.0e3, "inconsistent": inconsistent,
+                                   "slack": slack})()
+        assert stalled_reason(run_, direction, OPTIONS) == ""
+
+
 @pytest.mark.parametrize("violations, steps", [
     ([5.5e-3] * 2, [0.0] * 2),                                  # too few iterations
     ([5.5e-3] * 3, [0.0, 0.0, 0.2]),                            # it moved
