@@ -51,6 +51,7 @@ and runs compiled; built in memory only where that cache is off or cannot be use
 from __future__ import annotations
 
 import functools
+import importlib
 import os
 import warnings
 from pathlib import Path
@@ -171,34 +172,27 @@ def branch_loop():
     """The compiled M-step RK4 recursion of the extended branches (``_branch``:
     ``branch_propagate``; :mod:`sqp_robust.tubes.compiled_branch`), or None (numba missing,
     or ``SQP_ROBUST_KERNELS=numpy`` now)."""
-    return _branch_module() if available() else None
-
-
-@functools.lru_cache(maxsize=1)
-def _branch_module():
-    try:
-        from sqp_robust.kernels import _branch
-    except ImportError:
-        return None
-    notice_if_cold(Path(__file__).with_name("_branch.py"), "the event branches' kernel")
-    return _branch
+    return _kernel_module("_branch", "the event branches' kernel") if available() else None
 
 
 def ball_kernel():
     """The compiled bisection of the back-off's trust-region subproblem (``_ball``:
     ``ball_bisection``; :func:`sqp_robust.solver.backoff.ball_minimum`), or None (numba
     missing, or ``SQP_ROBUST_KERNELS=numpy`` now)."""
-    return _ball_module() if available() else None
+    return (_kernel_module("_ball", "the back-off's subproblem kernel") if available()
+            else None)
 
 
-@functools.lru_cache(maxsize=1)
-def _ball_module():
+@functools.lru_cache(maxsize=None)
+def _kernel_module(name: str, what: str):
+    """The kernel module ``sqp_robust.kernels.<name>`` (its first compile on this machine
+    announced as ``what``: :func:`notice_if_cold`), or None where it does not import."""
     try:
-        from sqp_robust.kernels import _ball
+        module = importlib.import_module(f"sqp_robust.kernels.{name}")
     except ImportError:
         return None
-    notice_if_cold(Path(__file__).with_name("_ball.py"), "the back-off's subproblem kernel")
-    return _ball
+    notice_if_cold(Path(__file__).with_name(f"{name}.py"), what)
+    return module
 
 
 def replay_loop():

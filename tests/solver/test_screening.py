@@ -11,7 +11,6 @@ from sqp_robust.replays.options import IntegratorOptions
 from sqp_robust.solver.backoff import second_order_bounds
 from sqp_robust.solver.curvature import KEEP, Curvature
 from sqp_robust.solver.nlp import PlanningNLP
-from sqp_robust.solver.records import Scaling
 from sqp_robust.solver.sqp import SQPSolver
 
 
@@ -137,15 +136,9 @@ def test_the_secant_measures_the_lagrangians_missing_curvature():
     """μ of the secant pair of a short step along ŝ equals ŝᵀ(∇²L − H_GN)ŝ, with ∇²L ŝ by
     central differences of the Lagrangian's gradient (exact Jacobians, the QP's
     multipliers), on the first-order SLIP at its plan (where the rows carry multipliers)."""
-    problem = load_problem("slip_hopper").first_order()
-    solver = SQPSolver(problem, "robust")
-    plan = solver.solve()
-    state = solver.begin()
-    first = solver.linearise(solver.starting_point(), state)
-    scaling = Scaling.at(first, solver.lower, solver.upper)
-    values = solver.linearise(plan.z, state)
-    scaling = scaling.with_cost(values)
-    step = solver.direction(state, values, scaling, 1e3)
+    from tests.solver.test_multi_secant import first_order_slip_step
+
+    solver, plan, _, values, scaling, step = first_order_slip_step()
     lam_eq, lam_in = step.qp.dual_eq, step.qp.dual_in
     assert lam_in.max() > 0
     direction = np.random.default_rng(0).normal(size=plan.z.size)
